@@ -1,0 +1,5 @@
+"""drill: the torsional drill string (1.1)/(3.2) with set-valued friction, its exact
+characteristics solution, and the funnel controller (FC) -- built on :mod:`monotone`.
+
+Helpers add their public names below, one import line per module (never rewrite this file).
+"""

@@ -1,0 +1,9 @@
+"""monotone: relations, maximal monotone operators, resolvents, implicit-Euler (Evans) schemes
+and Fattorini lifting of boundary inputs -- the abstract layer of Berger, Govindaraj, Mitra and
+Reis, *Analysis and funnel control for nonlinear drill strings*, §2.
+
+Helpers add their public names below, one import line per module (never rewrite this file).
+"""
+from .spaces import Space, ProductSpace, as_space
+from .sets import ConvexSet, Point, Interval, Box, ProductSet, EmptySet
+from .operators import ResolventResult, MaximalMonotone, ScalarLaw, Coulomb, check_lambda

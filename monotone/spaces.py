@@ -1,0 +1,168 @@
+"""Finite-dimensional real Hilbert spaces (paper §2: "Let X be a real Hilbert space").
+
+A :class:`Space` is R^n with the inner product ``<x, y> = x^T W y`` for a symmetric positive
+definite Gram matrix ``W`` (diagonal weights being the common case: the discretised energy
+space (3.3) of the drill string is such a space).  A :class:`ProductSpace` is the orthogonal
+product X_1 x ... x X_m, as X = L^2 x L^2 x R in (3.3).
+
+Vectors are plain 1-D ``numpy`` arrays; a space only knows how to measure them.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["Space", "ProductSpace", "as_space"]
+
+
+class Space:
+    """R^n with the weighted inner product ``<x, y> = sum_i w_i x_i y_i`` or ``x^T W y``.
+
+    Parameters
+    ----------
+    weights:
+        Either an integer ``n`` (Euclidean R^n), a 1-D array of positive weights (diagonal Gram
+        matrix), or a 2-D symmetric positive definite Gram matrix (dense or scipy sparse).
+    name:
+        Optional label used in error messages and reprs.
+    """
+
+    def __init__(self, weights: int | Sequence[float] | np.ndarray | sp.spmatrix, name: str = "X"):
+        self.name = name
+        if np.isscalar(weights) and float(weights).is_integer():
+            n = int(weights)
+            if n <= 0:
+                raise ValueError(f"Space: dimension must be positive, got {n}")
+            self.weights = np.ones(n)
+            self.gram = None
+        elif sp.issparse(weights) or np.ndim(weights) == 2:
+            W = weights.toarray() if sp.issparse(weights) else np.asarray(weights, float)
+            if W.shape[0] != W.shape[1]:
+                raise ValueError(f"Space: Gram matrix must be square, got shape {W.shape}")
+            if not np.allclose(W, W.T, rtol=1e-12, atol=1e-14 * np.abs(W).max()):
+                raise ValueError("Space: Gram matrix must be symmetric")
+            try:
+                self._chol = np.linalg.cholesky(W)
+            except np.linalg.LinAlgError:
+                raise ValueError("Space: Gram matrix must be positive definite") from None
+            self.gram = W
+            self.weights = None
+        else:
+            w = np.asarray(weights, dtype=float).ravel()
+            if w.size == 0:
+                raise ValueError("Space: weights must be non-empty")
+            if not np.all(np.isfinite(w)) or np.any(w <= 0):
+                raise ValueError("Space: weights must be finite and > 0")
+            self.weights = w
+            self.gram = None
+
+    # -- geometry -------------------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        return self.weights.size if self.gram is None else self.gram.shape[0]
+
+    @property
+    def is_diagonal(self) -> bool:
+        return self.gram is None
+
+    def gram_matrix(self) -> np.ndarray:
+        """The Gram matrix W (dense) with <x, y> = x^T W y."""
+        return np.diag(self.weights) if self.gram is None else self.gram
+
+    def riesz(self, x: np.ndarray) -> np.ndarray:
+        """W x: the Euclidean representative of the functional <x, .>."""
+        x = np.asarray(x, float)
+        return self.weights * x if self.gram is None else self.gram @ x
+
+    def inv_riesz(self, g: np.ndarray) -> np.ndarray:
+        """W^{-1} g: the vector x with <x, .> = g^T (.)."""
+        g = np.asarray(g, float)
+        if self.gram is None:
+            return g / self.weights
+        from scipy.linalg import cho_solve
+
+        return cho_solve((self._chol, True), g)
+
+    def inner(self, x: np.ndarray, y: np.ndarray) -> float:
+        """<x, y>_X."""
+        return float(np.dot(np.asarray(x, float).ravel(), self.riesz(np.asarray(y, float).ravel())))
+
+    def norm(self, x: np.ndarray) -> float:
+        """||x||_X."""
+        return float(np.sqrt(max(self.inner(x, x), 0.0)))
+
+    def check_vector(self, x, name: str = "x") -> np.ndarray:
+        """Return ``x`` as a float array of this space, or raise a ``ValueError`` naming it."""
+        a = np.asarray(x, dtype=float)
+        if a.ndim == 0:
+            a = a.reshape(1)
+        if a.shape != (self.dim,):
+            raise ValueError(f"{name} must be a vector of {self.name} with shape ({self.dim},), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite")
+        return a
+
+    def zeros(self) -> np.ndarray:
+        return np.zeros(self.dim)
+
+    def random(self, rng: np.random.Generator | None = None, scale: float = 1.0) -> np.ndarray:
+        rng = np.random.default_rng() if rng is None else rng
+        return scale * rng.standard_normal(self.dim)
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Space) or other.dim != self.dim:
+            return False
+        return np.array_equal(self.gram_matrix(), other.gram_matrix())
+
+    def __hash__(self):
+        return id(self)
+
+    def __repr__(self) -> str:
+        kind = "diagonal" if self.gram is None else "Gram"
+        return f"Space({self.name!r}, dim={self.dim}, {kind})"
+
+
+class ProductSpace(Space):
+    """Orthogonal product X_1 x ... x X_m with <x, y> = sum_i <x_i, y_i>_{X_i}.
+
+    The drill string's X = L^2 x L^2 x R of (3.3), once discretised, is a ProductSpace of three
+    weighted spaces.  ``split`` and ``join`` convert between the stacked vector and its blocks.
+    """
+
+    def __init__(self, *factors: Space, name: str = "X"):
+        if len(factors) == 1 and isinstance(factors[0], (list, tuple)):
+            factors = tuple(factors[0])
+        if not factors or not all(isinstance(f, Space) for f in factors):
+            raise ValueError("ProductSpace: factors must be one or more Space objects")
+        self.factors = tuple(factors)
+        sizes = [f.dim for f in factors]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        if all(f.is_diagonal for f in factors):
+            super().__init__(np.concatenate([f.weights for f in factors]), name=name)
+        else:
+            W = sp.block_diag([f.gram_matrix() for f in factors]).toarray()
+            super().__init__(W, name=name)
+
+    def block(self, i: int) -> slice:
+        """Index slice of factor ``i`` in the stacked vector."""
+        return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
+
+    def split(self, x: np.ndarray) -> list[np.ndarray]:
+        x = np.asarray(x, float)
+        return [x[self.block(i)] for i in range(len(self.factors))]
+
+    def join(self, parts: Sequence[np.ndarray]) -> np.ndarray:
+        if len(parts) != len(self.factors):
+            raise ValueError(f"ProductSpace.join: expected {len(self.factors)} blocks, got {len(parts)}")
+        out = np.concatenate([np.atleast_1d(np.asarray(p, float)).ravel() for p in parts])
+        return self.check_vector(out)
+
+    def __repr__(self) -> str:
+        return f"ProductSpace({self.name!r}, " + " x ".join(repr(f) for f in self.factors) + ")"
+
+
+def as_space(X) -> Space:
+    """Coerce an int / weights / Space into a Space."""
+    return X if isinstance(X, Space) else Space(X)
