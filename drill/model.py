@@ -1,0 +1,336 @@
+"""The drill-string model (1.1) / first-order form (3.2), with Assumption 3.1 validated.
+
+    ρ(ξ) φ_tt ∈ (G(ξ) φ_ξ)_ξ − F_d(ξ, φ_t),        0 < ξ < ℓ,
+    J φ_tt(ℓ) ∈ −Γ G(ℓ) φ_ξ(ℓ) − F_e(φ_t(ℓ)),
+    G(0) φ_ξ(0) = u,   y = φ_t(ℓ),   z = φ_t(0).
+
+State (3.2): strain τ = φ_ξ, momentum density L = ρ φ_t, bit momentum L_b = J φ_t(ℓ), in the
+space X = L² × L² × R with the energy norm (3.3)
+    ‖(τ, L, L_b)‖² = ∫ G τ² + ρ⁻¹ L² dξ + (JΓ)⁻¹ L_b².
+
+Friction laws are monotone *increasing* relations (they oppose motion through the minus sign);
+a negative top torque spins the bit positively.  Non-monotone bit laws (the paper's §5 law, a
+Stribeck law) are accepted with their monotonicity defect γ (F_e + γI monotone) recorded in
+:attr:`DrillString.bit_gamma`; the time stepper then enforces the step-size condition under
+which the implicit step stays uniquely solvable.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence, Union
+
+import numpy as np
+
+from monotone.operators import ScalarLaw
+
+__all__ = ["DrillString", "Section"]
+
+Profile = Union[float, Callable[[np.ndarray], np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Section:
+    """A piece of the string with constant density and shear modulus (drill pipe, collars)."""
+
+    length: float
+    density: float
+    shear_modulus: float
+
+
+def _law_gamma(law) -> float:
+    return float(getattr(law, "gamma", 0.0))
+
+
+def _law_monotone(law) -> bool:
+    return bool(getattr(law, "monotone", True))
+
+
+def _sampled_monotone(law, name: str, scale: float = 1.0) -> None:
+    """Spot check of monotonicity on a sample: sup F(v_i) <= inf F(v_{i+1}) for v_i < v_{i+1}."""
+    v = np.concatenate([-np.logspace(3, -9, 121), [0.0], np.logspace(-9, 3, 121)]) * scale
+    lo, hi = law.bounds(v)
+    lo, hi = np.asarray(lo), np.asarray(hi)
+    ok = ~np.isnan(lo)
+    lo, hi, vv = lo[ok], hi[ok], v[ok]
+    tol = 1e-12 * (1.0 + np.abs(hi[:-1]))
+    bad = np.flatnonzero(hi[:-1] > lo[1:] + tol)
+    if bad.size:
+        i = bad[0]
+        raise ValueError(f"{name} must be maximal monotone (Assumption 3.1): F({vv[i]:.3g}) ∋ {hi[i]:.6g} > "
+                         f"{lo[i + 1]:.6g} ∈ F({vv[i + 1]:.3g}); for a non-monotone law set "
+                         f"monotone=False and gamma (F + gamma*I monotone)")
+
+
+class DrillString:
+    """The drill string (1.1) with parameters validated against Assumption 3.1.
+
+    Parameters
+    ----------
+    length: ℓ > 0.
+    density, shear_modulus: ρ(ξ), G(ξ): floats or vectorised callables of ξ ∈ [0, ℓ]; must be
+        finite and bounded away from 0 (Assumption 3.1 (a)).  Piecewise constant strings: use
+        :meth:`from_sections`.
+    bit_inertia: J > 0;  Gamma: Γ > 0 (Assumption 3.1 (c)).
+    bit_friction: F_e, a :class:`monotone.ScalarLaw` with 0 ∈ int dom F_e, maximal monotone
+        (Assumption 3.1 (d)), or a law with ``monotone = False`` and defect ``gamma``.
+    distributed_friction: F_d: None, a ScalarLaw with dom = R, or a callable ξ ↦ ScalarLaw
+        (position-dependent Nemytskii relation (3.1), Assumption 3.1 (b)).
+    initial_strain, initial_velocity: τ0 = φ0', v0 (floats or callables of ξ; default 0).
+    initial_bit_velocity: y(0) (default v0(ℓ)).
+    """
+
+    def __init__(self, length: float, density: Profile, shear_modulus: Profile, bit_inertia: float,
+                 Gamma: float, bit_friction, distributed_friction=None, initial_strain: Profile | None = None,
+                 initial_velocity: Profile | None = None, initial_bit_velocity: float | None = None,
+                 _sections: Sequence[Section] | None = None):
+        self.length = _positive("length", length, "ℓ > 0")
+        self.bit_inertia = _positive("bit_inertia", bit_inertia, "J > 0 (Assumption 3.1 (c))")
+        self.Gamma = _positive("Gamma", Gamma, "Γ > 0 (Assumption 3.1 (c))")
+        self.sections = tuple(_sections) if _sections is not None else None
+        self._rho, self._rho_const = _profile("density", density, self.length, "ρ")
+        self._G, self._G_const = _profile("shear_modulus", shear_modulus, self.length, "G")
+
+        # -- bit friction (Assumption 3.1 (d)) -------------------------------------------------
+        if not isinstance(bit_friction, ScalarLaw):
+            raise ValueError("bit_friction must be a monotone.ScalarLaw (e.g. drill.friction.Coulomb), got "
+                             f"{type(bit_friction).__name__}")
+        for v in (0.0, -1e-6, 1e-6):
+            if not bit_friction.in_domain(v):
+                raise ValueError("bit_friction must satisfy 0 ∈ int dom F_e (Assumption 3.1 (d)); "
+                                 f"{v} is not in its domain")
+        if _law_monotone(bit_friction):
+            _sampled_monotone(bit_friction, "bit_friction")
+        else:
+            g = _law_gamma(bit_friction)
+            if not np.isfinite(g) or g < 0:
+                raise ValueError(f"bit_friction: a non-monotone law needs a finite gamma >= 0, got {g}")
+        self.bit_friction = bit_friction
+
+        # -- distributed friction (Assumption 3.1 (b)) -----------------------------------------
+        self.distributed_friction = distributed_friction
+        if distributed_friction is not None:
+            probes = np.linspace(0.0, self.length, 7)
+            for xi in probes:
+                law = self.distributed_friction_at(float(xi))
+                if law is None:
+                    continue
+                if not isinstance(law, ScalarLaw):
+                    raise ValueError("distributed_friction must be a monotone.ScalarLaw or a callable ξ -> "
+                                     f"ScalarLaw, got {type(law).__name__} at ξ={xi:g}")
+                if not _law_monotone(law) or _law_gamma(law) > 0:
+                    raise ValueError("distributed_friction must be maximal monotone for a.e. ξ "
+                                     f"(Assumption 3.1 (b)(ii)); the law at ξ={xi:g} is not monotone")
+                for v in (-1e6, -1.0, 0.0, 1.0, 1e6):
+                    if not law.in_domain(v):
+                        raise ValueError("distributed_friction must be everywhere defined, dom F_d(ξ,·) = R "
+                                         f"(Assumption 3.1 (b)(i)); v={v:g} is outside at ξ={xi:g}")
+                _sampled_monotone(law, "distributed_friction")
+
+        # -- initial data ------------------------------------------------------------------------
+        self._tau0 = _data("initial_strain", initial_strain, self.length)
+        self._v0 = _data("initial_velocity", initial_velocity, self.length)
+        if initial_bit_velocity is None:
+            yb = float(self._v0(np.array([self.length]))[0])
+        else:
+            yb = float(initial_bit_velocity)
+            if not np.isfinite(yb):
+                raise ValueError(f"initial_bit_velocity must be finite, got {initial_bit_velocity}")
+        self.initial_bit_velocity = yb
+        if not bit_friction.in_domain(yb):
+            raise ValueError(f"initial_bit_velocity must lie in dom F_e (Thm 3.4), got {yb}")
+
+    # -- constructors ---------------------------------------------------------------------------
+    @classmethod
+    def from_sections(cls, sections: Sequence[Section], bit_inertia: float, Gamma: float, bit_friction,
+                      **kwargs) -> "DrillString":
+        """A piecewise-constant string: sections listed from the top (ξ = 0) down to the bit."""
+        if not sections:
+            raise ValueError("sections must be a non-empty list of Section")
+        secs = []
+        for i, s in enumerate(sections):
+            if not isinstance(s, Section):
+                s = Section(*s)
+            _positive(f"sections[{i}].length", s.length, "length > 0")
+            _positive(f"sections[{i}].density", s.density, "ρ > 0 (Assumption 3.1 (a))")
+            _positive(f"sections[{i}].shear_modulus", s.shear_modulus, "G > 0 (Assumption 3.1 (a))")
+            secs.append(Section(float(s.length), float(s.density), float(s.shear_modulus)))
+        bps = np.concatenate([[0.0], np.cumsum([s.length for s in secs])])
+        rho_v = np.array([s.density for s in secs])
+        G_v = np.array([s.shear_modulus for s in secs])
+
+        def piece(values):
+            def f(xi):
+                xi = np.asarray(xi, float)
+                idx = np.clip(np.searchsorted(bps, xi, side="right") - 1, 0, len(secs) - 1)
+                return values[idx]
+            return f
+
+        rho = float(rho_v[0]) if np.all(rho_v == rho_v[0]) else piece(rho_v)
+        G = float(G_v[0]) if np.all(G_v == G_v[0]) else piece(G_v)
+        return cls(float(bps[-1]), rho, G, bit_inertia, Gamma, bit_friction, _sections=secs, **kwargs)
+
+    # -- coefficients -----------------------------------------------------------------------------
+    def density(self, xi) -> np.ndarray:
+        """ρ(ξ), vectorised."""
+        return self._rho(np.asarray(xi, float))
+
+    def shear_modulus(self, xi) -> np.ndarray:
+        """G(ξ), vectorised."""
+        return self._G(np.asarray(xi, float))
+
+    @property
+    def is_uniform(self) -> bool:
+        """Constant ρ and G (the case of Thm 3.5 and §4)."""
+        return self._rho_const is not None and self._G_const is not None
+
+    def _uniform(self, what: str) -> tuple[float, float]:
+        if not self.is_uniform:
+            raise ValueError(f"{what} is defined for constant density and shear_modulus only (Thm 3.5); "
+                             "this string is not uniform")
+        return self._rho_const, self._G_const
+
+    @property
+    def wave_speed(self) -> float:
+        """c = sqrt(G/ρ) (uniform strings)."""
+        rho, G = self._uniform("wave_speed")
+        return float(np.sqrt(G / rho))
+
+    @property
+    def delay(self) -> float:
+        """ω = ℓ/c, the travel time of a wave along the string."""
+        return self.length / self.wave_speed
+
+    @property
+    def impedance(self) -> float:
+        """G/c = sqrt(Gρ): the top feedback gain that makes the top boundary non-reflecting."""
+        rho, G = self._uniform("impedance")
+        return float(np.sqrt(G * rho))
+
+    @property
+    def bit_gamma(self) -> float:
+        """Monotonicity defect γ of F_e (F_e + γI monotone); 0 for monotone laws."""
+        return _law_gamma(self.bit_friction) if not _law_monotone(self.bit_friction) else 0.0
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Section boundaries 0 = b_0 < … < b_m = ℓ (just [0, ℓ] for non-sectioned strings)."""
+        if self.sections is None:
+            return np.array([0.0, self.length])
+        return np.concatenate([[0.0], np.cumsum([s.length for s in self.sections])])
+
+    def distributed_friction_at(self, xi: float):
+        """The law F_d(ξ, ·) at one position (None if there is no distributed friction)."""
+        fd = self.distributed_friction
+        if fd is None or isinstance(fd, ScalarLaw):
+            return fd
+        if callable(fd):
+            return fd(float(xi))
+        raise ValueError("distributed_friction must be None, a ScalarLaw or a callable ξ -> ScalarLaw")
+
+    # -- initial data -----------------------------------------------------------------------------
+    def initial_strain(self, xi) -> np.ndarray:
+        """τ0(ξ) = φ0'(ξ)."""
+        return self._tau0(np.asarray(xi, float))
+
+    def initial_velocity(self, xi) -> np.ndarray:
+        """v0(ξ) = φ_t(ξ, 0)."""
+        return self._v0(np.asarray(xi, float))
+
+    def compatibility(self, u0: float, tol: float = 1e-12) -> dict:
+        """Compatibility conditions of Thm 3.4 (a) for a strong solution: (Gτ0)(0) = u(0) and
+        (ρ⁻¹L0)(ℓ) = J⁻¹L_b0.  Failing them is allowed (generalised solution, Thm 3.4 (b))."""
+        top = float(self.shear_modulus(np.array([0.0]))[0] * self.initial_strain(np.array([0.0]))[0])
+        vl = float(self.initial_velocity(np.array([self.length]))[0])
+        return {"top_residual": top - float(u0), "bit_residual": vl - self.initial_bit_velocity,
+                "strong": abs(top - float(u0)) <= tol and abs(vl - self.initial_bit_velocity) <= tol}
+
+    # -- energy -----------------------------------------------------------------------------------
+    def energy_norm(self, tau, L, Lb: float, xi) -> float:
+        """The norm (3.3) of (τ, L, L_b), τ and L given as samples at the points ``xi`` (or as
+        callables), integrated by the trapezoidal rule."""
+        xi = np.asarray(xi, float)
+        if xi.ndim != 1 or xi.size < 2 or np.any(np.diff(xi) <= 0):
+            raise ValueError("xi must be an increasing 1-D array of at least 2 points")
+        tau = tau(xi) if callable(tau) else np.asarray(tau, float)
+        L = L(xi) if callable(L) else np.asarray(L, float)
+        if tau.shape != xi.shape or L.shape != xi.shape:
+            raise ValueError("tau and L must be sampled at xi (same shape)")
+        f = self.shear_modulus(xi) * tau ** 2 + L ** 2 / self.density(xi)
+        integral = float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(xi)))
+        return float(np.sqrt(integral + float(Lb) ** 2 / (self.bit_inertia * self.Gamma)))
+
+    def parameters(self) -> dict:
+        """Plain-data description (for SimulationResult.params)."""
+        d = {"length": self.length, "bit_inertia": self.bit_inertia, "Gamma": self.Gamma,
+             "density": self._rho_const if self._rho_const is not None else "variable",
+             "shear_modulus": self._G_const if self._G_const is not None else "variable",
+             "bit_friction": repr(self.bit_friction), "bit_gamma": self.bit_gamma,
+             "distributed_friction": repr(self.distributed_friction)}
+        if self.sections is not None:
+            d["sections"] = [[s.length, s.density, s.shear_modulus] for s in self.sections]
+        return d
+
+    def __repr__(self) -> str:
+        return (f"DrillString(length={self.length}, density={self._rho_const or 'variable'}, "
+                f"shear_modulus={self._G_const or 'variable'}, bit_inertia={self.bit_inertia}, "
+                f"Gamma={self.Gamma}, bit_friction={self.bit_friction!r})")
+
+
+def _positive(name: str, value, cond: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number with {cond}, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must satisfy {cond} and be finite, got {value!r}")
+    return v
+
+
+def _profile(name: str, p, length: float, sym: str):
+    """Validate a coefficient profile; returns (vectorised callable, constant value or None)."""
+    cond = f"{sym}(ξ) > 0 bounded away from 0 and ∞, {sym}, 1/{sym} ∈ L∞ (Assumption 3.1 (a))"
+    if callable(p):
+        xi = np.linspace(0.0, length, 2001)
+        try:
+            vals = np.asarray(p(xi), float)
+        except Exception as exc:  # noqa: BLE001 - report the user's callable failing
+            raise ValueError(f"{name} must be a vectorised callable of ξ: {exc}") from None
+        if vals.shape == ():
+            vals = np.full_like(xi, float(vals))
+        if vals.shape != xi.shape:
+            raise ValueError(f"{name}(ξ) must return an array of the shape of ξ, got {vals.shape}")
+        if not np.all(np.isfinite(vals)) or np.any(vals <= 0):
+            raise ValueError(f"{name} must satisfy {cond}; min over [0, ℓ] is {np.nanmin(vals):.3g}")
+        if vals.max() / vals.min() > 1e12:
+            raise ValueError(f"{name} must satisfy {cond}; ratio max/min = {vals.max() / vals.min():.3g}")
+
+        def f(x, _p=p):
+            out = np.asarray(_p(np.asarray(x, float)), float)
+            return np.broadcast_to(out, np.shape(x)).copy() if out.shape != np.shape(x) else out
+        return f, None
+    v = _positive(name, p, cond)
+    return (lambda x, _v=v: np.full(np.shape(x), _v)), v
+
+
+def _data(name: str, p, length: float):
+    if p is None:
+        return lambda x: np.zeros(np.shape(x))
+    if callable(p):
+        xi = np.linspace(0.0, length, 257)
+        vals = np.asarray(p(xi), float)
+        if vals.shape == ():
+            vals = np.full_like(xi, float(vals))
+        if vals.shape != xi.shape or not np.all(np.isfinite(vals)):
+            raise ValueError(f"{name} must be a vectorised callable of ξ returning finite values (L² data)")
+
+        def f(x, _p=p):
+            out = np.asarray(_p(np.asarray(x, float)), float)
+            return np.broadcast_to(out, np.shape(x)).copy() if out.shape != np.shape(x) else out
+        return f
+    try:
+        v = float(p)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number or a callable of ξ, got {p!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {p!r}")
+    return lambda x, _v=v: np.full(np.shape(x), _v)

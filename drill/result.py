@@ -1,0 +1,186 @@
+"""Simulation results: plain objects holding arrays (no plotting, no solving here).
+
+:class:`SimulationResult` is what :func:`drill.simulate` (Thm 3.4, generalised solutions
+computed by the implicit scheme (2.2)) and the closed loop (4.3) return.  It carries
+
+* the time series ``t, y, z, u`` (bit velocity y = φ_t(ℓ,t), top velocity z = φ_t(0,t),
+  top torque u = G φ_ξ(0,t), paper (1.1)), all 1-D arrays of equal length;
+* in closed loop the controller signals ``e, w, psi, v, I`` of (FC) (None in open loop);
+* optionally ``fields``: the strain τ and the nodal velocity on the grid at chosen times;
+* ``energy``: an :class:`EnergyBalance` (stored energy ½‖x‖² in the norm (3.3), energy
+  supplied at the top, dissipated by friction, numerical dissipation of the scheme);
+* ``sticking_intervals`` of the bit (|y| <= ``stick_tol``);
+* ``params``: the model parameters and the numerical settings (T, dt, cells, scheme, solver,
+  wall time ``wall_s``).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["EnergyBalance", "SimulationResult", "sticking_intervals"]
+
+
+@dataclass
+class EnergyBalance:
+    """Cumulative discrete energy balance, arrays of the same length as ``t``.
+
+    ``stored[k]`` = ½‖x_k‖²_X (norm (3.3) of the discrete state); ``supplied[k]`` = Σ_{i<=k} of
+    the energy put in at the top, −h u z per step; ``dissipated_friction[k]`` = Σ h⟨x_i, f_i⟩
+    with f_i ∈ B(x_i) the friction torques selected by the implicit step;
+    ``numerical_dissipation[k]`` = the remainder, so that
+    ``stored[k] − stored[0] = supplied[k] − dissipated_friction[k] − numerical_dissipation[k]``
+    holds by construction.  For implicit Euler the remainder is Σ ½‖x_i − x_{i−1}‖² ≥ 0.
+    """
+
+    stored: np.ndarray
+    supplied: np.ndarray
+    dissipated_friction: np.ndarray
+    numerical_dissipation: np.ndarray
+
+    def residual(self) -> np.ndarray:
+        """stored − stored[0] − supplied + dissipated_friction + numerical_dissipation (≈ 0)."""
+        return (self.stored - self.stored[0] - self.supplied + self.dissipated_friction
+                + self.numerical_dissipation)
+
+
+def sticking_intervals(t: np.ndarray, y: np.ndarray, stick_tol: float) -> list[tuple[float, float]]:
+    """Maximal runs of consecutive samples with |y| <= stick_tol, as (t_start, t_end) pairs."""
+    t = np.asarray(t, float)
+    stuck = np.abs(np.asarray(y, float)) <= stick_tol
+    if not stuck.any():
+        return []
+    d = np.diff(np.concatenate([[0], stuck.astype(np.int8), [0]]))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1) - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends)]
+
+
+_SERIES = ("t", "y", "z", "u")
+_CLOSED = ("e", "w", "psi", "v", "I")
+_ENERGY = ("stored", "supplied", "dissipated_friction", "numerical_dissipation")
+
+
+@dataclass
+class SimulationResult:
+    """Time series, energy balance, sticking intervals and parameters of one simulation."""
+
+    t: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    e: np.ndarray | None = None
+    w: np.ndarray | None = None
+    psi: np.ndarray | None = None
+    v: np.ndarray | None = None
+    I: np.ndarray | None = None
+    fields: dict[str, np.ndarray] | None = None
+    energy: EnergyBalance | None = None
+    sticking_intervals: list[tuple[float, float]] = field(default_factory=list)
+    stick_tol: float = 1e-12
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in _SERIES + _CLOSED:
+            a = getattr(self, name)
+            if a is not None:
+                setattr(self, name, np.asarray(a, dtype=float))
+        n = self.t.size
+        for name in _SERIES + _CLOSED:
+            a = getattr(self, name)
+            if a is not None and (a.ndim != 1 or a.size != n):
+                raise ValueError(f"SimulationResult: {name} must be a 1-D array of length len(t)={n}, "
+                                 f"got shape {a.shape}")
+        if self.energy is not None:
+            for name in _ENERGY:
+                a = getattr(self.energy, name)
+                if np.asarray(a).shape != (n,):
+                    raise ValueError(f"SimulationResult: energy.{name} must have length len(t)={n}")
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.e is not None
+
+    # -- export ---------------------------------------------------------------------------------
+    def to_pandas(self):
+        """A pandas DataFrame of the time series (index t; columns y, z, u, closed-loop signals,
+        energy terms).  pandas is imported lazily."""
+        import pandas as pd
+
+        cols: dict[str, np.ndarray] = {}
+        for name in _SERIES[1:] + _CLOSED:
+            a = getattr(self, name)
+            if a is not None:
+                cols[name] = a
+        if self.energy is not None:
+            for name in _ENERGY:
+                cols[f"energy_{name}"] = np.asarray(getattr(self.energy, name))
+        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+
+    def save_npz(self, path) -> None:
+        """Write all arrays and the parameters (as JSON) to a compressed ``.npz`` file."""
+        data: dict[str, Any] = {}
+        for name in _SERIES + _CLOSED:
+            a = getattr(self, name)
+            if a is not None:
+                data[name] = a
+        if self.energy is not None:
+            for name in _ENERGY:
+                data[f"energy__{name}"] = np.asarray(getattr(self.energy, name))
+        if self.fields is not None:
+            for k, a in self.fields.items():
+                data[f"fields__{k}"] = np.asarray(a)
+        data["sticking_intervals"] = np.asarray(self.sticking_intervals, float).reshape(-1, 2)
+        data["stick_tol"] = np.asarray(self.stick_tol)
+        data["params_json"] = np.asarray(json.dumps(self.params, default=_json_default))
+        np.savez_compressed(path, **data)
+
+    @classmethod
+    def load_npz(cls, path) -> "SimulationResult":
+        """Read a file written by :meth:`save_npz`."""
+        with np.load(path, allow_pickle=False) as f:
+            kw: dict[str, Any] = {name: f[name] for name in _SERIES + _CLOSED if name in f.files}
+            if all(f"energy__{n}" in f.files for n in _ENERGY):
+                kw["energy"] = EnergyBalance(**{n: f[f"energy__{n}"] for n in _ENERGY})
+            flds = {k[len("fields__"):]: f[k] for k in f.files if k.startswith("fields__")}
+            kw["fields"] = flds or None
+            kw["sticking_intervals"] = [tuple(map(float, r)) for r in f["sticking_intervals"]]
+            kw["stick_tol"] = float(f["stick_tol"])
+            kw["params"] = json.loads(str(f["params_json"]))
+        return cls(**kw)
+
+    def summary(self) -> dict[str, Any]:
+        """Key numbers: final values, extrema, total stick time, energy terms at T, wall time."""
+        out: dict[str, Any] = {
+            "T": float(self.t[-1]), "steps": int(self.t.size - 1),
+            "y_final": float(self.y[-1]), "z_final": float(self.z[-1]), "u_final": float(self.u[-1]),
+            "y_max": float(np.max(self.y)), "y_min": float(np.min(self.y)),
+            "n_sticking_intervals": len(self.sticking_intervals),
+            "stick_time": float(sum(b - a for a, b in self.sticking_intervals)),
+        }
+        if self.energy is not None:
+            for name in _ENERGY:
+                out[f"energy_{name}"] = float(np.asarray(getattr(self.energy, name))[-1])
+            out["energy_balance_residual"] = float(np.max(np.abs(self.energy.residual())))
+        if self.e is not None:
+            out["max_abs_e"] = float(np.max(np.abs(self.e)))
+        for k in ("wall_s", "scheme", "solver", "dt", "cells"):
+            if k in self.params:
+                out[k] = self.params[k]
+        return out
+
+    def __repr__(self) -> str:
+        kind = "closed loop" if self.closed_loop else "open loop"
+        return (f"SimulationResult({kind}, {self.t.size} samples on [{self.t[0]:g}, {self.t[-1]:g}], "
+                f"y_final={self.y[-1]:.6g})")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return repr(o)
