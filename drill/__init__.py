@@ -3,3 +3,5 @@ characteristics solution, and the funnel controller (FC) -- built on :mod:`monot
 
 Helpers add their public names below, one import line per module (never rewrite this file).
 """
+from .model import DrillString, Section
+from .result import SimulationResult, EnergyBalance
