@@ -1,0 +1,454 @@
+"""Parameter sweeps that scale out and resume.
+
+A sweep evaluates one picklable function ``func(params) -> dict`` on a list of cases and writes
+one CSV row per *finished* case, keyed by a case id, flushed and fsynced as soon as the case
+finishes.  An interrupted sweep (Ctrl-C, a killed process, a lost worker) therefore resumes with
+``resume=True`` (CLI: ``--resume``): the cases whose rows are on disk are not recomputed, and
+nothing written is lost or duplicated.  A row cut in half by a kill is detected (no trailing
+newline) and dropped on resume.
+
+Executors
+---------
+* default: a local :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes
+  (``workers=1`` runs the cases in-process, one after the other);
+* ``dask=ADDRESS`` or ``dask=client``: a :mod:`dask.distributed` cluster (optional extra,
+  imported only then: ``pip install "dask[distributed]"``).
+
+Case ids
+--------
+A case is a dict of scalar parameters.  Its id is ``params["case_id"]`` if given, otherwise a
+stable hash of the parameters (so the id of a case does not depend on its position in the list
+and survives re-ordering or extending a sweep).
+
+Progress
+--------
+A one-line progress bar (cases done, elapsed, estimated time left) on stderr; ``progress=False``
+silences it.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+__all__ = ["Sweep", "SweepResult", "SweepError", "run_sweep", "case_id", "read_rows", "Progress"]
+
+_ID = "case_id"
+
+
+class SweepError(RuntimeError):
+    """Some cases of a sweep raised.  Their rows are not written, so ``resume=True`` retries them;
+    ``failures`` maps case id -> error message."""
+
+    def __init__(self, failures: dict[str, str], path: str):
+        self.failures = dict(failures)
+        self.path = path
+        lines = "; ".join(f"{k}: {v}" for k, v in list(failures.items())[:5])
+        more = "" if len(failures) <= 5 else f" (and {len(failures) - 5} more)"
+        super().__init__(
+            f"{len(failures)} sweep case(s) failed and were not written to {path}: {lines}{more}. "
+            "Finished cases are on disk; fix the cause and rerun with resume=True (--resume)."
+        )
+
+
+def _scalar(v: Any, where: str) -> Any:
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    if isinstance(v, str):
+        return v
+    if v is None:
+        return ""
+    raise ValueError(f"{where} must be a scalar (number, bool or string), got {type(v).__name__}")
+
+
+def case_id(params: Mapping[str, Any]) -> str:
+    """The id of a case: ``params['case_id']`` if present, else a stable 12-hex-digit hash of the
+    (sorted) parameters."""
+    if _ID in params:
+        cid = str(params[_ID])
+        if not cid or any(c in cid for c in ",\n\r\""):
+            raise ValueError(f"case_id must be a non-empty string without commas/quotes/newlines, got {cid!r}")
+        return cid
+    canon = json.dumps({k: _scalar(v, f"parameter {k!r}") for k, v in params.items()},
+                       sort_keys=True, separators=(",", ":"))
+    return hashlib.sha1(canon.encode()).hexdigest()[:12]
+
+
+def _parse(s: str) -> Any:
+    if s == "":
+        return ""
+    if s in ("True", "False"):
+        return s == "True"
+    try:
+        return int(s)
+    except ValueError:
+        pass
+    try:
+        return float(s)
+    except ValueError:
+        return s
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def read_rows(path: str, *, repair: bool = False) -> tuple[list[str], list[dict[str, Any]]]:
+    """Read a sweep CSV: (header, rows) with values parsed back to int/float/bool/str.
+
+    A trailing partial line (a row cut by a kill: no final newline) is ignored; with
+    ``repair=True`` it is also truncated from the file.  Duplicate case ids raise ``ValueError``.
+    """
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if not data:
+        return [], []
+    end = data.rfind(b"\n")
+    if end < len(data) - 1:  # partial last line
+        if repair:
+            with open(path, "r+b") as fh:
+                fh.truncate(end + 1)
+                fh.flush()
+                os.fsync(fh.fileno())
+        data = data[: end + 1]
+    if not data:
+        return [], []
+    reader = csv.reader(io.StringIO(data.decode()))
+    header = next(reader)
+    if not header or header[0] != _ID:
+        raise ValueError(f"{path} is not a sweep CSV (first column must be '{_ID}')")
+    rows, seen = [], set()
+    for lineno, rec in enumerate(reader, start=2):
+        if len(rec) != len(header):
+            raise ValueError(f"{path}:{lineno} has {len(rec)} fields, header has {len(header)}")
+        row = {h: _parse(x) for h, x in zip(header, rec)}
+        row[_ID] = rec[0]
+        if rec[0] in seen:
+            raise ValueError(f"{path}:{lineno} duplicates case id {rec[0]!r}")
+        seen.add(rec[0])
+        rows.append(row)
+    return header, rows
+
+
+@dataclass
+class SweepResult:
+    """Rows of a finished sweep, in the order of the case list (plain dicts of scalars)."""
+
+    path: str
+    header: list[str]
+    rows: list[dict[str, Any]]
+    computed: list[str] = field(default_factory=list)  # ids computed in this call
+    reused: list[str] = field(default_factory=list)  # ids found on disk (resume)
+    wall_s: float = 0.0
+
+    def column(self, name: str) -> np.ndarray:
+        if name not in self.header:
+            raise ValueError(f"unknown column {name!r}; columns are {self.header}")
+        return np.array([r[name] for r in self.rows])
+
+    def to_pandas(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=self.header)
+
+
+class Progress:
+    """A minimal progress bar on a stream (stderr by default): cases done, elapsed, time left."""
+
+    def __init__(self, total: int, *, enabled: bool = True, stream=None, label: str = "sweep",
+                 done: int = 0):
+        self.total, self.done0, self.done = total, done, done
+        self.enabled = enabled and total > 0
+        self.stream = stream if stream is not None else sys.stderr
+        self.label = label
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        if self.enabled:
+            self._draw(force=True)
+
+    @staticmethod
+    def _hms(s: float) -> str:
+        if not math.isfinite(s):
+            return "--:--"
+        s = int(round(s))
+        h, m = divmod(s, 3600)
+        m, s = divmod(m, 60)
+        return f"{h:d}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
+
+    def _draw(self, force: bool = False) -> None:
+        now = time.perf_counter()
+        if not force and self._tty and now - self._last < 0.1 and self.done < self.total:
+            return
+        if not force and not self._tty and self.done < self.total and now - self._last < 5.0:
+            return
+        self._last = now
+        el = now - self.t0
+        new = self.done - self.done0
+        left = (self.total - self.done) * el / new if new > 0 else float("nan")
+        width = 24
+        fill = int(width * self.done / self.total)
+        bar = "#" * fill + "." * (width - fill)
+        msg = (f"{self.label} [{bar}] {self.done}/{self.total} cases, {self._hms(el)} elapsed, "
+               f"~{self._hms(left)} left")
+        self.stream.write(("\r" + msg) if self._tty else (msg + "\n"))
+        self.stream.flush()
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        if self.enabled:
+            self._draw()
+
+    def close(self) -> None:
+        if self.enabled:
+            self._draw(force=True)
+            if self._tty:
+                self.stream.write("\n")
+                self.stream.flush()
+
+
+class _Writer:
+    """Appends rows to the sweep CSV, one flushed + fsynced write per row."""
+
+    def __init__(self, path: str, header: list[str] | None):
+        self.path = path
+        self.header = header
+        self.fh = open(path, "a", newline="")
+
+    def write(self, row: dict[str, Any]) -> None:
+        if self.header is None:
+            keys = [k for k in row if k != _ID]
+            self.header = [_ID] + keys
+            self._emit(self.header)
+        extra = set(row) - set(self.header)
+        if extra:
+            raise ValueError(f"case {row[_ID]!r} returned columns {sorted(extra)} not in the CSV header "
+                             f"{self.header}; every case must return the same keys")
+        self._emit([_fmt(row.get(h, "")) for h in self.header])
+
+    def _emit(self, rec: list[str]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(rec)
+        self.fh.write(buf.getvalue())
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _call(func: Callable[[dict], Mapping[str, Any]], params: dict) -> dict:
+    out = func(dict(params))
+    if not isinstance(out, Mapping):
+        raise ValueError(f"sweep function must return a dict of scalars, got {type(out).__name__}")
+    return dict(out)
+
+
+def _make_row(cid: str, params: dict, out: dict) -> dict:
+    row = {_ID: cid}
+    for k, v in params.items():
+        if k != _ID:
+            row[k] = _scalar(v, f"parameter {k!r}")
+    for k, v in out.items():
+        if k in row:
+            raise ValueError(f"sweep function output key {k!r} clashes with a parameter name")
+        row[k] = _scalar(v, f"output {k!r}")
+    return row
+
+
+def _get_client(dask):
+    try:
+        from dask.distributed import Client
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "running a sweep on Dask needs the optional extra: pip install \"dask[distributed]\" "
+            "(or pip install 'drillfunnel[dask]')"
+        ) from exc
+    if isinstance(dask, str):
+        if not dask:
+            raise ValueError("dask address must be a non-empty string like 'tcp://host:8786'")
+        return Client(dask), True
+    if not isinstance(dask, Client):
+        raise ValueError(f"dask must be an address string or a dask.distributed.Client, got {type(dask).__name__}")
+    return dask, False
+
+
+def run_sweep(
+    func: Callable[[dict], Mapping[str, Any]],
+    cases: Iterable[Mapping[str, Any]],
+    path: str,
+    *,
+    workers: int | None = None,
+    dask: Any = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    label: str = "sweep",
+) -> SweepResult:
+    """Run ``func`` on every case and write ``path`` (CSV) case by case.
+
+    Parameters
+    ----------
+    func:
+        A picklable (module-level) function ``params -> dict`` of scalar outputs.  All cases must
+        return the same keys.
+    cases:
+        Dicts of scalar parameters (optionally with a ``case_id``).  Ids must be unique.
+    path:
+        The CSV file.  Columns: ``case_id``, the parameters, the outputs.
+    workers:
+        Local process-pool size (default: ``os.cpu_count()``); 1 runs in-process.
+    dask:
+        A scheduler address (``'tcp://host:8786'``) or a ``dask.distributed.Client``; then the
+        cases run on that cluster instead of the local pool.
+    resume:
+        Reuse the rows already in ``path`` and compute only the missing cases.
+    overwrite:
+        Discard an existing ``path``.  Without ``resume`` or ``overwrite`` an existing non-empty
+        file is an error (so that finished work is never silently destroyed).
+    progress:
+        Show a progress bar on stderr.
+
+    Returns a :class:`SweepResult`; raises :class:`SweepError` after all other cases finished if
+    some cases raised (their rows are not written; resume retries them).
+    """
+    t0 = time.perf_counter()
+    cases = [dict(c) for c in cases]
+    ids = [case_id(c) for c in cases]
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        raise ValueError(f"cases must have unique ids; duplicated: {dup[:5]}")
+    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if resume and overwrite:
+        raise ValueError("resume and overwrite are mutually exclusive")
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+
+    header: list[str] | None = None
+    done_rows: dict[str, dict] = {}
+    exists = os.path.exists(path) and os.path.getsize(path) > 0
+    if exists and not (resume or overwrite):
+        raise ValueError(f"{path} exists; pass resume=True (--resume) to continue it or "
+                         "overwrite=True (--overwrite) to start again")
+    if exists and overwrite:
+        os.remove(path)
+    elif exists and resume:
+        header, rows = read_rows(path, repair=True)
+        header = header or None
+        unknown = [r[_ID] for r in rows if r[_ID] not in set(ids)]
+        if unknown:
+            raise ValueError(f"{path} holds case ids {unknown[:5]} that are not cases of this sweep; "
+                             "it belongs to a different sweep (use another --out or overwrite=True)")
+        done_rows = {r[_ID]: r for r in rows}
+    todo = [(cid, c) for cid, c in zip(ids, cases) if cid not in done_rows]
+
+    writer = _Writer(path, header)
+    bar = Progress(len(cases), enabled=progress, label=label, done=len(done_rows))
+    failures: dict[str, str] = {}
+    computed: list[str] = []
+
+    def finish(cid: str, params: dict, out: dict) -> None:
+        row = _make_row(cid, params, out)
+        writer.write(row)
+        done_rows[cid] = row
+        computed.append(cid)
+        bar.update()
+
+    try:
+        if dask is not None:
+            client, own = _get_client(dask)
+            try:
+                from dask.distributed import as_completed
+
+                futs = {client.submit(_call, func, c, pure=False, key=f"{label}-{cid}"): (cid, c)
+                        for cid, c in todo}
+                try:
+                    for fut in as_completed(list(futs)):
+                        cid, c = futs[fut]
+                        try:
+                            out = fut.result()
+                        except Exception as exc:  # noqa: BLE001 - reported in SweepError
+                            failures[cid] = f"{type(exc).__name__}: {exc}"
+                            bar.update()
+                            continue
+                        finish(cid, c, out)
+                except BaseException:
+                    client.cancel(list(futs))
+                    raise
+            finally:
+                if own:
+                    client.close()
+        elif (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
+            for cid, c in todo:
+                try:
+                    out = _call(func, c)
+                except Exception as exc:  # noqa: BLE001
+                    failures[cid] = f"{type(exc).__name__}: {exc}"
+                    bar.update()
+                    continue
+                finish(cid, c, out)
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+
+            ex = ProcessPoolExecutor(max_workers=min(workers or os.cpu_count() or 1, len(todo)))
+            try:
+                futs = {ex.submit(_call, func, c): (cid, c) for cid, c in todo}
+                for fut in cf_completed(futs):
+                    cid, c = futs[fut]
+                    try:
+                        out = fut.result()
+                    except Exception as exc:  # noqa: BLE001
+                        failures[cid] = f"{type(exc).__name__}: {exc}"
+                        bar.update()
+                        continue
+                    finish(cid, c, out)
+            except BaseException:
+                # Ctrl-C or an error while writing: stop the pool's own worker processes now;
+                # unfinished cases have no row and are recomputed on resume.
+                procs = list(getattr(ex, "_processes", {}).values())
+                ex.shutdown(wait=False, cancel_futures=True)
+                for p in procs:
+                    if p.is_alive():
+                        p.terminate()
+                raise
+            else:
+                ex.shutdown(wait=True)
+    finally:
+        writer.close()
+        bar.close()
+
+    if failures:
+        raise SweepError(failures, path)
+    rows = [done_rows[cid] for cid in ids]
+    return SweepResult(path=path, header=list(writer.header or [_ID]), rows=rows, computed=computed,
+                       reused=[cid for cid in ids if cid not in set(computed)],
+                       wall_s=time.perf_counter() - t0)
+
+
+@dataclass
+class Sweep:
+    """A named sweep: a function and its cases; ``run(path, ...)`` is :func:`run_sweep`."""
+
+    func: Callable[[dict], Mapping[str, Any]]
+    cases: list[dict]
+    label: str = "sweep"
+
+    def run(self, path: str, **kw) -> SweepResult:
+        kw.setdefault("label", self.label)
+        return run_sweep(self.func, self.cases, path, **kw)
