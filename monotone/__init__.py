@@ -7,3 +7,4 @@ Helpers add their public names below, one import line per module (never rewrite 
 from .spaces import Space, ProductSpace, as_space
 from .sets import ConvexSet, Point, Interval, Box, ProductSet, EmptySet
 from .operators import ResolventResult, MaximalMonotone, ScalarLaw, Coulomb, check_lambda
+from .evolution import Partition, Trajectory, implicit_euler, ConvergenceStudy, convergence_study
