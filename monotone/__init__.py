@@ -8,3 +8,5 @@ from .spaces import Space, ProductSpace, as_space
 from .sets import ConvexSet, Point, Interval, Box, ProductSet, EmptySet
 from .operators import ResolventResult, MaximalMonotone, ScalarLaw, Coulomb, check_lambda
 from .evolution import Partition, Trajectory, implicit_euler, ConvergenceStudy, convergence_study
+from .operators import (Saturation, DeadZone, NormalCone, Relay, MonotoneFunction, FunnelBarrier, Zero, Linear, Nemytskii, Product, Translate, Scaled, Inverse, Sum, ConvergenceError)
+from .relation import Relation, Function, GraphRelation, FiniteSet, cartesian, set_sum, set_scale, set_translate
