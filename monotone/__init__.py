@@ -10,3 +10,4 @@ from .operators import ResolventResult, MaximalMonotone, ScalarLaw, Coulomb, che
 from .evolution import Partition, Trajectory, implicit_euler, ConvergenceStudy, convergence_study
 from .operators import (Saturation, DeadZone, NormalCone, Relay, MonotoneFunction, FunnelBarrier, Zero, Linear, Nemytskii, Product, Translate, Scaled, Inverse, Sum, ConvergenceError)
 from .relation import Relation, Function, GraphRelation, FiniteSet, cartesian, set_sum, set_scale, set_translate
+from .resolvent import ConicResolvent, prox_clarabel, TwoBlockStructure, two_block_structure, SplittingResolvent, resolve_sum

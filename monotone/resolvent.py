@@ -1,0 +1,989 @@
+r"""Resolvents that need a solver (Minty, Thm 2.2: (I + lam A)^{-1} is defined on all of X).
+
+Closed forms live with the operators (``monotone/operators.py``).  This module provides the
+solver-based paths for the resolvent J_lam x = (I + lam A)^{-1} x, each returning a
+:class:`~monotone.operators.ResolventResult` that says whether the value is exact (to rounding)
+or solver-accurate, and to what tolerance.
+
+Which path each operator takes
+------------------------------
+========================================  ====================================================
+operator                                   path
+========================================  ====================================================
+``ScalarLaw`` / ``Nemytskii`` / ``Product``  closed form via ``op.resolve`` (exact);
+of laws with a convex potential phi         :func:`prox_clarabel` solves the proximal problem
+(Coulomb, NormalCone, DeadZone,             with clarabel instead (QP / SOCP / exp-cone,
+Saturation, FunnelBarrier, Zero)            solver-accurate).
+``MonotoneFunction``                        no conic form: :func:`prox_clarabel` raises
+                                            ``ValueError``; use its closed-form root.
+``Sum`` D + B, D ``Linear``, B Zero on a    ``method="clarabel"``: eliminate the Zero blocks
+block set I1 with M[I1, I1] = 0 (two-block  (two-block form, the drill string), an SPD conic
+form of first-order wave systems) or D      program in the rest, built once per (D, B, lam),
+symmetric monotone (I1 = {})                re-solved with only q updated.
+``Sum`` D + B, any monotone ``Linear`` D,   ``method="splitting"``: Douglas--Rachford on
+B with a closed-form resolvent              F(y) = (I + lam D)y - x and lam B; one sparse LU.
+polyhedral B (Coulomb, NormalCone,          after either path: active-set polish (a linear
+DeadZone, Saturation, Zero)                 solve on the identified pieces of the graphs);
+                                            exact to rounding once verified.
+``method=None``                             clarabel (two-block) when the structure and a
+                                            conic form exist, else splitting; polished when B
+                                            is polyhedral.
+========================================  ====================================================
+
+Derivation of the proximal problem (weighted spaces, scaled Nemytskii)
+----------------------------------------------------------------------
+On X = (R^n, <x, y> = x^T W y) an operator B is the subdifferential of a convex Phi *in the
+inner product of X* when W B = \partial_E Phi_E (Euclidean subdifferential of Phi_E).  For a
+Nemytskii relation (B y)_i = F_i(s_i y_i) (eq. (3.1)) with F_i = \partial phi_i, s_i > 0 and
+diagonal W, Phi_E(y) = sum_i w_i phi_i(s_i y_i) / s_i, because
+\partial/\partial y_i [w_i phi_i(s_i y_i)/s_i] = w_i F_i(s_i y_i).  The resolvent inclusion
+y + lam B(y) ∋ x, multiplied by W, is the optimality condition of
+
+    min_y  1/2 y^T W y - (W x)^T y + lam Phi_E(y).                                    (P)
+
+For the drill string (L block: w_j = Delta_j / rho_j, s_j = 1/rho_j) this is
+lam sum_j Delta_j phi_d(v_j), the discrete dissipation potential.
+
+Two-block elimination (D + B)
+-----------------------------
+With index sets I1 (B = 0 there, M11 = 0) and I2 (the rest),
+y1 = x1 - lam M12 y2 and (I + lam M22 - lam^2 M21 M12) y2 + lam B2(y2) ∋ x2 - lam M21 x1.
+Multiplying by W2 gives H y2 + lam W2 B2(y2) ∋ W2 (x2 - lam M21 x1) with
+H = W2 (I + lam M22 - lam^2 M21 M12).  When D is skew in X, W2 M21 = -(W1 M12)^T, so
+H = W2 + lam W2 M22 + lam^2 M12^T W1 M12, symmetric positive definite (M22 = 0 or W2 M22
+symmetric PSD), and (P) with W replaced by H is the conic program solved.  The structure is
+detected from the matrix: H must be symmetric to rounding.
+
+Error bounds reported
+---------------------
+(P) is strongly convex with modulus 1 in the norm of X (in the reduced problem
+y^T H y >= ||y||_X^2 with equality for skew D), so the clarabel duality gap g bounds the error:
+||y - J_lam x||_X <= sqrt(2 g).  That is the ``tol`` of a clarabel result.  For the splitting,
+the iterate w and the element b = (v - w)/(gamma lam) ∈ B(w) produced by the resolvent of B
+give the inclusion residual r = x - w - lam D w - lam b, and w = J_lam(x - r) exactly, so
+||w - J_lam x||_X <= ||r||_X (nonexpansiveness): that is the ``tol`` of a splitting result.
+A polished result carries the measured residual ||r||_X (rounding level) and ``exact=True``.
+"""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from . import operators as _ops
+from .operators import ConvergenceError, MaximalMonotone, ResolventResult, ScalarLaw, check_lambda
+from .spaces import Space
+
+__all__ = [
+    "ConicResolvent",
+    "prox_clarabel",
+    "TwoBlockStructure",
+    "two_block_structure",
+    "SplittingResolvent",
+    "resolve_sum",
+]
+
+DEFAULT_TOL = 1e-12
+"""clarabel stopping tolerances (tol_gap_abs, tol_gap_rel, tol_feas) used by default."""
+
+
+# ------------------------------------------------------------------------------------------------
+# helpers: classes of the core (looked up lazily: engineer "core" adds them concurrently)
+# ------------------------------------------------------------------------------------------------
+def _cls(name: str):
+    return getattr(_ops, name, None)
+
+
+def _isinst(obj, name: str) -> bool:
+    c = _cls(name)
+    return c is not None and isinstance(obj, c)
+
+
+def _weights_of(space: Space):
+    """1-D diagonal weights, or the dense Gram matrix."""
+    return space.weights if space.is_diagonal else np.asarray(space.gram_matrix(), float)
+
+
+def _sub_gram(w, idx: np.ndarray):
+    if np.ndim(w) == 1:
+        return sp.diags(w[idx]).tocsr()
+    return sp.csr_matrix(w[np.ix_(idx, idx)])
+
+
+def _as_sparse(M) -> sp.csr_matrix:
+    return M.tocsr().astype(float) if sp.issparse(M) else sp.csr_matrix(np.asarray(M, float))
+
+
+# ------------------------------------------------------------------------------------------------
+# conic model builder
+# ------------------------------------------------------------------------------------------------
+class _ConicBuilder:
+    """Accumulates min 1/2 z^T P z + q^T z  s.t.  A z + s = b, s in K  (clarabel's standard form).
+
+    Variables 0..nvar0-1 are the unknowns y; epigraph/auxiliary variables are appended.
+    """
+
+    def __init__(self, nvar0: int):
+        self.nvar = nvar0
+        self.P: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.q: list[tuple[np.ndarray, np.ndarray]] = []
+        self.rows: dict[str, list] = {"zero": [], "nonneg": [], "exp": []}
+        self.nrows = {"zero": 0, "nonneg": 0, "exp": 0}
+
+    def new_vars(self, k: int) -> np.ndarray:
+        idx = np.arange(self.nvar, self.nvar + k)
+        self.nvar += k
+        return idx
+
+    def quad(self, idx, vals):
+        """Add 1/2 sum vals_i z_idx_i^2 (diagonal P entries)."""
+        idx = np.asarray(idx, int)
+        self.P.append((idx, idx, np.broadcast_to(np.asarray(vals, float), idx.shape).copy()))
+
+    def lin(self, idx, vals):
+        idx = np.asarray(idx, int)
+        self.q.append((idx, np.broadcast_to(np.asarray(vals, float), idx.shape).copy()))
+
+    def rows_(self, cone: str, nrows: int, r, c, v, b):
+        """Add ``nrows`` rows of cone type ``cone``: entries (r, c, v) with local row index r."""
+        base = self.nrows[cone]
+        self.rows[cone].append((np.asarray(r, int) + base, np.asarray(c, int), np.asarray(v, float),
+                                np.asarray(b, float)))
+        self.nrows[cone] += nrows
+
+    def leq(self, terms: list[tuple[np.ndarray, np.ndarray]], rhs):
+        """Rows sum_k coef_k * z_{col_k} <= rhs (elementwise over m rows): nonnegative cone."""
+        m = np.size(rhs)
+        r = np.concatenate([np.arange(m)] * len(terms))
+        c = np.concatenate([np.asarray(col, int) for col, _ in terms])
+        v = np.concatenate([np.broadcast_to(np.asarray(co, float), (m,)) for _, co in terms])
+        self.rows_("nonneg", m, r, c, v, np.broadcast_to(np.asarray(rhs, float), (m,)))
+
+    def eq(self, terms, rhs):
+        m = np.size(rhs)
+        r = np.concatenate([np.arange(m)] * len(terms))
+        c = np.concatenate([np.asarray(col, int) for col, _ in terms])
+        v = np.concatenate([np.broadcast_to(np.asarray(co, float), (m,)) for _, co in terms])
+        self.rows_("zero", m, r, c, v, np.broadcast_to(np.asarray(rhs, float), (m,)))
+
+    def assemble(self, P0: sp.spmatrix):
+        import clarabel
+
+        n = self.nvar
+        n0 = P0.shape[0]
+        P0 = sp.triu(P0).tocoo()
+        rows = [P0.row] + [a for a, _, _ in self.P]
+        cols = [P0.col] + [b for _, b, _ in self.P]
+        vals = [P0.data] + [c for _, _, c in self.P]
+        P = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        P.sum_duplicates()
+        q = np.zeros(n)
+        for idx, v in self.q:
+            np.add.at(q, idx, v)
+        blocks, bs, cones, off = [], [], [], 0
+        for cone in ("zero", "nonneg", "exp"):
+            m = self.nrows[cone]
+            if m == 0:
+                continue
+            rr = np.concatenate([a for a, _, _, _ in self.rows[cone]]) + off
+            cc = np.concatenate([b for _, b, _, _ in self.rows[cone]])
+            vv = np.concatenate([c for _, _, c, _ in self.rows[cone]])
+            blocks.append((rr, cc, vv))
+            bs.append(np.concatenate([d for _, _, _, d in self.rows[cone]]))
+            if cone == "zero":
+                cones.append(clarabel.ZeroConeT(m))
+            elif cone == "nonneg":
+                cones.append(clarabel.NonnegativeConeT(m))
+            else:
+                cones.extend(clarabel.ExponentialConeT() for _ in range(m // 3))
+            off += m
+        if blocks:
+            A = sp.csc_matrix((np.concatenate([v for _, _, v in blocks]),
+                               (np.concatenate([r for r, _, _ in blocks]), np.concatenate([c for _, c, _ in blocks]))),
+                              shape=(off, n))
+            A.sum_duplicates()
+            b = np.concatenate(bs)
+        else:  # clarabel needs at least the shapes; an empty zero cone is accepted
+            A = sp.csc_matrix((0, n))
+            b = np.zeros(0)
+        del n0
+        return P, q, A, b, cones
+
+
+# -- potentials of scalar laws ------------------------------------------------------------------
+def _law_group_terms(B: _ConicBuilder, laws: list, cols: np.ndarray, s: np.ndarray, c: np.ndarray):
+    """Add c_i * phi_i(s_i y_{cols_i}) for laws of one class (c_i = lam w_i / s_i)."""
+    law0 = laws[0]
+    name = type(law0).__name__
+    m = cols.size
+    if name == "Zero":
+        return
+    if name == "Coulomb":
+        a = np.array([l.level for l in laws], float)
+        b = np.array([l.viscous for l in laws], float)
+        if np.any(b > 0):  # (b/2) u^2 with u = s y
+            B.quad(cols, c * b * s * s)
+        k = a > 0
+        if np.any(k):  # a |u| = a s |y| <= a s t, t >= |y|  (s > 0)
+            t = B.new_vars(int(k.sum()))
+            B.lin(t, c[k] * a[k] * s[k])
+            B.leq([(cols[k], 1.0), (t, -1.0)], np.zeros(t.size))
+            B.leq([(cols[k], -1.0), (t, -1.0)], np.zeros(t.size))
+        return
+    if name == "NormalCone":  # indicator of [lo, hi] + (viscous/2) u^2
+        lo = np.array([l.lo for l in laws], float)
+        hi = np.array([l.hi for l in laws], float)
+        b = np.array([getattr(l, "viscous", 0.0) for l in laws], float)
+        if np.any(b > 0):
+            B.quad(cols, c * b * s * s)
+        pt = lo == hi
+        if np.any(pt):
+            B.eq([(cols[pt], s[pt])], lo[pt])
+        k = np.isfinite(hi) & ~pt
+        if np.any(k):
+            B.leq([(cols[k], s[k])], hi[k])
+        k = np.isfinite(lo) & ~pt
+        if np.any(k):
+            B.leq([(cols[k], -s[k])], -lo[k])
+        return
+    if name == "Relay":  # support function hi max(u, 0) + lo min(u, 0) of [lo, hi]
+        lo = np.array([l.lo for l in laws], float)
+        hi = np.array([l.hi for l in laws], float)
+        fl, fh = np.isfinite(lo), np.isfinite(hi)
+        k = fl & fh  # u = p - m, p, m >= 0, cost hi p - lo m
+        if np.any(k):
+            p = B.new_vars(int(k.sum()))
+            mm = B.new_vars(int(k.sum()))
+            B.lin(p, c[k] * hi[k])
+            B.lin(mm, -c[k] * lo[k])
+            B.eq([(cols[k], s[k]), (p, -1.0), (mm, 1.0)], np.zeros(p.size))
+            B.leq([(p, -1.0)], np.zeros(p.size))
+            B.leq([(mm, -1.0)], np.zeros(p.size))
+        k = fl & ~fh  # hi = inf: u <= 0, cost lo u
+        if np.any(k):
+            B.lin(cols[k], c[k] * lo[k] * s[k])
+            B.leq([(cols[k], s[k])], np.zeros(int(k.sum())))
+        k = ~fl & fh  # lo = -inf: u >= 0, cost hi u
+        if np.any(k):
+            B.lin(cols[k], c[k] * hi[k] * s[k])
+            B.leq([(cols[k], -s[k])], np.zeros(int(k.sum())))
+        k = ~fl & ~fh  # u = 0
+        if np.any(k):
+            B.eq([(cols[k], s[k])], np.zeros(int(k.sum())))
+        return
+    if name == "DeadZone":  # phi(u) = (k/2) max(|u| - w, 0)^2 = min (k/2) r^2, r >= |u| - w, r >= 0
+        w = np.array([l.width for l in laws], float)
+        kk = np.array([getattr(l, "slope", 1.0) for l in laws], float)
+        r = B.new_vars(m)
+        B.quad(r, c * kk)
+        B.leq([(cols, s), (r, -1.0)], w)
+        B.leq([(cols, -s), (r, -1.0)], w)
+        B.leq([(r, -1.0)], np.zeros(m))
+        return
+    if name == "Saturation":  # F = clip(k u, -M, M): Huber phi(u) = min_a (k/2) a^2 + M |u - a|
+        M = np.array([l.level for l in laws], float)
+        kk = np.array([getattr(l, "slope", 1.0) for l in laws], float)
+        a = B.new_vars(m)
+        t = B.new_vars(m)
+        B.quad(a, c * kk)
+        B.lin(t, c * M)
+        B.leq([(cols, s), (a, -1.0), (t, -1.0)], np.zeros(m))
+        B.leq([(cols, -s), (a, 1.0), (t, -1.0)], np.zeros(m))
+        return
+    if name == "FunnelBarrier":  # phi(e) = -(k/2) [log(1 - e) + log(1 + e)]; (r, 1, 1 -+ e) in K_exp
+        kk = np.array([l.k for l in laws], float)
+        r1 = B.new_vars(m)
+        r2 = B.new_vars(m)
+        B.lin(r1, -0.5 * c * kk)
+        B.lin(r2, -0.5 * c * kk)
+        rows, cols_, vals, rhs = [], [], [], []
+        for j, (rr, sign) in enumerate(((r1, 1.0), (r2, -1.0))):
+            base = 3 * np.arange(m) + 3 * m * j
+            # cone vector (x, y, z) = b - A z:  x = r, y = 1, z = 1 - sign * s * e
+            rows += [base, base + 2]
+            cols_ += [rr, cols]
+            vals += [-np.ones(m), sign * s]
+        b = np.tile([0.0, 1.0, 1.0], 2 * m)
+        B.rows_("exp", 6 * m, np.concatenate(rows), np.concatenate(cols_), np.concatenate(vals), b)
+        return
+    if name == "MonotoneFunction":
+        raise ValueError("prox_clarabel: MonotoneFunction has no conic (QP/SOCP/exp-cone) form of its "
+                         "potential; use its closed-form resolvent (op.resolve) or method='splitting'")
+    raise ValueError(f"prox_clarabel: no conic form is known for the scalar law {name}; "
+                     "supported: Coulomb, NormalCone, DeadZone, Saturation, FunnelBarrier, Zero")
+
+
+def _scalar_terms(B: _ConicBuilder, laws: list, cols: np.ndarray, scale: np.ndarray, w: np.ndarray, lam: float):
+    """Nemytskii potential lam * sum_i w_i phi_i(s_i y_i) / s_i on variables ``cols``."""
+    if np.any(cols < 0):
+        raise ValueError("prox_clarabel: a nonzero law acts on an eliminated (Zero) block")
+    groups: dict[type, list[int]] = {}
+    for i, law in enumerate(laws):
+        groups.setdefault(type(law), []).append(i)
+    for _, idx in groups.items():
+        idx = np.asarray(idx, int)
+        s = scale[idx]
+        _law_group_terms(B, [laws[i] for i in idx], cols[idx], s, lam * w[idx] / s)
+
+
+def _potential_terms(B: _ConicBuilder, op, cols: np.ndarray, w, lam: float):
+    """Add lam * Phi_E(y) (Euclidean potential with W op = d Phi_E) of ``op`` on ``cols``."""
+    if _isinst(op, "Zero"):
+        return
+    if _isinst(op, "Product"):
+        for i, f in enumerate(op.factors):
+            sl = op.space.block(i)
+            wi = w[sl] if np.ndim(w) == 1 else w[sl, sl]
+            _potential_terms(B, f, cols[sl], wi, lam)
+        return
+    if _isinst(op, "Translate"):
+        A, f = _translate_parts(op)
+        if np.any(cols < 0):
+            raise ValueError("prox_clarabel: a Translate acts on an eliminated (Zero) block")
+        Wf = w * f if np.ndim(w) == 1 else w @ f
+        B.lin(cols, lam * Wf)
+        _potential_terms(B, A, cols, w, lam)
+        return
+    if _isinst(op, "Scaled"):  # c A = d(c Phi)
+        _potential_terms(B, op.operator, cols, w, lam * float(op.c))
+        return
+    if _isinst(op, "Sum") and op.linear_part() is None:  # several potentials: Phi_1 + Phi_2 + ...
+        for t in op.terms:
+            _potential_terms(B, t, cols, w, lam)
+        if op.shift is not None:
+            Wf = w * op.shift if np.ndim(w) == 1 else w @ op.shift
+            if np.any(cols < 0):
+                raise ValueError("prox_clarabel: a shift acts on an eliminated (Zero) block")
+            B.lin(cols, lam * Wf)
+        return
+    if _isinst(op, "Nemytskii"):
+        if np.ndim(w) != 1:
+            raise ValueError("prox_clarabel: a Nemytskii relation needs a diagonally weighted space")
+        scale = np.ones(len(op.laws)) if op.scale is None else np.asarray(op.scale, float)
+        _scalar_terms(B, list(op.laws), cols, scale, w, lam)
+        return
+    if isinstance(op, ScalarLaw):
+        if np.ndim(w) != 1:
+            raise ValueError("prox_clarabel: a scalar law needs a diagonally weighted space")
+        _scalar_terms(B, [op] * cols.size, cols, np.ones(cols.size), w, lam)
+        return
+    if _isinst(op, "Linear"):
+        Wm = np.diag(w) if np.ndim(w) == 1 else w
+        S = _as_sparse(sp.csr_matrix(Wm) @ _as_sparse(op.matrix))
+        if abs(S - S.T).max() > 1e-12 * max(abs(S).max(), 1e-300):
+            raise ValueError("prox_clarabel: a Linear part of B must be symmetric in the inner product "
+                             "of X (W M symmetric) to be a potential; put skew parts in D")
+        if np.any(cols < 0):
+            raise ValueError("prox_clarabel: a Linear part of B acts on an eliminated block")
+        S = S.tocoo()
+        B.P.append((cols[S.row], cols[S.col], lam * S.data))  # triu is taken in assemble
+        return
+    raise ValueError(f"prox_clarabel: {type(op).__name__} has no known conic (QP/SOCP/exp-cone) form; "
+                     "supported: Zero, scalar laws with a convex potential, Nemytskii, Product, Translate, "
+                     "symmetric monotone Linear")
+
+
+def _translate_parts(op):
+    A = getattr(op, "operator", None)
+    if A is None:
+        A = getattr(op, "A", None)
+    f = getattr(op, "shift", None)
+    if f is None:
+        f = getattr(op, "f", None)
+    if A is None or f is None:
+        raise ValueError("Translate: cannot read its operator and shift")
+    return A, np.asarray(f, float)
+
+
+# ------------------------------------------------------------------------------------------------
+# structure of D + B
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class TwoBlockStructure:
+    """Index sets and blocks of D = [[0, M12], [M21, M22]] w.r.t. (I1 | I2), B = 0 on I1.
+
+    ``I1`` may be empty (D symmetric monotone: no elimination).  ``H_of(lam)`` is the SPD matrix
+    W2 (I + lam M22 - lam^2 M21 M12) of the reduced problem.
+    """
+
+    I1: np.ndarray
+    I2: np.ndarray
+    M12: sp.csr_matrix
+    M21: sp.csr_matrix
+    M22: sp.csr_matrix
+    W2: sp.csr_matrix
+
+    def H_of(self, lam: float) -> sp.csr_matrix:
+        n2 = self.I2.size
+        inner = sp.identity(n2, format="csr") + lam * self.M22
+        if self.I1.size:
+            inner = inner - lam * lam * (self.M21 @ self.M12)
+        return (self.W2 @ inner).tocsr()
+
+
+def _zero_indices(op, offset: int = 0) -> list[np.ndarray]:
+    """Coordinates on which ``op`` is the Zero operator (whole Zero factors of Products)."""
+    if _isinst(op, "Zero"):
+        return [np.arange(offset, offset + op.space.dim)]
+    if _isinst(op, "Product"):
+        out = []
+        for i, f in enumerate(op.factors):
+            out += _zero_indices(f, offset + op.space.block(i).start)
+        return out
+    return []
+
+
+def two_block_structure(D, B, lam: float | None = None) -> TwoBlockStructure:
+    """Detect the two-block form of ``D + B`` (D a ``Linear``) or raise ``ValueError`` with the reason.
+
+    I1 = the coordinates of the Zero factors of B; requires D[I1, I1] = 0, the Gram matrix
+    block diagonal w.r.t. (I1, I2), and H = W2 (I + lam M22 - lam^2 M21 M12) symmetric
+    (true for skew D with M22 = 0); ``lam`` defaults to 1 for the symmetry test.
+    """
+    X = D.space
+    n = X.dim
+    M = _as_sparse(D.matrix)
+    if M.shape != (n, n):
+        raise ValueError(f"D.matrix must have shape ({n}, {n}), got {M.shape}")
+    if B.space.dim != n:
+        raise ValueError(f"D and B must act on the same space: dims {n} and {B.space.dim}")
+    z = _zero_indices(B)
+    I1 = np.unique(np.concatenate(z)) if z else np.zeros(0, int)
+    mask = np.ones(n, bool)
+    mask[I1] = False
+    I2 = np.nonzero(mask)[0]
+    W = _weights_of(X)
+    if I1.size:
+        if M[I1][:, I1].count_nonzero():
+            raise ValueError("two-block form needs D[I1, I1] = 0 on the Zero block of B")
+        if np.ndim(W) == 2 and np.abs(W[np.ix_(I1, I2)]).max() > 0:
+            raise ValueError("two-block form needs a Gram matrix block diagonal w.r.t. the Zero block")
+    st = TwoBlockStructure(I1, I2, M[I1][:, I2].tocsr(), M[I2][:, I1].tocsr(), M[I2][:, I2].tocsr(),
+                           _sub_gram(W, I2))
+    H = st.H_of(1.0 if lam is None else float(lam))
+    asym = abs(H - H.T).max() if H.nnz else 0.0
+    if asym > 1e-10 * max(abs(H).max(), 1e-300):
+        what = ("D is not skew in X on the coupling, or D[I2, I2] is not symmetric in X"
+                if I1.size else "B has no Zero block to eliminate and D is not symmetric in X")
+        raise ValueError(f"no two-block form: the reduced matrix is not symmetric ({what}); "
+                         "use method='splitting'")
+    return st
+
+
+# ------------------------------------------------------------------------------------------------
+# clarabel resolvent (built once, re-solved)
+# ------------------------------------------------------------------------------------------------
+class ConicResolvent:
+    r"""(I + lam (D + B))^{-1} as a clarabel conic program built once and re-solved (Thm 2.2).
+
+    ``D`` is ``None`` (proximal problem (P) of B, B = \partial Phi in X) or a ``Linear`` with the
+    two-block structure of :func:`two_block_structure`.  ``B`` must have a conic potential.
+    Only the linear objective q depends on x, so each :meth:`solve` updates q and re-solves.
+
+    Parameters
+    ----------
+    B, lam, D:
+        the operator, resolvent parameter lam > 0, optional linear part.
+    tol:
+        clarabel tol_gap_abs = tol_gap_rel = tol_feas.
+    max_iter:
+        clarabel iteration cap; a non-``Solved`` status raises ``RuntimeError``.
+    """
+
+    def __init__(self, B: MaximalMonotone, lam: float, D=None, *, tol: float = DEFAULT_TOL,
+                 max_iter: int = 200, n: int | None = None):
+        import clarabel
+
+        self.lam = lam = check_lambda(lam)
+        if not (np.isfinite(tol) and tol > 0):
+            raise ValueError(f"tol must be > 0, got {tol}")
+        if int(max_iter) < 1:
+            raise ValueError(f"max_iter must be >= 1, got {max_iter}")
+        self.B, self.D = B, D
+        self._shift = None
+        core = B
+        if _isinst(B, "Translate"):  # J_{A+f}(x) = J_A(x - lam f) handled by a shift of x
+            core, f = _translate_parts(B)
+            self._shift = lam * f
+        if isinstance(core, ScalarLaw) and core.space.dim == 1:  # elementwise on R^n with Euclidean weights
+            self.space = Space(int(n) if n is not None else 1, name="R^n")
+            w = self.space.weights
+        else:
+            self.space = core.space
+            w = _weights_of(self.space)
+        nn = self.space.dim
+        if D is None:
+            I2 = np.arange(nn)
+            P0 = _sub_gram(w, I2)
+            self._Q = P0.tocsr()          # q = q_const - Q x
+            self._I1 = np.zeros(0, int)
+            self.structure = None
+            self.method = "clarabel prox"
+        else:
+            if D.space.dim != nn:
+                raise ValueError(f"D and B must act on the same space: dims {D.space.dim} and {nn}")
+            st = two_block_structure(D, core, lam)
+            self.structure = st
+            I2, self._I1 = st.I2, st.I1
+            P0 = st.H_of(lam)
+            P0 = 0.5 * (P0 + P0.T)
+            # q = -W2 (x2 - lam M21 x1) = -Q x with Q = W2 [ -lam M21 | I ] in (I1 | I2) columns
+            Q = sp.lil_matrix((I2.size, nn))
+            Qc = sp.hstack([-lam * (st.W2 @ st.M21), st.W2]).tocsr()
+            perm = np.concatenate([st.I1, st.I2])
+            Q = sp.csr_matrix((Qc.data, perm[Qc.indices], Qc.indptr), shape=(I2.size, nn))
+            self._Q = Q
+            self._M12 = st.M12
+            self.method = "clarabel two-block" if st.I1.size else "clarabel symmetric"
+        self._I2 = I2
+        cols = -np.ones(nn, int)
+        cols[I2] = np.arange(I2.size)
+        builder = _ConicBuilder(I2.size)
+        _potential_terms(builder, core, cols, w, lam)
+        P, q, A, b, cones = builder.assemble(sp.csr_matrix(P0))
+        self._q_const = q
+        self.n_variables, self.n_constraints = P.shape[0], A.shape[0]
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False
+        settings.input_sparse_dropzeros = False
+        settings.chordal_decomposition_enable = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = float(tol)
+        settings.max_iter = int(max_iter)
+        self.tol = float(tol)
+        self._solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
+        if not self._solver.is_data_update_allowed():
+            raise RuntimeError("clarabel does not allow data updates with these settings")
+        self._fresh = True
+
+    def solve(self, x) -> ResolventResult:
+        """J_lam x (solver-accurate; ``tol`` = sqrt(2 * duality gap) bounds the error in X)."""
+        import clarabel
+
+        scalar_in = np.ndim(x) == 0
+        xa = np.atleast_1d(np.asarray(x, float)).ravel()
+        x = self.space.check_vector(xa, "x")
+        if self._shift is not None:
+            x = x - self._shift
+        q = self._q_const.copy()
+        q[: self._I2.size] -= self._Q @ x
+        self._solver.update(q=q)
+        sol = self._solver.solve()
+        if sol.status != clarabel.SolverStatus.Solved:
+            raise ConvergenceError(f"clarabel did not solve the resolvent problem ({self.method}, lam={self.lam}): "
+                               f"status {sol.status} after {sol.iterations} iterations "
+                               f"(primal residual {sol.r_prim:.3g}, dual residual {sol.r_dual:.3g})")
+        z = np.asarray(sol.x)
+        y = np.empty(self.space.dim)
+        y2 = z[: self._I2.size]
+        y[self._I2] = y2
+        if self._I1.size:
+            y[self._I1] = x[self._I1] - self.lam * (self._M12 @ y2)
+        gap = abs(sol.obj_val - sol.obj_val_dual)
+        value = float(y[0]) if scalar_in else y
+        return ResolventResult(value, exact=False, tol=float(np.sqrt(2.0 * gap)), method=self.method,
+                               iterations=int(sol.iterations),
+                               info={"status": str(sol.status), "duality_gap": gap, "solve_time": sol.solve_time,
+                                     "r_prim": sol.r_prim, "r_dual": sol.r_dual, "clarabel_tol": self.tol})
+
+
+# cache: B -> {(id(D), lam, n, tol, max_iter): (weakref(D) or None, ConicResolvent)}
+_CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
+_CACHE_PER_OP = 16
+
+
+def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
+    key = (id(D) if D is not None else None, float(lam), n, float(tol), int(max_iter))
+    try:
+        d = _CACHE.setdefault(B, {})
+    except TypeError:  # unhashable / not weak-referenceable: no caching
+        return ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n)
+    hit = d.get(key)
+    if hit is not None:
+        ref, solver = hit
+        if (ref is None and D is None) or (ref is not None and ref() is D):
+            return solver
+    solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n)
+    if len(d) >= _CACHE_PER_OP:
+        d.pop(next(iter(d)))
+    d[key] = (weakref.ref(D) if D is not None else None, solver)
+    return solver
+
+
+def prox_clarabel(op: MaximalMonotone, x, lam, *, tol: float = DEFAULT_TOL, max_iter: int = 200) -> ResolventResult:
+    r"""Resolvent (I + lam B)^{-1} x = prox of lam Phi in X, B = \partial Phi, via clarabel.
+
+    Solves (P) (module docstring) as a sparse QP / SOCP / exponential-cone program.  The solver
+    is built once per (op, lam, tol, max_iter) and cached; later calls only update q.  A
+    ``ScalarLaw`` acts elementwise on an array ``x`` (Euclidean weights).  ``MonotoneFunction``
+    and other laws without a conic potential raise ``ValueError``; a solve that clarabel does not
+    finish as ``Solved`` raises ``RuntimeError`` with its status.
+    """
+    lam = check_lambda(lam)
+    n = np.size(x) if (isinstance(op, ScalarLaw) and op.space.dim == 1) else None
+    return _cached(op, lam, None, tol, max_iter, n).solve(x)
+
+
+# ------------------------------------------------------------------------------------------------
+# splitting (Douglas--Rachford) and the active-set polish
+# ------------------------------------------------------------------------------------------------
+def _flat_laws(op, n: int):
+    """Per coordinate (law, scale) lists of a polyhedral Product/Nemytskii/Zero, or None."""
+    laws: list = [None] * n
+    scale = np.ones(n)
+
+    def walk(o, off):
+        if _isinst(o, "Zero"):
+            return True  # laws stay None = zero law
+        if _isinst(o, "Product"):
+            return all(walk(f, off + o.space.block(i).start) for i, f in enumerate(o.factors))
+        if _isinst(o, "Nemytskii"):
+            k = len(o.laws)
+            laws[off:off + k] = list(o.laws)
+            if o.scale is not None:
+                scale[off:off + k] = np.asarray(o.scale, float)
+            return True
+        if isinstance(o, ScalarLaw) and o.space.dim == 1:
+            laws[off] = o
+            return True
+        return False
+
+    if not walk(op, 0):
+        return None
+    return laws, scale
+
+
+# a piece of a polyhedral graph in the (u, f) plane:
+#   kind 0: f = p + q u for u in [lo, hi];   kind 1: u = p, f in [lo, hi]
+def _law_pieces(law) -> list[tuple[int, float, float, float, float]] | None:
+    inf = np.inf
+    if law is None or type(law).__name__ == "Zero":
+        return [(0, 0.0, 0.0, -inf, inf)]
+    name = type(law).__name__
+    if name == "Coulomb":
+        a, b = law.level, law.viscous
+        if a == 0:
+            return [(0, 0.0, b, -inf, inf)]
+        return [(1, 0.0, 0.0, -a, a), (0, a, b, 0.0, inf), (0, -a, b, -inf, 0.0)]
+    if name == "NormalCone":
+        lo, hi, b = float(law.lo), float(law.hi), float(getattr(law, "viscous", 0.0))
+        if lo == hi:
+            return [(1, lo, 0.0, -inf, inf)]
+        out = [(0, 0.0, b, lo, hi)]
+        if np.isfinite(lo):
+            out.append((1, lo, 0.0, -inf, b * lo))
+        if np.isfinite(hi):
+            out.append((1, hi, 0.0, b * hi, inf))
+        return out
+    if name == "Relay":
+        lo, hi = float(law.lo), float(law.hi)
+        out = [(1, 0.0, 0.0, lo, hi)]
+        if np.isfinite(hi):
+            out.append((0, hi, 0.0, 0.0, inf))
+        if np.isfinite(lo):
+            out.append((0, lo, 0.0, -inf, 0.0))
+        return out
+    if name == "DeadZone":
+        w, k = float(law.width), float(getattr(law, "slope", 1.0))
+        return [(0, 0.0, 0.0, -w, w), (0, -k * w, k, w, inf), (0, k * w, k, -inf, -w)]
+    if name == "Saturation":
+        M, k = float(law.level), float(getattr(law, "slope", 1.0))
+        return [(0, 0.0, k, -M / k, M / k), (0, M, 0.0, M / k, inf), (0, -M, 0.0, -inf, -M / k)]
+    return None
+
+
+def _piece_table(laws):
+    """Arrays (n, K) of piece parameters, padded with kind -1; None if some law is not polyhedral."""
+    cache: dict[int, list] = {}
+    plist = []
+    for law in laws:
+        key = id(law)
+        if key not in cache:
+            pcs = _law_pieces(law)
+            if pcs is None:
+                return None
+            cache[key] = pcs
+        plist.append(cache[key])
+    K = max(len(p) for p in plist)
+    n = len(plist)
+    T = np.zeros((5, n, K))
+    T[0] = -1
+    for i, pcs in enumerate(plist):
+        for j, pc in enumerate(pcs):
+            T[:, i, j] = pc
+    return T
+
+
+def _select_pieces(T, u, f):
+    """Index of the piece nearest to (u_i, f_i) for each coordinate."""
+    kind, p, q, lo, hi = T
+    uu, ff = u[:, None], f[:, None]
+    # graph piece: distance to the segment, approximated by clipping u to [lo, hi]
+    uc = np.clip(uu, lo, hi)
+    d_graph = np.hypot(uu - uc, ff - (p + q * uc))
+    fc = np.clip(ff, lo, hi)
+    d_vert = np.hypot(uu - p, ff - fc)
+    d = np.where(kind == 0, d_graph, np.where(kind == 1, d_vert, np.inf))
+    return np.argmin(d, axis=1)
+
+
+def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20):
+    """Primal-dual active set on y + lam M y + lam f = x, f_i in F_i(s_i y_i) (polyhedral F_i).
+
+    Returns (y, f, residual_norm) with f in B(y) by construction, or None if the active set
+    does not settle (then the caller keeps its solver-accurate value).
+    """
+    n = y.size
+    rows = np.arange(n)
+    prev = None
+    for _ in range(max_rounds):
+        sel = _select_pieces(T, scale * y, f)
+        if prev is not None and np.array_equal(sel, prev):
+            break
+        prev = sel
+        kind, p, q, lo, hi = (a[rows, sel] for a in T)
+        V = kind == 1
+        G = ~V
+        yV = p[V] / scale[V]
+        # rows G: (I + lam M_GG + lam diag(q s)) y_G = x_G - lam p_G - lam M_GV y_V
+        Gi, Vi = np.nonzero(G)[0], np.nonzero(V)[0]
+        MGG = M[Gi][:, Gi]
+        K = (sp.identity(Gi.size, format="csc") + lam * MGG + sp.diags(lam * q[G] * scale[G])).tocsc()
+        rhs = x[Gi] - lam * p[G]
+        if Vi.size:
+            rhs = rhs - lam * (M[Gi][:, Vi] @ yV)
+        try:
+            yG = spla.spsolve(K, rhs) if Gi.size else np.zeros(0)
+        except RuntimeError:
+            return None
+        yG = np.atleast_1d(yG)
+        if not np.all(np.isfinite(yG)):
+            return None
+        y = np.empty(n)
+        y[Gi], y[Vi] = yG, yV
+        f = (x - y - lam * (M @ y)) / lam
+        f[Gi] = p[G] + q[G] * scale[G] * yG
+        # verify: u in [lo, hi] on graph pieces, f in [lo, hi] on vertical pieces (to rounding)
+        u = scale * y
+        span = 1e-11 * (1.0 + np.abs(x).max() / lam + np.abs(u).max())
+        okG = np.all((u[Gi] >= lo[G] - span) & (u[Gi] <= hi[G] + span))
+        okV = np.all((f[Vi] >= lo[V] - span * (1 + 1 / lam)) & (f[Vi] <= hi[V] + span * (1 + 1 / lam)))
+        if okG and okV:
+            # snap to the pieces exactly (moves by rounding only), then measure the residual
+            uG = np.clip(u[Gi], lo[G], hi[G])
+            y[Gi] = uG / scale[Gi]
+            f[Gi] = p[G] + q[G] * uG
+            f[Vi] = np.clip(f[Vi], lo[V], hi[V])
+            r = x - y - lam * (M @ y) - lam * f
+            return y, f, float(np.sqrt(np.dot(r, Wn @ r)))
+        f = (x - y - lam * (M @ y)) / lam
+    return None
+
+
+class _ActiveSet:
+    """Active-set polish for y + lam M y + lam f = x, f ∈ B(y), B polyhedral (built once per B, M)."""
+
+    def __init__(self, M: sp.csr_matrix, B, lam: float, Wn: sp.csr_matrix):
+        self.M, self.lam, self.Wn = M, lam, Wn
+        self.T = None
+        fl = _flat_laws(B, M.shape[0])
+        if fl is not None:
+            T = _piece_table(fl[0])
+            if T is not None:
+                self.T, self.scale = T, fl[1]
+
+    @property
+    def available(self) -> bool:
+        return self.T is not None
+
+    def polish_from(self, x, y) -> ResolventResult | None:
+        """Exact J_lam x from an approximation ``y``; None if B is not polyhedral or it fails."""
+        if self.T is None:
+            return None
+        lam = self.lam
+        f = (x - y - lam * (self.M @ y)) / lam
+        out = _polish(self.M, self.T, self.scale, x, lam, y, f, self.Wn)
+        if out is None:
+            return None
+        y, f, res = out
+        if res > 1e-9 * max(1.0, float(np.sqrt(max(np.dot(x, self.Wn @ x), 0.0)))):
+            return None
+        return ResolventResult(y, exact=True, tol=res, method="active-set", info={"residual": res})
+
+
+class SplittingResolvent:
+    r"""(I + lam (D + B))^{-1} by Douglas--Rachford splitting (any monotone ``Linear`` D, Thm 2.3).
+
+    Splits 0 ∈ F(y) + lam B(y), F(y) = (I + lam D) y - x (affine, 1-strongly monotone):
+    y_k = J_{gF} z_k (one sparse LU, built once per lam), w_k = J_{g lam B}(2 y_k - z_k) (the
+    closed-form resolvent of B), z_{k+1} = z_k + w_k - y_k.  Stops when the certified residual
+    ||r||_X, r = x - w - lam D w - lam b, b = (2y - z - w)/(g lam) ∈ B(w), is below
+    tol * max(1, ||x||_X); raises ``RuntimeError`` after ``max_iter`` iterations.  When B is
+    polyhedral an active-set polish makes the result exact to rounding.
+    """
+
+    def __init__(self, D, B: MaximalMonotone, lam: float, *, tol: float = 1e-10, max_iter: int = 5000,
+                 gamma: float | None = None, polish: bool = True):
+        self.lam = lam = check_lambda(lam)
+        if not (np.isfinite(tol) and tol > 0):
+            raise ValueError(f"tol must be > 0, got {tol}")
+        if int(max_iter) < 1:
+            raise ValueError(f"max_iter must be >= 1, got {max_iter}")
+        self.D, self.B = D, B
+        self.space = B.space
+        n = self.space.dim
+        self.M = _as_sparse(D.matrix) if D is not None else sp.csr_matrix((n, n))
+        if self.M.shape != (n, n):
+            raise ValueError(f"D.matrix must have shape ({n}, {n}), got {self.M.shape}")
+        W = _weights_of(self.space)
+        self.Wn = sp.diags(W).tocsr() if np.ndim(W) == 1 else sp.csr_matrix(W)
+        if gamma is None:
+            nrm = float(np.sqrt(spla.norm(self.M, 1) * spla.norm(self.M, np.inf))) if self.M.nnz else 0.0
+            gamma = 1.0 / np.sqrt(1.0 + lam * nrm)
+        if not (np.isfinite(gamma) and gamma > 0):
+            raise ValueError(f"gamma must be > 0, got {gamma}")
+        self.gamma = float(gamma)
+        self.tol, self.max_iter, self.polish = float(tol), int(max_iter), bool(polish)
+        K = ((1.0 + gamma) * sp.identity(n, format="csc") + gamma * lam * self.M).tocsc()
+        self._lu = spla.splu(K)
+        self._active = _ActiveSet(self.M, B, lam, self.Wn) if polish else None
+
+    def _norm(self, v):
+        return float(np.sqrt(max(np.dot(v, self.Wn @ v), 0.0)))
+
+    def polish_from(self, x, y) -> ResolventResult | None:
+        return None if self._active is None else self._active.polish_from(x, y)
+
+    def solve(self, x, z0=None) -> ResolventResult:
+        x = self.space.check_vector(x, "x")
+        lam, g = self.lam, self.gamma
+        z = x.copy() if z0 is None else self.space.check_vector(z0, "z0")
+        scale = max(1.0, self._norm(x))
+        res = np.inf
+        next_polish = 1e-4
+        for k in range(1, self.max_iter + 1):
+            y = self._lu.solve(z + g * x)
+            v = 2.0 * y - z
+            w = np.asarray(self.B.resolve(v, g * lam).value, float)
+            b = (v - w) / (g * lam)
+            r = x - w - lam * (self.M @ w) - lam * b
+            res = self._norm(r)
+            if res <= self.tol * scale:
+                pol = self.polish_from(x, w)
+                if pol is not None:
+                    pol.method, pol.iterations = "splitting (Douglas-Rachford) + active-set", k
+                    return pol
+                return ResolventResult(w, exact=False, tol=res, method="splitting (Douglas-Rachford)",
+                                       iterations=k, info={"residual": res, "gamma": g})
+            if self._active is not None and self._active.available and res <= next_polish * scale:
+                pol = self.polish_from(x, w)
+                if pol is not None:
+                    pol.method, pol.iterations = "splitting (Douglas-Rachford) + active-set", k
+                    return pol
+                next_polish *= 1e-2
+            z = z + w - y
+        raise ConvergenceError(f"Douglas-Rachford splitting did not converge: residual {res:.3g} > "
+                           f"tol*max(1,||x||) = {self.tol * scale:.3g} after max_iter={self.max_iter} iterations")
+
+
+# ------------------------------------------------------------------------------------------------
+# D + B dispatcher
+# ------------------------------------------------------------------------------------------------
+_SPLIT_CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
+
+
+def _has_conic_form(B) -> bool:
+    try:
+        _potential_terms(_ConicBuilder(B.space.dim), B, np.arange(B.space.dim), _weights_of(B.space), 1.0)
+        return True
+    except ValueError:
+        return False
+
+
+def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = None, max_iter: int | None = None,
+                polish: bool = True) -> ResolventResult:
+    r"""Resolvent (I + lam (D + B))^{-1} x of a ``Sum`` S = D + B (Rockafellar, Thm 2.3; Minty, Thm 2.2).
+
+    ``D = S.linear_part()`` (a monotone ``Linear`` or None), ``B = S.nonlinear_part()``.
+
+    method:
+        ``"clarabel"``  -- :class:`ConicResolvent`: the two-block elimination (B = 0 on the
+        blocks eliminated, D skew between them) or the symmetric case, as one SPD conic
+        program; ``ValueError`` if the structure or a conic form is missing.
+        ``"splitting"`` -- :class:`SplittingResolvent` (Douglas--Rachford), needs B.resolve.
+        ``None``        -- clarabel when its structure and a conic form exist, else splitting.
+    polish:
+        when B is polyhedral (Coulomb, NormalCone, DeadZone, Saturation, Zero), refine the
+        result by an active-set linear solve; a verified polish returns ``exact=True``.
+    tol, max_iter:
+        clarabel tolerance / iteration cap (defaults 1e-12, 200) or splitting tolerance on the
+        certified residual / iteration cap (defaults 1e-10, 5000).
+    """
+    lam = check_lambda(lam)
+    D = S.linear_part()
+    B = S.nonlinear_part()
+    X = S.space
+    x = X.check_vector(x, "x")
+    if method not in (None, "clarabel", "splitting"):
+        raise ValueError(f"method must be None, 'clarabel' or 'splitting', got {method!r}")
+    if B is not None and _isinst(B, "Translate"):  # J_{S + f}(x) = J_S(x - lam f)
+        B, f = _translate_parts(B)
+        x = x - lam * f
+        if _isinst(B, "Zero"):
+            B = None
+    if D is None and B is not None and _isinst(B, "Sum"):
+        # several nonlinear terms and no linear part: only the proximal problem of the summed potentials
+        return prox_clarabel(B, x, lam, tol=tol or DEFAULT_TOL, max_iter=max_iter or 200)
+    if B is None:  # purely linear: one sparse LU, exact
+        if D is None:
+            return ResolventResult(x.copy(), exact=True, tol=0.0, method="identity")
+        M = _as_sparse(D.matrix)
+        y = spla.spsolve((sp.identity(X.dim, format="csc") + lam * M).tocsc(), x)
+        return ResolventResult(np.atleast_1d(y), exact=True, tol=0.0, method="linear solve")
+    if D is None:
+        if method == "clarabel":
+            return prox_clarabel(B, x, lam, tol=tol or DEFAULT_TOL, max_iter=max_iter or 200)
+        return B.resolve(x, lam)
+    if method is None:
+        try:
+            two_block_structure(D, B, lam)
+            ok = _has_conic_form(B)
+        except ValueError:
+            ok = False
+        method = "clarabel" if ok else "splitting"
+    if method == "clarabel":
+        solver = _cached(B, lam, D, tol or DEFAULT_TOL, max_iter or 200)
+        res = solver.solve(x)
+        if polish:
+            if not hasattr(solver, "_active"):
+                W = _weights_of(X)
+                Wn = sp.diags(W).tocsr() if np.ndim(W) == 1 else sp.csr_matrix(W)
+                solver._active = _ActiveSet(_as_sparse(D.matrix), B, lam, Wn)
+            pol = solver._active.polish_from(x, res.value)
+            if pol is not None:
+                pol.method = res.method + " + active-set"
+                pol.iterations = res.iterations
+                pol.info.update(clarabel=res.info)
+                return pol
+        return res
+    return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish).solve(x)
+
+
+def _splitter(D, B, lam, tol, max_iter, polish=True) -> SplittingResolvent:
+    key = (id(D), float(lam), float(tol), int(max_iter), bool(polish))
+    try:
+        d = _SPLIT_CACHE.setdefault(B, {})
+    except TypeError:
+        return SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish)
+    hit = d.get(key)
+    if hit is not None and hit[0]() is D:
+        return hit[1]
+    s = SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish)
+    if len(d) >= _CACHE_PER_OP:
+        d.pop(next(iter(d)))
+    d[key] = (weakref.ref(D), s)
+    return s
