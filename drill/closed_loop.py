@@ -1,0 +1,283 @@
+"""The closed loop (4.3): the drill string (1.1) under the funnel controller (FC).
+
+Two plant solvers:
+
+* ``solver="pde"``: the staggered implicit-Euler stepper (:mod:`drill.stepper`); the top
+  condition Gτ(0, t_k) = κ z_k + v_k is implicit in z_k inside the step.
+* ``solver="characteristics"``: the exact Riemann-invariant reduction (Thm 3.5, (3.12)) for
+  constant ρ, G and F_d = 0: w− = v − cφ_ξ travels down, w+ = v + cφ_ξ travels up, the bit
+  obeys J y' ∈ −(ΓG/c)(y − w−(ℓ,t)) − F_e(y) (implicit Euler, one resolvent of F_e per step),
+  the top gives w−(0,t) = z − (c/G)u with u = κz + v.
+
+Time grid and delays
+--------------------
+t_k = k h, h = T/n with n = ceil(T/dt) (h = dt when dt divides T).  Values at t_k − ω and
+t_k − 2ω are exact index shifts when h divides ω (checked to 1e-9 relative); otherwise they are
+linear interpolations of the stored grid values (documented O(h²) interpolation error; choose
+dt = ω/m to avoid it).  h ≤ ω is required (the delayed values must be in the past).
+
+History (t ≤ 0): v = v̂ on [−2ω, 0), I = 0, y = y_hist (default: the initial bit velocity);
+the incoming invariants for t < ω come from the initial data (w±₀ = v₀ ± cτ₀).
+
+Each step: the controller update at t_k (oracle: from the true y(t_k − ω); measured: from z_k
+and its own past inputs, the algebraic loop z_k(v_k) being resolved jointly), then the plant
+step with the top input v_k.  The result adds e, w = y(t−ω) − y_ref(t−ω) + I(t) (true y),
+ψ(t−ω), v, I to the :class:`~drill.result.SimulationResult`; ``result.diagnostics`` holds
+measured-mode data (reconstructed ŷ(t−ω), its defect Δ = y − ŷ, the right-hand side R).
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Optional, Union
+
+import numpy as np
+
+from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier, solve_error_equation
+from .result import SimulationResult
+
+__all__ = ["simulate_closed_loop", "time_grid"]
+
+
+def time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
+    """(n, h, exact_delay): n steps of size h = T/n ≤ dt; exact_delay iff ω/h is an integer."""
+    try:
+        T, dt = float(T), float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"T and dt must be numbers, got T={T!r}, dt={dt!r}") from None
+    if not (math.isfinite(T) and T > 0):
+        raise ValueError(f"T must be finite and > 0, got {T}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be finite and > 0, got {dt}")
+    n = max(1, int(math.ceil(T / dt - 1e-9)))
+    h = T / n
+    if h > omega * (1 + 1e-12):
+        raise ValueError(f"dt must be <= ω = {omega:.6g} (the delayed values y(t-ω), v(t-2ω) must lie in "
+                         f"the past of the step), got dt = {dt:.6g}")
+    m = omega / h
+    return n, h, abs(m - round(m)) <= 1e-9 * max(1.0, m)
+
+
+class _Delayed:
+    """Grid values a[0..n] with history for t < 0; lookup at t by index shift or interpolation."""
+
+    def __init__(self, n: int, h: float, hist: Callable[[float], float]):
+        self.a = np.zeros(n + 1)
+        self.h = h
+        self.hist = hist
+
+    def at(self, s: float, k_now: int) -> float:
+        if s < -1e-12 * self.h:
+            return float(self.hist(s))
+        x = max(s, 0.0) / self.h
+        j = int(math.floor(x + 1e-9))
+        f = x - j
+        if f <= 1e-9:
+            if j >= k_now:
+                raise RuntimeError("delayed lookup into the future")  # guarded by h <= ω
+            return float(self.a[j])
+        if j + 1 >= k_now:
+            raise RuntimeError("delayed lookup into the future")
+        return float((1 - f) * self.a[j] + f * self.a[j + 1])
+
+
+def _as_hist(y_hist, default: float) -> Callable[[float], float]:
+    if y_hist is None:
+        return lambda s: default
+    if callable(y_hist):
+        return lambda s: float(y_hist(s))
+    try:
+        c = float(y_hist)
+    except (TypeError, ValueError):
+        raise ValueError(f"y_hist must be None, a number or a callable of t <= 0, got {y_hist!r}") from None
+    if not math.isfinite(c):
+        raise ValueError(f"y_hist must be finite, got {y_hist}")
+    return lambda s: c
+
+
+def simulate_closed_loop(model, controller: FunnelController, T: float, dt: float, cells: Optional[int] = None,
+                         scheme: str = "euler", solver: str = "pde", y_hist=None,
+                         warn: bool = True, **solver_options) -> SimulationResult:
+    """Simulate the closed loop (4.3) of ``model`` (a :class:`~drill.model.DrillString`) with the
+    funnel controller (FC) on [0, T].
+
+    Parameters
+    ----------
+    model: a uniform drill string (Assumption 4.1 (ii)).
+    controller: a :class:`FunnelController` (bound to ``model`` here, see
+        :meth:`FunnelController.bind`).
+    T, dt: horizon and (maximal) step size, dt ≤ ω.
+    cells: number of cells of the PDE grid (solver="pde"); default ceil(ℓ/0.02) (Table 1, dξ = 0.02).
+    scheme: time scheme of the plant ("euler", implicit Euler).
+    solver: "pde" or "characteristics".
+    y_hist: the history y on [−ω, 0] (number or callable); default the initial bit velocity.
+
+    Raises :class:`FunnelViolation` (a ValueError) with the time and the reason if the error
+    reaches the funnel boundary (|e_k| within 1e−12 of 1) or, in measured mode, if the true
+    corrected error w leaves ±ψ.
+    """
+    if not isinstance(controller, FunnelController):
+        raise ValueError(f"controller must be a drill.FunnelController, got {type(controller).__name__}")
+    if scheme != "euler":
+        raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) for the closed loop, got {scheme!r}")
+    if solver not in ("pde", "characteristics"):
+        raise ValueError(f"solver must be 'pde' or 'characteristics', got {solver!r}")
+    bound = controller.bind(model, T=T, warn=warn)
+    n, h, exact_delay = time_grid(T, dt, bound.omega)
+    if solver == "characteristics":
+        if model.distributed_friction is not None:
+            raise ValueError("solver='characteristics' needs F_d = 0 (distributed_friction=None): the exact "
+                             "Riemann-invariant reduction (3.12) has no distributed damping; use solver='pde'")
+        plant = _CharacteristicsPlant(model, bound, n, h)
+    else:
+        plant = _PDEPlant(model, bound, n, h, cells, solver_options)
+    t0 = time.perf_counter()
+    res = _run(model, bound, plant, n, h, _as_hist(y_hist, float(model.initial_bit_velocity)))
+    wall = time.perf_counter() - t0
+    res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
+                       "scheme": scheme, "solver": solver, "exact_delay": exact_delay,
+                       "delay_handling": "index shift" if exact_delay else "linear interpolation",
+                       "wall_s": wall, "controller": bound.summary(), "model": model.parameters()})
+    return res
+
+
+# ----------------------------------------------------------------------------------------------
+def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -> SimulationResult:
+    ctrl = bound.ctrl
+    om = bound.omega
+    mode, update = ctrl.mode, ctrl.update
+    t = h * np.arange(n + 1)
+    bound.check_history(y_hist)
+    Yd = _Delayed(n, h, y_hist)                              # y on the grid
+    Vd = _Delayed(n, h, lambda s: bound.v_hat)                # v on the grid, v̂ before 0
+    ZUd = _Delayed(n, h, plant.zu_history)                    # z − q u on the grid
+    I = np.zeros(n + 1)
+    e = np.zeros(n + 1)
+    z = np.zeros(n + 1)
+    u = np.zeros(n + 1)
+    w = np.zeros(n + 1)
+    psi = np.asarray(ctrl.psi(t - om), float)
+    yref_d = np.asarray(ctrl.yref(t - om), float)
+    yhat = np.full(n + 1, np.nan)
+    # t = 0
+    e[0] = bound.start(float(y_hist(-om)))
+    Vd.a[0] = barrier(e[0], bound.k) + bound.p_hat(0.0)
+    Yd.a[0] = plant.y0
+    z[0], u[0] = plant.initial_top(Vd.a[0])
+    ZUd.a[0] = z[0] - bound.q * u[0]
+    w[0] = float(y_hist(-om)) - yref_d[0]
+    for k in range(1, n + 1):
+        tk = t[k]
+        y_del = Yd.at(tk - om, k)
+        v_2w = Vd.at(tk - 2 * om, k)
+        if update == "explicit":
+            v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
+            ek, vk, Ik = bound.explicit_update(tk, h, y_del - yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
+        elif mode == "oracle":
+            ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
+        else:
+            zu_2w = ZUd.at(tk - 2 * om, k)
+            if tk - om < -1e-12 * h:
+                # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
+                ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
+                yhat[k] = y_del
+            else:
+                ek, vk, Ik, yhat[k] = plant.measured_solve(bound, tk, h, zu_2w, I[k - 1], v_2w, e[k - 1], k)
+        yk, zk, uk = plant.step(k, vk)
+        e[k], I[k], Vd.a[k], Yd.a[k], z[k], u[k] = ek, Ik, vk, yk, zk, uk
+        ZUd.a[k] = zk - bound.q * uk
+        w[k] = y_del - yref_d[k] + Ik
+        if not np.isfinite(yk):
+            raise FunnelViolation(f"closed loop diverged at t = {tk:.6g} (non-finite bit velocity)")
+        if mode == "measured" and not abs(w[k]) < psi[k]:
+            raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
+                                  f"|w| = {abs(w[k]):.6g} >= ψ(t-ω) = {psi[k]:.6g} (reconstruction defect "
+                                  f"from F_d; increase k, bound {bound.error_bound:.3g})")
+    res = SimulationResult(t=t, y=Yd.a.copy(), z=z, u=u, e=e, w=w, psi=psi, v=Vd.a.copy(), I=I)
+    diag = {"y_delayed": np.array([Yd.at(tk - om, n + 1) if tk - om < t[-1] else np.nan for tk in t])}
+    if mode == "measured":
+        diag["y_reconstructed"] = yhat
+        diag["reconstruction_defect"] = diag["y_delayed"] - yhat
+    res.diagnostics = diag
+    return res
+
+
+# ----------------------------------------------------------------------------------------------
+class _CharacteristicsPlant:
+    """Exact characteristics of the uniform string with F_d = 0; implicit Euler at the bit."""
+
+    def __init__(self, model, bound: BoundFunnel, n: int, h: float):
+        mc = bound.mc
+        self.mc, self.bound, self.h, self.n = mc, bound, h, n
+        self.cells = None
+        self.c, self.G, self.om = mc.c, mc.G, mc.omega
+        self.a_imp = mc.Gamma * mc.G / mc.c               # ΓG/c
+        self.law = model.bit_friction
+        self.J = mc.J
+        c, ell = mc.c, mc.length
+        v0, tau0 = model.initial_velocity, model.initial_strain
+        self.wm0 = lambda x: float(v0(np.array([x]))[0] - c * tau0(np.array([x]))[0])   # w−₀(ξ)
+        self.wp0 = lambda x: float(v0(np.array([x]))[0] + c * tau0(np.array([x]))[0])   # w+₀(ξ)
+        self.y0 = float(model.initial_bit_velocity)
+        self.Wm_top = _Delayed(n, h, lambda s: self.wm0(min(ell, max(0.0, -c * s))))  # w−(0, s)
+        self.Wm_bit = _Delayed(n, h, lambda s: self.wm0(min(ell, max(0.0, ell + c * s))))  # w−(ℓ, s)
+        self.Y = _Delayed(n, h, lambda s: self.y0)
+        self.Y.a[0] = self.y0
+        self.Wm_bit.a[0] = self.wm0(ell)
+        # the top z responds to v_k affinely: z = (W+ − (c/G) v)/(1 + cκ/G)
+        self.den = 1.0 + c * bound.kappa / mc.G
+        self.ell = ell
+        self._k = 0
+
+    def zu_history(self, s: float) -> float:
+        """z − q u on t < 0 consistent with the initial data (the invariant w−₀(−cs) in the
+        dimensional form, scaled for the paper's q)."""
+        return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
+
+    def w_plus_top(self, k: int) -> float:
+        """w+(0, t_k) = w+(ℓ, t_k − ω) = 2y − w−(ℓ) at t_k − ω (initial data before)."""
+        s = k * self.h - self.om
+        if s < -1e-12 * self.h:
+            return self.wp0(min(self.ell, max(0.0, self.c * k * self.h)))
+        return 2.0 * self.Y.at(s, k) - self.Wm_bit.at(s, k)
+
+    def initial_top(self, v0: float) -> tuple[float, float]:
+        # z(0) is the initial velocity at the top, u(0) = κ z(0) + v(0)
+        z0 = 0.5 * (self.wp0(0.0) + self.wm0(0.0))
+        self.Wm_top.a[0] = z0 - (self.c / self.G) * (self.bound.kappa * z0 + v0)
+        return z0, self.bound.kappa * z0 + v0
+
+    def top_response(self, k: int) -> tuple[float, float]:
+        """(z0, s) with z_k = z0 + s v_k (exact)."""
+        Wp = self.w_plus_top(k)
+        return Wp / self.den, -(self.c / self.G) / self.den
+
+    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
+        z0, s = self.top_response(k)
+        return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
+
+    def step(self, k: int, vk: float) -> tuple[float, float, float]:
+        h = self.h
+        tk = k * h
+        # top
+        z0, s = self.top_response(k)
+        zk = z0 + s * vk
+        uk = self.bound.kappa * zk + vk
+        self.Wm_top.a[k] = zk - (self.c / self.G) * uk
+        # bit: incoming invariant w−(ℓ, t_k) = w−(0, t_k − ω)
+        w_in = self.Wm_top.at(tk - self.om, k + 1) if tk - self.om >= -1e-12 * h else \
+            self.wm0(min(self.ell, max(0.0, self.ell - self.c * tk)))
+        a = self.J / h + self.a_imp
+        x = (self.J / h * self.Y.a[k - 1] + self.a_imp * w_in) / a
+        yk = float(self.law.resolvent(x, 1.0 / a))
+        self.Y.a[k] = yk
+        self.Wm_bit.a[k] = w_in
+        return yk, zk, uk
+
+
+# ----------------------------------------------------------------------------------------------
+class _PDEPlant:
+    """The staggered implicit-Euler stepper with the implicit top condition σ_0 = κ z + v."""
+
+    def __init__(self, model, bound: BoundFunnel, n: int, h: float, cells, options):
+        raise ValueError("solver='pde' needs drill.stepper (not available yet); use solver='characteristics'")

@@ -1,0 +1,91 @@
+"""Presets: the paper's §5 simulations (Table 1) and a field-scale drill string.
+
+``paper(length=1.0)`` and ``paper(length=10.0)`` return ``(model, controller, cfg)`` with
+Table 1: ρ = G = J = Γ = 1, F_d = 0.3 arctan(v), the bit law of §5 with A = 1, ε = 1e−3,
+h = 0.1, Δ = 0.1 (flipped to the increasing sign convention of (1.1); not monotone), k = α =
+β = 1, ψ(t) = 8e^{−t} + 0.1, y_ref = 5, v̂ = 1, T = 10, dξ = 0.02; for ℓ = 10: T = 100 and
+α = β = 1.2 (the paper's departure from Theorem 4.1).  The controller uses the paper's printed
+forms (``gains="paper"``, identical to the dimensional ones since G = 1) and the §5 bump
+(p(0) = 0, see :func:`drill.funnel.bump_paper`).  ``cfg = dict(T, dt, cells)`` with
+Δt = ω/100 (so Δt divides ω: the delays are exact index shifts) and Δξ = 0.02 (ℓ = 1) or
+0.05 (ℓ = 10; 200 cells, chosen for speed; the funnel test at finer grids is in the tests).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from .friction import ArctanFriction, PaperBitFriction
+from .funnel import Funnel, FunnelController
+from .model import DrillString
+from monotone.operators import Coulomb
+
+__all__ = ["paper", "field_scale", "FIELD_SCALE"]
+
+
+def paper(length: float = 1.0, mode: str = "oracle", k: float | None = None):
+    """The §5 simulation for ℓ = 1 or ℓ = 10 (Table 1): returns (model, controller, cfg).
+
+    ``mode="measured"`` needs k > 2‖ψ‖∞/c; the paper's k = 1 violates it (ψ(−ω) = 8e^ω + 0.1),
+    so the controller's bind (and :func:`drill.simulate`) raises ValueError unless ``k`` is given.
+    """
+    length = float(length)
+    if length not in (1.0, 10.0):
+        raise ValueError(f"paper preset: length must be 1.0 or 10.0 (the two cases of §5), got {length}")
+    model = DrillString(length=length, density=1.0, shear_modulus=1.0, bit_inertia=1.0, Gamma=1.0,
+                        bit_friction=PaperBitFriction(A=1.0, eps=1e-3, h=0.1, Delta=0.1),
+                        distributed_friction=ArctanFriction(0.3))
+    ab = 1.0 if length == 1.0 else 1.2
+    ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.1), yref=5.0, k=1.0 if k is None else float(k),
+                            alpha=ab, beta=ab, v_hat=1.0, mode=mode, gains="paper", shaping_time=0.5,
+                            bump="paper")
+    omega = length  # c = 1
+    if length == 1.0:
+        cfg = dict(T=10.0, dt=omega / 100, cells=50)
+    else:
+        cfg = dict(T=100.0, dt=omega / 100, cells=200)
+    return model, ctrl, cfg
+
+
+#: Field-scale data (documented choices): 5" drill pipe, steel, 2000 m, bottom-hole assembly.
+FIELD_SCALE = {
+    "length_m": 2000.0,
+    "shear_modulus_Pa": 79e9,
+    "density_kg_m3": 7850.0,
+    "pipe_od_m": 0.127,        # 5" drill pipe
+    "pipe_id_m": 0.1086,       # 19.5 lb/ft grade
+    "bha_inertia_kg_m2": 375.0,  # bottom-hole assembly (collars + bit) moment of inertia
+}
+
+
+def field_scale(gains: str = "dimensional", mode: str = "oracle", yref: float = 5.0,
+                k: float | None = None, bit_level: float | None = None):
+    """A field-scale drill string in SI units (per unit polar moment, see below).
+
+    Model (1.1) divided by the polar moment I_p of the pipe: ρ φ_tt = G φ_ξξ is the wave equation
+    of stress per unit section; the top torque is M = I_p G φ_ξ(0), so u = G φ_ξ(0) = M/I_p is a
+    shear stress [Pa]; the bit equation J_bha y' = −I_p G φ_ξ(ℓ) − M_bit(y) becomes (1.1) with
+    J = J_bha [kg m²], Γ = I_p [m⁴] (the "second moment of area at ξ = ℓ") and F_e = M_bit [N m].
+
+    * ℓ = 2000 m, G = 79 GPa, ρ = 7850 kg/m³ (steel): c = 3172 m/s, ω = 0.63 s,
+      impedance G/c = √(Gρ) = 2.49e7 Pa s.
+    * 5" pipe, OD 127 mm, ID 108.6 mm: Γ = I_p = π(OD⁴ − ID⁴)/32 = 1.18e−5 m⁴.
+    * J = 375 kg m² (BHA).  Bit friction: set-valued Coulomb of level 2 kN m (``bit_level``;
+      bounded and monotone, as Assumption 4.1 (i) asks), no distributed damping.
+    * Funnel ψ(t) = 8 e^{−t} + 0.2 rad/s, y_ref = 5 rad/s (≈ 48 rpm), k = 1e8 Pa: v is a stress
+      and must reach −(G/c)y_ref − F_e/Γ ≈ −3e8 Pa at steady state.
+
+    Returns (model, controller, cfg) with cfg = dict(T=12, dt=ω/100, cells=100).
+    """
+    d = FIELD_SCALE
+    Ip = math.pi * (d["pipe_od_m"] ** 4 - d["pipe_id_m"] ** 4) / 32.0
+    level = 2000.0 if bit_level is None else float(bit_level)
+    model = DrillString(length=d["length_m"], density=d["density_kg_m3"], shear_modulus=d["shear_modulus_Pa"],
+                        bit_inertia=d["bha_inertia_kg_m2"], Gamma=Ip,
+                        bit_friction=Coulomb(level=level))
+    ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=float(yref),
+                            k=1e8 if k is None else float(k), mode=mode, gains=gains)
+    omega = model.delay
+    return model, ctrl, dict(T=12.0, dt=omega / 100, cells=100)
