@@ -496,6 +496,7 @@ class ConvergenceStudy:
     mode: str
     runtimes: np.ndarray
     trajectories: list = field(default_factory=list, repr=False)
+    metric: str = "sup"
 
     @property
     def observed_order(self) -> float:
@@ -527,7 +528,7 @@ class ConvergenceStudy:
         return "\n".join(rows)
 
     def __str__(self) -> str:
-        return f"convergence study ({self.mode}):\n" + self.table()
+        return f"convergence study ({self.mode}, {self.metric} norm):\n" + self.table()
 
 
 def _orders(errors: np.ndarray, mesh: np.ndarray) -> np.ndarray:
@@ -538,7 +539,7 @@ def _orders(errors: np.ndarray, mesh: np.ndarray) -> np.ndarray:
 
 
 def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, norm: Callable | None = None,
-                      samples_per_step: int = 4) -> ConvergenceStudy:
+                      samples_per_step: int = 4, metric: str = "sup") -> ConvergenceStudy:
     """Run ``solve`` on a sequence of partitions and measure sup_t ||x^n(t) - x(t)||_X.
 
     Parameters
@@ -554,6 +555,12 @@ def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, 
         a :class:`Trajectory` -- a fine reference solution (exact step-function distance).
     norm:
         Optional vector norm replacing ||.||_X (applied to every difference).
+    metric:
+        ``"sup"`` (default): sup_t of the step functions, the convergence of Def. 2.4 -- at best
+        first order, since a step function is O(h) from any non-constant continuous function.
+        ``"nodes"``: max_k ||x_k - x(t_k)||_X at the nodes (reference Trajectories are read at
+        the same nodes, so the partitions must be nested); this reveals the second order of
+        the θ = 1/2 variant on smooth problems.
 
     Observed orders use the general formula log(e_j/e_{j+1}) / log(h_j/h_{j+1}) with h the mesh.
     """
@@ -576,7 +583,22 @@ def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, 
             raise ValueError("solve(partition) must return the iterates on that partition")
         trajs.append(r)
 
+    if metric not in ("sup", "nodes"):
+        raise ValueError(f"metric must be 'sup' or 'nodes', got {metric!r}")
+    nrm = (lambda d: _row_norms(trajs[0].space, d)) if norm is None else (lambda d: np.array([norm(r) for r in d]))
+
+    def nodal(a: Trajectory, b) -> float:
+        if isinstance(b, Trajectory):
+            if not np.all(np.isin(a.times, b.times)):
+                raise ValueError("metric='nodes' needs nested partitions (every coarse node a node of the finer one)")
+            ref = b(a.times)
+        else:
+            ref = np.array([np.atleast_1d(np.asarray(b(s), dtype=float)) for s in a.times])
+        return float(np.max(nrm(a.values - ref)))
+
     def dist(a: Trajectory, b) -> float:
+        if metric == "nodes":
+            return nodal(a, b)
         if norm is None:
             return a.sup_distance(b) if isinstance(b, Trajectory) else a.sup_error(b, samples_per_step)
         # custom norm: evaluate on representative points of the union partition (exact for step functions)
@@ -590,7 +612,8 @@ def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, 
         return float(max(norm(a.values[k] - np.atleast_1d(np.asarray(b(s), float))) for k, s in zip(ks, pts)))
 
     if reference is None:
-        errors = np.array([dist(trajs[j + 1], trajs[j]) for j in range(len(trajs) - 1)])
+        errors = np.array([dist(trajs[j], trajs[j + 1]) if metric == "nodes" else dist(trajs[j + 1], trajs[j])
+                           for j in range(len(trajs) - 1)])
         mesh_e, steps_e, mode = mesh[:-1], np.array([p.n for p in parts[:-1]]), "successive"
     else:
         if isinstance(reference, Trajectory):
@@ -602,4 +625,4 @@ def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, 
         errors = np.array([dist(tr, reference) for tr in trajs])
         mesh_e, steps_e = mesh, np.array([p.n for p in parts])
     return ConvergenceStudy(mesh=mesh_e, steps=steps_e, errors=errors, orders=_orders(errors, mesh_e), mode=mode,
-                            runtimes=np.array(runtimes), trajectories=trajs)
+                            runtimes=np.array(runtimes), trajectories=trajs, metric=metric)
