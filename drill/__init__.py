@@ -5,3 +5,5 @@ Helpers add their public names below, one import line per module (never rewrite 
 """
 from .model import DrillString, Section
 from .result import SimulationResult, EnergyBalance
+from .funnel import Funnel, FunnelController, FunnelViolation
+from . import closed_loop, presets

@@ -277,7 +277,68 @@ class _CharacteristicsPlant:
 
 # ----------------------------------------------------------------------------------------------
 class _PDEPlant:
-    """The staggered implicit-Euler stepper with the implicit top condition σ_0 = κ z + v."""
+    """The staggered implicit-Euler stepper (:class:`drill.stepper.Stepper`) with the implicit
+    top condition σ_top,k = κ z_k + v_k (the stepper's ``impedance`` = κ, input u = v_k)."""
 
     def __init__(self, model, bound: BoundFunnel, n: int, h: float, cells, options):
-        raise ValueError("solver='pde' needs drill.stepper (not available yet); use solver='characteristics'")
+        from .grid import StaggeredGrid
+        from .stepper import Stepper
+
+        mc = bound.mc
+        if cells is None:
+            cells = max(2, int(math.ceil(mc.length / 0.02 - 1e-9)))
+        self.cells = int(cells)
+        self.grid = StaggeredGrid(model, self.cells)
+        step_solver = options.pop("step_solver", "fast")
+        if options:
+            raise ValueError(f"simulate_closed_loop: unknown options {sorted(options)}")
+        self.st = Stepper(self.grid, scheme="euler", solver=step_solver)
+        self.bound, self.h, self.kappa = bound, h, bound.kappa
+        c, ell = mc.c, mc.length
+        v0, tau0 = model.initial_velocity, model.initial_strain
+        self.wm0 = lambda x: float(v0(np.array([x]))[0] - c * tau0(np.array([x]))[0])
+        self.c, self.G, self.ell = c, mc.G, ell
+        self.state = None
+        self.y0 = float(model.initial_bit_velocity)
+        self._trial = None
+        self.trial_steps = 0
+
+    def zu_history(self, s: float) -> float:
+        return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
+
+    def initial_top(self, v0: float) -> tuple[float, float]:
+        self.state = self.st.initial_state(u0=v0, impedance=self.kappa)
+        self.y0 = self.state.y
+        return self.state.z, self.state.traction
+
+    def _try(self, k: int, v: float):
+        self.trial_steps += 1
+        return self.st.step(self.state, k * self.h, v, impedance=self.kappa)
+
+    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
+        """Resolve the algebraic loop z_k(v_k) by secant iteration on trial steps of the pure
+        stepper (exact after two trials when the step is affine in v_k)."""
+        va = float(self.state.u)
+        vb = va + 1e-3 * max(1.0, abs(va))
+        sa, sb = self._try(k, va), self._try(k, vb)
+        pts = [(va, sa.z, sa), (vb, sb.z, sb)]
+        for _ in range(40):
+            (v1, z1, _s1), (v2, z2, s2) = pts[-2], pts[-1]
+            slope = (z2 - z1) / (v2 - v1) if v2 != v1 else 0.0
+            z0 = z2 - slope * v2
+            ek, vk, Ik, yhat = bound.measured_update(tk, h, z0, slope, zu_2w, I_prev, v_2w, e_guess)
+            sk = self._try(k, vk)
+            if abs(sk.z - (z0 + slope * vk)) <= 1e-12 * (1.0 + abs(sk.z)) or abs(vk - v2) <= 1e-14 * (1 + abs(vk)):
+                self._trial = (vk, sk)
+                return ek, vk, Ik, yhat
+            pts.append((vk, sk.z, sk))
+        raise ValueError(f"measured mode: the algebraic loop z_k(v_k) did not converge at t = {tk:.6g} "
+                         f"(secant iteration on trial steps, 40 iterations)")
+
+    def step(self, k: int, vk: float) -> tuple[float, float, float]:
+        if self._trial is not None and self._trial[0] == vk:
+            self.state = self._trial[1]
+        else:
+            self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
+        self._trial = None
+        return self.state.y, self.state.z, self.state.traction
