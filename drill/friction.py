@@ -1,0 +1,314 @@
+"""Friction laws of the drill string (paper §1, §5, Table 1), as scalar relations F : R ⇉ R.
+
+All laws are *increasing* relations (they oppose motion through the minus sign in (1.1)):
+
+* :class:`Coulomb` (level, viscous) — set-valued, F(0) = [−level, level]: exact sticking.
+  (The closed-form soft-threshold law of :mod:`monotone`, re-exported.)
+* :class:`ArctanFriction` — gain·arctan v (Table 1, distributed damping 0.3·arctan v).
+* :class:`RegularisedCoulomb` — level·v/√(v²+ε²) (smooth, creeps instead of sticking).
+* :class:`PaperBitFriction` — A v/√(v²+ε²)·(1 + h e^{−√(v²+ε²)/Δ}), the bit law of §5 (sign
+  flipped to the increasing convention).  NOT monotone: ``monotone`` is False and ``gamma`` is
+  the smallest γ with F + γI monotone, γ = −inf F' ≈ A h/Δ.
+* :class:`Stribeck` — μ_s Sgn v + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn v + viscous·v: a Coulomb
+  graph of static level μ_s plus a continuous, decreasing, Lipschitz part, so F + γI is maximal
+  monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous).
+
+Every law has a vectorised ``resolvent(x, lam)`` = (I + lam F)⁻¹ x (closed form or a
+safeguarded Newton/bisection root), ``image``, ``minimal_section`` and ``gamma`` (0 for
+monotone laws).  For a non-monotone law the resolvent equation v + lam F(v) ∋ x has a unique
+solution for every x iff 1 − lam γ > 0 (then v ↦ v + lam F(v) is strictly increasing with
+slope ≥ 1 − lam γ); otherwise ``resolvent`` raises a ``ValueError`` naming this step-size
+condition.
+
+:func:`resolvent_slope` gives d/dx (I + lam F)⁻¹ x (an element of the Clarke Jacobian), used
+by the semismooth Newton method of :mod:`drill.stepper`.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from monotone.operators import Coulomb, ScalarLaw, check_lambda
+
+__all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
+           "resolvent_slope", "law_gamma"]
+
+
+def law_gamma(law) -> float:
+    """Monotonicity defect γ of a scalar law (0 for monotone laws)."""
+    return float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
+
+
+def _check_step(law, lam: float) -> None:
+    g = law_gamma(law)
+    if g > 0 and not 1.0 - lam * g > 0:
+        raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
+                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lam:.6g} "
+                         f"gives 1 - lam*gamma = {1 - lam * g:.3g}; reduce the step size dt")
+
+
+def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np.ndarray,
+                      tol: float, maxit: int = 200, name: str = "law") -> np.ndarray:
+    """Vectorised root of the strictly increasing g(v) = fun(v)[0] on the bracket [lo, hi]
+    (g(lo) <= 0 <= g(hi)): Newton steps, replaced by bisection when they leave the bracket."""
+    v = np.clip(v0, lo, hi).astype(float)
+    lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
+    scale = 1.0 + np.abs(x)
+    for _ in range(maxit):
+        g, dg = fun(v)
+        done = np.abs(g) <= tol * scale
+        if np.all(done):
+            return v
+        pos = g > 0
+        hi = np.where(pos, v, hi)
+        lo = np.where(pos, lo, v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vn = v - g / dg
+        bad = ~np.isfinite(vn) | (vn <= lo) | (vn >= hi)
+        vn = np.where(bad, 0.5 * (lo + hi), vn)
+        v = np.where(done, v, vn)
+        if np.all(done | (hi - lo <= 4e-16 * scale)):
+            return v
+    raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations "
+                     f"(max residual {np.max(np.abs(fun(v)[0])):.3g})")
+
+
+class _SmoothLaw(ScalarLaw):
+    """A single-valued continuous law F with derivative F' (base of the smooth laws here)."""
+
+    monotone = True
+    gamma = 0.0
+    exact_resolvent = False
+    resolvent_tol = 1e-14
+
+    def value(self, v):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def derivative(self, v):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _bracket(self, x, lam):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _bounds(self, v):
+        f = self.value(v)
+        return f, f
+
+    def _minimal(self, v):
+        return self.value(v)
+
+    def _resolvent(self, x, lam):
+        _check_step(self, lam)
+        x = np.asarray(x, float)
+        xs = np.atleast_1d(x)
+        lo, hi = self._bracket(xs, lam)
+
+        def fun(v):
+            return v + lam * self.value(v) - xs, 1.0 + lam * self.derivative(v)
+
+        v = _safeguarded_root(fun, xs, lo, hi, 0.5 * (lo + hi), self.resolvent_tol, name=type(self).__name__)
+        return v.reshape(x.shape)
+
+    def slope(self, x, lam):
+        """d/dx (I + lam F)⁻¹ x = 1 / (1 + lam F'(J x))."""
+        v = self._resolvent(np.asarray(x, float), lam)
+        return 1.0 / (1.0 + lam * self.derivative(v))
+
+
+class ArctanFriction(_SmoothLaw):
+    """F(v) = gain·arctan(v) (Table 1: distributed damping 0.3·arctan v); maximal monotone,
+    globally Lipschitz with constant ``gain``, dom F = R."""
+
+    def __init__(self, gain: float = 0.3):
+        gain = float(gain)
+        if not np.isfinite(gain) or gain < 0:
+            raise ValueError(f"ArctanFriction: gain must be finite and >= 0 (monotone), got {gain}")
+        self.gain = gain
+
+    def value(self, v):
+        return self.gain * np.arctan(v)
+
+    def derivative(self, v):
+        return self.gain / (1.0 + np.asarray(v, float) ** 2)
+
+    def potential(self, v):
+        """Φ(v) = gain (v arctan v − ½ log(1 + v²)), with Φ' = F."""
+        v = np.asarray(v, float)
+        return self._out(self.gain * (v * np.arctan(v) - 0.5 * np.log1p(v * v)), v)
+
+    def _bracket(self, x, lam):
+        # v + lam*gain*arctan v = x: |v| <= |x| and |v| >= |x|/(1 + lam*gain), same sign as x.
+        a, b = x / (1.0 + lam * self.gain), x
+        return np.minimum(a, b), np.maximum(a, b)
+
+    def __repr__(self) -> str:
+        return f"ArctanFriction(gain={self.gain})"
+
+
+class RegularisedCoulomb(_SmoothLaw):
+    """F(v) = level·v/√(v² + ε²): a smooth monotone regularisation of Coulomb friction, which
+    does not stick (a torque below ``level`` makes the bit creep)."""
+
+    def __init__(self, level: float = 1.0, eps: float = 1e-3):
+        level, eps = float(level), float(eps)
+        if not np.isfinite(level) or level < 0:
+            raise ValueError(f"RegularisedCoulomb: level must be finite and >= 0, got {level}")
+        if not np.isfinite(eps) or eps <= 0:
+            raise ValueError(f"RegularisedCoulomb: eps must be finite and > 0, got {eps}")
+        self.level, self.eps = level, eps
+
+    def value(self, v):
+        v = np.asarray(v, float)
+        return self.level * v / np.sqrt(v * v + self.eps ** 2)
+
+    def derivative(self, v):
+        v = np.asarray(v, float)
+        return self.level * self.eps ** 2 / (v * v + self.eps ** 2) ** 1.5
+
+    def potential(self, v):
+        """Φ(v) = level (√(v²+ε²) − ε), with Φ' = F."""
+        v = np.asarray(v, float)
+        return self._out(self.level * (np.sqrt(v * v + self.eps ** 2) - self.eps), v)
+
+    def _bracket(self, x, lam):
+        a = np.where(x >= 0, np.maximum(x / (1 + lam * self.level / self.eps), x - lam * self.level),
+                     np.minimum(x / (1 + lam * self.level / self.eps), x + lam * self.level))
+        return np.minimum(a, x), np.maximum(a, x)
+
+    def __repr__(self) -> str:
+        return f"RegularisedCoulomb(level={self.level}, eps={self.eps})"
+
+
+class PaperBitFriction(_SmoothLaw):
+    """The bit law of §5, F(v) = A v/√(v²+ε²)·(1 + h e^{−√(v²+ε²)/Δ}), in the increasing sign
+    convention (the paper writes +F_e with the opposite sign).
+
+    It has a Stribeck dip and is not monotone: ``monotone`` is False and ``gamma`` = −inf F'
+    (≈ A h/Δ) is the smallest γ with F + γI monotone (computed on construction).  The paper's
+    theory does not cover it; the resolvent exists and is unique only while 1 − lam γ > 0.
+    """
+
+    monotone = False
+
+    def __init__(self, A: float = 1.0, eps: float = 1e-3, h: float = 0.1, Delta: float = 0.1):
+        vals = {"A": A, "eps": eps, "h": h, "Delta": Delta}
+        for k, val in vals.items():
+            val = float(val)
+            if not np.isfinite(val) or (val <= 0 if k in ("eps", "Delta") else val < 0):
+                cond = "> 0" if k in ("eps", "Delta") else ">= 0"
+                raise ValueError(f"PaperBitFriction: {k} must be finite and {cond}, got {val}")
+        self.A, self.eps, self.h, self.Delta = float(A), float(eps), float(h), float(Delta)
+        self.gamma = self._compute_gamma()
+        self.monotone = self.gamma == 0.0
+
+    def value(self, v):
+        v = np.asarray(v, float)
+        s = np.sqrt(v * v + self.eps ** 2)
+        return self.A * v / s * (1.0 + self.h * np.exp(-s / self.Delta))
+
+    def derivative(self, v):
+        v = np.asarray(v, float)
+        s2 = v * v + self.eps ** 2
+        s = np.sqrt(s2)
+        ex = np.exp(-s / self.Delta)
+        return self.A * (self.eps ** 2 / (s2 * s) * (1.0 + self.h * ex) - self.h * v * v / (self.Delta * s2) * ex)
+
+    def _compute_gamma(self) -> float:
+        # F' is even; its minimum over v > 0 is found on a log grid and refined.
+        v = np.logspace(np.log10(self.eps) - 3, np.log10(self.Delta) + 3, 4000)
+        d = self.derivative(v)
+        i = int(np.argmin(d))
+        a, b = v[max(i - 1, 0)], v[min(i + 1, v.size - 1)]
+        r = minimize_scalar(lambda t: float(self.derivative(t)), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-14 * b})
+        dmin = min(float(r.fun), float(d[i]))
+        return max(0.0, -dmin)
+
+    def _bracket(self, x, lam):
+        m = lam * self.A * (1 + self.h)
+        return x - m, x + m
+
+    def __repr__(self) -> str:
+        return f"PaperBitFriction(A={self.A}, eps={self.eps}, h={self.h}, Delta={self.Delta})"
+
+
+class Stribeck(ScalarLaw):
+    """Set-valued Stribeck friction
+        F(v) = μ_s Sgn(v) + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn(v) + viscous·v,
+    static level μ_s at v = 0 (F(0) = [−μ_s, μ_s]) decaying to the kinetic level μ_k at speed
+    v_s.  The smooth part is Lipschitz with slope ≥ viscous − (μ_s − μ_k)/v_s, so F + γI is
+    maximal monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous) (``gamma``; 0 and
+    ``monotone`` True when μ_k ≥ μ_s).  Resolvent: 0 if |x| <= lam μ_s, else a scalar root,
+    unique while 1 − lam γ > 0.
+    """
+
+    exact_resolvent = False
+    resolvent_tol = 1e-14
+
+    def __init__(self, mu_s: float, mu_k: float, v_s: float, viscous: float = 0.0):
+        mu_s, mu_k, v_s, viscous = float(mu_s), float(mu_k), float(v_s), float(viscous)
+        for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)):
+            if not np.isfinite(val) or val < 0:
+                raise ValueError(f"Stribeck: {k} must be finite and >= 0, got {val}")
+        if not np.isfinite(v_s) or v_s <= 0:
+            raise ValueError(f"Stribeck: v_s must be finite and > 0, got {v_s}")
+        self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
+        self.gamma = max(0.0, (mu_s - mu_k) / v_s - viscous)
+        self.monotone = self.gamma == 0.0
+
+    def _smooth_abs(self, w):
+        """Value of F on v = w > 0 (odd extension)."""
+        return self.mu_s + (self.mu_k - self.mu_s) * (1.0 - np.exp(-w / self.v_s)) + self.viscous * w
+
+    def _smooth_abs_derivative(self, w):
+        return (self.mu_k - self.mu_s) / self.v_s * np.exp(-w / self.v_s) + self.viscous
+
+    def _bounds(self, v):
+        v = np.asarray(v, float)
+        w = np.abs(v)
+        f = np.sign(v) * self._smooth_abs(w)
+        lo = np.where(v == 0, -self.mu_s, f)
+        hi = np.where(v == 0, self.mu_s, f)
+        return lo, hi
+
+    def _resolvent(self, x, lam):
+        _check_step(self, lam)
+        x = np.asarray(x, float)
+        xs = np.atleast_1d(x)
+        ax = np.abs(xs)
+        slide = ax > lam * self.mu_s
+        out = np.zeros_like(xs)
+        if np.any(slide):
+            a = ax[slide]
+
+            def fun(w):
+                return w + lam * self._smooth_abs(w) - a, 1.0 + lam * self._smooth_abs_derivative(w)
+
+            w = _safeguarded_root(fun, a, np.zeros_like(a), a.copy(), 0.5 * a, self.resolvent_tol, name="Stribeck")
+            out[slide] = np.sign(xs[slide]) * w
+        return out.reshape(x.shape)
+
+    def slope(self, x, lam):
+        """d/dx (I + lam F)⁻¹ x: 0 on the sticking set |x| <= lam μ_s, else 1/(1 + lam F'(v))."""
+        x = np.asarray(x, float)
+        v = self._resolvent(x, lam)
+        d = 1.0 / (1.0 + lam * self._smooth_abs_derivative(np.abs(v)))
+        return np.where(np.abs(x) > lam * self.mu_s, d, 0.0)
+
+    def __repr__(self) -> str:
+        return f"Stribeck(mu_s={self.mu_s}, mu_k={self.mu_k}, v_s={self.v_s}, viscous={self.viscous})"
+
+
+def resolvent_slope(law, x, lam) -> np.ndarray:
+    """An element of the (Clarke) derivative of x ↦ (I + lam F)⁻¹ x, elementwise.
+
+    Closed forms for Coulomb (0 on the sticking set, 1/(1 + lam·viscous) outside), the smooth
+    laws (1/(1 + lam F'(Jx))) and Stribeck; a central difference for other ScalarLaws."""
+    lam = check_lambda(lam)
+    x = np.asarray(x, float)
+    if isinstance(law, Coulomb):
+        return np.where(np.abs(x) > lam * law.level, 1.0 / (1.0 + lam * law.viscous), 0.0)
+    if hasattr(law, "slope"):
+        return np.asarray(law.slope(x, lam), float)
+    d = 1e-7 * (1.0 + np.abs(x))
+    return (np.asarray(law.resolvent(x + d, lam)) - np.asarray(law.resolvent(x - d, lam))) / (2 * d)

@@ -1,0 +1,463 @@
+"""One implicit time step of the discrete drill string = one resolvent (scheme (2.2)).
+
+The semi-discrete system of :mod:`drill.grid` is ẋ ∈ −D x − B(x) + b σ_top, with the top
+traction σ_top = G τ(0, t).  The step t_{k−1} → t_k = t_{k−1} + h (θ-scheme; θ = 1 is
+implicit Euler, the paper's Evans scheme):
+
+    x_k − x_{k−1} = −h D x̄ − h f_k + h b σ̄_top,     f_k ∈ B(x_k)  (friction fully implicit),
+    x̄ = θ x_k + (1 − θ) x_{k−1},   σ̄_top = θ σ_top,k + (1 − θ) σ_top,k−1,
+    σ_top,k = impedance · z_k + u_k                  (implicit in the new top velocity z_k = v_0).
+
+So the *top input is treated by the same θ-rule as the skew part* (trapezoidal for θ = ½),
+using the traction stored in the old state; the impedance term (u = impedance·z + …, the
+non-reflecting top feedback of the funnel loop, impedance = G/c) is implicit in z_k.
+
+Eliminating the strain (τ_k = τ_{k−1} + h Δξ⁻¹ K v̄, (Kv)_c = v_{c+1} − v_c) gives an
+inclusion in the nodal velocities v = (v_0, …, v_{N−1}, v_N = y):
+
+    H v + h ∂Φ(v) ∋ r,   H = M + (θh)² Kᵀ W_c K + θ h · impedance · e_0 e_0ᵀ,
+    M = diag(ρ_j Δ_j, J/Γ),  W_c = diag(G_c/Δξ_c),   (tridiagonal SPD)
+    r = M v⁻ − h Kᵀ(σ⁻ + θ(1−θ) h W_c K v⁻) − h((1−θ) σ_top,k−1 + θ u_k) e_0,
+
+∂Φ = (Δ_j F_d(ξ_j, ·))_j at the nodes and F_e/Γ at the bit.  This is the resolvent of the
+maximal monotone operator v ↦ H⁻¹ ∂Φ(v) in the H-inner product.
+
+Solvers
+-------
+``solver="fast"`` (default, O(N) per step):
+  * F_d = 0: H is factorised once per (h, impedance) (banded Cholesky, reused); with
+    a = H⁻¹ r and g = H⁻¹ e_N precomputed, v = a − s g and the bit velocity is the scalar
+    resolvent v_N = (I + (h g_N/Γ) F_e)⁻¹ a_N (Schur complement; closed form for Coulomb).
+  * F_d ≠ 0: Newton on the linearised smooth laws (tridiagonal Jacobians), semismooth Newton on
+    the resolvent residual v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) for set-valued laws,
+    and the bit exactly through the Schur complement of each Newton matrix.  Raises a
+    ``ValueError`` if it does not converge.
+``solver="clarabel"``: the same step as the convex program
+  min ½ vᵀHv − rᵀv + h Σ Φ_i(v_i) (conic potentials: Coulomb |v|, viscous v², regularised
+  Coulomb √(v²+ε²)) solved by clarabel's own API (one problem per (h, impedance); only the
+  linear term is updated per step).  Laws without a conic potential raise ``ValueError``.
+
+Non-monotone bit laws (F_e + γI monotone, γ > 0): the scalar bit inclusion
+v_N + (h g_N/Γ) F_e(v_N) ∋ a_N is uniquely solvable for every a_N iff 1 − h g_N γ/Γ > 0.
+Since 1/g_N ≈ J/Γ + h √(Gρ) (the bit mass plus the string's impedance over one step), this is
+the characteristic-form condition J/h + Γ G/c > γ.  It is checked, and a ``ValueError``
+naming dt and γ is raised otherwise.
+
+API (pure functions: the input state is never mutated, so trial steps are free)::
+
+    st = Stepper(grid, scheme="euler" | "theta", theta=0.5, solver="fast" | "clarabel")
+    s0 = st.initial_state(x0=None, t0=0.0, u0=0.0, impedance=0.0)   # -> StepState
+    s1 = st.step(s0, t_new, u_new, impedance=0.0)                    # -> StepState
+    s1.y, s1.z, s1.traction, s1.x, s1.v, s1.supplied, s1.dissipated, s1.fe, s1.fd
+
+``traction`` is σ_top,k = impedance·z_k + u_k (the torque actually applied at the top).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
+
+from .friction import Coulomb, RegularisedCoulomb, law_gamma, resolvent_slope
+from .grid import StaggeredGrid
+
+__all__ = ["StepState", "Stepper"]
+
+
+@dataclass(frozen=True)
+class StepState:
+    """The discrete state at time t and what the step that produced it selected.
+
+    x: (τ, L, L_b); v: nodal velocities (v[0] = z, v[-1] = y); traction: top torque
+    G τ(0,t) = impedance·z + u; u: the input u passed to the step; supplied / dissipated: the
+    energy supplied at the top (−h σ̄_top z̄) and dissipated by friction (h ⟨x_k, f_k⟩) in that
+    step; fe, fd: the friction torques selected (F_e(y) ∋ fe, F_d(ξ_j, v_j) ∋ fd_j);
+    iterations: Newton iterations (0 for closed-form steps).
+    """
+
+    t: float
+    x: np.ndarray
+    v: np.ndarray
+    traction: float
+    u: float = 0.0
+    supplied: float = 0.0
+    dissipated: float = 0.0
+    fe: float = 0.0
+    fd: np.ndarray | None = None
+    iterations: int = 0
+
+    @property
+    def y(self) -> float:
+        return float(self.v[-1])
+
+    @property
+    def z(self) -> float:
+        return float(self.v[0])
+
+
+class _Factor:
+    """Everything that depends on (h, impedance): banded H, its Cholesky factor, g = H⁻¹e_N."""
+
+    def __init__(self, st: "Stepper", h: float, kappa: float):
+        g = st.grid
+        N = g.N
+        th = st.theta
+        w = g.G_c / g.dxi
+        he = th * h
+        diag = np.concatenate([g.rho_n * g.dual, [g.J / g.Gamma]]).copy()
+        self.mass = diag.copy()
+        diag[:-1] += he * he * w
+        diag[1:] += he * he * w
+        diag[0] += he * kappa
+        off = -he * he * w            # H_{c,c+1}
+        self.h, self.kappa = h, kappa
+        self.diag, self.off = diag, off
+        ab = np.zeros((2, N + 1))
+        ab[0, 1:] = off
+        ab[1] = diag
+        self.chol = cholesky_banded(ab, lower=False)
+        e = np.zeros(N + 1)
+        e[-1] = 1.0
+        self.gvec = cho_solve_banded((self.chol, False), e)
+        self.gN = float(self.gvec[-1])
+        self.lam_bit = h * self.gN / g.Gamma
+        gam = law_gamma(g.bit_friction)
+        if gam > 0 and not 1.0 - self.lam_bit * gam > 0:
+            raise ValueError(
+                f"dt={h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): the implicit step "
+                f"is uniquely solvable only if 1 - dt*g_N*gamma/Gamma > 0 (≈ J/dt + Gamma*G/c > gamma), "
+                f"here 1 - dt*g_N*gamma/Gamma = {1 - self.lam_bit * gam:.3g}; reduce dt")
+        self.w = w
+        self.lam_d = h * g.dual                # friction parameter at nodes j < N
+        self._clarabel = None
+
+    def H_matvec(self, v):
+        out = self.diag * v
+        out[:-1] += self.off * v[1:]
+        out[1:] += self.off * v[:-1]
+        return out
+
+
+class Stepper:
+    """Implicit one-step map of the discrete drill string (see the module docstring)."""
+
+    def __init__(self, grid: StaggeredGrid, scheme: str = "euler", theta: float = 0.5, solver: str = "fast",
+                 newton_tol: float = 1e-12, newton_maxiter: int = 50, clarabel_tol: float = 1e-11):
+        if not isinstance(grid, StaggeredGrid):
+            raise ValueError(f"grid must be a StaggeredGrid, got {type(grid).__name__}")
+        if scheme not in ("euler", "theta"):
+            raise ValueError(f"scheme must be 'euler' or 'theta', got {scheme!r}")
+        if solver not in ("fast", "clarabel"):
+            raise ValueError(f"solver must be 'fast' or 'clarabel', got {solver!r}")
+        th = 1.0 if scheme == "euler" else float(theta)
+        if not (0.5 <= th <= 1.0):
+            raise ValueError(f"theta must satisfy 1/2 <= theta <= 1 (energy-stable θ-scheme), got {theta}")
+        self.grid, self.scheme, self.theta, self.solver = grid, scheme, th, solver
+        self.newton_tol, self.newton_maxiter, self.clarabel_tol = newton_tol, newton_maxiter, clarabel_tol
+        self._cache: dict[tuple[float, float], _Factor] = {}
+        fd = grid.fd_laws
+        self._fd = fd
+        if fd is not None:
+            self._smooth = np.array([l is not None and hasattr(l, "derivative") for l in fd])
+            self._setv = np.array([l is not None and not hasattr(l, "derivative") for l in fd])
+        if solver == "clarabel":
+            self._check_conic()
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def factor(self, h: float, impedance: float = 0.0) -> _Factor:
+        key = (float(h), float(impedance))
+        f = self._cache.get(key)
+        if f is None:
+            if not np.isfinite(h) or h <= 0:
+                raise ValueError(f"step size dt must be finite and > 0, got {h}")
+            if not np.isfinite(impedance) or impedance < 0:
+                raise ValueError(f"impedance must be finite and >= 0 (a dissipative top feedback), got {impedance}")
+            if len(self._cache) > 16:
+                self._cache.clear()
+            f = _Factor(self, float(h), float(impedance))
+            self._cache[key] = f
+        return f
+
+    def initial_state(self, x0: np.ndarray | None = None, t0: float = 0.0, u0: float = 0.0,
+                      impedance: float = 0.0) -> StepState:
+        """The state at t0 (default: the model's initial data on the grid); traction = impedance·z + u0."""
+        g = self.grid
+        x = g.initial_state() if x0 is None else g.X.check_vector(x0, "x0").copy()
+        v = g.velocities(x)
+        return StepState(float(t0), x, v, float(impedance * v[0] + u0), u=float(u0))
+
+    # -- the step --------------------------------------------------------------------------------
+    def step(self, state: StepState, t_new: float, u_new: float, impedance: float = 0.0) -> StepState:
+        """One implicit step from ``state`` to ``t_new`` with top input u_new: the new top
+        traction is impedance·z_new + u_new.  Pure: ``state`` is not modified."""
+        h = float(t_new) - state.t
+        if not h > 0:
+            raise ValueError(f"t_new must be > state.t, got t_new={t_new}, state.t={state.t}")
+        if not np.isfinite(u_new):
+            raise ValueError(f"u_new must be finite, got {u_new}")
+        F = self.factor(h, impedance)
+        g = self.grid
+        N, th = g.N, self.theta
+        x_old, v_old = state.x, state.v
+        tau_old = x_old[:N]
+        sig = g.G_c * tau_old
+        if th != 1.0:
+            sig = sig + (th * (1.0 - th) * h) * F.w * (v_old[1:] - v_old[:-1])
+        r = F.mass * v_old
+        r[0] += h * sig[0]
+        r[1:N] -= h * (sig[:-1] - sig[1:])
+        r[N] -= h * sig[N - 1]
+        r[0] -= h * ((1.0 - th) * state.traction + th * u_new)
+        if self.solver == "clarabel":
+            v, its = self._solve_clarabel(F, r), 0
+        elif self._fd is None:
+            v, its = self._solve_bit_only(F, r), 0
+        else:
+            v, its = self._solve_newton(F, r, v_old)
+        # selected friction torques from the residual of the inclusion H v + h dPhi(v) ∋ r
+        res = r - F.H_matvec(v)
+        fe = g.Gamma * res[N] / h
+        fd = res[:N] / F.lam_d if self._fd is not None else None
+        vbar = th * v + (1.0 - th) * v_old if th != 1.0 else v
+        tau = tau_old + h * (vbar[1:] - vbar[:-1]) / g.dxi
+        x = np.concatenate([tau, g.rho_n * v[:-1], [g.J * v[N]]])
+        traction = impedance * v[0] + u_new
+        sig_bar = th * traction + (1.0 - th) * state.traction
+        supplied = -h * sig_bar * vbar[0]
+        diss = h * v[N] * fe / g.Gamma
+        if fd is not None:
+            diss += h * float(np.dot(g.dual * v[:N], fd))
+        return StepState(float(t_new), x, v, float(traction), float(u_new), float(supplied), float(diss),
+                         float(fe), fd, its)
+
+    # -- fast path: bit only ---------------------------------------------------------------------
+    def _solve_bit_only(self, F: _Factor, r: np.ndarray) -> np.ndarray:
+        a = cho_solve_banded((F.chol, False), r, check_finite=False)
+        aN = a[-1]
+        vN = float(self.grid.bit_friction.resolvent(aN, F.lam_bit))
+        s = (aN - vN) / F.gN
+        v = a - s * F.gvec
+        v[-1] = vN
+        return v
+
+    # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
+    def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray) -> tuple[np.ndarray, int]:
+        g = self.grid
+        N = g.N
+        laws = self._fd
+        lam = F.lam_d
+        smooth, setv = self._smooth, self._setv
+        c = 1.0 / F.diag[:N]
+        bit = g.bit_friction
+        gam = law_gamma(bit)
+        v = v0.copy()
+        e_N = np.zeros(N + 1)
+        e_N[-1] = 1.0
+        idx_s = np.flatnonzero(smooth)
+        idx_r = np.flatnonzero(setv)
+        scale = 1.0 + np.max(np.abs(r) / F.diag)
+        for it in range(1, self.newton_maxiter + 1):
+            Hv = F.H_matvec(v)
+            # residuals and Jacobian rows (tridiagonal: sub, main, sup)
+            main = F.diag.copy()
+            sup = np.concatenate([[0.0], F.off])     # ab[0, 1:] = H_{j, j+1}
+            sub = np.concatenate([F.off, [0.0]])     # ab[2, :-1] = H_{j+1, j}
+            rhs = r.copy()                           # linearised system A v_new + s e_N = rhs
+            resid = np.zeros(N + 1)
+            if idx_s.size:
+                fv = np.empty(idx_s.size)
+                dv = np.empty(idx_s.size)
+                for k, j in enumerate(idx_s):
+                    fv[k] = laws[j].value(v[j])
+                    dv[k] = laws[j].derivative(v[j])
+                resid[idx_s] = Hv[idx_s] - r[idx_s] + lam[idx_s] * fv
+                main[idx_s] += lam[idx_s] * dv
+                rhs[idx_s] += lam[idx_s] * (dv * v[idx_s] - fv)
+            if idx_r.size:
+                for j in idx_r:
+                    cj = c[j]
+                    arg = v[j] - cj * (Hv[j] - r[j])
+                    Jv = float(laws[j].resolvent(arg, cj * lam[j]))
+                    P = float(resolvent_slope(laws[j], arg, cj * lam[j]))
+                    resid[j] = v[j] - Jv
+                    # phi_j(v) = v_j - J(v_j - c_j((Hv)_j - r_j));  A_j = (1-P) e_j + P c_j H_j
+                    main[j] = (1.0 - P) + P * cj * F.diag[j]
+                    sup[j + 1] = P * cj * F.off[j]
+                    if j >= 1:
+                        sub[j - 1] = P * cj * F.off[j - 1]
+                    rhs[j] = -resid[j] + main[j] * v[j] + sup[j + 1] * v[j + 1] + (sub[j - 1] * v[j - 1] if j >= 1 else 0.0)
+            # bit row (linear in v, so exact after every Newton update): s_N ∈ (h/Γ) F_e(v_N)
+            fe_now = (r[N] - Hv[N]) * g.Gamma / F.h
+            lo_b, hi_b = bit.bounds(v[N])
+            resid[N] = max(lo_b - fe_now, fe_now - hi_b, 0.0) * F.h / g.Gamma
+            if it > 1 and np.max(np.abs(resid)) <= self.newton_tol * scale:
+                return v, it - 1
+            ab = np.vstack([sup, main, sub])
+            sol = solve_banded((1, 1), ab, np.column_stack([rhs, e_N]), check_finite=False)
+            a, gv = sol[:, 0], sol[:, 1]
+            gN = gv[-1]
+            if not gN > 0:
+                raise ValueError("semismooth Newton: the Schur complement of the bit is not positive "
+                                 f"(g_N={gN:.3g}); the step is ill-posed")
+            lb = F.h * gN / g.Gamma
+            if gam > 0 and not 1.0 - lb * gam > 0:
+                raise ValueError(f"dt={F.h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): "
+                                 f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
+            vN = float(bit.resolvent(a[-1], lb))
+            s = (a[-1] - vN) / gN
+            v_new = a - s * gv
+            v_new[-1] = vN
+            if not np.all(np.isfinite(v_new)):
+                raise ValueError("semismooth Newton produced non-finite velocities; reduce dt")
+            v = v_new
+        raise ValueError(f"semismooth Newton for the step with distributed friction did not converge in "
+                         f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
+                         f"tolerance {self.newton_tol * scale:.3g}); reduce dt or raise newton_maxiter")
+
+    # -- clarabel path -----------------------------------------------------------------------------
+    def _conic_terms(self):
+        """(node index, law, weight λ) for every friction term, λ = hΔ_j (nodes) or h/Γ (bit)/h."""
+        g = self.grid
+        terms = []
+        if self._fd is not None:
+            for j, l in enumerate(self._fd):
+                if l is not None:
+                    terms.append((j, l, g.dual[j]))
+        terms.append((g.N, g.bit_friction, 1.0 / g.Gamma))
+        return terms
+
+    def _check_conic(self):
+        for j, law, _ in self._conic_terms():
+            if not isinstance(law, (Coulomb, RegularisedCoulomb)):
+                raise ValueError(f"solver='clarabel' needs friction laws with a conic potential (Coulomb with "
+                                 f"viscous part, RegularisedCoulomb); {type(law).__name__} at node {j} is not "
+                                 "supported, use solver='fast'")
+
+    def _build_clarabel(self, F: _Factor):
+        import clarabel
+        import scipy.sparse as sp
+
+        g = self.grid
+        n = g.N + 1
+        diag = F.diag.copy()
+        terms = self._conic_terms()
+        lin_cost = []
+        A_rows, A_cols, A_vals, bvec, cones = [], [], [], [], []
+        row = 0
+        nt = 0
+        for j, law, wgt in terms:
+            lamj = F.h * wgt
+            if isinstance(law, Coulomb):
+                diag[j] += lamj * law.viscous
+                if law.level > 0:
+                    t = n + nt
+                    nt += 1
+                    lin_cost.append(lamj * law.level)
+                    # t - v >= 0, t + v >= 0  ->  s = b - A z with A = [[v - t], [-v - t]], b = 0
+                    A_rows += [row, row, row + 1, row + 1]
+                    A_cols += [j, t, j, t]
+                    A_vals += [1.0, -1.0, -1.0, -1.0]
+                    bvec += [0.0, 0.0]
+                    row += 2
+                    cones.append(clarabel.NonnegativeConeT(2))
+            else:  # RegularisedCoulomb: level * sqrt(v^2 + eps^2)  ->  (t, v, eps) in SOC
+                t = n + nt
+                nt += 1
+                lin_cost.append(lamj * law.level)
+                A_rows += [row, row + 1]
+                A_cols += [t, j]
+                A_vals += [-1.0, -1.0]
+                bvec += [0.0, 0.0, law.eps]
+                row += 3
+                cones.append(clarabel.SecondOrderConeT(3))
+        nv = n + nt
+        P = sp.diags([np.concatenate([diag, np.zeros(nt)]), np.concatenate([F.off, np.zeros(nt)])], [0, 1],
+                     shape=(nv, nv), format="csc")
+        A = sp.csc_matrix((A_vals, (A_rows, A_cols)), shape=(row, nv))
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False
+        for k in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+            setattr(settings, k, self.clarabel_tol)
+        settings.max_iter = 400
+        F._clarabel = {"P": P, "A": A, "b": np.array(bvec, float), "cones": cones, "settings": settings,
+                       "lin": np.array(lin_cost, float), "n": n, "nv": nv, "solver": None}
+
+    def _solve_clarabel(self, F: _Factor, r: np.ndarray) -> np.ndarray:
+        import clarabel
+
+        if F._clarabel is None:
+            self._build_clarabel(F)
+        C = F._clarabel
+        q = np.concatenate([-r, C["lin"]])
+        solver = C["solver"]
+        if solver is not None:
+            try:
+                solver.update(q=q)
+            except Exception:  # noqa: BLE001 - older clarabel without data updates: rebuild
+                solver = None
+        if solver is None:
+            solver = clarabel.DefaultSolver(C["P"], q, C["A"], C["b"], C["cones"], C["settings"])
+            C["solver"] = solver
+        sol = solver.solve()
+        status = str(sol.status)
+        if status != "Solved":
+            raise ValueError(f"clarabel did not solve the step QP: status {status}")
+        v = np.asarray(sol.x[:C["n"]], float)
+        return self._polish(F, r, v)
+
+    def _polish(self, F: _Factor, r: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Active-set polishing of the interior-point solution (Coulomb terms only): fix the
+        sticking set {|v_j| small} and the signs elsewhere, solve the resulting linear KKT system
+        exactly and accept it iff it satisfies the optimality conditions (multipliers in
+        [−1, 1] on the sticking set, unchanged signs elsewhere).  An interior-point method is
+        only ~sqrt(tol) accurate at the degenerate stick/slip transition; this removes that."""
+        terms = self._conic_terms()
+        if any(not isinstance(law, Coulomb) for _, law, _ in terms):
+            return v
+        scale = 1.0 + np.max(np.abs(v))
+        for thr in (1e-9, 1e-7, 1e-5, 1e-3):
+            vp = self._polish_try(F, r, v, terms, thr * scale)
+            if vp is not None:
+                return vp
+        return v
+
+    def _polish_try(self, F: _Factor, r: np.ndarray, v: np.ndarray, terms, thr: float):
+        n = v.size
+        diag = F.diag.copy()
+        rhs = r.copy()
+        stuck = []
+        for j, law, wgt in terms:
+            lamj = F.h * wgt
+            diag[j] += lamj * law.viscous
+            if law.level > 0:
+                if abs(v[j]) <= thr:
+                    stuck.append((j, lamj * law.level))
+                else:
+                    rhs[j] -= lamj * law.level * np.sign(v[j])
+        ab = np.zeros((3, n))
+        ab[0, 1:] = F.off
+        ab[1] = diag
+        ab[2, :-1] = F.off
+        for j, _ in stuck:
+            ab[1, j] = 1.0
+            rhs[j] = 0.0
+            if j + 1 < n:
+                ab[0, j + 1] = 0.0      # row j: no coupling to j+1
+            if j >= 1:
+                ab[2, j - 1] = 0.0      # row j: no coupling to j-1
+        vp = solve_banded((1, 1), ab, rhs, check_finite=False)
+        # optimality check on the original problem
+        Hv = F.H_matvec(vp)
+        for j, law, wgt in terms:
+            lamj = F.h * wgt
+            Hv[j] += lamj * law.viscous * vp[j]
+        for j, w in stuck:
+            if abs(r[j] - Hv[j]) > w * (1 + 1e-12):
+                return None
+        stuck_idx = {k for k, _ in stuck}
+        for j, law, wgt in terms:
+            if law.level > 0 and j not in stuck_idx and np.sign(vp[j]) != np.sign(v[j]):
+                return None
+        return vp
