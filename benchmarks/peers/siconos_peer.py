@@ -160,8 +160,11 @@ def siconos_available() -> tuple[bool, str]:
 
 
 def run_siconos(cells: int, dt: float, case, *, theta: float = 1.0, timeout: float = 600.0,
-                sample_every: int = 1) -> SiconosResult:
+                sample_every: int = 1, threads: int = 1) -> SiconosResult:
     """Run the Siconos peer in a subprocess with the Siconos interpreter.
+
+    ``threads`` sets OPENBLAS/OMP/MKL_NUM_THREADS of the subprocess (default 1, like the
+    toolkit's single-threaded step; on a loaded 2-core machine threaded BLAS was 4x slower).
 
     Raises :class:`SiconosUnavailable` with the reason if Siconos cannot be run."""
     ok, why = siconos_available()
@@ -176,8 +179,12 @@ def run_siconos(cells: int, dt: float, case, *, theta: float = 1.0, timeout: flo
         raise ValueError(f"theta must be in (0, 1], got {theta!r}")
     args = {"cells": int(cells), "dt": float(dt), "theta": float(theta),
             "sample_every": int(sample_every), "case": _case_dict(case)}
+    env = dict(os.environ)
+    threads = str(int(threads))
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = threads
     out = subprocess.run([siconos_python(), str(Path(__file__).resolve()), json.dumps(args)],
-                         capture_output=True, text=True, timeout=timeout)
+                         capture_output=True, text=True, timeout=timeout, env=env)
     if out.returncode != 0:
         raise SiconosUnavailable(f"Siconos run failed (exit {out.returncode}): "
                                  + out.stderr.strip()[-2000:])
