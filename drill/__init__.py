@@ -7,3 +7,8 @@ from .model import DrillString, Section
 from .result import SimulationResult, EnergyBalance
 from .funnel import Funnel, FunnelController, FunnelViolation
 from . import closed_loop, presets
+from .simulate import simulate
+from . import friction, grid
+import importlib.util as _ilu
+if _ilu.find_spec(__name__ + ".characteristics") is not None:  # written by another engineer
+    from . import characteristics
