@@ -11,3 +11,4 @@ from .evolution import Partition, Trajectory, implicit_euler, ConvergenceStudy, 
 from .operators import (Saturation, DeadZone, NormalCone, Relay, MonotoneFunction, FunnelBarrier, Zero, Linear, Nemytskii, Product, Translate, Scaled, Inverse, Sum, ConvergenceError)
 from .relation import Relation, Function, GraphRelation, FiniteSet, cartesian, set_sum, set_scale, set_translate
 from .resolvent import ConicResolvent, prox_clarabel, TwoBlockStructure, two_block_structure, SplittingResolvent, resolve_sum
+from .boundary import BoundaryControlSystem, BoundaryTrajectory, Prop29Report, check_prop_2_9

@@ -350,8 +350,9 @@ def _oscillator():
 
 
 def _oscillator_exact(X, L, x0):
-    from scipy.linalg import expm
-    return lambda s: expm(-s * L) @ x0
+    lam, V = np.linalg.eig(L)
+    c = np.linalg.solve(V, x0)
+    return lambda s: np.real(V @ (np.exp(-s * lam) * c))
 
 
 def test_theta_half_conserves_energy_of_skew_linear_part_and_theta_one_dissipates():
