@@ -8,10 +8,15 @@ sections in proportion to their length, at least one each).
   (harmonic mean: exact compliance of the cell);
 * momentum L_j at nodes j = 0..N−1 with dual-cell lengths Δ_0 = Δξ_0/2,
   Δ_j = (Δξ_{j−1} + Δξ_j)/2 and nodal density ρ_j = ∫_dual ρ / Δ_j (lumped mass);
-* bit momentum L_b, velocity v_N = L_b/J.
+* bit momentum L_b, velocity v_N = L_b/J_h.  The bit node also carries the string's last half
+  dual cell, of mass m_h = ∫_{ℓ−Δξ_{N−1}/2}^{ℓ} ρ: J_h = J + Γ m_h (``lump_bit_mass=True``,
+  default).  Then ½ (J_h Γ)⁻¹ L_b² = ½ Γ⁻¹ J v_N² + ½ m_h v_N² is the bit energy plus the
+  string energy of that half cell, a second-order quadrature of (3.3); with
+  ``lump_bit_mass=False`` (J_h = J, the half cell dropped) the scheme is only first order in
+  space at the bit (measured: sup|y − y_exact| 3.3e-3 vs 8.7e-4 for θ = ½, Δt = 5e-3, 200 cells).
 
 Energy inner product (discrete (3.3)):
-    ⟨x, x'⟩ = Σ_c G_c τ_c τ'_c Δξ_c + Σ_j ρ_j⁻¹ L_j L'_j Δ_j + (JΓ)⁻¹ L_b L'_b.
+    ⟨x, x'⟩ = Σ_c G_c τ_c τ'_c Δξ_c + Σ_j ρ_j⁻¹ L_j L'_j Δ_j + (J_h Γ)⁻¹ L_b L'_b.
 
 Semi-discrete system ẋ ∈ −D x − B(x) + b σ_top with σ_top = G τ(0) = u:
     (D x)_{τ_c} = −(v_{c+1} − v_c)/Δξ_c,
@@ -49,12 +54,12 @@ class StaggeredGrid:
     """The staggered discretisation of a :class:`DrillString` with ``cells`` cells.
 
     Attributes: ``xi_nodes`` (N+1), ``xi_cells`` (N), ``dxi`` (Δξ_c), ``dual`` (Δ_j, j < N),
-    ``G_c``, ``rho_n`` (ρ_j, j < N), ``X`` (the energy space, a ProductSpace τ | L | L_b),
+    ``G_c``, ``rho_n`` (ρ_j, j < N), ``J`` (= J_h, the effective bit inertia), ``J_bit`` (J), ``X`` (the energy space, a ProductSpace τ | L | L_b),
     ``D`` (scipy sparse CSR, skew-adjoint in X), ``b`` (input vector), and the friction laws
     per node ``fd_laws`` (list of N laws or None) and ``bit_friction``.
     """
 
-    def __init__(self, model: DrillString, cells: int):
+    def __init__(self, model: DrillString, cells: int, lump_bit_mass: bool = True):
         if not isinstance(model, DrillString):
             raise ValueError(f"model must be a DrillString, got {type(model).__name__}")
         try:
@@ -77,7 +82,11 @@ class StaggeredGrid:
         left = np.concatenate([[0.0], _integrate(model.density, a[1:] - 0.5 * self.dxi[:-1], a[1:])])
         self.dual = 0.5 * self.dxi + 0.5 * np.concatenate([[0.0], self.dxi[:-1]])
         self.rho_n = (right + left) / self.dual
-        self.J, self.Gamma = model.bit_inertia, model.Gamma
+        self.Gamma = model.Gamma
+        self.J_bit = model.bit_inertia
+        self.bit_half_cell_mass = float(_integrate(model.density, b[-1:] - 0.5 * self.dxi[-1:], b[-1:])[0])
+        self.lump_bit_mass = bool(lump_bit_mass)
+        self.J = self.J_bit + (self.Gamma * self.bit_half_cell_mass if self.lump_bit_mass else 0.0)
         self.X = ProductSpace(Space(self.G_c * self.dxi, name="tau"), Space(self.dual / self.rho_n, name="L"),
                               Space(np.array([1.0 / (self.J * self.Gamma)]), name="L_b"), name="X_h")
         self.D = self._build_D()

@@ -16,7 +16,7 @@ Eliminating the strain (τ_k = τ_{k−1} + h Δξ⁻¹ K v̄, (Kv)_c = v_{c+1} 
 inclusion in the nodal velocities v = (v_0, …, v_{N−1}, v_N = y):
 
     H v + h ∂Φ(v) ∋ r,   H = M + (θh)² Kᵀ W_c K + θ h · impedance · e_0 e_0ᵀ,
-    M = diag(ρ_j Δ_j, J/Γ),  W_c = diag(G_c/Δξ_c),   (tridiagonal SPD)
+    M = diag(ρ_j Δ_j, J_h/Γ),  W_c = diag(G_c/Δξ_c),   (tridiagonal SPD; J_h: grid.J)
     r = M v⁻ − h Kᵀ(σ⁻ + θ(1−θ) h W_c K v⁻) − h((1−θ) σ_top,k−1 + θ u_k) e_0,
 
 ∂Φ = (Δ_j F_d(ξ_j, ·))_j at the nodes and F_e/Γ at the bit.  This is the resolvent of the
@@ -39,7 +39,7 @@ Solvers
 
 Non-monotone bit laws (F_e + γI monotone, γ > 0): the scalar bit inclusion
 v_N + (h g_N/Γ) F_e(v_N) ∋ a_N is uniquely solvable for every a_N iff 1 − h g_N γ/Γ > 0.
-Since 1/g_N ≈ J/Γ + h √(Gρ) (the bit mass plus the string's impedance over one step), this is
+Since 1/g_N ≈ J_h/Γ + h √(Gρ) (the bit mass plus the string's impedance over one step), this is
 the characteristic-form condition J/h + Γ G/c > γ.  It is checked, and a ``ValueError``
 naming dt and γ is raised otherwise.
 
