@@ -1,0 +1,744 @@
+"""Exact solution of the uniform drill string by characteristics (paper §3.3, Thm 3.5, (3.12)).
+
+For constant ρ, G and no distributed friction (F_d = 0) the Riemann invariants
+
+    w± = v ± c s,        v = φ_t,  s = φ_ξ,  c² = G/ρ,
+
+of the wave equation ρ φ_tt = G φ_ξξ are transported exactly:  w⁺_t = c w⁺_ξ (w⁺ travels
+towards the top ξ = 0) and w⁻_t = −c w⁻_ξ (w⁻ travels towards the bit ξ = ℓ), each taking
+ω = ℓ/c to cross the string.  In the sign convention of (1.1) (G φ_ξ(0,t) = u,
+J φ_tt(ℓ) ∈ −ΓGφ_ξ(ℓ) − F_e(φ_t(ℓ)), F_e monotone increasing):
+
+* top, s(0,t) = u/G:   z(t) = w⁺(0,t) − (c/G) u(t),    w⁻(0,t) = w⁺(0,t) − 2 (c/G) u(t);
+* bit, v(ℓ,t) = y(t), w_in(t) := w⁻(ℓ,t) = w⁻(0, t−ω),  s(ℓ,t) = (y − w_in)/c:
+
+      J y'(t) ∈ −(ΓG/c) (y(t) − w_in(t)) − F_e(y(t)),                                 (*)
+
+  and the reflected invariant w⁺(ℓ,t) = 2 y(t) − w_in(t) arrives at the top at t + ω;
+* initial data (strain τ0 = φ0', velocity v0, bit velocity y0) give, for 0 <= t < ω,
+  w_in(t) = v0(ℓ − ct) − c τ0(ℓ − ct) and w⁺(0,t) = v0(ct) + c τ0(ct).
+
+Eliminating the invariants with z and u gives the delay form of the bit dynamics, the
+dimensional version of the paper's (3.12) in the convention of (1.1), for t >= ω:
+
+    J y'(t) ∈ −(ΓG/c) ( y(t) − z(t−ω) + (c/G) u(t−ω) ) − F_e(y(t)).                 (3.12')
+
+The paper's (3.12) writes ``+F_e`` (its F_e is the negative of ours, §5) and ``c u`` for
+``(c/G) u`` (its u is φ_ξ(0,t), i.e. G = 1).
+
+Contents
+--------
+* :class:`CharacteristicsLoop` -- the solver step by step (for closed loops): it exposes the
+  invariant arriving at the top, w⁺(0, t_k), and at the bit, w_in(t_k), *before* the torque
+  u(t_k) has to be chosen.
+* :func:`simulate` -- open loop, returns a :class:`drill.result.SimulationResult`.
+* :func:`dalembert` -- the d'Alembert formula (3.6) of Thm 3.5 by quadrature (for checking).
+* :func:`delay_residual` -- the residual of (3.12') on any computed solution (for checking,
+  e.g. of the PDE solver).
+
+Time discretisation of (*)
+--------------------------
+Uniform steps h = dt, t_k = k h.  The default scheme ``"midpoint"`` is the implicit midpoint
+rule on the linear part with F_e evaluated implicitly at the midpoint, one resolvent per step:
+
+    m = (I + λ F_e)⁻¹( λ (2J/h y_{k−1} + (ΓG/c)(w_in(t_{k−1}) + w_in(t_k))/2) ),
+    λ = 1/(2J/h + ΓG/c),     y_k = 2m − y_{k−1}.
+
+It is second order while the bit slides.  At a point where F_e is set-valued (the bit sticks
+exactly, e.g. Coulomb at v = 0) the midpoint step would reflect y to −y; therefore each step
+also computes the implicit Euler candidate
+
+    y_E = (I + λ_E F_e)⁻¹( λ_E (J/h y_{k−1} + (ΓG/c) w_in(t_k)) ),   λ_E = 1/(J/h + ΓG/c),
+
+and takes y_k = y_E whenever y_E or m lies where F_e is set-valued.  So the bit sticks at
+exactly zero velocity (no creep), and a stick/slip transition costs one first-order local
+step, O(h²); the measured global order on the issue's Coulomb case is 2 (see the tests).
+``scheme="euler"`` is implicit Euler throughout (order 1), for comparison.
+
+Delays: when dt divides ω (ω/dt an integer up to 1e-9) the delayed invariants are read from
+the stored history exactly; otherwise they are interpolated linearly between the two
+neighbouring samples, which keeps second order for the bit velocity y (an interpolation error
+O(h) near a kink of the history acts on y only through an integral over one step), while z
+may carry an O(h) error at isolated samples near kinks.  dt <= ω is required.
+
+Non-monotone bit laws (``monotone = False`` with defect γ, F_e + γI monotone) run while both
+resolvents are single-valued, i.e. under the step condition J/dt + ΓG/c > γ (a ValueError
+naming dt and γ otherwise).
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from .model import DrillString
+from .result import EnergyBalance, SimulationResult, sticking_intervals
+
+__all__ = ["CharacteristicsLoop", "simulate", "dalembert", "delay_residual", "DelayResidual",
+           "SCHEMES"]
+
+SCHEMES = ("midpoint", "euler")
+
+
+# ----------------------------------------------------------------------------------------------
+# scalar kernels of the bit law (plain floats, for the sequential time loop)
+# ----------------------------------------------------------------------------------------------
+def _coulomb_kernels(level: float, viscous: float):
+    def res(x: float, lam: float) -> float:
+        ax = abs(x) - lam * level
+        if ax <= 0.0:
+            return 0.0
+        return math.copysign(ax / (1.0 + lam * viscous), x)
+
+    def multivalued(v: float) -> bool:
+        return v == 0.0 and level > 0.0
+
+    def fmin(v: float) -> float:
+        return (math.copysign(level, v) if v != 0.0 else 0.0) + viscous * v
+
+    return res, multivalued, fmin, ((0.0,) if level > 0.0 else ())
+
+
+def _law_kernels(law):
+    """(resolvent(x, lam), multivalued(v), minimal_section(v), set-valued points) on floats.
+
+    The set-valued points are the law's ``multivalued_points`` if it has that attribute, else
+    (0,) when F_e(0) is an interval (Coulomb, Stribeck), else ().
+
+    A fast closed form is used for a Coulomb law (attributes ``level`` and ``viscous``) after it
+    has been checked against the law's own ``resolvent`` and ``bounds`` on sample points;
+    every other law goes through its public ``resolvent`` / ``bounds``.
+    """
+    level, viscous = getattr(law, "level", None), getattr(law, "viscous", None)
+    if isinstance(level, (int, float)) and isinstance(viscous, (int, float)):
+        res, mv, fm, pts = _coulomb_kernels(float(level), float(viscous))
+        try:
+            ok = True
+            for lam in (1e-4, 0.3, 2.0):
+                for x in (-3.0, -0.7, -1e-5, 0.0, 2e-5, 0.4, 5.0):
+                    ref = float(law.resolvent(x, lam))
+                    if abs(ref - res(x, lam)) > 1e-14 * (1.0 + abs(x)):
+                        ok = False
+            for v in (-2.0, -1e-9, 0.0, 1e-9, 1.5):
+                lo, hi = law.bounds(v)
+                if bool(float(hi) > float(lo)) != mv(v):
+                    ok = False
+                if abs(float(law.minimal_section(v)) - fm(v)) > 1e-14 * (1.0 + abs(fm(v))):
+                    ok = False
+        except Exception:  # noqa: BLE001 - any mismatch means: use the generic path
+            ok = False
+        if ok:
+            return res, mv, fm, pts
+
+    def res_g(x: float, lam: float) -> float:
+        return float(law.resolvent(x, lam))
+
+    def mv_g(v: float) -> bool:
+        lo, hi = law.bounds(v)
+        return bool(float(hi) > float(lo))
+
+    def fmin_g(v: float) -> float:
+        return float(law.minimal_section(v))
+
+    pts = getattr(law, "multivalued_points", None)
+    if pts is None:
+        pts = (0.0,) if mv_g(0.0) else ()
+    return res_g, mv_g, fmin_g, tuple(float(q) for q in pts)
+
+
+def _smallest_root(a2: float, a1: float, a0: float, hmax: float) -> float | None:
+    """Smallest root of a2 τ² + a1 τ + a0 in (0, hmax], or None."""
+    roots = []
+    if abs(a2) * hmax <= 1e-14 * (abs(a1) + abs(a0) / hmax):
+        if a1 != 0.0:
+            roots = [-a0 / a1]
+    else:
+        disc = a1 * a1 - 4.0 * a2 * a0
+        if disc < 0.0:
+            return None
+        sq = math.sqrt(disc)
+        qq = -0.5 * (a1 + math.copysign(sq, a1))
+        if qq != 0.0:
+            roots = [qq / a2, a0 / qq]
+        else:
+            roots = [-a1 / (2.0 * a2)]
+    good = [r for r in roots if 0.0 < r <= hmax * (1.0 + 1e-12)]
+    return min(min(good), hmax) if good else None
+
+
+def _uniform_parameters(model: DrillString) -> tuple[float, float]:
+    if not isinstance(model, DrillString):
+        raise ValueError(f"model must be a drill.DrillString, got {type(model).__name__}")
+    if not model.is_uniform:
+        raise ValueError("model must have constant density and shear_modulus for the characteristics "
+                         "solution (Thm 3.5); use drill.simulate for variable coefficients")
+    if model.distributed_friction is not None:
+        raise ValueError("model.distributed_friction must be None (F_d = 0) for the characteristics "
+                         "solution; use drill.simulate with distributed friction")
+    rho = float(model.density(np.array([0.0]))[0])
+    G = float(model.shear_modulus(np.array([0.0]))[0])
+    return rho, G
+
+
+def _initial_functions(model: DrillString, initial):
+    """(τ0, v0, y0) from the model, overridden by ``initial`` (mapping with keys strain,
+    velocity, bit_velocity; floats or vectorised callables of ξ)."""
+    tau0, v0, y0 = model.initial_strain, model.initial_velocity, model.initial_bit_velocity
+    if initial is None:
+        return tau0, v0, y0
+    if not isinstance(initial, Mapping):
+        raise ValueError("initial must be None or a mapping with keys 'strain', 'velocity', "
+                         f"'bit_velocity', got {type(initial).__name__}")
+    bad = set(initial) - {"strain", "velocity", "bit_velocity"}
+    if bad:
+        raise ValueError(f"initial has unknown keys {sorted(bad)}; allowed: strain, velocity, bit_velocity")
+
+    def fn(name, p):
+        if callable(p):
+            return lambda x, _p=p: np.broadcast_to(np.asarray(_p(np.asarray(x, float)), float),
+                                                   np.shape(x)).astype(float)
+        try:
+            val = float(p)
+        except (TypeError, ValueError):
+            raise ValueError(f"initial['{name}'] must be a number or a callable of ξ, got {p!r}") from None
+        if not math.isfinite(val):
+            raise ValueError(f"initial['{name}'] must be finite, got {p!r}")
+        return lambda x, _v=val: np.full(np.shape(x), _v)
+
+    if "strain" in initial:
+        tau0 = fn("strain", initial["strain"])
+    if "velocity" in initial:
+        v0 = fn("velocity", initial["velocity"])
+        if "bit_velocity" not in initial:
+            y0 = float(v0(np.array([model.length]))[0])
+    if "bit_velocity" in initial:
+        try:
+            y0 = float(initial["bit_velocity"])
+        except (TypeError, ValueError):
+            raise ValueError(f"initial['bit_velocity'] must be a number, got {initial['bit_velocity']!r}") from None
+    if not math.isfinite(y0):
+        raise ValueError(f"initial bit_velocity must be finite, got {y0}")
+    if not model.bit_friction.in_domain(y0):
+        raise ValueError(f"initial bit_velocity must lie in dom F_e (Thm 3.4), got {y0}")
+    return tau0, v0, y0
+
+
+def _check_dt(dt) -> float:
+    try:
+        h = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a positive number, got {dt!r}") from None
+    if not math.isfinite(h) or h <= 0:
+        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+    return h
+
+
+# ----------------------------------------------------------------------------------------------
+# the step-by-step solver
+# ----------------------------------------------------------------------------------------------
+class CharacteristicsLoop:
+    """The exact characteristics solution of the uniform drill string, one sample at a time.
+
+    Samples are taken at t_k = k·dt, k = 0, 1, 2, ...  Before sample k is computed, the two
+    invariants that arrive at the ends at t_k are already determined by the past (dt <= ω):
+
+    * :meth:`arriving_at_top` -- w⁺(0, t_k), the invariant reflected by the bit at t_k − ω;
+    * :meth:`arriving_at_bit` -- w_in(t_k) = w⁻(ℓ, t_k), which left the top at t_k − ω.
+
+    :meth:`step` ``(u)`` then takes the torque u(t_k) and computes z(t_k) = w⁺(0,t_k) − (c/G) u,
+    w⁻(0, t_k) = w⁺(0,t_k) − 2(c/G) u, and the bit velocity y(t_k) from the inclusion
+    J y' ∈ −(ΓG/c)(y − w_in) − F_e(y) (scheme as in the module docstring; the first call,
+    k = 0, only sets y(0) = y0).
+
+    Closed loop: a controller of the form u(t) = κ z(t) + v(t) with z = w⁺(0,t) − (c/G) u has
+    the algebraic-loop solution ``u = (κ * loop.arriving_at_top() + v) / (1 + κ c/G)``, exactly;
+    for κ = G/c (:attr:`impedance`) the top is non-reflecting and the bit sees
+    w_in(t) = −(c/G) v(t − ω), i.e. J y' ∈ −(ΓG/c) y − Γ v(t−ω) − F_e(y).
+
+    The history is available as arrays (:attr:`t`, :attr:`y`, :attr:`z`, :attr:`u`,
+    :attr:`w_top` = w⁺(0,·), :attr:`w_in`); :meth:`result` packs it into a
+    :class:`~drill.result.SimulationResult` with the energy balance.
+
+    Parameters
+    ----------
+    model: a uniform :class:`~drill.model.DrillString` without distributed friction.
+    dt: step size, 0 < dt <= ω = ℓ/c.
+    initial: None (the model's initial data) or a mapping with keys ``strain`` (τ0 = φ0'),
+        ``velocity`` (v0), ``bit_velocity`` (y0), floats or vectorised callables of ξ.
+    scheme: ``"midpoint"`` (default, second order, exact sticking) or ``"euler"``.
+    """
+
+    def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None,
+                 scheme: str = "midpoint"):
+        rho, G = _uniform_parameters(model)
+        h = _check_dt(dt)
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.model, self.dt, self.scheme = model, h, scheme
+        self.rho, self.G = rho, G
+        self.c = model.wave_speed
+        self.omega = model.delay
+        self.impedance = model.impedance
+        if h > self.omega * (1.0 + 1e-12):
+            raise ValueError(f"dt must be <= ω = ℓ/c = {self.omega:.6g} (the delayed invariants must be "
+                             f"known from the past), got dt={h:g}")
+        J, Gam = model.bit_inertia, model.Gamma
+        self.J, self.Gamma = J, Gam
+        self.a = Gam * G / self.c                      # ΓG/c
+        self._cG = self.c / G                          # c/G
+        gamma = float(model.bit_gamma)
+        if gamma > 0 and not (J / h + self.a > gamma):
+            raise ValueError(f"dt = {h:g} violates the step condition J/dt + ΓG/c > γ = {gamma:g} of the "
+                             f"non-monotone bit friction (J/dt + ΓG/c = {J / h + self.a:g}); "
+                             f"use dt < {J / max(gamma - self.a, 1e-300):g}")
+        self._res, self._mv, self._fmin, self._points = _law_kernels(model.bit_friction)
+        self._lamE = 1.0 / (J / h + self.a)
+        self._lamM = 1.0 / (2.0 * J / h + self.a)
+
+        # delays: exact index shift if dt divides ω
+        q = self.omega / h
+        D = round(q)
+        self.delay_exact = abs(q - D) <= 1e-9 * max(q, 1.0)
+        self._q = float(D) if self.delay_exact else q
+        self._D = int(D) if self.delay_exact else None
+        kdata = int(D) if self.delay_exact else int(math.floor(q)) + 1   # samples with t_k < ω
+
+        # initial data traced back along characteristics, at the sample times t_k < ω
+        tau0, v0, y0 = _initial_functions(model, initial)
+        self._tau0, self._v0, self.y0 = tau0, v0, float(y0)
+        tk = np.arange(kdata) * h
+        ell, c = model.length, self.c
+        xb = np.clip(ell - c * tk, 0.0, ell)           # w⁻ at t = 0 reaching the bit at t_k
+        xt = np.clip(c * tk, 0.0, ell)                 # w⁺ at t = 0 reaching the top at t_k
+        win0 = np.asarray(v0(xb), float) - c * np.asarray(tau0(xb), float)
+        wtop0 = np.asarray(v0(xt), float) + c * np.asarray(tau0(xt), float)
+        if not (np.all(np.isfinite(win0)) and np.all(np.isfinite(wtop0))):
+            raise ValueError("initial strain and velocity must be finite on [0, ℓ]")
+        self._win_data = [float(x) for x in win0]
+        self._wtop_data = [float(x) for x in wtop0]
+        # one-sided limits at s -> 0⁻ of the invariants leaving the top / the bit (data at ξ = 0, ℓ)
+        e0, el = np.array([0.0]), np.array([ell])
+        self._wm_before = float(v0(e0)[0] - c * tau0(e0)[0])
+        self._wp_before = float(v0(el)[0] + c * tau0(el)[0])
+        self._kdata = kdata
+
+        # history (python lists: fast scalar access in the time loop)
+        self._u: list[float] = []
+        self._z: list[float] = []
+        self._y: list[float] = []
+        # invariants at the samples: right limits (the values at t_k) and left limits (t_k⁻);
+        # they differ where a jump of the data (e.g. u(0) != Gτ0(0), y0 != v0(ℓ)) passes.
+        self._win: list[float] = []     # w_in(t_k) = w⁻(ℓ, t_k)
+        self._wtop: list[float] = []    # w⁺(0, t_k)
+        self._wm: list[float] = []      # w⁻(0, t_k), leaving the top
+        self._wp: list[float] = []      # w⁺(ℓ, t_k) = 2y − w_in, leaving the bit
+        self._winL: list[float] = []
+        self._zL: list[float] = []
+        self._wtopL: list[float] = []
+        self._wmL: list[float] = []
+        self._wpL: list[float] = []
+        self._pow: list[float] = []     # y·f at the selection point of the step ending at t_k
+        self._method: list[int] = []    # 0: initial, 1: midpoint, 2: implicit Euler, 3: event
+
+    # -- invariants known from the past ---------------------------------------------------------
+    @property
+    def k(self) -> int:
+        """Index of the next sample to be computed."""
+        return len(self._y)
+
+    @property
+    def next_time(self) -> float:
+        """t_k of the next sample."""
+        return self.k * self.dt
+
+    def _delayed(self, histL: list[float], histR: list[float], data: list[float], k: int) -> tuple[float, float]:
+        """(left limit, value) at t_k of a history delayed by ω."""
+        if k < self._kdata:
+            d = data[k]
+            return d, d
+        if self._D is not None:
+            j = k - self._D
+            return histL[j], histR[j]
+        p = k - self._q
+        i = int(p)
+        th = p - i
+        v = (1.0 - th) * histR[i] + th * histL[i + 1]
+        return v, v
+
+    def arriving_at_top(self) -> float:
+        """w⁺(0, t_k) for the next sample k: known before u(t_k) is chosen."""
+        return self._delayed(self._wpL, self._wp, self._wtop_data, self.k)[1]
+
+    def arriving_at_bit(self) -> float:
+        """w_in(t_k) = w⁻(ℓ, t_k) for the next sample k: known before u(t_k) is chosen."""
+        return self._delayed(self._wmL, self._wm, self._win_data, self.k)[1]
+
+    # -- one sample --------------------------------------------------------------------------------
+    def _hybrid(self, y0: float, w0: float, w1: float, h: float):
+        """Midpoint step with the implicit Euler fallback, step size h, no event location.
+
+        Returns (y1, work, method, p): work = ∫ y f dt over the step (quadrature of the
+        scheme), method 1 (midpoint) or 2 (implicit Euler), and p = a point where F_e is
+        set-valued that the step ran into (y_E or m landing on it), else None.
+        """
+        J, a = self.J, self.a
+        lamE = 1.0 / (J / h + a)
+        xE = lamE * (J / h * y0 + a * w1)
+        yE = self._res(xE, lamE)
+        if self.scheme == "euler":
+            return yE, h * yE * (xE - yE) / lamE, 2, None
+        if self._mv(yE):
+            return yE, h * yE * (xE - yE) / lamE, 2, yE
+        lamM = 1.0 / (2.0 * J / h + a)
+        xM = lamM * (2.0 * J / h * y0 + 0.5 * a * (w0 + w1))
+        m = self._res(xM, lamM)
+        if self._mv(m):
+            return yE, h * yE * (xE - yE) / lamE, 2, m
+        return 2.0 * m - y0, h * m * (xM - m) / lamM, 1, None
+
+    def _bit_step(self, y0: float, w0: float, w1: float) -> tuple[float, float, int]:
+        """One step of J y' ∈ −a(y − w) − F_e(y) from (t_{k−1}, y0) with w linear from w0 to w1.
+
+        If the step runs into a point p where F_e is set-valued (y_E or the midpoint stage lands
+        on p, or y crosses one of the known set-valued points of F_e), the time τ at which y
+        reaches p is located (midpoint rule on the branch between y0 and p, a quadratic in τ),
+        and the rest of the step restarts from p: the bit then sticks exactly if the remaining
+        implicit Euler step says so, or leaves p on the correct branch.  Returns
+        (y1, work = ∫ y f dt, method: 1 midpoint, 2 implicit Euler, 3 located event).
+        """
+        h = self.dt
+        y1, work, meth, p = self._hybrid(y0, w0, w1, h)
+        if meth == 2 and p is None or self._mv(y0):
+            return y1, work, meth
+        if p is None:
+            for q in self._points:
+                if (y0 - q) * (y1 - q) < 0.0:
+                    p = q
+                    break
+            else:
+                return y1, work, meth
+        # locate the time y reaches p: J (p − y0) = τ (A + B τ) with the midpoint stage m
+        J, a = self.J, self.a
+        mid = 0.5 * (y0 + p)
+        A = a * (w0 - mid) - self._fmin(mid)
+        B = a * (w1 - w0) / (2.0 * h)
+        C = J * (p - y0)
+        tau = _smallest_root(B, A, -C, h)
+        if tau is None:
+            if (y0 - p) * (y1 - p) < 0.0:      # the step crosses p although the estimate does not:
+                tau = h                        # land on p at t_k
+            else:
+                return y1, work, meth
+        work = tau * mid * self._fmin(mid)
+        r = h - tau
+        if r <= 1e-12 * h:
+            return p, work, 3
+        wt = w0 + (tau / h) * (w1 - w0)
+        y1, work2, _, _ = self._hybrid(p, wt, w1, r)
+        return y1, work + work2, 3
+
+    def step(self, u: float) -> tuple[float, float]:
+        """Take the torque u(t_k) of the next sample k; return (y(t_k), z(t_k))."""
+        u = float(u)
+        if not math.isfinite(u):
+            raise ValueError(f"torque u(t) must be finite, got u={u} at t={self.next_time:g}")
+        k = self.k
+        wtopL, wtop = self._delayed(self._wpL, self._wp, self._wtop_data, k)
+        winL, win = self._delayed(self._wmL, self._wm, self._win_data, k)
+        z = wtop - self._cG * u
+        two_cG_u = 2.0 * self._cG * u
+        if k == 0:
+            y, p, meth = self.y0, 0.0, 0
+            wmL, wpL = self._wm_before, self._wp_before
+        else:
+            y, work, meth = self._bit_step(self._y[-1], self._win[-1], winL)
+            p = work / self.dt
+            wmL, wpL = wtopL - two_cG_u, 2.0 * y - winL
+        self._u.append(u)
+        self._z.append(z)
+        self._y.append(y)
+        self._win.append(win)
+        self._wtop.append(wtop)
+        self._wm.append(wtop - two_cG_u)
+        self._wp.append(2.0 * y - win)
+        self._winL.append(winL)
+        self._zL.append(wtopL - self._cG * u)
+        self._wtopL.append(wtopL)
+        self._wmL.append(wmL)
+        self._wpL.append(wpL)
+        self._pow.append(p)
+        self._method.append(meth)
+        return y, z
+
+    # -- history ---------------------------------------------------------------------------------
+    @property
+    def t(self) -> np.ndarray:
+        return np.arange(self.k) * self.dt
+
+    @property
+    def y(self) -> np.ndarray:
+        return np.array(self._y)
+
+    @property
+    def z(self) -> np.ndarray:
+        return np.array(self._z)
+
+    @property
+    def u(self) -> np.ndarray:
+        return np.array(self._u)
+
+    @property
+    def w_top(self) -> np.ndarray:
+        """w⁺(0, t_k), the invariant that arrived at the top."""
+        return np.array(self._wtop)
+
+    @property
+    def w_in(self) -> np.ndarray:
+        """w_in(t_k) = w⁻(ℓ, t_k), the invariant that arrived at the bit."""
+        return np.array(self._win)
+
+    def energy(self) -> EnergyBalance:
+        """Energy balance of the computed samples.
+
+        stored(t) = ½‖x(t)‖² (norm (3.3)) = (ρ/4)∫_0^ℓ (w⁺² + w⁻²) dξ + J y²/(2Γ)
+                  = (ρc/4) ∫_{t−ω}^{t} (w⁻(0,s)² + w⁺(ℓ,s)²) ds + J y(t)²/(2Γ),
+        evaluated from the transported invariants (trapezoidal rule; the part with s < 0 from
+        the initial data).  supplied = −∫ u z dt (trapezoidal), dissipated_friction =
+        Γ⁻¹ ∫ y f dt with the friction selected by each step.  The exact solution satisfies
+        d/dt stored = −u z − Γ⁻¹ y f, so numerical_dissipation (the remainder) measures the
+        time-discretisation error only.
+        """
+        n, h = self.k, self.dt
+        if n == 0:
+            raise ValueError("energy: no samples computed yet")
+        kd = self._kdata
+        s_data = np.arange(kd) * h - self.omega
+        S = np.concatenate([s_data, np.arange(n) * h])
+        gd = np.square(self._win_data) + np.square(self._wtop_data)
+        gR = np.concatenate([gd, np.square(self._wm) + np.square(self._wp)])
+        gL = np.concatenate([gd, np.square(self._wmL) + np.square(self._wpL)])
+        dS = np.diff(S)
+        C = np.concatenate([[0.0], np.cumsum(0.5 * dS * (gR[:-1] + gL[1:]))])
+        tk = np.arange(n) * h
+        lower = tk - self.omega
+        i = np.clip(np.searchsorted(S, lower, side="right") - 1, 0, S.size - 2)
+        th = np.clip((lower - S[i]) / dS[i], 0.0, 1.0)
+        C_low = C[i] + dS[i] * (th * gR[i] + 0.5 * th * th * (gL[i + 1] - gR[i]))
+        C_up = C[kd:]
+        y = np.array(self._y)
+        stored = self.rho * self.c / 4.0 * (C_up - C_low) + self.J * y * y / (2.0 * self.Gamma)
+        uz = np.array(self._u) * np.array(self._z)
+        uzL = np.array(self._u) * np.array(self._zL)
+        supplied = np.concatenate([[0.0], np.cumsum(-0.5 * h * (uz[:-1] + uzL[1:]))])
+        diss = np.cumsum(h * np.array(self._pow)) / self.Gamma
+        numerical = supplied - diss - (stored - stored[0])
+        return EnergyBalance(stored=stored, supplied=supplied, dissipated_friction=diss,
+                             numerical_dissipation=numerical)
+
+    def result(self, stick_tol: float = 1e-12, **params) -> SimulationResult:
+        """The samples so far as a :class:`SimulationResult` (same fields as the PDE solver)."""
+        t, y = self.t, self.y
+        p = dict(self.model.parameters())
+        p.update(solver="characteristics", scheme=self.scheme, dt=self.dt, T=float(t[-1]) if t.size else 0.0,
+                 omega=self.omega, delay_exact=self.delay_exact, wave_speed=self.c,
+                 impedance=self.impedance, initial_bit_velocity=self.y0,
+                 implicit_euler_steps=int(sum(1 for m in self._method if m == 2)),
+                 located_events=int(sum(1 for m in self._method if m == 3)))
+        p.update(params)
+        return SimulationResult(t=t, y=y, z=self.z, u=self.u, energy=self.energy(),
+                                sticking_intervals=sticking_intervals(t, y, stick_tol), stick_tol=stick_tol,
+                                params=p)
+
+
+# ----------------------------------------------------------------------------------------------
+# open loop
+# ----------------------------------------------------------------------------------------------
+def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
+    if callable(torque):
+        out = np.empty(t.size)
+        for i, ti in enumerate(t):
+            out[i] = float(torque(float(ti)))
+    elif np.ndim(torque) == 0:
+        try:
+            out = np.full(t.size, float(torque))
+        except (TypeError, ValueError):
+            raise ValueError(f"torque must be a number, a callable t -> u(t) or an array, got {torque!r}") from None
+    else:
+        out = np.asarray(torque, float)
+        if out.shape != t.shape:
+            raise ValueError(f"torque given as an array must have one sample per time step, length "
+                             f"{t.size} = round(T/dt) + 1, got shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        i = int(np.flatnonzero(~np.isfinite(out))[0])
+        raise ValueError(f"torque u(t) must be finite, got u={out[i]} at t={t[i]:g}")
+    return out
+
+
+def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray = 0.0, T: float = 10.0,
+             dt: float = 1e-3, initial: Mapping | None = None, scheme: str = "midpoint",
+             stick_tol: float = 1e-12) -> SimulationResult:
+    """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5).
+
+    Solves the bit inclusion J y' ∈ −(ΓG/c)(y − w_in(t)) − F_e(y) with the exactly transported
+    invariant w_in (module docstring), for any scalar maximal monotone F_e (through its
+    resolvent; exact sticking), non-monotone laws under J/dt + ΓG/c > γ, any torque input.
+
+    Parameters
+    ----------
+    model: uniform :class:`~drill.model.DrillString`, ``distributed_friction=None``.
+    torque: u(t) = G φ_ξ(0,t): a callable of t (called once per sample with a float), a number,
+        or an array of round(T/dt) + 1 samples.
+    T: final time; must be an integer multiple of dt.
+    dt: step, 0 < dt <= ω = ℓ/c; exact delays when ω/dt is an integer, else linear interpolation.
+    initial: None (the model's data) or a mapping {strain, velocity, bit_velocity}.
+    scheme: ``"midpoint"`` (second order, exact sticking) or ``"euler"`` (implicit Euler).
+
+    Returns a :class:`~drill.result.SimulationResult` with t, y, z, u, the energy balance
+    (:meth:`CharacteristicsLoop.energy`), sticking intervals (|y| <= stick_tol) and params.
+    """
+    h = _check_dt(dt)
+    try:
+        T = float(T)
+    except (TypeError, ValueError):
+        raise ValueError(f"T must be a positive number, got {T!r}") from None
+    if not math.isfinite(T) or T <= 0:
+        raise ValueError(f"T must be finite and > 0, got {T}")
+    n = int(round(T / h))
+    if n < 1 or abs(n * h - T) > 1e-9 * T:
+        raise ValueError(f"T must be an integer multiple of dt (T/dt = {T / h:.12g})")
+    wall = _time.perf_counter()
+    loop = CharacteristicsLoop(model, h, initial=initial, scheme=scheme)
+    t = np.arange(n + 1) * h
+    u = _torque_samples(torque, t)
+    step = loop.step
+    for uk in u.tolist():
+        step(uk)
+    wall = _time.perf_counter() - wall
+    return loop.result(stick_tol=stick_tol, T=T, wall_s=wall)
+
+
+# ----------------------------------------------------------------------------------------------
+# checks: d'Alembert (3.6) and the delay form (3.12)
+# ----------------------------------------------------------------------------------------------
+def dalembert(phi0: Callable[[float], float], v0: Callable[[float], float],
+              h: Callable[[float, float], float] | None, c: float, xi, t, *, tol: float = 1e-10) -> np.ndarray:
+    """The d'Alembert solution (3.6) of Thm 3.5 of φ_tt − c² φ_ξξ = h on the real line,
+
+        φ(ξ,t) = ½(φ0(ξ−ct) + φ0(ξ+ct)) + (1/2c)∫_{ξ−ct}^{ξ+ct} v0(s) ds
+                 + (1/2c)∫_0^t ∫_{ξ−c(t−τ)}^{ξ+c(t−τ)} h(s,τ) ds dτ,
+
+    evaluated by adaptive quadrature (scipy ``quad``/``dblquad``) at the broadcast points
+    (xi, t), t >= 0.  ``phi0``, ``v0`` are scalar functions on R (extend data given on [0, ℓ]
+    yourself, e.g. evenly about ξ = 0 for a free end), ``h`` a scalar function of (s, τ) or None.
+    A ValueError is raised if the quadrature error estimate exceeds ``tol`` (relative).
+    """
+    from scipy import integrate
+
+    try:
+        c = float(c)
+    except (TypeError, ValueError):
+        raise ValueError(f"c must be a positive number, got {c!r}") from None
+    if not math.isfinite(c) or c <= 0:
+        raise ValueError(f"c must be finite and > 0 (wave speed), got {c}")
+    X, Tt = np.broadcast_arrays(np.asarray(xi, float), np.asarray(t, float))
+    if np.any(Tt < 0) or not np.all(np.isfinite(Tt)) or not np.all(np.isfinite(X)):
+        raise ValueError("t must be finite and >= 0 and xi finite")
+    out = np.empty(X.shape)
+    for idx in np.ndindex(X.shape):
+        x, tt = float(X[idx]), float(Tt[idx])
+        val = 0.5 * (float(phi0(x - c * tt)) + float(phi0(x + c * tt)))
+        if tt > 0:
+            iv, err = integrate.quad(lambda s: float(v0(s)), x - c * tt, x + c * tt, epsabs=tol, epsrel=tol,
+                                     limit=200)
+            if err > tol * max(1.0, abs(iv)) * 10:
+                raise ValueError(f"dalembert: quadrature of v0 did not converge (error estimate {err:.2e})")
+            val += iv / (2.0 * c)
+            if h is not None:
+                ih, err = integrate.dblquad(lambda s, tau: float(h(s, tau)), 0.0, tt,
+                                            lambda tau: x - c * (tt - tau), lambda tau: x + c * (tt - tau),
+                                            epsabs=tol, epsrel=tol)
+                if err > tol * max(1.0, abs(ih)) * 10:
+                    raise ValueError(f"dalembert: quadrature of h did not converge (error estimate {err:.2e})")
+                val += ih / (2.0 * c)
+        out[idx] = val
+    return out if out.ndim else float(out)
+
+
+@dataclass
+class DelayResidual:
+    """Per-step residual of the integrated delay equation (3.12') on a computed solution.
+
+    ``t`` are the step midpoints, ``residual[k]`` the distance (a torque) of
+    −J(y_{k+1} − y_k)/h − (ΓG/c)·mean(y − w_in) from the hull F_e(y_k) ∪ F_e(y_{k+1}),
+    where w_in(t) = z(t−ω) − (c/G)u(t−ω) for t >= ω and the initial-data invariant before.
+    ``max`` is its maximum, ``rms`` its root mean square.
+    """
+
+    t: np.ndarray
+    residual: np.ndarray
+
+    @property
+    def max(self) -> float:
+        return float(np.max(self.residual))
+
+    @property
+    def rms(self) -> float:
+        return float(np.sqrt(np.mean(self.residual ** 2)))
+
+
+def delay_residual(result: SimulationResult, model: DrillString, initial: Mapping | None = None) -> DelayResidual:
+    """Residual of the delay form (3.12) of the bit dynamics, in the convention of (1.1):
+
+        J y'(t) ∈ −(ΓG/c)( y(t) − z(t−ω) + (c/G) u(t−ω) ) − F_e(y(t)),     t >= ω,
+
+    and J y' ∈ −(ΓG/c)(y − v0(ℓ−ct) + cτ0(ℓ−ct)) − F_e(y) for t < ω, integrated over each step
+    of ``result`` (trapezoidal rule for the linear part, the monotone hull of F_e at the two
+    ends for the friction, so that sticking and stick/slip transitions are measured
+    correctly).  Delayed samples are read exactly when ω/dt is an integer and interpolated
+    linearly otherwise.  Works on the output of any solver (``drill.simulate`` or
+    :func:`simulate`) on a uniform time grid; it is the check that y, z, u are consistent with
+    the paper's delay equation.
+    """
+    rho, G = _uniform_parameters(model)
+    c, omega = model.wave_speed, model.delay
+    J, a = model.bit_inertia, model.Gamma * G / c
+    t = np.asarray(result.t, float)
+    y, z, u = np.asarray(result.y, float), np.asarray(result.z, float), np.asarray(result.u, float)
+    if t.size < 2:
+        raise ValueError("result must contain at least two samples")
+    h = np.diff(t)
+    if np.max(np.abs(h - h[0])) > 1e-9 * h[0]:
+        raise ValueError("result.t must be a uniform grid")
+    h0 = float(h[0])
+    tau0, v0, _ = _initial_functions(model, initial)
+    win = np.empty(t.size)
+    early = t < omega * (1 - 1e-12)
+    xb = np.clip(model.length - c * t[early], 0.0, model.length)
+    win[early] = np.asarray(v0(xb), float) - c * np.asarray(tau0(xb), float)
+    late = ~early
+    q = omega / h0
+    D = round(q)
+    winL = win.copy()
+    if abs(q - D) <= 1e-9 * max(q, 1.0):
+        idx = np.flatnonzero(late) - D
+        win[late] = z[idx] - u[idx] * c / G
+        winL[late] = win[late]
+        if D < t.size:      # left limit at t = ω: the initial data at ξ = 0 (a jump if u(0) != Gτ0(0))
+            e0 = np.array([0.0])
+            winL[D] = float(v0(e0)[0] - c * tau0(e0)[0])
+    else:
+        ts = t[late] - omega
+        win[late] = np.interp(ts, t, z) - np.interp(ts, t, u) * c / G
+        winL[late] = win[late]
+    lhs = -J * np.diff(y) / h0 - a * (0.5 * (y[1:] + y[:-1]) - 0.5 * (win[:-1] + winL[1:]))
+    lo, hi = model.bit_friction.bounds(y)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if np.any(np.isnan(lo)):
+        raise ValueError("result.y leaves dom F_e")
+    L = np.minimum(lo[1:], lo[:-1])
+    H = np.maximum(hi[1:], hi[:-1])
+    r = np.maximum(0.0, np.maximum(L - lhs, lhs - H))
+    return DelayResidual(t=0.5 * (t[1:] + t[:-1]), residual=r)
