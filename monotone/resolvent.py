@@ -89,6 +89,8 @@ __all__ = [
 
 DEFAULT_TOL = 1e-12
 """clarabel stopping tolerances (tol_gap_abs, tol_gap_rel, tol_feas) used by default."""
+DEFAULT_TOL_EXP = 1e-8
+"""... and for programs with exponential cones (FunnelBarrier), followed by the Newton polish."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -489,17 +491,22 @@ class ConicResolvent:
     B, lam, D:
         the operator, resolvent parameter lam > 0, optional linear part.
     tol:
-        clarabel tol_gap_abs = tol_gap_rel = tol_feas.
+        clarabel tol_gap_abs = tol_gap_rel = tol_feas; default ``DEFAULT_TOL`` = 1e-12 for
+        QP/SOCP, ``DEFAULT_TOL_EXP`` = 1e-8 when exponential cones are present (clarabel does not
+        reliably reach 1e-12 on them; the Newton polish of :meth:`solve` recovers full accuracy).
     max_iter:
-        clarabel iteration cap; a non-``Solved`` status raises ``RuntimeError``.
+        clarabel iteration cap; a non-``Solved`` status raises ``ConvergenceError`` (a
+        ``RuntimeError``) carrying clarabel's status.
+    n:
+        length of x when ``B`` is a scalar law acting elementwise.
     """
 
-    def __init__(self, B: MaximalMonotone, lam: float, D=None, *, tol: float = DEFAULT_TOL,
+    def __init__(self, B: MaximalMonotone, lam: float, D=None, *, tol: float | None = None,
                  max_iter: int = 200, n: int | None = None):
         import clarabel
 
         self.lam = lam = check_lambda(lam)
-        if not (np.isfinite(tol) and tol > 0):
+        if tol is not None and not (np.isfinite(tol) and tol > 0):
             raise ValueError(f"tol must be > 0, got {tol}")
         if int(max_iter) < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
@@ -545,6 +552,9 @@ class ConicResolvent:
         builder = _ConicBuilder(I2.size)
         _potential_terms(builder, core, cols, w, lam)
         P, q, A, b, cones = builder.assemble(sp.csr_matrix(P0))
+        if tol is None:
+            tol = DEFAULT_TOL_EXP if builder.nrows["exp"] else DEFAULT_TOL
+        self._core = core
         self._q_const = q
         self.n_variables, self.n_constraints = P.shape[0], A.shape[0]
         settings = clarabel.DefaultSettings()
@@ -560,8 +570,13 @@ class ConicResolvent:
             raise RuntimeError("clarabel does not allow data updates with these settings")
         self._fresh = True
 
-    def solve(self, x) -> ResolventResult:
-        """J_lam x (solver-accurate; ``tol`` = sqrt(2 * duality gap) bounds the error in X)."""
+    def solve(self, x, polish: bool = False) -> ResolventResult:
+        """J_lam x: solver-accurate, ``tol`` = sqrt(2 * duality gap) bounds the error in X.
+
+        ``polish=True``: when every law of B is polyhedral (or the FunnelBarrier), refine by the
+        active-set / Newton polish; a verified polish is exact to rounding (polyhedral) or carries
+        its measured inclusion residual as ``tol`` (barrier); otherwise the clarabel value is kept.
+        """
         import clarabel
 
         scalar_in = np.ndim(x) == 0
@@ -584,11 +599,32 @@ class ConicResolvent:
         if self._I1.size:
             y[self._I1] = x[self._I1] - self.lam * (self._M12 @ y2)
         gap = abs(sol.obj_val - sol.obj_val_dual)
-        value = float(y[0]) if scalar_in else y
-        return ResolventResult(value, exact=False, tol=float(np.sqrt(2.0 * gap)), method=self.method,
-                               iterations=int(sol.iterations),
-                               info={"status": str(sol.status), "duality_gap": gap, "solve_time": sol.solve_time,
-                                     "r_prim": sol.r_prim, "r_dual": sol.r_dual, "clarabel_tol": self.tol})
+        info = {"status": str(sol.status), "duality_gap": gap, "solve_time": sol.solve_time,
+                "r_prim": sol.r_prim, "r_dual": sol.r_dual, "clarabel_tol": self.tol}
+        res = ResolventResult(y, exact=False, tol=float(np.sqrt(2.0 * gap)), method=self.method,
+                              iterations=int(sol.iterations), info=info)
+        if polish:
+            pol = self._active_set().polish_from(x, y)
+            if pol is not None:
+                pol.method = f"{self.method} + {pol.method}"
+                pol.iterations = res.iterations
+                pol.info["clarabel"] = info
+                res = pol
+        if scalar_in:
+            res.value = float(res.value[0])
+        return res
+
+    def _active_set(self):
+        if getattr(self, "_active", None) is None:
+            n = self.space.dim
+            M = _as_sparse(self.D.matrix) if self.D is not None else sp.csr_matrix((n, n))
+            W = _weights_of(self.space)
+            Wn = sp.diags(W).tocsr() if np.ndim(W) == 1 else sp.csr_matrix(W)
+            core = self._core
+            if isinstance(core, ScalarLaw) and core.space.dim == 1:
+                core = _ops.Nemytskii(self.space, core)
+            self._active = _ActiveSet(M, core, self.lam, Wn)
+        return self._active
 
 
 # cache: B -> {(id(D), lam, n, tol, max_iter): (weakref(D) or None, ConicResolvent)}
@@ -597,7 +633,7 @@ _CACHE_PER_OP = 16
 
 
 def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
-    key = (id(D) if D is not None else None, float(lam), n, float(tol), int(max_iter))
+    key = (id(D) if D is not None else None, float(lam), n, tol, int(max_iter))
     try:
         d = _CACHE.setdefault(B, {})
     except TypeError:  # unhashable / not weak-referenceable: no caching
@@ -614,18 +650,20 @@ def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
     return solver
 
 
-def prox_clarabel(op: MaximalMonotone, x, lam, *, tol: float = DEFAULT_TOL, max_iter: int = 200) -> ResolventResult:
+def prox_clarabel(op: MaximalMonotone, x, lam, *, tol: float | None = None, max_iter: int = 200,
+                  polish: bool = False) -> ResolventResult:
     r"""Resolvent (I + lam B)^{-1} x = prox of lam Phi in X, B = \partial Phi, via clarabel.
 
     Solves (P) (module docstring) as a sparse QP / SOCP / exponential-cone program.  The solver
     is built once per (op, lam, tol, max_iter) and cached; later calls only update q.  A
     ``ScalarLaw`` acts elementwise on an array ``x`` (Euclidean weights).  ``MonotoneFunction``
     and other laws without a conic potential raise ``ValueError``; a solve that clarabel does not
-    finish as ``Solved`` raises ``RuntimeError`` with its status.
+    finish as ``Solved`` raises ``RuntimeError`` with its status.  ``polish=True`` refines the
+    value by the active-set / Newton polish (see :meth:`ConicResolvent.solve`).
     """
     lam = check_lambda(lam)
     n = np.size(x) if (isinstance(op, ScalarLaw) and op.space.dim == 1) else None
-    return _cached(op, lam, None, tol, max_iter, n).solve(x)
+    return _cached(op, lam, None, tol, max_iter, n).solve(x, polish=polish)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -693,6 +731,8 @@ def _law_pieces(law) -> list[tuple[int, float, float, float, float]] | None:
     if name == "Saturation":
         M, k = float(law.level), float(getattr(law, "slope", 1.0))
         return [(0, 0.0, k, -M / k, M / k), (0, M, 0.0, M / k, inf), (0, -M, 0.0, -inf, -M / k)]
+    if name == "FunnelBarrier":  # smooth piece f = k u / (1 - u^2) on (-1, 1): Newton
+        return [(2, float(law.k), 0.0, -1.0, 1.0)]
     return None
 
 
@@ -727,19 +767,30 @@ def _select_pieces(T, u, f):
     d_graph = np.hypot(uu - uc, ff - (p + q * uc))
     fc = np.clip(ff, lo, hi)
     d_vert = np.hypot(uu - p, ff - fc)
-    d = np.where(kind == 0, d_graph, np.where(kind == 1, d_vert, np.inf))
+    d = np.where(kind == 0, d_graph, np.where(kind == 1, d_vert, np.where(kind == 2, 0.0, np.inf)))
     return np.argmin(d, axis=1)
 
 
-def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20):
-    """Primal-dual active set on y + lam M y + lam f = x, f_i in F_i(s_i y_i) (polyhedral F_i).
+def _barrier(k, u):
+    """F(u) = k u / (1 - u^2) and F'(u) = k (1 + u^2) / (1 - u^2)^2 (the FunnelBarrier piece)."""
+    d = (1.0 - u) * (1.0 + u)
+    return k * u / d, k * (1.0 + u * u) / (d * d)
 
-    Returns (y, f, residual_norm) with f in B(y) by construction, or None if the active set
-    does not settle (then the caller keeps its solver-accurate value).
+
+def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, newton_max: int = 60):
+    """Active-set / Newton polish of y + lam M y + lam f = x, f_i ∈ F_i(s_i y_i).
+
+    Each F_i is a union of pieces (``_law_pieces``): linear graph pieces f = p + q u on [lo, hi],
+    vertical pieces u = p with f ∈ [lo, hi], or the smooth barrier piece (kind 2).  For the
+    pieces nearest to the current (u, f) the equations are solved (one linear solve if there is
+    no smooth piece, else damped Newton); the pieces' ranges are then verified, and the pieces
+    re-selected if they fail (primal-dual active set).  Returns (y, f, residual_norm, smooth) with
+    f ∈ B(y) by construction, or None when the pieces do not settle.
     """
     n = y.size
     rows = np.arange(n)
     prev = None
+    xs = 1.0 + np.abs(x).max()
     for _ in range(max_rounds):
         sel = _select_pieces(T, scale * y, f)
         if prev is not None and np.array_equal(sel, prev):
@@ -747,39 +798,67 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20):
         prev = sel
         kind, p, q, lo, hi = (a[rows, sel] for a in T)
         V = kind == 1
+        Sm = kind == 2
         G = ~V
-        yV = p[V] / scale[V]
-        # rows G: (I + lam M_GG + lam diag(q s)) y_G = x_G - lam p_G - lam M_GV y_V
         Gi, Vi = np.nonzero(G)[0], np.nonzero(V)[0]
-        MGG = M[Gi][:, Gi]
-        K = (sp.identity(Gi.size, format="csc") + lam * MGG + sp.diags(lam * q[G] * scale[G])).tocsc()
-        rhs = x[Gi] - lam * p[G]
-        if Vi.size:
-            rhs = rhs - lam * (M[Gi][:, Vi] @ yV)
-        try:
-            yG = spla.spsolve(K, rhs) if Gi.size else np.zeros(0)
-        except RuntimeError:
+        sG = scale[Gi]
+        smG = Sm[Gi]
+        y = y.copy()
+        y[Vi] = p[V] / scale[V]
+        if smG.any() and np.any(np.abs(sG[smG] * y[Gi][smG]) >= 1):
             return None
-        yG = np.atleast_1d(yG)
-        if not np.all(np.isfinite(yG)):
+        MGG = M[Gi][:, Gi].tocsc()
+        bG = x[Gi] - (lam * (M[Gi][:, Vi] @ y[Vi]) if Vi.size else 0.0)
+
+        def fG(yG):
+            u = sG * yG
+            val, der = p[G] + q[G] * u, q[G] * sG
+            if smG.any():
+                fv, dv = _barrier(p[G][smG], u[smG])
+                val = val.copy()
+                val[smG], der = fv, der.copy()
+                der[smG] = dv * sG[smG]
+            return val, der
+
+        yG = y[Gi]
+        ok = False
+        for _it in range(newton_max if smG.any() else 1):
+            val, der = fG(yG)
+            R = yG + lam * (MGG @ yG) + lam * val - bG
+            K = (sp.identity(Gi.size, format="csc") + lam * MGG + sp.diags(lam * der)).tocsc()
+            try:
+                step = np.atleast_1d(spla.spsolve(K, R)) if Gi.size else np.zeros(0)
+            except RuntimeError:
+                return None
+            if not np.all(np.isfinite(step)):
+                return None
+            t = 1.0
+            if smG.any():  # damping: stay inside |u| < 1 on the barrier entries
+                while t > 1e-12 and np.any(np.abs(sG[smG] * (yG - t * step)[smG]) >= 1):
+                    t *= 0.5
+            yG = yG - t * step
+            if not smG.any() or np.max(np.abs(t * step)) <= 4 * np.finfo(float).eps * (1 + np.abs(yG).max()):
+                ok = True
+                break
+        if not ok:
             return None
-        y = np.empty(n)
-        y[Gi], y[Vi] = yG, yV
+        y[Gi] = yG
         f = (x - y - lam * (M @ y)) / lam
-        f[Gi] = p[G] + q[G] * scale[G] * yG
+        f[Gi] = fG(yG)[0]
         # verify: u in [lo, hi] on graph pieces, f in [lo, hi] on vertical pieces (to rounding)
         u = scale * y
-        span = 1e-11 * (1.0 + np.abs(x).max() / lam + np.abs(u).max())
-        okG = np.all((u[Gi] >= lo[G] - span) & (u[Gi] <= hi[G] + span))
+        span = 1e-11 * (xs / lam + np.abs(u).max())
+        lin = G & ~Sm
+        okG = np.all((u[lin] >= lo[lin] - span) & (u[lin] <= hi[lin] + span))
         okV = np.all((f[Vi] >= lo[V] - span * (1 + 1 / lam)) & (f[Vi] <= hi[V] + span * (1 + 1 / lam)))
         if okG and okV:
             # snap to the pieces exactly (moves by rounding only), then measure the residual
-            uG = np.clip(u[Gi], lo[G], hi[G])
-            y[Gi] = uG / scale[Gi]
-            f[Gi] = p[G] + q[G] * uG
+            uL = np.clip(u[lin], lo[lin], hi[lin])
+            y[lin] = uL / scale[lin]
+            f[lin] = p[lin] + q[lin] * uL
             f[Vi] = np.clip(f[Vi], lo[V], hi[V])
             r = x - y - lam * (M @ y) - lam * f
-            return y, f, float(np.sqrt(np.dot(r, Wn @ r)))
+            return y, f, float(np.sqrt(max(np.dot(r, Wn @ r), 0.0))), bool(Sm.any())
         f = (x - y - lam * (M @ y)) / lam
     return None
 
@@ -809,10 +888,13 @@ class _ActiveSet:
         out = _polish(self.M, self.T, self.scale, x, lam, y, f, self.Wn)
         if out is None:
             return None
-        y, f, res = out
+        y, f, res, smooth = out
         if res > 1e-9 * max(1.0, float(np.sqrt(max(np.dot(x, self.Wn @ x), 0.0)))):
             return None
-        return ResolventResult(y, exact=True, tol=res, method="active-set", info={"residual": res})
+        # polyhedral pieces: exact to rounding; with barrier pieces: Newton-accurate, and the
+        # measured residual r bounds the error, ||y - J x||_X <= ||r||_X (nonexpansiveness)
+        return ResolventResult(y, exact=not smooth, tol=res, method="Newton" if smooth else "active-set",
+                               info={"residual": res})
 
 
 class SplittingResolvent:
@@ -875,14 +957,14 @@ class SplittingResolvent:
             if res <= self.tol * scale:
                 pol = self.polish_from(x, w)
                 if pol is not None:
-                    pol.method, pol.iterations = "splitting (Douglas-Rachford) + active-set", k
+                    pol.method, pol.iterations = f"splitting (Douglas-Rachford) + {pol.method}", k
                     return pol
                 return ResolventResult(w, exact=False, tol=res, method="splitting (Douglas-Rachford)",
                                        iterations=k, info={"residual": res, "gamma": g})
             if self._active is not None and self._active.available and res <= next_polish * scale:
                 pol = self.polish_from(x, w)
                 if pol is not None:
-                    pol.method, pol.iterations = "splitting (Douglas-Rachford) + active-set", k
+                    pol.method, pol.iterations = f"splitting (Douglas-Rachford) + {pol.method}", k
                     return pol
                 next_polish *= 1e-2
             z = z + w - y
@@ -937,7 +1019,7 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
             B = None
     if D is None and B is not None and _isinst(B, "Sum"):
         # several nonlinear terms and no linear part: only the proximal problem of the summed potentials
-        return prox_clarabel(B, x, lam, tol=tol or DEFAULT_TOL, max_iter=max_iter or 200)
+        return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
     if B is None:  # purely linear: one sparse LU, exact
         if D is None:
             return ResolventResult(x.copy(), exact=True, tol=0.0, method="identity")
@@ -946,7 +1028,7 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         return ResolventResult(np.atleast_1d(y), exact=True, tol=0.0, method="linear solve")
     if D is None:
         if method == "clarabel":
-            return prox_clarabel(B, x, lam, tol=tol or DEFAULT_TOL, max_iter=max_iter or 200)
+            return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
         return B.resolve(x, lam)
     if method is None:
         try:
@@ -956,20 +1038,7 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
             ok = False
         method = "clarabel" if ok else "splitting"
     if method == "clarabel":
-        solver = _cached(B, lam, D, tol or DEFAULT_TOL, max_iter or 200)
-        res = solver.solve(x)
-        if polish:
-            if not hasattr(solver, "_active"):
-                W = _weights_of(X)
-                Wn = sp.diags(W).tocsr() if np.ndim(W) == 1 else sp.csr_matrix(W)
-                solver._active = _ActiveSet(_as_sparse(D.matrix), B, lam, Wn)
-            pol = solver._active.polish_from(x, res.value)
-            if pol is not None:
-                pol.method = res.method + " + active-set"
-                pol.iterations = res.iterations
-                pol.info.update(clarabel=res.info)
-                return pol
-        return res
+        return _cached(B, lam, D, tol, max_iter or 200).solve(x, polish=polish)
     return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish).solve(x)
 
 
