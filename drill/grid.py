@@ -31,8 +31,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from monotone.operators import MaximalMonotone, ResolventResult, check_lambda
-from monotone.sets import Box
 from monotone.spaces import ProductSpace, Space
 
 from .model import DrillString
@@ -218,42 +216,23 @@ class StaggeredGrid:
         return p
 
     def D_operator(self):
-        """D as a ``monotone.Linear`` on X (needs monotone.operators.Linear)."""
-        from monotone.operators import Linear  # type: ignore[attr-defined]
-        return Linear(self.D, self.X)
+        """D as a ``monotone.Linear`` on X (skew-adjoint: W D antisymmetric)."""
+        from monotone.operators import Linear
+        return Linear(self.X, self.D, name="D_h")
 
     def B_operator(self):
-        """B = Zero × Nemytskii(F_d, scale 1/ρ_j) × F_e(·/J) as a monotone operator on X."""
-        return _GridFriction(self)
+        """B = Zero × Nemytskii(F_d(ξ_j, ·), scale 1/ρ_j) × F_e(·/J_h) on X, the discrete
+        product structure of the proof of Thm 3.4 (ii)."""
+        from monotone.operators import Nemytskii, Product, Zero
+        X_tau, X_L, X_b = self.X.factors
+        laws = [Zero() if (self.fd_laws is None or l is None) else l for l in
+                (self.fd_laws if self.fd_laws is not None else [None] * self.N)]
+        return Product(Zero(X_tau), Nemytskii(X_L, laws, scale=1.0 / self.rho_n, name="F_d"),
+                       Nemytskii(X_b, [self.bit_friction], scale=np.array([1.0 / self.J]), name="F_e"), name="B_h")
 
     def as_boundary_system(self):
         """The semi-discrete drill string as a ``monotone.BoundaryControlSystem`` (§2.2):
-        dom(D_f) = X_h × R, 𝔄(x, s) = D x + E s + B(x) with E = −b, lifting p."""
-        from monotone.boundary import BoundaryControlSystem  # type: ignore[import-not-found]
-        return BoundaryControlSystem(self.X, self.D_operator(), -self.b.reshape(-1, 1), self.B_operator(),
-                                     lifts=self.lifting().reshape(-1, 1))
-
-
-class _GridFriction(MaximalMonotone):
-    """B(x) = (0, F_d(ξ_j, L_j/ρ_j), F_e(L_b/J)) with its componentwise resolvent in X."""
-
-    def __init__(self, grid: StaggeredGrid):
-        self.grid = grid
-        self.space = grid.X
-
-    def image(self, x):
-        lo, hi = self.grid.B_image_bounds(x)
-        return Box(lo, hi)
-
-    def resolve(self, x, lam):
-        lam = check_lambda(lam)
-        g = self.grid
-        x = np.asarray(x, float).copy()
-        N = g.N
-        # (I + lam B) y = x in the L_j block: L + lam F(L/ρ) = x_L  <=>  v + (lam/ρ) F(v) = x_L/ρ
-        if g.fd_laws is not None:
-            for j, law in enumerate(g.fd_laws):
-                if law is not None:
-                    x[N + j] = g.rho_n[j] * float(law.resolvent(x[N + j] / g.rho_n[j], lam / g.rho_n[j]))
-        x[-1] = g.J * float(g.bit_friction.resolvent(x[-1] / g.J, lam / g.J))
-        return ResolventResult(x, exact=False, tol=1e-13, method="componentwise scalar resolvents")
+        dom(D_f) = X_h × R, 𝔄(x, s) = D x + E s + B(x) with E = −b and the lifting p =
+        (G_c⁻¹, 0, 0) (D_f p = (0, …, 0, Γ), as in the continuum)."""
+        from monotone.boundary import BoundaryControlSystem
+        return BoundaryControlSystem(self.X, self.D_operator(), -self.b, self.B_operator(), lifts=self.lifting())
