@@ -642,11 +642,18 @@ def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
     if hit is not None:
         ref, solver = hit
         if (ref is None and D is None) or (ref is not None and ref() is D):
+            if isinstance(solver, ValueError):  # structure / conic form known to be missing
+                raise ValueError(str(solver))
             return solver
-    solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n)
+    try:
+        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n)
+    except ValueError as exc:
+        solver = exc
     if len(d) >= _CACHE_PER_OP:
         d.pop(next(iter(d)))
     d[key] = (weakref.ref(D) if D is not None else None, solver)
+    if isinstance(solver, ValueError):
+        raise solver
     return solver
 
 
@@ -758,8 +765,9 @@ def _piece_table(laws):
     return T
 
 
-def _select_pieces(T, u, f):
-    """Index of the piece nearest to (u_i, f_i) for each coordinate."""
+def _select_pieces(T, u, f, exclude=None):
+    """Index of the piece nearest to (u_i, f_i) for each coordinate (``exclude``: (rows, pieces)
+    that must not be chosen -- the pieces whose ranges the last trial violated)."""
     kind, p, q, lo, hi = T
     uu, ff = u[:, None], f[:, None]
     # graph piece: distance to the segment, approximated by clipping u to [lo, hi]
@@ -768,6 +776,8 @@ def _select_pieces(T, u, f):
     fc = np.clip(ff, lo, hi)
     d_vert = np.hypot(uu - p, ff - fc)
     d = np.where(kind == 0, d_graph, np.where(kind == 1, d_vert, np.where(kind == 2, 0.0, np.inf)))
+    if exclude is not None:
+        d[exclude] = np.inf
     return np.argmin(d, axis=1)
 
 
@@ -789,13 +799,15 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, 
     """
     n = y.size
     rows = np.arange(n)
-    prev = None
     xs = 1.0 + np.abs(x).max()
+    exclude = None
+    tried: set[bytes] = set()
     for _ in range(max_rounds):
-        sel = _select_pieces(T, scale * y, f)
-        if prev is not None and np.array_equal(sel, prev):
-            break
-        prev = sel
+        sel = _select_pieces(T, scale * y, f, exclude)
+        key = sel.tobytes()
+        if key in tried:  # cycling: give up, the caller keeps its solver-accurate value
+            return None
+        tried.add(key)
         kind, p, q, lo, hi = (a[rows, sel] for a in T)
         V = kind == 1
         Sm = kind == 2
@@ -849,9 +861,10 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, 
         u = scale * y
         span = 1e-11 * (xs / lam + np.abs(u).max())
         lin = G & ~Sm
-        okG = np.all((u[lin] >= lo[lin] - span) & (u[lin] <= hi[lin] + span))
-        okV = np.all((f[Vi] >= lo[V] - span * (1 + 1 / lam)) & (f[Vi] <= hi[V] + span * (1 + 1 / lam)))
-        if okG and okV:
+        badG = lin & ((u < lo - span) | (u > hi + span))
+        spanV = span * (1 + 1 / lam)
+        badV = V & ((f < lo - spanV) | (f > hi + spanV))
+        if not badG.any() and not badV.any():
             # snap to the pieces exactly (moves by rounding only), then measure the residual
             uL = np.clip(u[lin], lo[lin], hi[lin])
             y[lin] = uL / scale[lin]
@@ -859,6 +872,9 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, 
             f[Vi] = np.clip(f[Vi], lo[V], hi[V])
             r = x - y - lam * (M @ y) - lam * f
             return y, f, float(np.sqrt(max(np.dot(r, Wn @ r), 0.0))), bool(Sm.any())
+        # primal-dual active set: re-select from the trial point, never the violated piece again
+        bad = np.nonzero(badG | badV)[0]
+        exclude = (bad, sel[bad])
         f = (x - y - lam * (M @ y)) / lam
     return None
 
@@ -978,14 +994,6 @@ class SplittingResolvent:
 _SPLIT_CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
 
 
-def _has_conic_form(B) -> bool:
-    try:
-        _potential_terms(_ConicBuilder(B.space.dim), B, np.arange(B.space.dim), _weights_of(B.space), 1.0)
-        return True
-    except ValueError:
-        return False
-
-
 def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = None, max_iter: int | None = None,
                 polish: bool = True) -> ResolventResult:
     r"""Resolvent (I + lam (D + B))^{-1} x of a ``Sum`` S = D + B (Rockafellar, Thm 2.3; Minty, Thm 2.2).
@@ -1030,13 +1038,14 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         if method == "clarabel":
             return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
         return B.resolve(x, lam)
-    if method is None:
+    if method is None:  # clarabel when the two-block (or symmetric) form and a conic form exist
         try:
-            two_block_structure(D, B, lam)
-            ok = _has_conic_form(B)
+            solver = _cached(B, lam, D, tol, max_iter or 200)
         except ValueError:
-            ok = False
-        method = "clarabel" if ok else "splitting"
+            solver = None
+        if solver is not None:
+            return solver.solve(x, polish=polish)
+        method = "splitting"
     if method == "clarabel":
         return _cached(B, lam, D, tol, max_iter or 200).solve(x, polish=polish)
     return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish).solve(x)

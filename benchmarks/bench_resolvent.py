@@ -1,0 +1,153 @@
+"""Cost of one clarabel resolvent solve (built once, re-solved with a new x) against the
+closed-form / fast paths in the same run.
+
+Cases (n = 10, 1000, 100000 unknowns):
+
+* ``nemytskii``: B = Nemytskii of Coulomb laws (level + viscous, position-dependent) with a scale
+  on a diagonally weighted space; closed form = pointwise soft thresholding.
+* ``two-block``: S = D + B on the staggered drill-string-like grid (tau cells | L nodes | L_b),
+  D skew in the energy inner product (bidiagonal blocks, so the reduced matrix H is
+  tridiagonal), B = Zero x Nemytskii(Coulomb, scale 1/rho) x Nemytskii([Coulomb], scale 1/J),
+  lam = 0.5 / N (a CFL-type step).  Reference = one LU solve of (I + lam D) (the cost of a
+  friction-free implicit step); also clarabel + active-set polish and Douglas-Rachford + polish.
+
+Prints a table and writes benchmarks/results/resolvent.csv.  Run: python benchmarks/bench_resolvent.py
+"""
+from __future__ import annotations
+
+import csv
+import os
+import sys
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+import monotone as mt  # noqa: E402
+from monotone.resolvent import ConicResolvent, SplittingResolvent  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "resolvent.csv")
+
+
+def timed(f, repeats):
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), out
+
+
+def drill_like(N, rng):
+    xi = np.linspace(0.0, 1.0, N + 1)
+    dxi = np.diff(xi)
+    G = rng.uniform(0.5, 2.0, N)
+    rho = rng.uniform(0.5, 2.0, N)
+    Delta = np.empty(N)
+    Delta[0] = dxi[0] / 2
+    Delta[1:] = (dxi[:-1] + dxi[1:]) / 2
+    J, Gam = 0.7, 1.3
+    Vmap = sp.block_diag([sp.diags(1 / rho), sp.csr_matrix([[1 / J]])]).tocsr()
+    A_tau = sp.diags(1 / dxi) @ sp.diags([-np.ones(N), np.ones(N)], [0, 1], shape=(N, N + 1)) @ Vmap
+    A_L = sp.diags(1 / Delta) @ sp.diags([np.ones(N), -np.ones(N - 1)], [0, -1], shape=(N, N)) @ sp.diags(G)
+    A_b = sp.csr_matrix(([-Gam * G[-1]], ([0], [N - 1])), shape=(1, N))
+    A = sp.bmat([[None, A_tau], [sp.vstack([A_L, A_b]), None]]).tocsr()
+    T, L, Lb = mt.Space(G * dxi), mt.Space(Delta / rho), mt.Space([1.0 / (J * Gam)])
+    X = mt.ProductSpace(T, L, Lb)
+    D = mt.Linear(X, -A)
+    B = mt.Product(mt.Zero(T), mt.Nemytskii(L, mt.Coulomb(0.4, 0.1), scale=1 / rho),
+                   mt.Nemytskii(Lb, [mt.Coulomb(0.5, 0.1)], scale=[1 / J]))
+    return X, D, B
+
+
+def bench_nemytskii(n, rng, repeats):
+    X = mt.Space(rng.uniform(0.2, 5.0, n))
+    levels, visc = rng.uniform(0.1, 1.0, n), rng.uniform(0.0, 0.5, n)
+    laws = [mt.Coulomb(a, b) for a, b in zip(levels, visc)]
+    B = mt.Nemytskii(X, laws, scale=rng.uniform(0.5, 2.0, n))
+    lam = 0.7
+    t0 = time.perf_counter()
+    solver = ConicResolvent(B, lam)
+    t_build = time.perf_counter() - t0
+    xs = [2 * rng.standard_normal(n) for _ in range(repeats)]
+    solver.solve(xs[0])  # first solve (workspace warm-up)
+    it = iter(range(repeats))
+    t_cl, res = timed(lambda: solver.solve(xs[next(it)]), repeats)
+    it = iter(range(repeats))
+    t_cf, ref = timed(lambda: B.resolve(xs[next(it)], lam), repeats)
+    err = float(np.abs(res.value - B.resolve(xs[-1], lam).value).max())
+    return [dict(case="nemytskii Coulomb", n=n, path="clarabel (q update + solve)", seconds=t_cl, build_s=t_build,
+                 iterations=res.iterations, max_err=err, reported_tol=res.tol),
+            dict(case="nemytskii Coulomb", n=n, path="closed form (soft thresholding)", seconds=t_cf, build_s=0.0,
+                 iterations=0, max_err=0.0, reported_tol=0.0)]
+
+
+def bench_two_block(n_target, rng, repeats, with_splitting=True):
+    N = max(2, (n_target - 1) // 2)
+    X, D, B = drill_like(N, rng)
+    lam = 0.5 / N
+    n = X.dim
+    xs = [rng.standard_normal(n) for _ in range(repeats)]
+    t0 = time.perf_counter()
+    solver = ConicResolvent(B, lam, D)
+    t_build = time.perf_counter() - t0
+    solver.solve(xs[0])
+    rows = []
+    it = iter(range(repeats))
+    t_cl, raw = timed(lambda: solver.solve(xs[next(it)]), repeats)
+    it = iter(range(repeats))
+    t_pol, pol = timed(lambda: solver.solve(xs[next(it)], polish=True), repeats)
+    exact_ref = pol.value
+    D.resolve(xs[0], lam)  # LU factorisation cached
+    it = iter(range(repeats))
+    t_lin, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
+    rows.append(dict(case="two-block D+B", n=n, path="clarabel two-block (q update + solve)", seconds=t_cl,
+                     build_s=t_build, iterations=raw.iterations,
+                     max_err=float(np.abs(raw.value - exact_ref).max()), reported_tol=raw.tol))
+    rows.append(dict(case="two-block D+B", n=n, path="clarabel two-block + active-set polish", seconds=t_pol,
+                     build_s=t_build, iterations=pol.iterations, max_err=0.0 if pol.exact else float("nan"),
+                     reported_tol=pol.tol))
+    if with_splitting:
+        t0 = time.perf_counter()
+        spl = SplittingResolvent(D, B, lam)
+        t_b2 = time.perf_counter() - t0
+        it = iter(range(repeats))
+        t_dr, rs = timed(lambda: spl.solve(xs[next(it)]), repeats)
+        rows.append(dict(case="two-block D+B", n=n, path="Douglas-Rachford + active-set polish", seconds=t_dr,
+                         build_s=t_b2, iterations=rs.iterations,
+                         max_err=float(np.abs(rs.value - exact_ref).max()), reported_tol=rs.tol))
+    rows.append(dict(case="two-block D+B", n=n, path="reference: LU solve of (I + lam D) (no friction)",
+                     seconds=t_lin, build_s=0.0, iterations=0, max_err=float("nan"), reported_tol=0.0))
+    return rows
+
+
+def main():
+    rng = np.random.default_rng(0)
+    rows = []
+    for n in (10, 1000, 100000):
+        reps = 7 if n <= 1000 else 3
+        rows += bench_nemytskii(n, rng, reps)
+        rows += bench_two_block(n, rng, reps, with_splitting=True)
+    # ratios to the fast path of the same case and size
+    for r in rows:
+        base = [q for q in rows if q["case"] == r["case"] and q["n"] == r["n"]][-1]["seconds"]
+        r["ratio_to_fast"] = r["seconds"] / base
+    os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
+    keys = ["case", "n", "path", "seconds", "ratio_to_fast", "build_s", "iterations", "max_err", "reported_tol"]
+    with open(RESULTS, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r[k] for k in keys})
+    print(f"{'case':18s} {'n':>7s} {'path':50s} {'time/solve':>11s} {'x fast':>8s} {'build':>8s} "
+          f"{'its':>5s} {'max err':>9s} {'tol':>9s}")
+    for r in rows:
+        print(f"{r['case']:18s} {r['n']:7d} {r['path']:50s} {r['seconds'] * 1e3:9.3f}ms {r['ratio_to_fast']:8.1f} "
+              f"{r['build_s'] * 1e3:6.1f}ms {r['iterations']:5d} {r['max_err']:9.1e} {r['reported_tol']:9.1e}")
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
