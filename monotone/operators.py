@@ -358,6 +358,8 @@ class Coulomb(ScalarLaw):
     def inverse(self) -> ScalarLaw:
         """F^{-1}: a dead zone of width ``level`` and slope 1/viscous, or N_[-level, level] if viscous = 0."""
         if self.viscous > 0:
+            if not np.isfinite(1.0 / self.viscous):
+                raise ValueError(f"Coulomb.inverse: viscous={self.viscous} is too small, 1/viscous overflows")
             return DeadZone(self.level, 1.0 / self.viscous)
         return NormalCone(-self.level, self.level)
 
@@ -396,7 +398,7 @@ class Saturation(ScalarLaw):
 
     def inverse(self) -> ScalarLaw:
         """y ↦ y/slope + N_[-level, level](y)."""
-        return NormalCone(-self.level, self.level, viscous=1.0 / self.slope)
+        return _ViscousNormalCone(-self.level, self.level, 1.0 / self.slope)
 
     def __repr__(self) -> str:
         return f"Saturation(level={self.level}, slope={self.slope})"
@@ -435,20 +437,20 @@ class DeadZone(ScalarLaw):
 
 
 class NormalCone(ScalarLaw):
-    """Normal cone of the interval [lo, hi] plus an optional viscous part: F = N_[lo,hi] + viscous*I.
+    """Normal cone N_[lo,hi] of the interval [lo, hi] (a proper domain).
 
-    N(v) = {0} inside, (-inf, 0] at lo, [0, inf) at hi, R if lo = hi, empty outside [lo, hi]
-    (a proper domain).  F = ∂(indicator of [lo, hi] + viscous v²/2); the resolvent is the
-    projection J_lam x = clip(x / (1 + lam viscous), lo, hi).
+    N(v) = {0} inside, (-inf, 0] at lo, [0, inf) at hi, R if lo = hi, empty outside [lo, hi].
+    N = ∂(indicator of [lo, hi]); the resolvent is the projection J_lam x = clip(x, lo, hi).
+    The inverse is the :class:`Relay` (lo, hi).
     """
 
-    def __init__(self, lo: float = 0.0, hi: float = np.inf, viscous: float = 0.0):
-        lo, hi, viscous = float(lo), float(hi), float(viscous)
+    viscous = 0.0
+
+    def __init__(self, lo: float = 0.0, hi: float = np.inf):
+        lo, hi = float(lo), float(hi)
         if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
             raise ValueError(f"NormalCone: need lo <= hi describing a nonempty interval, got lo={lo}, hi={hi}")
-        if not np.isfinite(viscous) or viscous < 0:
-            raise ValueError(f"NormalCone: viscous must be finite and >= 0, got {viscous}")
-        self.lo, self.hi, self.viscous = lo, hi, viscous
+        self.lo, self.hi = lo, hi
 
     def _resolvent(self, x, lam):
         return np.clip(x / (1.0 + lam * self.viscous), self.lo, self.hi)
@@ -478,17 +480,31 @@ class NormalCone(ScalarLaw):
         return self._out(np.where(inside, 0.5 * self.viscous * v * v, np.inf), v)
 
     def inverse(self) -> ScalarLaw:
-        if self.viscous > 0:
-            c = self.viscous
-            if self.lo == -self.hi and np.isfinite(self.hi) and self.hi > 0:
-                return Saturation(self.hi, 1.0 / c)
-            lo, hi = self.lo, self.hi
-            return MonotoneFunction(lambda y: np.clip(y / c, lo, hi), lipschitz=1.0 / c)
         return Relay(self.lo, self.hi)
 
     def __repr__(self) -> str:
-        v = f", viscous={self.viscous}" if self.viscous else ""
-        return f"NormalCone(lo={self.lo}, hi={self.hi}{v})"
+        return f"NormalCone(lo={self.lo}, hi={self.hi})"
+
+
+class _ViscousNormalCone(NormalCone):
+    """N_[lo,hi] + viscous*I (viscous > 0): the inverse of a Saturation.  Resolvent
+    clip(x / (1 + lam viscous), lo, hi) (N is a cone, so lam N = N)."""
+
+    def __init__(self, lo: float, hi: float, viscous: float):
+        super().__init__(lo, hi)
+        viscous = float(viscous)
+        if not np.isfinite(viscous) or viscous <= 0:
+            raise ValueError(f"viscous must be finite and > 0, got {viscous}")
+        self.viscous = viscous
+
+    def inverse(self) -> ScalarLaw:
+        c, lo, hi = self.viscous, self.lo, self.hi
+        if lo == -hi and np.isfinite(hi) and hi > 0:
+            return Saturation(hi, 1.0 / c)
+        return MonotoneFunction(lambda y: np.clip(y / c, lo, hi), lipschitz=1.0 / c)
+
+    def __repr__(self) -> str:
+        return f"NormalCone(lo={self.lo}, hi={self.hi}) + {self.viscous}*I"
 
 
 class Relay(ScalarLaw):
@@ -606,7 +622,11 @@ class MonotoneFunction(ScalarLaw):
             grid = np.unique(np.asarray(sample, dtype=float).ravel())
             if grid.size < 2 or not np.all(np.isfinite(grid)):
                 raise ValueError("MonotoneFunction: sample must contain at least two finite points")
-        vals = self._eval(grid)
+        with np.errstate(over="ignore", invalid="ignore"):
+            vals = self._eval(grid)
+        if sample is None:  # drop default sample points where f overflows far out (e.g. exp)
+            keep = np.isfinite(vals) | (np.abs(grid) <= 10) | np.isnan(vals)
+            grid, vals = grid[keep], vals[keep]
         if not np.all(np.isfinite(vals)):
             i = int(np.argmax(~np.isfinite(vals)))
             raise ValueError(f"MonotoneFunction: f must be finite on R, but f({grid[i]}) = {vals[i]}")
@@ -682,7 +702,9 @@ class MonotoneFunction(ScalarLaw):
 
 class _InverseFunction(ScalarLaw):
     """The inverse graph of a MonotoneFunction: F^{-1}(y) = {v : f(v) = y} (an interval, empty if
-    y is outside the range).  Image end points by bisection (to ``tol``); resolvent by Moreau."""
+    y is outside the range).  Image end points by bisection (to ``tol``); resolvent by Moreau.
+    Floating-point caveat: an end of the range that f only approaches asymptotically but reaches
+    in floating point (e.g. 2y/(k + hypot(k, 2y)) = 1.0 for y > 1e16) is reported as attained."""
 
     exact_resolvent = False
 
@@ -708,6 +730,12 @@ class _InverseFunction(ScalarLaw):
             fa, fb = f(np.array([a]))[0], f(np.array([b]))[0]
             if fa > yk or fb < yk:
                 continue  # y outside the range
+            if lower and fa >= yk:  # f >= y as far as floats reach: the preimage is unbounded below
+                out[k] = -np.inf
+                continue
+            if not lower and fb <= yk:
+                out[k] = np.inf
+                continue
             for _ in range(2000):
                 m = 0.5 * (a + b)
                 if b - a <= self.resolvent_tol * (1 + abs(m)) or m in (a, b):
@@ -810,7 +838,7 @@ class FunnelBarrier(ScalarLaw):
     def inverse(self) -> ScalarLaw:
         """F^{-1}(y) = 2y / (k + sqrt(k² + 4y²)) (the root of y e² + k e - y = 0 in (-1, 1))."""
         k = self.k
-        return MonotoneFunction(lambda y: 2 * y / (k + np.sqrt(k * k + 4 * y * y)), lipschitz=1.0 / k,
+        return MonotoneFunction(lambda y: 2 * y / (k + np.hypot(k, 2 * y)), lipschitz=1.0 / k,
                                 name=f"FunnelBarrier({k})^-1")
 
     def __repr__(self) -> str:
@@ -873,7 +901,8 @@ class Linear(MaximalMonotone):
     as a term of :class:`Sum`), monotonicity is checked once and a ``ValueError`` raised if it
     fails.  The check: the symmetric part S = (WM + (WM)^T)/2 is zero (skew), or diagonally
     dominant with nonnegative diagonal (Gershgorin), or its least eigenvalue is >= -tol ||WM||
-    (dense ``eigvalsh`` for n <= 3000, Lanczos ``eigsh(which='SA')`` beyond).
+    (dense ``eigvalsh`` for n <= 3000; beyond, a Lanczos estimate ``eigsh(which='SA', tol=1e-4)`` of
+    the least eigenvalue -- a Ritz value, so never below the true one).
 
     The resolvent solves (I + lam M) y = x by LU (``splu`` / ``lu_factor``), factorisation cached
     per lam; ``exact=True``.
@@ -969,8 +998,8 @@ class Linear(MaximalMonotone):
         if sp.issparse(S) and n > 3000:
             from scipy.sparse.linalg import ArpackNoConvergence, eigsh
 
-            try:
-                return float(eigsh(S.tocsc(), k=1, which="SA", tol=1e-8, maxiter=20 * n,
+            try:  # a Ritz value is >= the least eigenvalue; relative accuracy 1e-4 suffices for the sign test
+                return float(eigsh(S.tocsc(), k=1, which="SA", tol=1e-4, maxiter=20 * n,
                                    return_eigenvectors=False)[0])
             except ArpackNoConvergence as exc:  # pragma: no cover
                 raise ValueError(f"Linear: could not verify monotonicity (Lanczos did not converge: {exc})") from None
@@ -1103,8 +1132,28 @@ class Nemytskii(MaximalMonotone):
         u = self.scale * x
         lo, hi = np.empty(self.dim), np.empty(self.dim)
         for law, idx in self._groups:
-            lo[idx], hi[idx] = law._bounds(u[idx])
+            uu = u[idx] if self._unit else self._snap(law, u[idx])
+            lo[idx], hi[idx] = law._bounds(uu)
         return lo, hi
+
+    @staticmethod
+    def _snap(law: ScalarLaw, u: np.ndarray) -> np.ndarray:
+        """Undo the rounding of s*(v/s) at the ends of dom F: values within 8 ulps of a finite end that
+        belongs to dom F are moved onto it (where F is set-valued: the normal-cone part); values
+        within 8 ulps outside an open end (the funnel barrier's ±1) are moved just inside."""
+        a, b = law.domain_interval()
+        for end, inward in ((a, np.inf), (b, -np.inf)):
+            if not np.isfinite(end):
+                continue
+            close = np.abs(u - end) <= 8 * _EPS * abs(end)
+            if not np.any(close):
+                continue
+            if law.in_domain(end):
+                u = np.where(close, end, u)
+            else:
+                outside = close & ((u <= end) if inward > 0 else (u >= end))
+                u = np.where(outside, np.nextafter(end, inward), u)
+        return u
 
     def image(self, x) -> ConvexSet:
         lo, hi = self.bounds(x)
@@ -1155,7 +1204,8 @@ class Nemytskii(MaximalMonotone):
         u = self.scale * x
         tot = 0.0
         for law, idx in self._groups:
-            tot += float(np.sum(self.space.weights[idx] * np.asarray(law.potential(u[idx])) / self.scale[idx]))
+            uu = u[idx] if self._unit else self._snap(law, u[idx])
+            tot += float(np.sum(self.space.weights[idx] * np.asarray(law.potential(uu)) / self.scale[idx]))
         return tot
 
     def inverse(self) -> MaximalMonotone:
