@@ -19,8 +19,12 @@ part P u(t).  With z = x - P u (so z ∈ ker 𝔭 = X) the lifted operators with
 
 Sign: z' = x' - x̃' ∈ -𝔄(z + x̃) - x̃', so "+ x̃'" as in Lemma 2.8.  The proof of Prop. 2.9
 prints A_t z = D z + B(z + x̃) + D_f x̃ - x̃' -- that sign is a typo (as is the "+" in front of
-the difference quotient in the display following (2.10) of the proof of Lemma 2.8); the code
-follows Lemma 2.8's statement.  Under (2.5) B(z + P u) = B(z) and 𝒜_t = (D + B) + c(t).
+the difference quotient of x̃ in the display ``eq:gen-z`` of the proof of Lemma 2.8); the code
+follows Lemma 2.8's statement.
+
+Numbering follows docs/architecture.md.  The LaTeX source (one shared theorem counter) numbers
+Lemma 2.8 as 2.10 (``lem:equivalence-lifting``), Prop. 2.9 as 2.11 (``prop:specbcs``), the
+system (2.4) as (2.6) (``eq:bndcont``) and (2.5) as (2.11) (``eq:B2shift``).  Under (2.5) B(z + P u) = B(z) and 𝒜_t = (D + B) + c(t).
 
 Implicit Euler on the lifted problem with x̃' replaced by the difference quotient
 d_k = (x̃(t_k) - x̃(t_{k-1}))/h_k (the g_k correction of Lemma 2.8's proof) reproduces the

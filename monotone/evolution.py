@@ -12,6 +12,10 @@ Remark 2.6 (inhomogeneities) and Theorem 2.6 (existence, Barbu / Evans).
   (x^n(0) = x_0, x^n(s) = x_k on (t_{k-1}, t_k]), the exact uniform distance between two step
   functions, difference quotients and their discrete W^{1,1} seminorm.
 * :func:`convergence_study` -- errors in sup_t ||.||_X under refinement and observed orders.
+
+Numbering follows docs/architecture.md; in the LaTeX source (one shared theorem counter) these
+are Def. 2.5 (``def:sol``), Remark 2.8 (``rem:inhomogeneities``) and Thm 2.7 (``thm:barbu-evans``);
+the scheme is ``eq:discsscheme`` (2.2) in both.
 """
 from __future__ import annotations
 
