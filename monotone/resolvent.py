@@ -7,28 +7,40 @@ or solver-accurate, and to what tolerance.
 
 Which path each operator takes
 ------------------------------
-========================================  ====================================================
-operator                                   path
-========================================  ====================================================
-``ScalarLaw`` / ``Nemytskii`` / ``Product``  closed form via ``op.resolve`` (exact);
-of laws with a convex potential phi         :func:`prox_clarabel` solves the proximal problem
-(Coulomb, NormalCone, DeadZone,             with clarabel instead (QP / SOCP / exp-cone,
-Saturation, FunnelBarrier, Zero)            solver-accurate).
-``MonotoneFunction``                        no conic form: :func:`prox_clarabel` raises
-                                            ``ValueError``; use its closed-form root.
-``Sum`` D + B, D ``Linear``, B Zero on a    ``method="clarabel"``: eliminate the Zero blocks
-block set I1 with M[I1, I1] = 0 (two-block  (two-block form, the drill string), an SPD conic
-form of first-order wave systems) or D      program in the rest, built once per (D, B, lam),
-symmetric monotone (I1 = {})                re-solved with only q updated.
-``Sum`` D + B, any monotone ``Linear`` D,   ``method="splitting"``: Douglas--Rachford on
-B with a closed-form resolvent              F(y) = (I + lam D)y - x and lam B; one sparse LU.
-polyhedral B (Coulomb, NormalCone,          after either path: active-set polish (a linear
-DeadZone, Saturation, Zero)                 solve on the identified pieces of the graphs);
-                                            exact to rounding once verified.
-``method=None``                             clarabel (two-block) when the structure and a
-                                            conic form exist, else splitting; polished when B
-                                            is polyhedral.
-========================================  ====================================================
+* ``ScalarLaw`` / ``Nemytskii`` / ``Product`` / ``Translate`` / ``Scaled``: the closed form of
+  ``op.resolve`` (exact).  :func:`prox_clarabel` (or ``op.resolve(x, lam, method="clarabel")``)
+  solves the proximal problem (P) below with clarabel instead -- solver-accurate.  Conic forms:
+  Coulomb (epigraph t >= |u|, viscous part in P), NormalCone (bounds, equality if lo = hi),
+  Relay (u = p - m, p, m >= 0), DeadZone (r >= |u| - w, r >= 0, cost r^2), Saturation (Huber as
+  inf-convolution: min_a (k/2) a^2 + M|u - a|), FunnelBarrier (two exponential cones
+  (r, 1, 1 -+ u)), Zero (nothing), a Sum of these (sum of potentials), a symmetric monotone
+  ``Linear`` (quadratic).  ``MonotoneFunction`` (and any law without one of these forms) has no
+  conic form: ``ValueError``.
+* ``Sum`` D + B (D = ``S.linear_part()``, B = ``S.nonlinear_part()``), :func:`resolve_sum`:
+
+  - ``method="clarabel"``: :class:`ConicResolvent`.  If B is Zero on a set I1 of blocks with
+    D[I1, I1] = 0 (the two-block form of first-order wave systems; for the drill string
+    I1 = tau, I2 = (L, L_b)) the I1 unknowns are eliminated and one SPD conic program in the
+    I2 unknowns is solved; if D is symmetric monotone (I1 = {}) nothing is eliminated.  Built
+    once per (D, B, lam), re-solved with only q updated.  Otherwise ``ValueError``.
+  - ``method="splitting"``: :class:`SplittingResolvent`, Douglas--Rachford on F = (I + lam D) - x
+    and lam B (one sparse LU per lam, the closed-form resolvent of B per iteration), for any
+    monotone ``Linear`` D and any B with a resolvent.
+  - ``method=None``: clarabel when the structure and a conic form exist, else splitting.
+  - ``polish=True`` (default in :func:`resolve_sum`): when every law of B is polyhedral
+    (Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero) a primal-dual active-set step on
+    the pieces of the graphs, identified from the solver's value, solves the inclusion exactly
+    (``exact=True``, ``tol`` = the measured residual, rounding level); with FunnelBarrier laws a
+    damped Newton iteration on the smooth pieces does the same (``exact=False``, ``tol`` = the
+    measured residual, a rigorous error bound).  If the polish cannot verify its pieces, the
+    solver-accurate value is returned unchanged.
+* ``Sum`` without a linear part and several nonlinear terms: the proximal problem of the summed
+  potentials (clarabel).
+
+Tolerances: clarabel runs at tol_gap_abs = tol_gap_rel = tol_feas = 1e-12 for QP/SOCP and 1e-8
+when exponential cones are present (clarabel does not reliably reach "Solved" at 1e-12 on exp
+cones: 5 of 60 random barrier problems ended "AlmostSolved"); any status other than ``Solved``
+raises ``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status.
 
 Derivation of the proximal problem (weighted spaces, scaled Nemytskii)
 ----------------------------------------------------------------------
@@ -334,6 +346,8 @@ def _scalar_terms(B: _ConicBuilder, laws: list, cols: np.ndarray, scale: np.ndar
 
 def _potential_terms(B: _ConicBuilder, op, cols: np.ndarray, w, lam: float):
     """Add lam * Phi_E(y) (Euclidean potential with W op = d Phi_E) of ``op`` on ``cols``."""
+    if np.ndim(w) == 2 and not np.any(w - np.diag(np.diag(w))):  # a diagonal block of a Gram matrix
+        w = np.diag(w).copy()
     if _isinst(op, "Zero"):
         return
     if _isinst(op, "Product"):

@@ -382,3 +382,26 @@ def test_sum_resolvent_inclusion(x, lam):
     r = _S.resolve(x, lam)
     assert r.exact
     assert inclusion_distance(_D, _B, x, r.value, lam) <= 1e-9 * (1 + np.abs(x).max() / lam)
+
+
+def test_two_block_with_gram_matrix_on_the_eliminated_block():
+    # X1 with a full SPD Gram matrix (not diagonal), X2 diagonal; D skew in X
+    m, n = 6, 8
+    R = RNG.standard_normal((m, m))
+    W1 = R @ R.T + m * np.eye(m)
+    w2 = RNG.uniform(0.5, 2.0, n)
+    X1, X2 = mt.Space(W1), mt.Space(w2)
+    X = mt.ProductSpace(X1, X2)
+    C = RNG.standard_normal((m, n))
+    M = np.block([[np.zeros((m, m)), -np.linalg.solve(W1, C)], [np.diag(1 / w2) @ C.T, np.zeros((n, n))]])
+    D = mt.Linear(X, M)
+    assert D.is_skew(1e-12)
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.6, 0.2)))
+    x = 2 * RNG.standard_normal(m + n)
+    rc = resolve_sum(D + B, x, 0.7, method="clarabel", polish=False)
+    rs = resolve_sum(D + B, x, 0.7, method="splitting", polish=False)
+    assert np.max(np.abs(rc.value - rs.value)) <= 1e-7
+    rp = resolve_sum(D + B, x, 0.7)
+    assert rp.exact and inclusion_distance(D, B, x, rp.value, 0.7) <= 1e-9
+    d = rc.value - rp.value
+    assert np.sqrt(X.inner(d, d)) <= rc.tol + 1e-12
