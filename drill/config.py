@@ -31,7 +31,7 @@ Schema (all lengths, times, … in consistent units; see docs/numerical_notes.md
     gain = 0.3
 
     [torque]                                 # open loop: u(t), named forms only
-    form = "ramp"                            # zero | constant | ramp | step | sine
+    form = "ramp"                            # zero | constant | ramp | smooth_ramp | step | sine
     value = -1.0
     ramp_time = 1.0
 
@@ -198,6 +198,7 @@ TORQUE_FORMS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "zero": ((), ()),
     "constant": (("value",), ()),
     "ramp": (("value", "ramp_time"), ("start",)),
+    "smooth_ramp": (("value", "ramp_time"), ("start",)),
     "step": (("value", "time"), ("before",)),
     "sine": (("amplitude", "frequency"), ("offset", "phase")),
 }
@@ -208,7 +209,9 @@ class Torque:
     """A named top-torque input u(t) (G φ_ξ(0,t) = u, paper (1.1)); picklable, vectorised.
 
     * ``zero``: u = 0;  ``constant``: u = value;
-    * ``ramp``: u = value · clip((t − start)/ramp_time, 0, 1)  (Lipschitz: strong solutions);
+    * ``ramp``: u = value · clip((t − start)/ramp_time, 0, 1)  (W^{1,∞});
+    * ``smooth_ramp``: u = value · s(clip((t − start)/ramp_time, 0, 1)), s(x) = 3x² − 2x³
+      (C¹ with bounded second derivative: u ∈ W^{2,∞}, as Thm 3.4 (a) asks);
     * ``step``: u = before for t < time, value after  (a jump: generalised solutions only);
     * ``sine``: u = offset + amplitude · sin(2π frequency t + phase).
     """
@@ -227,7 +230,7 @@ class Torque:
     def __post_init__(self):
         if self.form not in TORQUE_FORMS:
             raise ValueError(f"torque.form = '{self.form}' is not one of {', '.join(TORQUE_FORMS)}")
-        if self.form == "ramp" and not self.ramp_time > 0:
+        if self.form in ("ramp", "smooth_ramp") and not self.ramp_time > 0:
             raise ValueError(f"torque.ramp_time must be > 0, got {self.ramp_time}")
         if self.form == "sine" and not self.frequency > 0:
             raise ValueError(f"torque.frequency must be > 0, got {self.frequency}")
@@ -243,6 +246,9 @@ class Torque:
             out = np.full_like(t_arr, self.value)
         elif f == "ramp":
             out = self.value * np.clip((t_arr - self.start) / self.ramp_time, 0.0, 1.0)
+        elif f == "smooth_ramp":
+            x = np.clip((t_arr - self.start) / self.ramp_time, 0.0, 1.0)
+            out = self.value * x * x * (3.0 - 2.0 * x)
         elif f == "step":
             out = np.where(t_arr < self.time, self.before, self.value)
         else:

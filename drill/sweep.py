@@ -178,6 +178,7 @@ class Progress:
         self.label = label
         self.t0 = time.perf_counter()
         self._last = 0.0
+        self._drawn = -1
         self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
         if self.enabled:
             self._draw(force=True)
@@ -198,6 +199,7 @@ class Progress:
         if not force and not self._tty and self.done < self.total and now - self._last < 5.0:
             return
         self._last = now
+        self._drawn = self.done
         el = now - self.t0
         new = self.done - self.done0
         left = (self.total - self.done) * el / new if new > 0 else float("nan")
@@ -216,7 +218,8 @@ class Progress:
 
     def close(self) -> None:
         if self.enabled:
-            self._draw(force=True)
+            if self._drawn != self.done:
+                self._draw(force=True)
             if self._tty:
                 self.stream.write("\n")
                 self.stream.flush()

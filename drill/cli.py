@@ -1,0 +1,236 @@
+"""The ``drill`` command: reproduce the paper, run configured simulations and studies.
+
+    drill reproduce paper --length 1 --mode oracle --out DIR [--quick]
+    drill simulate CONFIG.toml --out DIR
+    drill converge CONFIG.toml --out DIR [--quick]
+    drill stickslip --out DIR [--quick]
+    drill fieldscale --out DIR [--quick]
+    drill sweep CONFIG.toml --set KEY=V1,V2,... --out DIR
+    drill report --out DIR [--quick]
+
+Every study takes ``--quick`` (a reduced run, well under a minute); the sweeping ones also take
+``--workers N``, ``--dask ADDRESS``, ``--resume``, ``--overwrite`` and ``--no-progress``.
+Heavy imports happen inside the subcommands so that ``drill --help`` is instant.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from typing import Sequence
+
+__all__ = ["main", "build_parser"]
+
+
+def _sweep_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("sweep execution")
+    g.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default: all cores; 1 = in-process)")
+    g.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the cases on a dask.distributed scheduler, e.g. tcp://host:8786 "
+                        "(needs the optional extra dask[distributed])")
+    g.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run in DIR: finished cases are read back, not recomputed")
+    g.add_argument("--overwrite", action="store_true", help="discard earlier results in DIR")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def _sweep_kw(a) -> dict:
+    if a.workers is not None and a.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {a.workers}")
+    return {"workers": a.workers, "dask": a.dask, "resume": a.resume, "overwrite": a.overwrite,
+            "progress": not a.no_progress}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="drill",
+        description="Nonlinear drill strings with set-valued friction and funnel control "
+                    "(Berger, Govindaraj, Mitra, Reis): reproduce the paper's simulations, run "
+                    "configured open- and closed-loop cases, and the research studies "
+                    "(mesh convergence, stick-slip, field scale).",
+        epilog="Run 'drill SUBCOMMAND --help' for the options of each subcommand.")
+    sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's section 5 simulations",
+                       description="Reproduce a simulation of the paper (section 5, Table 1): the "
+                                   "funnel loop (FC) on the drill string, writing PNG figures "
+                                   "(y vs y_ref, w inside ±psi, u, I, e), summary.json and result.npz.")
+    p.add_argument("what", choices=["paper"], help="what to reproduce (the paper's section 5)")
+    p.add_argument("--length", type=float, choices=[1.0, 10.0], default=1.0,
+                   help="string length l (1 or 10, the paper's two cases; default 1)")
+    p.add_argument("--mode", choices=["oracle", "measured"], default="oracle",
+                   help="oracle: controller reads the true y(t-omega) (as the paper); measured: "
+                        "it reconstructs it from z and its own inputs (section 4)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
+
+    p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
+                       description="Run one simulation described by a TOML file (string sections, "
+                                   "friction laws, torque input or funnel controller, numerics; see "
+                                   "experiments/configs/ and drill.config).  Writes result.npz, "
+                                   "timeseries.csv, summary.json and simulation.png to DIR.")
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="coarsen dt and cells by 4 for a smoke test")
+    p.add_argument("--no-plots", action="store_true", help="write data only")
+
+    p = sub.add_parser("converge", help="mesh-refinement convergence study (time, space, joint)",
+                       description="Mesh-refinement convergence study for the case in CONFIG and its "
+                                   "[convergence] table: refinement in time, in space and jointly; "
+                                   "smooth compatible data (strong solutions, Thm 3.4 a) and rough L2 "
+                                   "data (generalised solutions, Thm 3.4 b); errors in sup_t of the "
+                                   "energy norm (3.3) and of the bit velocity, against the exact "
+                                   "characteristics solution where it applies (uniform string, F_d = 0) "
+                                   "and by self-refinement otherwise; observed orders.  Writes "
+                                   "DIR/convergence.csv and DIR/convergence.png.")
+    p.add_argument("config", metavar="CONFIG.toml", help="e.g. experiments/configs/convergence_open_loop.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="fewer refinement levels (< 1 minute)")
+    _sweep_options(p)
+
+    p = sub.add_parser("stickslip", help="stick-slip study: set-valued vs regularised friction, regime map",
+                       description="Stick-slip study at the bit: set-valued Coulomb against the "
+                                   "regularised law v/sqrt(v^2+eps^2) for a range of eps (sticking time "
+                                   "fraction, creep velocity, cost per simulated second); the set-valued "
+                                   "Stribeck law and the paper's regularised Stribeck bit law (torsional "
+                                   "stick-slip limit cycles); a regime map over top torque and friction "
+                                   "level (sticking / stick-slip / pure slip).  Writes CSVs and PNGs to DIR.")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
+    _sweep_options(p)
+
+    p = sub.add_parser("fieldscale", help="field-scale case: 2000 m steel string, pipe + BHA",
+                       description="Field-scale case: a 2000 m string of steel drill pipe and collars "
+                                   "(piecewise-constant sections, physical units), open loop under a "
+                                   "rotary-table torque and, where available, the funnel loop.  Writes "
+                                   "fieldscale.json, CSV time series and PNGs to DIR.")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
+
+    p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",
+                       description="Sweep a TOML run config over a grid of values: each --set KEY=V1,V2,.. "
+                                   "(dotted key path, e.g. model.bit_friction.level=0.3,0.5 or "
+                                   "torque.value=-1,-2) adds an axis; all combinations run as cases, "
+                                   "one CSV row per finished case in DIR/sweep.csv (summary numbers of "
+                                   "each run), resumable with --resume.")
+    p.add_argument("config", metavar="CONFIG.toml")
+    p.add_argument("--set", dest="sets", action="append", required=True, metavar="KEY=V1,V2,...",
+                   help="an axis of the sweep (repeatable)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    _sweep_options(p)
+
+    p = sub.add_parser("report", help="paper reproduction report: both lengths, both modes",
+                       description="Run the paper reproduction for l = 1 and l = 10 in oracle and "
+                                   "measured mode and collect figures and summary tables in "
+                                   "DIR/report.md and DIR/report.html.")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="reduced runs")
+    return ap
+
+
+# ----------------------------------------------------------------------------------------------
+def _cmd_reproduce(a) -> int:
+    from drill.reproduce import reproduce_paper
+
+    summary = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick)
+    _print_summary(summary)
+    return 0
+
+
+def _cmd_simulate(a) -> int:
+    from drill.studies import run_config
+
+    summary = run_config(a.config, a.out, quick=a.quick, plots=not a.no_plots)
+    _print_summary(summary)
+    return 0
+
+
+def _cmd_converge(a) -> int:
+    from drill.studies import convergence_from_config
+
+    res = convergence_from_config(a.config, a.out, quick=a.quick, **_sweep_kw(a))
+    print(res.table())
+    print(f"wrote {res.csv_path} and {res.png_path}")
+    return 0
+
+
+def _cmd_stickslip(a) -> int:
+    from drill.studies import stickslip_study
+
+    res = stickslip_study(a.out, quick=a.quick, **_sweep_kw(a))
+    print(res.text())
+    return 0
+
+
+def _cmd_fieldscale(a) -> int:
+    from drill.studies import fieldscale_study
+
+    summary = fieldscale_study(a.out, quick=a.quick)
+    _print_summary(summary)
+    return 0
+
+
+def _cmd_sweep(a) -> int:
+    from drill.studies import config_sweep
+
+    axes = {}
+    for s in a.sets:
+        if "=" not in s:
+            raise ValueError(f"--set must look like KEY=V1,V2,..., got {s!r}")
+        k, vals = s.split("=", 1)
+        if not k or not vals:
+            raise ValueError(f"--set must look like KEY=V1,V2,..., got {s!r}")
+        axes[k.strip()] = [v.strip() for v in vals.split(",") if v.strip()]
+    res = config_sweep(a.config, axes, a.out, **_sweep_kw(a))
+    print(f"{len(res.rows)} cases in {res.path} ({len(res.computed)} computed now, {len(res.reused)} reused)")
+    return 0
+
+
+def _cmd_report(a) -> int:
+    from drill.studies import paper_report
+
+    path = paper_report(a.out, quick=a.quick)
+    print(f"wrote {path}")
+    return 0
+
+
+def _print_summary(summary) -> None:
+    if isinstance(summary, dict):
+        print(json.dumps(summary, indent=2, default=str))
+
+
+_COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge": _cmd_converge,
+             "stickslip": _cmd_stickslip, "fieldscale": _cmd_fieldscale, "sweep": _cmd_sweep,
+             "report": _cmd_report}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``drill`` console script.  Returns the exit status (0 on success, 2 on
+    bad input: the error message names the parameter, 130 on Ctrl-C)."""
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    if a.command is None:
+        ap.print_help()
+        return 2
+    if getattr(a, "resume", False) and getattr(a, "overwrite", False):
+        ap.error("--resume and --overwrite are mutually exclusive")
+    t0 = time.perf_counter()
+    try:
+        rc = _COMMANDS[a.command](a)
+    except ValueError as exc:
+        print(f"drill {a.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
+              file=sys.stderr)
+        return 130
+    if os.environ.get("DRILL_TIMING"):
+        print(f"[{a.command}: {time.perf_counter() - t0:.2f} s]", file=sys.stderr)
+    return rc
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
