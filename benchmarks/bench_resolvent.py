@@ -3,8 +3,8 @@ closed-form / fast paths in the same run.
 
 Cases (n = 10, 1000, 100000 unknowns):
 
-* ``nemytskii``: B = Nemytskii of Coulomb laws (level + viscous, position-dependent) with a scale
-  on a diagonally weighted space; closed form = pointwise soft thresholding.
+* ``nemytskii``: B = Nemytskii of a Coulomb law (level 0.5, viscous 0.2) with a position-dependent
+  scale s_i on a diagonally weighted space; closed form = pointwise soft thresholding.
 * ``two-block``: S = D + B on the staggered drill-string-like grid (tau cells | L nodes | L_b),
   D skew in the energy inner product (bidiagonal blocks, so the reduced matrix H is
   tridiagonal), B = Zero x Nemytskii(Coulomb, scale 1/rho) x Nemytskii([Coulomb], scale 1/J),
@@ -64,9 +64,9 @@ def drill_like(N, rng):
 
 def bench_nemytskii(n, rng, repeats):
     X = mt.Space(rng.uniform(0.2, 5.0, n))
-    levels, visc = rng.uniform(0.1, 1.0, n), rng.uniform(0.0, 0.5, n)
-    laws = [mt.Coulomb(a, b) for a, b in zip(levels, visc)]
-    B = mt.Nemytskii(X, laws, scale=rng.uniform(0.5, 2.0, n))
+    # position dependence through the scale s_i (the closed form of core's Nemytskii is
+    # vectorised per law object; one object per entry would loop in Python)
+    B = mt.Nemytskii(X, mt.Coulomb(0.5, 0.2), scale=rng.uniform(0.5, 2.0, n))
     lam = 0.7
     t0 = time.perf_counter()
     solver = ConicResolvent(B, lam)

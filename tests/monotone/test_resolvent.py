@@ -405,3 +405,18 @@ def test_two_block_with_gram_matrix_on_the_eliminated_block():
     assert rp.exact and inclusion_distance(D, B, x, rp.value, 0.7) <= 1e-9
     d = rc.value - rp.value
     assert np.sqrt(X.inner(d, d)) <= rc.tol + 1e-12
+
+
+def test_law_without_conic_form_in_a_sum_uses_splitting():
+    X1, X2, X, D = skew_two_block(5, 7, RNG)
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.MonotoneFunction(np.arctan)))
+    x = 2 * RNG.standard_normal(X.dim)
+    with pytest.raises(ValueError, match="MonotoneFunction"):
+        resolve_sum(D + B, x, 0.5, method="clarabel")
+    r = resolve_sum(D + B, x, 0.5)
+    assert r.method.startswith("splitting") and not r.exact
+    y = r.value
+    v = (x - y) / 0.5 - D.matrix @ y
+    # B is single-valued here: the inclusion residual is |v - arctan(y2)|, bounded via r.tol
+    assert np.max(np.abs(v[5:] - np.arctan(y[5:]))) <= 1e-8
+    assert np.max(np.abs(v[:5])) <= 1e-8
