@@ -36,7 +36,7 @@ import numpy as np
 from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier, solve_error_equation
 from .result import SimulationResult
 
-__all__ = ["simulate_closed_loop", "time_grid"]
+__all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck"]
 
 
 def time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
@@ -118,8 +118,11 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     """
     if not isinstance(controller, FunnelController):
         raise ValueError(f"controller must be a drill.FunnelController, got {type(controller).__name__}")
-    if scheme != "euler":
-        raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) for the closed loop, got {scheme!r}")
+    if scheme not in ("euler", "theta"):
+        raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) or 'theta' (θ = 1/2 for the "
+                         f"plant, solver='pde' only), got {scheme!r}")
+    if scheme == "theta" and solver != "pde":
+        raise ValueError("scheme='theta' is available for solver='pde' only")
     if solver not in ("pde", "characteristics"):
         raise ValueError(f"solver must be 'pde' or 'characteristics', got {solver!r}")
     bound = controller.bind(model, T=T, warn=warn)
@@ -128,9 +131,9 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
         if model.distributed_friction is not None:
             raise ValueError("solver='characteristics' needs F_d = 0 (distributed_friction=None): the exact "
                              "Riemann-invariant reduction (3.12) has no distributed damping; use solver='pde'")
-        plant = _CharacteristicsPlant(model, bound, n, h)
+        plant = _CharacteristicsPlant(model, bound, n, h, dict(solver_options))
     else:
-        plant = _PDEPlant(model, bound, n, h, cells, solver_options)
+        plant = _PDEPlant(model, bound, n, h, cells, dict(solver_options), scheme)
     t0 = time.perf_counter()
     res = _run(model, bound, plant, n, h, _as_hist(y_hist, float(model.initial_bit_velocity)))
     wall = time.perf_counter() - t0
@@ -162,8 +165,8 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
     # t = 0
     e[0] = bound.start(float(y_hist(-om)))
     Vd.a[0] = barrier(e[0], bound.k) + bound.p_hat(0.0)
-    Yd.a[0] = plant.y0
     z[0], u[0] = plant.initial_top(Vd.a[0])
+    Yd.a[0] = plant.y0
     ZUd.a[0] = z[0] - bound.q * u[0]
     w[0] = float(y_hist(-om)) - yref_d[0]
     for k in range(1, n + 1):
@@ -194,7 +197,8 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
                                   f"|w| = {abs(w[k]):.6g} >= ψ(t-ω) = {psi[k]:.6g} (reconstruction defect "
                                   f"from F_d; increase k, bound {bound.error_bound:.3g})")
     res = SimulationResult(t=t, y=Yd.a.copy(), z=z, u=u, e=e, w=w, psi=psi, v=Vd.a.copy(), I=I)
-    diag = {"y_delayed": np.array([Yd.at(tk - om, n + 1) if tk - om < t[-1] else np.nan for tk in t])}
+    diag = {"y_delayed": np.array([Yd.at(tk - om, n + 1) for tk in t]),
+            "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
     if mode == "measured":
         diag["y_reconstructed"] = yhat
         diag["reconstruction_defect"] = diag["y_delayed"] - yhat
@@ -204,74 +208,52 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
 
 # ----------------------------------------------------------------------------------------------
 class _CharacteristicsPlant:
-    """Exact characteristics of the uniform string with F_d = 0; implicit Euler at the bit."""
+    """The exact characteristics solver :class:`drill.characteristics.CharacteristicsLoop`
+    (uniform string, F_d = 0) with the top algebraic loop u = κ z + v, z = w⁺(0,t) − (c/G)u
+    solved exactly: z_k = (w⁺(0,t_k) − (c/G) v_k)/(1 + cκ/G)."""
 
-    def __init__(self, model, bound: BoundFunnel, n: int, h: float):
+    def __init__(self, model, bound: BoundFunnel, n: int, h: float, options):
+        from .characteristics import CharacteristicsLoop
+
+        scheme = options.pop("char_scheme", "midpoint")
+        if options:
+            raise ValueError(f"simulate_closed_loop: unknown options {sorted(options)}")
         mc = bound.mc
-        self.mc, self.bound, self.h, self.n = mc, bound, h, n
-        self.cells = None
-        self.c, self.G, self.om = mc.c, mc.G, mc.omega
-        self.a_imp = mc.Gamma * mc.G / mc.c               # ΓG/c
-        self.law = model.bit_friction
-        self.J = mc.J
+        self.loop = CharacteristicsLoop(model, h, scheme=scheme)
+        self.bound, self.h, self.cells = bound, h, None
+        self.cG = mc.c / mc.G
+        self.den = 1.0 + mc.c * bound.kappa / mc.G
         c, ell = mc.c, mc.length
         v0, tau0 = model.initial_velocity, model.initial_strain
-        self.wm0 = lambda x: float(v0(np.array([x]))[0] - c * tau0(np.array([x]))[0])   # w−₀(ξ)
-        self.wp0 = lambda x: float(v0(np.array([x]))[0] + c * tau0(np.array([x]))[0])   # w+₀(ξ)
+        self.wm0 = lambda x: float(v0(np.array([x]))[0] - c * tau0(np.array([x]))[0])
+        self.c, self.G, self.ell = c, mc.G, ell
         self.y0 = float(model.initial_bit_velocity)
-        self.Wm_top = _Delayed(n, h, lambda s: self.wm0(min(ell, max(0.0, -c * s))))  # w−(0, s)
-        self.Wm_bit = _Delayed(n, h, lambda s: self.wm0(min(ell, max(0.0, ell + c * s))))  # w−(ℓ, s)
-        self.Y = _Delayed(n, h, lambda s: self.y0)
-        self.Y.a[0] = self.y0
-        self.Wm_bit.a[0] = self.wm0(ell)
-        # the top z responds to v_k affinely: z = (W+ − (c/G) v)/(1 + cκ/G)
-        self.den = 1.0 + c * bound.kappa / mc.G
-        self.ell = ell
-        self._k = 0
 
     def zu_history(self, s: float) -> float:
-        """z − q u on t < 0 consistent with the initial data (the invariant w−₀(−cs) in the
-        dimensional form, scaled for the paper's q)."""
+        """z − q u on t < 0 consistent with the initial data: the invariant w−₀(−cs) leaving
+        the top (scaled for the paper's q)."""
         return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
 
-    def w_plus_top(self, k: int) -> float:
-        """w+(0, t_k) = w+(ℓ, t_k − ω) = 2y − w−(ℓ) at t_k − ω (initial data before)."""
-        s = k * self.h - self.om
-        if s < -1e-12 * self.h:
-            return self.wp0(min(self.ell, max(0.0, self.c * k * self.h)))
-        return 2.0 * self.Y.at(s, k) - self.Wm_bit.at(s, k)
+    def top_response(self) -> tuple[float, float]:
+        """(z0, s) with z_k = z0 + s v_k (exact)."""
+        return self.loop.arriving_at_top() / self.den, -self.cG / self.den
 
     def initial_top(self, v0: float) -> tuple[float, float]:
-        # z(0) is the initial velocity at the top, u(0) = κ z(0) + v(0)
-        z0 = 0.5 * (self.wp0(0.0) + self.wm0(0.0))
-        self.Wm_top.a[0] = z0 - (self.c / self.G) * (self.bound.kappa * z0 + v0)
-        return z0, self.bound.kappa * z0 + v0
-
-    def top_response(self, k: int) -> tuple[float, float]:
-        """(z0, s) with z_k = z0 + s v_k (exact)."""
-        Wp = self.w_plus_top(k)
-        return Wp / self.den, -(self.c / self.G) / self.den
+        z0, s = self.top_response()
+        z = z0 + s * v0
+        u = self.bound.kappa * z + v0
+        self.y0, _ = self.loop.step(u)
+        return z, u
 
     def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
-        z0, s = self.top_response(k)
+        z0, s = self.top_response()
         return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
 
     def step(self, k: int, vk: float) -> tuple[float, float, float]:
-        h = self.h
-        tk = k * h
-        # top
-        z0, s = self.top_response(k)
+        z0, s = self.top_response()
         zk = z0 + s * vk
         uk = self.bound.kappa * zk + vk
-        self.Wm_top.a[k] = zk - (self.c / self.G) * uk
-        # bit: incoming invariant w−(ℓ, t_k) = w−(0, t_k − ω)
-        w_in = self.Wm_top.at(tk - self.om, k + 1) if tk - self.om >= -1e-12 * h else \
-            self.wm0(min(self.ell, max(0.0, self.ell - self.c * tk)))
-        a = self.J / h + self.a_imp
-        x = (self.J / h * self.Y.a[k - 1] + self.a_imp * w_in) / a
-        yk = float(self.law.resolvent(x, 1.0 / a))
-        self.Y.a[k] = yk
-        self.Wm_bit.a[k] = w_in
+        yk, _z = self.loop.step(uk)
         return yk, zk, uk
 
 
@@ -280,7 +262,7 @@ class _PDEPlant:
     """The staggered implicit-Euler stepper (:class:`drill.stepper.Stepper`) with the implicit
     top condition σ_top,k = κ z_k + v_k (the stepper's ``impedance`` = κ, input u = v_k)."""
 
-    def __init__(self, model, bound: BoundFunnel, n: int, h: float, cells, options):
+    def __init__(self, model, bound: BoundFunnel, n: int, h: float, cells, options, scheme="euler"):
         from .grid import StaggeredGrid
         from .stepper import Stepper
 
@@ -290,9 +272,10 @@ class _PDEPlant:
         self.cells = int(cells)
         self.grid = StaggeredGrid(model, self.cells)
         step_solver = options.pop("step_solver", "fast")
+        theta = options.pop("theta", 0.5)
         if options:
             raise ValueError(f"simulate_closed_loop: unknown options {sorted(options)}")
-        self.st = Stepper(self.grid, scheme="euler", solver=step_solver)
+        self.st = Stepper(self.grid, scheme=scheme, theta=theta, solver=step_solver)
         self.bound, self.h, self.kappa = bound, h, bound.kappa
         c, ell = mc.c, mc.length
         v0, tau0 = model.initial_velocity, model.initial_strain
@@ -342,3 +325,43 @@ class _PDEPlant:
             self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
         self._trial = None
         return self.state.y, self.state.z, self.state.traction
+
+
+# ----------------------------------------------------------------------------------------------
+from dataclasses import dataclass as _dataclass
+
+
+@_dataclass
+class FunnelCheck:
+    """Funnel inequality of Theorem 4.1 (iii) evaluated on a closed-loop result.
+
+    ``ratio_e`` = max |w(t)|/ψ(t−ω) with w = y(t−ω) − y_ref(t−ω) + I(t) as recorded;
+    ``ratio_independent`` = max |y(t) − y_ref(t) + I(t+ω)|/ψ(t) over grid times with t + ω ≤ T,
+    computed from the simulated y and I alone (not from e); ``held`` iff both are < 1.
+    """
+
+    ratio_e: float
+    ratio_independent: float
+    max_abs_e: float
+    max_abs_v: float
+
+    @property
+    def held(self) -> bool:
+        return bool(self.ratio_e < 1.0 and self.ratio_independent < 1.0)
+
+
+def funnel_check(result: SimulationResult, psi: Callable, omega: float) -> FunnelCheck:
+    """Check |w| < ψ on ``result`` (see :class:`FunnelCheck`); ``psi`` is the funnel function,
+    ``omega`` the delay ℓ/c.  The independent form reads I(t+ω) by index shift (or linear
+    interpolation when the step does not divide ω)."""
+    t = result.t
+    yref = result.diagnostics["yref"] if hasattr(result, "diagnostics") else None
+    if yref is None:
+        raise ValueError("funnel_check needs a closed-loop result of simulate_closed_loop")
+    ratio_e = float(np.max(np.abs(result.w) / result.psi))
+    mask = t + omega <= t[-1] + 1e-9 * (t[1] - t[0])
+    tj = t[mask]
+    I_shift = np.interp(tj + omega, t, result.I)
+    w_ind = result.y[mask] - yref[mask] + I_shift
+    ratio_i = float(np.max(np.abs(w_ind) / np.asarray(psi(tj), float))) if tj.size else 0.0
+    return FunnelCheck(ratio_e, ratio_i, float(np.max(np.abs(result.e))), float(np.max(np.abs(result.v))))

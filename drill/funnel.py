@@ -244,8 +244,28 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
         return (-3.0 * psi * e + 2.0 * R) * e + (psi + mu)
 
     lo, hi = -1.0, 1.0
-    glo = -mu  # sign of g at -1 (g(-1) = -mu), g(1) = mu
     e = min(max(float(e_guess), -1.0 + 1e-3), 1.0 - 1e-3) if abs(e_guess) < 1 else 0.0
+    if mu < 0:
+        # several roots are possible: bracket the sign change nearest to the guess
+        ge = g(e)
+        if ge == 0.0:
+            return e, 0
+        found = False
+        d = 1e-6
+        while d < 2.0:
+            a, b = max(-1.0, e - d), min(1.0, e + d)
+            ga, gb = g(a), g(b)
+            if (ga > 0) != (ge > 0) or ga == 0.0:
+                lo, hi, found = a, e, True
+                break
+            if (gb > 0) != (ge > 0) or gb == 0.0:
+                lo, hi, found = e, b, True
+                break
+            d *= 2.0
+        if not found:  # pragma: no cover - g(-1) = -mu > 0 > mu = g(1) always brackets
+            lo, hi = -1.0, 1.0
+        e = 0.5 * (lo + hi)
+    glo = g(lo) if lo > -1.0 else -mu
     for it in range(1, maxiter + 1):
         ge = g(e)
         if ge == 0.0:

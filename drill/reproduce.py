@@ -1,0 +1,135 @@
+"""Reproduce the simulations of §5 (ℓ = 1 and ℓ = 10, Table 1) and write figures and data.
+
+    python -m drill.reproduce --length 1 --out results/paper-l1 [--mode oracle|measured] [--k K]
+        [--quick] [--solver pde|characteristics]
+
+writes ``DIR/summary.json`` (funnel_held, max_abs_e, y_final, T, dt, cells, mode, wall_s, ...),
+``DIR/result.npz`` (arrays t, y, z, u, v, e, w, psi, I) and PNG figures (y against y_ref, w
+inside ±ψ, u and v, I, e; see :mod:`drill.plotting_funnel`).
+
+Measured mode with the paper's k = 1 violates k > 2‖ψ‖∞/c (threshold ≈ 43.7 for ℓ = 1: ψ lives
+on [−ω, ∞) and ψ(−1) = 8e + 0.1): :func:`reproduce_paper` raises the controller's ValueError and
+the command prints it; pass ``--k`` above the threshold to run it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import presets
+from .closed_loop import funnel_check, simulate_closed_loop
+
+__all__ = ["reproduce_paper", "main"]
+
+PAPER_NOTES = [
+    "Table 1 gives v_hat = 1; the formula v_hat = G phi_xi(0,0) - v0(0)/c gives 0 for zero data (preset uses 1).",
+    "The bump printed in §5, exp(-1/(tau(1-tau))), has p(0) = 0 and max e^-4, contradicting p(0) = 1 of §4 "
+    "(preset uses the §5 bump; the library default has p(0) = 1).",
+    "(FC) has dI/dt = -alpha I - beta(v(t) - v(t-2 omega)); the display (4.3) prints +beta; (FC) is used.",
+    "For l = 10 the paper uses alpha = beta = 1.2, not the values of Theorem 4.1 (warning issued).",
+    "The bit law of §5 is not monotone (Stribeck dip): Assumption 4.1 (i) fails (warning issued).",
+    "Table 1's k = 1 is below the measured-mode threshold 2 sup psi / c over [-omega, inf): "
+    "the paper's simulation used the true y(t - omega) (oracle mode).",
+]
+
+
+def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path | None = None,
+                    quick: bool = False, k: float | None = None, solver: str = "pde",
+                    figures: bool = True) -> dict:
+    """Run the §5 simulation for ``length`` (1 or 10) and write results to ``out``.
+
+    ``quick`` halves the resolution in time and space (for smoke tests).  ``k`` overrides the
+    paper's k = 1 (needed for ``mode="measured"``).  ``solver="characteristics"`` runs the exact
+    characteristics loop, which needs F_d = 0: the distributed damping of Table 1 is then dropped
+    (recorded in the summary).  Returns the summary dict (also written to ``out/summary.json``).
+    Raises ValueError (with the controller's message) when the configuration violates a hypothesis
+    that the controller checks, e.g. measured mode with k below the threshold.
+    """
+    length = float(length)
+    if out is None:
+        out = Path("results") / f"paper-l{int(length)}" if length.is_integer() else Path("results") / "paper"
+    out = Path(out)
+    model, ctrl, cfg = presets.paper(length=length, mode=mode, k=k)
+    dropped = None
+    if solver == "characteristics":
+        from .model import DrillString
+
+        model = DrillString(model.length, 1.0, 1.0, model.bit_inertia, model.Gamma, model.bit_friction)
+        dropped = "distributed friction F_d dropped (the characteristics solver needs F_d = 0)"
+    if quick:
+        cfg = dict(T=cfg["T"], dt=2 * cfg["dt"], cells=max(10, cfg["cells"] // 2))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        t0 = time.perf_counter()
+        res = simulate_closed_loop(model, ctrl, T=cfg["T"], dt=cfg["dt"],
+                                   cells=cfg["cells"] if solver == "pde" else None, solver=solver)
+        wall = time.perf_counter() - t0
+    chk = funnel_check(res, ctrl.psi, model.delay)
+    summary = {
+        "case": f"paper §5, l = {length:g}",
+        "length": length,
+        "mode": mode,
+        "solver": solver,
+        "funnel_held": chk.held,
+        "max_abs_e": chk.max_abs_e,
+        "max_w_over_psi": chk.ratio_e,
+        "max_w_over_psi_independent": chk.ratio_independent,
+        "max_abs_v": chk.max_abs_v,
+        "y_final": float(res.y[-1]),
+        "yref": 5.0,
+        "T": float(cfg["T"]),
+        "dt": float(res.params["dt"]),
+        "cells": res.params["cells"],
+        "quick": bool(quick),
+        "wall_s": wall,
+        "controller": res.params["controller"],
+        "warnings": sorted({str(w.message) for w in caught}),
+        "paper_notes": PAPER_NOTES,
+    }
+    if dropped:
+        summary["note"] = dropped
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "result.npz", t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
+                        psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
+    if figures:
+        from .plotting_funnel import save_figures
+
+        summary["figures"] = [Path(p).name for p in
+                              save_figures(res, out, title=f"l = {length:g}, {mode} mode")]
+    with open(out / "summary.json", "w") as f:
+        json.dump(summary, f, indent=2, default=float)
+    return summary
+
+
+def main(argv=None) -> int:
+    """Command line: ``python -m drill.reproduce --length 1 --out DIR --mode oracle``."""
+    ap = argparse.ArgumentParser(prog="python -m drill.reproduce",
+                                 description="Reproduce the funnel-control simulations of §5 (Table 1).")
+    ap.add_argument("--length", type=float, default=1.0, help="string length: 1 or 10 (§5)")
+    ap.add_argument("--out", default=None, help="output directory (default results/paper-l<length>)")
+    ap.add_argument("--mode", choices=["oracle", "measured"], default="oracle")
+    ap.add_argument("--k", type=float, default=None, help="override k (measured mode needs k > 2 sup psi / c)")
+    ap.add_argument("--solver", choices=["pde", "characteristics"], default="pde")
+    ap.add_argument("--quick", action="store_true", help="coarser grid (smoke test)")
+    ap.add_argument("--no-figures", action="store_true")
+    a = ap.parse_args(argv)
+    try:
+        s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, solver=a.solver,
+                            figures=not a.no_figures)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"l = {s['length']:g}, {s['mode']} mode: funnel_held = {s['funnel_held']}, max|e| = {s['max_abs_e']:.4f}, "
+          f"y(T) = {s['y_final']:.4f}, max|v| = {s['max_abs_v']:.3f}, wall {s['wall_s']:.2f} s "
+          f"(dt = {s['dt']:g}, cells = {s['cells']})")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
