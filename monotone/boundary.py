@@ -329,9 +329,10 @@ def check_prop_2_9(system: BoundaryControlSystem, *, samples: int = 8, radius: f
           and u: images compared by projecting probe points onto both (closed convex sets
           are equal iff all projections agree), and resolvents through the equivalent
           J_{λB}(y + P u) = J_{λB}(y) + P u.
-    (iii) 0 ∈ int dom B: the points ±radius·e_i (all i) and ``samples`` random points of the
-          sphere of that radius lie in dom B (for convex int dom B the cross-polytope they span
-          is then inside).
+    (iii) 0 ∈ int dom B: exactly from ``B.domain_box()`` when B knows it (lo < 0 < hi in every
+          coordinate), otherwise by probing: the points ±radius·e_i (all i) and ``samples``
+          random points of the sphere of that radius lie in dom B (for convex int dom B the
+          cross-polytope they span is then inside).
     Returns a :class:`Prop29Report`; it does not raise (see :meth:`BoundaryControlSystem.validate`).
     """
     if int(samples) != samples or samples < 1:
@@ -383,7 +384,17 @@ def check_prop_2_9(system: BoundaryControlSystem, *, samples: int = 8, radius: f
             Jy, Jys = B.resolvent(y, lam), B.resolvent(y + system.P @ uu, lam)
             d = float(np.linalg.norm(Jys - Jy - system.P @ uu)) / (1.0 + float(np.linalg.norm(y)) + float(np.linalg.norm(system.P @ uu)))
             shift_def = max(shift_def, d)
-        if check_interior:
+        box = B.domain_box() if (check_interior and hasattr(B, "domain_box")) else None
+        if box is not None:
+            # structural: int dom B ⊇ the open box (lo, hi) and dom B ⊂ [lo, hi]
+            lo, hi = np.asarray(box[0], float), np.asarray(box[1], float)
+            bad_i = np.flatnonzero(~((lo < 0.0) & (hi > 0.0)))
+            int_ok = bad_i.size == 0
+            if not int_ok:
+                i = int(bad_i[0])
+                msgs.append(f"(iii) 0 is not in the interior of dom B: dom B ⊂ [lo, hi] with lo[{i}] = {lo[i]:g}, "
+                            f"hi[{i}] = {hi[i]:g} (coordinate {i}; {bad_i.size} coordinate(s) in all)")
+        elif check_interior:
             probes = [radius * s * e for e in np.eye(n) for s in (1.0, -1.0)]
             for _ in range(samples):
                 v = rng.standard_normal(n)

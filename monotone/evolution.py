@@ -542,8 +542,9 @@ def _orders(errors: np.ndarray, mesh: np.ndarray) -> np.ndarray:
     return o
 
 
-def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, norm: Callable | None = None,
-                      samples_per_step: int = 4, metric: str = "sup") -> ConvergenceStudy:
+def convergence_study(solve: Callable, partitions: Sequence | Partition, reference=None, *, levels: int | None = None,
+                      factor: int = 2, norm: Callable | None = None, samples_per_step: int = 4,
+                      metric: str = "sup") -> ConvergenceStudy:
     """Run ``solve`` on a sequence of partitions and measure sup_t ||x^n(t) - x(t)||_X.
 
     Parameters
@@ -552,7 +553,9 @@ def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, 
         ``solve(partition) -> Trajectory`` (an array of iterates (n+1, dim) is accepted too, and
         then measured in the Euclidean norm unless ``norm`` is given).
     partitions:
-        Partitions or time arrays, coarse to fine (e.g. ``[P.refine(2**j) for j in range(5)]``).
+        Partitions or time arrays, coarse to fine (e.g. ``[P.refine(2**j) for j in range(5)]``), or
+        a single base :class:`Partition` together with ``levels``: then the nested refinements
+        ``base.refine(factor**j)``, j = 0..levels-1, are used.
     reference:
         ``None`` -- errors between successive levels (len(partitions) - 1 errors);
         a callable ``t -> x(t)`` -- an exact solution (see :meth:`Trajectory.sup_error`);
@@ -568,6 +571,14 @@ def convergence_study(solve: Callable, partitions: Sequence, reference=None, *, 
 
     Observed orders use the general formula log(e_j/e_{j+1}) / log(h_j/h_{j+1}) with h the mesh.
     """
+    if isinstance(partitions, Partition):
+        if levels is None or int(levels) != levels or levels < 2:
+            raise ValueError(f"levels must be an integer >= 2 when a single base Partition is given, got {levels}")
+        if int(factor) != factor or factor < 2:
+            raise ValueError(f"factor must be an integer >= 2, got {factor}")
+        partitions = [partitions.refine(int(factor) ** j) for j in range(int(levels))]
+    elif levels is not None:
+        raise ValueError("levels is only used with a single base Partition")
     parts = [Partition(p) for p in partitions]
     if len(parts) < 2:
         raise ValueError("partitions must hold at least two partitions (coarse to fine)")

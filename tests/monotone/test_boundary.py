@@ -301,3 +301,48 @@ def test_bad_input():
         check_prop_2_9(good, samples=0)
     with pytest.raises(ValueError, match="radius"):
         check_prop_2_9(good, radius=-1.0)
+
+
+class HalfSpaceCone(MaximalMonotone):
+    """Normal cone of H = {x : <a, x>_X >= c} (no domain_box: (iii) must be probed)."""
+
+    def __init__(self, X, a, c):
+        self.space, self.a, self.c = X, np.asarray(a, float), float(c)
+
+    def in_domain(self, x, tol=0.0):
+        return self.space.inner(self.a, x) >= self.c
+
+    def image(self, x):
+        raise NotImplementedError
+
+    def resolve(self, x, lam):
+        x = np.asarray(x, float)
+        g = self.space.inner(self.a, x) - self.c
+        y = x if g >= 0 else x - g * self.a / self.space.inner(self.a, self.a)
+        return ResolventResult(y, exact=True, tol=0.0, method="projection")
+
+
+@pytest.mark.parametrize("c, ok", [(-1.0, True), (0.0, False)])
+def test_prop_2_9_iii_by_probing_without_domain_box(c, ok):
+    s0 = string_system()
+    a = np.zeros(s0.n)
+    a[-2:] = [1.0, 2.0]                    # involves velocities only: shift-invariant along P
+    B = HalfSpaceCone(s0.space, a, c)
+    assert B.domain_box() is None
+    rep = check_prop_2_9(BoundaryControlSystem(s0.space, s0.D, s0.E, B, lifts=s0.P))
+    assert rep.skew_adjoint and rep.shift_invariant
+    assert rep.zero_interior is ok
+    # shifting along a direction that changes <a, x> breaks (2.5), seen through the resolvents
+    P_bad = s0.P.copy()
+    P_bad[-1, 0] = 1.0
+    rep2 = check_prop_2_9(BoundaryControlSystem(s0.space, s0.D, s0.E, B, lifts=P_bad))
+    assert not rep2.shift_invariant
+
+
+def test_lifted_operator_family_matches_lifted_simulation():
+    sys_ = string_system(generator="exact")
+    t = np.linspace(0.0, 2.0, 41)
+    x0 = np.zeros(sys_.n)
+    c = sys_.simulate(u_input, x0, t, lifted=True, difference_quotient=False, udot=u_dot)
+    z = implicit_euler(lambda s: sys_.lifted_operator(u_input(s), u_dot(s)), x0 - sys_.lifting(u_input(0.0)), t)
+    np.testing.assert_allclose(c.lifted, z, atol=1e-13)

@@ -406,3 +406,18 @@ def test_convergence_study_nodes_needs_nested():
         convergence_study(solve, [Partition.uniform(1, 4), Partition.uniform(1, 7)], metric="nodes")
     with pytest.raises(ValueError, match="metric"):
         convergence_study(solve, [Partition.uniform(1, 4), Partition.uniform(1, 8)], metric="L2")
+
+
+def test_convergence_study_from_base_partition_and_levels():
+    A = mt.Coulomb(1.0, 1.0)
+    solve = lambda p: implicit_euler(A, 1.0, p, return_trajectory=True)
+    base = Partition.uniform(2.0, 25)
+    s1 = convergence_study(solve, base, exact_sgn, levels=4)
+    s2 = convergence_study(solve, [base.refine(2 ** j) for j in range(4)], exact_sgn)
+    np.testing.assert_array_equal(s1.errors, s2.errors)
+    s3 = convergence_study(solve, base, exact_sgn, levels=3, factor=3)
+    np.testing.assert_array_equal(s3.steps, [25, 75, 225])
+    with pytest.raises(ValueError, match="levels"):
+        convergence_study(solve, base, exact_sgn)
+    with pytest.raises(ValueError, match="levels is only used"):
+        convergence_study(solve, [base, base.refine(2)], exact_sgn, levels=3)
