@@ -11,7 +11,8 @@ Cases (n = 10, 1000, 100000 unknowns):
   lam = 0.5 / N (a CFL-type step).  Reference = one LU solve of (I + lam D) (the cost of a
   friction-free implicit step); also clarabel + active-set polish and Douglas-Rachford + polish.
 
-Prints a table and writes benchmarks/results/resolvent.csv.  Run: python benchmarks/bench_resolvent.py
+Prints a table and writes benchmarks/results/resolvent.csv.
+Run: python benchmarks/bench_resolvent.py [--quick]   (--quick: n = 10, 1000 only)
 """
 from __future__ import annotations
 
@@ -123,10 +124,15 @@ def bench_two_block(n_target, rng, repeats, with_splitting=True):
     return rows
 
 
-def main():
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description="cost of one clarabel resolvent solve vs the fast paths")
+    ap.add_argument("--quick", action="store_true", help="n = 10, 1000 only")
+    args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     rows = []
-    for n in (10, 1000, 100000):
+    for n in ((10, 1000) if args.quick else (10, 1000, 100000)):
         reps = 7 if n <= 1000 else 3
         rows += bench_nemytskii(n, rng, reps)
         rows += bench_two_block(n, rng, reps, with_splitting=True)

@@ -516,7 +516,7 @@ class ConicResolvent:
     """
 
     def __init__(self, B: MaximalMonotone, lam: float, D=None, *, tol: float | None = None,
-                 max_iter: int = 200, n: int | None = None):
+                 max_iter: int = 200, n: int | None = None, _weak: bool = False):
         import clarabel
 
         self.lam = lam = check_lambda(lam)
@@ -524,7 +524,7 @@ class ConicResolvent:
             raise ValueError(f"tol must be > 0, got {tol}")
         if int(max_iter) < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
-        self.B, self.D = B, D
+        self._M = _as_sparse(D.matrix) if D is not None else None
         self._shift = None
         core = B
         if _isinst(B, "Translate"):  # J_{A+f}(x) = J_A(x - lam f) handled by a shift of x
@@ -568,7 +568,9 @@ class ConicResolvent:
         P, q, A, b, cones = builder.assemble(sp.csr_matrix(P0))
         if tol is None:
             tol = DEFAULT_TOL_EXP if builder.nrows["exp"] else DEFAULT_TOL
-        self._core = core
+        # the caches below are keyed weakly by B: hold B only weakly there (``_weak``), so that a
+        # cached solver does not keep its key alive
+        self._core = weakref.ref(core) if _weak else (lambda c=core: c)
         self._q_const = q
         self.n_variables, self.n_constraints = P.shape[0], A.shape[0]
         settings = clarabel.DefaultSettings()
@@ -631,10 +633,12 @@ class ConicResolvent:
     def _active_set(self):
         if getattr(self, "_active", None) is None:
             n = self.space.dim
-            M = _as_sparse(self.D.matrix) if self.D is not None else sp.csr_matrix((n, n))
+            M = self._M if self._M is not None else sp.csr_matrix((n, n))
             W = _weights_of(self.space)
             Wn = sp.diags(W).tocsr() if np.ndim(W) == 1 else sp.csr_matrix(W)
-            core = self._core
+            core = self._core()
+            if core is None:
+                raise ValueError("ConicResolvent: the operator B no longer exists")
             if isinstance(core, ScalarLaw) and core.space.dim == 1:
                 core = _ops.Nemytskii(self.space, core)
             self._active = _ActiveSet(M, core, self.lam, Wn)
@@ -660,7 +664,7 @@ def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
                 raise ValueError(str(solver))
             return solver
     try:
-        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n)
+        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, _weak=True)
     except ValueError as exc:
         solver = exc
     if len(d) >= _CACHE_PER_OP:
@@ -939,13 +943,13 @@ class SplittingResolvent:
     """
 
     def __init__(self, D, B: MaximalMonotone, lam: float, *, tol: float = 1e-10, max_iter: int = 5000,
-                 gamma: float | None = None, polish: bool = True):
+                 gamma: float | None = None, polish: bool = True, _weak: bool = False):
         self.lam = lam = check_lambda(lam)
         if not (np.isfinite(tol) and tol > 0):
             raise ValueError(f"tol must be > 0, got {tol}")
         if int(max_iter) < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
-        self.D, self.B = D, B
+        self._Bref = weakref.ref(B) if _weak else (lambda b=B: b)
         self.space = B.space
         n = self.space.dim
         self.M = _as_sparse(D.matrix) if D is not None else sp.csr_matrix((n, n))
@@ -973,6 +977,9 @@ class SplittingResolvent:
     def solve(self, x, z0=None) -> ResolventResult:
         x = self.space.check_vector(x, "x")
         lam, g = self.lam, self.gamma
+        B = self._Bref()
+        if B is None:
+            raise ValueError("SplittingResolvent: the operator B no longer exists")
         z = x.copy() if z0 is None else self.space.check_vector(z0, "z0")
         scale = max(1.0, self._norm(x))
         res = np.inf
@@ -980,7 +987,7 @@ class SplittingResolvent:
         for k in range(1, self.max_iter + 1):
             y = self._lu.solve(z + g * x)
             v = 2.0 * y - z
-            w = np.asarray(self.B.resolve(v, g * lam).value, float)
+            w = np.asarray(B.resolve(v, g * lam).value, float)
             b = (v - w) / (g * lam)
             r = x - w - lam * (self.M @ w) - lam * b
             res = self._norm(r)
@@ -1074,7 +1081,7 @@ def _splitter(D, B, lam, tol, max_iter, polish=True) -> SplittingResolvent:
     hit = d.get(key)
     if hit is not None and hit[0]() is D:
         return hit[1]
-    s = SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish)
+    s = SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish, _weak=True)
     if len(d) >= _CACHE_PER_OP:
         d.pop(next(iter(d)))
     d[key] = (weakref.ref(D), s)
