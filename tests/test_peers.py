@@ -118,3 +118,22 @@ def test_peer_input_validation():
         delay_reference(CASE, steps_per_omega=0)
     with pytest.raises(ValueError, match="length"):
         OpenLoopCase(length=-1.0)
+
+
+def test_peer_semidiscretisation_is_the_toolkits():
+    """The benchmark compares Siconos with the toolkit per step on the *same* semi-discrete
+    system; check that claim: the toolkit's fast implicit Euler and the peer's independent
+    sparse-LU implicit Euler agree to rounding (same grid, bit mass lumping and dt)."""
+    drill = pytest.importorskip("drill")
+    if not hasattr(drill, "simulate"):
+        pytest.skip("drill.simulate not available")
+    from drill.friction import Coulomb
+
+    case = OpenLoopCase(T=4.0)
+    m = drill.DrillString(case.length, case.density, case.shear_modulus, case.bit_inertia,
+                          case.Gamma, Coulomb(case.mu, case.viscous))
+    r = drill.simulate(m, torque=lambda t: -min(t, 1.0), T=case.T, dt=0.02, cells=40,
+                       scheme="euler", solver="fast")
+    t, y = implicit_euler_staggered(40, 0.02, case)
+    np.testing.assert_allclose(r.t, t, atol=1e-12)
+    assert np.max(np.abs(np.asarray(r.y) - y)) < 1e-10

@@ -6,9 +6,11 @@ The open-loop case (``cases.OpenLoopCase``) on a uniform staggered grid with N c
     τ_c' = (v_{c+1} − v_c)/h,
     ρ (h/2) v_0' = G τ_0 − u(t),
     ρ h v_j'     = G (τ_j − τ_{j−1}),                 j = 1..N−1,
-    J v_N'       ∈ −Γ G τ_{N−1} − viscous·v_N − μ Sgn(v_N),
+    J_h v_N'     ∈ −Γ G τ_{N−1} − viscous·v_N − μ Sgn(v_N),   J_h = J + Γ ρ h/2,
 
-i.e. x' = A x + b(t) + B λ with the relay law λ ∈ −Sgn(C x), C x = v_N, B = (μ/J) e_N: a
+(the bit carries the string's last half dual cell, as ``drill.grid.StaggeredGrid`` does by
+default, ``lump_bit_mass=True``; with ``lump_bit_mass=False`` J_h = J),
+i.e. x' = A x + b(t) + B λ with the relay law λ ∈ −Sgn(C x), C x = v_N, B = (μ/J_h) e_N: a
 ``FirstOrderLinearDS`` + ``FirstOrderLinearTIR`` + ``RelayNSL(1, −1, 1)``, integrated by
 ``EulerMoreauOSI(θ = 1)`` (Euler–Moreau = implicit Euler for this system) with a ``Relay``
 one-step problem, in a hand-written time loop (Siconos' style) that sets b(t_{k+1}) each step.
@@ -34,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["SiconosUnavailable", "SiconosResult", "siconos_python", "siconos_available",
-           "run_siconos", "staggered_matrices", "implicit_euler_staggered"]
+           "run_siconos", "bit_mass", "staggered_matrices", "implicit_euler_staggered"]
 
 _CASE_KEYS = ("length", "density", "shear_modulus", "bit_inertia", "Gamma", "mu", "viscous",
               "T", "ramp_time", "amplitude")
@@ -64,14 +66,21 @@ def _case_dict(case) -> dict:
     return {k: float(getattr(case, k)) for k in _CASE_KEYS}
 
 
-def staggered_matrices(cells: int, p: dict):
+def bit_mass(cells: int, p: dict, lump_bit_mass: bool = True) -> float:
+    """J_h = J + Γ ρ h/2 (lumped) or J."""
+    return p["bit_inertia"] + (p["Gamma"] * p["density"] * p["length"] / (2 * int(cells))
+                               if lump_bit_mass else 0.0)
+
+
+def staggered_matrices(cells: int, p: dict, lump_bit_mass: bool = True):
     """Dense (A, b_unit, bit index) of the staggered semi-discretisation (module docstring):
-    x' = A x + b_unit·u(t) + (μ/J) e_bit λ."""
+    x' = A x + b_unit·u(t) + (μ/J_h) e_bit λ."""
     N = int(cells)
     if N != cells or N < 1:
         raise ValueError(f"cells must be a positive integer, got {cells!r}")
     h = p["length"] / N
-    G, rho, J, Gam = p["shear_modulus"], p["density"], p["bit_inertia"], p["Gamma"]
+    G, rho, Gam = p["shear_modulus"], p["density"], p["Gamma"]
+    J = bit_mass(N, p, lump_bit_mass)
     n = 2 * N + 1
     A = np.zeros((n, n))
     iv = N  # first velocity index; velocity j is x[N + j], j = 0..N (j = N: bit)
@@ -93,9 +102,10 @@ def _torque(t: float, p: dict) -> float:
     return p["amplitude"] * min(t / p["ramp_time"], 1.0)
 
 
-def implicit_euler_staggered(cells: int, dt: float, case) -> tuple[np.ndarray, np.ndarray]:
+def implicit_euler_staggered(cells: int, dt: float, case, lump_bit_mass: bool = True
+                             ) -> tuple[np.ndarray, np.ndarray]:
     """Plain implicit Euler on the same semi-discretisation: (I − dt A) x_k = x_{k−1} + dt b_k
-    + dt (μ/J) e_bit λ_k, λ_k ∈ −Sgn(v_N,k), solved exactly (sparse LU + soft threshold).
+    + dt (μ/J_h) e_bit λ_k, λ_k ∈ −Sgn(v_N,k), solved exactly (sparse LU + soft threshold).
     Returns (t, y)."""
     import scipy.sparse as sp
     from scipy.sparse.linalg import splu
@@ -103,7 +113,8 @@ def implicit_euler_staggered(cells: int, dt: float, case) -> tuple[np.ndarray, n
     p = _case_dict(case)
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt!r}")
-    A, b_unit, ib = staggered_matrices(cells, p)
+    A, b_unit, ib = staggered_matrices(cells, p, lump_bit_mass)
+    Jh = bit_mass(cells, p, lump_bit_mass)
     n = A.shape[0]
     steps = int(round(p["T"] / dt))
     if abs(steps * dt - p["T"]) > 1e-9 * p["T"]:
@@ -112,7 +123,7 @@ def implicit_euler_staggered(cells: int, dt: float, case) -> tuple[np.ndarray, n
     e = np.zeros(n)
     e[ib] = 1.0
     g = lu.solve(e)
-    kappa = dt * p["mu"] / p["bit_inertia"] * g[ib]
+    kappa = dt * p["mu"] / Jh * g[ib]
     x = np.zeros(n)
     t = dt * np.arange(steps + 1)
     y = np.zeros(steps + 1)
@@ -120,7 +131,7 @@ def implicit_euler_staggered(cells: int, dt: float, case) -> tuple[np.ndarray, n
         xf = lu.solve(x + dt * _torque(t[k], p) * b_unit)
         vf = xf[ib]
         lam = -np.clip(vf / kappa, -1.0, 1.0) if kappa > 0 else 0.0
-        x = xf + dt * p["mu"] / p["bit_inertia"] * lam * g
+        x = xf + dt * p["mu"] / Jh * lam * g
         y[k] = x[ib]
     return t, y
 
@@ -160,7 +171,8 @@ def siconos_available() -> tuple[bool, str]:
 
 
 def run_siconos(cells: int, dt: float, case, *, theta: float = 1.0, timeout: float = 600.0,
-                sample_every: int = 1, threads: int = 1) -> SiconosResult:
+                sample_every: int = 1, threads: int = 1, lump_bit_mass: bool = True
+                ) -> SiconosResult:
     """Run the Siconos peer in a subprocess with the Siconos interpreter.
 
     ``threads`` sets OPENBLAS/OMP/MKL_NUM_THREADS of the subprocess (default 1, like the
@@ -178,7 +190,8 @@ def run_siconos(cells: int, dt: float, case, *, theta: float = 1.0, timeout: flo
     if not 0.0 < theta <= 1.0:
         raise ValueError(f"theta must be in (0, 1], got {theta!r}")
     args = {"cells": int(cells), "dt": float(dt), "theta": float(theta),
-            "sample_every": int(sample_every), "case": _case_dict(case)}
+            "sample_every": int(sample_every), "case": _case_dict(case),
+            "lump_bit_mass": bool(lump_bit_mass)}
     env = dict(os.environ)
     threads = str(int(threads))
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -205,14 +218,15 @@ def _siconos_main(args: dict) -> dict:  # runs under the Siconos interpreter
     p = args["case"]
     cells, dt, theta = args["cells"], args["dt"], args["theta"]
     t0 = time.perf_counter()
-    A, b_unit, ib = staggered_matrices(cells, p)
+    lump = args.get("lump_bit_mass", True)
+    A, b_unit, ib = staggered_matrices(cells, p, lump)
     n = A.shape[0]
     ds = sk.FirstOrderLinearDS(np.zeros(n), A)
     ds.setbPtr(np.zeros(n))
     C = np.zeros((1, n))
     C[0, ib] = 1.0
     B = np.zeros((n, 1))
-    B[ib, 0] = p["mu"] / p["bit_inertia"]
+    B[ib, 0] = p["mu"] / bit_mass(cells, p, lump)
     rel = sk.FirstOrderLinearTIR(C, B)
     rel.setDPtr(np.zeros((1, 1)))
     inter = sk.Interaction(sk.RelayNSL(1, -1.0, 1.0), rel)
