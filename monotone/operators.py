@@ -634,7 +634,8 @@ class MonotoneFunction(ScalarLaw):
         slack = 16 * _EPS * (np.abs(vals[:-1]) + np.abs(vals[1:]))
         bad = d < -slack
         if np.any(bad):
-            i = int(np.argmax(bad))
+            cand = np.flatnonzero(bad)
+            i = int(cand[np.argmin(np.abs(grid[cand]) + np.abs(grid[cand + 1]))])  # the one nearest 0
             raise ValueError(f"MonotoneFunction: f is not nondecreasing: f decreases between v={grid[i]:.6g} "
                              f"and v={grid[i + 1]:.6g} (f = {vals[i]:.6g} > {vals[i + 1]:.6g})")
         if lipschitz is not None:

@@ -115,3 +115,13 @@ def test_check_input_validation():
         check_monotone(B, samples=np.ones((3, 2)))
     with pytest.raises(ValueError, match="at least two"):
         check_lemma_2_7(lambda t: B, [0.0], 1.0, np.zeros(6))
+
+
+def test_demo_prints_verified_results(capsys):
+    from monotone.demo import main
+
+    main()
+    out = capsys.readouterr().out
+    assert "resolvent inclusion: passed" in out and "firmly nonexpansive: passed" in out
+    assert "A.image(y).contains((x - y)/lam, tol=1e-6): True" in out
+    assert "resolvent(3.0, 0.5) = 2.5" in out and "f decreases between v=" in out
