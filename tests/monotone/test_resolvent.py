@@ -420,3 +420,20 @@ def test_law_without_conic_form_in_a_sum_uses_splitting():
     # B is single-valued here: the inclusion residual is |v - arctan(y2)|, bounded via r.tol
     assert np.max(np.abs(v[5:] - np.arctan(y[5:]))) <= 1e-8
     assert np.max(np.abs(v[:5])) <= 1e-8
+
+
+def test_cached_solvers_do_not_keep_operators_alive():
+    import gc
+    import weakref
+
+    from monotone import resolvent as R
+
+    X1, X2, X, D = skew_two_block(3, 4, RNG)
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.5)))
+    ref = weakref.ref(B)
+    for method in ("clarabel", "splitting"):
+        (D + B).resolve(np.ones(7), 0.3, method=method)
+    assert B in R._CACHE and B in R._SPLIT_CACHE
+    del B
+    gc.collect()
+    assert ref() is None
