@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .operators import MaximalMonotone, ScalarLaw
+from .operators import ConvergenceError, MaximalMonotone, ScalarLaw
 from .spaces import Space
 
 __all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study"]
@@ -444,7 +444,7 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
     if f is None and antiderivative is None and f_mode not in ("point", "average"):
         raise ValueError(f"f_mode must be 'point' or 'average', got {f_mode!r}")
 
-    scalar = isinstance(A0, ScalarLaw)
+    scalar = isinstance(A0, ScalarLaw) and dim == 1
     xs = np.empty((P.n + 1, dim))
     xs[0] = x
     methods: set[str] = set()
@@ -461,7 +461,11 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
             op_k = implicit
         else:
             op_k = op
-        res = op_k.resolve(y[0] if scalar else y, h[k - 1])
+        try:
+            res = op_k.resolve(y[0] if scalar else y, h[k - 1])
+        except ConvergenceError as exc:
+            raise ConvergenceError(f"implicit_euler: resolvent at step k={k} (t={tt[k]:g}, h={h[k - 1]:g}) "
+                                   f"failed: {exc}") from exc
         xn = np.atleast_1d(np.asarray(res.value, dtype=float)).ravel()
         if xn.size != dim or not np.all(np.isfinite(xn)):
             raise ValueError(f"resolvent of A_t at step k={k} (t={tt[k]:g}) returned a non-finite or "

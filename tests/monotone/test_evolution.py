@@ -421,3 +421,25 @@ def test_convergence_study_from_base_partition_and_levels():
         convergence_study(solve, base, exact_sgn)
     with pytest.raises(ValueError, match="levels is only used"):
         convergence_study(solve, [base, base.refine(2)], exact_sgn, levels=3)
+
+
+class _FailingOp(MaximalMonotone):
+    def __init__(self):
+        self.space = mt.Space(2)
+
+    def resolve(self, x, lam):
+        raise mt.ConvergenceError("splitting did not converge: residual 1e-3 > tol")
+
+    def image(self, x):
+        return Point(np.zeros(2))
+
+
+def test_solver_failure_is_reported_with_the_step():
+    with pytest.raises(mt.ConvergenceError, match=r"step k=1 .*did not converge"):
+        implicit_euler(_FailingOp(), np.zeros(2), np.linspace(0, 1, 3))
+
+
+def test_vector_zero_operator_and_weighted_space():
+    X = mt.Space(np.array([1.0, 4.0, 9.0]))
+    xs = implicit_euler(mt.Zero(X), np.array([1.0, 2.0, 3.0]), np.linspace(0, 1, 4), lambda s: np.ones(3))
+    np.testing.assert_allclose(xs[-1], [2.0, 3.0, 4.0], rtol=1e-14)
