@@ -133,6 +133,10 @@ def _law_kernels(law):
         if ok:
             return res, mv, fm, pts
 
+    smooth = _smooth_kernels(law)
+    if smooth is not None:
+        return smooth
+
     def res_g(x: float, lam: float) -> float:
         return float(law.resolvent(x, lam))
 
@@ -147,6 +151,67 @@ def _law_kernels(law):
     if pts is None:
         pts = (0.0,) if mv_g(0.0) else ()
     return res_g, mv_g, fmin_g, tuple(float(q) for q in pts)
+
+
+def _smooth_kernels(law):
+    """Plain-float kernels for a single-valued law with ``value(v)`` and ``derivative(v)``
+    (the smooth laws of :mod:`drill.friction`): warm-started Newton on the strictly increasing
+    g(v) = v + λF(v) − x (g' >= 1 − λγ > 0 under the step condition), safeguarded by bisection
+    once a bracket is known.  Used only if it agrees with ``law.resolvent`` on sample points."""
+    val, der = getattr(law, "value", None), getattr(law, "derivative", None)
+    if not (callable(val) and callable(der)):
+        return None
+    gamma = float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
+    state = [0.0]
+
+    def res(x: float, lam: float) -> float:
+        tol = 1e-14 * (1.0 + abs(x))
+        v = state[0]
+        lo, hi = -math.inf, math.inf
+        for _ in range(200):
+            g = v + lam * float(val(v)) - x
+            if abs(g) <= tol:
+                state[0] = v
+                return v
+            if g > 0.0:
+                hi = v
+            else:
+                lo = v
+            vn = v - g / (1.0 + lam * float(der(v)))
+            if not (lo < vn < hi) or not math.isfinite(vn):
+                if math.isfinite(lo) and math.isfinite(hi):
+                    vn = 0.5 * (lo + hi)
+                else:                                    # expand towards the root
+                    vn = v - math.copysign(max(1.0, 2.0 * abs(v), abs(g)), g)
+            if hi - lo <= 4e-16 * (1.0 + abs(x)):
+                state[0] = v
+                return v
+            v = vn
+        raise ValueError(f"{type(law).__name__}: resolvent Newton iteration did not converge for x={x:g}, "
+                         f"lam={lam:g}")
+
+    def mv(v: float) -> bool:
+        return False
+
+    def fmin(v: float) -> float:
+        return float(val(v))
+
+    try:
+        for lam in (1e-4, 0.3, 2.0):
+            if gamma > 0 and lam * gamma >= 1.0:
+                continue
+            for x in (-3.0, -0.7, -1e-5, 0.0, 2e-5, 0.4, 5.0):
+                ref = float(law.resolvent(x, lam))
+                if abs(ref - res(x, lam)) > 1e-12 * (1.0 + abs(x)):
+                    return None
+            for v in (-2.0, 0.0, 1.5):
+                lo, hi = law.bounds(v)
+                if float(hi) != float(lo) or abs(float(lo) - fmin(v)) > 1e-14 * (1.0 + abs(float(lo))):
+                    return None
+    except Exception:  # noqa: BLE001 - any failure means: use the generic path
+        return None
+    state[0] = 0.0
+    return res, mv, fmin, ()
 
 
 def _smallest_root(a2: float, a1: float, a0: float, hmax: float) -> float | None:
@@ -570,7 +635,7 @@ def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
         out = np.asarray(torque, float)
         if out.shape != t.shape:
             raise ValueError(f"torque given as an array must have one sample per time step, length "
-                             f"{t.size} = round(T/dt) + 1, got shape {out.shape}")
+                             f"{t.size} = ceil(T/dt) + 1, got shape {out.shape}")
     if not np.all(np.isfinite(out)):
         i = int(np.flatnonzero(~np.isfinite(out))[0])
         raise ValueError(f"torque u(t) must be finite, got u={out[i]} at t={t[i]:g}")
@@ -590,9 +655,11 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     ----------
     model: uniform :class:`~drill.model.DrillString`, ``distributed_friction=None``.
     torque: u(t) = G φ_ξ(0,t): a callable of t (called once per sample with a float), a number,
-        or an array of round(T/dt) + 1 samples.
-    T: final time; must be an integer multiple of dt.
-    dt: step, 0 < dt <= ω = ℓ/c; exact delays when ω/dt is an integer, else linear interpolation.
+        or an array of n + 1 samples (n = ceil(T/dt)).
+    T: final time.
+    dt: maximal step: the samples are t_k = k T/n, n = ceil(T/dt), as in ``drill.simulate``;
+        the step must be <= ω = ℓ/c; exact delays when ω/step is an integer, else linear
+        interpolation.
     initial: None (the model's data) or a mapping {strain, velocity, bit_velocity}.
     scheme: ``"midpoint"`` (second order, exact sticking) or ``"euler"`` (implicit Euler).
 
@@ -606,9 +673,10 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
         raise ValueError(f"T must be a positive number, got {T!r}") from None
     if not math.isfinite(T) or T <= 0:
         raise ValueError(f"T must be finite and > 0, got {T}")
-    n = int(round(T / h))
-    if n < 1 or abs(n * h - T) > 1e-9 * T:
-        raise ValueError(f"T must be an integer multiple of dt (T/dt = {T / h:.12g})")
+    if h > T:
+        raise ValueError(f"dt must be <= T, got dt={h:g}, T={T:g}")
+    n = int(math.ceil(T / h - 1e-9))       # the partition of drill.simulate: step T/n <= dt
+    h = T / n
     wall = _time.perf_counter()
     loop = CharacteristicsLoop(model, h, initial=initial, scheme=scheme)
     t = np.arange(n + 1) * h

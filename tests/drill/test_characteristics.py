@@ -1,0 +1,350 @@
+"""The exact characteristics solver of the uniform drill string (Thm 3.5, (3.12)).
+
+Everything here is checked against mathematics that is derived independently of the solver:
+a DDE reference integrated by scipy (method of steps), the breakaway threshold of a stuck bit,
+the d'Alembert formula (3.6) by quadrature, the energy identity, and self-convergence.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import drill
+from drill import characteristics as ch
+from drill.friction import Coulomb, RegularisedCoulomb, Stribeck
+
+
+def string(length=1.0, rho=1.0, G=1.0, J=1.0, Gamma=1.0, law=None, **kw):
+    return drill.DrillString(length=length, density=rho, shear_modulus=G, bit_inertia=J, Gamma=Gamma,
+                             bit_friction=law if law is not None else Coulomb(level=0.5, viscous=0.1), **kw)
+
+
+def ramp(t):
+    return -min(t, 1.0)
+
+
+def observed_order(hs, errs) -> float:
+    """Least-squares slope of log err against log h."""
+    return float(np.polyfit(np.log(hs), np.log(errs), 1)[0])
+
+
+# ----------------------------------------------------------------------------------------------
+# an independent reference: the delay equation integrated by DOP853, method of steps
+# ----------------------------------------------------------------------------------------------
+def dde_reference(model, u, T, b):
+    """Linear bit law F_e(y) = b y, zero initial data.  Derived from the invariants by hand:
+    w_in = 0 on [0, ω); w_in(t) = 2y(t−2ω) − w_in(t−2ω)·[t >= 2ω] − 2(c/G)u(t−ω) for t >= ω;
+    J y' = −(ΓG/c)(y − w_in) − b y.  Returns y(t) as a callable."""
+    c, om, G = model.wave_speed, model.delay, float(model.shear_modulus(np.array([0.0]))[0])
+    a, J = model.Gamma * G / c, model.bit_inertia
+    pieces = []
+
+    def y_of(s):
+        if s <= 0:
+            return 0.0
+        k = min(int(s / om), len(pieces) - 1)
+        return float(pieces[k].sol(s)[0])
+
+    def w_in(t):
+        if t < om:
+            return 0.0
+        val = -2.0 * c / G * u(t - om)
+        if t >= 2 * om:
+            val += 2.0 * y_of(t - 2 * om) - w_in(t - 2 * om)
+        return val
+
+    y0 = 0.0
+    k = 0
+    while k * om < T:
+        t0, t1 = k * om, min((k + 1) * om, T)
+        sol = solve_ivp(lambda t, y: [(-a * (y[0] - w_in(t)) - b * y[0]) / J], (t0, t1), [y0],
+                        method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True)
+        assert sol.success
+        pieces.append(sol)
+        y0 = float(sol.y[0, -1])
+        k += 1
+    return np.vectorize(y_of)
+
+
+@pytest.mark.parametrize("params", [dict(), dict(length=2.0, G=4.0, rho=1.0, J=0.5, Gamma=2.0)],
+                        ids=["unit", "dimensional"])
+def test_linear_case_converges_at_second_order_to_the_delay_equation(params):
+    b = 0.3
+    m = string(law=Coulomb(level=0.0, viscous=b), **params)
+    u = lambda t: -math.sin(t) ** 2          # u(0) = 0: compatible with zero data
+    T = 6.0
+    yref = dde_reference(m, u, T, b)
+    hs, errs = [], []
+    for M in (100, 200, 400):
+        r = ch.simulate(m, torque=u, T=T, dt=m.delay / M)
+        hs.append(r.t[1])
+        errs.append(np.max(np.abs(r.y - yref(r.t))))
+    p = observed_order(hs, errs)
+    print(f"\nlinear bit law vs DOP853 delay reference ({params or 'unit'}): errors {errs}, order {p:.2f}")
+    assert np.max(np.abs(yref(r.t))) > 0.1             # a nontrivial solution
+    assert errs[-1] < 3e-6 * max(1.0, np.max(np.abs(yref(r.t))))   # measured 2.1e-6 (unit case), h = ω/400
+    assert p > 1.9                                                    # measured 2.00
+
+
+def test_self_convergence_second_order_open_loop_case():
+    """The issue's case (Coulomb 0.5 + viscous 0.1, u = −min(t,1), ℓ = 1, T = 10)."""
+    m = string()
+    ref = ch.simulate(m, torque=ramp, T=10.0, dt=1 / 8000)
+    hs, errs = [], []
+    for M in (500, 1000, 2000):
+        r = ch.simulate(m, torque=ramp, T=10.0, dt=1 / M)
+        hs.append(r.t[1])
+        errs.append(np.max(np.abs(r.y - ref.y[:: 8000 // M])))
+    p = observed_order(hs, errs)
+    print(f"\ncharacteristics self-convergence (open-loop case): errors {errs}, order {p:.2f}, "
+          f"wall(20000 steps) = {r.params['wall_s']:.3f} s")
+    assert r.sticking_intervals and r.sticking_intervals[0][0] == 0.0      # sticks at first
+    assert p > 1.85
+    assert errs[-1] < 2e-7          # 20 000 steps: measured 8.5e-8 (DESIGN: ~1e-5 for the peer)
+
+
+def test_self_convergence_through_repeated_stick_slip():
+    """Torque u = −0.3(1 + sin 2t): jumps at t = 0 (u(0) != Gτ0(0)), three sticking phases,
+    reversals of the bit.  Event location + one-sided limits keep the order near 2."""
+    m = string()
+    tq = lambda t: -0.3 * (1 + math.sin(2 * t))
+    ref = ch.simulate(m, torque=tq, T=10.0, dt=1 / 16000)
+    assert len(ref.sticking_intervals) >= 3
+    hs, errs = [], []
+    for M in (250, 500, 1000, 2000, 4000):
+        r = ch.simulate(m, torque=tq, T=10.0, dt=1 / M)
+        hs.append(r.t[1])
+        errs.append(np.max(np.abs(r.y - ref.y[:: 16000 // M])))
+    p = observed_order(hs, errs)
+    print(f"\nstick-slip self-convergence: errors {errs}, order {p:.2f}, events {r.params['located_events']}")
+    assert p > 1.7                  # measured 2.1 (implicit Euler: 1.0)
+
+
+def test_implicit_euler_variant_is_first_order():
+    m = string()
+    ref = ch.simulate(m, torque=ramp, T=10.0, dt=1 / 4000)
+    hs, errs = [], []
+    for M in (250, 500, 1000):
+        r = ch.simulate(m, torque=ramp, T=10.0, dt=1 / M, scheme="euler")
+        hs.append(r.t[1])
+        errs.append(np.max(np.abs(r.y - ref.y[:: 4000 // M])))
+    p = observed_order(hs, errs)
+    assert 0.9 < p < 1.1
+
+
+# ----------------------------------------------------------------------------------------------
+# exact sticking
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("params", [dict(), dict(length=2.0, G=4.0, rho=1.0, J=0.5, Gamma=2.0)],
+                        ids=["unit", "dimensional"])
+def test_exact_sticking_below_breakaway_and_slip_above(params):
+    """A stuck bit reflects the torque wave with doubling: the torque on the bit alternates
+    between 0 and −2Γu, so a constant u sticks for ever iff 2Γ|u| <= level."""
+    level = 0.5
+    m = string(law=Coulomb(level=level, viscous=0.1), **params)
+    thr = level / (2 * m.Gamma)
+    below = ch.simulate(m, torque=-0.9 * thr, T=20.0, dt=m.delay / 400)
+    assert np.max(np.abs(below.y)) <= 1e-12
+    assert below.sticking_intervals == [(0.0, 20.0)]
+    above = ch.simulate(m, torque=-1.05 * thr, T=20.0, dt=m.delay / 400)
+    assert np.max(above.y) > 1e-3
+    assert np.all(above.y >= -1e-12)                    # a negative torque spins the bit positively
+    first = above.sticking_intervals[0]
+    assert first[0] == 0.0 and abs(first[1] - m.delay) <= 1e-9  # breakaway when the wave arrives
+
+
+def test_regularised_law_creeps_where_coulomb_sticks():
+    m_c = string(law=Coulomb(level=0.5))
+    m_r = string(law=RegularisedCoulomb(level=0.5, eps=1e-3))
+    rc = ch.simulate(m_c, torque=-0.2, T=20.0, dt=1e-3)
+    rr = ch.simulate(m_r, torque=-0.2, T=20.0, dt=1e-3)
+    creep = rr.y[rr.t > 2.0]
+    print(f"\ncreep of the regularised law at u = -0.2: y in [{creep.min():.3e}, {creep.max():.3e}]; Coulomb: "
+          f"max|y| = {np.max(np.abs(rc.y)):.1e}")
+    assert np.max(np.abs(rc.y)) == 0.0
+    assert creep.min() > 1e-6
+
+
+def test_stribeck_law_sticks_exactly_and_step_condition_is_enforced():
+    law = Stribeck(mu_s=0.6, mu_k=0.3, v_s=0.2, viscous=0.05)       # γ = 1.45 > ΓG/c = 1
+    m = string(law=law)
+    r = ch.simulate(m, torque=lambda t: -0.4 * min(t, 1.0), T=8.0, dt=1e-2)
+    assert len(r.sticking_intervals) >= 2
+    for a, b in r.sticking_intervals:    # exactly zero while stuck (the breakaway sample may be ~1e-15)
+        sel = (r.t >= a) & (r.t < b)
+        assert np.all(r.y[sel] == 0.0)
+    steep = string(law=Stribeck(mu_s=1.0, mu_k=0.2, v_s=0.01))      # γ = 80
+    with pytest.raises(ValueError, match=r"dt.*γ"):
+        ch.simulate(steep, torque=-0.5, T=1.0, dt=0.05)
+    ch.simulate(steep, torque=-0.5, T=0.1, dt=0.01)                  # J/dt + 1 = 101 > 80: runs
+
+
+# ----------------------------------------------------------------------------------------------
+# energy
+# ----------------------------------------------------------------------------------------------
+def test_energy_identity_second_order():
+    """stored(t) from the transported invariants (3.3) against −∫uz − Γ⁻¹∫y f: the remainder is
+    a discretisation error of order 2 (it would be O(1) for a wrong sign or factor)."""
+    m = string(length=2.0, G=4.0, rho=1.0, J=0.5, Gamma=2.0,
+               initial_strain=lambda x: 0.1 * np.sin(np.pi * x / 2.0),
+               initial_velocity=lambda x: 0.2 * np.cos(np.pi * x / 4.0))
+    tq = lambda t: -0.6 * math.sin(1.1 * t)
+    worst = []
+    for M in (200, 400, 800):
+        r = ch.simulate(m, torque=tq, T=8.0, dt=m.delay / M)
+        e = r.energy
+        assert abs(e.stored[0] - 0.5 * m.energy_norm(m.initial_strain, lambda x: m.initial_velocity(x),
+                                                     m.bit_inertia * m.initial_bit_velocity,
+                                                     np.linspace(0, 2, 4001)) ** 2) < 1e-6
+        assert np.all(np.diff(e.dissipated_friction) >= -1e-15)
+        worst.append(np.max(np.abs(e.numerical_dissipation)))
+    p = math.log2(worst[0] / worst[1]), math.log2(worst[1] / worst[2])
+    print(f"\nenergy remainder {worst}, orders {p}")
+    assert min(p) > 1.8
+    assert worst[-1] < 1e-5 * max(1.0, np.max(r.energy.stored))
+
+
+# ----------------------------------------------------------------------------------------------
+# the delay form (3.12)
+# ----------------------------------------------------------------------------------------------
+def test_delay_form_holds_and_detects_wrong_conventions():
+    """On the characteristics solution y, z, u satisfy (3.12') (convention of (1.1), factor c/G)
+    up to the quadrature of the residual; the paper's printed sign of the u-term (G = 1 form,
+    +c u) or a flipped torque sign violates it."""
+    m = string(length=2.0, G=4.0, rho=1.0, J=0.5, Gamma=2.0,
+               initial_strain=lambda x: 0.1 * np.sin(np.pi * x / 2.0))     # τ0(0) = 0 = u(0)/G
+    tq = lambda t: -0.8 * math.sin(t) ** 2
+    r = ch.simulate(m, torque=tq, T=8.0, dt=m.delay / 500)
+    d = ch.delay_residual(r, m)
+    assert d.t.size == r.t.size - 1
+    assert d.max < 1e-10
+    wrong = drill.SimulationResult(t=r.t, y=r.y, z=r.z, u=-r.u)
+    assert ch.delay_residual(wrong, m).max > 0.1
+    G, c = 4.0, m.wave_speed
+    paper_form = drill.SimulationResult(t=r.t, y=r.y, z=r.z, u=r.u * G)    # "c u" instead of "(c/G) u"
+    assert ch.delay_residual(paper_form, m).max > 0.1
+    late = drill.SimulationResult(t=r.t, y=np.roll(r.y, 3), z=r.z, u=r.u)
+    assert ch.delay_residual(late, m).max > 1e-3
+
+
+# ----------------------------------------------------------------------------------------------
+# d'Alembert (3.6)
+# ----------------------------------------------------------------------------------------------
+def test_dalembert_reproduces_a_manufactured_solution_with_source():
+    """φ = cos 2ξ cos 2ct + ξ t + t² sin(ξ + 0.3) solves φ_tt − c²φ_ξξ = (2 + c²t²) sin(ξ + 0.3)."""
+    c = 1.7
+    phi = lambda x, t: np.cos(2 * x) * np.cos(2 * c * t) + x * t + t * t * np.sin(x + 0.3)
+    h = lambda s, tau: (2 + c * c * tau * tau) * math.sin(s + 0.3)
+    xi = np.array([0.1, 0.5, 0.9, 1.3])
+    t = np.array([0.0, 0.2, 0.45, 0.8])
+    got = ch.dalembert(lambda x: math.cos(2 * x), lambda x: x, h, c, xi, t)
+    np.testing.assert_allclose(got, phi(xi, t), atol=1e-9)
+    with pytest.raises(ValueError, match="c must"):
+        ch.dalembert(math.cos, math.sin, None, -1.0, 0.0, 0.0)
+
+
+def test_dalembert_agrees_with_invariant_transport_and_the_solver():
+    """Free waves: v = φ_t from d'Alembert (by differencing) equals the transported invariants
+    ½(w⁺0(ξ+ct) + w⁻0(ξ−ct)); and at the top with u = 0 (free end, even extension of the data)
+    it equals the solver's z(t) for t < ω (before the bit's reflection arrives)."""
+    c = 2.0
+    phi0 = lambda x: 0.3 * math.cos(math.pi * x) + 0.1 * math.cos(2 * math.pi * x)      # even
+    dphi0 = lambda x: -0.3 * math.pi * np.sin(np.pi * x) - 0.2 * math.pi * np.sin(2 * np.pi * x)
+    v0 = lambda x: 0.2 * math.exp(-4 * x * x)                                            # even
+    v0v = lambda x: 0.2 * np.exp(-4 * np.asarray(x) ** 2)
+    d = 1e-3
+
+    def v_dalembert(x, t):          # φ_t by a fourth-order central difference of the quadrature
+        f = [ch.dalembert(phi0, v0, None, c, x, t + j * d, tol=1e-13) for j in (-2, -1, 1, 2)]
+        return (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * d)
+
+    for x, t in [(0.3, 0.1), (0.7, 0.25), (0.2, 0.05)]:
+        transport = 0.5 * ((v0v(x + c * t) + c * dphi0(x + c * t)) + (v0v(x - c * t) - c * dphi0(x - c * t)))
+        assert abs(v_dalembert(x, t) - transport) < 1e-7
+    m = string(length=2.0, G=4.0, rho=1.0, initial_strain=dphi0, initial_velocity=v0v,
+               initial_bit_velocity=float(v0v(2.0)))
+    r = ch.simulate(m, torque=0.0, T=0.99, dt=m.delay / 100)     # ω = 1
+    assert abs(r.z[0] - v0v(0.0)) < 1e-15
+    for k in (10, 37, 80, 99):
+        assert abs(r.z[k] - v_dalembert(0.0, r.t[k])) < 1e-7
+
+
+# ----------------------------------------------------------------------------------------------
+# the step interface (closed loops)
+# ----------------------------------------------------------------------------------------------
+def test_loop_interface_reproduces_simulate_and_solves_the_algebraic_loop():
+    m = string(length=2.0, G=4.0, rho=1.0, J=0.5, Gamma=2.0)
+    r = ch.simulate(m, torque=ramp, T=4.0, dt=0.01)
+    loop = ch.CharacteristicsLoop(m, r.t[1])
+    for tk in r.t:
+        loop.step(ramp(tk))
+    np.testing.assert_array_equal(loop.y, r.y)
+    np.testing.assert_array_equal(loop.z, r.z)
+
+    # top feedback u = κ z + v with z = w⁺(0,t) − (c/G)u: solved exactly through arriving_at_top
+    kappa, cG = m.impedance, m.wave_speed / 4.0
+    v = lambda t: -1.5 * min(t, 1.0)
+    loop = ch.CharacteristicsLoop(m, 0.01)
+    us = []
+    for k in range(400):
+        tk = loop.next_time
+        u = (kappa * loop.arriving_at_top() + v(tk)) / (1 + kappa * cG)
+        _, z = loop.step(u)
+        assert abs(u - (kappa * z + v(tk))) < 1e-12
+        us.append(u)
+    # κ = G/c makes the top non-reflecting: the bit sees w_in(t) = −(c/G) v(t − ω), t >= ω
+    t = loop.t
+    late = t >= m.delay
+    expect = np.array([-cG * v(s - m.delay) for s in t[late]])
+    np.testing.assert_allclose(loop.w_in[late], expect, atol=1e-12)
+    assert np.max(loop.y) > 0.1
+
+
+def test_non_dividing_step_interpolates_and_still_converges():
+    """ω/dt not an integer: linear interpolation of the history.  The error constant depends on
+    the fractional part of ω/dt, so compare steps with the same fractional part 1/3
+    (ω/h = 300⅓ and 1201⅓, h ratio 4)."""
+    m = string()
+    ref = ch.simulate(m, torque=ramp, T=9.0, dt=1 / 16000)
+    errs = []
+    for n in (2703, 10812):
+        r = ch.simulate(m, torque=ramp, T=9.0, dt=9.0 / n)
+        assert not r.params["delay_exact"]
+        errs.append(np.max(np.abs(r.y - np.interp(r.t, ref.t, ref.y))))
+    p = math.log(errs[0] / errs[1]) / math.log(4.0)
+    print(f"\nnon-dividing steps: errors {errs}, order {p:.2f}")
+    assert p > 1.8
+
+
+# ----------------------------------------------------------------------------------------------
+# bad input
+# ----------------------------------------------------------------------------------------------
+def test_bad_input_raises_clear_errors():
+    m = string()
+    with pytest.raises(ValueError, match="dt must be <= ω"):
+        ch.simulate(m, torque=ramp, T=10.0, dt=1.5)
+    with pytest.raises(ValueError, match="dt must be finite and > 0"):
+        ch.simulate(m, torque=ramp, T=1.0, dt=-1e-3)
+    with pytest.raises(ValueError, match="T must be"):
+        ch.simulate(m, torque=ramp, T=float("nan"), dt=1e-3)
+    with pytest.raises(ValueError, match="torque u\\(t\\) must be finite"):
+        ch.simulate(m, torque=lambda t: float("nan") if t > 0.5 else 0.0, T=1.0, dt=1e-2)
+    with pytest.raises(ValueError, match="one sample per time step"):
+        ch.simulate(m, torque=np.zeros(7), T=1.0, dt=1e-2)
+    with pytest.raises(ValueError, match="scheme must be one of"):
+        ch.simulate(m, torque=ramp, T=1.0, dt=1e-2, scheme="rk4")
+    with pytest.raises(ValueError, match="initial has unknown keys"):
+        ch.simulate(m, torque=ramp, T=1.0, dt=1e-2, initial={"strian": 0.0})
+    variable = drill.DrillString(length=1.0, density=lambda x: 1 + x, shear_modulus=1.0, bit_inertia=1.0,
+                                 Gamma=1.0, bit_friction=Coulomb(0.5))
+    with pytest.raises(ValueError, match="constant density and shear_modulus"):
+        ch.simulate(variable, torque=ramp, T=1.0, dt=1e-2)
+    damped = string(distributed_friction=Coulomb(0.0, 0.3))
+    with pytest.raises(ValueError, match="distributed_friction must be None"):
+        ch.CharacteristicsLoop(damped, 1e-2)
+    loop = ch.CharacteristicsLoop(m, 1e-2)
+    with pytest.raises(ValueError, match="torque u\\(t\\) must be finite"):
+        loop.step(float("inf"))
