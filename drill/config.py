@@ -46,8 +46,8 @@ Schema (all lengths, times, … in consistent units; see docs/numerical_notes.md
     T = 10.0
     dt = 1e-3
     cells = 200
-    scheme = "implicit_euler"                # or "theta"
-    solver = "fast"                          # or "clarabel"
+    scheme = "implicit_euler"                # (= "euler", the paper's scheme (2.2)) or "theta"
+    solver = "fast"                          # or "clarabel"; closed loop: "pde" or "characteristics"
 
     [convergence]                            # only for `drill converge`
     ...                                      # see drill.studies.ConvergenceSpec
@@ -333,8 +333,8 @@ _TOP = ("title", "model", "preset", "torque", "controller", "numerics", "converg
 _MODEL = ("length", "density", "shear_modulus", "bit_inertia", "Gamma", "sections", "bit_friction",
           "distributed_friction", "initial_velocity", "initial_strain", "initial_bit_velocity")
 _NUMERICS = ("T", "dt", "cells", "scheme", "solver", "theta", "store_fields")
-_SCHEMES = ("implicit_euler", "theta")
-_SOLVERS = ("fast", "clarabel")
+_SCHEMES = ("implicit_euler", "euler", "theta")
+_SOLVERS = ("fast", "clarabel", "pde", "characteristics")
 _CONTROLLER = ("funnel", "yref", "k", "alpha", "beta", "v_hat", "mode", "shaping_time")
 _PRESET = ("name", "length", "mode")
 
@@ -414,10 +414,12 @@ class RunConfig:
             cfg.update(self.numerics)
             if self.torque is not None:
                 return {"model": model, "torque": self.torque, **cfg}
+            cfg.setdefault("solver", "pde")
             return {"model": model, "controller": ctrl, **cfg}
         kw = {"model": self.build_model(), **self.numerics}
         if self.controller is not None:
             kw["controller"] = self.build_controller()
+            kw.setdefault("solver", "pde")
         else:
             kw["torque"] = self.torque
         return kw
@@ -510,7 +512,8 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     if "T" in numerics and "dt" in numerics and numerics["dt"] > numerics["T"]:
         raise ValueError(f"numerics.dt must be <= numerics.T, got dt={numerics['dt']} > T={numerics['T']}")
     if "scheme" in nm:
-        numerics["scheme"] = _str(nm, "scheme", "numerics", choices=_SCHEMES)
+        sch = _str(nm, "scheme", "numerics", choices=_SCHEMES)
+        numerics["scheme"] = "euler" if sch == "implicit_euler" else sch
     if "solver" in nm:
         numerics["solver"] = _str(nm, "solver", "numerics", choices=_SOLVERS)
     if "theta" in nm:

@@ -324,8 +324,7 @@ class ConvergenceSpec:
         kw["T"] = float(numerics["T"])
         kw["dt0"] = float(numerics["dt"])
         kw["cells0"] = int(numerics["cells"])
-        sch = numerics.get("scheme", "implicit_euler")
-        kw["scheme"] = "euler" if sch == "implicit_euler" else "theta"
+        kw["scheme"] = numerics.get("scheme", "euler")
         return cls(**kw)
 
 
