@@ -346,3 +346,21 @@ def test_lifted_operator_family_matches_lifted_simulation():
     c = sys_.simulate(u_input, x0, t, lifted=True, difference_quotient=False, udot=u_dot)
     z = implicit_euler(lambda s: sys_.lifted_operator(u_input(s), u_dot(s)), x0 - sys_.lifting(u_input(0.0)), t)
     np.testing.assert_allclose(c.lifted, z, atol=1e-13)
+
+
+def test_w11_regularity_strong_versus_generalised():
+    """Def. 2.4: a smooth initial strain (x0 ∈ dom 𝔄 in the limit) gives a strong solution, whose
+    discrete W^{1,1} seminorm converges under space-time refinement; a strain with a jump
+    (x0 only in the closure of the domain) gives a generalised solution whose seminorm grows."""
+    smooth, jump = [], []
+    for N in (16, 32, 64, 128):
+        s = string_system(N=N, generator="exact")
+        xi = (np.arange(N) + 0.5) / N
+        t = np.linspace(0.0, 1.0, 2 * N + 1)
+        for prof, out in ((np.sin(np.pi * xi) ** 2, smooth), ((xi > 0.5).astype(float), jump)):
+            x0 = np.zeros(s.n)
+            x0[:N] = prof
+            out.append(s.simulate(lambda _t: 0.0, x0, t).w11_seminorm())
+    ds, dj = np.diff(smooth), np.diff(jump)
+    assert np.all(ds[1:] < 0.75 * ds[:-1])      # Cauchy: increments shrink geometrically
+    assert np.all(dj[1:] > dj[:-1])             # increments grow: unbounded
