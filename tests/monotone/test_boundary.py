@@ -364,3 +364,33 @@ def test_w11_regularity_strong_versus_generalised():
     ds, dj = np.diff(smooth), np.diff(jump)
     assert np.all(ds[1:] < 0.75 * ds[:-1])      # Cauchy: increments shrink geometrically
     assert np.all(dj[1:] > dj[:-1])             # increments grow: unbounded
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(deadline=None, max_examples=20)
+@given(seed=st.integers(0, 10 ** 6), n=st.integers(3, 9), m=st.integers(1, 3), level=st.floats(0.0, 2.0))
+def test_lifting_identity_random_systems(seed, n, m, level):
+    """Lemma 2.8 on random systems: skew D in a random weighted space, random E, lifts P that avoid
+    the friction coordinate, random inputs and partitions -- lifted == direct to rounding."""
+    rng = np.random.default_rng(seed)
+    w = rng.uniform(0.2, 5.0, n)
+    X = mt.Space(w)
+    S = rng.standard_normal((n, n))
+    D = (S - S.T) / w[:, None]                       # W D antisymmetric
+    E = rng.standard_normal((n, m))
+    P = rng.standard_normal((n, m))
+    P[-1] = 0.0                                      # (2.5): B acts on the last coordinate only
+    law = mt.Coulomb(level, 0.3)
+    B = mt.Nemytskii(X, [mt.Zero()] * (n - 1) + [law])
+    sys_ = BoundaryControlSystem(X, D, E, B, lifts=P, generator=TipLawResolvent(X, D, law))
+    rep = sys_.check(samples=4)
+    assert rep.ok
+    c = rng.standard_normal((m, 3))
+    u = lambda s: c[:, 0] + c[:, 1] * s + c[:, 2] * np.sin(3 * s)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.3, 12))])
+    x0 = rng.standard_normal(n)
+    a = sys_.simulate(u, x0, t)
+    b = sys_.simulate(u, x0, t, lifted=True)
+    assert a.sup_distance(b) <= 1e-11 * (1 + np.abs(a.values).max())
