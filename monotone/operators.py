@@ -330,6 +330,8 @@ class Coulomb(ScalarLaw):
     J_lam x = sign(x) max(|x| - lam*level, 0) / (1 + lam*viscous).
     """
 
+    _params = ("level", "viscous")  # scalar parameters: Nemytskii batches laws of this class
+
     def __init__(self, level: float = 1.0, viscous: float = 0.0):
         level, viscous = float(level), float(viscous)
         if not np.isfinite(level) or level < 0:
@@ -370,6 +372,8 @@ class Coulomb(ScalarLaw):
 class Saturation(ScalarLaw):
     """Saturation F(v) = clip(slope*v, -level, level): the derivative of the Huber potential."""
 
+    _params = ("level", "slope")  # scalar parameters: Nemytskii batches laws of this class
+
     def __init__(self, level: float = 1.0, slope: float = 1.0):
         level, slope = float(level), float(slope)
         if not np.isfinite(level) or level <= 0:
@@ -407,6 +411,8 @@ class Saturation(ScalarLaw):
 class DeadZone(ScalarLaw):
     """Dead zone F(v) = slope * sign(v) * max(|v| - width, 0)."""
 
+    _params = ("width", "slope")  # scalar parameters: Nemytskii batches laws of this class
+
     def __init__(self, width: float, slope: float = 1.0):
         width, slope = float(width), float(slope)
         if not np.isfinite(width) or width < 0:
@@ -443,6 +449,8 @@ class NormalCone(ScalarLaw):
     N = ∂(indicator of [lo, hi]); the resolvent is the projection J_lam x = clip(x, lo, hi).
     The inverse is the :class:`Relay` (lo, hi).
     """
+
+    _params = ("lo", "hi")  # scalar parameters: Nemytskii batches laws of this class
 
     viscous = 0.0
 
@@ -490,6 +498,8 @@ class _ViscousNormalCone(NormalCone):
     """N_[lo,hi] + viscous*I (viscous > 0): the inverse of a Saturation.  Resolvent
     clip(x / (1 + lam viscous), lo, hi) (N is a cone, so lam N = N)."""
 
+    _params = ("lo", "hi", "viscous")  # scalar parameters: Nemytskii batches laws of this class
+
     def __init__(self, lo: float, hi: float, viscous: float):
         super().__init__(lo, hi)
         viscous = float(viscous)
@@ -512,6 +522,8 @@ class Relay(ScalarLaw):
     which make F(v) empty on that side).  F = ∂σ with σ(v) = hi·max(v, 0) + lo·min(v, 0), the
     support function of [lo, hi]; F^{-1} = N_[lo, hi].  Coulomb(level=a) is Relay(-a, a)."""
 
+    _params = ("lo", "hi")  # scalar parameters: Nemytskii batches laws of this class
+
     def __init__(self, lo: float = -1.0, hi: float = 1.0):
         lo, hi = float(lo), float(hi)
         if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
@@ -531,7 +543,9 @@ class Relay(ScalarLaw):
         return np.where(bad, np.nan, lo), np.where(bad, np.nan, hi)
 
     def domain_interval(self):
-        return (-np.inf if np.isfinite(self.lo) else 0.0), (np.inf if np.isfinite(self.hi) else 0.0)
+        a = np.where(np.isfinite(self.lo), -np.inf, 0.0)
+        b = np.where(np.isfinite(self.hi), np.inf, 0.0)
+        return (float(a), float(b)) if np.ndim(a) == 0 else (a, b)
 
     def _range(self):
         return self.lo, self.hi
@@ -778,6 +792,8 @@ class FunnelBarrier(ScalarLaw):
     bracket 0 <= |y| <= min(|x|, 1); the result always satisfies |y| < 1 (for huge |x| it is the
     largest float below 1 in magnitude).
     """
+
+    _params = ("k",)  # scalar parameters: Nemytskii batches laws of this class
 
     exact_resolvent = False
     resolvent_tol = 8 * _EPS
@@ -1105,15 +1121,34 @@ class Nemytskii(MaximalMonotone):
                 raise ValueError("Nemytskii: scale must be finite and > 0 in every entry")
             self.scale = s
         self._unit = bool(np.all(self.scale == 1.0))
-        groups: dict[int, list[int]] = {}
+        # vectorise: entries sharing a law object form a group; distinct objects of one parametrised
+        # class are merged into one "batched" law whose parameters are arrays (the closed forms
+        # broadcast elementwise)
+        keys: dict[Any, list[int]] = {}
         for i, law in enumerate(laws):
-            groups.setdefault(id(law), []).append(i)
-        self._groups = [(laws[idx[0]], np.array(idx)) for idx in groups.values()]
+            t = type(law)
+            keys.setdefault(t if "_params" in t.__dict__ else id(law), []).append(i)
+        self._groups = []
+        for key, idx in keys.items():
+            idx = np.array(idx)
+            if isinstance(key, int):
+                self._groups.append((laws[idx[0]], idx))
+                continue
+            members = [laws[i] for i in idx]
+            first = members[0]
+            if all(m is first for m in members):
+                self._groups.append((first, idx))
+                continue
+            batched = object.__new__(key)
+            for p in key._params:
+                setattr(batched, p, np.array([getattr(m, p) for m in members], dtype=float))
+            self._groups.append((batched, idx))
         self.name = name
 
     @property
     def full_domain(self) -> bool:
-        return all(law.full_domain for law, _ in self._groups)
+        lo, hi = self.domain_box()
+        return bool(np.all(lo == -np.inf) and np.all(hi == np.inf))
 
     def domain_box(self):
         lo, hi = np.empty(self.dim), np.empty(self.dim)
@@ -1144,16 +1179,17 @@ class Nemytskii(MaximalMonotone):
         within 8 ulps outside an open end (the funnel barrier's ±1) are moved just inside."""
         a, b = law.domain_interval()
         for end, inward in ((a, np.inf), (b, -np.inf)):
-            if not np.isfinite(end):
+            end = np.broadcast_to(np.asarray(end, dtype=float), u.shape)
+            fin = np.isfinite(end)
+            if not np.any(fin):
                 continue
-            close = np.abs(u - end) <= 8 * _EPS * abs(end)
+            e = np.where(fin, end, 0.0)
+            close = fin & (np.abs(u - e) <= 8 * _EPS * np.abs(e))
             if not np.any(close):
                 continue
-            if law.in_domain(end):
-                u = np.where(close, end, u)
-            else:
-                outside = close & ((u <= end) if inward > 0 else (u >= end))
-                u = np.where(outside, np.nextafter(end, inward), u)
+            closed = ~np.isnan(law._bounds(e)[0])  # is the end point in dom F?
+            outside = (u <= e) if inward > 0 else (u >= e)
+            u = np.where(close & closed, e, np.where(close & ~closed & outside, np.nextafter(e, inward), u))
         return u
 
     def image(self, x) -> ConvexSet:
@@ -1218,15 +1254,19 @@ class Nemytskii(MaximalMonotone):
         # x_i ∈ (1/s_i) F_i^{-1}(y_i)
         y = self._vec(y, "y")
         lo, hi = np.empty(self.dim), np.empty(self.dim)
-        for law, idx in self._groups:
-            lo[idx], hi[idx] = law.inverse()._bounds(y[idx])
+        by_id: dict[int, list[int]] = {}
+        for i, law in enumerate(self.laws):
+            by_id.setdefault(id(law), []).append(i)
+        for ix in by_id.values():
+            idx = np.array(ix)
+            lo[idx], hi[idx] = self.laws[ix[0]].inverse()._bounds(y[idx])
         if np.any(np.isnan(lo)):
             return EmptySet(self.dim)
         return Box(lo / self.scale, hi / self.scale)
 
     def __repr__(self) -> str:
         kinds = sorted({type(l).__name__ for l, _ in self._groups})
-        return f"Nemytskii({self.name}, {len(self._groups)} law object(s) [{', '.join(kinds)}] on {self.space!r})"
+        return f"Nemytskii({self.name}, {len({id(l) for l in self.laws})} law object(s) [{', '.join(kinds)}] on {self.space!r})"
 
 
 # =============================================================================================
