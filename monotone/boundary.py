@@ -185,14 +185,17 @@ class BoundaryControlSystem:
     def generator(self) -> MaximalMonotone:
         """The operator D + B whose resolvents the scheme uses (maximal monotone under Prop. 2.9)."""
         if self._generator is None:
-            from . import operators as ops
-
-            Linear = getattr(ops, "Linear", None)
-            if Linear is None:
-                raise ValueError("no generator: monotone.operators.Linear is unavailable; pass generator=")
-            L = self._D_linear if self._D_linear is not None else Linear(self.space, self.D)
-            self._generator = L if self.B is None else L + self.B
+            self._generator = self._library_generator()
         return self._generator
+
+    def _library_generator(self) -> MaximalMonotone:
+        """Linear(X, D) + B (a Sum with linear_part() = D, as the θ-variant needs)."""
+        if getattr(self, "_library_gen", None) is None:
+            from .operators import Linear
+
+            L = self._D_linear if self._D_linear is not None else Linear(self.space, self.D)
+            self._library_gen = L if self.B is None else L + self.B
+        return self._library_gen
 
     def A(self, u) -> MaximalMonotone:
         """A_t of (2.4) for the boundary value u = u(t):  x ↦ D x + E u + B(x)."""
@@ -258,7 +261,8 @@ class BoundaryControlSystem:
         B(z + P u) = B(z), which is checked on samples first (``check_shift``).
 
         ``u`` is a callable t -> R^m (a float for m = 1) or an array of the values u(t_k).
-        ``theta`` selects the θ-variant of :func:`implicit_euler` on the linear part D; the
+        ``theta`` selects the θ-variant of :func:`implicit_euler` on the linear part D (resolvents
+        of θD + B from :mod:`monotone`, also when a ``generator`` was given); the
         boundary terms of D_f(x, s) = D x + E s are then weighted like D, i.e. E u(t_k) is replaced
         by E(θ u(t_k) + (1-θ) u(t_{k-1})) (and (DP + E) u likewise, and udot in the exact-derivative
         lifted run).  This is the θ-method applied to D_f itself: θ = 1/2 is second order for
@@ -271,11 +275,13 @@ class BoundaryControlSystem:
         U = self._u_values(u, tt)
         theta = float(theta)
         Ub = U[1:] if theta == 1.0 else theta * U[1:] + (1.0 - theta) * U[:-1]
+        # the θ-variant needs the split D + B: a user generator is used for theta = 1 only
+        op = self.generator if theta == 1.0 else self._library_generator()
         if not lifted:
             if udot is not None or not difference_quotient:
                 raise ValueError("udot / difference_quotient=False apply to lifted=True only")
             f = -(Ub @ self.E.T)
-            tr = implicit_euler(self.generator, x0, tt, f, theta=theta, return_trajectory=True)
+            tr = implicit_euler(op, x0, tt, f, theta=theta, return_trajectory=True)
             return BoundaryTrajectory(tr.times, tr.values, self.space, tr.info, inputs=U, lifted=None)
         if difference_quotient:
             if udot is not None:
@@ -294,7 +300,7 @@ class BoundaryControlSystem:
                              "this system; simulate with lifted=False")
         z0 = x0 - self.P @ U[0]
         f = -(Ub @ self.D_f_lifts.T + Ud @ self.P.T)
-        tr = implicit_euler(self.generator, z0, tt, f, theta=theta, return_trajectory=True)
+        tr = implicit_euler(op, z0, tt, f, theta=theta, return_trajectory=True)
         xs = tr.values + U @ self.P.T
         return BoundaryTrajectory(tr.times, xs, self.space, tr.info, inputs=U, lifted=tr.values)
 

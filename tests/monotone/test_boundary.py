@@ -394,3 +394,11 @@ def test_lifting_identity_random_systems(seed, n, m, level):
     a = sys_.simulate(u, x0, t)
     b = sys_.simulate(u, x0, t, lifted=True)
     assert a.sup_distance(b) <= 1e-11 * (1 + np.abs(a.values).max())
+
+
+def test_theta_variant_with_user_generator_uses_library_split():
+    a, b = string_system(generator="exact"), string_system()
+    t = np.linspace(0.0, 1.0, 21)
+    ta = a.simulate(u_input, np.zeros(a.n), t, theta=0.5)
+    tb = b.simulate(u_input, np.zeros(b.n), t, theta=0.5)
+    assert ta.sup_distance(tb) <= 1e-12
