@@ -31,7 +31,7 @@ from scipy.optimize import minimize_scalar
 from monotone.operators import Coulomb, ScalarLaw, check_lambda
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
-           "resolvent_slope", "law_gamma"]
+           "resolvent_slope", "resolvent_array", "law_gamma"]
 
 
 def law_gamma(law) -> float:
@@ -39,12 +39,13 @@ def law_gamma(law) -> float:
     return float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
 
 
-def _check_step(law, lam: float) -> None:
+def _check_step(law, lam) -> None:
     g = law_gamma(law)
-    if g > 0 and not 1.0 - lam * g > 0:
+    lmax = float(np.max(lam))
+    if g > 0 and not 1.0 - lmax * g > 0:
         raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
-                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lam:.6g} "
-                         f"gives 1 - lam*gamma = {1 - lam * g:.3g}; reduce the step size dt")
+                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
+                         f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
 
 
 def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np.ndarray,
@@ -101,6 +102,7 @@ class _SmoothLaw(ScalarLaw):
         _check_step(self, lam)
         x = np.asarray(x, float)
         xs = np.atleast_1d(x)
+        lam = np.broadcast_to(np.asarray(lam, float), xs.shape) if np.ndim(lam) else float(lam)
         lo, hi = self._bracket(xs, lam)
 
         def fun(v):
@@ -275,11 +277,13 @@ class Stribeck(ScalarLaw):
         _check_step(self, lam)
         x = np.asarray(x, float)
         xs = np.atleast_1d(x)
+        lam_a = np.broadcast_to(np.asarray(lam, float), xs.shape)
         ax = np.abs(xs)
-        slide = ax > lam * self.mu_s
+        slide = ax > lam_a * self.mu_s
         out = np.zeros_like(xs)
         if np.any(slide):
             a = ax[slide]
+            lam = lam_a[slide]
 
             def fun(w):
                 return w + lam * self._smooth_abs(w) - a, 1.0 + lam * self._smooth_abs_derivative(w)
@@ -304,11 +308,23 @@ def resolvent_slope(law, x, lam) -> np.ndarray:
 
     Closed forms for Coulomb (0 on the sticking set, 1/(1 + lam·viscous) outside), the smooth
     laws (1/(1 + lam F'(Jx))) and Stribeck; a central difference for other ScalarLaws."""
-    lam = check_lambda(lam)
+    lam = check_lambda(lam) if np.ndim(lam) == 0 else np.asarray(lam, float)
     x = np.asarray(x, float)
     if isinstance(law, Coulomb):
         return np.where(np.abs(x) > lam * law.level, 1.0 / (1.0 + lam * law.viscous), 0.0)
     if hasattr(law, "slope"):
         return np.asarray(law.slope(x, lam), float)
     d = 1e-7 * (1.0 + np.abs(x))
-    return (np.asarray(law.resolvent(x + d, lam)) - np.asarray(law.resolvent(x - d, lam))) / (2 * d)
+    return (resolvent_array(law, x + d, lam) - resolvent_array(law, x - d, lam)) / (2 * d)
+
+
+def resolvent_array(law, x, lam) -> np.ndarray:
+    """(I + lam_i F)⁻¹ x_i elementwise with an array of parameters lam (all > 0)."""
+    x = np.asarray(x, float)
+    lam = np.asarray(lam, float)
+    if np.ndim(lam) == 0:
+        return np.asarray(law.resolvent(x, float(lam)), float)
+    if isinstance(law, (Coulomb, _SmoothLaw, Stribeck)):
+        return np.asarray(law._resolvent(x, np.broadcast_to(lam, x.shape)), float)
+    lam_b = np.broadcast_to(lam, x.shape)
+    return np.array([float(law.resolvent(float(a), float(b))) for a, b in zip(x.ravel(), lam_b.ravel())]).reshape(x.shape)

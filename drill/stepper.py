@@ -58,8 +58,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
+from scipy.linalg.lapack import dgtsv, dpbtrs
 
-from .friction import Coulomb, RegularisedCoulomb, law_gamma, resolvent_slope
+from .friction import Coulomb, RegularisedCoulomb, law_gamma, resolvent_array, resolvent_slope
 from .grid import StaggeredGrid
 
 __all__ = ["StepState", "Stepper"]
@@ -158,9 +159,16 @@ class Stepper:
         self._cache: dict[tuple[float, float], _Factor] = {}
         fd = grid.fd_laws
         self._fd = fd
+        self._groups_s, self._groups_r = [], []
         if fd is not None:
-            self._smooth = np.array([l is not None and hasattr(l, "derivative") for l in fd])
-            self._setv = np.array([l is not None and not hasattr(l, "derivative") for l in fd])
+            groups: dict[int, list[int]] = {}
+            for j, l in enumerate(fd):
+                if l is not None:
+                    groups.setdefault(id(l), []).append(j)
+            for ids in groups.values():
+                law = fd[ids[0]]
+                smooth = hasattr(law, "derivative") and hasattr(law, "value")
+                (self._groups_s if smooth else self._groups_r).append((law, np.array(ids)))
         if solver == "clarabel":
             self._check_conic()
 
@@ -233,7 +241,9 @@ class Stepper:
 
     # -- fast path: bit only ---------------------------------------------------------------------
     def _solve_bit_only(self, F: _Factor, r: np.ndarray) -> np.ndarray:
-        a = cho_solve_banded((F.chol, False), r, check_finite=False)
+        a, info = dpbtrs(F.chol, r)          # LAPACK banded Cholesky solve (factor reused)
+        if info != 0:
+            raise ValueError(f"banded Cholesky solve failed (LAPACK info={info})")
         aN = a[-1]
         vN = float(self.grid.bit_friction.resolvent(aN, F.lam_bit))
         s = (aN - vN) / F.gN
@@ -245,56 +255,64 @@ class Stepper:
     def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray) -> tuple[np.ndarray, int]:
         g = self.grid
         N = g.N
-        laws = self._fd
         lam = F.lam_d
-        smooth, setv = self._smooth, self._setv
         c = 1.0 / F.diag[:N]
         bit = g.bit_friction
         gam = law_gamma(bit)
         v = v0.copy()
-        e_N = np.zeros(N + 1)
-        e_N[-1] = 1.0
-        idx_s = np.flatnonzero(smooth)
-        idx_r = np.flatnonzero(setv)
+        rhs2 = np.zeros((N + 1, 2))
+        rhs2[-1, 1] = 1.0
         scale = 1.0 + np.max(np.abs(r) / F.diag)
+        ab = np.empty((3, N + 1))
+        resid = np.zeros(N + 1)
         for it in range(1, self.newton_maxiter + 1):
             Hv = F.H_matvec(v)
-            # residuals and Jacobian rows (tridiagonal: sub, main, sup)
-            main = F.diag.copy()
-            sup = np.concatenate([[0.0], F.off])     # ab[0, 1:] = H_{j, j+1}
-            sub = np.concatenate([F.off, [0.0]])     # ab[2, :-1] = H_{j+1, j}
-            rhs = r.copy()                           # linearised system A v_new + s e_N = rhs
-            resid = np.zeros(N + 1)
-            if idx_s.size:
-                fv = np.empty(idx_s.size)
-                dv = np.empty(idx_s.size)
-                for k, j in enumerate(idx_s):
-                    fv[k] = laws[j].value(v[j])
-                    dv[k] = laws[j].derivative(v[j])
-                resid[idx_s] = Hv[idx_s] - r[idx_s] + lam[idx_s] * fv
-                main[idx_s] += lam[idx_s] * dv
-                rhs[idx_s] += lam[idx_s] * (dv * v[idx_s] - fv)
-            if idx_r.size:
-                for j in idx_r:
-                    cj = c[j]
-                    arg = v[j] - cj * (Hv[j] - r[j])
-                    Jv = float(laws[j].resolvent(arg, cj * lam[j]))
-                    P = float(resolvent_slope(laws[j], arg, cj * lam[j]))
-                    resid[j] = v[j] - Jv
-                    # phi_j(v) = v_j - J(v_j - c_j((Hv)_j - r_j));  A_j = (1-P) e_j + P c_j H_j
-                    main[j] = (1.0 - P) + P * cj * F.diag[j]
-                    sup[j + 1] = P * cj * F.off[j]
-                    if j >= 1:
-                        sub[j - 1] = P * cj * F.off[j - 1]
-                    rhs[j] = -resid[j] + main[j] * v[j] + sup[j + 1] * v[j + 1] + (sub[j - 1] * v[j - 1] if j >= 1 else 0.0)
-            # bit row (linear in v, so exact after every Newton update): s_N ∈ (h/Γ) F_e(v_N)
-            fe_now = (r[N] - Hv[N]) * g.Gamma / F.h
-            lo_b, hi_b = bit.bounds(v[N])
-            resid[N] = max(lo_b - fe_now, fe_now - hi_b, 0.0) * F.h / g.Gamma
+            # residuals of the inclusion at the current iterate
+            cache_s, cache_r = [], []
+            for law, idx in self._groups_s:
+                fv = law.value(v[idx])
+                resid[idx] = Hv[idx] - r[idx] + lam[idx] * fv
+                cache_s.append(fv)
+            for law, idx in self._groups_r:
+                # phi_j(v) = v_j - J_{c_j lam_j F}(v_j - c_j((Hv)_j - r_j)),  c_j = 1/H_jj
+                cj = c[idx]
+                arg = v[idx] - cj * (Hv[idx] - r[idx])
+                resid[idx] = v[idx] - resolvent_array(law, arg, cj * lam[idx])
+                cache_r.append(arg)
+            # the bit row is linear in v and solved exactly (Schur complement) by every Newton
+            # update, so its residual is zero from the second iterate on
             if it > 1 and np.max(np.abs(resid)) <= self.newton_tol * scale:
                 return v, it - 1
-            ab = np.vstack([sup, main, sub])
-            sol = solve_banded((1, 1), ab, np.column_stack([rhs, e_N]), check_finite=False)
+            # Newton matrix (tridiagonal, banded layout ab[1 + i - j, j] = A[i, j]) and right-hand
+            # side of the linearised system A v_new + s e_N = rhs
+            ab[0, 0] = 0.0
+            ab[0, 1:] = F.off
+            ab[1] = F.diag
+            ab[2, :-1] = F.off
+            ab[2, -1] = 0.0
+            rhs = r.copy()
+            for (law, idx), fv in zip(self._groups_s, cache_s):
+                vi = v[idx]
+                li = lam[idx]
+                dv = law.derivative(vi)
+                ab[1, idx] += li * dv
+                rhs[idx] += li * (dv * vi - fv)
+            for (law, idx), arg in zip(self._groups_r, cache_r):
+                # row j of the semismooth Newton matrix: (1 - P) e_j + P c_j H_j,:  (P ∈ ∂J)
+                cj = c[idx]
+                P = resolvent_slope(law, arg, cj * lam[idx])
+                ab[1, idx] = 1.0
+                ab[0, idx + 1] = P * cj * F.off[idx]
+                lower = idx >= 1
+                il = idx[lower]
+                ab[2, il - 1] = P[lower] * cj[lower] * F.off[il - 1]
+                Av = ab[1, idx] * v[idx] + ab[0, idx + 1] * v[idx + 1]
+                Av[lower] += ab[2, il - 1] * v[il - 1]
+                rhs[idx] = Av - resid[idx]
+            rhs2[:, 0] = rhs
+            _, _, _, sol, info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], rhs2)
+            if info != 0:
+                raise ValueError(f"semismooth Newton: singular tridiagonal Newton matrix (LAPACK info={info})")
             a, gv = sol[:, 0], sol[:, 1]
             gN = gv[-1]
             if not gN > 0:
@@ -306,11 +324,10 @@ class Stepper:
                                  f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
             vN = float(bit.resolvent(a[-1], lb))
             s = (a[-1] - vN) / gN
-            v_new = a - s * gv
-            v_new[-1] = vN
-            if not np.all(np.isfinite(v_new)):
+            v = a - s * gv
+            v[-1] = vN
+            if not np.all(np.isfinite(v)):
                 raise ValueError("semismooth Newton produced non-finite velocities; reduce dt")
-            v = v_new
         raise ValueError(f"semismooth Newton for the step with distributed friction did not converge in "
                          f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
                          f"tolerance {self.newton_tol * scale:.3g}); reduce dt or raise newton_maxiter")
