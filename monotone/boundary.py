@@ -178,7 +178,7 @@ class BoundaryControlSystem:
         return np.asarray(self.D @ self.P) + self.E
 
     def lifting(self, u) -> np.ndarray:
-        """State part of x̃ = Σ p_i u_i  (2.6): P u."""
+        """State part of the lifting x̃ = Σ p_i u_i of Lemma 2.8: P u."""
         return self.P @ self._u_vec(u, "u")
 
     @property
