@@ -1202,6 +1202,19 @@ class Nemytskii(MaximalMonotone):
         lo, _ = self.bounds(x)
         return bool(not np.any(np.isnan(lo)))
 
+    def range(self) -> Box:
+        """The closure of R(B) = ∏_i R(F_i) (scaling the argument does not change the range)."""
+        lo, hi = np.empty(self.dim), np.empty(self.dim)
+        for ix in self._law_index().values():
+            lo[ix], hi[ix] = self.laws[ix[0]]._range()
+        return Box(lo, hi)
+
+    def _law_index(self) -> dict[int, list[int]]:
+        by_id: dict[int, list[int]] = {}
+        for i, law in enumerate(self.laws):
+            by_id.setdefault(id(law), []).append(i)
+        return by_id
+
     def minimal_section(self, x) -> np.ndarray:
         """The minimal-magnitude selector F(ξ) = min{max{0, a(ξ)}, b(ξ)} of Prop. 3.3, step 1."""
         lo, hi = self.bounds(x)
@@ -1254,10 +1267,7 @@ class Nemytskii(MaximalMonotone):
         # x_i ∈ (1/s_i) F_i^{-1}(y_i)
         y = self._vec(y, "y")
         lo, hi = np.empty(self.dim), np.empty(self.dim)
-        by_id: dict[int, list[int]] = {}
-        for i, law in enumerate(self.laws):
-            by_id.setdefault(id(law), []).append(i)
-        for ix in by_id.values():
+        for ix in self._law_index().values():
             idx = np.array(ix)
             lo[idx], hi[idx] = self.laws[ix[0]].inverse()._bounds(y[idx])
         if np.any(np.isnan(lo)):
@@ -1323,6 +1333,10 @@ class Product(MaximalMonotone):
 
     def inverse(self) -> "Product":
         return Product(*[f.inverse() for f in self.factors])
+
+    def range(self) -> ProductSet:
+        """R(A_1) × ... × R(A_m) (closures, where the factors can compute theirs)."""
+        return ProductSet([f.range() for f in self.factors])
 
     def __repr__(self) -> str:
         return "Product(" + ", ".join(repr(f) for f in self.factors) + ")"

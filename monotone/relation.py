@@ -214,13 +214,13 @@ class Relation:
 
     def in_domain(self, x, tol: float = 0.0) -> bool:
         """x ∈ dom(A), i.e. Ax ≠ ∅."""
-        if self._domain_map is not None:
+        if getattr(self, "_domain_map", None) is not None:
             return bool(self._domain_map(self.X.check_vector(x, "x")))
         return not _is_empty(self.image(x))
 
     def range(self):
         """R(A) = ∪_x Ax, where computable."""
-        if self._range_map is not None:
+        if getattr(self, "_range_map", None) is not None:
             return self._range_map()
         raise NotImplementedError(
             f"{type(self).__name__}.range: the range of this relation is not computable in closed form")

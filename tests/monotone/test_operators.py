@@ -408,3 +408,23 @@ def test_acceptance_interface_of_issue_2():
     # the inclusion by hand: v - M y ∈ B(y) = box of Coulomb intervals
     assert B.image(y).contains(v - M @ y, tol=1e-6)
     assert mt.Coulomb(level=1.0).resolvent(3.0, 0.5) == 2.5
+
+
+@SET
+@given(seeds, st.integers(1, 30), lams)
+def test_nemytskii_batched_evaluation_matches_entrywise_scalar_laws(seed, n, lam):
+    """Grouping/batching of distinct law objects must not change anything: compare with a loop over
+    the scalar laws, (J x)_i = J^{F_i}_{lam s_i}(s_i x_i) / s_i and (Bx)_i = F_i(s_i x_i)."""
+    rng = np.random.default_rng(seed)
+    X = weighted_space(rng, n)
+    B = nemytskii(rng, X)
+    x = 3 * rng.standard_normal(n)
+    y = B.resolvent(x, lam)
+    s = B.scale
+    expect = np.array([law.resolvent(si * xi, lam * si) / si for law, si, xi in zip(B.laws, s, x)])
+    np.testing.assert_allclose(y, expect, rtol=1e-13, atol=1e-13)
+    v = rng.standard_normal(n) * 0.5
+    lo, hi = B.bounds(v)
+    for i, law in enumerate(B.laws):
+        a, b = law.bounds(s[i] * v[i])
+        assert (np.isnan(a) and np.isnan(lo[i])) or (a == lo[i] and b == hi[i])

@@ -145,3 +145,19 @@ def test_relation_from_image_map_and_errors():
         mt.Relation(5, 1)
     with pytest.raises(ValueError, match="different spaces"):
         mt.Relation(lambda x: mt.Point(x), 1) + mt.Relation(lambda x: mt.Point(x), 2)
+
+
+def test_ranges_of_operators():
+    X = mt.Space([1.0, 2.0, 3.0])
+    B = mt.Nemytskii(X, [mt.Coulomb(1.0), mt.Saturation(2.0), mt.Coulomb(0.5, 1.0)], scale=[2.0, 1.0, 0.5])
+    R = B.range()
+    rng = np.random.default_rng(0)
+    for _ in range(20):  # every image element lies in the range
+        x = 3 * rng.standard_normal(3)
+        C = B.image(x)
+        assert R.contains(C.lo, tol=0) and R.contains(C.hi, tol=0)
+    assert not R.contains([1.5, 0.0, 0.0])
+    P = mt.Product(mt.Coulomb(1.0), B)
+    assert P.range().contains([1.0, -1.0, 2.0, 100.0])
+    with pytest.raises(NotImplementedError, match="range"):
+        mt.Linear(X, np.eye(3)).range()
