@@ -877,10 +877,11 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, 
         f[Gi] = fG(yG)[0]
         # verify: u in [lo, hi] on graph pieces, f in [lo, hi] on vertical pieces (to rounding)
         u = scale * y
-        span = 1e-11 * (xs / lam + np.abs(u).max())
+        # rounding-level slack: in u on the scale of s x, in f on the scale of x / lam
+        span = 1e-12 * (1.0 + np.abs(u).max() + np.abs(scale * x).max())
+        spanV = 1e-12 * (1.0 + np.abs(f).max() + xs / lam)
         lin = G & ~Sm
         badG = lin & ((u < lo - span) | (u > hi + span))
-        spanV = span * (1 + 1 / lam)
         badV = V & ((f < lo - spanV) | (f > hi + spanV))
         if not badG.any() and not badV.any():
             # snap to the pieces exactly (moves by rounding only), then measure the residual
@@ -923,11 +924,14 @@ class _ActiveSet:
         if out is None:
             return None
         y, f, res, smooth = out
-        if res > 1e-9 * max(1.0, float(np.sqrt(max(np.dot(x, self.Wn @ x), 0.0)))):
+        xn = max(1.0, float(np.sqrt(max(np.dot(x, self.Wn @ x), 0.0))))
+        if res > 1e-9 * xn:
             return None
-        # polyhedral pieces: exact to rounding; with barrier pieces: Newton-accurate, and the
-        # measured residual r bounds the error, ||y - J x||_X <= ||r||_X (nonexpansiveness)
-        return ResolventResult(y, exact=not smooth, tol=res, method="Newton" if smooth else "active-set",
+        # polyhedral pieces and a rounding-level residual: exact; otherwise (barrier pieces, or a
+        # larger residual) the measured residual r bounds the error, ||y - J x||_X <= ||r||_X
+        # (y = J(x - r) exactly and J is nonexpansive)
+        exact = (not smooth) and res <= 1e-12 * xn
+        return ResolventResult(y, exact=exact, tol=res, method="Newton" if smooth else "active-set",
                                info={"residual": res})
 
 
