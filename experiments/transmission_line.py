@@ -177,6 +177,15 @@ def main(argv=None) -> dict:
     for j, N in enumerate(levels):
         print(f"{N:4d}  {hs[j]:.5f}  {errors[j]:.4e}            " + ("" if j == 0 else f"{orders[j - 1]:.2f}"))
     out.update(levels=list(levels), errors=errors, orders=orders)
+    if not args.quick:  # θ = 1/2 (Crank-Nicolson on D, diode implicit): library resolvents, slower
+        th = []
+        for N in levels[:4]:
+            s = transmission_line(N, V_clamp=Vc, C_load=CL, fast=False)
+            tr = s.simulate(u_input, np.zeros(s.n), mt.Partition.uniform(T, int(round(T * N))), theta=0.5)
+            th.append(mt.Trajectory(tr.times, tr.values[:, -1:]).sup_distance(ref))
+        out["errors_theta_half"] = np.array(th)
+        print("theta = 1/2, N =", levels[:4], "errors", np.array2string(np.array(th), precision=4),
+              "orders", np.array2string(np.log2(np.array(th[:-1]) / np.array(th[1:])), precision=2))
 
     # (d) finest run: diode constraint and energy budget; the same line without the diode
     s, tr = runs[-1]
