@@ -565,6 +565,42 @@ class CharacteristicsLoop:
         """w_in(t_k) = w⁻(ℓ, t_k), the invariant that arrived at the bit."""
         return np.array(self._win)
 
+    def _invariant_histories(self) -> tuple[np.ndarray, ...]:
+        """(w⁻ leaving the top, w⁺ leaving the bit) on the data times s_k = t_k − ω < 0 and the
+        samples, right and left limits, and y: everything that determines the state x(t_k)."""
+        wd, pd = np.array(self._win_data), np.array(self._wtop_data)
+        return (np.concatenate([wd, self._wm]), np.concatenate([wd, self._wmL]),
+                np.concatenate([pd, self._wp]), np.concatenate([pd, self._wpL]), np.array(self._y))
+
+    def _half_norm_squared(self, hist) -> np.ndarray:
+        """½‖x(t_k)‖²_X (norm (3.3)) from invariant histories, for every sample k."""
+        wmR, wmL, wpR, wpL, y = hist
+        n, h, kd = self.k, self.dt, self._kdata
+        S = np.concatenate([np.arange(kd) * h - self.omega, np.arange(n) * h])
+        gR = wmR * wmR + wpR * wpR
+        gL = wmL * wmL + wpL * wpL
+        dS = np.diff(S)
+        C = np.concatenate([[0.0], np.cumsum(0.5 * dS * (gR[:-1] + gL[1:]))])
+        lower = np.arange(n) * h - self.omega
+        i = np.clip(np.searchsorted(S, lower, side="right") - 1, 0, S.size - 2)
+        th = np.clip((lower - S[i]) / dS[i], 0.0, 1.0)
+        C_low = C[i] + dS[i] * (th * gR[i] + 0.5 * th * th * (gL[i + 1] - gR[i]))
+        return self.rho * self.c / 4.0 * (C[kd:] - C_low) + self.J * y * y / (2.0 * self.Gamma)
+
+    def distance(self, other: "CharacteristicsLoop") -> np.ndarray:
+        """‖x(t_k) − x'(t_k)‖_X (norm (3.3)) between this solution and ``other`` (same model
+        coefficients and step, equally many samples), computed from the invariant histories.
+        For a maximal monotone F_e two generalised solutions driven by the same torque do not
+        move apart (the evolution is a contraction, the uniqueness argument behind Thm 3.4)."""
+        if not isinstance(other, CharacteristicsLoop):
+            raise ValueError(f"other must be a CharacteristicsLoop, got {type(other).__name__}")
+        if other.k != self.k or other.dt != self.dt or other._kdata != self._kdata or \
+                (other.rho, other.G, other.J, other.Gamma, other.model.length) != \
+                (self.rho, self.G, self.J, self.Gamma, self.model.length):
+            raise ValueError("other must have the same coefficients, step dt and number of samples")
+        diff = tuple(a - b for a, b in zip(self._invariant_histories(), other._invariant_histories()))
+        return np.sqrt(np.maximum(2.0 * self._half_norm_squared(diff), 0.0))
+
     def energy(self) -> EnergyBalance:
         """Energy balance of the computed samples.
 
@@ -579,22 +615,7 @@ class CharacteristicsLoop:
         n, h = self.k, self.dt
         if n == 0:
             raise ValueError("energy: no samples computed yet")
-        kd = self._kdata
-        s_data = np.arange(kd) * h - self.omega
-        S = np.concatenate([s_data, np.arange(n) * h])
-        gd = np.square(self._win_data) + np.square(self._wtop_data)
-        gR = np.concatenate([gd, np.square(self._wm) + np.square(self._wp)])
-        gL = np.concatenate([gd, np.square(self._wmL) + np.square(self._wpL)])
-        dS = np.diff(S)
-        C = np.concatenate([[0.0], np.cumsum(0.5 * dS * (gR[:-1] + gL[1:]))])
-        tk = np.arange(n) * h
-        lower = tk - self.omega
-        i = np.clip(np.searchsorted(S, lower, side="right") - 1, 0, S.size - 2)
-        th = np.clip((lower - S[i]) / dS[i], 0.0, 1.0)
-        C_low = C[i] + dS[i] * (th * gR[i] + 0.5 * th * th * (gL[i + 1] - gR[i]))
-        C_up = C[kd:]
-        y = np.array(self._y)
-        stored = self.rho * self.c / 4.0 * (C_up - C_low) + self.J * y * y / (2.0 * self.Gamma)
+        stored = self._half_norm_squared(self._invariant_histories())
         uz = np.array(self._u) * np.array(self._z)
         uzL = np.array(self._u) * np.array(self._zL)
         supplied = np.concatenate([[0.0], np.cumsum(-0.5 * h * (uz[:-1] + uzL[1:]))])
@@ -626,6 +647,8 @@ def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
         out = np.empty(t.size)
         for i, ti in enumerate(t):
             out[i] = float(torque(float(ti)))
+    elif torque is None:
+        out = np.zeros(t.size)
     elif np.ndim(torque) == 0:
         try:
             out = np.full(t.size, float(torque))
@@ -642,7 +665,7 @@ def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray = 0.0, T: float = 10.0,
+def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, T: float = 10.0,
              dt: float = 1e-3, initial: Mapping | None = None, scheme: str = "midpoint",
              stick_tol: float = 1e-12) -> SimulationResult:
     """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5).
@@ -655,7 +678,7 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     ----------
     model: uniform :class:`~drill.model.DrillString`, ``distributed_friction=None``.
     torque: u(t) = G φ_ξ(0,t): a callable of t (called once per sample with a float), a number,
-        or an array of n + 1 samples (n = ceil(T/dt)).
+        an array of n + 1 samples (n = ceil(T/dt)), or None (zero).
     T: final time.
     dt: maximal step: the samples are t_k = k T/n, n = ceil(T/dt), as in ``drill.simulate``;
         the step must be <= ω = ℓ/c; exact delays when ω/step is an integer, else linear
