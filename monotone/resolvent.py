@@ -188,7 +188,6 @@ class _ConicBuilder:
         import clarabel
 
         n = self.nvar
-        n0 = P0.shape[0]
         P0 = sp.triu(P0).tocoo()
         rows = [P0.row] + [a for a, _, _ in self.P]
         cols = [P0.col] + [b for _, b, _ in self.P]
@@ -224,7 +223,6 @@ class _ConicBuilder:
         else:  # clarabel needs at least the shapes; an empty zero cone is accepted
             A = sp.csc_matrix((0, n))
             b = np.zeros(0)
-        del n0
         return P, q, A, b, cones
 
 
@@ -553,7 +551,6 @@ class ConicResolvent:
             P0 = st.H_of(lam)
             P0 = 0.5 * (P0 + P0.T)
             # q = -W2 (x2 - lam M21 x1) = -Q x with Q = W2 [ -lam M21 | I ] in (I1 | I2) columns
-            Q = sp.lil_matrix((I2.size, nn))
             Qc = sp.hstack([-lam * (st.W2 @ st.M21), st.W2]).tocsr()
             perm = np.concatenate([st.I1, st.I2])
             Q = sp.csr_matrix((Qc.data, perm[Qc.indices], Qc.indptr), shape=(I2.size, nn))
@@ -584,7 +581,6 @@ class ConicResolvent:
         self._solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
         if not self._solver.is_data_update_allowed():
             raise RuntimeError("clarabel does not allow data updates with these settings")
-        self._fresh = True
 
     def solve(self, x, polish: bool = False) -> ResolventResult:
         """J_lam x: solver-accurate, ``tol`` = sqrt(2 * duality gap) bounds the error in X.
@@ -629,6 +625,10 @@ class ConicResolvent:
         if scalar_in:
             res.value = float(res.value[0])
         return res
+
+    def __repr__(self) -> str:
+        return (f"ConicResolvent({self.method}, lam={self.lam}, {self.n_variables} variables, "
+                f"{self.n_constraints} conic rows, tol={self.tol})")
 
     def _active_set(self):
         if getattr(self, "_active", None) is None:
