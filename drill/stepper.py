@@ -256,13 +256,13 @@ class Stepper:
         g = self.grid
         N = g.N
         lam = F.lam_d
-        c = 1.0 / F.diag[:N]
+        c = 1.0 / F.diag[:N]                  # scales rows to velocity units
         bit = g.bit_friction
         gam = law_gamma(bit)
         v = v0.copy()
         rhs2 = np.zeros((N + 1, 2))
         rhs2[-1, 1] = 1.0
-        scale = 1.0 + np.max(np.abs(r) / F.diag)
+        scale = 1.0 + np.max(np.abs(r) / F.diag)     # velocity scale of the step
         ab = np.empty((3, N + 1))
         resid = np.zeros(N + 1)
         for it in range(1, self.newton_maxiter + 1):
@@ -271,7 +271,7 @@ class Stepper:
             cache_s, cache_r = [], []
             for law, idx in self._groups_s:
                 fv = law.value(v[idx])
-                resid[idx] = Hv[idx] - r[idx] + lam[idx] * fv
+                resid[idx] = c[idx] * (Hv[idx] - r[idx] + lam[idx] * fv)   # velocity units
                 cache_s.append(fv)
             for law, idx in self._groups_r:
                 # phi_j(v) = v_j - J_{c_j lam_j F}(v_j - c_j((Hv)_j - r_j)),  c_j = 1/H_jj
