@@ -837,8 +837,10 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, 
         y[Vi] = p[V] / scale[V]
         if smG.any() and np.any(np.abs(sG[smG] * y[Gi][smG]) >= 1):
             return None
-        MGG = M[Gi][:, Gi].tocsc()
-        bG = x[Gi] - (lam * (M[Gi][:, Vi] @ y[Vi]) if Vi.size else 0.0)
+        dense = isinstance(M, np.ndarray)  # small problems: dense algebra (less overhead)
+        MG = M[Gi]
+        MGG = MG[:, Gi] if dense else MG[:, Gi].tocsc()
+        bG = x[Gi] - (lam * (MG[:, Vi] @ y[Vi]) if Vi.size else 0.0)
 
         def fG(yG):
             u = sG * yG
@@ -855,10 +857,17 @@ def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, 
         for _it in range(newton_max if smG.any() else 1):
             val, der = fG(yG)
             R = yG + lam * (MGG @ yG) + lam * val - bG
-            K = (sp.identity(Gi.size, format="csc") + lam * MGG + sp.diags(lam * der)).tocsc()
             try:
-                step = np.atleast_1d(spla.spsolve(K, R)) if Gi.size else np.zeros(0)
-            except RuntimeError:
+                if not Gi.size:
+                    step = np.zeros(0)
+                elif dense:
+                    K = lam * MGG
+                    K[np.diag_indices_from(K)] += 1.0 + lam * der
+                    step = np.linalg.solve(K, R)
+                else:
+                    K = (sp.identity(Gi.size, format="csc") + lam * MGG + sp.diags(lam * der)).tocsc()
+                    step = np.atleast_1d(spla.spsolve(K, R))
+            except (RuntimeError, np.linalg.LinAlgError):
                 return None
             if not np.all(np.isfinite(step)):
                 return None
@@ -920,7 +929,12 @@ class _ActiveSet:
             return None
         lam = self.lam
         f = (x - y - lam * (self.M @ y)) / lam
-        out = _polish(self.M, self.T, self.scale, x, lam, y, f, self.Wn)
+        M = self.M
+        if M.shape[0] <= 400:
+            if getattr(self, "_Md", None) is None:
+                self._Md = M.toarray()
+            M = self._Md
+        out = _polish(M, self.T, self.scale, x, lam, y, f, self.Wn)
         if out is None:
             return None
         y, f, res, smooth = out
