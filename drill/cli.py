@@ -65,6 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="oracle: controller reads the true y(t-omega) (as the paper); measured: "
                         "it reconstructs it from z and its own inputs (section 4)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--k", type=float, default=None,
+                   help="override the barrier gain k = 1 of Table 1 (measured mode needs k > 2 sup psi / c)")
+    p.add_argument("--solver", choices=["pde", "characteristics"], default="pde",
+                   help="plant solver: the staggered PDE scheme (default) or the exact characteristics "
+                        "loop (drops F_d, which it cannot represent)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
 
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
@@ -135,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_reproduce(a) -> int:
     from drill.reproduce import reproduce_paper
 
-    summary = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick)
+    summary = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, solver=a.solver)
     _print_summary(summary)
     return 0
 
@@ -209,7 +214,8 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``drill`` console script.  Returns the exit status (0 on success, 2 on
-    bad input: the error message names the parameter, 130 on Ctrl-C)."""
+    bad input: the error message names the parameter, 1 when sweep cases failed (the finished
+    ones are saved), 130 on Ctrl-C)."""
     ap = build_parser()
     a = ap.parse_args(argv)
     if a.command is None:
@@ -223,6 +229,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"drill {a.command}: error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
+        print(f"drill {a.command}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
               file=sys.stderr)

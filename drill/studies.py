@@ -663,7 +663,7 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
        stick-slip / pure slip, classified on the second half of each run; a sweep.
     """
     P = STICKSLIP
-    T = 20.0 if quick else 80.0
+    T = 16.0 if quick else 80.0
     dt = 0.01 if quick else 0.005
     cells = 24 if quick else 64
     base = {"T": T, "dt": dt, "cells": cells, "stick_tol": P["stick_tol"], "k_s": P["k_s"], "c_s": P["c_s"],
@@ -697,7 +697,7 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
                     drive=RotaryDrive(Omega=P["Omega_ss"], k_s=P["k_s"], c_s=P["c_s"], u_max=P["u_max"]))
         series[name] = {"t": run.t, "y": run.y, "z": run.z, "u": run.u, "wall_s": run.wall_s}
     # 3. regime map
-    Om = np.round(np.linspace(0.1, 1.5, 4 if quick else 15), 6)
+    Om = np.round(np.linspace(0.1, 1.5, 3 if quick else 15), 6)
     mus = np.round(np.linspace(0.3, 1.5, 3 if quick else 13), 6)
     map_cases = [{**base, "drive": "rotary", "torque": 0.0, "Omega": float(o), "law": "stribeck", "mu_s": float(m),
                   "mu_k": float(P["mu_k_ratio"] * m), "v_s": P["v_s"], "viscous": P["viscous"]}
@@ -760,27 +760,27 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
                ["t", "y", "z", "u"])
     closed = None
     try:
-        import drill
-
         from .presets import field_scale
 
         m2, ctrl, cfg2 = field_scale()
         cfg2 = dict(cfg2)
         if quick:
             cfg2["T"] = min(cfg2["T"], 6.0)
-        t0 = time.perf_counter()
-        closed = drill.simulate(m2, controller=ctrl, **cfg2) if hasattr(drill, "simulate") else None
-        if closed is None:
-            from .closed_loop import simulate_closed_loop
+        from .closed_loop import simulate_closed_loop
 
-            closed = simulate_closed_loop(m2, ctrl, solver="characteristics", T=cfg2["T"], dt=cfg2["dt"])
+        t0 = time.perf_counter()
+        closed = simulate_closed_loop(m2, ctrl, T=cfg2["T"], dt=cfg2["dt"], cells=cfg2["cells"], solver="pde")
         wall = time.perf_counter() - t0
         w_ok = bool(np.all(np.abs(closed.w) < closed.psi))
         summary["funnel_loop"] = {"preset": "drill.presets.field_scale()", "T": float(closed.t[-1]),
                                   "dt": float(closed.t[1] - closed.t[0]), "wall_s": wall,
                                   "solver": closed.params.get("solver"), "funnel_held": w_ok,
                                   "max_abs_e": float(np.max(np.abs(closed.e))), "y_final_rad_s": float(closed.y[-1]),
-                                  "yref": 5.0, "u_max_abs": float(np.max(np.abs(closed.u)))}
+                                  "yref": 5.0,
+                                  "u_max_abs_Pa": float(np.max(np.abs(closed.u))),
+                                  "top_torque_max_Nm": float(m2.Gamma * np.max(np.abs(closed.u))),
+                                  "units": "per unit polar moment (preset): u = G phi_xi(0) is a shear "
+                                           "stress [Pa], the torque is Gamma * u with Gamma = I_p [m^4]"}
         _write_csv(os.path.join(out, "fieldscale_funnel_loop.csv"),
                    [{"t": float(a), "y": float(b), "u": float(d), "w": float(e), "psi": float(f)}
                     for a, b, d, e, f in zip(closed.t, closed.y, closed.u, closed.w, closed.psi)],
@@ -884,7 +884,12 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep
         for k, v in zip(names, combo):
             _set_path(d, k, v)
             case[k] = v
-        parse_config(d, source=f"{path} with {case}")   # validate every case up front
+        try:                                            # validate every case up front
+            c = parse_config(d, source=path)
+            if c.preset is None:
+                c.build_model()
+        except ValueError as exc:
+            raise ValueError(f"{path} with {case}: {exc}") from None
         case["config_json"] = json.dumps(data)
         cases.append(case)
     os.makedirs(out, exist_ok=True)
@@ -904,15 +909,21 @@ def paper_report(out: str, *, quick: bool = False) -> str:
     for length in (1.0, 10.0):
         for mode in ("oracle", "measured"):
             sub = os.path.join(out, f"l{int(length)}_{mode}")
+            k, note = None, ""
+            if mode == "measured":
+                # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
+                # run with k = 1.5 × threshold and say so.
+                from .presets import paper
+
+                m, c, cfg = paper(length=length, mode="oracle")
+                thr = c.bind(m, T=cfg["T"], warn=False).threshold
+                k = 1.5 * thr
+                note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
             try:
-                s = reproduce_paper(length=length, mode=mode, out=sub, quick=quick)
-                s = dict(s) if isinstance(s, Mapping) else {}
-                if not s and os.path.exists(os.path.join(sub, "summary.json")):
-                    with open(os.path.join(sub, "summary.json")) as fh:
-                        s = json.load(fh)
-                s["status"] = "ok"
+                s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k))
+                s["status"] = "ok" + (f"; {note}" if note else "")
             except ValueError as exc:
-                s = {"status": f"not run: {exc}"}
+                s = {"status": f"failed: {exc}" + (f" ({note})" if note else "")}
             s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
             s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
             rows.append(s)

@@ -1,0 +1,200 @@
+"""The `drill` command: help texts, bad input, and a --quick run of every study."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drill.cli import build_parser, main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONFIGS = os.path.join(ROOT, "experiments", "configs")
+SUBCOMMANDS = ["reproduce", "simulate", "converge", "stickslip", "fieldscale", "sweep", "report"]
+
+TINY = """
+title = "tiny open loop"
+[model]
+length = 1.0
+density = 1.0
+shear_modulus = 1.0
+bit_inertia = 1.0
+Gamma = 1.0
+[model.bit_friction]
+law = "coulomb"
+level = 0.5
+viscous = 0.1
+[torque]
+form = "ramp"
+value = -1.0
+ramp_time = 1.0
+[numerics]
+T = 2.0
+dt = 0.01
+cells = 16
+"""
+
+
+def run(argv, capsys):
+    rc = main(argv)
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_top_level_help(capsys):
+    with pytest.raises(SystemExit) as ei:
+        main(["--help"])
+    assert ei.value.code == 0
+    text = capsys.readouterr().out
+    for sub in SUBCOMMANDS:
+        assert sub in text
+    assert "funnel control" in text
+    assert main([]) == 2  # no subcommand: help and a usage error status
+
+
+@pytest.mark.parametrize("sub, words", [
+    ("reproduce", ["section 5", "--length", "--mode", "--quick", "summary.json"]),
+    ("simulate", ["TOML", "--out", "result.npz"]),
+    ("converge", ["energy", "convergence.csv", "--quick", "--dask", "--resume", "--workers", "--no-progress"]),
+    ("stickslip", ["Stribeck", "regime map", "--quick", "--dask", "--resume", "--workers", "--no-progress"]),
+    ("fieldscale", ["2000 m", "--quick"]),
+    ("sweep", ["--set", "--resume", "--dask"]),
+    ("report", ["l = 1 and l = 10", "oracle and measured", "report.md", "--quick"]),
+])
+def test_subcommand_help(sub, words, capsys):
+    with pytest.raises(SystemExit) as ei:
+        main([sub, "--help"])
+    assert ei.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for w in words:
+        assert w in text, (sub, w)
+
+
+def test_console_script_entry_point():
+    exe = shutil.which("drill")
+    cmd = [exe, "--help"] if exe else [sys.executable, "-m", "drill.cli", "--help"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "stickslip" in out.stdout
+
+
+def test_bad_input_names_the_key(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY.replace("bit_inertia", "bit_inertai"))
+    rc, _, err = run(["simulate", str(bad), "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and "unknown key 'bit_inertai' in [model] (did you mean 'bit_inertia'?)" in err
+    rc, _, err = run(["converge", str(bad), "--out", str(tmp_path / "o"), "--workers", "0"], capsys)
+    assert rc == 2 and "--workers must be >= 1" in err
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["reproduce", "paper", "--length", "3", "--out", "x"])
+
+
+def test_simulate_writes_results(tmp_path, capsys):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "sim"
+    rc, text, _ = run(["simulate", str(cfg), "--out", str(out)], capsys)
+    assert rc == 0
+    for f in ("result.npz", "timeseries.csv", "summary.json", "simulation.png"):
+        assert (out / f).exists(), f
+    s = json.loads((out / "summary.json").read_text())
+    assert s["steps"] == 200 and s["cells"] == 16
+    assert s["energy_balance_residual"] < 1e-10
+    with np.load(out / "result.npz") as f:
+        assert f["t"].shape == f["y"].shape == (201,)
+
+
+def test_sweep_subcommand_and_resume(tmp_path, capsys):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY.replace("T = 2.0", "T = 0.5"))
+    out = tmp_path / "sw"
+    argv = ["sweep", str(cfg), "--set", "model.bit_friction.level=0.3,0.6", "--set", "torque.value=-1,-2",
+            "--out", str(out), "--workers", "1", "--no-progress"]
+    rc, text, _ = run(argv, capsys)
+    assert rc == 0 and "4 cases" in text and "4 computed now" in text
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 and len({r["case_id"] for r in rows}) == 4
+    assert {(float(r["model.bit_friction.level"]), float(r["torque.value"])) for r in rows} == \
+        {(0.3, -1.0), (0.3, -2.0), (0.6, -1.0), (0.6, -2.0)}
+    rc, text, _ = run(argv + ["--resume"], capsys)
+    assert rc == 0 and "0 computed now, 4 reused" in text
+    rc, _, err = run(argv, capsys)          # an existing sweep is never silently overwritten
+    assert rc == 2 and "--resume" in err
+    rc, _, err = run(["sweep", str(cfg), "--set", "model.bit_friction.level=-1", "--out", str(tmp_path / "s2"),
+                      "--workers", "1", "--no-progress"], capsys)
+    assert rc == 2 and "model.bit_friction" in err
+
+
+def test_converge_quick(tmp_path, capsys):
+    out = tmp_path / "conv"
+    rc, text, _ = run(["converge", os.path.join(CONFIGS, "convergence_open_loop.toml"), "--out", str(out),
+                       "--quick", "--workers", "2", "--no-progress"], capsys)
+    assert rc == 0 and "reference: characteristics" in text
+    with open(out / "convergence.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {"dt", "cells", "error", "order"} <= set(rows[0])
+    joint = [r for r in rows if r["path"] == "joint" and r["data"] == "smooth"]
+    errs = [float(r["error"]) for r in joint]
+    assert errs == sorted(errs, reverse=True) and float(joint[-1]["order"]) > 0.75
+    assert (out / "convergence.png").stat().st_size > 10_000
+
+
+def test_stickslip_quick(tmp_path, capsys):
+    out = tmp_path / "ss"
+    rc, text, _ = run(["stickslip", "--out", str(out), "--quick", "--workers", "2", "--no-progress"], capsys)
+    assert rc == 0
+    for f in ("stickslip_laws.csv", "stickslip_map.csv", "stickslip_laws.png", "stickslip_limit_cycles.png",
+              "stickslip_regime_map.png"):
+        assert (out / f).exists(), f
+    with open(out / "stickslip_map.csv") as fh:
+        regimes = {r["regime"] for r in csv.DictReader(fh)}
+    assert regimes == {"sticking", "stick-slip", "pure slip"}
+    with open(out / "stickslip_laws.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    coul = [r for r in rows if r["law"] == "coulomb" and r["scenario"] == "below_breakaway"][0]
+    assert float(coul["y_max_tail"]) == 0.0 and float(coul["stick_fraction"]) == 1.0
+
+
+def test_fieldscale_quick(tmp_path, capsys):
+    out = tmp_path / "fs"
+    rc, text, _ = run(["fieldscale", "--out", str(out), "--quick"], capsys)
+    assert rc == 0
+    s = json.loads((out / "fieldscale.json").read_text())
+    ol = s["open_loop"]
+    assert ol["length_m"] == 2000.0 and len(ol["sections"]) == 2
+    assert abs(ol["wave_speed_m_s"][0] - np.sqrt(79.3e9 / 7850)) < 1e-6
+    assert (out / "fieldscale.png").exists()
+    if "skipped" not in s["funnel_loop"]:
+        assert s["funnel_loop"]["funnel_held"] is True
+
+
+def test_reproduce_quick(tmp_path, capsys):
+    out = tmp_path / "rep"
+    rc, text, _ = run(["reproduce", "paper", "--length", "1", "--mode", "oracle", "--out", str(out), "--quick"],
+                      capsys)
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    for k in ("funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "mode", "wall_s"):
+        assert k in s
+    assert s["funnel_held"] is True and s["max_abs_e"] < 1
+    with np.load(out / "result.npz") as f:
+        assert {"t", "y", "z", "u", "v", "e", "w", "psi", "I"} <= set(f.files)
+
+
+def test_report_quick(tmp_path, capsys):
+    out = tmp_path / "report"
+    rc, text, _ = run(["report", "--out", str(out), "--quick"], capsys)
+    assert rc == 0
+    md = (out / "report.md").read_text()
+    assert md.count("| 1 | oracle | ok") == 1 and md.count("| 10 | oracle | ok") == 1
+    assert "measured" in md and (out / "report.html").exists()
+    rows = json.loads((out / "report.json").read_text())
+    assert len(rows) == 4
+    for r in rows:
+        if r["status"].startswith("ok"):
+            assert r["figures"] and all((out / r["dir"] / f).exists() for f in r["figures"])
