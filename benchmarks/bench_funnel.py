@@ -133,6 +133,8 @@ def main(argv=None):
         (crow, rc), (ref_row, rf) = ladder[-2], ladder[-1]
         yR = 2.0 * np.asarray(rf.y) - np.interp(rf.t, rc.t, rc.y)
         ref = type("Ref", (), {"t": np.asarray(rf.t), "y": yR})()
+        for row in (crow, ref_row):
+            row.note = (row.note + " in reference").strip()
         corr = float(np.max(np.abs(yR - rf.y)))
         print(f"reference: Richardson 2·y({ref_row.resolution}, dt={ref_row.dt:g}) − "
               f"y({crow.resolution}, dt={crow.dt:g}); size of the correction {corr:.2e}, "
