@@ -12,3 +12,4 @@ from . import friction, grid
 import importlib.util as _ilu
 if _ilu.find_spec(__name__ + ".characteristics") is not None:  # written by another engineer
     from . import characteristics
+from . import config, sweep, studies
