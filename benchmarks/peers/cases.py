@@ -8,7 +8,7 @@ torque u(t) = −min(t, 1) (sign convention of (1.1): G φ_ξ(0,t) = u, so the b
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -4,8 +4,10 @@ For constant ρ, G and F_d = 0 the Riemann invariants w∓ = v ∓ c s (s = φ_�
 along characteristics (DESIGN.md, "Exact reference"; paper Thm 3.5 / (3.12)).  With zero initial
 data the invariant arriving at the bit is
 
-    w_in(t) = w⁻(0, t−ω),   w⁻(0, t) = 2 z(t) − w⁻... = w⁺(ℓ, t−ω) − 2 (c/G) u(t),
+    w_in(t) = w⁻(0, t−ω),   w⁻(0, t) = z(t) − (c/G) u(t) = w⁺(ℓ, t−ω) − 2 (c/G) u(t),
     w⁺(ℓ, t) = 2 y(t) − w_in(t),
+
+(at the top z = w⁺(0,t) − (c/G)u since G φ_ξ(0,t) = u; at the bit φ_ξ(ℓ) = (y − w_in)/c),
 
 so w_in(t) = 2 y(t−2ω) − w_in(t−2ω) − 2 (c/G) u(t−ω) (zero for t < ω), and the bit obeys the
 scalar delay inclusion
