@@ -62,9 +62,10 @@ def reference():
         est = float(np.max(np.abs(np.interp(r.t, r2.t, r2.y) - r.y)))
         return np.asarray(r.t), np.asarray(r.y), (f"drill.characteristics midpoint dt=1e-4 "
                                                   f"(|diff to dt=5e-5| <= {est:.1e})")
-    except ImportError as exc:
+    except Exception as exc:  # toolkit missing or broken: the self-contained reference
         t, y, _ = delay_reference(CASE, steps_per_omega=80000)
-        return t, y, f"peers.delay_reference (implicit Euler, h = ω/80000); toolkit: {exc}"
+        return t, y, (f"peers.delay_reference (implicit Euler, h = ω/80000); drill.characteristics "
+                      f"unusable: {type(exc).__name__}: {exc}")
 
 
 def _row(method, variant, resolution, dt, steps, wall, t, y, ref, note="", completed=True):
@@ -78,9 +79,9 @@ def bench_toolkit_pde(ref, quick):
     try:
         import drill
         simulate = drill.simulate
-    except (ImportError, AttributeError) as exc:
+        m = _model()
+    except Exception as exc:
         return [Row("toolkit PDE", "-", "-", note=f"unavailable: {exc}", completed=False)]
-    m = _model()
     cells_list = (50, 100, 200) if quick else (50, 100, 200, 400, 800)
     configs = [("fast", "euler"), ("fast", "theta")]
     for solver, scheme in configs:
@@ -112,14 +113,19 @@ def bench_toolkit_pde(ref, quick):
 def bench_characteristics(ref, quick):
     try:
         from drill import characteristics
-    except ImportError as exc:
+        m = _model()
+    except Exception as exc:
         return [Row("toolkit chars", "-", "-", note=f"unavailable: {exc}", completed=False)]
-    m = _model()
     rows = []
     for scheme in ("midpoint", "euler"):
         for dt in ((1e-2, 1e-3) if quick else (1e-2, 1e-3, 5e-4)):
-            r, wall = timed(lambda: characteristics.simulate(m, torque=torque, T=CASE.T, dt=dt,
-                                                             scheme=scheme))
+            try:
+                r, wall = timed(lambda: characteristics.simulate(m, torque=torque, T=CASE.T,
+                                                                 dt=dt, scheme=scheme))
+            except Exception as exc:
+                rows.append(Row("toolkit chars", scheme, f"{round(CASE.T / dt)} steps", dt,
+                                note=f"failed: {type(exc).__name__}: {exc}", completed=False))
+                continue
             rows.append(_row("toolkit chars", scheme, f"{round(CASE.T / dt)} steps", dt,
                              len(r.t) - 1, wall, r.t, r.y, ref))
     return rows
