@@ -96,8 +96,9 @@ def _as_hist(y_hist, default: float) -> Callable[[float], float]:
 
 
 def simulate_closed_loop(model, controller: FunnelController, T: float, dt: float, cells: Optional[int] = None,
-                         scheme: str = "euler", solver: str = "pde", y_hist=None,
-                         warn: bool = True, **solver_options) -> SimulationResult:
+                         scheme: str = "euler", solver: str = "pde", theta: float = 0.5, y_hist=None,
+                         store_fields=None, stick_tol: float = 1e-12, warn: bool = True,
+                         char_scheme: str = "midpoint") -> SimulationResult:
     """Simulate the closed loop (4.3) of ``model`` (a :class:`~drill.model.DrillString`) with the
     funnel controller (FC) on [0, T].
 
@@ -107,38 +108,53 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     controller: a :class:`FunnelController` (bound to ``model`` here, see
         :meth:`FunnelController.bind`).
     T, dt: horizon and (maximal) step size, dt ≤ ω.
-    cells: number of cells of the PDE grid (solver="pde"); default ceil(ℓ/0.02) (Table 1, dξ = 0.02).
-    scheme: time scheme of the plant ("euler", implicit Euler).
-    solver: "pde" or "characteristics".
+    cells: number of cells of the PDE grid; default ceil(ℓ/0.02) (Table 1, dξ = 0.02).
+    scheme: time scheme of the PDE plant: "euler" (implicit Euler, (2.2)) or "theta"
+        (θ-rule, ``theta``; less numerical dissipation, used for measured mode).  The controller's
+        I equation is always implicit Euler.
+    solver: "pde" (= "fast", the O(N) stepper), "clarabel" (the stepper's conic path) or
+        "characteristics" (exact for F_d = 0; ``char_scheme`` "midpoint" or "euler" at the bit).
     y_hist: the history y on [−ω, 0] (number or callable); default the initial bit velocity.
+    store_fields: not supported in closed loop (must be None).
+    stick_tol: |y| ≤ stick_tol counts as sticking (``result.sticking_intervals``).
 
     Raises :class:`FunnelViolation` (a ValueError) with the time and the reason if the error
     reaches the funnel boundary (|e_k| within 1e−12 of 1) or, in measured mode, if the true
     corrected error w leaves ±ψ.
     """
+    from .result import sticking_intervals
+
     if not isinstance(controller, FunnelController):
         raise ValueError(f"controller must be a drill.FunnelController, got {type(controller).__name__}")
     if scheme not in ("euler", "theta"):
-        raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) or 'theta' (θ = 1/2 for the "
-                         f"plant, solver='pde' only), got {scheme!r}")
-    if scheme == "theta" and solver != "pde":
-        raise ValueError("scheme='theta' is available for solver='pde' only")
-    if solver not in ("pde", "characteristics"):
-        raise ValueError(f"solver must be 'pde' or 'characteristics', got {solver!r}")
+        raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) or 'theta', got {scheme!r}")
+    if solver not in ("pde", "fast", "clarabel", "characteristics"):
+        raise ValueError(f"solver must be 'pde' (= 'fast'), 'clarabel' or 'characteristics', got {solver!r}")
+    if scheme == "theta" and solver == "characteristics":
+        raise ValueError("scheme='theta' applies to the PDE plant only; the characteristics solver uses "
+                         "char_scheme='midpoint'|'euler'")
+    if store_fields is not None:
+        raise ValueError("store_fields is not supported by the closed loop (use the open-loop drill.simulate)")
+    if not (np.isfinite(stick_tol) and stick_tol >= 0):
+        raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
     bound = controller.bind(model, T=T, warn=warn)
     n, h, exact_delay = time_grid(T, dt, bound.omega)
     if solver == "characteristics":
         if model.distributed_friction is not None:
             raise ValueError("solver='characteristics' needs F_d = 0 (distributed_friction=None): the exact "
                              "Riemann-invariant reduction (3.12) has no distributed damping; use solver='pde'")
-        plant = _CharacteristicsPlant(model, bound, n, h, dict(solver_options))
+        plant = _CharacteristicsPlant(model, bound, n, h, {"char_scheme": char_scheme})
     else:
-        plant = _PDEPlant(model, bound, n, h, cells, dict(solver_options), scheme)
+        opts = {"step_solver": "clarabel" if solver == "clarabel" else "fast", "theta": theta}
+        plant = _PDEPlant(model, bound, n, h, cells, opts, scheme)
     t0 = time.perf_counter()
     res = _run(model, bound, plant, n, h, _as_hist(y_hist, float(model.initial_bit_velocity)))
     wall = time.perf_counter() - t0
+    res.stick_tol = float(stick_tol)
+    res.sticking_intervals = sticking_intervals(res.t, res.y, stick_tol)
     res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
-                       "scheme": scheme, "solver": solver, "exact_delay": exact_delay,
+                       "scheme": scheme if solver != "characteristics" else char_scheme, "solver": solver,
+                       "exact_delay": exact_delay,
                        "delay_handling": "index shift" if exact_delay else "linear interpolation",
                        "wall_s": wall, "controller": bound.summary(), "model": model.parameters()})
     return res

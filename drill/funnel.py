@@ -162,9 +162,12 @@ class Funnel:
         if lo <= 0:
             raise ValueError(f"funnel ψ must be positive and bounded away from zero on [-ω, ∞) (ψ ∈ Ψ); "
                              f"min ψ = {lo:.3g} at t = {t[np.argmin(vals)]:.4g}")
-        if lo < 1e-10 * float(vals.max()):
-            raise ValueError(f"funnel ψ must be bounded away from zero (ψ ∈ Ψ); min ψ = {lo:.3g} is "
-                             f"{lo / vals.max():.2g} of max ψ")
+        fine = self(np.linspace(-omega, max(float(T), 0.0) + 1e-12, 16 * n - 15))
+        lo2 = float(np.min(fine)) if np.all(np.isfinite(fine)) else -np.inf
+        if lo2 <= 0 or lo2 < 0.5 * lo or lo2 < 1e-10 * float(vals.max()):
+            raise ValueError(f"funnel ψ must be bounded away from zero (ψ ∈ Ψ); sampled min ψ = {lo:.3g} "
+                             f"drops to {lo2:.3g} under refinement (ψ approaches 0)")
+        lo = min(lo, lo2)
         # Lipschitz: sampled difference quotients must not grow under refinement
         def slope(m):
             tt = np.linspace(-omega, max(float(T), 0.0) + 1e-12, m)
@@ -223,8 +226,8 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
                          tol: float = 1e-15, maxiter: int = 200) -> tuple[float, int]:
     """Solve ψ e + μ e/(1−e²) = R for e ∈ (−1, 1) by a safeguarded Newton method.
 
-    Multiplying by 1 − e² gives the cubic g(e) = −ψe³ + Re² + (ψ+μ)e − R with g(−1) = −μ and
-    g(1) = μ.  For μ > 0 (the implicit oracle update: e = J_{(μ/ψ)B}(R/ψ), B(e) = e/(1−e²))
+    Multiplying by 1 − e² gives the cubic g(e) = (1−e)(1+e)(ψe − R) + μe (evaluated in this
+    factored form) with g(−1) = −μ and g(1) = μ.  For μ > 0 (the implicit oracle update: e = J_{(μ/ψ)B}(R/ψ), B(e) = e/(1−e²))
     the root in (−1, 1) is unique.  For μ < 0 (the measured-mode form F_t(e) = ψe − |μ|e/(1−e²)
     of §4) it is unique when |μ| > ψ (the threshold k > 2‖ψ‖∞/q); otherwise the root nearest
     to ``e_guess`` reached by the bracketed Newton iteration is returned.  μ = 0: e = R/ψ
@@ -237,11 +240,11 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     if mu == 0.0:
         return R / psi, 0
 
-    def g(e):
-        return ((-psi * e + R) * e + (psi + mu)) * e - R
+    def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
+        return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
 
     def dg(e):
-        return (-3.0 * psi * e + 2.0 * R) * e + (psi + mu)
+        return -2.0 * e * (psi * e - R) + (1.0 - e) * (1.0 + e) * psi + mu
 
     lo, hi = -1.0, 1.0
     e = min(max(float(e_guess), -1.0 + 1e-3), 1.0 - 1e-3) if abs(e_guess) < 1 else 0.0
@@ -524,6 +527,11 @@ class BoundFunnel:
     notes: list = field(default_factory=list)
     p_hat_coef: float = 0.0
 
+    def __post_init__(self):
+        from monotone.operators import FunnelBarrier
+
+        self._barrier = FunnelBarrier(self.ctrl.k)
+
     @property
     def k(self) -> float:
         return self.ctrl.k
@@ -560,13 +568,14 @@ class BoundFunnel:
     def implicit_update(self, t: float, h: float, Y: float, I_prev: float, v_2w: float,
                         e_guess: float = 0.0) -> tuple[float, float, float]:
         """Oracle update at t_k = t: Y = y(t−ω) − y_ref(t−ω), I_prev = I_{k−1}, v_2w = v(t−2ω).
-        Returns (e_k, v_k, I_k) with e_k the resolvent of the barrier (|e_k| < 1)."""
+        Returns (e_k, v_k, I_k) with e_k = J_{λB}(R_k/ψ_k) the resolvent of
+        :class:`monotone.FunnelBarrier` (k), λ = hβ/((1+hα)ψ_k), so |e_k| < 1."""
         a, b, k = self.alpha, self.beta, self.k
         P = self.p_hat(t)
         psi = float(self.ctrl.psi(t - self.mc.omega))
         R = Y + (I_prev - h * b * (P - v_2w)) / (1.0 + h * a)
-        mu = h * b * k / (1.0 + h * a)
-        e, _ = solve_error_equation(psi, mu, R, e_guess)
+        lam = h * b / ((1.0 + h * a) * psi)
+        e = float(self._barrier.resolvent(R / psi, lam))      # e = J_{λB}(R/ψ), B = FunnelBarrier(k)
         self._check_edge(t, e)
         v = barrier(e, k) + P
         I = (I_prev - h * b * (v - v_2w)) / (1.0 + h * a)
