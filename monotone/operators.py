@@ -171,6 +171,10 @@ class MaximalMonotone(Relation):
         img = self.image(x)
         if isinstance(img, EmptySet):
             raise ValueError(f"{type(self).__name__}.minimal_section: x is not in dom A")
+        if not self.space.is_diagonal and not img.is_singleton:
+            # the sets project in the Euclidean norm, which is the norm of X only for diagonal weights
+            raise NotImplementedError(f"{type(self).__name__}.minimal_section: the least-norm element of a "
+                                      "non-singleton image in a non-diagonal (Gram) space is not implemented")
         return img.nearest_to_zero()
 
     @property
