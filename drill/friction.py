@@ -101,6 +101,8 @@ class _SmoothLaw(ScalarLaw):
     def _resolvent(self, x, lam):
         _check_step(self, lam)
         x = np.asarray(x, float)
+        if x.size == 1 and np.ndim(lam) == 0:
+            return np.asarray(self._scalar_resolvent(float(x.reshape(-1)[0]), float(lam))).reshape(x.shape)
         xs = np.atleast_1d(x)
         lam = np.broadcast_to(np.asarray(lam, float), xs.shape) if np.ndim(lam) else float(lam)
         lo, hi = self._bracket(xs, lam)
@@ -110,6 +112,29 @@ class _SmoothLaw(ScalarLaw):
 
         v = _safeguarded_root(fun, xs, lo, hi, 0.5 * (lo + hi), self.resolvent_tol, name=type(self).__name__)
         return v.reshape(x.shape)
+
+    def _scalar_resolvent(self, x: float, lam: float, maxit: int = 200) -> float:
+        """Safeguarded Newton for one scalar (the bit's resolvent in the hot loop)."""
+        lo_a, hi_a = self._bracket(np.array([x]), lam)
+        lo, hi = float(lo_a[0]), float(hi_a[0])
+        v = 0.5 * (lo + hi)
+        tol = self.resolvent_tol * (1.0 + abs(x))
+        for _ in range(maxit):
+            g = v + lam * float(self.value(v)) - x
+            if abs(g) <= tol:
+                return v
+            if g > 0:
+                hi = v
+            else:
+                lo = v
+            dg = 1.0 + lam * float(self.derivative(v))
+            vn = v - g / dg if dg > 0 else lo - 1.0
+            if not lo < vn < hi:
+                vn = 0.5 * (lo + hi)
+            if hi - lo <= 4e-16 * (1.0 + abs(x)):
+                return vn
+            v = vn
+        raise ValueError(f"{type(self).__name__}: resolvent root did not converge in {maxit} iterations")
 
     def slope(self, x, lam):
         """d/dx (I + lam F)⁻¹ x = 1 / (1 + lam F'(J x))."""

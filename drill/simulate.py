@@ -124,8 +124,9 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         fset = np.zeros(n, bool)
         fset[fidx] = True
         taus, vels = [], []
-        taus.append(s.x[:grid.N].copy())
-        vels.append(s.v.copy())
+        if fset[0]:
+            taus.append(s.x[:grid.N].copy())
+            vels.append(s.v.copy())
     its = 0
     sup_acc = fr_acc = 0.0
     for k in range(1, n):
