@@ -45,6 +45,9 @@ def plot_convergence(res, path: str, title: str = "") -> None:
             ref = max(r[key] for r in res.rows)
             ax.loglog(h0, ref * (h0 / h0[1]), ":", color="gray", label="order 1")
             ax.loglog(h0, ref * (h0 / h0[1]) ** 0.5, "-.", color="gray", label="order 1/2")
+        from matplotlib.ticker import NullFormatter
+
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(r"mesh parameter ($\Delta t$; $1/N$ for space)")
         ax.set_ylabel(lab)
         ax.grid(True, which="both", alpha=0.3)
