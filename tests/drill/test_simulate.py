@@ -144,3 +144,23 @@ def test_result_object_exports(tmp_path):
 def test_bad_arguments_raise(kw, match):
     with pytest.raises(ValueError, match=match):
         drill.simulate(paper_case(), **kw)
+
+
+def test_plotting_draws_the_result_arrays():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from drill import plotting
+    r = drill.simulate(paper_case(), torque=lambda t: -min(t, 1.0), T=3.0, dt=1e-2, cells=20, store_fields=5)
+    fig = plotting.plot_outputs(r)
+    np.testing.assert_array_equal(fig.axes[0].lines[0].get_ydata(), r.y)
+    np.testing.assert_array_equal(fig.axes[1].lines[0].get_ydata(), r.u)
+    fig2 = plotting.plot_energy(r)
+    np.testing.assert_array_equal(fig2.axes[0].lines[2].get_ydata(), r.energy.dissipated_friction)
+    fig3 = plotting.plot_field(r, "tau")
+    assert len(fig3.axes) == 2
+    with pytest.raises(ValueError, match="closed-loop"):
+        plotting.plot_closed_loop(r)
+    with pytest.raises(ValueError, match="which"):
+        plotting.plot_field(r, "phi")
+    plt.close("all")
