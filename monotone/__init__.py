@@ -12,3 +12,5 @@ from .operators import (Saturation, DeadZone, NormalCone, Relay, MonotoneFunctio
 from .relation import Relation, Function, GraphRelation, FiniteSet, cartesian, set_sum, set_scale, set_translate
 from .resolvent import ConicResolvent, prox_clarabel, TwoBlockStructure, two_block_structure, SplittingResolvent, resolve_sum
 from .boundary import BoundaryControlSystem, BoundaryTrajectory, Prop29Report, check_prop_2_9
+from .relation import InverseRelation, ScaledRelation, RelationSum, ProductRelation
+from .checks import CheckResult, CheckFailed, check_monotone, check_firmly_nonexpansive, check_resolvent_inclusion, dot_test, check_minty, check_lemma_2_7

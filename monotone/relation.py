@@ -33,6 +33,7 @@ from .spaces import ProductSpace, Space, as_space
 
 __all__ = [
     "Relation", "Function", "GraphRelation", "FiniteSet", "cartesian",
+    "InverseRelation", "ScaledRelation", "RelationSum", "ProductRelation",
     "set_sum", "set_scale", "set_translate",
 ]
 
