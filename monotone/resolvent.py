@@ -21,12 +21,15 @@ Which path each operator takes
   - ``method="clarabel"``: :class:`ConicResolvent`.  If B is Zero on a set I1 of blocks with
     D[I1, I1] = 0 (the two-block form of first-order wave systems; for the drill string
     I1 = tau, I2 = (L, L_b)) the I1 unknowns are eliminated and one SPD conic program in the
-    I2 unknowns is solved; if D is symmetric monotone (I1 = {}) nothing is eliminated.  Built
-    once per (D, B, lam), re-solved with only q updated.  Otherwise ``ValueError``.
+    I2 unknowns is solved; if D is symmetric monotone (I1 = {}) nothing is eliminated.  For any
+    other monotone D (general skew D, or no block to eliminate) the *gap form* of the monotone
+    variational inequality is solved instead (below; needs conic forms of phi and of its
+    conjugate phi*: Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero).  Built once per
+    (D, B, lam), re-solved with only q (and b) updated.
   - ``method="splitting"``: :class:`SplittingResolvent`, Douglas--Rachford on F = (I + lam D) - x
     and lam B (one sparse LU per lam, the closed-form resolvent of B per iteration), for any
     monotone ``Linear`` D and any B with a resolvent.
-  - ``method=None``: clarabel when the structure and a conic form exist, else splitting.
+  - ``method=None``: clarabel when B has the conic forms needed, else splitting.
   - ``polish=True`` (default in :func:`resolve_sum`): when every law of B is polyhedral
     (Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero) a primal-dual active-set step on
     the pieces of the graphs, identified from the solver's value, solves the inclusion exactly
@@ -65,6 +68,18 @@ H = W2 (I + lam M22 - lam^2 M21 M12).  When D is skew in X, W2 M21 = -(W1 M12)^T
 H = W2 + lam W2 M22 + lam^2 M12^T W1 M12, symmetric positive definite (M22 = 0 or W2 M22
 symmetric PSD), and (P) with W replaced by H is the conic program solved.  The structure is
 detected from the matrix: H must be symmetric to rounding.
+
+Gap form (general monotone D)
+-----------------------------
+With F(y) = W((I + lam M) y - x) (strongly monotone) the inclusion is 0 ∈ F(y) + lam dPhi_E(y).
+By Fenchel--Young, E(y) = <F(y), y> + lam Phi_E(y) + (lam Phi_E)^*(-F(y)) >= 0 with equality
+exactly at y = J_lam x, and E(y) >= <F(y) - F(y*), y - y*> >= ||y - y*||_X^2.  E is convex and
+conic-representable ((c phi(s .))^* = c phi^*(. / (c s)) with phi^* again one of the laws:
+Coulomb <-> DeadZone / NormalCone, NormalCone <-> Relay, Saturation -> NormalCone + viscous,
+Zero -> {0}), so clarabel minimises it with an auxiliary z = W x - (W + lam W M) y (a zero-cone
+row block whose right-hand side is updated with x).  The reported bound is sqrt(E(y)).  For
+polyhedral B this is the convex QP form of the monotone (mixed) LCP; it stays robust where the
+splitting stalls (lam ||D|| >> 1).
 
 Error bounds reported
 ---------------------
@@ -168,6 +183,7 @@ class _ConicBuilder:
         self.rows[cone].append((np.asarray(r, int) + base, np.asarray(c, int), np.asarray(v, float),
                                 np.asarray(b, float)))
         self.nrows[cone] += nrows
+        return base
 
     def leq(self, terms: list[tuple[np.ndarray, np.ndarray]], rhs):
         """Rows sum_k coef_k * z_{col_k} <= rhs (elementwise over m rows): nonnegative cone."""
@@ -230,7 +246,7 @@ class _ConicBuilder:
 def _law_group_terms(B: _ConicBuilder, laws: list, cols: np.ndarray, s: np.ndarray, c: np.ndarray):
     """Add c_i * phi_i(s_i y_{cols_i}) for laws of one class (c_i = lam w_i / s_i)."""
     law0 = laws[0]
-    name = type(law0).__name__
+    name = getattr(law0, "spec_name", type(law0).__name__)
     m = cols.size
     if name == "Zero":
         return
@@ -401,6 +417,70 @@ def _potential_terms(B: _ConicBuilder, op, cols: np.ndarray, w, lam: float):
                      "symmetric monotone Linear")
 
 
+class _Spec:
+    """A scalar law given by name and parameters (conjugates of the core laws, for the gap form)."""
+
+    def __init__(self, spec_name: str, **params):
+        self.spec_name = spec_name
+        self.__dict__.update(params)
+
+
+def _conjugate_spec(law):
+    """The law whose potential is phi* (Fenchel conjugate of the potential phi of ``law``)."""
+    name = type(law).__name__
+    if name == "Zero":  # phi = 0: phi* = indicator of {0}
+        return _Spec("NormalCone", lo=0.0, hi=0.0, viscous=0.0)
+    if name == "Coulomb":  # a|u| + b u^2/2: phi* = (1/2b) max(|z| - a, 0)^2, or indicator |z| <= a
+        if law.viscous > 0:
+            return _Spec("DeadZone", width=law.level, slope=1.0 / law.viscous)
+        return _Spec("NormalCone", lo=-law.level, hi=law.level, viscous=0.0)
+    if name == "NormalCone" and getattr(law, "viscous", 0.0) == 0.0:  # support function of [lo, hi]
+        return _Spec("Relay", lo=law.lo, hi=law.hi)
+    if name == "Relay":
+        return _Spec("NormalCone", lo=law.lo, hi=law.hi, viscous=0.0)
+    if name == "DeadZone":  # (k/2) max(|u| - w, 0)^2: phi* = w|z| + z^2/(2k)
+        return _Spec("Coulomb", level=law.width, viscous=1.0 / law.slope)
+    if name == "Saturation":  # Huber: phi* = z^2/(2k) + indicator |z| <= M
+        return _Spec("NormalCone", lo=-law.level, hi=law.level, viscous=1.0 / law.slope)
+    raise ValueError(f"clarabel gap form: no conic form of the conjugate potential of {name}; "
+                     "supported: Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero")
+
+
+def _conjugate_terms(B: _ConicBuilder, op, zcols: np.ndarray, w, lam: float):
+    """Add (lam Phi_E)^*(z) on the variables ``zcols`` (Phi_E the potential of ``op``).
+
+    For an entry c phi(s y) with c = w / s: (lam c phi(s .))^*(z) = lam c phi^*(z / (lam w)).
+    """
+    if np.ndim(w) == 2 and not np.any(w - np.diag(np.diag(w))):
+        w = np.diag(w).copy()
+    if _isinst(op, "Zero"):
+        B.eq([(zcols, 1.0)], np.zeros(zcols.size))
+        return
+    if _isinst(op, "Product"):
+        for i, f in enumerate(op.factors):
+            sl = op.space.block(i)
+            _conjugate_terms(B, f, zcols[sl], w[sl] if np.ndim(w) == 1 else w[sl, sl], lam)
+        return
+    if _isinst(op, "Scaled"):
+        _conjugate_terms(B, op.operator, zcols, w, lam * float(op.c))
+        return
+    if _isinst(op, "Nemytskii") or (isinstance(op, ScalarLaw) and op.space.dim == 1):
+        if np.ndim(w) != 1:
+            raise ValueError("clarabel gap form: a Nemytskii relation needs a diagonally weighted space")
+        laws = list(op.laws) if _isinst(op, "Nemytskii") else [op]
+        scale = np.asarray(getattr(op, "scale", None) if _isinst(op, "Nemytskii") else [1.0], float)
+        specs = [_conjugate_spec(l) for l in laws]
+        groups: dict[str, list[int]] = {}
+        for i, sp_ in enumerate(specs):
+            groups.setdefault(sp_.spec_name, []).append(i)
+        for _, idx in groups.items():
+            idx = np.asarray(idx, int)
+            _law_group_terms(B, [specs[i] for i in idx], zcols[idx], 1.0 / (lam * w[idx]), lam * w[idx] / scale[idx])
+        return
+    raise ValueError(f"clarabel gap form: {type(op).__name__} is not supported (Zero, Nemytskii, Product, "
+                     "Scaled of Coulomb / NormalCone / Relay / DeadZone / Saturation laws)")
+
+
 def _translate_parts(op):
     A = getattr(op, "operator", None)
     if A is None:
@@ -494,9 +574,12 @@ def two_block_structure(D, B, lam: float | None = None) -> TwoBlockStructure:
 class ConicResolvent:
     r"""(I + lam (D + B))^{-1} as a clarabel conic program built once and re-solved (Thm 2.2).
 
-    ``D`` is ``None`` (proximal problem (P) of B, B = \partial Phi in X) or a ``Linear`` with the
-    two-block structure of :func:`two_block_structure`.  ``B`` must have a conic potential.
-    Only the linear objective q depends on x, so each :meth:`solve` updates q and re-solves.
+    ``D`` is ``None`` (proximal problem (P) of B, B = \partial Phi in X) or a monotone
+    ``Linear``: with the two-block structure of :func:`two_block_structure` the Zero blocks are
+    eliminated (``form="two-block"``), otherwise the gap form of the monotone VI is solved
+    (``form="gap"``); ``form="auto"`` picks the first that applies.  ``B`` must have a conic
+    potential (and, for the gap form, a conic conjugate).  Only q (and, in the gap form, b)
+    depend on x, so each :meth:`solve` updates them and re-solves.
 
     Parameters
     ----------
@@ -511,10 +594,12 @@ class ConicResolvent:
         ``RuntimeError``) carrying clarabel's status.
     n:
         length of x when ``B`` is a scalar law acting elementwise.
+    form:
+        "auto" | "two-block" | "gap" (see above).
     """
 
     def __init__(self, B: MaximalMonotone, lam: float, D=None, *, tol: float | None = None,
-                 max_iter: int = 200, n: int | None = None, _weak: bool = False):
+                 max_iter: int = 200, n: int | None = None, form: str = "auto", _weak: bool = False):
         import clarabel
 
         self.lam = lam = check_lambda(lam)
@@ -524,6 +609,8 @@ class ConicResolvent:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
         self._M = _as_sparse(D.matrix) if D is not None else None
         self._shift = None
+        self._gap = False
+        self._weak = _weak
         core = B
         if _isinst(B, "Translate"):  # J_{A+f}(x) = J_A(x - lam f) handled by a shift of x
             core, f = _translate_parts(B)
@@ -545,8 +632,20 @@ class ConicResolvent:
         else:
             if D.space.dim != nn:
                 raise ValueError(f"D and B must act on the same space: dims {D.space.dim} and {nn}")
-            st = two_block_structure(D, core, lam)
+            if form not in ("auto", "two-block", "gap"):
+                raise ValueError(f"form must be 'auto', 'two-block' or 'gap', got {form!r}")
+            st = None
+            if form != "gap":
+                try:
+                    st = two_block_structure(D, core, lam)
+                except ValueError:
+                    if form == "two-block":
+                        raise
             self.structure = st
+        if D is not None and st is None:
+            self._init_gap(core, lam, D, w, tol, max_iter)
+            return
+        if D is not None:
             I2, self._I1 = st.I2, st.I1
             P0 = st.H_of(lam)
             P0 = 0.5 * (P0 + P0.T)
@@ -565,10 +664,15 @@ class ConicResolvent:
         P, q, A, b, cones = builder.assemble(sp.csr_matrix(P0))
         if tol is None:
             tol = DEFAULT_TOL_EXP if builder.nrows["exp"] else DEFAULT_TOL
+        self._q_const = q
+        self._make_solver(core, P, q, A, b, cones, tol, max_iter)
+
+    def _make_solver(self, core, P, q, A, b, cones, tol, max_iter):
+        import clarabel
+
         # the caches below are keyed weakly by B: hold B only weakly there (``_weak``), so that a
         # cached solver does not keep its key alive
-        self._core = weakref.ref(core) if _weak else (lambda c=core: c)
-        self._q_const = q
+        self._core = weakref.ref(core) if self._weak else (lambda c=core: c)
         self.n_variables, self.n_constraints = P.shape[0], A.shape[0]
         settings = clarabel.DefaultSettings()
         settings.verbose = False
@@ -581,6 +685,36 @@ class ConicResolvent:
         self._solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
         if not self._solver.is_data_update_allowed():
             raise RuntimeError("clarabel does not allow data updates with these settings")
+
+    def _init_gap(self, core, lam, D, w, tol, max_iter):
+        """General monotone D: minimise the Fenchel gap of 0 ∈ F(y) + lam dPhi_E(y),
+        F(y) = W((I + lam M) y - x):  E(y) = <F(y), y> + lam Phi_E(y) + (lam Phi_E)^*(-F(y)) >= 0,
+        E = 0 exactly at J_lam x, and E(y) >= ||y - J_lam x||_X^2 (strong monotonicity of F)."""
+        nn = self.space.dim
+        Wsp = sp.diags(w).tocsr() if np.ndim(w) == 1 else sp.csr_matrix(w)
+        K = (Wsp @ (sp.identity(nn, format="csr") + lam * self._M)).tocsr()
+        P0 = (K + K.T).tocsr()          # 1/2 y^T P0 y = y^T K y
+        self._I2, self._I1 = np.arange(nn), np.zeros(0, int)
+        self._Q = Wsp                    # q_y = -W x
+        cols = np.arange(nn)
+        builder = _ConicBuilder(nn)
+        _potential_terms(builder, core, cols, w, lam)
+        z = builder.new_vars(nn)
+        Kc = K.tocoo()
+        # z + K y = W x  (zero cone; b updated with x)
+        base = builder.rows_("zero", nn, np.concatenate([np.arange(nn), Kc.row]), np.concatenate([z, Kc.col]),
+                             np.concatenate([np.ones(nn), Kc.data]), np.zeros(nn))
+        _conjugate_terms(builder, core, z, w, lam)
+        P, q, A, b, cones = builder.assemble(P0)
+        if builder.nrows["exp"]:
+            raise ValueError("clarabel gap form: exponential-cone laws are not supported")
+        self._bx_rows = base + np.arange(nn)
+        self._b_const = b
+        self._Wb = Wsp
+        self._gap = True
+        self._q_const = q
+        self.method = "clarabel gap (monotone VI)"
+        self._make_solver(core, P, q, A, b, cones, DEFAULT_TOL if tol is None else tol, max_iter)
 
     def solve(self, x, polish: bool = False) -> ResolventResult:
         """J_lam x: solver-accurate, ``tol`` = sqrt(2 * duality gap) bounds the error in X.
@@ -598,7 +732,12 @@ class ConicResolvent:
             x = x - self._shift
         q = self._q_const.copy()
         q[: self._I2.size] -= self._Q @ x
-        self._solver.update(q=q)
+        if self._gap:
+            b = self._b_const.copy()
+            b[self._bx_rows] = self._Wb @ x
+            self._solver.update(q=q, b=b)
+        else:
+            self._solver.update(q=q)
         sol = self._solver.solve()
         if sol.status != clarabel.SolverStatus.Solved:
             raise ConvergenceError(f"clarabel did not solve the resolvent problem ({self.method}, lam={self.lam}): "
@@ -613,7 +752,10 @@ class ConicResolvent:
         gap = abs(sol.obj_val - sol.obj_val_dual)
         info = {"status": str(sol.status), "duality_gap": gap, "solve_time": sol.solve_time,
                 "r_prim": sol.r_prim, "r_dual": sol.r_dual, "clarabel_tol": self.tol}
-        res = ResolventResult(y, exact=False, tol=float(np.sqrt(2.0 * gap)), method=self.method,
+        # error bound in X: sqrt(2 gap) (strong convexity of (P)); for the gap form the primal
+        # objective is E(y) >= ||y - J x||^2 with E(J x) = 0, so sqrt(max(E(y), gap))
+        bound = np.sqrt(max(sol.obj_val, gap, 0.0)) if self._gap else np.sqrt(2.0 * gap)
+        res = ResolventResult(y, exact=False, tol=float(bound), method=self.method,
                               iterations=int(sol.iterations), info=info)
         if polish:
             pol = self._active_set().polish_from(x, y)
@@ -1041,10 +1183,10 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
 
     method:
         ``"clarabel"``  -- :class:`ConicResolvent`: the two-block elimination (B = 0 on the
-        blocks eliminated, D skew between them) or the symmetric case, as one SPD conic
-        program; ``ValueError`` if the structure or a conic form is missing.
+        blocks eliminated, D skew between them), the symmetric case, or else the gap form of
+        the monotone VI; ``ValueError`` if B has no conic form (e.g. ``MonotoneFunction``).
         ``"splitting"`` -- :class:`SplittingResolvent` (Douglas--Rachford), needs B.resolve.
-        ``None``        -- clarabel when its structure and a conic form exist, else splitting.
+        ``None``        -- clarabel when B has the conic forms needed, else splitting.
     polish:
         when B is polyhedral (Coulomb, NormalCone, DeadZone, Saturation, Zero), refine the
         result by an active-set linear solve; a verified polish returns ``exact=True``.

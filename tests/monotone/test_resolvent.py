@@ -274,8 +274,9 @@ def test_energy_dissipation_of_the_implicit_step():
     assert X.inner(x1, b) >= -1e-12
 
 
-def test_no_two_block_form_falls_back_to_splitting():
-    # a Zero block with D[I1, I1] != 0 (monotone, not two-block): clarabel refuses, splitting works
+def test_no_two_block_form_uses_the_gap_form():
+    # a Zero block with D[I1, I1] != 0 (monotone, not skew, not two-block): no elimination; the
+    # Fenchel-gap program of the monotone VI is solved instead and agrees with the splitting
     X1, X2, X, D0 = skew_two_block(6, 8, RNG)
     M = D0.matrix.tolil()
     for i in range(6):
@@ -286,26 +287,56 @@ def test_no_two_block_form_falls_back_to_splitting():
         two_block_structure(D, B)
     x = RNG.standard_normal(X.dim)
     with pytest.raises(ValueError, match="two-block"):
-        resolve_sum(D + B, x, 1.0, method="clarabel")
+        ConicResolvent(B, 1.0, D, form="two-block")
+    rc = resolve_sum(D + B, x, 1.0, method="clarabel", polish=False)
+    rs = resolve_sum(D + B, x, 1.0, method="splitting", polish=False)
+    assert rc.method == "clarabel gap (monotone VI)"
+    assert np.max(np.abs(rc.value - rs.value)) <= 1e-7
     r = resolve_sum(D + B, x, 1.0)
-    assert r.method.startswith("splitting") and r.exact
+    assert r.exact
     assert inclusion_distance(D, B, x, r.value, 1.0) <= 1e-9
+    assert wnorm(X, rc.value - r.value) <= rc.tol + 1e-12
+    assert wnorm(X, rs.value - r.value) <= rs.tol + 1e-12
 
 
-def test_general_skew_D_without_zero_block_uses_splitting():
-    # D skew on all coordinates, B = Coulomb everywhere: no elimination possible
+@pytest.mark.parametrize("lam", [0.8, 100.0])
+def test_general_skew_D_without_zero_block(lam):
+    # D skew on all coordinates: no elimination possible; gap form and splitting agree, and at
+    # lam = 100 (lam ||D|| ~ 1e3) Douglas-Rachford stalls while the gap form still solves
     n = 20
     X = mt.Space(RNG.uniform(0.5, 2.0, n))
     C = RNG.standard_normal((n, n))
     M = np.diag(1 / X.weights) @ (C - C.T)
     D = mt.Linear(X, M)
-    B = mt.Nemytskii(X, [mt.Coulomb(0.3, 0.2) if i % 3 else mt.NormalCone(-0.4, 0.4) for i in range(n)])
+    B = mt.Nemytskii(X, [mt.Coulomb(0.3, 0.2) if i % 3 else mt.NormalCone(-0.4, 0.4) for i in range(n)],
+                     scale=RNG.uniform(0.5, 2.0, n))
     x = 2 * RNG.standard_normal(n)
-    r = resolve_sum(D + B, x, 0.8)
-    assert r.method.startswith("splitting") and r.exact
-    assert inclusion_distance(D, B, x, r.value, 0.8) <= 1e-9
-    ru = resolve_sum(D + B, x, 0.8, method="splitting", polish=False)
-    assert wnorm(X, ru.value - r.value) <= ru.tol + 1e-12
+    r = resolve_sum(D + B, x, lam)
+    assert r.method.startswith("clarabel gap") and r.exact
+    assert inclusion_distance(D, B, x, r.value, lam) <= 1e-9
+    rc = resolve_sum(D + B, x, lam, method="clarabel", polish=False)
+    assert wnorm(X, rc.value - r.value) <= rc.tol + 1e-12
+    assert np.max(np.abs(rc.value - r.value)) <= 1e-7
+    if lam < 10:
+        ru = resolve_sum(D + B, x, lam, method="splitting", polish=False)
+        assert wnorm(X, ru.value - r.value) <= ru.tol + 1e-12
+    else:
+        with pytest.raises(RuntimeError, match="did not converge"):
+            SplittingResolvent(D, B, lam, max_iter=300).solve(x)
+
+
+def test_gap_form_for_all_polyhedral_laws():
+    n = 12
+    X = mt.Space(RNG.uniform(0.5, 2.0, n))
+    C = RNG.standard_normal((n, n))
+    D = mt.Linear(X, np.diag(1 / X.weights) @ (C - C.T) + 0.1 * np.eye(n))  # monotone, not skew
+    for name in ("coulomb", "coulomb_dry", "normal_cone", "dead_zone", "saturation", "relay", "zero"):
+        B = mt.Nemytskii(X, [LAWS[name](RNG) for _ in range(n)], scale=RNG.uniform(0.5, 2.0, n))
+        x = 2 * RNG.standard_normal(n)
+        rc = resolve_sum(D + B, x, 0.9, method="clarabel", polish=False)
+        rs = resolve_sum(D + B, x, 0.9, method="splitting", polish=False)
+        assert np.max(np.abs(rc.value - rs.value)) <= 1e-7, name
+        assert inclusion_distance(D, B, x, resolve_sum(D + B, x, 0.9).value, 0.9) <= 1e-9, name
 
 
 def test_symmetric_D_uses_clarabel_without_elimination():
