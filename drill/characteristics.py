@@ -50,16 +50,28 @@ also computes the implicit Euler candidate
 
     y_E = (I + λ_E F_e)⁻¹( λ_E (J/h y_{k−1} + (ΓG/c) w_in(t_k)) ),   λ_E = 1/(J/h + ΓG/c),
 
-and takes y_k = y_E whenever y_E or m lies where F_e is set-valued.  So the bit sticks at
-exactly zero velocity (no creep), and a stick/slip transition costs one first-order local
-step, O(h²); the measured global order on the issue's Coulomb case is 2 (see the tests).
+and uses it whenever y_E or m lies where F_e is set-valued.  Such a step (and a midpoint step
+whose end crosses a known set-valued point of F_e, e.g. the reversal of a sliding bit
+through v = 0) is then refined by *event location*: the time τ at which y reaches the
+set-valued point p is found from the midpoint rule on the branch between y_{k−1} and p (a
+quadratic in τ), and the rest of the step, h − τ, restarts from p with the same pair of
+candidates.  So the bit sticks at exactly zero velocity (no creep), and stick, slip and
+reversal events cost O(h³) or at worst O(h²) locally.  Jumps of the data (u(0) != Gτ0(0),
+y0 != v0(ℓ)) travel along characteristics and reach the ends at multiples of ω; the history
+stores left and right limits at every sample so that each step integrates the invariant on
+the correct side of such a jump.  Measured global orders (tests): 2.0 against an
+independent delay-equation reference (linear law), 2.0 on the issue's Coulomb case, 2.1 through
+repeated stick-slip with a torque jump at t = 0; the issue's case with 20 000 steps
+(dt = 5e-4) is accurate to 9e-8 in sup_t |y| and takes about 0.04 s.
 ``scheme="euler"`` is implicit Euler throughout (order 1), for comparison.
 
 Delays: when dt divides ω (ω/dt an integer up to 1e-9) the delayed invariants are read from
 the stored history exactly; otherwise they are interpolated linearly between the two
-neighbouring samples, which keeps second order for the bit velocity y (an interpolation error
-O(h) near a kink of the history acts on y only through an integral over one step), while z
-may carry an O(h) error at isolated samples near kinks.  dt <= ω is required.
+neighbouring samples.  That keeps second order for the bit velocity y (measured 1.9), with an
+error constant that depends on the fractional part of ω/dt; z may carry an O(h) error at
+isolated samples near kinks of the history.  dt <= ω is required.  Jumps of rough (L²)
+initial data that do not fall on samples are integrated as if linear over one step, so
+solutions from such data converge at first order.
 
 Non-monotone bit laws (``monotone = False`` with defect γ, F_e + γI monotone) run while both
 resolvents are single-valued, i.e. under the step condition J/dt + ΓG/c > γ (a ValueError
@@ -791,7 +803,10 @@ def delay_residual(result: SimulationResult, model: DrillString, initial: Mappin
     correctly).  Delayed samples are read exactly when ω/dt is an integer and interpolated
     linearly otherwise.  Works on the output of any solver (``drill.simulate`` or
     :func:`simulate`) on a uniform time grid; it is the check that y, z, u are consistent with
-    the paper's delay equation.
+    the paper's delay equation.  For :func:`simulate` (midpoint scheme) the residual vanishes to
+    rounding by construction of the step, except at steps where a jump of z or u passes (only
+    the right limits are stored in a result), so there it checks the top/bit bookkeeping; for
+    the PDE solver it is a discretisation error that decreases under refinement.
     """
     rho, G = _uniform_parameters(model)
     c, omega = model.wave_speed, model.delay

@@ -254,9 +254,11 @@ def test_energy_identity_second_order():
 # the delay form (3.12)
 # ----------------------------------------------------------------------------------------------
 def test_delay_form_holds_and_detects_wrong_conventions():
-    """On the characteristics solution y, z, u satisfy (3.12') (convention of (1.1), factor c/G)
-    up to the quadrature of the residual; the paper's printed sign of the u-term (G = 1 form,
-    +c u) or a flipped torque sign violates it."""
+    """On the characteristics solution y, z, u satisfy (3.12') (convention of (1.1), factor c/G).
+    The per-step residual uses the same trapezoidal mean as the midpoint scheme, so for this
+    solver it checks the top/bit bookkeeping (z, u against the invariant the bit received),
+    not the time integration (that is test_linear_case_...); the paper's G = 1 form of the
+    u-term (c u instead of (c/G) u), a flipped torque sign or a shifted y violate it."""
     m = string(length=2.0, G=4.0, rho=1.0, J=0.5, Gamma=2.0,
                initial_strain=lambda x: 0.1 * np.sin(np.pi * x / 2.0))     # τ0(0) = 0 = u(0)/G
     tq = lambda t: -0.8 * math.sin(t) ** 2
