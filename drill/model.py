@@ -237,8 +237,9 @@ class DrillString:
         return self._v0(np.asarray(xi, float))
 
     def compatibility(self, u0: float, tol: float = 1e-12) -> dict:
-        """Compatibility conditions of Thm 3.4 (a) for a strong solution: (Gτ0)(0) = u(0) and
-        (ρ⁻¹L0)(ℓ) = J⁻¹L_b0.  Failing them is allowed (generalised solution, Thm 3.4 (b))."""
+        """Boundary compatibility conditions of Thm 3.4 (a) for a strong solution: (Gτ0)(0) = u(0)
+        and (ρ⁻¹L0)(ℓ) = J⁻¹L_b0 (the W^{1,2} regularity of Gτ0, ρ⁻¹L0 is not checked).  Failing
+        them is allowed (generalised solution, Thm 3.4 (b))."""
         top = float(self.shear_modulus(np.array([0.0]))[0] * self.initial_strain(np.array([0.0]))[0])
         vl = float(self.initial_velocity(np.array([self.length]))[0])
         return {"top_residual": top - float(u0), "bit_residual": vl - self.initial_bit_velocity,

@@ -164,3 +164,29 @@ def test_plotting_draws_the_result_arrays():
     with pytest.raises(ValueError, match="which"):
         plotting.plot_field(r, "phi")
     plt.close("all")
+
+
+def test_strong_and_generalised_solutions_converge():
+    """Thm 3.4 (a) smooth compatible data and (b) rough L² data (discontinuous v0 and τ0):
+    both converge to the characteristics solution as Δt = Δξ/5 → 0; the rough case at a lower
+    observed order (measured ≈ 1 vs ≈ 0.4 in sup_t |y − y_exact|)."""
+    if not hasattr(drill, "characteristics"):
+        pytest.skip("drill.characteristics not available")
+    tq = lambda t: -min(t, 1.0)
+    smooth = DrillString(1, 1, 1, 1, 1, Coulomb(0.5, 0.1), initial_velocity=lambda x: 0.5 * np.sin(np.pi * x / 2) ** 2,
+                         initial_bit_velocity=0.5)
+    rough = DrillString(1, 1, 1, 1, 1, Coulomb(0.5, 0.1), initial_velocity=lambda x: np.where(x < 0.5, 1.0, 0.0),
+                        initial_strain=lambda x: np.where(np.abs(x - 0.3) < 0.1, 1.0, 0.0), initial_bit_velocity=0.0)
+    orders = {}
+    for name, m in (("smooth", smooth), ("rough", rough)):
+        rc = drill.characteristics.simulate(m, torque=tq, T=4.0, dt=5e-5)
+        errs = []
+        for cells in (50, 100, 200):
+            r = drill.simulate(m, torque=tq, T=4.0, dt=0.2 / cells, cells=cells)
+            errs.append(np.max(np.abs(r.y - np.interp(r.t, rc.t, rc.y))))
+        errs = np.array(errs)
+        orders[name] = np.log2(errs[:-1] / errs[1:])
+        print(f"{name}: sup errors {errs}, observed orders {orders[name]}")
+        assert np.all(np.diff(errs) < 0)
+    assert np.all(orders["smooth"] > 0.85)
+    assert np.all((orders["rough"] > 0.2) & (orders["rough"] < 0.8))
