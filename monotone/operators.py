@@ -59,6 +59,7 @@ __all__ = [
 ]
 
 _EPS = np.finfo(float).eps
+_TINY = np.finfo(float).tiny
 
 
 class ConvergenceError(RuntimeError):
@@ -813,29 +814,32 @@ class FunnelBarrier(ScalarLaw):
         xb, lb = np.broadcast_arrays(x, np.asarray(lam, dtype=float))
         s = np.sign(xb)
         X = np.abs(xb).astype(float)
-        c = lb * self.k
+        c = (lb * self.k).astype(float).ravel()
+        X = X.ravel()
         lo = np.zeros_like(X)
         hi = np.minimum(X, 1.0)
-        y = 0.5 * (lo + hi)
-
-        def p(y):  # increasing on [0, min(X, 1)], p(0) = -X <= 0, p(min(X,1)) > 0
-            return (1 - y) * (1 + y) * (y - X) + c * y
-
+        # start from the linearisation at 0, y (1 + c) = X, inside the bracket
+        y = np.minimum(X / (1.0 + c), 0.5 * (1.0 + hi) * hi)
+        idx = np.arange(X.size)
         for _ in range(200):
-            py = p(y)
-            lo = np.where(py <= 0, y, lo)
-            hi = np.where(py >= 0, y, hi)
-            dp = -2 * y * (y - X) + (1 - y) * (1 + y) + c
-            with np.errstate(divide="ignore", invalid="ignore"):
-                yn = y - py / dp
-            bad = ~np.isfinite(yn) | (yn <= lo) | (yn >= hi)
-            yn = np.where(bad, 0.5 * (lo + hi), yn)
-            step = np.abs(yn - y)
-            y = yn
-            if np.all((step <= 4 * _EPS * np.maximum(y, _EPS)) | (hi - lo <= 4 * _EPS * np.maximum(hi, _EPS))):
+            if idx.size == 0:
                 break
+            yy, XX, cc = y[idx], X[idx], c[idx]
+            # p(y) = (1 - y²)(y - X) + c y: increasing on [0, min(X, 1)], p(0) = -X <= 0 < p(min(X, 1))
+            py = (1 - yy) * (1 + yy) * (yy - XX) + cc * yy
+            dp = -2 * yy * (yy - XX) + (1 - yy) * (1 + yy) + cc
+            L = np.where(py <= 0, yy, lo[idx])
+            H = np.where(py >= 0, yy, hi[idx])
+            lo[idx], hi[idx] = L, H
+            step = py / dp
+            yn = yy - step
+            conv = (np.abs(step) <= 2 * _EPS * yy) | (py == 0) | (H - L <= 2 * _EPS * H + _TINY)
+            bad = ~conv & (~np.isfinite(yn) | (yn <= L) | (yn >= H))
+            y[idx] = np.where(bad, 0.5 * (L + H), np.clip(yn, L, H))
+            idx = idx[~conv]
         else:  # pragma: no cover - Newton+bisection on a 1-d bracket always terminates
             raise ConvergenceError("FunnelBarrier.resolvent: Newton iteration did not converge")
+        y = y.reshape(xb.shape)
         y = np.minimum(y, np.nextafter(1.0, 0.0))
         return (s * y).reshape(xb.shape)
 

@@ -285,3 +285,24 @@ def test_monotone_function_accepts_overflowing_but_monotone_f():
     E = mt.MonotoneFunction(np.exp)
     y = E.resolvent(3.0, 0.5)
     assert abs(y + 0.5 * np.exp(y) - 3.0) < 1e-12
+
+
+def test_independent_implementations_agree():
+    """Relay(-a, a) and Coulomb(a) are the same graph, written twice; so are DeadZone(w, s) and the
+    inverse of Coulomb(w, 1/s) via MonotoneFunction root finding."""
+    import math
+
+    x = np.linspace(-5, 5, 101)
+    np.testing.assert_array_equal(mt.Relay(-0.7, 0.7).resolvent(x, 0.9), mt.Coulomb(0.7).resolvent(x, 0.9))
+    dz = mt.DeadZone(0.5, slope=2.0)
+    mf = mt.MonotoneFunction(lambda v: 2.0 * math.copysign(max(abs(v) - 0.5, 0.0), v))  # scalar-only f
+    np.testing.assert_allclose(mf.resolvent(x, 0.3), dz.resolvent(x, 0.3), atol=1e-11)
+
+
+def test_funnel_barrier_resolvent_terminates_on_extreme_inputs():
+    F = mt.FunnelBarrier(1.0)
+    xs = np.concatenate([[5e-324, 1e-320, 2.2e-308], np.logspace(-320, 300, 400)])
+    xs = np.concatenate([xs, -xs])
+    for lam in (1e-300, 1e-3, 1.0, 1e3, 1e300):
+        y = F.resolvent(xs, lam)
+        assert np.all(np.abs(y) < 1) and np.all(np.sign(y) * np.sign(xs) >= 0) and np.all(np.abs(y) <= np.abs(xs))
