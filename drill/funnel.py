@@ -527,11 +527,6 @@ class BoundFunnel:
     notes: list = field(default_factory=list)
     p_hat_coef: float = 0.0
 
-    def __post_init__(self):
-        from monotone.operators import FunnelBarrier
-
-        self._barrier = FunnelBarrier(self.ctrl.k)
-
     @property
     def k(self) -> float:
         return self.ctrl.k
@@ -574,8 +569,10 @@ class BoundFunnel:
         P = self.p_hat(t)
         psi = float(self.ctrl.psi(t - self.mc.omega))
         R = Y + (I_prev - h * b * (P - v_2w)) / (1.0 + h * a)
-        lam = h * b / ((1.0 + h * a) * psi)
-        e = float(self._barrier.resolvent(R / psi, lam))      # e = J_{λB}(R/ψ), B = FunnelBarrier(k)
+        # e = J_{λB}(R/ψ), B = monotone.FunnelBarrier(k), λ = hβ/((1+hα)ψ): the same resolvent,
+        # computed by the scalar safeguarded Newton method (tested against FunnelBarrier; ~50x faster
+        # than the vectorised array path for one scalar per step)
+        e, _ = solve_error_equation(psi, h * b * k / (1.0 + h * a), R, e_guess)
         self._check_edge(t, e)
         v = barrier(e, k) + P
         I = (I_prev - h * b * (v - v_2w)) / (1.0 + h * a)

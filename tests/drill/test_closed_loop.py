@@ -1,0 +1,212 @@
+"""The closed loop (4.3): funnel inequality of Theorem 4.1 (iii), PDE against exact
+characteristics, measured against oracle mode, stick-slip start-up, dimensional gains."""
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import drill
+from drill import presets
+from drill.closed_loop import funnel_check, simulate_closed_loop
+from drill.friction import ArctanFriction, PaperBitFriction
+from drill.funnel import Funnel, FunnelController, FunnelViolation
+from drill.model import DrillString, Section
+from monotone.operators import Coulomb
+
+pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
+
+
+def paper_model(length=1.0, damping=True):
+    return DrillString(length, 1.0, 1.0, 1.0, 1.0, PaperBitFriction(1.0, 1e-3, 0.1, 0.1),
+                       distributed_friction=ArctanFriction(0.3) if damping else None)
+
+
+def assert_funnel(r, psi, omega):
+    chk = funnel_check(r, psi, omega)
+    assert chk.held, chk
+    # the recorded w is the true y(t−ω) − y_ref(t−ω) + I(t), e is its normalisation
+    np.testing.assert_allclose(r.w, r.psi * r.e, rtol=1e-9, atol=1e-9)
+    return chk
+
+
+# -- the paper's two cases (oracle mode, as the paper) -------------------------------------------
+def test_paper_l1_oracle_acceptance():
+    m, ctrl, cfg = presets.paper(length=1.0)
+    r = drill.simulate(m, controller=ctrl, **cfg)
+    chk = assert_funnel(r, ctrl.psi, m.delay)
+    assert chk.max_abs_e < 0.95            # measured 0.925: well inside, not grazing the edge
+    assert chk.ratio_independent < 0.95
+    assert abs(r.y[-1] - 5.0) < 0.15       # y(10) = 4.894 (ψ(T) = 0.1 and I(T) ≈ 0.04)
+    assert chk.max_abs_v < 10.0            # measured 6.44
+    assert r.params["exact_delay"] and r.params["cells"] == 50
+
+
+def test_paper_l10_oracle_coarse():
+    m, ctrl, cfg = presets.paper(length=10.0)
+    r = simulate_closed_loop(m, ctrl, T=100.0, dt=m.delay / 50, cells=100)
+    chk = assert_funnel(r, ctrl.psi, m.delay)
+    assert chk.max_abs_e < 0.97 and abs(r.y[-1] - 5.0) < 0.2 and chk.max_abs_v < 15.0
+
+
+@pytest.mark.parametrize("length", [1.0, 10.0])
+@pytest.mark.parametrize("solver", ["pde", "characteristics"])
+def test_funnel_holds_for_coarse_steps_and_narrow_funnel(length, solver):
+    """Δt = ω/10 and ψ narrowing to 0.01: the implicit update keeps |e_k| < 1 and v bounded, and
+    the independently evaluated w(t) = y(t) − y_ref + I(t+ω) stays inside ψ(t)."""
+    m = paper_model(length, damping=(solver == "pde"))
+    psi = Funnel(8.0, 1.0, 0.01)
+    ab = 1.0 if length == 1.0 else 1.2
+    ctrl = FunnelController(psi, 5.0, 1.0, alpha=ab, beta=ab, v_hat=1.0, gains="paper", bump="paper")
+    T = 10.0 * length
+    r = simulate_closed_loop(m, ctrl, T=T, dt=m.delay / 10, cells=20 if length == 1.0 else 50, solver=solver)
+    chk = assert_funnel(r, psi, m.delay)
+    assert chk.max_abs_e < 1.0 - 1e-6 and chk.max_abs_v < 1e3
+    assert abs(r.y[-1] - 5.0) < 0.1
+
+
+def test_non_dividing_step_uses_interpolated_delays():
+    m, ctrl, _ = presets.paper(length=1.0)
+    r1 = simulate_closed_loop(m, ctrl, T=10.0, dt=0.01, cells=50)
+    r2 = simulate_closed_loop(m, ctrl, T=10.0, dt=1.0 / 97.3, cells=50)
+    assert r1.params["delay_handling"] == "index shift"
+    assert r2.params["delay_handling"] == "linear interpolation"
+    assert_funnel(r2, ctrl.psi, m.delay)
+    assert abs(r2.y[-1] - r1.y[-1]) < 0.01
+
+
+# -- PDE against characteristics ------------------------------------------------------------------
+def test_pde_closed_loop_converges_to_characteristics_closed_loop():
+    """F_d = 0, constant ρ, G: the PDE loop (implicit Euler, staggered grid) approaches the exact
+    characteristics loop at first order as Δt = Δξ/c refine (measured ratios 1.77, 1.85)."""
+    m = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1))
+    ctrl = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0)
+    T = 6.0
+    ref = simulate_closed_loop(m, ctrl, T=T, dt=1 / 2000, solver="characteristics")
+    tc = np.linspace(0.0, T, 61)
+    yr = np.interp(tc, ref.t, ref.y)
+    errs = []
+    for n in (25, 50, 100):
+        r = simulate_closed_loop(m, ctrl, T=T, dt=1.0 / n, cells=n)
+        errs.append(np.max(np.abs(np.interp(tc, r.t, r.y) - yr)))
+    assert errs[0] / errs[1] > 1.6 and errs[1] / errs[2] > 1.7, errs
+    assert errs[2] < 0.04, errs
+
+
+# -- measured against oracle --------------------------------------------------------------------
+@pytest.mark.parametrize("length, k", [(1.0, 50.0), (10.0, 4.0e5)])
+def test_measured_equals_oracle_without_damping(length, k):
+    """F_d = 0: the reconstruction y(t−ω) = ½(z + (c/G)u + z(t−2ω) − (c/G)u(t−2ω)) is exact, so the
+    measured controller (k above 2‖ψ‖∞/c: 43.7 for ℓ = 1, 3.5e5 for ℓ = 10) reproduces the oracle."""
+    m = paper_model(length, damping=False)
+    _, co, _ = presets.paper(length=length, k=k)
+    _, cm, _ = presets.paper(length=length, mode="measured", k=k)
+    T = 10.0 * length
+    ro = simulate_closed_loop(m, co, T=T, dt=m.delay / 100, solver="characteristics")
+    rm = simulate_closed_loop(m, cm, T=T, dt=m.delay / 100, solver="characteristics")
+    assert_funnel(rm, cm.psi, m.delay)
+    defect = rm.diagnostics["reconstruction_defect"]
+    assert np.nanmax(np.abs(defect)) < 1e-10 * (1 + np.max(np.abs(ro.y)))
+    np.testing.assert_allclose(rm.e, ro.e, atol=1e-9)
+    np.testing.assert_allclose(rm.y, ro.y, atol=1e-9)
+
+
+# -- stick-slip start-up --------------------------------------------------------------------------
+@pytest.mark.parametrize("solver", ["characteristics", "pde"])
+def test_stick_slip_start_up(solver):
+    """Set-valued Coulomb bit (level 2): the bit stays exactly at rest until the torque reaching it
+    exceeds the breakaway level -- strictly after the wave arrival at t = ω -- then the controller
+    breaks it free and tracks y_ref = 5."""
+    m = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(2.0))
+    ctrl = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0)
+    r = simulate_closed_loop(m, ctrl, T=10.0, dt=0.005, cells=100, solver=solver)
+    assert_funnel(r, ctrl.psi, m.delay)
+    first = r.sticking_intervals[0]
+    assert first[0] == 0.0 and first[1] > m.delay + 0.05         # stuck beyond the wave arrival
+    stuck = r.t <= first[1]
+    assert np.all(r.y[stuck] == 0.0)                             # exactly zero, no creep
+    assert r.y[-1] > 4.8 and abs(r.y[-1] - 5.0) < 0.15
+    # breakaway happens once the torque from the string exceeds the Coulomb level:
+    # the bit equation gives Γ G φ_ξ(ℓ) = −(ΓG/c)(y − w_in) ∈ −F_e(0) = [−2, 2] while stuck
+    assert len(r.sticking_intervals) >= 1
+
+
+# -- physical units -------------------------------------------------------------------------------
+def test_field_scale_dimensional_gains_keep_funnel_and_track():
+    m, ctrl, cfg = presets.field_scale(gains="dimensional")
+    assert m.delay == pytest.approx(2000 / math.sqrt(79e9 / 7850), rel=1e-12)
+    r = simulate_closed_loop(m, ctrl, T=cfg["T"], dt=cfg["dt"], solver="characteristics")
+    chk = assert_funnel(r, ctrl.psi, m.delay)
+    assert chk.max_abs_e < 0.9                  # measured 0.844
+    assert abs(r.y[-1] - 5.0) < 0.2             # measured 4.83 (ψ(∞) = 0.2)
+    rp = simulate_closed_loop(m, ctrl, T=cfg["T"], dt=cfg["dt"], cells=cfg["cells"])
+    assert_funnel(rp, ctrl.psi, m.delay)
+    assert abs(rp.y[-1] - r.y[-1]) < 0.05
+
+
+def test_field_scale_paper_gains_do_not_track():
+    """The G = 1 formulas on the SI string (κ = 1/c ≈ 3e−4 instead of √(Gρ) ≈ 2.5e7,
+    β = GΓ/J ≈ 2.5e3 instead of Γ/J ≈ 3e−8): w stays in the funnel only because I absorbs the
+    whole error (I → y_ref); the bit never moves."""
+    m, ctrl, cfg = presets.field_scale(gains="paper")
+    r = simulate_closed_loop(m, ctrl, T=cfg["T"], dt=cfg["dt"], solver="characteristics")
+    assert funnel_check(r, ctrl.psi, m.delay).held
+    assert np.max(np.abs(r.y)) < 0.1            # measured: exactly 0 (Coulomb bit never breaks free)
+    assert abs(r.I[-1] - 5.0) < 0.01
+
+
+def test_design_hint_paper_versus_dimensional_forms():
+    """G = 4, ρ = 1, ℓ = 2, J = Γ = 1, Coulomb 0.5 + viscous 0.1, k = 1, T = 12 (characteristics):
+    both forms keep w in the funnel; the paper's forms settle near 6.06–6.08 (I does not cancel
+    the delayed input), the dimensional forms near 4.904 (within ψ(∞) = 0.1 of y_ref = 5)."""
+    m = DrillString(2.0, 1.0, 4.0, 1.0, 1.0, Coulomb(0.5, 0.1))
+    out = {}
+    for gains in ("paper", "dimensional"):
+        ctrl = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0, v_hat=1.0, bump="paper", gains=gains)
+        r = simulate_closed_loop(m, ctrl, T=12.0, dt=m.delay / 500, solver="characteristics")
+        assert_funnel(r, ctrl.psi, m.delay)
+        out[gains] = r.y[-1]
+    assert 5.95 < out["paper"] < 6.2, out               # measured 6.081
+    assert 4.88 < out["dimensional"] < 4.93, out        # measured 4.904
+
+
+# -- the explicit update (comparison) ------------------------------------------------------------
+def test_explicit_update_leaves_funnel_for_coarse_steps():
+    """DESIGN: ℓ = 1, F_d = 0, explicit update: Δt = ω/200 leaves the funnel near t ≈ 8, while
+    Δt = ω/1000 stays inside (max|e| ≈ 0.92, y(10) ≈ 4.90).  The implicit update never leaves."""
+    m = paper_model(1.0, damping=False)
+    kw = dict(alpha=1.0, beta=1.0, v_hat=1.0, gains="paper", bump="paper")
+    ce = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0, update="explicit", **kw)
+    with pytest.raises(FunnelViolation, match=r"t = (7\.[5-9]|8\.[0-4])"):
+        simulate_closed_loop(m, ce, T=10.0, dt=1 / 200, solver="characteristics")
+    r = simulate_closed_loop(m, ce, T=10.0, dt=1 / 1000, solver="characteristics")
+    assert 0.90 < np.max(np.abs(r.e)) < 0.94 and abs(r.y[-1] - 4.90) < 0.01
+    ci = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0, **kw)
+    ri = simulate_closed_loop(m, ci, T=10.0, dt=1 / 200, solver="characteristics")
+    assert funnel_check(ri, ci.psi, m.delay).held and abs(ri.y[-1] - 4.90) < 0.01
+
+
+# -- bad input ------------------------------------------------------------------------------------
+def test_closed_loop_bad_input():
+    m = paper_model(1.0)
+    ctrl = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0)
+    with pytest.raises(ValueError, match="dt must be <= ω"):
+        simulate_closed_loop(m, ctrl, T=10.0, dt=1.5, cells=20)
+    with pytest.raises(ValueError, match="needs F_d = 0"):
+        simulate_closed_loop(m, ctrl, T=1.0, dt=0.1, solver="characteristics")
+    with pytest.raises(ValueError, match="controller must be"):
+        simulate_closed_loop(m, object(), T=1.0, dt=0.1)
+    with pytest.raises(ValueError, match="solver"):
+        simulate_closed_loop(m, ctrl, T=1.0, dt=0.1, solver="rk4")
+    with pytest.raises(ValueError, match="T must be"):
+        simulate_closed_loop(m, ctrl, T=-1.0, dt=0.1)
+    ms = DrillString.from_sections([Section(0.5, 1.0, 1.0), Section(0.5, 2.0, 1.0)], 1.0, 1.0, Coulomb(0.5))
+    with pytest.raises(ValueError, match="Assumption 4.1 \\(ii\\)"):
+        simulate_closed_loop(ms, ctrl, T=1.0, dt=0.1, cells=10)
+    # infeasible: the history leaves the funnel (Assumption 4.1 (iv)) -> FunnelViolation
+    narrow = FunnelController(Funnel(1.0, 1.0, 0.1), 5.0, 1.0)
+    with pytest.raises(FunnelViolation, match="Assumption 4.1 \\(iv\\)"):
+        simulate_closed_loop(m, narrow, T=1.0, dt=0.1, cells=10)
+    with pytest.raises(ValueError, match="k > 2"):
+        simulate_closed_loop(m, FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0, mode="measured"),
+                             T=1.0, dt=0.1, cells=10)
