@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 import drill
@@ -178,17 +178,21 @@ def test_breakaway_threshold_for_random_strings(G, rho, length, J, Gamma, level,
 @settings(deadline=None, max_examples=25)
 @given(**coef, level=st.floats(0.0, 1.0), viscous=st.floats(0.0, 0.5), a1=st.floats(-0.5, 0.5),
        a2=st.floats(-0.5, 0.5), ua=st.floats(-1.0, 1.0), uw=st.floats(0.1, 3.0))
+@example(G=1.0, rho=1.0, length=3.0, J=0.25, Gamma=2.0, level=1.0, viscous=0.0, a1=0.0, a2=0.125, ua=1.0, uw=1.0)
 def test_generalised_solutions_contract(G, rho, length, J, Gamma, level, viscous, a1, a2, ua, uw):
     """Two solutions with the same torque and different (compatible) initial data never move
     apart in the energy norm (3.3): monotone friction makes the evolution a contraction (with
-    u = ua = 0 this is the energy dissipation of a single solution).  Measured: the largest
-    relative increase over 40 random strings at dt = ω/200 is 1e-5, from the quadrature."""
+    u = ua = 0 this is the energy dissipation of a single solution).  The discrete distance may
+    grow by a discretisation error O(h²): the step resolves both ω and the bit's time constant
+    J c/(ΓG) (dt = ω/M, M >= 20 ω ΓG/(cJ)).  Measured: largest relative increase 3e-6 over 60
+    random strings; 1.3e-4 with dt = ω/200 on the @example, where the bit is stiff (8/s)."""
     m = string(length=length, rho=rho, G=G, J=J, Gamma=Gamma, law=Coulomb(level=level, viscous=viscous))
-    h = m.delay / 200
+    M = max(200, math.ceil(20 * m.delay * m.Gamma * G / (m.wave_speed * J)))
+    h = m.delay / M
     A = ch.CharacteristicsLoop(m, h)
     B = ch.CharacteristicsLoop(m, h, initial={"strain": lambda x: a1 * np.sin(np.pi * x / length),
                                               "velocity": lambda x: a2 * np.cos(2 * x)})
-    for k in range(1200):
+    for k in range(5 * M):
         u = ua * math.sin(uw * k * h)
         A.step(u)
         B.step(u)
@@ -196,7 +200,7 @@ def test_generalised_solutions_contract(G, rho, length, J, Gamma, level, viscous
     if d[0] < 1e-3:
         return
     assert np.max(np.diff(d)) <= 1e-4 * d[0]
-    assert d[-1] <= d[0]
+    assert d[-1] <= d[0] * (1 + 1e-12)
 
 
 def test_regularised_law_creeps_where_coulomb_sticks():
