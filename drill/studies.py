@@ -663,9 +663,9 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
        stick-slip / pure slip, classified on the second half of each run; a sweep.
     """
     P = STICKSLIP
-    T = 16.0 if quick else 80.0
-    dt = 0.01 if quick else 0.005
-    cells = 24 if quick else 64
+    T = 16.0 if quick else 60.0
+    dt = 0.01
+    cells = 24 if quick else 48
     base = {"T": T, "dt": dt, "cells": cells, "stick_tol": P["stick_tol"], "k_s": P["k_s"], "c_s": P["c_s"],
             "u_max": P["u_max"], "ramp_time": P["ramp_time"]}
     os.makedirs(out, exist_ok=True)
