@@ -32,6 +32,9 @@ Solvers
     the resolvent residual v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) for set-valued laws,
     and the bit exactly through the Schur complement of each Newton matrix.  Raises a
     ``ValueError`` if it does not converge.
+``solver="monotone"``: the same step, not eliminated, as the resolvent of θD + θκK + B on the
+  energy space through ``monotone``'s general resolvent path (clarabel + active set); slow,
+  an independent cross-check of the elimination.
 ``solver="clarabel"``: the same step as the convex program
   min ½ vᵀHv − rᵀv + h Σ Φ_i(v_i) (conic potentials: Coulomb |v|, viscous v², regularised
   Coulomb √(v²+ε²)) solved by clarabel's own API (one problem per (h, impedance); only the
@@ -149,8 +152,8 @@ class Stepper:
             raise ValueError(f"grid must be a StaggeredGrid, got {type(grid).__name__}")
         if scheme not in ("euler", "theta"):
             raise ValueError(f"scheme must be 'euler' or 'theta', got {scheme!r}")
-        if solver not in ("fast", "clarabel"):
-            raise ValueError(f"solver must be 'fast' or 'clarabel', got {solver!r}")
+        if solver not in ("fast", "clarabel", "monotone"):
+            raise ValueError(f"solver must be 'fast', 'clarabel' or 'monotone', got {solver!r}")
         th = 1.0 if scheme == "euler" else float(theta)
         if not (0.5 <= th <= 1.0):
             raise ValueError(f"theta must satisfy 1/2 <= theta <= 1 (energy-stable θ-scheme), got {theta}")
@@ -219,6 +222,8 @@ class Stepper:
         r[0] -= h * ((1.0 - th) * state.traction + th * u_new)
         if self.solver == "clarabel":
             v, its = self._solve_clarabel(F, r), 0
+        elif self.solver == "monotone":
+            v, its = self._solve_monotone(F, state, u_new), 0
         elif self._fd is None:
             v, its = self._solve_bit_only(F, r), 0
         else:
@@ -331,6 +336,28 @@ class Stepper:
         raise ValueError(f"semismooth Newton for the step with distributed friction did not converge in "
                          f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
                          f"tolerance {self.newton_tol * scale:.3g}); reduce dt or raise newton_maxiter")
+
+    # -- general resolvent of the monotone layer ----------------------------------------------------
+    def _solve_monotone(self, F: _Factor, state: StepState, u_new: float) -> np.ndarray:
+        """The step as the resolvent of the operator θD + θκK + B on X (not eliminated):
+        x_k = (I + h(θD + θκK + B))⁻¹(x_{k−1} − h(1−θ)D x_{k−1} + h b((1−θ)σ_top,k−1 + θ u_k)),
+        K x = −b · x_{L_0}/ρ_0 (the implicit impedance term, symmetric PSD in X), solved by
+        ``monotone``'s general resolvent with clarabel (monotone.resolvent)."""
+        from monotone.operators import Linear
+
+        g = self.grid
+        th, h = self.theta, F.h
+        if getattr(F, "_mono", None) is None:
+            import scipy.sparse as sp
+
+            K = sp.csr_matrix((-g.b[g.N:g.N + 1] / g.rho_n[0], ([g.N], [g.N])), shape=(g.dim, g.dim))
+            F._mono = Linear(g.X, th * g.D + th * F.kappa * K, name="theta*D+K") + g.B_operator()
+        x_old = state.x
+        rhs = x_old + h * g.b * ((1.0 - th) * state.traction + th * u_new)
+        if th != 1.0:
+            rhs = rhs - h * (1.0 - th) * (g.D @ x_old)
+        res = F._mono.resolve(rhs, h, method="clarabel")
+        return g.velocities(np.asarray(res.value, float))
 
     # -- clarabel path -----------------------------------------------------------------------------
     def _conic_terms(self):

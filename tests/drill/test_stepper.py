@@ -190,3 +190,21 @@ def test_bad_step_arguments():
         Stepper(StaggeredGrid(model(fd=ArctanFriction()), 5), solver="clarabel")
     with pytest.raises(ValueError, match="x0"):
         st.initial_state(x0=np.zeros(3))
+
+
+@pytest.mark.parametrize("scheme, impedance", [("euler", 0.0), ("theta", 0.7)])
+def test_step_equals_the_resolvent_of_the_monotone_layer(scheme, impedance):
+    """The eliminated velocity problem is the resolvent of the full operator: the fast step agrees
+    with monotone's general resolvent (I + h(θD + θκK + B))⁻¹ on the energy space X."""
+    pytest.importorskip("monotone.resolvent")
+    m = model(fd=Coulomb(0.05, 0.02))
+    g = StaggeredGrid(m, 16)
+    fast, mono = Stepper(g, scheme=scheme), Stepper(g, scheme=scheme, solver="monotone")
+    dt = 1e-2
+    states = trajectory_states(fast, 150, dt, lambda t: -min(t, 1.0), impedance=impedance)
+    worst = 0.0
+    for s in states[::15]:
+        a = fast.step(s, s.t + dt, -1.0, impedance=impedance)
+        b = mono.step(s, s.t + dt, -1.0, impedance=impedance)
+        worst = max(worst, np.max(np.abs(a.x - b.x)))
+    assert worst <= 1e-7
