@@ -33,12 +33,19 @@ RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "r
 
 
 def timed(f, repeats):
-    ts, out = [], None
+    """Median time of ``repeats`` calls and the last result; solver failures (ConvergenceError)
+    are counted, not timed, and reported in the table (``failures``)."""
+    ts, out, fails = [], None, 0
     for _ in range(repeats):
         t0 = time.perf_counter()
-        out = f()
+        try:
+            out = f()
+        except mt.ConvergenceError:
+            fails += 1
+            continue
         ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), out
+    timed.failures = fails
+    return (float(np.median(ts)) if ts else float("nan")), out
 
 
 def drill_like(N, rng):
@@ -124,6 +131,55 @@ def bench_two_block(n_target, rng, repeats, with_splitting=True):
     return rows
 
 
+def bench_general(n, rng, repeats):
+    """General sparse skew D (pentadiagonal, no block to eliminate) + Coulomb Nemytskii: the gap
+    form of the monotone VI with clarabel vs Douglas-Rachford (both polished)."""
+    X = mt.Space(rng.uniform(0.5, 2.0, n))
+    C = sp.diags([rng.standard_normal(n - 1), rng.standard_normal(n - 2)], [1, 2], shape=(n, n))
+    M = (sp.diags(1 / X.weights) @ (C - C.T)).tocsr()
+    D = mt.Linear(X, M)
+    B = mt.Nemytskii(X, mt.Coulomb(0.5, 0.2), scale=rng.uniform(0.5, 2.0, n))
+    lam = 1.0
+    xs = [2 * rng.standard_normal(n) for _ in range(repeats)]
+    t0 = time.perf_counter()
+    solver = ConicResolvent(B, lam, D)
+    t_build = time.perf_counter() - t0
+    solver.solve(xs[0], polish=True)
+    it = iter(range(repeats))
+    t_cl, raw = timed(lambda: solver.solve(xs[next(it)]), repeats)
+    f_cl = timed.failures
+    it = iter(range(repeats))
+    t_pol, pol = timed(lambda: solver.solve(xs[next(it)], polish=True), repeats)
+    t0 = time.perf_counter()
+    spl = SplittingResolvent(D, B, lam)
+    t_b2 = time.perf_counter() - t0
+    it = iter(range(repeats))
+    t_dr, rs = timed(lambda: spl.solve(xs[next(it)]), repeats)
+    D.resolve(xs[0], lam)
+    it = iter(range(repeats))
+    t_lin, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
+    case = "general skew D+B"
+    # errors of the raw clarabel values against the exact (polished) resolvent, x by x
+    err_raw, tol_raw, its = 0.0, 0.0, 0
+    for x in xs:
+        ex = solver.solve(x, polish=True)
+        try:
+            r = solver.solve(x)
+        except mt.ConvergenceError:
+            continue
+        err_raw = max(err_raw, float(np.abs(r.value - ex.value).max()) if ex.exact else float("nan"))
+        tol_raw, its = max(tol_raw, r.tol), r.iterations
+    fails = f" [{f_cl}/{repeats} AlmostSolved]" if f_cl else ""
+    return [dict(case=case, n=n, path="clarabel gap form (q, b update + solve)" + fails, seconds=t_cl,
+                 build_s=t_build, iterations=its, max_err=err_raw, reported_tol=tol_raw),
+            dict(case=case, n=n, path="clarabel gap form + active-set polish", seconds=t_pol, build_s=t_build,
+                 iterations=pol.iterations, max_err=0.0 if pol.exact else float("nan"), reported_tol=pol.tol),
+            dict(case=case, n=n, path="Douglas-Rachford + active-set polish", seconds=t_dr, build_s=t_b2,
+                 iterations=rs.iterations, max_err=float(np.abs(rs.value - pol.value).max()), reported_tol=rs.tol),
+            dict(case=case, n=n, path="reference: LU solve of (I + lam D) (no friction)", seconds=t_lin,
+                 build_s=0.0, iterations=0, max_err=float("nan"), reported_tol=0.0)]
+
+
 def main(argv=None):
     import argparse
 
@@ -136,6 +192,7 @@ def main(argv=None):
         reps = 7 if n <= 1000 else 3
         rows += bench_nemytskii(n, rng, reps)
         rows += bench_two_block(n, rng, reps, with_splitting=True)
+        rows += bench_general(n, rng, reps)
     # ratios to the fast path of the same case and size
     for r in rows:
         base = [q for q in rows if q["case"] == r["case"] and q["n"] == r["n"]][-1]["seconds"]

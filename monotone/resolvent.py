@@ -29,7 +29,10 @@ Which path each operator takes
   - ``method="splitting"``: :class:`SplittingResolvent`, Douglas--Rachford on F = (I + lam D) - x
     and lam B (one sparse LU per lam, the closed-form resolvent of B per iteration), for any
     monotone ``Linear`` D and any B with a resolvent.
-  - ``method=None``: clarabel when B has the conic forms needed, else splitting.
+  - ``method=None``: the two-block / symmetric clarabel program when the structure and a conic
+    form exist (robust, iteration count independent of n and lam); else Douglas--Rachford
+    (+ polish; fastest for moderate lam ||D||), capped at 500 iterations, falling back to the
+    clarabel gap form when it stalls.
   - ``polish=True`` (default in :func:`resolve_sum`): when every law of B is polyhedral
     (Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero) a primal-dual active-set step on
     the pieces of the graphs, identified from the solver's value, solves the inclusion exactly
@@ -40,7 +43,8 @@ Which path each operator takes
 * ``Sum`` without a linear part and several nonlinear terms: the proximal problem of the summed
   potentials (clarabel).
 
-Tolerances: clarabel runs at tol_gap_abs = tol_gap_rel = tol_feas = 1e-12 for QP/SOCP and 1e-8
+Tolerances: clarabel runs at tol_gap_abs = tol_gap_rel = tol_feas = 1e-12 for QP/SOCP, 1e-10 for
+the gap form (its optimal value is 0; tighter only doubles the iterations), and 1e-8
 when exponential cones are present (clarabel does not reliably reach "Solved" at 1e-12 on exp
 cones: 5 of 60 random barrier problems ended "AlmostSolved"); any status other than ``Solved``
 raises ``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status.
@@ -118,6 +122,9 @@ DEFAULT_TOL = 1e-12
 """clarabel stopping tolerances (tol_gap_abs, tol_gap_rel, tol_feas) used by default."""
 DEFAULT_TOL_EXP = 1e-8
 """... and for programs with exponential cones (FunnelBarrier), followed by the Newton polish."""
+DEFAULT_TOL_GAP = 1e-10
+"""... and for the gap form (optimal value 0: below 1e-10 clarabel's iterations double, n = 1000,
+for no gain in accuracy)."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -714,7 +721,7 @@ class ConicResolvent:
         self._gap = True
         self._q_const = q
         self.method = "clarabel gap (monotone VI)"
-        self._make_solver(core, P, q, A, b, cones, DEFAULT_TOL if tol is None else tol, max_iter)
+        self._make_solver(core, P, q, A, b, cones, DEFAULT_TOL_GAP if tol is None else tol, max_iter)
 
     def solve(self, x, polish: bool = False) -> ResolventResult:
         """J_lam x: solver-accurate, ``tol`` = sqrt(2 * duality gap) bounds the error in X.
@@ -739,10 +746,14 @@ class ConicResolvent:
         else:
             self._solver.update(q=q)
         sol = self._solver.solve()
-        if sol.status != clarabel.SolverStatus.Solved:
-            raise ConvergenceError(f"clarabel did not solve the resolvent problem ({self.method}, lam={self.lam}): "
-                               f"status {sol.status} after {sol.iterations} iterations "
-                               f"(primal residual {sol.r_prim:.3g}, dual residual {sol.r_dual:.3g})")
+        solved = sol.status == clarabel.SolverStatus.Solved
+        msg = (f"clarabel did not solve the resolvent problem ({self.method}, lam={self.lam}): "
+               f"status {sol.status} after {sol.iterations} iterations "
+               f"(primal residual {sol.r_prim:.3g}, dual residual {sol.r_dual:.3g})")
+        # "AlmostSolved" (clarabel's reduced tolerances met) is accepted only as the starting
+        # point of a polish that then verifies the inclusion exactly, independently of clarabel
+        if not solved and not (polish and sol.status == clarabel.SolverStatus.AlmostSolved):
+            raise ConvergenceError(msg)
         z = np.asarray(sol.x)
         y = np.empty(self.space.dim)
         y2 = z[: self._I2.size]
@@ -759,11 +770,13 @@ class ConicResolvent:
                               iterations=int(sol.iterations), info=info)
         if polish:
             pol = self._active_set().polish_from(x, y)
-            if pol is not None:
+            if pol is not None and (solved or pol.exact):
                 pol.method = f"{self.method} + {pol.method}"
                 pol.iterations = res.iterations
                 pol.info["clarabel"] = info
                 res = pol
+            elif not solved:
+                raise ConvergenceError(msg + "; the active-set polish could not verify a solution from it")
         if scalar_in:
             res.value = float(res.value[0])
         return res
@@ -792,12 +805,12 @@ _CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
 _CACHE_PER_OP = 16
 
 
-def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
-    key = (id(D) if D is not None else None, float(lam), n, tol, int(max_iter))
+def _cached(B, lam, D, tol, max_iter, n=None, form="auto") -> ConicResolvent:
+    key = (id(D) if D is not None else None, float(lam), n, tol, int(max_iter), form)
     try:
         d = _CACHE.setdefault(B, {})
     except TypeError:  # unhashable / not weak-referenceable: no caching
-        return ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n)
+        return ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, form=form)
     hit = d.get(key)
     if hit is not None:
         ref, solver = hit
@@ -806,7 +819,7 @@ def _cached(B, lam, D, tol, max_iter, n=None) -> ConicResolvent:
                 raise ValueError(str(solver))
             return solver
     try:
-        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, _weak=True)
+        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, form=form, _weak=True)
     except ValueError as exc:
         solver = exc
     if len(d) >= _CACHE_PER_OP:
@@ -1186,7 +1199,9 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         blocks eliminated, D skew between them), the symmetric case, or else the gap form of
         the monotone VI; ``ValueError`` if B has no conic form (e.g. ``MonotoneFunction``).
         ``"splitting"`` -- :class:`SplittingResolvent` (Douglas--Rachford), needs B.resolve.
-        ``None``        -- clarabel when B has the conic forms needed, else splitting.
+        ``None``        -- the two-block / symmetric clarabel program when that structure and
+        a conic form exist; else Douglas--Rachford (capped at 500 iterations), and if it
+        stalls (lam ||D|| >> 1) the clarabel gap form.
     polish:
         when B is polyhedral (Coulomb, NormalCone, DeadZone, Saturation, Zero), refine the
         result by an active-set linear solve; a verified polish returns ``exact=True``.
@@ -1219,14 +1234,25 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         if method == "clarabel":
             return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
         return B.resolve(x, lam)
-    if method is None:  # clarabel when the two-block (or symmetric) form and a conic form exist
+    if method is None:
+        # 1. the two-block (or symmetric) clarabel program when the structure and a conic form exist
         try:
-            solver = _cached(B, lam, D, tol, max_iter or 200)
+            solver = _cached(B, lam, D, tol, max_iter or 200, form="two-block")
         except ValueError:
             solver = None
         if solver is not None:
             return solver.solve(x, polish=polish)
-        method = "splitting"
+        # 2. Douglas-Rachford (+ polish), capped; 3. if it stalls (lam ||D|| >> 1), the gap form
+        try:
+            return _splitter(D, B, lam, tol or 1e-10, min(max_iter or 5000, 500), polish).solve(x)
+        except ConvergenceError as exc:
+            try:
+                solver = _cached(B, lam, D, None, 200, form="gap")
+            except ValueError:
+                raise exc from None
+            res = solver.solve(x, polish=polish)
+            res.info["splitting"] = str(exc)
+            return res
     if method == "clarabel":
         return _cached(B, lam, D, tol, max_iter or 200).solve(x, polish=polish)
     return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish).solve(x)

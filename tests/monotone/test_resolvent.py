@@ -312,7 +312,7 @@ def test_general_skew_D_without_zero_block(lam):
                      scale=RNG.uniform(0.5, 2.0, n))
     x = 2 * RNG.standard_normal(n)
     r = resolve_sum(D + B, x, lam)
-    assert r.method.startswith("clarabel gap") and r.exact
+    assert r.method.startswith("clarabel gap" if lam > 10 else "splitting") and r.exact
     assert inclusion_distance(D, B, x, r.value, lam) <= 1e-9
     rc = resolve_sum(D + B, x, lam, method="clarabel", polish=False)
     assert wnorm(X, rc.value - r.value) <= rc.tol + 1e-12
