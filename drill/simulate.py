@@ -84,7 +84,9 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     T, dt, cells: final time, (maximal) time step, number of grid cells.
     scheme: "euler" (implicit Euler, the paper's Evans scheme (2.2)) or "theta" (θ-rule on the
         skew part and the input, friction fully implicit; θ = ½ conserves energy).
-    solver: "fast" (O(N) banded path) or "clarabel" (conic QP per step).
+    solver: "fast" (O(N) banded path, default), "clarabel" (the eliminated step as a conic QP,
+        clarabel API + active-set polish) or "monotone" (the step as the general resolvent of
+        the monotone layer; slow, for cross-checks).
     store_fields: None, True (every step), an integer stride, or an array of times: store τ and
         the nodal velocities at those times in ``result.fields``.
     stick_tol: |y| <= stick_tol counts as sticking.
