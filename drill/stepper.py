@@ -100,6 +100,11 @@ class StepState:
         return float(self.v[0])
 
 
+def _has_param_repr(law) -> bool:
+    """Whether repr(law) encodes its parameters (laws of drill.friction / monotone define it)."""
+    return type(law).__repr__ is not object.__repr__
+
+
 class _Factor:
     """Everything that depends on (h, impedance): banded H, its Cholesky factor, g = H⁻¹e_N."""
 
@@ -164,10 +169,12 @@ class Stepper:
         self._fd = fd
         self._groups_s, self._groups_r = [], []
         if fd is not None:
-            groups: dict[int, list[int]] = {}
+            groups: dict[object, list[int]] = {}
             for j, l in enumerate(fd):
                 if l is not None:
-                    groups.setdefault(id(l), []).append(j)
+                    # equal laws (same class and parameters, e.g. a callable ξ -> Law(…) returning
+                    # fresh but equal objects) share one vectorised evaluation
+                    groups.setdefault((type(l), repr(l)) if _has_param_repr(l) else id(l), []).append(j)
             for ids in groups.values():
                 law = fd[ids[0]]
                 smooth = hasattr(law, "derivative") and hasattr(law, "value")
