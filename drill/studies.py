@@ -901,14 +901,22 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep
 # ==============================================================================================
 def paper_report(out: str, *, quick: bool = False) -> str:
     """Run :func:`drill.reproduce.reproduce_paper` for ℓ ∈ {1, 10} × mode ∈ {oracle, measured}
-    and write DIR/report.md and DIR/report.html with the figures and a summary table."""
+    on the PDE plant with Table 1 (measured mode with k = 1.5 × its threshold 2‖ψ‖∞/c, since
+    Table 1's k = 1 is below it), plus the measured mode on the exact characteristics plant
+    (F_d = 0, where the §4 reconstruction is exact); write DIR/report.md, DIR/report.html and
+    DIR/report.json with the figures and a summary table.  A run that fails is reported with
+    its reason, not hidden."""
     from .reproduce import reproduce_paper
 
     os.makedirs(out, exist_ok=True)
     rows = []
-    for length in (1.0, 10.0):
-        for mode in ("oracle", "measured"):
-            sub = os.path.join(out, f"l{int(length)}_{mode}")
+    runs = [(L, m, "pde") for L in (1.0, 10.0) for m in ("oracle", "measured")]
+    # the measured mode's reconstruction of y(t − ω) is exact only for F_d = 0 (§4): also run it
+    # on the exact characteristics plant, which drops Table 1's F_d
+    runs += [(L, "measured", "characteristics") for L in (1.0, 10.0)]
+    for length, mode, solver in runs:
+        if True:
+            sub = os.path.join(out, f"l{int(length)}_{mode}" + ("" if solver == "pde" else "_characteristics"))
             k, note = None, ""
             if mode == "measured":
                 # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
@@ -920,14 +928,15 @@ def paper_report(out: str, *, quick: bool = False) -> str:
                 k = 1.5 * thr
                 note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
             try:
-                s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k))
+                s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k, solver=solver))
                 s["status"] = "ok" + (f"; {note}" if note else "")
             except ValueError as exc:
                 s = {"status": f"failed: {exc}" + (f" ({note})" if note else "")}
             s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
+            s["plant"] = "PDE, Table 1 (F_d = 0.3 arctan)" if solver == "pde" else "characteristics (F_d = 0)"
             s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
             rows.append(s)
-    cols = ["length", "mode", "status", "funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "wall_s"]
+    cols = ["length", "mode", "plant", "status", "funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "wall_s"]
     md = ["# Paper reproduction (Berger et al., section 5)", "",
           "Funnel loop (FC) on the drill string, Table 1; both lengths, both controller modes "
           "(oracle: true y(t-omega); measured: reconstructed from z, section 4)." + (" Quick run." if quick else ""), "",
@@ -935,7 +944,7 @@ def paper_report(out: str, *, quick: bool = False) -> str:
     for s in rows:
         md.append("| " + " | ".join(_cell(s.get(c, "")) for c in cols) + " |")
     for s in rows:
-        md += ["", f"## l = {s['length']:g}, {s['mode']}", "", f"status: {s['status']}", ""]
+        md += ["", f"## l = {s['length']:g}, {s['mode']}, {s['plant']}", "", f"status: {s['status']}", ""]
         md += [f"![{f}]({s['dir']}/{f})" for f in s["figures"]]
     md_path = os.path.join(out, "report.md")
     with open(md_path, "w") as fh:
@@ -948,7 +957,7 @@ def paper_report(out: str, *, quick: bool = False) -> str:
         html.append("<tr>" + "".join(f"<td>{_cell(s.get(c, ''))}</td>" for c in cols) + "</tr>")
     html.append("</table>")
     for s in rows:
-        html.append(f"<h2>l = {s['length']:g}, {s['mode']}</h2><p>status: {s['status']}</p>")
+        html.append(f"<h2>l = {s['length']:g}, {s['mode']}, {s['plant']}</h2><p>status: {s['status']}</p>")
         html += [f"<img src='{s['dir']}/{f}' alt='{f}'>" for f in s["figures"]]
     html.append("</body></html>")
     with open(os.path.join(out, "report.html"), "w") as fh:
