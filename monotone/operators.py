@@ -24,7 +24,7 @@ operator               resolvent (I + lam A)^{-1}
 Coulomb                soft thresholding (closed form, exact)
 Saturation, DeadZone   piecewise linear closed form (exact)
 NormalCone, Relay      projection / shifted soft thresholding (closed form, exact)
-MonotoneFunction       bracketed Illinois/bisection root of y + lam f(y) = x (tolerance ``tol``)
+MonotoneFunction       bracketed Newton/bisection root of y + lam f(y) = x (tolerance ``tol``)
 FunnelBarrier          safeguarded Newton on the cubic y(1-y²) + lam k y = x(1-y²) (|y| < 1)
 Zero                   identity (exact)
 Linear                 LU solve of (I + lam M) y = x, factorisation cached per lam (exact)
@@ -568,45 +568,48 @@ class Relay(ScalarLaw):
         return f"Relay(lo={self.lo}, hi={self.hi})"
 
 
-def _bracket_root(g: Callable, a: np.ndarray, b: np.ndarray, xtol: np.ndarray, maxit: int, what: str):
-    """Vectorised Illinois regula falsi with a bisection step every third iteration on brackets
-    g(a) <= 0 <= g(b) of an increasing g.  Returns (root, iterations).  Raises ConvergenceError."""
+def _newton_bracket_root(g: Callable, a: np.ndarray, b: np.ndarray, xtol: np.ndarray, maxit: int, what: str):
+    """Root of g(y) = y + lam f(y) - x (f nondecreasing, so g increases with slope >= 1) on brackets
+    g(a) <= 0 <= g(b): Newton steps with a forward-difference slope (clamped to >= 1), kept inside the
+    bracket, and a bisection step every third iteration wherever |g| has not halved since the previous
+    checkpoint (so |g| decreases geometrically or the bracket shrinks).  Stops when |g(y)| <= xtol, which certifies |y - y*| <= xtol because the
+    slope of g is >= 1, or when the bracket is narrower than xtol.  Returns (root, iterations)."""
     a = a.astype(float).copy()
     b = b.astype(float).copy()
-    ga, gb = g(a, slice(None)), g(b, slice(None))
+    every = slice(None)
+    ga, gb = g(a, every), g(b, every)
     if np.any(ga > 0) or np.any(gb < 0) or np.any(np.isnan(ga)) or np.any(np.isnan(gb)):
         raise ConvergenceError(f"{what}: root not bracketed (function not monotone or not finite)")
-    side = np.zeros(a.shape, dtype=int)
+    pick_a = np.abs(ga) <= np.abs(gb)
+    y = np.where(pick_a, a, b)
+    gy = np.where(pick_a, ga, gb)
+    gref = np.abs(gy)  # residual at the last checkpoint (every 3rd iteration)
+    active = np.flatnonzero(~((np.abs(gy) <= xtol) | (b - a <= xtol)))
     it = 0
-    active = np.flatnonzero(~((b - a <= xtol) | (ga == 0) | (gb == 0)))
     while active.size and it < maxit:
-        A, Bv, GA, GB = a[active], b[active], ga[active], gb[active]
-        denom = GB - GA
-        with np.errstate(invalid="ignore", divide="ignore"):
-            c = A - GA * (Bv - A) / denom
-        mid = 0.5 * (A + Bv)
-        if it % 3 == 2:
-            c = mid
-        c = np.where(np.isfinite(c) & (c > A) & (c < Bv), c, mid)
-        gc = g(c, active)
-        s = side[active]
-        left = gc < 0
-        right = gc > 0
-        zero = gc == 0
-        a[active] = np.where(left | zero, c, A)
-        ga[active] = np.where(left, gc, np.where(zero, 0.0, np.where(right & (s == 1), 0.5 * GA, GA)))
-        b[active] = np.where(right | zero, c, Bv)
-        gb[active] = np.where(right, gc, np.where(zero, 0.0, np.where(left & (s == -1), 0.5 * GB, GB)))
-        side[active] = np.where(left, -1, np.where(right, 1, 0))
-        if np.any(np.isnan(gc)):
+        Y, GY, A, B = y[active], gy[active], a[active], b[active]
+        h = 1e-7 * (1.0 + np.abs(Y))
+        d = np.maximum((g(Y + h, active) - GY) / h, 1.0)
+        yn = Y - GY / d
+        mid = 0.5 * (A + B)
+        yn = np.where(np.isfinite(yn) & (yn > A) & (yn < B), yn, mid)
+        if it % 3 == 2:  # safeguard: bisect where the residual did not halve since the last checkpoint
+            slow = np.abs(GY) > 0.5 * gref[active]
+            yn = np.where(slow, mid, yn)
+            gref[active] = np.abs(GY)
+        gn = g(yn, active)
+        if np.any(np.isnan(gn)):
             raise ConvergenceError(f"{what}: function value NaN during root finding")
+        a[active] = np.where(gn <= 0, yn, A)
+        b[active] = np.where(gn >= 0, yn, B)
+        y[active], gy[active] = yn, gn
         it += 1
-        done = (b[active] - a[active] <= xtol[active]) | zero
+        done = (np.abs(gn) <= xtol[active]) | (b[active] - a[active] <= xtol[active])
         active = active[~done]
     if active.size:
-        raise ConvergenceError(f"{what}: bracket width {np.max(b[active] - a[active]):.3e} above tolerance "
-                               f"after {maxit} iterations")
-    return np.where(ga == 0, a, np.where(gb == 0, b, 0.5 * (a + b))), it
+        raise ConvergenceError(f"{what}: residual {np.max(np.abs(gy[active])):.3e} above tolerance after {maxit} "
+                               "iterations")
+    return np.where(np.abs(gy) <= xtol, y, 0.5 * (a + b)), it
 
 
 class MonotoneFunction(ScalarLaw):
@@ -618,8 +621,9 @@ class MonotoneFunction(ScalarLaw):
     ``lipschitz`` is given, the Lipschitz bound is verified on the sample too.
 
     Resolvent: the unique root of y + lam f(y) = x, bracketed by [x - lam f(x), x] (or the
-    reverse) and located by Illinois regula falsi with bisection safeguards to |y - y*| <= tol
-    (1 + |x|) (``exact=False``, ``tol`` reported).
+    reverse) and located by Newton steps (forward-difference slope) safeguarded by the bracket and
+    bisection, to |y - y*| <= tol (1 + |x|) -- certified by |y + lam f(y) - x| <= tol (1 + |x|),
+    since the slope of y + lam f(y) is >= 1 (``exact=False``, ``tol`` reported).
     """
 
     exact_resolvent = False
@@ -703,7 +707,7 @@ class MonotoneFunction(ScalarLaw):
         def g(y, idx):
             return y + lf[idx] * self._eval(y) - xf[idx]
 
-        y, _ = _bracket_root(g, a, b, self.resolvent_tol * (1 + np.abs(xf)), 400,
+        y, _ = _newton_bracket_root(g, a, b, self.resolvent_tol * (1 + np.abs(xf)), 400,
                              f"MonotoneFunction({self.name}).resolvent")
         return y.reshape(shape)
 

@@ -93,7 +93,7 @@ def test_yosida_increases_to_minimal_section(law, u):
     # resolvent error (rounding or root tolerance) divided by lam bounds the error of A_lam x; go down to
     # lam = 1e-10 where that is small (the rate |A_lam x - A°x| ~ lam F'(x) F(x) is slow near the barrier)
     err = 8 * np.finfo(float).eps + law.resolvent_tol
-    lams = [l for l in 10.0 ** -np.arange(0, 11) if err * (1 + abs(x)) / l <= 1e-6 * (1 + a0)]
+    lams = [l for l in 10.0 ** -np.arange(0, 11) if err * (1 + abs(x)) / l <= 1e-5 * (1 + a0)]
     norms = [abs(law.yosida(x, lam)) for lam in lams]
     slack = [1e-9 * (1 + a0) + err * (1 + abs(x)) / l for l in lams]
     assert all(b >= a - sa - sb for a, b, sa, sb in zip(norms, norms[1:], slack, slack[1:])), norms
