@@ -128,10 +128,10 @@ def test_regularised_law_creeps_at_the_predicted_speed_and_coulomb_sticks():
     velocity, the regularised law level·v/√(v²+ε²) creeps at ε r/√(1−r²), r = Γ|u|/level."""
     level, r = 0.5, 0.4
     u = Torque(form="ramp", value=-r * level, ramp_time=2.0)
-    run_c = march(unit(Coulomb(level=level)), 40.0, 0.01, 24, torque=u)
+    run_c = march(unit(Coulomb(level=level)), 30.0, 0.01, 16, torque=u)
     assert np.max(np.abs(run_c.y)) <= 1e-12
     for eps in (1e-2, 1e-3):
-        run = march(unit(RegularisedCoulomb(level=level, eps=eps)), 40.0, 0.01, 24, torque=u)
+        run = march(unit(RegularisedCoulomb(level=level, eps=eps)), 30.0, 0.01, 16, torque=u)
         creep = np.mean(run.y[run.y.size // 2:])
         pred = creep_velocity(level, eps, -r * level)
         assert abs(creep - pred) < 0.1 * pred, (eps, creep, pred)
@@ -167,3 +167,23 @@ def test_march_input_validation():
         march(m, 1.0, 0.1, 4)
     with pytest.raises(ValueError, match="integer multiple"):
         march(m, 1.0, 0.3, 4, torque=Torque())
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from drill.studies import _interval_average  # noqa: E402
+
+
+@settings(deadline=None, max_examples=40)
+@given(st.lists(st.floats(0.05, 2.0), min_size=2, max_size=12),
+       st.lists(st.floats(-5.0, 5.0), min_size=12, max_size=12),
+       st.integers(1, 5))
+def test_interval_average_conserves_the_integral(widths, vals, m):
+    """The averages over a coarser partition of the same interval conserve ∫ f (the L² projection
+    onto piecewise constants preserves the mean) and lie between min f and max f."""
+    edges = np.concatenate([[0.0], np.cumsum(widths)])
+    f = np.array(vals[: len(widths)])
+    coarse = np.linspace(0.0, edges[-1], m + 1)
+    avg = _interval_average(edges[:-1], edges[1:], f, coarse[:-1], coarse[1:])
+    assert abs(np.dot(avg, np.diff(coarse)) - np.dot(f, np.diff(edges))) <= 1e-10 * (1 + np.abs(f).sum())
+    assert np.all(avg >= f.min() - 1e-12) and np.all(avg <= f.max() + 1e-12)
