@@ -3,7 +3,7 @@
 Errors are sup_t |y − y_exact| on the common samples; the exact solution is
 drill.characteristics.simulate at a much finer step (its own error is measured in
 test_characteristics.py: ~1e-8 at dt = 2.5e-4 on the issue's case; for the rough data, whose
-jumps fall inside steps, it is first order, 3e-5 at dt = 1e-4, still 400 times below the PDE
+jumps fall inside steps, it is first order, about 4e-5 at dt = 1e-4, 300 times below the PDE
 errors measured against it).  Observed orders are
 printed (run with -s) and asserted against the measured values with a margin.
 
