@@ -742,35 +742,41 @@ class _InverseFunction(ScalarLaw):
         return x - lam * self.F._resolvent(x / lam, 1.0 / np.asarray(lam, dtype=float))
 
     def _edge(self, y, lower: bool):
-        # lower: inf{v : f(v) >= y}; upper: sup{v : f(v) <= y}; NaN if not attained
+        """lower: inf{v : f(v) >= y}; upper: sup{v : f(v) <= y}; NaN if y is outside the range.
+        Vectorised bracket expansion (doubling) and bisection to ``tol``."""
         f = self.F._eval
+        y = np.asarray(y, dtype=float)
+        shape = y.shape
+        y = y.ravel()
+        a, b = -np.ones_like(y), np.ones_like(y)
+        for _ in range(1100):  # 2^1024 overflows: the loop ends by then
+            ma = (f(a) >= y) & (a > -1e300)
+            mb = (f(b) <= y) & (b < 1e300)
+            if not (ma.any() or mb.any()):
+                break
+            a = np.where(ma, 2 * a, a)
+            b = np.where(mb, 2 * b, b)
+        fa, fb = f(a), f(b)
         out = np.full(y.shape, np.nan)
-        for k, yk in np.ndenumerate(y):
-            a, b = -1.0, 1.0
-            while f(np.array([a]))[0] >= yk and a > -1e300:
-                a *= 2.0
-            while f(np.array([b]))[0] <= yk and b < 1e300:
-                b *= 2.0
-            fa, fb = f(np.array([a]))[0], f(np.array([b]))[0]
-            if fa > yk or fb < yk:
-                continue  # y outside the range
-            if lower and fa >= yk:  # f >= y as far as floats reach: the preimage is unbounded below
-                out[k] = -np.inf
-                continue
-            if not lower and fb <= yk:
-                out[k] = np.inf
-                continue
-            for _ in range(2000):
-                m = 0.5 * (a + b)
-                if b - a <= self.resolvent_tol * (1 + abs(m)) or m in (a, b):
-                    break
-                fm = f(np.array([m]))[0]
-                if (fm >= yk) if lower else (fm > yk):
-                    b = m
-                else:
-                    a = m
-            out[k] = b if lower else a
-        return out
+        inside = (fa <= y) & (fb >= y)
+        if lower:
+            unb = inside & (fa >= y)  # f >= y as far as floats reach: the preimage is unbounded below
+        else:
+            unb = inside & (fb <= y)
+        out[unb] = -np.inf if lower else np.inf
+        idx = np.flatnonzero(inside & ~unb)
+        A, B, Y = a[idx], b[idx], y[idx]
+        for _ in range(2200):
+            m = 0.5 * (A + B)
+            act = (B - A > self.resolvent_tol * (1 + np.abs(m))) & (m != A) & (m != B)
+            if not act.any():
+                break
+            fm = f(m[act])
+            go_left = (fm >= Y[act]) if lower else (fm > Y[act])
+            A[act] = np.where(go_left, A[act], m[act])
+            B[act] = np.where(go_left, m[act], B[act])
+        out[idx] = B if lower else A
+        return out.reshape(shape)
 
     def _bounds(self, y):
         y = np.asarray(y, dtype=float)
