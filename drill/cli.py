@@ -78,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "experiments/configs/ and drill.config).  Writes result.npz, "
                                    "timeseries.csv, summary.json and simulation.png to DIR.")
     p.add_argument("config", metavar="CONFIG.toml")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarsen dt and cells by 4 for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="write data only")
 
@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and by self-refinement otherwise; observed orders.  Writes "
                                    "DIR/convergence.csv and DIR/convergence.png.")
     p.add_argument("config", metavar="CONFIG.toml", help="e.g. experiments/configs/convergence_open_loop.toml")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="fewer refinement levels (< 1 minute)")
     _sweep_options(p)
 
@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "Stribeck law and the paper's regularised Stribeck bit law (torsional "
                                    "stick-slip limit cycles); a regime map over top torque and friction "
                                    "level (sticking / stick-slip / pure slip).  Writes CSVs and PNGs to DIR.")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
     _sweep_options(p)
 
@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(piecewise-constant sections, physical units), open loop under a "
                                    "rotary-table torque and, where available, the funnel loop.  Writes "
                                    "fieldscale.json, CSV time series and PNGs to DIR.")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
 
     p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",
@@ -124,14 +124,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", metavar="CONFIG.toml")
     p.add_argument("--set", dest="sets", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="an axis of the sweep (repeatable)")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     _sweep_options(p)
 
     p = sub.add_parser("report", help="paper reproduction report: both lengths, both modes",
                        description="Run the paper reproduction for l = 1 and l = 10 in oracle and "
                                    "measured mode and collect figures and summary tables in "
                                    "DIR/report.md and DIR/report.html.")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="reduced runs")
     return ap
 

@@ -200,3 +200,17 @@ def test_report_quick(tmp_path, capsys):
     for r in rows:
         if r["status"].startswith("ok"):
             assert r["figures"] and all((out / r["dir"] / f).exists() for f in r["figures"])
+
+
+def test_sweep_on_a_dask_cluster_by_address(tmp_path, capsys):
+    distributed = pytest.importorskip("dask.distributed")
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY.replace("T = 2.0", "T = 0.3"))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        rc, text, _ = run(["sweep", str(cfg), "--set", "torque.value=-1,-2", "--out", str(tmp_path / "d"),
+                           "--dask", cluster.scheduler_address, "--no-progress"], capsys)
+    assert rc == 0 and "2 cases" in text and "2 computed now" in text
+    with open(tmp_path / "d" / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted(float(r["torque.value"]) for r in rows) == [-2.0, -1.0]
