@@ -1086,9 +1086,11 @@ class Linear(MaximalMonotone):
             self._factors[lam] = f
         return f
 
-    def resolve(self, x, lam) -> ResolventResult:
-        """(I + lam M)^{-1} x by a cached LU factorisation."""
+    def resolve(self, x, lam, method: str | None = None) -> ResolventResult:
+        """(I + lam M)^{-1} x by a cached LU factorisation (``method``: None, 'closed' or 'lu')."""
         lam = check_lambda(lam)
+        if method not in (None, "closed", "exact", "lu"):
+            raise ValueError(f"Linear.resolve: method must be None or 'lu', got {method!r}")
         x = self._vec(x)
         self.require_monotone()
         y = self._factor(lam)(x)
@@ -1450,10 +1452,10 @@ class Inverse(MaximalMonotone):
     def in_domain(self, y, tol: float = 0.0) -> bool:
         return not isinstance(self.image(y), EmptySet)
 
-    def resolve(self, x, lam) -> ResolventResult:
+    def resolve(self, x, lam, **kw) -> ResolventResult:
         lam = check_lambda(lam)
         x = self._vec(x)
-        r = self.operator.resolve(x / lam, 1.0 / lam)
+        r = self.operator.resolve(x / lam, 1.0 / lam, **kw)
         return ResolventResult(x - lam * np.asarray(r.value, dtype=float), exact=r.exact, tol=lam * r.tol,
                                method=f"Moreau identity ({r.method})", iterations=r.iterations, info=r.info)
 
