@@ -28,7 +28,8 @@ MonotoneFunction       bracketed Newton/bisection root of y + lam f(y) = x (tole
 FunnelBarrier          safeguarded Newton on the cubic y(1-y²) + lam k y = x(1-y²) (|y| < 1)
 Zero                   identity (exact)
 Linear                 LU solve of (I + lam M) y = x, factorisation cached per lam (exact)
-Nemytskii              pointwise closed form of the laws, grouped by law object
+Nemytskii              pointwise closed form of the laws, vectorised per law object; distinct objects
+                       of one built-in class are batched into one law with array parameters
 Product                blockwise
 Translate (A + f)      J_{lam A}(x - lam f)
 Scaled (c A)           J_{(c lam) A}
@@ -1116,6 +1117,9 @@ class Nemytskii(MaximalMonotone):
     The image is a Box, the resolvent is pointwise, J_lam(x)_i = J^{F_i}_{lam s_i}(s_i x_i) / s_i,
     vectorised by grouping entries that share a law object, and the minimal section is the
     minimal-magnitude selector min{max{0, a_i}, b_i} of Prop. 3.3, step 1.
+
+    The laws' parameters are read at construction (distinct objects of a built-in class are
+    batched into array-parameter copies): build a new Nemytskii after changing a law.
     """
 
     def __init__(self, X: Space | int, laws: ScalarLaw | Sequence[ScalarLaw], scale=None, name: str = "B"):
