@@ -1,29 +1,38 @@
 """The closed loop (4.3): the drill string (1.1) under the funnel controller (FC).
 
-Two plant solvers:
+Plant solvers:
 
-* ``solver="pde"``: the staggered implicit-Euler stepper (:mod:`drill.stepper`); the top
-  condition Gτ(0, t_k) = κ z_k + v_k is implicit in z_k inside the step.
-* ``solver="characteristics"``: the exact Riemann-invariant reduction (Thm 3.5, (3.12)) for
-  constant ρ, G and F_d = 0: w− = v − cφ_ξ travels down, w+ = v + cφ_ξ travels up, the bit
-  obeys J y' ∈ −(ΓG/c)(y − w−(ℓ,t)) − F_e(y) (implicit Euler, one resolvent of F_e per step),
-  the top gives w−(0,t) = z − (c/G)u with u = κz + v.
+* ``solver="pde"`` (= ``"fast"``; ``"clarabel"``): the staggered implicit stepper
+  (:class:`drill.stepper.Stepper`, implicit Euler or θ-scheme); the top condition
+  Gτ(0, t_k) = κ z_k + v_k is implicit in z_k inside the step.  Oracle mode only (see below).
+* ``solver="characteristics"``: constant ρ, G.  With F_d = 0 the exact Riemann-invariant solver
+  :class:`drill.characteristics.CharacteristicsLoop` (Thm 3.5, (3.12); w− = v − cφ_ξ travels
+  down, w+ = v + cφ_ξ up, J y' ∈ −(ΓG/c)(y − w−(ℓ,t)) − F_e(y) at the bit, midpoint or implicit
+  Euler).  With F_d ≠ 0 the invariants are shifted exactly on the characteristic grid
+  ξ_j = j c Δt and the damping is applied implicitly at the nodes (first order in Δt).  The top
+  loop z = w+(0,t) − (c/G)u, u = κz + v is solved exactly, so for κ = G/c the top is exactly
+  non-reflecting.
 
 Time grid and delays
 --------------------
 t_k = k h, h = T/n with n = ceil(T/dt) (h = dt when dt divides T).  Values at t_k − ω and
 t_k − 2ω are exact index shifts when h divides ω (checked to 1e-9 relative); otherwise they are
-linear interpolations of the stored grid values (documented O(h²) interpolation error; choose
-dt = ω/m to avoid it).  h ≤ ω is required (the delayed values must be in the past).
+linear interpolations of the stored grid values (an O(h²) interpolation error; choose dt = ω/m
+to avoid it).  h ≤ ω is required (the delayed values must be in the past).
 
 History (t ≤ 0): v = v̂ on [−2ω, 0), I = 0, y = y_hist (default: the initial bit velocity);
-the incoming invariants for t < ω come from the initial data (w±₀ = v₀ ± cτ₀).
+the incoming invariants for t < ω come from the initial data (w±₀ = v₀ ± cτ₀), and the
+measured controller's history of z − (c/G)u on [−2ω, 0) is the invariant w−₀ of the data.
 
 Each step: the controller update at t_k (oracle: from the true y(t_k − ω); measured: from z_k
-and its own past inputs, the algebraic loop z_k(v_k) being resolved jointly), then the plant
-step with the top input v_k.  The result adds e, w = y(t−ω) − y_ref(t−ω) + I(t) (true y),
-ψ(t−ω), v, I to the :class:`~drill.result.SimulationResult`; ``result.diagnostics`` holds
-measured-mode data (reconstructed ŷ(t−ω), its defect Δ = y − ŷ, the right-hand side R).
+and its own past inputs, the algebraic loop z_k(v_k) being solved jointly with e_k), then the
+plant step with the top input v_k.  The result adds e, w = y(t−ω) − y_ref(t−ω) + I(t) (true y),
+ψ(t−ω), v, I; ``result.diagnostics`` holds y(t−ω), y_ref(t) and, in measured mode, the
+reconstruction ŷ(t−ω), its defect Δ = y(t−ω) − ŷ and the §4 data R(t), μ of F_t(e) = R(t).
+
+Measured mode is restricted to the characteristics solver: on the PDE grid the discrete top is
+not exactly transparent and the gain k > 2‖ψ‖∞/q amplifies its spurious reflection (an
+instability of the discrete algebraic loop observed for every grid and θ tried).
 """
 from __future__ import annotations
 
@@ -137,13 +146,19 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
         raise ValueError("store_fields is not supported by the closed loop (use the open-loop drill.simulate)")
     if not (np.isfinite(stick_tol) and stick_tol >= 0):
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
+    if controller.mode == "measured" and solver != "characteristics":
+        raise ValueError("measured mode needs solver='characteristics': on the PDE grid the discrete top boundary "
+                         "is not exactly non-reflecting, and the gain k > 2‖ψ‖∞/q that measured mode requires "
+                         "amplifies its spurious reflection into an instability of the algebraic loop z_k(v_k) "
+                         "(observed for every grid tried); the characteristics solver is exactly transparent and "
+                         "handles F_d on the characteristic grid")
     bound = controller.bind(model, T=T, warn=warn)
     n, h, exact_delay = time_grid(T, dt, bound.omega)
     if solver == "characteristics":
-        if model.distributed_friction is not None:
-            raise ValueError("solver='characteristics' needs F_d = 0 (distributed_friction=None): the exact "
-                             "Riemann-invariant reduction (3.12) has no distributed damping; use solver='pde'")
-        plant = _CharacteristicsPlant(model, bound, n, h, {"char_scheme": char_scheme})
+        if model.distributed_friction is None:
+            plant = _CharacteristicsPlant(model, bound, n, h, {"char_scheme": char_scheme})
+        else:
+            plant = _CharacteristicGridPlant(model, bound, n, h)
     else:
         opts = {"step_solver": "clarabel" if solver == "clarabel" else "fast", "theta": theta}
         plant = _PDEPlant(model, bound, n, h, cells, opts, scheme)
@@ -154,7 +169,7 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     res.sticking_intervals = sticking_intervals(res.t, res.y, stick_tol)
     res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
                        "scheme": scheme if solver != "characteristics" else char_scheme, "solver": solver,
-                       "exact_delay": exact_delay,
+                       "exact_delay": exact_delay, "plant": type(plant).__name__.strip("_"),
                        "delay_handling": "index shift" if exact_delay else "linear interpolation",
                        "wall_s": wall, "controller": bound.summary(), "model": model.parameters()})
     return res
@@ -185,39 +200,58 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
     Yd.a[0] = plant.y0
     ZUd.a[0] = z[0] - bound.q * u[0]
     w[0] = float(y_hist(-om)) - yref_d[0]
-    for k in range(1, n + 1):
-        tk = t[k]
-        y_del = Yd.at(tk - om, k)
-        v_2w = Vd.at(tk - 2 * om, k)
-        if update == "explicit":
-            v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
-            ek, vk, Ik = bound.explicit_update(tk, h, y_del - yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
-        elif mode == "oracle":
-            ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
-        else:
-            zu_2w = ZUd.at(tk - 2 * om, k)
-            if tk - om < -1e-12 * h:
-                # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
+    R_paper = np.full(n + 1, np.nan)
+    hb = h * bound.beta / (1.0 + h * bound.alpha)
+    k_done = 0
+    try:
+        for k in range(1, n + 1):
+            tk = t[k]
+            y_del = Yd.at(tk - om, k)
+            v_2w = Vd.at(tk - 2 * om, k)
+            if update == "explicit":
+                v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
+                ek, vk, Ik = bound.explicit_update(tk, h, y_del - yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
+            elif mode == "oracle":
                 ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
-                yhat[k] = y_del
             else:
-                ek, vk, Ik, yhat[k] = plant.measured_solve(bound, tk, h, zu_2w, I[k - 1], v_2w, e[k - 1], k)
-        yk, zk, uk = plant.step(k, vk)
-        e[k], I[k], Vd.a[k], Yd.a[k], z[k], u[k] = ek, Ik, vk, yk, zk, uk
-        ZUd.a[k] = zk - bound.q * uk
-        w[k] = y_del - yref_d[k] + Ik
-        if not np.isfinite(yk):
-            raise FunnelViolation(f"closed loop diverged at t = {tk:.6g} (non-finite bit velocity)")
-        if mode == "measured" and not abs(w[k]) < psi[k]:
-            raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
-                                  f"|w| = {abs(w[k]):.6g} >= ψ(t-ω) = {psi[k]:.6g} (reconstruction defect "
-                                  f"from F_d; increase k, bound {bound.error_bound:.3g})")
+                zu_2w = ZUd.at(tk - 2 * om, k)
+                if tk - om < -1e-12 * h:
+                    # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
+                    ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
+                    yhat[k] = y_del
+                else:
+                    ek, vk, Ik, yhat[k] = plant.measured_solve(bound, tk, h, zu_2w, I[k - 1], v_2w, e[k - 1], k)
+            yk, zk, uk = plant.step(k, vk)
+            if mode == "measured" and update != "explicit" and tk - om >= -1e-12 * h:
+                # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
+                P = bound.p_hat(tk)
+                R_paper[k] = (0.5 * ((1.0 + bound.q * bound.kappa) * zk + bound.q * P + zu_2w) - yref_d[k]
+                              + (I[k - 1] - h * bound.beta * (P - v_2w)) / (1.0 + h * bound.alpha))
+            e[k], I[k], Vd.a[k], Yd.a[k], z[k], u[k] = ek, Ik, vk, yk, zk, uk
+            ZUd.a[k] = zk - bound.q * uk
+            w[k] = y_del - yref_d[k] + Ik
+            k_done = k
+            if not np.isfinite(yk):
+                raise FunnelViolation(f"closed loop diverged at t = {tk:.6g} (non-finite bit velocity)")
+            if mode == "measured" and not abs(w[k]) < psi[k]:
+                raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
+                                      f"|w| = {abs(w[k]):.6g} >= ψ(t-ω) = {psi[k]:.6g} (reconstruction defect "
+                                      f"from F_d; increase k, bound {bound.error_bound:.3g})")
+    except FunnelViolation as exc:
+        m_ = k_done + 1
+        exc.result = SimulationResult(t=t[:m_], y=Yd.a[:m_].copy(), z=z[:m_], u=u[:m_], e=e[:m_], w=w[:m_],
+                                      psi=psi[:m_], v=Vd.a[:m_].copy(), I=I[:m_])
+        exc.result.diagnostics = {"yref": np.asarray(ctrl.yref(t[:m_]), float) * np.ones(m_)}
+        exc.time = float(t[min(k_done + 1, n)])
+        raise
     res = SimulationResult(t=t, y=Yd.a.copy(), z=z, u=u, e=e, w=w, psi=psi, v=Vd.a.copy(), I=I)
     diag = {"y_delayed": np.array([Yd.at(tk - om, n + 1) for tk in t]),
             "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
     if mode == "measured":
         diag["y_reconstructed"] = yhat
         diag["reconstruction_defect"] = diag["y_delayed"] - yhat
+        diag["R_paper"] = R_paper
+        diag["mu_paper"] = -bound.k * (0.5 * bound.q - hb)
     res.diagnostics = diag
     return res
 
@@ -274,9 +308,125 @@ class _CharacteristicsPlant:
 
 
 # ----------------------------------------------------------------------------------------------
+def _bit_resolvent(law, x: float, lam: float) -> float:
+    """(I + lam F_e)^{-1} x: the law's own resolvent; if that reports non-convergence (seen for the
+    §5 law near v = 0, Newton oscillating inside its bracket), bisection on the same bracket
+    for a single-valued law with 1 + lam F' > 0 (v + lam F(v) − x is increasing)."""
+    try:
+        return float(law.resolvent(x, lam))
+    except ValueError:
+        if not hasattr(law, "value"):
+            raise
+        bound = lam * float(np.max(np.abs(law.bounds(np.array([-1e12, 1e12]))[1]))) + 1e-300
+        lo, hi = x - 2 * bound - 1e-12, x + 2 * bound + 1e-12
+        for _ in range(400):
+            mid = 0.5 * (lo + hi)
+            if mid + lam * float(law.value(mid)) - x > 0:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo <= 4e-16 * (1.0 + abs(x)):
+                break
+        return 0.5 * (lo + hi)
+
+
+class _CharacteristicGridPlant:
+    """Characteristics with distributed damping F_d: the invariants on the characteristic grid
+    ξ_j = j c h (N = ω/h cells, h must divide ω) are shifted exactly by one node per step, and
+    the damping is applied implicitly at the interior nodes (splitting, first order in h):
+    w±_j ← w±_j − (h/ρ) F_d(ξ_j, v_j) with v_j = J_{(h/ρ)F_d}((w+_j + w−_j)/2) (one resolvent per
+    node; the strain (w+ − w−)/(2c) is unchanged).  Top: w−(0) = z − (c/G)u with u = κz + v
+    (exactly non-reflecting for κ = G/c); bit: implicit Euler for J y' ∈ −(ΓG/c)(y − w_in) − F_e(y).
+    For F_d = 0 it agrees with the implicit-Euler characteristics scheme up to O(h) at jumps
+    (it reads right limits where :class:`~drill.characteristics.CharacteristicsLoop` reads left limits)."""
+
+    def __init__(self, model, bound: BoundFunnel, n: int, h: float):
+        mc = bound.mc
+        M = mc.omega / h
+        N = int(round(M))
+        if abs(M - N) > 1e-9 * max(1.0, M):
+            raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
+                             f"{mc.omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {h:.6g}")
+        self.bound, self.h, self.N, self.cells = bound, h, N, N
+        self.c, self.G, self.rho, self.ell = mc.c, mc.G, mc.rho, mc.length
+        self.cG = mc.c / mc.G
+        self.den = 1.0 + mc.c * bound.kappa / mc.G
+        self.a_imp = mc.Gamma * mc.G / mc.c
+        self.J = mc.J
+        self.law = model.bit_friction
+        xi = np.linspace(0.0, mc.length, N + 1)
+        v0 = np.asarray(model.initial_velocity(xi), float)
+        t0 = np.asarray(model.initial_strain(xi), float)
+        self.wp = v0 + mc.c * t0
+        self.wm = v0 - mc.c * t0
+        self.wm0 = lambda x: float(model.initial_velocity(np.array([x]))[0]
+                                   - mc.c * model.initial_strain(np.array([x]))[0])
+        fd = model.distributed_friction
+        if hasattr(fd, "resolvent"):
+            self._fd_uniform, self._fd_laws = fd, None
+        else:
+            self._fd_uniform, self._fd_laws = None, [model.distributed_friction_at(x) for x in xi[1:-1]]
+        self.y0 = float(model.initial_bit_velocity)
+        self.y = self.y0
+        self._prep = None
+
+    def zu_history(self, s: float) -> float:
+        return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
+
+    def _prepare(self, k: int):
+        if self._prep is not None and self._prep[0] == k:
+            return self._prep
+        wp = np.empty_like(self.wp)
+        wm = np.empty_like(self.wm)
+        wp[:-1] = self.wp[1:]
+        wm[1:] = self.wm[:-1]
+        # interior damping, implicit: v = J_{(h/ρ)F_d}(v_pred)
+        vp = 0.5 * (wp[1:-1] + wm[1:-1])
+        lam = self.h / self.rho
+        if self._fd_uniform is not None:
+            vn = np.asarray(self._fd_uniform.resolvent(vp, lam), float)
+        else:
+            vn = np.array([x if law is None else float(law.resolvent(x, lam))
+                           for x, law in zip(vp, self._fd_laws)])
+        d = vp - vn
+        wp[1:-1] -= d
+        wm[1:-1] -= d
+        self._prep = (k, wp, wm)
+        return self._prep
+
+    def top_response(self, k: int) -> tuple[float, float]:
+        _, wp, _ = self._prepare(k)
+        return wp[0] / self.den, -self.cG / self.den
+
+    def initial_top(self, v0: float) -> tuple[float, float]:
+        z = (self.wp[0] - self.cG * v0) / self.den
+        u = self.bound.kappa * z + v0
+        self.wm[0] = z - self.cG * u
+        return z, u
+
+    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
+        z0, s = self.top_response(k)
+        return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
+
+    def step(self, k: int, vk: float) -> tuple[float, float, float]:
+        _, wp, wm = self._prepare(k)
+        z = (wp[0] - self.cG * vk) / self.den
+        u = self.bound.kappa * z + vk
+        wm[0] = z - self.cG * u
+        w_in = wm[-1]
+        a = self.J / self.h + self.a_imp
+        x = (self.J / self.h * self.y + self.a_imp * w_in) / a
+        y = _bit_resolvent(self.law, x, 1.0 / a)
+        wp[-1] = 2.0 * y - w_in
+        self.wp, self.wm, self.y = wp, wm, y
+        self._prep = None
+        return y, z, u
+
+
+# ----------------------------------------------------------------------------------------------
 class _PDEPlant:
-    """The staggered implicit-Euler stepper (:class:`drill.stepper.Stepper`) with the implicit
-    top condition σ_top,k = κ z_k + v_k (the stepper's ``impedance`` = κ, input u = v_k)."""
+    """The staggered stepper (:class:`drill.stepper.Stepper`) with the implicit top condition
+    σ_top,k = κ z_k + v_k (the stepper's ``impedance`` = κ, input u = v_k); oracle mode."""
 
     def __init__(self, model, bound: BoundFunnel, n: int, h: float, cells, options, scheme="euler"):
         from .grid import StaggeredGrid
@@ -299,8 +449,6 @@ class _PDEPlant:
         self.c, self.G, self.ell = c, mc.G, ell
         self.state = None
         self.y0 = float(model.initial_bit_velocity)
-        self._trial = None
-        self.trial_steps = 0
 
     def zu_history(self, s: float) -> float:
         return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
@@ -310,36 +458,8 @@ class _PDEPlant:
         self.y0 = self.state.y
         return self.state.z, self.state.traction
 
-    def _try(self, k: int, v: float):
-        self.trial_steps += 1
-        return self.st.step(self.state, k * self.h, v, impedance=self.kappa)
-
-    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
-        """Resolve the algebraic loop z_k(v_k) by secant iteration on trial steps of the pure
-        stepper (exact after two trials when the step is affine in v_k)."""
-        va = float(self.state.u)
-        vb = va + 1e-3 * max(1.0, abs(va))
-        sa, sb = self._try(k, va), self._try(k, vb)
-        pts = [(va, sa.z, sa), (vb, sb.z, sb)]
-        for _ in range(40):
-            (v1, z1, _s1), (v2, z2, s2) = pts[-2], pts[-1]
-            slope = (z2 - z1) / (v2 - v1) if v2 != v1 else 0.0
-            z0 = z2 - slope * v2
-            ek, vk, Ik, yhat = bound.measured_update(tk, h, z0, slope, zu_2w, I_prev, v_2w, e_guess)
-            sk = self._try(k, vk)
-            if abs(sk.z - (z0 + slope * vk)) <= 1e-12 * (1.0 + abs(sk.z)) or abs(vk - v2) <= 1e-14 * (1 + abs(vk)):
-                self._trial = (vk, sk)
-                return ek, vk, Ik, yhat
-            pts.append((vk, sk.z, sk))
-        raise ValueError(f"measured mode: the algebraic loop z_k(v_k) did not converge at t = {tk:.6g} "
-                         f"(secant iteration on trial steps, 40 iterations)")
-
     def step(self, k: int, vk: float) -> tuple[float, float, float]:
-        if self._trial is not None and self._trial[0] == vk:
-            self.state = self._trial[1]
-        else:
-            self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
-        self._trial = None
+        self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
         return self.state.y, self.state.z, self.state.traction
 
 

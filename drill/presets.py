@@ -7,8 +7,8 @@ h = 0.1, Δ = 0.1 (flipped to the increasing sign convention of (1.1); not monot
 α = β = 1.2 (the paper's departure from Theorem 4.1).  The controller uses the paper's printed
 forms (``gains="paper"``, identical to the dimensional ones since G = 1) and the §5 bump
 (p(0) = 0, see :func:`drill.funnel.bump_paper`).  ``cfg = dict(T, dt, cells)`` with
-Δt = ω/100 (so Δt divides ω: the delays are exact index shifts) and Δξ = 0.02 (ℓ = 1) or
-0.05 (ℓ = 10; 200 cells, chosen for speed; the funnel test at finer grids is in the tests).
+Δt = ω/100 (so Δt divides ω: the delays are exact index shifts) and Δξ = 0.02 (Table 1;
+50 cells for ℓ = 1, 500 for ℓ = 10).  Both run in about a second on the PDE solver.
 """
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ def paper(length: float = 1.0, mode: str = "oracle", k: float | None = None):
     if length == 1.0:
         cfg = dict(T=10.0, dt=omega / 100, cells=50)
     else:
-        cfg = dict(T=100.0, dt=omega / 100, cells=200)
+        cfg = dict(T=100.0, dt=omega / 100, cells=500)
     return model, ctrl, cfg
 
 

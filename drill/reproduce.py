@@ -40,35 +40,44 @@ PAPER_NOTES = [
 
 
 def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path | None = None,
-                    quick: bool = False, k: float | None = None, solver: str = "pde",
+                    quick: bool = False, k: float | None = None, solver: str | None = None,
                     figures: bool = True) -> dict:
     """Run the §5 simulation for ``length`` (1 or 10) and write results to ``out``.
 
     ``quick`` halves the resolution in time and space (for smoke tests).  ``k`` overrides the
-    paper's k = 1 (needed for ``mode="measured"``).  ``solver="characteristics"`` runs the exact
-    characteristics loop, which needs F_d = 0: the distributed damping of Table 1 is then dropped
-    (recorded in the summary).  Returns the summary dict (also written to ``out/summary.json``).
+    paper's k = 1 (needed for ``mode="measured"``).  ``solver``: "pde" (default for oracle) or
+    "characteristics" (default, and required, for measured mode; with Table 1's F_d it runs on the
+    characteristic grid).  Returns the summary dict (also written to ``out/summary.json``).
+
     Raises ValueError (with the controller's message) when the configuration violates a hypothesis
-    that the controller checks, e.g. measured mode with k below the threshold.
+    the controller checks, e.g. measured mode with k below the threshold.  If the loop stops with a
+    :class:`~drill.funnel.FunnelViolation` (e.g. measured mode with k = 50: the damping defect of the
+    reconstruction, up to ωF_dmax ≈ 0.47, exceeds ψ → 0.1), the partial result is written and the
+    summary has ``funnel_held = False`` and ``failure`` = the message.
     """
     length = float(length)
     if out is None:
         out = Path("results") / f"paper-l{int(length)}" if length.is_integer() else Path("results") / "paper"
     out = Path(out)
-    model, ctrl, cfg = presets.paper(length=length, mode=mode, k=k)
-    dropped = None
-    if solver == "characteristics":
-        from .model import DrillString
+    from .funnel import FunnelViolation
 
-        model = DrillString(model.length, 1.0, 1.0, model.bit_inertia, model.Gamma, model.bit_friction)
-        dropped = "distributed friction F_d dropped (the characteristics solver needs F_d = 0)"
+    if solver is None:
+        solver = "characteristics" if mode == "measured" else "pde"
+    model, ctrl, cfg = presets.paper(length=length, mode=mode, k=k)
+    ctrl.bind(model, T=cfg["T"], warn=False)        # raises the controller's ValueError early
     if quick:
         cfg = dict(T=cfg["T"], dt=2 * cfg["dt"], cells=max(10, cfg["cells"] // 2))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         t0 = time.perf_counter()
-        res = simulate_closed_loop(model, ctrl, T=cfg["T"], dt=cfg["dt"],
-                                   cells=cfg["cells"] if solver == "pde" else None, solver=solver)
+        failure = None
+        try:
+            res = simulate_closed_loop(model, ctrl, T=cfg["T"], dt=cfg["dt"],
+                                       cells=cfg["cells"] if solver != "characteristics" else None, solver=solver)
+        except FunnelViolation as exc:
+            res, failure = exc.result, str(exc)
+            res.params.update({"dt": cfg["dt"], "cells": cfg["cells"] if solver != "characteristics" else None,
+                               "controller": ctrl.bind(model, T=cfg["T"], warn=False).summary()})
         wall = time.perf_counter() - t0
     chk = funnel_check(res, ctrl.psi, model.delay)
     summary = {
@@ -76,7 +85,8 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "length": length,
         "mode": mode,
         "solver": solver,
-        "funnel_held": chk.held,
+        "funnel_held": bool(chk.held and failure is None),
+        "failure": failure,
         "max_abs_e": chk.max_abs_e,
         "max_w_over_psi": chk.ratio_e,
         "max_w_over_psi_independent": chk.ratio_independent,
@@ -86,14 +96,13 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "T": float(cfg["T"]),
         "dt": float(res.params["dt"]),
         "cells": res.params["cells"],
+        "t_final_reached": float(res.t[-1]),
         "quick": bool(quick),
         "wall_s": wall,
         "controller": res.params["controller"],
         "warnings": sorted({str(w.message) for w in caught}),
         "paper_notes": PAPER_NOTES,
     }
-    if dropped:
-        summary["note"] = dropped
     out.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out / "result.npz", t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
                         psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
@@ -115,7 +124,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="output directory (default results/paper-l<length>)")
     ap.add_argument("--mode", choices=["oracle", "measured"], default="oracle")
     ap.add_argument("--k", type=float, default=None, help="override k (measured mode needs k > 2 sup psi / c)")
-    ap.add_argument("--solver", choices=["pde", "characteristics"], default="pde")
+    ap.add_argument("--solver", choices=["pde", "characteristics"], default=None,
+                    help="plant solver (default: pde for oracle, characteristics for measured)")
     ap.add_argument("--quick", action="store_true", help="coarser grid (smoke test)")
     ap.add_argument("--no-figures", action="store_true")
     a = ap.parse_args(argv)
@@ -125,9 +135,12 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"l = {s['length']:g}, {s['mode']} mode: funnel_held = {s['funnel_held']}, max|e| = {s['max_abs_e']:.4f}, "
-          f"y(T) = {s['y_final']:.4f}, max|v| = {s['max_abs_v']:.3f}, wall {s['wall_s']:.2f} s "
-          f"(dt = {s['dt']:g}, cells = {s['cells']})")
+    print(f"l = {s['length']:g}, {s['mode']} mode ({s['solver']}): funnel_held = {s['funnel_held']}, "
+          f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f}, max|v| = {s['max_abs_v']:.3f}, "
+          f"wall {s['wall_s']:.2f} s (dt = {s['dt']:g}, cells = {s['cells']})")
+    if s["failure"]:
+        print(f"stopped: {s['failure']}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -10,7 +10,7 @@ import drill
 from drill import presets
 from drill.closed_loop import funnel_check, simulate_closed_loop
 from drill.friction import ArctanFriction, PaperBitFriction
-from drill.funnel import Funnel, FunnelController, FunnelViolation
+from drill.funnel import Funnel, FunnelController, FunnelViolation, solve_error_equation
 from drill.model import DrillString, Section
 from monotone.operators import Coulomb
 
@@ -93,6 +93,20 @@ def test_pde_closed_loop_converges_to_characteristics_closed_loop():
     assert errs[2] < 0.04, errs
 
 
+def test_pde_and_characteristic_grid_agree_with_damping():
+    """F_d = 0.3 arctan (Table 1): the PDE loop and the characteristic-grid loop (exact transport,
+    implicit damping splitting) approach each other at first order (measured 0.035, 0.020, 0.011)."""
+    m, ctrl, _ = presets.paper(length=1.0)
+    tc = np.linspace(0.0, 10.0, 101)
+    d = []
+    for n in (50, 100, 200):
+        rp = simulate_closed_loop(m, ctrl, T=10.0, dt=1.0 / n, cells=n)
+        rc = simulate_closed_loop(m, ctrl, T=10.0, dt=1.0 / n, solver="characteristics")
+        assert rc.params["plant"] == "CharacteristicGridPlant"
+        d.append(np.max(np.abs(np.interp(tc, rp.t, rp.y) - np.interp(tc, rc.t, rc.y))))
+    assert d[0] / d[1] > 1.5 and d[1] / d[2] > 1.5 and d[2] < 0.02, d
+
+
 # -- measured against oracle --------------------------------------------------------------------
 @pytest.mark.parametrize("length, k", [(1.0, 50.0), (10.0, 4.0e5)])
 def test_measured_equals_oracle_without_damping(length, k):
@@ -109,6 +123,42 @@ def test_measured_equals_oracle_without_damping(length, k):
     assert np.nanmax(np.abs(defect)) < 1e-10 * (1 + np.max(np.abs(ro.y)))
     np.testing.assert_allclose(rm.e, ro.e, atol=1e-9)
     np.testing.assert_allclose(rm.y, ro.y, atol=1e-9)
+
+
+def test_measured_with_damping_within_stated_bound():
+    """F_d = 0.3 arctan: the reconstruction of y(t−ω) from z, u carries the damping defect
+    Δ = y(t−ω) − ŷ with |Δ| ≤ ωF_dmax/ρ (invariants; the paper states 2ωF_dmax), and the computed
+    e solves the §4 equation F_t(e) = R(t) while the error ẽ with the true y, F_t(ẽ) = R + Δ, lies
+    within |Δ|/min|F_t'| ≤ 2ωF_dmax/(ρ(qk/2 − ‖ψ‖∞)) (discrete: q/2 − hβ/(1+hα) for q/2)."""
+    m, _, _ = presets.paper(length=1.0)
+    psi = Funnel(8.0, 1.0, 1.0)                       # d = 1 > ωF_dmax: the true w can stay inside
+    k = 60.0                                          # threshold 2(8e + 1) = 45.5
+    kw = dict(alpha=1.0, beta=1.0, v_hat=0.0)
+    co = FunnelController(psi, 5.0, k, **kw)
+    cm = FunnelController(psi, 5.0, k, mode="measured", **kw)
+    ro = simulate_closed_loop(m, co, T=10.0, dt=0.01, solver="characteristics")
+    rm = simulate_closed_loop(m, cm, T=10.0, dt=0.01, solver="characteristics")
+    assert funnel_check(rm, psi, m.delay).held
+    Fd_max, omega = 0.3 * math.pi / 2, m.delay
+    D = rm.diagnostics["reconstruction_defect"]
+    ok = np.isfinite(D)
+    assert np.max(np.abs(D[ok])) <= omega * Fd_max          # measured 0.32 <= 0.47
+    assert np.max(np.abs(D[ok])) > 0.05                     # the damping is visible: not a vacuous check
+    R, mu = rm.diagnostics["R_paper"], rm.diagnostics["mu_paper"]
+    bnd = cm.bind(m, T=10.0, warn=False)
+    slope_min = -mu - bnd.psi_sup                            # min |F_t'| over (−1, 1)
+    assert slope_min > 0
+    worst = 0.0
+    for j in np.flatnonzero(np.isfinite(R)):
+        psi_j = rm.psi[j]
+        Ft = lambda x: psi_j * x + mu * x / (1 - x * x)
+        assert abs(Ft(rm.e[j]) - R[j]) < 1e-8 * (1 + abs(R[j]))       # e solves F_t(e) = R(t)
+        et, _ = solve_error_equation(psi_j, mu, R[j] + D[j], e_guess=rm.e[j])
+        assert abs(rm.e[j] - et) <= abs(D[j]) / slope_min * (1 + 1e-9) + 1e-12
+        worst = max(worst, abs(rm.e[j] - et))
+    assert worst <= 2 * omega * Fd_max / slope_min and worst <= bnd.error_bound * 1.05
+    # the oracle and measured trajectories differ, by about the size of the damping defect
+    assert 0.005 < np.max(np.abs(rm.e - ro.e)) < 0.1                 # measured 0.026
 
 
 # -- stick-slip start-up --------------------------------------------------------------------------
@@ -192,8 +242,11 @@ def test_closed_loop_bad_input():
     ctrl = FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0)
     with pytest.raises(ValueError, match="dt must be <= ω"):
         simulate_closed_loop(m, ctrl, T=10.0, dt=1.5, cells=20)
-    with pytest.raises(ValueError, match="needs F_d = 0"):
-        simulate_closed_loop(m, ctrl, T=1.0, dt=0.1, solver="characteristics")
+    with pytest.raises(ValueError, match="needs dt dividing ω"):
+        simulate_closed_loop(m, ctrl, T=0.95, dt=0.095, solver="characteristics")
+    with pytest.raises(ValueError, match="measured mode needs solver='characteristics'"):
+        simulate_closed_loop(m, FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 50.0, mode="measured"),
+                             T=1.0, dt=0.1, cells=10)
     with pytest.raises(ValueError, match="controller must be"):
         simulate_closed_loop(m, object(), T=1.0, dt=0.1)
     with pytest.raises(ValueError, match="solver"):
@@ -209,4 +262,4 @@ def test_closed_loop_bad_input():
         simulate_closed_loop(m, narrow, T=1.0, dt=0.1, cells=10)
     with pytest.raises(ValueError, match="k > 2"):
         simulate_closed_loop(m, FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0, mode="measured"),
-                             T=1.0, dt=0.1, cells=10)
+                             T=1.0, dt=0.1, solver="characteristics")
