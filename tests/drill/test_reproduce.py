@@ -1,0 +1,76 @@
+"""Reproduction of §5: files written by reproduce_paper / python -m drill.reproduce."""
+import json
+
+import numpy as np
+import pytest
+
+from drill import presets
+from drill.closed_loop import funnel_check, simulate_closed_loop
+from drill.reproduce import main, reproduce_paper
+
+pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
+
+KEYS = {"funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "mode", "wall_s"}
+ARRAYS = {"t", "y", "z", "u", "v", "e", "w", "psi", "I"}
+
+
+def test_presets_match_table_1():
+    m, ctrl, cfg = presets.paper(length=1.0)
+    assert (m.length, m.bit_inertia, m.Gamma, m.wave_speed, m.delay) == (1.0, 1.0, 1.0, 1.0, 1.0)
+    fe = m.bit_friction
+    assert (fe.A, fe.eps, fe.h, fe.Delta) == (1.0, 1e-3, 0.1, 0.1)
+    assert m.distributed_friction(2.0) == pytest.approx(0.3 * np.arctan(2.0))
+    assert (ctrl.k, ctrl.alpha, ctrl.beta, ctrl.v_hat) == (1.0, 1.0, 1.0, 1.0)
+    assert (ctrl.psi.a, ctrl.psi.b, ctrl.psi.d, ctrl.yref(3.0)) == (8.0, 1.0, 0.1, 5.0)
+    assert cfg["T"] == 10.0 and m.length / cfg["cells"] == pytest.approx(0.02)
+    assert (m.delay / cfg["dt"]) == pytest.approx(round(m.delay / cfg["dt"]))   # Δt divides ω
+    m10, c10, cfg10 = presets.paper(length=10.0)
+    assert (c10.alpha, c10.beta, cfg10["T"], m10.delay) == (1.2, 1.2, 100.0, 10.0)
+    with pytest.raises(ValueError, match="length must be 1.0 or 10.0"):
+        presets.paper(length=3.0)
+
+
+def test_reproduce_l1_writes_summary_npz_and_figures(tmp_path):
+    s = reproduce_paper(length=1.0, out=tmp_path / "l1", quick=True)
+    assert KEYS <= set(s)
+    saved = json.loads((tmp_path / "l1" / "summary.json").read_text())
+    assert KEYS <= set(saved) and saved["funnel_held"] is True and saved["mode"] == "oracle"
+    assert saved["max_abs_e"] < 1.0 and abs(saved["y_final"] - 5.0) < 0.15
+    with np.load(tmp_path / "l1" / "result.npz") as f:
+        assert ARRAYS <= set(f.files)
+        t, y, I, psi, w = f["t"], f["y"], f["I"], f["psi"], f["w"]
+        assert t[-1] == pytest.approx(10.0) and y.shape == t.shape
+        assert np.all(np.abs(w) < psi)
+        assert y[-1] == pytest.approx(saved["y_final"])
+    for name in ("overview", "tracking", "funnel", "input", "integrator", "error"):
+        p = tmp_path / "l1" / f"{name}.png"
+        assert p.exists() and p.stat().st_size > 5000
+
+
+def test_cli_oracle_and_measured_threshold(tmp_path, capsys):
+    assert main(["--length", "1", "--out", str(tmp_path / "a"), "--quick", "--no-figures"]) == 0
+    assert "funnel_held = True" in capsys.readouterr().out
+    # the paper's k = 1 is below the measured-mode threshold: a clear error naming k and the value
+    assert main(["--length", "1", "--out", str(tmp_path / "b"), "--mode", "measured"]) == 2
+    err = capsys.readouterr().err
+    assert "k > 2" in err and "43.69" in err and "got k = 1" in err
+
+
+def test_cli_measured_with_damping_reports_infeasibility(tmp_path, capsys):
+    """k = 50 clears the threshold, but Table 1's damping makes the reconstruction defect (up to
+    ωF_dmax ≈ 0.47) larger than ψ → 0.1: the true w leaves the funnel; reported, partial data saved."""
+    rc = main(["--length", "1", "--out", str(tmp_path / "m"), "--mode", "measured", "--k", "50", "--no-figures"])
+    assert rc == 1
+    assert "left the funnel" in capsys.readouterr().err
+    s = json.loads((tmp_path / "m" / "summary.json").read_text())
+    assert s["funnel_held"] is False and "left the funnel" in s["failure"] and 1.0 < s["t_final_reached"] < 10.0
+
+
+def test_measured_mode_without_damping_reproduces_oracle_case():
+    m, _, _ = presets.paper(length=1.0)
+    from drill.model import DrillString
+
+    m0 = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, m.bit_friction)
+    _, cm, cfg = presets.paper(length=1.0, mode="measured", k=50.0)
+    r = simulate_closed_loop(m0, cm, T=cfg["T"], dt=cfg["dt"], solver="characteristics")
+    assert funnel_check(r, cm.psi, m0.delay).held
