@@ -271,7 +271,8 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     glo = g(lo) if lo > -1.0 else -mu
     for it in range(1, maxiter + 1):
         ge = g(e)
-        if ge == 0.0:
+        # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
+        if abs(ge) <= 2e-16 * ((1.0 - e * e) * (abs(psi * e) + abs(R)) + abs(mu * e)):
             return e, it
         if (ge < 0) == (glo < 0):
             lo = e

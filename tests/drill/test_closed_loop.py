@@ -263,3 +263,22 @@ def test_closed_loop_bad_input():
     with pytest.raises(ValueError, match="k > 2"):
         simulate_closed_loop(m, FunnelController(Funnel(8.0, 1.0, 0.1), 5.0, 1.0, mode="measured"),
                              T=1.0, dt=0.1, solver="characteristics")
+
+
+@pytest.mark.parametrize("solver", ["characteristics", "pde"])
+def test_time_varying_reference_and_history(solver):
+    """y_ref(t) = 3 + sin t with the bit spinning at y_hist = 2.5 before t = 0 (Assumption 4.1 (iv)
+    holds: |2.5 − 3 − sin t| < ψ(t) on [−ω, 0]); G = 4 string with dimensional gains."""
+    m = DrillString(2.0, 1.0, 4.0, 1.0, 1.0, Coulomb(0.5), initial_velocity=2.5, initial_bit_velocity=2.5)
+    psi = Funnel(2.0, 1.0, 0.05)
+    ctrl = FunnelController(psi, lambda t: 3.0 + np.sin(t), 1.0, shaping_time=0.5)
+    r = simulate_closed_loop(m, ctrl, T=15.0, dt=m.delay / 100, cells=100, solver=solver, y_hist=2.5)
+    chk = funnel_check(r, psi, m.delay)
+    assert chk.held and chk.max_abs_e < 0.99
+    # the bit tracks the dynamically adjusted reference y_ref(t) − I(t+ω) (§1.1), not y_ref itself:
+    # with a moving reference I stays of order one (it cancels the delayed input v(t−2ω))
+    M = int(round(m.delay / r.params["dt"]))
+    late = np.flatnonzero(r.t[:-M] > 8.0)
+    adj = 3.0 + np.sin(r.t[late]) - r.I[late + M]
+    assert np.max(np.abs(r.y[late] - adj)) < psi(r.t[late]).max()
+    assert np.max(np.abs(r.I[late + M])) > 0.3
