@@ -30,8 +30,10 @@ Solvers
     resolvent v_N = (I + (h g_N/Γ) F_e)⁻¹ a_N (Schur complement; closed form for Coulomb).
   * F_d ≠ 0: Newton on the linearised smooth laws (tridiagonal Jacobians), semismooth Newton on
     the resolvent residual v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) for set-valued laws,
-    and the bit exactly through the Schur complement of each Newton matrix.  Raises a
-    ``ValueError`` if it does not converge.
+    and the bit exactly through the Schur complement of each Newton matrix.  If Newton does not
+    converge (it can cycle for large steps with strong set-valued F_d), it is globalised by ADMM
+    (convergent for the convex step problem) with Newton restarts every 25 ADMM iterations; a
+    ``ValueError`` with the reason is raised if that fails too (``admm_rounds`` restarts).
 ``solver="monotone"``: the same step, not eliminated, as the resolvent of θD + θκK + B on the
   energy space through ``monotone``'s general resolvent path (clarabel + active set); slow,
   an independent cross-check of the elimination.
@@ -100,6 +102,10 @@ class StepState:
         return float(self.v[0])
 
 
+class _NewtonFailure(ValueError):
+    """Semismooth Newton did not converge (triggers the ADMM globalisation)."""
+
+
 def _has_param_repr(law) -> bool:
     """Whether repr(law) encodes its parameters (laws of drill.friction / monotone define it)."""
     return type(law).__repr__ is not object.__repr__
@@ -152,7 +158,8 @@ class Stepper:
     """Implicit one-step map of the discrete drill string (see the module docstring)."""
 
     def __init__(self, grid: StaggeredGrid, scheme: str = "euler", theta: float = 0.5, solver: str = "fast",
-                 newton_tol: float = 1e-12, newton_maxiter: int = 50, clarabel_tol: float = 1e-11):
+                 newton_tol: float = 1e-12, newton_maxiter: int = 50, clarabel_tol: float = 1e-11,
+                 admm_rounds: int = 400):
         if not isinstance(grid, StaggeredGrid):
             raise ValueError(f"grid must be a StaggeredGrid, got {type(grid).__name__}")
         if scheme not in ("euler", "theta"):
@@ -164,6 +171,9 @@ class Stepper:
             raise ValueError(f"theta must satisfy 1/2 <= theta <= 1 (energy-stable θ-scheme), got {theta}")
         self.grid, self.scheme, self.theta, self.solver = grid, scheme, th, solver
         self.newton_tol, self.newton_maxiter, self.clarabel_tol = newton_tol, newton_maxiter, clarabel_tol
+        if int(admm_rounds) != admm_rounds or admm_rounds < 0:
+            raise ValueError(f"admm_rounds must be an integer >= 0, got {admm_rounds}")
+        self.admm_rounds = int(admm_rounds)
         self._cache: dict[tuple[float, float], _Factor] = {}
         fd = grid.fd_laws
         self._fd = fd
@@ -234,7 +244,12 @@ class Stepper:
         elif self._fd is None:
             v, its = self._solve_bit_only(F, r), 0
         else:
-            v, its = self._solve_newton(F, r, v_old)
+            try:
+                v, its = self._solve_newton(F, r, v_old)
+            except _NewtonFailure:
+                # globalisation: ADMM (convergent for the convex step problem), restarting
+                # semismooth Newton from its iterates until Newton converges
+                v, its = self._solve_admm_newton(F, r, v_old)
         # selected friction torques from the residual of the inclusion H v + h dPhi(v) ∋ r
         res = r - F.H_matvec(v)
         fe = g.Gamma * res[N] / h
@@ -264,7 +279,7 @@ class Stepper:
         return v
 
     # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
-    def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray) -> tuple[np.ndarray, int]:
+    def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, final: bool = False) -> tuple[np.ndarray, int]:
         g = self.grid
         N = g.N
         lam = F.lam_d
@@ -289,11 +304,14 @@ class Stepper:
                 # phi_j(v) = v_j - J_{c_j lam_j F}(v_j - c_j((Hv)_j - r_j)),  c_j = 1/H_jj
                 cj = c[idx]
                 arg = v[idx] - cj * (Hv[idx] - r[idx])
-                resid[idx] = v[idx] - resolvent_array(law, arg, cj * lam[idx])
-                cache_r.append(arg)
+                Jv = resolvent_array(law, arg, cj * lam[idx])
+                resid[idx] = v[idx] - Jv
+                cache_r.append((arg, Jv))
             # the bit row is linear in v and solved exactly (Schur complement) by every Newton
             # update, so its residual is zero from the second iterate on
             if it > 1 and np.max(np.abs(resid)) <= self.newton_tol * scale:
+                for (law, idx), (arg, Jv) in zip(self._groups_r, cache_r):
+                    v[idx] = Jv          # exact zeros on the sticking set (not linear-solve rounding)
                 return v, it - 1
             # Newton matrix (tridiagonal, banded layout ab[1 + i - j, j] = A[i, j]) and right-hand
             # side of the linearised system A v_new + s e_N = rhs
@@ -309,7 +327,7 @@ class Stepper:
                 dv = law.derivative(vi)
                 ab[1, idx] += li * dv
                 rhs[idx] += li * (dv * vi - fv)
-            for (law, idx), arg in zip(self._groups_r, cache_r):
+            for (law, idx), (arg, _) in zip(self._groups_r, cache_r):
                 # row j of the semismooth Newton matrix: (1 - P) e_j + P c_j H_j,:  (P ∈ ∂J)
                 cj = c[idx]
                 P = resolvent_slope(law, arg, cj * lam[idx])
@@ -340,9 +358,54 @@ class Stepper:
             v[-1] = vN
             if not np.all(np.isfinite(v)):
                 raise ValueError("semismooth Newton produced non-finite velocities; reduce dt")
-        raise ValueError(f"semismooth Newton for the step with distributed friction did not converge in "
-                         f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
-                         f"tolerance {self.newton_tol * scale:.3g}); reduce dt or raise newton_maxiter")
+        msg = (f"semismooth Newton for the step with distributed friction did not converge in "
+               f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
+               f"tolerance {self.newton_tol * scale:.3g}){' after the ADMM fallback' if final else ''}; "
+               f"reduce dt or raise newton_maxiter")
+        if final:
+            raise ValueError(msg)
+        raise _NewtonFailure(msg)
+
+    def _solve_admm_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:
+        """ADMM for min ½vᵀHv − rᵀv + h Σ Φ_j(v_j) with the splitting v = w and the diagonal
+        penalty P = sqrt(diag(M) diag(H)):
+            v ← (H + P)⁻¹(r + P(w − μ)),  w_j ← J_{λ_j/P_j F_j}(v_j + μ_j),  μ ← μ + v − w,
+        convergent for convex Φ (monotone laws).  Every ``inner`` ADMM iterations semismooth Newton
+        is restarted from w (a few iterations); the first Newton success is returned."""
+        g = self.grid
+        N = g.N
+        p = np.sqrt(F.mass * F.diag)
+        if getattr(F, "_admm_chol", None) is None:
+            ab = np.zeros((2, N + 1))
+            ab[0, 1:] = F.off
+            ab[1] = F.diag + p
+            F._admm_chol = cholesky_banded(ab, lower=False)
+        lam = np.concatenate([F.lam_d, [F.h / g.Gamma]]) / p
+        laws = list(self._groups_s) + list(self._groups_r) + [(g.bit_friction, np.array([N]))]
+        w = v0.copy()
+        mu = np.zeros(N + 1)
+        maxit = self.newton_maxiter
+        rounds = self.admm_rounds
+        total = 0
+        try:
+            self.newton_maxiter = 8
+            for _ in range(rounds):
+                for _ in range(inner):
+                    v, info = dpbtrs(F._admm_chol, r + p * (w - mu))
+                    w = v + mu
+                    for law, idx in laws:
+                        w[idx] = resolvent_array(law, w[idx], lam[idx])
+                    mu = mu + v - w
+                total += inner
+                try:
+                    v, its = self._solve_newton(F, r, w)
+                    return v, total + its
+                except _NewtonFailure:
+                    continue
+        finally:
+            self.newton_maxiter = maxit
+        raise ValueError(f"the step with distributed friction did not converge: semismooth Newton failed and "
+                         f"{rounds * inner} ADMM iterations with Newton restarts did not help; reduce dt")
 
     # -- general resolvent of the monotone layer ----------------------------------------------------
     def _solve_monotone(self, F: _Factor, state: StepState, u_new: float) -> np.ndarray:

@@ -163,10 +163,13 @@ def test_non_monotone_bit_step_restriction():
 
 def test_newton_failure_raises_with_reason():
     g = StaggeredGrid(model(fd=ArctanFriction(0.3)), 20)
-    st = Stepper(g, newton_maxiter=1)
+    st = Stepper(g, newton_maxiter=1, admm_rounds=0)
     s = st.initial_state()
-    with pytest.raises(ValueError, match="did not converge in 1 iterations"):
+    with pytest.raises(ValueError, match="semismooth Newton failed and 0 ADMM iterations"):
         st.step(s, 0.05, -1.0)
+    # with the globalisation the same step succeeds and matches the default stepper
+    a = Stepper(g, newton_maxiter=1).step(s, 0.05, -1.0)
+    np.testing.assert_allclose(a.v, Stepper(g).step(s, 0.05, -1.0).v, atol=1e-12)
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -208,3 +211,21 @@ def test_step_equals_the_resolvent_of_the_monotone_layer(scheme, impedance):
         b = mono.step(s, s.t + dt, -1.0, impedance=impedance)
         worst = max(worst, np.max(np.abs(a.x - b.x)))
     assert worst <= 1e-7
+
+
+def test_large_steps_with_strong_set_valued_distributed_friction():
+    """Δt = 1 on 60 cells (H dominated by stiffness) with strong Coulomb F_d: plain semismooth
+    Newton cycles here; the ADMM-globalised restart must still solve every step exactly."""
+    m = model(fd=Coulomb(1.99, 0.035))
+    g = StaggeredGrid(m, 60)
+    st = Stepper(g)
+    rng = np.random.default_rng(0)
+    s = st.initial_state()
+    its, worst = [], 0.0
+    for k in range(1, 60):
+        s = st.step(s, s.t + 1.0, 3 * np.sin(3.5 * k) + 0.5 * rng.normal())
+        its.append(s.iterations)
+        worst = max(worst, inclusion_defect(g, s, 1.0, st) / (1 + np.max(np.abs(s.v))))
+    assert worst <= 1e-12
+    assert max(its) > st.newton_maxiter          # the globalisation was exercised
+    assert np.sum(s.v == 0.0) > 0                # nodes stick exactly
