@@ -152,6 +152,11 @@ class ArctanFriction(_SmoothLaw):
             raise ValueError(f"ArctanFriction: gain must be finite and >= 0 (monotone), got {gain}")
         self.gain = gain
 
+    @property
+    def lipschitz(self) -> float:
+        """Global Lipschitz constant of F (sup F' = gain)."""
+        return self.gain
+
     def value(self, v):
         return self.gain * np.arctan(v)
 
@@ -183,6 +188,11 @@ class RegularisedCoulomb(_SmoothLaw):
         if not np.isfinite(eps) or eps <= 0:
             raise ValueError(f"RegularisedCoulomb: eps must be finite and > 0, got {eps}")
         self.level, self.eps = level, eps
+
+    @property
+    def lipschitz(self) -> float:
+        """Global Lipschitz constant of F (sup F' = F'(0) = level/ε)."""
+        return self.level / self.eps
 
     def value(self, v):
         v = np.asarray(v, float)

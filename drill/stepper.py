@@ -28,7 +28,10 @@ Solvers
   * F_d = 0: H is factorised once per (h, impedance) (banded Cholesky, reused); with
     a = H⁻¹ r and g = H⁻¹ e_N precomputed, v = a − s g and the bit velocity is the scalar
     resolvent v_N = (I + (h g_N/Γ) F_e)⁻¹ a_N (Schur complement; closed form for Coulomb).
-  * F_d ≠ 0: Newton on the linearised smooth laws (tridiagonal Jacobians), semismooth Newton on
+  * smooth F_d with a known Lipschitz constant L and q = max hL/ρ <= 0.05 (e.g. Table 1's
+    0.3·arctan at Δt = 1e-3: q = 3e-4): fixed-point iteration on the factorised F_d-free step
+    (a contraction with factor q; ~3 solves per step).
+  * other F_d: Newton on the linearised smooth laws (tridiagonal Jacobians), semismooth Newton on
     the resolvent residual v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) for set-valued laws,
     and the bit exactly through the Schur complement of each Newton matrix.  If Newton does not
     converge (it can cycle for large steps with strong set-valued F_d), it is globalised by ADMM
@@ -194,7 +197,10 @@ class Stepper:
 
     # -- helpers ---------------------------------------------------------------------------------
     def factor(self, h: float, impedance: float = 0.0) -> _Factor:
-        key = (float(h), float(impedance))
+        """The (cached) step data for step size h and top impedance.  Step sizes equal to 12
+        significant digits share one factorisation (t_k − t_{k−1} of a uniform partition varies
+        in the last bits)."""
+        key = (float(f"{float(h):.12g}"), float(impedance))
         f = self._cache.get(key)
         if f is None:
             if not np.isfinite(h) or h <= 0:
@@ -203,7 +209,7 @@ class Stepper:
                 raise ValueError(f"impedance must be finite and >= 0 (a dissipative top feedback), got {impedance}")
             if len(self._cache) > 16:
                 self._cache.clear()
-            f = _Factor(self, float(h), float(impedance))
+            f = _Factor(self, key[0], float(impedance))
             self._cache[key] = f
         return f
 
@@ -225,6 +231,7 @@ class Stepper:
         if not np.isfinite(u_new):
             raise ValueError(f"u_new must be finite, got {u_new}")
         F = self.factor(h, impedance)
+        h = F.h
         g = self.grid
         N, th = g.N, self.theta
         x_old, v_old = state.x, state.v
@@ -243,6 +250,8 @@ class Stepper:
             v, its = self._solve_monotone(F, state, u_new), 0
         elif self._fd is None:
             v, its = self._solve_bit_only(F, r), 0
+        elif self._picard_ok(F):
+            v, its = self._solve_picard(F, r, v_old)
         else:
             try:
                 v, its = self._solve_newton(F, r, v_old)
@@ -277,6 +286,41 @@ class Stepper:
         v = a - s * F.gvec
         v[-1] = vN
         return v
+
+    # -- fast path: smooth distributed friction with a small Lipschitz constant -------------------
+    def _picard_ok(self, F: _Factor) -> bool:
+        """Fixed-point iteration v ← S(r − hΔ F_d(v)) (S: the F_d-free step, factorised) is a
+        contraction in the H-norm with factor q = max_j hΔ_j L_j/(ρ_jΔ_j) (L_j the Lipschitz
+        constant of F_d at node j; the step operator S is nonexpansive from the M⁻¹- to the H-norm
+        for a monotone bit law).  Used when every F_d law is smooth with known L and q <= 0.05."""
+        q = getattr(F, "_picard_q", None)
+        if q is None:
+            q = np.inf
+            if not self._groups_r and law_gamma(self.grid.bit_friction) == 0.0 and \
+                    all(hasattr(law, "lipschitz") for law, _ in self._groups_s):
+                q = 0.0
+                for law, idx in self._groups_s:
+                    q = max(q, float(np.max(F.lam_d[idx] * law.lipschitz / F.mass[idx])))
+            F._picard_q = q
+        return q <= 0.05
+
+    def _solve_picard(self, F: _Factor, r: np.ndarray, v0: np.ndarray) -> tuple[np.ndarray, int]:
+        lam = F.lam_d
+        q = F._picard_q
+        v = v0
+        scale = 1.0 + np.max(np.abs(r) / F.diag)
+        tol = self.newton_tol * scale * (1.0 - q) / max(q, 1e-300)
+        for it in range(1, self.newton_maxiter + 1):
+            rhs = r.copy()
+            for law, idx in self._groups_s:
+                rhs[idx] -= lam[idx] * law.value(v[idx])
+            v_new = self._solve_bit_only(F, rhs)
+            # a-posteriori bound: |v* − v_new|_H <= q/(1−q) |v_new − v|_H
+            if np.max(np.abs(v_new - v)) <= tol:
+                return v_new, it
+            v = v_new
+        raise ValueError(f"fixed-point iteration for the step with smooth distributed friction did not converge "
+                         f"in {self.newton_maxiter} iterations (contraction factor {q:.3g}); reduce dt")
 
     # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
     def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, final: bool = False) -> tuple[np.ndarray, int]:
