@@ -1,7 +1,7 @@
 """Reproduce the simulations of §5 (ℓ = 1 and ℓ = 10, Table 1) and write figures and data.
 
     python -m drill.reproduce --length 1 --out results/paper-l1 [--mode oracle|measured] [--k K]
-        [--quick] [--solver pde|characteristics]
+        [--quick] [--solver pde|characteristics] [--damping auto|on|off]
 
 writes ``DIR/summary.json`` (funnel_held, max_abs_e, y_final, T, dt, cells, mode, wall_s, ...),
 ``DIR/result.npz`` (arrays t, y, z, u, v, e, w, psi, I) and PNG figures (y against y_ref, w
@@ -41,13 +41,17 @@ PAPER_NOTES = [
 
 def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path | None = None,
                     quick: bool = False, k: float | None = None, solver: str | None = None,
-                    figures: bool = True) -> dict:
+                    figures: bool = True, damping: bool | None = None) -> dict:
     """Run the §5 simulation for ``length`` (1 or 10) and write results to ``out``.
 
     ``quick`` halves the resolution in time and space (for smoke tests).  ``k`` overrides the
     paper's k = 1 (needed for ``mode="measured"``).  ``solver``: "pde" (default for oracle) or
-    "characteristics" (default, and required, for measured mode; with Table 1's F_d it runs on the
-    characteristic grid).  Returns the summary dict (also written to ``out/summary.json``).
+    "characteristics" (default, and required, for measured mode).  ``damping``: keep Table 1's
+    F_d = 0.3 arctan; default (None) True on the PDE and False on the characteristics solver (the
+    exact Riemann-invariant loop, F_d = 0, where the measured reconstruction is exact; recorded in
+    the summary's ``note``); ``damping=True`` with the characteristics solver runs the
+    characteristic grid with damping.  Returns the summary dict (also written to
+    ``out/summary.json``).
 
     Raises ValueError (with the controller's message) when the configuration violates a hypothesis
     the controller checks, e.g. measured mode with k below the threshold.  If the loop stops with a
@@ -64,6 +68,14 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
     if solver is None:
         solver = "characteristics" if mode == "measured" else "pde"
     model, ctrl, cfg = presets.paper(length=length, mode=mode, k=k)
+    if damping is None:
+        damping = solver != "characteristics"
+    note = None
+    if not damping:
+        from .model import DrillString
+
+        model = DrillString(model.length, 1.0, 1.0, model.bit_inertia, model.Gamma, model.bit_friction)
+        note = "distributed friction F_d of Table 1 dropped (F_d = 0: exact characteristics, exact reconstruction)"
     ctrl.bind(model, T=cfg["T"], warn=False)        # raises the controller's ValueError early
     if quick:
         cfg = dict(T=cfg["T"], dt=2 * cfg["dt"], cells=max(10, cfg["cells"] // 2))
@@ -85,6 +97,8 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "length": length,
         "mode": mode,
         "solver": solver,
+        "damping": bool(damping),
+        "note": note,
         "funnel_held": bool(chk.held and failure is None),
         "failure": failure,
         "max_abs_e": chk.max_abs_e,
@@ -127,11 +141,13 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", choices=["pde", "characteristics"], default=None,
                     help="plant solver (default: pde for oracle, characteristics for measured)")
     ap.add_argument("--quick", action="store_true", help="coarser grid (smoke test)")
+    ap.add_argument("--damping", choices=["auto", "on", "off"], default="auto",
+                    help="Table 1's distributed damping F_d: auto = on for pde, off for characteristics")
     ap.add_argument("--no-figures", action="store_true")
     a = ap.parse_args(argv)
     try:
         s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, solver=a.solver,
-                            figures=not a.no_figures)
+                            figures=not a.no_figures, damping={"auto": None, "on": True, "off": False}[a.damping])
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

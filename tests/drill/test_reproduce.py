@@ -59,7 +59,8 @@ def test_cli_oracle_and_measured_threshold(tmp_path, capsys):
 def test_cli_measured_with_damping_reports_infeasibility(tmp_path, capsys):
     """k = 50 clears the threshold, but Table 1's damping makes the reconstruction defect (up to
     ωF_dmax ≈ 0.47) larger than ψ → 0.1: the true w leaves the funnel; reported, partial data saved."""
-    rc = main(["--length", "1", "--out", str(tmp_path / "m"), "--mode", "measured", "--k", "50", "--no-figures"])
+    rc = main(["--length", "1", "--out", str(tmp_path / "m"), "--mode", "measured", "--k", "50", "--damping", "on",
+               "--no-figures"])
     assert rc == 1
     assert "left the funnel" in capsys.readouterr().err
     s = json.loads((tmp_path / "m" / "summary.json").read_text())
@@ -74,3 +75,11 @@ def test_measured_mode_without_damping_reproduces_oracle_case():
     _, cm, cfg = presets.paper(length=1.0, mode="measured", k=50.0)
     r = simulate_closed_loop(m0, cm, T=cfg["T"], dt=cfg["dt"], solver="characteristics")
     assert funnel_check(r, cm.psi, m0.delay).held
+
+
+def test_cli_measured_without_damping_holds(tmp_path, capsys):
+    assert main(["--length", "1", "--out", str(tmp_path / "m0"), "--mode", "measured", "--k", "50",
+                 "--no-figures"]) == 0
+    s = json.loads((tmp_path / "m0" / "summary.json").read_text())
+    assert s["funnel_held"] is True and s["damping"] is False and "dropped" in s["note"]
+    assert s["solver"] == "characteristics"
