@@ -88,6 +88,26 @@ def test_step_solves_the_inclusion(bit, fd):
     assert g.J / g.Gamma * (s1.y - s0.y) == pytest.approx(-h * sig - h / g.Gamma * s1.fe, abs=1e-12)
 
 
+def test_fixed_point_path_for_smooth_lipschitz_friction_matches_newton():
+    """Table 1's 0.3·arctan at small h takes the contraction (fixed-point) path; it must give the
+    Newton solution."""
+    g = StaggeredGrid(model(fd=ArctanFriction(0.3)), 40)
+    st = Stepper(g)
+    states = trajectory_states(st, 200, 1e-3, lambda t: -min(10 * t, 1.0))
+    F = st.factor(1e-3)
+    assert F._picard_q < 0.05
+    s = states[-1]
+    a = st.step(s, s.t + 1e-3, -1.0)
+    r = F.mass * s.v                       # rebuild the step's right-hand side and run Newton on it
+    sig = g.G_c * s.x[:g.N]
+    r[0] += 1e-3 * sig[0]
+    r[1:g.N] -= 1e-3 * (sig[:-1] - sig[1:])
+    r[g.N] -= 1e-3 * sig[-1]
+    r[0] -= 1e-3 * (-1.0)
+    v_newton, _ = st._solve_newton(F, r, s.v)
+    np.testing.assert_allclose(a.v, v_newton, atol=1e-13)
+
+
 def test_step_is_pure():
     g = StaggeredGrid(model(fd=ArctanFriction()), 20)
     st = Stepper(g, scheme="theta")
@@ -162,7 +182,7 @@ def test_non_monotone_bit_step_restriction():
 
 
 def test_newton_failure_raises_with_reason():
-    g = StaggeredGrid(model(fd=ArctanFriction(0.3)), 20)
+    g = StaggeredGrid(model(fd=RegularisedCoulomb(0.5, 1e-3)), 20)   # stiff: Newton, not fixed point
     st = Stepper(g, newton_maxiter=1, admm_rounds=0)
     s = st.initial_state()
     with pytest.raises(ValueError, match="semismooth Newton failed and 0 ADMM iterations"):
