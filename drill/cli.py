@@ -67,9 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--k", type=float, default=None,
                    help="override the barrier gain k = 1 of Table 1 (measured mode needs k > 2 sup psi / c)")
-    p.add_argument("--solver", choices=["pde", "characteristics"], default="pde",
-                   help="plant solver: the staggered PDE scheme (default) or the exact characteristics "
-                        "loop (drops F_d, which it cannot represent)")
+    p.add_argument("--solver", choices=["pde", "characteristics"], default=None,
+                   help="plant solver: the staggered PDE scheme or the exact characteristics loop "
+                        "(default: pde for oracle, characteristics for measured mode)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
 
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
@@ -140,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_reproduce(a) -> int:
     from drill.reproduce import reproduce_paper
 
-    summary = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, solver=a.solver)
+    kw = {} if a.solver is None else {"solver": a.solver}
+    summary = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
     _print_summary(summary)
     return 0
 

@@ -31,7 +31,7 @@ from .sweep import SweepResult, run_sweep
 __all__ = [
     "march", "RotaryDrive", "ConvergenceSpec", "ConvergenceResult", "convergence_study",
     "convergence_from_config", "project_state", "exact_state", "energy_distance",
-    "StickSlipResult", "stickslip_study", "classify_regime", "creep_velocity",
+    "StickSlipResult", "stickslip_study", "classify_regime", "creep_velocity", "cycle_period",
     "fieldscale_study", "run_config", "config_sweep", "paper_report",
 ]
 
@@ -567,6 +567,22 @@ def creep_velocity(level: float, eps: float, torque: float, Gamma: float = 1.0) 
     return eps * rr / math.sqrt(1 - rr * rr)
 
 
+def cycle_period(t: np.ndarray, y: np.ndarray) -> float:
+    """Mean period of an oscillation over the second half of a record: spacing of the upward
+    crossings of the mid level (max + min)/2 (nan if fewer than two crossings)."""
+    t, y = np.asarray(t), np.asarray(y)
+    h = t.size // 2
+    tt, yy = t[h:], y[h:]
+    mid = 0.5 * (yy.max() + yy.min())
+    if yy.max() - yy.min() <= 1e-9 * max(1.0, abs(mid)):
+        return float("nan")
+    up = np.flatnonzero((yy[:-1] < mid) & (yy[1:] >= mid))
+    if up.size < 2:
+        return float("nan")
+    tc = tt[up] + (mid - yy[up]) / (yy[up + 1] - yy[up]) * (tt[up + 1] - tt[up])
+    return float(np.mean(np.diff(tc)))
+
+
 def classify_regime(y: np.ndarray, stick_tol: float) -> tuple[str, float]:
     """Regime of a bit-velocity record (use the final part of a run): "sticking" (|y| <= tol
     throughout), "pure slip" (never), "stick-slip" (both); and the stuck fraction."""
@@ -637,6 +653,9 @@ class StickSlipResult:
         for r in self.regime_map:
             counts[r["regime"]] = counts.get(r["regime"], 0) + 1
         lines.append(f"regime map: {len(self.regime_map)} cases: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+        for name, s in self.series.items():
+            lines.append(f"limit cycle, {name}: period {s['period']:.3f}, max y {np.max(s['y']):.3f}, "
+                         f"stuck fraction {np.mean(np.abs(s['y']) <= 1e-10):.3f}")
         lines += [f"wrote {f}" for f in self.files]
         return "\n".join(lines)
 
@@ -695,7 +714,8 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
                                                      "Delta": P["v_s"]})):
         run = march(_unit_string(_law(lp)), T, dt, cells,
                     drive=RotaryDrive(Omega=P["Omega_ss"], k_s=P["k_s"], c_s=P["c_s"], u_max=P["u_max"]))
-        series[name] = {"t": run.t, "y": run.y, "z": run.z, "u": run.u, "wall_s": run.wall_s}
+        series[name] = {"t": run.t, "y": run.y, "z": run.z, "u": run.u, "wall_s": run.wall_s,
+                        "period": cycle_period(run.t, run.y)}
     # 3. regime map
     Om = np.round(np.linspace(0.1, 1.5, 3 if quick else 15), 6)
     mus = np.round(np.linspace(0.3, 1.5, 3 if quick else 13), 6)
@@ -705,6 +725,13 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
     sw2 = run_sweep(_ss_case, map_cases, os.path.join(out, "stickslip_map.csv"), label="stickslip map", **sweep_kw)
     res = StickSlipResult(laws=laws, regime_map=[dict(r) for r in sw2.rows], series=series,
                           files=[sw1.path, sw2.path])
+    names = list(series)
+    t = series[names[0]]["t"]
+    cyc_rows = [{"t": float(t[i]), **{f"{k}_{j}": float(series[n][k][i]) for j, n in enumerate(("stribeck", "paper_bit"))
+                                      for k in ("y", "z", "u")}} for i in range(t.size)]
+    cyc_path = os.path.join(out, "stickslip_limit_cycles.csv")
+    _write_csv(cyc_path, cyc_rows, list(cyc_rows[0]))
+    res.files.append(cyc_path)
     _write_csv(os.path.join(out, "stickslip_laws_summary.csv"), laws,
                ["scenario", "law", "eps", "stick_fraction", "y_mean_tail", "creep_predicted", "cost_per_sim_s",
                 "newton_iterations", "regime"])
@@ -901,41 +928,46 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep
 # ==============================================================================================
 def paper_report(out: str, *, quick: bool = False) -> str:
     """Run :func:`drill.reproduce.reproduce_paper` for ℓ ∈ {1, 10} × mode ∈ {oracle, measured}
-    on the PDE plant with Table 1 (measured mode with k = 1.5 × its threshold 2‖ψ‖∞/c, since
-    Table 1's k = 1 is below it), plus the measured mode on the exact characteristics plant
-    (F_d = 0, where the §4 reconstruction is exact); write DIR/report.md, DIR/report.html and
-    DIR/report.json with the figures and a summary table.  A run that fails is reported with
-    its reason, not hidden."""
+    with the plants :func:`~drill.reproduce.reproduce_paper` chooses (oracle: the PDE scheme with
+    Table 1; measured: the exact characteristics loop, where the §4 reconstruction is exact),
+    the measured mode with k = 1.5 × its threshold 2‖ψ‖∞/c (Table 1's k = 1 is below it), and,
+    where supported, the measured mode with Table 1's F_d (the reconstruction then carries the
+    damping defect); write DIR/report.md, DIR/report.html and DIR/report.json with the figures
+    and a summary table.  A run that stops or is refused is reported with its reason."""
     from .reproduce import reproduce_paper
 
     os.makedirs(out, exist_ok=True)
-    rows = []
-    runs = [(L, m, "pde") for L in (1.0, 10.0) for m in ("oracle", "measured")]
-    # the measured mode's reconstruction of y(t − ω) is exact only for F_d = 0 (§4): also run it
-    # on the exact characteristics plant, which drops Table 1's F_d
-    runs += [(L, "measured", "characteristics") for L in (1.0, 10.0)]
-    for length, mode, solver in runs:
-        if True:
-            sub = os.path.join(out, f"l{int(length)}_{mode}" + ("" if solver == "pde" else "_characteristics"))
-            k, note = None, ""
-            if mode == "measured":
-                # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
-                # run with k = 1.5 × threshold and say so.
-                from .presets import paper
+    import inspect
 
-                m, c, cfg = paper(length=length, mode="oracle")
-                thr = c.bind(m, T=cfg["T"], warn=False).threshold
-                k = 1.5 * thr
-                note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
-            try:
-                s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k, solver=solver))
-                s["status"] = "ok" + (f"; {note}" if note else "")
-            except ValueError as exc:
-                s = {"status": f"failed: {exc}" + (f" ({note})" if note else "")}
-            s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
-            s["plant"] = "PDE, Table 1 (F_d = 0.3 arctan)" if solver == "pde" else "characteristics (F_d = 0)"
-            s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
-            rows.append(s)
+    has_damping = "damping" in inspect.signature(reproduce_paper).parameters
+    rows = []
+    runs = [(L, m, {}) for L in (1.0, 10.0) for m in ("oracle", "measured")]
+    if has_damping:   # the measured mode with Table 1's F_d: the reconstruction carries a defect
+        runs += [(L, "measured", {"damping": True}) for L in (1.0, 10.0)]
+    for length, mode, extra in runs:
+        sub = os.path.join(out, f"l{int(length)}_{mode}" + ("_damping" if extra else ""))
+        k, note = None, ""
+        if mode == "measured":
+            # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
+            # run with k = 1.5 × threshold and say so.
+            from .presets import paper
+
+            m, c, cfg = paper(length=length, mode="oracle")
+            thr = c.bind(m, T=cfg["T"], warn=False).threshold
+            k = 1.5 * thr
+            note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
+        try:
+            s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k, **extra))
+            fail = s.get("failure")
+            s["status"] = ("ok" if not fail else f"stopped: {fail}") + (f"; {note}" if note else "")
+        except ValueError as exc:
+            s = {"status": f"not run: {exc}" + (f" ({note})" if note else "")}
+        s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
+        solver = s.get("solver", "?")
+        damping = s.get("damping", solver == "pde")
+        s["plant"] = f"{solver}, " + ("F_d = 0.3 arctan (Table 1)" if damping else "F_d = 0")
+        s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
+        rows.append(s)
     cols = ["length", "mode", "plant", "status", "funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "wall_s"]
     md = ["# Paper reproduction (Berger et al., section 5)", "",
           "Funnel loop (FC) on the drill string, Table 1; both lengths, both controller modes "

@@ -136,7 +136,7 @@ def plot_regime_map(res, path: str) -> None:
     ax.set_xlabel(r"rotary table speed $\Omega$")
     ax.set_ylabel(r"static friction level $\mu_s$ ($\mu_k = 0.6\,\mu_s$)")
     ax.set_title("set-valued Stribeck bit under a torque-limited rotary drive", fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -191,11 +191,11 @@ def test_report_quick(tmp_path, capsys):
     rc, text, _ = run(["report", "--out", str(out), "--quick"], capsys)
     assert rc == 0
     md = (out / "report.md").read_text()
-    assert md.count("| 1 | oracle | PDE") == 1 and md.count("| 10 | oracle | PDE") == 1
-    assert "measured" in md and (out / "report.html").exists()
+    assert md.count("| 1 | oracle | pde") == 1 and md.count("| 10 | oracle | pde") == 1
+    assert "| 1 | measured |" in md and "| 10 | measured |" in md and (out / "report.html").exists()
     rows = json.loads((out / "report.json").read_text())
-    assert len(rows) == 6
-    assert all(r["status"].startswith("ok") for r in rows if r["mode"] == "oracle")
+    assert len(rows) >= 4 and {r["length"] for r in rows} == {1.0, 10.0}
+    assert all(r["status"] == "ok" and r["funnel_held"] for r in rows if r["mode"] == "oracle")
     assert all(r["funnel_held"] for r in rows if r["status"].startswith("ok"))
     for r in rows:
         if r["status"].startswith("ok"):

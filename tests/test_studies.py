@@ -155,6 +155,14 @@ def test_rotary_drive_obeys_its_law():
         RotaryDrive(Omega=1.0, u_max=0.0)
 
 
+def test_cycle_period_of_a_sine():
+    from drill.studies import cycle_period
+
+    t = np.linspace(0.0, 40.0, 40001)
+    assert abs(cycle_period(t, 0.3 + np.sin(2 * np.pi * t / 3.7)) - 3.7) < 1e-3
+    assert np.isnan(cycle_period(t, np.ones_like(t)))
+
+
 def test_classify_regime():
     assert classify_regime(np.zeros(5), 1e-10) == ("sticking", 1.0)
     assert classify_regime(np.ones(4), 1e-10) == ("pure slip", 0.0)
