@@ -225,6 +225,8 @@ class Stepper:
     def step(self, state: StepState, t_new: float, u_new: float, impedance: float = 0.0) -> StepState:
         """One implicit step from ``state`` to ``t_new`` with top input u_new: the new top
         traction is impedance·z_new + u_new.  Pure: ``state`` is not modified."""
+        if not isinstance(state, StepState) or state.x.shape != (self.grid.dim,):
+            raise ValueError(f"state must be a StepState of this grid (x of shape ({self.grid.dim},))")
         h = float(t_new) - state.t
         if not h > 0:
             raise ValueError(f"t_new must be > state.t, got t_new={t_new}, state.t={state.t}")
