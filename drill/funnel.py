@@ -47,7 +47,11 @@ F_t(e) = ψ(t−ω) e − (qk/2) e/(1−e²) (plus the implicit-I term above); F
 decreasing on (−1, 1) when k > 2‖ψ‖∞/q (= 2G‖ψ‖∞/c, paper 2‖ψ‖∞/c; ‖ψ‖∞ over [−ω, ∞)),
 which :meth:`FunnelController.bind` checks.  With F_d ≠ 0 the reconstruction carries
 |Δ| ≤ 2ωF_dmax/ρ (paper, ρ = 1; the invariants give the sharper ωF_dmax/ρ) and
-|e − ẽ| ≤ 2ωF_dmax/(ρ(qk/2 − ‖ψ‖∞)).
+|e − ẽ| ≤ 2ωF_dmax/(ρ(qk/2 − ‖ψ‖∞)), ẽ the root of F_t(ẽ) = R(t) + Δ(t) for the same z(t).
+Note that the true normalised error of the loop is w/ψ = e + Δ/ψ (not ẽ): large k shrinks the
+bound on |e − ẽ| but not Δ, so with damping the true w can leave the funnel once
+ψ ≲ ωF_dmax/ρ (measured for Table 1 with k = 50: at t = 6).  The closed loop runs measured mode
+on the (exactly transparent) characteristics solver; see :mod:`drill.closed_loop`.
 """
 from __future__ import annotations
 
