@@ -249,3 +249,24 @@ def test_large_steps_with_strong_set_valued_distributed_friction():
     assert worst <= 1e-12
     assert max(its) > st.newton_maxiter          # the globalisation was exercised
     assert np.sum(s.v == 0.0) > 0                # nodes stick exactly
+
+
+from hypothesis import given, settings, strategies as st_  # noqa: E402
+
+
+@settings(deadline=None, max_examples=30)
+@given(seed=st_.integers(0, 2 ** 31 - 1), h=st_.floats(1e-3, 0.5), u=st_.floats(-3, 3),
+       kappa=st_.sampled_from([0.0, 1.0]), which=st_.sampled_from(["bit", "coulomb_fd", "arctan_fd"]))
+def test_implicit_euler_step_is_firmly_nonexpansive_in_the_energy_space(seed, h, u, kappa, which):
+    """x_{k−1} ↦ x_k is the resolvent (I + hA)⁻¹ of a maximal monotone A in X (shifted by h b u):
+    ⟨x_k − x'_k, x_{k−1} − x'_{k−1}⟩_X >= ‖x_k − x'_k‖²_X for monotone friction laws."""
+    fd = {"bit": None, "coulomb_fd": Coulomb(0.2, 0.05), "arctan_fd": ArctanFriction(0.3)}[which]
+    g = StaggeredGrid(model(fd=fd), 12)
+    st = Stepper(g)
+    rng = np.random.default_rng(seed)
+    X = g.X
+    x1, x2 = rng.standard_normal(g.dim), 0.3 * rng.standard_normal(g.dim)
+    s1, s2 = st.initial_state(x0=x1), st.initial_state(x0=x2)
+    a, b = st.step(s1, h, u, impedance=kappa), st.step(s2, h, u, impedance=kappa)
+    d = a.x - b.x
+    assert X.inner(d, x1 - x2) >= X.inner(d, d) - 1e-10 * (1 + X.inner(x1 - x2, x1 - x2))
