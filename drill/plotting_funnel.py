@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_tracking", "plot_funnel", "plot_input", "plot_integrator", "plot_error", "paper_figure",
+__all__ = ["plot_tracking", "plot_funnel", "plot_funnel_log", "plot_input", "plot_integrator", "plot_error", "paper_figure",
            "save_figures"]
 
 
@@ -43,18 +43,30 @@ def plot_tracking(result, ax=None):
     return ax
 
 
-def plot_funnel(result, ax=None, log=False):
+def plot_funnel(result, ax=None):
     """Corrected error w(t) = y(t−ω) − y_ref(t−ω) + I(t) inside the funnel ±ψ(t−ω)."""
     ax = _ax(ax)
     ax.fill_between(result.t, -result.psi, result.psi, color="0.9", label="funnel ±ψ(t−ω)")
     ax.plot(result.t, result.psi, "k", lw=0.8)
     ax.plot(result.t, -result.psi, "k", lw=0.8)
     ax.plot(result.t, result.w, "C3", label="w(t)")
+    top = float(min(np.max(result.psi), 3.0 * np.max(np.abs(result.w)) + float(np.min(result.psi))))
+    ax.set_ylim(-1.05 * top, 1.05 * top)         # a wide start (ψ(−ω) = 8e^ω + d) would hide w
     ax.set_xlabel("t")
     ax.set_ylabel("w")
     ax.set_title("corrected error in the funnel")
-    if log:
-        ax.set_yscale("symlog", linthresh=float(np.min(result.psi)) / 2)
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def plot_funnel_log(result, ax=None):
+    """|w(t)| against ψ(t−ω) on a logarithmic scale (the narrow end of the funnel)."""
+    ax = _ax(ax)
+    ax.semilogy(result.t, result.psi, "k", lw=1, label="ψ(t−ω)")
+    ax.semilogy(result.t, np.maximum(np.abs(result.w), 1e-300), "C3", label="|w(t)|")
+    ax.set_xlabel("t")
+    ax.set_ylabel("|w|")
+    ax.set_title("|w| below ψ (log scale)")
     ax.legend(loc="best", fontsize=8)
     return ax
 
@@ -95,7 +107,7 @@ def plot_error(result, ax=None):
 
 
 def paper_figure(result, title: str = ""):
-    """The §5 panels in one figure: tracking, funnel, input, I, e."""
+    """The §5 panels in one figure: tracking, funnel, input, I, e, |w| vs ψ (log)."""
     import matplotlib.pyplot as plt
 
     fig, axs = plt.subplots(2, 3, figsize=(14, 7))
@@ -104,8 +116,7 @@ def paper_figure(result, title: str = ""):
     plot_input(result, axs[0, 2])
     plot_integrator(result, axs[1, 0])
     plot_error(result, axs[1, 1])
-    plot_funnel(result, axs[1, 2], log=True)
-    axs[1, 2].set_title("funnel (symlog scale)")
+    plot_funnel_log(result, axs[1, 2])
     if title:
         fig.suptitle(title)
     fig.tight_layout()
