@@ -727,7 +727,8 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
                           files=[sw1.path, sw2.path])
     names = list(series)
     t = series[names[0]]["t"]
-    cyc_rows = [{"t": float(t[i]), **{f"{k}_{j}": float(series[n][k][i]) for j, n in enumerate(("stribeck", "paper_bit"))
+    tags = dict(zip(names, ("stribeck", "paper_bit")))
+    cyc_rows = [{"t": float(t[i]), **{f"{k}_{tags[n]}": float(series[n][k][i]) for n in names
                                       for k in ("y", "z", "u")}} for i in range(t.size)]
     cyc_path = os.path.join(out, "stickslip_limit_cycles.csv")
     _write_csv(cyc_path, cyc_rows, list(cyc_rows[0]))

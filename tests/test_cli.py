@@ -149,7 +149,7 @@ def test_stickslip_quick(tmp_path, capsys):
     rc, text, _ = run(["stickslip", "--out", str(out), "--quick", "--workers", "2", "--no-progress"], capsys)
     assert rc == 0
     for f in ("stickslip_laws.csv", "stickslip_map.csv", "stickslip_laws.png", "stickslip_limit_cycles.png",
-              "stickslip_regime_map.png"):
+              "stickslip_regime_map.png", "stickslip_limit_cycles.csv"):
         assert (out / f).exists(), f
     with open(out / "stickslip_map.csv") as fh:
         regimes = {r["regime"] for r in csv.DictReader(fh)}
@@ -158,6 +158,10 @@ def test_stickslip_quick(tmp_path, capsys):
         rows = list(csv.DictReader(fh))
     coul = [r for r in rows if r["law"] == "coulomb" and r["scenario"] == "below_breakaway"][0]
     assert float(coul["y_max_tail"]) == 0.0 and float(coul["stick_fraction"]) == 1.0
+    with open(out / "stickslip_limit_cycles.csv") as fh:
+        cyc = list(csv.DictReader(fh))
+    y = np.array([float(r["y_stribeck"]) for r in cyc])
+    assert y.min() == 0.0 and y.max() > 0.3  # the set-valued Stribeck bit sticks exactly and slips
 
 
 def test_fieldscale_quick(tmp_path, capsys):
