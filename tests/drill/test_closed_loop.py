@@ -42,11 +42,25 @@ def test_paper_l1_oracle_acceptance():
     assert r.params["exact_delay"] and r.params["cells"] == 50
 
 
-def test_paper_l10_oracle_coarse():
-    m, ctrl, cfg = presets.paper(length=10.0)
-    r = simulate_closed_loop(m, ctrl, T=100.0, dt=m.delay / 50, cells=100)
+def test_paper_l10_oracle_preset():
+    m, ctrl, cfg = presets.paper(length=10.0)            # Δt = ω/100, Δξ = 0.02 (500 cells)
+    with pytest.warns(UserWarning, match="Theorem 4.1.*alpha=1.2"):
+        r = drill.simulate(m, controller=ctrl, **cfg)
     chk = assert_funnel(r, ctrl.psi, m.delay)
-    assert chk.max_abs_e < 0.97 and abs(r.y[-1] - 5.0) < 0.2 and chk.max_abs_v < 15.0
+    assert chk.max_abs_e < 0.97 and abs(r.y[-1] - 5.0) < 0.2 and chk.max_abs_v < 15.0   # 0.955, 4.825, 10.7
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("length", [1.0, 10.0])
+def test_paper_cases_fine_resolution(length):
+    """Δt = ω/1000, Δξ = 0.01: the funnel holds; y(T) moves by 0.0005 (ℓ = 1) and 0.047 (ℓ = 10:
+    y(100) is mid-way through the slow staircase approach and sensitive to Δt: 4.825, 4.842,
+    4.859, 4.872 for Δt = ω/100, ω/200, ω/400, ω/1000) from the preset's."""
+    m, ctrl, cfg = presets.paper(length=length)
+    r = simulate_closed_loop(m, ctrl, T=cfg["T"], dt=m.delay / 1000, cells=2 * cfg["cells"])
+    r0 = simulate_closed_loop(m, ctrl, **cfg)
+    assert_funnel(r, ctrl.psi, m.delay)
+    assert abs(r.y[-1] - r0.y[-1]) < (0.01 if length == 1.0 else 0.08)
 
 
 @pytest.mark.parametrize("length", [1.0, 10.0])
