@@ -428,6 +428,8 @@ class FunnelController:
             raise ValueError(f"bump must be None, 'unit', 'paper' or a callable, got {bump!r}")
         if update not in ("implicit", "explicit"):
             raise ValueError(f"update must be 'implicit' or 'explicit', got {update!r}")
+        if update == "explicit" and mode != "oracle":
+            raise ValueError("update='explicit' (the comparison update) is available in mode='oracle' only")
         self.update = update
 
     def yref(self, t):
