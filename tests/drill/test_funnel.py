@@ -187,7 +187,7 @@ def test_acceptance_constructor_and_exports():
                                       (dict(k=1.0, beta=-1.0), "beta must be > 0"),
                                       (dict(k=1.0, mode="spy"), "mode"), (dict(k=1.0, gains="si"), "gains"),
                                       (dict(k=1.0, bump="square"), "bump"), (dict(k=1.0, update="rk4"), "update"),
-                                      (dict(k=50.0, update="explicit", mode="measured"), "oracle only"),
+                                      (dict(k=50.0, update="explicit", mode="measured"), "mode='oracle' only"),
                                       (dict(k=float("inf")), "k must be finite"),
                                       (dict(k=1.0, shaping_time=0.0), "shaping_time")])
 def test_bad_controller_parameters(kw, word):
