@@ -141,9 +141,14 @@ def _cmd_reproduce(a) -> int:
     from drill.reproduce import reproduce_paper
 
     kw = {} if a.solver is None else {"solver": a.solver}
-    summary = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
-    _print_summary(summary)
-    return 0
+    s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
+    print(f"l = {s['length']:g}, {s['mode']} mode ({s.get('solver', '')} plant): funnel_held = {s['funnel_held']}, "
+          f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f} (y_ref = {s.get('yref', 5.0):g}), "
+          f"T = {s['T']:g}, dt = {s['dt']:g}, cells = {s['cells']}, wall {s['wall_s']:.2f} s")
+    if s.get("failure"):
+        print(f"stopped: {s['failure']}")
+    print(f"wrote {a.out}: summary.json, result.npz" + (", " + ", ".join(s["figures"]) if s.get("figures") else ""))
+    return 0 if s["funnel_held"] else 1
 
 
 def _cmd_simulate(a) -> int:
@@ -216,7 +221,7 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``drill`` console script.  Returns the exit status (0 on success, 2 on
     bad input: the error message names the parameter, 1 when sweep cases failed (the finished
-    ones are saved), 130 on Ctrl-C)."""
+    ones are saved) or a reproduction left the funnel, 130 on Ctrl-C)."""
     ap = build_parser()
     a = ap.parse_args(argv)
     if a.command is None:
