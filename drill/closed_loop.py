@@ -38,11 +38,11 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable, Optional, Union
+from typing import Callable, Optional
 
 import numpy as np
 
-from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier, solve_error_equation
+from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier
 from .result import SimulationResult
 
 __all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck"]

@@ -481,8 +481,6 @@ class FunnelController:
         if not math.isfinite(mc.Fd_max):
             notes.append("distributed friction F_d is not bounded: Assumption 4.1 (iii) fails, "
                          "Theorem 4.1 does not cover this case")
-        if model.distributed_friction is not None and not np.isfinite(mc.Fd_max):
-            pass
         threshold = 2.0 * psi_sup / q
         if self.mode == "measured" and not self.k > threshold:
             raise ValueError(f"measured mode needs k > 2‖ψ‖∞/q = {threshold:.6g} (§4: F_t strictly "

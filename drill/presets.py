@@ -13,9 +13,7 @@ forms (``gains="paper"``, identical to the dimensional ones since G = 1) and the
 from __future__ import annotations
 
 import math
-import warnings
 
-import numpy as np
 
 from .friction import ArctanFriction, PaperBitFriction
 from .funnel import Funnel, FunnelController

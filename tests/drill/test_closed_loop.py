@@ -1,7 +1,6 @@
 """The closed loop (4.3): funnel inequality of Theorem 4.1 (iii), PDE against exact
 characteristics, measured against oracle mode, stick-slip start-up, dimensional gains."""
 import math
-import warnings
 
 import numpy as np
 import pytest

@@ -9,7 +9,7 @@ from hypothesis import given, settings, strategies as st
 
 import drill
 from drill.friction import ArctanFriction, PaperBitFriction
-from drill.funnel import (BoundFunnel, Funnel, FunnelController, FunnelViolation, barrier, bump_paper, bump_unit,
+from drill.funnel import (Funnel, FunnelController, FunnelViolation, bump_paper, bump_unit,
                           solve_error_equation)
 from drill.model import DrillString, Section
 from monotone.operators import Coulomb, FunnelBarrier
