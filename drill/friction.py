@@ -55,6 +55,7 @@ def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np
     v = np.clip(v0, lo, hi).astype(float)
     lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
     scale = 1.0 + np.abs(x)
+    width = 2.0 * (hi - lo)
     for _ in range(maxit):
         g, dg = fun(v)
         done = np.abs(g) <= tol * scale
@@ -65,7 +66,11 @@ def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np
         lo = np.where(pos, lo, v)
         with np.errstate(divide="ignore", invalid="ignore"):
             vn = v - g / dg
-        bad = ~np.isfinite(vn) | (vn <= lo) | (vn >= hi)
+        # Newton steps may ping-pong inside the bracket (steep core |v| < eps of the regularised
+        # laws): bisect wherever the bracket did not at least halve over the last step.
+        slow = (hi - lo) > 0.5 * width
+        width = hi - lo
+        bad = ~np.isfinite(vn) | (vn <= lo) | (vn >= hi) | slow
         vn = np.where(bad, 0.5 * (lo + hi), vn)
         v = np.where(done, v, vn)
         if np.all(done | (hi - lo <= 4e-16 * scale)):
@@ -119,6 +124,7 @@ class _SmoothLaw(ScalarLaw):
         lo, hi = float(lo_a[0]), float(hi_a[0])
         v = 0.5 * (lo + hi)
         tol = self.resolvent_tol * (1.0 + abs(x))
+        width = 2.0 * (hi - lo)
         for _ in range(maxit):
             g = v + lam * float(self.value(v)) - x
             if abs(g) <= tol:
@@ -129,7 +135,10 @@ class _SmoothLaw(ScalarLaw):
                 lo = v
             dg = 1.0 + lam * float(self.derivative(v))
             vn = v - g / dg if dg > 0 else lo - 1.0
-            if not lo < vn < hi:
+            # bisect when Newton leaves the bracket or ping-pongs inside it (bracket not halved)
+            slow = hi - lo > 0.5 * width
+            width = hi - lo
+            if slow or not lo < vn < hi:
                 vn = 0.5 * (lo + hi)
             if hi - lo <= 4e-16 * (1.0 + abs(x)):
                 return vn

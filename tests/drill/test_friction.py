@@ -158,3 +158,20 @@ def test_bad_lambda_raises():
     for law in MONOTONE_LAWS:
         with pytest.raises(ValueError, match="lam"):
             law.resolvent(1.0, 0.0)
+
+
+def test_paper_bit_law_resolvent_newton_pingpong_regression():
+    """Newton on y + lam F(y) = x ping-pongs across the steep core |y| < eps of the paper's bit
+    law (x = 0.0087676, lam = 1/101 did not converge in 200 iterations); the bracket safeguard
+    must bisect.  The inclusion residual is checked against the law's own value."""
+    from drill.friction import PaperBitFriction
+
+    law = PaperBitFriction()
+    lam = 1.0 / 101.0
+    for x in (0.0087676, 0.00876, -0.0087676):
+        y = law.resolvent(x, lam)
+        assert abs(y + lam * law.value(y) - x) < 1e-13
+    xs = np.linspace(-0.05, 0.05, 4001)
+    ys = law.resolvent(xs, lam)
+    assert np.max(np.abs(ys + lam * law.value(ys) - xs)) < 1e-13
+    assert np.all(np.diff(ys) > 0)  # 1 - lam*gamma > 0: the resolvent is strictly increasing
