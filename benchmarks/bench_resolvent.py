@@ -145,11 +145,21 @@ def bench_general(n, rng, repeats):
     solver = ConicResolvent(B, lam, D)
     t_build = time.perf_counter() - t0
     solver.solve(xs[0], polish=True)
-    it = iter(range(repeats))
-    t_cl, raw = timed(lambda: solver.solve(xs[next(it)]), repeats)
-    f_cl = timed.failures
-    it = iter(range(repeats))
-    t_pol, pol = timed(lambda: solver.solve(xs[next(it)], polish=True), repeats)
+    t_raw, t_pol, errs, tols, its, fails = [], [], [], [], 0, 0
+    for x in xs:
+        t0 = time.perf_counter()
+        ex = solver.solve(x, polish=True)
+        t_pol.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        try:
+            r = solver.solve(x)
+        except mt.ConvergenceError:
+            fails += 1
+            continue
+        t_raw.append(time.perf_counter() - t0)
+        errs.append(float(np.abs(r.value - ex.value).max()) if ex.exact else float("nan"))
+        tols.append(r.tol)
+        its = r.iterations
     t0 = time.perf_counter()
     spl = SplittingResolvent(D, B, lam)
     t_b2 = time.perf_counter() - t0
@@ -159,23 +169,15 @@ def bench_general(n, rng, repeats):
     it = iter(range(repeats))
     t_lin, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
     case = "general skew D+B"
-    # errors of the raw clarabel values against the exact (polished) resolvent, x by x
-    err_raw, tol_raw, its = 0.0, 0.0, 0
-    for x in xs:
-        ex = solver.solve(x, polish=True)
-        try:
-            r = solver.solve(x)
-        except mt.ConvergenceError:
-            continue
-        err_raw = max(err_raw, float(np.abs(r.value - ex.value).max()) if ex.exact else float("nan"))
-        tol_raw, its = max(tol_raw, r.tol), r.iterations
-    fails = f" [{f_cl}/{repeats} AlmostSolved]" if f_cl else ""
-    return [dict(case=case, n=n, path="clarabel gap form (q, b update + solve)" + fails, seconds=t_cl,
-                 build_s=t_build, iterations=its, max_err=err_raw, reported_tol=tol_raw),
-            dict(case=case, n=n, path="clarabel gap form + active-set polish", seconds=t_pol, build_s=t_build,
-                 iterations=pol.iterations, max_err=0.0 if pol.exact else float("nan"), reported_tol=pol.tol),
+    fl = f" [{fails}/{repeats} AlmostSolved]" if fails else ""
+    med = lambda v: float(np.median(v)) if v else float("nan")  # noqa: E731
+    return [dict(case=case, n=n, path="clarabel gap form (q, b update + solve)" + fl, seconds=med(t_raw),
+                 build_s=t_build, iterations=its, max_err=max(errs) if errs else float("nan"),
+                 reported_tol=max(tols) if tols else float("nan")),
+            dict(case=case, n=n, path="clarabel gap form + active-set polish", seconds=med(t_pol), build_s=t_build,
+                 iterations=its, max_err=0.0 if ex.exact else float("nan"), reported_tol=ex.tol),
             dict(case=case, n=n, path="Douglas-Rachford + active-set polish", seconds=t_dr, build_s=t_b2,
-                 iterations=rs.iterations, max_err=float(np.abs(rs.value - pol.value).max()), reported_tol=rs.tol),
+                 iterations=rs.iterations, max_err=float(np.abs(rs.value - ex.value).max()), reported_tol=rs.tol),
             dict(case=case, n=n, path="reference: LU solve of (I + lam D) (no friction)", seconds=t_lin,
                  build_s=0.0, iterations=0, max_err=float("nan"), reported_tol=0.0)]
 
@@ -192,7 +194,7 @@ def main(argv=None):
         reps = 7 if n <= 1000 else 3
         rows += bench_nemytskii(n, rng, reps)
         rows += bench_two_block(n, rng, reps, with_splitting=True)
-        rows += bench_general(n, rng, reps)
+        rows += bench_general(min(n, 10000), rng, reps)  # the gap form at n = 1e5 takes ~10 s a solve
     # ratios to the fast path of the same case and size
     for r in rows:
         base = [q for q in rows if q["case"] == r["case"] and q["n"] == r["n"]][-1]["seconds"]
@@ -209,7 +211,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r['case']:18s} {r['n']:7d} {r['path']:50s} {r['seconds'] * 1e3:9.3f}ms {r['ratio_to_fast']:8.1f} "
               f"{r['build_s'] * 1e3:6.1f}ms {r['iterations']:5d} {r['max_err']:9.1e} {r['reported_tol']:9.1e}")
-    print(f"wrote {RESULTS}")
+    print(f"wrote {RESULTS}", flush=True)
 
 
 if __name__ == "__main__":

@@ -43,8 +43,10 @@ Which path each operator takes
 * ``Sum`` without a linear part and several nonlinear terms: the proximal problem of the summed
   potentials (clarabel).
 
-Tolerances: clarabel runs at tol_gap_abs = tol_gap_rel = tol_feas = 1e-12 for QP/SOCP, 1e-10 for
-the gap form (its optimal value is 0; tighter only doubles the iterations), and 1e-8
+Tolerances: clarabel runs at tol_gap_abs = tol_gap_rel = tol_feas = 1e-12 for QP/SOCP and the
+gap form (whose objective carries the constant offset ||x||_X^2, so that the relative gap is
+meaningful: E itself has optimal value 0, and without the offset clarabel needed 66 iterations
+at n = 1e4 and failed at n = 1e5; with it, 15-18 at every n), and 1e-8
 when exponential cones are present (clarabel does not reliably reach "Solved" at 1e-12 on exp
 cones: 5 of 60 random barrier problems ended "AlmostSolved"); any status other than ``Solved``
 raises ``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status.
@@ -122,9 +124,8 @@ DEFAULT_TOL = 1e-12
 """clarabel stopping tolerances (tol_gap_abs, tol_gap_rel, tol_feas) used by default."""
 DEFAULT_TOL_EXP = 1e-8
 """... and for programs with exponential cones (FunnelBarrier), followed by the Newton polish."""
-DEFAULT_TOL_GAP = 1e-10
-"""... and for the gap form (optimal value 0: below 1e-10 clarabel's iterations double, n = 1000,
-for no gain in accuracy)."""
+DEFAULT_TOL_GAP = 1e-12
+"""... and for the gap form (relative to the offset ||x||_X^2 of its objective)."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -712,6 +713,11 @@ class ConicResolvent:
         base = builder.rows_("zero", nn, np.concatenate([np.arange(nn), Kc.row]), np.concatenate([z, Kc.col]),
                              np.concatenate([np.ones(nn), Kc.data]), np.zeros(nn))
         _conjugate_terms(builder, core, z, w, lam)
+        # offset variable t = 1 with cost ||x||_X^2: E has optimal value 0, so without an offset
+        # clarabel's relative gap criterion is void and the absolute one grows hard with n
+        t = builder.new_vars(1)
+        self._t_row = builder.rows_("zero", 1, [0], t, [1.0], [1.0])
+        self._t_col = int(t[0])
         P, q, A, b, cones = builder.assemble(P0)
         if builder.nrows["exp"]:
             raise ValueError("clarabel gap form: exponential-cone laws are not supported")
@@ -741,7 +747,10 @@ class ConicResolvent:
         q[: self._I2.size] -= self._Q @ x
         if self._gap:
             b = self._b_const.copy()
-            b[self._bx_rows] = self._Wb @ x
+            Wx = self._Wb @ x
+            b[self._bx_rows] = Wx
+            self._offset = max(float(np.dot(x, Wx)), 1.0)
+            q[self._t_col] = self._offset
             self._solver.update(q=q, b=b)
         else:
             self._solver.update(q=q)
@@ -765,7 +774,8 @@ class ConicResolvent:
                 "r_prim": sol.r_prim, "r_dual": sol.r_dual, "clarabel_tol": self.tol}
         # error bound in X: sqrt(2 gap) (strong convexity of (P)); for the gap form the primal
         # objective is E(y) >= ||y - J x||^2 with E(J x) = 0, so sqrt(max(E(y), gap))
-        bound = np.sqrt(max(sol.obj_val, gap, 0.0)) if self._gap else np.sqrt(2.0 * gap)
+        bound = (np.sqrt(max(sol.obj_val - self._offset, 0.0) + gap) if self._gap
+                 else np.sqrt(2.0 * gap))
         res = ResolventResult(y, exact=False, tol=float(bound), method=self.method,
                               iterations=int(sol.iterations), info=info)
         if polish:
