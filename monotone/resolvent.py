@@ -48,8 +48,10 @@ gap form (whose objective carries the constant offset ||x||_X^2, so that the rel
 meaningful: E itself has optimal value 0, and without the offset clarabel needed 66 iterations
 at n = 1e4 and failed at n = 1e5; with it, 15-18 at every n), and 1e-8
 when exponential cones are present (clarabel does not reliably reach "Solved" at 1e-12 on exp
-cones: 5 of 60 random barrier problems ended "AlmostSolved"); any status other than ``Solved``
-raises ``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status.
+cones: 5 of 60 random barrier problems ended "AlmostSolved").  Any status other than ``Solved``
+raises ``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status -- with one
+exception: with ``polish=True`` an "AlmostSolved" point is used as the start of the polish, and
+returned only if the polish then verifies the inclusion exactly (independently of clarabel).
 
 Derivation of the proximal problem (weighted spaces, scaled Nemytskii)
 ----------------------------------------------------------------------
@@ -95,7 +97,8 @@ y^T H y >= ||y||_X^2 with equality for skew D), so the clarabel duality gap g bo
 the iterate w and the element b = (v - w)/(gamma lam) ∈ B(w) produced by the resolvent of B
 give the inclusion residual r = x - w - lam D w - lam b, and w = J_lam(x - r) exactly, so
 ||w - J_lam x||_X <= ||r||_X (nonexpansiveness): that is the ``tol`` of a splitting result.
-A polished result carries the measured residual ||r||_X (rounding level) and ``exact=True``.
+A polished result carries the measured residual ||r||_X, r = x - y - lam D y - lam b with
+b ∈ B(y) built from the identified pieces (rounding level; ``exact=True`` for polyhedral B).
 """
 from __future__ import annotations
 
@@ -217,6 +220,7 @@ class _ConicBuilder:
         cols = [P0.col] + [b for _, b, _ in self.P]
         vals = [P0.data] + [c for _, _, c in self.P]
         P = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        P = sp.triu(P).tocsc()  # clarabel reads the upper triangle of the symmetric P
         P.sum_duplicates()
         q = np.zeros(n)
         for idx, v in self.q:

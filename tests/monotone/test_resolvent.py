@@ -468,3 +468,17 @@ def test_cached_solvers_do_not_keep_operators_alive():
     del B
     gc.collect()
     assert ref() is None
+
+
+def test_prox_clarabel_product_with_symmetric_linear_factor():
+    # a symmetric monotone Linear factor (W M symmetric PSD) is the potential 1/2 <y, M y>_X
+    X1, X2 = mt.Space(RNG.uniform(0.5, 2, 5)), mt.Space(RNG.uniform(0.5, 2, 6))
+    C = RNG.standard_normal((5, 5))
+    L = mt.Linear(X1, np.diag(1 / X1.weights) @ (C @ C.T))
+    B = mt.Product(L, mt.Nemytskii(X2, mt.Coulomb(0.4, 0.1)))
+    x = RNG.standard_normal(11)
+    r = prox_clarabel(B, x, 0.6)
+    assert np.max(np.abs(r.value - B.resolve(x, 0.6).value)) <= 1e-7
+    skew = mt.Product(mt.Linear(X1, np.diag(1 / X1.weights) @ (C - C.T)), mt.Nemytskii(X2, mt.Coulomb(0.4)))
+    with pytest.raises(ValueError, match="symmetric"):
+        prox_clarabel(skew, x, 0.6)
