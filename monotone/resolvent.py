@@ -540,6 +540,12 @@ def _zero_indices(op, offset: int = 0) -> list[np.ndarray]:
         for i, f in enumerate(op.factors):
             out += _zero_indices(f, offset + op.space.block(i).start)
         return out
+    if _isinst(op, "Sum") and op.linear_part() is None and op.shift is None and op.terms:
+        # a sum is zero where every term is
+        sets = [set(np.concatenate(z).tolist()) if z else set() for z in
+                (_zero_indices(t, offset) for t in op.terms)]
+        common = sorted(set.intersection(*sets))
+        return [np.array(common, int)] if common else []
     return []
 
 
@@ -819,10 +825,14 @@ _CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
 _CACHE_PER_OP = 16
 
 
-def _cached(B, lam, D, tol, max_iter, n=None, form="auto") -> ConicResolvent:
-    key = (id(D) if D is not None else None, float(lam), n, tol, int(max_iter), form)
+def _cached(B, lam, D, tol, max_iter, n=None, form="auto", owner=None) -> ConicResolvent:
+    """Cached ConicResolvent, weakly keyed by ``owner`` (default B; the Sum when B is a composite
+    built afresh by ``Sum.nonlinear_part()``, which the solver then holds strongly)."""
+    owner = B if owner is None else owner
+    weak = owner is B
+    key = (id(D) if D is not None else None, id(B) if not weak else None, float(lam), n, tol, int(max_iter), form)
     try:
-        d = _CACHE.setdefault(B, {})
+        d = _CACHE.setdefault(owner, {})
     except TypeError:  # unhashable / not weak-referenceable: no caching
         return ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, form=form)
     hit = d.get(key)
@@ -833,7 +843,7 @@ def _cached(B, lam, D, tol, max_iter, n=None, form="auto") -> ConicResolvent:
                 raise ValueError(str(solver))
             return solver
     try:
-        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, form=form, _weak=True)
+        solver = ConicResolvent(B, lam, D, tol=tol, max_iter=max_iter, n=n, form=form, _weak=weak)
     except ValueError as exc:
         solver = exc
     if len(d) >= _CACHE_PER_OP:
@@ -1224,10 +1234,15 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         certified residual / iteration cap (defaults 1e-10, 5000).
     """
     lam = check_lambda(lam)
+    x = S.space.check_vector(x, "x")
+    if _isinst(S, "Translate"):  # (D + B) + f, as built by ``D + B + f``
+        S, f = _translate_parts(S)
+        x = x - lam * f
+    if not hasattr(S, "linear_part"):
+        raise ValueError(f"resolve_sum: S must be a Sum (D + B), got {type(S).__name__}")
     D = S.linear_part()
     B = S.nonlinear_part()
     X = S.space
-    x = X.check_vector(x, "x")
     if method not in (None, "clarabel", "splitting"):
         raise ValueError(f"method must be None, 'clarabel' or 'splitting', got {method!r}")
     if B is not None and _isinst(B, "Translate"):  # J_{S + f}(x) = J_S(x - lam f)
@@ -1235,15 +1250,17 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         x = x - lam * f
         if _isinst(B, "Zero"):
             B = None
+    # cache owner: B itself when it is one of the terms of S (persistent), else S (B is then a
+    # composite that S.nonlinear_part() builds afresh on every call)
+    own = B if (B is None or any(B is t for t in getattr(S, "terms", [B]))) else S
     if D is None and B is not None and _isinst(B, "Sum"):
         # several nonlinear terms and no linear part: only the proximal problem of the summed potentials
-        return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
+        return _cached(B, lam, None, tol, max_iter or 200, owner=own).solve(x, polish=polish)
     if B is None:  # purely linear: one sparse LU, exact
         if D is None:
             return ResolventResult(x.copy(), exact=True, tol=0.0, method="identity")
-        M = _as_sparse(D.matrix)
-        y = spla.spsolve((sp.identity(X.dim, format="csc") + lam * M).tocsc(), x)
-        return ResolventResult(np.atleast_1d(y), exact=True, tol=0.0, method="linear solve")
+        r = D.resolve(x, lam)  # cached LU of (I + lam M)
+        return ResolventResult(np.asarray(r.value, float), exact=True, tol=0.0, method="linear solve (LU)")
     if D is None:
         if method == "clarabel":
             return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
@@ -1251,37 +1268,39 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
     if method is None:
         # 1. the two-block (or symmetric) clarabel program when the structure and a conic form exist
         try:
-            solver = _cached(B, lam, D, tol, max_iter or 200, form="two-block")
+            solver = _cached(B, lam, D, tol, max_iter or 200, form="two-block", owner=own)
         except ValueError:
             solver = None
         if solver is not None:
             return solver.solve(x, polish=polish)
         # 2. Douglas-Rachford (+ polish), capped; 3. if it stalls (lam ||D|| >> 1), the gap form
         try:
-            return _splitter(D, B, lam, tol or 1e-10, min(max_iter or 5000, 500), polish).solve(x)
+            return _splitter(D, B, lam, tol or 1e-10, min(max_iter or 5000, 500), polish, owner=own).solve(x)
         except ConvergenceError as exc:
             try:
-                solver = _cached(B, lam, D, None, 200, form="gap")
+                solver = _cached(B, lam, D, None, 200, form="gap", owner=own)
             except ValueError:
                 raise exc from None
             res = solver.solve(x, polish=polish)
             res.info["splitting"] = str(exc)
             return res
     if method == "clarabel":
-        return _cached(B, lam, D, tol, max_iter or 200).solve(x, polish=polish)
-    return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish).solve(x)
+        return _cached(B, lam, D, tol, max_iter or 200, owner=own).solve(x, polish=polish)
+    return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish, owner=own).solve(x)
 
 
-def _splitter(D, B, lam, tol, max_iter, polish=True) -> SplittingResolvent:
+def _splitter(D, B, lam, tol, max_iter, polish=True, owner=None) -> SplittingResolvent:
+    owner = B if owner is None else owner
+    weak = owner is B
     key = (id(D), float(lam), float(tol), int(max_iter), bool(polish))
     try:
-        d = _SPLIT_CACHE.setdefault(B, {})
+        d = _SPLIT_CACHE.setdefault(owner, {})
     except TypeError:
         return SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish)
     hit = d.get(key)
     if hit is not None and hit[0]() is D:
         return hit[1]
-    s = SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish, _weak=True)
+    s = SplittingResolvent(D, B, lam, tol=tol, max_iter=max_iter, polish=polish, _weak=weak)
     if len(d) >= _CACHE_PER_OP:
         d.pop(next(iter(d)))
     d[key] = (weakref.ref(D), s)

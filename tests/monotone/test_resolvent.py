@@ -482,3 +482,19 @@ def test_prox_clarabel_product_with_symmetric_linear_factor():
     skew = mt.Product(mt.Linear(X1, np.diag(1 / X1.weights) @ (C - C.T)), mt.Nemytskii(X2, mt.Coulomb(0.4)))
     with pytest.raises(ValueError, match="symmetric"):
         prox_clarabel(skew, x, 0.6)
+
+
+def test_sum_with_several_nonlinear_terms_and_shift():
+    # S = D + B1 + B2 + f: B = B1 + B2 (a composite rebuilt by S.nonlinear_part()), the potentials add
+    X1, X2, X, D = skew_two_block(5, 6, RNG)
+    B1 = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.3)))
+    B2 = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.2, 0.5)))
+    B12 = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.5, 0.5)))  # = B1 + B2, one law
+    f = 0.2 * RNG.standard_normal(X.dim)
+    S = D + B1 + B2 + f
+    for _ in range(2):
+        x = RNG.standard_normal(X.dim)
+        ref = resolve_sum(D + B12 + f, x, 0.4, method="splitting").value
+        for method in (None, "clarabel"):
+            r = S.resolve(x, 0.4, method=method)
+            assert np.max(np.abs(r.value - ref)) <= 1e-7
