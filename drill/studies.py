@@ -710,7 +710,7 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
     series = {}
     for name, lp in (("stribeck (set-valued)", {"law": "stribeck", "mu_s": 1.0, "mu_k": 0.6, "v_s": P["v_s"],
                                                "viscous": P["viscous"]}),
-                     ("paper bit law (regularised)", {"law": "paper_bit", "A": 0.6, "eps": 1e-2, "h": 2.0 / 3.0,
+                     ("paper bit law (regularised)", {"law": "paper_bit", "A": 0.6, "eps": 1e-3, "h": 2.0 / 3.0,
                                                      "Delta": P["v_s"]})):
         run = march(_unit_string(_law(lp)), T, dt, cells,
                     drive=RotaryDrive(Omega=P["Omega_ss"], k_s=P["k_s"], c_s=P["c_s"], u_max=P["u_max"]))
