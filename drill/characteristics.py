@@ -86,7 +86,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .model import DrillString
+from .model import DrillString, finite_number
 from .result import EnergyBalance, SimulationResult, sticking_intervals
 
 __all__ = ["CharacteristicsLoop", "simulate", "dalembert", "delay_residual", "DelayResidual",
@@ -277,12 +277,7 @@ def _initial_functions(model: DrillString, initial):
         if callable(p):
             return lambda x, _p=p: np.broadcast_to(np.asarray(_p(np.asarray(x, float)), float),
                                                    np.shape(x)).astype(float)
-        try:
-            val = float(p)
-        except (TypeError, ValueError):
-            raise ValueError(f"initial['{name}'] must be a number or a callable of ξ, got {p!r}") from None
-        if not math.isfinite(val):
-            raise ValueError(f"initial['{name}'] must be finite, got {p!r}")
+        val = finite_number(f"initial['{name}']", p, "a number or a callable of ξ")
         return lambda x, _v=val: np.full(np.shape(x), _v)
 
     if "strain" in initial:

@@ -43,6 +43,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier
+from .model import finite_number
 from .result import SimulationResult
 
 __all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck"]
@@ -95,12 +96,7 @@ def _as_hist(y_hist, default: float) -> Callable[[float], float]:
         return lambda s: default
     if callable(y_hist):
         return lambda s: float(y_hist(s))
-    try:
-        c = float(y_hist)
-    except (TypeError, ValueError):
-        raise ValueError(f"y_hist must be None, a number or a callable of t <= 0, got {y_hist!r}") from None
-    if not math.isfinite(c):
-        raise ValueError(f"y_hist must be finite, got {y_hist}")
+    c = finite_number("y_hist", y_hist, "None, a number or a callable of t <= 0")
     return lambda s: c
 
 

@@ -62,6 +62,8 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
+from .model import finite_number
+
 __all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump_unit", "bump_paper",
            "solve_error_equation", "FUNNEL_EDGE"]
 
@@ -77,13 +79,7 @@ class FunnelViolation(ValueError):
 # funnel functions ψ ∈ Ψ
 # ----------------------------------------------------------------------------------------------
 def _finite(name: str, x) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {x!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {x!r}")
-    return v
+    return finite_number(name, x)
 
 
 class Funnel:

@@ -313,6 +313,18 @@ def _profile(name: str, p, length: float, sym: str):
     return (lambda x, _v=v: np.full(np.shape(x), _v)), v
 
 
+def finite_number(name: str, value, kind: str = "a finite number") -> float:
+    """``float(value)``, or a ValueError naming ``name``: "must be <kind>" for a non-number,
+    "must be finite" for NaN/inf.  The one check behind every "a number or a callable" input."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {kind}, got {value!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
 def _data(name: str, p, length: float):
     if p is None:
         return lambda x: np.zeros(np.shape(x))
@@ -328,10 +340,5 @@ def _data(name: str, p, length: float):
             out = np.asarray(_p(np.asarray(x, float)), float)
             return np.broadcast_to(out, np.shape(x)).copy() if out.shape != np.shape(x) else out
         return f
-    try:
-        v = float(p)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or a callable of ξ, got {p!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {p!r}")
+    v = finite_number(name, p, "a number or a callable of ξ")
     return lambda x, _v=v: np.full(np.shape(x), _v)

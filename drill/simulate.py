@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from .grid import StaggeredGrid
-from .model import DrillString
+from .model import DrillString, finite_number
 from .result import EnergyBalance, SimulationResult, sticking_intervals
 from .stepper import Stepper
 
@@ -45,12 +45,7 @@ def _torque_fn(torque) -> Callable[[float], float]:
         return lambda t: 0.0
     if callable(torque):
         return torque
-    try:
-        c = float(torque)
-    except (TypeError, ValueError):
-        raise ValueError(f"torque must be None, a number or a callable of t, got {torque!r}") from None
-    if not np.isfinite(c):
-        raise ValueError(f"torque must be finite, got {torque!r}")
+    c = finite_number("torque", torque, "None, a number or a callable of t")
     return lambda t: c
 
 
