@@ -318,7 +318,13 @@ def _law_sup(law) -> tuple[float, bool]:
 
 @dataclass
 class ModelConstants:
-    """The constants of a uniform drill string used by (FC): c, ω, G, ρ, J, Γ, F_dmax."""
+    """The constants of a drill string used by (FC): c, ω, G, ρ, J, Γ, F_dmax.
+
+    For a uniform string (Assumption 4.1 (ii)) these are the constants of §4.  For a non-uniform
+    string (only with ``allow_nonuniform``; outside Theorem 4.1) ρ, G, c are the values at the
+    top ξ = 0 (they set the impedance gain κ = G/c of the top feedback), ``G_bit``, ``c_bit`` those
+    at the bit (they set α = G_bit Γ/(c_bit J)), and ω = ∫_0^ℓ dξ/c(ξ) is the travel time.
+    """
 
     length: float
     rho: float
@@ -330,15 +336,39 @@ class ModelConstants:
     Fd_max: float
     Fe_bounded: bool
     Fe_monotone: bool
+    G_bit: float = float("nan")
+    c_bit: float = float("nan")
+    uniform: bool = True
+
+    def __post_init__(self):
+        if not math.isfinite(self.G_bit):
+            self.G_bit, self.c_bit = self.G, self.c
 
     @classmethod
-    def of(cls, model) -> "ModelConstants":
-        if not getattr(model, "is_uniform", False):
+    def of(cls, model, allow_nonuniform: bool = False) -> "ModelConstants":
+        uniform = bool(getattr(model, "is_uniform", False))
+        if not uniform and not allow_nonuniform:
             raise ValueError("the funnel controller needs constant density and shear_modulus "
-                             "(Assumption 4.1 (ii)); this drill string is not uniform")
+                             "(Assumption 4.1 (ii)); this drill string is not uniform (pass "
+                             "allow_nonuniform=True to FunnelController to run it outside Theorem 4.1)")
+        ell = float(model.length)
         rho = float(np.asarray(model.density(np.array([0.0])))[0])
         G = float(np.asarray(model.shear_modulus(np.array([0.0])))[0])
-        c = float(model.wave_speed)
+        if uniform:
+            c = float(model.wave_speed)
+            omega, G_bit, c_bit = ell / c, G, c
+        else:
+            c = math.sqrt(G / rho)
+            G_bit = float(np.asarray(model.shear_modulus(np.array([ell])))[0])
+            c_bit = math.sqrt(G_bit / float(np.asarray(model.density(np.array([ell])))[0]))
+            # travel time ω = ∫ dξ / c(ξ): exact on each piece of a sectioned string (midpoint
+            # values), composite midpoint rule on a fine grid inside pieces for variable ones
+            bp = np.asarray(getattr(model, "breakpoints", np.array([0.0, ell])), float)
+            omega = 0.0
+            for a, b in zip(bp[:-1], bp[1:]):
+                xm = a + (b - a) * (np.arange(400) + 0.5) / 400
+                cm = np.sqrt(np.asarray(model.shear_modulus(xm), float) / np.asarray(model.density(xm), float))
+                omega += float(np.sum((b - a) / 400 / cm))
         Fd = model.distributed_friction
         if Fd is not None and not hasattr(Fd, "bounds"):
             probes = [model.distributed_friction_at(x) for x in np.linspace(0, model.length, 5)]
@@ -348,8 +378,8 @@ class ModelConstants:
         fe_sup, fe_bounded = _law_sup(model.bit_friction)
         fe_mono = bool(getattr(model.bit_friction, "monotone", True)) and float(
             getattr(model, "bit_gamma", 0.0)) == 0.0
-        return cls(float(model.length), rho, G, c, float(model.length) / c, float(model.bit_inertia),
-                   float(model.Gamma), Fd_max, fe_bounded, fe_mono)
+        return cls(ell, rho, G, c, omega, float(model.bit_inertia), float(model.Gamma), Fd_max, fe_bounded,
+                   fe_mono, G_bit, c_bit, uniform)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -374,12 +404,17 @@ class FunnelController:
         callable t ↦ p(t).
     update: "implicit" (the resolvent update, default) or "explicit" (comparison only; it
         leaves the funnel for coarse steps).
+    allow_nonuniform: run on a string with variable ρ, G (pipe + collars), outside Theorem 4.1
+        (Assumption 4.1 (ii) fails; a warning says so): oracle mode and dimensional gains only,
+        with κ = G(0)/c(0), α = G(ℓ)Γ/(c(ℓ)J), β = Γ/J and ω the travel time ∫ dξ/c.  The
+        implicit update still keeps |e| < 1; whether v stays bounded is what such a run shows.
     """
 
     def __init__(self, psi: Funnel, yref: Union[float, Callable], k: float, alpha: Optional[float] = None,
                  beta: Optional[float] = None, v_hat: Optional[float] = None, mode: str = "oracle",
                  gains: str = "dimensional", shaping_time: float = 0.5,
-                 bump: Union[None, str, Callable] = None, update: str = "implicit"):
+                 bump: Union[None, str, Callable] = None, update: str = "implicit",
+                 allow_nonuniform: bool = False):
         if not isinstance(psi, Funnel):
             raise ValueError(f"psi must be a drill.Funnel (use Funnel.from_callable for functions), got "
                              f"{type(psi).__name__}")
@@ -427,6 +462,7 @@ class FunnelController:
         if update == "explicit" and mode != "oracle":
             raise ValueError("update='explicit' (the comparison update) is available in mode='oracle' only")
         self.update = update
+        self.allow_nonuniform = bool(allow_nonuniform)
 
     def yref(self, t):
         """y_ref(t), vectorised."""
@@ -448,12 +484,20 @@ class FunnelController:
         when F_e is not monotone or not bounded (Assumption 4.1 (i)) and when F_d is not bounded
         (Assumption 4.1 (iii)).
         """
-        mc = ModelConstants.of(model)
+        mc = ModelConstants.of(model, self.allow_nonuniform)
+        notes: list[str] = []
+        if not mc.uniform:
+            if self.mode != "oracle" or self.gains != "dimensional":
+                raise ValueError("a non-uniform string (Assumption 4.1 (ii) fails) runs only with "
+                                 "mode='oracle' and gains='dimensional': the measured-mode "
+                                 "reconstruction of y(t-ω) and the paper's G = 1 forms assume constant ρ, G")
+            notes.append("the string is not uniform: Assumption 4.1 (ii) fails, Theorem 4.1 does not cover "
+                         f"this case (κ = G(0)/c(0), α from the bit-end impedance, ω = ∫dξ/c = {mc.omega:.6g})")
         psi_inf, psi_sup, psi_lip = self.psi.bounds(mc.omega, T)
         if self.gains == "dimensional":
             kappa = mc.G / mc.c
             q = mc.c / mc.G
-            alpha_th = mc.G * mc.Gamma / (mc.c * mc.J)
+            alpha_th = mc.G_bit * mc.Gamma / (mc.c_bit * mc.J)
             beta_th = mc.Gamma / mc.J
         else:
             kappa = 1.0 / mc.c
@@ -462,7 +506,6 @@ class FunnelController:
             beta_th = mc.G * mc.Gamma / mc.J
         alpha = alpha_th if self.alpha is None else self.alpha
         beta = beta_th if self.beta is None else self.beta
-        notes: list[str] = []
         if not (math.isclose(alpha, alpha_th, rel_tol=1e-12) and math.isclose(beta, beta_th, rel_tol=1e-12)):
             notes.append(f"alpha={alpha:g}, beta={beta:g} differ from the values of Theorem 4.1 "
                          f"(alpha={alpha_th:.6g}, beta={beta_th:.6g}, {self.gains} form): the theorem's "

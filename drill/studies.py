@@ -815,13 +815,57 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
                    ["t", "y", "u", "w", "psi"])
     except (ImportError, AttributeError) as exc:  # the funnel pieces are not there
         summary["funnel_loop"] = {"skipped": f"{type(exc).__name__}: {exc}"}
+    sectioned = _fieldscale_sectioned_funnel(model, T=12.0 if quick else 30.0, cells=60 if quick else cells)
+    summary["funnel_loop_sections"] = sectioned.pop("summary")
+    closed_s = sectioned["result"]
+    _write_csv(os.path.join(out, "fieldscale_funnel_sections.csv"),
+               [{"t": float(a), "y": float(b), "z": float(cc), "u": float(d), "w": float(e), "psi": float(f), "I": float(g)}
+                for a, b, cc, d, e, f, g in zip(closed_s.t, closed_s.y, closed_s.z, closed_s.u, closed_s.w,
+                                                closed_s.psi, closed_s.I)],
+               ["t", "y", "z", "u", "w", "psi", "I"])
     with open(os.path.join(out, "fieldscale.json"), "w") as fh:
         json.dump(summary, fh, indent=2, default=float)
     if plots:
-        from .study_plots import plot_fieldscale
+        from .study_plots import plot_fieldscale, plot_fieldscale_sections
 
         plot_fieldscale(run, closed, os.path.join(out, "fieldscale.png"))
+        plot_fieldscale_sections(closed_s, 5.0, os.path.join(out, "fieldscale_funnel_sections.png"))
     return summary
+
+
+def _fieldscale_sectioned_funnel(model, T: float, cells: int, k: float = 1e4) -> dict:
+    """The funnel loop on the sectioned pipe + collars string itself, outside Theorem 4.1
+    (Assumption 4.1 (ii) fails): oracle mode, dimensional gains from the top impedance
+    (``FunnelController(allow_nonuniform=True)``), ψ = 8e^{−t} + 0.2 rad/s, y_ref = 5 rad/s,
+    k in N m (the sectioned model's u is a torque).  The funnel guarantee is on w, which contains
+    I; the impedance jump at the pipe/collar joint reflects most of each wave, so I no longer
+    cancels the delayed input and the bit need not track y_ref: this run measures what happens."""
+    import warnings as _w
+
+    from .closed_loop import simulate_closed_loop
+    from .funnel import Funnel, FunnelController
+
+    ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=5.0, k=k, allow_nonuniform=True)
+    with _w.catch_warnings():
+        _w.simplefilter("ignore")
+        bound = ctrl.bind(model, T=T)
+        t0 = time.perf_counter()
+        res = simulate_closed_loop(model, ctrl, T=T, dt=bound.omega / 200, cells=cells, solver="pde", warn=False)
+    wall = time.perf_counter() - t0
+    z_top = np.sqrt(model.shear_modulus(np.array([0.0])) * model.density(np.array([0.0])))[0]
+    z_bit = np.sqrt(model.shear_modulus(np.array([model.length])) * model.density(np.array([model.length])))[0]
+    late = res.t >= res.t[-1] / 2
+    summary = {"controller": "FunnelController(allow_nonuniform=True), oracle, dimensional gains", "k": k,
+               "T": float(res.t[-1]), "dt": float(res.t[1] - res.t[0]), "cells": int(cells), "wall_s": wall,
+               "travel_time_s": float(bound.omega), "kappa": float(bound.kappa), "alpha": float(bound.alpha),
+               "beta": float(bound.beta), "notes": list(bound.notes),
+               "joint_reflection_coefficient": float((z_bit - z_top) / (z_bit + z_top)),
+               "funnel_held": bool(np.all(np.abs(res.w) < res.psi)), "max_abs_e": float(np.max(np.abs(res.e))),
+               "y_second_half_mean": float(np.mean(res.y[late])), "y_second_half_min": float(np.min(res.y[late])),
+               "y_second_half_max": float(np.max(res.y[late])),
+               "stuck_fraction_second_half": float(np.mean(np.abs(res.y[late]) <= 1e-10)),
+               "y_cycle_period_s": cycle_period(res.t, res.y), "yref": 5.0}
+    return {"summary": summary, "result": res}
 
 
 # ==============================================================================================

@@ -173,6 +173,33 @@ def plot_fieldscale(run, closed, path: str) -> None:
     plt.close(fig)
 
 
+def plot_fieldscale_sections(closed, yref: float, path: str) -> None:
+    """Funnel loop on the sectioned pipe + collars string (outside Theorem 4.1): bit and top
+    speed against y_ref, w inside ±ψ, and the correction I."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    axes[0].plot(closed.t, closed.y, label="bit y")
+    axes[0].plot(closed.t, closed.z, lw=0.6, alpha=0.7, label="top z")
+    axes[0].axhline(yref, ls=":", color="k", label="y_ref")
+    axes[0].set_ylabel("rad/s")
+    axes[0].set_title("funnel loop on the pipe + collars string (Assumption 4.1 (ii) fails)", fontsize=9)
+    axes[0].legend(fontsize=7)
+    axes[1].plot(closed.t, closed.w, label="w")
+    axes[1].plot(closed.t, closed.psi, "k--", lw=0.8, label=r"$\pm\psi(t-\omega)$")
+    axes[1].plot(closed.t, -closed.psi, "k--", lw=0.8)
+    top = float(min(np.max(closed.psi), 3.0 * np.max(np.abs(closed.w)) + float(np.min(closed.psi))))
+    axes[1].set_ylim(-1.05 * top, 1.05 * top)
+    axes[1].legend(fontsize=7)
+    axes[2].plot(closed.t, closed.I, color="C2")
+    axes[2].set_ylabel("I(t)")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_simulation(res, path: str, title: str = "") -> None:
     """y, z and u of a :class:`~drill.result.SimulationResult`; in closed loop also w with ±ψ."""
     plt = _plt()

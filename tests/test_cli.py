@@ -175,6 +175,15 @@ def test_fieldscale_quick(tmp_path, capsys):
     assert (out / "fieldscale.png").exists()
     if "skipped" not in s["funnel_loop"]:
         assert s["funnel_loop"]["funnel_held"] is True
+    # the funnel loop on the pipe + collars sections (outside Theorem 4.1): w stays inside the
+    # funnel, the joint reflects most of each wave (impedances sqrt(G rho) I_p of both sections)
+    fs = s["funnel_loop_sections"]
+    ip = [np.pi * (0.127 ** 4 - 0.1086 ** 4) / 32, np.pi * (0.1651 ** 4 - 0.0714 ** 4) / 32]
+    z = [np.sqrt(79.3e9 * 7850) * i for i in ip]
+    assert fs["joint_reflection_coefficient"] == pytest.approx((z[1] - z[0]) / (z[1] + z[0]), rel=1e-9)
+    assert fs["travel_time_s"] == pytest.approx(2000.0 / np.sqrt(79.3e9 / 7850), rel=1e-9)
+    assert fs["funnel_held"] is True and fs["max_abs_e"] < 1.0
+    assert (out / "fieldscale_funnel_sections.png").exists()
 
 
 def test_reproduce_quick(tmp_path, capsys):

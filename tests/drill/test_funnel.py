@@ -228,6 +228,36 @@ def test_non_uniform_string_rejected():
         FunnelController(Funnel(8, 1, 0.1), 5.0, 1.0).bind(m, T=10)
 
 
+def test_non_uniform_string_outside_theorem_4_1():
+    """allow_nonuniform runs a sectioned string in oracle mode with a warning naming Theorem 4.1:
+    ω is the travel time Σ ℓ_i/c_i, κ the top impedance, α the bit-end one; measured mode and the
+    paper's G = 1 forms are refused.  The implicit update keeps |e| < 1 and w inside ±ψ."""
+    secs = [Section(0.5, 1.0, 1.0), Section(0.5, 3.0, 2.0)]
+    m = DrillString.from_sections(secs, 1.0, 1.0, Coulomb(0.5))
+    ctrl = FunnelController(Funnel(8, 1, 0.1), 5.0, 1.0, allow_nonuniform=True)
+    with pytest.warns(UserWarning, match="Theorem 4.1.*not uniform"):
+        b = ctrl.bind(m, T=10)
+    assert b.omega == pytest.approx(0.5 / 1.0 + 0.5 / math.sqrt(2.0 / 3.0), rel=1e-12)
+    assert b.kappa == pytest.approx(1.0) and b.beta == pytest.approx(1.0)
+    assert b.alpha == pytest.approx(math.sqrt(2.0 * 3.0) * 1.0 / 1.0, rel=1e-12)   # G/c = sqrt(G rho) at ℓ
+    for kw in ({"mode": "measured"}, {"gains": "paper"}):
+        with pytest.raises(ValueError, match="non-uniform"):
+            FunnelController(Funnel(8, 1, 0.1), 5.0, 60.0, allow_nonuniform=True, **kw).bind(m, T=10)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = drill.simulate(m, controller=ctrl, T=6.0, dt=b.omega / 50, cells=40)
+    assert np.max(np.abs(r.e)) < 1.0 and np.all(np.abs(r.w) < r.psi)
+
+
+def test_allow_nonuniform_changes_nothing_on_a_uniform_string():
+    m = uniform()
+    base = FunnelController(Funnel(8, 1, 0.1), 5.0, 1.0)
+    ext = FunnelController(Funnel(8, 1, 0.1), 5.0, 1.0, allow_nonuniform=True)
+    r1 = drill.simulate(m, controller=base, T=4.0, dt=0.02, cells=20)
+    r2 = drill.simulate(m, controller=ext, T=4.0, dt=0.02, cells=20)
+    assert np.array_equal(r1.y, r2.y) and np.array_equal(r1.e, r2.e)
+
+
 def test_theorem_warnings():
     m = uniform(law=PaperBitFriction(1.0, 1e-3, 0.1, 0.1))
     with pytest.warns(UserWarning, match="Theorem 4.1.*not monotone"):
