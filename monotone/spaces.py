@@ -114,10 +114,17 @@ class Space:
     def __eq__(self, other) -> bool:
         if not isinstance(other, Space) or other.dim != self.dim:
             return False
+        if self.gram is None and other.gram is None:          # no dense n x n matrices here
+            return np.array_equal(self.weights, other.weights)
         return np.array_equal(self.gram_matrix(), other.gram_matrix())
 
     def __hash__(self):
-        return id(self)
+        # consistent with __eq__: hash the diagonal of the Gram matrix (equal spaces have equal
+        # diagonals); computed once, spaces are immutable
+        if getattr(self, "_hash", None) is None:
+            diag = self.weights if self.gram is None else np.diag(self.gram)
+            self._hash = hash((self.dim, np.ascontiguousarray(diag).tobytes()))
+        return self._hash
 
     def __repr__(self) -> str:
         kind = "diagonal" if self.gram is None else "Gram"

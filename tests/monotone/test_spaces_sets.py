@@ -113,3 +113,16 @@ def test_sets_basic():
     assert P.contains([0.0, 5.0]) and not P.contains([0.0, 4.0]) and P.dim == 2
     np.testing.assert_array_equal(P.nearest_to_zero(), [0.0, 5.0])
     assert not mt.ProductSet([I, E]).contains([0.0, 0.0, 0.0])
+
+
+def test_space_equality_and_hash_agree():
+    """Equal spaces hash alike (a diagonal Space equals the Gram Space of its diagonal), and a
+    large diagonal space compares without forming its dense Gram matrix."""
+    import numpy as np
+    import monotone as mt
+
+    a, b = mt.Space([1.0, 2.0]), mt.Space(np.diag([1.0, 2.0]))
+    assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+    assert mt.Space([1.0, 2.0]) != mt.Space([1.0, 3.0])
+    big = mt.Space(np.full(10 ** 6, 2.0))
+    assert big == mt.Space(np.full(10 ** 6, 2.0))
