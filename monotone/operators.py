@@ -1366,7 +1366,24 @@ class Product(MaximalMonotone):
         return "Product(" + ", ".join(repr(f) for f in self.factors) + ")"
 
 
-class Translate(MaximalMonotone):
+class _SameDomain(MaximalMonotone):
+    """Base of operators built from one operator ``self.operator`` with the same domain
+    (Translate: A + f, Scaled: cA)."""
+
+    operator: MaximalMonotone
+
+    @property
+    def full_domain(self) -> bool:
+        return self.operator.full_domain
+
+    def domain_box(self):
+        return self.operator.domain_box()
+
+    def in_domain(self, x, tol: float = 0.0) -> bool:
+        return self.operator.in_domain(x)
+
+
+class Translate(_SameDomain):
     """A + f for a constant vector f: (A + f)x = Ax + f, J_lam(x) = J_{lam A}(x - lam f)."""
 
     def __init__(self, A: MaximalMonotone, f):
@@ -1380,18 +1397,8 @@ class Translate(MaximalMonotone):
         self.shift = self.space.check_vector(fa, "f")
         self.name = f"({A.name} + f)"
 
-    @property
-    def full_domain(self) -> bool:
-        return self.operator.full_domain
-
-    def domain_box(self):
-        return self.operator.domain_box()
-
     def image(self, x):
         return set_translate(self.operator.image(x), self.shift)
-
-    def in_domain(self, x, tol: float = 0.0) -> bool:
-        return self.operator.in_domain(x)
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
         lam = check_lambda(lam)
@@ -1402,7 +1409,7 @@ class Translate(MaximalMonotone):
         return f"Translate({self.operator!r}, f)"
 
 
-class Scaled(MaximalMonotone):
+class Scaled(_SameDomain):
     """c A for c > 0: maximal monotone, (cA)x = c·Ax, J_{lam (cA)} = J_{(c lam) A}."""
 
     def __init__(self, A: MaximalMonotone, c: float):
@@ -1415,18 +1422,8 @@ class Scaled(MaximalMonotone):
         self.space = A.space
         self.name = f"{c}*{A.name}"
 
-    @property
-    def full_domain(self) -> bool:
-        return self.operator.full_domain
-
-    def domain_box(self):
-        return self.operator.domain_box()
-
     def image(self, x):
         return set_scale(self.c, self.operator.image(x))
-
-    def in_domain(self, x, tol: float = 0.0) -> bool:
-        return self.operator.in_domain(x)
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
         lam = check_lambda(lam)
