@@ -11,6 +11,20 @@ from monotone.operators import MaximalMonotone, ResolventResult
 # ------------------------------------------------------------------------------------------------
 # a small boundary control system: a string, stress input at ξ = 0, tip mass with friction at ξ = ℓ
 # ------------------------------------------------------------------------------------------------
+def staggered_K(N):
+    """The antisymmetric coupling of N cell strains τ_c with the N + 1 node velocities v_j
+    (τ_c' ∝ v_{c+1} − v_c, v_j' ∝ τ_{j−1/2} − τ_{j+1/2}), state ordered (τ, v)."""
+    n = 2 * N + 1
+    K = np.zeros((n, n))
+    tau, v = np.arange(N), N + np.arange(N + 1)
+    for c in range(N):
+        K[tau[c], v[c + 1]] += 1
+        K[tau[c], v[c]] -= 1
+        K[v[c + 1], tau[c]] -= 1
+        K[v[c], tau[c]] += 1
+    return K
+
+
 def string_system(N=6, J=0.5, law=None, damping=0.0, lifts_on_tip=False, generator=None):
     """Staggered string: strains τ_c on cells, velocities v_0..v_{N-1} at nodes, tip velocity v_N.
 
@@ -21,13 +35,8 @@ def string_system(N=6, J=0.5, law=None, damping=0.0, lifts_on_tip=False, generat
     n = 2 * N + 1
     w = np.concatenate([np.full(N, dx), [dx / 2], np.full(N - 1, dx), [J]])
     X = mt.Space(w)
-    K = np.zeros((n, n))
+    K = staggered_K(N)
     tau, v = np.arange(N), N + np.arange(N + 1)
-    for c in range(N):
-        K[tau[c], v[c + 1]] += 1
-        K[tau[c], v[c]] -= 1
-        K[v[c + 1], tau[c]] -= 1
-        K[v[c], tau[c]] += 1
     D = -K / w[:, None] + damping * np.eye(n)
     E = np.zeros(n)
     E[v[0]] = 1.0 / w[v[0]]
@@ -217,13 +226,8 @@ def test_two_inputs_lifting_equivalence():
     n = 2 * N + 1
     w = np.concatenate([np.full(N, dx), [dx / 2], np.full(N - 1, dx), [dx / 2]])
     X = mt.Space(w)
-    K = np.zeros((n, n))
+    K = staggered_K(N)
     tau, v = np.arange(N), N + np.arange(N + 1)
-    for c in range(N):
-        K[tau[c], v[c + 1]] += 1
-        K[tau[c], v[c]] -= 1
-        K[v[c + 1], tau[c]] -= 1
-        K[v[c], tau[c]] += 1
     D = -K / w[:, None]
     E = np.zeros((n, 2))
     E[v[0], 0] = 1.0 / w[v[0]]
