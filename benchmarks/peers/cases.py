@@ -22,8 +22,22 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
+class _UniformString:
+    """Wave speed and travel time of a uniform string with ``length``, ``density``, ``shear_modulus``."""
+
+    @property
+    def c(self) -> float:
+        """Wave speed c = √(G/ρ)."""
+        return float(np.sqrt(self.shear_modulus / self.density))
+
+    @property
+    def omega(self) -> float:
+        """Travel time ω = ℓ/c."""
+        return self.length / self.c
+
+
 @dataclass(frozen=True)
-class OpenLoopCase:
+class OpenLoopCase(_UniformString):
     """Open-loop benchmark: (1.1) with ρ, G constant, F_d = 0, F_e = μ Sgn + viscous·I."""
 
     length: float = 1.0
@@ -43,23 +57,13 @@ class OpenLoopCase:
         if self.mu < 0 or self.viscous < 0:
             raise ValueError(f"mu and viscous must be >= 0, got mu={self.mu}, viscous={self.viscous}")
 
-    @property
-    def c(self) -> float:
-        """Wave speed c = √(G/ρ)."""
-        return float(np.sqrt(self.shear_modulus / self.density))
-
-    @property
-    def omega(self) -> float:
-        """Travel time ω = ℓ/c."""
-        return self.length / self.c
-
     def torque(self, t):
         """u(t) = amplitude · min(t/ramp_time, 1) (default −min(t, 1))."""
         return self.amplitude * np.minimum(np.asarray(t, float) / self.ramp_time, 1.0)
 
 
 @dataclass(frozen=True)
-class FunnelCase:
+class FunnelCase(_UniformString):
     """Paper §5, Table 1: the funnel controller (FC) on (1.1) with the paper's friction laws.
 
     Bit law (in the sign convention of (1.1), increasing):
@@ -91,14 +95,6 @@ class FunnelCase:
         for name in ("length", "density", "shear_modulus", "bit_inertia", "Gamma", "eps", "Delta",
                      "k", "alpha", "beta", "psi_c", "T_shaping", "T"):
             _positive(name, getattr(self, name))
-
-    @property
-    def c(self) -> float:
-        return float(np.sqrt(self.shear_modulus / self.density))
-
-    @property
-    def omega(self) -> float:
-        return self.length / self.c
 
     def psi(self, t):
         """Funnel boundary ψ(t) = a e^{−b t} + c (paper: 8 e^{−t} + 0.1)."""
