@@ -7,6 +7,7 @@
     drill fieldscale --out DIR [--quick]
     drill sweep CONFIG.toml --set KEY=V1,V2,... --out DIR
     drill report --out DIR [--quick]
+    drill bench --out DIR [--quick]
 
 Every study takes ``--quick`` (a reduced run, well under a minute); the sweeping ones also take
 ``--workers N``, ``--dask ADDRESS``, ``--resume``, ``--overwrite`` and ``--no-progress``.
@@ -133,6 +134,15 @@ def build_parser() -> argparse.ArgumentParser:
                                    "DIR/report.md and DIR/report.html.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="reduced runs")
+
+    p = sub.add_parser("bench", help="benchmarks against the paper's method of lines (and Siconos)",
+                       description="Measure the toolkit against the paper's own numerical method "
+                                   "(drill.baselines.method_of_lines) in the same run: accuracy per "
+                                   "CPU second in open loop, the paper's funnel cases end to end, "
+                                   "per-step cost and scaling, clarabel vs fast resolvent path, and "
+                                   "Siconos when available.  Writes DIR/bench.json and DIR/bench.md.")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--quick", action="store_true", help="reduced run (under 3 minutes)")
     return ap
 
 
@@ -208,6 +218,15 @@ def _cmd_report(a) -> int:
     return 0
 
 
+def _cmd_bench(a) -> int:
+    from drill.bench import run_bench
+
+    report = run_bench(a.out, quick=a.quick)
+    print(report.markdown())
+    print(f"wrote {report.json_path} and {report.md_path}")
+    return 0
+
+
 def _print_summary(summary) -> None:
     if isinstance(summary, dict):
         print(json.dumps(summary, indent=2, default=str))
@@ -215,7 +234,7 @@ def _print_summary(summary) -> None:
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge": _cmd_converge,
              "stickslip": _cmd_stickslip, "fieldscale": _cmd_fieldscale, "sweep": _cmd_sweep,
-             "report": _cmd_report}
+             "report": _cmd_report, "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
