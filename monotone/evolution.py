@@ -28,7 +28,24 @@ import numpy as np
 from .operators import ConvergenceError, MaximalMonotone, ScalarLaw
 from .spaces import Space
 
-__all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study"]
+__all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study",
+           "NonFiniteError"]
+
+
+class NonFiniteError(ValueError):
+    """A NaN or inf appeared during :func:`implicit_euler` (in the resolvent's value, in the step
+    value f_k, or in the resolvent argument x_{k-1} + h_k f_k).  Raised at the first step where it
+    appears; ``step`` (k), ``t`` (t_k), ``component`` (the first non-finite index) and ``source``
+    (``"resolvent"``, ``"f"`` or ``"argument"``) say where."""
+
+    def __init__(self, msg: str, *, step: int, t: float, component: int, source: str):
+        super().__init__(msg)
+        self.step, self.t, self.component, self.source = step, t, component, source
+
+
+def _first_nonfinite(a: np.ndarray) -> int | None:
+    bad = np.flatnonzero(~np.isfinite(a))
+    return int(bad[0]) if bad.size else None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -312,11 +329,11 @@ def _space_of(op) -> Space:
     raise ValueError(f"A must be a MaximalMonotone operator with a .space (got {type(op).__name__})")
 
 
-def _vec(v, dim: int, name: str) -> np.ndarray:
+def _vec(v, dim: int, name: str, finite: bool = True) -> np.ndarray:
     a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
     if a.size != dim:
         raise ValueError(f"{name} must have length {dim} (the dimension of X), got {a.size}")
-    if not np.all(np.isfinite(a)):
+    if finite and not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite")
     return a
 
@@ -328,7 +345,7 @@ def _inhomogeneity(f, t: np.ndarray, dim: int, f_mode: str, antiderivative, quad
     if antiderivative is not None:
         if f is not None:
             raise ValueError("give either f or antiderivative, not both")
-        Fv = np.array([_vec(antiderivative(s), dim, "antiderivative(t)") for s in t])
+        Fv = np.array([_vec(antiderivative(s), dim, "antiderivative(t)", False) for s in t])
         return np.diff(Fv, axis=0) / h[:, None]
     if f is None:
         return None
@@ -339,21 +356,22 @@ def _inhomogeneity(f, t: np.ndarray, dim: int, f_mode: str, antiderivative, quad
         if arr.shape != (n, dim):
             raise ValueError(f"f given as an array must hold the step values f_1..f_n with shape ({n}, {dim}), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
-            raise ValueError("f must be finite")
+            k, i = np.argwhere(~np.isfinite(arr))[0]
+            raise ValueError(f"f must be finite: the step value f_{k + 1}[{i}] = {arr[k, i]} is not")
         return arr.copy()
     if f_mode == "point":
-        return np.array([_vec(f(s), dim, "f(t)") for s in t[1:]])
+        return np.array([_vec(f(s), dim, "f(t)", False) for s in t[1:]])
     if f_mode == "average":
         integral = getattr(f, "integral", None)
         if callable(integral):
-            return np.array([_vec(integral(a, b), dim, "f.integral(a, b)") for a, b in zip(t[:-1], t[1:])]) / h[:, None]
+            return np.array([_vec(integral(a, b), dim, "f.integral(a, b)", False) for a, b in zip(t[:-1], t[1:])]) / h[:, None]
         if int(quad_points) != quad_points or quad_points < 1:
             raise ValueError(f"quad_points must be a positive integer, got {quad_points}")
         xg, wg = _gauss(int(quad_points))
         out = np.zeros((n, dim))
         for k in range(n):
             for xi, wi in zip(xg, wg):
-                out[k] += wi * _vec(f(t[k] + xi * h[k]), dim, "f(t)")
+                out[k] += wi * _vec(f(t[k] + xi * h[k]), dim, "f(t)", False)
         return out
     raise ValueError(f"f_mode must be 'point' or 'average', got {f_mode!r}")
 
@@ -423,7 +441,11 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
 
     Raises
     ------
-    ValueError for malformed input, and if a resolvent returns a non-finite value.
+    ValueError for malformed input.  :class:`NonFiniteError` (a ``ValueError``) at the first step
+    k where a NaN/inf appears in f_k, in the resolvent argument or in the resolvent's value,
+    with ``step``, ``t`` = t_k and the ``component`` index.  ``ConvergenceError`` when the
+    resolvent's solver fails (clarabel status other than Solved, Douglas--Rachford cap), with the
+    step k, t_k and the solver's ``status`` in the message and as attributes.
     """
     P = Partition(t)
     tt = P.t
@@ -452,7 +474,8 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
     cache_op, cache_split = None, None
     for k in range(1, P.n + 1):
         op = A(float(tt[k])) if time_dependent else A
-        y = x if fk is None else x + h[k - 1] * fk[k - 1]
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is detected and reported below
+            y = x if fk is None else x + h[k - 1] * fk[k - 1]
         if theta != 1.0:
             if op is not cache_op:
                 cache_split, cache_op = _theta_split(op, theta), op
@@ -461,15 +484,30 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
             op_k = implicit
         else:
             op_k = op
+        if fk is not None and (i := _first_nonfinite(fk[k - 1])) is not None:
+            raise NonFiniteError(f"implicit_euler: non-finite inhomogeneity f_k[{i}] = {fk[k - 1][i]} at step "
+                                 f"k={k} (t={float(tt[k])!r})", step=k, t=float(tt[k]), component=i, source="f")
+        if (i := _first_nonfinite(y)) is not None:  # x_{k-1} + h_k f_k overflowed
+            raise NonFiniteError(f"implicit_euler: non-finite resolvent argument component {i} "
+                                 f"(x_{{k-1}} + h_k f_k = {y[i]}) at step k={k} (t={float(tt[k])!r})",
+                                 step=k, t=float(tt[k]), component=i, source="argument")
         try:
             res = op_k.resolve(y[0] if scalar else y, h[k - 1])
         except ConvergenceError as exc:
-            raise ConvergenceError(f"implicit_euler: resolvent at step k={k} (t={tt[k]:g}, h={h[k - 1]:g}) "
-                                   f"failed: {exc}") from exc
+            status = getattr(exc, "status", None)
+            err = ConvergenceError(f"implicit_euler: resolvent at step k={k} (t={float(tt[k])!r}, h={h[k - 1]:g}) "
+                                   f"failed" + (f" with solver status {status}" if status else "") + f": {exc}")
+            err.step, err.t, err.status = k, float(tt[k]), status
+            err.iterations, err.method = getattr(exc, "iterations", None), getattr(exc, "method", None)
+            raise err from exc
         xn = np.atleast_1d(np.asarray(res.value, dtype=float)).ravel()
-        if xn.size != dim or not np.all(np.isfinite(xn)):
-            raise ValueError(f"resolvent of A_t at step k={k} (t={tt[k]:g}) returned a non-finite or "
-                             f"mis-shaped value ({res.method})")
+        if xn.size != dim:
+            raise ValueError(f"resolvent of A_t at step k={k} (t={tt[k]:g}) returned a value of length "
+                             f"{xn.size}, expected {dim} ({res.method})")
+        if (i := _first_nonfinite(xn)) is not None:
+            raise NonFiniteError(f"implicit_euler: resolvent of A_t at step k={k} (t={float(tt[k])!r}) returned a "
+                                 f"non-finite value x_k[{i}] = {xn[i]} ({res.method})",
+                                 step=k, t=float(tt[k]), component=i, source="resolvent")
         methods.add(res.method)
         exact = exact and bool(res.exact)
         tol = max(tol, float(res.tol))

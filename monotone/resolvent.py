@@ -131,6 +131,23 @@ DEFAULT_TOL_GAP = 1e-12
 """... and for the gap form (relative to the offset ||x||_X^2 of its objective)."""
 
 
+def _failure(msg: str, *, status: str | None = None, iterations: int | None = None,
+             method: str | None = None) -> ConvergenceError:
+    """A :class:`~monotone.operators.ConvergenceError` carrying the solver's outcome as attributes:
+    ``status`` (clarabel's status name, e.g. ``"MaxIterations"``, ``"NumericalError"``, or
+    ``"MaxIterations"`` for the Douglas--Rachford cap), ``iterations`` and ``method``, so that a
+    caller (``implicit_euler``, a sweep) can report it without parsing the message."""
+    exc = ConvergenceError(msg)
+    exc.status, exc.iterations, exc.method = status, iterations, method
+    return exc
+
+
+def _status_name(status) -> str:
+    """``SolverStatus.MaxIterations`` -> ``"MaxIterations"``."""
+    s = str(status)
+    return s.rsplit(".", 1)[-1]
+
+
 # ------------------------------------------------------------------------------------------------
 # helpers: classes of the core (looked up lazily: engineer "core" adds them concurrently)
 # ------------------------------------------------------------------------------------------------
@@ -765,15 +782,19 @@ class ConicResolvent:
         else:
             self._solver.update(q=q)
         sol = self._solver.solve()
-        solved = sol.status == clarabel.SolverStatus.Solved
+        status = _status_name(sol.status)
+        z = np.asarray(sol.x, dtype=float)
+        if status == "Solved" and not np.all(np.isfinite(z)):
+            status = "NonFiniteSolution"  # a "Solved" status with NaN/inf entries is a failure too
+        solved = status == "Solved"
+        fail = dict(status=status, iterations=int(sol.iterations), method=self.method)
         msg = (f"clarabel did not solve the resolvent problem ({self.method}, lam={self.lam}): "
-               f"status {sol.status} after {sol.iterations} iterations "
+               f"status {status} after {sol.iterations} iterations "
                f"(primal residual {sol.r_prim:.3g}, dual residual {sol.r_dual:.3g})")
         # "AlmostSolved" (clarabel's reduced tolerances met) is accepted only as the starting
         # point of a polish that then verifies the inclusion exactly, independently of clarabel
-        if not solved and not (polish and sol.status == clarabel.SolverStatus.AlmostSolved):
-            raise ConvergenceError(msg)
-        z = np.asarray(sol.x)
+        if not solved and not (polish and status == "AlmostSolved" and np.all(np.isfinite(z))):
+            raise _failure(msg, **fail)
         y = np.empty(self.space.dim)
         y2 = z[: self._I2.size]
         y[self._I2] = y2
@@ -796,7 +817,7 @@ class ConicResolvent:
                 pol.info["clarabel"] = info
                 res = pol
             elif not solved:
-                raise ConvergenceError(msg + "; the active-set polish could not verify a solution from it")
+                raise _failure(msg + "; the active-set polish could not verify a solution from it", **fail)
         if scalar_in:
             res.value = float(res.value[0])
         return res
@@ -1188,6 +1209,13 @@ class SplittingResolvent:
             b = (v - w) / (g * lam)
             r = x - w - lam * (self.M @ w) - lam * b
             res = self._norm(r)
+            if not np.isfinite(res):  # a NaN/inf from B's resolvent never converges: say so now
+                bad = np.flatnonzero(~np.isfinite(w))
+                where = (f"the resolvent of B returned a non-finite value in component {int(bad[0])}"
+                         if bad.size else "the residual is non-finite")
+                raise _failure(f"Douglas-Rachford splitting failed at iteration {k}: {where} "
+                               f"(status NonFinite)", status="NonFinite", iterations=k,
+                               method="splitting (Douglas-Rachford)")
             if res <= self.tol * scale:
                 pol = self.polish_from(x, w)
                 if pol is not None:
@@ -1202,8 +1230,10 @@ class SplittingResolvent:
                     return pol
                 next_polish *= 1e-2
             z = z + w - y
-        raise ConvergenceError(f"Douglas-Rachford splitting did not converge: residual {res:.3g} > "
-                           f"tol*max(1,||x||) = {self.tol * scale:.3g} after max_iter={self.max_iter} iterations")
+        raise _failure(f"Douglas-Rachford splitting did not converge: residual {res:.3g} > "
+                       f"tol*max(1,||x||) = {self.tol * scale:.3g} after max_iter={self.max_iter} iterations "
+                       f"(status MaxIterations)", status="MaxIterations", iterations=self.max_iter,
+                       method="splitting (Douglas-Rachford)")
 
 
 # ------------------------------------------------------------------------------------------------
