@@ -107,24 +107,16 @@ class DrillString:
         self.bit_friction = bit_friction
 
         # -- distributed friction (Assumption 3.1 (b)) -----------------------------------------
+        if distributed_friction is not None and not (isinstance(distributed_friction, ScalarLaw)
+                                                     or callable(distributed_friction)):
+            raise ValueError("distributed_friction must be None, a monotone.ScalarLaw or a callable ξ -> "
+                             f"ScalarLaw, got {type(distributed_friction).__name__}")
         self.distributed_friction = distributed_friction
+        self._fd_checked: dict[int, ScalarLaw] = {}
         if distributed_friction is not None:
-            probes = np.linspace(0.0, self.length, 7)
-            for xi in probes:
-                law = self.distributed_friction_at(float(xi))
-                if law is None:
-                    continue
-                if not isinstance(law, ScalarLaw):
-                    raise ValueError("distributed_friction must be a monotone.ScalarLaw or a callable ξ -> "
-                                     f"ScalarLaw, got {type(law).__name__} at ξ={xi:g}")
-                if not _law_monotone(law) or _law_gamma(law) > 0:
-                    raise ValueError("distributed_friction must be maximal monotone for a.e. ξ "
-                                     f"(Assumption 3.1 (b)(ii)); the law at ξ={xi:g} is not monotone")
-                for v in (-1e6, -1.0, 0.0, 1.0, 1e6):
-                    if not law.in_domain(v):
-                        raise ValueError("distributed_friction must be everywhere defined, dom F_d(ξ,·) = R "
-                                         f"(Assumption 3.1 (b)(i)); v={v:g} is outside at ξ={xi:g}")
-                _sampled_monotone(law, "distributed_friction")
+            # probes; the grid asks for the law at every node, each answer is checked there too
+            for xi in np.linspace(0.0, self.length, 65):
+                self.distributed_friction_at(float(xi))
 
         # -- initial data ------------------------------------------------------------------------
         self._tau0 = _data("initial_strain", initial_strain, self.length)
@@ -219,13 +211,31 @@ class DrillString:
         return np.concatenate([[0.0], np.cumsum([s.length for s in self.sections])])
 
     def distributed_friction_at(self, xi: float):
-        """The law F_d(ξ, ·) at one position (None if there is no distributed friction)."""
+        """The law F_d(ξ, ·) at one position (None if there is no distributed friction), checked
+        against Assumption 3.1 (b): a maximal monotone ScalarLaw with dom F_d(ξ, ·) = R.  A
+        position-dependent law that is not a law (NaN, a number, an exception) at some ξ, i.e.
+        ξ ↦ F_d(ξ, ·) not measurable there, raises a ValueError naming ξ."""
         fd = self.distributed_friction
-        if fd is None or isinstance(fd, ScalarLaw):
-            return fd
-        if callable(fd):
-            return fd(float(xi))
-        raise ValueError("distributed_friction must be None, a ScalarLaw or a callable ξ -> ScalarLaw")
+        if fd is None:
+            return None
+        if isinstance(fd, ScalarLaw):
+            law = fd
+        elif callable(fd):
+            try:
+                law = fd(float(xi))
+            except Exception as exc:  # noqa: BLE001 - report the user's callable failing
+                raise ValueError(f"distributed_friction(ξ) must return a ScalarLaw for every ξ in [0, ℓ] "
+                                 f"(Assumption 3.1 (b)); at ξ={float(xi):g} it raised "
+                                 f"{type(exc).__name__}: {exc}") from None
+            if law is None:
+                return None
+        else:
+            raise ValueError("distributed_friction must be None, a ScalarLaw or a callable ξ -> ScalarLaw, "
+                             f"got {type(fd).__name__}")
+        if id(law) not in self._fd_checked:
+            _check_distributed_law(law, float(xi))
+            self._fd_checked[id(law)] = law  # keeps the law alive, so its id is not reused
+        return law
 
     # -- initial data -----------------------------------------------------------------------------
     def initial_strain(self, xi) -> np.ndarray:
@@ -244,6 +254,39 @@ class DrillString:
         vl = float(self.initial_velocity(np.array([self.length]))[0])
         return {"top_residual": top - float(u0), "bit_residual": vl - self.initial_bit_velocity,
                 "strong": abs(top - float(u0)) <= tol and abs(vl - self.initial_bit_velocity) <= tol}
+
+    def check_strong(self, torque, tol: float = 1e-9) -> None:
+        """Raise a ValueError unless the data can give a strong solution (Thm 3.4 (a)): the
+        compatibility conditions (Gτ0)(0) = u(0) and v0(ℓ) = y(0) (to ``tol``, relative to the
+        size of the terms), and a top torque u ∈ W^{1,∞} where that is known (a
+        :class:`drill.config.Torque` reports it; a callable is trusted).  ``torque``: a number,
+        a callable of t or None (zero).  Used by ``drill.simulate(..., require_strong=True)``."""
+        tol = finite_number("tol", tol)
+        if torque is None:
+            u0 = 0.0
+        elif callable(torque):
+            try:
+                u0 = finite_number("torque(0)", torque(0.0))
+            except ValueError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - report the user's callable failing
+                raise ValueError(f"torque(0) could not be evaluated: {type(exc).__name__}: {exc}") from None
+        else:
+            u0 = finite_number("torque", torque, "None, a number or a callable of t")
+        if getattr(torque, "lipschitz", True) is False:
+            raise ValueError("require_strong: a strong solution (Thm 3.4 (a)) needs a torque u ∈ W^{1,∞} "
+                             "(Lipschitz); this torque jumps")
+        c = self.compatibility(u0)
+        top = float(self.shear_modulus(np.array([0.0]))[0] * self.initial_strain(np.array([0.0]))[0])
+        if abs(c["top_residual"]) > tol * (1.0 + abs(top) + abs(u0)):
+            raise ValueError(f"require_strong: initial data incompatible with the torque, a strong solution "
+                             f"(Thm 3.4 (a)) needs shear_modulus(0)*initial_strain(0) = torque(0), got "
+                             f"G τ0(0) = {top:.6g} != u(0) = {u0:.6g}")
+        vl = float(self.initial_velocity(np.array([self.length]))[0])
+        if abs(c["bit_residual"]) > tol * (1.0 + abs(vl) + abs(self.initial_bit_velocity)):
+            raise ValueError(f"require_strong: initial data incompatible at the bit, a strong solution "
+                             f"(Thm 3.4 (a)) needs initial_velocity(ℓ) = initial_bit_velocity, got "
+                             f"{vl:.6g} != {self.initial_bit_velocity:.6g}")
 
     # -- energy -----------------------------------------------------------------------------------
     def energy_norm(self, tau, L, Lb: float, xi) -> float:
@@ -277,8 +320,37 @@ class DrillString:
                 f"Gamma={self.Gamma}, bit_friction={self.bit_friction!r})")
 
 
+def _not_a_number(value) -> bool:
+    """Strings, bytes and bools convert with float() but are not numbers the user meant."""
+    return isinstance(value, (str, bytes, bool, np.bool_))
+
+
+def _check_distributed_law(law, xi: float) -> None:
+    """Assumption 3.1 (b) for the law F_d(ξ, ·) at one ξ."""
+    if not isinstance(law, ScalarLaw):
+        raise ValueError("distributed_friction must be a monotone.ScalarLaw or a callable ξ -> ScalarLaw "
+                         f"(Assumption 3.1 (b), measurable in ξ); got {law!r} ({type(law).__name__}) at ξ={xi:g}")
+    if not _law_monotone(law) or _law_gamma(law) > 0:
+        raise ValueError("distributed_friction must be maximal monotone for a.e. ξ "
+                         f"(Assumption 3.1 (b)(ii)); the law at ξ={xi:g} is not monotone")
+    for v in (-1e6, -1.0, 0.0, 1.0, 1e6):
+        try:
+            ok = law.in_domain(v)
+        except ValueError as exc:
+            raise ValueError(f"distributed_friction at ξ={xi:g} cannot be evaluated at v={v:g}: {exc}") from None
+        if not ok:
+            raise ValueError("distributed_friction must be everywhere defined, dom F_d(ξ,·) = R "
+                             f"(Assumption 3.1 (b)(i)); v={v:g} is outside at ξ={xi:g}")
+    try:
+        _sampled_monotone(law, "distributed_friction")
+    except ValueError as exc:
+        raise ValueError(f"{exc} (the law at ξ={xi:g})") from None
+
+
 def _positive(name: str, value, cond: str) -> float:
     try:
+        if _not_a_number(value):
+            raise TypeError
         v = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a number with {cond}, got {value!r}") from None
@@ -300,8 +372,11 @@ def _profile(name: str, p, length: float, sym: str):
             vals = np.full_like(xi, float(vals))
         if vals.shape != xi.shape:
             raise ValueError(f"{name}(ξ) must return an array of the shape of ξ, got {vals.shape}")
-        if not np.all(np.isfinite(vals)) or np.any(vals <= 0):
-            raise ValueError(f"{name} must satisfy {cond}; min over [0, ℓ] is {np.nanmin(vals):.3g}")
+        bad = ~np.isfinite(vals) | ~(vals > 0)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{name} must satisfy {cond}; {name}({xi[i]:.4g}) = {vals[i]:.3g} "
+                             f"(not finite and > 0 on [0, ℓ])")
         if vals.max() / vals.min() > 1e12:
             raise ValueError(f"{name} must satisfy {cond}; ratio max/min = {vals.max() / vals.min():.3g}")
 
@@ -317,6 +392,8 @@ def finite_number(name: str, value, kind: str = "a finite number") -> float:
     """``float(value)``, or a ValueError naming ``name``: "must be <kind>" for a non-number,
     "must be finite" for NaN/inf.  The one check behind every "a number or a callable" input."""
     try:
+        if _not_a_number(value):
+            raise TypeError
         v = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be {kind}, got {value!r}") from None
@@ -330,11 +407,20 @@ def _data(name: str, p, length: float):
         return lambda x: np.zeros(np.shape(x))
     if callable(p):
         xi = np.linspace(0.0, length, 257)
-        vals = np.asarray(p(xi), float)
+        try:
+            vals = np.asarray(p(xi), float)
+        except Exception as exc:  # noqa: BLE001 - report the user's callable failing
+            raise ValueError(f"{name} must be a vectorised callable of ξ returning finite values (L² data): "
+                             f"{name}(ξ) raised {type(exc).__name__}: {exc}") from None
         if vals.shape == ():
             vals = np.full_like(xi, float(vals))
-        if vals.shape != xi.shape or not np.all(np.isfinite(vals)):
-            raise ValueError(f"{name} must be a vectorised callable of ξ returning finite values (L² data)")
+        if vals.shape != xi.shape:
+            raise ValueError(f"{name} must be a vectorised callable of ξ returning finite values (L² data) "
+                             f"of the shape of ξ: got shape {vals.shape} for ξ of shape {xi.shape}")
+        if not np.all(np.isfinite(vals)):
+            i = int(np.flatnonzero(~np.isfinite(vals))[0])
+            raise ValueError(f"{name} must be a vectorised callable of ξ returning finite values (L² data); "
+                             f"{name}({xi[i]:.4g}) = {vals[i]}")
 
         def f(x, _p=p):
             out = np.asarray(_p(np.asarray(x, float)), float)
