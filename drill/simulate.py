@@ -9,6 +9,7 @@ With ``controller=...`` the call is dispatched to :func:`drill.closed_loop.simul
 """
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
@@ -44,7 +45,14 @@ def _torque_fn(torque) -> Callable[[float], float]:
     if torque is None:
         return lambda t: 0.0
     if callable(torque):
-        return torque
+        def checked(t: float) -> float:
+            # a non-number (string, array, None) or NaN from the user's callable is named here,
+            # not by float() deep in the step
+            v = torque(t)
+            if type(v) is float and math.isfinite(v):  # fast path: the step loop calls this every step
+                return v
+            return finite_number(f"torque({t:g})", v, "a finite number (torque must return one)")
+        return checked
     c = finite_number("torque", torque, "None, a number or a callable of t")
     return lambda t: c
 
@@ -68,7 +76,7 @@ def _field_indices(store_fields, t: np.ndarray) -> np.ndarray | None:
 
 def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: float, cells: int,
              scheme: str = "euler", theta: float = 0.5, solver: str = "fast", store_fields=None,
-             stick_tol: float = 1e-12, **kwargs) -> SimulationResult:
+             stick_tol: float = 1e-12, require_strong: bool = False, **kwargs) -> SimulationResult:
     """Simulate the drill string (1.1) in open loop (or, with ``controller``, in closed loop).
 
     Parameters
@@ -85,12 +93,16 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     store_fields: None, True (every step), an integer stride, or an array of times: store τ and
         the nodal velocities at those times in ``result.fields``.
     stick_tol: |y| <= stick_tol counts as sticking.
+    require_strong: ask for a strong solution (Thm 3.4 (a)): raise a ValueError unless the
+        initial data are compatible with u(0) (:meth:`DrillString.check_strong`); open loop only.
 
     Returns a :class:`SimulationResult` with the energy balance: stored ½‖x_k‖², supplied
     Σ −h σ̄_top z̄, friction Σ h⟨x_k, f_k⟩ and the numerical dissipation (the remainder; for
     implicit Euler Σ ½‖x_k − x_{k−1}‖²).
     """
     if controller is not None:
+        if require_strong:
+            raise ValueError("require_strong applies to the open loop only (controller must be None)")
         from .closed_loop import simulate_closed_loop  # type: ignore[import-not-found]
 
         return simulate_closed_loop(model, controller, T=T, dt=dt, cells=cells, scheme=scheme, theta=theta,
@@ -99,6 +111,8 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         raise ValueError(f"simulate: unknown arguments {sorted(kwargs)}")
     if not isinstance(model, DrillString):
         raise ValueError(f"model must be a DrillString, got {type(model).__name__}")
+    if require_strong:
+        model.check_strong(torque)
     if not np.isfinite(stick_tol) or stick_tol < 0:
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
     t = time_grid(T, dt)
