@@ -149,6 +149,7 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
                          "(observed for every grid tried); the characteristics solver is exactly transparent and "
                          "handles F_d on the characteristic grid")
     bound = controller.bind(model, T=T, warn=warn)
+    controller.check_time_grid(bound.omega, T, dt)  # dt resolves ω (delays="exact": ω/dt an integer)
     n, h, exact_delay = time_grid(T, dt, bound.omega)
     if solver == "characteristics":
         if model.distributed_friction is None:

@@ -157,15 +157,15 @@ class Funnel:
         vals = self(t)
         if not np.all(np.isfinite(vals)):
             bad = t[~np.isfinite(vals)][0]
-            raise ValueError(f"funnel ψ must be finite on [-ω, T]; ψ({bad:.4g}) = {self(bad)}")
+            raise ValueError(f"psi: the funnel ψ must be finite on [-ω, T]; ψ({bad:.4g}) = {self(bad)}")
         lo = float(vals.min())
         if lo <= 0:
-            raise ValueError(f"funnel ψ must be positive and bounded away from zero on [-ω, ∞) (ψ ∈ Ψ); "
+            raise ValueError(f"psi: the funnel ψ must be positive and bounded away from zero on [-ω, ∞) (ψ ∈ Ψ); "
                              f"min ψ = {lo:.3g} at t = {t[np.argmin(vals)]:.4g}")
         fine = self(np.linspace(-omega, max(float(T), 0.0) + 1e-12, 16 * n - 15))
         lo2 = float(np.min(fine)) if np.all(np.isfinite(fine)) else -np.inf
         if lo2 <= 0 or lo2 < 0.5 * lo or lo2 < 1e-10 * float(vals.max()):
-            raise ValueError(f"funnel ψ must be bounded away from zero (ψ ∈ Ψ); sampled min ψ = {lo:.3g} "
+            raise ValueError(f"psi: the funnel ψ must be bounded away from zero (ψ ∈ Ψ); sampled min ψ = {lo:.3g} "
                              f"drops to {lo2:.3g} under refinement (ψ approaches 0)")
         lo = min(lo, lo2)
         # Lipschitz: sampled difference quotients must not grow under refinement
@@ -176,7 +176,7 @@ class Funnel:
             return float(np.max(np.abs(np.diff(self(tt)) / np.diff(tt))))
         s1, s2 = slope(n), slope(16 * n)
         if not (math.isfinite(s1) and math.isfinite(s2)) or s2 > 2.0 * s1 + 1e-9 * (1 + s1):
-            raise ValueError(f"funnel ψ must be Lipschitz on [-ω, T] (ψ ∈ W^{{1,∞}}); sampled slopes grow "
+            raise ValueError(f"psi: the funnel ψ must be Lipschitz on [-ω, T] (ψ ∈ W^{{1,∞}}); sampled slopes grow "
                              f"under refinement ({s1:.3g} -> {s2:.3g})")
         return lo, float(vals.max()), max(s1, s2)
 
@@ -404,6 +404,9 @@ class FunnelController:
         callable t ↦ p(t).
     update: "implicit" (the resolvent update, default) or "explicit" (comparison only; it
         leaves the funnel for coarse steps).
+    delays: "interpolate" (default: y(t−ω), v(t−2ω) by linear interpolation when the step does
+        not divide ω) or "exact" (the delays must be exact index shifts: ω/Δt an integer, checked
+        by :meth:`check_time_grid` before the closed loop runs).
     allow_nonuniform: run on a string with variable ρ, G (pipe + collars), outside Theorem 4.1
         (Assumption 4.1 (ii) fails; a warning says so): oracle mode and dimensional gains only,
         with κ = G(0)/c(0), α = G(ℓ)Γ/(c(ℓ)J), β = Γ/J and ω the travel time ∫ dξ/c.  The
@@ -414,7 +417,7 @@ class FunnelController:
                  beta: Optional[float] = None, v_hat: Optional[float] = None, mode: str = "oracle",
                  gains: str = "dimensional", shaping_time: float = 0.5,
                  bump: Union[None, str, Callable] = None, update: str = "implicit",
-                 allow_nonuniform: bool = False):
+                 allow_nonuniform: bool = False, delays: str = "interpolate"):
         if not isinstance(psi, Funnel):
             raise ValueError(f"psi must be a drill.Funnel (use Funnel.from_callable for functions), got "
                              f"{type(psi).__name__}")
@@ -463,6 +466,29 @@ class FunnelController:
             raise ValueError("update='explicit' (the comparison update) is available in mode='oracle' only")
         self.update = update
         self.allow_nonuniform = bool(allow_nonuniform)
+        if delays not in ("interpolate", "exact"):
+            raise ValueError(f"delays must be 'interpolate' or 'exact', got {delays!r}")
+        self.delays = delays
+
+    def check_time_grid(self, omega: float, T: float, dt: float) -> None:
+        """Check that the time grid t_k = k h, h = T/ceil(T/dt) (as the closed loop uses) resolves
+        the delay ω: h ≤ ω always, and with ``delays="exact"`` ω/h must be an integer (to 1e-9),
+        so that y(t−ω) and v(t−2ω) are grid values.  Raises ValueError naming dt."""
+        omega, T = float(omega), _finite("T", T)
+        h0 = _finite("dt", dt)
+        if not (h0 > 0 and T > 0):
+            raise ValueError(f"dt and T must be > 0, got dt={dt!r}, T={T!r}")
+        n = max(1, int(math.ceil(T / h0 - 1e-9)))
+        h = T / n
+        if h > omega * (1 + 1e-12):
+            raise ValueError(f"dt must be <= ω = {omega:.6g} (the delayed values y(t-ω), v(t-2ω) must lie in "
+                             f"the past of the step), got dt = {h0:.6g}")
+        m = omega / h
+        if self.delays == "exact" and abs(m - round(m)) > 1e-9 * max(1.0, m):
+            m_near = max(1, round(m))
+            raise ValueError(f"delays='exact' needs a time step that divides ω: dt = {h0:.6g} (step T/n = {h:.6g}) "
+                             f"gives ω/dt = {m:.6g}, not an integer; use dt = ω/m, e.g. dt = {omega / m_near:.6g} "
+                             f"(m = {m_near}), and T a multiple of it")
 
     def yref(self, t):
         """y_ref(t), vectorised."""
@@ -475,6 +501,21 @@ class FunnelController:
 
     def bump(self, t):
         return self._bump(t)
+
+    def _check_signals(self, omega: float, T: float) -> None:
+        """y_ref on [−ω, T] and the bump p on [0, T] must be finite numbers (sampled)."""
+        t = np.linspace(-omega, max(float(T), 0.0), 2001)
+        for name, fn, tt in (("yref", self.yref, t), ("bump", self.bump, t[t >= 0])):
+            try:
+                vals = np.asarray(fn(tt), float)
+                if vals.shape != tt.shape:
+                    vals = np.broadcast_to(vals, tt.shape)
+            except Exception as exc:  # noqa: BLE001 - report the user's callable failing
+                raise ValueError(f"{name} must be a vectorised callable of t returning finite numbers on "
+                                 f"[-ω, T]: {type(exc).__name__}: {exc}") from None
+            if not np.all(np.isfinite(vals)):
+                i = int(np.flatnonzero(~np.isfinite(vals))[0])
+                raise ValueError(f"{name} must be finite on [-ω, T]; {name}({tt[i]:.4g}) = {vals[i]}")
 
     def bind(self, model, T: float = 10.0, warn: bool = True) -> "BoundFunnel":
         """Resolve the defaults for ``model`` and check Assumption 4.1 / Theorem 4.1.
@@ -494,6 +535,7 @@ class FunnelController:
             notes.append("the string is not uniform: Assumption 4.1 (ii) fails, Theorem 4.1 does not cover "
                          f"this case (κ = G(0)/c(0), α from the bit-end impedance, ω = ∫dξ/c = {mc.omega:.6g})")
         psi_inf, psi_sup, psi_lip = self.psi.bounds(mc.omega, T)
+        self._check_signals(mc.omega, T)
         if self.gains == "dimensional":
             kappa = mc.G / mc.c
             q = mc.c / mc.G
