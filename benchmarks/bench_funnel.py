@@ -102,13 +102,13 @@ def bench_mol(quick, cap):
         r = simulate_funnel(CASE, N=c["N"], rtol=c["rtol"], atol=c["rtol"] * 1e-3, max_wall=cap,
                             history=c["history"], stop_on_exit=c.get("stop_on_exit", True))
         note = r.message
-        if r.extra["left_funnel"]:
-            note += f"; |e| >= 1 first at t = {r.extra['first_exit']:.4g}"
+        if r.left_funnel:
+            note += f"; |e| >= 1 first at t = {r.first_exit:.4g}"
         row = Row("paper MOL (RK23)", c["label"], f"N={c['N']}", float("nan"), r.steps,
-                  r.wall_time, 1e6 * r.wall_time / max(r.steps, 1), completed=r.completed,
+                  r.wall_s, 1e6 * r.wall_s / max(r.steps, 1), completed=r.completed,
                   note=note)
         row.extra = {"y_T": float(r.y[-1]) if r.completed else float("nan"),
-                     "max_e": float(r.extra["max_abs_e"]), "reached": r.reached}
+                     "max_e": float(r.max_abs_e), "reached": r.reached}
         out.append((row, r))
     return out
 

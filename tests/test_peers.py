@@ -103,8 +103,8 @@ def test_paper_mol_funnel_keeps_error_inside_funnel():
     """Theorem 4.1 (iii) on the peer's closed loop over [0, 3]: |e| < 1 at every step."""
     r = simulate_funnel(FunnelCase(T=3.0), N=26, max_wall=20.0)
     assert r.completed, r.message
-    assert r.extra["max_abs_e"] < 1.0
-    assert not r.extra["left_funnel"]
+    assert r.max_abs_e < 1.0
+    assert not r.left_funnel
 
 
 def test_peer_input_validation():
