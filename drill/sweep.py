@@ -9,10 +9,22 @@ newline) and dropped on resume.
 
 Executors
 ---------
-* default: a local :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes
-  (``workers=1`` runs the cases in-process, one after the other);
+* default: a local pool of ``workers`` processes (``workers=1`` runs the cases in-process, one
+  after the other).  Each worker runs one case at a time and the parent knows which: a worker
+  that dies (SIGKILL, OOM killer, ``os._exit``) loses only its running case, which is reported
+  (``SweepError.lost``: id, parameters, "worker died with signal 9 (SIGKILL)"), a new worker
+  takes its place and the other cases go on; ``resume=True`` then computes the lost case.
 * ``dask=ADDRESS`` or ``dask=client``: a :mod:`dask.distributed` cluster (optional extra,
   imported only then: ``pip install "dask[distributed]"``).
+
+Determinism
+-----------
+The rows are appended in completion order while the sweep runs (crash safety); when a run
+completes (no failure), the file is rewritten atomically in the order of the case list, so the
+same cases give byte-identical CSV files on every backend, worker count and resume history.
+Floats are written with ``repr`` (shortest round-trip form: read back bit for bit).  Each case
+runs with single-threaded BLAS when ``threadpoolctl`` is installed (pool workers also export
+OMP/OPENBLAS/MKL_NUM_THREADS=1), so thread-count-dependent reductions cannot differ.
 
 Case ids
 --------
@@ -27,12 +39,14 @@ silences it.
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
 import json
 import math
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -46,16 +60,24 @@ _ID = "case_id"
 
 
 class SweepError(RuntimeError):
-    """Some cases of a sweep raised.  Their rows are not written, so ``resume=True`` retries them;
-    ``failures`` maps case id -> error message."""
+    """Some cases of a sweep raised, or were lost with their worker process.  Their rows are not
+    written, so ``resume=True`` retries them.
 
-    def __init__(self, failures: dict[str, str], path: str):
+    ``failures`` maps case id -> error message (the case raised, or its worker died: then the
+    message says "worker died with signal 9 (SIGKILL)" / "worker died with exit code 3");
+    ``lost`` maps the ids of the cases whose worker died -> ``{"params": ..., "reason": ...}``
+    (a subset of ``failures``)."""
+
+    def __init__(self, failures: dict[str, str], path: str, lost: dict[str, dict] | None = None):
         self.failures = dict(failures)
+        self.lost = dict(lost or {})
         self.path = path
         lines = "; ".join(f"{k}: {v}" for k, v in list(failures.items())[:5])
         more = "" if len(failures) <= 5 else f" (and {len(failures) - 5} more)"
+        nl = len(self.lost)
+        lost_txt = f" ({nl} lost with their worker process)" if nl else ""
         super().__init__(
-            f"{len(failures)} sweep case(s) failed and were not written to {path}: {lines}{more}. "
+            f"{len(failures)} sweep case(s) failed{lost_txt} and were not written to {path}: {lines}{more}. "
             "Finished cases are on disk; fix the cause and rerun with resume=True (--resume)."
         )
 
@@ -255,11 +277,177 @@ class _Writer:
         self.fh.close()
 
 
+def _blas_limit():
+    """Single-threaded BLAS/OpenMP for the duration of a case (``threadpoolctl`` if installed),
+    so that a case computes the same bits on every backend: a multi-threaded BLAS reduction
+    (e.g. a long dot product split over threads) depends on the thread count, which differs
+    between a pool worker, a Dask worker (whose nanny sets OMP_NUM_THREADS=1) and the caller."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1)
+
+
 def _call(func: Callable[[dict], Mapping[str, Any]], params: dict) -> dict:
-    out = func(dict(params))
+    with _blas_limit():
+        out = func(dict(params))
     if not isinstance(out, Mapping):
         raise ValueError(f"sweep function must return a dict of scalars, got {type(out).__name__}")
     return dict(out)
+
+
+_BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _worker_main(conn, func) -> None:
+    """A pool worker: receive (index, params), answer ("ok", index, out) or ("err", index, msg);
+    ``None`` ends it.  Ctrl-C is the parent's business (it saves, then terminates the workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for k in _BLAS_ENV:  # for anything the case starts itself
+        os.environ[k] = "1"
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        idx, params = msg
+        try:
+            ans = ("ok", idx, _call(func, params))
+        except Exception as exc:  # noqa: BLE001 - reported in SweepError
+            ans = ("err", idx, f"{type(exc).__name__}: {exc}")
+        try:
+            conn.send(ans)
+        except (BrokenPipeError, EOFError, OSError):
+            return
+        except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable output
+            conn.send(("err", idx, f"the case's output could not be sent back: {type(exc).__name__}: {exc}"))
+
+
+def _death_reason(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "worker died (exit status unknown)"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = "unknown signal"
+        return f"worker died with signal {-exitcode} ({name})"
+    return f"worker died with exit code {exitcode}"
+
+
+class _Pool:
+    """A process pool that knows which case each worker runs.
+
+    One pipe per worker; a worker runs one case at a time.  The parent waits on the pipes and the
+    process sentinels (:func:`multiprocessing.connection.wait`), so a worker that dies (SIGKILL,
+    OOM killer, ``os._exit``) is noticed at once: its running case -- and only that one -- is
+    reported lost with the signal / exit code, a fresh worker replaces it and the sweep goes on.
+    (:class:`concurrent.futures.ProcessPoolExecutor` instead breaks as a whole and fails every
+    pending case.)"""
+
+    def __init__(self, func, n: int):
+        import multiprocessing as mp
+
+        self.ctx = mp.get_context()
+        self.func = func
+        self.n = n
+        self.workers: list[list] = []  # [process, connection, task or None]
+        self.started = 0
+
+    def _spawn(self) -> list:
+        parent, child = self.ctx.Pipe(duplex=True)
+        proc = self.ctx.Process(target=_worker_main, args=(child, self.func), daemon=True,
+                                name=f"sweep-worker-{self.started}")
+        proc.start()
+        child.close()
+        self.started += 1
+        w = [proc, parent, None]
+        self.workers.append(w)
+        return w
+
+    def _retire(self, w) -> None:
+        w[1].close()
+        w[0].join(timeout=5)
+        self.workers.remove(w)
+
+    def _give(self, w, task) -> bool:
+        """Send ``task`` to worker ``w``; False if ``w`` had died while idle (task not started)."""
+        try:
+            w[1].send((task[0], task[2]))
+        except (BrokenPipeError, EOFError, OSError):
+            return False
+        w[2] = task
+        return True
+
+    def run(self, tasks: list, on_done, on_error, on_lost) -> None:
+        """Run ``tasks`` = [(index, case id, params)] and call ``on_done(task, out)``,
+        ``on_error(task, message)`` or ``on_lost(task, reason)`` for each, as they finish."""
+        from multiprocessing.connection import wait
+
+        queue = list(reversed(tasks))
+
+        def feed(w) -> None:
+            while queue:
+                task = queue.pop()
+                if self._give(w, task):
+                    return
+                queue.append(task)  # w died while idle: nothing was lost, replace it
+                self._retire(w)
+                w = self._spawn()
+            with contextlib.suppress(BrokenPipeError, EOFError, OSError):
+                w[1].send(None)
+            self._retire(w)
+
+        for _ in range(min(self.n, len(queue))):
+            feed(self._spawn())
+        while self.workers:
+            busy = [w for w in self.workers if w[2] is not None]
+            ready = set(wait([w[1] for w in busy] + [w[0].sentinel for w in busy]))
+            for w in busy:
+                proc, conn, task = w
+                msg = None
+                if conn in ready or proc.sentinel in ready:
+                    try:
+                        if conn.poll():
+                            msg = conn.recv()
+                    except (EOFError, OSError):
+                        msg = None
+                    if msg is None and proc.sentinel not in ready and proc.is_alive():
+                        continue  # spurious wake-up
+                else:
+                    continue
+                w[2] = None
+                if msg is None:  # the worker died while running ``task``
+                    proc.join(timeout=5)
+                    on_lost(task, _death_reason(proc.exitcode))
+                    self._retire(w)
+                    if queue:
+                        feed(self._spawn())
+                    continue
+                kind, _, val = msg
+                if kind == "ok":
+                    on_done(task, val)
+                else:
+                    on_error(task, val)
+                feed(w)
+
+    def close(self, *, kill: bool) -> None:
+        for proc, conn, _ in list(self.workers):
+            if kill and proc.is_alive():
+                proc.terminate()
+            else:
+                with contextlib.suppress(BrokenPipeError, EOFError, OSError):
+                    conn.send(None)
+        for proc, conn, _ in list(self.workers):
+            proc.join(timeout=5)
+            if proc.is_alive():  # pragma: no cover - a worker that ignores SIGTERM
+                proc.kill()
+                proc.join(timeout=5)
+            conn.close()
+        self.workers.clear()
 
 
 def _make_row(cid: str, params: dict, out: dict) -> dict:
@@ -364,6 +552,7 @@ def run_sweep(
     writer = _Writer(path, header)
     bar = Progress(len(cases), enabled=progress, label=label, done=len(done_rows))
     failures: dict[str, str] = {}
+    lost: dict[str, dict] = {}
     computed: list[str] = []
 
     def finish(cid: str, params: dict, out: dict) -> None:
@@ -388,6 +577,8 @@ def run_sweep(
                             out = fut.result()
                         except Exception as exc:  # noqa: BLE001 - reported in SweepError
                             failures[cid] = f"{type(exc).__name__}: {exc}"
+                            if type(exc).__name__ == "KilledWorker":  # dask gave up on the case
+                                lost[cid] = {"params": dict(c), "reason": f"worker died ({exc})"}
                             bar.update()
                             continue
                         finish(cid, c, out)
@@ -397,7 +588,7 @@ def run_sweep(
             finally:
                 if own:
                     client.close()
-        elif (workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
+        elif (workers or os.cpu_count() or 1) == 1 or not todo:
             for cid, c in todo:
                 try:
                     out = _call(func, c)
@@ -407,41 +598,62 @@ def run_sweep(
                     continue
                 finish(cid, c, out)
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
+            pool = _Pool(func, min(workers or os.cpu_count() or 1, len(todo)))
 
-            ex = ProcessPoolExecutor(max_workers=min(workers or os.cpu_count() or 1, len(todo)))
+            def on_error(task, msg: str) -> None:
+                failures[task[1]] = msg
+                bar.update()
+
+            def on_lost(task, reason: str) -> None:
+                failures[task[1]] = reason
+                lost[task[1]] = {"params": dict(task[2]), "reason": reason}
+                bar.update()
+
             try:
-                futs = {ex.submit(_call, func, c): (cid, c) for cid, c in todo}
-                for fut in cf_completed(futs):
-                    cid, c = futs[fut]
-                    try:
-                        out = fut.result()
-                    except Exception as exc:  # noqa: BLE001
-                        failures[cid] = f"{type(exc).__name__}: {exc}"
-                        bar.update()
-                        continue
-                    finish(cid, c, out)
+                pool.run([(i, cid, c) for i, (cid, c) in enumerate(todo)],
+                         lambda task, out: finish(task[1], task[2], out), on_error, on_lost)
             except BaseException:
-                # Ctrl-C or an error while writing: stop the pool's own worker processes now;
-                # unfinished cases have no row and are recomputed on resume.
-                procs = list(getattr(ex, "_processes", {}).values())
-                ex.shutdown(wait=False, cancel_futures=True)
-                for p in procs:
-                    if p.is_alive():
-                        p.terminate()
+                # Ctrl-C or an error while writing: stop the workers now; unfinished cases have
+                # no row and are recomputed on resume.
+                pool.close(kill=True)
                 raise
             else:
-                ex.shutdown(wait=True)
+                pool.close(kill=False)
     finally:
         writer.close()
         bar.close()
 
     if failures:
-        raise SweepError(failures, path)
+        raise SweepError(failures, path, lost)
     rows = [done_rows[cid] for cid in ids]
-    return SweepResult(path=path, header=list(writer.header or [_ID]), rows=rows, computed=computed,
-                       reused=[cid for cid in ids if cid not in set(computed)],
+    header = list(writer.header or [_ID])
+    if computed:
+        # complete: rewrite the file atomically in case order, so that its bytes do not depend on
+        # the order in which the cases finished (pool vs Dask, worker count, resumes)
+        header = _write_ordered(path, rows, header)
+    done = set(computed)
+    return SweepResult(path=path, header=header, rows=rows, computed=[cid for cid in ids if cid in done],
+                       reused=[cid for cid in ids if cid not in done],
                        wall_s=time.perf_counter() - t0)
+
+
+def _write_ordered(path: str, rows: list[dict], header: list[str]) -> list[str]:
+    """Write ``rows`` (in case order) to ``path`` atomically; the header is that of the first
+    case (parameters in its order, then its outputs)."""
+    from ._io import atomic_write
+
+    if rows:
+        first = [k for k in rows[0]]
+        if set(first) == set(header):
+            header = first
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for row in rows:
+        w.writerow([_fmt(row.get(h, "")) for h in header])
+    with atomic_write(path, "w", newline="") as fh:
+        fh.write(buf.getvalue())
+    return header
 
 
 @dataclass

@@ -245,3 +245,108 @@ def test_implicit_euler_overflow_of_the_argument_is_reported():
     with pytest.raises(NonFiniteError, match=r"component 1 .*step k=2 \(t=2.0\)") as ei:
         implicit_euler(mt.Zero(mt.Space(2)), np.zeros(2), t, f)
     assert ei.value.source == "argument"
+
+
+# ------------------------------------------------------------------------------------------------
+# sweeps: a worker process that really dies
+# ------------------------------------------------------------------------------------------------
+from drill.sweep import SweepError, case_id, read_rows, run_sweep  # noqa: E402
+
+
+def _first_time(p) -> bool:
+    """True the first time case ``p`` runs (a marker file records that it started)."""
+    mark = os.path.join(p["mark"], f"started-{p['x']}")
+    first = not os.path.exists(mark)
+    with open(mark, "w") as fh:
+        fh.write(str(os.getpid()))
+    return first
+
+
+def die_on_three(p):
+    if p["x"] == 3 and _first_time(p):
+        os.kill(os.getpid(), signal.SIGKILL)  # a real death, as the OOM killer would do it
+    time.sleep(0.02)
+    return {"y": p["x"] * 0.1}
+
+
+def exit_on_five(p):
+    if p["x"] == 5 and _first_time(p):
+        os._exit(3)
+    return {"y": p["x"] * 0.1}
+
+
+def sleep_on_two(p):
+    if p["x"] == 2 and _first_time(p):
+        time.sleep(60)  # killed from outside long before this ends
+    return {"y": p["x"] * 0.1}
+
+
+def _sweep_cases(mark, n=8):
+    return [{"x": i, "mark": str(mark)} for i in range(n)]
+
+
+def _check_complete(path, cases):
+    header, rows = read_rows(path)  # raises on a duplicated case id
+    assert [r["case_id"] for r in rows] == [case_id(c) for c in cases]  # all, once, in case order
+    assert [r["y"] for r in rows] == [c["x"] * 0.1 for c in cases]  # bit for bit (repr floats)
+
+
+def _assert_lost_only(ei, cases, x, reason):
+    cid = case_id(cases[x])
+    assert set(ei.value.failures) == {cid} and set(ei.value.lost) == {cid}
+    assert ei.value.lost[cid]["params"] == cases[x]
+    assert reason in ei.value.lost[cid]["reason"] and reason in str(ei.value)
+
+
+def test_worker_killed_by_sigkill_loses_only_its_case_and_resume_completes(tmp_path):
+    cases = _sweep_cases(tmp_path)
+    path = str(tmp_path / "s.csv")
+    with pytest.raises(SweepError) as ei:
+        run_sweep(die_on_three, cases, path, workers=2, progress=False)
+    _assert_lost_only(ei, cases, 3, "worker died with signal 9 (SIGKILL)")
+    _, rows = read_rows(path)
+    assert sorted(r["x"] for r in rows) == [0, 1, 2, 4, 5, 6, 7]  # every other case is on disk
+    res = run_sweep(die_on_three, cases, path, workers=2, progress=False, resume=True)
+    assert res.computed == [case_id(cases[3])] and len(res.reused) == 7
+    _check_complete(path, cases)  # cases lost after resume: 0
+
+
+def test_worker_exit_code_is_reported(tmp_path):
+    cases = _sweep_cases(tmp_path)
+    path = str(tmp_path / "e.csv")
+    with pytest.raises(SweepError) as ei:
+        run_sweep(exit_on_five, cases, path, workers=2, progress=False)
+    _assert_lost_only(ei, cases, 5, "worker died with exit code 3")
+    run_sweep(exit_on_five, cases, path, workers=2, progress=False, resume=True)
+    _check_complete(path, cases)
+
+
+def test_worker_killed_from_outside_while_running(tmp_path):
+    import threading
+
+    cases = _sweep_cases(tmp_path)
+    path = str(tmp_path / "k.csv")
+    killed = []
+
+    def killer():
+        mark = tmp_path / "started-2"
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            if mark.exists() and mark.read_text():
+                pid = int(mark.read_text())
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                return
+            time.sleep(0.01)
+
+    th = threading.Thread(target=killer)
+    th.start()
+    t0 = time.perf_counter()
+    with pytest.raises(SweepError) as ei:
+        run_sweep(sleep_on_two, cases, path, workers=2, progress=False)
+    th.join()
+    assert killed and killed[0] != os.getpid()
+    assert time.perf_counter() - t0 < 30  # noticed at once, not after the case's 60 s
+    _assert_lost_only(ei, cases, 2, "worker died with signal 9 (SIGKILL)")
+    run_sweep(sleep_on_two, cases, path, workers=2, progress=False, resume=True)
+    _check_complete(path, cases)
