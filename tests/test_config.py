@@ -101,15 +101,15 @@ def test_controller_messages():
         parse_config(d)
 
 
-def test_unknown_friction_parameter_is_named_when_built():
+def test_friction_parameters_are_checked_when_parsed():
+    # the law is built during validation: a bad parameter fails before any simulation starts
     d = base()
     d["model"]["bit_friction"] = {"law": "coulomb", "levl": 0.5}
-    cfg = parse_config(d)
     with pytest.raises(ValueError, match=r"unknown key 'levl' in \[model.bit_friction\] \(did you mean 'level'\?\)"):
-        cfg.build_model()
+        parse_config(d)
     d["model"]["bit_friction"] = {"law": "coulomb", "level": -0.5}
-    with pytest.raises(ValueError, match=r"model.bit_friction: Coulomb: level must be finite and >= 0"):
-        parse_config(d).build_model()
+    with pytest.raises(ValueError, match=r"model.bit_friction.level: Coulomb: level must be finite and >= 0"):
+        parse_config(d)
 
 
 def test_file_errors(tmp_path):
