@@ -10,9 +10,10 @@ target untouched; on success no temporary file remains.
 
 * :func:`atomic_write` -- ``with atomic_write(path, "w") as fh: fh.write(...)`` (text or binary
   modes, like :func:`open`);
-* :func:`atomic_path` -- ``with atomic_path(path) as tmp: fig.savefig(tmp)`` for libraries that
-  want a file *name* (matplotlib, pandas, numpy); the temporary name keeps the suffix of
-  ``path`` so that format detection from the extension still works.
+* :func:`atomic_path` -- ``with atomic_path(path) as tmp: lib.save(tmp)`` for libraries that
+  want a file *name*; the temporary name keeps the suffix of ``path`` so that format detection
+  from the extension still works;
+* :func:`save_figure` -- ``fig.savefig`` through :func:`atomic_write`.
 
 Temporary files are named ``.<name>.<random>.tmp<suffix>`` (hidden, recognisable).  The sweep's
 per-case CSV rows are not written through here: they are appended and fsynced one row at a
@@ -25,7 +26,7 @@ import os
 import tempfile
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "TMP_MARK"]
+__all__ = ["atomic_write", "atomic_path", "save_figure", "TMP_MARK"]
 
 TMP_MARK = ".tmp"
 """Part of every temporary name (``.<name>.<random>.tmp<suffix>``)."""
@@ -111,3 +112,13 @@ def atomic_write(path, mode: str = "w", **open_kw) -> Iterator[IO]:
             os.remove(tmp)
         raise
     _fsync_dir(d)
+
+
+def save_figure(fig, path, **savefig_kw) -> None:
+    """``fig.savefig(path, **savefig_kw)`` through :func:`atomic_write` (the format is taken
+    from the extension of ``path``, as savefig does; without one, matplotlib's default)."""
+    ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower()
+    if ext and "format" not in savefig_kw:
+        savefig_kw["format"] = ext
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, **savefig_kw)

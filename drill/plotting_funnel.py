@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._io import save_figure
+
 __all__ = ["plot_tracking", "plot_funnel", "plot_funnel_log", "plot_input", "plot_integrator", "plot_error", "paper_figure",
            "save_figures"]
 
@@ -135,7 +137,7 @@ def save_figures(result, out, title: str = "") -> list[str]:
     paths = []
     fig = paper_figure(result, title)
     p = out / "overview.png"
-    fig.savefig(p, dpi=110)
+    save_figure(fig, p, dpi=110)
     plt.close(fig)
     paths.append(str(p))
     for name, fn in (("tracking", plot_tracking), ("funnel", plot_funnel), ("input", plot_input),
@@ -146,7 +148,7 @@ def save_figures(result, out, title: str = "") -> list[str]:
             ax.set_title(f"{ax.get_title()} -- {title}")
         fig.tight_layout()
         p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
+        save_figure(fig, p, dpi=110)
         plt.close(fig)
         paths.append(str(p))
     return paths

@@ -118,14 +118,17 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "paper_notes": PAPER_NOTES,
     }
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "result.npz", t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
-                        psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
+    from ._io import atomic_write
+
+    with atomic_write(out / "result.npz", "wb") as fh:
+        np.savez_compressed(fh, t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
+                            psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
     if figures:
         from .plotting_funnel import save_figures
 
         summary["figures"] = [Path(p).name for p in
                               save_figures(res, out, title=f"l = {length:g}, {mode} mode")]
-    with open(out / "summary.json", "w") as f:
+    with atomic_write(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=2, default=float)
     return summary
 

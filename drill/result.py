@@ -16,6 +16,7 @@ computed by the implicit scheme (2.2)) and the closed loop (4.3) return.  It car
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -121,7 +122,11 @@ class SimulationResult:
         return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
 
     def save_npz(self, path) -> None:
-        """Write all arrays and the parameters (as JSON) to a compressed ``.npz`` file."""
+        """Write all arrays and the parameters (as JSON) to a compressed ``.npz`` file.
+
+        Atomic (:func:`drill._io.atomic_write`): a kill during the write leaves the previous file
+        or none, never a truncated one.  As with :func:`numpy.savez`, ``.npz`` is appended to a
+        path without that extension."""
         data: dict[str, Any] = {}
         for name in _SERIES + _CLOSED:
             a = getattr(self, name)
@@ -136,7 +141,16 @@ class SimulationResult:
         data["sticking_intervals"] = np.asarray(self.sticking_intervals, float).reshape(-1, 2)
         data["stick_tol"] = np.asarray(self.stick_tol)
         data["params_json"] = np.asarray(json.dumps(self.params, default=_json_default))
-        np.savez_compressed(path, **data)
+        if isinstance(path, (str, os.PathLike)):
+            from ._io import atomic_write
+
+            path = os.fspath(path)
+            if not path.endswith(".npz"):
+                path += ".npz"
+            with atomic_write(path, "wb") as fh:
+                np.savez_compressed(fh, **data)
+        else:  # an open binary file object: the caller owns it
+            np.savez_compressed(path, **data)
 
     @classmethod
     def load_npz(cls, path) -> "SimulationResult":

@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from ._io import atomic_write
 from .config import Torque, build_friction, load_config, parse_config
 from .sweep import SweepResult, run_sweep
 
@@ -547,7 +548,7 @@ def _config_dict(cfg) -> dict:
 def _write_csv(path: str, rows: Sequence[Mapping], cols: Sequence[str]) -> None:
     import csv
 
-    with open(path, "w", newline="") as fh:
+    with atomic_write(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in rows:
@@ -823,7 +824,7 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
                 for a, b, cc, d, e, f, g in zip(closed_s.t, closed_s.y, closed_s.z, closed_s.u, closed_s.w,
                                                 closed_s.psi, closed_s.I)],
                ["t", "y", "z", "u", "w", "psi", "I"])
-    with open(os.path.join(out, "fieldscale.json"), "w") as fh:
+    with atomic_write(os.path.join(out, "fieldscale.json"), "w") as fh:
         json.dump(summary, fh, indent=2, default=float)
     if plots:
         from .study_plots import plot_fieldscale, plot_fieldscale_sections
@@ -889,12 +890,13 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     os.makedirs(out, exist_ok=True)
     res.save_npz(os.path.join(out, "result.npz"))
     df = res.to_pandas()
-    df.to_csv(os.path.join(out, "timeseries.csv"))
+    with atomic_write(os.path.join(out, "timeseries.csv"), "w", newline="") as fh:
+        df.to_csv(fh)
     summary = res.summary()
     summary.update({"config": os.path.abspath(path), "title": cfg.title, "wall_s_total": wall})
     if res.closed_loop:
         summary["funnel_held"] = bool(np.all(np.abs(res.w) < res.psi))
-    with open(os.path.join(out, "summary.json"), "w") as fh:
+    with atomic_write(os.path.join(out, "summary.json"), "w") as fh:
         json.dump(summary, fh, indent=2, default=str)
     if plots:
         from .study_plots import plot_simulation
@@ -1024,7 +1026,7 @@ def paper_report(out: str, *, quick: bool = False) -> str:
         md += ["", f"## l = {s['length']:g}, {s['mode']}, {s['plant']}", "", f"status: {s['status']}", ""]
         md += [f"![{f}]({s['dir']}/{f})" for f in s["figures"]]
     md_path = os.path.join(out, "report.md")
-    with open(md_path, "w") as fh:
+    with atomic_write(md_path, "w") as fh:
         fh.write("\n".join(md) + "\n")
     html = ["<!doctype html><html><head><meta charset='utf-8'><title>Paper reproduction</title>",
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
@@ -1037,9 +1039,9 @@ def paper_report(out: str, *, quick: bool = False) -> str:
         html.append(f"<h2>l = {s['length']:g}, {s['mode']}, {s['plant']}</h2><p>status: {s['status']}</p>")
         html += [f"<img src='{s['dir']}/{f}' alt='{f}'>" for f in s["figures"]]
     html.append("</body></html>")
-    with open(os.path.join(out, "report.html"), "w") as fh:
+    with atomic_write(os.path.join(out, "report.html"), "w") as fh:
         fh.write("\n".join(html))
-    with open(os.path.join(out, "report.json"), "w") as fh:
+    with atomic_write(os.path.join(out, "report.json"), "w") as fh:
         json.dump(rows, fh, indent=2, default=str)
     return md_path
 

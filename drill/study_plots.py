@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._io import save_figure
+
 __all__ = ["plot_convergence", "plot_stickslip_laws", "plot_limit_cycles", "plot_regime_map",
            "plot_fieldscale", "plot_simulation"]
 
@@ -54,7 +56,7 @@ def plot_convergence(res, path: str, title: str = "") -> None:
     axes[0].legend(fontsize=7)
     fig.suptitle((title + "\n" if title else "") + f"reference: {res.reference}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -88,7 +90,7 @@ def plot_stickslip_laws(res, path: str) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -112,7 +114,7 @@ def plot_limit_cycles(res, path: str) -> None:
         for ax in axes[i]:
             ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -138,7 +140,7 @@ def plot_regime_map(res, path: str) -> None:
     ax.set_title("set-valued Stribeck bit under a torque-limited rotary drive", fontsize=9)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -169,7 +171,7 @@ def plot_fieldscale(run, closed, path: str) -> None:
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -196,7 +198,7 @@ def plot_fieldscale_sections(closed, yref: float, path: str) -> None:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -221,5 +223,5 @@ def plot_simulation(res, path: str, title: str = "") -> None:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
