@@ -205,7 +205,7 @@ def run_siconos(cells: int, dt: float, case, *, theta: float = 1.0, timeout: flo
     res = json.loads(line)
     return SiconosResult(t=np.array(res["t"]), y=np.array(res["y"]), wall_time=res["wall"],
                          setup_time=res["setup"], steps=res["steps"], cells=int(cells),
-                         dt=float(dt), info={"version": version,
+                         dt=float(dt), info={"version": version, "cpu": res.get("cpu"),
                                              "solver": res.get("solver")})
 
 
@@ -242,6 +242,7 @@ def _siconos_main(args: dict) -> dict:  # runs under the Siconos interpreter
     steps = 0
     every = max(1, args.get("sample_every", 1))
     t1 = time.perf_counter()
+    c1 = time.process_time()
     while sim.hasNextEvent():
         t = sim.nextTime()
         ds.setbPtr(_torque(t, p) * b_unit)
@@ -252,7 +253,8 @@ def _siconos_main(args: dict) -> dict:  # runs under the Siconos interpreter
             ys.append(float(ds.x()[ib]))
         sim.nextStep()
     wall = time.perf_counter() - t1
-    return {"t": ts, "y": ys, "wall": wall, "setup": setup, "steps": steps,
+    cpu = time.process_time() - c1
+    return {"t": ts, "y": ys, "wall": wall, "cpu": cpu, "setup": setup, "steps": steps,
             "version": getattr(siconos, "__version__", "?"), "solver": "Relay (default solver)"}
 
 

@@ -1,0 +1,910 @@
+"""``drill bench``: the toolkit against the paper's own method, measured in one process run.
+
+    report = run_bench("results/bench", quick=True)
+    report.markdown(), report.json_path, report.md_path
+
+Five figures (issue 7), each measured together with its peer in the same run:
+
+1. accuracy per cost in open loop (ℓ = ρ = G = J = Γ = 1, Coulomb bit 0.5 + viscous 0.1, F_d = 0,
+   u = −min(t, 1), T = 10; error = sup over the output times of |y − y_exact|, y_exact from
+   :mod:`drill.characteristics`): the toolkit's PDE solver :func:`drill.simulate` against
+   :func:`drill.baselines.method_of_lines` (the paper's §5 method);
+2. the paper's funnel cases end to end (ℓ = 1, T = 10 and ℓ = 10, T = 100) at a resolution shown
+   converged on a joint (cells, Δt) refinement ladder, and the paper's method on ℓ = 1 (and 10)
+   with a CPU cap;
+3. CPU time per cell-step of the fast path for N = 1e3 … 1e6 cells at a fixed step count, with a
+   Coulomb bit and with set-valued Coulomb friction at every node;
+4. the clarabel resolvent path against the fast path on the same steps;
+5. Siconos (Euler–Moreau + relay) on the same semi-discrete system, per step (optional).
+
+CPU time is ``time.process_time()`` (best of 3 for runs under 1 s); wall time is recorded too.
+Every section is written to ``DIR/bench.json`` (atomically) as soon as it finishes, so an
+interrupted run loses nothing already measured; ``DIR/bench.md`` holds the Markdown tables.
+A figure that misses its target is reported FALL SHORT together with a profile (cProfile, the
+functions taking the most own time) of the toolkit run behind it.
+"""
+from __future__ import annotations
+
+import cProfile
+import datetime as _dt
+import io
+import json
+import math
+import os
+import platform
+import pstats
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["BenchReport", "run_bench", "SCALES", "openloop_model", "openloop_torque", "openloop_error"]
+
+#: Figure targets of issue 7.
+TARGETS = {
+    "openloop_error": 1e-3, "openloop_cpu_s": 0.05, "openloop_ratio_vs_mol": 0.01,
+    "funnel_l1_s": 1.0, "funnel_l10_s": 10.0, "scaling_slope": 1.1, "ns_per_cell_step_1e5": 60.0,
+    "distributed_factor": 10.0, "clarabel_identical": 1e-7,
+}
+MOL_CAP_S = 60.0
+
+#: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
+SCALES: dict[str, dict[str, Any]] = {
+    "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_rtols=(1e-3, 1e-4, 1e-5), mol_run_limit=MOL_CAP_S,
+                 mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600, 3200), tk_factors=(2.0, 1.0, 0.5),
+                 char_dts=(1e-2, 1e-3),
+                 f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
+                 f10_ladder=((250, 5), (500, 10), (1000, 20), (2000, 40), (4000, 80)),
+                 mol_funnel_cap=MOL_CAP_S, mol_funnel10=True,
+                 ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
+                 ps_steps=40, clar_cases=True, siconos=True, profile=True),
+    "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_rtols=(1e-3, 1e-4), mol_run_limit=8.0,
+                  mol_next_with_cap=False, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.5),
+                  char_dts=(1e-2, 1e-3),
+                  f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
+                  f10_ladder=((250, 5), (500, 10), (1000, 20), (2000, 40)),
+                  mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
+                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
+                  ps_steps=20, clar_cases=True, siconos=True, profile=True),
+    "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_rtols=(1e-3,), mol_run_limit=0.15,
+                  mol_next_with_cap=False, tk_cells=(10, 20, 40), tk_factors=(1.0,), char_dts=(1e-2,),
+                  f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((50, 10), (100, 20)),
+                  mol_funnel_cap=2.0, mol_funnel10=False,
+                  ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
+                  profile=False),
+}
+
+
+# ----------------------------------------------------------------------------------------------
+# the open-loop case (figure 1)
+# ----------------------------------------------------------------------------------------------
+def openloop_model():
+    """Figure 1's string: ℓ = ρ = G = J = Γ = 1, F_e = 0.5 Sgn + 0.1·I (set-valued), F_d = 0."""
+    from .friction import Coulomb
+    from .model import DrillString
+
+    return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1))
+
+
+def openloop_torque(t: float) -> float:
+    """u(t) = −min(t, 1)."""
+    return -min(float(t), 1.0)
+
+
+def openloop_error(t, y, ref_t, ref_y) -> float:
+    """sup over the method's output times of |y − y_ref| (y_ref linearly interpolated from the
+    much finer reference)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    return float(np.max(np.abs(y - np.interp(t, ref_t, ref_y))))
+
+
+# ----------------------------------------------------------------------------------------------
+# helpers
+# ----------------------------------------------------------------------------------------------
+def _timed(fun: Callable[[], Any], repeat_below: float = 1.0, max_repeat: int = 3):
+    """Run ``fun``; repeat while the best CPU time is under ``repeat_below`` s (at most
+    ``max_repeat`` runs).  Returns (result of the fastest run, best CPU s, its wall s, runs)."""
+    best = (math.inf, math.inf)
+    out = None
+    runs = 0
+    for _ in range(max_repeat):
+        c0, w0 = time.process_time(), time.perf_counter()
+        r = fun()
+        c, w = time.process_time() - c0, time.perf_counter() - w0
+        runs += 1
+        if c < best[0]:
+            best, out = (c, w), r
+        if best[0] >= repeat_below:
+            break
+    return out, best[0], best[1], runs
+
+
+def _loop_times(res, cpu: float, wall: float) -> tuple[float, float, str]:
+    """Stepping-loop (CPU, wall) of a toolkit run: ``params['loop_cpu_s']`` when the simulator
+    reports it, else the time around the whole call (setup included)."""
+    p = getattr(res, "params", {}) or {}
+    if "loop_cpu_s" in p:
+        return float(p["loop_cpu_s"]), float(p.get("loop_wall_s", float("nan"))), "params loop_cpu_s"
+    return cpu, wall, "around drill.simulate (setup included)"
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        f = float(o)
+        return f if math.isfinite(f) else None
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    return o
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=str(path.parent), prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _profile(fun: Callable[[], Any], top: int = 8) -> list[dict]:
+    """cProfile of ``fun()``: the ``top`` functions by own time."""
+    pr = cProfile.Profile()
+    pr.enable()
+    try:
+        fun()
+    finally:
+        pr.disable()
+    st = pstats.Stats(pr, stream=io.StringIO())
+    total = sum(v[2] for v in st.stats.values()) or 1.0
+    rows = sorted(st.stats.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
+    out = []
+    for (fname, line, func), (cc, nc, tt, ct, _callers) in rows:
+        short = fname if fname.startswith("<") else "/".join(Path(fname).parts[-2:])
+        out.append({"function": f"{short}:{line}({func})", "calls": int(nc), "own_s": tt, "cum_s": ct,
+                    "own_share": tt / total})
+    return out
+
+
+def machine_info() -> dict:
+    """Date, CPU model, core count, load, interpreter and library versions, git commit."""
+    cpu = "?"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import scipy
+
+    info = {"date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "cpu_model": cpu, "nproc": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "platform": platform.platform()}
+    try:
+        info["load_average"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        pass
+    try:
+        root = Path(__file__).resolve().parents[1]
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        if out.returncode == 0:
+            info["git_commit"] = out.stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    return info
+
+
+def _status(ok) -> str:
+    if ok is None:
+        return "n/a"
+    return "PASS" if ok else "FALL SHORT"
+
+
+# ----------------------------------------------------------------------------------------------
+# report
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class BenchReport:
+    """The measured figures (``data``, as written to ``bench.json``) and the output paths."""
+
+    data: dict
+    json_path: Path
+    md_path: Path
+    _md: str = field(default="", repr=False)
+
+    def markdown(self) -> str:
+        """The Markdown report (as written to ``bench.md``)."""
+        return self._md or render_markdown(self.data)
+
+
+def _f(x, spec=".3g", none="–"):
+    if x is None:
+        return none
+    if isinstance(x, float) and not math.isfinite(x):
+        return none
+    if isinstance(x, (int, float, np.floating)):
+        return format(float(x), spec)
+    return str(x)
+
+
+def render_markdown(d: dict) -> str:
+    """Markdown tables of a bench result dictionary."""
+    m = d.get("machine", {})
+    L: list[str] = []
+    L.append(f"# drill bench ({d.get('scale', '?')})\n")
+    L.append(f"Command: `{d.get('command', '?')}`  ")
+    L.append(f"Date: {m.get('date_utc', '?')}; machine: {m.get('nproc', '?')} cores, {m.get('cpu_model', '?')}; "
+             f"load average at start {m.get('load_average', '?')}; Python {m.get('python', '?')}, numpy "
+             f"{m.get('numpy', '?')}, scipy {m.get('scipy', '?')}; commit {m.get('git_commit', '?')}  ")
+    if d.get("finished_utc"):
+        L.append(f"Total run time {_f(d.get('total_wall_s'), '.1f')} s wall.")
+    L.append("")
+    L.append("CPU = `time.process_time()` of the process, best of 3 for runs under 1 s. Ratios are "
+             "toolkit/peer (< 1: the toolkit is faster), both measured in this run.\n")
+    L.append("| # | figure | target | measured | status |")
+    L.append("|---|---|---|---|---|")
+    for f in d.get("figures", []):
+        L.append(f"| {f['id']} | {f['name']} | {f['target']} | {f['measured']} | {f['status']} |")
+    L.append("")
+    ol = d.get("openloop")
+    if ol:
+        L.append("## 1. Open loop: accuracy per cost\n")
+        r = ol.get("reference", {})
+        L.append(f"Reference: `drill.characteristics.simulate` ({r.get('scheme')}, dt = {r.get('dt')}); "
+                 f"its distance to dt = {r.get('check_dt')} is {_f(r.get('check_diff'), '.1e')}.  Error = sup over "
+                 f"the output times (accepted RK steps for the peer, every step for the toolkit) of |y − y_ref|.\n")
+        L.append("| method | setting | CPU [s] | wall [s] | steps | error | note |")
+        L.append("|---|---|---:|---:|---:|---:|---|")
+        for row in ol.get("mol_ladder", []):
+            L.append(f"| paper MOL (RK23) | N = {row['N']}, rtol {row['rtol']:g} | {_f(row['cpu_s'])} | "
+                     f"{_f(row['wall_s'])} | {row['steps']} | {_f(row.get('error'), '.2e')} | {row.get('note', '')} |")
+        for row in ol.get("toolkit_ladder", []):
+            s = row["settings"]
+            L.append(f"| toolkit PDE (`drill.simulate`) | {s['cells']} cells, dt {s['dt']:.4g}, {s['scheme']} | "
+                     f"{_f(row['cpu_s'])} | {_f(row['wall_s'])} | {row['steps']} | {_f(row['error'], '.2e')} | |")
+        for row in ol.get("characteristics", []):
+            L.append(f"| toolkit characteristics (extra) | dt {row['dt']:g}, {row['scheme']} | {_f(row['cpu_s'])} | "
+                     f"{_f(row['wall_s'])} | {row['steps']} | {_f(row['error'], '.2e')} | |")
+        ex = ol.get("mol_next")
+        if ex:
+            L.append(f"\nPeer's next rung: {ex.get('text')}")
+        mb = ol.get("mol_best")
+        if mb:
+            L.append(f"\nPeer's smallest error within {MOL_CAP_S:g} s: {_f(mb.get('error'), '.2e')} "
+                     f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, {_f(mb.get('cpu_s'))} s CPU).")
+        L.append("")
+    fu = d.get("funnel")
+    if fu:
+        L.append("## 2. The paper's funnel cases end to end\n")
+        for key, title in (("l1", "ℓ = 1, T = 10"), ("l10", "ℓ = 10, T = 100")):
+            s = fu.get(key)
+            if not s:
+                continue
+            L.append(f"**{title}** (`drill.presets.paper({1.0 if key == 'l1' else 10.0})`, implicit (FC), "
+                     f"PDE fast path).  Reference: {s.get('reference', '?')}.  Criterion: {s.get('criterion', '?')}\n")
+            L.append("| cells | dt | CPU [s] | wall [s] | y(T) | max\\|e\\| | sup\\|y − y_ref\\| | "
+                     "sup\\|Δy\\| to next | order |")
+            L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+            for row in s.get("ladder", []):
+                L.append(f"| {row['cells']} | {row['dt']:.4g} | {_f(row['cpu_s'])} | {_f(row['wall_s'])} | "
+                         f"{_f(row['y_T'], '.6f')} | {_f(row['max_abs_e'], '.5f')} | {_f(row.get('err_ref'), '.2e')} | "
+                         f"{_f(row.get('diff_next'), '.2e')} | {_f(row.get('order'), '.2f')} |")
+            ch = s.get("chosen")
+            if ch:
+                L.append(f"\nChosen (coarsest rung meeting the criterion): {ch['cells']} cells, dt {ch['dt']:.4g}: "
+                         f"{_f(ch['cpu_s'])} s CPU, {_f(ch['wall_s'])} s wall (best of {ch['runs']})"
+                         f"{'; this rung is part of the reference, so the check is weaker' if ch['in_reference'] else ''}.\n")
+            else:
+                L.append("\nChosen: no rung met the criterion.\n")
+        for key, title in (("mol_l1", "ℓ = 1"), ("mol_l10", "ℓ = 10")):
+            s = fu.get(key)
+            if s:
+                L.append(f"Paper's method, {title} ({s.get('setting')}): reached t = {_f(s.get('reached'), '.4g')} of "
+                         f"{s.get('T')} in {_f(s.get('cpu_s'))} s CPU ({s.get('message')}); max|e| = "
+                         f"{_f(s.get('max_abs_e'), '.4f')}, funnel {'held' if s.get('held') else 'NOT held'}; "
+                         f"y(T) = {_f(s.get('y_T'), '.5f')}, sup|y − y_ref| = {_f(s.get('err_ref'), '.2e')} "
+                         f"against the toolkit's reference.  ")
+        L.append("")
+    ps = d.get("per_step")
+    if ps:
+        L.append("## 3. Per-step cost of the fast path\n")
+        L.append(f"{ps.get('steps')} implicit Euler steps, dt = {ps.get('dt')}, open-loop string with initial "
+                 f"velocity {ps.get('initial_velocity')}, u = −min(t, 1); timing: {ps.get('timing_source')}.\n")
+        L.append("| friction | cells | loop CPU [s] | ns per cell-step | Newton its/step |")
+        L.append("|---|---:|---:|---:|---:|")
+        for row in ps.get("rows", []):
+            L.append(f"| {row['case']} | {row['cells']:,} | {_f(row['loop_cpu_s'])} | {_f(row['ns_per_cell_step'], '.1f')} "
+                     f"| {_f(row.get('newton_per_step'), '.2f')} |")
+        L.append(f"\nLog-log slope of loop time vs N (Coulomb bit): {_f(ps.get('scaling_slope'), '.3f')}; "
+                 f"distributed Coulomb: {_f(ps.get('scaling_slope_distributed'), '.3f')}.\n")
+    rp = d.get("resolvent_paths")
+    if rp:
+        L.append("## 4. Resolvent paths: clarabel against fast on the same steps\n")
+        L.append("| case | steps | fast CPU [s] | clarabel CPU [s] | clarabel/fast | max\\|Δy\\| | max\\|Δz\\| |")
+        L.append("|---|---:|---:|---:|---:|---:|---:|")
+        for row in rp.get("rows", []):
+            L.append(f"| {row['case']} | {row['steps']} | {_f(row['fast_cpu_s'])} | {_f(row['clarabel_cpu_s'])} | "
+                     f"{_f(row['ratio'], '.1f')} | {_f(row['max_dy'], '.1e')} | {_f(row['max_dz'], '.1e')} |")
+        L.append("")
+    sc = d.get("siconos")
+    if sc:
+        L.append("## 5. Siconos\n")
+        if sc.get("available"):
+            L.append(f"Siconos {sc.get('version')}: {sc.get('setting')}; loop {_f(sc.get('siconos_per_step_us'), '.1f')} "
+                     f"µs/step (wall; CPU {_f(sc.get('siconos_cpu_per_step_us'), '.1f')}), toolkit "
+                     f"{_f(sc.get('toolkit_per_step_us'), '.2f')} µs/step (CPU, same grid and dt); "
+                     f"max|Δy| = {_f(sc.get('max_dy'), '.1e')}.  siconos_ratio = toolkit/Siconos per step = "
+                     f"{_f(sc.get('ratio'), '.4f')}.\n")
+        else:
+            L.append(f"Skipped: {sc.get('reason')}\n")
+    sf = d.get("shortfalls", [])
+    L.append("## Figures that fall short\n")
+    if not sf:
+        L.append("None.\n")
+    for s in sf:
+        L.append(f"**{s['figure']}** — {s['what']}.  {s.get('limit', '')}\n")
+        if s.get("profile"):
+            L.append("| function | calls | own [s] | share | cumulative [s] |")
+            L.append("|---|---:|---:|---:|---:|")
+            for p in s["profile"]:
+                L.append(f"| `{p['function']}` | {p['calls']} | {p['own_s']:.3f} | {100 * p['own_share']:.0f} % | "
+                         f"{p['cum_s']:.3f} |")
+            L.append("")
+    if d.get("errors"):
+        L.append("## Errors\n")
+        for k, v in d["errors"].items():
+            L.append(f"* {k}: {v}")
+    return "\n".join(L) + "\n"
+
+
+# ----------------------------------------------------------------------------------------------
+# the run
+# ----------------------------------------------------------------------------------------------
+class _Run:
+    def __init__(self, out: Path, scale: str, log):
+        self.out = out
+        self.cfg = SCALES[scale]
+        self.log = log
+        self.d: dict[str, Any] = {"schema": 1, "scale": scale, "errors": {}, "figures": [], "shortfalls": []}
+        self.profiles: dict[str, Callable[[], Any]] = {}
+
+    def save(self) -> None:
+        self.d["figures"] = self.figures()
+        _atomic_write(self.out / "bench.json", json.dumps(_jsonable(self.d), indent=1))
+
+    # -- figure 1 -------------------------------------------------------------------------------
+    def openloop(self) -> None:
+        import drill
+        from . import characteristics
+        from .baselines import method_of_lines
+
+        cfg = self.cfg
+        m = openloop_model()
+        u = openloop_torque
+        T = 10.0
+        ref = characteristics.simulate(m, torque=u, T=T, dt=cfg["ref_dt"], scheme="midpoint")
+        chk = characteristics.simulate(m, torque=u, T=T, dt=cfg["ref_check_dt"], scheme="midpoint")
+        rt, ry = np.asarray(ref.t), np.asarray(ref.y)
+        sec: dict[str, Any] = {"reference": {"solver": "drill.characteristics.simulate", "scheme": "midpoint",
+                                             "dt": cfg["ref_dt"], "check_dt": cfg["ref_check_dt"],
+                                             "check_diff": openloop_error(chk.t, chk.y, rt, ry)},
+                               "T": T, "case": "l=rho=G=J=Gamma=1, Coulomb(0.5, viscous 0.1), F_d=0, u=-min(t,1)"}
+        self.d["openloop"] = sec
+        self.log("figure 1: the paper's method (ladder in N and rtol)")
+        ladder, best = [], None
+        nxt = []
+        for rtol in cfg["mol_rtols"]:
+            N, prev = cfg["mol_N0"], None
+            while True:
+                predicted = None
+                if prev is not None and len(prev) >= 2 and prev[-2]["cpu_s"] > 0:
+                    growth = max(prev[-1]["cpu_s"] / prev[-2]["cpu_s"], 1.0)
+                    predicted = prev[-1]["cpu_s"] * growth
+                limit = cfg["mol_run_limit"]
+                if predicted is not None and predicted > limit:
+                    ratio_e = prev[-1]["error"] / prev[-2]["error"] if prev[-2]["error"] else float("nan")
+                    info = {"N": N, "rtol": rtol, "predicted_cpu_s": predicted,
+                            "predicted_error": prev[-1]["error"] * ratio_e, "growth": predicted / prev[-1]["cpu_s"]}
+                    if cfg["mol_next_with_cap"] and limit >= MOL_CAP_S:
+                        r = method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3, max_cpu_s=MOL_CAP_S)
+                        row = self._mol_row(r, rtol, rt, ry, "run with the 60 s cap")
+                        ladder.append(row)
+                        info["measured"] = row
+                        if row["completed"] and (best is None or row["error"] < best["error"]):
+                            best = row
+                    nxt.append(info)
+                    break
+                r, c, w, runs = _timed(lambda: method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3,
+                                                                 max_cpu_s=MOL_CAP_S))
+                row = self._mol_row(r, rtol, rt, ry, "", cpu=c, wall=w, runs=runs)
+                ladder.append(row)
+                prev = (prev or []) + [row]
+                if row["completed"] and (best is None or row["error"] < best["error"]):
+                    best = row
+                if not row["completed"]:
+                    break
+                N = 2 * (N - 1) + 1
+                if N > 200_001:
+                    break
+                sec["mol_ladder"] = ladder
+                self.save()
+        sec["mol_ladder"] = ladder
+        sec["mol_best"] = best
+        if nxt:
+            parts = []
+            for info in nxt:
+                txt = (f"N = {info['N']}, rtol {info['rtol']:g}: predicted {info['predicted_cpu_s']:.3g} s CPU "
+                       f"(cost growth x{info['growth']:.2f} per rung), predicted error {info['predicted_error']:.2e}")
+                if "measured" in info:
+                    mr = info["measured"]
+                    txt += (f"; run with a {MOL_CAP_S:g} s cap: {'completed' if mr['completed'] else mr['note']}, "
+                            f"error {_f(mr.get('error'), '.2e')}")
+                else:
+                    txt += (f"; not run (per-run limit of this scale {cfg['mol_run_limit']:g} s; extrapolated from "
+                            "the cost growth of the last two rungs)")
+                parts.append(txt)
+            predicted_better = [i for i in nxt if "measured" not in i and i["predicted_cpu_s"] <= MOL_CAP_S
+                                and best is not None and i["predicted_error"] < best["error"]]
+            sec["mol_next"] = {"rungs": nxt, "text": "; ".join(parts),
+                               "extrapolated_best_within_60s": (min(predicted_better, key=lambda i: i["predicted_error"])
+                                                                 if predicted_better else None)}
+        self.save()
+
+        self.log("figure 1: the toolkit's PDE solver (ladder in cells and dt)")
+        target_a = TARGETS["openloop_error"]
+        target_b = best["error"] if best else target_a
+        goal = min(target_a, target_b)
+        rows = []
+        done = False
+        for cells in cfg["tk_cells"]:
+            for f in cfg["tk_factors"]:
+                settings = {"dt": 1.0 / cells * f, "cells": int(cells), "scheme": "theta", "theta": 0.5,
+                            "solver": "fast"}
+                r, c, w, runs = _timed(lambda: drill.simulate(m, torque=u, T=T, **settings))
+                rows.append({"settings": settings, "cpu_s": c, "wall_s": w, "runs": runs, "steps": int(r.t.size - 1),
+                             "error": openloop_error(r.t, r.y, rt, ry)})
+                if rows[-1]["error"] <= goal:
+                    done = True
+            sec["toolkit_ladder"] = rows
+            self.save()
+            if done:
+                break
+        chars = []
+        for dt in cfg["char_dts"]:
+            r, c, w, runs = _timed(lambda: characteristics.simulate(m, torque=u, T=T, dt=dt, scheme="midpoint"))
+            chars.append({"dt": dt, "scheme": "midpoint", "cpu_s": c, "wall_s": w, "steps": int(r.t.size - 1),
+                          "error": openloop_error(r.t, r.y, rt, ry)})
+        sec["characteristics"] = chars
+
+        def cheapest(tol):
+            ok = [r for r in rows if r["error"] <= tol]
+            return min(ok, key=lambda r: r["cpu_s"]) if ok else None
+
+        a = cheapest(target_a)
+        if a is None:
+            a = min(rows, key=lambda r: r["error"])
+            sec["figure_a_note"] = "no toolkit setting on the ladder reached 1e-3; the most accurate is reported"
+        self.d["openloop_error"] = a["error"]
+        self.d["openloop_cpu_s"] = a["cpu_s"]
+        self.d["openloop_settings"] = dict(a["settings"])
+        self.profiles["openloop_a"] = lambda s=dict(a["settings"]): drill.simulate(m, torque=u, T=T, **s)
+        if best is not None:
+            b = cheapest(best["error"])
+            if b is not None:
+                self.d["openloop_ratio_vs_mol"] = b["cpu_s"] / best["cpu_s"]
+                sec["vs_mol"] = {"mol": best, "toolkit": b}
+                self.profiles["openloop_b"] = lambda s=dict(b["settings"]): drill.simulate(m, torque=u, T=T, **s)
+            else:
+                self.d["openloop_ratio_vs_mol"] = None
+                sec["vs_mol"] = {"mol": best, "toolkit": None,
+                                 "note": "no toolkit setting on the ladder reached the peer's error"}
+        self.save()
+
+    @staticmethod
+    def _mol_row(r, rtol, rt, ry, note, cpu=None, wall=None, runs=1):
+        err = openloop_error(r.t, r.y, rt, ry) if r.completed else None
+        return {"N": r.N, "rtol": rtol, "atol": rtol * 1e-3, "eps": r.params["eps"], "method": r.params["method"],
+                "cpu_s": r.cpu_s if cpu is None else cpu, "wall_s": r.wall_s if wall is None else wall, "runs": runs,
+                "steps": r.steps, "nfev": r.nfev, "completed": r.completed, "reached": r.reached,
+                "error": err, "note": note or ("" if r.completed else r.message)}
+
+    # -- figure 2 -------------------------------------------------------------------------------
+    def funnel(self) -> None:
+        import drill
+        from . import presets
+        from .baselines import method_of_lines
+
+        cfg = self.cfg
+        sec: dict[str, Any] = {}
+        self.d["funnel"] = sec
+        refs = {}
+        for key, length, ladder in (("l1", 1.0, cfg["f1_ladder"]), ("l10", 10.0, cfg["f10_ladder"])):
+            self.log(f"figure 2: funnel ℓ = {length:g}, refinement ladder")
+            model, ctrl, pcfg = presets.paper(length)
+            T, om = pcfg["T"], model.delay
+            runs = []
+            for cells, per_omega in ladder:
+                dt = om / per_omega
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    c0, w0 = time.process_time(), time.perf_counter()
+                    r = drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
+                    c, w = time.process_time() - c0, time.perf_counter() - w0
+                runs.append((cells, dt, r, c, w))
+                self.log(f"  {cells} cells, dt {dt:.4g}: {c:.2f} s CPU")
+            # common times: the coarsest grid (every finer grid contains it: dt halves)
+            tc = np.asarray(runs[0][2].t)
+            Y = [np.interp(tc, r.t, r.y) for _, _, r, _, _ in runs]
+            E = [float(np.max(np.abs(r.e))) for _, _, r, _, _ in runs]
+            if len(runs) >= 2:
+                y_ref = 2.0 * Y[-1] - Y[-2]
+                e_ref = 2.0 * E[-1] - E[-2]
+                ref_txt = (f"Richardson extrapolation (first order) of the two finest runs, y_ref = 2 y_{{{runs[-1][0]}}} "
+                           f"− y_{{{runs[-2][0]}}} on the coarsest run's times")
+            else:
+                y_ref, e_ref, ref_txt = Y[-1], E[-1], "the finest run"
+            ymax = float(np.max(np.abs(y_ref)))
+            rows = []
+            for i, (cells, dt, r, c, w) in enumerate(runs):
+                row = {"cells": cells, "dt": dt, "cpu_s": c, "wall_s": w, "steps": int(r.t.size - 1),
+                       "y_T": float(r.y[-1]), "max_abs_e": E[i], "err_ref": float(np.max(np.abs(Y[i] - y_ref))),
+                       "e_diff_ref": abs(E[i] - e_ref)}
+                if i + 1 < len(runs):
+                    row["diff_next"] = float(np.max(np.abs(Y[i] - Y[i + 1])))
+                rows.append(row)
+            for i in range(len(rows) - 2):
+                a, b = rows[i].get("diff_next"), rows[i + 1].get("diff_next")
+                if a and b:
+                    rows[i + 1]["order"] = math.log2(a / b)
+            crit = (f"sup|y − y_ref| over [0, T] ≤ 1 % of max|y_ref| = {0.01 * ymax:.4g}, |max|e| − max|e|_ref| ≤ 1e-3, "
+                    "and the differences between successive rungs shrink (ratio > 1.5)")
+            chosen = None
+            for i, row in enumerate(rows):
+                shrinking = all(rows[j]["diff_next"] > 1.5 * rows[j + 1]["diff_next"]
+                                for j in range(i, len(rows) - 2)) if len(rows) >= 3 else True
+                row["meets"] = bool(row["err_ref"] <= 0.01 * ymax and row["e_diff_ref"] <= 1e-3 and shrinking)
+                if row["meets"] and chosen is None:
+                    chosen = i
+            ch = None
+            if chosen is not None:
+                cells, dt = rows[chosen]["cells"], rows[chosen]["dt"]
+
+                def run_chosen(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T):
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        return drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
+                r, c, w, nrun = _timed(run_chosen)
+                ch = {"cells": cells, "dt": dt, "cpu_s": c, "wall_s": w, "runs": nrun,
+                      "in_reference": chosen >= len(rows) - 2 and len(rows) >= 2,
+                      "err_ref": rows[chosen]["err_ref"], "max_abs_e": rows[chosen]["max_abs_e"]}
+                self.profiles[f"funnel_{key}"] = run_chosen
+            sec[key] = {"ladder": rows, "reference": ref_txt, "criterion": crit, "y_max": ymax,
+                        "chosen": ch, "T": T}
+            self.d[f"funnel_{key}_s"] = ch["cpu_s"] if ch else None
+            refs[key] = (tc, y_ref)
+            self.save()
+
+        for key, length, N, on in (("mol_l1", 1.0, 51, True), ("mol_l10", 10.0, 501, cfg["mol_funnel10"])):
+            if not on:
+                continue
+            self.log(f"figure 2: the paper's method on the funnel case ℓ = {length:g}")
+            model, ctrl, pcfg = presets.paper(length)
+            N = N if self.d["scale"] != "smoke" else 11
+            cap = cfg["mol_funnel_cap"] if length == 1.0 else cfg.get("mol_funnel10_cap", cfg["mol_funnel_cap"])
+            r = method_of_lines(model, controller=ctrl, T=pcfg["T"], N=N, max_cpu_s=cap)
+            tc, y_ref = refs["l1" if length == 1.0 else "l10"]
+            mask = tc <= r.reached
+            err = float(np.max(np.abs(np.interp(tc[mask], r.t, r.y) - y_ref[mask]))) if mask.any() else None
+            sec[key] = {"setting": f"N = {N} (dx = {length / (N - 1):g}, Table 1), RK23, rtol 1e-3, atol 1e-6",
+                        "N": N, "T": pcfg["T"], "reached": r.reached, "completed": r.completed, "message": r.message,
+                        "cpu_s": r.cpu_s, "wall_s": r.wall_s, "steps": r.steps, "nfev": r.nfev,
+                        "max_abs_e": r.max_abs_e, "held": not r.left_funnel, "first_exit": r.first_exit,
+                        "y_T": float(r.y[-1]) if r.completed else None, "err_ref": err,
+                        "cap_s": cap}
+            self.d[f"funnel_{key[4:]}_mol_s"] = r.cpu_s if r.completed else None
+            self.save()
+
+    # -- figure 3 -------------------------------------------------------------------------------
+    def per_step(self) -> None:
+        import drill
+        from .friction import Coulomb
+        from .model import DrillString
+
+        cfg = self.cfg
+        steps, dt = cfg["ps_steps"], 1e-3
+        v0 = "cos(6πξ) (stick and slip nodes)"
+        rows = []
+        sources = set()
+        sec = {"steps": steps, "dt": dt, "initial_velocity": v0, "rows": rows}
+        self.d["per_step"] = sec
+
+        def model_for(dist: bool):
+            return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1),
+                               distributed_friction=Coulomb(0.2) if dist else None,
+                               initial_velocity=lambda x: np.cos(6 * np.pi * x), initial_bit_velocity=1.0)
+
+        for case, dist, cells_list in (("Coulomb bit", False, cfg["ps_cells"]),
+                                       ("Coulomb at every node (semismooth Newton)", True, cfg["ps_dist_cells"])):
+            m = model_for(dist)
+            for cells in cells_list:
+                self.log(f"figure 3: {case}, {cells:,} cells")
+
+                def run(m=m, cells=cells):
+                    return drill.simulate(m, torque=openloop_torque, T=steps * dt, dt=dt, cells=cells,
+                                          scheme="euler", solver="fast")
+                r, c, w, nrun = _timed(run)
+                lc, lw, src = _loop_times(r, c, w)
+                sources.add(src)
+                rows.append({"case": case, "distributed": dist, "cells": cells, "steps": int(r.t.size - 1),
+                             "cpu_s": c, "wall_s": w, "loop_cpu_s": lc, "loop_wall_s": lw, "runs": nrun,
+                             "ns_per_cell_step": 1e9 * lc / (cells * (r.t.size - 1)),
+                             "newton_per_step": r.params.get("newton_iterations", 0) / (r.t.size - 1)})
+                if cells == 100_000:
+                    self.profiles["per_step_dist" if dist else "per_step"] = run
+                self.save()
+        sec["timing_source"] = "; ".join(sorted(sources))
+
+        def slope(sel):
+            x = np.log([r["cells"] for r in sel])
+            y = np.log([r["loop_cpu_s"] for r in sel])
+            return float(np.polyfit(x, y, 1)[0]) if len(sel) >= 2 else None
+
+        bit = [r for r in rows if not r["distributed"]]
+        dis = [r for r in rows if r["distributed"]]
+        sec["scaling_slope"] = slope(bit)
+        sec["scaling_slope_distributed"] = slope(dis)
+        self.d["scaling_slope"] = sec["scaling_slope"]
+        at = {r["cells"]: r["ns_per_cell_step"] for r in bit}
+        atd = {r["cells"]: r["ns_per_cell_step"] for r in dis}
+        self.d["ns_per_cell_step_1e5"] = at.get(100_000)
+        self.d["ns_per_cell_step_distributed_coulomb_1e5"] = atd.get(100_000)
+        self.save()
+
+    # -- figure 4 -------------------------------------------------------------------------------
+    def resolvent_paths(self) -> None:
+        import drill
+        from .friction import Coulomb
+        from .model import DrillString
+
+        cases = [("open loop, Coulomb bit", openloop_model(), 100, 0.01, 10.0)]
+        if self.cfg["clar_cases"]:
+            cases.append(("Coulomb 0.2 at every node + Coulomb bit", DrillString(
+                1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1), distributed_friction=Coulomb(0.2)), 50, 0.01, 5.0))
+        else:
+            cases = [("open loop, Coulomb bit", openloop_model(), 20, 0.05, 2.0)]
+        rows = []
+        self.d["resolvent_paths"] = {"rows": rows, "scheme": "euler"}
+        for name, m, cells, dt, T in cases:
+            self.log(f"figure 4: {name}")
+            out = {}
+            for solver in ("fast", "clarabel"):
+                r, c, w, nrun = _timed(lambda: drill.simulate(m, torque=openloop_torque, T=T, dt=dt, cells=cells,
+                                                              scheme="euler", solver=solver))
+                out[solver] = (r, c, w)
+            rf, rc = out["fast"][0], out["clarabel"][0]
+            rows.append({"case": name, "cells": cells, "dt": dt, "T": T, "steps": int(rf.t.size - 1),
+                         "fast_cpu_s": out["fast"][1], "clarabel_cpu_s": out["clarabel"][1],
+                         "ratio": out["clarabel"][1] / out["fast"][1],
+                         "max_dy": float(np.max(np.abs(rf.y - rc.y))), "max_dz": float(np.max(np.abs(rf.z - rc.z)))})
+            self.save()
+        self.d["clarabel_over_fast"] = rows[0]["ratio"]
+        self.d["clarabel_max_dy"] = max(r["max_dy"] for r in rows)
+        self.save()
+
+    # -- figure 5 -------------------------------------------------------------------------------
+    def siconos(self) -> None:
+        import drill
+
+        sec: dict[str, Any] = {"available": False}
+        self.d["siconos"] = sec
+        self.d["siconos_ratio"] = None
+        if not self.cfg["siconos"]:
+            sec["reason"] = "not run at this scale"
+            self.save()
+            return
+        root = Path(__file__).resolve().parents[1] / "benchmarks"
+        try:
+            if str(root) not in sys.path:
+                sys.path.insert(0, str(root))
+            from peers.cases import OpenLoopCase  # type: ignore[import-not-found]
+            from peers.siconos_peer import SiconosUnavailable, run_siconos, siconos_available  # type: ignore
+        except ImportError as exc:
+            sec["reason"] = f"benchmarks/peers not importable ({exc})"
+            self.save()
+            return
+        ok, why = siconos_available()
+        if not ok:
+            sec["reason"] = why
+            self.save()
+            return
+        cells, dt = 100, 0.01
+        self.log("figure 5: Siconos")
+        try:
+            rs = run_siconos(cells, dt, OpenLoopCase())
+        except SiconosUnavailable as exc:
+            sec["reason"] = str(exc)
+            self.save()
+            return
+        m = openloop_model()
+        r, c, w, nrun = _timed(lambda: drill.simulate(m, torque=openloop_torque, T=10.0, dt=dt, cells=cells,
+                                                      scheme="euler", solver="fast"))
+        lc, lw, src = _loop_times(r, c, w)
+        n = int(r.t.size - 1)
+        sic_step = rs.wall_time / rs.steps
+        sic_cpu = rs.info.get("cpu")
+        tk_step = lc / n
+        sec.update({"available": True, "version": rs.info.get("version"),
+                    "setting": f"{cells} cells, dt {dt}, T 10, implicit Euler (EulerMoreauOSI θ = 1, Relay)",
+                    "siconos_per_step_us": 1e6 * sic_step,
+                    "siconos_cpu_per_step_us": 1e6 * sic_cpu / rs.steps if sic_cpu is not None else None,
+                    "siconos_setup_s": rs.setup_time, "toolkit_per_step_us": 1e6 * tk_step, "toolkit_timing": src,
+                    "max_dy": float(np.max(np.abs(np.asarray(rs.y) - np.interp(rs.t, r.t, r.y)))),
+                    "ratio": tk_step / (sic_cpu / rs.steps if sic_cpu is not None else sic_step),
+                    "ratio_basis": "CPU per step" if sic_cpu is not None else "toolkit CPU / Siconos wall per step"})
+        self.d["siconos_ratio"] = sec["ratio"]
+        self.save()
+
+    # -- figures table --------------------------------------------------------------------------
+    def figures(self) -> list[dict]:
+        d, F = self.d, []
+
+        def add(fid, name, target, measured, ok):
+            F.append({"id": fid, "name": name, "target": target, "measured": measured, "status": _status(ok)})
+
+        if "openloop_error" in d:
+            e, c = d["openloop_error"], d["openloop_cpu_s"]
+            s = d["openloop_settings"]
+            add("1a", "open loop: error ≤ 1e-3 within 0.05 s CPU", "error ≤ 1e-3 in ≤ 0.05 s",
+                f"{e:.2e} in {c:.3f} s ({s['cells']} cells, dt {s['dt']:.4g}, {s['scheme']})",
+                e <= TARGETS["openloop_error"] and c <= TARGETS["openloop_cpu_s"])
+        if "openloop_ratio_vs_mol" in d:
+            vs = d["openloop"].get("vs_mol", {})
+            mb = vs.get("mol") or {}
+            tk = vs.get("toolkit") or {}
+            ratio = d["openloop_ratio_vs_mol"]
+            meas = (f"ratio {ratio:.4f}: peer {mb.get('error', float('nan')):.2e} in {mb.get('cpu_s', float('nan')):.2f} s "
+                    f"(N = {mb.get('N')}, rtol {mb.get('rtol')}), toolkit {tk.get('error', float('nan')):.2e} in "
+                    f"{tk.get('cpu_s', float('nan')):.3f} s") if ratio is not None else "toolkit did not reach it"
+            add("1b", "open loop: CPU toolkit/peer at the peer's smallest error (≤ 60 s)", "≤ 0.01", meas,
+                ratio is not None and ratio <= TARGETS["openloop_ratio_vs_mol"])
+        fu = d.get("funnel", {})
+        for key, tgt, name in (("l1", TARGETS["funnel_l1_s"], "funnel ℓ = 1, T = 10, converged resolution"),
+                               ("l10", TARGETS["funnel_l10_s"], "funnel ℓ = 10, T = 100, converged resolution")):
+            if key in fu:
+                ch = fu[key].get("chosen")
+                meas = (f"{ch['cpu_s']:.2f} s CPU ({ch['cells']} cells, dt {ch['dt']:.4g}"
+                        f"{', part of the reference' if ch['in_reference'] else ''})") if ch else "no rung met the criterion"
+                add("2", name, f"≤ {tgt:g} s", meas, bool(ch) and ch["cpu_s"] <= tgt)
+        for key, name in (("mol_l1", "paper's method, funnel ℓ = 1 (reported)"),
+                          ("mol_l10", "paper's method, funnel ℓ = 10 (reported)")):
+            if key in fu:
+                s = fu[key]
+                add("2", name, f"report progress within {s['cap_s']:g} s",
+                    f"reached t = {s['reached']:.4g} of {s['T']:g} in {s['cpu_s']:.2f} s, funnel "
+                    f"{'held' if s['held'] else 'NOT held'} (max|e| = {s['max_abs_e']:.3f})", None)
+        if d.get("scaling_slope") is not None:
+            add("3", "per-step cost: log-log slope of loop time vs N (1e3 … 1e6)" if 1_000_000 in
+                [r["cells"] for r in d["per_step"]["rows"]] else "per-step cost: log-log slope (N = 1e6 not run)",
+                "≤ 1.1", f"{d['scaling_slope']:.3f}", d["scaling_slope"] <= TARGETS["scaling_slope"])
+        if d.get("ns_per_cell_step_1e5") is not None:
+            v = d["ns_per_cell_step_1e5"]
+            add("3", "ns per cell-step at N = 1e5, Coulomb bit", "≤ 60 ns", f"{v:.1f} ns",
+                v <= TARGETS["ns_per_cell_step_1e5"])
+        if d.get("ns_per_cell_step_distributed_coulomb_1e5") is not None:
+            v = d["ns_per_cell_step_distributed_coulomb_1e5"]
+            b = d.get("ns_per_cell_step_1e5")
+            add("3", "ns per cell-step at N = 1e5, Coulomb at every node", "≤ 10 × the Coulomb-bit figure",
+                f"{v:.1f} ns ({v / b:.1f} ×)" if b else f"{v:.1f} ns",
+                bool(b) and v <= TARGETS["distributed_factor"] * b)
+        if d.get("clarabel_over_fast") is not None:
+            add("4", "clarabel vs fast on the same steps", "identical to 1e-7; ratio reported",
+                f"max|Δy| = {d['clarabel_max_dy']:.1e}; clarabel/fast = {d['clarabel_over_fast']:.1f}",
+                d["clarabel_max_dy"] <= TARGETS["clarabel_identical"])
+        if "siconos" in d:
+            s = d["siconos"]
+            add("5", "Siconos, same system, per-step time (toolkit/Siconos)", "reported (optional)",
+                f"{s['ratio']:.4f} (max|Δy| = {s['max_dy']:.1e})" if s.get("available") else f"skipped: {s.get('reason')}",
+                None)
+        return F
+
+    def shortfalls(self) -> None:
+        """Profile the toolkit run behind every figure that falls short."""
+        todo = []
+        for f in self.figures():
+            if f["status"] != "FALL SHORT":
+                continue
+            key = {"1a": "openloop_a", "1b": "openloop_b"}.get(f["id"])
+            if f["id"] == "2":
+                key = "funnel_l1" if "ℓ = 1," in f["name"] else "funnel_l10"
+            if f["id"] == "3":
+                key = "per_step_dist" if "every node" in f["name"] else "per_step"
+            todo.append((f, key))
+        out = []
+        seen: dict[str, list] = {}
+        for f, key in todo:
+            entry = {"figure": f"{f['id']}: {f['name']}", "what": f"target {f['target']}, measured {f['measured']}"}
+            fun = self.profiles.get(key) if key else None
+            if fun is not None and self.cfg["profile"]:
+                if key not in seen:
+                    self.log(f"profiling {key}")
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        seen[key] = _profile(fun)
+                entry["profile"] = seen[key]
+                top = seen[key][0] if seen[key] else None
+                entry["limit"] = (f"Profile of that toolkit run (cProfile, own time): the largest item is "
+                                  f"`{top['function']}` with {100 * top['own_share']:.0f} % of the profiled time."
+                                  if top else "")
+            else:
+                entry["limit"] = "no toolkit run to profile at this scale" if fun is None else "profiling disabled"
+            out.append(entry)
+        self.d["shortfalls"] = out
+        self.save()
+
+
+def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=None, log=None) -> BenchReport:
+    """Run the benchmark suite of issue 7 and write ``out/bench.json`` and ``out/bench.md``.
+
+    ``quick`` selects the reduced run of ``drill bench --quick`` (the peer's ladder stops where
+    the next rung would exceed 8 s and is extrapolated; fewer refinement rungs); ``scale``
+    ("full", "quick", "smoke") overrides it ("smoke" is a seconds-long run for tests).
+    ``sections`` (default all) picks among "openloop", "funnel", "per_step", "resolvent_paths",
+    "siconos".  Progress goes to ``log`` (default: stderr).
+    """
+    scale = scale or ("quick" if quick else "full")
+    if scale not in SCALES:
+        raise ValueError(f"scale must be one of {sorted(SCALES)}, got {scale!r}")
+    allowed = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos")
+    sections = tuple(allowed if sections is None else sections)
+    bad = [s for s in sections if s not in allowed]
+    if bad:
+        raise ValueError(f"sections must be among {allowed}, got {bad}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if log is None:
+        def log(msg):
+            print(f"[bench] {msg}", file=sys.stderr, flush=True)
+    run = _Run(out, scale, log)
+    w0 = time.perf_counter()
+    run.d["machine"] = machine_info()
+    run.d["command"] = "drill bench --out DIR" + (" --quick" if scale == "quick" else "") if scale != "smoke" \
+        else "run_bench(DIR, scale='smoke')"
+    run.d["started_utc"] = run.d["machine"]["date_utc"]
+    run.d["targets"] = dict(TARGETS)
+    run.save()
+    for name in sections:
+        try:
+            getattr(run, name)()
+        except Exception as exc:  # recorded, the other sections still run
+            run.d["errors"][name] = f"{type(exc).__name__}: {exc}"
+            log(f"section {name} failed: {type(exc).__name__}: {exc}")
+        run.d.setdefault("sections_done", []).append(name)
+        run.d["total_wall_s"] = time.perf_counter() - w0
+        run.save()
+    run.shortfalls()
+    run.d["finished_utc"] = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    run.d["total_wall_s"] = time.perf_counter() - w0
+    run.save()
+    md = render_markdown(_jsonable(run.d))
+    _atomic_write(out / "bench.md", md)
+    return BenchReport(data=_jsonable(run.d), json_path=out / "bench.json", md_path=out / "bench.md", _md=md)
