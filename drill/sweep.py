@@ -136,6 +136,17 @@ def read_rows(path: str, *, repair: bool = False) -> tuple[list[str], list[dict[
     A trailing partial line (a row cut by a kill: no final newline) is ignored; with
     ``repair=True`` it is also truncated from the file.  Duplicate case ids raise ``ValueError``.
     """
+    header, recs = _read_records(path, repair=repair)
+    rows = []
+    for rec in recs:
+        row = {h: _parse(x) for h, x in zip(header, rec)}
+        row[_ID] = rec[0]
+        rows.append(row)
+    return header, rows
+
+
+def _read_records(path: str, *, repair: bool = False) -> tuple[list[str], list[list[str]]]:
+    """(header, records as lists of the CSV text fields) of a sweep CSV; see :func:`read_rows`."""
     with open(path, "rb") as fh:
         data = fh.read()
     if not data:
@@ -154,17 +165,15 @@ def read_rows(path: str, *, repair: bool = False) -> tuple[list[str], list[dict[
     header = next(reader)
     if not header or header[0] != _ID:
         raise ValueError(f"{path} is not a sweep CSV (first column must be '{_ID}')")
-    rows, seen = [], set()
+    recs, seen = [], set()
     for lineno, rec in enumerate(reader, start=2):
         if len(rec) != len(header):
             raise ValueError(f"{path}:{lineno} has {len(rec)} fields, header has {len(header)}")
-        row = {h: _parse(x) for h, x in zip(header, rec)}
-        row[_ID] = rec[0]
         if rec[0] in seen:
             raise ValueError(f"{path}:{lineno} duplicates case id {rec[0]!r}")
         seen.add(rec[0])
-        rows.append(row)
-    return header, rows
+        recs.append(rec)
+    return header, recs
 
 
 @dataclass
@@ -255,7 +264,8 @@ class _Writer:
         self.header = header
         self.fh = open(path, "a", newline="")
 
-    def write(self, row: dict[str, Any]) -> None:
+    def write(self, row: dict[str, Any]) -> list[str]:
+        """Append ``row``; returns its CSV record (the text fields, in header order)."""
         if self.header is None:
             keys = [k for k in row if k != _ID]
             self.header = [_ID] + keys
@@ -264,7 +274,9 @@ class _Writer:
         if extra:
             raise ValueError(f"case {row[_ID]!r} returned columns {sorted(extra)} not in the CSV header "
                              f"{self.header}; every case must return the same keys")
-        self._emit([_fmt(row.get(h, "")) for h in self.header])
+        rec = [_fmt(row.get(h, "")) for h in self.header]
+        self._emit(rec)
+        return rec
 
     def _emit(self, rec: list[str]) -> None:
         buf = io.StringIO()
@@ -533,6 +545,7 @@ def run_sweep(
 
     header: list[str] | None = None
     done_rows: dict[str, dict] = {}
+    done_recs: dict[str, list[str]] = {}  # the CSV text of each finished row, as on disk
     exists = os.path.exists(path) and os.path.getsize(path) > 0
     if exists and not (resume or overwrite):
         raise ValueError(f"{path} exists; pass resume=True (--resume) to continue it or "
@@ -540,13 +553,18 @@ def run_sweep(
     if exists and overwrite:
         os.remove(path)
     elif exists and resume:
-        header, rows = read_rows(path, repair=True)
+        header, recs = _read_records(path, repair=True)
         header = header or None
-        unknown = [r[_ID] for r in rows if r[_ID] not in set(ids)]
+        idset = set(ids)
+        unknown = [r[0] for r in recs if r[0] not in idset]
         if unknown:
             raise ValueError(f"{path} holds case ids {unknown[:5]} that are not cases of this sweep; "
                              "it belongs to a different sweep (use another --out or overwrite=True)")
-        done_rows = {r[_ID]: r for r in rows}
+        for rec in recs:
+            row = {h: _parse(x) for h, x in zip(header, rec)}
+            row[_ID] = rec[0]
+            done_rows[rec[0]] = row
+            done_recs[rec[0]] = rec
     todo = [(cid, c) for cid, c in zip(ids, cases) if cid not in done_rows]
 
     writer = _Writer(path, header)
@@ -557,7 +575,7 @@ def run_sweep(
 
     def finish(cid: str, params: dict, out: dict) -> None:
         row = _make_row(cid, params, out)
-        writer.write(row)
+        done_recs[cid] = writer.write(row)
         done_rows[cid] = row
         computed.append(cid)
         bar.update()
@@ -630,30 +648,24 @@ def run_sweep(
     if computed:
         # complete: rewrite the file atomically in case order, so that its bytes do not depend on
         # the order in which the cases finished (pool vs Dask, worker count, resumes)
-        header = _write_ordered(path, rows, header)
+        _write_ordered(path, header, [done_recs[cid] for cid in ids])
     done = set(computed)
     return SweepResult(path=path, header=header, rows=rows, computed=[cid for cid in ids if cid in done],
                        reused=[cid for cid in ids if cid not in done],
                        wall_s=time.perf_counter() - t0)
 
 
-def _write_ordered(path: str, rows: list[dict], header: list[str]) -> list[str]:
-    """Write ``rows`` (in case order) to ``path`` atomically; the header is that of the first
-    case (parameters in its order, then its outputs)."""
+def _write_ordered(path: str, header: list[str], recs: list[list[str]]) -> None:
+    """Rewrite the sweep CSV atomically with the records ``recs`` (the text already on disk,
+    unchanged) in case order."""
     from ._io import atomic_write
 
-    if rows:
-        first = [k for k in rows[0]]
-        if set(first) == set(header):
-            header = first
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
-    for row in rows:
-        w.writerow([_fmt(row.get(h, "")) for h in header])
+    w.writerows(recs)
     with atomic_write(path, "w", newline="") as fh:
         fh.write(buf.getvalue())
-    return header
 
 
 @dataclass
