@@ -60,7 +60,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600, 3200), tk_factors=(2.0, 1.0, 0.5),
                  char_dts=(1e-2, 1e-3),
                  f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
-                 f10_ladder=((250, 5), (500, 10), (1000, 20), (2000, 40), (4000, 80)),
+                 f10_ladder=((250, 50), (500, 100), (1000, 200), (2000, 400), (4000, 800)),
                  mol_funnel_cap=MOL_CAP_S, mol_funnel10=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, clar_cases=True, siconos=True, profile=True),
@@ -68,7 +68,7 @@ SCALES: dict[str, dict[str, Any]] = {
                   mol_next_with_cap=False, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.5),
                   char_dts=(1e-2, 1e-3),
                   f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
-                  f10_ladder=((250, 5), (500, 10), (1000, 20), (2000, 40)),
+                  f10_ladder=((250, 50), (500, 100), (1000, 200), (2000, 400)),
                   mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
                   ps_steps=20, clar_cases=True, siconos=True, profile=True),
@@ -425,7 +425,7 @@ class _Run:
                     ratio_e = prev[-1]["error"] / prev[-2]["error"] if prev[-2]["error"] else float("nan")
                     info = {"N": N, "rtol": rtol, "predicted_cpu_s": predicted,
                             "predicted_error": prev[-1]["error"] * ratio_e, "growth": predicted / prev[-1]["cpu_s"]}
-                    if cfg["mol_next_with_cap"] and limit >= MOL_CAP_S:
+                    if cfg["mol_next_with_cap"] and limit >= MOL_CAP_S and not any("measured" in i for i in nxt):
                         r = method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3, max_cpu_s=MOL_CAP_S)
                         row = self._mol_row(r, rtol, rt, ry, "run with the 60 s cap")
                         ladder.append(row)
@@ -557,10 +557,20 @@ class _Run:
             Y = [np.interp(tc, r.t, r.y) for _, _, r, _, _ in runs]
             E = [float(np.max(np.abs(r.e))) for _, _, r, _, _ in runs]
             if len(runs) >= 2:
-                y_ref = 2.0 * Y[-1] - Y[-2]
-                e_ref = 2.0 * E[-1] - E[-2]
-                ref_txt = (f"Richardson extrapolation (first order) of the two finest runs, y_ref = 2 y_{{{runs[-1][0]}}} "
-                           f"− y_{{{runs[-2][0]}}} on the coarsest run's times")
+                # observed order from the three finest rungs (sup-norm differences), clipped to
+                # [0.5, 2]; first order if there are only two
+                p_obs = 1.0
+                if len(runs) >= 3:
+                    d1 = float(np.max(np.abs(Y[-3] - Y[-2])))
+                    d2 = float(np.max(np.abs(Y[-2] - Y[-1])))
+                    if d1 > 0 and d2 > 0:
+                        p_obs = float(np.clip(math.log2(d1 / d2), 0.5, 2.0))
+                fac = 1.0 / (2.0 ** p_obs - 1.0)
+                y_ref = Y[-1] + fac * (Y[-1] - Y[-2])
+                e_ref = E[-1] + fac * (E[-1] - E[-2])
+                ref_txt = (f"Richardson extrapolation of the two finest runs with the observed order p = {p_obs:.2f} "
+                           f"(from the three finest; clipped to [0.5, 2]), y_ref = y_{{{runs[-1][0]}}} + "
+                           f"(y_{{{runs[-1][0]}}} − y_{{{runs[-2][0]}}})/(2^p − 1), on the coarsest run's times")
             else:
                 y_ref, e_ref, ref_txt = Y[-1], E[-1], "the finest run"
             ymax = float(np.max(np.abs(y_ref)))
@@ -615,7 +625,8 @@ class _Run:
             tc, y_ref = refs["l1" if length == 1.0 else "l10"]
             mask = tc <= r.reached
             err = float(np.max(np.abs(np.interp(tc[mask], r.t, r.y) - y_ref[mask]))) if mask.any() else None
-            sec[key] = {"setting": f"N = {N} (dx = {length / (N - 1):g}, Table 1), RK23, rtol 1e-3, atol 1e-6",
+            dxs = f"dx = {length / (N - 1):g}" + (", Table 1" if abs(length / (N - 1) - 0.02) < 1e-12 else "")
+            sec[key] = {"setting": f"N = {N} ({dxs}), RK23, rtol 1e-3, atol 1e-6",
                         "N": N, "T": pcfg["T"], "reached": r.reached, "completed": r.completed, "message": r.message,
                         "cpu_s": r.cpu_s, "wall_s": r.wall_s, "steps": r.steps, "nfev": r.nfev,
                         "max_abs_e": r.max_abs_e, "held": not r.left_funnel, "first_exit": r.first_exit,
@@ -654,6 +665,15 @@ class _Run:
                                           scheme="euler", solver="fast")
                 r, c, w, nrun = _timed(run)
                 lc, lw, src = _loop_times(r, c, w)
+                if "loop_cpu_s" not in r.params:
+                    # the simulator does not report its loop time: the loop time of `steps` steps is
+                    # the difference between runs of 2*steps and `steps` steps (setup cancels)
+                    def run2(m=m, cells=cells):
+                        return drill.simulate(m, torque=openloop_torque, T=2 * steps * dt, dt=dt, cells=cells,
+                                              scheme="euler", solver="fast")
+                    _, c2, w2, _ = _timed(run2)
+                    lc, lw = max(c2 - c, 1e-12), max(w2 - w, 1e-12)
+                    src = "difference of runs with 2x and 1x the steps (setup cancels; simulator reports no loop time)"
                 sources.add(src)
                 rows.append({"case": case, "distributed": dist, "cells": cells, "steps": int(r.t.size - 1),
                              "cpu_s": c, "wall_s": w, "loop_cpu_s": lc, "loop_wall_s": lw, "runs": nrun,

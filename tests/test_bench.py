@@ -1,0 +1,133 @@
+"""drill.bench: the benchmark harness of issue 7 at a seconds-long "smoke" scale.
+
+The numbers at this scale mean nothing; what is checked is the schema of bench.json, that the
+recorded toolkit settings reproduce the recorded error through the public API exactly, that
+the PASS/FALL SHORT verdicts follow the targets, and the CLI wiring."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import drill
+from drill import bench, characteristics
+from drill.bench import TARGETS, openloop_error, openloop_model, openloop_torque, run_bench
+
+KEYS = ("openloop_error", "openloop_cpu_s", "openloop_ratio_vs_mol", "openloop_settings", "funnel_l1_s",
+        "funnel_l10_s", "funnel_l1_mol_s", "ns_per_cell_step_1e5", "scaling_slope",
+        "ns_per_cell_step_distributed_coulomb_1e5", "clarabel_over_fast", "siconos_ratio")
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    rep = run_bench(out, scale="smoke", log=lambda m: None)
+    return rep, json.loads((out / "bench.json").read_text())
+
+
+def test_json_schema(smoke):
+    rep, d = smoke
+    assert rep.json_path.exists() and rep.md_path.exists()
+    for k in KEYS:
+        assert k in d, k
+    assert d["errors"] == {}
+    assert d["sections_done"] == ["openloop", "funnel", "per_step", "resolvent_paths", "siconos"]
+    assert set(d["openloop_settings"]) >= {"dt", "cells", "scheme", "solver"}
+    assert d["machine"]["nproc"] >= 1 and d["machine"]["cpu_model"]
+    for name in ("mol_ladder", "toolkit_ladder", "characteristics", "reference"):
+        assert d["openloop"][name]
+    assert d["siconos_ratio"] is None and d["siconos"]["reason"]  # not run at smoke scale
+    assert rep.markdown() == rep.md_path.read_text()
+    assert "| # | figure | target | measured | status |" in rep.markdown()
+
+
+def _reference(d):
+    ref = d["openloop"]["reference"]
+    r = characteristics.simulate(openloop_model(), torque=openloop_torque, T=10.0, dt=ref["dt"],
+                                 scheme=ref["scheme"])
+    return np.asarray(r.t), np.asarray(r.y)
+
+
+def test_openloop_settings_reproduce_the_error_exactly(smoke):
+    """The figure is reproducible through the public API: drill.simulate(model, torque=u,
+    T=10.0, **openloop_settings) gives exactly the recorded error (same reference)."""
+    _, d = smoke
+    rt, ry = _reference(d)
+    r = drill.simulate(openloop_model(), torque=openloop_torque, T=10.0, **d["openloop_settings"])
+    assert openloop_error(r.t, r.y, rt, ry) == d["openloop_error"]
+    tk = d["openloop"]["vs_mol"]["toolkit"]
+    r = drill.simulate(openloop_model(), torque=openloop_torque, T=10.0, **tk["settings"])
+    assert openloop_error(r.t, r.y, rt, ry) == tk["error"]
+    # the ratio is toolkit CPU over the peer's CPU at the peer's smallest error
+    mol = d["openloop"]["vs_mol"]["mol"]
+    assert tk["error"] <= mol["error"]
+    assert d["openloop_ratio_vs_mol"] == pytest.approx(tk["cpu_s"] / mol["cpu_s"], rel=1e-12)
+    assert mol["error"] == min(r["error"] for r in d["openloop"]["mol_ladder"] if r["completed"])
+
+
+def test_verdicts_follow_targets(smoke):
+    _, d = smoke
+    figs = {f["name"]: f for f in d["figures"]}
+    f1 = next(f for f in d["figures"] if f["id"] == "1a")
+    ok = d["openloop_error"] <= TARGETS["openloop_error"] and d["openloop_cpu_s"] <= TARGETS["openloop_cpu_s"]
+    assert f1["status"] == ("PASS" if ok else "FALL SHORT")
+    short = {s["figure"] for s in d["shortfalls"]}
+    for f in d["figures"]:
+        assert f["status"] in ("PASS", "FALL SHORT", "n/a")
+        assert (f"{f['id']}: {f['name']}" in short) == (f["status"] == "FALL SHORT"), f
+    assert figs  # non-empty
+
+
+def test_funnel_ladder_and_peer(smoke):
+    _, d = smoke
+    s = d["funnel"]["l1"]
+    cells = [r["cells"] for r in s["ladder"]]
+    assert cells == sorted(cells) and len(cells) >= 3
+    assert all(0.0 < r["max_abs_e"] < 1.0 for r in s["ladder"])
+    m = d["funnel"]["mol_l1"]
+    assert m["completed"] and m["held"] and d["funnel_l1_mol_s"] == m["cpu_s"]
+
+
+def test_per_step_rows(smoke):
+    _, d = smoke
+    rows = d["per_step"]["rows"]
+    assert {r["distributed"] for r in rows} == {False, True}
+    for r in rows:
+        assert r["ns_per_cell_step"] == pytest.approx(1e9 * r["loop_cpu_s"] / (r["cells"] * r["steps"]))
+    rp = d["resolvent_paths"]["rows"][0]
+    assert rp["max_dy"] <= 1e-7 and d["clarabel_over_fast"] == rp["ratio"]
+
+
+def test_a_failing_section_is_recorded_and_the_rest_runs(tmp_path, monkeypatch):
+    def boom(self):
+        raise RuntimeError("simulated failure")
+    monkeypatch.setattr(bench._Run, "per_step", boom)
+    rep = run_bench(tmp_path, scale="smoke", sections=("per_step", "resolvent_paths"), log=lambda m: None)
+    d = json.loads(rep.json_path.read_text())
+    assert d["errors"] == {"per_step": "RuntimeError: simulated failure"}
+    assert d["clarabel_over_fast"] is not None and "Errors" in rep.markdown()
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="scale"):
+        run_bench(tmp_path, scale="huge")
+    with pytest.raises(ValueError, match="sections"):
+        run_bench(tmp_path, scale="smoke", sections=("everything",))
+
+
+def test_cli_exit_code(tmp_path, monkeypatch, capsys):
+    from drill.cli import main
+
+    real = bench.run_bench
+    seen = {}
+
+    def small(out, quick=False):
+        seen["quick"] = quick
+        return real(out, scale="smoke", sections=("resolvent_paths",), log=lambda m: None)
+    monkeypatch.setattr(bench, "run_bench", small)
+    assert main(["bench", "--out", str(tmp_path), "--quick"]) == 0
+    assert seen == {"quick": True}
+    out = capsys.readouterr().out
+    assert "clarabel vs fast" in out and "bench.json" in out
+    assert json.loads((tmp_path / "bench.json").read_text())["clarabel_over_fast"] > 0
