@@ -625,6 +625,9 @@ def run_sweep(
             def on_lost(task, reason: str) -> None:
                 failures[task[1]] = reason
                 lost[task[1]] = {"params": dict(task[2]), "reason": reason}
+                if progress:  # say so now, not only at the end of a long sweep
+                    bar.stream.write(f"\n{label}: case {task[1]} lost ({reason}); the other cases go on, "
+                                     "--resume recomputes it\n")
                 bar.update()
 
             try:

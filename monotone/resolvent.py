@@ -49,8 +49,11 @@ meaningful: E itself has optimal value 0, and without the offset clarabel needed
 at n = 1e4 and failed at n = 1e5; with it, 15-18 at every n), and 1e-8
 when exponential cones are present (clarabel does not reliably reach "Solved" at 1e-12 on exp
 cones: 5 of 60 random barrier problems ended "AlmostSolved").  Any status other than ``Solved``
-raises ``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status -- with one
-exception: with ``polish=True`` an "AlmostSolved" point is used as the start of the polish, and
+(and a "Solved" point with NaN/inf entries, reported as status "NonFiniteSolution") raises
+``ConvergenceError`` (a ``RuntimeError``) carrying clarabel's status in its message and as the
+attributes ``status``, ``iterations``, ``method``; Douglas--Rachford's iteration cap raises it
+with status "MaxIterations", a NaN from B's resolvent inside the splitting with "NonFinite" --
+with one exception: with ``polish=True`` an "AlmostSolved" point is used as the start of the polish, and
 returned only if the polish then verifies the inclusion exactly (independently of clarabel).
 
 Derivation of the proximal problem (weighted spaces, scaled Nemytskii)
@@ -626,7 +629,7 @@ class ConicResolvent:
         reliably reach 1e-12 on them; the Newton polish of :meth:`solve` recovers full accuracy).
     max_iter:
         clarabel iteration cap; a non-``Solved`` status raises ``ConvergenceError`` (a
-        ``RuntimeError``) carrying clarabel's status.
+        ``RuntimeError``) carrying clarabel's status (message and ``.status``).
     n:
         length of x when ``B`` is a scalar law acting elementwise.
     form:
@@ -883,7 +886,8 @@ def prox_clarabel(op: MaximalMonotone, x, lam, *, tol: float | None = None, max_
     is built once per (op, lam, tol, max_iter) and cached; later calls only update q.  A
     ``ScalarLaw`` acts elementwise on an array ``x`` (Euclidean weights).  ``MonotoneFunction``
     and other laws without a conic potential raise ``ValueError``; a solve that clarabel does not
-    finish as ``Solved`` raises ``RuntimeError`` with its status.  ``polish=True`` refines the
+    finish as ``Solved`` raises ``ConvergenceError`` (a ``RuntimeError``) with its status in the
+    message and as ``.status``.  ``polish=True`` refines the
     value by the active-set / Newton polish (see :meth:`ConicResolvent.solve`).
     """
     lam = check_lambda(lam)
@@ -1156,7 +1160,9 @@ class SplittingResolvent:
     y_k = J_{gF} z_k (one sparse LU, built once per lam), w_k = J_{g lam B}(2 y_k - z_k) (the
     closed-form resolvent of B), z_{k+1} = z_k + w_k - y_k.  Stops when the certified residual
     ||r||_X, r = x - w - lam D w - lam b, b = (2y - z - w)/(g lam) ∈ B(w), is below
-    tol * max(1, ||x||_X); raises ``RuntimeError`` after ``max_iter`` iterations.  When B is
+    tol * max(1, ||x||_X); raises ``ConvergenceError`` (a ``RuntimeError``, ``.status`` =
+    "MaxIterations") after ``max_iter`` iterations, and at once ("NonFinite") if B's resolvent
+    returns NaN/inf.  When B is
     polyhedral an active-set polish makes the result exact to rounding.
     """
 
