@@ -350,3 +350,47 @@ def test_worker_killed_from_outside_while_running(tmp_path):
     _assert_lost_only(ei, cases, 2, "worker died with signal 9 (SIGKILL)")
     run_sweep(sleep_on_two, cases, path, workers=2, progress=False, resume=True)
     _check_complete(path, cases)
+
+
+def _cfg_case_dying_once(p):
+    """drill.studies._cfg_case, but the worker running (level 0.6, torque -2) is SIGKILLed the
+    first time (as by the OOM killer)."""
+    from drill import studies
+
+    if p["model.bit_friction.level"] == 0.6 and p["torque.value"] == -2:
+        mark = os.path.join(os.environ["DRILL_FAULT_MARK"], "killed")
+        if not os.path.exists(mark):
+            open(mark, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+    return studies._ORIG_CFG_CASE(p)
+
+
+def test_cli_sweep_reports_the_lost_case_exit_1_and_resume_completes(tmp_path, monkeypatch, capsys):
+    import csv
+
+    from drill import studies
+    from drill.cli import main
+
+    monkeypatch.setenv("DRILL_FAULT_MARK", str(tmp_path))
+    monkeypatch.setattr(studies, "_ORIG_CFG_CASE", studies._cfg_case, raising=False)
+    monkeypatch.setattr(studies, "_cfg_case", _cfg_case_dying_once)
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text("\n".join([
+        "[model]", "length = 1.0", "density = 1.0", "shear_modulus = 1.0", "bit_inertia = 1.0", "Gamma = 1.0",
+        "[model.bit_friction]", 'law = "coulomb"', "level = 0.5", "viscous = 0.1",
+        "[torque]", 'form = "ramp"', "value = -1.0", "ramp_time = 1.0",
+        "[numerics]", "T = 0.5", "dt = 0.01", "cells = 16", ""]))
+    out = tmp_path / "sw"
+    argv = ["sweep", str(cfg), "--set", "model.bit_friction.level=0.3,0.6", "--set", "torque.value=-1,-2",
+            "--out", str(out), "--workers", "2", "--no-progress"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "1 lost with their worker process" in err and "worker died with signal 9 (SIGKILL)" in err
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3 and (0.6, -2.0) not in {(float(r["model.bit_friction.level"]),
+                                                   float(r["torque.value"])) for r in rows}
+    assert main(argv + ["--resume"]) == 0
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 == len({r["case_id"] for r in rows})  # cases lost after resume: 0
