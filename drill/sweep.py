@@ -432,8 +432,11 @@ class _Pool:
                 else:
                     continue
                 w[2] = None
-                if msg is None:  # the worker died while running ``task``
+                if msg is None:  # the worker died while running ``task`` (or closed its pipe)
                     proc.join(timeout=5)
+                    if proc.is_alive():  # its pipe is gone, so it can never answer: end it
+                        proc.kill()
+                        proc.join(timeout=5)
                     on_lost(task, _death_reason(proc.exitcode))
                     self._retire(w)
                     if queue:
