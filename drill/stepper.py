@@ -62,16 +62,147 @@ API (pure functions: the input state is never mutated, so trial steps are free):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs
 
-from .friction import Coulomb, RegularisedCoulomb, law_gamma, resolvent_array, resolvent_slope
+from .friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, law_gamma,
+                       resolvent_array, resolvent_slope)
 from .grid import StaggeredGrid
 
-__all__ = ["StepState", "Stepper"]
+__all__ = ["StepState", "Stepper", "NonFiniteError", "StepSolveError", "scalar_resolver"]
+
+
+class NonFiniteError(ValueError):
+    """A NaN or inf appeared in the discrete state at the step to time ``t``.
+
+    ``component`` is ``"strain tau"`` (``index`` = cell), ``"velocity v"`` (``index`` = node,
+    0 = top velocity z), ``"bit velocity y"`` (``index`` = N) or ``"top traction"`` / ``"energy"``
+    (``index`` None).  Raised at the first step where it appears (one reduction per step; the
+    full scan only when that reduction is not finite)."""
+
+    def __init__(self, msg: str, *, t: float, component: str, index: int | None):
+        super().__init__(msg)
+        self.t, self.component, self.index = t, component, index
+
+
+class StepSolveError(ValueError):
+    """The step to time ``t`` could not be solved: ``solver`` ("newton", "admm", "picard",
+    "clarabel", "cholesky"), ``status`` (clarabel's status or the reason) and ``residual``
+    (the last residual of the iteration, or None)."""
+
+    def __init__(self, msg: str, *, t: float, solver: str, status: str, residual: float | None = None):
+        super().__init__(msg)
+        self.t, self.solver, self.status, self.residual = t, solver, status, residual
+
+
+def _locate_nonfinite(t: float, N: int, tau: np.ndarray, v: np.ndarray, traction: float = 0.0) -> NonFiniteError:
+    """The :class:`NonFiniteError` naming the first non-finite component of (tau, v)."""
+    bad = np.flatnonzero(~np.isfinite(tau))
+    if bad.size:
+        comp, idx, val = "strain tau", int(bad[0]), float(tau[bad[0]])
+        where = f"in the strain tau at cell {idx}"
+    else:
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size and bad[0] == N:
+            comp, idx, val, where = "bit velocity y", N, float(v[N]), "in the bit velocity y"
+        elif bad.size:
+            comp, idx, val = "velocity v", int(bad[0]), float(v[bad[0]])
+            where = f"in the velocity v at node {idx}" + (" (the top velocity z)" if idx == 0 else "")
+        elif not np.isfinite(traction):
+            comp, idx, val, where = "top traction", None, float(traction), "in the top traction"
+        else:
+            comp, idx, val, where = "energy", None, float("inf"), "in the stored energy (overflow)"
+    return NonFiniteError(f"non-finite value ({val}) at t = {t:.6g} {where}; reduce dt or check the "
+                          f"friction laws and the input", t=float(t), component=comp, index=idx)
+
+
+def _smooth_float(law):
+    """(value, derivative, bracket) of a smooth law of :mod:`drill.friction` on Python floats
+    (the same formulas as the law's vectorised methods), or None for other laws."""
+    sqrt, exp, atan = math.sqrt, math.exp, math.atan
+    if type(law) is ArctanFriction:
+        k = law.gain
+        return (lambda v: k * atan(v), lambda v: k / (1.0 + v * v),
+                lambda x, lam: (min(x / (1.0 + lam * k), x), max(x / (1.0 + lam * k), x)))
+    if type(law) is RegularisedCoulomb:
+        L, e2 = law.level, law.eps ** 2
+
+        def bracket(x, lam):
+            if x >= 0:
+                a = max(x / (1 + lam * law.level / law.eps), x - lam * L)
+            else:
+                a = min(x / (1 + lam * law.level / law.eps), x + lam * L)
+            return min(a, x), max(a, x)
+        return (lambda v: L * v / sqrt(v * v + e2), lambda v: L * e2 / (v * v + e2) ** 1.5, bracket)
+    if type(law) is PaperBitFriction:
+        A, e2, hh, D = law.A, law.eps ** 2, law.h, law.Delta
+
+        def value(v):
+            s = sqrt(v * v + e2)
+            return A * v / s * (1.0 + hh * exp(-s / D))
+
+        def deriv(v):
+            s2 = v * v + e2
+            s = sqrt(s2)
+            ex = exp(-s / D)
+            return A * (e2 / (s2 * s) * (1.0 + hh * ex) - hh * v * v / (D * s2) * ex)
+        m = A * (1 + hh)
+        return value, deriv, lambda x, lam: (x - lam * m, x + lam * m)
+    return None
+
+
+def scalar_resolver(law):
+    """A fast scalar resolvent x, lam ↦ (I + lam F)⁻¹ x of a bit law on Python floats, for the
+    hot loop of the stepper: the step-size condition 1 − lam γ > 0 is validated once per
+    factorisation (not per call), so no per-call validation.  Closed form (soft threshold) for
+    Coulomb; for the smooth laws of :mod:`drill.friction` (exact types) the law's own safeguarded
+    Newton iteration (``_SmoothLaw._scalar_resolvent``) on floats; other laws (and subclasses,
+    which may override their resolvent) use ``law.resolvent``."""
+    if type(law) is Coulomb:
+        level, visc = law.level, law.viscous
+
+        def coulomb(x, lam):
+            m = abs(x) - lam * level
+            return math.copysign(m, x) / (1.0 + lam * visc) if m > 0.0 else 0.0
+        return coulomb
+    fl = _smooth_float(law)
+    if fl is None:
+        return lambda x, lam: float(law.resolvent(x, lam))
+    value, deriv, bracket = fl
+    rtol = law.resolvent_tol
+    name = type(law).__name__
+
+    def smooth(x, lam, maxit=200):
+        lo, hi = bracket(x, lam)
+        v = 0.5 * (lo + hi)
+        tol = rtol * (1.0 + abs(x))
+        width = 2.0 * (hi - lo)
+        stop = 4e-16 * (1.0 + abs(x))
+        for _ in range(maxit):
+            g = v + lam * value(v) - x
+            if abs(g) <= tol:
+                return v
+            if g > 0:
+                hi = v
+            else:
+                lo = v
+            dg = 1.0 + lam * deriv(v)
+            vn = v - g / dg if dg > 0 else lo - 1.0
+            slow = hi - lo > 0.5 * width
+            width = hi - lo
+            if slow or not lo < vn < hi:
+                vn = 0.5 * (lo + hi)
+            if hi - lo <= stop:
+                return vn
+            v = vn
+        if not math.isfinite(x):
+            raise ValueError(f"{name}: resolvent argument is not finite ({x})")
+        raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations")
+    return smooth
 
 
 @dataclass(frozen=True)
@@ -103,6 +234,13 @@ class StepState:
     @property
     def z(self) -> float:
         return float(self.v[0])
+
+
+def _at_time(exc: StepSolveError, t: float) -> StepSolveError:
+    """``exc`` with the step time set (and prefixed to the message)."""
+    exc.t = t
+    exc.args = (f"step to t = {t:.6g}: {exc.args[0]}",) + exc.args[1:]
+    return exc
 
 
 class _NewtonFailure(ValueError):
@@ -178,6 +316,7 @@ class Stepper:
             raise ValueError(f"admm_rounds must be an integer >= 0, got {admm_rounds}")
         self.admm_rounds = int(admm_rounds)
         self._cache: dict[tuple[float, float], _Factor] = {}
+        self._bit_res = scalar_resolver(grid.bit_friction)
         fd = grid.fd_laws
         self._fd = fd
         self._groups_s, self._groups_r = [], []
@@ -246,27 +385,23 @@ class Stepper:
         r[1:N] -= h * (sig[:-1] - sig[1:])
         r[N] -= h * sig[N - 1]
         r[0] -= h * ((1.0 - th) * state.traction + th * u_new)
-        if self.solver == "clarabel":
-            v, its = self._solve_clarabel(F, r), 0
-        elif self.solver == "monotone":
-            v, its = self._solve_monotone(F, state, u_new), 0
-        elif self._fd is None:
-            v, its = self._solve_bit_only(F, r), 0
-        elif self._picard_ok(F):
-            v, its = self._solve_picard(F, r, v_old)
-        else:
-            try:
-                v, its = self._solve_newton(F, r, v_old)
-            except _NewtonFailure:
-                # globalisation: ADMM (convergent for the convex step problem), restarting
-                # semismooth Newton from its iterates until Newton converges
-                v, its = self._solve_admm_newton(F, r, v_old)
+        try:
+            if self.solver == "clarabel":
+                v, its = self._solve_clarabel(F, r), 0
+            elif self.solver == "monotone":
+                v, its = self._solve_monotone(F, state, u_new), 0
+            else:
+                v, its = self._solve_fast(F, r, v_old)
+        except StepSolveError as exc:
+            raise _at_time(exc, float(t_new)) from None
         # selected friction torques from the residual of the inclusion H v + h dPhi(v) ∋ r
         res = r - F.H_matvec(v)
         fe = g.Gamma * res[N] / h
         fd = res[:N] / F.lam_d if self._fd is not None else None
         vbar = th * v + (1.0 - th) * v_old if th != 1.0 else v
         tau = tau_old + h * (vbar[1:] - vbar[:-1]) / g.dxi
+        if not math.isfinite(float(np.dot(v, v)) + float(np.dot(tau, tau))):   # one reduction per block
+            raise _locate_nonfinite(float(t_new), N, tau, v)
         x = np.concatenate([tau, g.rho_n * v[:-1], [g.J * v[N]]])
         traction = impedance * v[0] + u_new
         sig_bar = th * traction + (1.0 - th) * state.traction
@@ -277,13 +412,28 @@ class Stepper:
         return StepState(float(t_new), x, v, float(traction), float(u_new), float(supplied), float(diss),
                          float(fe), fd, its)
 
+    def _solve_fast(self, F: _Factor, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int]:
+        """The O(N) solve of H v + h ∂Φ(v) ∋ r (module docstring, ``solver="fast"``)."""
+        if self._fd is None:
+            return self._solve_bit_only(F, r), 0
+        if self._picard_ok(F):
+            return self._solve_picard(F, r, v_old)
+        try:
+            return self._solve_newton(F, r, v_old)
+        except _NewtonFailure as exc:
+            # globalisation: ADMM (convergent for the convex step problem), restarting
+            # semismooth Newton from its iterates until Newton converges
+            self._admm_last_residual = getattr(exc, "residual", None)
+            return self._solve_admm_newton(F, r, v_old)
+
     # -- fast path: bit only ---------------------------------------------------------------------
     def _solve_bit_only(self, F: _Factor, r: np.ndarray) -> np.ndarray:
         a, info = dpbtrs(F.chol, r)          # LAPACK banded Cholesky solve (factor reused)
         if info != 0:
-            raise ValueError(f"banded Cholesky solve failed (LAPACK info={info})")
+            raise StepSolveError(f"banded Cholesky solve failed (LAPACK info={info})", t=math.nan,
+                                 solver="cholesky", status=f"info={info}")
         aN = a[-1]
-        vN = float(self.grid.bit_friction.resolvent(aN, F.lam_bit))
+        vN = self._bit_res(float(aN), F.lam_bit)
         s = (aN - vN) / F.gN
         v = a - s * F.gvec
         v[-1] = vN
@@ -321,8 +471,10 @@ class Stepper:
             if np.max(np.abs(v_new - v)) <= tol:
                 return v_new, it
             v = v_new
-        raise ValueError(f"fixed-point iteration for the step with smooth distributed friction did not converge "
-                         f"in {self.newton_maxiter} iterations (contraction factor {q:.3g}); reduce dt")
+        raise StepSolveError(f"fixed-point iteration for the step with smooth distributed friction did not converge "
+                             f"in {self.newton_maxiter} iterations (contraction factor {q:.3g}); reduce dt",
+                             t=math.nan, solver="picard", status="MaxIterations",
+                             residual=float(np.max(np.abs(v_new - v))))
 
     # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
     def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, final: bool = False) -> tuple[np.ndarray, int]:
@@ -398,7 +550,7 @@ class Stepper:
             if gam > 0 and not 1.0 - lb * gam > 0:
                 raise ValueError(f"dt={F.h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): "
                                  f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
-            vN = float(bit.resolvent(a[-1], lb))
+            vN = self._bit_res(float(a[-1]), lb)
             s = (a[-1] - vN) / gN
             v = a - s * gv
             v[-1] = vN
@@ -408,9 +560,10 @@ class Stepper:
                f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
                f"tolerance {self.newton_tol * scale:.3g}){' after the ADMM fallback' if final else ''}; "
                f"reduce dt or raise newton_maxiter")
-        if final:
-            raise ValueError(msg)
-        raise _NewtonFailure(msg)
+        exc = (StepSolveError(msg, t=math.nan, solver="admm", status="MaxIterations")
+               if final else _NewtonFailure(msg))
+        exc.residual = float(np.max(np.abs(resid)))
+        raise exc
 
     def _solve_admm_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:
         """ADMM for min ½vᵀHv − rᵀv + h Σ Φ_j(v_j) with the splitting v = w and the diagonal
@@ -446,12 +599,16 @@ class Stepper:
                 try:
                     v, its = self._solve_newton(F, r, w)
                     return v, total + its
-                except _NewtonFailure:
+                except _NewtonFailure as exc:
+                    self._admm_last_residual = getattr(exc, "residual", None)
                     continue
         finally:
             self.newton_maxiter = maxit
-        raise ValueError(f"the step with distributed friction did not converge: semismooth Newton failed and "
-                         f"{rounds * inner} ADMM iterations with Newton restarts did not help; reduce dt")
+        last = getattr(self, "_admm_last_residual", None)
+        raise StepSolveError(f"the step with distributed friction did not converge: semismooth Newton failed and "
+                             f"{rounds * inner} ADMM iterations with Newton restarts did not help"
+                             f"{'' if last is None else f' (last Newton residual {last:.3g})'}; reduce dt",
+                             t=math.nan, solver="admm", status="MaxIterations", residual=last)
 
     # -- general resolvent of the monotone layer ----------------------------------------------------
     def _solve_monotone(self, F: _Factor, state: StepState, u_new: float) -> np.ndarray:
@@ -563,7 +720,8 @@ class Stepper:
         sol = solver.solve()
         status = str(sol.status)
         if status != "Solved":
-            raise ValueError(f"clarabel did not solve the step QP: status {status}")
+            raise StepSolveError(f"clarabel did not solve the step QP: status {status} (after {sol.iterations} "
+                                 f"iterations)", t=math.nan, solver="clarabel", status=status)
         v = np.asarray(sol.x[:C["n"]], float)
         return self._polish(F, r, v)
 
