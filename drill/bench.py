@@ -302,13 +302,15 @@ def render_markdown(d: dict) -> str:
                 continue
             L.append(f"**{title}** (`drill.presets.paper({1.0 if key == 'l1' else 10.0})`, implicit (FC), "
                      f"PDE fast path).  Reference: {s.get('reference', '?')}.  Criterion: {s.get('criterion', '?')}\n")
-            L.append("| cells | dt | CPU [s] | wall [s] | y(T) | max\\|e\\| | sup\\|y − y_ref\\| | "
-                     "sup\\|Δy\\| to next | order |")
-            L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+            L.append("| cells | dt | CPU [s] | wall [s] | y(T) | max\\|e\\| | sup\\|y − y_ref\\| (at t) | "
+                     "rel. L2 | sup\\|Δy\\| to next | order | meets |")
+            L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
             for row in s.get("ladder", []):
                 L.append(f"| {row['cells']} | {row['dt']:.4g} | {_f(row['cpu_s'])} | {_f(row['wall_s'])} | "
-                         f"{_f(row['y_T'], '.6f')} | {_f(row['max_abs_e'], '.5f')} | {_f(row.get('err_ref'), '.2e')} | "
-                         f"{_f(row.get('diff_next'), '.2e')} | {_f(row.get('order'), '.2f')} |")
+                         f"{_f(row['y_T'], '.6f')} | {_f(row['max_abs_e'], '.5f')} | {_f(row.get('err_ref'), '.2e')} "
+                         f"({_f(row.get('err_ref_at'), '.4g')}) | {_f(row.get('err_ref_l2_rel'), '.1e')} | "
+                         f"{_f(row.get('diff_next'), '.2e')} | {_f(row.get('order'), '.2f')} | "
+                         f"{'yes' if row.get('meets') else 'no'} |")
             ch = s.get("chosen")
             if ch:
                 L.append(f"\nChosen (coarsest rung meeting the criterion): {ch['cells']} cells, dt {ch['dt']:.4g}: "
@@ -418,7 +420,9 @@ class _Run:
             while True:
                 predicted = None
                 if prev is not None and len(prev) >= 2 and prev[-2]["cpu_s"] > 0:
-                    growth = max(prev[-1]["cpu_s"] / prev[-2]["cpu_s"], 1.0)
+                    # an explicit method with CFL-limited steps costs ~N² (steps ∝ N, work per
+                    # step ∝ N): never predict less than 4x per doubling
+                    growth = max(prev[-1]["cpu_s"] / prev[-2]["cpu_s"], 4.0)
                     predicted = prev[-1]["cpu_s"] * growth
                 limit = cfg["mol_run_limit"]
                 if predicted is not None and predicted > limit:
@@ -576,8 +580,11 @@ class _Run:
             ymax = float(np.max(np.abs(y_ref)))
             rows = []
             for i, (cells, dt, r, c, w) in enumerate(runs):
+                dy = np.abs(Y[i] - y_ref)
                 row = {"cells": cells, "dt": dt, "cpu_s": c, "wall_s": w, "steps": int(r.t.size - 1),
-                       "y_T": float(r.y[-1]), "max_abs_e": E[i], "err_ref": float(np.max(np.abs(Y[i] - y_ref))),
+                       "y_T": float(r.y[-1]), "max_abs_e": E[i], "err_ref": float(np.max(dy)),
+                       "err_ref_at": float(tc[int(np.argmax(dy))]),
+                       "err_ref_l2_rel": float(np.sqrt(np.mean(dy ** 2)) / np.sqrt(np.mean(y_ref ** 2))),
                        "e_diff_ref": abs(E[i] - e_ref)}
                 if i + 1 < len(runs):
                     row["diff_next"] = float(np.max(np.abs(Y[i] - Y[i + 1])))
@@ -608,6 +615,14 @@ class _Run:
                       "in_reference": chosen >= len(rows) - 2 and len(rows) >= 2,
                       "err_ref": rows[chosen]["err_ref"], "max_abs_e": rows[chosen]["max_abs_e"]}
                 self.profiles[f"funnel_{key}"] = run_chosen
+            else:
+                cells, dt = rows[-1]["cells"], rows[-1]["dt"]
+
+                def run_finest(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T):
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        return drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
+                self.profiles[f"funnel_{key}"] = run_finest
             sec[key] = {"ladder": rows, "reference": ref_txt, "criterion": crit, "y_max": ymax,
                         "chosen": ch, "T": T}
             self.d[f"funnel_{key}_s"] = ch["cpu_s"] if ch else None
@@ -667,13 +682,14 @@ class _Run:
                 lc, lw, src = _loop_times(r, c, w)
                 if "loop_cpu_s" not in r.params:
                     # the simulator does not report its loop time: the loop time of `steps` steps is
-                    # the difference between runs of 2*steps and `steps` steps (setup cancels)
-                    def run2(m=m, cells=cells):
-                        return drill.simulate(m, torque=openloop_torque, T=2 * steps * dt, dt=dt, cells=cells,
+                    # half the difference between runs of 3*steps and `steps` steps (setup cancels)
+                    def run3(m=m, cells=cells):
+                        return drill.simulate(m, torque=openloop_torque, T=3 * steps * dt, dt=dt, cells=cells,
                                               scheme="euler", solver="fast")
-                    _, c2, w2, _ = _timed(run2)
-                    lc, lw = max(c2 - c, 1e-12), max(w2 - w, 1e-12)
-                    src = "difference of runs with 2x and 1x the steps (setup cancels; simulator reports no loop time)"
+                    _, c3, w3, _ = _timed(run3)
+                    lc, lw = max(0.5 * (c3 - c), 1e-12), max(0.5 * (w3 - w), 1e-12)
+                    src = ("half the difference of runs with 3x and 1x the steps (setup cancels; the simulator "
+                           "reports no loop time)")
                 sources.add(src)
                 rows.append({"case": case, "distributed": dist, "cells": cells, "steps": int(r.t.size - 1),
                              "cpu_s": c, "wall_s": w, "loop_cpu_s": lc, "loop_wall_s": lw, "runs": nrun,
@@ -812,8 +828,12 @@ class _Run:
                                ("l10", TARGETS["funnel_l10_s"], "funnel ℓ = 10, T = 100, converged resolution")):
             if key in fu:
                 ch = fu[key].get("chosen")
+                fin = fu[key]["ladder"][-1] if fu[key].get("ladder") else {}
                 meas = (f"{ch['cpu_s']:.2f} s CPU ({ch['cells']} cells, dt {ch['dt']:.4g}"
-                        f"{', part of the reference' if ch['in_reference'] else ''})") if ch else "no rung met the criterion"
+                        f"{', part of the reference' if ch['in_reference'] else ''})") if ch else (
+                    f"no rung met the criterion (finest, {fin.get('cells')} cells in {fin.get('cpu_s', 0):.2f} s: "
+                    f"sup|y − y_ref| = {fin.get('err_ref', float('nan')):.2e} at t = {fin.get('err_ref_at', float('nan')):.4g}, "
+                    f"rel. L2 {fin.get('err_ref_l2_rel', float('nan')):.1e})")
                 add("2", name, f"≤ {tgt:g} s", meas, bool(ch) and ch["cpu_s"] <= tgt)
         for key, name in (("mol_l1", "paper's method, funnel ℓ = 1 (reported)"),
                           ("mol_l10", "paper's method, funnel ℓ = 10 (reported)")):
@@ -864,6 +884,9 @@ class _Run:
         for f, key in todo:
             entry = {"figure": f"{f['id']}: {f['name']}", "what": f"target {f['target']}, measured {f['measured']}"}
             fun = self.profiles.get(key) if key else None
+            if f["id"] == "2" and "no rung met" in f["measured"]:
+                entry["what"] += ("; the limit is accuracy, not speed: the sup-norm differences between rungs shrink "
+                                  "slowly (see the order column), the profile below is of the finest rung")
             if fun is not None and self.cfg["profile"]:
                 if key not in seen:
                     self.log(f"profiling {key}")
@@ -872,7 +895,7 @@ class _Run:
                         seen[key] = _profile(fun)
                 entry["profile"] = seen[key]
                 top = seen[key][0] if seen[key] else None
-                entry["limit"] = (f"Profile of that toolkit run (cProfile, own time): the largest item is "
+                entry["limit"] = (f"Profile of the toolkit run (cProfile, own time): the largest item is "
                                   f"`{top['function']}` with {100 * top['own_share']:.0f} % of the profiled time."
                                   if top else "")
             else:
