@@ -61,7 +61,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  char_dts=(1e-2, 1e-3),
                  f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
                  f10_ladder=((250, 50), (500, 100), (1000, 200), (2000, 400), (4000, 800)),
-                 mol_funnel_cap=MOL_CAP_S, mol_funnel10=True,
+                 mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, clar_cases=True, siconos=True, profile=True),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_rtols=(1e-3, 1e-4), mol_run_limit=8.0,
@@ -318,7 +318,7 @@ def render_markdown(d: dict) -> str:
                          f"{'; this rung is part of the reference, so the check is weaker' if ch['in_reference'] else ''}.\n")
             else:
                 L.append("\nChosen: no rung met the criterion.\n")
-        for key, title in (("mol_l1", "ℓ = 1"), ("mol_l10", "ℓ = 10")):
+        for key, title in (("mol_l1", "ℓ = 1"), ("mol_l10", "ℓ = 10"), ("mol_l10_rtol1e-4", "ℓ = 10")):
             s = fu.get(key)
             if s:
                 L.append(f"Paper's method, {title} ({s.get('setting')}): reached t = {_f(s.get('reached'), '.4g')} of "
@@ -629,25 +629,28 @@ class _Run:
             refs[key] = (tc, y_ref)
             self.save()
 
-        for key, length, N, on in (("mol_l1", 1.0, 51, True), ("mol_l10", 10.0, 501, cfg["mol_funnel10"])):
+        peer_runs = [("mol_l1", 1.0, 51, 1e-3, True), ("mol_l10", 10.0, 501, 1e-3, cfg["mol_funnel10"]),
+                     ("mol_l10_rtol1e-4", 10.0, 501, 1e-4, cfg.get("mol_funnel10_tight", False))]
+        for key, length, N, rtol, on in peer_runs:
             if not on:
                 continue
-            self.log(f"figure 2: the paper's method on the funnel case ℓ = {length:g}")
+            self.log(f"figure 2: the paper's method on the funnel case ℓ = {length:g}, rtol {rtol:g}")
             model, ctrl, pcfg = presets.paper(length)
             N = N if self.d["scale"] != "smoke" else 11
             cap = cfg["mol_funnel_cap"] if length == 1.0 else cfg.get("mol_funnel10_cap", cfg["mol_funnel_cap"])
-            r = method_of_lines(model, controller=ctrl, T=pcfg["T"], N=N, max_cpu_s=cap)
+            r = method_of_lines(model, controller=ctrl, T=pcfg["T"], N=N, rtol=rtol, atol=rtol * 1e-3, max_cpu_s=cap)
             tc, y_ref = refs["l1" if length == 1.0 else "l10"]
             mask = tc <= r.reached
             err = float(np.max(np.abs(np.interp(tc[mask], r.t, r.y) - y_ref[mask]))) if mask.any() else None
             dxs = f"dx = {length / (N - 1):g}" + (", Table 1" if abs(length / (N - 1) - 0.02) < 1e-12 else "")
-            sec[key] = {"setting": f"N = {N} ({dxs}), RK23, rtol 1e-3, atol 1e-6",
-                        "N": N, "T": pcfg["T"], "reached": r.reached, "completed": r.completed, "message": r.message,
-                        "cpu_s": r.cpu_s, "wall_s": r.wall_s, "steps": r.steps, "nfev": r.nfev,
+            sec[key] = {"setting": f"N = {N} ({dxs}), RK23, rtol {rtol:g}, atol {rtol * 1e-3:g}",
+                        "N": N, "rtol": rtol, "T": pcfg["T"], "reached": r.reached, "completed": r.completed,
+                        "message": r.message, "cpu_s": r.cpu_s, "wall_s": r.wall_s, "steps": r.steps, "nfev": r.nfev,
                         "max_abs_e": r.max_abs_e, "held": not r.left_funnel, "first_exit": r.first_exit,
                         "y_T": float(r.y[-1]) if r.completed else None, "err_ref": err,
                         "cap_s": cap}
-            self.d[f"funnel_{key[4:]}_mol_s"] = r.cpu_s if r.completed else None
+            if rtol == 1e-3:
+                self.d[f"funnel_{key[4:]}_mol_s"] = r.cpu_s if r.completed else None
             self.save()
 
     # -- figure 3 -------------------------------------------------------------------------------
@@ -836,7 +839,8 @@ class _Run:
                     f"rel. L2 {fin.get('err_ref_l2_rel', float('nan')):.1e})")
                 add("2", name, f"≤ {tgt:g} s", meas, bool(ch) and ch["cpu_s"] <= tgt)
         for key, name in (("mol_l1", "paper's method, funnel ℓ = 1 (reported)"),
-                          ("mol_l10", "paper's method, funnel ℓ = 10 (reported)")):
+                          ("mol_l10", "paper's method, funnel ℓ = 10 (reported)"),
+                          ("mol_l10_rtol1e-4", "paper's method, funnel ℓ = 10, rtol 1e-4 (reported)")):
             if key in fu:
                 s = fu[key]
                 add("2", name, f"report progress within {s['cap_s']:g} s",
