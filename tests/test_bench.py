@@ -131,3 +131,21 @@ def test_cli_exit_code(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "clarabel vs fast" in out and "bench.json" in out
     assert json.loads((tmp_path / "bench.json").read_text())["clarabel_over_fast"] > 0
+
+
+def test_update_docs_splices_the_report_between_the_markers():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "update_docs.py"
+    spec = importlib.util.spec_from_file_location("update_docs", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    doc = "intro\n<!-- bench:begin -->\nold\n<!-- bench:end -->\nnotes\n"
+    new = mod.splice(doc, "# drill bench (quick)\n\n| a |\n## 1. Open loop\n")
+    assert new == ("intro\n<!-- bench:begin -->\n### drill bench (quick)\n\n| a |\n#### 1. Open loop\n"
+                   "<!-- bench:end -->\nnotes\n")
+    with pytest.raises(ValueError, match="bench:begin"):
+        mod.splice("no markers", "x")
+    # the page in the repository carries the markers
+    assert mod.BEGIN in mod.DOC.read_text() and mod.END in mod.DOC.read_text()
