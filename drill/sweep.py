@@ -651,7 +651,7 @@ def run_sweep(
         raise SweepError(failures, path, lost)
     rows = [done_rows[cid] for cid in ids]
     header = list(writer.header or [_ID])
-    if computed:
+    if list(done_recs) != ids:
         # complete: rewrite the file atomically in case order, so that its bytes do not depend on
         # the order in which the cases finished (pool vs Dask, worker count, resumes)
         _write_ordered(path, header, [done_recs[cid] for cid in ids])

@@ -96,3 +96,14 @@ def test_sweep_backends_give_byte_identical_files(tmp_path):
         assert r["case_id"] == case_id(c)
         assert all(r[k] == v for k, v in direct.items())
     assert len({r["digest"] for r in rows}) == len(CASES)  # the cases really differ
+
+
+def test_resume_of_a_complete_but_unordered_file_puts_it_in_case_order(tmp_path):
+    # as left by a kill after the last row was appended but before the case-order rewrite
+    cases = [{"x": i} for i in range(4)]
+    path = tmp_path / "u.csv"
+    run_sweep(slow_first, cases, str(path), workers=1, progress=False)
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text(lines[0] + "".join(reversed(lines[1:])))
+    res = run_sweep(slow_first, cases, str(path), workers=1, progress=False, resume=True)
+    assert res.computed == [] and path.read_text() == "".join(lines)
