@@ -56,7 +56,8 @@ MOL_CAP_S = 60.0
 
 #: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
 SCALES: dict[str, dict[str, Any]] = {
-    "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_rtols=(1e-3, 1e-4, 1e-5), mol_run_limit=MOL_CAP_S,
+    "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-5, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
+                 mol_run_limit=MOL_CAP_S,
                  mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600, 3200), tk_factors=(2.0, 1.0, 0.5),
                  char_dts=(1e-2, 1e-3),
                  f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
@@ -64,7 +65,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, clar_cases=True, siconos=True, profile=True),
-    "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_rtols=(1e-3, 1e-4), mol_run_limit=8.0,
+    "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-3, 1e-4)),
+                  mol_run_limit=8.0,
                   mol_next_with_cap=False, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.5),
                   char_dts=(1e-2, 1e-3),
                   f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
@@ -72,7 +74,7 @@ SCALES: dict[str, dict[str, Any]] = {
                   mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
                   ps_steps=20, clar_cases=True, siconos=True, profile=True),
-    "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_rtols=(1e-3,), mol_run_limit=0.15,
+    "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_variants=((1e-3, 1e-3),), mol_run_limit=0.15,
                   mol_next_with_cap=False, tk_cells=(10, 20, 40), tk_factors=(1.0,), char_dts=(1e-2,),
                   f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((50, 10), (100, 20)),
                   mol_funnel_cap=2.0, mol_funnel10=False,
@@ -276,7 +278,7 @@ def render_markdown(d: dict) -> str:
         L.append("| method | setting | CPU [s] | wall [s] | steps | error | note |")
         L.append("|---|---|---:|---:|---:|---:|---|")
         for row in ol.get("mol_ladder", []):
-            L.append(f"| paper MOL (RK23) | N = {row['N']}, rtol {row['rtol']:g} | {_f(row['cpu_s'])} | "
+            L.append(f"| paper MOL (RK23) | N = {row['N']}, rtol {row['rtol']:g}, ε {row['eps']:g} | {_f(row['cpu_s'])} | "
                      f"{_f(row['wall_s'])} | {row['steps']} | {_f(row.get('error'), '.2e')} | {row.get('note', '')} |")
         for row in ol.get("toolkit_ladder", []):
             s = row["settings"]
@@ -291,7 +293,7 @@ def render_markdown(d: dict) -> str:
         mb = ol.get("mol_best")
         if mb:
             L.append(f"\nPeer's smallest error within {MOL_CAP_S:g} s: {_f(mb.get('error'), '.2e')} "
-                     f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, {_f(mb.get('cpu_s'))} s CPU).")
+                     f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, ε {mb.get('eps')}, {_f(mb.get('cpu_s'))} s CPU).")
         L.append("")
     fu = d.get("funnel")
     if fu:
@@ -415,7 +417,7 @@ class _Run:
         self.log("figure 1: the paper's method (ladder in N and rtol)")
         ladder, best = [], None
         nxt = []
-        for rtol in cfg["mol_rtols"]:
+        for rtol, eps in cfg["mol_variants"]:
             N, prev = cfg["mol_N0"], None
             while True:
                 predicted = None
@@ -427,10 +429,11 @@ class _Run:
                 limit = cfg["mol_run_limit"]
                 if predicted is not None and predicted > limit:
                     ratio_e = prev[-1]["error"] / prev[-2]["error"] if prev[-2]["error"] else float("nan")
-                    info = {"N": N, "rtol": rtol, "predicted_cpu_s": predicted,
+                    info = {"N": N, "rtol": rtol, "eps": eps, "predicted_cpu_s": predicted,
                             "predicted_error": prev[-1]["error"] * ratio_e, "growth": predicted / prev[-1]["cpu_s"]}
                     if cfg["mol_next_with_cap"] and limit >= MOL_CAP_S and not any("measured" in i for i in nxt):
-                        r = method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3, max_cpu_s=MOL_CAP_S)
+                        r = method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3, eps=eps,
+                                            max_cpu_s=MOL_CAP_S)
                         row = self._mol_row(r, rtol, rt, ry, "run with the 60 s cap")
                         ladder.append(row)
                         info["measured"] = row
@@ -439,7 +442,7 @@ class _Run:
                     nxt.append(info)
                     break
                 r, c, w, runs = _timed(lambda: method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3,
-                                                                 max_cpu_s=MOL_CAP_S))
+                                                                 eps=eps, max_cpu_s=MOL_CAP_S))
                 row = self._mol_row(r, rtol, rt, ry, "", cpu=c, wall=w, runs=runs)
                 ladder.append(row)
                 prev = (prev or []) + [row]
@@ -457,7 +460,7 @@ class _Run:
         if nxt:
             parts = []
             for info in nxt:
-                txt = (f"N = {info['N']}, rtol {info['rtol']:g}: predicted {info['predicted_cpu_s']:.3g} s CPU "
+                txt = (f"N = {info['N']}, rtol {info['rtol']:g}, ε {info['eps']:g}: predicted {info['predicted_cpu_s']:.3g} s CPU "
                        f"(cost growth x{info['growth']:.2f} per rung), predicted error {info['predicted_error']:.2e}")
                 if "measured" in info:
                     mr = info["measured"]
@@ -822,7 +825,7 @@ class _Run:
             tk = vs.get("toolkit") or {}
             ratio = d["openloop_ratio_vs_mol"]
             meas = (f"ratio {ratio:.4f}: peer {mb.get('error', float('nan')):.2e} in {mb.get('cpu_s', float('nan')):.2f} s "
-                    f"(N = {mb.get('N')}, rtol {mb.get('rtol')}), toolkit {tk.get('error', float('nan')):.2e} in "
+                    f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, ε {mb.get('eps')}), toolkit {tk.get('error', float('nan')):.2e} in "
                     f"{tk.get('cpu_s', float('nan')):.3f} s") if ratio is not None else "toolkit did not reach it"
             add("1b", "open loop: CPU toolkit/peer at the peer's smallest error (≤ 60 s)", "≤ 0.01", meas,
                 ratio is not None and ratio <= TARGETS["openloop_ratio_vs_mol"])
