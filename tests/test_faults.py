@@ -45,6 +45,7 @@ FAULTS = [
     "Douglas-Rachford iteration cap",
     "NaN from B's resolvent inside Douglas-Rachford",
     "clarabel failure at step k of implicit_euler (status, t_k)",
+    "clarabel's own iteration cap (max_iter=1) inside implicit_euler",
     "resolvent returns NaN after t* in implicit_euler",
     "f returns NaN after t* in implicit_euler",
     "overflow of the resolvent argument x + h f in implicit_euler",
@@ -191,11 +192,11 @@ def test_nan_inside_douglas_rachford_is_reported_at_once():
 class _ClarabelOp(MaximalMonotone):
     """B, but its resolvent taken through clarabel (the solver-based path of implicit_euler)."""
 
-    def __init__(self, B):
-        self.B, self.space = B, B.space
+    def __init__(self, B, max_iter: int = 200):
+        self.B, self.space, self.max_iter = B, B.space, max_iter
 
     def resolve(self, x, lam):
-        return prox_clarabel(self.B, x, lam)
+        return prox_clarabel(self.B, x, lam, max_iter=self.max_iter)
 
     def image(self, x):
         return self.B.image(x)
@@ -212,6 +213,13 @@ def test_implicit_euler_reports_solver_status_and_step_time(monkeypatch):
         implicit_euler(A2, x0, t)
     assert (ei.value.step, ei.value.t, ei.value.status) == (4, 0.5, "NumericalError")
     assert ref.shape == (9, 5) and np.all(np.isfinite(ref))
+
+
+def test_implicit_euler_real_clarabel_iteration_cap():
+    # not injected: clarabel itself stops after max_iter=1 interior-point iterations
+    with pytest.raises(mt.ConvergenceError, match=r"step k=1 \(t=0.25, .*status MaxIterations") as ei:
+        implicit_euler(_ClarabelOp(_nemytskii(6), max_iter=1), 3 * np.ones(6), np.linspace(0.0, 1.0, 5))
+    assert (ei.value.step, ei.value.t, ei.value.status, ei.value.iterations) == (1, 0.25, "MaxIterations", 1)
 
 
 def test_implicit_euler_nan_from_resolvent_reported_at_first_step_after_t_star():
