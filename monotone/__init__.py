@@ -14,3 +14,4 @@ from .resolvent import ConicResolvent, prox_clarabel, TwoBlockStructure, two_blo
 from .boundary import BoundaryControlSystem, BoundaryTrajectory, Prop29Report, check_prop_2_9
 from .relation import InverseRelation, ScaledRelation, RelationSum, ProductRelation
 from .checks import CheckResult, CheckFailed, check_monotone, check_firmly_nonexpansive, check_resolvent_inclusion, dot_test, check_minty, check_lemma_2_7
+from .evolution import NonFiniteError
