@@ -261,7 +261,8 @@ class PaperBitFriction(_SmoothLaw):
 
     def _compute_gamma(self) -> float:
         # F' is even; its minimum over v > 0 is found on a log grid and refined.
-        v = np.logspace(np.log10(self.eps) - 3, np.log10(self.Delta) + 3, 4000)
+        lo, hi = min(self.eps, self.Delta), max(self.eps, self.Delta)
+        v = np.logspace(np.log10(lo) - 3, np.log10(hi) + 3, 4000)
         d = self.derivative(v)
         i = int(np.argmin(d))
         a, b = v[max(i - 1, 0)], v[min(i + 1, v.size - 1)]

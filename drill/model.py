@@ -27,6 +27,13 @@ __all__ = ["DrillString", "Section"]
 
 Profile = Union[float, Callable[[np.ndarray], np.ndarray]]
 
+#: scalar parameters (ℓ, ρ, G, J, Γ, section data) must lie in [SCALE_MIN, SCALE_MAX]: products
+#: of up to six of them (energies, the step matrix) then stay finite and normal in double precision
+SCALE_MIN, SCALE_MAX = 1e-50, 1e50
+#: the implicit step matrix M + h²K (and its bit row) is rejected when the stiffness-to-mass ratio
+#: exceeds this: its condition number is about that ratio, and near 1/eps Cholesky breaks down
+STEP_RATIO_MAX = 1e12
+
 
 @dataclass(frozen=True)
 class Section:
@@ -288,6 +295,35 @@ class DrillString:
                              f"(Thm 3.4 (a)) needs initial_velocity(ℓ) = initial_bit_velocity, got "
                              f"{vl:.6g} != {self.initial_bit_velocity:.6g}")
 
+    def check_step(self, dt: float, cells: int) -> None:
+        """Raise a ValueError naming dt and cells when the implicit step (2.2) on ``cells`` cells
+        with step ``dt`` is numerically singular: the ratios (c·dt/Δξ)² of stiffness to mass in
+        the string and dt²GΓ/(J_h Δξ) at the bit (J_h = J + Γ ρ Δξ/2, the lumped bit mass) bound
+        the condition number of the step matrix and must stay below ``STEP_RATIO_MAX`` = 1e12
+        (no stability condition -- the scheme is unconditionally stable -- but a rounding one)."""
+        h = finite_number("dt", dt)
+        if h <= 0:
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        try:
+            N = int(cells)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"cells must be an integer >= 1, got {cells!r}") from None
+        if _not_a_number(cells) or N != cells or N < 1:
+            raise ValueError(f"cells must be an integer >= 1, got {cells!r}")
+        cells = N
+        xi = np.linspace(0.0, self.length, 257)
+        rho, G = self.density(xi), self.shear_modulus(xi)
+        dxi = self.length / int(cells)
+        if self.sections is not None:  # each section gets at least one cell
+            dxi = min(dxi, min(s.length for s in self.sections))
+        r_string = float(np.max(G / rho)) * (h / dxi) ** 2
+        Jh = self.bit_inertia + self.Gamma * float(rho[-1]) * dxi / 2
+        r_bit = h * h * float(G[-1]) * self.Gamma / (Jh * dxi)
+        if not (r_string <= STEP_RATIO_MAX and r_bit <= STEP_RATIO_MAX):
+            raise ValueError(f"dt={h:g} with cells={cells} makes the implicit step numerically singular: "
+                             f"(c·dt/Δξ)² = {r_string:.3g} (string), dt²GΓ/(J_h Δξ) = {r_bit:.3g} (bit) must be "
+                             f"<= {STEP_RATIO_MAX:g}; reduce dt or cells (or rescale the parameters)")
+
     # -- energy -----------------------------------------------------------------------------------
     def energy_norm(self, tau, L, Lb: float, xi) -> float:
         """The norm (3.3) of (τ, L, L_b), τ and L given as samples at the points ``xi`` (or as
@@ -356,6 +392,9 @@ def _positive(name: str, value, cond: str) -> float:
         raise ValueError(f"{name} must be a number with {cond}, got {value!r}") from None
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name} must satisfy {cond} and be finite, got {value!r}")
+    if not SCALE_MIN <= v <= SCALE_MAX:
+        raise ValueError(f"{name} must satisfy {cond} and lie in [{SCALE_MIN:g}, {SCALE_MAX:g}] (the range in "
+                         f"which the products of the scheme, ρG, G/ρ, JΓ, h²G/ρ, stay finite), got {value!r}")
     return v
 
 
@@ -377,6 +416,9 @@ def _profile(name: str, p, length: float, sym: str):
             i = int(np.flatnonzero(bad)[0])
             raise ValueError(f"{name} must satisfy {cond}; {name}({xi[i]:.4g}) = {vals[i]:.3g} "
                              f"(not finite and > 0 on [0, ℓ])")
+        if vals.min() < SCALE_MIN or vals.max() > SCALE_MAX:
+            raise ValueError(f"{name} must satisfy {cond} and lie in [{SCALE_MIN:g}, {SCALE_MAX:g}]; "
+                             f"its values on [0, ℓ] range over [{vals.min():.3g}, {vals.max():.3g}]")
         if vals.max() / vals.min() > 1e12:
             raise ValueError(f"{name} must satisfy {cond}; ratio max/min = {vals.max() / vals.min():.3g}")
 

@@ -10,6 +10,7 @@ With ``controller=...`` the call is dispatched to :func:`drill.closed_loop.simul
 from __future__ import annotations
 
 import math
+import math
 import time
 from typing import Callable
 
@@ -35,9 +36,9 @@ def time_grid(T: float, dt: float) -> np.ndarray:
         raise ValueError(f"dt must be finite and > 0, got {dt}")
     if dt > T:
         raise ValueError(f"dt must be <= T, got dt={dt}, T={T}")
+    if not T / dt <= 50_000_000:
+        raise ValueError(f"T/dt = {T / dt:.3g} steps is too many (limit 5e7): dt must be >= T/5e7, got dt={dt}")
     n = int(np.ceil(T / dt - 1e-9))
-    if n > 50_000_000:
-        raise ValueError(f"T/dt = {n} steps is too many (limit 5e7)")
     return np.linspace(0.0, T, n + 1)
 
 
@@ -116,8 +117,9 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     if not np.isfinite(stick_tol) or stick_tol < 0:
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
     t = time_grid(T, dt)
+    model.check_step(float(t[1] - t[0]), cells)  # the step matrix is not numerically singular
     u_fn = _torque_fn(torque)
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     grid = StaggeredGrid(model, cells)
     st = Stepper(grid, scheme=scheme, theta=theta, solver=solver)
     n = t.size
@@ -140,22 +142,50 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
             vels.append(s.v.copy())
     its = 0
     sup_acc = fr_acc = 0.0
-    for k in range(1, n):
-        tk = float(t[k])
-        uk = float(u_fn(tk))
-        if not np.isfinite(uk):
-            raise ValueError(f"torque({tk:g}) = {uk} is not finite")
-        s = st.step(s, tk, uk)
-        y[k], z[k], u[k] = s.v[-1], s.v[0], s.traction
-        stored[k] = 0.5 * float(np.dot(weights, s.x * s.x))
-        sup_acc += s.supplied
-        fr_acc += s.dissipated
-        supplied[k], fric[k] = sup_acc, fr_acc
-        its += s.iterations
-        if fidx is not None and fset[k]:
-            taus.append(s.x[:grid.N].copy())
-            vels.append(s.v.copy())
-    wall = time.perf_counter() - wall0
+    lean = None
+    if solver == "fast":
+        # the lean loop (drill.fastloop): the stepper's scheme for the constant step, precomputed
+        from .fastloop import LeanLoop
+
+        lean = LeanLoop(st, float(t[1] - t[0]))
+        lean.reset(s)
+    wall1, cpu1 = time.perf_counter(), time.process_time()
+    isfinite = math.isfinite
+    t_list = t.tolist()
+    if lean is not None:
+        step = lean.step
+        for k in range(1, n):
+            tk = t_list[k]
+            uk = float(u_fn(tk))
+            if not isfinite(uk):
+                raise ValueError(f"torque({tk:g}) = {uk} is not finite")
+            y[k], z[k], u[k] = step(tk, uk)
+            stored[k] = lean.stored
+            sup_acc += lean.supplied
+            fr_acc += lean.dissipated
+            supplied[k], fric[k] = sup_acc, fr_acc
+            its += lean.iterations
+            if fidx is not None and fset[k]:
+                taus.append(lean.strains())
+                vels.append(lean.v.copy())
+    else:
+        for k in range(1, n):
+            tk = t_list[k]
+            uk = float(u_fn(tk))
+            if not isfinite(uk):
+                raise ValueError(f"torque({tk:g}) = {uk} is not finite")
+            s = st.step(s, tk, uk)
+            y[k], z[k], u[k] = s.v[-1], s.v[0], s.traction
+            stored[k] = 0.5 * float(np.dot(weights, s.x * s.x))
+            sup_acc += s.supplied
+            fr_acc += s.dissipated
+            supplied[k], fric[k] = sup_acc, fr_acc
+            its += s.iterations
+            if fidx is not None and fset[k]:
+                taus.append(s.x[:grid.N].copy())
+                vels.append(s.v.copy())
+    wall2, cpu2 = time.perf_counter(), time.process_time()
+    wall = wall2 - wall0
     numerical = supplied - fric - (stored - stored[0])
     energy = EnergyBalance(stored=stored, supplied=supplied, dissipated_friction=fric,
                            numerical_dissipation=numerical)
@@ -166,6 +196,8 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     params = dict(model.parameters())
     params.update({"T": float(T), "dt": float(t[1] - t[0]), "dt_requested": float(dt), "cells": int(cells),
                    "scheme": scheme, "theta": st.theta, "solver": solver, "wall_s": wall, "steps": n - 1,
+                   "setup_cpu_s": cpu1 - cpu0, "loop_cpu_s": cpu2 - cpu1, "setup_wall_s": wall1 - wall0,
+                   "loop_wall_s": wall2 - wall1, "loop": "lean" if lean is not None else "stepper",
                    "newton_iterations": its, "strong_compatible": bool(model.compatibility(u0)["strong"])})
     return SimulationResult(t=t, y=y, z=z, u=u, fields=fields, energy=energy,
                             sticking_intervals=sticking_intervals(t, y, stick_tol), stick_tol=float(stick_tol),
