@@ -313,6 +313,12 @@ def render_markdown(d: dict) -> str:
                          f"({_f(row.get('err_ref_at'), '.4g')}) | {_f(row.get('err_ref_l2_rel'), '.1e')} | "
                          f"{_f(row.get('diff_next'), '.2e')} | {_f(row.get('order'), '.2f')} | "
                          f"{'yes' if row.get('meets') else 'no'} |")
+            sp = s.get("split")
+            if sp:
+                L.append(f"\nWhich refinement matters (from {sp['base']['cells']} cells, dt {sp['base']['dt']:.4g}): "
+                         f"doubling the cells changes y by sup {_f(sp['cells_x2']['sup_diff'], '.2e')} "
+                         f"(at t = {_f(sp['cells_x2']['at'], '.4g')}), halving dt by sup "
+                         f"{_f(sp['dt_half']['sup_diff'], '.2e')} (at t = {_f(sp['dt_half']['at'], '.4g')}).")
             ch = s.get("chosen")
             if ch:
                 L.append(f"\nChosen (coarsest rung meeting the criterion): {ch['cells']} cells, dt {ch['dt']:.4g}: "
@@ -626,8 +632,20 @@ class _Run:
                         warnings.simplefilter("ignore")
                         return drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
                 self.profiles[f"funnel_{key}"] = run_finest
+            # which refinement matters: from the second-finest rung, refine only the cells, then only dt
+            split = None
+            if len(runs) >= 2:
+                c_b, dt_b, r_b = runs[-2][0], runs[-2][1], runs[-2][2]
+                split = {"base": {"cells": c_b, "dt": dt_b}}
+                for what, cc, dd in (("cells_x2", 2 * c_b, dt_b), ("dt_half", c_b, dt_b / 2)):
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        rs = drill.simulate(model, controller=ctrl, T=T, dt=dd, cells=cc)
+                    dd_ = np.abs(np.interp(tc, rs.t, rs.y) - np.interp(tc, r_b.t, r_b.y))
+                    split[what] = {"cells": cc, "dt": dd, "sup_diff": float(np.max(dd_)),
+                                   "at": float(tc[int(np.argmax(dd_))])}
             sec[key] = {"ladder": rows, "reference": ref_txt, "criterion": crit, "y_max": ymax,
-                        "chosen": ch, "T": T}
+                        "chosen": ch, "T": T, "split": split}
             self.d[f"funnel_{key}_s"] = ch["cpu_s"] if ch else None
             refs[key] = (tc, y_ref)
             self.save()
