@@ -437,14 +437,6 @@ class _Run:
                     ratio_e = prev[-1]["error"] / prev[-2]["error"] if prev[-2]["error"] else float("nan")
                     info = {"N": N, "rtol": rtol, "eps": eps, "predicted_cpu_s": predicted,
                             "predicted_error": prev[-1]["error"] * ratio_e, "growth": predicted / prev[-1]["cpu_s"]}
-                    if cfg["mol_next_with_cap"] and limit >= MOL_CAP_S and not any("measured" in i for i in nxt):
-                        r = method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3, eps=eps,
-                                            max_cpu_s=MOL_CAP_S)
-                        row = self._mol_row(r, rtol, rt, ry, "run with the 60 s cap")
-                        ladder.append(row)
-                        info["measured"] = row
-                        if row["completed"] and (best is None or row["error"] < best["error"]):
-                            best = row
                     nxt.append(info)
                     break
                 r, c, w, runs = _timed(lambda: method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3,
@@ -461,6 +453,18 @@ class _Run:
                     break
                 sec["mol_ladder"] = ladder
                 self.save()
+        if nxt and cfg["mol_next_with_cap"]:
+            # the full run measures the most promising next rung (smallest extrapolated error) with the cap
+            info = min(nxt, key=lambda i: i["predicted_error"])
+            self.log(f"figure 1: the peer's next rung N = {info['N']}, rtol {info['rtol']:g}, ε {info['eps']:g} "
+                     f"with a {MOL_CAP_S:g} s cap")
+            r = method_of_lines(m, torque=u, T=T, N=info["N"], rtol=info["rtol"], atol=info["rtol"] * 1e-3,
+                                eps=info["eps"], max_cpu_s=MOL_CAP_S)
+            row = self._mol_row(r, info["rtol"], rt, ry, "next rung, run with the 60 s cap")
+            ladder.append(row)
+            info["measured"] = row
+            if row["completed"] and (best is None or row["error"] < best["error"]):
+                best = row
         sec["mol_ladder"] = ladder
         sec["mol_best"] = best
         if nxt:
@@ -539,7 +543,7 @@ class _Run:
         return {"N": r.N, "rtol": rtol, "atol": rtol * 1e-3, "eps": r.params["eps"], "method": r.params["method"],
                 "cpu_s": r.cpu_s if cpu is None else cpu, "wall_s": r.wall_s if wall is None else wall, "runs": runs,
                 "steps": r.steps, "nfev": r.nfev, "completed": r.completed, "reached": r.reached,
-                "error": err, "note": note or ("" if r.completed else r.message)}
+                "error": err, "note": "; ".join(x for x in (note, "" if r.completed else r.message) if x)}
 
     # -- figure 2 -------------------------------------------------------------------------------
     def funnel(self) -> None:
