@@ -167,7 +167,7 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
             its += lean.iterations
             if fidx is not None and fset[k]:
                 taus.append(lean.strains())
-                vels.append(lean.v.copy())
+                vels.append(lean.velocities())
     else:
         for k in range(1, n):
             tk = t_list[k]

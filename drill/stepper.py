@@ -99,6 +99,13 @@ class StepSolveError(ValueError):
         self.t, self.solver, self.status, self.residual = t, solver, status, residual
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """aᵀb without multithreaded BLAS for long vectors: OpenBLAS's threaded ddot busy-waits its
+    worker threads, which costs ~10x the CPU time of the single-threaded loop (measured: 11.8 vs
+    0.8 ns per element at n = 2e5 on a loaded 2-core machine)."""
+    return float(np.dot(a, b)) if a.size < 4096 else float(np.einsum("i,i->", a, b))
+
+
 def _locate_nonfinite(t: float, N: int, tau: np.ndarray, v: np.ndarray, traction: float = 0.0) -> NonFiniteError:
     """The :class:`NonFiniteError` naming the first non-finite component of (tau, v)."""
     bad = np.flatnonzero(~np.isfinite(tau))
@@ -400,7 +407,7 @@ class Stepper:
         fd = res[:N] / F.lam_d if self._fd is not None else None
         vbar = th * v + (1.0 - th) * v_old if th != 1.0 else v
         tau = tau_old + h * (vbar[1:] - vbar[:-1]) / g.dxi
-        if not math.isfinite(float(np.dot(v, v)) + float(np.dot(tau, tau))):   # one reduction per block
+        if not math.isfinite(_dot(v, v) + _dot(tau, tau)):   # one reduction per block
             raise _locate_nonfinite(float(t_new), N, tau, v)
         x = np.concatenate([tau, g.rho_n * v[:-1], [g.J * v[N]]])
         traction = impedance * v[0] + u_new
@@ -408,7 +415,7 @@ class Stepper:
         supplied = -h * sig_bar * vbar[0]
         diss = h * v[N] * fe / g.Gamma
         if fd is not None:
-            diss += h * float(np.dot(g.dual * v[:N], fd))
+            diss += h * _dot(g.dual * v[:N], fd)
         return StepState(float(t_new), x, v, float(traction), float(u_new), float(supplied), float(diss),
                          float(fe), fd, its)
 
