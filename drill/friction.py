@@ -39,6 +39,29 @@ def law_gamma(law) -> float:
     return float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
 
 
+#: the scales ε, Δ, v_s (> 0) must lie in [SCALE_MIN, SCALE_MAX] and the levels below SCALE_MAX:
+#: the laws square and cube them (ε², (v² + ε²)^{3/2}), which underflows to 0 outside that range
+SCALE_MIN, SCALE_MAX = 1e-50, 1e50
+
+
+def _scale_param(cls: str, name: str, val: float, positive: bool) -> float:
+    """A parameter of a law: finite, > 0 (scales) or >= 0 (levels), within the scale range."""
+    try:
+        if isinstance(val, (str, bytes, bool, np.bool_)):
+            raise TypeError
+        v = float(val)
+    except (TypeError, ValueError):
+        raise ValueError(f"{cls}: {name} must be a number, got {val!r}") from None
+    cond = "> 0" if positive else ">= 0"
+    if not np.isfinite(v) or (v <= 0 if positive else v < 0):
+        raise ValueError(f"{cls}: {name} must be finite and {cond}, got {v}")
+    if v > SCALE_MAX or (positive and v < SCALE_MIN):
+        rng = f"[{SCALE_MIN:g}, {SCALE_MAX:g}]" if positive else f"<= {SCALE_MAX:g}"
+        raise ValueError(f"{cls}: {name} must be finite and {cond}, within {rng} (squares and cubes of it must "
+                         f"stay normal floats), got {v}")
+    return v
+
+
 def _check_step(law, lam) -> None:
     g = law_gamma(law)
     lmax = float(np.max(lam))
@@ -156,9 +179,7 @@ class ArctanFriction(_SmoothLaw):
     globally Lipschitz with constant ``gain``, dom F = R."""
 
     def __init__(self, gain: float = 0.3):
-        gain = float(gain)
-        if not np.isfinite(gain) or gain < 0:
-            raise ValueError(f"ArctanFriction: gain must be finite and >= 0 (monotone), got {gain}")
+        gain = _scale_param("ArctanFriction", "gain", gain, positive=False)
         self.gain = gain
 
     @property
@@ -191,11 +212,8 @@ class RegularisedCoulomb(_SmoothLaw):
     does not stick (a torque below ``level`` makes the bit creep)."""
 
     def __init__(self, level: float = 1.0, eps: float = 1e-3):
-        level, eps = float(level), float(eps)
-        if not np.isfinite(level) or level < 0:
-            raise ValueError(f"RegularisedCoulomb: level must be finite and >= 0, got {level}")
-        if not np.isfinite(eps) or eps <= 0:
-            raise ValueError(f"RegularisedCoulomb: eps must be finite and > 0, got {eps}")
+        level = _scale_param("RegularisedCoulomb", "level", level, positive=False)
+        eps = _scale_param("RegularisedCoulomb", "eps", eps, positive=True)
         self.level, self.eps = level, eps
 
     @property
@@ -237,14 +255,14 @@ class PaperBitFriction(_SmoothLaw):
     monotone = False
 
     def __init__(self, A: float = 1.0, eps: float = 1e-3, h: float = 0.1, Delta: float = 0.1):
-        vals = {"A": A, "eps": eps, "h": h, "Delta": Delta}
-        for k, val in vals.items():
-            val = float(val)
-            if not np.isfinite(val) or (val <= 0 if k in ("eps", "Delta") else val < 0):
-                cond = "> 0" if k in ("eps", "Delta") else ">= 0"
-                raise ValueError(f"PaperBitFriction: {k} must be finite and {cond}, got {val}")
-        self.A, self.eps, self.h, self.Delta = float(A), float(eps), float(h), float(Delta)
+        self.A, self.eps, self.h, self.Delta = (
+            _scale_param("PaperBitFriction", k, val, positive=k in ("eps", "Delta"))
+            for k, val in (("A", A), ("eps", eps), ("h", h), ("Delta", Delta)))
         self.gamma = self._compute_gamma()
+        if not np.isfinite(self.gamma):
+            raise ValueError(f"PaperBitFriction: the monotonicity defect gamma = -inf F' is not finite for "
+                             f"A={self.A}, eps={self.eps}, h={self.h}, Delta={self.Delta}; eps and Delta must keep "
+                             f"F' bounded")
         self.monotone = self.gamma == 0.0
 
     def value(self, v):
@@ -269,6 +287,8 @@ class PaperBitFriction(_SmoothLaw):
         r = minimize_scalar(lambda t: float(self.derivative(t)), bounds=(a, b), method="bounded",
                             options={"xatol": 1e-14 * b})
         dmin = min(float(r.fun), float(d[i]))
+        if not (np.all(np.isfinite(d)) and np.isfinite(dmin)):
+            return float("nan")  # F' not finite on the grid: rejected by the constructor
         return max(0.0, -dmin)
 
     def _bracket(self, x, lam):
@@ -293,12 +313,9 @@ class Stribeck(ScalarLaw):
     resolvent_tol = 1e-14
 
     def __init__(self, mu_s: float, mu_k: float, v_s: float, viscous: float = 0.0):
-        mu_s, mu_k, v_s, viscous = float(mu_s), float(mu_k), float(v_s), float(viscous)
-        for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)):
-            if not np.isfinite(val) or val < 0:
-                raise ValueError(f"Stribeck: {k} must be finite and >= 0, got {val}")
-        if not np.isfinite(v_s) or v_s <= 0:
-            raise ValueError(f"Stribeck: v_s must be finite and > 0, got {v_s}")
+        mu_s, mu_k, viscous = (_scale_param("Stribeck", k, val, positive=False)
+                               for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
+        v_s = _scale_param("Stribeck", "v_s", v_s, positive=True)
         self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
         self.gamma = max(0.0, (mu_s - mu_k) / v_s - viscous)
         self.monotone = self.gamma == 0.0

@@ -579,7 +579,9 @@ def _newton_bracket_root(g: Callable, a: np.ndarray, b: np.ndarray, xtol: np.nda
     b = b.astype(float).copy()
     every = slice(None)
     ga, gb = g(a, every), g(b, every)
-    if np.any(ga > 0) or np.any(gb < 0) or np.any(np.isnan(ga)) or np.any(np.isnan(gb)):
+    # a bracket end off by rounding (|g| <= xtol: already a root to tolerance, e.g. f(0) = 1e-17
+    # for tiny x) is accepted; it is picked below as the better end and is done at once
+    if np.any(ga > xtol) or np.any(gb < -xtol) or np.any(np.isnan(ga)) or np.any(np.isnan(gb)):
         raise ConvergenceError(f"{what}: root not bracketed (function not monotone or not finite)")
     pick_a = np.abs(ga) <= np.abs(gb)
     y = np.where(pick_a, a, b)
