@@ -375,7 +375,14 @@ def method_of_lines(model: DrillString, torque=None, controller: FunnelControlle
         q0 = np.concatenate((phi0, vel0))
 
     solver = _METHODS[method](rhs, 0.0, q0, T, rtol=float(rtol), atol=float(atol))
-    rec_t, rec_q, rec_e, rec_v, rec_psi = [0.0], [q0.copy()], [], [], []
+    # only the outputs are recorded (y = φ_t(ℓ), z = φ_t(0), I), never the whole state: a run with
+    # N = 6401 takes ~1e5 steps and its states would need gigabytes
+    iy, iz, iI = 2 * N - 1, N, 2 * N
+
+    def outputs(q):
+        return (float(q[iy]), float(q[iz]), float(q[iI]) if closed else 0.0)
+
+    rec_t, rec_q, rec_e, rec_v, rec_psi = [0.0], [outputs(q0)], [], [], []
     max_e, first_exit = 0.0, None
     if closed:
         e_, v_, ps_ = ctrl(0.0, 0.0)
@@ -383,7 +390,7 @@ def method_of_lines(model: DrillString, torque=None, controller: FunnelControlle
         max_e = abs(e_)
     j = 1 if (t_eval is not None and t_eval[0] == 0.0) else 0
     if t_eval is not None:
-        rec_t, rec_q = ([0.0], [q0.copy()]) if j == 1 else ([], [])
+        rec_t, rec_q = ([0.0], [outputs(q0)]) if j == 1 else ([], [])
     steps = 0
     message = "reached T"
     failed = False
@@ -408,14 +415,14 @@ def method_of_lines(model: DrillString, torque=None, controller: FunnelControlle
                     stop = f"left the funnel (|e| = {abs(ek):.4g} >= 1) at t = {tk:.6g}"
         if t_eval is None:
             rec_t.append(tk)
-            rec_q.append(qk.copy())
+            rec_q.append(outputs(qk))
             if closed:
                 rec_e.append(ek), rec_v.append(vk), rec_psi.append(psk)
         elif j < t_eval.size and tk >= t_eval[j]:
             dense = solver.dense_output()
             while j < t_eval.size and t_eval[j] <= tk:
                 rec_t.append(float(t_eval[j]))
-                rec_q.append(dense(t_eval[j]))
+                rec_q.append(outputs(dense(t_eval[j])))
                 j += 1
         if stop:
             message = stop
@@ -428,11 +435,11 @@ def method_of_lines(model: DrillString, torque=None, controller: FunnelControlle
             break
     completed = (not failed) and solver.status == "finished" and message == "reached T"
     t = np.asarray(rec_t, float)
-    Q = np.array(rec_q).reshape(len(rec_q), -1)
-    y, z = Q[:, 2 * N - 1], Q[:, N]
+    Q = np.array(rec_q, float).reshape(len(rec_q), 3)
+    y, z = Q[:, 0], Q[:, 1]
     extra: dict[str, Any] = {}
     if closed:
-        I = Q[:, 2 * N]
+        I = Q[:, 2]
         if t_eval is None:
             e, v, psi = np.asarray(rec_e), np.asarray(rec_v), np.asarray(rec_psi)
         else:

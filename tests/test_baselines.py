@@ -164,3 +164,18 @@ def test_input_validation(model):
         _, cm, _ = presets.paper(1.0, mode="measured", k=50.0)
     with pytest.raises(ValueError, match="oracle"):
         method_of_lines(m, controller=cm, T=1.0, N=11)
+
+
+def test_memory_does_not_grow_with_the_state_size(model):
+    """Only the outputs are recorded per accepted step, not the 2N+1 state: with N = 801 over
+    [0, 3] (~2800 steps, 12.8 kB of state each, 36 MB if kept) the peak stays a few MB."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        r = method_of_lines(model, torque=torque, T=3.0, N=801)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert r.completed and r.steps > 2000
+    assert peak < 10e6, peak
