@@ -150,6 +150,10 @@ class Funnel:
         sampled interval [−ω, T] (user functions); raises ValueError if ψ ∉ Ψ there."""
         omega = float(omega)
         if self._f is None:
+            if self.a > 0 and self.b * omega + math.log(self.a * max(self.b, 1.0)) > 700.0:
+                raise ValueError(f"Funnel a, b: ψ(-ω) = a e^(bω) + d = {self.a:g}·e^({self.b * omega:.4g}) + "
+                                 f"{self.d:g} overflows (ψ must be bounded on [-ω, ∞)); need a·max(b, 1)·e^(bω) "
+                                 f"<= e^700 with ω = {omega:.6g}")
             e = math.exp(self.b * omega)
             return self.d, self.a * e + self.d, self.a * self.b * e
         n = 4001

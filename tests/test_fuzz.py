@@ -25,10 +25,11 @@ import math
 import os
 import re
 import tomllib
+import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, note, settings, strategies as st
+from hypothesis import HealthCheck, event, given, note, settings, strategies as st
 
 import drill
 from drill import DrillString, Section
@@ -65,14 +66,15 @@ BAD = [0.0, -1.0, -1e-300, math.nan, math.inf, -math.inf]
 EXTREME = [1e-9, 1e9, 1e-150, 1e150]
 
 
-def positive(lo=1e-2, hi=1e2):
-    """Mostly sane positive numbers (log-uniform), sometimes bad or extreme ones."""
+def positive(lo=1e-2, hi=1e2, bad=True):
+    """Positive numbers (log-uniform); with ``bad`` also bad (0, < 0, NaN, ±inf) or extreme ones."""
     good = st.floats(math.log(lo), math.log(hi)).map(math.exp)
-    return st.one_of(good, good, good, st.sampled_from(BAD), st.sampled_from(EXTREME))
+    return st.one_of(good, st.sampled_from(BAD), st.sampled_from(EXTREME)) if bad else good
 
 
-def nonneg(hi=2.0):
-    return st.one_of(st.floats(0.0, hi), st.floats(0.0, hi), st.sampled_from([0.0, -0.5, math.nan, math.inf]))
+def nonneg(hi=2.0, bad=True):
+    good = st.floats(0.0, hi)
+    return st.one_of(good, st.sampled_from([0.0, -0.5, math.nan, math.inf])) if bad else good
 
 
 @st.composite
@@ -92,36 +94,39 @@ def piecewise_linear(draw, monotone: bool | None = None):
     return (lambda: MonotoneFunction(lambda v, xs=xs, ys=ys: np.interp(v, xs, ys), name="pwl")), mono
 
 
-def law_thunks():
+def law_thunks(bad=True):
     """Thunks that build a friction law (construction may raise the ValueError under test)."""
     return st.one_of(
-        st.builds(lambda a, b: lambda: Coulomb(a, b), nonneg(), nonneg(0.5)),
-        st.builds(lambda a, e: lambda: RegularisedCoulomb(a, e), nonneg(), positive(1e-3, 1.0)),
-        st.builds(lambda g: lambda: ArctanFriction(g), nonneg(1.0)),
-        st.builds(lambda ms, mk, vs, vi: lambda: Stribeck(ms, mk, vs, vi), nonneg(), nonneg(), positive(1e-3, 1.0),
-                  nonneg(0.5)),
-        st.builds(lambda A, e, h, D: lambda: PaperBitFriction(A, e, h, D), nonneg(), positive(1e-3, 1e-1), nonneg(0.5),
-                  positive(1e-2, 1.0)),
-        piecewise_linear().map(lambda fm: fm[0]),
+        st.builds(lambda a, b: lambda: Coulomb(a, b), nonneg(bad=bad), nonneg(0.5, bad)),
+        st.builds(lambda a, e: lambda: RegularisedCoulomb(a, e), nonneg(bad=bad), positive(1e-3, 1.0, bad)),
+        st.builds(lambda g: lambda: ArctanFriction(g), nonneg(1.0, bad)),
+        st.builds(lambda ms, mk, vs, vi: lambda: Stribeck(ms, mk, vs, vi), nonneg(bad=bad), nonneg(bad=bad),
+                  positive(1e-3, 1.0, bad), nonneg(0.5, bad)),
+        st.builds(lambda A, e, h, D: lambda: PaperBitFriction(A, e, h, D), nonneg(bad=bad), positive(1e-3, 1e-1, bad),
+                  nonneg(0.5, bad), positive(1e-2, 1.0, bad)),
+        piecewise_linear(monotone=None if bad else True).map(lambda fm: fm[0]),
     )
 
 
 @st.composite
 def model_thunks(draw):
-    """Thunks building a DrillString with fuzzed parameters (uniform or from 1-3 sections)."""
-    J, Gam = draw(positive()), draw(positive())
-    bit = draw(law_thunks())
-    dist = draw(st.one_of(st.none(), st.builds(lambda g: lambda: ArctanFriction(g), nonneg(1.0)),
-                          st.builds(lambda a, b: lambda: Coulomb(a, b), nonneg(0.5), nonneg(0.5))))
-    v0 = draw(st.one_of(st.just(0.0), st.floats(-2, 2), st.sampled_from([math.nan])))
+    """Thunks building a DrillString with fuzzed parameters (uniform or from 1-3 sections); one
+    draw in three allows bad values (otherwise almost every input would be rejected)."""
+    bad = draw(st.integers(0, 2)) == 0
+    J, Gam = draw(positive(bad=bad)), draw(positive(bad=bad))
+    bit = draw(law_thunks(bad))
+    dist = draw(st.one_of(st.none(), st.builds(lambda g: lambda: ArctanFriction(g), nonneg(1.0, bad)),
+                          st.builds(lambda a, b: lambda: Coulomb(a, b), nonneg(0.5, bad), nonneg(0.5, bad))))
+    v0 = draw(st.one_of(st.just(0.0), st.floats(-2, 2), st.sampled_from([math.nan] if bad else [1.0])))
     if draw(st.booleans()):
-        ell, rho, G = draw(positive(0.2, 5.0)), draw(positive()), draw(positive())
+        ell, rho, G = draw(positive(0.2, 5.0, bad)), draw(positive(bad=bad)), draw(positive(bad=bad))
 
         def build():
             return DrillString(ell, rho, G, J, Gam, bit(), distributed_friction=None if dist is None else dist(),
                                initial_velocity=v0)
     else:
-        secs = draw(st.lists(st.tuples(positive(0.2, 2.0), positive(), positive()), min_size=1, max_size=3))
+        secs = draw(st.lists(st.tuples(positive(0.2, 2.0, bad), positive(bad=bad), positive(bad=bad)),
+                             min_size=1, max_size=3))
 
         def build():
             return DrillString.from_sections([Section(*s) for s in secs], J, Gam, bit(),
@@ -132,6 +137,8 @@ def model_thunks(draw):
 
 TORQUES = st.one_of(
     st.none(),
+    st.floats(-5, 5),
+    st.floats(-5, 5),
     st.floats(-5, 5),
     st.sampled_from([math.nan, math.inf]),
     st.builds(lambda a, w: (lambda t: a * math.sin(w * t)), st.floats(-5, 5), st.floats(0, 20)),
@@ -180,7 +187,10 @@ def test_drill_string_runs_or_is_rejected_by_name(build, torque, dt, steps, cell
         res = drill.simulate(model, torque=torque, T=steps * dt, dt=dt, cells=cells, scheme=scheme, theta=theta)
     except ValueError as exc:
         assert_named_rejection(exc)
+        event("rejected")
+        event("why: " + re.sub(r"[-0-9.e+]+", "#", str(exc))[:60])
         return
+    event("ran")
     # every law generated here satisfies v·F(v) >= 0 (odd laws, or piecewise linear with f(0) = 0
     # and nondecreasing): the energy can only grow by what is supplied at the top
     unit = model.length * float(np.max(model.density(np.linspace(0, model.length, 9)))) + \
@@ -284,7 +294,9 @@ def test_config_is_rejected_by_key_path_or_runs(mutations, tmp_path_factory):
         paths = [".".join(p) for p in LEAVES] + ["model", "numerics", "torque", "top level", "bit_friction"]
         assert any(p in msg for p in paths) or NAMED.search(msg), f"no key named: {msg}"
         assert CONDITION.search(msg), f"no condition stated: {msg}"
+        event("rejected")
         return
+    event("ran")
     m = kw["model"]
     check_run(res, law_gives_vf_nonneg=True, scheme=kw.get("scheme", "euler"),
               energy_unit=m.length * float(np.max(m.density(np.linspace(0, m.length, 9)))) + m.bit_inertia / m.Gamma)
@@ -296,3 +308,57 @@ def _leaves(d):
             yield from _leaves(v)
         else:
             yield v
+
+
+# closed-loop configs ------------------------------------------------------------------------------
+def closed_config() -> dict:
+    d = base_config()
+    del d["torque"]
+    d["controller"] = {"funnel": {"a": 8.0, "b": 1.0, "d": 0.1}, "yref": 5.0, "k": 1.0}
+    d["numerics"] = {"T": 0.1, "dt": 0.01, "cells": 6}
+    return d
+
+
+CL_LEAVES = [("controller", "k"), ("controller", "yref"), ("controller", "alpha"), ("controller", "beta"),
+             ("controller", "v_hat"), ("controller", "shaping_time"), ("controller", "funnel", "a"),
+             ("controller", "funnel", "b"), ("controller", "funnel", "d"), ("numerics", "dt"), ("numerics", "T"),
+             ("model", "Gamma"), ("model", "bit_friction", "level")]
+CL_MUTATIONS = st.one_of(
+    st.tuples(st.just("set"), st.sampled_from(CL_LEAVES), VALUES),
+    st.tuples(st.just("set"), st.sampled_from([("controller", "mode"), ("controller", "delays"),
+                                               ("numerics", "solver")]),
+              st.sampled_from(["oracle", "measured", "exact", "interpolate", "pde", "characteristics", "fast",
+                               "orcale", 3])),
+    st.tuples(st.just("delete"), st.sampled_from(CL_LEAVES + [("controller", "funnel")]), st.none()),
+)
+
+
+@settings(max_examples=80 * SCALE, **SETTINGS)
+@given(mutations=st.lists(CL_MUTATIONS, min_size=1, max_size=4))
+def test_closed_loop_config_is_rejected_by_key_path_or_stays_in_the_funnel(mutations):
+    """A funnel-loop config either fails validation / binding / feasibility with a ValueError
+    (FunnelViolation included) naming the key, parameter or funnel condition, or runs with finite
+    signals and |e| < 1 (the implicit update keeps e inside the funnel for every step size)."""
+    d = closed_config()
+    for m in mutations:
+        apply(d, m)
+    try:
+        cfg = parse_config(tomllib.loads(dumps_toml(d)))
+        kw = cfg.simulate_kwargs()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Theorem 4.1 notes (alpha, beta off the theorem's values, …)
+            res = drill.simulate(**kw)
+    except ValueError as exc:
+        msg = str(exc)
+        paths = [".".join(p) for p in CL_LEAVES] + ["controller", "numerics", "model"]
+        named = any(p in msg for p in paths) or NAMED.search(msg) or re.search(
+            r"(?<![A-Za-z_])(k|psi|ψ|yref|y_hist|alpha|beta|mode|solver|delays|e\(0\)|\|e\|)(?![A-Za-z_])", msg)
+        assert named, f"no key named: {msg}"
+        assert CONDITION.search(msg) or re.search(r"funnel|Assumption", msg), f"no condition stated: {msg}"
+        event("rejected")
+        return
+    event("ran")
+    for name in ("y", "z", "u", "e", "v", "I"):
+        arr = getattr(res, name)
+        assert np.all(np.isfinite(arr)), f"{name} not finite"
+    assert np.all(np.abs(res.e) < 1.0)
