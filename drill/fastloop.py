@@ -36,7 +36,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dpttrf, dpttrs
 
-from .stepper import StepSolveError, StepState, Stepper, _at_time, _dot, _locate_nonfinite
+from .stepper import NonFiniteError, StepSolveError, StepState, Stepper, _at_time, _dot, _locate_nonfinite
 
 __all__ = ["LeanLoop"]
 
@@ -101,6 +101,10 @@ class LeanLoop:
             self._wX = 0.5 * np.concatenate([F.mass, g.dxi / (g.G_c * (th * F.h) ** 2)])
             self._tmpX = np.empty(2 * N + 1)
             self._c2 = th * F.h * F.h * F.w        # s_k − s_{k−1} = θh² W_c K v̄
+            # persistent views (dpttrs solves in place: the solution is the buffer r)
+            r = self._r
+            self._r_head, self._r_tail, self._a_tail = r[:N], r[1:], r[self._j0:]
+            self._gtmp = np.empty(N + 1 - self._j0)
         else:
             self._sig = np.empty(N)
             self._c1 = (th * (1.0 - th) * F.h) * F.w
@@ -173,9 +177,10 @@ class LeanLoop:
         z_old, y_old = vs.item(0) - _BETA, self._y
         T_old = self.traction
         # r' + H(β1) = M ṽ⁻ − Kᵀ s − θh(θu + (1−θ)(σ_top⁻ − κ z⁻)) e_0 + βθhκ e_0
+        rh, rt = self._r_head, self._r_tail
         np.multiply(self.F.mass, vs, out=r)
-        r[:N] += s
-        r[1:] -= s
+        np.add(rh, s, out=rh)
+        np.subtract(rt, s, out=rt)
         r[0] += self._r0bg - th * h * (th * u_new + (1.0 - th) * (T_old - kap * z_old))
         a, info = dpttrs(self._ld, self._le, r, overwrite_b=1)       # ã = a + β1
         if info != 0:
@@ -191,17 +196,18 @@ class LeanLoop:
                 raise _locate_nonfinite(float(t_new), N, self.strains(), a - _BETA) from None
             raise
         sp = th * (b - vN) / self._gN
-        tail = a[self._j0:]                    # ṽ̄ = ã − sp g (g = 0 below the flush level)
-        tail -= sp * self._g
+        gt, at = self._gtmp, self._a_tail      # ṽ̄ = ã − sp g (g = 0 below the flush level)
+        np.multiply(self._g, sp, out=gt)
+        np.subtract(at, gt, out=at)
         # s_k = s⁻ + θh² W K v̄
-        np.subtract(a[1:], a[:-1], out=d)
-        d *= self._c2
-        s += d
+        np.subtract(rt, rh, out=d)
+        np.multiply(d, self._c2, out=d)
+        np.add(s, d, out=s)
         if th == 1.0:
             vs[:] = a
         elif th == 0.5:
             np.subtract(a, vs, out=vs)
-            vs += a
+            np.add(vs, a, out=vs)
         else:
             vs *= (1.0 - th)
             np.subtract(a, vs, out=vs)
@@ -243,7 +249,7 @@ class LeanLoop:
         r[0] -= h * ((1.0 - th) * T_old + th * u_new)
         try:
             v, its = st._solve_fast(F, r, v_old)
-        except StepSolveError as exc:
+        except (StepSolveError, NonFiniteError) as exc:
             raise _at_time(exc, float(t_new)) from None
         res = r - F.H_matvec(v)
         fe = g.Gamma * res[N] / h

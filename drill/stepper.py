@@ -243,7 +243,7 @@ class StepState:
         return float(self.v[0])
 
 
-def _at_time(exc: StepSolveError, t: float) -> StepSolveError:
+def _at_time(exc, t: float):
     """``exc`` with the step time set (and prefixed to the message)."""
     exc.t = t
     exc.args = (f"step to t = {t:.6g}: {exc.args[0]}",) + exc.args[1:]
@@ -399,7 +399,7 @@ class Stepper:
                 v, its = self._solve_monotone(F, state, u_new), 0
             else:
                 v, its = self._solve_fast(F, r, v_old)
-        except StepSolveError as exc:
+        except (StepSolveError, NonFiniteError) as exc:
             raise _at_time(exc, float(t_new)) from None
         # selected friction torques from the residual of the inclusion H v + h dPhi(v) ∋ r
         res = r - F.H_matvec(v)
@@ -484,92 +484,243 @@ class Stepper:
                              residual=float(np.max(np.abs(v_new - v))))
 
     # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
-    def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, final: bool = False) -> tuple[np.ndarray, int]:
+    def _newton_halfwidth(self, F: _Factor) -> int:
+        """Half-width of the local Newton windows: the number of nodes over which the Green's
+        function of the tridiagonal step matrix decays by 1e-18 (decay factor per node
+        μ = (d − √(d² − 4e²))/(2|e|) for the weakest diagonal dominance d/|e| of H)."""
+        w = getattr(F, "_newton_w", None)
+        if w is None:
+            # weakest dominance d_j/√|e_{j−1} e_j| over the interior rows (the end rows have one
+            # neighbour); the Green's function of such a row decays like μ^|i−j|
+            d, e = F.diag[1:-1], np.abs(F.off)
+            ratio = float(np.min(d / np.maximum(np.sqrt(e[:-1] * e[1:]), 1e-300))) if d.size else np.inf
+            if not np.isfinite(ratio) or ratio > 1e12:
+                w = 8
+            else:
+                mu = (ratio - math.sqrt(max(ratio * ratio - 4.0, 0.0))) / 2.0
+                w = int(math.ceil(41.5 / max(-math.log(min(mu, 1.0 - 1e-12)), 1e-12))) + 8
+            F._newton_w = w
+        return w
+
+    @staticmethod
+    def _window_groups(groups, lo: int, hi: int):
+        """The friction groups restricted to nodes lo..hi−1, with window-local indices (a slice
+        where the indices are contiguous)."""
+        out = []
+        for law, idx in groups:
+            i0, i1 = np.searchsorted(idx, lo), np.searchsorted(idx, hi)
+            if i1 <= i0:
+                continue
+            loc = idx[i0:i1] - lo
+            if loc[-1] - loc[0] + 1 == loc.size:
+                loc = slice(int(loc[0]), int(loc[-1]) + 1)
+            out.append((law, loc))
+        return out
+
+    def _newton_window(self, F: _Factor, r: np.ndarray, v: np.ndarray, lo: int, hi: int, tol: float,
+                       max_updates: int):
+        """Semismooth Newton on the nodes lo..hi−1 with v outside fixed (v updated in place).
+
+        Residual of the inclusion (velocity units): smooth rows c_j((Hv)_j − r_j + λ_j F_j(v_j)),
+        set-valued rows φ_j = v_j − J_{c_jλ_jF_j}(v_j − c_j((Hv)_j − r_j)), c_j = 1/H_jj, and the
+        bit row (in the window iff hi = N+1) in the same resolvent form with F_e/Γ (every update
+        solves it exactly through the Schur complement).  Returns (updates, converged, max
+        residual, global indices with residual > tol)."""
         g = self.grid
         N = g.N
-        lam = F.lam_d
-        c = 1.0 / F.diag[:N]                  # scales rows to velocity units
-        bit = g.bit_friction
-        gam = law_gamma(bit)
-        v = v0.copy()
-        rhs2 = np.zeros((N + 1, 2))
-        rhs2[-1, 1] = 1.0
-        scale = 1.0 + np.max(np.abs(r) / F.diag)     # velocity scale of the step
-        ab = np.empty((3, N + 1))
-        resid = np.zeros(N + 1)
-        for it in range(1, self.newton_maxiter + 1):
-            Hv = F.H_matvec(v)
-            # residuals of the inclusion at the current iterate
+        has_bit = hi == N + 1
+        n = hi - lo
+        nf = n - 1 if has_bit else n                 # friction rows (nodes < N)
+        diag, off = F.diag[lo:hi], F.off[lo:hi - 1]
+        rw = r[lo:hi].copy()
+        if lo > 0:
+            rw[0] -= F.off[lo - 1] * v[lo - 1]
+        if hi < N + 1:
+            rw[-1] -= F.off[hi - 1] * v[hi]
+        lam = F.lam_d[lo:lo + nf]
+        c = F._c_rows[lo:lo + nf]
+        if lo == 0 and hi == N + 1:
+            if getattr(self, "_global_groups", None) is None:
+                self._global_groups = (self._window_groups(self._groups_s, 0, N),
+                                       self._window_groups(self._groups_r, 0, N))
+            gs, gr = self._global_groups
+        else:
+            gs = self._window_groups(self._groups_s, lo, lo + nf)
+            gr = self._window_groups(self._groups_r, lo, lo + nf)
+        cN = 1.0 / F.diag[-1]
+        lamN = cN * F.h / g.Gamma
+        vw = v[lo:hi]
+        resid = np.zeros(n)
+        ab = np.empty((3, n))
+        Hv = np.empty(n)
+        gam = F._bit_gamma
+        updates = 0
+        while True:
+            np.multiply(diag, vw, out=Hv)
+            if n > 1:
+                Hv[:-1] += off * vw[1:]
+                Hv[1:] += off * vw[:-1]
+            Hv -= rw                                  # (Hv − r) on the window
             cache_s, cache_r = [], []
-            for law, idx in self._groups_s:
-                fv = law.value(v[idx])
-                resid[idx] = c[idx] * (Hv[idx] - r[idx] + lam[idx] * fv)   # velocity units
+            for law, sel in gs:
+                fv = law.value(vw[sel])
+                resid[sel] = c[sel] * (Hv[sel] + lam[sel] * fv)
                 cache_s.append(fv)
-            for law, idx in self._groups_r:
-                # phi_j(v) = v_j - J_{c_j lam_j F}(v_j - c_j((Hv)_j - r_j)),  c_j = 1/H_jj
-                cj = c[idx]
-                arg = v[idx] - cj * (Hv[idx] - r[idx])
-                Jv = resolvent_array(law, arg, cj * lam[idx])
-                resid[idx] = v[idx] - Jv
+            for law, sel in gr:
+                cj = c[sel]
+                vj = vw[sel]
+                arg = vj - cj * Hv[sel]
+                Jv = resolvent_array(law, arg, cj * lam[sel])
+                resid[sel] = vj - Jv
                 cache_r.append((arg, Jv))
-            # the bit row is linear in v and solved exactly (Schur complement) by every Newton
-            # update, so its residual is zero from the second iterate on
-            if it > 1 and np.max(np.abs(resid)) <= self.newton_tol * scale:
-                for (law, idx), (arg, Jv) in zip(self._groups_r, cache_r):
-                    v[idx] = Jv          # exact zeros on the sticking set (not linear-solve rounding)
-                return v, it - 1
+            if has_bit:
+                yN = float(vw[-1])
+                resid[-1] = yN - self._bit_res(yN - cN * float(Hv[-1]), lamN)
+            resmax = float(np.max(np.abs(resid)))
+            if not math.isfinite(resmax):
+                raise NonFiniteError(f"semismooth Newton: non-finite residual (max |residual| = {resmax}); "
+                                     f"reduce dt", t=math.nan, component="velocity v", index=None)
+            if resmax <= tol:
+                for (law, sel), (arg, Jv) in zip(gr, cache_r):
+                    vw[sel] = Jv          # exact zeros on the sticking set (not linear-solve rounding)
+                return updates, True, resmax, None
+            if updates >= max_updates:
+                return updates, False, resmax, np.flatnonzero(np.abs(resid) > tol) + lo
             # Newton matrix (tridiagonal, banded layout ab[1 + i - j, j] = A[i, j]) and right-hand
-            # side of the linearised system A v_new + s e_N = rhs
+            # side of the linearised system A v_new (+ s e_N) = rhs
             ab[0, 0] = 0.0
-            ab[0, 1:] = F.off
-            ab[1] = F.diag
-            ab[2, :-1] = F.off
+            ab[0, 1:] = off
+            ab[1] = diag
+            ab[2, :-1] = off
             ab[2, -1] = 0.0
-            rhs = r.copy()
-            for (law, idx), fv in zip(self._groups_s, cache_s):
-                vi = v[idx]
-                li = lam[idx]
+            rhs = rw.copy()
+            for (law, sel), fv in zip(gs, cache_s):
+                vi = vw[sel]
+                li = lam[sel]
                 dv = law.derivative(vi)
-                ab[1, idx] += li * dv
-                rhs[idx] += li * (dv * vi - fv)
-            for (law, idx), (arg, _) in zip(self._groups_r, cache_r):
-                # row j of the semismooth Newton matrix: (1 - P) e_j + P c_j H_j,:  (P ∈ ∂J)
-                cj = c[idx]
-                P = resolvent_slope(law, arg, cj * lam[idx])
-                ab[1, idx] = 1.0
-                ab[0, idx + 1] = P * cj * F.off[idx]
-                lower = idx >= 1
-                il = idx[lower]
-                ab[2, il - 1] = P[lower] * cj[lower] * F.off[il - 1]
-                Av = ab[1, idx] * v[idx] + ab[0, idx + 1] * v[idx + 1]
-                Av[lower] += ab[2, il - 1] * v[il - 1]
-                rhs[idx] = Av - resid[idx]
-            rhs2[:, 0] = rhs
-            _, _, _, sol, info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], rhs2)
+                ab[1, sel] += li * dv
+                rhs[sel] += li * (dv * vi - fv)
+            if gr:
+                up, dn = ab[0, 1:], ab[2, :-1]        # A[j, j+1], A[j+1, j]
+                for (law, sel), (arg, _) in zip(gr, cache_r):
+                    # row j of the semismooth Newton matrix: (1 − P) e_j + P c_j H_j,:  (P ∈ ∂J)
+                    if isinstance(sel, slice):          # contiguous rows a..b−1: slices, no gathers
+                        a0, b0 = sel.start, sel.stop
+                        Pc = resolvent_slope(law, arg, c[sel] * lam[sel]) * c[sel]
+                        ab[1, a0:b0] = 1.0
+                        Av = vw[a0:b0].copy()
+                        bb = min(b0, n - 1)             # rows with a right neighbour
+                        if bb > a0:
+                            np.multiply(Pc[:bb - a0], off[a0:bb], out=up[a0:bb])
+                            Av[:bb - a0] += up[a0:bb] * vw[a0 + 1:bb + 1]
+                        aa = max(a0, 1)                 # rows with a left neighbour
+                        if b0 > aa:
+                            np.multiply(Pc[aa - a0:], off[aa - 1:b0 - 1], out=dn[aa - 1:b0 - 1])
+                            Av[aa - a0:] += dn[aa - 1:b0 - 1] * vw[aa - 1:b0 - 1]
+                        np.subtract(Av, resid[sel], out=rhs[sel])
+                        continue
+                    idx = np.arange(n)[sel]
+                    Pc = resolvent_slope(law, arg, c[sel] * lam[sel]) * c[sel]
+                    ab[1, idx] = 1.0
+                    Av = vw[idx].copy()
+                    hiok = idx + 1 < n
+                    ih = idx[hiok]
+                    up[ih] = Pc[hiok] * off[ih]
+                    Av[hiok] += up[ih] * vw[ih + 1]
+                    lok = idx >= 1
+                    il = idx[lok]
+                    dn[il - 1] = Pc[lok] * off[il - 1]
+                    Av[lok] += dn[il - 1] * vw[il - 1]
+                    rhs[idx] = Av - resid[sel]
+            if has_bit:
+                rhs2 = np.zeros((n, 2))
+                rhs2[:, 0] = rhs
+                rhs2[-1, 1] = 1.0
+                _, _, _, sol, info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], rhs2)
+            else:
+                _, _, _, sol, info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], rhs)
             if info != 0:
-                raise ValueError(f"semismooth Newton: singular tridiagonal Newton matrix (LAPACK info={info})")
-            a, gv = sol[:, 0], sol[:, 1]
-            gN = gv[-1]
-            if not gN > 0:
-                raise ValueError("semismooth Newton: the Schur complement of the bit is not positive "
-                                 f"(g_N={gN:.3g}); the step is ill-posed")
-            lb = F.h * gN / g.Gamma
-            if gam > 0 and not 1.0 - lb * gam > 0:
-                raise ValueError(f"dt={F.h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): "
-                                 f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
-            vN = self._bit_res(float(a[-1]), lb)
-            s = (a[-1] - vN) / gN
-            v = a - s * gv
-            v[-1] = vN
-            if not np.all(np.isfinite(v)):
-                raise ValueError("semismooth Newton produced non-finite velocities; reduce dt")
+                raise StepSolveError(f"semismooth Newton: singular tridiagonal Newton matrix (LAPACK info={info})",
+                                     t=math.nan, solver="newton", status=f"info={info}", residual=resmax)
+            if has_bit:
+                a, gv = sol[:, 0], sol[:, 1]
+                gN = gv[-1]
+                if not gN > 0:
+                    raise StepSolveError("semismooth Newton: the Schur complement of the bit is not positive "
+                                         f"(g_N={gN:.3g}); the step is ill-posed", t=math.nan, solver="newton",
+                                         status="IllPosed", residual=resmax)
+                lb = F.h * gN / g.Gamma
+                if gam > 0 and not 1.0 - lb * gam > 0:
+                    raise ValueError(f"dt={F.h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): "
+                                     f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
+                vN = self._bit_res(float(a[-1]), lb)
+                s = (a[-1] - vN) / gN
+                a -= s * gv
+                a[-1] = vN
+            else:
+                a = sol
+            vw[:] = a
+            updates += 1
+
+    def _solve_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, final: bool = False) -> tuple[np.ndarray, int]:
+        """Semismooth Newton for H v + h ∂Φ(v) ∋ r from v0, accelerated by local windows.
+
+        Why local windows: in the semismooth Newton matrix a sticking node j has the row e_j,
+        which decouples it, so one update can move the stick/slip boundary by at most one node.
+        Warm-started from the previous step, the iteration count is the number of nodes the
+        boundary crosses in one step, ≈ the Courant number h c/Δξ plus the smeared tail of the
+        implicit front (measured: 22 iterations per step at N = 1e5, Δt = 1e-4, Coulomb F_d
+        everywhere; each a full O(N) iteration).  Starting instead from the friction-free step
+        (all sliding) makes the two-sided Coulomb iteration cycle (sign flips at the overshooting
+        front; measured).  So after each global update the remaining residual is inspected: if it
+        lives in clusters much shorter than N, Newton is continued on windows around them (the
+        outside held fixed; the window half-width is the decay length of H's Green's function to
+        1e-18, so the neglected coupling is below the tolerance), and the global residual is
+        checked again.  Converged means the *global* residual is below the tolerance, as before.
+        Caps: ``newton_maxiter`` global updates and ``newton_maxiter`` window rounds, each window
+        solve at most 4·``newton_maxiter`` updates (an O(window) cost); the iteration count
+        returned is the number of all updates, global and windowed."""
+        g = self.grid
+        N = g.N
+        if getattr(F, "_c_rows", None) is None:
+            F._c_rows = 1.0 / F.diag[:N]           # scales rows to velocity units
+            F._bit_gamma = law_gamma(g.bit_friction)
+        v = v0.copy()
+        scale = 1.0 + float(np.max(np.abs(r) / F.diag))     # velocity scale of the step
+        tol = self.newton_tol * scale
+        maxit = self.newton_maxiter
+        w = self._newton_halfwidth(F)
+        total = glob = rounds = 0
+        k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)      # residual at v0
+        while not ok and glob < maxit and rounds < maxit:
+            # clusters of the remaining residual, continued on windows around them if they are small
+            cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
+            wins = []
+            for part in np.split(bad, cuts):
+                lo, hi = max(0, int(part[0]) - w), int(part[-1]) + w + 1
+                wins.append((lo, N + 1 if hi >= N else hi))
+            done = 0
+            if sum(hi - lo for lo, hi in wins) <= (N + 1) // 4:
+                rounds += 1
+                for lo, hi in wins:
+                    k, _, _, _ = self._newton_window(F, r, v, lo, hi, tol, 4 * maxit)
+                    total += k
+                    done += k
+            if done:
+                k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)     # global check
+            else:
+                k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 1)     # global update
+                total += k
+                glob += k
+        if ok:
+            return v, total
         msg = (f"semismooth Newton for the step with distributed friction did not converge in "
-               f"{self.newton_maxiter} iterations (residual {np.max(np.abs(resid)):.3g}, "
-               f"tolerance {self.newton_tol * scale:.3g}){' after the ADMM fallback' if final else ''}; "
+               f"{self.newton_maxiter} iterations (residual {resmax:.3g}, "
+               f"tolerance {tol:.3g}){' after the ADMM fallback' if final else ''}; "
                f"reduce dt or raise newton_maxiter")
         exc = (StepSolveError(msg, t=math.nan, solver="admm", status="MaxIterations")
                if final else _NewtonFailure(msg))
-        exc.residual = float(np.max(np.abs(resid)))
+        exc.residual = resmax
         raise exc
 
     def _solve_admm_newton(self, F: _Factor, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:
