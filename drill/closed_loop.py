@@ -150,6 +150,8 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
                          "handles F_d on the characteristic grid")
     bound = controller.bind(model, T=T, warn=warn)
     controller.check_time_grid(bound.omega, T, dt)  # dt resolves ω (delays="exact": ω/dt an integer)
+    if solver != "characteristics" and cells is not None:
+        model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
     n, h, exact_delay = time_grid(T, dt, bound.omega)
     if solver == "characteristics":
         if model.distributed_friction is None:
@@ -453,9 +455,18 @@ class _PDEPlant:
     def initial_top(self, v0: float) -> tuple[float, float]:
         self.state = self.st.initial_state(u0=v0, impedance=self.kappa)
         self.y0 = self.state.y
+        self._lean = None
+        if self.st.solver == "fast":
+            # the lean loop of drill.fastloop (same scheme, precomputed for the constant h and κ)
+            from .fastloop import LeanLoop
+
+            self._lean = LeanLoop(self.st, self.h, self.kappa)
+            self._lean.reset(self.state)
         return self.state.z, self.state.traction
 
     def step(self, k: int, vk: float) -> tuple[float, float, float]:
+        if self._lean is not None:
+            return self._lean.step(k * self.h, vk)
         self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
         return self.state.y, self.state.z, self.state.traction
 

@@ -48,6 +48,7 @@ Schema (all lengths, times, … in consistent units; see docs/numerical_notes.md
     cells = 200
     scheme = "implicit_euler"                # (= "euler", the paper's scheme (2.2)) or "theta"
     solver = "fast"                          # or "clarabel"; closed loop: "pde" or "characteristics"
+    require_strong = false                   # true: reject data incompatible with u(0) (Thm 3.4 (a))
 
     [convergence]                            # only for `drill converge`
     ...                                      # see drill.studies.ConvergenceSpec
@@ -338,7 +339,7 @@ def _build_section(d: Mapping):
 _TOP = ("title", "model", "preset", "torque", "controller", "numerics", "convergence", "output")
 _MODEL = ("length", "density", "shear_modulus", "bit_inertia", "Gamma", "sections", "bit_friction",
           "distributed_friction", "initial_velocity", "initial_strain", "initial_bit_velocity")
-_NUMERICS = ("T", "dt", "cells", "scheme", "solver", "theta", "store_fields")
+_NUMERICS = ("T", "dt", "cells", "scheme", "solver", "theta", "store_fields", "require_strong")
 _SCHEMES = ("implicit_euler", "euler", "theta")
 _SOLVERS = ("fast", "clarabel", "pde", "characteristics")
 _CONTROLLER = ("funnel", "yref", "k", "alpha", "beta", "v_hat", "mode", "shaping_time", "delays")
@@ -530,6 +531,14 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
         if not 0.5 <= th <= 1.0:
             raise ValueError(f"numerics.theta must be in [0.5, 1], got {th}")
         numerics["theta"] = float(th)
+    if "require_strong" in nm:
+        rs = nm["require_strong"]
+        if not isinstance(rs, bool):
+            raise ValueError(f"numerics.require_strong must be true or false, got {rs!r}")
+        if rs and (ct is not None or preset is not None):
+            raise ValueError("numerics.require_strong applies to the open loop ([torque]) only")
+        if rs:
+            numerics["require_strong"] = True
     if "store_fields" in nm:
         sf = nm["store_fields"]
         if not isinstance(sf, int) or isinstance(sf, bool) or sf < 0:

@@ -368,6 +368,14 @@ CASES = [
         r"controller\.funnel\.d must be > 0"),
     api("toml-controller-delays-typo", load(set_("controller.delays", "exakt"), closed_cfg_dict),
         r"controller\.delays = 'exakt'.*did you mean 'exact'"),
+    api("toml-require-strong-type", load(set_("numerics.require_strong", "yes")),
+        r"numerics\.require_strong must be true or false"),
+    api("toml-require-strong-closed-loop", load(set_("numerics.require_strong", True), closed_cfg_dict),
+        r"numerics\.require_strong applies to the open loop"),
+    cli("cli-config-require-strong-incompatible", lambda tp: ["simulate", cli_cfg(lambda d: (
+        d["numerics"].update(require_strong=True), d["torque"].update(form="constant", value=-1.0),
+        d["torque"].pop("ramp_time")))(tp), "--out", str(tp / "o"), "--no-plots"],
+        r"require_strong.*shear_modulus\(0\)\*initial_strain\(0\) = torque\(0\)"),
     api("toml-title-number", load(set_("title", 5)), r"title must be a string"),
     # -- CLI -----------------------------------------------------------------------------------
     cli("cli-config-missing", lambda tp: ["simulate", str(tp / "nope.toml"), "--out", str(tp / "o")],
@@ -469,3 +477,24 @@ def test_catalogue_size():
     n_api = sum(c.exc is not None for c in CASES)
     n_cli = sum(c.exc is None for c in CASES)
     assert len(CASES) >= 40 and n_cli >= 10 and n_api >= 40, (n_api, n_cli)
+
+
+# ----------------------------------------------------------------------------------------------
+# the new checks accept what they should (so they cannot reject everything)
+# ----------------------------------------------------------------------------------------------
+def test_require_strong_accepts_compatible_data():
+    r = sim(M(initial_strain=-1.0), torque=-1.0, require_strong=True)  # G τ0(0) = −1 = u(0), v0(ℓ) = y(0)
+    assert r.params["strong_compatible"] and np.all(np.isfinite(r.y))
+    r = sim(torque=drill.config.Torque("smooth_ramp", value=-1.0, ramp_time=0.05), require_strong=True)
+    assert r.params["strong_compatible"]
+
+
+def test_exact_delays_accepted_when_dt_divides_omega():
+    r = loop(controller=ctrl(delays="exact"), dt=0.01, T=0.3)  # ω = 1 = 100 dt
+    assert r.params["exact_delay"] and np.all(np.abs(r.e) < 1)
+
+
+def test_check_step_accepts_the_paper_and_field_scale_grids():
+    for model, _, cfg in (drill.presets.paper(1.0), drill.presets.paper(10.0), drill.presets.field_scale()):
+        model.check_step(cfg["dt"], cfg["cells"])
+    M().check_step(1.0, 3200)  # (c dt/Δξ)² = 1e7: stiff but well inside 1e12
