@@ -155,9 +155,11 @@ def check_run(res, law_gives_vf_nonneg: bool, scheme: str = "euler", energy_unit
     for arr in (E.stored, E.supplied, E.dissipated_friction, E.numerical_dissipation):
         assert np.all(np.isfinite(arr))
     scale = float(np.max(np.abs(E.stored)) + np.max(np.abs(E.supplied)) + np.max(np.abs(E.dissipated_friction)))
-    # plus an absolute floor: the step solvers stop at residuals ~1e-14 (1 + |v|) in velocity units,
-    # i.e. velocities are exact only to ~1e-14 absolutely, worth ~½ m (1e-14)² of energy per step
-    # (measured: from zero data and zero input, J = 1e-9, one step gives y = -1.3e-116, E = 4e-233)
+    # plus an absolute floor: velocities are exact only to an absolute level -- the step solvers
+    # stop at residuals ~1e-14 (1 + |v|), and drill.fastloop's subnormal guard rounds at ulp(1e-100)
+    # ≈ 1e-116 (measured: from zero data and zero input, J = 1e-9, one step gives y = -1.3e-116 and
+    # E = 4e-233) -- worth at most ~½ m (1e-14)² = 5e-29 m of energy per step; 1e-24 m per step
+    # is far below any physical energy of these runs (E_unit = m·(1 unit of velocity)²)
     tol = RTOL * scale + 1e-24 * energy_unit * res.t.size + 1e-300
     if scheme != "euler":
         # θ-scheme: the friction work of a step is h⟨f_k, v̄⟩ (v̄ the θ-average), which has no sign
