@@ -28,9 +28,10 @@ Solvers
   * F_d = 0: H is factorised once per (h, impedance) (banded Cholesky, reused); with
     a = H⁻¹ r and g = H⁻¹ e_N precomputed, v = a − s g and the bit velocity is the scalar
     resolvent v_N = (I + (h g_N/Γ) F_e)⁻¹ a_N (Schur complement; closed form for Coulomb).
-  * smooth F_d with a known Lipschitz constant L and q = max hL/ρ <= 0.05 (e.g. Table 1's
-    0.3·arctan at Δt = 1e-3: q = 3e-4): fixed-point iteration on the factorised F_d-free step
-    (a contraction with factor q; ~3 solves per step).
+  * smooth F_d with a known Lipschitz constant L and q = max hL/ρ/(1 − λγ) <= 0.05 (γ the bit
+    law's monotonicity defect, λ = h g_N/Γ; e.g. Table 1's 0.3·arctan at Δt = 1e-3: q ≈ 3e-4):
+    fixed-point iteration on the factorised F_d-free step (a contraction with factor q; ~3
+    solves per step).
   * other F_d: Newton on the linearised smooth laws (tridiagonal Jacobians), semismooth Newton on
     the resolvent residual v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) for set-valued laws,
     and the bit exactly through the Schur complement of each Newton matrix.  If Newton does not
@@ -167,25 +168,26 @@ def scalar_resolver(law):
     hot loop of the stepper: the step-size condition 1 − lam γ > 0 is validated once per
     factorisation (not per call), so no per-call validation.  Closed form (soft threshold) for
     Coulomb; for the smooth laws of :mod:`drill.friction` (exact types) the law's own safeguarded
-    Newton iteration (``_SmoothLaw._scalar_resolvent``) on floats; other laws (and subclasses,
+    Newton iteration (``_SmoothLaw._scalar_resolvent``) on floats, optionally warm-started at
+    ``v0`` (inside the bracket; the root is the same to the law's tolerance); other laws (and subclasses,
     which may override their resolvent) use ``law.resolvent``."""
     if type(law) is Coulomb:
         level, visc = law.level, law.viscous
 
-        def coulomb(x, lam):
+        def coulomb(x, lam, v0=None):
             m = abs(x) - lam * level
             return math.copysign(m, x) / (1.0 + lam * visc) if m > 0.0 else 0.0
         return coulomb
     fl = _smooth_float(law)
     if fl is None:
-        return lambda x, lam: float(law.resolvent(x, lam))
+        return lambda x, lam, v0=None: float(law.resolvent(x, lam))
     value, deriv, bracket = fl
     rtol = law.resolvent_tol
     name = type(law).__name__
 
-    def smooth(x, lam, maxit=200):
+    def smooth(x, lam, v0=None, maxit=200):
         lo, hi = bracket(x, lam)
-        v = 0.5 * (lo + hi)
+        v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)     # optional warm start
         tol = rtol * (1.0 + abs(x))
         width = 2.0 * (hi - lo)
         stop = 4e-16 * (1.0 + abs(x))
@@ -324,6 +326,8 @@ class Stepper:
         self.admm_rounds = int(admm_rounds)
         self._cache: dict[tuple[float, float], _Factor] = {}
         self._bit_res = scalar_resolver(grid.bit_friction)
+        fl = _smooth_float(grid.bit_friction)
+        self._bit_value = fl[0] if fl is not None else None     # smooth bit: direct residual
         fd = grid.fd_laws
         self._fd = fd
         self._groups_s, self._groups_r = [], []
@@ -434,13 +438,20 @@ class Stepper:
             return self._solve_admm_newton(F, r, v_old)
 
     # -- fast path: bit only ---------------------------------------------------------------------
-    def _solve_bit_only(self, F: _Factor, r: np.ndarray) -> np.ndarray:
+    def _global_groups_s(self):
+        """The smooth friction groups with slices for contiguous indices."""
+        gg = getattr(self, "_gg_s", None)
+        if gg is None:
+            gg = self._gg_s = self._window_groups(self._groups_s, 0, self.grid.N)
+        return gg
+
+    def _solve_bit_only(self, F: _Factor, r: np.ndarray, y_guess: float | None = None) -> np.ndarray:
         a, info = dpbtrs(F.chol, r)          # LAPACK banded Cholesky solve (factor reused)
         if info != 0:
             raise StepSolveError(f"banded Cholesky solve failed (LAPACK info={info})", t=math.nan,
                                  solver="cholesky", status=f"info={info}")
         aN = a[-1]
-        vN = self._bit_res(float(aN), F.lam_bit)
+        vN = self._bit_res(float(aN), F.lam_bit, y_guess)
         s = (aN - vN) / F.gN
         v = a - s * F.gvec
         v[-1] = vN
@@ -451,15 +462,21 @@ class Stepper:
         """Fixed-point iteration v ← S(r − hΔ F_d(v)) (S: the F_d-free step, factorised) is a
         contraction in the H-norm with factor q = max_j hΔ_j L_j/(ρ_jΔ_j) (L_j the Lipschitz
         constant of F_d at node j; the step operator S is nonexpansive from the M⁻¹- to the H-norm
-        for a monotone bit law).  Used when every F_d law is smooth with known L and q <= 0.05."""
+        for a monotone bit law).  For a non-monotone bit law (F_e + γI monotone) S is Lipschitz
+        with constant 1/(1 − λγ), λ = h g_N/Γ: with a = H⁻¹r split H-orthogonally as
+        a = a_⊥ + (a_N/g_N) g, S(r) = a_⊥ + (J_{λF_e}(a_N)/g_N) g and J_{λF_e} is
+        1/(1 − λγ)-Lipschitz; so the factor is q/(1 − λγ).  Used when every F_d law is smooth
+        with known L and that factor is <= 0.05 (e.g. the §5 loop: 0.3·arctan, the §5 bit law)."""
         q = getattr(F, "_picard_q", None)
         if q is None:
             q = np.inf
-            if not self._groups_r and law_gamma(self.grid.bit_friction) == 0.0 and \
+            gam = law_gamma(self.grid.bit_friction)
+            if not self._groups_r and 1.0 - F.lam_bit * gam > 0 and \
                     all(hasattr(law, "lipschitz") for law, _ in self._groups_s):
                 q = 0.0
                 for law, idx in self._groups_s:
                     q = max(q, float(np.max(F.lam_d[idx] * law.lipschitz / F.mass[idx])))
+                q /= 1.0 - F.lam_bit * gam
             F._picard_q = q
         return q <= 0.05
 
@@ -469,11 +486,13 @@ class Stepper:
         v = v0
         scale = 1.0 + np.max(np.abs(r) / F.diag)
         tol = self.newton_tol * scale * (1.0 - q) / max(q, 1e-300)
+        groups = self._global_groups_s()
+        rhs = np.empty_like(r)
         for it in range(1, self.newton_maxiter + 1):
-            rhs = r.copy()
-            for law, idx in self._groups_s:
-                rhs[idx] -= lam[idx] * law.value(v[idx])
-            v_new = self._solve_bit_only(F, rhs)
+            rhs[:] = r
+            for law, sel in groups:
+                rhs[sel] -= lam[sel] * law.value(v[sel])
+            v_new = self._solve_bit_only(F, rhs, float(v[-1]))
             # a-posteriori bound: |v* − v_new|_H <= q/(1−q) |v_new − v|_H
             if np.max(np.abs(v_new - v)) <= tol:
                 return v_new, it
@@ -575,7 +594,10 @@ class Stepper:
                 cache_r.append((arg, Jv))
             if has_bit:
                 yN = float(vw[-1])
-                resid[-1] = yN - self._bit_res(yN - cN * float(Hv[-1]), lamN)
+                if self._bit_value is not None:        # smooth bit law: c_N((Hv − r)_N + (h/Γ) F_e(y))
+                    resid[-1] = cN * float(Hv[-1]) + lamN * self._bit_value(yN)
+                else:
+                    resid[-1] = yN - self._bit_res(yN - cN * float(Hv[-1]), lamN)
             resmax = float(np.max(np.abs(resid)))
             if not math.isfinite(resmax):
                 raise NonFiniteError(f"semismooth Newton: non-finite residual (max |residual| = {resmax}); "
@@ -653,7 +675,7 @@ class Stepper:
                 if gam > 0 and not 1.0 - lb * gam > 0:
                     raise ValueError(f"dt={F.h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): "
                                      f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
-                vN = self._bit_res(float(a[-1]), lb)
+                vN = self._bit_res(float(a[-1]), lb, float(vw[-1]))
                 s = (a[-1] - vN) / gN
                 a -= s * gv
                 a[-1] = vN
@@ -691,7 +713,14 @@ class Stepper:
         maxit = self.newton_maxiter
         w = self._newton_halfwidth(F)
         total = glob = rounds = 0
-        k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)      # residual at v0
+        if N + 1 < 8 * w + 8:
+            # too short for windows (each ≥ 2w+1 nodes, at most a quarter of the string)
+            k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, maxit)
+            if ok:
+                return v, k
+            total = glob = maxit
+        else:
+            k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)      # residual at v0
         while not ok and glob < maxit and rounds < maxit:
             # clusters of the remaining residual, continued on windows around them if they are small
             cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
