@@ -109,15 +109,15 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
 
 def _locate_nonfinite(t: float, N: int, tau: np.ndarray, v: np.ndarray, traction: float = 0.0) -> NonFiniteError:
     """The :class:`NonFiniteError` naming the first non-finite component of (tau, v)."""
-    bad = np.flatnonzero(~np.isfinite(tau))
-    if bad.size:
-        comp, idx, val = "strain tau", int(bad[0]), float(tau[bad[0]])
+    bad_tau = np.flatnonzero(~np.isfinite(tau))
+    if not math.isfinite(float(v[N])):        # the bit first: a non-finite bit law spreads from there
+        comp, idx, val, where = "bit velocity y", N, float(v[N]), "in the bit velocity y"
+    elif bad_tau.size:
+        comp, idx, val = "strain tau", int(bad_tau[0]), float(tau[bad_tau[0]])
         where = f"in the strain tau at cell {idx}"
     else:
         bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size and bad[0] == N:
-            comp, idx, val, where = "bit velocity y", N, float(v[N]), "in the bit velocity y"
-        elif bad.size:
+        if bad.size:
             comp, idx, val = "velocity v", int(bad[0]), float(v[bad[0]])
             where = f"in the velocity v at node {idx}" + (" (the top velocity z)" if idx == 0 else "")
         elif not np.isfinite(traction):
@@ -248,7 +248,9 @@ class StepState:
 def _at_time(exc, t: float):
     """``exc`` with the step time set (and prefixed to the message)."""
     exc.t = t
-    exc.args = (f"step to t = {t:.6g}: {exc.args[0]}",) + exc.args[1:]
+    msg = exc.args[0]
+    exc.args = ((msg.replace("t = nan", f"t = {t:.6g}") if "t = nan" in msg else f"step to t = {t:.6g}: {msg}"),) \
+        + exc.args[1:]
     return exc
 
 
@@ -326,6 +328,8 @@ class Stepper:
         self.admm_rounds = int(admm_rounds)
         self._cache: dict[tuple[float, float], _Factor] = {}
         self._bit_res = scalar_resolver(grid.bit_friction)
+        #: cumulative Newton work: global O(N) updates, window updates, window rounds
+        self.newton_counts = {"global": 0, "window": 0, "rounds": 0}
         fl = _smooth_float(grid.bit_friction)
         self._bit_value = fl[0] if fl is not None else None     # smooth bit: direct residual
         fd = grid.fd_laws
@@ -493,14 +497,17 @@ class Stepper:
             for law, sel in groups:
                 rhs[sel] -= lam[sel] * law.value(v[sel])
             v_new = self._solve_bit_only(F, rhs, float(v[-1]))
+            if not math.isfinite(_dot(v_new, v_new)):
+                raise _locate_nonfinite(math.nan, self.grid.N, np.zeros(0), v_new)
             # a-posteriori bound: |v* − v_new|_H <= q/(1−q) |v_new − v|_H
-            if np.max(np.abs(v_new - v)) <= tol:
+            change = float(np.max(np.abs(v_new - v)))
+            if change <= tol:
                 return v_new, it
             v = v_new
         raise StepSolveError(f"fixed-point iteration for the step with smooth distributed friction did not converge "
                              f"in {self.newton_maxiter} iterations (contraction factor {q:.3g}); reduce dt",
                              t=math.nan, solver="picard", status="MaxIterations",
-                             residual=float(np.max(np.abs(v_new - v))))
+                             residual=change)
 
     # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
     def _newton_halfwidth(self, F: _Factor) -> int:
@@ -600,8 +607,11 @@ class Stepper:
                     resid[-1] = yN - self._bit_res(yN - cN * float(Hv[-1]), lamN)
             resmax = float(np.max(np.abs(resid)))
             if not math.isfinite(resmax):
-                raise NonFiniteError(f"semismooth Newton: non-finite residual (max |residual| = {resmax}); "
-                                     f"reduce dt", t=math.nan, component="velocity v", index=None)
+                j = int(np.flatnonzero(~np.isfinite(resid))[0])
+                comp = "bit velocity y" if has_bit and j == n - 1 else "velocity v"
+                raise NonFiniteError(f"semismooth Newton: non-finite residual in the {comp} at node {lo + j}; "
+                                     f"check the friction laws or reduce dt", t=math.nan, component=comp,
+                                     index=lo + j)
             if resmax <= tol:
                 for (law, sel), (arg, Jv) in zip(gr, cache_r):
                     vw[sel] = Jv          # exact zeros on the sticking set (not linear-solve rounding)
@@ -716,6 +726,7 @@ class Stepper:
         if N + 1 < 8 * w + 8:
             # too short for windows (each ≥ 2w+1 nodes, at most a quarter of the string)
             k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, maxit)
+            self.newton_counts["global"] += k
             if ok:
                 return v, k
             total = glob = maxit
@@ -731,16 +742,19 @@ class Stepper:
             done = 0
             if sum(hi - lo for lo, hi in wins) <= (N + 1) // 4:
                 rounds += 1
+                self.newton_counts["rounds"] += 1
                 for lo, hi in wins:
                     k, _, _, _ = self._newton_window(F, r, v, lo, hi, tol, 4 * maxit)
                     total += k
                     done += k
+                    self.newton_counts["window"] += k
             if done:
                 k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)     # global check
             else:
                 k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 1)     # global update
                 total += k
                 glob += k
+                self.newton_counts["global"] += k
         if ok:
             return v, total
         msg = (f"semismooth Newton for the step with distributed friction did not converge in "
