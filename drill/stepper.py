@@ -70,7 +70,7 @@ import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs
 
-from .friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, law_gamma,
+from .friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
                        resolvent_array, resolvent_slope)
 from .grid import StaggeredGrid
 
@@ -167,7 +167,8 @@ def scalar_resolver(law):
     """A fast scalar resolvent x, lam ↦ (I + lam F)⁻¹ x of a bit law on Python floats, for the
     hot loop of the stepper: the step-size condition 1 − lam γ > 0 is validated once per
     factorisation (not per call), so no per-call validation.  Closed form (soft threshold) for
-    Coulomb; for the smooth laws of :mod:`drill.friction` (exact types) the law's own safeguarded
+    Coulomb; for Stribeck (sticking threshold, then a root) and the smooth laws of
+    :mod:`drill.friction` (exact types) the law's own safeguarded
     Newton iteration (``_SmoothLaw._scalar_resolvent``) on floats, optionally warm-started at
     ``v0`` (inside the bracket; the root is the same to the law's tolerance); other laws (and subclasses,
     which may override their resolvent) use ``law.resolvent``."""
@@ -178,6 +179,26 @@ def scalar_resolver(law):
             m = abs(x) - lam * level
             return math.copysign(m, x) / (1.0 + lam * visc) if m > 0.0 else 0.0
         return coulomb
+    if type(law) is Stribeck:
+        mu_s, mu_k, vs, visc = law.mu_s, law.mu_k, law.v_s, law.viscous
+        exp = math.exp
+
+        def val(w):
+            return mu_s + (mu_k - mu_s) * (1.0 - exp(-w / vs)) + visc * w
+
+        def der(w):
+            return (mu_k - mu_s) / vs * exp(-w / vs) + visc
+
+        def stribeck(x, lam, v0=None):
+            a = abs(x)
+            if not a > lam * mu_s:
+                if a != a:
+                    raise ValueError(f"Stribeck: resolvent argument is not finite ({x})")
+                return 0.0                       # sticking: |x| <= lam μ_s
+            w = _bracketed_root(val, der, a, lam, 0.0, a, None if v0 is None else abs(v0), law.resolvent_tol,
+                                "Stribeck")
+            return math.copysign(w, x)
+        return stribeck
     fl = _smooth_float(law)
     if fl is None:
         return lambda x, lam, v0=None: float(law.resolvent(x, lam))
@@ -185,33 +206,39 @@ def scalar_resolver(law):
     rtol = law.resolvent_tol
     name = type(law).__name__
 
-    def smooth(x, lam, v0=None, maxit=200):
+    def smooth(x, lam, v0=None):
         lo, hi = bracket(x, lam)
-        v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)     # optional warm start
-        tol = rtol * (1.0 + abs(x))
-        width = 2.0 * (hi - lo)
-        stop = 4e-16 * (1.0 + abs(x))
-        for _ in range(maxit):
-            g = v + lam * value(v) - x
-            if abs(g) <= tol:
-                return v
-            if g > 0:
-                hi = v
-            else:
-                lo = v
-            dg = 1.0 + lam * deriv(v)
-            vn = v - g / dg if dg > 0 else lo - 1.0
-            slow = hi - lo > 0.5 * width
-            width = hi - lo
-            if slow or not lo < vn < hi:
-                vn = 0.5 * (lo + hi)
-            if hi - lo <= stop:
-                return vn
-            v = vn
-        if not math.isfinite(x):
-            raise ValueError(f"{name}: resolvent argument is not finite ({x})")
-        raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations")
+        return _bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name)
     return smooth
+
+
+def _bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name, maxit=200):
+    """The root of v + lam F(v) = x in [lo, hi] by the safeguarded Newton iteration of
+    ``drill.friction`` (``_SmoothLaw._scalar_resolvent``) on floats; warm start v0 if inside."""
+    v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)
+    tol = rtol * (1.0 + abs(x))
+    width = 2.0 * (hi - lo)
+    stop = 4e-16 * (1.0 + abs(x))
+    for _ in range(maxit):
+        g = v + lam * value(v) - x
+        if abs(g) <= tol:
+            return v
+        if g > 0:
+            hi = v
+        else:
+            lo = v
+        dg = 1.0 + lam * deriv(v)
+        vn = v - g / dg if dg > 0 else lo - 1.0
+        slow = hi - lo > 0.5 * width
+        width = hi - lo
+        if slow or not lo < vn < hi:
+            vn = 0.5 * (lo + hi)
+        if hi - lo <= stop:
+            return vn
+        v = vn
+    if not math.isfinite(x):
+        raise ValueError(f"{name}: resolvent argument is not finite ({x})")
+    raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations")
 
 
 @dataclass(frozen=True)
