@@ -239,7 +239,7 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``drill`` console script.  Returns the exit status (0 on success, 2 on
-    bad input: the error message names the parameter, 1 when sweep cases failed (the finished
+    bad input: the error message names the parameter or the path, 1 when sweep cases failed (the finished
     ones are saved) or a reproduction left the funnel, 130 on Ctrl-C)."""
     ap = build_parser()
     a = ap.parse_args(argv)
@@ -253,6 +253,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         rc = _COMMANDS[a.command](a)
     except ValueError as exc:
         print(f"drill {a.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError, FileExistsError) as exc:
+        # a bad path on the command line (--out under a missing or read-only directory, …)
+        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
         print(f"drill {a.command}: {exc}", file=sys.stderr)
