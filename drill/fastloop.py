@@ -228,6 +228,93 @@ class LeanLoop:
         self.t, self.traction, self.u = t_new, traction, u_new
         return vN, z, traction
 
+    def run(self, times, u_fn, y, z, u, stored, supplied, dissipated, fields=None) -> int:
+        """Steps k = 1..len(times)−1 to ``times[k]`` with input ``u_fn(times[k])``, writing y, z,
+        the traction u, the stored energy and the per-step supplied / dissipated energies into the
+        given arrays at index k; ``fields = (mask, taus, vels)`` appends τ_k, v_k where mask[k].
+        Returns the number of Newton iterations.  (The bit-only loop is :meth:`step` with the
+        attribute look-ups hoisted out of the loop: the same operations, the same results.)"""
+        isfinite = math.isfinite
+        n = len(times)
+        if not self.bit_only or fields is not None:
+            its = 0
+            for k in range(1, n):
+                tk = times[k]
+                uk = float(u_fn(tk))
+                if not isfinite(uk):
+                    raise ValueError(f"torque({tk:g}) = {uk} is not finite")
+                y[k], z[k], u[k] = self.step(tk, uk)
+                stored[k], supplied[k], dissipated[k] = self.stored, self.supplied, self.dissipated
+                its += self.iterations
+                if fields is not None and fields[0][k]:
+                    fields[1].append(self.strains())
+                    fields[2].append(self.velocities())
+            return its
+        th, h, kap, N = self.theta, self.h, self.kappa, self.N
+        vs, sv, r, d = self._vs, self._s, self._r, self._d
+        rh, rt, gt, at, gvec = self._r_head, self._r_tail, self._gtmp, self._a_tail, self._g
+        mass, ld, le, X, wX, tmpX, c2 = self.F.mass, self._ld, self._le, self._X, self._wX, self._tmpX, self._c2
+        lam, gN, res, r0bg, ginv = self.F.lam_bit, self._gN, self._res, self._r0bg, self._gamma_inv
+        mul, add, sub = np.multiply, np.add, np.subtract
+        beta = _BETA
+        y_old, T_old = self._y, self.traction
+        big = X.size >= 4096
+        for k in range(1, n):
+            t_new = times[k]
+            u_new = float(u_fn(t_new))
+            if not isfinite(u_new):
+                raise ValueError(f"torque({t_new:g}) = {u_new} is not finite")
+            z_old = vs.item(0) - beta
+            mul(mass, vs, out=r)
+            add(rh, sv, out=rh)
+            sub(rt, sv, out=rt)
+            r[0] += r0bg - th * h * (th * u_new + (1.0 - th) * (T_old - kap * z_old))
+            a, info = dpttrs(ld, le, r, overwrite_b=1)
+            if info != 0:
+                raise _at_time(StepSolveError(f"tridiagonal solve failed (LAPACK dpttrs info={info})", t=math.nan,
+                                              solver="cholesky", status=f"info={info}"), float(t_new))
+            aN = a.item(N) - beta
+            b = (aN - (1.0 - th) * y_old) / th if th != 1.0 else aN
+            try:
+                vN = res(b, lam)
+            except ValueError:
+                if not isfinite(b):
+                    raise _locate_nonfinite(float(t_new), N, self.strains(), a - beta) from None
+                raise
+            sp = th * (b - vN) / gN
+            mul(gvec, sp, out=gt)
+            sub(at, gt, out=at)
+            sub(rt, rh, out=d)
+            mul(d, c2, out=d)
+            add(sv, d, out=sv)
+            if th == 1.0:
+                vs[:] = a
+            elif th == 0.5:
+                sub(a, vs, out=vs)
+                add(vs, a, out=vs)
+            else:
+                vs *= (1.0 - th)
+                sub(a, vs, out=vs)
+                vs *= 1.0 / th
+            vs[N] = vN + beta
+            zk = vs.item(0) - beta
+            fe = (b - vN) / lam if lam > 0 else 0.0
+            traction = kap * zk + u_new
+            supplied[k] = -h * (th * traction + (1.0 - th) * T_old) * (a.item(0) - beta)
+            dissipated[k] = h * vN * fe * ginv
+            mul(X, wX, out=tmpX)
+            e = float(np.einsum("i,i->", tmpX, X)) if big else float(np.dot(tmpX, X))
+            if not isfinite(e) or not isfinite(traction):
+                self._y = vN
+                raise _locate_nonfinite(float(t_new), N, self.strains(), vs - beta, traction)
+            stored[k], y[k], z[k], u[k] = e, vN, zk, traction
+            y_old, T_old = vN, traction
+        if n > 1:
+            self.stored, self.fe, self._y = e, fe, y_old
+            self.supplied, self.dissipated = float(supplied[n - 1]), float(dissipated[n - 1])
+            self.t, self.traction, self.u = times[n - 1], T_old, u_new
+        return 0
+
     def _step_general(self, t_new: float, u_new: float) -> tuple[float, float, float]:
         st, F = self.st, self.F
         g = st.grid

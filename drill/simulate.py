@@ -153,21 +153,11 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     isfinite = math.isfinite
     t_list = t.tolist()
     if lean is not None:
-        step = lean.step
-        for k in range(1, n):
-            tk = t_list[k]
-            uk = float(u_fn(tk))
-            if not isfinite(uk):
-                raise ValueError(f"torque({tk:g}) = {uk} is not finite")
-            y[k], z[k], u[k] = step(tk, uk)
-            stored[k] = lean.stored
-            sup_acc += lean.supplied
-            fr_acc += lean.dissipated
-            supplied[k], fric[k] = sup_acc, fr_acc
-            its += lean.iterations
-            if fidx is not None and fset[k]:
-                taus.append(lean.strains())
-                vels.append(lean.velocities())
+        sup_step, dis_step = np.zeros(n), np.zeros(n)
+        its = lean.run(t_list, u_fn, y, z, u, stored, sup_step, dis_step,
+                       None if fidx is None else (fset, taus, vels))
+        np.cumsum(sup_step, out=supplied)            # sequential sums: the stepper path's accumulation
+        np.cumsum(dis_step, out=fric)
     else:
         for k in range(1, n):
             tk = t_list[k]
