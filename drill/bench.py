@@ -724,10 +724,7 @@ class _Run:
                              "ns_per_cell_step": 1e9 * lc / (cells * (r.t.size - 1)),
                              "newton_per_step": r.params.get("newton_iterations", 0) / (r.t.size - 1)})
                 if cells == 100_000:
-                    def run_long(m=m, cells=cells):  # 5x the steps, so that the loop dominates the profile
-                        return drill.simulate(m, torque=openloop_torque, T=5 * steps * dt, dt=dt, cells=cells,
-                                              scheme="euler", solver="fast")
-                    self.profiles["per_step_dist" if dist else "per_step"] = run_long
+                    self.profiles["per_step_dist" if dist else "per_step"] = run
                 self.save()
         sec["timing_source"] = "; ".join(sorted(sources))
 
@@ -917,9 +914,9 @@ class _Run:
             entry = {"figure": f"{f['id']}: {f['name']}", "what": f"target {f['target']}, measured {f['measured']}"}
             fun = self.profiles.get(key) if key else None
             if f["id"] == "3":
-                entry["what"] += ("; the profile is of the N = 1e5 run with 5x the steps (setup included, so the "
-                                  "loop's share is visible); ns per cell-step against N (table above) shows the "
-                                  "loop's cache behaviour")
+                entry["what"] += ("; the profile is of the N = 1e5 run itself (setup included: the grid and "
+                                  "factorisation are not part of the figure); ns per cell-step against N (table "
+                                  "above) shows the loop's cache behaviour")
             if f["id"] == "2" and "no rung met" in f["measured"]:
                 entry["what"] += ("; the limit is accuracy, not speed: the sup-norm differences between rungs shrink "
                                   "slowly (see the order column), the profile below is of the finest rung")
