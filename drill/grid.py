@@ -123,25 +123,18 @@ class StaggeredGrid:
 
     def _build_D(self) -> sp.csr_matrix:
         N = self.N
-        it = np.arange(N)            # τ rows
-        iL = N + np.arange(N)        # L rows
-        ib = 2 * N                   # L_b row
+        c = np.arange(N)
         inv_rho = 1.0 / self.rho_n
-        rows, cols, vals = [], [], []
-        # τ_c' = (v_{c+1} - v_c)/Δξ_c  ->  (Dx)_τc = -(v_{c+1} - v_c)/Δξ_c
-        for c in range(N):
-            rows.append(it[c]); cols.append(iL[c]); vals.append(inv_rho[c] / self.dxi[c])
-            if c + 1 < N:
-                rows.append(it[c]); cols.append(iL[c + 1]); vals.append(-inv_rho[c + 1] / self.dxi[c])
-            else:
-                rows.append(it[c]); cols.append(ib); vals.append(-1.0 / (self.J * self.dxi[c]))
-        # (Dx)_Lj = -(σ_j - σ_{j-1})/Δ_j
-        for j in range(N):
-            rows.append(iL[j]); cols.append(it[j]); vals.append(-self.G_c[j] / self.dual[j])
-            if j >= 1:
-                rows.append(iL[j]); cols.append(it[j - 1]); vals.append(self.G_c[j - 1] / self.dual[j])
-        rows.append(ib); cols.append(it[N - 1]); vals.append(self.Gamma * self.G_c[N - 1])
-        return sp.csr_matrix((vals, (rows, cols)), shape=(2 * N + 1, 2 * N + 1))
+        # τ_c' = (v_{c+1} - v_c)/Δξ_c  ->  (Dx)_τc = -(v_{c+1} - v_c)/Δξ_c  (v_N = L_b/J)
+        right = np.concatenate([-inv_rho[1:] / self.dxi[:-1], [-1.0 / (self.J * self.dxi[-1])]])
+        rows = [c, c, N + c, N + c[1:], [2 * N]]
+        cols = [N + c, N + c + 1, c, c[1:] - 1, [N - 1]]      # column N + N = 2N is L_b
+        vals = [inv_rho / self.dxi, right,
+                -self.G_c / self.dual,                          # (Dx)_Lj = -(σ_j - σ_{j-1})/Δ_j
+                self.G_c[:-1] / self.dual[1:],
+                [self.Gamma * self.G_c[N - 1]]]
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(2 * N + 1, 2 * N + 1))
 
     # -- sizes and blocks ------------------------------------------------------------------------
     @property
