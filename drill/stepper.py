@@ -25,7 +25,7 @@ maximal monotone operator v ↦ H⁻¹ ∂Φ(v) in the H-inner product.
 Solvers
 -------
 ``solver="fast"`` (default, O(N) per step):
-  * F_d = 0: H is factorised once per (h, impedance) (banded Cholesky, reused); with
+  * F_d = 0: H is factorised once per (h, impedance) (LDLᵀ, LAPACK dpttrf/dpttrs, reused); with
     a = H⁻¹ r and g = H⁻¹ e_N precomputed, v = a − s g and the bit velocity is the scalar
     resolvent v_N = (I + (h g_N/Γ) F_e)⁻¹ a_N (Schur complement; closed form for Coulomb).
   * smooth F_d with a known Lipschitz constant L and q = max hL/ρ/(1 − λγ) <= 0.05 (γ the bit
@@ -68,7 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
-from scipy.linalg.lapack import dgtsv, dpbtrs
+from scipy.linalg.lapack import dgtsv, dpbtrs, dpttrf, dpttrs
 
 from .friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
                        resolvent_array, resolvent_slope)
@@ -477,12 +477,19 @@ class Stepper:
         return gg
 
     def _solve_bit_only(self, F: _Factor, r: np.ndarray, y_guess: float | None = None) -> np.ndarray:
-        a, info = dpbtrs(F.chol, r)          # LAPACK banded Cholesky solve (factor reused)
+        ldl = getattr(F, "_ldl", None)
+        if ldl is None:                      # LDLᵀ of the tridiagonal H (LAPACK dpttrf), reused
+            d, e, info = dpttrf(F.diag.copy(), F.off.copy())
+            if info != 0:
+                raise StepSolveError(f"the step matrix H is not positive definite (LAPACK dpttrf info={info})",
+                                     t=math.nan, solver="cholesky", status=f"info={info}")
+            ldl = F._ldl = (d, e)
+        a, info = dpttrs(ldl[0], ldl[1], r)
         if info != 0:
-            raise StepSolveError(f"banded Cholesky solve failed (LAPACK info={info})", t=math.nan,
+            raise StepSolveError(f"tridiagonal solve failed (LAPACK dpttrs info={info})", t=math.nan,
                                  solver="cholesky", status=f"info={info}")
-        aN = a[-1]
-        vN = self._bit_res(float(aN), F.lam_bit, y_guess)
+        aN = a.item(-1)
+        vN = self._bit_res(aN, F.lam_bit, y_guess)
         s = (aN - vN) / F.gN
         v = a - s * F.gvec
         v[-1] = vN
