@@ -153,6 +153,7 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     if solver != "characteristics" and cells is not None:
         model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
     n, h, exact_delay = time_grid(T, dt, bound.omega)
+    setup_wall0, setup_cpu0 = time.perf_counter(), time.process_time()
     if solver == "characteristics":
         if model.distributed_friction is None:
             plant = _CharacteristicsPlant(model, bound, n, h, {"char_scheme": char_scheme})
@@ -161,16 +162,18 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     else:
         opts = {"step_solver": "clarabel" if solver == "clarabel" else "fast", "theta": theta}
         plant = _PDEPlant(model, bound, n, h, cells, opts, scheme)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     res = _run(model, bound, plant, n, h, _as_hist(y_hist, float(model.initial_bit_velocity)))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     res.stick_tol = float(stick_tol)
     res.sticking_intervals = sticking_intervals(res.t, res.y, stick_tol)
     res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
                        "scheme": scheme if solver != "characteristics" else char_scheme, "solver": solver,
                        "exact_delay": exact_delay, "plant": type(plant).__name__.strip("_"),
                        "delay_handling": "index shift" if exact_delay else "linear interpolation",
-                       "wall_s": wall, "controller": bound.summary(), "model": model.parameters()})
+                       "wall_s": wall, "loop_wall_s": wall, "loop_cpu_s": cpu,
+                       "setup_wall_s": t0 - setup_wall0, "setup_cpu_s": cpu0 - setup_cpu0,
+                       "controller": bound.summary(), "model": model.parameters()})
     return res
 
 

@@ -97,6 +97,11 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     require_strong: ask for a strong solution (Thm 3.4 (a)): raise a ValueError unless the
         initial data are compatible with u(0) (:meth:`DrillString.check_strong`); open loop only.
 
+    ``solver="fast"`` runs the lean loop of :mod:`drill.fastloop` (the stepper's scheme with
+    everything precomputed; equal to :meth:`Stepper.step` to rounding).  ``result.params`` has the
+    CPU and wall times of the setup (grid, stepper, factorisation: ``setup_cpu_s``,
+    ``setup_wall_s``) and of the time loop (``loop_cpu_s``, ``loop_wall_s``), and ``wall_s`` (both).
+
     Returns a :class:`SimulationResult` with the energy balance: stored ½‖x_k‖², supplied
     Σ −h σ̄_top z̄, friction Σ h⟨x_k, f_k⟩ and the numerical dissipation (the remainder; for
     implicit Euler Σ ½‖x_k − x_{k−1}‖²).
