@@ -64,7 +64,7 @@ SCALES: dict[str, dict[str, Any]] = {
                  f10_ladder=((250, 50), (500, 100), (1000, 200), (2000, 400), (4000, 800)),
                  mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
-                 ps_steps=40, clar_cases=True, siconos=True, profile=True),
+                 ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
                   mol_next_with_cap=False, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.5),
@@ -340,13 +340,18 @@ def render_markdown(d: dict) -> str:
         L.append("## 3. Per-step cost of the fast path\n")
         L.append(f"{ps.get('steps')} implicit Euler steps, dt = {ps.get('dt')}, open-loop string with initial "
                  f"velocity {ps.get('initial_velocity')}, u = −min(t, 1); timing: {ps.get('timing_source')}.\n")
-        L.append("| friction | cells | loop CPU [s] | ns per cell-step | Newton its/step |")
+        L.append("| friction | cells | loop CPU [s] | ns per cell-step | newton_iterations/step (simulator's count) |")
         L.append("|---|---:|---:|---:|---:|")
         for row in ps.get("rows", []):
             L.append(f"| {row['case']} | {row['cells']:,} | {_f(row['loop_cpu_s'])} | {_f(row['ns_per_cell_step'], '.1f')} "
                      f"| {_f(row.get('newton_per_step'), '.2f')} |")
         L.append(f"\nLog-log slope of loop time vs N (Coulomb bit): {_f(ps.get('scaling_slope'), '.3f')}; "
                  f"distributed Coulomb: {_f(ps.get('scaling_slope_distributed'), '.3f')}.\n")
+        dl = ps.get("distributed_long")
+        if dl:
+            L.append(f"Diagnostic: the distributed-Coulomb string at {dl['cells']:,} cells over {dl['steps']} steps "
+                     f"costs {_f(dl['ns_per_cell_step'], '.1f')} ns per cell-step (simulator's Newton count "
+                     f"{dl.get('newton_iterations')}).\n")
     rp = d.get("resolvent_paths")
     if rp:
         L.append("## 4. Resolvent paths: clarabel against fast on the same steps\n")
@@ -726,6 +731,21 @@ class _Run:
                 if cells == 100_000:
                     self.profiles["per_step_dist" if dist else "per_step"] = run
                 self.save()
+        long_steps = cfg.get("ps_dist_long_steps")
+        if long_steps:
+            # the same distributed-Coulomb string over more steps: later steps have many nodes switching
+            # between stick and slip, where the semismooth Newton method can need its ADMM fallback
+            self.log(f"figure 3: Coulomb at every node, 100,000 cells, {long_steps} steps (diagnostic)")
+            m = model_for(True)
+            c0 = time.process_time()
+            r = drill.simulate(m, torque=openloop_torque, T=long_steps * dt, dt=dt, cells=100_000, scheme="euler",
+                               solver="fast")
+            c = time.process_time() - c0
+            lc, lw, src = _loop_times(r, c, float("nan"))
+            sec["distributed_long"] = {"cells": 100_000, "steps": int(r.t.size - 1), "loop_cpu_s": lc,
+                                       "ns_per_cell_step": 1e9 * lc / (100_000 * (r.t.size - 1)),
+                                       "newton_iterations": r.params.get("newton_iterations")}
+            self.save()
         sec["timing_source"] = "; ".join(sorted(sources))
 
         def slope(sel):
