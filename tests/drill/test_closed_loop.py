@@ -295,3 +295,25 @@ def test_time_varying_reference_and_history(solver):
     adj = 3.0 + np.sin(r.t[late]) - r.I[late + M]
     assert np.max(np.abs(r.y[late] - adj)) < psi(r.t[late]).max()
     assert np.max(np.abs(r.I[late + M])) > 0.3
+
+
+@pytest.mark.parametrize("scheme", ["euler", "theta"])
+def test_pde_plant_lean_loop_equals_the_pure_stepper(monkeypatch, scheme):
+    """The PDE plant runs drill.fastloop's lean loop; the pure Stepper.step gives the same closed
+    loop (§5 preset, ℓ = 1: smooth F_d, non-monotone bit law, implicit top impedance κ)."""
+    from drill.closed_loop import _PDEPlant
+
+    m, c, cfg = presets.paper(1.0)
+    kw = dict(T=3.0, dt=cfg["dt"], cells=cfg["cells"], scheme=scheme, warn=False)
+    lean = simulate_closed_loop(m, c, **kw)
+    assert lean.params["loop_cpu_s"] >= 0 and lean.params["setup_cpu_s"] >= 0
+
+    def pure_step(self, k, vk):
+        self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
+        return self.state.y, self.state.z, self.state.traction
+
+    monkeypatch.setattr(_PDEPlant, "step", pure_step)
+    pure = simulate_closed_loop(m, c, **kw)
+    for name in ("y", "z", "u", "e", "v", "I"):
+        np.testing.assert_allclose(getattr(lean, name), getattr(pure, name), rtol=0, atol=1e-12, err_msg=name)
+    assert np.max(np.abs(lean.y)) > 0.5            # the bit has started to turn
