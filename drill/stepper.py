@@ -52,6 +52,15 @@ Since 1/g_N ≈ J_h/Γ + h √(Gρ) (the bit mass plus the string's impedance ov
 the characteristic-form condition J/h + Γ G/c > γ.  It is checked, and a ``ValueError``
 naming dt and γ is raised otherwise.
 
+Faults: a NaN/inf in the new state raises :class:`NonFiniteError` (a ``ValueError``) with the
+step time ``t``, the ``component`` ("bit velocity y", "strain tau", "velocity v") and the cell or
+node ``index`` (one reduction per step; the full scan only when it is not finite).  A step solve
+that fails (Newton/fixed point/ADMM caps, clarabel status other than Solved) raises
+:class:`StepSolveError` with ``t``, ``solver``, ``status`` and the last ``residual``.
+
+The time loops of :func:`drill.simulate` and the closed loop run :class:`drill.fastloop.LeanLoop`,
+the same scheme with everything precomputed (equal to :meth:`Stepper.step` to rounding).
+
 API (pure functions: the input state is never mutated, so trial steps are free)::
 
     st = Stepper(grid, scheme="euler" | "theta", theta=0.5, solver="fast" | "clarabel")
