@@ -59,6 +59,8 @@ def time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
         raise ValueError(f"T must be finite and > 0, got {T}")
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be finite and > 0, got {dt}")
+    if T / dt > 50_000_000:
+        raise ValueError(f"T/dt = {T / dt:.3g} steps is too many (limit 5e7): dt must be >= T/5e7, got dt={dt}")
     n = max(1, int(math.ceil(T / dt - 1e-9)))
     h = T / n
     if h > omega * (1 + 1e-12):

@@ -566,8 +566,9 @@ class Stepper:
             if not np.isfinite(ratio) or ratio > 1e12:
                 w = 8
             else:
-                mu = (ratio - math.sqrt(max(ratio * ratio - 4.0, 0.0))) / 2.0
-                w = int(math.ceil(41.5 / max(-math.log(min(mu, 1.0 - 1e-12)), 1e-12))) + 8
+                # μ = (r − √(r² − 4))/2 without cancellation (r ≫ 2: mass-dominated steps)
+                mu = 2.0 / (ratio + math.sqrt(max(ratio * ratio - 4.0, 0.0)))
+                w = int(math.ceil(41.5 / max(-math.log(min(max(mu, 1e-300), 1.0 - 1e-12)), 1e-12))) + 8
             F._newton_w = w
         return w
 

@@ -317,3 +317,9 @@ def test_pde_plant_lean_loop_equals_the_pure_stepper(monkeypatch, scheme):
     for name in ("y", "z", "u", "e", "v", "I"):
         np.testing.assert_allclose(getattr(lean, name), getattr(pure, name), rtol=0, atol=1e-12, err_msg=name)
     assert np.max(np.abs(lean.y)) > 0.5            # the bit has started to turn
+
+
+def test_closed_loop_step_count_is_limited_naming_dt():
+    m, c, cfg = presets.paper(1.0)
+    with pytest.raises(ValueError, match=r"steps is too many \(limit 5e7\): dt must be >= T/5e7"):
+        simulate_closed_loop(m, c, T=10.0, dt=1e-162, cells=10, warn=False)

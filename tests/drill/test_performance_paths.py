@@ -151,3 +151,17 @@ def test_fixed_point_for_a_non_monotone_bit_law_equals_newton():
         np.testing.assert_allclose(s.v, a.v, rtol=0, atol=1e-11)
         ymax = max(ymax, abs(s.y))
     assert ymax > 0.05
+
+
+def test_newton_window_halfwidth_without_cancellation():
+    """Strongly mass-dominated steps (d/|e| ~ 1e9): μ = 2/(r + √(r² − 4)) ≈ 1/r, not the cancelled
+    (r − √(r² − 4))/2 = 0 (found by fuzzing: log(0))."""
+    m = drill.DrillString(length=1e9, density=1e-9, shear_modulus=1.0, bit_inertia=1.0, Gamma=1.0,
+                          bit_friction=Coulomb(0.5), distributed_friction=Coulomb(0.05))
+    st = Stepper(StaggeredGrid(m, 2))
+    F = st.factor(0.03)
+    ratio = float(np.min(F.diag[1:-1] / np.sqrt(np.abs(F.off[:-1] * F.off[1:]))))
+    assert ratio > 1e8
+    w = st._newton_halfwidth(F)
+    assert 8 < w <= int(np.ceil(41.5 / np.log(ratio))) + 9        # μ ≈ 1/r: decays within a few nodes
+    assert np.isfinite(st.step(st.initial_state(), 0.03, -1.0).y)
