@@ -372,6 +372,10 @@ class CharacteristicsLoop:
 
         # delays: exact index shift if dt divides ω
         q = self.omega / h
+        if not q <= 50_000_000:  # the initial data are traced back at every sample t_k < ω
+            raise ValueError(f"dt = {h:g} is too small for the delay ω = ℓ/c = {self.omega:.6g}: the solver keeps "
+                             f"ω/dt = {q:.3g} samples of the initial data (limit 5e7); increase dt, or use "
+                             f"drill.simulate for a string this slow")
         D = round(q)
         self.delay_exact = abs(q - D) <= 1e-9 * max(q, 1.0)
         self._q = float(D) if self.delay_exact else q

@@ -482,6 +482,8 @@ class FunnelController:
         h0 = _finite("dt", dt)
         if not (h0 > 0 and T > 0):
             raise ValueError(f"dt and T must be > 0, got dt={dt!r}, T={T!r}")
+        if not T / h0 <= 50_000_000:
+            raise ValueError(f"T/dt = {T / h0:.3g} steps is too many (limit 5e7): dt must be >= T/5e7, got dt={h0:g}")
         n = max(1, int(math.ceil(T / h0 - 1e-9)))
         h = T / n
         if h > omega * (1 + 1e-12):
