@@ -50,7 +50,7 @@ PARAMS = ("length", "density", "shear_modulus", "bit_inertia", "Gamma", "bit_fri
           "dt", "T", "cells", "theta", "torque", "initial_velocity", "initial_strain", "initial_bit_velocity",
           "scheme")
 NAMED = re.compile(r"(?<![A-Za-z_])(" + "|".join(map(re.escape, PARAMS)) + r")(?![A-Za-z_])")
-CONDITION = re.compile(r"must|needs|> 0|>= 0|finite|too large|not nondecreasing|not monotone|unknown key|"
+CONDITION = re.compile(r"must|needs|> 0|>= 0|finite|too large|violates the step condition|not nondecreasing|not monotone|unknown key|"
                        r"not one of|missing")
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
@@ -68,22 +68,6 @@ def time_limit(seconds: int = 20):
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
-
-
-def known_stepper_bug(exc: BaseException) -> bool:
-    """A bug found by this fuzzing in a file another engineer owns (drill/stepper.py,
-    ``Stepper._newton_halfwidth``): for strongly mass-dominated steps (diagonal dominance
-    d/|e| ≳ 1e8, e.g. ℓ = 1e9, ρ = 1e-9, G = 1, 2 cells, dt = 0.03 with distributed friction)
-    μ = (r − √(r² − 4))/2 cancels to 0 and ``math.log(0)`` raises "math domain error".  The fix
-    (μ = 2/(r + √(r² − 4)), the same number without cancellation) is handed to the lead; until it
-    lands such examples are counted (event) and discarded instead of failing the suite."""
-    tb = exc.__traceback__
-    while tb is not None and tb.tb_next is not None:
-        tb = tb.tb_next
-    if str(exc) == "math domain error" and tb is not None and tb.tb_frame.f_code.co_name == "_newton_halfwidth":
-        event("known stepper bug (_newton_halfwidth)")
-        return True
-    return False
 
 
 def assert_named_rejection(exc: ValueError, params=PARAMS) -> None:
@@ -222,8 +206,6 @@ def test_drill_string_runs_or_is_rejected_by_name(build, torque, dt, steps, cell
                  f"v0={model.initial_velocity(np.array([0.0, model.length]))!r} y0={model.initial_bit_velocity!r}")
             res = drill.simulate(model, torque=torque, T=steps * dt, dt=dt, cells=cells, scheme=scheme, theta=theta)
         except ValueError as exc:
-            if known_stepper_bug(exc):
-                return
             assert_named_rejection(exc)
             event("rejected")
             event("why: " + re.sub(r"[-0-9.e+]+", "#", str(exc))[:60])
