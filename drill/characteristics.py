@@ -298,6 +298,10 @@ def _initial_functions(model: DrillString, initial):
     return tau0, v0, y0
 
 
+#: the solver stores the initial data at every sample t_k < ω (python lists, ~0.1 s per 1e6)
+MAX_DELAY_SAMPLES = 1_000_000
+
+
 def _check_dt(dt) -> float:
     try:
         h = float(dt)
@@ -372,10 +376,10 @@ class CharacteristicsLoop:
 
         # delays: exact index shift if dt divides ω
         q = self.omega / h
-        if not q <= 50_000_000:  # the initial data are traced back at every sample t_k < ω
-            raise ValueError(f"dt = {h:g} is too small for the delay ω = ℓ/c = {self.omega:.6g}: the solver keeps "
-                             f"ω/dt = {q:.3g} samples of the initial data (limit 5e7); increase dt, or use "
-                             f"drill.simulate for a string this slow")
+        if not q <= MAX_DELAY_SAMPLES:  # the initial data are traced back at every sample t_k < ω
+            raise ValueError(f"dt must be >= ω/{MAX_DELAY_SAMPLES:.0e} = {self.omega / MAX_DELAY_SAMPLES:.3g} (ω = ℓ/c "
+                             f"= {self.omega:.6g}: the solver keeps ω/dt samples of the initial data, here {q:.3g}), "
+                             f"got dt = {h:g}; increase dt, or use drill.simulate for a string this slow")
         D = round(q)
         self.delay_exact = abs(q - D) <= 1e-9 * max(q, 1.0)
         self._q = float(D) if self.delay_exact else q

@@ -308,7 +308,7 @@ CASES = [
         r"delays='exact' needs a time step that divides ω.*ω/dt = 33\.3"),
     api("dt-subnormal-closed-loop", lambda tp: loop(dt=3.7e-204), r"T/dt = .* too many.*dt must be >="),
     api("characteristics-too-slow-string", lambda tp: chars.simulate(M(density=1e9, shear_modulus=1e-9), T=0.03,
-                                                                     dt=0.03), r"dt = 0\.03 is too small for the delay ω"),
+                                                                     dt=0.03), r"dt must be >= ω/1e\+06 = .*got dt = 0\.03"),
     api("dt-above-omega", lambda tp: loop(dt=2.0, T=4.0), r"dt must be <= ω"),
     api("delays-unknown", lambda tp: ctrl(delays="approx"), r"delays must be 'interpolate' or 'exact'"),
     api("controller-nonuniform", lambda tp: loop(M(density=lambda xi: 1.0 + xi)),

@@ -321,6 +321,9 @@ def test_config_is_rejected_by_key_path_or_runs(mutations, tmp_path_factory):
         try:
             cfg = parse_config(tomllib.loads(text))
             kw = cfg.simulate_kwargs()
+            if kw["T"] / kw["dt"] > 2000:  # a valid but long run (dt = 1e-8): validated, not run here
+                event("valid, too long to run here")
+                return
             res = drill.simulate(**kw)
         except ValueError as exc:
             msg = str(exc)
@@ -379,6 +382,9 @@ def test_closed_loop_config_is_rejected_by_key_path_or_stays_in_the_funnel(mutat
         try:
             cfg = parse_config(tomllib.loads(dumps_toml(d)))
             kw = cfg.simulate_kwargs()
+            if kw["T"] / kw["dt"] > 2000:  # a valid but long run (dt = 1e-8): validated, not run here
+                event("valid, too long to run here")
+                return
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # Theorem 4.1 notes (alpha, beta off the theorem's values, …)
                 res = drill.simulate(**kw)
