@@ -511,8 +511,8 @@ def convergence_study(cfg, out: str, *, quick: bool = False, workers: int | None
                     continue
                 row = {k: rr[k] for k in ("path", "data", "level", "dt", "cells", "ref_kind", "error",
                                           "error_y", "rel_error", "wall_s", "steps")}
-                row["order"] = math.log(prev["error"] / row["error"]) / math.log(r) if prev and row["error"] > 0 else float("nan")
-                row["order_y"] = math.log(prev["error_y"] / row["error_y"]) / math.log(r) if prev and row["error_y"] > 0 else float("nan")
+                row["order"] = math.log(prev["error"] / row["error"]) / math.log(r) if prev and row["error"] > 0 and prev["error"] > 0 else float("nan")
+                row["order_y"] = math.log(prev["error_y"] / row["error_y"]) / math.log(r) if prev and row["error_y"] > 0 and prev["error_y"] > 0 else float("nan")
                 rows.append(row)
                 prev = row
     res = ConvergenceResult(rows=rows, reference=ref_kind, sweep=sw)
