@@ -79,6 +79,7 @@ import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs, dpttrf, dpttrs
 
+from monotone.evolution import NonFiniteError as _MonotoneNonFiniteError
 from .friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
                        resolvent_array, resolvent_slope)
 from .grid import StaggeredGrid
@@ -86,8 +87,11 @@ from .grid import StaggeredGrid
 __all__ = ["StepState", "Stepper", "NonFiniteError", "StepSolveError", "scalar_resolver"]
 
 
-class NonFiniteError(ValueError):
+class NonFiniteError(_MonotoneNonFiniteError):
     """A NaN or inf appeared in the discrete state at the step to time ``t``.
+
+    A subclass of :class:`monotone.NonFiniteError` (and so of ``ValueError``): one ``except``
+    catches non-finite values from the abstract scheme and from the drill loops alike.
 
     ``component`` is ``"strain tau"`` (``index`` = cell), ``"velocity v"`` (``index`` = node,
     0 = top velocity z), ``"bit velocity y"`` (``index`` = N) or ``"top traction"`` / ``"energy"``
@@ -95,8 +99,9 @@ class NonFiniteError(ValueError):
     full scan only when that reduction is not finite)."""
 
     def __init__(self, msg: str, *, t: float, component: str, index: int | None):
-        super().__init__(msg)
+        ValueError.__init__(self, msg)
         self.t, self.component, self.index = t, component, index
+        self.step, self.source = None, "drill step"
 
 
 class StepSolveError(ValueError):
