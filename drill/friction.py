@@ -25,6 +25,8 @@ by the semismooth Newton method of :mod:`drill.stepper`.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import minimize_scalar
 
@@ -78,7 +80,7 @@ def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np
     v = np.clip(v0, lo, hi).astype(float)
     lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
     scale = 1.0 + np.abs(x)
-    width = 2.0 * (hi - lo)
+    g_prev = np.full(v.shape, np.inf)
     for _ in range(maxit):
         g, dg = fun(v)
         done = np.abs(g) <= tol * scale
@@ -90,9 +92,11 @@ def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np
         with np.errstate(divide="ignore", invalid="ignore"):
             vn = v - g / dg
         # Newton steps may ping-pong inside the bracket (steep core |v| < eps of the regularised
-        # laws): bisect wherever the bracket did not at least halve over the last step.
-        slow = (hi - lo) > 0.5 * width
-        width = hi - lo
+        # laws): bisect wherever the last step did not at least halve the residual.  (Newton
+        # converging from one side shrinks the bracket from that side only, so the bracket
+        # width is the wrong test: it forced a bisection every other step.)
+        slow = np.abs(g) > 0.5 * g_prev
+        g_prev = np.abs(g)
         bad = ~np.isfinite(vn) | (vn <= lo) | (vn >= hi) | slow
         vn = np.where(bad, 0.5 * (lo + hi), vn)
         v = np.where(done, v, vn)
@@ -147,7 +151,7 @@ class _SmoothLaw(ScalarLaw):
         lo, hi = float(lo_a[0]), float(hi_a[0])
         v = 0.5 * (lo + hi)
         tol = self.resolvent_tol * (1.0 + abs(x))
-        width = 2.0 * (hi - lo)
+        g_prev = math.inf
         for _ in range(maxit):
             g = v + lam * float(self.value(v)) - x
             if abs(g) <= tol:
@@ -158,9 +162,9 @@ class _SmoothLaw(ScalarLaw):
                 lo = v
             dg = 1.0 + lam * float(self.derivative(v))
             vn = v - g / dg if dg > 0 else lo - 1.0
-            # bisect when Newton leaves the bracket or ping-pongs inside it (bracket not halved)
-            slow = hi - lo > 0.5 * width
-            width = hi - lo
+            # bisect when Newton leaves the bracket or ping-pongs inside it (residual not halved)
+            slow = abs(g) > 0.5 * g_prev
+            g_prev = abs(g)
             if slow or not lo < vn < hi:
                 vn = 0.5 * (lo + hi)
             if hi - lo <= 4e-16 * (1.0 + abs(x)):
