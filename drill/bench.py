@@ -35,7 +35,6 @@ import platform
 import pstats
 import subprocess
 import sys
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -61,22 +60,22 @@ SCALES: dict[str, dict[str, Any]] = {
                  mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600, 3200), tk_factors=(2.0, 1.0, 0.5),
                  char_dts=(1e-2, 1e-3),
                  f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
-                 f10_ladder=((250, 50), (500, 100), (1000, 200), (2000, 400), (4000, 800)),
+                 f10_ladder=tuple((None, m) for m in (50, 100, 200, 400, 800, 1600)),
                  mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
-                  mol_next_with_cap=False, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.5),
+                  mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
                   char_dts=(1e-2, 1e-3),
                   f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
-                  f10_ladder=((250, 50), (500, 100), (1000, 200), (2000, 400)),
+                  f10_ladder=tuple((None, m) for m in (50, 100, 200, 400, 800)),
                   mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
                   ps_steps=20, clar_cases=True, siconos=True, profile=True),
     "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_variants=((1e-3, 1e-3),), mol_run_limit=0.15,
                   mol_next_with_cap=False, tk_cells=(10, 20, 40), tk_factors=(1.0,), char_dts=(1e-2,),
-                  f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((50, 10), (100, 20)),
+                  f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((None, 10), (None, 20)),
                   mol_funnel_cap=2.0, mol_funnel10=False,
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
                   profile=False),
@@ -154,16 +153,12 @@ def _jsonable(o):
 
 
 def _atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through :func:`drill._io.atomic_write` (temp file, fsync, replace)."""
+    from ._io import atomic_write
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=str(path.parent), prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path, "w") as fh:
+        fh.write(text)
 
 
 def _profile(fun: Callable[[], Any], top: int = 8) -> list[dict]:
@@ -302,8 +297,10 @@ def render_markdown(d: dict) -> str:
             s = fu.get(key)
             if not s:
                 continue
+            plant_txt = ("characteristic-grid plant, `solver=\"characteristics\"`: exact transport, F_d by splitting, "
+                         "N = ω/dt" if s.get("plant") == "characteristics" else "PDE fast path")
             L.append(f"**{title}** (`drill.presets.paper({1.0 if key == 'l1' else 10.0})`, implicit (FC), "
-                     f"PDE fast path).  Reference: {s.get('reference', '?')}.  Criterion: {s.get('criterion', '?')}\n")
+                     f"{plant_txt}).  Reference: {s.get('reference', '?')}.  Criterion: {s.get('criterion', '?')}\n")
             L.append("| cells | dt | CPU [s] | wall [s] | y(T) | max\\|e\\| | sup\\|y − y_ref\\| (at t) | "
                      "rel. L2 | sup\\|Δy\\| to next | order | meets |")
             L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
@@ -565,13 +562,17 @@ class _Run:
             model, ctrl, pcfg = presets.paper(length)
             T, om = pcfg["T"], model.delay
             runs = []
+            # cells None: the characteristic-grid plant (solver="characteristics", exact transport,
+            # F_d by splitting on the grid ξ_j = j c dt, so N = ω/dt); otherwise the PDE fast path
+            plant = "characteristics" if ladder[0][0] is None else "pde"
             for cells, per_omega in ladder:
                 dt = om / per_omega
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     c0, w0 = time.process_time(), time.perf_counter()
-                    r = drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
+                    r = drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells, solver=plant)
                     c, w = time.process_time() - c0, time.perf_counter() - w0
+                cells = int(r.params.get("cells", cells))
                 runs.append((cells, dt, r, c, w))
                 self.log(f"  {cells} cells, dt {dt:.4g}: {c:.2f} s CPU")
             # common times: the coarsest grid (every finer grid contains it: dt halves)
@@ -624,10 +625,11 @@ class _Run:
             if chosen is not None:
                 cells, dt = rows[chosen]["cells"], rows[chosen]["dt"]
 
-                def run_chosen(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T):
+                def run_chosen(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T, plant=plant):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        return drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
+                        return drill.simulate(model, controller=ctrl, T=T, dt=dt,
+                                              cells=None if plant == "characteristics" else cells, solver=plant)
                 r, c, w, nrun = _timed(run_chosen)
                 ch = {"cells": cells, "dt": dt, "cpu_s": c, "wall_s": w, "runs": nrun,
                       "in_reference": chosen >= len(rows) - 2 and len(rows) >= 2,
@@ -636,14 +638,15 @@ class _Run:
             else:
                 cells, dt = rows[-1]["cells"], rows[-1]["dt"]
 
-                def run_finest(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T):
+                def run_finest(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T, plant=plant):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        return drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells)
+                        return drill.simulate(model, controller=ctrl, T=T, dt=dt,
+                                              cells=None if plant == "characteristics" else cells, solver=plant)
                 self.profiles[f"funnel_{key}"] = run_finest
             # which refinement matters: from the second-finest rung, refine only the cells, then only dt
             split = None
-            if len(runs) >= 2:
+            if len(runs) >= 2 and plant == "pde":
                 c_b, dt_b, r_b = runs[-2][0], runs[-2][1], runs[-2][2]
                 split = {"base": {"cells": c_b, "dt": dt_b}}
                 for what, cc, dd in (("cells_x2", 2 * c_b, dt_b), ("dt_half", c_b, dt_b / 2)):
@@ -654,7 +657,7 @@ class _Run:
                     split[what] = {"cells": cc, "dt": dd, "sup_diff": float(np.max(dd_)),
                                    "at": float(tc[int(np.argmax(dd_))])}
             sec[key] = {"ladder": rows, "reference": ref_txt, "criterion": crit, "y_max": ymax,
-                        "chosen": ch, "T": T, "split": split}
+                        "chosen": ch, "T": T, "split": split, "plant": plant}
             self.d[f"funnel_{key}_s"] = ch["cpu_s"] if ch else None
             refs[key] = (tc, y_ref)
             self.save()
