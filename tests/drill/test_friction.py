@@ -175,3 +175,31 @@ def test_paper_bit_law_resolvent_newton_pingpong_regression():
     ys = law.resolvent(xs, lam)
     assert np.max(np.abs(ys + lam * law.value(ys) - xs)) < 1e-13
     assert np.all(np.diff(ys) > 0)  # 1 - lam*gamma > 0: the resolvent is strictly increasing
+
+
+def test_safeguarded_newton_keeps_newton_steps_when_they_converge(monkeypatch):
+    """The safeguard bisects only when a step did not halve the residual: Newton converging from
+    one side of the bracket (which shrinks the bracket from that side only) is not interrupted.
+    A bracket-width test forced a bisection every other step (28 iterations instead of ~4)."""
+    import drill.friction as fr
+
+    calls = []
+    orig = fr._safeguarded_root
+
+    def counting(fun, *a, **k):
+        def f(v):
+            calls.append(1)
+            return fun(v)
+        return orig(f, *a, **k)
+
+    monkeypatch.setattr(fr, "_safeguarded_root", counting)
+    law = fr.ArctanFriction(0.3)
+    x = np.linspace(-3.0, 3.0, 101)
+    v = law.resolvent(x, 0.1)
+    assert np.max(np.abs(v + 0.1 * law.value(v) - x)) <= 1e-14 * (1 + np.max(np.abs(x)))
+    assert len(calls) <= 6
+    # the steep regularised law still converges (bisection where Newton ping-pongs)
+    calls.clear()
+    law = fr.RegularisedCoulomb(0.5, 1e-6)
+    v = law.resolvent(x, 0.1)
+    assert np.max(np.abs(v + 0.1 * law.value(v) - x)) <= 1e-13 * (1 + np.max(np.abs(x)))
