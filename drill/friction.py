@@ -106,6 +106,38 @@ def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np
                      f"(max residual {np.max(np.abs(fun(v)[0])):.3g})")
 
 
+def bracketed_root(value, deriv, x: float, lam: float, lo: float, hi: float, v0: float | None, rtol: float,
+                   name: str = "law", maxit: int = 200) -> float:
+    """The root of v + lam F(v) = x in the bracket [lo, hi] (F = ``value``, F' = ``deriv``, floats),
+    by Newton steps safeguarded as :func:`_safeguarded_root`: bisection when a step leaves the
+    bracket or does not halve the residual.  Warm start ``v0`` if it lies inside the bracket."""
+    v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)
+    tol = rtol * (1.0 + abs(x))
+    stop = 4e-16 * (1.0 + abs(x))
+    g_prev = math.inf
+    for _ in range(maxit):
+        g = v + lam * value(v) - x
+        if abs(g) <= tol:
+            return v
+        if g > 0:
+            hi = v
+        else:
+            lo = v
+        dg = 1.0 + lam * deriv(v)
+        vn = v - g / dg if dg > 0 else lo - 1.0
+        # bisect when Newton leaves the bracket or ping-pongs inside it (residual not halved)
+        slow = abs(g) > 0.5 * g_prev
+        g_prev = abs(g)
+        if slow or not lo < vn < hi:
+            vn = 0.5 * (lo + hi)
+        if hi - lo <= stop:
+            return vn
+        v = vn
+    if not math.isfinite(x):
+        raise ValueError(f"{name}: resolvent argument is not finite ({x})")
+    raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations")
+
+
 class _SmoothLaw(ScalarLaw):
     """A single-valued continuous law F with derivative F' (base of the smooth laws here)."""
 
@@ -148,29 +180,8 @@ class _SmoothLaw(ScalarLaw):
     def _scalar_resolvent(self, x: float, lam: float, maxit: int = 200) -> float:
         """Safeguarded Newton for one scalar (the bit's resolvent in the hot loop)."""
         lo_a, hi_a = self._bracket(np.array([x]), lam)
-        lo, hi = float(lo_a[0]), float(hi_a[0])
-        v = 0.5 * (lo + hi)
-        tol = self.resolvent_tol * (1.0 + abs(x))
-        g_prev = math.inf
-        for _ in range(maxit):
-            g = v + lam * float(self.value(v)) - x
-            if abs(g) <= tol:
-                return v
-            if g > 0:
-                hi = v
-            else:
-                lo = v
-            dg = 1.0 + lam * float(self.derivative(v))
-            vn = v - g / dg if dg > 0 else lo - 1.0
-            # bisect when Newton leaves the bracket or ping-pongs inside it (residual not halved)
-            slow = abs(g) > 0.5 * g_prev
-            g_prev = abs(g)
-            if slow or not lo < vn < hi:
-                vn = 0.5 * (lo + hi)
-            if hi - lo <= 4e-16 * (1.0 + abs(x)):
-                return vn
-            v = vn
-        raise ValueError(f"{type(self).__name__}: resolvent root did not converge in {maxit} iterations")
+        return bracketed_root(lambda v: float(self.value(v)), lambda v: float(self.derivative(v)), x, lam,
+                              float(lo_a[0]), float(hi_a[0]), None, self.resolvent_tol, type(self).__name__, maxit)
 
     def slope(self, x, lam):
         """d/dx (I + lam F)⁻¹ x = 1 / (1 + lam F'(J x))."""

@@ -80,7 +80,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs, dpttrf, dpttrs
 
 from monotone.evolution import NonFiniteError as _MonotoneNonFiniteError
-from .friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
+from .friction import (bracketed_root, ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
                        resolvent_array, resolvent_slope)
 from .grid import StaggeredGrid
 
@@ -209,7 +209,7 @@ def scalar_resolver(law):
                 if a != a:
                     raise ValueError(f"Stribeck: resolvent argument is not finite ({x})")
                 return 0.0                       # sticking: |x| <= lam μ_s
-            w = _bracketed_root(val, der, a, lam, 0.0, a, None if v0 is None else abs(v0), law.resolvent_tol,
+            w = bracketed_root(val, der, a, lam, 0.0, a, None if v0 is None else abs(v0), law.resolvent_tol,
                                 "Stribeck")
             return math.copysign(w, x)
         return stribeck
@@ -222,37 +222,8 @@ def scalar_resolver(law):
 
     def smooth(x, lam, v0=None):
         lo, hi = bracket(x, lam)
-        return _bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name)
+        return bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name)
     return smooth
-
-
-def _bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name, maxit=200):
-    """The root of v + lam F(v) = x in [lo, hi] by the safeguarded Newton iteration of
-    ``drill.friction`` (``_SmoothLaw._scalar_resolvent``) on floats; warm start v0 if inside."""
-    v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)
-    tol = rtol * (1.0 + abs(x))
-    width = 2.0 * (hi - lo)
-    stop = 4e-16 * (1.0 + abs(x))
-    for _ in range(maxit):
-        g = v + lam * value(v) - x
-        if abs(g) <= tol:
-            return v
-        if g > 0:
-            hi = v
-        else:
-            lo = v
-        dg = 1.0 + lam * deriv(v)
-        vn = v - g / dg if dg > 0 else lo - 1.0
-        slow = hi - lo > 0.5 * width
-        width = hi - lo
-        if slow or not lo < vn < hi:
-            vn = 0.5 * (lo + hi)
-        if hi - lo <= stop:
-            return vn
-        v = vn
-    if not math.isfinite(x):
-        raise ValueError(f"{name}: resolvent argument is not finite ({x})")
-    raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations")
 
 
 @dataclass(frozen=True)

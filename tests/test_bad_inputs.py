@@ -15,23 +15,22 @@ no traceback (argparse's own usage errors exit through SystemExit(2), which coun
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import re
-import signal
 import traceback
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 import pytest
+from _limits import time_limit
 
 import drill
 from drill import DrillString, Funnel, FunnelController, Section
 from drill import characteristics as chars
 from drill.cli import main
-from drill.config import dumps_toml, load_config, parse_config
+from drill.config import dumps_toml, load_config
 from drill.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
 from monotone.operators import Coulomb, MonotoneFunction, NormalCone
 
@@ -442,19 +441,6 @@ assert len({c.id for c in CASES}) == len(CASES), "duplicate ids"
 # ----------------------------------------------------------------------------------------------
 # the runner
 # ----------------------------------------------------------------------------------------------
-@contextlib.contextmanager
-def time_limit(seconds: int):
-    """A hang fails the test: SIGALRM raises inside the call (POSIX, main thread)."""
-    def handler(signum, frame):
-        raise TimeoutError(f"bad input hung for more than {seconds} s")
-
-    old = signal.signal(signal.SIGALRM, handler)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def innermost_frame(exc: BaseException) -> str:

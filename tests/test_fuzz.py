@@ -21,16 +21,15 @@ Property (issue 8, "Bad input"): every generated input either
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import re
-import signal
 import tomllib
 import warnings
 
 import numpy as np
 import pytest
+from _limits import time_limit
 from hypothesis import HealthCheck, event, given, note, settings, strategies as st
 
 import drill
@@ -55,19 +54,6 @@ CONDITION = re.compile(r"must|needs|> 0|>= 0|finite|too large|violates the step 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
-@contextlib.contextmanager
-def time_limit(seconds: int = 20):
-    """A hang fails the example (SIGALRM; POSIX main thread)."""
-    def handler(signum, frame):
-        raise TimeoutError(f"input hung for more than {seconds} s")
-
-    old = signal.signal(signal.SIGALRM, handler)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def assert_named_rejection(exc: ValueError, params=PARAMS) -> None:
