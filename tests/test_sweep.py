@@ -104,9 +104,14 @@ def test_progress_bar_goes_to_stderr_and_can_be_silenced(tmp_path, capfd):
 
 _SCRIPT = textwrap.dedent(
     """
-    import os, sys, time
+    import os, signal, sys, time
     sys.path.insert(0, {root!r})
     from drill.sweep import run_sweep
+
+    # as in a terminal: a process started in the background by a non-interactive shell (nohup,
+    # `cmd &`, some CI runners) inherits SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler; the test simulates Ctrl-C, so restore it
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     MARK = {mark!r}
 
