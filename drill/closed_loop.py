@@ -42,32 +42,14 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier
+from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier, delay_time_grid
 from .model import finite_number
 from .result import SimulationResult
 
 __all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck"]
 
 
-def time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
-    """(n, h, exact_delay): n steps of size h = T/n ≤ dt; exact_delay iff ω/h is an integer."""
-    try:
-        T, dt = float(T), float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"T and dt must be numbers, got T={T!r}, dt={dt!r}") from None
-    if not (math.isfinite(T) and T > 0):
-        raise ValueError(f"T must be finite and > 0, got {T}")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be finite and > 0, got {dt}")
-    if T / dt > 50_000_000:
-        raise ValueError(f"T/dt = {T / dt:.3g} steps is too many (limit 5e7): dt must be >= T/5e7, got dt={dt}")
-    n = max(1, int(math.ceil(T / dt - 1e-9)))
-    h = T / n
-    if h > omega * (1 + 1e-12):
-        raise ValueError(f"dt must be <= ω = {omega:.6g} (the delayed values y(t-ω), v(t-2ω) must lie in "
-                         f"the past of the step), got dt = {dt:.6g}")
-    m = omega / h
-    return n, h, abs(m - round(m)) <= 1e-9 * max(1.0, m)
+time_grid = delay_time_grid  # the closed loop's grid (n, h, exact_delay); defined with the delay checks
 
 
 class _Delayed:
@@ -151,10 +133,10 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
                          "(observed for every grid tried); the characteristics solver is exactly transparent and "
                          "handles F_d on the characteristic grid")
     bound = controller.bind(model, T=T, warn=warn)
-    controller.check_time_grid(bound.omega, T, dt)  # dt resolves ω (delays="exact": ω/dt an integer)
+    # the time grid, checked to resolve ω (delays="exact": ω/dt an integer)
+    n, h, exact_delay = controller.check_time_grid(bound.omega, T, dt)
     if solver != "characteristics" and cells is not None:
         model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
-    n, h, exact_delay = time_grid(T, dt, bound.omega)
     setup_wall0, setup_cpu0 = time.perf_counter(), time.process_time()
     if solver == "characteristics":
         if model.distributed_friction is None:
