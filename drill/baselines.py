@@ -229,6 +229,12 @@ def _torque_fn(torque) -> Callable[[float], float]:
     return lambda t: c
 
 
+#: The clocks the budgets read (``max_cpu_s``, ``max_wall_s``); module attributes so that a test
+#: can make a budget bind deterministically with a fake clock instead of the machine's speed.
+_cpu_clock = time.process_time
+_wall_clock = time.perf_counter
+
+
 def _budget(name: str, value) -> float:
     if value is None:
         return math.inf
@@ -312,6 +318,7 @@ def method_of_lines(model: DrillString, torque=None, controller: FunnelControlle
     fd = None if fd_law is None else regularise(fd_law, eps, "distributed_friction")
 
     cpu0, wall0 = time.process_time(), time.perf_counter()
+    budget_cpu0, budget_wall0 = _cpu_clock(), _wall_clock()
     ell = model.length
     rho = float(model.density(np.array([0.0]))[0])
     G = float(model.shear_modulus(np.array([0.0]))[0])
@@ -427,10 +434,10 @@ def method_of_lines(model: DrillString, torque=None, controller: FunnelControlle
         if stop:
             message = stop
             break
-        if time.process_time() - cpu0 > cpu_cap:
+        if _cpu_clock() - budget_cpu0 > cpu_cap:
             message = f"CPU budget of {cpu_cap:g} s exhausted at t = {tk:.6g}"
             break
-        if time.perf_counter() - wall0 > wall_cap:
+        if _wall_clock() - budget_wall0 > wall_cap:
             message = f"wall-clock budget of {wall_cap:g} s exhausted at t = {tk:.6g}"
             break
     completed = (not failed) and solver.status == "finished" and message == "reached T"

@@ -73,10 +73,14 @@ SCALES: dict[str, dict[str, Any]] = {
                   mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
                   ps_steps=20, clar_cases=True, siconos=True, profile=True),
-    "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_variants=((1e-3, 1e-3),), mol_run_limit=0.15,
+    # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
+    # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
+    # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
+    "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_variants=((1e-3, 1e-3),), mol_run_limit=math.inf,
+                  mol_max_N=41,
                   mol_next_with_cap=False, tk_cells=(10, 20, 40), tk_factors=(1.0,), char_dts=(1e-2,),
                   f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((None, 10), (None, 20)),
-                  mol_funnel_cap=2.0, mol_funnel10=False,
+                  mol_funnel_cap=120.0, mol_funnel10=False,
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
                   profile=False),
 }
@@ -451,7 +455,7 @@ class _Run:
                 if not row["completed"]:
                     break
                 N = 2 * (N - 1) + 1
-                if N > 200_001:
+                if N > cfg.get("mol_max_N", 200_001):
                     break
                 sec["mol_ladder"] = ladder
                 self.save()

@@ -82,14 +82,23 @@ def test_open_loop_result_is_plain(open_loop_runs):
 
 def test_paper_funnel_case_at_the_papers_settings():
     """§5, ℓ = 1, Table 1, N = 51 (dξ = 0.02), RK23 at default tolerances: reaches T = 10 with
-    the error inside the funnel at every accepted step, close to the toolkit's converged answer
-    y(10) = 4.8935 (benchmarks/README.md) within the RK23 tolerance effect (~5e-2)."""
+    the error inside the funnel at every accepted step.
+
+    How close y(10) comes to the toolkit's converged answer 4.8935 (benchmarks/README.md) at
+    rtol 1e-3 is set by the adaptive step sequence, which the last bits of rounding decide:
+    perturbing atol by 1e-12 (relative) moves y(10) between 4.828 and 4.842 on an AMD EPYC,
+    and an Intel Xeon gave a value within 0.06 of 4.8935 where the EPYC gives 4.8326. So the
+    closeness is asserted where it is a property of the method, not of the CPU: at rtol 1e-4
+    y(10) = 4.8958-4.8961 under the same perturbations (2.5e-3 from the converged answer, the
+    N = 51 space error)."""
     m, c, _ = presets.paper(1.0)
     r = method_of_lines(m, controller=c, T=10.0, N=51, max_cpu_s=60)
     assert r.completed, r.message
     assert r.closed_loop and not r.left_funnel and r.first_exit is None
     assert r.max_abs_e < 1.0 and np.all(np.abs(r.e) < 1.0)
-    assert abs(r.y[-1] - 4.8935) < 0.06
+    tight = method_of_lines(m, controller=c, T=10.0, N=51, rtol=1e-4, atol=1e-7, max_cpu_s=60)
+    assert tight.completed and not tight.left_funnel, tight.message
+    assert abs(tight.y[-1] - 4.8935) < 0.01
     # (FC): u = z/c + v (paper gains), v = k e/(1−e²) + p̂(t), and e uses ψ(t−ω)
     np.testing.assert_allclose(r.u, r.z + r.v, rtol=0, atol=1e-12)
     np.testing.assert_allclose(r.psi, 8.0 * np.exp(-(r.t - 1.0)) + 0.1, rtol=1e-14)
@@ -105,10 +114,35 @@ def test_naive_rhs_call_history_leaves_the_funnel():
     assert "left the funnel" in r.message and r.reached == pytest.approx(r.first_exit)
 
 
-def test_budget_stops_and_reports_how_far(model):
-    r = method_of_lines(model, torque=torque, T=10.0, N=801, max_cpu_s=0.05)
+class _FakeClock:
+    """A clock that advances ``tick`` seconds per reading: a budget then binds after a known
+    number of accepted steps, whatever the machine's speed (issue 18)."""
+
+    def __init__(self, tick):
+        self.now, self.tick = 0.0, tick
+
+    def __call__(self):
+        self.now += self.tick
+        return self.now
+
+
+def test_budget_stops_and_reports_how_far(model, monkeypatch):
+    import drill.baselines as bl
+
+    monkeypatch.setattr(bl, "_cpu_clock", _FakeClock(0.01))   # 0.01 "s" per accepted step
+    r = method_of_lines(model, torque=torque, T=10.0, N=801, max_cpu_s=0.055)
     assert not r.completed and 0.0 < r.reached < 10.0
     assert "CPU budget" in r.message and r.t[-1] == pytest.approx(r.reached)
+    assert r.steps == 6   # the reading after step 6 is 0.06 s past the start: deterministic
+
+
+def test_wall_budget_stops_and_reports_how_far(model, monkeypatch):
+    import drill.baselines as bl
+
+    monkeypatch.setattr(bl, "_wall_clock", _FakeClock(0.5))
+    r = method_of_lines(model, torque=torque, T=10.0, N=51, max_wall_s=1.2)
+    assert not r.completed and 0.0 < r.reached < 10.0 and r.steps == 3
+    assert "wall-clock budget" in r.message
 
 
 def test_regularise_laws():

@@ -86,7 +86,40 @@ def test_funnel_ladder_and_peer(smoke):
     assert cells == sorted(cells) and len(cells) >= 3
     assert all(0.0 < r["max_abs_e"] < 1.0 for r in s["ladder"])
     m = d["funnel"]["mol_l1"]
+    # the smoke scale's cap cannot bind (a ~1 s run against 120 s), so the run must reach T;
+    # the capped outcome is tested with a fake clock below (issue 18)
+    assert m["message"] == "reached T", "the smoke-scale CPU cap bound: raise it, do not rely on speed"
     assert m["completed"] and m["held"] and d["funnel_l1_mol_s"] == m["cpu_s"]
+
+
+def test_openloop_peer_ladder_is_fixed_at_smoke_scale(smoke):
+    """No rung of the peer's ladder is chosen by CPU-time extrapolation at the smoke scale."""
+    _, d = smoke
+    assert [r["N"] for r in d["openloop"]["mol_ladder"]] == [11, 21, 41]
+    assert all(r["completed"] for r in d["openloop"]["mol_ladder"]) and "mol_next" not in d["openloop"]
+
+
+def test_capped_peer_is_reported_not_timed(tmp_path, monkeypatch):
+    """When the peer's CPU cap binds (here by a fake clock: 1/16 s per accepted step, cap 120 s,
+    so it binds after 1 921 steps, before T at about 2 300), the run is recorded as capped: no funnel_l1_mol_s,
+    the reason in its message, and the figure row says how far it got."""
+    import drill.baselines as bl
+
+    class Clock:
+        now = 0.0
+
+        def __call__(self):
+            Clock.now += 0.0625
+            return Clock.now
+    monkeypatch.setattr(bl, "_cpu_clock", Clock())
+    rep = run_bench(tmp_path, scale="smoke", sections=("funnel",), log=lambda m: None)
+    d = json.loads(rep.json_path.read_text())
+    m = d["funnel"]["mol_l1"]
+    assert not m["completed"] and "CPU budget of 120 s exhausted" in m["message"]
+    assert 0.0 < m["reached"] < 10.0 and m["steps"] == 1921
+    assert d["funnel_l1_mol_s"] is None and m["y_T"] is None
+    row = next(f for f in d["figures"] if f["name"].startswith("paper's method, funnel ℓ = 1"))
+    assert f"reached t = {m['reached']:.4g} of 10" in row["measured"] and row["status"] == "n/a"
 
 
 def test_per_step_rows(smoke):

@@ -115,14 +115,22 @@ _SCRIPT = textwrap.dedent(
 
     MARK = {mark!r}
 
+    GATE = os.path.join(os.path.dirname(MARK), "gate")
+
     def slow(p):
         # record that this case was (started to be) computed, then work
         with open(os.path.join(MARK, "%s-%d" % (p["x"], os.getpid())), "w"):
             pass
         time.sleep(p["sleep"])
+        # cases 6.. wait for the gate, which only the resumed run opens: the first run is killed
+        # with 4 to 6 rows on disk however fast or slow the machine is (issue 18)
+        while p["x"] >= 6 and not os.path.exists(GATE):
+            time.sleep(0.01)
         return {{"y": p["x"] * 10}}
 
     if __name__ == "__main__":
+        if sys.argv[2] == "resume":
+            open(GATE, "w").close()
         cases = [{{"x": i, "sleep": 0.25}} for i in range(14)]
         run_sweep(slow, cases, sys.argv[1], workers=2, resume=sys.argv[2] == "resume",
                   progress=False)
@@ -158,6 +166,7 @@ def test_killed_sweep_resumes_without_loss_or_duplication(tmp_path, sig):
     _, before = read_rows(path)
     done_before = {r["x"] for r in before}
     assert 4 <= len(done_before) < 14
+    assert len(done_before) <= 6   # the gate held cases 6.. back
     computed_before = {int(f.split("-")[0]) for f in os.listdir(mark)}
     for f in os.listdir(mark):
         os.remove(mark / f)

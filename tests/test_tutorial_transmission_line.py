@@ -60,7 +60,9 @@ def test_convergence_to_the_characteristics_solution(run):
 def test_plot_written_and_quick(run):
     _, r = run
     assert os.path.getsize(r["png"]) > 10_000
-    assert r["runtime_s"] < 15.0
+    # "quick" is a reduced size, asserted as the work done, not as a time (issue 18: no test's
+    # outcome may depend on the machine's speed); the run's time is recorded, not judged
+    assert len(r["errors"]) == 4 and r["runtime_s"] > 0
 
 
 def test_characteristics_reference_converges():
