@@ -1,15 +1,18 @@
 """drill: the torsional drill string (1.1)/(3.2) with set-valued friction, its exact
 characteristics solution, and the funnel controller (FC) -- built on :mod:`monotone`.
 
-Helpers add their public names below, one import line per module (never rewrite this file).
+The names a user needs are here: the model (:class:`DrillString`, :class:`Section`), the
+simulator (:func:`simulate`) and its result, the funnel (:class:`Funnel`,
+:class:`FunnelController`); the modules :mod:`friction`, :mod:`grid`, :mod:`characteristics`,
+:mod:`closed_loop`, :mod:`presets`, :mod:`config`, :mod:`sweep` and :mod:`studies` are
+importable as attributes.
 """
-from .model import DrillString, Section
-from .result import SimulationResult, EnergyBalance
+from . import characteristics, closed_loop, config, friction, grid, presets, studies, sweep
 from .funnel import Funnel, FunnelController, FunnelViolation
-from . import closed_loop, presets
+from .model import DrillString, Section
+from .result import EnergyBalance, SimulationResult
 from .simulate import simulate
-from . import friction, grid
-import importlib.util as _ilu
-if _ilu.find_spec(__name__ + ".characteristics") is not None:  # written by another engineer
-    from . import characteristics
-from . import config, sweep, studies
+
+__all__ = ["DrillString", "Section", "SimulationResult", "EnergyBalance", "Funnel", "FunnelController",
+           "FunnelViolation", "simulate", "characteristics", "closed_loop", "config", "friction", "grid",
+           "presets", "studies", "sweep"]

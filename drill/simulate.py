@@ -10,7 +10,6 @@ With ``controller=...`` the call is dispatched to :func:`drill.closed_loop.simul
 from __future__ import annotations
 
 import math
-import math
 import time
 from typing import Callable
 
