@@ -37,77 +37,15 @@ import subprocess
 import sys
 import time
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["BenchReport", "run_bench", "SCALES", "openloop_model", "openloop_torque", "openloop_error"]
+from .bench_cases import MOL_CAP_S, OPEN_LOOP, SCALES, TARGETS, openloop_error, openloop_model, openloop_torque
+from .bench_report import BenchReport, figures, fmt, jsonable, render_markdown
 
-#: Figure targets of issue 7.
-TARGETS = {
-    "openloop_error": 1e-3, "openloop_cpu_s": 0.05, "openloop_ratio_vs_mol": 0.01,
-    "funnel_l1_s": 1.0, "funnel_l10_s": 10.0, "scaling_slope": 1.1, "ns_per_cell_step_1e5": 60.0,
-    "distributed_factor": 10.0, "clarabel_identical": 1e-7,
-}
-MOL_CAP_S = 60.0
-
-#: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
-SCALES: dict[str, dict[str, Any]] = {
-    "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-5, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
-                 mol_run_limit=MOL_CAP_S,
-                 mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600, 3200), tk_factors=(2.0, 1.0, 0.5),
-                 char_dts=(1e-2, 1e-3),
-                 f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
-                 f10_ladder=tuple((None, m) for m in (50, 100, 200, 400, 800, 1600)),
-                 mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
-                 ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
-                 ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True),
-    "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
-                  mol_run_limit=8.0,
-                  mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
-                  char_dts=(1e-2, 1e-3),
-                  f1_ladder=((50, 100), (100, 200), (200, 400), (400, 800)),
-                  f10_ladder=tuple((None, m) for m in (50, 100, 200, 400, 800)),
-                  mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
-                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
-                  ps_steps=20, clar_cases=True, siconos=True, profile=True),
-    # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
-    # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
-    # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
-    "smoke": dict(ref_dt=1e-3, ref_check_dt=2e-3, mol_N0=11, mol_variants=((1e-3, 1e-3),), mol_run_limit=math.inf,
-                  mol_max_N=41,
-                  mol_next_with_cap=False, tk_cells=(10, 20, 40), tk_factors=(1.0,), char_dts=(1e-2,),
-                  f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((None, 10), (None, 20)),
-                  mol_funnel_cap=120.0, mol_funnel10=False,
-                  ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
-                  profile=False),
-}
-
-
-# ----------------------------------------------------------------------------------------------
-# the open-loop case (figure 1)
-# ----------------------------------------------------------------------------------------------
-def openloop_model():
-    """Figure 1's string: ℓ = ρ = G = J = Γ = 1, F_e = 0.5 Sgn + 0.1·I (set-valued), F_d = 0."""
-    from .friction import Coulomb
-    from .model import DrillString
-
-    return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1))
-
-
-def openloop_torque(t: float) -> float:
-    """u(t) = −min(t, 1)."""
-    return -min(float(t), 1.0)
-
-
-def openloop_error(t, y, ref_t, ref_y) -> float:
-    """sup over the method's output times of |y − y_ref| (y_ref linearly interpolated from the
-    much finer reference)."""
-    t, y = np.asarray(t, float), np.asarray(y, float)
-    return float(np.max(np.abs(y - np.interp(t, ref_t, ref_y))))
-
+__all__ = ["run_bench", "machine_info"]
 
 # ----------------------------------------------------------------------------------------------
 # helpers
@@ -137,23 +75,6 @@ def _loop_times(res, cpu: float, wall: float) -> tuple[float, float, str]:
     if "loop_cpu_s" in p:
         return float(p["loop_cpu_s"]), float(p.get("loop_wall_s", float("nan"))), "params loop_cpu_s"
     return cpu, wall, "around drill.simulate (setup included)"
-
-
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, (np.floating, float)):
-        f = float(o)
-        return f if math.isfinite(f) else None
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
-    return o
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -215,184 +136,6 @@ def machine_info() -> dict:
     return info
 
 
-def _status(ok) -> str:
-    if ok is None:
-        return "n/a"
-    return "PASS" if ok else "FALL SHORT"
-
-
-# ----------------------------------------------------------------------------------------------
-# report
-# ----------------------------------------------------------------------------------------------
-@dataclass
-class BenchReport:
-    """The measured figures (``data``, as written to ``bench.json``) and the output paths."""
-
-    data: dict
-    json_path: Path
-    md_path: Path
-    _md: str = field(default="", repr=False)
-
-    def markdown(self) -> str:
-        """The Markdown report (as written to ``bench.md``)."""
-        return self._md or render_markdown(self.data)
-
-
-def _f(x, spec=".3g", none="–"):
-    if x is None:
-        return none
-    if isinstance(x, float) and not math.isfinite(x):
-        return none
-    if isinstance(x, (int, float, np.floating)):
-        return format(float(x), spec)
-    return str(x)
-
-
-def render_markdown(d: dict) -> str:
-    """Markdown tables of a bench result dictionary."""
-    m = d.get("machine", {})
-    L: list[str] = []
-    L.append(f"# drill bench ({d.get('scale', '?')})\n")
-    L.append(f"Command: `{d.get('command', '?')}`  ")
-    L.append(f"Date: {m.get('date_utc', '?')}; machine: {m.get('nproc', '?')} cores, {m.get('cpu_model', '?')}; "
-             f"load average at start {m.get('load_average', '?')}; Python {m.get('python', '?')}, numpy "
-             f"{m.get('numpy', '?')}, scipy {m.get('scipy', '?')}; commit {m.get('git_commit', '?')}  ")
-    if d.get("finished_utc"):
-        L.append(f"Total run time {_f(d.get('total_wall_s'), '.1f')} s wall.")
-    L.append("")
-    L.append("CPU = `time.process_time()` of the process, best of 3 for runs under 1 s. Ratios are "
-             "toolkit/peer (< 1: the toolkit is faster), both measured in this run.\n")
-    L.append("| # | figure | target | measured | status |")
-    L.append("|---|---|---|---|---|")
-    for f in d.get("figures", []):
-        L.append(f"| {f['id']} | {f['name']} | {f['target']} | {f['measured']} | {f['status']} |")
-    L.append("")
-    ol = d.get("openloop")
-    if ol:
-        L.append("## 1. Open loop: accuracy per cost\n")
-        r = ol.get("reference", {})
-        L.append(f"Reference: `drill.characteristics.simulate` ({r.get('scheme')}, dt = {r.get('dt')}); "
-                 f"its distance to dt = {r.get('check_dt')} is {_f(r.get('check_diff'), '.1e')}.  Error = sup over "
-                 f"the output times (accepted RK steps for the peer, every step for the toolkit) of |y − y_ref|.\n")
-        L.append("| method | setting | CPU [s] | wall [s] | steps | error | note |")
-        L.append("|---|---|---:|---:|---:|---:|---|")
-        for row in ol.get("mol_ladder", []):
-            L.append(f"| paper MOL (RK23) | N = {row['N']}, rtol {row['rtol']:g}, ε {row['eps']:g} | {_f(row['cpu_s'])} | "
-                     f"{_f(row['wall_s'])} | {row['steps']} | {_f(row.get('error'), '.2e')} | {row.get('note', '')} |")
-        for row in ol.get("toolkit_ladder", []):
-            s = row["settings"]
-            L.append(f"| toolkit PDE (`drill.simulate`) | {s['cells']} cells, dt {s['dt']:.4g}, {s['scheme']} | "
-                     f"{_f(row['cpu_s'])} | {_f(row['wall_s'])} | {row['steps']} | {_f(row['error'], '.2e')} | |")
-        for row in ol.get("characteristics", []):
-            L.append(f"| toolkit characteristics (extra) | dt {row['dt']:g}, {row['scheme']} | {_f(row['cpu_s'])} | "
-                     f"{_f(row['wall_s'])} | {row['steps']} | {_f(row['error'], '.2e')} | |")
-        ex = ol.get("mol_next")
-        if ex:
-            L.append(f"\nPeer's next rung: {ex.get('text')}")
-        mb = ol.get("mol_best")
-        if mb:
-            L.append(f"\nPeer's smallest error within {MOL_CAP_S:g} s: {_f(mb.get('error'), '.2e')} "
-                     f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, ε {mb.get('eps')}, {_f(mb.get('cpu_s'))} s CPU).")
-        L.append("")
-    fu = d.get("funnel")
-    if fu:
-        L.append("## 2. The paper's funnel cases end to end\n")
-        for key, title in (("l1", "ℓ = 1, T = 10"), ("l10", "ℓ = 10, T = 100")):
-            s = fu.get(key)
-            if not s:
-                continue
-            plant_txt = ("characteristic-grid plant, `solver=\"characteristics\"`: exact transport, F_d by splitting, "
-                         "N = ω/dt" if s.get("plant") == "characteristics" else "PDE fast path")
-            L.append(f"**{title}** (`drill.presets.paper({1.0 if key == 'l1' else 10.0})`, implicit (FC), "
-                     f"{plant_txt}).  Reference: {s.get('reference', '?')}.  Criterion: {s.get('criterion', '?')}\n")
-            L.append("| cells | dt | CPU [s] | wall [s] | y(T) | max\\|e\\| | sup\\|y − y_ref\\| (at t) | "
-                     "rel. L2 | sup\\|Δy\\| to next | order | meets |")
-            L.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-            for row in s.get("ladder", []):
-                L.append(f"| {row['cells']} | {row['dt']:.4g} | {_f(row['cpu_s'])} | {_f(row['wall_s'])} | "
-                         f"{_f(row['y_T'], '.6f')} | {_f(row['max_abs_e'], '.5f')} | {_f(row.get('err_ref'), '.2e')} "
-                         f"({_f(row.get('err_ref_at'), '.4g')}) | {_f(row.get('err_ref_l2_rel'), '.1e')} | "
-                         f"{_f(row.get('diff_next'), '.2e')} | {_f(row.get('order'), '.2f')} | "
-                         f"{'yes' if row.get('meets') else 'no'} |")
-            sp = s.get("split")
-            if sp:
-                L.append(f"\nWhich refinement matters (from {sp['base']['cells']} cells, dt {sp['base']['dt']:.4g}): "
-                         f"doubling the cells changes y by sup {_f(sp['cells_x2']['sup_diff'], '.2e')} "
-                         f"(at t = {_f(sp['cells_x2']['at'], '.4g')}), halving dt by sup "
-                         f"{_f(sp['dt_half']['sup_diff'], '.2e')} (at t = {_f(sp['dt_half']['at'], '.4g')}).")
-            ch = s.get("chosen")
-            if ch:
-                L.append(f"\nChosen (coarsest rung meeting the criterion): {ch['cells']} cells, dt {ch['dt']:.4g}: "
-                         f"{_f(ch['cpu_s'])} s CPU, {_f(ch['wall_s'])} s wall (best of {ch['runs']})"
-                         f"{'; this rung is part of the reference, so the check is weaker' if ch['in_reference'] else ''}.\n")
-            else:
-                L.append("\nChosen: no rung met the criterion.\n")
-        for key, title in (("mol_l1", "ℓ = 1"), ("mol_l10", "ℓ = 10"), ("mol_l10_rtol1e-4", "ℓ = 10")):
-            s = fu.get(key)
-            if s:
-                L.append(f"Paper's method, {title} ({s.get('setting')}): reached t = {_f(s.get('reached'), '.4g')} of "
-                         f"{s.get('T')} in {_f(s.get('cpu_s'))} s CPU ({s.get('message')}); max|e| = "
-                         f"{_f(s.get('max_abs_e'), '.4f')}, funnel {'held' if s.get('held') else 'NOT held'}; "
-                         f"y(T) = {_f(s.get('y_T'), '.5f')}, sup|y − y_ref| = {_f(s.get('err_ref'), '.2e')} "
-                         f"against the toolkit's reference.  ")
-        L.append("")
-    ps = d.get("per_step")
-    if ps:
-        L.append("## 3. Per-step cost of the fast path\n")
-        L.append(f"{ps.get('steps')} implicit Euler steps, dt = {ps.get('dt')}, open-loop string with initial "
-                 f"velocity {ps.get('initial_velocity')}, u = −min(t, 1); timing: {ps.get('timing_source')}.\n")
-        L.append("| friction | cells | loop CPU [s] | ns per cell-step | newton_iterations/step (simulator's count) |")
-        L.append("|---|---:|---:|---:|---:|")
-        for row in ps.get("rows", []):
-            L.append(f"| {row['case']} | {row['cells']:,} | {_f(row['loop_cpu_s'])} | {_f(row['ns_per_cell_step'], '.1f')} "
-                     f"| {_f(row.get('newton_per_step'), '.2f')} |")
-        L.append(f"\nLog-log slope of loop time vs N (Coulomb bit): {_f(ps.get('scaling_slope'), '.3f')}; "
-                 f"distributed Coulomb: {_f(ps.get('scaling_slope_distributed'), '.3f')}.\n")
-        dl = ps.get("distributed_long")
-        if dl:
-            L.append(f"Diagnostic: the distributed-Coulomb string at {dl['cells']:,} cells over {dl['steps']} steps "
-                     f"costs {_f(dl['ns_per_cell_step'], '.1f')} ns per cell-step (simulator's Newton count "
-                     f"{dl.get('newton_iterations')}).\n")
-    rp = d.get("resolvent_paths")
-    if rp:
-        L.append("## 4. Resolvent paths: clarabel against fast on the same steps\n")
-        L.append("| case | steps | fast CPU [s] | clarabel CPU [s] | clarabel/fast | max\\|Δy\\| | max\\|Δz\\| |")
-        L.append("|---|---:|---:|---:|---:|---:|---:|")
-        for row in rp.get("rows", []):
-            L.append(f"| {row['case']} | {row['steps']} | {_f(row['fast_cpu_s'])} | {_f(row['clarabel_cpu_s'])} | "
-                     f"{_f(row['ratio'], '.1f')} | {_f(row['max_dy'], '.1e')} | {_f(row['max_dz'], '.1e')} |")
-        L.append("")
-    sc = d.get("siconos")
-    if sc:
-        L.append("## 5. Siconos\n")
-        if sc.get("available"):
-            L.append(f"Siconos {sc.get('version')}: {sc.get('setting')}; loop {_f(sc.get('siconos_per_step_us'), '.1f')} "
-                     f"µs/step (wall; CPU {_f(sc.get('siconos_cpu_per_step_us'), '.1f')}), toolkit "
-                     f"{_f(sc.get('toolkit_per_step_us'), '.2f')} µs/step (CPU, same grid and dt); "
-                     f"max|Δy| = {_f(sc.get('max_dy'), '.1e')}.  siconos_ratio = toolkit/Siconos per step = "
-                     f"{_f(sc.get('ratio'), '.4f')}.\n")
-        else:
-            L.append(f"Skipped: {sc.get('reason')}\n")
-    sf = d.get("shortfalls", [])
-    L.append("## Figures that fall short\n")
-    if not sf:
-        L.append("None.\n")
-    for s in sf:
-        L.append(f"**{s['figure']}** — {s['what']}.  {s.get('limit', '')}\n")
-        if s.get("profile"):
-            L.append("| function | calls | own [s] | share | cumulative [s] |")
-            L.append("|---|---:|---:|---:|---:|")
-            for p in s["profile"]:
-                L.append(f"| `{p['function']}` | {p['calls']} | {p['own_s']:.3f} | {100 * p['own_share']:.0f} % | "
-                         f"{p['cum_s']:.3f} |")
-            L.append("")
-    if d.get("errors"):
-        L.append("## Errors\n")
-        for k, v in d["errors"].items():
-            L.append(f"* {k}: {v}")
-    return "\n".join(L) + "\n"
-
-
 # ----------------------------------------------------------------------------------------------
 # the run
 # ----------------------------------------------------------------------------------------------
@@ -405,8 +148,8 @@ class _Run:
         self.profiles: dict[str, Callable[[], Any]] = {}
 
     def save(self) -> None:
-        self.d["figures"] = self.figures()
-        _atomic_write(self.out / "bench.json", json.dumps(_jsonable(self.d), indent=1))
+        self.d["figures"] = figures(self.d)
+        _atomic_write(self.out / "bench.json", json.dumps(jsonable(self.d), indent=1))
 
     # -- figure 1 -------------------------------------------------------------------------------
     def openloop(self) -> None:
@@ -481,7 +224,7 @@ class _Run:
                 if "measured" in info:
                     mr = info["measured"]
                     txt += (f"; run with a {MOL_CAP_S:g} s cap: {'completed' if mr['completed'] else mr['note']}, "
-                            f"error {_f(mr.get('error'), '.2e')}")
+                            f"error {fmt(mr.get('error'), '.2e')}")
                 else:
                     txt += (f"; not run (per-run limit of this scale {cfg['mol_run_limit']:g} s; extrapolated from "
                             "the cost growth of the last two rungs)")
@@ -813,16 +556,8 @@ class _Run:
             sec["reason"] = "not run at this scale"
             self.save()
             return
-        root = Path(__file__).resolve().parents[1] / "benchmarks"
-        try:
-            if str(root) not in sys.path:
-                sys.path.insert(0, str(root))
-            from peers.cases import OpenLoopCase  # type: ignore[import-not-found]
-            from peers.siconos_peer import SiconosUnavailable, run_siconos, siconos_available  # type: ignore
-        except ImportError as exc:
-            sec["reason"] = f"benchmarks/peers not importable ({exc})"
-            self.save()
-            return
+        from .siconos_peer import SiconosUnavailable, run_siconos, siconos_available
+
         ok, why = siconos_available()
         if not ok:
             sec["reason"] = why
@@ -831,7 +566,7 @@ class _Run:
         cells, dt = 100, 0.01
         self.log("figure 5: Siconos")
         try:
-            rs = run_siconos(cells, dt, OpenLoopCase())
+            rs = run_siconos(cells, dt, OPEN_LOOP)
         except SiconosUnavailable as exc:
             sec["reason"] = str(exc)
             self.save()
@@ -855,78 +590,10 @@ class _Run:
         self.d["siconos_ratio"] = sec["ratio"]
         self.save()
 
-    # -- figures table --------------------------------------------------------------------------
-    def figures(self) -> list[dict]:
-        d, F = self.d, []
-
-        def add(fid, name, target, measured, ok):
-            F.append({"id": fid, "name": name, "target": target, "measured": measured, "status": _status(ok)})
-
-        if "openloop_error" in d:
-            e, c = d["openloop_error"], d["openloop_cpu_s"]
-            s = d["openloop_settings"]
-            add("1a", "open loop: error ≤ 1e-3 within 0.05 s CPU", "error ≤ 1e-3 in ≤ 0.05 s",
-                f"{e:.2e} in {c:.3f} s ({s['cells']} cells, dt {s['dt']:.4g}, {s['scheme']})",
-                e <= TARGETS["openloop_error"] and c <= TARGETS["openloop_cpu_s"])
-        if "openloop_ratio_vs_mol" in d:
-            vs = d["openloop"].get("vs_mol", {})
-            mb = vs.get("mol") or {}
-            tk = vs.get("toolkit") or {}
-            ratio = d["openloop_ratio_vs_mol"]
-            meas = (f"ratio {ratio:.4f}: peer {mb.get('error', float('nan')):.2e} in {mb.get('cpu_s', float('nan')):.2f} s "
-                    f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, ε {mb.get('eps')}), toolkit {tk.get('error', float('nan')):.2e} in "
-                    f"{tk.get('cpu_s', float('nan')):.3f} s") if ratio is not None else "toolkit did not reach it"
-            add("1b", "open loop: CPU toolkit/peer at the peer's smallest error (≤ 60 s)", "≤ 0.01", meas,
-                ratio is not None and ratio <= TARGETS["openloop_ratio_vs_mol"])
-        fu = d.get("funnel", {})
-        for key, tgt, name in (("l1", TARGETS["funnel_l1_s"], "funnel ℓ = 1, T = 10, converged resolution"),
-                               ("l10", TARGETS["funnel_l10_s"], "funnel ℓ = 10, T = 100, converged resolution")):
-            if key in fu:
-                ch = fu[key].get("chosen")
-                fin = fu[key]["ladder"][-1] if fu[key].get("ladder") else {}
-                meas = (f"{ch['cpu_s']:.2f} s CPU ({ch['cells']} cells, dt {ch['dt']:.4g}"
-                        f"{', part of the reference' if ch['in_reference'] else ''})") if ch else (
-                    f"no rung met the criterion (finest, {fin.get('cells')} cells in {fin.get('cpu_s', 0):.2f} s: "
-                    f"sup|y − y_ref| = {fin.get('err_ref', float('nan')):.2e} at t = {fin.get('err_ref_at', float('nan')):.4g}, "
-                    f"rel. L2 {fin.get('err_ref_l2_rel', float('nan')):.1e})")
-                add("2", name, f"≤ {tgt:g} s", meas, bool(ch) and ch["cpu_s"] <= tgt)
-        for key, name in (("mol_l1", "paper's method, funnel ℓ = 1 (reported)"),
-                          ("mol_l10", "paper's method, funnel ℓ = 10 (reported)"),
-                          ("mol_l10_rtol1e-4", "paper's method, funnel ℓ = 10, rtol 1e-4 (reported)")):
-            if key in fu:
-                s = fu[key]
-                add("2", name, f"report progress within {s['cap_s']:g} s",
-                    f"reached t = {s['reached']:.4g} of {s['T']:g} in {s['cpu_s']:.2f} s, funnel "
-                    f"{'held' if s['held'] else 'NOT held'} (max|e| = {s['max_abs_e']:.3f})", None)
-        if d.get("scaling_slope") is not None:
-            add("3", "per-step cost: log-log slope of loop time vs N (1e3 … 1e6)" if 1_000_000 in
-                [r["cells"] for r in d["per_step"]["rows"]] else "per-step cost: log-log slope (N = 1e6 not run)",
-                "≤ 1.1", f"{d['scaling_slope']:.3f}", d["scaling_slope"] <= TARGETS["scaling_slope"])
-        if d.get("ns_per_cell_step_1e5") is not None:
-            v = d["ns_per_cell_step_1e5"]
-            add("3", "ns per cell-step at N = 1e5, Coulomb bit", "≤ 60 ns", f"{v:.1f} ns",
-                v <= TARGETS["ns_per_cell_step_1e5"])
-        if d.get("ns_per_cell_step_distributed_coulomb_1e5") is not None:
-            v = d["ns_per_cell_step_distributed_coulomb_1e5"]
-            b = d.get("ns_per_cell_step_1e5")
-            add("3", "ns per cell-step at N = 1e5, Coulomb at every node", "≤ 10 × the Coulomb-bit figure",
-                f"{v:.1f} ns ({v / b:.1f} ×)" if b else f"{v:.1f} ns",
-                bool(b) and v <= TARGETS["distributed_factor"] * b)
-        if d.get("clarabel_over_fast") is not None:
-            add("4", "clarabel vs fast on the same steps", "identical to 1e-7; ratio reported",
-                f"max|Δy| = {d['clarabel_max_dy']:.1e}; clarabel/fast = {d['clarabel_over_fast']:.1f}",
-                d["clarabel_max_dy"] <= TARGETS["clarabel_identical"])
-        if "siconos" in d:
-            s = d["siconos"]
-            add("5", "Siconos, same system, per-step time (toolkit/Siconos)", "reported (optional)",
-                f"{s['ratio']:.4f} (max|Δy| = {s['max_dy']:.1e})" if s.get("available") else f"skipped: {s.get('reason')}",
-                None)
-        return F
-
     def shortfalls(self) -> None:
         """Profile the toolkit run behind every figure that falls short."""
         todo = []
-        for f in self.figures():
+        for f in figures(self.d):
             if f["status"] != "FALL SHORT":
                 continue
             key = {"1a": "openloop_a", "1b": "openloop_b"}.get(f["id"])
@@ -1008,6 +675,6 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     run.d["finished_utc"] = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     run.d["total_wall_s"] = time.perf_counter() - w0
     run.save()
-    md = render_markdown(_jsonable(run.d))
+    md = render_markdown(jsonable(run.d))
     _atomic_write(out / "bench.md", md)
-    return BenchReport(data=_jsonable(run.d), json_path=out / "bench.json", md_path=out / "bench.md", _md=md)
+    return BenchReport(data=jsonable(run.d), json_path=out / "bench.json", md_path=out / "bench.md", md_text=md)

@@ -12,7 +12,8 @@ import pytest
 
 import drill
 from drill import bench, characteristics
-from drill.bench import TARGETS, openloop_error, openloop_model, openloop_torque, run_bench
+from drill.bench import run_bench
+from drill.bench_cases import TARGETS, openloop_error, openloop_model, openloop_torque
 
 KEYS = ("openloop_error", "openloop_cpu_s", "openloop_ratio_vs_mol", "openloop_settings", "funnel_l1_s",
         "funnel_l10_s", "funnel_l1_mol_s", "ns_per_cell_step_1e5", "scaling_slope",

@@ -1,6 +1,7 @@
-"""Peer: Siconos (Debian ``python3-siconos``) on the toolkit's staggered semi-discretisation.
+"""Peer of figure 5 of ``drill bench``: Siconos (Debian ``python3-siconos``) on the toolkit's
+staggered semi-discretisation.
 
-The open-loop case (``cases.OpenLoopCase``) on a uniform staggered grid with N cells, h = ℓ/N
+The open-loop case (:class:`drill.bench_cases.OpenLoopCase`) on a uniform staggered grid with N cells, h = ℓ/N
 (docs/architecture.md): x = (τ_0..τ_{N−1}, v_0..v_{N−1}, v_N),
 
     τ_c' = (v_{c+1} − v_c)/h,
@@ -18,7 +19,9 @@ Siconos' matrices are dense.
 
 Siconos installs for the Debian system interpreter (``/usr/bin/python3``), not the toolkit's
 Python, so this file is both the script run under that interpreter (``__main__``, needs numpy and
-siconos only) and the wrapper :func:`run_siconos` that runs it in a subprocess.
+siconos only: the module imports nothing of the toolkit at its top) and the wrapper
+:func:`run_siconos` that runs it, located by this module's own path inside the installed
+package, in a subprocess.
 :func:`implicit_euler_staggered` integrates the *same* semi-discrete system by plain implicit
 Euler (sparse LU, closed-form Coulomb resolvent) so that the Siconos wiring can be checked.
 """
@@ -56,10 +59,6 @@ class SiconosResult:
     cells: int
     dt: float
     info: dict = field(default_factory=dict)
-
-    @property
-    def time_per_step(self) -> float:
-        return self.wall_time / self.steps
 
 
 def _case_dict(case) -> dict:
@@ -196,7 +195,9 @@ def run_siconos(cells: int, dt: float, case, *, theta: float = 1.0, timeout: flo
     threads = str(int(threads))
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env[var] = threads
-    out = subprocess.run([siconos_python(), str(Path(__file__).resolve()), json.dumps(args)],
+    # run this file as __main__ without putting the package directory on the child's sys.path
+    launch = "import runpy, sys; path = sys.argv[1]; sys.argv = sys.argv[1:]; runpy.run_path(path, run_name='__main__')"
+    out = subprocess.run([siconos_python(), "-c", launch, str(Path(__file__).resolve()), json.dumps(args)],
                          capture_output=True, text=True, timeout=timeout, env=env)
     if out.returncode != 0:
         raise SiconosUnavailable(f"Siconos run failed (exit {out.returncode}): "
