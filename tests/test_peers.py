@@ -1,24 +1,34 @@
-"""Light correctness checks of the benchmark peers (benchmarks/peers): the exact delay reference
+"""Light correctness checks of the benchmark peers (the paper's method
+:func:`drill.baselines.method_of_lines` on the benchmark cases, and :mod:`drill.siconos_peer`):
+the exact delay reference
 against a closed form, the paper's MOL method converging at first order to it, the staggered
 implicit Euler (the system Siconos is given) converging to it, and Siconos reproducing that
 implicit Euler step for step.  Runs in a few seconds."""
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-from peers.cases import FunnelCase, OpenLoopCase  # noqa: E402
-from peers.delay_reference import delay_reference  # noqa: E402
-from peers.paper_mol import simulate_funnel, simulate_open_loop  # noqa: E402
-from peers.siconos_peer import (implicit_euler_staggered, run_siconos,  # noqa: E402
-                                siconos_available)
+from _delay_reference import delay_reference
+from drill import presets
+from drill.baselines import method_of_lines
+from drill.bench_cases import OpenLoopCase, openloop_model, openloop_torque
+from drill.siconos_peer import implicit_euler_staggered, run_siconos, siconos_available
 
 CASE = OpenLoopCase()
+
+
+def simulate_open_loop(N, **kw):
+    """The paper's method on the open-loop benchmark case, sampled at 501 equispaced times."""
+    return method_of_lines(openloop_model(), torque=openloop_torque, T=CASE.T, N=N,
+                           t_eval=np.linspace(0.0, CASE.T, 501), max_wall_s=30.0, **kw)
+
+
+def simulate_funnel(T=10.0, N=51, **kw):
+    """The paper's method on the paper's §5 funnel case ℓ = 1 (:func:`drill.presets.paper`) over
+    [0, T], sampled at 501 equispaced times."""
+    model, ctrl, _ = presets.paper(1.0)
+    return method_of_lines(model, controller=ctrl, T=T, N=N, t_eval=np.linspace(0.0, T, 501), **kw)
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +78,7 @@ def test_paper_mol_converges_first_order(reference):
     against the exact reference halves when N doubles (first order, from the ghost point)."""
     errs = []
     for N in (26, 51, 101):
-        r = simulate_open_loop(N, CASE, rtol=1e-6, atol=1e-9)
+        r = simulate_open_loop(N, rtol=1e-6, atol=1e-9)
         assert r.completed, r.message
         errs.append(_sup_error(r.t, r.y, reference))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
@@ -101,7 +111,7 @@ def test_siconos_reproduces_implicit_euler():
 
 def test_paper_mol_funnel_keeps_error_inside_funnel():
     """Theorem 4.1 (iii) on the peer's closed loop over [0, 3]: |e| < 1 at every step."""
-    r = simulate_funnel(FunnelCase(T=3.0), N=26, max_wall=20.0)
+    r = simulate_funnel(T=3.0, N=26, max_wall_s=20.0)
     assert r.completed, r.message
     assert r.max_abs_e < 1.0
     assert not r.left_funnel

@@ -1,4 +1,6 @@
-"""A self-contained exact-characteristics reference for the open-loop case (numpy only).
+"""Test oracle of tests/test_peers.py: a self-contained exact-characteristics reference for the
+open-loop benchmark case (:class:`drill.bench_cases.OpenLoopCase`; numpy only), independent of
+:mod:`drill.characteristics`.
 
 For constant ρ, G and F_d = 0 the Riemann invariants w∓ = v ∓ c s (s = φ_ξ) travel exactly
 along characteristics (DESIGN.md, "Exact reference"; paper Thm 3.5 / (3.12)).  With zero initial
@@ -16,17 +18,13 @@ scalar delay inclusion
 
 It is solved by implicit Euler on a grid with ω/h an integer (w_in needs no interpolation); each
 step is the closed-form resolvent of the Coulomb law (soft threshold).  The error is O(h); with
-h = ω/20000 it is ~1e−5 on the benchmark case.  The benchmarks use ``drill.characteristics``
-when it exists and fall back to this otherwise.
+h = ω/20000 it is ~1e−5 on the benchmark case.
 """
 from __future__ import annotations
 
 import numpy as np
 
-try:
-    from .cases import OpenLoopCase
-except ImportError:  # pragma: no cover
-    from cases import OpenLoopCase
+from drill.bench_cases import OpenLoopCase
 
 __all__ = ["delay_reference"]
 
