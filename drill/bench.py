@@ -42,7 +42,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .bench_cases import MOL_CAP_S, OPEN_LOOP, SCALES, TARGETS, openloop_error, openloop_model, openloop_torque
+from .bench_cases import DEFAULT_SECTIONS, MOL_CAP_S, OPEN_LOOP, SCALES, SECTIONS, TARGETS, openloop_error, openloop_model, openloop_torque
 from .bench_report import BenchReport, figures, fmt, jsonable, render_markdown
 
 __all__ = ["run_bench", "machine_info"]
@@ -590,6 +590,14 @@ class _Run:
         self.d["siconos_ratio"] = sec["ratio"]
         self.save()
 
+    # -- monotone's resolvent solves ------------------------------------------------------------
+    def resolvent_solves(self) -> None:
+        from .bench_resolvent import resolvent_solves
+
+        sizes = tuple(self.cfg["rs_sizes"])
+        self.d["resolvent_solves"] = {"sizes": sizes, "rows": resolvent_solves(sizes, log=self.log)}
+        self.save()
+
     def shortfalls(self) -> None:
         """Profile the toolkit run behind every figure that falls short."""
         todo = []
@@ -638,17 +646,17 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     ``quick`` selects the reduced run of ``drill bench --quick`` (the peer's ladder stops where
     the next rung would exceed 8 s and is extrapolated; fewer refinement rungs); ``scale``
     ("full", "quick", "smoke") overrides it ("smoke" is a seconds-long run for tests).
-    ``sections`` (default all) picks among "openloop", "funnel", "per_step", "resolvent_paths",
-    "siconos".  Progress goes to ``log`` (default: stderr).
+    ``sections`` picks among :data:`drill.bench_cases.SECTIONS` ("openloop", "funnel", "per_step",
+    "resolvent_paths", "siconos", "resolvent_solves"); the default is the five figures, and at the
+    full scale also "resolvent_solves".  Progress goes to ``log`` (default: stderr).
     """
     scale = scale or ("quick" if quick else "full")
     if scale not in SCALES:
         raise ValueError(f"scale must be one of {sorted(SCALES)}, got {scale!r}")
-    allowed = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos")
-    sections = tuple(allowed if sections is None else sections)
-    bad = [s for s in sections if s not in allowed]
+    sections = tuple(DEFAULT_SECTIONS[scale] if sections is None else sections)
+    bad = [s for s in sections if s not in SECTIONS]
     if bad:
-        raise ValueError(f"sections must be among {allowed}, got {bad}")
+        raise ValueError(f"sections must be among {SECTIONS}, got {bad}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if log is None:

@@ -193,6 +193,16 @@ def render_markdown(d: dict) -> str:
                      f"{fmt(sc.get('ratio'), '.4f')}.\n")
         else:
             L.append(f"Skipped: {sc.get('reason')}\n")
+    rs = d.get("resolvent_solves")
+    if rs:
+        from .bench_resolvent import render_resolvent_solves
+
+        L.append("## Resolvent solves of `monotone`: clarabel against the closed forms\n")
+        L.append("CPU per solve (median), clarabel built once and re-solved with a new x; × fast = ratio to "
+                 "the closed form / LU solve of the same case and size; max err of the raw value against the "
+                 "exact (polished) resolvent.\n")
+        L += render_resolvent_solves(rs.get("rows", []), fmt)
+        L.append("")
     sf = d.get("shortfalls", [])
     L.append("## Figures that fall short\n")
     if not sf:

@@ -1,54 +1,54 @@
-"""Cost of one clarabel resolvent solve (built once, re-solved with a new x) against the
-closed-form / fast paths in the same run.
+"""Section "resolvent_solves" of ``drill bench`` (full run, or ``sections=("resolvent_solves",)``):
+the cost of one clarabel resolvent solve of :mod:`monotone` (built once, re-solved with a new x)
+against the closed-form / fast paths, in the same run.
 
-Cases (n = 10, 1000, 100000 unknowns):
+Cases (n unknowns; sizes from the scale: full n = 10, 1000, 100000):
 
 * ``nemytskii``: B = Nemytskii of a Coulomb law (level 0.5, viscous 0.2) with a position-dependent
-  scale s_i on a diagonally weighted space; closed form = pointwise soft thresholding.
-* ``two-block``: S = D + B on the staggered drill-string-like grid (tau cells | L nodes | L_b),
-  D skew in the energy inner product (bidiagonal blocks, so the reduced matrix H is
-  tridiagonal), B = Zero x Nemytskii(Coulomb, scale 1/rho) x Nemytskii([Coulomb], scale 1/J),
-  lam = 0.5 / N (a CFL-type step).  Reference = one LU solve of (I + lam D) (the cost of a
-  friction-free implicit step); also clarabel + active-set polish and Douglas-Rachford + polish.
+  scale s_i on a diagonally weighted space, λ = 0.7; closed form = pointwise soft thresholding.
+* ``two-block``: S = D + B on the staggered drill-string-like grid (τ cells | L nodes | L_b),
+  D skew in the energy inner product (bidiagonal blocks, so the reduced matrix is tridiagonal),
+  B = Zero × Nemytskii(Coulomb, scale 1/ρ) × Nemytskii([Coulomb], scale 1/J), λ = 0.5/N (a
+  CFL-type step).  Reference = one LU solve of (I + λ D) (the cost of a friction-free implicit
+  step); also clarabel + active-set polish and Douglas–Rachford + polish.
+* ``general skew``: a sparse skew D on all coordinates (nothing to eliminate), λ = 1: clarabel on
+  the Fenchel-gap form of the monotone VI, against Douglas–Rachford + polish and the LU solve
+  (n ≤ 10000: the gap form at n = 1e5 takes ~10 s a solve).
 
-Prints a table and writes benchmarks/results/resolvent.csv.
-Run: python benchmarks/bench_resolvent.py [--quick]   (--quick: n = 10, 1000 only)
+Times are CPU seconds (``time.process_time()``), the median of ``repeats`` solves; solver
+failures (ConvergenceError) are counted, not timed.  Max error of the raw clarabel value is
+measured against the exact (polished) resolvent; the reported tol bounds it in the norm of X.
 """
 from __future__ import annotations
 
-import csv
-import os
-import sys
 import time
 
 import numpy as np
 import scipy.sparse as sp
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import monotone as mt
+from monotone.resolvent import ConicResolvent, SplittingResolvent
 
-import monotone as mt  # noqa: E402
-from monotone.resolvent import ConicResolvent, SplittingResolvent  # noqa: E402
-
-RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "resolvent.csv")
+__all__ = ["resolvent_solves", "render_resolvent_solves", "drill_like"]
 
 
-def timed(f, repeats):
-    """Median time of ``repeats`` calls and the last result; solver failures (ConvergenceError)
-    are counted, not timed, and reported in the table (``failures``)."""
+def timed(f, repeats: int) -> tuple[float, object, int]:
+    """(median CPU time of ``repeats`` calls, the last result, number of ConvergenceErrors)."""
     ts, out, fails = [], None, 0
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         try:
             out = f()
         except mt.ConvergenceError:
             fails += 1
             continue
-        ts.append(time.perf_counter() - t0)
-    timed.failures = fails
-    return (float(np.median(ts)) if ts else float("nan")), out
+        ts.append(time.process_time() - t0)
+    return (float(np.median(ts)) if ts else float("nan")), out, fails
 
 
-def drill_like(N, rng):
+def drill_like(N: int, rng):
+    """(X, D, B) of the staggered drill-string-like grid with N cells and random ρ, G (see the
+    module docstring)."""
     xi = np.linspace(0.0, 1.0, N + 1)
     dxi = np.diff(xi)
     G = rng.uniform(0.5, 2.0, N)
@@ -70,21 +70,22 @@ def drill_like(N, rng):
     return X, D, B
 
 
-def bench_nemytskii(n, rng, repeats):
+def bench_nemytskii(n: int, rng, repeats: int) -> list[dict]:
+    """The Nemytskii Coulomb case: clarabel against the closed form."""
     X = mt.Space(rng.uniform(0.2, 5.0, n))
     # position dependence through the scale s_i (the closed form of core's Nemytskii is
     # vectorised per law object; one object per entry would loop in Python)
     B = mt.Nemytskii(X, mt.Coulomb(0.5, 0.2), scale=rng.uniform(0.5, 2.0, n))
     lam = 0.7
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     solver = ConicResolvent(B, lam)
-    t_build = time.perf_counter() - t0
+    t_build = time.process_time() - t0
     xs = [2 * rng.standard_normal(n) for _ in range(repeats)]
     solver.solve(xs[0])  # first solve (workspace warm-up)
     it = iter(range(repeats))
-    t_cl, res = timed(lambda: solver.solve(xs[next(it)]), repeats)
+    t_cl, res, _ = timed(lambda: solver.solve(xs[next(it)]), repeats)
     it = iter(range(repeats))
-    t_cf, ref = timed(lambda: B.resolve(xs[next(it)], lam), repeats)
+    t_cf, _, _ = timed(lambda: B.resolve(xs[next(it)], lam), repeats)
     err = float(np.abs(res.value - B.resolve(xs[-1], lam).value).max())
     return [dict(case="nemytskii Coulomb", n=n, path="clarabel (q update + solve)", seconds=t_cl, build_s=t_build,
                  iterations=res.iterations, max_err=err, reported_tol=res.tol),
@@ -92,25 +93,26 @@ def bench_nemytskii(n, rng, repeats):
                  iterations=0, max_err=0.0, reported_tol=0.0)]
 
 
-def bench_two_block(n_target, rng, repeats, with_splitting=True):
+def bench_two_block(n_target: int, rng, repeats: int, with_splitting: bool = True) -> list[dict]:
+    """The two-block D + B case: clarabel (raw and polished), Douglas-Rachford, the LU reference."""
     N = max(2, (n_target - 1) // 2)
     X, D, B = drill_like(N, rng)
     lam = 0.5 / N
     n = X.dim
     xs = [rng.standard_normal(n) for _ in range(repeats)]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     solver = ConicResolvent(B, lam, D)
-    t_build = time.perf_counter() - t0
+    t_build = time.process_time() - t0
     solver.solve(xs[0])
     rows = []
     it = iter(range(repeats))
-    t_cl, raw = timed(lambda: solver.solve(xs[next(it)]), repeats)
+    t_cl, raw, _ = timed(lambda: solver.solve(xs[next(it)]), repeats)
     it = iter(range(repeats))
-    t_pol, pol = timed(lambda: solver.solve(xs[next(it)], polish=True), repeats)
+    t_pol, pol, _ = timed(lambda: solver.solve(xs[next(it)], polish=True), repeats)
     exact_ref = pol.value
     D.resolve(xs[0], lam)  # LU factorisation cached
     it = iter(range(repeats))
-    t_lin, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
+    t_lin, _, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
     rows.append(dict(case="two-block D+B", n=n, path="clarabel two-block (q update + solve)", seconds=t_cl,
                      build_s=t_build, iterations=raw.iterations,
                      max_err=float(np.abs(raw.value - exact_ref).max()), reported_tol=raw.tol))
@@ -118,11 +120,11 @@ def bench_two_block(n_target, rng, repeats, with_splitting=True):
                      build_s=t_build, iterations=pol.iterations, max_err=0.0 if pol.exact else float("nan"),
                      reported_tol=pol.tol))
     if with_splitting:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         spl = SplittingResolvent(D, B, lam)
-        t_b2 = time.perf_counter() - t0
+        t_b2 = time.process_time() - t0
         it = iter(range(repeats))
-        t_dr, rs = timed(lambda: spl.solve(xs[next(it)]), repeats)
+        t_dr, rs, _ = timed(lambda: spl.solve(xs[next(it)]), repeats)
         rows.append(dict(case="two-block D+B", n=n, path="Douglas-Rachford + active-set polish", seconds=t_dr,
                          build_s=t_b2, iterations=rs.iterations,
                          max_err=float(np.abs(rs.value - exact_ref).max()), reported_tol=rs.tol))
@@ -131,7 +133,7 @@ def bench_two_block(n_target, rng, repeats, with_splitting=True):
     return rows
 
 
-def bench_general(n, rng, repeats):
+def bench_general(n: int, rng, repeats: int) -> list[dict]:
     """General sparse skew D (pentadiagonal, no block to eliminate) + Coulomb Nemytskii: the gap
     form of the monotone VI with clarabel vs Douglas-Rachford (both polished)."""
     X = mt.Space(rng.uniform(0.5, 2.0, n))
@@ -141,33 +143,33 @@ def bench_general(n, rng, repeats):
     B = mt.Nemytskii(X, mt.Coulomb(0.5, 0.2), scale=rng.uniform(0.5, 2.0, n))
     lam = 1.0
     xs = [2 * rng.standard_normal(n) for _ in range(repeats)]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     solver = ConicResolvent(B, lam, D)
-    t_build = time.perf_counter() - t0
+    t_build = time.process_time() - t0
     solver.solve(xs[0], polish=True)
     t_raw, t_pol, errs, tols, its, fails = [], [], [], [], 0, 0
     for x in xs:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ex = solver.solve(x, polish=True)
-        t_pol.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        t_pol.append(time.process_time() - t0)
+        t0 = time.process_time()
         try:
             r = solver.solve(x)
         except mt.ConvergenceError:
             fails += 1
             continue
-        t_raw.append(time.perf_counter() - t0)
+        t_raw.append(time.process_time() - t0)
         errs.append(float(np.abs(r.value - ex.value).max()) if ex.exact else float("nan"))
         tols.append(r.tol)
         its = r.iterations
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     spl = SplittingResolvent(D, B, lam)
-    t_b2 = time.perf_counter() - t0
+    t_b2 = time.process_time() - t0
     it = iter(range(repeats))
-    t_dr, rs = timed(lambda: spl.solve(xs[next(it)]), repeats)
+    t_dr, rs, _ = timed(lambda: spl.solve(xs[next(it)]), repeats)
     D.resolve(xs[0], lam)
     it = iter(range(repeats))
-    t_lin, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
+    t_lin, _, _ = timed(lambda: D.resolve(xs[next(it)], lam), repeats)
     case = "general skew D+B"
     fl = f" [{fails}/{repeats} AlmostSolved]" if fails else ""
     med = lambda v: float(np.median(v)) if v else float("nan")  # noqa: E731
@@ -182,37 +184,30 @@ def bench_general(n, rng, repeats):
                  build_s=0.0, iterations=0, max_err=float("nan"), reported_tol=0.0)]
 
 
-def main(argv=None):
-    import argparse
-
-    ap = argparse.ArgumentParser(description="cost of one clarabel resolvent solve vs the fast paths")
-    ap.add_argument("--quick", action="store_true", help="n = 10, 1000 only")
-    args = ap.parse_args(argv)
-    rng = np.random.default_rng(0)
-    rows = []
-    for n in ((10, 1000) if args.quick else (10, 1000, 100000)):
+def resolvent_solves(sizes, seed: int = 0, log=None) -> list[dict]:
+    """All rows for the sizes ``sizes`` (7 repeats up to n = 1000, else 3), each with its ratio to
+    the fast path of the same case and size (the last row of that case)."""
+    rng = np.random.default_rng(seed)
+    rows: list[dict] = []
+    for n in sizes:
+        if log:
+            log(f"resolvent solves: n = {n}")
         reps = 7 if n <= 1000 else 3
         rows += bench_nemytskii(n, rng, reps)
         rows += bench_two_block(n, rng, reps, with_splitting=True)
-        rows += bench_general(min(n, 10000), rng, reps)  # the gap form at n = 1e5 takes ~10 s a solve
-    # ratios to the fast path of the same case and size
+        rows += bench_general(min(n, 10000), rng, reps)
     for r in rows:
         base = [q for q in rows if q["case"] == r["case"] and q["n"] == r["n"]][-1]["seconds"]
         r["ratio_to_fast"] = r["seconds"] / base
-    os.makedirs(os.path.dirname(RESULTS), exist_ok=True)
-    keys = ["case", "n", "path", "seconds", "ratio_to_fast", "build_s", "iterations", "max_err", "reported_tol"]
-    with open(RESULTS, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r[k] for k in keys})
-    print(f"{'case':18s} {'n':>7s} {'path':50s} {'time/solve':>11s} {'x fast':>8s} {'build':>8s} "
-          f"{'its':>5s} {'max err':>9s} {'tol':>9s}")
+    return rows
+
+
+def render_resolvent_solves(rows: list[dict], fmt) -> list[str]:
+    """Markdown lines of the section's table (``fmt`` formats a number)."""
+    L = ["| case | n | path | CPU per solve [ms] | × fast | build [ms] | iterations | max err | reported tol |",
+         "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        print(f"{r['case']:18s} {r['n']:7d} {r['path']:50s} {r['seconds'] * 1e3:9.3f}ms {r['ratio_to_fast']:8.1f} "
-              f"{r['build_s'] * 1e3:6.1f}ms {r['iterations']:5d} {r['max_err']:9.1e} {r['reported_tol']:9.1e}")
-    print(f"wrote {RESULTS}", flush=True)
-
-
-if __name__ == "__main__":
-    main()
+        L.append(f"| {r['case']} | {r['n']} | {r['path']} | {fmt(1e3 * r['seconds'], '.3g')} | "
+                 f"{fmt(r['ratio_to_fast'], '.1f')} | {fmt(1e3 * r['build_s'], '.3g')} | {r['iterations']} | "
+                 f"{fmt(r['max_err'], '.1e')} | {fmt(r['reported_tol'], '.1e')} |")
+    return L
