@@ -183,3 +183,19 @@ def test_update_docs_splices_the_report_between_the_markers():
         mod.splice("no markers", "x")
     # the page in the repository carries the markers
     assert mod.BEGIN in mod.DOC.read_text() and mod.END in mod.DOC.read_text()
+
+
+def test_resolvent_solves_section(tmp_path):
+    """The resolvent-solve section: the polished clarabel and Douglas-Rachford values are the exact
+    resolvent (to rounding), and every ratio is to the fast path of the same case and size."""
+    rep = run_bench(tmp_path, scale="smoke", sections=("resolvent_solves",), log=lambda m: None)
+    rows = rep.data["resolvent_solves"]["rows"]
+    assert {r["case"] for r in rows} == {"nemytskii Coulomb", "two-block D+B", "general skew D+B"}
+    for case in {r["case"] for r in rows}:
+        mine = [r for r in rows if r["case"] == case]
+        assert mine[-1]["ratio_to_fast"] == 1.0
+        for r in mine:
+            assert r["ratio_to_fast"] == pytest.approx(r["seconds"] / mine[-1]["seconds"], rel=1e-12)
+    polished = [r for r in rows if "polish" in r["path"]]
+    assert len(polished) == 4 and all(r["max_err"] <= 1e-12 for r in polished)
+    assert "Resolvent solves" in rep.markdown()
