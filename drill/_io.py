@@ -13,7 +13,8 @@ target untouched; on success no temporary file remains.
 * :func:`atomic_path` -- ``with atomic_path(path) as tmp: lib.save(tmp)`` for libraries that
   want a file *name*; the temporary name keeps the suffix of ``path`` so that format detection
   from the extension still works;
-* :func:`save_figure` -- ``fig.savefig`` through :func:`atomic_write`.
+* :func:`save_figure` -- ``fig.savefig`` through :func:`atomic_write`;
+* :func:`write_csv` -- rows of mappings as CSV through :func:`atomic_write`.
 
 Temporary files are named ``.<name>.<random>.tmp<suffix>`` (hidden, recognisable).  The sweep's
 per-case CSV rows are not written through here: they are appended and fsynced one row at a
@@ -26,7 +27,7 @@ import os
 import tempfile
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "save_figure", "TMP_MARK"]
+__all__ = ["atomic_write", "atomic_path", "save_figure", "write_csv", "TMP_MARK"]
 
 TMP_MARK = ".tmp"
 """Part of every temporary name (``.<name>.<random>.tmp<suffix>``)."""
@@ -122,3 +123,15 @@ def save_figure(fig, path, **savefig_kw) -> None:
         savefig_kw["format"] = ext
     with atomic_write(path, "wb") as fh:
         fig.savefig(fh, **savefig_kw)
+
+
+def write_csv(path, rows, cols) -> None:
+    """Write ``rows`` (mappings) as CSV with the columns ``cols`` through :func:`atomic_write`;
+    floats are written with ``repr`` (exact round trip), missing values as empty cells."""
+    import csv
+
+    with atomic_write(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([repr(r[c]) if isinstance(r.get(c), float) else r.get(c, "") for c in cols])

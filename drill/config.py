@@ -51,7 +51,7 @@ Schema (all lengths, times, … in consistent units; see docs/numerical_notes.md
     require_strong = false                   # true: reject data incompatible with u(0) (Thm 3.4 (a))
 
     [convergence]                            # only for `drill converge`
-    ...                                      # see drill.studies.ConvergenceSpec
+    ...                                      # see drill.convergence_study.ConvergenceSpec
 """
 from __future__ import annotations
 
@@ -70,13 +70,17 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = ["load_config", "parse_config", "RunConfig", "Torque", "FRICTION_LAWS", "TORQUE_FORMS",
-           "build_friction", "section_from_geometry", "dumps_toml"]
+           "build_friction", "friction_parameters", "section_from_geometry", "dumps_toml", "check_keys",
+           "read_number", "read_string"]
 
 
 # ----------------------------------------------------------------------------------------------
 # helpers
 # ----------------------------------------------------------------------------------------------
-def _unknown(keys, allowed, where: str) -> None:
+def check_keys(keys, allowed, where: str) -> None:
+    """ValueError naming the first key of ``keys`` not in ``allowed`` (with the closest allowed
+    key, or the list of allowed keys), e.g. ``unknown key 'lenght' in [model] (did you mean
+    'length'?)``."""
     for k in keys:
         if k not in allowed:
             close = difflib.get_close_matches(k, list(allowed), n=1, cutoff=0.6)
@@ -99,8 +103,11 @@ def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
-def _num(d: Mapping, key: str, where: str, *, required: bool = True, default=None, cond: str = "",
-         integer: bool = False):
+def read_number(d: Mapping, key: str, where: str, *, required: bool = True, default=None, cond: str = "",
+                integer: bool = False):
+    """``d[key]`` checked to be a finite number (an integer if ``integer``) meeting ``cond``
+    (">0", ">=0", ">=1" or ""); ``default`` when absent and not ``required``.  Errors name the
+    key as ``where.key``."""
     name = _join(where, key)
     if key not in d:
         if required:
@@ -122,7 +129,9 @@ def _num(d: Mapping, key: str, where: str, *, required: bool = True, default=Non
     return v
 
 
-def _str(d: Mapping, key: str, where: str, choices=None, *, required: bool = True, default=None) -> str:
+def read_string(d: Mapping, key: str, where: str, choices=None, *, required: bool = True, default=None) -> str:
+    """``d[key]`` checked to be a string (one of ``choices`` if given, with a did-you-mean hint);
+    ``default`` when absent and not ``required``.  Errors name the key as ``where.key``."""
     name = _join(where, key)
     if key not in d:
         if required:
@@ -164,13 +173,24 @@ def _friction_classes() -> dict[str, type]:
 
 def _validate_friction(spec: Mapping, where: str) -> dict:
     spec = dict(spec)
-    law = _str(spec, "law", where, choices=list(FRICTION_LAWS))
+    read_string(spec, "law", where, choices=list(FRICTION_LAWS))
     for k, v in spec.items():
         if k == "law":
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise ValueError(f"{where}.{k} must be a finite number, got {v!r}")
     return spec
+
+
+def friction_parameters(law: str) -> tuple[str, ...]:
+    """The parameter names of the friction law named ``law`` (a key of :data:`FRICTION_LAWS`):
+    the keyword arguments of its constructor in :mod:`drill.friction`."""
+    classes = _friction_classes()
+    if law not in classes:
+        raise ValueError(f"law must be one of {', '.join(sorted(classes))}, got {law!r}")
+    sig = inspect.signature(classes[law])
+    return tuple(p.name for p in sig.parameters.values()
+                 if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self")
 
 
 def build_friction(spec: Mapping, where: str = "friction"):
@@ -183,10 +203,7 @@ def build_friction(spec: Mapping, where: str = "friction"):
                          f"(available: {', '.join(sorted(classes))})")
     cls = classes[law]
     params = {k: v for k, v in spec.items() if k != "law"}
-    sig = inspect.signature(cls)
-    allowed = [p.name for p in sig.parameters.values()
-               if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self"]
-    _unknown(params, allowed, where)
+    check_keys(params, friction_parameters(law), where)
     try:
         return cls(**params)
     except (TypeError, ValueError) as exc:
@@ -269,14 +286,14 @@ class Torque:
 
 
 def _validate_torque(d: Mapping, where: str = "torque") -> Torque:
-    form = _str(d, "form", where, choices=list(TORQUE_FORMS))
+    form = read_string(d, "form", where, choices=list(TORQUE_FORMS))
     req, opt = TORQUE_FORMS[form]
-    _unknown(d, ("form",) + req + opt, where)
+    check_keys(d, ("form",) + req + opt, where)
     kw = {"form": form}
     for k in req:
-        kw[k] = float(_num(d, k, where, cond=">0" if k in ("ramp_time", "frequency") else ""))
+        kw[k] = float(read_number(d, k, where, cond=">0" if k in ("ramp_time", "frequency") else ""))
     for k in opt:
-        v = _num(d, k, where, required=False)
+        v = read_number(d, k, where, required=False)
         if v is not None:
             kw[k] = float(v)
     return Torque(**kw)
@@ -304,22 +321,22 @@ def _validate_section(d: Mapping, where: str) -> dict:
     if not isinstance(d, Mapping):
         raise ValueError(f"{where} must be a table")
     d = dict(d)
-    _unknown(d, set(_SECTION_PLAIN) | set(_SECTION_GEOM) | {"name"}, where)
-    _num(d, "length", where, cond=">0")
+    check_keys(d, set(_SECTION_PLAIN) | set(_SECTION_GEOM) | {"name"}, where)
+    read_number(d, "length", where, cond=">0")
     if "density" in d or "shear_modulus" in d:
         geom = [k for k in _SECTION_GEOM[1:] if k in d]
         if geom:
             raise ValueError(f"{where}: give either density/shear_modulus or the geometry "
                              f"({', '.join(_SECTION_GEOM[1:])}), not both (found {geom[0]})")
-        _num(d, "density", where, cond=">0")
-        _num(d, "shear_modulus", where, cond=">0")
+        read_number(d, "density", where, cond=">0")
+        read_number(d, "shear_modulus", where, cond=">0")
     else:
-        od = _num(d, "outer_diameter", where, cond=">0")
-        idd = _num(d, "inner_diameter", where, required=False, default=0.0, cond=">=0")
+        od = read_number(d, "outer_diameter", where, cond=">0")
+        idd = read_number(d, "inner_diameter", where, required=False, default=0.0, cond=">=0")
         if not idd < od:
             raise ValueError(f"{where}.inner_diameter must be < outer_diameter ({od}), got {idd}")
-        _num(d, "material_density", where, required=False, cond=">0")
-        _num(d, "material_shear_modulus", where, required=False, cond=">0")
+        read_number(d, "material_density", where, required=False, cond=">0")
+        read_number(d, "material_shear_modulus", where, required=False, cond=">0")
     return d
 
 
@@ -436,7 +453,7 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     """Validate a configuration dict (as read from TOML)."""
     if not isinstance(data, Mapping):
         raise ValueError("the configuration must be a TOML table")
-    _unknown(data, _TOP, "top level")
+    check_keys(data, _TOP, "top level")
     title = data.get("title", "")
     if not isinstance(title, str):
         raise ValueError("title must be a string")
@@ -447,9 +464,9 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     if model is not None and preset is not None:
         raise ValueError("give either [model] or [preset], not both")
     if model is not None:
-        _unknown(model, _MODEL, "model")
+        check_keys(model, _MODEL, "model")
         for k in ("bit_inertia", "Gamma"):
-            _num(model, k, "model", cond=">0")
+            read_number(model, k, "model", cond=">0")
         if "sections" in model:
             secs = model["sections"]
             if not isinstance(secs, list) or not secs:
@@ -461,9 +478,9 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
             model["sections"] = [_validate_section(s, f"model.sections[{i}]") for i, s in enumerate(secs)]
         else:
             for k in ("length", "density", "shear_modulus"):
-                _num(model, k, "model", cond=">0")
+                read_number(model, k, "model", cond=">0")
         for k in ("initial_velocity", "initial_strain", "initial_bit_velocity"):
-            _num(model, k, "model", required=False)
+            read_number(model, k, "model", required=False)
         bf = _table(model, "bit_friction", "model", required=True)
         model["bit_friction"] = _validate_friction(bf, "model.bit_friction")
         build_friction(model["bit_friction"], "model.bit_friction")  # parameters checked now, not at run time
@@ -472,12 +489,12 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
             model["distributed_friction"] = _validate_friction(df, "model.distributed_friction")
             build_friction(model["distributed_friction"], "model.distributed_friction")
     if preset is not None:
-        _unknown(preset, _PRESET, "preset")
-        _str(preset, "name", "preset")
+        check_keys(preset, _PRESET, "preset")
+        read_string(preset, "name", "preset")
         if "length" in preset:
-            _num(preset, "length", "preset", cond=">0")
+            read_number(preset, "length", "preset", cond=">0")
         if "mode" in preset:
-            _str(preset, "mode", "preset", choices=("oracle", "measured"))
+            read_string(preset, "mode", "preset", choices=("oracle", "measured"))
 
     tq = _table(data, "torque", "")
     ct = _table(data, "controller", "")
@@ -490,44 +507,44 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     if ct is not None:
         if preset is not None:
             raise ValueError("[controller] cannot be combined with [preset]; use preset.mode to choose the mode")
-        _unknown(ct, _CONTROLLER, "controller")
+        check_keys(ct, _CONTROLLER, "controller")
         f = _table(ct, "funnel", "controller", required=True)
-        _unknown(f, ("a", "b", "d"), "controller.funnel")
-        _num(f, "a", "controller.funnel", cond=">=0")
-        _num(f, "b", "controller.funnel", cond=">=0")
-        _num(f, "d", "controller.funnel", cond=">0")
+        check_keys(f, ("a", "b", "d"), "controller.funnel")
+        read_number(f, "a", "controller.funnel", cond=">=0")
+        read_number(f, "b", "controller.funnel", cond=">=0")
+        read_number(f, "d", "controller.funnel", cond=">0")
         ct["funnel"] = f
-        _num(ct, "yref", "controller")
-        _num(ct, "k", "controller", cond=">0")
+        read_number(ct, "yref", "controller")
+        read_number(ct, "k", "controller", cond=">0")
         for k in ("alpha", "beta", "shaping_time"):
-            _num(ct, k, "controller", required=False, cond=">0")
-        _num(ct, "v_hat", "controller", required=False)
-        _str(ct, "mode", "controller", choices=("oracle", "measured"), required=False)
-        _str(ct, "delays", "controller", choices=("interpolate", "exact"), required=False)
+            read_number(ct, k, "controller", required=False, cond=">0")
+        read_number(ct, "v_hat", "controller", required=False)
+        read_string(ct, "mode", "controller", choices=("oracle", "measured"), required=False)
+        read_string(ct, "delays", "controller", choices=("interpolate", "exact"), required=False)
         controller = ct
 
     nm = _table(data, "numerics", "") or {}
-    _unknown(nm, _NUMERICS, "numerics")
+    check_keys(nm, _NUMERICS, "numerics")
     numerics: dict[str, Any] = {}
     if preset is None:
-        numerics["T"] = float(_num(nm, "T", "numerics", cond=">0"))
-        numerics["dt"] = float(_num(nm, "dt", "numerics", cond=">0"))
-        numerics["cells"] = int(_num(nm, "cells", "numerics", cond=">=1", integer=True))
+        numerics["T"] = float(read_number(nm, "T", "numerics", cond=">0"))
+        numerics["dt"] = float(read_number(nm, "dt", "numerics", cond=">0"))
+        numerics["cells"] = int(read_number(nm, "cells", "numerics", cond=">=1", integer=True))
     else:
         for k in ("T", "dt"):
             if k in nm:
-                numerics[k] = float(_num(nm, k, "numerics", cond=">0"))
+                numerics[k] = float(read_number(nm, k, "numerics", cond=">0"))
         if "cells" in nm:
-            numerics["cells"] = int(_num(nm, "cells", "numerics", cond=">=1", integer=True))
+            numerics["cells"] = int(read_number(nm, "cells", "numerics", cond=">=1", integer=True))
     if "T" in numerics and "dt" in numerics and numerics["dt"] > numerics["T"]:
         raise ValueError(f"numerics.dt must be <= numerics.T, got dt={numerics['dt']} > T={numerics['T']}")
     if "scheme" in nm:
-        sch = _str(nm, "scheme", "numerics", choices=_SCHEMES)
+        sch = read_string(nm, "scheme", "numerics", choices=_SCHEMES)
         numerics["scheme"] = "euler" if sch == "implicit_euler" else sch
     if "solver" in nm:
-        numerics["solver"] = _str(nm, "solver", "numerics", choices=_SOLVERS)
+        numerics["solver"] = read_string(nm, "solver", "numerics", choices=_SOLVERS)
     if "theta" in nm:
-        th = _num(nm, "theta", "numerics")
+        th = read_number(nm, "theta", "numerics")
         if not 0.5 <= th <= 1.0:
             raise ValueError(f"numerics.theta must be in [0.5, 1], got {th}")
         numerics["theta"] = float(th)

@@ -1,4 +1,5 @@
-"""Reproduce the simulations of §5 (ℓ = 1 and ℓ = 10, Table 1) and write figures and data.
+"""Reproduce the simulations of §5 (ℓ = 1 and ℓ = 10, Table 1) and write figures and data;
+:func:`paper_report` (``drill report``) runs both lengths × both controller modes into one report.
 
     python -m drill.reproduce --length 1 --out results/paper-l1 [--mode oracle|measured] [--k K]
         [--quick] [--solver pde|characteristics] [--damping auto|on|off]
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import warnings
@@ -23,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from . import presets
+from ._io import atomic_write
 from .closed_loop import funnel_check, simulate_closed_loop
 
-__all__ = ["reproduce_paper", "main"]
+__all__ = ["reproduce_paper", "paper_report", "main"]
 
 PAPER_NOTES = [
     "Table 1 gives v_hat = 1; the formula v_hat = G phi_xi(0,0) - v0(0)/c gives 0 for zero data (preset uses 1).",
@@ -118,8 +121,6 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "paper_notes": PAPER_NOTES,
     }
     out.mkdir(parents=True, exist_ok=True)
-    from ._io import atomic_write
-
     with atomic_write(out / "result.npz", "wb") as fh:
         np.savez_compressed(fh, t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
                             psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
@@ -131,6 +132,78 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
     with atomic_write(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=2, default=float)
     return summary
+
+
+def paper_report(out: str, *, quick: bool = False) -> str:
+    """``drill report``: run :func:`reproduce_paper` for ℓ ∈ {1, 10} × mode ∈ {oracle, measured}
+    with the plants :func:`reproduce_paper` chooses (oracle: the PDE scheme with
+    Table 1; measured: the exact characteristics loop, where the §4 reconstruction is exact),
+    the measured mode with k = 1.5 × its threshold 2‖ψ‖∞/c (Table 1's k = 1 is below it), and
+    the measured mode with Table 1's F_d (the reconstruction then carries the
+    damping defect); write DIR/report.md, DIR/report.html and DIR/report.json with the figures
+    and a summary table.  A run that stops or is refused is reported with its reason."""
+    os.makedirs(out, exist_ok=True)
+    rows = []
+    runs = [(L, m, {}) for L in (1.0, 10.0) for m in ("oracle", "measured")]
+    # the measured mode with Table 1's F_d: the reconstruction carries a defect
+    runs += [(L, "measured", {"damping": True}) for L in (1.0, 10.0)]
+    for length, mode, extra in runs:
+        sub = os.path.join(out, f"l{int(length)}_{mode}" + ("_damping" if extra else ""))
+        k, note = None, ""
+        if mode == "measured":
+            # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
+            # run with k = 1.5 × threshold and say so.
+            m, c, cfg = presets.paper(length=length, mode="oracle")
+            thr = c.bind(m, T=cfg["T"], warn=False).threshold
+            k = 1.5 * thr
+            note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
+        try:
+            s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k, **extra))
+            fail = s.get("failure")
+            s["status"] = ("ok" if not fail else f"stopped: {fail}") + (f"; {note}" if note else "")
+        except ValueError as exc:
+            s = {"status": f"not run: {exc}" + (f" ({note})" if note else "")}
+        s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
+        solver = s.get("solver", "?")
+        damping = s.get("damping", solver == "pde")
+        s["plant"] = f"{solver}, " + ("F_d = 0.3 arctan (Table 1)" if damping else "F_d = 0")
+        s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
+        rows.append(s)
+    cols = ["length", "mode", "plant", "status", "funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "wall_s"]
+    md = ["# Paper reproduction (Berger et al., section 5)", "",
+          "Funnel loop (FC) on the drill string, Table 1; both lengths, both controller modes "
+          "(oracle: true y(t-omega); measured: reconstructed from z, section 4)." + (" Quick run." if quick else ""), "",
+          "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for s in rows:
+        md.append("| " + " | ".join(_cell(s.get(c, "")) for c in cols) + " |")
+    for s in rows:
+        md += ["", f"## l = {s['length']:g}, {s['mode']}, {s['plant']}", "", f"status: {s['status']}", ""]
+        md += [f"![{f}]({s['dir']}/{f})" for f in s["figures"]]
+    md_path = os.path.join(out, "report.md")
+    with atomic_write(md_path, "w") as fh:
+        fh.write("\n".join(md) + "\n")
+    html = ["<!doctype html><html><head><meta charset='utf-8'><title>Paper reproduction</title>",
+            "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
+            "td,th{border:1px solid #999;padding:3px 8px}img{max-width:100%}</style></head><body>",
+            "<h1>Paper reproduction (Berger et al., section 5)</h1>", "<table><tr>" + "".join(f"<th>{c}</th>" for c in cols) + "</tr>"]
+    for s in rows:
+        html.append("<tr>" + "".join(f"<td>{_cell(s.get(c, ''))}</td>" for c in cols) + "</tr>")
+    html.append("</table>")
+    for s in rows:
+        html.append(f"<h2>l = {s['length']:g}, {s['mode']}, {s['plant']}</h2><p>status: {s['status']}</p>")
+        html += [f"<img src='{s['dir']}/{f}' alt='{f}'>" for f in s["figures"]]
+    html.append("</body></html>")
+    with atomic_write(os.path.join(out, "report.html"), "w") as fh:
+        fh.write("\n".join(html))
+    with atomic_write(os.path.join(out, "report.json"), "w") as fh:
+        json.dump(rows, fh, indent=2, default=str)
+    return md_path
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v).replace("|", "/")
 
 
 def main(argv=None) -> int:

@@ -98,7 +98,7 @@ _WRITER = textwrap.dedent(
     sys.path.insert(0, {root!r})
     import numpy as np
     from drill.result import SimulationResult
-    from drill.studies import _write_csv
+    from drill._io import write_csv
 
     kind, path, version = sys.argv[1], sys.argv[2], int(sys.argv[3])
     n = 300_000 if version else 10
@@ -120,7 +120,7 @@ _WRITER = textwrap.dedent(
     else:
         rows = [{{"t": float(a), "y": float(b)}} for a, b in zip(t, rng.standard_normal(n))]
         while True:
-            _write_csv(path, rows, ["t", "y"])
+            write_csv(path, rows, ["t", "y"])
             if not version:
                 break
     """

@@ -361,27 +361,27 @@ def test_worker_killed_from_outside_while_running(tmp_path):
 
 
 def _cfg_case_dying_once(p):
-    """drill.studies._cfg_case, but the worker running (level 0.6, torque -2) is SIGKILLed the
+    """drill.config_runs.config_case, but the worker running (level 0.6, torque -2) is SIGKILLed the
     first time (as by the OOM killer)."""
-    from drill import studies
+    from drill import config_runs
 
     if p["model.bit_friction.level"] == 0.6 and p["torque.value"] == -2:
         mark = os.path.join(os.environ["DRILL_FAULT_MARK"], "killed")
         if not os.path.exists(mark):
             open(mark, "w").close()
             os.kill(os.getpid(), signal.SIGKILL)
-    return studies._ORIG_CFG_CASE(p)
+    return config_runs._ORIG_CFG_CASE(p)
 
 
 def test_cli_sweep_reports_the_lost_case_exit_1_and_resume_completes(tmp_path, monkeypatch, capsys):
     import csv
 
-    from drill import studies
+    from drill import config_runs
     from drill.cli import main
 
     monkeypatch.setenv("DRILL_FAULT_MARK", str(tmp_path))
-    monkeypatch.setattr(studies, "_ORIG_CFG_CASE", studies._cfg_case, raising=False)
-    monkeypatch.setattr(studies, "_cfg_case", _cfg_case_dying_once)
+    monkeypatch.setattr(config_runs, "_ORIG_CFG_CASE", config_runs.config_case, raising=False)
+    monkeypatch.setattr(config_runs, "config_case", _cfg_case_dying_once)
     cfg = tmp_path / "tiny.toml"
     cfg.write_text("\n".join([
         "[model]", "length = 1.0", "density = 1.0", "shear_modulus = 1.0", "bit_inertia = 1.0", "Gamma = 1.0",

@@ -179,7 +179,7 @@ def test_march_input_validation():
 
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
-from drill.studies import _interval_average  # noqa: E402
+from drill.convergence_study import interval_average  # noqa: E402
 
 
 @settings(deadline=None, max_examples=40)
@@ -192,6 +192,6 @@ def test_interval_average_conserves_the_integral(widths, vals, m):
     edges = np.concatenate([[0.0], np.cumsum(widths)])
     f = np.array(vals[: len(widths)])
     coarse = np.linspace(0.0, edges[-1], m + 1)
-    avg = _interval_average(edges[:-1], edges[1:], f, coarse[:-1], coarse[1:])
+    avg = interval_average(edges[:-1], edges[1:], f, coarse[:-1], coarse[1:])
     assert abs(np.dot(avg, np.diff(coarse)) - np.dot(f, np.diff(edges))) <= 1e-10 * (1 + np.abs(f).sum())
     assert np.all(avg >= f.min() - 1e-12) and np.all(avg <= f.max() + 1e-12)

@@ -1,0 +1,119 @@
+"""Runs of a TOML configuration (:mod:`drill.config`): ``drill simulate CONFIG`` (:func:`run_config`)
+and ``drill sweep CONFIG --set KEY=V1,V2 ...`` (:func:`config_sweep`, every combination a case of
+:func:`drill.sweep.run_sweep`).
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import time
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ._io import atomic_write
+from .config import load_config, parse_config
+from .sweep import SweepResult, run_sweep
+
+__all__ = ["run_config", "config_case", "config_sweep"]
+
+
+def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) -> dict:
+    """`drill simulate CONFIG --out DIR`: run the configured case with :func:`drill.simulate`,
+    write result.npz, timeseries.csv, summary.json and (optionally) simulation.png."""
+    import drill
+
+    cfg = load_config(path)
+    kw = cfg.simulate_kwargs()
+    if quick:
+        kw["dt"] = kw["dt"] * 4
+        kw["T"] = kw["dt"] * max(1, round(kw["T"] / kw["dt"]))
+        if "cells" in kw:
+            kw["cells"] = max(4, kw["cells"] // 4)
+    t0 = time.perf_counter()
+    res = drill.simulate(**kw)
+    wall = time.perf_counter() - t0
+    os.makedirs(out, exist_ok=True)
+    res.save_npz(os.path.join(out, "result.npz"))
+    df = res.to_pandas()
+    with atomic_write(os.path.join(out, "timeseries.csv"), "w", newline="") as fh:
+        df.to_csv(fh)
+    summary = res.summary()
+    summary.update({"config": os.path.abspath(path), "title": cfg.title, "wall_s_total": wall})
+    if res.closed_loop:
+        summary["funnel_held"] = bool(np.all(np.abs(res.w) < res.psi))
+    with atomic_write(os.path.join(out, "summary.json"), "w") as fh:
+        json.dump(summary, fh, indent=2, default=str)
+    if plots:
+        from .study_plots import plot_simulation
+
+        plot_simulation(res, os.path.join(out, "simulation.png"), title=cfg.title)
+    return summary
+
+
+def _set_path(d: dict, dotted: str, value) -> None:
+    keys = dotted.split(".")
+    cur = d
+    for i, k in enumerate(keys[:-1]):
+        if k.endswith("]") and "[" in k:
+            name, idx = k[:-1].split("[")
+            cur = cur[name][int(idx)]
+        else:
+            if k not in cur or not isinstance(cur[k], dict):
+                raise ValueError(f"--set {dotted}: [{'.'.join(keys[:i + 1])}] is not a table of the config")
+            cur = cur[k]
+    cur[keys[-1]] = value
+
+
+def _parse_value(s: str):
+    for cast in (int, float):
+        try:
+            return cast(s)
+        except ValueError:
+            pass
+    return s
+
+
+def config_case(p: dict) -> dict:
+    """One case of :func:`config_sweep` (sweep worker): the config (``p["config_json"]``) with the
+    case's keys replaced, simulated; the numbers of :meth:`SimulationResult.summary`."""
+    import drill
+
+    data = json.loads(p["config_json"])
+    for k, v in p.items():
+        if k not in ("config_json", "case_id"):
+            _set_path(data, k, v)
+    cfg = parse_config(data)
+    r = drill.simulate(**cfg.simulate_kwargs())
+    s = r.summary()
+    return {k: v for k, v in s.items() if isinstance(v, (int, float, str, bool))}
+
+
+def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep_kw) -> SweepResult:
+    """`drill sweep CONFIG --set KEY=V1,V2 ... --out DIR`: every combination of the axes is a
+    case (the config with those keys replaced, validated before anything runs); one row of
+    :meth:`SimulationResult.summary` numbers per case in DIR/sweep.csv."""
+    import tomllib
+
+    with open(path, "rb") as fh:
+        data = tomllib.load(fh)
+    names = list(axes)
+    combos = list(itertools.product(*[[_parse_value(v) for v in axes[k]] for k in names]))
+    cases = []
+    for combo in combos:
+        d = json.loads(json.dumps(data))
+        case = {}
+        for k, v in zip(names, combo):
+            _set_path(d, k, v)
+            case[k] = v
+        try:                                            # validate every case up front
+            c = parse_config(d, source=path)
+            if c.preset is None:
+                c.build_model()
+        except ValueError as exc:
+            raise ValueError(f"{path} with {case}: {exc}") from None
+        case["config_json"] = json.dumps(data)
+        cases.append(case)
+    os.makedirs(out, exist_ok=True)
+    return run_sweep(config_case, cases, os.path.join(out, "sweep.csv"), label="sweep", **sweep_kw)
