@@ -45,7 +45,7 @@ import numpy as np
 from .bench_cases import DEFAULT_SECTIONS, MOL_CAP_S, OPEN_LOOP, SCALES, SECTIONS, TARGETS, openloop_error, openloop_model, openloop_torque
 from .bench_report import BenchReport, figures, fmt, jsonable, render_markdown
 
-__all__ = ["run_bench", "machine_info"]
+__all__ = ["run_bench", "machine_info", "BenchRun"]
 
 # ----------------------------------------------------------------------------------------------
 # helpers
@@ -139,7 +139,11 @@ def machine_info() -> dict:
 # ----------------------------------------------------------------------------------------------
 # the run
 # ----------------------------------------------------------------------------------------------
-class _Run:
+class BenchRun:
+    """One run of the harness at one scale: each section is a method that measures, stores its
+    figures in ``d`` (the future ``bench.json``) and saves; ``profiles`` keeps the toolkit runs to
+    profile when a figure falls short."""
+
     def __init__(self, out: Path, scale: str, log):
         self.out = out
         self.cfg = SCALES[scale]
@@ -662,7 +666,7 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     if log is None:
         def log(msg):
             print(f"[bench] {msg}", file=sys.stderr, flush=True)
-    run = _Run(out, scale, log)
+    run = BenchRun(out, scale, log)
     w0 = time.perf_counter()
     run.d["machine"] = machine_info()
     run.d["command"] = "drill bench --out DIR" + (" --quick" if scale == "quick" else "") if scale != "smoke" \

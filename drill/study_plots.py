@@ -1,4 +1,5 @@
-"""Figures of the studies in :mod:`drill.studies` (plotting only; nothing is computed here).
+"""Figures of the studies (:mod:`drill.convergence_study`, :mod:`drill.stickslip_study`,
+:mod:`drill.fieldscale_study`, :mod:`drill.config_runs`; plotting only, nothing is computed here).
 
 Each function takes a study result and a file path and writes one PNG (matplotlib, Agg).
 """

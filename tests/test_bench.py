@@ -136,7 +136,7 @@ def test_per_step_rows(smoke):
 def test_a_failing_section_is_recorded_and_the_rest_runs(tmp_path, monkeypatch):
     def boom(self):
         raise RuntimeError("simulated failure")
-    monkeypatch.setattr(bench._Run, "per_step", boom)
+    monkeypatch.setattr(bench.BenchRun, "per_step", boom)
     rep = run_bench(tmp_path, scale="smoke", sections=("per_step", "resolvent_paths"), log=lambda m: None)
     d = json.loads(rep.json_path.read_text())
     assert d["errors"] == {"per_step": "RuntimeError: simulated failure"}
