@@ -197,14 +197,19 @@ class LayeredString:
         self.M = vv - c[sec] * tt
         self.y = self.y0 = float(y0)
         self._tau0_v0 = (tau0, v0)
-        # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped)
-        interior = np.concatenate([off[i] + np.arange(1, N[i]) for i in range(m)]).astype(np.int64)
-        self._D = np.concatenate([interior, self._e])
-        lam = np.concatenate([h / rho[sec[interior]], h * (c[:-1] + c[1:]) / (Zu + Zl)])
-        self._lam = lam
-        self._nint = interior.size
-        # energy weights of the damped points (friction work h·length·f·v = wd·d·v_new) and packets
-        self._wd = np.concatenate([h * Z[sec[interior]], 0.5 * h * (Zu + Zl)])
+        # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped, the
+        # lower node gets the same correction); computed on the whole node array, masked elsewhere
+        damped = np.ones(K)
+        damped[off] = 0.0
+        damped[off + N] = 0.0
+        lam = h / rho[sec]
+        lam[self._e] = h * (c[:-1] + c[1:]) / (Zu + Zl)
+        damped[self._e] = 1.0
+        self._mask, self._lam = damped, lam
+        # friction work h·length·f·v_new = wd·d·v_new of a damped point; packet energy weights
+        wd = damped * h * Z[sec]
+        wd[self._e] = 0.5 * h * (Zu + Zl)
+        self._wd = wd
         wM = np.full(K, 0.0)
         wP = np.full(K, 0.0)
         wM[np.setdiff1d(np.arange(K), off + N)] = 1.0
@@ -212,13 +217,13 @@ class LayeredString:
         self._wM, self._wP = wM * Z[sec] * h / 4.0, wP * Z[sec] * h / 4.0
         fd = model.distributed_friction
         self._fd_uniform, self._fd_groups = None, []
-        if fd is not None and self._D.size:
+        if fd is not None and damped.any():
             if hasattr(fd, "resolvent"):
                 self._fd_uniform = fd
             else:
                 groups: dict[int, list] = {}
-                for j, x in enumerate(xi[self._D]):
-                    law = model.distributed_friction_at(float(x))
+                for j in np.flatnonzero(damped):
+                    law = model.distributed_friction_at(float(xi[j]))
                     if law is not None:
                         groups.setdefault(id(law), [law, []])[1].append(j)
                 self._fd_groups = [(law, np.array(ix, np.int64)) for law, ix in groups.values()]
@@ -248,23 +253,19 @@ class LayeredString:
             M[s] = self._tdown * a - self._r * b
         self._work_fd = 0.0
         if self._has_fd:
-            D = self._D
-            v = 0.5 * (P[D] + M[D])
+            v = 0.5 * (P + M)
             if self._fd_uniform is not None:
-                vn = resolvent_array(self._fd_uniform, v, self._lam)
+                d = (v - resolvent_array(self._fd_uniform, v, self._lam)) * self._mask
             else:
-                vn = v.copy()
+                d = np.zeros_like(v)
                 for law, ix in self._fd_groups:
-                    vn[ix] = resolvent_array(law, v[ix], self._lam[ix])
-            d = v - vn
-            P[D] -= d
-            M[D] -= d
+                    d[ix] = v[ix] - resolvent_array(law, v[ix], self._lam[ix])
             if e.size:
-                dj = d[self._nint:]
-                P[s] -= dj
-                M[s] -= dj
+                d[s] = d[e]
+            P -= d
+            M -= d
             if self._track:
-                self._work_fd = float(np.dot(self._wd, d * vn))
+                self._work_fd = float(np.dot(self._wd, d * (v - d)))
         self._prepared = True
 
     def arriving_at_top(self) -> float:
