@@ -13,3 +13,4 @@ import importlib.util as _ilu
 if _ilu.find_spec(__name__ + ".characteristics") is not None:  # written by another engineer
     from . import characteristics
 from . import config, sweep, studies
+from . import layered

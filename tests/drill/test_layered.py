@@ -328,3 +328,29 @@ def test_bad_input_names_the_parameter():
     ms = sectioned([(1.0, 1.0, 1.0), (0.1, 2.0, 2.0)], J=1e-6, law=Stribeck(mu_s=1.0, mu_k=0.5, v_s=1e-3))
     with pytest.raises(ValueError, match="dt = .* violates the step condition"):   # γ = 500 > J/dt + ΓZ
         layered.LayeredString(ms, 0.05)
+
+
+def test_layered_plant_has_the_closed_loop_plant_contract():
+    from types import SimpleNamespace
+
+    m = sectioned([(1.0, 1.0, 1.0), (0.3, 4.0, 2.0)], initial_velocity=lambda x: 0.1 * x,
+                  distributed_friction=Coulomb(0.05, 0.01))
+    h, kappa, q = 0.01, 0.7, 1.9
+    bound = SimpleNamespace(kappa=kappa, q=q,
+                            measured_update=lambda tk, h_, z0, s, *rest: (z0, s, tk, h_) + tuple(rest))
+    plant = layered.LayeredPlant(m, bound, 200, h)
+    twin = layered.LayeredString(m, h)
+    assert plant.cells == sum(twin.cells) and plant.y0 == twin.y0
+    # z − q u on t < 0: q·Z_1·w⁻₀ of the data (w⁻₀ = v0 − c τ0 = 0.1 ξ at ξ = c·(−s) in section 1)
+    assert plant.zu_history(-0.25) == pytest.approx(q * twin.Z_top * 0.1 * 0.25, rel=1e-12)
+    z, u = plant.initial_top(0.3)
+    assert u == pytest.approx(kappa * z + 0.3, rel=1e-15)
+    assert twin.step(0.3, kappa)[1:] == (z, u)
+    for k in range(1, 200):
+        v = math.sin(0.1 * k)
+        z0, s = plant.top_response(k)
+        assert plant.measured_solve(bound, k * h, h, 0.0, 0.0, 0.0, 0.0, k)[:2] == (z0, s)
+        y, z, u = plant.step(k, v)
+        assert (y, z, u) == twin.step(v, kappa)
+        assert z == pytest.approx(z0 + s * v, rel=1e-13, abs=1e-15)
+        assert u == pytest.approx(kappa * z + v, rel=1e-13, abs=1e-15)
