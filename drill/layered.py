@@ -409,7 +409,8 @@ def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
 
 
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
-             T: float, dt: float, initial: Mapping | None = None, stick_tol: float = 1e-12) -> SimulationResult:
+             T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
+             stick_tol: float = 1e-12) -> SimulationResult:
     """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering.
 
     model: a :class:`DrillString` from sections (or uniform); F_d any maximal monotone law
@@ -417,8 +418,14 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     T, dt: horizon and maximal step, the step is h = T/n, n = ceil(T/dt) (as drill.simulate),
     and must not exceed the travel time of the shortest section.  Returns a SimulationResult
     with the energy balance and params ``layered_length_change`` (ΔL_i, model units),
-    ``layered_travel_time_change`` (Δτ_i), ``cells`` (N_i per section).
+    ``layered_travel_time_change`` (Δτ_i), ``cells`` (N_i per section).  ``scheme``: the bit
+    step, "euler" only (the midpoint step with event location of drill.characteristics is for
+    the uniform string without F_d; a ValueError names it).
     """
+    if scheme != "euler":
+        raise ValueError(f"scheme must be 'euler' (implicit Euler at the bit, the characteristic-grid plant's "
+                         f"step); {scheme!r} is a feature of the uniform characteristics solver "
+                         f"(drill.characteristics.simulate), got scheme={scheme!r}")
     T = finite_number("T", T)
     if T <= 0:
         raise ValueError(f"T must be > 0, got {T}")

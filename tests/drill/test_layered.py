@@ -321,6 +321,8 @@ def test_bad_input_names_the_parameter():
         layered.simulate(m, lambda t: float("nan"), T=1.0, dt=0.01)
     with pytest.raises(ValueError, match="torque"):
         layered.simulate(m, np.zeros(5), T=1.0, dt=0.01)
+    with pytest.raises(ValueError, match="scheme must be 'euler'"):
+        layered.simulate(m, None, T=1.0, dt=0.01, scheme="midpoint")
     with pytest.raises(ValueError, match="initial"):
         layered.simulate(m, None, T=1.0, dt=0.01, initial={"speed": 1.0})
     from drill.friction import Stribeck
