@@ -155,10 +155,13 @@ def _cmd_reproduce(a) -> int:
     print(f"l = {s['length']:g}, {s['mode']} mode ({s.get('solver', '')} plant): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f} (y_ref = {s.get('yref', 5.0):g}), "
           f"T = {s['T']:g}, dt = {s['dt']:g}, cells = {s['cells']}, wall {s['wall_s']:.2f} s")
-    if s.get("failure"):
-        print(f"stopped: {s['failure']}")
     print(f"wrote {a.out}: summary.json, result.npz" + (", " + ", ".join(s["figures"]) if s.get("figures") else ""))
-    return 0 if s["funnel_held"] else 1
+    if s["funnel_held"]:
+        return 0
+    why = s.get("failure") or (f"the error left the funnel: max |w|/ψ = {s.get('max_w_over_psi', float('nan')):.6g} "
+                               f">= 1 (funnel check of the stored trajectory)")
+    print(f"drill {a.command}: {NUMERICAL}: {why}; the partial run is in {a.out}", file=sys.stderr)
+    return 1
 
 
 def _cmd_simulate(a) -> int:
@@ -227,6 +230,11 @@ def _cmd_bench(a) -> int:
     return 0
 
 
+def _one_line(exc: BaseException) -> str:
+    """The exception's own message on one line."""
+    return " ".join(str(exc).splitlines()).strip() or type(exc).__name__
+
+
 def _print_summary(summary) -> None:
     if isinstance(summary, dict):
         print(json.dumps(summary, indent=2, default=str))
@@ -237,10 +245,25 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
              "report": _cmd_report, "bench": _cmd_bench}
 
 
+#: the two kinds of failure the command tells apart (first words of its one-line message)
+BAD_INPUT = "bad input"
+NUMERICAL = "the run failed numerically"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``drill`` console script.  Returns the exit status (0 on success, 2 on
-    bad input: the error message names the parameter or the path, 1 when sweep cases failed (the finished
-    ones are saved) or a reproduction left the funnel, 130 on Ctrl-C)."""
+    """Entry point of the ``drill`` console script.  Returns the exit status:
+
+    * 0 on success;
+    * 2 on bad input (a ``ValueError``, an unusable path, an argparse usage error): one line
+      ``drill CMD: error: <message naming the parameter or the path> (bad input)``;
+    * 1 when the run failed numerically (a :class:`monotone.errors.SolverFailure`: non-finite
+      values, a step that could not be solved, a resolvent that did not converge, the closed loop
+      leaving its funnel, Theorem 4.1): one line
+      ``drill CMD: the run failed numerically: <ExceptionClass>: <its message>``; also 1 when
+      sweep cases failed (the finished ones are saved) or a reproduction left the funnel;
+    * 130 on Ctrl-C."""
+    from monotone.errors import SolverFailure
+
     ap = build_parser()
     a = ap.parse_args(argv)
     if a.command is None:
@@ -251,13 +274,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         rc = _COMMANDS[a.command](a)
-    except ValueError as exc:
-        print(f"drill {a.command}: error: {exc}", file=sys.stderr)
+    except ValueError as exc:   # first: a FunnelAssumptionError is bad input (and a FunnelViolation)
+        print(f"drill {a.command}: error: {_one_line(exc)} ({BAD_INPUT})", file=sys.stderr)
         return 2
+    except SolverFailure as exc:
+        print(f"drill {a.command}: {NUMERICAL}: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        return 1
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError, FileExistsError) as exc:
         # a bad path on the command line (--out under a missing or read-only directory, …)
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc} ({BAD_INPUT})",
+              file=sys.stderr)
         return 2
     except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
         print(f"drill {a.command}: {exc}", file=sys.stderr)

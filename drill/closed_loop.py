@@ -107,7 +107,7 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     store_fields: not supported in closed loop (must be None).
     stick_tol: |y| ≤ stick_tol counts as sticking (``result.sticking_intervals``).
 
-    Raises :class:`FunnelViolation` (a ValueError) with the time and the reason if the error
+    Raises :class:`FunnelViolation` (a ``SolverFailure``) with the time and the reason if the error
     reaches the funnel boundary (|e_k| within 1e−12 of 1) or, in measured mode, if the true
     corrected error w leaves ±ψ.
     """

@@ -62,6 +62,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
+from .errors import FunnelAssumptionError, FunnelViolation
 from .model import finite_number
 
 __all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump_unit", "bump_paper",
@@ -69,10 +70,6 @@ __all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump
 
 #: |e_k| within this distance of 1 is treated as leaving the funnel (v blowing up).
 FUNNEL_EDGE = 1e-12
-
-
-class FunnelViolation(ValueError):
-    """The closed loop cannot keep the error inside the funnel (an infeasible configuration)."""
 
 
 # ----------------------------------------------------------------------------------------------
@@ -644,7 +641,7 @@ class BoundFunnel:
         w = self.mc.omega
         e0 = (y_hist_minus_omega - float(self.ctrl.yref(-w))) / float(self.ctrl.psi(-w))
         if not abs(e0) < 1.0:
-            raise FunnelViolation(f"Assumption 4.1 (iv) fails: |e(0)| = {abs(e0):.6g} >= 1 "
+            raise FunnelAssumptionError(f"Assumption 4.1 (iv) fails: |e(0)| = {abs(e0):.6g} >= 1 "
                                   f"(y(-ω) - y_ref(-ω) outside ±ψ(-ω))")
         self.p_hat_coef = self.v_hat - barrier(e0, self.k)
         return e0
@@ -656,7 +653,7 @@ class BoundFunnel:
         r = np.abs(yh - self.ctrl.yref(t)) / self.ctrl.psi(t)
         if np.any(r >= 1.0):
             i = int(np.argmax(r))
-            raise FunnelViolation(f"Assumption 4.1 (iv) fails: |y_hist - y_ref|/ψ = {r[i]:.4g} >= 1 at "
+            raise FunnelAssumptionError(f"Assumption 4.1 (iv) fails: |y_hist - y_ref|/ψ = {r[i]:.4g} >= 1 at "
                                   f"t = {t[i]:.4g} (the initial history leaves the funnel)")
 
     def p_hat(self, t: float) -> float:

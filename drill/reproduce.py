@@ -24,6 +24,7 @@ import numpy as np
 
 from . import presets
 from .closed_loop import funnel_check, simulate_closed_loop
+from .errors import SolverFailure
 
 __all__ = ["reproduce_paper", "main"]
 
@@ -154,6 +155,9 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except SolverFailure as exc:
+        print(f"the run failed numerically: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
     print(f"l = {s['length']:g}, {s['mode']} mode ({s['solver']}): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f}, max|v| = {s['max_abs_v']:.3f}, "
           f"wall {s['wall_s']:.2f} s (dt = {s['dt']:g}, cells = {s['cells']})")

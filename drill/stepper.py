@@ -52,7 +52,7 @@ Since 1/g_N ≈ J_h/Γ + h √(Gρ) (the bit mass plus the string's impedance ov
 the characteristic-form condition J/h + Γ G/c > γ.  It is checked, and a ``ValueError``
 naming dt and γ is raised otherwise.
 
-Faults: a NaN/inf in the new state raises :class:`NonFiniteError` (a ``ValueError``) with the
+Faults: a NaN/inf in the new state raises :class:`NonFiniteError` (a ``SolverFailure``) with the
 step time ``t``, the ``component`` ("bit velocity y", "strain tau", "velocity v") and the cell or
 node ``index`` (one reduction per step; the full scan only when it is not finite).  A step solve
 that fails (Newton/fixed point/ADMM caps, clarabel status other than Solved) raises
@@ -79,39 +79,12 @@ import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs, dpttrf, dpttrs
 
-from monotone.evolution import NonFiniteError as _MonotoneNonFiniteError
 from .friction import (bracketed_root, ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
                        resolvent_array, resolvent_slope)
+from .errors import NonFiniteError, SolverFailure, StepSolveError
 from .grid import StaggeredGrid
 
 __all__ = ["StepState", "Stepper", "NonFiniteError", "StepSolveError", "scalar_resolver"]
-
-
-class NonFiniteError(_MonotoneNonFiniteError):
-    """A NaN or inf appeared in the discrete state at the step to time ``t``.
-
-    A subclass of :class:`monotone.NonFiniteError` (and so of ``ValueError``): one ``except``
-    catches non-finite values from the abstract scheme and from the drill loops alike.
-
-    ``component`` is ``"strain tau"`` (``index`` = cell), ``"velocity v"`` (``index`` = node,
-    0 = top velocity z), ``"bit velocity y"`` (``index`` = N) or ``"top traction"`` / ``"energy"``
-    (``index`` None).  Raised at the first step where it appears (one reduction per step; the
-    full scan only when that reduction is not finite)."""
-
-    def __init__(self, msg: str, *, t: float, component: str, index: int | None):
-        ValueError.__init__(self, msg)
-        self.t, self.component, self.index = t, component, index
-        self.step, self.source = None, "drill step"
-
-
-class StepSolveError(ValueError):
-    """The step to time ``t`` could not be solved: ``solver`` ("newton", "admm", "picard",
-    "clarabel", "cholesky"), ``status`` (clarabel's status or the reason) and ``residual``
-    (the last residual of the iteration, or None)."""
-
-    def __init__(self, msg: str, *, t: float, solver: str, status: str, residual: float | None = None):
-        super().__init__(msg)
-        self.t, self.solver, self.status, self.residual = t, solver, status, residual
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
@@ -266,7 +239,7 @@ def _at_time(exc, t: float):
     return exc
 
 
-class _NewtonFailure(ValueError):
+class _NewtonFailure(SolverFailure):
     """Semismooth Newton did not converge (triggers the ADMM globalisation)."""
 
 

@@ -981,6 +981,7 @@ def paper_report(out: str, *, quick: bool = False) -> str:
     where supported, the measured mode with Table 1's F_d (the reconstruction then carries the
     damping defect); write DIR/report.md, DIR/report.html and DIR/report.json with the figures
     and a summary table.  A run that stops or is refused is reported with its reason."""
+    from .errors import SolverFailure
     from .reproduce import reproduce_paper
 
     os.makedirs(out, exist_ok=True)
@@ -1009,6 +1010,8 @@ def paper_report(out: str, *, quick: bool = False) -> str:
             s["status"] = ("ok" if not fail else f"stopped: {fail}") + (f"; {note}" if note else "")
         except ValueError as exc:
             s = {"status": f"not run: {exc}" + (f" ({note})" if note else "")}
+        except SolverFailure as exc:
+            s = {"status": f"failed numerically: {exc}" + (f" ({note})" if note else "")}
         s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
         solver = s.get("solver", "?")
         damping = s.get("damping", solver == "pde")

@@ -26,21 +26,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .operators import ConvergenceError, MaximalMonotone, ScalarLaw
+from .errors import NonFiniteError
 from .spaces import Space
 
 __all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study",
            "NonFiniteError"]
-
-
-class NonFiniteError(ValueError):
-    """A NaN or inf appeared during :func:`implicit_euler` (in the resolvent's value, in the step
-    value f_k, or in the resolvent argument x_{k-1} + h_k f_k).  Raised at the first step where it
-    appears; ``step`` (k), ``t`` (t_k), ``component`` (the first non-finite index) and ``source``
-    (``"resolvent"``, ``"f"`` or ``"argument"``) say where."""
-
-    def __init__(self, msg: str, *, step: int, t: float, component: int, source: str):
-        super().__init__(msg)
-        self.step, self.t, self.component, self.source = step, t, component, source
 
 
 def _first_nonfinite(a: np.ndarray) -> int | None:
@@ -441,7 +431,7 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
 
     Raises
     ------
-    ValueError for malformed input.  :class:`NonFiniteError` (a ``ValueError``) at the first step
+    ValueError for malformed input.  :class:`NonFiniteError` (a ``SolverFailure``) at the first step
     k where a NaN/inf appears in f_k, in the resolvent argument or in the resolvent's value,
     with ``step``, ``t`` = t_k and the ``component`` index.  ``ConvergenceError`` when the
     resolvent's solver fails (clarabel status other than Solved, Douglas--Rachford cap), with the

@@ -51,6 +51,7 @@ import scipy.sparse as sp
 
 from .relation import Relation, ScaledRelation, RelationSum, set_scale, set_sum, set_translate
 from .sets import Box, ConvexSet, EmptySet, Interval, Point, ProductSet
+from .errors import ConvergenceError
 from .spaces import ProductSpace, Space, as_space
 
 __all__ = [
@@ -61,10 +62,6 @@ __all__ = [
 
 _EPS = np.finfo(float).eps
 _TINY = np.finfo(float).tiny
-
-
-class ConvergenceError(RuntimeError):
-    """An iterative resolvent did not reach its tolerance; the message gives the reason."""
 
 
 @dataclass

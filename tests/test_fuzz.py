@@ -374,7 +374,7 @@ def test_closed_loop_config_is_rejected_by_key_path_or_stays_in_the_funnel(mutat
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # Theorem 4.1 notes (alpha, beta off the theorem's values, …)
                 res = drill.simulate(**kw)
-        except ValueError as exc:
+        except (ValueError, drill.FunnelViolation) as exc:
             msg = str(exc)
             paths = [".".join(p) for p in CL_LEAVES] + ["controller", "numerics", "model"]
             named = any(p in msg for p in paths) or NAMED.search(msg) or re.search(

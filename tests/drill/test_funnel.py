@@ -12,6 +12,7 @@ from drill.friction import ArctanFriction, PaperBitFriction
 from drill.funnel import (Funnel, FunnelController, FunnelViolation, bump_paper, bump_unit,
                           solve_error_equation)
 from drill.model import DrillString, Section
+from monotone.errors import SolverFailure
 from monotone.operators import Coulomb, FunnelBarrier
 
 
@@ -176,7 +177,7 @@ def test_acceptance_constructor_and_exports():
     ctrl = drill.FunnelController(psi=drill.Funnel(a=8.0, b=1.0, d=0.1), yref=5.0, k=1.0, alpha=1.0, beta=1.0,
                                   v_hat=1.0, mode="oracle")
     assert ctrl.mode == "oracle" and ctrl.yref(3.0) == 5.0
-    assert issubclass(drill.FunnelViolation, ValueError)
+    assert issubclass(drill.FunnelViolation, SolverFailure)
     c2 = FunnelController(Funnel(1, 1, 1), yref=lambda t: np.sin(t), k=2.0)
     assert c2.yref(np.array([0.0, np.pi / 2])) == pytest.approx([0.0, 1.0])
 

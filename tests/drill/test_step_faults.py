@@ -10,6 +10,7 @@ import drill
 from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb
 from drill.grid import StaggeredGrid
 from drill.stepper import NonFiniteError, Stepper, StepSolveError
+from monotone.errors import SolverFailure
 
 
 def model(bit=None, fd=None, length=1.0):
@@ -50,7 +51,7 @@ def test_nan_from_the_bit_law_is_reported_at_its_step_in_the_bit_velocity(path):
         else:
             drill.simulate(m, torque=armed_torque(law, 0.305), T=1.0, dt=0.01, cells=20)
     e = ei.value
-    assert isinstance(e, ValueError)
+    assert isinstance(e, SolverFailure)
     assert e.t == pytest.approx(0.31) and e.component == "bit velocity y" and e.index == 20
 
 

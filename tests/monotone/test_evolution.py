@@ -333,7 +333,7 @@ def test_bad_input_raises_value_error():
         implicit_euler(3.0, 1.0, t)
     with pytest.raises(ValueError, match="MaximalMonotone"):
         implicit_euler(lambda s: 3.0, 1.0, t)
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(mt.NonFiniteError, match="non-finite"):
         implicit_euler(_NaNOp(), np.zeros(2), t)
     with pytest.raises(ValueError, match="Linear or a Sum"):
         implicit_euler(A, 1.0, t, theta=0.5)

@@ -1,0 +1,62 @@
+"""The drill-string solver failures, under :class:`monotone.errors.SolverFailure`.
+
+``SolverFailure`` (a ``RuntimeError``)
+    ``monotone.NonFiniteError``
+        :class:`NonFiniteError`      a NaN/inf in the discrete state of the drill step
+    ``monotone.ConvergenceError``    an iterative resolvent did not converge
+    :class:`StepSolveError`          the implicit step (3.2) could not be solved
+    :class:`FunnelViolation`         the closed loop (FC) cannot keep e inside the funnel
+        :class:`FunnelAssumptionError`  ... because the data violate Assumption 4.1 (iv);
+                                        bad input, so also a ``ValueError``
+
+The classes are importable from where they were defined before (``drill.stepper``,
+``drill.funnel``); the ``drill`` command exits 1 for a :class:`SolverFailure` and 2 for a
+``ValueError`` (bad input).
+"""
+from __future__ import annotations
+
+from monotone.errors import ConvergenceError, SolverFailure
+from monotone.errors import NonFiniteError as _MonotoneNonFiniteError
+
+__all__ = ["SolverFailure", "ConvergenceError", "NonFiniteError", "StepSolveError", "FunnelViolation",
+           "FunnelAssumptionError"]
+
+
+class NonFiniteError(_MonotoneNonFiniteError):
+    """A NaN or inf appeared in the discrete state at the step to time ``t``.
+
+    A subclass of :class:`monotone.NonFiniteError` (a :class:`SolverFailure`): one ``except``
+    catches non-finite values from the abstract scheme and from the drill loops alike.
+
+    ``component`` is ``"strain tau"`` (``index`` = cell), ``"velocity v"`` (``index`` = node,
+    0 = top velocity z), ``"bit velocity y"`` (``index`` = N) or ``"top traction"`` / ``"energy"``
+    (``index`` None).  Raised at the first step where it appears (one reduction per step; the
+    full scan only when that reduction is not finite)."""
+
+    def __init__(self, msg: str, *, t: float, component: str, index: int | None):
+        SolverFailure.__init__(self, msg)
+        self.t, self.component, self.index = t, component, index
+        self.step, self.source = None, "drill step"
+
+
+class StepSolveError(SolverFailure):
+    """The step to time ``t`` could not be solved: ``solver`` ("newton", "admm", "picard",
+    "clarabel", "cholesky"), ``status`` (clarabel's status or the reason) and ``residual``
+    (the last residual of the iteration, or None)."""
+
+    def __init__(self, msg: str, *, t: float, solver: str, status: str, residual: float | None = None):
+        super().__init__(msg)
+        self.t, self.solver, self.status, self.residual = t, solver, status, residual
+
+
+class FunnelViolation(SolverFailure):
+    """The closed loop (FC) cannot keep the error inside the funnel: |e| reached 1 during the run
+    (explicit update, the measured mode's reconstruction defect, a diverging plant; Theorem 4.1's
+    hypotheses not met by the discretisation).  The loops attach the partial ``result`` and the
+    ``time`` of the failure."""
+
+
+class FunnelAssumptionError(FunnelViolation, ValueError):
+    """The initial data leave the funnel before the run starts (Assumption 4.1 (iv):
+    |y(t) − y_ref(t)| < ψ(t) on [−ω, 0]).  Bad input, hence a ``ValueError``; a
+    :class:`FunnelViolation` too, so that ``except FunnelViolation`` still sees it."""

@@ -1,0 +1,43 @@
+"""The errors of a numerical method that failed: one root, :class:`SolverFailure`.
+
+Bad input (a parameter outside its range, a malformed array, a relation that is not monotone)
+is a ``ValueError`` naming the parameter and the violated condition.  A computation that was
+*posed correctly* and still did not produce a trustworthy answer is a :class:`SolverFailure`
+(a ``RuntimeError``, deliberately not a ``ValueError``):
+
+``SolverFailure``
+    ``NonFiniteError``     a NaN or inf appeared during an implicit-Euler scheme (Def. 2.4);
+                           :class:`drill.stepper.NonFiniteError` is its drill-string subclass
+    ``ConvergenceError``   an iterative resolvent J_λ = (I + λA)⁻¹ (Lemma 2.3) did not reach
+                           its tolerance (splitting, Newton, clarabel's interior point method)
+
+and, in :mod:`drill.errors`, the step-solve failures (:class:`drill.stepper.StepSolveError`)
+and the funnel violations (:class:`drill.funnel.FunnelViolation`, Theorem 4.1).  ``except
+SolverFailure`` catches every one of them; the ``drill`` command exits with status 1 for
+these and with status 2 for bad input.
+"""
+from __future__ import annotations
+
+__all__ = ["SolverFailure", "NonFiniteError", "ConvergenceError"]
+
+
+class SolverFailure(RuntimeError):
+    """A well-posed computation failed numerically (non-finite values, no convergence, a step
+    that could not be solved, the closed loop leaving its funnel).  Not a ``ValueError``: the
+    input was acceptable, the method did not deliver."""
+
+
+class NonFiniteError(SolverFailure):
+    """A NaN or inf appeared during :func:`monotone.implicit_euler` (in the resolvent's value, in
+    the step value f_k, or in the resolvent argument x_{k-1} + h_k f_k).  Raised at the first step
+    where it appears; ``step`` (k), ``t`` (t_k), ``component`` (the first non-finite index) and
+    ``source`` (``"resolvent"``, ``"f"`` or ``"argument"``) say where."""
+
+    def __init__(self, msg: str, *, step: int, t: float, component: int, source: str):
+        super().__init__(msg)
+        self.step, self.t, self.component, self.source = step, t, component, source
+
+
+class ConvergenceError(SolverFailure):
+    """An iterative resolvent did not reach its tolerance; the message gives the reason (solvers
+    that report a status attach it as ``status``)."""
