@@ -15,3 +15,5 @@ from .boundary import BoundaryControlSystem, BoundaryTrajectory, Prop29Report, c
 from .relation import InverseRelation, ScaledRelation, RelationSum, ProductRelation
 from .checks import CheckResult, CheckFailed, check_monotone, check_firmly_nonexpansive, check_resolvent_inclusion, dot_test, check_minty, check_lemma_2_7
 from .evolution import NonFiniteError
+from .errors import SolverFailure
+from .convex import Subdifferential
