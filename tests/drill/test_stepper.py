@@ -6,7 +6,7 @@ import pytest
 from drill import DrillString
 from drill.friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck)
 from drill.grid import StaggeredGrid
-from drill.stepper import Stepper
+from drill.stepper import Stepper, StepSolveError
 
 
 def model(bit=None, fd=None, **kw):
@@ -185,7 +185,7 @@ def test_newton_failure_raises_with_reason():
     g = StaggeredGrid(model(fd=RegularisedCoulomb(0.5, 1e-3)), 20)   # stiff: Newton, not fixed point
     st = Stepper(g, newton_maxiter=1, admm_rounds=0)
     s = st.initial_state()
-    with pytest.raises(ValueError, match="semismooth Newton failed and 0 ADMM iterations"):
+    with pytest.raises(StepSolveError, match="semismooth Newton failed and 0 ADMM iterations"):
         st.step(s, 0.05, -1.0)
     # with the globalisation the same step succeeds and matches the default stepper
     a = Stepper(g, newton_maxiter=1).step(s, 0.05, -1.0)
