@@ -88,6 +88,7 @@ import numpy as np
 
 from .model import DrillString, finite_number
 from .result import EnergyBalance, SimulationResult, sticking_intervals
+from .timegrid import TimeGrid
 
 __all__ = ["CharacteristicsLoop", "simulate", "dalembert", "delay_residual", "DelayResidual",
            "SCHEMES"]
@@ -302,16 +303,6 @@ def _initial_functions(model: DrillString, initial):
 MAX_DELAY_SAMPLES = 1_000_000
 
 
-def _check_dt(dt) -> float:
-    try:
-        h = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"dt must be a positive number, got {dt!r}") from None
-    if not math.isfinite(h) or h <= 0:
-        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-    return h
-
-
 # ----------------------------------------------------------------------------------------------
 # the step-by-step solver
 # ----------------------------------------------------------------------------------------------
@@ -350,17 +341,17 @@ class CharacteristicsLoop:
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None,
                  scheme: str = "midpoint"):
         rho, G = _uniform_parameters(model)
-        h = _check_dt(dt)
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        # the step against the delay (h <= ω; exact index shifts iff ω/h is an integer; at most
+        # MAX_DELAY_SAMPLES samples of the initial data are traced back): drill.timegrid
+        delay = TimeGrid.delay_of(dt, model.delay, max_samples=MAX_DELAY_SAMPLES)
+        h = delay.h
         self.model, self.dt, self.scheme = model, h, scheme
         self.rho, self.G = rho, G
         self.c = model.wave_speed
         self.omega = model.delay
         self.impedance = model.impedance
-        if h > self.omega * (1.0 + 1e-12):
-            raise ValueError(f"dt must be <= ω = ℓ/c = {self.omega:.6g} (the delayed invariants must be "
-                             f"known from the past), got dt={h:g}")
         J, Gam = model.bit_inertia, model.Gamma
         self.J, self.Gamma = J, Gam
         self.a = Gam * G / self.c                      # ΓG/c
@@ -375,13 +366,9 @@ class CharacteristicsLoop:
         self._lamM = 1.0 / (2.0 * J / h + self.a)
 
         # delays: exact index shift if dt divides ω
-        q = self.omega / h
-        if not q <= MAX_DELAY_SAMPLES:  # the initial data are traced back at every sample t_k < ω
-            raise ValueError(f"dt must be >= ω/{MAX_DELAY_SAMPLES:.0e} = {self.omega / MAX_DELAY_SAMPLES:.3g} (ω = ℓ/c "
-                             f"= {self.omega:.6g}: the solver keeps ω/dt samples of the initial data, here {q:.3g}), "
-                             f"got dt = {h:g}; increase dt, or use drill.simulate for a string this slow")
+        q = delay.ratio
         D = round(q)
-        self.delay_exact = abs(q - D) <= 1e-9 * max(q, 1.0)
+        self.delay_exact = delay.exact
         self._q = float(D) if self.delay_exact else q
         self._D = int(D) if self.delay_exact else None
         kdata = int(D) if self.delay_exact else int(math.floor(q)) + 1   # samples with t_k < ω
@@ -704,17 +691,8 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     Returns a :class:`~drill.result.SimulationResult` with t, y, z, u, the energy balance
     (:meth:`CharacteristicsLoop.energy`), sticking intervals (|y| <= stick_tol) and params.
     """
-    h = _check_dt(dt)
-    try:
-        T = float(T)
-    except (TypeError, ValueError):
-        raise ValueError(f"T must be a positive number, got {T!r}") from None
-    if not math.isfinite(T) or T <= 0:
-        raise ValueError(f"T must be finite and > 0, got {T}")
-    if h > T:
-        raise ValueError(f"dt must be <= T, got dt={h:g}, T={T:g}")
-    n = int(math.ceil(T / h - 1e-9))       # the partition of drill.simulate: step T/n <= dt
-    h = T / n
+    grid = TimeGrid(T, dt)                 # the partition of drill.simulate: step T/n <= dt
+    T, n, h = grid.T, grid.n, grid.h
     wall = _time.perf_counter()
     loop = CharacteristicsLoop(model, h, initial=initial, scheme=scheme)
     t = np.arange(n + 1) * h

@@ -63,6 +63,7 @@ from typing import Callable, Optional, Union
 import numpy as np
 
 from .model import finite_number
+from .timegrid import TimeGrid
 
 __all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump_unit", "bump_paper",
            "solve_error_equation", "FUNNEL_EDGE"]
@@ -85,20 +86,10 @@ def _finite(name: str, x) -> float:
 def delay_time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
     """The closed loop's time grid: (n, h, exact_delay) with n = ceil(T/dt) steps of size
     h = T/n ≤ dt; h ≤ ω is required (the delayed values y(t−ω), v(t−2ω) lie in the past of the
-    step) and exact_delay says whether ω/h is an integer (to 1e-9).  Raises ValueError naming dt."""
-    omega, T = float(omega), _finite("T", T)
-    h0 = _finite("dt", dt)
-    if not (h0 > 0 and T > 0):
-        raise ValueError(f"dt and T must be > 0, got dt={dt!r}, T={T!r}")
-    if not T / h0 <= 50_000_000:
-        raise ValueError(f"T/dt = {T / h0:.3g} steps is too many (limit 5e7): dt must be >= T/5e7, got dt={h0:g}")
-    n = max(1, int(math.ceil(T / h0 - 1e-9)))
-    h = T / n
-    if h > omega * (1 + 1e-12):
-        raise ValueError(f"dt must be <= ω = {omega:.6g} (the delayed values y(t-ω), v(t-2ω) must lie in "
-                         f"the past of the step), got dt = {h0:.6g}")
-    m = omega / h
-    return n, h, abs(m - round(m)) <= 1e-9 * max(1.0, m)
+    step) and exact_delay says whether ω/h is an integer (to 1e-9).  Raises ValueError naming dt.
+    The validation is :class:`drill.timegrid.TimeGrid`'s."""
+    g = TimeGrid(T, dt, omega=omega, dt_above_T="one step")
+    return g.n, g.h, g.exact_delay
 
 
 class Funnel:
@@ -493,19 +484,16 @@ class FunnelController:
             raise ValueError(f"delays must be 'interpolate' or 'exact', got {delays!r}")
         self.delays = delays
 
+    def time_grid(self, omega: float, T: float, dt: float) -> TimeGrid:
+        """The closed loop's :class:`~drill.timegrid.TimeGrid` t_k = k h, h = T/ceil(T/dt), checked
+        to resolve the delay ω: h ≤ ω always, and with ``delays="exact"`` ω/h must be an integer
+        (to 1e-9), so that y(t−ω) and v(t−2ω) are grid values.  Raises ValueError naming dt."""
+        return TimeGrid(T, dt, omega=omega, delays=self.delays, dt_above_T="one step")
+
     def check_time_grid(self, omega: float, T: float, dt: float) -> tuple[int, float, bool]:
-        """Check that the time grid t_k = k h, h = T/ceil(T/dt) (as the closed loop uses) resolves
-        the delay ω: h ≤ ω always, and with ``delays="exact"`` ω/h must be an integer (to 1e-9),
-        so that y(t−ω) and v(t−2ω) are grid values.  Raises ValueError naming dt.  Returns the
-        grid of :func:`delay_time_grid`, (n, h, exact_delay)."""
-        n, h, exact = delay_time_grid(T, dt, omega)
-        if self.delays == "exact" and not exact:
-            m = float(omega) / h
-            m_near = max(1, round(m))
-            raise ValueError(f"delays='exact' needs a time step that divides ω: dt = {float(dt):.6g} (step T/n = {h:.6g}) "
-                             f"gives ω/dt = {m:.6g}, not an integer; use dt = ω/m, e.g. dt = {omega / m_near:.6g} "
-                             f"(m = {m_near}), and T a multiple of it")
-        return n, h, exact
+        """(n, h, exact_delay) of :meth:`time_grid` (the grid of :func:`delay_time_grid`)."""
+        g = self.time_grid(omega, T, dt)
+        return g.n, g.h, g.exact_delay
 
     def yref(self, t):
         """y_ref(t), vectorised."""

@@ -10,7 +10,6 @@ With ``controller=...`` the call is dispatched to :func:`drill.closed_loop.simul
 from __future__ import annotations
 
 import math
-import math
 import time
 from typing import Callable
 
@@ -20,26 +19,15 @@ from .grid import StaggeredGrid
 from .model import DrillString, finite_number
 from .result import EnergyBalance, SimulationResult, sticking_intervals
 from .stepper import Stepper
+from .timegrid import TimeGrid
 
 __all__ = ["simulate", "time_grid"]
 
 
 def time_grid(T: float, dt: float) -> np.ndarray:
-    """Uniform partition 0 = t_0 < … < t_n = T with n = ceil(T/dt) (step T/n <= dt)."""
-    try:
-        T, dt = float(T), float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"T and dt must be numbers, got T={T!r}, dt={dt!r}") from None
-    if not np.isfinite(T) or T <= 0:
-        raise ValueError(f"T must be finite and > 0, got {T}")
-    if not np.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be finite and > 0, got {dt}")
-    if dt > T:
-        raise ValueError(f"dt must be <= T, got dt={dt}, T={T}")
-    if not T / dt <= 50_000_000:
-        raise ValueError(f"T/dt = {T / dt:.3g} steps is too many (limit 5e7): dt must be >= T/5e7, got dt={dt}")
-    n = int(np.ceil(T / dt - 1e-9))
-    return np.linspace(0.0, T, n + 1)
+    """Uniform partition 0 = t_0 < … < t_n = T with n = ceil(T/dt) (step T/n <= dt): the points
+    of :class:`drill.timegrid.TimeGrid` (which does the validation)."""
+    return TimeGrid(T, dt).t
 
 
 def _torque_fn(torque) -> Callable[[float], float]:

@@ -26,6 +26,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ._io import atomic_write
+from .timegrid import TimeGrid
 from .config import Torque, build_friction, load_config, parse_config
 from .sweep import SweepResult, run_sweep
 
@@ -143,14 +144,8 @@ def _sat(x: float, m: float) -> float:
 
 
 def _steps(T: float, dt: float, what: str) -> int:
-    if not (math.isfinite(T) and T > 0):
-        raise ValueError(f"T must be finite and > 0, got {T}")
-    if not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"{what} must be finite and > 0, got {dt}")
-    n = int(round(T / dt))
-    if n < 1 or abs(n * dt - T) > 1e-9 * T:
-        raise ValueError(f"T must be an integer multiple of {what}: T/dt = {T / dt:.12g}")
-    return n
+    """T/dt, validated by :meth:`drill.timegrid.TimeGrid.step_count` (T an integer multiple of dt)."""
+    return TimeGrid.step_count(T, dt, rule="exact", what=what)[2]
 
 
 # ==============================================================================================

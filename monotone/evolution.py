@@ -51,6 +51,11 @@ def _first_nonfinite(a: np.ndarray) -> int | None:
 # ----------------------------------------------------------------------------------------------
 # partitions
 # ----------------------------------------------------------------------------------------------
+def _short(x: float) -> str:
+    """5e7 for 5e+07."""
+    return f"{x:.0e}".replace("e+0", "e").replace("e+", "e")
+
+
 class Partition:
     """A partition  P: 0 = t_0 < t_1 < ... < t_n = T  of [0, T] (Def. 2.4 (b)).
 
@@ -92,6 +97,54 @@ class Partition:
         t = T * (np.arange(n + 1) / n)
         t[-1] = T
         return cls(t)
+
+    #: the largest number of steps :meth:`step_count` accepts (the arrays of a run are O(n))
+    MAX_STEPS = 50_000_000
+
+    @staticmethod
+    def step_count(T, dt, *, rule: str = "ceil", what: str = "dt", dt_above_T: str = "error",
+                   max_steps: int | None = None) -> tuple[float, float, int]:
+        """Validate a horizon ``T`` and a step ``dt`` and return (T, dt, n), the number of steps
+        of the uniform partition of [0, T] with step T/n (Def. 2.4 (b)).
+
+        ``rule="ceil"``: n = ceil(T/dt) (to 1e-9), so the step T/n is at most dt;
+        ``rule="exact"``: T must be an integer multiple of dt (to 1e-9 relative), n = T/dt.
+        ``dt_above_T``: "error" (dt > T is refused) or "one step" (n >= 1: the step is then T).
+        ``max_steps`` (default :attr:`MAX_STEPS` = 5e7) bounds T/dt.  ``what`` is the name of
+        the step in the messages.  Every failure is a ValueError naming T or ``what`` and the
+        condition."""
+        for name, x in (("T", T), (what, dt)):
+            if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+                try:
+                    float(x)
+                except (TypeError, ValueError):
+                    raise ValueError(f"{name} must be a number, got {x!r}") from None
+        T, dt = float(T), float(dt)
+        if not np.isfinite(T) or T <= 0:
+            raise ValueError(f"T must be finite and > 0, got {T}")
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"{what} must be finite and > 0, got {dt}")
+        if rule == "exact":
+            n = int(round(T / dt))
+            if n < 1 or abs(n * dt - T) > 1e-9 * T:
+                raise ValueError(f"T must be an integer multiple of {what}: T/dt = {T / dt:.12g}")
+            return T, dt, n
+        if rule != "ceil":
+            raise ValueError(f"rule must be 'ceil' or 'exact', got {rule!r}")
+        if dt > T and dt_above_T == "error":
+            raise ValueError(f"{what} must be <= T, got {what}={dt}, T={T}")
+        limit = Partition.MAX_STEPS if max_steps is None else int(max_steps)
+        if not T / dt <= limit:
+            raise ValueError(f"T/{what} = {T / dt:.3g} steps is too many (limit {_short(limit)}): {what} must be "
+                             f">= T/{_short(limit)}, got {what}={dt:g}")
+        return T, dt, max(1, int(np.ceil(T / dt - 1e-9)))
+
+    @classmethod
+    def from_step(cls, T, dt, **kw) -> "Partition":
+        """The uniform partition of [0, T] with n = :meth:`step_count` (T, dt, **kw) steps
+        (points ``linspace(0, T, n + 1)``: t_k = k·(T/n), t_n = T exactly)."""
+        T, _, n = cls.step_count(T, dt, **kw)
+        return cls(np.linspace(0.0, T, n + 1))
 
     @property
     def T(self) -> float:
