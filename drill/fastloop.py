@@ -36,7 +36,8 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dpttrf, dpttrs
 
-from .stepper import NonFiniteError, StepSolveError, StepState, Stepper, _at_time, _dot, _locate_nonfinite
+from .grid import dot
+from .stepper import NonFiniteError, StepSolveError, StepState, Stepper, at_time, locate_nonfinite
 
 __all__ = ["LeanLoop"]
 
@@ -54,7 +55,8 @@ _FLUSH = 1e-200
 class LeanLoop:
     """The stepper's scheme for constant step ``h`` and impedance, as a mutating loop.
 
-    ``loop = LeanLoop(stepper, h, impedance)``; ``loop.reset(state)`` (a :class:`StepState`);
+    ``loop = stepper.compile(h, impedance)`` (= ``LeanLoop(stepper, h, impedance)``: built from the
+    stepper's factorisation and solvers); ``loop.reset(state)`` (a :class:`StepState`);
     then ``loop.step(t_new, u_new)`` advances in place and returns (y, z, traction);
     ``loop.stored`` (½‖x_k‖²), ``loop.supplied``, ``loop.dissipated``, ``loop.fe``,
     ``loop.iterations`` describe the last step (as the fields of :class:`StepState`), and
@@ -71,8 +73,8 @@ class LeanLoop:
         N = self.N = g.N
         th = self.theta = st.theta
         self.h, self.kappa = F.h, F.kappa
-        self.bit_only = st._fd is None
-        self._res = st._bit_res
+        self.bit_only = not st.has_distributed_friction
+        self._res = st.bit_resolver
         self._gamma_inv = 1.0 / g.Gamma
         self.v = np.zeros(N + 1)
         self.tau = np.zeros(N)
@@ -105,10 +107,9 @@ class LeanLoop:
             r = self._r
             self._r_head, self._r_tail, self._a_tail = r[:N], r[1:], r[self._j0:]
             self._gtmp = np.empty(N + 1 - self._j0)
+            self._buf = tuple(np.zeros(2) for _ in range(6))   # one step of run: y, z, u, energies
         else:
             self._sig = np.empty(N)
-            self._c1 = (th * (1.0 - th) * F.h) * F.w
-            self._hdx = F.h / g.dxi
             self._vbar = np.empty(N + 1)
             self._wtau = 0.5 * g.G_c * g.dxi
             self._wv = 0.5 * F.mass
@@ -133,11 +134,11 @@ class LeanLoop:
             self._vs += _BETA
             self._s[:] = (self.theta * self.h) * g.G_c * tau
             np.multiply(self._X, self._wX, out=self._tmpX)
-            self.stored = _dot(self._tmpX, self._X)
+            self.stored = dot(self._tmpX, self._X)
         else:
             self.v[:] = state.v
             self.tau[:] = tau
-            self.stored = _dot(self._wtau * tau, tau) + _dot(self._wv * self.v, self.v)
+            self.stored = dot(self._wtau * tau, tau) + dot(self._wv * self.v, self.v)
         self.supplied = self.dissipated = self.fe = 0.0
         self.iterations = 0
 
@@ -172,68 +173,18 @@ class LeanLoop:
         return self._step_general(t_new, u_new)
 
     def _step_bit_only(self, t_new: float, u_new: float) -> tuple[float, float, float]:
-        th, h, kap, N = self.theta, self.h, self.kappa, self.N
-        vs, s, r, d = self._vs, self._s, self._r, self._d
-        z_old, y_old = vs.item(0) - _BETA, self._y
-        T_old = self.traction
-        # r' + H(β1) = M ṽ⁻ − Kᵀ s − θh(θu + (1−θ)(σ_top⁻ − κ z⁻)) e_0 + βθhκ e_0
-        rh, rt = self._r_head, self._r_tail
-        np.multiply(self.F.mass, vs, out=r)
-        np.add(rh, s, out=rh)
-        np.subtract(rt, s, out=rt)
-        r[0] += self._r0bg - th * h * (th * u_new + (1.0 - th) * (T_old - kap * z_old))
-        a, info = dpttrs(self._ld, self._le, r, overwrite_b=1)       # ã = a + β1
-        if info != 0:
-            raise _at_time(StepSolveError(f"tridiagonal solve failed (LAPACK dpttrs info={info})", t=math.nan,
-                                          solver="cholesky", status=f"info={info}"), float(t_new))
-        aN = a.item(N) - _BETA
-        b = (aN - (1.0 - th) * y_old) / th if th != 1.0 else aN
-        lam = self.F.lam_bit
-        try:
-            vN = self._res(b, lam)
-        except ValueError:
-            if not math.isfinite(b):
-                raise _locate_nonfinite(float(t_new), N, self.strains(), a - _BETA) from None
-            raise
-        sp = th * (b - vN) / self._gN
-        gt, at = self._gtmp, self._a_tail      # ṽ̄ = ã − sp g (g = 0 below the flush level)
-        np.multiply(self._g, sp, out=gt)
-        np.subtract(at, gt, out=at)
-        # s_k = s⁻ + θh² W K v̄
-        np.subtract(rt, rh, out=d)
-        np.multiply(d, self._c2, out=d)
-        np.add(s, d, out=s)
-        if th == 1.0:
-            vs[:] = a
-        elif th == 0.5:
-            np.subtract(a, vs, out=vs)
-            np.add(vs, a, out=vs)
-        else:
-            vs *= (1.0 - th)
-            np.subtract(a, vs, out=vs)
-            vs *= 1.0 / th
-        vs[N] = vN + _BETA
-        z = vs.item(0) - _BETA
-        fe = (b - vN) / lam if lam > 0 else 0.0
-        traction = kap * z + u_new
-        sig_bar = th * traction + (1.0 - th) * T_old
-        self.supplied = -h * sig_bar * (a.item(0) - _BETA)
-        self.dissipated = h * vN * fe * self._gamma_inv
-        # ½‖x‖² (up to β·Σ mass|v| ≈ 1e-100 from the shift)
-        np.multiply(self._X, self._wX, out=self._tmpX)
-        stored = _dot(self._tmpX, self._X)
-        if not math.isfinite(stored) or not math.isfinite(traction):
-            raise _locate_nonfinite(float(t_new), N, self.strains(), vs - _BETA, traction)
-        self.stored, self.fe, self._y = stored, fe, vN
-        self.t, self.traction, self.u = t_new, traction, u_new
-        return vN, z, traction
+        """One step of :meth:`run` (the formulas exist once, there)."""
+        buf = self._buf
+        self.run((self.t, t_new), lambda t: u_new, *buf, check_input=False)
+        return buf[0].item(1), buf[1].item(1), buf[2].item(1)
 
-    def run(self, times, u_fn, y, z, u, stored, supplied, dissipated, fields=None) -> int:
+    def run(self, times, u_fn, y, z, u, stored, supplied, dissipated, fields=None, check_input: bool = True) -> int:
         """Steps k = 1..len(times)−1 to ``times[k]`` with input ``u_fn(times[k])``, writing y, z,
         the traction u, the stored energy and the per-step supplied / dissipated energies into the
         given arrays at index k; ``fields = (mask, taus, vels)`` appends τ_k, v_k where mask[k].
-        Returns the number of Newton iterations.  (The bit-only loop is :meth:`step` with the
-        attribute look-ups hoisted out of the loop: the same operations, the same results.)"""
+        Returns the number of Newton iterations.  The bit-only scheme (module docstring) is
+        written here once, with the attribute look-ups hoisted out of the loop; :meth:`step` runs
+        it for one step.  ``check_input``: a non-finite ``u_fn(t)`` raises ValueError naming it."""
         isfinite = math.isfinite
         n = len(times)
         if not self.bit_only or fields is not None:
@@ -262,7 +213,7 @@ class LeanLoop:
         for k in range(1, n):
             t_new = times[k]
             u_new = float(u_fn(t_new))
-            if not isfinite(u_new):
+            if check_input and not isfinite(u_new):
                 raise ValueError(f"torque({t_new:g}) = {u_new} is not finite")
             z_old = vs.item(0) - beta
             mul(mass, vs, out=r)
@@ -271,7 +222,7 @@ class LeanLoop:
             r[0] += r0bg - th * h * (th * u_new + (1.0 - th) * (T_old - kap * z_old))
             a, info = dpttrs(ld, le, r, overwrite_b=1)
             if info != 0:
-                raise _at_time(StepSolveError(f"tridiagonal solve failed (LAPACK dpttrs info={info})", t=math.nan,
+                raise at_time(StepSolveError(f"tridiagonal solve failed (LAPACK dpttrs info={info})", t=math.nan,
                                               solver="cholesky", status=f"info={info}"), float(t_new))
             aN = a.item(N) - beta
             b = (aN - (1.0 - th) * y_old) / th if th != 1.0 else aN
@@ -279,7 +230,7 @@ class LeanLoop:
                 vN = res(b, lam)
             except ValueError:
                 if not isfinite(b):
-                    raise _locate_nonfinite(float(t_new), N, self.strains(), a - beta) from None
+                    raise locate_nonfinite(float(t_new), N, self.strains(), a - beta) from None
                 raise
             sp = th * (b - vN) / gN
             mul(gvec, sp, out=gt)
@@ -306,7 +257,7 @@ class LeanLoop:
             e = float(np.einsum("i,i->", tmpX, X)) if big else float(np.dot(tmpX, X))
             if not isfinite(e) or not isfinite(traction):
                 self._y = vN
-                raise _locate_nonfinite(float(t_new), N, self.strains(), vs - beta, traction)
+                raise locate_nonfinite(float(t_new), N, self.strains(), vs - beta, traction)
             stored[k], y[k], z[k], u[k] = e, vN, zk, traction
             y_old, T_old = vN, traction
         if n > 1:
@@ -318,47 +269,23 @@ class LeanLoop:
     def _step_general(self, t_new: float, u_new: float) -> tuple[float, float, float]:
         st, F = self.st, self.F
         g = st.grid
-        th, h, N = self.theta, self.h, self.N
-        v_old, tau, r, sig = self.v, self.tau, self._r, self._sig
+        th, N = self.theta, self.N
+        v_old, tau, r = self.v, self.tau, self._r
         T_old = self.traction
-        np.multiply(g.G_c, tau, out=sig)
-        if th != 1.0:
-            np.subtract(v_old[1:], v_old[:-1], out=self._d)
-            self._d *= self._c1
-            sig += self._d
-        np.multiply(F.mass, v_old, out=r)
-        r[0] += h * sig[0]
-        dsig = self._d[:N - 1]
-        np.subtract(sig[:-1], sig[1:], out=dsig)
-        dsig *= h
-        r[1:N] -= dsig
-        r[N] -= h * sig[N - 1]
-        r[0] -= h * ((1.0 - th) * T_old + th * u_new)
+        F.rhs(th, g.G_c, tau, v_old, T_old, u_new, r, self._sig, self._d)
         try:
-            v, its = st._solve_fast(F, r, v_old)
+            v, its = st.solve_fast(F, r, v_old)
         except (StepSolveError, NonFiniteError) as exc:
-            raise _at_time(exc, float(t_new)) from None
-        res = r - F.H_matvec(v)
-        fe = g.Gamma * res[N] / h
-        fd = res[:N] / F.lam_d
-        vbar = self._vbar
-        if th != 1.0:
-            np.multiply(v, th, out=vbar)
-            vbar += (1.0 - th) * v_old
-        else:
-            vbar[:] = v
-        np.subtract(vbar[1:], vbar[:-1], out=self._d)
-        self._d *= self._hdx
-        tau += self._d
-        stored = _dot(self._wtau * tau, tau) + _dot(self._wv * v, v)
+            raise at_time(exc, float(t_new)) from None
+        fe, fd = F.selection(r, v, True)
+        F.advance(th, v, v_old, tau, self._vbar, self._d)
+        stored = dot(self._wtau * tau, tau) + dot(self._wv * v, v)
         traction = self.kappa * v[0] + u_new
         if not math.isfinite(stored) or not math.isfinite(traction):
-            raise _locate_nonfinite(float(t_new), N, tau, v, traction)
-        sig_bar = th * traction + (1.0 - th) * T_old
-        self.supplied = -h * sig_bar * float(vbar[0])
-        diss = h * v[N] * fe / g.Gamma + h * _dot(g.dual * v[:N], fd)
+            raise locate_nonfinite(float(t_new), N, tau, v, traction)
+        self.supplied, diss = F.power(th, v, self._vbar, fe, fd, traction, T_old)
         self.v[:] = v
-        self.stored, self.dissipated, self.fe, self.fd, self.iterations = stored, float(diss), float(fe), fd, its
+        self.stored, self.dissipated, self.fe, self.fd, self.iterations = stored, diss, float(fe), fd, its
         self.t, self.traction, self.u = t_new, float(traction), u_new
         return float(v[N]), float(v[0]), float(traction)
 

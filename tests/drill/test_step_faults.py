@@ -163,7 +163,7 @@ def test_clarabel_max_iterations_is_reported_with_status_and_time(monkeypatch):
 
 
 def test_nonfinite_report_names_cell_node_and_bit():
-    from drill.stepper import _locate_nonfinite
+    from drill.stepper import locate_nonfinite as _locate_nonfinite
 
     tau, v = np.zeros(30), np.zeros(31)
     tau[17] = np.nan
