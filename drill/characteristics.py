@@ -81,13 +81,12 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass
 from typing import Callable, Mapping
 
 import numpy as np
 
 from .model import DrillString
-from .plant import Plant, Record, register_solver, run_open_loop
+from .plant import Plant, Record, run_open_loop
 from .result import EnergyBalance, SimulationResult, sticking_intervals
 from .timegrid import TimeGrid
 from .uniform import DelayResidual, dalembert, delay_residual, initial_functions, uniform_parameters
@@ -699,5 +698,3 @@ class CharacteristicsPlant(Plant):
     def params(self) -> dict:
         return {"scheme": self.loop.scheme, "delay_exact": self.loop.delay_exact}
 
-
-register_solver("characteristics", CharacteristicsPlant)

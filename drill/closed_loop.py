@@ -1,8 +1,8 @@
 """The closed loop (4.3): the drill string (1.1) under the funnel controller (FC).
 
-Plant solvers:
+Plant solvers (the :class:`drill.plant.Plant` contract and the registry :data:`drill.plant.SOLVERS`):
 
-* ``solver="pde"`` (= ``"fast"``; ``"clarabel"``): the staggered implicit stepper
+* ``solver="pde"`` (= ``"fast"``; ``"clarabel"``, ``"monotone"``): the staggered implicit stepper
   (:class:`drill.stepper.Stepper`, implicit Euler or θ-scheme); the top condition
   Gτ(0, t_k) = κ z_k + v_k is implicit in z_k inside the step.  Oracle mode only (see below).
 * ``solver="characteristics"``: constant ρ, G.  With F_d = 0 the exact Riemann-invariant solver
@@ -42,11 +42,14 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .funnel import BoundFunnel, FunnelController, FunnelViolation, barrier, delay_time_grid
+from .characteristics import CharacteristicsPlant
+from .funnel import BoundFunnel, FunnelController, FunnelViolation, ModelConstants, barrier, delay_time_grid
 from .model import finite_number
+from .plant import PDEPlant, Plant, plant_class
 from .result import SimulationResult
+from .timegrid import TimeGrid
 
-__all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck"]
+__all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck", "CharacteristicGridPlant"]
 
 
 time_grid = delay_time_grid  # the closed loop's grid (n, h, exact_delay); defined with the delay checks
@@ -101,8 +104,12 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     scheme: time scheme of the PDE plant: "euler" (implicit Euler, (2.2)) or "theta"
         (θ-rule, ``theta``; less numerical dissipation, used for measured mode).  The controller's
         I equation is always implicit Euler.
-    solver: "pde" (= "fast", the O(N) stepper), "clarabel" (the stepper's conic path) or
-        "characteristics" (exact for F_d = 0; ``char_scheme`` "midpoint" or "euler" at the bit).
+    solver: a name of the registry :data:`drill.plant.SOLVERS` (or a :class:`drill.plant.Plant`
+        subclass): "pde" (= "fast", the O(N) stepper), "clarabel" / "monotone" (the stepper's
+        conic / general-resolvent path) or "characteristics" (exact for F_d = 0; ``char_scheme``
+        "midpoint" or "euler" at the bit; with F_d != 0 the :class:`CharacteristicGridPlant`).
+        Every plant follows the :class:`drill.plant.Plant` contract (start, step(k, v_k),
+        top_response for measured mode) with the top impedance κ.
     y_hist: the history y on [−ω, 0] (number or callable); default the initial bit velocity.
     store_fields: not supported in closed loop (must be None).
     stick_tol: |y| ≤ stick_tol counts as sticking (``result.sticking_intervals``).
@@ -117,16 +124,18 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
         raise ValueError(f"controller must be a drill.FunnelController, got {type(controller).__name__}")
     if scheme not in ("euler", "theta"):
         raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) or 'theta', got {scheme!r}")
-    if solver not in ("pde", "fast", "clarabel", "characteristics"):
-        raise ValueError(f"solver must be 'pde' (= 'fast'), 'clarabel' or 'characteristics', got {solver!r}")
-    if scheme == "theta" and solver == "characteristics":
+    cls, fixed = plant_class(solver)
+    char = issubclass(cls, CharacteristicsPlant)
+    if scheme == "theta" and char:
         raise ValueError("scheme='theta' applies to the PDE plant only; the characteristics solver uses "
                          "char_scheme='midpoint'|'euler'")
     if store_fields is not None:
         raise ValueError("store_fields is not supported by the closed loop (use the open-loop drill.simulate)")
     if not (np.isfinite(stick_tol) and stick_tol >= 0):
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
-    if controller.mode == "measured" and solver != "characteristics":
+    if char and model.distributed_friction is not None:
+        cls = CharacteristicGridPlant
+    if controller.mode == "measured" and cls.top_response is Plant.top_response:
         raise ValueError("measured mode needs solver='characteristics': on the PDE grid the discrete top boundary "
                          "is not exactly non-reflecting, and the gain k > 2‖ψ‖∞/q that measured mode requires "
                          "amplifies its spurious reflection into an instability of the algebraic loop z_k(v_k) "
@@ -134,26 +143,27 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
                          "handles F_d on the characteristic grid")
     bound = controller.bind(model, T=T, warn=warn)
     # the time grid, checked to resolve ω (delays="exact": ω/dt an integer)
-    n, h, exact_delay = controller.check_time_grid(bound.omega, T, dt)
-    if solver != "characteristics" and cells is not None:
-        model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
-    setup_wall0, setup_cpu0 = time.perf_counter(), time.process_time()
-    if solver == "characteristics":
-        if model.distributed_friction is None:
-            plant = _CharacteristicsPlant(model, bound, n, h, {"char_scheme": char_scheme})
-        else:
-            plant = _CharacteristicGridPlant(model, bound, n, h)
+    grid = controller.time_grid(bound.omega, T, dt)
+    n, h, exact_delay = grid.n, grid.h, grid.exact_delay
+    if issubclass(cls, PDEPlant):
+        if cells is not None:
+            model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
+        opts = dict(fixed, cells=cells, scheme=scheme, theta=theta)
+    elif cls is CharacteristicsPlant:
+        opts = dict(fixed, scheme=char_scheme)
     else:
-        opts = {"step_solver": "clarabel" if solver == "clarabel" else "fast", "theta": theta}
-        plant = _PDEPlant(model, bound, n, h, cells, opts, scheme)
+        opts = dict(fixed)
+    setup_wall0, setup_cpu0 = time.perf_counter(), time.process_time()
+    plant = cls(model, grid, impedance=bound.kappa, **opts)
     t0, cpu0 = time.perf_counter(), time.process_time()
-    res = _run(model, bound, plant, n, h, _as_hist(y_hist, float(model.initial_bit_velocity)))
+    res = _run(model, bound, plant, _as_hist(y_hist, float(model.initial_bit_velocity)))
     wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     res.stick_tol = float(stick_tol)
     res.sticking_intervals = sticking_intervals(res.t, res.y, stick_tol)
     res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
-                       "scheme": scheme if solver != "characteristics" else char_scheme, "solver": solver,
-                       "exact_delay": exact_delay, "plant": type(plant).__name__.strip("_"),
+                       "scheme": char_scheme if char else scheme,
+                       "solver": solver if isinstance(solver, str) else cls.__name__,
+                       "exact_delay": exact_delay, "plant": type(plant).__name__,
                        "delay_handling": "index shift" if exact_delay else "linear interpolation",
                        "wall_s": wall, "loop_wall_s": wall, "loop_cpu_s": cpu,
                        "setup_wall_s": t0 - setup_wall0, "setup_cpu_s": cpu0 - setup_cpu0,
@@ -162,15 +172,31 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
 
 
 # ----------------------------------------------------------------------------------------------
-def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -> SimulationResult:
+def _zu_history(model, bound: BoundFunnel) -> Callable[[float], float]:
+    """z − q u on t < 0 consistent with the initial data: the invariant w−₀(−cs) = v₀ − cτ₀ leaving
+    the top (scaled for the paper's q)."""
+    mc = bound.mc
+    c, ell, scale = mc.c, mc.length, bound.q * mc.G / mc.c
+    v0, tau0 = model.initial_velocity, model.initial_strain
+
+    def zu(s: float) -> float:
+        x = np.array([min(ell, max(0.0, -c * s))])
+        return float(v0(x)[0] - c * tau0(x)[0]) * scale
+    return zu
+
+
+def _run(model, bound: BoundFunnel, plant: Plant, y_hist: Callable) -> SimulationResult:
+    """The closed loop (4.3) on the plant's grid: the controller update at t_k, then
+    ``plant.step(k, v_k)`` (the :class:`drill.plant.Plant` contract)."""
     ctrl = bound.ctrl
     om = bound.omega
     mode, update = ctrl.mode, ctrl.update
-    t = h * np.arange(n + 1)
+    grid = plant.grid
+    n, h, t = grid.n, grid.h, grid.t
     bound.check_history(y_hist)
     Yd = _Delayed(n, h, y_hist)                              # y on the grid
     Vd = _Delayed(n, h, lambda s: bound.v_hat)                # v on the grid, v̂ before 0
-    ZUd = _Delayed(n, h, plant.zu_history)                    # z − q u on the grid
+    ZUd = _Delayed(n, h, _zu_history(model, bound))           # z − q u on the grid
     I = np.zeros(n + 1)
     e = np.zeros(n + 1)
     z = np.zeros(n + 1)
@@ -182,8 +208,7 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
     # t = 0
     e[0] = bound.start(float(y_hist(-om)))
     Vd.a[0] = barrier(e[0], bound.k) + bound.p_hat(0.0)
-    z[0], u[0] = plant.initial_top(Vd.a[0])
-    Yd.a[0] = plant.y0
+    Yd.a[0], z[0], u[0] = plant.start(Vd.a[0])
     ZUd.a[0] = z[0] - bound.q * u[0]
     w[0] = float(y_hist(-om)) - yref_d[0]
     R_paper = np.full(n + 1, np.nan)
@@ -206,7 +231,8 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
                     ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
                     yhat[k] = y_del
                 else:
-                    ek, vk, Ik, yhat[k] = plant.measured_solve(bound, tk, h, zu_2w, I[k - 1], v_2w, e[k - 1], k)
+                    z0, slope = plant.top_response(k)         # z_k = z0 + slope v_k, exactly
+                    ek, vk, Ik, yhat[k] = bound.measured_update(tk, h, z0, slope, zu_2w, I[k - 1], v_2w, e[k - 1])
             yk, zk, uk = plant.step(k, vk)
             if mode == "measured" and update != "explicit" and tk - om >= -1e-12 * h:
                 # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
@@ -243,56 +269,6 @@ def _run(model, bound: BoundFunnel, plant, n: int, h: float, y_hist: Callable) -
 
 
 # ----------------------------------------------------------------------------------------------
-class _CharacteristicsPlant:
-    """The exact characteristics solver :class:`drill.characteristics.CharacteristicsLoop`
-    (uniform string, F_d = 0) with the top algebraic loop u = κ z + v, z = w⁺(0,t) − (c/G)u
-    solved exactly: z_k = (w⁺(0,t_k) − (c/G) v_k)/(1 + cκ/G)."""
-
-    def __init__(self, model, bound: BoundFunnel, n: int, h: float, options):
-        from .characteristics import CharacteristicsLoop
-
-        scheme = options.pop("char_scheme", "midpoint")
-        if options:
-            raise ValueError(f"simulate_closed_loop: unknown options {sorted(options)}")
-        mc = bound.mc
-        self.loop = CharacteristicsLoop(model, h, scheme=scheme)
-        self.bound, self.h, self.cells = bound, h, None
-        self.cG = mc.c / mc.G
-        self.den = 1.0 + mc.c * bound.kappa / mc.G
-        c, ell = mc.c, mc.length
-        v0, tau0 = model.initial_velocity, model.initial_strain
-        self.wm0 = lambda x: float(v0(np.array([x]))[0] - c * tau0(np.array([x]))[0])
-        self.c, self.G, self.ell = c, mc.G, ell
-        self.y0 = float(model.initial_bit_velocity)
-
-    def zu_history(self, s: float) -> float:
-        """z − q u on t < 0 consistent with the initial data: the invariant w−₀(−cs) leaving
-        the top (scaled for the paper's q)."""
-        return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
-
-    def top_response(self) -> tuple[float, float]:
-        """(z0, s) with z_k = z0 + s v_k (exact)."""
-        return self.loop.arriving_at_top() / self.den, -self.cG / self.den
-
-    def initial_top(self, v0: float) -> tuple[float, float]:
-        z0, s = self.top_response()
-        z = z0 + s * v0
-        u = self.bound.kappa * z + v0
-        self.y0, _ = self.loop.step(u)
-        return z, u
-
-    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
-        z0, s = self.top_response()
-        return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
-
-    def step(self, k: int, vk: float) -> tuple[float, float, float]:
-        z0, s = self.top_response()
-        zk = z0 + s * vk
-        uk = self.bound.kappa * zk + vk
-        yk, _z = self.loop.step(uk)
-        return yk, zk, uk
-
-
 # ----------------------------------------------------------------------------------------------
 def _bit_resolvent(law, x: float, lam: float) -> float:
     """(I + lam F_e)^{-1} x: the law's own resolvent; if that reports non-convergence (seen for the
@@ -316,7 +292,7 @@ def _bit_resolvent(law, x: float, lam: float) -> float:
         return 0.5 * (lo + hi)
 
 
-class _CharacteristicGridPlant:
+class CharacteristicGridPlant(Plant):
     """Characteristics with distributed damping F_d: the invariants on the characteristic grid
     ξ_j = j c h (N = ω/h cells, h must divide ω) are shifted exactly by one node per step, and
     the damping is applied implicitly at the interior nodes (splitting, first order in h):
@@ -324,19 +300,24 @@ class _CharacteristicGridPlant:
     node; the strain (w+ − w−)/(2c) is unchanged).  Top: w−(0) = z − (c/G)u with u = κz + v
     (exactly non-reflecting for κ = G/c); bit: implicit Euler for J y' ∈ −(ΓG/c)(y − w_in) − F_e(y).
     For F_d = 0 it agrees with the implicit-Euler characteristics scheme up to O(h) at jumps
-    (it reads right limits where :class:`~drill.characteristics.CharacteristicsLoop` reads left limits)."""
+    (it reads right limits where :class:`~drill.characteristics.CharacteristicsLoop` reads left limits).
+    A :class:`drill.plant.Plant` of the closed loop (``solver="characteristics"`` with F_d != 0)."""
 
-    def __init__(self, model, bound: BoundFunnel, n: int, h: float):
-        mc = bound.mc
-        M = mc.omega / h
-        N = int(round(M))
-        if abs(M - N) > 1e-9 * max(1.0, M):
+    name = "characteristics"
+
+    def __init__(self, model, grid, *, impedance: float = 0.0):
+        super().__init__(model, grid, impedance=impedance)
+        mc = ModelConstants.of(model)
+        h = grid.h
+        delay = TimeGrid.delay_of(h, mc.omega)
+        if not delay.exact:
             raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
                              f"{mc.omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {h:.6g}")
-        self.bound, self.h, self.N, self.cells = bound, h, N, N
+        N = delay.steps
+        self.N, self.cells = N, N
         self.c, self.G, self.rho, self.ell = mc.c, mc.G, mc.rho, mc.length
         self.cG = mc.c / mc.G
-        self.den = 1.0 + mc.c * bound.kappa / mc.G
+        self.den = 1.0 + mc.c * self.kappa / mc.G
         self.a_imp = mc.Gamma * mc.G / mc.c
         self.J = mc.J
         self.law = model.bit_friction
@@ -345,8 +326,6 @@ class _CharacteristicGridPlant:
         t0 = np.asarray(model.initial_strain(xi), float)
         self.wp = v0 + mc.c * t0
         self.wm = v0 - mc.c * t0
-        self.wm0 = lambda x: float(model.initial_velocity(np.array([x]))[0]
-                                   - mc.c * model.initial_strain(np.array([x]))[0])
         fd = model.distributed_friction
         if hasattr(fd, "resolvent"):
             self._fd_uniform, self._fd_laws = fd, None
@@ -355,9 +334,6 @@ class _CharacteristicGridPlant:
         self.y0 = float(model.initial_bit_velocity)
         self.y = self.y0
         self._prep = None
-
-    def zu_history(self, s: float) -> float:
-        return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
 
     def _prepare(self, k: int):
         if self._prep is not None and self._prep[0] == k:
@@ -384,20 +360,17 @@ class _CharacteristicGridPlant:
         _, wp, _ = self._prepare(k)
         return wp[0] / self.den, -self.cG / self.den
 
-    def initial_top(self, v0: float) -> tuple[float, float]:
+    def start(self, v0: float) -> tuple[float, float, float]:
         z = (self.wp[0] - self.cG * v0) / self.den
-        u = self.bound.kappa * z + v0
+        u = self.kappa * z + v0
         self.wm[0] = z - self.cG * u
-        return z, u
+        self.k = 0
+        return self.y0, z, u
 
-    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
-        z0, s = self.top_response(k)
-        return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
-
-    def step(self, k: int, vk: float) -> tuple[float, float, float]:
+    def _step_impl(self, k: int, vk: float) -> tuple[float, float, float]:
         _, wp, wm = self._prepare(k)
         z = (wp[0] - self.cG * vk) / self.den
-        u = self.bound.kappa * z + vk
+        u = self.kappa * z + vk
         wm[0] = z - self.cG * u
         w_in = wm[-1]
         a = self.J / self.h + self.a_imp
@@ -407,55 +380,6 @@ class _CharacteristicGridPlant:
         self.wp, self.wm, self.y = wp, wm, y
         self._prep = None
         return y, z, u
-
-
-# ----------------------------------------------------------------------------------------------
-class _PDEPlant:
-    """The staggered stepper (:class:`drill.stepper.Stepper`) with the implicit top condition
-    σ_top,k = κ z_k + v_k (the stepper's ``impedance`` = κ, input u = v_k); oracle mode."""
-
-    def __init__(self, model, bound: BoundFunnel, n: int, h: float, cells, options, scheme="euler"):
-        from .grid import StaggeredGrid
-        from .stepper import Stepper
-
-        mc = bound.mc
-        if cells is None:
-            cells = max(2, int(math.ceil(mc.length / 0.02 - 1e-9)))
-        self.cells = int(cells)
-        self.grid = StaggeredGrid(model, self.cells)
-        step_solver = options.pop("step_solver", "fast")
-        theta = options.pop("theta", 0.5)
-        if options:
-            raise ValueError(f"simulate_closed_loop: unknown options {sorted(options)}")
-        self.st = Stepper(self.grid, scheme=scheme, theta=theta, solver=step_solver)
-        self.bound, self.h, self.kappa = bound, h, bound.kappa
-        c, ell = mc.c, mc.length
-        v0, tau0 = model.initial_velocity, model.initial_strain
-        self.wm0 = lambda x: float(v0(np.array([x]))[0] - c * tau0(np.array([x]))[0])
-        self.c, self.G, self.ell = c, mc.G, ell
-        self.state = None
-        self.y0 = float(model.initial_bit_velocity)
-
-    def zu_history(self, s: float) -> float:
-        return self.wm0(min(self.ell, max(0.0, -self.c * s))) * (self.bound.q * self.G / self.c)
-
-    def initial_top(self, v0: float) -> tuple[float, float]:
-        self.state = self.st.initial_state(u0=v0, impedance=self.kappa)
-        self.y0 = self.state.y
-        self._lean = None
-        if self.st.solver == "fast":
-            # the lean loop of drill.fastloop (same scheme, precomputed for the constant h and κ)
-            from .fastloop import LeanLoop
-
-            self._lean = LeanLoop(self.st, self.h, self.kappa)
-            self._lean.reset(self.state)
-        return self.state.z, self.state.traction
-
-    def step(self, k: int, vk: float) -> tuple[float, float, float]:
-        if self._lean is not None:
-            return self._lean.step(k * self.h, vk)
-        self.state = self.st.step(self.state, k * self.h, vk, impedance=self.kappa)
-        return self.state.y, self.state.z, self.state.traction
 
 
 # ----------------------------------------------------------------------------------------------

@@ -236,11 +236,13 @@ class PDEPlant(Plant):
 # the registry of solver names
 # ----------------------------------------------------------------------------------------------
 #: name -> (plant class, fixed options); every entry point resolves its ``solver=`` here
-SOLVERS: dict[str, tuple[type, dict]] = {
+#: (a class, or "module:Class" imported on first use: the plants of other modules build on this one)
+SOLVERS: dict[str, tuple[type | str, dict]] = {
     "fast": (PDEPlant, {"step_solver": "fast"}),
     "pde": (PDEPlant, {"step_solver": "fast"}),
     "clarabel": (PDEPlant, {"step_solver": "clarabel"}),
     "monotone": (PDEPlant, {"step_solver": "monotone"}),
+    "characteristics": ("drill.characteristics:CharacteristicsPlant", {}),
 }
 
 
@@ -264,6 +266,11 @@ def plant_class(solver) -> tuple[type, dict]:
         return solver, {}
     if isinstance(solver, str) and solver in SOLVERS:
         cls, opts = SOLVERS[solver]
+        if isinstance(cls, str):
+            import importlib
+
+            mod, _, attr = cls.partition(":")
+            cls = getattr(importlib.import_module(mod), attr)
         return cls, dict(opts)
     names = ", ".join(repr(s) for s in SOLVERS)
     raise ValueError(f"solver must be one of {names} (or a drill.plant.Plant subclass), got {solver!r}")

@@ -15,10 +15,9 @@ from typing import Callable
 
 import numpy as np
 
-from .grid import StaggeredGrid
 from .model import DrillString, finite_number
-from .result import EnergyBalance, SimulationResult, sticking_intervals
-from .stepper import Stepper
+from .result import SimulationResult, sticking_intervals
+from .plant import PDEPlant, plant_class, run_open_loop
 from .timegrid import TimeGrid
 
 __all__ = ["simulate", "time_grid"]
@@ -76,17 +75,20 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     T, dt, cells: final time, (maximal) time step, number of grid cells.
     scheme: "euler" (implicit Euler, the paper's Evans scheme (2.2)) or "theta" (θ-rule on the
         skew part and the input, friction fully implicit; θ = ½ conserves energy).
-    solver: "fast" (O(N) banded path, default), "clarabel" (the eliminated step as a conic QP,
-        clarabel API + active-set polish) or "monotone" (the step as the general resolvent of
-        the monotone layer; slow, for cross-checks).
+    solver: a name of the registry :data:`drill.plant.SOLVERS` (or a :class:`drill.plant.Plant`
+        subclass): "fast" (= "pde", O(N) banded path, default), "clarabel" (the eliminated step
+        as a conic QP, clarabel API + active-set polish), "monotone" (the step as the general
+        resolvent of the monotone layer; slow, for cross-checks) or "characteristics" (exact,
+        uniform string with F_d = 0; ``cells`` and ``scheme`` do not apply).
     store_fields: None, True (every step), an integer stride, or an array of times: store τ and
         the nodal velocities at those times in ``result.fields``.
     stick_tol: |y| <= stick_tol counts as sticking.
     require_strong: ask for a strong solution (Thm 3.4 (a)): raise a ValueError unless the
         initial data are compatible with u(0) (:meth:`DrillString.check_strong`); open loop only.
 
-    ``solver="fast"`` runs the lean loop of :mod:`drill.fastloop` (the stepper's scheme with
-    everything precomputed; equal to :meth:`Stepper.step` to rounding).  ``result.params`` has the
+    The run is :func:`drill.plant.run_open_loop` of the plant (one loop, one bookkeeping);
+    ``solver="fast"`` runs the compiled loop :meth:`drill.stepper.Stepper.compile` (the stepper's
+    scheme with everything precomputed; equal to :meth:`Stepper.step` to rounding).  ``result.params`` has the
     CPU and wall times of the setup (grid, stepper, factorisation: ``setup_cpu_s``,
     ``setup_wall_s``) and of the time loop (``loop_cpu_s``, ``loop_wall_s``), and ``wall_s`` (both).
 
@@ -109,79 +111,40 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         model.check_strong(torque)
     if not np.isfinite(stick_tol) or stick_tol < 0:
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
-    t = time_grid(T, dt)
-    model.check_step(float(t[1] - t[0]), cells)  # the step matrix is not numerically singular
-    u_fn = _torque_fn(torque)
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    grid = StaggeredGrid(model, cells)
-    st = Stepper(grid, scheme=scheme, theta=theta, solver=solver)
-    n = t.size
-    fidx = _field_indices(store_fields, t)
-    y, z, u = np.empty(n), np.empty(n), np.empty(n)
-    stored, supplied, fric = np.empty(n), np.zeros(n), np.zeros(n)
-    u0 = float(u_fn(0.0))
-    if not np.isfinite(u0):
-        raise ValueError(f"torque(0) must be finite, got {u0}")
-    s = st.initial_state(t0=0.0, u0=u0)
-    weights = grid.X.weights
-    y[0], z[0], u[0] = s.v[-1], s.v[0], s.traction
-    stored[0] = 0.5 * float(np.dot(weights, s.x * s.x))
-    if fidx is not None:
-        fset = np.zeros(n, bool)
-        fset[fidx] = True
-        taus, vels = [], []
-        if fset[0]:
-            taus.append(s.x[:grid.N].copy())
-            vels.append(s.v.copy())
-    its = 0
-    sup_acc = fr_acc = 0.0
-    lean = None
-    if solver == "fast":
-        # the lean loop (drill.fastloop): the stepper's scheme for the constant step, precomputed
-        from .fastloop import LeanLoop
-
-        lean = LeanLoop(st, float(t[1] - t[0]))
-        lean.reset(s)
-    wall1, cpu1 = time.perf_counter(), time.process_time()
-    isfinite = math.isfinite
-    t_list = t.tolist()
-    if lean is not None:
-        sup_step, dis_step = np.zeros(n), np.zeros(n)
-        its = lean.run(t_list, u_fn, y, z, u, stored, sup_step, dis_step,
-                       None if fidx is None else (fset, taus, vels))
-        np.cumsum(sup_step, out=supplied)            # sequential sums: the stepper path's accumulation
-        np.cumsum(dis_step, out=fric)
+    grid = TimeGrid(T, dt)
+    t = grid.t
+    h = grid.h
+    cls, fixed = plant_class(solver)
+    if issubclass(cls, PDEPlant):
+        model.check_step(h, cells)  # the step matrix is not numerically singular
+        opts = dict(fixed, cells=cells, scheme=scheme, theta=theta)
     else:
-        for k in range(1, n):
-            tk = t_list[k]
-            uk = float(u_fn(tk))
-            if not isfinite(uk):
-                raise ValueError(f"torque({tk:g}) = {uk} is not finite")
-            s = st.step(s, tk, uk)
-            y[k], z[k], u[k] = s.v[-1], s.v[0], s.traction
-            stored[k] = 0.5 * float(np.dot(weights, s.x * s.x))
-            sup_acc += s.supplied
-            fr_acc += s.dissipated
-            supplied[k], fric[k] = sup_acc, fr_acc
-            its += s.iterations
-            if fidx is not None and fset[k]:
-                taus.append(s.x[:grid.N].copy())
-                vels.append(s.v.copy())
-    wall2, cpu2 = time.perf_counter(), time.process_time()
-    wall = wall2 - wall0
-    numerical = supplied - fric - (stored - stored[0])
-    energy = EnergyBalance(stored=stored, supplied=supplied, dissipated_friction=fric,
-                           numerical_dissipation=numerical)
+        opts = dict(fixed)
+    u_fn = _torque_fn(torque)
+    fidx = _field_indices(store_fields, t)
+    mask = None
+    if fidx is not None:
+        mask = np.zeros(t.size, bool)
+        mask[fidx] = True
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    plant = cls(model, grid, **opts)
+    build_cpu, build_wall = time.process_time() - cpu0, time.perf_counter() - wall0
+    run = run_open_loop(plant, u_fn, mask)
+    rec = run.record
     fields = None
     if fidx is not None:
-        fields = {"xi_nodes": grid.xi_nodes.copy(), "xi_cells": grid.xi_cells.copy(), "times": t[fidx].copy(),
-                  "tau": np.array(taus), "velocity": np.array(vels)}
+        g = plant.staggered
+        fields = {"xi_nodes": g.xi_nodes.copy(), "xi_cells": g.xi_cells.copy(), "times": t[fidx].copy(),
+                  "tau": np.array(rec.taus), "velocity": np.array(rec.vels)}
     params = dict(model.parameters())
     params.update({"T": float(T), "dt": float(t[1] - t[0]), "dt_requested": float(dt), "cells": int(cells),
-                   "scheme": scheme, "theta": st.theta, "solver": solver, "wall_s": wall, "steps": n - 1,
-                   "setup_cpu_s": cpu1 - cpu0, "loop_cpu_s": cpu2 - cpu1, "setup_wall_s": wall1 - wall0,
-                   "loop_wall_s": wall2 - wall1, "loop": "lean" if lean is not None else "stepper",
-                   "newton_iterations": its, "strong_compatible": bool(model.compatibility(u0)["strong"])})
-    return SimulationResult(t=t, y=y, z=z, u=u, fields=fields, energy=energy,
-                            sticking_intervals=sticking_intervals(t, y, stick_tol), stick_tol=float(stick_tol),
+                   "scheme": scheme, "solver": solver if isinstance(solver, str) else cls.__name__,
+                   "steps": grid.n, "setup_cpu_s": build_cpu + run.setup_cpu_s, "loop_cpu_s": run.loop_cpu_s,
+                   "setup_wall_s": build_wall + run.setup_wall_s, "loop_wall_s": run.loop_wall_s,
+                   "newton_iterations": run.iterations, "strong_compatible": bool(model.compatibility(rec.u[0])["strong"])})
+    params.update(plant.params())
+    params["cells"] = int(cells)
+    params["wall_s"] = build_wall + run.setup_wall_s + run.loop_wall_s
+    return SimulationResult(t=t, y=rec.y, z=rec.z, u=rec.u, fields=fields, energy=run.energy,
+                            sticking_intervals=sticking_intervals(t, rec.y, stick_tol), stick_tol=float(stick_tol),
                             params=params)

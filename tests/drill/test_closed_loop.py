@@ -301,7 +301,7 @@ def test_time_varying_reference_and_history(solver):
 def test_pde_plant_lean_loop_equals_the_pure_stepper(monkeypatch, scheme):
     """The PDE plant runs drill.fastloop's lean loop; the pure Stepper.step gives the same closed
     loop (§5 preset, ℓ = 1: smooth F_d, non-monotone bit law, implicit top impedance κ)."""
-    from drill.closed_loop import _PDEPlant
+    from drill.plant import PDEPlant as _PDEPlant
 
     m, c, cfg = presets.paper(1.0)
     kw = dict(T=3.0, dt=cfg["dt"], cells=cfg["cells"], scheme=scheme, warn=False)
