@@ -249,6 +249,21 @@ class RegularisedCoulomb(_SmoothLaw):
         v = np.asarray(v, float)
         return self._out(self.level * (np.sqrt(v * v + self.eps ** 2) - self.eps), v)
 
+    @staticmethod
+    def conic_terms(builder, laws, cols, s, c) -> None:
+        """The conic form of the potential for clarabel (``monotone.resolvent``'s hook): adds
+        Σ_i c_i level_i √((s_i y_i)² + ε_i²) as c_i level_i t_i with (t_i, s_i y_i, ε_i) in a
+        second-order cone (the constant −ε of :meth:`potential` does not change the minimiser)."""
+        level = np.array([law.level for law in laws], float)
+        eps = np.array([law.eps for law in laws], float)
+        m = len(laws)
+        t = builder.new_vars(m)
+        builder.lin(t, c * level)
+        r = 3 * np.arange(m)       # cone vector (t, s y, ε) = b − A z
+        builder.rows_("soc", 3 * m, np.concatenate([r, r + 1]), np.concatenate([t, cols]),
+                      np.concatenate([-np.ones(m), -np.asarray(s, float)]), np.tile([0.0, 0.0, 1.0], m) *
+                      np.repeat(eps, 3))
+
     def _bracket(self, x, lam):
         a = np.where(x >= 0, np.maximum(x / (1 + lam * self.level / self.eps), x - lam * self.level),
                      np.minimum(x / (1 + lam * self.level / self.eps), x + lam * self.level))

@@ -43,8 +43,10 @@ Solvers
   an independent cross-check of the elimination.
 ``solver="clarabel"``: the same step as the convex program
   min ½ vᵀHv − rᵀv + h Σ Φ_i(v_i) (conic potentials: Coulomb |v|, viscous v², regularised
-  Coulomb √(v²+ε²)) solved by clarabel's own API (one problem per (h, impedance); only the
-  linear term is updated per step).  Laws without a conic potential raise ``ValueError``.
+  Coulomb √(v²+ε²)), i.e. ``monotone``'s conic resolvent :class:`monotone.resolvent.ConicResolvent`
+  on the eliminated (velocity) space with its active-set polish (one problem per (h,
+  impedance); only the linear term is updated per step).  Laws without a conic potential raise
+  ``ValueError``.
 
 Non-monotone bit laws (F_e + γI monotone, γ > 0): the scalar bit inclusion
 v_N + (h g_N/Γ) F_e(v_N) ∋ a_N is uniquely solvable for every a_N iff 1 − h g_N γ/Γ > 0.
@@ -77,7 +79,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
+from scipy.linalg import cho_solve_banded, cholesky_banded
 from scipy.linalg.lapack import dpttrf, dpttrs
 
 from monotone.evolution import NonFiniteError as _MonotoneNonFiniteError
@@ -577,131 +579,43 @@ class Stepper(DistributedFrictionSolvers):
                                  f"viscous part, RegularisedCoulomb); {type(law).__name__} at node {j} is not "
                                  "supported, use solver='fast'")
 
-    def _build_clarabel(self, F: StepFactor):
-        import clarabel
-        import scipy.sparse as sp
+    def _conic_resolvent(self, F: StepFactor):
+        """The eliminated step as ``monotone``'s conic resolvent (built once per factorisation).
 
-        g = self.grid
-        n = g.N + 1
-        diag = F.diag.copy()
-        terms = self._conic_terms()
-        lin_cost = []
-        A_rows, A_cols, A_vals, bvec, cones = [], [], [], [], []
-        row = 0
-        nt = 0
-        for j, law, wgt in terms:
-            lamj = F.h * wgt
-            if isinstance(law, Coulomb):
-                diag[j] += lamj * law.viscous
-                if law.level > 0:
-                    t = n + nt
-                    nt += 1
-                    lin_cost.append(lamj * law.level)
-                    # t - v >= 0, t + v >= 0  ->  s = b - A z with A = [[v - t], [-v - t]], b = 0
-                    A_rows += [row, row, row + 1, row + 1]
-                    A_cols += [j, t, j, t]
-                    A_vals += [1.0, -1.0, -1.0, -1.0]
-                    bvec += [0.0, 0.0]
-                    row += 2
-                    cones.append(clarabel.NonnegativeConeT(2))
-            else:  # RegularisedCoulomb: level * sqrt(v^2 + eps^2)  ->  (t, v, eps) in SOC
-                t = n + nt
-                nt += 1
-                lin_cost.append(lamj * law.level)
-                A_rows += [row, row + 1]
-                A_cols += [t, j]
-                A_vals += [-1.0, -1.0]
-                bvec += [0.0, 0.0, law.eps]
-                row += 3
-                cones.append(clarabel.SecondOrderConeT(3))
-        nv = n + nt
-        P = sp.diags([np.concatenate([diag, np.zeros(nt)]), np.concatenate([F.off, np.zeros(nt)])], [0, 1],
-                     shape=(nv, nv), format="csc")
-        A = sp.csc_matrix((A_vals, (A_rows, A_cols)), shape=(row, nv))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.presolve_enable = False
-        for k in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
-            setattr(settings, k, self.clarabel_tol)
-        settings.max_iter = 400
-        F._clarabel = {"P": P, "A": A, "b": np.array(bvec, float), "cones": cones, "settings": settings,
-                       "lin": np.array(lin_cost, float), "n": n, "nv": nv, "solver": None}
+        On the velocity space X_v = R^{N+1} with the weights w = σ(Δ_0, …, Δ_{N−1}, 1/Γ) and the
+        Nemytskii relation B = (F_d(ξ_j, ·), F_e) (Zero where F_d is None), B = ∂Φ_w with
+        Σ_i w_i φ_i(v_i) = σ(Σ_j Δ_j φ_d,j + φ_e/Γ), and the symmetric monotone linear part
+        D = W⁻¹(H − W)/λ with λ = h/σ, the resolvent (I + λ(D + B))⁻¹ x with W x = r solves
+        H v + h ∂Φ(v) ∋ r: its two-block matrix W(I + λD) is H.  σ = ½ min_i M_ii/w_i keeps
+        H − W >= M/2 positive definite.  Returns (ConicResolvent, w)."""
+        if F._clarabel is None:
+            import scipy.sparse as sp
+            from monotone.operators import Linear, Nemytskii, Zero
+            from monotone.resolvent import ConicResolvent
+            from monotone.spaces import Space
+
+            g = self.grid
+            w0 = np.concatenate([g.dual, [1.0 / g.Gamma]])
+            sigma = 0.5 * float(np.min(F.mass / w0))
+            w, lam = sigma * w0, F.h / sigma
+            X = Space(w, name="X_v")
+            H = sp.diags([F.off, F.diag, F.off], [-1, 0, 1], format="csr")
+            D = Linear(X, sp.diags(1.0 / w) @ (H - sp.diags(w)) / lam, name="(H-W)/lam")
+            zero = Zero()
+            laws = ([zero] * g.N if self._fd is None else [zero if l is None else l for l in self._fd])
+            B = Nemytskii(X, laws + [g.bit_friction])
+            F._clarabel = (ConicResolvent(B, lam, D, tol=self.clarabel_tol, max_iter=400, form="two-block"), w)
+        return F._clarabel
 
     def _solve_clarabel(self, F: StepFactor, r: np.ndarray) -> np.ndarray:
-        import clarabel
+        """The step by ``monotone``'s conic resolvent (clarabel, then its active-set polish, which
+        is exact to rounding for polyhedral laws such as Coulomb)."""
+        from monotone.operators import ConvergenceError
 
-        if F._clarabel is None:
-            self._build_clarabel(F)
-        C = F._clarabel
-        q = np.concatenate([-r, C["lin"]])
-        solver = C["solver"]
-        if solver is not None:
-            try:
-                solver.update(q=q)
-            except Exception:  # noqa: BLE001 - older clarabel without data updates: rebuild
-                solver = None
-        if solver is None:
-            solver = clarabel.DefaultSolver(C["P"], q, C["A"], C["b"], C["cones"], C["settings"])
-            C["solver"] = solver
-        sol = solver.solve()
-        status = str(sol.status)
-        if status != "Solved":
-            raise StepSolveError(f"clarabel did not solve the step QP: status {status} (after {sol.iterations} "
-                                 f"iterations)", t=math.nan, solver="clarabel", status=status)
-        v = np.asarray(sol.x[:C["n"]], float)
-        return self._polish(F, r, v)
-
-    def _polish(self, F: StepFactor, r: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Active-set polishing of the interior-point solution (Coulomb terms only): fix the
-        sticking set {|v_j| small} and the signs elsewhere, solve the resulting linear KKT system
-        exactly and accept it iff it satisfies the optimality conditions (multipliers in
-        [−1, 1] on the sticking set, unchanged signs elsewhere).  An interior-point method is
-        only ~sqrt(tol) accurate at the degenerate stick/slip transition; this removes that."""
-        terms = self._conic_terms()
-        if any(not isinstance(law, Coulomb) for _, law, _ in terms):
-            return v
-        scale = 1.0 + np.max(np.abs(v))
-        for thr in (1e-9, 1e-7, 1e-5, 1e-3):
-            vp = self._polish_try(F, r, v, terms, thr * scale)
-            if vp is not None:
-                return vp
-        return v
-
-    def _polish_try(self, F: StepFactor, r: np.ndarray, v: np.ndarray, terms, thr: float):
-        n = v.size
-        diag = F.diag.copy()
-        rhs = r.copy()
-        stuck = []
-        for j, law, wgt in terms:
-            lamj = F.h * wgt
-            diag[j] += lamj * law.viscous
-            if law.level > 0:
-                if abs(v[j]) <= thr:
-                    stuck.append((j, lamj * law.level))
-                else:
-                    rhs[j] -= lamj * law.level * np.sign(v[j])
-        ab = np.zeros((3, n))
-        ab[0, 1:] = F.off
-        ab[1] = diag
-        ab[2, :-1] = F.off
-        for j, _ in stuck:
-            ab[1, j] = 1.0
-            rhs[j] = 0.0
-            if j + 1 < n:
-                ab[0, j + 1] = 0.0      # row j: no coupling to j+1
-            if j >= 1:
-                ab[2, j - 1] = 0.0      # row j: no coupling to j-1
-        vp = solve_banded((1, 1), ab, rhs, check_finite=False)
-        # optimality check on the original problem
-        Hv = F.H_matvec(vp)
-        for j, law, wgt in terms:
-            lamj = F.h * wgt
-            Hv[j] += lamj * law.viscous * vp[j]
-        for j, w in stuck:
-            if abs(r[j] - Hv[j]) > w * (1 + 1e-12):
-                return None
-        stuck_idx = {k for k, _ in stuck}
-        for j, law, wgt in terms:
-            if law.level > 0 and j not in stuck_idx and np.sign(vp[j]) != np.sign(v[j]):
-                return None
-        return vp
+        cr, w = self._conic_resolvent(F)
+        try:
+            res = cr.solve(r / w, polish=True)
+        except ConvergenceError as exc:
+            raise StepSolveError(f"clarabel did not solve the step QP: status {exc.status} (after {exc.iterations} "
+                                 f"iterations)", t=math.nan, solver="clarabel", status=str(exc.status)) from None
+        return np.asarray(res.value, float)

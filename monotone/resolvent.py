@@ -105,6 +105,7 @@ b ∈ B(y) built from the identified pieces (rounding level; ``exact=True`` for 
 """
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 from typing import Any
@@ -191,8 +192,8 @@ class _ConicBuilder:
         self.nvar = nvar0
         self.P: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.q: list[tuple[np.ndarray, np.ndarray]] = []
-        self.rows: dict[str, list] = {"zero": [], "nonneg": [], "exp": []}
-        self.nrows = {"zero": 0, "nonneg": 0, "exp": 0}
+        self.rows: dict[str, list] = {"zero": [], "nonneg": [], "soc": [], "exp": []}
+        self.nrows = {"zero": 0, "nonneg": 0, "soc": 0, "exp": 0}   # "soc": second-order cones of size 3
 
     def new_vars(self, k: int) -> np.ndarray:
         idx = np.arange(self.nvar, self.nvar + k)
@@ -246,7 +247,7 @@ class _ConicBuilder:
         for idx, v in self.q:
             np.add.at(q, idx, v)
         blocks, bs, cones, off = [], [], [], 0
-        for cone in ("zero", "nonneg", "exp"):
+        for cone in ("zero", "nonneg", "soc", "exp"):
             m = self.nrows[cone]
             if m == 0:
                 continue
@@ -259,6 +260,8 @@ class _ConicBuilder:
                 cones.append(clarabel.ZeroConeT(m))
             elif cone == "nonneg":
                 cones.append(clarabel.NonnegativeConeT(m))
+            elif cone == "soc":
+                cones.extend(clarabel.SecondOrderConeT(3) for _ in range(m // 3))
             else:
                 cones.extend(clarabel.ExponentialConeT() for _ in range(m // 3))
             off += m
@@ -278,6 +281,10 @@ class _ConicBuilder:
 def _law_group_terms(B: _ConicBuilder, laws: list, cols: np.ndarray, s: np.ndarray, c: np.ndarray):
     """Add c_i * phi_i(s_i y_{cols_i}) for laws of one class (c_i = lam w_i / s_i)."""
     law0 = laws[0]
+    conic = getattr(law0, "conic_terms", None)
+    if callable(conic):  # the law's own conic form: conic_terms(builder, laws, cols, s, c)
+        conic(B, laws, cols, s, c)
+        return
     name = getattr(law0, "spec_name", type(law0).__name__)
     m = cols.size
     if name == "Zero":
@@ -721,7 +728,7 @@ class ConicResolvent:
         settings.max_iter = int(max_iter)
         self.tol = float(tol)
         self._solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
-        if not self._solver.is_data_update_allowed():
+        if not getattr(self._solver, "is_data_update_allowed", lambda: True)():
             raise RuntimeError("clarabel does not allow data updates with these settings")
 
     def _init_gap(self, core, lam, D, w, tol, max_iter):
@@ -793,7 +800,8 @@ class ConicResolvent:
         fail = dict(status=status, iterations=int(sol.iterations), method=self.method)
         msg = (f"clarabel did not solve the resolvent problem ({self.method}, lam={self.lam}): "
                f"status {status} after {sol.iterations} iterations "
-               f"(primal residual {sol.r_prim:.3g}, dual residual {sol.r_dual:.3g})")
+               f"(primal residual {getattr(sol, 'r_prim', math.nan):.3g}, "
+               f"dual residual {getattr(sol, 'r_dual', math.nan):.3g})")
         # "AlmostSolved" (clarabel's reduced tolerances met) is accepted only as the starting
         # point of a polish that then verifies the inclusion exactly, independently of clarabel
         if not solved and not (polish and status == "AlmostSolved" and np.all(np.isfinite(z))):
