@@ -37,7 +37,8 @@ if str(ROOT) not in sys.path:
 import drill  # noqa: E402
 from drill import layered  # noqa: E402
 from drill.friction import Coulomb  # noqa: E402
-from drill.studies import FIELD_CONFIG, load_config  # noqa: E402
+from drill.config import load_config  # noqa: E402
+from drill.fieldscale_study import FIELD_CONFIG  # noqa: E402
 
 
 def field_string():

@@ -19,7 +19,8 @@ import drill
 from drill import characteristics as ch
 from drill import layered
 from drill.friction import Coulomb
-from drill.studies import FIELD_CONFIG, load_config
+from drill.config import load_config
+from drill.fieldscale_study import FIELD_CONFIG
 
 
 def sectioned(secs, J=1.0, Gamma=1.0, law=None, **kw):
