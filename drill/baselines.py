@@ -42,7 +42,7 @@ from typing import Any, Callable, Optional
 import numpy as np
 from scipy.integrate import DOP853, RK23, RK45
 
-from monotone.operators import Coulomb, Relay, ScalarLaw, Zero
+from monotone import Coulomb, Relay, ScalarLaw, Zero
 
 from .funnel import FunnelController, barrier
 from .model import DrillString

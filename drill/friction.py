@@ -30,7 +30,7 @@ import math
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from monotone.operators import Coulomb, ScalarLaw, check_lambda
+from monotone import Coulomb, ScalarLaw, check_lambda
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
            "resolvent_slope", "resolvent_array", "law_gamma"]

@@ -210,13 +210,13 @@ class StaggeredGrid:
 
     def D_operator(self):
         """D as a ``monotone.Linear`` on X (skew-adjoint: W D antisymmetric)."""
-        from monotone.operators import Linear
+        from monotone import Linear
         return Linear(self.X, self.D, name="D_h")
 
     def B_operator(self):
         """B = Zero × Nemytskii(F_d(ξ_j, ·), scale 1/ρ_j) × F_e(·/J_h) on X, the discrete
         product structure of the proof of Thm 3.4 (ii)."""
-        from monotone.operators import Nemytskii, Product, Zero
+        from monotone import Nemytskii, Product, Zero
         X_tau, X_L, X_b = self.X.factors
         laws = [Zero() if (self.fd_laws is None or l is None) else l for l in
                 (self.fd_laws if self.fd_laws is not None else [None] * self.N)]

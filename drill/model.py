@@ -21,7 +21,7 @@ from typing import Callable, Sequence, Union
 
 import numpy as np
 
-from monotone.operators import ScalarLaw
+from monotone import ScalarLaw
 
 __all__ = ["DrillString", "Section"]
 

@@ -18,7 +18,7 @@ import math
 from .friction import ArctanFriction, PaperBitFriction
 from .funnel import Funnel, FunnelController
 from .model import DrillString
-from monotone.operators import Coulomb
+from monotone import Coulomb
 
 __all__ = ["paper", "field_scale", "FIELD_SCALE"]
 

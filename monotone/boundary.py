@@ -40,7 +40,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .evolution import Partition, Trajectory, implicit_euler
-from .operators import MaximalMonotone
+from .linear import Linear
+from .operators import MaximalMonotone, Translate
 from .sets import EmptySet
 from .spaces import Space, as_space
 
@@ -191,23 +192,17 @@ class BoundaryControlSystem:
     def _library_generator(self) -> MaximalMonotone:
         """Linear(X, D) + B (a Sum with linear_part() = D, as the θ-variant needs)."""
         if getattr(self, "_library_gen", None) is None:
-            from .operators import Linear
-
             L = self._D_linear if self._D_linear is not None else Linear(self.space, self.D)
             self._library_gen = L if self.B is None else L + self.B
         return self._library_gen
 
     def A(self, u) -> MaximalMonotone:
         """A_t of (2.4) for the boundary value u = u(t):  x ↦ D x + E u + B(x)."""
-        from .operators import Translate
-
         return Translate(self.generator, self.E @ self._u_vec(u, "u"))
 
     def lifted_operator(self, u, udot) -> MaximalMonotone:
         """𝒜_t of Lemma 2.8 for u = u(t), udot = x̃'-coefficients u'(t), under (2.5):
         z ↦ D z + B(z) + (D P + E) u + P udot."""
-        from .operators import Translate
-
         return Translate(self.generator, self._lift_shift(self._u_vec(u, "u"), self._u_vec(udot, "udot")))
 
     def _lift_shift(self, u: np.ndarray, ud: np.ndarray) -> np.ndarray:

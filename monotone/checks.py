@@ -20,7 +20,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .operators import MaximalMonotone, check_lambda
+from .operators import MaximalMonotone
+from .results import check_lambda
 from .sets import Box, EmptySet, Point, ProductSet
 
 __all__ = [

@@ -25,7 +25,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .operators import ConvergenceError, MaximalMonotone, ScalarLaw
+from .linear import Linear
+from .operators import MaximalMonotone
+from .results import ConvergenceError
+from .scalar import ScalarLaw
 from .spaces import Space
 
 __all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study",
@@ -378,10 +381,7 @@ def _inhomogeneity(f, t: np.ndarray, dim: int, f_mode: str, antiderivative, quad
 
 def _theta_split(op, theta: float):
     """(L matrix, operator θL + B) for the θ-variant; op must be a Linear or a Sum with a linear part."""
-    from . import operators as ops
-
-    Linear = getattr(ops, "Linear", None)
-    if Linear is not None and isinstance(op, Linear):
+    if isinstance(op, Linear):
         L, B = op, None
     elif hasattr(op, "linear_part") and hasattr(op, "nonlinear_part"):
         L, B = op.linear_part(), op.nonlinear_part()

@@ -9,7 +9,7 @@ A :class:`Relation` is given by its *image map* ``x ↦ Ax`` (a closed convex se
 * ``lam * A``                             -- λA = {(x, λy) : (x, y) ∈ A}, λ real (scaling only:
                                              ``*`` is never application or composition);
 * ``A + B``                               -- {(x, y + z) : (x, y) ∈ A, (x, z) ∈ B} (image sums);
-* :func:`cartesian` ``(A, B, ...)``       -- the Cartesian product relation on X_1 × X_2 × ...
+* ``monotone.operators.cartesian`` ``(A, B, ...)`` -- the Cartesian product relation on X_1 × X_2 × ...
 
 An ordinary function is a relation with singleton images: :class:`Function`.  A finite graph
 (a finite set of pairs) is a :class:`GraphRelation`, for which everything is computable.
@@ -32,7 +32,7 @@ from .sets import Box, ConvexSet, EmptySet, Interval, Point, ProductSet
 from .spaces import ProductSpace, Space, as_space
 
 __all__ = [
-    "Relation", "Function", "GraphRelation", "FiniteSet", "cartesian",
+    "Relation", "Function", "GraphRelation", "FiniteSet",
     "InverseRelation", "ScaledRelation", "RelationSum", "ProductRelation",
     "set_sum", "set_scale", "set_translate",
 ]
@@ -394,13 +394,3 @@ class ProductRelation(Relation):
 
     def inverse(self) -> Relation:
         return ProductRelation(*[f.inverse() for f in self.factors])
-
-
-def cartesian(*factors: Relation) -> Relation:
-    """The Cartesian product A_1 × ... × A_m.  For maximal monotone factors this is the maximal
-    monotone :class:`monotone.operators.Product`; otherwise a :class:`ProductRelation`."""
-    from .operators import MaximalMonotone, Product
-
-    if factors and all(isinstance(f, MaximalMonotone) for f in factors):
-        return Product(*factors)
-    return ProductRelation(*factors)

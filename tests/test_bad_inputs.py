@@ -32,7 +32,7 @@ from drill import characteristics as chars
 from drill.cli import main
 from drill.config import dumps_toml, load_config
 from drill.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
-from monotone.operators import Coulomb, MonotoneFunction, NormalCone
+from monotone import Coulomb, MonotoneFunction, NormalCone
 
 TIMEOUT_S = 20
 PKG_DIRS = tuple(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), d) + os.sep

@@ -13,7 +13,7 @@ import drill
 from drill import characteristics, presets
 from drill.baselines import MOLResult, method_of_lines, regularise
 from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
-from monotone.operators import NormalCone, Relay, Saturation
+from monotone import NormalCone, Relay, Saturation
 
 
 def torque(t):

@@ -36,7 +36,7 @@ import drill
 from drill import DrillString, Section
 from drill.config import dumps_toml, parse_config
 from drill.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
-from monotone.operators import Coulomb, MonotoneFunction
+from monotone import Coulomb, MonotoneFunction
 
 RTOL = 1e-9
 #: DRILL_FUZZ_SCALE=20 multiplies every max_examples (a deeper local run; the default keeps the

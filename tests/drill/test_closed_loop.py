@@ -11,7 +11,7 @@ from drill.closed_loop import funnel_check, simulate_closed_loop
 from drill.friction import ArctanFriction, PaperBitFriction
 from drill.funnel import Funnel, FunnelController, FunnelViolation, solve_error_equation
 from drill.model import DrillString, Section
-from monotone.operators import Coulomb
+from monotone import Coulomb
 
 pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
 

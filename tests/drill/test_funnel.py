@@ -12,7 +12,7 @@ from drill.friction import ArctanFriction, PaperBitFriction
 from drill.funnel import (Funnel, FunnelController, FunnelViolation, bump_paper, bump_unit,
                           solve_error_equation)
 from drill.model import DrillString, Section
-from monotone.operators import Coulomb, FunnelBarrier
+from monotone import Coulomb, FunnelBarrier
 
 
 def uniform(G=1.0, rho=1.0, ell=1.0, J=1.0, Gamma=1.0, law=None, **kw):

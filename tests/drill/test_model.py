@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from monotone.operators import NormalCone, ScalarLaw
+from monotone import NormalCone, ScalarLaw
 from drill import DrillString, Section
 from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
 

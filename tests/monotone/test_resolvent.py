@@ -457,14 +457,15 @@ def test_cached_solvers_do_not_keep_operators_alive():
     import gc
     import weakref
 
-    from monotone import resolvent as R
+    from monotone.conic import CONIC_CACHE
+    from monotone.splitting import SPLIT_CACHE
 
     X1, X2, X, D = skew_two_block(3, 4, RNG)
     B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.5)))
     ref = weakref.ref(B)
     for method in ("clarabel", "splitting"):
         (D + B).resolve(np.ones(7), 0.3, method=method)
-    assert B in R._CACHE and B in R._SPLIT_CACHE
+    assert B in CONIC_CACHE and B in SPLIT_CACHE
     del B
     gc.collect()
     assert ref() is None

@@ -1,0 +1,316 @@
+"""The extension interface of scalar laws (:class:`ScalarLaw`) and smooth laws (:class:`SmoothLaw`).
+
+A scalar law is a maximal monotone graph F ⊂ R × R (a friction law, a barrier; paper §2-§3),
+used pointwise by :class:`~monotone.nemytskii.Nemytskii` relations (eq. (3.1)) and by the
+drill-string solvers.  See :class:`ScalarLaw` for the hooks a law implements.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from .operators import MaximalMonotone
+from .results import ResolventResult, check_lambda, resolvent_path
+from .roots import bracketed_roots, scalar_root
+from .sets import ConvexSet, EmptySet, Interval, Point
+from .spaces import Space
+
+__all__ = ["ScalarLaw", "SmoothLaw", "check_step"]
+
+
+class ScalarLaw(MaximalMonotone):
+    """A maximal monotone graph F ⊂ R × R acting elementwise on arrays: THE extension point for
+    friction laws and barriers (one class owns all the knowledge of its law).
+
+    Writing a law (the recipe)
+    --------------------------
+    Subclass :class:`ScalarLaw` (set-valued or closed-form laws) or :class:`SmoothLaw`
+    (single-valued continuous laws, resolvent by the safeguarded Newton of ``monotone.roots``)
+    and implement
+
+    required
+        ``_resolvent(x, lam)``  J_lam x = (I + lam F)⁻¹ x elementwise (``lam`` a scalar or an
+                                array broadcasting with x; SmoothLaw derives it);
+        ``_bounds(v)``          (inf F(v), sup F(v)) elementwise, ±inf allowed, NaN outside dom F
+                                (SmoothLaw derives it from ``value``).
+    optional (each has a default derived from the required hooks)
+        ``scalar_resolver()``   (x, lam, v0=None) -> float, J on Python floats for the hot loops
+                                of the stepper, the characteristics solver and the closed loop;
+        ``resolvent_slope(x, lam)``  d/dx J_lam x (semismooth Newton); default central difference;
+        ``conic_potential(builder, cols, s, c)``  the potential as clarabel cones (solver paths
+                                ``prox_clarabel``, ``drill.simulate(solver="clarabel")``);
+        ``conjugate()``         the law of phi* (the clarabel gap form of D + B);
+        ``pieces()``            polyhedral pieces of the graph (exact active-set polish);
+        ``potential(v)``        phi with F = dphi; ``gamma`` / ``monotone``: F + gamma I is
+                                monotone (non-monotone laws, e.g. Stribeck); ``lipschitz``;
+        ``multivalued_points()``, ``domain_interval()``, ``_range()``, ``_minimal(v)``,
+        ``inverse()``;
+        ``_params``             the names of scalar parameters, which lets :class:`Nemytskii`
+                                batch distinct objects of the class into one law with array
+                                parameters (the hooks must then broadcast).
+    A path that needs an optional hook without a default (clarabel: ``conic_potential``)
+    refuses a law that lacks it with a ValueError naming the hook.  Scalars in, floats out;
+    arrays in, arrays out.
+    """
+
+    space = Space(1, name="R")
+    exact_resolvent = True
+    resolvent_tol = 0.0
+    name = "F"
+    #: monotonicity defect: F + gamma I is maximal monotone (0 for a monotone law)
+    gamma = 0.0
+    monotone = True
+    #: single-valued with ``value`` / ``derivative`` (a :class:`SmoothLaw`)
+    is_smooth = False
+    #: global Lipschitz constant of F, if known (None: unknown or F set-valued)
+    lipschitz = None
+
+    # -- required hooks ---------------------------------------------------------------------------
+    def _resolvent(self, x: np.ndarray, lam) -> np.ndarray:
+        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
+                                  "ScalarLaw._resolvent(x, lam)")
+
+    def _bounds(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
+                                  "ScalarLaw._bounds(v)")
+
+    # -- optional hooks (defaults derived from the required ones) -------------------------------
+    def resolvent_batch(self, x, lam) -> np.ndarray:
+        """J_lam x elementwise, ``lam`` a scalar or an array broadcasting with ``x`` (> 0, not
+        validated: the callers validate once); the public face of the hook ``_resolvent``."""
+        return np.asarray(self._resolvent(np.asarray(x, dtype=float), lam), dtype=float)
+
+    def scalar_resolver(self) -> Callable[..., float]:
+        """A function ``(x, lam, v0=None) -> float``: J_lam x on Python floats, for the
+        sequential hot loops (``v0``: an optional warm start, ignored by closed forms).
+        Default: the vectorised hook on a 0-d array; laws override it with float code."""
+        res = self._resolvent
+
+        def resolver(x: float, lam: float, v0: float | None = None) -> float:
+            return float(res(np.asarray(float(x)), lam))
+        return resolver
+
+    def resolvent_slope(self, x, lam) -> np.ndarray:
+        """An element of the (Clarke) derivative d/dx J_lam x elementwise (``lam`` scalar or
+        array), used by semismooth Newton.  Default: a central difference of ``_resolvent``."""
+        x = np.asarray(x, dtype=float)
+        d = 1e-7 * (1.0 + np.abs(x))
+        return (self.resolvent_batch(x + d, lam) - self.resolvent_batch(x - d, lam)) / (2 * d)
+
+    def multivalued_points(self) -> tuple[float, ...]:
+        """The points v where F(v) is a nondegenerate interval.  Default: (0,) if F(0) is one
+        (Coulomb, Stribeck), else () -- override for laws set-valued elsewhere."""
+        lo, hi = self._bounds(np.zeros(1))
+        return (0.0,) if bool(hi[0] > lo[0]) else ()
+
+    def conic_potential(self, builder, cols: np.ndarray, s: np.ndarray, c: np.ndarray) -> None:
+        """Add sum_i c_i phi(s_i y_{cols_i}) (phi the convex potential, F = dphi, s_i > 0) to the
+        clarabel model ``builder`` (a :class:`monotone.conic.ConicBuilder`).  The law's
+        parameters may be arrays aligned with ``cols`` (laws batched by :func:`batch_laws`).
+        Default: no conic form (ValueError naming this hook)."""
+        raise ValueError(f"{type(self).__name__} has no conic potential (no conic form for clarabel): implement the hook "
+                         "ScalarLaw.conic_potential(builder, cols, s, c) to use it with clarabel")
+
+    def conjugate(self) -> "ScalarLaw":
+        """The law whose potential is the Fenchel conjugate phi* (for the clarabel gap form).
+        Default: none (ValueError naming this hook)."""
+        raise ValueError(f"{type(self).__name__} has no conjugate potential: implement the hook "
+                         "ScalarLaw.conjugate() to use it in the clarabel gap form")
+
+    def pieces(self) -> list[tuple[int, float, float, float, float]] | None:
+        """The graph as pieces in the (u, f) plane, for the exact active-set polish: (0, p, q,
+        lo, hi): f = p + q u on u in [lo, hi]; (1, p, 0, lo, hi): u = p, f in [lo, hi]; (2, k, 0,
+        -1, 1): the barrier k u/(1 - u^2).  Default None (not polyhedral: no polish)."""
+        return None
+
+    def _minimal(self, v: np.ndarray) -> np.ndarray:
+        lo, hi = self._bounds(v)
+        if np.any(np.isnan(lo)):
+            raise ValueError(f"{type(self).__name__}.minimal_section: argument outside the domain "
+                             f"{self._domain_str()}")
+        return np.minimum(np.maximum(0.0, lo), hi)
+
+    def domain_interval(self) -> tuple[float, float]:
+        """(a, b): the interior of dom F is (a, b) and dom F ⊂ [a, b]."""
+        return -np.inf, np.inf
+
+    def _range(self) -> tuple[float, float]:
+        return -np.inf, np.inf
+
+    def _domain_str(self) -> str:
+        a, b = self.domain_interval()
+        return f"({a}, {b})" if (a, b) != (-np.inf, np.inf) else "R"
+
+    @property
+    def full_domain(self) -> bool:
+        return self.domain_interval() == (-np.inf, np.inf)
+
+    def domain_box(self):
+        a, b = self.domain_interval()
+        return np.array([a]), np.array([b])
+
+    @staticmethod
+    def _out(a, like):
+        return float(a) if np.ndim(like) == 0 else a
+
+    def resolve(self, x, lam, method: str = "closed") -> ResolventResult:
+        """J_lam x = (I + lam F)^{-1} x elementwise.  ``method="clarabel"`` solves the proximal
+        problem of the potential with clarabel (``monotone.resolvent.prox_clarabel``)."""
+        lam = check_lambda(lam)
+        if method == "clarabel":
+            return resolvent_path("clarabel")(self, x, lam)
+        if method not in ("closed", None):
+            raise ValueError(f"method must be 'closed' or 'clarabel', got {method!r}")
+        xa = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(xa)):
+            raise ValueError(f"{type(self).__name__}.resolvent: x must be finite")
+        y = self._resolvent(xa, lam)
+        return ResolventResult(self._out(y, x), exact=self.exact_resolvent,
+                               tol=0.0 if self.exact_resolvent else self.resolvent_tol,
+                               method="closed form" if self.exact_resolvent else "scalar root")
+
+    def resolvent(self, x, lam):
+        return self.resolve(x, lam).value
+
+    def bounds(self, v):
+        """(inf F(v), sup F(v)) elementwise; NaN outside the domain."""
+        lo, hi = self._bounds(np.asarray(v, dtype=float))
+        return self._out(lo, v), self._out(hi, v)
+
+    def image(self, v) -> ConvexSet:
+        """F(v) as an :class:`Interval` (scalar v) -- EmptySet outside dom F."""
+        va = np.asarray(v, dtype=float)
+        if va.size != 1:
+            raise ValueError(f"{type(self).__name__}.image: expects a scalar; use Nemytskii for vectors")
+        lo, hi = self._bounds(va.reshape(1))
+        if np.isnan(lo[0]):
+            return EmptySet(1)
+        if lo[0] == hi[0]:
+            return Point(lo[0])
+        return Interval(lo[0], hi[0])
+
+    def in_domain(self, v, tol: float = 0.0) -> bool:
+        lo, _ = self._bounds(np.atleast_1d(np.asarray(v, dtype=float)))
+        return bool(not np.any(np.isnan(lo)))
+
+    def range(self) -> Interval:
+        """The closure of the range R(F) as an Interval (R(F) = dom F^{-1}, an interval;
+        its end points may or may not belong to it -- test with ``inverse().in_domain``)."""
+        return Interval(*self._range())
+
+    def minimal_section(self, v):
+        return self._out(self._minimal(np.asarray(v, dtype=float)), v)
+
+    def yosida(self, x, lam):
+        lam = check_lambda(lam)
+        xa = np.asarray(x, dtype=float)
+        return self._out((xa - self._resolvent(xa, lam)) / lam, x)
+
+    def potential(self, v):
+        """The convex potential φ with F = ∂φ (φ(0) = 0), where known in closed form."""
+        raise NotImplementedError(f"{type(self).__name__}: no closed-form potential")
+
+    def __call__(self, v):
+        """The minimal section F°(v) (the value, for a single-valued law)."""
+        return self.minimal_section(v)
+
+
+def check_step(law: ScalarLaw, lam) -> None:
+    """The step-size condition of a non-monotone law (F + gamma I monotone): the resolvent
+    equation v + lam F(v) ∋ x has a unique solution for every x iff 1 - lam gamma > 0."""
+    g = float(law.gamma) if not law.monotone else 0.0
+    lmax = float(np.max(lam))
+    if g > 0 and not 1.0 - lmax * g > 0:
+        raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
+                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
+                         f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
+
+
+class SmoothLaw(ScalarLaw):
+    """A single-valued continuous law F with derivative F' (F + gamma I monotone).
+
+    Implement ``value(v)`` and ``derivative(v)`` (vectorised).  Everything else is derived: the
+    image, the vectorised and the float resolvent (the root of v + lam F(v) = x by
+    :func:`monotone.roots.scalar_root` / :func:`~monotone.roots.bracketed_roots` on the bracket
+    ``bracket(x, lam)``, to |v + lam F(v) - x| <= ``resolvent_tol`` (1 + |x|)) and its slope
+    1/(1 + lam F'(J x)).  Optional, for speed or non-monotone laws: ``bracket(x, lam)``
+    (default: between x and x - lam F(x), valid for monotone F; a non-monotone law must give
+    one), float versions ``scalar_value(v)``, ``scalar_derivative(v)``, ``scalar_bracket(x,
+    lam)`` (math instead of numpy), ``lipschitz``, ``potential``, ``conic_potential``.
+    """
+
+    is_smooth = True
+    exact_resolvent = False
+    resolvent_tol = 1e-14
+
+    def value(self, v):
+        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook SmoothLaw.value(v)")
+
+    def derivative(self, v):
+        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
+                                  "SmoothLaw.derivative(v)")
+
+    def bracket(self, x, lam):
+        """(lo, hi) with lo <= J_lam x <= hi.  For monotone F the root lies between x and
+        x - lam F(x); a non-monotone law (gamma > 0) must override this hook."""
+        if not self.monotone:
+            raise ValueError(f"{type(self).__name__} is not monotone: implement the hook SmoothLaw.bracket(x, lam)")
+        other = x - lam * self.value(x)
+        return np.minimum(x, other), np.maximum(x, other)
+
+    def scalar_value(self, v: float) -> float:
+        return float(self.value(np.asarray(v)))
+
+    def scalar_derivative(self, v: float) -> float:
+        return float(self.derivative(np.asarray(v)))
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        lo, hi = self.bracket(np.asarray(x), lam)
+        return float(lo), float(hi)
+
+    def _bounds(self, v):
+        f = self.value(v)
+        return f, f
+
+    def _minimal(self, v):
+        return self.value(v)
+
+    def _resolvent(self, x, lam):
+        check_step(self, lam)
+        x = np.asarray(x, float)
+        if x.size == 1 and np.ndim(lam) == 0:
+            return np.asarray(self.scalar_resolver()(float(x.reshape(-1)[0]), float(lam))).reshape(x.shape)
+        lam_f = np.broadcast_to(np.asarray(lam, float), x.shape).ravel()
+        xs = x.ravel()
+        lo, hi = self.bracket(xs, lam_f)
+
+        def fun(v, idx):
+            la = lam_f[idx]
+            return v + la * self.value(v) - xs[idx], 1.0 + la * self.derivative(v)
+
+        scale = 1.0 + np.abs(xs)
+        v, _ = bracketed_roots(fun, lo, hi, 0.5 * (lo + hi), self.resolvent_tol * scale, 4e-16 * scale,
+                               name=type(self).__name__)
+        return v.reshape(x.shape)
+
+    def scalar_resolver(self):
+        val, der, br = self.scalar_value, self.scalar_derivative, self.scalar_bracket
+        rtol, name = self.resolvent_tol, type(self).__name__
+
+        def resolver(x: float, lam: float, v0: float | None = None) -> float:
+            lo, hi = br(x, lam)
+            s = 1.0 + abs(x)
+            return scalar_root(lambda v: (v + lam * val(v) - x, 1.0 + lam * der(v)), lo, hi, v0,
+                               tol=rtol * s, width=4e-16 * s, name=name)[0]
+        return resolver
+
+    def resolvent_slope(self, x, lam):
+        """d/dx (I + lam F)⁻¹ x = 1 / (1 + lam F'(J x))."""
+        v = self.resolvent_batch(x, lam)
+        return 1.0 / (1.0 + lam * self.derivative(v))
+
+    def slope(self, x, lam):
+        """Alias of :meth:`resolvent_slope`."""
+        return self.resolvent_slope(x, lam)
