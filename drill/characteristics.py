@@ -95,137 +95,6 @@ __all__ = ["CharacteristicsLoop", "simulate", "dalembert", "delay_residual", "De
 SCHEMES = ("midpoint", "euler")
 
 
-# ----------------------------------------------------------------------------------------------
-# scalar kernels of the bit law (plain floats, for the sequential time loop)
-# ----------------------------------------------------------------------------------------------
-def _coulomb_kernels(level: float, viscous: float):
-    def res(x: float, lam: float) -> float:
-        ax = abs(x) - lam * level
-        if ax <= 0.0:
-            return 0.0
-        return math.copysign(ax / (1.0 + lam * viscous), x)
-
-    def multivalued(v: float) -> bool:
-        return v == 0.0 and level > 0.0
-
-    def fmin(v: float) -> float:
-        return (math.copysign(level, v) if v != 0.0 else 0.0) + viscous * v
-
-    return res, multivalued, fmin, ((0.0,) if level > 0.0 else ())
-
-
-def _law_kernels(law):
-    """(resolvent(x, lam), multivalued(v), minimal_section(v), set-valued points) on floats.
-
-    The set-valued points are the law's ``multivalued_points`` if it has that attribute, else
-    (0,) when F_e(0) is an interval (Coulomb, Stribeck), else ().
-
-    A fast closed form is used for a Coulomb law (attributes ``level`` and ``viscous``) after it
-    has been checked against the law's own ``resolvent`` and ``bounds`` on sample points;
-    every other law goes through its public ``resolvent`` / ``bounds``.
-    """
-    level, viscous = getattr(law, "level", None), getattr(law, "viscous", None)
-    if isinstance(level, (int, float)) and isinstance(viscous, (int, float)):
-        res, mv, fm, pts = _coulomb_kernels(float(level), float(viscous))
-        try:
-            ok = True
-            for lam in (1e-4, 0.3, 2.0):
-                for x in (-3.0, -0.7, -1e-5, 0.0, 2e-5, 0.4, 5.0):
-                    ref = float(law.resolvent(x, lam))
-                    if abs(ref - res(x, lam)) > 1e-14 * (1.0 + abs(x)):
-                        ok = False
-            for v in (-2.0, -1e-9, 0.0, 1e-9, 1.5):
-                lo, hi = law.bounds(v)
-                if bool(float(hi) > float(lo)) != mv(v):
-                    ok = False
-                if abs(float(law.minimal_section(v)) - fm(v)) > 1e-14 * (1.0 + abs(fm(v))):
-                    ok = False
-        except Exception:  # noqa: BLE001 - any mismatch means: use the generic path
-            ok = False
-        if ok:
-            return res, mv, fm, pts
-
-    smooth = _smooth_kernels(law)
-    if smooth is not None:
-        return smooth
-
-    def res_g(x: float, lam: float) -> float:
-        return float(law.resolvent(x, lam))
-
-    def mv_g(v: float) -> bool:
-        lo, hi = law.bounds(v)
-        return bool(float(hi) > float(lo))
-
-    def fmin_g(v: float) -> float:
-        return float(law.minimal_section(v))
-
-    pts = getattr(law, "multivalued_points", None)
-    if pts is None:
-        pts = (0.0,) if mv_g(0.0) else ()
-    return res_g, mv_g, fmin_g, tuple(float(q) for q in pts)
-
-
-def _smooth_kernels(law):
-    """Plain-float kernels for a single-valued law with ``value(v)`` and ``derivative(v)``
-    (the smooth laws of :mod:`drill.friction`): warm-started Newton on the strictly increasing
-    g(v) = v + λF(v) − x (g' >= 1 − λγ > 0 under the step condition), safeguarded by bisection
-    once a bracket is known.  Used only if it agrees with ``law.resolvent`` on sample points."""
-    val, der = getattr(law, "value", None), getattr(law, "derivative", None)
-    if not (callable(val) and callable(der)):
-        return None
-    gamma = float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
-    state = [0.0]
-
-    def res(x: float, lam: float) -> float:
-        tol = 1e-14 * (1.0 + abs(x))
-        v = state[0]
-        lo, hi = -math.inf, math.inf
-        for _ in range(200):
-            g = v + lam * float(val(v)) - x
-            if abs(g) <= tol:
-                state[0] = v
-                return v
-            if g > 0.0:
-                hi = v
-            else:
-                lo = v
-            vn = v - g / (1.0 + lam * float(der(v)))
-            if not (lo < vn < hi) or not math.isfinite(vn):
-                if math.isfinite(lo) and math.isfinite(hi):
-                    vn = 0.5 * (lo + hi)
-                else:                                    # expand towards the root
-                    vn = v - math.copysign(max(1.0, 2.0 * abs(v), abs(g)), g)
-            if hi - lo <= 4e-16 * (1.0 + abs(x)):
-                state[0] = v
-                return v
-            v = vn
-        raise ValueError(f"{type(law).__name__}: resolvent Newton iteration did not converge for x={x:g}, "
-                         f"lam={lam:g}")
-
-    def mv(v: float) -> bool:
-        return False
-
-    def fmin(v: float) -> float:
-        return float(val(v))
-
-    try:
-        for lam in (1e-4, 0.3, 2.0):
-            if gamma > 0 and lam * gamma >= 1.0:
-                continue
-            for x in (-3.0, -0.7, -1e-5, 0.0, 2e-5, 0.4, 5.0):
-                ref = float(law.resolvent(x, lam))
-                if abs(ref - res(x, lam)) > 1e-12 * (1.0 + abs(x)):
-                    return None
-            for v in (-2.0, 0.0, 1.5):
-                lo, hi = law.bounds(v)
-                if float(hi) != float(lo) or abs(float(lo) - fmin(v)) > 1e-14 * (1.0 + abs(float(lo))):
-                    return None
-    except Exception:  # noqa: BLE001 - any failure means: use the generic path
-        return None
-    state[0] = 0.0
-    return res, mv, fmin, ()
-
-
 def _smallest_root(a2: float, a1: float, a0: float, hmax: float) -> float | None:
     """Smallest root of a2 τ² + a1 τ + a0 in (0, hmax], or None."""
     roots = []
@@ -370,7 +239,12 @@ class CharacteristicsLoop:
             raise ValueError(f"dt = {h:g} violates the step condition J/dt + ΓG/c > γ = {gamma:g} of the "
                              f"non-monotone bit friction (J/dt + ΓG/c = {J / h + self.a:g}); "
                              f"use dt < {J / max(gamma - self.a, 1e-300):g}")
-        self._res, self._mv, self._fmin, self._points = _law_kernels(model.bit_friction)
+        # the bit law's own float kernels (its hooks): resolvent, set-valued points, minimal section
+        law = model.bit_friction
+        self._res = law.scalar_resolver()
+        self._points = tuple(float(q) for q in law.multivalued_points())
+        self._mv = self._points.__contains__          # F_e(v) is an interval exactly there
+        self._fmin = lambda v: float(law.minimal_section(v))
         self._lamE = 1.0 / (J / h + self.a)
         self._lamM = 1.0 / (2.0 * J / h + self.a)
 

@@ -294,28 +294,6 @@ class _CharacteristicsPlant:
 
 
 # ----------------------------------------------------------------------------------------------
-def _bit_resolvent(law, x: float, lam: float) -> float:
-    """(I + lam F_e)^{-1} x: the law's own resolvent; if that reports non-convergence (seen for the
-    §5 law near v = 0, Newton oscillating inside its bracket), bisection on the same bracket
-    for a single-valued law with 1 + lam F' > 0 (v + lam F(v) − x is increasing)."""
-    try:
-        return float(law.resolvent(x, lam))
-    except ValueError:
-        if not hasattr(law, "value"):
-            raise
-        bound = lam * float(np.max(np.abs(law.bounds(np.array([-1e12, 1e12]))[1]))) + 1e-300
-        lo, hi = x - 2 * bound - 1e-12, x + 2 * bound + 1e-12
-        for _ in range(400):
-            mid = 0.5 * (lo + hi)
-            if mid + lam * float(law.value(mid)) - x > 0:
-                hi = mid
-            else:
-                lo = mid
-            if hi - lo <= 4e-16 * (1.0 + abs(x)):
-                break
-        return 0.5 * (lo + hi)
-
-
 class _CharacteristicGridPlant:
     """Characteristics with distributed damping F_d: the invariants on the characteristic grid
     ξ_j = j c h (N = ω/h cells, h must divide ω) are shifted exactly by one node per step, and
@@ -340,6 +318,7 @@ class _CharacteristicGridPlant:
         self.a_imp = mc.Gamma * mc.G / mc.c
         self.J = mc.J
         self.law = model.bit_friction
+        self._bit_res = self.law.scalar_resolver()      # the law's float resolvent
         xi = np.linspace(0.0, mc.length, N + 1)
         v0 = np.asarray(model.initial_velocity(xi), float)
         t0 = np.asarray(model.initial_strain(xi), float)
@@ -402,7 +381,7 @@ class _CharacteristicGridPlant:
         w_in = wm[-1]
         a = self.J / self.h + self.a_imp
         x = (self.J / self.h * self.y + self.a_imp * w_in) / a
-        y = _bit_resolvent(self.law, x, 1.0 / a)
+        y = self._bit_res(x, 1.0 / a)
         wp[-1] = 2.0 * y - w_in
         self.wp, self.wm, self.y = wp, wm, y
         self._prep = None

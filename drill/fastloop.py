@@ -17,7 +17,7 @@ instead of v_k.  With σ = G_c τ and the scaled stress s = θ h σ, the step of
 H = M + (θh)² Kᵀ W_c K + θ h κ e_0 e_0ᵀ, factorised once as LDLᵀ (LAPACK ``dpttrf``; solves by
 ``dpttrs``).  With a = H⁻¹(the F_e-free right-hand side) and g = H⁻¹ e_N, the bit velocity is the
 scalar resolvent v_N = J_{λF_e}(b), b = (a_N − (1−θ) v_{N,k−1})/θ, λ = h g_N/Γ (the stepper's
-Schur complement; ``drill.stepper.scalar_resolver``, validated once), and v̄ = a − θ (b − v_N)/g_N · g.
+Schur complement; the law's ``scalar_resolver()``, validated once), and v̄ = a − θ (b − v_N)/g_N · g.
 
 F_d ≠ 0: the right-hand side r of the stepper is built in preallocated buffers and the stepper's
 own solvers (fixed point, semismooth Newton, ADMM fallback) are called, so the result is the
@@ -72,7 +72,7 @@ class LeanLoop:
         th = self.theta = st.theta
         self.h, self.kappa = F.h, F.kappa
         self.bit_only = st._fd is None
-        self._res = st._bit_res
+        self._res = g.bit_friction.scalar_resolver()     # the bit law's float resolvent (its hook)
         self._gamma_inv = 1.0 / g.Gamma
         self.v = np.zeros(N + 1)
         self.tau = np.zeros(N)

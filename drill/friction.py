@@ -13,15 +13,17 @@ All laws are *increasing* relations (they oppose motion through the minus sign i
   graph of static level μ_s plus a continuous, decreasing, Lipschitz part, so F + γI is maximal
   monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous).
 
-Every law has a vectorised ``resolvent(x, lam)`` = (I + lam F)⁻¹ x (closed form or a
-safeguarded Newton/bisection root), ``image``, ``minimal_section`` and ``gamma`` (0 for
-monotone laws).  For a non-monotone law the resolvent equation v + lam F(v) ∋ x has a unique
+Every law implements the hooks of :class:`monotone.ScalarLaw` (the smooth ones through
+:class:`monotone.SmoothLaw`): a vectorised ``resolvent(x, lam)`` = (I + lam F)⁻¹ x (closed form or
+the safeguarded Newton root of :mod:`monotone.roots`), a float ``scalar_resolver()``,
+``resolvent_slope``, ``image``, ``minimal_section``, ``gamma`` (0 for monotone laws) and, where
+one exists, ``conic_potential`` (Coulomb, RegularisedCoulomb: ``solver="clarabel"``).  For a non-monotone law the resolvent equation v + lam F(v) ∋ x has a unique
 solution for every x iff 1 − lam γ > 0 (then v ↦ v + lam F(v) is strictly increasing with
 slope ≥ 1 − lam γ); otherwise ``resolvent`` raises a ``ValueError`` naming this step-size
 condition.
 
-:func:`resolvent_slope` gives d/dx (I + lam F)⁻¹ x (an element of the Clarke Jacobian), used
-by the semismooth Newton method of :mod:`drill.stepper`.
+:func:`resolvent_slope` (the law's hook) gives d/dx (I + lam F)⁻¹ x (an element of the Clarke
+Jacobian), used by the semismooth Newton method of :mod:`drill.stepper`.
 """
 from __future__ import annotations
 
@@ -30,15 +32,17 @@ import math
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from monotone import Coulomb, ScalarLaw, check_lambda
+from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
+from monotone import roots
+from monotone.scalar import check_step
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
            "resolvent_slope", "resolvent_array", "law_gamma"]
 
 
 def law_gamma(law) -> float:
-    """Monotonicity defect γ of a scalar law (0 for monotone laws)."""
-    return float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
+    """Monotonicity defect γ of a scalar law (0 for monotone laws): the law's ``gamma`` hook."""
+    return float(law.gamma) if not law.monotone else 0.0
 
 
 #: the scales ε, Δ, v_s (> 0) must lie in [SCALE_MIN, SCALE_MAX] and the levels below SCALE_MAX:
@@ -64,132 +68,7 @@ def _scale_param(cls: str, name: str, val: float, positive: bool) -> float:
     return v
 
 
-def _check_step(law, lam) -> None:
-    g = law_gamma(law)
-    lmax = float(np.max(lam))
-    if g > 0 and not 1.0 - lmax * g > 0:
-        raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
-                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
-                         f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
-
-
-def _safeguarded_root(fun, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, v0: np.ndarray,
-                      tol: float, maxit: int = 200, name: str = "law") -> np.ndarray:
-    """Vectorised root of the strictly increasing g(v) = fun(v)[0] on the bracket [lo, hi]
-    (g(lo) <= 0 <= g(hi)): Newton steps, replaced by bisection when they leave the bracket."""
-    v = np.clip(v0, lo, hi).astype(float)
-    lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
-    scale = 1.0 + np.abs(x)
-    g_prev = np.full(v.shape, np.inf)
-    for _ in range(maxit):
-        g, dg = fun(v)
-        done = np.abs(g) <= tol * scale
-        if np.all(done):
-            return v
-        pos = g > 0
-        hi = np.where(pos, v, hi)
-        lo = np.where(pos, lo, v)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            vn = v - g / dg
-        # Newton steps may ping-pong inside the bracket (steep core |v| < eps of the regularised
-        # laws): bisect wherever the last step did not at least halve the residual.  (Newton
-        # converging from one side shrinks the bracket from that side only, so the bracket
-        # width is the wrong test: it forced a bisection every other step.)
-        slow = np.abs(g) > 0.5 * g_prev
-        g_prev = np.abs(g)
-        bad = ~np.isfinite(vn) | (vn <= lo) | (vn >= hi) | slow
-        vn = np.where(bad, 0.5 * (lo + hi), vn)
-        v = np.where(done, v, vn)
-        if np.all(done | (hi - lo <= 4e-16 * scale)):
-            return v
-    raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations "
-                     f"(max residual {np.max(np.abs(fun(v)[0])):.3g})")
-
-
-def bracketed_root(value, deriv, x: float, lam: float, lo: float, hi: float, v0: float | None, rtol: float,
-                   name: str = "law", maxit: int = 200) -> float:
-    """The root of v + lam F(v) = x in the bracket [lo, hi] (F = ``value``, F' = ``deriv``, floats),
-    by Newton steps safeguarded as :func:`_safeguarded_root`: bisection when a step leaves the
-    bracket or does not halve the residual.  Warm start ``v0`` if it lies inside the bracket."""
-    v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)
-    tol = rtol * (1.0 + abs(x))
-    stop = 4e-16 * (1.0 + abs(x))
-    g_prev = math.inf
-    for _ in range(maxit):
-        g = v + lam * value(v) - x
-        if abs(g) <= tol:
-            return v
-        if g > 0:
-            hi = v
-        else:
-            lo = v
-        dg = 1.0 + lam * deriv(v)
-        vn = v - g / dg if dg > 0 else lo - 1.0
-        # bisect when Newton leaves the bracket or ping-pongs inside it (residual not halved)
-        slow = abs(g) > 0.5 * g_prev
-        g_prev = abs(g)
-        if slow or not lo < vn < hi:
-            vn = 0.5 * (lo + hi)
-        if hi - lo <= stop:
-            return vn
-        v = vn
-    if not math.isfinite(x):
-        raise ValueError(f"{name}: resolvent argument is not finite ({x})")
-    raise ValueError(f"{name}: resolvent root did not converge in {maxit} iterations")
-
-
-class _SmoothLaw(ScalarLaw):
-    """A single-valued continuous law F with derivative F' (base of the smooth laws here)."""
-
-    monotone = True
-    gamma = 0.0
-    exact_resolvent = False
-    resolvent_tol = 1e-14
-
-    def value(self, v):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def derivative(self, v):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def _bracket(self, x, lam):  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def _bounds(self, v):
-        f = self.value(v)
-        return f, f
-
-    def _minimal(self, v):
-        return self.value(v)
-
-    def _resolvent(self, x, lam):
-        _check_step(self, lam)
-        x = np.asarray(x, float)
-        if x.size == 1 and np.ndim(lam) == 0:
-            return np.asarray(self._scalar_resolvent(float(x.reshape(-1)[0]), float(lam))).reshape(x.shape)
-        xs = np.atleast_1d(x)
-        lam = np.broadcast_to(np.asarray(lam, float), xs.shape) if np.ndim(lam) else float(lam)
-        lo, hi = self._bracket(xs, lam)
-
-        def fun(v):
-            return v + lam * self.value(v) - xs, 1.0 + lam * self.derivative(v)
-
-        v = _safeguarded_root(fun, xs, lo, hi, 0.5 * (lo + hi), self.resolvent_tol, name=type(self).__name__)
-        return v.reshape(x.shape)
-
-    def _scalar_resolvent(self, x: float, lam: float, maxit: int = 200) -> float:
-        """Safeguarded Newton for one scalar (the bit's resolvent in the hot loop)."""
-        lo_a, hi_a = self._bracket(np.array([x]), lam)
-        return bracketed_root(lambda v: float(self.value(v)), lambda v: float(self.derivative(v)), x, lam,
-                              float(lo_a[0]), float(hi_a[0]), None, self.resolvent_tol, type(self).__name__, maxit)
-
-    def slope(self, x, lam):
-        """d/dx (I + lam F)⁻¹ x = 1 / (1 + lam F'(J x))."""
-        v = self._resolvent(np.asarray(x, float), lam)
-        return 1.0 / (1.0 + lam * self.derivative(v))
-
-
-class ArctanFriction(_SmoothLaw):
+class ArctanFriction(SmoothLaw):
     """F(v) = gain·arctan(v) (Table 1: distributed damping 0.3·arctan v); maximal monotone,
     globally Lipschitz with constant ``gain``, dom F = R."""
 
@@ -213,16 +92,26 @@ class ArctanFriction(_SmoothLaw):
         v = np.asarray(v, float)
         return self._out(self.gain * (v * np.arctan(v) - 0.5 * np.log1p(v * v)), v)
 
-    def _bracket(self, x, lam):
+    def bracket(self, x, lam):
         # v + lam*gain*arctan v = x: |v| <= |x| and |v| >= |x|/(1 + lam*gain), same sign as x.
         a, b = x / (1.0 + lam * self.gain), x
         return np.minimum(a, b), np.maximum(a, b)
+
+    def scalar_value(self, v: float) -> float:
+        return self.gain * math.atan(v)
+
+    def scalar_derivative(self, v: float) -> float:
+        return self.gain / (1.0 + v * v)
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        a = x / (1.0 + lam * self.gain)
+        return min(a, x), max(a, x)
 
     def __repr__(self) -> str:
         return f"ArctanFriction(gain={self.gain})"
 
 
-class RegularisedCoulomb(_SmoothLaw):
+class RegularisedCoulomb(SmoothLaw):
     """F(v) = level·v/√(v² + ε²): a smooth monotone regularisation of Coulomb friction, which
     does not stick (a torque below ``level`` makes the bit creep)."""
 
@@ -249,16 +138,41 @@ class RegularisedCoulomb(_SmoothLaw):
         v = np.asarray(v, float)
         return self._out(self.level * (np.sqrt(v * v + self.eps ** 2) - self.eps), v)
 
-    def _bracket(self, x, lam):
+    def bracket(self, x, lam):
         a = np.where(x >= 0, np.maximum(x / (1 + lam * self.level / self.eps), x - lam * self.level),
                      np.minimum(x / (1 + lam * self.level / self.eps), x + lam * self.level))
         return np.minimum(a, x), np.maximum(a, x)
+
+    def scalar_value(self, v: float) -> float:
+        return self.level * v / math.sqrt(v * v + self.eps * self.eps)
+
+    def scalar_derivative(self, v: float) -> float:
+        e2 = self.eps * self.eps
+        return self.level * e2 / (v * v + e2) ** 1.5
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        L = self.level
+        if x >= 0:
+            a = max(x / (1 + lam * L / self.eps), x - lam * L)
+        else:
+            a = min(x / (1 + lam * L / self.eps), x + lam * L)
+        return min(a, x), max(a, x)
+
+    def conic_potential(self, B, cols, s, c):
+        """level·√(u² + ε²) (u = s y): t >= ||(u, ε)|| in a second-order cone, cost c·level·t."""
+        m = cols.size
+        t = B.new_vars(m)
+        B.lin(t, c * self.level)
+        base = 3 * np.arange(m)
+        B.rows_("soc", 3 * m, np.concatenate([base, base + 1]), np.concatenate([t, cols]),
+                np.concatenate([-np.ones(m), -np.asarray(s, float) * np.ones(m)]),
+                np.tile([0.0, 0.0, self.eps], m))
 
     def __repr__(self) -> str:
         return f"RegularisedCoulomb(level={self.level}, eps={self.eps})"
 
 
-class PaperBitFriction(_SmoothLaw):
+class PaperBitFriction(SmoothLaw):
     """The bit law of §5, F(v) = A v/√(v²+ε²)·(1 + h e^{−√(v²+ε²)/Δ}), in the increasing sign
     convention (the paper writes +F_e with the opposite sign).
 
@@ -306,7 +220,22 @@ class PaperBitFriction(_SmoothLaw):
             return float("nan")  # F' not finite on the grid: rejected by the constructor
         return max(0.0, -dmin)
 
-    def _bracket(self, x, lam):
+    def bracket(self, x, lam):
+        m = lam * self.A * (1 + self.h)
+        return x - m, x + m
+
+    def scalar_value(self, v: float) -> float:
+        s = math.sqrt(v * v + self.eps * self.eps)
+        return self.A * v / s * (1.0 + self.h * math.exp(-s / self.Delta))
+
+    def scalar_derivative(self, v: float) -> float:
+        e2 = self.eps * self.eps
+        s2 = v * v + e2
+        s = math.sqrt(s2)
+        ex = math.exp(-s / self.Delta)
+        return self.A * (e2 / (s2 * s) * (1.0 + self.h * ex) - self.h * v * v / (self.Delta * s2) * ex)
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
         m = lam * self.A * (1 + self.h)
         return x - m, x + m
 
@@ -351,7 +280,7 @@ class Stribeck(ScalarLaw):
         return lo, hi
 
     def _resolvent(self, x, lam):
-        _check_step(self, lam)
+        check_step(self, lam)
         x = np.asarray(x, float)
         xs = np.atleast_1d(x)
         lam_a = np.broadcast_to(np.asarray(lam, float), xs.shape)
@@ -362,14 +291,42 @@ class Stribeck(ScalarLaw):
             a = ax[slide]
             lam = lam_a[slide]
 
-            def fun(w):
-                return w + lam * self._smooth_abs(w) - a, 1.0 + lam * self._smooth_abs_derivative(w)
+            def fun(w, idx):
+                la = lam[idx]
+                return w + la * self._smooth_abs(w) - a[idx], 1.0 + la * self._smooth_abs_derivative(w)
 
-            w = _safeguarded_root(fun, a, np.zeros_like(a), a.copy(), 0.5 * a, self.resolvent_tol, name="Stribeck")
+            sc = 1.0 + a
+            w, _ = roots.bracketed_roots(fun, np.zeros_like(a), a.copy(), 0.5 * a, self.resolvent_tol * sc, 4e-16 * sc,
+                                         name="Stribeck")
             out[slide] = np.sign(xs[slide]) * w
         return out.reshape(x.shape)
 
+    def scalar_resolver(self):
+        mu_s, mu_k, vs, visc, rtol = self.mu_s, self.mu_k, self.v_s, self.viscous, self.resolvent_tol
+        exp, copysign = math.exp, math.copysign
+
+        def stribeck(x: float, lam: float, v0: float | None = None) -> float:
+            a = abs(x)
+            if not a > lam * mu_s:
+                if a != a:
+                    raise ValueError(f"Stribeck: resolvent argument is not finite ({x})")
+                return 0.0                       # sticking: |x| <= lam μ_s
+
+            def fun(w):
+                e = exp(-w / vs)
+                return (w + lam * (mu_s + (mu_k - mu_s) * (1.0 - e) + visc * w) - a,
+                        1.0 + lam * ((mu_k - mu_s) / vs * e + visc))
+            sc = 1.0 + a
+            w = roots.scalar_root(fun, 0.0, a, None if v0 is None else abs(v0), tol=rtol * sc, width=4e-16 * sc,
+                                  name="Stribeck")[0]
+            return copysign(w, x)
+        return stribeck
+
     def slope(self, x, lam):
+        """Alias of :meth:`resolvent_slope`."""
+        return self.resolvent_slope(x, lam)
+
+    def resolvent_slope(self, x, lam):
         """d/dx (I + lam F)⁻¹ x: 0 on the sticking set |x| <= lam μ_s, else 1/(1 + lam F'(v))."""
         x = np.asarray(x, float)
         v = self._resolvent(x, lam)
@@ -381,27 +338,18 @@ class Stribeck(ScalarLaw):
 
 
 def resolvent_slope(law, x, lam) -> np.ndarray:
-    """An element of the (Clarke) derivative of x ↦ (I + lam F)⁻¹ x, elementwise.
-
-    Closed forms for Coulomb (0 on the sticking set, 1/(1 + lam·viscous) outside), the smooth
-    laws (1/(1 + lam F'(Jx))) and Stribeck; a central difference for other ScalarLaws."""
+    """An element of the (Clarke) derivative of x ↦ (I + lam F)⁻¹ x, elementwise: the law's hook
+    ``ScalarLaw.resolvent_slope`` (closed forms for Coulomb, the smooth laws and Stribeck; a
+    central difference by default)."""
     lam = check_lambda(lam) if np.ndim(lam) == 0 else np.asarray(lam, float)
-    x = np.asarray(x, float)
-    if isinstance(law, Coulomb):
-        return np.where(np.abs(x) > lam * law.level, 1.0 / (1.0 + lam * law.viscous), 0.0)
-    if hasattr(law, "slope"):
-        return np.asarray(law.slope(x, lam), float)
-    d = 1e-7 * (1.0 + np.abs(x))
-    return (resolvent_array(law, x + d, lam) - resolvent_array(law, x - d, lam)) / (2 * d)
+    return np.asarray(law.resolvent_slope(np.asarray(x, float), lam), float)
 
 
 def resolvent_array(law, x, lam) -> np.ndarray:
-    """(I + lam_i F)⁻¹ x_i elementwise with an array of parameters lam (all > 0)."""
+    """(I + lam_i F)⁻¹ x_i elementwise with an array of parameters lam (all > 0): the law's
+    ``resolvent_batch``."""
     x = np.asarray(x, float)
     lam = np.asarray(lam, float)
     if np.ndim(lam) == 0:
         return np.asarray(law.resolvent(x, float(lam)), float)
-    if isinstance(law, (Coulomb, _SmoothLaw, Stribeck)):
-        return np.asarray(law._resolvent(x, np.broadcast_to(lam, x.shape)), float)
-    lam_b = np.broadcast_to(lam, x.shape)
-    return np.array([float(law.resolvent(float(a), float(b))) for a, b in zip(x.ravel(), lam_b.ravel())]).reshape(x.shape)
+    return law.resolvent_batch(x, np.broadcast_to(lam, x.shape))

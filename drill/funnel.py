@@ -62,6 +62,9 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
+from monotone.results import ConvergenceError
+from monotone.roots import scalar_root
+
 from .model import finite_number
 
 __all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump_unit", "bump_paper",
@@ -291,25 +294,21 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
         if not found:  # pragma: no cover - g(-1) = -mu > 0 > mu = g(1) always brackets
             lo, hi = -1.0, 1.0
         e = 0.5 * (lo + hi)
-    glo = g(lo) if lo > -1.0 else -mu
-    for it in range(1, maxiter + 1):
-        ge = g(e)
-        # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
-        if abs(ge) <= 2e-16 * ((1.0 - e * e) * (abs(psi * e) + abs(R)) + abs(mu * e)):
-            return e, it
-        if (ge < 0) == (glo < 0):
-            lo = e
-        else:
-            hi = e
-        d = dg(e)
-        e_new = e - ge / d if d != 0.0 else 0.5 * (lo + hi)
-        if not (lo < e_new < hi):
-            e_new = 0.5 * (lo + hi)
-        if abs(e_new - e) <= tol * max(1.0, abs(e)) or hi - lo <= 4e-16:
-            return e_new, it
-        e = e_new
-    raise ValueError(f"solve_error_equation did not converge in {maxiter} iterations "
-                     f"(psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])")
+    # orient g to increase on the bracket (g(lo) < 0), then the one safeguarded Newton of monotone
+    sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
+
+    def fun(v):
+        return sgn * g(v), sgn * dg(v)
+
+    def tol_at(v):  # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
+        return 2e-16 * ((1.0 - v * v) * (abs(psi * v) + abs(R)) + abs(mu * v))
+
+    try:
+        return scalar_root(fun, lo, hi, e if lo < e < hi else None, tol=tol_at, width=4e-16, xtol=tol,
+                           maxit=maxiter, name="solve_error_equation")
+    except ConvergenceError:
+        raise ValueError(f"solve_error_equation did not converge in {maxiter} iterations "
+                         f"(psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])") from None
 
 
 def barrier(e, k: float = 1.0):

@@ -80,11 +80,11 @@ from scipy.linalg import cho_solve_banded, cholesky_banded, solve_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs, dpttrf, dpttrs
 
 from monotone.evolution import NonFiniteError as _MonotoneNonFiniteError
-from .friction import (bracketed_root, ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck, law_gamma,
-                       resolvent_array, resolvent_slope)
+from monotone.scalar import ScalarLaw
+from .friction import law_gamma
 from .grid import StaggeredGrid
 
-__all__ = ["StepState", "Stepper", "NonFiniteError", "StepSolveError", "scalar_resolver"]
+__all__ = ["StepState", "Stepper", "NonFiniteError", "StepSolveError"]
 
 
 class NonFiniteError(_MonotoneNonFiniteError):
@@ -140,90 +140,6 @@ def _locate_nonfinite(t: float, N: int, tau: np.ndarray, v: np.ndarray, traction
             comp, idx, val, where = "energy", None, float("inf"), "in the stored energy (overflow)"
     return NonFiniteError(f"non-finite value ({val}) at t = {t:.6g} {where}; reduce dt or check the "
                           f"friction laws and the input", t=float(t), component=comp, index=idx)
-
-
-def _smooth_float(law):
-    """(value, derivative, bracket) of a smooth law of :mod:`drill.friction` on Python floats
-    (the same formulas as the law's vectorised methods), or None for other laws."""
-    sqrt, exp, atan = math.sqrt, math.exp, math.atan
-    if type(law) is ArctanFriction:
-        k = law.gain
-        return (lambda v: k * atan(v), lambda v: k / (1.0 + v * v),
-                lambda x, lam: (min(x / (1.0 + lam * k), x), max(x / (1.0 + lam * k), x)))
-    if type(law) is RegularisedCoulomb:
-        L, e2 = law.level, law.eps ** 2
-
-        def bracket(x, lam):
-            if x >= 0:
-                a = max(x / (1 + lam * law.level / law.eps), x - lam * L)
-            else:
-                a = min(x / (1 + lam * law.level / law.eps), x + lam * L)
-            return min(a, x), max(a, x)
-        return (lambda v: L * v / sqrt(v * v + e2), lambda v: L * e2 / (v * v + e2) ** 1.5, bracket)
-    if type(law) is PaperBitFriction:
-        A, e2, hh, D = law.A, law.eps ** 2, law.h, law.Delta
-
-        def value(v):
-            s = sqrt(v * v + e2)
-            return A * v / s * (1.0 + hh * exp(-s / D))
-
-        def deriv(v):
-            s2 = v * v + e2
-            s = sqrt(s2)
-            ex = exp(-s / D)
-            return A * (e2 / (s2 * s) * (1.0 + hh * ex) - hh * v * v / (D * s2) * ex)
-        m = A * (1 + hh)
-        return value, deriv, lambda x, lam: (x - lam * m, x + lam * m)
-    return None
-
-
-def scalar_resolver(law):
-    """A fast scalar resolvent x, lam ↦ (I + lam F)⁻¹ x of a bit law on Python floats, for the
-    hot loop of the stepper: the step-size condition 1 − lam γ > 0 is validated once per
-    factorisation (not per call), so no per-call validation.  Closed form (soft threshold) for
-    Coulomb; for Stribeck (sticking threshold, then a root) and the smooth laws of
-    :mod:`drill.friction` (exact types) the law's own safeguarded
-    Newton iteration (``_SmoothLaw._scalar_resolvent``) on floats, optionally warm-started at
-    ``v0`` (inside the bracket; the root is the same to the law's tolerance); other laws (and subclasses,
-    which may override their resolvent) use ``law.resolvent``."""
-    if type(law) is Coulomb:
-        level, visc = law.level, law.viscous
-
-        def coulomb(x, lam, v0=None):
-            m = abs(x) - lam * level
-            return math.copysign(m, x) / (1.0 + lam * visc) if m > 0.0 else 0.0
-        return coulomb
-    if type(law) is Stribeck:
-        mu_s, mu_k, vs, visc = law.mu_s, law.mu_k, law.v_s, law.viscous
-        exp = math.exp
-
-        def val(w):
-            return mu_s + (mu_k - mu_s) * (1.0 - exp(-w / vs)) + visc * w
-
-        def der(w):
-            return (mu_k - mu_s) / vs * exp(-w / vs) + visc
-
-        def stribeck(x, lam, v0=None):
-            a = abs(x)
-            if not a > lam * mu_s:
-                if a != a:
-                    raise ValueError(f"Stribeck: resolvent argument is not finite ({x})")
-                return 0.0                       # sticking: |x| <= lam μ_s
-            w = bracketed_root(val, der, a, lam, 0.0, a, None if v0 is None else abs(v0), law.resolvent_tol,
-                                "Stribeck")
-            return math.copysign(w, x)
-        return stribeck
-    fl = _smooth_float(law)
-    if fl is None:
-        return lambda x, lam, v0=None: float(law.resolvent(x, lam))
-    value, deriv, bracket = fl
-    rtol = law.resolvent_tol
-    name = type(law).__name__
-
-    def smooth(x, lam, v0=None):
-        lo, hi = bracket(x, lam)
-        return bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name)
-    return smooth
 
 
 @dataclass(frozen=True)
@@ -339,11 +255,11 @@ class Stepper:
             raise ValueError(f"admm_rounds must be an integer >= 0, got {admm_rounds}")
         self.admm_rounds = int(admm_rounds)
         self._cache: dict[tuple[float, float], _Factor] = {}
-        self._bit_res = scalar_resolver(grid.bit_friction)
+        bit = grid.bit_friction
+        self._bit_res = bit.scalar_resolver()        # the law's float resolvent (hot loop)
         #: cumulative Newton work: global O(N) updates, window updates, window rounds
         self.newton_counts = {"global": 0, "window": 0, "rounds": 0}
-        fl = _smooth_float(grid.bit_friction)
-        self._bit_value = fl[0] if fl is not None else None     # smooth bit: direct residual
+        self._bit_value = bit.scalar_value if bit.is_smooth else None     # smooth bit: direct residual
         fd = grid.fd_laws
         self._fd = fd
         self._groups_s, self._groups_r = [], []
@@ -356,8 +272,7 @@ class Stepper:
                     groups.setdefault((type(l), repr(l)) if _has_param_repr(l) else id(l), []).append(j)
             for ids in groups.values():
                 law = fd[ids[0]]
-                smooth = hasattr(law, "derivative") and hasattr(law, "value")
-                (self._groups_s if smooth else self._groups_r).append((law, np.array(ids)))
+                (self._groups_s if law.is_smooth else self._groups_r).append((law, np.array(ids)))
         if solver == "clarabel":
             self._check_conic()
 
@@ -495,7 +410,7 @@ class Stepper:
             q = np.inf
             gam = law_gamma(self.grid.bit_friction)
             if not self._groups_r and 1.0 - F.lam_bit * gam > 0 and \
-                    all(hasattr(law, "lipschitz") for law, _ in self._groups_s):
+                    all(law.lipschitz is not None for law, _ in self._groups_s):
                 q = 0.0
                 for law, idx in self._groups_s:
                     q = max(q, float(np.max(F.lam_d[idx] * law.lipschitz / F.mass[idx])))
@@ -616,7 +531,7 @@ class Stepper:
                 cj = c[sel]
                 vj = vw[sel]
                 arg = vj - cj * Hv[sel]
-                Jv = resolvent_array(law, arg, cj * lam[sel])
+                Jv = law.resolvent_batch(arg, cj * lam[sel])
                 resid[sel] = vj - Jv
                 cache_r.append((arg, Jv))
             if has_bit:
@@ -658,7 +573,7 @@ class Stepper:
                     # row j of the semismooth Newton matrix: (1 − P) e_j + P c_j H_j,:  (P ∈ ∂J)
                     if isinstance(sel, slice):          # contiguous rows a..b−1: slices, no gathers
                         a0, b0 = sel.start, sel.stop
-                        Pc = resolvent_slope(law, arg, c[sel] * lam[sel]) * c[sel]
+                        Pc = law.resolvent_slope(arg, c[sel] * lam[sel]) * c[sel]
                         ab[1, a0:b0] = 1.0
                         Av = vw[a0:b0].copy()
                         bb = min(b0, n - 1)             # rows with a right neighbour
@@ -672,7 +587,7 @@ class Stepper:
                         np.subtract(Av, resid[sel], out=rhs[sel])
                         continue
                     idx = np.arange(n)[sel]
-                    Pc = resolvent_slope(law, arg, c[sel] * lam[sel]) * c[sel]
+                    Pc = law.resolvent_slope(arg, c[sel] * lam[sel]) * c[sel]
                     ab[1, idx] = 1.0
                     Av = vw[idx].copy()
                     hiok = idx + 1 < n
@@ -814,7 +729,7 @@ class Stepper:
                     v, info = dpbtrs(F._admm_chol, r + p * (w - mu))
                     w = v + mu
                     for law, idx in laws:
-                        w[idx] = resolvent_array(law, w[idx], lam[idx])
+                        w[idx] = law.resolvent_batch(w[idx], lam[idx])
                     mu = mu + v - w
                 total += inner
                 try:
@@ -867,60 +782,32 @@ class Stepper:
 
     def _check_conic(self):
         for j, law, _ in self._conic_terms():
-            if not isinstance(law, (Coulomb, RegularisedCoulomb)):
-                raise ValueError(f"solver='clarabel' needs friction laws with a conic potential (Coulomb with "
-                                 f"viscous part, RegularisedCoulomb); {type(law).__name__} at node {j} is not "
-                                 "supported, use solver='fast'")
+            if type(law).conic_potential is ScalarLaw.conic_potential:
+                raise ValueError(f"solver='clarabel' needs friction laws with a conic potential (the hook "
+                                 f"ScalarLaw.conic_potential); {type(law).__name__} at node {j} has none, "
+                                 "use solver='fast'")
 
     def _build_clarabel(self, F: _Factor):
+        """min ½vᵀHv − rᵀv + Σ λ_j Φ_j(v_j): the conic forms are the laws' own
+        (``ScalarLaw.conic_potential``), assembled by ``monotone.conic.ConicBuilder``."""
         import clarabel
         import scipy.sparse as sp
+        from monotone.conic import ConicBuilder
 
-        g = self.grid
-        n = g.N + 1
-        diag = F.diag.copy()
-        terms = self._conic_terms()
-        lin_cost = []
-        A_rows, A_cols, A_vals, bvec, cones = [], [], [], [], []
-        row = 0
-        nt = 0
-        for j, law, wgt in terms:
-            lamj = F.h * wgt
-            if isinstance(law, Coulomb):
-                diag[j] += lamj * law.viscous
-                if law.level > 0:
-                    t = n + nt
-                    nt += 1
-                    lin_cost.append(lamj * law.level)
-                    # t - v >= 0, t + v >= 0  ->  s = b - A z with A = [[v - t], [-v - t]], b = 0
-                    A_rows += [row, row, row + 1, row + 1]
-                    A_cols += [j, t, j, t]
-                    A_vals += [1.0, -1.0, -1.0, -1.0]
-                    bvec += [0.0, 0.0]
-                    row += 2
-                    cones.append(clarabel.NonnegativeConeT(2))
-            else:  # RegularisedCoulomb: level * sqrt(v^2 + eps^2)  ->  (t, v, eps) in SOC
-                t = n + nt
-                nt += 1
-                lin_cost.append(lamj * law.level)
-                A_rows += [row, row + 1]
-                A_cols += [t, j]
-                A_vals += [-1.0, -1.0]
-                bvec += [0.0, 0.0, law.eps]
-                row += 3
-                cones.append(clarabel.SecondOrderConeT(3))
-        nv = n + nt
-        P = sp.diags([np.concatenate([diag, np.zeros(nt)]), np.concatenate([F.off, np.zeros(nt)])], [0, 1],
-                     shape=(nv, nv), format="csc")
-        A = sp.csc_matrix((A_vals, (A_rows, A_cols)), shape=(row, nv))
+        n = self.grid.N + 1
+        builder = ConicBuilder(n)
+        for j, law, wgt in self._conic_terms():
+            law.conic_potential(builder, np.array([j]), np.ones(1), np.array([F.h * wgt]))
+        H = sp.diags([F.diag, F.off], [0, 1], shape=(n, n), format="csc")
+        P, q, A, b, cones = builder.assemble(H)
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.presolve_enable = False
         for k in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
             setattr(settings, k, self.clarabel_tol)
         settings.max_iter = 400
-        F._clarabel = {"P": P, "A": A, "b": np.array(bvec, float), "cones": cones, "settings": settings,
-                       "lin": np.array(lin_cost, float), "n": n, "nv": nv, "solver": None}
+        F._clarabel = {"P": P, "A": A, "b": b, "cones": cones, "settings": settings, "q": q, "n": n,
+                       "solver": None}
 
     def _solve_clarabel(self, F: _Factor, r: np.ndarray) -> np.ndarray:
         import clarabel
@@ -928,7 +815,8 @@ class Stepper:
         if F._clarabel is None:
             self._build_clarabel(F)
         C = F._clarabel
-        q = np.concatenate([-r, C["lin"]])
+        q = C["q"].copy()
+        q[:C["n"]] -= r
         solver = C["solver"]
         if solver is not None:
             try:
@@ -952,9 +840,12 @@ class Stepper:
         exactly and accept it iff it satisfies the optimality conditions (multipliers in
         [−1, 1] on the sticking set, unchanged signs elsewhere).  An interior-point method is
         only ~sqrt(tol) accurate at the degenerate stick/slip transition; this removes that."""
-        terms = self._conic_terms()
-        if any(not isinstance(law, Coulomb) for _, law, _ in terms):
-            return v
+        terms = []
+        for j, law, wgt in self._conic_terms():
+            ab = _coulomb_form(law)
+            if ab is None:
+                return v
+            terms.append((j, ab, wgt))
         scale = 1.0 + np.max(np.abs(v))
         for thr in (1e-9, 1e-7, 1e-5, 1e-3):
             vp = self._polish_try(F, r, v, terms, thr * scale)
@@ -967,14 +858,14 @@ class Stepper:
         diag = F.diag.copy()
         rhs = r.copy()
         stuck = []
-        for j, law, wgt in terms:
+        for j, (level, viscous), wgt in terms:
             lamj = F.h * wgt
-            diag[j] += lamj * law.viscous
-            if law.level > 0:
+            diag[j] += lamj * viscous
+            if level > 0:
                 if abs(v[j]) <= thr:
-                    stuck.append((j, lamj * law.level))
+                    stuck.append((j, lamj * level))
                 else:
-                    rhs[j] -= lamj * law.level * np.sign(v[j])
+                    rhs[j] -= lamj * level * np.sign(v[j])
         ab = np.zeros((3, n))
         ab[0, 1:] = F.off
         ab[1] = diag
@@ -989,14 +880,31 @@ class Stepper:
         vp = solve_banded((1, 1), ab, rhs, check_finite=False)
         # optimality check on the original problem
         Hv = F.H_matvec(vp)
-        for j, law, wgt in terms:
+        for j, (_, viscous), wgt in terms:
             lamj = F.h * wgt
-            Hv[j] += lamj * law.viscous * vp[j]
+            Hv[j] += lamj * viscous * vp[j]
         for j, w in stuck:
             if abs(r[j] - Hv[j]) > w * (1 + 1e-12):
                 return None
         stuck_idx = {k for k, _ in stuck}
-        for j, law, wgt in terms:
-            if law.level > 0 and j not in stuck_idx and np.sign(vp[j]) != np.sign(v[j]):
+        for j, (level, _), wgt in terms:
+            if level > 0 and j not in stuck_idx and np.sign(vp[j]) != np.sign(v[j]):
                 return None
         return vp
+
+
+def _coulomb_form(law) -> tuple[float, float] | None:
+    """(a, b) if the law's polyhedral pieces (``ScalarLaw.pieces``) are those of a Sgn + b I
+    (a, b >= 0), else None: the graphs the stepper's active-set polish handles."""
+    pcs = law.pieces()
+    if pcs is None:
+        return None
+    inf = np.inf
+    if len(pcs) == 1 and tuple(pcs[0][:1]) == (0,) and pcs[0][1] == 0.0 and pcs[0][3:] == (-inf, inf):
+        return 0.0, float(pcs[0][2])
+    if len(pcs) == 3:
+        (k0, p0, _, lo0, hi0), (k1, a, b, l1, h1), (k2, ma, b2, l2, h2) = pcs
+        if (k0, p0, k1, k2, l1, h1, l2, h2) == (1, 0.0, 0, 0, 0.0, inf, -inf, 0.0) and \
+                lo0 == -a and hi0 == a and ma == -a and b2 == b and a >= 0:
+            return float(a), float(b)
+    return None

@@ -64,8 +64,6 @@ class Coulomb(ScalarLaw):
 
         def coulomb(x: float, lam: float, v0: float | None = None) -> float:
             m = abs(x) - lam * level
-            if m != m:
-                raise ValueError(f"Coulomb: resolvent argument is not finite ({x})")
             return copysign(m, x) / (1.0 + lam * visc) if m > 0.0 else 0.0
         return coulomb
 

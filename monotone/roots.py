@@ -51,7 +51,7 @@ def scalar_root(fun: Callable[[float], tuple[float, float]], lo: float, hi: floa
             hi = v
         else:
             lo = v
-        vn = v - g / dg if dg > 0 else lo - 1.0
+        vn = v - g / dg if dg != 0 else lo - 1.0
         slow = abs(g) > 0.5 * g_prev
         g_prev = abs(g)
         if slow or not lo < vn < hi:
@@ -96,7 +96,7 @@ def bracketed_roots(fun: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np
         A = np.where(pos, A, V)
         B = np.where(pos, V, B)
         with np.errstate(divide="ignore", invalid="ignore"):
-            vn = np.where(dg > 0, V - g / dg, np.nan)
+            vn = np.where(dg != 0, V - g / dg, np.nan)
         ag = np.abs(g)
         slow = ag > 0.5 * g_prev[active]
         g_prev[active] = ag

@@ -37,7 +37,9 @@ class ScalarLaw(MaximalMonotone):
                                 (SmoothLaw derives it from ``value``).
     optional (each has a default derived from the required hooks)
         ``scalar_resolver()``   (x, lam, v0=None) -> float, J on Python floats for the hot loops
-                                of the stepper, the characteristics solver and the closed loop;
+                                of the stepper, the characteristics solver and the closed loop
+                                (a subclass overriding ``_resolvent`` alone gets the default,
+                                which wraps its ``_resolvent``);
         ``resolvent_slope(x, lam)``  d/dx J_lam x (semismooth Newton); default central difference;
         ``conic_potential(builder, cols, s, c)``  the potential as clarabel cones (solver paths
                                 ``prox_clarabel``, ``drill.simulate(solver="clarabel")``);
@@ -67,6 +69,14 @@ class ScalarLaw(MaximalMonotone):
     #: global Lipschitz constant of F, if known (None: unknown or F set-valued)
     lipschitz = None
 
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        # the derived hooks follow the required ones: a class that overrides ``_resolvent`` without
+        # overriding ``scalar_resolver`` gets the default float resolver (which wraps its
+        # ``_resolvent``), not the float code of the law it derives from
+        if "scalar_resolver" not in cls.__dict__ and any(k in cls.__dict__ for k in ("_resolvent", "resolvent", "resolve")):
+            cls.scalar_resolver = ScalarLaw.scalar_resolver
+
     # -- required hooks ---------------------------------------------------------------------------
     def _resolvent(self, x: np.ndarray, lam) -> np.ndarray:
         raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
@@ -85,7 +95,11 @@ class ScalarLaw(MaximalMonotone):
     def scalar_resolver(self) -> Callable[..., float]:
         """A function ``(x, lam, v0=None) -> float``: J_lam x on Python floats, for the
         sequential hot loops (``v0``: an optional warm start, ignored by closed forms).
-        Default: the vectorised hook on a 0-d array; laws override it with float code."""
+        Default: the vectorised hook on a 0-d array (or the law's own ``resolvent`` where a class
+        overrides that); laws override it with float code."""
+        if type(self).resolvent is not ScalarLaw.resolvent or type(self).resolve is not ScalarLaw.resolve:
+            pub = self.resolvent
+            return lambda x, lam, v0=None: float(pub(x, lam))
         res = self._resolvent
 
         def resolver(x: float, lam: float, v0: float | None = None) -> float:
@@ -281,7 +295,7 @@ class SmoothLaw(ScalarLaw):
         check_step(self, lam)
         x = np.asarray(x, float)
         if x.size == 1 and np.ndim(lam) == 0:
-            return np.asarray(self.scalar_resolver()(float(x.reshape(-1)[0]), float(lam))).reshape(x.shape)
+            return np.asarray(SmoothLaw.scalar_resolver(self)(float(x.reshape(-1)[0]), float(lam))).reshape(x.shape)
         lam_f = np.broadcast_to(np.asarray(lam, float), x.shape).ravel()
         xs = x.ravel()
         lo, hi = self.bracket(xs, lam_f)

@@ -182,17 +182,18 @@ def test_safeguarded_newton_keeps_newton_steps_when_they_converge(monkeypatch):
     one side of the bracket (which shrinks the bracket from that side only) is not interrupted.
     A bracket-width test forced a bisection every other step (28 iterations instead of ~4)."""
     import drill.friction as fr
+    import monotone.scalar as ms
 
     calls = []
-    orig = fr._safeguarded_root
+    orig = ms.bracketed_roots
 
     def counting(fun, *a, **k):
-        def f(v):
+        def f(v, *idx):
             calls.append(1)
-            return fun(v)
+            return fun(v, *idx)
         return orig(f, *a, **k)
 
-    monkeypatch.setattr(fr, "_safeguarded_root", counting)
+    monkeypatch.setattr(ms, "bracketed_roots", counting)
     law = fr.ArctanFriction(0.3)
     x = np.linspace(-3.0, 3.0, 101)
     v = law.resolvent(x, 0.1)

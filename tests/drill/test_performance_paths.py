@@ -8,7 +8,7 @@ import drill
 from drill.fastloop import LeanLoop
 from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck
 from drill.grid import StaggeredGrid
-from drill.stepper import Stepper, scalar_resolver
+from drill.stepper import Stepper
 
 BITS = {"Coulomb": Coulomb(0.5, viscous=0.1), "RegularisedCoulomb": RegularisedCoulomb(0.5, 1e-2),
         "PaperBitFriction": PaperBitFriction(), "Stribeck": Stribeck(0.6, 0.4, 0.5, viscous=0.1)}
@@ -102,7 +102,7 @@ def test_no_subnormal_numbers_ahead_of_the_front():
 
 @pytest.mark.parametrize("law", list(BITS.values()) + [ArctanFriction(0.3)], ids=lambda l: type(l).__name__)
 def test_scalar_resolver_equals_the_law_resolvent(law):
-    res = scalar_resolver(law)
+    res = law.scalar_resolver()
     rng = np.random.default_rng(1)
     for x in np.concatenate([rng.normal(0, 2, 40), [0.0, 1e-4, -3e-3]]):
         for lam in (1e-3, 0.05, 0.2):
