@@ -16,7 +16,7 @@ from .results import ResolventResult, ConvergenceError, check_lambda
 from .roots import scalar_root, bracketed_roots
 from .operators import MaximalMonotone, ZeroOperator, Product, Translate, Scaled, Inverse, Sum, cartesian
 from .linear import Linear
-from .scalar import ScalarLaw, SmoothLaw
+from .scalar import ScalarLaw, SmoothLaw, MissingHookError
 from .smooth import MonotoneFunction, FunnelBarrier
 from .laws import Coulomb, Saturation, DeadZone, NormalCone, Relay, Zero
 from .nemytskii import Nemytskii

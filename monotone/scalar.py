@@ -17,7 +17,12 @@ from .roots import bracketed_roots, scalar_root
 from .sets import ConvexSet, EmptySet, Interval, Point
 from .spaces import Space
 
-__all__ = ["ScalarLaw", "SmoothLaw", "check_step"]
+__all__ = ["ScalarLaw", "SmoothLaw", "MissingHookError", "check_step"]
+
+
+class MissingHookError(ValueError, NotImplementedError):
+    """A law lacks a hook that a path needs; the message names the hook.  A ValueError (the law
+    given is not usable there) and a NotImplementedError (the hook is not implemented)."""
 
 
 class ScalarLaw(MaximalMonotone):
@@ -69,6 +74,9 @@ class ScalarLaw(MaximalMonotone):
     #: global Lipschitz constant of F, if known (None: unknown or F set-valued)
     lipschitz = None
 
+    def __init__(self):
+        """A law without parameters needs no constructor (the space is R)."""
+
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
         # the derived hooks follow the required ones: a class that overrides ``_resolvent`` without
@@ -79,12 +87,12 @@ class ScalarLaw(MaximalMonotone):
 
     # -- required hooks ---------------------------------------------------------------------------
     def _resolvent(self, x: np.ndarray, lam) -> np.ndarray:
-        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
-                                  "ScalarLaw._resolvent(x, lam)")
+        raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
+                               "ScalarLaw._resolvent(x, lam)")
 
     def _bounds(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
-                                  "ScalarLaw._bounds(v)")
+        raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
+                               "ScalarLaw._bounds(v)")
 
     # -- optional hooks (defaults derived from the required ones) -------------------------------
     def resolvent_batch(self, x, lam) -> np.ndarray:
@@ -124,13 +132,13 @@ class ScalarLaw(MaximalMonotone):
         clarabel model ``builder`` (a :class:`monotone.conic.ConicBuilder`).  The law's
         parameters may be arrays aligned with ``cols`` (laws batched by :func:`batch_laws`).
         Default: no conic form (ValueError naming this hook)."""
-        raise ValueError(f"{type(self).__name__} has no conic potential (no conic form for clarabel): implement the hook "
+        raise MissingHookError(f"{type(self).__name__} has no conic potential (no conic form for clarabel): implement the hook "
                          "ScalarLaw.conic_potential(builder, cols, s, c) to use it with clarabel")
 
     def conjugate(self) -> "ScalarLaw":
         """The law whose potential is the Fenchel conjugate phi* (for the clarabel gap form).
         Default: none (ValueError naming this hook)."""
-        raise ValueError(f"{type(self).__name__} has no conjugate potential: implement the hook "
+        raise MissingHookError(f"{type(self).__name__} has no conjugate potential: implement the hook "
                          "ScalarLaw.conjugate() to use it in the clarabel gap form")
 
     def pieces(self) -> list[tuple[int, float, float, float, float]] | None:
@@ -260,17 +268,17 @@ class SmoothLaw(ScalarLaw):
     resolvent_tol = 1e-14
 
     def value(self, v):
-        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook SmoothLaw.value(v)")
+        raise MissingHookError(f"{type(self).__name__} does not implement the required hook SmoothLaw.value(v)")
 
     def derivative(self, v):
-        raise NotImplementedError(f"{type(self).__name__} does not implement the required hook "
-                                  "SmoothLaw.derivative(v)")
+        raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
+                               "SmoothLaw.derivative(v)")
 
     def bracket(self, x, lam):
         """(lo, hi) with lo <= J_lam x <= hi.  For monotone F the root lies between x and
         x - lam F(x); a non-monotone law (gamma > 0) must override this hook."""
         if not self.monotone:
-            raise ValueError(f"{type(self).__name__} is not monotone: implement the hook SmoothLaw.bracket(x, lam)")
+            raise MissingHookError(f"{type(self).__name__} is not monotone: implement the hook SmoothLaw.bracket(x, lam)")
         other = x - lam * self.value(x)
         return np.minimum(x, other), np.maximum(x, other)
 
