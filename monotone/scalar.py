@@ -289,6 +289,11 @@ class SmoothLaw(ScalarLaw):
         return float(self.derivative(np.asarray(v)))
 
     def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        if type(self).bracket is SmoothLaw.bracket:      # the default bracket, on floats
+            if not self.monotone:
+                return self.bracket(x, lam)              # raises: a non-monotone law needs a bracket
+            other = x - lam * self.scalar_value(x)
+            return (x, other) if x <= other else (other, x)
         lo, hi = self.bracket(np.asarray(x), lam)
         return float(lo), float(hi)
 

@@ -1,0 +1,111 @@
+"""CPU time of a user-defined friction law (docs/examples/custom_law.py) against the built-in law of
+the same graph, on each path (issue 12, item 1: within 2x of the built-in).  Medians of ``--repeat``
+interleaved runs of process CPU time, in one process; the ratio user / built-in is what counts.
+For context also ``monotone.MonotoneFunction`` standing for the same law (the generic path).
+
+    PYTHONPATH=. python benchmarks/bench_custom_law.py [--repeat 5]
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+import drill
+import drill.characteristics as ch
+import monotone as mt
+from drill.closed_loop import simulate_closed_loop
+from drill.friction import RegularisedCoulomb
+from drill.funnel import Funnel, FunnelController
+
+_EX = Path(__file__).resolve().parents[1] / "docs" / "examples" / "custom_law.py"
+_spec = importlib.util.spec_from_file_location("custom_law", _EX)
+custom_law = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(custom_law)
+
+
+def model(bit, fd=None):
+    return drill.DrillString(1.0, 1.0, 1.0, 1.0, 1.0, bit, distributed_friction=fd)
+
+
+def torque(t):
+    return 1.5 * np.sin(2.0 * t)
+
+
+def generic(level, eps):
+    return mt.MonotoneFunction(lambda v: level * v / np.sqrt(v * v + eps * eps), lipschitz=level / eps)
+
+
+CASES = {
+    # path: (run(bit_law, fd_law), {name: (bit factory, fd factory)})
+    "fast stepper, smooth bit + smooth F_d (drill.simulate)": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: RegularisedCoulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "MonotoneFunction": (lambda: generic(0.5, 1e-3), lambda: generic(0.02, 0.05))}),
+    "fast stepper, Coulomb bit + Coulomb F_d (drill.simulate)": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
+        {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: mt.Coulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: custom_law.CoulombViscous(0.02, 0.05))}),
+    "fast stepper, bit only (lean loop)": (
+        lambda b, f: drill.simulate(model(b), torque=torque, T=50.0, dt=1e-2, cells=50),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), None),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), None),
+         "MonotoneFunction": (lambda: generic(0.5, 1e-3), None)}),
+    "characteristics solver (smooth bit)": (
+        lambda b, f: ch.simulate(model(b), torque=torque, T=20.0, dt=1e-3),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), None),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), None),
+         "MonotoneFunction": (lambda: generic(0.5, 1e-3), None)}),
+    "characteristics solver (Coulomb bit)": (
+        lambda b, f: ch.simulate(model(b), torque=torque, T=20.0, dt=1e-3),
+        {"built-in": (lambda: mt.Coulomb(0.5, 0.1), None),
+         "user": (lambda: custom_law.CoulombViscous(0.5, 0.1), None)}),
+    "closed loop, PDE plant (smooth bit, Coulomb F_d)": (
+        lambda b, f: simulate_closed_loop(model(b, f), FunnelController(Funnel(8.0, 1.0, 0.1), 2.0, 1.0),
+                                          T=10.0, dt=0.01, cells=50),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: mt.Coulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.CoulombViscous(0.02, 0.05))}),
+    "solver='clarabel' (smooth bit, Coulomb F_d)": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=2.0, dt=1e-2, cells=20, solver="clarabel"),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: mt.Coulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.CoulombViscous(0.02, 0.05))}),
+}
+
+
+def cpu(fun) -> float:
+    t0 = time.process_time()
+    fun()
+    return time.process_time() - t0
+
+
+def main(repeat: int = 5, only: str = "") -> list[tuple[str, str, float, float]]:
+    rows = []
+    for path, (run, laws) in CASES.items():
+        if only not in path:
+            continue
+        times: dict[str, list[float]] = {k: [] for k in laws}
+        for k, (b, f) in laws.items():      # warm-up (imports, caches)
+            run(b(), f() if f else None)
+        for _ in range(repeat):
+            for k, (b, f) in laws.items():
+                bit, fd = b(), (f() if f else None)
+                times[k].append(cpu(lambda: run(bit, fd)))
+        ref = statistics.median(times["built-in"])
+        for k, ts in times.items():
+            med = statistics.median(ts)
+            rows.append((path, k, med, med / ref))
+            print(f"{path:55s} {k:17s} CPU {med * 1e3:9.1f} ms   x{med / ref:5.2f} of built-in", flush=True)
+    return rows
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--only", default="", help="run the paths whose name contains this text")
+    a = ap.parse_args()
+    main(a.repeat, a.only)
