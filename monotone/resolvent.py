@@ -9,13 +9,15 @@ Which path each operator takes
 ------------------------------
 * ``ScalarLaw`` / ``Nemytskii`` / ``Product`` / ``Translate`` / ``Scaled``: the closed form of
   ``op.resolve`` (exact).  :func:`prox_clarabel` (or ``op.resolve(x, lam, method="clarabel")``)
-  solves the proximal problem (P) below with clarabel instead -- solver-accurate.  Conic forms:
+  solves the proximal problem (P) below with clarabel instead -- solver-accurate.  The conic
+  form of a scalar law is its own hook ``ScalarLaw.conic_potential`` (the conjugate's, for the
+  gap form, ``ScalarLaw.conjugate``; the pieces of the polish, ``ScalarLaw.pieces``).  Built in:
   Coulomb (epigraph t >= |u|, viscous part in P), NormalCone (bounds, equality if lo = hi),
   Relay (u = p - m, p, m >= 0), DeadZone (r >= |u| - w, r >= 0, cost r^2), Saturation (Huber as
   inf-convolution: min_a (k/2) a^2 + M|u - a|), FunnelBarrier (two exponential cones
   (r, 1, 1 -+ u)), Zero (nothing), a Sum of these (sum of potentials), a symmetric monotone
-  ``Linear`` (quadratic).  ``MonotoneFunction`` (and any law without one of these forms) has no
-  conic form: ``ValueError``.
+  ``Linear`` (quadratic).  ``MonotoneFunction`` (and any law without the hook) has no
+  conic form: ``ValueError`` naming the hook.
 * ``Sum`` D + B (D = ``S.linear_part()``, B = ``S.nonlinear_part()``), :func:`resolve_sum`:
 
   - ``method="clarabel"``: :class:`ConicResolvent`.  If B is Zero on a set I1 of blocks with
@@ -24,7 +26,8 @@ Which path each operator takes
     I2 unknowns is solved; if D is symmetric monotone (I1 = {}) nothing is eliminated.  For any
     other monotone D (general skew D, or no block to eliminate) the *gap form* of the monotone
     variational inequality is solved instead (below; needs conic forms of phi and of its
-    conjugate phi*: Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero).  Built once per
+    conjugate phi*: the laws' ``conjugate`` hooks -- Coulomb, NormalCone, Relay, DeadZone,
+    Saturation, Zero).  Built once per
     (D, B, lam), re-solved with only q (and b) updated.
   - ``method="splitting"``: :class:`SplittingResolvent`, Douglas--Rachford on F = (I + lam D) - x
     and lam B (one sparse LU per lam, the closed-form resolvent of B per iteration), for any
@@ -34,7 +37,7 @@ Which path each operator takes
     (+ polish; fastest for moderate lam ||D||), capped at 500 iterations, falling back to the
     clarabel gap form when it stalls.
   - ``polish=True`` (default in :func:`resolve_sum`): when every law of B is polyhedral
-    (Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero) a primal-dual active-set step on
+    (its ``pieces`` hook: Coulomb, NormalCone, Relay, DeadZone, Saturation, Zero) a primal-dual active-set step on
     the pieces of the graphs, identified from the solver's value, solves the inclusion exactly
     (``exact=True``, ``tol`` = the measured residual, rounding level); with FunnelBarrier laws a
     damped Newton iteration on the smooth pieces does the same (``exact=False``, ``tol`` = the
