@@ -13,11 +13,9 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .errors import ConvergenceError
+
 __all__ = ["ConvergenceError", "ResolventResult", "check_lambda", "register_resolvent_path", "resolvent_path"]
-
-
-class ConvergenceError(RuntimeError):
-    """An iterative resolvent did not reach its tolerance; the message gives the reason."""
 
 
 @dataclass

@@ -12,7 +12,8 @@ import pytest
 
 import drill
 from drill import bench, characteristics
-from drill.bench import TARGETS, openloop_error, openloop_model, openloop_torque, run_bench
+from drill.bench import run_bench
+from drill.bench_cases import TARGETS, openloop_error, openloop_model, openloop_torque
 
 KEYS = ("openloop_error", "openloop_cpu_s", "openloop_ratio_vs_mol", "openloop_settings", "funnel_l1_s",
         "funnel_l10_s", "funnel_l1_mol_s", "ns_per_cell_step_1e5", "scaling_slope",
@@ -135,7 +136,7 @@ def test_per_step_rows(smoke):
 def test_a_failing_section_is_recorded_and_the_rest_runs(tmp_path, monkeypatch):
     def boom(self):
         raise RuntimeError("simulated failure")
-    monkeypatch.setattr(bench._Run, "per_step", boom)
+    monkeypatch.setattr(bench.BenchRun, "per_step", boom)
     rep = run_bench(tmp_path, scale="smoke", sections=("per_step", "resolvent_paths"), log=lambda m: None)
     d = json.loads(rep.json_path.read_text())
     assert d["errors"] == {"per_step": "RuntimeError: simulated failure"}
@@ -182,3 +183,19 @@ def test_update_docs_splices_the_report_between_the_markers():
         mod.splice("no markers", "x")
     # the page in the repository carries the markers
     assert mod.BEGIN in mod.DOC.read_text() and mod.END in mod.DOC.read_text()
+
+
+def test_resolvent_solves_section(tmp_path):
+    """The resolvent-solve section: the polished clarabel and Douglas-Rachford values are the exact
+    resolvent (to rounding), and every ratio is to the fast path of the same case and size."""
+    rep = run_bench(tmp_path, scale="smoke", sections=("resolvent_solves",), log=lambda m: None)
+    rows = rep.data["resolvent_solves"]["rows"]
+    assert {r["case"] for r in rows} == {"nemytskii Coulomb", "two-block D+B", "general skew D+B"}
+    for case in {r["case"] for r in rows}:
+        mine = [r for r in rows if r["case"] == case]
+        assert mine[-1]["ratio_to_fast"] == 1.0
+        for r in mine:
+            assert r["ratio_to_fast"] == pytest.approx(r["seconds"] / mine[-1]["seconds"], rel=1e-12)
+    polished = [r for r in rows if "polish" in r["path"]]
+    assert len(polished) == 4 and all(r["max_err"] <= 1e-12 for r in polished)
+    assert "Resolvent solves" in rep.markdown()
