@@ -30,7 +30,7 @@ from scipy.linalg import cholesky_banded
 from scipy.linalg.lapack import dgtsv, dpbtrs
 
 from .errors import SolverFailure
-from .friction import law_gamma, resolvent_array, resolvent_slope
+from .friction import law_gamma
 from .grid import dot
 
 __all__ = ["DistributedFrictionSolvers", "NewtonFailure"]
@@ -66,7 +66,7 @@ class DistributedFrictionSolvers:
             q = np.inf
             gam = law_gamma(self.grid.bit_friction)
             if not self._groups_r and 1.0 - F.lam_bit * gam > 0 and \
-                    all(hasattr(law, "lipschitz") for law, _ in self._groups_s):
+                    all(law.lipschitz is not None for law, _ in self._groups_s):
                 q = 0.0
                 for law, idx in self._groups_s:
                     q = max(q, float(np.max(F.lam_d[idx] * law.lipschitz / F.mass[idx])))
@@ -187,7 +187,7 @@ class DistributedFrictionSolvers:
                 cj = c[sel]
                 vj = vw[sel]
                 arg = vj - cj * Hv[sel]
-                Jv = resolvent_array(law, arg, cj * lam[sel])
+                Jv = law.resolvent_batch(arg, cj * lam[sel])
                 resid[sel] = vj - Jv
                 cache_r.append((arg, Jv))
             if has_bit:
@@ -229,7 +229,7 @@ class DistributedFrictionSolvers:
                     # row j of the semismooth Newton matrix: (1 − P) e_j + P c_j H_j,:  (P ∈ ∂J)
                     if isinstance(sel, slice):          # contiguous rows a..b−1: slices, no gathers
                         a0, b0 = sel.start, sel.stop
-                        Pc = resolvent_slope(law, arg, c[sel] * lam[sel]) * c[sel]
+                        Pc = law.resolvent_slope(arg, c[sel] * lam[sel]) * c[sel]
                         ab[1, a0:b0] = 1.0
                         Av = vw[a0:b0].copy()
                         bb = min(b0, n - 1)             # rows with a right neighbour
@@ -243,7 +243,7 @@ class DistributedFrictionSolvers:
                         np.subtract(Av, resid[sel], out=rhs[sel])
                         continue
                     idx = np.arange(n)[sel]
-                    Pc = resolvent_slope(law, arg, c[sel] * lam[sel]) * c[sel]
+                    Pc = law.resolvent_slope(arg, c[sel] * lam[sel]) * c[sel]
                     ab[1, idx] = 1.0
                     Av = vw[idx].copy()
                     hiok = idx + 1 < n
@@ -385,7 +385,7 @@ class DistributedFrictionSolvers:
                     v, info = dpbtrs(F._admm_chol, r + p * (w - mu))
                     w = v + mu
                     for law, idx in laws:
-                        w[idx] = resolvent_array(law, w[idx], lam[idx])
+                        w[idx] = law.resolvent_batch(w[idx], lam[idx])
                     mu = mu + v - w
                 total += inner
                 try:

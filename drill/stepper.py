@@ -83,12 +83,12 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 from scipy.linalg.lapack import dpttrf, dpttrs
 
 from .errors import NonFiniteError, StepSolveError
-from .friction import (bracketed_root, ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck,
-                       law_gamma)
+from monotone.scalar import ScalarLaw
+from .friction import law_gamma
 from .dfriction import DistributedFrictionSolvers, NewtonFailure
 from .grid import StaggeredGrid, dot
 
-__all__ = ["StepState", "Stepper", "StepFactor", "NonFiniteError", "StepSolveError", "scalar_resolver",
+__all__ = ["StepState", "Stepper", "StepFactor", "NonFiniteError", "StepSolveError",
            "locate_nonfinite", "at_time"]
 
 
@@ -111,90 +111,6 @@ def locate_nonfinite(t: float, N: int, tau: np.ndarray, v: np.ndarray, traction:
             comp, idx, val, where = "energy", None, float("inf"), "in the stored energy (overflow)"
     return NonFiniteError(f"non-finite value ({val}) at t = {t:.6g} {where}; reduce dt or check the "
                           f"friction laws and the input", t=float(t), component=comp, index=idx)
-
-
-def _smooth_float(law):
-    """(value, derivative, bracket) of a smooth law of :mod:`drill.friction` on Python floats
-    (the same formulas as the law's vectorised methods), or None for other laws."""
-    sqrt, exp, atan = math.sqrt, math.exp, math.atan
-    if type(law) is ArctanFriction:
-        k = law.gain
-        return (lambda v: k * atan(v), lambda v: k / (1.0 + v * v),
-                lambda x, lam: (min(x / (1.0 + lam * k), x), max(x / (1.0 + lam * k), x)))
-    if type(law) is RegularisedCoulomb:
-        L, e2 = law.level, law.eps ** 2
-
-        def bracket(x, lam):
-            if x >= 0:
-                a = max(x / (1 + lam * law.level / law.eps), x - lam * L)
-            else:
-                a = min(x / (1 + lam * law.level / law.eps), x + lam * L)
-            return min(a, x), max(a, x)
-        return (lambda v: L * v / sqrt(v * v + e2), lambda v: L * e2 / (v * v + e2) ** 1.5, bracket)
-    if type(law) is PaperBitFriction:
-        A, e2, hh, D = law.A, law.eps ** 2, law.h, law.Delta
-
-        def value(v):
-            s = sqrt(v * v + e2)
-            return A * v / s * (1.0 + hh * exp(-s / D))
-
-        def deriv(v):
-            s2 = v * v + e2
-            s = sqrt(s2)
-            ex = exp(-s / D)
-            return A * (e2 / (s2 * s) * (1.0 + hh * ex) - hh * v * v / (D * s2) * ex)
-        m = A * (1 + hh)
-        return value, deriv, lambda x, lam: (x - lam * m, x + lam * m)
-    return None
-
-
-def scalar_resolver(law):
-    """A fast scalar resolvent x, lam ↦ (I + lam F)⁻¹ x of a bit law on Python floats, for the
-    hot loop of the stepper: the step-size condition 1 − lam γ > 0 is validated once per
-    factorisation (not per call), so no per-call validation.  Closed form (soft threshold) for
-    Coulomb; for Stribeck (sticking threshold, then a root) and the smooth laws of
-    :mod:`drill.friction` (exact types) the law's own safeguarded
-    Newton iteration (``_SmoothLaw._scalar_resolvent``) on floats, optionally warm-started at
-    ``v0`` (inside the bracket; the root is the same to the law's tolerance); other laws (and subclasses,
-    which may override their resolvent) use ``law.resolvent``."""
-    if type(law) is Coulomb:
-        level, visc = law.level, law.viscous
-
-        def coulomb(x, lam, v0=None):
-            m = abs(x) - lam * level
-            return math.copysign(m, x) / (1.0 + lam * visc) if m > 0.0 else 0.0
-        return coulomb
-    if type(law) is Stribeck:
-        mu_s, mu_k, vs, visc = law.mu_s, law.mu_k, law.v_s, law.viscous
-        exp = math.exp
-
-        def val(w):
-            return mu_s + (mu_k - mu_s) * (1.0 - exp(-w / vs)) + visc * w
-
-        def der(w):
-            return (mu_k - mu_s) / vs * exp(-w / vs) + visc
-
-        def stribeck(x, lam, v0=None):
-            a = abs(x)
-            if not a > lam * mu_s:
-                if a != a:
-                    raise ValueError(f"Stribeck: resolvent argument is not finite ({x})")
-                return 0.0                       # sticking: |x| <= lam μ_s
-            w = bracketed_root(val, der, a, lam, 0.0, a, None if v0 is None else abs(v0), law.resolvent_tol,
-                                "Stribeck")
-            return math.copysign(w, x)
-        return stribeck
-    fl = _smooth_float(law)
-    if fl is None:
-        return lambda x, lam, v0=None: float(law.resolvent(x, lam))
-    value, deriv, bracket = fl
-    rtol = law.resolvent_tol
-    name = type(law).__name__
-
-    def smooth(x, lam, v0=None):
-        lo, hi = bracket(x, lam)
-        return bracketed_root(value, deriv, x, lam, lo, hi, v0, rtol, name)
-    return smooth
 
 
 @dataclass(frozen=True)
@@ -369,11 +285,11 @@ class Stepper(DistributedFrictionSolvers):
             raise ValueError(f"admm_rounds must be an integer >= 0, got {admm_rounds}")
         self.admm_rounds = int(admm_rounds)
         self._cache: dict[tuple[float, float], StepFactor] = {}
-        self._bit_res = scalar_resolver(grid.bit_friction)
+        bit = grid.bit_friction
+        self._bit_res = bit.scalar_resolver()        # the law's float resolvent (hot loop)
         #: cumulative Newton work: global O(N) updates, window updates, window rounds
         self.newton_counts = {"global": 0, "window": 0, "rounds": 0}
-        fl = _smooth_float(grid.bit_friction)
-        self._bit_value = fl[0] if fl is not None else None     # smooth bit: direct residual
+        self._bit_value = bit.scalar_value if bit.is_smooth else None     # smooth bit: direct residual
         fd = grid.fd_laws
         self._fd = fd
         self._groups_s, self._groups_r = [], []
@@ -386,8 +302,7 @@ class Stepper(DistributedFrictionSolvers):
                     groups.setdefault((type(l), repr(l)) if _has_param_repr(l) else id(l), []).append(j)
             for ids in groups.values():
                 law = fd[ids[0]]
-                smooth = hasattr(law, "derivative") and hasattr(law, "value")
-                (self._groups_s if smooth else self._groups_r).append((law, np.array(ids)))
+                (self._groups_s if law.is_smooth else self._groups_r).append((law, np.array(ids)))
         if solver == "clarabel":
             self._check_conic()
 
@@ -547,10 +462,10 @@ class Stepper(DistributedFrictionSolvers):
 
     def _check_conic(self):
         for j, law, _ in self._conic_terms():
-            if not isinstance(law, (Coulomb, RegularisedCoulomb)):
-                raise ValueError(f"solver='clarabel' needs friction laws with a conic potential (Coulomb with "
-                                 f"viscous part, RegularisedCoulomb); {type(law).__name__} at node {j} is not "
-                                 "supported, use solver='fast'")
+            if type(law).conic_potential is ScalarLaw.conic_potential:
+                raise ValueError(f"solver='clarabel' needs friction laws with a conic potential (the hook "
+                                 f"ScalarLaw.conic_potential); {type(law).__name__} at node {j} has none, "
+                                 "use solver='fast'")
 
     def _conic_resolvent(self, F: StepFactor):
         """The eliminated step as ``monotone``'s conic resolvent (built once per factorisation).
@@ -563,9 +478,7 @@ class Stepper(DistributedFrictionSolvers):
         H − W >= M/2 positive definite.  Returns (ConicResolvent, w)."""
         if F._clarabel is None:
             import scipy.sparse as sp
-            from monotone.operators import Linear, Nemytskii, Zero
-            from monotone.resolvent import ConicResolvent
-            from monotone.spaces import Space
+            from monotone import ConicResolvent, Linear, Nemytskii, Space, Zero
 
             g = self.grid
             w0 = np.concatenate([g.dual, [1.0 / g.Gamma]])
@@ -583,7 +496,7 @@ class Stepper(DistributedFrictionSolvers):
     def _solve_clarabel(self, F: StepFactor, r: np.ndarray) -> np.ndarray:
         """The step by ``monotone``'s conic resolvent (clarabel, then its active-set polish, which
         is exact to rounding for polyhedral laws such as Coulomb)."""
-        from monotone.operators import ConvergenceError
+        from monotone import ConvergenceError
 
         cr, w = self._conic_resolvent(F)
         try:
