@@ -432,7 +432,7 @@ class Stepper(DistributedFrictionSolvers):
         x_k = (I + h(θD + θκK + B))⁻¹(x_{k−1} − h(1−θ)D x_{k−1} + h b((1−θ)σ_top,k−1 + θ u_k)),
         K x = −b · x_{L_0}/ρ_0 (the implicit impedance term, symmetric PSD in X), solved by
         ``monotone``'s general resolvent with clarabel (monotone.resolvent)."""
-        from monotone.operators import Linear
+        from monotone import Linear
 
         g = self.grid
         th, h = self.theta, F.h
