@@ -1271,6 +1271,7 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
     """
     lam = check_lambda(lam)
     x = S.space.check_vector(x, "x")
+    S_in, x_in = S, x
     if _isinst(S, "Translate"):  # (D + B) + f, as built by ``D + B + f``
         S, f = _translate_parts(S)
         x = x - lam * f
@@ -1302,6 +1303,12 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
             return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
         return B.resolve(x, lam)
     if method is None:
+        # 0. the O(N) banded two-block path (monotone.banded) when D is banded skew and B separable
+        from .banded import banded_resolvent, solve_or_fallback
+
+        fast = banded_resolvent(own, D, B, lam)
+        if fast is not None:
+            return solve_or_fallback(fast, x, S_in, x_in, lam)
         # 1. the two-block (or symmetric) clarabel program when the structure and a conic form exist
         try:
             solver = _cached(B, lam, D, tol, max_iter or 200, form="two-block", owner=own)

@@ -1,0 +1,597 @@
+r"""The O(N) resolvent of D + B for banded skew D and separable B (issue 13).
+
+Problem
+-------
+On a diagonally weighted space X = X1 × X2 (weights W1, W2) let D be a monotone ``Linear``
+with the two-block (bipartite) form D = [[0, M12], [M21, M22]], skew on the coupling in X
+(W2 M21 = −(W1 M12)ᵀ; e.g. a staggered grid: strains | velocities, M12 bidiagonal), and let
+B = 0 on X1 and B2 = a Nemytskii relation (B2 y)_i = F_i(s_i y_i) on X2 (scalar laws,
+set-valued allowed; F_i + γ_i I monotone, γ_i >= 0 the law's ``gamma``).  The resolvent
+Y = (I + λ(D + B))⁻¹ x eliminates Y1 = x1 − λ M12 Y2 and leaves (``monotone/resolvent.py``,
+"Two-block elimination")
+
+    H y + λ W2 B2(y) ∋ b,   H = W2 + λ W2 M22 + λ² M12ᵀ W1 M12,   b = W2 (x2 − λ M21 x1),   (R)
+
+with H symmetric positive definite and banded (tridiagonal for a staggered grid).  (R) is the
+optimality condition of the strongly convex problem
+min ½ yᵀH y − bᵀy + λ Σ_i w_i φ_i(s_i y_i)/s_i (φ_i' = F_i, shifted by γ_i/2 u² if γ_i > 0:
+then H̃ = H − λ W2 diag(γ s) must be positive definite -- checked, ``ValueError`` otherwise).
+:class:`BandedInclusion` solves (R) for any SPD banded H (the stepper's eliminated step is
+of this form with y = the nodal velocities); :class:`BandedResolvent` does the elimination.
+
+Method: semismooth Newton on the forward-backward envelope, with a line search
+---------------------------------------------------------------------------------
+In the law variables u = s y (so that each law is applied to one coordinate) write (R) as
+0 ∈ ∇q(u) + ∂g(u), q(u) = ½uᵀH̃u − b_uᵀu (H̃ SPD), g(u) = Σ c_i φ̃_i(u_i) separable convex.
+With a diagonal metric Γ satisfying Γ⁻¹ ≻ H̃ (chosen per law group by Gershgorin:
+Γ_i <= β / Σ_j |H_ij|, β = 0.9) let T(u) = prox^Γ_g(u − Γ∇q(u)) (componentwise the
+laws' resolvents J_{μ_i F_i}, μ_i = Γ_i c_i, the γ-shift folded in:
+J_{μ(F+γ)}(z) = J_{μ/(1+μγ) F}(z/(1+μγ))) and R(u) = u − T(u).  The forward-backward
+envelope (Patrinos & Bemporad 2013; Stella, Themelis & Patrinos 2017)
+
+    E(u) = min_w  q(u) + ∇q(u)ᵀ(w − u) + ½‖w − u‖²_{Γ⁻¹} + g(w)
+
+is, for quadratic q, the partial minimum of a jointly convex function of (u, w) whose
+quadratic part [[A, −A], [−A, Γ⁻¹]], A = Γ⁻¹ − H̃, is positive definite (Schur complement
+Γ⁻¹ − A = H̃ ≻ 0); so E is strongly convex and C¹ with ∇E(u) = A R(u), Lipschitz, and its
+unique minimiser is the unique solution of (R) (the fixed point of T).  With P = diag(∂T_i)
+∈ [0, 1] (the slopes dJ/dx of the laws' resolvents: 0 where sticking, 1/(1 + μF') where
+sliding) the Newton matrix G = A (I − P(I − ΓH̃)) = A(A⁻¹ − PΓ)A is symmetric and uniformly
+positive definite (A⁻¹ − PΓ ⪰ A⁻¹ − Γ ≻ 0 because H̃ ≻ 0), for *every* P ∈ [0, 1]; the
+direction d solves (I − P(I − ΓH̃)) d = −R, which after dividing the sliding rows by PΓ and
+eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (LAPACK dptsv,
+or ``solveh_banded``): O(N).  So d is a gradient-related descent direction of E with
+∇E·d = −Rᵀ(A⁻¹ − PΓ)⁻¹R < 0.
+
+Step acceptance.  t = 1 is accepted if ‖R‖ at the trial point is at most half the smallest
+residual so far (a record), else if φ'(t) <= σφ'(0) for φ(t) = E(u + td), φ'(t) =
+R(u + td)ᵀ A d -- for convex φ this implies the Armijo condition φ(t) − φ(0) <= tφ'(t) <=
+σtφ'(0) without evaluating E (no potentials needed); else t is halved.  Global convergence:
+if infinitely many records are accepted, ‖R‖ → 0 along them, hence (error bound of the
+strongly convex problem) those iterates converge to the solution u*, and every Armijo step
+after a record decreases E, so all iterates stay in the sublevel set {E <= E(record)} which
+shrinks to u* (E strongly convex).  Otherwise, eventually every step is an Armijo step with
+t >= (1−σ)|φ'(0)|/(2L‖d‖²) (L the Lipschitz constant of ∇E), and the directions make an
+angle with −∇E bounded away from 90° (G has bounded condition number), so Zoutendijk gives
+∇E → 0, i.e. u → u*.  Locally (semismooth T, P an element of the generalised Jacobian) the
+unit step is accepted and convergence is superlinear; for piecewise-linear laws (Coulomb,
+normal cones, relays, dead zones) it is finite: once the pieces are identified the Newton
+step solves the linear system of those pieces, and the returned point p = T(u) has the
+sticking entries exactly on their kinks (soft-threshold zeros, interval ends).
+
+Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
+and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of
+the full resolvent in the norm of X is <= ‖s e‖_{W2⁻¹} (divided by 1 − λ max γ s with a
+γ-shift), the reported ``tol``.  No fallback to another method: the iteration cap (never
+reached in the tests and benchmarks) raises ``ConvergenceError``; ``info["fallbacks"]`` is 0.
+
+API for a time stepper (build once per step size, call once per step)::
+
+    inc = BandedInclusion(H_bands, laws, weights, lam, scale=None)   # H: [diag, off1, ...]
+    res = inc.solve(b, y0=previous_y)       # ResolventResult: value y, iterations, tol, info
+    res.info["selection"]                    # f ∈ B(y): λ W f = b − H y (friction torques)
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
+from scipy.linalg.lapack import dptsv, dpttrf, dpttrs
+
+from .operators import ConvergenceError, Linear, MaximalMonotone, Nemytskii, Product, ResolventResult, ScalarLaw, \
+    Zero, check_lambda
+
+__all__ = ["law_hooks", "BandedInclusion", "BandedResolvent", "banded_resolvent", "solve_or_fallback"]
+
+_EPS = np.finfo(float).eps
+_TRACE = False
+MAX_BANDWIDTH = 8
+"""Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
+
+
+# ------------------------------------------------------------------------------------------------
+# the one place where this module touches the interface of a scalar law
+# ------------------------------------------------------------------------------------------------
+def law_hooks(law: ScalarLaw):
+    """(resolvent, slope, gamma, exact) of a scalar law, as used by :class:`BandedInclusion`.
+
+    ``resolvent(z, mu)`` = (I + mu F)⁻¹ z elementwise for a scalar mu > 0 (the law's public
+    ``resolvent``); ``slope(z, mu, p)`` = an element of d/dz (I + mu F)⁻¹ z in [0, 1] at z
+    (p the resolvent value): the law's ``slope`` method where it has one (drill's smooth laws
+    and Stribeck: 1/(1 + mu F'), 0 on the sticking set), else a forward difference of the
+    resolvent (exact to rounding on the pieces of a piecewise-linear law, clipped to [0, 1]);
+    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws, as
+    ``drill.friction.law_gamma``); ``exact`` = the resolvent is a closed form.
+    This is the adapter to switch to the laws' public interface (resolvent slope hook)."""
+    gamma = float(getattr(law, "gamma", 0.0)) if not getattr(law, "monotone", True) else 0.0
+
+    def resolvent(z, mu):
+        return np.asarray(law.resolvent(z, mu), dtype=float)
+
+    own = getattr(law, "slope", None)
+    if callable(own):
+        def slope(z, mu, p):
+            return np.clip(np.asarray(own(z, mu), dtype=float), 0.0, 1.0)
+    else:
+        def slope(z, mu, p):
+            lo, hi = law.bounds(p)
+            dz = 1e-6 * np.abs(z) + 1e-300
+            zz = z + dz
+            dz = zz - z                       # the representable increment
+            P = np.clip((resolvent(zz, mu) - p) / dz, 0.0, 1.0)
+            P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
+            return P
+    return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
+
+
+# ------------------------------------------------------------------------------------------------
+# banded symmetric matrices as lists of diagonals [d, e1, e2, ...] (e_k: the k-th superdiagonal)
+# ------------------------------------------------------------------------------------------------
+def _bands_of(H, n: int) -> list[np.ndarray]:
+    """The diagonals of a symmetric banded H (sparse, dense or a list of diagonals)."""
+    if isinstance(H, (list, tuple)):
+        bands = [np.asarray(b, dtype=float).copy() for b in H]
+        if not bands or any(bands[k].shape != (n - k,) for k in range(len(bands))):
+            raise ValueError(f"H: bands must be [diag (n,), off1 (n-1,), ...] with n = {n}")
+        return bands
+    A = sp.csr_matrix(H, dtype=float) if not sp.issparse(H) else H.tocsr().astype(float)
+    if A.shape != (n, n):
+        raise ValueError(f"H must have shape ({n}, {n}), got {A.shape}")
+    C = A.tocoo()
+    p = int(np.max(np.abs(C.row - C.col))) if C.nnz else 0
+    if p > MAX_BANDWIDTH or (p > 1 and 4 * p > n):
+        raise ValueError(f"H is not banded: half-bandwidth {p} (n = {n}) in the natural order; the banded path "
+                         f"needs p <= {MAX_BANDWIDTH} and, unless tridiagonal, 4p <= n")
+    asym = abs(A - A.T).max() if A.nnz else 0.0
+    if asym > 1e-12 * max(abs(A).max(), 1e-300):
+        raise ValueError(f"H must be symmetric (asymmetry {asym:.3g})")
+    return [np.asarray(A.diagonal(k), dtype=float) for k in range(p + 1)]
+
+
+def _matvec(bands: list[np.ndarray], v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    out = np.multiply(bands[0], v, out=out)
+    for k in range(1, len(bands)):
+        e = bands[k]
+        out[:-k] += e * v[k:]
+        out[k:] += e * v[:-k]
+    return out
+
+
+def _spd_factor_check(bands: list[np.ndarray]) -> bool:
+    """Whether the symmetric banded matrix is positive definite (Cholesky succeeds)."""
+    n = bands[0].size
+    if len(bands) == 1:
+        return bool(np.all(bands[0] > 0))
+    if len(bands) == 2:
+        _, _, info = dpttrf(bands[0].copy(), bands[1].copy())
+        return info == 0
+    ab = np.zeros((len(bands), n))
+    for k, e in enumerate(bands):
+        ab[len(bands) - 1 - k, k:] = e
+    try:
+        cholesky_banded(ab, lower=False)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _spd_solve(bands: list[np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """Solve the SPD banded system (dptsv for tridiagonal, solveh_banded otherwise)."""
+    if len(bands) == 1:
+        return rhs / bands[0]
+    if len(bands) == 2:
+        _, _, x, info = dptsv(bands[0], bands[1], rhs, overwrite_d=1, overwrite_e=1, overwrite_b=1)
+        if info != 0:
+            raise ConvergenceError(f"banded Newton matrix not positive definite (LAPACK dptsv info={info})")
+        return x
+    n = bands[0].size
+    ab = np.zeros((len(bands), n))
+    for k, e in enumerate(bands):
+        ab[len(bands) - 1 - k, k:] = e
+    return solveh_banded(ab, rhs, lower=False, check_finite=False)
+
+
+def _dot(a, b) -> float:
+    return float(np.einsum("i,i->", a, b))     # single-threaded (threaded BLAS ddot busy-waits)
+
+
+# ------------------------------------------------------------------------------------------------
+# the banded inclusion H y + λ W B(y) ∋ b
+# ------------------------------------------------------------------------------------------------
+class BandedInclusion:
+    """Solver of H y + λ W B(y) ∋ b (module docstring, (R)): H symmetric positive definite
+    banded, (B y)_i = F_i(s_i y_i) with scalar laws ``laws`` (one per entry, or one for all),
+    ``weights`` W > 0, ``scale`` s > 0 (default 1).  Built once per (H, laws, λ); :meth:`solve`
+    per right-hand side.  ``beta`` in (0, 1): the fraction of the Gershgorin bound used for the
+    metric Γ; ``tol``: stop when the error bound is below tol · max(1, ‖b‖_{W⁻¹}) (or at
+    rounding level); ``max_iter``: cap (``ConvergenceError``)."""
+
+    def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
+                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200):
+        lam = check_lambda(lam)
+        w = np.asarray(weights, dtype=float).ravel()
+        n = w.size
+        if n < 1 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise ValueError("weights must be a nonempty vector of finite numbers > 0")
+        s = np.ones(n) if scale is None else np.broadcast_to(np.asarray(scale, dtype=float), (n,)).copy()
+        if not np.all(np.isfinite(s)) or np.any(s <= 0):
+            raise ValueError("scale must be finite and > 0 in every entry")
+        if isinstance(laws, ScalarLaw):
+            laws = [laws] * n
+        laws = list(laws)
+        if len(laws) != n or not all(isinstance(l, ScalarLaw) for l in laws):
+            raise ValueError(f"laws must be one ScalarLaw or a list of {n} ScalarLaws")
+        if not (0.0 < beta < 1.0):
+            raise ValueError(f"beta must be in (0, 1), got {beta}")
+        if not (tol > 0) or int(max_iter) < 1:
+            raise ValueError(f"tol must be > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
+        self.n, self.lam, self.w, self.s = n, lam, w, s
+        self.tol, self.max_iter = float(tol), int(max_iter)
+        bands = _bands_of(H, n)
+        # law variables u = s y: H_u = S⁻¹ H S⁻¹, c = λ w / s, b_u = b / s
+        self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
+        self.c = lam * w / s
+        by_id: dict[int, list[int]] = {}
+        for i, law in enumerate(laws):
+            by_id.setdefault(id(law), []).append(i)
+        gam = np.zeros(n)
+        hooks = {}
+        for key, idx in by_id.items():
+            hooks[key] = law_hooks(laws[idx[0]])
+            gam[idx] = hooks[key][2]
+        self.Ht0 = self.Hu[0] - self.c * gam            # diagonal of H̃ = H_u − diag(c γ)
+        Ht = [self.Ht0] + self.Hu[1:]
+        if not _spd_factor_check(Ht):
+            raise ValueError("H − λ W diag(γ s) is not positive definite: the step size λ is too large for the "
+                             "non-monotone laws (γ > 0), or H is not positive definite; reduce lam")
+        self.shift_mod = float(np.max(lam * gam * s))   # 1 − this: strong monotonicity left by the shift
+        self.shift_mod = min(self.shift_mod, 1.0 - 1e-300)
+        rows = np.abs(self.Hu[0]).copy()
+        for k in range(1, len(bands)):
+            rows[:-k] += np.abs(self.Hu[k])
+            rows[k:] += np.abs(self.Hu[k])
+        mu_ideal = beta * self.c / rows                  # μ_i = Γ_i c_i with Γ_i = β / row sum
+        self.groups = []                                 # (idx or slice, resolvent, slope, μ, γ)
+        self.exact = True
+        self.Gam = np.empty(n)
+        for key, idx in by_id.items():
+            idx = np.asarray(idx)
+            res, slope, g, exact = hooks[key]
+            self.exact &= exact
+            k = np.floor(np.log2(mu_ideal[idx]))
+            for kk in np.unique(k):
+                sub = idx[k == kk]
+                mu = float(np.min(mu_ideal[sub]))
+                self.Gam[sub] = mu / self.c[sub]
+                sel = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == sub.size else sub
+                self.groups.append((sel, res, slope, mu, g))
+        self.Ginv = 1.0 / self.Gam
+        self._Ht = Ht
+        self._winv = 1.0 / w
+        self._free = None
+        self._fact = None
+
+    # -- the forward-backward map T(u) and its slopes ----------------------------------------------
+    def _T(self, u, bu):
+        g = _matvec(self._Ht, u)
+        g -= bu
+        z = u - self.Gam * g
+        p = np.empty(self.n)
+        for sel, res, slope, mu, gm in self.groups:
+            if gm > 0:
+                f = 1.0 + mu * gm
+                p[sel] = res(z[sel] / f, mu / f)
+            else:
+                p[sel] = res(z[sel], mu)
+        return z, p
+
+    def _slopes(self, z, p):
+        P = np.empty(self.n)
+        for sel, res, slope, mu, gm in self.groups:
+            if gm > 0:
+                f = 1.0 + mu * gm
+                P[sel] = slope(z[sel] / f, mu / f, p[sel]) / f
+            else:
+                P[sel] = slope(z[sel], mu, p[sel])
+        # quantised (2^-30): exact 0 / 1 / constant slopes of piecewise-linear laws survive the
+        # forward difference's rounding, so an unchanged active set reuses the factorisation
+        return np.round(P * 1073741824.0) * (1.0 / 1073741824.0)
+
+    def _norm(self, R) -> float:
+        return math.sqrt(_dot(R * R, self.Ginv))
+
+    def solve(self, b, y0=None) -> ResolventResult:
+        """The solution y of H y + λ W B(y) ∋ b (warm start ``y0``, default: the solution of the
+        law-free system H̃ y = b).  ``ResolventResult``: value y, ``exact`` (closed-form laws
+        and a rounding-level bound), ``tol`` (the bound on the error in the H-norm, which is
+        the X-norm error of the eliminated resolvent), iterations, method and ``info``:
+        residual, records / armijo steps / backtracks of the line search, fallbacks (0),
+        selection f ∈ B(y) (λ W f = b − H y)."""
+        b = np.asarray(b, dtype=float).ravel()
+        if b.shape != (self.n,) or not np.all(np.isfinite(b)):
+            raise ValueError(f"b must be a finite vector of length {self.n}")
+        bu = b / self.s
+        if y0 is None:
+            u = self._free_solve(bu)
+        else:
+            y0 = np.asarray(y0, dtype=float).ravel()
+            if y0.shape != (self.n,) or not np.all(np.isfinite(y0)):
+                raise ValueError(f"y0 must be a finite vector of length {self.n}")
+            u = self.s * y0
+        bscale = max(1.0, math.sqrt(_dot(b * b, 1.0 / self.w)))
+        z, p = self._T(u, bu)
+        R = u - p
+        nR = self._norm(R)
+        best = nR
+        it = records = armijo = backtracks = reuses = stall = fb = 0
+        while True:
+            e = self.Ginv * R - _matvec(self._Ht, R)          # ∇E(u) = A R, A = Γ⁻¹ − H̃
+            cert = self._cert_norm(e)
+            if cert <= self.tol * bscale or nR == 0.0:
+                break
+            if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and cert <= 1e3 * self.tol * bscale)):
+                break
+            if it >= self.max_iter:
+                raise ConvergenceError(f"banded semismooth Newton: error bound {cert:.3g} above tolerance "
+                                       f"{self.tol * bscale:.3g} after max_iter={self.max_iter} iterations")
+            it += 1
+            P = self._slopes(z, p)
+            d, reused = self._direction(P, R)
+            reuses += reused
+            Ad = self.Ginv * d - _matvec(self._Ht, d)
+            slope0 = _dot(R, Ad)
+            t, retried = 1.0, False
+            while True:
+                if t == 0.0:                                  # the forward-backward step: E decreases by >= ½RᵀAR
+                    ut, zt, pt = p, *self._T(p, bu)
+                    Rt = ut - pt
+                    nt = self._norm(Rt)
+                    fb += 1
+                    break
+                ut = u + t * d
+                zt, pt = self._T(ut, bu)
+                Rt = ut - pt
+                nt = self._norm(Rt)
+                if nt <= 0.5 * best:
+                    records += 1
+                    break
+                if slope0 < 0 and _dot(Rt, Ad) <= 1e-4 * slope0:
+                    armijo += 1
+                    break
+                if t == 1.0 and not retried:
+                    # the active set seen at the trial point: the Newton direction with its slopes
+                    Pt = self._slopes(zt, pt)
+                    retried = True
+                    if not np.array_equal((Pt <= 1e-14), (P <= 1e-14)):
+                        d, reused = self._direction(Pt, R)
+                        reuses += reused
+                        Ad = self.Ginv * d - _matvec(self._Ht, d)
+                        slope0 = _dot(R, Ad)
+                        backtracks += 1
+                        continue
+                t = 0.5 * t if t > 1e-3 else 0.0
+                backtracks += 1
+            u, z, p, R, nR = ut, zt, pt, Rt, nt
+            stall = stall + 1 if nR > 0.9 * best else 0
+            best = min(best, nR)
+            if _TRACE:
+                print(f"it {it} t {t:.3g} nR {nR:.3e} cert {cert:.3e} pinned {np.sum(self._slopes(z, p) <= 1e-14)}")
+        y = p / self.s
+        # the element of B(y) selected: f_u = Γ⁻¹(z − p) ∈ c F̃(p), F̃ = F + γI
+        f = (self.Ginv / self.c) * (z - p)
+        for sel, _, _, mu, gm in self.groups:
+            if gm > 0:
+                f[sel] -= gm * p[sel]
+        bound = cert / (1.0 - self.shift_mod)
+        exact = self.exact and bound <= 1e-12 * bscale
+        return ResolventResult(y, exact=exact, tol=bound, method="banded semismooth Newton (FBE line search)",
+                               iterations=it, info={"residual": bound, "records": records, "armijo": armijo,
+                                                    "backtracks": backtracks, "forward_backward_steps": fb, "factor_reuses": reuses,
+                                                    "fallbacks": 0, "selection": f})
+
+    def _free_solve(self, bu):
+        """H̃⁻¹ b_u (factorised once)."""
+        if self._free is None:
+            if len(self._Ht) == 2:
+                d, e, info = dpttrf(self._Ht[0].copy(), self._Ht[1].copy())
+                self._free = ("pt", d, e)
+            else:
+                ab = np.zeros((len(self._Ht), self.n))
+                for k, e in enumerate(self._Ht):
+                    ab[len(self._Ht) - 1 - k, k:] = e
+                self._free = ("pb", cholesky_banded(ab, lower=False), None)
+        kind, a, e = self._free
+        if kind == "pt":
+            x, info = dpttrs(a, e, bu)
+            return x
+        return cho_solve_banded((a, False), bu)
+
+    def _cert_norm(self, e) -> float:
+        """‖s e‖_{W⁻¹}: e = (Γ⁻¹ − H̃)R is the residual of (R) at p = T(u), in law units."""
+        es = self.s * e
+        return math.sqrt(_dot(es * es, self._winv))
+
+    def _at_rounding(self, e, u, bu) -> bool:
+        """Whether every entry of e = (Γ⁻¹ − H̃)R is at the rounding level of H̃u − b (16 ulps of
+        |H̃||u| + |b|): no iteration can reduce it further."""
+        a = np.abs(self._Ht[0]) * np.abs(u) + np.abs(bu)
+        for k in range(1, len(self._Ht)):
+            ek = np.abs(self._Ht[k])
+            a[:-k] += ek * np.abs(u[k:])
+            a[k:] += ek * np.abs(u[:-k])
+        return bool(np.all(np.abs(e) <= 16 * _EPS * a))
+
+    def _direction(self, P, R):
+        """d with (I − P(I − ΓH̃)) d = −R: sticking rows (P = 0) d_i = −R_i, the others one SPD
+        banded solve with ((1 − P)/(PΓ) + H̃) restricted to them.  Returns (d, reused factor)."""
+        pin = np.flatnonzero(P <= 1e-14)
+        Pm = P
+        if pin.size:
+            Pm = P.copy()
+            Pm[pin] = 1.0
+        PG = Pm * self.Gam
+        rhs = -R / PG
+        dP = -R[pin]
+        bands = None
+        key = self._fact
+        tri = len(self._Ht) == 2
+        if not (tri and key is not None and np.array_equal(key[0], P)):
+            diag = (1.0 - Pm) / PG + self._Ht[0]
+            diag[pin] = 1.0
+            bands = [diag]
+        for k in range(1, len(self._Ht)):
+            e = self._Ht[k]
+            lo = pin[pin >= k]              # row lo - k couples to lo through e[lo - k]
+            rhs[lo - k] -= e[lo - k] * R[lo] * -1.0
+            hi = pin[pin + k < self.n]      # row hi + k couples to hi through e[hi]
+            rhs[hi + k] -= e[hi] * R[hi] * -1.0
+            if bands is not None:
+                ee = e.copy()
+                ee[lo - k] = 0.0
+                ee[hi] = 0.0
+                bands.append(ee)
+        rhs[pin] = dP
+        if bands is None:
+            x, info = dpttrs(key[1], key[2], rhs)
+            return x, 1
+        if tri:
+            d, e, info = dpttrf(bands[0], bands[1])
+            if info != 0:
+                raise ConvergenceError(f"banded Newton matrix not positive definite (LAPACK dpttrf info={info})")
+            self._fact = (P.copy(), d, e)
+            x, info = dpttrs(d, e, rhs)
+            return x, 0
+        return _spd_solve(bands, rhs), 0
+
+
+# ------------------------------------------------------------------------------------------------
+# the two-block resolvent of D + B
+# ------------------------------------------------------------------------------------------------
+def _factors(B: MaximalMonotone):
+    if isinstance(B, Product):
+        return list(B.factors)
+    return [B]
+
+
+class BandedResolvent:
+    """(I + λ(D + B))⁻¹ for the two-block structure of the module docstring, by elimination to
+    (R) and :class:`BandedInclusion`.  ``D``: a ``Linear`` on a diagonal space; ``B``: a
+    ``Product`` of ``Zero`` and ``Nemytskii`` factors (the Zero factors form X1) or a single
+    ``Nemytskii`` with D symmetric... (then nothing is eliminated).  ``ValueError`` naming the
+    failed condition when the structure does not hold (D[X1, X1] ≠ 0, coupling not skew in X,
+    H not banded or not symmetric)."""
+
+    def __init__(self, D: Linear, B: MaximalMonotone, lam: float, **kw):
+        lam = check_lambda(lam)
+        if not isinstance(D, Linear):
+            raise ValueError("D must be a monotone.Linear")
+        X = D.space
+        if not X.is_diagonal:
+            raise ValueError("the banded path needs a diagonal (weighted) space")
+        n = X.dim
+        if B.space.dim != n:
+            raise ValueError(f"D and B must act on the same space (dims {n}, {B.space.dim})")
+        fac = _factors(B)
+        off = 0
+        I1, laws, scale = [], [], []
+        for f in fac:
+            m = f.space.dim
+            if isinstance(f, Zero):
+                I1.append(np.arange(off, off + m))
+            elif isinstance(f, Nemytskii):
+                laws += list(f.laws)
+                scale.append(f.scale)
+            else:
+                raise ValueError(f"B must be a Product of Zero and Nemytskii factors, got a {type(f).__name__} factor")
+            off += m
+        I1 = np.concatenate(I1) if I1 else np.zeros(0, int)
+        mask = np.ones(n, bool)
+        mask[I1] = False
+        I2 = np.flatnonzero(mask)
+        if I2.size == 0:
+            raise ValueError("B has no Nemytskii factor")
+        w = X.weights
+        M = sp.csr_matrix(D.matrix, dtype=float) if not sp.issparse(D.matrix) else D.matrix.tocsr()
+        M11, M12 = M[I1][:, I1], M[I1][:, I2].tocsr()
+        M21, M22 = M[I2][:, I1].tocsr(), M[I2][:, I2].tocsr()
+        if M11.count_nonzero():
+            raise ValueError("two-block form needs D[X1, X1] = 0 on the Zero block of B")
+        W1, W2 = sp.diags(w[I1]), sp.diags(w[I2])
+        C = (W2 @ M21 + (W1 @ M12).T)
+        ref = max(abs(W2 @ M21).max() if M21.nnz else 0.0, 1e-300)
+        if C.nnz and abs(C).max() > 1e-12 * ref:
+            raise ValueError("D is not skew in the weights of X on the coupling of the two blocks")
+        S22 = W2 @ M22
+        if S22.nnz and abs(S22 - S22.T).max() > 1e-12 * max(abs(S22).max(), 1e-300):
+            raise ValueError("D[X2, X2] is not symmetric in the weights of X")
+        H = (W2 + lam * S22 + lam * lam * (M12.T @ W1 @ M12)).tocsr()
+        self.inc = BandedInclusion(H, laws, w[I2], lam, np.concatenate(scale), **kw)
+        self.I1, self.I2, self.M12, self.M21, self.w2, self.lam, self.space = I1, I2, M12, M21, w[I2], lam, X
+
+    def solve(self, x, y0=None) -> ResolventResult:
+        """J_λ x; ``y0`` an optional warm start (a full state of X)."""
+        x = self.space.check_vector(x, "x")
+        lam = self.lam
+        x1, x2 = x[self.I1], x[self.I2]
+        b = self.w2 * (x2 - lam * (self.M21 @ x1)) if self.I1.size else self.w2 * x2
+        r = self.inc.solve(b, None if y0 is None else np.asarray(y0, float)[self.I2])
+        y = np.empty(self.space.dim)
+        y[self.I2] = r.value
+        if self.I1.size:
+            y[self.I1] = x1 - lam * (self.M12 @ r.value)
+        sel = np.zeros(self.space.dim)
+        sel[self.I2] = r.info["selection"]
+        r.value = y
+        r.info["selection"] = sel
+        r.method = "banded two-block elimination + " + r.method
+        return r
+
+
+_CACHE_KEY = "_banded_resolvents"
+
+
+def banded_resolvent(owner, D, B, lam: float):
+    """The (cached on ``owner``, e.g. the ``Sum``) :class:`BandedResolvent` of D + B for step λ,
+    or None when the structure does not allow it (the reason in ``banded_resolvent.last_reason``)."""
+    cache = owner.__dict__.setdefault(_CACHE_KEY, {})
+    key = (id(D), id(B), float(lam))
+    if key in cache:
+        return cache[key]
+    solver = None
+    banded_resolvent.last_reason = None
+    if D is None or B is None:
+        banded_resolvent.last_reason = "no linear part or no nonlinear part"
+    else:
+        try:
+            solver = BandedResolvent(D, B, lam)
+        except ValueError as exc:
+            banded_resolvent.last_reason = str(exc)
+    if len(cache) >= 8:
+        cache.pop(next(iter(cache)))
+    cache[key] = solver
+    return solver
+
+
+banded_resolvent.last_reason = None
+
+
+def solve_or_fallback(solver: BandedResolvent, x, S, x_orig, lam: float) -> ResolventResult:
+    """``solver.solve(x)``; should it raise ``ConvergenceError`` (never observed), the general
+    path ``resolve_sum(S, x_orig, lam, method="clarabel")`` (or ``"splitting"`` without a conic
+    form) is returned instead, with ``info["fallbacks"] = 1`` and the reason -- counted, not silent."""
+    try:
+        return solver.solve(x)
+    except ConvergenceError as exc:
+        from .resolvent import resolve_sum
+
+        try:
+            res = resolve_sum(S, x_orig, lam, method="clarabel")
+        except ValueError:
+            res = resolve_sum(S, x_orig, lam, method="splitting")
+        res.info["fallbacks"] = 1
+        res.info["banded_error"] = str(exc)
+        res.method += f" (fallback from the banded path: {exc})"
+        return res
