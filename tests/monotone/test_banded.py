@@ -1,0 +1,222 @@
+"""monotone.banded: the O(N) resolvent of banded two-block skew D + separable B (issue 13).
+
+Every test checks mathematics independently of the solver: the inclusion with the laws'
+``bounds`` (through ``B.image``), firm nonexpansiveness (monotone.checks), agreement with the
+general path (clarabel / Douglas-Rachford + polish), the certificate ``tol``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import monotone as mt
+from monotone.banded import BandedInclusion, BandedResolvent, banded_resolvent
+from monotone.checks import check_firmly_nonexpansive
+from monotone.resolvent import resolve_sum
+
+from drill.friction import ArctanFriction, Stribeck
+
+TANH = mt.MonotoneFunction(lambda v: 0.7 * np.tanh(v), lipschitz=0.7, name="0.7tanh")
+
+
+def staggered(rng, m):
+    """D = [[0, -W1⁻¹K], [W2⁻¹Kᵀ, 0]] with K (m x m+1) bidiagonal of random signs: skew in X."""
+    w1, w2 = rng.uniform(0.2, 5.0, m), rng.uniform(0.2, 5.0, m + 1)
+    a = rng.uniform(0.2, 4.0, m) * rng.choice([-1.0, 1.0], m)
+    b = rng.uniform(0.2, 4.0, m) * rng.choice([-1.0, 1.0], m)
+    K = sp.diags([a, b], [0, 1], shape=(m, m + 1))
+    X1, X2 = mt.Space(w1, name="tau"), mt.Space(w2, name="v")
+    X = mt.ProductSpace(X1, X2)
+    M = sp.bmat([[None, -sp.diags(1 / w1) @ K], [sp.diags(1 / w2) @ K.T, None]]).tocsr()
+    return X1, X2, X, mt.Linear(X, M)
+
+
+def random_law(rng, kind, lam, s):
+    if kind == "coulomb":
+        return mt.Coulomb(rng.uniform(0.1, 1.0))
+    if kind == "viscous":
+        return mt.Coulomb(rng.uniform(0.1, 1.0), rng.uniform(0.05, 1.0))
+    if kind == "cone":
+        return mt.NormalCone(-rng.uniform(0.1, 2.0), rng.uniform(0.1, 2.0))
+    if kind == "arctan":
+        return ArctanFriction(rng.uniform(0.1, 1.0))
+    if kind == "tanh":
+        return TANH
+    # Stribeck with γ = (mu_s - mu_k)/v_s; λ γ s <= 0.6 keeps H - λ W γ s positive definite (H ⪰ W)
+    mu_s = rng.uniform(0.3, 1.0)
+    mu_k = mu_s * rng.uniform(0.2, 0.9)
+    gam = 0.6 / (lam * s)
+    return Stribeck(mu_s, mu_k, max((mu_s - mu_k) / gam, 1e-3))
+
+
+KINDS = ["coulomb", "viscous", "cone", "arctan", "tanh", "stribeck"]
+
+
+def build(seed, m, lam, kinds):
+    rng = np.random.default_rng(seed)
+    X1, X2, X, D = staggered(rng, m)
+    s = rng.uniform(0.5, 2.0, m + 1)
+    laws = [random_law(rng, kinds[int(rng.integers(len(kinds)))], lam, s[i]) for i in range(m + 1)]
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, laws, scale=s))
+    x = 3 * rng.standard_normal(X.dim)
+    return X, D, B, x, laws
+
+
+def inclusion_distance(D, B, x, y, lam):
+    """dist((x - y)/λ - D y, B(y)), B(y) from the laws' bounds (B.image), relative to the scale."""
+    v = (x - y) / lam - D.matrix @ y
+    return B.image(y).distance(v) / (1.0 + np.max(np.abs(x)) / lam)
+
+
+@settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), m=st.integers(1, 25), lam=st.floats(0.05, 3.0),
+       kinds=st.lists(st.sampled_from(KINDS), min_size=1, max_size=4, unique=True))
+def test_banded_resolvent_inclusion_and_general_path(seed, m, lam, kinds):
+    X, D, B, x, laws = build(seed, m, lam, kinds)
+    S = D + B
+    r = S.resolve(x, lam)
+    assert r.method.startswith("banded"), r.method
+    assert r.info["fallbacks"] == 0 and r.iterations <= 40
+    y = r.value
+    assert inclusion_distance(D, B, x, y, lam) <= 1e-10
+    # the first block is eliminated exactly: y1 = x1 - λ (D y)_1
+    assert np.allclose(y[:m], x[:m] - lam * (D.matrix @ y)[:m], rtol=0, atol=1e-12 * (1 + np.abs(x).max()))
+    conic = all(isinstance(l, (mt.Coulomb, mt.NormalCone)) for l in laws)
+    ref = resolve_sum(S, x, lam, method="clarabel" if conic else "splitting", tol=1e-12 if not conic else None,
+                      max_iter=20000 if not conic else None)
+    d = y - np.asarray(ref.value)
+    assert np.sqrt(X.inner(d, d)) <= 1e-9 * (1 + np.sqrt(X.inner(x, x)))
+    if conic:
+        assert r.exact and r.tol <= 1e-11 * (1 + np.sqrt(X.inner(x, x)))
+
+
+@settings(deadline=None, max_examples=15, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), m=st.integers(1, 12), lam=st.floats(0.05, 3.0),
+       kinds=st.lists(st.sampled_from(KINDS[:5]), min_size=1, max_size=3, unique=True))
+def test_banded_resolvent_is_firmly_nonexpansive(seed, m, lam, kinds):
+    X, D, B, x, _ = build(seed, m, lam, kinds)
+    S = D + B
+    assert S.resolve(x, lam).method.startswith("banded")
+    res = check_firmly_nonexpansive(S, lam, n=12, scale=3.0, rng=seed, tol=1e-9)
+    assert res.passed, res
+
+
+def test_certificate_bounds_the_error():
+    X, D, B, x, _ = build(7, 30, 0.8, ["coulomb", "viscous", "arctan"])
+    br = BandedResolvent(D, B, 0.8, tol=1e-6)                  # stop early: the bound must hold
+    r = br.solve(x)
+    exact = BandedResolvent(D, B, 0.8).solve(x).value
+    d = r.value - exact
+    assert np.sqrt(X.inner(d, d)) <= r.tol * (1 + 1e-9) + 1e-15
+
+
+def test_warm_start_and_selection():
+    X, D, B, x, _ = build(3, 40, 0.5, ["coulomb", "cone"])
+    br = BandedResolvent(D, B, 0.5)
+    r0 = br.solve(x)
+    r1 = br.solve(x, y0=r0.value)
+    assert r1.iterations == 0 and np.abs(r0.value - r1.value).max() <= 1e-13 * (1 + np.abs(x).max())
+    f = r0.info["selection"]                                   # f ∈ B(y): x = y + λ D y + λ f
+    assert np.abs(x - r0.value - 0.5 * (D.matrix @ r0.value) - 0.5 * f).max() <= 1e-12 * (1 + np.abs(x).max())
+    assert B.image(r0.value).distance(f) <= 1e-12 * (1 + np.abs(f).max())
+
+
+def test_dispatch_falls_back_when_structure_is_absent():
+    rng = np.random.default_rng(1)
+    X = mt.Space(rng.uniform(0.5, 2.0, 6))
+    A = rng.standard_normal((6, 6))
+    D = mt.Linear(X, np.diag(1 / X.weights) @ (A - A.T))      # skew, but no Zero block to eliminate
+    B = mt.Nemytskii(X, mt.Coulomb(0.5))
+    assert banded_resolvent(D + B, D, B, 0.3) is None and "symmetric" in banded_resolvent.last_reason
+    r = (D + B).resolve(rng.standard_normal(6), 0.3)
+    assert not r.method.startswith("banded")
+
+
+def test_too_large_step_for_stribeck_is_rejected():
+    X1, X2, X, D = staggered(np.random.default_rng(0), 5)
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, Stribeck(1.0, 0.2, 0.01)))   # γ = 80
+    with pytest.raises(ValueError, match="not positive definite"):
+        BandedResolvent(D, B, 1.0)
+
+
+def test_pentadiagonal_H_uses_the_banded_solver():
+    rng = np.random.default_rng(5)
+    n = 40
+    w = rng.uniform(0.5, 2.0, n)
+    R = sp.diags([rng.uniform(-1, 1, n - 2)], [2], shape=(n, n))
+    H = (sp.diags(w + 5.0) + R + R.T).tocsr()
+    laws = mt.Coulomb(0.7, 0.1)
+    inc = BandedInclusion(H, laws, w, 0.9)
+    b = 4 * rng.standard_normal(n)
+    r = inc.solve(b)
+    f = r.info["selection"]
+    e = H @ r.value + 0.9 * w * f - b                           # = the residual the certificate bounds
+    assert np.sqrt(np.sum(e * e / w)) <= r.tol * (1 + 1e-9) + 1e-14
+    assert r.tol <= 1e-12 * np.sqrt(np.sum(b * b / w))
+    lo, hi = laws.bounds(r.value)
+    assert np.all(f >= lo - 1e-12) and np.all(f <= hi + 1e-12)
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="weights"):
+        BandedInclusion([np.ones(3)], mt.Coulomb(), [1.0, -1.0, 1.0], 1.0)
+    with pytest.raises(ValueError, match="lam"):
+        BandedInclusion([np.ones(3)], mt.Coulomb(), np.ones(3), 0.0)
+    with pytest.raises(ValueError, match="bands"):
+        BandedInclusion([np.ones(3), np.ones(3)], mt.Coulomb(), np.ones(3), 1.0)
+
+
+def test_worst_step_of_the_distributed_coulomb_benchmark():
+    """The step that took 287 Newton-window rounds (9.4 s): step 71 of the benchmark string
+    (1e5 cells, Δt = 1e-3, v0 = cos 6πξ, Coulomb 0.2 at every node, Coulomb bit), built from
+    the stepper's state after 70 steps.  The globalised method needs a bounded number of
+    iterations (measured: 9 warm-started, 6 cold), and the inclusion holds with the bounds."""
+    from drill.bench import openloop_torque
+    from drill.friction import Coulomb
+    from drill.grid import StaggeredGrid
+    from drill.model import DrillString
+    from drill.stepper import Stepper
+
+    m = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1), distributed_friction=Coulomb(0.2),
+                    initial_velocity=lambda x: np.cos(6 * np.pi * x), initial_bit_velocity=1.0)
+    N, h = 100_000, 1e-3
+    g = StaggeredGrid(m, N)
+    stp = Stepper(g, scheme="euler")
+    s = stp.initial_state(u0=openloop_torque(0.0))
+    for k in range(1, 71):
+        s = stp.step(s, k * h, openloop_torque(k * h))
+    w = g.G_c / g.dxi
+    mass = np.concatenate([g.rho_n * g.dual, [g.J / g.Gamma]])
+    diag = mass.copy()
+    diag[:-1] += h * h * w
+    diag[1:] += h * h * w
+    off = -h * h * w
+    sig = g.G_c * s.x[:N]
+    r = mass * s.v
+    r[0] += h * sig[0]
+    r[1:N] -= h * (sig[:-1] - sig[1:])
+    r[N] -= h * sig[N - 1]
+    r[0] -= h * openloop_torque(71 * h)
+    W = np.concatenate([g.dual, [1.0 / g.Gamma]])
+    laws = list(g.fd_laws) + [g.bit_friction]
+    inc = BandedInclusion([diag, off], laws, W, h)
+    for y0 in (s.v, None):
+        res = inc.solve(r, y0=y0)
+        assert res.iterations <= 15 and res.info["fallbacks"] == 0
+        v, f = res.value, res.info["selection"]
+        Hv = diag * v
+        Hv[:-1] += off * v[1:]
+        Hv[1:] += off * v[:-1]
+        scale = np.abs(diag * v).max() + np.abs(r).max()             # rounding level of H v − r
+        assert np.abs(Hv + h * W * f - r).max() <= 1e-14 * scale
+        # the torques f_j = (r − Hv)_j/(hW_j) in the laws' images, to the rounding level of r − Hv
+        # (64 ulps of scale, divided by hW_j = 1e-8: 1.4e-7 torque units; the torques are O(0.5))
+        lo, hi = np.empty(N + 1), np.empty(N + 1)
+        lo[:N], hi[:N] = Coulomb(0.2).bounds(v[:N])
+        lo[N], hi[N] = g.bit_friction.bounds(v[N])
+        slack = 64 * np.finfo(float).eps * scale / (h * W)
+        for t in (f, (r - Hv) / (h * W)):
+            assert np.all(t >= lo - slack) and np.all(t <= hi + slack)
+        assert np.sum(v[:N] == 0.0) == 3        # the sticking set grows at this step (2 -> 3 nodes)
