@@ -81,7 +81,7 @@ import scipy.sparse as sp
 from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
 from scipy.linalg.lapack import dptsv, dpttrf, dpttrs
 
-from .operators import ConvergenceError, Linear, MaximalMonotone, Nemytskii, Product, ResolventResult, ScalarLaw, \
+from .operators import ConvergenceError, Coulomb, Linear, MaximalMonotone, Nemytskii, Product, ResolventResult, ScalarLaw, \
     Zero, check_lambda
 
 __all__ = ["law_hooks", "BandedInclusion", "BandedResolvent", "banded_resolvent", "solve_or_fallback"]
@@ -102,7 +102,8 @@ def law_hooks(law: ScalarLaw):
     ``resolvent``); ``slope(z, mu, p)`` = an element of d/dz (I + mu F)⁻¹ z in [0, 1] at z
     (p the resolvent value): the law's ``slope`` method where it has one (drill's smooth laws
     and Stribeck: 1/(1 + mu F'), 0 on the sticking set), else a forward difference of the
-    resolvent (exact to rounding on the pieces of a piecewise-linear law, clipped to [0, 1]);
+    resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
+    non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
     ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws, as
     ``drill.friction.law_gamma``); ``exact`` = the resolvent is a closed form.
     This is the adapter to switch to the laws' public interface (resolvent slope hook)."""
@@ -112,9 +113,14 @@ def law_hooks(law: ScalarLaw):
         return np.asarray(law.resolvent(z, mu), dtype=float)
 
     own = getattr(law, "slope", None)
-    if callable(own):
+    if type(law) is Coulomb:                  # closed form (as drill.friction.resolvent_slope)
+        level, visc = law.level, law.viscous
+
         def slope(z, mu, p):
-            return np.clip(np.asarray(own(z, mu), dtype=float), 0.0, 1.0)
+            return (np.abs(z) > mu * level) * (1.0 / (1.0 + mu * visc))
+    elif callable(own):
+        def slope(z, mu, p):                  # > 1 for a non-monotone law: clipped after the γ-shift
+            return np.maximum(np.asarray(own(z, mu), dtype=float), 0.0)
     else:
         def slope(z, mu, p):
             lo, hi = law.bounds(p)
@@ -298,7 +304,7 @@ class BandedInclusion:
                 P[sel] = slope(z[sel], mu, p[sel])
         # quantised (2^-30): exact 0 / 1 / constant slopes of piecewise-linear laws survive the
         # forward difference's rounding, so an unchanged active set reuses the factorisation
-        return np.round(P * 1073741824.0) * (1.0 / 1073741824.0)
+        return np.round(np.clip(P, 0.0, 1.0) * 1073741824.0) * (1.0 / 1073741824.0)
 
     def _norm(self, R) -> float:
         return math.sqrt(_dot(R * R, self.Ginv))
@@ -326,7 +332,7 @@ class BandedInclusion:
         R = u - p
         nR = self._norm(R)
         best = nR
-        it = records = armijo = backtracks = reuses = stall = fb = 0
+        it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
         while True:
             e = self.Ginv * R - _matvec(self._Ht, R)          # ∇E(u) = A R, A = Γ⁻¹ − H̃
             cert = self._cert_norm(e)
@@ -358,8 +364,24 @@ class BandedInclusion:
                 if nt <= 0.5 * best:
                     records += 1
                     break
-                if slope0 < 0 and _dot(Rt, Ad) <= 1e-4 * slope0:
+                dphi = _dot(Rt, Ad) if slope0 < 0 else 0.0
+                if slope0 < 0 and dphi <= 1e-4 * slope0:
                     armijo += 1
+                    # still descending: E is convex along d, so every t' > t with φ'(t') <= 0 has
+                    # E(u + t'd) <= E(u + td) -- extrapolate while that holds (at most 6 doublings)
+                    for _ in range(6 if dphi < 0.5 * slope0 else 0):
+                        t2 = 2.0 * t
+                        u2 = u + t2 * d
+                        z2, p2 = self._T(u2, bu)
+                        R2 = u2 - p2
+                        d2 = _dot(R2, Ad)
+                        extrapolations += 1
+                        if d2 > 0:
+                            break
+                        t, ut, zt, pt, Rt = t2, u2, z2, p2, R2
+                        if d2 >= 0.5 * slope0:
+                            break
+                    nt = self._norm(Rt)
                     break
                 if t == 1.0 and not retried:
                     # the active set seen at the trial point: the Newton direction with its slopes
@@ -389,7 +411,7 @@ class BandedInclusion:
         exact = self.exact and bound <= 1e-12 * bscale
         return ResolventResult(y, exact=exact, tol=bound, method="banded semismooth Newton (FBE line search)",
                                iterations=it, info={"residual": bound, "records": records, "armijo": armijo,
-                                                    "backtracks": backtracks, "forward_backward_steps": fb, "factor_reuses": reuses,
+                                                    "backtracks": backtracks, "extrapolations": extrapolations, "forward_backward_steps": fb, "factor_reuses": reuses,
                                                     "fallbacks": 0, "selection": f})
 
     def _free_solve(self, bu):
@@ -470,6 +492,13 @@ class BandedInclusion:
 # ------------------------------------------------------------------------------------------------
 # the two-block resolvent of D + B
 # ------------------------------------------------------------------------------------------------
+def _as_slice(idx: np.ndarray):
+    """A contiguous index array as a slice (views instead of gathers)."""
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
 def _factors(B: MaximalMonotone):
     if isinstance(B, Product):
         return list(B.factors)
@@ -529,18 +558,20 @@ class BandedResolvent:
             raise ValueError("D[X2, X2] is not symmetric in the weights of X")
         H = (W2 + lam * S22 + lam * lam * (M12.T @ W1 @ M12)).tocsr()
         self.inc = BandedInclusion(H, laws, w[I2], lam, np.concatenate(scale), **kw)
-        self.I1, self.I2, self.M12, self.M21, self.w2, self.lam, self.space = I1, I2, M12, M21, w[I2], lam, X
+        self.I1, self.I2, self.M12, self.M21, self.w2, self.lam, self.space = (_as_slice(I1), _as_slice(I2), M12, M21,
+                                                                             w[I2], lam, X)
+        self.n1 = I1.size
 
     def solve(self, x, y0=None) -> ResolventResult:
         """J_λ x; ``y0`` an optional warm start (a full state of X)."""
         x = self.space.check_vector(x, "x")
         lam = self.lam
         x1, x2 = x[self.I1], x[self.I2]
-        b = self.w2 * (x2 - lam * (self.M21 @ x1)) if self.I1.size else self.w2 * x2
+        b = self.w2 * (x2 - lam * (self.M21 @ x1)) if self.n1 else self.w2 * x2
         r = self.inc.solve(b, None if y0 is None else np.asarray(y0, float)[self.I2])
         y = np.empty(self.space.dim)
         y[self.I2] = r.value
-        if self.I1.size:
+        if self.n1:
             y[self.I1] = x1 - lam * (self.M12 @ r.value)
         sel = np.zeros(self.space.dim)
         sel[self.I2] = r.info["selection"]
