@@ -43,21 +43,27 @@ eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (LAP
 or ``solveh_banded``): O(N).  So d is a gradient-related descent direction of E with
 ∇E·d = −Rᵀ(A⁻¹ − PΓ)⁻¹R < 0.
 
-Step acceptance.  t = 1 is accepted if ‖R‖ at the trial point is at most half the smallest
-residual so far (a record), else if φ'(t) <= σφ'(0) for φ(t) = E(u + td), φ'(t) =
-R(u + td)ᵀ A d -- for convex φ this implies the Armijo condition φ(t) − φ(0) <= tφ'(t) <=
-σtφ'(0) without evaluating E (no potentials needed); else t is halved.  Global convergence:
-if infinitely many records are accepted, ‖R‖ → 0 along them, hence (error bound of the
-strongly convex problem) those iterates converge to the solution u*, and every Armijo step
-after a record decreases E, so all iterates stay in the sublevel set {E <= E(record)} which
-shrinks to u* (E strongly convex).  Otherwise, eventually every step is an Armijo step with
-t >= (1−σ)|φ'(0)|/(2L‖d‖²) (L the Lipschitz constant of ∇E), and the directions make an
-angle with −∇E bounded away from 90° (G has bounded condition number), so Zoutendijk gives
-∇E → 0, i.e. u → u*.  Locally (semismooth T, P an element of the generalised Jacobian) the
-unit step is accepted and convergence is superlinear; for piecewise-linear laws (Coulomb,
-normal cones, relays, dead zones) it is finite: once the pieces are identified the Newton
-step solves the linear system of those pieces, and the returned point p = T(u) has the
-sticking entries exactly on their kinks (soft-threshold zeros, interval ends).
+Step acceptance (no potentials needed: E is never evaluated).  Along the direction,
+φ(t) = E(u + td) is convex with φ'(t) = R(u + td)ᵀA d, so φ'(t) <= σφ'(0) implies the
+Armijo condition φ(t) − φ(0) <= tφ'(t) <= σtφ'(0), and any t' > t with φ'(t') <= 0 has
+φ(t') <= φ(t).  One iteration: (a) t = 1 is accepted if ‖R‖ at the trial point is at most half
+the smallest residual so far (a record); (b) if the trial point shows another sticking set,
+the direction is recomputed once with the slopes seen there (any P ∈ [0, 1] gives a descent
+direction); (c) t = 1, ½, ¼, ... down to 1e-3 until φ'(t) <= 1e-4 φ'(0), then doubled while
+φ' stays <= 0 (at most 6 times); (d) if no t >= 1e-3 passes, the forward-backward step
+u ← T(u), which decreases E by at least ½RᵀAR (E(T u) <= f(T u) = E(u) − ½RᵀAR for
+quadratic q).  Global convergence: every non-record iteration decreases E by at least
+c‖R‖² (c > 0 from the bounds on G and t >= 1e-3, or from ½RᵀAR), so if only finitely many
+records occur, Σ‖R_k‖² < ∞ and R → 0; if infinitely many occur, ‖R‖ → 0 along them.  Either
+way (error bound of the strongly convex problem, ‖u − u*‖ <= κ‖R(u)‖, and E decreasing between
+records, whose sublevel sets shrink to u*) the iterates converge to u*.  Locally (semismooth
+T, P an element of the generalised Jacobian) the unit step is a record and convergence is
+superlinear; for piecewise-linear laws (Coulomb, normal cones, relays, dead zones) it is
+finite: once the pieces are identified the Newton step solves the linear system of those
+pieces, and the returned point p = T(u) has the sticking entries exactly on their kinks
+(soft-threshold zeros, interval ends).  Cost per iteration: a few O(N) vector operations, the
+laws' vectorised resolvents (one call per law object and metric group) and one banded
+LDLᵀ factorisation (reused when the slopes did not change); measured 1-13 iterations per step.
 
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
 and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of

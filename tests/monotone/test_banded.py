@@ -220,3 +220,16 @@ def test_worst_step_of_the_distributed_coulomb_benchmark():
         for t in (f, (r - Hv) / (h * W)):
             assert np.all(t >= lo - slack) and np.all(t <= hi + slack)
         assert np.sum(v[:N] == 0.0) == 3        # the sticking set grows at this step (2 -> 3 nodes)
+
+
+def test_a_fallback_is_counted_and_named():
+    from monotone.banded import solve_or_fallback
+
+    X, D, B, x, _ = build(11, 20, 1.5, ["coulomb", "cone"])
+    capped = BandedResolvent(D, B, 1.5, max_iter=1, tol=1e-15)
+    r = solve_or_fallback(capped, x, D + B, x, 1.5)
+    assert r.info["fallbacks"] == 1 and "fallback from the banded path" in r.method
+    ref = BandedResolvent(D, B, 1.5).solve(x)
+    assert ref.info["fallbacks"] == 0
+    d = r.value - ref.value
+    assert np.sqrt(X.inner(d, d)) <= 1e-9 * (1 + np.sqrt(X.inner(x, x)))
