@@ -337,6 +337,16 @@ class BandedInclusion:
         z, p = self._T(u, bu)
         R = u - p
         nR = self._norm(R)
+        if y0 is not None and nR > 0:
+            # the law-free solution as the other candidate start: the better residual wins (a warm
+            # start keeps stale sticking clusters, which Newton can only shrink by ~one node per side
+            # and iteration; the law-free start frees them all at once)
+            u2 = self._free_solve(bu)
+            z2, p2 = self._T(u2, bu)
+            R2 = u2 - p2
+            n2 = self._norm(R2)
+            if n2 < nR:
+                u, z, p, R, nR = u2, z2, p2, R2, n2
         best = nR
         it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
         while True:
