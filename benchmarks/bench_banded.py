@@ -36,7 +36,6 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(HERE, ".."))
 
-import monotone as mt  # noqa: E402
 from monotone.banded import BandedInclusion, BandedResolvent  # noqa: E402
 from monotone.resolvent import resolve_sum  # noqa: E402
 

@@ -316,8 +316,8 @@ class BandedInclusion:
         return math.sqrt(_dot(R * R, self.Ginv))
 
     def solve(self, b, y0=None) -> ResolventResult:
-        """The solution y of H y + λ W B(y) ∋ b (warm start ``y0``, default: the solution of the
-        law-free system H̃ y = b).  ``ResolventResult``: value y, ``exact`` (closed-form laws
+        """The solution y of H y + λ W B(y) ∋ b, started from the law-free solution H̃⁻¹b or, if
+        ``y0`` is given, from the one of y0 and H̃⁻¹b with the smaller residual ‖R‖.  ``ResolventResult``: value y, ``exact`` (closed-form laws
         and a rounding-level bound), ``tol`` (the bound on the error in the H-norm, which is
         the X-norm error of the eliminated resolvent), iterations, method and ``info``:
         residual, records / armijo steps / backtracks of the line search, fallbacks (0),
