@@ -14,7 +14,17 @@ target untouched; on success no temporary file remains.
   want a file *name*; the temporary name keeps the suffix of ``path`` so that format detection
   from the extension still works;
 * :func:`save_figure` -- ``fig.savefig`` through :func:`atomic_write`;
-* :func:`write_csv` -- rows of mappings as CSV through :func:`atomic_write`.
+* :func:`write_csv` -- rows of mappings as CSV through :func:`atomic_write`;
+* :func:`output_set` -- a run's whole output set (``drill simulate``: result.npz, summary.json,
+  ...) written into a hidden staging directory and moved into place only when every file of
+  the set is complete, with ``manifest.json`` last (:func:`check_output_set` verifies a set);
+* :func:`output_lock` -- an advisory lock (``fcntl.flock``) on ``DIR/.drill.lock`` holding the
+  owner's pid: a second process writing into the same output directory is refused
+  (:class:`OutputBusyError`) with the directory and the other process named;
+* :func:`os_error_message` -- one line naming the path and the errno of a failed write (disk
+  full, read-only file system), for the CLI;
+* :func:`progress_bar` -- the progress bar of every long command (``tqdm``);
+  :func:`single_threaded` -- BLAS/OpenMP limited to one thread at run time (``threadpoolctl``).
 
 Temporary files are named ``.<name>.<random>.tmp<suffix>`` (hidden, recognisable).  The sweep's
 per-case CSV rows are not written through here: they are appended and fsynced one row at a
@@ -23,11 +33,17 @@ time (a cut last row is detected and dropped on resume, see :mod:`drill.sweep`).
 from __future__ import annotations
 
 import contextlib
+import errno as _errno
+import json
 import os
+import shutil
+import sys
 import tempfile
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "save_figure", "write_csv", "TMP_MARK"]
+__all__ = ["atomic_write", "atomic_path", "save_figure", "write_csv", "TMP_MARK", "output_set",
+           "check_output_set", "MANIFEST", "output_lock", "OutputBusyError", "LOCK_NAME",
+           "os_error_message", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
 
 TMP_MARK = ".tmp"
 """Part of every temporary name (``.<name>.<random>.tmp<suffix>``)."""
@@ -135,3 +151,177 @@ def write_csv(path, rows, cols) -> None:
         w.writerow(cols)
         for r in rows:
             w.writerow([repr(r[c]) if isinstance(r.get(c), float) else r.get(c, "") for c in cols])
+
+
+# ----------------------------------------------------------------------------------------------
+# a run's output set: all files or none
+# ----------------------------------------------------------------------------------------------
+MANIFEST = "manifest.json"
+"""Written last into a run's output directory by :func:`output_set`: the names and sizes of the
+files of the set.  Its absence, or a file that disagrees with it, marks an incomplete set."""
+
+
+@contextlib.contextmanager
+def output_set(directory) -> Iterator[str]:
+    """``with output_set(DIR) as stage: write every file of the set into stage``.
+
+    The files are written into a hidden staging directory inside ``DIR`` (same file system).
+    Only when the block ends without an exception are they moved into ``DIR``: the old
+    ``manifest.json`` is removed first, each file is ``os.replace``-d onto its name, and the new
+    ``manifest.json`` (names and sizes) is written last, atomically.  A failure while writing
+    (disk full, read-only file system, a bug) therefore leaves the earlier set in ``DIR`` as it was
+    -- never new files beside old ones -- and removes the staging directory; a kill during the
+    moves leaves a set without manifest, which :func:`check_output_set` reports."""
+    directory = os.fspath(directory)
+    os.makedirs(directory, exist_ok=True)
+    stage = tempfile.mkdtemp(prefix=".drill-set.", suffix=TMP_MARK, dir=directory)
+    try:
+        yield stage
+        names = sorted(os.listdir(stage))
+        files = {n: os.path.getsize(os.path.join(stage, n)) for n in names}
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(os.path.join(directory, MANIFEST))
+        for n in names:
+            os.replace(os.path.join(stage, n), os.path.join(directory, n))
+        with atomic_write(os.path.join(directory, MANIFEST), "w") as fh:
+            json.dump({"files": files}, fh, indent=1, sort_keys=True)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def check_output_set(directory) -> dict[str, int]:
+    """The files of the output set in ``directory`` (name -> size) after checking them against
+    its ``manifest.json``; ``ValueError`` naming the directory when the manifest is missing or a
+    file is missing or has another size (an incomplete set)."""
+    directory = os.fspath(directory)
+    try:
+        with open(os.path.join(directory, MANIFEST)) as fh:
+            files = json.load(fh)["files"]
+    except FileNotFoundError:
+        raise ValueError(f"{directory} has no {MANIFEST}: its output set is incomplete") from None
+    for n, size in files.items():
+        p = os.path.join(directory, n)
+        if not os.path.isfile(p) or os.path.getsize(p) != size:
+            raise ValueError(f"{directory}: {n} is missing or differs from {MANIFEST} (incomplete output set)")
+    return dict(files)
+
+
+def os_error_message(exc: OSError) -> str:
+    """One line for a failed file operation: the path(s), the errno name and number, the reason,
+    e.g. ``cannot write /mnt/x/result.npz: [ENOSPC, errno 28] No space left on device``."""
+    where = " ".join(os.fspath(f) for f in (exc.filename, exc.filename2) if f is not None)
+    code = exc.errno
+    name = _errno.errorcode.get(code, "?") if code is not None else None
+    tag = f"[{name}, errno {code}] " if code is not None else ""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return f"cannot write {where or '(path unknown)'}: {tag}{reason}"
+
+
+# ----------------------------------------------------------------------------------------------
+# one writer per output directory
+# ----------------------------------------------------------------------------------------------
+LOCK_NAME = ".drill.lock"
+"""The lock file of an output directory (see :func:`output_lock`)."""
+
+
+class OutputBusyError(ValueError):
+    """Another live process holds the lock of the output directory."""
+
+
+_HELD: dict[str, list] = {}  # real path of a locked directory -> [fd, depth, pid of the holder]
+
+
+def held_lock_fds() -> list[int]:
+    """The descriptors of the output locks this process holds (a forked child closes its copies,
+    so that the lock lives exactly as long as its owner)."""
+    return [v[0] for v in _HELD.values()]
+
+
+@contextlib.contextmanager
+def output_lock(directory, what: str = "drill") -> Iterator[None]:
+    """Hold the advisory lock of ``directory`` (``fcntl.flock`` on ``directory/.drill.lock``,
+    which holds the owner's pid and ``what``) for the block.  Re-entrant within a process.  A
+    second process is refused at once with :class:`OutputBusyError` naming the directory and the
+    owner's pid.  The kernel releases a flock when its owner dies, so the lock of a killed process
+    (a stale lock file with a dead pid) is simply taken over.  Where ``fcntl`` is missing
+    (Windows) the block runs unlocked."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    directory = os.fspath(directory)
+    os.makedirs(directory, exist_ok=True)
+    key = os.path.realpath(directory)
+    held = _HELD.get(key)
+    if held is not None and held[2] == os.getpid():
+        held[1] += 1
+        try:
+            yield
+        finally:
+            held[1] -= 1
+        return
+    path = os.path.join(directory, LOCK_NAME)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    except OSError as exc:
+        if exc.errno == _errno.ELOOP:
+            raise ValueError(f"{path} is a symbolic link; the lock file of an output directory must "
+                             "be a plain file (remove the link)") from None
+        raise
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        try:
+            owner = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "unknown"
+        finally:
+            os.close(fd)
+        raise OutputBusyError(f"output directory {directory} is in use by another process ({owner}); "
+                              "wait for it to finish or choose another --out") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"pid {os.getpid()}: {what}\n".encode(), 0)
+    _HELD[key] = [fd, 1, os.getpid()]
+    try:
+        yield
+    finally:
+        del _HELD[key]
+        os.close(fd)  # releases the flock; the file stays (removing it would race a new owner)
+
+
+# ----------------------------------------------------------------------------------------------
+# progress and threads
+# ----------------------------------------------------------------------------------------------
+def progress_bar(total: int, *, label: str, unit: str = "case", enabled: bool = True,
+                 initial: int = 0, stream=None):
+    """The progress bar of a long command: a ``tqdm`` bar on ``stream`` (default stderr) with
+    ``label``, ``n/total <unit>s``, elapsed time, time left and rate; ``tqdm.auto`` picks the
+    notebook widget inside Jupyter.  On a terminal it redraws in place (at most 10 times a
+    second); when the stream is not a terminal (a log file, CI) it writes a plain ASCII line at
+    most every 5 s and the final state.  ``enabled=False`` (``--no-progress``), ``total == 0``
+    or the environment variable ``TQDM_DISABLE=1`` draws nothing."""
+    from tqdm.auto import tqdm
+
+    stream = sys.stderr if stream is None else stream
+    tty = bool(getattr(stream, "isatty", lambda: False)())
+    return tqdm(total=total, initial=initial, desc=label, unit=unit, file=stream,
+                disable=not enabled or total <= 0, mininterval=0.1 if tty else 5.0,
+                ascii=not tty, ncols=None if tty else 100, dynamic_ncols=tty, leave=True,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} " + unit
+                           + "s, {elapsed} elapsed, ~{remaining} left, {rate_fmt}")
+
+
+def progress_message(msg: str, stream=None) -> None:
+    """Print ``msg`` on ``stream`` (default stderr) without breaking a progress bar."""
+    from tqdm.auto import tqdm
+
+    tqdm.write(msg, file=sys.stderr if stream is None else stream)
+
+
+def single_threaded():
+    """A context (and, called without ``with``, a setting that stays) limiting BLAS and OpenMP to
+    one thread at run time, whatever was imported before (``threadpoolctl``): a reduction split
+    over threads depends on the thread count, which differs between a pool worker, a Dask worker
+    and the caller, so that a sweep case computes the same bits everywhere."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)

@@ -259,6 +259,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
         print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # disk full, read-only file system, I/O error: path and errno, one line
+        from drill._io import os_error_message
+
+        print(f"drill {a.command}: error: {os_error_message(exc)}", file=sys.stderr)
+        return 1
     except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
         print(f"drill {a.command}: {exc}", file=sys.stderr)
         return 1

@@ -14,17 +14,34 @@ Executors
   that dies (SIGKILL, OOM killer, ``os._exit``) loses only its running case, which is reported
   (``SweepError.lost``: id, parameters, "worker died with signal 9 (SIGKILL)"), a new worker
   takes its place and the other cases go on; ``resume=True`` then computes the lost case.
+  Workers exit by themselves within seconds when the parent dies (``PR_SET_PDEATHSIG`` on
+  Linux, a watchdog thread polling ``os.getppid()`` everywhere); SIGTERM to the parent is
+  handled like Ctrl-C (workers stopped, finished rows on disk, resumable).
 * ``dask=ADDRESS`` or ``dask=client``: a :mod:`dask.distributed` cluster (optional extra,
   imported only then: ``pip install "dask[distributed]"``).
+
+Files
+-----
+One sweep at a time per output directory: the directory's advisory lock
+(:func:`drill._io.output_lock`, ``DIR/.drill.lock`` holding the owner's pid) is held for the
+whole run, and a second sweep into the same directory is refused with the directory and the
+other process named (a lock left by a killed process is released by the kernel and taken over).
+The CSV is never written through a symbolic link (refused).  With ``resume=True`` the file is
+validated as a whole (header, field counts, unique ids, ids of this sweep) before anything is
+modified; only then is a row cut by a kill truncated.  Fields of any size are read back (a config
+of megabytes in a column).
 
 Determinism
 -----------
 The rows are appended in completion order while the sweep runs (crash safety); when a run
-completes (no failure), the file is rewritten atomically in the order of the case list, so the
-same cases give byte-identical CSV files on every backend, worker count and resume history.
-Floats are written with ``repr`` (shortest round-trip form: read back bit for bit).  Each case
-runs with single-threaded BLAS when ``threadpoolctl`` is installed (pool workers also export
-OMP/OPENBLAS/MKL_NUM_THREADS=1), so thread-count-dependent reductions cannot differ.
+completes (no failure), the file is rewritten atomically in the order of the case list.  Floats
+are written with ``repr`` (shortest round-trip form: read back bit for bit).  Every case runs with
+single-threaded BLAS and OpenMP (``threadpoolctl``, at run time), so thread-count-dependent
+reductions cannot differ.  Hence the same cases give the same text in every column on every
+backend, worker count and resume history -- except the measured times,
+:data:`TIMING_COLUMNS` (``wall_s``, ``wall_s_total``, ``cpu_s``, ``cost_per_sim_s``):
+:func:`deterministic_columns` names the others.  A sweep whose outputs contain no timing column
+(e.g. :mod:`tests.test_determinism`'s) gives byte-identical files.
 
 Case ids
 --------
@@ -34,17 +51,17 @@ and survives re-ordering or extending a sweep).
 
 Progress
 --------
-A one-line progress bar (cases done, elapsed, estimated time left) on stderr; ``progress=False``
-silences it.
+A ``tqdm`` progress bar (cases done, elapsed, time left, rate) on stderr
+(:func:`drill._io.progress_bar`); ``progress=False`` (``--no-progress``) silences it.
 """
 from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import hashlib
 import io
 import json
-import math
 import os
 import signal
 import sys
@@ -54,7 +71,10 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-__all__ = ["Sweep", "SweepResult", "SweepError", "run_sweep", "case_id", "read_rows", "Progress"]
+from ._io import held_lock_fds, output_lock, progress_bar, progress_message, single_threaded
+
+__all__ = ["Sweep", "SweepResult", "SweepError", "run_sweep", "case_id", "read_rows", "TIMING_COLUMNS",
+           "deterministic_columns"]
 
 _ID = "case_id"
 
@@ -130,13 +150,27 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+TIMING_COLUMNS = frozenset({"wall_s", "wall_s_total", "cpu_s", "cost_per_sim_s"})
+"""Output columns that are measured times (they differ from run to run).  Every other column of a
+sweep CSV -- ``case_id``, the parameters and all other outputs -- is deterministic: the same
+cases give the same text in those columns on every backend, worker count and resume history."""
+
+
+def deterministic_columns(header: Iterable[str]) -> list[str]:
+    """The columns of ``header`` that are deterministic (all but :data:`TIMING_COLUMNS`)."""
+    return [h for h in header if h not in TIMING_COLUMNS]
+
+
 def read_rows(path: str, *, repair: bool = False) -> tuple[list[str], list[dict[str, Any]]]:
     """Read a sweep CSV: (header, rows) with values parsed back to int/float/bool/str.
 
     A trailing partial line (a row cut by a kill: no final newline) is ignored; with
-    ``repair=True`` it is also truncated from the file.  Duplicate case ids raise ``ValueError``.
-    """
-    header, recs = _read_records(path, repair=repair)
+    ``repair=True`` it is also truncated from the file -- only after the whole file has been
+    validated (a file that is not a sweep CSV is never modified).  Duplicate case ids raise
+    ``ValueError``.  Fields of any size are read (a config of several MB in a column)."""
+    header, recs, cut = _read_records(path)
+    if repair and cut is not None:
+        _truncate(path, cut)
     rows = []
     for rec in recs:
         row = {h: _parse(x) for h, x in zip(header, rec)}
@@ -145,35 +179,60 @@ def read_rows(path: str, *, repair: bool = False) -> tuple[list[str], list[dict[
     return header, rows
 
 
-def _read_records(path: str, *, repair: bool = False) -> tuple[list[str], list[list[str]]]:
-    """(header, records as lists of the CSV text fields) of a sweep CSV; see :func:`read_rows`."""
+def _truncate(path: str, size: int) -> None:
+    fd = os.open(path, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0))
+    try:
+        os.ftruncate(fd, size)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def _field_limit(n: int):
+    old = csv.field_size_limit()
+    csv.field_size_limit(max(old, min(n, sys.maxsize)))
+    try:
+        yield
+    finally:
+        csv.field_size_limit(old)
+
+
+def _read_records(path: str) -> tuple[list[str], list[list[str]], int | None]:
+    """(header, records as lists of the CSV text fields, None or the length to truncate the
+    file to so as to drop a partial last line) of a sweep CSV, validated; the file is only read."""
     with open(path, "rb") as fh:
         data = fh.read()
     if not data:
-        return [], []
+        return [], [], None
     end = data.rfind(b"\n")
+    cut = None
     if end < len(data) - 1:  # partial last line
-        if repair:
-            with open(path, "r+b") as fh:
-                fh.truncate(end + 1)
-                fh.flush()
-                os.fsync(fh.fileno())
+        cut = end + 1
         data = data[: end + 1]
     if not data:
-        return [], []
-    reader = csv.reader(io.StringIO(data.decode()))
-    header = next(reader)
-    if not header or header[0] != _ID:
-        raise ValueError(f"{path} is not a sweep CSV (first column must be '{_ID}')")
-    recs, seen = [], set()
-    for lineno, rec in enumerate(reader, start=2):
-        if len(rec) != len(header):
-            raise ValueError(f"{path}:{lineno} has {len(rec)} fields, header has {len(header)}")
-        if rec[0] in seen:
-            raise ValueError(f"{path}:{lineno} duplicates case id {rec[0]!r}")
-        seen.add(rec[0])
-        recs.append(rec)
-    return header, recs
+        return [], [], cut
+    try:
+        text = data.decode()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a sweep CSV (not UTF-8 text)") from None
+    with _field_limit(len(text) + 1):
+        try:
+            reader = csv.reader(io.StringIO(text))
+            header = next(reader)
+            if not header or header[0] != _ID:
+                raise ValueError(f"{path} is not a sweep CSV (first column must be '{_ID}')")
+            recs, seen = [], set()
+            for lineno, rec in enumerate(reader, start=2):
+                if len(rec) != len(header):
+                    raise ValueError(f"{path}:{lineno} has {len(rec)} fields, header has {len(header)}")
+                if rec[0] in seen:
+                    raise ValueError(f"{path}:{lineno} duplicates case id {rec[0]!r}")
+                seen.add(rec[0])
+                recs.append(rec)
+        except csv.Error as exc:
+            raise ValueError(f"{path} is not a sweep CSV ({exc})") from None
+    return header, recs, cut
 
 
 @dataclass
@@ -198,71 +257,19 @@ class SweepResult:
         return pd.DataFrame(self.rows, columns=self.header)
 
 
-class Progress:
-    """A minimal progress bar on a stream (stderr by default): cases done, elapsed, time left."""
-
-    def __init__(self, total: int, *, enabled: bool = True, stream=None, label: str = "sweep",
-                 done: int = 0):
-        self.total, self.done0, self.done = total, done, done
-        self.enabled = enabled and total > 0
-        self.stream = stream if stream is not None else sys.stderr
-        self.label = label
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-        self._drawn = -1
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        if self.enabled:
-            self._draw(force=True)
-
-    @staticmethod
-    def _hms(s: float) -> str:
-        if not math.isfinite(s):
-            return "--:--"
-        s = int(round(s))
-        h, m = divmod(s, 3600)
-        m, s = divmod(m, 60)
-        return f"{h:d}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
-
-    def _draw(self, force: bool = False) -> None:
-        now = time.perf_counter()
-        if not force and self._tty and now - self._last < 0.1 and self.done < self.total:
-            return
-        if not force and not self._tty and self.done < self.total and now - self._last < 5.0:
-            return
-        self._last = now
-        self._drawn = self.done
-        el = now - self.t0
-        new = self.done - self.done0
-        left = (self.total - self.done) * el / new if new > 0 else float("nan")
-        width = 24
-        fill = int(width * self.done / self.total)
-        bar = "#" * fill + "." * (width - fill)
-        msg = (f"{self.label} [{bar}] {self.done}/{self.total} cases, {self._hms(el)} elapsed, "
-               f"~{self._hms(left)} left")
-        self.stream.write(("\r" + msg) if self._tty else (msg + "\n"))
-        self.stream.flush()
-
-    def update(self, n: int = 1) -> None:
-        self.done += n
-        if self.enabled:
-            self._draw()
-
-    def close(self) -> None:
-        if self.enabled:
-            if self._drawn != self.done:
-                self._draw(force=True)
-            if self._tty:
-                self.stream.write("\n")
-                self.stream.flush()
-
-
 class _Writer:
     """Appends rows to the sweep CSV, one flushed + fsynced write per row."""
 
     def __init__(self, path: str, header: list[str] | None):
         self.path = path
         self.header = header
-        self.fh = open(path, "a", newline="")
+        try:  # never through a symbolic link (O_NOFOLLOW: also if one appeared since the check)
+            fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise ValueError(_link_message(path)) from None
+            raise
+        self.fh = os.fdopen(fd, "a", newline="")
 
     def write(self, row: dict[str, Any]) -> list[str]:
         """Append ``row``; returns its CSV record (the text fields, in header order)."""
@@ -289,20 +296,14 @@ class _Writer:
         self.fh.close()
 
 
-def _blas_limit():
-    """Single-threaded BLAS/OpenMP for the duration of a case (``threadpoolctl`` if installed),
-    so that a case computes the same bits on every backend: a multi-threaded BLAS reduction
-    (e.g. a long dot product split over threads) depends on the thread count, which differs
-    between a pool worker, a Dask worker (whose nanny sets OMP_NUM_THREADS=1) and the caller."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1)
-
-
-def _call(func: Callable[[dict], Mapping[str, Any]], params: dict) -> dict:
-    with _blas_limit():
+def _call(func: Callable[[dict], Mapping[str, Any]], params: dict, *, limit: bool = True) -> dict:
+    """``func(params)`` checked to be a mapping; with ``limit`` under single-threaded BLAS and
+    OpenMP (:func:`drill._io.single_threaded`): a multi-threaded BLAS reduction (a long dot product
+    split over threads) depends on the thread count, which differs between a pool worker, a Dask
+    worker (whose nanny sets OMP_NUM_THREADS=1) and the caller, so a case computes the same bits on
+    every backend.  (Pool workers and the in-process loop set the limit once for all their cases
+    and pass ``limit=False``.)"""
+    with single_threaded() if limit else contextlib.nullcontext():
         out = func(dict(params))
     if not isinstance(out, Mapping):
         raise ValueError(f"sweep function must return a dict of scalars, got {type(out).__name__}")
@@ -310,13 +311,53 @@ def _call(func: Callable[[dict], Mapping[str, Any]], params: dict) -> dict:
 
 
 _BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_PR_SET_PDEATHSIG = 1
+PARENT_POLL_S = 1.0
+"""How often a pool worker's watchdog checks that its parent is alive (seconds)."""
 
 
-def _worker_main(conn, func) -> None:
+def _die_with_parent(parent: int) -> None:
+    """Make this worker exit when the sweep's parent process dies (SIGKILL, OOM killer): on Linux
+    the kernel sends SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``); everywhere, a
+    daemon thread polls ``os.getppid()`` every :data:`PARENT_POLL_S` s and ends the process when
+    the parent is gone (re-parented: another ppid)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+            pass
+    if os.getppid() != parent:  # the parent died before the prctl
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    import threading
+
+    threading.Thread(target=watch, name="sweep-parent-watchdog", daemon=True).start()
+
+
+def _worker_main(conn, func, parent: int) -> None:
     """A pool worker: receive (index, params), answer ("ok", index, out) or ("err", index, msg);
-    ``None`` ends it.  Ctrl-C is the parent's business (it saves, then terminates the workers)."""
+    ``None`` ends it.  Ctrl-C and SIGTERM are the parent's business (it saves, then terminates
+    the workers); the worker exits by itself when the parent dies.  BLAS and OpenMP are limited to
+    one thread at run time (``threadpoolctl``: the libraries are already loaded in a forked
+    worker, so environment variables would come too late); the variables are exported as well for
+    any process a case starts."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for k in _BLAS_ENV:  # for anything the case starts itself
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited by fork
+    for fd in held_lock_fds():  # the output lock lives as long as the parent, not its workers
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _die_with_parent(parent)
+    single_threaded()  # for the worker's lifetime
+    for k in _BLAS_ENV:
         os.environ[k] = "1"
     while True:
         try:
@@ -327,7 +368,7 @@ def _worker_main(conn, func) -> None:
             return
         idx, params = msg
         try:
-            ans = ("ok", idx, _call(func, params))
+            ans = ("ok", idx, _call(func, params, limit=False))
         except Exception as exc:  # noqa: BLE001 - reported in SweepError
             ans = ("err", idx, f"{type(exc).__name__}: {exc}")
         try:
@@ -371,7 +412,7 @@ class _Pool:
 
     def _spawn(self) -> list:
         parent, child = self.ctx.Pipe(duplex=True)
-        proc = self.ctx.Process(target=_worker_main, args=(child, self.func), daemon=True,
+        proc = self.ctx.Process(target=_worker_main, args=(child, self.func, os.getpid()), daemon=True,
                                 name=f"sweep-worker-{self.started}")
         proc.start()
         child.close()
@@ -539,13 +580,54 @@ def run_sweep(
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})
         raise ValueError(f"cases must have unique ids; duplicated: {dup[:5]}")
-    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     if resume and overwrite:
         raise ValueError("resume and overwrite are mutually exclusive")
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
+    with output_lock(d, f"sweep {os.path.basename(path)} ({label}), started {time.strftime('%Y-%m-%d %H:%M:%S')}"), \
+            _terminate_as_interrupt():
+        return _run_locked(func, cases, ids, path, workers=workers, dask=dask, resume=resume,
+                           overwrite=overwrite, progress=progress, label=label, t0=t0)
 
+
+def _link_message(path: str) -> str:
+    return (f"{path} is a symbolic link; a sweep never writes through a link (its target would be "
+            "changed): remove the link or choose another --out")
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM received while a sweep ran: handled like Ctrl-C (the workers are stopped, the
+    finished rows are on disk, ``resume=True`` continues)."""
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """Turn SIGTERM (``kill PID``, a batch system's time limit) into :class:`Terminated` for the
+    duration of the sweep, so that the pool is stopped cleanly and the CSV stays resumable.
+    Only in the main thread (where Python runs signal handlers); elsewhere SIGTERM is untouched."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(f"signal {signum} (SIGTERM)")
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, progress, label, t0) -> SweepResult:
+    """:func:`run_sweep` once the output directory's lock is held."""
+    if os.path.islink(path):
+        raise ValueError(_link_message(path))
     header: list[str] | None = None
     done_rows: dict[str, dict] = {}
     done_recs: dict[str, list[str]] = {}  # the CSV text of each finished row, as on disk
@@ -556,7 +638,7 @@ def run_sweep(
     if exists and overwrite:
         os.remove(path)
     elif exists and resume:
-        header, recs = _read_records(path, repair=True)
+        header, recs, cut = _read_records(path)  # validated before anything is modified
         header = header or None
         idset = set(ids)
         unknown = [r[0] for r in recs if r[0] not in idset]
@@ -568,10 +650,12 @@ def run_sweep(
             row[_ID] = rec[0]
             done_rows[rec[0]] = row
             done_recs[rec[0]] = rec
+        if cut is not None:  # the row cut by a kill: dropped (its case is recomputed)
+            _truncate(path, cut)
     todo = [(cid, c) for cid, c in zip(ids, cases) if cid not in done_rows]
 
     writer = _Writer(path, header)
-    bar = Progress(len(cases), enabled=progress, label=label, done=len(done_rows))
+    bar = progress_bar(len(cases), label=label, unit="case", enabled=progress, initial=len(done_rows))
     failures: dict[str, str] = {}
     lost: dict[str, dict] = {}
     computed: list[str] = []
@@ -610,14 +694,15 @@ def run_sweep(
                 if own:
                     client.close()
         elif (workers or os.cpu_count() or 1) == 1 or not todo:
-            for cid, c in todo:
-                try:
-                    out = _call(func, c)
-                except Exception as exc:  # noqa: BLE001
-                    failures[cid] = f"{type(exc).__name__}: {exc}"
-                    bar.update()
-                    continue
-                finish(cid, c, out)
+            with single_threaded():
+                for cid, c in todo:
+                    try:
+                        out = _call(func, c, limit=False)
+                    except Exception as exc:  # noqa: BLE001
+                        failures[cid] = f"{type(exc).__name__}: {exc}"
+                        bar.update()
+                        continue
+                    finish(cid, c, out)
         else:
             pool = _Pool(func, min(workers or os.cpu_count() or 1, len(todo)))
 
@@ -629,16 +714,16 @@ def run_sweep(
                 failures[task[1]] = reason
                 lost[task[1]] = {"params": dict(task[2]), "reason": reason}
                 if progress:  # say so now, not only at the end of a long sweep
-                    bar.stream.write(f"\n{label}: case {task[1]} lost ({reason}); the other cases go on, "
-                                     "--resume recomputes it\n")
+                    progress_message(f"{label}: case {task[1]} lost ({reason}); the other cases go on, "
+                                     "--resume recomputes it")
                 bar.update()
 
             try:
                 pool.run([(i, cid, c) for i, (cid, c) in enumerate(todo)],
                          lambda task, out: finish(task[1], task[2], out), on_error, on_lost)
             except BaseException:
-                # Ctrl-C or an error while writing: stop the workers now; unfinished cases have
-                # no row and are recomputed on resume.
+                # Ctrl-C, SIGTERM or an error while writing: stop the workers now; unfinished
+                # cases have no row and are recomputed on resume.
                 pool.close(kill=True)
                 raise
             else:
