@@ -43,7 +43,7 @@ from typing import IO, Iterator
 
 __all__ = ["atomic_write", "atomic_path", "save_figure", "write_csv", "TMP_MARK", "output_set",
            "check_output_set", "MANIFEST", "output_lock", "OutputBusyError", "LOCK_NAME",
-           "os_error_message", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
+           "os_error_message", "raise_with_path", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
 
 TMP_MARK = ".tmp"
 """Part of every temporary name (``.<name>.<random>.tmp<suffix>``)."""
@@ -100,9 +100,10 @@ def atomic_path(path) -> Iterator[str]:
         with open(tmp, "rb+") as fh:  # whatever wrote tmp, make its bytes durable before the rename
             os.fsync(fh.fileno())
         os.replace(tmp, os.fspath(path))
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
+        raise_with_path(exc, path)
         raise
     _fsync_dir(d)
 
@@ -124,11 +125,19 @@ def atomic_write(path, mode: str = "w", **open_kw) -> Iterator[IO]:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, os.fspath(path))
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
+        raise_with_path(exc, path)
         raise
     _fsync_dir(d)
+
+
+def raise_with_path(exc: BaseException, path) -> None:
+    """An ``OSError`` without a file name (a failed ``write``/``fsync``: disk full, I/O error) is
+    raised again naming ``path``, so that the user learns which file could not be written."""
+    if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+        raise OSError(exc.errno, exc.strerror or os.strerror(exc.errno), os.fspath(path)) from exc
 
 
 def save_figure(fig, path, **savefig_kw) -> None:
@@ -291,30 +300,80 @@ def output_lock(directory, what: str = "drill") -> Iterator[None]:
 # ----------------------------------------------------------------------------------------------
 # progress and threads
 # ----------------------------------------------------------------------------------------------
+class _LineStream:
+    """A non-terminal stream for ``tqdm``: each redraw (``"\\r" + state``) becomes a line of its
+    own, so that a log file or CI output gets readable lines instead of carriage returns."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.open = False  # a line has been started and not ended
+
+    def write(self, s: str) -> None:
+        for piece in s.split("\r"):
+            if not piece:
+                continue
+            if self.open and not piece.startswith("\n"):
+                self.stream.write("\n")
+            body = piece.rstrip(" ")
+            self.stream.write(body)
+            self.open = bool(body) and not body.endswith("\n")
+
+    def message(self, msg: str) -> None:
+        if self.open:
+            self.stream.write("\n")
+        self.stream.write(msg.rstrip("\n") + "\n")
+        self.open = False
+        self.stream.flush()
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+_LINE_STREAMS: dict[int, _LineStream] = {}
+
+
+def _lines(stream) -> _LineStream:
+    ls = _LINE_STREAMS.get(id(stream))
+    if ls is None or ls.stream is not stream:
+        ls = _LINE_STREAMS[id(stream)] = _LineStream(stream)
+    return ls
+
+
+def _is_tty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
+
+
 def progress_bar(total: int, *, label: str, unit: str = "case", enabled: bool = True,
                  initial: int = 0, stream=None):
     """The progress bar of a long command: a ``tqdm`` bar on ``stream`` (default stderr) with
     ``label``, ``n/total <unit>s``, elapsed time, time left and rate; ``tqdm.auto`` picks the
     notebook widget inside Jupyter.  On a terminal it redraws in place (at most 10 times a
-    second); when the stream is not a terminal (a log file, CI) it writes a plain ASCII line at
-    most every 5 s and the final state.  ``enabled=False`` (``--no-progress``), ``total == 0``
+    second); when the stream is not a terminal (a log file, CI) it writes plain ASCII lines, one
+    per redraw (at most every 5 s) and one for the final state, instead of carriage returns.  ``enabled=False`` (``--no-progress``), ``total == 0``
     or the environment variable ``TQDM_DISABLE=1`` draws nothing."""
     from tqdm.auto import tqdm
 
     stream = sys.stderr if stream is None else stream
-    tty = bool(getattr(stream, "isatty", lambda: False)())
-    return tqdm(total=total, initial=initial, desc=label, unit=unit, file=stream,
+    tty = _is_tty(stream)
+    return tqdm(total=total, initial=initial, desc=label, unit=unit, file=stream if tty else _lines(stream),
                 disable=not enabled or total <= 0, mininterval=0.1 if tty else 5.0,
                 ascii=not tty, ncols=None if tty else 100, dynamic_ncols=tty, leave=True,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} " + unit
-                           + "s, {elapsed} elapsed, ~{remaining} left, {rate_fmt}")
+                           + "s, {elapsed} elapsed, ~{remaining} left, {rate_fmt}{postfix}")
 
 
 def progress_message(msg: str, stream=None) -> None:
     """Print ``msg`` on ``stream`` (default stderr) without breaking a progress bar."""
     from tqdm.auto import tqdm
 
-    tqdm.write(msg, file=sys.stderr if stream is None else stream)
+    stream = sys.stderr if stream is None else stream
+    if _is_tty(stream):
+        tqdm.write(msg, file=stream)
+    else:
+        _lines(stream).message(msg)
 
 
 def single_threaded():

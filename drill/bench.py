@@ -34,7 +34,6 @@ import os
 import platform
 import pstats
 import subprocess
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -43,6 +42,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .bench_cases import DEFAULT_SECTIONS, MOL_CAP_S, OPEN_LOOP, SCALES, SECTIONS, TARGETS, openloop_error, openloop_model, openloop_torque
+from ._io import progress_bar, progress_message
 from .bench_report import BenchReport, figures, fmt, jsonable, render_markdown
 
 __all__ = ["run_bench", "machine_info", "BenchRun"]
@@ -106,7 +106,8 @@ def _profile(fun: Callable[[], Any], top: int = 8) -> list[dict]:
 
 
 def machine_info() -> dict:
-    """Date, CPU model, core count, load, interpreter and library versions, git commit."""
+    """Date, CPU model, core count, load, interpreter and library versions, the BLAS configuration
+    (``threadpoolctl.threadpool_info()``: library, version, threads, threading layer), git commit."""
     cpu = "?"
     try:
         with open("/proc/cpuinfo") as fh:
@@ -121,6 +122,13 @@ def machine_info() -> dict:
     info = {"date_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "cpu_model": cpu, "nproc": os.cpu_count(), "python": platform.python_version(),
             "numpy": np.__version__, "scipy": scipy.__version__, "platform": platform.platform()}
+    from threadpoolctl import threadpool_info
+
+    # the BLAS / OpenMP libraries loaded and their thread counts (threadpoolctl): a threaded BLAS
+    # changes both the timings and, for long reductions, the last bits
+    info["blas"] = [{k: p.get(k) for k in ("user_api", "internal_api", "version", "num_threads",
+                                            "threading_layer", "architecture", "prefix")}
+                    for p in threadpool_info()]
     try:
         info["load_average"] = [round(x, 2) for x in os.getloadavg()]
     except OSError:
@@ -644,7 +652,8 @@ class BenchRun:
         self.save()
 
 
-def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=None, log=None) -> BenchReport:
+def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=None, log=None,
+              progress: bool = True) -> BenchReport:
     """Run the benchmark suite of issue 7 and write ``out/bench.json`` and ``out/bench.md``.
 
     ``quick`` selects the reduced run of ``drill bench --quick`` (the peer's ladder stops where
@@ -652,7 +661,9 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     ("full", "quick", "smoke") overrides it ("smoke" is a seconds-long run for tests).
     ``sections`` picks among :data:`drill.bench_cases.SECTIONS` ("openloop", "funnel", "per_step",
     "resolvent_paths", "siconos", "resolvent_solves"); the default is the five figures, and at the
-    full scale also "resolvent_solves".  Progress goes to ``log`` (default: stderr).
+    full scale also "resolvent_solves".  Messages go to ``log`` (default: stderr, above the
+    progress bar); ``progress`` shows a ``tqdm`` bar over the sections on stderr
+    (:func:`drill._io.progress_bar`).
     """
     scale = scale or ("quick" if quick else "full")
     if scale not in SCALES:
@@ -665,7 +676,7 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     out.mkdir(parents=True, exist_ok=True)
     if log is None:
         def log(msg):
-            print(f"[bench] {msg}", file=sys.stderr, flush=True)
+            progress_message(f"[bench] {msg}")
     run = BenchRun(out, scale, log)
     w0 = time.perf_counter()
     run.d["machine"] = machine_info()
@@ -674,16 +685,24 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     run.d["started_utc"] = run.d["machine"]["date_utc"]
     run.d["targets"] = dict(TARGETS)
     run.save()
-    for name in sections:
-        try:
-            getattr(run, name)()
-        except Exception as exc:  # recorded, the other sections still run
-            run.d["errors"][name] = f"{type(exc).__name__}: {exc}"
-            log(f"section {name} failed: {type(exc).__name__}: {exc}")
-        run.d.setdefault("sections_done", []).append(name)
-        run.d["total_wall_s"] = time.perf_counter() - w0
-        run.save()
-    run.shortfalls()
+    bar = progress_bar(len(sections) + 1, label="bench", unit="section", enabled=progress)
+    try:
+        for name in sections:
+            bar.set_postfix_str(name)
+            try:
+                getattr(run, name)()
+            except Exception as exc:  # recorded, the other sections still run
+                run.d["errors"][name] = f"{type(exc).__name__}: {exc}"
+                log(f"section {name} failed: {type(exc).__name__}: {exc}")
+            run.d.setdefault("sections_done", []).append(name)
+            run.d["total_wall_s"] = time.perf_counter() - w0
+            run.save()
+            bar.update()
+        bar.set_postfix_str("shortfalls")
+        run.shortfalls()
+        bar.update()
+    finally:
+        bar.close()
     run.d["finished_utc"] = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     run.d["total_wall_s"] = time.perf_counter() - w0
     run.save()

@@ -77,6 +77,11 @@ def render_markdown(d: dict) -> str:
     L.append(f"Date: {m.get('date_utc', '?')}; machine: {m.get('nproc', '?')} cores, {m.get('cpu_model', '?')}; "
              f"load average at start {m.get('load_average', '?')}; Python {m.get('python', '?')}, numpy "
              f"{m.get('numpy', '?')}, scipy {m.get('scipy', '?')}; commit {m.get('git_commit', '?')}  ")
+    blas = m.get("blas")
+    if blas:
+        L.append("BLAS: " + "; ".join(f"{b.get('internal_api', '?')} {b.get('version', '?')} "
+                                      f"({b.get('num_threads', '?')} threads, {b.get('threading_layer', '?')})"
+                                      for b in blas) + "  ")
     if d.get("finished_utc"):
         L.append(f"Total run time {fmt(d.get('total_wall_s'), '.1f')} s wall.")
     L.append("")

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write, write_csv
+from ._io import atomic_write, progress_bar, write_csv
 from .config import load_config
 from .marching import march
 from .stickslip_study import cycle_period
@@ -25,12 +25,23 @@ FIELD_CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fi
                             "configs", "field_scale_open_loop.toml")
 
 
-def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, config: str | None = None) -> dict:
+def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, config: str | None = None,
+                     progress: bool = True) -> dict:
     """Field-scale case: a 2000 m steel string, 1800 m of 5" drill pipe + 200 m of 6.5" collars
     (piecewise-constant sections, effective coefficients ρ_m I_p, G_m I_p; SI units; config
     ``experiments/configs/field_scale_open_loop.toml``), open loop under a ramped rotary-table
     torque; and the funnel loop on :func:`drill.presets.field_scale` (uniform pipe, BHA lumped into
-    J: the controller's theory (§4) needs constant ρ, G).  Writes fieldscale.json, CSVs, PNGs."""
+    J: the controller's theory (§4) needs constant ρ, G).  Writes fieldscale.json, CSVs, PNGs.
+    ``progress``: a ``tqdm`` bar over the runs on stderr (:func:`drill._io.progress_bar`)."""
+    bar = progress_bar(4 if plots else 3, label="fieldscale", unit="run", enabled=progress)
+    try:
+        return _fieldscale(out, quick, plots, config, bar)
+    finally:
+        bar.close()
+
+
+def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> dict:
+    bar.set_postfix_str("open loop")
     cfg = load_config(config or FIELD_CONFIG)
     model = cfg.build_model()
     T = cfg.numerics["T"] if not quick else 6.0
@@ -56,6 +67,8 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
     write_csv(os.path.join(out, "fieldscale_open_loop.csv"),
                [{"t": float(a), "y": float(b), "z": float(cc), "u": float(d)} for a, b, cc, d in zip(run.t, run.y, run.z, run.u)],
                ["t", "y", "z", "u"])
+    bar.update()
+    bar.set_postfix_str("funnel loop")
     closed = None
     try:
         from .presets import field_scale
@@ -85,6 +98,8 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
                    ["t", "y", "u", "w", "psi"])
     except (ImportError, AttributeError) as exc:  # the funnel pieces are not there
         summary["funnel_loop"] = {"skipped": f"{type(exc).__name__}: {exc}"}
+    bar.update()
+    bar.set_postfix_str("funnel loop on the sections")
     sectioned = _fieldscale_sectioned_funnel(model, T=12.0 if quick else 30.0, cells=60 if quick else cells)
     summary["funnel_loop_sections"] = sectioned.pop("summary")
     closed_s = sectioned["result"]
@@ -95,11 +110,14 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
                ["t", "y", "z", "u", "w", "psi", "I"])
     with atomic_write(os.path.join(out, "fieldscale.json"), "w") as fh:
         json.dump(summary, fh, indent=2, default=float)
+    bar.update()
     if plots:
         from .study_plots import plot_fieldscale, plot_fieldscale_sections
 
+        bar.set_postfix_str("figures")
         plot_fieldscale(run, closed, os.path.join(out, "fieldscale.png"))
         plot_fieldscale_sections(closed_s, 5.0, os.path.join(out, "fieldscale_funnel_sections.png"))
+        bar.update()
     return summary
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import presets
-from ._io import atomic_write
+from ._io import atomic_write, progress_bar
 from .closed_loop import funnel_check, simulate_closed_loop
 
 __all__ = ["reproduce_paper", "paper_report", "main"]
@@ -134,41 +134,55 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
     return summary
 
 
-def paper_report(out: str, *, quick: bool = False) -> str:
+def paper_report(out: str, *, quick: bool = False, progress: bool = True) -> str:
     """``drill report``: run :func:`reproduce_paper` for ℓ ∈ {1, 10} × mode ∈ {oracle, measured}
     with the plants :func:`reproduce_paper` chooses (oracle: the PDE scheme with
     Table 1; measured: the exact characteristics loop, where the §4 reconstruction is exact),
     the measured mode with k = 1.5 × its threshold 2‖ψ‖∞/c (Table 1's k = 1 is below it), and
     the measured mode with Table 1's F_d (the reconstruction then carries the
     damping defect); write DIR/report.md, DIR/report.html and DIR/report.json with the figures
-    and a summary table.  A run that stops or is refused is reported with its reason."""
+    and a summary table.  A run that stops or is refused is reported with its reason.
+    ``progress``: a ``tqdm`` bar over the runs on stderr (:func:`drill._io.progress_bar`)."""
     os.makedirs(out, exist_ok=True)
     rows = []
     runs = [(L, m, {}) for L in (1.0, 10.0) for m in ("oracle", "measured")]
     # the measured mode with Table 1's F_d: the reconstruction carries a defect
     runs += [(L, "measured", {"damping": True}) for L in (1.0, 10.0)]
-    for length, mode, extra in runs:
-        sub = os.path.join(out, f"l{int(length)}_{mode}" + ("_damping" if extra else ""))
-        k, note = None, ""
-        if mode == "measured":
-            # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
-            # run with k = 1.5 × threshold and say so.
-            m, c, cfg = presets.paper(length=length, mode="oracle")
-            thr = c.bind(m, T=cfg["T"], warn=False).threshold
-            k = 1.5 * thr
-            note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
-        try:
-            s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k, **extra))
-            fail = s.get("failure")
-            s["status"] = ("ok" if not fail else f"stopped: {fail}") + (f"; {note}" if note else "")
-        except ValueError as exc:
-            s = {"status": f"not run: {exc}" + (f" ({note})" if note else "")}
-        s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
-        solver = s.get("solver", "?")
-        damping = s.get("damping", solver == "pde")
-        s["plant"] = f"{solver}, " + ("F_d = 0.3 arctan (Table 1)" if damping else "F_d = 0")
-        s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
-        rows.append(s)
+    with progress_bar(len(runs), label="report", unit="run", enabled=progress) as bar:
+        for length, mode, extra in runs:
+            bar.set_postfix_str(f"l = {length:g}, {mode}" + (", damping" if extra else ""))
+            rows.append(_report_run(out, length, mode, extra, quick))
+            bar.update()
+    return _write_report(out, rows, quick)
+
+
+def _report_run(out: str, length: float, mode: str, extra: dict, quick: bool) -> dict:
+    """One run of :func:`paper_report` (its row of the report)."""
+    sub = os.path.join(out, f"l{int(length)}_{mode}" + ("_damping" if extra else ""))
+    k, note = None, ""
+    if mode == "measured":
+        # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
+        # run with k = 1.5 × threshold and say so.
+        m, c, cfg = presets.paper(length=length, mode="oracle")
+        thr = c.bind(m, T=cfg["T"], warn=False).threshold
+        k = 1.5 * thr
+        note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
+    try:
+        s = dict(reproduce_paper(length=length, mode=mode, out=sub, quick=quick, k=k, **extra))
+        fail = s.get("failure")
+        s["status"] = ("ok" if not fail else f"stopped: {fail}") + (f"; {note}" if note else "")
+    except ValueError as exc:
+        s = {"status": f"not run: {exc}" + (f" ({note})" if note else "")}
+    s["length"], s["mode"], s["dir"] = length, mode, os.path.relpath(sub, out)
+    solver = s.get("solver", "?")
+    damping = s.get("damping", solver == "pde")
+    s["plant"] = f"{solver}, " + ("F_d = 0.3 arctan (Table 1)" if damping else "F_d = 0")
+    s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
+    return s
+
+
+def _write_report(out: str, rows: list[dict], quick: bool) -> str:
+    """report.md, report.html and report.json of :func:`paper_report`; returns the .md path."""
     cols = ["length", "mode", "plant", "status", "funnel_held", "max_abs_e", "y_final", "T", "dt", "cells", "wall_s"]
     md = ["# Paper reproduction (Berger et al., section 5)", "",
           "Funnel loop (FC) on the drill string, Table 1; both lengths, both controller modes "

@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ._io import write_csv
+from ._io import progress_bar, write_csv
 from .config import Torque, build_friction, friction_parameters
 from .marching import RotaryDrive, march
 from .sweep import run_sweep
@@ -164,14 +164,17 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
         laws.append(r)
     # 2. limit cycles, time series
     series = {}
-    for name, lp in (("stribeck (set-valued)", {"law": "stribeck", "mu_s": 1.0, "mu_k": 0.6, "v_s": P["v_s"],
-                                               "viscous": P["viscous"]}),
-                     ("paper bit law (regularised)", {"law": "paper_bit", "A": 0.6, "eps": 1e-3, "h": 2.0 / 3.0,
-                                                     "Delta": P["v_s"]})):
-        run = march(_unit_string(_law(lp)), T, dt, cells,
-                    drive=RotaryDrive(Omega=P["Omega_ss"], k_s=P["k_s"], c_s=P["c_s"], u_max=P["u_max"]))
-        series[name] = {"t": run.t, "y": run.y, "z": run.z, "u": run.u, "wall_s": run.wall_s,
-                        "period": cycle_period(run.t, run.y)}
+    cycles = (("stribeck (set-valued)", {"law": "stribeck", "mu_s": 1.0, "mu_k": 0.6, "v_s": P["v_s"],
+                                         "viscous": P["viscous"]}),
+              ("paper bit law (regularised)", {"law": "paper_bit", "A": 0.6, "eps": 1e-3, "h": 2.0 / 3.0,
+                                               "Delta": P["v_s"]}))
+    with progress_bar(len(cycles), label="stickslip limit cycles", unit="run", enabled=progress) as bar:
+        for name, lp in cycles:
+            run = march(_unit_string(_law(lp)), T, dt, cells,
+                        drive=RotaryDrive(Omega=P["Omega_ss"], k_s=P["k_s"], c_s=P["c_s"], u_max=P["u_max"]))
+            series[name] = {"t": run.t, "y": run.y, "z": run.z, "u": run.u, "wall_s": run.wall_s,
+                            "period": cycle_period(run.t, run.y)}
+            bar.update()
     # 3. regime map
     Om = np.round(np.linspace(0.1, 1.5, 3 if quick else 15), 6)
     mus = np.round(np.linspace(0.3, 1.5, 3 if quick else 13), 6)

@@ -71,7 +71,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from ._io import held_lock_fds, output_lock, progress_bar, progress_message, single_threaded
+from ._io import held_lock_fds, output_lock, progress_bar, progress_message, raise_with_path, single_threaded
 
 __all__ = ["Sweep", "SweepResult", "SweepError", "run_sweep", "case_id", "read_rows", "TIMING_COLUMNS",
            "deterministic_columns"]
@@ -270,6 +270,7 @@ class _Writer:
                 raise ValueError(_link_message(path)) from None
             raise
         self.fh = os.fdopen(fd, "a", newline="")
+        self.failed = False
 
     def write(self, row: dict[str, Any]) -> list[str]:
         """Append ``row``; returns its CSV record (the text fields, in header order)."""
@@ -288,12 +289,21 @@ class _Writer:
     def _emit(self, rec: list[str]) -> None:
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerow(rec)
-        self.fh.write(buf.getvalue())
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
+        try:
+            self.fh.write(buf.getvalue())
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+        except OSError as exc:  # disk full, I/O error: name the file (a cut row is dropped on resume)
+            self.failed = True
+            raise_with_path(exc, self.path)
+            raise
 
     def close(self) -> None:
-        self.fh.close()
+        try:
+            self.fh.close()
+        except OSError:  # the buffered rest of a row that already failed to be written
+            if not self.failed:
+                raise
 
 
 def _call(func: Callable[[dict], Mapping[str, Any]], params: dict, *, limit: bool = True) -> dict:
