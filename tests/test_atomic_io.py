@@ -189,3 +189,139 @@ def test_control_a_plain_write_killed_midway_is_truncated(tmp_path):
         with np.load(path) as f:
             for k in f.files:
                 f[k]
+
+
+# ----------------------------------------------------------------------------------------------
+# a run's output set (drill simulate): replaced as a whole or not at all; disk full in one line
+# ----------------------------------------------------------------------------------------------
+import errno  # noqa: E402
+import shutil  # noqa: E402
+
+from drill._io import LOCK_NAME, MANIFEST, check_output_set, os_error_message, output_set  # noqa: E402
+from drill.cli import main  # noqa: E402
+from drill.config import dumps_toml  # noqa: E402
+from drill.config_runs import quick_numerics, run_config  # noqa: E402
+
+
+def _config(tmp_path, name="c.toml", T=0.2, dt=0.01, cells=8, level=0.5) -> str:
+    d = {"title": "output set",
+         "model": {"length": 1.0, "density": 1.0, "shear_modulus": 1.0, "bit_inertia": 1.0, "Gamma": 1.0,
+                   "bit_friction": {"law": "coulomb", "level": level, "viscous": 0.1}},
+         "torque": {"form": "ramp", "value": -1.0, "ramp_time": 1.0},
+         "numerics": {"T": T, "dt": dt, "cells": cells}}
+    p = tmp_path / name
+    p.write_text(dumps_toml(d))
+    return str(p)
+
+
+def _snapshot(d) -> dict:
+    """The files of ``d`` and their bytes (the lock file, which holds the last owner's pid, aside)."""
+    return {f: (d / f).read_bytes() for f in sorted(os.listdir(d)) if f != LOCK_NAME}
+
+
+def test_output_set_moves_all_files_then_the_manifest_and_an_error_keeps_the_old_set(tmp_path):
+    with output_set(tmp_path) as stage:
+        for n in ("a.bin", "b.json"):
+            with open(os.path.join(stage, n), "w") as fh:
+                fh.write(n * 3)
+    assert check_output_set(tmp_path) == {"a.bin": 15, "b.json": 18}
+    before = _snapshot(tmp_path)
+    with pytest.raises(RuntimeError, match="boom"):
+        with output_set(tmp_path) as stage:
+            with open(os.path.join(stage, "a.bin"), "w") as fh:
+                fh.write("new")
+            raise RuntimeError("boom")
+    assert _snapshot(tmp_path) == before and _tmp_files(tmp_path) == []
+    os.remove(tmp_path / "b.json")
+    with pytest.raises(ValueError, match=r"b.json is missing or differs from manifest.json"):
+        check_output_set(tmp_path)
+    os.remove(tmp_path / MANIFEST)
+    with pytest.raises(ValueError, match=r"has no manifest.json: its output set is incomplete"):
+        check_output_set(tmp_path)
+
+
+@pytest.mark.parametrize("code, tag", [(errno.ENOSPC, "[ENOSPC, errno 28] No space left on device"),
+                                       (errno.EROFS, "[EROFS, errno 30] Read-only file system"),
+                                       (errno.EIO, "[EIO, errno 5] Input/output error")])
+def test_simulate_failing_to_write_keeps_the_earlier_set_and_says_path_and_errno(tmp_path, monkeypatch,
+                                                                                 capsys, code, tag):
+    out = tmp_path / "run"
+    assert main(["simulate", _config(tmp_path), "--out", str(out), "--no-plots"]) == 0
+    capsys.readouterr()
+    before = _snapshot(out)
+    assert set(before) == {"result.npz", "timeseries.csv", "summary.json", MANIFEST}
+    real, calls = os.fsync, {"n": 0}
+
+    def fsync(fd):  # the second file of the new set cannot be made durable: the disk is full
+        calls["n"] += 1
+        if calls["n"] >= 2:
+            raise OSError(code, os.strerror(code))
+        return real(fd)
+    monkeypatch.setattr(os, "fsync", fsync)
+    rc = main(["simulate", _config(tmp_path, "c2.toml", level=0.3), "--out", str(out), "--no-plots"])
+    monkeypatch.undo()
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and "\n" not in err and "Traceback" not in err, err
+    assert err.startswith("drill simulate: error: cannot write ") and tag in err and str(out) in err, err
+    after = _snapshot(out)
+    assert after == before                      # the earlier set, whole: no new file beside old ones
+    assert check_output_set(out)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or os.geteuid() != 0 or shutil.which("mount") is None,
+                    reason="needs root and mount(8) for a real tmpfs")
+def test_simulate_on_a_real_read_only_and_a_real_full_tmpfs(tmp_path, capsys):
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        out = mnt / "run"
+        assert main(["simulate", _config(tmp_path), "--out", str(out), "--no-plots"]) == 0
+        capsys.readouterr()
+        before = _snapshot(out)
+        subprocess.run(["mount", "-o", "remount,ro", str(mnt)], check=True)
+        rc = main(["simulate", _config(tmp_path, "c2.toml", level=0.3), "--out", str(out), "--no-plots"])
+        err = capsys.readouterr().err.strip()
+        assert rc == 1 and "\n" not in err and "Read-only file system" in err and "EROFS" in err, err
+        assert _snapshot(out) == before
+        subprocess.run(["mount", "-o", "remount,rw", str(mnt)], check=True)
+        # a run whose set does not fit into the 1 MB: ENOSPC, and the earlier set stays whole
+        rc = main(["simulate", _config(tmp_path, "big.toml", T=5.0, dt=5e-4, cells=50), "--out", str(out),
+                   "--no-plots"])
+        err = capsys.readouterr().err.strip()
+        assert rc == 1 and "\n" not in err and "[ENOSPC, errno 28]" in err, err
+        assert _snapshot(out) == before and check_output_set(out)
+        assert [f for f in os.listdir(out) if TMP_MARK in f] == []
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_os_error_message_names_path_and_errno():
+    assert os_error_message(OSError(errno.ENOSPC, "No space left on device", "/x/y.npz")) == \
+        "cannot write /x/y.npz: [ENOSPC, errno 28] No space left on device"
+    assert "(path unknown)" in os_error_message(OSError("weird"))
+
+
+@pytest.mark.parametrize("T, dt, cells", [(10.0, 1e-3, 200), (1.0, 0.03, 1), (0.7, 0.1, 3), (0.05, 0.01, 17),
+                                          (1.0, 0.3, 4), (3.0, 1e-3, None)])
+def test_quick_keeps_T_and_never_raises_cells(T, dt, cells):
+    kw = {"T": T, "dt": dt} if cells is None else {"T": T, "dt": dt, "cells": cells}
+    new, report = quick_numerics(kw)
+    assert new["T"] == T
+    n = T / new["dt"]
+    assert abs(n - round(n)) < 1e-9 * n and round(n) >= 1           # a whole number of steps to T
+    assert new["dt"] >= dt * (1 - 1e-12) or round(T / dt) < 4        # coarser (unless T < 4 dt)
+    if cells is not None:
+        assert new["cells"] <= cells and new["cells"] >= min(cells, 4)
+    assert set(report) == {k for k in ("dt", "cells") if k in kw and new[k] != kw[k]}
+    for k, v in report.items():
+        assert v == {"config": kw[k], "quick": new[k]}
+
+
+def test_simulate_quick_reports_what_it_changed(tmp_path):
+    s = run_config(_config(tmp_path, T=0.7, dt=0.01, cells=1), str(tmp_path / "q"), quick=True, plots=False)
+    assert s["T"] == 0.7 if "T" in s else True
+    assert s["quick"]["dt"]["config"] == 0.01 and s["quick"]["dt"]["quick"] == pytest.approx(0.7 / 18)
+    assert "cells" not in s["quick"]                                 # cells = 1 stays 1
+    assert s["cells"] == 1 if "cells" in s else True

@@ -27,6 +27,8 @@ import pytest
 from _limits import time_limit
 
 import drill
+import drill._io
+import drill.sweep
 from drill import DrillString, Funnel, FunnelController, Section
 from drill import characteristics as chars
 from drill.cli import main
@@ -156,6 +158,53 @@ def cli_cfg(mutate=None, base=cfg_dict):
             mutate(d)
         return toml_file(tp, d)
     return f
+
+
+def _square(p):
+    return {"y": p["x"] ** 2}
+
+
+def _prepare_out(tp, content, link: bool, busy: bool) -> str:
+    """DIR/sweep.csv with ``content`` (bytes), or as a symbolic link to another file, or DIR locked by
+    another open file description (as another process holds it: ``fcntl.flock`` is per
+    description); returns DIR."""
+    import fcntl
+
+    d = tp / "o"
+    d.mkdir(exist_ok=True)
+    if link:
+        (tp / "target.csv").write_bytes(b"case_id,x,y\n")
+        (d / "sweep.csv").symlink_to(tp / "target.csv")
+    elif content is not None:
+        (d / "sweep.csv").write_bytes(content)
+    if busy:
+        fd = os.open(d / drill._io.LOCK_NAME, os.O_RDWR | os.O_CREAT)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        os.write(fd, b"pid 1: other sweep\n")
+        _HELD_FDS.append(fd)    # closed by the fixture below after the case
+    return str(d)
+
+
+_HELD_FDS: list[int] = []
+
+
+@pytest.fixture(autouse=True)
+def _release_held_locks():
+    yield
+    while _HELD_FDS:
+        os.close(_HELD_FDS.pop())
+
+
+def _sweep_on(tp, content, link: bool = False, busy: bool = False):
+    d = _prepare_out(tp, content, link, busy)
+    return drill.sweep.run_sweep(_square, [{"x": 1}, {"x": 2}], os.path.join(d, "sweep.csv"), workers=1,
+                                 progress=False, resume=True)
+
+
+def _cli_sweep_on(tp, content, link: bool = False, busy: bool = False) -> list[str]:
+    d = _prepare_out(tp, content, link, busy)
+    return ["sweep", cli_cfg()(tp), "--set", "model.density=1,2", "--out", d, "--resume", "--workers", "1",
+            "--no-progress"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -433,6 +482,28 @@ CASES = [
         r"model\.density must be a number, got 'abc'"),
     cli("cli-sweep-bad-set", lambda tp: ["sweep", cli_cfg()(tp), "--set", "model.density", "--out", str(tp / "o")],
         r"--set must look like KEY=V1,V2"),
+    # -- sweeps and their files (issue 14) ---------------------------------------------------------
+    api("sweep-resume-not-a-sweep-csv", lambda tp: _sweep_on(tp, b"a,b\n1,2\n3,"),
+        r"sweep\.csv is not a sweep CSV \(first column must be 'case_id'\)"),
+    api("sweep-resume-binary-file", lambda tp: _sweep_on(tp, bytes(range(128, 256)) + b"\n"),
+        r"sweep\.csv is not a sweep CSV \(not UTF-8 text\)"),
+    api("sweep-resume-field-count", lambda tp: _sweep_on(tp, b"case_id,x,y\nc1,1\n"),
+        r"sweep\.csv:2 has 2 fields, header has 3"),
+    api("sweep-resume-duplicate-ids", lambda tp: _sweep_on(tp, b"case_id,x,y\nc1,1,1\nc1,1,1\n"),
+        r"sweep\.csv:3 duplicates case id 'c1'"),
+    api("sweep-csv-symlink", lambda tp: _sweep_on(tp, None, link=True),
+        r"sweep\.csv is a symbolic link; a sweep never writes through a link"),
+    api("sweep-out-in-use", lambda tp: _sweep_on(tp, None, busy=True),
+        r"output directory .* is in use by another process \(pid \d+: other sweep\)"),
+    api("sweep-workers-bool", lambda tp: drill.sweep.run_sweep(_square, [{"x": 1}], str(tp / "s.csv"), workers=True,
+                                                            progress=False),
+        r"workers must be an integer >= 1, got True"),
+    cli("cli-sweep-resume-not-a-sweep-csv", lambda tp: _cli_sweep_on(tp, b"a,b\n1,2\n"),
+        r"sweep\.csv is not a sweep CSV \(first column must be 'case_id'\)"),
+    cli("cli-sweep-csv-symlink", lambda tp: _cli_sweep_on(tp, None, link=True),
+        r"sweep\.csv is a symbolic link; a sweep never writes through a link"),
+    cli("cli-sweep-out-in-use", lambda tp: _cli_sweep_on(tp, None, busy=True),
+        r"output directory .*o is in use by another process \(pid \d+: other sweep\)"),
 ]
 
 assert len({c.id for c in CASES}) == len(CASES), "duplicate ids"

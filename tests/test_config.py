@@ -172,3 +172,64 @@ def test_example_configs_validate(path):
         m = cfg.build_model()
         assert m.length > 0
     assert any("convergence" in os.path.basename(p) for p in glob.glob(os.path.join(CONFIGS, "*.toml")))
+
+
+# ----------------------------------------------------------------------------------------------
+# dumps_toml (tomli-w): exact round trips, NaN/inf, every control character escaped
+# ----------------------------------------------------------------------------------------------
+import tomllib  # noqa: E402
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from drill.config import dumps_toml  # noqa: E402
+
+
+def _same(a, b) -> bool:
+    """Equality with NaN equal to NaN (and -0.0 told from 0.0), recursively."""
+    if isinstance(a, float) and isinstance(b, float):
+        return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1, a) == math.copysign(1, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b
+
+
+def test_dumps_toml_escapes_every_control_character():
+    every = "".join(chr(c) for c in range(0x20)) + "\x7f" + '"\\' + "\u0085\u2028é"
+    d = {"title": every, "model": {"bit_friction": {"law": every}}, every: 1, "sections": [{every: every}]}
+    text = dumps_toml(d)
+    assert tomllib.loads(text) == d
+    # raw in the text only the line ends between entries and tab (allowed in TOML basic strings)
+    assert not any(chr(c) in text for c in range(0x20) if chr(c) not in "\n\t") and "\x7f" not in text
+
+
+def test_dumps_toml_writes_nan_and_inf_as_toml_and_floats_bit_exact():
+    d = {"a": float("nan"), "b": float("inf"), "c": -float("inf"), "d": 0.1, "e": 5e-324, "f": -0.0,
+         "g": 1.7976931348623157e308, "nested": {"x": [float("nan"), 1e-310, 2.5]}}
+    text = dumps_toml(d)
+    assert "a = nan" in text and "b = inf" in text and "c = -inf" in text
+    assert _same(tomllib.loads(text), d)
+
+
+SCALARS = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-2 ** 63, 2 ** 63 - 1),
+                    st.booleans(), st.text())
+KEYS = st.text(min_size=1, max_size=8)
+VALUES = st.recursive(SCALARS, lambda inner: st.one_of(st.lists(inner, max_size=4),
+                                                       st.dictionaries(KEYS, inner, max_size=4)), max_leaves=12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(KEYS, VALUES, max_size=6))
+def test_dumps_toml_round_trips_exactly(d):
+    assert _same(tomllib.loads(dumps_toml(d)), d)
+
+
+@pytest.mark.parametrize("bad, name", [(None, "NoneType"), (1j, "complex"), (np.int64(3), "int64"),
+                                       ({"x": {1, 2}}, "set")])
+def test_dumps_toml_refuses_values_toml_cannot_hold(bad, name):
+    with pytest.raises(ValueError, match=rf"dumps_toml: cannot write .*{name}"):
+        dumps_toml({"a": bad})
+    with pytest.raises(ValueError, match="data must be a mapping"):
+        dumps_toml([1, 2])
