@@ -13,7 +13,8 @@ Measures, as medians over ``--repeat`` runs, CPU time (``time.process_time``: wh
    ``threadpool_limits(1)`` around each single call (its own cost);
 2. the lean loop end to end (``drill.simulate``, the open-loop benchmark case at 20,000 and
    200,000 cells): as it is (``_dot``), with ``_dot`` replaced by plain ``np.dot`` (threaded
-   BLAS), and with plain ``np.dot`` inside ``threadpool_limits(1)`` around the run.
+   BLAS), and with ``_dot`` or plain ``np.dot`` inside ``threadpool_limits(1)`` around the run;
+   and what entering and leaving ``threadpool_limits(1)`` once costs.
 
 The BLAS configuration (``threadpool_info()``) and the load average are printed with the numbers.
 """
@@ -94,10 +95,14 @@ def lean_loop(repeat: int) -> list[dict]:
         try:
             fastloop._dot = stepper._dot = hand
             row["_dot (as is)"] = _median_times(run, repeat)
+            with threadpool_limits(1):
+                row["_dot, limits(1) around the run"] = _median_times(run, repeat)
             fastloop._dot = stepper._dot = plain
             row["np.dot threaded"] = _median_times(run, repeat)
             with threadpool_limits(1):
                 row["np.dot, limits(1) around the run"] = _median_times(run, repeat)
+            row["limits(1) entered per run (cost)"] = _median_times(lambda: threadpool_limits(1).restore_original_limits(),
+                                                                    repeat)
         finally:
             fastloop._dot = stepper._dot = hand
         for k, v in list(row.items()):
@@ -111,9 +116,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--only", choices=["dot", "loop"], default=None, help="one of the two measurements")
     a = ap.parse_args()
-    out = {"blas": threadpool_info(), "load_average_start": os.getloadavg(), "repeat": a.repeat,
-           "dot": dot_products(a.repeat), "lean_loop": lean_loop(a.repeat)}
+    ap_only = a.only
+    out = {"blas": threadpool_info(), "load_average_start": os.getloadavg(), "repeat": a.repeat}
+    if ap_only in (None, "dot"):
+        out["dot"] = dot_products(a.repeat)
+    if ap_only in (None, "loop"):
+        out["lean_loop"] = lean_loop(a.repeat)
     out["load_average_end"] = os.getloadavg()
     text = json.dumps(out, indent=1)
     print(text)

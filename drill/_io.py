@@ -170,6 +170,9 @@ MANIFEST = "manifest.json"
 files of the set.  Its absence, or a file that disagrees with it, marks an incomplete set."""
 
 
+_STAGE_PREFIX = ".drill-set."
+
+
 @contextlib.contextmanager
 def output_set(directory) -> Iterator[str]:
     """``with output_set(DIR) as stage: write every file of the set into stage``.
@@ -180,10 +183,15 @@ def output_set(directory) -> Iterator[str]:
     ``manifest.json`` (names and sizes) is written last, atomically.  A failure while writing
     (disk full, read-only file system, a bug) therefore leaves the earlier set in ``DIR`` as it was
     -- never new files beside old ones -- and removes the staging directory; a kill during the
-    moves leaves a set without manifest, which :func:`check_output_set` reports."""
+    moves leaves a set without manifest, which :func:`check_output_set` reports.  The staging
+    directory of a killed run is removed by the next ``output_set`` into ``DIR``: hold
+    :func:`output_lock` on ``DIR`` around it (as ``drill simulate`` does)."""
     directory = os.fspath(directory)
     os.makedirs(directory, exist_ok=True)
-    stage = tempfile.mkdtemp(prefix=".drill-set.", suffix=TMP_MARK, dir=directory)
+    for old in os.listdir(directory):  # left by a killed run (the caller holds the directory's lock)
+        if old.startswith(_STAGE_PREFIX) and old.endswith(TMP_MARK):
+            shutil.rmtree(os.path.join(directory, old), ignore_errors=True)
+    stage = tempfile.mkdtemp(prefix=_STAGE_PREFIX, suffix=TMP_MARK, dir=directory)
     try:
         yield stage
         names = sorted(os.listdir(stage))

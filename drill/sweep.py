@@ -73,8 +73,8 @@ import numpy as np
 
 from ._io import held_lock_fds, output_lock, progress_bar, progress_message, raise_with_path, single_threaded
 
-__all__ = ["Sweep", "SweepResult", "SweepError", "run_sweep", "case_id", "read_rows", "TIMING_COLUMNS",
-           "deterministic_columns"]
+__all__ = ["Sweep", "SweepResult", "SweepError", "Terminated", "run_sweep", "case_id", "read_rows",
+           "TIMING_COLUMNS", "deterministic_columns", "PARENT_POLL_S"]
 
 _ID = "case_id"
 
@@ -567,7 +567,10 @@ def run_sweep(
     cases:
         Dicts of scalar parameters (optionally with a ``case_id``).  Ids must be unique.
     path:
-        The CSV file.  Columns: ``case_id``, the parameters, the outputs.
+        The CSV file.  Columns: ``case_id``, the parameters, the outputs.  Never a symbolic link
+        (``ValueError``).  Its directory is locked for the run (:func:`drill._io.output_lock`):
+        another live process sweeping into it is refused with :class:`drill._io.OutputBusyError`
+        (a ``ValueError``) naming the directory and that process's pid.
     workers:
         Local process-pool size (default: ``os.cpu_count()``); 1 runs in-process.
     dask:
@@ -582,7 +585,10 @@ def run_sweep(
         Show a progress bar on stderr.
 
     Returns a :class:`SweepResult`; raises :class:`SweepError` after all other cases finished if
-    some cases raised (their rows are not written; resume retries them).
+    some cases raised (their rows are not written; resume retries them).  SIGTERM (in the main
+    thread) raises :class:`Terminated`, a ``KeyboardInterrupt``, after stopping the workers; an
+    ``OSError`` while appending a row (disk full) names the CSV; in both cases the rows on disk
+    are whole or cut at the end, and ``resume=True`` continues.
     """
     t0 = time.perf_counter()
     cases = [dict(c) for c in cases]

@@ -325,3 +325,12 @@ def test_simulate_quick_reports_what_it_changed(tmp_path):
     assert s["quick"]["dt"]["config"] == 0.01 and s["quick"]["dt"]["quick"] == pytest.approx(0.7 / 18)
     assert "cells" not in s["quick"]                                 # cells = 1 stays 1
     assert s["cells"] == 1 if "cells" in s else True
+
+
+def test_a_staging_directory_left_by_a_killed_run_is_removed_by_the_next(tmp_path):
+    left = tmp_path / f".drill-set.abc{TMP_MARK}"
+    left.mkdir()
+    (left / "result.npz").write_bytes(b"half")
+    with output_set(tmp_path) as stage:
+        open(os.path.join(stage, "x.txt"), "w").close()
+    assert sorted(os.listdir(tmp_path)) == [MANIFEST, "x.txt"]
