@@ -85,8 +85,8 @@ def resolvent_figure(n: int, repeats: int, general: bool, rng) -> dict:
 
 
 def benchmark_string(dist: bool):
-    from drill.friction import Coulomb
-    from drill.model import DrillString
+    from drill.model.friction import Coulomb
+    from drill.model.drill_string import DrillString
 
     return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1),
                        distributed_friction=Coulomb(0.2) if dist else None,
@@ -95,8 +95,8 @@ def benchmark_string(dist: bool):
 
 def run_string(cells: int, steps: int, h: float = 1e-3, record_v: bool = False) -> dict:
     """The distributed-Coulomb string, every step by BandedInclusion (module docstring, 2.)."""
-    from drill.bench import openloop_torque
-    from drill.grid import StaggeredGrid
+    from drill.bench.harness import openloop_torque
+    from drill.numerics.grid import StaggeredGrid
 
     g = StaggeredGrid(benchmark_string(True), cells)
     N = g.N
@@ -155,7 +155,7 @@ def run_string(cells: int, steps: int, h: float = 1e-3, record_v: bool = False) 
 
 def friction_free_ns(cells: int, steps: int, h: float = 1e-3) -> float:
     import drill
-    from drill.bench import openloop_torque
+    from drill.bench.harness import openloop_torque
 
     r = drill.simulate(benchmark_string(False), torque=openloop_torque, T=steps * h, dt=h, cells=cells,
                        scheme="euler", solver="fast")
@@ -163,9 +163,9 @@ def friction_free_ns(cells: int, steps: int, h: float = 1e-3) -> float:
 
 
 def clarabel_agreement(cells: int, steps: int, h: float = 1e-3) -> float:
-    from drill.bench import openloop_torque
-    from drill.grid import StaggeredGrid
-    from drill.stepper import Stepper
+    from drill.bench.harness import openloop_torque
+    from drill.numerics.grid import StaggeredGrid
+    from drill.numerics.stepper import Stepper
 
     ours = run_string(cells, steps, h, record_v=True)["_v"]
     st = Stepper(StaggeredGrid(benchmark_string(True), cells), scheme="euler", solver="clarabel")

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 
 import drill
-import drill.characteristics as ch
+import drill.numerics.characteristics as ch
 import monotone as mt
-from drill.closed_loop import simulate_closed_loop
-from drill.friction import RegularisedCoulomb
-from drill.funnel import Funnel, FunnelController
+from drill.control.closed_loop import simulate_closed_loop
+from drill.model.friction import RegularisedCoulomb
+from drill.control.funnel import Funnel, FunnelController
 
 _EX = Path(__file__).resolve().parents[1] / "docs" / "examples" / "custom_law.py"
 _spec = importlib.util.spec_from_file_location("custom_law", _EX)

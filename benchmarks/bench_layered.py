@@ -15,7 +15,7 @@ Measured per run: CPU time (process time of the whole call, setup included; medi
 1 % of max|y| (log-log interpolation between the bracketing ladder points) and their ratio.
 
 The funnel loop is not measured here: its plant registry lives in drill/closed_loop.py (owned
-by the plants branch); drill.layered.LayeredPlant has the plant contract for it.
+by the plants branch); drill.numerics.layered.LayeredPlant has the plant contract for it.
 
 Usage:  python benchmarks/bench_layered.py [--quick] [--repeats 3]
 """
@@ -36,9 +36,9 @@ if str(ROOT) not in sys.path:
 
 import drill  # noqa: E402
 from drill import layered  # noqa: E402
-from drill.friction import Coulomb  # noqa: E402
-from drill.config import load_config  # noqa: E402
-from drill.fieldscale_study import FIELD_CONFIG  # noqa: E402
+from drill.model.friction import Coulomb  # noqa: E402
+from drill.studies.config import load_config  # noqa: E402
+from drill.studies.fieldscale import FIELD_CONFIG  # noqa: E402
 
 
 def field_string():

@@ -41,7 +41,7 @@ def _median_times(fun, repeat: int) -> tuple[float, float]:
 
 
 def dot_products(repeat: int) -> list[dict]:
-    from drill import stepper
+    from drill.numerics import stepper
 
     rows = []
     for n in (1_000, 4_096, 20_000, 200_000, 1_000_000):
@@ -76,8 +76,9 @@ def dot_products(repeat: int) -> list[dict]:
 
 def lean_loop(repeat: int) -> list[dict]:
     import drill
-    from drill import fastloop, stepper
-    from drill.bench_cases import openloop_model, openloop_torque
+    from drill.numerics import fastloop
+    from drill.numerics import stepper
+    from drill.bench.cases import openloop_model, openloop_torque
 
     hand = fastloop._dot
 

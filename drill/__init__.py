@@ -7,11 +7,17 @@ simulator (:func:`simulate`) and its result, the funnel (:class:`Funnel`,
 :mod:`closed_loop`, :mod:`presets`, :mod:`config`, :mod:`sweep` and :mod:`studies` are
 importable as attributes.
 """
-from . import characteristics, closed_loop, config, friction, grid, presets, studies, sweep
-from .funnel import Funnel, FunnelController, FunnelViolation
-from .model import DrillString, Section
-from .result import EnergyBalance, SimulationResult
-from .simulate import simulate
+from drill import presets, studies
+from drill.numerics import characteristics
+from drill.control import closed_loop
+from drill.studies import config
+from drill.model import friction
+from drill.numerics import grid
+from drill.studies import sweep
+from drill.control.funnel import Funnel, FunnelController, FunnelViolation
+from drill.model.drill_string import DrillString, Section
+from drill.result import EnergyBalance, SimulationResult
+from drill.simulate import simulate
 
 __all__ = ["DrillString", "Section", "SimulationResult", "EnergyBalance", "Funnel", "FunnelController",
            "FunnelViolation", "simulate", "characteristics", "closed_loop", "config", "friction", "grid",

@@ -28,7 +28,7 @@ target untouched; on success no temporary file remains.
 
 Temporary files are named ``.<name>.<random>.tmp<suffix>`` (hidden, recognisable).  The sweep's
 per-case CSV rows are not written through here: they are appended and fsynced one row at a
-time (a cut last row is detected and dropped on resume, see :mod:`drill.sweep`).
+time (a cut last row is detected and dropped on resume, see :mod:`drill.studies.sweep`).
 """
 from __future__ import annotations
 

@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
                        description="Run one simulation described by a TOML file (string sections, "
                                    "friction laws, torque input or funnel controller, numerics; see "
-                                   "experiments/configs/ and drill.config).  Writes result.npz, "
+                                   "experiments/configs/ and drill.studies.config).  Writes result.npz, "
                                    "timeseries.csv, summary.json and simulation.png to DIR.")
     p.add_argument("config", metavar="CONFIG.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
@@ -137,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks against the paper's method of lines (and Siconos)",
                        description="Measure the toolkit against the paper's own numerical method "
-                                   "(drill.baselines.method_of_lines) in the same run: accuracy per "
+                                   "(drill.bench.baselines.method_of_lines) in the same run: accuracy per "
                                    "CPU second in open loop, the paper's funnel cases end to end, "
                                    "per-step cost and scaling, clarabel vs fast resolvent path, and "
                                    "Siconos when available.  Writes DIR/bench.json and DIR/bench.md.")
@@ -148,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ----------------------------------------------------------------------------------------------
 def _cmd_reproduce(a) -> int:
-    from drill.reproduce import reproduce_paper
+    from drill.studies.reproduce import reproduce_paper
 
     kw = {} if a.solver is None else {"solver": a.solver}
     s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
@@ -222,7 +222,7 @@ def _cmd_report(a) -> int:
 
 
 def _cmd_bench(a) -> int:
-    from drill.bench import run_bench
+    from drill.bench.harness import run_bench
 
     report = run_bench(a.out, quick=a.quick)
     print(report.markdown())

@@ -9,8 +9,8 @@
         :class:`FunnelAssumptionError`  ... because the data violate Assumption 4.1 (iv);
                                         bad input, so also a ``ValueError``
 
-The classes are importable from where they were defined before (``drill.stepper``,
-``drill.funnel``); the ``drill`` command exits 1 for a :class:`SolverFailure` and 2 for a
+The classes are importable from where they were defined before (``drill.numerics.stepper``,
+``drill.control.funnel``); the ``drill`` command exits 1 for a :class:`SolverFailure` and 2 for a
 ``ValueError`` (bad input).
 """
 from __future__ import annotations

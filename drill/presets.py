@@ -6,7 +6,7 @@ h = 0.1, Δ = 0.1 (flipped to the increasing sign convention of (1.1); not monot
 β = 1, ψ(t) = 8e^{−t} + 0.1, y_ref = 5, v̂ = 1, T = 10, dξ = 0.02; for ℓ = 10: T = 100 and
 α = β = 1.2 (the paper's departure from Theorem 4.1).  The controller uses the paper's printed
 forms (``gains="paper"``, identical to the dimensional ones since G = 1) and the §5 bump
-(p(0) = 0, see :func:`drill.funnel.bump_paper`).  ``cfg = dict(T, dt, cells)`` with
+(p(0) = 0, see :func:`drill.control.funnel.bump_paper`).  ``cfg = dict(T, dt, cells)`` with
 Δt = ω/100 (so Δt divides ω: the delays are exact index shifts) and Δξ = 0.02 (Table 1;
 50 cells for ℓ = 1, 500 for ℓ = 10).  Both run in about a second on the PDE solver.
 """
@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 
 
-from .friction import ArctanFriction, PaperBitFriction
-from .funnel import Funnel, FunnelController
-from .model import DrillString
+from drill.model.friction import ArctanFriction, PaperBitFriction
+from drill.control.funnel import Funnel, FunnelController
+from drill.model.drill_string import DrillString
 from monotone import Coulomb
 
 __all__ = ["paper", "field_scale", "FIELD_SCALE"]

@@ -142,7 +142,7 @@ class SimulationResult:
         data["stick_tol"] = np.asarray(self.stick_tol)
         data["params_json"] = np.asarray(json.dumps(self.params, default=_json_default))
         if isinstance(path, (str, os.PathLike)):
-            from ._io import atomic_write
+            from drill._io import atomic_write
 
             path = os.fspath(path)
             if not path.endswith(".npz"):

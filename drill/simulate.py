@@ -1,10 +1,10 @@
 """Open-loop simulation of the drill string: generalised solutions (Thm 3.4) computed by the
-implicit scheme (2.2) on the staggered grid (:mod:`drill.grid`, :mod:`drill.stepper`).
+implicit scheme (2.2) on the staggered grid (:mod:`drill.numerics.grid`, :mod:`drill.numerics.stepper`).
 
     r = drill.simulate(model, torque=lambda t: -min(t, 1.0), T=10.0, dt=1e-3, cells=200)
     r.t, r.y, r.z, r.u, r.energy, r.sticking_intervals
 
-With ``controller=...`` the call is dispatched to :func:`drill.closed_loop.simulate_closed_loop`
+With ``controller=...`` the call is dispatched to :func:`drill.control.closed_loop.simulate_closed_loop`
 (the closed loop (4.3)).
 """
 from __future__ import annotations
@@ -15,17 +15,17 @@ from typing import Callable
 
 import numpy as np
 
-from .model import DrillString, finite_number
-from .result import SimulationResult, sticking_intervals
-from .plant import PDEPlant, plant_class, run_open_loop
-from .timegrid import TimeGrid
+from drill.model.drill_string import DrillString, finite_number
+from drill.result import SimulationResult, sticking_intervals
+from drill.numerics.plant import PDEPlant, plant_class, run_open_loop
+from drill.numerics.timegrid import TimeGrid
 
 __all__ = ["simulate", "time_grid"]
 
 
 def time_grid(T: float, dt: float) -> np.ndarray:
     """Uniform partition 0 = t_0 < … < t_n = T with n = ceil(T/dt) (step T/n <= dt): the points
-    of :class:`drill.timegrid.TimeGrid` (which does the validation)."""
+    of :class:`drill.numerics.timegrid.TimeGrid` (which does the validation)."""
     return TimeGrid(T, dt).t
 
 
@@ -71,11 +71,11 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     ----------
     model: the :class:`DrillString`.
     torque: top torque u(t) = G φ_ξ(0, t): a callable of t, a constant, or None (zero).
-    controller: a funnel controller; dispatches to ``drill.closed_loop.simulate_closed_loop``.
+    controller: a funnel controller; dispatches to ``drill.control.closed_loop.simulate_closed_loop``.
     T, dt, cells: final time, (maximal) time step, number of grid cells.
     scheme: "euler" (implicit Euler, the paper's Evans scheme (2.2)) or "theta" (θ-rule on the
         skew part and the input, friction fully implicit; θ = ½ conserves energy).
-    solver: a name of the registry :data:`drill.plant.SOLVERS` (or a :class:`drill.plant.Plant`
+    solver: a name of the registry :data:`drill.numerics.plant.SOLVERS` (or a :class:`drill.numerics.plant.Plant`
         subclass): "fast" (= "pde", O(N) banded path, default), "clarabel" (the eliminated step
         as a conic QP, clarabel API + active-set polish), "monotone" (the step as the general
         resolvent of the monotone layer; slow, for cross-checks) or "characteristics" (exact,
@@ -86,8 +86,8 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     require_strong: ask for a strong solution (Thm 3.4 (a)): raise a ValueError unless the
         initial data are compatible with u(0) (:meth:`DrillString.check_strong`); open loop only.
 
-    The run is :func:`drill.plant.run_open_loop` of the plant (one loop, one bookkeeping);
-    ``solver="fast"`` runs the compiled loop :meth:`drill.stepper.Stepper.compile` (the stepper's
+    The run is :func:`drill.numerics.plant.run_open_loop` of the plant (one loop, one bookkeeping);
+    ``solver="fast"`` runs the compiled loop :meth:`drill.numerics.stepper.Stepper.compile` (the stepper's
     scheme with everything precomputed; equal to :meth:`Stepper.step` to rounding).  ``result.params`` has the
     CPU and wall times of the setup (grid, stepper, factorisation: ``setup_cpu_s``,
     ``setup_wall_s``) and of the time loop (``loop_cpu_s``, ``loop_wall_s``), and ``wall_s`` (both).
@@ -99,7 +99,7 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     if controller is not None:
         if require_strong:
             raise ValueError("require_strong applies to the open loop only (controller must be None)")
-        from .closed_loop import simulate_closed_loop  # type: ignore[import-not-found]
+        from drill.control.closed_loop import simulate_closed_loop  # type: ignore[import-not-found]
 
         return simulate_closed_loop(model, controller, T=T, dt=dt, cells=cells, scheme=scheme, theta=theta,
                                     solver=solver, store_fields=store_fields, stick_tol=stick_tol, **kwargs)

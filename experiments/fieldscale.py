@@ -2,7 +2,7 @@
 
     python experiments/fieldscale.py [--out DIR] [--quick]
 
-Thin wrapper around ``drill fieldscale`` (drill.fieldscale_study.fieldscale_study).
+Thin wrapper around ``drill fieldscale`` (drill.studies.fieldscale.fieldscale_study).
 """
 import sys
 

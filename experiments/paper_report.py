@@ -2,7 +2,7 @@
 
     python experiments/paper_report.py [--out DIR] [--quick]
 
-Thin wrapper around ``drill report`` (drill.reproduce.paper_report).
+Thin wrapper around ``drill report`` (drill.studies.reproduce.paper_report).
 """
 import sys
 

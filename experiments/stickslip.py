@@ -2,7 +2,7 @@
 
     python experiments/stickslip.py [--out DIR] [--quick] [--workers N] [--dask ADDR] [--resume]
 
-Thin wrapper around ``drill stickslip`` (drill.stickslip_study.stickslip_study).
+Thin wrapper around ``drill stickslip`` (drill.studies.stickslip.stickslip_study).
 """
 import sys
 

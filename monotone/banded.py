@@ -95,7 +95,7 @@ from .operators import MaximalMonotone, Product
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
 
-__all__ = ["law_hooks", "BandedInclusion", "BandedResolvent", "banded_resolvent", "solve_or_fallback"]
+__all__ = ["law_hooks", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
 
 _EPS = np.finfo(float).eps
 _TRACE = False
@@ -622,22 +622,3 @@ def banded_resolvent(owner, D, B, lam: float):
 
 
 banded_resolvent.last_reason = None
-
-
-def solve_or_fallback(solver: BandedResolvent, x, S, x_orig, lam: float) -> ResolventResult:
-    """``solver.solve(x)``; should it raise ``ConvergenceError`` (never observed), the general
-    path ``resolve_sum(S, x_orig, lam, method="clarabel")`` (or ``"splitting"`` without a conic
-    form) is returned instead, with ``info["fallbacks"] = 1`` and the reason -- counted, not silent."""
-    try:
-        return solver.solve(x)
-    except ConvergenceError as exc:
-        from .splitting import resolve_sum
-
-        try:
-            res = resolve_sum(S, x_orig, lam, method="clarabel")
-        except ValueError:
-            res = resolve_sum(S, x_orig, lam, method="splitting")
-        res.info["fallbacks"] = 1
-        res.info["banded_error"] = str(exc)
-        res.method += f" (fallback from the banded path: {exc})"
-        return res

@@ -11,6 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .banded import banded_resolvent
 from .conic import (CACHE_PER_OP, as_sparse, cached_conic, prox_clarabel, solver_failure, translate_parts,
                     weights_of)
 from .operators import MaximalMonotone, Sum, Translate
@@ -171,11 +172,20 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         return B.resolve(x, lam)
     if method is None:
         # 0. the O(N) banded two-block path (monotone.banded) when D is banded skew and B separable
-        from .banded import banded_resolvent, solve_or_fallback
-
         fast = banded_resolvent(own, D, B, lam)
         if fast is not None:
-            return solve_or_fallback(fast, x, S_in, x_in, lam)
+            try:
+                return fast.solve(x)
+            except ConvergenceError as exc:
+                # never observed; then the general path, counted and named, not silent
+                try:
+                    res = resolve_sum(S_in, x_in, lam, method="clarabel")
+                except ValueError:
+                    res = resolve_sum(S_in, x_in, lam, method="splitting")
+                res.info["fallbacks"] = 1
+                res.info["banded_error"] = str(exc)
+                res.method += f" (fallback from the banded path: {exc})"
+                return res
         # 1. the two-block (or symmetric) clarabel program when the structure and a conic form exist
         try:
             solver = cached_conic(B, lam, D, tol, max_iter or 200, form="two-block", owner=own)

@@ -1,6 +1,6 @@
 """Test oracle of tests/test_peers.py: a self-contained exact-characteristics reference for the
-open-loop benchmark case (:class:`drill.bench_cases.OpenLoopCase`; numpy only), independent of
-:mod:`drill.characteristics`.
+open-loop benchmark case (:class:`drill.bench.cases.OpenLoopCase`; numpy only), independent of
+:mod:`drill.numerics.characteristics`.
 
 For constant ρ, G and F_d = 0 the Riemann invariants w∓ = v ∓ c s (s = φ_ξ) travel exactly
 along characteristics (DESIGN.md, "Exact reference"; paper Thm 3.5 / (3.12)).  With zero initial
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drill.bench_cases import OpenLoopCase
+from drill.bench.cases import OpenLoopCase
 
 __all__ = ["delay_reference"]
 

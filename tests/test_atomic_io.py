@@ -199,8 +199,8 @@ import shutil  # noqa: E402
 
 from drill._io import LOCK_NAME, MANIFEST, check_output_set, os_error_message, output_set  # noqa: E402
 from drill.cli import main  # noqa: E402
-from drill.config import dumps_toml  # noqa: E402
-from drill.config_runs import quick_numerics, run_config  # noqa: E402
+from drill.studies.config import dumps_toml  # noqa: E402
+from drill.studies.config_runs import quick_numerics, run_config  # noqa: E402
 
 
 def _config(tmp_path, name="c.toml", T=0.2, dt=0.01, cells=8, level=0.5) -> str:

@@ -28,12 +28,12 @@ from _limits import time_limit
 
 import drill
 import drill._io
-import drill.sweep
+import drill.studies.sweep
 from drill import DrillString, Funnel, FunnelController, Section
-from drill import characteristics as chars
+from drill.numerics import characteristics as chars
 from drill.cli import main
-from drill.config import dumps_toml, load_config
-from drill.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
+from drill.studies.config import dumps_toml, load_config
+from drill.model.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
 from monotone import Coulomb, MonotoneFunction, NormalCone
 
 TIMEOUT_S = 20
@@ -197,7 +197,7 @@ def _release_held_locks():
 
 def _sweep_on(tp, content, link: bool = False, busy: bool = False):
     d = _prepare_out(tp, content, link, busy)
-    return drill.sweep.run_sweep(_square, [{"x": 1}, {"x": 2}], os.path.join(d, "sweep.csv"), workers=1,
+    return drill.studies.sweep.run_sweep(_square, [{"x": 1}, {"x": 2}], os.path.join(d, "sweep.csv"), workers=1,
                                  progress=False, resume=True)
 
 
@@ -304,7 +304,7 @@ CASES = [
     api("strong-bit-incompatible", lambda tp: sim(M(initial_velocity=1.0, initial_bit_velocity=0.0),
                                                   require_strong=True),
         r"require_strong.*initial_velocity\(ℓ\) = initial_bit_velocity"),
-    api("strong-torque-jumps", lambda tp: sim(torque=drill.config.Torque("step", value=-1.0, time=0.05),
+    api("strong-torque-jumps", lambda tp: sim(torque=drill.studies.config.Torque("step", value=-1.0, time=0.05),
                                               require_strong=True), r"require_strong.*W\^\{1,∞\}"),
     api("strong-closed-loop", lambda tp: loop(require_strong=True), r"require_strong applies to the open loop only"),
     # -- torque --------------------------------------------------------------------------------
@@ -495,7 +495,7 @@ CASES = [
         r"sweep\.csv is a symbolic link; a sweep never writes through a link"),
     api("sweep-out-in-use", lambda tp: _sweep_on(tp, None, busy=True),
         r"output directory .* is in use by another process \(pid \d+: other sweep\)"),
-    api("sweep-workers-bool", lambda tp: drill.sweep.run_sweep(_square, [{"x": 1}], str(tp / "s.csv"), workers=True,
+    api("sweep-workers-bool", lambda tp: drill.studies.sweep.run_sweep(_square, [{"x": 1}], str(tp / "s.csv"), workers=True,
                                                             progress=False),
         r"workers must be an integer >= 1, got True"),
     cli("cli-sweep-resume-not-a-sweep-csv", lambda tp: _cli_sweep_on(tp, b"a,b\n1,2\n"),
@@ -556,7 +556,7 @@ def test_catalogue_size():
 def test_require_strong_accepts_compatible_data():
     r = sim(M(initial_strain=-1.0), torque=-1.0, require_strong=True)  # G τ0(0) = −1 = u(0), v0(ℓ) = y(0)
     assert r.params["strong_compatible"] and np.all(np.isfinite(r.y))
-    r = sim(torque=drill.config.Torque("smooth_ramp", value=-1.0, ramp_time=0.05), require_strong=True)
+    r = sim(torque=drill.studies.config.Torque("smooth_ramp", value=-1.0, ramp_time=0.05), require_strong=True)
     assert r.params["strong_compatible"]
 
 

@@ -1,4 +1,4 @@
-"""drill.baselines.method_of_lines: the paper's §5 method as a peer.
+"""drill.bench.baselines.method_of_lines: the paper's §5 method as a peer.
 
 It must reproduce DESIGN.md's measured open-loop errors, converge at first order in N (the
 ghost point), run the paper's funnel case, and reject bad input with clear messages."""
@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import drill
-from drill import characteristics, presets
-from drill.baselines import MOLResult, method_of_lines, regularise
-from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
+from drill import presets
+from drill.numerics import characteristics
+from drill.bench.baselines import MOLResult, method_of_lines, regularise
+from drill.model.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
 from monotone import NormalCone, Relay, Saturation
 
 
@@ -127,7 +128,7 @@ class _FakeClock:
 
 
 def test_budget_stops_and_reports_how_far(model, monkeypatch):
-    import drill.baselines as bl
+    import drill.bench.baselines as bl
 
     monkeypatch.setattr(bl, "_cpu_clock", _FakeClock(0.01))   # 0.01 "s" per accepted step
     r = method_of_lines(model, torque=torque, T=10.0, N=801, max_cpu_s=0.055)
@@ -137,7 +138,7 @@ def test_budget_stops_and_reports_how_far(model, monkeypatch):
 
 
 def test_wall_budget_stops_and_reports_how_far(model, monkeypatch):
-    import drill.baselines as bl
+    import drill.bench.baselines as bl
 
     monkeypatch.setattr(bl, "_wall_clock", _FakeClock(0.5))
     r = method_of_lines(model, torque=torque, T=10.0, N=51, max_wall_s=1.2)

@@ -1,4 +1,4 @@
-"""drill.bench: the benchmark harness of issue 7 at a seconds-long "smoke" scale.
+"""drill.bench.harness: the benchmark harness of issue 7 at a seconds-long "smoke" scale.
 
 The numbers at this scale mean nothing; what is checked is the schema of bench.json, that the
 recorded toolkit settings reproduce the recorded error through the public API exactly, that
@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 import drill
-from drill import bench, characteristics
-from drill.bench import run_bench
-from drill.bench_cases import TARGETS, openloop_error, openloop_model, openloop_torque
+from drill.bench import harness as bench
+from drill.numerics import characteristics
+from drill.bench.harness import run_bench
+from drill.bench.cases import TARGETS, openloop_error, openloop_model, openloop_torque
 
 KEYS = ("openloop_error", "openloop_cpu_s", "openloop_ratio_vs_mol", "openloop_settings", "funnel_l1_s",
         "funnel_l10_s", "funnel_l1_mol_s", "ns_per_cell_step_1e5", "scaling_slope",
@@ -104,7 +105,7 @@ def test_capped_peer_is_reported_not_timed(tmp_path, monkeypatch):
     """When the peer's CPU cap binds (here by a fake clock: 1/16 s per accepted step, cap 120 s,
     so it binds after 1 921 steps, before T at about 2 300), the run is recorded as capped: no funnel_l1_mol_s,
     the reason in its message, and the figure row says how far it got."""
-    import drill.baselines as bl
+    import drill.bench.baselines as bl
 
     class Clock:
         now = 0.0

@@ -9,7 +9,7 @@ import pickle
 import numpy as np
 import pytest
 
-from drill.config import Torque, load_config, parse_config, section_from_geometry
+from drill.studies.config import Torque, load_config, parse_config, section_from_geometry
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIGS = os.path.join(ROOT, "experiments", "configs")
@@ -182,7 +182,7 @@ import tomllib  # noqa: E402
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from drill.config import dumps_toml  # noqa: E402
+from drill.studies.config import dumps_toml  # noqa: E402
 
 
 def _same(a, b) -> bool:

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import drill
-from drill.friction import Coulomb, Stribeck
-from drill.sweep import case_id, read_rows, run_sweep
+from drill.model.friction import Coulomb, Stribeck
+from drill.studies.sweep import case_id, read_rows, run_sweep
 
 
 def _model(kind: str, level: float):

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import drill
-import drill.friction
-import drill.funnel
-import drill.reproduce
-import drill.stepper
+import drill.model.friction
+import drill.control.funnel
+import drill.studies.reproduce
+import drill.numerics.stepper
 import monotone
 import monotone.evolution
 import monotone.operators
@@ -110,9 +110,9 @@ def test_the_tree():
 def test_old_import_paths_name_the_same_classes():
     assert monotone.NonFiniteError is monotone.evolution.NonFiniteError is merr.NonFiniteError
     assert monotone.ConvergenceError is monotone.operators.ConvergenceError is merr.ConvergenceError
-    assert drill.stepper.NonFiniteError is derr.NonFiniteError
-    assert drill.stepper.StepSolveError is derr.StepSolveError
-    assert drill.FunnelViolation is drill.funnel.FunnelViolation is derr.FunnelViolation
+    assert drill.numerics.stepper.NonFiniteError is derr.NonFiniteError
+    assert drill.numerics.stepper.StepSolveError is derr.StepSolveError
+    assert drill.FunnelViolation is drill.control.funnel.FunnelViolation is derr.FunnelViolation
 
 
 def test_attributes_survive_the_move():
@@ -126,7 +126,7 @@ def test_attributes_survive_the_move():
 
 def test_a_run_that_leaves_the_funnel_raises_a_solver_failure():
     """The measured mode's reconstruction defect from F_d = arctan exceeds ψ (§4): the loop stops."""
-    from drill.config import parse_config
+    from drill.studies.config import parse_config
     import tomllib
 
     kw = parse_config(tomllib.loads(LEAVES_TOML)).simulate_kwargs()
@@ -138,7 +138,7 @@ def test_a_run_that_leaves_the_funnel_raises_a_solver_failure():
 
 
 def test_initial_data_outside_the_funnel_is_bad_input():
-    m = drill.DrillString(1.0, 1.0, 1.0, 1.0, 1.0, drill.friction.Coulomb(0.5, 0.1))
+    m = drill.DrillString(1.0, 1.0, 1.0, 1.0, 1.0, drill.model.friction.Coulomb(0.5, 0.1))
     c = drill.FunnelController(drill.Funnel(8.0, 1.0, 0.1), yref=5.0, k=1.0)
     with pytest.raises(ValueError, match=r"Assumption 4\.1 \(iv\)") as ei:
         drill.simulate(m, controller=c, T=0.2, dt=0.01, cells=8, y_hist=100.0)
@@ -165,7 +165,7 @@ def test_cli_exits_1_when_the_closed_loop_leaves_the_funnel(tmp_path, capsys):
     assert "bad input" not in err
 
 
-class _NaNCoulomb(drill.friction.Coulomb):
+class _NaNCoulomb(drill.model.friction.Coulomb):
     """Coulomb whose resolvent returns NaN: the step's bit velocity is not finite."""
 
     def _resolvent(self, x, lam):
@@ -174,7 +174,7 @@ class _NaNCoulomb(drill.friction.Coulomb):
 
 
 def test_cli_exits_1_when_the_run_diverges(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(drill.friction, "Coulomb", _NaNCoulomb)   # what the config's "coulomb" builds
+    monkeypatch.setattr(drill.model.friction, "Coulomb", _NaNCoulomb)   # what the config's "coulomb" builds
     cfg = tmp_path / "open.toml"
     cfg.write_text(OPEN_TOML)
     rc, err = _run(["simulate", str(cfg), "--out", str(tmp_path / "o"), "--no-plots"], capsys)
@@ -199,8 +199,8 @@ def test_cli_exits_1_with_the_message_of_a_convergence_failure(tmp_path, capsys,
 
 def test_cli_reproduce_exits_1_when_the_funnel_is_left(tmp_path, capsys, monkeypatch):
     """Measured mode, k = 50, with Table 1's damping (tests/drill/test_reproduce.py): w leaves ψ."""
-    monkeypatch.setattr(drill.reproduce, "reproduce_paper",
-                        functools.partial(drill.reproduce.reproduce_paper, damping=True, figures=False))
+    monkeypatch.setattr(drill.studies.reproduce, "reproduce_paper",
+                        functools.partial(drill.studies.reproduce.reproduce_paper, damping=True, figures=False))
     rc, err = _run(["reproduce", "paper", "--mode", "measured", "--k", "50", "--out", str(tmp_path / "m")], capsys)
     assert rc == 1
     assert err.startswith("drill reproduce: the run failed numerically: measured mode: the true corrected error "

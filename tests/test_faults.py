@@ -258,7 +258,7 @@ def test_implicit_euler_overflow_of_the_argument_is_reported():
 # ------------------------------------------------------------------------------------------------
 # sweeps: a worker process that really dies
 # ------------------------------------------------------------------------------------------------
-from drill.sweep import SweepError, case_id, read_rows, run_sweep  # noqa: E402
+from drill.studies.sweep import SweepError, case_id, read_rows, run_sweep  # noqa: E402
 
 
 def _first_time(p) -> bool:
@@ -361,9 +361,9 @@ def test_worker_killed_from_outside_while_running(tmp_path):
 
 
 def _cfg_case_dying_once(p):
-    """drill.config_runs.config_case, but the worker running (level 0.6, torque -2) is SIGKILLed the
+    """drill.studies.config_runs.config_case, but the worker running (level 0.6, torque -2) is SIGKILLed the
     first time (as by the OOM killer)."""
-    from drill import config_runs
+    from drill.studies import config_runs
 
     if p["model.bit_friction.level"] == 0.6 and p["torque.value"] == -2:
         mark = os.path.join(os.environ["DRILL_FAULT_MARK"], "killed")
@@ -376,7 +376,7 @@ def _cfg_case_dying_once(p):
 def test_cli_sweep_reports_the_lost_case_exit_1_and_resume_completes(tmp_path, monkeypatch, capsys):
     import csv
 
-    from drill import config_runs
+    from drill.studies import config_runs
     from drill.cli import main
 
     monkeypatch.setenv("DRILL_FAULT_MARK", str(tmp_path))

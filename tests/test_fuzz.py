@@ -34,8 +34,8 @@ from hypothesis import HealthCheck, event, given, note, settings, strategies as 
 
 import drill
 from drill import DrillString, Section
-from drill.config import dumps_toml, parse_config
-from drill.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
+from drill.studies.config import dumps_toml, parse_config
+from drill.model.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
 from monotone import Coulomb, MonotoneFunction
 
 RTOL = 1e-9
@@ -146,7 +146,7 @@ TORQUES = st.one_of(
     st.sampled_from([math.nan, math.inf]),
     st.builds(lambda a, w: (lambda t: a * math.sin(w * t)), st.floats(-5, 5), st.floats(0, 20)),
     st.builds(lambda a, t0: (lambda t: a if t < t0 else math.nan), st.floats(-5, 5), st.floats(0, 0.2)),
-    st.builds(lambda v: drill.config.Torque("ramp", value=v, ramp_time=0.05), st.floats(-5, 5)),
+    st.builds(lambda v: drill.studies.config.Torque("ramp", value=v, ramp_time=0.05), st.floats(-5, 5)),
 )
 
 
@@ -159,7 +159,7 @@ def check_run(res, law_gives_vf_nonneg: bool, scheme: str = "euler", energy_unit
         assert np.all(np.isfinite(arr))
     scale = float(np.max(np.abs(E.stored)) + np.max(np.abs(E.supplied)) + np.max(np.abs(E.dissipated_friction)))
     # plus an absolute floor: velocities are exact only to an absolute level -- the step solvers
-    # stop at residuals ~1e-14 (1 + |v|), and drill.fastloop's subnormal guard rounds at ulp(1e-100)
+    # stop at residuals ~1e-14 (1 + |v|), and drill.numerics.fastloop's subnormal guard rounds at ulp(1e-100)
     # ≈ 1e-116 (measured: from zero data and zero input, J = 1e-9, one step gives y = -1.3e-116 and
     # E = 4e-233) -- worth at most ~½ m (1e-14)² = 5e-29 m of energy per step; 1e-24 m per step
     # is far below any physical energy of these runs (E_unit = m·(1 unit of velocity)²)
@@ -206,7 +206,7 @@ def test_drill_string_runs_or_is_rejected_by_name(build, torque, dt, steps, cell
             # the exact characteristics solver on the same input: finite, or a named rejection
             # (dt > ω, the non-monotone law's step condition)
             try:
-                rc = drill.characteristics.simulate(model, torque=torque, T=steps * dt, dt=dt)
+                rc = drill.numerics.characteristics.simulate(model, torque=torque, T=steps * dt, dt=dt)
             except ValueError as exc:
                 assert_named_rejection(exc)
                 event("characteristics rejected")
@@ -227,7 +227,7 @@ def test_friction_law_resolvent_or_named_rejection(law, x, lam):
     except ValueError as exc:
         assert_named_rejection(exc)
         return
-    gamma = drill.friction.law_gamma(F)
+    gamma = drill.model.friction.law_gamma(F)
     if gamma > 0 and not 1.0 - lam * gamma > 0:
         with pytest.raises(ValueError, match=r"1 - lam\*gamma|reduce the step size dt"):
             F.resolvent(x, lam)

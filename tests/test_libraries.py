@@ -9,9 +9,9 @@ import io
 from threadpoolctl import threadpool_info
 
 from drill._io import progress_bar, progress_message, single_threaded
-from drill.bench import machine_info
-from drill.bench_report import render_markdown
-from drill.sweep import run_sweep
+from drill.bench.harness import machine_info
+from drill.bench.report import render_markdown
+from drill.studies.sweep import run_sweep
 
 
 def blas_threads(p):

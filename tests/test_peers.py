@@ -1,5 +1,5 @@
 """Light correctness checks of the benchmark peers (the paper's method
-:func:`drill.baselines.method_of_lines` on the benchmark cases, and :mod:`drill.siconos_peer`):
+:func:`drill.bench.baselines.method_of_lines` on the benchmark cases, and :mod:`drill.bench.siconos_peer`):
 the exact delay reference
 against a closed form, the paper's MOL method converging at first order to it, the staggered
 implicit Euler (the system Siconos is given) converging to it, and Siconos reproducing that
@@ -11,9 +11,9 @@ import pytest
 
 from _delay_reference import delay_reference
 from drill import presets
-from drill.baselines import method_of_lines
-from drill.bench_cases import OpenLoopCase, openloop_model, openloop_torque
-from drill.siconos_peer import implicit_euler_staggered, run_siconos, siconos_available
+from drill.bench.baselines import method_of_lines
+from drill.bench.cases import OpenLoopCase, openloop_model, openloop_torque
+from drill.bench.siconos_peer import implicit_euler_staggered, run_siconos, siconos_available
 
 CASE = OpenLoopCase()
 
@@ -137,7 +137,7 @@ def test_peer_semidiscretisation_is_the_toolkits():
     drill = pytest.importorskip("drill")
     if not hasattr(drill, "simulate"):
         pytest.skip("drill.simulate not available")
-    from drill.friction import Coulomb
+    from drill.model.friction import Coulomb
 
     case = OpenLoopCase(T=4.0)
     m = drill.DrillString(case.length, case.density, case.shear_modulus, case.bit_inertia,

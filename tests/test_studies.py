@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import drill
-from drill.config import Torque, load_config
-from drill.friction import Coulomb, RegularisedCoulomb, Stribeck
-from drill.grid import StaggeredGrid
+from drill.studies.config import Torque, load_config
+from drill.model.friction import Coulomb, RegularisedCoulomb, Stribeck
+from drill.numerics.grid import StaggeredGrid
 from drill.studies import (ExactSolution, RotaryDrive, classify_regime, convergence_study, creep_velocity,
                            energy_distance, exact_state, march, project_state)
 
@@ -179,7 +179,7 @@ def test_march_input_validation():
 
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
-from drill.convergence_study import interval_average  # noqa: E402
+from drill.studies.convergence import interval_average  # noqa: E402
 
 
 @settings(deadline=None, max_examples=40)

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from drill.sweep import SweepError, case_id, read_rows, run_sweep
+from drill.studies.sweep import SweepError, case_id, read_rows, run_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -106,7 +106,7 @@ _SCRIPT = textwrap.dedent(
     """
     import os, signal, sys, time
     sys.path.insert(0, {root!r})
-    from drill.sweep import run_sweep
+    from drill.studies.sweep import run_sweep
 
     # as in a terminal: a process started in the background by a non-interactive shell (nohup,
     # `cmd &`, some CI runners) inherits SIGINT ignored, and Python then installs no

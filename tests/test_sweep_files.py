@@ -20,9 +20,9 @@ import pytest
 
 from drill._io import LOCK_NAME, OutputBusyError, output_lock
 from drill.cli import main
-from drill.config import dumps_toml
-from drill.config_runs import config_sweep
-from drill.sweep import TIMING_COLUMNS, deterministic_columns, read_rows, run_sweep
+from drill.studies.config import dumps_toml
+from drill.studies.config_runs import config_sweep
+from drill.studies.sweep import TIMING_COLUMNS, deterministic_columns, read_rows, run_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -53,8 +53,8 @@ _JOB = textwrap.dedent(
     """
     import os, sys, time
     sys.path.insert(0, {root!r})
-    import drill.sweep
-    from drill.sweep import run_sweep
+    import drill.studies.sweep
+    from drill.studies.sweep import run_sweep
 
     MARK = {mark!r}
     GATE = os.path.join(os.path.dirname(MARK), "gate")
@@ -75,11 +75,11 @@ _JOB = textwrap.dedent(
         if mode == "resume":
             open(GATE, "w").close()
         if mode == "watchdog-only":  # disable PR_SET_PDEATHSIG: the portable watchdog alone
-            drill.sweep._PR_SET_PDEATHSIG = 0
+            drill.studies.sweep._PR_SET_PDEATHSIG = 0
         try:
             run_sweep(slow, [{{"x": i}} for i in range(10)], path, workers=2,
                       resume=mode == "resume", progress=False)
-        except KeyboardInterrupt:  # SIGTERM arrives as drill.sweep.Terminated
+        except KeyboardInterrupt:  # SIGTERM arrives as drill.studies.sweep.Terminated
             sys.exit(130)
     """
 )

@@ -1,7 +1,7 @@
 """Two friction laws written by a user against the public interface of :class:`monotone.ScalarLaw`,
 in this file only (no toolkit file edited).  Each runs on every path of the toolkit: the fast
 stepper (``drill.simulate``), its conic path (``solver="clarabel"``), the characteristics solvers
-(``drill.characteristics.simulate``, the closed loop's ``solver="characteristics"``), the closed
+(``drill.numerics.characteristics.simulate``, the closed loop's ``solver="characteristics"``), the closed
 loop on every plant, and monotone's resolvents (``prox_clarabel``, ``resolve_sum``).
 
 * :class:`SmoothCoulomb` -- F(v) = level·v/√(v² + ε²), a smooth law: subclass
@@ -11,7 +11,7 @@ loop on every plant, and monotone's resolvents (``prox_clarabel``, ``resolve_sum
   of F and F' (``math`` instead of numpy, for the sequential loops), the Lipschitz constant (the
   stepper's fixed-point path) and the conic form of the potential level(√(v² + ε²) − ε)
   (a second-order cone, for clarabel).  Same graph as the built-in
-  :class:`drill.friction.RegularisedCoulomb`.
+  :class:`drill.model.friction.RegularisedCoulomb`.
 * :class:`CoulombViscous` -- F(v) = level·Sgn(v) + viscous·v, a set-valued law written from
   scratch on :class:`monotone.ScalarLaw`: the two required hooks ``_resolvent`` (soft
   thresholding) and ``_bounds``, and the optional float resolver, resolvent slope (semismooth

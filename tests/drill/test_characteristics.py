@@ -14,8 +14,8 @@ from hypothesis import example, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 import drill
-from drill import characteristics as ch
-from drill.friction import Coulomb, RegularisedCoulomb, Stribeck
+from drill.numerics import characteristics as ch
+from drill.model.friction import Coulomb, RegularisedCoulomb, Stribeck
 
 
 def string(length=1.0, rho=1.0, G=1.0, J=1.0, Gamma=1.0, law=None, **kw):

@@ -7,10 +7,10 @@ import pytest
 
 import drill
 from drill import presets
-from drill.closed_loop import funnel_check, simulate_closed_loop
-from drill.friction import ArctanFriction, PaperBitFriction
-from drill.funnel import Funnel, FunnelController, FunnelViolation, solve_error_equation
-from drill.model import DrillString, Section
+from drill.control.closed_loop import funnel_check, simulate_closed_loop
+from drill.model.friction import ArctanFriction, PaperBitFriction
+from drill.control.funnel import Funnel, FunnelController, FunnelViolation, solve_error_equation
+from drill.model.drill_string import DrillString, Section
 from monotone import Coulomb
 
 pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
@@ -299,9 +299,9 @@ def test_time_varying_reference_and_history(solver):
 
 @pytest.mark.parametrize("scheme", ["euler", "theta"])
 def test_pde_plant_lean_loop_equals_the_pure_stepper(monkeypatch, scheme):
-    """The PDE plant runs drill.fastloop's lean loop; the pure Stepper.step gives the same closed
+    """The PDE plant runs drill.numerics.fastloop's lean loop; the pure Stepper.step gives the same closed
     loop (§5 preset, ℓ = 1: smooth F_d, non-monotone bit law, implicit top impedance κ)."""
-    from drill.plant import PDEPlant as _PDEPlant
+    from drill.numerics.plant import PDEPlant as _PDEPlant
 
     m, c, cfg = presets.paper(1.0)
     kw = dict(T=3.0, dt=cfg["dt"], cells=cfg["cells"], scheme=scheme, warn=False)

@@ -1,7 +1,7 @@
 """The PDE solver (drill.simulate, fast path) converges to the exact characteristics solution.
 
 Errors are sup_t |y − y_exact| on the common samples; the exact solution is
-drill.characteristics.simulate at a much finer step (its own error is measured in
+drill.numerics.characteristics.simulate at a much finer step (its own error is measured in
 test_characteristics.py: ~1e-8 at dt = 2.5e-4 on the issue's case; for the rough data, whose
 jumps fall inside steps, it is first order, about 4e-5 at dt = 1e-4, 300 times below the PDE
 errors measured against it).  Observed orders are
@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 import drill
-from drill import characteristics as ch
-from drill.friction import Coulomb
+from drill.numerics import characteristics as ch
+from drill.model.friction import Coulomb
 
 LEVELS = ((4e-3, 50), (2e-3, 100), (1e-3, 200))
 T = 10.0

@@ -6,8 +6,8 @@ import pytest
 
 import drill
 from drill import DrillString, Section
-from drill.friction import ArctanFriction, Coulomb, RegularisedCoulomb
-from drill.grid import StaggeredGrid
+from drill.model.friction import ArctanFriction, Coulomb, RegularisedCoulomb
+from drill.numerics.grid import StaggeredGrid
 
 
 def free_string(**kw):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from drill.friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck,
+from drill.model.friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck,
                             resolvent_slope)
 
 MONOTONE_LAWS = [Coulomb(0.5, 0.1), Coulomb(1.0, 0.0), ArctanFriction(0.3), RegularisedCoulomb(0.5, 1e-3),
@@ -164,7 +164,7 @@ def test_paper_bit_law_resolvent_newton_pingpong_regression():
     """Newton on y + lam F(y) = x ping-pongs across the steep core |y| < eps of the paper's bit
     law (x = 0.0087676, lam = 1/101 did not converge in 200 iterations); the bracket safeguard
     must bisect.  The inclusion residual is checked against the law's own value."""
-    from drill.friction import PaperBitFriction
+    from drill.model.friction import PaperBitFriction
 
     law = PaperBitFriction()
     lam = 1.0 / 101.0
@@ -181,7 +181,7 @@ def test_safeguarded_newton_keeps_newton_steps_when_they_converge(monkeypatch):
     """The safeguard bisects only when a step did not halve the residual: Newton converging from
     one side of the bracket (which shrinks the bracket from that side only) is not interrupted.
     A bracket-width test forced a bisection every other step (28 iterations instead of ~4)."""
-    import drill.friction as fr
+    import drill.model.friction as fr
     import monotone.scalar as ms
 
     calls = []

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import drill
-from drill.friction import ArctanFriction, PaperBitFriction
-from drill.funnel import (Funnel, FunnelController, FunnelViolation, bump_paper, bump_unit,
+from drill.model.friction import ArctanFriction, PaperBitFriction
+from drill.control.funnel import (Funnel, FunnelController, FunnelViolation, bump_paper, bump_unit,
                           solve_error_equation)
-from drill.model import DrillString, Section
+from drill.model.drill_string import DrillString, Section
 from monotone import Coulomb, FunnelBarrier
 from monotone.errors import SolverFailure
 

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from drill import DrillString, Section
-from drill.friction import ArctanFriction, Coulomb
-from drill.grid import StaggeredGrid
+from drill.model.friction import ArctanFriction, Coulomb
+from drill.numerics.grid import StaggeredGrid
 
 MODELS = {
     "uniform": lambda: DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1)),

@@ -1,4 +1,4 @@
-"""The layered exact-transport solver (drill.layered, issue 17): Goupillaud layering of
+"""The layered exact-transport solver (drill.numerics.layered, issue 17): Goupillaud layering of
 piecewise-constant strings.
 
 Checked against mathematics derived independently of the module: the lossless energy of the
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import drill
-from drill import characteristics as ch
-from drill import layered
-from drill.friction import Coulomb
-from drill.config import load_config
-from drill.fieldscale_study import FIELD_CONFIG
+from drill.numerics import characteristics as ch
+from drill.numerics import layered
+from drill.model.friction import Coulomb
+from drill.studies.config import load_config
+from drill.studies.fieldscale import FIELD_CONFIG
 
 
 def sectioned(secs, J=1.0, Gamma=1.0, law=None, **kw):
@@ -326,7 +326,7 @@ def test_bad_input_names_the_parameter():
         layered.simulate(m, None, T=1.0, dt=0.01, scheme="midpoint")
     with pytest.raises(ValueError, match="initial"):
         layered.simulate(m, None, T=1.0, dt=0.01, initial={"speed": 1.0})
-    from drill.friction import Stribeck
+    from drill.model.friction import Stribeck
 
     ms = sectioned([(1.0, 1.0, 1.0), (0.1, 2.0, 2.0)], J=1e-6, law=Stribeck(mu_s=1.0, mu_k=0.5, v_s=1e-3))
     with pytest.raises(ValueError, match="dt = .* violates the step condition"):   # γ = 500 > J/dt + ΓZ

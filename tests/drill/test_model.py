@@ -4,7 +4,7 @@ import pytest
 
 from monotone import NormalCone, ScalarLaw
 from drill import DrillString, Section
-from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
+from drill.model.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
 
 
 def base(**kw):

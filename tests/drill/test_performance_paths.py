@@ -1,14 +1,14 @@
 """The fast paths compute the same scheme as the general, validated ``Stepper.step``:
-the lean loop of ``drill.fastloop`` (used by ``drill.simulate`` and the closed loop), the float
+the lean loop of ``drill.numerics.fastloop`` (used by ``drill.simulate`` and the closed loop), the float
 scalar resolvents, the windowed semismooth Newton and the fixed point for non-monotone bit laws."""
 import numpy as np
 import pytest
 
 import drill
-from drill.fastloop import LeanLoop
-from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck
-from drill.grid import StaggeredGrid
-from drill.stepper import Stepper
+from drill.numerics.fastloop import LeanLoop
+from drill.model.friction import ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck
+from drill.numerics.grid import StaggeredGrid
+from drill.numerics.stepper import Stepper
 
 BITS = {"Coulomb": Coulomb(0.5, viscous=0.1), "RegularisedCoulomb": RegularisedCoulomb(0.5, 1e-2),
         "PaperBitFriction": PaperBitFriction(), "Stribeck": Stribeck(0.6, 0.4, 0.5, viscous=0.1)}

@@ -1,15 +1,15 @@
-"""The one integrator interface (drill.plant), the one solver registry and the one time grid
-(drill.timegrid): every entry point resolves its solver names and validates its (T, dt) there."""
+"""The one integrator interface (drill.numerics.plant), the one solver registry and the one time grid
+(drill.numerics.timegrid): every entry point resolves its solver names and validates its (T, dt) there."""
 import numpy as np
 import pytest
 
 import drill
-from drill import characteristics as ch
-from drill.friction import Coulomb
-from drill.grid import StaggeredGrid
-from drill.plant import SOLVERS, PDEPlant, Plant, plant_class, run_open_loop
-from drill.stepper import Stepper
-from drill.timegrid import TimeGrid
+from drill.numerics import characteristics as ch
+from drill.model.friction import Coulomb
+from drill.numerics.grid import StaggeredGrid
+from drill.numerics.plant import SOLVERS, PDEPlant, Plant, plant_class, run_open_loop
+from drill.numerics.stepper import Stepper
+from drill.numerics.timegrid import TimeGrid
 from monotone.evolution import Partition
 
 
@@ -54,7 +54,7 @@ def test_every_solver_name_resolves_and_an_unknown_one_lists_them():
 
 
 def test_open_loop_characteristics_equals_the_characteristics_module():
-    """drill.simulate(solver="characteristics") and drill.characteristics.simulate are one driver
+    """drill.simulate(solver="characteristics") and drill.numerics.characteristics.simulate are one driver
     with one plant: the same samples."""
     m = string()
     a = drill.simulate(m, torque=lambda t: -min(t, 1.0), T=3.0, dt=0.01, cells=4, solver="characteristics")

@@ -1,12 +1,12 @@
-"""Reproduction of §5: files written by reproduce_paper / python -m drill.reproduce."""
+"""Reproduction of §5: files written by reproduce_paper / python -m drill.studies.reproduce."""
 import json
 
 import numpy as np
 import pytest
 
 from drill import presets
-from drill.closed_loop import funnel_check, simulate_closed_loop
-from drill.reproduce import main, reproduce_paper
+from drill.control.closed_loop import funnel_check, simulate_closed_loop
+from drill.studies.reproduce import main, reproduce_paper
 
 pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
 
@@ -69,7 +69,7 @@ def test_cli_measured_with_damping_reports_infeasibility(tmp_path, capsys):
 
 def test_measured_mode_without_damping_reproduces_oracle_case():
     m, _, _ = presets.paper(length=1.0)
-    from drill.model import DrillString
+    from drill.model.drill_string import DrillString
 
     m0 = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, m.bit_friction)
     _, cm, cfg = presets.paper(length=1.0, mode="measured", k=50.0)

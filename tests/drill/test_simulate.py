@@ -5,7 +5,7 @@ import pytest
 
 import drill
 from drill import DrillString, Section
-from drill.friction import ArctanFriction, Coulomb, RegularisedCoulomb, Stribeck
+from drill.model.friction import ArctanFriction, Coulomb, RegularisedCoulomb, Stribeck
 
 
 def paper_case():
@@ -15,15 +15,15 @@ def paper_case():
 
 def test_acceptance_interface_and_accuracy():
     import drill
-    from drill.friction import Coulomb
+    from drill.model.friction import Coulomb
     m = drill.DrillString(length=1.0, density=1.0, shear_modulus=1.0, bit_inertia=1.0, Gamma=1.0,
                           bit_friction=Coulomb(level=0.5, viscous=0.1))
     r = drill.simulate(m, torque=lambda t: -min(t, 1.0), T=10.0, dt=1e-3, cells=200)
     for a in (r.t, r.y, r.z, r.u):
         assert isinstance(a, np.ndarray) and a.shape == r.t.shape == (10001,)
     if not hasattr(drill, "characteristics"):
-        pytest.skip("drill.characteristics not available")
-    rc = drill.characteristics.simulate(m, torque=lambda t: -min(t, 1.0), T=10.0, dt=1e-4)
+        pytest.skip("drill.numerics.characteristics not available")
+    rc = drill.numerics.characteristics.simulate(m, torque=lambda t: -min(t, 1.0), T=10.0, dt=1e-4)
     for a in (rc.t, rc.y, rc.z, rc.u):
         assert a.shape == rc.t.shape
     err = np.max(np.abs(r.y - np.interp(r.t, rc.t, rc.y)))
@@ -35,10 +35,10 @@ def test_acceptance_interface_and_accuracy():
 
 def test_theta_scheme_accuracy_against_characteristics():
     if not hasattr(drill, "characteristics"):
-        pytest.skip("drill.characteristics not available")
+        pytest.skip("drill.numerics.characteristics not available")
     m = paper_case()
     tq = lambda t: -min(t, 1.0)
-    rc = drill.characteristics.simulate(m, torque=tq, T=10.0, dt=1e-4)
+    rc = drill.numerics.characteristics.simulate(m, torque=tq, T=10.0, dt=1e-4)
     r = drill.simulate(m, torque=tq, T=10.0, dt=5e-3, cells=200, scheme="theta")
     err = np.max(np.abs(r.y - np.interp(r.t, rc.t, rc.y)))
     print(f"theta=1/2, dt=5e-3, 200 cells: sup_t |y - y_exact| = {err:.3e}")
@@ -48,10 +48,10 @@ def test_theta_scheme_accuracy_against_characteristics():
 def test_convergence_in_time_and_space_against_characteristics():
     """Implicit Euler with Δt and Δξ refined together (Δt = Δξ/5): first order in sup_t |y − y_exact|."""
     if not hasattr(drill, "characteristics"):
-        pytest.skip("drill.characteristics not available")
+        pytest.skip("drill.numerics.characteristics not available")
     m = paper_case()
     tq = lambda t: -min(t, 1.0)
-    rc = drill.characteristics.simulate(m, torque=tq, T=6.0, dt=1e-4)
+    rc = drill.numerics.characteristics.simulate(m, torque=tq, T=6.0, dt=1e-4)
     errs = []
     for cells in (50, 100, 200):
         r = drill.simulate(m, torque=tq, T=6.0, dt=0.2 / cells, cells=cells)
@@ -150,7 +150,7 @@ def test_plotting_draws_the_result_arrays():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from drill import plotting
+    from drill.plotting import simulation as plotting
     r = drill.simulate(paper_case(), torque=lambda t: -min(t, 1.0), T=3.0, dt=1e-2, cells=20, store_fields=5)
     fig = plotting.plot_outputs(r)
     np.testing.assert_array_equal(fig.axes[0].lines[0].get_ydata(), r.y)
@@ -171,7 +171,7 @@ def test_strong_and_generalised_solutions_converge():
     both converge to the characteristics solution as Δt = Δξ/5 → 0; the rough case at a lower
     observed order (measured ≈ 1 vs ≈ 0.4 in sup_t |y − y_exact|)."""
     if not hasattr(drill, "characteristics"):
-        pytest.skip("drill.characteristics not available")
+        pytest.skip("drill.numerics.characteristics not available")
     tq = lambda t: -min(t, 1.0)
     smooth = DrillString(1, 1, 1, 1, 1, Coulomb(0.5, 0.1), initial_velocity=lambda x: 0.5 * np.sin(np.pi * x / 2) ** 2,
                          initial_bit_velocity=0.5)
@@ -179,7 +179,7 @@ def test_strong_and_generalised_solutions_converge():
                         initial_strain=lambda x: np.where(np.abs(x - 0.3) < 0.1, 1.0, 0.0), initial_bit_velocity=0.0)
     orders = {}
     for name, m in (("smooth", smooth), ("rough", rough)):
-        rc = drill.characteristics.simulate(m, torque=tq, T=4.0, dt=5e-5)
+        rc = drill.numerics.characteristics.simulate(m, torque=tq, T=4.0, dt=5e-5)
         errs = []
         for cells in (50, 100, 200):
             r = drill.simulate(m, torque=tq, T=4.0, dt=0.2 / cells, cells=cells)

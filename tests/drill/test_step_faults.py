@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import drill
-from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb
-from drill.grid import StaggeredGrid
-from drill.stepper import NonFiniteError, Stepper, StepSolveError
+from drill.model.friction import ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb
+from drill.numerics.grid import StaggeredGrid
+from drill.numerics.stepper import NonFiniteError, Stepper, StepSolveError
 from monotone.errors import SolverFailure
 
 
@@ -119,7 +119,7 @@ def test_newton_cap_in_the_open_loop_names_the_step_time():
 
 
 def _run_with(st, dt, n):
-    from drill.fastloop import LeanLoop
+    from drill.numerics.fastloop import LeanLoop
 
     loop = LeanLoop(st, dt)
     loop.reset(st.initial_state())
@@ -164,7 +164,7 @@ def test_clarabel_max_iterations_is_reported_with_status_and_time(monkeypatch):
 
 
 def test_nonfinite_report_names_cell_node_and_bit():
-    from drill.stepper import locate_nonfinite as _locate_nonfinite
+    from drill.numerics.stepper import locate_nonfinite as _locate_nonfinite
 
     tau, v = np.zeros(30), np.zeros(31)
     tau[17] = np.nan

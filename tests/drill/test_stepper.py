@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from drill import DrillString
-from drill.friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck)
-from drill.grid import StaggeredGrid
-from drill.stepper import Stepper, StepSolveError
+from drill.model.friction import (ArctanFriction, Coulomb, PaperBitFriction, RegularisedCoulomb, Stribeck)
+from drill.numerics.grid import StaggeredGrid
+from drill.numerics.stepper import Stepper, StepSolveError
 
 
 def model(bit=None, fd=None, **kw):

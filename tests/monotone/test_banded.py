@@ -16,7 +16,7 @@ from monotone.banded import BandedInclusion, BandedResolvent, banded_resolvent
 from monotone.checks import check_firmly_nonexpansive
 from monotone.resolvent import resolve_sum
 
-from drill.friction import ArctanFriction, Stribeck
+from drill.model.friction import ArctanFriction, Stribeck
 
 TANH = mt.MonotoneFunction(lambda v: 0.7 * np.tanh(v), lipschitz=0.7, name="0.7tanh")
 
@@ -173,11 +173,11 @@ def test_worst_step_of_the_distributed_coulomb_benchmark():
     (1e5 cells, Δt = 1e-3, v0 = cos 6πξ, Coulomb 0.2 at every node, Coulomb bit), built from
     the stepper's state after 70 steps.  The globalised method needs a bounded number of
     iterations (measured: 9 warm-started, 6 cold), and the inclusion holds with the bounds."""
-    from drill.bench import openloop_torque
-    from drill.friction import Coulomb
-    from drill.grid import StaggeredGrid
-    from drill.model import DrillString
-    from drill.stepper import Stepper
+    from drill.bench.harness import openloop_torque
+    from drill.model.friction import Coulomb
+    from drill.numerics.grid import StaggeredGrid
+    from drill.model.drill_string import DrillString
+    from drill.numerics.stepper import Stepper
 
     m = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1), distributed_friction=Coulomb(0.2),
                     initial_velocity=lambda x: np.cos(6 * np.pi * x), initial_bit_velocity=1.0)
@@ -222,12 +222,13 @@ def test_worst_step_of_the_distributed_coulomb_benchmark():
         assert np.sum(v[:N] == 0.0) == 3        # the sticking set grows at this step (2 -> 3 nodes)
 
 
-def test_a_fallback_is_counted_and_named():
-    from monotone.banded import solve_or_fallback
+def test_a_fallback_is_counted_and_named(monkeypatch):
+    import monotone.splitting as splitting
 
     X, D, B, x, _ = build(11, 20, 1.5, ["coulomb", "cone"])
     capped = BandedResolvent(D, B, 1.5, max_iter=1, tol=1e-15)
-    r = solve_or_fallback(capped, x, D + B, x, 1.5)
+    monkeypatch.setattr(splitting, "banded_resolvent", lambda own, D_, B_, lam: capped)
+    r = splitting.resolve_sum(D + B, x, 1.5)
     assert r.info["fallbacks"] == 1 and "fallback from the banded path" in r.method
     ref = BandedResolvent(D, B, 1.5).solve(x)
     assert ref.info["fallbacks"] == 0

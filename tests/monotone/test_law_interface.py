@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import drill
-import drill.characteristics as ch
+import drill.numerics.characteristics as ch
 import monotone as mt
-from drill.closed_loop import simulate_closed_loop
-from drill.friction import RegularisedCoulomb
-from drill.funnel import Funnel, FunnelController
+from drill.control.closed_loop import simulate_closed_loop
+from drill.model.friction import RegularisedCoulomb
+from drill.control.funnel import Funnel, FunnelController
 
 pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
 

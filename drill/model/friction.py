@@ -1,0 +1,355 @@
+"""Friction laws of the drill string (paper §1, §5, Table 1), as scalar relations F : R ⇉ R.
+
+All laws are *increasing* relations (they oppose motion through the minus sign in (1.1)):
+
+* :class:`Coulomb` (level, viscous) — set-valued, F(0) = [−level, level]: exact sticking.
+  (The closed-form soft-threshold law of :mod:`monotone`, re-exported.)
+* :class:`ArctanFriction` — gain·arctan v (Table 1, distributed damping 0.3·arctan v).
+* :class:`RegularisedCoulomb` — level·v/√(v²+ε²) (smooth, creeps instead of sticking).
+* :class:`PaperBitFriction` — A v/√(v²+ε²)·(1 + h e^{−√(v²+ε²)/Δ}), the bit law of §5 (sign
+  flipped to the increasing convention).  NOT monotone: ``monotone`` is False and ``gamma`` is
+  the smallest γ with F + γI monotone, γ = −inf F' ≈ A h/Δ.
+* :class:`Stribeck` — μ_s Sgn v + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn v + viscous·v: a Coulomb
+  graph of static level μ_s plus a continuous, decreasing, Lipschitz part, so F + γI is maximal
+  monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous).
+
+Every law implements the hooks of :class:`monotone.ScalarLaw` (the smooth ones through
+:class:`monotone.SmoothLaw`): a vectorised ``resolvent(x, lam)`` = (I + lam F)⁻¹ x (closed form or
+the safeguarded Newton root of :mod:`monotone.roots`), a float ``scalar_resolver()``,
+``resolvent_slope``, ``image``, ``minimal_section``, ``gamma`` (0 for monotone laws) and, where
+one exists, ``conic_potential`` (Coulomb, RegularisedCoulomb: ``solver="clarabel"``).  For a non-monotone law the resolvent equation v + lam F(v) ∋ x has a unique
+solution for every x iff 1 − lam γ > 0 (then v ↦ v + lam F(v) is strictly increasing with
+slope ≥ 1 − lam γ); otherwise ``resolvent`` raises a ``ValueError`` naming this step-size
+condition.
+
+:func:`resolvent_slope` (the law's hook) gives d/dx (I + lam F)⁻¹ x (an element of the Clarke
+Jacobian), used by the semismooth Newton method of :mod:`drill.numerics.stepper`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
+from monotone import roots
+from monotone.scalar import check_step
+
+__all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
+           "resolvent_slope", "resolvent_array", "law_gamma"]
+
+
+def law_gamma(law) -> float:
+    """Monotonicity defect γ of a scalar law (0 for monotone laws): the law's ``gamma`` hook."""
+    return float(law.gamma) if not law.monotone else 0.0
+
+
+#: the scales ε, Δ, v_s (> 0) must lie in [SCALE_MIN, SCALE_MAX] and the levels below SCALE_MAX:
+#: the laws square and cube them (ε², (v² + ε²)^{3/2}), which underflows to 0 outside that range
+SCALE_MIN, SCALE_MAX = 1e-50, 1e50
+
+
+def _scale_param(cls: str, name: str, val: float, positive: bool) -> float:
+    """A parameter of a law: finite, > 0 (scales) or >= 0 (levels), within the scale range."""
+    try:
+        if isinstance(val, (str, bytes, bool, np.bool_)):
+            raise TypeError
+        v = float(val)
+    except (TypeError, ValueError):
+        raise ValueError(f"{cls}: {name} must be a number, got {val!r}") from None
+    cond = "> 0" if positive else ">= 0"
+    if not np.isfinite(v) or (v <= 0 if positive else v < 0):
+        raise ValueError(f"{cls}: {name} must be finite and {cond}, got {v}")
+    if v > SCALE_MAX or (positive and v < SCALE_MIN):
+        rng = f"[{SCALE_MIN:g}, {SCALE_MAX:g}]" if positive else f"<= {SCALE_MAX:g}"
+        raise ValueError(f"{cls}: {name} must be finite and {cond}, within {rng} (squares and cubes of it must "
+                         f"stay normal floats), got {v}")
+    return v
+
+
+class ArctanFriction(SmoothLaw):
+    """F(v) = gain·arctan(v) (Table 1: distributed damping 0.3·arctan v); maximal monotone,
+    globally Lipschitz with constant ``gain``, dom F = R."""
+
+    def __init__(self, gain: float = 0.3):
+        gain = _scale_param("ArctanFriction", "gain", gain, positive=False)
+        self.gain = gain
+
+    @property
+    def lipschitz(self) -> float:
+        """Global Lipschitz constant of F (sup F' = gain)."""
+        return self.gain
+
+    def value(self, v):
+        return self.gain * np.arctan(v)
+
+    def derivative(self, v):
+        return self.gain / (1.0 + np.asarray(v, float) ** 2)
+
+    def potential(self, v):
+        """Φ(v) = gain (v arctan v − ½ log(1 + v²)), with Φ' = F."""
+        v = np.asarray(v, float)
+        return self._out(self.gain * (v * np.arctan(v) - 0.5 * np.log1p(v * v)), v)
+
+    def bracket(self, x, lam):
+        # v + lam*gain*arctan v = x: |v| <= |x| and |v| >= |x|/(1 + lam*gain), same sign as x.
+        a, b = x / (1.0 + lam * self.gain), x
+        return np.minimum(a, b), np.maximum(a, b)
+
+    def scalar_value(self, v: float) -> float:
+        return self.gain * math.atan(v)
+
+    def scalar_derivative(self, v: float) -> float:
+        return self.gain / (1.0 + v * v)
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        a = x / (1.0 + lam * self.gain)
+        return min(a, x), max(a, x)
+
+    def __repr__(self) -> str:
+        return f"ArctanFriction(gain={self.gain})"
+
+
+class RegularisedCoulomb(SmoothLaw):
+    """F(v) = level·v/√(v² + ε²): a smooth monotone regularisation of Coulomb friction, which
+    does not stick (a torque below ``level`` makes the bit creep)."""
+
+    def __init__(self, level: float = 1.0, eps: float = 1e-3):
+        level = _scale_param("RegularisedCoulomb", "level", level, positive=False)
+        eps = _scale_param("RegularisedCoulomb", "eps", eps, positive=True)
+        self.level, self.eps = level, eps
+
+    @property
+    def lipschitz(self) -> float:
+        """Global Lipschitz constant of F (sup F' = F'(0) = level/ε)."""
+        return self.level / self.eps
+
+    def value(self, v):
+        v = np.asarray(v, float)
+        return self.level * v / np.sqrt(v * v + self.eps ** 2)
+
+    def derivative(self, v):
+        v = np.asarray(v, float)
+        return self.level * self.eps ** 2 / (v * v + self.eps ** 2) ** 1.5
+
+    def potential(self, v):
+        """Φ(v) = level (√(v²+ε²) − ε), with Φ' = F."""
+        v = np.asarray(v, float)
+        return self._out(self.level * (np.sqrt(v * v + self.eps ** 2) - self.eps), v)
+
+    def bracket(self, x, lam):
+        a = np.where(x >= 0, np.maximum(x / (1 + lam * self.level / self.eps), x - lam * self.level),
+                     np.minimum(x / (1 + lam * self.level / self.eps), x + lam * self.level))
+        return np.minimum(a, x), np.maximum(a, x)
+
+    def scalar_value(self, v: float) -> float:
+        return self.level * v / math.sqrt(v * v + self.eps * self.eps)
+
+    def scalar_derivative(self, v: float) -> float:
+        e2 = self.eps * self.eps
+        return self.level * e2 / (v * v + e2) ** 1.5
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        L = self.level
+        if x >= 0:
+            a = max(x / (1 + lam * L / self.eps), x - lam * L)
+        else:
+            a = min(x / (1 + lam * L / self.eps), x + lam * L)
+        return min(a, x), max(a, x)
+
+    def conic_potential(self, B, cols, s, c):
+        """level·√(u² + ε²) (u = s y): t >= ||(u, ε)|| in a second-order cone, cost c·level·t."""
+        m = cols.size
+        t = B.new_vars(m)
+        B.lin(t, c * self.level)
+        base = 3 * np.arange(m)
+        B.rows_("soc", 3 * m, np.concatenate([base, base + 1]), np.concatenate([t, cols]),
+                np.concatenate([-np.ones(m), -np.asarray(s, float) * np.ones(m)]),
+                np.tile([0.0, 0.0, self.eps], m))
+
+    def __repr__(self) -> str:
+        return f"RegularisedCoulomb(level={self.level}, eps={self.eps})"
+
+
+class PaperBitFriction(SmoothLaw):
+    """The bit law of §5, F(v) = A v/√(v²+ε²)·(1 + h e^{−√(v²+ε²)/Δ}), in the increasing sign
+    convention (the paper writes +F_e with the opposite sign).
+
+    It has a Stribeck dip and is not monotone: ``monotone`` is False and ``gamma`` = −inf F'
+    (≈ A h/Δ) is the smallest γ with F + γI monotone (computed on construction).  The paper's
+    theory does not cover it; the resolvent exists and is unique only while 1 − lam γ > 0.
+    """
+
+    monotone = False
+
+    def __init__(self, A: float = 1.0, eps: float = 1e-3, h: float = 0.1, Delta: float = 0.1):
+        self.A, self.eps, self.h, self.Delta = (
+            _scale_param("PaperBitFriction", k, val, positive=k in ("eps", "Delta"))
+            for k, val in (("A", A), ("eps", eps), ("h", h), ("Delta", Delta)))
+        self.gamma = self._compute_gamma()
+        if not np.isfinite(self.gamma):
+            raise ValueError(f"PaperBitFriction: the monotonicity defect gamma = -inf F' is not finite for "
+                             f"A={self.A}, eps={self.eps}, h={self.h}, Delta={self.Delta}; eps and Delta must keep "
+                             f"F' bounded")
+        self.monotone = self.gamma == 0.0
+
+    def value(self, v):
+        v = np.asarray(v, float)
+        s = np.sqrt(v * v + self.eps ** 2)
+        return self.A * v / s * (1.0 + self.h * np.exp(-s / self.Delta))
+
+    def derivative(self, v):
+        v = np.asarray(v, float)
+        s2 = v * v + self.eps ** 2
+        s = np.sqrt(s2)
+        ex = np.exp(-s / self.Delta)
+        return self.A * (self.eps ** 2 / (s2 * s) * (1.0 + self.h * ex) - self.h * v * v / (self.Delta * s2) * ex)
+
+    def _compute_gamma(self) -> float:
+        # F' is even; its minimum over v > 0 is found on a log grid and refined.
+        lo, hi = min(self.eps, self.Delta), max(self.eps, self.Delta)
+        v = np.logspace(np.log10(lo) - 3, np.log10(hi) + 3, 4000)
+        d = self.derivative(v)
+        i = int(np.argmin(d))
+        a, b = v[max(i - 1, 0)], v[min(i + 1, v.size - 1)]
+        r = minimize_scalar(lambda t: float(self.derivative(t)), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-14 * b})
+        dmin = min(float(r.fun), float(d[i]))
+        if not (np.all(np.isfinite(d)) and np.isfinite(dmin)):
+            return float("nan")  # F' not finite on the grid: rejected by the constructor
+        return max(0.0, -dmin)
+
+    def bracket(self, x, lam):
+        m = lam * self.A * (1 + self.h)
+        return x - m, x + m
+
+    def scalar_value(self, v: float) -> float:
+        s = math.sqrt(v * v + self.eps * self.eps)
+        return self.A * v / s * (1.0 + self.h * math.exp(-s / self.Delta))
+
+    def scalar_derivative(self, v: float) -> float:
+        e2 = self.eps * self.eps
+        s2 = v * v + e2
+        s = math.sqrt(s2)
+        ex = math.exp(-s / self.Delta)
+        return self.A * (e2 / (s2 * s) * (1.0 + self.h * ex) - self.h * v * v / (self.Delta * s2) * ex)
+
+    def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        m = lam * self.A * (1 + self.h)
+        return x - m, x + m
+
+    def __repr__(self) -> str:
+        return f"PaperBitFriction(A={self.A}, eps={self.eps}, h={self.h}, Delta={self.Delta})"
+
+
+class Stribeck(ScalarLaw):
+    """Set-valued Stribeck friction
+        F(v) = μ_s Sgn(v) + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn(v) + viscous·v,
+    static level μ_s at v = 0 (F(0) = [−μ_s, μ_s]) decaying to the kinetic level μ_k at speed
+    v_s.  The smooth part is Lipschitz with slope ≥ viscous − (μ_s − μ_k)/v_s, so F + γI is
+    maximal monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous) (``gamma``; 0 and
+    ``monotone`` True when μ_k ≥ μ_s).  Resolvent: 0 if |x| <= lam μ_s, else a scalar root,
+    unique while 1 − lam γ > 0.
+    """
+
+    exact_resolvent = False
+    resolvent_tol = 1e-14
+
+    def __init__(self, mu_s: float, mu_k: float, v_s: float, viscous: float = 0.0):
+        mu_s, mu_k, viscous = (_scale_param("Stribeck", k, val, positive=False)
+                               for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
+        v_s = _scale_param("Stribeck", "v_s", v_s, positive=True)
+        self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
+        self.gamma = max(0.0, (mu_s - mu_k) / v_s - viscous)
+        self.monotone = self.gamma == 0.0
+
+    def _smooth_abs(self, w):
+        """Value of F on v = w > 0 (odd extension)."""
+        return self.mu_s + (self.mu_k - self.mu_s) * (1.0 - np.exp(-w / self.v_s)) + self.viscous * w
+
+    def _smooth_abs_derivative(self, w):
+        return (self.mu_k - self.mu_s) / self.v_s * np.exp(-w / self.v_s) + self.viscous
+
+    def _bounds(self, v):
+        v = np.asarray(v, float)
+        w = np.abs(v)
+        f = np.sign(v) * self._smooth_abs(w)
+        lo = np.where(v == 0, -self.mu_s, f)
+        hi = np.where(v == 0, self.mu_s, f)
+        return lo, hi
+
+    def _resolvent(self, x, lam):
+        check_step(self, lam)
+        x = np.asarray(x, float)
+        xs = np.atleast_1d(x)
+        lam_a = np.broadcast_to(np.asarray(lam, float), xs.shape)
+        ax = np.abs(xs)
+        slide = ax > lam_a * self.mu_s
+        out = np.zeros_like(xs)
+        if np.any(slide):
+            a = ax[slide]
+            lam = lam_a[slide]
+
+            def fun(w, idx):
+                la = lam[idx]
+                return w + la * self._smooth_abs(w) - a[idx], 1.0 + la * self._smooth_abs_derivative(w)
+
+            sc = 1.0 + a
+            w, _ = roots.bracketed_roots(fun, np.zeros_like(a), a.copy(), 0.5 * a, self.resolvent_tol * sc, 4e-16 * sc,
+                                         name="Stribeck")
+            out[slide] = np.sign(xs[slide]) * w
+        return out.reshape(x.shape)
+
+    def scalar_resolver(self):
+        mu_s, mu_k, vs, visc, rtol = self.mu_s, self.mu_k, self.v_s, self.viscous, self.resolvent_tol
+        exp, copysign = math.exp, math.copysign
+
+        def stribeck(x: float, lam: float, v0: float | None = None) -> float:
+            a = abs(x)
+            if not a > lam * mu_s:
+                if a != a:
+                    raise ValueError(f"Stribeck: resolvent argument is not finite ({x})")
+                return 0.0                       # sticking: |x| <= lam μ_s
+
+            def fun(w):
+                e = exp(-w / vs)
+                return (w + lam * (mu_s + (mu_k - mu_s) * (1.0 - e) + visc * w) - a,
+                        1.0 + lam * ((mu_k - mu_s) / vs * e + visc))
+            sc = 1.0 + a
+            w = roots.scalar_root(fun, 0.0, a, None if v0 is None else abs(v0), tol=rtol * sc, width=4e-16 * sc,
+                                  name="Stribeck")[0]
+            return copysign(w, x)
+        return stribeck
+
+    def slope(self, x, lam):
+        """Alias of :meth:`resolvent_slope`."""
+        return self.resolvent_slope(x, lam)
+
+    def resolvent_slope(self, x, lam):
+        """d/dx (I + lam F)⁻¹ x: 0 on the sticking set |x| <= lam μ_s, else 1/(1 + lam F'(v))."""
+        x = np.asarray(x, float)
+        v = self._resolvent(x, lam)
+        d = 1.0 / (1.0 + lam * self._smooth_abs_derivative(np.abs(v)))
+        return np.where(np.abs(x) > lam * self.mu_s, d, 0.0)
+
+    def __repr__(self) -> str:
+        return f"Stribeck(mu_s={self.mu_s}, mu_k={self.mu_k}, v_s={self.v_s}, viscous={self.viscous})"
+
+
+def resolvent_slope(law, x, lam) -> np.ndarray:
+    """An element of the (Clarke) derivative of x ↦ (I + lam F)⁻¹ x, elementwise: the law's hook
+    ``ScalarLaw.resolvent_slope`` (closed forms for Coulomb, the smooth laws and Stribeck; a
+    central difference by default)."""
+    lam = check_lambda(lam) if np.ndim(lam) == 0 else np.asarray(lam, float)
+    return np.asarray(law.resolvent_slope(np.asarray(x, float), lam), float)
+
+
+def resolvent_array(law, x, lam) -> np.ndarray:
+    """(I + lam_i F)⁻¹ x_i elementwise with an array of parameters lam (all > 0): the law's
+    ``resolvent_batch``."""
+    x = np.asarray(x, float)
+    lam = np.asarray(lam, float)
+    if np.ndim(lam) == 0:
+        return np.asarray(law.resolvent(x, float(lam)), float)
+    return law.resolvent_batch(x, np.broadcast_to(lam, x.shape))

@@ -1,0 +1,447 @@
+"""Exact transport on layered (piecewise-constant) drill strings: the Goupillaud layering.
+
+The string (1.1) with sections of constant ρ_i, G_i (drill pipe + collars, :class:`drill.Section`),
+
+    ρ_i φ_tt ∈ G_i φ_ξξ − F_d(ξ, φ_t)  on each section,   G φ_ξ(0,t) = u,
+    J y' ∈ −Γ G φ_ξ(ℓ) − F_e(y),   y = φ_t(ℓ), z = φ_t(0),
+
+with φ_t and the torque σ = G φ_ξ continuous at the joints.  On section i, c_i = √(G_i/ρ_i),
+the characteristic impedance Z_i = √(G_i ρ_i) = G_i/c_i, and the Riemann invariants of
+:mod:`drill.numerics.characteristics`, w± = v ± c_i s = v ± σ/Z_i (s = φ_ξ), are transported exactly:
+w⁺ towards the top, w⁻ towards the bit; v = (w⁺ + w⁻)/2, σ = Z_i (w⁺ − w⁻)/2.
+
+Layering
+--------
+With the step h every section gets N_i = round(L_i/(c_i h)) >= 1 cells of equal travel time h
+(cell length c_i h), so each invariant moves exactly one node per step.  A section whose length
+is not a whole number of cells is changed by ΔL_i = N_i c_i h − L_i (|ΔL_i| <= c_i h/2, half a
+cell), its travel time by Δτ_i = N_i h − L_i/c_i; ρ_i, G_i (hence c_i, Z_i) are kept, the data
+and F_d(ξ, ·) are read at the affinely mapped positions of the original section.  Reported in
+``params["layered_length_change"]`` / ``["layered_travel_time_change"]``; → 0 with h.
+
+Scattering (exact, lossless): at the joint of sections i (above) and i + 1 (below), with the
+arriving invariants a = w⁻_i (from above) and b = w⁺_{i+1} (from below), continuity of v and σ
+gives the outgoing w⁺_i = r a + t⁺ b, w⁻_{i+1} = t⁻ a − r b, with the textbook coefficients
+
+    r = (Z_i − Z_{i+1})/(Z_i + Z_{i+1}),  t⁻ = 2 Z_i/(Z_i + Z_{i+1}),  t⁺ = 2 Z_{i+1}/(Z_i + Z_{i+1})
+
+(velocity waves; the torque wave transmits 2Z_{i+1}/(Z_i + Z_{i+1})), and Z_i(w⁺_i² − a²) =
+Z_{i+1}(b² − w⁻_{i+1}²): the packet energy is conserved.  Top (σ(0) = u):
+z = w⁺(0) − u/Z_1, w⁻(0) = w⁺(0) − 2u/Z_1.  Bit (σ(ℓ) = Z_m(y − w_in), w_in = w⁻(ℓ)): implicit
+Euler for J y' ∈ −ΓZ_m (y − w_in) − F_e(y) by one resolvent of the law,
+
+    y_k = (I + λF_e)⁻¹(λ(J/h y_{k−1} + ΓZ_m w_in(t_k))),  λ = 1/(J/h + ΓZ_m),
+
+and w⁺(ℓ) = 2y_k − w_in: the scheme of the characteristic-grid plant of
+:mod:`drill.control.closed_loop`, of which this is the several-section form (exact sticking; for a
+non-monotone law with defect γ the step condition J/h + ΓZ_m > γ).
+
+Distributed friction (first order, splitting as in the characteristic-grid plant): after each
+shift, at every interior node of a section v ← (I + (h/ρ_i) F_d(ξ, ·))⁻¹ v, one resolvent per
+node, w± ← w± − (v_old − v_new); at a joint the same with the lumped parameter
+λ = h(c_i + c_{i+1})/(Z_i + Z_{i+1}) (the mass and the length of the two half cells); none at
+the two end nodes (as in the one-section plant).
+
+Discrete energy (norm (3.3) of the packet state): a packet w on section i carries Z_i h w²/4,
+
+    E_k = Σ_i (Z_i h/4)(Σ_{j<N_i} (w⁻_{i,j})² + Σ_{j>0} (w⁺_{i,j})²) + J y_k²/(2Γ);
+
+transport and scattering conserve it exactly, the top adds −h u_k z_k, the bit removes
+h y_k f_k/Γ (friction) and J(y_k − y_{k−1})²/(2Γ) (implicit Euler), a damped node its friction
+work and a numerical part Z h d²/2 (interior; h(Z_i + Z_{i+1}) d²/4 at a joint) >= 0.
+
+Contents: :class:`LayeredString` (the step-by-step solver), :class:`LayeredPlant` (the same with
+the funnel loop's plant methods), :func:`simulate` (open loop → :class:`SimulationResult`).
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Callable, Mapping
+
+import numpy as np
+
+from drill.model.friction import resolvent_array
+from drill.model.drill_string import DrillString, finite_number
+from drill.result import EnergyBalance, SimulationResult, sticking_intervals
+
+__all__ = ["LayeredString", "LayeredPlant", "simulate", "layering"]
+
+#: total number of nodes of the layering (memory guard)
+MAX_NODES = 20_000_000
+
+
+def _sections(model) -> list[tuple[float, float, float]]:
+    """(length, ρ, G) per section, top to bottom; a uniform string is one section."""
+    if not isinstance(model, DrillString):
+        raise ValueError(f"model must be a drill.DrillString, got {type(model).__name__}")
+    if model.sections is not None:
+        return [(float(s.length), float(s.density), float(s.shear_modulus)) for s in model.sections]
+    if not model.is_uniform:
+        raise ValueError("model must be piecewise constant for the layered solver: build it with "
+                         "DrillString.from_sections (constant ρ, G per section); variable density or "
+                         "shear_modulus profiles need drill.simulate (the PDE plant)")
+    return [(float(model.length), float(model.density(np.array([0.0]))[0]),
+             float(model.shear_modulus(np.array([0.0]))[0]))]
+
+
+def layering(model: DrillString, dt: float) -> dict:
+    """The Goupillaud layering of ``model`` for the step ``dt``: per section the number of cells
+    N_i = round(τ_i/dt) (τ_i = L_i/c_i its travel time), the length change ΔL_i = N_i c_i dt − L_i
+    and travel-time change Δτ_i = N_i dt − τ_i.  ValueError naming dt unless 0 < dt <= min τ_i."""
+    h = finite_number("dt", dt)
+    if h <= 0:
+        raise ValueError(f"dt must be > 0, got {dt!r}")
+    secs = _sections(model)
+    L = np.array([s[0] for s in secs])
+    rho = np.array([s[1] for s in secs])
+    G = np.array([s[2] for s in secs])
+    c = np.sqrt(G / rho)
+    tau = L / c
+    if h > float(np.min(tau)) * (1.0 + 1e-9):
+        i = int(np.argmin(tau))
+        raise ValueError(f"dt must be <= the travel time of every section (each needs at least one cell of "
+                         f"travel time dt): section {i} has L/c = {tau[i]:.6g}, got dt = {h:g}")
+    N = np.maximum(1, np.rint(tau / h)).astype(np.int64)
+    if not int(np.sum(N + 1)) <= MAX_NODES:
+        raise ValueError(f"dt = {h:g} gives {int(np.sum(N + 1))} nodes (limit {MAX_NODES}): dt must be >= "
+                         f"{float(np.sum(tau)) / MAX_NODES:.3g}")
+    return {"cells": N, "length": L, "density": rho, "shear_modulus": G, "wave_speed": c,
+            "impedance": np.sqrt(G * rho), "travel_time": tau,
+            "length_change": N * c * h - L, "travel_time_change": N * h - tau}
+
+
+def _initial(model: DrillString, initial):
+    """(τ0, v0, y0) from the model, overridden by ``initial`` {strain, velocity, bit_velocity}."""
+    tau0, v0, y0 = model.initial_strain, model.initial_velocity, float(model.initial_bit_velocity)
+    if initial is None:
+        return tau0, v0, y0
+    if not isinstance(initial, Mapping) or set(initial) - {"strain", "velocity", "bit_velocity"}:
+        raise ValueError("initial must be None or a mapping with keys among 'strain', 'velocity', "
+                         f"'bit_velocity', got {initial!r}")
+
+    def fn(name):
+        p = initial[name]
+        if callable(p):
+            return lambda x: np.broadcast_to(np.asarray(p(np.asarray(x, float)), float), np.shape(x))
+        val = finite_number(f"initial['{name}']", p, "a number or a callable of ξ")
+        return lambda x: np.full(np.shape(x), val)
+
+    if "strain" in initial:
+        tau0 = fn("strain")
+    if "velocity" in initial:
+        v0 = fn("velocity")
+        y0 = float(v0(np.array([model.length]))[0])
+    if "bit_velocity" in initial:
+        y0 = finite_number("initial['bit_velocity']", initial["bit_velocity"])
+    if not model.bit_friction.in_domain(y0):
+        raise ValueError(f"initial bit_velocity must lie in dom F_e (Thm 3.4), got {y0}")
+    return tau0, v0, y0
+
+
+class LayeredString:
+    """The layered exact-transport solver, one sample t_k = k·dt at a time (module docstring).
+
+    Before sample k the invariants arriving at the two ends are known from the past:
+    :meth:`arriving_at_top` = w⁺(0, t_k) and :meth:`arriving_at_bit` = w_in(t_k) (the first call
+    for k >= 1 shifts, scatters and damps; the result is kept until :meth:`step`).
+    :meth:`step` ``(v, kappa=0.0)`` takes the top input with the torque u = κ z + v (open loop:
+    κ = 0, v = u), solved exactly with z = w⁺(0) − u/Z_1, i.e. z = (w⁺(0) − v/Z_1)/(1 + κ/Z_1);
+    it returns (y_k, z_k, u_k).  The first call (k = 0) only sets the top, y_0 = y0.
+    :meth:`top_response` ``(kappa)`` = (z0, s) with z_k = z0 + s v_k (for algebraic loops).
+
+    Parameters: model (a sectioned or uniform :class:`DrillString`), dt (0 < dt <= the travel
+    time of the shortest section), initial (None or {strain, velocity, bit_velocity}),
+    energy (track the discrete energy balance, for :meth:`result`).
+    """
+
+    def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None, energy: bool = True):
+        lay = layering(model, dt)
+        h = float(dt)
+        self.model, self.dt, self.layering = model, h, lay
+        N, c, Z, rho = lay["cells"], lay["wave_speed"], lay["impedance"], lay["density"]
+        self.cells = [int(n) for n in N]
+        m = len(N)
+        off = np.concatenate([[0], np.cumsum(N + 1)])[:-1]            # first node of each section
+        K = int(np.sum(N + 1))
+        self.J, self.Gamma = float(model.bit_inertia), float(model.Gamma)
+        self.Z_top, self.Z_bit = float(Z[0]), float(Z[-1])
+        self._a_bit = self.Gamma * self.Z_bit                           # ΓZ_m
+        gamma = float(model.bit_gamma)
+        if gamma > 0 and not (self.J / h + self._a_bit > gamma):
+            raise ValueError(f"dt = {h:g} violates the step condition J/dt + ΓZ = {self.J / h + self._a_bit:g} > γ "
+                             f"= {gamma:g} of the non-monotone bit friction; use dt < "
+                             f"{self.J / max(gamma - self._a_bit, 1e-300):g}")
+        self._law = model.bit_friction
+        # original positions of the nodes (affine map of each rounded section onto the original)
+        bp = np.concatenate([[0.0], np.cumsum(lay["length"])])
+        xi = np.concatenate([bp[i] + lay["length"][i] * np.arange(N[i] + 1) / N[i] for i in range(m)])
+        sec = np.repeat(np.arange(m), N + 1)
+        self._xi, self._sec = xi, sec
+        # interfaces: upper node e (last of section i), lower node s = e + 1
+        self._e = (off[1:] - 1).astype(np.int64)
+        self._s = off[1:].astype(np.int64)
+        Zu, Zl = Z[:-1], Z[1:]
+        self._r = (Zu - Zl) / (Zu + Zl)
+        self._tdown = 2.0 * Zu / (Zu + Zl)
+        self._tup = 2.0 * Zl / (Zu + Zl)
+        # initial invariants (data read just inside each section at its end nodes)
+        tau0, v0, y0 = _initial(model, initial)
+        span = lay["length"][sec]
+        xr = np.clip(xi + 1e-12 * span * np.where(np.isin(np.arange(K), off), 1.0, 0.0)
+                     - 1e-12 * span * np.where(np.isin(np.arange(K), off + N), 1.0, 0.0), 0.0, float(bp[-1]))
+        vv, tt = np.asarray(v0(xr), float), np.asarray(tau0(xr), float)
+        if not (np.all(np.isfinite(vv)) and np.all(np.isfinite(tt))):
+            raise ValueError("initial strain and velocity must be finite on [0, ℓ]")
+        self.P = vv + c[sec] * tt
+        self.M = vv - c[sec] * tt
+        self.y = self.y0 = float(y0)
+        self._tau0_v0 = (tau0, v0)
+        # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped, the
+        # lower node gets the same correction); computed on the whole node array, masked elsewhere
+        damped = np.ones(K)
+        damped[off] = 0.0
+        damped[off + N] = 0.0
+        lam = h / rho[sec]
+        lam[self._e] = h * (c[:-1] + c[1:]) / (Zu + Zl)
+        damped[self._e] = 1.0
+        self._mask, self._lam = damped, lam
+        # friction work h·length·f·v_new = wd·d·v_new of a damped point; packet energy weights
+        wd = damped * h * Z[sec]
+        wd[self._e] = 0.5 * h * (Zu + Zl)
+        self._wd = wd
+        wM = np.full(K, 0.0)
+        wP = np.full(K, 0.0)
+        wM[np.setdiff1d(np.arange(K), off + N)] = 1.0
+        wP[np.setdiff1d(np.arange(K), off)] = 1.0
+        self._wM, self._wP = wM * Z[sec] * h / 4.0, wP * Z[sec] * h / 4.0
+        fd = model.distributed_friction
+        self._fd_uniform, self._fd_groups = None, []
+        if fd is not None and damped.any():
+            if hasattr(fd, "resolvent"):
+                self._fd_uniform = fd
+            else:
+                groups: dict[int, list] = {}
+                for j in np.flatnonzero(damped):
+                    law = model.distributed_friction_at(float(xi[j]))
+                    if law is not None:
+                        groups.setdefault(id(law), [law, []])[1].append(j)
+                self._fd_groups = [(law, np.array(ix, np.int64)) for law, ix in groups.values()]
+        self._has_fd = self._fd_uniform is not None or bool(self._fd_groups)
+        self._track = bool(energy)
+        self.k = 0
+        self._prepared = False
+        self._t: list[float] = []
+        self._y: list[float] = []
+        self._z: list[float] = []
+        self._u: list[float] = []
+        self._stored: list[float] = []
+        self._fric: list[float] = []       # friction work of the step (bit + distributed)
+
+    # -- one step ----------------------------------------------------------------------------------
+    def _prepare(self) -> None:
+        """Shift every invariant one node, scatter at the joints, damp (step k >= 1)."""
+        if self._prepared or self.k == 0:
+            return
+        P, M = self.P, self.M
+        P[:-1] = P[1:]
+        M[1:] = M[:-1]
+        e, s = self._e, self._s
+        if e.size:
+            a, b = M[e], P[s]
+            P[e] = self._r * a + self._tup * b
+            M[s] = self._tdown * a - self._r * b
+        self._work_fd = 0.0
+        if self._has_fd:
+            v = 0.5 * (P + M)
+            if self._fd_uniform is not None:
+                d = (v - resolvent_array(self._fd_uniform, v, self._lam)) * self._mask
+            else:
+                d = np.zeros_like(v)
+                for law, ix in self._fd_groups:
+                    d[ix] = v[ix] - resolvent_array(law, v[ix], self._lam[ix])
+            if e.size:
+                d[s] = d[e]
+            P -= d
+            M -= d
+            if self._track:
+                self._work_fd = float(np.dot(self._wd, d * (v - d)))
+        self._prepared = True
+
+    def arriving_at_top(self) -> float:
+        """w⁺(0, t_k) for the next sample k, known before its top input is chosen."""
+        self._prepare()
+        return float(self.P[0])
+
+    def arriving_at_bit(self) -> float:
+        """w_in(t_k) = w⁻(ℓ, t_k) for the next sample k."""
+        self._prepare()
+        return float(self.M[-1])
+
+    def top_response(self, kappa: float = 0.0) -> tuple[float, float]:
+        """(z0, s) with z_k = z0 + s·v_k under u_k = κ z_k + v_k (exact)."""
+        den = 1.0 + kappa / self.Z_top
+        return self.arriving_at_top() / den, -1.0 / (self.Z_top * den)
+
+    def step(self, v: float, kappa: float = 0.0) -> tuple[float, float, float]:
+        """Sample k with the top torque u = κ z + v; returns (y_k, z_k, u_k)."""
+        v = float(v)
+        if not math.isfinite(v):
+            raise ValueError(f"torque u(t) must be finite, got {v} at t={self.k * self.dt:g}")
+        z0, sl = self.top_response(kappa)
+        z = z0 + sl * v
+        u = kappa * z + v
+        self.M[0] = z - u / self.Z_top
+        work = 0.0
+        if self.k > 0:
+            w_in = float(self.M[-1])
+            a = self.J / self.dt + self._a_bit
+            x = (self.J / self.dt * self.y + self._a_bit * w_in) / a
+            y = float(self._law.resolvent(x, 1.0 / a))
+            self.P[-1] = 2.0 * y - w_in
+            if self._track:
+                work = self.dt * y * (x - y) * a / self.Gamma + self._work_fd
+            self.y = y
+        self._prepared = False
+        self._t.append(self.k * self.dt)
+        self._y.append(self.y)
+        self._z.append(z)
+        self._u.append(u)
+        if self._track:
+            self._stored.append(float(np.dot(self._wM, self.M * self.M) + np.dot(self._wP, self.P * self.P))
+                                + self.J * self.y * self.y / (2.0 * self.Gamma))
+            self._fric.append(work)
+        self.k += 1
+        return self.y, z, u
+
+    # -- data for closed loops ---------------------------------------------------------------------
+    def leaving_top_history(self, s: float) -> float:
+        """w⁻ the initial data assign to the top at the time s <= 0: w⁻₀ at the point −s of travel
+        time below the top (exact within the first section; clamped to ℓ)."""
+        tau0, v0 = self._tau0_v0
+        lay = self.layering
+        th = max(0.0, -float(s))
+        bp = np.concatenate([[0.0], np.cumsum(lay["length"])])
+        tcum = np.concatenate([[0.0], np.cumsum(lay["travel_time"])])
+        i = int(min(np.searchsorted(tcum, th, side="right") - 1, len(lay["cells"]) - 1))
+        x = np.array([min(bp[-1], bp[i] + (th - tcum[i]) * lay["wave_speed"][i])])
+        return float(v0(x)[0] - lay["wave_speed"][i] * tau0(x)[0])
+
+    # -- history -----------------------------------------------------------------------------------
+    def energy(self) -> EnergyBalance:
+        """The discrete energy balance (module docstring): stored E_k, supplied Σ −h u z,
+        friction work, and the numerical dissipation (remainder; the implicit-Euler terms >= 0)."""
+        if not self._track:
+            raise ValueError("energy: this LayeredString was created with energy=False")
+        if self.k == 0:
+            raise ValueError("energy: no samples computed yet")
+        u, z = np.array(self._u), np.array(self._z)
+        sup = np.concatenate([[0.0], np.cumsum(-self.dt * u[1:] * z[1:])])
+        stored = np.array(self._stored)
+        fric = np.cumsum(np.array(self._fric))
+        return EnergyBalance(stored=stored, supplied=sup, dissipated_friction=fric,
+                             numerical_dissipation=sup - fric - (stored - stored[0]))
+
+    def result(self, stick_tol: float = 1e-12, **params) -> SimulationResult:
+        """The samples so far as a :class:`SimulationResult` (params: the layering's changes)."""
+        t, y = np.array(self._t), np.array(self._y)
+        lay = self.layering
+        p = dict(self.model.parameters())
+        p.update(solver="layered", scheme="euler", dt=self.dt, T=float(t[-1]) if t.size else 0.0,
+                 cells=list(self.cells), layered_length_change=lay["length_change"].tolist(),
+                 layered_travel_time_change=lay["travel_time_change"].tolist(),
+                 travel_time=float(np.sum(lay["travel_time"])),
+                 layered_travel_time=float(np.sum(lay["cells"]) * self.dt), initial_bit_velocity=self.y0)
+        p.update(params)
+        return SimulationResult(t=t, y=y, z=np.array(self._z), u=np.array(self._u),
+                                energy=self.energy() if self._track else None,
+                                sticking_intervals=sticking_intervals(t, y, stick_tol), stick_tol=stick_tol,
+                                params=p)
+
+
+class LayeredPlant:
+    """:class:`LayeredString` with the plant methods of the closed loop (4.3) of
+    :mod:`drill.control.closed_loop` (the characteristic-grid plant's contract): ``bound`` a
+    ``BoundFunnel`` (uses ``kappa``, ``q``, ``measured_update``), ``n`` steps of size ``h``.
+
+    * ``zu_history(s)``: z − q u on s < 0 from the data, q·Z_1·w⁻₀ (:meth:`LayeredString.leaving_top_history`);
+    * ``top_response(k)`` → (z0, s), z_k = z0 + s v_k;  ``initial_top(v0)`` → (z_0, u_0);
+    * ``measured_solve(bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k)`` → bound.measured_update(...);
+    * ``step(k, v_k)`` → (y_k, z_k, u_k) with u_k = κ z_k + v_k;  attributes ``y0``, ``cells``.
+    """
+
+    def __init__(self, model: DrillString, bound, n: int, h: float):
+        self.loop = LayeredString(model, h, energy=False)
+        self.bound, self.h, self.kappa = bound, h, float(bound.kappa)
+        self.cells = sum(self.loop.cells)
+        self.y0 = self.loop.y0
+
+    def zu_history(self, s: float) -> float:
+        return self.loop.leaving_top_history(s) * self.bound.q * self.loop.Z_top
+
+    def top_response(self, k: int) -> tuple[float, float]:
+        return self.loop.top_response(self.kappa)
+
+    def initial_top(self, v0: float) -> tuple[float, float]:
+        _, z, u = self.loop.step(v0, self.kappa)
+        return z, u
+
+    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
+        z0, s = self.loop.top_response(self.kappa)
+        return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
+
+    def step(self, k: int, vk: float) -> tuple[float, float, float]:
+        return self.loop.step(vk, self.kappa)
+
+
+def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
+    if torque is None:
+        return np.zeros(t.size)
+    if callable(torque):
+        return np.array([finite_number(f"torque({ti:g})", torque(ti)) for ti in t.tolist()])
+    if np.ndim(torque) == 0:
+        return np.full(t.size, finite_number("torque", torque, "None, a number, a callable of t or an array"))
+    out = np.asarray(torque, float)
+    if out.shape != t.shape or not np.all(np.isfinite(out)):
+        raise ValueError(f"torque given as an array must hold {t.size} = ceil(T/dt) + 1 finite samples, "
+                         f"got shape {out.shape}")
+    return out
+
+
+def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
+             T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
+             stick_tol: float = 1e-12) -> SimulationResult:
+    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering.
+
+    model: a :class:`DrillString` from sections (or uniform); F_d any maximal monotone law
+    (first order); torque u(t) = G φ_ξ(0,t): callable, number, array of n + 1 samples or None;
+    T, dt: horizon and maximal step, the step is h = T/n, n = ceil(T/dt) (as drill.simulate),
+    and must not exceed the travel time of the shortest section.  Returns a SimulationResult
+    with the energy balance and params ``layered_length_change`` (ΔL_i, model units),
+    ``layered_travel_time_change`` (Δτ_i), ``cells`` (N_i per section).  ``scheme``: the bit
+    step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
+    the uniform string without F_d; a ValueError names it).
+    """
+    if scheme != "euler":
+        raise ValueError(f"scheme must be 'euler' (implicit Euler at the bit, the characteristic-grid plant's "
+                         f"step); {scheme!r} is a feature of the uniform characteristics solver "
+                         f"(drill.numerics.characteristics.simulate), got scheme={scheme!r}")
+    T = finite_number("T", T)
+    if T <= 0:
+        raise ValueError(f"T must be > 0, got {T}")
+    h0 = finite_number("dt", dt)
+    if not (0 < h0 <= T):
+        raise ValueError(f"dt must satisfy 0 < dt <= T = {T:g}, got {dt!r}")
+    n = int(math.ceil(T / h0 - 1e-9))
+    h = T / n
+    if not (np.isfinite(stick_tol) and stick_tol >= 0):
+        raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
+    t = np.arange(n + 1) * h
+    u = _torque_samples(torque, t)
+    wall, cpu = _time.perf_counter(), _time.process_time()
+    loop = LayeredString(model, h, initial=initial)
+    step = loop.step
+    for uk in u.tolist():
+        step(uk)
+    wall, cpu = _time.perf_counter() - wall, _time.process_time() - cpu
+    return loop.result(stick_tol=stick_tol, T=T, dt_requested=h0, steps=n, wall_s=wall, cpu_s=cpu)

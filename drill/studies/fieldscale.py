@@ -1,0 +1,154 @@
+"""Field-scale study, ``drill fieldscale``: a 2000 m steel string (drill pipe + collars, SI
+units) in open loop under a ramped rotary-table torque, the funnel loop on
+:func:`drill.presets.field_scale`, and the funnel loop on the sectioned string itself (outside
+Theorem 4.1).
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from drill._io import atomic_write, progress_bar, write_csv
+from drill.studies.config import load_config
+from drill.studies.marching import march
+from drill.studies.stickslip import cycle_period
+
+__all__ = ["FIELD_CONFIG", "fieldscale_study"]
+
+
+FIELD_CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "experiments",
+                            "configs", "field_scale_open_loop.toml")
+
+
+def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, config: str | None = None,
+                     progress: bool = True) -> dict:
+    """Field-scale case: a 2000 m steel string, 1800 m of 5" drill pipe + 200 m of 6.5" collars
+    (piecewise-constant sections, effective coefficients ρ_m I_p, G_m I_p; SI units; config
+    ``experiments/configs/field_scale_open_loop.toml``), open loop under a ramped rotary-table
+    torque; and the funnel loop on :func:`drill.presets.field_scale` (uniform pipe, BHA lumped into
+    J: the controller's theory (§4) needs constant ρ, G).  Writes fieldscale.json, CSVs, PNGs.
+    ``progress``: a ``tqdm`` bar over the runs on stderr (:func:`drill._io.progress_bar`)."""
+    bar = progress_bar(4 if plots else 3, label="fieldscale", unit="run", enabled=progress)
+    try:
+        return _fieldscale(out, quick, plots, config, bar)
+    finally:
+        bar.close()
+
+
+def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> dict:
+    bar.set_postfix_str("open loop")
+    cfg = load_config(config or FIELD_CONFIG)
+    model = cfg.build_model()
+    T = cfg.numerics["T"] if not quick else 6.0
+    dt = cfg.numerics["dt"] if not quick else 4e-3
+    cells = cfg.numerics["cells"] if not quick else 60
+    run = march(model, T, dt, cells, torque=cfg.torque)
+    os.makedirs(out, exist_ok=True)
+    rho = model.density(model.breakpoints[:-1])
+    G = model.shear_modulus(model.breakpoints[:-1])
+    c = np.sqrt(G / rho)
+    travel = float(np.sum(np.diff(model.breakpoints) / c))
+    level = cfg.model["bit_friction"]["level"]
+    visc = cfg.model["bit_friction"].get("viscous", 0.0)
+    U = abs(cfg.torque.value)
+    y_pred = (U * model.Gamma - level) / visc if visc > 0 and U * model.Gamma > level else 0.0
+    summary: dict[str, Any] = {
+        "open_loop": {"length_m": model.length, "sections": model.parameters().get("sections"),
+                      "wave_speed_m_s": c.tolist(), "travel_time_s": travel, "T": T, "dt": dt, "cells": cells,
+                      "steps": int(run.t.size - 1), "wall_s": run.wall_s, "y_final_rad_s": float(run.y[-1]),
+                      "y_mean_last_quarter": float(np.mean(run.y[3 * run.y.size // 4:])),
+                      "y_steady_rigid_prediction": y_pred, "z_final_rad_s": float(run.z[-1]),
+                      "stick_time_s": float(np.sum(np.abs(run.y[1:]) <= 1e-10) * (T / (run.t.size - 1)))}}
+    write_csv(os.path.join(out, "fieldscale_open_loop.csv"),
+               [{"t": float(a), "y": float(b), "z": float(cc), "u": float(d)} for a, b, cc, d in zip(run.t, run.y, run.z, run.u)],
+               ["t", "y", "z", "u"])
+    bar.update()
+    bar.set_postfix_str("funnel loop")
+    closed = None
+    try:
+        from drill.presets import field_scale
+
+        m2, ctrl, cfg2 = field_scale()
+        cfg2 = dict(cfg2)
+        if quick:
+            cfg2["T"] = min(cfg2["T"], 6.0)
+        from drill.control.closed_loop import simulate_closed_loop
+
+        t0 = time.perf_counter()
+        closed = simulate_closed_loop(m2, ctrl, T=cfg2["T"], dt=cfg2["dt"], cells=cfg2["cells"], solver="pde")
+        wall = time.perf_counter() - t0
+        w_ok = bool(np.all(np.abs(closed.w) < closed.psi))
+        summary["funnel_loop"] = {"preset": "drill.presets.field_scale()", "T": float(closed.t[-1]),
+                                  "dt": float(closed.t[1] - closed.t[0]), "wall_s": wall,
+                                  "solver": closed.params.get("solver"), "funnel_held": w_ok,
+                                  "max_abs_e": float(np.max(np.abs(closed.e))), "y_final_rad_s": float(closed.y[-1]),
+                                  "yref": 5.0,
+                                  "u_max_abs_Pa": float(np.max(np.abs(closed.u))),
+                                  "top_torque_max_Nm": float(m2.Gamma * np.max(np.abs(closed.u))),
+                                  "units": "per unit polar moment (preset): u = G phi_xi(0) is a shear "
+                                           "stress [Pa], the torque is Gamma * u with Gamma = I_p [m^4]"}
+        write_csv(os.path.join(out, "fieldscale_funnel_loop.csv"),
+                   [{"t": float(a), "y": float(b), "u": float(d), "w": float(e), "psi": float(f)}
+                    for a, b, d, e, f in zip(closed.t, closed.y, closed.u, closed.w, closed.psi)],
+                   ["t", "y", "u", "w", "psi"])
+    except (ImportError, AttributeError) as exc:  # the funnel pieces are not there
+        summary["funnel_loop"] = {"skipped": f"{type(exc).__name__}: {exc}"}
+    bar.update()
+    bar.set_postfix_str("funnel loop on the sections")
+    sectioned = _fieldscale_sectioned_funnel(model, T=12.0 if quick else 30.0, cells=60 if quick else cells)
+    summary["funnel_loop_sections"] = sectioned.pop("summary")
+    closed_s = sectioned["result"]
+    write_csv(os.path.join(out, "fieldscale_funnel_sections.csv"),
+               [{"t": float(a), "y": float(b), "z": float(cc), "u": float(d), "w": float(e), "psi": float(f), "I": float(g)}
+                for a, b, cc, d, e, f, g in zip(closed_s.t, closed_s.y, closed_s.z, closed_s.u, closed_s.w,
+                                                closed_s.psi, closed_s.I)],
+               ["t", "y", "z", "u", "w", "psi", "I"])
+    with atomic_write(os.path.join(out, "fieldscale.json"), "w") as fh:
+        json.dump(summary, fh, indent=2, default=float)
+    bar.update()
+    if plots:
+        from drill.plotting.studies import plot_fieldscale, plot_fieldscale_sections
+
+        bar.set_postfix_str("figures")
+        plot_fieldscale(run, closed, os.path.join(out, "fieldscale.png"))
+        plot_fieldscale_sections(closed_s, 5.0, os.path.join(out, "fieldscale_funnel_sections.png"))
+        bar.update()
+    return summary
+
+
+def _fieldscale_sectioned_funnel(model, T: float, cells: int, k: float = 1e4) -> dict:
+    """The funnel loop on the sectioned pipe + collars string itself, outside Theorem 4.1
+    (Assumption 4.1 (ii) fails): oracle mode, dimensional gains from the top impedance
+    (``FunnelController(allow_nonuniform=True)``), ψ = 8e^{−t} + 0.2 rad/s, y_ref = 5 rad/s,
+    k in N m (the sectioned model's u is a torque).  The funnel guarantee is on w, which contains
+    I; the impedance jump at the pipe/collar joint reflects most of each wave, so I no longer
+    cancels the delayed input and the bit need not track y_ref: this run measures what happens."""
+    from drill.control.closed_loop import simulate_closed_loop
+    from drill.control.funnel import Funnel, FunnelController
+
+    ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=5.0, k=k, allow_nonuniform=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bound = ctrl.bind(model, T=T)
+        t0 = time.perf_counter()
+        res = simulate_closed_loop(model, ctrl, T=T, dt=bound.omega / 200, cells=cells, solver="pde", warn=False)
+    wall = time.perf_counter() - t0
+    z_top = np.sqrt(model.shear_modulus(np.array([0.0])) * model.density(np.array([0.0])))[0]
+    z_bit = np.sqrt(model.shear_modulus(np.array([model.length])) * model.density(np.array([model.length])))[0]
+    late = res.t >= res.t[-1] / 2
+    summary = {"controller": "FunnelController(allow_nonuniform=True), oracle, dimensional gains", "k": k,
+               "T": float(res.t[-1]), "dt": float(res.t[1] - res.t[0]), "cells": int(cells), "wall_s": wall,
+               "travel_time_s": float(bound.omega), "kappa": float(bound.kappa), "alpha": float(bound.alpha),
+               "beta": float(bound.beta), "notes": list(bound.notes),
+               "joint_reflection_coefficient": float((z_bit - z_top) / (z_bit + z_top)),
+               "funnel_held": bool(np.all(np.abs(res.w) < res.psi)), "max_abs_e": float(np.max(np.abs(res.e))),
+               "y_second_half_mean": float(np.mean(res.y[late])), "y_second_half_min": float(np.min(res.y[late])),
+               "y_second_half_max": float(np.max(res.y[late])),
+               "stuck_fraction_second_half": float(np.mean(np.abs(res.y[late]) <= 1e-10)),
+               "y_cycle_period_s": cycle_period(res.t, res.y), "yref": 5.0}
+    return {"summary": summary, "result": res}
