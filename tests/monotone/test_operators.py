@@ -4,7 +4,7 @@ of the resolvent formula; monotonicity and firm nonexpansiveness in the space's 
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 import monotone as mt
 
@@ -175,6 +175,7 @@ def test_nemytskii_inclusion_monotone_firm(seed, n, lam, scale):
 
 @SET
 @given(seeds, dims)
+@example(seed=5326, n=4)
 def test_nemytskii_minimal_section_and_yosida_limit(seed, n):
     rng = np.random.default_rng(seed)
     X = weighted_space(rng, n)
@@ -189,7 +190,12 @@ def test_nemytskii_minimal_section_and_yosida_limit(seed, n):
     norms = [X.norm(B.yosida(x, lam)) for lam in (1.0, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6)]
     a0 = X.norm(m)
     assert all(b >= a - 1e-7 * (1 + a0) for a, b in zip(norms, norms[1:]))
-    assert abs(norms[-1] - a0) <= 1e-3 * (1 + a0)
+    # ||A_lam x|| -> ||A°x||: exact once lam is small for the polyhedral laws, and at first order
+    # in lam for a smooth law (A_lam x = F(x - lam A_lam x) = F(x) - lam F'(x) F(x) + O(lam²)),
+    # whose constant |F'F| is unbounded near the funnel barrier's poles (found: seed 5326, n = 4,
+    # errors 1.3e-1, 1.4e-2 at lam = 1e-5, 1e-6): within 1e-3, or still shrinking at first order
+    e5, e6 = abs(norms[-2] - a0), abs(norms[-1] - a0)
+    assert e6 <= 1e-3 * (1 + a0) or e6 <= 0.2 * e5, (e5, e6)
 
 
 @SET
