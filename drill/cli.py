@@ -68,8 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--k", type=float, default=None,
                    help="override the barrier gain k = 1 of Table 1 (measured mode needs k > 2 sup psi / c)")
-    p.add_argument("--solver", choices=["pde", "characteristics"], default=None,
-                   help="plant solver: the staggered PDE scheme or the exact characteristics loop "
+    p.add_argument("--solver", default=None, metavar="NAME",
+                   help="plant solver, a name of the one registry drill.numerics.plant.SOLVERS: pde (the "
+                        "staggered PDE scheme), characteristics (exact transport), clarabel, monotone, ... "
                         "(default: pde for oracle, characteristics for measured mode)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
 

@@ -357,7 +357,6 @@ _MODEL = ("length", "density", "shear_modulus", "bit_inertia", "Gamma", "section
           "distributed_friction", "initial_velocity", "initial_strain", "initial_bit_velocity")
 _NUMERICS = ("T", "dt", "cells", "scheme", "solver", "theta", "store_fields", "require_strong")
 _SCHEMES = ("implicit_euler", "euler", "theta")
-_SOLVERS = ("fast", "clarabel", "pde", "characteristics")
 _CONTROLLER = ("funnel", "yref", "k", "alpha", "beta", "v_hat", "mode", "shaping_time", "delays")
 _PRESET = ("name", "length", "mode")
 
@@ -541,7 +540,9 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
         sch = read_string(nm, "scheme", "numerics", choices=_SCHEMES)
         numerics["scheme"] = "euler" if sch == "implicit_euler" else sch
     if "solver" in nm:
-        numerics["solver"] = read_string(nm, "solver", "numerics", choices=_SOLVERS)
+        from drill.numerics.plant import solver_names   # the one registry of solver names
+
+        numerics["solver"] = read_string(nm, "solver", "numerics", choices=solver_names())
     if "theta" in nm:
         th = read_number(nm, "theta", "numerics")
         if not 0.5 <= th <= 1.0:

@@ -2,7 +2,7 @@
 :func:`paper_report` (``drill report``) runs both lengths × both controller modes into one report.
 
     python -m drill.studies.reproduce --length 1 --out results/paper-l1 [--mode oracle|measured] [--k K]
-        [--quick] [--solver pde|characteristics] [--damping auto|on|off]
+        [--quick] [--solver NAME] [--damping auto|on|off]
 
 writes ``DIR/summary.json`` (funnel_held, max_abs_e, y_final, T, dt, cells, mode, wall_s, ...),
 ``DIR/result.npz`` (arrays t, y, z, u, v, e, w, psi, I) and PNG figures (y against y_ref, w
