@@ -79,11 +79,6 @@ def _points(A, samples, rng, n, scale) -> np.ndarray:
     return scale * rng.standard_normal((int(n), d))
 
 
-def _gram(A) -> np.ndarray | None:
-    X = A.space
-    return None if X.is_diagonal else X.gram_matrix()
-
-
 def _inner_rows(A, U, V) -> np.ndarray:
     """Matrix of ⟨u_i, v_j⟩_X."""
     X = A.space

@@ -501,7 +501,7 @@ class ConicResolvent:
         # offset variable t = 1 with cost ||x||_X^2: E has optimal value 0, so without an offset
         # clarabel's relative gap criterion is void and the absolute one grows hard with n
         t = builder.new_vars(1)
-        self._t_row = builder.rows_("zero", 1, [0], t, [1.0], [1.0])
+        builder.rows_("zero", 1, [0], t, [1.0], [1.0])
         self._t_col = int(t[0])
         P, q, A, b, cones = builder.assemble(P0)
         if builder.nrows["exp"]:

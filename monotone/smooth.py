@@ -80,7 +80,6 @@ class MonotoneFunction(ScalarLaw):
             self.lipschitz = L
         else:
             self.lipschitz = None
-        self._sample = grid
 
     def _eval(self, v) -> np.ndarray:
         v = np.asarray(v, dtype=float)

@@ -185,8 +185,6 @@ class CharacteristicsLoop:
         self._points = tuple(float(q) for q in law.multivalued_points())
         self._mv = self._points.__contains__          # F_e(v) is an interval exactly there
         self._fmin = lambda v: float(law.minimal_section(v))
-        self._lamE = 1.0 / (J / h + self.a)
-        self._lamM = 1.0 / (2.0 * J / h + self.a)
 
         # delays: exact index shift if dt divides ω
         q = delay.ratio

@@ -80,7 +80,6 @@ class LeanLoop:
         self.v = np.zeros(N + 1)
         self.tau = np.zeros(N)
         self._r = np.empty(N + 1)
-        self._tmp = np.empty(N + 1)
         self._d = np.empty(N)
         if self.bit_only:
             # LDLᵀ of the tridiagonal H (same matrix as the stepper's banded Cholesky)
