@@ -175,23 +175,90 @@ def test_breakaway_threshold_for_random_strings(G, rho, length, J, Gamma, level,
         assert np.all(-sign * r.y[late] > 0)             # slides, against the sign of the torque
 
 
+def leaving_invariants(L, D: int) -> tuple[np.ndarray, np.ndarray]:
+    """(w⁻(0,s), w⁺(ℓ,s)) at s = −ω, −ω+h, ..., t_{k−1} (exact delay ω = D h), from public
+    histories only: w⁻(0,t_k) = w⁺(0,t_k) − 2(c/G)u_k, w⁺(ℓ,t_k) = 2y_k − w_in(t_k), and for
+    s = t_k − ω < 0 the data w⁻(0,s) = w_in(t_k), w⁺(ℓ,s) = w⁺(0,t_k) (k < D)."""
+    return (np.concatenate([L.w_in[:D], L.w_top - 2 * (L.c / L.G) * L.u]),
+            np.concatenate([L.w_top[:D], 2 * L.y - L.w_in]))
+
+
+def midpoint_energy_of_difference(A, B, D: int) -> np.ndarray:
+    """½‖x_A(t_k) − x_B(t_k)‖² in the discrete energy norm E^M: norm (3.3) written on the
+    transported invariants, (ρc/4)∫_{t−ω}^{t}(δw⁻(0,s)² + δw⁺(ℓ,s)²) ds + J δy²/(2Γ), with the
+    integral by the *midpoint* rule on the D = ω/h intervals of the window (each interval's value
+    the mean of its two end samples)."""
+    (wmA, wpA), (wmB, wpB) = leaving_invariants(A, D), leaving_invariants(B, D)
+    dm, dp = wmA - wmB, wpA - wpB
+    g = (0.5 * (dm[1:] + dm[:-1])) ** 2 + (0.5 * (dp[1:] + dp[:-1])) ** 2
+    dy = A.y - B.y
+    return A.rho * A.c / 4 * A.dt * window_sums(g, D) + A.J * dy * dy / (2 * A.Gamma)
+
+
+def window_sums(g: np.ndarray, D: int) -> np.ndarray:
+    """Σ_{j=k}^{k+D−1} g_j for every k, summed directly (nonnegative terms: relative rounding
+    <= D·eps, no cancellation as in differences of a cumulative sum)."""
+    return np.lib.stride_tricks.sliding_window_view(g, D).sum(axis=1)
+
+
+def effective_friction(L) -> tuple[np.ndarray, np.ndarray]:
+    """(m_k, f̂_k) of every step: the midpoint velocity m = (y_{k−1} + y_k)/2 and the friction the
+    step applied in the midpoint sense, J(y_k − y_{k−1})/h = −a(m − w̄) − f̂ (a = ΓG/c, w̄ the mean
+    of w_in).  A plain midpoint step has f̂ ∈ F_e(m) exactly (f̂ = (x_M − m)/λ of its resolvent)."""
+    y, w, h = L.y, L.w_in, L.dt
+    m = 0.5 * (y[1:] + y[:-1])
+    return m, -L.J * np.diff(y) / h - L.a * (m - 0.5 * (w[1:] + w[:-1]))
+
+
 @settings(deadline=None, max_examples=25)
 @given(**coef, level=st.floats(0.0, 1.0), viscous=st.floats(0.0, 0.5), a1=st.floats(-0.5, 0.5),
        a2=st.floats(-0.5, 0.5), ua=st.floats(-1.0, 1.0), uw=st.floats(0.1, 3.0))
 @example(G=1.0, rho=1.0, length=3.0, J=0.25, Gamma=2.0, level=1.0, viscous=0.0, a1=0.0, a2=0.125, ua=1.0, uw=1.0)
+# found by random search, failing the former bounds on distance() (rise <= 1e-4·d0 per step,
+# d[-1] <= d0(1+1e-12)): a rise of 5.5e-3·d0 in one step (B sticks by the implicit Euler
+# fallback a fraction of a step before A reaches v = 0), 2.6e-4·d0 ...
+@example(G=0.5, rho=1.6569628420762215, length=2.3754349084613198, J=1.5121705106067482,
+         Gamma=1.7646020887707339, level=0.24326126567568523, viscous=0.3325506057136394,
+         a1=0.002453179522429294, a2=-7.889408074489221e-213, ua=0.3200332085428601, uw=2.2598570069734705)
+@example(G=0.5, rho=2.5485545352577406, length=1.5, J=0.2, Gamma=0.3, level=0.35354598786966746,
+         viscous=1.931865696690073e-121, a1=-2.5744977533824956e-35, a2=0.01, ua=0.993417854576562,
+         uw=1.6727621365067395)
+# ... and ended 1.3e-7 above d0 (friction ~ 0: the exact distance is conserved, the trapezoidal
+# one moves by O(h²)); with level = 0 E^M is conserved to rounding
+@example(G=0.5338913155998423, rho=0.5, length=1.64828561497128, J=0.2, Gamma=2.183498712060823,
+         level=3.458421785356827e-143, viscous=0.0, a1=0.4139625044851578, a2=0.025620795791144846,
+         ua=-0.99999, uw=2.177875858479409)
+# B's bit starts at y0 = −2.4e-205, touches v = 0 at τ ≈ 0 and leaves on the same side
+@example(G=3.0, rho=2.3045822586581903, length=1.5, J=2.149936071497199, Gamma=2.5910799160444378,
+         level=0.05032934718028993, viscous=0.25494679838473594, a1=0.41474185805584773,
+         a2=2.4000981245580386e-205, ua=-0.6957667488451484, uw=2.448221421534158)
+@example(G=0.5338913155998423, rho=0.5, length=1.64828561497128, J=0.2, Gamma=2.183498712060823,
+         level=0.0, viscous=0.0, a1=0.4139625044851578, a2=0.025620795791144846, ua=-0.99999,
+         uw=2.177875858479409)
 def test_generalised_solutions_contract(G, rho, length, J, Gamma, level, viscous, a1, a2, ua, uw):
     """Two solutions with the same torque and different (compatible) initial data never move
     apart in the energy norm (3.3): monotone friction makes the evolution a contraction (with
-    u = ua = 0 this is the energy dissipation of a single solution).  The discrete distance may
-    grow by a discretisation error O(h²): the step resolves both ω and the bit's time constant
-    J c/(ΓG) (dt = ω/M, M >= 20 ω ΓG/(cJ)).  Measured: largest relative increase 3e-6 over 60
-    random strings; 1.3e-4 with dt = ω/200 on the @example, where the bit is stiff (8/s)."""
+    u = ua = 0 this is the energy dissipation of a single solution).
+
+    Discrete statement, exact up to rounding.  With exact delays (h = ω/M) the transport gives,
+    for the difference δ = A − B and the midpoint-rule energy E^M (:func:`midpoint_energy_of_difference`),
+    the identity  E^M_k − E^M_{k−1} = −(h/Γ) δm_k δf̂_k  (:func:`effective_friction`).  Where both
+    steps are on the graph (f̂ ∈ F_e(m): every plain midpoint step, and a bit stuck over the
+    step) monotonicity gives E^M_k <= E^M_{k−1}.  A step that crosses, reaches or leaves the
+    set-valued point v = 0 (event location, implicit Euler fallback) is off the graph by
+    η = dist(f̂, F_e(m)) (up to ~level), and then, f̂ = F + η with F ∈ F_e(m),
+    E^M_k − E^M_{k−1} <= (h/Γ)|δm_k|(η_A + η_B).  Such a step can increase the distance by its
+    own local error (O(h²), of the size of the solutions, not of d0): no bound relative to d0
+    holds there.  The module's :meth:`~CharacteristicsLoop.distance` is the trapezoidal rule,
+    d²/2 = E^M + (ρc/16) h Σ_window (Δδw)², so it moves by (aΓ⁻¹h/4)Δδy(Δδy − Δδw) = O(h³) per
+    step even where the scheme contracts exactly (and, with F_e ≈ 0, can end above d0)."""
     m = string(length=length, rho=rho, G=G, J=J, Gamma=Gamma, law=Coulomb(level=level, viscous=viscous))
     M = max(200, math.ceil(20 * m.delay * m.Gamma * G / (m.wave_speed * J)))
     h = m.delay / M
     A = ch.CharacteristicsLoop(m, h)
     B = ch.CharacteristicsLoop(m, h, initial={"strain": lambda x: a1 * np.sin(np.pi * x / length),
                                               "velocity": lambda x: a2 * np.cos(2 * x)})
+    assert A.delay_exact
     for k in range(5 * M):
         u = ua * math.sin(uw * k * h)
         A.step(u)
@@ -199,8 +266,33 @@ def test_generalised_solutions_contract(G, rho, length, J, Gamma, level, viscous
     d = A.distance(B)
     if d[0] < 1e-3:
         return
-    assert np.max(np.diff(d)) <= 1e-4 * d[0]
-    assert d[-1] <= d[0] * (1 + 1e-12)
+    E = midpoint_energy_of_difference(A, B, M)
+    # the module's trapezoidal distance is E^M plus the quadrature gap (ρc/16) h Σ (Δδw)²
+    (wmA, wpA), (wmB, wpB) = leaving_invariants(A, M), leaving_invariants(B, M)
+    gap = A.rho * A.c / 16 * h * window_sums(np.diff(wmA - wmB) ** 2 + np.diff(wpA - wpB) ** 2, M)
+    # distance() sums by differences of a cumulative sum: rounding <= n·eps·(sum of all its terms)
+    rounding = d.size * np.finfo(float).eps * (d.size / M + 1) * np.max(E + gap)
+    assert np.allclose(d ** 2 / 2, E + gap, rtol=1e-12, atol=rounding)
+    (mA, fA), (mB, fB) = effective_friction(A), effective_friction(B)
+
+    def defect(mm, f):
+        lo, hi = m.bit_friction.bounds(mm)
+        eta = np.maximum(np.maximum(lo - f, f - hi), 0.0)
+        return eta, eta > 1e-9 * (1.0 + np.abs(f))      # rounding of f̂: ~eps·J|y|/h < 1e-12
+    (eA, offA), (eB, offB) = defect(mA, fA), defect(mB, fB)
+    # off the graph only where that solution's velocity can reach v = 0 within the step: a sign
+    # change, or an end within h·sup|y'| of 0 (an event at τ inside the step, e.g. touching 0
+    # and leaving on the same side, has |y_{k−1}| <= τ (a(|y| + |w|) + level + viscous|y|)/J)
+    for L, off in ((A, offA), (B, offB)):
+        yy, ymax = L.y, np.max(np.abs(L.y))
+        slope = (L.a * (ymax + np.max(np.abs(L.w_in))) + level + viscous * ymax) / J
+        near = (np.minimum(yy[1:], yy[:-1]) <= 0.0) & (np.maximum(yy[1:], yy[:-1]) >= 0.0) | \
+            (np.minimum(np.abs(yy[1:]), np.abs(yy[:-1])) <= h * slope)
+        assert np.all(~off | near)
+    tol = 1e-12 * E[0]
+    assert np.all(np.diff(E) <= h / Gamma * np.abs(mA - mB) * (eA + eB) + tol)
+    if not (np.any(offA) or np.any(offB)):
+        assert E[-1] <= E[0] * (1 + 1e-12)
 
 
 def test_regularised_law_creeps_where_coulomb_sticks():
