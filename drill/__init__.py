@@ -6,13 +6,62 @@ simulator (:func:`simulate`) and its result, the funnel (:class:`Funnel`,
 :class:`FunnelController`); the modules :mod:`friction`, :mod:`grid`, :mod:`characteristics`,
 :mod:`closed_loop`, :mod:`presets`, :mod:`config`, :mod:`sweep` and :mod:`studies` are
 importable as attributes.
+
+Every name is loaded on first use (PEP 562 module ``__getattr__``): ``import drill`` costs
+nothing, ``drill.DrillString`` imports :mod:`drill.model` (and with it numpy, scipy and
+:mod:`monotone`) when it is first touched, so ``drill --help`` does not pay for the solvers.
 """
-from . import characteristics, closed_loop, config, friction, grid, presets, studies, sweep
-from .funnel import Funnel, FunnelController, FunnelViolation
-from .model import DrillString, Section
-from .result import EnergyBalance, SimulationResult
-from .simulate import simulate
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
+#: public name -> the submodule that defines it
+_NAMES = {"DrillString": "model", "Section": "model", "SimulationResult": "result",
+          "EnergyBalance": "result", "Funnel": "funnel", "FunnelController": "funnel",
+          "FunnelViolation": "funnel", "simulate": "simulate"}
+#: submodules that are public attributes of the package
+_MODULES = ("characteristics", "closed_loop", "config", "friction", "grid", "layered", "presets",
+            "studies", "sweep")
 
 __all__ = ["DrillString", "Section", "SimulationResult", "EnergyBalance", "Funnel", "FunnelController",
            "FunnelViolation", "simulate", "characteristics", "closed_loop", "config", "friction", "grid",
-           "presets", "studies", "sweep"]
+           "layered", "presets", "studies", "sweep"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from . import characteristics, closed_loop, config, friction, grid, layered, presets, studies, sweep
+    from .funnel import Funnel, FunnelController, FunnelViolation
+    from .model import DrillString, Section
+    from .result import EnergyBalance, SimulationResult
+    from .simulate import simulate
+
+
+def __getattr__(name: str) -> Any:
+    if name in _NAMES:
+        value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+    elif name in _MODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    setattr(sys.modules[__name__], name, value)
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package module: the import system binds a submodule to the package attribute of the
+    same name after importing it; ``drill.simulate`` is the function :func:`simulate.simulate`,
+    not the module :mod:`drill.simulate` (as it was when this file imported it eagerly)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "simulate" and isinstance(value, types.ModuleType):
+            value = value.simulate
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
