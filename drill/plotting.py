@@ -6,13 +6,60 @@ import numpy as np
 
 from .result import SimulationResult
 
-__all__ = ["plot_outputs", "plot_energy", "plot_field", "plot_closed_loop"]
+__all__ = ["plot_outputs", "plot_energy", "plot_field", "plot_closed_loop", "decimate", "agg_figure"]
 
 
 def _figure(nrows: int = 1, ncols: int = 1, **kw):
     import matplotlib.pyplot as plt  # lazy: importing drill does not import matplotlib
 
     return plt.subplots(nrows, ncols, **kw)
+
+
+def agg_figure(figsize: tuple[float, float]):
+    """A matplotlib ``Figure`` on an Agg canvas, outside pyplot's figure manager (for figures
+    that are only saved: nothing to close, no GUI backend is resolved)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def decimate(t, *series, columns: int = 1000):
+    """Min/max decimation for line plots: ``(t_d, *series_d)`` with at most 4 samples per pixel
+    column, so that a line drawn at ``columns`` pixel columns looks the same as the full one.
+
+    The samples are split into ``columns`` consecutive bins of equal index length; each bin keeps
+    its first and last sample and the samples of its minimum and maximum (in time order), of every
+    series, so peaks, steps and sticking plateaus stay exactly where they are.  Non-finite values
+    are kept.  With ``len(t) <= 4 * columns`` the arrays are returned unchanged.  All series share
+    the kept indices (the union over the series)."""
+    t = np.asarray(t)
+    ys = [np.asarray(y) for y in series]
+    n = t.shape[0]
+    if columns < 1:
+        raise ValueError(f"columns must be >= 1, got {columns}")
+    if any(y.shape != t.shape for y in ys):
+        raise ValueError("decimate: every series must have the shape of t")
+    if n <= 4 * columns:
+        return (t, *ys)
+    edges = np.linspace(0, n, columns + 1).astype(np.intp)
+    keep = np.zeros(n, bool)
+    keep[edges[:-1]] = True
+    keep[edges[1:] - 1] = True
+    width = int(np.max(np.diff(edges)))
+    starts = edges[:-1]
+    lengths = np.diff(edges)
+    # a padded (columns, width) view of each series; padding repeats the bin's last sample
+    idx = starts[:, None] + np.minimum(np.arange(width)[None, :], lengths[:, None] - 1)
+    for y in ys:
+        b = y[idx]
+        keep[starts + np.argmin(b, axis=1)] = True
+        keep[starts + np.argmax(b, axis=1)] = True
+        bad = ~np.isfinite(y)
+        keep |= bad
+    return (t[keep], *(y[keep] for y in ys))
 
 
 def _check(result) -> SimulationResult:

@@ -127,8 +127,8 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
     if figures:
         from .plotting_funnel import save_figures
 
-        summary["figures"] = [Path(p).name for p in
-                              save_figures(res, out, title=f"l = {length:g}, {mode} mode")]
+        title = f"l = {length:g}, {mode} mode" + ("" if damping else ", F_d = 0 (Table 1's F_d dropped)")
+        summary["figures"] = [Path(p).name for p in save_figures(res, out, title=title)]
     with atomic_write(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=2, default=float)
     return summary
@@ -230,6 +230,8 @@ def main(argv=None) -> int:
     print(f"l = {s['length']:g}, {s['mode']} mode ({s['solver']}): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f}, max|v| = {s['max_abs_v']:.3f}, "
           f"wall {s['wall_s']:.2f} s (dt = {s['dt']:g}, cells = {s['cells']})")
+    if s["note"]:
+        print(f"note: {s['note']}")
     if s["failure"]:
         print(f"stopped: {s['failure']}", file=sys.stderr)
         return 1
