@@ -83,3 +83,64 @@ def test_cli_measured_without_damping_holds(tmp_path, capsys):
     s = json.loads((tmp_path / "m0" / "summary.json").read_text())
     assert s["funnel_held"] is True and s["damping"] is False and "dropped" in s["note"]
     assert s["solver"] == "characteristics"
+
+
+def test_cli_measured_without_damping_says_fd_dropped_on_console(tmp_path, capsys):
+    assert main(["--length", "1", "--out", str(tmp_path / "m0"), "--mode", "measured", "--k", "50",
+                 "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    assert "funnel_held = True" in out and "note: distributed friction F_d of Table 1 dropped" in out
+
+
+def test_decimate_keeps_every_columns_extremes_and_ends():
+    """Min/max decimation: per bin of the split, the decimated series has the same min, max,
+    first and last sample as the full one (what a pixel column shows), for each series."""
+    from drill.plotting import decimate
+
+    rng = np.random.default_rng(0)
+    n, cols = 100_003, 500
+    t = np.linspace(0.0, 10.0, n)
+    y = np.cumsum(rng.standard_normal(n))
+    y[40_000:41_000] = y[40_000]                     # a sticking plateau
+    y[77_777] = 1e3                                  # an isolated spike
+    z = np.sin(t) + 1e-3 * rng.standard_normal(n)
+    td, yd, zd = decimate(t, y, z, columns=cols)
+    assert td.size <= 4 * 2 * cols and td.size == yd.size == zd.size
+    assert np.all(np.diff(td) > 0) and td[0] == t[0] and td[-1] == t[-1]
+    edges = np.linspace(0, n, cols + 1).astype(int)
+    for a, b in zip(edges[:-1], edges[1:]):
+        sel = (td >= t[a]) & (td <= t[b - 1])
+        for full, dec in ((y, yd), (z, zd)):
+            assert dec[sel].max() == full[a:b].max() and dec[sel].min() == full[a:b].min()
+    assert 1e3 in yd
+    short = decimate(t[:100], y[:100], columns=cols)
+    assert short[0] is not None and np.array_equal(short[1], y[:100])
+    with pytest.raises(ValueError, match="columns"):
+        decimate(t, y, columns=0)
+    with pytest.raises(ValueError, match="shape"):
+        decimate(t, y[:-1])
+
+
+def test_funnel_exit_time_and_marked_figures(tmp_path):
+    """A run whose w leaves the funnel: the first exit time is found and the figures are written
+    (with the exit marked); a run inside the funnel has no exit."""
+    from types import SimpleNamespace
+
+    from drill.plotting_funnel import funnel_exit_time, save_figures
+
+    t = np.linspace(0.0, 6.0, 601)
+    psi = 8 * np.exp(-t) + 0.1
+    w = -5 * np.exp(-1.5 * t)
+    inside = SimpleNamespace(t=t, w=w, psi=psi)
+    assert funnel_exit_time(inside) is None
+    w_out = w.copy()
+    w_out[-1] = -2 * psi[-1]
+    assert funnel_exit_time(SimpleNamespace(t=t, w=w_out, psi=psi)) == pytest.approx(6.0)
+    w_nan = w.copy()
+    w_nan[300:] = np.nan
+    assert funnel_exit_time(SimpleNamespace(t=t, w=w_nan, psi=psi)) == pytest.approx(3.0)
+    s = reproduce_paper(length=1.0, mode="measured", k=50.0, damping=True, out=tmp_path / "md")
+    assert s["funnel_held"] is False and len(s["figures"]) == 6
+    with np.load(tmp_path / "md" / "result.npz") as f:
+        te = funnel_exit_time(SimpleNamespace(t=f["t"], w=f["w"], psi=f["psi"]))
+    assert te is not None and te <= s["t_final_reached"]
