@@ -230,12 +230,15 @@ def plot(path, tr, ref, eb, Vc, levels, hs, errors) -> str:
     ax[1].plot(t1, eb["work"], label="input work ∫u I(0)")
     ax[1].plot(t1, eb["diode"], label="absorbed by the diode")
     ax[1].plot(t1, eb["numerical"], label="numerical dissipation")
-    ax[1].set(xlabel="t", title="energy budget (exact discrete identity)")
+    ax[1].set(xlabel="t", ylabel="energy", title="energy budget (exact discrete identity)")
     ax[1].legend(fontsize=8)
     ax[2].loglog(hs, errors, "o-", label="sup_t |V_L - V_L,exact|")
     ax[2].loglog(hs, errors[-1] * hs / hs[-1], "k:", label="O(h)")
-    ax[2].set(xlabel="h = Δξ", title="space-time convergence")
+    ax[2].set(xlabel="h = Δξ", ylabel="sup_t |V_L - V_L,exact|", title="space-time convergence")
     ax[2].legend(fontsize=8)
+    from matplotlib.ticker import NullFormatter
+
+    ax[2].xaxis.set_minor_formatter(NullFormatter())    # the minor labels overlapped
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
