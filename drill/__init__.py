@@ -8,8 +8,8 @@ simulator (:func:`simulate`) and its result, the funnel (:class:`Funnel`,
 importable as attributes.
 
 Every name is loaded on first use (PEP 562 module ``__getattr__``): ``import drill`` costs
-nothing, ``drill.DrillString`` imports :mod:`drill.model` (and with it numpy, scipy and
-:mod:`monotone`) when it is first touched, so ``drill --help`` does not pay for the solvers.
+nothing, ``drill.DrillString`` imports :mod:`drill.model.drill_string` (and with it numpy,
+scipy and :mod:`monotone`) when it is first touched, so ``drill --help`` does not pay for the solvers.
 """
 from __future__ import annotations
 
@@ -18,31 +18,37 @@ import sys
 import types
 from typing import TYPE_CHECKING, Any
 
-#: public name -> the submodule that defines it
-_NAMES = {"DrillString": "model", "Section": "model", "SimulationResult": "result",
-          "EnergyBalance": "result", "Funnel": "funnel", "FunnelController": "funnel",
-          "FunnelViolation": "funnel", "simulate": "simulate"}
-#: submodules that are public attributes of the package
-_MODULES = ("characteristics", "closed_loop", "config", "friction", "grid", "layered", "presets",
-            "studies", "sweep")
+#: public name -> the module that defines it
+_NAMES = {"DrillString": "drill.model.drill_string", "Section": "drill.model.drill_string",
+          "SimulationResult": "drill.result", "EnergyBalance": "drill.result",
+          "Funnel": "drill.control.funnel", "FunnelController": "drill.control.funnel",
+          "FunnelViolation": "drill.control.funnel", "simulate": "drill.simulate"}
+#: modules that are public attributes of the package
+_MODULES = {"characteristics": "drill.numerics.characteristics", "closed_loop": "drill.control.closed_loop",
+            "config": "drill.studies.config", "friction": "drill.model.friction", "grid": "drill.numerics.grid",
+            "presets": "drill.presets", "studies": "drill.studies", "sweep": "drill.studies.sweep"}
 
 __all__ = ["DrillString", "Section", "SimulationResult", "EnergyBalance", "Funnel", "FunnelController",
            "FunnelViolation", "simulate", "characteristics", "closed_loop", "config", "friction", "grid",
-           "layered", "presets", "studies", "sweep"]
+           "presets", "studies", "sweep"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
-    from . import characteristics, closed_loop, config, friction, grid, layered, presets, studies, sweep
-    from .funnel import Funnel, FunnelController, FunnelViolation
-    from .model import DrillString, Section
-    from .result import EnergyBalance, SimulationResult
-    from .simulate import simulate
+    from drill import presets, studies
+    from drill.control import closed_loop
+    from drill.control.funnel import Funnel, FunnelController, FunnelViolation
+    from drill.model import friction
+    from drill.model.drill_string import DrillString, Section
+    from drill.numerics import characteristics, grid
+    from drill.result import EnergyBalance, SimulationResult
+    from drill.simulate import simulate
+    from drill.studies import config, sweep
 
 
 def __getattr__(name: str) -> Any:
     if name in _NAMES:
-        value = getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+        value = getattr(importlib.import_module(_NAMES[name]), name)
     elif name in _MODULES:
-        value = importlib.import_module(f".{name}", __name__)
+        value = importlib.import_module(_MODULES[name])
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     setattr(sys.modules[__name__], name, value)

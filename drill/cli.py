@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
                        description="Run one simulation described by a TOML file (string sections, "
                                    "friction laws, torque input or funnel controller, numerics; see "
-                                   "experiments/configs/ and drill.config).  Writes result.npz, "
+                                   "experiments/configs/ and drill.studies.config).  Writes result.npz, "
                                    "timeseries.csv, summary.json and simulation.png to DIR.")
     p.add_argument("config", metavar="CONFIG.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
@@ -137,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks against the paper's method of lines (and Siconos)",
                        description="Measure the toolkit against the paper's own numerical method "
-                                   "(drill.baselines.method_of_lines) in the same run: accuracy per "
+                                   "(drill.bench.baselines.method_of_lines) in the same run: accuracy per "
                                    "CPU second in open loop, the paper's funnel cases end to end, "
                                    "per-step cost and scaling, clarabel vs fast resolvent path, and "
                                    "Siconos when available.  Writes DIR/bench.json and DIR/bench.md.")
@@ -148,17 +148,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 # ----------------------------------------------------------------------------------------------
 def _cmd_reproduce(a) -> int:
-    from drill.reproduce import reproduce_paper
+    from drill.studies.reproduce import reproduce_paper
 
     kw = {} if a.solver is None else {"solver": a.solver}
     s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
     print(f"l = {s['length']:g}, {s['mode']} mode ({s.get('solver', '')} plant): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f} (y_ref = {s.get('yref', 5.0):g}), "
           f"T = {s['T']:g}, dt = {s['dt']:g}, cells = {s['cells']}, wall {s['wall_s']:.2f} s")
-    if s.get("failure"):
-        print(f"stopped: {s['failure']}")
     print(f"wrote {a.out}: summary.json, result.npz" + (", " + ", ".join(s["figures"]) if s.get("figures") else ""))
-    return 0 if s["funnel_held"] else 1
+    if s["funnel_held"]:
+        return 0
+    why = s.get("failure") or (f"the error left the funnel: max |w|/ψ = {s.get('max_w_over_psi', float('nan')):.6g} "
+                               f">= 1 (funnel check of the stored trajectory)")
+    print(f"drill {a.command}: {NUMERICAL}: {why}; the partial run is in {a.out}", file=sys.stderr)
+    return 1
 
 
 def _cmd_simulate(a) -> int:
@@ -219,12 +222,17 @@ def _cmd_report(a) -> int:
 
 
 def _cmd_bench(a) -> int:
-    from drill.bench import run_bench
+    from drill.bench.harness import run_bench
 
     report = run_bench(a.out, quick=a.quick)
     print(report.markdown())
     print(f"wrote {report.json_path} and {report.md_path}")
     return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    """The exception's own message on one line."""
+    return " ".join(str(exc).splitlines()).strip() or type(exc).__name__
 
 
 def _print_summary(summary) -> None:
@@ -237,10 +245,25 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
              "report": _cmd_report, "bench": _cmd_bench}
 
 
+#: the two kinds of failure the command tells apart (first words of its one-line message)
+BAD_INPUT = "bad input"
+NUMERICAL = "the run failed numerically"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``drill`` console script.  Returns the exit status (0 on success, 2 on
-    bad input: the error message names the parameter or the path, 1 when sweep cases failed (the finished
-    ones are saved) or a reproduction left the funnel, 130 on Ctrl-C)."""
+    """Entry point of the ``drill`` console script.  Returns the exit status:
+
+    * 0 on success;
+    * 2 on bad input (a ``ValueError``, an unusable path, an argparse usage error): one line
+      ``drill CMD: error: <message naming the parameter or the path> (bad input)``;
+    * 1 when the run failed numerically (a :class:`monotone.errors.SolverFailure`: non-finite
+      values, a step that could not be solved, a resolvent that did not converge, the closed loop
+      leaving its funnel, Theorem 4.1): one line
+      ``drill CMD: the run failed numerically: <ExceptionClass>: <its message>``; also 1 when
+      sweep cases failed (the finished ones are saved) or a reproduction left the funnel;
+    * 130 on Ctrl-C."""
+    from monotone.errors import SolverFailure
+
     ap = build_parser()
     a = ap.parse_args(argv)
     if a.command is None:
@@ -251,14 +274,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         rc = _COMMANDS[a.command](a)
-    except ValueError as exc:
-        print(f"drill {a.command}: error: {exc}", file=sys.stderr)
+    except ValueError as exc:   # first: a FunnelAssumptionError is bad input (and a FunnelViolation)
+        print(f"drill {a.command}: error: {_one_line(exc)} ({BAD_INPUT})", file=sys.stderr)
         return 2
+    except SolverFailure as exc:
+        print(f"drill {a.command}: {NUMERICAL}: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        return 1
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError, FileExistsError) as exc:
         # a bad path on the command line (--out under a missing or read-only directory, …)
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc}", file=sys.stderr)
+        print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc} ({BAD_INPUT})",
+              file=sys.stderr)
         return 2
+    except OSError as exc:  # disk full, read-only file system, I/O error: path and errno, one line
+        from drill._io import os_error_message
+
+        print(f"drill {a.command}: error: {os_error_message(exc)}", file=sys.stderr)
+        return 1
     except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
         print(f"drill {a.command}: {exc}", file=sys.stderr)
         return 1

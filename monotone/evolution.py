@@ -25,22 +25,14 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .operators import ConvergenceError, MaximalMonotone, ScalarLaw
+from .errors import ConvergenceError, NonFiniteError
+from .linear import Linear
+from .operators import MaximalMonotone
+from .scalar import ScalarLaw
 from .spaces import Space
 
 __all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study",
            "NonFiniteError"]
-
-
-class NonFiniteError(ValueError):
-    """A NaN or inf appeared during :func:`implicit_euler` (in the resolvent's value, in the step
-    value f_k, or in the resolvent argument x_{k-1} + h_k f_k).  Raised at the first step where it
-    appears; ``step`` (k), ``t`` (t_k), ``component`` (the first non-finite index) and ``source``
-    (``"resolvent"``, ``"f"`` or ``"argument"``) say where."""
-
-    def __init__(self, msg: str, *, step: int, t: float, component: int, source: str):
-        super().__init__(msg)
-        self.step, self.t, self.component, self.source = step, t, component, source
 
 
 def _first_nonfinite(a: np.ndarray) -> int | None:
@@ -51,6 +43,11 @@ def _first_nonfinite(a: np.ndarray) -> int | None:
 # ----------------------------------------------------------------------------------------------
 # partitions
 # ----------------------------------------------------------------------------------------------
+def _short(x: float) -> str:
+    """5e7 for 5e+07."""
+    return f"{x:.0e}".replace("e+0", "e").replace("e+", "e")
+
+
 class Partition:
     """A partition  P: 0 = t_0 < t_1 < ... < t_n = T  of [0, T] (Def. 2.4 (b)).
 
@@ -92,6 +89,54 @@ class Partition:
         t = T * (np.arange(n + 1) / n)
         t[-1] = T
         return cls(t)
+
+    #: the largest number of steps :meth:`step_count` accepts (the arrays of a run are O(n))
+    MAX_STEPS = 50_000_000
+
+    @staticmethod
+    def step_count(T, dt, *, rule: str = "ceil", what: str = "dt", dt_above_T: str = "error",
+                   max_steps: int | None = None) -> tuple[float, float, int]:
+        """Validate a horizon ``T`` and a step ``dt`` and return (T, dt, n), the number of steps
+        of the uniform partition of [0, T] with step T/n (Def. 2.4 (b)).
+
+        ``rule="ceil"``: n = ceil(T/dt) (to 1e-9), so the step T/n is at most dt;
+        ``rule="exact"``: T must be an integer multiple of dt (to 1e-9 relative), n = T/dt.
+        ``dt_above_T``: "error" (dt > T is refused) or "one step" (n >= 1: the step is then T).
+        ``max_steps`` (default :attr:`MAX_STEPS` = 5e7) bounds T/dt.  ``what`` is the name of
+        the step in the messages.  Every failure is a ValueError naming T or ``what`` and the
+        condition."""
+        for name, x in (("T", T), (what, dt)):
+            if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+                try:
+                    float(x)
+                except (TypeError, ValueError):
+                    raise ValueError(f"{name} must be a number, got {x!r}") from None
+        T, dt = float(T), float(dt)
+        if not np.isfinite(T) or T <= 0:
+            raise ValueError(f"T must be finite and > 0, got {T}")
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"{what} must be finite and > 0, got {dt}")
+        if rule == "exact":
+            n = int(round(T / dt))
+            if n < 1 or abs(n * dt - T) > 1e-9 * T:
+                raise ValueError(f"T must be an integer multiple of {what}: T/dt = {T / dt:.12g}")
+            return T, dt, n
+        if rule != "ceil":
+            raise ValueError(f"rule must be 'ceil' or 'exact', got {rule!r}")
+        if dt > T and dt_above_T == "error":
+            raise ValueError(f"{what} must be <= T, got {what}={dt}, T={T}")
+        limit = Partition.MAX_STEPS if max_steps is None else int(max_steps)
+        if not T / dt <= limit:
+            raise ValueError(f"T/{what} = {T / dt:.3g} steps is too many (limit {_short(limit)}): {what} must be "
+                             f">= T/{_short(limit)}, got {what}={dt:g}")
+        return T, dt, max(1, int(np.ceil(T / dt - 1e-9)))
+
+    @classmethod
+    def from_step(cls, T, dt, **kw) -> "Partition":
+        """The uniform partition of [0, T] with n = :meth:`step_count` (T, dt, **kw) steps
+        (points ``linspace(0, T, n + 1)``: t_k = k·(T/n), t_n = T exactly)."""
+        T, _, n = cls.step_count(T, dt, **kw)
+        return cls(np.linspace(0.0, T, n + 1))
 
     @property
     def T(self) -> float:
@@ -378,10 +423,7 @@ def _inhomogeneity(f, t: np.ndarray, dim: int, f_mode: str, antiderivative, quad
 
 def _theta_split(op, theta: float):
     """(L matrix, operator θL + B) for the θ-variant; op must be a Linear or a Sum with a linear part."""
-    from . import operators as ops
-
-    Linear = getattr(ops, "Linear", None)
-    if Linear is not None and isinstance(op, Linear):
+    if isinstance(op, Linear):
         L, B = op, None
     elif hasattr(op, "linear_part") and hasattr(op, "nonlinear_part"):
         L, B = op.linear_part(), op.nonlinear_part()
@@ -441,7 +483,7 @@ def implicit_euler(A, x0, t, f=None, *, f_mode: str = "point", antiderivative=No
 
     Raises
     ------
-    ValueError for malformed input.  :class:`NonFiniteError` (a ``ValueError``) at the first step
+    ValueError for malformed input.  :class:`NonFiniteError` (a ``SolverFailure``) at the first step
     k where a NaN/inf appears in f_k, in the resolvent argument or in the resolvent's value,
     with ``step``, ``t`` = t_k and the ``component`` index.  ``ConvergenceError`` when the
     resolvent's solver fails (clarabel status other than Solved, Douglas--Rachford cap), with the

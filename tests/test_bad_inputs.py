@@ -27,12 +27,14 @@ import pytest
 from _limits import time_limit
 
 import drill
+import drill._io
+import drill.studies.sweep
 from drill import DrillString, Funnel, FunnelController, Section
-from drill import characteristics as chars
+from drill.numerics import characteristics as chars
 from drill.cli import main
-from drill.config import dumps_toml, load_config
-from drill.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
-from monotone.operators import Coulomb, MonotoneFunction, NormalCone
+from drill.studies.config import dumps_toml, load_config
+from drill.model.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
+from monotone import Coulomb, MonotoneFunction, NormalCone
 
 TIMEOUT_S = 20
 PKG_DIRS = tuple(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), d) + os.sep
@@ -158,6 +160,53 @@ def cli_cfg(mutate=None, base=cfg_dict):
     return f
 
 
+def _square(p):
+    return {"y": p["x"] ** 2}
+
+
+def _prepare_out(tp, content, link: bool, busy: bool) -> str:
+    """DIR/sweep.csv with ``content`` (bytes), or as a symbolic link to another file, or DIR locked by
+    another open file description (as another process holds it: ``fcntl.flock`` is per
+    description); returns DIR."""
+    import fcntl
+
+    d = tp / "o"
+    d.mkdir(exist_ok=True)
+    if link:
+        (tp / "target.csv").write_bytes(b"case_id,x,y\n")
+        (d / "sweep.csv").symlink_to(tp / "target.csv")
+    elif content is not None:
+        (d / "sweep.csv").write_bytes(content)
+    if busy:
+        fd = os.open(d / drill._io.LOCK_NAME, os.O_RDWR | os.O_CREAT)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        os.write(fd, b"pid 1: other sweep\n")
+        _HELD_FDS.append(fd)    # closed by the fixture below after the case
+    return str(d)
+
+
+_HELD_FDS: list[int] = []
+
+
+@pytest.fixture(autouse=True)
+def _release_held_locks():
+    yield
+    while _HELD_FDS:
+        os.close(_HELD_FDS.pop())
+
+
+def _sweep_on(tp, content, link: bool = False, busy: bool = False):
+    d = _prepare_out(tp, content, link, busy)
+    return drill.studies.sweep.run_sweep(_square, [{"x": 1}, {"x": 2}], os.path.join(d, "sweep.csv"), workers=1,
+                                 progress=False, resume=True)
+
+
+def _cli_sweep_on(tp, content, link: bool = False, busy: bool = False) -> list[str]:
+    d = _prepare_out(tp, content, link, busy)
+    return ["sweep", cli_cfg()(tp), "--set", "model.density=1,2", "--out", d, "--resume", "--workers", "1",
+            "--no-progress"]
+
+
 # ----------------------------------------------------------------------------------------------
 # the catalogue
 # ----------------------------------------------------------------------------------------------
@@ -255,7 +304,7 @@ CASES = [
     api("strong-bit-incompatible", lambda tp: sim(M(initial_velocity=1.0, initial_bit_velocity=0.0),
                                                   require_strong=True),
         r"require_strong.*initial_velocity\(ℓ\) = initial_bit_velocity"),
-    api("strong-torque-jumps", lambda tp: sim(torque=drill.config.Torque("step", value=-1.0, time=0.05),
+    api("strong-torque-jumps", lambda tp: sim(torque=drill.studies.config.Torque("step", value=-1.0, time=0.05),
                                               require_strong=True), r"require_strong.*W\^\{1,∞\}"),
     api("strong-closed-loop", lambda tp: loop(require_strong=True), r"require_strong applies to the open loop only"),
     # -- torque --------------------------------------------------------------------------------
@@ -433,6 +482,28 @@ CASES = [
         r"model\.density must be a number, got 'abc'"),
     cli("cli-sweep-bad-set", lambda tp: ["sweep", cli_cfg()(tp), "--set", "model.density", "--out", str(tp / "o")],
         r"--set must look like KEY=V1,V2"),
+    # -- sweeps and their files (issue 14) ---------------------------------------------------------
+    api("sweep-resume-not-a-sweep-csv", lambda tp: _sweep_on(tp, b"a,b\n1,2\n3,"),
+        r"sweep\.csv is not a sweep CSV \(first column must be 'case_id'\)"),
+    api("sweep-resume-binary-file", lambda tp: _sweep_on(tp, bytes(range(128, 256)) + b"\n"),
+        r"sweep\.csv is not a sweep CSV \(not UTF-8 text\)"),
+    api("sweep-resume-field-count", lambda tp: _sweep_on(tp, b"case_id,x,y\nc1,1\n"),
+        r"sweep\.csv:2 has 2 fields, header has 3"),
+    api("sweep-resume-duplicate-ids", lambda tp: _sweep_on(tp, b"case_id,x,y\nc1,1,1\nc1,1,1\n"),
+        r"sweep\.csv:3 duplicates case id 'c1'"),
+    api("sweep-csv-symlink", lambda tp: _sweep_on(tp, None, link=True),
+        r"sweep\.csv is a symbolic link; a sweep never writes through a link"),
+    api("sweep-out-in-use", lambda tp: _sweep_on(tp, None, busy=True),
+        r"output directory .* is in use by another process \(pid \d+: other sweep\)"),
+    api("sweep-workers-bool", lambda tp: drill.studies.sweep.run_sweep(_square, [{"x": 1}], str(tp / "s.csv"), workers=True,
+                                                            progress=False),
+        r"workers must be an integer >= 1, got True"),
+    cli("cli-sweep-resume-not-a-sweep-csv", lambda tp: _cli_sweep_on(tp, b"a,b\n1,2\n"),
+        r"sweep\.csv is not a sweep CSV \(first column must be 'case_id'\)"),
+    cli("cli-sweep-csv-symlink", lambda tp: _cli_sweep_on(tp, None, link=True),
+        r"sweep\.csv is a symbolic link; a sweep never writes through a link"),
+    cli("cli-sweep-out-in-use", lambda tp: _cli_sweep_on(tp, None, busy=True),
+        r"output directory .*o is in use by another process \(pid \d+: other sweep\)"),
 ]
 
 assert len({c.id for c in CASES}) == len(CASES), "duplicate ids"
@@ -485,7 +556,7 @@ def test_catalogue_size():
 def test_require_strong_accepts_compatible_data():
     r = sim(M(initial_strain=-1.0), torque=-1.0, require_strong=True)  # G τ0(0) = −1 = u(0), v0(ℓ) = y(0)
     assert r.params["strong_compatible"] and np.all(np.isfinite(r.y))
-    r = sim(torque=drill.config.Torque("smooth_ramp", value=-1.0, ramp_time=0.05), require_strong=True)
+    r = sim(torque=drill.studies.config.Torque("smooth_ramp", value=-1.0, ramp_time=0.05), require_strong=True)
     assert r.params["strong_compatible"]
 
 

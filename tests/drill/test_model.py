@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from monotone.operators import NormalCone, ScalarLaw
+from monotone import NormalCone, ScalarLaw
 from drill import DrillString, Section
-from drill.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
+from drill.model.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
 
 
 def base(**kw):

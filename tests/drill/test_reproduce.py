@@ -1,12 +1,12 @@
-"""Reproduction of §5: files written by reproduce_paper / python -m drill.reproduce."""
+"""Reproduction of §5: files written by reproduce_paper / python -m drill.studies.reproduce."""
 import json
 
 import numpy as np
 import pytest
 
 from drill import presets
-from drill.closed_loop import funnel_check, simulate_closed_loop
-from drill.reproduce import main, reproduce_paper
+from drill.control.closed_loop import funnel_check, simulate_closed_loop
+from drill.studies.reproduce import main, reproduce_paper
 
 pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
 
@@ -69,7 +69,7 @@ def test_cli_measured_with_damping_reports_infeasibility(tmp_path, capsys):
 
 def test_measured_mode_without_damping_reproduces_oracle_case():
     m, _, _ = presets.paper(length=1.0)
-    from drill.model import DrillString
+    from drill.model.drill_string import DrillString
 
     m0 = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, m.bit_friction)
     _, cm, cfg = presets.paper(length=1.0, mode="measured", k=50.0)
@@ -95,7 +95,7 @@ def test_cli_measured_without_damping_says_fd_dropped_on_console(tmp_path, capsy
 def test_decimate_keeps_every_columns_extremes_and_ends():
     """Min/max decimation: per bin of the split, the decimated series has the same min, max,
     first and last sample as the full one (what a pixel column shows), for each series."""
-    from drill.plotting import decimate
+    from drill.plotting.simulation import decimate
 
     rng = np.random.default_rng(0)
     n, cols = 100_003, 500
@@ -126,7 +126,7 @@ def test_funnel_exit_time_and_marked_figures(tmp_path):
     (with the exit marked); a run inside the funnel has no exit."""
     from types import SimpleNamespace
 
-    from drill.plotting_funnel import funnel_exit_time, save_figures
+    from drill.plotting.funnel import funnel_exit_time, save_figures
 
     t = np.linspace(0.0, 6.0, 601)
     psi = 8 * np.exp(-t) + 0.1
