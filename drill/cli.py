@@ -262,8 +262,6 @@ def main(argv: Sequence[str] | None = None) -> int:
       ``drill CMD: the run failed numerically: <ExceptionClass>: <its message>``; also 1 when
       sweep cases failed (the finished ones are saved) or a reproduction left the funnel;
     * 130 on Ctrl-C."""
-    from monotone.errors import SolverFailure
-
     ap = build_parser()
     a = ap.parse_args(argv)
     if a.command is None:
@@ -271,6 +269,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if getattr(a, "resume", False) and getattr(a, "overwrite", False):
         ap.error("--resume and --overwrite are mutually exclusive")
+    from monotone.errors import SolverFailure  # here, not above: importing monotone costs ~0.5 s (--help)
+
     t0 = time.perf_counter()
     try:
         rc = _COMMANDS[a.command](a)
