@@ -6,19 +6,68 @@ simulator (:func:`simulate`) and its result, the funnel (:class:`Funnel`,
 :class:`FunnelController`); the modules :mod:`friction`, :mod:`grid`, :mod:`characteristics`,
 :mod:`closed_loop`, :mod:`presets`, :mod:`config`, :mod:`sweep` and :mod:`studies` are
 importable as attributes.
+
+Every name is loaded on first use (PEP 562 module ``__getattr__``): ``import drill`` costs
+nothing, ``drill.DrillString`` imports :mod:`drill.model.drill_string` (and with it numpy,
+scipy and :mod:`monotone`) when it is first touched, so ``drill --help`` does not pay for the solvers.
 """
-from drill import presets, studies
-from drill.numerics import characteristics
-from drill.control import closed_loop
-from drill.studies import config
-from drill.model import friction
-from drill.numerics import grid
-from drill.studies import sweep
-from drill.control.funnel import Funnel, FunnelController, FunnelViolation
-from drill.model.drill_string import DrillString, Section
-from drill.result import EnergyBalance, SimulationResult
-from drill.simulate import simulate
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
+#: public name -> the module that defines it
+_NAMES = {"DrillString": "drill.model.drill_string", "Section": "drill.model.drill_string",
+          "SimulationResult": "drill.result", "EnergyBalance": "drill.result",
+          "Funnel": "drill.control.funnel", "FunnelController": "drill.control.funnel",
+          "FunnelViolation": "drill.control.funnel", "simulate": "drill.simulate"}
+#: modules that are public attributes of the package
+_MODULES = {"characteristics": "drill.numerics.characteristics", "closed_loop": "drill.control.closed_loop",
+            "config": "drill.studies.config", "friction": "drill.model.friction", "grid": "drill.numerics.grid",
+            "presets": "drill.presets", "studies": "drill.studies", "sweep": "drill.studies.sweep"}
 
 __all__ = ["DrillString", "Section", "SimulationResult", "EnergyBalance", "Funnel", "FunnelController",
            "FunnelViolation", "simulate", "characteristics", "closed_loop", "config", "friction", "grid",
            "presets", "studies", "sweep"]
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
+    from drill import presets, studies
+    from drill.control import closed_loop
+    from drill.control.funnel import Funnel, FunnelController, FunnelViolation
+    from drill.model import friction
+    from drill.model.drill_string import DrillString, Section
+    from drill.numerics import characteristics, grid
+    from drill.result import EnergyBalance, SimulationResult
+    from drill.simulate import simulate
+    from drill.studies import config, sweep
+
+
+def __getattr__(name: str) -> Any:
+    if name in _NAMES:
+        value = getattr(importlib.import_module(_NAMES[name]), name)
+    elif name in _MODULES:
+        value = importlib.import_module(_MODULES[name])
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    setattr(sys.modules[__name__], name, value)
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package module: the import system binds a submodule to the package attribute of the
+    same name after importing it; ``drill.simulate`` is the function :func:`simulate.simulate`,
+    not the module :mod:`drill.simulate` (as it was when this file imported it eagerly)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "simulate" and isinstance(value, types.ModuleType):
+            value = value.simulate
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
