@@ -156,6 +156,8 @@ def _cmd_reproduce(a) -> int:
     print(f"l = {s['length']:g}, {s['mode']} mode ({s.get('solver', '')} plant): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f} (y_ref = {s.get('yref', 5.0):g}), "
           f"T = {s['T']:g}, dt = {s['dt']:g}, cells = {s['cells']}, wall {s['wall_s']:.2f} s")
+    if s.get("note"):
+        print(f"note: {s['note']}")
     print(f"wrote {a.out}: summary.json, result.npz" + (", " + ", ".join(s["figures"]) if s.get("figures") else ""))
     if s["funnel_held"]:
         return 0

@@ -15,10 +15,13 @@ The classes are importable from where they were defined before (``drill.numerics
 """
 from __future__ import annotations
 
+import os
+import sys
+
 from monotone.errors import ConvergenceError, SolverFailure
 from monotone.errors import NonFiniteError as _MonotoneNonFiniteError
 
-__all__ = ["SolverFailure", "ConvergenceError", "NonFiniteError", "StepSolveError", "FunnelViolation",
+__all__ = ["SolverFailure", "ConvergenceError", "NonFiniteError", "StepSolveError", "FunnelViolation", "user_stacklevel",
            "FunnelAssumptionError"]
 
 
@@ -60,3 +63,16 @@ class FunnelAssumptionError(FunnelViolation, ValueError):
     """The initial data leave the funnel before the run starts (Assumption 4.1 (iv):
     |y(t) − y_ref(t)| < ψ(t) on [−ω, 0]).  Bad input, hence a ``ValueError``; a
     :class:`FunnelViolation` too, so that ``except FunnelViolation`` still sees it."""
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
+def user_stacklevel() -> int:
+    """The ``stacklevel`` for :func:`warnings.warn` that points at the first frame outside the
+    ``drill`` package: the user's own line, however deep inside drill the warning is raised
+    (``warnings.warn(msg, stacklevel=user_stacklevel())``, called from the warning function)."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
+        frame, level = frame.f_back, level + 1
+    return level

@@ -65,7 +65,7 @@ import numpy as np
 from monotone.errors import ConvergenceError
 from monotone.roots import scalar_root
 
-from drill.errors import FunnelAssumptionError, FunnelViolation
+from drill.errors import FunnelAssumptionError, FunnelViolation, user_stacklevel
 from drill.model.drill_string import finite_number
 from drill.numerics.timegrid import TimeGrid
 
@@ -580,7 +580,7 @@ class FunnelController:
             v_hat = mc.G * tau00 - kappa * v00
         if warn:
             for n in notes:
-                warnings.warn("Theorem 4.1: " + n, stacklevel=3)
+                warnings.warn("Theorem 4.1: " + n, stacklevel=user_stacklevel())
         return BoundFunnel(ctrl=self, mc=mc, kappa=kappa, q=q, alpha=alpha, beta=beta, alpha_theorem=alpha_th,
                            beta_theorem=beta_th, v_hat=v_hat, psi_inf=psi_inf, psi_sup=psi_sup,
                            psi_lipschitz=psi_lip, threshold=threshold, error_bound=bound, notes=notes)

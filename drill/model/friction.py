@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
 from monotone import roots
@@ -213,6 +212,8 @@ class PaperBitFriction(SmoothLaw):
         d = self.derivative(v)
         i = int(np.argmin(d))
         a, b = v[max(i - 1, 0)], v[min(i + 1, v.size - 1)]
+        from scipy.optimize import minimize_scalar   # only for this law's γ (import cost 0.3 s)
+
         r = minimize_scalar(lambda t: float(self.derivative(t)), bounds=(a, b), method="bounded",
                             options={"xatol": 1e-14 * b})
         dmin = min(float(r.fun), float(d[i]))
