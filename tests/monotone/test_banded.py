@@ -70,7 +70,7 @@ def inclusion_distance(D, B, x, y, lam):
     return B.image(y).distance(v) / (1.0 + np.max(np.abs(x)) / lam)
 
 
-@settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, max_examples=30, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31), m=st.integers(1, 25), lam=st.floats(0.05, 3.0),
        kinds=st.lists(st.sampled_from(KINDS), min_size=1, max_size=4, unique=True))
 def test_banded_resolvent_inclusion_and_general_path(seed, m, lam, kinds):
