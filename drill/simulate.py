@@ -17,6 +17,7 @@ import numpy as np
 
 from drill.model.drill_string import DrillString, finite_number
 from drill.result import SimulationResult, sticking_intervals
+from drill.numerics.layered import LayeredPlant
 from drill.numerics.plant import PDEPlant, plant_class, run_open_loop
 from drill.numerics.timegrid import TimeGrid
 
@@ -62,7 +63,7 @@ def _field_indices(store_fields, t: np.ndarray) -> np.ndarray | None:
     return np.unique(np.clip(np.searchsorted(t, ts - 0.5 * (t[1] - t[0])), 0, n - 1))
 
 
-def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: float, cells: int,
+def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: float, cells: int | None = None,
              scheme: str = "euler", theta: float = 0.5, solver: str = "fast", store_fields=None,
              stick_tol: float = 1e-12, require_strong: bool = False, **kwargs) -> SimulationResult:
     """Simulate the drill string (1.1) in open loop (or, with ``controller``, in closed loop).
@@ -72,14 +73,17 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     model: the :class:`DrillString`.
     torque: top torque u(t) = G φ_ξ(0, t): a callable of t, a constant, or None (zero).
     controller: a funnel controller; dispatches to ``drill.control.closed_loop.simulate_closed_loop``.
-    T, dt, cells: final time, (maximal) time step, number of grid cells.
+    T, dt, cells: final time, (maximal) time step, number of grid cells (the PDE plants).
     scheme: "euler" (implicit Euler, the paper's Evans scheme (2.2)) or "theta" (θ-rule on the
         skew part and the input, friction fully implicit; θ = ½ conserves energy).
     solver: a name of the registry :data:`drill.numerics.plant.SOLVERS` (or a :class:`drill.numerics.plant.Plant`
         subclass): "fast" (= "pde", O(N) banded path, default), "clarabel" (the eliminated step
         as a conic QP, clarabel API + active-set polish), "monotone" (the step as the general
         resolvent of the monotone layer; slow, for cross-checks) or "characteristics" (exact,
-        uniform string with F_d = 0; ``cells`` and ``scheme`` do not apply).
+        uniform string with F_d = 0; ``cells`` and ``scheme`` do not apply) or "layered"
+        (:class:`drill.numerics.layered.LayeredPlant`: exact transport on piecewise-constant strings,
+        F_d first order; ``cells`` must be None, the layering follows from dt; the length changes in
+        ``result.params["layered_length_change"]``).
     store_fields: None, True (every step), an integer stride, or an array of times: store τ and
         the nodal velocities at those times in ``result.fields``.
     stick_tol: |y| <= stick_tol counts as sticking.
@@ -116,8 +120,13 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     h = grid.h
     cls, fixed = plant_class(solver)
     if issubclass(cls, PDEPlant):
+        if cells is None:
+            raise ValueError(f"cells (the number of grid cells) must be given for solver={solver!r} (the staggered "
+                             "PDE grid); only solver='layered' derives its grid from dt")
         model.check_step(h, cells)  # the step matrix is not numerically singular
         opts = dict(fixed, cells=cells, scheme=scheme, theta=theta)
+    elif issubclass(cls, LayeredPlant):
+        opts = dict(fixed, cells=cells, scheme=scheme)     # refused unless None / "euler": the layering follows from dt
     else:
         opts = dict(fixed)
     u_fn = _torque_fn(torque)
@@ -137,13 +146,13 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         fields = {"xi_nodes": g.xi_nodes.copy(), "xi_cells": g.xi_cells.copy(), "times": t[fidx].copy(),
                   "tau": np.array(rec.taus), "velocity": np.array(rec.vels)}
     params = dict(model.parameters())
-    params.update({"T": float(T), "dt": float(t[1] - t[0]), "dt_requested": float(dt), "cells": int(cells),
+    params.update({"T": float(T), "dt": float(t[1] - t[0]), "dt_requested": float(dt),
                    "scheme": scheme, "solver": solver if isinstance(solver, str) else cls.__name__,
                    "steps": grid.n, "setup_cpu_s": build_cpu + run.setup_cpu_s, "loop_cpu_s": run.loop_cpu_s,
                    "setup_wall_s": build_wall + run.setup_wall_s, "loop_wall_s": run.loop_wall_s,
                    "newton_iterations": run.iterations, "strong_compatible": bool(model.compatibility(rec.u[0])["strong"])})
     params.update(plant.params())
-    params["cells"] = int(cells)
+    params["cells"] = int(cells) if cells is not None else plant.cells
     params["wall_s"] = build_wall + run.setup_wall_s + run.loop_wall_s
     return SimulationResult(t=t, y=rec.y, z=rec.z, u=rec.u, fields=fields, energy=run.energy,
                             sticking_intervals=sticking_intervals(t, rec.y, stick_tol), stick_tol=float(stick_tol),

@@ -5,11 +5,16 @@ Plant solvers (the :class:`drill.numerics.plant.Plant` contract and the registry
 * ``solver="pde"`` (= ``"fast"``; ``"clarabel"``, ``"monotone"``): the staggered implicit stepper
   (:class:`drill.numerics.stepper.Stepper`, implicit Euler or θ-scheme); the top condition
   Gτ(0, t_k) = κ z_k + v_k is implicit in z_k inside the step.  Oracle mode only (see below).
+* ``solver="layered"``: piecewise-constant ρ, G (sections; :class:`drill.numerics.layered.LayeredPlant`):
+  exact transport on the Goupillaud layering (cells of travel time dt per section, lengths
+  rounded to whole cells: ``result.params["layered_length_change"]``), exact scattering at the
+  joints, F_d by one resolvent per node (first order); no ``cells``.
 * ``solver="characteristics"``: constant ρ, G.  With F_d = 0 the exact Riemann-invariant solver
   :class:`drill.numerics.characteristics.CharacteristicsLoop` (Thm 3.5, (3.12); w− = v − cφ_ξ travels
   down, w+ = v + cφ_ξ up, J y' ∈ −(ΓG/c)(y − w−(ℓ,t)) − F_e(y) at the bit, midpoint or implicit
   Euler).  With F_d ≠ 0 the invariants are shifted exactly on the characteristic grid
-  ξ_j = j c Δt and the damping is applied implicitly at the nodes (first order in Δt).  The top
+  ξ_j = j c Δt and the damping is applied implicitly at the nodes (first order in Δt): the
+  one-section layered plant, :class:`drill.numerics.layered.CharacteristicGridPlant`.  The top
   loop z = w+(0,t) − (c/G)u, u = κz + v is solved exactly, so for κ = G/c the top is exactly
   non-reflecting.
 
@@ -43,11 +48,11 @@ from typing import Callable, Optional
 import numpy as np
 
 from drill.numerics.characteristics import CharacteristicsPlant
-from drill.control.funnel import BoundFunnel, FunnelController, FunnelViolation, ModelConstants, barrier, delay_time_grid
+from drill.numerics.layered import CharacteristicGridPlant, LayeredPlant
+from drill.control.funnel import BoundFunnel, FunnelController, FunnelViolation, barrier, delay_time_grid
 from drill.model.drill_string import finite_number
 from drill.numerics.plant import PDEPlant, Plant, plant_class
 from drill.result import SimulationResult
-from drill.numerics.timegrid import TimeGrid
 
 __all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck", "CharacteristicGridPlant"]
 
@@ -107,7 +112,8 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     solver: a name of the registry :data:`drill.numerics.plant.SOLVERS` (or a :class:`drill.numerics.plant.Plant`
         subclass): "pde" (= "fast", the O(N) stepper), "clarabel" / "monotone" (the stepper's
         conic / general-resolvent path) or "characteristics" (exact for F_d = 0; ``char_scheme``
-        "midpoint" or "euler" at the bit; with F_d != 0 the :class:`CharacteristicGridPlant`).
+        "midpoint" or "euler" at the bit; with F_d != 0 the :class:`CharacteristicGridPlant`, the
+        one-section layered plant) or "layered" (sectioned strings, exact transport; ``cells`` None).
         Every plant follows the :class:`drill.numerics.plant.Plant` contract (start, step(k, v_k),
         top_response for measured mode) with the top impedance κ.
     y_hist: the history y on [−ω, 0] (number or callable); default the initial bit velocity.
@@ -151,6 +157,8 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
         opts = dict(fixed, cells=cells, scheme=scheme, theta=theta)
     elif cls is CharacteristicsPlant:
         opts = dict(fixed, scheme=char_scheme)
+    elif issubclass(cls, LayeredPlant) and not char:
+        opts = dict(fixed, cells=cells, scheme=scheme)     # refused unless None / "euler": the layering follows from dt
     else:
         opts = dict(fixed)
     setup_wall0, setup_cpu0 = time.perf_counter(), time.process_time()
@@ -160,6 +168,7 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     res.stick_tol = float(stick_tol)
     res.sticking_intervals = sticking_intervals(res.t, res.y, stick_tol)
+    res.params.update(plant.params())
     res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
                        "scheme": char_scheme if char else scheme,
                        "solver": solver if isinstance(solver, str) else cls.__name__,
@@ -266,99 +275,6 @@ def _run(model, bound: BoundFunnel, plant: Plant, y_hist: Callable) -> Simulatio
         diag["mu_paper"] = -bound.k * (0.5 * bound.q - hb)
     res.diagnostics = diag
     return res
-
-
-# ----------------------------------------------------------------------------------------------
-# ----------------------------------------------------------------------------------------------
-class CharacteristicGridPlant(Plant):
-    """Characteristics with distributed damping F_d: the invariants on the characteristic grid
-    ξ_j = j c h (N = ω/h cells, h must divide ω) are shifted exactly by one node per step, and
-    the damping is applied implicitly at the interior nodes (splitting, first order in h):
-    w±_j ← w±_j − (h/ρ) F_d(ξ_j, v_j) with v_j = J_{(h/ρ)F_d}((w+_j + w−_j)/2) (one resolvent per
-    node; the strain (w+ − w−)/(2c) is unchanged).  Top: w−(0) = z − (c/G)u with u = κz + v
-    (exactly non-reflecting for κ = G/c); bit: implicit Euler for J y' ∈ −(ΓG/c)(y − w_in) − F_e(y).
-    For F_d = 0 it agrees with the implicit-Euler characteristics scheme up to O(h) at jumps
-    (it reads right limits where :class:`~drill.numerics.characteristics.CharacteristicsLoop` reads left limits).
-    A :class:`drill.numerics.plant.Plant` of the closed loop (``solver="characteristics"`` with F_d != 0)."""
-
-    name = "characteristics"
-
-    def __init__(self, model, grid, *, impedance: float = 0.0):
-        super().__init__(model, grid, impedance=impedance)
-        mc = ModelConstants.of(model)
-        h = grid.h
-        delay = TimeGrid.delay_of(h, mc.omega)
-        if not delay.exact:
-            raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
-                             f"{mc.omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {h:.6g}")
-        N = delay.steps
-        self.N, self.cells = N, N
-        self.c, self.G, self.rho, self.ell = mc.c, mc.G, mc.rho, mc.length
-        self.cG = mc.c / mc.G
-        self.den = 1.0 + mc.c * self.kappa / mc.G
-        self.a_imp = mc.Gamma * mc.G / mc.c
-        self.J = mc.J
-        self.law = model.bit_friction
-        self._bit_res = self.law.scalar_resolver()      # the law's float resolvent
-        xi = np.linspace(0.0, mc.length, N + 1)
-        v0 = np.asarray(model.initial_velocity(xi), float)
-        t0 = np.asarray(model.initial_strain(xi), float)
-        self.wp = v0 + mc.c * t0
-        self.wm = v0 - mc.c * t0
-        fd = model.distributed_friction
-        if hasattr(fd, "resolvent"):
-            self._fd_uniform, self._fd_laws = fd, None
-        else:
-            self._fd_uniform, self._fd_laws = None, [model.distributed_friction_at(x) for x in xi[1:-1]]
-        self.y0 = float(model.initial_bit_velocity)
-        self.y = self.y0
-        self._prep = None
-
-    def _prepare(self, k: int):
-        if self._prep is not None and self._prep[0] == k:
-            return self._prep
-        wp = np.empty_like(self.wp)
-        wm = np.empty_like(self.wm)
-        wp[:-1] = self.wp[1:]
-        wm[1:] = self.wm[:-1]
-        # interior damping, implicit: v = J_{(h/ρ)F_d}(v_pred)
-        vp = 0.5 * (wp[1:-1] + wm[1:-1])
-        lam = self.h / self.rho
-        if self._fd_uniform is not None:
-            vn = np.asarray(self._fd_uniform.resolvent(vp, lam), float)
-        else:
-            vn = np.array([x if law is None else float(law.resolvent(x, lam))
-                           for x, law in zip(vp, self._fd_laws)])
-        d = vp - vn
-        wp[1:-1] -= d
-        wm[1:-1] -= d
-        self._prep = (k, wp, wm)
-        return self._prep
-
-    def top_response(self, k: int) -> tuple[float, float]:
-        _, wp, _ = self._prepare(k)
-        return wp[0] / self.den, -self.cG / self.den
-
-    def start(self, v0: float) -> tuple[float, float, float]:
-        z = (self.wp[0] - self.cG * v0) / self.den
-        u = self.kappa * z + v0
-        self.wm[0] = z - self.cG * u
-        self.k = 0
-        return self.y0, z, u
-
-    def _step_impl(self, k: int, vk: float) -> tuple[float, float, float]:
-        _, wp, wm = self._prepare(k)
-        z = (wp[0] - self.cG * vk) / self.den
-        u = self.kappa * z + vk
-        wm[0] = z - self.cG * u
-        w_in = wm[-1]
-        a = self.J / self.h + self.a_imp
-        x = (self.J / self.h * self.y + self.a_imp * w_in) / a
-        y = self._bit_res(x, 1.0 / a)
-        wp[-1] = 2.0 * y - w_in
-        self.wp, self.wm, self.y = wp, wm, y
-        self._prep = None
-        return y, z, u
 
 
 # ----------------------------------------------------------------------------------------------

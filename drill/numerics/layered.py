@@ -32,8 +32,8 @@ Euler for J y' ∈ −ΓZ_m (y − w_in) − F_e(y) by one resolvent of the law,
 
     y_k = (I + λF_e)⁻¹(λ(J/h y_{k−1} + ΓZ_m w_in(t_k))),  λ = 1/(J/h + ΓZ_m),
 
-and w⁺(ℓ) = 2y_k − w_in: the scheme of the characteristic-grid plant of
-:mod:`drill.control.closed_loop`, of which this is the several-section form (exact sticking; for a
+and w⁺(ℓ) = 2y_k − w_in: the scheme of the characteristic-grid plant (:class:`CharacteristicGridPlant`,
+the one-section form of this solver, used by :mod:`drill.control.closed_loop`) (exact sticking; for a
 non-monotone law with defect γ the step condition J/h + ΓZ_m > γ).
 
 Distributed friction (first order, splitting as in the characteristic-grid plant): after each
@@ -50,8 +50,11 @@ transport and scattering conserve it exactly, the top adds −h u_k z_k, the bit
 h y_k f_k/Γ (friction) and J(y_k − y_{k−1})²/(2Γ) (implicit Euler), a damped node its friction
 work and a numerical part Z h d²/2 (interior; h(Z_i + Z_{i+1}) d²/4 at a joint) >= 0.
 
-Contents: :class:`LayeredString` (the step-by-step solver), :class:`LayeredPlant` (the same with
-the funnel loop's plant methods), :func:`simulate` (open loop → :class:`SimulationResult`).
+Contents: :class:`LayeredString` (the step-by-step solver), :class:`LayeredPlant` (the same as a
+:class:`drill.numerics.plant.Plant`, registry name "layered": the open loop of ``drill.simulate``
+and the funnel loop), :class:`CharacteristicGridPlant` (its one-section form on a uniform string,
+the closed loop's ``solver="characteristics"`` with F_d), :func:`simulate` (open loop with
+initial data or sampled torques → :class:`SimulationResult`).
 """
 from __future__ import annotations
 
@@ -61,11 +64,12 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from drill.model.friction import resolvent_array
 from drill.model.drill_string import DrillString, finite_number
-from drill.result import EnergyBalance, SimulationResult, sticking_intervals
+from drill.numerics.plant import Plant, run_open_loop
+from drill.numerics.timegrid import TimeGrid
+from drill.result import SimulationResult, sticking_intervals
 
-__all__ = ["LayeredString", "LayeredPlant", "simulate", "layering"]
+__all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
 
 #: total number of nodes of the layering (memory guard)
 MAX_NODES = 20_000_000
@@ -148,14 +152,14 @@ class LayeredString:
     :meth:`step` ``(v, kappa=0.0)`` takes the top input with the torque u = κ z + v (open loop:
     κ = 0, v = u), solved exactly with z = w⁺(0) − u/Z_1, i.e. z = (w⁺(0) − v/Z_1)/(1 + κ/Z_1);
     it returns (y_k, z_k, u_k).  The first call (k = 0) only sets the top, y_0 = y0.
-    :meth:`top_response` ``(kappa)`` = (z0, s) with z_k = z0 + s v_k (for algebraic loops).
+    :meth:`top_response` ``(kappa)`` = (z0, s) with z_k = z0 + s v_k (for algebraic loops);
+    :meth:`stored_energy` the discrete energy E_k, ``work`` the friction work of the last step.
 
     Parameters: model (a sectioned or uniform :class:`DrillString`), dt (0 < dt <= the travel
-    time of the shortest section), initial (None or {strain, velocity, bit_velocity}),
-    energy (track the discrete energy balance, for :meth:`result`).
+    time of the shortest section), initial (None or {strain, velocity, bit_velocity}).
     """
 
-    def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None, energy: bool = True):
+    def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None):
         lay = layering(model, dt)
         h = float(dt)
         self.model, self.dt, self.layering = model, h, lay
@@ -172,12 +176,11 @@ class LayeredString:
             raise ValueError(f"dt = {h:g} violates the step condition J/dt + ΓZ = {self.J / h + self._a_bit:g} > γ "
                              f"= {gamma:g} of the non-monotone bit friction; use dt < "
                              f"{self.J / max(gamma - self._a_bit, 1e-300):g}")
-        self._law = model.bit_friction
+        self._bit_res = model.bit_friction.scalar_resolver()           # the law's float resolvent
         # original positions of the nodes (affine map of each rounded section onto the original)
         bp = np.concatenate([[0.0], np.cumsum(lay["length"])])
         xi = np.concatenate([bp[i] + lay["length"][i] * np.arange(N[i] + 1) / N[i] for i in range(m)])
         sec = np.repeat(np.arange(m), N + 1)
-        self._xi, self._sec = xi, sec
         # interfaces: upper node e (last of section i), lower node s = e + 1
         self._e = (off[1:] - 1).astype(np.int64)
         self._s = off[1:].astype(np.int64)
@@ -185,58 +188,58 @@ class LayeredString:
         self._r = (Zu - Zl) / (Zu + Zl)
         self._tdown = 2.0 * Zu / (Zu + Zl)
         self._tup = 2.0 * Zl / (Zu + Zl)
-        # initial invariants (data read just inside each section at its end nodes)
+        # initial invariants (data read just inside each section at its end nodes; a one-section
+        # string at its nodes, as the characteristic-grid plant)
         tau0, v0, y0 = _initial(model, initial)
-        span = lay["length"][sec]
-        xr = np.clip(xi + 1e-12 * span * np.where(np.isin(np.arange(K), off), 1.0, 0.0)
-                     - 1e-12 * span * np.where(np.isin(np.arange(K), off + N), 1.0, 0.0), 0.0, float(bp[-1]))
+        xr = xi
+        if m > 1:
+            span = lay["length"][sec]
+            ends = np.zeros(K)
+            ends[off], ends[off + N] = 1.0, -1.0
+            xr = np.clip(xi + 1e-12 * span * ends, 0.0, float(bp[-1]))
         vv, tt = np.asarray(v0(xr), float), np.asarray(tau0(xr), float)
         if not (np.all(np.isfinite(vv)) and np.all(np.isfinite(tt))):
             raise ValueError("initial strain and velocity must be finite on [0, ℓ]")
         self.P = vv + c[sec] * tt
         self.M = vv - c[sec] * tt
         self.y = self.y0 = float(y0)
-        self._tau0_v0 = (tau0, v0)
         # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped, the
-        # lower node gets the same correction); computed on the whole node array, masked elsewhere
-        damped = np.ones(K)
-        damped[off] = 0.0
-        damped[off + N] = 0.0
+        # lower node gets the same correction)
+        damped = np.ones(K, bool)
+        damped[off] = False
+        damped[off + N] = False
         lam = h / rho[sec]
         lam[self._e] = h * (c[:-1] + c[1:]) / (Zu + Zl)
-        damped[self._e] = 1.0
-        self._mask, self._lam = damped, lam
+        damped[self._e] = True
         # friction work h·length·f·v_new = wd·d·v_new of a damped point; packet energy weights
-        wd = damped * h * Z[sec]
+        wd = np.where(damped, h * Z[sec], 0.0)
         wd[self._e] = 0.5 * h * (Zu + Zl)
         self._wd = wd
-        wM = np.full(K, 0.0)
-        wP = np.full(K, 0.0)
-        wM[np.setdiff1d(np.arange(K), off + N)] = 1.0
-        wP[np.setdiff1d(np.arange(K), off)] = 1.0
+        wM = np.ones(K)
+        wP = np.ones(K)
+        wM[off + N] = 0.0
+        wP[off] = 0.0
         self._wM, self._wP = wM * Z[sec] * h / 4.0, wP * Z[sec] * h / 4.0
         fd = model.distributed_friction
-        self._fd_uniform, self._fd_groups = None, []
-        if fd is not None and damped.any():
+        self._fd = []                    # (law, node indices, λ: a float when equal on them, else an array)
+        idx = np.flatnonzero(damped)
+        if fd is not None and idx.size:
             if hasattr(fd, "resolvent"):
-                self._fd_uniform = fd
+                groups = [(fd, idx)]
             else:
-                groups: dict[int, list] = {}
-                for j in np.flatnonzero(damped):
+                by: dict[int, list] = {}
+                for j in idx:
                     law = model.distributed_friction_at(float(xi[j]))
                     if law is not None:
-                        groups.setdefault(id(law), [law, []])[1].append(j)
-                self._fd_groups = [(law, np.array(ix, np.int64)) for law, ix in groups.values()]
-        self._has_fd = self._fd_uniform is not None or bool(self._fd_groups)
-        self._track = bool(energy)
+                        by.setdefault(id(law), [law, []])[1].append(j)
+                groups = [(law, np.array(ix, np.int64)) for law, ix in by.values()]
+            for law, ix in groups:
+                lm = lam[ix]
+                self._fd.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))
         self.k = 0
+        self.work = 0.0                  # friction work of the last step (bit + distributed)
+        self._work_fd = 0.0
         self._prepared = False
-        self._t: list[float] = []
-        self._y: list[float] = []
-        self._z: list[float] = []
-        self._u: list[float] = []
-        self._stored: list[float] = []
-        self._fric: list[float] = []       # friction work of the step (bit + distributed)
 
     # -- one step ----------------------------------------------------------------------------------
     def _prepare(self) -> None:
@@ -252,20 +255,17 @@ class LayeredString:
             P[e] = self._r * a + self._tup * b
             M[s] = self._tdown * a - self._r * b
         self._work_fd = 0.0
-        if self._has_fd:
+        if self._fd:
             v = 0.5 * (P + M)
-            if self._fd_uniform is not None:
-                d = (v - resolvent_array(self._fd_uniform, v, self._lam)) * self._mask
-            else:
-                d = np.zeros_like(v)
-                for law, ix in self._fd_groups:
-                    d[ix] = v[ix] - resolvent_array(law, v[ix], self._lam[ix])
+            d = np.zeros_like(v)
+            for law, ix, lam in self._fd:
+                vi = v[ix]
+                d[ix] = vi - (law.resolvent(vi, lam) if type(lam) is float else law.resolvent_batch(vi, lam))
             if e.size:
                 d[s] = d[e]
             P -= d
             M -= d
-            if self._track:
-                self._work_fd = float(np.dot(self._wd, d * (v - d)))
+            self._work_fd = float(np.dot(self._wd, d * (v - d)))
         self._prepared = True
 
     def arriving_at_top(self) -> float:
@@ -292,126 +292,124 @@ class LayeredString:
         z = z0 + sl * v
         u = kappa * z + v
         self.M[0] = z - u / self.Z_top
-        work = 0.0
+        self.work = 0.0
         if self.k > 0:
             w_in = float(self.M[-1])
             a = self.J / self.dt + self._a_bit
             x = (self.J / self.dt * self.y + self._a_bit * w_in) / a
-            y = float(self._law.resolvent(x, 1.0 / a))
+            y = self._bit_res(x, 1.0 / a)
             self.P[-1] = 2.0 * y - w_in
-            if self._track:
-                work = self.dt * y * (x - y) * a / self.Gamma + self._work_fd
+            self.work = self.dt * y * (x - y) * a / self.Gamma + self._work_fd
             self.y = y
         self._prepared = False
-        self._t.append(self.k * self.dt)
-        self._y.append(self.y)
-        self._z.append(z)
-        self._u.append(u)
-        if self._track:
-            self._stored.append(float(np.dot(self._wM, self.M * self.M) + np.dot(self._wP, self.P * self.P))
-                                + self.J * self.y * self.y / (2.0 * self.Gamma))
-            self._fric.append(work)
         self.k += 1
         return self.y, z, u
 
-    # -- data for closed loops ---------------------------------------------------------------------
-    def leaving_top_history(self, s: float) -> float:
-        """w⁻ the initial data assign to the top at the time s <= 0: w⁻₀ at the point −s of travel
-        time below the top (exact within the first section; clamped to ℓ)."""
-        tau0, v0 = self._tau0_v0
-        lay = self.layering
-        th = max(0.0, -float(s))
-        bp = np.concatenate([[0.0], np.cumsum(lay["length"])])
-        tcum = np.concatenate([[0.0], np.cumsum(lay["travel_time"])])
-        i = int(min(np.searchsorted(tcum, th, side="right") - 1, len(lay["cells"]) - 1))
-        x = np.array([min(bp[-1], bp[i] + (th - tcum[i]) * lay["wave_speed"][i])])
-        return float(v0(x)[0] - lay["wave_speed"][i] * tau0(x)[0])
-
-    # -- history -----------------------------------------------------------------------------------
-    def energy(self) -> EnergyBalance:
-        """The discrete energy balance (module docstring): stored E_k, supplied Σ −h u z,
-        friction work, and the numerical dissipation (remainder; the implicit-Euler terms >= 0)."""
-        if not self._track:
-            raise ValueError("energy: this LayeredString was created with energy=False")
-        if self.k == 0:
-            raise ValueError("energy: no samples computed yet")
-        u, z = np.array(self._u), np.array(self._z)
-        sup = np.concatenate([[0.0], np.cumsum(-self.dt * u[1:] * z[1:])])
-        stored = np.array(self._stored)
-        fric = np.cumsum(np.array(self._fric))
-        return EnergyBalance(stored=stored, supplied=sup, dissipated_friction=fric,
-                             numerical_dissipation=sup - fric - (stored - stored[0]))
-
-    def result(self, stick_tol: float = 1e-12, **params) -> SimulationResult:
-        """The samples so far as a :class:`SimulationResult` (params: the layering's changes)."""
-        t, y = np.array(self._t), np.array(self._y)
-        lay = self.layering
-        p = dict(self.model.parameters())
-        p.update(solver="layered", scheme="euler", dt=self.dt, T=float(t[-1]) if t.size else 0.0,
-                 cells=list(self.cells), layered_length_change=lay["length_change"].tolist(),
-                 layered_travel_time_change=lay["travel_time_change"].tolist(),
-                 travel_time=float(np.sum(lay["travel_time"])),
-                 layered_travel_time=float(np.sum(lay["cells"]) * self.dt), initial_bit_velocity=self.y0)
-        p.update(params)
-        return SimulationResult(t=t, y=y, z=np.array(self._z), u=np.array(self._u),
-                                energy=self.energy() if self._track else None,
-                                sticking_intervals=sticking_intervals(t, y, stick_tol), stick_tol=stick_tol,
-                                params=p)
+    def stored_energy(self) -> float:
+        """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) of the current state (norm (3.3))."""
+        return (float(np.dot(self._wM, self.M * self.M) + np.dot(self._wP, self.P * self.P))
+                + self.J * self.y * self.y / (2.0 * self.Gamma))
 
 
-class LayeredPlant:
-    """:class:`LayeredString` with the plant methods of the closed loop (4.3) of
-    :mod:`drill.control.closed_loop` (the characteristic-grid plant's contract): ``bound`` a
-    ``BoundFunnel`` (uses ``kappa``, ``q``, ``measured_update``), ``n`` steps of size ``h``.
+class LayeredPlant(Plant):
+    """:class:`LayeredString` as a :class:`drill.numerics.plant.Plant` (registry name "layered"):
+    the top condition u_k = κ z_k + v_k solved exactly (:meth:`top_response`, so the measured
+    funnel loop can use it), the discrete energy of the module docstring per step.  The layering
+    follows from the step (N_i = round(τ_i/h) cells per section): ``cells`` must be None, and
+    ``scheme`` "euler" (implicit Euler at the bit).  ``params()``: ``layered_cells`` (N_i),
+    ``layered_length_change`` (ΔL_i, model units), ``layered_travel_time_change`` (Δτ_i),
+    ``travel_time`` (Σ τ_i) and ``layered_travel_time`` (h Σ N_i)."""
 
-    * ``zu_history(s)``: z − q u on s < 0 from the data, q·Z_1·w⁻₀ (:meth:`LayeredString.leaving_top_history`);
-    * ``top_response(k)`` → (z0, s), z_k = z0 + s v_k;  ``initial_top(v0)`` → (z_0, u_0);
-    * ``measured_solve(bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k)`` → bound.measured_update(...);
-    * ``step(k, v_k)`` → (y_k, z_k, u_k) with u_k = κ z_k + v_k;  attributes ``y0``, ``cells``.
-    """
+    name = "layered"
 
-    def __init__(self, model: DrillString, bound, n: int, h: float):
-        self.loop = LayeredString(model, h, energy=False)
-        self.bound, self.h, self.kappa = bound, h, float(bound.kappa)
-        self.cells = sum(self.loop.cells)
+    def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
+                 cells: int | None = None, scheme: str = "euler"):
+        if cells is not None:
+            raise ValueError(f"cells must be None for the layered solver: its layering follows from dt "
+                             f"(N_i = round(τ_i/dt) cells of travel time dt per section), got cells={cells!r}")
+        if scheme != "euler":
+            raise ValueError(f"scheme must be 'euler' for the layered solver (implicit Euler at the bit, exact "
+                             f"transport), got scheme={scheme!r}")
+        super().__init__(model, grid, impedance=impedance)
+        self.loop = LayeredString(model, grid.h, initial=initial)
+        self.cells = int(sum(self.loop.cells))
         self.y0 = self.loop.y0
+        self._zu = (0.0, 0.0)
 
-    def zu_history(self, s: float) -> float:
-        return self.loop.leaving_top_history(s) * self.bound.q * self.loop.Z_top
-
-    def top_response(self, k: int) -> tuple[float, float]:
+    def top_response(self, k: int | None = None) -> tuple[float, float]:
+        """(z0, s) with z_k = z0 + s v_k (exact)."""
         return self.loop.top_response(self.kappa)
 
-    def initial_top(self, v0: float) -> tuple[float, float]:
-        _, z, u = self.loop.step(v0, self.kappa)
-        return z, u
+    def start(self, v0: float) -> tuple[float, float, float]:
+        out = self.loop.step(v0, self.kappa)
+        self.k = 0
+        return out
 
-    def measured_solve(self, bound, tk, h, zu_2w, I_prev, v_2w, e_guess, k):
-        z0, s = self.loop.top_response(self.kappa)
-        return bound.measured_update(tk, h, z0, s, zu_2w, I_prev, v_2w, e_guess)
+    def _step_impl(self, k: int, v: float) -> tuple[float, float, float]:
+        y, z, u = self.loop.step(v, self.kappa)
+        self._zu = (z, u)
+        return y, z, u
 
-    def step(self, k: int, vk: float) -> tuple[float, float, float]:
-        return self.loop.step(vk, self.kappa)
+    def step_energy(self) -> tuple[float, float, float, int]:
+        z, u = self._zu if self.k > 0 else (0.0, 0.0)
+        return self.loop.stored_energy(), -self.h * u * z, self.loop.work, 0
+
+    def params(self) -> dict:
+        lay = self.loop.layering
+        return {"layered_cells": list(self.loop.cells), "layered_length_change": lay["length_change"].tolist(),
+                "layered_travel_time_change": lay["travel_time_change"].tolist(),
+                "travel_time": float(np.sum(lay["travel_time"])),
+                "layered_travel_time": float(np.sum(lay["cells"]) * self.h), "scheme": "euler"}
 
 
-def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
+class CharacteristicGridPlant(LayeredPlant):
+    """The characteristic-grid plant of the closed loop (``solver="characteristics"`` with
+    F_d != 0): the one-section :class:`LayeredPlant` on a uniform string, with h dividing ω
+    (grid ξ_j = j c h, N = ω/h): the invariants shifted exactly one node per step, the damping
+    w± ← w± − (h/ρ)F_d(ξ_j, v_j) implicit at the interior nodes by one resolvent per node (first
+    order in h), the top w⁻(0) = z − (c/G)u with u = κz + v (exactly non-reflecting for κ = G/c),
+    the bit by implicit Euler for J y' ∈ −(ΓG/c)(y − w_in) − F_e(y).  For F_d = 0 it agrees with
+    the implicit-Euler characteristics scheme up to O(h) at jumps."""
+
+    name = "characteristics"
+
+    def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None):
+        secs = _sections(model)
+        if len(secs) != 1:
+            raise ValueError("the characteristic-grid plant needs a uniform string (constant density and "
+                             "shear_modulus); use solver='layered' for a sectioned one")
+        omega = secs[0][0] / math.sqrt(secs[0][2] / secs[0][1])
+        if not TimeGrid.delay_of(grid.h, omega).exact:
+            raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
+                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {grid.h:.6g}")
+        super().__init__(model, grid, impedance=impedance, initial=initial)
+        self.N = self.cells
+
+
+def _torque_fn(torque, h: float, n: int) -> Callable[[float], float]:
+    """u(t_k) from a callable, a number, an array of n + 1 samples or None."""
     if torque is None:
-        return np.zeros(t.size)
+        return lambda t: 0.0
     if callable(torque):
-        return np.array([finite_number(f"torque({ti:g})", torque(ti)) for ti in t.tolist()])
+        return lambda t: finite_number(f"torque({t:g})", torque(t))
     if np.ndim(torque) == 0:
-        return np.full(t.size, finite_number("torque", torque, "None, a number, a callable of t or an array"))
+        c = finite_number("torque", torque, "None, a number, a callable of t or an array")
+        return lambda t: c
     out = np.asarray(torque, float)
-    if out.shape != t.shape or not np.all(np.isfinite(out)):
-        raise ValueError(f"torque given as an array must hold {t.size} = ceil(T/dt) + 1 finite samples, "
+    if out.shape != (n + 1,) or not np.all(np.isfinite(out)):
+        raise ValueError(f"torque given as an array must hold {n + 1} = ceil(T/dt) + 1 finite samples, "
                          f"got shape {out.shape}")
-    return out
+    samples = out.tolist()
+    return lambda t: samples[int(round(t / h))]
 
 
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
              stick_tol: float = 1e-12) -> SimulationResult:
-    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering.
+    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering
+    (:class:`LayeredPlant` driven by :func:`drill.numerics.plant.run_open_loop`, as
+    ``drill.simulate(model, torque, T=T, dt=dt, solver="layered")``; here also with ``initial``
+    data and a torque given as samples).
 
     model: a :class:`DrillString` from sections (or uniform); F_d any maximal monotone law
     (first order); torque u(t) = G φ_ξ(0,t): callable, number, array of n + 1 samples or None;
@@ -426,22 +424,20 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
         raise ValueError(f"scheme must be 'euler' (implicit Euler at the bit, the characteristic-grid plant's "
                          f"step); {scheme!r} is a feature of the uniform characteristics solver "
                          f"(drill.numerics.characteristics.simulate), got scheme={scheme!r}")
-    T = finite_number("T", T)
-    if T <= 0:
-        raise ValueError(f"T must be > 0, got {T}")
-    h0 = finite_number("dt", dt)
-    if not (0 < h0 <= T):
-        raise ValueError(f"dt must satisfy 0 < dt <= T = {T:g}, got {dt!r}")
-    n = int(math.ceil(T / h0 - 1e-9))
-    h = T / n
     if not (np.isfinite(stick_tol) and stick_tol >= 0):
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
-    t = np.arange(n + 1) * h
-    u = _torque_samples(torque, t)
+    grid = TimeGrid(T, dt)
+    u_fn = _torque_fn(torque, grid.h, grid.n)
     wall, cpu = _time.perf_counter(), _time.process_time()
-    loop = LayeredString(model, h, initial=initial)
-    step = loop.step
-    for uk in u.tolist():
-        step(uk)
+    plant = LayeredPlant(model, grid, initial=initial)
+    run = run_open_loop(plant, u_fn)
     wall, cpu = _time.perf_counter() - wall, _time.process_time() - cpu
-    return loop.result(stick_tol=stick_tol, T=T, dt_requested=h0, steps=n, wall_s=wall, cpu_s=cpu)
+    rec = run.record
+    p = dict(model.parameters())
+    p.update(plant.params())
+    p.update(solver="layered", dt=grid.h, T=grid.T, cells=p.pop("layered_cells"), dt_requested=grid.dt_requested,
+             steps=grid.n, initial_bit_velocity=plant.y0, wall_s=wall, cpu_s=cpu)
+    t = grid.t
+    return SimulationResult(t=t, y=rec.y, z=rec.z, u=rec.u, energy=run.energy,
+                            sticking_intervals=sticking_intervals(t, rec.y, stick_tol), stick_tol=float(stick_tol),
+                            params=p)

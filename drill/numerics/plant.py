@@ -29,9 +29,11 @@ Registry
 --------
 :data:`SOLVERS` maps every solver name of every entry point (``drill.simulate``, the closed loop,
 the CLI) to a plant class and its fixed options: "fast" (= "pde"), "clarabel", "monotone" (the
-staggered PDE stepper, :class:`PDEPlant`, with that step solver) and "characteristics"
+staggered PDE stepper, :class:`PDEPlant`, with that step solver), "characteristics"
 (:class:`drill.numerics.characteristics.CharacteristicsPlant`; with distributed friction, in the closed
-loop, the characteristic-grid plant).  :func:`plant_class` resolves a name (or accepts a
+loop, the characteristic-grid plant :class:`drill.numerics.layered.CharacteristicGridPlant`, the
+one-section layered plant) and "layered" (:class:`drill.numerics.layered.LayeredPlant`, exact
+transport on piecewise-constant strings).  :func:`plant_class` resolves a name (or accepts a
 :class:`Plant` subclass, as ``solve_ivp`` accepts a user ``OdeSolver``); an unknown name is a
 ValueError listing the names.
 """
@@ -243,6 +245,7 @@ SOLVERS: dict[str, tuple[type | str, dict]] = {
     "clarabel": (PDEPlant, {"step_solver": "clarabel"}),
     "monotone": (PDEPlant, {"step_solver": "monotone"}),
     "characteristics": ("drill.numerics.characteristics:CharacteristicsPlant", {}),
+    "layered": ("drill.numerics.layered:LayeredPlant", {}),
 }
 
 

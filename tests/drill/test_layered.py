@@ -333,27 +333,100 @@ def test_bad_input_names_the_parameter():
         layered.LayeredString(ms, 0.05)
 
 
-def test_layered_plant_has_the_closed_loop_plant_contract():
-    from types import SimpleNamespace
+def test_layered_plant_has_the_plant_contract():
+    """LayeredPlant is a drill.numerics.plant.Plant: start / step(k, v) / top_response(k) with the
+    top condition u = κ z + v solved exactly, step by step the LayeredString it wraps."""
+    from drill.numerics.timegrid import TimeGrid
 
     m = sectioned([(1.0, 1.0, 1.0), (0.3, 4.0, 2.0)], initial_velocity=lambda x: 0.1 * x,
                   distributed_friction=Coulomb(0.05, 0.01))
-    h, kappa, q = 0.01, 0.7, 1.9
-    bound = SimpleNamespace(kappa=kappa, q=q,
-                            measured_update=lambda tk, h_, z0, s, *rest: (z0, s, tk, h_) + tuple(rest))
-    plant = layered.LayeredPlant(m, bound, 200, h)
+    h, kappa = 0.01, 0.7
+    grid = TimeGrid(2.0, h)
+    plant = layered.LayeredPlant(m, grid, impedance=kappa)
     twin = layered.LayeredString(m, h)
     assert plant.cells == sum(twin.cells) and plant.y0 == twin.y0
-    # z − q u on t < 0: q·Z_1·w⁻₀ of the data (w⁻₀ = v0 − c τ0 = 0.1 ξ at ξ = c·(−s) in section 1)
-    assert plant.zu_history(-0.25) == pytest.approx(q * twin.Z_top * 0.1 * 0.25, rel=1e-12)
-    z, u = plant.initial_top(0.3)
+    with pytest.raises(ValueError, match="start"):
+        plant.step(1, 0.0)
+    y, z, u = plant.start(0.3)
     assert u == pytest.approx(kappa * z + 0.3, rel=1e-15)
-    assert twin.step(0.3, kappa)[1:] == (z, u)
-    for k in range(1, 200):
+    assert twin.step(0.3, kappa) == (y, z, u)
+    for k in range(1, grid.n + 1):
         v = math.sin(0.1 * k)
         z0, s = plant.top_response(k)
-        assert plant.measured_solve(bound, k * h, h, 0.0, 0.0, 0.0, 0.0, k)[:2] == (z0, s)
         y, z, u = plant.step(k, v)
         assert (y, z, u) == twin.step(v, kappa)
         assert z == pytest.approx(z0 + s * v, rel=1e-13, abs=1e-15)
         assert u == pytest.approx(kappa * z + v, rel=1e-13, abs=1e-15)
+    assert plant.k == grid.n
+
+
+def test_registered_as_solver_layered_in_simulate_and_closed_loop():
+    m = field_string(lengths=(1796.3, 203.7))          # not commensurate: lengths are rounded
+    T, dt = 2.0, 2e-3
+    r = drill.simulate(m, torque=field_torque, T=T, dt=dt, solver="layered")
+    ref = layered.simulate(m, field_torque, T=T, dt=dt)
+    assert np.array_equal(r.y, ref.y) and np.array_equal(r.z, ref.z)
+    assert r.params["layered_length_change"] == ref.params["layered_length_change"]
+    assert len(r.params["layered_length_change"]) == 2 and max(map(abs, r.params["layered_length_change"])) > 0
+    assert r.params["cells"] == sum(ref.params["cells"]) and r.params["layered_cells"] == ref.params["cells"]
+    np.testing.assert_array_equal(r.energy.stored, ref.energy.stored)
+    with pytest.raises(ValueError, match="cells must be None for the layered solver: its layering follows from dt"):
+        drill.simulate(m, torque=field_torque, T=T, dt=dt, cells=100, solver="layered")
+    with pytest.raises(ValueError, match="scheme must be 'euler' for the layered solver"):
+        drill.simulate(m, torque=field_torque, T=T, dt=dt, solver="layered", scheme="theta")
+    with pytest.raises(ValueError, match="store_fields is not supported by the layered solver"):
+        drill.simulate(m, torque=field_torque, T=T, dt=dt, solver="layered", store_fields=True)
+    with pytest.raises(ValueError, match="cells .* must be given"):
+        drill.simulate(m, torque=field_torque, T=T, dt=dt)
+    ctrl = field_funnel()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cl = drill.simulate(m, controller=ctrl, T=T, dt=dt, solver="layered")
+        with pytest.raises(ValueError, match="layering follows from dt"):
+            drill.simulate(m, controller=ctrl, T=T, dt=dt, cells=100, solver="layered")
+    assert cl.params["plant"] == "LayeredPlant" and cl.params["solver"] == "layered"
+    assert cl.params["layered_length_change"] == r.params["layered_length_change"]
+    assert cl.params["layered_travel_time_change"] == r.params["layered_travel_time_change"]
+    assert np.all(np.abs(cl.w) < cl.psi)
+
+
+# ----------------------------------------------------------------------------------------------
+# the funnel loop on the field-scale sections
+# ----------------------------------------------------------------------------------------------
+def field_funnel():
+    from drill.control.funnel import Funnel, FunnelController
+
+    return FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=5.0, k=1e4, allow_nonuniform=True)
+
+
+def test_field_scale_funnel_loop_first_order_and_pde_plant_agreement():
+    from drill.control.closed_loop import simulate_closed_loop
+
+    m = field_string()
+    om = travel_time(m)
+    T = 6.0 * om
+    ctrl = field_funnel()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = {q: simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), solver="layered", warn=False)
+                for q in (5, 10, 20, 40, 80, 160)}
+        for r in runs.values():
+            assert r.params["plant"] == "LayeredPlant" and r.params["exact_delay"]
+            assert np.all(np.abs(r.w) < r.psi)                          # the funnel holds on every rung
+        R = 2.0 * runs[160].y[::2] - runs[80].y                       # Richardson reference, q = 80 grid
+        qs = (5, 10, 20, 40)
+        errs = [np.max(np.abs(runs[q].y - R[::80 // q])) for q in qs]
+        o = orders(errs)
+        ymax = float(np.max(np.abs(R)))
+        print("funnel loop, layered, field scale with F_d: sup|y − y_R| =", errs, "observed orders", o,
+              "max|y| =", ymax)
+        assert np.all(o > 0.85) and np.all(o < 1.2)
+        pde = []
+        for q in qs:
+            p = simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), cells=10 * q, solver="pde", warn=False)
+            pde.append(np.max(np.abs(p.y - R[::80 // q])))
+    op = orders(pde)
+    print("funnel loop, PDE plant (cells 50..400) against the layered reference: sup|Δy| =", pde,
+          "observed orders", op)
+    assert np.all(np.diff(pde) < 0) and np.all(op > 0.3)
+    assert pde[-1] < 0.01 * ymax
