@@ -148,6 +148,7 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     params = dict(model.parameters())
     params.update({"T": float(T), "dt": float(t[1] - t[0]), "dt_requested": float(dt),
                    "scheme": scheme, "solver": solver if isinstance(solver, str) else cls.__name__,
+                   "plant": type(plant).__name__,
                    "steps": grid.n, "setup_cpu_s": build_cpu + run.setup_cpu_s, "loop_cpu_s": run.loop_cpu_s,
                    "setup_wall_s": build_wall + run.setup_wall_s, "loop_wall_s": run.loop_wall_s,
                    "newton_iterations": run.iterations, "strong_compatible": bool(model.compatibility(rec.u[0])["strong"])})

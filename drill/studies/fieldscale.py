@@ -15,7 +15,6 @@ import numpy as np
 
 from drill._io import atomic_write, progress_bar, write_csv
 from drill.studies.config import load_config
-from drill.studies.marching import march
 from drill.studies.stickslip import cycle_period
 
 __all__ = ["FIELD_CONFIG", "fieldscale_study"]
@@ -30,7 +29,8 @@ def fieldscale_study(out: str, *, quick: bool = False, plots: bool = True, confi
     """Field-scale case: a 2000 m steel string, 1800 m of 5" drill pipe + 200 m of 6.5" collars
     (piecewise-constant sections, effective coefficients ρ_m I_p, G_m I_p; SI units; config
     ``experiments/configs/field_scale_open_loop.toml``), open loop under a ramped rotary-table
-    torque; and the funnel loop on :func:`drill.presets.field_scale` (uniform pipe, BHA lumped into
+    torque by the layered exact-transport solver (``solver="layered"``; the config's ``cells``
+    does not apply, the layering follows from dt); and the funnel loop on :func:`drill.presets.field_scale` (uniform pipe, BHA lumped into
     J: the controller's theory (§4) needs constant ρ, G).  Writes fieldscale.json, CSVs, PNGs.
     ``progress``: a ``tqdm`` bar over the runs on stderr (:func:`drill._io.progress_bar`)."""
     bar = progress_bar(4 if plots else 3, label="fieldscale", unit="run", enabled=progress)
@@ -46,8 +46,11 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
     model = cfg.build_model()
     T = cfg.numerics["T"] if not quick else 6.0
     dt = cfg.numerics["dt"] if not quick else 4e-3
-    cells = cfg.numerics["cells"] if not quick else 60
-    run = march(model, T, dt, cells, torque=cfg.torque)
+    import drill
+
+    # the sectioned string by exact transport (Goupillaud layering, issue 17): no cells, the
+    # layering follows from dt; the section lengths rounded to whole cells are reported
+    run = drill.simulate(model, torque=cfg.torque, T=T, dt=dt, solver="layered")
     os.makedirs(out, exist_ok=True)
     rho = model.density(model.breakpoints[:-1])
     G = model.shear_modulus(model.breakpoints[:-1])
@@ -59,8 +62,9 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
     y_pred = (U * model.Gamma - level) / visc if visc > 0 and U * model.Gamma > level else 0.0
     summary: dict[str, Any] = {
         "open_loop": {"length_m": model.length, "sections": model.parameters().get("sections"),
-                      "wave_speed_m_s": c.tolist(), "travel_time_s": travel, "T": T, "dt": dt, "cells": cells,
-                      "steps": int(run.t.size - 1), "wall_s": run.wall_s, "y_final_rad_s": float(run.y[-1]),
+                      "wave_speed_m_s": c.tolist(), "travel_time_s": travel, "T": T, "dt": dt,
+                      **_plant_record(run), "steps": int(run.t.size - 1), "wall_s": run.params["wall_s"],
+                      "y_final_rad_s": float(run.y[-1]),
                       "y_mean_last_quarter": float(np.mean(run.y[3 * run.y.size // 4:])),
                       "y_steady_rigid_prediction": y_pred, "z_final_rad_s": float(run.z[-1]),
                       "stick_time_s": float(np.sum(np.abs(run.y[1:]) <= 1e-10) * (T / (run.t.size - 1)))}}
@@ -85,7 +89,8 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
         w_ok = bool(np.all(np.abs(closed.w) < closed.psi))
         summary["funnel_loop"] = {"preset": "drill.presets.field_scale()", "T": float(closed.t[-1]),
                                   "dt": float(closed.t[1] - closed.t[0]), "wall_s": wall,
-                                  "solver": closed.params.get("solver"), "funnel_held": w_ok,
+                                  "solver": closed.params.get("solver"), "plant": closed.params.get("plant"),
+                                  "funnel_held": w_ok,
                                   "max_abs_e": float(np.max(np.abs(closed.e))), "y_final_rad_s": float(closed.y[-1]),
                                   "yref": 5.0,
                                   "u_max_abs_Pa": float(np.max(np.abs(closed.u))),
@@ -100,7 +105,7 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
         summary["funnel_loop"] = {"skipped": f"{type(exc).__name__}: {exc}"}
     bar.update()
     bar.set_postfix_str("funnel loop on the sections")
-    sectioned = _fieldscale_sectioned_funnel(model, T=12.0 if quick else 30.0, cells=60 if quick else cells)
+    sectioned = _fieldscale_sectioned_funnel(model, T=12.0 if quick else 30.0)
     summary["funnel_loop_sections"] = sectioned.pop("summary")
     closed_s = sectioned["result"]
     write_csv(os.path.join(out, "fieldscale_funnel_sections.csv"),
@@ -121,13 +126,23 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
     return summary
 
 
-def _fieldscale_sectioned_funnel(model, T: float, cells: int, k: float = 1e4) -> dict:
+def _plant_record(res) -> dict:
+    """Which plant ran, and the layering it used (the section lengths rounded to whole cells)."""
+    p = res.params
+    return {"solver": p.get("solver"), "plant": p.get("plant"), "cells": p.get("cells"),
+            "layered_cells": p.get("layered_cells"), "layered_length_change_m": p.get("layered_length_change"),
+            "layered_travel_time_change_s": p.get("layered_travel_time_change")}
+
+
+def _fieldscale_sectioned_funnel(model, T: float, k: float = 1e4) -> dict:
     """The funnel loop on the sectioned pipe + collars string itself, outside Theorem 4.1
     (Assumption 4.1 (ii) fails): oracle mode, dimensional gains from the top impedance
     (``FunnelController(allow_nonuniform=True)``), ψ = 8e^{−t} + 0.2 rad/s, y_ref = 5 rad/s,
     k in N m (the sectioned model's u is a torque).  The funnel guarantee is on w, which contains
     I; the impedance jump at the pipe/collar joint reflects most of each wave, so I no longer
-    cancels the delayed input and the bit need not track y_ref: this run measures what happens."""
+    cancels the delayed input and the bit need not track y_ref: this run measures what happens.
+    Plant: the layered exact-transport solver (``solver="layered"``, 200 cells of travel time
+    ω/200)."""
     from drill.control.closed_loop import simulate_closed_loop
     from drill.control.funnel import Funnel, FunnelController
 
@@ -136,13 +151,13 @@ def _fieldscale_sectioned_funnel(model, T: float, cells: int, k: float = 1e4) ->
         warnings.simplefilter("ignore")
         bound = ctrl.bind(model, T=T)
         t0 = time.perf_counter()
-        res = simulate_closed_loop(model, ctrl, T=T, dt=bound.omega / 200, cells=cells, solver="pde", warn=False)
+        res = simulate_closed_loop(model, ctrl, T=T, dt=bound.omega / 200, solver="layered", warn=False)
     wall = time.perf_counter() - t0
     z_top = np.sqrt(model.shear_modulus(np.array([0.0])) * model.density(np.array([0.0])))[0]
     z_bit = np.sqrt(model.shear_modulus(np.array([model.length])) * model.density(np.array([model.length])))[0]
     late = res.t >= res.t[-1] / 2
     summary = {"controller": "FunnelController(allow_nonuniform=True), oracle, dimensional gains", "k": k,
-               "T": float(res.t[-1]), "dt": float(res.t[1] - res.t[0]), "cells": int(cells), "wall_s": wall,
+               "T": float(res.t[-1]), "dt": float(res.t[1] - res.t[0]), **_plant_record(res), "wall_s": wall,
                "travel_time_s": float(bound.omega), "kappa": float(bound.kappa), "alpha": float(bound.alpha),
                "beta": float(bound.beta), "notes": list(bound.notes),
                "joint_reflection_coefficient": float((z_bit - z_top) / (z_bit + z_top)),
