@@ -200,3 +200,27 @@ def test_resolvent_solves_section(tmp_path):
     polished = [r for r in rows if "polish" in r["path"]]
     assert len(polished) == 4 and all(r["max_err"] <= 1e-12 for r in polished)
     assert "Resolvent solves" in rep.markdown()
+
+
+def test_layered_funnel_section_at_smoke_scale(tmp_path):
+    """Figure 6 (the field-scale funnel loop on sections): the layered plant converges at first
+    order to its Richardson reference and reaches 1 % of max|y| on its ladder, the PDE plant's
+    errors shrink; the verdict follows the recorded ratio (no assertion on the timing itself)."""
+    rep = run_bench(tmp_path, scale="smoke", sections=("layered_funnel",), log=lambda m: None)
+    d = json.loads(rep.json_path.read_text())
+    assert d["errors"] == {} and d["sections_done"] == ["layered_funnel"]
+    s = d["layered_funnel"]
+    lay = s["ladders"]["layered"]["rows"]
+    assert [r["cells"] for r in lay] == [10, 20, 50, 100]
+    assert all(0.85 < r["order"] < 1.2 for r in lay[1:])
+    assert all(r["funnel_held"] for rows in s["ladders"].values() for r in rows["rows"])
+    assert lay[0]["error"] > s["target_error"] >= lay[-1]["error"]          # bracketed: a CPU figure exists
+    assert s["cpu_at_target"]["layered"] is not None
+    pde = [r["error"] for r in s["ladders"]["pde"]["rows"]]
+    assert pde[1] < pde[0]
+    assert s["ratio"] == (None if s["cpu_at_target"]["pde"] is None
+                          else pytest.approx(s["cpu_at_target"]["pde"] / s["cpu_at_target"]["layered"]))
+    f = next(f for f in d["figures"] if f["id"] == "6")
+    ok = s["ratio"] is not None and s["ratio"] >= TARGETS["layered_funnel_ratio"]
+    assert f["status"] == ("PASS" if ok else "FALL SHORT")
+    assert "## 6. Funnel loop on sections" in rep.markdown()

@@ -95,17 +95,23 @@ TARGETS = {
     "openloop_error": 1e-3, "openloop_cpu_s": 0.05, "openloop_ratio_vs_mol": 0.01,
     "funnel_l1_s": 1.0, "funnel_l10_s": 10.0, "scaling_slope": 1.1, "ns_per_cell_step_1e5": 60.0,
     "distributed_factor": 10.0, "clarabel_identical": 1e-7,
+    "layered_funnel_ratio": 10.0,
 }
 #: CPU cap of one run of the paper's method [s].
 MOL_CAP_S = 60.0
 
-#: The sections of a run, in order: figures 1-5, and the resolvent-solve costs of :mod:`monotone`.
-SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves")
-#: The sections run when none are asked for: the five figures; the full run adds "resolvent_solves".
-DEFAULT_SECTIONS = {"full": SECTIONS, "quick": SECTIONS[:5], "smoke": SECTIONS[:5]}
+#: The sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`, and
+#: the field-scale funnel loop on sections, layered against the PDE plant (figure 6,
+#: :mod:`drill.bench.layered_funnel`).
+SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel")
+#: The sections run when none are asked for: the five figures and "layered_funnel" (about 15 s at the
+#: quick scale); the full run adds "resolvent_solves"; the smoke scale runs "layered_funnel" only
+#: when asked (tests/test_bench.py).
+DEFAULT_SECTIONS = {"full": SECTIONS, "quick": SECTIONS[:5] + ("layered_funnel",), "smoke": SECTIONS[:5]}
 
 #: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
 #: ``rs_sizes``: unknowns of the "resolvent_solves" section (run by default at the full scale only).
+#: ``lf_*``: the "layered_funnel" ladders (q: dt = T/(60 q); reference from q = lf_ref_q, lf_ref_q/2).
 SCALES: dict[str, dict[str, Any]] = {
     "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-5, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                  mol_run_limit=MOL_CAP_S,
@@ -116,7 +122,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True,
-                 rs_sizes=(10, 1000, 100_000)),
+                 rs_sizes=(10, 1000, 100_000), lf_ref_q=320, lf_layered_q=(1, 2, 5, 10, 20, 40, 80),
+                 lf_pde_q=(5, 10, 20, 40, 80, 160), lf_pde4_q=(10, 20, 40, 80, 160), lf_repeats=3),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
                   mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
@@ -125,7 +132,9 @@ SCALES: dict[str, dict[str, Any]] = {
                   f10_ladder=tuple((None, m) for m in (50, 100, 200, 400, 800)),
                   mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
-                  ps_steps=20, clar_cases=True, siconos=True, profile=True, rs_sizes=(10, 1000)),
+                  ps_steps=20, clar_cases=True, siconos=True, profile=True, rs_sizes=(10, 1000),
+                  lf_ref_q=160, lf_layered_q=(1, 2, 5, 10, 20, 40), lf_pde_q=(5, 10, 20, 40), lf_pde4_q=(10, 20, 40),
+                  lf_repeats=3),
     # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
     # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
     # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
@@ -135,5 +144,6 @@ SCALES: dict[str, dict[str, Any]] = {
                   f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((None, 10), (None, 20)),
                   mol_funnel_cap=120.0, mol_funnel10=False,
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
-                  profile=False, rs_sizes=(10,)),
+                  profile=False, rs_sizes=(10,), lf_ref_q=40, lf_layered_q=(1, 2, 5, 10), lf_pde_q=(5, 10),
+                  lf_pde4_q=(10,), lf_repeats=1),
 }

@@ -15,7 +15,9 @@ Five figures (issue 7), each measured together with its peer in the same run:
 3. CPU time per cell-step of the fast path for N = 1e3 … 1e6 cells at a fixed step count, with a
    Coulomb bit and with set-valued Coulomb friction at every node;
 4. the clarabel resolvent path against the fast path on the same steps;
-5. Siconos (Euler–Moreau + relay) on the same semi-discrete system, per step (optional).
+5. Siconos (Euler–Moreau + relay) on the same semi-discrete system, per step (optional);
+6. the field-scale funnel loop on sections (pipe + collars, F_d): the layered exact-transport
+   plant against the PDE plant, CPU to 1 % of max|y| (:mod:`drill.bench.layered_funnel`).
 
 CPU time is ``time.process_time()`` (best of 3 for runs under 1 s); wall time is recorded too.
 Every section is written to ``DIR/bench.json`` (atomically) as soon as it finishes, so an
@@ -610,6 +612,28 @@ class BenchRun:
         self.d["resolvent_solves"] = {"sizes": sizes, "rows": resolvent_solves(sizes, log=self.log)}
         self.save()
 
+    # -- figure 6 -------------------------------------------------------------------------------
+    def layered_funnel(self) -> None:
+        """The field-scale funnel loop on sections: layered against the PDE plant
+        (:mod:`drill.bench.layered_funnel`)."""
+        from drill.bench.layered_funnel import field_case, layered_funnel
+
+        self.log("figure 6: funnel loop on the field-scale sections, layered against the PDE plant")
+        sec = layered_funnel(self.cfg, log=self.log)
+        self.d["layered_funnel"] = sec
+        self.d["layered_funnel_ratio"] = sec["ratio"]
+        rows = sec["ladders"]["layered"]["rows"]
+
+        def run_layered(q=rows[-1]["q"]):
+            from drill.control.closed_loop import simulate_closed_loop
+
+            m, ctrl, T = field_case()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), solver="layered", warn=False)
+        self.profiles["layered_funnel"] = run_layered
+        self.save()
+
     def shortfalls(self) -> None:
         """Profile the toolkit run behind every figure that falls short."""
         todo = []
@@ -621,6 +645,8 @@ class BenchRun:
                 key = "funnel_l1" if "ℓ = 1," in f["name"] else "funnel_l10"
             if f["id"] == "3":
                 key = "per_step_dist" if "every node" in f["name"] else "per_step"
+            if f["id"] == "6":
+                key = "layered_funnel"
             todo.append((f, key))
         out = []
         seen: dict[str, list] = {}
@@ -660,8 +686,8 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     the next rung would exceed 8 s and is extrapolated; fewer refinement rungs); ``scale``
     ("full", "quick", "smoke") overrides it ("smoke" is a seconds-long run for tests).
     ``sections`` picks among :data:`drill.bench.cases.SECTIONS` ("openloop", "funnel", "per_step",
-    "resolvent_paths", "siconos", "resolvent_solves"); the default is the five figures, and at the
-    full scale also "resolvent_solves".  Messages go to ``log`` (default: stderr, above the
+    "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel"); the default is the five
+    figures and "layered_funnel", and at the full scale also "resolvent_solves".  Messages go to ``log`` (default: stderr, above the
     progress bar); ``progress`` shows a ``tqdm`` bar over the sections on stderr
     (:func:`drill._io.progress_bar`).
     """

@@ -198,6 +198,9 @@ def render_markdown(d: dict) -> str:
                      f"{fmt(sc.get('ratio'), '.4f')}.\n")
         else:
             L.append(f"Skipped: {sc.get('reason')}\n")
+    lf = d.get("layered_funnel")
+    if lf:
+        L += _layered_funnel_markdown(lf)
     rs = d.get("resolvent_solves")
     if rs:
         from drill.bench.resolvent_solves import render_resolvent_solves
@@ -226,6 +229,27 @@ def render_markdown(d: dict) -> str:
         for k, v in d["errors"].items():
             L.append(f"* {k}: {v}")
     return "\n".join(L) + "\n"
+
+
+def _layered_funnel_markdown(s: dict) -> list[str]:
+    L = ["## 6. Funnel loop on sections: layered exact transport against the PDE plant\n"]
+    r = s.get("reference", {})
+    L.append(f"Case: {s.get('case')}.  Reference: {r.get('text')} ({r.get('cells')} cells), estimated error "
+             f"{fmt(r.get('estimated_error'), '.1e')}; max|y_R| = {fmt(s.get('y_max'), '.4f')}, 1 % = "
+             f"{fmt(s.get('target_error'), '.4f')}.  Error = sup over each run's grid of |y − y_R|; CPU = whole "
+             "call (setup included), best of 3 under 1 s.\n")
+    L.append("| plant | cells | steps | CPU [s] | sup\\|y − y_R\\| | % of max\\|y\\| | order | funnel held |")
+    L.append("|---|---:|---:|---:|---:|---:|---:|---|")
+    names = {"layered": "layered (`solver=\"layered\"`)", "pde": "PDE, dt = Δξ/c", "pde_dt/4": "PDE, dt = Δξ/(4c)"}
+    for key, lad in s.get("ladders", {}).items():
+        for row in lad.get("rows", []):
+            L.append(f"| {names.get(key, key)} | {row['cells']} | {row['steps']} | {fmt(row['cpu_s'])} | "
+                     f"{fmt(row['error'], '.3e')} | {fmt(100 * row['error_rel'], '.2f')} | {fmt(row.get('order'), '.2f')} | "
+                     f"{'yes' if row.get('funnel_held') else 'no'} |")
+    c = s.get("cpu_at_target", {})
+    L.append(f"\nCPU to reach 1 % of max|y| (log-log interpolation on the ladder): layered {fmt(c.get('layered'), '.4f')} s, "
+             f"PDE plant (cheaper ladder) {fmt(c.get('pde'), '.4f')} s; ratio PDE/layered {fmt(s.get('ratio'), '.1f')}.\n")
+    return L
 
 
 def figures(d: dict) -> list[dict]:
@@ -290,6 +314,16 @@ def figures(d: dict) -> list[dict]:
         add("4", "clarabel vs fast on the same steps", "identical to 1e-7; ratio reported",
             f"max|Δy| = {d['clarabel_max_dy']:.1e}; clarabel/fast = {d['clarabel_over_fast']:.1f}",
             d["clarabel_max_dy"] <= TARGETS["clarabel_identical"])
+    if "layered_funnel" in d:
+        s = d["layered_funnel"]
+        c = s.get("cpu_at_target", {})
+        ratio = s.get("ratio")
+        meas = (f"ratio {ratio:.1f}: layered {c['layered']:.4f} s, PDE plant {c['pde']:.4f} s" if ratio is not None
+                else "not bracketed: " + ", ".join(f"{k} {'did not reach 1 %' if c.get(k) is None else f'{c[k]:.4f} s'}"
+                                                   for k in ("layered", "pde")) + " on its ladder")
+        add("6", "funnel loop on sections (pipe + collars, F_d): CPU to 1 % of max|y|, PDE plant/layered",
+            f"≥ {TARGETS['layered_funnel_ratio']:g}", meas,
+            ratio is not None and ratio >= TARGETS["layered_funnel_ratio"])
     if "siconos" in d:
         s = d["siconos"]
         add("5", "Siconos, same system, per-step time (toolkit/Siconos)", "reported (optional)",
