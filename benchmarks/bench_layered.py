@@ -14,8 +14,8 @@ Measured per run: CPU time (process time of the whole call, setup included; medi
 ``--repeats`` runs) and sup_t |y − y_R| over each run's own time grid (the grids nest).  Reported: the CPU at which each method reaches
 1 % of max|y| (log-log interpolation between the bracketing ladder points) and their ratio.
 
-The funnel loop is not measured here: its plant registry lives in drill/closed_loop.py (owned
-by the plants branch); drill.numerics.layered.LayeredPlant has the plant contract for it.
+The funnel loop on the same string is figure 6 of ``drill bench`` (drill/bench/layered_funnel.py,
+``solver="layered"`` against ``solver="pde"`` in drill.control.closed_loop).
 
 Usage:  python benchmarks/bench_layered.py [--quick] [--repeats 3]
 """
@@ -35,7 +35,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import drill  # noqa: E402
-from drill import layered  # noqa: E402
+from drill.numerics import layered  # noqa: E402
 from drill.model.friction import Coulomb  # noqa: E402
 from drill.studies.config import load_config  # noqa: E402
 from drill.studies.fieldscale import FIELD_CONFIG  # noqa: E402
