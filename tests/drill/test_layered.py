@@ -430,3 +430,22 @@ def test_field_scale_funnel_loop_first_order_and_pde_plant_agreement():
           "observed orders", op)
     assert np.all(np.diff(pde) < 0) and np.all(op > 0.3)
     assert pde[-1] < 0.01 * ymax
+
+
+@pytest.mark.parametrize("mode, k, T", [("oracle", 1.0, 10.0), ("measured", 50.0, 5.5)])
+def test_one_section_layered_is_the_characteristic_grid_plant_in_both_modes(mode, k, T):
+    """One implementation: on the uniform §5 string with F_d, solver="layered" and the closed
+    loop's characteristic-grid plant (solver="characteristics") give the same loop bit for bit, in
+    oracle mode and in measured mode (the plant's exact top response z_k(v_k); T = 5.5, before
+    the F_d reconstruction defect takes w out of the funnel at t ≈ 6, see drill.control.funnel)."""
+    from drill import presets
+
+    m, ctrl, cfg = presets.paper(1.0, mode=mode, k=k)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = drill.simulate(m, controller=ctrl, T=T, dt=cfg["dt"], solver="characteristics")
+        b = drill.simulate(m, controller=ctrl, T=T, dt=cfg["dt"], solver="layered")
+    assert a.params["plant"] == "CharacteristicGridPlant" and b.params["plant"] == "LayeredPlant"
+    for name in ("y", "z", "u", "e", "w", "v"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert np.all(np.abs(b.w) < b.psi)
