@@ -314,6 +314,11 @@ def figures(d: dict) -> list[dict]:
         add("4", "clarabel vs fast on the same steps", "identical to 1e-7; ratio reported",
             f"max|Δy| = {d['clarabel_max_dy']:.1e}; clarabel/fast = {d['clarabel_over_fast']:.1f}",
             d["clarabel_max_dy"] <= TARGETS["clarabel_identical"])
+    if "siconos" in d:
+        s = d["siconos"]
+        add("5", "Siconos, same system, per-step time (toolkit/Siconos)", "reported (optional)",
+            f"{s['ratio']:.4f} (max|Δy| = {s['max_dy']:.1e})" if s.get("available") else f"skipped: {s.get('reason')}",
+            None)
     if "layered_funnel" in d:
         s = d["layered_funnel"]
         c = s.get("cpu_at_target", {})
@@ -324,9 +329,4 @@ def figures(d: dict) -> list[dict]:
         add("6", "funnel loop on sections (pipe + collars, F_d): CPU to 1 % of max|y|, PDE plant/layered",
             f"≥ {TARGETS['layered_funnel_ratio']:g}", meas,
             ratio is not None and ratio >= TARGETS["layered_funnel_ratio"])
-    if "siconos" in d:
-        s = d["siconos"]
-        add("5", "Siconos, same system, per-step time (toolkit/Siconos)", "reported (optional)",
-            f"{s['ratio']:.4f} (max|Δy| = {s['max_dy']:.1e})" if s.get("available") else f"skipped: {s.get('reason')}",
-            None)
     return F
