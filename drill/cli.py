@@ -59,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Reproduce a simulation of the paper (section 5, Table 1): the "
                                    "funnel loop (FC) on the drill string, writing PNG figures "
                                    "(y vs y_ref, w inside ±psi, u, I, e), summary.json and result.npz.")
-    p.add_argument("what", choices=["paper"], help="what to reproduce (the paper's section 5)")
+    p.add_argument("case", choices=["paper"], metavar="CASE",
+                   help="the case to reproduce: 'paper' (the paper's section 5, Table 1)")
     p.add_argument("--length", type=float, choices=[1.0, 10.0], default=1.0,
                    help="string length l (1 or 10, the paper's two cases; default 1)")
     p.add_argument("--mode", choices=["oracle", "measured"], default="oracle",
@@ -172,6 +173,7 @@ def _cmd_simulate(a) -> int:
 
     summary = run_config(a.config, a.out, quick=a.quick, plots=not a.no_plots)
     _print_summary(summary)
+    _print_written(a.out)
     return 0
 
 
@@ -189,6 +191,7 @@ def _cmd_stickslip(a) -> int:
 
     res = stickslip_study(a.out, quick=a.quick, **_sweep_kw(a))
     print(res.text())
+    _print_written(a.out)
     return 0
 
 
@@ -197,6 +200,7 @@ def _cmd_fieldscale(a) -> int:
 
     summary = fieldscale_study(a.out, quick=a.quick)
     _print_summary(summary)
+    _print_written(a.out)
     return 0
 
 
@@ -219,8 +223,8 @@ def _cmd_sweep(a) -> int:
 def _cmd_report(a) -> int:
     from drill.studies import paper_report
 
-    path = paper_report(a.out, quick=a.quick)
-    print(f"wrote {path}")
+    paper_report(a.out, quick=a.quick)
+    _print_written(a.out)
     return 0
 
 
@@ -236,6 +240,26 @@ def _cmd_bench(a) -> int:
 def _one_line(exc: BaseException) -> str:
     """The exception's own message on one line."""
     return " ".join(str(exc).splitlines()).strip() or type(exc).__name__
+
+
+def _print_written(out: str) -> None:
+    """The closing line of a command: where it wrote what (files, then sub-directories)."""
+    names = sorted(n for n in os.listdir(out) if not n.startswith("."))
+    files = [n for n in names if os.path.isfile(os.path.join(out, n))]
+    dirs = [n + "/" for n in names if os.path.isdir(os.path.join(out, n))]
+    print(f"wrote {out}: " + ", ".join(files + dirs))
+
+
+def _suggest_subcommand(argv: Sequence[str]) -> str | None:
+    """'unknown subcommand X; did you mean Y?' for a misspelt subcommand, else None."""
+    import difflib
+
+    first = next((x for x in argv if not x.startswith("-")), None)
+    if first is None or first in _COMMANDS:
+        return None
+    close = difflib.get_close_matches(first, list(_COMMANDS), n=1, cutoff=0.5)
+    hint = f"; did you mean '{close[0]}'?" if close else f"; the subcommands are {', '.join(_COMMANDS)}"
+    return f"drill: error: unknown subcommand '{first}'{hint}"
 
 
 def _print_summary(summary) -> None:
@@ -266,6 +290,11 @@ def main(argv: Sequence[str] | None = None) -> int:
       sweep cases failed (the finished ones are saved) or a reproduction left the funnel;
     * 130 on Ctrl-C."""
     ap = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    wrong = _suggest_subcommand(argv) if argv and not argv[0].startswith("-") else None
+    if wrong:
+        print(wrong, file=sys.stderr)
+        return 2
     a = ap.parse_args(argv)
     if a.command is None:
         ap.print_help()

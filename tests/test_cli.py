@@ -227,3 +227,29 @@ def test_sweep_on_a_dask_cluster_by_address(tmp_path, capsys):
     with open(tmp_path / "d" / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert sorted(float(r["torque.value"]) for r in rows) == [-2.0, -1.0]
+
+
+def test_commands_end_with_where_they_wrote_what(tmp_path, capsys):
+    """issue 15: the closing line names the directory and the files written there."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "sim"
+    rc, text, _ = run(["simulate", str(cfg), "--out", str(out)], capsys)
+    last = text.strip().splitlines()[-1]
+    assert rc == 0 and last.startswith(f"wrote {out}: ")
+    for f in ("result.npz", "timeseries.csv", "summary.json", "simulation.png"):
+        assert f in last and (out / f).exists()
+
+
+def test_a_misspelt_subcommand_gets_the_nearest_one(capsys):
+    rc, _, err = run(["reprodce", "paper", "--out", "x"], capsys)
+    assert rc == 2 and "unknown subcommand 'reprodce'; did you mean 'reproduce'?" in err
+    rc, _, err = run(["zzz"], capsys)
+    assert rc == 2 and "the subcommands are reproduce, simulate" in err
+
+
+def test_positional_names_say_what_they_are(capsys):
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--help"])
+    text = capsys.readouterr().out
+    assert "CASE" in text and "the case to reproduce" in text and " what " not in text

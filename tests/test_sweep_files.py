@@ -190,7 +190,7 @@ def test_two_cli_sweeps_started_together_leave_one_clean_csv(tmp_path):
     loser = next(r for r in results if r[2] == 2)[1]
     # refused by the lock while the other ran, or (if the first had already finished) by the
     # existing file; never a second header or a duplicated row
-    assert ("is in use by another process" in loser or "exists; pass resume" in loser) and "Traceback" not in loser
+    assert ("is in use by another process" in loser or "already holds a sweep" in loser) and "Traceback" not in loser
     with open(os.path.join(out, "sweep.csv")) as fh:
         recs = list(csv.reader(fh))
     assert recs[0][0] == "case_id" and sum(r[0] == "case_id" for r in recs) == 1

@@ -97,8 +97,9 @@ class SweepError(RuntimeError):
         nl = len(self.lost)
         lost_txt = f" ({nl} lost with their worker process)" if nl else ""
         super().__init__(
-            f"{len(failures)} sweep case(s) failed{lost_txt} and were not written to {path}: {lines}{more}. "
-            "Finished cases are on disk; fix the cause and rerun with resume=True (--resume)."
+            f"{len(failures)} sweep case(s) failed{lost_txt} and were not written to the sweep in "
+            f"{os.path.dirname(os.path.abspath(path))}: {lines}{more}. The finished cases are saved; fix the cause "
+            "and rerun with --resume (in Python: resume=True) to compute only the missing cases."
         )
 
 
@@ -649,8 +650,9 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
     done_recs: dict[str, list[str]] = {}  # the CSV text of each finished row, as on disk
     exists = os.path.exists(path) and os.path.getsize(path) > 0
     if exists and not (resume or overwrite):
-        raise ValueError(f"{path} exists; pass resume=True (--resume) to continue it or "
-                         "overwrite=True (--overwrite) to start again")
+        raise ValueError(f"{os.path.dirname(os.path.abspath(path))} already holds a sweep "
+                         f"({os.path.basename(path)}): rerun with --resume to continue it or --overwrite to start "
+                         "again (in Python: resume=True / overwrite=True)")
     if exists and overwrite:
         os.remove(path)
     elif exists and resume:
