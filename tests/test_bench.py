@@ -224,3 +224,30 @@ def test_layered_funnel_section_at_smoke_scale(tmp_path):
     ok = s["ratio"] is not None and s["ratio"] >= TARGETS["layered_funnel_ratio"]
     assert f["status"] == ("PASS" if ok else "FALL SHORT")
     assert "## 6. Funnel loop on sections" in rep.markdown()
+
+
+def test_interleaved_alternates_the_two_sides_and_takes_medians(monkeypatch):
+    """drill.bench.timing.interleaved: A, B, A, B, ... (a load change hits both), the ratio of the
+    medians and the spread of the pairwise ratios (issue 15); a fake clock makes it exact."""
+    from drill.bench import timing
+
+    order, cpu = [], {"a": iter([1.0, 3.0, 2.0]), "b": iter([2.0, 2.0, 4.0])}
+
+    def once(fun):
+        side = fun()
+        order.append(side)
+        return side, next(cpu[side]), 0.0
+    monkeypatch.setattr(timing, "_once", once)
+    iv = timing.interleaved(lambda: "a", lambda: "b", repeats=3)
+    assert order == ["a", "b", "a", "b", "a", "b"]
+    assert iv["a_cpu_s"] == 2.0 and iv["b_cpu_s"] == 2.0 and iv["ratio"] == 1.0
+    assert iv["ratio_spread"] == [0.5, 1.5]
+
+
+def test_timed_is_the_median_of_three_short_runs(monkeypatch):
+    from drill.bench import timing
+
+    cpu = iter([0.3, 0.1, 0.2])
+    monkeypatch.setattr(timing, "_once", lambda fun: (fun(), next(cpu), 1.0))
+    out, tm = timing.timed(lambda: 7, repeat_below=1.0)
+    assert out == 7 and (tm.cpu, tm.runs, tm.spread) == (0.2, 3, [0.1, 0.3])

@@ -19,7 +19,8 @@ Five figures (issue 7), each measured together with its peer in the same run:
 6. the field-scale funnel loop on sections (pipe + collars, F_d): the layered exact-transport
    plant against the PDE plant, CPU to 1 % of max|y| (:mod:`drill.bench.layered_funnel`).
 
-CPU time is ``time.process_time()`` (best of 3 for runs under 1 s); wall time is recorded too.
+CPU time is ``time.process_time()`` (median of 3 for runs under 1 s, one BLAS thread:
+:mod:`drill.bench.timing`); wall time is recorded too.
 Every section is written to ``DIR/bench.json`` (atomically) as soon as it finishes, so an
 interrupted run loses nothing already measured; ``DIR/bench.md`` holds the Markdown tables.
 A figure that misses its target is reported FALL SHORT together with a profile (cProfile, the
@@ -46,28 +47,18 @@ import numpy as np
 from drill.bench.cases import DEFAULT_SECTIONS, MOL_CAP_S, OPEN_LOOP, SCALES, SECTIONS, TARGETS, openloop_error, openloop_model, openloop_torque
 from drill._io import progress_bar, progress_message
 from drill.bench.report import BenchReport, figures, fmt, jsonable, render_markdown
+from drill.bench.timing import interleaved, timed
 
 __all__ = ["run_bench", "machine_info", "BenchRun"]
 
 # ----------------------------------------------------------------------------------------------
 # helpers
 # ----------------------------------------------------------------------------------------------
-def _timed(fun: Callable[[], Any], repeat_below: float = 1.0, max_repeat: int = 3):
-    """Run ``fun``; repeat while the best CPU time is under ``repeat_below`` s (at most
-    ``max_repeat`` runs).  Returns (result of the fastest run, best CPU s, its wall s, runs)."""
-    best = (math.inf, math.inf)
-    out = None
-    runs = 0
-    for _ in range(max_repeat):
-        c0, w0 = time.process_time(), time.perf_counter()
-        r = fun()
-        c, w = time.process_time() - c0, time.perf_counter() - w0
-        runs += 1
-        if c < best[0]:
-            best, out = (c, w), r
-        if best[0] >= repeat_below:
-            break
-    return out, best[0], best[1], runs
+def _timed(fun: Callable[[], Any], repeat_below: float = 1.0):
+    """(result, median CPU s, median wall s, runs) of ``fun`` (:func:`drill.bench.timing.timed`:
+    3 runs under ``repeat_below`` s of CPU, else 1; one BLAS thread)."""
+    out, tm = timed(fun, repeat_below)
+    return out, tm.cpu, tm.wall, tm.runs
 
 
 def _loop_times(res, cpu: float, wall: float) -> tuple[float, float, str]:
@@ -291,8 +282,14 @@ class BenchRun:
         if best is not None:
             b = cheapest(best["error"])
             if b is not None:
+                # the ratio from alternating runs of the two chosen settings (toolkit, peer, ...)
+                bs = dict(b["settings"])
+                pk = dict(N=best["N"], rtol=best["rtol"], atol=best["atol"], eps=best["eps"], max_cpu_s=MOL_CAP_S)
+                iv = interleaved(lambda: drill.simulate(m, torque=u, T=T, **bs),
+                                 lambda: method_of_lines(m, torque=u, T=T, **pk), repeats=cfg.get("interleave", 3))
+                b, best = dict(b, cpu_s=iv["a_cpu_s"]), dict(best, cpu_s=iv["b_cpu_s"])
                 self.d["openloop_ratio_vs_mol"] = b["cpu_s"] / best["cpu_s"]
-                sec["vs_mol"] = {"mol": best, "toolkit": b}
+                sec["vs_mol"] = {"mol": best, "toolkit": b, "interleaved": iv}
                 self.profiles["openloop_b"] = lambda s=dict(b["settings"]): drill.simulate(m, torque=u, T=T, **s)
             else:
                 self.d["openloop_ratio_vs_mol"] = None

@@ -85,8 +85,9 @@ def render_markdown(d: dict) -> str:
     if d.get("finished_utc"):
         L.append(f"Total run time {fmt(d.get('total_wall_s'), '.1f')} s wall.")
     L.append("")
-    L.append("CPU = `time.process_time()` of the process, best of 3 for runs under 1 s. Ratios are "
-             "toolkit/peer (< 1: the toolkit is faster), both measured in this run.\n")
+    L.append("CPU = `time.process_time()` of the process, the median of 3 runs for runs under 1 s, one BLAS "
+             "thread (`drill.bench.timing`). Ratios are toolkit/peer (< 1: the toolkit is faster), both measured "
+             "in this run; figure 1b from alternating toolkit and peer runs (median ratio, spread in section 1).\n")
     L.append("| # | figure | target | measured | status |")
     L.append("|---|---|---|---|---|")
     for f in d.get("figures", []):
@@ -148,7 +149,7 @@ def render_markdown(d: dict) -> str:
             ch = s.get("chosen")
             if ch:
                 L.append(f"\nChosen (coarsest rung meeting the criterion): {ch['cells']} cells, dt {ch['dt']:.4g}: "
-                         f"{fmt(ch['cpu_s'])} s CPU, {fmt(ch['wall_s'])} s wall (best of {ch['runs']})"
+                         f"{fmt(ch['cpu_s'])} s CPU, {fmt(ch['wall_s'])} s wall (median of {ch['runs']})"
                          f"{'; this rung is part of the reference, so the check is weaker' if ch['in_reference'] else ''}.\n")
             else:
                 L.append("\nChosen: no rung met the criterion.\n")
@@ -237,7 +238,7 @@ def _layered_funnel_markdown(s: dict) -> list[str]:
     L.append(f"Case: {s.get('case')}.  Reference: {r.get('text')} ({r.get('cells')} cells), estimated error "
              f"{fmt(r.get('estimated_error'), '.1e')}; max|y_R| = {fmt(s.get('y_max'), '.4f')}, 1 % = "
              f"{fmt(s.get('target_error'), '.4f')}.  Error = sup over each run's grid of |y − y_R|; CPU = whole "
-             "call (setup included), best of 3 under 1 s.\n")
+             "call (setup included), median of 3 under 1 s.\n")
     L.append("| plant | cells | steps | CPU [s] | sup\\|y − y_R\\| | % of max\\|y\\| | order | funnel held |")
     L.append("|---|---:|---:|---:|---:|---:|---:|---|")
     names = {"layered": "layered (`solver=\"layered\"`)", "pde": "PDE, dt = Δξ/c", "pde_dt/4": "PDE, dt = Δξ/(4c)"}
@@ -274,6 +275,10 @@ def figures(d: dict) -> list[dict]:
         meas = (f"ratio {ratio:.4f}: peer {mb.get('error', float('nan')):.2e} in {mb.get('cpu_s', float('nan')):.2f} s "
                 f"(N = {mb.get('N')}, rtol {mb.get('rtol')}, ε {mb.get('eps')}), toolkit {tk.get('error', float('nan')):.2e} in "
                 f"{tk.get('cpu_s', float('nan')):.3f} s") if ratio is not None else "toolkit did not reach it"
+        iv = vs.get("interleaved")
+        if ratio is not None and iv and iv.get("ratio_spread"):
+            lo, hi = iv["ratio_spread"]
+            meas += f"; {iv['repeats']} alternating runs, pairwise ratios {lo:.4f}–{hi:.4f}"
         add("1b", "open loop: CPU toolkit/peer at the peer's smallest error (≤ 60 s)", "≤ 0.01", meas,
             ratio is not None and ratio <= TARGETS["openloop_ratio_vs_mol"])
     fu = d.get("funnel", {})
