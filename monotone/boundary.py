@@ -34,7 +34,6 @@ O(h) and converge to the same limit.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable
 
 import numpy as np
 import scipy.sparse as sp

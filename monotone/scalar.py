@@ -6,7 +6,6 @@ drill-string solvers.  See :class:`ScalarLaw` for the hooks a law implements.
 """
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import numpy as np

@@ -147,7 +147,6 @@ def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = Non
         raise ValueError(f"resolve_sum: S must be a Sum (D + B), got {type(S).__name__}")
     D = S.linear_part()
     B = S.nonlinear_part()
-    X = S.space
     if method not in (None, "clarabel", "splitting"):
         raise ValueError(f"method must be None, 'clarabel' or 'splitting', got {method!r}")
     if B is not None and isinstance(B, Translate):  # J_{S + f}(x) = J_S(x - lam f)

@@ -21,11 +21,12 @@ and the ratio PDE/layered (target ``TARGETS["layered_funnel_ratio"]``).
 from __future__ import annotations
 
 import math
-import time
 import warnings
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
+
+from drill.bench.timing import timed
 
 __all__ = ["field_case", "layered_funnel", "cpu_at"]
 
@@ -57,19 +58,6 @@ def cpu_at(errs, cpus, target: float) -> float | None:
             th = math.log(errs[i - 1] / target) / math.log(errs[i - 1] / errs[i])
             return math.exp(math.log(cpus[i - 1]) + th * math.log(cpus[i] / cpus[i - 1]))
     return None
-
-
-def _timed(fun: Callable[[], Any], repeats: int):
-    best, out = math.inf, None
-    for _ in range(repeats):
-        c0 = time.process_time()
-        r = fun()
-        c = time.process_time() - c0
-        if c < best:
-            best, out = c, r
-        if best >= 1.0:
-            break
-    return out, best
 
 
 def layered_funnel(cfg: dict, log=lambda m: None) -> dict:
@@ -110,7 +98,8 @@ def layered_funnel(cfg: dict, log=lambda m: None) -> dict:
                 raise ValueError(f"the ladder's q must divide q_max/2 = {qmax // 2}, got q = {q}")
             cells = None if cpq is None else int(round(cpq * q))
             solver = "layered" if cpq is None else "pde"
-            r, cpu = _timed(lambda: run(q, solver, cells), repeats)
+            r, tm = timed(lambda: run(q, solver, cells), repeats=repeats)
+            cpu = tm.cpu
             err = float(np.max(np.abs(r.y - R[::(qmax // 2) // q])))
             rows.append({"q": q, "cells": int(r.params["cells"]), "dt": float(r.params["dt"]), "steps": int(r.params["steps"]),
                          "cpu_s": cpu, "error": err, "error_rel": err / ymax,

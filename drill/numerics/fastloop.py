@@ -37,8 +37,13 @@ import numpy as np
 from scipy.linalg.lapack import dpttrf, dpttrs
 
 from drill.numerics.grid import dot
+from typing import TYPE_CHECKING
+
 from drill.errors import NonFiniteError, StepSolveError
 from drill.numerics.state import StepState, at_time, locate_nonfinite
+
+if TYPE_CHECKING:
+    from drill.numerics.stepper import Stepper
 
 __all__ = ["LeanLoop"]
 

@@ -76,7 +76,6 @@ API (pure functions: the input state is never mutated, so trial steps are free):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
