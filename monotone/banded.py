@@ -87,7 +87,7 @@ import scipy.sparse as sp
 from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
 from scipy.linalg.lapack import dptsv, dpttrf, dpttrs
 
-from .errors import ConvergenceError
+from .errors import ConvergenceError, NonFiniteError
 from .laws import Zero
 from .linear import Linear
 from .nemytskii import Nemytskii
@@ -218,10 +218,12 @@ class BandedInclusion:
     ``weights`` W > 0, ``scale`` s > 0 (default 1).  Built once per (H, laws, λ); :meth:`solve`
     per right-hand side.  ``beta`` in (0, 1): the fraction of the Gershgorin bound used for the
     metric Γ; ``tol``: stop when the error bound is below tol · max(1, ‖b‖_{W⁻¹}) (or at
-    rounding level); ``max_iter``: cap (``ConvergenceError``)."""
+    rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
+    in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
+    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y))."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
-                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200):
+                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False):
         lam = check_lambda(lam)
         w = np.asarray(weights, dtype=float).ravel()
         n = w.size
@@ -242,6 +244,7 @@ class BandedInclusion:
         self.n, self.lam, self.w, self.s = n, lam, w, s
         self.tol, self.max_iter = float(tol), int(max_iter)
         bands = _bands_of(H, n)
+        self._rows = 1.0 / bands[0] if rows else None
         # law variables u = s y: H_u = S⁻¹ H S⁻¹, c = λ w / s, b_u = b / s
         self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
         self.c = lam * w / s
@@ -314,13 +317,16 @@ class BandedInclusion:
     def _norm(self, R) -> float:
         return math.sqrt(_dot(R * R, self.Ginv))
 
-    def solve(self, b, y0=None) -> ResolventResult:
+    def solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """The solution y of H y + λ W B(y) ∋ b, started from the law-free solution H̃⁻¹b or, if
         ``y0`` is given, from the one of y0 and H̃⁻¹b with the smaller residual ‖R‖.  ``ResolventResult``: value y, ``exact`` (closed-form laws
         and a rounding-level bound), ``tol`` (the bound on the error in the H-norm, which is
         the X-norm error of the eliminated resolvent), iterations, method and ``info``:
         residual, records / armijo steps / backtracks of the line search, fallbacks (0),
-        selection f ∈ B(y) (λ W f = b − H y)."""
+        selection f ∈ B(y) (λ W f = b − H y).  ``max_iter`` overrides the cap of the constructor."""
+        cap = self.max_iter if max_iter is None else int(max_iter)
+        if cap < 1:
+            raise ValueError(f"max_iter must be >= 1, got {max_iter}")
         b = np.asarray(b, dtype=float).ravel()
         if b.shape != (self.n,) or not np.all(np.isfinite(b)):
             raise ValueError(f"b must be a finite vector of length {self.n}")
@@ -333,6 +339,7 @@ class BandedInclusion:
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = self.s * y0
         bscale = max(1.0, math.sqrt(_dot(b * b, 1.0 / self.w)))
+        thr = self.tol * (bscale if self._rows is None else 1.0 + float(np.max(np.abs(b) * self._rows)))
         z, p = self._T(u, bu)
         R = u - p
         nR = self._norm(R)
@@ -351,13 +358,20 @@ class BandedInclusion:
         while True:
             e = self.Ginv * R - _matvec(self._Ht, R)          # ∇E(u) = A R, A = Γ⁻¹ − H̃
             cert = self._cert_norm(e)
-            if cert <= self.tol * bscale or nR == 0.0:
+            crit = cert if self._rows is None else float(np.max(np.abs(self.s * e) * self._rows))
+            if crit <= thr or nR == 0.0:
                 break
-            if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and cert <= 1e3 * self.tol * bscale)):
+            if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
                 break
-            if it >= self.max_iter:
-                raise ConvergenceError(f"banded semismooth Newton: error bound {cert:.3g} above tolerance "
-                                       f"{self.tol * bscale:.3g} after max_iter={self.max_iter} iterations")
+            if not math.isfinite(cert):
+                j = int(np.flatnonzero(~np.isfinite(e))[0])
+                raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
+                                     f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
+            if it >= cap:
+                exc = ConvergenceError(f"banded semismooth Newton: error bound {crit:.3g} above tolerance "
+                                       f"{thr:.3g} after max_iter={cap} iterations")
+                exc.residual = crit
+                raise exc
             it += 1
             P = self._slopes(z, p)
             d, reused = self._direction(P, R)

@@ -6,20 +6,21 @@ of :mod:`drill.numerics.stepper` (H tridiagonal SPD), solved in O(N) per step:
 
 * fixed point (``_solve_picard``) on the factorised F_d-free step when every F_d law is smooth with
   a known Lipschitz constant L and q = max hL/ρ/(1 − λγ) <= 0.05 (a contraction with factor q);
-* semismooth Newton (``_solve_newton``) on the linearised smooth laws and on the resolvent residual
-  v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) of set-valued laws, the bit exactly through
-  the Schur complement of each Newton matrix, accelerated by local windows;
-* ADMM (``_solve_admm_newton``, convergent for the convex step problem) with Newton restarts when
-  Newton does not converge.
+* otherwise ``monotone``'s banded solver (``_solve_banded``, :class:`monotone.banded.BandedInclusion`:
+  semismooth Newton on the forward-backward envelope with a certified line search, globally
+  convergent, exact to rounding for piecewise-linear laws), capped at ``newton_maxiter``
+  iterations;
+* only if that cap is hit: ADMM (``_solve_admm_newton``, convergent for the convex step problem)
+  with restarts of the banded solver, counted in ``newton_counts["fallback_steps"]``.
 
 :class:`DistributedFrictionSolvers` is a mixin of :class:`drill.numerics.stepper.Stepper`.  Contract of the
-host class: attributes ``grid``, ``theta``, ``newton_tol``, ``newton_maxiter``, ``admm_rounds``,
-``newton_counts``, ``_groups_s`` / ``_groups_r`` (smooth / set-valued F_d laws with their node
-indices), ``_bit_res`` (scalar bit resolvent x, lam[, v0]), ``_bit_value`` (value of a smooth bit
-law or None) and ``_solve_bit_only(F, r, y_guess)``; the error classes ``solve_error`` (with
+host class: attributes ``grid``, ``newton_tol``, ``newton_maxiter``, ``admm_rounds``,
+``newton_counts`` (keys ``iterations``, ``fallback_steps``), ``_fd`` (the F_d laws or None),
+``_groups_s`` / ``_groups_r`` (smooth / set-valued F_d laws with their node indices) and
+``_solve_bit_only(F, r, y_guess)``; the error classes ``solve_error`` (with
 ``t, solver, status, residual``) and ``nonfinite_error``, and ``locate_nonfinite(t, N, tau, v)``.
 The step data ``F`` is the stepper's factorisation (``diag``, ``off``, ``mass``, ``lam_d``,
-``lam_bit``, ``h``, ``H_matvec``); the solvers cache their own data on it.
+``lam_bit``, ``h``); the solvers cache their own data on it.
 """
 from __future__ import annotations
 
@@ -27,17 +28,21 @@ import math
 
 import numpy as np
 from scipy.linalg import cholesky_banded
-from scipy.linalg.lapack import dgtsv, dpbtrs
+from scipy.linalg.lapack import dpbtrs
 
 from drill.errors import SolverFailure
 from drill.model.friction import law_gamma
 from drill.numerics.grid import dot
+from monotone.banded import BandedInclusion
+from monotone.errors import ConvergenceError
+from monotone.errors import NonFiniteError as MonotoneNonFinite
+from monotone.laws import Zero
 
 __all__ = ["DistributedFrictionSolvers", "NewtonFailure"]
 
 
 class NewtonFailure(SolverFailure):
-    """Semismooth Newton did not converge (triggers the ADMM globalisation)."""
+    """The banded semismooth Newton hit its iteration cap (triggers the counted ADMM fallback)."""
 
 
 class DistributedFrictionSolvers:
@@ -47,7 +52,12 @@ class DistributedFrictionSolvers:
         """The smooth friction groups with slices for contiguous indices."""
         gg = getattr(self, "_gg_s", None)
         if gg is None:
-            gg = self._gg_s = self._window_groups(self._groups_s, 0, self.grid.N)
+            gg = []
+            for law, idx in self._groups_s:
+                if idx[-1] - idx[0] + 1 == idx.size:
+                    idx = slice(int(idx[0]), int(idx[-1]) + 1)
+                gg.append((law, idx))
+            self._gg_s = gg
         return gg
 
 
@@ -99,270 +109,55 @@ class DistributedFrictionSolvers:
                              t=math.nan, solver="picard", status="MaxIterations",
                              residual=change)
 
-    # -- fast path: distributed friction, (semismooth) Newton ------------------------------------
-    def _newton_halfwidth(self, F) -> int:
-        """Half-width of the local Newton windows: the number of nodes over which the Green's
-        function of the tridiagonal step matrix decays by 1e-18 (decay factor per node
-        μ = (d − √(d² − 4e²))/(2|e|) for the weakest diagonal dominance d/|e| of H)."""
-        w = getattr(F, "_newton_w", None)
-        if w is None:
-            # weakest dominance d_j/√|e_{j−1} e_j| over the interior rows (the end rows have one
-            # neighbour); the Green's function of such a row decays like μ^|i−j|
-            d, e = F.diag[1:-1], np.abs(F.off)
-            ratio = float(np.min(d / np.maximum(np.sqrt(e[:-1] * e[1:]), 1e-300))) if d.size else np.inf
-            if not np.isfinite(ratio) or ratio > 1e12:
-                w = 8
-            else:
-                # μ = (r − √(r² − 4))/2 without cancellation (r ≫ 2: mass-dominated steps)
-                mu = 2.0 / (ratio + math.sqrt(max(ratio * ratio - 4.0, 0.0)))
-                w = int(math.ceil(41.5 / max(-math.log(min(max(mu, 1e-300), 1.0 - 1e-12)), 1e-12))) + 8
-            F._newton_w = w
-        return w
+    # -- distributed friction: monotone's banded semismooth Newton ---------------------------------
+    def _banded(self, F):
+        """The :class:`monotone.banded.BandedInclusion` of the step H v + h W F(v) ∋ r (W = (Δ_j, 1/Γ),
+        F = (F_d(ξ_j, ·), F_e); Zero where F_d is None), built once per factorisation."""
+        inc = getattr(F, "_banded_inc", None)
+        if inc is None:
+            g = self.grid
+            zero = Zero()
+            laws = [zero if l is None else l for l in self._fd] + [g.bit_friction]
+            W = np.concatenate([g.dual, [1.0 / g.Gamma]])
+            try:
+                inc = BandedInclusion([F.diag, F.off], laws, W, F.h, tol=self.newton_tol,
+                                       max_iter=self.newton_maxiter, rows=True)
+            except ValueError as exc:
+                raise ValueError(f"dt={F.h:.6g}: the step with distributed friction is not uniquely solvable "
+                                 f"({exc}); reduce dt") from None
+            F._banded_inc = inc
+        return inc
 
-    @staticmethod
-    def _window_groups(groups, lo: int, hi: int):
-        """The friction groups restricted to nodes lo..hi−1, with window-local indices (a slice
-        where the indices are contiguous)."""
-        out = []
-        for law, idx in groups:
-            i0, i1 = np.searchsorted(idx, lo), np.searchsorted(idx, hi)
-            if i1 <= i0:
-                continue
-            loc = idx[i0:i1] - lo
-            if loc[-1] - loc[0] + 1 == loc.size:
-                loc = slice(int(loc[0]), int(loc[-1]) + 1)
-            out.append((law, loc))
-        return out
-
-    def _newton_window(self, F, r: np.ndarray, v: np.ndarray, lo: int, hi: int, tol: float,
-                       max_updates: int):
-        """Semismooth Newton on the nodes lo..hi−1 with v outside fixed (v updated in place).
-
-        Residual of the inclusion (velocity units): smooth rows c_j((Hv)_j − r_j + λ_j F_j(v_j)),
-        set-valued rows φ_j = v_j − J_{c_jλ_jF_j}(v_j − c_j((Hv)_j − r_j)), c_j = 1/H_jj, and the
-        bit row (in the window iff hi = N+1) in the same resolvent form with F_e/Γ (every update
-        solves it exactly through the Schur complement).  Returns (updates, converged, max
-        residual, global indices with residual > tol)."""
-        g = self.grid
-        N = g.N
-        has_bit = hi == N + 1
-        n = hi - lo
-        nf = n - 1 if has_bit else n                 # friction rows (nodes < N)
-        diag, off = F.diag[lo:hi], F.off[lo:hi - 1]
-        rw = r[lo:hi].copy()
-        if lo > 0:
-            rw[0] -= F.off[lo - 1] * v[lo - 1]
-        if hi < N + 1:
-            rw[-1] -= F.off[hi - 1] * v[hi]
-        lam = F.lam_d[lo:lo + nf]
-        c = F._c_rows[lo:lo + nf]
-        if lo == 0 and hi == N + 1:
-            if getattr(self, "_global_groups", None) is None:
-                self._global_groups = (self._window_groups(self._groups_s, 0, N),
-                                       self._window_groups(self._groups_r, 0, N))
-            gs, gr = self._global_groups
-        else:
-            gs = self._window_groups(self._groups_s, lo, lo + nf)
-            gr = self._window_groups(self._groups_r, lo, lo + nf)
-        cN = 1.0 / F.diag[-1]
-        lamN = cN * F.h / g.Gamma
-        vw = v[lo:hi]
-        resid = np.zeros(n)
-        ab = np.empty((3, n))
-        Hv = np.empty(n)
-        gam = F._bit_gamma
-        updates = 0
-        while True:
-            np.multiply(diag, vw, out=Hv)
-            if n > 1:
-                Hv[:-1] += off * vw[1:]
-                Hv[1:] += off * vw[:-1]
-            Hv -= rw                                  # (Hv − r) on the window
-            cache_s, cache_r = [], []
-            for law, sel in gs:
-                fv = law.value(vw[sel])
-                resid[sel] = c[sel] * (Hv[sel] + lam[sel] * fv)
-                cache_s.append(fv)
-            for law, sel in gr:
-                cj = c[sel]
-                vj = vw[sel]
-                arg = vj - cj * Hv[sel]
-                Jv = law.resolvent_batch(arg, cj * lam[sel])
-                resid[sel] = vj - Jv
-                cache_r.append((arg, Jv))
-            if has_bit:
-                yN = float(vw[-1])
-                if self._bit_value is not None:        # smooth bit law: c_N((Hv − r)_N + (h/Γ) F_e(y))
-                    resid[-1] = cN * float(Hv[-1]) + lamN * self._bit_value(yN)
-                else:
-                    resid[-1] = yN - self._bit_res(yN - cN * float(Hv[-1]), lamN)
-            resmax = float(np.max(np.abs(resid)))
-            if not math.isfinite(resmax):
-                j = int(np.flatnonzero(~np.isfinite(resid))[0])
-                comp = "bit velocity y" if has_bit and j == n - 1 else "velocity v"
-                raise self.nonfinite_error(f"semismooth Newton: non-finite residual in the {comp} at node {lo + j}; "
-                                     f"check the friction laws or reduce dt", t=math.nan, component=comp,
-                                     index=lo + j)
-            if resmax <= tol:
-                for (law, sel), (arg, Jv) in zip(gr, cache_r):
-                    vw[sel] = Jv          # exact zeros on the sticking set (not linear-solve rounding)
-                return updates, True, resmax, None
-            if updates >= max_updates:
-                return updates, False, resmax, np.flatnonzero(np.abs(resid) > tol) + lo
-            # Newton matrix (tridiagonal, banded layout ab[1 + i - j, j] = A[i, j]) and right-hand
-            # side of the linearised system A v_new (+ s e_N) = rhs
-            ab[0, 0] = 0.0
-            ab[0, 1:] = off
-            ab[1] = diag
-            ab[2, :-1] = off
-            ab[2, -1] = 0.0
-            rhs = rw.copy()
-            for (law, sel), fv in zip(gs, cache_s):
-                vi = vw[sel]
-                li = lam[sel]
-                dv = law.derivative(vi)
-                ab[1, sel] += li * dv
-                rhs[sel] += li * (dv * vi - fv)
-            if gr:
-                up, dn = ab[0, 1:], ab[2, :-1]        # A[j, j+1], A[j+1, j]
-                for (law, sel), (arg, _) in zip(gr, cache_r):
-                    # row j of the semismooth Newton matrix: (1 − P) e_j + P c_j H_j,:  (P ∈ ∂J)
-                    if isinstance(sel, slice):          # contiguous rows a..b−1: slices, no gathers
-                        a0, b0 = sel.start, sel.stop
-                        Pc = law.resolvent_slope(arg, c[sel] * lam[sel]) * c[sel]
-                        ab[1, a0:b0] = 1.0
-                        Av = vw[a0:b0].copy()
-                        bb = min(b0, n - 1)             # rows with a right neighbour
-                        if bb > a0:
-                            np.multiply(Pc[:bb - a0], off[a0:bb], out=up[a0:bb])
-                            Av[:bb - a0] += up[a0:bb] * vw[a0 + 1:bb + 1]
-                        aa = max(a0, 1)                 # rows with a left neighbour
-                        if b0 > aa:
-                            np.multiply(Pc[aa - a0:], off[aa - 1:b0 - 1], out=dn[aa - 1:b0 - 1])
-                            Av[aa - a0:] += dn[aa - 1:b0 - 1] * vw[aa - 1:b0 - 1]
-                        np.subtract(Av, resid[sel], out=rhs[sel])
-                        continue
-                    idx = np.arange(n)[sel]
-                    Pc = law.resolvent_slope(arg, c[sel] * lam[sel]) * c[sel]
-                    ab[1, idx] = 1.0
-                    Av = vw[idx].copy()
-                    hiok = idx + 1 < n
-                    ih = idx[hiok]
-                    up[ih] = Pc[hiok] * off[ih]
-                    Av[hiok] += up[ih] * vw[ih + 1]
-                    lok = idx >= 1
-                    il = idx[lok]
-                    dn[il - 1] = Pc[lok] * off[il - 1]
-                    Av[lok] += dn[il - 1] * vw[il - 1]
-                    rhs[idx] = Av - resid[sel]
-            if has_bit:
-                rhs2 = np.zeros((n, 2))
-                rhs2[:, 0] = rhs
-                rhs2[-1, 1] = 1.0
-                _, _, _, sol, info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], rhs2)
-            else:
-                _, _, _, sol, info = dgtsv(ab[2, :-1], ab[1], ab[0, 1:], rhs)
-            if info != 0:
-                raise self.solve_error(f"semismooth Newton: singular tridiagonal Newton matrix (LAPACK info={info})",
-                                     t=math.nan, solver="newton", status=f"info={info}", residual=resmax)
-            if has_bit:
-                a, gv = sol[:, 0], sol[:, 1]
-                gN = gv[-1]
-                if not gN > 0:
-                    raise self.solve_error("semismooth Newton: the Schur complement of the bit is not positive "
-                                         f"(g_N={gN:.3g}); the step is ill-posed", t=math.nan, solver="newton",
-                                         status="IllPosed", residual=resmax)
-                lb = F.h * gN / g.Gamma
-                if gam > 0 and not 1.0 - lb * gam > 0:
-                    raise ValueError(f"dt={F.h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): "
-                                     f"1 - dt*g_N*gamma/Gamma = {1 - lb * gam:.3g} <= 0; reduce dt")
-                vN = self._bit_res(float(a[-1]), lb, float(vw[-1]))
-                s = (a[-1] - vN) / gN
-                a -= s * gv
-                a[-1] = vN
-            else:
-                a = sol
-            vw[:] = a
-            updates += 1
-
-    def _solve_newton(self, F, r: np.ndarray, v0: np.ndarray, final: bool = False) -> tuple[np.ndarray, int]:
-        """Semismooth Newton for H v + h ∂Φ(v) ∋ r from v0, accelerated by local windows.
-
-        Why local windows: in the semismooth Newton matrix a sticking node j has the row e_j,
-        which decouples it, so one update can move the stick/slip boundary by at most one node.
-        Warm-started from the previous step, the iteration count is the number of nodes the
-        boundary crosses in one step, ≈ the Courant number h c/Δξ plus the smeared tail of the
-        implicit front (measured: 22 iterations per step at N = 1e5, Δt = 1e-4, Coulomb F_d
-        everywhere; each a full O(N) iteration).  Starting instead from the friction-free step
-        (all sliding) makes the two-sided Coulomb iteration cycle (sign flips at the overshooting
-        front; measured).  So after each global update the remaining residual is inspected: if it
-        lives in clusters much shorter than N, Newton is continued on windows around them (the
-        outside held fixed; the window half-width is the decay length of H's Green's function to
-        1e-18, so the neglected coupling is below the tolerance), and the global residual is
-        checked again.  Converged means the *global* residual is below the tolerance, as before.
-        Caps: ``newton_maxiter`` global updates and ``newton_maxiter`` window rounds, each window
-        solve at most 4·``newton_maxiter`` updates (an O(window) cost); the iteration count
-        returned is the number of all updates, global and windowed."""
-        g = self.grid
-        N = g.N
-        if getattr(F, "_c_rows", None) is None:
-            F._c_rows = 1.0 / F.diag[:N]           # scales rows to velocity units
-            F._bit_gamma = law_gamma(g.bit_friction)
-        v = v0.copy()
-        scale = 1.0 + float(np.max(np.abs(r) / F.diag))     # velocity scale of the step
-        tol = self.newton_tol * scale
-        maxit = self.newton_maxiter
-        w = self._newton_halfwidth(F)
-        total = glob = rounds = 0
-        if N + 1 < 8 * w + 8:
-            # too short for windows (each ≥ 2w+1 nodes, at most a quarter of the string)
-            k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, maxit)
-            self.newton_counts["global"] += k
-            if ok:
-                return v, k
-            total = glob = maxit
-        else:
-            k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)      # residual at v0
-        while not ok and glob < maxit and rounds < maxit:
-            # clusters of the remaining residual, continued on windows around them if they are small
-            cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
-            wins = []
-            for part in np.split(bad, cuts):
-                lo, hi = max(0, int(part[0]) - w), int(part[-1]) + w + 1
-                wins.append((lo, N + 1 if hi >= N else hi))
-            done = 0
-            if sum(hi - lo for lo, hi in wins) <= (N + 1) // 4:
-                rounds += 1
-                self.newton_counts["rounds"] += 1
-                for lo, hi in wins:
-                    k, _, _, _ = self._newton_window(F, r, v, lo, hi, tol, 4 * maxit)
-                    total += k
-                    done += k
-                    self.newton_counts["window"] += k
-            if done:
-                k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 0)     # global check
-            else:
-                k, ok, resmax, bad = self._newton_window(F, r, v, 0, N + 1, tol, 1)     # global update
-                total += k
-                glob += k
-                self.newton_counts["global"] += k
-        if ok:
-            return v, total
-        msg = (f"semismooth Newton for the step with distributed friction did not converge in "
-               f"{self.newton_maxiter} iterations (residual {resmax:.3g}, "
-               f"tolerance {tol:.3g}){' after the ADMM fallback' if final else ''}; "
-               f"reduce dt or raise newton_maxiter")
-        exc = (self.solve_error(msg, t=math.nan, solver="admm", status="MaxIterations")
-               if final else NewtonFailure(msg))
-        exc.residual = resmax
-        raise exc
+    def _solve_banded(self, F, r: np.ndarray, v0: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarray, int]:
+        """H v + h ∂Φ(v) ∋ r by :class:`monotone.banded.BandedInclusion` (semismooth Newton on the
+        forward-backward envelope with a certified line search: globally convergent, exact to
+        rounding for piecewise-linear laws), warm-started from v0; at most ``max_iter`` (default
+        ``newton_maxiter``) iterations, else :class:`NewtonFailure`."""
+        inc = self._banded(F)
+        try:
+            res = inc.solve(r, y0=v0, max_iter=max_iter)
+        except ConvergenceError as exc:
+            err = NewtonFailure(f"banded semismooth Newton for the step with distributed friction: {exc}")
+            err.residual = getattr(exc, "residual", None)
+            raise err from None
+        except MonotoneNonFinite as exc:
+            N = self.grid.N
+            comp = "bit velocity y" if exc.component == N else "velocity v"
+            raise self.nonfinite_error(f"{exc}; check the friction laws or reduce dt", t=math.nan, component=comp,
+                                       index=int(exc.component)) from None
+        v = res.value
+        if not math.isfinite(dot(v, v)):
+            raise self.locate_nonfinite(math.nan, self.grid.N, np.zeros(0), v)
+        self.newton_counts["iterations"] += res.iterations
+        return v, res.iterations
 
     def _solve_admm_newton(self, F, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:
-        """ADMM for min ½vᵀHv − rᵀv + h Σ Φ_j(v_j) with the splitting v = w and the diagonal
-        penalty P = sqrt(diag(M) diag(H)):
+        """The counted fallback (``newton_counts["fallback_steps"]``) when the banded iteration
+        hits its cap: ADMM for min ½vᵀHv − rᵀv + h Σ Φ_j(v_j) with the splitting v = w and the
+        diagonal penalty P = sqrt(diag(M) diag(H)):
             v ← (H + P)⁻¹(r + P(w − μ)),  w_j ← J_{λ_j/P_j F_j}(v_j + μ_j),  μ ← μ + v − w,
-        convergent for convex Φ (monotone laws).  Every ``inner`` ADMM iterations semismooth Newton
-        is restarted from w (a few iterations); the first Newton success is returned."""
+        convergent for convex Φ (monotone laws); every ``inner`` ADMM iterations the banded
+        solver is restarted from w (at most 8 iterations); the first success is returned."""
         g = self.grid
         N = g.N
         p = np.sqrt(F.mass * F.diag)
@@ -375,29 +170,24 @@ class DistributedFrictionSolvers:
         laws = list(self._groups_s) + list(self._groups_r) + [(g.bit_friction, np.array([N]))]
         w = v0.copy()
         mu = np.zeros(N + 1)
-        maxit = self.newton_maxiter
-        rounds = self.admm_rounds
         total = 0
-        try:
-            self.newton_maxiter = 8
-            for _ in range(rounds):
-                for _ in range(inner):
-                    v, info = dpbtrs(F._admm_chol, r + p * (w - mu))
-                    w = v + mu
-                    for law, idx in laws:
-                        w[idx] = law.resolvent_batch(w[idx], lam[idx])
-                    mu = mu + v - w
-                total += inner
-                try:
-                    v, its = self._solve_newton(F, r, w)
-                    return v, total + its
-                except NewtonFailure as exc:
-                    self._admm_last_residual = getattr(exc, "residual", None)
-                    continue
-        finally:
-            self.newton_maxiter = maxit
+        for _ in range(self.admm_rounds):
+            for _ in range(inner):
+                v, info = dpbtrs(F._admm_chol, r + p * (w - mu))
+                w = v + mu
+                for law, idx in laws:
+                    w[idx] = law.resolvent_batch(w[idx], lam[idx])
+                mu = mu + v - w
+            total += inner
+            try:
+                v, its = self._solve_banded(F, r, w, max_iter=8)
+            except NewtonFailure as exc:
+                self._admm_last_residual = getattr(exc, "residual", None)
+                continue
+            self.newton_counts["fallback_steps"] += 1
+            return v, total + its
         last = getattr(self, "_admm_last_residual", None)
         raise self.solve_error(f"the step with distributed friction did not converge: semismooth Newton failed and "
-                             f"{rounds * inner} ADMM iterations with Newton restarts did not help"
-                             f"{'' if last is None else f' (last Newton residual {last:.3g})'}; reduce dt",
-                             t=math.nan, solver="admm", status="MaxIterations", residual=last)
+                               f"{self.admm_rounds * inner} ADMM iterations with Newton restarts did not help"
+                               f"{'' if last is None else f' (last Newton residual {last:.3g})'}; reduce dt",
+                               t=math.nan, solver="admm", status="MaxIterations", residual=last)

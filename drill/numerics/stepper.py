@@ -228,8 +228,8 @@ class Stepper(DistributedFrictionSolvers):
         self._cache: dict[tuple[float, float], StepFactor] = {}
         bit = grid.bit_friction
         self._bit_res = bit.scalar_resolver()        # the law's float resolvent (hot loop)
-        #: cumulative Newton work: global O(N) updates, window updates, window rounds
-        self.newton_counts = {"global": 0, "window": 0, "rounds": 0}
+        #: cumulative work of the banded solver: its iterations, and the steps that needed the fallback
+        self.newton_counts = {"iterations": 0, "fallback_steps": 0}
         self._bit_value = bit.scalar_value if bit.is_smooth else None     # smooth bit: direct residual
         fd = grid.fd_laws
         self._fd = fd
@@ -339,10 +339,9 @@ class Stepper(DistributedFrictionSolvers):
         if self._picard_ok(F):
             return self._solve_picard(F, r, v_old)
         try:
-            return self._solve_newton(F, r, v_old)
+            return self._solve_banded(F, r, v_old)
         except NewtonFailure as exc:
-            # globalisation: ADMM (convergent for the convex step problem), restarting
-            # semismooth Newton from its iterates until Newton converges
+            # the banded iteration hit its cap: the counted fallback (ADMM with banded restarts)
             self._admm_last_residual = getattr(exc, "residual", None)
             return self._solve_admm_newton(F, r, v_old)
 
