@@ -39,7 +39,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 from monotone.banded import BandedInclusion, BandedResolvent  # noqa: E402
 from monotone.resolvent import resolve_sum  # noqa: E402
 
-from bench_resolvent import drill_like  # noqa: E402
+from drill.bench.resolvent_solves import drill_like  # noqa: E402
 
 
 def inclusion_residual(X, D, B, x, y, lam) -> float:

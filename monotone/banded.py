@@ -95,7 +95,7 @@ from .operators import MaximalMonotone, Product
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
 
-__all__ = ["law_hooks", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
+__all__ = ["law_hooks", "green_halfwidth", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
 
 _EPS = np.finfo(float).eps
 _TRACE = False
@@ -136,6 +136,19 @@ def law_hooks(law: ScalarLaw):
             P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
             return P
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
+
+
+def green_halfwidth(diag, off) -> int:
+    """The number of entries over which the Green's function of the symmetric tridiagonal matrix
+    (diag, off) decays by 1e-18 (+ 8): decay factor per entry μ = 2/(r + √(r² − 4)) (without
+    cancellation for r ≫ 2) for the weakest interior dominance r = d_j/√|e_{j−1} e_j|.  The
+    half-width of the local passes of :class:`BandedInclusion` (coupling across it below 1e-18)."""
+    d, e = np.asarray(diag, float)[1:-1], np.abs(np.asarray(off, float))
+    ratio = float(np.min(d / np.maximum(np.sqrt(e[:-1] * e[1:]), 1e-300))) if d.size else np.inf
+    if not np.isfinite(ratio) or ratio > 1e12:
+        return 8
+    mu = 2.0 / (ratio + math.sqrt(max(ratio * ratio - 4.0, 0.0)))
+    return int(math.ceil(41.5 / max(-math.log(min(max(mu, 1e-300), 1.0 - 1e-12)), 1e-12))) + 8
 
 
 # ------------------------------------------------------------------------------------------------
@@ -220,10 +233,13 @@ class BandedInclusion:
     metric Γ; ``tol``: stop when the error bound is below tol · max(1, ‖b‖_{W⁻¹}) (or at
     rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
     in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
-    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y))."""
+    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``window``: the
+    half-width of the local passes (``"auto"``: :func:`green_halfwidth` of a tridiagonal H, None:
+    no local passes; see :meth:`solve`)."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
-                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False):
+                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False,
+                 window: int | str | None = "auto"):
         lam = check_lambda(lam)
         w = np.asarray(weights, dtype=float).ravel()
         n = w.size
@@ -245,6 +261,13 @@ class BandedInclusion:
         self.tol, self.max_iter = float(tol), int(max_iter)
         bands = _bands_of(H, n)
         self._rows = 1.0 / bands[0] if rows else None
+        self._hdinv = 1.0 / bands[0]
+        self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
+        if window == "auto":
+            window = green_halfwidth(bands[0], bands[1]) if len(bands) == 2 else None
+        if window is not None and (int(window) != window or window < 1):
+            raise ValueError(f"window must be 'auto', None or an integer >= 1, got {window!r}")
+        self.window = None if window is None or n < 8 * int(window) + 8 else int(window)
         # law variables u = s y: H_u = S⁻¹ H S⁻¹, c = λ w / s, b_u = b / s
         self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
         self.c = lam * w / s
@@ -339,6 +362,8 @@ class BandedInclusion:
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = self.s * y0
         bscale = max(1.0, math.sqrt(_dot(b * b, 1.0 / self.w)))
+        thr_rows = self.tol * (1.0 + float(np.max(np.abs(b) * self._hdinv)))
+        wrounds = witers = wfail = 0
         thr = self.tol * (bscale if self._rows is None else 1.0 + float(np.max(np.abs(b) * self._rows)))
         z, p = self._T(u, bu)
         R = u - p
@@ -367,6 +392,24 @@ class BandedInclusion:
                 j = int(np.flatnonzero(~np.isfinite(e))[0])
                 raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
+            if self.window is not None and wfail < 2:
+                # local passes (module docstring): accepted only as a record of ‖R‖
+                loc = self._window_pass(u, b, e, thr_rows, cap)
+                if loc is not None:
+                    u2, k2, nw = loc
+                    wrounds += 1
+                    witers += k2
+                    z2, p2 = self._T(u2, bu)
+                    R2 = u2 - p2
+                    n2 = self._norm(R2)
+                    if n2 <= 0.5 * best:
+                        u, z, p, R, nR = u2, z2, p2, R2, n2
+                        best, stall, wfail = nR, 0, 0
+                        records += 1
+                        continue
+                    wfail += 1
+                else:
+                    wfail = 2
             if it >= cap:
                 exc = ConvergenceError(f"banded semismooth Newton: error bound {crit:.3g} above tolerance "
                                        f"{thr:.3g} after max_iter={cap} iterations")
@@ -441,7 +484,48 @@ class BandedInclusion:
         return ResolventResult(y, exact=exact, tol=bound, method="banded semismooth Newton (FBE line search)",
                                iterations=it, info={"residual": bound, "records": records, "armijo": armijo,
                                                     "backtracks": backtracks, "extrapolations": extrapolations, "forward_backward_steps": fb, "factor_reuses": reuses,
-                                                    "fallbacks": 0, "selection": f})
+                                                    "fallbacks": 0, "selection": f, "window_rounds": wrounds,
+                                                    "window_iterations": witers})
+
+    def _window_pass(self, u, b, e, thr_rows: float, cap: int):
+        """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
+        ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
+        cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
+        of the form (R), strongly convex: a principal block of H̃; solved by this class without
+        windows).  Returns (u with the windows replaced, iterations, windows) or None when the
+        residual is not local (the windows cover more than a quarter of the entries) or a window
+        solve fails."""
+        bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
+        if bad.size == 0:
+            return None
+        w, n = self.window, self.n
+        cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
+        wins = [(max(0, int(c[0]) - w), min(n, int(c[-1]) + w + 1)) for c in np.split(bad, cuts)]
+        if sum(hi - lo for lo, hi in wins) > n // 4:
+            return None
+        y = u / self.s
+        bands = self._bands_y
+        iters = 0
+        for lo, hi in wins:
+            bw = b[lo:hi].copy()
+            for k in range(1, len(bands)):
+                ek = bands[k]
+                for j in range(lo, min(lo + k, hi)):      # rows coupled to entries left of the window
+                    if j - k >= 0:
+                        bw[j - lo] -= ek[j - k] * y[j - k]
+                for j in range(max(hi - k, lo), hi):      # ... and right of it
+                    if j + k < n:
+                        bw[j - lo] -= ek[j] * y[j + k]
+            sub = BandedInclusion([bk[lo:hi - k] for k, bk in enumerate(bands)], self._laws[lo:hi],
+                                  self.w[lo:hi], self.lam, self.s[lo:hi], max_iter=4 * cap, rows=True,
+                                  window=None, **self._kw)
+            try:
+                r = sub.solve(bw, y0=y[lo:hi])
+            except ConvergenceError:
+                return None
+            y[lo:hi] = r.value
+            iters += r.iterations
+        return self.s * y, iters, len(wins)
 
     def _free_solve(self, bu):
         """H̃⁻¹ b_u (factorised once)."""

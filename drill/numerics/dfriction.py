@@ -15,7 +15,8 @@ of :mod:`drill.numerics.stepper` (H tridiagonal SPD), solved in O(N) per step:
 
 :class:`DistributedFrictionSolvers` is a mixin of :class:`drill.numerics.stepper.Stepper`.  Contract of the
 host class: attributes ``grid``, ``newton_tol``, ``newton_maxiter``, ``admm_rounds``,
-``newton_counts`` (keys ``iterations``, ``fallback_steps``), ``_fd`` (the F_d laws or None),
+``newton_counts`` (keys ``global`` (O(N) iterations), ``window`` (iterations of the local passes),
+``rounds`` (local rounds), ``fallback_steps``), ``_fd`` (the F_d laws or None),
 ``_groups_s`` / ``_groups_r`` (smooth / set-valued F_d laws with their node indices) and
 ``_solve_bit_only(F, r, y_guess)``; the error classes ``solve_error`` (with
 ``t, solver, status, residual``) and ``nonfinite_error``, and ``locate_nonfinite(t, N, tau, v)``.
@@ -33,7 +34,7 @@ from scipy.linalg.lapack import dpbtrs
 from drill.errors import SolverFailure
 from drill.model.friction import law_gamma
 from drill.numerics.grid import dot
-from monotone.banded import BandedInclusion
+from monotone.banded import BandedInclusion, green_halfwidth
 from monotone.errors import ConvergenceError
 from monotone.errors import NonFiniteError as MonotoneNonFinite
 from monotone.laws import Zero
@@ -121,12 +122,18 @@ class DistributedFrictionSolvers:
             W = np.concatenate([g.dual, [1.0 / g.Gamma]])
             try:
                 inc = BandedInclusion([F.diag, F.off], laws, W, F.h, tol=self.newton_tol,
-                                       max_iter=self.newton_maxiter, rows=True)
+                                       max_iter=self.newton_maxiter, rows=True,
+                                       window=self._newton_halfwidth(F))
             except ValueError as exc:
                 raise ValueError(f"dt={F.h:.6g}: the step with distributed friction is not uniquely solvable "
                                  f"({exc}); reduce dt") from None
             F._banded_inc = inc
         return inc
+
+    def _newton_halfwidth(self, F) -> int:
+        """Half-width of the local passes of the banded solver: the decay length of the Green's
+        function of H to 1e-18 (:func:`monotone.banded.green_halfwidth`)."""
+        return green_halfwidth(F.diag, F.off)
 
     def _solve_banded(self, F, r: np.ndarray, v0: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarray, int]:
         """H v + h ∂Φ(v) ∋ r by :class:`monotone.banded.BandedInclusion` (semismooth Newton on the
@@ -148,7 +155,10 @@ class DistributedFrictionSolvers:
         v = res.value
         if not math.isfinite(dot(v, v)):
             raise self.locate_nonfinite(math.nan, self.grid.N, np.zeros(0), v)
-        self.newton_counts["iterations"] += res.iterations
+        cnt = self.newton_counts
+        cnt["global"] += res.iterations
+        cnt["window"] += res.info["window_iterations"]
+        cnt["rounds"] += res.info["window_rounds"]
         return v, res.iterations
 
     def _solve_admm_newton(self, F, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:

@@ -228,8 +228,9 @@ class Stepper(DistributedFrictionSolvers):
         self._cache: dict[tuple[float, float], StepFactor] = {}
         bit = grid.bit_friction
         self._bit_res = bit.scalar_resolver()        # the law's float resolvent (hot loop)
-        #: cumulative work of the banded solver: its iterations, and the steps that needed the fallback
-        self.newton_counts = {"iterations": 0, "fallback_steps": 0}
+        #: cumulative work of the banded solver: global O(N) iterations, iterations and rounds of its
+        #: local passes, and the steps that needed the counted fallback
+        self.newton_counts = {"global": 0, "window": 0, "rounds": 0, "fallback_steps": 0}
         self._bit_value = bit.scalar_value if bit.is_smooth else None     # smooth bit: direct residual
         fd = grid.fd_laws
         self._fd = fd
