@@ -100,8 +100,9 @@ TARGETS = {
 MOL_CAP_S = 60.0
 
 #: The sections of a run, in order: figures 1-5, and the resolvent-solve costs of :mod:`monotone`.
-SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves")
-#: The sections run when none are asked for: the five figures; the full run adds "resolvent_solves".
+SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves", "banded")
+#: The sections run when none are asked for: the five figures; the full run adds "resolvent_solves"
+#: and "banded" (issue 13's long run, :mod:`drill.bench.banded_figures`).
 DEFAULT_SECTIONS = {"full": SECTIONS, "quick": SECTIONS[:5], "smoke": SECTIONS[:5]}
 
 #: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
@@ -116,7 +117,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  mol_funnel_cap=MOL_CAP_S, mol_funnel10=True, mol_funnel10_tight=True,
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True,
-                 rs_sizes=(10, 1000, 100_000)),
+                 rs_sizes=(10, 1000, 100_000),
+                 bd_n=100_000, bd_repeats=7, bd_general=True, bd_cells=100_000, bd_steps=2000, bd_coarse_cells=200),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
                   mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
@@ -125,7 +127,8 @@ SCALES: dict[str, dict[str, Any]] = {
                   f10_ladder=tuple((None, m) for m in (50, 100, 200, 400, 800)),
                   mol_funnel_cap=MOL_CAP_S, mol_funnel10_cap=30.0, mol_funnel10=True,
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
-                  ps_steps=20, clar_cases=True, siconos=True, profile=True, rs_sizes=(10, 1000)),
+                  ps_steps=20, clar_cases=True, siconos=True, profile=True, rs_sizes=(10, 1000),
+                  bd_n=100_000, bd_repeats=3, bd_general=False, bd_cells=10_000, bd_steps=300, bd_coarse_cells=50),
     # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
     # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
     # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
@@ -135,5 +138,6 @@ SCALES: dict[str, dict[str, Any]] = {
                   f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((None, 10), (None, 20)),
                   mol_funnel_cap=120.0, mol_funnel10=False,
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
-                  profile=False, rs_sizes=(10,)),
+                  profile=False, rs_sizes=(10,),
+                  bd_n=1001, bd_repeats=2, bd_general=True, bd_cells=300, bd_steps=120, bd_coarse_cells=30),
 }

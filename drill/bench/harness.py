@@ -610,6 +610,13 @@ class BenchRun:
         self.d["resolvent_solves"] = {"sizes": sizes, "rows": resolvent_solves(sizes, log=self.log)}
         self.save()
 
+    # -- issue 13: monotone's banded resolvent and the long distributed-Coulomb run ---------------
+    def banded(self) -> None:
+        from drill.bench.banded_figures import banded_figures
+
+        self.d.update(banded_figures(self.cfg, self.log))
+        self.save()
+
     def shortfalls(self) -> None:
         """Profile the toolkit run behind every figure that falls short."""
         todo = []

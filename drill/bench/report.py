@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drill.bench.banded_figures import banded_rows
 from drill.bench.cases import MOL_CAP_S, TARGETS
 
 __all__ = ["BenchReport", "render_markdown", "figures", "status", "fmt", "jsonable"]
@@ -295,4 +296,5 @@ def figures(d: dict) -> list[dict]:
         add("5", "Siconos, same system, per-step time (toolkit/Siconos)", "reported (optional)",
             f"{s['ratio']:.4f} (max|Δy| = {s['max_dy']:.1e})" if s.get("available") else f"skipped: {s.get('reason')}",
             None)
+    banded_rows(d, add)
     return F
