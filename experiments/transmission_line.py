@@ -23,13 +23,16 @@ import monotone as mt
 # ----------------------------------------------------------------------------------------------
 # 1. the discretisation as a BoundaryControlSystem
 # ----------------------------------------------------------------------------------------------
-def transmission_line(N: int, *, ell=1.0, L=1.0, C=1.0, C_load=0.2, V_clamp=1.2, fast=True):
+def transmission_line(N: int, *, ell=1.0, L=1.0, C=1.0, C_load=0.2, V_clamp=1.2, handwritten=False):
     """Staggered grid: voltages V_c on the N cells, currents I_0..I_N at the nodes, load voltage V_L.
 
     Energy inner product <x, x> = Σ C Δξ V_c² + Σ L Δ_j I_j² + C_L V_L² (Δ_0 = Δ_N = Δξ/2); in it
     W x' = K x + e_{I_0} u - e_{V_L} i_d with K antisymmetric, so D = -W^{-1} K is skew-adjoint.
     Boundary trace s = V(0) = u enters through E = -e_{I_0}/(L Δ_0).  Lift: a constant voltage
     profile, P = (1, ..., 1, 0, ..., 0): it does not touch V_L, so B(x + P u) = B(x).
+    The resolvents are the library's (``mt.Linear(X, D) + B``: D couples voltages and currents
+    only, B acts on a voltage, so ``monotone`` eliminates the currents and takes its O(N) banded
+    path); ``handwritten=True`` uses :class:`LoadResolvent` instead (a cross-check).
     """
     dx = ell / N
     n = 2 * N + 2
@@ -54,7 +57,7 @@ def transmission_line(N: int, *, ell=1.0, L=1.0, C=1.0, C_load=0.2, V_clamp=1.2,
     P[iV] = 1.0
     diode = mt.NormalCone(-np.inf, V_clamp)          # N_{(-∞, V_c]}; N/C_L = N (a cone)
     B = mt.Nemytskii(X, [mt.Zero()] * (n - 1) + [diode])
-    gen = LoadResolvent(X, D, diode) if fast else None
+    gen = LoadResolvent(X, D, diode) if handwritten else None
     return mt.BoundaryControlSystem(X, mt.Linear(X, D), E, B, lifts=P, generator=gen)
 
 
@@ -132,6 +135,32 @@ def energy_budget(sys_, tr, C_load):
 # ----------------------------------------------------------------------------------------------
 # 4. the tutorial
 # ----------------------------------------------------------------------------------------------
+def resolvent_timing(N: int, repeats: int = 5) -> dict:
+    """One resolvent of the line's D + B at N cells, λ = Δξ: the library's automatic choice (the
+    banded path) against the general path (``method="clarabel"`` and ``"splitting"``), wall time."""
+    from monotone.splitting import resolve_sum
+
+    s = transmission_line(N)
+    G = s.generator
+    x = np.random.default_rng(0).standard_normal(s.n) * 2.0
+    lam = 1.0 / N
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = resolve_sum(G, x, lam)
+        ts.append(time.perf_counter() - t0)
+    out = {"timing_N": N, "timing_method": r.method, "resolvent_banded_ms": 1e3 * float(np.median(ts[1:]))}
+    for meth in ("clarabel", "splitting"):
+        t0 = time.perf_counter()
+        g = resolve_sum(G, x, lam, method=meth)
+        out[f"resolvent_{meth}_ms"] = 1e3 * (time.perf_counter() - t0)
+        out[f"resolvent_{meth}_diff"] = float(np.max(np.abs(g.value - r.value)))
+    print(f"one resolvent at N = {N} ({s.n} unknowns): {r.method}: {out['resolvent_banded_ms']:.2f} ms; general path: "
+          f"clarabel {out['resolvent_clarabel_ms']:.1f} ms (max diff {out['resolvent_clarabel_diff']:.1e}), "
+          f"splitting {out['resolvent_splitting_ms']:.1f} ms (max diff {out['resolvent_splitting_diff']:.1e})")
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="reduced sizes (< 15 s)")
@@ -155,11 +184,12 @@ def main(argv=None) -> dict:
     x0 = np.zeros(sys_.n)
     direct = sys_.simulate(u_input, x0, t)
     lifted = sys_.simulate(u_input, x0, t, lifted=True)
-    library = transmission_line(20, V_clamp=Vc, C_load=CL, fast=False).simulate(u_input, x0, t)
+    hand = transmission_line(20, V_clamp=Vc, C_load=CL, handwritten=True).simulate(u_input, x0, t)
     out["lifting_gap"] = direct.sup_distance(lifted)
-    out["library_gap"] = direct.sup_distance(library)
+    out["library_gap"] = direct.sup_distance(hand)
     print(f"direct vs lifted (difference quotients): sup-distance {out['lifting_gap']:.2e}")
-    print(f"fast load resolvent vs library resolvent: sup-distance {out['library_gap']:.2e}")
+    print(f"hand-written load resolvent vs library resolvent: sup-distance {out['library_gap']:.2e}")
+    out.update(resolvent_timing(500 if args.quick else 5000))
 
     # (c) convergence: space and time refined together (h = Δξ/c) against the characteristics
     ref = characteristics(T, M_ref, V_clamp=Vc, C_load=CL)
@@ -180,7 +210,7 @@ def main(argv=None) -> dict:
     if not args.quick:  # θ = 1/2 (Crank-Nicolson on D, diode implicit): library resolvents, slower
         th = []
         for N in levels[:4]:
-            s = transmission_line(N, V_clamp=Vc, C_load=CL, fast=False)
+            s = transmission_line(N, V_clamp=Vc, C_load=CL)
             tr = s.simulate(u_input, np.zeros(s.n), mt.Partition.uniform(T, int(round(T * N))), theta=0.5)
             th.append(mt.Trajectory(tr.times, tr.values[:, -1:]).sup_distance(ref))
         out["errors_theta_half"] = np.array(th)

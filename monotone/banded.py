@@ -65,6 +65,19 @@ pieces, and the returned point p = T(u) has the sticking entries exactly on thei
 laws' vectorised resolvents (one call per law object and metric group) and one banded
 LDLᵀ factorisation (reused when the slopes did not change); measured 1-13 iterations per step.
 
+Local passes (:meth:`BandedInclusion._window_pass`).  When the rows whose residual exceeds the
+tolerance lie in clusters covering less than a quarter of the entries (e.g. a stick-slip front,
+or a cluster of thousands of nodes that sticks at once), the restricted problems on windows
+around the clusters (± ``window`` entries, the outside held fixed: again of the form (R), with a
+principal block of H̃, so strongly convex) are solved by this method without windows, and the
+result is accepted only if it is a record (‖R‖ at most half the smallest so far), else
+discarded.  Accepted passes are records, so the convergence argument below is unchanged; each
+costs O(window) per inner iteration instead of O(N).  Why: in the Newton matrix a sticking row
+decouples, so a global iteration moves a stick/slip boundary by a bounded number of nodes; the
+passes do those many cheap iterations locally (measured on the benchmark string at 1e5 cells,
+the step where ~3200 nodes stick at once: 2 global iterations and 5 rounds instead of 111
+global iterations).
+
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
 and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of
 the full resolvent in the norm of X is <= ‖s e‖_{W2⁻¹} (divided by 1 − λ max γ s with a
@@ -100,6 +113,10 @@ __all__ = ["law_hooks", "green_halfwidth", "BandedInclusion", "BandedResolvent",
 _EPS = np.finfo(float).eps
 _TRACE = False
 MAX_BANDWIDTH = 8
+LOCAL_WINDOW_CAP = 256
+"""Largest automatic half-width of the local passes: beyond the Green's function's decay length
+the passes are still correct (accepted only as records) but wider windows stop fitting the
+quarter of the entries that makes them worthwhile (clusters of thousands of nodes at 1e5 cells)."""
 """Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
 
 
@@ -264,7 +281,7 @@ class BandedInclusion:
         self._hdinv = 1.0 / bands[0]
         self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
         if window == "auto":
-            window = green_halfwidth(bands[0], bands[1]) if len(bands) == 2 else None
+            window = min(green_halfwidth(bands[0], bands[1]), LOCAL_WINDOW_CAP) if len(bands) == 2 else None
         if window is not None and (int(window) != window or window < 1):
             raise ValueError(f"window must be 'auto', None or an integer >= 1, got {window!r}")
         self.window = None if window is None or n < 8 * int(window) + 8 else int(window)
@@ -408,8 +425,6 @@ class BandedInclusion:
                         records += 1
                         continue
                     wfail += 1
-                else:
-                    wfail = 2
             if it >= cap:
                 exc = ConvergenceError(f"banded semismooth Newton: error bound {crit:.3g} above tolerance "
                                        f"{thr:.3g} after max_iter={cap} iterations")
@@ -618,13 +633,47 @@ def _factors(B: MaximalMonotone):
     return [B]
 
 
+def _bipartite_X1(M, zero: np.ndarray) -> np.ndarray | None:
+    """The coordinates X1 of a two-block split found from the graph of D: a 2-colouring of the
+    off-diagonal graph of M (bipartite, e.g. voltages | currents of a staggered grid), per connected
+    component the colour class without nonzero laws (``zero``: B = 0 there) as X1.  None when the
+    graph is not bipartite or a component has nonzero laws in both classes."""
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    n = M.shape[0]
+    G = (abs(M) + abs(M).T).tocsr()
+    G.setdiag(0)
+    G.eliminate_zeros()
+    ncomp, lab = connected_components(G, directed=False)
+    colour = np.full(n, -1)
+    for c in range(ncomp):
+        root = int(np.flatnonzero(lab == c)[0])
+        order, pred = breadth_first_order(G, root, directed=False, return_predecessors=True)
+        colour[root] = 0
+        for i in order[1:]:                      # BFS order: the predecessor is coloured already
+            colour[i] = 1 - colour[pred[i]]
+    C = G.tocoo()
+    if np.any(colour[C.row] == colour[C.col]):
+        return None
+    x1 = np.zeros(n, bool)
+    for c in range(ncomp):
+        comp = lab == c
+        law0, law1 = np.any(comp & ~zero & (colour == 0)), np.any(comp & ~zero & (colour == 1))
+        if law0 and law1:
+            return None
+        x1 |= comp & (colour == (0 if law1 else 1))      # the class without laws (class 1 if neither has)
+    return np.flatnonzero(x1 & zero)
+
+
 class BandedResolvent:
     """(I + λ(D + B))⁻¹ for the two-block structure of the module docstring, by elimination to
     (R) and :class:`BandedInclusion`.  ``D``: a ``Linear`` on a diagonal space; ``B``: a
-    ``Product`` of ``Zero`` and ``Nemytskii`` factors (the Zero factors form X1) or a single
-    ``Nemytskii`` with D symmetric... (then nothing is eliminated).  ``ValueError`` naming the
-    failed condition when the structure does not hold (D[X1, X1] ≠ 0, coupling not skew in X,
-    H not banded or not symmetric)."""
+    ``Product`` of ``Zero`` and ``Nemytskii`` factors, or one ``Nemytskii``.  The split X = X1 × X2:
+    first the ``Zero`` factors as X1; if that does not give the structure, the split of the graph
+    of D into its two colour classes (:func:`_bipartite_X1`: e.g. a staggered grid whose laws act
+    on one family of unknowns only, the entries with ``Zero`` laws of the other family as X1).
+    The eliminated H is used in the natural order of X2.  ``ValueError`` naming the failed condition when no split gives
+    the structure (D[X1, X1] ≠ 0, coupling not skew in X, H not banded or not symmetric)."""
 
     def __init__(self, D: Linear, B: MaximalMonotone, lam: float, **kw):
         lam = check_lambda(lam)
@@ -636,27 +685,45 @@ class BandedResolvent:
         n = X.dim
         if B.space.dim != n:
             raise ValueError(f"D and B must act on the same space (dims {n}, {B.space.dim})")
-        fac = _factors(B)
-        off = 0
-        I1, laws, scale = [], [], []
-        for f in fac:
+        laws, scale, zfac = [], [], []
+        for f in _factors(B):
             m = f.space.dim
             if isinstance(f, Zero):
-                I1.append(np.arange(off, off + m))
+                laws += [f] * m
+                scale.append(np.ones(m))
+                zfac.append(np.ones(m, bool))
             elif isinstance(f, Nemytskii):
                 laws += list(f.laws)
-                scale.append(f.scale)
+                scale.append(np.broadcast_to(np.asarray(f.scale, float), (m,)))
+                zfac.append(np.zeros(m, bool))
             else:
                 raise ValueError(f"B must be a Product of Zero and Nemytskii factors, got a {type(f).__name__} factor")
-            off += m
-        I1 = np.concatenate(I1) if I1 else np.zeros(0, int)
+        scale, zfac = np.concatenate(scale), np.concatenate(zfac)
+        zero = np.array([isinstance(l, Zero) for l in laws])
+        if zero.all():
+            raise ValueError("B has no Nemytskii factor")
+        M = sp.csr_matrix(D.matrix, dtype=float) if not sp.issparse(D.matrix) else D.matrix.tocsr()
+        tried, err = [], None
+        cands = [np.flatnonzero(zfac)]
+        for I1 in cands + [None]:
+            if I1 is None:
+                I1 = _bipartite_X1(M, zero)
+                if I1 is None or any(np.array_equal(I1, t) for t in tried):
+                    break
+            tried.append(I1)
+            try:
+                self._setup(M, X, I1, laws, scale, lam, kw)
+                return
+            except ValueError as exc:
+                err = exc
+        raise err if err is not None else ValueError("no two-block split of D found")
+
+    def _setup(self, M, X, I1, laws, scale, lam, kw):
+        n = X.dim
         mask = np.ones(n, bool)
         mask[I1] = False
         I2 = np.flatnonzero(mask)
-        if I2.size == 0:
-            raise ValueError("B has no Nemytskii factor")
         w = X.weights
-        M = sp.csr_matrix(D.matrix, dtype=float) if not sp.issparse(D.matrix) else D.matrix.tocsr()
         M11, M12 = M[I1][:, I1], M[I1][:, I2].tocsr()
         M21, M22 = M[I2][:, I1].tocsr(), M[I2][:, I2].tocsr()
         if M11.count_nonzero():
@@ -670,9 +737,11 @@ class BandedResolvent:
         if S22.nnz and abs(S22 - S22.T).max() > 1e-12 * max(abs(S22).max(), 1e-300):
             raise ValueError("D[X2, X2] is not symmetric in the weights of X")
         H = (W2 + lam * S22 + lam * lam * (M12.T @ W1 @ M12)).tocsr()
-        self.inc = BandedInclusion(H, laws, w[I2], lam, np.concatenate(scale), **kw)
+        laws2, s2, w2 = [laws[i] for i in I2], scale[I2], w[I2]
+        inc = BandedInclusion(H, laws2, w2, lam, s2, **kw)
+        self.inc = inc
         self.I1, self.I2, self.M12, self.M21, self.w2, self.lam, self.space = (_as_slice(I1), _as_slice(I2), M12, M21,
-                                                                             w[I2], lam, X)
+                                                                             w2, lam, X)
         self.n1 = I1.size
 
     def solve(self, x, y0=None) -> ResolventResult:
@@ -682,12 +751,13 @@ class BandedResolvent:
         x1, x2 = x[self.I1], x[self.I2]
         b = self.w2 * (x2 - lam * (self.M21 @ x1)) if self.n1 else self.w2 * x2
         r = self.inc.solve(b, None if y0 is None else np.asarray(y0, float)[self.I2])
+        v2, f2 = r.value, r.info["selection"]
         y = np.empty(self.space.dim)
-        y[self.I2] = r.value
+        y[self.I2] = v2
         if self.n1:
-            y[self.I1] = x1 - lam * (self.M12 @ r.value)
+            y[self.I1] = x1 - lam * (self.M12 @ v2)
         sel = np.zeros(self.space.dim)
-        sel[self.I2] = r.info["selection"]
+        sel[self.I2] = f2
         r.value = y
         r.info["selection"] = sel
         r.method = "banded two-block elimination + " + r.method

@@ -234,3 +234,46 @@ def test_a_fallback_is_counted_and_named(monkeypatch):
     assert ref.info["fallbacks"] == 0
     d = r.value - ref.value
     assert np.sqrt(X.inner(d, d)) <= 1e-9 * (1 + np.sqrt(X.inner(x, x)))
+
+
+def test_step_where_a_cluster_of_thousands_of_nodes_sticks_at_once():
+    """Step 83 of the benchmark string (1e5 cells): ~3200 nodes stick at once.  Without local
+    passes the globalised method needed 111 O(N) iterations (heavy backtracking, ~25 nodes gained
+    per iteration); with them (accepted only as records) a few global iterations and a few local
+    rounds, and the same solution as without them."""
+    from drill.bench.cases import openloop_torque
+    from drill.model.drill_string import DrillString
+    from drill.model.friction import Coulomb
+    from drill.numerics.grid import StaggeredGrid
+    from drill.numerics.stepper import Stepper
+
+    m = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1), distributed_friction=Coulomb(0.2),
+                    initial_velocity=lambda x: np.cos(6 * np.pi * x), initial_bit_velocity=1.0)
+    N, h = 100_000, 1e-3
+    g = StaggeredGrid(m, N)
+    stp = Stepper(g, scheme="euler")
+    loop = stp.compile(h)
+    loop.reset(stp.initial_state(u0=openloop_torque(0.0)))
+    for k in range(1, 83):
+        loop.step(k * h, openloop_torque(k * h))
+    F = stp.factor(h)
+    v_old, tau = loop.velocities().copy(), loop.strains().copy()
+    r, sig, d = np.empty(N + 1), np.empty(N), np.empty(N)
+    F.rhs(1.0, g.G_c, tau, v_old, loop.traction, openloop_torque(83 * h), r, sig, d)
+    W = np.concatenate([g.dual, [1.0 / g.Gamma]])
+    laws = list(g.fd_laws) + [g.bit_friction]
+    res = BandedInclusion([F.diag, F.off], laws, W, h).solve(r, y0=v_old)
+    assert res.iterations <= 4 and 1 <= res.info["window_rounds"] <= 10 and res.info["fallbacks"] == 0
+    v, f = res.value, res.info["selection"]
+    assert np.sum(v[:N] == 0.0) > 3000
+    Hv = F.H_matvec(v)
+    scale = np.abs(F.diag * v).max() + np.abs(r).max()
+    assert np.abs(Hv + h * W * f - r).max() <= 1e-14 * scale
+    lo, hi = np.empty(N + 1), np.empty(N + 1)
+    lo[:N], hi[:N] = Coulomb(0.2).bounds(v[:N])
+    lo[N], hi[N] = g.bit_friction.bounds(v[N])
+    slack = 64 * np.finfo(float).eps * scale / (h * W)
+    assert np.all(f >= lo - slack) and np.all(f <= hi + slack)
+    ref = BandedInclusion([F.diag, F.off], laws, W, h, window=None).solve(r, y0=v_old)
+    assert ref.info["window_rounds"] == 0 and ref.iterations > 20
+    assert np.max(np.abs(ref.value - v)) <= 1e-12
