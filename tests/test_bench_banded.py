@@ -29,7 +29,8 @@ def test_keys_and_deterministic_figures(banded_smoke):
     assert b["resolvent"]["residual_rel"] <= 1e-12
     assert b["resolvent"]["general_splitting_max_diff"] <= 1e-9 and b["resolvent"]["general_clarabel_max_diff"] <= 1e-7
     assert b["long"]["energy_gap_max_rel"] <= 1e-12          # E_k − E_{k−1} <= supplied − dissipated
-    assert b["long"]["stuck_nodes_final"] > 0                 # the run reaches sticking along the string
+    assert b["long"]["stuck_nodes_max"] > 0                   # the run reaches sticking along the string
+    assert b["long"]["steps_where_stuck_set_size_changes"] > 2     # ... repeatedly
     assert b["coarse_max_dv_vs_clarabel"] <= 1e-7
     rows = [f for f in d["figures"] if f["id"].startswith("13")]
     assert [f["id"] for f in rows] == ["13a", "13b", "13c", "13d"]

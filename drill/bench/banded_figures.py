@@ -95,6 +95,8 @@ def _loop_run(dist: bool, cells: int, steps: int, h: float, record: bool = False
     its = np.zeros(steps, int)
     gap = np.empty(steps)
     vs = []
+    stuck_max = stuck_changes = 0
+    prev = -1
     E = loop.stored
     for k in range(1, steps + 1):
         u = openloop_torque(k * h)
@@ -105,6 +107,8 @@ def _loop_run(dist: bool, cells: int, steps: int, h: float, record: bool = False
         # implicit Euler: E_k − E_{k−1} = supplied − dissipated − ½‖x_k − x_{k−1}‖²
         gap[k - 1] = (loop.stored - E - loop.supplied + loop.dissipated) / max(E, 1e-300)
         E = loop.stored
+        stuck = int(np.count_nonzero(loop.velocities()[:-1] == 0.0))
+        stuck_max, stuck_changes, prev = max(stuck_max, stuck), stuck_changes + (stuck != prev), stuck
         if record:
             vs.append(loop.velocities().copy())
     out = {"cells": cells, "steps": steps, "cpu_s": float(cpu.sum()),
@@ -112,7 +116,8 @@ def _loop_run(dist: bool, cells: int, steps: int, h: float, record: bool = False
            "max_over_median": float(cpu.max() / max(np.median(cpu), 1e-300)), "worst_step": int(np.argmax(cpu)) + 1,
            "iterations_median": float(np.median(its)), "iterations_max": int(its.max()),
            "fallback_steps": int(st.newton_counts["fallback_steps"]), "energy_gap_max_rel": float(gap.max()),
-           "stuck_nodes_final": int(np.sum(loop.velocities()[:-1] == 0.0))}
+           "stuck_nodes_final": int(np.sum(loop.velocities()[:-1] == 0.0)), "stuck_nodes_max": stuck_max,
+           "steps_where_stuck_set_size_changes": stuck_changes}
     if record:
         out["_v"] = vs
     return out

@@ -32,12 +32,13 @@ Solvers
     law's monotonicity defect, λ = h g_N/Γ; e.g. Table 1's 0.3·arctan at Δt = 1e-3: q ≈ 3e-4):
     fixed-point iteration on the factorised F_d-free step (a contraction with factor q; ~3
     solves per step).
-  * other F_d: Newton on the linearised smooth laws (tridiagonal Jacobians), semismooth Newton on
-    the resolvent residual v_j = J_{c_j h Δ_j F_j}(v_j − c_j((Hv)_j − r_j)) for set-valued laws,
-    and the bit exactly through the Schur complement of each Newton matrix.  If Newton does not
-    converge (it can cycle for large steps with strong set-valued F_d), it is globalised by ADMM
-    (convergent for the convex step problem) with Newton restarts every 25 ADMM iterations; a
-    ``ValueError`` with the reason is raised if that fails too (``admm_rounds`` restarts).
+  * other F_d: ``monotone``'s O(N) banded solver :class:`monotone.banded.BandedInclusion` on
+    H v + h W F(v) ∋ r (W = (Δ_j, 1/Γ), F = (F_d(ξ_j, ·), F_e)): semismooth Newton on the
+    forward-backward envelope with a certified line search and local passes around the residual
+    clusters (globally convergent, exact to rounding for piecewise-linear laws), stopped at the
+    velocity tolerance ``newton_tol`` and capped at ``newton_maxiter`` iterations.  Only at that
+    cap: ADMM with restarts of the banded solver, counted in ``newton_counts["fallback_steps"]``;
+    a ``StepSolveError`` with the reason if that fails too (``admm_rounds`` restarts).
 ``solver="monotone"``: the same step, not eliminated, as the resolvent of θD + θκK + B on the
   energy space through ``monotone``'s general resolvent path (clarabel + active set); slow,
   an independent cross-check of the elimination.
@@ -57,7 +58,7 @@ naming dt and γ is raised otherwise.
 Faults: a NaN/inf in the new state raises :class:`NonFiniteError` (a ``SolverFailure``) with the
 step time ``t``, the ``component`` ("bit velocity y", "strain tau", "velocity v") and the cell or
 node ``index`` (one reduction per step; the full scan only when it is not finite).  A step solve
-that fails (Newton/fixed point/ADMM caps, clarabel status other than Solved) raises
+that fails (banded/fixed point/ADMM caps, clarabel status other than Solved) raises
 :class:`StepSolveError` with ``t``, ``solver``, ``status`` and the last ``residual``.
 
 The time loops of :func:`drill.simulate` and the closed loop run :meth:`Stepper.compile`
@@ -200,7 +201,8 @@ class StepFactor:
 class Stepper(DistributedFrictionSolvers):
     """Implicit one-step map of the discrete drill string (see the module docstring).
 
-    The solvers with distributed friction (fixed point, semismooth Newton, ADMM) are those of
+    The solvers with distributed friction (fixed point, monotone's banded solver, the counted
+    ADMM fallback) are those of
     :class:`drill.numerics.dfriction.DistributedFrictionSolvers`; :meth:`compile` gives the same scheme as
     a preallocated loop (:class:`drill.numerics.fastloop.LeanLoop`)."""
 
