@@ -65,6 +65,19 @@ pieces, and the returned point p = T(u) has the sticking entries exactly on thei
 laws' vectorised resolvents (one call per law object and metric group) and one banded
 LDLᵀ factorisation (reused when the slopes did not change); measured 1-13 iterations per step.
 
+Local passes (:meth:`BandedInclusion._window_pass`).  When the rows whose residual exceeds the
+tolerance lie in clusters covering less than a quarter of the entries (e.g. a stick-slip front,
+or a cluster of thousands of nodes that sticks at once), the restricted problems on windows
+around the clusters (± ``window`` entries, the outside held fixed: again of the form (R), with a
+principal block of H̃, so strongly convex) are solved by this method without windows, and the
+result is accepted only if it is a record (‖R‖ at most half the smallest so far), else
+discarded.  Accepted passes are records, so the convergence argument below is unchanged; each
+costs O(window) per inner iteration instead of O(N).  Why: in the Newton matrix a sticking row
+decouples, so a global iteration moves a stick/slip boundary by a bounded number of nodes; the
+passes do those many cheap iterations locally (measured on the benchmark string at 1e5 cells,
+the step where ~3200 nodes stick at once: 2 global iterations and 5 rounds instead of 111
+global iterations).
+
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
 and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of
 the full resolvent in the norm of X is <= ‖s e‖_{W2⁻¹} (divided by 1 − λ max γ s with a
@@ -87,7 +100,7 @@ import scipy.sparse as sp
 from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
 from scipy.linalg.lapack import dptsv, dpttrf, dpttrs
 
-from .errors import ConvergenceError
+from .errors import ConvergenceError, NonFiniteError
 from .laws import Zero
 from .linear import Linear
 from .nemytskii import Nemytskii
@@ -95,11 +108,15 @@ from .operators import MaximalMonotone, Product
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
 
-__all__ = ["law_hooks", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
+__all__ = ["law_hooks", "green_halfwidth", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
 
 _EPS = np.finfo(float).eps
 _TRACE = False
 MAX_BANDWIDTH = 8
+LOCAL_WINDOW_CAP = 256
+"""Largest automatic half-width of the local passes: beyond the Green's function's decay length
+the passes are still correct (accepted only as records) but wider windows stop fitting the
+quarter of the entries that makes them worthwhile (clusters of thousands of nodes at 1e5 cells)."""
 """Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
 
 
@@ -136,6 +153,19 @@ def law_hooks(law: ScalarLaw):
             P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
             return P
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
+
+
+def green_halfwidth(diag, off) -> int:
+    """The number of entries over which the Green's function of the symmetric tridiagonal matrix
+    (diag, off) decays by 1e-18 (+ 8): decay factor per entry μ = 2/(r + √(r² − 4)) (without
+    cancellation for r ≫ 2) for the weakest interior dominance r = d_j/√|e_{j−1} e_j|.  The
+    half-width of the local passes of :class:`BandedInclusion` (coupling across it below 1e-18)."""
+    d, e = np.asarray(diag, float)[1:-1], np.abs(np.asarray(off, float))
+    ratio = float(np.min(d / np.maximum(np.sqrt(e[:-1] * e[1:]), 1e-300))) if d.size else np.inf
+    if not np.isfinite(ratio) or ratio > 1e12:
+        return 8
+    mu = 2.0 / (ratio + math.sqrt(max(ratio * ratio - 4.0, 0.0)))
+    return int(math.ceil(41.5 / max(-math.log(min(max(mu, 1e-300), 1.0 - 1e-12)), 1e-12))) + 8
 
 
 # ------------------------------------------------------------------------------------------------
@@ -218,10 +248,15 @@ class BandedInclusion:
     ``weights`` W > 0, ``scale`` s > 0 (default 1).  Built once per (H, laws, λ); :meth:`solve`
     per right-hand side.  ``beta`` in (0, 1): the fraction of the Gershgorin bound used for the
     metric Γ; ``tol``: stop when the error bound is below tol · max(1, ‖b‖_{W⁻¹}) (or at
-    rounding level); ``max_iter``: cap (``ConvergenceError``)."""
+    rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
+    in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
+    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``window``: the
+    half-width of the local passes (``"auto"``: :func:`green_halfwidth` of a tridiagonal H, None:
+    no local passes; see :meth:`solve`)."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
-                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200):
+                 beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False,
+                 window: int | str | None = "auto"):
         lam = check_lambda(lam)
         w = np.asarray(weights, dtype=float).ravel()
         n = w.size
@@ -242,6 +277,14 @@ class BandedInclusion:
         self.n, self.lam, self.w, self.s = n, lam, w, s
         self.tol, self.max_iter = float(tol), int(max_iter)
         bands = _bands_of(H, n)
+        self._rows = 1.0 / bands[0] if rows else None
+        self._hdinv = 1.0 / bands[0]
+        self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
+        if window == "auto":
+            window = min(green_halfwidth(bands[0], bands[1]), LOCAL_WINDOW_CAP) if len(bands) == 2 else None
+        if window is not None and (int(window) != window or window < 1):
+            raise ValueError(f"window must be 'auto', None or an integer >= 1, got {window!r}")
+        self.window = None if window is None or n < 8 * int(window) + 8 else int(window)
         # law variables u = s y: H_u = S⁻¹ H S⁻¹, c = λ w / s, b_u = b / s
         self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
         self.c = lam * w / s
@@ -314,13 +357,16 @@ class BandedInclusion:
     def _norm(self, R) -> float:
         return math.sqrt(_dot(R * R, self.Ginv))
 
-    def solve(self, b, y0=None) -> ResolventResult:
+    def solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """The solution y of H y + λ W B(y) ∋ b, started from the law-free solution H̃⁻¹b or, if
         ``y0`` is given, from the one of y0 and H̃⁻¹b with the smaller residual ‖R‖.  ``ResolventResult``: value y, ``exact`` (closed-form laws
         and a rounding-level bound), ``tol`` (the bound on the error in the H-norm, which is
         the X-norm error of the eliminated resolvent), iterations, method and ``info``:
         residual, records / armijo steps / backtracks of the line search, fallbacks (0),
-        selection f ∈ B(y) (λ W f = b − H y)."""
+        selection f ∈ B(y) (λ W f = b − H y).  ``max_iter`` overrides the cap of the constructor."""
+        cap = self.max_iter if max_iter is None else int(max_iter)
+        if cap < 1:
+            raise ValueError(f"max_iter must be >= 1, got {max_iter}")
         b = np.asarray(b, dtype=float).ravel()
         if b.shape != (self.n,) or not np.all(np.isfinite(b)):
             raise ValueError(f"b must be a finite vector of length {self.n}")
@@ -333,6 +379,9 @@ class BandedInclusion:
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = self.s * y0
         bscale = max(1.0, math.sqrt(_dot(b * b, 1.0 / self.w)))
+        thr_rows = self.tol * (1.0 + float(np.max(np.abs(b) * self._hdinv)))
+        wrounds = witers = wfail = 0
+        thr = self.tol * (bscale if self._rows is None else 1.0 + float(np.max(np.abs(b) * self._rows)))
         z, p = self._T(u, bu)
         R = u - p
         nR = self._norm(R)
@@ -351,13 +400,36 @@ class BandedInclusion:
         while True:
             e = self.Ginv * R - _matvec(self._Ht, R)          # ∇E(u) = A R, A = Γ⁻¹ − H̃
             cert = self._cert_norm(e)
-            if cert <= self.tol * bscale or nR == 0.0:
+            crit = cert if self._rows is None else float(np.max(np.abs(self.s * e) * self._rows))
+            if crit <= thr or nR == 0.0:
                 break
-            if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and cert <= 1e3 * self.tol * bscale)):
+            if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
                 break
-            if it >= self.max_iter:
-                raise ConvergenceError(f"banded semismooth Newton: error bound {cert:.3g} above tolerance "
-                                       f"{self.tol * bscale:.3g} after max_iter={self.max_iter} iterations")
+            if not math.isfinite(cert):
+                j = int(np.flatnonzero(~np.isfinite(e))[0])
+                raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
+                                     f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
+            if self.window is not None and wfail < 2:
+                # local passes (module docstring): accepted only as a record of ‖R‖
+                loc = self._window_pass(u, b, e, thr_rows, cap)
+                if loc is not None:
+                    u2, k2, nw = loc
+                    wrounds += 1
+                    witers += k2
+                    z2, p2 = self._T(u2, bu)
+                    R2 = u2 - p2
+                    n2 = self._norm(R2)
+                    if n2 <= 0.5 * best:
+                        u, z, p, R, nR = u2, z2, p2, R2, n2
+                        best, stall, wfail = nR, 0, 0
+                        records += 1
+                        continue
+                    wfail += 1
+            if it >= cap:
+                exc = ConvergenceError(f"banded semismooth Newton: error bound {crit:.3g} above tolerance "
+                                       f"{thr:.3g} after max_iter={cap} iterations")
+                exc.residual = crit
+                raise exc
             it += 1
             P = self._slopes(z, p)
             d, reused = self._direction(P, R)
@@ -427,7 +499,48 @@ class BandedInclusion:
         return ResolventResult(y, exact=exact, tol=bound, method="banded semismooth Newton (FBE line search)",
                                iterations=it, info={"residual": bound, "records": records, "armijo": armijo,
                                                     "backtracks": backtracks, "extrapolations": extrapolations, "forward_backward_steps": fb, "factor_reuses": reuses,
-                                                    "fallbacks": 0, "selection": f})
+                                                    "fallbacks": 0, "selection": f, "window_rounds": wrounds,
+                                                    "window_iterations": witers})
+
+    def _window_pass(self, u, b, e, thr_rows: float, cap: int):
+        """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
+        ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
+        cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
+        of the form (R), strongly convex: a principal block of H̃; solved by this class without
+        windows).  Returns (u with the windows replaced, iterations, windows) or None when the
+        residual is not local (the windows cover more than a quarter of the entries) or a window
+        solve fails."""
+        bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
+        if bad.size == 0:
+            return None
+        w, n = self.window, self.n
+        cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
+        wins = [(max(0, int(c[0]) - w), min(n, int(c[-1]) + w + 1)) for c in np.split(bad, cuts)]
+        if sum(hi - lo for lo, hi in wins) > n // 4:
+            return None
+        y = u / self.s
+        bands = self._bands_y
+        iters = 0
+        for lo, hi in wins:
+            bw = b[lo:hi].copy()
+            for k in range(1, len(bands)):
+                ek = bands[k]
+                for j in range(lo, min(lo + k, hi)):      # rows coupled to entries left of the window
+                    if j - k >= 0:
+                        bw[j - lo] -= ek[j - k] * y[j - k]
+                for j in range(max(hi - k, lo), hi):      # ... and right of it
+                    if j + k < n:
+                        bw[j - lo] -= ek[j] * y[j + k]
+            sub = BandedInclusion([bk[lo:hi - k] for k, bk in enumerate(bands)], self._laws[lo:hi],
+                                  self.w[lo:hi], self.lam, self.s[lo:hi], max_iter=4 * cap, rows=True,
+                                  window=None, **self._kw)
+            try:
+                r = sub.solve(bw, y0=y[lo:hi])
+            except ConvergenceError:
+                return None
+            y[lo:hi] = r.value
+            iters += r.iterations
+        return self.s * y, iters, len(wins)
 
     def _free_solve(self, bu):
         """H̃⁻¹ b_u (factorised once)."""
@@ -520,13 +633,47 @@ def _factors(B: MaximalMonotone):
     return [B]
 
 
+def _bipartite_X1(M, zero: np.ndarray) -> np.ndarray | None:
+    """The coordinates X1 of a two-block split found from the graph of D: a 2-colouring of the
+    off-diagonal graph of M (bipartite, e.g. voltages | currents of a staggered grid), per connected
+    component the colour class without nonzero laws (``zero``: B = 0 there) as X1.  None when the
+    graph is not bipartite or a component has nonzero laws in both classes."""
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    n = M.shape[0]
+    G = (abs(M) + abs(M).T).tocsr()
+    G.setdiag(0)
+    G.eliminate_zeros()
+    ncomp, lab = connected_components(G, directed=False)
+    colour = np.full(n, -1)
+    for c in range(ncomp):
+        root = int(np.flatnonzero(lab == c)[0])
+        order, pred = breadth_first_order(G, root, directed=False, return_predecessors=True)
+        colour[root] = 0
+        for i in order[1:]:                      # BFS order: the predecessor is coloured already
+            colour[i] = 1 - colour[pred[i]]
+    C = G.tocoo()
+    if np.any(colour[C.row] == colour[C.col]):
+        return None
+    x1 = np.zeros(n, bool)
+    for c in range(ncomp):
+        comp = lab == c
+        law0, law1 = np.any(comp & ~zero & (colour == 0)), np.any(comp & ~zero & (colour == 1))
+        if law0 and law1:
+            return None
+        x1 |= comp & (colour == (0 if law1 else 1))      # the class without laws (class 1 if neither has)
+    return np.flatnonzero(x1 & zero)
+
+
 class BandedResolvent:
     """(I + λ(D + B))⁻¹ for the two-block structure of the module docstring, by elimination to
     (R) and :class:`BandedInclusion`.  ``D``: a ``Linear`` on a diagonal space; ``B``: a
-    ``Product`` of ``Zero`` and ``Nemytskii`` factors (the Zero factors form X1) or a single
-    ``Nemytskii`` with D symmetric... (then nothing is eliminated).  ``ValueError`` naming the
-    failed condition when the structure does not hold (D[X1, X1] ≠ 0, coupling not skew in X,
-    H not banded or not symmetric)."""
+    ``Product`` of ``Zero`` and ``Nemytskii`` factors, or one ``Nemytskii``.  The split X = X1 × X2:
+    first the ``Zero`` factors as X1; if that does not give the structure, the split of the graph
+    of D into its two colour classes (:func:`_bipartite_X1`: e.g. a staggered grid whose laws act
+    on one family of unknowns only, the entries with ``Zero`` laws of the other family as X1).
+    The eliminated H is used in the natural order of X2.  ``ValueError`` naming the failed condition when no split gives
+    the structure (D[X1, X1] ≠ 0, coupling not skew in X, H not banded or not symmetric)."""
 
     def __init__(self, D: Linear, B: MaximalMonotone, lam: float, **kw):
         lam = check_lambda(lam)
@@ -538,27 +685,45 @@ class BandedResolvent:
         n = X.dim
         if B.space.dim != n:
             raise ValueError(f"D and B must act on the same space (dims {n}, {B.space.dim})")
-        fac = _factors(B)
-        off = 0
-        I1, laws, scale = [], [], []
-        for f in fac:
+        laws, scale, zfac = [], [], []
+        for f in _factors(B):
             m = f.space.dim
             if isinstance(f, Zero):
-                I1.append(np.arange(off, off + m))
+                laws += [f] * m
+                scale.append(np.ones(m))
+                zfac.append(np.ones(m, bool))
             elif isinstance(f, Nemytskii):
                 laws += list(f.laws)
-                scale.append(f.scale)
+                scale.append(np.broadcast_to(np.asarray(f.scale, float), (m,)))
+                zfac.append(np.zeros(m, bool))
             else:
                 raise ValueError(f"B must be a Product of Zero and Nemytskii factors, got a {type(f).__name__} factor")
-            off += m
-        I1 = np.concatenate(I1) if I1 else np.zeros(0, int)
+        scale, zfac = np.concatenate(scale), np.concatenate(zfac)
+        zero = np.array([isinstance(l, Zero) for l in laws])
+        if zero.all():
+            raise ValueError("B has no Nemytskii factor")
+        M = sp.csr_matrix(D.matrix, dtype=float) if not sp.issparse(D.matrix) else D.matrix.tocsr()
+        tried, err = [], None
+        cands = [np.flatnonzero(zfac)]
+        for I1 in cands + [None]:
+            if I1 is None:
+                I1 = _bipartite_X1(M, zero)
+                if I1 is None or any(np.array_equal(I1, t) for t in tried):
+                    break
+            tried.append(I1)
+            try:
+                self._setup(M, X, I1, laws, scale, lam, kw)
+                return
+            except ValueError as exc:
+                err = exc
+        raise err if err is not None else ValueError("no two-block split of D found")
+
+    def _setup(self, M, X, I1, laws, scale, lam, kw):
+        n = X.dim
         mask = np.ones(n, bool)
         mask[I1] = False
         I2 = np.flatnonzero(mask)
-        if I2.size == 0:
-            raise ValueError("B has no Nemytskii factor")
         w = X.weights
-        M = sp.csr_matrix(D.matrix, dtype=float) if not sp.issparse(D.matrix) else D.matrix.tocsr()
         M11, M12 = M[I1][:, I1], M[I1][:, I2].tocsr()
         M21, M22 = M[I2][:, I1].tocsr(), M[I2][:, I2].tocsr()
         if M11.count_nonzero():
@@ -572,9 +737,11 @@ class BandedResolvent:
         if S22.nnz and abs(S22 - S22.T).max() > 1e-12 * max(abs(S22).max(), 1e-300):
             raise ValueError("D[X2, X2] is not symmetric in the weights of X")
         H = (W2 + lam * S22 + lam * lam * (M12.T @ W1 @ M12)).tocsr()
-        self.inc = BandedInclusion(H, laws, w[I2], lam, np.concatenate(scale), **kw)
+        laws2, s2, w2 = [laws[i] for i in I2], scale[I2], w[I2]
+        inc = BandedInclusion(H, laws2, w2, lam, s2, **kw)
+        self.inc = inc
         self.I1, self.I2, self.M12, self.M21, self.w2, self.lam, self.space = (_as_slice(I1), _as_slice(I2), M12, M21,
-                                                                             w[I2], lam, X)
+                                                                             w2, lam, X)
         self.n1 = I1.size
 
     def solve(self, x, y0=None) -> ResolventResult:
@@ -584,12 +751,13 @@ class BandedResolvent:
         x1, x2 = x[self.I1], x[self.I2]
         b = self.w2 * (x2 - lam * (self.M21 @ x1)) if self.n1 else self.w2 * x2
         r = self.inc.solve(b, None if y0 is None else np.asarray(y0, float)[self.I2])
+        v2, f2 = r.value, r.info["selection"]
         y = np.empty(self.space.dim)
-        y[self.I2] = r.value
+        y[self.I2] = v2
         if self.n1:
-            y[self.I1] = x1 - lam * (self.M12 @ r.value)
+            y[self.I1] = x1 - lam * (self.M12 @ v2)
         sel = np.zeros(self.space.dim)
-        sel[self.I2] = r.info["selection"]
+        sel[self.I2] = f2
         r.value = y
         r.info["selection"] = sel
         r.method = "banded two-block elimination + " + r.method

@@ -100,13 +100,15 @@ TARGETS = {
 #: CPU cap of one run of the paper's method [s].
 MOL_CAP_S = 60.0
 
-#: The sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`, and
-#: the field-scale funnel loop on sections, layered against the PDE plant (figure 6,
-#: :mod:`drill.bench.layered_funnel`).
-SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel")
+#: The sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`, the
+#: field-scale funnel loop on sections, layered against the PDE plant (figure 6,
+#: :mod:`drill.bench.layered_funnel`), and issue 13's banded resolvent and long distributed-Coulomb
+#: run (figure 13, :mod:`drill.bench.banded_figures`).
+SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel",
+            "banded")
 #: The sections run when none are asked for: the five figures and "layered_funnel" (about 15 s at the
-#: quick scale); the full run adds "resolvent_solves"; the smoke scale runs "layered_funnel" only
-#: when asked (tests/test_bench.py).
+#: quick scale); the full run adds "resolvent_solves" and "banded"; the smoke scale runs
+#: "layered_funnel" and "banded" only when asked (tests/test_bench.py, tests/test_bench_banded.py).
 DEFAULT_SECTIONS = {"full": SECTIONS, "quick": SECTIONS[:5] + ("layered_funnel",), "smoke": SECTIONS[:5]}
 
 #: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
@@ -123,7 +125,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000, 1_000_000),
                  ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True,
                  rs_sizes=(10, 1000, 100_000), lf_ref_q=320, lf_layered_q=(1, 2, 5, 10, 20, 40, 80),
-                 lf_pde_q=(5, 10, 20, 40, 80, 160), lf_pde4_q=(10, 20, 40, 80, 160), lf_repeats=3),
+                 lf_pde_q=(5, 10, 20, 40, 80, 160), lf_pde4_q=(10, 20, 40, 80, 160), lf_repeats=3,
+                 bd_n=100_000, bd_repeats=7, bd_general=True, bd_cells=100_000, bd_steps=2000, bd_coarse_cells=200),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
                   mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
@@ -134,7 +137,8 @@ SCALES: dict[str, dict[str, Any]] = {
                   ps_cells=(1000, 10_000, 100_000, 1_000_000), ps_dist_cells=(1000, 10_000, 100_000),
                   ps_steps=20, clar_cases=True, siconos=True, profile=True, rs_sizes=(10, 1000),
                   lf_ref_q=160, lf_layered_q=(1, 2, 5, 10, 20, 40), lf_pde_q=(5, 10, 20, 40), lf_pde4_q=(10, 20, 40),
-                  lf_repeats=3),
+                  lf_repeats=3,
+                  bd_n=100_000, bd_repeats=3, bd_general=False, bd_cells=10_000, bd_steps=300, bd_coarse_cells=50),
     # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
     # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
     # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
@@ -145,5 +149,6 @@ SCALES: dict[str, dict[str, Any]] = {
                   mol_funnel_cap=120.0, mol_funnel10=False,
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
                   profile=False, rs_sizes=(10,), lf_ref_q=40, lf_layered_q=(1, 2, 5, 10), lf_pde_q=(5, 10),
-                  lf_pde4_q=(10,), lf_repeats=1),
+                  lf_pde4_q=(10,), lf_repeats=1,
+                  bd_n=1001, bd_repeats=2, bd_general=True, bd_cells=300, bd_steps=120, bd_coarse_cells=30),
 }

@@ -629,6 +629,12 @@ class BenchRun:
                 warnings.simplefilter("ignore")
                 return simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), solver="layered", warn=False)
         self.profiles["layered_funnel"] = run_layered
+
+    # -- issue 13: monotone's banded resolvent and the long distributed-Coulomb run ---------------
+    def banded(self) -> None:
+        from drill.bench.banded_figures import banded_figures
+
+        self.d.update(banded_figures(self.cfg, self.log))
         self.save()
 
     def shortfalls(self) -> None:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drill.bench.banded_figures import banded_rows
 from drill.bench.cases import MOL_CAP_S, TARGETS
 
 __all__ = ["BenchReport", "render_markdown", "figures", "status", "fmt", "jsonable"]
@@ -334,4 +335,5 @@ def figures(d: dict) -> list[dict]:
         add("6", "funnel loop on sections (pipe + collars, F_d): CPU to 1 % of max|y|, PDE plant/layered",
             f"≥ {TARGETS['layered_funnel_ratio']:g}", meas,
             ratio is not None and ratio >= TARGETS["layered_funnel_ratio"])
+    banded_rows(d, add)
     return F
