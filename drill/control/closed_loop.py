@@ -48,6 +48,7 @@ from drill.model.drill_string import finite_number
 from drill.numerics.plant import PDEPlant, Plant, plant_class
 from drill.result import SimulationResult
 from drill.numerics.timegrid import TimeGrid
+from drill.control.protocol import ControlLaw
 
 __all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck", "CharacteristicGridPlant"]
 
@@ -87,19 +88,21 @@ def _as_hist(y_hist, default: float) -> Callable[[float], float]:
     return lambda s: c
 
 
-def simulate_closed_loop(model, controller: FunnelController, T: float, dt: float, cells: Optional[int] = None,
+def simulate_closed_loop(model, controller, T: float, dt: float, cells: Optional[int] = None,
                          scheme: str = "euler", solver: str = "pde", theta: float = 0.5, y_hist=None,
                          store_fields=None, stick_tol: float = 1e-12, warn: bool = True,
                          char_scheme: str = "midpoint") -> SimulationResult:
-    """Simulate the closed loop (4.3) of ``model`` (a :class:`~drill.model.drill_string.DrillString`) with the
-    funnel controller (FC) on [0, T].
+    """Simulate the closed loop of ``model`` (a :class:`~drill.model.drill_string.DrillString`) under a
+    top-drive controller on [0, T]: the funnel controller (FC) (the closed loop (4.3)) or any
+    :class:`drill.control.protocol.Controller` (:mod:`drill.control.controllers`: PI, SoftTorque,
+    ZTorque), one loop for all (:func:`_run`, the protocol of :mod:`drill.control.protocol`).
 
     Parameters
     ----------
-    model: a uniform drill string (Assumption 4.1 (ii)).
-    controller: a :class:`FunnelController` (bound to ``model`` here, see
-        :meth:`FunnelController.bind`).
-    T, dt: horizon and (maximal) step size, dt ≤ ω.
+    model: the drill string (the FC: uniform, Assumption 4.1 (ii)).
+    controller: a :class:`drill.control.protocol.Controller` (a :class:`FunnelController` is bound to
+        ``model`` here, see :meth:`FunnelController.bind`).
+    T, dt: horizon and (maximal) step size (the FC: dt ≤ ω).
     cells: number of cells of the PDE grid; default ceil(ℓ/0.02) (Table 1, dξ = 0.02).
     scheme: time scheme of the PDE plant: "euler" (implicit Euler, (2.2)) or "theta"
         (θ-rule, ``theta``; less numerical dissipation, used for measured mode).  The controller's
@@ -109,19 +112,21 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
         conic / general-resolvent path) or "characteristics" (exact for F_d = 0; ``char_scheme``
         "midpoint" or "euler" at the bit; with F_d != 0 the :class:`CharacteristicGridPlant`).
         Every plant follows the :class:`drill.numerics.plant.Plant` contract (start, step(k, v_k),
-        top_response for measured mode) with the top impedance κ.
+        top_response for measured mode) with the top impedance κ of the controller.
     y_hist: the history y on [−ω, 0] (number or callable); default the initial bit velocity.
     store_fields: not supported in closed loop (must be None).
     stick_tol: |y| ≤ stick_tol counts as sticking (``result.sticking_intervals``).
 
     Raises :class:`FunnelViolation` (a ``SolverFailure``) with the time and the reason if the error
     reaches the funnel boundary (|e_k| within 1e−12 of 1) or, in measured mode, if the true
-    corrected error w leaves ±ψ.
+    corrected error w leaves ±ψ; a ``SolverFailure`` if the bit velocity becomes non-finite.
     """
+    from drill.control.protocol import Controller
     from drill.result import sticking_intervals
 
-    if not isinstance(controller, FunnelController):
-        raise ValueError(f"controller must be a drill.FunnelController, got {type(controller).__name__}")
+    if not isinstance(controller, Controller):
+        raise ValueError(f"controller must be a drill.FunnelController or a drill.control.protocol.Controller "
+                         f"(drill.control.controllers: PI, SoftTorque, ZTorque), got {type(controller).__name__}")
     if scheme not in ("euler", "theta"):
         raise ValueError(f"scheme must be 'euler' (implicit Euler, scheme (2.2)) or 'theta', got {scheme!r}")
     cls, fixed = plant_class(solver)
@@ -135,16 +140,17 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
         raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
     if char and model.distributed_friction is not None:
         cls = CharacteristicGridPlant
-    if controller.mode == "measured" and cls.top_response is Plant.top_response:
+    if getattr(controller, "mode", None) == "measured" and cls.top_response is Plant.top_response:
         raise ValueError("measured mode needs solver='characteristics': on the PDE grid the discrete top boundary "
                          "is not exactly non-reflecting, and the gain k > 2‖ψ‖∞/q that measured mode requires "
                          "amplifies its spurious reflection into an instability of the algebraic loop z_k(v_k) "
                          "(observed for every grid tried); the characteristics solver is exactly transparent and "
                          "handles F_d on the characteristic grid")
-    bound = controller.bind(model, T=T, warn=warn)
-    # the time grid, checked to resolve ω (delays="exact": ω/dt an integer)
-    grid = controller.time_grid(bound.omega, T, dt)
-    n, h, exact_delay = grid.n, grid.h, grid.exact_delay
+    law = controller.law(model, T=T, warn=warn)
+    # the time grid (the FC: checked to resolve ω; delays="exact": ω/dt an integer)
+    grid = law.time_grid(T, dt)
+    n, h = grid.n, grid.h
+    kappa = law.prepare(grid)
     if issubclass(cls, PDEPlant):
         if cells is not None:
             model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
@@ -154,24 +160,60 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     else:
         opts = dict(fixed)
     setup_wall0, setup_cpu0 = time.perf_counter(), time.process_time()
-    plant = cls(model, grid, impedance=bound.kappa, **opts)
+    plant = cls(model, grid, impedance=kappa, **opts)
     t0, cpu0 = time.perf_counter(), time.process_time()
-    res = _run(model, bound, plant, _as_hist(y_hist, float(model.initial_bit_velocity)))
+    res = _run(law, plant, _as_hist(y_hist, float(model.initial_bit_velocity)))
     wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     res.stick_tol = float(stick_tol)
     res.sticking_intervals = sticking_intervals(res.t, res.y, stick_tol)
     res.params.update({"T": float(T), "dt": h, "dt_requested": float(dt), "steps": n, "cells": plant.cells,
                        "scheme": char_scheme if char else scheme,
                        "solver": solver if isinstance(solver, str) else cls.__name__,
-                       "exact_delay": exact_delay, "plant": type(plant).__name__,
-                       "delay_handling": "index shift" if exact_delay else "linear interpolation",
+                       "exact_delay": grid.exact_delay, "plant": type(plant).__name__,
+                       "delay_handling": "index shift" if grid.exact_delay else "linear interpolation",
                        "wall_s": wall, "loop_wall_s": wall, "loop_cpu_s": cpu,
                        "setup_wall_s": t0 - setup_wall0, "setup_cpu_s": cpu0 - setup_cpu0,
-                       "controller": bound.summary(), "model": model.parameters()})
+                       "controller": law.summary(), "model": model.parameters()})
     return res
 
 
 # ----------------------------------------------------------------------------------------------
+def _run(law, plant: Plant, y_hist: Callable) -> SimulationResult:
+    """The one closed loop of every controller (the protocol of :mod:`drill.control.protocol`):
+    v_k = ``law.input`` at t_k, ``plant.step(k, v_k)`` (the :class:`drill.numerics.plant.Plant`
+    contract, u_k = κ z_k + v_k implicit in z_k), ``law.observe`` of the measurements (the bit
+    speed only for ``needs_bit_speed``), ``law.monitor`` of the true bit speed."""
+    from drill.errors import SolverFailure
+
+    grid = plant.grid
+    n, t = grid.n, grid.t
+    y, z, u = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+    bit = law.needs_bit_speed
+    v0 = law.start(plant, y_hist)
+    y[0], z[0], u[0] = plant.start(v0)
+    law.observe(0, y[0] if bit else None, z[0], u[0])
+    law.monitor(0, t[0], y[0])
+    k_done = 0
+    try:
+        for k in range(1, n + 1):
+            tk = t[k]
+            vk = law.input(k, tk, plant)
+            yk, zk, uk = plant.step(k, vk)
+            y[k], z[k], u[k] = yk, zk, uk
+            law.observe(k, yk if bit else None, zk, uk)
+            k_done = k
+            if not (math.isfinite(yk) and math.isfinite(zk)):
+                if isinstance(law, FunnelLaw):
+                    raise FunnelViolation(f"closed loop diverged at t = {tk:.6g} (non-finite bit velocity)")
+                raise SolverFailure(f"closed loop diverged at t = {tk:.6g} (non-finite bit or top velocity)")
+            law.monitor(k, tk, yk)
+    except SolverFailure as exc:
+        exc.result = law.partial(k_done + 1, t, y, z, u)
+        exc.time = float(t[min(k_done + 1, n)])
+        raise
+    return law.result(t, y, z, u)
+
+
 def _zu_history(model, bound: BoundFunnel) -> Callable[[float], float]:
     """z − q u on t < 0 consistent with the initial data: the invariant w−₀(−cs) = v₀ − cτ₀ leaving
     the top (scaled for the paper's q)."""
@@ -185,87 +227,130 @@ def _zu_history(model, bound: BoundFunnel) -> Callable[[float], float]:
     return zu
 
 
-def _run(model, bound: BoundFunnel, plant: Plant, y_hist: Callable) -> SimulationResult:
-    """The closed loop (4.3) on the plant's grid: the controller update at t_k, then
-    ``plant.step(k, v_k)`` (the :class:`drill.numerics.plant.Plant` contract)."""
-    ctrl = bound.ctrl
-    om = bound.omega
-    mode, update = ctrl.mode, ctrl.update
-    grid = plant.grid
-    n, h, t = grid.n, grid.h, grid.t
-    bound.check_history(y_hist)
-    Yd = _Delayed(n, h, y_hist)                              # y on the grid
-    Vd = _Delayed(n, h, lambda s: bound.v_hat)                # v on the grid, v̂ before 0
-    ZUd = _Delayed(n, h, _zu_history(model, bound))           # z − q u on the grid
-    I = np.zeros(n + 1)
-    e = np.zeros(n + 1)
-    z = np.zeros(n + 1)
-    u = np.zeros(n + 1)
-    w = np.zeros(n + 1)
-    psi = np.asarray(ctrl.psi(t - om), float)
-    yref_d = np.asarray(ctrl.yref(t - om), float)
-    yhat = np.full(n + 1, np.nan)
-    # t = 0
-    e[0] = bound.start(float(y_hist(-om)))
-    Vd.a[0] = barrier(e[0], bound.k) + bound.p_hat(0.0)
-    Yd.a[0], z[0], u[0] = plant.start(Vd.a[0])
-    ZUd.a[0] = z[0] - bound.q * u[0]
-    w[0] = float(y_hist(-om)) - yref_d[0]
-    R_paper = np.full(n + 1, np.nan)
-    hb = h * bound.beta / (1.0 + h * bound.alpha)
-    k_done = 0
-    try:
-        for k in range(1, n + 1):
-            tk = t[k]
-            y_del = Yd.at(tk - om, k)
-            v_2w = Vd.at(tk - 2 * om, k)
-            if update == "explicit":
-                v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
-                ek, vk, Ik = bound.explicit_update(tk, h, y_del - yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
-            elif mode == "oracle":
-                ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
+class FunnelLaw(ControlLaw):
+    """The funnel controller (FC) (4.1) as a :class:`drill.control.protocol.ControlLaw`: the plant's
+    impedance κ (G/c dimensional, 1/c paper), the implicit update of :class:`BoundFunnel` (oracle:
+    from the true y(t_k − ω), ``needs_bit_speed``; measured: from z_k = z0 + s v_k, the plant's
+    :meth:`~drill.numerics.plant.Plant.top_response`, and the controller's own past inputs), the
+    measured-mode funnel check on the true w in :meth:`monitor`."""
+
+    def __init__(self, model, bound: BoundFunnel):
+        self.model, self.bound = model, bound
+        self.kappa = bound.kappa
+        self.needs_bit_speed = bound.ctrl.mode == "oracle"
+
+    def time_grid(self, T: float, dt: float) -> TimeGrid:
+        return self.bound.ctrl.time_grid(self.bound.omega, T, dt)
+
+    def prepare(self, grid: TimeGrid) -> float:
+        self.grid = grid
+        return self.kappa
+
+    def start(self, plant: Plant, y_hist: Callable) -> float:
+        bound, ctrl = self.bound, self.bound.ctrl
+        om = bound.omega
+        n, h, t = self.grid.n, self.grid.h, self.grid.t
+        bound.check_history(y_hist)
+        self.y_hist = y_hist
+        self.Yd = _Delayed(n, h, y_hist)                               # y on the grid
+        self.Vd = _Delayed(n, h, lambda s: bound.v_hat)                 # v on the grid, v̂ before 0
+        self.ZUd = _Delayed(n, h, _zu_history(self.model, bound))       # z − q u on the grid
+        self.I, self.e, self.w = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        self.psi = np.asarray(ctrl.psi(t - om), float)
+        self.yref_d = np.asarray(ctrl.yref(t - om), float)
+        self.yhat = np.full(n + 1, np.nan)
+        self.R_paper = np.full(n + 1, np.nan)
+        self.hb = h * bound.beta / (1.0 + h * bound.alpha)
+        self.e[0] = bound.start(float(y_hist(-om)))
+        self.Vd.a[0] = barrier(self.e[0], bound.k) + bound.p_hat(0.0)
+        self.w[0] = float(y_hist(-om)) - self.yref_d[0]
+        self._pending = None
+        return float(self.Vd.a[0])
+
+    def input(self, k: int, tk: float, plant: Plant) -> float:
+        bound, ctrl = self.bound, self.bound.ctrl
+        om, h, t = bound.omega, self.grid.h, self.grid.t
+        mode, update = ctrl.mode, ctrl.update
+        I, e = self.I, self.e
+        Yd, Vd, ZUd = self.Yd, self.Vd, self.ZUd
+        y_del = Yd.at(tk - om, k) if self.needs_bit_speed else math.nan
+        v_2w = Vd.at(tk - 2 * om, k)
+        zu_2w = None
+        if update == "explicit":
+            v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
+            ek, vk, Ik = bound.explicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
+        elif mode == "oracle":
+            ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
+        else:
+            zu_2w = ZUd.at(tk - 2 * om, k)
+            if tk - om < -1e-12 * h:
+                # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
+                y_del = float(self.y_hist(tk - om))
+                ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
+                self.yhat[k] = y_del
             else:
-                zu_2w = ZUd.at(tk - 2 * om, k)
-                if tk - om < -1e-12 * h:
-                    # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
-                    ek, vk, Ik = bound.implicit_update(tk, h, y_del - yref_d[k], I[k - 1], v_2w, e[k - 1])
-                    yhat[k] = y_del
-                else:
-                    z0, slope = plant.top_response(k)         # z_k = z0 + slope v_k, exactly
-                    ek, vk, Ik, yhat[k] = bound.measured_update(tk, h, z0, slope, zu_2w, I[k - 1], v_2w, e[k - 1])
-            yk, zk, uk = plant.step(k, vk)
-            if mode == "measured" and update != "explicit" and tk - om >= -1e-12 * h:
-                # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
-                P = bound.p_hat(tk)
-                R_paper[k] = (0.5 * ((1.0 + bound.q * bound.kappa) * zk + bound.q * P + zu_2w) - yref_d[k]
-                              + (I[k - 1] - h * bound.beta * (P - v_2w)) / (1.0 + h * bound.alpha))
-            e[k], I[k], Vd.a[k], Yd.a[k], z[k], u[k] = ek, Ik, vk, yk, zk, uk
-            ZUd.a[k] = zk - bound.q * uk
-            w[k] = y_del - yref_d[k] + Ik
-            k_done = k
-            if not np.isfinite(yk):
-                raise FunnelViolation(f"closed loop diverged at t = {tk:.6g} (non-finite bit velocity)")
-            if mode == "measured" and not abs(w[k]) < psi[k]:
-                raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
-                                      f"|w| = {abs(w[k]):.6g} >= ψ(t-ω) = {psi[k]:.6g} (reconstruction defect "
-                                      f"from F_d; increase k, bound {bound.error_bound:.3g})")
-    except FunnelViolation as exc:
-        m_ = k_done + 1
-        exc.result = SimulationResult(t=t[:m_], y=Yd.a[:m_].copy(), z=z[:m_], u=u[:m_], e=e[:m_], w=w[:m_],
-                                      psi=psi[:m_], v=Vd.a[:m_].copy(), I=I[:m_])
-        exc.result.diagnostics = {"yref": np.asarray(ctrl.yref(t[:m_]), float) * np.ones(m_)}
-        exc.time = float(t[min(k_done + 1, n)])
-        raise
-    res = SimulationResult(t=t, y=Yd.a.copy(), z=z, u=u, e=e, w=w, psi=psi, v=Vd.a.copy(), I=I)
-    diag = {"y_delayed": np.array([Yd.at(tk - om, n + 1) for tk in t]),
-            "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
-    if mode == "measured":
-        diag["y_reconstructed"] = yhat
-        diag["reconstruction_defect"] = diag["y_delayed"] - yhat
-        diag["R_paper"] = R_paper
-        diag["mu_paper"] = -bound.k * (0.5 * bound.q - hb)
-    res.diagnostics = diag
-    return res
+                z0, slope = plant.top_response(k)         # z_k = z0 + slope v_k, exactly
+                ek, vk, Ik, self.yhat[k] = bound.measured_update(tk, h, z0, slope, zu_2w, I[k - 1], v_2w,
+                                                                 e[k - 1])
+        e[k], I[k], Vd.a[k] = ek, Ik, vk
+        self._pending = zu_2w
+        return vk
+
+    def observe(self, k: int, y, z: float, u: float) -> None:
+        if k == 0:
+            self.z0_, self.u0_ = z, u
+            self.ZUd.a[0] = z - self.bound.q * u
+            if y is not None:
+                self.Yd.a[0] = y
+            return
+        bound, ctrl = self.bound, self.bound.ctrl
+        if y is not None:
+            self.Yd.a[k] = y
+        self.ZUd.a[k] = z - bound.q * u
+        tk, h = self.grid.t[k], self.grid.h
+        if ctrl.mode == "measured" and ctrl.update != "explicit" and tk - bound.omega >= -1e-12 * h:
+            # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
+            P = bound.p_hat(tk)
+            self.R_paper[k] = (0.5 * ((1.0 + bound.q * bound.kappa) * z + bound.q * P + self._pending)
+                               - self.yref_d[k] + (self.I[k - 1] - h * bound.beta * (P - self.Vd.at(
+                                   tk - 2 * bound.omega, k))) / (1.0 + h * bound.alpha))
+
+    def monitor(self, k: int, tk: float, y: float) -> None:
+        """The true corrected error w_k = y(t_k − ω) − y_ref(t_k − ω) + I_k (the funnel's truth, from the
+        recorded bit speed); in measured mode |w_k| < ψ(t_k − ω) is checked (FunnelViolation)."""
+        if not self.needs_bit_speed:
+            self.Yd.a[k] = y                   # recorded for the check, never read by the control
+        y_del = self.Yd.at(tk - self.bound.omega, k + 1)
+        self.w[k] = y_del - self.yref_d[k] + self.I[k]
+        if self.bound.ctrl.mode == "measured" and not abs(self.w[k]) < self.psi[k]:
+            raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
+                                  f"|w| = {abs(self.w[k]):.6g} >= ψ(t-ω) = {self.psi[k]:.6g} (reconstruction "
+                                  f"defect from F_d; increase k, bound {self.bound.error_bound:.3g})")
+
+    def partial(self, m: int, t, y, z, u) -> SimulationResult:
+        res = SimulationResult(t=t[:m], y=y[:m].copy(), z=z[:m].copy(), u=u[:m].copy(), e=self.e[:m].copy(),
+                               w=self.w[:m].copy(), psi=self.psi[:m], v=self.Vd.a[:m].copy(), I=self.I[:m].copy())
+        res.diagnostics = {"yref": np.asarray(self.bound.ctrl.yref(t[:m]), float) * np.ones(m)}
+        return res
+
+    def result(self, t, y, z, u) -> SimulationResult:
+        bound, ctrl = self.bound, self.bound.ctrl
+        n = t.size - 1
+        self.Yd.a[:] = y
+        res = SimulationResult(t=t, y=y.copy(), z=z, u=u, e=self.e, w=self.w, psi=self.psi, v=self.Vd.a.copy(),
+                               I=self.I)
+        diag = {"y_delayed": np.array([self.Yd.at(tk - bound.omega, n + 1) for tk in t]),
+                "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
+        if ctrl.mode == "measured":
+            diag["y_reconstructed"] = self.yhat
+            diag["reconstruction_defect"] = diag["y_delayed"] - self.yhat
+            diag["R_paper"] = self.R_paper
+            diag["mu_paper"] = -bound.k * (0.5 * bound.q - self.hb)
+        res.diagnostics = diag
+        return res
+
+    def summary(self) -> dict:
+        return self.bound.summary()
 
 
 # ----------------------------------------------------------------------------------------------

@@ -65,6 +65,7 @@ import numpy as np
 from monotone.errors import ConvergenceError
 from monotone.roots import scalar_root
 
+from drill.control.protocol import Controller
 from drill.errors import FunnelAssumptionError, FunnelViolation
 from drill.model.drill_string import finite_number
 from drill.numerics.timegrid import TimeGrid
@@ -395,8 +396,10 @@ class ModelConstants:
 # ----------------------------------------------------------------------------------------------
 # the controller
 # ----------------------------------------------------------------------------------------------
-class FunnelController:
-    """The funnel controller (FC) (paper (4.1)) with the design parameters of §4.
+class FunnelController(Controller):
+    """The funnel controller (FC) (paper (4.1)) with the design parameters of §4: one
+    :class:`drill.control.protocol.Controller` of the closed loop (:meth:`law`; it measures the bit
+    speed, delayed by ω, in oracle mode, the top only in measured mode).
 
     Parameters
     ----------
@@ -479,6 +482,20 @@ class FunnelController:
         if delays not in ("interpolate", "exact"):
             raise ValueError(f"delays must be 'interpolate' or 'exact', got {delays!r}")
         self.delays = delays
+
+    name = "FC"
+
+    @property
+    def needs_bit_speed(self) -> bool:
+        """Oracle mode reads the true y(t−ω); measured mode the top only."""
+        return self.mode == "oracle"
+
+    def law(self, model, T: float = 10.0, warn: bool = True):
+        """The protocol's :class:`drill.control.protocol.ControlLaw` on ``model``: :meth:`bind`, then
+        the (FC) update per step (:class:`drill.control.closed_loop.FunnelLaw`)."""
+        from drill.control.closed_loop import FunnelLaw
+
+        return FunnelLaw(model, self.bind(model, T=T, warn=warn))
 
     def time_grid(self, omega: float, T: float, dt: float) -> TimeGrid:
         """The closed loop's :class:`~drill.numerics.timegrid.TimeGrid` t_k = k h, h = T/ceil(T/dt), checked
