@@ -6,8 +6,9 @@ module gathers their public names:
   (:func:`march`, :class:`RotaryDrive`);
 * :mod:`drill.studies.convergence` -- mesh-refinement convergence (Thm 3.4): :func:`convergence_study`,
   :class:`ExactSolution`, :func:`project_state`, :func:`exact_state`, :func:`energy_distance`;
-* :mod:`drill.studies.stickslip` -- stick-slip: :func:`stickslip_study`, :func:`creep_velocity`,
-  :func:`classify_regime`, :func:`cycle_period`;
+* :mod:`drill.studies.stickslip` -- stick-slip: :func:`stickslip_study`, :func:`creep_velocity`;
+* :mod:`drill.studies.metrics` -- the stick-slip metrics of every study: :func:`classify_regime`,
+  :func:`cycle_period`, :func:`severity`, :func:`stickslip_metrics`;
 * :mod:`drill.studies.fieldscale` -- the 2000 m string: :func:`fieldscale_study`;
 * :mod:`drill.studies.config_runs` -- a TOML configuration run or swept: :func:`run_config`,
   :func:`config_sweep`;
@@ -24,11 +25,12 @@ from drill.studies.convergence import (ConvergenceResult, ConvergenceSpec, Exact
 from drill.studies.fieldscale import fieldscale_study
 from drill.studies.marching import RotaryDrive, march
 from drill.studies.reproduce import paper_report
-from drill.studies.stickslip import StickSlipResult, classify_regime, creep_velocity, cycle_period, stickslip_study
+from drill.studies.metrics import StickSlipMetrics, classify_regime, cycle_period, severity, stickslip_metrics
+from drill.studies.stickslip import StickSlipResult, creep_velocity, stickslip_study
 
 __all__ = [
     "march", "RotaryDrive", "ConvergenceSpec", "ConvergenceResult", "convergence_study",
     "convergence_from_config", "project_state", "exact_state", "energy_distance", "ExactSolution",
-    "StickSlipResult", "stickslip_study", "classify_regime", "creep_velocity", "cycle_period",
+    "StickSlipResult", "stickslip_study", "classify_regime", "creep_velocity", "cycle_period", "StickSlipMetrics", "severity", "stickslip_metrics",
     "fieldscale_study", "run_config", "config_sweep", "paper_report",
 ]

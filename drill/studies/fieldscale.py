@@ -16,7 +16,7 @@ import numpy as np
 from drill._io import atomic_write, progress_bar, write_csv
 from drill.studies.config import load_config
 from drill.studies.marching import march
-from drill.studies.stickslip import cycle_period
+from drill.studies.metrics import cycle_period
 
 __all__ = ["FIELD_CONFIG", "fieldscale_study"]
 

@@ -2,7 +2,7 @@
 set-valued Coulomb against its regularisation (exact sticking against creep at
 :func:`creep_velocity`), limit cycles under the rotary drive (:class:`drill.studies.marching.RotaryDrive`)
 with velocity-weakening laws, and the regime map (sticking / stick-slip / pure slip,
-:func:`classify_regime`) over the rotary speed and the static friction level.
+:func:`drill.studies.metrics.classify_regime`) over the rotary speed and the static friction level.
 """
 from __future__ import annotations
 
@@ -16,9 +16,10 @@ import numpy as np
 from drill._io import progress_bar, write_csv
 from drill.studies.config import Torque, build_friction, friction_parameters
 from drill.studies.marching import RotaryDrive, march
+from drill.studies.metrics import classify_regime, cycle_period
 from drill.studies.sweep import run_sweep
 
-__all__ = ["creep_velocity", "cycle_period", "classify_regime", "StickSlipResult", "STICKSLIP", "stickslip_study"]
+__all__ = ["creep_velocity", "StickSlipResult", "STICKSLIP", "stickslip_study"]
 
 
 def creep_velocity(level: float, eps: float, torque: float, Gamma: float = 1.0) -> float:
@@ -29,34 +30,6 @@ def creep_velocity(level: float, eps: float, torque: float, Gamma: float = 1.0) 
     if not rr < 1:
         raise ValueError(f"torque must be below the breakaway level: Γ|u|/level = {rr:.3g} >= 1")
     return eps * rr / math.sqrt(1 - rr * rr)
-
-
-def cycle_period(t: np.ndarray, y: np.ndarray) -> float:
-    """Mean period of an oscillation over the second half of a record: spacing of the upward
-    crossings of the mid level (max + min)/2 (nan if fewer than two crossings)."""
-    t, y = np.asarray(t), np.asarray(y)
-    h = t.size // 2
-    tt, yy = t[h:], y[h:]
-    mid = 0.5 * (yy.max() + yy.min())
-    if yy.max() - yy.min() <= 1e-9 * max(1.0, abs(mid)):
-        return float("nan")
-    up = np.flatnonzero((yy[:-1] < mid) & (yy[1:] >= mid))
-    if up.size < 2:
-        return float("nan")
-    tc = tt[up] + (mid - yy[up]) / (yy[up + 1] - yy[up]) * (tt[up + 1] - tt[up])
-    return float(np.mean(np.diff(tc)))
-
-
-def classify_regime(y: np.ndarray, stick_tol: float) -> tuple[str, float]:
-    """Regime of a bit-velocity record (use the final part of a run): "sticking" (|y| <= tol
-    throughout), "pure slip" (never), "stick-slip" (both); and the stuck fraction."""
-    stuck = np.abs(np.asarray(y)) <= stick_tol
-    frac = float(np.mean(stuck))
-    if stuck.all():
-        return "sticking", frac
-    if not stuck.any():
-        return "pure slip", frac
-    return "stick-slip", frac
 
 
 def _law(p: Mapping):
