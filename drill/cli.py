@@ -5,6 +5,7 @@
     drill converge CONFIG.toml --out DIR [--quick]
     drill stickslip --out DIR [--quick]
     drill fieldscale --out DIR [--quick]
+    drill compare-controllers --out DIR [--quick]
     drill sweep CONFIG.toml --set KEY=V1,V2,... --out DIR
     drill report --out DIR [--quick]
     drill bench --out DIR [--quick]
@@ -95,6 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", metavar="CONFIG.toml", help="e.g. experiments/configs/convergence_open_loop.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="fewer refinement levels (< 1 minute)")
+    _sweep_options(p)
+
+    p = sub.add_parser("compare-controllers", help="stick-slip controllers side by side: PI, SoftTorque, ZTorque, FC",
+                       description="The four top-drive controllers (stiff PI speed loop, SoftTorque, ZTorque "
+                                   "impedance matching, the funnel controller) on the unit string and the field-scale "
+                                   "pipe + collars string with a set-valued Stribeck bit: regime maps over target "
+                                   "speed x static friction, bit speed and top torque side by side, a metrics table. "
+                                   "Writes CSVs, a Markdown table and PNGs to DIR.")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--quick", action="store_true", help="coarse maps and short runs (< 1 minute)")
     _sweep_options(p)
 
     p = sub.add_parser("stickslip", help="stick-slip study: set-valued vs regularised friction, regime map",
@@ -189,6 +200,15 @@ def _cmd_stickslip(a) -> int:
     return 0
 
 
+def _cmd_compare_controllers(a) -> int:
+    from drill.studies.controllers import compare_controllers
+
+    res = compare_controllers(a.out, quick=a.quick, **_sweep_kw(a))
+    print(res.table())
+    print("\n".join(f"wrote {f}" for f in res.files))
+    return 0
+
+
 def _cmd_fieldscale(a) -> int:
     from drill.studies import fieldscale_study
 
@@ -241,7 +261,7 @@ def _print_summary(summary) -> None:
 
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge": _cmd_converge,
-             "stickslip": _cmd_stickslip, "fieldscale": _cmd_fieldscale, "sweep": _cmd_sweep,
+             "stickslip": _cmd_stickslip, "compare-controllers": _cmd_compare_controllers, "fieldscale": _cmd_fieldscale, "sweep": _cmd_sweep,
              "report": _cmd_report, "bench": _cmd_bench}
 
 
