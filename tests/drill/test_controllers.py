@@ -265,3 +265,30 @@ def test_metrics_of_known_signals():
         stickslip_metrics(t, y, z, u, t_from=30.0)
     with pytest.raises(ValueError, match="tail"):
         cycle_period(t, y, tail=0.0)
+
+
+# -- the comparison study --------------------------------------------------------------------------
+def test_comparison_study_pieces(tmp_path):
+    """The study's cases and figures on a few unit-string cases: the boundary r* solves
+    (μ_s − μ_k)/v_s e^{−r*/v_s} − viscous = ΓZ; the stiff PI is in stick-slip above r* where
+    ZTorque is steady; the figures are written."""
+    from drill.cli import build_parser
+    from drill.plotting.controllers import plot_controller_regimes, plot_controller_series
+    from drill.studies.controllers import CONTROLLER_STUDY, _case, slope_boundary
+
+    P = CONTROLLER_STUDY["unit"]
+    rs = slope_boundary("unit", 1.0)
+    assert (0.4 / P["v_s"]) * math.exp(-rs / P["v_s"]) - P["viscous"] == pytest.approx(1.0, rel=1e-12)
+    assert slope_boundary("unit", 0.01) == 0.0
+    rows = []
+    for c in ("PI", "ZTorque"):
+        row = {"string": "unit", "controller": c, "target": 0.6, "mu_s": 1.0, "T": 40.0, "r_star": rs}
+        row.update(_case(row))
+        rows.append(row)
+    assert rows[0]["regime"] == "stick-slip" and rows[1]["regime"] == "steady", rows
+    plot_controller_regimes(rows, "unit", str(tmp_path / "map.png"))
+    t = np.linspace(0, 1, 11)
+    plot_controller_series({"unit": {"PI": {"t": t, "y": t, "u": -t}}}, CONTROLLER_STUDY, str(tmp_path / "s.png"))
+    assert (tmp_path / "map.png").stat().st_size > 0 and (tmp_path / "s.png").stat().st_size > 0
+    a = build_parser().parse_args(["compare-controllers", "--out", str(tmp_path), "--quick"])
+    assert a.quick and a.out == str(tmp_path)
