@@ -370,6 +370,9 @@ class CharacteristicGridPlant(Plant):
 
     def __init__(self, model, grid, *, impedance: float = 0.0):
         super().__init__(model, grid, impedance=impedance)
+        if model.top_inertia:
+            raise ValueError("model.top_inertia must be 0 for solver='characteristics' (the top rotor is "
+                             "implemented on the PDE plant); use solver='pde'")
         mc = ModelConstants.of(model)
         h = grid.h
         delay = TimeGrid.delay_of(h, mc.omega)

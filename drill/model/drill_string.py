@@ -84,15 +84,21 @@ class DrillString:
         (position-dependent Nemytskii relation (3.1), Assumption 3.1 (b)).
     initial_strain, initial_velocity: τ0 = φ0', v0 (floats or callables of ξ; default 0).
     initial_bit_velocity: y(0) (default v0(ℓ)).
+    top_inertia: J_t >= 0, a lumped top-drive rotor at ξ = 0 (J_t z' = G φ_ξ(0⁺) − u, u the applied
+        top traction; the motor torque is −u); 0 (default) is the paper's model (1.1) exactly.  On the
+        staggered grid it is added to the mass of node 0 (the step stays the resolvent of a maximal
+        monotone operator; ½ J_t z² is part of the stored energy); PDE plant only.
     """
 
     def __init__(self, length: float, density: Profile, shear_modulus: Profile, bit_inertia: float,
                  Gamma: float, bit_friction, distributed_friction=None, initial_strain: Profile | None = None,
                  initial_velocity: Profile | None = None, initial_bit_velocity: float | None = None,
-                 _sections: Sequence[Section] | None = None):
+                 top_inertia: float = 0.0, _sections: Sequence[Section] | None = None):
         self.length = _positive("length", length, "ℓ > 0")
         self.bit_inertia = _positive("bit_inertia", bit_inertia, "J > 0 (Assumption 3.1 (c))")
         self.Gamma = _positive("Gamma", Gamma, "Γ > 0 (Assumption 3.1 (c))")
+        self.top_inertia = 0.0 if top_inertia == 0 else _positive("top_inertia", top_inertia,
+                                                                  "J_t >= 0 (a top-drive rotor; 0: none)")
         self.sections = tuple(_sections) if _sections is not None else None
         self._rho, self._rho_const = _profile("density", density, self.length, "ρ")
         self._G, self._G_const = _profile("shear_modulus", shear_modulus, self.length, "G")
@@ -346,6 +352,8 @@ class DrillString:
              "shear_modulus": self._G_const if self._G_const is not None else "variable",
              "bit_friction": repr(self.bit_friction), "bit_gamma": self.bit_gamma,
              "distributed_friction": repr(self.distributed_friction)}
+        if self.top_inertia:
+            d["top_inertia"] = self.top_inertia
         if self.sections is not None:
             d["sections"] = [[s.length, s.density, s.shear_modulus] for s in self.sections]
         return d

@@ -80,6 +80,7 @@ class StaggeredGrid:
         left = np.concatenate([[0.0], _integrate(model.density, a[1:] - 0.5 * self.dxi[:-1], a[1:])])
         self.dual = 0.5 * self.dxi + 0.5 * np.concatenate([[0.0], self.dxi[:-1]])
         self.rho_n = (right + left) / self.dual
+        self.rho_n[0] += model.top_inertia / self.dual[0]      # a top-drive rotor J_t lumped into node 0
         self.Gamma = model.Gamma
         self.J_bit = model.bit_inertia
         self.bit_half_cell_mass = float(_integrate(model.density, b[-1:] - 0.5 * self.dxi[-1:], b[-1:])[0])

@@ -32,6 +32,9 @@ def uniform_parameters(model: DrillString) -> tuple[float, float]:
     if model.distributed_friction is not None:
         raise ValueError("model.distributed_friction must be None (F_d = 0) for the characteristics "
                          "solution; use drill.simulate with distributed friction")
+    if model.top_inertia:
+        raise ValueError("model.top_inertia must be 0 for the characteristics solution (the top rotor is "
+                         "implemented on the PDE plant); use solver='pde'")
     rho = float(model.density(np.array([0.0]))[0])
     G = float(model.shear_modulus(np.array([0.0]))[0])
     return rho, G
