@@ -152,9 +152,10 @@ class PI(Controller):
         return self.kp, self.ki
 
     def top_impedance(self, model, s: complex) -> complex:
-        """K(s) = kp + ki/s, the top's mechanical impedance seen by the string (u = K z + v)."""
+        """K(s) = kp + ki/s + J_t s, the top's mechanical impedance seen by the string (J_t the model's
+        ``top_inertia``, the rotor J_t z' = G φ_ξ(0⁺) − u; 0 in the paper's model)."""
         kp, ki = self.gains(model)
-        return kp + ki / s
+        return kp + ki / s + float(getattr(model, "top_inertia", 0.0)) * s
 
     def reflection(self, model, omega: Optional[float] = None) -> complex:
         """r(iω) = (Z − K(iω))/(Z + K(iω)) at the angular frequency ω (default the lowest mode ω₁)."""
@@ -174,16 +175,17 @@ class SoftTorque(PI):
     Nessjøen, "A new stick-slip prevention system", SPE/IADC 119660 (2009).
 
     Their rule makes the drive's mechanical impedance K(iω) = kp + i(ω J_t − ki/ω) (J_t the rotor
-    inertia) resistive and matched at the stick-slip frequency ω_s: the P constant equal to the
-    string impedance, kp = Z (the resistive part absorbs the arriving wave, r = 0), and the I
-    constant cancelling the rotor inertia there, ki = J_t ω_s².  The paper's model has no rotor
-    (J_t = 0), where that rule leaves no integral action and the top speed would settle below the
-    target; this implementation keeps kp = Z·``kp_ratio`` and takes the smallest I constant that
-    holds a prescribed reflection |r(iω₁)| = ``reflection`` at the lowest mode ω₁ (:func:`lowest_mode`):
+    inertia, ``DrillString.top_inertia``) resistive and matched at the stick-slip frequency ω_s: the
+    P constant equal to the string impedance, kp = Z (the resistive part absorbs the arriving wave,
+    r = 0), and the I constant cancelling the rotor inertia there, ki = J_t ω_s².  Without a rotor
+    (J_t = 0, the paper's model) that rule leaves no integral action and the top speed would settle
+    below the target; this implementation keeps kp = Z·``kp_ratio`` and adds the smallest I constant
+    that holds a prescribed reflection |r(iω₁)| = ``reflection`` at the lowest mode ω₁
+    (:func:`lowest_mode`, the stick-slip frequency of the stiff loop):
 
-        kp = kp_ratio·Z,   ki = ω₁ X,   X = √(((Z + kp)² r₁² − (Z − kp)²)/(1 − r₁²))
+        kp = kp_ratio·Z,   ki = J_t ω₁² + ω₁ X,   X = √(((Z + kp)² r₁² − (Z − kp)²)/(1 − r₁²))
 
-    (|r|² = ((Z − kp)² + X²)/((Z + kp)² + X²) with X = ki/ω₁), which for J_t > 0 would add J_t ω₁².
+    (K(iω₁) = kp − iX, |r|² = ((Z − kp)² + X²)/((Z + kp)² + X²) = r₁²).
     Parameters: target r > 0 [rad/s]; reflection r₁ ∈ (|Z − kp|/(Z + kp), 1) (default 0.1);
     kp_ratio > 0 (default 1).
     """
@@ -208,7 +210,7 @@ class SoftTorque(PI):
         kp = self.kp_ratio * Z
         r1 = self.reflection_target
         X = math.sqrt(max(0.0, ((Z + kp) ** 2 * r1 * r1 - (Z - kp) ** 2) / (1.0 - r1 * r1)))
-        return kp, om1 * X
+        return kp, float(getattr(model, "top_inertia", 0.0)) * om1 * om1 + om1 * X
 
     def __repr__(self) -> str:
         return f"SoftTorque(target={self.target!r}, reflection={self.reflection_target!r}, kp_ratio={self.kp_ratio!r})"
@@ -282,7 +284,7 @@ class LinearLaw(ControlLaw):
 
     def summary(self) -> dict:
         om1, period = lowest_mode(self.model)
-        r1 = reflection_coefficient(self.kp + self.ki / (1j * om1), self.Z)
+        r1 = reflection_coefficient(self.ctrl.top_impedance(self.model, 1j * om1), self.Z)
         return {"controller": type(self.ctrl).__name__, "kp": self.kp, "ki": self.ki, "kappa": self.kappa,
                 "target": self.ctrl.target_value, "impedance": self.Z, "omega_1": om1, "mode_period": period,
                 "reflection_inf": (self.Z - self.kp) / (self.Z + self.kp), "reflection_mode_abs": abs(r1),

@@ -110,6 +110,11 @@ def test_tuning_rules_from_the_model():
     zt = ZTorque(1.0, 0.01)
     assert zt.gains(m) == (pytest.approx(Z), 0.01) and abs(zt.reflection(m, 1e6)) < 1e-8
     assert ZTorque(1.0, 0.0, impedance=7.0).gains(m) == (7.0, 0.0)
+    # with a top-drive rotor J_t: K&N's I constant J_t ω₁² cancels the rotor's reactance at ω₁
+    mr = DrillString(2.0, RHO, G, 3.0, 1.5, Coulomb(1.0), top_inertia=0.8)
+    kpr, kir = st.gains(mr)
+    assert kpr == pytest.approx(Z) and kir == pytest.approx(ki + 0.8 * om1 ** 2, rel=1e-12)
+    assert abs(st.reflection(mr)) == pytest.approx(0.2, rel=1e-12)
 
 
 @pytest.mark.parametrize("make, match", [
