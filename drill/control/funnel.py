@@ -495,7 +495,11 @@ class FunnelController(Controller):
         the (FC) update per step (:class:`drill.control.closed_loop.FunnelLaw`)."""
         from drill.control.closed_loop import FunnelLaw
 
-        return FunnelLaw(model, self.bind(model, T=T, warn=warn))
+        bound = self.bind(model, T=T, warn=False)
+        if warn:                      # as bind's warnings, pointing at the caller of the closed loop
+            for n in bound.notes:
+                warnings.warn("Theorem 4.1: " + n, stacklevel=4)
+        return FunnelLaw(model, bound)
 
     def time_grid(self, omega: float, T: float, dt: float) -> TimeGrid:
         """The closed loop's :class:`~drill.numerics.timegrid.TimeGrid` t_k = k h, h = T/ceil(T/dt), checked
