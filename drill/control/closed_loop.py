@@ -1,4 +1,6 @@
-"""The closed loop (4.3): the drill string (1.1) under the funnel controller (FC).
+"""The closed loop: the drill string (1.1) under a top-drive controller of the protocol
+(:mod:`drill.control.protocol`), one loop :func:`_run` for all; under the funnel controller (FC) it is
+the closed loop (4.3) (the FC's per-step update: :class:`FunnelLaw`).
 
 Plant solvers (the :class:`drill.numerics.plant.Plant` contract and the registry :data:`drill.numerics.plant.SOLVERS`):
 

@@ -54,10 +54,22 @@ def plot_controller_series(series: dict, study: dict, path: str) -> None:
     names = list(series)
     fig, axes = plt.subplots(2, len(names), figsize=(6.0 * len(names), 5.6), squeeze=False)
     for j, name in enumerate(names):
-        for c, s in series[name].items():
-            axes[0, j].plot(s["t"], s["y"], lw=0.9, label=c)
-            axes[1, j].plot(s["t"], -np.asarray(s["u"]), lw=0.9, label=c)
         case = study[name]["series"]
+        T = max(float(s["t"][-1]) for s in series[name].values())
+        torques = []
+        for c, s in series[name].items():
+            failed = float(s["t"][-1]) < T
+            label = f"{c} (failed at t = {s['t'][-1]:.3g})" if failed else c
+            axes[0, j].plot(s["t"], s["y"], lw=0.9, label=label)
+            axes[1, j].plot(s["t"], -np.asarray(s["u"]), lw=0.9, label=label)
+            if not failed:
+                torques.append(-np.asarray(s["u"]))
+        # the axes of the runs that finished (a failed run's blow-up would hide them)
+        axes[0, j].set_ylim(-0.5 * case["target"], 4.0 * case["target"])
+        if torques:
+            lo, hi = np.percentile(np.concatenate(torques), [0.5, 99.5])
+            pad = 0.15 * (hi - lo) + 1e-12 * max(1.0, abs(hi))
+            axes[1, j].set_ylim(lo - pad, hi + pad)
         axes[0, j].axhline(case["target"], color="k", lw=0.6, ls=":")
         axes[0, j].set_title(f"{name} string: target {case['target']:g}, μ_s = {case['mu_s']:g}", fontsize=9)
         axes[0, j].set_ylabel("bit speed y [rad/s]")
