@@ -3,7 +3,8 @@ characteristics solution, and the funnel controller (FC) -- built on :mod:`monot
 
 The names a user needs are here: the model (:class:`DrillString`, :class:`Section`), the
 simulator (:func:`simulate`) and its result, the funnel (:class:`Funnel`,
-:class:`FunnelController`); the modules :mod:`friction`, :mod:`grid`, :mod:`characteristics`,
+:class:`FunnelController`) and the industrial controllers (:class:`PI`, :class:`SoftTorque`,
+:class:`ZTorque`, :mod:`controllers`); the modules :mod:`friction`, :mod:`grid`, :mod:`characteristics`,
 :mod:`closed_loop`, :mod:`presets`, :mod:`config`, :mod:`sweep` and :mod:`studies` are
 importable as attributes.
 
@@ -22,19 +23,24 @@ from typing import TYPE_CHECKING, Any
 _NAMES = {"DrillString": "drill.model.drill_string", "Section": "drill.model.drill_string",
           "SimulationResult": "drill.result", "EnergyBalance": "drill.result",
           "Funnel": "drill.control.funnel", "FunnelController": "drill.control.funnel",
-          "FunnelViolation": "drill.control.funnel", "simulate": "drill.simulate"}
+          "FunnelViolation": "drill.control.funnel", "simulate": "drill.simulate",
+          "PI": "drill.control.controllers", "SoftTorque": "drill.control.controllers",
+          "ZTorque": "drill.control.controllers"}
 #: modules that are public attributes of the package
 _MODULES = {"characteristics": "drill.numerics.characteristics", "closed_loop": "drill.control.closed_loop",
             "config": "drill.studies.config", "friction": "drill.model.friction", "grid": "drill.numerics.grid",
-            "presets": "drill.presets", "studies": "drill.studies", "sweep": "drill.studies.sweep"}
+            "presets": "drill.presets", "studies": "drill.studies", "sweep": "drill.studies.sweep",
+            "controllers": "drill.control.controllers"}
 
 __all__ = ["DrillString", "Section", "SimulationResult", "EnergyBalance", "Funnel", "FunnelController",
-           "FunnelViolation", "simulate", "characteristics", "closed_loop", "config", "friction", "grid",
+           "FunnelViolation", "PI", "SoftTorque", "ZTorque", "simulate", "controllers", "characteristics", "closed_loop", "config", "friction", "grid",
            "presets", "studies", "sweep"]
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from drill import presets, studies
     from drill.control import closed_loop
+    from drill.control import controllers
+    from drill.control.controllers import PI, SoftTorque, ZTorque
     from drill.control.funnel import Funnel, FunnelController, FunnelViolation
     from drill.model import friction
     from drill.model.drill_string import DrillString, Section

@@ -160,6 +160,9 @@ class LayeredString:
     """
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None):
+        if getattr(model, "top_inertia", 0.0):
+            raise ValueError("model.top_inertia must be 0 for the layered / characteristic-grid solvers (the top "
+                             "rotor is implemented on the PDE plant); use solver='pde'")
         lay = layering(model, dt)
         h = float(dt)
         self.model, self.dt, self.layering = model, h, lay
