@@ -1,6 +1,6 @@
 """The closed loop: the drill string (1.1) under a top-drive controller of the protocol
 (:mod:`drill.control.protocol`), one loop :func:`_run` for all; under the funnel controller (FC) it is
-the closed loop (4.3) (the FC's per-step update: :class:`FunnelLaw`).
+the closed loop (4.3) (the FC's per-step update: :class:`drill.control.funnel.FunnelLaw`).
 
 Plant solvers (the :class:`drill.numerics.plant.Plant` contract and the registry :data:`drill.numerics.plant.SOLVERS`):
 
@@ -51,40 +51,15 @@ import numpy as np
 
 from drill.numerics.characteristics import CharacteristicsPlant
 from drill.numerics.layered import CharacteristicGridPlant, LayeredPlant
-from drill.control.funnel import BoundFunnel, FunnelViolation, barrier, delay_time_grid
+from drill.control.funnel import delay_time_grid
 from drill.model.drill_string import finite_number
 from drill.numerics.plant import PDEPlant, Plant, plant_class
 from drill.result import SimulationResult
-from drill.numerics.timegrid import TimeGrid
-from drill.control.protocol import ControlLaw
 
 __all__ = ["simulate_closed_loop", "time_grid", "funnel_check", "FunnelCheck", "CharacteristicGridPlant"]
 
 
 time_grid = delay_time_grid  # the closed loop's grid (n, h, exact_delay); defined with the delay checks
-
-
-class _Delayed:
-    """Grid values a[0..n] with history for t < 0; lookup at t by index shift or interpolation."""
-
-    def __init__(self, n: int, h: float, hist: Callable[[float], float]):
-        self.a = np.zeros(n + 1)
-        self.h = h
-        self.hist = hist
-
-    def at(self, s: float, k_now: int) -> float:
-        if s < -1e-12 * self.h:
-            return float(self.hist(s))
-        x = max(s, 0.0) / self.h
-        j = int(math.floor(x + 1e-9))
-        f = x - j
-        if f <= 1e-9:
-            if j >= k_now:
-                raise RuntimeError("delayed lookup into the future")  # guarded by h <= ω
-            return float(self.a[j])
-        if j + 1 >= k_now:
-            raise RuntimeError("delayed lookup into the future")
-        return float((1 - f) * self.a[j] + f * self.a[j + 1])
 
 
 def _as_hist(y_hist, default: float) -> Callable[[float], float]:
@@ -215,154 +190,13 @@ def _run(law, plant: Plant, y_hist: Callable) -> SimulationResult:
             law.observe(k, yk if bit else None, zk, uk)
             k_done = k
             if not (math.isfinite(yk) and math.isfinite(zk)):
-                if isinstance(law, FunnelLaw):
-                    raise FunnelViolation(f"closed loop diverged at t = {tk:.6g} (non-finite bit velocity)")
-                raise SolverFailure(f"closed loop diverged at t = {tk:.6g} (non-finite bit or top velocity)")
+                raise law.diverged(tk)
             law.monitor(k, tk, yk)
     except SolverFailure as exc:
         exc.result = law.partial(k_done + 1, t, y, z, u)
         exc.time = float(t[min(k_done + 1, n)])
         raise
     return law.result(t, y, z, u)
-
-
-def _zu_history(model, bound: BoundFunnel) -> Callable[[float], float]:
-    """z − q u on t < 0 consistent with the initial data: the invariant w−₀(−cs) = v₀ − cτ₀ leaving
-    the top (scaled for the paper's q)."""
-    mc = bound.mc
-    c, ell, scale = mc.c, mc.length, bound.q * mc.G / mc.c
-    v0, tau0 = model.initial_velocity, model.initial_strain
-
-    def zu(s: float) -> float:
-        x = np.array([min(ell, max(0.0, -c * s))])
-        return float(v0(x)[0] - c * tau0(x)[0]) * scale
-    return zu
-
-
-class FunnelLaw(ControlLaw):
-    """The funnel controller (FC) (4.1) as a :class:`drill.control.protocol.ControlLaw`: the plant's
-    impedance κ (G/c dimensional, 1/c paper), the implicit update of :class:`BoundFunnel` (oracle:
-    from the true y(t_k − ω), ``needs_bit_speed``; measured: from z_k = z0 + s v_k, the plant's
-    :meth:`~drill.numerics.plant.Plant.top_response`, and the controller's own past inputs), the
-    measured-mode funnel check on the true w in :meth:`monitor`."""
-
-    def __init__(self, model, bound: BoundFunnel):
-        self.model, self.bound = model, bound
-        self.kappa = bound.kappa
-        self.needs_bit_speed = bound.ctrl.mode == "oracle"
-
-    def time_grid(self, T: float, dt: float) -> TimeGrid:
-        return self.bound.ctrl.time_grid(self.bound.omega, T, dt)
-
-    def prepare(self, grid: TimeGrid) -> float:
-        self.grid = grid
-        return self.kappa
-
-    def start(self, plant: Plant, y_hist: Callable) -> float:
-        bound, ctrl = self.bound, self.bound.ctrl
-        om = bound.omega
-        n, h, t = self.grid.n, self.grid.h, self.grid.t
-        bound.check_history(y_hist)
-        self.y_hist = y_hist
-        self.Yd = _Delayed(n, h, y_hist)                               # y on the grid
-        self.Vd = _Delayed(n, h, lambda s: bound.v_hat)                 # v on the grid, v̂ before 0
-        self.ZUd = _Delayed(n, h, _zu_history(self.model, bound))       # z − q u on the grid
-        self.I, self.e, self.w = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
-        self.psi = np.asarray(ctrl.psi(t - om), float)
-        self.yref_d = np.asarray(ctrl.yref(t - om), float)
-        self.yhat = np.full(n + 1, np.nan)
-        self.R_paper = np.full(n + 1, np.nan)
-        self.hb = h * bound.beta / (1.0 + h * bound.alpha)
-        self.e[0] = bound.start(float(y_hist(-om)))
-        self.Vd.a[0] = barrier(self.e[0], bound.k) + bound.p_hat(0.0)
-        self.w[0] = float(y_hist(-om)) - self.yref_d[0]
-        self._pending = None
-        return float(self.Vd.a[0])
-
-    def input(self, k: int, tk: float, plant: Plant) -> float:
-        bound, ctrl = self.bound, self.bound.ctrl
-        om, h, t = bound.omega, self.grid.h, self.grid.t
-        mode, update = ctrl.mode, ctrl.update
-        I, e = self.I, self.e
-        Yd, Vd, ZUd = self.Yd, self.Vd, self.ZUd
-        y_del = Yd.at(tk - om, k) if self.needs_bit_speed else math.nan
-        v_2w = Vd.at(tk - 2 * om, k)
-        zu_2w = None
-        if update == "explicit":
-            v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
-            ek, vk, Ik = bound.explicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
-        elif mode == "oracle":
-            ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
-        else:
-            zu_2w = ZUd.at(tk - 2 * om, k)
-            if tk - om < -1e-12 * h:
-                # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
-                y_del = float(self.y_hist(tk - om))
-                ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
-                self.yhat[k] = y_del
-            else:
-                z0, slope = plant.top_response(k)         # z_k = z0 + slope v_k, exactly
-                ek, vk, Ik, self.yhat[k] = bound.measured_update(tk, h, z0, slope, zu_2w, I[k - 1], v_2w,
-                                                                 e[k - 1])
-        e[k], I[k], Vd.a[k] = ek, Ik, vk
-        self._pending = zu_2w
-        return vk
-
-    def observe(self, k: int, y, z: float, u: float) -> None:
-        if k == 0:
-            self.z0_, self.u0_ = z, u
-            self.ZUd.a[0] = z - self.bound.q * u
-            if y is not None:
-                self.Yd.a[0] = y
-            return
-        bound, ctrl = self.bound, self.bound.ctrl
-        if y is not None:
-            self.Yd.a[k] = y
-        self.ZUd.a[k] = z - bound.q * u
-        tk, h = self.grid.t[k], self.grid.h
-        if ctrl.mode == "measured" and ctrl.update != "explicit" and tk - bound.omega >= -1e-12 * h:
-            # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
-            P = bound.p_hat(tk)
-            self.R_paper[k] = (0.5 * ((1.0 + bound.q * bound.kappa) * z + bound.q * P + self._pending)
-                               - self.yref_d[k] + (self.I[k - 1] - h * bound.beta * (P - self.Vd.at(
-                                   tk - 2 * bound.omega, k))) / (1.0 + h * bound.alpha))
-
-    def monitor(self, k: int, tk: float, y: float) -> None:
-        """The true corrected error w_k = y(t_k − ω) − y_ref(t_k − ω) + I_k (the funnel's truth, from the
-        recorded bit speed); in measured mode |w_k| < ψ(t_k − ω) is checked (FunnelViolation)."""
-        if not self.needs_bit_speed:
-            self.Yd.a[k] = y                   # recorded for the check, never read by the control
-        y_del = self.Yd.at(tk - self.bound.omega, k + 1)
-        self.w[k] = y_del - self.yref_d[k] + self.I[k]
-        if self.bound.ctrl.mode == "measured" and not abs(self.w[k]) < self.psi[k]:
-            raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
-                                  f"|w| = {abs(self.w[k]):.6g} >= ψ(t-ω) = {self.psi[k]:.6g} (reconstruction "
-                                  f"defect from F_d; increase k, bound {self.bound.error_bound:.3g})")
-
-    def partial(self, m: int, t, y, z, u) -> SimulationResult:
-        res = SimulationResult(t=t[:m], y=y[:m].copy(), z=z[:m].copy(), u=u[:m].copy(), e=self.e[:m].copy(),
-                               w=self.w[:m].copy(), psi=self.psi[:m], v=self.Vd.a[:m].copy(), I=self.I[:m].copy())
-        res.diagnostics = {"yref": np.asarray(self.bound.ctrl.yref(t[:m]), float) * np.ones(m)}
-        return res
-
-    def result(self, t, y, z, u) -> SimulationResult:
-        bound, ctrl = self.bound, self.bound.ctrl
-        n = t.size - 1
-        self.Yd.a[:] = y
-        res = SimulationResult(t=t, y=y.copy(), z=z, u=u, e=self.e, w=self.w, psi=self.psi, v=self.Vd.a.copy(),
-                               I=self.I)
-        diag = {"y_delayed": np.array([self.Yd.at(tk - bound.omega, n + 1) for tk in t]),
-                "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
-        if ctrl.mode == "measured":
-            diag["y_reconstructed"] = self.yhat
-            diag["reconstruction_defect"] = diag["y_delayed"] - self.yhat
-            diag["R_paper"] = self.R_paper
-            diag["mu_paper"] = -bound.k * (0.5 * bound.q - self.hb)
-        res.diagnostics = diag
-        return res
-
-    def summary(self) -> dict:
-        return self.bound.summary()
 
 
 # ----------------------------------------------------------------------------------------------

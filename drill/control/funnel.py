@@ -58,19 +58,24 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Union
+from typing import TYPE_CHECKING, Callable, Optional, Union
 
 import numpy as np
 
 from monotone.errors import ConvergenceError
 from monotone.roots import scalar_root
 
-from drill.control.protocol import Controller
+from drill.control.funnel_boundary import Funnel, bump_paper, bump_unit
+from drill.control.protocol import ControlLaw, Controller
 from drill.errors import FunnelAssumptionError, FunnelViolation, user_stacklevel
 from drill.model.drill_string import finite_number
 from drill.numerics.timegrid import TimeGrid
+from drill.result import SimulationResult
 
-__all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump_unit", "bump_paper",
+if TYPE_CHECKING:
+    from drill.numerics.plant import Plant
+
+__all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelLaw", "FunnelViolation", "bump_unit", "bump_paper",
            "solve_error_equation", "FUNNEL_EDGE"]
 
 #: |e_k| within this distance of 1 is treated as leaving the funnel (v blowing up).
@@ -93,150 +98,6 @@ def delay_time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool
     return g.n, g.h, g.exact_delay
 
 
-class Funnel:
-    """A funnel boundary ψ ∈ Ψ = {ψ ∈ W^{1,∞}([−ω, ∞)) : inf_{t≥−ω} ψ(t) > 0} (§4).
-
-    ``Funnel(a, b, d)`` is ψ(t) = a e^{−bt} + d with a ≥ 0, b ≥ 0, d > 0 (the paper's choice,
-    §1.1 and Table 1: a = 8, b = 1, d = 0.1); its inf, sup and Lipschitz constant on [−ω, ∞)
-    are exact: d, a e^{bω} + d, ab e^{bω}.  Note ψ is evaluated on [−ω, ∞): e(t) uses ψ(t−ω).
-    User functions: :meth:`from_callable`.
-    """
-
-    def __init__(self, a: float, b: float, d: float):
-        a, b, d = _finite("Funnel a", a), _finite("Funnel b", b), _finite("Funnel d", d)
-        if a < 0:
-            raise ValueError(f"Funnel a must be >= 0 (ψ = a e^(-bt) + d), got {a}")
-        if b < 0:
-            raise ValueError(f"Funnel b must be >= 0 (ψ must stay bounded on [-ω, ∞)), got {b}")
-        if d <= 0:
-            raise ValueError(f"Funnel d must be > 0 (ψ bounded away from zero, ψ ∈ Ψ), got {d}")
-        self.a, self.b, self.d = a, b, d
-        self._f: Optional[Callable] = None
-        self._df: Optional[Callable] = None
-
-    @classmethod
-    def from_callable(cls, f: Callable, df: Optional[Callable] = None) -> "Funnel":
-        """A user funnel boundary t ↦ f(t) (vectorised, defined on [−ω, ∞)), optional derivative.
-
-        It is validated by sampling when the controller is bound to a model (on [−ω, T], the
-        simulated interval): finite, positive, bounded away from zero, Lipschitz.
-        """
-        if not callable(f):
-            raise ValueError(f"Funnel.from_callable: f must be callable, got {type(f).__name__}")
-        if df is not None and not callable(df):
-            raise ValueError("Funnel.from_callable: df must be callable or None")
-        obj = cls.__new__(cls)
-        obj.a = obj.b = obj.d = None
-        obj._f, obj._df = f, df
-        return obj
-
-    @property
-    def is_exponential(self) -> bool:
-        return self._f is None
-
-    def __call__(self, t):
-        t_arr = np.asarray(t, float)
-        if self._f is None:
-            out = self.a * np.exp(-self.b * t_arr) + self.d
-        else:
-            out = np.asarray(self._f(t_arr), float)
-            if out.shape != t_arr.shape:
-                out = np.broadcast_to(out, t_arr.shape).astype(float)
-        return float(out) if np.ndim(t) == 0 else out
-
-    def derivative(self, t):
-        """ψ'(t) (exact for the exponential form and when ``df`` was given, else central differences)."""
-        t_arr = np.asarray(t, float)
-        if self._f is None:
-            out = -self.a * self.b * np.exp(-self.b * t_arr)
-        elif self._df is not None:
-            out = np.asarray(self._df(t_arr), float) * np.ones_like(t_arr)
-        else:
-            hh = 1e-6 * np.maximum(1.0, np.abs(t_arr))
-            out = (self(t_arr + hh) - self(t_arr - hh)) / (2 * hh)
-        return float(out) if np.ndim(t) == 0 else out
-
-    def bounds(self, omega: float, T: float) -> tuple[float, float, float]:
-        """(inf ψ, sup ψ, Lipschitz constant) on [−ω, ∞) (exponential form, exact) or on the
-        sampled interval [−ω, T] (user functions); raises ValueError if ψ ∉ Ψ there."""
-        omega = float(omega)
-        if self._f is None:
-            if self.a > 0 and self.b * omega + math.log(self.a * max(self.b, 1.0)) > 700.0:
-                raise ValueError(f"Funnel a, b: ψ(-ω) = a e^(bω) + d = {self.a:g}·e^({self.b * omega:.4g}) + "
-                                 f"{self.d:g} overflows (ψ must be bounded on [-ω, ∞)); need a·max(b, 1)·e^(bω) "
-                                 f"<= e^700 with ω = {omega:.6g}")
-            e = math.exp(self.b * omega)
-            return self.d, self.a * e + self.d, self.a * self.b * e
-        n = 4001
-        t = np.linspace(-omega, max(float(T), 0.0) + 1e-12, n)
-        vals = self(t)
-        if not np.all(np.isfinite(vals)):
-            bad = t[~np.isfinite(vals)][0]
-            raise ValueError(f"psi: the funnel ψ must be finite on [-ω, T]; ψ({bad:.4g}) = {self(bad)}")
-        lo = float(vals.min())
-        if lo <= 0:
-            raise ValueError(f"psi: the funnel ψ must be positive and bounded away from zero on [-ω, ∞) (ψ ∈ Ψ); "
-                             f"min ψ = {lo:.3g} at t = {t[np.argmin(vals)]:.4g}")
-        fine = self(np.linspace(-omega, max(float(T), 0.0) + 1e-12, 16 * n - 15))
-        lo2 = float(np.min(fine)) if np.all(np.isfinite(fine)) else -np.inf
-        if lo2 <= 0 or lo2 < 0.5 * lo or lo2 < 1e-10 * float(vals.max()):
-            raise ValueError(f"psi: the funnel ψ must be bounded away from zero (ψ ∈ Ψ); sampled min ψ = {lo:.3g} "
-                             f"drops to {lo2:.3g} under refinement (ψ approaches 0)")
-        lo = min(lo, lo2)
-        # Lipschitz: sampled difference quotients must not grow under refinement
-        def slope(m):
-            tt = np.linspace(-omega, max(float(T), 0.0) + 1e-12, m)
-            if self._df is not None:
-                return float(np.max(np.abs(self.derivative(tt))))
-            return float(np.max(np.abs(np.diff(self(tt)) / np.diff(tt))))
-        s1, s2 = slope(n), slope(16 * n)
-        if not (math.isfinite(s1) and math.isfinite(s2)) or s2 > 2.0 * s1 + 1e-9 * (1 + s1):
-            raise ValueError(f"psi: the funnel ψ must be Lipschitz on [-ω, T] (ψ ∈ W^{{1,∞}}); sampled slopes grow "
-                             f"under refinement ({s1:.3g} -> {s2:.3g})")
-        return lo, float(vals.max()), max(s1, s2)
-
-    def __repr__(self) -> str:
-        if self._f is None:
-            return f"Funnel(a={self.a}, b={self.b}, d={self.d})"
-        return f"Funnel.from_callable({getattr(self._f, '__name__', 'f')})"
-
-
-# ----------------------------------------------------------------------------------------------
-# bump functions p (the shaping term of (FC))
-# ----------------------------------------------------------------------------------------------
-def bump_unit(t, shaping_time: float = 0.5):
-    """Default bump: p(t) = exp(1 − 1/(1−τ²)), τ = t/T_s on [0, T_s), 0 after.
-
-    Smooth (C^∞ at τ = 1), p(0) = 1, p'(0) = 0 -- the properties (FC) asks for ("p smooth with
-    compact support and p(0) = 1").
-    """
-    t = np.asarray(t, float)
-    tau = t / shaping_time
-    inside = (tau >= 0) & (tau < 1)
-    out = np.zeros_like(tau)
-    ti = tau[inside]
-    out[inside] = np.exp(1.0 - 1.0 / (1.0 - ti * ti))
-    return float(out) if out.ndim == 0 else out
-
-
-def bump_paper(t, shaping_time: float = 0.5):
-    """The bump printed in §5: p(t) = exp(−1/(τ(1−τ))), τ = t/T_s on (0, T_s), 0 otherwise.
-
-    Note: p(0) = 0 and max p = p(T_s/2) = e^{−4} ≈ 0.018, contradicting "p(0) = 1" in §4; it
-    is reproduced by the paper preset only.
-    """
-    t = np.asarray(t, float)
-    tau = t / shaping_time
-    inside = (tau > 0) & (tau < 1)
-    out = np.zeros_like(tau)
-    ti = tau[inside]
-    out[inside] = np.exp(-1.0 / (ti * (1.0 - ti)))
-    return float(out) if out.ndim == 0 else out
-
-
-# ----------------------------------------------------------------------------------------------
-# the scalar equation ψ e + μ e/(1−e²) = R on (−1, 1)
-# ----------------------------------------------------------------------------------------------
 def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
                          tol: float = 1e-15, maxiter: int = 200) -> tuple[float, int]:
     """Solve ψ e + μ e/(1−e²) = R for e ∈ (−1, 1) by a safeguarded Newton method.
@@ -492,9 +353,7 @@ class FunnelController(Controller):
 
     def law(self, model, T: float = 10.0, warn: bool = True):
         """The protocol's :class:`drill.control.protocol.ControlLaw` on ``model``: :meth:`bind`, then
-        the (FC) update per step (:class:`drill.control.closed_loop.FunnelLaw`)."""
-        from drill.control.closed_loop import FunnelLaw
-
+        the (FC) update per step (:class:`FunnelLaw`)."""
         bound = self.bind(model, T=T, warn=False)
         if warn:                      # as bind's warnings, pointing at the user's line
             for n in bound.notes:
@@ -738,3 +597,171 @@ class BoundFunnel:
                 "bump": self.ctrl.bump_name, "shaping_time": self.ctrl.shaping_time, "psi": repr(self.ctrl.psi),
                 "psi_inf": self.psi_inf, "psi_sup": self.psi_sup, "measured_threshold": self.threshold,
                 "measured_error_bound": self.error_bound, "omega": self.mc.omega, "notes": list(self.notes)}
+
+
+# ----------------------------------------------------------------------------------------------
+# the (FC) update per step of the closed loop (4.3)
+# ----------------------------------------------------------------------------------------------
+class _Delayed:
+    """Grid values a[0..n] with history for t < 0; lookup at t by index shift or interpolation."""
+
+    def __init__(self, n: int, h: float, hist: Callable[[float], float]):
+        self.a = np.zeros(n + 1)
+        self.h = h
+        self.hist = hist
+
+    def at(self, s: float, k_now: int) -> float:
+        if s < -1e-12 * self.h:
+            return float(self.hist(s))
+        x = max(s, 0.0) / self.h
+        j = int(math.floor(x + 1e-9))
+        f = x - j
+        if f <= 1e-9:
+            if j >= k_now:
+                raise RuntimeError("delayed lookup into the future")  # guarded by h <= ω
+            return float(self.a[j])
+        if j + 1 >= k_now:
+            raise RuntimeError("delayed lookup into the future")
+        return float((1 - f) * self.a[j] + f * self.a[j + 1])
+
+
+def _zu_history(model, bound: BoundFunnel) -> Callable[[float], float]:
+    """z − q u on t < 0 consistent with the initial data: the invariant w−₀(−cs) = v₀ − cτ₀ leaving
+    the top (scaled for the paper's q)."""
+    mc = bound.mc
+    c, ell, scale = mc.c, mc.length, bound.q * mc.G / mc.c
+    v0, tau0 = model.initial_velocity, model.initial_strain
+
+    def zu(s: float) -> float:
+        x = np.array([min(ell, max(0.0, -c * s))])
+        return float(v0(x)[0] - c * tau0(x)[0]) * scale
+    return zu
+
+
+class FunnelLaw(ControlLaw):
+    """The funnel controller (FC) (4.1) as a :class:`drill.control.protocol.ControlLaw`: the plant's
+    impedance κ (G/c dimensional, 1/c paper), the implicit update of :class:`BoundFunnel` (oracle:
+    from the true y(t_k − ω), ``needs_bit_speed``; measured: from z_k = z0 + s v_k, the plant's
+    :meth:`~drill.numerics.plant.Plant.top_response`, and the controller's own past inputs), the
+    measured-mode funnel check on the true w in :meth:`monitor`."""
+
+    def __init__(self, model, bound: BoundFunnel):
+        self.model, self.bound = model, bound
+        self.kappa = bound.kappa
+        self.needs_bit_speed = bound.ctrl.mode == "oracle"
+
+    def time_grid(self, T: float, dt: float) -> TimeGrid:
+        return self.bound.ctrl.time_grid(self.bound.omega, T, dt)
+
+    def diverged(self, t: float) -> Exception:
+        return FunnelViolation(f"closed loop diverged at t = {t:.6g} (non-finite bit velocity)")
+
+    def prepare(self, grid: TimeGrid) -> float:
+        self.grid = grid
+        return self.kappa
+
+    def start(self, plant: Plant, y_hist: Callable) -> float:
+        bound, ctrl = self.bound, self.bound.ctrl
+        om = bound.omega
+        n, h, t = self.grid.n, self.grid.h, self.grid.t
+        bound.check_history(y_hist)
+        self.y_hist = y_hist
+        self.Yd = _Delayed(n, h, y_hist)                               # y on the grid
+        self.Vd = _Delayed(n, h, lambda s: bound.v_hat)                 # v on the grid, v̂ before 0
+        self.ZUd = _Delayed(n, h, _zu_history(self.model, bound))       # z − q u on the grid
+        self.I, self.e, self.w = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        self.psi = np.asarray(ctrl.psi(t - om), float)
+        self.yref_d = np.asarray(ctrl.yref(t - om), float)
+        self.yhat = np.full(n + 1, np.nan)
+        self.R_paper = np.full(n + 1, np.nan)
+        self.hb = h * bound.beta / (1.0 + h * bound.alpha)
+        self.e[0] = bound.start(float(y_hist(-om)))
+        self.Vd.a[0] = barrier(self.e[0], bound.k) + bound.p_hat(0.0)
+        self.w[0] = float(y_hist(-om)) - self.yref_d[0]
+        self._pending = None
+        return float(self.Vd.a[0])
+
+    def input(self, k: int, tk: float, plant: Plant) -> float:
+        bound, ctrl = self.bound, self.bound.ctrl
+        om, h, t = bound.omega, self.grid.h, self.grid.t
+        mode, update = ctrl.mode, ctrl.update
+        I, e = self.I, self.e
+        Yd, Vd, ZUd = self.Yd, self.Vd, self.ZUd
+        y_del = Yd.at(tk - om, k) if self.needs_bit_speed else math.nan
+        v_2w = Vd.at(tk - 2 * om, k)
+        zu_2w = None
+        if update == "explicit":
+            v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
+            ek, vk, Ik = bound.explicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
+        elif mode == "oracle":
+            ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
+        else:
+            zu_2w = ZUd.at(tk - 2 * om, k)
+            if tk - om < -1e-12 * h:
+                # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
+                y_del = float(self.y_hist(tk - om))
+                ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
+                self.yhat[k] = y_del
+            else:
+                z0, slope = plant.top_response(k)         # z_k = z0 + slope v_k, exactly
+                ek, vk, Ik, self.yhat[k] = bound.measured_update(tk, h, z0, slope, zu_2w, I[k - 1], v_2w,
+                                                                 e[k - 1])
+        e[k], I[k], Vd.a[k] = ek, Ik, vk
+        self._pending = zu_2w
+        return vk
+
+    def observe(self, k: int, y, z: float, u: float) -> None:
+        if k == 0:
+            self.z0_, self.u0_ = z, u
+            self.ZUd.a[0] = z - self.bound.q * u
+            if y is not None:
+                self.Yd.a[0] = y
+            return
+        bound, ctrl = self.bound, self.bound.ctrl
+        if y is not None:
+            self.Yd.a[k] = y
+        self.ZUd.a[k] = z - bound.q * u
+        tk, h = self.grid.t[k], self.grid.h
+        if ctrl.mode == "measured" and ctrl.update != "explicit" and tk - bound.omega >= -1e-12 * h:
+            # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
+            P = bound.p_hat(tk)
+            self.R_paper[k] = (0.5 * ((1.0 + bound.q * bound.kappa) * z + bound.q * P + self._pending)
+                               - self.yref_d[k] + (self.I[k - 1] - h * bound.beta * (P - self.Vd.at(
+                                   tk - 2 * bound.omega, k))) / (1.0 + h * bound.alpha))
+
+    def monitor(self, k: int, tk: float, y: float) -> None:
+        """The true corrected error w_k = y(t_k − ω) − y_ref(t_k − ω) + I_k (the funnel's truth, from the
+        recorded bit speed); in measured mode |w_k| < ψ(t_k − ω) is checked (FunnelViolation)."""
+        if not self.needs_bit_speed:
+            self.Yd.a[k] = y                   # recorded for the check, never read by the control
+        y_del = self.Yd.at(tk - self.bound.omega, k + 1)
+        self.w[k] = y_del - self.yref_d[k] + self.I[k]
+        if self.bound.ctrl.mode == "measured" and not abs(self.w[k]) < self.psi[k]:
+            raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
+                                  f"|w| = {abs(self.w[k]):.6g} >= ψ(t-ω) = {self.psi[k]:.6g} (reconstruction "
+                                  f"defect from F_d; increase k, bound {self.bound.error_bound:.3g})")
+
+    def partial(self, m: int, t, y, z, u) -> SimulationResult:
+        res = SimulationResult(t=t[:m], y=y[:m].copy(), z=z[:m].copy(), u=u[:m].copy(), e=self.e[:m].copy(),
+                               w=self.w[:m].copy(), psi=self.psi[:m], v=self.Vd.a[:m].copy(), I=self.I[:m].copy())
+        res.diagnostics = {"yref": np.asarray(self.bound.ctrl.yref(t[:m]), float) * np.ones(m)}
+        return res
+
+    def result(self, t, y, z, u) -> SimulationResult:
+        bound, ctrl = self.bound, self.bound.ctrl
+        n = t.size - 1
+        self.Yd.a[:] = y
+        res = SimulationResult(t=t, y=y.copy(), z=z, u=u, e=self.e, w=self.w, psi=self.psi, v=self.Vd.a.copy(),
+                               I=self.I)
+        diag = {"y_delayed": np.array([self.Yd.at(tk - bound.omega, n + 1) for tk in t]),
+                "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
+        if ctrl.mode == "measured":
+            diag["y_reconstructed"] = self.yhat
+            diag["reconstruction_defect"] = diag["y_delayed"] - self.yhat
+            diag["R_paper"] = self.R_paper
+            diag["mu_paper"] = -bound.k * (0.5 * bound.q - self.hb)
+        res.diagnostics = diag
+        return res
+
+    def summary(self) -> dict:
+        return self.bound.summary()

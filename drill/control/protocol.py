@@ -66,6 +66,12 @@ class ControlLaw:
     def monitor(self, k: int, t: float, y: float) -> None:
         """A check on the true bit speed (no influence on the control); default none."""
 
+    def diverged(self, t: float) -> Exception:
+        """The failure to raise when the bit or top velocity became non-finite at ``t``."""
+        from drill.errors import SolverFailure
+
+        return SolverFailure(f"closed loop diverged at t = {t:.6g} (non-finite bit or top velocity)")
+
     def result(self, t: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarray):
         raise NotImplementedError
 

@@ -37,13 +37,8 @@ import numpy as np
 from scipy.linalg.lapack import dpttrf, dpttrs
 
 from drill.numerics.grid import dot
-from typing import TYPE_CHECKING
-
 from drill.errors import NonFiniteError, StepSolveError
 from drill.numerics.state import StepState, at_time, locate_nonfinite
-
-if TYPE_CHECKING:
-    from drill.numerics.stepper import Stepper
 
 __all__ = ["LeanLoop"]
 
@@ -68,7 +63,7 @@ class LeanLoop:
     ``loop.iterations`` describe the last step (as the fields of :class:`StepState`), and
     ``loop.state()`` returns the current :class:`StepState` (τ, v copied)."""
 
-    def __init__(self, stepper: "Stepper", h: float, impedance: float = 0.0):
+    def __init__(self, stepper, h: float, impedance: float = 0.0):   # a drill.numerics.stepper.Stepper
         if not hasattr(stepper, "factor") or not hasattr(stepper, "grid"):
             raise ValueError(f"stepper must be a drill.numerics.stepper.Stepper, got {type(stepper).__name__}")
         if stepper.solver != "fast":
