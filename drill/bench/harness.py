@@ -158,7 +158,7 @@ class BenchRun:
 
     # -- figure 1 -------------------------------------------------------------------------------
     def openloop(self) -> None:
-        import drill
+        from drill.simulate import simulate
         from drill.numerics import characteristics
         from drill.bench.baselines import method_of_lines
 
@@ -251,7 +251,7 @@ class BenchRun:
             for f in cfg["tk_factors"]:
                 settings = {"dt": 1.0 / cells * f, "cells": int(cells), "scheme": "theta", "theta": 0.5,
                             "solver": "fast"}
-                r, c, w, runs = _timed(lambda: drill.simulate(m, torque=u, T=T, **settings))
+                r, c, w, runs = _timed(lambda: simulate(m, torque=u, T=T, **settings))
                 rows.append({"settings": settings, "cpu_s": c, "wall_s": w, "runs": runs, "steps": int(r.t.size - 1),
                              "error": openloop_error(r.t, r.y, rt, ry)})
                 if rows[-1]["error"] <= goal:
@@ -278,19 +278,19 @@ class BenchRun:
         self.d["openloop_error"] = a["error"]
         self.d["openloop_cpu_s"] = a["cpu_s"]
         self.d["openloop_settings"] = dict(a["settings"])
-        self.profiles["openloop_a"] = lambda s=dict(a["settings"]): drill.simulate(m, torque=u, T=T, **s)
+        self.profiles["openloop_a"] = lambda s=dict(a["settings"]): simulate(m, torque=u, T=T, **s)
         if best is not None:
             b = cheapest(best["error"])
             if b is not None:
                 # the ratio from alternating runs of the two chosen settings (toolkit, peer, ...)
                 bs = dict(b["settings"])
                 pk = dict(N=best["N"], rtol=best["rtol"], atol=best["atol"], eps=best["eps"], max_cpu_s=MOL_CAP_S)
-                iv = interleaved(lambda: drill.simulate(m, torque=u, T=T, **bs),
+                iv = interleaved(lambda: simulate(m, torque=u, T=T, **bs),
                                  lambda: method_of_lines(m, torque=u, T=T, **pk), repeats=cfg.get("interleave", 3))
                 b, best = dict(b, cpu_s=iv["a_cpu_s"]), dict(best, cpu_s=iv["b_cpu_s"])
                 self.d["openloop_ratio_vs_mol"] = b["cpu_s"] / best["cpu_s"]
                 sec["vs_mol"] = {"mol": best, "toolkit": b, "interleaved": iv}
-                self.profiles["openloop_b"] = lambda s=dict(b["settings"]): drill.simulate(m, torque=u, T=T, **s)
+                self.profiles["openloop_b"] = lambda s=dict(b["settings"]): simulate(m, torque=u, T=T, **s)
             else:
                 self.d["openloop_ratio_vs_mol"] = None
                 sec["vs_mol"] = {"mol": best, "toolkit": None,
@@ -307,8 +307,8 @@ class BenchRun:
 
     # -- figure 2 -------------------------------------------------------------------------------
     def funnel(self) -> None:
-        import drill
-        from drill import presets
+        from drill.simulate import simulate
+        import drill.presets as presets
         from drill.bench.baselines import method_of_lines
 
         cfg = self.cfg
@@ -328,7 +328,7 @@ class BenchRun:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     c0, w0 = time.process_time(), time.perf_counter()
-                    r = drill.simulate(model, controller=ctrl, T=T, dt=dt, cells=cells, solver=plant)
+                    r = simulate(model, controller=ctrl, T=T, dt=dt, cells=cells, solver=plant)
                     c, w = time.process_time() - c0, time.perf_counter() - w0
                 cells = int(r.params.get("cells", cells))
                 runs.append((cells, dt, r, c, w))
@@ -386,7 +386,7 @@ class BenchRun:
                 def run_chosen(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T, plant=plant):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        return drill.simulate(model, controller=ctrl, T=T, dt=dt,
+                        return simulate(model, controller=ctrl, T=T, dt=dt,
                                               cells=None if plant == "characteristics" else cells, solver=plant)
                 r, c, w, nrun = _timed(run_chosen)
                 ch = {"cells": cells, "dt": dt, "cpu_s": c, "wall_s": w, "runs": nrun,
@@ -399,7 +399,7 @@ class BenchRun:
                 def run_finest(cells=cells, dt=dt, model=model, ctrl=ctrl, T=T, plant=plant):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        return drill.simulate(model, controller=ctrl, T=T, dt=dt,
+                        return simulate(model, controller=ctrl, T=T, dt=dt,
                                               cells=None if plant == "characteristics" else cells, solver=plant)
                 self.profiles[f"funnel_{key}"] = run_finest
             # which refinement matters: from the second-finest rung, refine only the cells, then only dt
@@ -410,7 +410,7 @@ class BenchRun:
                 for what, cc, dd in (("cells_x2", 2 * c_b, dt_b), ("dt_half", c_b, dt_b / 2)):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")
-                        rs = drill.simulate(model, controller=ctrl, T=T, dt=dd, cells=cc)
+                        rs = simulate(model, controller=ctrl, T=T, dt=dd, cells=cc)
                     dd_ = np.abs(np.interp(tc, rs.t, rs.y) - np.interp(tc, r_b.t, r_b.y))
                     split[what] = {"cells": cc, "dt": dd, "sup_diff": float(np.max(dd_)),
                                    "at": float(tc[int(np.argmax(dd_))])}
@@ -446,7 +446,7 @@ class BenchRun:
 
     # -- figure 3 -------------------------------------------------------------------------------
     def per_step(self) -> None:
-        import drill
+        from drill.simulate import simulate
         from drill.model.friction import Coulomb
         from drill.model.drill_string import DrillString
 
@@ -470,7 +470,7 @@ class BenchRun:
                 self.log(f"figure 3: {case}, {cells:,} cells")
 
                 def run(m=m, cells=cells):
-                    return drill.simulate(m, torque=openloop_torque, T=steps * dt, dt=dt, cells=cells,
+                    return simulate(m, torque=openloop_torque, T=steps * dt, dt=dt, cells=cells,
                                           scheme="euler", solver="fast")
                 r, c, w, nrun = _timed(run)
                 lc, lw, src = _loop_times(r, c, w)
@@ -478,7 +478,7 @@ class BenchRun:
                     # the simulator does not report its loop time: the loop time of `steps` steps is
                     # half the difference between runs of 3*steps and `steps` steps (setup cancels)
                     def run3(m=m, cells=cells):
-                        return drill.simulate(m, torque=openloop_torque, T=3 * steps * dt, dt=dt, cells=cells,
+                        return simulate(m, torque=openloop_torque, T=3 * steps * dt, dt=dt, cells=cells,
                                               scheme="euler", solver="fast")
                     _, c3, w3, _ = _timed(run3)
                     lc, lw = max(0.5 * (c3 - c), 1e-12), max(0.5 * (w3 - w), 1e-12)
@@ -499,7 +499,7 @@ class BenchRun:
             self.log(f"figure 3: Coulomb at every node, 100,000 cells, {long_steps} steps (diagnostic)")
             m = model_for(True)
             c0 = time.process_time()
-            r = drill.simulate(m, torque=openloop_torque, T=long_steps * dt, dt=dt, cells=100_000, scheme="euler",
+            r = simulate(m, torque=openloop_torque, T=long_steps * dt, dt=dt, cells=100_000, scheme="euler",
                                solver="fast")
             c = time.process_time() - c0
             lc, lw, src = _loop_times(r, c, float("nan"))
@@ -527,7 +527,7 @@ class BenchRun:
 
     # -- figure 4 -------------------------------------------------------------------------------
     def resolvent_paths(self) -> None:
-        import drill
+        from drill.simulate import simulate
         from drill.model.friction import Coulomb
         from drill.model.drill_string import DrillString
 
@@ -543,7 +543,7 @@ class BenchRun:
             self.log(f"figure 4: {name}")
             out = {}
             for solver in ("fast", "clarabel"):
-                r, c, w, nrun = _timed(lambda: drill.simulate(m, torque=openloop_torque, T=T, dt=dt, cells=cells,
+                r, c, w, nrun = _timed(lambda: simulate(m, torque=openloop_torque, T=T, dt=dt, cells=cells,
                                                               scheme="euler", solver=solver))
                 out[solver] = (r, c, w)
             rf, rc = out["fast"][0], out["clarabel"][0]
@@ -558,7 +558,7 @@ class BenchRun:
 
     # -- figure 5 -------------------------------------------------------------------------------
     def siconos(self) -> None:
-        import drill
+        from drill.simulate import simulate
 
         sec: dict[str, Any] = {"available": False}
         self.d["siconos"] = sec
@@ -583,7 +583,7 @@ class BenchRun:
             self.save()
             return
         m = openloop_model()
-        r, c, w, nrun = _timed(lambda: drill.simulate(m, torque=openloop_torque, T=10.0, dt=dt, cells=cells,
+        r, c, w, nrun = _timed(lambda: simulate(m, torque=openloop_torque, T=10.0, dt=dt, cells=cells,
                                                       scheme="euler", solver="fast"))
         lc, lw, src = _loop_times(r, c, w)
         n = int(r.t.size - 1)

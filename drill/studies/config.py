@@ -418,13 +418,13 @@ class RunConfig:
             return self._preset()[1]
         if self.controller is None:
             return None
-        import drill
+        from drill.control.funnel import Funnel, FunnelController
 
         c = dict(self.controller)
         f = c.pop("funnel")
-        psi = drill.Funnel(a=float(f["a"]), b=float(f["b"]), d=float(f["d"]))
+        psi = Funnel(a=float(f["a"]), b=float(f["b"]), d=float(f["d"]))
         try:
-            return drill.FunnelController(psi=psi, **c)
+            return FunnelController(psi=psi, **c)
         except TypeError as exc:
             raise ValueError(f"[controller]: {exc}") from None
 

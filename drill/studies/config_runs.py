@@ -42,7 +42,7 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     failure (disk full, read-only file system) leaves an earlier result in DIR untouched.  With
     ``quick`` the numerics are coarsened by :func:`quick_numerics` and the summary's ``quick``
     entry says which values were changed (T is never changed)."""
-    import drill
+    from drill.simulate import simulate
 
     cfg = load_config(path)
     kw = cfg.simulate_kwargs()
@@ -50,7 +50,7 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     if quick:
         kw, changed = quick_numerics(kw)
     t0 = time.perf_counter()
-    res = drill.simulate(**kw)
+    res = simulate(**kw)
     wall = time.perf_counter() - t0
     summary = res.summary()
     summary.update({"config": os.path.abspath(path), "title": cfg.title, "wall_s_total": wall})
@@ -99,14 +99,14 @@ def config_case(p: dict) -> dict:
     """One case of :func:`config_sweep` (sweep worker): the case's config (``p["config_json"]``,
     with the case's keys set, which are set again here), simulated; the numbers of
     :meth:`SimulationResult.summary`."""
-    import drill
+    from drill.simulate import simulate
 
     data = json.loads(p["config_json"])
     for k, v in p.items():
         if k not in ("config_json", "case_id"):
             _set_path(data, k, v)
     cfg = parse_config(data)
-    r = drill.simulate(**cfg.simulate_kwargs())
+    r = simulate(**cfg.simulate_kwargs())
     s = r.summary()
     return {k: v for k, v in s.items() if isinstance(v, (int, float, str, bool))}
 

@@ -46,11 +46,11 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
     model = cfg.build_model()
     T = cfg.numerics["T"] if not quick else 6.0
     dt = cfg.numerics["dt"] if not quick else 4e-3
-    import drill
+    from drill.simulate import simulate
 
     # the sectioned string by exact transport (Goupillaud layering, issue 17): no cells, the
     # layering follows from dt; the section lengths rounded to whole cells are reported
-    run = drill.simulate(model, torque=cfg.torque, T=T, dt=dt, solver="layered")
+    run = simulate(model, torque=cfg.torque, T=T, dt=dt, solver="layered")
     os.makedirs(out, exist_ok=True)
     rho = model.density(model.breakpoints[:-1])
     G = model.shear_modulus(model.breakpoints[:-1])

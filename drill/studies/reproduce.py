@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drill import presets
+import drill.presets as presets
 from drill._io import atomic_write, progress_bar
 from drill.control.closed_loop import funnel_check, simulate_closed_loop
 from drill.errors import SolverFailure
