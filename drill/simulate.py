@@ -15,6 +15,8 @@ from typing import Callable
 
 import numpy as np
 
+from monotone.numbers import boolean, real_number
+
 from drill.model.drill_string import DrillString, finite_number
 from drill.result import SimulationResult, sticking_intervals
 from drill.numerics.plant import PDEPlant, plant_class, run_open_loop
@@ -96,6 +98,9 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     Σ −h σ̄_top z̄, friction Σ h⟨x_k, f_k⟩ and the numerical dissipation (the remainder; for
     implicit Euler Σ ½‖x_k − x_{k−1}‖²).
     """
+    require_strong = boolean("require_strong", require_strong)
+    stick_tol = real_number("stick_tol", stick_tol, kind="a number", finite=False)
+    theta = real_number("theta", theta, kind="a number", finite=False)
     if controller is not None:
         if require_strong:
             raise ValueError("require_strong applies to the open loop only (controller must be None)")

@@ -25,6 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .numbers import real_number
 from .errors import ConvergenceError, NonFiniteError
 from .linear import Linear
 from .operators import MaximalMonotone
@@ -105,13 +106,8 @@ class Partition:
         ``max_steps`` (default :attr:`MAX_STEPS` = 5e7) bounds T/dt.  ``what`` is the name of
         the step in the messages.  Every failure is a ValueError naming T or ``what`` and the
         condition."""
-        for name, x in (("T", T), (what, dt)):
-            if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
-                try:
-                    float(x)
-                except (TypeError, ValueError):
-                    raise ValueError(f"{name} must be a number, got {x!r}") from None
-        T, dt = float(T), float(dt)
+        T = real_number("T", T, kind="a number", finite=False)  # no str, bool, complex
+        dt = real_number(what, dt, kind="a number", finite=False)
         if not np.isfinite(T) or T <= 0:
             raise ValueError(f"T must be finite and > 0, got {T}")
         if not np.isfinite(dt) or dt <= 0:

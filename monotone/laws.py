@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from .numbers import real_number
 from .operators import Inverse, MaximalMonotone, ZeroOperator
 from .results import ResolventResult
 from .scalar import ScalarLaw
@@ -21,6 +22,11 @@ from .smooth import MonotoneFunction
 from .spaces import Space, as_space
 
 __all__ = ["Coulomb", "Saturation", "DeadZone", "NormalCone", "Relay", "Zero"]
+
+
+def _num(cls: str, name: str, value) -> float:
+    """A law's parameter as a float: a real number (monotone.numbers), ±inf allowed (bounds)."""
+    return real_number(f"{cls}: {name}", value, kind="a number", finite=False)
 
 
 class Coulomb(ScalarLaw):
@@ -34,7 +40,7 @@ class Coulomb(ScalarLaw):
     _params = ("level", "viscous")  # scalar parameters: Nemytskii batches laws of this class
 
     def __init__(self, level: float = 1.0, viscous: float = 0.0):
-        level, viscous = float(level), float(viscous)
+        level, viscous = _num("Coulomb", "level", level), _num("Coulomb", "viscous", viscous)
         if not np.isfinite(level) or level < 0:
             raise ValueError(f"Coulomb: level must be finite and >= 0, got {level}")
         if not np.isfinite(viscous) or viscous < 0:
@@ -114,7 +120,7 @@ class Saturation(ScalarLaw):
     _params = ("level", "slope")  # scalar parameters: Nemytskii batches laws of this class
 
     def __init__(self, level: float = 1.0, slope: float = 1.0):
-        level, slope = float(level), float(slope)
+        level, slope = _num("Saturation", "level", level), _num("Saturation", "slope", slope)
         if not np.isfinite(level) or level <= 0:
             raise ValueError(f"Saturation: level must be finite and > 0, got {level}")
         if not np.isfinite(slope) or slope <= 0:
@@ -173,7 +179,7 @@ class DeadZone(ScalarLaw):
     _params = ("width", "slope")  # scalar parameters: Nemytskii batches laws of this class
 
     def __init__(self, width: float, slope: float = 1.0):
-        width, slope = float(width), float(slope)
+        width, slope = _num("DeadZone", "width", width), _num("DeadZone", "slope", slope)
         if not np.isfinite(width) or width < 0:
             raise ValueError(f"DeadZone: width must be finite and >= 0, got {width}")
         if not np.isfinite(slope) or slope <= 0:
@@ -233,7 +239,7 @@ class NormalCone(ScalarLaw):
     viscous = 0.0
 
     def __init__(self, lo: float = 0.0, hi: float = np.inf):
-        lo, hi = float(lo), float(hi)
+        lo, hi = _num("NormalCone", "lo", lo), _num("NormalCone", "hi", hi)
         if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
             raise ValueError(f"NormalCone: need lo <= hi describing a nonempty interval, got lo={lo}, hi={hi}")
         self.lo, self.hi = lo, hi
@@ -314,7 +320,7 @@ class _ViscousNormalCone(NormalCone):
 
     def __init__(self, lo: float, hi: float, viscous: float):
         super().__init__(lo, hi)
-        viscous = float(viscous)
+        viscous = _num("NormalCone", "viscous", viscous)
         if not np.isfinite(viscous) or viscous <= 0:
             raise ValueError(f"viscous must be finite and > 0, got {viscous}")
         self.viscous = viscous
@@ -337,7 +343,7 @@ class Relay(ScalarLaw):
     _params = ("lo", "hi")  # scalar parameters: Nemytskii batches laws of this class
 
     def __init__(self, lo: float = -1.0, hi: float = 1.0):
-        lo, hi = float(lo), float(hi)
+        lo, hi = _num("Relay", "lo", lo), _num("Relay", "hi", hi)
         if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
             raise ValueError(f"Relay: need lo <= hi describing a nonempty interval, got lo={lo}, hi={hi}")
         self.lo, self.hi = lo, hi

@@ -6,6 +6,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from .numbers import real_array
 from .operators import MaximalMonotone
 from .results import ResolventResult, check_lambda
 from .sets import ConvexSet, Point
@@ -36,10 +37,11 @@ class Linear(MaximalMonotone):
         self.space = as_space(X)
         n = self.space.dim
         if sp.issparse(M):
+            real_array(name, M.data)  # no complex or boolean entries (never drop an imaginary part)
             M = sp.csr_matrix(M, dtype=float)
             ok = np.all(np.isfinite(M.data))
         else:
-            M = np.array(M, dtype=float)
+            M = np.array(real_array(name, M), dtype=float)
             if M.ndim == 0 and n == 1:
                 M = M.reshape(1, 1)
             ok = np.all(np.isfinite(M))

@@ -13,6 +13,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .numbers import real_number
+
 from .errors import ConvergenceError
 
 __all__ = ["ConvergenceError", "ResolventResult", "check_lambda", "register_resolvent_path", "resolvent_path"]
@@ -36,10 +38,7 @@ class ResolventResult:
 
 def check_lambda(lam) -> float:
     """Validate a resolvent parameter: lam must be a finite number > 0."""
-    try:
-        lam_f = float(lam)
-    except (TypeError, ValueError):
-        raise ValueError(f"lam must be a positive number, got {lam!r}") from None
+    lam_f = real_number("lam", lam, kind="a positive number", finite=False)
     if not np.isfinite(lam_f) or lam_f <= 0.0:
         raise ValueError(f"lam must be > 0 (resolvent (I + lam A)^-1 needs lam > 0), got {lam!r}")
     return lam_f

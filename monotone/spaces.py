@@ -14,6 +14,8 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from .numbers import real_array
+
 __all__ = ["Space", "ProductSpace", "as_space"]
 
 
@@ -38,7 +40,7 @@ class Space:
             self.weights = np.ones(n)
             self.gram = None
         elif sp.issparse(weights) or np.ndim(weights) == 2:
-            W = weights.toarray() if sp.issparse(weights) else np.asarray(weights, float)
+            W = real_array("Space: weights", weights.toarray() if sp.issparse(weights) else weights)
             if W.shape[0] != W.shape[1]:
                 raise ValueError(f"Space: Gram matrix must be square, got shape {W.shape}")
             if not np.allclose(W, W.T, rtol=1e-12, atol=1e-14 * np.abs(W).max()):
@@ -50,7 +52,7 @@ class Space:
             self.gram = W
             self.weights = None
         else:
-            w = np.asarray(weights, dtype=float).ravel()
+            w = real_array("Space: weights", weights).ravel()
             if w.size == 0:
                 raise ValueError("Space: weights must be non-empty")
             if not np.all(np.isfinite(w)) or np.any(w <= 0):
@@ -95,7 +97,7 @@ class Space:
 
     def check_vector(self, x, name: str = "x") -> np.ndarray:
         """Return ``x`` as a float array of this space, or raise a ``ValueError`` naming it."""
-        a = np.asarray(x, dtype=float)
+        a = real_array(name, x)
         if a.ndim == 0:
             a = a.reshape(1)
         if a.shape != (self.dim,):

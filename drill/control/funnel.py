@@ -67,6 +67,7 @@ from monotone.roots import scalar_root
 
 from drill.errors import FunnelAssumptionError, FunnelViolation
 from drill.model.drill_string import finite_number
+from monotone.numbers import real_array
 from drill.numerics.timegrid import TimeGrid
 
 __all__ = ["Funnel", "FunnelController", "BoundFunnel", "FunnelViolation", "bump_unit", "bump_paper",
@@ -138,7 +139,7 @@ class Funnel:
         if self._f is None:
             out = self.a * np.exp(-self.b * t_arr) + self.d
         else:
-            out = np.asarray(self._f(t_arr), float)
+            out = real_array("psi(t)", self._f(t_arr))
             if out.shape != t_arr.shape:
                 out = np.broadcast_to(out, t_arr.shape).astype(float)
         return float(out) if np.ndim(t) == 0 else out
@@ -149,7 +150,7 @@ class Funnel:
         if self._f is None:
             out = -self.a * self.b * np.exp(-self.b * t_arr)
         elif self._df is not None:
-            out = np.asarray(self._df(t_arr), float) * np.ones_like(t_arr)
+            out = real_array("psi'(t)", self._df(t_arr)) * np.ones_like(t_arr)
         else:
             hh = 1e-6 * np.maximum(1.0, np.abs(t_arr))
             out = (self(t_arr + hh) - self(t_arr - hh)) / (2 * hh)
@@ -495,7 +496,7 @@ class FunnelController:
         """y_ref(t), vectorised."""
         if self._yref is None:
             return self.yref_value if np.ndim(t) == 0 else np.full(np.shape(t), self.yref_value)
-        out = np.asarray(self._yref(np.asarray(t, float)), float)
+        out = real_array("yref(t)", self._yref(np.asarray(t, float)))
         if np.ndim(t) == 0:
             return float(out)
         return np.broadcast_to(out, np.shape(t)).astype(float)

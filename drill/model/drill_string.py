@@ -22,6 +22,7 @@ from typing import Callable, Sequence, Union
 import numpy as np
 
 from monotone import ScalarLaw
+from monotone.numbers import is_real_number, real_array
 
 __all__ = ["DrillString", "Section"]
 
@@ -357,8 +358,10 @@ class DrillString:
 
 
 def _not_a_number(value) -> bool:
-    """Strings, bytes and bools convert with float() but are not numbers the user meant."""
-    return isinstance(value, (str, bytes, bool, np.bool_))
+    """Anything but a real number (monotone.numbers, the one home of number validation): strings,
+    bytes and bools convert with float() but are not numbers the user meant; complex numbers
+    would lose their imaginary part."""
+    return not is_real_number(value)
 
 
 def _check_distributed_law(law, xi: float) -> None:
@@ -404,9 +407,10 @@ def _profile(name: str, p, length: float, sym: str):
     if callable(p):
         xi = np.linspace(0.0, length, 2001)
         try:
-            vals = np.asarray(p(xi), float)
+            vals = np.asarray(p(xi))
         except Exception as exc:  # noqa: BLE001 - report the user's callable failing
             raise ValueError(f"{name} must be a vectorised callable of ξ: {exc}") from None
+        vals = real_array(f"{name}(ξ)", vals)
         if vals.shape == ():
             vals = np.full_like(xi, float(vals))
         if vals.shape != xi.shape:
@@ -450,10 +454,11 @@ def _data(name: str, p, length: float):
     if callable(p):
         xi = np.linspace(0.0, length, 257)
         try:
-            vals = np.asarray(p(xi), float)
+            vals = np.asarray(p(xi))
         except Exception as exc:  # noqa: BLE001 - report the user's callable failing
             raise ValueError(f"{name} must be a vectorised callable of ξ returning finite values (L² data): "
                              f"{name}(ξ) raised {type(exc).__name__}: {exc}") from None
+        vals = real_array(f"{name}(ξ)", vals)
         if vals.shape == ():
             vals = np.full_like(xi, float(vals))
         if vals.shape != xi.shape:

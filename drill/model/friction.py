@@ -32,6 +32,7 @@ import math
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from monotone.numbers import real_number
 from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
 from monotone import roots
 from monotone.scalar import check_step
@@ -52,12 +53,7 @@ SCALE_MIN, SCALE_MAX = 1e-50, 1e50
 
 def _scale_param(cls: str, name: str, val: float, positive: bool) -> float:
     """A parameter of a law: finite, > 0 (scales) or >= 0 (levels), within the scale range."""
-    try:
-        if isinstance(val, (str, bytes, bool, np.bool_)):
-            raise TypeError
-        v = float(val)
-    except (TypeError, ValueError):
-        raise ValueError(f"{cls}: {name} must be a number, got {val!r}") from None
+    v = real_number(f"{cls}: {name}", val, kind="a number", finite=False)
     cond = "> 0" if positive else ">= 0"
     if not np.isfinite(v) or (v <= 0 if positive else v < 0):
         raise ValueError(f"{cls}: {name} must be finite and {cond}, got {v}")

@@ -68,6 +68,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from monotone.numbers import real_number
+
 __all__ = ["load_config", "parse_config", "RunConfig", "Torque", "FRICTION_LAWS", "TORQUE_FORMS",
            "build_friction", "friction_parameters", "section_from_geometry", "dumps_toml", "check_keys",
            "read_number", "read_string"]
@@ -98,6 +100,39 @@ def _table(d: Mapping, key: str, where: str, required: bool = False) -> dict | N
     return dict(v)
 
 
+def preset_names() -> list[str]:
+    """The presets a config may name: the functions listed in ``drill.presets.__all__``."""
+    import drill.presets as presets
+
+    return [n for n in presets.__all__ if inspect.isfunction(getattr(presets, n, None))]
+
+
+#: the largest config file read (a config is a few kB; thousands of sections stay far below)
+CONFIG_MAX_BYTES = 16 * 2**20
+#: the longest title (it goes on every figure and into every CSV row)
+TITLE_MAX_CHARS = 1000
+
+
+def check_title(title: str, name: str = "title") -> None:
+    """The title must render on a figure: at most ``TITLE_MAX_CHARS`` characters, and its
+    mathtext (``$...$``) must parse.  Checked before any run, so a bad title never leaves data
+    files written and figures missing."""
+    if len(title) > TITLE_MAX_CHARS:
+        raise ValueError(f"{name} must be at most {TITLE_MAX_CHARS} characters, got {len(title)}")
+    if "$" not in title:
+        return
+    from matplotlib import cbook
+    from matplotlib.mathtext import MathTextParser
+
+    if not cbook.is_math_text(title):
+        return
+    try:
+        MathTextParser("path").parse(title, dpi=72)
+    except ValueError as exc:
+        first = " ".join(str(exc).split())
+        raise ValueError(f"{name} must be valid matplotlib mathtext (or escape $ as \\$): {first}") from None
+
+
 def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
@@ -113,8 +148,7 @@ def read_number(d: Mapping, key: str, where: str, *, required: bool = True, defa
             raise ValueError(f"missing key {name}")
         return default
     v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"{name} must be a number, got {v!r}")
+    real_number(name, v, kind="a number", finite=False)  # the one number check (no bool, str, huge int)
     if integer and (not isinstance(v, int)):
         raise ValueError(f"{name} must be an integer, got {v!r}")
     if not math.isfinite(v):
@@ -408,10 +442,9 @@ class RunConfig:
 
         p = dict(self.preset)
         name = p.pop("name")
-        fn = getattr(presets, name, None)
-        if fn is None:
-            raise ValueError(f"preset.name = '{name}': drill.presets has no such preset")
-        return fn(**p)
+        if name not in preset_names():  # never getattr on user input beyond the listed presets
+            raise ValueError(f"preset.name = '{name}' is not one of {', '.join(preset_names())}")
+        return getattr(presets, name)(**p)
 
     def build_controller(self, model=None):
         """The :class:`drill.FunnelController` of ``[controller]`` (or of the preset)."""
@@ -456,6 +489,7 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     title = data.get("title", "")
     if not isinstance(title, str):
         raise ValueError("title must be a string")
+    check_title(title)
     model = _table(data, "model", "")
     preset = _table(data, "preset", "")
     if model is None and preset is None:
@@ -489,7 +523,14 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
             build_friction(model["distributed_friction"], "model.distributed_friction")
     if preset is not None:
         check_keys(preset, _PRESET, "preset")
-        read_string(preset, "name", "preset")
+        name = read_string(preset, "name", "preset", choices=preset_names())
+        import drill.presets as presets
+
+        takes = inspect.signature(getattr(presets, name)).parameters
+        for k in preset:
+            if k != "name" and k not in takes:
+                raise ValueError(f"preset.{k} does not apply to preset '{name}' (it takes "
+                                 f"{', '.join(takes) or 'no parameters'})")
         if "length" in preset:
             read_number(preset, "length", "preset", cond=">0")
         if "mode" in preset:
@@ -570,11 +611,23 @@ def load_config(path: str) -> RunConfig:
     """Read and validate a TOML configuration file."""
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
     except FileNotFoundError:
         raise ValueError(f"config file {path} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"config file {path} is a directory, not a TOML file") from None
+    if len(raw) > CONFIG_MAX_BYTES:
+        raise ValueError(f"config file {path} is larger than {CONFIG_MAX_BYTES // 2**20} MB; not a config")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"config file {path} is not UTF-8 text (byte {exc.start}): not a TOML file") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{path} is not valid TOML: nested too deeply") from None
     try:
         return parse_config(data, source=str(path))
     except ValueError as exc:

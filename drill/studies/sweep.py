@@ -528,6 +528,10 @@ def _make_row(cid: str, params: dict, out: dict) -> dict:
     return row
 
 
+#: how long a sweep waits for a dask scheduler before it reports the address as unreachable
+DASK_CONNECT_S = 10
+
+
 def _get_client(dask):
     try:
         from dask.distributed import Client
@@ -539,7 +543,11 @@ def _get_client(dask):
     if isinstance(dask, str):
         if not dask:
             raise ValueError("dask address must be a non-empty string like 'tcp://host:8786'")
-        return Client(dask), True
+        try:
+            return Client(dask, timeout=DASK_CONNECT_S), True
+        except (OSError, TimeoutError) as exc:  # unreachable, refused, bad address: bad input
+            raise ValueError(f"dask: cannot connect to the scheduler at {dask!r} within {DASK_CONNECT_S} s "
+                             f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
     if not isinstance(dask, Client):
         raise ValueError(f"dask must be an address string or a dask.distributed.Client, got {type(dask).__name__}")
     return dask, False
