@@ -154,7 +154,11 @@ class SimulationResult:
 
     @classmethod
     def load_npz(cls, path) -> "SimulationResult":
-        """Read a file written by :meth:`save_npz`."""
+        """Read a file written by :meth:`save_npz`.  The sizes are checked from the ``.npy``
+        headers of the zip members before any array is read (:func:`check_npz_sizes`): a crafted
+        file (a zip bomb, a header claiming terabytes) is a ValueError naming the path and the
+        member, never a MemoryError after gigabytes were allocated."""
+        check_npz_sizes(path)
         with np.load(path, allow_pickle=False) as f:
             kw: dict[str, Any] = {name: f[name] for name in _SERIES + _CLOSED if name in f.files}
             if all(f"energy__{n}" in f.files for n in _ENERGY):
@@ -190,6 +194,88 @@ class SimulationResult:
         kind = "closed loop" if self.closed_loop else "open loop"
         return (f"SimulationResult({kind}, {self.t.size} samples on [{self.t[0]:g}, {self.t[-1]:g}], "
                 f"y_final={self.y[-1]:.6g})")
+
+
+def check_npz_sizes(path) -> int:
+    """Total bytes of the arrays of the ``.npz`` at ``path`` read from the member headers
+    (:func:`numpy.lib.format.read_array_header_1_0` / ``_2_0``), without decompressing any
+    data.  Raises a ValueError naming the path when a member is not a plain ``.npy`` array (object
+    dtype, an unknown header version), when a header's size disagrees with the member's size in
+    the zip directory, or when the total exceeds the memory available
+    (:func:`drill.numerics.budget.available_memory`).  A path that is not a file path (an open file
+    object) is checked the same way."""
+    import zipfile
+
+    from numpy.lib import format as npformat
+
+    from drill.numerics.budget import available_memory
+
+    where = os.fspath(path) if isinstance(path, (str, os.PathLike)) else repr(path)
+    total = 0
+    shapes: dict[str, tuple] = {}
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                with zf.open(info) as fh:
+                    version = npformat.read_magic(fh)
+                    if version == (1, 0):
+                        shape, _, dtype = npformat.read_array_header_1_0(fh)
+                    elif version == (2, 0):
+                        shape, _, dtype = npformat.read_array_header_2_0(fh)
+                    else:
+                        raise ValueError(f"npy header version {version} is not supported")
+                    header = fh.tell()
+                if dtype.hasobject:
+                    raise ValueError("object arrays are not results")
+                nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                if header + nbytes != info.file_size:
+                    raise ValueError(f"its header claims {nbytes} bytes of data, the zip member holds "
+                                     f"{info.file_size - header}")
+                shapes[info.filename.removesuffix(".npy")] = (shape, dtype)
+                total += nbytes
+        info = None  # the shape check names its member itself
+        _check_result_shapes(shapes)
+    except (zipfile.BadZipFile, EOFError, OSError) as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        raise ValueError(f"{where} is not a result .npz: {type(exc).__name__}: {exc}") from None
+    except ValueError as exc:
+        name = locals().get("info")
+        member = f" (member {name.filename!r})" if name is not None else ""
+        raise ValueError(f"{where} is not a result .npz{member}: {exc}") from None
+    cap = available_memory()
+    if total > cap:
+        raise ValueError(f"{where}: its arrays need {total / 1e9:.3g} GB (from the .npy headers), more than the "
+                         f"{cap / 1e9:.3g} GB available; refused before reading")
+    return total
+
+
+#: the longest params_json a result may carry (characters; a result's parameters are a few kB)
+PARAMS_JSON_MAX = 2**24
+
+
+def _check_result_shapes(shapes: dict) -> None:
+    """The shapes of save_npz's members, from the headers: every series and energy term of the
+    length of ``t``, ``sticking_intervals`` (k, 2), scalars 0-d, params_json at most
+    ``PARAMS_JSON_MAX`` characters."""
+    if "t" not in shapes or len(shapes["t"][0]) != 1:
+        raise ValueError("no 1-d array 't'")
+    n = shapes["t"][0][0]
+    for name, (shape, dtype) in shapes.items():
+        if name in _SERIES + _CLOSED or name.startswith("energy__"):
+            if shape != (n,):
+                raise ValueError(f"{name} has shape {shape}, t has ({n},)")
+        elif name == "sticking_intervals":
+            if len(shape) != 2 or shape[1] != 2 or shape[0] > n:
+                raise ValueError(f"sticking_intervals has shape {shape}, not (k <= {n}, 2)")
+        elif name in ("stick_tol", "params_json"):
+            if shape != ():
+                raise ValueError(f"{name} has shape {shape}, not a scalar")
+            if name == "params_json" and (dtype.kind != "U" or dtype.itemsize // 4 > PARAMS_JSON_MAX):
+                raise ValueError(f"params_json must be a string of at most {PARAMS_JSON_MAX} characters, "
+                                 f"got dtype {dtype}")
+        elif not name.startswith("fields__"):
+            raise ValueError(f"unknown member {name!r}")
 
 
 def _json_default(o):

@@ -21,6 +21,7 @@ from drill.model.drill_string import DrillString, finite_number
 from drill.result import SimulationResult, sticking_intervals
 from drill.numerics.plant import PDEPlant, plant_class, run_open_loop
 from drill.numerics.timegrid import TimeGrid
+from drill.numerics.budget import check_run
 
 __all__ = ["simulate", "time_grid"]
 
@@ -127,6 +128,8 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         opts = dict(fixed)
     u_fn = _torque_fn(torque)
     fidx = _field_indices(store_fields, t)
+    if issubclass(cls, PDEPlant):  # memory and work before anything of size cells is allocated
+        check_run(cells, grid.n, 0 if fidx is None else len(fidx))
     mask = None
     if fidx is not None:
         mask = np.zeros(t.size, bool)

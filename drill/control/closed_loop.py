@@ -42,6 +42,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from drill.numerics.budget import check_run
 from drill.numerics.characteristics import CharacteristicsPlant
 from drill.control.funnel import BoundFunnel, FunnelController, FunnelViolation, ModelConstants, barrier, delay_time_grid
 from drill.model.drill_string import finite_number
@@ -148,6 +149,7 @@ def simulate_closed_loop(model, controller: FunnelController, T: float, dt: floa
     if issubclass(cls, PDEPlant):
         if cells is not None:
             model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
+            check_run(cells, n)  # memory and work before allocating (issue 14)
         opts = dict(fixed, cells=cells, scheme=scheme, theta=theta)
     elif cls is CharacteristicsPlant:
         opts = dict(fixed, scheme=char_scheme)

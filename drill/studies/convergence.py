@@ -20,6 +20,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from drill._io import write_csv
+from drill.numerics.budget import check_run
 from drill.studies.config import TORQUE_FORMS, Torque, check_keys, load_config, parse_config, read_number, read_string
 from drill.studies.marching import March, march
 from drill.studies.sweep import SweepResult, run_sweep
@@ -313,6 +314,18 @@ def _f(x) -> str:
     return "" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.2f}"
 
 
+def _check_finest_level(spec: ConvergenceSpec, L: int, name: str) -> None:
+    """Memory and work of the study's largest run (the self-refined reference of the finest
+    level: cells0·r^(L+1) cells, T·r^(L+1)/dt0 steps; every other level and reference is
+    smaller), in logarithms so that no size overflows; refused naming ``name`` before any run."""
+    e = (L + 1) * math.log(spec.ratio)
+    if e > 700:  # r^(L+1) beyond the double range: no machine holds it
+        raise ValueError(f"{name} = {L} with ratio {spec.ratio}: the finest level needs about "
+                         f"{spec.ratio}^{L + 1} times the coarsest cells and steps (more than 1e300); must be smaller")
+    check_run(spec.cells0 * math.exp(e), spec.T / spec.dt0 * math.exp(e), name=name,
+              what=f"the finest level of the study ({L} levels, ratio {spec.ratio}, its reference run)")
+
+
 def convergence_study(cfg, out: str, *, quick: bool = False, workers: int | None = None, dask=None,
                       resume: bool = False, overwrite: bool = False, progress: bool = True,
                       plots: bool = True) -> ConvergenceResult:
@@ -344,6 +357,7 @@ def convergence_study(cfg, out: str, *, quick: bool = False, workers: int | None
                          "(Thm 3.5); use 'self' (self-refinement) for variable coefficients or F_d != 0")
     ref_kind = ("characteristics" if exact_ok else "self") if spec.reference == "auto" else spec.reference
     r = spec.ratio
+    _check_finest_level(spec, L, "convergence." + ("quick_levels" if quick else "levels"))
     cfg_json = json.dumps(_config_dict(cfg))
     spec_json = json.dumps(spec.__dict__)
     cases = []
