@@ -43,6 +43,7 @@ from typing import Callable
 
 import numpy as np
 
+from drill.numerics.state import check_finite_record
 from drill.numerics.timegrid import TimeGrid
 
 __all__ = ["Plant", "PDEPlant", "Record", "OpenLoopRun", "run_open_loop", "SOLVERS", "register_solver", "plant_class",
@@ -315,5 +316,6 @@ def run_open_loop(plant: Plant, u_fn: Callable[[float], float], mask: np.ndarray
     wall1, cpu1 = time.perf_counter(), time.process_time()
     its = plant.run(u_fn, rec)
     energy = plant.energy_balance(rec)
+    check_finite_record(rec.t, {"bit velocity y": rec.y, "top velocity z": rec.z, "torque u": rec.u}, energy)
     wall2, cpu2 = time.perf_counter(), time.process_time()
     return OpenLoopRun(rec, energy, its, cpu1 - cpu0, wall1 - wall0, cpu2 - cpu1, wall2 - wall1)

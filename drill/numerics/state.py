@@ -10,7 +10,7 @@ import numpy as np
 
 from drill.errors import NonFiniteError
 
-__all__ = ["StepState", "locate_nonfinite", "at_time"]
+__all__ = ["StepState", "locate_nonfinite", "at_time", "check_finite_record"]
 
 
 def locate_nonfinite(t: float, N: int, tau: np.ndarray, v: np.ndarray, traction: float = 0.0) -> NonFiniteError:
@@ -72,3 +72,22 @@ def at_time(exc, t: float):
     exc.args = ((msg.replace("t = nan", f"t = {t:.6g}") if "t = nan" in msg else f"step to t = {t:.6g}: {msg}"),) \
         + exc.args[1:]
     return exc
+
+
+def check_finite_record(t, series: dict, energy=None) -> None:
+    """Every solver's last word on non-finite values: the recorded signals (``series``: name ->
+    array over the samples t_k) and the energy balance terms must be finite.  A NaN or inf (an
+    overflow of ½‖x‖² or of Σ u z for huge but finite data) is a :class:`drill.errors.NonFiniteError`
+    naming the quantity and the first time, never a result with a silent NaN."""
+    items = list(series.items())
+    if energy is not None:
+        items += [(f"energy {n}", getattr(energy, n)) for n in
+                  ("stored", "supplied", "dissipated_friction", "numerical_dissipation")]
+    for name, arr in items:
+        a = np.asarray(arr, float)
+        if a.size and not np.all(np.isfinite(a)):
+            k = int(np.flatnonzero(~np.isfinite(a))[0])
+            tk = float(np.asarray(t)[min(k, np.size(t) - 1)])
+            raise NonFiniteError(f"non-finite value ({a[k]}) at t = {tk:.6g} in the {name} (overflow: the data "
+                                 f"are too large for double precision); rescale the model or the input",
+                                 t=tk, component=name, index=None)
