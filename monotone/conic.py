@@ -35,6 +35,11 @@ DEFAULT_TOL_EXP = 1e-8
 DEFAULT_TOL_GAP = 1e-12
 """... and for the gap form (relative to the offset ||x||_X^2 of its objective)."""
 
+#: a clarabel answer must be accurate to COMPONENT_RTOL·(1 + |y_i|) in every component (read
+#: from its X-norm error bound), else it is polished exactly or refused
+COMPONENT_RTOL = 1e-6
+
+
 def solver_failure(msg: str, *, status: str | None = None, iterations: int | None = None,
              method: str | None = None) -> ConvergenceError:
     """A :class:`~monotone.operators.ConvergenceError` carrying the solver's outcome as attributes:
@@ -552,6 +557,12 @@ class ConicResolvent:
                f"dual residual {getattr(sol, 'r_dual', math.nan):.3g})")
         # "AlmostSolved" (clarabel's reduced tolerances met) is accepted only as the starting
         # point of a polish that then verifies the inclusion exactly, independently of clarabel
+        if status in ("DualInfeasible", "PrimalInfeasible") and not self._gap:
+            # the prox problem (P) is strongly convex and feasible: an infeasibility certificate is
+            # clarabel failing on the scale of the data, not a property of the problem
+            msg += (f"; problem (P) is strongly convex and feasible, so this status means the data are outside the "
+                    f"range clarabel resolves: max|x| = {float(np.max(np.abs(x), initial=0.0)):.3g} against the "
+                    f"problem's own scale (its quadratic and cone data; Coulomb levels, weights {self._wrange()})")
         if not solved and not (polish and status == "AlmostSolved" and np.all(np.isfinite(z))):
             raise solver_failure(msg, **fail)
         y = np.empty(self.space.dim)
@@ -569,6 +580,13 @@ class ConicResolvent:
                  else np.sqrt(2.0 * gap))
         res = ResolventResult(y, exact=False, tol=float(bound), method=self.method,
                               iterations=int(sol.iterations), info=info)
+        # the bound is in X: component i is known only to bound/sqrt(w_i); with weights spread
+        # over many decades a "Solved" answer can be far off in a light component (issue 14)
+        comp = self._component_bound(float(bound))
+        info["component_tol"] = comp
+        loose = bool(np.any(comp > COMPONENT_RTOL * (1.0 + np.abs(y))))
+        if loose and not polish:
+            polish = True   # verify (and repair) by the exact active-set polish, or fail below
         if polish:
             pol = self._active_set().polish_from(x, y)
             if pol is not None and (solved or pol.exact):
@@ -578,9 +596,31 @@ class ConicResolvent:
                 res = pol
             elif not solved:
                 raise solver_failure(msg + "; the active-set polish could not verify a solution from it", **fail)
+            elif loose:
+                raise solver_failure(
+                    f"clarabel's answer ({self.method}, lam={self.lam}) is not accurate per component: the error "
+                    f"bound {float(bound):.3g} in X allows {float(np.max(comp)):.3g} in a component (weights "
+                    f"{self._wrange()}), above {COMPONENT_RTOL:g}·(1 + |y_i|), and the active-set polish could not "
+                    f"verify it; rescale the space's weights to a narrower range", **fail)
         if scalar_in:
             res.value = float(res.value[0])
         return res
+
+    def _component_bound(self, bound: float) -> np.ndarray:
+        """|y_i - (J x)_i| <= bound / sqrt(w_i) for diagonal weights w (the X-norm bound read per
+        component); for a Gram-matrix space bound / sqrt(λ_min(W))."""
+        sp_ = self.space
+        if sp_.is_diagonal:
+            return bound / np.sqrt(np.asarray(sp_.weights, float))
+        lmin = float(np.linalg.eigvalsh(np.asarray(sp_.gram_matrix(), float)).min())
+        return np.full(sp_.dim, bound / math.sqrt(max(lmin, 1e-300)))
+
+    def _wrange(self) -> str:
+        sp_ = self.space
+        if sp_.is_diagonal:
+            w = np.asarray(sp_.weights, float)
+            return f"in [{w.min():.3g}, {w.max():.3g}]"
+        return "a Gram matrix"
 
     def __repr__(self) -> str:
         return (f"ConicResolvent({self.method}, lam={self.lam}, {self.n_variables} variables, "
