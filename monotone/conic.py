@@ -38,6 +38,8 @@ DEFAULT_TOL_GAP = 1e-12
 #: a clarabel answer must be accurate to COMPONENT_RTOL·(1 + |y_i|) in every component (read
 #: from its X-norm error bound), else it is polished exactly or refused
 COMPONENT_RTOL = 1e-6
+#: ... when the weights make one component's bound SPREAD times the best one's
+SPREAD = 1e3
 
 
 def solver_failure(msg: str, *, status: str | None = None, iterations: int | None = None,
@@ -584,7 +586,9 @@ class ConicResolvent:
         # over many decades a "Solved" answer can be far off in a light component (issue 14)
         comp = self._component_bound(float(bound))
         info["component_tol"] = comp
-        loose = bool(np.any(comp > COMPONENT_RTOL * (1.0 + np.abs(y))))
+        # loose: a component resolved SPREAD times worse than the best one and worse than
+        # COMPONENT_RTOL relative (uniform weights keep clarabel's X-norm answer as before)
+        loose = bool(np.any((comp > SPREAD * comp.min()) & (comp > COMPONENT_RTOL * (1.0 + np.abs(y)))))
         if loose and not polish:
             polish = True   # verify (and repair) by the exact active-set polish, or fail below
         if polish:
