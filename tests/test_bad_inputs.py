@@ -504,7 +504,128 @@ CASES = [
         r"sweep\.csv is a symbolic link; a sweep never writes through a link"),
     cli("cli-sweep-out-in-use", lambda tp: _cli_sweep_on(tp, None, busy=True),
         r"output directory .*o is in use by another process \(pid \d+: other sweep\)"),
+    # -- strict types (issue 14, second round) ----------------------------------------------------
+    api("T-string", lambda tp: sim(T="0.1"), r"T must be a number, got '0\.1'"),
+    api("dt-bool", lambda tp: sim(dt=True, T=1.0), r"dt must be a number, got True"),
+    api("theta-string", lambda tp: sim(scheme="theta", theta="0.5"), r"theta must be a number, got '0\.5'"),
+    api("stick_tol-string", lambda tp: sim(stick_tol="0"), r"stick_tol must be a number"),
+    api("require_strong-string", lambda tp: sim(require_strong="no"), r"require_strong must be true or false, got 'no'"),
+    api("coulomb-level-string", lambda tp: Coulomb("1.0"), r"Coulomb: level must be a number, got '1\.0'"),
+    api("coulomb-level-complex", lambda tp: Coulomb(1 + 0j), r"Coulomb: level must be a number, got \(1\+0j\)"),
+    api("normalcone-hi-bool", lambda tp: NormalCone(-1.0, True), r"NormalCone: hi must be a number, got True"),
+    api("stribeck-mu_s-complex", lambda tp: Stribeck(1j, 0.5, 0.1), r"mu_s must be a number, got 1j"),
+    api("density-complex", lambda tp: M(density=1 + 0j), r"density must be a number"),
+    api("density-profile-complex", lambda tp: M(density=lambda xi: (1 + 1j) * np.ones_like(xi)),
+        r"density\(ξ\) must be an array of real numbers, got complex values"),
+    api("initial_velocity-profile-complex", lambda tp: M(initial_velocity=lambda xi: 1j * xi),
+        r"initial_velocity\(ξ\) must be an array of real numbers, got complex"),
+    api("yref-complex", lambda tp: ctrl(yref=5 + 1j), r"yref must be a finite number, got \(5\+1j\)"),
+    api("yref-callable-complex", lambda tp: loop(controller=ctrl(yref=lambda t: (5 + 1j) * np.ones_like(t))),
+        r"yref.*must be an array of real numbers, got complex"),
+    api("linear-matrix-complex", lambda tp: __import__("monotone").Linear(2, np.eye(2) * (1 + 1j)),
+        r"M must be an array of real numbers, got complex values"),
+    api("space-weights-object", lambda tp: __import__("monotone").Space(np.array([1.0, "a"], object)),
+        r"Space: weights must be an array of real numbers, got object"),
+    api("lam-string", lambda tp: Coulomb(1.0).resolvent(1.0, "1"), r"lam must be a positive number, got '1'"),
+    api("toml-huge-integer", load(set_("model.density", 10 ** 400)),
+        r"model\.density must be a number within the double range.*401 digits"),
+    api("toml-preset-module-attribute", load_text('[preset]\nname = "np"\n'),
+        r"preset\.name = 'np' is not one of paper, field_scale"),
+    api("toml-preset-constant", load_text('[preset]\nname = "FIELD_SCALE"\n'),
+        r"preset\.name = 'FIELD_SCALE' is not one of"),
+    api("toml-preset-wrong-parameter", load_text('[preset]\nname = "field_scale"\nlength = 2.0\n'),
+        r"preset\.length does not apply to preset 'field_scale'"),
+    api("toml-title-bad-mathtext", load(set_("title", "$\\frac{1$")), r"title must be valid matplotlib mathtext"),
+    api("toml-title-too-long", load(set_("title", "x" * 5000)), r"title must be at most 1000 characters"),
+    api("toml-binary-file", lambda tp: (tp / "b.toml").write_bytes(bytes(range(128, 256)) * 8) and
+        load_config(str(tp / "b.toml")), r"config file .*b\.toml is not UTF-8 text"),
+    api("toml-directory", lambda tp: load_config(str(tp)), r"config file .* is a directory"),
+    api("toml-huge-file", lambda tp: _huge_file(tp) and load_config(str(tp / "h.toml")),
+        r"config file .*h\.toml is larger than 16 MB"),
+    # -- resources before allocation --------------------------------------------------------------
+    api("cells-beyond-memory", lambda tp: sim(cells=10 ** 8), r"cells: the run \(cells = 1e\+08.*needs about .* of "
+        r"memory, more than the .* available"),
+    api("cells-beyond-stated-limit", lambda tp: _with_env("DRILL_MAX_MEMORY", "10M", lambda: sim(cells=20000)),
+        r"cells: the run .*needs about 4.* MB of memory, more than the 10\.5 MB available"),
+    api("work-beyond-limit", lambda tp: _with_env("DRILL_MAX_WORK", "1000", lambda: sim(cells=200)),
+        r"cells: the run .*needs about 2e\+03 cell-steps of work, more than the limit 1e\+03"),
+    api("closed-loop-cells-beyond-memory", lambda tp: loop(cells=10 ** 8),
+        r"cells: the run \(cells = 1e\+08.*of memory"),
+    api("npz-header-lies", lambda tp: drill.SimulationResult.load_npz(_bomb(tp, lie=True)),
+        r"is not a result \.npz \(member 't\.npy'\): its header claims 8000000000 bytes"),
+    api("npz-shape-mismatch", lambda tp: drill.SimulationResult.load_npz(_bomb(tp, lie=False)),
+        r"is not a result \.npz: y has shape \(1000000,\), t has \(3,\)"),
+    api("npz-not-a-zip", lambda tp: (tp / "x.npz").write_bytes(b"hello") and
+        drill.SimulationResult.load_npz(str(tp / "x.npz")), r"x\.npz is not a result \.npz: BadZipFile"),
+    cli("cli-converge-quick-levels-50", lambda tp: ["converge", cli_cfg(set_("convergence", {"quick_levels": 50}))(tp),
+                                                    "--quick", "--out", str(tp / "o"), "--no-progress"],
+        r"convergence\.quick_levels: the finest level of the study \(50 levels.*more than the .* available"),
+    cli("cli-converge-levels-million", lambda tp: ["converge", cli_cfg(set_("convergence", {"levels": 10 ** 6}))(tp),
+                                                   "--out", str(tp / "o"), "--no-progress"],
+        r"convergence\.levels = 1000000 with ratio 2: .*must be smaller"),
+    cli("cli-cells-1e8", lambda tp: ["simulate", cli_cfg(set_("numerics.cells", 10 ** 8))(tp), "--out", str(tp / "o"),
+                                     "--no-plots"], r"cells: the run \(cells = 1e\+08"),
+    # -- CLI inputs that ended in a traceback -----------------------------------------------------
+    cli("cli-toml-huge-integer", lambda tp: ["simulate", toml_file(tp, TINY_TOML.replace("T = 0.1", "T = 1" + "0" * 400)),
+                                             "--out", str(tp / "o")],
+        r"numerics\.T must be a number within the double range"),
+    cli("cli-preset-attribute", lambda tp: ["simulate", toml_file(tp, '[preset]\nname = "math"\n'), "--out",
+                                            str(tp / "o")], r"preset\.name = 'math' is not one of paper, field_scale"),
+    cli("cli-set-index-out-of-range", lambda tp: ["sweep", cli_cfg()(tp), "--set", "model.sections.5.length=1,2",
+                                                  "--out", str(tp / "o"), "--workers", "1", "--no-progress"],
+        r"--set model\.sections\.5\.length: .*not a table"),
+    cli("cli-set-into-a-number", lambda tp: ["sweep", cli_cfg()(tp), "--set", "model.density.x=1,2", "--out",
+                                             str(tp / "o"), "--workers", "1", "--no-progress"],
+        r"--set model\.density\.x: \[model\.density\] is not a table"),
+    cli("cli-binary-config", lambda tp: ["simulate", _binary(tp), "--out", str(tp / "o")],
+        r"config file .*b\.toml is not UTF-8 text"),
+    cli("cli-title-bad-mathtext", lambda tp: ["simulate", cli_cfg(set_("title", "$x^$"))(tp), "--out",
+                                              str(tp / "o")], r"title must be valid matplotlib mathtext"),
 ]
+
+
+def _huge_file(tp) -> bool:
+    with open(tp / "h.toml", "wb") as fh:
+        fh.truncate(17 * 2 ** 20)   # sparse: 17 MB of zeros without writing them
+    return True
+
+
+def _binary(tp) -> str:
+    (tp / "b.toml").write_bytes(bytes(range(128, 256)) * 8)
+    return str(tp / "b.toml")
+
+
+def _with_env(name, value, thunk):
+    old = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        return thunk()
+    finally:
+        if old is None:
+            del os.environ[name]
+        else:
+            os.environ[name] = old
+
+
+def _bomb(tp, lie: bool) -> str:
+    """A crafted .npz: a header claiming 8 GB over 16 MB of data (lie), or a consistent 8 MB
+    member 'y' beside a 3-sample 't' (caught by the shape check before any array is read)."""
+    import zipfile
+
+    from numpy.lib import format as npformat
+
+    path = str(tp / "bomb.npz")
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        if lie:
+            with z.open("t.npy", "w", force_zip64=True) as fh:
+                npformat.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False, "shape": (10 ** 9,)})
+                fh.write(bytes(2 ** 24))
+        else:
+            with z.open("t.npy", "w") as fh:
+                npformat.write_array(fh, np.zeros(3))
+            with z.open("y.npy", "w") as fh:
+                npformat.write_array(fh, np.zeros(10 ** 6))
+    return path
 
 assert len({c.id for c in CASES}) == len(CASES), "duplicate ids"
 
