@@ -198,3 +198,48 @@ def test_real_numbers_of_every_kind_are_accepted(slot, value):
         np.testing.assert_array_equal(a.y, b.y)
     else:
         assert repr(a) == repr(b)
+
+
+# ----------------------------------------------------------------------------------------------
+# crafted .npz files: sizes and shapes from the headers before any array is read
+# ----------------------------------------------------------------------------------------------
+MEMBERS = ["t", "y", "z", "u", "energy__stored", "sticking_intervals", "stick_tol", "params_json", "fields__tau",
+           "junk"]
+
+
+@settings(max_examples=40 * SCALE, **SETTINGS)
+@given(members=st.lists(st.tuples(st.sampled_from(MEMBERS),
+                                  st.lists(st.one_of(st.integers(0, 4), st.sampled_from([10 ** 6, 10 ** 12])),
+                                           max_size=2),
+                                  st.sampled_from(["<f8", "<i4", "<U8", "|b1"]),
+                                  st.booleans()),
+                        min_size=1, max_size=6, unique_by=lambda m: m[0]))
+def test_crafted_npz_is_refused_from_its_headers_or_loads(members):
+    """A .npz whose headers claim any shape (up to 8 TB), with the data present or missing, is a
+    ValueError naming the file, or loads as a result whose series all have the length of t;
+    never a MemoryError, never gigabytes allocated (each example writes at most a few MB)."""
+    import zipfile
+
+    from numpy.lib import format as npformat
+
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "c.npz")
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+            for name, shape, descr, honest in members:
+                shape = tuple(shape)
+                nbytes = int(np.prod(shape, dtype=object)) * np.dtype(descr).itemsize
+                with z.open(name + ".npy", "w", force_zip64=True) as fh:
+                    npformat.write_array_header_1_0(fh, {"descr": descr, "fortran_order": False, "shape": shape})
+                    fh.write(bytes(min(nbytes, 2 ** 20) if honest else min(nbytes, 16)))
+        with time_limit(20):
+            try:
+                res = drill.SimulationResult.load_npz(path)
+            except ValueError as exc:
+                assert "c.npz" in str(exc), str(exc)
+                event("refused")
+                return
+            except (KeyError, TypeError) as exc:  # a member missing: load_npz names it
+                pytest.fail(f"{type(exc).__name__}: {exc}")
+        event("loaded")
+        for name in ("y", "z", "u"):
+            assert getattr(res, name).shape == res.t.shape
