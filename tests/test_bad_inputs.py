@@ -579,9 +579,29 @@ CASES = [
         r"--set model\.density\.x: \[model\.density\] is not a table"),
     cli("cli-binary-config", lambda tp: ["simulate", _binary(tp), "--out", str(tp / "o")],
         r"config file .*b\.toml is not UTF-8 text"),
+    cli("cli-dask-unreachable", lambda tp: _dask_fast_timeout() and [
+        "sweep", cli_cfg()(tp), "--set", "model.density=1,2", "--out", str(tp / "o"), "--dask", "tcp://127.0.0.1:9",
+        "--no-progress"], r"dask: cannot connect to the scheduler at 'tcp://127\.0\.0\.1:9' within 2 s"),
     cli("cli-title-bad-mathtext", lambda tp: ["simulate", cli_cfg(set_("title", "$x^$"))(tp), "--out",
                                               str(tp / "o")], r"title must be valid matplotlib mathtext"),
 ]
+
+
+def _dask_fast_timeout() -> bool:
+    pytest.importorskip("dask.distributed")
+    _SAVED["DASK_CONNECT_S"] = drill.studies.sweep.DASK_CONNECT_S
+    drill.studies.sweep.DASK_CONNECT_S = 2   # restored by the fixture after the case
+    return True
+
+
+_SAVED: dict = {}
+
+
+@pytest.fixture(autouse=True)
+def _restore_module_settings():
+    yield
+    if "DASK_CONNECT_S" in _SAVED:
+        drill.studies.sweep.DASK_CONNECT_S = _SAVED.pop("DASK_CONNECT_S")
 
 
 def _huge_file(tp) -> bool:
