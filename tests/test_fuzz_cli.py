@@ -138,8 +138,7 @@ def test_cli_on_generated_toml_and_argv_never_tracebacks(edits, junk, command, f
 # ----------------------------------------------------------------------------------------------
 # strict types in the Python API
 # ----------------------------------------------------------------------------------------------
-NOT_REAL = st.one_of(st.text(max_size=4), st.booleans(), st.complex_numbers(allow_nan=False, max_magnitude=1e3)
-                     .filter(lambda z: z.imag != 0 or True), st.none(), st.just(np.bool_(True)),
+NOT_REAL = st.one_of(st.text(max_size=4), st.booleans(), st.complex_numbers(allow_nan=False, max_magnitude=1e3), st.none(), st.just(np.bool_(True)),
                      st.just(np.complex128(1.0)), st.just([1.0]), st.just(b"1"))
 REAL = st.one_of(st.floats(0.05, 2.0), st.integers(1, 3), st.floats(0.05, 2.0).map(np.float32),
                  st.integers(1, 3).map(np.int64))
@@ -183,8 +182,8 @@ def test_real_numbers_of_every_kind_are_accepted(slot, value):
     same result (the strict check refuses types, not values)."""
     if slot == "theta" and not 0.5 <= float(value) <= 1.0:
         value = 0.75
-    if slot in ("dt", "T"):
-        value = {"dt": 0.01, "T": 0.05}[slot] * float(value) / float(value)  # keep the grid small
+    if slot == "dt" and isinstance(value, (float, np.floating)):
+        value = type(value)(0.01)   # keep the grid small, keep the type
     with time_limit(20):
         try:
             a = _call(slot, value)
