@@ -261,9 +261,6 @@ def _check_result_shapes(shapes: dict) -> None:
     if "t" not in shapes or len(shapes["t"][0]) != 1:
         raise ValueError("no 1-d array 't'")
     n = shapes["t"][0][0]
-    missing = [k for k in _SERIES + ("sticking_intervals", "stick_tol", "params_json") if k not in shapes]
-    if missing:
-        raise ValueError(f"members {missing} are missing")
     for name, (shape, dtype) in shapes.items():
         if name != "params_json" and dtype.kind not in "fiu":
             raise ValueError(f"{name} has dtype {dtype}, not a real number array")
@@ -281,6 +278,9 @@ def _check_result_shapes(shapes: dict) -> None:
                                  f"got dtype {dtype}")
         elif not name.startswith("fields__"):
             raise ValueError(f"unknown member {name!r}")
+    missing = [k for k in _SERIES + ("sticking_intervals", "stick_tol", "params_json") if k not in shapes]
+    if missing:
+        raise ValueError(f"members {missing} are missing")
 
 
 def _json_default(o):
