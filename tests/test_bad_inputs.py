@@ -536,7 +536,6 @@ CASES = [
     api("toml-preset-wrong-parameter", load_text('[preset]\nname = "field_scale"\nlength = 2.0\n'),
         r"preset\.length does not apply to preset 'field_scale'"),
     api("toml-title-bad-mathtext", load(set_("title", "$\\frac{1$")), r"title must be valid matplotlib mathtext"),
-    api("toml-title-too-long", load(set_("title", "x" * 5000)), r"title must be at most 1000 characters"),
     api("toml-binary-file", lambda tp: (tp / "b.toml").write_bytes(bytes(range(128, 256)) * 8) and
         load_config(str(tp / "b.toml")), r"config file .*b\.toml is not UTF-8 text"),
     api("toml-directory", lambda tp: load_config(str(tp)), r"config file .* is a directory"),

@@ -109,16 +109,11 @@ def preset_names() -> list[str]:
 
 #: the largest config file read (a config is a few kB; thousands of sections stay far below)
 CONFIG_MAX_BYTES = 16 * 2**20
-#: the longest title (it goes on every figure and into every CSV row)
-TITLE_MAX_CHARS = 1000
 
 
 def check_title(title: str, name: str = "title") -> None:
-    """The title must render on a figure: at most ``TITLE_MAX_CHARS`` characters, and its
-    mathtext (``$...$``) must parse.  Checked before any run, so a bad title never leaves data
-    files written and figures missing."""
-    if len(title) > TITLE_MAX_CHARS:
-        raise ValueError(f"{name} must be at most {TITLE_MAX_CHARS} characters, got {len(title)}")
+    """The title must render on a figure: its mathtext (``$...$``) must parse.  Checked before
+    any run, so a bad title never leaves data files written and figures missing."""
     if "$" not in title:
         return
     from matplotlib import cbook
