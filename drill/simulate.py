@@ -15,11 +15,14 @@ from typing import Callable
 
 import numpy as np
 
+from monotone.numbers import boolean, real_number
+
 from drill.model.drill_string import DrillString, finite_number
 from drill.result import SimulationResult, sticking_intervals
 from drill.numerics.layered import LayeredPlant
 from drill.numerics.plant import PDEPlant, plant_class, run_open_loop
 from drill.numerics.timegrid import TimeGrid
+from drill.numerics.budget import check_run
 
 __all__ = ["simulate", "time_grid"]
 
@@ -100,6 +103,9 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     Σ −h σ̄_top z̄, friction Σ h⟨x_k, f_k⟩ and the numerical dissipation (the remainder; for
     implicit Euler Σ ½‖x_k − x_{k−1}‖²).
     """
+    require_strong = boolean("require_strong", require_strong)
+    stick_tol = real_number("stick_tol", stick_tol, kind="a number", finite=False)
+    theta = real_number("theta", theta, kind="a number", finite=False)
     if controller is not None:
         if require_strong:
             raise ValueError("require_strong applies to the open loop only (controller must be None)")
@@ -131,6 +137,8 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         opts = dict(fixed)
     u_fn = _torque_fn(torque)
     fidx = _field_indices(store_fields, t)
+    if issubclass(cls, PDEPlant):  # memory and work before anything of size cells is allocated
+        check_run(cells, grid.n, 0 if fidx is None else len(fidx))
     mask = None
     if fidx is not None:
         mask = np.zeros(t.size, bool)

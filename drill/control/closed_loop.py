@@ -49,6 +49,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from drill.numerics.budget import check_run
 from drill.numerics.characteristics import CharacteristicsPlant
 from drill.numerics.layered import CharacteristicGridPlant, LayeredPlant
 from drill.control.funnel import delay_time_grid
@@ -138,6 +139,7 @@ def simulate_closed_loop(model, controller, T: float, dt: float, cells: Optional
     if issubclass(cls, PDEPlant):
         if cells is not None:
             model.check_step(dt, cells)  # the PDE plant's implicit step is not numerically singular
+            check_run(cells, n)  # memory and work before allocating (issue 14)
         opts = dict(fixed, cells=cells, scheme=scheme, theta=theta)
     elif cls is CharacteristicsPlant:
         opts = dict(fixed, scheme=char_scheme)

@@ -69,6 +69,7 @@ from drill.control.funnel_boundary import Funnel, bump_paper, bump_unit
 from drill.control.protocol import ControlLaw, Controller
 from drill.errors import FunnelAssumptionError, FunnelViolation, user_stacklevel
 from drill.model.drill_string import finite_number
+from monotone.numbers import real_array
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult
 
@@ -375,7 +376,7 @@ class FunnelController(Controller):
         """y_ref(t), vectorised."""
         if self._yref is None:
             return self.yref_value if np.ndim(t) == 0 else np.full(np.shape(t), self.yref_value)
-        out = np.asarray(self._yref(np.asarray(t, float)), float)
+        out = real_array("yref(t)", self._yref(np.asarray(t, float)))
         if np.ndim(t) == 0:
             return float(out)
         return np.broadcast_to(out, np.shape(t)).astype(float)

@@ -8,6 +8,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from monotone.numbers import real_array
+
 from drill.model.drill_string import finite_number
 
 __all__ = ["Funnel", "bump_unit", "bump_paper"]
@@ -63,7 +65,7 @@ class Funnel:
         if self._f is None:
             out = self.a * np.exp(-self.b * t_arr) + self.d
         else:
-            out = np.asarray(self._f(t_arr), float)
+            out = real_array("psi(t)", self._f(t_arr))
             if out.shape != t_arr.shape:
                 out = np.broadcast_to(out, t_arr.shape).astype(float)
         return float(out) if np.ndim(t) == 0 else out
@@ -74,7 +76,7 @@ class Funnel:
         if self._f is None:
             out = -self.a * self.b * np.exp(-self.b * t_arr)
         elif self._df is not None:
-            out = np.asarray(self._df(t_arr), float) * np.ones_like(t_arr)
+            out = real_array("psi'(t)", self._df(t_arr)) * np.ones_like(t_arr)
         else:
             hh = 1e-6 * np.maximum(1.0, np.abs(t_arr))
             out = (self(t_arr + hh) - self(t_arr - hh)) / (2 * hh)
