@@ -278,8 +278,8 @@ def _suggest_subcommand(argv: Sequence[str]) -> str | None:
     if first is None or first in _COMMANDS:
         return None
     close = difflib.get_close_matches(first, list(_COMMANDS), n=1, cutoff=0.5)
-    hint = f"; did you mean '{close[0]}'?" if close else f"; the subcommands are {', '.join(_COMMANDS)}"
-    return f"drill: error: unknown subcommand '{first}'{hint}"
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    return f"drill: error: invalid choice: '{first}' (the subcommands are {', '.join(_COMMANDS)}){hint}"
 
 
 def _print_summary(summary) -> None:

@@ -202,13 +202,13 @@ def check_npz_sizes(path) -> int:
     data.  Raises a ValueError naming the path when a member is not a plain ``.npy`` array (object
     dtype, an unknown header version), when a header's size disagrees with the member's size in
     the zip directory, or when the total exceeds the memory available
-    (:func:`drill.numerics.budget.available_memory`).  A path that is not a file path (an open file
+    (:func:`drill.budget.available_memory`).  A path that is not a file path (an open file
     object) is checked the same way."""
     import zipfile
 
     from numpy.lib import format as npformat
 
-    from drill.numerics.budget import available_memory
+    from drill.budget import available_memory
 
     where = os.fspath(path) if isinstance(path, (str, os.PathLike)) else repr(path)
     total = 0

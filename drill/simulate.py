@@ -22,7 +22,7 @@ from drill.result import SimulationResult, sticking_intervals
 from drill.numerics.layered import LayeredPlant
 from drill.numerics.plant import PDEPlant, plant_class, run_open_loop
 from drill.numerics.timegrid import TimeGrid
-from drill.numerics.budget import check_run
+from drill.budget import check_run
 
 __all__ = ["simulate", "time_grid"]
 

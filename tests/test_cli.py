@@ -243,9 +243,9 @@ def test_commands_end_with_where_they_wrote_what(tmp_path, capsys):
 
 def test_a_misspelt_subcommand_gets_the_nearest_one(capsys):
     rc, _, err = run(["reprodce", "paper", "--out", "x"], capsys)
-    assert rc == 2 and "unknown subcommand 'reprodce'; did you mean 'reproduce'?" in err
+    assert rc == 2 and "invalid choice: 'reprodce'" in err and err.rstrip().endswith("did you mean 'reproduce'?")
     rc, _, err = run(["zzz"], capsys)
-    assert rc == 2 and "the subcommands are reproduce, simulate" in err
+    assert rc == 2 and "invalid choice: 'zzz' (the subcommands are reproduce, simulate" in err
 
 
 def test_positional_names_say_what_they_are(capsys):

@@ -189,7 +189,7 @@ def test_cli_exits_1_with_the_message_of_a_convergence_failure(tmp_path, capsys,
     def fail(*a, **k):
         raise monotone.ConvergenceError("clarabel two-block: status MaxIterations")
 
-    monkeypatch.setattr(drill, "simulate", fail)
+    monkeypatch.setattr(drill.studies.config_runs, "simulate", fail)
     cfg = tmp_path / "open.toml"
     cfg.write_text(OPEN_TOML)
     rc, err = _run(["simulate", str(cfg), "--out", str(tmp_path / "o"), "--no-plots"], capsys)
@@ -229,7 +229,7 @@ def test_cli_initial_data_outside_the_funnel_exits_2(tmp_path, capsys, monkeypat
     def reject(*a, **k):
         raise derr.FunnelAssumptionError("Assumption 4.1 (iv) fails: |e(0)| = 3 >= 1")
 
-    monkeypatch.setattr(drill, "simulate", reject)
+    monkeypatch.setattr(drill.studies.config_runs, "simulate", reject)
     cfg = tmp_path / "open.toml"
     cfg.write_text(OPEN_TOML)
     rc, err = _run(["simulate", str(cfg), "--out", str(tmp_path / "o"), "--no-plots"], capsys)

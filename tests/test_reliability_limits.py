@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import drill
-from drill.numerics import budget
+from drill import budget
 from drill.numerics import characteristics as chars
 from monotone import Coulomb, Nemytskii, Space
 from monotone.conic import prox_clarabel

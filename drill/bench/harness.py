@@ -308,7 +308,7 @@ class BenchRun:
     # -- figure 2 -------------------------------------------------------------------------------
     def funnel(self) -> None:
         from drill.simulate import simulate
-        import drill.presets as presets
+        from drill.presets import paper as paper_preset
         from drill.bench.baselines import method_of_lines
 
         cfg = self.cfg
@@ -317,7 +317,7 @@ class BenchRun:
         refs = {}
         for key, length, ladder in (("l1", 1.0, cfg["f1_ladder"]), ("l10", 10.0, cfg["f10_ladder"])):
             self.log(f"figure 2: funnel ℓ = {length:g}, refinement ladder")
-            model, ctrl, pcfg = presets.paper(length)
+            model, ctrl, pcfg = paper_preset(length)
             T, om = pcfg["T"], model.delay
             runs = []
             # cells None: the characteristic-grid plant (solver="characteristics", exact transport,
@@ -426,7 +426,7 @@ class BenchRun:
             if not on:
                 continue
             self.log(f"figure 2: the paper's method on the funnel case ℓ = {length:g}, rtol {rtol:g}")
-            model, ctrl, pcfg = presets.paper(length)
+            model, ctrl, pcfg = paper_preset(length)
             N = N if self.d["scale"] != "smoke" else 11
             cap = cfg["mol_funnel_cap"] if length == 1.0 else cfg.get("mol_funnel10_cap", cfg["mol_funnel_cap"])
             r = method_of_lines(model, controller=ctrl, T=pcfg["T"], N=N, rtol=rtol, atol=rtol * 1e-3, max_cpu_s=cap)

@@ -34,14 +34,14 @@ __all__ = ["field_case", "layered_funnel", "cpu_at"]
 def field_case():
     """(model, controller, T) of the section: the field-scale pipe + collars string with
     F_d = 0.5 Sgn + 0.02·I and the funnel controller of ``drill fieldscale``, T = 6ω."""
-    import drill
     from drill.control.funnel import Funnel, FunnelController
+    from drill.model.drill_string import DrillString
     from drill.model.friction import Coulomb
     from drill.studies.config import load_config
     from drill.studies.fieldscale import FIELD_CONFIG
 
     base = load_config(FIELD_CONFIG).build_model()
-    m = drill.DrillString.from_sections(list(base.sections), bit_inertia=base.bit_inertia, Gamma=base.Gamma,
+    m = DrillString.from_sections(list(base.sections), bit_inertia=base.bit_inertia, Gamma=base.Gamma,
                                         bit_friction=base.bit_friction,
                                         distributed_friction=Coulomb(level=0.5, viscous=0.02))
     ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=5.0, k=1e4, allow_nonuniform=True)

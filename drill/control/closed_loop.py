@@ -49,7 +49,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from drill.numerics.budget import check_run
+from drill.budget import check_run
 from drill.numerics.characteristics import CharacteristicsPlant
 from drill.numerics.layered import CharacteristicGridPlant, LayeredPlant
 from drill.control.funnel import delay_time_grid

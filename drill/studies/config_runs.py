@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from drill._io import atomic_write, output_lock, output_set
+from drill.simulate import simulate
 from drill.studies.config import load_config, parse_config
 from drill.studies.sweep import SweepResult, run_sweep
 
@@ -42,7 +43,6 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     failure (disk full, read-only file system) leaves an earlier result in DIR untouched.  With
     ``quick`` the numerics are coarsened by :func:`quick_numerics` and the summary's ``quick``
     entry says which values were changed (T is never changed)."""
-    from drill.simulate import simulate
 
     cfg = load_config(path)
     kw = cfg.simulate_kwargs()
@@ -99,7 +99,6 @@ def config_case(p: dict) -> dict:
     """One case of :func:`config_sweep` (sweep worker): the case's config (``p["config_json"]``,
     with the case's keys set, which are set again here), simulated; the numbers of
     :meth:`SimulationResult.summary`."""
-    from drill.simulate import simulate
 
     data = json.loads(p["config_json"])
     for k, v in p.items():

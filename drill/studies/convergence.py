@@ -20,7 +20,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from drill._io import write_csv
-from drill.numerics.budget import check_run
+from drill.budget import check_run
 from drill.studies.config import TORQUE_FORMS, Torque, check_keys, load_config, parse_config, read_number, read_string
 from drill.studies.marching import March, march
 from drill.studies.sweep import SweepResult, run_sweep

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-import drill.presets as presets
+from drill.presets import paper as paper_preset
 from drill._io import atomic_write, progress_bar
 from drill.control.closed_loop import funnel_check, simulate_closed_loop
 from drill.errors import SolverFailure
@@ -71,7 +71,7 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
 
     if solver is None:
         solver = "characteristics" if mode == "measured" else "pde"
-    model, ctrl, cfg = presets.paper(length=length, mode=mode, k=k)
+    model, ctrl, cfg = paper_preset(length=length, mode=mode, k=k)
     if damping is None:
         damping = solver != "characteristics"
     note = None
@@ -164,7 +164,7 @@ def _report_run(out: str, length: float, mode: str, extra: dict, quick: bool) ->
     if mode == "measured":
         # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
         # run with k = 1.5 × threshold and say so.
-        m, c, cfg = presets.paper(length=length, mode="oracle")
+        m, c, cfg = paper_preset(length=length, mode="oracle")
         thr = c.bind(m, T=cfg["T"], warn=False).threshold
         k = 1.5 * thr
         note = f"k = {k:.4g} = 1.5 x threshold 2 sup psi / c = {thr:.4g} (Table 1's k = 1 is below it)"
