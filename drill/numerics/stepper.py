@@ -264,6 +264,8 @@ class Stepper(DistributedFrictionSolvers):
             if len(self._cache) > 16:
                 self._cache.clear()
             f = StepFactor(self, key[0], float(impedance))
+            if self._fd is not None and self.solver == "fast" and not self._picard_ok(f):
+                self._banded(f)        # the banded inclusion is per-factor data: built with it, not in a step
             self._cache[key] = f
         return f
 
