@@ -36,7 +36,9 @@ from drill.studies.config import dumps_toml, load_config
 from drill.model.friction import ArctanFriction, PaperBitFriction, RegularisedCoulomb, Stribeck
 from monotone import Coulomb, MonotoneFunction, NormalCone
 
-TIMEOUT_S = 20
+#: the hang guard of every entry: at least 10x the slowest entry (cli-dask-unreachable, 2.5 s: the
+#: 2 s connect timeout it sets), issue 18
+TIMEOUT_S = 30
 PKG_DIRS = tuple(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), d) + os.sep
                  for d in ("drill", "monotone"))
 
