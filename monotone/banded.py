@@ -107,6 +107,7 @@ from .nemytskii import Nemytskii
 from .operators import MaximalMonotone, Product
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
+from .spaces import dot
 
 __all__ = ["law_hooks", "green_halfwidth", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
 
@@ -235,10 +236,6 @@ def _spd_solve(bands: list[np.ndarray], rhs: np.ndarray) -> np.ndarray:
     return solveh_banded(ab, rhs, lower=False, check_finite=False)
 
 
-def _dot(a, b) -> float:
-    return float(np.einsum("i,i->", a, b))     # single-threaded (threaded BLAS ddot busy-waits)
-
-
 # ------------------------------------------------------------------------------------------------
 # the banded inclusion H y + λ W B(y) ∋ b
 # ------------------------------------------------------------------------------------------------
@@ -355,7 +352,7 @@ class BandedInclusion:
         return np.round(np.clip(P, 0.0, 1.0) * 1073741824.0) * (1.0 / 1073741824.0)
 
     def _norm(self, R) -> float:
-        return math.sqrt(_dot(R * R, self.Ginv))
+        return math.sqrt(dot(R * R, self.Ginv))
 
     def solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """The solution y of H y + λ W B(y) ∋ b, started from the law-free solution H̃⁻¹b or, if
@@ -378,7 +375,7 @@ class BandedInclusion:
             if y0.shape != (self.n,) or not np.all(np.isfinite(y0)):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = self.s * y0
-        bscale = max(1.0, math.sqrt(_dot(b * b, 1.0 / self.w)))
+        bscale = max(1.0, math.sqrt(dot(b * b, 1.0 / self.w)))
         thr_rows = self.tol * (1.0 + float(np.max(np.abs(b) * self._hdinv)))
         wrounds = witers = wfail = 0
         thr = self.tol * (bscale if self._rows is None else 1.0 + float(np.max(np.abs(b) * self._rows)))
@@ -435,7 +432,7 @@ class BandedInclusion:
             d, reused = self._direction(P, R)
             reuses += reused
             Ad = self.Ginv * d - _matvec(self._Ht, d)
-            slope0 = _dot(R, Ad)
+            slope0 = dot(R, Ad)
             t, retried = 1.0, False
             while True:
                 if t == 0.0:                                  # the forward-backward step: E decreases by >= ½RᵀAR
@@ -451,7 +448,7 @@ class BandedInclusion:
                 if nt <= 0.5 * best:
                     records += 1
                     break
-                dphi = _dot(Rt, Ad) if slope0 < 0 else 0.0
+                dphi = dot(Rt, Ad) if slope0 < 0 else 0.0
                 if slope0 < 0 and dphi <= 1e-4 * slope0:
                     armijo += 1
                     # still descending: E is convex along d, so every t' > t with φ'(t') <= 0 has
@@ -461,7 +458,7 @@ class BandedInclusion:
                         u2 = u + t2 * d
                         z2, p2 = self._T(u2, bu)
                         R2 = u2 - p2
-                        d2 = _dot(R2, Ad)
+                        d2 = dot(R2, Ad)
                         extrapolations += 1
                         if d2 > 0:
                             break
@@ -478,7 +475,7 @@ class BandedInclusion:
                         d, reused = self._direction(Pt, R)
                         reuses += reused
                         Ad = self.Ginv * d - _matvec(self._Ht, d)
-                        slope0 = _dot(R, Ad)
+                        slope0 = dot(R, Ad)
                         backtracks += 1
                         continue
                 t = 0.5 * t if t > 1e-3 else 0.0
@@ -562,7 +559,7 @@ class BandedInclusion:
     def _cert_norm(self, e) -> float:
         """‖s e‖_{W⁻¹}: e = (Γ⁻¹ − H̃)R is the residual of (R) at p = T(u), in law units."""
         es = self.s * e
-        return math.sqrt(_dot(es * es, self._winv))
+        return math.sqrt(dot(es * es, self._winv))
 
     def _at_rounding(self, e, u, bu) -> bool:
         """Whether every entry of e = (Γ⁻¹ − H̃)R is at the rounding level of H̃u − b (16 ulps of

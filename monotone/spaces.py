@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from .numbers import real_array
 
-__all__ = ["Space", "ProductSpace", "as_space"]
+__all__ = ["Space", "ProductSpace", "as_space", "dot"]
 
 
 class Space:
@@ -175,3 +175,10 @@ class ProductSpace(Space):
 def as_space(X) -> Space:
     """Coerce an int / weights / Space into a Space."""
     return X if isinstance(X, Space) else Space(X)
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """aᵀb without multithreaded BLAS for long vectors: OpenBLAS's threaded ddot busy-waits its
+    worker threads, which costs ~10x the CPU time of the single-threaded loop (measured: 11.8 vs
+    0.8 ns per element at n = 2e5 on a loaded 2-core machine)."""
+    return float(np.dot(a, b)) if a.size < 4096 else float(np.einsum("i,i->", a, b))

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from monotone.spaces import ProductSpace, Space
+from monotone.spaces import ProductSpace, Space, dot  # noqa: F401  (dot: the drill loops' inner product)
 
 from drill.model.drill_string import DrillString
 
@@ -230,10 +230,3 @@ class StaggeredGrid:
         (G_c⁻¹, 0, 0) (D_f p = (0, …, 0, Γ), as in the continuum)."""
         from monotone.boundary import BoundaryControlSystem
         return BoundaryControlSystem(self.X, self.D_operator(), -self.b, self.B_operator(), lifts=self.lifting())
-
-
-def dot(a: np.ndarray, b: np.ndarray) -> float:
-    """aᵀb without multithreaded BLAS for long vectors: OpenBLAS's threaded ddot busy-waits its
-    worker threads, which costs ~10x the CPU time of the single-threaded loop (measured: 11.8 vs
-    0.8 ns per element at n = 2e5 on a loaded 2-core machine)."""
-    return float(np.dot(a, b)) if a.size < 4096 else float(np.einsum("i,i->", a, b))
