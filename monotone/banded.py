@@ -78,6 +78,12 @@ passes do those many cheap iterations locally (measured on the benchmark string 
 the step where ~3200 nodes stick at once: 2 global iterations and 5 rounds instead of 111
 global iterations).
 
+Compiled passes.  For a tridiagonal H̃ (every staggered grid) the O(N) vector operations of an
+iteration -- z = u − Γ(H̃u − b), R and ‖R‖, the certificate e = A R, A d, and the Newton solve with
+its LDLᵀ factorisation -- are single passes compiled by numba (:mod:`monotone.kernels`, imported
+when such an inclusion is built); the algorithm above, the laws' resolvents and every decision stay
+here.  Wider bands use the same algorithm with numpy passes.
+
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
 and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of
 the full resolvent in the norm of X is <= ‖s e‖_{W2⁻¹} (divided by 1 − λ max γ s with a
@@ -112,13 +118,25 @@ from .spaces import dot
 __all__ = ["law_hooks", "green_halfwidth", "BandedInclusion", "BandedResolvent", "banded_resolvent"]
 
 _EPS = np.finfo(float).eps
+
+
+def _kernels():
+    """The compiled passes (:mod:`monotone.kernels`), imported on first use (numba)."""
+    from . import kernels
+    return kernels
+
+
 _TRACE = False
 MAX_BANDWIDTH = 8
-LOCAL_WINDOW_CAP = 256
-"""Largest automatic half-width of the local passes: beyond the Green's function's decay length
-the passes are still correct (accepted only as records) but wider windows stop fitting the
-quarter of the entries that makes them worthwhile (clusters of thousands of nodes at 1e5 cells)."""
 """Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
+LOCAL_WINDOW_CAP = 512
+"""Largest automatic half-width of the local passes.  Beyond the Green's function's decay length
+the passes are still correct (accepted only as records), but each round leaves a residual of the
+size of the coupling across the window, so a short window costs more rounds, and wide windows stop
+fitting the quarter of the entries that makes them worthwhile.  Measured on the benchmark string at
+1e5 cells (decay length to 1e-18: ~4000 entries), over 2000 steps: cap 256 gave 5-9 rounds in the
+steps with local passes, 512 gives about 3 and 30 % less CPU in all; 1024 and 2048 were slower on
+the worst steps."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -324,12 +342,24 @@ class BandedInclusion:
         self._winv = 1.0 / w
         self._free = None
         self._fact = None
+        # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
+        self._k = _kernels() if len(Ht) == 2 else None
+        self._rows_arr = self._rows if self._rows is not None else np.empty(0)
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
-    def _T(self, u, bu):
-        g = _matvec(self._Ht, u)
-        g -= bu
-        z = u - self.Gam * g
+    def _T(self, u, bu, z=None):
+        """(z, p): z = u − Γ∇q(u) and p = T(u) = the laws' resolvents at z."""
+        if self._k is not None:
+            if z is None:
+                z = np.empty(self.n)
+            self._k.fb_point(self._Ht[0], self._Ht[1], u, bu, self.Gam, z)
+        else:
+            g = _matvec(self._Ht, u)
+            g -= bu
+            z = u - self.Gam * g
+        return z, self._prox(z)
+
+    def _prox(self, z):
         p = np.empty(self.n)
         for sel, res, slope, mu, gm in self.groups:
             if gm > 0:
@@ -337,7 +367,47 @@ class BandedInclusion:
                 p[sel] = res(z[sel] / f, mu / f)
             else:
                 p[sel] = res(z[sel], mu)
-        return z, p
+        return p
+
+    def _eval(self, u, bu):
+        """(z, p, R, ‖R‖) at u."""
+        z, p = self._T(u, bu)
+        if self._k is not None:
+            R = np.empty(self.n)
+            return z, p, R, math.sqrt(self._k.residual(u, p, self.Ginv, R))
+        R = u - p
+        return z, p, R, self._norm(R)
+
+    def _trial(self, u, d, t, bu):
+        """(u + t d, z, p, R, ‖R‖)."""
+        if self._k is not None:
+            ut, z = np.empty(self.n), np.empty(self.n)
+            self._k.fb_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, ut, z)
+            p = self._prox(z)
+            R = np.empty(self.n)
+            return ut, z, p, R, math.sqrt(self._k.residual(ut, p, self.Ginv, R))
+        ut = u + t * d
+        return (ut, *self._eval(ut, bu))
+
+    def _grad(self, R):
+        """(e = A R = ∇E(u), the certificate ‖s e‖_{W⁻¹}, the rows criterion max |s e|/H_jj)."""
+        if self._k is not None:
+            e = np.empty(self.n)
+            c2, crit = self._k.certificate(self._Ht[0], self._Ht[1], R, self.Ginv, self.s, self._winv,
+                                           self._rows_arr, e)
+            cert = math.sqrt(c2)
+            return e, cert, (cert if self._rows is None else crit)
+        e = self.Ginv * R - _matvec(self._Ht, R)
+        cert = self._cert_norm(e)
+        return e, cert, (cert if self._rows is None else float(np.max(np.abs(self.s * e) * self._rows)))
+
+    def _apply_A(self, d, R):
+        """(A d, Rᵀ A d)."""
+        if self._k is not None:
+            Ad = np.empty(self.n)
+            return Ad, self._k.apply_A(self._Ht[0], self._Ht[1], d, self.Ginv, R, Ad)
+        Ad = self.Ginv * d - _matvec(self._Ht, d)
+        return Ad, dot(R, Ad)
 
     def _slopes(self, z, p):
         P = np.empty(self.n)
@@ -379,25 +449,19 @@ class BandedInclusion:
         thr_rows = self.tol * (1.0 + float(np.max(np.abs(b) * self._hdinv)))
         wrounds = witers = wfail = 0
         thr = self.tol * (bscale if self._rows is None else 1.0 + float(np.max(np.abs(b) * self._rows)))
-        z, p = self._T(u, bu)
-        R = u - p
-        nR = self._norm(R)
+        z, p, R, nR = self._eval(u, bu)
         if y0 is not None and nR > 0:
             # the law-free solution as the other candidate start: the better residual wins (a warm
             # start keeps stale sticking clusters, which Newton can only shrink by ~one node per side
             # and iteration; the law-free start frees them all at once)
             u2 = self._free_solve(bu)
-            z2, p2 = self._T(u2, bu)
-            R2 = u2 - p2
-            n2 = self._norm(R2)
+            z2, p2, R2, n2 = self._eval(u2, bu)
             if n2 < nR:
                 u, z, p, R, nR = u2, z2, p2, R2, n2
         best = nR
         it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
         while True:
-            e = self.Ginv * R - _matvec(self._Ht, R)          # ∇E(u) = A R, A = Γ⁻¹ − H̃
-            cert = self._cert_norm(e)
-            crit = cert if self._rows is None else float(np.max(np.abs(self.s * e) * self._rows))
+            e, cert, crit = self._grad(R)                     # ∇E(u) = A R, A = Γ⁻¹ − H̃
             if crit <= thr or nR == 0.0:
                 break
             if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
@@ -413,9 +477,7 @@ class BandedInclusion:
                     u2, k2, nw = loc
                     wrounds += 1
                     witers += k2
-                    z2, p2 = self._T(u2, bu)
-                    R2 = u2 - p2
-                    n2 = self._norm(R2)
+                    z2, p2, R2, n2 = self._eval(u2, bu)
                     if n2 <= 0.5 * best:
                         u, z, p, R, nR = u2, z2, p2, R2, n2
                         best, stall, wfail = nR, 0, 0
@@ -431,20 +493,15 @@ class BandedInclusion:
             P = self._slopes(z, p)
             d, reused = self._direction(P, R)
             reuses += reused
-            Ad = self.Ginv * d - _matvec(self._Ht, d)
-            slope0 = dot(R, Ad)
+            Ad, slope0 = self._apply_A(d, R)
             t, retried = 1.0, False
             while True:
                 if t == 0.0:                                  # the forward-backward step: E decreases by >= ½RᵀAR
-                    ut, zt, pt = p, *self._T(p, bu)
-                    Rt = ut - pt
-                    nt = self._norm(Rt)
+                    ut = p
+                    zt, pt, Rt, nt = self._eval(p, bu)
                     fb += 1
                     break
-                ut = u + t * d
-                zt, pt = self._T(ut, bu)
-                Rt = ut - pt
-                nt = self._norm(Rt)
+                ut, zt, pt, Rt, nt = self._trial(u, d, t, bu)
                 if nt <= 0.5 * best:
                     records += 1
                     break
@@ -455,17 +512,14 @@ class BandedInclusion:
                     # E(u + t'd) <= E(u + td) -- extrapolate while that holds (at most 6 doublings)
                     for _ in range(6 if dphi < 0.5 * slope0 else 0):
                         t2 = 2.0 * t
-                        u2 = u + t2 * d
-                        z2, p2 = self._T(u2, bu)
-                        R2 = u2 - p2
+                        u2, z2, p2, R2, n2 = self._trial(u, d, t2, bu)
                         d2 = dot(R2, Ad)
                         extrapolations += 1
                         if d2 > 0:
                             break
-                        t, ut, zt, pt, Rt = t2, u2, z2, p2, R2
+                        t, ut, zt, pt, Rt, nt = t2, u2, z2, p2, R2, n2
                         if d2 >= 0.5 * slope0:
                             break
-                    nt = self._norm(Rt)
                     break
                 if t == 1.0 and not retried:
                     # the active set seen at the trial point: the Newton direction with its slopes
@@ -474,8 +528,7 @@ class BandedInclusion:
                     if not np.array_equal((Pt <= 1e-14), (P <= 1e-14)):
                         d, reused = self._direction(Pt, R)
                         reuses += reused
-                        Ad = self.Ginv * d - _matvec(self._Ht, d)
-                        slope0 = dot(R, Ad)
+                        Ad, slope0 = self._apply_A(d, R)
                         backtracks += 1
                         continue
                 t = 0.5 * t if t > 1e-3 else 0.0
@@ -528,9 +581,7 @@ class BandedInclusion:
                 for j in range(max(hi - k, lo), hi):      # ... and right of it
                     if j + k < n:
                         bw[j - lo] -= ek[j] * y[j + k]
-            sub = BandedInclusion([bk[lo:hi - k] for k, bk in enumerate(bands)], self._laws[lo:hi],
-                                  self.w[lo:hi], self.lam, self.s[lo:hi], max_iter=4 * cap, rows=True,
-                                  window=None, **self._kw)
+            sub = self._restrict(lo, hi, 4 * cap)
             try:
                 r = sub.solve(bw, y0=y[lo:hi])
             except ConvergenceError:
@@ -538,6 +589,37 @@ class BandedInclusion:
             y[lo:hi] = r.value
             iters += r.iterations
         return self.s * y, iters, len(wins)
+
+    def _restrict(self, lo: int, hi: int, max_iter: int) -> "BandedInclusion":
+        """The inclusion on the entries lo..hi−1 with the others held fixed (their coupling moves to
+        the right-hand side, done by the caller), without local passes and with the stopping test in
+        rows: a principal block of H̃, so positive definite with no check, and this inclusion's
+        metric Γ is valid for it (Gershgorin row sums of a principal block are smaller); built by
+        slicing, O(hi − lo)."""
+        sub = object.__new__(BandedInclusion)
+        sl = slice(lo, hi)
+        sub.n, sub.lam, sub.w, sub.s = hi - lo, self.lam, self.w[sl], self.s[sl]
+        sub.tol, sub.max_iter, sub.window, sub._kw = self.tol, int(max_iter), None, self._kw
+        sub._bands_y = [bk[lo:hi - k] for k, bk in enumerate(self._bands_y)]
+        sub._rows = sub._hdinv = self._hdinv[sl]
+        sub._rows_arr = sub._rows
+        sub._laws = self._laws[sl]
+        sub.Hu = [hk[lo:hi - k] for k, hk in enumerate(self.Hu)]
+        sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
+        sub.Ht0, sub.c, sub.Gam, sub.Ginv, sub._winv = sub._Ht[0], self.c[sl], self.Gam[sl], self.Ginv[sl], self._winv[sl]
+        sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
+        sub._free = sub._fact = None
+        sub.groups = []
+        for sel, res, slope, mu, g in self.groups:
+            if isinstance(sel, slice):
+                a, b = max(sel.start, lo), min(sel.stop, hi)
+                if a < b:
+                    sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
+            else:
+                idx = sel[(sel >= lo) & (sel < hi)] - lo
+                if idx.size:
+                    sub.groups.append((_as_slice(idx), res, slope, mu, g))
+        return sub
 
     def _free_solve(self, bu):
         """H̃⁻¹ b_u (factorised once)."""
@@ -574,6 +656,16 @@ class BandedInclusion:
     def _direction(self, P, R):
         """d with (I − P(I − ΓH̃)) d = −R: sticking rows (P = 0) d_i = −R_i, the others one SPD
         banded solve with ((1 − P)/(PΓ) + H̃) restricted to them.  Returns (d, reused factor)."""
+        if self._k is not None:
+            key = self._fact
+            reuse = key is not None and np.array_equal(key[0], P)
+            if not reuse:
+                key = self._fact = (P.copy(), np.empty(self.n), np.empty(self.n))
+            x = np.empty(self.n)
+            if not self._k.direction(P, R, self.Gam, self._Ht[0], self._Ht[1], x, key[1], key[2], not reuse):
+                self._fact = None
+                raise ConvergenceError("banded Newton matrix not positive definite (a nonpositive pivot)")
+            return x, int(reuse)
         pin = np.flatnonzero(P <= 1e-14)
         Pm = P
         if pin.size:
