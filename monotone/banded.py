@@ -69,7 +69,9 @@ Local passes (:meth:`BandedInclusion._window_pass`).  When the rows whose residu
 tolerance lie in clusters covering less than a quarter of the entries (e.g. a stick-slip front,
 or a cluster of thousands of nodes that sticks at once), the restricted problems on windows
 around the clusters (± ``window`` entries, the outside held fixed: again of the form (R), with a
-principal block of H̃, so strongly convex) are solved by this method without windows, and the
+principal block of H̃, so strongly convex) are solved exactly by the chain method of
+:mod:`monotone.chain` where it applies (tridiagonal M-matrix H, piecewise-linear laws: dynamic
+programming along the window, no iteration), else by this method without windows, and the
 result is accepted only if it is a record (‖R‖ at most half the smallest so far), else
 discarded.  Accepted passes are records, so the convergence argument below is unchanged; each
 costs O(window) per inner iteration instead of O(N).  Why: in the Newton matrix a sticking row
@@ -129,14 +131,21 @@ def _kernels():
 _TRACE = False
 MAX_BANDWIDTH = 8
 """Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
-LOCAL_WINDOW_CAP = 512
+LOCAL_WINDOW_CAP = 1024
 """Largest automatic half-width of the local passes.  Beyond the Green's function's decay length
 the passes are still correct (accepted only as records), but each round leaves a residual of the
 size of the coupling across the window, so a short window costs more rounds, and wide windows stop
 fitting the quarter of the entries that makes them worthwhile.  Measured on the benchmark string at
 1e5 cells (decay length to 1e-18: ~4000 entries), over 2000 steps: cap 256 gave 5-9 rounds in the
-steps with local passes, 512 gives about 3 and 30 % less CPU in all; 1024 and 2048 were slower on
-the worst steps."""
+steps with local passes, 512 about 3 and 30 % less CPU in all (with Newton in the passes, 1024 and
+2048 were slower on the worst steps).  With the exact chain solver in the passes (monotone.chain) 1024 takes
+about 2 rounds and is the fastest of 512, 1024, 2048 (4096 no longer fits the quarter)."""
+CHAIN_TUBE = 1e4
+"""The local passes first run :func:`monotone.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
+(r the largest row residual in the window, in velocity units) within the comparison box: short maps
+when the iterate is already close, and the result counts only if certified (inside the tube);
+otherwise the box itself.  Measured on the dumped steps: 1e4 took 11-30 ms per step where 0 (the
+box only) took 13-59 ms and 1e2 or 1e6 more."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -344,6 +353,13 @@ class BandedInclusion:
         self._fact = None
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
+        # piecewise-linear laws (their pieces() as tables): the resolvents inside the compiled passes,
+        # and the exact finite method of the local passes (an M-matrix H: monotone.chain)
+        # the exact finite method of the local passes (monotone.chain): piecewise-linear laws (their
+        # pieces() as tables) on an M-matrix H
+        tabs = self._law_tables(by_id) if (self._k is not None and self.window is not None) else None
+        self._chain = tabs if (tabs is not None and not np.any(self._bands_y[1] > 0)) else None
+        self._chain_stats = [0, 0]
         self._rows_arr = self._rows if self._rows is not None else np.empty(0)
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
@@ -581,6 +597,13 @@ class BandedInclusion:
                 for j in range(max(hi - k, lo), hi):      # ... and right of it
                     if j + k < n:
                         bw[j - lo] -= ek[j] * y[j + k]
+            if self._chain is not None:
+                rmax = float(np.max(np.abs(self.s[lo:hi] * e[lo:hi]) * self._hdinv[lo:hi]))
+                yw = self._chain_window(lo, hi, bw, y[lo:hi].copy(), CHAIN_TUBE * rmax)
+                if yw is not None:
+                    y[lo:hi] = yw
+                    iters += 1
+                    continue
             sub = self._restrict(lo, hi, 4 * cap)
             try:
                 r = sub.solve(bw, y0=y[lo:hi])
@@ -589,6 +612,55 @@ class BandedInclusion:
             y[lo:hi] = r.value
             iters += r.iterations
         return self.s * y, iters, len(wins)
+
+    def _law_tables(self, by_id):
+        """The laws as tables of :func:`monotone.chain.law_table` (node → table, offsets, kinks,
+        values, slopes, and a point of F(0) per entry), or None when a law has no piecewise-linear
+        description with full domain (smooth, barrier, non-monotone laws)."""
+        from .chain import law_table
+        tabs, node = [], np.empty(self.n, np.int64)
+        for key, idx in by_id.items():
+            t = law_table(self._laws[idx[0]])
+            if t is None:
+                return None
+            node[np.asarray(idx)] = len(tabs)
+            tabs.append(t)
+        off = np.zeros(len(tabs) + 1, np.int64)
+        for k, t in enumerate(tabs):
+            off[k + 1] = off[k] + t[0].size
+        f0 = np.empty(len(tabs))                         # a point of F(0) for the comparison box
+        for k, (u, flo, fhi, q) in enumerate(tabs):
+            j = int(np.searchsorted(u, 0.0))
+            if j < u.size and u[j] == 0.0:
+                f0[k] = min(max(0.0, flo[j]), fhi[j])
+            elif j == 0:
+                f0[k] = flo[0] - q[0] * u[0]
+            else:
+                f0[k] = fhi[j - 1] - q[j] * u[j - 1]
+        cat = lambda i: np.ascontiguousarray(np.concatenate([t[i] for t in tabs]), dtype=float)
+        return node, off, cat(0), cat(1), cat(2), cat(3), f0[node]
+
+    def _chain_window(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
+        """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
+        :func:`monotone.chain.chain_solve`: first on the tube yw ± delta within the comparison box
+        (short maps), then, if that result is not certified, on the box itself (always certified
+        up to rounding); None if neither is."""
+        from .chain import chain_box, chain_solve
+        node, off, tu, tlo, thi, tq, f0 = self._chain
+        d, e = self._bands_y[0][lo:hi], self._bands_y[1][lo:hi - 1]
+        c = self.lam * self.w[lo:hi]
+        bw = np.ascontiguousarray(bw)
+        Y = chain_box(d, e, bw, c, f0[lo:hi])
+        y = np.empty(hi - lo)
+        args = (d, e, bw, c, self.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
+        if delta > 0:
+            status, _ = chain_solve(*args, np.maximum(yw - delta, -Y), np.minimum(yw + delta, Y), y)
+            self._chain_stats[0] += 1
+            if status == 0:
+                return y
+        self._chain_stats[1] += 1
+        status, _ = chain_solve(*args, -Y, Y, y)
+        return y if status == 0 else None
 
     def _restrict(self, lo: int, hi: int, max_iter: int) -> "BandedInclusion":
         """The inclusion on the entries lo..hi−1 with the others held fixed (their coupling moves to
@@ -608,6 +680,7 @@ class BandedInclusion:
         sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
         sub.Ht0, sub.c, sub.Gam, sub.Ginv, sub._winv = sub._Ht[0], self.c[sl], self.Gam[sl], self.Ginv[sl], self._winv[sl]
         sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
+        sub._chain, sub._chain_stats = None, [0, 0]
         sub._free = sub._fact = None
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
@@ -624,7 +697,11 @@ class BandedInclusion:
     def _free_solve(self, bu):
         """H̃⁻¹ b_u (factorised once)."""
         if self._free is None:
-            if len(self._Ht) == 2:
+            if self._k is not None:
+                piv, mul = np.empty(self.n), np.empty(self.n)
+                self._k.ldl_factor(self._Ht[0], self._Ht[1], piv, mul)
+                self._free = ("ldl", piv, mul)
+            elif len(self._Ht) == 2:
                 d, e, info = dpttrf(self._Ht[0].copy(), self._Ht[1].copy())
                 self._free = ("pt", d, e)
             else:
@@ -633,6 +710,10 @@ class BandedInclusion:
                     ab[len(self._Ht) - 1 - k, k:] = e
                 self._free = ("pb", cholesky_banded(ab, lower=False), None)
         kind, a, e = self._free
+        if kind == "ldl":
+            x = np.empty(self.n)
+            self._k.ldl_solve(a, e, np.ascontiguousarray(bu), x)
+            return x
         if kind == "pt":
             x, info = dpttrs(a, e, bu)
             return x

@@ -159,3 +159,28 @@ def direction(P, R, gam, d, e, x, piv, mul, refactor):
             v -= mul[i] * x[i + 1]
         x[i] = v
     return True
+
+
+@_kernel(nb.void(_v, _v, _v, _v))
+def ldl_factor(d, e, piv, mul):
+    """LDLᵀ of the SPD tridiagonal (d, e): piv = 1/pivots, mul = multipliers."""
+    n = d.size
+    dg = d[0]
+    for i in range(n):
+        if i > 0:
+            dg = d[i] - mul[i - 1] * e[i - 1]
+        piv[i] = 1.0 / dg
+        if i < n - 1:
+            mul[i] = e[i] * piv[i]
+
+
+@_kernel(nb.void(_v, _v, _v, _v))
+def ldl_solve(piv, mul, b, x):
+    """x = (LDLᵀ)⁻¹ b with the factors of :func:`ldl_factor`."""
+    n = b.size
+    x[0] = b[0]
+    for i in range(1, n):
+        x[i] = b[i] - mul[i - 1] * x[i - 1]
+    x[n - 1] *= piv[n - 1]
+    for i in range(n - 2, -1, -1):
+        x[i] = x[i] * piv[i] - mul[i] * x[i + 1]

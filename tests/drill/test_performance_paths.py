@@ -119,7 +119,8 @@ def test_scalar_resolver_equals_the_law_resolvent(law):
 def test_windowed_newton_matches_global_newton_with_few_global_updates():
     """Set-valued F_d at every node, Courant number 8: the stick/slip front crosses ~8+ nodes per
     step; global semismooth Newton needs one O(N) update per node crossed, the windowed one
-    about one global check per step and the same solution (to the Newton tolerance)."""
+    about one global check per step and the same solution (to the Newton tolerance).  Its local
+    passes are exact chain solves (monotone.chain, Coulomb laws on an M-matrix): one per window."""
     g = StaggeredGrid(model(Coulomb(0.5), Coulomb(0.05)), 8000)
     st = Stepper(g)
     ref = Stepper(g)
@@ -132,7 +133,8 @@ def test_windowed_newton_matches_global_newton_with_few_global_updates():
     steps = 8
     assert ref.newton_counts["global"] >= 5 * steps                 # the one-node-per-update regime
     assert st.newton_counts["global"] <= 2 * steps
-    assert st.newton_counts["window"] >= ref.newton_counts["global"] // 2
+    assert 1 <= st.newton_counts["rounds"] <= 2 * steps
+    assert st.newton_counts["window"] <= 4 * st.newton_counts["rounds"]   # one exact solve per window
 
 
 def test_fixed_point_for_a_non_monotone_bit_law_equals_newton():

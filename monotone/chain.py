@@ -1,0 +1,331 @@
+r"""An exact finite method for the tridiagonal inclusion with piecewise-linear laws: dynamic
+programming along the chain (issue 13).
+
+Problem: H y + C F(S y) ∋ b with H = tridiag(e, d, e) symmetric positive definite with e_j <= 0
+(an M-matrix: every staggered grid), C = diag(c) > 0, S = diag(s) > 0 and F_j maximal monotone
+piecewise-linear graphs with full domain (Coulomb with or without viscous part, relays, dead
+zones, saturations: the laws whose ``pieces()`` describe them), i.e. the optimality condition of
+min_y Σ_j [½ d_j y_j² − b_j y_j + (c_j/s_j) φ_j(s_j y_j)] + Σ_j e_j y_j y_{j+1}.
+
+Method (exact to rounding, no iteration).  Eliminate the chain from the left: with
+m_0(y) = ½d_0y² − b_0y + g_0(y) and m_j(y) = ½d_jy² − b_jy + g_j(y) + min_x [m_{j−1}(x) + e_{j−1}xy],
+each m_j is strongly convex and its derivative graph is
+
+    M_j(y) = d_j y − b_j + c_j F_j(s_j y) + e_{j−1} X_{j−1}(−e_{j−1} y),   X_j = M_j⁻¹
+
+(envelope theorem: the minimising x is X_{j−1}(−e_{j−1}y)), a monotone piecewise-linear graph
+whose inverse X_j is a continuous nondecreasing piecewise-linear function, stored as its
+breakpoints.  Going from X_{j−1} to X_j maps every breakpoint by the same affine formula and adds
+the law's kinks (a vertical piece of F_j, e.g. Coulomb's sticking, becomes a flat piece of X_j).
+Backward substitution: y_{n−1} = X_{n−1}(0), y_j = X_j(−e_j y_{j+1}).  This is the Thomas algorithm
+with the pivots replaced by piecewise-linear maps; for F = 0 it is the Thomas algorithm.
+
+Keeping the maps short (exactly).  X_j is only ever evaluated at −e_j y_{j+1}, so it is needed only
+for y_{j+1} in a box [lo_{j+1}, hi_{j+1}] known to contain the solution; breakpoints outside the
+corresponding interval are dropped (the map is kept exact on the interval).  If the returned y
+lies in every box, it is the solution: on its box each M_j is exact, and M_j(y_j) ∋ −e_j y_{j+1}
+determines y_j uniquely (strong monotonicity).  :func:`chain_box` gives a rigorous box from the
+comparison principle of the M-matrix H: with f⁰_j ∈ F_j(0), |y| <= H⁻¹|b − C f⁰| componentwise
+(monotone F: (f_j − f⁰_j) y_j >= 0 for f_j ∈ F_j(s_j y_j)).  The caller may pass a narrower box
+(a tube around a good guess); :func:`chain_solve` then reports whether the result is certified.
+
+Cost O(Σ_j K_j), K_j the number of breakpoints of X_j inside the box: a breakpoint enters at a
+node's kink and leaves once the contraction of the chain has pushed it out of the box.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["law_table", "chain_box", "chain_solve"]
+
+_OPTS = dict(cache=True, nogil=True, boundscheck=False)
+_v = nb.float64[::1]
+_i = nb.int64[::1]
+
+
+def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The piecewise-linear graph of a law with full domain from its ``pieces()`` hook, as
+    (u (kinks, sorted), f_lo, f_hi (the values at the kinks), q (slopes: left of u_0, between the
+    kinks, right of the last; len(u) + 1)); None when the law has no such description (smooth or
+    barrier laws, bounded domains, non-monotone laws)."""
+    if not getattr(law, "monotone", True) or float(getattr(law, "gamma", 0.0) or 0.0) > 0:
+        return None
+    # the table replaces the law's resolvent: only where the class that describes the pieces also
+    # owns the resolvent and the bounds (a subclass overriding one of them is asked itself)
+    mro = type(law).__mro__
+    owner = lambda name: next((k for k in mro if name in k.__dict__), None)
+    P = owner("pieces")
+    for name in ("_resolvent", "resolvent_batch", "resolve", "resolvent", "_bounds", "resolvent_slope"):
+        o = owner(name)
+        if o is not None and o is not P and issubclass(o, P):
+            return None
+    try:
+        pieces = law.pieces()
+    except Exception:
+        return None
+    if not pieces:
+        return None
+    kinks: dict[float, list[float]] = {}
+    lin = []
+    for kind, p, q, lo, hi in pieces:
+        if kind == 0:
+            lin.append((float(lo), float(hi), float(p), float(q)))
+            for u in (lo, hi):
+                if math.isfinite(u):
+                    kinks.setdefault(float(u), []).append(p + q * u)
+        elif kind == 1:
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                return None                       # a vertical ray: bounded domain
+            kinks.setdefault(float(p), []).extend([float(lo), float(hi)])
+        else:
+            return None
+    lin.sort()
+    if not lin or lin[0][0] != -math.inf or lin[-1][1] != math.inf:
+        return None
+    if not kinks:                                 # one line: a reference kink at 0
+        _, _, p, q = lin[0]
+        return np.zeros(1), np.array([p]), np.array([p]), np.array([q, q])
+    u = np.array(sorted(kinks))
+    flo = np.array([min(kinks[k]) for k in u])
+    fhi = np.array([max(kinks[k]) for k in u])
+    q = np.empty(u.size + 1)
+    mids = np.concatenate([[u[0] - 1.0], 0.5 * (u[:-1] + u[1:]), [u[-1] + 1.0]])
+    for k, m in enumerate(mids):
+        cover = [pq for (lo, hi, p, pq) in lin if lo <= m <= hi]
+        if not cover:
+            return None
+        q[k] = cover[0]
+    if np.any(q < 0) or np.any(fhi < flo) or np.any(flo[1:] < fhi[:-1]):
+        return None
+    return u, flo, fhi, q
+
+
+@nb.njit(nb.void(_v, _v, _v, _v), **_OPTS)
+def _tri_solve(d, e, b, x):
+    """x = H⁻¹b for the SPD tridiagonal H (Thomas)."""
+    n = d.size
+    cp = np.empty(n)
+    piv = d[0]
+    x[0] = b[0] / piv
+    for i in range(1, n):
+        cp[i - 1] = e[i - 1] / piv
+        piv = d[i] - e[i - 1] * cp[i - 1]
+        x[i] = (b[i] - e[i - 1] * x[i - 1]) / piv
+    for i in range(n - 2, -1, -1):
+        x[i] -= cp[i] * x[i + 1]
+
+
+def chain_box(d, e, b, c, f0) -> np.ndarray:
+    """Y with |y| <= Y componentwise for the solution (module docstring; H an M-matrix), slightly
+    widened against rounding."""
+    Y = np.empty(d.size)
+    _tri_solve(d, e, np.abs(b - c * f0), Y)
+    return Y * (1.0 + 1e-9) + 1e-300
+
+
+@nb.njit(**_OPTS)
+def _grow(a, need):
+    if need <= a.size:
+        return a
+    b = np.empty(max(need, 2 * a.size))
+    b[:a.size] = a
+    return b
+
+
+@nb.njit(**_OPTS)
+def _eval(W, X, k0, k1, sl, sr, w):
+    """The piecewise-linear function with breakpoints (W, X)[k0:k1] and end slopes sl, sr at w."""
+    if w <= W[k0]:
+        return X[k0] + sl * (w - W[k0])
+    if w >= W[k1 - 1]:
+        return X[k1 - 1] + sr * (w - W[k1 - 1])
+    lo, hi = k0, k1 - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if W[mid] <= w:
+            lo = mid
+        else:
+            hi = mid
+    dw = W[hi] - W[lo]
+    if dw <= 0.0:
+        return X[lo]
+    return X[lo] + (X[hi] - X[lo]) * ((w - W[lo]) / dw)
+
+
+@nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v), **_OPTS)
+def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y):
+    """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
+    law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
+    slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
+    status 0 = y is certified (inside every box), 1 = y left a box (not certified), 2 = bad input
+    (e_j > 0 or a non-positive slope of some M_j)."""
+    n = d.size
+    cap = 256
+    PW = np.empty(cap)
+    PX = np.empty(cap)
+    NW = np.empty(cap)
+    NX = np.empty(cap)
+    HY = np.empty(cap)
+    HV = np.empty(cap)
+    SW = np.empty(16 * n + 64)           # stored maps X_j (flattened), offsets in off
+    SX = np.empty(16 * n + 64)
+    off = np.empty(n + 1, np.int64)
+    SL = np.empty(n)
+    SR = np.empty(n)
+    off[0] = 0
+    Kp = 0
+    pL = 0.0
+    pR = 0.0
+    kmax = 0
+    last_y = 0.0
+    for j in range(n):
+        dj = d[j]
+        bj = b[j]
+        # h(y) = d_j y − b_j + e_{j−1} X_{j−1}(−e_{j−1} y) at the images of X_{j−1}'s breakpoints
+        m = 0
+        if j == 0:
+            hL = dj
+            hR = dj
+            href_y = 0.0
+            href_v = -bj
+        else:
+            ee = e[j - 1]
+            if ee > 0.0:
+                return 2, kmax
+            if ee == 0.0:                  # decoupled: h is linear
+                hL = dj
+                hR = dj
+                href_y = 0.0
+                href_v = -bj
+            else:
+                HY = _grow(HY, Kp)
+                HV = _grow(HV, Kp)
+                for k in range(Kp):
+                    yk = -PW[k] / ee
+                    HY[k] = yk
+                    HV[k] = dj * yk - bj + ee * PX[k]
+                m = Kp
+                hL = dj - ee * ee * pL
+                hR = dj - ee * ee * pR
+                href_y = HY[0]
+                href_v = HV[0]
+        if not (hL > 0.0 and hR > 0.0):
+            return 2, kmax
+        t = node_tab[j]
+        a0 = tab_off[t]
+        nk = tab_off[t + 1] - a0
+        q0 = a0 + t
+        sj = s[j]
+        cj = c[j]
+        NW = _grow(NW, m + 2 * nk + 2)
+        NX = _grow(NX, m + 2 * nk + 2)
+        cnt = 0
+        i = 0
+        q = 0
+        while i < m or q < nk:
+            if q >= nk or (i < m and HY[i] < tab_u[a0 + q] / sj):
+                yv = HY[i]
+                u = sj * yv
+                if q == 0:
+                    Fv = tab_flo[a0] + tab_q[q0] * (u - tab_u[a0])
+                else:
+                    Fv = tab_fhi[a0 + q - 1] + tab_q[q0 + q] * (u - tab_u[a0 + q - 1])
+                NW[cnt] = HV[i] + cj * Fv
+                NX[cnt] = yv
+                cnt += 1
+                i += 1
+            else:
+                yv = tab_u[a0 + q] / sj
+                if m == 0:
+                    hv = href_v + hL * (yv - href_y)
+                elif i == 0:
+                    hv = HV[0] + hL * (yv - HY[0])
+                elif i >= m:
+                    hv = HV[m - 1] + hR * (yv - HY[m - 1])
+                else:
+                    dy = HY[i] - HY[i - 1]
+                    hv = HV[i - 1] + (HV[i] - HV[i - 1]) * ((yv - HY[i - 1]) / dy) if dy > 0 else HV[i - 1]
+                glo = hv + cj * tab_flo[a0 + q]
+                ghi = hv + cj * tab_fhi[a0 + q]
+                NW[cnt] = glo
+                NX[cnt] = yv
+                cnt += 1
+                if ghi > glo:
+                    NW[cnt] = ghi
+                    NX[cnt] = yv
+                    cnt += 1
+                while i < m and HY[i] == yv:
+                    i += 1
+                q += 1
+        mL = hL + cj * sj * tab_q[q0]
+        mR = hR + cj * sj * tab_q[q0 + nk]
+        nL = 1.0 / mL
+        nR = 1.0 / mR
+        if j == n - 1:
+            last_y = _eval(NW, NX, 0, cnt, nL, nR, 0.0)
+            off[n] = off[n - 1]
+            break
+        # keep X_j exact on the arguments w = −e_j y_{j+1}, y_{j+1} in [lo_{j+1}, hi_{j+1}]
+        ej = e[j]
+        if ej > 0.0:
+            return 2, kmax
+        wlo = -ej * lo[j + 1]
+        whi = -ej * hi[j + 1]
+        if wlo > whi:
+            wlo, whi = whi, wlo
+        # first index with W >= wlo, last with W <= whi
+        a = 0
+        while a < cnt and NW[a] < wlo:
+            a += 1
+        z = cnt - 1
+        while z >= 0 and NW[z] > whi:
+            z -= 1
+        PW = _grow(PW, cnt + 2)
+        PX = _grow(PX, cnt + 2)
+        k = 0
+        xlo = _eval(NW, NX, 0, cnt, nL, nR, wlo)
+        PW[k] = wlo
+        PX[k] = xlo
+        k += 1
+        for r in range(a, z + 1):
+            if NW[r] > wlo and NW[r] < whi:
+                PW[k] = NW[r]
+                PX[k] = NX[r]
+                k += 1
+        if whi > wlo:
+            PW[k] = whi
+            PX[k] = _eval(NW, NX, 0, cnt, nL, nR, whi)
+            k += 1
+        # end slopes: those of the pieces through wlo and whi
+        pL = nL if a == 0 else (nR if a >= cnt else ((NX[a] - NX[a - 1]) / (NW[a] - NW[a - 1]) if NW[a] > NW[a - 1] else 0.0))
+        pR = nR if z == cnt - 1 else (nL if z < 0 else ((NX[z + 1] - NX[z]) / (NW[z + 1] - NW[z]) if NW[z + 1] > NW[z] else 0.0))
+        if k == 1:
+            PW[1] = PW[0]
+            PX[1] = PX[0]
+        Kp = k
+        if Kp > kmax:
+            kmax = Kp
+        o = off[j]
+        SW = _grow(SW, o + Kp)
+        SX = _grow(SX, o + Kp)
+        for r in range(Kp):
+            SW[o + r] = PW[r]
+            SX[o + r] = PX[r]
+        off[j + 1] = o + Kp
+        SL[j] = pL
+        SR[j] = pR
+    # backward substitution
+    y[n - 1] = last_y
+    status = 0
+    if not (lo[n - 1] <= last_y <= hi[n - 1]):
+        status = 1
+    for j in range(n - 2, -1, -1):
+        w = -e[j] * y[j + 1]
+        yj = _eval(SW, SX, off[j], off[j + 1], SL[j], SR[j], w)
+        y[j] = yj
+        if not (lo[j] <= yj <= hi[j]):
+            status = 1
+    return status, kmax
