@@ -450,10 +450,17 @@ class BandedInclusion:
         cap = self.max_iter if max_iter is None else int(max_iter)
         if cap < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
-        b = np.asarray(b, dtype=float).ravel()
-        if b.shape != (self.n,) or not np.all(np.isfinite(b)):
+        b = np.ascontiguousarray(b, dtype=float).ravel()
+        if self._k is not None and b.shape == (self.n,):
+            bu = np.empty(self.n)
+            finite, b2, bmax = self._k.rhs_stats(b, self.s, self._winv, self._hdinv, bu)
+        else:
+            finite = b.shape == (self.n,) and bool(np.all(np.isfinite(b)))
+            bu = b / self.s if finite else None
+            b2 = dot(b * b, self._winv) if finite else 0.0
+            bmax = float(np.max(np.abs(b) * self._hdinv)) if finite else 0.0
+        if b.shape != (self.n,) or not finite:
             raise ValueError(f"b must be a finite vector of length {self.n}")
-        bu = b / self.s
         if y0 is None:
             u = self._free_solve(bu)
         else:
@@ -461,10 +468,10 @@ class BandedInclusion:
             if y0.shape != (self.n,) or not np.all(np.isfinite(y0)):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = self.s * y0
-        bscale = max(1.0, math.sqrt(dot(b * b, 1.0 / self.w)))
-        thr_rows = self.tol * (1.0 + float(np.max(np.abs(b) * self._hdinv)))
+        bscale = max(1.0, math.sqrt(b2))
+        thr_rows = self.tol * (1.0 + bmax)
         wrounds = witers = wfail = 0
-        thr = self.tol * (bscale if self._rows is None else 1.0 + float(np.max(np.abs(b) * self._rows)))
+        thr = self.tol * bscale if self._rows is None else thr_rows     # self._rows is 1/H_jj
         z, p, R, nR = self._eval(u, bu)
         if y0 is not None and nR > 0:
             # the law-free solution as the other candidate start: the better residual wins (a warm
@@ -576,10 +583,12 @@ class BandedInclusion:
         windows).  Returns (u with the windows replaced, iterations, windows) or None when the
         residual is not local (the windows cover more than a quarter of the entries) or a window
         solve fails."""
+        w, n = self.window, self.n
+        if self._k is not None and self._k.count_above(self.s, e, self._hdinv, thr_rows) > n // 4:
+            return None                       # the windows would cover more than a quarter
         bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
         if bad.size == 0:
             return None
-        w, n = self.window, self.n
         cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
         wins = [(max(0, int(c[0]) - w), min(n, int(c[-1]) + w + 1)) for c in np.split(bad, cuts)]
         if sum(hi - lo for lo, hi in wins) > n // 4:

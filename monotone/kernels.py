@@ -184,3 +184,31 @@ def ldl_solve(piv, mul, b, x):
     x[n - 1] *= piv[n - 1]
     for i in range(n - 2, -1, -1):
         x[i] = x[i] * piv[i] - mul[i] * x[i + 1]
+
+
+@_kernel(nb.types.Tuple((nb.boolean, nb.float64, nb.float64))(_v, _v, _v, _v, _v))
+def rhs_stats(b, s, winv, hdinv, bu):
+    """bu = b/s; returns (b finite, Σ b²/w, max |b|/H_jj): the scales of the stopping tests."""
+    ok = True
+    acc = 0.0
+    worst = 0.0
+    for i in range(b.size):
+        v = b[i]
+        if not np.isfinite(v):
+            ok = False
+        bu[i] = v / s[i]
+        acc += v * v * winv[i]
+        a = abs(v) * hdinv[i]
+        if a > worst:
+            worst = a
+    return ok, acc, worst
+
+
+@_kernel(nb.int64(_v, _v, _v, nb.float64))
+def count_above(s, e, hdinv, thr):
+    """The number of rows with |s_j e_j|/H_jj > thr (the rows a local pass would have to cover)."""
+    c = 0
+    for i in range(e.size):
+        if abs(s[i] * e[i]) * hdinv[i] > thr:
+            c += 1
+    return c

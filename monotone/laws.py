@@ -48,7 +48,12 @@ class Coulomb(ScalarLaw):
         self.level, self.viscous = level, viscous
 
     def _resolvent(self, x, lam):
-        return np.sign(x) * np.maximum(np.abs(x) - lam * self.level, 0.0) / (1.0 + lam * self.viscous)
+        # soft thresholding as x − clip(x, −t, t): two passes instead of five, the same values
+        t = lam * self.level
+        p = x - np.clip(x, -t, t)
+        if np.any(self.viscous != 0):
+            p = p / (1.0 + lam * self.viscous)
+        return p
 
     def _bounds(self, v):
         base = self.viscous * v
