@@ -359,7 +359,6 @@ class BandedInclusion:
         # pieces() as tables) on an M-matrix H
         tabs = self._law_tables(by_id) if (self._k is not None and self.window is not None) else None
         self._chain = tabs if (tabs is not None and not np.any(self._bands_y[1] > 0)) else None
-        self._chain_stats = [0, 0]
         self._rows_arr = self._rows if self._rows is not None else np.empty(0)
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
@@ -664,10 +663,8 @@ class BandedInclusion:
         args = (d, e, bw, c, self.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
         if delta > 0:
             status, _ = chain_solve(*args, np.maximum(yw - delta, -Y), np.minimum(yw + delta, Y), y)
-            self._chain_stats[0] += 1
             if status == 0:
                 return y
-        self._chain_stats[1] += 1
         status, _ = chain_solve(*args, -Y, Y, y)
         return y if status == 0 else None
 
@@ -689,7 +686,7 @@ class BandedInclusion:
         sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
         sub.Ht0, sub.c, sub.Gam, sub.Ginv, sub._winv = sub._Ht[0], self.c[sl], self.Gam[sl], self.Ginv[sl], self._winv[sl]
         sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
-        sub._chain, sub._chain_stats = None, [0, 0]
+        sub._chain = None
         sub._free = sub._fact = None
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
