@@ -140,12 +140,13 @@ fitting the quarter of the entries that makes them worthwhile.  Measured on the 
 steps with local passes, 512 about 3 and 30 % less CPU in all (with Newton in the passes, 1024 and
 2048 were slower on the worst steps).  With the exact chain solver in the passes (monotone.chain) 1024 takes
 about 2 rounds and is the fastest of 512, 1024, 2048 (4096 no longer fits the quarter)."""
-CHAIN_TUBE = 1e4
+CHAIN_TUBE = 1e5
 """The local passes first run :func:`monotone.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
 (r the largest row residual in the window, in velocity units) within the comparison box: short maps
 when the iterate is already close, and the result counts only if certified (inside the tube);
-otherwise the box itself.  Measured on the dumped steps: 1e4 took 11-30 ms per step where 0 (the
-box only) took 13-59 ms and 1e2 or 1e6 more."""
+otherwise the box itself.  Measured over the 2000-step benchmark run at 1e5 cells, two steppers
+stepped alternately in one process (paired CPU ratios against 1e4): 1e3 1.18, 1e5 0.90, 3e5 0.92,
+1e6 0.97; the box alone (0) took 13-59 ms per dumped worst step where 1e4 took 11-30 ms."""
 
 
 # ------------------------------------------------------------------------------------------------
