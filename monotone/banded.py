@@ -67,7 +67,8 @@ LDLᵀ factorisation (reused when the slopes did not change); measured 1-13 iter
 
 Local passes (:meth:`BandedInclusion._window_pass`).  When the rows whose residual exceeds the
 tolerance lie in clusters covering less than a quarter of the entries (e.g. a stick-slip front,
-or a cluster of thousands of nodes that sticks at once), the restricted problems on windows
+or a cluster of thousands of nodes that sticks at once; with the exact chain method, after the
+first global iteration, any part of them), the restricted problems on windows
 around the clusters (± ``window`` entries, the outside held fixed: again of the form (R), with a
 principal block of H̃, so strongly convex) are solved exactly by the chain method of
 :mod:`monotone.chain` where it applies (tridiagonal M-matrix H, piecewise-linear laws: dynamic
@@ -131,15 +132,17 @@ def _kernels():
 _TRACE = False
 MAX_BANDWIDTH = 8
 """Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
-LOCAL_WINDOW_CAP = 1024
+LOCAL_WINDOW_CAP = 2048
 """Largest automatic half-width of the local passes.  Beyond the Green's function's decay length
 the passes are still correct (accepted only as records), but each round leaves a residual of the
-size of the coupling across the window, so a short window costs more rounds, and wide windows stop
-fitting the quarter of the entries that makes them worthwhile.  Measured on the benchmark string at
-1e5 cells (decay length to 1e-18: ~4000 entries), over 2000 steps: cap 256 gave 5-9 rounds in the
-steps with local passes, 512 about 3 and 30 % less CPU in all (with Newton in the passes, 1024 and
-2048 were slower on the worst steps).  With the exact chain solver in the passes (monotone.chain) 1024 takes
-about 2 rounds and is the fastest of 512, 1024, 2048 (4096 no longer fits the quarter)."""
+size of the coupling across the window, so a short window costs more rounds; with Newton in the
+passes, wide windows also stop fitting the quarter of the entries that made them worthwhile.
+Measured on the benchmark string at 1e5 cells (decay length to 1e-18: ~4000 entries) over 2000
+steps: with Newton passes, cap 256 took 5-9 rounds where they occur, 512 about 3 and 30 % less CPU
+in all.  With the exact chain passes (and, after the first global iteration, windows allowed to
+cover any part), two steppers stepped alternately in one process, paired CPU ratios against
+1024: 512 1.05, 2048 0.88, 4096 0.93; without the wider coverage 3072 and 4096 had single steps
+of 2-3 s (Newton alone on a stick-slip zone)."""
 CHAIN_TUBE = 1e5
 """The local passes first run :func:`monotone.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
 (r the largest row residual in the window, in velocity units) within the comparison box: short maps
@@ -495,7 +498,7 @@ class BandedInclusion:
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
             if self.window is not None and wfail < 2:
                 # local passes (module docstring): accepted only as a record of ‖R‖
-                loc = self._window_pass(u, b, e, thr_rows, cap)
+                loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0)
                 if loc is not None:
                     u2, k2, nw = loc
                     wrounds += 1
@@ -575,23 +578,24 @@ class BandedInclusion:
                                                     "fallbacks": 0, "selection": f, "window_rounds": wrounds,
                                                     "window_iterations": witers})
 
-    def _window_pass(self, u, b, e, thr_rows: float, cap: int):
+    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False):
         """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
         ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
         cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
         of the form (R), strongly convex: a principal block of H̃; solved by this class without
         windows).  Returns (u with the windows replaced, iterations, windows) or None when the
-        residual is not local (the windows cover more than a quarter of the entries) or a window
-        solve fails."""
+        residual is not local (the windows cover more than a quarter of the entries; with ``wide``
+        and the exact chain method any part) or a window solve fails."""
         w, n = self.window, self.n
-        if self._k is not None and self._k.count_above(self.s, e, self._hdinv, thr_rows) > n // 4:
-            return None                       # the windows would cover more than a quarter
+        limit = n if (wide and self._chain is not None) else n // 4
+        if self._k is not None and self._k.count_above(self.s, e, self._hdinv, thr_rows) > limit:
+            return None                       # the windows would cover more than the limit
         bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
         if bad.size == 0:
             return None
         cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
         wins = [(max(0, int(c[0]) - w), min(n, int(c[-1]) + w + 1)) for c in np.split(bad, cuts)]
-        if sum(hi - lo for lo, hi in wins) > n // 4:
+        if sum(hi - lo for lo, hi in wins) > limit:
             return None
         y = u / self.s
         bands = self._bands_y
