@@ -277,3 +277,39 @@ def test_step_where_a_cluster_of_thousands_of_nodes_sticks_at_once():
     ref = BandedInclusion([F.diag, F.off], laws, W, h, window=None).solve(r, y0=v_old)
     assert ref.info["window_rounds"] == 0 and ref.iterations > 20
     assert np.max(np.abs(ref.value - v)) <= 1e-12
+
+
+@settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), warm=st.booleans())
+def test_local_passes_with_the_exact_chain_method_equal_plain_newton(seed, warm):
+    """A long, weakly dominant M-matrix chain with Coulomb laws (with and without viscous part) and
+    a relay: the local passes (windows of 12 entries, solved exactly by monotone.chain) give the
+    same solution as the method without local passes, and the inclusion holds."""
+    from monotone.laws import Coulomb, Relay
+
+    rng = np.random.default_rng(seed)
+    n = 400
+    e = -rng.uniform(0.5, 1.0, n - 1)
+    rows = np.zeros(n)
+    rows[:-1] += np.abs(e)
+    rows[1:] += np.abs(e)
+    d = rows + rng.uniform(1e-3, 1e-2, n)
+    pool = [Coulomb(0.2), Coulomb(0.5, 0.1), Relay(-0.3, 0.4)]
+    laws = [pool[k] for k in rng.integers(0, 3, n)]
+    w = rng.uniform(0.5, 1.5, n)
+    b = np.cumsum(rng.standard_normal(n)) * 0.05          # smooth: long sliding and sticking runs
+    y0 = np.linalg.solve(np.diag(d) + np.diag(e, 1) + np.diag(e, -1), b) * rng.uniform(0.9, 1.1) if warm else None
+    inc = BandedInclusion([d, e], laws, w, 0.05, window=12, rows=True, max_iter=400)
+    assert inc._chain is not None
+    res = inc.solve(b, y0=y0)
+    ref = BandedInclusion([d, e], laws, w, 0.05, window=None, rows=True, max_iter=400).solve(b, y0=y0)
+    scale = 1.0 + np.max(np.abs(b) / d)
+    assert np.max(np.abs(res.value - ref.value)) <= 1e-9 * scale
+    Hv = d * res.value
+    Hv[:-1] += e * res.value[1:]
+    Hv[1:] += e * res.value[:-1]
+    assert np.abs(Hv + 0.05 * w * res.info["selection"] - b).max() <= 1e-12 * (np.abs(Hv).max() + np.abs(b).max())
+    for j, law in enumerate(laws):
+        lo, hi = law.bounds(res.value[j])
+        f = res.info["selection"][j]
+        assert lo - 1e-9 <= f <= hi + 1e-9
