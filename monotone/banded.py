@@ -143,6 +143,9 @@ in all.  With the exact chain passes (and, after the first global iteration, win
 cover any part), two steppers stepped alternately in one process, paired CPU ratios against
 1024: 512 1.05, 2048 0.88, 4096 0.93; without the wider coverage 3072 and 4096 had single steps
 of 2-3 s (Newton alone on a stick-slip zone)."""
+CHAIN_STORE = 4_000_000
+"""Most breakpoints the chain method of a local pass may store (two float64 arrays of this length,
+64 MB): beyond it the pass is solved by the iterative method instead."""
 CHAIN_TUBE = 1e5
 """The local passes first run :func:`monotone.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
 (r the largest row residual in the window, in velocity units) within the comparison box: short maps
@@ -667,10 +670,10 @@ class BandedInclusion:
         y = np.empty(hi - lo)
         args = (d, e, bw, c, self.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
         if delta > 0:
-            status, _ = chain_solve(*args, np.maximum(yw - delta, -Y), np.minimum(yw + delta, Y), y)
+            status, _ = chain_solve(*args, np.maximum(yw - delta, -Y), np.minimum(yw + delta, Y), y, CHAIN_STORE)
             if status == 0:
                 return y
-        status, _ = chain_solve(*args, -Y, Y, y)
+        status, _ = chain_solve(*args, -Y, Y, y, CHAIN_STORE)
         return y if status == 0 else None
 
     def _restrict(self, lo: int, hi: int, max_iter: int) -> "BandedInclusion":

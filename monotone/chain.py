@@ -155,13 +155,14 @@ def _eval(W, X, k0, k1, sl, sr, w):
     return X[lo] + (X[hi] - X[lo]) * ((w - W[lo]) / dw)
 
 
-@nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v), **_OPTS)
-def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y):
+@nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v, nb.int64), **_OPTS)
+def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
     status 0 = y is certified (inside every box), 1 = y left a box (not certified), 2 = bad input
-    (e_j > 0 or a non-positive slope of some M_j)."""
+    (e_j > 0 or a non-positive slope of some M_j), 3 = the stored maps would exceed ``max_store``
+    breakpoints (memory bound; the caller falls back to an iterative method)."""
     n = d.size
     cap = 256
     PW = np.empty(cap)
@@ -170,8 +171,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     NX = np.empty(cap)
     HY = np.empty(cap)
     HV = np.empty(cap)
-    SW = np.empty(16 * n + 64)           # stored maps X_j (flattened), offsets in off
-    SX = np.empty(16 * n + 64)
+    SW = np.empty(min(16 * n + 64, max_store))     # stored maps X_j (flattened), offsets in off
+    SX = np.empty(min(16 * n + 64, max_store))
     off = np.empty(n + 1, np.int64)
     SL = np.empty(n)
     SR = np.empty(n)
@@ -309,6 +310,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         if Kp > kmax:
             kmax = Kp
         o = off[j]
+        if o + Kp > max_store:
+            return 3, kmax
         SW = _grow(SW, o + Kp)
         SX = _grow(SX, o + Kp)
         for r in range(Kp):

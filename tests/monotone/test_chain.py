@@ -68,7 +68,7 @@ def test_chain_solve_is_exact_and_equals_banded_newton(n, seed):
     node, off, tu, tlo, thi, tq = _tables(laws)
     Y = chain_box(d, e, b, c, _f0(laws))
     y = np.empty(n)
-    status, kmax = chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y)
+    status, kmax = chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y, 10**7)
     assert status == 0
     scale = 1.0 + np.max(np.abs(b) / d)
     assert _inclusion_residual(d, e, b, c, s, laws, y) <= 1e-10 * scale
@@ -86,16 +86,16 @@ def test_a_tube_that_misses_the_solution_is_not_certified(seed):
     node, off, tu, tlo, thi, tq = _tables(laws)
     Y = chain_box(d, e, b, c, _f0(laws))
     y = np.empty(40)
-    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y)[0] == 0
+    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y, 10**7)[0] == 0
     y_star = y.copy()
     y2 = np.empty(40)
-    st_, _ = chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, y_star - 1e-6, y_star + 1e-6, y2)
+    st_, _ = chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, y_star - 1e-6, y_star + 1e-6, y2, 10**7)
     assert st_ == 0 and np.max(np.abs(y2 - y_star)) <= 1e-9 * (1 + np.max(np.abs(y_star)))
     j = int(np.argmax(np.abs(y_star)))
     lo, hi = y_star - 1e-6, y_star + 1e-6
     shift = 1e-3 * (1.0 + abs(y_star[j]))
     lo[j], hi[j] = y_star[j] + shift, y_star[j] + 2 * shift            # the solution is outside
-    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, lo, hi, y2)[0] == 1
+    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, lo, hi, y2, 10**7)[0] == 1
 
 
 def test_positive_coupling_is_refused():
@@ -103,7 +103,7 @@ def test_positive_coupling_is_refused():
     e = -e
     node, off, tu, tlo, thi, tq = _tables(laws)
     y = np.empty(10)
-    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -np.ones(10), np.ones(10), y)[0] == 2
+    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -np.ones(10), np.ones(10), y, 10**7)[0] == 2
 
 
 def test_law_tables_only_where_the_pieces_own_the_resolvent():
@@ -116,3 +116,14 @@ def test_law_tables_only_where_the_pieces_own_the_resolvent():
     assert law_table(NormalCone(-1.0, 1.0)) is None                   # bounded domain
     u, flo, fhi, q = law_table(Coulomb(0.5, 0.2))
     assert list(u) == [0.0] and list(flo) == [-0.5] and list(fhi) == [0.5] and list(q) == [0.2, 0.2]
+
+
+def test_the_stored_maps_are_bounded():
+    """A memory bound smaller than the maps needs: status 3 (the caller falls back), not an
+    allocation of unbounded size."""
+    d, e, b, c, s, laws = _problem(200, 7)
+    node, off, tu, tlo, thi, tq = _tables(laws)
+    Y = chain_box(d, e, b, c, _f0(laws))
+    y = np.empty(200)
+    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y, 50)[0] == 3
+    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y, 10**7)[0] == 0
