@@ -39,8 +39,8 @@ unique minimiser is the unique solution of (R) (the fixed point of T).  With P =
 sliding) the Newton matrix G = A (I − P(I − ΓH̃)) = A(A⁻¹ − PΓ)A is symmetric and uniformly
 positive definite (A⁻¹ − PΓ ⪰ A⁻¹ − Γ ≻ 0 because H̃ ≻ 0), for *every* P ∈ [0, 1]; the
 direction d solves (I − P(I − ΓH̃)) d = −R, which after dividing the sliding rows by PΓ and
-eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (LAPACK dptsv,
-or ``solveh_banded``): O(N).  So d is a gradient-related descent direction of E with
+eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (a compiled LDLᵀ for
+tridiagonal H̃, ``solveh_banded`` otherwise): O(N).  So d is a gradient-related descent direction of E with
 ∇E·d = −Rᵀ(A⁻¹ − PΓ)⁻¹R < 0.
 
 Step acceptance (no potentials needed: E is never evaluated).  Along the direction,
@@ -107,7 +107,7 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
-from scipy.linalg.lapack import dptsv, dpttrf, dpttrs
+from scipy.linalg.lapack import dpttrf
 
 from .errors import ConvergenceError, NonFiniteError
 from .laws import Zero
@@ -255,14 +255,10 @@ def _spd_factor_check(bands: list[np.ndarray]) -> bool:
 
 
 def _spd_solve(bands: list[np.ndarray], rhs: np.ndarray) -> np.ndarray:
-    """Solve the SPD banded system (dptsv for tridiagonal, solveh_banded otherwise)."""
+    """Solve the SPD banded system with half-bandwidth 0 or >= 2 (solveh_banded; a tridiagonal
+    system is solved by the compiled LDLᵀ of :func:`monotone.kernels.direction`)."""
     if len(bands) == 1:
         return rhs / bands[0]
-    if len(bands) == 2:
-        _, _, x, info = dptsv(bands[0], bands[1], rhs, overwrite_d=1, overwrite_e=1, overwrite_b=1)
-        if info != 0:
-            raise ConvergenceError(f"banded Newton matrix not positive definite (LAPACK dptsv info={info})")
-        return x
     n = bands[0].size
     ab = np.zeros((len(bands), n))
     for k, e in enumerate(bands):
@@ -360,8 +356,6 @@ class BandedInclusion:
         self._fact = None
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
-        # piecewise-linear laws (their pieces() as tables): the resolvents inside the compiled passes,
-        # and the exact finite method of the local passes (an M-matrix H: monotone.chain)
         # the exact finite method of the local passes (monotone.chain): piecewise-linear laws (their
         # pieces() as tables) on an M-matrix H
         tabs = self._law_tables(by_id) if (self._k is not None and self.window is not None) else None
@@ -369,11 +363,10 @@ class BandedInclusion:
         self._rows_arr = self._rows if self._rows is not None else np.empty(0)
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
-    def _T(self, u, bu, z=None):
+    def _T(self, u, bu):
         """(z, p): z = u − Γ∇q(u) and p = T(u) = the laws' resolvents at z."""
         if self._k is not None:
-            if z is None:
-                z = np.empty(self.n)
+            z = np.empty(self.n)
             self._k.fb_point(self._Ht[0], self._Ht[1], u, bu, self.Gam, z)
         else:
             g = _matvec(self._Ht, u)
@@ -457,16 +450,15 @@ class BandedInclusion:
         if cap < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
         b = np.ascontiguousarray(b, dtype=float).ravel()
-        if self._k is not None and b.shape == (self.n,):
+        if b.shape == (self.n,) and self._k is not None:
             bu = np.empty(self.n)
             finite, b2, bmax = self._k.rhs_stats(b, self.s, self._winv, self._hdinv, bu)
         else:
             finite = b.shape == (self.n,) and bool(np.all(np.isfinite(b)))
-            bu = b / self.s if finite else None
-            b2 = dot(b * b, self._winv) if finite else 0.0
-            bmax = float(np.max(np.abs(b) * self._hdinv)) if finite else 0.0
-        if b.shape != (self.n,) or not finite:
+        if not finite:
             raise ValueError(f"b must be a finite vector of length {self.n}")
+        if self._k is None:
+            bu, b2, bmax = b / self.s, dot(b * b, self._winv), float(np.max(np.abs(b) * self._hdinv))
         if y0 is None:
             u = self._free_solve(bu)
         else:
@@ -642,17 +634,12 @@ class BandedInclusion:
             node[np.asarray(idx)] = len(tabs)
             tabs.append(t)
         off = np.zeros(len(tabs) + 1, np.int64)
+        f0 = np.empty(len(tabs))                         # a point of F(0) for the comparison box
         for k, t in enumerate(tabs):
             off[k + 1] = off[k] + t[0].size
-        f0 = np.empty(len(tabs))                         # a point of F(0) for the comparison box
-        for k, (u, flo, fhi, q) in enumerate(tabs):
-            j = int(np.searchsorted(u, 0.0))
-            if j < u.size and u[j] == 0.0:
-                f0[k] = min(max(0.0, flo[j]), fhi[j])
-            elif j == 0:
-                f0[k] = flo[0] - q[0] * u[0]
-            else:
-                f0[k] = fhi[j - 1] - q[j] * u[j - 1]
+        for key, idx in by_id.items():
+            lo, hi = self._laws[idx[0]].bounds(0.0)
+            f0[node[idx[0]]] = min(max(0.0, lo), hi)
         cat = lambda i: np.ascontiguousarray(np.concatenate([t[i] for t in tabs]), dtype=float)
         return node, off, cat(0), cat(1), cat(2), cat(3), f0[node]
 
@@ -715,9 +702,6 @@ class BandedInclusion:
                 piv, mul = np.empty(self.n), np.empty(self.n)
                 self._k.ldl_factor(self._Ht[0], self._Ht[1], piv, mul)
                 self._free = ("ldl", piv, mul)
-            elif len(self._Ht) == 2:
-                d, e, info = dpttrf(self._Ht[0].copy(), self._Ht[1].copy())
-                self._free = ("pt", d, e)
             else:
                 ab = np.zeros((len(self._Ht), self.n))
                 for k, e in enumerate(self._Ht):
@@ -727,9 +711,6 @@ class BandedInclusion:
         if kind == "ldl":
             x = np.empty(self.n)
             self._k.ldl_solve(a, e, np.ascontiguousarray(bu), x)
-            return x
-        if kind == "pt":
-            x, info = dpttrs(a, e, bu)
             return x
         return cho_solve_banded((a, False), bu)
 
@@ -769,35 +750,20 @@ class BandedInclusion:
         PG = Pm * self.Gam
         rhs = -R / PG
         dP = -R[pin]
-        bands = None
-        key = self._fact
-        tri = len(self._Ht) == 2
-        if not (tri and key is not None and np.array_equal(key[0], P)):
-            diag = (1.0 - Pm) / PG + self._Ht[0]
-            diag[pin] = 1.0
-            bands = [diag]
+        diag = (1.0 - Pm) / PG + self._Ht[0]
+        diag[pin] = 1.0
+        bands = [diag]
         for k in range(1, len(self._Ht)):
             e = self._Ht[k]
             lo = pin[pin >= k]              # row lo - k couples to lo through e[lo - k]
             rhs[lo - k] -= e[lo - k] * R[lo] * -1.0
             hi = pin[pin + k < self.n]      # row hi + k couples to hi through e[hi]
             rhs[hi + k] -= e[hi] * R[hi] * -1.0
-            if bands is not None:
-                ee = e.copy()
-                ee[lo - k] = 0.0
-                ee[hi] = 0.0
-                bands.append(ee)
+            ee = e.copy()
+            ee[lo - k] = 0.0
+            ee[hi] = 0.0
+            bands.append(ee)
         rhs[pin] = dP
-        if bands is None:
-            x, info = dpttrs(key[1], key[2], rhs)
-            return x, 1
-        if tri:
-            d, e, info = dpttrf(bands[0], bands[1])
-            if info != 0:
-                raise ConvergenceError(f"banded Newton matrix not positive definite (LAPACK dpttrf info={info})")
-            self._fact = (P.copy(), d, e)
-            x, info = dpttrs(d, e, rhs)
-            return x, 0
         return _spd_solve(bands, rhs), 0
 
 

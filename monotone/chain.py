@@ -39,6 +39,8 @@ import math
 import numba as nb
 import numpy as np
 
+from .kernels import ldl_factor, ldl_solve
+
 __all__ = ["law_table", "chain_box", "chain_solve"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
@@ -103,26 +105,13 @@ def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | No
     return u, flo, fhi, q
 
 
-@nb.njit(nb.void(_v, _v, _v, _v), **_OPTS)
-def _tri_solve(d, e, b, x):
-    """x = H⁻¹b for the SPD tridiagonal H (Thomas)."""
-    n = d.size
-    cp = np.empty(n)
-    piv = d[0]
-    x[0] = b[0] / piv
-    for i in range(1, n):
-        cp[i - 1] = e[i - 1] / piv
-        piv = d[i] - e[i - 1] * cp[i - 1]
-        x[i] = (b[i] - e[i - 1] * x[i - 1]) / piv
-    for i in range(n - 2, -1, -1):
-        x[i] -= cp[i] * x[i + 1]
-
-
 def chain_box(d, e, b, c, f0) -> np.ndarray:
     """Y with |y| <= Y componentwise for the solution (module docstring; H an M-matrix), slightly
     widened against rounding."""
-    Y = np.empty(d.size)
-    _tri_solve(d, e, np.abs(b - c * f0), Y)
+    n = d.size
+    piv, mul, Y = np.empty(n), np.empty(n), np.empty(n)
+    ldl_factor(d, e, piv, mul)
+    ldl_solve(piv, mul, np.ascontiguousarray(np.abs(b - c * f0)), Y)
     return Y * (1.0 + 1e-9) + 1e-300
 
 
@@ -303,9 +292,6 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         # end slopes: those of the pieces through wlo and whi
         pL = nL if a == 0 else (nR if a >= cnt else ((NX[a] - NX[a - 1]) / (NW[a] - NW[a - 1]) if NW[a] > NW[a - 1] else 0.0))
         pR = nR if z == cnt - 1 else (nL if z < 0 else ((NX[z + 1] - NX[z]) / (NW[z + 1] - NW[z]) if NW[z + 1] > NW[z] else 0.0))
-        if k == 1:
-            PW[1] = PW[0]
-            PX[1] = PX[0]
         Kp = k
         if Kp > kmax:
             kmax = Kp

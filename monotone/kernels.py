@@ -120,13 +120,11 @@ def direction(P, R, gam, d, e, x, piv, mul, refactor):
     pivot is not positive (the Newton matrix is not positive definite)."""
     n = R.size
     if refactor:
-        prev = 0.0                       # the previous pivot's e²/pivot contribution
         for i in range(n):
             if P[i] <= 1e-14:
                 piv[i] = 0.0             # marks a sticking row
                 if i < n - 1:
                     mul[i] = 0.0
-                prev = 0.0
                 continue
             dg = (1.0 - P[i]) / (P[i] * gam[i]) + d[i]
             if i > 0 and P[i - 1] > 1e-14:
