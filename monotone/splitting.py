@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .banded import banded_resolvent
+from .twoblock import banded_resolvent
 from .conic import (CACHE_PER_OP, as_sparse, cached_conic, prox_clarabel, solver_failure, translate_parts,
                     weights_of)
 from .operators import MaximalMonotone, Sum, Translate

@@ -2,7 +2,7 @@
 and the long distributed-Coulomb run through drill's stepper (which solves its implicit step by
 :class:`monotone.banded.BandedInclusion`).
 
-1. ``banded_resolvent_1e5_ms``: ``monotone.banded.BandedResolvent`` of a two-block skew
+1. ``banded_resolvent_1e5_ms``: ``monotone.twoblock.BandedResolvent`` of a two-block skew
    tridiagonal D + Coulomb Nemytskii on one block (:func:`drill.bench.resolvent_solves.drill_like`,
    λ = 0.5/N, x ~ N(0, 1)), ms per solve (median), its inclusion residual
    ‖x − y − λDy − λb‖_X/‖x‖_X (b the point of B(y) nearest to (x − y)/λ − Dy), and
@@ -45,7 +45,7 @@ def _string(dist: bool):
 
 
 def _resolvent(n: int, repeats: int, general: bool) -> dict:
-    from monotone.banded import BandedResolvent
+    from monotone.twoblock import BandedResolvent
     from monotone.resolvent import resolve_sum
     from drill.bench.resolvent_solves import drill_like
 

@@ -12,7 +12,8 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import monotone as mt
-from monotone.banded import BandedInclusion, BandedResolvent, banded_resolvent
+from monotone.banded import BandedInclusion
+from monotone.twoblock import BandedResolvent, banded_resolvent
 from monotone.checks import check_firmly_nonexpansive
 from monotone.resolvent import resolve_sum
 
