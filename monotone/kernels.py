@@ -24,37 +24,33 @@ import numpy as np
 __all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
-_jit = nb.njit(**_OPTS)          # helpers: compiled into the kernels that call them
+_FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})
+"""For the passes with a sum: reassociation lets the sum use several accumulators (SIMD) instead
+of one chain of dependent additions, which made a pass over 1e5 entries latency-bound (~0.1 ms);
+the result differs from the sequential sum by rounding only.  No flag that assumes finite values:
+the passes must see a NaN."""
 
 
-def _kernel(sig):
+def _kernel(sig, fast: bool = False):
     """A kernel compiled eagerly for C-contiguous float64 vectors (at the first import, or loaded
     from numba's cache): no compilation ever happens inside a timed step."""
-    return nb.njit(sig, **_OPTS)
+    return nb.njit(sig, **(_FAST if fast else _OPTS))
 
 
 _v = nb.float64[::1]
 
 
-@_jit
-def _Hv(d, e, v, out):
-    """out = H̃v (boundary rows peeled off, so that the loop has no branches)."""
-    n = v.size
-    if n == 1:
-        out[0] = d[0] * v[0]
-        return
-    out[0] = d[0] * v[0] + e[0] * v[1]
-    for i in range(1, n - 1):
-        out[i] = e[i - 1] * v[i - 1] + d[i] * v[i] + e[i] * v[i + 1]
-    out[n - 1] = e[n - 2] * v[n - 2] + d[n - 1] * v[n - 1]
-
-
 @_kernel(nb.void(_v, _v, _v, _v, _v, _v))
 def fb_point(d, e, u, b, gam, z):
     """z = u − Γ(H̃u − b)."""
-    _Hv(d, e, u, z)
-    for i in range(u.size):
-        z[i] = u[i] - gam[i] * (z[i] - b[i])
+    n = u.size
+    if n == 1:
+        z[0] = u[0] - gam[0] * (d[0] * u[0] - b[0])
+        return
+    z[0] = u[0] - gam[0] * (d[0] * u[0] + e[0] * u[1] - b[0])
+    for i in range(1, n - 1):
+        z[i] = u[i] - gam[i] * (e[i - 1] * u[i - 1] + d[i] * u[i] + e[i] * u[i + 1] - b[i])
+    z[n - 1] = u[n - 1] - gam[n - 1] * (e[n - 2] * u[n - 2] + d[n - 1] * u[n - 1] - b[n - 1])
 
 
 @_kernel(nb.void(_v, _v, _v, _v, nb.float64, _v, _v, _v, _v))
@@ -62,12 +58,10 @@ def fb_line(d, e, u, dd, t, b, gam, ut, z):
     """u_t = u + t·dd, z = u_t − Γ(H̃u_t − b)."""
     for i in range(u.size):
         ut[i] = u[i] + t * dd[i]
-    _Hv(d, e, ut, z)
-    for i in range(u.size):
-        z[i] = ut[i] - gam[i] * (z[i] - b[i])
+    fb_point(d, e, ut, b, gam, z)
 
 
-@_kernel(nb.float64(_v, _v, _v, _v))
+@_kernel(nb.float64(_v, _v, _v, _v), fast=True)
 def residual(u, p, ginv, R):
     """R = u − p; returns Σ Γ⁻¹_i R_i²."""
     acc = 0.0
@@ -78,113 +72,229 @@ def residual(u, p, ginv, R):
     return acc
 
 
-@_kernel(nb.types.UniTuple(nb.float64, 2)(_v, _v, _v, _v, _v, _v, _v, _v))
+@_kernel(nb.types.UniTuple(nb.float64, 2)(_v, _v, _v, _v, _v, _v, _v, _v), fast=True)
 def certificate(d, e, R, ginv, s, winv, rows, out):
     """out = Γ⁻¹R − H̃R; returns (Σ (s out)²/w, max |s out|·rows) (rows: 1/H_jj or empty)."""
     n = R.size
-    acc = 0.0
-    worst = 0.0
-    userows = rows.size == n
-    _Hv(d, e, R, out)
-    for i in range(n):
-        v = ginv[i] * R[i] - out[i]
+    if n == 1:
+        v = ginv[0] * R[0] - d[0] * R[0]
+        out[0] = v
+        sv = s[0] * v
+        return sv * sv * winv[0], (abs(sv) * rows[0] if rows.size == n else 0.0)
+    v = ginv[0] * R[0] - (d[0] * R[0] + e[0] * R[1])
+    out[0] = v
+    acc = s[0] * v * s[0] * v * winv[0]
+    for i in range(1, n - 1):
+        v = ginv[i] * R[i] - (e[i - 1] * R[i - 1] + d[i] * R[i] + e[i] * R[i + 1])
         out[i] = v
-        sv = s[i] * v
-        acc += sv * sv * winv[i]
-        if userows:
-            a = abs(sv) * rows[i]
-            if a > worst:
-                worst = a
+        acc += s[i] * v * s[i] * v * winv[i]
+    v = ginv[n - 1] * R[n - 1] - (e[n - 2] * R[n - 2] + d[n - 1] * R[n - 1])
+    out[n - 1] = v
+    acc += s[n - 1] * v * s[n - 1] * v * winv[n - 1]
+    worst = 0.0
+    if rows.size == n:                # a separate pass: the sum does not depend on ``rows``
+        for i in range(n):
+            worst = max(worst, abs(s[i] * out[i]) * rows[i])
     return acc, worst
 
 
-@_kernel(nb.float64(_v, _v, _v, _v, _v, _v))
+@_kernel(nb.float64(_v, _v, _v, _v, _v, _v), fast=True)
 def apply_A(d, e, dd, ginv, R, out):
     """out = Γ⁻¹dd − H̃dd; returns Rᵀ out."""
     n = dd.size
-    acc = 0.0
-    _Hv(d, e, dd, out)
-    for i in range(n):
-        v = ginv[i] * dd[i] - out[i]
+    if n == 1:
+        out[0] = ginv[0] * dd[0] - d[0] * dd[0]
+        return R[0] * out[0]
+    out[0] = ginv[0] * dd[0] - (d[0] * dd[0] + e[0] * dd[1])
+    acc = R[0] * out[0]
+    for i in range(1, n - 1):
+        v = ginv[i] * dd[i] - (e[i - 1] * dd[i - 1] + d[i] * dd[i] + e[i] * dd[i + 1])
         out[i] = v
         acc += R[i] * v
-    return acc
+    out[n - 1] = ginv[n - 1] * dd[n - 1] - (e[n - 2] * dd[n - 2] + d[n - 1] * dd[n - 1])
+    return acc + R[n - 1] * out[n - 1]
 
 
+# Tridiagonal solves: twisted LDLᵀ.  Rows 0..k−1 are eliminated from the top and rows n−1..k+1
+# from the bottom (k = n//2), the middle row k last.  The two eliminations are independent, so one
+# loop carries two chains of dependent operations, which halves the latency that bounds a
+# sequential tridiagonal solve.  Storage: piv = 1/pivots; mul_i = e_i·piv_i (the coupling to row
+# i+1) for i < k, mul_i = e_{i−1}·piv_i (the coupling to row i−1) for i > k; mul_k = 0.
 @_kernel(nb.boolean(_v, _v, _v, _v, _v, _v, _v, _v, nb.boolean))
 def direction(P, R, gam, d, e, x, piv, mul, refactor):
     """The Newton direction x of (I − P(I − ΓH̃)) x = −R (P in [0, 1]; P <= 1e-14: a sticking
     row, x_i = −R_i, decoupled).  The other rows: ((1 − P)/(PΓ) + H̃) x = −R/(PΓ) minus the
-    coupling to the sticking rows, by LDLᵀ (``piv`` = 1/pivots, ``mul`` = multipliers, computed
-    when ``refactor``, else reused: the caller guarantees P is unchanged).  Returns False if a
-    pivot is not positive (the Newton matrix is not positive definite)."""
+    coupling to the sticking rows, by the twisted LDLᵀ above (``piv`` = 1/pivots, 0 on the sticking
+    rows, ``mul`` = multipliers, 0 towards a sticking row; computed when ``refactor``, else
+    reused: the caller guarantees P is unchanged).  Returns False if a pivot is not positive (the
+    Newton matrix is not positive definite).  (Written out without helper functions: a helper
+    called in these loops made them ten times slower.)"""
     n = R.size
+    k = n // 2
+    nb_ = n - 1 - k
     if refactor:
-        for i in range(n):
+        mt = 0.0                  # the multiplier carried from the row above (top) / below (bottom)
+        mb = 0.0
+        for j in range(k):
+            i = j
             if P[i] <= 1e-14:
-                piv[i] = 0.0             # marks a sticking row
-                if i < n - 1:
-                    mul[i] = 0.0
-                continue
-            dg = (1.0 - P[i]) / (P[i] * gam[i]) + d[i]
-            if i > 0 and P[i - 1] > 1e-14:
-                dg -= mul[i - 1] * e[i - 1]
+                piv[i] = 0.0
+                mt = 0.0
+            else:
+                dg = (1.0 - P[i]) / (P[i] * gam[i]) + d[i]
+                if i > 0:
+                    dg -= mt * e[i - 1]
+                if not dg > 0.0:
+                    return False
+                pv = 1.0 / dg
+                piv[i] = pv
+                mt = e[i] * pv if P[i + 1] > 1e-14 else 0.0
+            mul[i] = mt
+            if j < nb_:
+                i = n - 1 - j
+                if P[i] <= 1e-14:
+                    piv[i] = 0.0
+                    mb = 0.0
+                else:
+                    dg = (1.0 - P[i]) / (P[i] * gam[i]) + d[i]
+                    if i < n - 1:
+                        dg -= mb * e[i]
+                    if not dg > 0.0:
+                        return False
+                    pv = 1.0 / dg
+                    piv[i] = pv
+                    mb = e[i - 1] * pv if P[i - 1] > 1e-14 else 0.0
+                mul[i] = mb
+        mul[k] = 0.0
+        if P[k] <= 1e-14:
+            piv[k] = 0.0
+        else:
+            dg = (1.0 - P[k]) / (P[k] * gam[k]) + d[k]
+            if k > 0:
+                dg -= mul[k - 1] * e[k - 1]
+            if k < n - 1:
+                dg -= mul[k + 1] * e[k]
             if not dg > 0.0:
                 return False
-            piv[i] = 1.0 / dg
-            if i < n - 1:
-                mul[i] = e[i] * piv[i] if P[i + 1] > 1e-14 else 0.0
-    # forward: y = L⁻¹ rhs (rhs with the sticking neighbours' coupling moved over)
-    for i in range(n):
+            piv[k] = 1.0 / dg
+    # forward: the right-hand side −R_i/(P_iΓ_i) (−R_i on a sticking row), the coupling to sticking
+    # neighbours (x_j = −R_j there) moved over, eliminated; the chains carried in registers
+    yt = 0.0
+    yb = 0.0
+    for j in range(k):
+        i = j
         if piv[i] == 0.0:
-            x[i] = -R[i]
-            continue
-        r = -R[i] / (P[i] * gam[i])
-        if i > 0:
-            if piv[i - 1] == 0.0:
-                r += e[i - 1] * R[i - 1]
+            yt = -R[i]
+        else:
+            r = -R[i] / (P[i] * gam[i])
+            if i > 0:
+                r += e[i - 1] * R[i - 1] if piv[i - 1] == 0.0 else -mul[i - 1] * yt
+            if piv[i + 1] == 0.0:
+                r += e[i] * R[i + 1]
+            yt = r
+        x[i] = yt
+        if j < nb_:
+            i = n - 1 - j
+            if piv[i] == 0.0:
+                yb = -R[i]
             else:
-                r -= mul[i - 1] * x[i - 1]
-        if i < n - 1 and piv[i + 1] == 0.0:
-            r += e[i] * R[i + 1]
-        x[i] = r
-    # backward: x = L⁻ᵀ D⁻¹ y
-    for i in range(n - 1, -1, -1):
-        if piv[i] == 0.0:
-            continue
-        v = x[i] * piv[i]
-        if i < n - 1 and piv[i + 1] != 0.0:
-            v -= mul[i] * x[i + 1]
-        x[i] = v
+                r = -R[i] / (P[i] * gam[i])
+                if i < n - 1:
+                    r += e[i] * R[i + 1] if piv[i + 1] == 0.0 else -mul[i + 1] * yb
+                if piv[i - 1] == 0.0:
+                    r += e[i - 1] * R[i - 1]
+                yb = r
+            x[i] = yb
+    if piv[k] == 0.0:
+        r = -R[k]
+    else:
+        r = -R[k] / (P[k] * gam[k])
+        if k > 0:
+            r += e[k - 1] * R[k - 1] if piv[k - 1] == 0.0 else -mul[k - 1] * x[k - 1]
+        if k < n - 1:
+            r += e[k] * R[k + 1] if piv[k + 1] == 0.0 else -mul[k + 1] * x[k + 1]
+        r *= piv[k]
+    x[k] = r
+    # backward, from the middle outwards (a sticking row keeps x_i = −R_i; the multiplier of its
+    # neighbour towards it is 0)
+    xt = r
+    xb = r
+    for m in range(1, max(k, nb_) + 1):
+        i = k - m
+        if i >= 0:
+            xt = x[i] if piv[i] == 0.0 else x[i] * piv[i] - mul[i] * xt
+            x[i] = xt
+        i = k + m
+        if i < n:
+            xb = x[i] if piv[i] == 0.0 else x[i] * piv[i] - mul[i] * xb
+            x[i] = xb
     return True
 
 
 @_kernel(nb.void(_v, _v, _v, _v))
 def ldl_factor(d, e, piv, mul):
-    """LDLᵀ of the SPD tridiagonal (d, e): piv = 1/pivots, mul = multipliers."""
+    """The twisted LDLᵀ (above) of the SPD tridiagonal (d, e): piv = 1/pivots, mul = multipliers."""
     n = d.size
-    dg = d[0]
-    for i in range(n):
-        if i > 0:
-            dg = d[i] - mul[i - 1] * e[i - 1]
-        piv[i] = 1.0 / dg
-        if i < n - 1:
-            mul[i] = e[i] * piv[i]
+    k = n // 2
+    nb_ = n - 1 - k
+    mt = 0.0
+    mb = 0.0
+    for j in range(k):
+        pt = 1.0 / (d[j] - (mt * e[j - 1] if j > 0 else 0.0))
+        piv[j] = pt
+        mt = e[j] * pt
+        mul[j] = mt
+        if j < nb_:
+            i = n - 1 - j
+            pb = 1.0 / (d[i] - (mb * e[i] if i < n - 1 else 0.0))
+            piv[i] = pb
+            mb = e[i - 1] * pb
+            mul[i] = mb
+    dg = d[k]
+    if k > 0:
+        dg -= mul[k - 1] * e[k - 1]
+    if k < n - 1:
+        dg -= mul[k + 1] * e[k]
+    piv[k] = 1.0 / dg
+    mul[k] = 0.0
 
 
 @_kernel(nb.void(_v, _v, _v, _v))
 def ldl_solve(piv, mul, b, x):
-    """x = (LDLᵀ)⁻¹ b with the factors of :func:`ldl_factor`."""
+    """x = (LDLᵀ)⁻¹ b with the twisted factors of :func:`ldl_factor` (chains carried in registers)."""
     n = b.size
-    x[0] = b[0]
-    for i in range(1, n):
-        x[i] = b[i] - mul[i - 1] * x[i - 1]
-    x[n - 1] *= piv[n - 1]
-    for i in range(n - 2, -1, -1):
-        x[i] = x[i] * piv[i] - mul[i] * x[i + 1]
+    k = n // 2
+    nb_ = n - 1 - k
+    yt = 0.0
+    yb = 0.0
+    for j in range(k):
+        yt = b[j] - (mul[j - 1] * yt if j > 0 else 0.0)
+        x[j] = yt
+        if j < nb_:
+            i = n - 1 - j
+            yb = b[i] - (mul[i + 1] * yb if i < n - 1 else 0.0)
+            x[i] = yb
+    r = b[k]
+    if k > 0:
+        r -= mul[k - 1] * x[k - 1]
+    if k < n - 1:
+        r -= mul[k + 1] * x[k + 1]
+    r *= piv[k]
+    x[k] = r
+    xt = r
+    xb = r
+    for m in range(1, max(k, nb_) + 1):
+        i = k - m
+        if i >= 0:
+            xt = x[i] * piv[i] - mul[i] * xt
+            x[i] = xt
+        i = k + m
+        if i < n:
+            xb = x[i] * piv[i] - mul[i] * xb
+            x[i] = xb
 
 
-@_kernel(nb.types.Tuple((nb.boolean, nb.float64, nb.float64))(_v, _v, _v, _v, _v))
+@_kernel(nb.types.Tuple((nb.boolean, nb.float64, nb.float64))(_v, _v, _v, _v, _v), fast=True)
 def rhs_stats(b, s, winv, hdinv, bu):
     """bu = b/s; returns (b finite, Σ b²/w, max |b|/H_jj): the scales of the stopping tests."""
     ok = True
@@ -196,9 +306,7 @@ def rhs_stats(b, s, winv, hdinv, bu):
             ok = False
         bu[i] = v / s[i]
         acc += v * v * winv[i]
-        a = abs(v) * hdinv[i]
-        if a > worst:
-            worst = a
+        worst = max(worst, abs(v) * hdinv[i])
     return ok, acc, worst
 
 

@@ -86,3 +86,18 @@ def test_kernels_refuse_non_contiguous_arrays():
     z = np.empty(10)
     with pytest.raises(TypeError):
         K.fb_point(a[::2], a[:9], a[::2], a[::2], a[::2], z)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 41), seed=st.integers(0, 2**31 - 1))
+def test_twisted_ldl_solves_the_tridiagonal_system(n, seed):
+    """ldl_factor/ldl_solve (the twisted LDLᵀ: top and bottom eliminated towards the middle row) solve
+    H̃x = b for every length, odd and even, including 1 and 2."""
+    rng = np.random.default_rng(seed)
+    d, e, _, H = _tri(n, rng) if n > 1 else (np.array([2.5]), np.zeros(0), None, np.array([[2.5]]))
+    b = rng.standard_normal(n)
+    piv, mul, x = np.empty(n), np.empty(n), np.empty(n)
+    K.ldl_factor(d, e, piv, mul)
+    K.ldl_solve(piv, mul, b, x)
+    assert np.allclose(H @ x, b, rtol=1e-12, atol=1e-12 * (1 + np.abs(b).max()))
+    assert np.all(piv > 0)
