@@ -333,6 +333,7 @@ class BandedInclusion:
             rows[k:] += np.abs(self.Hu[k])
         mu_ideal = beta * self.c / rows                  # μ_i = Γ_i c_i with Γ_i = β / row sum
         self.groups = []                                 # (idx or slice, resolvent, slope, μ, γ)
+        group_keys = []                                  # the law (by id) of each group
         self.exact = True
         self.Gam = np.empty(n)
         for key, idx in by_id.items():
@@ -346,6 +347,7 @@ class BandedInclusion:
                 self.Gam[sub] = mu / self.c[sub]
                 sel = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == sub.size else sub
                 self.groups.append((sel, res, slope, mu, g))
+                group_keys.append(key)
         self.Ginv = 1.0 / self.Gam
         self._Ht = Ht
         self._winv = 1.0 / w
@@ -353,10 +355,13 @@ class BandedInclusion:
         self._fact = None
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
-        # the exact finite method of the local passes (monotone.chain): piecewise-linear laws (their
-        # pieces() as tables) on an M-matrix H
-        tabs = self._law_tables(by_id) if (self._k is not None and self.window is not None) else None
-        self._chain = tabs if (tabs is not None and not np.any(self._bands_y[1] > 0)) else None
+        # piecewise-linear laws (their pieces() as tables, monotone.chain.law_table): the exact finite
+        # method of the local passes (monotone.chain, on an M-matrix H) and T(u) in one compiled pass
+        tables = self._tables(by_id) if self._k is not None else None
+        self._chain = None
+        if tables is not None and self.window is not None and not np.any(self._bands_y[1] > 0):
+            self._chain = self._law_tables(by_id, tables)
+        self._pwl = self._pwl_groups(group_keys, tables) if tables is not None else None
         self._rows_arr = self._rows if self._rows is not None else np.empty(0)
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
@@ -383,6 +388,12 @@ class BandedInclusion:
 
     def _eval(self, u, bu):
         """(z, p, R, ‖R‖) at u."""
+        if self._pwl is not None:
+            z, p, R = np.empty(self.n), np.empty(self.n), np.empty(self.n)
+            cut, off, tu, zlo, zhi, a, _ = self._pwl
+            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
+                                   a, z, p, R)
+            return z, p, R, math.sqrt(acc)
         z, p = self._T(u, bu)
         if self._k is not None:
             R = np.empty(self.n)
@@ -392,6 +403,12 @@ class BandedInclusion:
 
     def _trial(self, u, d, t, bu):
         """(u + t d, z, p, R, ‖R‖)."""
+        if self._pwl is not None:
+            ut, z, p, R = np.empty(self.n), np.empty(self.n), np.empty(self.n), np.empty(self.n)
+            cut, off, tu, zlo, zhi, a, _ = self._pwl
+            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
+                                   a, ut, z, p, R)
+            return ut, z, p, R, math.sqrt(acc)
         if self._k is not None:
             ut, z = np.empty(self.n), np.empty(self.n)
             self._k.fb_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, ut, z)
@@ -423,15 +440,17 @@ class BandedInclusion:
 
     def _slopes(self, z, p):
         P = np.empty(self.n)
+        if self._pwl is not None:
+            cut, off, _, zlo, zhi, _, aq = self._pwl
+            self._k.pwl_slopes(z, cut, off, zlo, zhi, aq, P)
+            return P
         for sel, res, slope, mu, gm in self.groups:
             if gm > 0:
                 f = 1.0 + mu * gm
                 P[sel] = slope(z[sel] / f, mu / f, p[sel]) / f
             else:
                 P[sel] = slope(z[sel], mu, p[sel])
-        # quantised (2^-30): exact 0 / 1 / constant slopes of piecewise-linear laws survive the
-        # forward difference's rounding, so an unchanged active set reuses the factorisation
-        return np.round(np.clip(P, 0.0, 1.0) * 1073741824.0) * (1.0 / 1073741824.0)
+        return _quantise(P)
 
     def _norm(self, R) -> float:
         return math.sqrt(dot(R * R, self.Ginv))
@@ -618,20 +637,27 @@ class BandedInclusion:
             iters += r.iterations
         return self.s * y, iters, len(wins)
 
-    def _law_tables(self, by_id):
-        """The laws as tables of :func:`monotone.chain.law_table` (node → table, offsets, kinks,
-        values, slopes, and a point of F(0) per entry), or None when a law has no piecewise-linear
-        description with full domain (smooth, barrier, non-monotone laws)."""
+    def _tables(self, by_id):
+        """{law id: :func:`monotone.chain.law_table` of the law}, or None when a law has no
+        piecewise-linear description with full domain (smooth, barrier, non-monotone laws)."""
         from .chain import law_table
-        tabs, node = [], np.empty(self.n, np.int64)
+        tables = {}
         for key, idx in by_id.items():
             t = law_table(self._laws[idx[0]])
             if t is None:
                 return None
+            tables[key] = t
+        return tables
+
+    def _law_tables(self, by_id, tables):
+        """The laws' tables as :func:`monotone.chain.chain_solve` takes them (node → table,
+        offsets, kinks, values, slopes) and a point of F(0) per entry (for the comparison box)."""
+        tabs, node = [], np.empty(self.n, np.int64)
+        for key, idx in by_id.items():
             node[np.asarray(idx)] = len(tabs)
-            tabs.append(t)
+            tabs.append(tables[key])
         off = np.zeros(len(tabs) + 1, np.int64)
-        f0 = np.empty(len(tabs))                         # a point of F(0) for the comparison box
+        f0 = np.empty(len(tabs))
         for k, t in enumerate(tabs):
             off[k + 1] = off[k] + t[0].size
         for key, idx in by_id.items():
@@ -639,6 +665,40 @@ class BandedInclusion:
             f0[node[idx[0]]] = min(max(0.0, lo), hi)
         cat = lambda i: np.ascontiguousarray(np.concatenate([t[i] for t in tabs]), dtype=float)
         return node, off, cat(0), cat(1), cat(2), cat(3), f0[node]
+
+    def _pwl_groups(self, group_keys, tables):
+        """The resolvent tables of :func:`monotone.kernels.pwl_eval`, one per metric group (law,
+        μ): cuts, offsets, kinks u_k, flat parts [zlo_k, zhi_k] = u_k + μ[f_lo, f_hi], slopes
+        a = 1/(1 + μq) and the same quantised as :meth:`_slopes` does.  A group that is not one
+        contiguous run is split into its runs (the kernels' group loop needs no index arrays); None
+        if that gives more than n/8 runs (then the laws' own vectorised resolvents are faster)."""
+        runs = []
+        for g, (sel, _, _, mu, gm) in enumerate(self.groups):
+            if gm > 0:
+                return None
+            idx = np.arange(sel.start, sel.stop) if isinstance(sel, slice) else np.asarray(sel)
+            brk = np.flatnonzero(np.diff(idx) != 1) + 1
+            for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [idx.size]])):
+                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, g))
+            if len(runs) > max(8, self.n // 8):
+                return None
+        runs.sort()
+        cut, parts = [0], []
+        for lo, hi, g in runs:
+            if lo != cut[-1]:
+                return None
+            cut.append(hi)
+            mu = self.groups[g][3]
+            u, flo, fhi, q = tables[group_keys[g]]
+            a = 1.0 / (1.0 + mu * q)
+            parts.append((u, u + mu * flo, u + mu * fhi, a, _quantise(a)))
+        if cut[-1] != self.n:
+            return None
+        off = np.zeros(len(parts) + 1, np.int64)
+        for k, pt in enumerate(parts):
+            off[k + 1] = off[k] + pt[0].size
+        cat = lambda i: np.ascontiguousarray(np.concatenate([pt[i] for pt in parts]), dtype=float)
+        return np.asarray(cut, np.int64), off, cat(0), cat(1), cat(2), cat(3), cat(4)
 
     def _chain_window(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
         """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
@@ -678,7 +738,7 @@ class BandedInclusion:
         sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
         sub.Ht0, sub.c, sub.Gam, sub.Ginv, sub._winv = sub._Ht[0], self.c[sl], self.Gam[sl], self.Ginv[sl], self._winv[sl]
         sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
-        sub._chain = None
+        sub._chain = sub._pwl = None
         sub._free = sub._fact = None
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
@@ -762,6 +822,12 @@ class BandedInclusion:
             bands.append(ee)
         rhs[pin] = dP
         return _spd_solve(bands, rhs), 0
+
+
+def _quantise(P):
+    """Slopes in [0, 1] on the grid 2^-30: exact 0 / 1 / constant slopes of piecewise-linear laws
+    survive the forward difference's rounding, so an unchanged active set reuses the factorisation."""
+    return np.round(np.clip(P, 0.0, 1.0) * 1073741824.0) * (1.0 / 1073741824.0)
 
 
 def as_slice(idx: np.ndarray):

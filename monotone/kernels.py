@@ -11,6 +11,9 @@ in :class:`monotone.banded.BandedInclusion`; these are its vector operations, no
 * :func:`direction`     the Newton direction: sticking rows d_i = −R_i, the others the LDLᵀ
                         solve of ((1 − P)/(PΓ) + H̃) restricted to them (factorisation kept in
                         ``piv``/``mul`` and reused when ``refactor`` is False)
+* :func:`pwl_eval`      z, p = T(u) and R in one call for piecewise-linear laws given as tables
+                        (their ``pieces()``), :func:`pwl_line` the same at u + t d, and
+                        :func:`pwl_slopes` the slopes dT/dz
 
 numba compiles them on first use and caches the machine code next to this file
 (``cache=True``); importing this module costs the numba import (~0.3 s), so
@@ -21,7 +24,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction"]
+__all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction", "ldl_factor", "ldl_solve",
+           "pwl_eval", "pwl_line", "pwl_slopes", "rhs_stats", "count_above"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})
@@ -292,6 +296,103 @@ def ldl_solve(piv, mul, b, x):
         if i < n:
             xb = x[i] * piv[i] - mul[i] * xb
             x[i] = xb
+
+
+# Piecewise-linear laws as tables (:func:`pwl_tables`): the resolvent J_{μF} of a monotone
+# piecewise-linear graph F with kinks u_0 < ... < u_{K−1} (values [f_lo, f_hi] at the kinks) is flat,
+# = u_k, on [zlo_k, zhi_k] = u_k + μ[f_lo_k, f_hi_k], and affine with slope a_k = 1/(1 + μ q_k) between
+# (q_k the graph's slopes, left of u_0 ... right of u_{K−1}).  The entries come in groups (one law
+# object and one μ each), contiguous runs [cut_g, cut_{g+1}); group g has the kinks at
+# tu[off_g:off_{g+1}] and the slopes at ta[off_g + g : off_{g+1} + g + 1].  Each group is processed on
+# views indexed from 0: numba then knows the indices are non-negative and vectorises (an index
+# range starting at a variable made the same loop four times slower).
+@nb.njit(**_FAST)
+def _pwl_group(z, p, R, u, ginv, tu, tzlo, tzhi, ta):
+    """p = J(z), R = u − p on one group; returns Σ Γ⁻¹R²."""
+    K = tu.size
+    acc = 0.0
+    if K == 1:                        # Coulomb, relays: one kink, branch-free
+        zl = tzlo[0]
+        zh = tzhi[0]
+        uk = tu[0]
+        al = ta[0]
+        ar = ta[1]
+        for i in range(z.size):
+            zi = z[i]
+            a = zi - zl
+            b = zi - zh
+            pi = uk + al * (a if a < 0.0 else 0.0) + ar * (b if b > 0.0 else 0.0)
+            p[i] = pi
+            r = u[i] - pi
+            R[i] = r
+            acc += ginv[i] * r * r
+        return acc
+    for i in range(z.size):
+        zi = z[i]
+        k = 0
+        while k < K and zi > tzhi[k]:
+            k += 1
+        if k < K and zi >= tzlo[k]:
+            pi = tu[k]                # on the flat part of kink k: exactly the kink
+        elif k == 0:
+            pi = tu[0] + (zi - tzlo[0]) * ta[0]
+        else:
+            pi = tu[k - 1] + (zi - tzhi[k - 1]) * ta[k]
+        p[i] = pi
+        r = u[i] - pi
+        R[i] = r
+        acc += ginv[i] * r * r
+    return acc
+
+
+_vi = nb.int64[::1]
+
+
+@_kernel(nb.float64(_v, _v, _v, _v, _v, _v, _vi, _vi, _v, _v, _v, _v, _v, _v, _v), fast=True)
+def pwl_eval(d, e, u, b, gam, ginv, cut, off, tu, tzlo, tzhi, ta, z, p, R):
+    """z = u − Γ(H̃u − b), p = T(u) = the tabled resolvents at z, R = u − p; returns Σ Γ⁻¹R²."""
+    fb_point(d, e, u, b, gam, z)
+    acc = 0.0
+    for g in range(cut.size - 1):
+        lo, hi, a0, a1 = cut[g], cut[g + 1], off[g], off[g + 1]
+        acc += _pwl_group(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], tu[a0:a1], tzlo[a0:a1],
+                          tzhi[a0:a1], ta[a0 + g:a1 + g + 1])
+    return acc
+
+
+@_kernel(nb.float64(_v, _v, _v, _v, nb.float64, _v, _v, _v, _vi, _vi, _v, _v, _v, _v, _v, _v, _v, _v), fast=True)
+def pwl_line(d, e, u, dd, t, b, gam, ginv, cut, off, tu, tzlo, tzhi, ta, ut, z, p, R):
+    """u_t = u + t·dd, then :func:`pwl_eval` at u_t."""
+    for i in range(u.size):
+        ut[i] = u[i] + t * dd[i]
+    return pwl_eval(d, e, ut, b, gam, ginv, cut, off, tu, tzlo, tzhi, ta, z, p, R)
+
+
+@nb.njit(**_OPTS)
+def _pwl_group_slopes(z, tzlo, tzhi, tP, P):
+    K = tzlo.size
+    if K == 1:
+        zl = tzlo[0]
+        zh = tzhi[0]
+        for i in range(z.size):
+            zi = z[i]
+            P[i] = tP[0] if zi < zl else (tP[1] if zi > zh else 0.0)
+        return
+    for i in range(z.size):
+        zi = z[i]
+        k = 0
+        while k < K and zi > tzhi[k]:
+            k += 1
+        P[i] = 0.0 if (k < K and zi >= tzlo[k]) else tP[k]
+
+
+@_kernel(nb.void(_v, _vi, _vi, _v, _v, _v, _v))
+def pwl_slopes(z, cut, off, tzlo, tzhi, tP, P):
+    """P = dJ/dz at z for the tabled resolvents: 0 on a flat part (sticking), else the piece's
+    slope a_k (``tP``: the slopes as the caller quantised them)."""
+    for g in range(cut.size - 1):
+        lo, hi, a0, a1 = cut[g], cut[g + 1], off[g], off[g + 1]
+        _pwl_group_slopes(z[lo:hi], tzlo[a0:a1], tzhi[a0:a1], tP[a0 + g:a1 + g + 1], P[lo:hi])
 
 
 @_kernel(nb.types.Tuple((nb.boolean, nb.float64, nb.float64))(_v, _v, _v, _v, _v), fast=True)

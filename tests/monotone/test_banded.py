@@ -314,3 +314,89 @@ def test_local_passes_with_the_exact_chain_method_equal_plain_newton(seed, warm)
         lo, hi = law.bounds(res.value[j])
         f = res.info["selection"][j]
         assert lo - 1e-9 <= f <= hi + 1e-9
+
+
+class _Staircase(mt.ScalarLaw):
+    """F(u) = q u + h1 [u > c1] + h2 [u > c2]: two vertical pieces (a law with two sticking levels),
+    the only kind whose table has more than one flat part of the resolvent."""
+
+    def __init__(self, c1=-0.5, c2=0.8, h1=0.3, h2=0.6, q=0.4):
+        self.c, self.h, self.q = (c1, c2), (h1, h2), q
+
+    def pieces(self):
+        (c1, c2), (h1, h2), q = self.c, self.h, self.q
+        return [(0, 0.0, q, -np.inf, c1), (1, c1, 0.0, q * c1, q * c1 + h1), (0, h1, q, c1, c2),
+                (1, c2, 0.0, q * c2 + h1, q * c2 + h1 + h2), (0, h1 + h2, q, c2, np.inf)]
+
+    def _bounds(self, v):
+        (c1, c2), (h1, h2), q = self.c, self.h, self.q
+        v = np.asarray(v, float)
+        lo = q * v + h1 * (v > c1) + h2 * (v > c2)
+        return lo, q * v + h1 * (v >= c1) + h2 * (v >= c2)
+
+    def _resolvent(self, x, lam):
+        # p + lam F(p) ∋ x, case by case: on a sloped piece p = (x - lam·offset)/(1 + lam q), else a kink
+        (c1, c2), (h1, h2), q = self.c, self.h, self.q
+        x = np.asarray(x, float)
+        p = (x - lam * np.where(x > c2 + lam * (q * c2 + h1 + h2), h1 + h2,
+                                np.where(x > c1 + lam * (q * c1 + h1), h1, 0.0))) / (1 + lam * q)
+        p = np.where((x >= c1 + lam * q * c1) & (x <= c1 + lam * (q * c1 + h1)), c1, p)
+        return np.where((x >= c2 + lam * (q * c2 + h1)) & (x <= c2 + lam * (q * c2 + h1 + h2)), c2, p)
+
+
+@settings(deadline=None, max_examples=40, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), blocks=st.integers(1, 6))
+def test_tabled_forward_backward_map_equals_the_laws_resolvents(seed, blocks):
+    """With the laws in contiguous runs (one law object per run, the metric groups in runs), T(u), R, ‖R‖ and the slopes come from
+    the laws' tables in one compiled pass (monotone.kernels.pwl_eval); they equal the laws' own
+    resolvents and slope hooks (the numpy path of the same inclusion) to rounding, and a solve gives
+    the same solution and keeps the sticking entries exactly on their kinks."""
+    from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 300))
+    pool = [Coulomb(0.3), Coulomb(0.5, 0.2), DeadZone(0.4, 1.5), Saturation(0.7, 2.0), Relay(-0.5, 0.8), Zero(),
+            _Staircase()]
+    cuts = np.sort(rng.choice(np.arange(1, n), size=min(blocks - 1, n - 1), replace=False)) if n > 1 else []
+    laws = []
+    for lo, hi in zip([0, *cuts], [*cuts, n]):
+        laws += [pool[int(rng.integers(len(pool)))]] * int(hi - lo)
+    e = -rng.uniform(0.1, 1.0) * (1.0 + 0.3 * np.sin(np.arange(n - 1) / 40.0))   # smooth coefficients:
+    rows = np.zeros(n)                                                           # the metric groups
+    rows[:-1] += np.abs(e)                                                       # (law, log2 μ) in runs
+    rows[1:] += np.abs(e)
+    d = rows + rng.uniform(1e-3, 1.0)
+    w, s = np.full(n, rng.uniform(0.5, 2.0)), np.full(n, rng.uniform(0.5, 2.0))
+    inc = BandedInclusion([d, e], laws, w, float(rng.uniform(0.05, 2.0)), scale=s, window=None)
+    ref = BandedInclusion([d, e], laws, w, inc.lam, scale=s, window=None)
+    ref._pwl = None
+    assert inc._pwl is not None
+    u = rng.standard_normal(n) * rng.choice([0.01, 1.0, 10.0])
+    bu = rng.standard_normal(n) * 3
+    if rng.uniform() < 0.5:                            # u on the kinks: T(u) on the flat parts
+        kinks = np.concatenate([inc._pwl[2], [0.0]])
+        u = kinks[rng.integers(0, kinks.size, n)] + rng.standard_normal(n) * 1e-3
+        bu = inc._Ht[0] * u + np.concatenate([[0.0], inc._Ht[1] * u[:-1]]) + np.concatenate([inc._Ht[1] * u[1:], [0.0]])
+    z, p, R, nR = inc._eval(u, bu)
+    z0, p0, R0, n0 = ref._eval(u, bu)
+    scale = 1.0 + np.abs(z0).max()
+    assert np.allclose(z, z0, rtol=0, atol=1e-14 * scale)
+    assert np.allclose(p, p0, rtol=0, atol=1e-13 * scale)
+    assert nR == pytest.approx(n0, rel=1e-10, abs=1e-13 * scale)
+    # the slopes against central differences of the laws' resolvents (exact on a piece), away from kinks
+    hz = 1e-4 * (1.0 + np.abs(z0))
+    Pref = np.empty(n)
+    for sel, res, _, mu, _ in inc.groups:
+        Pref[sel] = (res(z0[sel] + hz[sel], mu) - res(z0[sel] - hz[sel], mu)) / (2 * hz[sel])
+    edges = np.concatenate([inc._pwl[3], inc._pwl[4]])
+    away = np.min(np.abs(z0[:, None] - edges[None, :]), axis=1) > 10 * hz
+    assert np.allclose(inc._slopes(z0, p0)[away], Pref[away], rtol=0, atol=1e-9)
+    b = rng.standard_normal(n) * rng.choice([0.1, 1.0, 5.0])
+    y, y0 = inc.solve(b).value, ref.solve(b).value
+    assert np.max(np.abs(y - y0)) <= 1e-9 * (1.0 + np.max(np.abs(b) / d))
+    # sticking entries of Coulomb / relay runs: exactly on the kink 0
+    for j, law in enumerate(laws):
+        if isinstance(law, (Coulomb, Relay, _Staircase)):
+            kinks = [0.0] if not isinstance(law, _Staircase) else list(law.c)
+            if s[j] * y0[j] in kinks:
+                assert s[j] * y[j] in kinks or abs(y[j] - y0[j]) <= 1e-12
