@@ -140,6 +140,8 @@ in all.  With the exact chain passes (and, after the first global iteration, win
 cover any part), two steppers stepped alternately in one process, paired CPU ratios against
 1024: 512 1.05, 2048 0.88, 4096 0.93; without the wider coverage 3072 and 4096 had single steps
 of 2-3 s (Newton alone on a stick-slip zone)."""
+POOL_SIZE = 64
+"""Most work vectors an inclusion keeps between solves (:meth:`BandedInclusion._new`)."""
 CHAIN_STORE = 4_000_000
 """Most breakpoints the chain method of a local pass may store (two float64 arrays of this length,
 64 MB): beyond it the pass is solved by the iterative method instead."""
@@ -353,6 +355,8 @@ class BandedInclusion:
         self._winv = 1.0 / w
         self._free = None
         self._fact = None
+        self._pool, self._taken = [], []             # work vectors, recycled across solves (:meth:`_new`)
+        self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
         # piecewise-linear laws (their pieces() as tables, monotone.chain.law_table): the exact finite
@@ -368,7 +372,7 @@ class BandedInclusion:
     def _T(self, u, bu):
         """(z, p): z = u − Γ∇q(u) and p = T(u) = the laws' resolvents at z."""
         if self._k is not None:
-            z = np.empty(self.n)
+            z = self._new()
             self._k.fb_point(self._Ht[0], self._Ht[1], u, bu, self.Gam, z)
         else:
             g = _matvec(self._Ht, u)
@@ -377,7 +381,7 @@ class BandedInclusion:
         return z, self._prox(z)
 
     def _prox(self, z):
-        p = np.empty(self.n)
+        p = self._new()
         for sel, res, slope, mu, gm in self.groups:
             if gm > 0:
                 f = 1.0 + mu * gm
@@ -389,14 +393,14 @@ class BandedInclusion:
     def _eval(self, u, bu):
         """(z, p, R, ‖R‖) at u."""
         if self._pwl is not None:
-            z, p, R = np.empty(self.n), np.empty(self.n), np.empty(self.n)
+            z, p, R = self._new(), self._new(), self._new()
             cut, off, tu, zlo, zhi, a, _ = self._pwl
             acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
                                    a, z, p, R)
             return z, p, R, math.sqrt(acc)
         z, p = self._T(u, bu)
         if self._k is not None:
-            R = np.empty(self.n)
+            R = self._new()
             return z, p, R, math.sqrt(self._k.residual(u, p, self.Ginv, R))
         R = u - p
         return z, p, R, self._norm(R)
@@ -404,16 +408,16 @@ class BandedInclusion:
     def _trial(self, u, d, t, bu):
         """(u + t d, z, p, R, ‖R‖)."""
         if self._pwl is not None:
-            ut, z, p, R = np.empty(self.n), np.empty(self.n), np.empty(self.n), np.empty(self.n)
+            ut, z, p, R = self._new(), self._new(), self._new(), self._new()
             cut, off, tu, zlo, zhi, a, _ = self._pwl
             acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
                                    a, ut, z, p, R)
             return ut, z, p, R, math.sqrt(acc)
         if self._k is not None:
-            ut, z = np.empty(self.n), np.empty(self.n)
+            ut, z = self._new(), self._new()
             self._k.fb_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, ut, z)
             p = self._prox(z)
-            R = np.empty(self.n)
+            R = self._new()
             return ut, z, p, R, math.sqrt(self._k.residual(ut, p, self.Ginv, R))
         ut = u + t * d
         return (ut, *self._eval(ut, bu))
@@ -421,7 +425,7 @@ class BandedInclusion:
     def _grad(self, R):
         """(e = A R = ∇E(u), the certificate ‖s e‖_{W⁻¹}, the rows criterion max |s e|/H_jj)."""
         if self._k is not None:
-            e = np.empty(self.n)
+            e = self._new()
             c2, crit = self._k.certificate(self._Ht[0], self._Ht[1], R, self.Ginv, self.s, self._winv,
                                            self._rows_arr, e)
             cert = math.sqrt(c2)
@@ -433,13 +437,13 @@ class BandedInclusion:
     def _apply_A(self, d, R):
         """(A d, Rᵀ A d)."""
         if self._k is not None:
-            Ad = np.empty(self.n)
+            Ad = self._new()
             return Ad, self._k.apply_A(self._Ht[0], self._Ht[1], d, self.Ginv, R, Ad)
         Ad = self.Ginv * d - _matvec(self._Ht, d)
         return Ad, dot(R, Ad)
 
     def _slopes(self, z, p):
-        P = np.empty(self.n)
+        P = self._new()
         if self._pwl is not None:
             cut, off, _, zlo, zhi, _, aq = self._pwl
             self._k.pwl_slopes(z, cut, off, zlo, zhi, aq, P)
@@ -455,19 +459,39 @@ class BandedInclusion:
     def _norm(self, R) -> float:
         return math.sqrt(dot(R * R, self.Ginv))
 
+    def _new(self) -> np.ndarray:
+        """A work vector of length n for this solve.  The work vectors of a solve go back to a pool
+        when it returns and are reused by the next one: a step then allocates (and the system maps
+        fresh pages for) almost nothing; measured at 1e5 entries, ~270 page faults per step of the
+        drill string with distributed Coulomb friction without the pool.  Nothing a solve returns is
+        a work vector."""
+        a = self._pool.pop() if self._pool else np.empty(self.n)
+        self._taken.append(a)
+        return a
+
     def solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """The solution y of H y + λ W B(y) ∋ b, started from the law-free solution H̃⁻¹b or, if
         ``y0`` is given, from the one of y0 and H̃⁻¹b with the smaller residual ‖R‖.  ``ResolventResult``: value y, ``exact`` (closed-form laws
         and a rounding-level bound), ``tol`` (the bound on the error in the H-norm, which is
         the X-norm error of the eliminated resolvent), iterations, method and ``info``:
         residual, records / armijo steps / backtracks of the line search, fallbacks (0),
-        selection f ∈ B(y) (λ W f = b − H y).  ``max_iter`` overrides the cap of the constructor."""
+        selection f ∈ B(y) (λ W f = b − H y).  ``max_iter`` overrides the cap of the constructor.
+        Not safe to call from two threads at once (the kept factorisation, the work vectors)."""
+        self._taken = []
+        try:
+            return self._solve(b, y0, max_iter)
+        finally:
+            self._pool.extend(self._taken[:POOL_SIZE - len(self._pool)])
+            self._taken = []
+
+    def _solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
+        """:meth:`solve`, its work vectors taken from :meth:`_new`."""
         cap = self.max_iter if max_iter is None else int(max_iter)
         if cap < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
         b = np.ascontiguousarray(b, dtype=float).ravel()
         if b.shape == (self.n,) and self._k is not None:
-            bu = np.empty(self.n)
+            bu = self._new()
             finite, b2, bmax = self._k.rhs_stats(b, self.s, self._winv, self._hdinv, bu)
         else:
             finite = b.shape == (self.n,) and bool(np.all(np.isfinite(b)))
@@ -481,7 +505,7 @@ class BandedInclusion:
             y0 = np.asarray(y0, dtype=float).ravel()
             if y0.shape != (self.n,) or not np.all(np.isfinite(y0)):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
-            u = self.s * y0
+            u = np.multiply(self.s, y0, out=self._new())
         bscale = max(1.0, math.sqrt(b2))
         thr_rows = self.tol * (1.0 + bmax)
         wrounds = witers = wfail = 0
@@ -577,7 +601,8 @@ class BandedInclusion:
                 print(f"it {it} t {t:.3g} nR {nR:.3e} cert {cert:.3e} pinned {np.sum(self._slopes(z, p) <= 1e-14)}")
         y = p / self.s
         # the element of B(y) selected: f_u = Γ⁻¹(z − p) ∈ c F̃(p), F̃ = F + γI
-        f = (self.Ginv / self.c) * (z - p)
+        f = np.subtract(z, p)
+        f *= self._ginv_c
         for sel, _, _, mu, gm in self.groups:
             if gm > 0:
                 f[sel] -= gm * p[sel]
@@ -740,6 +765,7 @@ class BandedInclusion:
         sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
         sub._chain = sub._pwl = None
         sub._free = sub._fact = None
+        sub._pool, sub._taken, sub._ginv_c = [], [], self._ginv_c[sl]
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
             if isinstance(sel, slice):
@@ -766,7 +792,7 @@ class BandedInclusion:
                 self._free = ("pb", cholesky_banded(ab, lower=False), None)
         kind, a, e = self._free
         if kind == "ldl":
-            x = np.empty(self.n)
+            x = self._new()
             self._k.ldl_solve(a, e, np.ascontiguousarray(bu), x)
             return x
         return cho_solve_banded((a, False), bu)
@@ -794,7 +820,7 @@ class BandedInclusion:
             reuse = key is not None and np.array_equal(key[0], P)
             if not reuse:
                 key = self._fact = (P.copy(), np.empty(self.n), np.empty(self.n))
-            x = np.empty(self.n)
+            x = self._new()
             if not self._k.direction(P, R, self.Gam, self._Ht[0], self._Ht[1], x, key[1], key[2], not reuse):
                 self._fact = None
                 raise ConvergenceError("banded Newton matrix not positive definite (a nonpositive pivot)")

@@ -137,11 +137,13 @@ class DistributedFrictionSolvers:
         shorter window costs a further round, never correctness)."""
         return min(green_halfwidth(F.diag, F.off), LOCAL_WINDOW_CAP)
 
-    def _solve_banded(self, F, r: np.ndarray, v0: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarray, int]:
+    def _solve_banded(self, F, r: np.ndarray, v0: np.ndarray, max_iter: int | None = None
+                      ) -> tuple[np.ndarray, int, np.ndarray]:
         """H v + h ∂Φ(v) ∋ r by :class:`monotone.banded.BandedInclusion` (semismooth Newton on the
         forward-backward envelope with a certified line search: globally convergent, exact to
         rounding for piecewise-linear laws), warm-started from v0; at most ``max_iter`` (default
-        ``newton_maxiter``) iterations, else :class:`NewtonFailure`."""
+        ``newton_maxiter``) iterations, else :class:`NewtonFailure`.  Returns (v, iterations, f): f
+        the friction the inclusion selected, f ∈ F(v) exactly (h W f = r − H v up to its certificate)."""
         inc = self._banded(F)
         try:
             res = inc.solve(r, y0=v0, max_iter=max_iter)
@@ -161,7 +163,7 @@ class DistributedFrictionSolvers:
         cnt["global"] += res.iterations
         cnt["window"] += res.info["window_iterations"]
         cnt["rounds"] += res.info["window_rounds"]
-        return v, res.iterations
+        return v, res.iterations, res.info["selection"]
 
     def _solve_admm_newton(self, F, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:
         """The counted fallback (``newton_counts["fallback_steps"]``) when the banded iteration
@@ -192,12 +194,12 @@ class DistributedFrictionSolvers:
                 mu = mu + v - w
             total += inner
             try:
-                v, its = self._solve_banded(F, r, w, max_iter=8)
+                v, its, f = self._solve_banded(F, r, w, max_iter=8)
             except NewtonFailure as exc:
                 self._admm_last_residual = getattr(exc, "residual", None)
                 continue
             self.newton_counts["fallback_steps"] += 1
-            return v, total + its
+            return v, total + its, f
         last = getattr(self, "_admm_last_residual", None)
         raise self.solve_error(f"the step with distributed friction did not converge: semismooth Newton failed and "
                                f"{self.admm_rounds * inner} ADMM iterations with Newton restarts did not help"

@@ -274,10 +274,10 @@ class LeanLoop:
         T_old = self.traction
         F.rhs(th, g.G_c, tau, v_old, T_old, u_new, r, self._sig, self._d)
         try:
-            v, its = st.solve_fast(F, r, v_old)
+            v, its, f = st.solve_fast(F, r, v_old)
         except (StepSolveError, NonFiniteError) as exc:
             raise at_time(exc, float(t_new)) from None
-        fe, fd = F.selection(r, v, True)
+        fe, fd = F.selection(r, v, True, f)
         F.advance(th, v, v_old, tau, self._vbar, self._d)
         stored = dot(self._wtau * tau, tau) + dot(self._wv * v, v)
         traction = self.kappa * v[0] + u_new

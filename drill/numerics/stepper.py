@@ -167,11 +167,14 @@ class StepFactor:
         r[N] -= h * sig[N - 1]
         r[0] -= h * ((1.0 - th) * traction_old + th * u_new)
 
-    def selection(self, r: np.ndarray, v: np.ndarray, distributed: bool):
+    def selection(self, r: np.ndarray, v: np.ndarray, distributed: bool, f: np.ndarray | None = None):
         """(f_e, f_d): the friction selected by the step, from the residual r − H v of the
-        inclusion H v + h ∂Φ(v) ∋ r (f_d None without distributed friction)."""
-        res = r - self.H_matvec(v)
+        inclusion H v + h ∂Φ(v) ∋ r (f_d None without distributed friction); or, when the solver
+        selected it (``f``: f_d at the nodes, f_e last, as the banded inclusion gives it), that."""
         N = self.grid_N
+        if f is not None:
+            return float(f[N]), (f[:N] if distributed else None)
+        res = r - self.H_matvec(v)
         return self.Gamma * res[N] / self.h, (res[:N] / self.lam_d if distributed else None)
 
     def advance(self, th: float, v: np.ndarray, v_old: np.ndarray, tau: np.ndarray, vbar: np.ndarray,
@@ -294,8 +297,10 @@ class Stepper(DistributedFrictionSolvers):
     def has_distributed_friction(self) -> bool:
         return self._fd is not None
 
-    def solve_fast(self, F: StepFactor, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int]:
-        """The O(N) solve of H v + h ∂Φ(v) ∋ r from the guess v_old: (v, Newton iterations)."""
+    def solve_fast(self, F: StepFactor, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int, np.ndarray | None]:
+        """The O(N) solve of H v + h ∂Φ(v) ∋ r from the guess v_old: (v, Newton iterations, f), f the
+        friction selected by the banded inclusion (f ∈ F(v), in the units of :meth:`StepFactor.selection`)
+        or None where the path selects none (then the selection is the residual r − H v)."""
         return self._solve_fast(F, r, v_old)
 
     # -- the step --------------------------------------------------------------------------------
@@ -318,14 +323,14 @@ class Stepper(DistributedFrictionSolvers):
         F.rhs(th, g.G_c, x_old[:N], v_old, state.traction, u_new, r, sig, d)
         try:
             if self.solver == "clarabel":
-                v, its = self._solve_clarabel(F, r), 0
+                v, its, f = self._solve_clarabel(F, r), 0, None
             elif self.solver == "monotone":
-                v, its = self._solve_monotone(F, state, u_new), 0
+                v, its, f = self._solve_monotone(F, state, u_new), 0, None
             else:
-                v, its = self._solve_fast(F, r, v_old)
+                v, its, f = self._solve_fast(F, r, v_old)
         except (StepSolveError, NonFiniteError) as exc:
             raise at_time(exc, float(t_new)) from None
-        fe, fd = F.selection(r, v, self._fd is not None)
+        fe, fd = F.selection(r, v, self._fd is not None, f)
         tau, vbar = x_old[:N].copy(), np.empty(N + 1)
         F.advance(th, v, v_old, tau, vbar, d)
         if not math.isfinite(dot(v, v) + dot(tau, tau)):   # one reduction per block
@@ -336,12 +341,12 @@ class Stepper(DistributedFrictionSolvers):
         return StepState(float(t_new), x, v, float(traction), float(u_new), float(supplied), float(diss),
                          float(fe), fd, its)
 
-    def _solve_fast(self, F: StepFactor, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int]:
+    def _solve_fast(self, F: StepFactor, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int, np.ndarray | None]:
         """The O(N) solve of H v + h ∂Φ(v) ∋ r (module docstring, ``solver="fast"``)."""
         if self._fd is None:
-            return self._solve_bit_only(F, r), 0
+            return self._solve_bit_only(F, r), 0, None
         if self._picard_ok(F):
-            return self._solve_picard(F, r, v_old)
+            return (*self._solve_picard(F, r, v_old), None)
         try:
             return self._solve_banded(F, r, v_old)
         except NewtonFailure as exc:

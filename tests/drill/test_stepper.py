@@ -104,7 +104,7 @@ def test_fixed_point_path_for_smooth_lipschitz_friction_matches_newton():
     r[1:g.N] -= 1e-3 * (sig[:-1] - sig[1:])
     r[g.N] -= 1e-3 * sig[-1]
     r[0] -= 1e-3 * (-1.0)
-    v_newton, _ = st._solve_banded(F, r, s.v)
+    v_newton, _, _ = st._solve_banded(F, r, s.v)
     np.testing.assert_allclose(a.v, v_newton, atol=1e-13)
 
 
