@@ -85,8 +85,12 @@ global iterations).
 Compiled passes.  For a tridiagonal H̃ (every staggered grid) the O(N) vector operations of an
 iteration -- z = u − Γ(H̃u − b), R and ‖R‖, the certificate e = A R, A d, and the Newton solve with
 its LDLᵀ factorisation -- are single passes compiled by numba (:mod:`monotone.kernels`, imported
-when such an inclusion is built); the algorithm above, the laws' resolvents and every decision stay
-here.  Wider bands use the same algorithm with numpy passes.
+when such an inclusion is built); the algorithm above and every decision stay here.  Where every law
+is piecewise linear with full domain, T(u) itself -- the forward step, the laws' resolvents and R --
+is one compiled pass over the laws' tables (their ``pieces()``, the representation the chain method
+uses; :func:`monotone.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
+bands use the same algorithm with numpy passes.  The work vectors of a solve are recycled by the
+next one (:meth:`BandedInclusion._new`).
 
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
 and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of
