@@ -360,6 +360,7 @@ class BandedInclusion:
         self._free = None
         self._fact = None
         self._pool, self._taken = [], []             # work vectors, recycled across solves (:meth:`_new`)
+        self._unit_scale = bool(np.all(s == 1.0))
         self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
@@ -370,7 +371,9 @@ class BandedInclusion:
         if tables is not None and self.window is not None and not np.any(self._bands_y[1] > 0):
             self._chain = self._law_tables(by_id, tables)
         self._pwl = self._pwl_groups(group_keys, tables) if tables is not None else None
-        self._rows_arr = self._rows if self._rows is not None else np.empty(0)
+        # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
+        self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
+        self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
     def _T(self, u, bu):
@@ -430,8 +433,7 @@ class BandedInclusion:
         """(e = A R = ∇E(u), the certificate ‖s e‖_{W⁻¹}, the rows criterion max |s e|/H_jj)."""
         if self._k is not None:
             e = self._new()
-            c2, crit = self._k.certificate(self._Ht[0], self._Ht[1], R, self.Ginv, self.s, self._winv,
-                                           self._rows_arr, e)
+            c2, crit = self._k.certificate(self._A0, self._Ht[1], R, self._cw, self._sr, e)
             cert = math.sqrt(c2)
             return e, cert, (cert if self._rows is None else crit)
         e = self.Ginv * R - _matvec(self._Ht, R)
@@ -442,7 +444,7 @@ class BandedInclusion:
         """(A d, Rᵀ A d)."""
         if self._k is not None:
             Ad = self._new()
-            return Ad, self._k.apply_A(self._Ht[0], self._Ht[1], d, self.Ginv, R, Ad)
+            return Ad, self._k.apply_A(self._A0, self._Ht[1], d, R, Ad)
         Ad = self.Ginv * d - _matvec(self._Ht, d)
         return Ad, dot(R, Ad)
 
@@ -471,6 +473,14 @@ class BandedInclusion:
         a work vector."""
         a = self._pool.pop() if self._pool else np.empty(self.n)
         self._taken.append(a)
+        return a
+
+    def _keep(self, a: np.ndarray) -> np.ndarray:
+        """Take the work vector ``a`` out of this solve's pool (it is returned)."""
+        for i, x in enumerate(self._taken):
+            if x is a:
+                del self._taken[i]
+                break
         return a
 
     def solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
@@ -507,7 +517,7 @@ class BandedInclusion:
             u = self._free_solve(bu)
         else:
             y0 = np.asarray(y0, dtype=float).ravel()
-            if y0.shape != (self.n,) or not np.all(np.isfinite(y0)):
+            if y0.shape != (self.n,):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = np.multiply(self.s, y0, out=self._new())
         bscale = max(1.0, math.sqrt(b2))
@@ -515,6 +525,8 @@ class BandedInclusion:
         wrounds = witers = wfail = 0
         thr = self.tol * bscale if self._rows is None else thr_rows     # self._rows is 1/H_jj
         z, p, R, nR = self._eval(u, bu)
+        if y0 is not None and not math.isfinite(nR) and not np.all(np.isfinite(y0)):   # checked only here:
+            raise ValueError(f"y0 must be a finite vector of length {self.n}")          # a NaN reaches ‖R‖
         if y0 is not None and nR > 0:
             # the law-free solution as the other candidate start: the better residual wins (a warm
             # start keeps stale sticking clusters, which Newton can only shrink by ~one node per side
@@ -603,7 +615,7 @@ class BandedInclusion:
             best = min(best, nR)
             if _TRACE:
                 print(f"it {it} t {t:.3g} nR {nR:.3e} cert {cert:.3e} pinned {np.sum(self._slopes(z, p) <= 1e-14)}")
-        y = p / self.s
+        y = self._keep(p) if self._unit_scale else p / self.s
         # the element of B(y) selected: f_u = Γ⁻¹(z − p) ∈ c F̃(p), F̃ = F + γI
         f = np.subtract(z, p)
         f *= self._ginv_c
@@ -761,7 +773,8 @@ class BandedInclusion:
         sub.tol, sub.max_iter, sub.window, sub._kw = self.tol, int(max_iter), None, self._kw
         sub._bands_y = [bk[lo:hi - k] for k, bk in enumerate(self._bands_y)]
         sub._rows = sub._hdinv = self._hdinv[sl]
-        sub._rows_arr = sub._rows
+        sub._A0, sub._cw = self._A0[sl], self._cw[sl]
+        sub._sr = np.ascontiguousarray(sub.s * sub._rows)
         sub._laws = self._laws[sl]
         sub.Hu = [hk[lo:hi - k] for k, hk in enumerate(self.Hu)]
         sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
@@ -769,7 +782,7 @@ class BandedInclusion:
         sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
         sub._chain = sub._pwl = None
         sub._free = sub._fact = None
-        sub._pool, sub._taken, sub._ginv_c = [], [], self._ginv_c[sl]
+        sub._pool, sub._taken, sub._ginv_c, sub._unit_scale = [], [], self._ginv_c[sl], self._unit_scale
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
             if isinstance(sel, slice):

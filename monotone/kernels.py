@@ -6,8 +6,8 @@ in :class:`monotone.banded.BandedInclusion`; these are its vector operations, no
 * :func:`fb_point`      z = u − Γ(H̃u − b)                 (the forward step of T(u), module (R))
 * :func:`fb_line`       u_t = u + t d and z at u_t           (a line-search trial point)
 * :func:`residual`      R = u − p, returns Σ Γ⁻¹ R²           (‖R‖² in the metric Γ⁻¹)
-* :func:`certificate`   e = Γ⁻¹R − H̃R (∇E = A R), returns (Σ (s e)²/w, max |s e|·rows)
-* :func:`apply_A`       A d = Γ⁻¹d − H̃d, returns Rᵀ A d
+* :func:`certificate`   e = A R = Γ⁻¹R − H̃R (= ∇E), returns (Σ (s e)²/w, max |s e|/H_jj)
+* :func:`apply_A`       A d, returns Rᵀ A d
 * :func:`direction`     the Newton direction: sticking rows d_i = −R_i, the others the LDLᵀ
                         solve of ((1 − P)/(PΓ) + H̃) restricted to them (factorisation kept in
                         ``piv``/``mul`` and reused when ``refactor`` is False)
@@ -76,46 +76,46 @@ def residual(u, p, ginv, R):
     return acc
 
 
-@_kernel(nb.types.UniTuple(nb.float64, 2)(_v, _v, _v, _v, _v, _v, _v, _v), fast=True)
-def certificate(d, e, R, ginv, s, winv, rows, out):
-    """out = Γ⁻¹R − H̃R; returns (Σ (s out)²/w, max |s out|·rows) (rows: 1/H_jj or empty)."""
+@_kernel(nb.types.UniTuple(nb.float64, 2)(_v, _v, _v, _v, _v, _v), fast=True)
+def certificate(a0, e, R, cw, sr, out):
+    """out = A R = (Γ⁻¹ − H̃)R (a0 = Γ⁻¹ − diag H̃, the diagonal of A); returns (Σ cw (A R)²,
+    max |A R|·sr) (cw = s²/w, sr = s/H_jj; sr empty: 0)."""
     n = R.size
     if n == 1:
-        v = ginv[0] * R[0] - d[0] * R[0]
+        v = a0[0] * R[0]
         out[0] = v
-        sv = s[0] * v
-        return sv * sv * winv[0], (abs(sv) * rows[0] if rows.size == n else 0.0)
-    v = ginv[0] * R[0] - (d[0] * R[0] + e[0] * R[1])
+        return cw[0] * v * v, (abs(v) * sr[0] if sr.size == n else 0.0)
+    v = a0[0] * R[0] - e[0] * R[1]
     out[0] = v
-    acc = s[0] * v * s[0] * v * winv[0]
+    acc = cw[0] * v * v
     for i in range(1, n - 1):
-        v = ginv[i] * R[i] - (e[i - 1] * R[i - 1] + d[i] * R[i] + e[i] * R[i + 1])
+        v = a0[i] * R[i] - (e[i - 1] * R[i - 1] + e[i] * R[i + 1])
         out[i] = v
-        acc += s[i] * v * s[i] * v * winv[i]
-    v = ginv[n - 1] * R[n - 1] - (e[n - 2] * R[n - 2] + d[n - 1] * R[n - 1])
+        acc += cw[i] * v * v
+    v = a0[n - 1] * R[n - 1] - e[n - 2] * R[n - 2]
     out[n - 1] = v
-    acc += s[n - 1] * v * s[n - 1] * v * winv[n - 1]
+    acc += cw[n - 1] * v * v
     worst = 0.0
-    if rows.size == n:                # a separate pass: the sum does not depend on ``rows``
+    if sr.size == n:                  # a separate pass: the sum does not depend on ``sr``
         for i in range(n):
-            worst = max(worst, abs(s[i] * out[i]) * rows[i])
+            worst = max(worst, abs(out[i]) * sr[i])
     return acc, worst
 
 
-@_kernel(nb.float64(_v, _v, _v, _v, _v, _v), fast=True)
-def apply_A(d, e, dd, ginv, R, out):
-    """out = Γ⁻¹dd − H̃dd; returns Rᵀ out."""
+@_kernel(nb.float64(_v, _v, _v, _v, _v), fast=True)
+def apply_A(a0, e, dd, R, out):
+    """out = A dd = (Γ⁻¹ − H̃)dd (a0 its diagonal); returns Rᵀ out."""
     n = dd.size
     if n == 1:
-        out[0] = ginv[0] * dd[0] - d[0] * dd[0]
+        out[0] = a0[0] * dd[0]
         return R[0] * out[0]
-    out[0] = ginv[0] * dd[0] - (d[0] * dd[0] + e[0] * dd[1])
+    out[0] = a0[0] * dd[0] - e[0] * dd[1]
     acc = R[0] * out[0]
     for i in range(1, n - 1):
-        v = ginv[i] * dd[i] - (e[i - 1] * dd[i - 1] + d[i] * dd[i] + e[i] * dd[i + 1])
+        v = a0[i] * dd[i] - (e[i - 1] * dd[i - 1] + e[i] * dd[i + 1])
         out[i] = v
         acc += R[i] * v
-    out[n - 1] = ginv[n - 1] * dd[n - 1] - (e[n - 2] * dd[n - 2] + d[n - 1] * dd[n - 1])
+    out[n - 1] = a0[n - 1] * dd[n - 1] - e[n - 2] * dd[n - 2]
     return acc + R[n - 1] * out[n - 1]
 
 

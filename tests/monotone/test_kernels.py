@@ -40,15 +40,16 @@ def test_passes_equal_their_dense_formulas(n, seed):
     assert np.array_equal(R, u - p)
     out = np.empty(n)
     rows = 1.0 / d
-    c2, crit = K.certificate(d, e, R, ginv, s, 1.0 / w, rows, out)
+    a0 = ginv - d
+    c2, crit = K.certificate(a0, e, R, s * s / w, s * rows, out)
     ref = ginv * R - H @ R
     assert np.allclose(out, ref, rtol=1e-13, atol=1e-13)
     assert c2 == pytest.approx(float(np.sum((s * ref) ** 2 / w)), rel=1e-12)
     assert crit == pytest.approx(float(np.max(np.abs(s * ref) * rows)), rel=1e-12)
-    c2b, critb = K.certificate(d, e, R, ginv, s, 1.0 / w, np.empty(0), out)
+    c2b, critb = K.certificate(a0, e, R, s * s / w, np.empty(0), out)
     assert c2b == c2 and critb == 0.0
     Ad = np.empty(n)
-    assert K.apply_A(d, e, dd, ginv, R, Ad) == pytest.approx(float(R @ (ginv * dd - H @ dd)), rel=1e-11, abs=1e-12)
+    assert K.apply_A(a0, e, dd, R, Ad) == pytest.approx(float(R @ (ginv * dd - H @ dd)), rel=1e-11, abs=1e-12)
 
 
 @settings(max_examples=80, deadline=None)
