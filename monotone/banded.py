@@ -361,6 +361,7 @@ class BandedInclusion:
         self._fact = None
         self._pool, self._taken = [], []             # work vectors, recycled across solves (:meth:`_new`)
         self._unit_scale = bool(np.all(s == 1.0))
+        self._idx = None                             # the rows of a local pass (:meth:`_window_pass`)
         self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
@@ -640,43 +641,52 @@ class BandedInclusion:
         and the exact chain method any part) or a window solve fails."""
         w, n = self.window, self.n
         limit = n if (wide and self._chain is not None) else n // 4
-        if self._k is not None and self._k.count_above(self.s, e, self._hdinv, thr_rows) > limit:
-            return None                       # the windows would cover more than the limit
-        bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
+        if self._k is not None:
+            if self._idx is None:
+                self._idx = np.empty(n, np.int64)
+            idx = self._idx
+            cnt = self._k.rows_above(self.s, e, self._hdinv, thr_rows, limit, idx)
+            if cnt < 0:
+                return None                   # the windows would cover more than the limit
+            bad = idx[:cnt]
+        else:
+            bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
         if bad.size == 0:
             return None
         cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
         wins = [(max(0, int(c[0]) - w), min(n, int(c[-1]) + w + 1)) for c in np.split(bad, cuts)]
         if sum(hi - lo for lo, hi in wins) > limit:
             return None
-        y = u / self.s
-        bands = self._bands_y
+        u2 = self._new()
+        u2[:] = u
+        s, bands = self.s, self._bands_y
         iters = 0
         for lo, hi in wins:
             bw = b[lo:hi].copy()
-            for k in range(1, len(bands)):
+            for k in range(1, len(bands)):                # the coupling to the entries held fixed
                 ek = bands[k]
                 for j in range(lo, min(lo + k, hi)):      # rows coupled to entries left of the window
                     if j - k >= 0:
-                        bw[j - lo] -= ek[j - k] * y[j - k]
+                        bw[j - lo] -= ek[j - k] * (u2[j - k] / s[j - k])
                 for j in range(max(hi - k, lo), hi):      # ... and right of it
                     if j + k < n:
-                        bw[j - lo] -= ek[j] * y[j + k]
+                        bw[j - lo] -= ek[j] * (u2[j + k] / s[j + k])
+            yw = u2[lo:hi] / s[lo:hi]
             if self._chain is not None:
-                rmax = float(np.max(np.abs(self.s[lo:hi] * e[lo:hi]) * self._hdinv[lo:hi]))
-                yw = self._chain_window(lo, hi, bw, y[lo:hi].copy(), CHAIN_TUBE * rmax)
-                if yw is not None:
-                    y[lo:hi] = yw
+                rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * self._hdinv[lo:hi]))
+                yc = self._chain_window(lo, hi, bw, yw, CHAIN_TUBE * rmax)
+                if yc is not None:
+                    u2[lo:hi] = s[lo:hi] * yc
                     iters += 1
                     continue
             sub = self._restrict(lo, hi, 4 * cap)
             try:
-                r = sub.solve(bw, y0=y[lo:hi])
+                r = sub.solve(bw, y0=yw)
             except ConvergenceError:
                 return None
-            y[lo:hi] = r.value
+            u2[lo:hi] = s[lo:hi] * r.value
             iters += r.iterations
-        return self.s * y, iters, len(wins)
+        return u2, iters, len(wins)
 
     def _tables(self, by_id):
         """{law id: :func:`monotone.chain.law_table` of the law}, or None when a law has no
@@ -783,6 +793,7 @@ class BandedInclusion:
         sub._chain = sub._pwl = None
         sub._free = sub._fact = None
         sub._pool, sub._taken, sub._ginv_c, sub._unit_scale = [], [], self._ginv_c[sl], self._unit_scale
+        sub._idx = None
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
             if isinstance(sel, slice):

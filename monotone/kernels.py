@@ -25,7 +25,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction", "ldl_factor", "ldl_solve",
-           "pwl_eval", "pwl_line", "pwl_slopes", "rhs_stats", "count_above"]
+           "pwl_eval", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})
@@ -411,11 +411,15 @@ def rhs_stats(b, s, winv, hdinv, bu):
     return ok, acc, worst
 
 
-@_kernel(nb.int64(_v, _v, _v, nb.float64))
-def count_above(s, e, hdinv, thr):
-    """The number of rows with |s_j e_j|/H_jj > thr (the rows a local pass would have to cover)."""
+@_kernel(nb.int64(_v, _v, _v, nb.float64, nb.int64, nb.int64[::1]))
+def rows_above(s, e, hdinv, thr, limit, idx):
+    """The rows with |s_j e_j|/H_jj > thr (the rows a local pass has to cover) into ``idx``, in
+    order; returns their number, or −1 as soon as it exceeds ``limit`` (then ``idx`` is partial)."""
     c = 0
     for i in range(e.size):
         if abs(s[i] * e[i]) * hdinv[i] > thr:
+            if c >= limit:
+                return -1
+            idx[c] = i
             c += 1
     return c
