@@ -111,6 +111,7 @@ class LeanLoop:
         else:
             self._sig = np.empty(N)
             self._vbar = np.empty(N + 1)
+            self._tmp_tau, self._tmp_v = np.empty(N), np.empty(N + 1)   # work vectors of the energies
             self._wtau = 0.5 * g.G_c * g.dxi
             self._wv = 0.5 * F.mass
         self.t = 0.0
@@ -278,13 +279,15 @@ class LeanLoop:
         except (StepSolveError, NonFiniteError) as exc:
             raise at_time(exc, float(t_new)) from None
         fe, fd = F.selection(r, v, True, f)
-        F.advance(th, v, v_old, tau, self._vbar, self._d)
-        stored = dot(self._wtau * tau, tau) + dot(self._wv * v, v)
+        vbar = v if th == 1.0 else self._vbar            # θ = 1: v̄ = v, no copy
+        F.advance(th, v, v_old, tau, vbar, self._d)
+        stored = (dot(np.multiply(self._wtau, tau, out=self._tmp_tau), tau)
+                  + dot(np.multiply(self._wv, v, out=self._tmp_v), v))
         traction = self.kappa * v[0] + u_new
         if not math.isfinite(stored) or not math.isfinite(traction):
             raise locate_nonfinite(float(t_new), N, tau, v, traction)
-        self.supplied, diss = F.power(th, v, self._vbar, fe, fd, traction, T_old)
-        self.v[:] = v
+        self.supplied, diss = F.power(th, v, vbar, fe, fd, traction, T_old)
+        self.v = v if v is not v_old else v.copy()        # the solver's fresh vector: no copy
         self.stored, self.dissipated, self.fe, self.fd, self.iterations = stored, diss, float(fe), fd, its
         self.t, self.traction, self.u = t_new, float(traction), u_new
         return float(v[N]), float(v[0]), float(traction)

@@ -183,7 +183,7 @@ class StepFactor:
         if th != 1.0:
             np.multiply(v, th, out=vbar)
             vbar += (1.0 - th) * v_old
-        else:
+        elif vbar is not v:
             vbar[:] = v
         np.subtract(vbar[1:], vbar[:-1], out=d)
         d *= self.hdx
