@@ -361,6 +361,7 @@ class BandedInclusion:
         self._fact = None
         self._pool, self._taken = [], []             # work vectors, recycled across solves (:meth:`_new`)
         self._unit_scale = bool(np.all(s == 1.0))
+        self._sinv = 1.0 / s
         self._idx = None                             # the rows of a local pass (:meth:`_window_pass`)
         self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
@@ -507,7 +508,7 @@ class BandedInclusion:
         b = np.ascontiguousarray(b, dtype=float).ravel()
         if b.shape == (self.n,) and self._k is not None:
             bu = self._new()
-            finite, b2, bmax = self._k.rhs_stats(b, self.s, self._winv, self._hdinv, bu)
+            finite, b2, bmax = self._k.rhs_stats(b, self._sinv, self._winv, self._hdinv, bu)
         else:
             finite = b.shape == (self.n,) and bool(np.all(np.isfinite(b)))
         if not finite:
@@ -794,6 +795,7 @@ class BandedInclusion:
         sub._free = sub._fact = None
         sub._pool, sub._taken, sub._ginv_c, sub._unit_scale = [], [], self._ginv_c[sl], self._unit_scale
         sub._idx = None
+        sub._sinv = self._sinv[sl]
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
             if isinstance(sel, slice):

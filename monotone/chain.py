@@ -193,8 +193,9 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
             else:
                 HY = _grow(HY, Kp)
                 HV = _grow(HV, Kp)
+                rinv = -1.0 / ee           # one division per node, not per breakpoint
                 for k in range(Kp):
-                    yk = -PW[k] / ee
+                    yk = PW[k] * rinv
                     HY[k] = yk
                     HV[k] = dj * yk - bj + ee * PX[k]
                 m = Kp
@@ -215,8 +216,9 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         cnt = 0
         i = 0
         q = 0
+        yq = tab_u[a0] / sj if nk > 0 else 0.0       # the next kink in y
         while i < m or q < nk:
-            if q >= nk or (i < m and HY[i] < tab_u[a0 + q] / sj):
+            if q >= nk or (i < m and HY[i] < yq):
                 yv = HY[i]
                 u = sj * yv
                 if q == 0:
@@ -228,7 +230,7 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                 cnt += 1
                 i += 1
             else:
-                yv = tab_u[a0 + q] / sj
+                yv = yq
                 if m == 0:
                     hv = href_v + hL * (yv - href_y)
                 elif i == 0:
@@ -250,6 +252,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                 while i < m and HY[i] == yv:
                     i += 1
                 q += 1
+                if q < nk:
+                    yq = tab_u[a0 + q] / sj
         mL = hL + cj * sj * tab_q[q0]
         mR = hR + cj * sj * tab_q[q0 + nk]
         nL = 1.0 / mL

@@ -396,16 +396,17 @@ def pwl_slopes(z, cut, off, tzlo, tzhi, tP, P):
 
 
 @_kernel(nb.types.Tuple((nb.boolean, nb.float64, nb.float64))(_v, _v, _v, _v, _v), fast=True)
-def rhs_stats(b, s, winv, hdinv, bu):
-    """bu = b/s; returns (b finite, Σ b²/w, max |b|/H_jj): the scales of the stopping tests."""
-    ok = True
+def rhs_stats(b, sinv, winv, hdinv, bu):
+    """bu = b/s (``sinv`` = 1/s); returns (b finite, Σ b²/w, max |b|/H_jj): the scales of the
+    stopping tests."""
     acc = 0.0
     worst = 0.0
+    ok = True
     for i in range(b.size):
         v = b[i]
         if not np.isfinite(v):
             ok = False
-        bu[i] = v / s[i]
+        bu[i] = v * sinv[i]
         acc += v * v * winv[i]
         worst = max(worst, abs(v) * hdinv[i])
     return ok, acc, worst

@@ -138,6 +138,7 @@ class StepFactor:
         self.lam_d = h * g.dual                # friction parameter at nodes j < N
         self.grid_N, self.Gamma, self.dual = N, g.Gamma, g.dual
         self.c1 = (th * (1.0 - th) * h) * w    # θ(1−θ)h W_c (the θ-part of the stress)
+        self._hG = (None, None, None)          # (G_c, h G_c, h c1) for rhs, kept per G_c
         self.hdx = h / g.dxi
         self._clarabel = None
 
@@ -153,18 +154,19 @@ class StepFactor:
         """r = M v⁻ − h Kᵀ(σ⁻ + θ(1−θ) h W_c K v⁻) − h((1−θ) σ_top,k−1 + θ u_k) e_0 into ``r``
         (``sig``, ``d``: work arrays of length N)."""
         h, N = self.h, self.grid_N
-        np.multiply(G_c, tau, out=sig)
+        if self._hG[0] is not G_c:             # h G_c, kept: sig = h σ⁻ in one pass
+            self._hG = (G_c, h * G_c, h * self.c1)
+        np.multiply(self._hG[1], tau, out=sig)
         if th != 1.0:
             np.subtract(v_old[1:], v_old[:-1], out=d)
-            d *= self.c1
+            d *= self._hG[2]
             sig += d
         np.multiply(self.mass, v_old, out=r)
-        r[0] += h * sig[0]
+        r[0] += sig[0]
         dsig = d[:N - 1]
         np.subtract(sig[:-1], sig[1:], out=dsig)
-        dsig *= h
         r[1:N] -= dsig
-        r[N] -= h * sig[N - 1]
+        r[N] -= sig[N - 1]
         r[0] -= h * ((1.0 - th) * traction_old + th * u_new)
 
     def selection(self, r: np.ndarray, v: np.ndarray, distributed: bool, f: np.ndarray | None = None):

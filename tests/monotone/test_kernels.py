@@ -102,3 +102,20 @@ def test_twisted_ldl_solves_the_tridiagonal_system(n, seed):
     K.ldl_solve(piv, mul, b, x)
     assert np.allclose(H @ x, b, rtol=1e-12, atol=1e-12 * (1 + np.abs(b).max()))
     assert np.all(piv > 0)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_rhs_stats_sees_a_non_finite_entry(bad):
+    """The compiled passes use reassociated sums but no flag that assumes finite values: a NaN or an
+    infinity anywhere in b is reported (and the tridiagonal inclusion refuses it by name)."""
+    from monotone.banded import BandedInclusion
+    from monotone.laws import Coulomb
+
+    n = 1001
+    b, one, out = np.ones(n), np.ones(n), np.empty(n)
+    assert K.rhs_stats(b, one, one, one, out)[0]
+    b[537] = bad
+    assert not K.rhs_stats(b, one, one, one, out)[0]
+    inc = BandedInclusion([np.full(n, 3.0), np.full(n - 1, -1.0)], Coulomb(0.2), np.ones(n), 0.1)
+    with pytest.raises(ValueError, match="b must be a finite vector"):
+        inc.solve(b)
