@@ -12,7 +12,8 @@ and the long distributed-Coulomb run through drill's stepper (which solves its i
    Coulomb(0.2) at every node, v0 = cos 6πξ, y0 = 1, u = −min(t, 1), implicit Euler, Δt = 1e-3)
    over ``bd_steps`` steps at ``bd_cells`` cells through drill's compiled loop
    (:meth:`drill.numerics.stepper.Stepper.compile`): CPU per cell-step over the friction-free
-   loop on the same grid (``distributed_coulomb_long_ratio``), the most expensive step over the
+   loop on the same grid (``distributed_coulomb_long_ratio``; the two runs advance alternately in
+   blocks of :data:`BLOCK` steps), the most expensive step over the
    median (``distributed_coulomb_max_over_median``), fallback steps (the stepper's counted ADMM
    fallback), banded iterations per step (median, max), the discrete energy inequality
    E_k − E_{k−1} <= supplied − dissipated at every step (Proposition 3.1), and the largest
@@ -83,44 +84,71 @@ def _resolvent(n: int, repeats: int, general: bool) -> dict:
     return out
 
 
-def _loop_run(dist: bool, cells: int, steps: int, h: float, record: bool = False) -> dict:
-    from drill.bench.cases import openloop_torque
-    from drill.numerics.grid import StaggeredGrid
-    from drill.numerics.stepper import Stepper
+class _LoopRun:
+    """The benchmark string through drill's compiled loop, advanced in blocks of steps
+    (:meth:`advance`), each step timed by process CPU time; :meth:`result` the figures."""
 
-    st = Stepper(StaggeredGrid(_string(dist), cells), scheme="euler")
-    loop = st.compile(h)
-    loop.reset(st.initial_state(u0=openloop_torque(0.0)))
-    cpu = np.empty(steps)
-    its = np.zeros(steps, int)
-    gap = np.empty(steps)
-    vs = []
-    stuck_max = stuck_changes = 0
-    prev = -1
-    E = loop.stored
-    for k in range(1, steps + 1):
-        u = openloop_torque(k * h)
-        c0 = time.process_time()
-        loop.step(k * h, u)
-        cpu[k - 1] = time.process_time() - c0
-        its[k - 1] = loop.iterations
-        # implicit Euler: E_k − E_{k−1} = supplied − dissipated − ½‖x_k − x_{k−1}‖²
-        gap[k - 1] = (loop.stored - E - loop.supplied + loop.dissipated) / max(E, 1e-300)
-        E = loop.stored
-        stuck = int(np.count_nonzero(loop.velocities()[:-1] == 0.0))
-        stuck_max, stuck_changes, prev = max(stuck_max, stuck), stuck_changes + (stuck != prev), stuck
-        if record:
-            vs.append(loop.velocities().copy())
-    out = {"cells": cells, "steps": steps, "cpu_s": float(cpu.sum()),
-           "ns_per_cell_step": 1e9 * float(cpu.sum()) / (cells * steps),
-           "max_over_median": float(cpu.max() / max(np.median(cpu), 1e-300)), "worst_step": int(np.argmax(cpu)) + 1,
-           "iterations_median": float(np.median(its)), "iterations_max": int(its.max()),
-           "fallback_steps": int(st.newton_counts["fallback_steps"]), "energy_gap_max_rel": float(gap.max()),
-           "stuck_nodes_final": int(np.sum(loop.velocities()[:-1] == 0.0)), "stuck_nodes_max": stuck_max,
-           "steps_where_stuck_set_size_changes": stuck_changes}
-    if record:
-        out["_v"] = vs
-    return out
+    def __init__(self, dist: bool, cells: int, steps: int, h: float, record: bool = False):
+        from drill.bench.cases import openloop_torque
+        from drill.numerics.grid import StaggeredGrid
+        from drill.numerics.stepper import Stepper
+
+        self.torque, self.cells, self.steps, self.h, self.record = openloop_torque, cells, steps, h, record
+        self.st = Stepper(StaggeredGrid(_string(dist), cells), scheme="euler")
+        self.loop = self.st.compile(h)
+        self.loop.reset(self.st.initial_state(u0=openloop_torque(0.0)))
+        self.cpu, self.its, self.gap = np.empty(steps), np.zeros(steps, int), np.empty(steps)
+        self.vs: list[np.ndarray] = []
+        self.stuck_max = self.stuck_changes = 0
+        self.prev, self.E, self.k = -1, self.loop.stored, 0
+
+    def advance(self, k_end: int) -> None:
+        loop, h = self.loop, self.h
+        for k in range(self.k + 1, min(k_end, self.steps) + 1):
+            u = self.torque(k * h)
+            c0 = time.process_time()
+            loop.step(k * h, u)
+            self.cpu[k - 1] = time.process_time() - c0
+            self.its[k - 1] = loop.iterations
+            # implicit Euler: E_k − E_{k−1} = supplied − dissipated − ½‖x_k − x_{k−1}‖²
+            self.gap[k - 1] = (loop.stored - self.E - loop.supplied + loop.dissipated) / max(self.E, 1e-300)
+            self.E = loop.stored
+            stuck = int(np.count_nonzero(loop.velocities()[:-1] == 0.0))
+            self.stuck_changes += stuck != self.prev
+            self.stuck_max, self.prev = max(self.stuck_max, stuck), stuck
+            if self.record:
+                self.vs.append(loop.velocities().copy())
+            self.k = k
+
+    def result(self) -> dict:
+        cpu, its, loop = self.cpu, self.its, self.loop
+        out = {"cells": self.cells, "steps": self.steps, "cpu_s": float(cpu.sum()),
+               "ns_per_cell_step": 1e9 * float(cpu.sum()) / (self.cells * self.steps),
+               "max_over_median": float(cpu.max() / max(np.median(cpu), 1e-300)), "worst_step": int(np.argmax(cpu)) + 1,
+               "iterations_median": float(np.median(its)), "iterations_max": int(its.max()),
+               "fallback_steps": int(self.st.newton_counts["fallback_steps"]),
+               "energy_gap_max_rel": float(self.gap.max()),
+               "stuck_nodes_final": int(np.sum(loop.velocities()[:-1] == 0.0)), "stuck_nodes_max": self.stuck_max,
+               "steps_where_stuck_set_size_changes": self.stuck_changes}
+        if self.record:
+            out["_v"] = self.vs
+        return out
+
+
+BLOCK = 100
+"""The friction and the friction-free runs of the ratio advance alternately in blocks of this many
+steps (the order swapped every block): a change of the machine's speed during the measurement
+(other processes, frequency) then falls on both runs alike, while each block still runs with its
+own data in the caches."""
+
+
+def _ratio_runs(cells: int, steps: int, h: float) -> tuple[dict, dict]:
+    """(with distributed Coulomb, friction-free), advanced alternately in blocks (:data:`BLOCK`)."""
+    runs = [_LoopRun(True, cells, steps, h), _LoopRun(False, cells, steps, h)]
+    for j, k in enumerate(range(BLOCK, steps + BLOCK, BLOCK)):
+        for r in (runs if j % 2 == 0 else runs[::-1]):
+            r.advance(k)
+    return runs[0].result(), runs[1].result()
 
 
 def _clarabel_agreement(cells: int, steps: int, h: float) -> float:
@@ -128,7 +156,9 @@ def _clarabel_agreement(cells: int, steps: int, h: float) -> float:
     from drill.numerics.grid import StaggeredGrid
     from drill.numerics.stepper import Stepper
 
-    ours = _loop_run(True, cells, steps, h, record=True)["_v"]
+    run = _LoopRun(True, cells, steps, h, record=True)
+    run.advance(steps)
+    ours = run.result()["_v"]
     st = Stepper(StaggeredGrid(_string(True), cells), scheme="euler", solver="clarabel")
     s = st.initial_state(u0=openloop_torque(0.0))
     worst = 0.0
@@ -146,8 +176,7 @@ def banded_figures(cfg: dict, log: Callable[[str], None]) -> dict:
     log(f"banded resolvent at n = {cfg['bd_n']}")
     res = _resolvent(cfg["bd_n"], cfg["bd_repeats"], cfg["bd_general"])
     log(f"distributed Coulomb: {cfg['bd_steps']} steps at {cfg['bd_cells']} cells")
-    long = _loop_run(True, cfg["bd_cells"], cfg["bd_steps"], h)
-    free = _loop_run(False, cfg["bd_cells"], cfg["bd_steps"], h)
+    long, free = _ratio_runs(cfg["bd_cells"], cfg["bd_steps"], h)
     log(f"clarabel agreement at {cfg['bd_coarse_cells']} cells")
     agree = _clarabel_agreement(cfg["bd_coarse_cells"], cfg["bd_steps"], h)
     return {"banded_resolvent_1e5_ms": res["ms"], "banded_resolvent_ratio_vs_general": res.get("ratio_vs_general"),
