@@ -151,15 +151,15 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
     status 0 = y is certified (inside every box), 1 = y left a box (not certified), 2 = bad input
     (e_j > 0 or a non-positive slope of some M_j), 3 = the stored maps would exceed ``max_store``
-    breakpoints (memory bound; the caller falls back to an iterative method)."""
+    breakpoints (memory bound; the caller falls back to an iterative method).
+
+    One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
+    computed as they are merged with the law's kinks, the merge stops at the first point beyond the
+    box, and the kept part of X_j goes straight into the store, which the next node reads."""
     n = d.size
     cap = 256
-    PW = np.empty(cap)
-    PX = np.empty(cap)
     NW = np.empty(cap)
     NX = np.empty(cap)
-    HY = np.empty(cap)
-    HV = np.empty(cap)
     SW = np.empty(min(16 * n + 64, max_store))     # stored maps X_j (flattened), offsets in off
     SX = np.empty(min(16 * n + 64, max_store))
     off = np.empty(n + 1, np.int64)
@@ -174,13 +174,15 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     for j in range(n):
         dj = d[j]
         bj = b[j]
-        # h(y) = d_j y − b_j + e_{j−1} X_{j−1}(−e_{j−1} y) at the images of X_{j−1}'s breakpoints
+        # h(y) = d_j y − b_j + e_{j−1} X_{j−1}(−e_{j−1} y): breakpoint k at y_k = −W_k/e_{j−1} with
+        # value d_j y_k − b_j + e_{j−1} X_k (W, X: X_{j−1} in the store from op on)
         m = 0
+        op = off[j - 1] if j > 0 else 0
+        ee = 0.0
+        rinv = 0.0
         if j == 0:
             hL = dj
             hR = dj
-            href_y = 0.0
-            href_v = -bj
         else:
             ee = e[j - 1]
             if ee > 0.0:
@@ -188,23 +190,24 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
             if ee == 0.0:                  # decoupled: h is linear
                 hL = dj
                 hR = dj
-                href_y = 0.0
-                href_v = -bj
             else:
-                HY = _grow(HY, Kp)
-                HV = _grow(HV, Kp)
-                rinv = -1.0 / ee           # one division per node, not per breakpoint
-                for k in range(Kp):
-                    yk = PW[k] * rinv
-                    HY[k] = yk
-                    HV[k] = dj * yk - bj + ee * PX[k]
                 m = Kp
+                rinv = -1.0 / ee           # one division per node, not per breakpoint
                 hL = dj - ee * ee * pL
                 hR = dj - ee * ee * pR
-                href_y = HY[0]
-                href_v = HV[0]
         if not (hL > 0.0 and hR > 0.0):
             return 2, kmax
+        last = j == n - 1
+        wlo = 0.0
+        whi = 0.0
+        if not last:                       # X_j is kept exact on w = −e_j y_{j+1}, y_{j+1} in the box
+            ej = e[j]
+            if ej > 0.0:
+                return 2, kmax
+            wlo = -ej * lo[j + 1]
+            whi = -ej * hi[j + 1]
+            if wlo > whi:
+                wlo, whi = whi, wlo
         t = node_tab[j]
         a0 = tab_off[t]
         nk = tab_off[t + 1] - a0
@@ -217,31 +220,40 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         i = 0
         q = 0
         yq = tab_u[a0] / sj if nk > 0 else 0.0       # the next kink in y
+        # h at breakpoint i (hy, hv) and at i − 1 (py, pv), streamed from the store
+        hy = SW[op] * rinv if m > 0 else 0.0
+        hv = dj * hy - bj + ee * SX[op] if m > 0 else -bj
+        py = hy
+        pv = hv
         while i < m or q < nk:
-            if q >= nk or (i < m and HY[i] < yq):
-                yv = HY[i]
-                u = sj * yv
+            if q >= nk or (i < m and hy < yq):
+                u = sj * hy
                 if q == 0:
                     Fv = tab_flo[a0] + tab_q[q0] * (u - tab_u[a0])
                 else:
                     Fv = tab_fhi[a0 + q - 1] + tab_q[q0 + q] * (u - tab_u[a0 + q - 1])
-                NW[cnt] = HV[i] + cj * Fv
-                NX[cnt] = yv
+                NW[cnt] = hv + cj * Fv
+                NX[cnt] = hy
                 cnt += 1
                 i += 1
+                py = hy
+                pv = hv
+                if i < m:
+                    hy = SW[op + i] * rinv
+                    hv = dj * hy - bj + ee * SX[op + i]
             else:
                 yv = yq
                 if m == 0:
-                    hv = href_v + hL * (yv - href_y)
+                    h = hv + hL * (yv - hy)
                 elif i == 0:
-                    hv = HV[0] + hL * (yv - HY[0])
+                    h = hv + hL * (yv - hy)
                 elif i >= m:
-                    hv = HV[m - 1] + hR * (yv - HY[m - 1])
+                    h = pv + hR * (yv - py)
                 else:
-                    dy = HY[i] - HY[i - 1]
-                    hv = HV[i - 1] + (HV[i] - HV[i - 1]) * ((yv - HY[i - 1]) / dy) if dy > 0 else HV[i - 1]
-                glo = hv + cj * tab_flo[a0 + q]
-                ghi = hv + cj * tab_fhi[a0 + q]
+                    dy = hy - py
+                    h = pv + (hv - pv) * ((yv - py) / dy) if dy > 0 else pv
+                glo = h + cj * tab_flo[a0 + q]
+                ghi = h + cj * tab_fhi[a0 + q]
                 NW[cnt] = glo
                 NX[cnt] = yv
                 cnt += 1
@@ -249,27 +261,26 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                     NW[cnt] = ghi
                     NX[cnt] = yv
                     cnt += 1
-                while i < m and HY[i] == yv:
+                while i < m and hy == yv:
                     i += 1
+                    py = hy
+                    pv = hv
+                    if i < m:
+                        hy = SW[op + i] * rinv
+                        hv = dj * hy - bj + ee * SX[op + i]
                 q += 1
                 if q < nk:
                     yq = tab_u[a0 + q] / sj
+            if not last and NW[cnt - 1] > whi:
+                break                      # the rest lies beyond the box
         mL = hL + cj * sj * tab_q[q0]
         mR = hR + cj * sj * tab_q[q0 + nk]
         nL = 1.0 / mL
         nR = 1.0 / mR
-        if j == n - 1:
+        if last:
             last_y = _eval(NW, NX, 0, cnt, nL, nR, 0.0)
             off[n] = off[n - 1]
             break
-        # keep X_j exact on the arguments w = −e_j y_{j+1}, y_{j+1} in [lo_{j+1}, hi_{j+1}]
-        ej = e[j]
-        if ej > 0.0:
-            return 2, kmax
-        wlo = -ej * lo[j + 1]
-        whi = -ej * hi[j + 1]
-        if wlo > whi:
-            wlo, whi = whi, wlo
         # first index with W >= wlo, last with W <= whi
         a = 0
         while a < cnt and NW[a] < wlo:
@@ -277,37 +288,31 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         z = cnt - 1
         while z >= 0 and NW[z] > whi:
             z -= 1
-        PW = _grow(PW, cnt + 2)
-        PX = _grow(PX, cnt + 2)
-        k = 0
-        xlo = _eval(NW, NX, 0, cnt, nL, nR, wlo)
-        PW[k] = wlo
-        PX[k] = xlo
+        o = off[j]
+        if o + cnt + 2 > max_store:
+            return 3, kmax
+        SW = _grow(SW, o + cnt + 2)
+        SX = _grow(SX, o + cnt + 2)
+        k = o
+        SW[k] = wlo
+        SX[k] = _eval(NW, NX, 0, cnt, nL, nR, wlo)
         k += 1
         for r in range(a, z + 1):
             if NW[r] > wlo and NW[r] < whi:
-                PW[k] = NW[r]
-                PX[k] = NX[r]
+                SW[k] = NW[r]
+                SX[k] = NX[r]
                 k += 1
         if whi > wlo:
-            PW[k] = whi
-            PX[k] = _eval(NW, NX, 0, cnt, nL, nR, whi)
+            SW[k] = whi
+            SX[k] = _eval(NW, NX, 0, cnt, nL, nR, whi)
             k += 1
         # end slopes: those of the pieces through wlo and whi
         pL = nL if a == 0 else (nR if a >= cnt else ((NX[a] - NX[a - 1]) / (NW[a] - NW[a - 1]) if NW[a] > NW[a - 1] else 0.0))
         pR = nR if z == cnt - 1 else (nL if z < 0 else ((NX[z + 1] - NX[z]) / (NW[z + 1] - NW[z]) if NW[z + 1] > NW[z] else 0.0))
-        Kp = k
+        Kp = k - o
         if Kp > kmax:
             kmax = Kp
-        o = off[j]
-        if o + Kp > max_store:
-            return 3, kmax
-        SW = _grow(SW, o + Kp)
-        SX = _grow(SX, o + Kp)
-        for r in range(Kp):
-            SW[o + r] = PW[r]
-            SX[o + r] = PX[r]
-        off[j + 1] = o + Kp
+        off[j + 1] = k
         SL[j] = pL
         SR[j] = pR
     # backward substitution
