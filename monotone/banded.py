@@ -506,6 +506,8 @@ class BandedInclusion:
         if cap < 1:
             raise ValueError(f"max_iter must be >= 1, got {max_iter}")
         b = np.ascontiguousarray(b, dtype=float).ravel()
+        if not b.flags.writeable:             # the compiled passes take writeable vectors only
+            b = b.copy()
         if b.shape == (self.n,) and self._k is not None:
             bu = self._new()
             finite, b2, bmax = self._k.rhs_stats(b, self._sinv, self._winv, self._hdinv, bu)
@@ -521,7 +523,7 @@ class BandedInclusion:
             y0 = np.asarray(y0, dtype=float).ravel()
             if y0.shape != (self.n,):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
-            u = np.multiply(self.s, y0, out=self._new())
+            u = y0 if (self._unit_scale and y0.flags.writeable) else np.multiply(self.s, y0, out=self._new())
         bscale = max(1.0, math.sqrt(b2))
         thr_rows = self.tol * (1.0 + bmax)
         wrounds = witers = wfail = 0
@@ -847,12 +849,14 @@ class BandedInclusion:
         banded solve with ((1 − P)/(PΓ) + H̃) restricted to them.  Returns (d, reused factor)."""
         if self._k is not None:
             key = self._fact
-            reuse = key is not None and np.array_equal(key[0], P)
+            if key is None:                   # (the slopes it was factorised for, 1/pivots, multipliers)
+                key = self._fact = (np.full(self.n, np.nan), np.empty(self.n), np.empty(self.n))
+            reuse = self._k.equal(key[0], P)
             if not reuse:
-                key = self._fact = (P.copy(), np.empty(self.n), np.empty(self.n))
+                key[0][:] = P
             x = self._new()
             if not self._k.direction(P, R, self.Gam, self._Ht[0], self._Ht[1], x, key[1], key[2], not reuse):
-                self._fact = None
+                key[0][:] = np.nan                # the factors are incomplete: never reused
                 raise ConvergenceError("banded Newton matrix not positive definite (a nonpositive pivot)")
             return x, int(reuse)
         pin = np.flatnonzero(P <= 1e-14)

@@ -14,6 +14,10 @@ in :class:`monotone.banded.BandedInclusion`; these are its vector operations, no
 * :func:`pwl_eval`      z, p = T(u) and R in one call for piecewise-linear laws given as tables
                         (their ``pieces()``), :func:`pwl_line` the same at u + t d, and
                         :func:`pwl_slopes` the slopes dT/dz
+* :func:`ldl_factor`, :func:`ldl_solve`  the twisted LDLᵀ of H̃ (the law-free start, the
+                        comparison box of :mod:`monotone.chain`)
+* :func:`rhs_stats`     b/s and the scales of the stopping tests; :func:`rows_above` the rows a
+                        local pass has to cover; :func:`equal` whether the slopes changed
 
 numba compiles them on first use and caches the machine code next to this file
 (``cache=True``); importing this module costs the numba import (~0.3 s), so
@@ -25,7 +29,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction", "ldl_factor", "ldl_solve",
-           "pwl_eval", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above"]
+           "pwl_eval", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above", "equal"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})
@@ -410,6 +414,17 @@ def rhs_stats(b, sinv, winv, hdinv, bu):
         acc += v * v * winv[i]
         worst = max(worst, abs(v) * hdinv[i])
     return ok, acc, worst
+
+
+@_kernel(nb.boolean(_v, _v))
+def equal(a, b):
+    """a == b entry by entry (a NaN equals nothing), stopping at the first difference."""
+    if a.size != b.size:
+        return False
+    for i in range(a.size):
+        if a[i] != b[i]:
+            return False
+    return True
 
 
 @_kernel(nb.int64(_v, _v, _v, nb.float64, nb.int64, nb.int64[::1]))

@@ -400,3 +400,16 @@ def test_tabled_forward_backward_map_equals_the_laws_resolvents(seed, blocks):
             kinks = [0.0] if not isinstance(law, _Staircase) else list(law.c)
             if s[j] * y0[j] in kinks:
                 assert s[j] * y[j] in kinks or abs(y[j] - y0[j]) <= 1e-12
+
+
+def test_read_only_and_broadcast_inputs_are_accepted():
+    """The compiled passes are typed for writeable C-contiguous vectors; a read-only b or y0 (a frozen
+    array, a broadcast view) is copied, not refused, and gives the same solution."""
+    n = 60
+    inc = BandedInclusion([np.full(n, 3.0), np.full(n - 1, -1.0)], mt.Coulomb(0.2), np.ones(n), 0.1)
+    b = np.linspace(-1.0, 1.0, n)
+    ref = inc.solve(b, y0=np.zeros(n)).value
+    b_ro, y0_ro = b.copy(), np.zeros(n)
+    b_ro.flags.writeable = y0_ro.flags.writeable = False
+    assert np.array_equal(inc.solve(b_ro, y0=y0_ro).value, ref)
+    assert np.array_equal(inc.solve(np.broadcast_to(0.5, (n,))).value, inc.solve(np.full(n, 0.5)).value)
