@@ -87,8 +87,8 @@ iteration -- z = u − Γ(H̃u − b), R and ‖R‖, the certificate e = A R, A
 its LDLᵀ factorisation -- are single passes compiled by numba (:mod:`monotone.kernels`, imported
 when such an inclusion is built); the algorithm above and every decision stay here.  Where every law
 is piecewise linear with full domain, T(u) itself -- the forward step, the laws' resolvents and R --
-is one compiled pass over the laws' tables (their ``pieces()``, the representation the chain method
-uses; :func:`monotone.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
+is one compiled pass over the laws' tables (:mod:`monotone.pwl`, from their ``pieces()``, the
+representation the chain method uses; :func:`monotone.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
 bands use the same algorithm with numpy passes.  The work vectors of a solve are recycled by the
 next one (:meth:`BandedInclusion._new`).
 
@@ -115,6 +115,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
 from scipy.linalg.lapack import dpttrf
 
 from .errors import ConvergenceError, NonFiniteError
+from .pwl import law_tables, node_tables, quantise_slopes, resolvent_tables
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
 from .spaces import dot
@@ -366,13 +367,15 @@ class BandedInclusion:
         self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
-        # piecewise-linear laws (their pieces() as tables, monotone.chain.law_table): the exact finite
+        # piecewise-linear laws (their pieces() as tables, monotone.pwl): the exact finite
         # method of the local passes (monotone.chain, on an M-matrix H) and T(u) in one compiled pass
-        tables = self._tables(by_id) if self._k is not None else None
-        self._chain = None
-        if tables is not None and self.window is not None and not np.any(self._bands_y[1] > 0):
-            self._chain = self._law_tables(by_id, tables)
-        self._pwl = self._pwl_groups(group_keys, tables) if tables is not None else None
+        tables = law_tables(laws, by_id) if self._k is not None else None
+        self._chain = self._pwl = None
+        if tables is not None:
+            if self.window is not None and not np.any(self._bands_y[1] > 0):
+                self._chain = node_tables(laws, by_id, tables, n)
+            runs = self._resolvent_runs(group_keys)
+            self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
@@ -462,7 +465,7 @@ class BandedInclusion:
                 P[sel] = slope(z[sel] / f, mu / f, p[sel]) / f
             else:
                 P[sel] = slope(z[sel], mu, p[sel])
-        return _quantise(P)
+        return quantise_slopes(P)
 
     def _norm(self, R) -> float:
         return math.sqrt(dot(R * R, self.Ginv))
@@ -691,41 +694,10 @@ class BandedInclusion:
             iters += r.iterations
         return u2, iters, len(wins)
 
-    def _tables(self, by_id):
-        """{law id: :func:`monotone.chain.law_table` of the law}, or None when a law has no
-        piecewise-linear description with full domain (smooth, barrier, non-monotone laws)."""
-        from .chain import law_table
-        tables = {}
-        for key, idx in by_id.items():
-            t = law_table(self._laws[idx[0]])
-            if t is None:
-                return None
-            tables[key] = t
-        return tables
-
-    def _law_tables(self, by_id, tables):
-        """The laws' tables as :func:`monotone.chain.chain_solve` takes them (node → table,
-        offsets, kinks, values, slopes) and a point of F(0) per entry (for the comparison box)."""
-        tabs, node = [], np.empty(self.n, np.int64)
-        for key, idx in by_id.items():
-            node[np.asarray(idx)] = len(tabs)
-            tabs.append(tables[key])
-        off = np.zeros(len(tabs) + 1, np.int64)
-        f0 = np.empty(len(tabs))
-        for k, t in enumerate(tabs):
-            off[k + 1] = off[k] + t[0].size
-        for key, idx in by_id.items():
-            lo, hi = self._laws[idx[0]].bounds(0.0)
-            f0[node[idx[0]]] = min(max(0.0, lo), hi)
-        cat = lambda i: np.ascontiguousarray(np.concatenate([t[i] for t in tabs]), dtype=float)
-        return node, off, cat(0), cat(1), cat(2), cat(3), f0[node]
-
-    def _pwl_groups(self, group_keys, tables):
-        """The resolvent tables of :func:`monotone.kernels.pwl_eval`, one per metric group (law,
-        μ): cuts, offsets, kinks u_k, flat parts [zlo_k, zhi_k] = u_k + μ[f_lo, f_hi], slopes
-        a = 1/(1 + μq) and the same quantised as :meth:`_slopes` does.  A group that is not one
-        contiguous run is split into its runs (the kernels' group loop needs no index arrays); None
-        if that gives more than n/8 runs (then the laws' own vectorised resolvents are faster)."""
+    def _resolvent_runs(self, group_keys):
+        """The metric groups as contiguous runs (lo, hi, law key, μ) for
+        :func:`monotone.pwl.resolvent_tables`: a group that is not one run is split into its runs;
+        None with a γ-shift or more than n/8 runs (then the laws' vectorised resolvents are faster)."""
         runs = []
         for g, (sel, _, _, mu, gm) in enumerate(self.groups):
             if gm > 0:
@@ -733,26 +705,10 @@ class BandedInclusion:
             idx = np.arange(sel.start, sel.stop) if isinstance(sel, slice) else np.asarray(sel)
             brk = np.flatnonzero(np.diff(idx) != 1) + 1
             for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [idx.size]])):
-                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, g))
+                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, group_keys[g], mu))
             if len(runs) > max(8, self.n // 8):
                 return None
-        runs.sort()
-        cut, parts = [0], []
-        for lo, hi, g in runs:
-            if lo != cut[-1]:
-                return None
-            cut.append(hi)
-            mu = self.groups[g][3]
-            u, flo, fhi, q = tables[group_keys[g]]
-            a = 1.0 / (1.0 + mu * q)
-            parts.append((u, u + mu * flo, u + mu * fhi, a, _quantise(a)))
-        if cut[-1] != self.n:
-            return None
-        off = np.zeros(len(parts) + 1, np.int64)
-        for k, pt in enumerate(parts):
-            off[k + 1] = off[k] + pt[0].size
-        cat = lambda i: np.ascontiguousarray(np.concatenate([pt[i] for pt in parts]), dtype=float)
-        return np.asarray(cut, np.int64), off, cat(0), cat(1), cat(2), cat(3), cat(4)
+        return runs
 
     def _chain_window(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
         """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
@@ -882,12 +838,6 @@ class BandedInclusion:
             bands.append(ee)
         rhs[pin] = dP
         return _spd_solve(bands, rhs), 0
-
-
-def _quantise(P):
-    """Slopes in [0, 1] on the grid 2^-30: exact 0 / 1 / constant slopes of piecewise-linear laws
-    survive the forward difference's rounding, so an unchanged active set reuses the factorisation."""
-    return np.round(np.clip(P, 0.0, 1.0) * 1073741824.0) * (1.0 / 1073741824.0)
 
 
 def as_slice(idx: np.ndarray):

@@ -24,7 +24,8 @@ Keeping the maps short (exactly).  X_j is only ever evaluated at −e_j y_{j+1},
 for y_{j+1} in a box [lo_{j+1}, hi_{j+1}] known to contain the solution; breakpoints outside the
 corresponding interval are dropped (the map is kept exact on the interval).  If the returned y
 lies in every box, it is the solution: on its box each M_j is exact, and M_j(y_j) ∋ −e_j y_{j+1}
-determines y_j uniquely (strong monotonicity).  :func:`chain_box` gives a rigorous box from the
+determines y_j uniquely (strong monotonicity).  The laws come as the tables of
+:func:`monotone.pwl.node_tables`.  :func:`chain_box` gives a rigorous box from the
 comparison principle of the M-matrix H: with f⁰_j ∈ F_j(0), |y| <= H⁻¹|b − C f⁰| componentwise
 (monotone F: (f_j − f⁰_j) y_j >= 0 for f_j ∈ F_j(s_j y_j)).  The caller may pass a narrower box
 (a tube around a good guess); :func:`chain_solve` then reports whether the result is certified.
@@ -34,75 +35,16 @@ node's kink and leaves once the contraction of the chain has pushed it out of th
 """
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
 
 from .kernels import ldl_factor, ldl_solve
 
-__all__ = ["law_table", "chain_box", "chain_solve"]
+__all__ = ["chain_box", "chain_solve"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _v = nb.float64[::1]
 _i = nb.int64[::1]
-
-
-def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """The piecewise-linear graph of a law with full domain from its ``pieces()`` hook, as
-    (u (kinks, sorted), f_lo, f_hi (the values at the kinks), q (slopes: left of u_0, between the
-    kinks, right of the last; len(u) + 1)); None when the law has no such description (smooth or
-    barrier laws, bounded domains, non-monotone laws)."""
-    if not getattr(law, "monotone", True) or float(getattr(law, "gamma", 0.0) or 0.0) > 0:
-        return None
-    # the table replaces the law's resolvent: only where the class that describes the pieces also
-    # owns the resolvent and the bounds (a subclass overriding one of them is asked itself)
-    mro = type(law).__mro__
-    owner = lambda name: next((k for k in mro if name in k.__dict__), None)
-    P = owner("pieces")
-    for name in ("_resolvent", "resolvent_batch", "resolve", "resolvent", "_bounds", "resolvent_slope"):
-        o = owner(name)
-        if o is not None and o is not P and issubclass(o, P):
-            return None
-    try:
-        pieces = law.pieces()
-    except Exception:
-        return None
-    if not pieces:
-        return None
-    kinks: dict[float, list[float]] = {}
-    lin = []
-    for kind, p, q, lo, hi in pieces:
-        if kind == 0:
-            lin.append((float(lo), float(hi), float(p), float(q)))
-            for u in (lo, hi):
-                if math.isfinite(u):
-                    kinks.setdefault(float(u), []).append(p + q * u)
-        elif kind == 1:
-            if not (math.isfinite(lo) and math.isfinite(hi)):
-                return None                       # a vertical ray: bounded domain
-            kinks.setdefault(float(p), []).extend([float(lo), float(hi)])
-        else:
-            return None
-    lin.sort()
-    if not lin or lin[0][0] != -math.inf or lin[-1][1] != math.inf:
-        return None
-    if not kinks:                                 # one line: a reference kink at 0
-        _, _, p, q = lin[0]
-        return np.zeros(1), np.array([p]), np.array([p]), np.array([q, q])
-    u = np.array(sorted(kinks))
-    flo = np.array([min(kinks[k]) for k in u])
-    fhi = np.array([max(kinks[k]) for k in u])
-    q = np.empty(u.size + 1)
-    mids = np.concatenate([[u[0] - 1.0], 0.5 * (u[:-1] + u[1:]), [u[-1] + 1.0]])
-    for k, m in enumerate(mids):
-        cover = [pq for (lo, hi, p, pq) in lin if lo <= m <= hi]
-        if not cover:
-            return None
-        q[k] = cover[0]
-    if np.any(q < 0) or np.any(fhi < flo) or np.any(flo[1:] < fhi[:-1]):
-        return None
-    return u, flo, fhi, q
 
 
 def chain_box(d, e, b, c, f0) -> np.ndarray:

@@ -302,7 +302,7 @@ def ldl_solve(piv, mul, b, x):
             x[i] = xb
 
 
-# Piecewise-linear laws as tables (:func:`pwl_tables`): the resolvent J_{μF} of a monotone
+# Piecewise-linear laws as tables (:func:`monotone.pwl.resolvent_tables`): the resolvent J_{μF} of a monotone
 # piecewise-linear graph F with kinks u_0 < ... < u_{K−1} (values [f_lo, f_hi] at the kinks) is flat,
 # = u_k, on [zlo_k, zhi_k] = u_k + μ[f_lo_k, f_hi_k], and affine with slope a_k = 1/(1 + μ q_k) between
 # (q_k the graph's slopes, left of u_0 ... right of u_{K−1}).  The entries come in groups (one law

@@ -5,24 +5,18 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from monotone.banded import BandedInclusion
-from monotone.chain import chain_box, chain_solve, law_table
+from monotone.chain import chain_box, chain_solve
+from monotone.pwl import law_table, law_tables, node_tables
 from monotone.laws import Coulomb, DeadZone, NormalCone, Relay, Saturation, Zero
 
 LAWS = [Coulomb(0.3), Coulomb(0.5, 0.2), Coulomb(2.0), DeadZone(0.4, 1.5), Saturation(0.7, 2.0), Relay(-0.5, 0.8), Zero()]
 
 
 def _tables(laws):
-    ids, tabs, node = {}, [], np.empty(len(laws), np.int64)
+    by_id = {}
     for j, l in enumerate(laws):
-        if id(l) not in ids:
-            ids[id(l)] = len(tabs)
-            tabs.append(law_table(l))
-        node[j] = ids[id(l)]
-    off = np.zeros(len(tabs) + 1, np.int64)
-    for k, t in enumerate(tabs):
-        off[k + 1] = off[k] + t[0].size
-    cat = lambda i: np.ascontiguousarray(np.concatenate([t[i] for t in tabs]))
-    return node, off, cat(0), cat(1), cat(2), cat(3)
+        by_id.setdefault(id(l), []).append(j)
+    return node_tables(laws, by_id, law_tables(laws, by_id), len(laws))[:6]
 
 
 def _problem(n, seed):

@@ -1,0 +1,136 @@
+r"""Piecewise-linear laws as tables: the one representation that the exact chain method
+(:mod:`monotone.chain`) and the compiled forward-backward passes (:mod:`monotone.kernels`) of
+:class:`monotone.banded.BandedInclusion` read (issue 13).
+
+A maximal monotone piecewise-linear graph F with full domain (Coulomb with or without viscous
+part, relays, dead zones, saturations: the laws whose ``pieces()`` describe them) is stored by its
+kinks u_0 < ... < u_{K−1}, the interval [f_lo_k, f_hi_k] of F at each kink (a vertical piece, e.g.
+Coulomb's sticking, where f_lo < f_hi) and the slopes q_0, ..., q_K of F left of u_0, between the
+kinks and right of u_{K−1} (:func:`law_table`).  Its resolvent J_{μF} = (I + μF)⁻¹ is then flat,
+= u_k, on [zlo_k, zhi_k] = u_k + μ[f_lo_k, f_hi_k] and affine with slope 1/(1 + μq_k) between
+(:func:`resolvent_tables`); the chain method works on the graph itself (:func:`node_tables`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["law_table", "law_tables", "node_tables", "resolvent_tables", "quantise_slopes"]
+
+
+def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The piecewise-linear graph of a law with full domain from its ``pieces()`` hook, as
+    (u (kinks, sorted), f_lo, f_hi (the values at the kinks), q (slopes: left of u_0, between the
+    kinks, right of the last; len(u) + 1)); None when the law has no such description (smooth or
+    barrier laws, bounded domains, non-monotone laws)."""
+    if not getattr(law, "monotone", True) or float(getattr(law, "gamma", 0.0) or 0.0) > 0:
+        return None
+    # the table replaces the law's resolvent: only where the class that describes the pieces also
+    # owns the resolvent and the bounds (a subclass overriding one of them is asked itself)
+    mro = type(law).__mro__
+    owner = lambda name: next((k for k in mro if name in k.__dict__), None)
+    P = owner("pieces")
+    for name in ("_resolvent", "resolvent_batch", "resolve", "resolvent", "_bounds", "resolvent_slope"):
+        o = owner(name)
+        if o is not None and o is not P and issubclass(o, P):
+            return None
+    try:
+        pieces = law.pieces()
+    except Exception:
+        return None
+    if not pieces:
+        return None
+    kinks: dict[float, list[float]] = {}
+    lin = []
+    for kind, p, q, lo, hi in pieces:
+        if kind == 0:
+            lin.append((float(lo), float(hi), float(p), float(q)))
+            for u in (lo, hi):
+                if math.isfinite(u):
+                    kinks.setdefault(float(u), []).append(p + q * u)
+        elif kind == 1:
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                return None                       # a vertical ray: bounded domain
+            kinks.setdefault(float(p), []).extend([float(lo), float(hi)])
+        else:
+            return None
+    lin.sort()
+    if not lin or lin[0][0] != -math.inf or lin[-1][1] != math.inf:
+        return None
+    if not kinks:                                 # one line: a reference kink at 0
+        _, _, p, q = lin[0]
+        return np.zeros(1), np.array([p]), np.array([p]), np.array([q, q])
+    u = np.array(sorted(kinks))
+    flo = np.array([min(kinks[k]) for k in u])
+    fhi = np.array([max(kinks[k]) for k in u])
+    q = np.empty(u.size + 1)
+    mids = np.concatenate([[u[0] - 1.0], 0.5 * (u[:-1] + u[1:]), [u[-1] + 1.0]])
+    for k, m in enumerate(mids):
+        cover = [pq for (lo, hi, p, pq) in lin if lo <= m <= hi]
+        if not cover:
+            return None
+        q[k] = cover[0]
+    if np.any(q < 0) or np.any(fhi < flo) or np.any(flo[1:] < fhi[:-1]):
+        return None
+    return u, flo, fhi, q
+
+
+def law_tables(laws, by_id) -> dict | None:
+    """{key: :func:`law_table` of ``laws[by_id[key][0]]``} for the groups of entries ``by_id``
+    (key → the entries sharing one law object), or None if one law has no table."""
+    tables = {}
+    for key, idx in by_id.items():
+        t = law_table(laws[idx[0]])
+        if t is None:
+            return None
+        tables[key] = t
+    return tables
+
+
+def _cat(parts, i):
+    return np.ascontiguousarray(np.concatenate([p[i] for p in parts]), dtype=float)
+
+
+def node_tables(laws, by_id, tables, n: int):
+    """The tables as :func:`monotone.chain.chain_solve` takes them: (node → table, offsets, kinks,
+    values f_lo, f_hi, slopes) and a point f⁰_j of F_j(0) per entry (for the comparison box)."""
+    tabs, node = [], np.empty(n, np.int64)
+    f0 = []
+    for key, idx in by_id.items():
+        node[np.asarray(idx)] = len(tabs)
+        tabs.append(tables[key])
+        lo, hi = laws[idx[0]].bounds(0.0)
+        f0.append(min(max(0.0, lo), hi))
+    off = np.zeros(len(tabs) + 1, np.int64)
+    for k, t in enumerate(tabs):
+        off[k + 1] = off[k] + t[0].size
+    return node, off, _cat(tabs, 0), _cat(tabs, 1), _cat(tabs, 2), _cat(tabs, 3), np.asarray(f0)[node]
+
+
+def resolvent_tables(runs, tables, n: int):
+    """The tables of :func:`monotone.kernels.pwl_eval` for the entries in contiguous ``runs``
+    (lo, hi, table key, μ), sorted and covering 0..n−1: (cuts, offsets, kinks u_k, flat parts
+    zlo_k, zhi_k, slopes a = 1/(1 + μq), the slopes as :func:`quantise_slopes` gives them); None if
+    the runs do not cover 0..n−1 exactly once."""
+    cut, parts = [0], []
+    for lo, hi, key, mu in sorted(runs, key=lambda r: r[0]):
+        if lo != cut[-1]:
+            return None
+        cut.append(hi)
+        u, flo, fhi, q = tables[key]
+        a = 1.0 / (1.0 + mu * q)
+        parts.append((u, u + mu * flo, u + mu * fhi, a, quantise_slopes(a)))
+    if cut[-1] != n:
+        return None
+    off = np.zeros(len(parts) + 1, np.int64)
+    for k, pt in enumerate(parts):
+        off[k + 1] = off[k] + pt[0].size
+    return (np.asarray(cut, np.int64), off, _cat(parts, 0), _cat(parts, 1), _cat(parts, 2), _cat(parts, 3),
+            _cat(parts, 4))
+
+
+def quantise_slopes(P):
+    """Slopes in [0, 1] on the grid 2^-30: exact 0 / 1 / constant slopes of piecewise-linear laws
+    survive a forward difference's rounding, so an unchanged active set reuses the factorisation."""
+    return np.round(np.clip(P, 0.0, 1.0) * 1073741824.0) * (1.0 / 1073741824.0)
