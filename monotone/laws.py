@@ -51,8 +51,9 @@ class Coulomb(ScalarLaw):
         # soft thresholding as x − clip(x, −t, t): two passes instead of five, the same values
         t = lam * self.level
         p = x - np.clip(x, -t, t)
-        if np.any(self.viscous != 0):
-            p = p / (1.0 + lam * self.viscous)
+        visc = self.viscous
+        if (visc != 0) if isinstance(visc, float) else np.any(visc != 0):
+            p = p / (1.0 + lam * visc)
         return p
 
     def _bounds(self, v):

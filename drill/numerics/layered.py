@@ -64,6 +64,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from drill.errors import NonFiniteError
 from drill.model.drill_string import DrillString, finite_number
 from drill.numerics.plant import Plant, run_open_loop
 from drill.numerics.timegrid import TimeGrid
@@ -239,6 +240,7 @@ class LayeredString:
             for law, ix in groups:
                 lm = lam[ix]
                 self._fd.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))
+        self._v_work, self._d_work = np.empty(self.P.size), np.empty(self.P.size)   # work vectors of _prepare
         self.k = 0
         self.work = 0.0                  # friction work of the last step (bit + distributed)
         self._work_fd = 0.0
@@ -259,16 +261,23 @@ class LayeredString:
             M[s] = self._tdown * a - self._r * b
         self._work_fd = 0.0
         if self._fd:
-            v = 0.5 * (P + M)
-            d = np.zeros_like(v)
-            for law, ix, lam in self._fd:
+            v, d = self._v_work, self._d_work
+            np.add(P, M, out=v)
+            v *= 0.5
+            d.fill(0.0)
+            for law, ix, lam in self._fd:       # λ validated once, at construction
                 vi = v[ix]
-                d[ix] = vi - (law.resolvent(vi, lam) if type(lam) is float else law.resolvent_batch(vi, lam))
+                d[ix] = vi - law.resolvent_batch(vi, lam)
             if e.size:
                 d[s] = d[e]
             P -= d
             M -= d
-            self._work_fd = float(np.dot(self._wd, d * (v - d)))
+            np.subtract(v, d, out=v)
+            self._work_fd = float(np.dot(self._wd, d * v))
+            if not math.isfinite(self._work_fd):
+                raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
+                                     f"{self.k * self.dt:.6g} (the velocity or the friction law)",
+                                     t=self.k * self.dt, component="velocity v", index=None)
         self._prepared = True
 
     def arriving_at_top(self) -> float:
