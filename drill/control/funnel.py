@@ -164,6 +164,8 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
 
 def barrier(e, k: float = 1.0):
     """The barrier k e/(1−e²) of (FC) (maximal monotone on (−1, 1))."""
+    if isinstance(e, float):
+        return k * e / ((1.0 - e) * (1.0 + e))
     e = np.asarray(e, float)
     out = k * e / ((1.0 - e) * (1.0 + e))
     return float(out) if out.ndim == 0 else out

@@ -136,6 +136,9 @@ def bump_unit(t, shaping_time: float = 0.5):
     Smooth (C^∞ at τ = 1), p(0) = 1, p'(0) = 0 -- the properties (FC) asks for ("p smooth with
     compact support and p(0) = 1").
     """
+    if isinstance(t, (float, int)):                 # one time per controller step: plain floats
+        tau = t / shaping_time
+        return float(np.exp(1.0 - 1.0 / (1.0 - tau * tau))) if 0.0 <= tau < 1.0 else 0.0
     t = np.asarray(t, float)
     tau = t / shaping_time
     inside = (tau >= 0) & (tau < 1)
@@ -151,6 +154,9 @@ def bump_paper(t, shaping_time: float = 0.5):
     Note: p(0) = 0 and max p = p(T_s/2) = e^{−4} ≈ 0.018, contradicting "p(0) = 1" in §4; it
     is reproduced by the paper preset only.
     """
+    if isinstance(t, (float, int)):
+        tau = t / shaping_time
+        return float(np.exp(-1.0 / (tau * (1.0 - tau)))) if 0.0 < tau < 1.0 else 0.0
     t = np.asarray(t, float)
     tau = t / shaping_time
     inside = (tau > 0) & (tau < 1)
