@@ -144,7 +144,8 @@ steps: with Newton passes, cap 256 took 5-9 rounds where they occur, 512 about 3
 in all.  With the exact chain passes (and, after the first global iteration, windows allowed to
 cover any part), two steppers stepped alternately in one process, paired CPU ratios against
 1024: 512 1.05, 2048 0.88, 4096 0.93; without the wider coverage 3072 and 4096 had single steps
-of 2-3 s (Newton alone on a stick-slip zone)."""
+of 2-3 s (Newton alone on a stick-slip zone).  Checked again with the compiled T(u) (800 steps,
+paired against 2048): 1024 1.08, 4096 1.04."""
 POOL_SIZE = 64
 """Most work vectors an inclusion keeps between solves (:meth:`BandedInclusion._new`)."""
 CHAIN_STORE = 4_000_000
