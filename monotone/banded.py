@@ -375,6 +375,8 @@ class BandedInclusion:
         if tables is not None:
             if self.window is not None and not np.any(self._bands_y[1] > 0):
                 self._chain = node_tables(laws, by_id, tables, n)
+                from . import chain           # compiled (or loaded from numba's cache) here, not in a step
+                self._chain_mod = chain
             runs = self._resolvent_runs(group_keys)
             self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
@@ -716,7 +718,7 @@ class BandedInclusion:
         :func:`monotone.chain.chain_solve`: first on the tube yw ± delta within the comparison box
         (short maps), then, if that result is not certified, on the box itself (always certified
         up to rounding); None if neither is."""
-        from .chain import chain_box, chain_solve
+        chain_box, chain_solve = self._chain_mod.chain_box, self._chain_mod.chain_solve
         node, off, tu, tlo, thi, tq, f0 = self._chain
         d, e = self._bands_y[0][lo:hi], self._bands_y[1][lo:hi - 1]
         c = self.lam * self.w[lo:hi]
