@@ -379,6 +379,7 @@ class BandedInclusion:
                 self._chain_mod = chain
             runs = self._resolvent_runs(group_keys)
             self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
+        self._far = self._far_factor()
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
@@ -483,6 +484,25 @@ class BandedInclusion:
         self._taken.append(a)
         return a
 
+    def _far_factor(self) -> float:
+        """c with crit >= c·‖R‖ for every u (‖R‖ in the metric Γ⁻¹, crit the stopping test's
+        quantity), so that c·‖R‖ > tolerance proves that u has not converged: A = Γ⁻¹ − H̃ has
+        λ_min(A) >= L = min_i (Γ⁻¹_i − H̃_ii − Σ_{j≠i} |H̃_ij|) > 0 (Gershgorin; Γ was chosen so),
+        ‖e‖₂ = ‖A R‖₂ >= L ‖R‖₂ >= L ‖R‖/√max Γ⁻¹, and the rows test max_j |s_j e_j|/H_jj >=
+        min_j (s_j/H_jj) ‖e‖₂/√n (the norm test ‖s e‖_{W⁻¹} >= min_j (s_j/√w_j) ‖e‖₂).  0 when L <= 0."""
+        off = np.zeros(self.n)
+        for k in range(1, len(self._Ht)):
+            a = np.abs(self._Ht[k])
+            off[:-k] += a
+            off[k:] += a
+        L = float(np.min(self.Ginv - self.Ht0 - off))
+        if not L > 0:
+            return 0.0
+        base = L / math.sqrt(float(np.max(self.Ginv)))
+        if self._rows is not None:
+            return base * float(np.min(self.s * self._rows)) / math.sqrt(self.n)
+        return base * float(np.min(self.s / np.sqrt(self.w)))
+
     def _keep(self, a: np.ndarray) -> np.ndarray:
         """Take the work vector ``a`` out of this solve's pool (it is returned)."""
         for i, x in enumerate(self._taken):
@@ -547,17 +567,26 @@ class BandedInclusion:
                 u, z, p, R, nR = u2, z2, p2, R2, n2
         best = nR
         it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
+        # the start provably far from the tolerance (crit >= far·‖R‖, :meth:`_far_factor`): its
+        # certificate and local passes are skipped, the first Newton iteration comes at once
+        skip = self._far * nR > 2.0 * thr
         while True:
-            e, cert, crit = self._grad(R)                     # ∇E(u) = A R, A = Γ⁻¹ − H̃
+            if skip:
+                skip = False
+                crit = math.inf
+            else:
+                e, cert, crit = self._grad(R)                 # ∇E(u) = A R, A = Γ⁻¹ − H̃
             if crit <= thr or nR == 0.0:
                 break
-            if cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
+            if crit == math.inf:
+                pass                                          # (skipped: straight to the Newton iteration)
+            elif cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
                 break
-            if not math.isfinite(cert):
+            elif not math.isfinite(cert):
                 j = int(np.flatnonzero(~np.isfinite(e))[0])
                 raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
-            if self.window is not None and wfail < 2:
+            if self.window is not None and wfail < 2 and crit != math.inf:
                 # local passes (module docstring): accepted only as a record of ‖R‖
                 loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0)
                 if loc is not None:
@@ -757,6 +786,7 @@ class BandedInclusion:
         sub._pool, sub._taken, sub._ginv_c, sub._unit_scale = [], [], self._ginv_c[sl], self._unit_scale
         sub._idx = None
         sub._sinv = self._sinv[sl]
+        sub._far = 0.0                                # (no skipping in the restricted problems)
         sub.groups = []
         for sel, res, slope, mu, g in self.groups:
             if isinstance(sel, slice):

@@ -51,7 +51,7 @@ def _resolvent(n: int, repeats: int, general: bool) -> dict:
     from drill.bench.resolvent_solves import drill_like
 
     rng = np.random.default_rng(2026)
-    N = max(2, (n - 1) // 2)
+    N = max(2, n // 2)                   # 2N + 1 >= n unknowns (n = 1e5: 100001)
     X, D, B = drill_like(N, rng)
     lam = 0.5 / N
     xs = [rng.standard_normal(X.dim) for _ in range(repeats)]

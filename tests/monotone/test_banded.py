@@ -413,3 +413,32 @@ def test_read_only_and_broadcast_inputs_are_accepted():
     b_ro.flags.writeable = y0_ro.flags.writeable = False
     assert np.array_equal(inc.solve(b_ro, y0=y0_ro).value, ref)
     assert np.array_equal(inc.solve(np.broadcast_to(0.5, (n,))).value, inc.solve(np.full(n, 0.5)).value)
+
+
+@settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 120), bands=st.integers(2, 3), rows=st.booleans())
+def test_far_factor_bounds_the_stopping_quantity(seed, n, bands, rows):
+    """The skip of the first certificate rests on crit >= c·‖R‖ for every u (BandedInclusion._far_factor):
+    checked at random points of random SPD banded problems, in both stopping tests; and a solve with
+    the skip equals one without it."""
+    rng = np.random.default_rng(seed)
+    offs = [-rng.uniform(0.1, 1.0, n - k) for k in range(1, bands)]
+    rs = np.zeros(n)
+    for k, e in enumerate(offs, start=1):
+        rs[:-k] += np.abs(e)
+        rs[k:] += np.abs(e)
+    d = rs + rng.uniform(1e-3, 1.0, n)
+    laws = [mt.Coulomb(rng.uniform(0.1, 1.0)) if rng.uniform() < 0.7 else mt.Coulomb(0.3, 0.5) for _ in range(n)]
+    w, s = rng.uniform(0.5, 2.0, n), rng.uniform(0.5, 2.0, n)
+    inc = BandedInclusion([d, *offs], laws, w, float(rng.uniform(0.05, 2.0)), scale=s, rows=rows, window=None)
+    assert inc._far > 0
+    for _ in range(5):
+        u = rng.standard_normal(n) * rng.choice([1e-3, 1.0, 1e3])
+        bu = rng.standard_normal(n)
+        z, p, R, nR = inc._eval(u, bu)
+        _, _, crit = inc._grad(R)
+        assert crit >= inc._far * nR * (1 - 1e-12)
+    b = rng.standard_normal(n) * 3
+    ref = BandedInclusion([d, *offs], laws, w, inc.lam, scale=s, rows=rows, window=None)
+    ref._far = 0.0
+    assert np.max(np.abs(inc.solve(b).value - ref.solve(b).value)) <= 1e-9 * (1 + np.max(np.abs(b) / d))
