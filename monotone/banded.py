@@ -110,17 +110,16 @@ import math
 from typing import Sequence
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
-from scipy.linalg.lapack import dpttrf
+from scipy.linalg import cho_solve_banded, cholesky_banded
 
+from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from .errors import ConvergenceError, NonFiniteError
 from .pwl import law_tables, node_tables, quantise_slopes, resolvent_tables
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
 from .spaces import dot
 
-__all__ = ["law_hooks", "green_halfwidth", "BandedInclusion", "as_slice"]
+__all__ = ["law_hooks", "BandedInclusion", "as_slice"]
 
 _EPS = np.finfo(float).eps
 
@@ -132,8 +131,6 @@ def _kernels():
 
 
 _TRACE = False
-MAX_BANDWIDTH = 8
-"""Largest half-bandwidth of H accepted by the banded path (cost O(N p²) per iteration)."""
 LOCAL_WINDOW_CAP = 2048
 """Largest automatic half-width of the local passes.  Beyond the Green's function's decay length
 the passes are still correct (accepted only as records), but each round leaves a residual of the
@@ -195,82 +192,6 @@ def law_hooks(law: ScalarLaw):
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
 
 
-def green_halfwidth(diag, off) -> int:
-    """The number of entries over which the Green's function of the symmetric tridiagonal matrix
-    (diag, off) decays by 1e-18 (+ 8): decay factor per entry μ = 2/(r + √(r² − 4)) (without
-    cancellation for r ≫ 2) for the weakest interior dominance r = d_j/√|e_{j−1} e_j|.  The
-    half-width of the local passes of :class:`BandedInclusion` (coupling across it below 1e-18)."""
-    d, e = np.asarray(diag, float)[1:-1], np.abs(np.asarray(off, float))
-    ratio = float(np.min(d / np.maximum(np.sqrt(e[:-1] * e[1:]), 1e-300))) if d.size else np.inf
-    if not np.isfinite(ratio) or ratio > 1e12:
-        return 8
-    mu = 2.0 / (ratio + math.sqrt(max(ratio * ratio - 4.0, 0.0)))
-    return int(math.ceil(41.5 / max(-math.log(min(max(mu, 1e-300), 1.0 - 1e-12)), 1e-12))) + 8
-
-
-# ------------------------------------------------------------------------------------------------
-# banded symmetric matrices as lists of diagonals [d, e1, e2, ...] (e_k: the k-th superdiagonal)
-# ------------------------------------------------------------------------------------------------
-def _bands_of(H, n: int) -> list[np.ndarray]:
-    """The diagonals of a symmetric banded H (sparse, dense or a list of diagonals)."""
-    if isinstance(H, (list, tuple)):
-        bands = [np.asarray(b, dtype=float).copy() for b in H]
-        if not bands or any(bands[k].shape != (n - k,) for k in range(len(bands))):
-            raise ValueError(f"H: bands must be [diag (n,), off1 (n-1,), ...] with n = {n}")
-        return bands
-    A = sp.csr_matrix(H, dtype=float) if not sp.issparse(H) else H.tocsr().astype(float)
-    if A.shape != (n, n):
-        raise ValueError(f"H must have shape ({n}, {n}), got {A.shape}")
-    C = A.tocoo()
-    p = int(np.max(np.abs(C.row - C.col))) if C.nnz else 0
-    if p > MAX_BANDWIDTH or (p > 1 and 4 * p > n):
-        raise ValueError(f"H is not banded: half-bandwidth {p} (n = {n}) in the natural order; the banded path "
-                         f"needs p <= {MAX_BANDWIDTH} and, unless tridiagonal, 4p <= n")
-    asym = abs(A - A.T).max() if A.nnz else 0.0
-    if asym > 1e-12 * max(abs(A).max(), 1e-300):
-        raise ValueError(f"H must be symmetric (asymmetry {asym:.3g})")
-    return [np.asarray(A.diagonal(k), dtype=float) for k in range(p + 1)]
-
-
-def _matvec(bands: list[np.ndarray], v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    out = np.multiply(bands[0], v, out=out)
-    for k in range(1, len(bands)):
-        e = bands[k]
-        out[:-k] += e * v[k:]
-        out[k:] += e * v[:-k]
-    return out
-
-
-def _spd_factor_check(bands: list[np.ndarray]) -> bool:
-    """Whether the symmetric banded matrix is positive definite (Cholesky succeeds)."""
-    n = bands[0].size
-    if len(bands) == 1:
-        return bool(np.all(bands[0] > 0))
-    if len(bands) == 2:
-        _, _, info = dpttrf(bands[0].copy(), bands[1].copy())
-        return info == 0
-    ab = np.zeros((len(bands), n))
-    for k, e in enumerate(bands):
-        ab[len(bands) - 1 - k, k:] = e
-    try:
-        cholesky_banded(ab, lower=False)
-    except np.linalg.LinAlgError:
-        return False
-    return True
-
-
-def _spd_solve(bands: list[np.ndarray], rhs: np.ndarray) -> np.ndarray:
-    """Solve the SPD banded system with half-bandwidth 0 or >= 2 (solveh_banded; a tridiagonal
-    system is solved by the compiled LDLᵀ of :func:`monotone.kernels.direction`)."""
-    if len(bands) == 1:
-        return rhs / bands[0]
-    n = bands[0].size
-    ab = np.zeros((len(bands), n))
-    for k, e in enumerate(bands):
-        ab[len(bands) - 1 - k, k:] = e
-    return solveh_banded(ab, rhs, lower=False, check_finite=False)
-
-
 # ------------------------------------------------------------------------------------------------
 # the banded inclusion H y + λ W B(y) ∋ b
 # ------------------------------------------------------------------------------------------------
@@ -283,7 +204,7 @@ class BandedInclusion:
     rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
     in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
     |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``window``: the
-    half-width of the local passes (``"auto"``: :func:`green_halfwidth` of a tridiagonal H, None:
+    half-width of the local passes (``"auto"``: :func:`monotone.bands.green_halfwidth` of a tridiagonal H, None:
     no local passes; see :meth:`solve`)."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
@@ -308,7 +229,7 @@ class BandedInclusion:
             raise ValueError(f"tol must be > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
         self.n, self.lam, self.w, self.s = n, lam, w, s
         self.tol, self.max_iter = float(tol), int(max_iter)
-        bands = _bands_of(H, n)
+        bands = bands_of(H, n)
         self._rows = 1.0 / bands[0] if rows else None
         self._hdinv = 1.0 / bands[0]
         self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
@@ -330,7 +251,7 @@ class BandedInclusion:
             gam[idx] = hooks[key][2]
         self.Ht0 = self.Hu[0] - self.c * gam            # diagonal of H̃ = H_u − diag(c γ)
         Ht = [self.Ht0] + self.Hu[1:]
-        if not _spd_factor_check(Ht):
+        if not spd_factor_check(Ht):
             raise ValueError("H − λ W diag(γ s) is not positive definite: the step size λ is too large for the "
                              "non-monotone laws (γ > 0), or H is not positive definite; reduce lam")
         self.shift_mod = float(np.max(lam * gam * s))   # 1 − this: strong monotonicity left by the shift
@@ -391,7 +312,7 @@ class BandedInclusion:
             z = self._new()
             self._k.fb_point(self._Ht[0], self._Ht[1], u, bu, self.Gam, z)
         else:
-            g = _matvec(self._Ht, u)
+            g = matvec(self._Ht, u)
             g -= bu
             z = u - self.Gam * g
         return z, self._prox(z)
@@ -445,7 +366,7 @@ class BandedInclusion:
             c2, crit = self._k.certificate(self._A0, self._Ht[1], R, self._cw, self._sr, e)
             cert = math.sqrt(c2)
             return e, cert, (cert if self._rows is None else crit)
-        e = self.Ginv * R - _matvec(self._Ht, R)
+        e = self.Ginv * R - matvec(self._Ht, R)
         cert = self._cert_norm(e)
         return e, cert, (cert if self._rows is None else float(np.max(np.abs(self.s * e) * self._rows)))
 
@@ -454,7 +375,7 @@ class BandedInclusion:
         if self._k is not None:
             Ad = self._new()
             return Ad, self._k.apply_A(self._A0, self._Ht[1], d, R, Ad)
-        Ad = self.Ginv * d - _matvec(self._Ht, d)
+        Ad = self.Ginv * d - matvec(self._Ht, d)
         return Ad, dot(R, Ad)
 
     def _slopes(self, z, p):
@@ -870,7 +791,7 @@ class BandedInclusion:
             ee[hi] = 0.0
             bands.append(ee)
         rhs[pin] = dP
-        return _spd_solve(bands, rhs), 0
+        return spd_solve(bands, rhs), 0
 
 
 def as_slice(idx: np.ndarray):

@@ -34,7 +34,8 @@ from scipy.linalg.lapack import dpbtrs
 from drill.errors import SolverFailure
 from drill.model.friction import law_gamma
 from drill.numerics.grid import dot
-from monotone.banded import LOCAL_WINDOW_CAP, BandedInclusion, green_halfwidth
+from monotone.banded import LOCAL_WINDOW_CAP, BandedInclusion
+from monotone.bands import green_halfwidth
 from monotone.errors import ConvergenceError
 from monotone.errors import NonFiniteError as MonotoneNonFinite
 from monotone.laws import Zero
@@ -132,7 +133,7 @@ class DistributedFrictionSolvers:
 
     def _newton_halfwidth(self, F) -> int:
         """Half-width of the local passes of the banded solver: the decay length of the Green's
-        function of H to 1e-18 (:func:`monotone.banded.green_halfwidth`), at most
+        function of H to 1e-18 (:func:`monotone.bands.green_halfwidth`), at most
         ``monotone.banded.LOCAL_WINDOW_CAP`` (the passes are accepted only as records, so a
         shorter window costs a further round, never correctness)."""
         return min(green_halfwidth(F.diag, F.off), LOCAL_WINDOW_CAP)
