@@ -492,22 +492,22 @@ class BandedInclusion:
         # certificate and local passes are skipped, the first Newton iteration comes at once
         skip = self._far * nR > 2.0 * thr
         while True:
-            if skip:
-                skip = False
-                crit = math.inf
+            skipped, skip = skip, False
+            if skipped:
+                crit = math.inf                               # (not converged: proved by the bound)
             else:
                 e, cert, crit = self._grad(R)                 # ∇E(u) = A R, A = Γ⁻¹ − H̃
             if crit <= thr or nR == 0.0:
                 break
-            if crit == math.inf:
-                pass                                          # (skipped: straight to the Newton iteration)
+            if skipped:
+                pass                                          # straight to the Newton iteration
             elif cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
                 break
             elif not math.isfinite(cert):
                 j = int(np.flatnonzero(~np.isfinite(e))[0])
                 raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
-            if self.window is not None and wfail < 2 and crit != math.inf:
+            if self.window is not None and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
                 loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0)
                 if loc is not None:
