@@ -148,8 +148,10 @@ def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     # orient g to increase on the bracket (g(lo) < 0), then the one safeguarded Newton of monotone
     sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
 
-    def fun(v):
-        return sgn * g(v), sgn * dg(v)
+    def fun(v):  # g and dg written out (one call per Newton step of the controller's hot loop)
+        a = (1.0 - v) * (1.0 + v)
+        r = psi * v - R
+        return sgn * (a * r + mu * v), sgn * (-2.0 * v * r + a * psi + mu)
 
     def tol_at(v):  # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
         return 2e-16 * ((1.0 - v * v) * (abs(psi * v) + abs(R)) + abs(mu * v))

@@ -61,6 +61,8 @@ class Funnel:
         return self._f is None
 
     def __call__(self, t):
+        if self._f is None and isinstance(t, float):      # one time per controller step: no arrays
+            return float(self.a * np.exp(-self.b * t) + self.d)
         t_arr = np.asarray(t, float)
         if self._f is None:
             out = self.a * np.exp(-self.b * t_arr) + self.d
