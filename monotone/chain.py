@@ -185,9 +185,7 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                     hv = dj * hy - bj + ee * SX[op + i]
             else:
                 yv = yq
-                if m == 0:
-                    h = hv + hL * (yv - hy)
-                elif i == 0:
+                if m == 0 or i == 0:       # left of h's first breakpoint (or h linear)
                     h = hv + hL * (yv - hy)
                 elif i >= m:
                     h = pv + hR * (yv - py)

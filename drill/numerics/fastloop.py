@@ -269,11 +269,10 @@ class LeanLoop:
 
     def _step_general(self, t_new: float, u_new: float) -> tuple[float, float, float]:
         st, F = self.st, self.F
-        g = st.grid
         th, N = self.theta, self.N
         v_old, tau, r = self.v, self.tau, self._r
         T_old = self.traction
-        F.rhs(th, g.G_c, tau, v_old, T_old, u_new, r, self._sig, self._d)
+        F.rhs(th, tau, v_old, T_old, u_new, r, self._sig, self._d)
         try:
             v, its, f = st.solve_fast(F, r, v_old)
         except (StepSolveError, NonFiniteError) as exc:

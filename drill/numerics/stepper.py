@@ -138,7 +138,7 @@ class StepFactor:
         self.lam_d = h * g.dual                # friction parameter at nodes j < N
         self.grid_N, self.Gamma, self.dual = N, g.Gamma, g.dual
         self.c1 = (th * (1.0 - th) * h) * w    # θ(1−θ)h W_c (the θ-part of the stress)
-        self._hG = (None, None, None)          # (G_c, h G_c, h c1) for rhs, kept per G_c
+        self.hG, self.hc1 = h * g.G_c, h * self.c1   # h G_c and h c1: rhs forms h σ⁻ in one pass
         self.hdx = h / g.dxi
         self._clarabel = None
 
@@ -149,17 +149,15 @@ class StepFactor:
         return out
 
     # -- the formulas of the step (module docstring), in place: Stepper.step and the lean loop ---
-    def rhs(self, th: float, G_c: np.ndarray, tau: np.ndarray, v_old: np.ndarray, traction_old: float,
+    def rhs(self, th: float, tau: np.ndarray, v_old: np.ndarray, traction_old: float,
             u_new: float, r: np.ndarray, sig: np.ndarray, d: np.ndarray) -> None:
         """r = M v⁻ − h Kᵀ(σ⁻ + θ(1−θ) h W_c K v⁻) − h((1−θ) σ_top,k−1 + θ u_k) e_0 into ``r``
         (``sig``, ``d``: work arrays of length N)."""
         h, N = self.h, self.grid_N
-        if self._hG[0] is not G_c:             # h G_c, kept: sig = h σ⁻ in one pass
-            self._hG = (G_c, h * G_c, h * self.c1)
-        np.multiply(self._hG[1], tau, out=sig)
+        np.multiply(self.hG, tau, out=sig)
         if th != 1.0:
             np.subtract(v_old[1:], v_old[:-1], out=d)
-            d *= self._hG[2]
+            d *= self.hc1
             sig += d
         np.multiply(self.mass, v_old, out=r)
         r[0] += sig[0]
@@ -322,7 +320,7 @@ class Stepper(DistributedFrictionSolvers):
         N, th = g.N, self.theta
         x_old, v_old = state.x, state.v
         r, sig, d = np.empty(N + 1), np.empty(N), np.empty(N)
-        F.rhs(th, g.G_c, x_old[:N], v_old, state.traction, u_new, r, sig, d)
+        F.rhs(th, x_old[:N], v_old, state.traction, u_new, r, sig, d)
         try:
             if self.solver == "clarabel":
                 v, its, f = self._solve_clarabel(F, r), 0, None

@@ -260,7 +260,7 @@ def test_step_where_a_cluster_of_thousands_of_nodes_sticks_at_once():
     F = stp.factor(h)
     v_old, tau = loop.velocities().copy(), loop.strains().copy()
     r, sig, d = np.empty(N + 1), np.empty(N), np.empty(N)
-    F.rhs(1.0, g.G_c, tau, v_old, loop.traction, openloop_torque(83 * h), r, sig, d)
+    F.rhs(1.0, tau, v_old, loop.traction, openloop_torque(83 * h), r, sig, d)
     W = np.concatenate([g.dual, [1.0 / g.Gamma]])
     laws = list(g.fd_laws) + [g.bit_friction]
     res = BandedInclusion([F.diag, F.off], laws, W, h).solve(r, y0=v_old)
