@@ -5,6 +5,7 @@
     drill converge CONFIG.toml --out DIR [--quick]
     drill stickslip --out DIR [--quick]
     drill fieldscale --out DIR [--quick]
+    drill fieldcase CONFIG.toml --out DIR [--quick]
     drill compare-controllers --out DIR [--quick]
     drill sweep CONFIG.toml --set KEY=V1,V2,... --out DIR
     drill report --out DIR [--quick]
@@ -129,6 +130,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
 
+    p = sub.add_parser("fieldcase", help="off-bottom start-up of a deviated well (Aarsnes & Shor 2018)",
+                       description="Field case: the start-up from rest of a string in a surveyed well "
+                                   "(pipe + collars, Coulomb side-force friction along the string, static > "
+                                   "kinetic), a PI top drive with its rotor inertia, the bit off bottom; the "
+                                   "analytic break-off torque, band and period of Aarsnes & Shor (2018) beside "
+                                   "the simulated ones.  Writes summary.json, timeseries.csv, profiles.npz, "
+                                   "startup.png and profiles.png to DIR; exits 1 if the run failed.")
+    p.add_argument("config", metavar="CONFIG", help="field-case TOML file (e.g. experiments/configs/well_b.toml)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--quick", action="store_true", help="coarse grid (50 cells, dt 0.01 s) and T = 20 s")
+    p.add_argument("--solver", default=None, metavar="NAME", help="plant (default: the config's, pde)")
+    p.add_argument("--cells", type=int, default=None, help="override numerics.cells")
+    p.add_argument("--dt", type=float, default=None, help="override numerics.dt")
+    p.add_argument("--T", type=float, default=None, help="override numerics.T")
+
     p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",
                        description="Sweep a TOML run config over a grid of values: each --set KEY=V1,V2,.. "
                                    "(dotted key path, e.g. model.bit_friction.level=0.3,0.5 or "
@@ -224,6 +240,19 @@ def _cmd_fieldscale(a) -> int:
     return 0
 
 
+def _cmd_fieldcase(a) -> int:
+    from drill.studies.fieldcase import fieldcase_study
+
+    summary, res = fieldcase_study(a.config, a.out, quick=a.quick, solver=a.solver, cells=a.cells, dt=a.dt, T=a.T)
+    _print_summary({k: summary[k] for k in ("status", "reason", "plant", "cells", "analytics", "measured",
+                                            "comparison") if k in summary})
+    _print_written(a.out)
+    if res.failed:
+        print(f"drill fieldcase: the run failed: {res.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_sweep(a) -> int:
     from drill.studies import config_sweep
 
@@ -288,7 +317,8 @@ def _print_summary(summary) -> None:
 
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge": _cmd_converge,
-             "stickslip": _cmd_stickslip, "compare-controllers": _cmd_compare_controllers, "fieldscale": _cmd_fieldscale, "sweep": _cmd_sweep,
+             "stickslip": _cmd_stickslip, "compare-controllers": _cmd_compare_controllers, "fieldscale": _cmd_fieldscale,
+             "fieldcase": _cmd_fieldcase, "sweep": _cmd_sweep,
              "report": _cmd_report, "bench": _cmd_bench}
 
 

@@ -20,7 +20,7 @@ from drill.control.funnel import Funnel, FunnelController
 from drill.model.drill_string import DrillString
 from monotone import Coulomb
 
-__all__ = ["paper", "field_scale", "FIELD_SCALE"]
+__all__ = ["paper", "field_scale", "FIELD_SCALE", "well_b", "WELL_B"]  # well_b_case: the FieldCase (not a preset triple)
 
 
 def paper(length: float = 1.0, mode: str = "oracle", k: float | None = None):
@@ -87,3 +87,76 @@ def field_scale(gains: str = "dimensional", mode: str = "oracle", yref: float = 
                             k=1e8 if k is None else float(k), mode=mode, gains=gains)
     omega = model.delay
     return model, ctrl, dict(T=12.0, dt=omega / 100, cells=100)
+
+
+#: Well B of Aarsnes & Shor (2018) (facts of the paper; DESIGN.md "Field cases").  The four collar pieces
+#: sum to 259.08 m (= 850.0 ft exactly), not the paper's 230 m of collars: "averaged" keeps the paper's
+#: model (2270 m pipe + one 230 m collar section with the pieces' length-weighted polar moment),
+#: "pieces" keeps the pieces at their listed lengths and shortens the pipe to 2500 − 259.08 = 2240.92 m,
+#: so that the measured depth stays 2500 m in both.
+WELL_B = {
+    "md_m": [0.0, 500.0, 1600.0, 2500.0],
+    "inclination_deg": [0.0, 0.0, 60.0, 60.0],
+    "pipe": {"length_m": 2270.0, "od_m": 0.146529, "id_m": 0.123024, "G_Pa": 61e9},
+    "collars_length_m": 230.0,
+    "collar_pieces": [  # (length m, OD m, ID m), from the top down
+        (48.70, 0.150473, 0.096207), (114.80, 0.187322, 0.098912),
+        (56.70, 0.209550, 0.071438), (38.88, 0.247280, 0.123391)],
+    "collars_G_Pa": 67e9,
+    "steel_density_kg_m3": 7850.0,
+    "mu_static": 0.3,
+    "f_rat": 0.65,
+    "top_inertia_kg_m2": 2900.0,
+    "kp_Nm_s": 38e3,
+    "ki_Nm": 100e3,
+    "rpm": 40.0,
+    "filter_time_s": 1.0,
+}
+
+
+def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str | None = None,
+                v_scale: float = 0.5, viscous: float = 0.0, side_force: str = "soft", mud_density: float = 0.0,
+                g: float = 9.81, bit_inertia: float = 1.0, T: float = 60.0, dt: float = 4e-3, cells: int = 250):
+    """Well B (Aarsnes & Shor 2018) as a :class:`drill.studies.fieldcase.FieldCase` (see :data:`WELL_B`).
+
+    Measured depth 2500 m: vertical to 500 m, a linear build to 60° at 1600 m, 60° below; 5.77" pipe
+    (OD 0.146529, ID 0.123024 m, G = 61 GPa) over collars (G = 67 GPa; ``collars`` "averaged": one 230 m
+    section with the length-weighted polar moment of the four pieces, the paper's model; "pieces": the four
+    pieces, see :data:`WELL_B`); steel 7850 kg/m³; static friction factor 0.3, kinetic/static ``f_rat``
+    (default 0.65); top drive J_t = 2900 kg m², PI kp = 38 kN m s/rad, ki = 100 kN m/rad, set-point 40 rpm
+    through a first-order filter of 1 s; bit off bottom (zero bit torque) with a lumped bit inertia
+    ``bit_inertia`` [kg m²] (a choice: the paper's bit end is free).  ``law``: "stribeck" (default for
+    f_rat < 1; the drop over ``v_scale`` rad/s, a choice — the outcome depends on it, DESIGN.md) or
+    "coulomb" (default for f_rat = 1).  ``mud_density`` 0 and ``g`` = 9.81: the side force at 60° is
+    g sin 60° ρ_steel A r μ per metre of pipe.  Numerics: the PDE plant, ``cells`` cells (10 m), step ``dt``."""
+    from drill.model.wellbore import Survey, Tubular, Wellbore, average_tubulars
+    from drill.studies.fieldcase import FieldCase
+
+    d = WELL_B
+    if collars not in ("averaged", "pieces"):
+        raise ValueError(f"collars must be 'averaged' or 'pieces', got {collars!r}")
+    f_rat = d["f_rat"] if f_rat is None else float(f_rat)
+    law = ("coulomb" if f_rat == 1.0 else "stribeck") if law is None else law
+    rho, p = d["steel_density_kg_m3"], d["pipe"]
+    pieces = [Tubular(l, od, idd, rho, d["collars_G_Pa"], mud_density, name=f"collar {i + 1}")
+              for i, (l, od, idd) in enumerate(d["collar_pieces"])]
+    if collars == "averaged":
+        bha = [average_tubulars(pieces, length=d["collars_length_m"], name="collars (averaged)")]
+    else:
+        bha = pieces
+    pipe_len = d["md_m"][-1] - sum(t.length for t in bha)
+    pipe = Tubular(pipe_len, p["od_m"], p["id_m"], rho, p["G_Pa"], mud_density, name="drill pipe")
+    wb = Wellbore(Survey(d["md_m"], d["inclination_deg"]), [pipe] + bha, mu_static=d["mu_static"], f_rat=f_rat,
+                  v_scale=v_scale, form=side_force, g=g)
+    return FieldCase(wellbore=wb, top_inertia=d["top_inertia_kg_m2"], bit_inertia=bit_inertia, kp=d["kp_Nm_s"],
+                     ki=d["ki_Nm"], rpm=d["rpm"], filter_time=d["filter_time_s"], law=law, viscous=viscous, T=T, dt=dt,
+                     cells=cells, solver="pde", title=f"Well B (Aarsnes & Shor 2018), collars {collars}, "
+                                                      f"f_rat = {f_rat:g}, {law}")
+
+
+def well_b(collars: str = "averaged", f_rat: float | None = None, law: str | None = None, v_scale: float = 0.5):
+    """Well B (:func:`well_b_case`) as ``(model, controller, cfg)`` like the other presets: the
+    :class:`DrillString` (sections ρ_steel J_p, G J_p; Γ = 1; the friction along the string; the top rotor),
+    the :class:`drill.PI` loop and cfg = dict(T=60, dt=4e-3, cells=250, solver="pde")."""
+    case = well_b_case(collars=collars, f_rat=f_rat, law=law, v_scale=v_scale)
+    return case.model(), case.controller(), dict(T=case.T, dt=case.dt, cells=case.cells, solver=case.solver)

@@ -167,6 +167,12 @@ def test_section_geometry_polar_moment():
 
 @pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(CONFIGS, "*.toml"))), ids=os.path.basename)
 def test_example_configs_validate(path):
+    with open(path, "rb") as fh:
+        if "wellbore" in tomllib.load(fh):   # a field-case file (drill fieldcase): its own schema
+            from drill.studies.fieldcase import load_fieldcase
+
+            assert load_fieldcase(path).wellbore.length > 0
+            return
     cfg = load_config(path)
     if cfg.preset is None:
         m = cfg.build_model()

@@ -1,0 +1,167 @@
+"""The Well B field case (Aarsnes & Shor 2018): the preset and the TOML file agree, the f_rat = 1 start-up's
+steady motor torque is τ_m (eq. 27) within 2 % and obeys the discrete momentum balance exactly, the
+command writes its outputs and exits non-zero on a failed run."""
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from drill import presets
+from drill.numerics.grid import StaggeredGrid
+from drill.studies import fieldcase as fc
+
+CONFIG = os.path.join(os.path.dirname(__file__), "..", "..", "experiments", "configs", "well_b.toml")
+
+
+def _config(**field):
+    with open(CONFIG, "rb") as fh:
+        d = tomllib.load(fh)
+    d["field"].update(field)
+    return d
+
+
+@pytest.mark.parametrize("collars", ["averaged", "pieces"])
+def test_toml_and_preset_agree(collars):
+    d = _config()
+    d["wellbore"]["collars"] = collars
+    a, b = fc.parse_fieldcase(d), presets.well_b_case(collars=collars)
+    assert [(t.length, t.polar_moment, t.area, t.shear_modulus) for t in a.wellbore.tubulars] == \
+        [(t.length, t.polar_moment, t.area, t.shear_modulus) for t in b.wellbore.tubulars]
+    assert sum(t.length for t in a.wellbore.tubulars) == pytest.approx(2500.0, abs=1e-9)
+    assert a.analytics().to_dict() == b.analytics().to_dict()
+    assert (a.kp, a.ki, a.top_inertia, a.rpm, a.filter_time, a.law) == (38e3, 100e3, 2900.0, 40.0, 1.0, "stribeck")
+
+
+def test_well_b_analytics():
+    """The paper's collar averaging: J̄ = Σ lᵢ J_pᵢ / Σ lᵢ (physical J_p, no extra π); τ_m by hand from the
+    soft-string side force on the vertical, build and slant parts; band [τ_m(2 f_rat − 1), τ_m]."""
+    case = presets.well_b_case()
+    wb = case.wellbore
+    pipe, col = wb.tubulars
+    pcs = presets.WELL_B["collar_pieces"]
+    J = sum(l * math.pi * (o ** 4 - i ** 4) / 32 for l, o, i in pcs) / sum(l for l, _, _ in pcs)
+    assert col.polar_moment == pytest.approx(J, rel=1e-14) and col.length == 230.0
+    g, s60 = 9.81, math.sin(math.pi / 3)
+    f = lambda t: 0.3 * t.outer_radius * t.area * 7850 * g  # noqa: E731 - μ r w per unit sin θ
+    build = 1100.0 * (1 - math.cos(math.pi / 3)) / (math.pi / 3)       # ∫ sin θ over the build
+    tau_m = f(pipe) * (build + (2270 - 1600) * s60) + f(col) * 230 * s60
+    a = case.analytics()
+    assert a.tau_m == pytest.approx(tau_m, rel=1e-12)
+    assert (a.band_low, a.band_high) == (pytest.approx(tau_m * 0.3, rel=1e-12), pytest.approx(tau_m, rel=1e-12))
+    print(f"Well B analytics: τ_m = {a.tau_m:.1f} N m, band [{a.band_low:.1f}, {a.band_high:.1f}] N m, Δφ(0) = "
+          f"{a.twist_change:.3f} rad, t_bu = {a.build_up_time:.3f} s, t_fp = {a.fundamental_period:.3f} s "
+          f"(4 × travel {a.four_travel_times:.3f} s), period ≈ {a.period:.3f} s")
+
+
+def test_startup_without_drop_gives_the_break_off_torque():
+    """f_rat = 1 (Coulomb at the static level along the string): after break-off every node slides, so over
+    the window [10, 30] s the motor torque's mean is Σ_j F_c(ξ_j) Δ_j + ΔP/Δt (P the discrete angular
+    momentum, the rotor included; implicit Euler keeps it exactly), and that is τ_m within 2 % (PDE plant,
+    50 cells, dt = 0.01 s: the grid's quadrature of τ_m and the remaining torsional oscillation)."""
+    case = presets.well_b_case(f_rat=1.0, cells=50, dt=0.01, T=30.0)
+    r = fc.run_fieldcase(case, window=(10.0, 30.0), snapshot_every=0.05)
+    assert not r.failed and r.plant == "PDEPlant"
+    a, m = r.analytics, r.measures
+    g = StaggeredGrid(case.model(), 50)
+    win = (r.snap_t >= 10.0 - 1e-9) & (r.snap_t <= 30.0 + 1e-9)
+    assert r.speed_profiles[win].min() > 0.0          # every node slides: friction = its level exactly
+    disc = sum(law.level * d for law, d in zip(g.fd_laws, g.dual))
+    mass = g.rho_n * g.dual
+    P = r.speed_profiles[:, :-1] @ mass + g.J / g.Gamma * r.speed_profiles[:, -1]
+    (i0, i1) = np.flatnonzero(win)[[0, -1]]
+    k0, k1 = (int(np.argmin(np.abs(r.t - r.snap_t[i]))) for i in (i0, i1))
+    h = r.t[1] - r.t[0]
+    lhs = h * np.sum(r.motor_torque[k0 + 1:k1 + 1])
+    rhs = P[i1] - P[i0] + h * (k1 - k0) * disc
+    assert lhs == pytest.approx(rhs, rel=1e-9)
+    print(f"f_rat = 1, PDE plant 50 cells, dt 0.01: mean motor torque {m.torque_mean:.1f} N m = "
+          f"{m.torque_mean / a.tau_m:.4f} τ_m (grid quadrature Σ F_c Δ = {disc / a.tau_m:.4f} τ_m), "
+          f"oscillating in [{m.torque_min:.0f}, {m.torque_max:.0f}] N m")
+    assert m.torque_mean == pytest.approx(a.tau_m, rel=0.02)
+    assert m.stuck_fraction == 0.0 and m.period is None
+
+
+@pytest.mark.slow
+def test_startup_without_drop_fine_grid():
+    """The same at 250 cells (10 m), dt = 4 ms over 40 s."""
+    r = fc.run_fieldcase(presets.well_b_case(f_rat=1.0), T=40.0, window=(20.0, 40.0))
+    assert not r.failed
+    print(f"f_rat = 1, PDE plant 250 cells: mean {r.measures.torque_mean / r.analytics.tau_m:.4f} τ_m")
+    assert r.measures.torque_mean == pytest.approx(r.analytics.tau_m, rel=0.02)
+
+
+def test_stick_slip_law_needs_nonmonotone_distributed_friction():
+    """f_rat < 1 with the Stribeck drop is a non-monotone law along the string: until the plants take such
+    laws the model refuses it by name (Assumption 3.1 (b)(ii)); see test_well_b_sticks_and_slips."""
+    from drill.model.friction import Stribeck
+
+    case = presets.well_b_case()
+    law = case.wellbore.distributed_friction("stribeck")(2000.0)
+    assert isinstance(law, Stribeck) and law.gamma > 0
+    try:
+        case.model()
+    except ValueError as exc:
+        assert "distributed_friction" in str(exc)
+    else:
+        pytest.skip("non-monotone distributed friction is accepted: the stick-slip test applies")
+
+
+def _write_config(tmp_path, **field):
+    import tomli_w
+
+    d = _config(**field)
+    p = tmp_path / "case.toml"
+    p.write_text(tomli_w.dumps(d))
+    return str(p)
+
+
+def test_command_writes_its_outputs(tmp_path):
+    from drill.cli import main
+
+    cfg = _write_config(tmp_path, f_rat=1.0, law="coulomb")
+    out = tmp_path / "out"
+    rc = main(["fieldcase", cfg, "--out", str(out), "--quick", "--T", "12"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "ok" and s["plant"] == "PDEPlant" and s["cells"] == 50
+    assert s["analytics"]["tau_m"] == pytest.approx(presets.well_b_case(f_rat=1.0).analytics().tau_m)
+    for f in ("timeseries.csv", "profiles.npz", "startup.png", "profiles.png"):
+        assert (out / f).stat().st_size > 0
+    with np.load(out / "profiles.npz") as z:
+        assert z["torque"].shape == (z["t"].size, 50) and z["speed"].shape[0] == z["t"].size
+
+
+def test_command_exits_nonzero_on_a_failed_run(tmp_path, monkeypatch, capsys):
+    """A run beyond the divergence bound is reported failed (summary status, stderr) with exit status 1."""
+    from drill.cli import main
+
+    monkeypatch.setattr(fc, "DIVERGED_TORQUE", 1e-3)
+    cfg = _write_config(tmp_path, f_rat=1.0, law="coulomb")
+    out = tmp_path / "out"
+    rc = main(["fieldcase", cfg, "--out", str(out), "--quick", "--T", "2"])
+    assert rc == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and "diverged" in s["reason"]
+    assert "the run failed" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda d: d["field"].update(mu_static=-1.0), "field.mu_static"),
+    (lambda d: d["field"].update(f_rt=0.5), "f_rt"),
+    (lambda d: d["wellbore"].update(collars="split"), "wellbore.collars"),
+    (lambda d: d["wellbore"]["sections"][1]["pieces"][0].update(outer_diameter=0.0), "pieces\\[0\\].outer_diameter"),
+    (lambda d: d["wellbore"]["sections"][0].update(length=3000.0), "longer than the survey"),
+])
+def test_bad_config(edit, match):
+    d = _config()
+    edit(d)
+    with pytest.raises(ValueError, match=match):
+        fc.parse_fieldcase(d)
