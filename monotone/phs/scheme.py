@@ -1,0 +1,244 @@
+r"""The θ-scheme of a staggered port-Hamiltonian system, one banded inclusion per step (issue 27).
+
+The semi-discrete system (S) of :mod:`monotone.phs.discretise` in the class y that carries the
+relations ("kept") and the other class z:
+
+    A_y ẏ = K z + g_y u − W F(y),      A_z ż = −Kᵀ y + g_z u
+
+(K = −Gᵀ for y = flows, K = G for y = efforts).  One step t_{k−1} → t_k = t_{k−1} + h with
+x̄ = θ x_k + (1 − θ) x_{k−1}, ū = θ u_k + (1 − θ) u_{k−1} (θ = 1: implicit Euler, the paper's
+Evans scheme (2.2); θ = ½: the implicit midpoint rule on the skew part, relations implicit):
+
+    A_y (y_k − y_{k−1}) = h K z̄ + h g_y ū − h W f_k,  f_k ∈ F(y_k)
+    A_z (z_k − z_{k−1}) = −h Kᵀ ȳ + h g_z ū.
+
+Eliminating z_k (diagonal A_z) leaves, as in the drill string's stepper,
+
+    H y_k + h W F(y_k) ∋ r,   H = A_y + (θh)² K A_z⁻¹ Kᵀ  (SPD, banded: block tridiagonal),
+    r = A_y y_{k−1} + h K(z_{k−1} + θh A_z⁻¹ g_z ū) − θ(1 − θ)h² K A_z⁻¹ Kᵀ y_{k−1} + h g_y ū,
+
+solved by :class:`monotone.banded.BandedInclusion` (O(N) per step, set-valued laws exact; no
+relations: one banded Cholesky factorisation per step size), then z_k = z_{k−1} + h A_z⁻¹(g_z ū − Kᵀȳ).
+
+Discrete energy balance (exact for every θ, recorded every step):
+
+    E_k − E_{k−1} + (θ − ½)‖x_k − x_{k−1}‖²_A = h ū·(gᵀ x̄) − h ȳ·W f_k                  (EB)
+
+(E = ½‖x‖²_A; supplied power through the collocated outputs gᵀx, dissipation by the relations
+with f_k the selection the step made; θ = ½ has no numerical dissipation).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import cho_solve_banded, cholesky_banded
+
+from monotone.banded import BandedInclusion
+from monotone.bands import bands_of
+from monotone.errors import NonFiniteError
+from monotone.evolution import Partition, Trajectory
+
+from .discretise import StaggeredPHS
+
+__all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
+
+
+class _Factor:
+    """The data of one step size h: H's bands, the eliminated class's operators, the solver."""
+
+    def __init__(self, st: "PHSStepper", h: float):
+        d, th = st.disc, st.theta
+        self.h = h
+        K, Az = st.K, st.A_z
+        KA = (K @ sp.diags(1.0 / Az)).tocsr()
+        S = (KA @ K.T).tocsr()                       # K A_z⁻¹ Kᵀ (symmetric PSD)
+        self.S = S
+        H = (sp.diags(st.A_y) + (th * h) ** 2 * S).tocsr()
+        self.bands = bands_of(H, st.A_y.size)
+        self.KA = KA
+        if d.has_relations:
+            self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
+            self.chol = None
+        else:
+            p = len(self.bands) - 1
+            ab = np.zeros((p + 1, st.A_y.size))
+            for q in range(p + 1):
+                ab[p - q, q:] = self.bands[q]
+            self.chol = cholesky_banded(ab, lower=False)
+            self.inc = None
+
+
+@dataclass
+class PHSTrajectory(Trajectory):
+    """A :class:`monotone.Trajectory` of the co-energy state y = (e, v) of a :class:`StaggeredPHS`
+    with the inputs u(t_k) (``inputs``, (n_t, m)), the collocated outputs gᵀy (``outputs``; the
+    supplied power is u·outputs), and the energy record of (EB) per step: ``energy`` E_k,
+    ``supplied``, ``dissipated``, ``numerical`` ((θ − ½)‖Δx‖²_A), ``balance_residual``
+    |E_k − E_{k−1} + numerical − supplied + dissipated| / max(E scale), ``selections`` f_k on the
+    relation entries (or None), ``iterations`` of the banded engine per step."""
+
+    inputs: np.ndarray | None = None
+    outputs: np.ndarray | None = None
+    energy: np.ndarray | None = None
+    supplied: np.ndarray | None = None
+    dissipated: np.ndarray | None = None
+    numerical: np.ndarray | None = None
+    balance_residual: np.ndarray | None = None
+    selections: np.ndarray | None = None
+    iterations: np.ndarray | None = None
+    disc: StaggeredPHS | None = field(default=None, repr=False)
+
+    def flows(self, k: int = -1) -> np.ndarray:
+        """The node flows (N + 1, k) at time index k (prescribed flows from the input)."""
+        return self.disc.flows(self.values[k], self.inputs[k])
+
+    def efforts(self, k: int = -1) -> np.ndarray:
+        return self.disc.efforts(self.values[k])
+
+    def flow_at(self, end: str, pair: int = 0) -> np.ndarray:
+        """The flow f_pair at the end ("left" / "right") over time."""
+        j = 0 if end == "left" else self.disc.N
+        return np.array([self.disc.flows(y, u)[j, pair] for y, u in zip(self.values, self.inputs)])
+
+    def to_pandas(self, columns=None):
+        import pandas as pd
+
+        df = pd.DataFrame({"t": self.times, "energy": self.energy})
+        for i in range(self.outputs.shape[1]):
+            df[f"u{i}"] = self.inputs[:, i]
+            df[f"y{i}"] = self.outputs[:, i]
+        return df
+
+
+class PHSStepper:
+    """The θ-scheme (module docstring) of a :class:`StaggeredPHS`.
+
+    ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test: the
+    drill stepper's velocity tolerance), ``max_iter`` its cap."""
+
+    def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50):
+        if not isinstance(disc, StaggeredPHS):
+            raise ValueError(f"disc must be a StaggeredPHS, got {type(disc).__name__}")
+        th = float(theta)
+        if not (0.5 <= th <= 1.0):
+            raise ValueError(f"theta must satisfy 1/2 <= theta <= 1 (energy-stable θ-scheme), got {theta}")
+        if not (tol > 0):
+            raise ValueError(f"tol must be > 0, got {tol}")
+        self.disc, self.theta, self.tol, self.max_iter = disc, th, float(tol), int(max_iter)
+        if disc.kept == "P":
+            self.A_y, self.A_z, self.K = disc.A_P, disc.A_Q, (-disc.G.T).tocsr()
+            self.g_y, self.g_z = disc.g_P, disc.g_Q
+            self.iy, self.iz = slice(disc.nQ, disc.dim), slice(0, disc.nQ)
+        else:
+            self.A_y, self.A_z, self.K = disc.A_Q, disc.A_P, disc.G.tocsr()
+            self.g_y, self.g_z = disc.g_Q, disc.g_P
+            self.iy, self.iz = slice(0, disc.nQ), slice(disc.nQ, disc.dim)
+        self.KT = self.K.T.tocsr()
+        self._cache: dict[float, _Factor] = {}
+
+    def factor(self, h: float) -> _Factor:
+        key = float(f"{float(h):.12g}")
+        f = self._cache.get(key)
+        if f is None:
+            if not np.isfinite(h) or h <= 0:
+                raise ValueError(f"step size h must be finite and > 0, got {h}")
+            if len(self._cache) > 16:
+                self._cache.clear()
+            f = self._cache[key] = _Factor(self, key)
+        return f
+
+    def step(self, y_old: np.ndarray, u_old, u_new, h: float):
+        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations)."""
+        F = self.factor(h)
+        h = F.h
+        th = self.theta
+        m = self.disc.m
+        u_old = np.asarray(u_old, float).reshape(m)
+        u_new = np.asarray(u_new, float).reshape(m)
+        ub = th * u_new + (1.0 - th) * u_old
+        y0, z0 = y_old[self.iy], y_old[self.iz]
+        zeta = z0 + (th * h) * (self.g_z @ ub) / self.A_z
+        r = self.A_y * y0 + h * (self.K @ zeta) + h * (self.g_y @ ub)
+        if th != 1.0:
+            r -= th * (1.0 - th) * h * h * (F.S @ y0)
+        if F.inc is not None:
+            res = F.inc.solve(r, y0=y0)
+            y = np.asarray(res.value, float)
+            f = np.asarray(res.info["selection"], float)
+            its = int(res.iterations)
+        else:
+            y = cho_solve_banded((F.chol, False), r)
+            f, its = np.zeros_like(y), 0
+        yb = th * y + (1.0 - th) * y0
+        z = z0 + h * ((self.g_z @ ub) - self.KT @ yb) / self.A_z
+        out = np.empty_like(y_old)
+        out[self.iy], out[self.iz] = y, z
+        if not math.isfinite(float(np.dot(out, out))):
+            bad = int(np.flatnonzero(~np.isfinite(out))[0])
+            raise NonFiniteError(f"non-finite state after a step (entry {bad})")
+        return out, f, its
+
+    def simulate(self, u, y0, t) -> PHSTrajectory:
+        """Run the scheme on the partition ``t`` (a :class:`Partition` or times) from the co-energy
+        state ``y0`` with the inputs ``u`` (callable t ↦ R^m, a float for m = 1, or an array
+        (len(t), m)); energy balance (EB) recorded at every step."""
+        d = self.disc
+        P = Partition(t)
+        tt, hs = P.t, P.steps
+        m = d.m
+        try:
+            if callable(u):
+                U = np.array([np.broadcast_to(np.asarray(u(s), float), (m,)) for s in tt]).reshape(tt.size, m)
+            else:
+                a = np.asarray(u, float)
+                U = np.broadcast_to(a, (m,)) if a.ndim <= 1 and a.size in (1, m) and not (a.ndim == 1 and a.size == tt.size != m) else a
+                U = np.broadcast_to(U, (tt.size, m)).copy() if U.ndim == 1 else U.reshape(tt.size, m)
+        except ValueError:
+            raise ValueError(f"u must be a callable t -> R^m, a constant or an array of shape (len(t), m) = "
+                             f"({tt.size}, {m})") from None
+        if not np.all(np.isfinite(U)):
+            raise ValueError("u must be finite")
+        y0 = np.asarray(y0, float)
+        if y0.shape != (d.dim,) or not np.all(np.isfinite(y0)):
+            raise ValueError(f"y0 must be a finite vector of length {d.dim} (StaggeredPHS.state builds one)")
+        A = np.concatenate([d.A_Q, d.A_P])
+        g = np.vstack([d.g_Q, d.g_P])
+        n_t = tt.size
+        Y = np.empty((n_t, d.dim))
+        Y[0] = y0
+        E = np.empty(n_t)
+        E[0] = 0.5 * float(np.dot(A * y0, y0))
+        sup, dis, num, res = (np.zeros(n_t - 1) for _ in range(4))
+        its = np.zeros(n_t - 1, dtype=int)
+        nrel = int(d.relation_mask.sum())
+        sel = np.zeros((n_t - 1, nrel)) if nrel else None
+        th = self.theta
+        Wk = d.W
+        for k in range(1, n_t):
+            h = float(hs[k - 1])
+            y, f, its[k - 1] = self.step(Y[k - 1], U[k - 1], U[k], h)
+            Y[k] = y
+            E[k] = 0.5 * float(np.dot(A * y, y))
+            xb = th * y + (1.0 - th) * Y[k - 1]
+            ub = th * U[k] + (1.0 - th) * U[k - 1]
+            dx = y - Y[k - 1]
+            sup[k - 1] = h * float(np.dot(ub, g.T @ xb)) if m else 0.0
+            dis[k - 1] = h * float(np.dot(Wk * f, xb[self.iy]))
+            num[k - 1] = (th - 0.5) * float(np.dot(A * dx, dx))
+            scale = max(E[k], E[k - 1], abs(sup[k - 1]), abs(dis[k - 1]), 1e-300)
+            res[k - 1] = abs(E[k] - E[k - 1] + num[k - 1] - sup[k - 1] + dis[k - 1]) / scale
+            if sel is not None:
+                sel[k - 1] = f[d.relation_mask]
+        outs = Y @ g
+        return PHSTrajectory(tt, Y, None, {"theta": th}, inputs=U, outputs=outs, energy=E, supplied=sup,
+                             dissipated=dis, numerical=num, balance_residual=res, selections=sel, iterations=its,
+                             disc=d)
+
+
+def simulate(disc: StaggeredPHS, u, y0, t, *, theta: float = 1.0, tol: float = 1e-12) -> PHSTrajectory:
+    """:meth:`PHSStepper.simulate` in one call."""
+    return PHSStepper(disc, theta, tol=tol).simulate(u, y0, t)
