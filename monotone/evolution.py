@@ -32,7 +32,7 @@ from .operators import MaximalMonotone
 from .scalar import ScalarLaw
 from .spaces import Space
 
-__all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study",
+__all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study", "observed_orders",
            "NonFiniteError"]
 
 
@@ -615,10 +615,31 @@ class ConvergenceStudy:
         return f"convergence study ({self.mode}, {self.metric} norm):\n" + self.table()
 
 
-def _orders(errors: np.ndarray, mesh: np.ndarray) -> np.ndarray:
-    e0, e1 = errors[:-1], errors[1:]
+def observed_orders(errors, mesh) -> np.ndarray:
+    """Observed convergence orders between successive levels of a refinement,
+    p_j = log(e_j/e_{j+1}) / log(h_j/h_{j+1}) (for a factor-2 refinement log2 of the error ratio),
+    length len(errors) − 1 (empty for one level); nan where an error is 0 or not finite.
+
+    ``errors``: the errors (or the differences between successive levels), coarse to fine;
+    ``mesh``: the mesh sizes h_j of the levels (same length), or one number r > 1, the
+    refinement ratio h_j/h_{j+1} of every level.  The one home of this formula
+    (:class:`ConvergenceStudy`, :mod:`drill.studies.convergence`, ``drill bench``)."""
+    e = np.asarray(errors, float)
+    if e.ndim != 1 or e.size < 1:
+        raise ValueError(f"errors must be a non-empty 1-D sequence, got shape {e.shape}")
+    m = np.asarray(mesh, float)
+    if m.ndim == 0:
+        if not (np.isfinite(m) and m > 1.0):
+            raise ValueError(f"mesh as a refinement ratio must be a finite number > 1, got {mesh!r}")
+        logr = np.full(e.size - 1, np.log(m))
+    else:
+        if m.shape != e.shape:
+            raise ValueError(f"mesh must be a number or have the shape of errors {e.shape}, got {m.shape}")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            logr = np.log(m[:-1] / m[1:])
     with np.errstate(divide="ignore", invalid="ignore"):
-        o = np.log(e0 / e1) / np.log(mesh[:-1] / mesh[1:])
+        o = np.log(e[:-1] / e[1:]) / logr
+    o[~np.isfinite(o)] = np.nan
     return o
 
 
@@ -719,5 +740,5 @@ def convergence_study(solve: Callable, partitions: Sequence | Partition, referen
             raise ValueError("reference must be None, a callable t -> x(t), or a Trajectory")
         errors = np.array([dist(tr, reference) for tr in trajs])
         mesh_e, steps_e = mesh, np.array([p.n for p in parts])
-    return ConvergenceStudy(mesh=mesh_e, steps=steps_e, errors=errors, orders=_orders(errors, mesh_e), mode=mode,
+    return ConvergenceStudy(mesh=mesh_e, steps=steps_e, errors=errors, orders=observed_orders(errors, mesh_e), mode=mode,
                             runtimes=np.array(runtimes), trajectories=trajs, metric=metric)
