@@ -407,7 +407,8 @@ class FunnelController(Controller):
         """Resolve the defaults for ``model`` and check Assumption 4.1 / Theorem 4.1.
 
         Raises ValueError for a non-uniform string (Assumption 4.1 (ii)), ψ ∉ Ψ, and in measured
-        mode k ≤ 2‖ψ‖∞/q.  Warns (naming Theorem 4.1) when α, β depart from the theorem's values,
+        mode k ≤ 2‖ψ‖∞/q or a top rotor (``top_inertia`` > 0; oracle mode runs it with a warning:
+        the model (1.1) of Theorem 4.1 has none).  Warns (naming Theorem 4.1) when α, β depart from the theorem's values,
         when F_e is not monotone or not bounded (Assumption 4.1 (i)) and when F_d is not bounded
         (Assumption 4.1 (iii)).
         """
@@ -420,6 +421,18 @@ class FunnelController(Controller):
                                  "reconstruction of y(t-ω) and the paper's G = 1 forms assume constant ρ, G")
             notes.append("the string is not uniform: Assumption 4.1 (ii) fails, Theorem 4.1 does not cover "
                          f"this case (κ = G(0)/c(0), α from the bit-end impedance, ω = ∫dξ/c = {mc.omega:.6g})")
+        Jt = float(getattr(model, "top_inertia", 0.0))
+        if Jt:
+            # the rotor J_t z' = G φ_ξ(0⁺) − u makes G φ_ξ(0⁺) = κ z + v + J_t z': the top reflects for every
+            # κ, so w⁻(0) = −(c/G) v fails (the step behind Theorem 4.1) and so does the reconstruction
+            # y(t−ω) = ½(z + q u + z(t−2ω) − q u(t−2ω)) of measured mode (it needs w⁺(0) = z + q u)
+            if self.mode == "measured":
+                raise ValueError(f"measured mode needs top_inertia = 0 (got J_t = {Jt:g}): its reconstruction of "
+                                 "y(t-ω) from z and u assumes G φ_ξ(0⁺) = u, and a top rotor adds J_t z' to it; "
+                                 "use mode='oracle' (outside Theorem 4.1) or a PI-family controller")
+            notes.append(f"a top rotor J_t = {Jt:g} (top_inertia) is not part of the model (1.1) of Theorem 4.1: "
+                         "G φ_ξ(0⁺) = κ z + v + J_t z', the top reflects, the theorem does not cover this case "
+                         "(the implicit update still keeps |e| < 1; whether v stays bounded is what the run shows)")
         psi_inf, psi_sup, psi_lip = self.psi.bounds(mc.omega, T)
         self._check_signals(mc.omega, T)
         if self.gains == "dimensional":

@@ -10,6 +10,10 @@ towards the top ξ = 0) and w⁻_t = −c w⁻_ξ (w⁻ travels towards the bit 
 J φ_tt(ℓ) ∈ −ΓGφ_ξ(ℓ) − F_e(φ_t(ℓ)), F_e monotone increasing):
 
 * top, s(0,t) = u/G:   z(t) = w⁺(0,t) − (c/G) u(t),    w⁻(0,t) = w⁺(0,t) − 2 (c/G) u(t);
+  with a top-drive rotor (``model.top_inertia`` J_t > 0: J_t z' = G φ_ξ(0⁺) − u, the model of the
+  PDE plant) G φ_ξ(0⁺) = (G/c)(w⁺(0,t) − z), solved with the rotor's implicit Euler step,
+  z_k = (J_t/h z_{k−1} + (G/c) w⁺(0,t_k) − u_k)/(J_t/h + G/c), w⁻(0,t_k) = 2 z_k − w⁺(0,t_k),
+  z_0 = v0(0); ½ J_t z² is stored energy (the top is then first order in h, both schemes);
 * bit, v(ℓ,t) = y(t), w_in(t) := w⁻(ℓ,t) = w⁻(0, t−ω),  s(ℓ,t) = (y − w_in)/c:
 
       J y'(t) ∈ −(ΓG/c) (y(t) − w_in(t)) − F_e(y(t)),                                 (*)
@@ -158,7 +162,7 @@ class CharacteristicsLoop:
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None,
                  scheme: str = "midpoint"):
-        rho, G = uniform_parameters(model)
+        rho, G = uniform_parameters(model, rotor=True)
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         # the step against the delay (h <= ω; exact index shifts iff ω/h is an integer; at most
@@ -212,6 +216,10 @@ class CharacteristicsLoop:
         self._wm_before = float(v0(e0)[0] - c * tau0(e0)[0])
         self._wp_before = float(v0(el)[0] + c * tau0(el)[0])
         self._kdata = kdata
+        # the top-drive rotor J_t z' = G φ_ξ(0⁺) − u (implicit Euler; module docstring), z_0 = v0(0)
+        self.Jt = float(model.top_inertia)
+        self._Jt_h = self.Jt / h
+        self._z_data = float(v0(e0)[0])
 
         # history (python lists: fast scalar access in the time loop)
         self._u: list[float] = []
@@ -336,24 +344,32 @@ class CharacteristicsLoop:
         k = self.k
         wtopL, wtop = self._delayed(self._wpL, self._wp, self._wtop_data, k)
         winL, win = self._delayed(self._wmL, self._wm, self._win_data, k)
-        z = wtop - self._cG * u
-        two_cG_u = 2.0 * self._cG * u
+        if self.Jt:
+            # rotor: σ(0⁺) = (G/c)(w⁺(0) − z), J_t (z − z_{k−1})/h = σ(0⁺) − u (implicit Euler);
+            # z is continuous (no jump passes the rotor), w⁻(0) = 2z − w⁺(0) on both sides
+            Zt = self.impedance
+            z = self._z_data if k == 0 else (self._Jt_h * self._z[-1] + Zt * wtop - u) / (self._Jt_h + Zt)
+            zL, wm, wmL = z, 2.0 * z - wtop, 2.0 * z - wtopL
+        else:
+            z = wtop - self._cG * u
+            two_cG_u = 2.0 * self._cG * u
+            zL, wm, wmL = wtopL - self._cG * u, wtop - two_cG_u, wtopL - two_cG_u
         if k == 0:
             y, p, meth = self.y0, 0.0, 0
             wmL, wpL = self._wm_before, self._wp_before
         else:
             y, work, meth = self._bit_step(self._y[-1], self._win[-1], winL)
             p = work / self.dt
-            wmL, wpL = wtopL - two_cG_u, 2.0 * y - winL
+            wpL = 2.0 * y - winL
         self._u.append(u)
         self._z.append(z)
         self._y.append(y)
         self._win.append(win)
         self._wtop.append(wtop)
-        self._wm.append(wtop - two_cG_u)
+        self._wm.append(wm)
         self._wp.append(2.0 * y - win)
         self._winL.append(winL)
-        self._zL.append(wtopL - self._cG * u)
+        self._zL.append(zL)
         self._wtopL.append(wtopL)
         self._wmL.append(wmL)
         self._wpL.append(wpL)
@@ -393,11 +409,12 @@ class CharacteristicsLoop:
         samples, right and left limits, and y: everything that determines the state x(t_k)."""
         wd, pd = np.array(self._win_data), np.array(self._wtop_data)
         return (np.concatenate([wd, self._wm]), np.concatenate([wd, self._wmL]),
-                np.concatenate([pd, self._wp]), np.concatenate([pd, self._wpL]), np.array(self._y))
+                np.concatenate([pd, self._wp]), np.concatenate([pd, self._wpL]), np.array(self._y),
+                np.array(self._z))
 
     def _half_norm_squared(self, hist) -> np.ndarray:
-        """½‖x(t_k)‖²_X (norm (3.3)) from invariant histories, for every sample k."""
-        wmR, wmL, wpR, wpL, y = hist
+        """½‖x(t_k)‖²_X (norm (3.3), + ½ J_t z² with a rotor) from invariant histories, for every sample k."""
+        wmR, wmL, wpR, wpL, y, z = hist
         n, h, kd = self.k, self.dt, self._kdata
         S = np.concatenate([np.arange(kd) * h - self.omega, np.arange(n) * h])
         gR = wmR * wmR + wpR * wpR
@@ -408,7 +425,8 @@ class CharacteristicsLoop:
         i = np.clip(np.searchsorted(S, lower, side="right") - 1, 0, S.size - 2)
         th = np.clip((lower - S[i]) / dS[i], 0.0, 1.0)
         C_low = C[i] + dS[i] * (th * gR[i] + 0.5 * th * th * (gL[i + 1] - gR[i]))
-        return self.rho * self.c / 4.0 * (C[kd:] - C_low) + self.J * y * y / (2.0 * self.Gamma)
+        return (self.rho * self.c / 4.0 * (C[kd:] - C_low) + self.J * y * y / (2.0 * self.Gamma)
+                + 0.5 * self.Jt * z * z)
 
     def distance(self, other: "CharacteristicsLoop") -> np.ndarray:
         """‖x(t_k) − x'(t_k)‖_X (norm (3.3)) between this solution and ``other`` (same model
@@ -418,8 +436,8 @@ class CharacteristicsLoop:
         if not isinstance(other, CharacteristicsLoop):
             raise ValueError(f"other must be a CharacteristicsLoop, got {type(other).__name__}")
         if other.k != self.k or other.dt != self.dt or other._kdata != self._kdata or \
-                (other.rho, other.G, other.J, other.Gamma, other.model.length) != \
-                (self.rho, self.G, self.J, self.Gamma, self.model.length):
+                (other.rho, other.G, other.J, other.Gamma, other.model.length, other.Jt) != \
+                (self.rho, self.G, self.J, self.Gamma, self.model.length, self.Jt):
             raise ValueError("other must have the same coefficients, step dt and number of samples")
         diff = tuple(a - b for a, b in zip(self._invariant_histories(), other._invariant_histories()))
         return np.sqrt(np.maximum(2.0 * self._half_norm_squared(diff), 0.0))
@@ -539,8 +557,15 @@ class CharacteristicsPlant(Plant):
         self.den = 1.0 + self.loop.c * self.kappa / self.loop.G
 
     def top_response(self, k: int | None = None) -> tuple[float, float]:
-        """(z0, s) with z_k = z0 + s v_k (exact)."""
-        return self.loop.arriving_at_top() / self.den, -self.cG / self.den
+        """(z0, s) with z_k = z0 + s v_k (exact); with a rotor z_k = (J_t/h z_{k−1} + (G/c) w⁺(0) − v_k)
+        /(J_t/h + G/c + κ), z_0 = v0(0)."""
+        loop = self.loop
+        if loop.Jt:
+            if loop.k == 0:
+                return loop._z_data, 0.0
+            den = loop._Jt_h + loop.impedance + self.kappa
+            return (loop._Jt_h * loop._z[-1] + loop.impedance * loop.arriving_at_top()) / den, -1.0 / den
+        return loop.arriving_at_top() / self.den, -self.cG / self.den
 
     def _advance(self, v: float) -> tuple[float, float, float]:
         z0, s = self.top_response()

@@ -27,7 +27,14 @@ gives the outgoing w⁺_i = r a + t⁺ b, w⁻_{i+1} = t⁻ a − r b, with the 
 
 (velocity waves; the torque wave transmits 2Z_{i+1}/(Z_i + Z_{i+1})), and Z_i(w⁺_i² − a²) =
 Z_{i+1}(b² − w⁻_{i+1}²): the packet energy is conserved.  Top (σ(0) = u):
-z = w⁺(0) − u/Z_1, w⁻(0) = w⁺(0) − 2u/Z_1.  Bit (σ(ℓ) = Z_m(y − w_in), w_in = w⁻(ℓ)): implicit
+z = w⁺(0) − u/Z_1, w⁻(0) = w⁺(0) − 2u/Z_1.  With a top-drive rotor (``model.top_inertia`` J_t > 0,
+J_t z' = G φ_ξ(0⁺) − u, u the applied top traction, the model of the PDE plant, whose node 0
+carries J_t): σ(0⁺) = Z_1(w⁺(0) − z), and the arriving w⁺(0) and the rotor's implicit Euler step
+are solved together (one scalar linear equation, with u = κ z + v):
+
+    z_k = (J_t/h z_{k−1} + Z_1 w⁺(0, t_k) − v_k)/(J_t/h + Z_1 + κ),   w⁻(0) = 2 z_k − w⁺(0),
+
+z_0 = v0(0) (the rotor's initial speed is the data).  Bit (σ(ℓ) = Z_m(y − w_in), w_in = w⁻(ℓ)): implicit
 Euler for J y' ∈ −ΓZ_m (y − w_in) − F_e(y) by one resolvent of the law,
 
     y_k = (I + λF_e)⁻¹(λ(J/h y_{k−1} + ΓZ_m w_in(t_k))),  λ = 1/(J/h + ΓZ_m),
@@ -46,7 +53,8 @@ Discrete energy (norm (3.3) of the packet state): a packet w on section i carrie
 
     E_k = Σ_i (Z_i h/4)(Σ_{j<N_i} (w⁻_{i,j})² + Σ_{j>0} (w⁺_{i,j})²) + J y_k²/(2Γ);
 
-transport and scattering conserve it exactly, the top adds −h u_k z_k, the bit removes
+(+ J_t z_k²/2 with a rotor); transport and scattering conserve it exactly, the top adds −h u_k z_k
+(the rotor's implicit Euler removes J_t (z_k − z_{k−1})²/2), the bit removes
 h y_k f_k/Γ (friction) and J(y_k − y_{k−1})²/(2Γ) (implicit Euler), a damped node its friction
 work and a numerical part Z h d²/2 (interior; h(Z_i + Z_{i+1}) d²/4 at a joint) >= 0.
 
@@ -161,9 +169,6 @@ class LayeredString:
     """
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None):
-        if getattr(model, "top_inertia", 0.0):
-            raise ValueError("model.top_inertia must be 0 for the layered / characteristic-grid solvers (the top "
-                             "rotor is implemented on the PDE plant); use solver='pde'")
         lay = layering(model, dt)
         h = float(dt)
         self.model, self.dt, self.layering = model, h, lay
@@ -207,6 +212,10 @@ class LayeredString:
         self.P = vv + c[sec] * tt
         self.M = vv - c[sec] * tt
         self.y = self.y0 = float(y0)
+        # the top-drive rotor J_t z' = G φ_ξ(0⁺) − u (implicit Euler); its speed z starts at the data v0(0)
+        self.Jt = float(getattr(model, "top_inertia", 0.0))
+        self._Jt_h = self.Jt / h
+        self.z = float(vv[0])
         # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped, the
         # lower node gets the same correction)
         damped = np.ones(K, bool)
@@ -291,7 +300,16 @@ class LayeredString:
         return float(self.M[-1])
 
     def top_response(self, kappa: float = 0.0) -> tuple[float, float]:
-        """(z0, s) with z_k = z0 + s·v_k under u_k = κ z_k + v_k (exact)."""
+        """(z0, s) with z_k = z0 + s·v_k under u_k = κ z_k + v_k (exact).  Without a rotor
+        z = w⁺(0) − u/Z_1; with the rotor (J_t > 0) the rotor's implicit Euler step
+        J_t (z_k − z_{k−1})/h = Z_1 (w⁺(0) − z_k) − u_k (σ(0⁺) = Z_1(w⁺ − z)) gives
+        z_k = (J_t/h z_{k−1} + Z_1 w⁺(0) − v_k)/(J_t/h + Z_1 + κ); at k = 0 the rotor speed is the
+        data, z_0 = v0(0) (s = 0)."""
+        if self.Jt:
+            if self.k == 0:
+                return self.z, 0.0
+            den = self._Jt_h + self.Z_top + kappa
+            return (self._Jt_h * self.z + self.Z_top * self.arriving_at_top()) / den, -1.0 / den
         den = 1.0 + kappa / self.Z_top
         return self.arriving_at_top() / den, -1.0 / (self.Z_top * den)
 
@@ -303,7 +321,12 @@ class LayeredString:
         z0, sl = self.top_response(kappa)
         z = z0 + sl * v
         u = kappa * z + v
-        self.M[0] = z - u / self.Z_top
+        if self.Jt:
+            if self.k > 0:                  # w⁻(0) = z − σ(0⁺)/Z_1 = 2z − w⁺(0); at k = 0 the data's
+                self.M[0] = 2.0 * z - self.P[0]
+        else:
+            self.M[0] = z - u / self.Z_top
+        self.z = z
         self.work = 0.0
         if self.k > 0:
             w_in = float(self.M[-1])
@@ -318,9 +341,10 @@ class LayeredString:
         return self.y, z, u
 
     def stored_energy(self) -> float:
-        """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) of the current state (norm (3.3))."""
+        """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) + J_t z_k²/2 of the current state
+        (norm (3.3) with the rotor's energy, as on the PDE plant)."""
         return (float(np.dot(self._wM, self.M * self.M) + np.dot(self._wP, self.P * self.P))
-                + self.J * self.y * self.y / (2.0 * self.Gamma))
+                + self.J * self.y * self.y / (2.0 * self.Gamma) + 0.5 * self.Jt * self.z * self.z)
 
 
 class LayeredPlant(Plant):

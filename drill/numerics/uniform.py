@@ -23,7 +23,10 @@ from drill.result import SimulationResult
 __all__ = ["uniform_parameters", "initial_functions", "dalembert", "delay_residual", "DelayResidual"]
 
 
-def uniform_parameters(model: DrillString) -> tuple[float, float]:
+def uniform_parameters(model: DrillString, rotor: bool = False) -> tuple[float, float]:
+    """(ρ, G) of a uniform string without distributed friction; ``rotor``: a top-drive rotor
+    (``model.top_inertia`` > 0) is accepted (the characteristics solver carries it; the exact
+    formulas (3.6), (3.12') of this module are for the paper's model without it)."""
     if not isinstance(model, DrillString):
         raise ValueError(f"model must be a drill.DrillString, got {type(model).__name__}")
     if not model.is_uniform:
@@ -32,9 +35,9 @@ def uniform_parameters(model: DrillString) -> tuple[float, float]:
     if model.distributed_friction is not None:
         raise ValueError("model.distributed_friction must be None (F_d = 0) for the characteristics "
                          "solution; use drill.simulate with distributed friction")
-    if model.top_inertia:
-        raise ValueError("model.top_inertia must be 0 for the characteristics solution (the top rotor is "
-                         "implemented on the PDE plant); use solver='pde'")
+    if model.top_inertia and not rotor:
+        raise ValueError("model.top_inertia must be 0 for the d'Alembert formula (3.6) and the delay form (3.12') "
+                         "of the paper's model (1.1), which has no top rotor")
     rho = float(model.density(np.array([0.0]))[0])
     G = float(model.shear_modulus(np.array([0.0]))[0])
     return rho, G

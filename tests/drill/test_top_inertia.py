@@ -1,6 +1,6 @@
 """The optional top-drive rotor J_t (DrillString.top_inertia): J_t z' = G φ_ξ(0⁺) − u lumped into the
 mass of node 0 of the staggered grid.  0 is the paper's model exactly; the step stays implicit Euler
-of a maximal monotone operator (momentum and energy identities exact); characteristics reject it."""
+of a maximal monotone operator (momentum and energy identities exact)."""
 import numpy as np
 import pytest
 
@@ -71,9 +71,12 @@ def test_bad_top_inertia(bad):
         _string(bad)
 
 
-def test_characteristics_reject_a_top_rotor():
+def test_exact_formulas_of_the_paper_model_reject_a_top_rotor():
+    """The characteristics solvers carry the rotor (tests/drill/test_layered_rotor.py); the delay
+    form (3.12') is of the model (1.1) without it."""
+    from drill.numerics.characteristics import delay_residual
+
+    m = _string(1.0, Coulomb(0.3))
+    r = drill.simulate(m, torque=-0.5, T=1.0, dt=0.01, solver="characteristics")
     with pytest.raises(ValueError, match="top_inertia"):
-        drill.simulate(_string(1.0, Coulomb(0.3)), torque=-0.5, T=1.0, dt=0.01, cells=10, solver="characteristics")
-    with pytest.raises(ValueError, match="top_inertia"):
-        drill.simulate(_string(1.0, Coulomb(0.3)), controller=drill.PI(1.0, 1.0, 1.0), T=1.0, dt=0.01, cells=10,
-                       solver="characteristics")
+        delay_residual(r, m)
