@@ -1,5 +1,5 @@
 """The explicit peer of the field benchmark (drill.bench.explicit_peer): first-order convergence to
-the toolkit's PDE plant with rotor + PI on a sectioned string with monotone friction (f_rat = 1),
+the toolkit's PDE and layered plants with rotor + PI on a sectioned string with monotone friction (f_rat = 1),
 its discrete energy balance, the steady torque of the start-up analytics, and its checks."""
 from __future__ import annotations
 
@@ -25,20 +25,25 @@ def _model(fd=Coulomb(0.3, 0.05), bit=Coulomb(0.0)):
 DRIVE = TopDrive(kp=2.0, ki=1.0, setpoint=1.0, filter_time=0.5)
 
 
-@pytest.fixture(scope="module")
-def pde_reference():
-    """The PDE plant with rotor + PI at 800 and 1600 cells (dt = Δξ), extrapolated at first order."""
+@pytest.fixture(scope="module", params=["pde", "layered"])
+def reference(request):
+    """The toolkit's plant with rotor + PI (the PDE plant at 800 and 1600 cells with dt = Δξ; the layered
+    exact-transport plant at dt = 1/800 and 1/1600), extrapolated at first order."""
+    import warnings
+
     m = _model()
     tc = np.linspace(0.0, T, 201)
-    runs = [drill.simulate(m, controller=DRIVE.controller(), T=T, dt=1.0 / n, cells=n, solver="pde")
-            for n in (800, 1600)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # the layered plant's note on the layering's length change
+        runs = [drill.simulate(m, controller=DRIVE.controller(), T=T, dt=1.0 / n, solver=request.param,
+                               cells=n if request.param == "pde" else None) for n in (800, 1600)]
     Y = [np.interp(tc, r.t, r.y) for r in runs]
     U = [np.interp(tc, r.t, r.u) for r in runs]
     return tc, 2 * Y[1] - Y[0], 2 * U[1] - U[0], float(np.max(np.abs(Y[1] - Y[0])))
 
 
-def test_converges_first_order_to_the_pde_plant(pde_reference):
-    tc, y_ref, u_ref, ref_diff = pde_reference
+def test_converges_first_order_to_the_toolkit_plants(reference):
+    tc, y_ref, u_ref, ref_diff = reference
     m = _model()
     ey, eu = [], []
     for n in (50, 100, 200, 400):
