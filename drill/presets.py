@@ -116,7 +116,8 @@ WELL_B = {
 
 def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str | None = None,
                 v_scale: float = 0.5, viscous: float = 0.0, side_force: str = "soft", mud_density: float = 0.0,
-                g: float = 9.81, bit_inertia: float = 1.0, T: float = 60.0, dt: float = 4e-3, cells: int = 250):
+                g: float = 9.81, bit_inertia: float = 1.0, T: float = 60.0, dt: float = 4e-3, cells: int = 250,
+                solver: str = "layered"):
     """Well B (Aarsnes & Shor 2018) as a :class:`drill.studies.fieldcase.FieldCase` (see :data:`WELL_B`).
 
     Measured depth 2500 m: vertical to 500 m, a linear build to 60° at 1600 m, 60° below; 5.77" pipe
@@ -128,7 +129,8 @@ def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str 
     ``bit_inertia`` [kg m²] (a choice: the paper's bit end is free).  ``law``: "stribeck" (default for
     f_rat < 1; the drop over ``v_scale`` rad/s, a choice — the outcome depends on it, DESIGN.md) or
     "coulomb" (default for f_rat = 1).  ``mud_density`` 0 and ``g`` = 9.81: the side force at 60° is
-    g sin 60° ρ_steel A r μ per metre of pipe.  Numerics: the PDE plant, ``cells`` cells (10 m), step ``dt``."""
+    g sin 60° ρ_steel A r μ per metre of pipe.  Numerics: ``solver`` "layered" (exact transport on the
+    sections, the layering follows from ``dt``: 224 cells at 4 ms) or "pde" (``cells`` cells, 10 m), step ``dt``."""
     from drill.model.wellbore import Survey, Tubular, Wellbore, average_tubulars
     from drill.studies.fieldcase import FieldCase
 
@@ -150,13 +152,14 @@ def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str 
                   v_scale=v_scale, form=side_force, g=g)
     return FieldCase(wellbore=wb, top_inertia=d["top_inertia_kg_m2"], bit_inertia=bit_inertia, kp=d["kp_Nm_s"],
                      ki=d["ki_Nm"], rpm=d["rpm"], filter_time=d["filter_time_s"], law=law, viscous=viscous, T=T, dt=dt,
-                     cells=cells, solver="pde", title=f"Well B (Aarsnes & Shor 2018), collars {collars}, "
+                     cells=cells, solver=solver, title=f"Well B (Aarsnes & Shor 2018), collars {collars}, "
                                                       f"f_rat = {f_rat:g}, {law}")
 
 
 def well_b(collars: str = "averaged", f_rat: float | None = None, law: str | None = None, v_scale: float = 0.5):
     """Well B (:func:`well_b_case`) as ``(model, controller, cfg)`` like the other presets: the
     :class:`DrillString` (sections ρ_steel J_p, G J_p; Γ = 1; the friction along the string; the top rotor),
-    the :class:`drill.PI` loop and cfg = dict(T=60, dt=4e-3, cells=250, solver="pde")."""
+    the :class:`drill.PI` loop and cfg = dict(T=60, dt=4e-3, cells=None, solver="layered") (the layering
+    follows from dt)."""
     case = well_b_case(collars=collars, f_rat=f_rat, law=law, v_scale=v_scale)
-    return case.model(), case.controller(), dict(T=case.T, dt=case.dt, cells=case.cells, solver=case.solver)
+    return case.model(), case.controller(), dict(T=case.T, dt=case.dt, cells=None, solver=case.solver)

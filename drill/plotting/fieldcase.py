@@ -2,7 +2,7 @@
 
 * :func:`plot_startup`: motor torque against time with the analytic break-off torque τ_m and the band
   τ_m(1 − 2(1 − f_rat)) … τ_m (Aarsnes & Shor 2018, eqs. 27, 30) as lines; top and bit speed [rpm];
-* :func:`plot_profiles`: torque G J_p φ_ξ and speed along the string at the instants of
+* :func:`plot_profiles`: the transmitted torque −G J_p φ_ξ and the speed along the string at the instants of
   :meth:`FieldCaseResult.instants` (the build-up while the bit is stuck, the release, the slip).
 """
 from __future__ import annotations
@@ -58,11 +58,11 @@ def plot_profiles(res, path: str) -> None:
         ax1.text(0.5, 0.5, f"the {res.plant} stores no profiles", ha="center", transform=ax1.transAxes)
     for k, (name, i) in enumerate(inst.items()):
         lab = f"{name}, t = {res.snap_t[i]:.2f} s"
-        ax1.plot(res.torque_profiles[i] / 1e3, res.xi_cells, color=f"C{k}", label=lab)
-        ax2.plot(res.speed_profiles[i] * RPM, res.xi_nodes[:res.speed_profiles.shape[1]], color=f"C{k}", label=lab)
+        ax1.plot(res.torque_profiles[i] / 1e3, res.xi_torque, color=f"C{k}", label=lab)
+        ax2.plot(res.speed_profiles[i] * RPM, res.xi_speed, color=f"C{k}", label=lab)
     ax1.invert_yaxis()
     ax1.set_ylabel("measured depth ξ [m]")
-    ax1.set_xlabel("torque G J_p φ_ξ [kN m]")
+    ax1.set_xlabel(r"transmitted torque $-GJ_p\varphi_\xi$ [kN m]")
     ax2.set_xlabel("speed [rpm]")
     ax1.legend(fontsize=8)
     ax1.set_title(_label(res), fontsize=8)

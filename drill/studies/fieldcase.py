@@ -4,7 +4,8 @@ A :class:`FieldCase` is a :class:`drill.model.wellbore.Wellbore` (survey, pipe +
 factors) with a top drive (rotor inertia J_t, PI speed loop kp, ki on a set-point ω_TD reached through
 a first-order filter, r(t) = ω_TD (1 − e^{−t/τ_f})) and the bit off bottom (bit torque zero:
 ``monotone.laws.Zero``).  :func:`run_fieldcase` simulates the start-up from rest on a plant of the
-registry (``solver="pde"``: the staggered implicit-Euler plant, which carries the top rotor) with the
+registry (``solver="layered"``, the default: exact transport on the sections with the rotor;
+``solver="pde"``: the staggered implicit-Euler plant on ``cells`` cells) with the
 closed loop of :mod:`drill.control.closed_loop` and stores the torque and speed profiles along the
 string at a stride; :class:`FieldCaseResult` holds the motor torque −u, the top and bit speeds, the
 profiles, the analytics of :mod:`drill.studies.startup` and the measured band, period and stuck
@@ -51,8 +52,8 @@ TOML schema (``experiments/configs/well_b.toml``; every key is checked, errors n
     [numerics]
     T = 60.0
     dt = 4e-3
+    solver = "layered"                           # or "pde" (with cells)
     cells = 250
-    solver = "pde"
     [output]
     window = [30.0, 60.0]                        # measurement window [s] (default: the second half)
     stick_speed = 0.05                           # rad/s: |bit speed| below this counts as stuck
@@ -103,7 +104,7 @@ class FieldCase:
     T: float = 60.0
     dt: float = 4e-3
     cells: int | None = 250
-    solver: str = "pde"
+    solver: str = "layered"
     window: tuple | None = None
     stick_speed: float = 0.05
     snapshot_every: float = 0.05
@@ -147,8 +148,9 @@ class FieldCase:
 @dataclass
 class FieldCaseResult:
     """A field start-up run: time series (t, motor torque −u [N m], top speed z, bit speed y [rad/s]),
-    the profiles along the string at ``snap_t`` (torque G φ_ξ [N m] at ``xi_cells``, speed [rad/s] at
-    ``xi_nodes``; PDE plant), the analytics, the measures and the run's status."""
+    the profiles along the string at ``snap_t`` (transmitted torque −G φ_ξ [N m] at ``xi_torque``, speed [rad/s] at
+    ``xi_speed``: the PDE plant's cells and nodes, the layered plant's nodes), the analytics, the
+    measures and the run's status."""
 
     case: FieldCase
     t: np.ndarray
@@ -161,8 +163,8 @@ class FieldCaseResult:
     plant: str
     cells: int | None
     snap_t: np.ndarray
-    xi_cells: np.ndarray
-    xi_nodes: np.ndarray
+    xi_torque: np.ndarray
+    xi_speed: np.ndarray
     torque_profiles: np.ndarray
     speed_profiles: np.ndarray
     failed: bool
@@ -217,12 +219,44 @@ class FieldCaseResult:
         return out
 
 
-class _Snapshots:
-    """A plant that records (τ, v) of the wrapped plant every ``stride`` steps (closed loops do not
-    store fields); everything else is the wrapped plant's."""
+def _profile_reader(plant, model):
+    """(ξ of the torque samples, ξ of the speed samples, read) for the plant: ``read()`` returns the
+    transmitted torque −G φ_ξ [N m] (the motor torque −u at the top, positive when driving) and the speed
+    along the string at the current sample.  The PDE plant: the strain
+    on its cells and the velocity on its nodes (:meth:`Plant.fields`); the layered plant: its invariants
+    w± on the nodes of the layering, v = (w⁺ + w⁻)/2, σ = Z_i (w⁺ − w⁻)/2, at the nodes' original
+    positions (the affine map of each layered section onto the original one).  None if the plant has
+    neither."""
+    if hasattr(plant, "staggered"):
+        g = plant.staggered
+        Gc = np.asarray(model.shear_modulus(g.xi_cells), float)
 
-    def __init__(self, plant, stride: int):
-        self._plant, self._stride = plant, max(1, int(stride))
+        def read_pde():
+            tau, vel = plant.fields()
+            return -Gc * np.asarray(tau, float), np.array(vel, float)
+        return g.xi_cells.copy(), g.xi_nodes.copy(), read_pde
+    loop = getattr(plant, "loop", None)
+    lay = getattr(loop, "layering", None)
+    if lay is None or not hasattr(loop, "P"):
+        return None
+    N = np.asarray(lay["cells"], int)
+    L = np.asarray(lay["length"], float)
+    bp = np.concatenate([[0.0], np.cumsum(L)])
+    xi = np.concatenate([bp[i] + L[i] * np.arange(N[i] + 1) / N[i] for i in range(N.size)])
+    Z = np.repeat(np.asarray(lay["impedance"], float), N + 1)
+
+    def read_layered():
+        P, M = loop.P, loop.M
+        return -0.5 * Z * (P - M), 0.5 * (P + M)
+    return xi, xi.copy(), read_layered
+
+
+class _Snapshots:
+    """A plant that records the torque and speed profiles of the wrapped plant every ``stride`` steps
+    (closed loops store no fields); everything else is the wrapped plant's."""
+
+    def __init__(self, plant, stride: int, reader):
+        self._plant, self._stride, self._read = plant, max(1, int(stride)), reader
         self.snap_k: list[int] = []
         self.snaps: list[tuple[np.ndarray, np.ndarray]] = []
 
@@ -241,12 +275,9 @@ class _Snapshots:
         return out
 
     def _keep(self, k):
-        try:
-            tau, vel = self._plant.fields()
-        except ValueError:           # the plant stores no fields (e.g. the layered plant today)
-            return
-        self.snap_k.append(k)
-        self.snaps.append((np.array(tau, float), np.array(vel, float)))
+        if self._read is not None:
+            self.snap_k.append(k)
+            self.snaps.append(self._read())
 
 
 def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
@@ -274,7 +305,8 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
         plant = cls(model, grid, impedance=kappa, cells=case.cells, **fixed)
     else:
         plant = cls(model, grid, impedance=kappa, **fixed)
-    snap = _Snapshots(plant, round(case.snapshot_every / grid.h))
+    reader = _profile_reader(plant, model)
+    snap = _Snapshots(plant, round(case.snapshot_every / grid.h), reader[2] if reader else None)
     failed, reason = False, ""
     try:
         res = _run(law, snap, _as_hist(None, 0.0))
@@ -302,11 +334,9 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     if t.size > 2 and not failed:
         win = case.window if case.window is not None else (0.5 * float(t[-1]), float(t[-1]))
         measures = measure_stick_slip(t, M, y, win, case.stick_speed)
-    if snap.snaps and hasattr(plant, "staggered"):
-        g = plant.staggered
-        xi_c, xi_n = g.xi_cells.copy(), g.xi_nodes.copy()
-        Gc = np.asarray(model.shear_modulus(xi_c), float)
-        tp = np.array([Gc * s[0] for s in snap.snaps])
+    if snap.snaps:
+        xi_c, xi_n = reader[0], reader[1]
+        tp = np.array([s[0] for s in snap.snaps])
         vp = np.array([s[1] for s in snap.snaps])
         st = grid.t[np.array(snap.snap_k)]
     else:
@@ -316,7 +346,7 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     params.update({"steps": grid.n, "dt": grid.h, "solver": case.solver, "kappa": kappa})
     return FieldCaseResult(case=case, t=np.asarray(t), motor_torque=M, top_speed=np.asarray(z), bit_speed=np.asarray(y),
                            target=np.asarray(r), analytics=analytics, measures=measures, plant=type(plant).__name__,
-                           cells=getattr(plant, "cells", None), snap_t=st, xi_cells=xi_c, xi_nodes=xi_n,
+                           cells=getattr(plant, "cells", None), snap_t=st, xi_torque=xi_c, xi_speed=xi_n,
                            torque_profiles=tp, speed_profiles=vp, failed=failed, reason=reason, params=params)
 
 
@@ -456,7 +486,7 @@ def parse_fieldcase(data: Mapping, source: str = "<string>") -> FieldCase:
                      filter_time=num("filter_time", 1.0), law=law, viscous=num("viscous", 0.0, ">=0"), T=T,
                      dt=float(read_number(nm, "dt", "numerics", required=False, default=4e-3, cond=">0")), cells=cells,
                      solver=read_string(nm, "solver", "numerics", choices=solver_names(), required=False,
-                                        default="pde"),
+                                        default="layered"),
                      window=window,
                      stick_speed=float(read_number(out, "stick_speed", "output", required=False, default=0.05,
                                                    cond=">0")),
@@ -515,8 +545,8 @@ def fieldcase_study(config: str, out: str, *, quick: bool = False, **overrides) 
         data = (res.t, res.motor_torque, res.top_speed, res.bit_speed, res.target)
         write_csv(os.path.join(stage, "timeseries.csv"),
                   [dict(zip(cols, map(float, row))) for row in zip(*data)], cols)
-        np.savez_compressed(os.path.join(stage, "profiles.npz"), t=res.snap_t, xi_cells=res.xi_cells,
-                            xi_nodes=res.xi_nodes, torque=res.torque_profiles, speed=res.speed_profiles)
+        np.savez_compressed(os.path.join(stage, "profiles.npz"), t=res.snap_t, xi_torque=res.xi_torque,
+                            xi_speed=res.xi_speed, torque=res.torque_profiles, speed=res.speed_profiles)
         if res.t.size > 1:
             plot_startup(res, os.path.join(stage, "startup.png"))
             plot_profiles(res, os.path.join(stage, "profiles.png"))

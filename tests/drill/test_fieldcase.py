@@ -66,7 +66,7 @@ def test_startup_without_drop_gives_the_break_off_torque():
     the window [10, 30] s the motor torque's mean is Σ_j F_c(ξ_j) Δ_j + ΔP/Δt (P the discrete angular
     momentum, the rotor included; implicit Euler keeps it exactly), and that is τ_m within 2 % (PDE plant,
     50 cells, dt = 0.01 s: the grid's quadrature of τ_m and the remaining torsional oscillation)."""
-    case = presets.well_b_case(f_rat=1.0, cells=50, dt=0.01, T=30.0)
+    case = presets.well_b_case(f_rat=1.0, cells=50, dt=0.01, T=30.0, solver="pde")
     r = fc.run_fieldcase(case, window=(10.0, 30.0), snapshot_every=0.05)
     assert not r.failed and r.plant == "PDEPlant"
     a, m = r.analytics, r.measures
@@ -89,12 +89,30 @@ def test_startup_without_drop_gives_the_break_off_torque():
     assert m.stuck_fraction == 0.0 and m.period is None
 
 
+def test_startup_without_drop_layered_plant():
+    """The same on the layered plant (the default; exact transport, rotor, 89 cells at dt = 0.01 s): the mean
+    motor torque over [10, 30] s is τ_m within 2 %, and the transmitted torque at the top of the string
+    differs from the motor torque by the rotor's J_t z' only (its mean over the window: J_t Δz/Δt)."""
+    case = presets.well_b_case(f_rat=1.0, dt=0.01, T=30.0)
+    r = fc.run_fieldcase(case, window=(10.0, 30.0))
+    assert not r.failed and r.plant == "LayeredPlant"
+    m, a = r.measures, r.analytics
+    print(f"f_rat = 1, layered plant {r.cells} cells, dt 0.01: mean motor torque {m.torque_mean / a.tau_m:.4f} τ_m, "
+          f"in [{m.torque_min:.0f}, {m.torque_max:.0f}] N m")
+    assert m.torque_mean == pytest.approx(a.tau_m, rel=0.02)
+    k = np.searchsorted(r.t, r.snap_t)
+    rotor = r.motor_torque[k] - r.torque_profiles[:, 0]              # J_t z'(t_k), implicit Euler
+    zdot = (r.top_speed[k] - r.top_speed[k - 1]) / (r.t[1] - r.t[0])
+    np.testing.assert_allclose(rotor[1:], case.top_inertia * zdot[1:], rtol=1e-9, atol=1e-6 * a.tau_m)
+
+
 @pytest.mark.slow
-def test_startup_without_drop_fine_grid():
-    """The same at 250 cells (10 m), dt = 4 ms over 40 s."""
-    r = fc.run_fieldcase(presets.well_b_case(f_rat=1.0), T=40.0, window=(20.0, 40.0))
+@pytest.mark.parametrize("solver", ["pde", "layered"])
+def test_startup_without_drop_fine_grid(solver):
+    """The same at 250 cells (10 m) / 224 layered cells, dt = 4 ms over 40 s."""
+    r = fc.run_fieldcase(presets.well_b_case(f_rat=1.0, solver=solver), T=40.0, window=(20.0, 40.0))
     assert not r.failed
-    print(f"f_rat = 1, PDE plant 250 cells: mean {r.measures.torque_mean / r.analytics.tau_m:.4f} τ_m")
+    print(f"f_rat = 1, {r.plant} {r.cells} cells: mean {r.measures.torque_mean / r.analytics.tau_m:.4f} τ_m")
     assert r.measures.torque_mean == pytest.approx(r.analytics.tau_m, rel=0.02)
 
 
@@ -114,6 +132,27 @@ def test_stick_slip_law_needs_nonmonotone_distributed_friction():
         pytest.skip("non-monotone distributed friction is accepted: the stick-slip test applies")
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("solver", ["layered", "pde"])
+def test_well_b_sticks_and_slips(solver):
+    """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string: the bit sticks and slips (a
+    stuck share and at least two slip onsets in the window [30, 60] s); the measured band and period are
+    printed beside Aarsnes & Shor's estimates.  Needs non-monotone distributed friction on the plant
+    (issue 24 item 1): skipped, naming the refusal, while the model refuses the law."""
+    case = presets.well_b_case(solver=solver)
+    try:
+        case.model()
+    except ValueError as exc:
+        pytest.skip(f"non-monotone distributed friction not accepted yet: {exc}")
+    r = fc.run_fieldcase(case, window=(30.0, 60.0))
+    assert not r.failed, r.reason
+    m, a = r.measures, r.analytics
+    print(f"{r.plant} {r.cells} cells, dt {case.dt}: band [{m.torque_min:.0f}, {m.torque_max:.0f}] N m against "
+          f"[{a.band_low:.0f}, {a.band_high:.0f}]; period {m.period} s against {a.period:.2f} s "
+          f"(t_bu {a.build_up_time:.2f} + t_fp {a.fundamental_period:.2f}); stuck fraction {m.stuck_fraction:.3f}")
+    assert m.stuck_fraction > 0.0 and m.onsets.size >= 2 and m.period is not None
+
+
 def _write_config(tmp_path, **field):
     import tomli_w
 
@@ -131,12 +170,13 @@ def test_command_writes_its_outputs(tmp_path):
     rc = main(["fieldcase", cfg, "--out", str(out), "--quick", "--T", "12"])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "ok" and s["plant"] == "PDEPlant" and s["cells"] == 50
+    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["cells"] == 89
     assert s["analytics"]["tau_m"] == pytest.approx(presets.well_b_case(f_rat=1.0).analytics().tau_m)
     for f in ("timeseries.csv", "profiles.npz", "startup.png", "profiles.png"):
         assert (out / f).stat().st_size > 0
     with np.load(out / "profiles.npz") as z:
-        assert z["torque"].shape == (z["t"].size, 50) and z["speed"].shape[0] == z["t"].size
+        assert z["torque"].shape == z["speed"].shape == (z["t"].size, z["xi_speed"].size)
+        np.testing.assert_allclose(z["xi_speed"][[0, -1]], [0.0, 2500.0])
 
 
 def test_command_exits_nonzero_on_a_failed_run(tmp_path, monkeypatch, capsys):
