@@ -60,16 +60,31 @@ class _Factor:
         H = (sp.diags(st.A_y) + (th * h) ** 2 * S).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
-        if d.has_relations:
+        self.inc = self.chol = self.schur = None
+        rel = np.flatnonzero(d.relation_mask)
+        if d.has_relations and (rel.size > 2 or st.solver == "banded"):
             self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
-            self.chol = None
         else:
             p = len(self.bands) - 1
             ab = np.zeros((p + 1, st.A_y.size))
             for q in range(p + 1):
                 ab[p - q, q:] = self.bands[q]
             self.chol = cholesky_banded(ab, lower=False)
-            self.inc = None
+            if rel.size:
+                # relations at <= 2 entries (port relations): the Schur complement onto them.
+                # y = a − Γ_I (h W_I f_I), a = H⁻¹r, Γ_I = H⁻¹E_I; on I: S⁻¹y_I + h W_I F(y_I) ∋ S⁻¹a_I, S = (H⁻¹)_II
+                E = np.zeros((st.A_y.size, rel.size))
+                E[rel, np.arange(rel.size)] = 1.0
+                Gam = cho_solve_banded((self.chol, False), E)
+                S = Gam[rel]
+                Sinv = np.linalg.inv(0.5 * (S + S.T))
+                laws = [d.laws[i] for i in rel]
+                if rel.size == 1:
+                    self.schur = (rel, Gam, Sinv, laws[0].scalar_resolver(), h * d.W[rel[0]] * S[0, 0])
+                else:
+                    inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
+                                          tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
+                    self.schur = (rel, Gam, Sinv, inc, None)
 
 
 @dataclass
@@ -118,9 +133,14 @@ class PHSStepper:
     """The θ-scheme (module docstring) of a :class:`StaggeredPHS`.
 
     ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test: the
-    drill stepper's velocity tolerance), ``max_iter`` its cap."""
+    drill stepper's velocity tolerance), ``max_iter`` its cap.  ``solver``: "auto" — relations at
+    one or two entries (port relations only) by the Schur complement onto them after one banded
+    Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
+    more (distributed relations) by :class:`monotone.banded.BandedInclusion` on the whole kept
+    class; "banded": always the latter (a cross-check)."""
 
-    def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50):
+    def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50,
+                 solver: str = "auto"):
         if not isinstance(disc, StaggeredPHS):
             raise ValueError(f"disc must be a StaggeredPHS, got {type(disc).__name__}")
         th = float(theta)
@@ -128,7 +148,9 @@ class PHSStepper:
             raise ValueError(f"theta must satisfy 1/2 <= theta <= 1 (energy-stable θ-scheme), got {theta}")
         if not (tol > 0):
             raise ValueError(f"tol must be > 0, got {tol}")
-        self.disc, self.theta, self.tol, self.max_iter = disc, th, float(tol), int(max_iter)
+        if solver not in ("auto", "banded"):
+            raise ValueError(f"solver must be 'auto' or 'banded', got {solver!r}")
+        self.disc, self.theta, self.tol, self.max_iter, self.solver = disc, th, float(tol), int(max_iter), solver
         if disc.kept == "P":
             self.A_y, self.A_z, self.K = disc.A_P, disc.A_Q, (-disc.G.T).tocsr()
             self.g_y, self.g_z = disc.g_P, disc.g_Q
@@ -173,6 +195,18 @@ class PHSStepper:
         else:
             y = cho_solve_banded((F.chol, False), r)
             f, its = np.zeros_like(y), 0
+            if F.schur is not None:
+                rel, Gam, Sinv, solver, lam = F.schur
+                a = y[rel]
+                if lam is not None:            # one relation: the scalar resolvent, exact
+                    yi = np.array([solver(float(a[0]), lam)])
+                else:
+                    res = solver.solve(Sinv @ a, y0=y0[rel])
+                    yi, its = np.asarray(res.value, float), int(res.iterations)
+                hWf = Sinv @ (a - yi)          # h W_I f_I
+                y = y - Gam @ hWf
+                y[rel] = yi
+                f[rel] = hWf / (h * self.disc.W[rel])
         yb = th * y + (1.0 - th) * y0
         z = z0 + h * ((self.g_z @ ub) - self.KT @ yb) / self.A_z
         out = np.empty_like(y_old)
