@@ -124,10 +124,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fieldscale", help="field-scale case: 2000 m steel string, pipe + BHA",
                        description="Field-scale case: a 2000 m string of steel drill pipe and collars "
                                    "(piecewise-constant sections, physical units), open loop under a "
-                                   "rotary-table torque and, where available, the funnel loop.  Writes "
-                                   "fieldscale.json, CSV time series and PNGs to DIR.")
+                                   "rotary-table torque, the funnel loop on the uniform pipe and the funnel "
+                                   "loop on the sections.  Writes fieldscale.json, CSV time series and PNGs "
+                                   "to DIR.  Exits 1 when a run failed (non-finite, left its funnel, or a "
+                                   "bit speed above 50 rad/s); fieldscale.json says which and why.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
 
     p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",
                        description="Sweep a TOML run config over a grid of values: each --set KEY=V1,V2,.. "
@@ -185,6 +188,9 @@ def _cmd_simulate(a) -> int:
     summary = run_config(a.config, a.out, quick=a.quick, plots=not a.no_plots)
     _print_summary(summary)
     _print_written(a.out)
+    if summary.get("failed"):
+        print(f"drill {a.command}: {NUMERICAL}: {summary['failure']}; the run is in {a.out}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -212,16 +218,31 @@ def _cmd_compare_controllers(a) -> int:
     res = compare_controllers(a.out, quick=a.quick, **_sweep_kw(a))
     print(res.table())
     print("\n".join(f"wrote {f}" for f in res.files))
+    bad = res.failed()
+    # a failed case is a result of this study (counted in the table, its reason in the map's note);
+    # the command says how many, and exits 0: its point is the comparison, not one run
+    print(f"{len(bad)} of {len(res.rows)} cases failed (diverged, left the funnel or the solver failed)"
+          + "".join(f"\n  {r['string']} {r['controller']} target {r['target']:g}, mu_s {r['mu_s']:g}: {r['note']}"
+                    for r in bad[:10]) + ("\n  ..." if len(bad) > 10 else ""))
     return 0
 
 
 def _cmd_fieldscale(a) -> int:
     from drill.studies import fieldscale_study
+    from drill.studies.fieldscale import RUNS, failed_runs
 
-    summary = fieldscale_study(a.out, quick=a.quick)
-    _print_summary(summary)
+    summary = fieldscale_study(a.out, quick=a.quick, plots=not a.no_plots)
+    for name in RUNS:   # one line per run; fieldscale.json has the rest
+        r = summary.get(name, {})
+        state = "skipped: " + r["skipped"] if "skipped" in r else ("FAILED: " + r["failure"] if r.get("failed") else "ok")
+        print(f"{name}: {r.get('plant', '')}, T = {r.get('T', float('nan')):g} s: {state}")
     _print_written(a.out)
-    return 0
+    bad = failed_runs(summary)
+    if not bad:
+        return 0
+    print(f"drill {a.command}: {NUMERICAL}: " + "; ".join(f"{k}: {v}" for k, v in bad.items())
+          + f" (docs/numerical_notes.md §5); the runs are in {a.out}", file=sys.stderr)
+    return 1
 
 
 def _cmd_sweep(a) -> int:
@@ -237,6 +258,12 @@ def _cmd_sweep(a) -> int:
         axes[k.strip()] = [v.strip() for v in vals.split(",") if v.strip()]
     res = config_sweep(a.config, axes, a.out, **_sweep_kw(a))
     print(f"{len(res.rows)} cases in {res.path} ({len(res.computed)} computed now, {len(res.reused)} reused)")
+    bad = [r for r in res.rows if str(r.get("failed", "")).lower() in ("true", "1")]
+    if bad:     # cases that ran but failed their verdict (left the funnel, non-finite): as failed cases
+        print(f"drill {a.command}: {len(bad)} sweep case(s) failed: "
+              + "; ".join(f"{r.get('case_id', '?')}: {r.get('failure', '')}" for r in bad[:5])
+              + ("; ..." if len(bad) > 5 else "") + f" (column 'failure' of {res.path})", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -254,6 +281,12 @@ def _cmd_bench(a) -> int:
     report = run_bench(a.out, quick=a.quick)
     print(report.markdown())
     print(f"wrote {report.json_path} and {report.md_path}")
+    errors = report.data.get("errors") or {}
+    if errors:   # a section whose runs failed has no figure: the bench did not do its job
+        print(f"drill {a.command}: {len(errors)} section(s) failed: "
+              + "; ".join(f"{k}: {v}" for k, v in errors.items()) + f" (recorded in {report.json_path})",
+              file=sys.stderr)
+        return 1
     return 0
 
 

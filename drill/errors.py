@@ -8,6 +8,8 @@
     :class:`FunnelViolation`         the closed loop (FC) cannot keep e inside the funnel
         :class:`FunnelAssumptionError`  ... because the data violate Assumption 4.1 (iv);
                                         bad input, so also a ``ValueError``
+    :class:`RunFailed`               a run ended but failed its verdict (diverged past a stated
+                                     bound, left its funnel: :mod:`drill.studies.verdict`)
 
 The classes are importable from where they were defined before (``drill.numerics.stepper``,
 ``drill.control.funnel``); the ``drill`` command exits 1 for a :class:`SolverFailure` and 2 for a
@@ -22,7 +24,7 @@ from monotone.errors import ConvergenceError, SolverFailure
 from monotone.errors import NonFiniteError as _MonotoneNonFiniteError
 
 __all__ = ["SolverFailure", "ConvergenceError", "NonFiniteError", "StepSolveError", "FunnelViolation", "user_stacklevel",
-           "FunnelAssumptionError"]
+           "FunnelAssumptionError", "RunFailed"]
 
 
 class NonFiniteError(_MonotoneNonFiniteError):
@@ -63,6 +65,16 @@ class FunnelAssumptionError(FunnelViolation, ValueError):
     """The initial data leave the funnel before the run starts (Assumption 4.1 (iv):
     |y(t) − y_ref(t)| < ψ(t) on [−ω, 0]).  Bad input, hence a ``ValueError``; a
     :class:`FunnelViolation` too, so that ``except FunnelViolation`` still sees it."""
+
+
+class RunFailed(SolverFailure):
+    """A run ended but failed the verdict of :func:`drill.studies.verdict.run_verdict` (its output
+    went non-finite or past the bound its study states, or its funnel loop left the funnel): raised
+    where that run was the point (``reason`` the verdict's one line)."""
+
+    def __init__(self, msg: str, *, reason: str = ""):
+        super().__init__(msg)
+        self.reason = reason or msg
 
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep

@@ -20,7 +20,7 @@ from drill.control.funnel import Funnel, FunnelController
 from drill.model.drill_string import DrillString
 from monotone import Coulomb
 
-__all__ = ["paper", "field_scale", "FIELD_SCALE"]
+__all__ = ["paper", "field_scale", "FIELD_SCALE", "FIELD_FUNNEL", "field_funnel"]
 
 
 def paper(length: float = 1.0, mode: str = "oracle", k: float | None = None):
@@ -58,7 +58,28 @@ FIELD_SCALE = {
 }
 
 
-def field_scale(gains: str = "dimensional", mode: str = "oracle", yref: float = 5.0,
+#: The field-scale funnel settings, one home (:func:`field_scale`, the funnel loop on the sections of
+#: ``drill fieldscale`` and ``drill bench``'s layered_funnel section): ψ(t) = a e^{−bt} + d rad/s,
+#: y_ref [rad/s], and the gain k in the units of the top input: a stress [Pa] for the per-unit-I_p
+#: preset (:func:`field_scale`), a torque [N m] on the sectioned string (effective coefficients).
+FIELD_FUNNEL = {"a": 8.0, "b": 1.0, "d": 0.2, "yref": 5.0, "k_stress_Pa": 1e8, "k_torque_Nm": 1e4}
+
+
+def field_funnel(*, sections: bool = False, yref: float | None = None, k: float | None = None,
+                 **kw) -> FunnelController:
+    """The funnel controller of the field-scale cases (:data:`FIELD_FUNNEL`): ψ = 8e^{−t} + 0.2,
+    y_ref = 5 rad/s, k = 1e8 Pa (per unit polar moment, :func:`field_scale`) or, with
+    ``sections=True``, k = 1e4 N m and ``allow_nonuniform=True`` (the sectioned pipe + collars
+    string, outside Theorem 4.1: Assumption 4.1 (ii) fails).  ``kw``: further
+    :class:`FunnelController` options (mode, gains, ...)."""
+    d = FIELD_FUNNEL
+    if sections:
+        kw.setdefault("allow_nonuniform", True)
+    return FunnelController(psi=Funnel(a=d["a"], b=d["b"], d=d["d"]), yref=d["yref"] if yref is None else float(yref),
+                            k=(d["k_torque_Nm"] if sections else d["k_stress_Pa"]) if k is None else float(k), **kw)
+
+
+def field_scale(gains: str = "dimensional", mode: str = "oracle", yref: float | None = None,
                 k: float | None = None, bit_level: float | None = None):
     """A field-scale drill string in SI units (per unit polar moment, see below).
 
@@ -83,7 +104,6 @@ def field_scale(gains: str = "dimensional", mode: str = "oracle", yref: float = 
     model = DrillString(length=d["length_m"], density=d["density_kg_m3"], shear_modulus=d["shear_modulus_Pa"],
                         bit_inertia=d["bha_inertia_kg_m2"], Gamma=Ip,
                         bit_friction=Coulomb(level=level))
-    ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=float(yref),
-                            k=1e8 if k is None else float(k), mode=mode, gains=gains)
+    ctrl = field_funnel(yref=yref, k=k, mode=mode, gains=gains)
     omega = model.delay
     return model, ctrl, dict(T=12.0, dt=omega / 100, cells=100)

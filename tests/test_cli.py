@@ -183,6 +183,9 @@ def test_fieldscale_quick(tmp_path, capsys):
     assert fs["joint_reflection_coefficient"] == pytest.approx((z[1] - z[0]) / (z[1] + z[0]), rel=1e-9)
     assert fs["travel_time_s"] == pytest.approx(2000.0 / np.sqrt(79.3e9 / 7850), rel=1e-9)
     assert fs["funnel_held"] is True and fs["max_abs_e"] < 1.0
+    # T = 12 s: the collar modes are still growing (|y| <= 12.4 rad/s), below the study's 50 rad/s;
+    # the full run (T = 30 s) diverges and exits 1 (tests/drill/test_verdict.py)
+    assert s["failed_runs"] == {} and fs["failed"] is False and fs["max_abs_y"] < 50.0
     assert (out / "fieldscale_funnel_sections.png").exists()
 
 

@@ -32,19 +32,15 @@ __all__ = ["field_case", "layered_funnel", "cpu_at"]
 
 
 def field_case():
-    """(model, controller, T) of the section: the field-scale pipe + collars string with
-    F_d = 0.5 Sgn + 0.02·I and the funnel controller of ``drill fieldscale``, T = 6ω."""
-    from drill.control.funnel import Funnel, FunnelController
-    from drill.model.drill_string import DrillString
+    """(model, controller, T) of the section: the funnel loop on the sections of ``drill fieldscale``
+    (:func:`drill.studies.fieldscale.sectioned_funnel_case`, the settings of
+    :func:`drill.presets.field_funnel`) with F_d = 0.5 Sgn + 0.02·I, T = 6ω.  (Without the
+    damping that loop diverges from t ≈ 18 s; with this F_d from t ≈ 22 s, well after T = 3.8 s:
+    docs/numerical_notes.md §5.)"""
     from drill.model.friction import Coulomb
-    from drill.studies.config import load_config
-    from drill.studies.fieldscale import FIELD_CONFIG
+    from drill.studies.fieldscale import sectioned_funnel_case
 
-    base = load_config(FIELD_CONFIG).build_model()
-    m = DrillString.from_sections(list(base.sections), bit_inertia=base.bit_inertia, Gamma=base.Gamma,
-                                        bit_friction=base.bit_friction,
-                                        distributed_friction=Coulomb(level=0.5, viscous=0.02))
-    ctrl = FunnelController(psi=Funnel(a=8.0, b=1.0, d=0.2), yref=5.0, k=1e4, allow_nonuniform=True)
+    m, ctrl = sectioned_funnel_case(distributed_friction=Coulomb(level=0.5, viscous=0.02))
     om = float(sum(s.length / math.sqrt(s.shear_modulus / s.density) for s in m.sections))
     return m, ctrl, 6.0 * om
 
@@ -65,6 +61,8 @@ def layered_funnel(cfg: dict, log=lambda m: None) -> dict:
     ``lf_ref_q`` (q_max), ``lf_layered_q``, ``lf_pde_q``, ``lf_pde4_q``, ``lf_repeats``); returns
     the section's dictionary (module docstring)."""
     from drill.control.closed_loop import simulate_closed_loop
+    from drill.studies.fieldscale import SPEED_BOUND
+    from drill.studies.verdict import run_verdict
 
     m, ctrl, T = field_case()
     qmax = int(cfg["lf_ref_q"])
@@ -73,7 +71,12 @@ def layered_funnel(cfg: dict, log=lambda m: None) -> dict:
     def run(q, solver, cells=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), cells=cells, solver=solver, warn=False)
+            r = simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), cells=cells, solver=solver, warn=False)
+        # a failed run (left the funnel, non-finite, |y| past the study's bound) has no meaningful
+        # error or cost: the section fails (drill bench records it and exits 1)
+        run_verdict(r, speed_bound=SPEED_BOUND, speed_unit="rad/s").raise_if_failed(
+            f"layered_funnel: {solver}, q = {q}" + (f", {cells} cells" if cells else ""))
+        return r
 
     log(f"layered funnel: reference, layered q = {qmax // 4}, {qmax // 2}, {qmax}")
     fine = {q: run(q, "layered") for q in (qmax // 4, qmax // 2, qmax)}
@@ -103,7 +106,7 @@ def layered_funnel(cfg: dict, log=lambda m: None) -> dict:
             err = float(np.max(np.abs(r.y - R[::(qmax // 2) // q])))
             rows.append({"q": q, "cells": int(r.params["cells"]), "dt": float(r.params["dt"]), "steps": int(r.params["steps"]),
                          "cpu_s": cpu, "error": err, "error_rel": err / ymax,
-                         "funnel_held": bool(np.all(np.abs(r.w) < r.psi))})
+                         "funnel_held": bool(np.all(np.abs(r.w) < r.psi)), "failed": False})
             log(f"  {name}: {rows[-1]['cells']} cells, {rows[-1]['steps']} steps: error {err:.3e}, CPU {cpu:.3f} s")
         e = [row["error"] for row in rows]
         for i in range(1, len(rows)):

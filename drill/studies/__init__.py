@@ -9,6 +9,8 @@ module gathers their public names:
 * :mod:`drill.studies.stickslip` -- stick-slip: :func:`stickslip_study`, :func:`creep_velocity`;
 * :mod:`drill.studies.metrics` -- the stick-slip metrics of every study: :func:`classify_regime`,
   :func:`cycle_period`, :func:`severity`, :func:`stickslip_metrics`;
+* :mod:`drill.studies.verdict` -- whether a run failed (non-finite, left its funnel, past the bound
+  its study states), one home for every study and command: :func:`run_verdict`, :class:`RunVerdict`;
 * :mod:`drill.studies.fieldscale` -- the 2000 m string: :func:`fieldscale_study`;
 * :mod:`drill.studies.config_runs` -- a TOML configuration run or swept: :func:`run_config`,
   :func:`config_sweep`;
@@ -27,10 +29,11 @@ from drill.studies.marching import RotaryDrive, march
 from drill.studies.reproduce import paper_report
 from drill.studies.metrics import StickSlipMetrics, classify_regime, cycle_period, severity, stickslip_metrics
 from drill.studies.stickslip import StickSlipResult, creep_velocity, stickslip_study
+from drill.studies.verdict import RunVerdict, run_verdict
 
 __all__ = [
     "march", "RotaryDrive", "ConvergenceSpec", "ConvergenceResult", "convergence_study",
     "convergence_from_config", "project_state", "exact_state", "energy_distance", "ExactSolution",
     "StickSlipResult", "stickslip_study", "classify_regime", "creep_velocity", "cycle_period", "StickSlipMetrics", "severity", "stickslip_metrics",
-    "fieldscale_study", "run_config", "config_sweep", "paper_report",
+    "fieldscale_study", "run_config", "config_sweep", "paper_report", "RunVerdict", "run_verdict",
 ]

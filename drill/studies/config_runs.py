@@ -16,6 +16,7 @@ from drill._io import atomic_write, output_lock, output_set
 from drill.simulate import simulate
 from drill.studies.config import load_config, parse_config
 from drill.studies.sweep import SweepResult, run_sweep
+from drill.studies.verdict import run_verdict
 
 __all__ = ["run_config", "config_case", "config_sweep", "quick_numerics"]
 
@@ -39,7 +40,9 @@ def quick_numerics(kw: Mapping) -> tuple[dict, dict]:
 def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) -> dict:
     """`drill simulate CONFIG --out DIR`: run the configured case with :func:`drill.simulate`,
     write result.npz, timeseries.csv, summary.json, (optionally) simulation.png and, last,
-    manifest.json.  The set is written as a whole or not at all (:func:`drill._io.output_set`): a
+    manifest.json.  The summary's ``failed`` / ``failure`` are the run's verdict
+    (:func:`drill.studies.verdict.run_verdict`: non-finite, or a funnel loop that left its funnel);
+    ``drill simulate`` exits 1 on a failed run, after writing it.  The set is written as a whole or not at all (:func:`drill._io.output_set`): a
     failure (disk full, read-only file system) leaves an earlier result in DIR untouched.  With
     ``quick`` the numerics are coarsened by :func:`quick_numerics` and the summary's ``quick``
     entry says which values were changed (T is never changed)."""
@@ -58,6 +61,7 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
         summary["quick"] = changed
     if res.closed_loop:
         summary["funnel_held"] = bool(np.all(np.abs(res.w) < res.psi))
+    summary.update(run_verdict(res).as_dict())      # non-finite or left the funnel: drill simulate exits 1
     with output_lock(out, f"drill simulate {os.path.basename(path)}"), output_set(out) as stage:
         res.save_npz(os.path.join(stage, "result.npz"))
         df = res.to_pandas()
@@ -98,7 +102,8 @@ def _parse_value(s: str):
 def config_case(p: dict) -> dict:
     """One case of :func:`config_sweep` (sweep worker): the case's config (``p["config_json"]``,
     with the case's keys set, which are set again here), simulated; the numbers of
-    :meth:`SimulationResult.summary`."""
+    :meth:`SimulationResult.summary`, with the run's verdict (``failed``, ``failure``:
+    :func:`drill.studies.verdict.run_verdict`)."""
 
     data = json.loads(p["config_json"])
     for k, v in p.items():
@@ -107,6 +112,7 @@ def config_case(p: dict) -> dict:
     cfg = parse_config(data)
     r = simulate(**cfg.simulate_kwargs())
     s = r.summary()
+    s.update(run_verdict(r).as_dict())              # a case that left its funnel is a failed case
     return {k: v for k, v in s.items() if isinstance(v, (int, float, str, bool))}
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from drill._io import atomic_write, write_csv
 from drill.studies.sweep import run_sweep
 
-__all__ = ["CONTROLLER_STUDY", "ControllerStudyResult", "compare_controllers", "slope_boundary"]
+__all__ = ["CONTROLLER_STUDY", "ControllerStudyResult", "compare_controllers", "slope_boundary", "speed_bound"]
 
 #: the study's choices (one home): strings, laws, gains relative to the string's Z and ω₁
 CONTROLLER_STUDY = {
@@ -40,6 +40,12 @@ CONTROLLER_STUDY = {
     # stiff PI: kp = ki/ω-scale = 50 Z (|r| ≈ 0.96); ZTorque ki = 0.25 Z ω₁ (|r(iω₁)| ≈ 0.125);
     # SoftTorque reflection 0.1; FC: ψ = 2r e^{−t} + 0.1 r, k = Z r (the natural torque scale)
     "pi_ratio": 50.0, "ztorque_ki_ratio": 0.25, "softtorque_reflection": 0.1,
+    # the study's divergence bound (drill.studies.verdict): a run whose bit speed exceeds
+    # 10 (r + μ_s/(ΓZ)) has failed (r the target; μ_s/(ΓZ) the speed at which the string's impedance
+    # carries the static torque).  Measured on the quick map: the runs that did not diverge stay below
+    # 0.18 of it, the field-string FC runs that blew up reach 1e3 - 1e4 times it.  (No torque bound:
+    # the stiff PI's start-up kick kp r is a large torque by design.)
+    "bound_factor": 10.0,
 }
 CONTROLLER_NAMES = ("PI", "SoftTorque", "ZTorque", "FC")
 
@@ -53,11 +59,9 @@ def _string(name: str, mu_s: float):
     law = Stribeck(mu_s, P["mu_k_ratio"] * mu_s, P["v_s"], P["viscous"])
     if name == "unit":
         return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, law)
-    from drill.studies.config import load_config
-    from drill.studies.fieldscale import FIELD_CONFIG
+    from drill.studies.fieldscale import field_sections_model
 
-    base = load_config(FIELD_CONFIG).build_model()
-    return DrillString.from_sections(base.sections, bit_inertia=base.bit_inertia, Gamma=base.Gamma, bit_friction=law)
+    return field_sections_model(bit_friction=law)
 
 
 def make_controller(kind: str, model, target: float):
@@ -92,6 +96,15 @@ def slope_boundary(name: str, mu_s: float) -> float:
     return P["v_s"] * math.log(d / damp) if d > damp else 0.0
 
 
+def speed_bound(name: str, target: float, mu_s: float) -> float:
+    """The bit-speed bound of a case, ``bound_factor`` (r + μ_s/(ΓZ)) (:data:`CONTROLLER_STUDY`):
+    beyond it the run has diverged and counts as failed."""
+    from drill.control.controllers import string_impedance
+
+    m = _string(name, mu_s)
+    return CONTROLLER_STUDY["bound_factor"] * (abs(target) + mu_s / (m.Gamma * string_impedance(m)))
+
+
 def _run(name: str, kind: str, target: float, mu_s: float, T: float):
     from drill.simulate import simulate
 
@@ -104,16 +117,22 @@ def _run(name: str, kind: str, target: float, mu_s: float, T: float):
 
 
 def _case(p: dict) -> dict:
-    """One case of the map (a sweep worker): the metrics of the second half, or the failure."""
+    """One case of the map (a sweep worker): the metrics of the second half, or the failure (a
+    SolverFailure, a funnel left, or a run past :func:`speed_bound`:
+    :func:`drill.studies.verdict.run_verdict`) with its reason in ``note``."""
     from drill.errors import SolverFailure
     from drill.studies.metrics import stickslip_metrics
+    from drill.studies.verdict import RunVerdict, run_verdict
 
     try:
         r = _run(p["string"], p["controller"], p["target"], p["mu_s"], p["T"])
+        verdict = run_verdict(r, speed_bound=speed_bound(p["string"], p["target"], p["mu_s"]))
     except SolverFailure as exc:
+        verdict = RunVerdict.of_failure(exc)
+    if verdict.failed:
         out = {k: float("nan") for k in ("stuck_fraction", "severity", "period", "y_mean", "peak_torque",
                                           "rms_torque", "energy_supplied")}
-        return {"regime": "failed", **out, "note": str(exc)[:120]}
+        return {"regime": "failed", **out, "note": verdict.reason[:160]}
     mt = stickslip_metrics(r.t, r.y, r.z, r.u, t_from=0.5 * p["T"])
     return {**mt.as_dict(), "note": ""}
 
@@ -125,6 +144,10 @@ class ControllerStudyResult:
     rows: list[dict]
     series: dict
     files: list[str] = field(default_factory=list)
+
+    def failed(self) -> list[dict]:
+        """The rows of the map whose run failed (regime "failed"; the reason in ``note``)."""
+        return [r for r in self.rows if r["regime"] == "failed"]
 
     def table(self) -> str:
         """A Markdown table of the metrics, one line per string × controller (medians over the map)
