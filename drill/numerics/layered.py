@@ -47,7 +47,11 @@ Distributed friction (first order, splitting as in the characteristic-grid plant
 shift, at every interior node of a section v ← (I + (h/ρ_i) F_d(ξ, ·))⁻¹ v, one resolvent per
 node, w± ← w± − (v_old − v_new); at a joint the same with the lumped parameter
 λ = h(c_i + c_{i+1})/(Z_i + Z_{i+1}) (the mass and the length of the two half cells); none at
-the two end nodes (as in the one-section plant).
+the two end nodes (as in the one-section plant).  The nodes' laws are evaluated in groups (nodes
+sharing a law object; laws of one class merged into one law with array parameters).  A
+non-monotone law (``monotone = False``, F + γI monotone, e.g. :class:`drill.model.friction.Stribeck`)
+needs λγ < 1 at its node (:func:`check_node_steps`, the step's strong monotonicity); the numerical
+part below stays >= 0 and f·v >= 0 for a friction law, so the energy inequality holds.
 
 Discrete energy (norm (3.3) of the packet state): a packet w on section i carries Z_i h w²/4,
 
@@ -77,6 +81,7 @@ from drill.model.drill_string import DrillString, finite_number
 from drill.numerics.plant import Plant, run_open_loop
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult, sticking_intervals
+from monotone.nemytskii import batch_laws
 
 __all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
 
@@ -150,6 +155,57 @@ def _initial(model: DrillString, initial):
     if not model.bit_friction.in_domain(y0):
         raise ValueError(f"initial bit_velocity must lie in dom F_e (Thm 3.4), got {y0}")
     return tau0, v0, y0
+
+
+def node_laws(model: DrillString, xi: np.ndarray, idx: np.ndarray) -> list[tuple[int, object]]:
+    """(node, law) of F_d(ξ_j, ·) at the damped nodes ``idx`` (positions ``xi``), None-laws left out."""
+    fd = model.distributed_friction
+    if fd is None or not idx.size:
+        return []
+    if hasattr(fd, "resolvent"):
+        return [(int(j), fd) for j in idx]
+    out = []
+    for j in idx:
+        law = model.distributed_friction_at(float(xi[j]))
+        if law is not None:
+            out.append((int(j), law))
+    return out
+
+
+def group_node_laws(laws: list[tuple[int, object]]) -> list[tuple[object, np.ndarray]]:
+    """The node laws as groups (law, node indices) for vectorised resolvents: nodes sharing a law
+    object, and the laws of one class with declared parameters (``_params``: Coulomb, ...) merged
+    into one law with array parameters (:func:`monotone.nemytskii.batch_laws`)."""
+    nodes = np.array([j for j, _ in laws], np.int64)
+    return [(law, nodes[ix]) for law, ix in batch_laws([l for _, l in laws])]
+
+
+def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, xi: np.ndarray) -> None:
+    """The step condition of non-monotone distributed friction (F + γI monotone, ``gamma``).
+
+    The node step v ↦ (I + λF)⁻¹ v (λ = h/ρ_i inside a section, the lumped h(c_i + c_{i+1})/(Z_i +
+    Z_{i+1}) at a joint) solves v + λ f = x, f ∈ F(v).  For F + γI monotone, v ↦ v + λF(v) =
+    (1 − λγ) v + λ(F + γI)(v) is strongly monotone with modulus 1 − λγ when λγ < 1, so the equation
+    has exactly one solution for every x (and the resolvent is 1/(1 − λγ)-Lipschitz); for λγ >= 1 a
+    velocity-weakening law has several (λγ > 1) or none unique.  λ is proportional to h, so the
+    condition is h < h/(λ_j γ_j) at every node: ValueError naming dt, the first violating node
+    (index and ξ) and the largest admissible dt otherwise."""
+    from drill.model.friction import law_gamma
+
+    worst, bad = math.inf, None
+    for j, law in laws:
+        g = law_gamma(law)
+        if g > 0:
+            lim = h / (lam[j] * g)                 # λγ < 1  ⇔  dt < lim
+            worst = min(worst, lim)
+            if bad is None and not lam[j] * g < 1.0:
+                bad = (j, g)
+    if bad is not None:
+        j, g = bad
+        raise ValueError(f"dt = {h:g} violates the step condition λγ < 1 of the non-monotone distributed friction "
+                         f"at node {j} (ξ = {float(xi[j]):.6g}): λ = {lam[j]:.6g}, γ = {g:.6g}, λγ = {lam[j] * g:.6g}; "
+                         f"the node step v + λF(v) ∋ x is uniquely solvable only for dt < {worst:.6g} "
+                         f"(the largest admissible dt)")
 
 
 class LayeredString:
@@ -233,20 +289,13 @@ class LayeredString:
         wM[off + N] = 0.0
         wP[off] = 0.0
         self._wM, self._wP = wM * Z[sec] * h / 4.0, wP * Z[sec] * h / 4.0
-        fd = model.distributed_friction
+        self.xi = xi                     # the original position of every node
+        self._lam = lam
         self._fd = []                    # (law, node indices, λ: a float when equal on them, else an array)
-        idx = np.flatnonzero(damped)
-        if fd is not None and idx.size:
-            if hasattr(fd, "resolvent"):
-                groups = [(fd, idx)]
-            else:
-                by: dict[int, list] = {}
-                for j in idx:
-                    law = model.distributed_friction_at(float(xi[j]))
-                    if law is not None:
-                        by.setdefault(id(law), [law, []])[1].append(j)
-                groups = [(law, np.array(ix, np.int64)) for law, ix in by.values()]
-            for law, ix in groups:
+        self.node_laws = node_laws(model, xi, np.flatnonzero(damped))
+        if self.node_laws:
+            check_node_steps(self.node_laws, lam, h, xi)
+            for law, ix in group_node_laws(self.node_laws):
                 lm = lam[ix]
                 self._fd.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))
         self._v_work, self._d_work = np.empty(self.P.size), np.empty(self.P.size)   # work vectors of _prepare
