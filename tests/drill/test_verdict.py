@@ -122,9 +122,9 @@ def test_fieldscale_command_exits_1_when_its_funnel_loop_diverges(tmp_path, caps
 
 
 def test_simulate_and_bench_exit_1_after_a_failed_run(tmp_path, capsys, monkeypatch):
-    """The wiring of ``drill simulate`` and ``drill bench``: a run whose verdict failed (here forced: a
-    TOML config cannot express the sectioned funnel loop) or a bench section that failed exits 1,
-    after writing its files."""
+    """The wiring of ``drill simulate``, ``drill sweep`` and ``drill bench``: a run whose verdict failed
+    (here forced: a TOML config cannot express the sectioned funnel loop) or a bench section that
+    failed exits 1, after writing its files."""
     import drill.bench.harness as harness
     import drill.studies.config_runs as config_runs
     from drill.bench.report import BenchReport
@@ -139,6 +139,17 @@ def test_simulate_and_bench_exit_1_after_a_failed_run(tmp_path, capsys, monkeypa
     assert main(["simulate", str(cfg), "--out", str(tmp_path / "bad"), "--no-plots"]) == 1
     assert "drill simulate: the run failed numerically: left the funnel at t = 1" in capsys.readouterr().err
     assert json.loads((tmp_path / "bad" / "summary.json").read_text())["failed"] is True
+
+    # drill sweep: a case that ran but failed its verdict is a failed case (exit 1, its reason in the CSV)
+    capsys.readouterr()
+    rc = main(["sweep", str(cfg), "--set", "numerics.T=1.0,2.0", "--out", str(tmp_path / "sw"), "--workers", "1",
+               "--no-progress"])
+    assert rc == 1 and "2 sweep case(s) failed" in capsys.readouterr().err
+    import csv
+
+    with open(tmp_path / "sw" / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["failure"] for r in rows] == ["left the funnel at t = 1"] * 2
 
     def fake_bench(out, quick=False):
         return BenchReport(data={"errors": {"layered_funnel": "RunFailed: layered_funnel: pde, q = 4: diverged"}},
