@@ -9,7 +9,10 @@ registry (``solver="layered"``, the default: exact transport on the sections wit
 closed loop of :mod:`drill.control.closed_loop` and stores the torque and speed profiles along the
 string at a stride; :class:`FieldCaseResult` holds the motor torque −u, the top and bit speeds, the
 profiles, the analytics of :mod:`drill.studies.startup` and the measured band, period and stuck
-fraction (:func:`drill.studies.startup.measure_stick_slip`), and says whether the run failed
+fraction (:func:`drill.studies.startup.measure_stick_slip`: stuck while |bit speed| <= ``stick_speed``,
+default 5 % of ω_TD — the bit end, which carries no distributed friction on either plant, creeps at
+about 3 % of ω_TD while the collars are stuck; slip onsets with hysteresis up to ``slip_speed``, default
+ω_TD/2), and says whether the run failed
 (non-finite, a solver failure, or diverged: a speed beyond ``DIVERGED_SPEED`` × ω_TD or a motor torque
 beyond ``DIVERGED_TORQUE`` × τ_m).
 
@@ -56,7 +59,8 @@ TOML schema (``experiments/configs/well_b.toml``; every key is checked, errors n
     cells = 250
     [output]
     window = [30.0, 60.0]                        # measurement window [s] (default: the second half)
-    stick_speed = 0.05                           # rad/s: |bit speed| below this counts as stuck
+    stick_speed = 0.2                            # rad/s: |bit speed| <= this is stuck (default 5 % of ω_TD)
+    slip_speed = 2.0                             # rad/s: a slip onset needs this speed (default ω_TD/2)
     snapshot_every = 0.05                        # s between stored profiles
 """
 from __future__ import annotations
@@ -106,7 +110,8 @@ class FieldCase:
     cells: int | None = 250
     solver: str = "layered"
     window: tuple | None = None
-    stick_speed: float = 0.05
+    stick_speed: float | None = None
+    slip_speed: float | None = None
     snapshot_every: float = 0.05
     title: str = ""
 
@@ -333,7 +338,9 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     measures = None
     if t.size > 2 and not failed:
         win = case.window if case.window is not None else (0.5 * float(t[-1]), float(t[-1]))
-        measures = measure_stick_slip(t, M, y, win, case.stick_speed)
+        stick = 0.05 * case.omega_td if case.stick_speed is None else case.stick_speed
+        slip = 0.5 * case.omega_td if case.slip_speed is None else case.slip_speed
+        measures = measure_stick_slip(t, M, y, win, stick, slip)
     if snap.snaps:
         xi_c, xi_n = reader[0], reader[1]
         tp = np.array([s[0] for s in snap.snaps])
@@ -360,7 +367,7 @@ _PIECE = ("name", "length", "outer_diameter", "inner_diameter")
 _FIELD = ("mu_static", "f_rat", "law", "v_scale", "viscous", "side_force", "bit_inertia", "top_inertia", "kp", "ki",
           "rpm", "filter_time", "bit_tension")
 _NUMERICS = ("T", "dt", "cells", "solver")
-_OUTPUT = ("window", "stick_speed", "snapshot_every")
+_OUTPUT = ("window", "stick_speed", "slip_speed", "snapshot_every")
 
 
 def _numbers(d: Mapping, key: str, where: str) -> list[float]:
@@ -488,8 +495,10 @@ def parse_fieldcase(data: Mapping, source: str = "<string>") -> FieldCase:
                      solver=read_string(nm, "solver", "numerics", choices=solver_names(), required=False,
                                         default="layered"),
                      window=window,
-                     stick_speed=float(read_number(out, "stick_speed", "output", required=False, default=0.05,
-                                                   cond=">0")),
+                     stick_speed=(float(read_number(out, "stick_speed", "output", cond=">0")) if "stick_speed" in out
+                                  else None),
+                     slip_speed=(float(read_number(out, "slip_speed", "output", cond=">0")) if "slip_speed" in out
+                                 else None),
                      snapshot_every=float(read_number(out, "snapshot_every", "output", required=False, default=0.05,
                                                       cond=">0")),
                      title=title)

@@ -86,7 +86,7 @@ def test_startup_without_drop_gives_the_break_off_torque():
           f"{m.torque_mean / a.tau_m:.4f} τ_m (grid quadrature Σ F_c Δ = {disc / a.tau_m:.4f} τ_m), "
           f"oscillating in [{m.torque_min:.0f}, {m.torque_max:.0f}] N m")
     assert m.torque_mean == pytest.approx(a.tau_m, rel=0.02)
-    assert m.stuck_fraction == 0.0 and m.period is None
+    assert m.stuck_fraction == 0.0 and m.onsets.size == 0 and m.onset_period is None
 
 
 def test_startup_without_drop_layered_plant():
@@ -117,8 +117,8 @@ def test_startup_without_drop_fine_grid(solver):
 
 
 def test_stick_slip_law_needs_nonmonotone_distributed_friction():
-    """f_rat < 1 with the Stribeck drop is a non-monotone law along the string: until the plants take such
-    laws the model refuses it by name (Assumption 3.1 (b)(ii)); see test_well_b_sticks_and_slips."""
+    """f_rat < 1 with the Stribeck drop is a non-monotone law along the string: until drill.model.drill_string
+    takes such laws the model refuses it by name (Assumption 3.1 (b)(ii)); see test_well_b_sticks_and_slips."""
     from drill.model.friction import Stribeck
 
     case = presets.well_b_case()
@@ -132,25 +132,42 @@ def test_stick_slip_law_needs_nonmonotone_distributed_friction():
         pytest.skip("non-monotone distributed friction is accepted: the stick-slip test applies")
 
 
+@pytest.fixture
+def accept_nonmonotone_distributed(monkeypatch):
+    """Until drill.model.drill_string accepts non-monotone distributed laws (helper 'banded', issue 24 item 1)
+    its validation is bypassed for laws with monotone = False and a finite gamma, in the test using this
+    fixture only (as tests/drill/test_layered_nonmonotone.py does); the layered plant takes such laws under
+    its step condition λγ < 1 and refuses a dt violating it."""
+    import drill.model.drill_string as ds
+
+    orig = ds._check_distributed_law
+
+    def check(law, xi):
+        if not getattr(law, "monotone", True) and math.isfinite(float(getattr(law, "gamma", math.inf))):
+            return
+        orig(law, xi)
+    monkeypatch.setattr(ds, "_check_distributed_law", check)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("solver", ["layered", "pde"])
-def test_well_b_sticks_and_slips(solver):
-    """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string: the bit sticks and slips (a
-    stuck share and at least two slip onsets in the window [30, 60] s); the measured band and period are
-    printed beside Aarsnes & Shor's estimates.  Needs non-monotone distributed friction on the plant
-    (issue 24 item 1): skipped, naming the refusal, while the model refuses the law."""
-    case = presets.well_b_case(solver=solver)
-    try:
-        case.model()
-    except ValueError as exc:
-        pytest.skip(f"non-monotone distributed friction not accepted yet: {exc}")
+def test_well_b_sticks_and_slips(accept_nonmonotone_distributed):
+    """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string, layered plant, dt = 0.01 s: the
+    bit sticks and slips (a stuck share and slip onsets every period in the window [30, 60] s), the motor
+    torque's band lies inside Aarsnes & Shor's [τ_m(2 f_rat − 1), τ_m] widened by 15 %, and the band, the
+    period and the stuck fraction are printed beside the estimates (measured on this machine: band
+    [6560, 18921] N m against [5859, 19531], period 6.03 s against t_bu + t_fp = 9.79 s, stuck 0.40)."""
+    case = presets.well_b_case(dt=0.01, T=60.0)
     r = fc.run_fieldcase(case, window=(30.0, 60.0))
     assert not r.failed, r.reason
     m, a = r.measures, r.analytics
     print(f"{r.plant} {r.cells} cells, dt {case.dt}: band [{m.torque_min:.0f}, {m.torque_max:.0f}] N m against "
-          f"[{a.band_low:.0f}, {a.band_high:.0f}]; period {m.period} s against {a.period:.2f} s "
-          f"(t_bu {a.build_up_time:.2f} + t_fp {a.fundamental_period:.2f}); stuck fraction {m.stuck_fraction:.3f}")
-    assert m.stuck_fraction > 0.0 and m.onsets.size >= 2 and m.period is not None
+          f"[{a.band_low:.0f}, {a.band_high:.0f}]; period {m.period:.3f} s (onsets {m.onset_period}) against "
+          f"{a.period:.2f} s (t_bu {a.build_up_time:.2f} + t_fp {a.fundamental_period:.2f}); stuck fraction "
+          f"{m.stuck_fraction:.3f}")
+    assert 0.1 < m.stuck_fraction < 0.9 and m.onsets.size >= 4
+    assert m.period == pytest.approx(m.onset_period, rel=0.05)
+    assert 0.85 * a.band_low < m.torque_min and m.torque_max < 1.15 * a.band_high
+    assert m.torque_max - m.torque_min > 0.5 * (a.band_high - a.band_low)
 
 
 def _write_config(tmp_path, **field):

@@ -125,10 +125,27 @@ def test_measures_on_a_synthetic_stick_slip_record():
     y = np.where(ph < 3.0, 0.0, 8.0 * np.sin(math.pi * (ph - 3.0) / 2.0) + 1.0)
     M = np.where(ph < 3.0, 10.0 + 2.0 * ph, 12.0)
     m = measure_stick_slip(t, M, y, (10.0, 50.0), stick_speed=0.5)
-    assert m.period == pytest.approx(5.0, abs=2e-3)
+    assert m.onset_period == pytest.approx(5.0, abs=2e-3)
+    assert m.period == pytest.approx(5.0, rel=2e-3)          # the torque's autocorrelation
     assert m.stuck_fraction == pytest.approx(0.6, abs=2e-3)
     assert m.torque_min == pytest.approx(10.0) and m.torque_max == pytest.approx(16.0, abs=1e-2)
+    # chatter about the sticking threshold inside a stuck phase counts once (hysteresis to slip_speed)
+    yc = y + np.where((ph > 1.0) & (ph < 1.2), 0.6 * (np.sin(200 * t) > 0), 0.0)
+    mc = measure_stick_slip(t, M, yc, (10.0, 50.0), stick_speed=0.5, slip_speed=4.0)
+    assert mc.onset_period == pytest.approx(5.0, abs=2e-3) and mc.onsets.size == 8
     steady = measure_stick_slip(t, np.full_like(t, 3.0), np.full_like(t, 4.0), (10.0, 50.0), 0.5)
-    assert steady.period is None and steady.stuck_fraction == 0.0 and steady.torque_mean == pytest.approx(3.0)
+    assert steady.period is None and steady.onset_period is None and steady.stuck_fraction == 0.0
+    assert steady.torque_mean == pytest.approx(3.0)
     with pytest.raises(ValueError, match="window"):
         measure_stick_slip(t, M, y, (20.0, 10.0), 0.5)
+
+
+def test_autocorrelation_period():
+    """A sine of period 3.7 s plus its second harmonic, on a non-uniform grid: the period to 1e-3; a
+    monotone ramp has none."""
+    from drill.studies.startup import autocorrelation_period
+
+    t = np.sort(np.random.default_rng(1).uniform(0.0, 40.0, 20000))
+    x = np.sin(2 * np.pi * t / 3.7) + 0.3 * np.sin(4 * np.pi * t / 3.7 + 0.4)
+    assert autocorrelation_period(t, x) == pytest.approx(3.7, rel=1e-3)
+    assert autocorrelation_period(t, t) is None
