@@ -574,7 +574,7 @@ class BandedInclusion:
             stall = stall + 1 if nR > 0.9 * best else 0
             best = min(best, nR)
             if _TRACE:
-                print(f"it {it} t {t:.3g} nR {nR:.3e} cert {cert:.3e} pinned {np.sum(self._slopes(z, p) <= 1e-14)}")
+                print(f"it {it} t {t:.3g} nR {nR:.3e} crit {crit:.3e} pinned {np.sum(self._slopes(z, p) <= 1e-14)}")
         y = self._keep(p) if self._unit_scale else p / self.s
         # the element of B(y) selected: f_u = Γ⁻¹(z − p) ∈ c F̃(p), F̃ = F + γI
         f = np.subtract(z, p)

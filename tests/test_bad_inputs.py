@@ -46,6 +46,12 @@ PKG_DIRS = tuple(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__
 # ----------------------------------------------------------------------------------------------
 # small valid building blocks
 # ----------------------------------------------------------------------------------------------
+
+def _claims_monotone(law):
+    """A non-monotone law that declares itself monotone (refused: its graph is sampled)."""
+    law.monotone = True
+    return law
+
 def M(**kw) -> DrillString:
     base = dict(length=1.0, density=1.0, shear_modulus=1.0, bit_inertia=1.0, Gamma=1.0,
                 bit_friction=Coulomb(0.5, 0.1))
@@ -281,8 +287,8 @@ CASES = [
                                                      ArctanFriction(0.3 if xi < 0.5 else -1.0)),
         r"distributed_friction\(ξ\) must return a ScalarLaw.*ξ=0\.5.*gain must be finite and >= 0"),
     api("distributed-not-monotone-on-part", lambda tp: M(distributed_friction=lambda xi:
-                                                           ArctanFriction(0.3) if xi < 0.5 else PaperBitFriction()),
-        r"distributed_friction must be maximal monotone.*ξ=0\.5"),
+                                                           ArctanFriction(0.3) if xi < 0.5 else _claims_monotone(PaperBitFriction())),
+        r"distributed_friction must be maximal monotone.*ξ=0\.5"),     # (a non-monotone law declared monotone)
     api("distributed-bounded-domain", lambda tp: M(distributed_friction=NormalCone(-1.0, 1.0)),
         r"distributed_friction must be everywhere defined"),
     api("distributed-string", lambda tp: M(distributed_friction="arctan"),

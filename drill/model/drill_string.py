@@ -16,6 +16,7 @@ which the implicit step stays uniquely solvable.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Sequence, Union
 
@@ -53,17 +54,22 @@ def _law_monotone(law) -> bool:
     return bool(getattr(law, "monotone", True))
 
 
-def _sampled_monotone(law, name: str, scale: float = 1.0) -> None:
-    """Spot check of monotonicity on a sample: sup F(v_i) <= inf F(v_{i+1}) for v_i < v_{i+1}."""
+def _sampled_monotone(law, name: str, scale: float = 1.0, gamma: float = 0.0) -> None:
+    """Spot check of monotonicity of F + γI on a sample: sup F(v_i) + γv_i <= inf F(v_{i+1}) + γv_{i+1}
+    for v_i < v_{i+1} (γ = 0: F itself)."""
     v = np.concatenate([-np.logspace(3, -9, 121), [0.0], np.logspace(-9, 3, 121)]) * scale
     lo, hi = law.bounds(v)
-    lo, hi = np.asarray(lo), np.asarray(hi)
+    lo, hi = np.asarray(lo) + gamma * v, np.asarray(hi) + gamma * v
     ok = ~np.isnan(lo)
     lo, hi, vv = lo[ok], hi[ok], v[ok]
     tol = 1e-12 * (1.0 + np.abs(hi[:-1]))
     bad = np.flatnonzero(hi[:-1] > lo[1:] + tol)
     if bad.size:
         i = bad[0]
+        if gamma > 0:
+            raise ValueError(f"{name}: F + gamma*I must be maximal monotone (gamma={gamma:g}, the law's "
+                             f"monotonicity defect): F({vv[i]:.3g}) + gamma*v ∋ {hi[i]:.6g} > {lo[i + 1]:.6g} ∈ "
+                             f"F({vv[i + 1]:.3g}) + gamma*v; the law's gamma is too small")
         raise ValueError(f"{name} must be maximal monotone (Assumption 3.1): F({vv[i]:.3g}) ∋ {hi[i]:.6g} > "
                          f"{lo[i + 1]:.6g} ∈ F({vv[i + 1]:.3g}); for a non-monotone law set "
                          f"monotone=False and gamma (F + gamma*I monotone)")
@@ -82,7 +88,11 @@ class DrillString:
     bit_friction: F_e, a :class:`monotone.ScalarLaw` with 0 ∈ int dom F_e, maximal monotone
         (Assumption 3.1 (d)), or a law with ``monotone = False`` and defect ``gamma``.
     distributed_friction: F_d: None, a ScalarLaw with dom = R, or a callable ξ ↦ ScalarLaw
-        (position-dependent Nemytskii relation (3.1), Assumption 3.1 (b)).
+        (position-dependent Nemytskii relation (3.1), Assumption 3.1 (b)); maximal monotone, or
+        (beyond the paper's Assumption 3.1 (b)(ii)) a law with ``monotone = False`` and a finite
+        defect ``gamma`` (F_d(ξ, ·) + γ(ξ)I maximal monotone, e.g. a Stribeck law along the string):
+        the time stepper then enforces the step condition dt·γ(ξ_j) < ρ(ξ_j) at every node (see
+        :class:`drill.numerics.stepper.StepFactor`).
     initial_strain, initial_velocity: τ0 = φ0', v0 (floats or callables of ξ; default 0).
     initial_bit_velocity: y(0) (default v0(ℓ)).
     top_inertia: J_t >= 0, a lumped top-drive rotor at ξ = 0 (J_t z' = G φ_ξ(0⁺) − u, u the applied
@@ -377,9 +387,17 @@ def _check_distributed_law(law, xi: float) -> None:
     if not isinstance(law, ScalarLaw):
         raise ValueError("distributed_friction must be a monotone.ScalarLaw or a callable ξ -> ScalarLaw "
                          f"(Assumption 3.1 (b), measurable in ξ); got {law!r} ({type(law).__name__}) at ξ={xi:g}")
-    if not _law_monotone(law) or _law_gamma(law) > 0:
-        raise ValueError("distributed_friction must be maximal monotone for a.e. ξ "
-                         f"(Assumption 3.1 (b)(ii)); the law at ξ={xi:g} is not monotone")
+    gamma = 0.0
+    if not _law_monotone(law):
+        # beyond Assumption 3.1 (b)(ii): F + γI maximal monotone with a finite defect γ >= 0
+        try:
+            gamma = _law_gamma(law)
+        except (TypeError, ValueError):
+            gamma = math.nan
+        if not (math.isfinite(gamma) and gamma >= 0):
+            raise ValueError("distributed_friction must be maximal monotone for a.e. ξ (Assumption 3.1 (b)(ii)), "
+                             f"or a law with monotone=False and a finite gamma >= 0 (F + gamma*I monotone); "
+                             f"the law at ξ={xi:g} has gamma={getattr(law, 'gamma', None)!r}")
     for v in (-1e6, -1.0, 0.0, 1.0, 1e6):
         try:
             ok = law.in_domain(v)
@@ -389,7 +407,7 @@ def _check_distributed_law(law, xi: float) -> None:
             raise ValueError("distributed_friction must be everywhere defined, dom F_d(ξ,·) = R "
                              f"(Assumption 3.1 (b)(i)); v={v:g} is outside at ξ={xi:g}")
     try:
-        _sampled_monotone(law, "distributed_friction")
+        _sampled_monotone(law, "distributed_friction", gamma=gamma)
     except ValueError as exc:
         raise ValueError(f"{exc} (the law at ξ={xi:g})") from None
 

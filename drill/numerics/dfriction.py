@@ -119,7 +119,12 @@ class DistributedFrictionSolvers:
         if inc is None:
             g = self.grid
             zero = Zero()
-            laws = [zero if l is None else l for l in self._fd] + [g.bit_friction]
+            # one object per group of equal laws (the stepper's grouping by class and parameters): a
+            # callable ξ -> Law(…) returning fresh but equal objects is one group, not one per node
+            laws = [zero] * g.N + [g.bit_friction]
+            for law, idx in list(self._groups_s) + list(self._groups_r):
+                for j in idx:
+                    laws[j] = law
             W = np.concatenate([g.dual, [1.0 / g.Gamma]])
             try:
                 inc = BandedInclusion([F.diag, F.off], laws, W, F.h, tol=self.newton_tol,
@@ -171,18 +176,25 @@ class DistributedFrictionSolvers:
         hits its cap: ADMM for min ½vᵀHv − rᵀv + h Σ Φ_j(v_j) with the splitting v = w and the
         diagonal penalty P = sqrt(diag(M) diag(H)):
             v ← (H + P)⁻¹(r + P(w − μ)),  w_j ← J_{λ_j/P_j F_j}(v_j + μ_j),  μ ← μ + v − w,
-        convergent for convex Φ (monotone laws); every ``inner`` ADMM iterations the banded
+        convergent for convex Φ (monotone laws; non-monotone ones through the γ-shift, with H̃ and F + γI); every ``inner`` ADMM iterations the banded
         solver is restarted from w (at most 8 iterations); the first success is returned."""
         g = self.grid
         N = g.N
         p = np.sqrt(F.mass * F.diag)
+        lam_w = np.concatenate([F.lam_d, [F.h / g.Gamma]])
+        laws = list(self._groups_s) + list(self._groups_r) + [(g.bit_friction, np.array([N]))]
+        # non-monotone laws: the γ-shifted problem (stepper docstring, "the step condition"), convex:
+        # H̃ = H − h diag(wγ) and the laws F + γI, whose resolvent is J_{a(F+γ)}(x) = J_{a/(1+aγ) F}(x/(1+aγ))
+        gam = np.zeros(N + 1)
+        for law, idx in laws:
+            gam[idx] = law_gamma(law)
         if getattr(F, "_admm_chol", None) is None:
             ab = np.zeros((2, N + 1))
             ab[0, 1:] = F.off
-            ab[1] = F.diag + p
+            ab[1] = F.diag - lam_w * gam + p
             F._admm_chol = cholesky_banded(ab, lower=False)
-        lam = np.concatenate([F.lam_d, [F.h / g.Gamma]]) / p
-        laws = list(self._groups_s) + list(self._groups_r) + [(g.bit_friction, np.array([N]))]
+        lam = lam_w / p
+        shift = 1.0 + lam * gam
         w = v0.copy()
         mu = np.zeros(N + 1)
         total = 0
@@ -191,7 +203,7 @@ class DistributedFrictionSolvers:
                 v, info = dpbtrs(F._admm_chol, r + p * (w - mu))
                 w = v + mu
                 for law, idx in laws:
-                    w[idx] = law.resolvent_batch(w[idx], lam[idx])
+                    w[idx] = law.resolvent_batch(w[idx] / shift[idx], lam[idx] / shift[idx])
                 mu = mu + v - w
             total += inner
             try:

@@ -49,11 +49,36 @@ Solvers
   impedance); only the linear term is updated per step).  Laws without a conic potential raise
   ``ValueError``.
 
-Non-monotone bit laws (F_e + γI monotone, γ > 0): the scalar bit inclusion
-v_N + (h g_N/Γ) F_e(v_N) ∋ a_N is uniquely solvable for every a_N iff 1 − h g_N γ/Γ > 0.
-Since 1/g_N ≈ J_h/Γ + h √(Gρ) (the bit mass plus the string's impedance over one step), this is
-the characteristic-form condition J/h + Γ G/c > γ.  It is checked, and a ``ValueError``
-naming dt and γ is raised otherwise.
+Non-monotone laws: the step condition
+----------------------------------------
+A law with ``monotone = False`` has a defect γ >= 0 (F + γI maximal monotone): γ_e at the bit,
+γ_j = γ(ξ_j) at node j for distributed friction.  Write φ_i for the potentials (φ_i + ½γ_i v²
+convex) and w = (Δ_0, …, Δ_{N−1}, 1/Γ).  The step is the optimality condition of
+
+    min_v  ½ vᵀH v − rᵀv + h Σ_i w_i φ_i(v_i)  =  ½ vᵀH̃ v − rᵀv + h Σ_i w_i φ̃_i(v_i),
+    H̃ = H − h diag(w γ),   φ̃_i = φ_i + ½ γ_i v²  (convex)                              (γ-shift)
+
+so it is uniquely solvable for every r -- the step operator is single-valued, the step a resolvent
+of a maximal monotone operator in the H̃-inner product -- when H̃ is positive definite, the
+eliminated problem then being strongly convex (modulus λ_min(H̃)).  Two conditions give that:
+
+  (N) at every node j < N:  h Δ_j γ_j < H_jj − Σ_{k≠j} |H_jk| = ρ_j Δ_j (+ θhκ at j = 0),
+      i.e. dt·γ(ξ_j) < ρ(ξ_j), the law's defect over one step below the node's mass per unit
+      length (the rows of the stiffness part (θh)²KᵀW_cK sum to zero, so the Gershgorin margin of
+      row j of H is its mass term).  Then the node block H̃_ww is strictly diagonally dominant
+      with positive diagonal, hence positive definite.
+  (B) at the bit: the last pivot of the LDLᵀ factorisation of H̃, i.e. the Schur complement
+      1/g̃_N − hγ_e/Γ with g̃ = (H − h diag(wγ, 0))⁻¹ e_N, is > 0.  Given (N), H̃ ≻ 0 iff (B).
+      Without distributed non-monotone laws g̃ = g = H⁻¹e_N and (B) is 1 − h g_N γ_e/Γ > 0,
+      the condition under which the scalar bit inclusion v_N + (h g_N/Γ) F_e(v_N) ∋ a_N is uniquely
+      solvable; since 1/g_N ≈ J_h/Γ + h √(Gρ) (the bit mass plus the string's impedance over one
+      step), it is the characteristic-form condition J/h + Γ G/c > γ_e.
+
+Both are checked when the step data are built (:class:`StepFactor`); a ``ValueError`` names dt,
+the node (or the bit) and the largest admissible dt: for (N) min_j ρ_jΔ_j/(Δ_jγ_j − θκ[j = 0])
+exactly, for (B) the largest dt found by bisection at which (N) and (B) hold.  (N) is sufficient,
+not necessary, for H̃_ww ≻ 0; it is the per-node form, independent of the grid's stiffness.
+The banded solver works on the γ-shifted problem (monotone.banded, (R)), which is convex.
 
 Faults: a NaN/inf in the new state raises :class:`NonFiniteError` (a ``SolverFailure``) with the
 step time ``t``, the ``component`` ("bit velocity y", "strain tau", "velocity v") and the cell or
@@ -99,6 +124,84 @@ def _has_param_repr(law) -> bool:
     return type(law).__repr__ is not object.__repr__
 
 
+def _node_gammas(grid: StaggeredGrid) -> np.ndarray | None:
+    """γ_j = γ(ξ_j) of the distributed laws at the nodes (None if every one is monotone)."""
+    if grid.fd_laws is None:
+        return None
+    gam = np.array([0.0 if l is None else law_gamma(l) for l in grid.fd_laws])
+    return gam if np.any(gam > 0) else None
+
+
+def _bit_margin(st: "Stepper", h: float, kappa: float, gam_d: np.ndarray | None) -> float:
+    """Condition (B) of the module docstring at step size h, relative: 1 − hγ_e/(Γ p_N) with p_N the
+    last LDLᵀ pivot of H − h diag(Δγ_d, 0) (> 0: admissible; −inf if a pivot is not positive)."""
+    g = st.grid
+    he = st.theta * h
+    w = g.G_c / g.dxi
+    diag = np.concatenate([g.rho_n * g.dual, [g.J / g.Gamma]])
+    diag[:-1] += he * he * w
+    diag[1:] += he * he * w
+    diag[0] += he * kappa
+    if gam_d is not None:
+        diag[:-1] -= h * g.dual * gam_d
+    d, _, info = dpttrf(diag, -he * he * w)
+    if info != 0 and info != g.N + 1:
+        return -math.inf                      # (N) fails at this h: a node pivot is not positive
+    piv = float(d[-1]) if info == 0 else 0.0
+    if not piv > 0:
+        return -math.inf
+    return 1.0 - h * law_gamma(g.bit_friction) / (g.Gamma * piv)      # 1 − h g̃_N γ_e/Γ, g̃_N = 1/pivot
+
+
+def _check_step_condition(st: "Stepper", h: float, kappa: float, mass: np.ndarray, diag: np.ndarray,
+                          off: np.ndarray, gN: float) -> None:
+    """Conditions (N) and (B) of the module docstring ("Non-monotone laws: the step condition"):
+    the γ-shifted step matrix H̃ = H − h diag(wγ) positive definite, so that the step is uniquely
+    solvable; a ValueError naming dt, the node and the largest admissible dt otherwise."""
+    g = st.grid
+    gam_e = law_gamma(g.bit_friction)
+    gam_d = _node_gammas(g)
+    if gam_d is None and not gam_e > 0:
+        return
+    if gam_d is not None:
+        # (N): h Δ_j γ_j < ρ_j Δ_j (+ θhκ at node 0), the Gershgorin margin of row j of H
+        margin = mass[:-1].copy()
+        margin[0] += st.theta * h * kappa
+        bad = np.flatnonzero(h * g.dual * gam_d >= margin)
+        if bad.size:
+            with np.errstate(divide="ignore"):
+                rate = g.dual * gam_d
+                rate[0] -= st.theta * kappa
+                dt_max = np.where(rate > 0, mass[:-1] / np.where(rate > 0, rate, 1.0), np.inf)
+            j = int(bad[np.argmin(dt_max[bad])])          # the node with the smallest admissible dt
+            raise ValueError(
+                f"dt={h:.6g} is too large for the non-monotone distributed friction at node {j} "
+                f"(ξ={g.xi_nodes[j]:.6g}, gamma={gam_d[j]:.6g}, density {g.rho_n[j]:.6g}): the implicit step is "
+                f"uniquely solvable when dt*gamma(ξ_j) < ρ(ξ_j) at every node (the γ-shifted step stays "
+                f"strongly convex; {bad.size} of {g.N} nodes violate it); the largest admissible dt is "
+                f"{float(dt_max[j]):.6g}")
+    if gam_d is None:
+        ok, value = 1.0 - h * gN * gam_e / g.Gamma > 0, 1.0 - h * gN * gam_e / g.Gamma
+    else:
+        value = _bit_margin(st, h, kappa, gam_d)
+        ok = value > 0
+    if not ok:
+        lo, hi = 0.0, h                      # bisection on the step size for the largest admissible dt
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            node_ok = gam_d is None or bool(np.all(mid * g.dual * gam_d < mass[:-1] + np.eye(1, g.N, 0).ravel()
+                                                      * (st.theta * mid * kappa)))
+            if node_ok and _bit_margin(st, mid, kappa, gam_d) > 0:
+                lo = mid
+            else:
+                hi = mid
+        raise ValueError(
+            f"dt={h:.6g} is too large for the non-monotone bit law (gamma={gam_e:.6g}) at the bit node {g.N}: the "
+            f"implicit step is uniquely solvable only if 1 - dt*g_N*gamma/Gamma > 0 (≈ J/dt + Gamma*G/c > gamma"
+            f"{'' if gam_d is None else ', with g_N of the γ-shifted string'}), here the margin is {value:.3g}; "
+            f"the largest admissible dt is {lo:.6g}; reduce dt")
+
+
 class StepFactor:
     """Everything that depends on (h, impedance): banded H, its Cholesky factor, g = H⁻¹e_N, the
     coefficients of the step, and the formulas of the step in place (:meth:`rhs`,
@@ -128,12 +231,7 @@ class StepFactor:
         self.gvec = cho_solve_banded((self.chol, False), e)
         self.gN = float(self.gvec[-1])
         self.lam_bit = h * self.gN / g.Gamma
-        gam = law_gamma(g.bit_friction)
-        if gam > 0 and not 1.0 - self.lam_bit * gam > 0:
-            raise ValueError(
-                f"dt={h:.6g} is too large for the non-monotone bit law (gamma={gam:.6g}): the implicit step "
-                f"is uniquely solvable only if 1 - dt*g_N*gamma/Gamma > 0 (≈ J/dt + Gamma*G/c > gamma), "
-                f"here 1 - dt*g_N*gamma/Gamma = {1 - self.lam_bit * gam:.3g}; reduce dt")
+        _check_step_condition(st, h, kappa, self.mass, diag, off, self.gN)
         self.w = w
         self.lam_d = h * g.dual                # friction parameter at nodes j < N
         self.grid_N, self.Gamma, self.dual = N, g.Gamma, g.dual

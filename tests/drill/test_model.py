@@ -7,6 +7,12 @@ from drill import DrillString, Section
 from drill.model.friction import ArctanFriction, Coulomb, PaperBitFriction, Stribeck
 
 
+
+def _understated(law):
+    """A non-monotone law whose declared defect γ is too small (F + γI not monotone)."""
+    law.gamma = 0.5 * law.gamma
+    return law
+
 def base(**kw):
     args = dict(length=1.0, density=1.0, shear_modulus=1.0, bit_inertia=1.0, Gamma=1.0,
                 bit_friction=Coulomb(0.5, 0.1))
@@ -43,7 +49,7 @@ class DecreasingLaw(ScalarLaw):
     ({"bit_friction": lambda v: v}, "bit_friction"),
     ({"bit_friction": NormalCone(0.0, 1.0)}, "0 ∈ int dom"),
     ({"bit_friction": DecreasingLaw()}, "bit_friction must be maximal monotone"),
-    ({"distributed_friction": PaperBitFriction()}, "distributed_friction must be maximal monotone"),
+    ({"distributed_friction": _understated(PaperBitFriction())}, r"F \+ gamma\*I must be maximal monotone"),
     ({"distributed_friction": NormalCone(-1.0, 1.0)}, "everywhere defined"),
     ({"distributed_friction": lambda xi: DecreasingLaw()}, "distributed_friction must be maximal monotone"),
     ({"distributed_friction": "arctan"}, "distributed_friction"),
