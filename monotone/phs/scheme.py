@@ -119,6 +119,60 @@ class PHSTrajectory(Trajectory):
         j = 0 if end == "left" else self.disc.N
         return np.array([self.disc.flows(y, u)[j, pair] for y, u in zip(self.values, self.inputs)])
 
+    def boundary_effort(self, end: str, pair: int = 0) -> np.ndarray:
+        """The physical effort σ_pair at the end over time (the trace of the cell variable's
+        co-energy: a force, a voltage, a pressure), from the port: an Effort port's u (or 0); a Flow
+        port's reaction e = m_end (u_k − u_{k−1})/h + (Gᵀē)_end (the removed node's balance, with
+        its half-cell mass; NaN at t_0 — the θ-average of the effort over the step, i.e. a value at
+        t_{k−1} + θh: read it there (second order for θ = ½)); a Relation's e = −c f_k − m (v_k − v_{k−1})/h (f_k the
+        selection of the step; NaN at t_0); a Capacitor's e = −z; then σ = ∓e/κ."""
+        d = self.disc
+        S = d.system
+        if end not in ("left", "right"):
+            raise ValueError(f"end must be 'left' or 'right', got {end!r}")
+        if not (isinstance(pair, (int, np.integer)) and 0 <= pair < d.k):
+            raise ValueError(f"pair must be an integer in 0..{d.k - 1}, got {pair!r}")
+        port = (S.left if end == "left" else S.right)[pair]
+        kappa = S.pairs[pair].kappa
+        sgn = -kappa if end == "left" else kappa            # e = sgn · σ
+        j = 0 if end == "left" else d.N
+        n_t = self.times.size
+        th = float(self.info.get("theta", 1.0))
+        from .description import Capacitor, Effort, Flow, Relation
+        if isinstance(port, Effort):
+            if not port.input:
+                return np.zeros(n_t)
+            col = d.inputs.index((end, pair))
+            return self.inputs[:, col] * S.input_gains.get((end, pair), 1.0)
+        e = np.full(n_t, np.nan)
+        h = np.diff(self.times)
+        if isinstance(port, Capacitor):
+            e = -self.values[:, d.cap_index[(end, pair)]]
+        elif isinstance(port, Flow):
+            col = d._full_col(j, pair)
+            gcol = d._Gfull[:, col].toarray().ravel()
+            E = self.values[:, :d.nQ]
+            Eb = th * E[1:] + (1.0 - th) * E[:-1]
+            f = self.flows_at(j, pair)
+            e[1:] = d.node_mass[j, pair] * np.diff(f) / h + Eb @ gcol
+        else:   # Relation
+            i = d.nQ + d.p_index[j, pair]
+            v = self.values[:, i]
+            r = int(np.flatnonzero(np.flatnonzero(d.relation_mask) == d.p_index[j, pair])[0])
+            e[1:] = -port.factor * self.selections[:, r] - port.mass * np.diff(v) / h
+        return e / sgn
+
+    def flows_at(self, j: int, pair: int) -> np.ndarray:
+        """The flow at node j of the pair over time (a prescribed flow from the input)."""
+        d = self.disc
+        i = d.p_index[j, pair]
+        if i >= 0:
+            return self.values[:, d.nQ + i].copy()
+        for col, (jj, a, gain) in d._flow_inputs.items():
+            if (jj, a) == (j, pair):
+                return gain * self.inputs[:, col]
+        return np.zeros(self.times.size)
+
     def to_pandas(self, columns=None):
         import pandas as pd
 
