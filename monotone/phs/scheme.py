@@ -54,10 +54,16 @@ class _Factor:
         d, th = st.disc, st.theta
         self.h = h
         K, Az = st.K, st.A_z
-        KA = (K @ sp.diags(1.0 / Az)).tocsr()
-        S = (KA @ K.T).tocsr()                       # K A_z⁻¹ Kᵀ (symmetric PSD)
+        # the top impedance of a feedback u = κ z + v, z = −gᵀx (implicit): on the eliminated class
+        # it enlarges the diagonal A_z (Ã = A_z + hθ Σ κ g_z²), on the kept class it adds hθ κ g_y g_yᵀ to H
+        self.Az_t = Az + h * th * (st.g_z ** 2 @ st.kappa) if st.kappa.any() else Az
+        KA = (K @ sp.diags(1.0 / self.Az_t)).tocsr()
+        S = (KA @ K.T).tocsr()                       # K Ã⁻¹ Kᵀ (symmetric PSD)
         self.S = S
         H = (sp.diags(st.A_y) + (th * h) ** 2 * S).tocsr()
+        if st.kappa.any():
+            gk = st.g_y * np.sqrt(st.kappa)[None, :]
+            H = (H + h * th * sp.csr_matrix(gk @ gk.T)).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
         self.inc = self.chol = self.schur = None
@@ -191,10 +197,11 @@ class PHSStepper:
     one or two entries (port relations only) by the Schur complement onto them after one banded
     Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
     more (distributed relations) by :class:`monotone.banded.BandedInclusion` on the whole kept
-    class; "banded": always the latter (a cross-check)."""
+    class; "banded": always the latter (a cross-check).  ``impedance``: κ >= 0 per input for the
+    feedback u = κ z + v (:meth:`step_feedback`; the drill string's top impedance), else 0."""
 
     def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50,
-                 solver: str = "auto"):
+                 solver: str = "auto", impedance=None):
         if not isinstance(disc, StaggeredPHS):
             raise ValueError(f"disc must be a StaggeredPHS, got {type(disc).__name__}")
         th = float(theta)
@@ -214,6 +221,15 @@ class PHSStepper:
             self.g_y, self.g_z = disc.g_Q, disc.g_P
             self.iy, self.iz = slice(0, disc.nQ), slice(disc.nQ, disc.dim)
         self.KT = self.K.T.tocsr()
+        kap = np.zeros(disc.m) if impedance is None else np.broadcast_to(np.asarray(impedance, float), (disc.m,)).copy()
+        if not np.all(np.isfinite(kap)) or np.any(kap < 0):
+            raise ValueError(f"impedance must be finite and >= 0 per input (a dissipative feedback u = κz + v), got {impedance}")
+        for c in np.flatnonzero(kap):
+            nz = np.count_nonzero(self.g_z[:, c])
+            if nz > 1:
+                raise ValueError(f"impedance on input {c}: its input vector has {nz} entries in the eliminated class "
+                                 f"(a diagonal elimination needs one); not implemented for this port")
+        self.kappa = kap
         self._cache: dict[float, _Factor] = {}
 
     def factor(self, h: float) -> _Factor:
@@ -228,17 +244,31 @@ class PHSStepper:
         return f
 
     def step(self, y_old: np.ndarray, u_old, u_new, h: float):
-        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations)."""
+        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations).
+        ``u_old``, ``u_new``: the inputs at t_{k−1}, t_k (with an ``impedance``, see :meth:`step_feedback`)."""
+        y, f, its, _ = self.step_feedback(y_old, u_old, u_new, h)
+        return y, f, its
+
+    def collocated(self, y: np.ndarray) -> np.ndarray:
+        """z = −gᵀy: the collocated outputs with the drill string's sign (supplied power −u·z; for
+        the drill's top torque z is the top velocity)."""
+        d = self.disc
+        return -(d.g_Q.T @ y[:d.nQ] + d.g_P.T @ y[d.nQ:])
+
+    def step_feedback(self, y_old: np.ndarray, u_old, v_new, h: float):
+        """One step with the feedback u_k = κ z_k + v_k (κ = ``impedance``, z = :meth:`collocated`,
+        implicit in z_k; without an impedance u_k = v_k): (y_k, f_k, iterations, u_k)."""
         F = self.factor(h)
         h = F.h
         th = self.theta
         m = self.disc.m
         u_old = np.asarray(u_old, float).reshape(m)
-        u_new = np.asarray(u_new, float).reshape(m)
-        ub = th * u_new + (1.0 - th) * u_old
+        v_new = np.asarray(v_new, float).reshape(m)
+        w = th * v_new + (1.0 - th) * u_old
         y0, z0 = y_old[self.iy], y_old[self.iz]
-        zeta = z0 + (th * h) * (self.g_z @ ub) / self.A_z
-        r = self.A_y * y0 + h * (self.K @ zeta) + h * (self.g_y @ ub)
+        Azt = F.Az_t
+        zeta = (self.A_z * z0 + h * (self.g_z @ w)) / Azt
+        r = self.A_y * y0 + h * (self.K @ (th * zeta + (1.0 - th) * z0)) + h * (self.g_y @ w)
         if th != 1.0:
             r -= th * (1.0 - th) * h * h * (F.S @ y0)
         if F.inc is not None:
@@ -262,18 +292,20 @@ class PHSStepper:
                 y[rel] = yi
                 f[rel] = hWf / (h * self.disc.W[rel])
         yb = th * y + (1.0 - th) * y0
-        z = z0 + h * ((self.g_z @ ub) - self.KT @ yb) / self.A_z
+        z = zeta - h * (self.KT @ yb) / Azt
         out = np.empty_like(y_old)
         out[self.iy], out[self.iz] = y, z
         if not math.isfinite(float(np.dot(out, out))):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")
-        return out, f, its
+        u_new = v_new + self.kappa * self.collocated(out) if self.kappa.any() else v_new
+        return out, f, its, u_new
 
     def simulate(self, u, y0, t) -> PHSTrajectory:
         """Run the scheme on the partition ``t`` (a :class:`Partition` or times) from the co-energy
         state ``y0`` with the inputs ``u`` (callable t ↦ R^m, a float for m = 1, or an array
-        (len(t), m)); energy balance (EB) recorded at every step."""
+        (len(t), m)); energy balance (EB) recorded at every step.  With an ``impedance`` ``u`` gives
+        v of the feedback u = κz + v and ``inputs`` records the applied u."""
         d = self.disc
         P = Partition(t)
         tt, hs = P.t, P.steps
@@ -296,6 +328,9 @@ class PHSStepper:
         A = np.concatenate([d.A_Q, d.A_P])
         g = np.vstack([d.g_Q, d.g_P])
         n_t = tt.size
+        U = U.copy()
+        if self.kappa.any():                      # U: the v of u = κz + v, replaced by the applied u
+            U[0] = U[0] + self.kappa * self.collocated(y0)
         Y = np.empty((n_t, d.dim))
         Y[0] = y0
         E = np.empty(n_t)
@@ -308,7 +343,7 @@ class PHSStepper:
         Wk = d.W
         for k in range(1, n_t):
             h = float(hs[k - 1])
-            y, f, its[k - 1] = self.step(Y[k - 1], U[k - 1], U[k], h)
+            y, f, its[k - 1], U[k] = self.step_feedback(Y[k - 1], U[k - 1], U[k], h)
             Y[k] = y
             E[k] = 0.5 * float(np.dot(A * y, y))
             xb = th * y + (1.0 - th) * Y[k - 1]
