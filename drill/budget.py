@@ -73,10 +73,13 @@ def work_limit() -> float:
     return stated if stated is not None else WORK_MAX
 
 
-def estimate(cells: float, steps: float, stored: float = 0.0) -> tuple[float, float]:
+def estimate(cells: float, steps: float, stored: float = 0.0, *, step_bytes: float | None = None) -> tuple[float, float]:
     """(bytes, cell-steps) of a run with ``cells`` cells, ``steps`` steps and ``stored`` stored
-    field snapshots (floats: the sizes of a study level may exceed any integer type)."""
-    mem = BYTES_PER_CELL * cells + BYTES_PER_STEP * steps + 8.0 * (2 * cells + 1) * stored
+    field snapshots (floats: the sizes of a study level may exceed any integer type);
+    ``step_bytes``: the bytes recorded per step (default :data:`BYTES_PER_STEP`; a plant that
+    keeps more per step says so, :attr:`drill.numerics.plant.Plant.bytes_per_step`)."""
+    per_step = BYTES_PER_STEP if step_bytes is None else float(step_bytes)
+    mem = BYTES_PER_CELL * cells + per_step * steps + 8.0 * (2 * cells + 1) * stored
     return mem, float(cells) * float(steps)
 
 
@@ -89,14 +92,14 @@ def _human(b: float) -> str:
 
 
 def check_run(cells: float, steps: float, stored: float = 0.0, *, name: str | None = None,
-              what: str = "the run") -> tuple[float, float]:
+              what: str = "the run", step_bytes: float | None = None) -> tuple[float, float]:
     """Refuse ``what`` before allocating when its memory exceeds :func:`available_memory` or its
     work exceeds :func:`work_limit`: a ValueError naming ``name`` (the parameter to change;
     default the dominant one of cells, dt and store_fields), the sizes and the estimate.
-    Returns the estimate (bytes, cell-steps)."""
-    mem, work = estimate(cells, steps, stored)
+    ``step_bytes`` as in :func:`estimate`.  Returns the estimate (bytes, cell-steps)."""
+    mem, work = estimate(cells, steps, stored, step_bytes=step_bytes)
     if name is None:
-        terms = {"cells": BYTES_PER_CELL * cells, "dt": BYTES_PER_STEP * steps,
+        terms = {"cells": BYTES_PER_CELL * cells, "dt": (BYTES_PER_STEP if step_bytes is None else step_bytes) * steps,
                  "store_fields": 8.0 * (2 * cells + 1) * stored}
         name = max(terms, key=terms.get)
     sizes = f"cells = {cells:.6g}, {steps:.6g} steps" + (f", {stored:.6g} stored fields" if stored else "")

@@ -11,6 +11,7 @@ boolean dtypes are refused, so no imaginary part is ever dropped.
     x = real_number("dt", dt, cond="> 0")      # float, finite, > 0, or ValueError naming dt
     a = real_array("yref(t)", values)          # float ndarray, or ValueError naming yref(t)
     flag = boolean("require_strong", value)    # True/False only
+    n = integer("cells", cells, cond=">= 1")   # an int (no bool, no 3.0, no "3"), >= 1
 
 Every entry point of ``monotone`` and ``drill`` validates its numbers here (drill's
 ``finite_number``, the friction laws' parameters, the config reader, the resolvent's ``lam``).
@@ -22,7 +23,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["is_real_number", "real_number", "real_array", "boolean"]
+__all__ = ["is_real_number", "real_number", "integer", "real_array", "boolean"]
 
 _CONDS = {"> 0": lambda v: v > 0, ">= 0": lambda v: v >= 0, ">= 1": lambda v: v >= 1, "": lambda v: True}
 
@@ -43,8 +44,11 @@ def real_number(name: str, value, *, kind: str = "a finite number", finite: bool
     """``float(value)`` for a real number ``value``, else a ValueError "``name`` must be <kind>".
 
     ``finite``: NaN and ±inf are refused ("``name`` must be finite"); ``cond`` (``"> 0"``,
-    ``">= 0"``, ``">= 1"`` or ``""``) is checked too.  Integers too large for a float (TOML
-    allows any number of digits) are refused with the range, never an OverflowError."""
+    ``">= 0"``, ``">= 1"`` or ``""``) is checked too ("``name`` must be finite and > 0").
+    Integers too large for a float (TOML allows any number of digits) are refused with the
+    range, never an OverflowError."""
+    if cond not in _CONDS:
+        raise ValueError(f"cond must be one of {sorted(_CONDS)}, got {cond!r}")
     if not is_real_number(value):
         raise ValueError(f"{name} must be {kind}, got {_show(value)}")
     try:
@@ -52,13 +56,27 @@ def real_number(name: str, value, *, kind: str = "a finite number", finite: bool
     except OverflowError:
         raise ValueError(f"{name} must be {kind} within the double range (|x| <= 1.8e308), "
                          f"got an integer of {len(str(abs(int(value))))} digits") from None
+    what = ("finite and " if finite else "") + cond if cond else "finite"
     if finite and not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    if not _CONDS[cond](v):
+        raise ValueError(f"{name} must be {what}, got {value!r}")
+    return v
+
+
+def integer(name: str, value, *, cond: str = "") -> int:
+    """``int(value)`` for a Python or numpy integer (not a bool, not a float such as 3.0 or a
+    string "3"), meeting ``cond`` (as :func:`real_number`), else a ValueError naming ``name``."""
     if cond not in _CONDS:
         raise ValueError(f"cond must be one of {sorted(_CONDS)}, got {cond!r}")
-    if not _CONDS[cond](v):
-        raise ValueError(f"{name} must be {cond}, got {value!r}")
-    return v
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu":
+        ok, value = True, value.item()
+    if not ok:
+        raise ValueError(f"{name} must be an integer{' ' + cond if cond else ''}, got {_show(value)}")
+    if not _CONDS[cond](value):
+        raise ValueError(f"{name} must be an integer {cond}, got {value!r}")
+    return int(value)
 
 
 def real_array(name: str, value, *, finite: bool = False) -> np.ndarray:

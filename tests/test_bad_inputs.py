@@ -321,7 +321,7 @@ CASES = [
     api("torque-char-array-wrong-length", lambda tp: chars.simulate(M(), torque=np.zeros(3), T=0.1, dt=0.01),
         r"torque given as an array must have one sample per time step"),
     api("torque-char-nan-later", lambda tp: chars.simulate(M(), torque=lambda t: 0.0 if t < 0.05 else math.inf,
-                                                           T=0.1, dt=0.01), r"torque u\(t\) must be finite"),
+                                                           T=0.1, dt=0.01), r"torque\(0\.05\) must be finite"),
     # -- numerics ------------------------------------------------------------------------------
     api("dt-zero", lambda tp: sim(dt=0.0), r"dt must be finite and > 0"),
     api("dt-nan", lambda tp: sim(dt=float("nan")), r"dt must be finite and > 0"),

@@ -46,6 +46,7 @@ from monotone import Coulomb, Relay, ScalarLaw, Zero
 
 from drill.control.funnel import FunnelController, barrier
 from drill.model.drill_string import DrillString
+from drill.numerics.inputs import torque_input
 
 __all__ = ["MOLResult", "method_of_lines", "regularise"]
 
@@ -216,17 +217,9 @@ class _History:
 # the method
 # ----------------------------------------------------------------------------------------------
 def _torque_fn(torque) -> Callable[[float], float]:
-    if torque is None:
-        return lambda t: 0.0
-    if callable(torque):
-        return torque
-    try:
-        c = float(torque)
-    except (TypeError, ValueError):
-        raise ValueError(f"torque must be None, a number or a callable of t, got {type(torque).__name__}") from None
-    if not math.isfinite(c):
-        raise ValueError(f"torque must be finite, got {torque!r}")
-    return lambda t: c
+    """The torque of :func:`drill.numerics.inputs.torque_input` (None, a number or a checked
+    callable of t; the method of lines evaluates it between grid points, so no samples)."""
+    return torque_input(torque)
 
 
 #: The clocks the budgets read (``max_cpu_s``, ``max_wall_s``); module attributes so that a test

@@ -80,13 +80,12 @@ naming dt and γ otherwise).
 from __future__ import annotations
 
 import math
-import time as _time
 from typing import Callable, Mapping
 
 import numpy as np
 
 from drill.model.drill_string import DrillString
-from drill.numerics.plant import Plant, Record, run_open_loop
+from drill.numerics.plant import Plant, Record
 from drill.result import EnergyBalance, SimulationResult, sticking_intervals
 from drill.numerics.timegrid import TimeGrid
 from drill.numerics.uniform import DelayResidual, dalembert, delay_residual, initial_functions, uniform_parameters
@@ -465,33 +464,12 @@ class CharacteristicsLoop:
 # ----------------------------------------------------------------------------------------------
 # open loop
 # ----------------------------------------------------------------------------------------------
-def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
-    if callable(torque):
-        out = np.empty(t.size)
-        for i, ti in enumerate(t):
-            out[i] = float(torque(float(ti)))
-    elif torque is None:
-        out = np.zeros(t.size)
-    elif np.ndim(torque) == 0:
-        try:
-            out = np.full(t.size, float(torque))
-        except (TypeError, ValueError):
-            raise ValueError(f"torque must be a number, a callable t -> u(t) or an array, got {torque!r}") from None
-    else:
-        out = np.asarray(torque, float)
-        if out.shape != t.shape:
-            raise ValueError(f"torque given as an array must have one sample per time step, length "
-                             f"{t.size} = ceil(T/dt) + 1, got shape {out.shape}")
-    if not np.all(np.isfinite(out)):
-        i = int(np.flatnonzero(~np.isfinite(out))[0])
-        raise ValueError(f"torque u(t) must be finite, got u={out[i]} at t={t[i]:g}")
-    return out
-
-
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, T: float = 10.0,
-             dt: float = 1e-3, initial: Mapping | None = None, scheme: str = "midpoint",
+             dt: float = 1e-3, initial: Mapping | None = None, scheme: str | None = None,
              stick_tol: float = 1e-12) -> SimulationResult:
-    """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5).
+    """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5): an alias
+    of ``drill.simulate(model, torque, T=T, dt=dt, solver="characteristics", ...)`` (the one run
+    pipeline, :mod:`drill.numerics.pipeline`: the same inputs, checks and result).
 
     Solves the bit inclusion J y' ∈ −(ΓG/c)(y − w_in(t)) − F_e(y) with the exactly transported
     invariant w_in (module docstring), for any scalar maximal monotone F_e (through its
@@ -499,7 +477,8 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
 
     Parameters
     ----------
-    model: uniform :class:`~drill.model.drill_string.DrillString`, ``distributed_friction=None``.
+    model: uniform :class:`~drill.model.drill_string.DrillString` (with distributed friction the
+        characteristic-grid plant :class:`drill.numerics.layered.CharacteristicGridPlant`, dt = ω/m).
     torque: u(t) = G φ_ξ(0,t): a callable of t (called once per sample with a float), a number,
         an array of n + 1 samples (n = ceil(T/dt)), or None (zero).
     T: final time.
@@ -507,19 +486,15 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
         the step must be <= ω = ℓ/c; exact delays when ω/step is an integer, else linear
         interpolation.
     initial: None (the model's data) or a mapping {strain, velocity, bit_velocity}.
-    scheme: ``"midpoint"`` (second order, exact sticking) or ``"euler"`` (implicit Euler).
+    scheme: ``"midpoint"`` (default: second order, exact sticking) or ``"euler"`` (implicit Euler).
 
     Returns a :class:`~drill.result.SimulationResult` with t, y, z, u, the energy balance
     (:meth:`CharacteristicsLoop.energy`), sticking intervals (|y| <= stick_tol) and params.
     """
-    grid = TimeGrid(T, dt)                 # the partition of drill.simulate: step T/n <= dt
-    wall = _time.perf_counter()
-    plant = CharacteristicsPlant(model, grid, initial=initial, scheme=scheme)
-    u = _torque_samples(torque, grid.t).tolist()
-    run_open_loop(plant, lambda t, _next=iter(u).__next__: _next())   # u_fn is called once per sample
-    wall = _time.perf_counter() - wall
-    loop = plant.loop
-    return loop.result(stick_tol=stick_tol, T=grid.T, wall_s=wall)
+    from drill.numerics.pipeline import run
+
+    return run(model, torque, T=T, dt=dt, solver="characteristics", initial=initial, scheme=scheme,
+               stick_tol=stick_tol)
 
 
 class CharacteristicsPlant(Plant):
@@ -530,6 +505,17 @@ class CharacteristicsPlant(Plant):
     "euler", at the bit) and ``initial`` (as :class:`CharacteristicsLoop`)."""
 
     name = "characteristics"
+    options = ("scheme", "initial")
+    with_distributed_friction = "drill.numerics.layered:CharacteristicGridPlant"   # the plant for F_d != 0
+    bytes_per_step = 1000   # the loop's histories: about 17 Python floats per step (see drill.budget)
+
+    @classmethod
+    def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:
+        """Before allocation: a uniform string and the step against ω (h <= ω, at most
+        MAX_DELAY_SAMPLES samples of the data); the budget's cells are ω/h."""
+        uniform_parameters(model)
+        TimeGrid.delay_of(h, model.delay, max_samples=MAX_DELAY_SAMPLES)
+        return super().size(model, h, options, closed_loop=closed_loop)
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, scheme: str = "midpoint",
                  initial: Mapping | None = None):
@@ -568,5 +554,8 @@ class CharacteristicsPlant(Plant):
         return self.loop.energy()
 
     def params(self) -> dict:
-        return {"scheme": self.loop.scheme, "delay_exact": self.loop.delay_exact}
+        L = self.loop
+        return {"scheme": L.scheme, "delay_exact": L.delay_exact, "omega": L.omega, "wave_speed": L.c,
+                "impedance": L.impedance, "initial_bit_velocity": L.y0,
+                "implicit_euler_steps": L._method.count(2), "located_events": L._method.count(3)}
 

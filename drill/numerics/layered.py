@@ -59,16 +59,15 @@ initial data or sampled torques → :class:`SimulationResult`).
 from __future__ import annotations
 
 import math
-import time as _time
 from typing import Callable, Mapping
 
 import numpy as np
 
 from drill.errors import NonFiniteError
 from drill.model.drill_string import DrillString, finite_number
-from drill.numerics.plant import Plant, run_open_loop
+from drill.numerics.plant import Plant
 from drill.numerics.timegrid import TimeGrid
-from drill.result import SimulationResult, sticking_intervals
+from drill.result import SimulationResult
 
 __all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
 
@@ -333,6 +332,7 @@ class LayeredPlant(Plant):
     ``travel_time`` (Σ τ_i) and ``layered_travel_time`` (h Σ N_i)."""
 
     name = "layered"
+    options = ("initial", "cells", "scheme")
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
                  cells: int | None = None, scheme: str = "euler"):
@@ -384,6 +384,7 @@ class CharacteristicGridPlant(LayeredPlant):
     the implicit-Euler characteristics scheme up to O(h) at jumps."""
 
     name = "characteristics"
+    options = ("initial",)
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None):
         secs = _sections(model)
@@ -398,30 +399,13 @@ class CharacteristicGridPlant(LayeredPlant):
         self.N = self.cells
 
 
-def _torque_fn(torque, h: float, n: int) -> Callable[[float], float]:
-    """u(t_k) from a callable, a number, an array of n + 1 samples or None."""
-    if torque is None:
-        return lambda t: 0.0
-    if callable(torque):
-        return lambda t: finite_number(f"torque({t:g})", torque(t))
-    if np.ndim(torque) == 0:
-        c = finite_number("torque", torque, "None, a number, a callable of t or an array")
-        return lambda t: c
-    out = np.asarray(torque, float)
-    if out.shape != (n + 1,) or not np.all(np.isfinite(out)):
-        raise ValueError(f"torque given as an array must hold {n + 1} = ceil(T/dt) + 1 finite samples, "
-                         f"got shape {out.shape}")
-    samples = out.tolist()
-    return lambda t: samples[int(round(t / h))]
-
-
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
              stick_tol: float = 1e-12) -> SimulationResult:
-    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering
-    (:class:`LayeredPlant` driven by :func:`drill.numerics.plant.run_open_loop`, as
-    ``drill.simulate(model, torque, T=T, dt=dt, solver="layered")``; here also with ``initial``
-    data and a torque given as samples).
+    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering: an alias
+    of ``drill.simulate(model, torque, T=T, dt=dt, solver="layered", initial=initial)`` (the one run
+    pipeline, :mod:`drill.numerics.pipeline`), except that ``params["cells"]`` is the list N_i of
+    cells per section (``drill.simulate`` reports their sum and the list as ``layered_cells``).
 
     model: a :class:`DrillString` from sections (or uniform); F_d any maximal monotone law
     (first order); torque u(t) = G φ_ξ(0,t): callable, number, array of n + 1 samples or None;
@@ -432,24 +416,8 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
     the uniform string without F_d; a ValueError names it).
     """
-    if scheme != "euler":
-        raise ValueError(f"scheme must be 'euler' (implicit Euler at the bit, the characteristic-grid plant's "
-                         f"step); {scheme!r} is a feature of the uniform characteristics solver "
-                         f"(drill.numerics.characteristics.simulate), got scheme={scheme!r}")
-    if not (np.isfinite(stick_tol) and stick_tol >= 0):
-        raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
-    grid = TimeGrid(T, dt)
-    u_fn = _torque_fn(torque, grid.h, grid.n)
-    wall, cpu = _time.perf_counter(), _time.process_time()
-    plant = LayeredPlant(model, grid, initial=initial)
-    run = run_open_loop(plant, u_fn)
-    wall, cpu = _time.perf_counter() - wall, _time.process_time() - cpu
-    rec = run.record
-    p = dict(model.parameters())
-    p.update(plant.params())
-    p.update(solver="layered", dt=grid.h, T=grid.T, cells=p.pop("layered_cells"), dt_requested=grid.dt_requested,
-             steps=grid.n, initial_bit_velocity=plant.y0, wall_s=wall, cpu_s=cpu)
-    t = grid.t
-    return SimulationResult(t=t, y=rec.y, z=rec.z, u=rec.u, energy=run.energy,
-                            sticking_intervals=sticking_intervals(t, rec.y, stick_tol), stick_tol=float(stick_tol),
-                            params=p)
+    from drill.numerics.pipeline import run
+
+    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol)
+    r.params["cells"] = r.params["layered_cells"]
+    return r

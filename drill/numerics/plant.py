@@ -25,6 +25,18 @@ Contract (:class:`Plant`)
   a plant with a compiled loop overrides it with the same effect.
 * :meth:`Plant.energy_balance` ``(rec)`` and :meth:`Plant.params` for the result.
 
+Options
+-------
+Each plant class declares the keyword options its constructor takes (:attr:`Plant.options`, a
+tuple of names; a class that does not declare them is read from its constructor's signature).
+The run pipeline (:func:`drill.simulate`) builds every plant by :meth:`Plant.from_options`: the
+declared options are passed, the others dropped with a :class:`PlantOptionWarning` (as SciPy's
+solvers warn about extraneous options), so the pipeline needs no ladder over plant types and a
+user's plant (:func:`register_solver`, or a class passed as ``solver=``) receives its options.
+:meth:`Plant.size` is the plant's part of the checks before allocation: the number of cells the
+memory and work budget (:func:`drill.budget.check_run`) is evaluated with, and the plant's own
+step checks (the PDE plant: :meth:`DrillString.check_step`).
+
 Registry
 --------
 :data:`SOLVERS` maps every solver name of every entry point (``drill.simulate``, the closed loop,
@@ -39,17 +51,48 @@ ValueError listing the names.
 """
 from __future__ import annotations
 
+import inspect
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from monotone.numbers import real_number
+
 from drill.numerics.state import check_finite_record
 from drill.numerics.timegrid import TimeGrid
 
-__all__ = ["Plant", "PDEPlant", "Record", "OpenLoopRun", "run_open_loop", "SOLVERS", "register_solver", "plant_class",
-           "solver_names"]
+__all__ = ["Plant", "PDEPlant", "PlantOptionWarning", "Record", "OpenLoopRun", "run_open_loop", "SOLVERS",
+           "register_solver", "plant_class", "solver_names", "known_options", "travel_time"]
+
+
+class PlantOptionWarning(UserWarning):
+    """An option was given to a plant that does not take it; the option was ignored."""
+
+
+def _caller_level() -> int:
+    """The ``stacklevel`` of the first frame outside the drill package (the user's call)."""
+    import os
+    import sys
+
+    pkg = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+    f, level = sys._getframe(1), 1
+    while f is not None and f.f_code.co_filename.startswith(pkg):
+        f, level = f.f_back, level + 1
+    return level
+
+
+def travel_time(model) -> float:
+    """The travel time ∫₀^ℓ sqrt(ρ/G) dξ of a wave along ``model`` (ω = ℓ/c for a uniform string;
+    the sum over the sections for a sectioned one; the trapezoidal rule on 1025 points else)."""
+    secs = getattr(model, "sections", None)
+    if secs:
+        return float(sum(s.length * math.sqrt(s.density / s.shear_modulus) for s in secs))
+    xi = np.linspace(0.0, model.length, 1025)
+    slow = np.sqrt(np.asarray(model.density(xi), float) / np.asarray(model.shear_modulus(xi), float))
+    return float(np.sum(0.5 * (slow[1:] + slow[:-1]) * np.diff(xi)))
 
 
 @dataclass
@@ -92,16 +135,61 @@ class Plant:
     #: the registry name of the plant (set by subclasses)
     name = "plant"
     cells: int | None = None
+    #: the keyword options of the constructor besides ``impedance`` (module docstring, "Options");
+    #: None: read from the constructor's signature (all options when it takes ``**options``)
+    options: tuple[str, ...] | None = None
+    #: bytes recorded per time step (the memory budget, :func:`drill.budget.check_run`)
+    bytes_per_step: float | None = None
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0):
         if not isinstance(grid, TimeGrid):
             raise ValueError(f"grid must be a drill.numerics.timegrid.TimeGrid, got {type(grid).__name__}")
-        kappa = float(impedance)
-        if not (math.isfinite(kappa) and kappa >= 0):
-            raise ValueError(f"impedance must be finite and >= 0 (a dissipative top feedback), got {impedance}")
+        kappa = real_number("impedance", impedance, cond=">= 0")   # a dissipative top feedback
         self.model, self.grid, self.kappa = model, grid, kappa
         self.h = grid.h
         self.k = -1                       # index of the last sample computed (-1: not started)
+
+    # -- construction from options (the run pipeline) ----------------------------------------
+    @classmethod
+    def declared_options(cls) -> tuple[str, ...] | None:
+        """The option names this class takes: its own :attr:`options`, else the keyword
+        parameters of its constructor (None: it takes any, ``**options``)."""
+        if cls.__dict__.get("options") is not None:
+            return tuple(cls.__dict__["options"])
+        params = inspect.signature(cls.__init__).parameters.values()
+        if any(p.kind is p.VAR_KEYWORD for p in params):
+            return None
+        return tuple(p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+                     and p.name not in ("self", "model", "grid", "impedance"))
+
+    @classmethod
+    def take_options(cls, options: dict, *, warn: bool = True) -> dict:
+        """The entries of ``options`` this class declares; the others are dropped, with a
+        :class:`PlantOptionWarning` naming them (``warn``)."""
+        decl = cls.declared_options()
+        if decl is None:
+            return dict(options)
+        rest = sorted(k for k in options if k not in decl)
+        if rest and warn:
+            warnings.warn(f"the {cls.__name__} plant takes no option {', '.join(rest)} (ignored; its options: "
+                          f"{', '.join(decl) or 'none'})", PlantOptionWarning, stacklevel=_caller_level())
+        return {k: v for k, v in options.items() if k in decl}
+
+    @classmethod
+    def from_options(cls, model, grid: TimeGrid, *, impedance: float = 0.0, **options) -> "Plant":
+        """The plant built from ``options``: those it declares (:meth:`take_options`)."""
+        return cls(model, grid, impedance=impedance, **cls.take_options(options))
+
+    @classmethod
+    def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:
+        """The checks of a run with step ``h`` before anything is allocated; returns the number
+        of cells its memory and work are budgeted with.  Default: the option ``cells`` if given,
+        else one cell per step of travel time (∫ sqrt(ρ/G)/h, the grid-free methods keep that many
+        samples of the travelling waves)."""
+        cells = options.get("cells")
+        if cells is not None:
+            return cells
+        return max(1, int(math.ceil(travel_time(model) / h)))
 
     # -- the contract ------------------------------------------------------------------------
     def start(self, v0: float) -> tuple[float, float, float]:
@@ -178,6 +266,22 @@ class PDEPlant(Plant):
     ceil(ℓ/0.02) (Table 1, Δξ = 0.02)."""
 
     name = "pde"
+    options = ("cells", "scheme", "theta", "step_solver")
+
+    @classmethod
+    def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:
+        """The cells of the staggered grid (the open loop asks for them; the closed loop defaults
+        to ceil(ℓ/0.02)), checked with the step: the implicit step is not numerically singular
+        (:meth:`DrillString.check_step`)."""
+        cells = options.get("cells")
+        if cells is None and not closed_loop:
+            raise ValueError("cells (the number of grid cells) must be given for the staggered PDE grid "
+                             "(solver 'fast', 'pde', 'clarabel' or 'monotone'); only solver='layered' and "
+                             "'characteristics' derive their grid from dt")
+        if cells is None:
+            cells = max(2, int(math.ceil(model.length / 0.02 - 1e-9)))
+        model.check_step(h, cells)
+        return int(cells)
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, cells: int | None = None,
                  scheme: str = "euler", theta: float = 0.5, step_solver: str = "fast"):
@@ -185,6 +289,7 @@ class PDEPlant(Plant):
         from drill.numerics.stepper import Stepper
 
         super().__init__(model, grid, impedance=impedance)
+        theta = real_number("theta", theta, kind="a number", finite=False)   # the stepper checks the range
         if cells is None:
             cells = max(2, int(math.ceil(model.length / 0.02 - 1e-9)))
         self.staggered = StaggeredGrid(model, cells)
@@ -252,10 +357,22 @@ SOLVERS: dict[str, tuple[type | str, dict]] = {
 
 def register_solver(name: str, cls: type, **options) -> None:
     """Add (or replace) a solver name: ``cls`` a :class:`Plant` subclass, ``options`` fixed
-    keyword arguments of its constructor."""
+    keyword arguments of its constructor (the run's options, e.g. ``cells``, are passed too:
+    those ``cls`` declares, :meth:`Plant.take_options`)."""
     if not (isinstance(cls, type) and issubclass(cls, Plant)):
         raise ValueError(f"a solver must be a drill.numerics.plant.Plant subclass, got {cls!r}")
-    SOLVERS[str(name)] = (cls, dict(options))
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a solver name must be a non-empty string, got {name!r}")
+    SOLVERS[name] = (cls, dict(options))
+
+
+def known_options() -> set[str]:
+    """Every option name some registered plant declares (a name no plant takes is a typo)."""
+    names: set[str] = set()
+    for solver in SOLVERS:
+        decl = plant_class(solver)[0].declared_options()
+        names.update(decl or ())
+    return names
 
 
 def solver_names() -> tuple[str, ...]:

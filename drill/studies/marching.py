@@ -13,6 +13,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from monotone.numbers import real_number
+
+from drill.budget import check_run
+from drill.numerics.inputs import torque_input
 from drill.numerics.timegrid import TimeGrid
 
 __all__ = ["RotaryDrive", "March", "march"]
@@ -38,13 +42,8 @@ class RotaryDrive:
     u_max: float = 1.0
 
     def __post_init__(self):
-        for name in ("k_s", "c_s"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise ValueError(f"RotaryDrive.{name} must be finite and >= 0, got {getattr(self, name)}")
-        if not (math.isfinite(self.u_max) and self.u_max > 0):
-            raise ValueError(f"RotaryDrive.u_max must be finite and > 0, got {self.u_max}")
-        if not math.isfinite(self.Omega):
-            raise ValueError(f"RotaryDrive.Omega must be finite, got {self.Omega}")
+        for name, cond in (("Omega", ""), ("k_s", ">= 0"), ("c_s", ">= 0"), ("u_max", "> 0")):
+            object.__setattr__(self, name, real_number(f"RotaryDrive.{name}", getattr(self, name), cond=cond))
 
 
 @dataclass
@@ -74,10 +73,15 @@ def march(model, T: float, dt: float, cells: int, *, torque: Callable | None = N
 
     if (torque is None) == (drive is None):
         raise ValueError("march needs exactly one of torque= or drive=")
+    if drive is not None and not isinstance(drive, RotaryDrive):
+        raise ValueError(f"drive must be a RotaryDrive, got {type(drive).__name__}")
     n = _steps(T, dt, "dt")
     every = n if sample_every is None else _steps(sample_every, dt, "dt (sample_every / dt)")
     if n % every:
         raise ValueError(f"sample_every must divide T: T/sample_every = {T / sample_every:.12g}")
+    model.check_step(T / n, cells)   # the checks of every run (drill.numerics.pipeline), before allocation:
+    check_run(cells, n, n // every + 1)   # the step is not singular; memory (the samples) and work
+    u_fn = None if torque is None else torque_input(torque)
     g = StaggeredGrid(model, cells)
     st = Stepper(g, scheme=scheme, theta=theta, solver=solver)
     h = T / n
@@ -86,8 +90,7 @@ def march(model, T: float, dt: float, cells: int, *, torque: Callable | None = N
     u = np.empty(n + 1)
     samples = np.empty((n // every + 1, g.dim))
     if drive is None:
-        u0 = float(torque(0.0))
-        s = st.initial_state(u0=u0)
+        s = st.initial_state(u0=u_fn(0.0))
     else:
         s = st.initial_state(u0=-_sat(drive.c_s * drive.Omega, drive.u_max))
     y[0], z[0], u[0] = s.y, s.z, s.traction
@@ -98,7 +101,7 @@ def march(model, T: float, dt: float, cells: int, *, torque: Callable | None = N
     for k in range(1, n + 1):
         tk = k * h
         if drive is None:
-            s = st.step(s, tk, float(torque(tk)))
+            s = st.step(s, tk, u_fn(tk))
         else:
             imp = drive.k_s * h + drive.c_s
             trial = st.step(s, tk, -drive.k_s * (drive.Omega * tk - phi_top) - drive.c_s * drive.Omega,

@@ -471,7 +471,7 @@ def test_bad_input_raises_clear_errors():
         ch.simulate(m, torque=ramp, T=1.0, dt=-1e-3)
     with pytest.raises(ValueError, match="T must be"):
         ch.simulate(m, torque=ramp, T=float("nan"), dt=1e-3)
-    with pytest.raises(ValueError, match="torque u\\(t\\) must be finite"):
+    with pytest.raises(ValueError, match="torque\\(0\\.51\\) must be finite"):
         ch.simulate(m, torque=lambda t: float("nan") if t > 0.5 else 0.0, T=1.0, dt=1e-2)
     with pytest.raises(ValueError, match="one sample per time step"):
         ch.simulate(m, torque=np.zeros(7), T=1.0, dt=1e-2)
