@@ -44,10 +44,11 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
+from monotone.numbers import real_number
 from monotone.roots import scalar_root
 
 from drill.control.funnel import Funnel, FunnelController, ModelConstants
-from drill.control.protocol import Controller, ControlLaw, check_gain
+from drill.control.protocol import Controller, ControlLaw
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult
 
@@ -121,7 +122,7 @@ def _target_fn(target) -> tuple[Callable[[np.ndarray], np.ndarray], float]:
             out = np.asarray(target(np.asarray(t, float)), float)
             return np.broadcast_to(out, np.shape(t)).astype(float)
         return f, float("nan")
-    r = check_gain("target", target, positive=True)
+    r = real_number("target", target, cond="> 0")
     return (lambda t: np.full(np.shape(t), r)), r
 
 
@@ -144,8 +145,8 @@ class PI(Controller):
     def __init__(self, target: Union[float, Callable], kp: float, ki: float):
         self._target, self.target_value = _target_fn(target)
         self.target = target
-        self.kp = check_gain("kp", kp)
-        self.ki = check_gain("ki", ki)
+        self.kp = real_number("kp", kp, cond=">= 0")
+        self.ki = real_number("ki", ki, cond=">= 0")
 
     def gains(self, model) -> tuple[float, float]:
         """(kp, ki) on ``model`` (the tuning rules of the subclasses read it)."""
@@ -193,10 +194,10 @@ class SoftTorque(PI):
     name = "SoftTorque"
 
     def __init__(self, target: Union[float, Callable], reflection: float = 0.1, kp_ratio: float = 1.0):
-        r1 = check_gain("reflection", reflection, positive=True)
+        r1 = real_number("reflection", reflection, cond="> 0")
         if not r1 < 1.0:
             raise ValueError(f"reflection must be in (0, 1) (|r(iω₁)| of the lowest mode), got {reflection}")
-        self.kp_ratio = check_gain("kp_ratio", kp_ratio, positive=True)
+        self.kp_ratio = real_number("kp_ratio", kp_ratio, cond="> 0")
         r_inf = abs(1.0 - self.kp_ratio) / (1.0 + self.kp_ratio)
         if not r1 > r_inf:
             raise ValueError(f"reflection must exceed |Z − kp|/(Z + kp) = {r_inf:.6g} (kp_ratio = {kp_ratio}): "
@@ -232,7 +233,7 @@ class ZTorque(PI):
 
     def __init__(self, target: Union[float, Callable], ki: float, impedance: Optional[float] = None):
         super().__init__(target, 0.0, ki)
-        self.impedance = None if impedance is None else check_gain("impedance", impedance, positive=True)
+        self.impedance = None if impedance is None else real_number("impedance", impedance, cond="> 0")
 
     def gains(self, model) -> tuple[float, float]:
         Z = string_impedance(model) if self.impedance is None else self.impedance

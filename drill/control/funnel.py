@@ -63,13 +63,12 @@ from typing import TYPE_CHECKING, Callable, Optional, Union
 import numpy as np
 
 from monotone.errors import ConvergenceError
+from monotone.numbers import boolean, real_array, real_number
 from monotone.roots import scalar_root
 
 from drill.control.funnel_boundary import Funnel, bump_paper, bump_unit
 from drill.control.protocol import ControlLaw, Controller
 from drill.errors import FunnelAssumptionError, FunnelViolation, user_stacklevel
-from drill.model.drill_string import finite_number
-from monotone.numbers import real_array
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult
 
@@ -86,10 +85,6 @@ FUNNEL_EDGE = 1e-12
 # ----------------------------------------------------------------------------------------------
 # funnel functions ψ ∈ Ψ
 # ----------------------------------------------------------------------------------------------
-def _finite(name: str, x) -> float:
-    return finite_number(name, x)
-
-
 def delay_time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
     """The closed loop's time grid: (n, h, exact_delay) with n = ceil(T/dt) steps of size
     h = T/n ≤ dt; h ≤ ω is required (the delayed values y(t−ω), v(t−2ω) lie in the past of the
@@ -305,27 +300,27 @@ class FunnelController(Controller):
             self._yref = yref
             self.yref_value = None
         else:
-            yv = _finite("yref", yref)
+            yv = real_number("yref", yref)
             self._yref = None
             self.yref_value = yv
-        self.k = _finite("k", k)
+        self.k = real_number("k", k)
         if self.k <= 0:
             raise ValueError(f"k must be > 0 (design parameter of (FC)), got {k}")
         for name, val in (("alpha", alpha), ("beta", beta)):
             if val is not None:
-                vv = _finite(name, val)
+                vv = real_number(name, val)
                 if vv <= 0:
                     raise ValueError(f"{name} must be > 0 (design parameter of (FC)), got {val}")
         self.alpha = None if alpha is None else float(alpha)
         self.beta = None if beta is None else float(beta)
-        self.v_hat = None if v_hat is None else _finite("v_hat", v_hat)
+        self.v_hat = None if v_hat is None else real_number("v_hat", v_hat)
         if mode not in ("oracle", "measured"):
             raise ValueError(f"mode must be 'oracle' or 'measured', got {mode!r}")
         self.mode = mode
         if gains not in ("dimensional", "paper"):
             raise ValueError(f"gains must be 'dimensional' or 'paper', got {gains!r}")
         self.gains = gains
-        self.shaping_time = _finite("shaping_time", shaping_time)
+        self.shaping_time = real_number("shaping_time", shaping_time)
         if self.shaping_time <= 0:
             raise ValueError(f"shaping_time must be > 0, got {shaping_time}")
         if bump is None or bump == "unit":
@@ -344,7 +339,7 @@ class FunnelController(Controller):
         if update == "explicit" and mode != "oracle":
             raise ValueError("update='explicit' (the comparison update) is available in mode='oracle' only")
         self.update = update
-        self.allow_nonuniform = bool(allow_nonuniform)
+        self.allow_nonuniform = boolean("allow_nonuniform", allow_nonuniform)
         if delays not in ("interpolate", "exact"):
             raise ValueError(f"delays must be 'interpolate' or 'exact', got {delays!r}")
         self.delays = delays

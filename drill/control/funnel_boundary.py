@@ -8,15 +8,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from monotone.numbers import real_array
-
-from drill.model.drill_string import finite_number
+from monotone.numbers import real_array, real_number
 
 __all__ = ["Funnel", "bump_unit", "bump_paper"]
-
-
-def _finite(name: str, x) -> float:
-    return finite_number(name, x)
 
 
 class Funnel:
@@ -29,7 +23,7 @@ class Funnel:
     """
 
     def __init__(self, a: float, b: float, d: float):
-        a, b, d = _finite("Funnel a", a), _finite("Funnel b", b), _finite("Funnel d", d)
+        a, b, d = real_number("Funnel a", a), real_number("Funnel b", b), real_number("Funnel d", d)
         if a < 0:
             raise ValueError(f"Funnel a must be >= 0 (ψ = a e^(-bt) + d), got {a}")
         if b < 0:

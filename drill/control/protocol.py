@@ -24,7 +24,6 @@ resolves it for one model and returns a :class:`ControlLaw`, the per-step state 
 """
 from __future__ import annotations
 
-import math
 from typing import Callable, Optional
 
 import numpy as np
@@ -94,14 +93,3 @@ class Controller:
     def law(self, model, T: float = 10.0, warn: bool = True) -> ControlLaw:
         """The :class:`ControlLaw` of this controller on ``model`` (a fresh state per run)."""
         raise NotImplementedError
-
-
-def check_gain(name: str, value, *, positive: bool = False) -> float:
-    """A finite gain >= 0 (> 0 with ``positive``); ValueError naming it otherwise."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (positive and v == 0):
-        raise ValueError(f"{name} must be finite and {'> 0' if positive else '>= 0'}, got {value!r}")
-    return v

@@ -22,7 +22,7 @@ from typing import Callable, Sequence, Union
 import numpy as np
 
 from monotone import ScalarLaw
-from monotone.numbers import is_real_number, real_array
+from monotone.numbers import is_real_number, real_array, real_number
 
 __all__ = ["DrillString", "Section"]
 
@@ -444,16 +444,9 @@ def _profile(name: str, p, length: float, sym: str):
 
 def finite_number(name: str, value, kind: str = "a finite number") -> float:
     """``float(value)``, or a ValueError naming ``name``: "must be <kind>" for a non-number,
-    "must be finite" for NaN/inf.  The one check behind every "a number or a callable" input."""
-    try:
-        if _not_a_number(value):
-            raise TypeError
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {kind}, got {value!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+    "must be finite" for NaN/inf.  A thin call into :func:`monotone.numbers.real_number`, the one
+    home of number validation (no bools, strings or complex numbers as numbers)."""
+    return real_number(name, value, kind=kind)
 
 
 def _data(name: str, p, length: float):

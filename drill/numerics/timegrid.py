@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from monotone.evolution import Partition
+from monotone.numbers import real_number
 
 __all__ = ["TimeGrid", "Delay"]
 
@@ -78,14 +79,9 @@ class TimeGrid(Partition):
         h <= ω (to 1e-12 relative) is required; with ``delays="exact"`` ω/h must be an integer
         (to 1e-9); ``max_samples`` bounds ω/h.  ``requested`` is the dt the user gave (named in
         the messages; default h)."""
-        try:
-            h = float(h)
-        except (TypeError, ValueError):
-            raise ValueError(f"{what} must be a number, got {h!r}") from None
-        if not np.isfinite(h) or h <= 0:
-            raise ValueError(f"{what} must be finite and > 0, got {h!r}")
-        omega = float(omega)
-        dt = h if requested is None else float(requested)
+        h = real_number(what, h, kind="a number", cond="> 0")          # "dt must be finite and > 0"
+        omega = real_number("ω = ℓ/c", omega, cond="> 0")
+        dt = h if requested is None else real_number(what, requested, kind="a number", cond="> 0")
         if delays not in ("interpolate", "exact"):
             raise ValueError(f"delays must be 'interpolate' or 'exact', got {delays!r}")
         if h > omega * (1.0 + 1e-12):

@@ -68,7 +68,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from monotone.numbers import real_number
+from monotone.numbers import integer as _integer, real_number
 
 __all__ = ["load_config", "parse_config", "RunConfig", "Torque", "FRICTION_LAWS", "TORQUE_FORMS",
            "build_friction", "friction_parameters", "section_from_geometry", "dumps_toml", "check_keys",
@@ -136,24 +136,19 @@ def read_number(d: Mapping, key: str, where: str, *, required: bool = True, defa
                 integer: bool = False):
     """``d[key]`` checked to be a finite number (an integer if ``integer``) meeting ``cond``
     (">0", ">=0", ">=1" or ""); ``default`` when absent and not ``required``.  Errors name the
-    key as ``where.key``."""
+    key as ``where.key``; the checks are :mod:`monotone.numbers`' (the one home of numbers)."""
     name = _join(where, key)
     if key not in d:
         if required:
             raise ValueError(f"missing key {name}")
         return default
     v = d[key]
-    real_number(name, v, kind="a number", finite=False)  # the one number check (no bool, str, huge int)
-    if integer and (not isinstance(v, int)):
-        raise ValueError(f"{name} must be an integer, got {v!r}")
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    if cond == ">0" and not v > 0:
-        raise ValueError(f"{name} must be > 0, got {v!r}")
-    if cond == ">=0" and not v >= 0:
-        raise ValueError(f"{name} must be >= 0, got {v!r}")
-    if cond == ">=1" and not v >= 1:
-        raise ValueError(f"{name} must be >= 1, got {v!r}")
+    c = {">0": "> 0", ">=0": ">= 0", ">=1": ">= 1", "": ""}[cond]
+    real_number(name, v, kind="a number", finite=False)  # no bool, str, complex or huge int
+    if integer:
+        _integer(name, v)
+    real_number(name, v, kind="a number")                # "must be finite"
+    real_number(name, v, kind="a number", finite=False, cond=c)   # "must be > 0"
     return v
 
 

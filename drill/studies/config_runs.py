@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import re
 import time
 from typing import Mapping, Sequence
 
@@ -73,15 +74,31 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
 
 
 def _set_path(d: dict, dotted: str, value) -> None:
+    """Set ``d[a][b]...[z] = value`` for ``--set a.b[i].z=...``; a table or list the config does
+    not have, an index that is not a non-negative integer or beyond the list is a ValueError
+    naming the key (never a KeyError or IndexError)."""
     keys = dotted.split(".")
     cur = d
     for i, k in enumerate(keys[:-1]):
+        where = ".".join(keys[:i + 1])
         if k.endswith("]") and "[" in k:
-            name, idx = k[:-1].split("[")
-            cur = cur[name][int(idx)]
+            name, _, idx = k[:-1].partition("[")
+            if not re.fullmatch(r"[0-9]+", idx):
+                raise ValueError(f"--set {dotted}: the index in [{where}] must be a non-negative integer, got {idx!r}")
+            seq = cur.get(name) if isinstance(cur, dict) else None
+            if not isinstance(seq, list):
+                raise ValueError(f"--set {dotted}: [{'.'.join(keys[:i] + [name])}] is not a list of the config "
+                                 f"(the config has no {name!r} here)")
+            j = int(idx)
+            if j >= len(seq):
+                raise ValueError(f"--set {dotted}: index {j} is beyond the list {name!r} of {len(seq)} entries "
+                                 f"(indices 0..{len(seq) - 1})")
+            cur = seq[j]
+            if not isinstance(cur, dict):
+                raise ValueError(f"--set {dotted}: [{where}] is not a table of the config")
         else:
             if k not in cur or not isinstance(cur[k], dict):
-                raise ValueError(f"--set {dotted}: [{'.'.join(keys[:i + 1])}] is not a table of the config")
+                raise ValueError(f"--set {dotted}: [{where}] is not a table of the config")
             cur = cur[k]
     cur[keys[-1]] = value
 
