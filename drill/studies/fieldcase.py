@@ -285,7 +285,8 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     ...).  A solver failure or a non-finite value ends the run as failed (the partial series kept); the
     model's own refusals (bad input, a law the plant does not take) raise ValueError."""
     from drill.budget import check_run
-    from drill.control.closed_loop import _as_hist, _run
+    from drill.numerics.inputs import history
+    from drill.numerics.pipeline import run_closed_loop
     from drill.errors import SolverFailure
     from drill.numerics.plant import PDEPlant, plant_class
 
@@ -309,7 +310,7 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     snap = _Snapshots(plant, round(case.snapshot_every / grid.h), reader[2] if reader else None)
     failed, reason = False, ""
     try:
-        res = _run(law, snap, _as_hist(None, 0.0))
+        res = run_closed_loop(law, snap, history(None, 0.0))
         t, y, z, u = res.t, res.y, res.z, res.u
         r = res.diagnostics["target"]
     except SolverFailure as exc:
