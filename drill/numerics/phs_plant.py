@@ -148,7 +148,7 @@ class PHSPlant(Plant):
         return self._energy
 
     def params(self) -> dict:
-        return {"cells": self.cells, "theta": self.theta, "plant": "monotone.phs", "kept": self.disc.kept}
+        return {"cells": self.cells, "theta": self.theta, "layer": "monotone.phs", "kept": self.disc.kept}
 
 
 def closed_loop(system, controller, T: float, dt: float, *, cells: int = 100, input: int = 0,
@@ -163,7 +163,7 @@ def closed_loop(system, controller, T: float, dt: float, *, cells: int = 100, in
     drill string's structure (a uniform wave equation with the input torque at ξ = 0 and the bit
     inertia at ξ = ℓ, ModelConstants); run it on a drill string with
     ``drill.simulate_closed_loop(model, controller, solver=PHSPlant)``."""
-    from drill.control.closed_loop import _run
+    from drill.control.closed_loop import run_closed_loop
     from drill.control.controllers import PI, LinearLaw
 
     if type(controller) is not PI:
@@ -185,6 +185,6 @@ def closed_loop(system, controller, T: float, dt: float, *, cells: int = 100, in
     kappa = law.prepare(grid)
     plant = PHSPlant(None, grid, impedance=kappa, system=system, cells=cells, input=input, output=output,
                      theta=theta)
-    res = _run(law, plant, lambda t: 0.0)
+    res = run_closed_loop(law, plant, lambda t: 0.0)
     res.params.update(plant.params())
     return res

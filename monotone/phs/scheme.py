@@ -43,6 +43,7 @@ from monotone.errors import NonFiniteError
 from monotone.evolution import Partition, Trajectory
 
 from .discretise import StaggeredPHS
+from .kernels import CSR, BandedSPD
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
 
@@ -66,27 +67,25 @@ class _Factor:
             H = (H + h * th * sp.csr_matrix(gk @ gk.T)).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
+        self.S_c = CSR(S) if th != 1.0 else None
         self.inc = self.chol = self.schur = None
         rel = np.flatnonzero(d.relation_mask)
         if d.has_relations and (rel.size > 2 or st.solver == "banded"):
             self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
         else:
-            p = len(self.bands) - 1
-            ab = np.zeros((p + 1, st.A_y.size))
-            for q in range(p + 1):
-                ab[p - q, q:] = self.bands[q]
-            self.chol = cholesky_banded(ab, lower=False)
+            self.chol = BandedSPD(self.bands)
             if rel.size:
                 # relations at <= 2 entries (port relations): the Schur complement onto them.
                 # y = a − Γ_I (h W_I f_I), a = H⁻¹r, Γ_I = H⁻¹E_I; on I: S⁻¹y_I + h W_I F(y_I) ∋ S⁻¹a_I, S = (H⁻¹)_II
                 E = np.zeros((st.A_y.size, rel.size))
                 E[rel, np.arange(rel.size)] = 1.0
-                Gam = cho_solve_banded((self.chol, False), E)
+                Gam = self.chol.solve(E)
                 S = Gam[rel]
                 Sinv = np.linalg.inv(0.5 * (S + S.T))
                 laws = [d.laws[i] for i in rel]
                 if rel.size == 1:
-                    self.schur = (rel, Gam, Sinv, laws[0].scalar_resolver(), h * d.W[rel[0]] * S[0, 0])
+                    self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(),
+                                  h * d.W[rel[0]] * S[0, 0])
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
@@ -221,6 +220,9 @@ class PHSStepper:
             self.g_y, self.g_z = disc.g_Q, disc.g_P
             self.iy, self.iz = slice(0, disc.nQ), slice(disc.nQ, disc.dim)
         self.KT = self.K.T.tocsr()
+        self._K, self._KT = CSR(self.K), CSR(self.KT)
+        cols = lambda g: [(np.flatnonzero(g[:, c]), g[np.flatnonzero(g[:, c]), c]) for c in range(g.shape[1])]
+        self._gy_cols, self._gz_cols = cols(self.g_y), cols(self.g_z)
         kap = np.zeros(disc.m) if impedance is None else np.broadcast_to(np.asarray(impedance, float), (disc.m,)).copy()
         if not np.all(np.isfinite(kap)) or np.any(kap < 0):
             raise ValueError(f"impedance must be finite and >= 0 per input (a dissipative feedback u = κz + v), got {impedance}")
@@ -267,32 +269,51 @@ class PHSStepper:
         w = th * v_new + (1.0 - th) * u_old
         y0, z0 = y_old[self.iy], y_old[self.iz]
         Azt = F.Az_t
-        zeta = (self.A_z * z0 + h * (self.g_z @ w)) / Azt
-        r = self.A_y * y0 + h * (self.K @ (th * zeta + (1.0 - th) * z0)) + h * (self.g_y @ w)
+        zeta = self.A_z * z0
+        for c, (idx, val) in enumerate(self._gz_cols):
+            if w[c] != 0.0:
+                zeta[idx] += (h * w[c]) * val
+        zeta /= Azt
+        zb = zeta * th
         if th != 1.0:
-            r -= th * (1.0 - th) * h * h * (F.S @ y0)
+            zb += (1.0 - th) * z0
+        r = self.A_y * y0
+        self._K.matvec(zb, r, h, True)
+        for c, (idx, val) in enumerate(self._gy_cols):
+            if w[c] != 0.0:
+                r[idx] += (h * w[c]) * val
+        if th != 1.0:
+            F.S_c.matvec(y0, r, -th * (1.0 - th) * h * h, True)
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
             y = np.asarray(res.value, float)
             f = np.asarray(res.info["selection"], float)
             its = int(res.iterations)
         else:
-            y = cho_solve_banded((F.chol, False), r)
+            y = F.chol.solve(r)
             f, its = np.zeros_like(y), 0
             if F.schur is not None:
                 rel, Gam, Sinv, solver, lam = F.schur
-                a = y[rel]
                 if lam is not None:            # one relation: the scalar resolvent, exact
-                    yi = np.array([solver(float(a[0]), lam)])
+                    i = rel[0]
+                    a = y[i]
+                    yi = solver(float(a), lam)
+                    hWf = Sinv[0, 0] * (a - yi)     # h W_i f_i
+                    y -= hWf * Gam
+                    y[i] = yi
+                    f[i] = hWf / (h * self.disc.W[i])
                 else:
+                    a = y[rel]
                     res = solver.solve(Sinv @ a, y0=y0[rel])
                     yi, its = np.asarray(res.value, float), int(res.iterations)
-                hWf = Sinv @ (a - yi)          # h W_I f_I
-                y = y - Gam @ hWf
-                y[rel] = yi
-                f[rel] = hWf / (h * self.disc.W[rel])
-        yb = th * y + (1.0 - th) * y0
-        z = zeta - h * (self.KT @ yb) / Azt
+                    hWf = Sinv @ (a - yi)          # h W_I f_I
+                    y = y - Gam @ hWf
+                    y[rel] = yi
+                    f[rel] = hWf / (h * self.disc.W[rel])
+        yb = y if th == 1.0 else th * y + (1.0 - th) * y0
+        ktyb = np.empty_like(z0)
+        self._KT.matvec(yb, ktyb, h)
+        z = zeta - ktyb / Azt
         out = np.empty_like(y_old)
         out[self.iy], out[self.iz] = y, z
         if not math.isfinite(float(np.dot(out, out))):
