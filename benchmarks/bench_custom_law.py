@@ -10,12 +10,12 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import statistics
-import time
 from pathlib import Path
 
 import numpy as np
 
 import drill
+from drill.bench.timing import alternating
 import drill.numerics.characteristics as ch
 import monotone as mt
 from drill.control.closed_loop import simulate_closed_loop
@@ -77,24 +77,18 @@ CASES = {
 }
 
 
-def cpu(fun) -> float:
-    t0 = time.process_time()
-    fun()
-    return time.process_time() - t0
-
-
 def main(repeat: int = 5, only: str = "") -> list[tuple[str, str, float, float]]:
     rows = []
     for path, (run, laws) in CASES.items():
         if only not in path:
             continue
-        times: dict[str, list[float]] = {k: [] for k in laws}
         for k, (b, f) in laws.items():      # warm-up (imports, caches)
             run(b(), f() if f else None)
-        for _ in range(repeat):
-            for k, (b, f) in laws.items():
-                bit, fd = b(), (f() if f else None)
-                times[k].append(cpu(lambda: run(bit, fd)))
+        times: dict[str, list[float]] = {k: [] for k in laws}
+        for _ in range(repeat):             # fresh laws every round, the paths in turn
+            made = {k: (b(), f() if f else None) for k, (b, f) in laws.items()}
+            for k, ts in alternating({k: (lambda bf=bf: run(*bf)) for k, bf in made.items()}, 1)[0].items():
+                times[k] += ts
         ref = statistics.median(times["built-in"])
         for k, ts in times.items():
             med = statistics.median(ts)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -35,6 +34,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import drill  # noqa: E402
+from drill.bench.timing import timed  # noqa: E402
 from drill.numerics import layered  # noqa: E402
 from drill.model.friction import Coulomb  # noqa: E402
 from drill.studies.config import load_config  # noqa: E402
@@ -50,15 +50,6 @@ def field_string():
 
 def torque(t):
     return -8000.0 * min(t, 1.0)
-
-
-def cpu_median(fun, repeats):
-    out, cpus = None, []
-    for _ in range(repeats):
-        c0 = time.process_time()
-        out = fun()
-        cpus.append(time.process_time() - c0)
-    return out, statistics.median(cpus)
 
 
 def cpu_at(errs, cpus, target):
@@ -101,18 +92,18 @@ def main(argv=None):
         for q in qs:
             dt = T / (60 * q)
             if name == "layered":
-                r, cpu = cpu_median(lambda: layered.simulate(m, torque, T=T, dt=dt), a.repeats)
+                r, tm = timed(lambda: layered.simulate(m, torque, T=T, dt=dt), math.inf, a.repeats)
                 cells = sum(r.params["cells"])
             else:
                 cells = 10 * q if name == "pde" else (10 * q) // 4
-                r, cpu = cpu_median(lambda: drill.simulate(m, torque, T=T, dt=dt, cells=cells), a.repeats)
+                r, tm = timed(lambda: drill.simulate(m, torque, T=T, dt=dt, cells=cells), math.inf, a.repeats)
             err = float(np.max(np.abs(r.y - R[::(qmax // 2) // q]))) if (qmax // 2) % q == 0 else \
                 float(np.max(np.abs(r.y - np.interp(r.t, fine[qmax // 2].t, R))))
             errs.append(err)
-            cpus.append(cpu)
-            rows.append((name, cells, 60 * q, err, err / ymax, cpu))
+            cpus.append(tm.cpu)
+            rows.append((name, cells, 60 * q, err, err / ymax, tm.cpu))
             print(f"  {name:8s} cells {cells:5d}  steps {60 * q:6d}  sup|y − y_R| = {err:.3e} "
-                  f"({100 * err / ymax:6.2f} %)  CPU {cpu:8.4f} s")
+                  f"({100 * err / ymax:6.2f} %)  CPU {tm.cpu:8.4f} s")
         o = np.log2(np.array(errs[:-1]) / np.array(errs[1:])) / np.log2(np.array(qs[1:]) / np.array(qs[:-1]))
         print(f"  {name}: observed orders {np.round(o, 2).tolist()}")
         rows.append((name, "cpu_at_1%", cpu_at(errs, cpus, target)))

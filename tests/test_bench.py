@@ -237,17 +237,84 @@ def test_interleaved_alternates_the_two_sides_and_takes_medians(monkeypatch):
         side = fun()
         order.append(side)
         return side, next(cpu[side]), 0.0
-    monkeypatch.setattr(timing, "_once", once)
-    iv = timing.interleaved(lambda: "a", lambda: "b", repeats=3)
+    monkeypatch.setattr(timing, "cpu_time", once)
+    iv = timing.interleaved(lambda: "a", lambda: "b", repeats=3, keep=True)
     assert order == ["a", "b", "a", "b", "a", "b"]
     assert iv["a_cpu_s"] == 2.0 and iv["b_cpu_s"] == 2.0 and iv["ratio"] == 1.0
-    assert iv["ratio_spread"] == [0.5, 1.5]
+    assert iv["ratio_spread"] == [0.5, 1.5] and iv["results"] == ("a", "b")
 
 
 def test_timed_is_the_median_of_three_short_runs(monkeypatch):
     from drill.bench import timing
 
     cpu = iter([0.3, 0.1, 0.2])
-    monkeypatch.setattr(timing, "_once", lambda fun: (fun(), next(cpu), 1.0))
+    monkeypatch.setattr(timing, "cpu_time", lambda fun: (fun(), next(cpu), 1.0))
     out, tm = timing.timed(lambda: 7, repeat_below=1.0)
     assert out == 7 and (tm.cpu, tm.runs, tm.spread) == (0.2, 3, [0.1, 0.3])
+
+
+def test_timed_runs_a_long_call_once_and_counts_the_failures_it_is_told_to(monkeypatch):
+    from drill.bench import timing
+
+    cpu = iter([2.0, 0.5, 0.5])
+    monkeypatch.setattr(timing, "cpu_time", lambda fun: (fun(), next(cpu), 1.0))
+    assert timing.timed(lambda: 1, repeat_below=1.0)[1].runs == 1
+    calls = iter([ZeroDivisionError, 5, ZeroDivisionError])
+
+    def flaky():
+        v = next(calls)
+        if v is ZeroDivisionError:
+            raise v
+        return v
+    monkeypatch.setattr(timing, "cpu_time", lambda fun: (fun(), 0.5, 1.0))
+    out, tm = timing.timed(flaky, repeat_below=float("inf"), catch=(ZeroDivisionError,))
+    assert out == 5 and (tm.runs, tm.failures, tm.cpu) == (1, 2, 0.5)
+    with pytest.raises(ValueError, match="repeats"):
+        timing.timed(lambda: 1, repeats=0)
+
+
+def test_field_case_at_the_smoke_scale(tmp_path):
+    """Issue 25's field case: the toolkit's plant and the explicit peer on the same grid in one run; the
+    keys of bench.json, the two runs' measures agree (a deterministic figure), the verdicts follow the
+    recorded numbers (no assertion on the timing itself)."""
+    from drill.bench.field_case import FIELD_TARGETS
+
+    rep = run_bench(tmp_path, scale="smoke", sections=("field_case",), log=lambda m: None, progress=False)
+    d = rep.data
+    assert d["errors"] == {} and d["sections_done"] == ["field_case"]
+    s = d["field_case"]
+    assert d["field_case_ratio_vs_explicit"] == pytest.approx(s["toolkit_cpu_s"] / s["peer_cpu_s"])
+    assert d["field_case_realtime_factor"] == pytest.approx(s["T"] / s["toolkit_cpu_s"])
+    assert s["cells_peer"] == 100 and abs(s["cells_toolkit"] - 100) <= 2
+    # the layered plant (exact transport) and the peer on 100 cells agree on the band within 1 %
+    assert s["agreement"]["worst"] < 0.01 and s["max_abs_dz"] < 0.01
+    rows = [f for f in d["figures"] if f["id"] == "25"]
+    assert len(rows) == 3 and all(f["section"] == "field_case" for f in rows)
+    assert rows[0]["status"] == ("PASS" if d["field_case_ratio_vs_explicit"] <= FIELD_TARGETS[
+        "field_case_ratio_vs_explicit"] else "FALL SHORT")
+    assert "## 25. Field case" in rep.markdown()
+
+
+def test_a_registered_figure_is_run_and_reported(tmp_path, monkeypatch):
+    """One line in drill.bench.cases.FIGURES adds a section: its entries reach bench.json, its rows
+    the figures table, its Markdown the report."""
+    import sys
+    import types
+
+    from drill.bench import cases, harness, report
+
+    mod = types.ModuleType("_fake_figure")
+    mod.measure = lambda cfg, log: {"fake_ratio": 0.5, "fake": {"scale": cfg["ps_steps"]}}
+    mod.rows = lambda d, add: add("99", "fake", "≤ 1", f"{d['fake_ratio']}", d["fake_ratio"] <= 1) if "fake" in d else None
+    mod.markdown = lambda d, fmt: ["## 99. Fake\n"] if "fake" in d else []
+    monkeypatch.setitem(sys.modules, "_fake_figure", mod)
+    figs = cases.FIGURES + (cases.Figure("fake", "_fake_figure:measure", rows="_fake_figure:rows",
+                                         markdown="_fake_figure:markdown"),)
+    for m in (cases, harness, report):
+        monkeypatch.setattr(m, "FIGURES", figs)
+    monkeypatch.setattr(harness, "SECTIONS", cases.SECTIONS + ("fake",))
+    rep = run_bench(tmp_path, scale="smoke", sections=("fake",), log=lambda m: None, progress=False)
+    d = rep.data
+    assert d["errors"] == {} and d["fake_ratio"] == 0.5 and d["fake"] == {"scale": cases.SCALES["smoke"]["ps_steps"]}
+    assert [(f["id"], f["status"], f["section"]) for f in d["figures"]] == [("99", "PASS", "fake")]
+    assert "## 99. Fake" in rep.markdown()

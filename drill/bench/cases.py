@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["OpenLoopCase", "OPEN_LOOP", "openloop_model", "openloop_torque", "openloop_error",
-           "TARGETS", "MOL_CAP_S", "SCALES", "SECTIONS", "DEFAULT_SECTIONS"]
+           "TARGETS", "MOL_CAP_S", "SCALES", "Figure", "FIGURES", "SECTIONS", "DEFAULT_SECTIONS"]
 
 
 @dataclass(frozen=True)
@@ -97,23 +97,68 @@ TARGETS = {
     "distributed_factor": 10.0, "clarabel_identical": 1e-7,
     "layered_funnel_ratio": 10.0,
 }
+# the targets of registered figures live with them (e.g. drill.bench.field_case.FIELD_TARGETS)
 #: CPU cap of one run of the paper's method [s].
 MOL_CAP_S = 60.0
 
-#: The sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`, the
-#: field-scale funnel loop on sections, layered against the PDE plant (figure 6,
-#: :mod:`drill.bench.layered_funnel`), and issue 13's banded resolvent and long distributed-Coulomb
-#: run (figure 13, :mod:`drill.bench.banded_figures`).
-SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel",
-            "banded")
-#: The sections run when none are asked for: the five figures and "layered_funnel" (about 15 s at the
-#: quick scale); the full run adds "resolvent_solves" and "banded"; the smoke scale runs
-#: "layered_funnel" and "banded" only when asked (tests/test_bench.py, tests/test_bench_banded.py).
-DEFAULT_SECTIONS = {"full": SECTIONS, "quick": SECTIONS[:5] + ("layered_funnel",), "smoke": SECTIONS[:5]}
+@dataclass(frozen=True)
+class Figure:
+    """A figure section contributed by a module, registered by one line in :data:`FIGURES`.
+
+    ``measure``: "module:function", called as ``function(cfg, log) -> dict`` (``cfg`` the scale's
+    sizes from :data:`SCALES`, ``log`` a message sink); the dict's entries go into ``bench.json``
+    (the figure keys and the section's details).  ``rows``: "module:function" called as
+    ``function(d, add)`` with the bench dictionary ``d``, adding the figure's lines to the figures
+    table by ``add(id, name, target, measured, ok)`` (ok: True, False or None for a reported
+    figure; nothing when ``d`` holds no entries of the section).  ``markdown``: optional
+    "module:function", ``function(d, fmt) -> list of lines`` (empty without the section's entries).
+    ``profile``: optional "module:function", ``function(cfg)`` returning the toolkit run (a call
+    without arguments) that the bench profiles when one of the figure's rows falls short.
+    ``scales``: the scales that run it when no sections are asked for."""
+
+    section: str
+    measure: str
+    rows: str | None = None
+    markdown: str | None = None
+    profile: str | None = None
+    scales: tuple = ("full",)
+
+    @staticmethod
+    def resolve(path: str):
+        """The function named "module:function"."""
+        import importlib
+
+        mod, _, fun = path.partition(":")
+        return getattr(importlib.import_module(mod), fun)
+
+
+#: The registered figure sections, in the order they run (after the built-in sections).
+FIGURES: tuple[Figure, ...] = (
+    Figure("banded", "drill.bench.banded_figures:banded_figures", rows="drill.bench.banded_figures:banded_rows"),
+    Figure("field_case", "drill.bench.field_case:field_case_figure", rows="drill.bench.field_case:field_case_rows",
+           markdown="drill.bench.field_case:field_case_markdown", profile="drill.bench.field_case:field_case_profile",
+           scales=("full", "quick")),
+)
+
+#: The built-in sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`
+#: and the field-scale funnel loop on sections, layered against the PDE plant (figure 6,
+#: :mod:`drill.bench.layered_funnel`); then the sections of :data:`FIGURES` (issue 13's banded
+#: resolvent and long distributed-Coulomb run, :mod:`drill.bench.banded_figures`; issue 25's field case
+#: against the explicit peer, :mod:`drill.bench.field_case`).
+BUILTIN_SECTIONS = ("openloop", "funnel", "per_step", "resolvent_paths", "siconos", "resolvent_solves",
+                    "layered_funnel")
+SECTIONS = BUILTIN_SECTIONS + tuple(f.section for f in FIGURES)
+#: The sections run when none are asked for: everything at the full scale; at the quick scale the five
+#: figures, "layered_funnel" and the registered figures with "quick" in their scales; the smoke scale
+#: runs the five figures (the others only when asked: tests/test_bench*.py).
+DEFAULT_SECTIONS = {"full": SECTIONS,
+                    "quick": SECTIONS[:5] + ("layered_funnel",) + tuple(f.section for f in FIGURES if "quick" in f.scales),
+                    "smoke": SECTIONS[:5]}
 
 #: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
 #: ``rs_sizes``: unknowns of the "resolvent_solves" section (run by default at the full scale only).
 #: ``lf_*``: the "layered_funnel" ladders (q: dt = T/(60 q); reference from q = lf_ref_q, lf_ref_q/2).
+#: ``fc_*``: the "field_case" (simulated time, cells, alternating toolkit/peer pairs).
 SCALES: dict[str, dict[str, Any]] = {
     "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-5, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                  mol_run_limit=MOL_CAP_S,
@@ -126,7 +171,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  ps_steps=40, ps_dist_long_steps=160, clar_cases=True, siconos=True, profile=True,
                  rs_sizes=(10, 1000, 100_000), lf_ref_q=320, lf_layered_q=(1, 2, 5, 10, 20, 40, 80),
                  lf_pde_q=(5, 10, 20, 40, 80, 160), lf_pde4_q=(10, 20, 40, 80, 160), lf_repeats=3,
-                 bd_n=100_000, bd_repeats=7, bd_general=True, bd_cells=100_000, bd_steps=2000, bd_coarse_cells=200),
+                 bd_n=100_000, bd_repeats=7, bd_general=True, bd_cells=100_000, bd_steps=2000, bd_coarse_cells=200,
+                 fc_T=60.0, fc_cells=1000, fc_repeats=3),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
                   mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
@@ -138,7 +184,8 @@ SCALES: dict[str, dict[str, Any]] = {
                   ps_steps=20, clar_cases=True, siconos=True, profile=True, rs_sizes=(10, 1000),
                   lf_ref_q=160, lf_layered_q=(1, 2, 5, 10, 20, 40), lf_pde_q=(5, 10, 20, 40), lf_pde4_q=(10, 20, 40),
                   lf_repeats=3,
-                  bd_n=100_000, bd_repeats=3, bd_general=False, bd_cells=10_000, bd_steps=300, bd_coarse_cells=50),
+                  bd_n=100_000, bd_repeats=3, bd_general=False, bd_cells=10_000, bd_steps=300, bd_coarse_cells=50,
+                  fc_T=60.0, fc_cells=1000, fc_repeats=1),
     # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
     # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
     # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
@@ -150,5 +197,6 @@ SCALES: dict[str, dict[str, Any]] = {
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
                   profile=False, rs_sizes=(10,), lf_ref_q=40, lf_layered_q=(1, 2, 5, 10), lf_pde_q=(5, 10),
                   lf_pde4_q=(10,), lf_repeats=1,
-                  bd_n=1001, bd_repeats=2, bd_general=True, bd_cells=300, bd_steps=120, bd_coarse_cells=30),
+                  bd_n=1001, bd_repeats=2, bd_general=True, bd_cells=300, bd_steps=120, bd_coarse_cells=30,
+                  fc_T=3.0, fc_cells=100, fc_repeats=1),
 }

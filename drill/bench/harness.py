@@ -32,7 +32,6 @@ import cProfile
 import datetime as _dt
 import io
 import json
-import math
 import os
 import platform
 import pstats
@@ -44,23 +43,18 @@ from typing import Any, Callable
 
 import numpy as np
 
-from drill.bench.cases import DEFAULT_SECTIONS, MOL_CAP_S, OPEN_LOOP, SCALES, SECTIONS, TARGETS, openloop_error, openloop_model, openloop_torque
+from drill.bench.cases import (DEFAULT_SECTIONS, FIGURES, MOL_CAP_S, OPEN_LOOP, SCALES, SECTIONS, TARGETS, Figure,
+                               openloop_error, openloop_model, openloop_torque)
 from drill._io import progress_bar, progress_message
+from monotone.evolution import observed_orders
 from drill.bench.report import BenchReport, figures, fmt, jsonable, render_markdown
-from drill.bench.timing import interleaved, timed
+from drill.bench.timing import cpu_time, interleaved, timed
 
 __all__ = ["run_bench", "machine_info", "BenchRun"]
 
 # ----------------------------------------------------------------------------------------------
 # helpers
 # ----------------------------------------------------------------------------------------------
-def _timed(fun: Callable[[], Any], repeat_below: float = 1.0):
-    """(result, median CPU s, median wall s, runs) of ``fun`` (:func:`drill.bench.timing.timed`:
-    3 runs under ``repeat_below`` s of CPU, else 1; one BLAS thread)."""
-    out, tm = timed(fun, repeat_below)
-    return out, tm.cpu, tm.wall, tm.runs
-
-
 def _loop_times(res, cpu: float, wall: float) -> tuple[float, float, str]:
     """Stepping-loop (CPU, wall) of a toolkit run: ``params['loop_cpu_s']`` when the simulator
     reports it, else the time around the whole call (setup included)."""
@@ -193,9 +187,9 @@ class BenchRun:
                             "predicted_error": prev[-1]["error"] * ratio_e, "growth": predicted / prev[-1]["cpu_s"]}
                     nxt.append(info)
                     break
-                r, c, w, runs = _timed(lambda: method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3,
+                r, tm = timed(lambda: method_of_lines(m, torque=u, T=T, N=N, rtol=rtol, atol=rtol * 1e-3,
                                                                  eps=eps, max_cpu_s=MOL_CAP_S))
-                row = self._mol_row(r, rtol, rt, ry, "", cpu=c, wall=w, runs=runs)
+                row = self._mol_row(r, rtol, rt, ry, "", cpu=tm.cpu, wall=tm.wall, runs=tm.runs)
                 ladder.append(row)
                 prev = (prev or []) + [row]
                 if row["completed"] and (best is None or row["error"] < best["error"]):
@@ -251,8 +245,8 @@ class BenchRun:
             for f in cfg["tk_factors"]:
                 settings = {"dt": 1.0 / cells * f, "cells": int(cells), "scheme": "theta", "theta": 0.5,
                             "solver": "fast"}
-                r, c, w, runs = _timed(lambda: simulate(m, torque=u, T=T, **settings))
-                rows.append({"settings": settings, "cpu_s": c, "wall_s": w, "runs": runs, "steps": int(r.t.size - 1),
+                r, tm = timed(lambda: simulate(m, torque=u, T=T, **settings))
+                rows.append({"settings": settings, "cpu_s": tm.cpu, "wall_s": tm.wall, "runs": tm.runs, "steps": int(r.t.size - 1),
                              "error": openloop_error(r.t, r.y, rt, ry)})
                 if rows[-1]["error"] <= goal:
                     done = True
@@ -262,8 +256,8 @@ class BenchRun:
                 break
         chars = []
         for dt in cfg["char_dts"]:
-            r, c, w, runs = _timed(lambda: characteristics.simulate(m, torque=u, T=T, dt=dt, scheme="midpoint"))
-            chars.append({"dt": dt, "scheme": "midpoint", "cpu_s": c, "wall_s": w, "steps": int(r.t.size - 1),
+            r, tm = timed(lambda: characteristics.simulate(m, torque=u, T=T, dt=dt, scheme="midpoint"))
+            chars.append({"dt": dt, "scheme": "midpoint", "cpu_s": tm.cpu, "wall_s": tm.wall, "steps": int(r.t.size - 1),
                           "error": openloop_error(r.t, r.y, rt, ry)})
         sec["characteristics"] = chars
 
@@ -327,9 +321,7 @@ class BenchRun:
                 dt = om / per_omega
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    c0, w0 = time.process_time(), time.perf_counter()
-                    r = simulate(model, controller=ctrl, T=T, dt=dt, cells=cells, solver=plant)
-                    c, w = time.process_time() - c0, time.perf_counter() - w0
+                    r, c, w = cpu_time(lambda: simulate(model, controller=ctrl, T=T, dt=dt, cells=cells, solver=plant))
                 cells = int(r.params.get("cells", cells))
                 runs.append((cells, dt, r, c, w))
                 self.log(f"  {cells} cells, dt {dt:.4g}: {c:.2f} s CPU")
@@ -342,10 +334,9 @@ class BenchRun:
                 # [0.5, 2]; first order if there are only two
                 p_obs = 1.0
                 if len(runs) >= 3:
-                    d1 = float(np.max(np.abs(Y[-3] - Y[-2])))
-                    d2 = float(np.max(np.abs(Y[-2] - Y[-1])))
-                    if d1 > 0 and d2 > 0:
-                        p_obs = float(np.clip(math.log2(d1 / d2), 0.5, 2.0))
+                    p = observed_orders([np.max(np.abs(Y[-3] - Y[-2])), np.max(np.abs(Y[-2] - Y[-1]))], 2.0)[0]
+                    if np.isfinite(p):
+                        p_obs = float(np.clip(p, 0.5, 2.0))
                 fac = 1.0 / (2.0 ** p_obs - 1.0)
                 y_ref = Y[-1] + fac * (Y[-1] - Y[-2])
                 e_ref = E[-1] + fac * (E[-1] - E[-2])
@@ -366,10 +357,10 @@ class BenchRun:
                 if i + 1 < len(runs):
                     row["diff_next"] = float(np.max(np.abs(Y[i] - Y[i + 1])))
                 rows.append(row)
-            for i in range(len(rows) - 2):
-                a, b = rows[i].get("diff_next"), rows[i + 1].get("diff_next")
-                if a and b:
-                    rows[i + 1]["order"] = math.log2(a / b)
+            if len(rows) >= 3:
+                for i, p in enumerate(observed_orders([row["diff_next"] for row in rows[:-1]], 2.0)):
+                    if np.isfinite(p):
+                        rows[i + 1]["order"] = float(p)
             crit = (f"sup|y − y_ref| over [0, T] ≤ 1 % of max|y_ref| = {0.01 * ymax:.4g}, |max|e| − max|e|_ref| ≤ 1e-3, "
                     "and the differences between successive rungs shrink (ratio > 1.5)")
             chosen = None
@@ -388,8 +379,8 @@ class BenchRun:
                         warnings.simplefilter("ignore")
                         return simulate(model, controller=ctrl, T=T, dt=dt,
                                               cells=None if plant == "characteristics" else cells, solver=plant)
-                r, c, w, nrun = _timed(run_chosen)
-                ch = {"cells": cells, "dt": dt, "cpu_s": c, "wall_s": w, "runs": nrun,
+                r, tm = timed(run_chosen)
+                ch = {"cells": cells, "dt": dt, "cpu_s": tm.cpu, "wall_s": tm.wall, "runs": tm.runs,
                       "in_reference": chosen >= len(rows) - 2 and len(rows) >= 2,
                       "err_ref": rows[chosen]["err_ref"], "max_abs_e": rows[chosen]["max_abs_e"]}
                 self.profiles[f"funnel_{key}"] = run_chosen
@@ -472,7 +463,8 @@ class BenchRun:
                 def run(m=m, cells=cells):
                     return simulate(m, torque=openloop_torque, T=steps * dt, dt=dt, cells=cells,
                                           scheme="euler", solver="fast")
-                r, c, w, nrun = _timed(run)
+                r, tm = timed(run)
+                c, w, nrun = tm.cpu, tm.wall, tm.runs
                 lc, lw, src = _loop_times(r, c, w)
                 if "loop_cpu_s" not in r.params:
                     # the simulator does not report its loop time: the loop time of `steps` steps is
@@ -480,7 +472,8 @@ class BenchRun:
                     def run3(m=m, cells=cells):
                         return simulate(m, torque=openloop_torque, T=3 * steps * dt, dt=dt, cells=cells,
                                               scheme="euler", solver="fast")
-                    _, c3, w3, _ = _timed(run3)
+                    _, tm = timed(run3)
+                    c3, w3 = tm.cpu, tm.wall
                     lc, lw = max(0.5 * (c3 - c), 1e-12), max(0.5 * (w3 - w), 1e-12)
                     src = ("half the difference of runs with 3x and 1x the steps (setup cancels; the simulator "
                            "reports no loop time)")
@@ -498,10 +491,8 @@ class BenchRun:
             # between stick and slip, where the semismooth Newton method can need its ADMM fallback
             self.log(f"figure 3: Coulomb at every node, 100,000 cells, {long_steps} steps (diagnostic)")
             m = model_for(True)
-            c0 = time.process_time()
-            r = simulate(m, torque=openloop_torque, T=long_steps * dt, dt=dt, cells=100_000, scheme="euler",
-                               solver="fast")
-            c = time.process_time() - c0
+            r, c, _ = cpu_time(lambda: simulate(m, torque=openloop_torque, T=long_steps * dt, dt=dt, cells=100_000,
+                                                scheme="euler", solver="fast"))
             lc, lw, src = _loop_times(r, c, float("nan"))
             sec["distributed_long"] = {"cells": 100_000, "steps": int(r.t.size - 1), "loop_cpu_s": lc,
                                        "ns_per_cell_step": 1e9 * lc / (100_000 * (r.t.size - 1)),
@@ -543,9 +534,9 @@ class BenchRun:
             self.log(f"figure 4: {name}")
             out = {}
             for solver in ("fast", "clarabel"):
-                r, c, w, nrun = _timed(lambda: simulate(m, torque=openloop_torque, T=T, dt=dt, cells=cells,
+                r, tm = timed(lambda: simulate(m, torque=openloop_torque, T=T, dt=dt, cells=cells,
                                                               scheme="euler", solver=solver))
-                out[solver] = (r, c, w)
+                out[solver] = (r, tm.cpu, tm.wall)
             rf, rc = out["fast"][0], out["clarabel"][0]
             rows.append({"case": name, "cells": cells, "dt": dt, "T": T, "steps": int(rf.t.size - 1),
                          "fast_cpu_s": out["fast"][1], "clarabel_cpu_s": out["clarabel"][1],
@@ -583,8 +574,9 @@ class BenchRun:
             self.save()
             return
         m = openloop_model()
-        r, c, w, nrun = _timed(lambda: simulate(m, torque=openloop_torque, T=10.0, dt=dt, cells=cells,
+        r, tm = timed(lambda: simulate(m, torque=openloop_torque, T=10.0, dt=dt, cells=cells,
                                                       scheme="euler", solver="fast"))
+        c, w, nrun = tm.cpu, tm.wall, tm.runs
         lc, lw, src = _loop_times(r, c, w)
         n = int(r.t.size - 1)
         sic_step = rs.wall_time / rs.steps
@@ -630,11 +622,10 @@ class BenchRun:
                 return simulate_closed_loop(m, ctrl, T=T, dt=T / (60 * q), solver="layered", warn=False)
         self.profiles["layered_funnel"] = run_layered
 
-    # -- issue 13: monotone's banded resolvent and the long distributed-Coulomb run ---------------
-    def banded(self) -> None:
-        from drill.bench.banded_figures import banded_figures
-
-        self.d.update(banded_figures(self.cfg, self.log))
+    # -- the registered figure sections (drill.bench.cases.FIGURES) ---------------------------------
+    def figure(self, fig: Figure) -> None:
+        """Run a registered figure section: its entries go into ``bench.json``."""
+        self.d.update(Figure.resolve(fig.measure)(self.cfg, self.log))
         self.save()
 
     def shortfalls(self) -> None:
@@ -650,6 +641,11 @@ class BenchRun:
                 key = "per_step_dist" if "every node" in f["name"] else "per_step"
             if f["id"] == "6":
                 key = "layered_funnel"
+            fig = next((g for g in FIGURES if g.section == f.get("section")), None)
+            if fig is not None:
+                key = fig.section
+                if fig.profile and key not in self.profiles:
+                    self.profiles[key] = Figure.resolve(fig.profile)(self.cfg)
             todo.append((f, key))
         out = []
         seen: dict[str, list] = {}
@@ -689,8 +685,9 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     the next rung would exceed 8 s and is extrapolated; fewer refinement rungs); ``scale``
     ("full", "quick", "smoke") overrides it ("smoke" is a seconds-long run for tests).
     ``sections`` picks among :data:`drill.bench.cases.SECTIONS` ("openloop", "funnel", "per_step",
-    "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel"); the default is the five
-    figures and "layered_funnel", and at the full scale also "resolvent_solves".  Messages go to ``log`` (default: stderr, above the
+    "resolvent_paths", "siconos", "resolvent_solves", "layered_funnel" and the registered figure
+    sections of :data:`drill.bench.cases.FIGURES`: "banded", "field_case", ...); the default is
+    :data:`drill.bench.cases.DEFAULT_SECTIONS` of the scale.  Messages go to ``log`` (default: stderr, above the
     progress bar); ``progress`` shows a ``tqdm`` bar over the sections on stderr
     (:func:`drill._io.progress_bar`).
     """
@@ -719,7 +716,8 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
         for name in sections:
             bar.set_postfix_str(name)
             try:
-                getattr(run, name)()
+                fig = next((f for f in FIGURES if f.section == name), None)
+                run.figure(fig) if fig is not None else getattr(run, name)()
             except Exception as exc:  # recorded, the other sections still run
                 run.d["errors"][name] = f"{type(exc).__name__}: {exc}"
                 log(f"section {name} failed: {type(exc).__name__}: {exc}")

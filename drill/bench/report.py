@@ -12,8 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drill.bench.banded_figures import banded_rows
-from drill.bench.cases import MOL_CAP_S, TARGETS
+from drill.bench.cases import FIGURES, MOL_CAP_S, TARGETS, Figure
 
 __all__ = ["BenchReport", "render_markdown", "figures", "status", "fmt", "jsonable"]
 
@@ -203,6 +202,9 @@ def render_markdown(d: dict) -> str:
     lf = d.get("layered_funnel")
     if lf:
         L += _layered_funnel_markdown(lf)
+    for fig in FIGURES:
+        if fig.markdown:
+            L += Figure.resolve(fig.markdown)(d, fmt)
     rs = d.get("resolvent_solves")
     if rs:
         from drill.bench.resolvent_solves import render_resolvent_solves
@@ -335,5 +337,10 @@ def figures(d: dict) -> list[dict]:
         add("6", "funnel loop on sections (pipe + collars, F_d): CPU to 1 % of max|y|, PDE plant/layered",
             f"≥ {TARGETS['layered_funnel_ratio']:g}", meas,
             ratio is not None and ratio >= TARGETS["layered_funnel_ratio"])
-    banded_rows(d, add)
+    for fig in FIGURES:                     # the registered figure sections
+        if fig.rows:
+            n0 = len(F)
+            Figure.resolve(fig.rows)(d, add)
+            for row in F[n0:]:
+                row["section"] = fig.section
     return F

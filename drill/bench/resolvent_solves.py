@@ -21,7 +21,7 @@ measured against the exact (polished) resolvent; the reported tol bounds it in t
 """
 from __future__ import annotations
 
-import time
+import math
 
 import numpy as np
 import scipy.sparse as sp
@@ -29,21 +29,21 @@ import scipy.sparse as sp
 import monotone as mt
 from monotone.resolvent import ConicResolvent, SplittingResolvent
 
+from drill.bench import timing
+
 __all__ = ["resolvent_solves", "render_resolvent_solves", "drill_like"]
 
 
 def timed(f, repeats: int) -> tuple[float, object, int]:
-    """(median CPU time of ``repeats`` calls, the last result, number of ConvergenceErrors)."""
-    ts, out, fails = [], None, 0
-    for _ in range(repeats):
-        t0 = time.process_time()
-        try:
-            out = f()
-        except mt.ConvergenceError:
-            fails += 1
-            continue
-        ts.append(time.process_time() - t0)
-    return (float(np.median(ts)) if ts else float("nan")), out, fails
+    """(median CPU time of ``repeats`` calls, the last result, number of ConvergenceErrors):
+    :func:`drill.bench.timing.timed` with every call repeated, in the caller's BLAS threads (the
+    callers compare the last result with the last input)."""
+    last: list = [None]
+
+    def call():
+        last[0] = f()
+    _, tm = timing.timed(call, repeat_below=math.inf, repeats=repeats, single_thread=False, catch=(mt.ConvergenceError,))
+    return tm.cpu, last[0], tm.failures
 
 
 def drill_like(N: int, rng):
@@ -77,9 +77,7 @@ def bench_nemytskii(n: int, rng, repeats: int) -> list[dict]:
     # vectorised per law object; one object per entry would loop in Python)
     B = mt.Nemytskii(X, mt.Coulomb(0.5, 0.2), scale=rng.uniform(0.5, 2.0, n))
     lam = 0.7
-    t0 = time.process_time()
-    solver = ConicResolvent(B, lam)
-    t_build = time.process_time() - t0
+    solver, t_build, _ = timing.cpu_time(lambda: ConicResolvent(B, lam))
     xs = [2 * rng.standard_normal(n) for _ in range(repeats)]
     solver.solve(xs[0])  # first solve (workspace warm-up)
     it = iter(range(repeats))
@@ -100,9 +98,7 @@ def bench_two_block(n_target: int, rng, repeats: int, with_splitting: bool = Tru
     lam = 0.5 / N
     n = X.dim
     xs = [rng.standard_normal(n) for _ in range(repeats)]
-    t0 = time.process_time()
-    solver = ConicResolvent(B, lam, D)
-    t_build = time.process_time() - t0
+    solver, t_build, _ = timing.cpu_time(lambda: ConicResolvent(B, lam, D))
     solver.solve(xs[0])
     rows = []
     it = iter(range(repeats))
@@ -120,9 +116,7 @@ def bench_two_block(n_target: int, rng, repeats: int, with_splitting: bool = Tru
                      build_s=t_build, iterations=pol.iterations, max_err=0.0 if pol.exact else float("nan"),
                      reported_tol=pol.tol))
     if with_splitting:
-        t0 = time.process_time()
-        spl = SplittingResolvent(D, B, lam)
-        t_b2 = time.process_time() - t0
+        spl, t_b2, _ = timing.cpu_time(lambda: SplittingResolvent(D, B, lam))
         it = iter(range(repeats))
         t_dr, rs, _ = timed(lambda: spl.solve(xs[next(it)]), repeats)
         rows.append(dict(case="two-block D+B", n=n, path="Douglas-Rachford + active-set polish", seconds=t_dr,
@@ -143,28 +137,22 @@ def bench_general(n: int, rng, repeats: int) -> list[dict]:
     B = mt.Nemytskii(X, mt.Coulomb(0.5, 0.2), scale=rng.uniform(0.5, 2.0, n))
     lam = 1.0
     xs = [2 * rng.standard_normal(n) for _ in range(repeats)]
-    t0 = time.process_time()
-    solver = ConicResolvent(B, lam, D)
-    t_build = time.process_time() - t0
+    solver, t_build, _ = timing.cpu_time(lambda: ConicResolvent(B, lam, D))
     solver.solve(xs[0], polish=True)
     t_raw, t_pol, errs, tols, its, fails = [], [], [], [], 0, 0
     for x in xs:
-        t0 = time.process_time()
-        ex = solver.solve(x, polish=True)
-        t_pol.append(time.process_time() - t0)
-        t0 = time.process_time()
+        ex, c, _ = timing.cpu_time(lambda: solver.solve(x, polish=True))
+        t_pol.append(c)
         try:
-            r = solver.solve(x)
+            r, c, _ = timing.cpu_time(lambda: solver.solve(x))
         except mt.ConvergenceError:
             fails += 1
             continue
-        t_raw.append(time.process_time() - t0)
+        t_raw.append(c)
         errs.append(float(np.abs(r.value - ex.value).max()) if ex.exact else float("nan"))
         tols.append(r.tol)
         its = r.iterations
-    t0 = time.process_time()
-    spl = SplittingResolvent(D, B, lam)
-    t_b2 = time.process_time() - t0
+    spl, t_b2, _ = timing.cpu_time(lambda: SplittingResolvent(D, B, lam))
     it = iter(range(repeats))
     t_dr, rs, _ = timed(lambda: spl.solve(xs[next(it)]), repeats)
     D.resolve(xs[0], lam)

@@ -24,6 +24,7 @@ from drill.budget import check_run
 from drill.studies.config import TORQUE_FORMS, Torque, check_keys, load_config, parse_config, read_number, read_string
 from drill.studies.marching import March, march
 from drill.studies.sweep import SweepResult, run_sweep
+from monotone.evolution import observed_orders
 
 __all__ = ["interval_average", "project_state", "energy_distance", "ExactSolution", "exact_state",
            "ConvergenceSpec", "ConvergenceResult", "convergence_study", "convergence_from_config"]
@@ -395,8 +396,8 @@ def convergence_study(cfg, out: str, *, quick: bool = False, workers: int | None
                     continue
                 row = {k: rr[k] for k in ("path", "data", "level", "dt", "cells", "ref_kind", "error",
                                           "error_y", "rel_error", "wall_s", "steps")}
-                row["order"] = math.log(prev["error"] / row["error"]) / math.log(r) if prev and row["error"] > 0 and prev["error"] > 0 else float("nan")
-                row["order_y"] = math.log(prev["error_y"] / row["error_y"]) / math.log(r) if prev and row["error_y"] > 0 and prev["error_y"] > 0 else float("nan")
+                for key in ("error", "error_y"):
+                    row["order" + key[5:]] = float(observed_orders([prev[key], row[key]], r)[0]) if prev else float("nan")
                 rows.append(row)
                 prev = row
     res = ConvergenceResult(rows=rows, reference=ref_kind, sweep=sw)

@@ -1,0 +1,224 @@
+"""The field case of ``drill bench`` (issue 25, item 4; section "field_case"): the off-bottom
+start-up of a deviated well (Aarsnes & Shor 2018, Well B; DESIGN.md, "Field cases") simulated by
+the toolkit and by the explicit peer (:mod:`drill.bench.explicit_peer`, the published method) on the
+same grid in one run.
+
+* ``field_case_ratio_vs_explicit``: the toolkit's CPU over the peer's (whole calls, set-up included,
+  alternating runs :func:`drill.bench.timing.interleaved`); target ≤ 1/10;
+* ``field_case_realtime_factor``: simulated time over the toolkit's CPU; goal ≥ 100;
+* the torque band (min, max of the motor torque), the stick-slip period and the stuck fraction of
+  the bit of both runs over the window after the start-up, compared (target: within 10 %).
+
+The case is one function, :func:`field_case`, returning the model, the top drive and the plant:
+a switch to another preset or plant is a change there only.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from drill.bench.explicit_peer import TopDrive, explicit_peer
+from drill.bench.timing import interleaved
+
+__all__ = ["FieldBenchCase", "field_case", "interim_well_b", "toolkit_run", "run_field_case", "field_case_figure",
+           "field_case_rows", "field_case_markdown", "field_case_profile", "FIELD_TARGETS"]
+
+#: Targets of issue 25: CPU toolkit/peer, the goal in real-time factor, the agreement of the measures.
+FIELD_TARGETS = {"field_case_ratio_vs_explicit": 0.1, "field_case_realtime_factor": 100.0, "field_case_agreement": 0.10}
+
+
+@dataclass(frozen=True)
+class FieldBenchCase:
+    """One field case: the model, the top drive (the peer's :class:`TopDrive`; the toolkit runs
+    ``drive.controller()``, the same PI loop and filtered set-point), the toolkit's plant, the
+    simulated time, the grid, the window of the measures and the bit speed counted as stuck."""
+
+    model: object
+    drive: TopDrive
+    plant: str
+    T: float
+    cells: int
+    window: tuple
+    stick_speed: float
+    label: str
+
+
+def interim_well_b(level: float = 6.0):
+    """Well B's string and top drive (issue 24's facts; DESIGN.md) with a *uniform* Coulomb level
+    ``level`` [N m per m] along the string (f_rat = 1), for as long as the preset with the
+    wellbore's side-force profile is not on main: drill pipe 2270 m (OD 0.146529, ID 0.123024 m,
+    G 61 GPa) over 230 m of collars (the four pieces averaged by their length-weighted polar
+    moment, G 67 GPa), steel 7850 kg/m³, J_p = π(OD⁴ − ID⁴)/32; top drive 2900 kg m², PI kp = 38 kN m
+    s/rad, ki = 100 kN m/rad, 40 rpm through a 1 s filter; bit off bottom with 1 kg m².
+    Returns (model, drive)."""
+    from monotone import Coulomb
+    from drill.model.drill_string import DrillString, Section
+
+    def jp(od, idd):
+        return math.pi * (od ** 4 - idd ** 4) / 32.0
+
+    pieces = [(48.70, 0.150473, 0.096207), (114.80, 0.187322, 0.098912), (56.70, 0.209550, 0.071438),
+              (38.88, 0.247280, 0.123391)]
+    jc = sum(l * jp(od, i) for l, od, i in pieces) / sum(l for l, _, _ in pieces)
+    jpipe = jp(0.146529, 0.123024)
+    rho = 7850.0
+    model = DrillString.from_sections([Section(2270.0, rho * jpipe, 61e9 * jpipe), Section(230.0, rho * jc, 67e9 * jc)],
+                                      bit_inertia=1.0, Gamma=1.0, bit_friction=Coulomb(0.0),
+                                      distributed_friction=Coulomb(float(level)), top_inertia=2900.0)
+    drive = TopDrive(kp=38e3, ki=100e3, setpoint=40.0 * 2.0 * math.pi / 60.0, filter_time=1.0)
+    return model, drive
+
+
+def field_case(cfg: dict) -> FieldBenchCase:
+    """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``): today
+    :func:`interim_well_b` on the layered plant (exact transport with the rotor)."""
+    model, drive = interim_well_b()
+    T = float(cfg["fc_T"])
+    return FieldBenchCase(model=model, drive=drive, plant="layered", T=T, cells=int(cfg["fc_cells"]),
+                          window=(T / 3.0, T), stick_speed=0.1,
+                          label="Well B string and top drive (Aarsnes & Shor 2018), uniform Coulomb 6 N m/m "
+                                "along the string (f_rat = 1), bit off bottom")
+
+
+def _toolkit_dt(case: FieldBenchCase) -> float:
+    """The toolkit's step on the peer's grid: the layered plant's cells have the travel time dt, so
+    dt = (total travel time)/cells gives ``cells`` cells; the PDE plant takes the peer's step."""
+    m = case.model
+    if case.plant == "layered":
+        travel = sum(s.length / math.sqrt(s.shear_modulus / s.density) for s in m.sections)
+        return travel / case.cells
+    c_max = max(math.sqrt(s.shear_modulus / s.density) for s in m.sections)
+    return 0.99 * (m.length / case.cells) / c_max
+
+
+def _measures(t, motor_torque, bit_speed, window, stick_speed) -> dict:
+    """Band (min, max, mean of the motor torque), period (mean spacing of the bit's slip onsets) and
+    stuck fraction (share of the window with |bit speed| <= stick_speed) over ``window``."""
+    t, M, y = (np.asarray(a, float) for a in (t, motor_torque, bit_speed))
+    sel = (t >= window[0]) & (t <= window[1])
+    ts, Ms, ys = t[sel], M[sel], y[sel]
+    stuck = np.abs(ys) <= stick_speed
+    w = np.diff(ts)
+    on = np.flatnonzero(stuck[:-1] & ~stuck[1:]) + 1
+    return {"torque_min": float(Ms.min()), "torque_max": float(Ms.max()),
+            "torque_mean": float(np.sum(0.5 * (Ms[1:] + Ms[:-1]) * w) / np.sum(w)),
+            "period": float(np.mean(np.diff(ts[on]))) if on.size >= 2 else None,
+            "stuck_fraction": float(np.sum(w * stuck[1:]) / np.sum(w)), "slip_onsets": int(on.size)}
+
+
+def _agreement(a: dict, b: dict) -> dict:
+    """Relative differences toolkit (a) against peer (b): the band's ends relative to the peer's
+    band top max|τ|, the period relative to the peer's (0 if neither sticks and slips, inf if one
+    only), the stuck fraction relative to the peer's, floored at 0.05 (a fraction near 0)."""
+    scale = max(abs(b["torque_max"]), abs(b["torque_min"]), 1e-300)
+    if a["period"] is None and b["period"] is None:
+        per = 0.0
+    elif a["period"] is None or b["period"] is None:
+        per = math.inf
+    else:
+        per = abs(a["period"] - b["period"]) / b["period"]
+    out = {"torque_min": abs(a["torque_min"] - b["torque_min"]) / scale,
+           "torque_max": abs(a["torque_max"] - b["torque_max"]) / scale, "period": per,
+           "stuck_fraction": abs(a["stuck_fraction"] - b["stuck_fraction"]) / max(b["stuck_fraction"], 0.05)}
+    out["worst"] = max(out.values())
+    return out
+
+
+def toolkit_run(case: FieldBenchCase) -> Callable[[], object]:
+    """The toolkit's run of ``case`` as a call: ``drill.simulate`` on ``case.plant`` with
+    ``case.drive.controller()`` on the peer's grid (:func:`_toolkit_dt`)."""
+    from drill.simulate import simulate
+
+    dt = _toolkit_dt(case)
+    ctrl = case.drive.controller()
+
+    def toolkit():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # the layered plant's note on the layering's length change
+            return simulate(case.model, controller=ctrl, T=case.T, dt=dt, solver=case.plant,
+                            cells=case.cells if case.plant == "pde" else None)
+    return toolkit
+
+
+def field_case_profile(cfg: dict) -> Callable[[], object]:
+    """The toolkit run the bench profiles when a field-case figure falls short."""
+    return toolkit_run(field_case(cfg))
+
+
+def run_field_case(case: FieldBenchCase, repeats: int = 1, log: Callable[[str], None] = lambda m: None) -> dict:
+    """Time the toolkit (``drill.simulate`` on ``case.plant`` with ``case.drive.controller()``) and the
+    explicit peer on ``case`` in alternation (``repeats`` pairs) and compare their measures."""
+    toolkit = toolkit_run(case)
+
+    def peer():
+        return explicit_peer(case.model, case.drive, T=case.T, cells=case.cells)
+
+    log(f"field case: {case.plant} plant against the explicit peer, {case.cells} cells, T = {case.T:g} s")
+    iv = interleaved(toolkit, peer, repeats=repeats, keep=True)
+    rt, rp = iv.pop("results")
+    mt = _measures(rt.t, -rt.u, rt.y, case.window, case.stick_speed)
+    mp = _measures(rp.t, -rp.u, rp.y, case.window, case.stick_speed)
+    agree = _agreement(mt, mp)
+    return {"case": case.label, "plant": case.plant, "T": case.T, "cells_peer": int(rp.params["cells"]),
+            "cells_toolkit": int(rt.params.get("cells", case.cells)) if np.isscalar(rt.params.get("cells"))
+            else int(np.sum(rt.params.get("cells"))), "dt_toolkit": float(rt.params["dt"]), "dt_peer": rp.params["dt"],
+            "courant_peer": rp.params["courant"], "window": list(case.window), "stick_speed": case.stick_speed,
+            "toolkit_cpu_s": iv["a_cpu_s"], "peer_cpu_s": iv["b_cpu_s"], "timing": iv,
+            "toolkit_loop_cpu_s": rt.params.get("loop_cpu_s"), "peer_loop_cpu_s": rp.params["loop_cpu_s"],
+            "measures": {"toolkit": mt, "peer": mp}, "agreement": agree,
+            "max_abs_dz": float(np.max(np.abs(np.interp(rp.t, rt.t, rt.z) - rp.z)))}
+
+
+def field_case_figure(cfg: dict, log: Callable[[str], None]) -> dict:
+    """The section "field_case" of ``drill bench``: entries for ``bench.json``."""
+    sec = run_field_case(field_case(cfg), repeats=int(cfg.get("fc_repeats", 1)), log=log)
+    return {"field_case": sec, "field_case_ratio_vs_explicit": sec["toolkit_cpu_s"] / sec["peer_cpu_s"],
+            "field_case_realtime_factor": sec["T"] / sec["toolkit_cpu_s"]}
+
+
+def field_case_rows(d: dict, add) -> None:
+    """The field case's lines of the figures table."""
+    s = d.get("field_case")
+    if not s:
+        return
+    T = FIELD_TARGETS
+    ratio, rtf, ag = d["field_case_ratio_vs_explicit"], d["field_case_realtime_factor"], s["agreement"]
+    sp = s["timing"].get("ratio_spread")
+    spread = f"; pairs {sp[0]:.3g}–{sp[1]:.3g}" if sp and s["timing"]["repeats"] > 1 else ""
+    add("25", f"field case, {s['T']:g} s simulated, {s['plant']} plant / explicit peer, CPU ({s['cells_peer']} cells)",
+        f"≤ {T['field_case_ratio_vs_explicit']:g}",
+        f"{ratio:.3g}: toolkit {s['toolkit_cpu_s']:.3g} s, peer {s['peer_cpu_s']:.3g} s{spread}",
+        ratio <= T["field_case_ratio_vs_explicit"])
+    add("25", "field case: real-time factor of the toolkit (simulated time / CPU)",
+        f"≥ {T['field_case_realtime_factor']:g} (goal)", f"{rtf:.3g}", rtf >= T["field_case_realtime_factor"])
+    add("25", "field case: band, period and stuck fraction, toolkit against the peer", "within 10 %",
+        f"worst {100 * ag['worst']:.2g} % (band ends {100 * ag['torque_min']:.2g} / {100 * ag['torque_max']:.2g} %, "
+        f"period {100 * ag['period']:.2g} %, stuck fraction {100 * ag['stuck_fraction']:.2g} %)",
+        ag["worst"] <= T["field_case_agreement"])
+
+
+def field_case_markdown(d: dict, fmt) -> list[str]:
+    """The section's Markdown."""
+    s = d.get("field_case")
+    if not s:
+        return []
+    L = ["## 25. Field case: the toolkit against the explicit peer (the published method)\n",
+         f"Case: {s['case']}; T = {s['T']:g} s; toolkit `drill.simulate(..., solver=\"{s['plant']}\")` with "
+         f"{s['cells_toolkit']} cells, dt {s['dt_toolkit']:.4g} s; explicit peer (first-order upwind on the Riemann "
+         f"invariants, Karnopp clipping, `drill.bench.explicit_peer`) with {s['cells_peer']} cells, dt "
+         f"{s['dt_peer']:.4g} s (Courant {s['courant_peer']:.3f}).  CPU of whole calls, {s['timing']['repeats']} "
+         f"alternating pair(s), one BLAS thread.  Measures over t ∈ [{s['window'][0]:g}, {s['window'][1]:g}] s, "
+         f"stuck: |bit speed| ≤ {s['stick_speed']:g} rad/s.\n",
+         "| run | CPU [s] | loop CPU [s] | torque min [N m] | torque max [N m] | mean [N m] | period [s] | "
+         "stuck fraction |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for key, cpu, loop in (("toolkit", s["toolkit_cpu_s"], s.get("toolkit_loop_cpu_s")),
+                           ("peer", s["peer_cpu_s"], s.get("peer_loop_cpu_s"))):
+        m = s["measures"][key]
+        L.append(f"| {key} | {fmt(cpu)} | {fmt(loop)} | {fmt(m['torque_min'], '.5g')} | {fmt(m['torque_max'], '.5g')} | "
+                 f"{fmt(m['torque_mean'], '.5g')} | {fmt(m['period'], '.3g')} | {fmt(m['stuck_fraction'], '.3f')} |")
+    L.append(f"\nmax|Δz| (top speed, toolkit − peer on the peer's times) = {fmt(s.get('max_abs_dz'), '.2e')} rad/s.\n")
+    return L
