@@ -271,6 +271,11 @@ def test_timed_runs_a_long_call_once_and_counts_the_failures_it_is_told_to(monke
     assert out == 5 and (tm.runs, tm.failures, tm.cpu) == (1, 2, 0.5)
     with pytest.raises(ValueError, match="repeats"):
         timing.timed(lambda: 1, repeats=0)
+    # alternating: a first round at or above repeat_below is not repeated
+    monkeypatch.setattr(timing, "cpu_time", lambda fun: (fun(), 20.0, 1.0))
+    cpu, first = timing.alternating({"a": lambda: 1, "b": lambda: 2}, 3, repeat_below=30.0)
+    assert cpu == {"a": [20.0], "b": [20.0]} and first == {"a": 1, "b": 2}
+    assert timing.interleaved(lambda: 1, lambda: 2, 3, repeat_below=50.0)["repeats"] == 3
 
 
 def test_field_case_at_the_smoke_scale(tmp_path):

@@ -158,7 +158,8 @@ DEFAULT_SECTIONS = {"full": SECTIONS,
 #: Sizes of the three scales.  "quick" is ``drill bench --quick``; "smoke" is for tests only.
 #: ``rs_sizes``: unknowns of the "resolvent_solves" section (run by default at the full scale only).
 #: ``lf_*``: the "layered_funnel" ladders (q: dt = T/(60 q); reference from q = lf_ref_q, lf_ref_q/2).
-#: ``fc_*``: the "field_case" (simulated time, cells, alternating toolkit/peer pairs).
+#: ``fc_*``: the "field_case" (simulated time: the figure's 60 s in the full run, 20 s in the quick
+#: one; cells; alternating toolkit/peer pairs).
 SCALES: dict[str, dict[str, Any]] = {
     "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-5, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                  mol_run_limit=MOL_CAP_S,
@@ -185,7 +186,7 @@ SCALES: dict[str, dict[str, Any]] = {
                   lf_ref_q=160, lf_layered_q=(1, 2, 5, 10, 20, 40), lf_pde_q=(5, 10, 20, 40), lf_pde4_q=(10, 20, 40),
                   lf_repeats=3,
                   bd_n=100_000, bd_repeats=3, bd_general=False, bd_cells=10_000, bd_steps=300, bd_coarse_cells=50,
-                  fc_T=60.0, fc_cells=1000, fc_repeats=1),
+                  fc_T=20.0, fc_cells=1000, fc_repeats=3),
     # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
     # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
     # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.

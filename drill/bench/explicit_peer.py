@@ -113,14 +113,16 @@ class Karnopp:
 
 
 def karnopp_from_law(law, band: float = 1e-3) -> Optional[Karnopp]:
-    """The peer's :class:`Karnopp` for a toolkit law: :class:`monotone.Coulomb` (f_rat = 1) or
-    :class:`drill.model.friction.Stribeck` (f_rat = μ_k/μ_s, the drop velocity v_s); None for
-    None.  Other laws raise ValueError (the peer implements the published Karnopp model only)."""
-    from monotone import Coulomb
+    """The peer's :class:`Karnopp` for a toolkit law: :class:`monotone.Coulomb` (f_rat = 1),
+    :class:`drill.model.friction.Stribeck` (f_rat = μ_k/μ_s, the drop velocity v_s) or
+    :class:`monotone.Zero` (no friction: a bit off bottom); None for None.  Other laws raise ValueError (the peer implements the published Karnopp model only)."""
+    from monotone import Coulomb, Zero
     from drill.model.friction import Stribeck
 
     if law is None:
         return None
+    if isinstance(law, Zero):
+        return Karnopp(static=0.0, band=band)
     if isinstance(law, Coulomb):
         return Karnopp(static=float(law.level), f_rat=1.0, band=band, viscous=float(law.viscous))
     if isinstance(law, Stribeck):

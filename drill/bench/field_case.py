@@ -7,7 +7,8 @@ same grid in one run.
   alternating runs :func:`drill.bench.timing.interleaved`); target ≤ 1/10;
 * ``field_case_realtime_factor``: simulated time over the toolkit's CPU; goal ≥ 100;
 * the torque band (min, max of the motor torque), the stick-slip period and the stuck fraction of
-  the bit of both runs over the window after the start-up, compared (target: within 10 %).
+  the bit of both runs over the window after the start-up (:func:`drill.studies.startup.measure_stick_slip`),
+  compared (target: within 10 %).
 
 The case is one function, :func:`field_case`, returning the model, the top drive and the plant:
 a switch to another preset or plant is a change there only.
@@ -23,8 +24,9 @@ import numpy as np
 
 from drill.bench.explicit_peer import TopDrive, explicit_peer
 from drill.bench.timing import interleaved
+from drill.studies.startup import measure_stick_slip
 
-__all__ = ["FieldBenchCase", "field_case", "interim_well_b", "toolkit_run", "run_field_case", "field_case_figure",
+__all__ = ["FieldBenchCase", "field_case", "toolkit_run", "run_field_case", "field_case_figure",
            "field_case_rows", "field_case_markdown", "field_case_profile", "FIELD_TARGETS"]
 
 #: Targets of issue 25: CPU toolkit/peer, the goal in real-time factor, the agreement of the measures.
@@ -47,41 +49,20 @@ class FieldBenchCase:
     label: str
 
 
-def interim_well_b(level: float = 6.0):
-    """Well B's string and top drive (issue 24's facts; DESIGN.md) with a *uniform* Coulomb level
-    ``level`` [N m per m] along the string (f_rat = 1), for as long as the preset with the
-    wellbore's side-force profile is not on main: drill pipe 2270 m (OD 0.146529, ID 0.123024 m,
-    G 61 GPa) over 230 m of collars (the four pieces averaged by their length-weighted polar
-    moment, G 67 GPa), steel 7850 kg/m³, J_p = π(OD⁴ − ID⁴)/32; top drive 2900 kg m², PI kp = 38 kN m
-    s/rad, ki = 100 kN m/rad, 40 rpm through a 1 s filter; bit off bottom with 1 kg m².
-    Returns (model, drive)."""
-    from monotone import Coulomb
-    from drill.model.drill_string import DrillString, Section
-
-    def jp(od, idd):
-        return math.pi * (od ** 4 - idd ** 4) / 32.0
-
-    pieces = [(48.70, 0.150473, 0.096207), (114.80, 0.187322, 0.098912), (56.70, 0.209550, 0.071438),
-              (38.88, 0.247280, 0.123391)]
-    jc = sum(l * jp(od, i) for l, od, i in pieces) / sum(l for l, _, _ in pieces)
-    jpipe = jp(0.146529, 0.123024)
-    rho = 7850.0
-    model = DrillString.from_sections([Section(2270.0, rho * jpipe, 61e9 * jpipe), Section(230.0, rho * jc, 67e9 * jc)],
-                                      bit_inertia=1.0, Gamma=1.0, bit_friction=Coulomb(0.0),
-                                      distributed_friction=Coulomb(float(level)), top_inertia=2900.0)
-    drive = TopDrive(kp=38e3, ki=100e3, setpoint=40.0 * 2.0 * math.pi / 60.0, filter_time=1.0)
-    return model, drive
-
-
 def field_case(cfg: dict) -> FieldBenchCase:
-    """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``): today
-    :func:`interim_well_b` on the layered plant (exact transport with the rotor)."""
-    model, drive = interim_well_b()
+    """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``): Well B
+    (:func:`drill.presets.well_b_case`: the wellbore's soft-string Coulomb side force along the string,
+    the top drive's rotor and PI loop with the filtered set-point, bit off bottom) with kinetic = static
+    friction (f_rat = 1) on the layered plant (exact transport with the rotor); measured over the
+    second half of the run, stuck: |bit speed| <= the preset's 0.05 rad/s."""
+    from drill.presets import well_b_case
+
     T = float(cfg["fc_T"])
-    return FieldBenchCase(model=model, drive=drive, plant="layered", T=T, cells=int(cfg["fc_cells"]),
-                          window=(T / 3.0, T), stick_speed=0.1,
-                          label="Well B string and top drive (Aarsnes & Shor 2018), uniform Coulomb 6 N m/m "
-                                "along the string (f_rat = 1), bit off bottom")
+    wb = well_b_case(f_rat=1.0, T=T)
+    drive = TopDrive(kp=wb.kp, ki=wb.ki, setpoint=wb.omega_td, filter_time=wb.filter_time)
+    return FieldBenchCase(model=wb.model(), drive=drive, plant="layered", T=T, cells=int(cfg["fc_cells"]),
+                          window=(0.5 * T, T), stick_speed=wb.stick_speed,
+                          label=f"{wb.title}; soft-string side force along the string, bit off bottom")
 
 
 def _toolkit_dt(case: FieldBenchCase) -> float:
@@ -93,21 +74,6 @@ def _toolkit_dt(case: FieldBenchCase) -> float:
         return travel / case.cells
     c_max = max(math.sqrt(s.shear_modulus / s.density) for s in m.sections)
     return 0.99 * (m.length / case.cells) / c_max
-
-
-def _measures(t, motor_torque, bit_speed, window, stick_speed) -> dict:
-    """Band (min, max, mean of the motor torque), period (mean spacing of the bit's slip onsets) and
-    stuck fraction (share of the window with |bit speed| <= stick_speed) over ``window``."""
-    t, M, y = (np.asarray(a, float) for a in (t, motor_torque, bit_speed))
-    sel = (t >= window[0]) & (t <= window[1])
-    ts, Ms, ys = t[sel], M[sel], y[sel]
-    stuck = np.abs(ys) <= stick_speed
-    w = np.diff(ts)
-    on = np.flatnonzero(stuck[:-1] & ~stuck[1:]) + 1
-    return {"torque_min": float(Ms.min()), "torque_max": float(Ms.max()),
-            "torque_mean": float(np.sum(0.5 * (Ms[1:] + Ms[:-1]) * w) / np.sum(w)),
-            "period": float(np.mean(np.diff(ts[on]))) if on.size >= 2 else None,
-            "stuck_fraction": float(np.sum(w * stuck[1:]) / np.sum(w)), "slip_onsets": int(on.size)}
 
 
 def _agreement(a: dict, b: dict) -> dict:
@@ -149,19 +115,23 @@ def field_case_profile(cfg: dict) -> Callable[[], object]:
     return toolkit_run(field_case(cfg))
 
 
+#: the first toolkit/peer pair taking this many CPU seconds or more is not repeated
+REPEAT_BELOW_S = 30.0
+
+
 def run_field_case(case: FieldBenchCase, repeats: int = 1, log: Callable[[str], None] = lambda m: None) -> dict:
     """Time the toolkit (``drill.simulate`` on ``case.plant`` with ``case.drive.controller()``) and the
-    explicit peer on ``case`` in alternation (``repeats`` pairs) and compare their measures."""
+    explicit peer on ``case`` in alternation (``repeats`` pairs, one if the first takes
+    :data:`REPEAT_BELOW_S` or more) and compare their measures."""
     toolkit = toolkit_run(case)
 
     def peer():
         return explicit_peer(case.model, case.drive, T=case.T, cells=case.cells)
 
     log(f"field case: {case.plant} plant against the explicit peer, {case.cells} cells, T = {case.T:g} s")
-    iv = interleaved(toolkit, peer, repeats=repeats, keep=True)
+    iv = interleaved(toolkit, peer, repeats=repeats, keep=True, repeat_below=REPEAT_BELOW_S)
     rt, rp = iv.pop("results")
-    mt = _measures(rt.t, -rt.u, rt.y, case.window, case.stick_speed)
-    mp = _measures(rp.t, -rp.u, rp.y, case.window, case.stick_speed)
+    mt, mp = (measure_stick_slip(r.t, -r.u, r.y, case.window, case.stick_speed).to_dict() for r in (rt, rp))
     agree = _agreement(mt, mp)
     return {"case": case.label, "plant": case.plant, "T": case.T, "cells_peer": int(rp.params["cells"]),
             "cells_toolkit": int(rt.params.get("cells", case.cells)) if np.isscalar(rt.params.get("cells"))

@@ -16,6 +16,7 @@ do not inflate the CPU time of either side.
 from __future__ import annotations
 
 import contextlib
+import math
 import statistics
 import time
 from dataclasses import dataclass
@@ -84,31 +85,36 @@ def timed(fun: Callable[[], Any], repeat_below: float = 1.0, repeats: int = 3, *
     return out, Timing(statistics.median(cs), statistics.median(ws), len(cs), min(cs), max(cs), fails)
 
 
-def alternating(funs: Mapping[str, Callable[[], Any]], repeats: int = 3, *,
+def alternating(funs: Mapping[str, Callable[[], Any]], repeats: int = 3, *, repeat_below: float = math.inf,
                 single_thread: bool = True) -> tuple[dict[str, list[float]], dict[str, Any]]:
-    """Run the calls ``funs`` in turn (f1, f2, ..., f1, f2, ...) ``repeats`` times: the CPU seconds
-    of every run per name, and the result of each name's first run."""
+    """Run the calls ``funs`` in turn (f1, f2, ..., f1, f2, ...) ``repeats`` times (once when the
+    first round takes ``repeat_below`` CPU seconds or more): the CPU seconds of every run per
+    name, and the result of each name's first run."""
     cpu: dict[str, list[float]] = {k: [] for k in funs}
     first: dict[str, Any] = {}
     with _threads(single_thread):
-        for _ in range(repeats):
+        for i in range(repeats):
             for k, f in funs.items():
                 r, c, _ = cpu_time(f)
                 cpu[k].append(c)
                 first.setdefault(k, r)
+            if i == 0 and sum(v[0] for v in cpu.values()) >= repeat_below:
+                break
     return cpu, first
 
 
-def interleaved(a: Callable[[], Any], b: Callable[[], Any], repeats: int = 3, keep: bool = False) -> dict:
-    """CPU(a)/CPU(b) from ``repeats`` alternating runs a, b, a, b, ... (:func:`alternating`): the
-    medians of both, the ratio of the medians and the spread (min, max) of the pairwise ratios;
+def interleaved(a: Callable[[], Any], b: Callable[[], Any], repeats: int = 3, keep: bool = False,
+                repeat_below: float = math.inf) -> dict:
+    """CPU(a)/CPU(b) from ``repeats`` alternating runs a, b, a, b, ... (:func:`alternating`; one
+    pair when it takes ``repeat_below`` CPU seconds or more): the medians of both, the ratio of the
+    medians and the spread (min, max) of the pairwise ratios, ``repeats`` the pairs run;
     ``keep``: also ``"results"``, the (a, b) results of the first pair."""
-    cpu, first = alternating({"a": a, "b": b}, repeats)
+    cpu, first = alternating({"a": a, "b": b}, repeats, repeat_below=repeat_below)
     ca, cb = cpu["a"], cpu["b"]
     pair = [x / y for x, y in zip(ca, cb) if y > 0]
     ma, mb = statistics.median(ca), statistics.median(cb)
     out = {"a_cpu_s": ma, "b_cpu_s": mb, "ratio": ma / mb if mb > 0 else float("nan"),
-           "ratio_spread": [min(pair), max(pair)] if pair else None, "repeats": repeats,
+           "ratio_spread": [min(pair), max(pair)] if pair else None, "repeats": len(ca),
            "a_cpu_all": ca, "b_cpu_all": cb}
     if keep:
         out["results"] = (first["a"], first["b"])
