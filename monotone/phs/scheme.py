@@ -60,16 +60,31 @@ class _Factor:
         H = (sp.diags(st.A_y) + (th * h) ** 2 * S).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
-        if d.has_relations:
+        self.inc = self.chol = self.schur = None
+        rel = np.flatnonzero(d.relation_mask)
+        if d.has_relations and (rel.size > 2 or st.solver == "banded"):
             self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
-            self.chol = None
         else:
             p = len(self.bands) - 1
             ab = np.zeros((p + 1, st.A_y.size))
             for q in range(p + 1):
                 ab[p - q, q:] = self.bands[q]
             self.chol = cholesky_banded(ab, lower=False)
-            self.inc = None
+            if rel.size:
+                # relations at <= 2 entries (port relations): the Schur complement onto them.
+                # y = a − Γ_I (h W_I f_I), a = H⁻¹r, Γ_I = H⁻¹E_I; on I: S⁻¹y_I + h W_I F(y_I) ∋ S⁻¹a_I, S = (H⁻¹)_II
+                E = np.zeros((st.A_y.size, rel.size))
+                E[rel, np.arange(rel.size)] = 1.0
+                Gam = cho_solve_banded((self.chol, False), E)
+                S = Gam[rel]
+                Sinv = np.linalg.inv(0.5 * (S + S.T))
+                laws = [d.laws[i] for i in rel]
+                if rel.size == 1:
+                    self.schur = (rel, Gam, Sinv, laws[0].scalar_resolver(), h * d.W[rel[0]] * S[0, 0])
+                else:
+                    inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
+                                          tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
+                    self.schur = (rel, Gam, Sinv, inc, None)
 
 
 @dataclass
@@ -104,6 +119,60 @@ class PHSTrajectory(Trajectory):
         j = 0 if end == "left" else self.disc.N
         return np.array([self.disc.flows(y, u)[j, pair] for y, u in zip(self.values, self.inputs)])
 
+    def boundary_effort(self, end: str, pair: int = 0) -> np.ndarray:
+        """The physical effort σ_pair at the end over time (the trace of the cell variable's
+        co-energy: a force, a voltage, a pressure), from the port: an Effort port's u (or 0); a Flow
+        port's reaction e = m_end (u_k − u_{k−1})/h + (Gᵀē)_end (the removed node's balance, with
+        its half-cell mass; NaN at t_0 — the θ-average of the effort over the step, i.e. a value at
+        t_{k−1} + θh: read it there (second order for θ = ½)); a Relation's e = −c f_k − m (v_k − v_{k−1})/h (f_k the
+        selection of the step; NaN at t_0); a Capacitor's e = −z; then σ = ∓e/κ."""
+        d = self.disc
+        S = d.system
+        if end not in ("left", "right"):
+            raise ValueError(f"end must be 'left' or 'right', got {end!r}")
+        if not (isinstance(pair, (int, np.integer)) and 0 <= pair < d.k):
+            raise ValueError(f"pair must be an integer in 0..{d.k - 1}, got {pair!r}")
+        port = (S.left if end == "left" else S.right)[pair]
+        kappa = S.pairs[pair].kappa
+        sgn = -kappa if end == "left" else kappa            # e = sgn · σ
+        j = 0 if end == "left" else d.N
+        n_t = self.times.size
+        th = float(self.info.get("theta", 1.0))
+        from .description import Capacitor, Effort, Flow, Relation
+        if isinstance(port, Effort):
+            if not port.input:
+                return np.zeros(n_t)
+            col = d.inputs.index((end, pair))
+            return self.inputs[:, col] * S.input_gains.get((end, pair), 1.0)
+        e = np.full(n_t, np.nan)
+        h = np.diff(self.times)
+        if isinstance(port, Capacitor):
+            e = -self.values[:, d.cap_index[(end, pair)]]
+        elif isinstance(port, Flow):
+            col = d._full_col(j, pair)
+            gcol = d._Gfull[:, col].toarray().ravel()
+            E = self.values[:, :d.nQ]
+            Eb = th * E[1:] + (1.0 - th) * E[:-1]
+            f = self.flows_at(j, pair)
+            e[1:] = d.node_mass[j, pair] * np.diff(f) / h + Eb @ gcol
+        else:   # Relation
+            i = d.nQ + d.p_index[j, pair]
+            v = self.values[:, i]
+            r = int(np.flatnonzero(np.flatnonzero(d.relation_mask) == d.p_index[j, pair])[0])
+            e[1:] = -port.factor * self.selections[:, r] - port.mass * np.diff(v) / h
+        return e / sgn
+
+    def flows_at(self, j: int, pair: int) -> np.ndarray:
+        """The flow at node j of the pair over time (a prescribed flow from the input)."""
+        d = self.disc
+        i = d.p_index[j, pair]
+        if i >= 0:
+            return self.values[:, d.nQ + i].copy()
+        for col, (jj, a, gain) in d._flow_inputs.items():
+            if (jj, a) == (j, pair):
+                return gain * self.inputs[:, col]
+        return np.zeros(self.times.size)
+
     def to_pandas(self, columns=None):
         import pandas as pd
 
@@ -118,9 +187,14 @@ class PHSStepper:
     """The θ-scheme (module docstring) of a :class:`StaggeredPHS`.
 
     ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test: the
-    drill stepper's velocity tolerance), ``max_iter`` its cap."""
+    drill stepper's velocity tolerance), ``max_iter`` its cap.  ``solver``: "auto" — relations at
+    one or two entries (port relations only) by the Schur complement onto them after one banded
+    Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
+    more (distributed relations) by :class:`monotone.banded.BandedInclusion` on the whole kept
+    class; "banded": always the latter (a cross-check)."""
 
-    def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50):
+    def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50,
+                 solver: str = "auto"):
         if not isinstance(disc, StaggeredPHS):
             raise ValueError(f"disc must be a StaggeredPHS, got {type(disc).__name__}")
         th = float(theta)
@@ -128,7 +202,9 @@ class PHSStepper:
             raise ValueError(f"theta must satisfy 1/2 <= theta <= 1 (energy-stable θ-scheme), got {theta}")
         if not (tol > 0):
             raise ValueError(f"tol must be > 0, got {tol}")
-        self.disc, self.theta, self.tol, self.max_iter = disc, th, float(tol), int(max_iter)
+        if solver not in ("auto", "banded"):
+            raise ValueError(f"solver must be 'auto' or 'banded', got {solver!r}")
+        self.disc, self.theta, self.tol, self.max_iter, self.solver = disc, th, float(tol), int(max_iter), solver
         if disc.kept == "P":
             self.A_y, self.A_z, self.K = disc.A_P, disc.A_Q, (-disc.G.T).tocsr()
             self.g_y, self.g_z = disc.g_P, disc.g_Q
@@ -173,6 +249,18 @@ class PHSStepper:
         else:
             y = cho_solve_banded((F.chol, False), r)
             f, its = np.zeros_like(y), 0
+            if F.schur is not None:
+                rel, Gam, Sinv, solver, lam = F.schur
+                a = y[rel]
+                if lam is not None:            # one relation: the scalar resolvent, exact
+                    yi = np.array([solver(float(a[0]), lam)])
+                else:
+                    res = solver.solve(Sinv @ a, y0=y0[rel])
+                    yi, its = np.asarray(res.value, float), int(res.iterations)
+                hWf = Sinv @ (a - yi)          # h W_I f_I
+                y = y - Gam @ hWf
+                y[rel] = yi
+                f[rel] = hWf / (h * self.disc.W[rel])
         yb = th * y + (1.0 - th) * y0
         z = z0 + h * ((self.g_z @ ub) - self.KT @ yb) / self.A_z
         out = np.empty_like(y_old)
