@@ -52,6 +52,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
+from drill.errors import NonFiniteError
 from drill.model.drill_string import DrillString
 from drill.result import EnergyBalance, SimulationResult, sticking_intervals
 
@@ -198,7 +199,8 @@ def explicit_peer(model: DrillString, drive: TopDrive, *, T: float, cells: int, 
     ``Coulomb(0.0)`` is a bit off bottom).  Series are kept every ``stride`` steps.
 
     Returns a :class:`drill.result.SimulationResult` (t, y, z, u = −M, the energy balance;
-    ``params["loop_cpu_s"]`` the CPU time of the time loop).
+    ``params["loop_cpu_s"]`` the CPU time of the time loop).  A non-finite state at a kept sample
+    raises :class:`drill.errors.NonFiniteError`.
     """
     if not isinstance(model, DrillString):
         raise ValueError(f"model must be a DrillString, got {type(model).__name__}")
@@ -333,11 +335,13 @@ def explicit_peer(model: DrillString, drive: TopDrive, *, T: float, cells: int, 
         fric_acc += dt * fe * y / Gam
         if n % stride == 0:
             ts[k_out], ys[k_out], zs[k_out], us[k_out] = n * dt, y, z, -M
-            stored[k_out], supplied[k_out], fric[k_out] = energy(), sup_acc, fric_acc
+            e_n = energy()
+            stored[k_out], supplied[k_out], fric[k_out] = e_n, sup_acc, fric_acc
+            if not math.isfinite(e_n + M + y):
+                raise NonFiniteError(f"explicit peer: non-finite state at t = {n * dt:.6g} (step {n})", t=n * dt,
+                                     component="energy", index=None)
             k_out += 1
     c2, w2 = time.process_time(), time.perf_counter()
-    if not (np.all(np.isfinite(ys[:k_out])) and np.all(np.isfinite(us[:k_out]))):
-        raise FloatingPointError("explicit peer: the run produced non-finite values")
     ts, ys, zs, us = ts[:k_out], ys[:k_out], zs[:k_out], us[:k_out]
     stored, supplied, fric = stored[:k_out], supplied[:k_out], fric[:k_out]
     numd = supplied - fric - (stored - stored[0])

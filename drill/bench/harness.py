@@ -17,7 +17,11 @@ Five figures (issue 7), each measured together with its peer in the same run:
 4. the clarabel resolvent path against the fast path on the same steps;
 5. Siconos (Euler–Moreau + relay) on the same semi-discrete system, per step (optional);
 6. the field-scale funnel loop on sections (pipe + collars, F_d): the layered exact-transport
-   plant against the PDE plant, CPU to 1 % of max|y| (:mod:`drill.bench.layered_funnel`).
+   plant against the PDE plant, CPU to 1 % of max|y| (:mod:`drill.bench.layered_funnel`);
+
+then the figure sections registered in :data:`drill.bench.cases.FIGURES` (one line each: issue 13's
+banded resolvent, :mod:`drill.bench.banded_figures`; issue 25's field case against the explicit peer,
+:mod:`drill.bench.field_case`), run by :meth:`BenchRun.figure`.
 
 CPU time is ``time.process_time()`` (median of 3 for runs under 1 s, one BLAS thread:
 :mod:`drill.bench.timing`); wall time is recorded too.
