@@ -127,6 +127,8 @@ def karnopp_from_law(law, band: float = 1e-3) -> Optional[Karnopp]:
     if isinstance(law, Coulomb):
         return Karnopp(static=float(law.level), f_rat=1.0, band=band, viscous=float(law.viscous))
     if isinstance(law, Stribeck):
+        if law.mu_s == 0.0 and law.mu_k == 0.0:        # no side force: viscous only
+            return Karnopp(static=0.0, band=band, viscous=float(law.viscous))
         if law.mu_s <= 0 or law.mu_k > law.mu_s:
             raise ValueError(f"Stribeck law for the peer needs 0 < mu_k <= mu_s, got mu_s={law.mu_s}, mu_k={law.mu_k}")
         return Karnopp(static=float(law.mu_s), f_rat=float(law.mu_k / law.mu_s), band=band, v_s=float(law.v_s),
@@ -142,13 +144,13 @@ def _model_friction(model: DrillString, xi: np.ndarray, band: float) -> tuple[Op
         return None, np.zeros_like(xi), np.zeros_like(xi)
     laws = [model.distributed_friction_at(float(x)) for x in xi]
     ks = [karnopp_from_law(law, band) for law in laws]
-    ref = next((k for k in ks if k is not None), None)
+    ref = next((k for k in ks if k is not None and k.static > 0), None) or next((k for k in ks if k is not None), None)
     if ref is None:
         return None, np.zeros_like(xi), np.zeros_like(xi)
     stat = np.array([0.0 if k is None else k.static for k in ks])
     visc = np.array([0.0 if k is None else k.viscous for k in ks])
-    for k in ks:
-        if k is not None and (k.f_rat != ref.f_rat or k.v_s != ref.v_s):
+    for k in ks:   # the clip's shape (where the static level is not 0) must be one along the string
+        if k is not None and k.static > 0 and (k.f_rat != ref.f_rat or k.v_s != ref.v_s):
             raise ValueError("the explicit peer needs one kinetic/static ratio (and drop velocity) along the string")
     return ref, stat, visc
 

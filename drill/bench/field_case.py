@@ -50,15 +50,16 @@ class FieldBenchCase:
 
 
 def field_case(cfg: dict) -> FieldBenchCase:
-    """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``): Well B
-    (:func:`drill.presets.well_b_case`: the wellbore's soft-string Coulomb side force along the string,
-    the top drive's rotor and PI loop with the filtered set-point, bit off bottom) with kinetic = static
-    friction (f_rat = 1) on the layered plant (exact transport with the rotor); measured over the
-    second half of the run, stuck: |bit speed| <= the preset's 0.05 rad/s."""
+    """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``, ``fc_f_rat``): Well B
+    (:func:`drill.presets.well_b_case`: the wellbore's soft-string side force along the string, the top
+    drive's rotor and PI loop with the filtered set-point, bit off bottom) with the kinetic/static ratio
+    ``fc_f_rat`` (1: Coulomb; below 1 the preset's Stribeck drop, which the peer reads as Karnopp
+    friction with the same drop) on the layered plant (exact transport with the rotor); measured over
+    the second half of the run, stuck: |bit speed| <= the preset's 0.05 rad/s."""
     from drill.presets import well_b_case
 
     T = float(cfg["fc_T"])
-    wb = well_b_case(f_rat=1.0, T=T)
+    wb = well_b_case(f_rat=float(cfg.get("fc_f_rat", 1.0)), T=T)
     drive = TopDrive(kp=wb.kp, ki=wb.ki, setpoint=wb.omega_td, filter_time=wb.filter_time)
     return FieldBenchCase(model=wb.model(), drive=drive, plant="layered", T=T, cells=int(cfg["fc_cells"]),
                           window=(0.5 * T, T), stick_speed=wb.stick_speed,
