@@ -63,13 +63,12 @@ from typing import TYPE_CHECKING, Callable, Optional, Union
 import numpy as np
 
 from monotone.errors import ConvergenceError
+from monotone.numbers import boolean, real_array, real_number
 from monotone.roots import scalar_root
 
 from drill.control.funnel_boundary import Funnel, bump_paper, bump_unit
 from drill.control.protocol import ControlLaw, Controller
 from drill.errors import FunnelAssumptionError, FunnelViolation, user_stacklevel
-from drill.model.drill_string import finite_number
-from monotone.numbers import real_array
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult
 
@@ -86,10 +85,6 @@ FUNNEL_EDGE = 1e-12
 # ----------------------------------------------------------------------------------------------
 # funnel functions ψ ∈ Ψ
 # ----------------------------------------------------------------------------------------------
-def _finite(name: str, x) -> float:
-    return finite_number(name, x)
-
-
 def delay_time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool]:
     """The closed loop's time grid: (n, h, exact_delay) with n = ceil(T/dt) steps of size
     h = T/n ≤ dt; h ≤ ω is required (the delayed values y(t−ω), v(t−2ω) lie in the past of the
@@ -305,27 +300,27 @@ class FunnelController(Controller):
             self._yref = yref
             self.yref_value = None
         else:
-            yv = _finite("yref", yref)
+            yv = real_number("yref", yref)
             self._yref = None
             self.yref_value = yv
-        self.k = _finite("k", k)
+        self.k = real_number("k", k)
         if self.k <= 0:
             raise ValueError(f"k must be > 0 (design parameter of (FC)), got {k}")
         for name, val in (("alpha", alpha), ("beta", beta)):
             if val is not None:
-                vv = _finite(name, val)
+                vv = real_number(name, val)
                 if vv <= 0:
                     raise ValueError(f"{name} must be > 0 (design parameter of (FC)), got {val}")
         self.alpha = None if alpha is None else float(alpha)
         self.beta = None if beta is None else float(beta)
-        self.v_hat = None if v_hat is None else _finite("v_hat", v_hat)
+        self.v_hat = None if v_hat is None else real_number("v_hat", v_hat)
         if mode not in ("oracle", "measured"):
             raise ValueError(f"mode must be 'oracle' or 'measured', got {mode!r}")
         self.mode = mode
         if gains not in ("dimensional", "paper"):
             raise ValueError(f"gains must be 'dimensional' or 'paper', got {gains!r}")
         self.gains = gains
-        self.shaping_time = _finite("shaping_time", shaping_time)
+        self.shaping_time = real_number("shaping_time", shaping_time)
         if self.shaping_time <= 0:
             raise ValueError(f"shaping_time must be > 0, got {shaping_time}")
         if bump is None or bump == "unit":
@@ -344,7 +339,7 @@ class FunnelController(Controller):
         if update == "explicit" and mode != "oracle":
             raise ValueError("update='explicit' (the comparison update) is available in mode='oracle' only")
         self.update = update
-        self.allow_nonuniform = bool(allow_nonuniform)
+        self.allow_nonuniform = boolean("allow_nonuniform", allow_nonuniform)
         if delays not in ("interpolate", "exact"):
             raise ValueError(f"delays must be 'interpolate' or 'exact', got {delays!r}")
         self.delays = delays
@@ -407,7 +402,8 @@ class FunnelController(Controller):
         """Resolve the defaults for ``model`` and check Assumption 4.1 / Theorem 4.1.
 
         Raises ValueError for a non-uniform string (Assumption 4.1 (ii)), ψ ∉ Ψ, and in measured
-        mode k ≤ 2‖ψ‖∞/q.  Warns (naming Theorem 4.1) when α, β depart from the theorem's values,
+        mode k ≤ 2‖ψ‖∞/q or a top rotor (``top_inertia`` > 0; oracle mode runs it with a warning:
+        the model (1.1) of Theorem 4.1 has none).  Warns (naming Theorem 4.1) when α, β depart from the theorem's values,
         when F_e is not monotone or not bounded (Assumption 4.1 (i)) and when F_d is not bounded
         (Assumption 4.1 (iii)).
         """
@@ -420,6 +416,18 @@ class FunnelController(Controller):
                                  "reconstruction of y(t-ω) and the paper's G = 1 forms assume constant ρ, G")
             notes.append("the string is not uniform: Assumption 4.1 (ii) fails, Theorem 4.1 does not cover "
                          f"this case (κ = G(0)/c(0), α from the bit-end impedance, ω = ∫dξ/c = {mc.omega:.6g})")
+        Jt = float(getattr(model, "top_inertia", 0.0))
+        if Jt:
+            # the rotor J_t z' = G φ_ξ(0⁺) − u makes G φ_ξ(0⁺) = κ z + v + J_t z': the top reflects for every
+            # κ, so w⁻(0) = −(c/G) v fails (the step behind Theorem 4.1) and so does the reconstruction
+            # y(t−ω) = ½(z + q u + z(t−2ω) − q u(t−2ω)) of measured mode (it needs w⁺(0) = z + q u)
+            if self.mode == "measured":
+                raise ValueError(f"measured mode needs top_inertia = 0 (got J_t = {Jt:g}): its reconstruction of "
+                                 "y(t-ω) from z and u assumes G φ_ξ(0⁺) = u, and a top rotor adds J_t z' to it; "
+                                 "use mode='oracle' (outside Theorem 4.1) or a PI-family controller")
+            notes.append(f"a top rotor J_t = {Jt:g} (top_inertia) is not part of the model (1.1) of Theorem 4.1: "
+                         "G φ_ξ(0⁺) = κ z + v + J_t z', the top reflects, the theorem does not cover this case "
+                         "(the implicit update still keeps |e| < 1; whether v stays bounded is what the run shows)")
         psi_inf, psi_sup, psi_lip = self.psi.bounds(mc.omega, T)
         self._check_signals(mc.omega, T)
         if self.gains == "dimensional":

@@ -10,6 +10,10 @@ towards the top ξ = 0) and w⁻_t = −c w⁻_ξ (w⁻ travels towards the bit 
 J φ_tt(ℓ) ∈ −ΓGφ_ξ(ℓ) − F_e(φ_t(ℓ)), F_e monotone increasing):
 
 * top, s(0,t) = u/G:   z(t) = w⁺(0,t) − (c/G) u(t),    w⁻(0,t) = w⁺(0,t) − 2 (c/G) u(t);
+  with a top-drive rotor (``model.top_inertia`` J_t > 0: J_t z' = G φ_ξ(0⁺) − u, the model of the
+  PDE plant) G φ_ξ(0⁺) = (G/c)(w⁺(0,t) − z), solved with the rotor's implicit Euler step,
+  z_k = (J_t/h z_{k−1} + (G/c) w⁺(0,t_k) − u_k)/(J_t/h + G/c), w⁻(0,t_k) = 2 z_k − w⁺(0,t_k),
+  z_0 = v0(0); ½ J_t z² is stored energy (the top is then first order in h, both schemes);
 * bit, v(ℓ,t) = y(t), w_in(t) := w⁻(ℓ,t) = w⁻(0, t−ω),  s(ℓ,t) = (y − w_in)/c:
 
       J y'(t) ∈ −(ΓG/c) (y(t) − w_in(t)) − F_e(y(t)),                                 (*)
@@ -80,13 +84,12 @@ naming dt and γ otherwise).
 from __future__ import annotations
 
 import math
-import time as _time
 from typing import Callable, Mapping
 
 import numpy as np
 
 from drill.model.drill_string import DrillString
-from drill.numerics.plant import Plant, Record, run_open_loop
+from drill.numerics.plant import Plant, Record
 from drill.result import EnergyBalance, SimulationResult, sticking_intervals
 from drill.numerics.timegrid import TimeGrid
 from drill.numerics.uniform import DelayResidual, dalembert, delay_residual, initial_functions, uniform_parameters
@@ -158,7 +161,7 @@ class CharacteristicsLoop:
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None,
                  scheme: str = "midpoint"):
-        rho, G = uniform_parameters(model)
+        rho, G = uniform_parameters(model, rotor=True)
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         # the step against the delay (h <= ω; exact index shifts iff ω/h is an integer; at most
@@ -212,6 +215,10 @@ class CharacteristicsLoop:
         self._wm_before = float(v0(e0)[0] - c * tau0(e0)[0])
         self._wp_before = float(v0(el)[0] + c * tau0(el)[0])
         self._kdata = kdata
+        # the top-drive rotor J_t z' = G φ_ξ(0⁺) − u (implicit Euler; module docstring), z_0 = v0(0)
+        self.Jt = float(model.top_inertia)
+        self._Jt_h = self.Jt / h
+        self._z_data = float(v0(e0)[0])
 
         # history (python lists: fast scalar access in the time loop)
         self._u: list[float] = []
@@ -336,24 +343,32 @@ class CharacteristicsLoop:
         k = self.k
         wtopL, wtop = self._delayed(self._wpL, self._wp, self._wtop_data, k)
         winL, win = self._delayed(self._wmL, self._wm, self._win_data, k)
-        z = wtop - self._cG * u
-        two_cG_u = 2.0 * self._cG * u
+        if self.Jt:
+            # rotor: σ(0⁺) = (G/c)(w⁺(0) − z), J_t (z − z_{k−1})/h = σ(0⁺) − u (implicit Euler);
+            # z is continuous (no jump passes the rotor), w⁻(0) = 2z − w⁺(0) on both sides
+            Zt = self.impedance
+            z = self._z_data if k == 0 else (self._Jt_h * self._z[-1] + Zt * wtop - u) / (self._Jt_h + Zt)
+            zL, wm, wmL = z, 2.0 * z - wtop, 2.0 * z - wtopL
+        else:
+            z = wtop - self._cG * u
+            two_cG_u = 2.0 * self._cG * u
+            zL, wm, wmL = wtopL - self._cG * u, wtop - two_cG_u, wtopL - two_cG_u
         if k == 0:
             y, p, meth = self.y0, 0.0, 0
             wmL, wpL = self._wm_before, self._wp_before
         else:
             y, work, meth = self._bit_step(self._y[-1], self._win[-1], winL)
             p = work / self.dt
-            wmL, wpL = wtopL - two_cG_u, 2.0 * y - winL
+            wpL = 2.0 * y - winL
         self._u.append(u)
         self._z.append(z)
         self._y.append(y)
         self._win.append(win)
         self._wtop.append(wtop)
-        self._wm.append(wtop - two_cG_u)
+        self._wm.append(wm)
         self._wp.append(2.0 * y - win)
         self._winL.append(winL)
-        self._zL.append(wtopL - self._cG * u)
+        self._zL.append(zL)
         self._wtopL.append(wtopL)
         self._wmL.append(wmL)
         self._wpL.append(wpL)
@@ -393,11 +408,12 @@ class CharacteristicsLoop:
         samples, right and left limits, and y: everything that determines the state x(t_k)."""
         wd, pd = np.array(self._win_data), np.array(self._wtop_data)
         return (np.concatenate([wd, self._wm]), np.concatenate([wd, self._wmL]),
-                np.concatenate([pd, self._wp]), np.concatenate([pd, self._wpL]), np.array(self._y))
+                np.concatenate([pd, self._wp]), np.concatenate([pd, self._wpL]), np.array(self._y),
+                np.array(self._z))
 
     def _half_norm_squared(self, hist) -> np.ndarray:
-        """½‖x(t_k)‖²_X (norm (3.3)) from invariant histories, for every sample k."""
-        wmR, wmL, wpR, wpL, y = hist
+        """½‖x(t_k)‖²_X (norm (3.3), + ½ J_t z² with a rotor) from invariant histories, for every sample k."""
+        wmR, wmL, wpR, wpL, y, z = hist
         n, h, kd = self.k, self.dt, self._kdata
         S = np.concatenate([np.arange(kd) * h - self.omega, np.arange(n) * h])
         gR = wmR * wmR + wpR * wpR
@@ -408,7 +424,8 @@ class CharacteristicsLoop:
         i = np.clip(np.searchsorted(S, lower, side="right") - 1, 0, S.size - 2)
         th = np.clip((lower - S[i]) / dS[i], 0.0, 1.0)
         C_low = C[i] + dS[i] * (th * gR[i] + 0.5 * th * th * (gL[i + 1] - gR[i]))
-        return self.rho * self.c / 4.0 * (C[kd:] - C_low) + self.J * y * y / (2.0 * self.Gamma)
+        return (self.rho * self.c / 4.0 * (C[kd:] - C_low) + self.J * y * y / (2.0 * self.Gamma)
+                + 0.5 * self.Jt * z * z)
 
     def distance(self, other: "CharacteristicsLoop") -> np.ndarray:
         """‖x(t_k) − x'(t_k)‖_X (norm (3.3)) between this solution and ``other`` (same model
@@ -418,8 +435,8 @@ class CharacteristicsLoop:
         if not isinstance(other, CharacteristicsLoop):
             raise ValueError(f"other must be a CharacteristicsLoop, got {type(other).__name__}")
         if other.k != self.k or other.dt != self.dt or other._kdata != self._kdata or \
-                (other.rho, other.G, other.J, other.Gamma, other.model.length) != \
-                (self.rho, self.G, self.J, self.Gamma, self.model.length):
+                (other.rho, other.G, other.J, other.Gamma, other.model.length, other.Jt) != \
+                (self.rho, self.G, self.J, self.Gamma, self.model.length, self.Jt):
             raise ValueError("other must have the same coefficients, step dt and number of samples")
         diff = tuple(a - b for a, b in zip(self._invariant_histories(), other._invariant_histories()))
         return np.sqrt(np.maximum(2.0 * self._half_norm_squared(diff), 0.0))
@@ -465,33 +482,12 @@ class CharacteristicsLoop:
 # ----------------------------------------------------------------------------------------------
 # open loop
 # ----------------------------------------------------------------------------------------------
-def _torque_samples(torque, t: np.ndarray) -> np.ndarray:
-    if callable(torque):
-        out = np.empty(t.size)
-        for i, ti in enumerate(t):
-            out[i] = float(torque(float(ti)))
-    elif torque is None:
-        out = np.zeros(t.size)
-    elif np.ndim(torque) == 0:
-        try:
-            out = np.full(t.size, float(torque))
-        except (TypeError, ValueError):
-            raise ValueError(f"torque must be a number, a callable t -> u(t) or an array, got {torque!r}") from None
-    else:
-        out = np.asarray(torque, float)
-        if out.shape != t.shape:
-            raise ValueError(f"torque given as an array must have one sample per time step, length "
-                             f"{t.size} = ceil(T/dt) + 1, got shape {out.shape}")
-    if not np.all(np.isfinite(out)):
-        i = int(np.flatnonzero(~np.isfinite(out))[0])
-        raise ValueError(f"torque u(t) must be finite, got u={out[i]} at t={t[i]:g}")
-    return out
-
-
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, T: float = 10.0,
-             dt: float = 1e-3, initial: Mapping | None = None, scheme: str = "midpoint",
+             dt: float = 1e-3, initial: Mapping | None = None, scheme: str | None = None,
              stick_tol: float = 1e-12) -> SimulationResult:
-    """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5).
+    """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5): an alias
+    of ``drill.simulate(model, torque, T=T, dt=dt, solver="characteristics", ...)`` (the one run
+    pipeline, :mod:`drill.numerics.pipeline`: the same inputs, checks and result).
 
     Solves the bit inclusion J y' ∈ −(ΓG/c)(y − w_in(t)) − F_e(y) with the exactly transported
     invariant w_in (module docstring), for any scalar maximal monotone F_e (through its
@@ -499,7 +495,8 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
 
     Parameters
     ----------
-    model: uniform :class:`~drill.model.drill_string.DrillString`, ``distributed_friction=None``.
+    model: uniform :class:`~drill.model.drill_string.DrillString` (with distributed friction the
+        characteristic-grid plant :class:`drill.numerics.layered.CharacteristicGridPlant`, dt = ω/m).
     torque: u(t) = G φ_ξ(0,t): a callable of t (called once per sample with a float), a number,
         an array of n + 1 samples (n = ceil(T/dt)), or None (zero).
     T: final time.
@@ -507,19 +504,15 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
         the step must be <= ω = ℓ/c; exact delays when ω/step is an integer, else linear
         interpolation.
     initial: None (the model's data) or a mapping {strain, velocity, bit_velocity}.
-    scheme: ``"midpoint"`` (second order, exact sticking) or ``"euler"`` (implicit Euler).
+    scheme: ``"midpoint"`` (default: second order, exact sticking) or ``"euler"`` (implicit Euler).
 
     Returns a :class:`~drill.result.SimulationResult` with t, y, z, u, the energy balance
     (:meth:`CharacteristicsLoop.energy`), sticking intervals (|y| <= stick_tol) and params.
     """
-    grid = TimeGrid(T, dt)                 # the partition of drill.simulate: step T/n <= dt
-    wall = _time.perf_counter()
-    plant = CharacteristicsPlant(model, grid, initial=initial, scheme=scheme)
-    u = _torque_samples(torque, grid.t).tolist()
-    run_open_loop(plant, lambda t, _next=iter(u).__next__: _next())   # u_fn is called once per sample
-    wall = _time.perf_counter() - wall
-    loop = plant.loop
-    return loop.result(stick_tol=stick_tol, T=grid.T, wall_s=wall)
+    from drill.numerics.pipeline import run
+
+    return run(model, torque, T=T, dt=dt, solver="characteristics", initial=initial, scheme=scheme,
+               stick_tol=stick_tol)
 
 
 class CharacteristicsPlant(Plant):
@@ -530,6 +523,17 @@ class CharacteristicsPlant(Plant):
     "euler", at the bit) and ``initial`` (as :class:`CharacteristicsLoop`)."""
 
     name = "characteristics"
+    options = ("scheme", "initial")
+    with_distributed_friction = "drill.numerics.layered:CharacteristicGridPlant"   # the plant for F_d != 0
+    bytes_per_step = 1000   # the loop's histories: about 17 Python floats per step (see drill.budget)
+
+    @classmethod
+    def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:
+        """Before allocation: a uniform string and the step against ω (h <= ω, at most
+        MAX_DELAY_SAMPLES samples of the data); the budget's cells are ω/h."""
+        uniform_parameters(model, rotor=True)
+        TimeGrid.delay_of(h, model.delay, max_samples=MAX_DELAY_SAMPLES)
+        return super().size(model, h, options, closed_loop=closed_loop)
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, scheme: str = "midpoint",
                  initial: Mapping | None = None):
@@ -539,8 +543,15 @@ class CharacteristicsPlant(Plant):
         self.den = 1.0 + self.loop.c * self.kappa / self.loop.G
 
     def top_response(self, k: int | None = None) -> tuple[float, float]:
-        """(z0, s) with z_k = z0 + s v_k (exact)."""
-        return self.loop.arriving_at_top() / self.den, -self.cG / self.den
+        """(z0, s) with z_k = z0 + s v_k (exact); with a rotor z_k = (J_t/h z_{k−1} + (G/c) w⁺(0) − v_k)
+        /(J_t/h + G/c + κ), z_0 = v0(0)."""
+        loop = self.loop
+        if loop.Jt:
+            if loop.k == 0:
+                return loop._z_data, 0.0
+            den = loop._Jt_h + loop.impedance + self.kappa
+            return (loop._Jt_h * loop._z[-1] + loop.impedance * loop.arriving_at_top()) / den, -1.0 / den
+        return loop.arriving_at_top() / self.den, -self.cG / self.den
 
     def _advance(self, v: float) -> tuple[float, float, float]:
         z0, s = self.top_response()
@@ -568,5 +579,8 @@ class CharacteristicsPlant(Plant):
         return self.loop.energy()
 
     def params(self) -> dict:
-        return {"scheme": self.loop.scheme, "delay_exact": self.loop.delay_exact}
+        L = self.loop
+        return {"scheme": L.scheme, "delay_exact": L.delay_exact, "omega": L.omega, "wave_speed": L.c,
+                "impedance": L.impedance, "initial_bit_velocity": L.y0,
+                "implicit_euler_steps": L._method.count(2), "located_events": L._method.count(3)}
 

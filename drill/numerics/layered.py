@@ -27,7 +27,14 @@ gives the outgoing w⁺_i = r a + t⁺ b, w⁻_{i+1} = t⁻ a − r b, with the 
 
 (velocity waves; the torque wave transmits 2Z_{i+1}/(Z_i + Z_{i+1})), and Z_i(w⁺_i² − a²) =
 Z_{i+1}(b² − w⁻_{i+1}²): the packet energy is conserved.  Top (σ(0) = u):
-z = w⁺(0) − u/Z_1, w⁻(0) = w⁺(0) − 2u/Z_1.  Bit (σ(ℓ) = Z_m(y − w_in), w_in = w⁻(ℓ)): implicit
+z = w⁺(0) − u/Z_1, w⁻(0) = w⁺(0) − 2u/Z_1.  With a top-drive rotor (``model.top_inertia`` J_t > 0,
+J_t z' = G φ_ξ(0⁺) − u, u the applied top traction, the model of the PDE plant, whose node 0
+carries J_t): σ(0⁺) = Z_1(w⁺(0) − z), and the arriving w⁺(0) and the rotor's implicit Euler step
+are solved together (one scalar linear equation, with u = κ z + v):
+
+    z_k = (J_t/h z_{k−1} + Z_1 w⁺(0, t_k) − v_k)/(J_t/h + Z_1 + κ),   w⁻(0) = 2 z_k − w⁺(0),
+
+z_0 = v0(0) (the rotor's initial speed is the data).  Bit (σ(ℓ) = Z_m(y − w_in), w_in = w⁻(ℓ)): implicit
 Euler for J y' ∈ −ΓZ_m (y − w_in) − F_e(y) by one resolvent of the law,
 
     y_k = (I + λF_e)⁻¹(λ(J/h y_{k−1} + ΓZ_m w_in(t_k))),  λ = 1/(J/h + ΓZ_m),
@@ -40,13 +47,18 @@ Distributed friction (first order, splitting as in the characteristic-grid plant
 shift, at every interior node of a section v ← (I + (h/ρ_i) F_d(ξ, ·))⁻¹ v, one resolvent per
 node, w± ← w± − (v_old − v_new); at a joint the same with the lumped parameter
 λ = h(c_i + c_{i+1})/(Z_i + Z_{i+1}) (the mass and the length of the two half cells); none at
-the two end nodes (as in the one-section plant).
+the two end nodes (as in the one-section plant).  The nodes' laws are evaluated in groups (nodes
+sharing a law object; laws of one class merged into one law with array parameters).  A
+non-monotone law (``monotone = False``, F + γI monotone, e.g. :class:`drill.model.friction.Stribeck`)
+needs λγ < 1 at its node (:func:`check_node_steps`, the step's strong monotonicity); the numerical
+part below stays >= 0 and f·v >= 0 for a friction law, so the energy inequality holds.
 
 Discrete energy (norm (3.3) of the packet state): a packet w on section i carries Z_i h w²/4,
 
     E_k = Σ_i (Z_i h/4)(Σ_{j<N_i} (w⁻_{i,j})² + Σ_{j>0} (w⁺_{i,j})²) + J y_k²/(2Γ);
 
-transport and scattering conserve it exactly, the top adds −h u_k z_k, the bit removes
+(+ J_t z_k²/2 with a rotor); transport and scattering conserve it exactly, the top adds −h u_k z_k
+(the rotor's implicit Euler removes J_t (z_k − z_{k−1})²/2), the bit removes
 h y_k f_k/Γ (friction) and J(y_k − y_{k−1})²/(2Γ) (implicit Euler), a damped node its friction
 work and a numerical part Z h d²/2 (interior; h(Z_i + Z_{i+1}) d²/4 at a joint) >= 0.
 
@@ -59,16 +71,16 @@ initial data or sampled torques → :class:`SimulationResult`).
 from __future__ import annotations
 
 import math
-import time as _time
 from typing import Callable, Mapping
 
 import numpy as np
 
 from drill.errors import NonFiniteError
 from drill.model.drill_string import DrillString, finite_number
-from drill.numerics.plant import Plant, run_open_loop
+from drill.numerics.plant import Plant
 from drill.numerics.timegrid import TimeGrid
-from drill.result import SimulationResult, sticking_intervals
+from drill.result import SimulationResult
+from monotone.nemytskii import batch_laws
 
 __all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
 
@@ -144,6 +156,57 @@ def _initial(model: DrillString, initial):
     return tau0, v0, y0
 
 
+def node_laws(model: DrillString, xi: np.ndarray, idx: np.ndarray) -> list[tuple[int, object]]:
+    """(node, law) of F_d(ξ_j, ·) at the damped nodes ``idx`` (positions ``xi``), None-laws left out."""
+    fd = model.distributed_friction
+    if fd is None or not idx.size:
+        return []
+    if hasattr(fd, "resolvent"):
+        return [(int(j), fd) for j in idx]
+    out = []
+    for j in idx:
+        law = model.distributed_friction_at(float(xi[j]))
+        if law is not None:
+            out.append((int(j), law))
+    return out
+
+
+def group_node_laws(laws: list[tuple[int, object]]) -> list[tuple[object, np.ndarray]]:
+    """The node laws as groups (law, node indices) for vectorised resolvents: nodes sharing a law
+    object, and the laws of one class with declared parameters (``_params``: Coulomb, ...) merged
+    into one law with array parameters (:func:`monotone.nemytskii.batch_laws`)."""
+    nodes = np.array([j for j, _ in laws], np.int64)
+    return [(law, nodes[ix]) for law, ix in batch_laws([l for _, l in laws])]
+
+
+def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, xi: np.ndarray) -> None:
+    """The step condition of non-monotone distributed friction (F + γI monotone, ``gamma``).
+
+    The node step v ↦ (I + λF)⁻¹ v (λ = h/ρ_i inside a section, the lumped h(c_i + c_{i+1})/(Z_i +
+    Z_{i+1}) at a joint) solves v + λ f = x, f ∈ F(v).  For F + γI monotone, v ↦ v + λF(v) =
+    (1 − λγ) v + λ(F + γI)(v) is strongly monotone with modulus 1 − λγ when λγ < 1, so the equation
+    has exactly one solution for every x (and the resolvent is 1/(1 − λγ)-Lipschitz); for λγ >= 1 a
+    velocity-weakening law has several (λγ > 1) or none unique.  λ is proportional to h, so the
+    condition is h < h/(λ_j γ_j) at every node: ValueError naming dt, the first violating node
+    (index and ξ) and the largest admissible dt otherwise."""
+    from drill.model.friction import law_gamma
+
+    worst, bad = math.inf, None
+    for j, law in laws:
+        g = law_gamma(law)
+        if g > 0:
+            lim = h / (lam[j] * g)                 # λγ < 1  ⇔  dt < lim
+            worst = min(worst, lim)
+            if bad is None and not lam[j] * g < 1.0:
+                bad = (j, g)
+    if bad is not None:
+        j, g = bad
+        raise ValueError(f"dt = {h:g} violates the step condition λγ < 1 of the non-monotone distributed friction "
+                         f"at node {j} (ξ = {float(xi[j]):.6g}): λ = {lam[j]:.6g}, γ = {g:.6g}, λγ = {lam[j] * g:.6g}; "
+                         f"the node step v + λF(v) ∋ x is uniquely solvable only for dt < {worst:.6g} "
+                         f"(the largest admissible dt)")
+
+
 class LayeredString:
     """The layered exact-transport solver, one sample t_k = k·dt at a time (module docstring).
 
@@ -161,9 +224,6 @@ class LayeredString:
     """
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None):
-        if getattr(model, "top_inertia", 0.0):
-            raise ValueError("model.top_inertia must be 0 for the layered / characteristic-grid solvers (the top "
-                             "rotor is implemented on the PDE plant); use solver='pde'")
         lay = layering(model, dt)
         h = float(dt)
         self.model, self.dt, self.layering = model, h, lay
@@ -207,6 +267,10 @@ class LayeredString:
         self.P = vv + c[sec] * tt
         self.M = vv - c[sec] * tt
         self.y = self.y0 = float(y0)
+        # the top-drive rotor J_t z' = G φ_ξ(0⁺) − u (implicit Euler); its speed z starts at the data v0(0)
+        self.Jt = float(getattr(model, "top_inertia", 0.0))
+        self._Jt_h = self.Jt / h
+        self.z = float(vv[0])
         # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped, the
         # lower node gets the same correction)
         damped = np.ones(K, bool)
@@ -224,20 +288,13 @@ class LayeredString:
         wM[off + N] = 0.0
         wP[off] = 0.0
         self._wM, self._wP = wM * Z[sec] * h / 4.0, wP * Z[sec] * h / 4.0
-        fd = model.distributed_friction
+        self.xi = xi                     # the original position of every node
+        self._lam = lam
         self._fd = []                    # (law, node indices, λ: a float when equal on them, else an array)
-        idx = np.flatnonzero(damped)
-        if fd is not None and idx.size:
-            if hasattr(fd, "resolvent"):
-                groups = [(fd, idx)]
-            else:
-                by: dict[int, list] = {}
-                for j in idx:
-                    law = model.distributed_friction_at(float(xi[j]))
-                    if law is not None:
-                        by.setdefault(id(law), [law, []])[1].append(j)
-                groups = [(law, np.array(ix, np.int64)) for law, ix in by.values()]
-            for law, ix in groups:
+        self.node_laws = node_laws(model, xi, np.flatnonzero(damped))
+        if self.node_laws:
+            check_node_steps(self.node_laws, lam, h, xi)
+            for law, ix in group_node_laws(self.node_laws):
                 lm = lam[ix]
                 self._fd.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))
         self._v_work, self._d_work = np.empty(self.P.size), np.empty(self.P.size)   # work vectors of _prepare
@@ -291,7 +348,16 @@ class LayeredString:
         return float(self.M[-1])
 
     def top_response(self, kappa: float = 0.0) -> tuple[float, float]:
-        """(z0, s) with z_k = z0 + s·v_k under u_k = κ z_k + v_k (exact)."""
+        """(z0, s) with z_k = z0 + s·v_k under u_k = κ z_k + v_k (exact).  Without a rotor
+        z = w⁺(0) − u/Z_1; with the rotor (J_t > 0) the rotor's implicit Euler step
+        J_t (z_k − z_{k−1})/h = Z_1 (w⁺(0) − z_k) − u_k (σ(0⁺) = Z_1(w⁺ − z)) gives
+        z_k = (J_t/h z_{k−1} + Z_1 w⁺(0) − v_k)/(J_t/h + Z_1 + κ); at k = 0 the rotor speed is the
+        data, z_0 = v0(0) (s = 0)."""
+        if self.Jt:
+            if self.k == 0:
+                return self.z, 0.0
+            den = self._Jt_h + self.Z_top + kappa
+            return (self._Jt_h * self.z + self.Z_top * self.arriving_at_top()) / den, -1.0 / den
         den = 1.0 + kappa / self.Z_top
         return self.arriving_at_top() / den, -1.0 / (self.Z_top * den)
 
@@ -303,7 +369,12 @@ class LayeredString:
         z0, sl = self.top_response(kappa)
         z = z0 + sl * v
         u = kappa * z + v
-        self.M[0] = z - u / self.Z_top
+        if self.Jt:
+            if self.k > 0:                  # w⁻(0) = z − σ(0⁺)/Z_1 = 2z − w⁺(0); at k = 0 the data's
+                self.M[0] = 2.0 * z - self.P[0]
+        else:
+            self.M[0] = z - u / self.Z_top
+        self.z = z
         self.work = 0.0
         if self.k > 0:
             w_in = float(self.M[-1])
@@ -318,9 +389,10 @@ class LayeredString:
         return self.y, z, u
 
     def stored_energy(self) -> float:
-        """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) of the current state (norm (3.3))."""
+        """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) + J_t z_k²/2 of the current state
+        (norm (3.3) with the rotor's energy, as on the PDE plant)."""
         return (float(np.dot(self._wM, self.M * self.M) + np.dot(self._wP, self.P * self.P))
-                + self.J * self.y * self.y / (2.0 * self.Gamma))
+                + self.J * self.y * self.y / (2.0 * self.Gamma) + 0.5 * self.Jt * self.z * self.z)
 
 
 class LayeredPlant(Plant):
@@ -333,6 +405,7 @@ class LayeredPlant(Plant):
     ``travel_time`` (Σ τ_i) and ``layered_travel_time`` (h Σ N_i)."""
 
     name = "layered"
+    options = ("initial", "cells", "scheme")
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
                  cells: int | None = None, scheme: str = "euler"):
@@ -384,6 +457,7 @@ class CharacteristicGridPlant(LayeredPlant):
     the implicit-Euler characteristics scheme up to O(h) at jumps."""
 
     name = "characteristics"
+    options = ("initial",)
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None):
         secs = _sections(model)
@@ -398,30 +472,13 @@ class CharacteristicGridPlant(LayeredPlant):
         self.N = self.cells
 
 
-def _torque_fn(torque, h: float, n: int) -> Callable[[float], float]:
-    """u(t_k) from a callable, a number, an array of n + 1 samples or None."""
-    if torque is None:
-        return lambda t: 0.0
-    if callable(torque):
-        return lambda t: finite_number(f"torque({t:g})", torque(t))
-    if np.ndim(torque) == 0:
-        c = finite_number("torque", torque, "None, a number, a callable of t or an array")
-        return lambda t: c
-    out = np.asarray(torque, float)
-    if out.shape != (n + 1,) or not np.all(np.isfinite(out)):
-        raise ValueError(f"torque given as an array must hold {n + 1} = ceil(T/dt) + 1 finite samples, "
-                         f"got shape {out.shape}")
-    samples = out.tolist()
-    return lambda t: samples[int(round(t / h))]
-
-
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
              stick_tol: float = 1e-12) -> SimulationResult:
-    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering
-    (:class:`LayeredPlant` driven by :func:`drill.numerics.plant.run_open_loop`, as
-    ``drill.simulate(model, torque, T=T, dt=dt, solver="layered")``; here also with ``initial``
-    data and a torque given as samples).
+    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering: an alias
+    of ``drill.simulate(model, torque, T=T, dt=dt, solver="layered", initial=initial)`` (the one run
+    pipeline, :mod:`drill.numerics.pipeline`), except that ``params["cells"]`` is the list N_i of
+    cells per section (``drill.simulate`` reports their sum and the list as ``layered_cells``).
 
     model: a :class:`DrillString` from sections (or uniform); F_d any maximal monotone law
     (first order); torque u(t) = G φ_ξ(0,t): callable, number, array of n + 1 samples or None;
@@ -432,24 +489,8 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
     the uniform string without F_d; a ValueError names it).
     """
-    if scheme != "euler":
-        raise ValueError(f"scheme must be 'euler' (implicit Euler at the bit, the characteristic-grid plant's "
-                         f"step); {scheme!r} is a feature of the uniform characteristics solver "
-                         f"(drill.numerics.characteristics.simulate), got scheme={scheme!r}")
-    if not (np.isfinite(stick_tol) and stick_tol >= 0):
-        raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
-    grid = TimeGrid(T, dt)
-    u_fn = _torque_fn(torque, grid.h, grid.n)
-    wall, cpu = _time.perf_counter(), _time.process_time()
-    plant = LayeredPlant(model, grid, initial=initial)
-    run = run_open_loop(plant, u_fn)
-    wall, cpu = _time.perf_counter() - wall, _time.process_time() - cpu
-    rec = run.record
-    p = dict(model.parameters())
-    p.update(plant.params())
-    p.update(solver="layered", dt=grid.h, T=grid.T, cells=p.pop("layered_cells"), dt_requested=grid.dt_requested,
-             steps=grid.n, initial_bit_velocity=plant.y0, wall_s=wall, cpu_s=cpu)
-    t = grid.t
-    return SimulationResult(t=t, y=rec.y, z=rec.z, u=rec.u, energy=run.energy,
-                            sticking_intervals=sticking_intervals(t, rec.y, stick_tol), stick_tol=float(stick_tol),
-                            params=p)
+    from drill.numerics.pipeline import run
+
+    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol)
+    r.params["cells"] = r.params["layered_cells"]
+    return r
