@@ -6,7 +6,8 @@ relations / diode / valve active) at about ``unknowns`` unknowns; the peer is th
 compiled friction-free step (:meth:`drill.numerics.stepper.Stepper.compile`, Coulomb bit, no F_d)
 on a string with the same number of unknowns (2N + 1).  Wall time per step, median of
 ``repeats`` runs of ``steps`` steps, divided by the number of unknowns: seconds per unknown-step;
-``ratio`` = example / drill string in the same run.
+``ratio`` = example / drill string per unknown-step, the median of the ratios of runs taken in
+turn (example, string, example, ...: the pairing keeps it meaningful when the machine's speed drifts).
 """
 from __future__ import annotations
 
@@ -17,14 +18,25 @@ import numpy as np
 __all__ = ["phs_cost"]
 
 
-def _median_step(step, steps: int, repeats: int) -> float:
-    out = []
+def _per_step(step, steps: int) -> float:
+    t0 = time.perf_counter()
+    for k in range(steps):
+        step(k)
+    return (time.perf_counter() - t0) / steps
+
+
+def _paired(a, b, steps: int, repeats: int) -> tuple[float, float, float]:
+    """Runs of a and b in turn (a b a b ...): (median a, median b, median of the pairwise ratios a/b)."""
+    ta, tb = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for k in range(steps):
-            step(k)
-        out.append((time.perf_counter() - t0) / steps)
-    return float(np.median(out))
+        ta.append(_per_step(a, steps))
+        tb.append(_per_step(b, steps))
+    ta, tb = np.array(ta), np.array(tb)
+    return float(np.median(ta)), float(np.median(tb)), float(np.median(ta / tb))
+
+
+def _median_step(step, steps: int, repeats: int) -> float:
+    return float(np.median([_per_step(step, steps) for _ in range(repeats)]))
 
 
 def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
@@ -78,8 +90,11 @@ def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
             y[0] = ps.step(y[0], u, u, hh)[0]
 
         ps.factor(hh)
-        c = _median_step(step, steps, repeats) / d.dim
-        out[name] = {"unknowns": d.dim, "s_per_unknown_step": c, "ratio": c / peer}
+        step(0)
+        ta, tb, ratio = _paired(step, drill_step, steps, repeats)
+        # per unknown-step: the example's unknowns d.dim against the string's 2Nd + 1
+        out[name] = {"unknowns": d.dim, "s_per_unknown_step": ta / d.dim,
+                     "ratio": ratio * (2 * Nd + 1) / d.dim}
     return out
 
 

@@ -76,3 +76,48 @@ class BandedSPD:
         if info != 0:
             raise ValueError(f"banded solve failed (LAPACK info={info})")
         return x
+
+
+@njit(cache=True)
+def step_rhs(Az, z0, Azt, gz_ptr, gz_idx, gz_val, w, h, th, Ay, y0, Kp, Ki, Kd, gy_ptr, gy_idx, gy_val, zeta, r):
+    """The θ-step's right-hand side in one pass (monotone.phs.scheme): ζ = (A_z z0 + h g_z w)/Ã,
+    r = A_y y0 + h K(θζ + (1 − θ) z0) + h g_y w (ζ, r written in place)."""
+    nz = z0.size
+    for i in range(nz):
+        zeta[i] = Az[i] * z0[i]
+    for c in range(w.size):
+        if w[c] != 0.0:
+            for p in range(gz_ptr[c], gz_ptr[c + 1]):
+                zeta[gz_idx[p]] += h * w[c] * gz_val[p]
+    for i in range(nz):
+        zeta[i] /= Azt[i]
+    ny = y0.size
+    for i in range(ny):
+        s = 0.0
+        for p in range(Kp[i], Kp[i + 1]):
+            j = Ki[p]
+            s += Kd[p] * (th * zeta[j] + (1.0 - th) * z0[j])
+        r[i] = Ay[i] * y0[i] + h * s
+    for c in range(w.size):
+        if w[c] != 0.0:
+            for p in range(gy_ptr[c], gy_ptr[c + 1]):
+                r[gy_idx[p]] += h * w[c] * gy_val[p]
+
+
+@njit(cache=True)
+def step_post(zeta, y, y0, th, h, KTp, KTi, KTd, Azt, out, y_off, z_off):
+    """z = ζ − h Ã⁻¹ Kᵀ ȳ, ȳ = θ y + (1 − θ) y0; the new state out[y_off:] = y, out[z_off:] = z;
+    returns yᵀy + zᵀz (the finiteness test)."""
+    acc = 0.0
+    for i in range(y.size):
+        out[y_off + i] = y[i]
+        acc += y[i] * y[i]
+    for i in range(zeta.size):
+        s = 0.0
+        for p in range(KTp[i], KTp[i + 1]):
+            j = KTi[p]
+            s += KTd[p] * (th * y[j] + (1.0 - th) * y0[j])
+        zi = zeta[i] - h * s / Azt[i]
+        out[z_off + i] = zi
+        acc += zi * zi
+    return acc

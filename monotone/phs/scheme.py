@@ -43,7 +43,7 @@ from monotone.errors import NonFiniteError
 from monotone.evolution import Partition, Trajectory
 
 from .discretise import StaggeredPHS
-from .kernels import CSR, BandedSPD
+from .kernels import CSR, BandedSPD, step_post, step_rhs
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
 
@@ -223,6 +223,9 @@ class PHSStepper:
         self._K, self._KT = CSR(self.K), CSR(self.KT)
         cols = lambda g: [(np.flatnonzero(g[:, c]), g[np.flatnonzero(g[:, c]), c]) for c in range(g.shape[1])]
         self._gy_cols, self._gz_cols = cols(self.g_y), cols(self.g_z)
+        csc = lambda g: (sp.csc_matrix(g).indptr.astype(np.int64), sp.csc_matrix(g).indices.astype(np.int64),
+                         sp.csc_matrix(g).data.astype(float))
+        self._gy_csc, self._gz_csc = csc(self.g_y), csc(self.g_z)
         kap = np.zeros(disc.m) if impedance is None else np.broadcast_to(np.asarray(impedance, float), (disc.m,)).copy()
         if not np.all(np.isfinite(kap)) or np.any(kap < 0):
             raise ValueError(f"impedance must be finite and >= 0 per input (a dissipative feedback u = κz + v), got {impedance}")
@@ -269,19 +272,10 @@ class PHSStepper:
         w = th * v_new + (1.0 - th) * u_old
         y0, z0 = y_old[self.iy], y_old[self.iz]
         Azt = F.Az_t
-        zeta = self.A_z * z0
-        for c, (idx, val) in enumerate(self._gz_cols):
-            if w[c] != 0.0:
-                zeta[idx] += (h * w[c]) * val
-        zeta /= Azt
-        zb = zeta * th
-        if th != 1.0:
-            zb += (1.0 - th) * z0
-        r = self.A_y * y0
-        self._K.matvec(zb, r, h, True)
-        for c, (idx, val) in enumerate(self._gy_cols):
-            if w[c] != 0.0:
-                r[idx] += (h * w[c]) * val
+        zeta, r = np.empty(z0.size), np.empty(y0.size)
+        K, gy, gz = self._K, self._gy_csc, self._gz_csc
+        step_rhs(self.A_z, z0, Azt, gz[0], gz[1], gz[2], w, h, th, self.A_y, y0, K.indptr, K.indices, K.data,
+                 gy[0], gy[1], gy[2], zeta, r)
         if th != 1.0:
             F.S_c.matvec(y0, r, -th * (1.0 - th) * h * h, True)
         if F.inc is not None:
@@ -310,13 +304,11 @@ class PHSStepper:
                     y = y - Gam @ hWf
                     y[rel] = yi
                     f[rel] = hWf / (h * self.disc.W[rel])
-        yb = y if th == 1.0 else th * y + (1.0 - th) * y0
-        ktyb = np.empty_like(z0)
-        self._KT.matvec(yb, ktyb, h)
-        z = zeta - ktyb / Azt
         out = np.empty_like(y_old)
-        out[self.iy], out[self.iz] = y, z
-        if not math.isfinite(float(np.dot(out, out))):
+        KT = self._KT
+        y0c = y0 if y0.flags.c_contiguous else np.ascontiguousarray(y0)
+        acc = step_post(zeta, y, y0c, th, h, KT.indptr, KT.indices, KT.data, Azt, out, self.iy.start, self.iz.start)
+        if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")
         u_new = v_new + self.kappa * self.collocated(out) if self.kappa.any() else v_new
