@@ -52,6 +52,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
+from drill.errors import NonFiniteError
 from drill.model.drill_string import DrillString
 from drill.result import EnergyBalance, SimulationResult, sticking_intervals
 
@@ -126,6 +127,8 @@ def karnopp_from_law(law, band: float = 1e-3) -> Optional[Karnopp]:
     if isinstance(law, Coulomb):
         return Karnopp(static=float(law.level), f_rat=1.0, band=band, viscous=float(law.viscous))
     if isinstance(law, Stribeck):
+        if law.mu_s == 0.0 and law.mu_k == 0.0:        # no side force: viscous only
+            return Karnopp(static=0.0, band=band, viscous=float(law.viscous))
         if law.mu_s <= 0 or law.mu_k > law.mu_s:
             raise ValueError(f"Stribeck law for the peer needs 0 < mu_k <= mu_s, got mu_s={law.mu_s}, mu_k={law.mu_k}")
         return Karnopp(static=float(law.mu_s), f_rat=float(law.mu_k / law.mu_s), band=band, v_s=float(law.v_s),
@@ -141,13 +144,13 @@ def _model_friction(model: DrillString, xi: np.ndarray, band: float) -> tuple[Op
         return None, np.zeros_like(xi), np.zeros_like(xi)
     laws = [model.distributed_friction_at(float(x)) for x in xi]
     ks = [karnopp_from_law(law, band) for law in laws]
-    ref = next((k for k in ks if k is not None), None)
+    ref = next((k for k in ks if k is not None and k.static > 0), None) or next((k for k in ks if k is not None), None)
     if ref is None:
         return None, np.zeros_like(xi), np.zeros_like(xi)
     stat = np.array([0.0 if k is None else k.static for k in ks])
     visc = np.array([0.0 if k is None else k.viscous for k in ks])
-    for k in ks:
-        if k is not None and (k.f_rat != ref.f_rat or k.v_s != ref.v_s):
+    for k in ks:   # the clip's shape (where the static level is not 0) must be one along the string
+        if k is not None and k.static > 0 and (k.f_rat != ref.f_rat or k.v_s != ref.v_s):
             raise ValueError("the explicit peer needs one kinetic/static ratio (and drop velocity) along the string")
     return ref, stat, visc
 
@@ -198,7 +201,8 @@ def explicit_peer(model: DrillString, drive: TopDrive, *, T: float, cells: int, 
     ``Coulomb(0.0)`` is a bit off bottom).  Series are kept every ``stride`` steps.
 
     Returns a :class:`drill.result.SimulationResult` (t, y, z, u = −M, the energy balance;
-    ``params["loop_cpu_s"]`` the CPU time of the time loop).
+    ``params["loop_cpu_s"]`` the CPU time of the time loop).  A non-finite state at a kept sample
+    raises :class:`drill.errors.NonFiniteError`.
     """
     if not isinstance(model, DrillString):
         raise ValueError(f"model must be a DrillString, got {type(model).__name__}")
@@ -333,11 +337,13 @@ def explicit_peer(model: DrillString, drive: TopDrive, *, T: float, cells: int, 
         fric_acc += dt * fe * y / Gam
         if n % stride == 0:
             ts[k_out], ys[k_out], zs[k_out], us[k_out] = n * dt, y, z, -M
-            stored[k_out], supplied[k_out], fric[k_out] = energy(), sup_acc, fric_acc
+            e_n = energy()
+            stored[k_out], supplied[k_out], fric[k_out] = e_n, sup_acc, fric_acc
+            if not math.isfinite(e_n + M + y):
+                raise NonFiniteError(f"explicit peer: non-finite state at t = {n * dt:.6g} (step {n})", t=n * dt,
+                                     component="energy", index=None)
             k_out += 1
     c2, w2 = time.process_time(), time.perf_counter()
-    if not (np.all(np.isfinite(ys[:k_out])) and np.all(np.isfinite(us[:k_out]))):
-        raise FloatingPointError("explicit peer: the run produced non-finite values")
     ts, ys, zs, us = ts[:k_out], ys[:k_out], zs[:k_out], us[:k_out]
     stored, supplied, fric = stored[:k_out], supplied[:k_out], fric[:k_out]
     numd = supplied - fric - (stored - stored[0])
