@@ -85,31 +85,10 @@ class LoadResolvent(mt.MaximalMonotone):
         return mt.ResolventResult(y, exact=True, tol=0.0, method="Schur complement on the load")
 
 
-def u_input(t: float) -> float:
-    """Source voltage: a sine of amplitude 1 and period 3, switched on by a C^1 ramp over [0, 0.5]."""
-    s = min(max(t / 0.5, 0.0), 1.0)
-    return s * s * (3.0 - 2.0 * s) * np.sin(2.0 * np.pi * t / 3.0)
-
-
-# ----------------------------------------------------------------------------------------------
-# 2. exact reference by characteristics (c = 1/sqrt(LC), Z = sqrt(L/C))
-# ----------------------------------------------------------------------------------------------
-def characteristics(T, M, *, ell=1.0, L=1.0, C=1.0, C_load=0.2, V_clamp=1.2):
-    """V_L(t) of the PDE: the wave a = V + Z I arriving at ℓ obeys a(t) = 2u(t-ω) - b(t-2ω) with the
-    reflected b = 2V_L - a, and C_L V_L' ∈ (a - V_L)/Z - N(V_L): a scalar sweeping process with delay,
-    solved by implicit Euler with step ω/M (error O(ω/M))."""
-    Z, om = np.sqrt(L / C), ell * np.sqrt(L * C)
-    d = om / M
-    n = int(round(T / d))
-    t = d * np.arange(n + 1)
-    V, a = np.zeros(n + 1), np.zeros(n + 1)
-    tau = Z * C_load
-    diode = mt.NormalCone(-np.inf, V_clamp)
-    for k in range(1, n + 1):
-        j = k - 2 * M
-        a[k] = (2.0 * u_input(t[k] - om) if t[k] >= om else 0.0) + ((a[j] - 2.0 * V[j]) if j >= 0 else 0.0)
-        V[k] = diode.resolvent((V[k - 1] + d * a[k] / tau) / (1.0 + d / tau), d / (1.0 + d / tau))
-    return mt.Trajectory(t, V[:, None])
+# the source and the exact reference by characteristics (c = 1/sqrt(LC), Z = sqrt(L/C)): one home,
+# the declarative example of monotone.phs (docs/phs_transmission_line.md), which rebuilds this line
+# from a dozen lines of description and gives the same numbers (tests/phs/test_transmission_line.py)
+from monotone.phs.examples.transmission_line import characteristics, u_input  # noqa: E402
 
 
 # ----------------------------------------------------------------------------------------------
@@ -186,6 +165,13 @@ def main(argv=None) -> dict:
     lifted = sys_.simulate(u_input, x0, t, lifted=True)
     hand = transmission_line(20, V_clamp=Vc, C_load=CL, handwritten=True).simulate(u_input, x0, t)
     out["lifting_gap"] = direct.sup_distance(lifted)
+    from monotone.phs import PHSStepper, StaggeredPHS
+    from monotone.phs.examples.transmission_line import load_voltage, transmission_line as tl_phs
+
+    d = StaggeredPHS(tl_phs(C_load=CL, V_clamp=Vc), 20)
+    phs = PHSStepper(d).simulate(u_input, np.zeros(d.dim), t)
+    out["phs_gap"] = float(np.abs(load_voltage(d, phs.values) - direct.values[:, -1]).max())
+    print(f"the same line through monotone.phs (declarative): max |V_L difference| {out['phs_gap']:.2e}")
     out["library_gap"] = direct.sup_distance(hand)
     print(f"direct vs lifted (difference quotients): sup-distance {out['lifting_gap']:.2e}")
     print(f"hand-written load resolvent vs library resolvent: sup-distance {out['library_gap']:.2e}")
