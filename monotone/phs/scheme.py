@@ -43,6 +43,7 @@ from monotone.errors import NonFiniteError
 from monotone.evolution import Partition, Trajectory
 
 from .discretise import StaggeredPHS
+from .kernels import CSR, BandedSPD, step_post, step_rhs
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
 
@@ -54,33 +55,37 @@ class _Factor:
         d, th = st.disc, st.theta
         self.h = h
         K, Az = st.K, st.A_z
-        KA = (K @ sp.diags(1.0 / Az)).tocsr()
-        S = (KA @ K.T).tocsr()                       # K A_z⁻¹ Kᵀ (symmetric PSD)
+        # the top impedance of a feedback u = κ z + v, z = −gᵀx (implicit): on the eliminated class
+        # it enlarges the diagonal A_z (Ã = A_z + hθ Σ κ g_z²), on the kept class it adds hθ κ g_y g_yᵀ to H
+        self.Az_t = Az + h * th * (st.g_z ** 2 @ st.kappa) if st.kappa.any() else Az
+        KA = (K @ sp.diags(1.0 / self.Az_t)).tocsr()
+        S = (KA @ K.T).tocsr()                       # K Ã⁻¹ Kᵀ (symmetric PSD)
         self.S = S
         H = (sp.diags(st.A_y) + (th * h) ** 2 * S).tocsr()
+        if st.kappa.any():
+            gk = st.g_y * np.sqrt(st.kappa)[None, :]
+            H = (H + h * th * sp.csr_matrix(gk @ gk.T)).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
+        self.S_c = CSR(S) if th != 1.0 else None
         self.inc = self.chol = self.schur = None
         rel = np.flatnonzero(d.relation_mask)
         if d.has_relations and (rel.size > 2 or st.solver == "banded"):
             self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
         else:
-            p = len(self.bands) - 1
-            ab = np.zeros((p + 1, st.A_y.size))
-            for q in range(p + 1):
-                ab[p - q, q:] = self.bands[q]
-            self.chol = cholesky_banded(ab, lower=False)
+            self.chol = BandedSPD(self.bands)
             if rel.size:
                 # relations at <= 2 entries (port relations): the Schur complement onto them.
                 # y = a − Γ_I (h W_I f_I), a = H⁻¹r, Γ_I = H⁻¹E_I; on I: S⁻¹y_I + h W_I F(y_I) ∋ S⁻¹a_I, S = (H⁻¹)_II
                 E = np.zeros((st.A_y.size, rel.size))
                 E[rel, np.arange(rel.size)] = 1.0
-                Gam = cho_solve_banded((self.chol, False), E)
+                Gam = self.chol.solve(E)
                 S = Gam[rel]
                 Sinv = np.linalg.inv(0.5 * (S + S.T))
                 laws = [d.laws[i] for i in rel]
                 if rel.size == 1:
-                    self.schur = (rel, Gam, Sinv, laws[0].scalar_resolver(), h * d.W[rel[0]] * S[0, 0])
+                    self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(),
+                                  h * d.W[rel[0]] * S[0, 0])
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
@@ -119,6 +124,60 @@ class PHSTrajectory(Trajectory):
         j = 0 if end == "left" else self.disc.N
         return np.array([self.disc.flows(y, u)[j, pair] for y, u in zip(self.values, self.inputs)])
 
+    def boundary_effort(self, end: str, pair: int = 0) -> np.ndarray:
+        """The physical effort σ_pair at the end over time (the trace of the cell variable's
+        co-energy: a force, a voltage, a pressure), from the port: an Effort port's u (or 0); a Flow
+        port's reaction e = m_end (u_k − u_{k−1})/h + (Gᵀē)_end (the removed node's balance, with
+        its half-cell mass; NaN at t_0 — the θ-average of the effort over the step, i.e. a value at
+        t_{k−1} + θh: read it there (second order for θ = ½)); a Relation's e = −c f_k − m (v_k − v_{k−1})/h (f_k the
+        selection of the step; NaN at t_0); a Capacitor's e = −z; then σ = ∓e/κ."""
+        d = self.disc
+        S = d.system
+        if end not in ("left", "right"):
+            raise ValueError(f"end must be 'left' or 'right', got {end!r}")
+        if not (isinstance(pair, (int, np.integer)) and 0 <= pair < d.k):
+            raise ValueError(f"pair must be an integer in 0..{d.k - 1}, got {pair!r}")
+        port = (S.left if end == "left" else S.right)[pair]
+        kappa = S.pairs[pair].kappa
+        sgn = -kappa if end == "left" else kappa            # e = sgn · σ
+        j = 0 if end == "left" else d.N
+        n_t = self.times.size
+        th = float(self.info.get("theta", 1.0))
+        from .description import Capacitor, Effort, Flow, Relation
+        if isinstance(port, Effort):
+            if not port.input:
+                return np.zeros(n_t)
+            col = d.inputs.index((end, pair))
+            return self.inputs[:, col] * S.input_gains.get((end, pair), 1.0)
+        e = np.full(n_t, np.nan)
+        h = np.diff(self.times)
+        if isinstance(port, Capacitor):
+            e = -self.values[:, d.cap_index[(end, pair)]]
+        elif isinstance(port, Flow):
+            col = d._full_col(j, pair)
+            gcol = d._Gfull[:, col].toarray().ravel()
+            E = self.values[:, :d.nQ]
+            Eb = th * E[1:] + (1.0 - th) * E[:-1]
+            f = self.flows_at(j, pair)
+            e[1:] = d.node_mass[j, pair] * np.diff(f) / h + Eb @ gcol
+        else:   # Relation
+            i = d.nQ + d.p_index[j, pair]
+            v = self.values[:, i]
+            r = int(np.flatnonzero(np.flatnonzero(d.relation_mask) == d.p_index[j, pair])[0])
+            e[1:] = -port.factor * self.selections[:, r] - port.mass * np.diff(v) / h
+        return e / sgn
+
+    def flows_at(self, j: int, pair: int) -> np.ndarray:
+        """The flow at node j of the pair over time (a prescribed flow from the input)."""
+        d = self.disc
+        i = d.p_index[j, pair]
+        if i >= 0:
+            return self.values[:, d.nQ + i].copy()
+        for col, (jj, a, gain) in d._flow_inputs.items():
+            if (jj, a) == (j, pair):
+                return gain * self.inputs[:, col]
+        return np.zeros(self.times.size)
+
     def to_pandas(self, columns=None):
         import pandas as pd
 
@@ -137,10 +196,11 @@ class PHSStepper:
     one or two entries (port relations only) by the Schur complement onto them after one banded
     Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
     more (distributed relations) by :class:`monotone.banded.BandedInclusion` on the whole kept
-    class; "banded": always the latter (a cross-check)."""
+    class; "banded": always the latter (a cross-check).  ``impedance``: κ >= 0 per input for the
+    feedback u = κ z + v (:meth:`step_feedback`; the drill string's top impedance), else 0."""
 
     def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50,
-                 solver: str = "auto"):
+                 solver: str = "auto", impedance=None):
         if not isinstance(disc, StaggeredPHS):
             raise ValueError(f"disc must be a StaggeredPHS, got {type(disc).__name__}")
         th = float(theta)
@@ -160,6 +220,21 @@ class PHSStepper:
             self.g_y, self.g_z = disc.g_Q, disc.g_P
             self.iy, self.iz = slice(0, disc.nQ), slice(disc.nQ, disc.dim)
         self.KT = self.K.T.tocsr()
+        self._K, self._KT = CSR(self.K), CSR(self.KT)
+        cols = lambda g: [(np.flatnonzero(g[:, c]), g[np.flatnonzero(g[:, c]), c]) for c in range(g.shape[1])]
+        self._gy_cols, self._gz_cols = cols(self.g_y), cols(self.g_z)
+        csc = lambda g: (sp.csc_matrix(g).indptr.astype(np.int64), sp.csc_matrix(g).indices.astype(np.int64),
+                         sp.csc_matrix(g).data.astype(float))
+        self._gy_csc, self._gz_csc = csc(self.g_y), csc(self.g_z)
+        kap = np.zeros(disc.m) if impedance is None else np.broadcast_to(np.asarray(impedance, float), (disc.m,)).copy()
+        if not np.all(np.isfinite(kap)) or np.any(kap < 0):
+            raise ValueError(f"impedance must be finite and >= 0 per input (a dissipative feedback u = κz + v), got {impedance}")
+        for c in np.flatnonzero(kap):
+            nz = np.count_nonzero(self.g_z[:, c])
+            if nz > 1:
+                raise ValueError(f"impedance on input {c}: its input vector has {nz} entries in the eliminated class "
+                                 f"(a diagonal elimination needs one); not implemented for this port")
+        self.kappa = kap
         self._cache: dict[float, _Factor] = {}
 
     def factor(self, h: float) -> _Factor:
@@ -174,52 +249,76 @@ class PHSStepper:
         return f
 
     def step(self, y_old: np.ndarray, u_old, u_new, h: float):
-        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations)."""
+        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations).
+        ``u_old``, ``u_new``: the inputs at t_{k−1}, t_k (with an ``impedance``, see :meth:`step_feedback`)."""
+        y, f, its, _ = self.step_feedback(y_old, u_old, u_new, h)
+        return y, f, its
+
+    def collocated(self, y: np.ndarray) -> np.ndarray:
+        """z = −gᵀy: the collocated outputs with the drill string's sign (supplied power −u·z; for
+        the drill's top torque z is the top velocity)."""
+        d = self.disc
+        return -(d.g_Q.T @ y[:d.nQ] + d.g_P.T @ y[d.nQ:])
+
+    def step_feedback(self, y_old: np.ndarray, u_old, v_new, h: float):
+        """One step with the feedback u_k = κ z_k + v_k (κ = ``impedance``, z = :meth:`collocated`,
+        implicit in z_k; without an impedance u_k = v_k): (y_k, f_k, iterations, u_k)."""
         F = self.factor(h)
         h = F.h
         th = self.theta
         m = self.disc.m
         u_old = np.asarray(u_old, float).reshape(m)
-        u_new = np.asarray(u_new, float).reshape(m)
-        ub = th * u_new + (1.0 - th) * u_old
+        v_new = np.asarray(v_new, float).reshape(m)
+        w = th * v_new + (1.0 - th) * u_old
         y0, z0 = y_old[self.iy], y_old[self.iz]
-        zeta = z0 + (th * h) * (self.g_z @ ub) / self.A_z
-        r = self.A_y * y0 + h * (self.K @ zeta) + h * (self.g_y @ ub)
+        Azt = F.Az_t
+        zeta, r = np.empty(z0.size), np.empty(y0.size)
+        K, gy, gz = self._K, self._gy_csc, self._gz_csc
+        step_rhs(self.A_z, z0, Azt, gz[0], gz[1], gz[2], w, h, th, self.A_y, y0, K.indptr, K.indices, K.data,
+                 gy[0], gy[1], gy[2], zeta, r)
         if th != 1.0:
-            r -= th * (1.0 - th) * h * h * (F.S @ y0)
+            F.S_c.matvec(y0, r, -th * (1.0 - th) * h * h, True)
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
             y = np.asarray(res.value, float)
             f = np.asarray(res.info["selection"], float)
             its = int(res.iterations)
         else:
-            y = cho_solve_banded((F.chol, False), r)
+            y = F.chol.solve(r)
             f, its = np.zeros_like(y), 0
             if F.schur is not None:
                 rel, Gam, Sinv, solver, lam = F.schur
-                a = y[rel]
                 if lam is not None:            # one relation: the scalar resolvent, exact
-                    yi = np.array([solver(float(a[0]), lam)])
+                    i = rel[0]
+                    a = y[i]
+                    yi = solver(float(a), lam)
+                    hWf = Sinv[0, 0] * (a - yi)     # h W_i f_i
+                    y -= hWf * Gam
+                    y[i] = yi
+                    f[i] = hWf / (h * self.disc.W[i])
                 else:
+                    a = y[rel]
                     res = solver.solve(Sinv @ a, y0=y0[rel])
                     yi, its = np.asarray(res.value, float), int(res.iterations)
-                hWf = Sinv @ (a - yi)          # h W_I f_I
-                y = y - Gam @ hWf
-                y[rel] = yi
-                f[rel] = hWf / (h * self.disc.W[rel])
-        yb = th * y + (1.0 - th) * y0
-        z = z0 + h * ((self.g_z @ ub) - self.KT @ yb) / self.A_z
+                    hWf = Sinv @ (a - yi)          # h W_I f_I
+                    y = y - Gam @ hWf
+                    y[rel] = yi
+                    f[rel] = hWf / (h * self.disc.W[rel])
         out = np.empty_like(y_old)
-        out[self.iy], out[self.iz] = y, z
-        if not math.isfinite(float(np.dot(out, out))):
+        KT = self._KT
+        y0c = y0 if y0.flags.c_contiguous else np.ascontiguousarray(y0)
+        acc = step_post(zeta, y, y0c, th, h, KT.indptr, KT.indices, KT.data, Azt, out, self.iy.start, self.iz.start)
+        if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")
-        return out, f, its
+        u_new = v_new + self.kappa * self.collocated(out) if self.kappa.any() else v_new
+        return out, f, its, u_new
 
     def simulate(self, u, y0, t) -> PHSTrajectory:
         """Run the scheme on the partition ``t`` (a :class:`Partition` or times) from the co-energy
         state ``y0`` with the inputs ``u`` (callable t ↦ R^m, a float for m = 1, or an array
-        (len(t), m)); energy balance (EB) recorded at every step."""
+        (len(t), m)); energy balance (EB) recorded at every step.  With an ``impedance`` ``u`` gives
+        v of the feedback u = κz + v and ``inputs`` records the applied u."""
         d = self.disc
         P = Partition(t)
         tt, hs = P.t, P.steps
@@ -242,6 +341,9 @@ class PHSStepper:
         A = np.concatenate([d.A_Q, d.A_P])
         g = np.vstack([d.g_Q, d.g_P])
         n_t = tt.size
+        U = U.copy()
+        if self.kappa.any():                      # U: the v of u = κz + v, replaced by the applied u
+            U[0] = U[0] + self.kappa * self.collocated(y0)
         Y = np.empty((n_t, d.dim))
         Y[0] = y0
         E = np.empty(n_t)
@@ -254,7 +356,7 @@ class PHSStepper:
         Wk = d.W
         for k in range(1, n_t):
             h = float(hs[k - 1])
-            y, f, its[k - 1] = self.step(Y[k - 1], U[k - 1], U[k], h)
+            y, f, its[k - 1], U[k] = self.step_feedback(Y[k - 1], U[k - 1], U[k], h)
             Y[k] = y
             E[k] = 0.5 * float(np.dot(A * y, y))
             xb = th * y + (1.0 - th) * Y[k - 1]
