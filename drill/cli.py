@@ -142,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "startup.png and profiles.png to DIR; exits 1 if the run failed.")
     p.add_argument("config", metavar="CONFIG", help="field-case TOML file (e.g. experiments/configs/well_b.toml)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse grid (50 cells, dt 0.01 s) and T = 20 s")
+    p.add_argument("--quick", action="store_true", help="coarse grid (dt 0.02 s: 45 layered cells; 50 PDE cells) and T = 12 s")
     p.add_argument("--solver", default=None, metavar="NAME", help="plant (default: the config's, pde)")
     p.add_argument("--cells", type=int, default=None, help="override numerics.cells")
     p.add_argument("--dt", type=float, default=None, help="override numerics.dt")

@@ -523,8 +523,9 @@ def load_fieldcase(path: str) -> FieldCase:
 # ----------------------------------------------------------------------------------------------
 # the command's study: run, write, report
 # ----------------------------------------------------------------------------------------------
-#: ``--quick``: a coarse grid and a short horizon (the same physics; for a smoke test)
-QUICK = dict(T=20.0, dt=0.01, cells=50)
+#: ``--quick``: a coarse grid and a short horizon (the same physics; for a smoke test): T = 12 s, dt = 0.02 s
+#: (45 layered cells), 50 PDE cells
+QUICK = dict(T=12.0, dt=0.02, cells=50)
 
 
 def fieldcase_study(config: str, out: str, *, quick: bool = False, **overrides) -> tuple[dict, FieldCaseResult]:

@@ -116,41 +116,8 @@ def test_startup_without_drop_fine_grid(solver):
     assert r.measures.torque_mean == pytest.approx(r.analytics.tau_m, rel=0.02)
 
 
-def test_stick_slip_law_needs_nonmonotone_distributed_friction():
-    """f_rat < 1 with the Stribeck drop is a non-monotone law along the string: until drill.model.drill_string
-    takes such laws the model refuses it by name (Assumption 3.1 (b)(ii)); see test_well_b_sticks_and_slips."""
-    from drill.model.friction import Stribeck
-
-    case = presets.well_b_case()
-    law = case.wellbore.distributed_friction("stribeck")(2000.0)
-    assert isinstance(law, Stribeck) and law.gamma > 0
-    try:
-        case.model()
-    except ValueError as exc:
-        assert "distributed_friction" in str(exc)
-    else:
-        pytest.skip("non-monotone distributed friction is accepted: the stick-slip test applies")
-
-
-@pytest.fixture
-def accept_nonmonotone_distributed(monkeypatch):
-    """Until drill.model.drill_string accepts non-monotone distributed laws (helper 'banded', issue 24 item 1)
-    its validation is bypassed for laws with monotone = False and a finite gamma, in the test using this
-    fixture only (as tests/drill/test_layered_nonmonotone.py does); the layered plant takes such laws under
-    its step condition λγ < 1 and refuses a dt violating it."""
-    import drill.model.drill_string as ds
-
-    orig = ds._check_distributed_law
-
-    def check(law, xi):
-        if not getattr(law, "monotone", True) and math.isfinite(float(getattr(law, "gamma", math.inf))):
-            return
-        orig(law, xi)
-    monkeypatch.setattr(ds, "_check_distributed_law", check)
-
-
 @pytest.mark.slow
-def test_well_b_sticks_and_slips(accept_nonmonotone_distributed):
+def test_well_b_sticks_and_slips():
     """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string, layered plant, dt = 0.01 s: the
     bit sticks and slips (a stuck share and slip onsets every period in the window [30, 60] s), the motor
     torque's band lies inside Aarsnes & Shor's [τ_m(2 f_rat − 1), τ_m] widened by 15 %, and the band, the
@@ -187,7 +154,10 @@ def test_command_writes_its_outputs(tmp_path):
     rc = main(["fieldcase", cfg, "--out", str(out), "--quick", "--T", "12"])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["cells"] == 89
+    from drill.numerics.layered import layering
+
+    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["dt"] == fc.QUICK["dt"]
+    assert s["cells"] == int(layering(presets.well_b_case(f_rat=1.0).model(), fc.QUICK["dt"])["cells"].sum())
     assert s["analytics"]["tau_m"] == pytest.approx(presets.well_b_case(f_rat=1.0).analytics().tau_m)
     for f in ("timeseries.csv", "profiles.npz", "startup.png", "profiles.png"):
         assert (out / f).stat().st_size > 0
@@ -208,6 +178,20 @@ def test_command_exits_nonzero_on_a_failed_run(tmp_path, monkeypatch, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed" and "diverged" in s["reason"]
     assert "the run failed" in capsys.readouterr().err
+
+
+def test_stribeck_law_along_the_string_is_accepted():
+    """f_rat < 1: the Stribeck drop is a non-monotone law along the string (defect γ = (1 − f_rat)F_c/v_s > 0),
+    which the model takes (issue 24 item 1) with its γ; a dt beyond the PDE plant's step condition
+    dt·γ(ξ) < ρ(ξ) is refused naming dt."""
+    from drill.model.friction import Stribeck
+
+    case = presets.well_b_case()
+    law = case.wellbore.distributed_friction("stribeck")(2000.0)
+    assert isinstance(law, Stribeck) and law.gamma == pytest.approx(0.35 * law.mu_s / 0.5, rel=1e-12)
+    case.model()
+    with pytest.raises(ValueError, match="dt"):
+        fc.run_fieldcase(case, solver="pde", cells=50, dt=0.2, T=0.4)
 
 
 @pytest.mark.parametrize("edit, match", [
