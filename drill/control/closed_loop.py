@@ -174,6 +174,11 @@ def _run(law, plant: Plant, y_hist: Callable) -> SimulationResult:
     speed only for ``needs_bit_speed``), ``law.monitor`` of the true bit speed."""
     from drill.errors import SolverFailure
 
+    run_law = getattr(type(plant), "run_law", None)      # a plant's compiled closed loop (the layered plant)
+    if run_law is not None:
+        res = run_law(plant, law, y_hist)
+        if res is not None:
+            return res
     grid = plant.grid
     n, t = grid.n, grid.t
     y, z, u = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)

@@ -208,6 +208,27 @@ def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, 
                          f"(the largest admissible dt)")
 
 
+def _kernel_law(law, size: int):
+    """(kind, parameters (size, 4)) of a law the compiled loop carries, else None."""
+    from drill.model.friction import Stribeck
+    from drill.numerics import layered_kernels as lk
+    from monotone.laws import Coulomb, Zero
+
+    t = type(law)
+    if t is Zero:
+        return np.full(size, lk.NONE, np.int64), np.zeros((size, 4))
+    if t is Coulomb:
+        names, kind = ("level", "viscous"), lk.COULOMB
+    elif t is Stribeck:
+        names, kind = ("mu_s", "mu_k", "v_s", "viscous"), lk.STRIBECK
+    else:
+        return None
+    q = np.zeros((size, 4))
+    for i, p in enumerate(names):
+        q[:, i] = np.broadcast_to(np.asarray(getattr(law, p), float), (size,))
+    return np.full(size, kind, np.int64), q
+
+
 class LayeredString:
     """The layered exact-transport solver, one sample t_k = k·dt at a time (module docstring).
 
@@ -389,6 +410,62 @@ class LayeredString:
         self.k += 1
         return self.y, z, u
 
+    # -- the compiled loop (drill.numerics.layered_kernels) -----------------------------------------
+    def kernel_tables(self) -> dict | None:
+        """The arrays of the compiled loop (:mod:`drill.numerics.layered_kernels`), or None when a law
+        (bit or distributed) is not one the kernel carries (Zero, Coulomb + viscous, Stribeck)."""
+        tab = getattr(self, "_kernel_tables", False)
+        if tab is not False:
+            return tab
+        tab = None
+        bit = _kernel_law(self.model.bit_friction, 1)
+        rows = [(ix, _kernel_law(law, ix.size)) for law, ix, _ in self._fd]
+        if bit is not None and all(kq is not None for _, kq in rows):
+            nodes = np.concatenate([ix for ix, _ in rows]) if rows else np.zeros(0, np.int64)
+            kind = np.concatenate([kq[0] for _, kq in rows]) if rows else np.zeros(0, np.int64)
+            q = np.concatenate([kq[1] for _, kq in rows]) if rows else np.zeros((0, 4))
+            order = np.argsort(nodes, kind="stable")
+            nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
+            twin = np.full(nodes.size, -1, np.int64)
+            pos = {int(j): i for i, j in enumerate(nodes)}
+            for e, s_ in zip(self._e, self._s):
+                if int(e) in pos:
+                    twin[pos[int(e)]] = int(s_)
+            tab = {"nodes": nodes.astype(np.int64), "twin": twin, "kind": kind.astype(np.int64), "q": q,
+                   "lam": np.ascontiguousarray(self._lam[nodes], float), "wd": np.ascontiguousarray(self._wd[nodes]),
+                   "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0])}
+        self._kernel_tables = tab
+        return tab
+
+    def run_compiled(self, n: int, kappa: float, v: np.ndarray, out: tuple, law=None) -> tuple[int, int]:
+        """Steps k + 1 .. k + n of :meth:`step` in one call of the compiled loop (the tables of
+        :meth:`kernel_tables` must exist): the top input v[k] (open loop) or, with ``law`` (a
+        :class:`drill.control.controllers.LinearLaw`), the PI family's v_k from its state.  ``out`` =
+        (y, z, u, stored, supplied, dissipated) arrays written at 1..n.  Returns (status, last step)
+        of :func:`drill.numerics.layered_kernels.run`; the state (invariants, y, z, k) is the run's."""
+        from drill.numerics import layered_kernels as lk
+
+        tab = self.kernel_tables()
+        if self._prepared or self.k == 0:
+            raise ValueError("run_compiled: the loop must be started and not prepared (call it between steps)")
+        state = np.array([self.y, self.z])
+        Y, Z, U, ST, SU, DI = out
+        empty = np.zeros(1)
+        if law is None:
+            mode, vin, rr, ki, E, I, V = 0, v, empty, 0.0, empty, empty, empty
+        else:
+            mode, vin, rr, ki, E, I, V = 1, empty, law.r, law.ki, law.e, law.I, law.v
+        e, s_ = self._e, self._s
+        status, k = lk.run(int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
+                           tab["twin"], tab["kind"], tab["q"], tab["lam"], tab["wd"], self._wM, self._wP, tab["bkind"],
+                           tab["bq"], self.J, self._a_bit, self.Gamma, self.Jt, self.Z_top, float(kappa), mode, vin,
+                           rr, float(ki), state, Y, Z, U, ST, SU, DI, E, I, V)
+        self.y, self.z = float(state[0]), float(state[1])
+        self.k += int(k)
+        self.work = float(DI[k]) if k > 0 else self.work
+        self._prepared = False
+        return int(status), int(k)
+
     def stored_energy(self) -> float:
         """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) + J_t z_k²/2 of the current state
         (norm (3.3) with the rotor's energy, as on the PDE plant)."""
@@ -439,12 +516,81 @@ class LayeredPlant(Plant):
         z, u = self._zu if self.k > 0 else (0.0, 0.0)
         return self.loop.stored_energy(), -self.h * u * z, self.loop.work, 0
 
+    # -- the compiled loop ---------------------------------------------------------------------------
+    #: run whole loops compiled (:mod:`drill.numerics.layered_kernels`) where the laws allow it
+    use_compiled = True
+
+    def _compiled(self) -> bool:
+        return bool(self.use_compiled) and self.loop.kernel_tables() is not None
+
+    def _kernel_failure(self, status: int, k: int, t: float):
+        from drill.errors import NonFiniteError, StepSolveError
+        from drill.numerics import layered_kernels as lk
+
+        if status == lk.STATUS_NO_ROOT:
+            return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
+                                  t=t, solver="layered", status="MaxIterations")
+        return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
+                              f"torque); reduce dt or check the friction laws and the input", t=t,
+                              component="energy", index=None)
+
+    def run(self, u_fn, rec) -> int:
+        """The open loop: the compiled loop for the laws it carries (the torque sampled at t_1..t_n
+        first, each sample checked finite), else the step-by-step default."""
+        if rec.mask is not None or self.k != 0 or not self._compiled():
+            return super().run(u_fn, rec)
+        t = rec.t
+        n = len(t) - 1
+        vin = np.zeros(n + 1)
+        for k in range(1, n + 1):
+            uk = float(u_fn(t[k]))
+            if not math.isfinite(uk):
+                raise ValueError(f"torque({t[k]:g}) = {uk} is not finite")
+            vin[k] = uk
+        status, k = self.loop.run_compiled(n, self.kappa, vin,
+                                           (rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated))
+        self.k = k
+        if status:
+            raise self._kernel_failure(status, k, float(t[k]))
+        self._zu = (float(rec.z[n]), float(rec.u[n])) if n else self._zu
+        return 0
+
+    def run_law(self, law, y_hist):
+        """The closed loop of :func:`drill.control.closed_loop._run` for a PI-family law
+        (:class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
+        and result; None (the caller's step-by-step loop) for another controller or law."""
+        from drill.control.controllers import LinearLaw
+        from drill.errors import SolverFailure
+
+        if type(law) is not LinearLaw or law.kappa != self.kappa or self.k >= 0 or not self._compiled():
+            return None
+        grid = self.grid
+        n, t = grid.n, grid.t
+        y, z, u = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        v0 = law.start(self, y_hist)
+        y[0], z[0], u[0] = self.start(v0)
+        law.observe(0, None, z[0], u[0])
+        law.monitor(0, t[0], y[0])
+        work = (np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1))
+        status, k = self.loop.run_compiled(n, self.kappa, None, (y, z, u) + work, law=law)
+        self.k = k
+        if status:
+            exc = self._kernel_failure(status, k, float(t[k]))
+            if not isinstance(exc, SolverFailure):
+                exc = law.diverged(float(t[k]))
+            exc.result = law.partial(k + 1, t, y, z, u)
+            exc.time = float(t[min(k + 1, n)])
+            raise exc
+        self._zu = (float(z[n]), float(u[n])) if n else self._zu
+        return law.result(t, y, z, u)
+
     def params(self) -> dict:
         lay = self.loop.layering
         return {"layered_cells": list(self.loop.cells), "layered_length_change": lay["length_change"].tolist(),
                 "layered_travel_time_change": lay["travel_time_change"].tolist(),
                 "travel_time": float(np.sum(lay["travel_time"])),
-                "layered_travel_time": float(np.sum(lay["cells"]) * self.h), "scheme": "euler"}
+                "layered_travel_time": float(np.sum(lay["cells"]) * self.h), "scheme": "euler",
+                "loop": "compiled" if self._compiled() else "python"}
 
 
 class CharacteristicGridPlant(LayeredPlant):

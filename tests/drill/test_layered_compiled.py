@@ -1,0 +1,148 @@
+"""The compiled loop of the layered plant (drill.numerics.layered_kernels, issue 25 item 2) against the
+plant's step-by-step numpy path (LayeredPlant.use_compiled = False) on the existing cases: open loop,
+every linear controller, distributed friction (one law, laws varying along the string, non-monotone),
+sections, the rotor, a Stribeck bit.  The states (y, z, u) agree bit for bit where the laws' formulas
+are the same float operations (Coulomb, Zero, the Stribeck bit's scalar Newton); the node steps of a
+distributed Stribeck law are the same root by another safeguarded Newton (the numpy path's vectorised
+one), so there to 1e-13; the energies differ by the order of summation only (1e-13 relative)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import drill
+import drill.model.drill_string as ds
+from drill.model.friction import ArctanFriction, Coulomb, Stribeck
+from drill.numerics.layered import LayeredPlant
+
+
+@pytest.fixture(autouse=True)
+def accept_nonmonotone_distributed(monkeypatch):
+    """Until drill.model.drill_string accepts non-monotone distributed laws (helper 'banded'): bypassed
+    for laws with monotone = False and a finite gamma, in these tests only."""
+    orig = ds._check_distributed_law
+
+    def check(law, xi):
+        if not getattr(law, "monotone", True) and math.isfinite(float(getattr(law, "gamma", math.inf))):
+            return
+        orig(law, xi)
+    monkeypatch.setattr(ds, "_check_distributed_law", check)
+
+
+def two(**kw):
+    secs = [drill.Section(1.0, 1.0, 1.0), drill.Section(0.5 * math.sqrt(2.0), 2.0, 4.0)]
+    kw.setdefault("bit_friction", Coulomb(0.3, 0.1))
+    return drill.DrillString.from_sections(secs, bit_inertia=0.5, Gamma=1.0, **kw)
+
+
+_STRIB = [Stribeck(0.1 + 0.05 * i, 0.06 + 0.03 * i, 0.2, viscous=0.01) for i in range(3)]
+
+CASES = {
+    "bit only": dict(),
+    "rotor": dict(top_inertia=0.7),
+    "Fd Coulomb": dict(distributed_friction=Coulomb(0.05, 0.02)),
+    "Fd along the string": dict(distributed_friction=lambda x: Coulomb(0.05 * (1 + x), 0.02 * x), top_inertia=0.7),
+    "Fd Stribeck": dict(distributed_friction=lambda x: _STRIB[min(int(x * 1.5), 2)], top_inertia=0.7),
+    "Stribeck bit": dict(bit_friction=Stribeck(0.5, 0.3, 0.2, 0.05), distributed_friction=Coulomb(0.05, 0.02)),
+    "uniform": "uniform",
+}
+CONTROLLERS = {"open": None, "PI": drill.PI(1.0, 0.5, 0.5), "SoftTorque": drill.SoftTorque(1.0, reflection=0.3),
+               "ZTorque": drill.ZTorque(1.0, 0.05)}
+
+
+def model(name):
+    kw = CASES[name]
+    if kw == "uniform":
+        return drill.DrillString(1.0, 1.0, 1.0, 0.5, 1.0, Coulomb(0.3, 0.1), distributed_friction=Coulomb(0.05, 0.02),
+                                 top_inertia=0.4)
+    return two(**kw)
+
+
+def both(m, ctrl, T=6.0, dt=0.005, solver="layered"):
+    out = []
+    for compiled in (True, False):
+        LayeredPlant.use_compiled = compiled
+        try:
+            if ctrl is None:
+                out.append(drill.simulate(m, torque=lambda t: -min(t, 1.0) + 0.2 * math.sin(5 * t), T=T, dt=dt,
+                                          solver=solver))
+            else:
+                out.append(drill.simulate(m, controller=ctrl, T=T, dt=dt, solver=solver))
+        finally:
+            LayeredPlant.use_compiled = True
+    return out
+
+
+@pytest.mark.parametrize("ctrl", list(CONTROLLERS))
+@pytest.mark.parametrize("case", list(CASES))
+def test_compiled_loop_equals_the_numpy_path(case, ctrl):
+    m = model(case)
+    a, b = both(m, CONTROLLERS[ctrl])
+    assert a.params["loop"] == "compiled" and b.params["loop"] == "python"
+    exact = case != "Fd Stribeck"
+    for x, w in ((a.y, b.y), (a.z, b.z), (a.u, b.u)):
+        if exact:
+            np.testing.assert_array_equal(x, w)
+        else:
+            assert np.max(np.abs(x - w)) <= 1e-13 * max(1.0, np.max(np.abs(w)))
+    if ctrl == "open":
+        for f in ("stored", "supplied", "dissipated_friction", "numerical_dissipation"):
+            x, w = getattr(a.energy, f), getattr(b.energy, f)
+            assert np.max(np.abs(x - w)) <= 1e-13 * np.max(np.abs(b.energy.stored)), f
+    else:
+        for f in ("e", "I", "v"):
+            x, w = getattr(a, f), getattr(b, f)
+            assert np.max(np.abs(x - w)) <= (0.0 if exact else 1e-13 * max(1.0, np.max(np.abs(w)))), f
+    assert np.max(np.abs(b.y)) > 0.1            # the bit moved
+
+
+def test_characteristic_grid_plant_runs_compiled():
+    m = model("uniform")
+    a, b = both(m, CONTROLLERS["PI"], dt=0.01, solver="characteristics")
+    assert a.params["plant"] == "CharacteristicGridPlant" and a.params["loop"] == "compiled"
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.z, b.z)
+
+
+def test_other_laws_and_the_funnel_controller_use_the_numpy_path():
+    m = two(distributed_friction=ArctanFriction(0.05))
+    r = drill.simulate(m, torque=-0.5, T=1.0, dt=0.01, solver="layered")
+    assert r.params["loop"] == "python"
+    from drill import presets
+
+    pm, fc, cfg = presets.paper(1.0)
+    with pytest.warns(UserWarning):
+        a = drill.simulate(pm, controller=fc, T=2.0, dt=cfg["dt"], solver="characteristics")
+    assert a.params["plant"] == "CharacteristicGridPlant" and a.params["loop"] == "python"
+
+
+def test_a_non_finite_state_is_an_error_naming_the_time():
+    m = two()
+    with pytest.raises(drill.errors.NonFiniteError, match="t = "):
+        drill.simulate(m, torque=lambda t: -1e300 * (1 + t), T=1.0, dt=0.01, solver="layered")
+
+
+def test_compiled_run_then_steps_continue_the_same_state():
+    """The compiled run leaves the plant's state (invariants, y, z, k) as the step-by-step path does:
+    steps after it continue identically."""
+    from drill.numerics.layered import LayeredString
+    from drill.numerics import layered_kernels  # noqa: F401  (compiled on import of the kernel)
+
+    m = model("Fd along the string")
+    a, b = LayeredString(m, 0.01), LayeredString(m, 0.01)
+    a.step(0.0)
+    b.step(0.0)
+    n = 150
+    out = tuple(np.zeros(n + 1) for _ in range(6))
+    v = np.linspace(0.0, -1.0, n + 1)
+    status, k = a.run_compiled(n, 0.0, v, out)
+    assert (status, k) == (0, n)
+    for j in range(1, n + 1):
+        b.step(v[j])
+    np.testing.assert_array_equal(a.P, b.P)
+    np.testing.assert_array_equal(a.M, b.M)
+    assert (a.y, a.z, a.k) == (b.y, b.z, b.k)
+    for j in range(20):
+        assert a.step(-0.3) == b.step(-0.3)
