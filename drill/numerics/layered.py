@@ -417,6 +417,8 @@ class LayeredString:
         tab = getattr(self, "_kernel_tables", False)
         if tab is not False:
             return tab
+        from drill.numerics import layered_kernels as lk
+
         tab = None
         bit = _kernel_law(self.model.bit_friction, 1)
         rows = [(ix, _kernel_law(law, ix.size)) for law, ix, _ in self._fd]
@@ -424,6 +426,10 @@ class LayeredString:
             nodes = np.concatenate([ix for ix, _ in rows]) if rows else np.zeros(0, np.int64)
             kind = np.concatenate([kq[0] for _, kq in rows]) if rows else np.zeros(0, np.int64)
             q = np.concatenate([kq[1] for _, kq in rows]) if rows else np.zeros((0, 4))
+            # a Stribeck node with μ_k = μ_s is Coulomb (level μ_s, its viscous part): the closed form
+            flat = (kind == lk.STRIBECK) & (q[:, 0] == q[:, 1])
+            kind[flat] = lk.COULOMB
+            q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
             order = np.argsort(nodes, kind="stable")
             nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
             twin = np.full(nodes.size, -1, np.int64)
@@ -433,7 +439,7 @@ class LayeredString:
                     twin[pos[int(e)]] = int(s_)
             tab = {"nodes": nodes.astype(np.int64), "twin": twin, "kind": kind.astype(np.int64), "q": q,
                    "lam": np.ascontiguousarray(self._lam[nodes], float), "wd": np.ascontiguousarray(self._wd[nodes]),
-                   "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0])}
+                   "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0]), "warm": np.zeros((nodes.size, 2))}
         self._kernel_tables = tab
         return tab
 
@@ -457,7 +463,7 @@ class LayeredString:
             mode, vin, rr, ki, E, I, V = 1, empty, law.r, law.ki, law.e, law.I, law.v
         e, s_ = self._e, self._s
         status, k = lk.run(int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
-                           tab["twin"], tab["kind"], tab["q"], tab["lam"], tab["wd"], self._wM, self._wP, tab["bkind"],
+                           tab["twin"], tab["kind"], tab["q"], tab["lam"], tab["wd"], tab["warm"], self._wM, self._wP, tab["bkind"],
                            tab["bq"], self.J, self._a_bit, self.Gamma, self.Jt, self.Z_top, float(kappa), mode, vin,
                            rr, float(ki), state, Y, Z, U, ST, SU, DI, E, I, V)
         self.y, self.z = float(state[0]), float(state[1])

@@ -15,7 +15,9 @@ Laws compiled here (``kind``): 0 none (the identity resolvent), 1 Coulomb + visc
 (J_λ x = (x − clip(x, −λ level, λ level))/(1 + λ viscous), the formula of
 :class:`monotone.laws.Coulomb`), 2 Stribeck (sticking iff |x| <= λ μ_s, else the root of the
 increasing w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) = |x| by the safeguarded Newton
-rule of :func:`monotone.roots.scalar_root`, the iteration of :meth:`drill.model.friction.Stribeck.scalar_resolver`);
+rule of :func:`monotone.roots.scalar_root`: at the bit the iteration of
+:meth:`drill.model.friction.Stribeck.scalar_resolver`, at the nodes warm-started from the node's last
+value and stopped by a certified Newton step, :func:`_stribeck_warm`);
 parameters per node in ``q`` (columns level, viscous | μ_s, μ_k, v_s, viscous).  Any other law runs on
 the plant's numpy path.
 """
@@ -67,6 +69,67 @@ def _stribeck(x, lam, mu_s, mu_k, vs, visc):
 
 
 @nb.njit(**_OPTS)
+def _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep):
+    """(J_λ x, ok, w, e) of Stribeck at a node: g(w) = w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) − |x|
+    (increasing for λγ < 1) has its root in [0, |x|] when |x| > λμ_s.  (wp, ep) = (w, e^{−w/v_s}) of the
+    node's last evaluation (returned as (w, e) for the next step; scalars, not the array, so that the
+    call costs no reference counting): the first Newton step from there costs no exponential (g(w) is exact with the
+    kept e), then Newton with the safeguard of monotone.roots.scalar_root (bisection when a step leaves
+    the bracket or does not halve |g|), stopped when the step is certified: with g' >= m = 1 − λγ and
+    |g''| <= M₂ = λ|μ_k − μ_s|/v_s², |w' − w*| <= M₂(|g|/m)²/(2g'(w)) for w' = w − g/g', accepted when
+    <= 2e-16(1 + |x|).  One exponential per sliding node and step when the velocity changes little."""
+    a = abs(x)
+    if not a > lam * mu_s:
+        return 0.0, a == a, wp, ep
+    sc = 1.0 + a
+    width, acc = 4e-16 * sc, 2e-16 * sc
+    dm = mu_k - mu_s
+    mono = 1.0 - lam * max(0.0, -dm / vs - visc)
+    M2 = lam * abs(dm) / (vs * vs)
+    lo, hi = 0.0, a
+    w = -1.0
+    if wp > 0.0:
+        g0 = wp + lam * (mu_s + dm * (1.0 - ep) + visc * wp) - a
+        w = wp - g0 / (1.0 + lam * (dm / vs * ep + visc))
+    if not lo < w < hi:
+        w = (a - lam * mu_k) / (1.0 + lam * visc)
+        if not lo < w < hi:
+            w = 0.5 * (lo + hi)
+    g_prev = math.inf
+    for _ in range(200):
+        e = math.exp(-w / vs)
+        g = w + lam * (mu_s + dm * (1.0 - e) + visc * w) - a
+        if g == 0.0:
+            return math.copysign(w, x), True, w, e
+        dg = 1.0 + lam * (dm / vs * e + visc)
+        if g > 0:
+            hi = w
+        else:
+            lo = w
+        wn = w - g / dg
+        r = g / mono
+        if lo <= wn <= hi and M2 * r * r <= 2.0 * dg * acc:
+            return math.copysign(wn, x), True, w, e
+        slow = abs(g) > 0.5 * g_prev
+        g_prev = abs(g)
+        if slow or not lo < wn < hi:
+            wn = 0.5 * (lo + hi)
+        if hi - lo <= width:
+            return math.copysign(wn, x), True, w, e
+        w = wn
+    return math.copysign(w, x), False, w, 0.0
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False, fastmath={"reassoc", "nsz", "contract"})
+def _energy(M, P, wM, wP):
+    """Σ wM M² + wP P² (reassociated: several accumulators, the sum differs by rounding only)."""
+    en = 0.0
+    for i in range(M.size):
+        en += wM[i] * (M[i] * M[i]) + wP[i] * (P[i] * P[i])
+    return en
+
+
+@nb.njit(**_OPTS)
 def resolvent(kind, q, x, lam):
     """(J_λ x, ok) of the law ``kind`` with the parameters ``q`` (module docstring)."""
     if kind == COULOMB:
@@ -81,10 +144,10 @@ def resolvent(kind, q, x, lam):
 
 
 @nb.njit(**_OPTS)
-def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, wM, wP, bkind, bq, J, aB, Gam, Jt, Ztop,
-        kap, mode, vin, rr, ki, state, Y, Z, U, ST, SU, DI, E, I, V):
+def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, warm, wM, wP, bkind, bq, J, aB, Gam, Jt,
+        Ztop, kap, mode, vin, rr, ki, state, Y, Z, U, ST, SU, DI, E, I, V):
     """Steps k = 1..n of the layered scheme (module docstring) in place on the invariants P = w⁺,
-    M = w⁻; ``state`` = [y, z] at entry and exit.  mode 0: v_k = vin[k]; mode 1: the PI family
+    M = w⁻; ``state`` = [y, z] at entry and exit; ``warm`` (nodes, 2): the Stribeck nodes' last (w, e^{−w/v_s}).  mode 0: v_k = vin[k]; mode 1: the PI family
     (κ = ``kap``, k_i = ``ki``, target rr, writing E = r − z, I and V).  Writes Y, Z, U (y, z, the
     applied traction), ST (E_k), SU (−h u z), DI (friction work) at index k.  Returns (status, k):
     STATUS_OK and n, or the failing step (STATUS_NONFINITE: a non-finite energy, velocity or torque;
@@ -112,10 +175,21 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, wM, wP,
         for m in range(nodes.size):
             j = nodes[m]
             v = (P[j] + M[j]) * 0.5
-            vn, ok = resolvent(kind[m], q[m], v, lam[m])
-            if not ok:
-                state[0], state[1] = y, z
-                return STATUS_NO_ROOT, k
+            km = kind[m]
+            if km == COULOMB:
+                lm = lam[m]
+                tt = lm * q[m, 0]
+                vn = v - min(max(v, -tt), tt)
+                if q[m, 1] != 0.0:
+                    vn = vn / (1.0 + lm * q[m, 1])
+            elif km == STRIBECK:
+                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 2], q[m, 3],
+                                                                warm[m, 0], warm[m, 1])
+                if not ok:
+                    state[0], state[1] = y, z
+                    return STATUS_NO_ROOT, k
+            else:
+                vn = v
             d = v - vn
             P[j] -= d
             M[j] -= d
@@ -153,9 +227,7 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, wM, wP,
         P[K - 1] = 2.0 * y - w_in
         work = h * y * (x - y) * ab / Gam + work_fd
         # energies: plain loops
-        en = 0.0
-        for i in range(K):
-            en += wM[i] * (M[i] * M[i]) + wP[i] * (P[i] * P[i])
+        en = _energy(M, P, wM, wP)
         en += J * y * y / (2.0 * Gam) + 0.5 * Jt * z * z
         Y[k], Z[k], U[k], ST[k], SU[k], DI[k] = y, z, uk, en, -h * uk * z, work
         if mode == 1:

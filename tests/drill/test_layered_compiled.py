@@ -82,19 +82,25 @@ def test_compiled_loop_equals_the_numpy_path(case, ctrl):
     a, b = both(m, CONTROLLERS[ctrl])
     assert a.params["loop"] == "compiled" and b.params["loop"] == "python"
     exact = case != "Fd Stribeck"
+    n = a.t.size - 1
+    # Fd Stribeck: the numpy path's vectorised root stops at |g| <= 1e-14 (1 + |x|) (an error of up to
+    # 1e-14 (1 + |v|)/(1 − λγ) per node and step), the compiled one at a certified 2e-16 (1 + |x|):
+    # they may drift apart by n steps of that tolerance
+    vmax = 1.0 + max(np.max(np.abs(b.z)), np.max(np.abs(b.y)))
+    tol = 0.0 if exact else n * 1e-14 * vmax / (1.0 - 0.005 * max(l.gamma for l in _STRIB))
     for x, w in ((a.y, b.y), (a.z, b.z), (a.u, b.u)):
         if exact:
             np.testing.assert_array_equal(x, w)
         else:
-            assert np.max(np.abs(x - w)) <= 1e-13 * max(1.0, np.max(np.abs(w)))
+            assert np.max(np.abs(x - w)) <= tol * max(1.0, np.max(np.abs(w)))
     if ctrl == "open":
         for f in ("stored", "supplied", "dissipated_friction", "numerical_dissipation"):
             x, w = getattr(a.energy, f), getattr(b.energy, f)
-            assert np.max(np.abs(x - w)) <= 1e-13 * np.max(np.abs(b.energy.stored)), f
+            assert np.max(np.abs(x - w)) <= max(1e-13, 10 * tol) * np.max(np.abs(b.energy.stored)), f
     else:
         for f in ("e", "I", "v"):
             x, w = getattr(a, f), getattr(b, f)
-            assert np.max(np.abs(x - w)) <= (0.0 if exact else 1e-13 * max(1.0, np.max(np.abs(w)))), f
+            assert np.max(np.abs(x - w)) <= tol * max(1.0, np.max(np.abs(w))), f
     assert np.max(np.abs(b.y)) > 0.1            # the bit moved
 
 
@@ -146,3 +152,32 @@ def test_compiled_run_then_steps_continue_the_same_state():
     assert (a.y, a.z, a.k) == (b.y, b.z, b.k)
     for j in range(20):
         assert a.step(-0.3) == b.step(-0.3)
+
+
+def test_compiled_stribeck_node_step_against_an_independent_solve():
+    """The kernel's node resolvent (warm-started Newton with a certified stop) against brentq on the
+    law's formula, from random arguments, steps and warm states (including none and far ones)."""
+    from scipy.optimize import brentq
+
+    from drill.numerics.layered_kernels import _stribeck_warm
+
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(3000):
+        mu_s = rng.uniform(0.0, 2.0)
+        mu_k = mu_s * rng.uniform(0.2, 1.0)
+        vs, visc = rng.uniform(0.05, 1.0), rng.choice([0.0, rng.uniform(0.0, 0.5)])
+        gam = max(0.0, (mu_s - mu_k) / vs - visc)
+        lam = rng.uniform(0.0, 0.999 / gam if gam > 0 else 1.0)
+        x = rng.normal(0.0, 3.0)
+        wp = rng.choice([0.0, abs(x) * rng.uniform(0, 1.5), rng.uniform(0, 10)])
+        ep = math.exp(-wp / vs)
+        got, ok, _, _ = _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep)
+        assert ok
+        if abs(x) <= lam * mu_s:
+            want = 0.0
+        else:
+            f = lambda w: w + lam * (mu_s + (mu_k - mu_s) * (1 - math.exp(-w / vs)) + visc * w) - abs(x)
+            want = math.copysign(brentq(f, 0.0, abs(x), xtol=1e-300, rtol=1e-15, maxiter=500), x)
+        worst = max(worst, abs(got - want) / (1.0 + abs(x)))
+    assert worst <= 4e-15
