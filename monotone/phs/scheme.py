@@ -84,8 +84,14 @@ class _Factor:
                 Sinv = np.linalg.inv(0.5 * (S + S.T))
                 laws = [d.laws[i] for i in rel]
                 if rel.size == 1:
-                    self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(),
-                                  h * d.W[rel[0]] * S[0, 0])
+                    lam = h * d.W[rel[0]] * S[0, 0]
+                    gam = float(laws[0].gamma) if not laws[0].monotone else 0.0
+                    if gam > 0 and not 1.0 - lam * gam > 0:
+                        raise ValueError(
+                            f"dt={h:.6g} is too large for the non-monotone port law {type(laws[0]).__name__} "
+                            f"(gamma={gam:.6g}): the step is uniquely solvable only if 1 - lam*gamma > 0 with "
+                            f"lam = dt*c*(H^-1)_ii = {lam:.6g}, here {1.0 - lam * gam:.3g}; reduce dt")
+                    self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(), lam)
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
