@@ -1,0 +1,240 @@
+"""The compiled time loop of the layered exact-transport plant (:mod:`drill.numerics.layered`): the
+scheme of :class:`~drill.numerics.layered.LayeredString` for a whole run in one numba call, as
+:mod:`drill.numerics.fastloop` is for the PDE plant.  The scheme lives in the module docstring of
+:mod:`drill.numerics.layered`; this is its loop, nothing more:
+
+per step k = 1..n: the shift of every invariant by one node, the scattering at the joints, the
+node resolvents v ← (I + λF_d)⁻¹ v at the damped nodes (w± ← w± − d, the joint's lower node with
+the upper one's d), the top (the rotor's implicit Euler step with the arriving w⁺(0), or
+z = w⁺(0) − u/Z_1 without it) under u = κ z + v, the bit's implicit Euler step by the law's
+resolvent, and the energies (E_k, −h u z, the friction work) by plain loops (no BLAS call, so no
+threads in the hot loop).  The top input v_k is a sample (open loop) or the PI family's
+v_k = −κ r_k − k_i I_{k−1} with I_k = I_{k−1} + h (r_k − z_k) (:class:`drill.control.controllers.LinearLaw`).
+
+Laws compiled here (``kind``): 0 none (the identity resolvent), 1 Coulomb + viscous
+(J_λ x = (x − clip(x, −λ level, λ level))/(1 + λ viscous), the formula of
+:class:`monotone.laws.Coulomb`), 2 Stribeck (sticking iff |x| <= λ μ_s, else the root of the
+increasing w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) = |x| by the safeguarded Newton
+rule of :func:`monotone.roots.scalar_root`: at the bit the iteration of
+:meth:`drill.model.friction.Stribeck.scalar_resolver`, at the nodes warm-started from the node's last
+value and stopped by a certified Newton step, :func:`_stribeck_warm`);
+parameters per node in ``q`` (columns level, viscous | μ_s, μ_k, v_s, viscous).  Any other law runs on
+the plant's numpy path.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["run", "resolvent", "NONE", "COULOMB", "STRIBECK", "STATUS_OK", "STATUS_NONFINITE",
+           "STATUS_NO_ROOT"]
+
+NONE, COULOMB, STRIBECK = 0, 1, 2
+STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT = 0, 1, 2
+_OPTS = dict(cache=True, nogil=True, boundscheck=False)
+
+
+@nb.njit(**_OPTS)
+def _stribeck(x, lam, mu_s, mu_k, vs, visc):
+    """(J_λ x, ok) of Stribeck: the rule of monotone.roots.scalar_root with the law's tolerances."""
+    a = abs(x)
+    if not a > lam * mu_s:
+        return 0.0, a == a
+    sc = 1.0 + a
+    tol, width = 1e-14 * sc, 4e-16 * sc
+    lo, hi = 0.0, a
+    w = 0.5 * (lo + hi)
+    g_prev = math.inf
+    for _ in range(200):
+        e = math.exp(-w / vs)
+        g = w + lam * (mu_s + (mu_k - mu_s) * (1.0 - e) + visc * w) - a
+        if abs(g) <= tol:
+            return math.copysign(w, x), True
+        dg = 1.0 + lam * ((mu_k - mu_s) / vs * e + visc)
+        if g > 0:
+            hi = w
+        else:
+            lo = w
+        wn = w - g / dg if dg != 0 else lo - 1.0
+        slow = abs(g) > 0.5 * g_prev
+        g_prev = abs(g)
+        if slow or not lo < wn < hi:
+            wn = 0.5 * (lo + hi)
+        if hi - lo <= width:
+            return math.copysign(wn, x), True
+        w = wn
+    return math.copysign(w, x), False
+
+
+@nb.njit(**_OPTS)
+def _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep):
+    """(J_λ x, ok, w, e) of Stribeck at a node: g(w) = w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) − |x|
+    (increasing for λγ < 1) has its root in [0, |x|] when |x| > λμ_s.  (wp, ep) = (w, e^{−w/v_s}) of the
+    node's last evaluation (returned as (w, e) for the next step; scalars, not the array, so that the
+    call costs no reference counting): the first Newton step from there costs no exponential (g(w) is exact with the
+    kept e), then Newton with the safeguard of monotone.roots.scalar_root (bisection when a step leaves
+    the bracket or does not halve |g|), stopped when the step is certified: with g' >= m = 1 − λγ and
+    |g''| <= M₂ = λ|μ_k − μ_s|/v_s², |w' − w*| <= M₂(|g|/m)²/(2g'(w)) for w' = w − g/g', accepted when
+    <= 2e-16(1 + |x|).  One exponential per sliding node and step when the velocity changes little."""
+    a = abs(x)
+    if not a > lam * mu_s:
+        return 0.0, a == a, wp, ep
+    sc = 1.0 + a
+    width, acc = 4e-16 * sc, 2e-16 * sc
+    dm = mu_k - mu_s
+    mono = 1.0 - lam * max(0.0, -dm / vs - visc)
+    M2 = lam * abs(dm) / (vs * vs)
+    lo, hi = 0.0, a
+    w = -1.0
+    if wp > 0.0:
+        g0 = wp + lam * (mu_s + dm * (1.0 - ep) + visc * wp) - a
+        w = wp - g0 / (1.0 + lam * (dm / vs * ep + visc))
+    if not lo < w < hi:
+        w = (a - lam * mu_k) / (1.0 + lam * visc)
+        if not lo < w < hi:
+            w = 0.5 * (lo + hi)
+    g_prev = math.inf
+    for _ in range(200):
+        e = math.exp(-w / vs)
+        g = w + lam * (mu_s + dm * (1.0 - e) + visc * w) - a
+        if g == 0.0:
+            return math.copysign(w, x), True, w, e
+        dg = 1.0 + lam * (dm / vs * e + visc)
+        if g > 0:
+            hi = w
+        else:
+            lo = w
+        wn = w - g / dg
+        r = g / mono
+        if lo <= wn <= hi and M2 * r * r <= 2.0 * dg * acc:
+            return math.copysign(wn, x), True, w, e
+        slow = abs(g) > 0.5 * g_prev
+        g_prev = abs(g)
+        if slow or not lo < wn < hi:
+            wn = 0.5 * (lo + hi)
+        if hi - lo <= width:
+            return math.copysign(wn, x), True, w, e
+        w = wn
+    return math.copysign(w, x), False, w, 0.0
+
+
+@nb.njit(cache=True, nogil=True, boundscheck=False, fastmath={"reassoc", "nsz", "contract"})
+def _energy(M, P, wM, wP):
+    """Σ wM M² + wP P² (reassociated: several accumulators, the sum differs by rounding only)."""
+    en = 0.0
+    for i in range(M.size):
+        en += wM[i] * (M[i] * M[i]) + wP[i] * (P[i] * P[i])
+    return en
+
+
+@nb.njit(**_OPTS)
+def resolvent(kind, q, x, lam):
+    """(J_λ x, ok) of the law ``kind`` with the parameters ``q`` (module docstring)."""
+    if kind == COULOMB:
+        t = lam * q[0]
+        p = x - min(max(x, -t), t)
+        if q[1] != 0.0:
+            p = p / (1.0 + lam * q[1])
+        return p, True
+    if kind == STRIBECK:
+        return _stribeck(x, lam, q[0], q[1], q[2], q[3])
+    return x, True
+
+
+@nb.njit(**_OPTS)
+def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, warm, wM, wP, bkind, bq, J, aB, Gam, Jt,
+        Ztop, kap, mode, vin, rr, ki, state, Y, Z, U, ST, SU, DI, E, I, V):
+    """Steps k = 1..n of the layered scheme (module docstring) in place on the invariants P = w⁺,
+    M = w⁻; ``state`` = [y, z] at entry and exit; ``warm`` (nodes, 2): the Stribeck nodes' last (w, e^{−w/v_s}).  mode 0: v_k = vin[k]; mode 1: the PI family
+    (κ = ``kap``, k_i = ``ki``, target rr, writing E = r − z, I and V).  Writes Y, Z, U (y, z, the
+    applied traction), ST (E_k), SU (−h u z), DI (friction work) at index k.  Returns (status, k):
+    STATUS_OK and n, or the failing step (STATUS_NONFINITE: a non-finite energy, velocity or torque;
+    STATUS_NO_ROOT: a Stribeck resolvent that did not converge)."""
+    K = P.size
+    y, z = state[0], state[1]
+    Jh = J / h
+    Jt_h = Jt / h
+    ab = Jh + aB
+    lam_b = 1.0 / ab
+    for k in range(1, n + 1):
+        # transport: w⁺ one node up, w⁻ one node down
+        for i in range(K - 1):
+            P[i] = P[i + 1]
+        for i in range(K - 1, 0, -1):
+            M[i] = M[i - 1]
+        # scattering at the joints
+        for m in range(je.size):
+            e, s = je[m], js[m]
+            a, b = M[e], P[s]
+            P[e] = jr[m] * a + jtu[m] * b
+            M[s] = jtd[m] * a - jr[m] * b
+        # the node resolvents
+        work_fd = 0.0
+        for m in range(nodes.size):
+            j = nodes[m]
+            v = (P[j] + M[j]) * 0.5
+            km = kind[m]
+            if km == COULOMB:
+                lm = lam[m]
+                tt = lm * q[m, 0]
+                vn = v - min(max(v, -tt), tt)
+                if q[m, 1] != 0.0:
+                    vn = vn / (1.0 + lm * q[m, 1])
+            elif km == STRIBECK:
+                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 2], q[m, 3],
+                                                                warm[m, 0], warm[m, 1])
+                if not ok:
+                    state[0], state[1] = y, z
+                    return STATUS_NO_ROOT, k
+            else:
+                vn = v
+            d = v - vn
+            P[j] -= d
+            M[j] -= d
+            t = twin[m]
+            if t >= 0:
+                P[t] -= d
+                M[t] -= d
+            work_fd += wd[m] * (d * (v - d))
+        # the top input and the top (u = κ z + v)
+        w = P[0]
+        if mode == 1:
+            vk = -kap * rr[k] - ki * I[k - 1]
+            V[k] = vk
+        else:
+            vk = vin[k]
+        if Jt != 0.0:
+            den = Jt_h + Ztop + kap
+            zk = (Jt_h * z + Ztop * w) / den + (-1.0 / den) * vk
+            uk = kap * zk + vk
+            M[0] = 2.0 * zk - P[0]
+        else:
+            den = 1.0 + kap / Ztop
+            zk = w / den + (-1.0 / (Ztop * den)) * vk
+            uk = kap * zk + vk
+            M[0] = zk - uk / Ztop
+        z = zk
+        # the bit: implicit Euler by the law's resolvent
+        w_in = M[K - 1]
+        x = (Jh * y + aB * w_in) / ab
+        yn, ok = resolvent(bkind, bq, x, lam_b)
+        if not ok:
+            state[0], state[1] = y, z
+            return STATUS_NO_ROOT, k
+        y = yn
+        P[K - 1] = 2.0 * y - w_in
+        work = h * y * (x - y) * ab / Gam + work_fd
+        # energies: plain loops
+        en = _energy(M, P, wM, wP)
+        en += J * y * y / (2.0 * Gam) + 0.5 * Jt * z * z
+        Y[k], Z[k], U[k], ST[k], SU[k], DI[k] = y, z, uk, en, -h * uk * z, work
+        if mode == 1:
+            E[k] = rr[k] - z
+            I[k] = I[k - 1] + h * E[k]
+        if not (math.isfinite(en) and math.isfinite(uk) and math.isfinite(work)):
+            state[0], state[1] = y, z
+            return STATUS_NONFINITE, k
+    state[0], state[1] = y, z
+    return STATUS_OK, n
