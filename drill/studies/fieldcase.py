@@ -6,8 +6,8 @@ a first-order filter, r(t) = ω_TD (1 − e^{−t/τ_f})) and the bit off bottom
 ``monotone.laws.Zero``).  :func:`run_fieldcase` simulates the start-up from rest on a plant of the
 registry (``solver="layered"``, the default: exact transport on the sections with the rotor;
 ``solver="pde"``: the staggered implicit-Euler plant on ``cells`` cells) with the
-closed loop of :mod:`drill.control.closed_loop` and stores the torque and speed profiles along the
-string at a stride; :class:`FieldCaseResult` holds the motor torque −u, the top and bit speeds, the
+closed loop of every controller (:func:`drill.numerics.pipeline.run_closed_loop`) and stores the torque
+and speed profiles along the string at a stride; :class:`FieldCaseResult` holds the motor torque −u, the top and bit speeds, the
 profiles, the analytics of :mod:`drill.studies.startup` and the measured band, period and stuck
 fraction (:func:`drill.studies.startup.measure_stick_slip`: stuck while |bit speed| <= ``stick_speed``,
 default 5 % of ω_TD — the bit end, which carries no distributed friction on either plant, creeps at
