@@ -41,6 +41,7 @@ from monotone.banded import BandedInclusion
 from monotone.bands import bands_of
 from monotone.errors import NonFiniteError
 from monotone.evolution import Partition, Trajectory
+from monotone.spaces import Space
 
 from .discretise import StaggeredPHS
 from .kernels import CSR, BandedSPD, step_post, step_rhs
@@ -101,6 +102,7 @@ class _Factor:
 @dataclass
 class PHSTrajectory(Trajectory):
     """A :class:`monotone.Trajectory` of the co-energy state y = (e, v) of a :class:`StaggeredPHS`
+    (its norm the energy norm, ½‖y‖² = E)
     with the inputs u(t_k) (``inputs``, (n_t, m)), the collocated outputs gᵀy (``outputs``; the
     supplied power is u·outputs), and the energy record of (EB) per step: ``energy`` E_k,
     ``supplied``, ``dissipated``, ``numerical`` ((θ − ½)‖Δx‖²_A), ``balance_residual``
@@ -376,7 +378,7 @@ class PHSStepper:
             if sel is not None:
                 sel[k - 1] = f[d.relation_mask]
         outs = Y @ g
-        return PHSTrajectory(tt, Y, None, {"theta": th}, inputs=U, outputs=outs, energy=E, supplied=sup,
+        return PHSTrajectory(tt, Y, Space(A, name="energy"), {"theta": th}, inputs=U, outputs=outs, energy=E, supplied=sup,
                              dissipated=dis, numerical=num, balance_residual=res, selections=sel, iterations=its,
                              disc=d)
 
