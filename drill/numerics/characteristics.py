@@ -525,7 +525,7 @@ class CharacteristicsPlant(Plant):
     name = "characteristics"
     options = ("scheme", "initial")
     with_distributed_friction = "drill.numerics.layered:CharacteristicGridPlant"   # the plant for F_d != 0
-    bytes_per_step = 1000   # the loop's histories: about 17 Python floats per step (see drill.budget)
+    bytes_per_step = 1000   # its histories: 590-630 B/step measured (tracemalloc, 2e4-8e4 steps; 460-510 in closed loop)
 
     @classmethod
     def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -38,7 +39,7 @@ from drill.numerics.plant import Plant, known_options, plant_class, run_open_loo
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult, sticking_intervals
 
-__all__ = ["run", "run_closed_loop", "plant_for"]
+__all__ = ["run", "check", "Plan", "run_closed_loop", "plant_for"]
 
 _THREADS = None
 
@@ -85,9 +86,27 @@ def _options(cls: type, fixed: dict, given: dict) -> dict:
     return opts
 
 
-def run(model, torque=None, controller=None, *, T, dt, solver="fast", store_fields=None, stick_tol=1e-12,
-        require_strong=False, y_hist=None, warn=True, char_scheme=None, **options) -> SimulationResult:
-    """One run (module docstring); the parameters are :func:`drill.simulate`'s."""
+@dataclass
+class Plan:
+    """What :func:`check` found before anything of a run's size is allocated: the plant class and
+    the options it will get, the controller's law (closed loop), the number of steps, the cells the
+    budget was evaluated with, the estimated memory (bytes) and work (cell-steps)."""
+
+    plant: type
+    options: dict
+    law: object
+    steps: int
+    cells: int
+    memory: float
+    work: float
+    stick_tol: float
+
+
+def check(model, torque=None, controller=None, *, T, dt, solver="fast", store_fields=None, stick_tol=1e-12,
+          require_strong=False, y_hist=None, warn=True, char_scheme=None, **options) -> Plan:
+    """Steps 1 and 2 of a run (module docstring) without running it: every argument validated, the
+    plant resolved with its options, the step check and the budget; a ValueError for what
+    :func:`run` would refuse before its loop.  A study checks all its cases with it before any runs."""
     from drill.model.drill_string import DrillString
 
     require_strong = boolean("require_strong", require_strong)
@@ -125,7 +144,22 @@ def run(model, torque=None, controller=None, *, T, dt, solver="fast", store_fiel
     # -- sizes, checks and the budget before anything of the run's size is allocated -------------
     T_, _, n = TimeGrid.step_count(T, dt, dt_above_T="one step" if closed else "error")
     cells = cls.size(model, T_ / n, cls.take_options(opts, warn=False), closed_loop=closed)
-    check_run(cells, n, stored_count(store_fields, n), step_bytes=cls.bytes_per_step)
+    memory, work = check_run(cells, n, stored_count(store_fields, n), step_bytes=cls.bytes_per_step)
+    if closed:
+        history(y_hist, model.initial_bit_velocity)
+    elif callable(torque) or np.ndim(torque) == 0 or isinstance(torque, (str, bytes)):
+        torque_input(torque)          # the samples of an array are checked on the grid (their number)
+    return Plan(cls, opts, law, steps=n, cells=cells, memory=memory, work=work, stick_tol=stick_tol)
+
+
+def run(model, torque=None, controller=None, *, T, dt, solver="fast", store_fields=None, stick_tol=1e-12,
+        require_strong=False, y_hist=None, warn=True, char_scheme=None, **options) -> SimulationResult:
+    """One run (module docstring); the parameters are :func:`drill.simulate`'s."""
+    plan = check(model, torque, controller, T=T, dt=dt, solver=solver, store_fields=store_fields,
+                 stick_tol=stick_tol, require_strong=require_strong, y_hist=y_hist, warn=warn,
+                 char_scheme=char_scheme, **options)
+    cls, opts, law, stick_tol = plan.plant, plan.options, plan.law, plan.stick_tol
+    closed = law is not None
 
     # -- time grid, plant, loop --------------------------------------------------------------
     grid = law.time_grid(T, dt) if closed else TimeGrid(T, dt)

@@ -61,6 +61,7 @@ import numpy as np
 
 from monotone.numbers import real_number
 
+from drill.errors import user_stacklevel
 from drill.numerics.state import check_finite_record
 from drill.numerics.timegrid import TimeGrid
 
@@ -70,18 +71,6 @@ __all__ = ["Plant", "PDEPlant", "PlantOptionWarning", "Record", "OpenLoopRun", "
 
 class PlantOptionWarning(UserWarning):
     """An option was given to a plant that does not take it; the option was ignored."""
-
-
-def _caller_level() -> int:
-    """The ``stacklevel`` of the first frame outside the drill package (the user's call)."""
-    import os
-    import sys
-
-    pkg = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
-    f, level = sys._getframe(1), 1
-    while f is not None and f.f_code.co_filename.startswith(pkg):
-        f, level = f.f_back, level + 1
-    return level
 
 
 def travel_time(model) -> float:
@@ -172,7 +161,7 @@ class Plant:
         rest = sorted(k for k in options if k not in decl)
         if rest and warn:
             warnings.warn(f"the {cls.__name__} plant takes no option {', '.join(rest)} (ignored; its options: "
-                          f"{', '.join(decl) or 'none'})", PlantOptionWarning, stacklevel=_caller_level())
+                          f"{', '.join(decl) or 'none'})", PlantOptionWarning, stacklevel=user_stacklevel())
         return {k: v for k, v in options.items() if k in decl}
 
     @classmethod

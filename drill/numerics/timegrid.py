@@ -54,7 +54,8 @@ class TimeGrid(Partition):
     max_delay_samples: bound on ω/h (the characteristics solver stores ω/h samples of the data).
 
     Attributes: ``t`` (points), ``n``, ``T``, ``h`` (= T/n), ``dt_requested``, ``delay`` (a
-    :class:`Delay` or None).  Every bad input is a ValueError naming T or dt and the condition.
+    :class:`Delay` or None).  A ``dt`` that divides ω on a horizon T that it does not divide
+    warns: the step T/n no longer divides ω and the delayed values become interpolated.  Every bad input is a ValueError naming T or dt and the condition.
     """
 
     def __init__(self, T, dt, *, omega: float | None = None, delays: str = "interpolate", rule: str = "ceil",
@@ -65,6 +66,17 @@ class TimeGrid(Partition):
         self.dt_requested = h0
         self.delay = None if omega is None else self.delay_of(self.h, omega, delays=delays, requested=h0,
                                                                max_samples=max_delay_samples)
+        if self.delay is not None and not self.delay.exact and h0 != self.h:
+            q0 = self.delay.omega / h0
+            if abs(q0 - round(q0)) <= 1e-9 * max(1.0, q0):
+                import warnings
+
+                from drill.errors import user_stacklevel
+
+                warnings.warn(f"{what} = {h0:.6g} divides ω = {self.delay.omega:.6g}, but T = {T:.6g} is not a multiple "
+                              f"of it: the step is T/n = {self.h:.6g}, so the delayed values are interpolated "
+                              f"(O(h²)) instead of exact index shifts; choose T a multiple of {what} to keep them exact",
+                              UserWarning, stacklevel=user_stacklevel())
 
     @property
     def exact_delay(self) -> bool:

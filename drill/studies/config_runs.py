@@ -9,11 +9,13 @@ import json
 import os
 import re
 import time
+import warnings
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from drill._io import atomic_write, output_lock, output_set
+from drill.numerics.pipeline import check as check_run_plan
 from drill.simulate import simulate
 from drill.studies.config import load_config, parse_config
 from drill.studies.sweep import SweepResult, run_sweep
@@ -155,6 +157,9 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep
             c = parse_config(d, source=path)
             if c.preset is None:
                 c.build_model()
+            with warnings.catch_warnings():             # the run itself warns; here only refusals count
+                warnings.simplefilter("ignore")
+                check_run_plan(**c.simulate_kwargs())   # the run's own checks: sizes, step, budget, solver
         except ValueError as exc:
             raise ValueError(f"{path} with {case}: {exc}") from None
         case["config_json"] = json.dumps(d)  # the case's config (the row says what ran)

@@ -241,3 +241,36 @@ def test_sweep_set_on_a_list_the_config_lacks_is_bad_input(config, key, words, t
     rc = main(["sweep", str(cfg), "--set", key, "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert rc == 2 and words in err and "Traceback" not in err and not (tmp_path / "o").exists()
+
+
+def test_a_dt_dividing_the_delay_on_a_horizon_it_does_not_divide_warns():
+    """dt = ω/10 with T = 1.05: the step T/n = 0.0954... no longer divides ω, so the delayed values
+    are interpolated; that is said, and the grid reports it (exact_delay False)."""
+    with pytest.warns(UserWarning, match="divides ω = 1, but T = 1.05 is not a multiple of it"):
+        g = TimeGrid(1.05, 0.1, omega=1.0, dt_above_T="one step")
+    assert not g.exact_delay and g.h < 0.1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert TimeGrid(1.0, 0.1, omega=1.0).exact_delay           # T a multiple of dt: exact, silent
+        assert not TimeGrid(0.9, 0.3, omega=1.0).exact_delay       # dt does not divide ω: nothing lost
+
+
+@pytest.mark.parametrize("key, env, words", [
+    ("numerics.dt=1e-3,1e-9", None, "steps is too many"),
+    ("numerics.dt=1e-3,1e-5", "1M", "DRILL_MAX_MEMORY"),
+    ("numerics.solver=fast,rigid-unknown", None, "numerics.solver = 'rigid-unknown' is not one of"),
+])
+def test_sweep_cases_are_checked_by_the_pipeline_before_any_runs(key, env, words, tmp_path, capsys, monkeypatch):
+    """Every case of a sweep goes through drill.numerics.pipeline.check (sizes, step check, budget,
+    the plant and its options) before the first case runs: a bad case is bad input (exit 2), no
+    sweep.csv is started."""
+    import pathlib
+
+    if env:
+        monkeypatch.setenv("DRILL_MAX_MEMORY", env)
+    cfg = pathlib.Path(__file__).resolve().parents[2] / "experiments" / "configs" / "open_loop_coulomb.toml"
+    rc = main(["sweep", str(cfg), "--set", key, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and words in err and "Traceback" not in err and not (tmp_path / "o").exists()
+    plan = pipeline.check(string(), torque=-1.0, T=1.0, dt=1e-3, cells=20)
+    assert plan.steps == 1000 and plan.cells == 20 and plan.work == 20 * 1000 and plan.plant.__name__ == "PDEPlant"
