@@ -2,7 +2,7 @@
 
     python experiments/convergence.py [CONFIG.toml] [--out DIR] [--quick] [--workers N] [--dask ADDR] [--resume]
 
-Thin wrapper around ``drill converge`` (drill.studies.convergence.convergence_study); the default config is
+Thin wrapper around ``drill converge`` (drill.studies.convergence.run_convergence); the default config is
 experiments/configs/convergence_open_loop.toml (exact characteristics reference).  See
 experiments/configs/convergence_variable_coefficients.toml for self-refinement.
 """

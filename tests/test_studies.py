@@ -12,7 +12,7 @@ import drill
 from drill.studies.config import Torque, load_config
 from drill.model.friction import Coulomb, RegularisedCoulomb, Stribeck
 from drill.numerics.grid import StaggeredGrid
-from drill.studies import (ExactSolution, RotaryDrive, classify_regime, convergence_study, creep_velocity,
+from drill.studies import (ExactSolution, RotaryDrive, classify_regime, run_convergence, creep_velocity,
                            energy_distance, exact_state, march, project_state)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -94,7 +94,7 @@ def test_convergence_study_orders(tmp_path):
     compatible data (Thm 3.4 a), a lower but positive order for rough L² data (Thm 3.4 b)."""
     cfg = load_config(os.path.join(CONFIGS, "convergence_open_loop.toml"))
     cfg.convergence.update(refine=["joint", "time"], levels=3)
-    res = convergence_study(cfg, str(tmp_path), workers=1, progress=False, plots=False)
+    res = run_convergence(cfg, str(tmp_path), workers=1, progress=False, plots=False)
     assert res.reference == "characteristics"
     joint_s = res.orders("joint", "smooth")[1:]
     assert np.all((joint_s > 0.75) & (joint_s < 1.3)), res.table()
@@ -114,13 +114,13 @@ def test_convergence_self_refinement_variable_coefficients(tmp_path):
     cfg = load_config(os.path.join(CONFIGS, "convergence_variable_coefficients.toml"))
     cfg.convergence.update(levels=3, data=["smooth"])
     cfg.numerics["T"] = 2.0
-    res = convergence_study(cfg, str(tmp_path), workers=1, progress=False, plots=False)
+    res = run_convergence(cfg, str(tmp_path), workers=1, progress=False, plots=False)
     assert res.reference == "self"
     o = res.orders("joint", "smooth")[1:]
     assert np.all(o > 0.6), res.table()
     with pytest.raises(ValueError, match="characteristics' needs a uniform string"):
         cfg.convergence["reference"] = "characteristics"
-        convergence_study(cfg, str(tmp_path / "x"), workers=1, progress=False, plots=False)
+        run_convergence(cfg, str(tmp_path / "x"), workers=1, progress=False, plots=False)
 
 
 def test_regularised_law_creeps_at_the_predicted_speed_and_coulomb_sticks():

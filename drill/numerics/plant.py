@@ -59,7 +59,7 @@ from typing import Callable
 
 import numpy as np
 
-from monotone.numbers import real_number
+from monotone.numbers import integer, real_number
 
 from drill.errors import user_stacklevel
 from drill.numerics.state import check_finite_record
@@ -177,7 +177,7 @@ class Plant:
         samples of the travelling waves)."""
         cells = options.get("cells")
         if cells is not None:
-            return cells
+            return integer("cells", cells, cond=">= 1")
         return max(1, int(math.ceil(travel_time(model) / h)))
 
     # -- the contract ------------------------------------------------------------------------

@@ -4,7 +4,7 @@ module gathers their public names:
 
 * :mod:`drill.studies.marching` -- time marching with sampled states and the rotary drive
   (:func:`march`, :class:`RotaryDrive`);
-* :mod:`drill.studies.convergence` -- mesh-refinement convergence (Thm 3.4): :func:`convergence_study`,
+* :mod:`drill.studies.convergence` -- mesh-refinement convergence (Thm 3.4): :func:`run_convergence`,
   :class:`ExactSolution`, :func:`project_state`, :func:`exact_state`, :func:`energy_distance`;
 * :mod:`drill.studies.stickslip` -- stick-slip: :func:`stickslip_study`, :func:`creep_velocity`;
 * :mod:`drill.studies.metrics` -- the stick-slip metrics of every study: :func:`classify_regime`,
@@ -23,7 +23,7 @@ cases through :func:`drill.studies.sweep.run_sweep` (local process pool or Dask,
 from __future__ import annotations
 
 from drill.studies.config_runs import config_sweep, run_config
-from drill.studies.convergence import (ConvergenceResult, ConvergenceSpec, ExactSolution, convergence_from_config, convergence_study, energy_distance, exact_state, project_state)
+from drill.studies.convergence import (ConvergenceResult, ConvergenceSpec, ExactSolution, convergence_from_config, run_convergence, energy_distance, exact_state, project_state)
 from drill.studies.fieldscale import fieldscale_study
 from drill.studies.marching import RotaryDrive, march
 from drill.studies.reproduce import paper_report
@@ -32,7 +32,7 @@ from drill.studies.stickslip import StickSlipResult, creep_velocity, stickslip_s
 from drill.studies.verdict import RunVerdict, run_verdict
 
 __all__ = [
-    "march", "RotaryDrive", "ConvergenceSpec", "ConvergenceResult", "convergence_study",
+    "march", "RotaryDrive", "ConvergenceSpec", "ConvergenceResult", "run_convergence",
     "convergence_from_config", "project_state", "exact_state", "energy_distance", "ExactSolution",
     "StickSlipResult", "stickslip_study", "classify_regime", "creep_velocity", "cycle_period", "StickSlipMetrics", "severity", "stickslip_metrics",
     "fieldscale_study", "run_config", "config_sweep", "paper_report", "RunVerdict", "run_verdict",

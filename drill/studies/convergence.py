@@ -5,7 +5,7 @@ sup_t in the energy norm (3.3)), ``drill converge CONFIG --out DIR``.
   fine state onto a coarse grid (:func:`project_state`) and of the exact state
   (:class:`ExactSolution`, Thm 3.5: the Riemann invariants transported exactly, uniform string
   with F_d = 0) onto a grid (:func:`exact_state`);
-* :func:`convergence_study`: time / space / joint refinement, smooth and rough data, against the
+* :func:`run_convergence`: time / space / joint refinement, smooth and rough data, against the
   exact solution or self-refinement, with the observed orders; its runs are the cases of a
   :func:`drill.studies.sweep.run_sweep` (local pool or Dask, resumable).
 """
@@ -26,7 +26,7 @@ from drill.studies.marching import March, march
 from drill.studies.sweep import SweepResult, run_sweep
 
 __all__ = ["interval_average", "project_state", "energy_distance", "ExactSolution", "exact_state",
-           "ConvergenceSpec", "ConvergenceResult", "convergence_study", "convergence_from_config"]
+           "ConvergenceSpec", "ConvergenceResult", "run_convergence", "convergence_from_config"]
 
 
 def interval_average(a: np.ndarray, b: np.ndarray, f: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -326,11 +326,13 @@ def _check_finest_level(spec: ConvergenceSpec, L: int, name: str) -> None:
               what=f"the finest level of the study ({L} levels, ratio {spec.ratio}, its reference run)")
 
 
-def convergence_study(cfg, out: str, *, quick: bool = False, workers: int | None = None, dask=None,
+def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None = None, dask=None,
                       resume: bool = False, overwrite: bool = False, progress: bool = True,
                       plots: bool = True) -> ConvergenceResult:
     """Mesh-refinement study (Def. 2.4 topology: sup_t in the energy norm (3.3)) for a validated
-    open-loop :class:`~drill.studies.config.RunConfig` with a [convergence] table.
+    open-loop :class:`~drill.studies.config.RunConfig` with a [convergence] table, written to
+    ``out`` (a ``run_*`` of the studies, like ``run_config``; :func:`monotone.convergence_study`
+    is the observed order of a scheme over partitions).
 
     For each path (time: dt_i = dt0/r^i at the finest cells, against the same cells at
     dt_fine/r², i.e. the time error of the scheme; space: cells_i = cells0 r^i at the fixed
@@ -412,8 +414,8 @@ def convergence_study(cfg, out: str, *, quick: bool = False, workers: int | None
 
 
 def convergence_from_config(path: str, out: str, **kw) -> ConvergenceResult:
-    """`drill converge CONFIG --out DIR`: :func:`convergence_study` of a TOML file."""
-    return convergence_study(load_config(path), out, **kw)
+    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file."""
+    return run_convergence(load_config(path), out, **kw)
 
 
 def _config_dict(cfg) -> dict:
