@@ -43,6 +43,7 @@ from monotone.errors import NonFiniteError
 from monotone.evolution import Partition, Trajectory
 
 from .discretise import StaggeredPHS
+from .kernels import CSR, BandedSPD, step_post, step_rhs
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
 
@@ -54,33 +55,43 @@ class _Factor:
         d, th = st.disc, st.theta
         self.h = h
         K, Az = st.K, st.A_z
-        KA = (K @ sp.diags(1.0 / Az)).tocsr()
-        S = (KA @ K.T).tocsr()                       # K A_z⁻¹ Kᵀ (symmetric PSD)
+        # the top impedance of a feedback u = κ z + v, z = −gᵀx (implicit): on the eliminated class
+        # it enlarges the diagonal A_z (Ã = A_z + hθ Σ κ g_z²), on the kept class it adds hθ κ g_y g_yᵀ to H
+        self.Az_t = Az + h * th * (st.g_z ** 2 @ st.kappa) if st.kappa.any() else Az
+        KA = (K @ sp.diags(1.0 / self.Az_t)).tocsr()
+        S = (KA @ K.T).tocsr()                       # K Ã⁻¹ Kᵀ (symmetric PSD)
         self.S = S
         H = (sp.diags(st.A_y) + (th * h) ** 2 * S).tocsr()
+        if st.kappa.any():
+            gk = st.g_y * np.sqrt(st.kappa)[None, :]
+            H = (H + h * th * sp.csr_matrix(gk @ gk.T)).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
+        self.S_c = CSR(S) if th != 1.0 else None
         self.inc = self.chol = self.schur = None
         rel = np.flatnonzero(d.relation_mask)
         if d.has_relations and (rel.size > 2 or st.solver == "banded"):
             self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
         else:
-            p = len(self.bands) - 1
-            ab = np.zeros((p + 1, st.A_y.size))
-            for q in range(p + 1):
-                ab[p - q, q:] = self.bands[q]
-            self.chol = cholesky_banded(ab, lower=False)
+            self.chol = BandedSPD(self.bands)
             if rel.size:
                 # relations at <= 2 entries (port relations): the Schur complement onto them.
                 # y = a − Γ_I (h W_I f_I), a = H⁻¹r, Γ_I = H⁻¹E_I; on I: S⁻¹y_I + h W_I F(y_I) ∋ S⁻¹a_I, S = (H⁻¹)_II
                 E = np.zeros((st.A_y.size, rel.size))
                 E[rel, np.arange(rel.size)] = 1.0
-                Gam = cho_solve_banded((self.chol, False), E)
+                Gam = self.chol.solve(E)
                 S = Gam[rel]
                 Sinv = np.linalg.inv(0.5 * (S + S.T))
                 laws = [d.laws[i] for i in rel]
                 if rel.size == 1:
-                    self.schur = (rel, Gam, Sinv, laws[0].scalar_resolver(), h * d.W[rel[0]] * S[0, 0])
+                    lam = h * d.W[rel[0]] * S[0, 0]
+                    gam = float(laws[0].gamma) if not laws[0].monotone else 0.0
+                    if gam > 0 and not 1.0 - lam * gam > 0:
+                        raise ValueError(
+                            f"dt={h:.6g} is too large for the non-monotone port law {type(laws[0]).__name__} "
+                            f"(gamma={gam:.6g}): the step is uniquely solvable only if 1 - lam*gamma > 0 with "
+                            f"lam = dt*c*(H^-1)_ii = {lam:.6g}, here {1.0 - lam * gam:.3g}; reduce dt")
+                    self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(), lam)
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
@@ -191,10 +202,11 @@ class PHSStepper:
     one or two entries (port relations only) by the Schur complement onto them after one banded
     Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
     more (distributed relations) by :class:`monotone.banded.BandedInclusion` on the whole kept
-    class; "banded": always the latter (a cross-check)."""
+    class; "banded": always the latter (a cross-check).  ``impedance``: κ >= 0 per input for the
+    feedback u = κ z + v (:meth:`step_feedback`; the drill string's top impedance), else 0."""
 
     def __init__(self, disc: StaggeredPHS, theta: float = 1.0, *, tol: float = 1e-12, max_iter: int = 50,
-                 solver: str = "auto"):
+                 solver: str = "auto", impedance=None):
         if not isinstance(disc, StaggeredPHS):
             raise ValueError(f"disc must be a StaggeredPHS, got {type(disc).__name__}")
         th = float(theta)
@@ -214,6 +226,21 @@ class PHSStepper:
             self.g_y, self.g_z = disc.g_Q, disc.g_P
             self.iy, self.iz = slice(0, disc.nQ), slice(disc.nQ, disc.dim)
         self.KT = self.K.T.tocsr()
+        self._K, self._KT = CSR(self.K), CSR(self.KT)
+        cols = lambda g: [(np.flatnonzero(g[:, c]), g[np.flatnonzero(g[:, c]), c]) for c in range(g.shape[1])]
+        self._gy_cols, self._gz_cols = cols(self.g_y), cols(self.g_z)
+        csc = lambda g: (sp.csc_matrix(g).indptr.astype(np.int64), sp.csc_matrix(g).indices.astype(np.int64),
+                         sp.csc_matrix(g).data.astype(float))
+        self._gy_csc, self._gz_csc = csc(self.g_y), csc(self.g_z)
+        kap = np.zeros(disc.m) if impedance is None else np.broadcast_to(np.asarray(impedance, float), (disc.m,)).copy()
+        if not np.all(np.isfinite(kap)) or np.any(kap < 0):
+            raise ValueError(f"impedance must be finite and >= 0 per input (a dissipative feedback u = κz + v), got {impedance}")
+        for c in np.flatnonzero(kap):
+            nz = np.count_nonzero(self.g_z[:, c])
+            if nz > 1:
+                raise ValueError(f"impedance on input {c}: its input vector has {nz} entries in the eliminated class "
+                                 f"(a diagonal elimination needs one); not implemented for this port")
+        self.kappa = kap
         self._cache: dict[float, _Factor] = {}
 
     def factor(self, h: float) -> _Factor:
@@ -228,52 +255,76 @@ class PHSStepper:
         return f
 
     def step(self, y_old: np.ndarray, u_old, u_new, h: float):
-        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations)."""
+        """One step: (y_k, f_k on the kept class (zeros without relations), engine iterations).
+        ``u_old``, ``u_new``: the inputs at t_{k−1}, t_k (with an ``impedance``, see :meth:`step_feedback`)."""
+        y, f, its, _ = self.step_feedback(y_old, u_old, u_new, h)
+        return y, f, its
+
+    def collocated(self, y: np.ndarray) -> np.ndarray:
+        """z = −gᵀy: the collocated outputs with the drill string's sign (supplied power −u·z; for
+        the drill's top torque z is the top velocity)."""
+        d = self.disc
+        return -(d.g_Q.T @ y[:d.nQ] + d.g_P.T @ y[d.nQ:])
+
+    def step_feedback(self, y_old: np.ndarray, u_old, v_new, h: float):
+        """One step with the feedback u_k = κ z_k + v_k (κ = ``impedance``, z = :meth:`collocated`,
+        implicit in z_k; without an impedance u_k = v_k): (y_k, f_k, iterations, u_k)."""
         F = self.factor(h)
         h = F.h
         th = self.theta
         m = self.disc.m
         u_old = np.asarray(u_old, float).reshape(m)
-        u_new = np.asarray(u_new, float).reshape(m)
-        ub = th * u_new + (1.0 - th) * u_old
+        v_new = np.asarray(v_new, float).reshape(m)
+        w = th * v_new + (1.0 - th) * u_old
         y0, z0 = y_old[self.iy], y_old[self.iz]
-        zeta = z0 + (th * h) * (self.g_z @ ub) / self.A_z
-        r = self.A_y * y0 + h * (self.K @ zeta) + h * (self.g_y @ ub)
+        Azt = F.Az_t
+        zeta, r = np.empty(z0.size), np.empty(y0.size)
+        K, gy, gz = self._K, self._gy_csc, self._gz_csc
+        step_rhs(self.A_z, z0, Azt, gz[0], gz[1], gz[2], w, h, th, self.A_y, y0, K.indptr, K.indices, K.data,
+                 gy[0], gy[1], gy[2], zeta, r)
         if th != 1.0:
-            r -= th * (1.0 - th) * h * h * (F.S @ y0)
+            F.S_c.matvec(y0, r, -th * (1.0 - th) * h * h, True)
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
             y = np.asarray(res.value, float)
             f = np.asarray(res.info["selection"], float)
             its = int(res.iterations)
         else:
-            y = cho_solve_banded((F.chol, False), r)
+            y = F.chol.solve(r)
             f, its = np.zeros_like(y), 0
             if F.schur is not None:
                 rel, Gam, Sinv, solver, lam = F.schur
-                a = y[rel]
                 if lam is not None:            # one relation: the scalar resolvent, exact
-                    yi = np.array([solver(float(a[0]), lam)])
+                    i = rel[0]
+                    a = y[i]
+                    yi = solver(float(a), lam)
+                    hWf = Sinv[0, 0] * (a - yi)     # h W_i f_i
+                    y -= hWf * Gam
+                    y[i] = yi
+                    f[i] = hWf / (h * self.disc.W[i])
                 else:
+                    a = y[rel]
                     res = solver.solve(Sinv @ a, y0=y0[rel])
                     yi, its = np.asarray(res.value, float), int(res.iterations)
-                hWf = Sinv @ (a - yi)          # h W_I f_I
-                y = y - Gam @ hWf
-                y[rel] = yi
-                f[rel] = hWf / (h * self.disc.W[rel])
-        yb = th * y + (1.0 - th) * y0
-        z = z0 + h * ((self.g_z @ ub) - self.KT @ yb) / self.A_z
+                    hWf = Sinv @ (a - yi)          # h W_I f_I
+                    y = y - Gam @ hWf
+                    y[rel] = yi
+                    f[rel] = hWf / (h * self.disc.W[rel])
         out = np.empty_like(y_old)
-        out[self.iy], out[self.iz] = y, z
-        if not math.isfinite(float(np.dot(out, out))):
+        KT = self._KT
+        y0c = y0 if y0.flags.c_contiguous else np.ascontiguousarray(y0)
+        acc = step_post(zeta, y, y0c, th, h, KT.indptr, KT.indices, KT.data, Azt, out, self.iy.start, self.iz.start)
+        if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")
-        return out, f, its
+        u_new = v_new + self.kappa * self.collocated(out) if self.kappa.any() else v_new
+        return out, f, its, u_new
 
     def simulate(self, u, y0, t) -> PHSTrajectory:
         """Run the scheme on the partition ``t`` (a :class:`Partition` or times) from the co-energy
         state ``y0`` with the inputs ``u`` (callable t ↦ R^m, a float for m = 1, or an array
-        (len(t), m)); energy balance (EB) recorded at every step."""
+        (len(t), m)); energy balance (EB) recorded at every step.  With an ``impedance`` ``u`` gives
+        v of the feedback u = κz + v and ``inputs`` records the applied u."""
         d = self.disc
         P = Partition(t)
         tt, hs = P.t, P.steps
@@ -296,6 +347,9 @@ class PHSStepper:
         A = np.concatenate([d.A_Q, d.A_P])
         g = np.vstack([d.g_Q, d.g_P])
         n_t = tt.size
+        U = U.copy()
+        if self.kappa.any():                      # U: the v of u = κz + v, replaced by the applied u
+            U[0] = U[0] + self.kappa * self.collocated(y0)
         Y = np.empty((n_t, d.dim))
         Y[0] = y0
         E = np.empty(n_t)
@@ -308,7 +362,7 @@ class PHSStepper:
         Wk = d.W
         for k in range(1, n_t):
             h = float(hs[k - 1])
-            y, f, its[k - 1] = self.step(Y[k - 1], U[k - 1], U[k], h)
+            y, f, its[k - 1], U[k] = self.step_feedback(Y[k - 1], U[k - 1], U[k], h)
             Y[k] = y
             E[k] = 0.5 * float(np.dot(A * y, y))
             xb = th * y + (1.0 - th) * Y[k - 1]
