@@ -86,7 +86,7 @@ def test_startup_without_drop_gives_the_break_off_torque():
           f"{m.torque_mean / a.tau_m:.4f} τ_m (grid quadrature Σ F_c Δ = {disc / a.tau_m:.4f} τ_m), "
           f"oscillating in [{m.torque_min:.0f}, {m.torque_max:.0f}] N m")
     assert m.torque_mean == pytest.approx(a.tau_m, rel=0.02)
-    assert m.stuck_fraction == 0.0 and m.period is None
+    assert m.stuck_fraction == 0.0 and m.onsets.size == 0 and m.onset_period is None
 
 
 def test_startup_without_drop_layered_plant():
@@ -116,41 +116,25 @@ def test_startup_without_drop_fine_grid(solver):
     assert r.measures.torque_mean == pytest.approx(r.analytics.tau_m, rel=0.02)
 
 
-def test_stick_slip_law_needs_nonmonotone_distributed_friction():
-    """f_rat < 1 with the Stribeck drop is a non-monotone law along the string: until the plants take such
-    laws the model refuses it by name (Assumption 3.1 (b)(ii)); see test_well_b_sticks_and_slips."""
-    from drill.model.friction import Stribeck
-
-    case = presets.well_b_case()
-    law = case.wellbore.distributed_friction("stribeck")(2000.0)
-    assert isinstance(law, Stribeck) and law.gamma > 0
-    try:
-        case.model()
-    except ValueError as exc:
-        assert "distributed_friction" in str(exc)
-    else:
-        pytest.skip("non-monotone distributed friction is accepted: the stick-slip test applies")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("solver", ["layered", "pde"])
-def test_well_b_sticks_and_slips(solver):
-    """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string: the bit sticks and slips (a
-    stuck share and at least two slip onsets in the window [30, 60] s); the measured band and period are
-    printed beside Aarsnes & Shor's estimates.  Needs non-monotone distributed friction on the plant
-    (issue 24 item 1): skipped, naming the refusal, while the model refuses the law."""
-    case = presets.well_b_case(solver=solver)
-    try:
-        case.model()
-    except ValueError as exc:
-        pytest.skip(f"non-monotone distributed friction not accepted yet: {exc}")
+def test_well_b_sticks_and_slips():
+    """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string, layered plant, dt = 0.01 s: the
+    bit sticks and slips (a stuck share and slip onsets every period in the window [30, 60] s), the motor
+    torque's band lies inside Aarsnes & Shor's [τ_m(2 f_rat − 1), τ_m] widened by 15 %, and the band, the
+    period and the stuck fraction are printed beside the estimates (measured on this machine: band
+    [6560, 18921] N m against [5859, 19531], period 6.03 s against t_bu + t_fp = 9.79 s, stuck 0.40)."""
+    case = presets.well_b_case(dt=0.01, T=60.0)
     r = fc.run_fieldcase(case, window=(30.0, 60.0))
     assert not r.failed, r.reason
     m, a = r.measures, r.analytics
     print(f"{r.plant} {r.cells} cells, dt {case.dt}: band [{m.torque_min:.0f}, {m.torque_max:.0f}] N m against "
-          f"[{a.band_low:.0f}, {a.band_high:.0f}]; period {m.period} s against {a.period:.2f} s "
-          f"(t_bu {a.build_up_time:.2f} + t_fp {a.fundamental_period:.2f}); stuck fraction {m.stuck_fraction:.3f}")
-    assert m.stuck_fraction > 0.0 and m.onsets.size >= 2 and m.period is not None
+          f"[{a.band_low:.0f}, {a.band_high:.0f}]; period {m.period:.3f} s (onsets {m.onset_period}) against "
+          f"{a.period:.2f} s (t_bu {a.build_up_time:.2f} + t_fp {a.fundamental_period:.2f}); stuck fraction "
+          f"{m.stuck_fraction:.3f}")
+    assert 0.1 < m.stuck_fraction < 0.9 and m.onsets.size >= 4
+    assert m.period == pytest.approx(m.onset_period, rel=0.05)
+    assert 0.85 * a.band_low < m.torque_min and m.torque_max < 1.15 * a.band_high
+    assert m.torque_max - m.torque_min > 0.5 * (a.band_high - a.band_low)
 
 
 def _write_config(tmp_path, **field):
@@ -170,7 +154,10 @@ def test_command_writes_its_outputs(tmp_path):
     rc = main(["fieldcase", cfg, "--out", str(out), "--quick", "--T", "12"])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["cells"] == 89
+    from drill.numerics.layered import layering
+
+    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["dt"] == fc.QUICK["dt"]
+    assert s["cells"] == int(layering(presets.well_b_case(f_rat=1.0).model(), fc.QUICK["dt"])["cells"].sum())
     assert s["analytics"]["tau_m"] == pytest.approx(presets.well_b_case(f_rat=1.0).analytics().tau_m)
     for f in ("timeseries.csv", "profiles.npz", "startup.png", "profiles.png"):
         assert (out / f).stat().st_size > 0
@@ -191,6 +178,20 @@ def test_command_exits_nonzero_on_a_failed_run(tmp_path, monkeypatch, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "failed" and "diverged" in s["reason"]
     assert "the run failed" in capsys.readouterr().err
+
+
+def test_stribeck_law_along_the_string_is_accepted():
+    """f_rat < 1: the Stribeck drop is a non-monotone law along the string (defect γ = (1 − f_rat)F_c/v_s > 0),
+    which the model takes (issue 24 item 1) with its γ; a dt beyond the PDE plant's step condition
+    dt·γ(ξ) < ρ(ξ) is refused naming dt."""
+    from drill.model.friction import Stribeck
+
+    case = presets.well_b_case()
+    law = case.wellbore.distributed_friction("stribeck")(2000.0)
+    assert isinstance(law, Stribeck) and law.gamma == pytest.approx(0.35 * law.mu_s / 0.5, rel=1e-12)
+    case.model()
+    with pytest.raises(ValueError, match="dt"):
+        fc.run_fieldcase(case, solver="pde", cells=50, dt=0.2, T=0.4)
 
 
 @pytest.mark.parametrize("edit, match", [
