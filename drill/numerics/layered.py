@@ -431,6 +431,12 @@ class LayeredString:
             q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
             order = np.argsort(nodes, kind="stable")
             nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
+            q = np.concatenate([q, np.zeros((q.shape[0], 4))], axis=1)
+            st = kind == lk.STRIBECK
+            if np.any(st):
+                qs = q[st]
+                lk.stribeck_constants(qs, self._lam[nodes[st]])
+                q[st] = qs
             twin = np.full(nodes.size, -1, np.int64)
             pos = {int(j): i for i, j in enumerate(nodes)}
             for e, s_ in zip(self._e, self._s):

@@ -68,8 +68,8 @@ def _stribeck(x, lam, mu_s, mu_k, vs, visc):
     return math.copysign(w, x), False
 
 
-@nb.njit(**_OPTS)
-def _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep):
+@nb.njit(inline="always", **_OPTS)
+def _stribeck_warm(x, lam, mu_s, mu_k, visc, ivs, dmvs, imono, M2, wp, ep):
     """(J_λ x, ok, w, e) of Stribeck at a node: g(w) = w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) − |x|
     (increasing for λγ < 1) has its root in [0, |x|] when |x| > λμ_s.  (wp, ep) = (w, e^{−w/v_s}) of the
     node's last evaluation (returned as (w, e) for the next step; scalars, not the array, so that the
@@ -77,37 +77,37 @@ def _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep):
     kept e), then Newton with the safeguard of monotone.roots.scalar_root (bisection when a step leaves
     the bracket or does not halve |g|), stopped when the step is certified: with g' >= m = 1 − λγ and
     |g''| <= M₂ = λ|μ_k − μ_s|/v_s², |w' − w*| <= M₂(|g|/m)²/(2g'(w)) for w' = w − g/g', accepted when
-    <= 2e-16(1 + |x|).  One exponential per sliding node and step when the velocity changes little."""
+    <= 2e-16(1 + |x|).  One exponential per sliding node and step when the velocity changes little.
+    The node's constants come precomputed (:func:`stribeck_constants`): ``ivs`` = 1/v_s, ``dmvs`` =
+    (μ_k − μ_s)/v_s, ``imono`` = 1/m, ``M2``."""
     a = abs(x)
     if not a > lam * mu_s:
         return 0.0, a == a, wp, ep
     sc = 1.0 + a
     width, acc = 4e-16 * sc, 2e-16 * sc
     dm = mu_k - mu_s
-    mono = 1.0 - lam * max(0.0, -dm / vs - visc)
-    M2 = lam * abs(dm) / (vs * vs)
     lo, hi = 0.0, a
     w = -1.0
     if wp > 0.0:
         g0 = wp + lam * (mu_s + dm * (1.0 - ep) + visc * wp) - a
-        w = wp - g0 / (1.0 + lam * (dm / vs * ep + visc))
+        w = wp - g0 / (1.0 + lam * (dmvs * ep + visc))
     if not lo < w < hi:
         w = (a - lam * mu_k) / (1.0 + lam * visc)
         if not lo < w < hi:
             w = 0.5 * (lo + hi)
     g_prev = math.inf
     for _ in range(200):
-        e = math.exp(-w / vs)
+        e = math.exp(-w * ivs)
         g = w + lam * (mu_s + dm * (1.0 - e) + visc * w) - a
         if g == 0.0:
             return math.copysign(w, x), True, w, e
-        dg = 1.0 + lam * (dm / vs * e + visc)
+        dg = 1.0 + lam * (dmvs * e + visc)
         if g > 0:
             hi = w
         else:
             lo = w
         wn = w - g / dg
-        r = g / mono
+        r = g * imono
         if lo <= wn <= hi and M2 * r * r <= 2.0 * dg * acc:
             return math.copysign(wn, x), True, w, e
         slow = abs(g) > 0.5 * g_prev
@@ -118,6 +118,18 @@ def _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep):
             return math.copysign(wn, x), True, w, e
         w = wn
     return math.copysign(w, x), False, w, 0.0
+
+
+def stribeck_constants(q: np.ndarray, lam: np.ndarray) -> None:
+    """Columns 4..7 of the Stribeck rows of the node table ``q`` (columns μ_s, μ_k, v_s, viscous):
+    1/v_s, (μ_k − μ_s)/v_s, 1/(1 − λγ) with γ = max(0, (μ_s − μ_k)/v_s − viscous), and
+    M₂ = λ|μ_k − μ_s|/v_s² (the bounds of :func:`_stribeck_warm`), in place."""
+    mu_s, mu_k, vs, visc = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    dm = mu_k - mu_s
+    q[:, 4] = 1.0 / vs
+    q[:, 5] = dm / vs
+    q[:, 6] = 1.0 / (1.0 - lam * np.maximum(0.0, -dm / vs - visc))
+    q[:, 7] = lam * np.abs(dm) / (vs * vs)
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False, fastmath={"reassoc", "nsz", "contract"})
@@ -183,8 +195,8 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, warm, w
                 if q[m, 1] != 0.0:
                     vn = vn / (1.0 + lm * q[m, 1])
             elif km == STRIBECK:
-                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 2], q[m, 3],
-                                                                warm[m, 0], warm[m, 1])
+                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 3], q[m, 4],
+                                                                q[m, 5], q[m, 6], q[m, 7], warm[m, 0], warm[m, 1])
                 if not ok:
                     state[0], state[1] = y, z
                     return STATUS_NO_ROOT, k

@@ -159,7 +159,7 @@ def test_compiled_stribeck_node_step_against_an_independent_solve():
     law's formula, from random arguments, steps and warm states (including none and far ones)."""
     from scipy.optimize import brentq
 
-    from drill.numerics.layered_kernels import _stribeck_warm
+    from drill.numerics.layered_kernels import _stribeck_warm, stribeck_constants
 
     rng = np.random.default_rng(7)
     worst = 0.0
@@ -172,7 +172,9 @@ def test_compiled_stribeck_node_step_against_an_independent_solve():
         x = rng.normal(0.0, 3.0)
         wp = rng.choice([0.0, abs(x) * rng.uniform(0, 1.5), rng.uniform(0, 10)])
         ep = math.exp(-wp / vs)
-        got, ok, _, _ = _stribeck_warm(x, lam, mu_s, mu_k, vs, visc, wp, ep)
+        q = np.array([[mu_s, mu_k, vs, visc, 0.0, 0.0, 0.0, 0.0]])
+        stribeck_constants(q, np.array([lam]))
+        got, ok, _, _ = _stribeck_warm(x, lam, mu_s, mu_k, visc, *q[0, 4:], wp, ep)
         assert ok
         if abs(x) <= lam * mu_s:
             want = 0.0
