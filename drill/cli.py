@@ -262,7 +262,7 @@ def _cmd_fieldscale(a) -> int:
 
 
 def _cmd_fieldcase(a) -> int:
-    from drill.studies.fieldcase import fieldcase_study
+    from drill.studies.fieldcase_io import fieldcase_study
 
     summary, res = fieldcase_study(a.config, a.out, quick=a.quick, solver=a.solver, cells=a.cells, dt=a.dt, T=a.T)
     _print_summary({k: summary[k] for k in ("status", "reason", "plant", "cells", "analytics", "measured",

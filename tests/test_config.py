@@ -169,7 +169,7 @@ def test_section_geometry_polar_moment():
 def test_example_configs_validate(path):
     with open(path, "rb") as fh:
         if "wellbore" in tomllib.load(fh):   # a field-case file (drill fieldcase): its own schema
-            from drill.studies.fieldcase import load_fieldcase
+            from drill.studies.fieldcase_io import load_fieldcase
 
             assert load_fieldcase(path).wellbore.length > 0
             return

@@ -17,6 +17,7 @@ else:  # pragma: no cover
 from drill import presets
 from drill.numerics.grid import StaggeredGrid
 from drill.studies import fieldcase as fc
+from drill.studies import fieldcase_io as fio
 
 CONFIG = os.path.join(os.path.dirname(__file__), "..", "..", "experiments", "configs", "well_b.toml")
 
@@ -32,7 +33,7 @@ def _config(**field):
 def test_toml_and_preset_agree(collars):
     d = _config()
     d["wellbore"]["collars"] = collars
-    a, b = fc.parse_fieldcase(d), presets.well_b_case(collars=collars)
+    a, b = fio.parse_fieldcase(d), presets.well_b_case(collars=collars)
     assert [(t.length, t.polar_moment, t.area, t.shear_modulus) for t in a.wellbore.tubulars] == \
         [(t.length, t.polar_moment, t.area, t.shear_modulus) for t in b.wellbore.tubulars]
     assert sum(t.length for t in a.wellbore.tubulars) == pytest.approx(2500.0, abs=1e-9)
@@ -156,8 +157,8 @@ def test_command_writes_its_outputs(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     from drill.numerics.layered import layering
 
-    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["dt"] == fc.QUICK["dt"]
-    assert s["cells"] == int(layering(presets.well_b_case(f_rat=1.0).model(), fc.QUICK["dt"])["cells"].sum())
+    assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["dt"] == fio.QUICK["dt"]
+    assert s["cells"] == int(layering(presets.well_b_case(f_rat=1.0).model(), fio.QUICK["dt"])["cells"].sum())
     assert s["analytics"]["tau_m"] == pytest.approx(presets.well_b_case(f_rat=1.0).analytics().tau_m)
     for f in ("timeseries.csv", "profiles.npz", "startup.png", "profiles.png"):
         assert (out / f).stat().st_size > 0
@@ -205,4 +206,4 @@ def test_bad_config(edit, match):
     d = _config()
     edit(d)
     with pytest.raises(ValueError, match=match):
-        fc.parse_fieldcase(d)
+        fio.parse_fieldcase(d)
