@@ -132,6 +132,17 @@ def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
+def _grid_of_cells(nm: Mapping) -> bool:
+    """Whether ``numerics.solver`` (default "fast") is a plant on a grid of ``cells`` (the staggered
+    PDE grid), read from the plant registry; an unknown solver is refused later, by name."""
+    from drill.numerics.plant import PDEPlant, plant_class
+
+    try:
+        return issubclass(plant_class(nm.get("solver", "fast"))[0], PDEPlant)
+    except ValueError:
+        return True
+
+
 def read_number(d: Mapping, key: str, where: str, *, required: bool = True, default=None, cond: str = "",
                 integer: bool = False):
     """``d[key]`` checked to be a finite number (an integer if ``integer``) meeting ``cond``
@@ -558,7 +569,8 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     if preset is None:
         numerics["T"] = float(read_number(nm, "T", "numerics", cond=">0"))
         numerics["dt"] = float(read_number(nm, "dt", "numerics", cond=">0"))
-        numerics["cells"] = int(read_number(nm, "cells", "numerics", cond=">=1", integer=True))
+        if "cells" in nm or _grid_of_cells(nm):     # the staggered PDE grid needs them; layered, characteristics not
+            numerics["cells"] = int(read_number(nm, "cells", "numerics", cond=">=1", integer=True))
     else:
         for k in ("T", "dt"):
             if k in nm:

@@ -196,6 +196,8 @@ class ConvergenceSpec:
                 kw[key] = int(v)
         kw["T"] = float(numerics["T"])
         kw["dt0"] = float(numerics["dt"])
+        if "cells" not in numerics:
+            raise ValueError("numerics.cells must be given for a convergence study (it refines the staggered grid)")
         kw["cells0"] = int(numerics["cells"])
         kw["scheme"] = numerics.get("scheme", "euler")
         return cls(**kw)

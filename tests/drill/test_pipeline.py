@@ -274,3 +274,22 @@ def test_sweep_cases_are_checked_by_the_pipeline_before_any_runs(key, env, words
     assert rc == 2 and words in err and "Traceback" not in err and not (tmp_path / "o").exists()
     plan = pipeline.check(string(), torque=-1.0, T=1.0, dt=1e-3, cells=20)
     assert plan.steps == 1000 and plan.cells == 20 and plan.work == 20 * 1000 and plan.plant.__name__ == "PDEPlant"
+
+
+def test_a_config_for_a_plant_without_cells_runs_without_cells(tmp_path, capsys):
+    """numerics.cells is required by the staggered PDE grid only (read from the plant registry):
+    solver = "layered" runs from TOML (the layered run equals drill.simulate's); without a solver
+    the missing cells are bad input."""
+    body = ("[model]\nlength = 1.0\ndensity = 1.0\nshear_modulus = 1.0\nbit_inertia = 1.0\nGamma = 1.0\n"
+            "[model.bit_friction]\nlaw = \"coulomb\"\nlevel = 0.5\n[torque]\nform = \"constant\"\nvalue = -1.0\n"
+            "[numerics]\nT = 2.0\ndt = 0.01\n")
+    lay, pde = tmp_path / "layered.toml", tmp_path / "pde.toml"
+    lay.write_text(body + "solver = \"layered\"\n")
+    pde.write_text(body)
+    assert main(["simulate", str(lay), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    with np.load(tmp_path / "o" / "result.npz") as f:
+        y = f["y"]
+    np.testing.assert_array_equal(y, drill.simulate(string(), torque=-1.0, T=2.0, dt=0.01, solver="layered").y)
+    capsys.readouterr()
+    assert main(["simulate", str(pde), "--out", str(tmp_path / "p"), "--no-plots"]) == 2
+    assert "missing key numerics.cells" in capsys.readouterr().err
