@@ -149,8 +149,8 @@ def _model_friction(model: DrillString, xi: np.ndarray, band: float) -> tuple[Op
         return None, np.zeros_like(xi), np.zeros_like(xi)
     stat = np.array([0.0 if k is None else k.static for k in ks])
     visc = np.array([0.0 if k is None else k.viscous for k in ks])
-    for k in ks:   # the clip's shape (where the static level is not 0) must be one along the string
-        if k is not None and k.static > 0 and (k.f_rat != ref.f_rat or k.v_s != ref.v_s):
+    for k in ks:   # the clip's shape where the static level is not 0 must be one (μ_k/μ_s to rounding)
+        if k is not None and k.static > 0 and (abs(k.f_rat - ref.f_rat) > 1e-12 or k.v_s != ref.v_s):
             raise ValueError("the explicit peer needs one kinetic/static ratio (and drop velocity) along the string")
     return ref, stat, visc
 

@@ -37,7 +37,8 @@ FIELD_TARGETS = {"field_case_ratio_vs_explicit": 0.1, "field_case_realtime_facto
 class FieldBenchCase:
     """One field case: the model, the top drive (the peer's :class:`TopDrive`; the toolkit runs
     ``drive.controller()``, the same PI loop and filtered set-point), the toolkit's plant, the
-    simulated time, the grid, the window of the measures and the bit speed counted as stuck."""
+    simulated time, the grid, the window of the measures, the bit speed counted as stuck and the one
+    that ends a stick (:func:`drill.studies.startup.measure_stick_slip`)."""
 
     model: object
     drive: TopDrive
@@ -46,6 +47,7 @@ class FieldBenchCase:
     cells: int
     window: tuple
     stick_speed: float
+    slip_speed: float
     label: str
 
 
@@ -55,14 +57,17 @@ def field_case(cfg: dict) -> FieldBenchCase:
     drive's rotor and PI loop with the filtered set-point, bit off bottom) with the kinetic/static ratio
     ``fc_f_rat`` (1: Coulomb; below 1 the preset's Stribeck drop, which the peer reads as Karnopp
     friction with the same drop) on the layered plant (exact transport with the rotor); measured over
-    the second half of the run, stuck: |bit speed| <= the preset's 0.05 rad/s."""
+    the second half of the run, stuck: |bit speed| <= 5 % of the top drive's speed."""
     from drill.presets import well_b_case
 
     T = float(cfg["fc_T"])
     wb = well_b_case(f_rat=float(cfg.get("fc_f_rat", 1.0)), T=T)
     drive = TopDrive(kp=wb.kp, ki=wb.ki, setpoint=wb.omega_td, filter_time=wb.filter_time)
+    # the stuck / slipping speeds of drill.studies.fieldcase.run_fieldcase when the case leaves them None
+    stick = 0.05 * wb.omega_td if wb.stick_speed is None else wb.stick_speed
+    slip = 0.5 * wb.omega_td if wb.slip_speed is None else wb.slip_speed
     return FieldBenchCase(model=wb.model(), drive=drive, plant="layered", T=T, cells=int(cfg["fc_cells"]),
-                          window=(0.5 * T, T), stick_speed=wb.stick_speed,
+                          window=(0.5 * T, T), stick_speed=stick, slip_speed=slip,
                           label=f"{wb.title}; soft-string side force along the string, bit off bottom")
 
 
@@ -79,17 +84,20 @@ def _toolkit_dt(case: FieldBenchCase) -> float:
 
 def _agreement(a: dict, b: dict) -> dict:
     """Relative differences toolkit (a) against peer (b): the band's ends relative to the peer's
-    band top max|τ|, the period relative to the peer's (0 if neither sticks and slips, inf if one
-    only), the stuck fraction relative to the peer's, floored at 0.05 (a fraction near 0)."""
+    band top max|τ|, the periods (the motor torque's and the mean spacing of the bit's slip onsets)
+    relative to the peer's (0 if neither has one, inf if one only), the stuck fraction relative to
+    the peer's, floored at 0.05 (a fraction near 0)."""
     scale = max(abs(b["torque_max"]), abs(b["torque_min"]), 1e-300)
-    if a["period"] is None and b["period"] is None:
-        per = 0.0
-    elif a["period"] is None or b["period"] is None:
-        per = math.inf
-    else:
-        per = abs(a["period"] - b["period"]) / b["period"]
+
+    def rel(key):
+        if a.get(key) is None and b.get(key) is None:
+            return 0.0
+        if a.get(key) is None or b.get(key) is None:
+            return math.inf
+        return abs(a[key] - b[key]) / b[key]
     out = {"torque_min": abs(a["torque_min"] - b["torque_min"]) / scale,
-           "torque_max": abs(a["torque_max"] - b["torque_max"]) / scale, "period": per,
+           "torque_max": abs(a["torque_max"] - b["torque_max"]) / scale, "period": rel("period"),
+           "onset_period": rel("onset_period"),
            "stuck_fraction": abs(a["stuck_fraction"] - b["stuck_fraction"]) / max(b["stuck_fraction"], 0.05)}
     out["worst"] = max(out.values())
     return out
@@ -132,12 +140,14 @@ def run_field_case(case: FieldBenchCase, repeats: int = 1, log: Callable[[str], 
     log(f"field case: {case.plant} plant against the explicit peer, {case.cells} cells, T = {case.T:g} s")
     iv = interleaved(toolkit, peer, repeats=repeats, keep=True, repeat_below=REPEAT_BELOW_S)
     rt, rp = iv.pop("results")
-    mt, mp = (measure_stick_slip(r.t, -r.u, r.y, case.window, case.stick_speed).to_dict() for r in (rt, rp))
+    mt, mp = (measure_stick_slip(r.t, -r.u, r.y, case.window, case.stick_speed, case.slip_speed).to_dict()
+              for r in (rt, rp))
     agree = _agreement(mt, mp)
     return {"case": case.label, "plant": case.plant, "T": case.T, "cells_peer": int(rp.params["cells"]),
             "cells_toolkit": int(rt.params.get("cells", case.cells)) if np.isscalar(rt.params.get("cells"))
             else int(np.sum(rt.params.get("cells"))), "dt_toolkit": float(rt.params["dt"]), "dt_peer": rp.params["dt"],
             "courant_peer": rp.params["courant"], "window": list(case.window), "stick_speed": case.stick_speed,
+            "slip_speed": case.slip_speed,
             "toolkit_cpu_s": iv["a_cpu_s"], "peer_cpu_s": iv["b_cpu_s"], "timing": iv,
             "toolkit_loop_cpu_s": rt.params.get("loop_cpu_s"), "peer_loop_cpu_s": rp.params["loop_cpu_s"],
             "measures": {"toolkit": mt, "peer": mp}, "agreement": agree,
@@ -168,7 +178,8 @@ def field_case_rows(d: dict, add) -> None:
         f"≥ {T['field_case_realtime_factor']:g} (goal)", f"{rtf:.3g}", rtf >= T["field_case_realtime_factor"])
     add("25", "field case: band, period and stuck fraction, toolkit against the peer", "within 10 %",
         f"worst {100 * ag['worst']:.2g} % (band ends {100 * ag['torque_min']:.2g} / {100 * ag['torque_max']:.2g} %, "
-        f"period {100 * ag['period']:.2g} %, stuck fraction {100 * ag['stuck_fraction']:.2g} %)",
+        f"period {100 * ag['period']:.2g} %, slip onsets {100 * ag.get('onset_period', 0.0):.2g} %, stuck fraction "
+        f"{100 * ag['stuck_fraction']:.2g} %)",
         ag["worst"] <= T["field_case_agreement"])
 
 
@@ -183,13 +194,15 @@ def field_case_markdown(d: dict, fmt) -> list[str]:
          f"invariants, Karnopp clipping, `drill.bench.explicit_peer`) with {s['cells_peer']} cells, dt "
          f"{s['dt_peer']:.4g} s (Courant {s['courant_peer']:.3f}).  CPU of whole calls, {s['timing']['repeats']} "
          f"alternating pair(s), one BLAS thread.  Measures over t ∈ [{s['window'][0]:g}, {s['window'][1]:g}] s, "
-         f"stuck: |bit speed| ≤ {s['stick_speed']:g} rad/s.\n",
+         f"stuck: |bit speed| ≤ {s['stick_speed']:.3g} rad/s, a slip ends a stick at {s.get('slip_speed', 0.0):.3g} rad/s "
+         "(`drill.studies.startup.measure_stick_slip`).\n",
          "| run | CPU [s] | loop CPU [s] | torque min [N m] | torque max [N m] | mean [N m] | period [s] | "
-         "stuck fraction |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+         "slip onsets every [s] | stuck fraction |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for key, cpu, loop in (("toolkit", s["toolkit_cpu_s"], s.get("toolkit_loop_cpu_s")),
                            ("peer", s["peer_cpu_s"], s.get("peer_loop_cpu_s"))):
         m = s["measures"][key]
         L.append(f"| {key} | {fmt(cpu)} | {fmt(loop)} | {fmt(m['torque_min'], '.5g')} | {fmt(m['torque_max'], '.5g')} | "
-                 f"{fmt(m['torque_mean'], '.5g')} | {fmt(m['period'], '.3g')} | {fmt(m['stuck_fraction'], '.3f')} |")
+                 f"{fmt(m['torque_mean'], '.5g')} | {fmt(m['period'], '.3g')} | {fmt(m.get('onset_period'), '.3g')} | "
+                 f"{fmt(m['stuck_fraction'], '.3f')} |")
     L.append(f"\nmax|Δz| (top speed, toolkit − peer on the peer's times) = {fmt(s.get('max_abs_dz'), '.2e')} rad/s.\n")
     return L
