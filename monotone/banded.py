@@ -92,10 +92,16 @@ representation the chain method uses; :func:`monotone.kernels.pwl_eval`), else t
 bands use the same algorithm with numpy passes.  The work vectors of a solve are recycled by the
 next one (:meth:`BandedInclusion._new`).
 
-Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u),
-and the element f = Γ⁻¹(z − p) of the subdifferential at p; so (monotone case) the error of
-the full resolvent in the norm of X is <= ‖s e‖_{W2⁻¹} (divided by 1 − λ max γ s with a
-γ-shift), the reported ``tol``.  No fallback to another method: the iteration cap (never
+Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u) (in y:
+s e), and the element f = Γ⁻¹(z − p) of the subdifferential at p.  For the exact solution y* and
+δ = p − y* (in y), H̃δ + λW(B̃(p) − B̃(y*)) ∋ s e with B̃ = B + γ s monotone, so
+‖δ‖²_{H̃} <= (s e)ᵀδ <= ‖s e‖_{H̃⁻¹}‖δ‖_{H̃}: the error in the H̃-norm is at most ‖s e‖_{H̃⁻¹}; with
+D = diag(H̃_jj − Σ_{k≠j} |H̃_jk|) > 0 (the Gershgorin margins, H̃ − D diagonally dominant, so H̃ ⪰ D)
+it is at most ‖s e‖_{D⁻¹}, an O(n) pass (used when every margin is > 0; else one solve with the
+factorised H̃).  That is the reported ``tol``: the same units as ‖y‖_{H̃}, so no unit system enters
+it, and no division by 1 − λγ (which rounded to 0 for λγ near 1 although H̃ ≻ 0).  For monotone
+laws H̃ = H, and for the two-block resolvent H ⪰ the energy of the eliminated block
+(:mod:`monotone.twoblock`), so the error of the full resolvent in the norm of X is at most ``tol``.  No fallback to another method: the iteration cap (never
 reached in the tests and benchmarks) raises ``ConvergenceError``; ``info["fallbacks"]`` is 0.
 
 API for a time stepper (build once per step size, call once per step)::
@@ -114,7 +120,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from .errors import ConvergenceError, NonFiniteError
-from .pwl import law_tables, node_tables, quantise_slopes, resolvent_tables
+from .pwl import law_table, node_tables, quantise_slopes, resolvent_tables
 from .results import ResolventResult, check_lambda
 from .scalar import ScalarLaw
 from .spaces import dot
@@ -143,6 +149,12 @@ cover any part), two steppers stepped alternately in one process, paired CPU rat
 1024: 512 1.05, 2048 0.88, 4096 0.93; without the wider coverage 3072 and 4096 had single steps
 of 2-3 s (Newton alone on a stick-slip zone).  Checked again with the compiled T(u) (800 steps,
 paired against 2048): 1024 1.08, 4096 1.04."""
+SPECIAL_MAX = 64
+"""Most entries whose laws have no piecewise-linear table (module docstring, "Special entries")
+beside tabled ones for which the compiled passes and the chain method are still used."""
+SPECIAL_SWEEPS = 30
+"""Most block Gauss–Seidel sweeps of a local pass with special entries (:meth:`BandedInclusion._chain_special`)."""
+_IDENTITY_TABLE = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(2))   # the table of Zero: J = identity
 POOL_SIZE = 64
 """Most work vectors an inclusion keeps between solves (:meth:`BandedInclusion._new`)."""
 CHAIN_STORE = 4_000_000
@@ -254,8 +266,14 @@ class BandedInclusion:
         if not spd_factor_check(Ht):
             raise ValueError("H − λ W diag(γ s) is not positive definite: the step size λ is too large for the "
                              "non-monotone laws (γ > 0), or H is not positive definite; reduce lam")
-        self.shift_mod = float(np.max(lam * gam * s))   # 1 − this: strong monotonicity left by the shift
-        self.shift_mod = min(self.shift_mod, 1.0 - 1e-300)
+        # the certificate's metric (module docstring, "Certificate"): the Gershgorin margins of H̃ in
+        # the variables y (H̃ ⪰ diag(margin) when every margin is > 0), else the exact H̃⁻¹-norm
+        Hy = [bands[0] - lam * w * gam * s] + list(bands[1:])
+        margin = Hy[0].copy()
+        for k in range(1, len(bands)):
+            margin[:-k] -= np.abs(Hy[k])
+            margin[k:] -= np.abs(Hy[k])
+        self._cert_dinv = (1.0 / margin) if np.all(margin > 0) and np.all(np.isfinite(1.0 / margin)) else None
         rows = np.abs(self.Hu[0]).copy()
         for k in range(1, len(bands)):
             rows[:-k] += np.abs(self.Hu[k])
@@ -291,19 +309,87 @@ class BandedInclusion:
         self._k = _kernels() if len(Ht) == 2 else None
         # piecewise-linear laws (their pieces() as tables, monotone.pwl): the exact finite
         # method of the local passes (monotone.chain, on an M-matrix H) and T(u) in one compiled pass
-        tables = law_tables(laws, by_id) if self._k is not None else None
+        self._special, self._spec_idx, self._special_keys = [], np.zeros(0, np.int64), set()
+        tables = self._tables(laws, by_id) if self._k is not None else None
         self._chain = self._pwl = None
         if tables is not None:
             if self.window is not None and not np.any(self._bands_y[1] > 0):
                 self._chain = node_tables(laws, by_id, tables, n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
+            self._setup_special(group_keys)
             runs = self._resolvent_runs(group_keys)
             self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
         self._far = self._far_factor()
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
+
+    def _tables(self, laws, by_id) -> dict | None:
+        """The piecewise-linear tables of the law groups (:func:`monotone.pwl.law_table`), with the
+        *special entries* (module docstring, "Special entries"): at most :data:`SPECIAL_MAX` entries
+        whose laws have no table (a Stribeck bit, a smooth or non-monotone law) get the table of
+        Zero (J = identity) as a placeholder, their resolvents and slopes being computed after the
+        compiled passes; None when no law or too many entries have a table."""
+        tables, special = {}, []
+        for key, idx in by_id.items():
+            t = law_table(laws[idx[0]])
+            if t is None:
+                special.append(key)
+                t = _IDENTITY_TABLE
+            tables[key] = t
+        count = sum(len(by_id[k]) for k in special)
+        if len(special) == len(by_id) or count > SPECIAL_MAX:
+            return None
+        self._special_keys = set(special)
+        return tables
+
+    def _setup_special(self, group_keys) -> None:
+        """The special groups (sel, resolvent, slope, μ, γ) and Γ⁻¹ with zeros at their entries
+        (the compiled passes then sum ‖R‖² over the tabled entries only)."""
+        keys = self._special_keys
+        special = [(grp, key) for grp, key in zip(self.groups, group_keys) if key in keys]
+        idx = [np.arange(g[0].start, g[0].stop) if isinstance(g[0], slice) else np.asarray(g[0])
+               for g, _ in special]
+        # a group of one entry (a bit) is evaluated by the law's float resolvent (no array overhead)
+        self._special = []
+        for (sel, res, slope, mu, gm), ids in zip((g for g, _ in special), idx):
+            one = int(ids[0]) if ids.size == 1 else None
+            sres = self._laws[one].scalar_resolver() if one is not None else None
+            self._special.append((sel, res, slope, mu, gm, one, sres))
+        self._spec_idx = np.sort(np.concatenate(idx)).astype(np.int64) if idx else np.zeros(0, np.int64)
+        self._ginv_pwl = self.Ginv.copy()
+        self._ginv_pwl[self._spec_idx] = 0.0
+
+    def _scalar_res(self, j: int):
+        """The float resolvent (x, μ) ↦ J_{μF_j}(x) of entry j's law (kept per law object)."""
+        cache = self.__dict__.setdefault("_sres", {})
+        law = self._laws[j]
+        r = cache.get(id(law))
+        if r is None:
+            r = cache[id(law)] = law.scalar_resolver()
+        return r
+
+    def _fix_special(self, z, u, p, R) -> float:
+        """p, R at the special entries (their laws' own resolvents at z, the γ-shift folded in);
+        returns their Σ Γ⁻¹R²."""
+        acc = 0.0
+        ginv = self.Ginv
+        for sel, res, slope, mu, gm, one, sres in self._special:
+            f = 1.0 + mu * gm
+            if one is not None:
+                ps = sres(z.item(one) / f, mu / f)
+                p[one] = ps
+                r = u.item(one) - ps
+                R[one] = r
+                acc += ginv.item(one) * r * r
+                continue
+            ps = res(z[sel] / f, mu / f)
+            p[sel] = ps
+            r = u[sel] - ps
+            R[sel] = r
+            acc += float(dot(r * r, ginv[sel]))
+        return acc
 
     # -- the forward-backward map T(u) and its slopes ----------------------------------------------
     def _T(self, u, bu):
@@ -332,8 +418,10 @@ class BandedInclusion:
         if self._pwl is not None:
             z, p, R = self._new(), self._new(), self._new()
             cut, off, tu, zlo, zhi, a, _ = self._pwl
-            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
+            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self._ginv_pwl, cut, off, tu, zlo, zhi,
                                    a, z, p, R)
+            if self._special:
+                acc += self._fix_special(z, u, p, R)
             return z, p, R, math.sqrt(acc)
         z, p = self._T(u, bu)
         if self._k is not None:
@@ -347,8 +435,10 @@ class BandedInclusion:
         if self._pwl is not None:
             ut, z, p, R = self._new(), self._new(), self._new(), self._new()
             cut, off, tu, zlo, zhi, a, _ = self._pwl
-            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
-                                   a, ut, z, p, R)
+            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self._ginv_pwl, cut, off, tu, zlo,
+                                   zhi, a, ut, z, p, R)
+            if self._special:
+                acc += self._fix_special(z, ut, p, R)
             return ut, z, p, R, math.sqrt(acc)
         if self._k is not None:
             ut, z = self._new(), self._new()
@@ -383,6 +473,21 @@ class BandedInclusion:
         if self._pwl is not None:
             cut, off, _, zlo, zhi, _, aq = self._pwl
             self._k.pwl_slopes(z, cut, off, zlo, zhi, aq, P)
+            for sel, res, slope, mu, gm, one, sres in self._special:
+                if one is not None:
+                    # one entry: a one-sided difference of the float resolvent from p = T(u) (an element
+                    # of the one-sided derivative, to ~1e-7: enough for the Newton matrix, whose
+                    # steps the line search certifies), γ-shifted: J'_{μ/f}(z/f)/f
+                    f = 1.0 + mu * gm
+                    x = z.item(one) / f
+                    dx = 1e-7 * (1.0 + abs(x))
+                    P[one] = min(max((sres(x + dx, mu / f) - p.item(one)) / dx / f, 0.0), 1.0)
+                    continue
+                if gm > 0:
+                    f = 1.0 + mu * gm
+                    P[sel] = quantise_slopes(slope(z[sel] / f, mu / f, p[sel]) / f)
+                else:
+                    P[sel] = quantise_slopes(slope(z[sel], mu, p[sel]))
             return P
         for sel, res, slope, mu, gm in self.groups:
             if gm > 0:
@@ -582,7 +687,7 @@ class BandedInclusion:
         for sel, _, _, mu, gm in self.groups:
             if gm > 0:
                 f[sel] -= gm * p[sel]
-        bound = cert / (1.0 - self.shift_mod)
+        bound = self._error_bound(e if not skipped else self._grad(R)[0])
         exact = self.exact and bound <= 1e-12 * bscale
         return ResolventResult(y, exact=exact, tol=bound, method="banded semismooth Newton (FBE line search)",
                                iterations=it, info={"residual": bound, "records": records, "armijo": armijo,
@@ -633,7 +738,7 @@ class BandedInclusion:
             yw = u2[lo:hi] / s[lo:hi]
             if self._chain is not None:
                 rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * self._hdinv[lo:hi]))
-                yc = self._chain_window(lo, hi, bw, yw, CHAIN_TUBE * rmax)
+                yc = self._chain_special(lo, hi, bw, yw, CHAIN_TUBE * rmax)
                 if yc is not None:
                     u2[lo:hi] = s[lo:hi] * yc
                     iters += 1
@@ -652,8 +757,9 @@ class BandedInclusion:
         :func:`monotone.pwl.resolvent_tables`: a group that is not one run is split into its runs;
         None with a γ-shift or more than n/8 runs (then the laws' vectorised resolvents are faster)."""
         runs = []
+        keys = getattr(self, "_special_keys", set())
         for g, (sel, _, _, mu, gm) in enumerate(self.groups):
-            if gm > 0:
+            if gm > 0 and group_keys[g] not in keys:
                 return None
             idx = np.arange(sel.start, sel.stop) if isinstance(sel, slice) else np.asarray(sel)
             brk = np.flatnonzero(np.diff(idx) != 1) + 1
@@ -662,6 +768,52 @@ class BandedInclusion:
             if len(runs) > max(8, self.n // 8):
                 return None
         return runs
+
+    def _chain_special(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
+        """The restricted problem on lo..hi−1 by the chain method (:meth:`_chain_window`); with
+        special entries in the window (module docstring, "Special entries") by block Gauss–Seidel:
+        the tabled segments between them by the chain method with the special entries held fixed,
+        then each special entry by its exact scalar resolvent with its neighbours held fixed,
+        repeated until the special entries change by less than rounding (at most
+        :data:`SPECIAL_SWEEPS` sweeps).  None if a chain solve is not certified."""
+        sp = self._spec_idx
+        a, b = np.searchsorted(sp, lo), np.searchsorted(sp, hi)
+        if a == b:
+            return self._chain_window(lo, hi, bw, yw, delta)
+        loc = sp[a:b] - lo                                  # the special entries of the window
+        m = hi - lo
+        cuts = np.concatenate([[-1], loc, [m]])
+        segs = [(int(cuts[i]) + 1, int(cuts[i + 1])) for i in range(cuts.size - 1) if cuts[i + 1] > cuts[i] + 1]
+        d, e = self._bands_y[0][lo:hi], self._bands_y[1][lo:hi - 1]
+        s = self.s[lo:hi]
+        c = self.lam * self.w[lo:hi]
+        y = yw.copy()
+        for _ in range(SPECIAL_SWEEPS):
+            for sa, sb in segs:
+                rhs = bw[sa:sb].copy()
+                if sa > 0:
+                    rhs[0] -= e[sa - 1] * y[sa - 1]
+                if sb < m:
+                    rhs[-1] -= e[sb - 1] * y[sb]
+                ys = self._chain_window(lo + sa, lo + sb, rhs, y[sa:sb], delta)
+                if ys is None:
+                    return None
+                y[sa:sb] = ys
+            change = 0.0
+            for j in loc:
+                t = bw[j]
+                if j > 0:
+                    t -= e[j - 1] * y[j - 1]
+                if j < m - 1:
+                    t -= e[j] * y[j + 1]
+                # d_j y + c_j F(s_j y) ∋ t  ⇔  u = s_j y = J_{μF}(s_j t/d_j), μ = c_j s_j/d_j (μγ < 1: H̃_jj > 0)
+                mu = c[j] * s[j] / d[j]
+                yj = self._scalar_res(lo + j)(s[j] * t / d[j], mu) / s[j]
+                change = max(change, abs(yj - y[j]) / (1.0 + abs(yj)))
+                y[j] = yj
+            if change <= 4 * _EPS:
+                break
+        return y
 
     def _chain_window(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
         """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
@@ -701,7 +853,7 @@ class BandedInclusion:
         sub.Hu = [hk[lo:hi - k] for k, hk in enumerate(self.Hu)]
         sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
         sub.Ht0, sub.c, sub.Gam, sub.Ginv, sub._winv = sub._Ht[0], self.c[sl], self.Gam[sl], self.Ginv[sl], self._winv[sl]
-        sub.shift_mod, sub.exact, sub._k = self.shift_mod, self.exact, self._k
+        sub._cert_dinv, sub.exact, sub._k = (None if self._cert_dinv is None else self._cert_dinv[sl]), self.exact, self._k
         sub._chain = sub._pwl = None
         sub._free = sub._fact = None
         sub._pool, sub._taken, sub._ginv_c, sub._unit_scale = [], [], self._ginv_c[sl], self._unit_scale
@@ -738,6 +890,16 @@ class BandedInclusion:
             self._k.ldl_solve(a, e, np.ascontiguousarray(bu), x)
             return x
         return cho_solve_banded((a, False), bu)
+
+    def _error_bound(self, e) -> float:
+        """The bound on ‖y − y*‖_{H̃} (module docstring, "Certificate"): ‖s e‖_{D⁻¹} with D the
+        Gershgorin margins of H̃ where they are all > 0 (H̃ ⪰ D), else ‖s e‖_{H̃⁻¹} by one solve with
+        the factorised H̃.  No division by a shift: with H̃ positive definite both are finite."""
+        es = self.s * e
+        if self._cert_dinv is not None:
+            return math.sqrt(dot(es * es, self._cert_dinv))
+        x = self._free_solve(e)                       # H̃_u⁻¹ e, and (s e)ᵀH̃⁻¹(s e) = eᵀH̃_u⁻¹e
+        return math.sqrt(max(dot(e, x), 0.0))
 
     def _cert_norm(self, e) -> float:
         """‖s e‖_{W⁻¹}: e = (Γ⁻¹ − H̃)R is the residual of (R) at p = T(u), in law units."""

@@ -149,7 +149,8 @@ class DistributedFrictionSolvers:
         forward-backward envelope with a certified line search: globally convergent, exact to
         rounding for piecewise-linear laws), warm-started from v0; at most ``max_iter`` (default
         ``newton_maxiter``) iterations, else :class:`NewtonFailure`.  Returns (v, iterations, f): f
-        the friction the inclusion selected, f ∈ F(v) exactly (h W f = r − H v up to its certificate)."""
+        the friction the inclusion selected, f ∈ F(v) exactly (h W f = r − H v up to its certificate);
+        the iterations are the global ones plus those of the local passes."""
         inc = self._banded(F)
         try:
             res = inc.solve(r, y0=v0, max_iter=max_iter)
@@ -169,7 +170,9 @@ class DistributedFrictionSolvers:
         cnt["global"] += res.iterations
         cnt["window"] += res.info["window_iterations"]
         cnt["rounds"] += res.info["window_rounds"]
-        return v, res.iterations, res.info["selection"]
+        # the step's iterations: the global O(N) ones and those of its local passes (each exact chain
+        # solve counted as one), so that a run's record shows the work, not a count of steps
+        return v, res.iterations + res.info["window_iterations"], res.info["selection"]
 
     def _solve_admm_newton(self, F, r: np.ndarray, v0: np.ndarray, inner: int = 25) -> tuple[np.ndarray, int]:
         """The counted fallback (``newton_counts["fallback_steps"]``) when the banded iteration

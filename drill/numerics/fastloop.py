@@ -120,6 +120,9 @@ class LeanLoop:
         self.stored = self.supplied = self.dissipated = self.fe = 0.0
         self.fd = None
         self.iterations = 0
+        #: Newton iterations of every step since :meth:`reset` (global + local passes; 0 without
+        #: distributed friction): :meth:`iteration_stats`
+        self.step_iterations: list[int] = []
         self._y = 0.0
 
     # -- state ---------------------------------------------------------------------------------
@@ -142,6 +145,16 @@ class LeanLoop:
             self.stored = dot(self._wtau * tau, tau) + dot(self._wv * self.v, self.v)
         self.supplied = self.dissipated = self.fe = 0.0
         self.iterations = 0
+        self.step_iterations = []
+
+    def iteration_stats(self) -> dict:
+        """Newton iterations per step since :meth:`reset`: ``newton_iterations_median``, ``_max``
+        (per step) and ``newton_iterations`` (total), as a run's ``params`` records them."""
+        its = np.asarray(self.step_iterations, dtype=float)
+        if its.size == 0:
+            return {"newton_iterations": 0, "newton_iterations_median": 0.0, "newton_iterations_max": 0}
+        return {"newton_iterations": int(its.sum()), "newton_iterations_median": float(np.median(its)),
+                "newton_iterations_max": int(its.max())}
 
     def strains(self) -> np.ndarray:
         """τ_k (a copy)."""
@@ -288,6 +301,7 @@ class LeanLoop:
         self.supplied, diss = F.power(th, v, vbar, fe, fd, traction, T_old)
         self.v = v if v is not v_old else v.copy()        # the solver's fresh vector: no copy
         self.stored, self.dissipated, self.fe, self.fd, self.iterations = stored, diss, float(fe), fd, its
+        self.step_iterations.append(its)
         self.t, self.traction, self.u = t_new, float(traction), u_new
         return float(v[N]), float(v[0]), float(traction)
 

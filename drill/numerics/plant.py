@@ -336,8 +336,11 @@ class PDEPlant(Plant):
         return its
 
     def params(self) -> dict:
-        return {"cells": self.cells, "scheme": self.st.scheme, "theta": self.st.theta,
-                "loop": "lean" if self._lean is not None else "stepper"}
+        out = {"cells": self.cells, "scheme": self.st.scheme, "theta": self.st.theta,
+               "loop": "lean" if self._lean is not None else "stepper"}
+        if self._lean is not None:          # Newton iterations per step: median, max, total
+            out.update(self._lean.iteration_stats())
+        return out
 
 
 # ----------------------------------------------------------------------------------------------
