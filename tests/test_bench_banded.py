@@ -3,6 +3,8 @@ deterministic parts of the figures (no fallback, the discrete energy inequality 
 agreement with the clarabel path, the banded resolvent's inclusion residual); no timing asserted."""
 import json
 
+import numpy as np
+
 import pytest
 
 from drill.bench.harness import run_bench
@@ -38,3 +40,20 @@ def test_keys_and_deterministic_figures(banded_smoke):
     assert rows[1]["status"] == "FALL SHORT"                  # 120 steps < 2000
     assert rows[3]["status"] == "PASS"
     assert "13a" in rep.md_text or "banded resolvent" in rep.md_text
+
+
+def test_stribeck_figures_at_a_small_size():
+    """The section of issue 25's Stribeck-bit and random two-block figures runs and reports its keys
+    (sizes far below the figures'; no time is asserted)."""
+    from drill.bench.banded_figures import stribeck_figures, stribeck_rows
+
+    d = stribeck_figures({"sb_cells": 300, "sb_steps": 200, "tb_n": 2001, "tb_seeds": 2, "tb_repeats": 2}, lambda m: None)
+    for key in ("stribeck_bit_distributed_ratio", "stribeck_bit_newton_median", "stribeck_bit_newton_max",
+                "twoblock_random_ratio"):
+        assert np.isfinite(d[key])
+    run = d["stribeck_bit"]["run"]
+    assert run["fallback_steps"] == 0 and run["energy_gap_max_rel"] <= 1e-12
+    assert all(r["residual_rel"] <= 1e-12 for r in d["stribeck_bit"]["twoblock_random"]["rows"])
+    rows = []
+    stribeck_rows(d, lambda *a: rows.append(a))
+    assert [r[0] for r in rows] == ["25c", "25d"]

@@ -27,7 +27,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["BANDED_TARGETS", "banded_figures", "banded_rows"]
+__all__ = ["BANDED_TARGETS", "banded_figures", "banded_rows", "stribeck_figures", "stribeck_rows",
+           "STRIBECK_TARGETS", "random_twoblock"]
 
 #: Targets of issue 13.
 BANDED_TARGETS = {"banded_resolvent_1e5_ms": 10.0, "banded_resolvent_residual": 1e-12,
@@ -36,12 +37,17 @@ BANDED_TARGETS = {"banded_resolvent_1e5_ms": 10.0, "banded_resolvent_residual": 
                   "clarabel_agreement": 1e-7}
 
 
-def _string(dist: bool):
+def _string(dist: bool, case: str = "coulomb"):
+    """The benchmark string; ``case="stribeck"``: issue 25's Stribeck bit (μ_s 0.6, μ_k 0.35, v_s 0.3,
+    viscous 0.02) beside Coulomb 0.3 + 0.005 v at every node."""
     from drill.model.drill_string import DrillString
-    from drill.model.friction import Coulomb
+    from drill.model.friction import Coulomb, Stribeck
 
-    return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1),
-                       distributed_friction=Coulomb(0.2) if dist else None,
+    if case == "stribeck":
+        bit, fd = Stribeck(0.6, 0.35, 0.3, 0.02), Coulomb(0.3, 0.005)
+    else:
+        bit, fd = Coulomb(0.5, 0.1), Coulomb(0.2)
+    return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, bit, distributed_friction=fd if dist else None,
                        initial_velocity=lambda x: np.cos(6 * np.pi * x), initial_bit_velocity=1.0)
 
 
@@ -88,13 +94,13 @@ class _LoopRun:
     """The benchmark string through drill's compiled loop, advanced in blocks of steps
     (:meth:`advance`), each step timed by process CPU time; :meth:`result` the figures."""
 
-    def __init__(self, dist: bool, cells: int, steps: int, h: float, record: bool = False):
+    def __init__(self, dist: bool, cells: int, steps: int, h: float, record: bool = False, case: str = "coulomb"):
         from drill.bench.cases import openloop_torque
         from drill.numerics.grid import StaggeredGrid
         from drill.numerics.stepper import Stepper
 
         self.torque, self.cells, self.steps, self.h, self.record = openloop_torque, cells, steps, h, record
-        self.st = Stepper(StaggeredGrid(_string(dist), cells), scheme="euler")
+        self.st = Stepper(StaggeredGrid(_string(dist, case), cells), scheme="euler")
         self.loop = self.st.compile(h)
         self.loop.reset(self.st.initial_state(u0=openloop_torque(0.0)))
         self.cpu, self.its, self.gap = np.empty(steps), np.zeros(steps, int), np.empty(steps)
@@ -142,9 +148,9 @@ steps (the order swapped every block): a change of the machine's speed during th
 own data in the caches."""
 
 
-def _ratio_runs(cells: int, steps: int, h: float) -> tuple[dict, dict]:
+def _ratio_runs(cells: int, steps: int, h: float, case: str = "coulomb") -> tuple[dict, dict]:
     """(with distributed Coulomb, friction-free), advanced alternately in blocks (:data:`BLOCK`)."""
-    runs = [_LoopRun(True, cells, steps, h), _LoopRun(False, cells, steps, h)]
+    runs = [_LoopRun(True, cells, steps, h, case=case), _LoopRun(False, cells, steps, h, case=case)]
     for j, k in enumerate(range(BLOCK, steps + BLOCK, BLOCK)):
         for r in (runs if j % 2 == 0 else runs[::-1]):
             r.advance(k)
@@ -166,6 +172,114 @@ def _clarabel_agreement(cells: int, steps: int, h: float) -> float:
         s = st.step(s, k * h, openloop_torque(k * h))
         worst = max(worst, float(np.max(np.abs(s.v - ours[k - 1]))))
     return worst
+
+
+def random_twoblock(n: int, seed: int):
+    """(X, D, B) of issue 25's random two-block problem with n unknowns: X = X1 × X2 with weights
+    uniform in [0.5, 2], D = [[0, M12], [M21, 0]] skew in X (M12 bidiagonal with couplings uniform
+    in [0.5, 2], M21 = −W2⁻¹M12ᵀW1), B = Zero on X1 × Nemytskii(Coulomb 0.5 + 0.1 v) on X2."""
+    import scipy.sparse as sp
+    import monotone as mt
+
+    rng = np.random.default_rng(seed)
+    n2 = (n - 1) // 2
+    n1 = n - n2
+    w1, w2 = rng.uniform(0.5, 2.0, n1), rng.uniform(0.5, 2.0, n2)
+    a, b = rng.uniform(0.5, 2.0, n2), rng.uniform(0.5, 2.0, n2)
+    M12 = sp.diags([-a, b], [0, -1], shape=(n1, n2)).tocsr()
+    M21 = -(sp.diags(1.0 / w2) @ M12.T @ sp.diags(w1)).tocsr()
+    X1, X2 = mt.Space(w1), mt.Space(w2)
+    X = mt.ProductSpace(X1, X2)
+    D = mt.Linear(X, sp.bmat([[None, M12], [M21, None]]).tocsr())
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.5, 0.1)))
+    return X, D, B, rng
+
+
+def _twoblock_random(n: int, seeds: int, repeats: int, lam: float = 0.5) -> dict:
+    """Issue 25's figure: ``BandedResolvent`` on :func:`random_twoblock` (several seeds, x ~ 2 N(0, 1))
+    against one banded LAPACK solve of the eliminated size (``scipy.linalg.solveh_banded`` of the
+    eliminated H, factorisation included) in the same run, CPU medians; the first call (the
+    resolvent built and the compiled passes loaded) separately; the inclusion residual."""
+    from scipy.linalg import solveh_banded
+    from monotone.twoblock import BandedResolvent
+
+    rows = []
+    for seed in range(seeds):
+        X, D, B, rng = random_twoblock(n, 100 + seed)
+        xs = [2.0 * rng.standard_normal(X.dim) for _ in range(repeats + 1)]
+        c0 = time.process_time()
+        br = BandedResolvent(D, B, lam)
+        r = br.solve(xs[0])
+        first = time.process_time() - c0
+        inc = br.inc
+        ab = np.zeros((2, inc.n))
+        ab[0, 1:] = inc._bands_y[1]
+        ab[1] = inc._bands_y[0]
+        ts, tl, its, resid = [], [], [], []
+        for x in xs[1:]:                      # the two timed alternately: one machine state for both
+            bb = rng.standard_normal(inc.n)
+            c0 = time.process_time()
+            solveh_banded(ab, bb)
+            tl.append(time.process_time() - c0)
+            c0 = time.process_time()
+            r = br.solve(x)
+            ts.append(time.process_time() - c0)
+            its.append(r.iterations + r.info["window_iterations"])
+            v = (x - r.value) / lam - D.matrix @ r.value
+            bsel = B.image(r.value).project(v)
+            e = x - r.value - lam * (D.matrix @ r.value) - lam * bsel
+            resid.append(float(np.sqrt(X.inner(e, e) / X.inner(x, x))))
+        rows.append({"seed": 100 + seed, "n": X.dim, "eliminated": inc.n, "ms": 1e3 * float(np.median(ts)),
+                     "lapack_ms": 1e3 * float(np.median(tl)), "ratio": float(np.median(ts) / np.median(tl)),
+                     "first_call_s": first, "iterations_max": int(max(its)), "residual_rel": max(resid)})
+    return {"n": n, "lam": lam, "rows": rows, "ratio_max": max(r["ratio"] for r in rows),
+            "ratio_median": float(np.median([r["ratio"] for r in rows]))}
+
+
+def stribeck_figures(cfg: dict, log: Callable[[str], None]) -> dict:
+    """Issue 25's figures of the banded step beside a non-monotone node: the Stribeck bit (μ_s 0.6,
+    μ_k 0.35, v_s 0.3, viscous 0.02) beside Coulomb 0.3 + 0.005 v at every node of the benchmark
+    string (``sb_cells`` = 2e4 cells, ``sb_steps`` = 2000 steps of dt = 1e-3, implicit Euler): CPU
+    per step over the friction-free step (F_d = 0, the same Stribeck bit) advanced alternately in
+    blocks, Newton iterations per step (global + local passes; median and max); and the random
+    two-block resolvent (``tb_n`` = 1e5 unknowns, ``tb_seeds`` seeds, ``tb_repeats`` solves each)
+    in banded LAPACK solves of the eliminated size.  bench.json keys ``stribeck_bit_distributed_ratio``,
+    ``stribeck_bit_newton_median``, ``stribeck_bit_newton_max``, ``twoblock_random_ratio``."""
+    cells, steps = int(cfg.get("sb_cells", 20_000)), int(cfg.get("sb_steps", 2000))
+    log(f"Stribeck bit beside distributed Coulomb: {steps} steps at {cells} cells")
+    strib, free = _ratio_runs(cells, steps, 1e-3, case="stribeck")
+    tb_n = int(cfg.get("tb_n", 100_000))
+    log(f"random two-block resolvent at n = {tb_n}")
+    tb = _twoblock_random(tb_n, int(cfg.get("tb_seeds", 3)), int(cfg.get("tb_repeats", 5)))
+    return {"stribeck_bit_distributed_ratio": strib["ns_per_cell_step"] / free["ns_per_cell_step"],
+            "stribeck_bit_newton_median": strib["iterations_median"],
+            "stribeck_bit_newton_max": strib["iterations_max"],
+            "twoblock_random_ratio": tb["ratio_max"],
+            "stribeck_bit": {"run": strib, "friction_free": free, "twoblock_random": tb}}
+
+
+STRIBECK_TARGETS = {"stribeck_bit_distributed_ratio": 5.0, "stribeck_bit_newton_median": 3,
+                    "stribeck_bit_newton_max": 20, "twoblock_random_ratio": 10.0}
+
+
+def stribeck_rows(d: dict, add) -> None:
+    """The figures-table rows of :func:`stribeck_figures` (``add(id, name, target, measured, ok)``)."""
+    if "stribeck_bit" not in d:
+        return
+    T, b = STRIBECK_TARGETS, d["stribeck_bit"]
+    r = b["run"]
+    add("25c", f"Stribeck bit + distributed Coulomb, {r['steps']} steps at {r['cells']} cells: CPU / friction-free step",
+        "≤ 5 ×, Newton per step median ≤ 3, max ≤ 20",
+        f"{d['stribeck_bit_distributed_ratio']:.2f} × (Newton median {d['stribeck_bit_newton_median']:g}, "
+        f"max {d['stribeck_bit_newton_max']}; fallback steps {r['fallback_steps']})",
+        d["stribeck_bit_distributed_ratio"] <= T["stribeck_bit_distributed_ratio"]
+        and d["stribeck_bit_newton_median"] <= T["stribeck_bit_newton_median"]
+        and d["stribeck_bit_newton_max"] <= T["stribeck_bit_newton_max"])
+    tb = b["twoblock_random"]
+    add("25d", f"random two-block resolvent, n = {tb['n']}, {len(tb['rows'])} seeds: time / one banded LAPACK solve",
+        "≤ 10", f"{tb['ratio_max']:.1f} (median {tb['ratio_median']:.1f}; first call "
+        f"{max(x['first_call_s'] for x in tb['rows']):.2f} s; residual {max(x['residual_rel'] for x in tb['rows']):.1e})",
+        tb["ratio_max"] <= T["twoblock_random_ratio"])
 
 
 def banded_figures(cfg: dict, log: Callable[[str], None]) -> dict:

@@ -135,6 +135,8 @@ class Figure:
 #: The registered figure sections, in the order they run (after the built-in sections).
 FIGURES: tuple[Figure, ...] = (
     Figure("banded", "drill.bench.banded_figures:banded_figures", rows="drill.bench.banded_figures:banded_rows"),
+    Figure("stribeck_bit", "drill.bench.banded_figures:stribeck_figures", rows="drill.bench.banded_figures:stribeck_rows",
+           scales=("full", "quick")),
     Figure("field_case", "drill.bench.field_case:field_case_figure", rows="drill.bench.field_case:field_case_rows",
            markdown="drill.bench.field_case:field_case_markdown", profile="drill.bench.field_case:field_case_profile",
            scales=("full", "quick")),

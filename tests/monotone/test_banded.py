@@ -154,7 +154,12 @@ def test_pentadiagonal_H_uses_the_banded_solver():
     r = inc.solve(b)
     f = r.info["selection"]
     e = H @ r.value + 0.9 * w * f - b                           # = the residual the certificate bounds
-    assert np.sqrt(np.sum(e * e / w)) <= r.tol * (1 + 1e-9) + 1e-14
+    # tol bounds the error in the H-norm by the residual's dual norm: ‖e‖_{H⁻¹} <= tol
+    Hd = H.toarray()
+    assert np.sqrt(e @ np.linalg.solve(Hd, e)) <= r.tol * (1 + 1e-9) + 1e-14
+    exact = BandedInclusion(H, laws, w, 0.9, tol=1e-15).solve(b).value
+    dv = r.value - exact
+    assert np.sqrt(dv @ Hd @ dv) <= r.tol * (1 + 1e-9) + 1e-14
     assert r.tol <= 1e-12 * np.sqrt(np.sum(b * b / w))
     lo, hi = laws.bounds(r.value)
     assert np.all(f >= lo - 1e-12) and np.all(f <= hi + 1e-12)
