@@ -16,7 +16,7 @@ from .nemytskii import Nemytskii
 from .operators import MaximalMonotone, Product
 from .results import ResolventResult, check_lambda
 
-__all__ = ["BandedResolvent", "banded_resolvent"]
+__all__ = ["BandedResolvent", "banded_resolvent", "banded_resolvent_reason"]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -162,26 +162,33 @@ class BandedResolvent:
 _CACHE_KEY = "_banded_resolvents"
 
 
-def banded_resolvent(owner, D, B, lam: float):
-    """The (cached on ``owner``, e.g. the ``Sum``) :class:`BandedResolvent` of D + B for step λ,
-    or None when the structure does not allow it (the reason in ``banded_resolvent.last_reason``)."""
+def _cached(owner, D, B, lam: float) -> tuple:
+    """(solver or None, reason or None) for D + B at step λ, cached on ``owner`` (e.g. the ``Sum``)."""
     cache = owner.__dict__.setdefault(_CACHE_KEY, {})
     key = (id(D), id(B), float(lam))
     if key in cache:
         return cache[key]
-    solver = None
-    banded_resolvent.last_reason = None
+    solver, reason = None, None
     if D is None or B is None:
-        banded_resolvent.last_reason = "no linear part or no nonlinear part"
+        reason = "no linear part or no nonlinear part"
     else:
         try:
             solver = BandedResolvent(D, B, lam)
         except ValueError as exc:
-            banded_resolvent.last_reason = str(exc)
+            reason = str(exc)
     if len(cache) >= 8:
         cache.pop(next(iter(cache)))
-    cache[key] = solver
-    return solver
+    cache[key] = (solver, reason)
+    return solver, reason
 
 
-banded_resolvent.last_reason = None
+def banded_resolvent(owner, D, B, lam: float):
+    """The (cached on ``owner``, e.g. the ``Sum``) :class:`BandedResolvent` of D + B for step λ,
+    or None when the structure does not allow it (the reason: :func:`banded_resolvent_reason`)."""
+    return _cached(owner, D, B, lam)[0]
+
+
+def banded_resolvent_reason(owner, D, B, lam: float) -> str | None:
+    """Why :func:`banded_resolvent` gave None for these arguments (None if it gave a solver); kept
+    with the cached answer on ``owner``, not in global state."""
+    return _cached(owner, D, B, lam)[1]

@@ -110,7 +110,7 @@ from scipy.linalg.lapack import dpttrf, dpttrs
 from drill.errors import NonFiniteError, StepSolveError
 from monotone.scalar import ScalarLaw
 from drill.model.friction import law_gamma
-from drill.numerics.dfriction import DistributedFrictionSolvers, NewtonFailure
+from drill.numerics.dfriction import DistributedFrictionSolver
 from drill.numerics.grid import StaggeredGrid, dot
 from drill.numerics.fastloop import LeanLoop
 from drill.numerics.state import StepState, at_time, locate_nonfinite
@@ -238,7 +238,18 @@ class StepFactor:
         self.c1 = (th * (1.0 - th) * h) * w    # θ(1−θ)h W_c (the θ-part of the stress)
         self.hG, self.hc1 = h * g.G_c, h * self.c1   # h G_c and h c1: rhs forms h σ⁻ in one pass
         self.hdx = h / g.dxi
-        self._clarabel = None
+        self._data: dict[str, object] = {}
+
+    def data(self, name: str, build=None):
+        """The solvers' per-factor data ``name`` (the LDLᵀ of H, the banded inclusion, the fixed
+        point's factor, ADMM's factorisation, the conic and monotone resolvents), built by ``build()``
+        on first use and kept by this factor; None if absent and no ``build`` is given."""
+        d = self._data
+        if name not in d:
+            if build is None:
+                return None
+            d[name] = build()
+        return d[name]
 
     def H_matvec(self, v):
         out = self.diag * v
@@ -298,17 +309,13 @@ class StepFactor:
         return float(supplied), float(diss)
 
 
-class Stepper(DistributedFrictionSolvers):
+class Stepper:
     """Implicit one-step map of the discrete drill string (see the module docstring).
 
     The solvers with distributed friction (fixed point, monotone's banded solver, the counted
-    ADMM fallback) are those of
-    :class:`drill.numerics.dfriction.DistributedFrictionSolvers`; :meth:`compile` gives the same scheme as
-    a preallocated loop (:class:`drill.numerics.fastloop.LeanLoop`)."""
-
-    solve_error = StepSolveError
-    nonfinite_error = NonFiniteError
-    locate_nonfinite = staticmethod(locate_nonfinite)
+    ADMM fallback) are those of its :attr:`friction`, a
+    :class:`drill.numerics.dfriction.DistributedFrictionSolver` (None without F_d); :meth:`compile`
+    gives the same scheme as a preallocated loop (:class:`drill.numerics.fastloop.LeanLoop`)."""
 
     def __init__(self, grid: StaggeredGrid, scheme: str = "euler", theta: float = 0.5, solver: str = "fast",
                  newton_tol: float = 1e-12, newton_maxiter: int = 50, clarabel_tol: float = 1e-11,
@@ -330,9 +337,6 @@ class Stepper(DistributedFrictionSolvers):
         self._cache: dict[tuple[float, float], StepFactor] = {}
         bit = grid.bit_friction
         self._bit_res = bit.scalar_resolver()        # the law's float resolvent (hot loop)
-        #: cumulative work of the banded solver: global O(N) iterations, iterations and rounds of its
-        #: local passes, and the steps that needed the counted fallback
-        self.newton_counts = {"global": 0, "window": 0, "rounds": 0, "fallback_steps": 0}
         self._bit_value = bit.scalar_value if bit.is_smooth else None     # smooth bit: direct residual
         fd = grid.fd_laws
         self._fd = fd
@@ -347,8 +351,22 @@ class Stepper(DistributedFrictionSolvers):
             for ids in groups.values():
                 law = fd[ids[0]]
                 (self._groups_s if law.is_smooth else self._groups_r).append((law, np.array(ids)))
+        #: the distributed-friction solvers (None without F_d)
+        self.friction = None
+        if fd is not None:
+            self.friction = DistributedFrictionSolver(grid, self._groups_s, self._groups_r, self._solve_bit_only,
+                                                      newton_tol=newton_tol, newton_maxiter=newton_maxiter,
+                                                      admm_rounds=self.admm_rounds)
         if solver == "clarabel":
             self._check_conic()
+
+    @property
+    def newton_counts(self) -> dict:
+        """Cumulative work of the banded solver: global O(N) iterations, iterations and rounds of its
+        local passes, and the steps that needed the counted fallback (zeros without F_d)."""
+        if self.friction is None:
+            return {"global": 0, "window": 0, "rounds": 0, "fallback_steps": 0}
+        return self.friction.newton_counts
 
     # -- helpers ---------------------------------------------------------------------------------
     def factor(self, h: float, impedance: float = 0.0) -> StepFactor:
@@ -365,8 +383,8 @@ class Stepper(DistributedFrictionSolvers):
             if len(self._cache) > 16:
                 self._cache.clear()
             f = StepFactor(self, key[0], float(impedance))
-            if self._fd is not None and self.solver == "fast" and not self._picard_ok(f):
-                self._banded(f)        # the banded inclusion is per-factor data: built with it, not in a step
+            if self.friction is not None and self.solver == "fast" and not self.friction.picard_ok(f):
+                self.friction.banded(f)    # the banded inclusion is per-factor data: built with it, not in a step
             self._cache[key] = f
         return f
 
@@ -441,26 +459,19 @@ class Stepper(DistributedFrictionSolvers):
 
     def _solve_fast(self, F: StepFactor, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int, np.ndarray | None]:
         """The O(N) solve of H v + h ∂Φ(v) ∋ r (module docstring, ``solver="fast"``)."""
-        if self._fd is None:
+        if self.friction is None:
             return self._solve_bit_only(F, r), 0, None
-        if self._picard_ok(F):
-            return (*self._solve_picard(F, r, v_old), None)
-        try:
-            return self._solve_banded(F, r, v_old)
-        except NewtonFailure as exc:
-            # the banded iteration hit its cap: the counted fallback (ADMM with banded restarts)
-            self._admm_last_residual = getattr(exc, "residual", None)
-            return self._solve_admm_newton(F, r, v_old)
+        return self.friction.solve(F, r, v_old)
 
     # -- fast path: bit only ---------------------------------------------------------------------
     def _solve_bit_only(self, F: StepFactor, r: np.ndarray, y_guess: float | None = None) -> np.ndarray:
-        ldl = getattr(F, "_ldl", None)
-        if ldl is None:                      # LDLᵀ of the tridiagonal H (LAPACK dpttrf), reused
+        def factor():                        # LDLᵀ of the tridiagonal H (LAPACK dpttrf), reused
             d, e, info = dpttrf(F.diag.copy(), F.off.copy())
             if info != 0:
                 raise StepSolveError(f"the step matrix H is not positive definite (LAPACK dpttrf info={info})",
                                      t=math.nan, solver="cholesky", status=f"info={info}")
-            ldl = F._ldl = (d, e)
+            return d, e
+        ldl = F.data("ldl", factor)
         a, info = dpttrs(ldl[0], ldl[1], r)
         if info != 0:
             raise StepSolveError(f"tridiagonal solve failed (LAPACK dpttrs info={info})", t=math.nan,
@@ -482,16 +493,17 @@ class Stepper(DistributedFrictionSolvers):
 
         g = self.grid
         th, h = self.theta, F.h
-        if getattr(F, "_mono", None) is None:
+        def build():
             import scipy.sparse as sp
 
             K = sp.csr_matrix((-g.b[g.N:g.N + 1] / g.rho_n[0], ([g.N], [g.N])), shape=(g.dim, g.dim))
-            F._mono = Linear(g.X, th * g.D + th * F.kappa * K, name="theta*D+K") + g.B_operator()
+            return Linear(g.X, th * g.D + th * F.kappa * K, name="theta*D+K") + g.B_operator()
+        op = F.data("mono", build)
         x_old = state.x
         rhs = x_old + h * g.b * ((1.0 - th) * state.traction + th * u_new)
         if th != 1.0:
             rhs = rhs - h * (1.0 - th) * (g.D @ x_old)
-        res = F._mono.resolve(rhs, h, method="clarabel")
+        res = op.resolve(rhs, h, method="clarabel")
         return g.velocities(np.asarray(res.value, float))
 
     # -- clarabel path -----------------------------------------------------------------------------
@@ -522,22 +534,23 @@ class Stepper(DistributedFrictionSolvers):
         D = W⁻¹(H − W)/λ with λ = h/σ, the resolvent (I + λ(D + B))⁻¹ x with W x = r solves
         H v + h ∂Φ(v) ∋ r: its two-block matrix W(I + λD) is H.  σ = ½ min_i M_ii/w_i keeps
         H − W >= M/2 positive definite.  Returns (ConicResolvent, w)."""
-        if F._clarabel is None:
-            import scipy.sparse as sp
-            from monotone import ConicResolvent, Linear, Nemytskii, Space, Zero
+        return F.data("conic", lambda: self._build_conic(F))
 
-            g = self.grid
-            w0 = np.concatenate([g.dual, [1.0 / g.Gamma]])
-            sigma = 0.5 * float(np.min(F.mass / w0))
-            w, lam = sigma * w0, F.h / sigma
-            X = Space(w, name="X_v")
-            H = sp.diags([F.off, F.diag, F.off], [-1, 0, 1], format="csr")
-            D = Linear(X, sp.diags(1.0 / w) @ (H - sp.diags(w)) / lam, name="(H-W)/lam")
-            zero = Zero()
-            laws = ([zero] * g.N if self._fd is None else [zero if l is None else l for l in self._fd])
-            B = Nemytskii(X, laws + [g.bit_friction])
-            F._clarabel = (ConicResolvent(B, lam, D, tol=self.clarabel_tol, max_iter=400, form="two-block"), w)
-        return F._clarabel
+    def _build_conic(self, F: StepFactor):
+        import scipy.sparse as sp
+        from monotone import ConicResolvent, Linear, Nemytskii, Space, Zero
+
+        g = self.grid
+        w0 = np.concatenate([g.dual, [1.0 / g.Gamma]])
+        sigma = 0.5 * float(np.min(F.mass / w0))
+        w, lam = sigma * w0, F.h / sigma
+        X = Space(w, name="X_v")
+        H = sp.diags([F.off, F.diag, F.off], [-1, 0, 1], format="csr")
+        D = Linear(X, sp.diags(1.0 / w) @ (H - sp.diags(w)) / lam, name="(H-W)/lam")
+        zero = Zero()
+        laws = ([zero] * g.N if self._fd is None else [zero if l is None else l for l in self._fd])
+        B = Nemytskii(X, laws + [g.bit_friction])
+        return ConicResolvent(B, lam, D, tol=self.clarabel_tol, max_iter=400, form="two-block"), w
 
     def _solve_clarabel(self, F: StepFactor, r: np.ndarray) -> np.ndarray:
         """The step by ``monotone``'s conic resolvent (clarabel, then its active-set polish, which

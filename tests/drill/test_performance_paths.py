@@ -124,7 +124,7 @@ def test_windowed_newton_matches_global_newton_with_few_global_updates():
     g = StaggeredGrid(model(Coulomb(0.5), Coulomb(0.05)), 8000)
     st = Stepper(g)
     ref = Stepper(g)
-    ref._newton_halfwidth = lambda F: 10 * g.N        # no window ever fits: plain global Newton
+    ref.friction.newton_halfwidth = lambda F: 10 * g.N        # no window ever fits: plain global Newton
     s = r = st.initial_state()
     for k in range(1, 9):
         s = st.step(s, k * 1e-3, -1.0)
@@ -143,8 +143,8 @@ def test_fixed_point_for_a_non_monotone_bit_law_equals_newton():
     g = StaggeredGrid(model(PaperBitFriction(), ArctanFriction(0.3)), 50)
     st, newton = Stepper(g), Stepper(g)
     F = st.factor(0.01)
-    assert st._picard_ok(F) and F._picard_q < 0.01
-    newton._picard_ok = lambda F: False
+    assert st.friction.picard_ok(F) and F.data("picard_q") < 0.01
+    newton.friction.picard_ok = lambda F: False
     s = a = st.initial_state(u0=1.0, impedance=1.0)
     ymax = 0.0
     for k in range(1, 200):
@@ -164,6 +164,6 @@ def test_newton_window_halfwidth_without_cancellation():
     F = st.factor(0.03)
     ratio = float(np.min(F.diag[1:-1] / np.sqrt(np.abs(F.off[:-1] * F.off[1:]))))
     assert ratio > 1e8
-    w = st._newton_halfwidth(F)
+    w = st.friction.newton_halfwidth(F)
     assert 8 < w <= int(np.ceil(41.5 / np.log(ratio))) + 9        # μ ≈ 1/r: decays within a few nodes
     assert np.isfinite(st.step(st.initial_state(), 0.03, -1.0).y)

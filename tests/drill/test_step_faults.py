@@ -130,7 +130,7 @@ def _run_with(st, dt, n):
 def test_fixed_point_cap_raises_with_time_and_residual():
     g = StaggeredGrid(model(fd=ArctanFriction(0.3)), 20)
     st = Stepper(g, newton_maxiter=1)
-    assert st._picard_ok(st.factor(0.01))
+    assert st.friction.picard_ok(st.factor(0.01))
     with pytest.raises(StepSolveError, match="fixed-point iteration") as ei:
         st.step(st.initial_state(), 0.01, -1.0)
     e = ei.value

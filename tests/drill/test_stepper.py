@@ -95,7 +95,7 @@ def test_fixed_point_path_for_smooth_lipschitz_friction_matches_newton():
     st = Stepper(g)
     states = trajectory_states(st, 200, 1e-3, lambda t: -min(10 * t, 1.0))
     F = st.factor(1e-3)
-    assert F._picard_q < 0.05
+    assert F.data("picard_q") < 0.05
     s = states[-1]
     a = st.step(s, s.t + 1e-3, -1.0)
     r = F.mass * s.v                       # rebuild the step's right-hand side and run Newton on it
@@ -104,7 +104,7 @@ def test_fixed_point_path_for_smooth_lipschitz_friction_matches_newton():
     r[1:g.N] -= 1e-3 * (sig[:-1] - sig[1:])
     r[g.N] -= 1e-3 * sig[-1]
     r[0] -= 1e-3 * (-1.0)
-    v_newton, _, _ = st._solve_banded(F, r, s.v)
+    v_newton, _, _ = st.friction.solve_banded(F, r, s.v)
     np.testing.assert_allclose(a.v, v_newton, atol=1e-13)
 
 

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import monotone as mt
 from monotone.banded import BandedInclusion
-from monotone.twoblock import BandedResolvent, banded_resolvent
+from monotone.twoblock import BandedResolvent, banded_resolvent, banded_resolvent_reason
 from monotone.checks import check_firmly_nonexpansive
 from monotone.resolvent import resolve_sum
 
@@ -130,7 +130,8 @@ def test_dispatch_falls_back_when_structure_is_absent():
     A = rng.standard_normal((6, 6))
     D = mt.Linear(X, np.diag(1 / X.weights) @ (A - A.T))      # skew, but no Zero block to eliminate
     B = mt.Nemytskii(X, mt.Coulomb(0.5))
-    assert banded_resolvent(D + B, D, B, 0.3) is None and "symmetric" in banded_resolvent.last_reason
+    S = D + B
+    assert banded_resolvent(S, D, B, 0.3) is None and "symmetric" in banded_resolvent_reason(S, D, B, 0.3)
     r = (D + B).resolve(rng.standard_normal(6), 0.3)
     assert not r.method.startswith("banded")
 
