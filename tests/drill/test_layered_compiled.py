@@ -13,22 +13,8 @@ import numpy as np
 import pytest
 
 import drill
-import drill.model.drill_string as ds
 from drill.model.friction import ArctanFriction, Coulomb, Stribeck
 from drill.numerics.layered import LayeredPlant
-
-
-@pytest.fixture(autouse=True)
-def accept_nonmonotone_distributed(monkeypatch):
-    """Until drill.model.drill_string accepts non-monotone distributed laws (helper 'banded'): bypassed
-    for laws with monotone = False and a finite gamma, in these tests only."""
-    orig = ds._check_distributed_law
-
-    def check(law, xi):
-        if not getattr(law, "monotone", True) and math.isfinite(float(getattr(law, "gamma", math.inf))):
-            return
-        orig(law, xi)
-    monkeypatch.setattr(ds, "_check_distributed_law", check)
 
 
 def two(**kw):

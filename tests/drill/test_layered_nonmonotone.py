@@ -12,22 +12,8 @@ import pytest
 from scipy.optimize import brentq
 
 import drill
-import drill.model.drill_string as ds
 from drill.model.friction import Coulomb, Stribeck
 from drill.numerics import layered
-
-
-@pytest.fixture(autouse=True)
-def accept_nonmonotone_distributed(monkeypatch):
-    """Until drill.model.drill_string accepts non-monotone distributed laws (helper 'banded'), the model's
-    validation is bypassed for laws with monotone = False and a finite gamma, in these tests only."""
-    orig = ds._check_distributed_law
-
-    def check(law, xi):
-        if not getattr(law, "monotone", True) and math.isfinite(float(getattr(law, "gamma", math.inf))):
-            return
-        orig(law, xi)
-    monkeypatch.setattr(ds, "_check_distributed_law", check)
 
 
 _BANDS = [Stribeck(0.3 + 0.1 * i, 0.15 + 0.05 * i, 0.2, viscous=0.01) for i in range(4)]
