@@ -429,7 +429,9 @@ class LayeredString:
             flat = (kind == lk.STRIBECK) & (q[:, 0] == q[:, 1])
             kind[flat] = lk.COULOMB
             q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
-            order = np.argsort(nodes, kind="stable")
+            keep = kind != lk.NONE                       # identity resolvents change nothing
+            nodes, kind, q = nodes[keep], kind[keep], q[keep]
+            order = np.lexsort((nodes, kind))             # the Coulomb block, then the Stribeck block
             nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
             q = np.concatenate([q, np.zeros((q.shape[0], 4))], axis=1)
             st = kind == lk.STRIBECK
@@ -437,22 +439,23 @@ class LayeredString:
                 qs = q[st]
                 lk.stribeck_constants(qs, self._lam[nodes[st]])
                 q[st] = qs
-            twin = np.full(nodes.size, -1, np.int64)
             pos = {int(j): i for i, j in enumerate(nodes)}
-            for e, s_ in zip(self._e, self._s):
-                if int(e) in pos:
-                    twin[pos[int(e)]] = int(s_)
-            tab = {"nodes": nodes.astype(np.int64), "twin": twin, "kind": kind.astype(np.int64), "q": q,
-                   "lam": np.ascontiguousarray(self._lam[nodes], float), "wd": np.ascontiguousarray(self._wd[nodes]),
-                   "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0]), "warm": np.zeros((nodes.size, 2))}
+            tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
+            tab = {"nodes": nodes.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
+                   "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
+                   "q": q, "lam": np.ascontiguousarray(self._lam[nodes], float),
+                   "wd": np.ascontiguousarray(self._wd[nodes]), "bkind": int(bit[0][0]),
+                   "bq": np.ascontiguousarray(bit[1][0]), "warm": np.zeros((nodes.size, 2)),
+                   "dbuf": np.zeros(nodes.size)}
         self._kernel_tables = tab
         return tab
 
-    def run_compiled(self, n: int, kappa: float, v: np.ndarray, out: tuple, law=None) -> tuple[int, int]:
+    def run_compiled(self, n: int, kappa: float, v: np.ndarray, out: tuple, law=None,
+                     with_energy: bool = True) -> tuple[int, int]:
         """Steps k + 1 .. k + n of :meth:`step` in one call of the compiled loop (the tables of
         :meth:`kernel_tables` must exist): the top input v[k] (open loop) or, with ``law`` (a
         :class:`drill.control.controllers.LinearLaw`), the PI family's v_k from its state.  ``out`` =
-        (y, z, u, stored, supplied, dissipated) arrays written at 1..n.  Returns (status, last step)
+        (y, z, u, stored, supplied, dissipated) arrays written at 1..n (``stored`` only ``with_energy``).  Returns (status, last step)
         of :func:`drill.numerics.layered_kernels.run`; the state (invariants, y, z, k) is the run's."""
         from drill.numerics import layered_kernels as lk
 
@@ -468,9 +471,10 @@ class LayeredString:
             mode, vin, rr, ki, E, I, V = 1, empty, law.r, law.ki, law.e, law.I, law.v
         e, s_ = self._e, self._s
         status, k = lk.run(int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
-                           tab["twin"], tab["kind"], tab["q"], tab["lam"], tab["wd"], tab["warm"], self._wM, self._wP, tab["bkind"],
-                           tab["bq"], self.J, self._a_bit, self.Gamma, self.Jt, self.Z_top, float(kappa), mode, vin,
-                           rr, float(ki), state, Y, Z, U, ST, SU, DI, E, I, V)
+                           tab["nc"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
+                           tab["dbuf"], self._wM, self._wP, tab["bkind"], tab["bq"], self.J, self._a_bit, self.Gamma,
+                           self.Jt, self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state,
+                           Y, Z, U, ST, SU, DI, E, I, V)
         self.y, self.z = float(state[0]), float(state[1])
         self.k += int(k)
         self.work = float(DI[k]) if k > 0 else self.work
@@ -584,7 +588,7 @@ class LayeredPlant(Plant):
         law.observe(0, None, z[0], u[0])
         law.monitor(0, t[0], y[0])
         work = (np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1))
-        status, k = self.loop.run_compiled(n, self.kappa, None, (y, z, u) + work, law=law)
+        status, k = self.loop.run_compiled(n, self.kappa, None, (y, z, u) + work, law=law, with_energy=False)
         self.k = k
         if status:
             exc = self._kernel_failure(status, k, float(t[k]))

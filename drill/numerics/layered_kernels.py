@@ -156,20 +156,25 @@ def resolvent(kind, q, x, lam):
 
 
 @nb.njit(**_OPTS)
-def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, warm, wM, wP, bkind, bq, J, aB, Gam, Jt,
-        Ztop, kap, mode, vin, rr, ki, state, Y, Z, U, ST, SU, DI, E, I, V):
+def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, tw_m, tw_s, q, lam, wd, warm, dbuf, wM, wP, bkind, bq, J, aB,
+        Gam, Jt, Ztop, kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
     """Steps k = 1..n of the layered scheme (module docstring) in place on the invariants P = w⁺,
-    M = w⁻; ``state`` = [y, z] at entry and exit; ``warm`` (nodes, 2): the Stribeck nodes' last (w, e^{−w/v_s}).  mode 0: v_k = vin[k]; mode 1: the PI family
-    (κ = ``kap``, k_i = ``ki``, target rr, writing E = r − z, I and V).  Writes Y, Z, U (y, z, the
-    applied traction), ST (E_k), SU (−h u z), DI (friction work) at index k.  Returns (status, k):
-    STATUS_OK and n, or the failing step (STATUS_NONFINITE: a non-finite energy, velocity or torque;
-    STATUS_NO_ROOT: a Stribeck resolvent that did not converge)."""
+    M = w⁻; ``state`` = [y, z] at entry and exit.  The damped nodes ``nodes``: the first ``nc`` Coulomb
+    (q = level, viscous), the others Stribeck (q = μ_s, μ_k, v_s, viscous and the constants of
+    :func:`stribeck_constants`; ``warm`` (nodes, 2) their last (w, e^{−w/v_s})); ``tw_m``, ``tw_s``: the
+    joints' damped upper nodes (table index) and the lower node that takes the same correction (via
+    ``dbuf``).  mode 0: v_k = vin[k]; mode 1: the PI family (κ = ``kap``, k_i = ``ki``, target rr,
+    writing E = r − z, I and V).  Writes Y, Z, U (y, z, the applied traction), SU (−h u z), DI (friction
+    work) and, with ``with_energy``, ST (E_k) at index k.  Returns (status, k): STATUS_OK and n, or the
+    failing step (STATUS_NONFINITE: a non-finite energy, work, velocity or torque; STATUS_NO_ROOT: a
+    Stribeck resolvent that did not converge)."""
     K = P.size
     y, z = state[0], state[1]
     Jh = J / h
     Jt_h = Jt / h
     ab = Jh + aB
     lam_b = 1.0 / ab
+    nn = nodes.size
     for k in range(1, n + 1):
         # transport: w⁺ one node up, w⁻ one node down
         for i in range(K - 1):
@@ -182,34 +187,38 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, warm, w
             a, b = M[e], P[s]
             P[e] = jr[m] * a + jtu[m] * b
             M[s] = jtd[m] * a - jr[m] * b
-        # the node resolvents
+        # the node resolvents: Coulomb + viscous (closed form), then Stribeck
         work_fd = 0.0
-        for m in range(nodes.size):
+        for m in range(nc):
             j = nodes[m]
             v = (P[j] + M[j]) * 0.5
-            km = kind[m]
-            if km == COULOMB:
-                lm = lam[m]
-                tt = lm * q[m, 0]
-                vn = v - min(max(v, -tt), tt)
-                if q[m, 1] != 0.0:
-                    vn = vn / (1.0 + lm * q[m, 1])
-            elif km == STRIBECK:
-                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 3], q[m, 4],
-                                                                q[m, 5], q[m, 6], q[m, 7], warm[m, 0], warm[m, 1])
-                if not ok:
-                    state[0], state[1] = y, z
-                    return STATUS_NO_ROOT, k
-            else:
-                vn = v
+            lm = lam[m]
+            tt = lm * q[m, 0]
+            vn = v - min(max(v, -tt), tt)
+            if q[m, 1] != 0.0:
+                vn = vn / (1.0 + lm * q[m, 1])
             d = v - vn
             P[j] -= d
             M[j] -= d
-            t = twin[m]
-            if t >= 0:
-                P[t] -= d
-                M[t] -= d
+            dbuf[m] = d
             work_fd += wd[m] * (d * (v - d))
+        for m in range(nc, nn):
+            j = nodes[m]
+            v = (P[j] + M[j]) * 0.5
+            vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 3], q[m, 4],
+                                                            q[m, 5], q[m, 6], q[m, 7], warm[m, 0], warm[m, 1])
+            if not ok:
+                state[0], state[1] = y, z
+                return STATUS_NO_ROOT, k
+            d = v - vn
+            P[j] -= d
+            M[j] -= d
+            dbuf[m] = d
+            work_fd += wd[m] * (d * (v - d))
+        for i in range(tw_m.size):
+            d = dbuf[tw_m[i]]
+            P[tw_s[i]] -= d
+            M[tw_s[i]] -= d
         # the top input and the top (u = κ z + v)
         w = P[0]
         if mode == 1:
@@ -238,14 +247,16 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, twin, kind, q, lam, wd, warm, w
         y = yn
         P[K - 1] = 2.0 * y - w_in
         work = h * y * (x - y) * ab / Gam + work_fd
-        # energies: plain loops
-        en = _energy(M, P, wM, wP)
-        en += J * y * y / (2.0 * Gam) + 0.5 * Jt * z * z
-        Y[k], Z[k], U[k], ST[k], SU[k], DI[k] = y, z, uk, en, -h * uk * z, work
+        Y[k], Z[k], U[k], SU[k], DI[k] = y, z, uk, -h * uk * z, work
+        en = 0.0
+        if with_energy:
+            en = _energy(M, P, wM, wP) + J * y * y / (2.0 * Gam) + 0.5 * Jt * z * z
+            ST[k] = en
         if mode == 1:
             E[k] = rr[k] - z
             I[k] = I[k - 1] + h * E[k]
-        if not (math.isfinite(en) and math.isfinite(uk) and math.isfinite(work)):
+        if not (math.isfinite(en) and math.isfinite(uk) and math.isfinite(work) and math.isfinite(y)
+                and math.isfinite(z)):
             state[0], state[1] = y, z
             return STATUS_NONFINITE, k
     state[0], state[1] = y, z
