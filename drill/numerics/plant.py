@@ -193,8 +193,8 @@ class Plant:
         """The step to sample k with the top input v (the bookkeeping of every plant, once)."""
         if self.k < 0:
             raise ValueError(f"{type(self).__name__}: start(v0) must be called before step")
-        if not math.isfinite(v):
-            raise ValueError(f"the top input v at t = {self.grid.t[k]:.6g} must be finite, got {v}")
+        if not (isinstance(v, float) and math.isfinite(v)):   # the fast path: a finite float (np.float64 too)
+            v = real_number(f"the top input v at t = {self.grid.t[k]:.6g}", v)
         out = self._step_impl(k, v)
         self.k = k
         return out

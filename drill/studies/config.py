@@ -343,8 +343,17 @@ def section_from_geometry(length: float, outer_diameter: float, inner_diameter: 
     G = G_m I_p [N m²], with the polar moment I_p = π (D⁴ − d⁴)/32."""
     from drill.model.drill_string import Section
 
-    Ip = math.pi * (outer_diameter ** 4 - inner_diameter ** 4) / 32.0
-    return Section(float(length), float(material_density * Ip), float(material_shear_modulus * Ip))
+    od = real_number("outer_diameter", outer_diameter, cond="> 0")
+    idd = real_number("inner_diameter", inner_diameter, cond=">= 0")
+    try:
+        Ip = math.pi * (od ** 4 - idd ** 4) / 32.0
+    except OverflowError:
+        Ip = math.inf
+    rho, G = material_density * Ip, material_shear_modulus * Ip
+    if not (math.isfinite(rho) and math.isfinite(G)):
+        raise ValueError(f"outer_diameter = {outer_diameter!r} is too large: the polar moment I_p = π(D⁴ − d⁴)/32 "
+                         f"times the material's density and shear modulus must be finite")
+    return Section(float(length), float(rho), float(G))
 
 
 _SECTION_PLAIN = ("length", "density", "shear_modulus")

@@ -293,3 +293,19 @@ def test_a_config_for_a_plant_without_cells_runs_without_cells(tmp_path, capsys)
     capsys.readouterr()
     assert main(["simulate", str(pde), "--out", str(tmp_path / "p"), "--no-plots"]) == 2
     assert "missing key numerics.cells" in capsys.readouterr().err
+
+
+def test_a_section_whose_polar_moment_overflows_is_bad_input():
+    """outer_diameter = 1e100: I_p = π D⁴/32 overflows a float; a ValueError naming it, not an
+    OverflowError from the config reader (issue 28)."""
+    from drill.studies.config import parse_config
+
+    d = {"model": {"bit_inertia": 1.0, "Gamma": 1.0, "bit_friction": {"law": "coulomb", "level": 0.5},
+                   "sections": [{"length": 1.0, "outer_diameter": 1e100}]},
+         "torque": {"form": "constant", "value": -1.0}, "numerics": {"T": 1.0, "dt": 0.01, "cells": 10}}
+    with pytest.raises(ValueError, match="outer_diameter = 1e\\+100 is too large"):
+        parse_config(d).build_model()
+    p = Rigid(string(), TimeGrid(0.1, 0.01))
+    p.start(0.0)
+    with pytest.raises(ValueError, match="the top input v at t = 0.01 must be a finite number, got '1'"):
+        p.step(1, "1")
