@@ -140,6 +140,7 @@ FIGURES: tuple[Figure, ...] = (
     Figure("field_case", "drill.bench.field_case:field_case_figure", rows="drill.bench.field_case:field_case_rows",
            markdown="drill.bench.field_case:field_case_markdown", profile="drill.bench.field_case:field_case_profile",
            scales=("full", "quick")),
+    Figure("phs_cost", "drill.bench.phs_cost:phs_figure", rows="drill.bench.phs_cost:phs_rows", scales=("full", "quick")),
 )
 
 #: The built-in sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`

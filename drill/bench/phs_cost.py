@@ -4,44 +4,35 @@
 Each example is stepped with :meth:`monotone.phs.PHSStepper.step` (implicit Euler, its port
 relations / diode / valve active) at about ``unknowns`` unknowns; the peer is the drill string's
 compiled friction-free step (:meth:`drill.numerics.stepper.Stepper.compile`, Coulomb bit, no F_d)
-on a string with the same number of unknowns (2N + 1).  Wall time per step, median of
+on a string with the same number of unknowns (2N + 1).  CPU time per step, median of
 ``repeats`` runs of ``steps`` steps, divided by the number of unknowns: seconds per unknown-step;
 ``ratio`` = example / drill string per unknown-step, the median of the ratios of runs taken in
 turn (example, string, example, ...: the pairing keeps it meaningful when the machine's speed drifts).
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-__all__ = ["phs_cost"]
+from drill.bench.timing import alternating
+
+__all__ = ["phs_cost", "phs_figure", "phs_rows", "PHS_TARGET"]
+
+#: issue 27: cost per cell-step of each example within 3x of the drill string's friction-free step
+PHS_TARGET = 3.0
 
 
-def _per_step(step, steps: int) -> float:
-    t0 = time.perf_counter()
-    for k in range(steps):
-        step(k)
-    return (time.perf_counter() - t0) / steps
-
-
-def _paired(a, b, steps: int, repeats: int) -> tuple[float, float, float]:
-    """Runs of a and b in turn (a b a b ...): (median a, median b, median of the pairwise ratios a/b)."""
-    ta, tb = [], []
-    for _ in range(repeats):
-        ta.append(_per_step(a, steps))
-        tb.append(_per_step(b, steps))
-    ta, tb = np.array(ta), np.array(tb)
-    return float(np.median(ta)), float(np.median(tb)), float(np.median(ta / tb))
-
-
-def _median_step(step, steps: int, repeats: int) -> float:
-    return float(np.median([_per_step(step, steps) for _ in range(repeats)]))
+def _run(step, steps: int):
+    def run():
+        for k in range(steps):
+            step(k)
+    return run
 
 
 def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
     """{example: {"unknowns", "s_per_unknown_step", "ratio"}} and "drill_string" (the peer),
-    measured in one run (module docstring)."""
+    measured in one run (module docstring): CPU seconds of ``steps`` steps, example and string run in
+    turn ``repeats`` times (:func:`drill.bench.timing.alternating`); ``ratio`` the median of the
+    pairwise ratios, ``ratio_spread`` their range."""
     from drill.model.drill_string import DrillString
     from drill.numerics.grid import StaggeredGrid
     from drill.numerics.stepper import Stepper
@@ -68,8 +59,8 @@ def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
         t[0] += h
         lean.step(t[0], -np.sin(t[0]))
 
-    peer = _median_step(drill_step, steps, repeats) / (2 * Nd + 1)
-    out["drill_string"] = {"unknowns": 2 * Nd + 1, "s_per_unknown_step": peer, "ratio": 1.0}
+    out["drill_string"] = {"unknowns": 2 * Nd + 1}
+    peer_runs: list[float] = []
     cases = {
         "A_drill_string": (drill_string(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1)), 2, -1.0),
         "B_transmission_line": (transmission_line(), 2, 1.0),
@@ -91,11 +82,41 @@ def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
 
         ps.factor(hh)
         step(0)
-        ta, tb, ratio = _paired(step, drill_step, steps, repeats)
+        cpu, _ = alternating({"example": _run(step, steps), "string": _run(drill_step, steps)}, repeats)
+        ta, tb = float(np.median(cpu["example"])) / steps, float(np.median(cpu["string"])) / steps
+        pairs = [a / b for a, b in zip(cpu["example"], cpu["string"]) if b > 0]
+        peer_runs += [c / steps for c in cpu["string"]]
         # per unknown-step: the example's unknowns d.dim against the string's 2Nd + 1
+        scale = (2 * Nd + 1) / d.dim
         out[name] = {"unknowns": d.dim, "s_per_unknown_step": ta / d.dim,
-                     "ratio": ratio * (2 * Nd + 1) / d.dim}
+                     "ratio": float(np.median(pairs)) * scale,
+                     "ratio_spread": [min(pairs) * scale, max(pairs) * scale]}
+    out["drill_string"]["s_per_unknown_step"] = float(np.median(peer_runs)) / (2 * Nd + 1)
+    out["drill_string"]["ratio"] = 1.0
     return out
+
+
+def phs_figure(cfg: dict, log) -> dict:
+    """The section "phs_cost" of ``drill bench``: :func:`phs_cost` at the scale's size
+    (``phs_unknowns``, ``phs_steps``, ``phs_repeats``) and the largest ratio of the four examples."""
+    out = phs_cost(int(cfg.get("phs_unknowns", 2001)), int(cfg.get("phs_steps", 200)), int(cfg.get("phs_repeats", 5)))
+    worst = max(v["ratio"] for k, v in out.items() if k != "drill_string")
+    log(f"phs_cost: worst example / drill string per unknown-step {worst:.3g}")
+    return {"phs_cost": out, "phs_cost_ratio_max": worst}
+
+
+def phs_rows(d: dict, add) -> None:
+    """One line per example of the figures table (issue 27: within 3x)."""
+    s = d.get("phs_cost")
+    if not s:
+        return
+    for name, v in s.items():
+        if name == "drill_string":
+            continue
+        lo, hi = v["ratio_spread"]
+        add("27", f"monotone.phs {name}: CPU per unknown-step / drill string's friction-free step "
+                  f"({v['unknowns']} unknowns)", f"≤ {PHS_TARGET:g}",
+            f"{v['ratio']:.3g} (pairs {lo:.3g}–{hi:.3g})", v["ratio"] <= PHS_TARGET)
 
 
 if __name__ == "__main__":

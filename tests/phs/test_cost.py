@@ -17,3 +17,17 @@ def test_phs_cost_reports_every_example():
 def test_phs_cost_checks_its_size():
     with pytest.raises(ValueError, match="unknowns must be an integer >= 41"):
         phs_cost(unknowns=10)
+
+
+def test_phs_figure_is_a_bench_section_with_one_row_per_example():
+    from drill.bench.cases import FIGURES
+    from drill.bench.phs_cost import PHS_TARGET, phs_figure, phs_rows
+
+    assert "phs_cost" in [f.section for f in FIGURES]
+    d = phs_figure({"phs_unknowns": 101, "phs_steps": 3, "phs_repeats": 1}, lambda m: None)
+    rows = []
+    phs_rows(d, lambda *a: rows.append(a))
+    assert len(rows) == 4
+    for _id, _name, target, _measured, ok in rows:
+        assert target == f"≤ {PHS_TARGET:g}" and ok in (True, False)
+    assert d["phs_cost_ratio_max"] == max(v["ratio"] for k, v in d["phs_cost"].items() if k != "drill_string")
