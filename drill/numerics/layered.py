@@ -452,10 +452,11 @@ class LayeredString:
 
     def run_compiled(self, n: int, kappa: float, v: np.ndarray, out: tuple, law=None,
                      with_energy: bool = True) -> tuple[int, int]:
-        """Steps k + 1 .. k + n of :meth:`step` in one call of the compiled loop (the tables of
-        :meth:`kernel_tables` must exist): the top input v[k] (open loop) or, with ``law`` (a
-        :class:`drill.control.controllers.LinearLaw`), the PI family's v_k from its state.  ``out`` =
-        (y, z, u, stored, supplied, dissipated) arrays written at 1..n (``stored`` only ``with_energy``).  Returns (status, last step)
+        """The next n samples of :meth:`step` (k = self.k .. self.k + n − 1) in one call of the compiled
+        loop (the tables of :meth:`kernel_tables` must exist): the top input v[k] (open loop) or, with
+        ``law`` (a :class:`drill.control.controllers.LinearLaw`), the PI family's v_k from its state.
+        ``out`` = (y, z, u, stored, supplied, dissipated) arrays indexed by the sample k (``stored``
+        only ``with_energy``).  Returns (status, last step)
         of :func:`drill.numerics.layered_kernels.run`; the state (invariants, y, z, k) is the run's."""
         from drill.numerics import layered_kernels as lk
 
@@ -470,14 +471,15 @@ class LayeredString:
         else:
             mode, vin, rr, ki, E, I, V = 1, empty, law.r, law.ki, law.e, law.I, law.v
         e, s_ = self._e, self._s
-        status, k = lk.run(int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
+        k0 = self.k - 1                      # the last sample computed
+        status, k = lk.run(k0, int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
                            tab["nc"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
                            tab["dbuf"], self._wM, self._wP, tab["bkind"], tab["bq"], self.J, self._a_bit, self.Gamma,
                            self.Jt, self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state,
                            Y, Z, U, ST, SU, DI, E, I, V)
         self.y, self.z = float(state[0]), float(state[1])
-        self.k += int(k)
-        self.work = float(DI[k]) if k > 0 else self.work
+        self.k = int(k) + 1
+        self.work = float(DI[k]) if k > k0 else self.work
         self._prepared = False
         return int(status), int(k)
 
@@ -571,10 +573,12 @@ class LayeredPlant(Plant):
         self._zu = (float(rec.z[n]), float(rec.u[n])) if n else self._zu
         return 0
 
-    def run_law(self, law, y_hist):
-        """The closed loop of :func:`drill.control.closed_loop._run` for a PI-family law
+    def run_law(self, law, y_hist, every: int | None = None, on_sample=None):
+        """The closed loop of :func:`drill.numerics.pipeline.run_closed_loop` for a PI-family law
         (:class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
-        and result; None (the caller's step-by-step loop) for another controller or law."""
+        and result; None (the caller's step-by-step loop) for another controller or law.  ``every``,
+        ``on_sample``: call ``on_sample(k)`` at k = 0 and every ``every`` samples (the compiled loop
+        runs in chunks between them; the plant's state is the sample's, e.g. for profiles)."""
         from drill.control.controllers import LinearLaw
         from drill.errors import SolverFailure
 
@@ -588,7 +592,15 @@ class LayeredPlant(Plant):
         law.observe(0, None, z[0], u[0])
         law.monitor(0, t[0], y[0])
         work = (np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1))
-        status, k = self.loop.run_compiled(n, self.kappa, None, (y, z, u) + work, law=law, with_energy=False)
+        chunk = n if not every else max(1, int(every))
+        if on_sample is not None:
+            on_sample(0)
+        status, k = 0, 0
+        while k < n and not status:
+            status, k = self.loop.run_compiled(min(chunk, n - k), self.kappa, None, (y, z, u) + work, law=law,
+                                               with_energy=False)
+            if on_sample is not None and not status and k % chunk == 0:
+                on_sample(k)
         self.k = k
         if status:
             exc = self._kernel_failure(status, k, float(t[k]))

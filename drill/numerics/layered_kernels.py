@@ -156,18 +156,18 @@ def resolvent(kind, q, x, lam):
 
 
 @nb.njit(**_OPTS)
-def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, tw_m, tw_s, q, lam, wd, warm, dbuf, wM, wP, bkind, bq, J, aB,
-        Gam, Jt, Ztop, kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
-    """Steps k = 1..n of the layered scheme (module docstring) in place on the invariants P = w⁺,
+def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, tw_m, tw_s, q, lam, wd, warm, dbuf, wM, wP, bkind, bq, J,
+        aB, Gam, Jt, Ztop, kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
+    """Steps k = k0 + 1..k0 + n of the layered scheme (module docstring) in place on the invariants P = w⁺,
     M = w⁻; ``state`` = [y, z] at entry and exit.  The damped nodes ``nodes``: the first ``nc`` Coulomb
     (q = level, viscous), the others Stribeck (q = μ_s, μ_k, v_s, viscous and the constants of
     :func:`stribeck_constants`; ``warm`` (nodes, 2) their last (w, e^{−w/v_s})); ``tw_m``, ``tw_s``: the
     joints' damped upper nodes (table index) and the lower node that takes the same correction (via
     ``dbuf``).  mode 0: v_k = vin[k]; mode 1: the PI family (κ = ``kap``, k_i = ``ki``, target rr,
     writing E = r − z, I and V).  Writes Y, Z, U (y, z, the applied traction), SU (−h u z), DI (friction
-    work) and, with ``with_energy``, ST (E_k) at index k.  Returns (status, k): STATUS_OK and n, or the
+    work) and, with ``with_energy``, ST (E_k) at index k.  Returns (status, k): STATUS_OK and k0 + n, or the
     failing step (STATUS_NONFINITE: a non-finite energy, work, velocity or torque; STATUS_NO_ROOT: a
-    Stribeck resolvent that did not converge)."""
+    Stribeck resolvent that did not converge); the arrays are indexed by the sample k."""
     K = P.size
     y, z = state[0], state[1]
     Jh = J / h
@@ -175,7 +175,7 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, tw_m, tw_s, q, lam, wd, war
     ab = Jh + aB
     lam_b = 1.0 / ab
     nn = nodes.size
-    for k in range(1, n + 1):
+    for k in range(k0 + 1, k0 + n + 1):
         # transport: w⁺ one node up, w⁻ one node down
         for i in range(K - 1):
             P[i] = P[i + 1]
@@ -260,4 +260,4 @@ def run(n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, tw_m, tw_s, q, lam, wd, war
             state[0], state[1] = y, z
             return STATUS_NONFINITE, k
     state[0], state[1] = y, z
-    return STATUS_OK, n
+    return STATUS_OK, k0 + n

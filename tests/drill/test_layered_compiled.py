@@ -169,3 +169,28 @@ def test_compiled_stribeck_node_step_against_an_independent_solve():
             want = math.copysign(brentq(f, 0.0, abs(x), xtol=1e-300, rtol=1e-15, maxiter=500), x)
         worst = max(worst, abs(got - want) / (1.0 + abs(x)))
     assert worst <= 4e-15
+
+
+def test_fieldcase_profiles_through_the_compiled_closed_loop():
+    """drill.studies.fieldcase reads the profiles between the compiled loop's chunks: the same
+    series and profiles as the step-by-step path (Well B, Stribeck along the string, rotor, PI)."""
+    from drill.presets import well_b_case
+    from drill.studies.fieldcase import run_fieldcase
+
+    case = well_b_case()
+    runs = []
+    for compiled in (True, False):
+        LayeredPlant.use_compiled = compiled
+        try:
+            runs.append(run_fieldcase(case, T=3.0, dt=0.01, solver="layered"))
+        finally:
+            LayeredPlant.use_compiled = True
+    a, b = runs
+    assert a.params["loop"] == "compiled" and b.params["loop"] == "python" and not a.failed
+    assert a.snap_t.size == b.snap_t.size > 10
+    np.testing.assert_array_equal(a.snap_t, b.snap_t)
+    n = a.t.size
+    for x, w in ((a.motor_torque, b.motor_torque), (a.top_speed, b.top_speed), (a.bit_speed, b.bit_speed),
+                 (a.torque_profiles, b.torque_profiles), (a.speed_profiles, b.speed_profiles)):
+        scale = max(1.0, float(np.max(np.abs(w))))
+        assert np.max(np.abs(x - w)) <= n * 1e-14 * scale * 10
