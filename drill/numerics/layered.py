@@ -568,7 +568,7 @@ class LayeredPlant(Plant):
         return 0
 
     def run_law(self, law, y_hist):
-        """The closed loop of :func:`drill.control.closed_loop._run` for a PI-family law
+        """The closed loop of :func:`drill.numerics.pipeline.run_closed_loop` for a PI-family law
         (:class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
         and result; None (the caller's step-by-step loop) for another controller or law."""
         from drill.control.controllers import LinearLaw
