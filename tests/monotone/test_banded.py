@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import monotone as mt
 from monotone.banded import BandedInclusion
-from monotone.twoblock import BandedResolvent, banded_resolvent
+from monotone.twoblock import BandedResolvent, banded_resolvent, banded_resolvent_reason
 from monotone.checks import check_firmly_nonexpansive
 from monotone.resolvent import resolve_sum
 
@@ -130,7 +130,8 @@ def test_dispatch_falls_back_when_structure_is_absent():
     A = rng.standard_normal((6, 6))
     D = mt.Linear(X, np.diag(1 / X.weights) @ (A - A.T))      # skew, but no Zero block to eliminate
     B = mt.Nemytskii(X, mt.Coulomb(0.5))
-    assert banded_resolvent(D + B, D, B, 0.3) is None and "symmetric" in banded_resolvent.last_reason
+    S = D + B
+    assert banded_resolvent(S, D, B, 0.3) is None and "symmetric" in banded_resolvent_reason(S, D, B, 0.3)
     r = (D + B).resolve(rng.standard_normal(6), 0.3)
     assert not r.method.startswith("banded")
 
@@ -154,7 +155,12 @@ def test_pentadiagonal_H_uses_the_banded_solver():
     r = inc.solve(b)
     f = r.info["selection"]
     e = H @ r.value + 0.9 * w * f - b                           # = the residual the certificate bounds
-    assert np.sqrt(np.sum(e * e / w)) <= r.tol * (1 + 1e-9) + 1e-14
+    # tol bounds the error in the H-norm by the residual's dual norm: ‖e‖_{H⁻¹} <= tol
+    Hd = H.toarray()
+    assert np.sqrt(e @ np.linalg.solve(Hd, e)) <= r.tol * (1 + 1e-9) + 1e-14
+    exact = BandedInclusion(H, laws, w, 0.9, tol=1e-15).solve(b).value
+    dv = r.value - exact
+    assert np.sqrt(dv @ Hd @ dv) <= r.tol * (1 + 1e-9) + 1e-14
     assert r.tol <= 1e-12 * np.sqrt(np.sum(b * b / w))
     lo, hi = laws.bounds(r.value)
     assert np.all(f >= lo - 1e-12) and np.all(f <= hi + 1e-12)
