@@ -117,13 +117,13 @@ def test_startup_without_drop_fine_grid(solver):
     assert r.measures.torque_mean == pytest.approx(r.analytics.tau_m, rel=0.02)
 
 
-@pytest.mark.slow
 def test_well_b_sticks_and_slips():
     """f_rat = 0.65 with the Stribeck drop (v_s = 0.5 rad/s) along the string, layered plant, dt = 0.01 s: the
     bit sticks and slips (a stuck share and slip onsets every period in the window [30, 60] s), the motor
     torque's band lies inside Aarsnes & Shor's [τ_m(2 f_rat − 1), τ_m] widened by 15 %, and the band, the
     period and the stuck fraction are printed beside the estimates (measured on this machine: band
-    [6560, 18921] N m against [5859, 19531], period 6.03 s against t_bu + t_fp = 9.79 s, stuck 0.40)."""
+    [6560, 18921] N m against [5859, 19531], period 6.03 s against t_bu + t_fp = 9.79 s, stuck 0.40).  The
+    layered plant's compiled loop runs it in about a second of CPU."""
     case = presets.well_b_case(dt=0.01, T=60.0)
     r = fc.run_fieldcase(case, window=(30.0, 60.0))
     assert not r.failed, r.reason
