@@ -34,7 +34,7 @@ __all__ = ["CONTROLLER_STUDY", "ControllerStudyResult", "compare_controllers", "
 #: the study's choices (one home): strings, laws, gains relative to the string's Z and ω₁
 CONTROLLER_STUDY = {
     "unit": dict(mu_k_ratio=0.6, v_s=0.1, viscous=0.05, targets=(0.1, 1.5), mu_s=(0.3, 1.5), T=80.0, T_quick=40.0,
-                 dt=0.01, cells=100, solver="characteristics", series=dict(target=0.25, mu_s=1.0)),
+                 dt=0.01, cells=None, solver="characteristics", series=dict(target=0.25, mu_s=1.0)),
     "field": dict(mu_k_ratio=0.6, v_s=1.0, viscous=10.0, targets=(2.0, 12.0), mu_s=(4000.0, 12000.0), T=60.0,
                   T_quick=20.0, dt=4e-3, cells=100, solver="pde", series=dict(target=6.0, mu_s=8000.0)),
     # stiff PI: kp = ki/ω-scale = 50 Z (|r| ≈ 0.96); ZTorque ki = 0.25 Z ω₁ (|r(iω₁)| ≈ 0.125);
