@@ -118,6 +118,8 @@ from typing import Sequence
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
+from . import banded_local as _local
+from .banded_local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice  # noqa: F401 (re-exported)
 from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from .errors import ConvergenceError, NonFiniteError
 from .pwl import law_table, node_tables, quantise_slopes, resolvent_tables
@@ -152,21 +154,9 @@ paired against 2048): 1024 1.08, 4096 1.04."""
 SPECIAL_MAX = 64
 """Most entries whose laws have no piecewise-linear table (module docstring, "Special entries")
 beside tabled ones for which the compiled passes and the chain method are still used."""
-SPECIAL_SWEEPS = 30
-"""Most block Gauss–Seidel sweeps of a local pass with special entries (:meth:`BandedInclusion._chain_special`)."""
 _IDENTITY_TABLE = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(2))   # the table of Zero: J = identity
 POOL_SIZE = 64
 """Most work vectors an inclusion keeps between solves (:meth:`BandedInclusion._new`)."""
-CHAIN_STORE = 4_000_000
-"""Most breakpoints the chain method of a local pass may store (two float64 arrays of this length,
-64 MB): beyond it the pass is solved by the iterative method instead."""
-CHAIN_TUBE = 1e5
-"""The local passes first run :func:`monotone.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
-(r the largest row residual in the window, in velocity units) within the comparison box: short maps
-when the iterate is already close, and the result counts only if certified (inside the tube);
-otherwise the box itself.  Measured over the 2000-step benchmark run at 1e5 cells, two steppers
-stepped alternately in one process (paired CPU ratios against 1e4): 1e3 1.18, 1e5 0.90, 3e5 0.92,
-1e6 0.97; the box alone (0) took 13-59 ms per dumped worst step where 1e4 took 11-30 ms."""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -696,61 +686,8 @@ class BandedInclusion:
                                                     "window_iterations": witers})
 
     def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False):
-        """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
-        ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
-        cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
-        of the form (R), strongly convex: a principal block of H̃; solved by this class without
-        windows).  Returns (u with the windows replaced, iterations, windows) or None when the
-        residual is not local (the windows cover more than a quarter of the entries; with ``wide``
-        and the exact chain method any part) or a window solve fails."""
-        w, n = self.window, self.n
-        limit = n if (wide and self._chain is not None) else n // 4
-        if self._k is not None:
-            if self._idx is None:
-                self._idx = np.empty(n, np.int64)
-            idx = self._idx
-            cnt = self._k.rows_above(self.s, e, self._hdinv, thr_rows, limit, idx)
-            if cnt < 0:
-                return None                   # the windows would cover more than the limit
-            bad = idx[:cnt]
-        else:
-            bad = np.flatnonzero(np.abs(self.s * e) * self._hdinv > thr_rows)
-        if bad.size == 0:
-            return None
-        cuts = np.flatnonzero(np.diff(bad) > 2 * w) + 1
-        wins = [(max(0, int(c[0]) - w), min(n, int(c[-1]) + w + 1)) for c in np.split(bad, cuts)]
-        if sum(hi - lo for lo, hi in wins) > limit:
-            return None
-        u2 = self._new()
-        u2[:] = u
-        s, bands = self.s, self._bands_y
-        iters = 0
-        for lo, hi in wins:
-            bw = b[lo:hi].copy()
-            for k in range(1, len(bands)):                # the coupling to the entries held fixed
-                ek = bands[k]
-                for j in range(lo, min(lo + k, hi)):      # rows coupled to entries left of the window
-                    if j - k >= 0:
-                        bw[j - lo] -= ek[j - k] * (u2[j - k] / s[j - k])
-                for j in range(max(hi - k, lo), hi):      # ... and right of it
-                    if j + k < n:
-                        bw[j - lo] -= ek[j] * (u2[j + k] / s[j + k])
-            yw = u2[lo:hi] / s[lo:hi]
-            if self._chain is not None:
-                rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * self._hdinv[lo:hi]))
-                yc = self._chain_special(lo, hi, bw, yw, CHAIN_TUBE * rmax)
-                if yc is not None:
-                    u2[lo:hi] = s[lo:hi] * yc
-                    iters += 1
-                    continue
-            sub = self._restrict(lo, hi, 4 * cap)
-            try:
-                r = sub.solve(bw, y0=yw)
-            except ConvergenceError:
-                return None
-            u2[lo:hi] = s[lo:hi] * r.value
-            iters += r.iterations
-        return u2, iters, len(wins)
+        """One round of local passes (:func:`monotone.banded_local.window_pass`)."""
+        return _local.window_pass(self, u, b, e, thr_rows, cap, wide)
 
     def _resolvent_runs(self, group_keys):
         """The metric groups as contiguous runs (lo, hi, law key, μ) for
@@ -769,108 +706,9 @@ class BandedInclusion:
                 return None
         return runs
 
-    def _chain_special(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
-        """The restricted problem on lo..hi−1 by the chain method (:meth:`_chain_window`); with
-        special entries in the window (module docstring, "Special entries") by block Gauss–Seidel:
-        the tabled segments between them by the chain method with the special entries held fixed,
-        then each special entry by its exact scalar resolvent with its neighbours held fixed,
-        repeated until the special entries change by less than rounding (at most
-        :data:`SPECIAL_SWEEPS` sweeps).  None if a chain solve is not certified."""
-        sp = self._spec_idx
-        a, b = np.searchsorted(sp, lo), np.searchsorted(sp, hi)
-        if a == b:
-            return self._chain_window(lo, hi, bw, yw, delta)
-        loc = sp[a:b] - lo                                  # the special entries of the window
-        m = hi - lo
-        cuts = np.concatenate([[-1], loc, [m]])
-        segs = [(int(cuts[i]) + 1, int(cuts[i + 1])) for i in range(cuts.size - 1) if cuts[i + 1] > cuts[i] + 1]
-        d, e = self._bands_y[0][lo:hi], self._bands_y[1][lo:hi - 1]
-        s = self.s[lo:hi]
-        c = self.lam * self.w[lo:hi]
-        y = yw.copy()
-        for _ in range(SPECIAL_SWEEPS):
-            for sa, sb in segs:
-                rhs = bw[sa:sb].copy()
-                if sa > 0:
-                    rhs[0] -= e[sa - 1] * y[sa - 1]
-                if sb < m:
-                    rhs[-1] -= e[sb - 1] * y[sb]
-                ys = self._chain_window(lo + sa, lo + sb, rhs, y[sa:sb], delta)
-                if ys is None:
-                    return None
-                y[sa:sb] = ys
-            change = 0.0
-            for j in loc:
-                t = bw[j]
-                if j > 0:
-                    t -= e[j - 1] * y[j - 1]
-                if j < m - 1:
-                    t -= e[j] * y[j + 1]
-                # d_j y + c_j F(s_j y) ∋ t  ⇔  u = s_j y = J_{μF}(s_j t/d_j), μ = c_j s_j/d_j (μγ < 1: H̃_jj > 0)
-                mu = c[j] * s[j] / d[j]
-                yj = self._scalar_res(lo + j)(s[j] * t / d[j], mu) / s[j]
-                change = max(change, abs(yj - y[j]) / (1.0 + abs(yj)))
-                y[j] = yj
-            if change <= 4 * _EPS:
-                break
-        return y
-
-    def _chain_window(self, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
-        """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
-        :func:`monotone.chain.chain_solve`: first on the tube yw ± delta within the comparison box
-        (short maps), then, if that result is not certified, on the box itself (always certified
-        up to rounding); None if neither is."""
-        chain_box, chain_solve = self._chain_mod.chain_box, self._chain_mod.chain_solve
-        node, off, tu, tlo, thi, tq, f0 = self._chain
-        d, e = self._bands_y[0][lo:hi], self._bands_y[1][lo:hi - 1]
-        c = self.lam * self.w[lo:hi]
-        bw = np.ascontiguousarray(bw)
-        Y = chain_box(d, e, bw, c, f0[lo:hi])
-        y = np.empty(hi - lo)
-        args = (d, e, bw, c, self.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
-        if delta > 0:
-            status, _ = chain_solve(*args, np.maximum(yw - delta, -Y), np.minimum(yw + delta, Y), y, CHAIN_STORE)
-            if status == 0:
-                return y
-        status, _ = chain_solve(*args, -Y, Y, y, CHAIN_STORE)
-        return y if status == 0 else None
-
     def _restrict(self, lo: int, hi: int, max_iter: int) -> "BandedInclusion":
-        """The inclusion on the entries lo..hi−1 with the others held fixed (their coupling moves to
-        the right-hand side, done by the caller), without local passes and with the stopping test in
-        rows: a principal block of H̃, so positive definite with no check, and this inclusion's
-        metric Γ is valid for it (Gershgorin row sums of a principal block are smaller); built by
-        slicing, O(hi − lo)."""
-        sub = object.__new__(BandedInclusion)
-        sl = slice(lo, hi)
-        sub.n, sub.lam, sub.w, sub.s = hi - lo, self.lam, self.w[sl], self.s[sl]
-        sub.tol, sub.max_iter, sub.window, sub._kw = self.tol, int(max_iter), None, self._kw
-        sub._bands_y = [bk[lo:hi - k] for k, bk in enumerate(self._bands_y)]
-        sub._rows = sub._hdinv = self._hdinv[sl]
-        sub._A0, sub._cw = self._A0[sl], self._cw[sl]
-        sub._sr = np.ascontiguousarray(sub.s * sub._rows)
-        sub._laws = self._laws[sl]
-        sub.Hu = [hk[lo:hi - k] for k, hk in enumerate(self.Hu)]
-        sub._Ht = [hk[lo:hi - k] for k, hk in enumerate(self._Ht)]
-        sub.Ht0, sub.c, sub.Gam, sub.Ginv, sub._winv = sub._Ht[0], self.c[sl], self.Gam[sl], self.Ginv[sl], self._winv[sl]
-        sub._cert_dinv, sub.exact, sub._k = (None if self._cert_dinv is None else self._cert_dinv[sl]), self.exact, self._k
-        sub._chain = sub._pwl = None
-        sub._free = sub._fact = None
-        sub._pool, sub._taken, sub._ginv_c, sub._unit_scale = [], [], self._ginv_c[sl], self._unit_scale
-        sub._idx = None
-        sub._sinv = self._sinv[sl]
-        sub._far = 0.0                                # (no skipping in the restricted problems)
-        sub.groups = []
-        for sel, res, slope, mu, g in self.groups:
-            if isinstance(sel, slice):
-                a, b = max(sel.start, lo), min(sel.stop, hi)
-                if a < b:
-                    sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
-            else:
-                idx = sel[(sel >= lo) & (sel < hi)] - lo
-                if idx.size:
-                    sub.groups.append((as_slice(idx), res, slope, mu, g))
-        return sub
+        """The inclusion on lo..hi−1 with the others held fixed (:func:`monotone.banded_local.restrict`)."""
+        return _local.restrict(self, lo, hi, max_iter)
 
     def _free_solve(self, bu):
         """H̃⁻¹ b_u (factorised once)."""
@@ -954,10 +792,3 @@ class BandedInclusion:
             bands.append(ee)
         rhs[pin] = dP
         return spd_solve(bands, rhs), 0
-
-
-def as_slice(idx: np.ndarray):
-    """A contiguous index array as a slice (views instead of gathers)."""
-    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
-        return slice(int(idx[0]), int(idx[-1]) + 1)
-    return idx
