@@ -116,7 +116,7 @@ from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solv
 from .errors import ConvergenceError, NonFiniteError
 from .pwl import law_tables, node_tables, quantise_slopes, resolvent_tables
 from .results import ResolventResult, check_lambda
-from .scalar import ScalarLaw
+from .scalar import ScalarLaw, batch_laws
 from .spaces import dot
 
 __all__ = ["law_hooks", "BandedInclusion", "as_slice"]
@@ -241,14 +241,14 @@ class BandedInclusion:
         # law variables u = s y: H_u = S⁻¹ H S⁻¹, c = λ w / s, b_u = b / s
         self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
         self.c = lam * w / s
-        by_id: dict[int, list[int]] = {}
-        for i, law in enumerate(laws):
-            by_id.setdefault(id(law), []).append(i)
+        # the groups: a law object's entries, a family of one class as ONE law with array
+        # parameters (monotone.scalar.batch_laws: a callable ξ ↦ Coulomb(level(ξ)) costs one law)
+        batches = batch_laws(laws)
         gam = np.zeros(n)
-        hooks = {}
-        for key, idx in by_id.items():
-            hooks[key] = law_hooks(laws[idx[0]])
-            gam[idx] = hooks[key][2]
+        hooks = []
+        for law, idx in batches:
+            hooks.append(law_hooks(law))
+            gam[idx] = hooks[-1][2]
         self.Ht0 = self.Hu[0] - self.c * gam            # diagonal of H̃ = H_u − diag(c γ)
         Ht = [self.Ht0] + self.Hu[1:]
         if not spd_factor_check(Ht):
@@ -262,21 +262,25 @@ class BandedInclusion:
             rows[k:] += np.abs(self.Hu[k])
         mu_ideal = beta * self.c / rows                  # μ_i = Γ_i c_i with Γ_i = β / row sum
         self.groups = []                                 # (idx or slice, resolvent, slope, μ, γ)
-        group_keys = []                                  # the law (by id) of each group
+        group_keys = []                                  # (batch, the positions of its entries there)
+        self._group_laws = []                            # the law of each group (array parameters: its entries')
         self.exact = True
         self.Gam = np.empty(n)
-        for key, idx in by_id.items():
-            idx = np.asarray(idx)
+        for key, (law, idx) in enumerate(batches):
             res, slope, g, exact = hooks[key]
             self.exact &= exact
             k = np.floor(np.log2(mu_ideal[idx]))
             for kk in np.unique(k):
-                sub = idx[k == kk]
+                m = k == kk
+                sub = idx[m]
                 mu = float(np.min(mu_ideal[sub]))
                 self.Gam[sub] = mu / self.c[sub]
                 sel = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == sub.size else sub
-                self.groups.append((sel, res, slope, mu, g))
-                group_keys.append(key)
+                glaw = law if law.size is None or m.all() else law.take(np.flatnonzero(m))
+                r_, s_ = (res, slope) if glaw is law else law_hooks(glaw)[:2]
+                self.groups.append((sel, r_, s_, mu, g))
+                self._group_laws.append(glaw)
+                group_keys.append((key, np.flatnonzero(m)))
         self.Ginv = 1.0 / self.Gam
         self._Ht = Ht
         self._winv = 1.0 / w
@@ -291,11 +295,11 @@ class BandedInclusion:
         self._k = _kernels() if len(Ht) == 2 else None
         # piecewise-linear laws (their pieces() as tables, monotone.pwl): the exact finite
         # method of the local passes (monotone.chain, on an M-matrix H) and T(u) in one compiled pass
-        tables = law_tables(laws, by_id) if self._k is not None else None
+        tables = law_tables(batches) if self._k is not None else None
         self._chain = self._pwl = None
         if tables is not None:
             if self.window is not None and not np.any(self._bands_y[1] > 0):
-                self._chain = node_tables(laws, by_id, tables, n)
+                self._chain = node_tables(batches, tables, n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
             runs = self._resolvent_runs(group_keys)
@@ -331,8 +335,8 @@ class BandedInclusion:
         """(z, p, R, ‖R‖) at u."""
         if self._pwl is not None:
             z, p, R = self._new(), self._new(), self._new()
-            cut, off, tu, zlo, zhi, a, _ = self._pwl
-            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
+            cut, off, tu, zlo, zhi, a, _, aoff, kn = self._pwl
+            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self.Ginv, cut, off, aoff, kn, tu, zlo, zhi,
                                    a, z, p, R)
             return z, p, R, math.sqrt(acc)
         z, p = self._T(u, bu)
@@ -346,8 +350,9 @@ class BandedInclusion:
         """(u + t d, z, p, R, ‖R‖)."""
         if self._pwl is not None:
             ut, z, p, R = self._new(), self._new(), self._new(), self._new()
-            cut, off, tu, zlo, zhi, a, _ = self._pwl
-            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self.Ginv, cut, off, tu, zlo, zhi,
+            cut, off, tu, zlo, zhi, a, _, aoff, kn = self._pwl
+            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self.Ginv, cut, off, aoff, kn, tu,
+                                   zlo, zhi,
                                    a, ut, z, p, R)
             return ut, z, p, R, math.sqrt(acc)
         if self._k is not None:
@@ -381,8 +386,8 @@ class BandedInclusion:
     def _slopes(self, z, p):
         P = self._new()
         if self._pwl is not None:
-            cut, off, _, zlo, zhi, _, aq = self._pwl
-            self._k.pwl_slopes(z, cut, off, zlo, zhi, aq, P)
+            cut, off, _, zlo, zhi, _, aq, aoff, kn = self._pwl
+            self._k.pwl_slopes(z, cut, off, aoff, kn, zlo, zhi, aq, P)
             return P
         for sel, res, slope, mu, gm in self.groups:
             if gm > 0:
@@ -657,8 +662,9 @@ class BandedInclusion:
                 return None
             idx = np.arange(sel.start, sel.stop) if isinstance(sel, slice) else np.asarray(sel)
             brk = np.flatnonzero(np.diff(idx) != 1) + 1
+            key, pos = group_keys[g]
             for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [idx.size]])):
-                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, group_keys[g], mu))
+                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, key, mu, int(pos[lo])))
             if len(runs) > max(8, self.n // 8):
                 return None
         return runs
@@ -708,16 +714,25 @@ class BandedInclusion:
         sub._idx = None
         sub._sinv = self._sinv[sl]
         sub._far = 0.0                                # (no skipping in the restricted problems)
-        sub.groups = []
-        for sel, res, slope, mu, g in self.groups:
+        sub.groups, sub._group_laws = [], []
+        for (sel, res, slope, mu, g), law in zip(self.groups, self._group_laws):
             if isinstance(sel, slice):
                 a, b = max(sel.start, lo), min(sel.stop, hi)
                 if a < b:
+                    if law.size is not None and (a, b) != (sel.start, sel.stop):   # its entries' parameters
+                        law = law.take(slice(a - sel.start, b - sel.start))
+                        res, slope = law_hooks(law)[:2]
                     sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
+                    sub._group_laws.append(law)
             else:
-                idx = sel[(sel >= lo) & (sel < hi)] - lo
+                keep = (sel >= lo) & (sel < hi)
+                idx = sel[keep] - lo
                 if idx.size:
+                    if law.size is not None and not keep.all():
+                        law = law.take(keep)
+                        res, slope = law_hooks(law)[:2]
                     sub.groups.append((as_slice(idx), res, slope, mu, g))
+                    sub._group_laws.append(law)
         return sub
 
     def _free_solve(self, bu):

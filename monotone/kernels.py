@@ -306,8 +306,9 @@ def ldl_solve(piv, mul, b, x):
 # piecewise-linear graph F with kinks u_0 < ... < u_{K−1} (values [f_lo, f_hi] at the kinks) is flat,
 # = u_k, on [zlo_k, zhi_k] = u_k + μ[f_lo_k, f_hi_k], and affine with slope a_k = 1/(1 + μ q_k) between
 # (q_k the graph's slopes, left of u_0 ... right of u_{K−1}).  The entries come in groups (one law
-# object and one μ each), contiguous runs [cut_g, cut_{g+1}); group g has the kinks at
-# tu[off_g:off_{g+1}] and the slopes at ta[off_g + g : off_{g+1} + g + 1].  Each group is processed on
+# and one μ each), contiguous runs [cut_g, cut_{g+1}); group g has the kinks at tu[off_g:off_{g+1}]
+# and the slopes at ta[aoff_g:aoff_{g+1}]: one table for the run (kn_g = 0), or, for a law with
+# array parameters, one table of kn_g kinks per entry.  Each group is processed on
 # views indexed from 0: numba then knows the indices are non-negative and vectorises (an index
 # range starting at a variable made the same loop four times slower).
 @nb.njit(**_FAST)
@@ -349,27 +350,70 @@ def _pwl_group(z, p, R, u, ginv, tu, tzlo, tzhi, ta):
     return acc
 
 
-_vi = nb.int64[::1]
-
-
-@_kernel(nb.float64(_v, _v, _v, _v, _v, _v, _vi, _vi, _v, _v, _v, _v, _v, _v, _v), fast=True)
-def pwl_eval(d, e, u, b, gam, ginv, cut, off, tu, tzlo, tzhi, ta, z, p, R):
-    """z = u − Γ(H̃u − b), p = T(u) = the tabled resolvents at z, R = u − p; returns Σ Γ⁻¹R²."""
-    fb_point(d, e, u, b, gam, z)
+@nb.njit(**_FAST)
+def _pwl_entries(z, p, R, u, ginv, K, tu, tzlo, tzhi, ta):
+    """:func:`_pwl_group` for a run whose entries have a table each (a law with array
+    parameters): entry i has the kinks tu[iK:(i+1)K] and the slopes ta[i(K+1):(i+1)(K+1)]."""
     acc = 0.0
-    for g in range(cut.size - 1):
-        lo, hi, a0, a1 = cut[g], cut[g + 1], off[g], off[g + 1]
-        acc += _pwl_group(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], tu[a0:a1], tzlo[a0:a1],
-                          tzhi[a0:a1], ta[a0 + g:a1 + g + 1])
+    if K == 1:                        # Coulomb with array parameters: branch-free
+        for i in range(z.size):
+            zi = z[i]
+            a = zi - tzlo[i]
+            b = zi - tzhi[i]
+            pi = tu[i] + ta[2 * i] * (a if a < 0.0 else 0.0) + ta[2 * i + 1] * (b if b > 0.0 else 0.0)
+            p[i] = pi
+            r = u[i] - pi
+            R[i] = r
+            acc += ginv[i] * r * r
+        return acc
+    for i in range(z.size):
+        zi = z[i]
+        o = i * K
+        s = i * (K + 1)
+        k = 0
+        while k < K and zi > tzhi[o + k]:
+            k += 1
+        if k < K and zi >= tzlo[o + k]:
+            pi = tu[o + k]
+        elif k == 0:
+            pi = tu[o] + (zi - tzlo[o]) * ta[s]
+        else:
+            pi = tu[o + k - 1] + (zi - tzhi[o + k - 1]) * ta[s + k]
+        p[i] = pi
+        r = u[i] - pi
+        R[i] = r
+        acc += ginv[i] * r * r
     return acc
 
 
-@_kernel(nb.float64(_v, _v, _v, _v, nb.float64, _v, _v, _v, _vi, _vi, _v, _v, _v, _v, _v, _v, _v, _v), fast=True)
-def pwl_line(d, e, u, dd, t, b, gam, ginv, cut, off, tu, tzlo, tzhi, ta, ut, z, p, R):
+_vi = nb.int64[::1]
+
+
+@_kernel(nb.float64(_v, _v, _v, _v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v, _v), fast=True)
+def pwl_eval(d, e, u, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p, R):
+    """z = u − Γ(H̃u − b), p = T(u) = the tabled resolvents at z, R = u − p; returns Σ Γ⁻¹R².
+    Run g: entries cut[g]..cut[g+1]−1, kinks tu[off[g]:off[g+1]], slopes ta from aoff[g]; one
+    table for the run (kn[g] = 0) or one of kn[g] kinks per entry (a law with array parameters)."""
+    fb_point(d, e, u, b, gam, z)
+    acc = 0.0
+    for g in range(cut.size - 1):
+        lo, hi, a0, a1, s0, s1 = cut[g], cut[g + 1], off[g], off[g + 1], aoff[g], aoff[g + 1]
+        if kn[g] == 0:
+            acc += _pwl_group(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], tu[a0:a1], tzlo[a0:a1],
+                              tzhi[a0:a1], ta[s0:s1])
+        else:
+            acc += _pwl_entries(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], kn[g], tu[a0:a1], tzlo[a0:a1],
+                                tzhi[a0:a1], ta[s0:s1])
+    return acc
+
+
+@_kernel(nb.float64(_v, _v, _v, _v, nb.float64, _v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v, _v, _v),
+         fast=True)
+def pwl_line(d, e, u, dd, t, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, ut, z, p, R):
     """u_t = u + t·dd, then :func:`pwl_eval` at u_t."""
     for i in range(u.size):
         ut[i] = u[i] + t * dd[i]
-    return pwl_eval(d, e, ut, b, gam, ginv, cut, off, tu, tzlo, tzhi, ta, z, p, R)
+    return pwl_eval(d, e, ut, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p, R)
 
 
 @nb.njit(**_OPTS)
@@ -390,13 +434,27 @@ def _pwl_group_slopes(z, tzlo, tzhi, tP, P):
         P[i] = 0.0 if (k < K and zi >= tzlo[k]) else tP[k]
 
 
-@_kernel(nb.void(_v, _vi, _vi, _v, _v, _v, _v))
-def pwl_slopes(z, cut, off, tzlo, tzhi, tP, P):
+@nb.njit(**_OPTS)
+def _pwl_entries_slopes(z, K, tzlo, tzhi, tP, P):
+    for i in range(z.size):
+        zi = z[i]
+        o = i * K
+        k = 0
+        while k < K and zi > tzhi[o + k]:
+            k += 1
+        P[i] = 0.0 if (k < K and zi >= tzlo[o + k]) else tP[i * (K + 1) + k]
+
+
+@_kernel(nb.void(_v, _vi, _vi, _vi, _vi, _v, _v, _v, _v))
+def pwl_slopes(z, cut, off, aoff, kn, tzlo, tzhi, tP, P):
     """P = dJ/dz at z for the tabled resolvents: 0 on a flat part (sticking), else the piece's
-    slope a_k (``tP``: the slopes as the caller quantised them)."""
+    slope a_k (``tP``: the slopes as the caller quantised them); runs as in :func:`pwl_eval`."""
     for g in range(cut.size - 1):
-        lo, hi, a0, a1 = cut[g], cut[g + 1], off[g], off[g + 1]
-        _pwl_group_slopes(z[lo:hi], tzlo[a0:a1], tzhi[a0:a1], tP[a0 + g:a1 + g + 1], P[lo:hi])
+        lo, hi, a0, a1, s0, s1 = cut[g], cut[g + 1], off[g], off[g + 1], aoff[g], aoff[g + 1]
+        if kn[g] == 0:
+            _pwl_group_slopes(z[lo:hi], tzlo[a0:a1], tzhi[a0:a1], tP[s0:s1], P[lo:hi])
+        else:
+            _pwl_entries_slopes(z[lo:hi], kn[g], tzlo[a0:a1], tzhi[a0:a1], tP[s0:s1], P[lo:hi])
 
 
 @_kernel(nb.types.Tuple((nb.boolean, nb.float64, nb.float64))(_v, _v, _v, _v, _v), fast=True)

@@ -13,10 +13,9 @@ import math
 
 import numpy as np
 
-from .numbers import real_number
 from .operators import Inverse, MaximalMonotone, ZeroOperator
 from .results import ResolventResult
-from .scalar import ScalarLaw
+from .scalar import ScalarLaw, law_parameter
 from .sets import ConvexSet
 from .smooth import MonotoneFunction
 from .spaces import Space, as_space
@@ -24,9 +23,27 @@ from .spaces import Space, as_space
 __all__ = ["Coulomb", "Saturation", "DeadZone", "NormalCone", "Relay", "Zero"]
 
 
-def _num(cls: str, name: str, value) -> float:
-    """A law's parameter as a float: a real number (monotone.numbers), ±inf allowed (bounds)."""
-    return real_number(f"{cls}: {name}", value, kind="a number", finite=False)
+def _num(cls: str, name: str, value):
+    """A bound of a law: a real number (monotone.numbers) or a 1-D array of them, ±inf allowed."""
+    return law_parameter(cls, name, value, finite=False)
+
+
+def _one_size(law) -> None:
+    """The array parameters of a law have one length (numbers broadcast against them)."""
+    sizes = {np.size(getattr(law, p)) for p in type(law)._params if np.ndim(getattr(law, p)) == 1}
+    if len(sizes) > 1:
+        raise ValueError(f"{type(law).__name__}: array parameters must have one length (one value per entry), "
+                         f"got lengths {sorted(sizes)}")
+
+
+def _no_float_resolver(law) -> None:
+    if law.size is not None:
+        raise ValueError(f"{type(law).__name__} has array parameters ({law.size} entries): its float resolver is "
+                         "per entry, use law.entry(i).scalar_resolver()")
+
+
+def _all(a) -> bool:
+    return bool(np.all(a))
 
 
 class Coulomb(ScalarLaw):
@@ -39,13 +56,13 @@ class Coulomb(ScalarLaw):
 
     _params = ("level", "viscous")  # scalar parameters: Nemytskii batches laws of this class
 
-    def __init__(self, level: float = 1.0, viscous: float = 0.0):
-        level, viscous = _num("Coulomb", "level", level), _num("Coulomb", "viscous", viscous)
-        if not np.isfinite(level) or level < 0:
-            raise ValueError(f"Coulomb: level must be finite and >= 0, got {level}")
-        if not np.isfinite(viscous) or viscous < 0:
-            raise ValueError(f"Coulomb: viscous must be finite and >= 0 (a negative viscous part is not monotone), got {viscous}")
-        self.level, self.viscous = level, viscous
+    def __init__(self, level=1.0, viscous=0.0):
+        """``level``, ``viscous``: numbers, or 1-D arrays (one value per entry: a law whose
+        parameters vary along the string, evaluated at the cost of one law)."""
+        self.level = law_parameter("Coulomb", "level", level, ">= 0")
+        self.viscous = law_parameter("Coulomb", "viscous", viscous, ">= 0",
+                                     what="a negative viscous part is not monotone")
+        _one_size(self)
 
     def _resolvent(self, x, lam):
         # soft thresholding as x − clip(x, −t, t) (two passes instead of five; clip written as
@@ -63,7 +80,13 @@ class Coulomb(ScalarLaw):
         hi = np.where(v < 0, -self.level, self.level) + base
         return lo, hi
 
+    def _family(self) -> tuple:
+        return (bool(np.all(np.asarray(self.viscous) > 0)),)   # the inverse: DeadZone or NormalCone
+
     def _range(self):
+        if self.size is not None:
+            v = np.broadcast_to(self.viscous, (self.size,)) > 0
+            return np.where(v, -np.inf, -self.level), np.where(v, np.inf, self.level)
         return (-np.inf, np.inf) if self.viscous > 0 else (-self.level, self.level)
 
     def potential(self, v):
@@ -72,6 +95,7 @@ class Coulomb(ScalarLaw):
         return self._out(self.level * np.abs(v) + 0.5 * self.viscous * v * v, v)
 
     def scalar_resolver(self):
+        _no_float_resolver(self)
         level, visc = self.level, self.viscous
         copysign = math.copysign
 
@@ -99,9 +123,7 @@ class Coulomb(ScalarLaw):
 
     def conjugate(self) -> ScalarLaw:
         """a|u| + b u²/2: phi* = (1/2b) max(|z| - a, 0)² (DeadZone), or the indicator of |z| <= a."""
-        if self.viscous > 0:
-            return DeadZone(self.level, 1.0 / self.viscous)
-        return NormalCone(-self.level, self.level)
+        return self.inverse()
 
     def pieces(self):
         a, b = self.level, self.viscous
@@ -111,11 +133,17 @@ class Coulomb(ScalarLaw):
 
     def inverse(self) -> ScalarLaw:
         """F^{-1}: a dead zone of width ``level`` and slope 1/viscous, or N_[-level, level] if viscous = 0."""
-        if self.viscous > 0:
-            if not np.isfinite(1.0 / self.viscous):
+        if _all(np.asarray(self.viscous) > 0):
+            with np.errstate(over="ignore", divide="ignore"):
+                inv = 1.0 / self.viscous
+            if not _all(np.isfinite(inv)):
                 raise ValueError(f"Coulomb.inverse: viscous={self.viscous} is too small, 1/viscous overflows")
-            return DeadZone(self.level, 1.0 / self.viscous)
-        return NormalCone(-self.level, self.level)
+            return DeadZone(self.level, inv)
+        if _all(np.asarray(self.viscous) == 0):
+            return NormalCone(-self.level, self.level)
+        raise ValueError("Coulomb.inverse: a Coulomb law with array parameters whose viscous part is 0 at some "
+                         "entries and > 0 at others has no inverse of one class; take the two groups apart "
+                         "(law.take)")
 
     def __repr__(self) -> str:
         return f"Coulomb(level={self.level}, viscous={self.viscous})"
@@ -127,12 +155,9 @@ class Saturation(ScalarLaw):
     _params = ("level", "slope")  # scalar parameters: Nemytskii batches laws of this class
 
     def __init__(self, level: float = 1.0, slope: float = 1.0):
-        level, slope = _num("Saturation", "level", level), _num("Saturation", "slope", slope)
-        if not np.isfinite(level) or level <= 0:
-            raise ValueError(f"Saturation: level must be finite and > 0, got {level}")
-        if not np.isfinite(slope) or slope <= 0:
-            raise ValueError(f"Saturation: slope must be finite and > 0 (slope <= 0 is not monotone or trivial), got {slope}")
-        self.level, self.slope = level, slope
+        self.level = law_parameter("Saturation", "level", level, "> 0")
+        self.slope = law_parameter("Saturation", "slope", slope, "> 0", what="slope <= 0 is not monotone or trivial")
+        _one_size(self)
 
     def _resolvent(self, x, lam):
         lin = x / (1.0 + lam * self.slope)
@@ -186,12 +211,9 @@ class DeadZone(ScalarLaw):
     _params = ("width", "slope")  # scalar parameters: Nemytskii batches laws of this class
 
     def __init__(self, width: float, slope: float = 1.0):
-        width, slope = _num("DeadZone", "width", width), _num("DeadZone", "slope", slope)
-        if not np.isfinite(width) or width < 0:
-            raise ValueError(f"DeadZone: width must be finite and >= 0, got {width}")
-        if not np.isfinite(slope) or slope <= 0:
-            raise ValueError(f"DeadZone: slope must be finite and > 0, got {slope}")
-        self.width, self.slope = width, slope
+        self.width = law_parameter("DeadZone", "width", width, ">= 0")
+        self.slope = law_parameter("DeadZone", "slope", slope, "> 0")
+        _one_size(self)
 
     def _resolvent(self, x, lam):
         a = np.abs(x)
@@ -247,9 +269,10 @@ class NormalCone(ScalarLaw):
 
     def __init__(self, lo: float = 0.0, hi: float = np.inf):
         lo, hi = _num("NormalCone", "lo", lo), _num("NormalCone", "hi", hi)
-        if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
+        if not _all((lo <= hi) & (lo != np.inf) & (hi != -np.inf)):
             raise ValueError(f"NormalCone: need lo <= hi describing a nonempty interval, got lo={lo}, hi={hi}")
         self.lo, self.hi = lo, hi
+        _one_size(self)
 
     def _resolvent(self, x, lam):
         return np.clip(x / (1.0 + lam * self.viscous), self.lo, self.hi)
@@ -267,11 +290,10 @@ class NormalCone(ScalarLaw):
         return self.lo, self.hi
 
     def _range(self):
-        if self.lo == self.hi:
-            return -np.inf, np.inf
-        lo = -np.inf if (np.isfinite(self.lo) or self.viscous > 0) else 0.0
-        hi = np.inf if (np.isfinite(self.hi) or self.viscous > 0) else 0.0
-        return lo, hi
+        pt = np.asarray(self.lo == self.hi)
+        lo = np.where(pt | np.isfinite(self.lo) | (np.asarray(self.viscous) > 0), -np.inf, 0.0)
+        hi = np.where(pt | np.isfinite(self.hi) | (np.asarray(self.viscous) > 0), np.inf, 0.0)
+        return (float(lo), float(hi)) if np.ndim(lo) == 0 else (lo, hi)
 
     def potential(self, v):
         v = np.asarray(v, dtype=float)
@@ -327,10 +349,8 @@ class _ViscousNormalCone(NormalCone):
 
     def __init__(self, lo: float, hi: float, viscous: float):
         super().__init__(lo, hi)
-        viscous = _num("NormalCone", "viscous", viscous)
-        if not np.isfinite(viscous) or viscous <= 0:
-            raise ValueError(f"viscous must be finite and > 0, got {viscous}")
-        self.viscous = viscous
+        self.viscous = law_parameter("NormalCone", "viscous", viscous, "> 0")
+        _one_size(self)
 
     def inverse(self) -> ScalarLaw:
         c, lo, hi = self.viscous, self.lo, self.hi
@@ -351,9 +371,10 @@ class Relay(ScalarLaw):
 
     def __init__(self, lo: float = -1.0, hi: float = 1.0):
         lo, hi = _num("Relay", "lo", lo), _num("Relay", "hi", hi)
-        if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
+        if not _all((lo <= hi) & (lo != np.inf) & (hi != -np.inf)):
             raise ValueError(f"Relay: need lo <= hi describing a nonempty interval, got lo={lo}, hi={hi}")
         self.lo, self.hi = lo, hi
+        _one_size(self)
 
     def _resolvent(self, x, lam):
         with np.errstate(invalid="ignore"):

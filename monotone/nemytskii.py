@@ -1,47 +1,19 @@
 """Nemytskii (pointwise) relations (B x)_i = F_i(s_i x_i) of scalar laws (eq. (3.1), Prop. 3.3)."""
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from .operators import Inverse, MaximalMonotone
 from .results import ResolventResult, check_lambda, resolvent_path
-from .scalar import ScalarLaw
+from .scalar import ScalarLaw, batch_laws
 from .sets import Box, ConvexSet, EmptySet
 from .spaces import Space, as_space
 
 __all__ = ["Nemytskii", "batch_laws"]
 
 _EPS = np.finfo(float).eps
-
-
-def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
-    """Group the entries of a list of laws for vectorised evaluation: (law, indices) pairs.
-
-    Entries sharing a law object form a group; distinct objects of one class that declares its
-    scalar parameters (``_params``) are merged into one "batched" law whose parameters are arrays
-    (the hooks of such a class broadcast elementwise)."""
-    keys: dict[Any, list[int]] = {}
-    for i, law in enumerate(laws):
-        t = type(law)
-        keys.setdefault(t if "_params" in t.__dict__ else id(law), []).append(i)
-    groups = []
-    for key, idx in keys.items():
-        idx = np.array(idx)
-        if isinstance(key, int):
-            groups.append((laws[idx[0]], idx))
-            continue
-        members = [laws[i] for i in idx]
-        first = members[0]
-        if all(m is first for m in members):
-            groups.append((first, idx))
-            continue
-        batched = object.__new__(key)
-        for p in key._params:
-            setattr(batched, p, np.array([getattr(m, p) for m in members], dtype=float))
-        groups.append((batched, idx))
-    return groups
 
 
 class Nemytskii(MaximalMonotone):
@@ -54,8 +26,10 @@ class Nemytskii(MaximalMonotone):
     vectorised by grouping entries that share a law object, and the minimal section is the
     minimal-magnitude selector min{max{0, a_i}, b_i} of Prop. 3.3, step 1.
 
-    The laws' parameters are read at construction (distinct objects of a built-in class are
-    batched into array-parameter copies): build a new Nemytskii after changing a law.
+    The laws' parameters are read at construction (distinct objects of a class declaring
+    ``_params`` are merged into one law with array parameters, :func:`monotone.scalar.batch_laws`;
+    one law with array parameters of size n is entry i's law with the parameters' i-th values):
+    build a new Nemytskii after changing a law.
     """
 
     def __init__(self, X: Space | int, laws: ScalarLaw | Sequence[ScalarLaw], scale=None, name: str = "B"):
@@ -67,6 +41,9 @@ class Nemytskii(MaximalMonotone):
         if isinstance(laws, ScalarLaw):
             laws = [laws] * n
         laws = list(laws)
+        if len(laws) == n and n and all(l is laws[0] for l in laws) and laws[0].size not in (None, n):
+            raise ValueError(f"Nemytskii: a law with array parameters must have one value per entry ({n}), "
+                             f"got {laws[0].size}")
         if len(laws) != n:
             raise ValueError(f"Nemytskii: laws must be one ScalarLaw or a list of {n}, got {len(laws)}")
         for i, law in enumerate(laws):
@@ -144,16 +121,9 @@ class Nemytskii(MaximalMonotone):
     def range(self) -> Box:
         """The closure of R(B) = ∏_i R(F_i) (scaling the argument does not change the range)."""
         lo, hi = np.empty(self.dim), np.empty(self.dim)
-        for ix in self._law_index().values():
-            r = self.laws[ix[0]].range()
-            lo[ix], hi[ix] = r.lower, r.upper
+        for law, idx in self._groups:
+            lo[idx], hi[idx] = law._range()
         return Box(lo, hi)
-
-    def _law_index(self) -> dict[int, list[int]]:
-        by_id: dict[int, list[int]] = {}
-        for i, law in enumerate(self.laws):
-            by_id.setdefault(id(law), []).append(i)
-        return by_id
 
     def minimal_section(self, x) -> np.ndarray:
         """The minimal-magnitude selector F(ξ) = min{max{0, a(ξ)}, b(ξ)} of Prop. 3.3, step 1."""
@@ -198,16 +168,20 @@ class Nemytskii(MaximalMonotone):
 
     def inverse(self) -> MaximalMonotone:
         if self._unit:
-            return Nemytskii(self.space, [law.inverse() for law in self.laws], name=f"{self.name}^-1")
+            inv = [None] * self.dim
+            for law, idx in self._groups:
+                li = law.inverse()
+                for i in idx:
+                    inv[i] = li
+            return Nemytskii(self.space, inv, name=f"{self.name}^-1")
         return Inverse(self)
 
     def _inverse_image(self, y):
         # x_i ∈ (1/s_i) F_i^{-1}(y_i)
         y = self._vec(y, "y")
         lo, hi = np.empty(self.dim), np.empty(self.dim)
-        for ix in self._law_index().values():
-            idx = np.array(ix)
-            lo[idx], hi[idx] = self.laws[ix[0]].inverse().bounds(y[idx])
+        for law, idx in self._groups:
+            lo[idx], hi[idx] = law.inverse().bounds(y[idx])
         if np.any(np.isnan(lo)):
             return EmptySet(self.dim)
         return Box(lo / self.scale, hi / self.scale)

@@ -76,15 +76,34 @@ def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | No
     return u, flo, fhi, q
 
 
-def law_tables(laws, by_id) -> dict | None:
-    """{key: :func:`law_table` of ``laws[by_id[key][0]]``} for the groups of entries ``by_id``
-    (key → the entries sharing one law object), or None if one law has no table."""
-    tables = {}
-    for key, idx in by_id.items():
-        t = law_table(laws[idx[0]])
+def _entry_table(law):
+    """The :func:`law_table` of each entry of a law with array parameters (a list), or None."""
+    memo: dict = {}
+    out = []
+    names = type(law)._params
+    n = law.size
+    vals = [np.broadcast_to(getattr(law, p), (n,)) for p in names]
+    for i in range(n):
+        key = tuple(float(v[i]) for v in vals)
+        t = memo.get(key, False)
+        if t is False:
+            t = memo[key] = law_table(law.entry(i))
         if t is None:
             return None
-        tables[key] = t
+        out.append(t)
+    return out
+
+
+def law_tables(groups) -> list | None:
+    """The :func:`law_table` of each group (law, indices) of :func:`monotone.scalar.batch_laws`:
+    one table for a law with numbers as parameters, a list of one table per entry for a law with
+    array parameters; None if some law has no table."""
+    tables = []
+    for law, idx in groups:
+        t = law_table(law) if law.size is None else _entry_table(law)
+        if t is None:
+            return None
+        tables.append(t)
     return tables
 
 
@@ -92,42 +111,73 @@ def _cat(parts, i):
     return np.ascontiguousarray(np.concatenate([p[i] for p in parts]), dtype=float)
 
 
-def node_tables(laws, by_id, tables, n: int):
+def node_tables(groups, tables, n: int):
     """The tables as :func:`monotone.chain.chain_solve` takes them: (node → table, offsets, kinks,
-    values f_lo, f_hi, slopes) and a point f⁰_j of F_j(0) per entry (for the comparison box)."""
+    values f_lo, f_hi, slopes) and a point f⁰_j of F_j(0) per entry (for the comparison box);
+    ``groups`` and ``tables`` as :func:`law_tables` takes and gives them."""
     tabs, node = [], np.empty(n, np.int64)
-    f0 = []
-    for key, idx in by_id.items():
-        node[np.asarray(idx)] = len(tabs)
-        tabs.append(tables[key])
-        lo, hi = laws[idx[0]].bounds(0.0)
-        f0.append(min(max(0.0, lo), hi))
+    f0 = np.empty(n)
+    for (law, idx), t in zip(groups, tables):
+        idx = np.asarray(idx)
+        if isinstance(t, list):          # one table per entry
+            node[idx] = len(tabs) + np.arange(idx.size)
+            tabs.extend(t)
+        else:
+            node[idx] = len(tabs)
+            tabs.append(t)
+        lo, hi = law.bounds(np.zeros(idx.size))
+        f0[idx] = np.minimum(np.maximum(0.0, lo), hi)
     off = np.zeros(len(tabs) + 1, np.int64)
     for k, t in enumerate(tabs):
         off[k + 1] = off[k] + t[0].size
-    return node, off, _cat(tabs, 0), _cat(tabs, 1), _cat(tabs, 2), _cat(tabs, 3), np.asarray(f0)[node]
+    return node, off, _cat(tabs, 0), _cat(tabs, 1), _cat(tabs, 2), _cat(tabs, 3), f0
 
 
 def resolvent_tables(runs, tables, n: int):
     """The tables of :func:`monotone.kernels.pwl_eval` for the entries in contiguous ``runs``
-    (lo, hi, table key, μ), sorted and covering 0..n−1: (cuts, offsets, kinks u_k, flat parts
-    zlo_k, zhi_k, slopes a = 1/(1 + μq), the slopes as :func:`quantise_slopes` gives them); None if
-    the runs do not cover 0..n−1 exactly once."""
-    cut, parts = [0], []
-    for lo, hi, key, mu in sorted(runs, key=lambda r: r[0]):
+    (lo, hi, table, μ, first), sorted and covering 0..n−1 (``table`` an index into ``tables``;
+    ``first`` the position of entry lo in that table's list when it has one table per entry):
+    (cuts, offsets of the kinks, kinks u_k, flat parts zlo_k, zhi_k, slopes a = 1/(1 + μq), the
+    slopes as :func:`quantise_slopes` gives them, offsets of the slopes, kinks per entry (0: one
+    table for the run)).  A run of one-table-per-entry laws is split where the number of kinks
+    changes.  None if the runs do not cover 0..n−1 exactly once."""
+    cut, parts, kn = [0], [], []
+    for lo, hi, key, mu, first in sorted(runs, key=lambda r: r[0]):
         if lo != cut[-1]:
             return None
-        cut.append(hi)
-        u, flo, fhi, q = tables[key]
-        a = 1.0 / (1.0 + mu * q)
-        parts.append((u, u + mu * flo, u + mu * fhi, a, quantise_slopes(a)))
+        t = tables[key]
+        if not isinstance(t, list):
+            cut.append(hi)
+            kn.append(0)
+            parts.append(_resolvent_part(t, mu))
+            continue
+        ents = t[first:first + hi - lo]
+        j = 0
+        while j < len(ents):                 # runs of entries with the same number of kinks
+            K = ents[j][0].size
+            k = j
+            while k < len(ents) and ents[k][0].size == K:
+                k += 1
+            pp = [_resolvent_part(e, mu) for e in ents[j:k]]
+            parts.append(tuple(np.concatenate([q[i] for q in pp]) for i in range(5)))
+            kn.append(K)
+            cut.append(lo + k)
+            j = k
     if cut[-1] != n:
         return None
     off = np.zeros(len(parts) + 1, np.int64)
+    aoff = np.zeros(len(parts) + 1, np.int64)
     for k, pt in enumerate(parts):
         off[k + 1] = off[k] + pt[0].size
+        aoff[k + 1] = aoff[k] + pt[3].size
     return (np.asarray(cut, np.int64), off, _cat(parts, 0), _cat(parts, 1), _cat(parts, 2), _cat(parts, 3),
-            _cat(parts, 4))
+            _cat(parts, 4), aoff, np.asarray(kn, np.int64))
+
+
+def _resolvent_part(t, mu):
+    u, flo, fhi, q = t
+    a = 1.0 / (1.0 + mu * q)
+    return u, u + mu * flo, u + mu * fhi, a, quantise_slopes(a)
 
 
 def quantise_slopes(P):

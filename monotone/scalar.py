@@ -6,22 +6,55 @@ drill-string solvers.  See :class:`ScalarLaw` for the hooks a law implements.
 """
 from __future__ import annotations
 
-from typing import Callable
+import math
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .numbers import real_array, real_number
 from .operators import MaximalMonotone
 from .results import ResolventResult, check_lambda, resolvent_path
 from .roots import bracketed_roots, scalar_root
 from .sets import ConvexSet, EmptySet, Interval, Point
 from .spaces import Space
 
-__all__ = ["ScalarLaw", "SmoothLaw", "MissingHookError", "check_step"]
+__all__ = ["ScalarLaw", "SmoothLaw", "MissingHookError", "check_step", "law_parameter", "batch_laws"]
 
 
 class MissingHookError(ValueError, NotImplementedError):
     """A law lacks a hook that a path needs; the message names the hook.  A ValueError (the law
     given is not usable there) and a NotImplementedError (the hook is not implemented)."""
+
+
+def law_parameter(cls: str, name: str, value, cond: str = "", finite: bool = True, what: str = ""):
+    """A law's parameter as a float, or as a read-only 1-D float array (a law with array
+    parameters: one value per entry, see :meth:`ScalarLaw.take`).  ``cond``: ``">= 0"`` or
+    ``"> 0"``; a value violating ``finite`` or ``cond`` is a ValueError "``cls``: ``name`` must be
+    finite and <cond> (<what>), got <value>" (the entry named for an array)."""
+    tail = f" ({what})" if what else ""
+    need = "finite" + (f" and {cond}" if cond else "")
+    if np.ndim(value) == 0 and not isinstance(value, (list, tuple)):
+        v = real_number(f"{cls}: {name}", value, kind="a number", finite=False)
+        ok = (not finite or math.isfinite(v)) and (cond != ">= 0" or v >= 0) and (cond != "> 0" or v > 0)
+        if not ok:
+            raise ValueError(f"{cls}: {name} must be {need}{tail}, got {v}")
+        return v
+    a = real_array(f"{cls}: {name}", value)
+    if a.ndim != 1 or a.size == 0:
+        raise ValueError(f"{cls}: {name} must be a number or a nonempty 1-D array (one value per entry), "
+                         f"got shape {a.shape}")
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(a) if finite else np.zeros(a.shape, bool)
+        if cond == ">= 0":
+            bad |= ~(a >= 0)
+        elif cond == "> 0":
+            bad |= ~(a > 0)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise ValueError(f"{cls}: {name} must be {need}{tail} in every entry, got {a[i]} at entry {i}")
+    a = np.array(a, dtype=float)        # a copy: the law owns its parameters
+    a.flags.writeable = False
+    return a
 
 
 class ScalarLaw(MaximalMonotone):
@@ -53,9 +86,12 @@ class ScalarLaw(MaximalMonotone):
                                 monotone (non-monotone laws, e.g. Stribeck); ``lipschitz``;
         ``multivalued_points()``, ``domain_interval()``, ``_range()``, ``_minimal(v)``,
         ``inverse()``;
-        ``_params``             the names of scalar parameters, which lets :class:`Nemytskii`
-                                batch distinct objects of the class into one law with array
-                                parameters (the hooks must then broadcast).
+        ``_params``             the names of the law's parameters, equal to its constructor's
+                                keyword arguments: the constructor then accepts 1-D arrays (one
+                                value per entry, :func:`law_parameter`) and the hooks broadcast
+                                them against x, which makes a law whose parameters vary along the
+                                string cost one law (:func:`batch_laws` merges distinct objects of
+                                the class into one such law; :meth:`take` / :meth:`entry`).
     A path that needs an optional hook without a default (clarabel: ``conic_potential``)
     refuses a law that lacks it with a ValueError naming the hook.  Scalars in, floats out;
     arrays in, arrays out.
@@ -84,6 +120,43 @@ class ScalarLaw(MaximalMonotone):
         if "scalar_resolver" not in cls.__dict__ and any(k in cls.__dict__ for k in ("_resolvent", "resolvent", "resolve")):
             cls.scalar_resolver = ScalarLaw.scalar_resolver
 
+    # -- laws with array parameters (one value per entry) -----------------------------------------
+    @property
+    def size(self) -> int | None:
+        """The number of entries of a law with array parameters (``_params`` given as 1-D arrays),
+        None for a law whose parameters are numbers (one law for every entry)."""
+        for p in getattr(type(self), "_params", ()):
+            v = getattr(self, p, None)
+            if isinstance(v, np.ndarray) and v.ndim == 1:
+                return int(v.size)
+        return None
+
+    def _family(self) -> tuple:
+        """What the laws of one family share (:func:`batch_laws` merges only laws of one class with
+        equal families): by default γ for a non-monotone law (the family's law has one γ); a class
+        whose derived laws (inverse, conjugate) change class with a parameter adds that (Coulomb:
+        whether the viscous part is > 0)."""
+        return () if self.monotone else (float(self.gamma),)
+
+    def take(self, idx) -> "ScalarLaw":
+        """The law of the entries ``idx`` (an index array, a boolean mask or a slice) of a law with
+        array parameters, built by the constructor from the parameters at those entries; a law
+        whose parameters are numbers returns itself."""
+        n = self.size
+        if n is None:
+            return self
+        names = getattr(type(self), "_params", ())
+        vals = {p: np.broadcast_to(getattr(self, p), (n,))[idx] for p in names}
+        return type(self)(**vals)
+
+    def entry(self, i: int) -> "ScalarLaw":
+        """The law (numbers as parameters) of entry ``i`` of a law with array parameters."""
+        n = self.size
+        if n is None:
+            return self
+        names = getattr(type(self), "_params", ())
+        return type(self)(**{p: float(np.broadcast_to(getattr(self, p), (n,))[int(i)]) for p in names})
+
     # -- required hooks ---------------------------------------------------------------------------
     def _resolvent(self, x: np.ndarray, lam) -> np.ndarray:
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
@@ -103,7 +176,11 @@ class ScalarLaw(MaximalMonotone):
         """A function ``(x, lam, v0=None) -> float``: J_lam x on Python floats, for the
         sequential hot loops (``v0``: an optional warm start, ignored by closed forms).
         Default: the vectorised hook on a 0-d array (or the law's own ``resolvent`` where a class
-        overrides that); laws override it with float code."""
+        overrides that); laws override it with float code.  A law with array parameters has one
+        float resolver per entry (``law.entry(i).scalar_resolver()``): ValueError."""
+        if self.size is not None:
+            raise ValueError(f"{type(self).__name__} has array parameters ({self.size} entries): its float resolver "
+                             "is per entry, use law.entry(i).scalar_resolver()")
         if type(self).resolvent is not ScalarLaw.resolvent or type(self).resolve is not ScalarLaw.resolve:
             pub = self.resolvent
             return lambda x, lam, v0=None: float(pub(x, lam))
@@ -236,6 +313,62 @@ class ScalarLaw(MaximalMonotone):
     def __call__(self, v):
         """The minimal section F°(v) (the value, for a single-valued law)."""
         return self.minimal_section(v)
+
+
+def _batchable(t: type) -> bool:
+    """A class whose distinct objects :func:`batch_laws` merges: it declares ``_params`` itself
+    (a subclass that does not is not assumed to keep its parent's parameters)."""
+    return "_params" in t.__dict__
+
+
+def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
+    """The entries of a list of laws (one per entry) as groups for vectorised evaluation: a list of
+    (law, indices) with the indices sorted, each entry in exactly one group.
+
+    Entries sharing a law object (with numbers as parameters) form a group.  The laws of one class
+    that declares ``_params`` (Coulomb, Stribeck, ...: a family, e.g. a callable ξ ↦ Coulomb(level(ξ))
+    sampled at the nodes) form ONE group whose law has array parameters, one value per entry,
+    built by the class's constructor: its vectorised hooks evaluate the whole family at the cost
+    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).  A law with array parameters of size m covers the m entries where it occurs, in
+    order (``[law] * m``); occurring at another number of entries is a ValueError."""
+    keys: dict[Any, list[int]] = {}
+    for i, law in enumerate(laws):
+        t = type(law)
+        key = (t, law._family()) if _batchable(t) else id(law)
+        keys.setdefault(key, []).append(i)
+    groups = []
+    for key, idx in keys.items():
+        members = [laws[i] for i in idx]
+        first = members[0]
+        idx = np.asarray(idx, dtype=np.int64)
+        if all(m is first for m in members):
+            m = first.size
+            if m is not None and m != idx.size:
+                raise ValueError(f"a law with array parameters of size {m} ({type(first).__name__}) must cover "
+                                 f"{m} entries, it covers {idx.size}")
+            groups.append((first, idx))
+            continue
+        if isinstance(key, int):        # one object of a class without _params
+            groups.append((first, idx))
+            continue
+        cls = type(first)
+        seen: dict[int, int] = {}
+        vals: dict[str, list] = {p: [] for p in cls._params}
+        for m in members:
+            sz = m.size
+            k = seen.get(id(m), 0)
+            seen[id(m)] = k + 1
+            for p in cls._params:
+                v = getattr(m, p)
+                vals[p].append(float(v if sz is None else v[k]))
+        for m in {id(m): m for m in members}.values():
+            if m.size is not None and seen[id(m)] != m.size:
+                raise ValueError(f"a law with array parameters of size {m.size} ({type(m).__name__}) must cover "
+                                 f"{m.size} entries, it covers {seen[id(m)]}")
+        # a parameter equal on the whole family stays a number (the hooks' scalar fast paths)
+        groups.append((cls(**{p: (v[0] if all(x == v[0] for x in v) else np.array(v)) for p, v in vals.items()}), idx))
+    groups.sort(key=lambda g: int(g[1][0]))
+    return groups
 
 
 def check_step(law: ScalarLaw, lam) -> None:

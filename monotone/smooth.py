@@ -10,7 +10,7 @@ import numpy as np
 
 from .results import ConvergenceError
 from .roots import bracketed_roots
-from .scalar import ScalarLaw
+from .scalar import ScalarLaw, law_parameter
 
 __all__ = ["MonotoneFunction", "FunnelBarrier"]
 
@@ -230,11 +230,8 @@ class FunnelBarrier(ScalarLaw):
     exact_resolvent = False
     resolvent_tol = 8 * _EPS
 
-    def __init__(self, k: float = 1.0):
-        k = float(k)
-        if not np.isfinite(k) or k <= 0:
-            raise ValueError(f"FunnelBarrier: k must be finite and > 0, got {k}")
-        self.k = k
+    def __init__(self, k=1.0):
+        self.k = law_parameter("FunnelBarrier", "k", k, "> 0")
 
     def _resolvent(self, x, lam):
         x = np.asarray(x, dtype=float)

@@ -31,10 +31,9 @@ import math
 
 import numpy as np
 
-from monotone.numbers import real_number
 from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
 from monotone import roots
-from monotone.scalar import check_step
+from monotone.scalar import check_step, law_parameter
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
            "resolvent_slope", "resolvent_array", "law_gamma"]
@@ -50,26 +49,37 @@ def law_gamma(law) -> float:
 SCALE_MIN, SCALE_MAX = 1e-50, 1e50
 
 
-def _scale_param(cls: str, name: str, val: float, positive: bool) -> float:
-    """A parameter of a law: finite, > 0 (scales) or >= 0 (levels), within the scale range."""
-    v = real_number(f"{cls}: {name}", val, kind="a number", finite=False)
+def _scale_param(cls: str, name: str, val, positive: bool):
+    """A parameter of a law: finite, > 0 (scales) or >= 0 (levels), within the scale range; a
+    number or a 1-D array (one value per entry, :func:`monotone.scalar.law_parameter`)."""
     cond = "> 0" if positive else ">= 0"
-    if not np.isfinite(v) or (v <= 0 if positive else v < 0):
-        raise ValueError(f"{cls}: {name} must be finite and {cond}, got {v}")
-    if v > SCALE_MAX or (positive and v < SCALE_MIN):
+    v = law_parameter(cls, name, val, cond)
+    a = np.asarray(v)
+    out = (a > SCALE_MAX) | ((a < SCALE_MIN) if positive else False)
+    if np.any(out):
         rng = f"[{SCALE_MIN:g}, {SCALE_MAX:g}]" if positive else f"<= {SCALE_MAX:g}"
+        got = a.flat[int(np.argmax(out))]
         raise ValueError(f"{cls}: {name} must be finite and {cond}, within {rng} (squares and cubes of it must "
-                         f"stay normal floats), got {v}")
+                         f"stay normal floats), got {got}")
     return v
+
+
+def _one_size(law) -> None:
+    sizes = {np.size(getattr(law, p)) for p in type(law)._params if np.ndim(getattr(law, p)) == 1}
+    if len(sizes) > 1:
+        raise ValueError(f"{type(law).__name__}: array parameters must have one length (one value per entry), "
+                         f"got lengths {sorted(sizes)}")
 
 
 class ArctanFriction(SmoothLaw):
     """F(v) = gain·arctan(v) (Table 1: distributed damping 0.3·arctan v); maximal monotone,
-    globally Lipschitz with constant ``gain``, dom F = R."""
+    globally Lipschitz with constant ``gain``, dom F = R.  ``gain``: a number or a 1-D array (one
+    value per entry)."""
 
-    def __init__(self, gain: float = 0.3):
-        gain = _scale_param("ArctanFriction", "gain", gain, positive=False)
-        self.gain = gain
+    _params = ("gain",)  # array parameters: monotone.scalar.batch_laws merges a family
+
+    def __init__(self, gain=0.3):
+        self.gain = _scale_param("ArctanFriction", "gain", gain, positive=False)
 
     @property
     def lipschitz(self) -> float:
@@ -108,12 +118,16 @@ class ArctanFriction(SmoothLaw):
 
 class RegularisedCoulomb(SmoothLaw):
     """F(v) = level·v/√(v² + ε²): a smooth monotone regularisation of Coulomb friction, which
-    does not stick (a torque below ``level`` makes the bit creep)."""
+    does not stick (a torque below ``level`` makes the bit creep).  ``level``, ``eps``: numbers or
+    1-D arrays (one value per entry)."""
 
-    def __init__(self, level: float = 1.0, eps: float = 1e-3):
+    _params = ("level", "eps")  # array parameters: monotone.scalar.batch_laws merges a family
+
+    def __init__(self, level=1.0, eps=1e-3):
         level = _scale_param("RegularisedCoulomb", "level", level, positive=False)
         eps = _scale_param("RegularisedCoulomb", "eps", eps, positive=True)
         self.level, self.eps = level, eps
+        _one_size(self)
 
     @property
     def lipschitz(self) -> float:
@@ -248,17 +262,22 @@ class Stribeck(ScalarLaw):
     maximal monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous) (``gamma``; 0 and
     ``monotone`` True when μ_k ≥ μ_s).  Resolvent: 0 if |x| <= lam μ_s, else a scalar root,
     unique while 1 − lam γ > 0.
+
+    The parameters may be 1-D arrays (one value per entry, e.g. μ_s and μ_k varying along the
+    string); ``gamma`` is then the largest defect of the entries.
     """
 
+    _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
     exact_resolvent = False
     resolvent_tol = 1e-14
 
-    def __init__(self, mu_s: float, mu_k: float, v_s: float, viscous: float = 0.0):
+    def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
         mu_s, mu_k, viscous = (_scale_param("Stribeck", k, val, positive=False)
                                for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
         v_s = _scale_param("Stribeck", "v_s", v_s, positive=True)
         self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
-        self.gamma = max(0.0, (mu_s - mu_k) / v_s - viscous)
+        _one_size(self)
+        self.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
         self.monotone = self.gamma == 0.0
 
     def _smooth_abs(self, w):
@@ -287,10 +306,19 @@ class Stribeck(ScalarLaw):
         if np.any(slide):
             a = ax[slide]
             lam = lam_a[slide]
+            if self.size is None:
+                def fun(w, idx):
+                    la = lam[idx]
+                    return w + la * self._smooth_abs(w) - a[idx], 1.0 + la * self._smooth_abs_derivative(w)
+            else:                                 # array parameters: those of the sliding entries
+                ms, mk, vs, vi = (np.broadcast_to(q, xs.shape)[slide] for q in
+                                  (self.mu_s, self.mu_k, self.v_s, self.viscous))
 
-            def fun(w, idx):
-                la = lam[idx]
-                return w + la * self._smooth_abs(w) - a[idx], 1.0 + la * self._smooth_abs_derivative(w)
+                def fun(w, idx):
+                    la, s_, k_, v_ = lam[idx], ms[idx], mk[idx], vs[idx]
+                    e = np.exp(-w / v_)
+                    return (w + la * (s_ + (k_ - s_) * (1.0 - e) + vi[idx] * w) - a[idx],
+                            1.0 + la * ((k_ - s_) / v_ * e + vi[idx]))
 
             sc = 1.0 + a
             w, _ = roots.bracketed_roots(fun, np.zeros_like(a), a.copy(), 0.5 * a, self.resolvent_tol * sc, 4e-16 * sc,
@@ -299,6 +327,9 @@ class Stribeck(ScalarLaw):
         return out.reshape(x.shape)
 
     def scalar_resolver(self):
+        if self.size is not None:
+            raise ValueError(f"Stribeck has array parameters ({self.size} entries): its float resolver is per "
+                             "entry, use law.entry(i).scalar_resolver()")
         mu_s, mu_k, vs, visc, rtol = self.mu_s, self.mu_k, self.v_s, self.viscous, self.resolvent_tol
         exp, copysign = math.exp, math.copysign
 

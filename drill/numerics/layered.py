@@ -69,6 +69,7 @@ from drill.model.drill_string import DrillString, finite_number
 from drill.numerics.plant import Plant, run_open_loop
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult, sticking_intervals
+from monotone.scalar import batch_laws
 
 __all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
 
@@ -231,12 +232,11 @@ class LayeredString:
             if hasattr(fd, "resolvent"):
                 groups = [(fd, idx)]
             else:
-                by: dict[int, list] = {}
-                for j in idx:
-                    law = model.distributed_friction_at(float(xi[j]))
-                    if law is not None:
-                        by.setdefault(id(law), [law, []])[1].append(j)
-                groups = [(law, np.array(ix, np.int64)) for law, ix in by.values()]
+                # a family of one law class is one law with array parameters (monotone.scalar.batch_laws)
+                at = [(j, model.distributed_friction_at(float(xi[j]))) for j in idx]
+                at = [(j, law) for j, law in at if law is not None]
+                js = np.array([j for j, _ in at], np.int64)
+                groups = [(law, js[k]) for law, k in batch_laws([law for _, law in at])]
             for law, ix in groups:
                 lm = lam[ix]
                 self._fd.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))

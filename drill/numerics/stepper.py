@@ -83,7 +83,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 from scipy.linalg.lapack import dpttrf, dpttrs
 
 from drill.errors import NonFiniteError, StepSolveError
-from monotone.scalar import ScalarLaw
+from monotone.scalar import ScalarLaw, batch_laws
 from drill.model.friction import law_gamma
 from drill.numerics.dfriction import DistributedFrictionSolvers, NewtonFailure
 from drill.numerics.grid import StaggeredGrid, dot
@@ -92,11 +92,6 @@ from drill.numerics.state import StepState, at_time, locate_nonfinite
 
 __all__ = ["StepState", "Stepper", "StepFactor", "NonFiniteError", "StepSolveError",
            "locate_nonfinite", "at_time"]
-
-
-def _has_param_repr(law) -> bool:
-    """Whether repr(law) encodes its parameters (laws of drill.model.friction / monotone define it)."""
-    return type(law).__repr__ is not object.__repr__
 
 
 class StepFactor:
@@ -240,15 +235,11 @@ class Stepper(DistributedFrictionSolvers):
         self._fd = fd
         self._groups_s, self._groups_r = [], []
         if fd is not None:
-            groups: dict[object, list[int]] = {}
-            for j, l in enumerate(fd):
-                if l is not None:
-                    # equal laws (same class and parameters, e.g. a callable ξ -> Law(…) returning
-                    # fresh but equal objects) share one vectorised evaluation
-                    groups.setdefault((type(l), repr(l)) if _has_param_repr(l) else id(l), []).append(j)
-            for ids in groups.values():
-                law = fd[ids[0]]
-                (self._groups_s if law.is_smooth else self._groups_r).append((law, np.array(ids)))
+            # a family of one law class (a callable ξ -> Law(…) sampled at the nodes) is one law with
+            # array parameters, one vectorised evaluation (monotone.scalar.batch_laws)
+            ids = np.array([j for j, l in enumerate(fd) if l is not None], np.int64)
+            for law, k in batch_laws([fd[j] for j in ids]):
+                (self._groups_s if law.is_smooth else self._groups_r).append((law, ids[k]))
         if solver == "clarabel":
             self._check_conic()
 

@@ -7,16 +7,15 @@ from hypothesis import given, settings, strategies as st
 from monotone.banded import BandedInclusion
 from monotone.chain import chain_box, chain_solve
 from monotone.pwl import law_table, law_tables, node_tables
+from monotone.scalar import batch_laws
 from monotone.laws import Coulomb, DeadZone, NormalCone, Relay, Saturation, Zero
 
 LAWS = [Coulomb(0.3), Coulomb(0.5, 0.2), Coulomb(2.0), DeadZone(0.4, 1.5), Saturation(0.7, 2.0), Relay(-0.5, 0.8), Zero()]
 
 
 def _tables(laws):
-    by_id = {}
-    for j, l in enumerate(laws):
-        by_id.setdefault(id(l), []).append(j)
-    return node_tables(laws, by_id, law_tables(laws, by_id), len(laws))[:6]
+    groups = batch_laws(laws)
+    return node_tables(groups, law_tables(groups), len(laws))[:6]
 
 
 def _problem(n, seed):
