@@ -14,6 +14,7 @@ from .nemytskii import Nemytskii
 from .operators import Product
 from .results import ResolventResult
 from .scalar import ScalarLaw
+from .smooth import barrier, barrier_derivative
 
 __all__ = ["ActiveSet", "flat_laws", "piece_table"]
 
@@ -87,9 +88,9 @@ def _select_pieces(T, u, f, exclude=None):
 
 
 def _barrier(k, u):
-    """F(u) = k u / (1 - u^2) and F'(u) = k (1 + u^2) / (1 - u^2)^2 (the FunnelBarrier piece)."""
-    d = (1.0 - u) * (1.0 + u)
-    return k * u / d, k * (1.0 + u * u) / (d * d)
+    """F(u) = k u / (1 - u^2) and F'(u) = k (1 + u^2) / (1 - u^2)^2 (the FunnelBarrier piece,
+    :func:`monotone.smooth.barrier`)."""
+    return barrier(u, k), barrier_derivative(u, k)
 
 
 def _polish(M: sp.csr_matrix, T, scale, x, lam, y, f, Wn, max_rounds: int = 20, newton_max: int = 60):

@@ -439,14 +439,19 @@ class SmoothLaw(ScalarLaw):
     def _resolvent(self, x, lam):
         check_step(self, lam)
         x = np.asarray(x, float)
-        if x.size == 1 and np.ndim(lam) == 0:
+        arr = self.size is not None                      # array parameters: aligned with x
+        if x.size == 1 and np.ndim(lam) == 0 and not arr:
             return np.asarray(SmoothLaw.scalar_resolver(self)(float(x.reshape(-1)[0]), float(lam))).reshape(x.shape)
         lam_f = np.broadcast_to(np.asarray(lam, float), x.shape).ravel()
         xs = x.ravel()
         lo, hi = self.bracket(xs, lam_f)
+        full = xs.copy() if arr else None
 
         def fun(v, idx):
             la = lam_f[idx]
+            if arr:                                      # the entries' own parameters: F on the full vector
+                full[idx] = v
+                return v + la * self.value(full)[idx] - xs[idx], 1.0 + la * self.derivative(full)[idx]
             return v + la * self.value(v) - xs[idx], 1.0 + la * self.derivative(v)
 
         scale = 1.0 + np.abs(xs)

@@ -4,18 +4,104 @@ v + lam F(v) = x by the one safeguarded Newton method of :mod:`monotone.roots`.
 """
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence
 
 import numpy as np
 
 from .results import ConvergenceError
-from .roots import bracketed_roots
+from .roots import bracketed_roots, scalar_root
 from .scalar import ScalarLaw, law_parameter
 
-__all__ = ["MonotoneFunction", "FunnelBarrier"]
+__all__ = ["MonotoneFunction", "FunnelBarrier", "barrier", "barrier_derivative", "barrier_equation"]
 
 _EPS = np.finfo(float).eps
 _TINY = np.finfo(float).tiny
+
+
+def barrier(e, k: float = 1.0):
+    """The barrier k e/(1−e²) of (FC) (paper §4; maximal monotone on (−1, 1)), on floats without
+    arrays (the controller's hot loop) or elementwise: the one home of the formula
+    (:class:`FunnelBarrier`, the funnel controller, the polish's barrier piece)."""
+    if isinstance(e, float) and isinstance(k, float):
+        return k * e / ((1.0 - e) * (1.0 + e))
+    e = np.asarray(e, float)
+    out = k * e / ((1.0 - e) * (1.0 + e))
+    return float(out) if out.ndim == 0 else out
+
+
+def barrier_derivative(e, k: float = 1.0):
+    """d/de k e/(1−e²) = k (1 + e²)/(1−e²)²."""
+    d = (1.0 - e) * (1.0 + e)
+    return k * (1.0 + e * e) / (d * d)
+
+
+def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
+                         tol: float = 1e-15, maxiter: int = 200) -> tuple[float, int]:
+    """Solve ψ e + μ e/(1−e²) = R for e ∈ (−1, 1) by a safeguarded Newton method: for μ > 0 the
+    resolvent e = J_{(μ/ψ)B}(R/ψ) of the barrier B(e) = e/(1−e²) (:meth:`FunnelBarrier.scalar_resolver`
+    is this with ψ = 1, μ = λk), and the update of the funnel controller (FC) (paper §4).
+
+    Multiplying by 1 − e² gives the cubic g(e) = (1−e)(1+e)(ψe − R) + μe (evaluated in this
+    factored form) with g(−1) = −μ and g(1) = μ.  For μ > 0 (the implicit oracle update: e = J_{(μ/ψ)B}(R/ψ), B(e) = e/(1−e²))
+    the root in (−1, 1) is unique.  For μ < 0 (the measured-mode form F_t(e) = ψe − |μ|e/(1−e²)
+    of §4) it is unique when |μ| > ψ (the threshold k > 2‖ψ‖∞/q); otherwise the root nearest
+    to ``e_guess`` reached by the bracketed Newton iteration is returned.  μ = 0: e = R/ψ
+    (may lie outside (−1, 1); the caller checks).  Returns (e, iterations).
+    """
+    if not (psi > 0 and math.isfinite(psi)):
+        raise ValueError(f"psi must be positive and finite, got {psi}")
+    if not (math.isfinite(mu) and math.isfinite(R)):
+        raise ValueError(f"barrier_equation: non-finite data mu={mu}, R={R}")
+    if mu == 0.0:
+        return R / psi, 0
+
+    def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
+        return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
+
+    def dg(e):
+        return -2.0 * e * (psi * e - R) + (1.0 - e) * (1.0 + e) * psi + mu
+
+    lo, hi = -1.0, 1.0
+    e = min(max(float(e_guess), -1.0 + 1e-3), 1.0 - 1e-3) if abs(e_guess) < 1 else 0.0
+    if mu < 0:
+        # several roots are possible: bracket the sign change nearest to the guess
+        ge = g(e)
+        if ge == 0.0:
+            return e, 0
+        found = False
+        d = 1e-6
+        while d < 2.0:
+            a, b = max(-1.0, e - d), min(1.0, e + d)
+            ga, gb = g(a), g(b)
+            if (ga > 0) != (ge > 0) or ga == 0.0:
+                lo, hi, found = a, e, True
+                break
+            if (gb > 0) != (ge > 0) or gb == 0.0:
+                lo, hi, found = e, b, True
+                break
+            d *= 2.0
+        if not found:  # pragma: no cover - g(-1) = -mu > 0 > mu = g(1) always brackets
+            lo, hi = -1.0, 1.0
+        e = 0.5 * (lo + hi)
+    # orient g to increase on the bracket (g(lo) < 0), then the one safeguarded Newton of monotone
+    sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
+
+    def fun(v):  # g and dg written out (one call per Newton step of the controller's hot loop)
+        a = (1.0 - v) * (1.0 + v)
+        r = psi * v - R
+        return sgn * (a * r + mu * v), sgn * (-2.0 * v * r + a * psi + mu)
+
+    def tol_at(v):  # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
+        return 2e-16 * ((1.0 - v * v) * (abs(psi * v) + abs(R)) + abs(mu * v))
+
+    try:
+        return scalar_root(fun, lo, hi, e if lo < e < hi else None, tol=tol_at, width=4e-16, xtol=tol,
+                           maxit=maxiter, name="barrier_equation")
+    except ConvergenceError:
+        raise ValueError(f"barrier_equation did not converge in {maxiter} iterations "
+                         f"(psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])") from None
+
 
 
 class MonotoneFunction(ScalarLaw):
@@ -279,8 +365,20 @@ class FunnelBarrier(ScalarLaw):
     def _bounds(self, v):
         inside = np.abs(v) < 1
         with np.errstate(divide="ignore", invalid="ignore"):
-            f = np.where(inside, self.k * v / ((1 - v) * (1 + v)), np.nan)
+            f = np.where(inside, barrier(v, self.k), np.nan)
         return f, f
+
+    def scalar_resolver(self):
+        """J_λ x on floats: the root of e + λk e/(1−e²) = x in (−1, 1) by :func:`barrier_equation`
+        (ψ = 1, μ = λk), warm-started at ``v0``; the hook the funnel controller calls."""
+        if self.size is not None:
+            raise ValueError(f"FunnelBarrier has array parameters ({self.size} entries): its float resolver is per "
+                             "entry, use law.entry(i).scalar_resolver()")
+        k = self.k
+
+        def funnel_barrier(x: float, lam: float, v0: float | None = None) -> float:
+            return barrier_equation(1.0, lam * k, float(x), 0.0 if v0 is None else float(v0))[0]
+        return funnel_barrier
 
     def domain_interval(self):
         return -1.0, 1.0

@@ -62,8 +62,8 @@ from typing import TYPE_CHECKING, Callable, Optional, Union
 
 import numpy as np
 
-from monotone.errors import ConvergenceError
-from monotone.roots import scalar_root
+from monotone.smooth import barrier
+from monotone.smooth import barrier_equation as solve_error_equation   # the one home (FunnelBarrier's)
 
 from drill.control.funnel_boundary import Funnel, bump_paper, bump_unit
 from drill.control.protocol import ControlLaw, Controller
@@ -97,80 +97,6 @@ def delay_time_grid(T: float, dt: float, omega: float) -> tuple[int, float, bool
     The validation is :class:`drill.numerics.timegrid.TimeGrid`'s."""
     g = TimeGrid(T, dt, omega=omega, dt_above_T="one step")
     return g.n, g.h, g.exact_delay
-
-
-def solve_error_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
-                         tol: float = 1e-15, maxiter: int = 200) -> tuple[float, int]:
-    """Solve ψ e + μ e/(1−e²) = R for e ∈ (−1, 1) by a safeguarded Newton method.
-
-    Multiplying by 1 − e² gives the cubic g(e) = (1−e)(1+e)(ψe − R) + μe (evaluated in this
-    factored form) with g(−1) = −μ and g(1) = μ.  For μ > 0 (the implicit oracle update: e = J_{(μ/ψ)B}(R/ψ), B(e) = e/(1−e²))
-    the root in (−1, 1) is unique.  For μ < 0 (the measured-mode form F_t(e) = ψe − |μ|e/(1−e²)
-    of §4) it is unique when |μ| > ψ (the threshold k > 2‖ψ‖∞/q); otherwise the root nearest
-    to ``e_guess`` reached by the bracketed Newton iteration is returned.  μ = 0: e = R/ψ
-    (may lie outside (−1, 1); the caller checks).  Returns (e, iterations).
-    """
-    if not (psi > 0 and math.isfinite(psi)):
-        raise ValueError(f"psi must be positive and finite, got {psi}")
-    if not (math.isfinite(mu) and math.isfinite(R)):
-        raise ValueError(f"solve_error_equation: non-finite data mu={mu}, R={R}")
-    if mu == 0.0:
-        return R / psi, 0
-
-    def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
-        return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
-
-    def dg(e):
-        return -2.0 * e * (psi * e - R) + (1.0 - e) * (1.0 + e) * psi + mu
-
-    lo, hi = -1.0, 1.0
-    e = min(max(float(e_guess), -1.0 + 1e-3), 1.0 - 1e-3) if abs(e_guess) < 1 else 0.0
-    if mu < 0:
-        # several roots are possible: bracket the sign change nearest to the guess
-        ge = g(e)
-        if ge == 0.0:
-            return e, 0
-        found = False
-        d = 1e-6
-        while d < 2.0:
-            a, b = max(-1.0, e - d), min(1.0, e + d)
-            ga, gb = g(a), g(b)
-            if (ga > 0) != (ge > 0) or ga == 0.0:
-                lo, hi, found = a, e, True
-                break
-            if (gb > 0) != (ge > 0) or gb == 0.0:
-                lo, hi, found = e, b, True
-                break
-            d *= 2.0
-        if not found:  # pragma: no cover - g(-1) = -mu > 0 > mu = g(1) always brackets
-            lo, hi = -1.0, 1.0
-        e = 0.5 * (lo + hi)
-    # orient g to increase on the bracket (g(lo) < 0), then the one safeguarded Newton of monotone
-    sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
-
-    def fun(v):  # g and dg written out (one call per Newton step of the controller's hot loop)
-        a = (1.0 - v) * (1.0 + v)
-        r = psi * v - R
-        return sgn * (a * r + mu * v), sgn * (-2.0 * v * r + a * psi + mu)
-
-    def tol_at(v):  # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
-        return 2e-16 * ((1.0 - v * v) * (abs(psi * v) + abs(R)) + abs(mu * v))
-
-    try:
-        return scalar_root(fun, lo, hi, e if lo < e < hi else None, tol=tol_at, width=4e-16, xtol=tol,
-                           maxit=maxiter, name="solve_error_equation")
-    except ConvergenceError:
-        raise ValueError(f"solve_error_equation did not converge in {maxiter} iterations "
-                         f"(psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])") from None
-
-
-def barrier(e, k: float = 1.0):
-    """The barrier k e/(1−e²) of (FC) (maximal monotone on (−1, 1))."""
-    if isinstance(e, float):
-        return k * e / ((1.0 - e) * (1.0 + e))
-    e = np.asarray(e, float)
-    out = k * e / ((1.0 - e) * (1.0 + e))
-    return float(out) if out.ndim == 0 else out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -554,9 +480,9 @@ class BoundFunnel:
         P = self.p_hat(t)
         psi = float(self.ctrl.psi(t - self.mc.omega))
         R = Y + (I_prev - h * b * (P - v_2w)) / (1.0 + h * a)
-        # e = J_{λB}(R/ψ), B = monotone.FunnelBarrier(k), λ = hβ/((1+hα)ψ): the same resolvent,
-        # computed by the scalar safeguarded Newton method (tested against FunnelBarrier; ~50x faster
-        # than the vectorised array path for one scalar per step)
+        # e = J_{λB}(R/ψ), B = monotone.FunnelBarrier(k), λ = hβ/((1+hα)ψ): the law's float resolvent
+        # (FunnelBarrier.scalar_resolver is barrier_equation with ψ = 1, μ = λk), here with ψ and μ
+        # as they come (no division by ψ: the same iterates as before)
         e, _ = solve_error_equation(psi, h * b * k / (1.0 + h * a), R, e_guess)
         self._check_edge(t, e)
         v = barrier(e, k) + P

@@ -28,8 +28,9 @@ __all__ = ["DrillString", "Section"]
 
 Profile = Union[float, Callable[[np.ndarray], np.ndarray]]
 
-#: scalar parameters (ℓ, ρ, G, J, Γ, section data) must lie in [SCALE_MIN, SCALE_MAX]: products
-#: of up to six of them (energies, the step matrix) then stay finite and normal in double precision
+#: scalar parameters (ℓ, ρ, G, J, Γ, section data; the friction laws' scales, drill.model.friction)
+#: must lie in [SCALE_MIN, SCALE_MAX]: products of up to six of them (energies, the step matrix; ε²,
+#: (v² + ε²)^{3/2}) then stay finite and normal in double precision.  The one home of the range.
 SCALE_MIN, SCALE_MAX = 1e-50, 1e50
 #: the implicit step matrix M + h²K (and its bit row) is rejected when the stiffness-to-mass ratio
 #: exceeds this: its condition number is about that ratio, and near 1/eps Cholesky breaks down

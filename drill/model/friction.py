@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from drill.model.drill_string import SCALE_MAX, SCALE_MIN
 from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
 from monotone import roots
 from monotone.scalar import check_step, law_parameter
@@ -46,7 +47,7 @@ def law_gamma(law) -> float:
 
 #: the scales ε, Δ, v_s (> 0) must lie in [SCALE_MIN, SCALE_MAX] and the levels below SCALE_MAX:
 #: the laws square and cube them (ε², (v² + ε²)^{3/2}), which underflows to 0 outside that range
-SCALE_MIN, SCALE_MAX = 1e-50, 1e50
+#: (the one range of the model's parameters: drill.model.drill_string.SCALE_MIN / SCALE_MAX, imported above)
 
 
 def _scale_param(cls: str, name: str, val, positive: bool):

@@ -1,0 +1,120 @@
+"""Laws whose parameters vary along the string at the cost of one law (issue 25, item 1): laws with
+array parameters (one value per entry), the grouping of a family of one class into one such law
+(monotone.scalar.batch_laws), and the banded inclusion evaluating it as one group, against the
+entries' own scalar laws and against the per-law path."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from monotone.banded import BandedInclusion
+from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero
+from monotone.nemytskii import Nemytskii
+from monotone.scalar import batch_laws
+from monotone.spaces import Space
+from drill.model.friction import ArctanFriction, RegularisedCoulomb, Stribeck
+
+
+class _Solo(Coulomb):
+    """Coulomb without its own ``_params``: never merged, one group per object (the per-law path)."""
+
+
+def _arrays(seed, n):
+    rng = np.random.default_rng(seed)
+    return rng, rng.uniform(0.0, 2.0, n), rng.uniform(0.0, 1.0, n) * (rng.uniform(size=n) < 0.5)
+
+
+@settings(deadline=None, max_examples=60)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 40), lam=st.floats(1e-3, 1e3))
+def test_array_resolvents_firmly_nonexpansive_and_equal_to_the_entries_laws(seed, n, lam):
+    """Per node, J = (I + λF_i)⁻¹ of the array laws is firmly nonexpansive,
+    (Jx − Jy)(x − y) >= (Jx − Jy)², and equals the resolvent of the entry's own scalar law."""
+    rng, level, visc = _arrays(seed, n)
+    mu_s = rng.uniform(0.2, 1.0, n)
+    laws = [Coulomb(level, visc), Saturation(level + 0.1, visc + 0.5), DeadZone(level, visc + 0.5),
+            Relay(-level, level + 0.3), RegularisedCoulomb(level, visc + 1e-2), ArctanFriction(level),
+            Stribeck(mu_s, 0.7 * mu_s, 0.5, 1.0)]     # monotone: (μ_s − μ_k)/v_s <= viscous
+    x = rng.standard_normal(n) * rng.choice([0.01, 1.0, 100.0])
+    y = rng.standard_normal(n) * rng.choice([0.01, 1.0, 100.0])
+    for law in laws:
+        assert law.size == n
+        jx, jy = law.resolvent_batch(x, lam), law.resolvent_batch(y, lam)
+        dj = jx - jy
+        assert np.all(dj * (x - y) >= dj * dj - 1e-12 * (1 + np.abs(x) + np.abs(y)) ** 2), law
+        ref = np.array([law.entry(i).resolvent(float(x[i]), lam) for i in range(n)])
+        tol = 0.0 if law.exact_resolvent else 1e-12
+        assert np.allclose(jx, ref, rtol=tol, atol=tol * (1 + np.abs(x).max())), law
+        lo, hi = law.bounds(x)
+        rlo = np.array([law.entry(i).bounds(float(x[i]))[0] for i in range(n)])
+        assert np.allclose(lo, rlo, rtol=1e-14, atol=0), law
+
+
+def test_batch_laws_merges_a_family_into_one_array_law():
+    """A callable ξ ↦ Coulomb(level(ξ)) sampled at the nodes: one group with array parameters, the
+    entries' parameters in order; a law object shared by entries stays one group; equal parameters
+    stay a number; an array law covers exactly its size."""
+    xi = np.linspace(0, 1, 11)
+    fam = [Coulomb(0.3 * (1 + 0.5 * math.sin(6 * t)), 0.01) for t in xi]
+    z = Zero()
+    groups = batch_laws(fam[:5] + [z] + fam[5:] + [z])
+    assert len(groups) == 2
+    (law, idx), (zl, zidx) = groups
+    assert isinstance(law, Coulomb) and law.size == 11 and law.viscous == 0.01
+    assert np.array_equal(idx, [0, 1, 2, 3, 4, 6, 7, 8, 9, 10, 11]) and np.array_equal(zidx, [5, 12])
+    assert np.array_equal(law.level, [l.level for l in fam])
+    arr = Coulomb(np.arange(3.0))
+    (g, gi), = batch_laws([arr] * 3)
+    assert g is arr and np.array_equal(gi, [0, 1, 2])
+    with pytest.raises(ValueError, match="size 3.*covers 2"):
+        batch_laws([arr] * 2)
+    # a non-monotone family only with equal γ; Coulomb laws with and without viscous part apart
+    assert len(batch_laws([Stribeck(1.0, 0.5, 0.25), Stribeck(1.0, 0.5, 0.5)])) == 2
+    assert len(batch_laws([Coulomb(0.2), Coulomb(0.3, 0.1)])) == 2
+
+
+def test_array_parameters_are_validated_per_entry():
+    with pytest.raises(ValueError, match=r"Coulomb: level must be finite and >= 0 in every entry, got -1.0 at entry 1"):
+        Coulomb([0.5, -1.0])
+    with pytest.raises(ValueError, match="one length"):
+        Coulomb(np.ones(3), np.ones(2))
+    with pytest.raises(ValueError, match="Stribeck: v_s must be finite and > 0"):
+        Stribeck(np.ones(2), 0.5, [0.1, 0.0])
+    with pytest.raises(ValueError, match="entry"):
+        Coulomb(np.ones(2)).scalar_resolver()
+    with pytest.raises(ValueError, match="one value per entry"):
+        Nemytskii(Space(3), Coulomb(np.ones(2)))
+
+
+@settings(deadline=None, max_examples=25)
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 400))
+def test_banded_inclusion_array_law_equals_the_per_law_path(seed, n):
+    """H y + λ W B(y) ∋ b with B a Coulomb family: the array law (one group, the compiled tabled
+    passes with one table per entry) gives the solution of the per-law path (one object and one
+    vectorised resolvent per entry) to rounding, and the inclusion holds."""
+    rng, level, visc = _arrays(seed, n)
+    e = -rng.uniform(0.1, 1.0) * (1.0 + 0.3 * np.sin(np.arange(n - 1) / 40.0))   # smooth coefficients:
+    rows = np.zeros(n)                                                           # few metric groups
+    rows[:-1] += np.abs(e)
+    rows[1:] += np.abs(e)
+    d = rows + rng.uniform(1e-3, 1.0)
+    w = np.full(n, rng.uniform(0.5, 2.0))
+    lam = float(rng.uniform(0.05, 2.0))
+    b = rng.standard_normal(n) * rng.choice([0.1, 1.0, 5.0])
+    arr = BandedInclusion([d, e], Coulomb(level, visc), w, lam, window=None, tol=1e-13)
+    fam = BandedInclusion([d, e], [Coulomb(a, c) for a, c in zip(level, visc)], w, lam, window=None, tol=1e-13)
+    solo = BandedInclusion([d, e], [_Solo(a, c) for a, c in zip(level, visc)], w, lam, window=None, tol=1e-13)
+    assert arr._pwl is not None and np.all(arr._pwl[-1] > 0)          # one table per entry, compiled
+    assert len({id(g[1]) for g in arr.groups}) <= 2 * len(arr.groups)
+    ya, yf, ys = arr.solve(b).value, fam.solve(b).value, solo.solve(b).value
+    scale = 1.0 + np.max(np.abs(b) / d)
+    assert np.max(np.abs(ya - ys)) <= 1e-10 * scale
+    assert np.max(np.abs(yf - ya)) <= 1e-10 * scale
+    # the inclusion: f = (b − H y)/(λ w) ∈ F_i(y_i) (to the solver's tolerance)
+    Hy = d * ya
+    Hy[:-1] += e * ya[1:]
+    Hy[1:] += e * ya[:-1]
+    f = (b - Hy) / (lam * w)
+    lo, hi = Coulomb(level, visc).bounds(ya)
+    tol = 1e-8 * scale / lam
+    assert np.all(f >= lo - tol) and np.all(f <= hi + tol)
