@@ -36,6 +36,12 @@ def torque(t):
     return 1.5 * np.sin(2.0 * t)
 
 
+class NoLipschitz(custom_law.SmoothCoulomb):
+    """The recipe's smooth law without the optional ``lipschitz`` hook (the step warns, SlowPathWarning)."""
+
+    lipschitz = None
+
+
 def generic(level, eps):
     return mt.MonotoneFunction(lambda v: level * v / np.sqrt(v * v + eps * eps), lipschitz=level / eps)
 
@@ -46,6 +52,7 @@ CASES = {
         lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
         {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: RegularisedCoulomb(0.02, 0.05)),
          "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05)),
          "MonotoneFunction": (lambda: generic(0.5, 1e-3), lambda: generic(0.02, 0.05))}),
     "fast stepper, Coulomb bit + Coulomb F_d (drill.simulate)": (
         lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),

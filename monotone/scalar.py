@@ -18,7 +18,8 @@ from .roots import bracketed_roots, scalar_root
 from .sets import ConvexSet, EmptySet, Interval, Point
 from .spaces import Space
 
-__all__ = ["ScalarLaw", "SmoothLaw", "MissingHookError", "check_step", "law_parameter", "batch_laws"]
+__all__ = ["ScalarLaw", "SmoothLaw", "MissingHookError", "SlowPathWarning", "check_step", "law_parameter",
+           "batch_laws"]
 
 
 class MissingHookError(ValueError, NotImplementedError):
@@ -55,6 +56,27 @@ def law_parameter(cls: str, name: str, value, cond: str = "", finite: bool = Tru
     a = np.array(a, dtype=float)        # a copy: the law owns its parameters
     a.flags.writeable = False
     return a
+
+
+class SlowPathWarning(UserWarning):
+    """A path runs a law more slowly than it could because the law lacks an optional hook; the
+    message names the hook (e.g. ``lipschitz`` for smooth distributed friction)."""
+
+
+def warn_missing_hook(law, hook: str, path: str, gain: str) -> None:
+    """Warn once per law class (:class:`SlowPathWarning`) that ``path`` is slow for ``law`` without
+    the optional ``hook``; ``gain`` says what the hook buys."""
+    import warnings
+
+    key = (type(law), hook, path)
+    if key in _WARNED:
+        return
+    _WARNED.add(key)
+    warnings.warn(f"{type(law).__name__} has no `{hook}` hook: {path} takes its slow path; {gain}",
+                  SlowPathWarning, stacklevel=3)
+
+
+_WARNED: set = set()
 
 
 class ScalarLaw(MaximalMonotone):

@@ -8,8 +8,10 @@ loop on every plant, and monotone's resolvents (``prox_clarabel``, ``resolve_sum
   :class:`monotone.SmoothLaw` and give ``value`` and ``derivative``; the resolvent (the root of
   v + λF(v) = x by the safeguarded Newton method of ``monotone.roots``), its slope, the image and
   the float resolvent of the hot loops are derived.  Optional hooks written here: float versions
-  of F and F' (``math`` instead of numpy, for the sequential loops), the Lipschitz constant (the
-  stepper's fixed-point path) and the conic form of the potential level(√(v² + ε²) − ε)
+  of F and F' (``math`` instead of numpy, for the sequential loops), the Lipschitz constant
+  ``lipschitz`` = sup F' (as distributed friction the step then solves by a contraction; without
+  it the step takes the banded Newton, about 10x slower, and warns once with
+  ``monotone.scalar.SlowPathWarning`` naming the hook) and the conic form of the potential level(√(v² + ε²) − ε)
   (a second-order cone, for clarabel).  Same graph as the built-in
   :class:`drill.model.friction.RegularisedCoulomb`.
 * :class:`CoulombViscous` -- F(v) = level·Sgn(v) + viscous·v, a set-valued law written from
@@ -56,7 +58,8 @@ class SmoothCoulomb(SmoothLaw):
         e2 = self.eps * self.eps
         return self.level * e2 / (v * v + e2) ** 1.5
 
-    # optional: sup F' (the stepper's contraction test), the potential and its conic form
+    # optional: sup F' (the stepper's contraction test: what makes this law fast as distributed
+    # friction; without it the step warns, SlowPathWarning), the potential and its conic form
     @property
     def lipschitz(self) -> float:
         return self.level / self.eps

@@ -39,6 +39,7 @@ from monotone.bands import green_halfwidth
 from monotone.errors import ConvergenceError
 from monotone.errors import NonFiniteError as MonotoneNonFinite
 from monotone.laws import Zero
+from monotone.scalar import warn_missing_hook
 
 __all__ = ["DistributedFrictionSolvers", "NewtonFailure"]
 
@@ -77,6 +78,13 @@ class DistributedFrictionSolvers:
         if q is None:
             q = np.inf
             gam = law_gamma(self.grid.bit_friction)
+            if not self._groups_r and 1.0 - F.lam_bit * gam > 0:
+                for law, _ in self._groups_s:          # the recipe's hook that makes this path possible
+                    if law.lipschitz is None:
+                        warn_missing_hook(law, "lipschitz", "smooth distributed friction (drill's step)",
+                                          "the step uses the banded semismooth Newton with root-finding "
+                                          "resolvents (about 10x slower than the fixed-point path); give "
+                                          "the law `lipschitz` = sup F' (a property) to allow the fixed point")
             if not self._groups_r and 1.0 - F.lam_bit * gam > 0 and \
                     all(law.lipschitz is not None for law, _ in self._groups_s):
                 q = 0.0
