@@ -24,10 +24,12 @@ import warnings
 
 import numpy as np
 
-from drill.control.closed_loop import _as_hist, _run, simulate_closed_loop
+from drill.control.closed_loop import simulate_closed_loop
 from drill.model.drill_string import DrillString, Section
 from drill.model.friction import Coulomb
+from drill.numerics.inputs import history
 from drill.numerics.layered import LayeredPlant
+from drill.numerics.pipeline import run_closed_loop
 from drill.studies.fieldscale import SPEED_BOUND, sectioned_funnel_case
 from drill.studies.verdict import run_verdict
 
@@ -101,7 +103,7 @@ def energy_balance(q: int = 200) -> tuple[float, float, float, float]:
         law = ctrl.law(m, T=T, warn=False)
         grid = law.time_grid(T, law.bound.omega / q)
         plant = Recording(m, grid, impedance=law.prepare(grid))
-        _run(law, plant, _as_hist(None, 0.0))
+        run_closed_loop(law, plant, history(None, 0.0))
     E = np.array(rec)
     r = E[:-1, 0] + E[1:, 1] - E[1:, 2] - E[1:, 0]
     rel = r / np.maximum(np.abs(E[1:, 0]), 1e-300)

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["law_table", "law_tables", "node_tables", "resolvent_tables", "quantise_slopes"]
+__all__ = ["law_table", "law_tables", "entry_tables", "node_tables", "resolvent_tables", "quantise_slopes"]
 
 
 def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -76,7 +76,7 @@ def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | No
     return u, flo, fhi, q
 
 
-def _entry_table(law):
+def entry_tables(law):
     """The :func:`law_table` of each entry of a law with array parameters (a list), or None."""
     memo: dict = {}
     out = []
@@ -100,7 +100,7 @@ def law_tables(groups) -> list | None:
     array parameters; None if some law has no table."""
     tables = []
     for law, idx in groups:
-        t = law_table(law) if law.size is None else _entry_table(law)
+        t = law_table(law) if law.size is None else entry_tables(law)
         if t is None:
             return None
         tables.append(t)

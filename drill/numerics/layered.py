@@ -71,16 +71,15 @@ initial data or sampled torques → :class:`SimulationResult`).
 from __future__ import annotations
 
 import math
-import time as _time
 from typing import Callable, Mapping
 
 import numpy as np
 
 from drill.errors import NonFiniteError
 from drill.model.drill_string import DrillString, finite_number
-from drill.numerics.plant import Plant, run_open_loop
+from drill.numerics.plant import Plant
 from drill.numerics.timegrid import TimeGrid
-from drill.result import SimulationResult, sticking_intervals
+from drill.result import SimulationResult
 from monotone.nemytskii import batch_laws
 
 __all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
@@ -206,6 +205,27 @@ def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, 
                          f"at node {j} (ξ = {float(xi[j]):.6g}): λ = {lam[j]:.6g}, γ = {g:.6g}, λγ = {lam[j] * g:.6g}; "
                          f"the node step v + λF(v) ∋ x is uniquely solvable only for dt < {worst:.6g} "
                          f"(the largest admissible dt)")
+
+
+def _kernel_law(law, size: int):
+    """(kind, parameters (size, 4)) of a law the compiled loop carries, else None."""
+    from drill.model.friction import Stribeck
+    from drill.numerics import layered_kernels as lk
+    from monotone.laws import Coulomb, Zero
+
+    t = type(law)
+    if t is Zero:
+        return np.full(size, lk.NONE, np.int64), np.zeros((size, 4))
+    if t is Coulomb:
+        names, kind = ("level", "viscous"), lk.COULOMB
+    elif t is Stribeck:
+        names, kind = ("mu_s", "mu_k", "v_s", "viscous"), lk.STRIBECK
+    else:
+        return None
+    q = np.zeros((size, 4))
+    for i, p in enumerate(names):
+        q[:, i] = np.broadcast_to(np.asarray(getattr(law, p), float), (size,))
+    return np.full(size, kind, np.int64), q
 
 
 class LayeredString:
@@ -389,6 +409,80 @@ class LayeredString:
         self.k += 1
         return self.y, z, u
 
+    # -- the compiled loop (drill.numerics.layered_kernels) -----------------------------------------
+    def kernel_tables(self) -> dict | None:
+        """The arrays of the compiled loop (:mod:`drill.numerics.layered_kernels`), or None when a law
+        (bit or distributed) is not one the kernel carries (Zero, Coulomb + viscous, Stribeck)."""
+        tab = getattr(self, "_kernel_tables", False)
+        if tab is not False:
+            return tab
+        from drill.numerics import layered_kernels as lk
+
+        tab = None
+        bit = _kernel_law(self.model.bit_friction, 1)
+        rows = [(ix, _kernel_law(law, ix.size)) for law, ix, _ in self._fd]
+        if bit is not None and all(kq is not None for _, kq in rows):
+            nodes = np.concatenate([ix for ix, _ in rows]) if rows else np.zeros(0, np.int64)
+            kind = np.concatenate([kq[0] for _, kq in rows]) if rows else np.zeros(0, np.int64)
+            q = np.concatenate([kq[1] for _, kq in rows]) if rows else np.zeros((0, 4))
+            # a Stribeck node with μ_k = μ_s is Coulomb (level μ_s, its viscous part): the closed form
+            flat = (kind == lk.STRIBECK) & (q[:, 0] == q[:, 1])
+            kind[flat] = lk.COULOMB
+            q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
+            keep = kind != lk.NONE                       # identity resolvents change nothing
+            nodes, kind, q = nodes[keep], kind[keep], q[keep]
+            order = np.lexsort((nodes, kind))             # the Coulomb block, then the Stribeck block
+            nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
+            q = np.concatenate([q, np.zeros((q.shape[0], 4))], axis=1)
+            st = kind == lk.STRIBECK
+            if np.any(st):
+                qs = q[st]
+                lk.stribeck_constants(qs, self._lam[nodes[st]])
+                q[st] = qs
+            pos = {int(j): i for i, j in enumerate(nodes)}
+            tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
+            tab = {"nodes": nodes.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
+                   "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
+                   "q": q, "lam": np.ascontiguousarray(self._lam[nodes], float),
+                   "wd": np.ascontiguousarray(self._wd[nodes]), "bkind": int(bit[0][0]),
+                   "bq": np.ascontiguousarray(bit[1][0]), "warm": np.zeros((nodes.size, 2)),
+                   "dbuf": np.zeros(nodes.size)}
+        self._kernel_tables = tab
+        return tab
+
+    def run_compiled(self, n: int, kappa: float, v: np.ndarray, out: tuple, law=None,
+                     with_energy: bool = True) -> tuple[int, int]:
+        """The next n samples of :meth:`step` (k = self.k .. self.k + n − 1) in one call of the compiled
+        loop (the tables of :meth:`kernel_tables` must exist): the top input v[k] (open loop) or, with
+        ``law`` (a :class:`drill.control.controllers.LinearLaw`), the PI family's v_k from its state.
+        ``out`` = (y, z, u, stored, supplied, dissipated) arrays indexed by the sample k (``stored``
+        only ``with_energy``).  Returns (status, last step)
+        of :func:`drill.numerics.layered_kernels.run`; the state (invariants, y, z, k) is the run's."""
+        from drill.numerics import layered_kernels as lk
+
+        tab = self.kernel_tables()
+        if self._prepared or self.k == 0:
+            raise ValueError("run_compiled: the loop must be started and not prepared (call it between steps)")
+        state = np.array([self.y, self.z])
+        Y, Z, U, ST, SU, DI = out
+        empty = np.zeros(1)
+        if law is None:
+            mode, vin, rr, ki, E, I, V = 0, v, empty, 0.0, empty, empty, empty
+        else:
+            mode, vin, rr, ki, E, I, V = 1, empty, law.r, law.ki, law.e, law.I, law.v
+        e, s_ = self._e, self._s
+        k0 = self.k - 1                      # the last sample computed
+        status, k = lk.run(k0, int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
+                           tab["nc"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
+                           tab["dbuf"], self._wM, self._wP, tab["bkind"], tab["bq"], self.J, self._a_bit, self.Gamma,
+                           self.Jt, self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state,
+                           Y, Z, U, ST, SU, DI, E, I, V)
+        self.y, self.z = float(state[0]), float(state[1])
+        self.k = int(k) + 1
+        self.work = float(DI[k]) if k > k0 else self.work
+        self._prepared = False
+        return int(status), int(k)
+
     def stored_energy(self) -> float:
         """E_k = Σ_i (Z_i h/4)(Σ (w⁻)² + Σ (w⁺)²) + J y_k²/(2Γ) + J_t z_k²/2 of the current state
         (norm (3.3) with the rotor's energy, as on the PDE plant)."""
@@ -406,6 +500,7 @@ class LayeredPlant(Plant):
     ``travel_time`` (Σ τ_i) and ``layered_travel_time`` (h Σ N_i)."""
 
     name = "layered"
+    options = ("initial", "cells", "scheme")
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
                  cells: int | None = None, scheme: str = "euler"):
@@ -439,12 +534,91 @@ class LayeredPlant(Plant):
         z, u = self._zu if self.k > 0 else (0.0, 0.0)
         return self.loop.stored_energy(), -self.h * u * z, self.loop.work, 0
 
+    # -- the compiled loop ---------------------------------------------------------------------------
+    #: run whole loops compiled (:mod:`drill.numerics.layered_kernels`) where the laws allow it
+    use_compiled = True
+
+    def _compiled(self) -> bool:
+        return bool(self.use_compiled) and self.loop.kernel_tables() is not None
+
+    def _kernel_failure(self, status: int, k: int, t: float):
+        from drill.errors import NonFiniteError, StepSolveError
+        from drill.numerics import layered_kernels as lk
+
+        if status == lk.STATUS_NO_ROOT:
+            return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
+                                  t=t, solver="layered", status="MaxIterations")
+        return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
+                              f"torque); reduce dt or check the friction laws and the input", t=t,
+                              component="energy", index=None)
+
+    def run(self, u_fn, rec) -> int:
+        """The open loop: the compiled loop for the laws it carries (the torque sampled at t_1..t_n
+        first, each sample checked finite), else the step-by-step default."""
+        if rec.mask is not None or self.k != 0 or not self._compiled():
+            return super().run(u_fn, rec)
+        t = rec.t
+        n = len(t) - 1
+        vin = np.zeros(n + 1)
+        for k in range(1, n + 1):
+            uk = float(u_fn(t[k]))
+            if not math.isfinite(uk):
+                raise ValueError(f"torque({t[k]:g}) = {uk} is not finite")
+            vin[k] = uk
+        status, k = self.loop.run_compiled(n, self.kappa, vin,
+                                           (rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated))
+        self.k = k
+        if status:
+            raise self._kernel_failure(status, k, float(t[k]))
+        self._zu = (float(rec.z[n]), float(rec.u[n])) if n else self._zu
+        return 0
+
+    def run_law(self, law, y_hist, every: int | None = None, on_sample=None):
+        """The closed loop of :func:`drill.numerics.pipeline.run_closed_loop` for a PI-family law
+        (:class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
+        and result; None (the caller's step-by-step loop) for another controller or law.  ``every``,
+        ``on_sample``: call ``on_sample(k)`` at k = 0 and every ``every`` samples (the compiled loop
+        runs in chunks between them; the plant's state is the sample's, e.g. for profiles)."""
+        from drill.control.controllers import LinearLaw
+        from drill.errors import SolverFailure
+
+        if type(law) is not LinearLaw or law.kappa != self.kappa or self.k >= 0 or not self._compiled():
+            return None
+        grid = self.grid
+        n, t = grid.n, grid.t
+        y, z, u = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
+        v0 = law.start(self, y_hist)
+        y[0], z[0], u[0] = self.start(v0)
+        law.observe(0, None, z[0], u[0])
+        law.monitor(0, t[0], y[0])
+        work = (np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1))
+        chunk = n if not every else max(1, int(every))
+        if on_sample is not None:
+            on_sample(0)
+        status, k = 0, 0
+        while k < n and not status:
+            status, k = self.loop.run_compiled(min(chunk, n - k), self.kappa, None, (y, z, u) + work, law=law,
+                                               with_energy=False)
+            if on_sample is not None and not status and k % chunk == 0:
+                on_sample(k)
+        self.k = k
+        if status:
+            exc = self._kernel_failure(status, k, float(t[k]))
+            if not isinstance(exc, SolverFailure):
+                exc = law.diverged(float(t[k]))
+            exc.result = law.partial(k + 1, t, y, z, u)
+            exc.time = float(t[min(k + 1, n)])
+            raise exc
+        self._zu = (float(z[n]), float(u[n])) if n else self._zu
+        return law.result(t, y, z, u)
+
     def params(self) -> dict:
         lay = self.loop.layering
         return {"layered_cells": list(self.loop.cells), "layered_length_change": lay["length_change"].tolist(),
                 "layered_travel_time_change": lay["travel_time_change"].tolist(),
                 "travel_time": float(np.sum(lay["travel_time"])),
-                "layered_travel_time": float(np.sum(lay["cells"]) * self.h), "scheme": "euler"}
+                "layered_travel_time": float(np.sum(lay["cells"]) * self.h), "scheme": "euler",
+                "loop": "compiled" if self._compiled() else "python"}
 
 
 class CharacteristicGridPlant(LayeredPlant):
@@ -457,6 +631,7 @@ class CharacteristicGridPlant(LayeredPlant):
     the implicit-Euler characteristics scheme up to O(h) at jumps."""
 
     name = "characteristics"
+    options = ("initial",)
 
     def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None):
         secs = _sections(model)
@@ -471,30 +646,13 @@ class CharacteristicGridPlant(LayeredPlant):
         self.N = self.cells
 
 
-def _torque_fn(torque, h: float, n: int) -> Callable[[float], float]:
-    """u(t_k) from a callable, a number, an array of n + 1 samples or None."""
-    if torque is None:
-        return lambda t: 0.0
-    if callable(torque):
-        return lambda t: finite_number(f"torque({t:g})", torque(t))
-    if np.ndim(torque) == 0:
-        c = finite_number("torque", torque, "None, a number, a callable of t or an array")
-        return lambda t: c
-    out = np.asarray(torque, float)
-    if out.shape != (n + 1,) or not np.all(np.isfinite(out)):
-        raise ValueError(f"torque given as an array must hold {n + 1} = ceil(T/dt) + 1 finite samples, "
-                         f"got shape {out.shape}")
-    samples = out.tolist()
-    return lambda t: samples[int(round(t / h))]
-
-
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
              stick_tol: float = 1e-12) -> SimulationResult:
-    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering
-    (:class:`LayeredPlant` driven by :func:`drill.numerics.plant.run_open_loop`, as
-    ``drill.simulate(model, torque, T=T, dt=dt, solver="layered")``; here also with ``initial``
-    data and a torque given as samples).
+    """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering: an alias
+    of ``drill.simulate(model, torque, T=T, dt=dt, solver="layered", initial=initial)`` (the one run
+    pipeline, :mod:`drill.numerics.pipeline`), except that ``params["cells"]`` is the list N_i of
+    cells per section (``drill.simulate`` reports their sum and the list as ``layered_cells``).
 
     model: a :class:`DrillString` from sections (or uniform); F_d any maximal monotone law
     (first order); torque u(t) = G φ_ξ(0,t): callable, number, array of n + 1 samples or None;
@@ -505,24 +663,8 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
     the uniform string without F_d; a ValueError names it).
     """
-    if scheme != "euler":
-        raise ValueError(f"scheme must be 'euler' (implicit Euler at the bit, the characteristic-grid plant's "
-                         f"step); {scheme!r} is a feature of the uniform characteristics solver "
-                         f"(drill.numerics.characteristics.simulate), got scheme={scheme!r}")
-    if not (np.isfinite(stick_tol) and stick_tol >= 0):
-        raise ValueError(f"stick_tol must be finite and >= 0, got {stick_tol}")
-    grid = TimeGrid(T, dt)
-    u_fn = _torque_fn(torque, grid.h, grid.n)
-    wall, cpu = _time.perf_counter(), _time.process_time()
-    plant = LayeredPlant(model, grid, initial=initial)
-    run = run_open_loop(plant, u_fn)
-    wall, cpu = _time.perf_counter() - wall, _time.process_time() - cpu
-    rec = run.record
-    p = dict(model.parameters())
-    p.update(plant.params())
-    p.update(solver="layered", dt=grid.h, T=grid.T, cells=p.pop("layered_cells"), dt_requested=grid.dt_requested,
-             steps=grid.n, initial_bit_velocity=plant.y0, wall_s=wall, cpu_s=cpu)
-    t = grid.t
-    return SimulationResult(t=t, y=rec.y, z=rec.z, u=rec.u, energy=run.energy,
-                            sticking_intervals=sticking_intervals(t, rec.y, stick_tol), stick_tol=float(stick_tol),
-                            params=p)
+    from drill.numerics.pipeline import run
+
+    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol)
+    r.params["cells"] = r.params["layered_cells"]
+    return r

@@ -68,7 +68,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from monotone.numbers import real_number
+from monotone.numbers import integer as _integer, real_number
 
 __all__ = ["load_config", "parse_config", "RunConfig", "Torque", "FRICTION_LAWS", "TORQUE_FORMS",
            "build_friction", "friction_parameters", "section_from_geometry", "dumps_toml", "check_keys",
@@ -132,28 +132,34 @@ def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
+def _grid_of_cells(nm: Mapping) -> bool:
+    """Whether ``numerics.solver`` (default "fast") is a plant on a grid of ``cells`` (the staggered
+    PDE grid), read from the plant registry; an unknown solver is refused later, by name."""
+    from drill.numerics.plant import PDEPlant, plant_class
+
+    try:
+        return issubclass(plant_class(nm.get("solver", "fast"))[0], PDEPlant)
+    except ValueError:
+        return True
+
+
 def read_number(d: Mapping, key: str, where: str, *, required: bool = True, default=None, cond: str = "",
                 integer: bool = False):
     """``d[key]`` checked to be a finite number (an integer if ``integer``) meeting ``cond``
     (">0", ">=0", ">=1" or ""); ``default`` when absent and not ``required``.  Errors name the
-    key as ``where.key``."""
+    key as ``where.key``; the checks are :mod:`monotone.numbers`' (the one home of numbers)."""
     name = _join(where, key)
     if key not in d:
         if required:
             raise ValueError(f"missing key {name}")
         return default
     v = d[key]
-    real_number(name, v, kind="a number", finite=False)  # the one number check (no bool, str, huge int)
-    if integer and (not isinstance(v, int)):
-        raise ValueError(f"{name} must be an integer, got {v!r}")
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    if cond == ">0" and not v > 0:
-        raise ValueError(f"{name} must be > 0, got {v!r}")
-    if cond == ">=0" and not v >= 0:
-        raise ValueError(f"{name} must be >= 0, got {v!r}")
-    if cond == ">=1" and not v >= 1:
-        raise ValueError(f"{name} must be >= 1, got {v!r}")
+    c = {">0": "> 0", ">=0": ">= 0", ">=1": ">= 1", "": ""}[cond]
+    real_number(name, v, kind="a number", finite=False)  # no bool, str, complex or huge int
+    if integer:
+        _integer(name, v)
+    real_number(name, v, kind="a number")                # "must be finite"
+    real_number(name, v, kind="a number", finite=False, cond=c)   # "must be > 0"
     return v
 
 
@@ -337,8 +343,17 @@ def section_from_geometry(length: float, outer_diameter: float, inner_diameter: 
     G = G_m I_p [N m²], with the polar moment I_p = π (D⁴ − d⁴)/32."""
     from drill.model.drill_string import Section
 
-    Ip = math.pi * (outer_diameter ** 4 - inner_diameter ** 4) / 32.0
-    return Section(float(length), float(material_density * Ip), float(material_shear_modulus * Ip))
+    od = real_number("outer_diameter", outer_diameter, cond="> 0")
+    idd = real_number("inner_diameter", inner_diameter, cond=">= 0")
+    try:
+        Ip = math.pi * (od ** 4 - idd ** 4) / 32.0
+    except OverflowError:
+        Ip = math.inf
+    rho, G = material_density * Ip, material_shear_modulus * Ip
+    if not (math.isfinite(rho) and math.isfinite(G)):
+        raise ValueError(f"outer_diameter = {outer_diameter!r} is too large: the polar moment I_p = π(D⁴ − d⁴)/32 "
+                         f"times the material's density and shear modulus must be finite")
+    return Section(float(length), float(rho), float(G))
 
 
 _SECTION_PLAIN = ("length", "density", "shear_modulus")
@@ -563,7 +578,8 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
     if preset is None:
         numerics["T"] = float(read_number(nm, "T", "numerics", cond=">0"))
         numerics["dt"] = float(read_number(nm, "dt", "numerics", cond=">0"))
-        numerics["cells"] = int(read_number(nm, "cells", "numerics", cond=">=1", integer=True))
+        if "cells" in nm or _grid_of_cells(nm):     # the staggered PDE grid needs them; layered, characteristics not
+            numerics["cells"] = int(read_number(nm, "cells", "numerics", cond=">=1", integer=True))
     else:
         for k in ("T", "dt"):
             if k in nm:
