@@ -9,6 +9,9 @@ All laws are *increasing* relations (they oppose motion through the minus sign i
 * :class:`PaperBitFriction` — A v/√(v²+ε²)·(1 + h e^{−√(v²+ε²)/Δ}), the bit law of §5 (sign
   flipped to the increasing convention).  NOT monotone: ``monotone`` is False and ``gamma`` is
   the smallest γ with F + γI monotone, γ = −inf F' ≈ A h/Δ.
+* :class:`LinearDrop` — μ_s Sgn v − (μ_s − μ_k) min(|v|, v_s)/v_s sgn v + viscous·v: the static level
+  at rest, a linear ramp down to the kinetic level at |v| = v_s (a piecewise-linear Stribeck curve),
+  γ = max(0, (μ_s − μ_k)/v_s − viscous), a closed-form resolvent.
 * :class:`Stribeck` — μ_s Sgn v + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn v + viscous·v: a Coulomb
   graph of static level μ_s plus a continuous, decreasing, Lipschitz part, so F + γI is maximal
   monotone with γ = max(0, (μ_s − μ_k)/v_s − viscous).
@@ -36,7 +39,7 @@ from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
 from monotone import roots
 from monotone.scalar import check_step, law_parameter
 
-__all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck",
+__all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck", "LinearDrop",
            "resolvent_slope", "resolvent_array", "law_gamma"]
 
 
@@ -364,6 +367,110 @@ class Stribeck(ScalarLaw):
 
     def __repr__(self) -> str:
         return f"Stribeck(mu_s={self.mu_s}, mu_k={self.mu_k}, v_s={self.v_s}, viscous={self.viscous})"
+
+
+class LinearDrop(ScalarLaw):
+    """Velocity-weakening friction with a linear drop (a piecewise-linear Stribeck curve: Karnopp's
+    static/kinetic levels joined by a linear ramp instead of a jump at a velocity threshold),
+
+        F(v) = sgn(v)·(μ_s − (μ_s − μ_k)·min(|v|, v_s)/v_s) + viscous·v   (v ≠ 0),   F(0) = [−μ_s, μ_s]:
+
+    the static level μ_s at rest, falling linearly to the kinetic level μ_k at |v| = v_s, then μ_k.
+    On the ramp F' = viscous − (μ_s − μ_k)/v_s, beyond it F' = viscous, so F + γI is maximal monotone
+    with γ = max(0, (μ_s − μ_k)/v_s − viscous) (``gamma``; ``monotone`` True when γ = 0, e.g. μ_k ≥
+    μ_s).  It has the initial slope of :class:`Stribeck` with the same μ_s, μ_k, v_s (hence the same
+    γ) and reaches μ_k at v_s instead of approaching it.
+
+    Resolvent (closed form; ``lam`` λ with λγ < 1): J_λ x = y solves y + λF(y) ∋ x.  With a = |x|,
+    δ = μ_s − μ_k, c = viscous:
+
+    * a ≤ λμ_s: y = 0 (stick);
+    * λμ_s < a ≤ a_k := v_s(1 + λc) + λμ_k: y = sgn(x)(a − λμ_s)/(1 − λ(δ/v_s − c))   (the ramp);
+    * a > a_k: y = sgn(x)(a − λμ_k)/(1 + λc)   (the kinetic piece).
+
+    Proof of existence and uniqueness.  F is odd, so take x ≥ 0.  y = 0 solves the inclusion iff
+    x ∈ λ[−μ_s, μ_s].  For y = w > 0 the inclusion is g(w) := w + λf(w) − a = 0 with f(w) =
+    μ_s − δ min(w, v_s)/v_s + c w continuous and piecewise linear; g has slope 1 − λ(δ/v_s − c) ≥
+    1 − λγ > 0 on (0, v_s) and 1 + λc > 0 beyond, so g is continuous and strictly increasing on
+    (0, ∞), g(0⁺) = λμ_s − a, g → ∞.  Hence for a > λμ_s it has exactly one root w > 0 and y = 0 is
+    not a solution; for a ≤ λμ_s it has none (g > g(0⁺) ≥ 0) and y = 0 is the one solution.  No
+    y < 0 solves it: there F(y) = −f(|y|) with f ≥ min(μ_s, μ_k) ≥ 0, so y + λF(y) < 0 ≤ x.  The root lies on the ramp iff g(v_s) = v_s(1 + λc) + λμ_k − a ≥ 0,
+    i.e. a ≤ a_k, where g is the linear function of the ramp piece: the two formulas above (they
+    agree, y = v_s, at a = a_k).  So J_λ is single-valued and, I + λF being strongly monotone with
+    modulus 1 − λγ, 1/(1 − λγ)-Lipschitz.  For λγ ≥ 1 the resolvent is refused (ValueError,
+    :func:`monotone.scalar.check_step`).
+
+    The parameters may be 1-D arrays (one value per entry, e.g. μ_s and μ_k following the side force
+    along the string); ``gamma`` is then the largest defect of the entries.
+    """
+
+    _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
+
+    def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
+        mu_s, mu_k, viscous = (_scale_param("LinearDrop", k, val, positive=False)
+                               for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
+        v_s = _scale_param("LinearDrop", "v_s", v_s, positive=True)
+        self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
+        _one_size(self)
+        self.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
+        self.monotone = self.gamma == 0.0
+
+    def pieces_at(self, lam):
+        """(λμ_s, a_k, ramp denominator, kinetic denominator) of the resolvent for the step ``lam``
+        (class docstring; the compiled layered loop uses the same expressions)."""
+        den_k = 1.0 + lam * self.viscous
+        return (lam * self.mu_s, self.v_s * den_k + lam * self.mu_k,
+                1.0 - lam * ((self.mu_s - self.mu_k) / self.v_s - self.viscous), den_k)
+
+    def _bounds(self, v):
+        v = np.asarray(v, float)
+        w = np.abs(v)
+        f = np.sign(v) * (self.mu_s - (self.mu_s - self.mu_k) * (np.minimum(w, self.v_s) / self.v_s)) + self.viscous * v
+        lo = np.where(v == 0, -self.mu_s, f)
+        hi = np.where(v == 0, self.mu_s, f)
+        return lo, hi
+
+    def _resolvent(self, x, lam):
+        check_step(self, lam)
+        x = np.asarray(x, float)
+        a = np.abs(x)
+        ts, ak, den_r, den_k = self.pieces_at(lam)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(a <= ak, (a - ts) / den_r, (a - lam * self.mu_k) / den_k)
+        return np.where(a > ts, np.copysign(w, x), 0.0)
+
+    def scalar_resolver(self):
+        if self.size is not None:
+            raise ValueError(f"LinearDrop has array parameters ({self.size} entries): its float resolver is per "
+                             "entry, use law.entry(i).scalar_resolver()")
+        mu_s, mu_k, vs, visc, g = self.mu_s, self.mu_k, self.v_s, self.viscous, self.gamma
+        dv = (mu_s - mu_k) / vs - visc
+        copysign = math.copysign
+
+        def linear_drop(x: float, lam: float, v0: float | None = None) -> float:
+            a = abs(x)
+            if not a > lam * mu_s:
+                if a != a:
+                    raise ValueError(f"LinearDrop: resolvent argument is not finite ({x})")
+                return 0.0                                   # sticking: |x| <= λμ_s
+            if g > 0 and not 1.0 - lam * g > 0:
+                check_step(self, lam)
+            den_k = 1.0 + lam * visc
+            if a <= vs * den_k + lam * mu_k:
+                return copysign((a - lam * mu_s) / (1.0 - lam * dv), x)
+            return copysign((a - lam * mu_k) / den_k, x)
+        return linear_drop
+
+    def resolvent_slope(self, x, lam):
+        """d/dx J_λ x: 0 on the stick set |x| <= λμ_s, 1/(1 − λ(δ/v_s − viscous)) on the ramp,
+        1/(1 + λ viscous) on the kinetic piece."""
+        x = np.asarray(x, float)
+        a = np.abs(x)
+        ts, ak, den_r, den_k = self.pieces_at(lam)
+        return np.where(a > ts, np.where(a <= ak, 1.0 / den_r, 1.0 / den_k), 0.0)
+
+    def __repr__(self) -> str:
+        return f"LinearDrop(mu_s={self.mu_s}, mu_k={self.mu_k}, v_s={self.v_s}, viscous={self.viscous})"
 
 
 def resolvent_slope(law, x, lam) -> np.ndarray:
