@@ -209,7 +209,7 @@ def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, 
 
 def _kernel_law(law, size: int):
     """(kind, parameters (size, 4)) of a law the compiled loop carries, else None."""
-    from drill.model.friction import Stribeck
+    from drill.model.friction import LinearDrop, Stribeck
     from drill.numerics import layered_kernels as lk
     from monotone.laws import Coulomb, Zero
 
@@ -220,6 +220,8 @@ def _kernel_law(law, size: int):
         names, kind = ("level", "viscous"), lk.COULOMB
     elif t is Stribeck:
         names, kind = ("mu_s", "mu_k", "v_s", "viscous"), lk.STRIBECK
+    elif t is LinearDrop:
+        names, kind = ("mu_s", "mu_k", "v_s", "viscous"), lk.LINEAR_DROP
     else:
         return None
     q = np.zeros((size, 4))
@@ -412,7 +414,7 @@ class LayeredString:
     # -- the compiled loop (drill.numerics.layered_kernels) -----------------------------------------
     def kernel_tables(self) -> dict | None:
         """The arrays of the compiled loop (:mod:`drill.numerics.layered_kernels`), or None when a law
-        (bit or distributed) is not one the kernel carries (Zero, Coulomb + viscous, Stribeck)."""
+        (bit or distributed) is not one the kernel carries (Zero, Coulomb + viscous, Stribeck, LinearDrop)."""
         tab = getattr(self, "_kernel_tables", False)
         if tab is not False:
             return tab
@@ -431,7 +433,7 @@ class LayeredString:
             q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
             keep = kind != lk.NONE                       # identity resolvents change nothing
             nodes, kind, q = nodes[keep], kind[keep], q[keep]
-            order = np.lexsort((nodes, kind))             # the Coulomb block, then the Stribeck block
+            order = np.lexsort((nodes, kind))             # the Coulomb, Stribeck and LinearDrop blocks
             nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
             q = np.concatenate([q, np.zeros((q.shape[0], 4))], axis=1)
             st = kind == lk.STRIBECK
@@ -439,9 +441,15 @@ class LayeredString:
                 qs = q[st]
                 lk.stribeck_constants(qs, self._lam[nodes[st]])
                 q[st] = qs
+            ld = kind == lk.LINEAR_DROP
+            if np.any(ld):
+                ql = q[ld]
+                lk.linear_drop_constants(ql, self._lam[nodes[ld]])
+                q[ld] = ql
             pos = {int(j): i for i, j in enumerate(nodes)}
             tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
             tab = {"nodes": nodes.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
+                   "nsb": int(np.sum(kind <= lk.STRIBECK)),
                    "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
                    "q": q, "lam": np.ascontiguousarray(self._lam[nodes], float),
                    "wd": np.ascontiguousarray(self._wd[nodes]), "bkind": int(bit[0][0]),
@@ -473,7 +481,7 @@ class LayeredString:
         e, s_ = self._e, self._s
         k0 = self.k - 1                      # the last sample computed
         status, k = lk.run(k0, int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
-                           tab["nc"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
+                           tab["nc"], tab["nsb"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
                            tab["dbuf"], self._wM, self._wP, tab["bkind"], tab["bq"], self.J, self._a_bit, self.Gamma,
                            self.Jt, self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state,
                            Y, Z, U, ST, SU, DI, E, I, V)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import drill
-from drill.model.friction import ArctanFriction, Coulomb, Stribeck
+from drill.model.friction import ArctanFriction, Coulomb, LinearDrop, Stribeck
 from drill.numerics.layered import LayeredPlant
 
 
@@ -31,6 +31,12 @@ CASES = {
     "Fd Coulomb": dict(distributed_friction=Coulomb(0.05, 0.02)),
     "Fd along the string": dict(distributed_friction=lambda x: Coulomb(0.05 * (1 + x), 0.02 * x), top_inertia=0.7),
     "Fd Stribeck": dict(distributed_friction=lambda x: _STRIB[min(int(x * 1.5), 2)], top_inertia=0.7),
+    "Fd LinearDrop": dict(distributed_friction=lambda x: Coulomb(0.05, 0.02) if x < 0.4 else
+                          LinearDrop(0.1 * (1 + x), 0.06 * (1 + x), 0.2, viscous=0.01 * x), top_inertia=0.7),
+    "Fd three laws": dict(distributed_friction=lambda x: Coulomb(0.05, 0.02) if x < 0.4 else
+                          (_STRIB[1] if x < 1.0 else LinearDrop(0.15, 0.05, 0.3, viscous=0.01)), top_inertia=0.7),
+    "LinearDrop bit": dict(bit_friction=LinearDrop(0.5, 0.3, 0.2, 0.05),
+                           distributed_friction=lambda x: LinearDrop(0.05 + 0.02 * x, 0.03, 0.1)),
     "Stribeck bit": dict(bit_friction=Stribeck(0.5, 0.3, 0.2, 0.05), distributed_friction=Coulomb(0.05, 0.02)),
     "uniform": "uniform",
 }
@@ -67,7 +73,7 @@ def test_compiled_loop_equals_the_numpy_path(case, ctrl):
     m = model(case)
     a, b = both(m, CONTROLLERS[ctrl])
     assert a.params["loop"] == "compiled" and b.params["loop"] == "python"
-    exact = case != "Fd Stribeck"
+    exact = case not in ("Fd Stribeck", "Fd three laws")
     n = a.t.size - 1
     # Fd Stribeck: the numpy path's vectorised root stops at |g| <= 1e-14 (1 + |x|) (an error of up to
     # 1e-14 (1 + |v|)/(1 − λγ) per node and step), the compiled one at a certified 2e-16 (1 + |x|):
