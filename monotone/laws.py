@@ -55,6 +55,7 @@ class Coulomb(ScalarLaw):
     """
 
     _params = ("level", "viscous")  # scalar parameters: Nemytskii batches laws of this class
+    proven_monotone = True      # the constructor checks the parameters that make it maximal monotone
 
     def __init__(self, level=1.0, viscous=0.0):
         """``level``, ``viscous``: numbers, or 1-D arrays (one value per entry: a law whose
@@ -131,6 +132,15 @@ class Coulomb(ScalarLaw):
             return [(0, 0.0, b, -np.inf, np.inf)]
         return [(1, 0.0, 0.0, -a, a), (0, a, b, 0.0, np.inf), (0, -a, b, -np.inf, 0.0)]
 
+    def tables(self):
+        """The :func:`monotone.pwl.law_table` of every entry of a law with array parameters, stacked
+        (the vectorised form of :meth:`pieces`): one kink u = 0 with F(0) = [−level, level] and the
+        slope ``viscous`` on both sides (level = 0: the line viscous·v, its reference kink at 0)."""
+        n = self.size or 1
+        a = np.broadcast_to(np.asarray(self.level, float), (n,)).reshape(n, 1)
+        b = np.broadcast_to(np.asarray(self.viscous, float), (n,)).reshape(n, 1)
+        return np.zeros((n, 1)), -a.copy(), a.copy(), np.hstack([b, b])
+
     def inverse(self) -> ScalarLaw:
         """F^{-1}: a dead zone of width ``level`` and slope 1/viscous, or N_[-level, level] if viscous = 0."""
         if _all(np.asarray(self.viscous) > 0):
@@ -153,6 +163,7 @@ class Saturation(ScalarLaw):
     """Saturation F(v) = clip(slope*v, -level, level): the derivative of the Huber potential."""
 
     _params = ("level", "slope")  # scalar parameters: Nemytskii batches laws of this class
+    proven_monotone = True      # the constructor checks the parameters that make it maximal monotone
 
     def __init__(self, level: float = 1.0, slope: float = 1.0):
         self.level = law_parameter("Saturation", "level", level, "> 0")
@@ -209,6 +220,7 @@ class DeadZone(ScalarLaw):
     """Dead zone F(v) = slope * sign(v) * max(|v| - width, 0)."""
 
     _params = ("width", "slope")  # scalar parameters: Nemytskii batches laws of this class
+    proven_monotone = True      # the constructor checks the parameters that make it maximal monotone
 
     def __init__(self, width: float, slope: float = 1.0):
         self.width = law_parameter("DeadZone", "width", width, ">= 0")
@@ -368,6 +380,7 @@ class Relay(ScalarLaw):
     support function of [lo, hi]; F^{-1} = N_[lo, hi].  Coulomb(level=a) is Relay(-a, a)."""
 
     _params = ("lo", "hi")  # scalar parameters: Nemytskii batches laws of this class
+    proven_monotone = True      # the constructor checks the parameters that make it maximal monotone
 
     def __init__(self, lo: float = -1.0, hi: float = 1.0):
         lo, hi = _num("Relay", "lo", lo), _num("Relay", "hi", hi)

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["law_table", "law_tables", "entry_tables", "node_tables", "resolvent_tables", "quantise_slopes"]
+__all__ = ["law_table", "law_tables", "entry_tables", "EntryTables", "node_tables", "resolvent_tables", "quantise_slopes"]
 
 
 def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -76,8 +76,22 @@ def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | No
     return u, flo, fhi, q
 
 
+class EntryTables(tuple):
+    """One table of K kinks per entry, stacked: (u, f_lo, f_hi) of shape (m, K), q of shape
+    (m, K + 1) (a law with array parameters whose class gives ``tables()``)."""
+
+
 def entry_tables(law):
-    """The :func:`law_table` of each entry of a law with array parameters (a list), or None."""
+    """The :func:`law_table` of each entry of a law with array parameters: :class:`EntryTables`
+    from the class's vectorised ``tables()`` hook (the same tables, e.g. Coulomb's), else a list
+    of one table per entry; None if an entry has no table."""
+    first = law_table(law.entry(0))
+    if first is None:
+        return None
+    mro = type(law).__mro__
+    owner = lambda name: next((k for k in mro if name in k.__dict__), None)
+    if owner("tables") is not None and owner("tables") is owner("pieces"):
+        return EntryTables(law.tables())
     memo: dict = {}
     out = []
     names = type(law)._params
@@ -119,6 +133,8 @@ def node_tables(groups, tables, n: int):
     f0 = np.empty(n)
     for (law, idx), t in zip(groups, tables):
         idx = np.asarray(idx)
+        if isinstance(t, EntryTables):
+            t = [tuple(a[i] for a in t) for i in range(idx.size)]
         if isinstance(t, list):          # one table per entry
             node[idx] = len(tabs) + np.arange(idx.size)
             tabs.extend(t)
@@ -146,6 +162,14 @@ def resolvent_tables(runs, tables, n: int):
         if lo != cut[-1]:
             return None
         t = tables[key]
+        if isinstance(t, EntryTables):       # stacked: vectorised
+            u, flo, fhi, q = (a[first:first + hi - lo] for a in t)
+            a = 1.0 / (1.0 + mu * q)
+            parts.append((u.ravel(), (u + mu * flo).ravel(), (u + mu * fhi).ravel(), a.ravel(),
+                          quantise_slopes(a).ravel()))
+            kn.append(u.shape[1])
+            cut.append(hi)
+            continue
         if not isinstance(t, list):
             cut.append(hi)
             kn.append(0)

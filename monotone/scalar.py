@@ -130,6 +130,10 @@ class ScalarLaw(MaximalMonotone):
     is_smooth = False
     #: global Lipschitz constant of F, if known (None: unknown or F set-valued)
     lipschitz = None
+    #: the constructor's checks of the parameters prove the graph maximal monotone (F + γI with the
+    #: law's ``gamma``) with the domain ``domain_interval()``: a sampled spot check of it is redundant
+    #: (a subclass that overrides a hook of the graph is not covered: see :func:`proven_monotone`)
+    proven_monotone = False
 
     def __init__(self):
         """A law without parameters needs no constructor (the space is R)."""
@@ -335,6 +339,20 @@ class ScalarLaw(MaximalMonotone):
     def __call__(self, v):
         """The minimal section F°(v) (the value, for a single-valued law)."""
         return self.minimal_section(v)
+
+
+def proven_monotone(law) -> bool:
+    """Whether ``law``'s class proves its graph by its constructor (``proven_monotone``) and the
+    hooks that define the graph (``_resolvent``, ``_bounds``, ``value``) are that class's own."""
+    t = type(law)
+    owner = next((k for k in t.__mro__ if "proven_monotone" in k.__dict__), None)
+    if owner is None or not owner.__dict__["proven_monotone"]:
+        return False
+    for name in ("_resolvent", "_bounds", "value", "derivative"):
+        o = next((k for k in t.__mro__ if name in k.__dict__), None)
+        if o is not None and o is not owner and issubclass(o, owner):
+            return False
+    return True
 
 
 def _batchable(t: type) -> bool:

@@ -78,6 +78,7 @@ class ArctanFriction(SmoothLaw):
     value per entry)."""
 
     _params = ("gain",)  # array parameters: monotone.scalar.batch_laws merges a family
+    proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
 
     def __init__(self, gain=0.3):
         self.gain = _scale_param("ArctanFriction", "gain", gain, positive=False)
@@ -123,6 +124,7 @@ class RegularisedCoulomb(SmoothLaw):
     1-D arrays (one value per entry)."""
 
     _params = ("level", "eps")  # array parameters: monotone.scalar.batch_laws merges a family
+    proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
 
     def __init__(self, level=1.0, eps=1e-3):
         level = _scale_param("RegularisedCoulomb", "level", level, positive=False)
@@ -269,6 +271,7 @@ class Stribeck(ScalarLaw):
     """
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
+    proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
     exact_resolvent = False
     resolvent_tol = 1e-14
 
