@@ -118,3 +118,15 @@ def test_banded_inclusion_array_law_equals_the_per_law_path(seed, n):
     lo, hi = Coulomb(level, visc).bounds(ya)
     tol = 1e-8 * scale / lam
     assert np.all(f >= lo - tol) and np.all(f <= hi + tol)
+
+
+def test_coulomb_tables_are_the_entries_law_tables():
+    """Coulomb.tables() (the stacked per-entry tables the banded step reads) equals law_table of
+    every entry's own law (its pieces()), level 0 and viscous 0 included."""
+    from monotone.pwl import law_table
+
+    law = Coulomb(np.array([0.0, 0.3, 0.5, 0.0]), np.array([0.1, 0.0, 0.2, 0.0]))
+    T = law.tables()
+    for i in range(law.size):
+        t = law_table(law.entry(i))
+        assert all(np.array_equal(t[k], T[k][i]) for k in range(4))
