@@ -122,9 +122,9 @@ from . import banded_local as _local
 from .banded_local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice  # noqa: F401 (re-exported)
 from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from .errors import ConvergenceError, NonFiniteError
-from .pwl import law_table, node_tables, quantise_slopes, resolvent_tables
+from .pwl import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
 from .results import ResolventResult, check_lambda
-from .scalar import ScalarLaw
+from .scalar import ScalarLaw, batch_laws
 from .spaces import dot
 
 __all__ = ["law_hooks", "BandedInclusion", "as_slice"]
@@ -243,13 +243,14 @@ class BandedInclusion:
         # law variables u = s y: H_u = S⁻¹ H S⁻¹, c = λ w / s, b_u = b / s
         self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
         self.c = lam * w / s
-        by_id: dict[int, list[int]] = {}
-        for i, law in enumerate(laws):
-            by_id.setdefault(id(law), []).append(i)
+        # the groups: a law object's entries, a family of one class as ONE law with array
+        # parameters (monotone.scalar.batch_laws: a callable ξ ↦ Coulomb(level(ξ)) costs one law)
+        self._batches = batches = batch_laws(laws)
+        by_id = {key: idx for key, (_, idx) in enumerate(batches)}
         gam = np.zeros(n)
         hooks = {}
-        for key, idx in by_id.items():
-            hooks[key] = law_hooks(laws[idx[0]])
+        for key, (law, idx) in enumerate(batches):
+            hooks[key] = law_hooks(law)
             gam[idx] = hooks[key][2]
         self.Ht0 = self.Hu[0] - self.c * gam            # diagonal of H̃ = H_u − diag(c γ)
         Ht = [self.Ht0] + self.Hu[1:]
@@ -270,21 +271,28 @@ class BandedInclusion:
             rows[k:] += np.abs(self.Hu[k])
         mu_ideal = beta * self.c / rows                  # μ_i = Γ_i c_i with Γ_i = β / row sum
         self.groups = []                                 # (idx or slice, resolvent, slope, μ, γ)
-        group_keys = []                                  # the law (by id) of each group
+        group_keys = []                                  # the batch (law) of each group
+        self._group_pos = []                             # the positions of its entries in the batch
+        self._group_laws = []                            # its law (array parameters: its entries')
         self.exact = True
         self.Gam = np.empty(n)
         for key, idx in by_id.items():
-            idx = np.asarray(idx)
+            law = batches[key][0]
             res, slope, g, exact = hooks[key]
             self.exact &= exact
             k = np.floor(np.log2(mu_ideal[idx]))
             for kk in np.unique(k):
-                sub = idx[k == kk]
+                m = k == kk
+                sub = idx[m]
                 mu = float(np.min(mu_ideal[sub]))
                 self.Gam[sub] = mu / self.c[sub]
                 sel = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == sub.size else sub
-                self.groups.append((sel, res, slope, mu, g))
+                glaw = law if law.size is None or m.all() else law.take(np.flatnonzero(m))
+                r_, s_ = (res, slope) if glaw is law else law_hooks(glaw)[:2]
+                self.groups.append((sel, r_, s_, mu, g))
                 group_keys.append(key)
+                self._group_pos.append(np.flatnonzero(m))
+                self._group_laws.append(glaw)
         self.Ginv = 1.0 / self.Gam
         self._Ht = Ht
         self._winv = 1.0 / w
@@ -304,7 +312,7 @@ class BandedInclusion:
         self._chain = self._pwl = None
         if tables is not None:
             if self.window is not None and not np.any(self._bands_y[1] > 0):
-                self._chain = node_tables(laws, by_id, tables, n)
+                self._chain = node_tables(batches, [tables[k] for k in range(len(batches))], n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
             self._setup_special(group_keys)
@@ -323,7 +331,8 @@ class BandedInclusion:
         compiled passes; None when no law or too many entries have a table."""
         tables, special = {}, []
         for key, idx in by_id.items():
-            t = law_table(laws[idx[0]])
+            law = self._batches[key][0]
+            t = law_table(law) if law.size is None else entry_tables(law)
             if t is None:
                 special.append(key)
                 t = _IDENTITY_TABLE
@@ -345,7 +354,7 @@ class BandedInclusion:
         self._special = []
         for (sel, res, slope, mu, gm), ids in zip((g for g, _ in special), idx):
             one = int(ids[0]) if ids.size == 1 else None
-            sres = self._laws[one].scalar_resolver() if one is not None else None
+            sres = self._scalar_res(one) if one is not None else None
             self._special.append((sel, res, slope, mu, gm, one, sres))
         self._spec_idx = np.sort(np.concatenate(idx)).astype(np.int64) if idx else np.zeros(0, np.int64)
         self._ginv_pwl = self.Ginv.copy()
@@ -355,6 +364,13 @@ class BandedInclusion:
         """The float resolvent (x, μ) ↦ J_{μF_j}(x) of entry j's law (kept per law object)."""
         cache = self.__dict__.setdefault("_sres", {})
         law = self._laws[j]
+        if law.size is not None:                     # a law with array parameters: entry j's own law
+            key = next(k for k, (_, idx) in enumerate(self._batches) if j in idx)
+            law = law.entry(int(np.searchsorted(self._batches[key][1], j)))
+            r = cache.get(("entry", j))
+            if r is None:
+                r = cache[("entry", j)] = law.scalar_resolver()
+            return r
         r = cache.get(id(law))
         if r is None:
             r = cache[id(law)] = law.scalar_resolver()
@@ -407,8 +423,9 @@ class BandedInclusion:
         """(z, p, R, ‖R‖) at u."""
         if self._pwl is not None:
             z, p, R = self._new(), self._new(), self._new()
-            cut, off, tu, zlo, zhi, a, _ = self._pwl
-            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self._ginv_pwl, cut, off, tu, zlo, zhi,
+            cut, off, tu, zlo, zhi, a, _, aoff, kn = self._pwl
+            acc = self._k.pwl_eval(self._Ht[0], self._Ht[1], u, bu, self.Gam, self._ginv_pwl, cut, off, aoff, kn, tu,
+                                   zlo, zhi,
                                    a, z, p, R)
             if self._special:
                 acc += self._fix_special(z, u, p, R)
@@ -424,9 +441,9 @@ class BandedInclusion:
         """(u + t d, z, p, R, ‖R‖)."""
         if self._pwl is not None:
             ut, z, p, R = self._new(), self._new(), self._new(), self._new()
-            cut, off, tu, zlo, zhi, a, _ = self._pwl
-            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self._ginv_pwl, cut, off, tu, zlo,
-                                   zhi, a, ut, z, p, R)
+            cut, off, tu, zlo, zhi, a, _, aoff, kn = self._pwl
+            acc = self._k.pwl_line(self._Ht[0], self._Ht[1], u, d, t, bu, self.Gam, self._ginv_pwl, cut, off, aoff, kn,
+                                   tu, zlo, zhi, a, ut, z, p, R)
             if self._special:
                 acc += self._fix_special(z, ut, p, R)
             return ut, z, p, R, math.sqrt(acc)
@@ -461,8 +478,8 @@ class BandedInclusion:
     def _slopes(self, z, p):
         P = self._new()
         if self._pwl is not None:
-            cut, off, _, zlo, zhi, _, aq = self._pwl
-            self._k.pwl_slopes(z, cut, off, zlo, zhi, aq, P)
+            cut, off, _, zlo, zhi, _, aq, aoff, kn = self._pwl
+            self._k.pwl_slopes(z, cut, off, aoff, kn, zlo, zhi, aq, P)
             for sel, res, slope, mu, gm, one, sres in self._special:
                 if one is not None:
                     # one entry: a one-sided difference of the float resolvent from p = T(u) (an element
@@ -700,8 +717,9 @@ class BandedInclusion:
                 return None
             idx = np.arange(sel.start, sel.stop) if isinstance(sel, slice) else np.asarray(sel)
             brk = np.flatnonzero(np.diff(idx) != 1) + 1
+            pos = self._group_pos[g]
             for lo, hi in zip(np.concatenate([[0], brk]), np.concatenate([brk, [idx.size]])):
-                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, group_keys[g], mu))
+                runs.append((int(idx[lo]), int(idx[hi - 1]) + 1, group_keys[g], mu, int(pos[lo])))
             if len(runs) > max(8, self.n // 8):
                 return None
         return runs

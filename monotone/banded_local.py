@@ -179,16 +179,27 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.banded.BandedInc
     sub._idx = None
     sub._sinv = inc._sinv[sl]
     sub._far = 0.0                                # (no skipping in the restricted problems)
-    sub.groups = []
-    for sel, res, slope, mu, g in inc.groups:
+    from .banded import law_hooks             # (monotone.banded imports this module)
+
+    sub.groups, sub._group_laws = [], []
+    for (sel, res, slope, mu, g), law in zip(inc.groups, inc._group_laws):
         if isinstance(sel, slice):
             a, b = max(sel.start, lo), min(sel.stop, hi)
             if a < b:
+                if law.size is not None and (a, b) != (sel.start, sel.stop):   # a law with array parameters:
+                    law = law.take(slice(a - sel.start, b - sel.start))       # those of the entries kept
+                    res, slope = law_hooks(law)[:2]
                 sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
+                sub._group_laws.append(law)
         else:
-            idx = sel[(sel >= lo) & (sel < hi)] - lo
+            keep = (sel >= lo) & (sel < hi)
+            idx = sel[keep] - lo
             if idx.size:
+                if law.size is not None and not keep.all():
+                    law = law.take(keep)
+                    res, slope = law_hooks(law)[:2]
                 sub.groups.append((as_slice(idx), res, slope, mu, g))
+                sub._group_laws.append(law)
     return sub
 
 

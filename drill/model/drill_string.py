@@ -24,13 +24,15 @@ import numpy as np
 
 from monotone import ScalarLaw
 from monotone.numbers import is_real_number, real_array, real_number
+from monotone.scalar import proven_monotone
 
 __all__ = ["DrillString", "Section"]
 
 Profile = Union[float, Callable[[np.ndarray], np.ndarray]]
 
-#: scalar parameters (ℓ, ρ, G, J, Γ, section data) must lie in [SCALE_MIN, SCALE_MAX]: products
-#: of up to six of them (energies, the step matrix) then stay finite and normal in double precision
+#: scalar parameters (ℓ, ρ, G, J, Γ, section data; the friction laws' scales, drill.model.friction)
+#: must lie in [SCALE_MIN, SCALE_MAX]: products of up to six of them (energies, the step matrix; ε²,
+#: (v² + ε²)^{3/2}) then stay finite and normal in double precision.  The one home of the range.
 SCALE_MIN, SCALE_MAX = 1e-50, 1e50
 #: the implicit step matrix M + h²K (and its bit row) is rejected when the stiffness-to-mass ratio
 #: exceeds this: its condition number is about that ratio, and near 1/eps Cholesky breaks down
@@ -398,6 +400,8 @@ def _check_distributed_law(law, xi: float) -> None:
             raise ValueError("distributed_friction must be maximal monotone for a.e. ξ (Assumption 3.1 (b)(ii)), "
                              f"or a law with monotone=False and a finite gamma >= 0 (F + gamma*I monotone); "
                              f"the law at ξ={xi:g} has gamma={getattr(law, 'gamma', None)!r}")
+    if proven_monotone(law) and law.full_domain:   # its constructor proved both (monotone.scalar.proven_monotone)
+        return
     for v in (-1e6, -1.0, 0.0, 1.0, 1e6):
         try:
             ok = law.in_domain(v)

@@ -39,6 +39,7 @@ from monotone.bands import green_halfwidth
 from monotone.errors import ConvergenceError
 from monotone.errors import NonFiniteError as MonotoneNonFinite
 from monotone.laws import Zero
+from monotone.scalar import warn_missing_hook
 
 __all__ = ["DistributedFrictionSolver", "NewtonFailure"]
 
@@ -93,6 +94,13 @@ class DistributedFrictionSolver:
     def _picard_factor(self, F) -> float:
         """The contraction factor q/(1 − λγ) of :meth:`picard_ok` (inf where it does not apply)."""
         gam = law_gamma(self.grid.bit_friction)
+        if not self.groups_r and 1.0 - F.lam_bit * gam > 0:
+            for law, _ in self.groups_s:              # the recipe's hook that makes this path possible
+                if law.lipschitz is None:
+                    warn_missing_hook(law, "lipschitz", "smooth distributed friction (drill's step)",
+                                      "the step uses the banded semismooth Newton with root-finding resolvents "
+                                      "(about 10x slower than the fixed-point path); give the law `lipschitz` = "
+                                      "sup F' (a property) to allow the fixed point")
         if self.groups_r or not 1.0 - F.lam_bit * gam > 0 or any(law.lipschitz is None for law, _ in self.groups_s):
             return math.inf
         q = 0.0
