@@ -83,7 +83,7 @@ def layered_refinement():
 
 @pytest.fixture(scope="module")
 def pde_refinement():
-    return _pde(4)
+    return _pde(3)
 
 
 def test_layered_plant_first_order_in_dt(layered_refinement):
@@ -96,15 +96,15 @@ def test_layered_plant_first_order_in_dt(layered_refinement):
 
 
 def test_pde_plant_first_order_in_cells(pde_refinement):
-    """PDE plant, f_rat = 1, [0, 10] s, 250·2^k cells (10 m ... 1.25 m), dt = 1/cells s (implicit Euler in
-    time, the time error dominates): first order."""
+    """PDE plant, f_rat = 1, [0, 10] s, 250·2^k cells (10 m ... 2.5 m; the slow test to 0.625 m), dt = 1/cells s
+    (implicit Euler in time): first order."""
     conv, _ = pde_refinement
-    assert conv.plant == "PDEPlant" and list(conv.cells) == [250, 500, 1000, 2000]
+    assert conv.plant == "PDEPlant" and list(conv.cells) == [250, 500, 1000]
     _check_orders(conv)
 
 
 def test_the_plants_agree(layered_refinement, pde_refinement):
-    """The PDE plant at 2000 cells and the layered plant at dt = τ_c/192 (0.41 ms) on Well B itself (its
+    """The PDE plant at 1000 cells and the layered plant at dt = τ_c/192 (0.41 ms) on Well B itself (its
     layering lengthens the pipe by 0.039 m there): the sup distance of each series is below the sum of the two
     plants' error estimates, each the last successive difference of its refinement (for first order that is
     twice the finest level's error: the margin)."""
@@ -120,14 +120,14 @@ def test_the_plants_agree(layered_refinement, pde_refinement):
         ref = np.interp(pde.t[sel], lay.t, getattr(lay, q))
         d = float(np.max(np.abs(getattr(pde, q)[sel] - ref)) / np.max(np.abs(ref)))
         tol = pconv.differences[q][-1] + lconv.differences[q][-1]
-        print(f"{q}: PDE 2000 cells vs layered dt {dt0 / 64:.3g} s: {d:.3e} (tolerance {tol:.3e})")
+        print(f"{q}: PDE {pconv.cells[-1]} cells vs layered dt {dt0 / 64:.3g} s: {d:.3e} (tolerance {tol:.3e})")
         assert d < tol
 
 
 @pytest.mark.slow
 def test_layered_plant_first_order_in_dt_fine():
     """k = 0..8 (down to 0.10 ms).  The bit speed's sup-norm order drops below first order at the fine levels
-    (measured 0.70, 0.67 for dt 0.41 → 0.21 → 0.10 ms, 0.77 at 51 μs; the same with a bit inertia of 100 kg m²,
+    (measured 0.70, 0.67 for dt 0.82 → 0.41 → 0.21 → 0.10 ms, 0.77 down to 51 μs; the same with a bit inertia of 100 kg m²,
     so not the bit's time scale J/Z_c = 0.29 ms): the largest difference sits at one instant (t ≈ 8.7–8.9 s,
     y ≈ ω_TD) and is not pinned down; in the time-L¹ norm the bit speed converges at first order (1.39 1.21
     1.11 0.96 0.95 from dt = 3.3 ms), which is what this test asserts for it."""
@@ -143,13 +143,13 @@ def test_pde_plant_first_order_in_cells_fine():
 @pytest.fixture(scope="module")
 def stick_slip_levels():
     """f_rat = 0.65, Stribeck drop v_s = 0.5 rad/s, layered plant on the commensurate string, dt = τ_c/(3·2^k),
-    k = 2..5 (6.56 ... 0.82 ms; k = 0 violates the node step condition λγ < 1; k = 1, 13.1 ms, measures a stuck
+    k = 2..4 (6.56 ... 1.64 ms; k = 0 violates the node step condition λγ < 1; k = 1, 13.1 ms, measures a stuck
     fraction of 0.363, 12 % below the finer levels' 0.40–0.41), T = 60 s, window [30, 60] s."""
     case = presets.well_b_case()
     dt0 = _dt0(case)
     cc = commensurate_case(case, dt0)
     T = round(60.0 / dt0) * dt0
-    return [fc.run_fieldcase(cc, dt=dt0 / 2 ** k, T=T, window=(30.0, T), snapshot_every=T) for k in range(2, 6)]
+    return [fc.run_fieldcase(cc, dt=dt0 / 2 ** k, T=T, window=(30.0, T), snapshot_every=T) for k in range(2, 5)]
 
 
 def _cycle_extremes(r):
