@@ -293,8 +293,14 @@ def test_field_case_at_the_smoke_scale(tmp_path):
     assert s["cells_peer"] == 100 and abs(s["cells_toolkit"] - 100) <= 2
     # the layered plant (exact transport) and the peer on 100 cells agree on the band within 1 %
     assert s["agreement"]["worst"] < 0.01 and s["max_abs_dz"] < 0.01
+    assert s["law"] == "linear" and "linear" in s["case"]
+    # the exponential Stribeck law of the same levels is the second case, reported beside it
+    s2 = d["field_case_stribeck"]
+    assert s2["law"] == "stribeck" and d["field_case_stribeck_ratio_vs_explicit"] == pytest.approx(
+        s2["toolkit_cpu_s"] / s2["peer_cpu_s"])
+    assert s2["agreement"]["worst"] < 0.01
     rows = [f for f in d["figures"] if f["id"] == "25"]
-    assert len(rows) == 3 and all(f["section"] == "field_case" for f in rows)
+    assert len(rows) == 6 and all(f["section"] == "field_case" for f in rows)
     assert rows[0]["status"] == ("PASS" if d["field_case_ratio_vs_explicit"] <= FIELD_TARGETS[
         "field_case_ratio_vs_explicit"] else "FALL SHORT")
     assert "## 25. Field case" in rep.markdown()

@@ -74,8 +74,10 @@ def _positive(name: str, value, allow_zero: bool = False) -> float:
 class Karnopp:
     """Karnopp friction with a velocity threshold (Aarsnes & Shor 2018): static level ``static``
     [torque per metre; a float or a vectorised callable of ξ], kinetic/static ratio ``f_rat`` in
-    (0, 1], threshold ``band`` > 0 [rad/s], optional Stribeck velocity ``v_s`` (exponential
-    drop from static to f_rat·static instead of a step at the threshold) and viscous
+    (0, 1], threshold ``band`` > 0 [rad/s], optional Stribeck velocity ``v_s`` (a drop from static
+    to f_rat·static instead of a step at the threshold: ``drop`` "exponential", F_s(f_rat + (1 −
+    f_rat) e^{−|ω|/v_s}) as :class:`drill.model.friction.Stribeck`, or "linear", F_s(1 − (1 −
+    f_rat) min(|ω|, v_s)/v_s) as :class:`drill.model.friction.LinearDrop`) and viscous
     coefficient ``viscous`` >= 0 [torque per metre per rad/s]."""
 
     static: Profile
@@ -83,6 +85,7 @@ class Karnopp:
     band: float = 1e-3
     v_s: Optional[float] = None
     viscous: Profile = 0.0
+    drop: str = "exponential"
 
     def __post_init__(self):
         f = _positive("f_rat", self.f_rat)
@@ -91,6 +94,8 @@ class Karnopp:
         _positive("band", self.band)
         if self.v_s is not None:
             _positive("v_s", self.v_s)
+        if self.drop not in ("exponential", "linear"):
+            raise ValueError(f"drop must be 'exponential' or 'linear', got {self.drop!r}")
 
     def levels(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(static level, viscous coefficient) at the positions ``xi``, checked finite and >= 0."""
@@ -108,6 +113,8 @@ class Karnopp:
             return static
         if self.v_s is None:
             kin = self.f_rat * static
+        elif self.drop == "linear":
+            kin = static * (1.0 - (1.0 - self.f_rat) * (np.minimum(speed, self.v_s) / self.v_s))
         else:
             kin = static * (self.f_rat + (1.0 - self.f_rat) * np.exp(-speed / self.v_s))
         return np.where(speed < self.band, static, kin)
@@ -115,10 +122,11 @@ class Karnopp:
 
 def karnopp_from_law(law, band: float = 1e-3) -> Optional[Karnopp]:
     """The peer's :class:`Karnopp` for a toolkit law: :class:`monotone.Coulomb` (f_rat = 1),
-    :class:`drill.model.friction.Stribeck` (f_rat = μ_k/μ_s, the drop velocity v_s) or
+    :class:`drill.model.friction.Stribeck` (f_rat = μ_k/μ_s, the drop velocity v_s),
+    :class:`drill.model.friction.LinearDrop` (the same with the linear drop) or
     :class:`monotone.Zero` (no friction: a bit off bottom); None for None.  Other laws raise ValueError (the peer implements the published Karnopp model only)."""
     from monotone import Coulomb, Zero
-    from drill.model.friction import Stribeck
+    from drill.model.friction import LinearDrop, Stribeck
 
     if law is None:
         return None
@@ -126,14 +134,15 @@ def karnopp_from_law(law, band: float = 1e-3) -> Optional[Karnopp]:
         return Karnopp(static=0.0, band=band)
     if isinstance(law, Coulomb):
         return Karnopp(static=float(law.level), f_rat=1.0, band=band, viscous=float(law.viscous))
-    if isinstance(law, Stribeck):
+    if isinstance(law, (Stribeck, LinearDrop)):
         if law.mu_s == 0.0 and law.mu_k == 0.0:        # no side force: viscous only
             return Karnopp(static=0.0, band=band, viscous=float(law.viscous))
         if law.mu_s <= 0 or law.mu_k > law.mu_s:
-            raise ValueError(f"Stribeck law for the peer needs 0 < mu_k <= mu_s, got mu_s={law.mu_s}, mu_k={law.mu_k}")
+            raise ValueError(f"{type(law).__name__} law for the peer needs 0 < mu_k <= mu_s, got mu_s={law.mu_s}, mu_k={law.mu_k}")
         return Karnopp(static=float(law.mu_s), f_rat=float(law.mu_k / law.mu_s), band=band, v_s=float(law.v_s),
+                       drop="linear" if isinstance(law, LinearDrop) else "exponential",
                        viscous=float(law.viscous))
-    raise ValueError(f"the explicit peer takes Coulomb or Stribeck laws (Karnopp friction), got {type(law).__name__}")
+    raise ValueError(f"the explicit peer takes Coulomb, Stribeck or LinearDrop laws (Karnopp friction), got {type(law).__name__}")
 
 
 def _model_friction(model: DrillString, xi: np.ndarray, band: float) -> tuple[Optional[Karnopp], np.ndarray, np.ndarray]:
@@ -142,7 +151,7 @@ def _model_friction(model: DrillString, xi: np.ndarray, band: float) -> tuple[Op
     fd = model.distributed_friction
     if fd is None:
         return None, np.zeros_like(xi), np.zeros_like(xi)
-    laws = [model.distributed_friction_at(float(x)) for x in xi]
+    laws = model.distributed_friction_laws(xi)      # the wellbore's profile evaluated once, vectorised
     ks = [karnopp_from_law(law, band) for law in laws]
     ref = next((k for k in ks if k is not None and k.static > 0), None) or next((k for k in ks if k is not None), None)
     if ref is None:
@@ -150,7 +159,8 @@ def _model_friction(model: DrillString, xi: np.ndarray, band: float) -> tuple[Op
     stat = np.array([0.0 if k is None else k.static for k in ks])
     visc = np.array([0.0 if k is None else k.viscous for k in ks])
     for k in ks:   # the clip's shape where the static level is not 0 must be one (μ_k/μ_s to rounding)
-        if k is not None and k.static > 0 and (abs(k.f_rat - ref.f_rat) > 1e-12 or k.v_s != ref.v_s):
+        if k is not None and k.static > 0 and (abs(k.f_rat - ref.f_rat) > 1e-12 or k.v_s != ref.v_s
+                                               or k.drop != ref.drop):
             raise ValueError("the explicit peer needs one kinetic/static ratio (and drop velocity) along the string")
     return ref, stat, visc
 

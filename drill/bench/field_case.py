@@ -10,6 +10,14 @@ same grid in one run.
   the bit of both runs over the window after the start-up (:func:`drill.studies.startup.measure_stick_slip`),
   compared (target: within 10 %).
 
+The law along the string (``fc_law``, default "linear"): :class:`drill.model.friction.LinearDrop`, the
+static level F_c(ξ) at rest falling linearly to f_rat·F_c(ξ) at v_scale = 0.5 rad/s (the preset's drop
+velocity: the initial slope and the defect γ of the exponential Stribeck law of the same levels), a
+closed-form node step; the peer reads the same law (:func:`drill.bench.explicit_peer.karnopp_from_law`:
+Karnopp clipping at the same static level, the linear drop above its threshold).  The exponential
+Stribeck law of the same levels and v_s (``fc_second_law`` "stribeck") is timed and reported beside it
+(keys ``field_case_stribeck_*``), both numbers in the table.
+
 The case is one function, :func:`field_case`, returning the model, the top drive and the plant:
 a switch to another preset or plant is a change there only.
 """
@@ -51,17 +59,21 @@ class FieldBenchCase:
     label: str
 
 
-def field_case(cfg: dict) -> FieldBenchCase:
+def field_case(cfg: dict, law: str | None = None) -> FieldBenchCase:
     """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``, ``fc_f_rat``): Well B
     (:func:`drill.presets.well_b_case`: the wellbore's soft-string side force along the string, the top
     drive's rotor and PI loop with the filtered set-point, bit off bottom) with the kinetic/static ratio
     ``fc_f_rat`` (1: Coulomb; below 1 the preset's Stribeck drop, which the peer reads as Karnopp
     friction with the same drop) on the layered plant (exact transport with the rotor); measured over
-    the second half of the run, stuck: |bit speed| <= 5 % of the top drive's speed."""
+    the second half of the run, stuck: |bit speed| <= 5 % of the top drive's speed.  ``law`` (default
+    ``cfg["fc_law"]``, "linear"): the drop's shape below f_rat = 1, "linear" (:class:`LinearDrop`) or
+    "stribeck" (exponential)."""
     from drill.presets import well_b_case
 
     T = float(cfg["fc_T"])
-    wb = well_b_case(f_rat=float(cfg.get("fc_f_rat", 1.0)), T=T)
+    f_rat = float(cfg.get("fc_f_rat", 1.0))
+    law = cfg.get("fc_law", "linear") if law is None else law
+    wb = well_b_case(f_rat=f_rat, T=T, law=None if f_rat == 1.0 else law)
     drive = TopDrive(kp=wb.kp, ki=wb.ki, setpoint=wb.omega_td, filter_time=wb.filter_time)
     # the stuck / slipping speeds of drill.studies.fieldcase.run_fieldcase when the case leaves them None
     stick = 0.05 * wb.omega_td if wb.stick_speed is None else wb.stick_speed
@@ -155,28 +167,47 @@ def run_field_case(case: FieldBenchCase, repeats: int = 1, log: Callable[[str], 
 
 
 def field_case_figure(cfg: dict, log: Callable[[str], None]) -> dict:
-    """The section "field_case" of ``drill bench``: entries for ``bench.json``."""
-    sec = run_field_case(field_case(cfg), repeats=int(cfg.get("fc_repeats", 1)), log=log)
-    return {"field_case": sec, "field_case_ratio_vs_explicit": sec["toolkit_cpu_s"] / sec["peer_cpu_s"],
-            "field_case_realtime_factor": sec["T"] / sec["toolkit_cpu_s"]}
+    """The section "field_case" of ``drill bench``: entries for ``bench.json`` (the case of ``fc_law`` and,
+    below f_rat = 1, the second law ``fc_second_law`` as ``field_case_<law>_*``)."""
+    out = {}
+    laws = [cfg.get("fc_law", "linear")]
+    second = cfg.get("fc_second_law", "stribeck")
+    if second and second != laws[0] and float(cfg.get("fc_f_rat", 1.0)) != 1.0:
+        laws.append(second)
+    for i, law in enumerate(laws):
+        sec = run_field_case(field_case(cfg, law), repeats=int(cfg.get("fc_repeats", 1)), log=log)
+        sec["law"] = law
+        pre = "field_case" if i == 0 else f"field_case_{law}"
+        out.update({pre: sec, f"{pre}_ratio_vs_explicit": sec["toolkit_cpu_s"] / sec["peer_cpu_s"],
+                    f"{pre}_realtime_factor": sec["T"] / sec["toolkit_cpu_s"]})
+    return out
+
+
+def _prefixes(d: dict) -> list[str]:
+    return [k for k in d if (k == "field_case" or (k.startswith("field_case_") and isinstance(d[k], dict)
+                                                   and "agreement" in d[k]))]
 
 
 def field_case_rows(d: dict, add) -> None:
-    """The field case's lines of the figures table."""
-    s = d.get("field_case")
-    if not s:
-        return
+    """The field case's lines of the figures table (one block per law)."""
+    for pre in _prefixes(d):
+        _case_rows(d, pre, add)
+
+
+def _case_rows(d: dict, pre: str, add) -> None:
+    s = d[pre]
     T = FIELD_TARGETS
-    ratio, rtf, ag = d["field_case_ratio_vs_explicit"], d["field_case_realtime_factor"], s["agreement"]
+    ratio, rtf, ag = d[f"{pre}_ratio_vs_explicit"], d[f"{pre}_realtime_factor"], s["agreement"]
     sp = s["timing"].get("ratio_spread")
     spread = f"; pairs {sp[0]:.3g}–{sp[1]:.3g}" if sp and s["timing"]["repeats"] > 1 else ""
-    add("25", f"field case, {s['T']:g} s simulated, {s['plant']} plant / explicit peer, CPU ({s['cells_peer']} cells)",
+    law = f", {s['law']} drop" if s.get("law") else ""
+    add("25", f"field case{law}, {s['T']:g} s simulated, {s['plant']} plant / explicit peer, CPU ({s['cells_peer']} cells)",
         f"≤ {T['field_case_ratio_vs_explicit']:g}",
         f"{ratio:.3g}: toolkit {s['toolkit_cpu_s']:.3g} s, peer {s['peer_cpu_s']:.3g} s{spread}",
         ratio <= T["field_case_ratio_vs_explicit"])
-    add("25", "field case: real-time factor of the toolkit (simulated time / CPU)",
+    add("25", f"field case{law}: real-time factor of the toolkit (simulated time / CPU)",
         f"≥ {T['field_case_realtime_factor']:g} (goal)", f"{rtf:.3g}", rtf >= T["field_case_realtime_factor"])
-    add("25", "field case: band, period and stuck fraction, toolkit against the peer", "within 10 %",
+    add("25", f"field case{law}: band, period and stuck fraction, toolkit against the peer", "within 10 %",
         f"worst {100 * ag['worst']:.2g} % (band ends {100 * ag['torque_min']:.2g} / {100 * ag['torque_max']:.2g} %, "
         f"period {100 * ag['period']:.2g} %, slip onsets {100 * ag.get('onset_period', 0.0):.2g} %, stuck fraction "
         f"{100 * ag['stuck_fraction']:.2g} %)",
@@ -184,12 +215,18 @@ def field_case_rows(d: dict, add) -> None:
 
 
 def field_case_markdown(d: dict, fmt) -> list[str]:
-    """The section's Markdown."""
-    s = d.get("field_case")
-    if not s:
+    """The section's Markdown (one block per law)."""
+    pres = _prefixes(d)
+    if not pres:
         return []
-    L = ["## 25. Field case: the toolkit against the explicit peer (the published method)\n",
-         f"Case: {s['case']}; T = {s['T']:g} s; toolkit `drill.simulate(..., solver=\"{s['plant']}\")` with "
+    L = ["## 25. Field case: the toolkit against the explicit peer (the published method)\n"]
+    for pre in pres:
+        L += _case_markdown(d[pre], fmt)
+    return L
+
+
+def _case_markdown(s: dict, fmt) -> list[str]:
+    L = [f"Case: {s['case']}; T = {s['T']:g} s; toolkit `drill.simulate(..., solver=\"{s['plant']}\")` with "
          f"{s['cells_toolkit']} cells, dt {s['dt_toolkit']:.4g} s; explicit peer (first-order upwind on the Riemann "
          f"invariants, Karnopp clipping, `drill.bench.explicit_peer`) with {s['cells_peer']} cells, dt "
          f"{s['dt_peer']:.4g} s (Courant {s['courant_peer']:.3f}).  CPU of whole calls, {s['timing']['repeats']} "

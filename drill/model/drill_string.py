@@ -263,6 +263,26 @@ class DrillString:
             self._fd_checked[id(law)] = law  # keeps the law alive, so its id is not reused
         return law
 
+    def distributed_friction_laws(self, xi) -> list:
+        """The laws F_d(ξ_j, ·) at the positions ``xi`` (a list, None where there is none), each checked
+        as by :meth:`distributed_friction_at`.  A callable with a vectorised face ``laws_at(xi)`` (e.g.
+        :meth:`drill.model.wellbore.Wellbore.distributed_friction`) is asked once for all positions
+        instead of once per position (a plant's set-up)."""
+        fd = self.distributed_friction
+        xs = np.asarray(xi, float).ravel()
+        many = getattr(fd, "laws_at", None) if not isinstance(fd, ScalarLaw) else None
+        if many is None:
+            return [self.distributed_friction_at(float(x)) for x in xs]
+        laws = list(many(xs))
+        if len(laws) != xs.size:
+            raise ValueError(f"distributed_friction.laws_at(xi) must return one law per position, got {len(laws)} "
+                             f"for {xs.size}")
+        for x, law in zip(xs.tolist(), laws):
+            if law is not None and id(law) not in self._fd_checked:
+                _check_distributed_law(law, x)
+                self._fd_checked[id(law)] = law
+        return laws
+
     # -- initial data -----------------------------------------------------------------------------
     def initial_strain(self, xi) -> np.ndarray:
         """τ0(ξ) = φ0'(ξ)."""

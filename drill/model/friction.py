@@ -388,8 +388,11 @@ class LinearDrop(ScalarLaw):
     δ = μ_s − μ_k, c = viscous:
 
     * a ≤ λμ_s: y = 0 (stick);
-    * λμ_s < a ≤ a_k := v_s(1 + λc) + λμ_k: y = sgn(x)(a − λμ_s)/(1 − λ(δ/v_s − c))   (the ramp);
-    * a > a_k: y = sgn(x)(a − λμ_k)/(1 + λc)   (the kinetic piece).
+    * λμ_s < a ≤ a_k := v_s(1 + λc) + λμ_k: y = sgn(x) r_1, r_1 = (a − λμ_s)/(1 − λ(δ/v_s − c))   (the ramp);
+    * a > a_k: y = sgn(x) r_2, r_2 = (a − λμ_k)/(1 + λc)   (the kinetic piece);
+
+    computed without branches as y = sgn(x)·max(0, min(r_1, r_2)) for δ ≥ 0 (max(r_1, r_2) for δ < 0),
+    the divisions as products with the reciprocal denominators (:meth:`pieces_at`).
 
     Proof of existence and uniqueness.  F is odd, so take x ≥ 0.  y = 0 solves the inclusion iff
     x ∈ λ[−μ_s, μ_s].  For y = w > 0 the inclusion is g(w) := w + λf(w) − a = 0 with f(w) =
@@ -399,7 +402,11 @@ class LinearDrop(ScalarLaw):
     not a solution; for a ≤ λμ_s it has none (g > g(0⁺) ≥ 0) and y = 0 is the one solution.  No
     y < 0 solves it: there F(y) = −f(|y|) with f ≥ min(μ_s, μ_k) ≥ 0, so y + λF(y) < 0 ≤ x.  The root lies on the ramp iff g(v_s) = v_s(1 + λc) + λμ_k − a ≥ 0,
     i.e. a ≤ a_k, where g is the linear function of the ramp piece: the two formulas above (they
-    agree, y = v_s, at a = a_k).  So J_λ is single-valued and, I + λF being strongly monotone with
+    agree, y = v_s, at a = a_k).  The branch-free form: for δ ≥ 0, f is convex on (0, ∞) (its slope
+    rises at v_s), so g is the maximum of the two affine functions l_1, l_2 extending its pieces, whose
+    roots are r_1, r_2; g(w) ≤ 0 iff l_1(w) ≤ 0 and l_2(w) ≤ 0 iff w ≤ min(r_1, r_2), so the root is
+    min(r_1, r_2) (and for a ≤ λμ_s, r_1 ≤ 0: max(0, ·) gives the stick); for δ < 0, g is concave, the
+    minimum of l_1, l_2, and the root is max(r_1, r_2) (both ≤ 0 on the stick set).  So J_λ is single-valued and, I + λF being strongly monotone with
     modulus 1 − λγ, 1/(1 − λγ)-Lipschitz.  For λγ ≥ 1 the resolvent is refused (ValueError,
     :func:`monotone.scalar.check_step`).
 
@@ -419,11 +426,10 @@ class LinearDrop(ScalarLaw):
         self.monotone = self.gamma == 0.0
 
     def pieces_at(self, lam):
-        """(λμ_s, a_k, ramp denominator, kinetic denominator) of the resolvent for the step ``lam``
-        (class docstring; the compiled layered loop uses the same expressions)."""
-        den_k = 1.0 + lam * self.viscous
-        return (lam * self.mu_s, self.v_s * den_k + lam * self.mu_k,
-                1.0 - lam * ((self.mu_s - self.mu_k) / self.v_s - self.viscous), den_k)
+        """(λμ_s, λμ_k, 1/(ramp denominator), 1/(kinetic denominator)) of the resolvent for the step
+        ``lam`` (class docstring; the compiled layered loop uses the same expressions)."""
+        return (lam * self.mu_s, lam * self.mu_k,
+                1.0 / (1.0 - lam * ((self.mu_s - self.mu_k) / self.v_s - self.viscous)), 1.0 / (1.0 + lam * self.viscous))
 
     def _bounds(self, v):
         v = np.asarray(v, float)
@@ -437,10 +443,10 @@ class LinearDrop(ScalarLaw):
         check_step(self, lam)
         x = np.asarray(x, float)
         a = np.abs(x)
-        ts, ak, den_r, den_k = self.pieces_at(lam)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            w = np.where(a <= ak, (a - ts) / den_r, (a - lam * self.mu_k) / den_k)
-        return np.where(a > ts, np.copysign(w, x), 0.0)
+        ts, tk, ir, ik = self.pieces_at(lam)
+        r1, r2 = (a - ts) * ir, (a - tk) * ik
+        w = np.where(self.mu_k <= self.mu_s, np.minimum(r1, r2), np.maximum(r1, r2))
+        return np.copysign(np.maximum(w, 0.0), x)
 
     def scalar_resolver(self):
         if self.size is not None:
@@ -448,6 +454,7 @@ class LinearDrop(ScalarLaw):
                              "entry, use law.entry(i).scalar_resolver()")
         mu_s, mu_k, vs, visc, g = self.mu_s, self.mu_k, self.v_s, self.viscous, self.gamma
         dv = (mu_s - mu_k) / vs - visc
+        convex = mu_k <= mu_s
         copysign = math.copysign
 
         def linear_drop(x: float, lam: float, v0: float | None = None) -> float:
@@ -458,10 +465,10 @@ class LinearDrop(ScalarLaw):
                 return 0.0                                   # sticking: |x| <= λμ_s
             if g > 0 and not 1.0 - lam * g > 0:
                 check_step(self, lam)
-            den_k = 1.0 + lam * visc
-            if a <= vs * den_k + lam * mu_k:
-                return copysign((a - lam * mu_s) / (1.0 - lam * dv), x)
-            return copysign((a - lam * mu_k) / den_k, x)
+            r1 = (a - lam * mu_s) * (1.0 / (1.0 - lam * dv))
+            r2 = (a - lam * mu_k) * (1.0 / (1.0 + lam * visc))
+            w = min(r1, r2) if convex else max(r1, r2)
+            return copysign(w, x) if w > 0.0 else 0.0
         return linear_drop
 
     def resolvent_slope(self, x, lam):
@@ -469,8 +476,9 @@ class LinearDrop(ScalarLaw):
         1/(1 + λ viscous) on the kinetic piece."""
         x = np.asarray(x, float)
         a = np.abs(x)
-        ts, ak, den_r, den_k = self.pieces_at(lam)
-        return np.where(a > ts, np.where(a <= ak, 1.0 / den_r, 1.0 / den_k), 0.0)
+        ts, tk, ir, ik = self.pieces_at(lam)
+        ramp = ((a - ts) * ir <= (a - tk) * ik) == (np.asarray(self.mu_k) <= self.mu_s)
+        return np.where(a > ts, np.where(ramp, ir, ik), 0.0)
 
     def __repr__(self) -> str:
         return f"LinearDrop(mu_s={self.mu_s}, mu_k={self.mu_k}, v_s={self.v_s}, viscous={self.viscous})"

@@ -60,7 +60,7 @@ __all__ = ["Survey", "Tubular", "Wellbore", "SideForceProfile", "polar_moment", 
 #: standard gravity [m/s²]
 STANDARD_GRAVITY = 9.80665
 _FORMS = ("soft", "johancsik")
-_LAWS = ("coulomb", "stribeck")
+_LAWS = ("coulomb", "stribeck", "linear")
 
 
 def polar_moment(outer_diameter: float, inner_diameter: float) -> float:
@@ -414,11 +414,17 @@ class Wellbore:
           f_rat = 1 the static and kinetic levels agree: Aarsnes & Shor's model with no drop);
         * ``"stribeck"``: :class:`drill.model.friction.Stribeck` (μ_s = F_c(ξ), μ_k = f_rat F_c(ξ),
           v_s = v_scale, viscous): static F_c at rest, the drop to the kinetic level over v_scale; not
-          monotone when f_rat < 1 (its defect γ = (1 − f_rat)F_c/v_scale − viscous).
+          monotone when f_rat < 1 (its defect γ = (1 − f_rat)F_c/v_scale − viscous);
+        * ``"linear"``: :class:`drill.model.friction.LinearDrop` (the same levels, a linear drop reaching
+          the kinetic level at v_scale: the initial slope and the defect γ of the Stribeck law, a closed-form
+          resolvent).
 
         At a section boundary or a kink of the survey the law takes F_c's value from below (the
-        section that starts there).  Laws of equal level are one object (the plants group them)."""
-        from drill.model.friction import Coulomb, Stribeck
+        section that starts there).  Laws of equal level are one object (the plants group them).
+        The callable's attribute ``laws_at(xi)`` gives the laws at an array of positions with one
+        vectorised evaluation of F_c (the same objects as the callable gives one by one; what
+        :meth:`drill.DrillString.distributed_friction_laws` uses to build a plant)."""
+        from drill.model.friction import Coulomb, LinearDrop, Stribeck
 
         if law not in _LAWS:
             raise ValueError(f"law must be one of {', '.join(_LAWS)}, got {law!r}")
@@ -426,16 +432,26 @@ class Wellbore:
         cache: dict[float, object] = {}
         f_rat, vs = self.f_rat, self.v_scale
 
-        def at(xi: float):
-            lvl = float(self.friction_torque(np.array([min(max(float(xi), 0.0), self.length)]), form)[0])
+        def of_level(lvl: float):
             got = cache.get(lvl)
             if got is None:
                 if law == "coulomb":
                     got = Coulomb(level=f_rat * lvl, viscous=visc)
-                else:
+                elif law == "stribeck":
                     got = Stribeck(mu_s=lvl, mu_k=f_rat * lvl, v_s=vs, viscous=visc)
+                else:
+                    got = LinearDrop(mu_s=lvl, mu_k=f_rat * lvl, v_s=vs, viscous=visc)
                 cache[lvl] = got
             return got
 
+        def at(xi: float):
+            return of_level(float(self.friction_torque(np.array([min(max(float(xi), 0.0), self.length)]), form)[0]))
+
+        def laws_at(xi) -> list:
+            """The laws at the positions ``xi`` (an array), F_c evaluated once over all of them."""
+            x = np.clip(np.asarray(xi, float).ravel(), 0.0, self.length)
+            return [of_level(lvl) for lvl in self.friction_torque(x, form).tolist()]
+
         at.law_name = law
+        at.laws_at = laws_at
         return at

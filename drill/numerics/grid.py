@@ -95,7 +95,7 @@ class StaggeredGrid:
         if model.distributed_friction is None:
             self.fd_laws = None
         else:
-            self.fd_laws = [model.distributed_friction_at(x) for x in self.xi_nodes[:-1]]
+            self.fd_laws = model.distributed_friction_laws(self.xi_nodes[:-1])
             if all(l is None for l in self.fd_laws):
                 self.fd_laws = None
 

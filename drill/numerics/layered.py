@@ -163,12 +163,8 @@ def node_laws(model: DrillString, xi: np.ndarray, idx: np.ndarray) -> list[tuple
         return []
     if hasattr(fd, "resolvent"):
         return [(int(j), fd) for j in idx]
-    out = []
-    for j in idx:
-        law = model.distributed_friction_at(float(xi[j]))
-        if law is not None:
-            out.append((int(j), law))
-    return out
+    laws = model.distributed_friction_laws(xi[idx])        # one vectorised call where the callable has one
+    return [(int(j), law) for j, law in zip(idx.tolist(), laws) if law is not None]
 
 
 def group_node_laws(laws: list[tuple[int, object]]) -> list[tuple[object, np.ndarray]]:
@@ -226,7 +222,8 @@ def _kernel_law(law, size: int):
         return None
     q = np.zeros((size, 4))
     for i, p in enumerate(names):
-        q[:, i] = np.broadcast_to(np.asarray(getattr(law, p), float), (size,))
+        val = getattr(law, p)
+        q[:, i] = val if isinstance(val, float) else np.broadcast_to(np.asarray(val, float), (size,))
     return np.full(size, kind, np.int64), q
 
 
@@ -442,6 +439,10 @@ class LayeredString:
                 lk.stribeck_constants(qs, self._lam[nodes[st]])
                 q[st] = qs
             ld = kind == lk.LINEAR_DROP
+            kind[ld & (q[:, 1] > q[:, 0])] = lk.LINEAR_RISE     # a rising ramp: the max of the pieces' roots
+            order = np.lexsort((nodes, kind))
+            nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
+            ld = kind >= lk.LINEAR_DROP
             if np.any(ld):
                 ql = q[ld]
                 lk.linear_drop_constants(ql, self._lam[nodes[ld]])
@@ -449,7 +450,7 @@ class LayeredString:
             pos = {int(j): i for i, j in enumerate(nodes)}
             tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
             tab = {"nodes": nodes.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
-                   "nsb": int(np.sum(kind <= lk.STRIBECK)),
+                   "nsb": int(np.sum(kind <= lk.STRIBECK)), "nld": int(np.sum(kind <= lk.LINEAR_DROP)),
                    "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
                    "q": q, "lam": np.ascontiguousarray(self._lam[nodes], float),
                    "wd": np.ascontiguousarray(self._wd[nodes]), "bkind": int(bit[0][0]),
@@ -481,7 +482,7 @@ class LayeredString:
         e, s_ = self._e, self._s
         k0 = self.k - 1                      # the last sample computed
         status, k = lk.run(k0, int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
-                           tab["nc"], tab["nsb"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
+                           tab["nc"], tab["nsb"], tab["nld"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
                            tab["dbuf"], self._wM, self._wP, tab["bkind"], tab["bq"], self.J, self._a_bit, self.Gamma,
                            self.Jt, self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state,
                            Y, Z, U, ST, SU, DI, E, I, V)

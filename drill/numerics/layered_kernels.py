@@ -18,9 +18,9 @@ increasing w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) = |x|
 rule of :func:`monotone.roots.scalar_root`: at the bit the iteration of
 :meth:`drill.model.friction.Stribeck.scalar_resolver`, at the nodes warm-started from the node's last
 value and stopped by a certified Newton step, :func:`_stribeck_warm`);
-3 LinearDrop (:class:`drill.model.friction.LinearDrop`: stick iff |x| <= λμ_s, else the ramp
-(|x| − λμ_s)/(1 − λ((μ_s − μ_k)/v_s − viscous)) while |x| <= v_s(1 + λ viscous) + λμ_k, else the kinetic
-piece (|x| − λμ_k)/(1 + λ viscous): the law's closed form, the same float operations, no iteration);
+3 LinearDrop (:class:`drill.model.friction.LinearDrop`: sgn(x) max(0, min(r_1, r_2)) with the ramp's
+r_1 = (|x| − λμ_s)/(1 − λ((μ_s − μ_k)/v_s − viscous)) and the kinetic piece's r_2 = (|x| − λμ_k)/(1 + λ
+viscous), the law's branch-free closed form with the same float operations, no iteration);
 parameters per node in ``q`` (columns level, viscous | μ_s, μ_k, v_s, viscous).  Any other law runs on
 the plant's numpy path.
 """
@@ -34,7 +34,7 @@ import numpy as np
 __all__ = ["run", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
            "STATUS_NO_ROOT"]
 
-NONE, COULOMB, STRIBECK, LINEAR_DROP = 0, 1, 2, 3
+NONE, COULOMB, STRIBECK, LINEAR_DROP, LINEAR_RISE = 0, 1, 2, 3, 4   # LINEAR_RISE: LinearDrop with μ_k > μ_s
 STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT = 0, 1, 2
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 
@@ -136,26 +136,27 @@ def stribeck_constants(q: np.ndarray, lam: np.ndarray) -> None:
 
 
 def linear_drop_constants(q: np.ndarray, lam: np.ndarray) -> None:
-    """Columns 4..6 of the LinearDrop rows of the node table ``q`` (columns μ_s, μ_k, v_s, viscous): the
-    kinetic threshold a_k = v_s(1 + λ viscous) + λμ_k, the ramp's and the kinetic piece's denominators
-    1 − λ((μ_s − μ_k)/v_s − viscous) and 1 + λ viscous, in place, by the expressions of
+    """Columns 4..7 of the LinearDrop rows of the node table ``q`` (columns μ_s, μ_k, v_s, viscous): λμ_s,
+    λμ_k and the reciprocals of the ramp's and the kinetic piece's denominators 1 − λ((μ_s − μ_k)/v_s −
+    viscous) and 1 + λ viscous, in place, by the expressions of
     :meth:`drill.model.friction.LinearDrop.pieces_at` (so the node step is the law's, bit for bit)."""
-    mu_s, mu_k, vs, visc = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    den_k = 1.0 + lam * visc
-    q[:, 4] = vs * den_k + lam * mu_k
-    q[:, 5] = 1.0 - lam * ((mu_s - mu_k) / vs - visc)
-    q[:, 6] = den_k
+    mu_s, mu_k, vs, visc = q[:, 0].copy(), q[:, 1].copy(), q[:, 2].copy(), q[:, 3].copy()
+    q[:, 4] = lam * mu_s
+    q[:, 5] = lam * mu_k
+    q[:, 6] = 1.0 / (1.0 - lam * ((mu_s - mu_k) / vs - visc))
+    q[:, 7] = 1.0 / (1.0 + lam * visc)
 
 
 @nb.njit(inline="always", **_OPTS)
-def _linear_drop(x, lam, mu_s, mu_k, ak, den_r, den_k):
-    """J_λ x of LinearDrop from the constants of :func:`linear_drop_constants` (the law's closed form)."""
+def _linear_drop(x, convex, ts, tk, ir, ik):
+    """J_λ x of LinearDrop from the constants of :func:`linear_drop_constants`: sgn(x) max(0, min(r_1, r_2))
+    (``convex``: μ_k <= μ_s; else the max), r_1 = (|x| − λμ_s)/ramp denominator, r_2 = (|x| − λμ_k)/kinetic
+    denominator (the law's branch-free closed form)."""
     a = abs(x)
-    if not a > lam * mu_s:
-        return 0.0
-    if a <= ak:
-        return math.copysign((a - lam * mu_s) / den_r, x)
-    return math.copysign((a - lam * mu_k) / den_k, x)
+    r1 = (a - ts) * ir
+    r2 = (a - tk) * ik
+    w = min(r1, r2) if convex else max(r1, r2)
+    return math.copysign(max(w, 0.0), x)
 
 
 @nb.njit(cache=True, nogil=True, boundscheck=False, fastmath={"reassoc", "nsz", "contract"})
@@ -179,20 +180,20 @@ def resolvent(kind, q, x, lam):
     if kind == STRIBECK:
         return _stribeck(x, lam, q[0], q[1], q[2], q[3])
     if kind == LINEAR_DROP:
-        den_k = 1.0 + lam * q[3]
-        y = _linear_drop(x, lam, q[0], q[1], q[2] * den_k + lam * q[1], 1.0 - lam * ((q[0] - q[1]) / q[2] - q[3]),
-                         den_k)
+        y = _linear_drop(x, q[1] <= q[0], lam * q[0], lam * q[1], 1.0 / (1.0 - lam * ((q[0] - q[1]) / q[2] - q[3])),
+                         1.0 / (1.0 + lam * q[3]))
         return y, x == x
     return x, True
 
 
 @nb.njit(**_OPTS)
-def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, tw_m, tw_s, q, lam, wd, warm, dbuf, wM, wP, bkind, bq, J,
+def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q, lam, wd, warm, dbuf, wM, wP, bkind, bq, J,
         aB, Gam, Jt, Ztop, kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
     """Steps k = k0 + 1..k0 + n of the layered scheme (module docstring) in place on the invariants P = w⁺,
     M = w⁻; ``state`` = [y, z] at entry and exit.  The damped nodes ``nodes``: the first ``nc`` Coulomb
     (q = level, viscous), then up to ``nsb`` Stribeck (q = μ_s, μ_k, v_s, viscous and the constants of
-    :func:`stribeck_constants`), the others LinearDrop (the constants of :func:`linear_drop_constants`; ``warm`` (nodes, 2) their last (w, e^{−w/v_s})); ``tw_m``, ``tw_s``: the
+    :func:`stribeck_constants`), the others LinearDrop (the constants of :func:`linear_drop_constants`; those
+    with μ_k <= μ_s before ``nld``, the rising ramps μ_k > μ_s after it; ``warm`` (nodes, 2) their last (w, e^{−w/v_s})); ``tw_m``, ``tw_s``: the
     joints' damped upper nodes (table index) and the lower node that takes the same correction (via
     ``dbuf``).  mode 0: v_k = vin[k]; mode 1: the PI family (κ = ``kap``, k_i = ``ki``, target rr,
     writing E = r − z, I and V).  Writes Y, Z, U (y, z, the applied traction), SU (−h u z), DI (friction
@@ -246,10 +247,14 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, tw_m, tw_s, q, lam
             M[j] -= d
             dbuf[m] = d
             work_fd += wd[m] * (d * (v - d))
-        for m in range(nsb, nn):
+        for m in range(nsb, nn):               # LinearDrop: min(r_1, r_2) up to nld (μ_k <= μ_s), max beyond
             j = nodes[m]
             v = (P[j] + M[j]) * 0.5
-            vn = _linear_drop(v, lam[m], q[m, 0], q[m, 1], q[m, 4], q[m, 5], q[m, 6])
+            a = abs(v)
+            r1 = (a - q[m, 4]) * q[m, 6]
+            r2 = (a - q[m, 5]) * q[m, 7]
+            w = min(r1, r2) if m < nld else max(r1, r2)
+            vn = math.copysign(max(w, 0.0), v)
             d = v - vn
             P[j] -= d
             M[j] -= d

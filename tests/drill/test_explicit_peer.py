@@ -108,6 +108,16 @@ def test_sticks_below_breakoff_and_laws_map():
     assert k.f_rat == pytest.approx(0.65) and k.v_s == 0.3 and k.static == 0.6 and k.viscous == 0.01
     assert karnopp_from_law(Coulomb(0.3, 0.1)) == Karnopp(static=0.3, f_rat=1.0, band=1e-3, viscous=0.1)
     assert karnopp_from_law(Stribeck(0.0, 0.0, 0.5, 0.2)) == Karnopp(static=0.0, band=1e-3, viscous=0.2)
+    from drill.model.friction import LinearDrop
+
+    kl = karnopp_from_law(LinearDrop(0.6, 0.39, 0.3, 0.01))
+    assert (kl.f_rat, kl.v_s, kl.static, kl.viscous, kl.drop) == (pytest.approx(0.65), 0.3, 0.6, 0.01, "linear")
+    # the linear clip level is the law's level F(|ω|) − viscous·|ω| above the threshold
+    w = np.array([0.01, 0.1, 0.3, 0.5, 2.0])
+    law = LinearDrop(0.6, 0.39, 0.3, 0.0)
+    np.testing.assert_allclose(kl.kinetic(np.full(w.size, 0.6), w), law.bounds(w)[0], rtol=1e-14)
+    with pytest.raises(ValueError, match="drop"):
+        Karnopp(1.0, f_rat=0.5, v_s=0.1, drop="cubic")
     # below the threshold the clip level is static, above it the kinetic one
     s = np.array([1.0, 1.0])
     np.testing.assert_allclose(Karnopp(1.0, f_rat=0.5, band=0.1).kinetic(s, np.array([0.05, 0.2])), [1.0, 0.5])

@@ -32,7 +32,8 @@ CASES = {
     "Fd along the string": dict(distributed_friction=lambda x: Coulomb(0.05 * (1 + x), 0.02 * x), top_inertia=0.7),
     "Fd Stribeck": dict(distributed_friction=lambda x: _STRIB[min(int(x * 1.5), 2)], top_inertia=0.7),
     "Fd LinearDrop": dict(distributed_friction=lambda x: Coulomb(0.05, 0.02) if x < 0.4 else
-                          LinearDrop(0.1 * (1 + x), 0.06 * (1 + x), 0.2, viscous=0.01 * x), top_inertia=0.7),
+                          (LinearDrop(0.1 * (1 + x), 0.06 * (1 + x), 0.2, viscous=0.01 * x) if x < 1.2 else
+                           LinearDrop(0.03, 0.08, 0.2)), top_inertia=0.7),     # the last: a rising ramp
     "Fd three laws": dict(distributed_friction=lambda x: Coulomb(0.05, 0.02) if x < 0.4 else
                           (_STRIB[1] if x < 1.0 else LinearDrop(0.15, 0.05, 0.3, viscous=0.01)), top_inertia=0.7),
     "LinearDrop bit": dict(bit_friction=LinearDrop(0.5, 0.3, 0.2, 0.05),

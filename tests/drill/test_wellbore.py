@@ -174,6 +174,28 @@ def test_distributed_friction_laws():
     assert law(10.0) is law(400.0)        # one object per level
 
 
+def test_linear_law_and_the_vectorised_face():
+    """The "linear" law (LinearDrop, the Stribeck levels and v_scale) and ``laws_at``: the laws at an array of
+    positions are the very objects the callable gives one by one, also through DrillString and the plants."""
+    from drill.model.friction import LinearDrop
+    from drill.presets import well_b_case
+
+    wb = Wellbore(Survey([0, 500], [60, 60]), [_pipe(500.0)], mu_static=MU, f_rat=0.65, v_scale=0.5, g=G_ACC)
+    Fc = MU * R * _w() * math.sin(math.radians(60))
+    ld = wb.distributed_friction("linear", viscous=1.0)(100.0)
+    assert isinstance(ld, LinearDrop) and ld.mu_s == pytest.approx(Fc) and ld.mu_k == pytest.approx(0.65 * Fc)
+    assert ld.gamma == pytest.approx(0.35 * Fc / 0.5 - 1.0) and ld.v_s == 0.5
+    for law in ("coulomb", "stribeck", "linear"):
+        case = well_b_case(f_rat=0.65, law=law)
+        fd = case.wellbore.distributed_friction(law)
+        xi = np.concatenate([np.linspace(0.0, case.wellbore.length, 777), case.wellbore.pieces()])
+        many = fd.laws_at(xi)
+        assert all(a is fd(float(x)) for a, x in zip(many, xi))
+        m = case.model()
+        got = m.distributed_friction_laws(xi)
+        assert [id(a) for a in got] == [id(m.distributed_friction_at(float(x))) for x in xi]
+
+
 @pytest.mark.parametrize("kw, match", [
     (dict(mu_static=-0.1), "mu_static"), (dict(f_rat=1.5), "f_rat"), (dict(f_rat=0.0), "f_rat"),
     (dict(v_scale=0.0), "v_scale"), (dict(form="stiff"), "form"), (dict(mu_static=float("nan")), "mu_static")])
