@@ -291,8 +291,11 @@ def test_field_case_at_the_smoke_scale(tmp_path):
     assert d["field_case_ratio_vs_explicit"] == pytest.approx(s["toolkit_cpu_s"] / s["peer_cpu_s"])
     assert d["field_case_realtime_factor"] == pytest.approx(s["T"] / s["toolkit_cpu_s"])
     assert s["cells_peer"] == 100 and abs(s["cells_toolkit"] - 100) <= 2
-    # the layered plant (exact transport) and the peer on 100 cells agree on the band within 1 %
-    assert s["agreement"]["worst"] < 0.01 and s["max_abs_dz"] < 0.01
+    # the layered plant (exact transport) and the peer on 100 cells agree on the band within 2 % with the
+    # linear drop (the two schemes' O(Δξ) difference at its kink: 1.7 / 0.78 / 0.2 % at 100 / 200 / 400 cells,
+    # tests/drill/test_explicit_peer.py::test_peer_converges_to_the_toolkit_with_the_linear_drop), within 1 %
+    # with the exponential drop (asserted below)
+    assert s["agreement"]["worst"] < 0.02 and s["max_abs_dz"] < 0.01
     assert s["law"] == "linear" and "linear" in s["case"]
     # the exponential Stribeck law of the same levels is the second case, reported beside it
     s2 = d["field_case_stribeck"]

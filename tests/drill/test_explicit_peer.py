@@ -155,3 +155,18 @@ def test_model_friction_profile_is_read_at_the_cell_centres():
     with pytest.raises(ValueError, match="one kinetic/static ratio"):
         explicit_peer(_model(fd=lambda x: Stribeck(0.5, 0.4, 0.3, 1.0) if x > 0.5 else Coulomb(0.5)), DRIVE,
                       T=1.0, cells=30)
+
+
+def test_peer_converges_to_the_toolkit_with_the_linear_drop():
+    """Well B's start-up (3 s) with LinearDrop along the string: the peer (Karnopp clipping with the linear
+    drop, first order) and the layered plant on the same grid differ in the torque band and the top speed by
+    a discretisation error that falls as the grid is refined (the peer reads the same law)."""
+    from drill.bench.field_case import field_case, run_field_case
+
+    worst, dz = [], []
+    for cells in (100, 200, 400):
+        s = run_field_case(field_case(dict(fc_T=3.0, fc_cells=cells, fc_f_rat=0.65), "linear"))
+        worst.append(s["agreement"]["worst"])
+        dz.append(s["max_abs_dz"])
+    assert worst[0] < 0.05 and worst[1] < 0.7 * worst[0] and worst[2] < 0.7 * worst[1]
+    assert dz[1] < 0.7 * dz[0] and dz[2] < 0.7 * dz[1]
