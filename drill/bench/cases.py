@@ -141,6 +141,8 @@ FIGURES: tuple[Figure, ...] = (
            markdown="drill.bench.field_case:field_case_markdown", profile="drill.bench.field_case:field_case_profile",
            scales=("full", "quick")),
     Figure("phs_cost", "drill.bench.phs_cost:phs_figure", rows="drill.bench.phs_cost:phs_rows", scales=("full", "quick")),
+    Figure("profile_law", "drill.bench.profile_law:profile_law_figure", rows="drill.bench.profile_law:profile_law_rows",
+           scales=("full", "quick")),
 )
 
 #: The built-in sections of a run, in order: figures 1-5, the resolvent-solve costs of :mod:`monotone`

@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["PROFILE_LAW_TARGET", "profile_law", "profile_model"]
+__all__ = ["PROFILE_LAW_TARGET", "profile_law", "profile_model", "profile_law_figure", "profile_law_rows"]
 
 #: the target of issue 25: the callable family at most 1.5× the CPU of one uniform law
 PROFILE_LAW_TARGET = 1.5
@@ -76,6 +76,28 @@ def profile_law(cells: int = 1000, steps: int = 2000, repeat: int = 3,
             "profile_law_inclination_cpu_s": float(np.median(ci)), "profile_law_cells": int(cells),
             "profile_law_steps": int(steps), "profile_law_target": PROFILE_LAW_TARGET,
             "profile_law_bit_speed_end": [float(ru.y[-1]), float(ri.y[-1])]}
+
+
+def profile_law_figure(cfg: dict, log: Callable[[str], None]) -> dict:
+    """The bench section (:class:`drill.bench.cases.Figure`): :func:`profile_law` at ``pl_cells``
+    (1000), ``pl_steps`` (2000), ``pl_repeat`` (3) of the scale; bench.json key ``profile_law_ratio``
+    and the details under ``profile_law``."""
+    cells, steps = int(cfg.get("pl_cells", 1000)), int(cfg.get("pl_steps", 2000))
+    log(f"inclination-dependent friction against one uniform law: {steps} steps at {cells} cells")
+    d = profile_law(cells, steps, int(cfg.get("pl_repeat", 3)), log=log)
+    return {"profile_law_ratio": d["profile_law_ratio"], "profile_law": d}
+
+
+def profile_law_rows(d: dict, add) -> None:
+    """The figures-table row of :func:`profile_law_figure`."""
+    if "profile_law" not in d:
+        return
+    p = d["profile_law"]
+    add("25b", f"inclination-dependent friction (callable ξ ↦ Coulomb(level(ξ))), PDE plant, {p['profile_law_cells']} "
+        f"cells, top rotor, PI, {p['profile_law_steps']} steps: CPU / one uniform law",
+        f"≤ {PROFILE_LAW_TARGET:g} ×", f"{p['profile_law_ratio']:.2f} × (pairs {p['profile_law_ratio_min']:.2f}–"
+        f"{p['profile_law_ratio_max']:.2f}; uniform {p['profile_law_uniform_cpu_s']:.2f} s)",
+        p["profile_law_ratio"] <= PROFILE_LAW_TARGET)
 
 
 if __name__ == "__main__":                          # python -m drill.bench.profile_law [cells steps repeat]
