@@ -119,7 +119,7 @@ import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from . import banded_local as _local
-from .banded_local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice  # noqa: F401 (re-exported)
+from .banded_local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
 from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from .errors import ConvergenceError, NonFiniteError
 from .pwl import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
@@ -157,41 +157,6 @@ beside tabled ones for which the compiled passes and the chain method are still 
 _IDENTITY_TABLE = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(2))   # the table of Zero: J = identity
 POOL_SIZE = 64
 """Most work vectors an inclusion keeps between solves (:meth:`BandedInclusion._new`)."""
-
-
-# ------------------------------------------------------------------------------------------------
-# the one place where this module touches the interface of a scalar law
-# ------------------------------------------------------------------------------------------------
-def law_hooks(law: ScalarLaw):
-    """(resolvent, slope, gamma, exact) of a scalar law, as used by :class:`BandedInclusion`.
-
-    ``resolvent(z, mu)`` = (I + mu F)⁻¹ z elementwise for a scalar mu > 0 (the law's public
-    ``resolvent_batch``); ``slope(z, mu, p)`` = an element of d/dz (I + mu F)⁻¹ z in [0, 1] at z
-    (p the resolvent value): the law's ``resolvent_slope`` hook where its class defines one
-    (Coulomb, Zero, the smooth laws, Stribeck: 0 on the sticking set), else a forward difference of the
-    resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
-    non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
-    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws, as
-    ``drill.friction.law_gamma``); ``exact`` = the resolvent is a closed form.
-    The only place where this module asks a law for anything (the laws' public interface)."""
-    gamma = float(law.gamma) if not law.monotone else 0.0
-
-    def resolvent(z, mu):
-        return law.resolvent_batch(z, mu)
-
-    if type(law).resolvent_slope is not ScalarLaw.resolvent_slope:   # the law's own slope hook
-        def slope(z, mu, p):                  # > 1 for a non-monotone law: clipped after the γ-shift
-            return np.maximum(np.asarray(law.resolvent_slope(z, mu), dtype=float), 0.0)
-    else:
-        def slope(z, mu, p):                  # one-sided difference, flat on vertical pieces of the graph
-            lo, hi = law.bounds(p)
-            dz = 1e-6 * np.abs(z) + 1e-300
-            zz = z + dz
-            dz = zz - z                       # the representable increment
-            P = np.clip((resolvent(zz, mu) - p) / dz, 0.0, 1.0)
-            P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
-            return P
-    return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
 
 
 # ------------------------------------------------------------------------------------------------

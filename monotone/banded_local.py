@@ -4,14 +4,16 @@ problem on a window around its cluster (the outside held fixed) solved exactly b
 of :mod:`monotone.chain` -- with special entries by block Gauss-Seidel between chain segments and
 their scalar resolvents -- or by the inclusion itself without windows; a pass is accepted by the
 caller only as a record of ‖R‖.  Functions of the inclusion ``inc`` (its data, read only, and its
-work vectors)."""
+work vectors); and :func:`law_hooks`, the one place where the banded engine asks a scalar law for
+anything."""
 from __future__ import annotations
 
 import numpy as np
 
 from .errors import ConvergenceError
+from .scalar import ScalarLaw
 
-__all__ = ["window_pass", "chain_special", "chain_window", "restrict", "as_slice",
+__all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
            "CHAIN_STORE", "CHAIN_TUBE", "SPECIAL_SWEEPS"]
 
 _EPS = np.finfo(float).eps
@@ -28,6 +30,41 @@ stepped alternately in one process (paired CPU ratios against 1e4): 1e3 1.18, 1e
 1e6 0.97; the box alone (0) took 13-59 ms per dumped worst step where 1e4 took 11-30 ms."""
 SPECIAL_SWEEPS = 30
 """Most block Gauss–Seidel sweeps of a local pass with special entries (:func:`chain_special`)."""
+
+
+# ------------------------------------------------------------------------------------------------
+# the one place where the banded engine touches the interface of a scalar law
+# ------------------------------------------------------------------------------------------------
+def law_hooks(law: ScalarLaw):
+    """(resolvent, slope, gamma, exact) of a scalar law, as used by :class:`BandedInclusion`.
+
+    ``resolvent(z, mu)`` = (I + mu F)⁻¹ z elementwise for a scalar mu > 0 (the law's public
+    ``resolvent_batch``); ``slope(z, mu, p)`` = an element of d/dz (I + mu F)⁻¹ z in [0, 1] at z
+    (p the resolvent value): the law's ``resolvent_slope`` hook where its class defines one
+    (Coulomb, Zero, the smooth laws, Stribeck: 0 on the sticking set), else a forward difference of the
+    resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
+    non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
+    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws, as
+    ``drill.friction.law_gamma``); ``exact`` = the resolvent is a closed form.
+    The only place where this module asks a law for anything (the laws' public interface)."""
+    gamma = float(law.gamma) if not law.monotone else 0.0
+
+    def resolvent(z, mu):
+        return law.resolvent_batch(z, mu)
+
+    if type(law).resolvent_slope is not ScalarLaw.resolvent_slope:   # the law's own slope hook
+        def slope(z, mu, p):                  # > 1 for a non-monotone law: clipped after the γ-shift
+            return np.maximum(np.asarray(law.resolvent_slope(z, mu), dtype=float), 0.0)
+    else:
+        def slope(z, mu, p):                  # one-sided difference, flat on vertical pieces of the graph
+            lo, hi = law.bounds(p)
+            dz = 1e-6 * np.abs(z) + 1e-300
+            zz = z + dz
+            dz = zz - z                       # the representable increment
+            P = np.clip((resolvent(zz, mu) - p) / dz, 0.0, 1.0)
+            P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
+            return P
+    return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
 
 
 def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False):
@@ -179,7 +216,6 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.banded.BandedInc
     sub._idx = None
     sub._sinv = inc._sinv[sl]
     sub._far = 0.0                                # (no skipping in the restricted problems)
-    from .banded import law_hooks             # (monotone.banded imports this module)
 
     sub.groups, sub._group_laws = [], []
     for (sel, res, slope, mu, g), law in zip(inc.groups, inc._group_laws):

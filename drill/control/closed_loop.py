@@ -44,6 +44,7 @@ instability of the discrete algebraic loop observed for every grid and θ tried)
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -53,7 +54,7 @@ from drill.numerics.layered import CharacteristicGridPlant
 from drill.numerics.pipeline import run, run_closed_loop
 from drill.result import SimulationResult
 
-__all__ = ["simulate_closed_loop", "run_closed_loop", "time_grid", "funnel_check", "FunnelCheck",
+__all__ = ["simulate_closed_loop", "run_closed_loop", "port_hamiltonian_loop", "time_grid", "funnel_check", "FunnelCheck",
            "CharacteristicGridPlant"]
 
 
@@ -119,3 +120,44 @@ def funnel_check(result: SimulationResult, psi: Callable, omega: float) -> Funne
     w_ind = result.y[mask] - yref[mask] + I_shift
     ratio_i = float(np.max(np.abs(w_ind) / np.asarray(psi(tj), float))) if tj.size else 0.0
     return FunnelCheck(ratio_e, ratio_i, float(np.max(np.abs(result.e))), float(np.max(np.abs(result.v))))
+
+
+def port_hamiltonian_loop(system, controller, T: float, dt: float, *, cells: int = 100, input: int = 0,
+                output=("right", 0, "flow"), theta: float = 1.0):
+    """Run a PI-family controller of :mod:`drill.control.controllers` (its gains kp, ki; the law
+    −u = kp(r − z) + ki∫(r − z), implicit through the plant's impedance κ = kp + h ki) on one input
+    of a port-Hamiltonian system: the loop of :func:`simulate_closed_loop`
+    with a :class:`drill.numerics.phs_plant.PHSPlant`.  Returns the :class:`drill.result.SimulationResult` (y the chosen
+    output, z the collocated output, u the applied input, e = r − z the tracking error).
+
+    The funnel controller is refused: its gains and the funnel inequality of Thm 4.1 rest on the
+    drill string's structure (a uniform wave equation with the input torque at ξ = 0 and the bit
+    inertia at ξ = ℓ, ModelConstants); run it on a drill string with
+    ``drill.simulate_closed_loop(model, controller, solver=PHSPlant)``."""
+    from drill.control.controllers import PI, LinearLaw
+    from drill.numerics.phs_plant import PHSPlant
+
+    if type(controller) is not PI:
+        raise ValueError(f"closed_loop runs drill.control.controllers.PI on a general port-Hamiltonian system; "
+                         f"{type(controller).__name__} needs the drill string's constants (its tuning rules / "
+                         f"Thm 4.1 read a DrillString): use drill.simulate_closed_loop(model, controller, "
+                         f"solver=PHSPlant) on a drill string")
+
+    class _Law(LinearLaw):
+        def __init__(self, ctrl):             # LinearLaw without the drill string's impedance (summary only)
+            self.ctrl, self.kp, self.ki = ctrl, float(ctrl.kp), float(ctrl.ki)
+            self.model, self.Z = None, math.nan
+
+        compiled_pi = False                   # PHSPlant has no compiled loop; keep the law's own steps
+
+        def summary(self) -> dict:
+            return {"controller": "PI", "kp": self.kp, "ki": self.ki, "kappa": self.kappa}
+
+    law = _Law(controller)
+    grid = law.time_grid(T, dt)
+    kappa = law.prepare(grid)
+    plant = PHSPlant(None, grid, impedance=kappa, system=system, cells=cells, input=input, output=output,
+                     theta=theta)
+    res = run_closed_loop(law, plant, lambda t: 0.0)
+    res.params.update(plant.params())
+    return res

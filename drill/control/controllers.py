@@ -248,6 +248,10 @@ class LinearLaw(ControlLaw):
     v_k = −κ r_k − ki I_{k−1}, I_k = I_{k−1} + h (r_k − z_k)."""
 
     needs_bit_speed = False
+    #: the law is the PI family's v_k = −κ r_k − ki I_{k−1}, I_k = I_{k−1} + h (r_k − z_k) on its arrays
+    #: (r, e, I, v): a plant with a compiled loop may run it inside that loop
+    #: (:meth:`drill.numerics.layered.LayeredPlant.run_law`); a subclass that changes a step sets it False
+    compiled_pi = True
 
     def __init__(self, ctrl: PI, kp: float, ki: float, model):
         self.ctrl, self.kp, self.ki = ctrl, float(kp), float(ki)

@@ -583,14 +583,13 @@ class LayeredPlant(Plant):
 
     def run_law(self, law, y_hist, every: int | None = None, on_sample=None):
         """The closed loop of :func:`drill.numerics.pipeline.run_closed_loop` for a PI-family law
-        (:class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
+        (one with ``compiled_pi``: :class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
         and result; None (the caller's step-by-step loop) for another controller or law.  ``every``,
         ``on_sample``: call ``on_sample(k)`` at k = 0 and every ``every`` samples (the compiled loop
         runs in chunks between them; the plant's state is the sample's, e.g. for profiles)."""
-        from drill.control.controllers import LinearLaw
         from drill.errors import SolverFailure
 
-        if type(law) is not LinearLaw or law.kappa != self.kappa or self.k >= 0 or not self._compiled():
+        if not getattr(law, "compiled_pi", False) or law.kappa != self.kappa or self.k >= 0 or not self._compiled():
             return None
         grid = self.grid
         n, t = grid.n, grid.t

@@ -16,7 +16,7 @@ applied input u_k = κ z_k + v_k implicit in z_k.  Here
 :func:`monotone.phs.examples.drill_string.drill_string`: ``drill.simulate_closed_loop(model,
 controller, ..., solver=PHSPlant)`` runs every controller of drill.control, the funnel
 controller included, on the string through the declarative layer) or None with ``system`` given.
-For other systems :func:`closed_loop` runs the PI family's law (its gains; the funnel controller
+For other systems :func:`drill.control.closed_loop.port_hamiltonian_loop` runs the PI family's law (its gains; the funnel controller
 of Thm 4.1 is refused there with the reason: its constants come from the drill string's structure).
 """
 from __future__ import annotations
@@ -31,7 +31,7 @@ from drill.numerics.timegrid import TimeGrid
 from monotone.phs import PHSStepper, PortHamiltonianSystem, StaggeredPHS
 from monotone.phs.description import Effort, Flow
 
-__all__ = ["PHSPlant", "closed_loop", "system_of"]
+__all__ = ["PHSPlant", "system_of"]
 
 
 def system_of(model) -> PortHamiltonianSystem:
@@ -149,42 +149,3 @@ class PHSPlant(Plant):
 
     def params(self) -> dict:
         return {"cells": self.cells, "theta": self.theta, "layer": "monotone.phs", "kept": self.disc.kept}
-
-
-def closed_loop(system, controller, T: float, dt: float, *, cells: int = 100, input: int = 0,
-                output=("right", 0, "flow"), theta: float = 1.0):
-    """Run a PI-family controller of :mod:`drill.control.controllers` (its gains kp, ki; the law
-    −u = kp(r − z) + ki∫(r − z), implicit through the plant's impedance κ = kp + h ki) on one input
-    of a port-Hamiltonian system: the loop of :func:`drill.control.closed_loop.simulate_closed_loop`
-    with a :class:`PHSPlant`.  Returns the :class:`drill.result.SimulationResult` (y the chosen
-    output, z the collocated output, u the applied input, e = r − z the tracking error).
-
-    The funnel controller is refused: its gains and the funnel inequality of Thm 4.1 rest on the
-    drill string's structure (a uniform wave equation with the input torque at ξ = 0 and the bit
-    inertia at ξ = ℓ, ModelConstants); run it on a drill string with
-    ``drill.simulate_closed_loop(model, controller, solver=PHSPlant)``."""
-    from drill.control.closed_loop import run_closed_loop
-    from drill.control.controllers import PI, LinearLaw
-
-    if type(controller) is not PI:
-        raise ValueError(f"closed_loop runs drill.control.controllers.PI on a general port-Hamiltonian system; "
-                         f"{type(controller).__name__} needs the drill string's constants (its tuning rules / "
-                         f"Thm 4.1 read a DrillString): use drill.simulate_closed_loop(model, controller, "
-                         f"solver=PHSPlant) on a drill string")
-
-    class _Law(LinearLaw):
-        def __init__(self, ctrl):             # LinearLaw without the drill string's impedance (summary only)
-            self.ctrl, self.kp, self.ki = ctrl, float(ctrl.kp), float(ctrl.ki)
-            self.model, self.Z = None, math.nan
-
-        def summary(self) -> dict:
-            return {"controller": "PI", "kp": self.kp, "ki": self.ki, "kappa": self.kappa}
-
-    law = _Law(controller)
-    grid = law.time_grid(T, dt)
-    kappa = law.prepare(grid)
-    plant = PHSPlant(None, grid, impedance=kappa, system=system, cells=cells, input=input, output=output,
-                     theta=theta)
-    res = run_closed_loop(law, plant, lambda t: 0.0)
-    res.params.update(plant.params())
-    return res

@@ -10,7 +10,8 @@ from drill.control.closed_loop import funnel_check, simulate_closed_loop
 from drill.control.controllers import PI
 from drill import Funnel, FunnelController
 from drill.model.drill_string import DrillString, Section
-from drill.numerics.phs_plant import PHSPlant, closed_loop
+from drill.control.closed_loop import port_hamiltonian_loop as closed_loop
+from drill.numerics.phs_plant import PHSPlant
 from monotone import Coulomb
 from monotone.phs.examples.transmission_line import transmission_line
 from monotone.phs.examples.water_hammer import WATER, pipe, smoothstep
