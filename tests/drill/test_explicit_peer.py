@@ -108,6 +108,16 @@ def test_sticks_below_breakoff_and_laws_map():
     assert k.f_rat == pytest.approx(0.65) and k.v_s == 0.3 and k.static == 0.6 and k.viscous == 0.01
     assert karnopp_from_law(Coulomb(0.3, 0.1)) == Karnopp(static=0.3, f_rat=1.0, band=1e-3, viscous=0.1)
     assert karnopp_from_law(Stribeck(0.0, 0.0, 0.5, 0.2)) == Karnopp(static=0.0, band=1e-3, viscous=0.2)
+    from drill.model.friction import LinearDrop
+
+    kl = karnopp_from_law(LinearDrop(0.6, 0.39, 0.3, 0.01))
+    assert (kl.f_rat, kl.v_s, kl.static, kl.viscous, kl.drop) == (pytest.approx(0.65), 0.3, 0.6, 0.01, "linear")
+    # the linear clip level is the law's level F(|ω|) − viscous·|ω| above the threshold
+    w = np.array([0.01, 0.1, 0.3, 0.5, 2.0])
+    law = LinearDrop(0.6, 0.39, 0.3, 0.0)
+    np.testing.assert_allclose(kl.kinetic(np.full(w.size, 0.6), w), law.bounds(w)[0], rtol=1e-14)
+    with pytest.raises(ValueError, match="drop"):
+        Karnopp(1.0, f_rat=0.5, v_s=0.1, drop="cubic")
     # below the threshold the clip level is static, above it the kinetic one
     s = np.array([1.0, 1.0])
     np.testing.assert_allclose(Karnopp(1.0, f_rat=0.5, band=0.1).kinetic(s, np.array([0.05, 0.2])), [1.0, 0.5])
@@ -145,3 +155,18 @@ def test_model_friction_profile_is_read_at_the_cell_centres():
     with pytest.raises(ValueError, match="one kinetic/static ratio"):
         explicit_peer(_model(fd=lambda x: Stribeck(0.5, 0.4, 0.3, 1.0) if x > 0.5 else Coulomb(0.5)), DRIVE,
                       T=1.0, cells=30)
+
+
+def test_peer_converges_to_the_toolkit_with_the_linear_drop():
+    """Well B's start-up (3 s) with LinearDrop along the string: the peer (Karnopp clipping with the linear
+    drop, first order) and the layered plant on the same grid differ in the torque band and the top speed by
+    a discretisation error that falls as the grid is refined (the peer reads the same law)."""
+    from drill.bench.field_case import field_case, run_field_case
+
+    worst, dz = [], []
+    for cells in (100, 200, 400):
+        s = run_field_case(field_case(dict(fc_T=3.0, fc_cells=cells, fc_f_rat=0.65), "linear"))
+        worst.append(s["agreement"]["worst"])
+        dz.append(s["max_abs_dz"])
+    assert worst[0] < 0.05 and worst[1] < 0.7 * worst[0] and worst[2] < 0.7 * worst[1]
+    assert dz[1] < 0.7 * dz[0] and dz[2] < 0.7 * dz[1]
