@@ -179,3 +179,24 @@ def test_stick_slip_measures_on_a_dt_sequence(stick_slip_levels):
             assert a == pytest.approx(b, rel=0.10)
     assert max(abs(m.torque_max - f.torque_max) for m in ms) <= mx.max() - mx.min()
     assert max(abs(m.torque_min - f.torque_min) for m in ms) <= mn.max() - mn.min()
+
+
+@pytest.mark.slow
+def test_stick_slip_pde_plant_beside_the_layered_plant():
+    """f_rat = 0.65 on Well B, T = 45 s, window [30, 45] s: the PDE plant at 50 cells (dt = 0.01 s; ~0.1 s per
+    step for the Stribeck law's banded step: ~11 min of CPU) and the layered plant at the same dt (89 cells)
+    agree within 10 % on the band ends, the period and the stuck fraction (measured: [6495, 18080] N m, 6.024 s,
+    0.380 against [6689, 18921] N m, 6.032 s, 0.369).  The window holds 2.5 irregular cycles: the layered
+    plant's own stuck fraction on it is 0.334 at dt = 1.64 ms (14 % below the PDE plant's)."""
+    case = presets.well_b_case()
+    runs = [fc.run_fieldcase(case, dt=0.01, T=45.0, window=(30.0, 45.0), snapshot_every=45.0, **kw)
+            for kw in (dict(solver="pde", cells=50), dict())]
+    assert not any(r.failed for r in runs)
+    p, l = (r.measures for r in runs)
+    for r in runs:
+        m = r.measures
+        print(f"{r.plant} {r.cells} cells: band [{m.torque_min:.0f}, {m.torque_max:.0f}] N m, period {m.period:.3f} s, "
+              f"stuck {m.stuck_fraction:.3f}")
+    for a, b in [(p.torque_min, l.torque_min), (p.torque_max, l.torque_max), (p.period, l.period),
+                 (p.stuck_fraction, l.stuck_fraction)]:
+        assert a == pytest.approx(b, rel=0.10)
