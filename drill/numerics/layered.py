@@ -428,6 +428,10 @@ class LayeredString:
             flat = (kind == lk.STRIBECK) & (q[:, 0] == q[:, 1])
             kind[flat] = lk.COULOMB
             q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
+            # a law with no level and no viscous part (Coulomb(0), Stribeck/LinearDrop(0, 0, ·)) is the identity
+            zero = np.where(kind == lk.COULOMB, (q[:, 0] == 0) & (q[:, 1] == 0),
+                            (q[:, 0] == 0) & (q[:, 1] == 0) & (q[:, 3] == 0))
+            kind[zero] = lk.NONE
             keep = kind != lk.NONE                       # identity resolvents change nothing
             nodes, kind, q = nodes[keep], kind[keep], q[keep]
             order = np.lexsort((nodes, kind))             # the Coulomb, Stribeck and LinearDrop blocks
