@@ -107,7 +107,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     import cvxpy as cp
 
-    from monotone.convex import DEFAULT_TOL, Subdifferential
+    from monotone.operators.convex import DEFAULT_TOL
+    from monotone.operators import Subdifferential
 
     warnings.simplefilter("ignore")
     reps, samples = (20, 40) if a.quick else (100, 300)

@@ -11,19 +11,20 @@ importable as attributes.
 Every name is loaded on first use (PEP 562 module ``__getattr__``): ``import drill`` costs
 nothing, ``drill.DrillString`` imports :mod:`drill.model.drill_string` (and with it numpy,
 scipy and :mod:`monotone`) when it is first touched, so ``drill --help`` does not pay for the solvers.
+``drill.simulate`` is the function (its module is :mod:`drill.simulation`); ``drill.friction``,
+``drill.characteristics`` and ``drill.controllers`` are the modules of :mod:`drill.model`,
+:mod:`drill.numerics` and :mod:`drill.control` themselves, however they are reached.
 """
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 #: public name -> the module that defines it
 _NAMES = {"DrillString": "drill.model.drill_string", "Section": "drill.model.drill_string",
           "SimulationResult": "drill.result", "EnergyBalance": "drill.result",
           "Funnel": "drill.control.funnel", "FunnelController": "drill.control.funnel",
-          "FunnelViolation": "drill.control.funnel", "simulate": "drill.simulate",
+          "FunnelViolation": "drill.control.funnel", "simulate": "drill.simulation",
           "PI": "drill.control.controllers", "SoftTorque": "drill.control.controllers",
           "ZTorque": "drill.control.controllers"}
 #: modules that are public attributes of the package
@@ -46,7 +47,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from drill.model.drill_string import DrillString, Section
     from drill.numerics import characteristics, grid
     from drill.result import EnergyBalance, SimulationResult
-    from drill.simulate import simulate
+    from drill.simulation import simulate
     from drill.studies import config, sweep
 
 
@@ -57,23 +58,10 @@ def __getattr__(name: str) -> Any:
         value = importlib.import_module(_MODULES[name])
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    setattr(sys.modules[__name__], name, value)
+    globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
 
-
-class _Package(types.ModuleType):
-    """The package module: the import system binds a submodule to the package attribute of the
-    same name after importing it; ``drill.simulate`` is the function :func:`simulate.simulate`,
-    not the module :mod:`drill.simulate` (as it was when this file imported it eagerly)."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name == "simulate" and isinstance(value, types.ModuleType):
-            value = value.simulate
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

@@ -1,3 +1,8 @@
-"""The public path ``drill.controllers``: the module lives in :mod:`drill.control.controllers`."""
-from drill.control.controllers import *  # noqa: F401,F403
-from drill.control.controllers import __all__  # noqa: F401
+"""The public path ``drill.controllers`` is the module :mod:`drill.control.controllers` itself:
+``import drill.controllers``, ``from drill.controllers import ...`` and the attribute ``drill.controllers``
+all give that one module object."""
+import sys
+
+from drill.control import controllers as _home
+
+sys.modules[__name__] = _home

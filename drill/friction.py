@@ -1,3 +1,8 @@
-"""The public path ``drill.friction``: the module lives in :mod:`drill.model.friction`."""
-from drill.model.friction import *  # noqa: F401,F403
-from drill.model.friction import __all__  # noqa: F401
+"""The public path ``drill.friction`` is the module :mod:`drill.model.friction` itself:
+``import drill.friction``, ``from drill.friction import ...`` and the attribute ``drill.friction``
+all give that one module object."""
+import sys
+
+from drill.model import friction as _home
+
+sys.modules[__name__] = _home

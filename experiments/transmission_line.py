@@ -117,7 +117,7 @@ def energy_budget(sys_, tr, C_load):
 def resolvent_timing(N: int, repeats: int = 5) -> dict:
     """One resolvent of the line's D + B at N cells, λ = Δξ: the library's automatic choice (the
     banded path) against the general path (``method="clarabel"`` and ``"splitting"``), wall time."""
-    from monotone.splitting import resolve_sum
+    from monotone.solvers import resolve_sum
 
     s = transmission_line(N)
     G = s.generator

@@ -2,28 +2,48 @@
 and Fattorini lifting of boundary inputs -- the abstract layer of Berger, Govindaraj, Mitra and
 Reis, *Analysis and funnel control for nonlinear drill strings*, §2.
 
-Layers (each imports only those above it): spaces, sets, relation, errors; results, roots; operators;
-linear, scalar; smooth, laws, nemytskii; polish, conic, splitting (the solver paths, which
-register themselves with ``monotone.results``); resolvent (their public face); evolution,
-boundary, checks, convex.  A new scalar law is one subclass of :class:`ScalarLaw` or :class:`SmoothLaw`
-(see the recipe in ``ScalarLaw``'s docstring).
+Layers, each importing only those below it::
+
+    monotone.phs          declarative port-Hamiltonian systems with monotone ports (issue 27)
+    monotone.evolution    the implicit Euler scheme (2.2), boundary control systems (2.3), Prop. 2.9
+    monotone.solvers      resolvents that need a solver: the banded engine, clarabel, splitting, resolve_sum
+    monotone.laws         scalar laws (ScalarLaw, SmoothLaw, Coulomb, ...) and the Nemytskii operator (3.1)
+    monotone.operators    spaces, convex sets, relations, maximal monotone operators, Linear, ResolventResult
+    numbers, errors, roots   the foundation: number validation, SolverFailure, the scalar root finder
+
+``monotone.checks`` (the checks any user can run on their own operator) and ``monotone.demo`` stand
+beside them.  Every name below is importable from here (``import monotone as mt``) and from its
+subpackage.  A new scalar law is one subclass of :class:`ScalarLaw` or :class:`SmoothLaw` (see the
+recipe in ``ScalarLaw``'s docstring).
 """
-from .spaces import Space, ProductSpace, as_space
-from .sets import ConvexSet, Point, Interval, Box, ProductSet, EmptySet
-from .relation import (Relation, Function, GraphRelation, FiniteSet, set_sum, set_scale, set_translate,
-                       InverseRelation, ScaledRelation, RelationSum, ProductRelation)
+from __future__ import annotations
+
 from .errors import SolverFailure, NonFiniteError, ConvergenceError
-from .results import ResolventResult, check_lambda
 from .roots import scalar_root, bracketed_roots
-from .operators import MaximalMonotone, ZeroOperator, Product, Translate, Scaled, Inverse, Sum, cartesian
-from .linear import Linear
-from .scalar import ScalarLaw, SmoothLaw, MissingHookError
-from .smooth import MonotoneFunction, FunnelBarrier
-from .laws import Coulomb, Saturation, DeadZone, NormalCone, Relay, Zero
-from .nemytskii import Nemytskii
-from .conic import ConicBuilder
-from .resolvent import ConicResolvent, prox_clarabel, TwoBlockStructure, two_block_structure, SplittingResolvent, resolve_sum
-from .evolution import Partition, Trajectory, implicit_euler, ConvergenceStudy, convergence_study
-from .boundary import BoundaryControlSystem, BoundaryTrajectory, Prop29Report, check_prop_2_9
-from .checks import CheckResult, CheckFailed, check_monotone, check_firmly_nonexpansive, check_resolvent_inclusion, dot_test, check_minty, check_lemma_2_7
-from .convex import Subdifferential
+from .operators import (Space, ProductSpace, as_space, ConvexSet, Point, Interval, Box, ProductSet, EmptySet,
+                        Relation, Function, GraphRelation, FiniteSet, set_sum, set_scale, set_translate,
+                        InverseRelation, ScaledRelation, RelationSum, ProductRelation, ResolventResult,
+                        check_lambda, MaximalMonotone, ZeroOperator, Product, Translate, Scaled, Inverse, Sum,
+                        cartesian, Linear, Subdifferential)
+from .laws import (ScalarLaw, SmoothLaw, MissingHookError, MonotoneFunction, FunnelBarrier, Coulomb, Saturation,
+                   DeadZone, NormalCone, Relay, Zero, Nemytskii)
+from .solvers import (ConicBuilder, ConicResolvent, prox_clarabel, TwoBlockStructure, two_block_structure,
+                      SplittingResolvent, resolve_sum, BandedInclusion, BandedResolvent)
+from .evolution import (Partition, Trajectory, implicit_euler, ConvergenceStudy, convergence_study,
+                        BoundaryControlSystem, BoundaryTrajectory, Prop29Report, check_prop_2_9, observed_orders)
+from .checks import (CheckResult, CheckFailed, check_monotone, check_firmly_nonexpansive,
+                     check_resolvent_inclusion, dot_test, check_minty, check_lemma_2_7)
+
+__all__ = ["SolverFailure", "NonFiniteError", "ConvergenceError", "scalar_root", "bracketed_roots", "Space",
+           "ProductSpace", "as_space", "ConvexSet", "Point", "Interval", "Box", "ProductSet", "EmptySet",
+           "Relation", "Function", "GraphRelation", "FiniteSet", "set_sum", "set_scale", "set_translate",
+           "InverseRelation", "ScaledRelation", "RelationSum", "ProductRelation", "ResolventResult",
+           "check_lambda", "MaximalMonotone", "ZeroOperator", "Product", "Translate", "Scaled", "Inverse", "Sum",
+           "cartesian", "Linear", "Subdifferential", "ScalarLaw", "SmoothLaw", "MissingHookError",
+           "MonotoneFunction", "FunnelBarrier", "Coulomb", "Saturation", "DeadZone", "NormalCone", "Relay", "Zero",
+           "Nemytskii", "ConicBuilder", "ConicResolvent", "prox_clarabel", "TwoBlockStructure",
+           "two_block_structure", "SplittingResolvent", "resolve_sum", "BandedInclusion", "BandedResolvent",
+           "Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study",
+           "BoundaryControlSystem", "BoundaryTrajectory", "Prop29Report", "check_prop_2_9", "observed_orders",
+           "CheckResult", "CheckFailed", "check_monotone", "check_firmly_nonexpansive",
+           "check_resolvent_inclusion", "dot_test", "check_minty", "check_lemma_2_7"]

@@ -20,9 +20,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .operators import MaximalMonotone
-from .results import check_lambda
-from .sets import Box, EmptySet, Point, ProductSet
+from monotone.operators.maximal import MaximalMonotone
+from monotone.operators.resolvent import check_lambda
+from monotone.operators.sets import Box, EmptySet, Point, ProductSet
 
 __all__ = [
     "CheckResult", "CheckFailed", "check_monotone", "check_firmly_nonexpansive",

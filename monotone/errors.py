@@ -7,14 +7,13 @@ is a ``ValueError`` naming the parameter and the violated condition.  A computat
 
 ``SolverFailure``
     ``NonFiniteError``     a NaN or inf appeared during an implicit-Euler scheme (Def. 2.4);
-                           :class:`drill.stepper.NonFiniteError` is its drill-string subclass
+                           a user's scheme may subclass it
     ``ConvergenceError``   an iterative resolvent J_λ = (I + λA)⁻¹ (Lemma 2.3) did not reach
                            its tolerance (splitting, Newton, clarabel's interior point method)
 
-and, in :mod:`drill.errors`, the step-solve failures (:class:`drill.stepper.StepSolveError`)
-and the funnel violations (:class:`drill.funnel.FunnelViolation`, Theorem 4.1).  ``except
-SolverFailure`` catches every one of them; the ``drill`` command exits with status 1 for
-these and with status 2 for bad input.
+and the failures that the programs built on this package derive from it (a step that could not
+be solved, a closed loop that left its funnel).  ``except SolverFailure`` catches every one of
+them; a command line tool exits with status 1 for these and with status 2 for bad input.
 """
 from __future__ import annotations
 

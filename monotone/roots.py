@@ -15,9 +15,9 @@ They stop when |g(v)| <= tol (a certificate: |v − v*| <= tol / inf g'), when a
 ``xtol`` (the step criterion of the funnel error equation) or when the bracket is narrower than
 ``width``.  :func:`scalar_root` works on Python floats (the hot loops of the stepper, the
 characteristics solver and the closed loop); :func:`bracketed_roots` on arrays (the vectorised
-resolvents of :class:`~monotone.scalar.SmoothLaw`, :class:`~monotone.smooth.MonotoneFunction`,
-:class:`~monotone.smooth.FunnelBarrier`, Stribeck), iterating only on the entries not yet
-converged.  Non-convergence raises :class:`~monotone.results.ConvergenceError`.
+resolvents of :class:`~monotone.laws.SmoothLaw`, :class:`~monotone.laws.MonotoneFunction`,
+:class:`~monotone.laws.FunnelBarrier`, Stribeck), iterating only on the entries not yet
+converged.  Non-convergence raises :class:`~monotone.errors.ConvergenceError`.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from .results import ConvergenceError
+from .errors import ConvergenceError
 
 __all__ = ["scalar_root", "bracketed_roots"]
 

@@ -108,8 +108,8 @@ def test_the_tree():
 
 
 def test_old_import_paths_name_the_same_classes():
-    assert monotone.NonFiniteError is monotone.evolution.NonFiniteError is merr.NonFiniteError
-    assert monotone.ConvergenceError is monotone.operators.ConvergenceError is merr.ConvergenceError
+    assert monotone.NonFiniteError is monotone.errors.NonFiniteError is merr.NonFiniteError
+    assert monotone.ConvergenceError is monotone.errors.ConvergenceError is merr.ConvergenceError
     assert drill.numerics.stepper.NonFiniteError is derr.NonFiniteError
     assert drill.numerics.stepper.StepSolveError is derr.StepSolveError
     assert drill.FunnelViolation is drill.control.funnel.FunnelViolation is derr.FunnelViolation

@@ -25,10 +25,11 @@ import pytest
 import scipy.sparse as sp
 
 import monotone as mt
-from monotone.evolution import NonFiniteError, implicit_euler
+from monotone.errors import NonFiniteError
+from monotone.evolution import implicit_euler
 from monotone.operators import MaximalMonotone, ResolventResult
-from monotone.resolvent import ConicResolvent, SplittingResolvent, prox_clarabel, resolve_sum
-from monotone.sets import Point
+from monotone.solvers import ConicResolvent, SplittingResolvent, prox_clarabel, resolve_sum
+from monotone.operators import Point
 
 clarabel = pytest.importorskip("clarabel")
 

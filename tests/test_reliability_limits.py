@@ -1,6 +1,6 @@
 """Issue 14, second round: valid inputs near the limits get the exact answer or a clear error.
 
-* Clarabel (monotone.conic) on large but valid data, checked against the closed form of the
+* Clarabel (monotone.solvers.conic) on large but valid data, checked against the closed form of the
   Coulomb resolvent (soft thresholding J_λ x = sign(x) max(|x| − λ L, 0)/(1 + λ b)): every
   component within the stated tolerance, or a ConvergenceError saying why.
 * The resource estimate accepts what fits (so it cannot refuse everything) and its numbers are
@@ -17,7 +17,7 @@ import drill
 from drill import budget
 from drill.numerics import characteristics as chars
 from monotone import Coulomb, Nemytskii, Space
-from monotone.conic import prox_clarabel
+from monotone.solvers import prox_clarabel
 from monotone.errors import ConvergenceError
 
 

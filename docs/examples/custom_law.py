@@ -11,7 +11,7 @@ loop on every plant, and monotone's resolvents (``prox_clarabel``, ``resolve_sum
   of F and F' (``math`` instead of numpy, for the sequential loops), the Lipschitz constant
   ``lipschitz`` = sup F' (as distributed friction the step then solves by a contraction; without
   it the step takes the banded Newton, about 10x slower, and warns once with
-  ``monotone.scalar.SlowPathWarning`` naming the hook) and the conic form of the potential level(√(v² + ε²) − ε)
+  ``monotone.laws.SlowPathWarning`` naming the hook) and the conic form of the potential level(√(v² + ε²) − ε)
   (a second-order cone, for clarabel).  Same graph as the built-in
   :class:`drill.model.friction.RegularisedCoulomb`.
 * :class:`CoulombViscous` -- F(v) = level·Sgn(v) + viscous·v, a set-valued law written from

@@ -1,8 +1,8 @@
 """The figures of issue 13 in ``drill bench`` (section "banded"): monotone's O(N) banded resolvent
 and the long distributed-Coulomb run through drill's stepper (which solves its implicit step by
-:class:`monotone.banded.BandedInclusion`).
+:class:`monotone.solvers.banded.BandedInclusion`).
 
-1. ``banded_resolvent_1e5_ms``: ``monotone.twoblock.BandedResolvent`` of a two-block skew
+1. ``banded_resolvent_1e5_ms``: ``monotone.solvers.banded.BandedResolvent`` of a two-block skew
    tridiagonal D + Coulomb Nemytskii on one block (:func:`drill.bench.resolvent_solves.drill_like`,
    λ = 0.5/N, x ~ N(0, 1)), ms per solve (median), its inclusion residual
    ‖x − y − λDy − λb‖_X/‖x‖_X (b the point of B(y) nearest to (x − y)/λ − Dy), and
@@ -52,8 +52,8 @@ def _string(dist: bool, case: str = "coulomb"):
 
 
 def _resolvent(n: int, repeats: int, general: bool) -> dict:
-    from monotone.twoblock import BandedResolvent
-    from monotone.resolvent import resolve_sum
+    from monotone.solvers.banded import BandedResolvent
+    from monotone.solvers import resolve_sum
     from drill.bench.resolvent_solves import drill_like
 
     rng = np.random.default_rng(2026)
@@ -201,7 +201,7 @@ def _twoblock_random(n: int, seeds: int, repeats: int, lam: float = 0.5) -> dict
     eliminated H, factorisation included) in the same run, CPU medians; the first call (the
     resolvent built and the compiled passes loaded) separately; the inclusion residual."""
     from scipy.linalg import solveh_banded
-    from monotone.twoblock import BandedResolvent
+    from monotone.solvers.banded import BandedResolvent
 
     rows = []
     for seed in range(seeds):

@@ -118,7 +118,7 @@ def _agreement(a: dict, b: dict) -> dict:
 def toolkit_run(case: FieldBenchCase) -> Callable[[], object]:
     """The toolkit's run of ``case`` as a call: ``drill.simulate`` on ``case.plant`` with
     ``case.drive.controller()`` on the peer's grid (:func:`_toolkit_dt`)."""
-    from drill.simulate import simulate
+    from drill.simulation import simulate
 
     dt = _toolkit_dt(case)
     ctrl = case.drive.controller()

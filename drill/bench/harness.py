@@ -156,7 +156,7 @@ class BenchRun:
 
     # -- figure 1 -------------------------------------------------------------------------------
     def openloop(self) -> None:
-        from drill.simulate import simulate
+        from drill.simulation import simulate
         from drill.numerics import characteristics
         from drill.bench.baselines import method_of_lines
 
@@ -305,7 +305,7 @@ class BenchRun:
 
     # -- figure 2 -------------------------------------------------------------------------------
     def funnel(self) -> None:
-        from drill.simulate import simulate
+        from drill.simulation import simulate
         from drill.presets import paper as paper_preset
         from drill.bench.baselines import method_of_lines
 
@@ -441,7 +441,7 @@ class BenchRun:
 
     # -- figure 3 -------------------------------------------------------------------------------
     def per_step(self) -> None:
-        from drill.simulate import simulate
+        from drill.simulation import simulate
         from drill.model.friction import Coulomb
         from drill.model.drill_string import DrillString
 
@@ -522,7 +522,7 @@ class BenchRun:
 
     # -- figure 4 -------------------------------------------------------------------------------
     def resolvent_paths(self) -> None:
-        from drill.simulate import simulate
+        from drill.simulation import simulate
         from drill.model.friction import Coulomb
         from drill.model.drill_string import DrillString
 
@@ -553,7 +553,7 @@ class BenchRun:
 
     # -- figure 5 -------------------------------------------------------------------------------
     def siconos(self) -> None:
-        from drill.simulate import simulate
+        from drill.simulation import simulate
 
         sec: dict[str, Any] = {"available": False}
         self.d["siconos"] = sec

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import monotone as mt
-from monotone.resolvent import ConicResolvent, SplittingResolvent
+from monotone.solvers import ConicResolvent, SplittingResolvent
 
 from drill.bench import timing
 

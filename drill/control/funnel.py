@@ -63,8 +63,8 @@ from typing import TYPE_CHECKING, Callable, Optional, Union
 import numpy as np
 
 from monotone.numbers import boolean, real_array, real_number
-from monotone.smooth import barrier
-from monotone.smooth import barrier_equation as solve_error_equation   # the one home (FunnelBarrier's)
+from monotone.laws import barrier
+from monotone.laws import barrier_equation as solve_error_equation   # the one home (FunnelBarrier's)
 
 from drill.control.funnel_boundary import Funnel, bump_paper, bump_unit
 from drill.control.protocol import ControlLaw, Controller

@@ -24,7 +24,7 @@ import numpy as np
 
 from monotone import ScalarLaw
 from monotone.numbers import is_real_number, real_array, real_number
-from monotone.scalar import proven_monotone
+from monotone.laws.scalar import proven_monotone
 
 __all__ = ["DrillString", "Section"]
 
@@ -420,7 +420,7 @@ def _check_distributed_law(law, xi: float) -> None:
             raise ValueError("distributed_friction must be maximal monotone for a.e. ξ (Assumption 3.1 (b)(ii)), "
                              f"or a law with monotone=False and a finite gamma >= 0 (F + gamma*I monotone); "
                              f"the law at ξ={xi:g} has gamma={getattr(law, 'gamma', None)!r}")
-    if proven_monotone(law) and law.full_domain:   # its constructor proved both (monotone.scalar.proven_monotone)
+    if proven_monotone(law) and law.full_domain:   # its constructor proved both (monotone.laws.scalar.proven_monotone)
         return
     for v in (-1e6, -1.0, 0.0, 1.0, 1e6):
         try:

@@ -35,9 +35,8 @@ import math
 import numpy as np
 
 from drill.model.drill_string import SCALE_MAX, SCALE_MIN
-from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda
-from monotone import roots
-from monotone.scalar import check_step, law_parameter
+from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda, roots
+from monotone.laws import check_step, law_parameter
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck", "LinearDrop",
            "resolvent_slope", "resolvent_array", "law_gamma"]
@@ -55,7 +54,7 @@ def law_gamma(law) -> float:
 
 def _scale_param(cls: str, name: str, val, positive: bool):
     """A parameter of a law: finite, > 0 (scales) or >= 0 (levels), within the scale range; a
-    number or a 1-D array (one value per entry, :func:`monotone.scalar.law_parameter`)."""
+    number or a 1-D array (one value per entry, :func:`monotone.laws.law_parameter`)."""
     cond = "> 0" if positive else ">= 0"
     v = law_parameter(cls, name, val, cond)
     a = np.asarray(v)
@@ -80,7 +79,7 @@ class ArctanFriction(SmoothLaw):
     globally Lipschitz with constant ``gain``, dom F = R.  ``gain``: a number or a 1-D array (one
     value per entry)."""
 
-    _params = ("gain",)  # array parameters: monotone.scalar.batch_laws merges a family
+    _params = ("gain",)  # array parameters: monotone.laws.batch_laws merges a family
     proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
 
     def __init__(self, gain=0.3):
@@ -126,7 +125,7 @@ class RegularisedCoulomb(SmoothLaw):
     does not stick (a torque below ``level`` makes the bit creep).  ``level``, ``eps``: numbers or
     1-D arrays (one value per entry)."""
 
-    _params = ("level", "eps")  # array parameters: monotone.scalar.batch_laws merges a family
+    _params = ("level", "eps")  # array parameters: monotone.laws.batch_laws merges a family
     proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
 
     def __init__(self, level=1.0, eps=1e-3):
@@ -408,7 +407,7 @@ class LinearDrop(ScalarLaw):
     min(r_1, r_2) (and for a ≤ λμ_s, r_1 ≤ 0: max(0, ·) gives the stick); for δ < 0, g is concave, the
     minimum of l_1, l_2, and the root is max(r_1, r_2) (both ≤ 0 on the stick set).  So J_λ is single-valued and, I + λF being strongly monotone with
     modulus 1 − λγ, 1/(1 − λγ)-Lipschitz.  For λγ ≥ 1 the resolvent is refused (ValueError,
-    :func:`monotone.scalar.check_step`).
+    :func:`monotone.laws.check_step`).
 
     The parameters may be 1-D arrays (one value per entry, e.g. μ_s and μ_k following the side force
     along the string); ``gamma`` is then the largest defect of the entries.

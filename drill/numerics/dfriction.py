@@ -6,7 +6,7 @@ of :mod:`drill.numerics.stepper` (H tridiagonal SPD), solved in O(N) per step:
 
 * fixed point (``solve_picard``) on the factorised F_d-free step when every F_d law is smooth with
   a known Lipschitz constant L and q = max hL/ρ/(1 − λγ) <= 0.05 (a contraction with factor q);
-* otherwise ``monotone``'s banded solver (``solve_banded``, :class:`monotone.banded.BandedInclusion`:
+* otherwise ``monotone``'s banded solver (``solve_banded``, :class:`monotone.solvers.banded.BandedInclusion`:
   semismooth Newton on the forward-backward envelope with a certified line search, globally
   convergent, exact to rounding for piecewise-linear laws), capped at ``newton_maxiter``
   iterations;
@@ -34,12 +34,11 @@ from drill.errors import NonFiniteError, SolverFailure, StepSolveError
 from drill.model.friction import law_gamma
 from drill.numerics.grid import dot
 from drill.numerics.state import locate_nonfinite
-from monotone.banded import LOCAL_WINDOW_CAP, BandedInclusion
-from monotone.bands import green_halfwidth
+from monotone.solvers.banded import LOCAL_WINDOW_CAP, BandedInclusion, green_halfwidth
 from monotone.errors import ConvergenceError
 from monotone.errors import NonFiniteError as MonotoneNonFinite
 from monotone.laws import Zero
-from monotone.scalar import warn_missing_hook
+from monotone.laws.scalar import warn_missing_hook
 
 __all__ = ["DistributedFrictionSolver", "NewtonFailure"]
 
@@ -136,7 +135,7 @@ class DistributedFrictionSolver:
 
     # -- distributed friction: monotone's banded semismooth Newton ---------------------------------
     def banded(self, F):
-        """The :class:`monotone.banded.BandedInclusion` of the step H v + h W F(v) ∋ r (W = (Δ_j, 1/Γ),
+        """The :class:`monotone.solvers.banded.BandedInclusion` of the step H v + h W F(v) ∋ r (W = (Δ_j, 1/Γ),
         F = (F_d(ξ_j, ·), F_e); Zero where F_d is None), built once per factorisation."""
         return F.data("banded", lambda: self._build_banded(F))
 
@@ -161,14 +160,14 @@ class DistributedFrictionSolver:
 
     def newton_halfwidth(self, F) -> int:
         """Half-width of the local passes of the banded solver: the decay length of the Green's
-        function of H to 1e-18 (:func:`monotone.bands.green_halfwidth`), at most
-        ``monotone.banded.LOCAL_WINDOW_CAP`` (the passes are accepted only as records, so a
+        function of H to 1e-18 (:func:`monotone.solvers.banded.green_halfwidth`), at most
+        ``monotone.solvers.banded.LOCAL_WINDOW_CAP`` (the passes are accepted only as records, so a
         shorter window costs a further round, never correctness)."""
         return min(green_halfwidth(F.diag, F.off), LOCAL_WINDOW_CAP)
 
     def solve_banded(self, F, r: np.ndarray, v0: np.ndarray, max_iter: int | None = None
                       ) -> tuple[np.ndarray, int, np.ndarray]:
-        """H v + h ∂Φ(v) ∋ r by :class:`monotone.banded.BandedInclusion` (semismooth Newton on the
+        """H v + h ∂Φ(v) ∋ r by :class:`monotone.solvers.banded.BandedInclusion` (semismooth Newton on the
         forward-backward envelope with a certified line search: globally convergent, exact to
         rounding for piecewise-linear laws), warm-started from v0; at most ``max_iter`` (default
         ``newton_maxiter``) iterations, else :class:`NewtonFailure`.  Returns (v, iterations, f): f

@@ -20,7 +20,7 @@ scalar resolvent v_N = J_{λF_e}(b), b = (a_N − (1−θ) v_{N,k−1})/θ, λ =
 Schur complement; the law's ``scalar_resolver()``, validated once), and v̄ = a − θ (b − v_N)/g_N · g.
 
 F_d ≠ 0: the right-hand side r of the stepper is built in preallocated buffers and the stepper's
-own solvers (fixed point, monotone.banded.BandedInclusion, the counted ADMM fallback) are called, so the result is the
+own solvers (fixed point, monotone.solvers.banded.BandedInclusion, the counted ADMM fallback) are called, so the result is the
 one of ``Stepper.step``.
 
 Subnormal numbers are avoided by a background solution β·1 (see ``_BETA``).

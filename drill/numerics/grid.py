@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from monotone.spaces import ProductSpace, Space, dot  # noqa: F401  (dot: the drill loops' inner product)
+from monotone.operators import ProductSpace, Space, dot  # noqa: F401  (dot: the drill loops' inner product)
 
 from drill.model.drill_string import DrillString
 
@@ -228,5 +228,5 @@ class StaggeredGrid:
         """The semi-discrete drill string as a ``monotone.BoundaryControlSystem`` (§2.2):
         dom(D_f) = X_h × R, 𝔄(x, s) = D x + E s + B(x) with E = −b and the lifting p =
         (G_c⁻¹, 0, 0) (D_f p = (0, …, 0, Γ), as in the continuum)."""
-        from monotone.boundary import BoundaryControlSystem
+        from monotone.evolution import BoundaryControlSystem
         return BoundaryControlSystem(self.X, self.D_operator(), -self.b, self.B_operator(), lifts=self.lifting())

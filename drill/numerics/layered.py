@@ -80,7 +80,7 @@ from drill.model.drill_string import DrillString, finite_number
 from drill.numerics.plant import Plant
 from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult
-from monotone.nemytskii import batch_laws
+from monotone.laws import batch_laws
 
 __all__ = ["LayeredString", "LayeredPlant", "CharacteristicGridPlant", "simulate", "layering"]
 
@@ -170,7 +170,7 @@ def node_laws(model: DrillString, xi: np.ndarray, idx: np.ndarray) -> list[tuple
 def group_node_laws(laws: list[tuple[int, object]]) -> list[tuple[object, np.ndarray]]:
     """The node laws as groups (law, node indices) for vectorised resolvents: nodes sharing a law
     object, and the laws of one class with declared parameters (``_params``: Coulomb, ...) merged
-    into one law with array parameters (:func:`monotone.nemytskii.batch_laws`)."""
+    into one law with array parameters (:func:`monotone.laws.batch_laws`)."""
     nodes = np.array([j for j, _ in laws], np.int64)
     return [(law, nodes[ix]) for law, ix in batch_laws([l for _, l in laws])]
 

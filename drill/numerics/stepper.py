@@ -32,7 +32,7 @@ Solvers
     law's monotonicity defect, λ = h g_N/Γ; e.g. Table 1's 0.3·arctan at Δt = 1e-3: q ≈ 3e-4):
     fixed-point iteration on the factorised F_d-free step (a contraction with factor q; ~3
     solves per step).
-  * other F_d: ``monotone``'s O(N) banded solver :class:`monotone.banded.BandedInclusion` on
+  * other F_d: ``monotone``'s O(N) banded solver :class:`monotone.solvers.banded.BandedInclusion` on
     H v + h W F(v) ∋ r (W = (Δ_j, 1/Γ), F = (F_d(ξ_j, ·), F_e)): semismooth Newton on the
     forward-backward envelope with a certified line search and local passes around the residual
     clusters (globally convergent, exact to rounding for piecewise-linear laws), stopped at the
@@ -44,7 +44,7 @@ Solvers
   an independent cross-check of the elimination.
 ``solver="clarabel"``: the same step as the convex program
   min ½ vᵀHv − rᵀv + h Σ Φ_i(v_i) (conic potentials: Coulomb |v|, viscous v², regularised
-  Coulomb √(v²+ε²)), i.e. ``monotone``'s conic resolvent :class:`monotone.resolvent.ConicResolvent`
+  Coulomb √(v²+ε²)), i.e. ``monotone``'s conic resolvent :class:`monotone.solvers.ConicResolvent`
   on the eliminated (velocity) space with its active-set polish (one problem per (h,
   impedance); only the linear term is updated per step).  Laws without a conic potential raise
   ``ValueError``.
@@ -78,7 +78,7 @@ Both are checked when the step data are built (:class:`StepFactor`); a ``ValueEr
 the node (or the bit) and the largest admissible dt: for (N) min_j ρ_jΔ_j/(Δ_jγ_j − θκ[j = 0])
 exactly, for (B) the largest dt found by bisection at which (N) and (B) hold.  (N) is sufficient,
 not necessary, for H̃_ww ≻ 0; it is the per-node form, independent of the grid's stiffness.
-The banded solver works on the γ-shifted problem (monotone.banded, (R)), which is convex.
+The banded solver works on the γ-shifted problem (monotone.solvers.banded, (R)), which is convex.
 
 Faults: a NaN/inf in the new state raises :class:`NonFiniteError` (a ``SolverFailure``) with the
 step time ``t``, the ``component`` ("bit velocity y", "strain tau", "velocity v") and the cell or
@@ -108,7 +108,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 from scipy.linalg.lapack import dpttrf, dpttrs
 
 from drill.errors import NonFiniteError, StepSolveError
-from monotone.scalar import ScalarLaw, batch_laws
+from monotone.laws import ScalarLaw, batch_laws
 from drill.model.friction import law_gamma
 from drill.numerics.dfriction import DistributedFrictionSolver
 from drill.numerics.grid import StaggeredGrid, dot
@@ -338,7 +338,7 @@ class Stepper:
         self._groups_s, self._groups_r = [], []
         if fd is not None:
             # a family of one law class (a callable ξ -> Law(…) sampled at the nodes) is one law with
-            # array parameters, one vectorised evaluation (monotone.scalar.batch_laws)
+            # array parameters, one vectorised evaluation (monotone.laws.batch_laws)
             ids = np.array([j for j, l in enumerate(fd) if l is not None], np.int64)
             for law, k in batch_laws([fd[j] for j in ids]):
                 (self._groups_s if law.is_smooth else self._groups_r).append((law, ids[k]))
@@ -479,7 +479,7 @@ class Stepper:
         """The step as the resolvent of the operator θD + θκK + B on X (not eliminated):
         x_k = (I + h(θD + θκK + B))⁻¹(x_{k−1} − h(1−θ)D x_{k−1} + h b((1−θ)σ_top,k−1 + θ u_k)),
         K x = −b · x_{L_0}/ρ_0 (the implicit impedance term, symmetric PSD in X), solved by
-        ``monotone``'s general resolvent with clarabel (monotone.resolvent)."""
+        ``monotone``'s general resolvent with clarabel (monotone.solvers.dispatch)."""
         from monotone import Linear
 
         g = self.grid

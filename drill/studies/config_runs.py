@@ -16,7 +16,7 @@ import numpy as np
 
 from drill._io import atomic_write, output_lock, output_set
 from drill.numerics.pipeline import check as check_run_plan
-from drill.simulate import simulate
+from drill.simulation import simulate
 from drill.studies.config import load_config, parse_config
 from drill.studies.sweep import SweepResult, run_sweep
 from drill.studies.verdict import run_verdict

@@ -106,7 +106,7 @@ def speed_bound(name: str, target: float, mu_s: float) -> float:
 
 
 def _run(name: str, kind: str, target: float, mu_s: float, T: float):
-    from drill.simulate import simulate
+    from drill.simulation import simulate
 
     P = CONTROLLER_STUDY[name]
     m = _string(name, mu_s)

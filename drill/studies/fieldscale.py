@@ -99,7 +99,7 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
     model = cfg.build_model()
     T = cfg.numerics["T"] if not quick else 6.0
     dt = cfg.numerics["dt"] if not quick else 4e-3
-    from drill.simulate import simulate
+    from drill.simulation import simulate
 
     # the sectioned string by exact transport (Goupillaud layering, issue 17): no cells, the
     # layering follows from dt; the section lengths rounded to whole cells are reported

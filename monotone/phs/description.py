@@ -42,7 +42,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from monotone.scalar import ScalarLaw
+from monotone.laws import ScalarLaw
 
 __all__ = ["Effort", "Flow", "Relation", "Capacitor", "Port", "PortHamiltonianSystem", "piecewise_constant",
            "check_boundary_form", "BoundaryFormReport", "LinearPort"]

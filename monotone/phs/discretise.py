@@ -1,6 +1,6 @@
 r"""Structure-preserving staggered discretisation of a :class:`PortHamiltonianSystem` (issue 27).
 
-Generalises the drill string's grid (:mod:`drill.numerics.grid`) to n = 2k variables in k pairs.
+Generalises the drill string's staggered grid (3.4) to n = 2k variables in k pairs.
 Nodes 0 = ξ_0 < … < ξ_N = ℓ (interfaces aligned with the breakpoints of H), cells c = 0..N−1.
 
 * cell variables of pair a: efforts e_{c,a} = σ_a on the cells, with the compliance
@@ -36,11 +36,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from monotone.boundary import BoundaryControlSystem
+from monotone.evolution import BoundaryControlSystem
 from monotone.laws import Zero
-from monotone.linear import Linear
-from monotone.nemytskii import Nemytskii
-from monotone.spaces import Space
+from monotone.operators import Linear
+from monotone.laws import Nemytskii
+from monotone.operators import Space
 
 from .description import Capacitor, Effort, Flow, PortHamiltonianSystem, Relation
 

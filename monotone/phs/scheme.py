@@ -17,7 +17,7 @@ Eliminating z_k (diagonal A_z) leaves, as in the drill string's stepper,
     H y_k + h W F(y_k) ∋ r,   H = A_y + (θh)² K A_z⁻¹ Kᵀ  (SPD, banded: block tridiagonal),
     r = A_y y_{k−1} + h K(z_{k−1} + θh A_z⁻¹ g_z ū) − θ(1 − θ)h² K A_z⁻¹ Kᵀ y_{k−1} + h g_y ū,
 
-solved by :class:`monotone.banded.BandedInclusion` (O(N) per step, set-valued laws exact; no
+solved by :class:`monotone.solvers.banded.BandedInclusion` (O(N) per step, set-valued laws exact; no
 relations: one banded Cholesky factorisation per step size), then z_k = z_{k−1} + h A_z⁻¹(g_z ū − Kᵀȳ).
 
 Discrete energy balance (exact for every θ, recorded every step):
@@ -37,11 +37,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
-from monotone.banded import BandedInclusion
-from monotone.bands import bands_of
+from monotone.solvers.banded import BandedInclusion
+from monotone.solvers.banded.matrices import bands_of
 from monotone.errors import NonFiniteError
 from monotone.evolution import Partition, Trajectory
-from monotone.spaces import Space
+from monotone.operators import Space
 
 from .discretise import StaggeredPHS
 from .kernels import CSR, BandedSPD, step_post, step_rhs
@@ -203,7 +203,7 @@ class PHSStepper:
     drill stepper's velocity tolerance), ``max_iter`` its cap.  ``solver``: "auto" — relations at
     one or two entries (port relations only) by the Schur complement onto them after one banded
     Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
-    more (distributed relations) by :class:`monotone.banded.BandedInclusion` on the whole kept
+    more (distributed relations) by :class:`monotone.solvers.banded.BandedInclusion` on the whole kept
     class; "banded": always the latter (a cross-check).  ``impedance``: κ >= 0 per input for the
     feedback u = κ z + v (:meth:`step_feedback`; the drill string's top impedance), else 0."""
 

@@ -1,6 +1,6 @@
 """Friction that varies along the string (a deviated well: the level follows the inclination),
 written as the documented callable ξ ↦ Coulomb(level(ξ), …): the plants merge the family into one
-law with array parameters (monotone.scalar.batch_laws).  On every plant it equals the per-law path
+law with array parameters (monotone.laws.batch_laws).  On every plant it equals the per-law path
 (the same laws as objects of a class that is never merged: one group and one resolvent per node)
 to rounding (issue 25, item 1)."""
 from __future__ import annotations

@@ -182,7 +182,7 @@ def test_safeguarded_newton_keeps_newton_steps_when_they_converge(monkeypatch):
     one side of the bracket (which shrinks the bracket from that side only) is not interrupted.
     A bracket-width test forced a bisection every other step (28 iterations instead of ~4)."""
     import drill.model.friction as fr
-    import monotone.scalar as ms
+    import monotone.laws.scalar as ms
 
     calls = []
     orig = ms.bracketed_roots

@@ -102,8 +102,8 @@ def test_state_velocity_round_trip():
 
 
 def test_boundary_control_system_prop_2_9():
-    pytest.importorskip("monotone.boundary")
-    from monotone.boundary import check_prop_2_9
+    pytest.importorskip("monotone.evolution.boundary")
+    from monotone.evolution import check_prop_2_9
     m = DrillString(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1), distributed_friction=ArctanFriction(0.3))
     g = StaggeredGrid(m, 24)
     rep = check_prop_2_9(g.as_boundary_system())

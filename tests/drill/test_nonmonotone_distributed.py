@@ -11,7 +11,7 @@ from drill import DrillString
 from drill.model.friction import Coulomb, Stribeck
 from drill.numerics.grid import StaggeredGrid
 from drill.numerics.stepper import Stepper
-from monotone.scalar import ScalarLaw
+from monotone.laws import ScalarLaw
 
 
 class LinearDrop(ScalarLaw):

@@ -120,7 +120,7 @@ def test_windowed_newton_matches_global_newton_with_few_global_updates():
     """Set-valued F_d at every node, Courant number 8: the stick/slip front crosses ~8+ nodes per
     step; global semismooth Newton needs one O(N) update per node crossed, the windowed one
     about one global check per step and the same solution (to the Newton tolerance).  Its local
-    passes are exact chain solves (monotone.chain, Coulomb laws on an M-matrix): one per window."""
+    passes are exact chain solves (monotone.solvers.banded.chain, Coulomb laws on an M-matrix): one per window."""
     g = StaggeredGrid(model(Coulomb(0.5), Coulomb(0.05)), 8000)
     st = Stepper(g)
     ref = Stepper(g)

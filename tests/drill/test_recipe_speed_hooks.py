@@ -12,7 +12,7 @@ import pytest
 
 import drill
 from drill.model.friction import RegularisedCoulomb
-from monotone.scalar import SlowPathWarning
+from monotone.laws import SlowPathWarning
 
 _EX = Path(__file__).resolve().parents[2] / "docs" / "examples" / "custom_law.py"
 _spec = importlib.util.spec_from_file_location("custom_law_recipe", _EX)

@@ -219,7 +219,7 @@ def test_bad_step_arguments():
 def test_step_equals_the_resolvent_of_the_monotone_layer(scheme, impedance):
     """The eliminated velocity problem is the resolvent of the full operator: the fast step agrees
     with monotone's general resolvent (I + h(θD + θκK + B))⁻¹ on the energy space X."""
-    pytest.importorskip("monotone.resolvent")
+    pytest.importorskip("monotone.solvers.dispatch")
     m = model(fd=Coulomb(0.05, 0.02))
     g = StaggeredGrid(m, 16)
     fast, mono = Stepper(g, scheme=scheme), Stepper(g, scheme=scheme, solver="monotone")

@@ -1,6 +1,6 @@
 """Laws whose parameters vary along the string at the cost of one law (issue 25, item 1): laws with
 array parameters (one value per entry), the grouping of a family of one class into one such law
-(monotone.scalar.batch_laws), and the banded inclusion evaluating it as one group, against the
+(monotone.laws.batch_laws), and the banded inclusion evaluating it as one group, against the
 entries' own scalar laws and against the per-law path."""
 import math
 
@@ -8,11 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from monotone.banded import BandedInclusion
-from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero
-from monotone.nemytskii import Nemytskii
-from monotone.scalar import batch_laws
-from monotone.spaces import Space
+from monotone.solvers.banded import BandedInclusion
+from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero, Nemytskii, batch_laws
+from monotone.operators import Space
 from drill.model.friction import ArctanFriction, RegularisedCoulomb, Stribeck
 
 
@@ -123,7 +121,7 @@ def test_banded_inclusion_array_law_equals_the_per_law_path(seed, n):
 def test_coulomb_tables_are_the_entries_law_tables():
     """Coulomb.tables() (the stacked per-entry tables the banded step reads) equals law_table of
     every entry's own law (its pieces()), level 0 and viscous 0 included."""
-    from monotone.pwl import law_table
+    from monotone.solvers.banded.tables import law_table
 
     law = Coulomb(np.array([0.0, 0.3, 0.5, 0.0]), np.array([0.1, 0.0, 0.2, 0.0]))
     T = law.tables()

@@ -1,4 +1,4 @@
-"""monotone.banded: the O(N) resolvent of banded two-block skew D + separable B (issue 13).
+"""monotone.solvers.banded: the O(N) resolvent of banded two-block skew D + separable B (issue 13).
 
 Every test checks mathematics independently of the solver: the inclusion with the laws'
 ``bounds`` (through ``B.image``), firm nonexpansiveness (monotone.checks), agreement with the
@@ -12,10 +12,10 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import monotone as mt
-from monotone.banded import BandedInclusion
-from monotone.twoblock import BandedResolvent, banded_resolvent, banded_resolvent_reason
+from monotone.solvers.banded import BandedInclusion, BandedResolvent, banded_resolvent
+from monotone.solvers.banded.twoblock import banded_resolvent_reason
 from monotone.checks import check_firmly_nonexpansive
-from monotone.resolvent import resolve_sum
+from monotone.solvers import resolve_sum
 
 from drill.model.friction import ArctanFriction, Stribeck
 
@@ -230,12 +230,12 @@ def test_worst_step_of_the_distributed_coulomb_benchmark():
 
 
 def test_a_fallback_is_counted_and_named(monkeypatch):
-    import monotone.splitting as splitting
+    import monotone.solvers.dispatch as dispatch
 
     X, D, B, x, _ = build(11, 20, 1.5, ["coulomb", "cone"])
     capped = BandedResolvent(D, B, 1.5, max_iter=1, tol=1e-15)
-    monkeypatch.setattr(splitting, "banded_resolvent", lambda own, D_, B_, lam: capped)
-    r = splitting.resolve_sum(D + B, x, 1.5)
+    monkeypatch.setattr(dispatch, "banded_resolvent", lambda own, D_, B_, lam: capped)
+    r = dispatch.resolve_sum(D + B, x, 1.5)
     assert r.info["fallbacks"] == 1 and "fallback from the banded path" in r.method
     ref = BandedResolvent(D, B, 1.5).solve(x)
     assert ref.info["fallbacks"] == 0
@@ -290,7 +290,7 @@ def test_step_where_a_cluster_of_thousands_of_nodes_sticks_at_once():
 @given(seed=st.integers(0, 2**31), warm=st.booleans())
 def test_local_passes_with_the_exact_chain_method_equal_plain_newton(seed, warm):
     """A long, weakly dominant M-matrix chain with Coulomb laws (with and without viscous part) and
-    a relay: the local passes (windows of 12 entries, solved exactly by monotone.chain) give the
+    a relay: the local passes (windows of 12 entries, solved exactly by monotone.solvers.banded.chain) give the
     same solution as the method without local passes, and the inclusion holds."""
     from monotone.laws import Coulomb, Relay
 
@@ -354,7 +354,7 @@ class _Staircase(mt.ScalarLaw):
 @given(seed=st.integers(0, 2**31), blocks=st.integers(1, 6))
 def test_tabled_forward_backward_map_equals_the_laws_resolvents(seed, blocks):
     """With the laws in contiguous runs (one law object per run, the metric groups in runs), T(u), R, ‖R‖ and the slopes come from
-    the laws' tables in one compiled pass (monotone.kernels.pwl_eval); they equal the laws' own
+    the laws' tables in one compiled pass (monotone.solvers.banded.kernels.pwl_eval); they equal the laws' own
     resolvents and slope hooks (the numpy path of the same inclusion) to rounding, and a solve gives
     the same solution and keeps the sticking entries exactly on their kinks."""
     from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero

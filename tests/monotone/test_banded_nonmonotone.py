@@ -10,7 +10,7 @@ import scipy.sparse as sp
 import drill
 from drill import DrillString
 from drill.friction import Coulomb, Stribeck
-from monotone.banded import BandedInclusion
+from monotone.solvers.banded import BandedInclusion
 
 
 def test_zero_division_reproducer():

@@ -1,10 +1,9 @@
-"""Tests of monotone.boundary: boundary control systems (2.4), lifting (Lemma 2.8), Prop. 2.9."""
+"""Tests of monotone.evolution.boundary: boundary control systems (2.4), lifting (Lemma 2.8), Prop. 2.9."""
 import numpy as np
 import pytest
 
 import monotone as mt
-from monotone.boundary import BoundaryControlSystem, BoundaryTrajectory, check_prop_2_9
-from monotone.evolution import Partition, implicit_euler
+from monotone.evolution import BoundaryControlSystem, BoundaryTrajectory, check_prop_2_9, Partition, implicit_euler
 from monotone.operators import MaximalMonotone, ResolventResult
 
 
@@ -54,7 +53,7 @@ def string_system(N=6, J=0.5, law=None, damping=0.0, lifts_on_tip=False, generat
 class TipLawResolvent(MaximalMonotone):
     """Exact resolvent of D + F(x_n) e_n (D monotone in X) by the Schur complement: with
     M = I + λD, w = M^{-1}(y - λ b e_n), b ∈ F(w_n) gives w_n = J_{λ g F}((M^{-1} y)_n), g = (M^{-1})_{nn} > 0.
-    Independent of monotone.resolvent; used to cross-check it and to keep the tests fast."""
+    Independent of monotone.solvers.dispatch; used to cross-check it and to keep the tests fast."""
 
     def __init__(self, X, D, law):
         self.space, self.D, self.law = X, np.asarray(D, float), law

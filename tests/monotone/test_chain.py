@@ -1,14 +1,13 @@
-"""The exact finite method of monotone.chain: dynamic programming along a tridiagonal M-matrix with
+"""The exact finite method of monotone.solvers.banded.chain: dynamic programming along a tridiagonal M-matrix with
 piecewise-linear laws, against the inclusion itself and against the banded semismooth Newton."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from monotone.banded import BandedInclusion
-from monotone.chain import chain_box, chain_solve
-from monotone.pwl import law_table, law_tables, node_tables
-from monotone.scalar import batch_laws
-from monotone.laws import Coulomb, DeadZone, NormalCone, Relay, Saturation, Zero
+from monotone.solvers.banded import BandedInclusion
+from monotone.solvers.banded.chain import chain_box, chain_solve
+from monotone.solvers.banded.tables import law_table, law_tables, node_tables
+from monotone.laws import batch_laws, Coulomb, DeadZone, NormalCone, Relay, Saturation, Zero
 
 LAWS = [Coulomb(0.3), Coulomb(0.5, 0.2), Coulomb(2.0), DeadZone(0.4, 1.5), Saturation(0.7, 2.0), Relay(-0.5, 0.8), Zero()]
 

@@ -5,7 +5,7 @@ interval (projection), Huber, the friction disc μ‖·‖₂ (block soft thresh
 the space itself (block soft thresholding in ‖·‖_W, for diagonal and full Gram matrices), on
 random x, λ and weights.  Agreement is asserted to AGREE = 1e-7 (1 + ‖x‖_∞) for x at a distance
 >= KINK (1 + ‖x‖_∞) from the kinks of the closed form (where strict complementarity holds):
-clarabel runs with tolerances 1e-10 (monotone.convex.DEFAULT_TOL); the worst error seen over
+clarabel runs with tolerances 1e-10 (monotone.operators.convex.DEFAULT_TOL); the worst error seen over
 these ranges is ~2e-8.  AT a kink (and for exponential-cone atoms) the interior point method is
 only sqrt(gap)-accurate: there the error is asserted against ``info["error_bound"]``
 = sqrt(2 tol max(1, |objective|)), the strong-convexity bound (~1e-5).
@@ -23,7 +23,8 @@ cp = pytest.importorskip("cvxpy", reason="monotone.Subdifferential needs the opt
 
 import monotone as mt  # noqa: E402
 from monotone.checks import check_firmly_nonexpansive  # noqa: E402
-from monotone.convex import DEFAULT_TOL, Subdifferential  # noqa: E402
+from monotone.operators.convex import DEFAULT_TOL  # noqa: E402
+from monotone.operators import Subdifferential  # noqa: E402
 from monotone.errors import ConvergenceError, SolverFailure  # noqa: E402
 
 AGREE = 1e-7

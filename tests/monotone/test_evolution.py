@@ -5,8 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 import monotone as mt
 from monotone.evolution import Partition, Trajectory, convergence_study, implicit_euler
-from monotone.operators import MaximalMonotone, ResolventResult
-from monotone.sets import Point
+from monotone.operators import MaximalMonotone, ResolventResult, Point
 
 LN2 = np.log(2.0)
 

@@ -1,9 +1,9 @@
-"""The compiled passes of the banded path (monotone.kernels) against their formulas written densely."""
+"""The compiled passes of the banded path (monotone.solvers.banded.kernels) against their formulas written densely."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from monotone import kernels as K
+from monotone.solvers.banded import kernels as K
 
 
 def _tri(n, rng):
@@ -108,7 +108,7 @@ def test_twisted_ldl_solves_the_tridiagonal_system(n, seed):
 def test_rhs_stats_sees_a_non_finite_entry(bad):
     """The compiled passes use reassociated sums but no flag that assumes finite values: a NaN or an
     infinity anywhere in b is reported (and the tridiagonal inclusion refuses it by name)."""
-    from monotone.banded import BandedInclusion
+    from monotone.solvers.banded import BandedInclusion
     from monotone.laws import Coulomb
 
     n = 1001

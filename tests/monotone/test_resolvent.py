@@ -1,4 +1,4 @@
-"""Solver-based resolvents (monotone/resolvent.py): clarabel proximal problems, the two-block
+"""Solver-based resolvents (monotone/solvers/dispatch.py): clarabel proximal problems, the two-block
 elimination for skew D + B, Douglas-Rachford splitting and the active-set polish.
 
 Reference values are independent of the path tested: closed forms of the scalar laws
@@ -15,8 +15,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import monotone as mt
-from monotone.resolvent import (ConicResolvent, SplittingResolvent, prox_clarabel, resolve_sum,
-                                two_block_structure)
+from monotone.solvers import ConicResolvent, SplittingResolvent, prox_clarabel, resolve_sum, two_block_structure
 
 RNG = np.random.default_rng(20261212)
 
@@ -457,8 +456,8 @@ def test_cached_solvers_do_not_keep_operators_alive():
     import gc
     import weakref
 
-    from monotone.conic import CONIC_CACHE
-    from monotone.splitting import SPLIT_CACHE
+    from monotone.solvers.conic import CONIC_CACHE
+    from monotone.solvers.splitting import SPLIT_CACHE
 
     X1, X2, X, D = skew_two_block(3, 4, RNG)
     B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, mt.Coulomb(0.5)))

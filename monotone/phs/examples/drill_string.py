@@ -5,7 +5,7 @@ x = (τ, L) (strain, angular momentum density), H = diag(G(ξ), ρ(ξ)⁻¹), P�
 :class:`Effort` input, with the top drive's inertia as its lumped mass), ξ = ℓ the bit
 J v̇ = −Γσ(ℓ) − F_e(v), i.e. the power-in effort e = σ(ℓ) ∈ −(J/Γ) ḟ − Γ⁻¹F_e(f): a
 :class:`Relation` with factor 1/Γ and mass J/Γ.  The staggered discretisation then is the drill
-string's grid (drill.numerics.grid) entry for entry: the cell compliance ∫G⁻¹, the lumped
+string's staggered grid (3.4) entry for entry: the cell compliance ∫G⁻¹, the lumped
 node masses ∫ρ, the bit node's mass J/Γ + the half cell's, F_d at the nodes except the bit's.
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from monotone.scalar import ScalarLaw
+from monotone.laws import ScalarLaw
 
 from ..description import Effort, PortHamiltonianSystem, Relation
 

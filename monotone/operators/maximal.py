@@ -2,7 +2,7 @@
 
 Base class
 ----------
-:class:`MaximalMonotone` is a relation A : X ⇉ X on a :class:`~monotone.spaces.Space` that is
+:class:`MaximalMonotone` is a relation A : X ⇉ X on a :class:`~monotone.operators.Space` that is
 maximal monotone.  Every subclass provides
 
 * ``image(x)``            -- the closed convex set Ax (Lemma 2.4), an :class:`EmptySet` outside dom A;
@@ -15,22 +15,22 @@ maximal monotone.  Every subclass provides
 
 Where the operators live
 ------------------------
-=========================  ===================================================================
-module                     operators (resolvent path)
-=========================  ===================================================================
-``monotone.operators``     MaximalMonotone; Product (blockwise), Translate (J_{lam A}(x - lam f)),
-                           Scaled (J_{(c lam) A}), Inverse (Moreau: x - lam J_{A/lam}(x/lam)),
-                           Sum (Linear(+Linear)(+f): linear solve; one nonlinear term (+f): its
-                           resolvent; otherwise ``monotone.splitting.resolve_sum``)
-``monotone.linear``        Linear (LU solve of (I + lam M) y = x, cached per lam, exact)
-``monotone.scalar``        ScalarLaw -- the extension interface of scalar laws -- and SmoothLaw
-``monotone.laws``          Coulomb, Saturation, DeadZone, NormalCone, Relay, Zero (closed forms)
-``monotone.smooth``        MonotoneFunction (safeguarded Newton, ``monotone.roots``), FunnelBarrier
-``monotone.nemytskii``     Nemytskii (pointwise, vectorised per law object)
-=========================  ===================================================================
+==============================  ===================================================================
+module                          operators (resolvent path)
+==============================  ===================================================================
+``monotone.operators.maximal``  MaximalMonotone; Product (blockwise), Translate (J_{lam A}(x - lam f)),
+                                Scaled (J_{(c lam) A}), Inverse (Moreau: x - lam J_{A/lam}(x/lam)),
+                                Sum (Linear(+Linear)(+f): linear solve; one nonlinear term (+f): its
+                                resolvent; otherwise ``monotone.solvers.resolve_sum``)
+``monotone.operators.linear``   Linear (LU solve of (I + lam M) y = x, cached per lam, exact)
+``monotone.laws.scalar``        ScalarLaw -- the extension interface of scalar laws -- and SmoothLaw
+``monotone.laws.piecewise``     Coulomb, Saturation, DeadZone, NormalCone, Relay, Zero (closed forms)
+``monotone.laws.smooth``        MonotoneFunction (safeguarded Newton, ``monotone.roots``), FunnelBarrier
+``monotone.laws.nemytskii``     Nemytskii (pointwise, vectorised per law object)
+==============================  ===================================================================
 ``method="clarabel"`` on ScalarLaw / Nemytskii / Product delegates to
-``monotone.conic.prox_clarabel`` (the proximal QP/SOCP of the convex potential), reached
-through the registry of :mod:`monotone.results` (no import of the solver modules here).
+``monotone.solvers.prox_clarabel`` (the proximal QP/SOCP of the convex potential), reached
+through the registry of :mod:`monotone.operators.resolvent` (no import of the solver modules here).
 """
 from __future__ import annotations
 
@@ -40,7 +40,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .relation import ProductRelation, Relation, ScaledRelation, RelationSum, set_scale, set_sum, set_translate
-from .results import ConvergenceError, ResolventResult, check_lambda, resolvent_path
+from monotone.errors import ConvergenceError
+from .resolvent import ResolventResult, check_lambda, resolvent_path
 from .sets import Box, ConvexSet, EmptySet, Point, ProductSet
 from .spaces import ProductSpace, Space, as_space
 
@@ -74,7 +75,7 @@ class MaximalMonotone(Relation):
 
     Arithmetic: ``A + B`` is the :class:`Sum` (Rockafellar, Thm 2.3, checked), ``A + f`` with a
     vector f is :class:`Translate`, ``c * A`` with c > 0 is :class:`Scaled` (other real c give a
-    plain :class:`~monotone.relation.Relation`), ``A.inverse()`` is maximal monotone again.
+    plain :class:`~monotone.operators.Relation`), ``A.inverse()`` is maximal monotone again.
     """
 
     space: Space
@@ -378,7 +379,7 @@ class Sum(MaximalMonotone):
     ``terms`` is the flattened list of summands (nested Sums flattened, constant translations
     collected in ``shift``); :meth:`linear_part` and :meth:`nonlinear_part` split the sum as
     A = linear_part + nonlinear_part.  Resolvent: exact for linear-only sums (one LU solve) and
-    for a single nonlinear term; otherwise ``monotone.resolvent.resolve_sum``.
+    for a single nonlinear term; otherwise ``monotone.solvers.resolve_sum``.
     """
 
     def __init__(self, *terms: MaximalMonotone, check: bool = True, name: str = "S"):
@@ -503,7 +504,7 @@ class Sum(MaximalMonotone):
         return all(t.in_domain(x) for t in self.terms)
 
     def resolve(self, x, lam, method: str | None = None) -> ResolventResult:
-        """(I + lam A)^{-1} x: exact for the trivial cases, else ``monotone.resolvent.resolve_sum``."""
+        """(I + lam A)^{-1} x: exact for the trivial cases, else ``monotone.solvers.resolve_sum``."""
         lam = check_lambda(lam)
         x = self._vec(x)
         rhs = x if self.shift is None else x - lam * self.shift
@@ -527,7 +528,7 @@ class Sum(MaximalMonotone):
 
 def cartesian(*factors: Relation) -> Relation:
     """The Cartesian product A_1 × ... × A_m.  For maximal monotone factors this is the maximal
-    monotone :class:`Product`; otherwise a :class:`~monotone.relation.ProductRelation`."""
+    monotone :class:`Product`; otherwise a :class:`~monotone.operators.ProductRelation`."""
     if factors and all(isinstance(f, MaximalMonotone) for f in factors):
         return Product(*factors)
     return ProductRelation(*factors)

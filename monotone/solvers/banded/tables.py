@@ -1,6 +1,6 @@
 r"""Piecewise-linear laws as tables: the one representation that the exact chain method
-(:mod:`monotone.chain`) and the compiled forward-backward passes (:mod:`monotone.kernels`) of
-:class:`monotone.banded.BandedInclusion` read (issue 13).
+(:mod:`monotone.solvers.banded.chain`) and the compiled forward-backward passes (:mod:`monotone.solvers.banded.kernels`) of
+:class:`monotone.solvers.banded.BandedInclusion` read (issue 13).
 
 A maximal monotone piecewise-linear graph F with full domain (Coulomb with or without viscous
 part, relays, dead zones, saturations: the laws whose ``pieces()`` describe them) is stored by its
@@ -109,7 +109,7 @@ def entry_tables(law):
 
 
 def law_tables(groups) -> list | None:
-    """The :func:`law_table` of each group (law, indices) of :func:`monotone.scalar.batch_laws`:
+    """The :func:`law_table` of each group (law, indices) of :func:`monotone.laws.batch_laws`:
     one table for a law with numbers as parameters, a list of one table per entry for a law with
     array parameters; None if some law has no table."""
     tables = []
@@ -126,7 +126,7 @@ def _cat(parts, i):
 
 
 def node_tables(groups, tables, n: int):
-    """The tables as :func:`monotone.chain.chain_solve` takes them: (node → table, offsets, kinks,
+    """The tables as :func:`monotone.solvers.banded.chain.chain_solve` takes them: (node → table, offsets, kinks,
     values f_lo, f_hi, slopes) and a point f⁰_j of F_j(0) per entry (for the comparison box);
     ``groups`` and ``tables`` as :func:`law_tables` takes and gives them."""
     tabs, node = [], np.empty(n, np.int64)
@@ -150,7 +150,7 @@ def node_tables(groups, tables, n: int):
 
 
 def resolvent_tables(runs, tables, n: int):
-    """The tables of :func:`monotone.kernels.pwl_eval` for the entries in contiguous ``runs``
+    """The tables of :func:`monotone.solvers.banded.kernels.pwl_eval` for the entries in contiguous ``runs``
     (lo, hi, table, μ, first), sorted and covering 0..n−1 (``table`` an index into ``tables``;
     ``first`` the position of entry lo in that table's list when it has one table per entry):
     (cuts, offsets of the kinks, kinks u_k, flat parts zlo_k, zhi_k, slopes a = 1/(1 + μq), the

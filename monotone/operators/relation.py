@@ -1,7 +1,7 @@
 """Relations A ⊂ X × Y (paper §2): image, domain, range, inverse, λA, A + B, Cartesian products.
 
 A :class:`Relation` is given by its *image map* ``x ↦ Ax`` (a closed convex set from
-:mod:`monotone.sets`, or a :class:`FiniteSet`).  The operations of §2 are
+:mod:`monotone.operators.sets`, or a :class:`FiniteSet`).  The operations of §2 are
 
 * ``A.image(x)``, ``A.in_domain(x)``      -- Ax and whether Ax ≠ ∅;
 * ``A.range()``                           -- R(A) where computable (NotImplementedError otherwise);
@@ -173,7 +173,7 @@ class Relation:
     Parameters
     ----------
     image:
-        Callable ``image(x)`` returning a closed convex set (:mod:`monotone.sets`) or a
+        Callable ``image(x)`` returning a closed convex set (:mod:`monotone.operators.sets`) or a
         :class:`FiniteSet`; an empty set outside dom A.
     X, Y:
         The spaces (``Space`` or dimension).

@@ -38,11 +38,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .evolution import Partition, Trajectory, implicit_euler
-from .linear import Linear
-from .operators import MaximalMonotone, Translate
-from .sets import EmptySet
-from .spaces import Space, as_space
+from .scheme import Partition, Trajectory, implicit_euler
+from monotone.operators.linear import Linear
+from monotone.operators.maximal import MaximalMonotone, Translate
+from monotone.operators.sets import EmptySet
+from monotone.operators.spaces import Space, as_space
 
 __all__ = ["BoundaryControlSystem", "BoundaryTrajectory", "Prop29Report", "check_prop_2_9"]
 

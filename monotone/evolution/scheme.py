@@ -25,12 +25,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .numbers import real_number
-from .errors import ConvergenceError, NonFiniteError
-from .linear import Linear
-from .operators import MaximalMonotone
-from .scalar import ScalarLaw
-from .spaces import Space
+from monotone.numbers import real_number
+from monotone.errors import ConvergenceError, NonFiniteError
+from monotone.operators.linear import Linear
+from monotone.operators.maximal import MaximalMonotone
+from monotone.laws.scalar import ScalarLaw
+from monotone.operators.spaces import Space
 
 __all__ = ["Partition", "Trajectory", "implicit_euler", "ConvergenceStudy", "convergence_study", "observed_orders",
            "NonFiniteError"]
@@ -623,7 +623,7 @@ def observed_orders(errors, mesh) -> np.ndarray:
     ``errors``: the errors (or the differences between successive levels), coarse to fine;
     ``mesh``: the mesh sizes h_j of the levels (same length), or one number r > 1, the
     refinement ratio h_j/h_{j+1} of every level.  The one home of this formula
-    (:class:`ConvergenceStudy`, :mod:`drill.studies.convergence`, ``drill bench``)."""
+    (:class:`ConvergenceStudy` and every study built on this package)."""
     e = np.asarray(errors, float)
     if e.ndim != 1 or e.size < 1:
         raise ValueError(f"errors must be a non-empty 1-D sequence, got shape {e.shape}")

@@ -7,7 +7,7 @@ with the two-block (bipartite) form D = [[0, M12], [M21, M22]], skew on the coup
 (W2 M21 = −(W1 M12)ᵀ; e.g. a staggered grid: strains | velocities, M12 bidiagonal), and let
 B = 0 on X1 and B2 = a Nemytskii relation (B2 y)_i = F_i(s_i y_i) on X2 (scalar laws,
 set-valued allowed; F_i + γ_i I monotone, γ_i >= 0 the law's ``gamma``).  The resolvent
-Y = (I + λ(D + B))⁻¹ x eliminates Y1 = x1 − λ M12 Y2 and leaves (``monotone/resolvent.py``,
+Y = (I + λ(D + B))⁻¹ x eliminates Y1 = x1 − λ M12 Y2 and leaves (``monotone/solvers/dispatch.py``,
 "Two-block elimination")
 
     H y + λ W2 B2(y) ∋ b,   H = W2 + λ W2 M22 + λ² M12ᵀ W1 M12,   b = W2 (x2 − λ M21 x1),   (R)
@@ -17,7 +17,7 @@ optimality condition of the strongly convex problem
 min ½ yᵀH y − bᵀy + λ Σ_i w_i φ_i(s_i y_i)/s_i (φ_i' = F_i, shifted by γ_i/2 u² if γ_i > 0:
 then H̃ = H − λ W2 diag(γ s) must be positive definite -- checked, ``ValueError`` otherwise).
 :class:`BandedInclusion` solves (R) for any SPD banded H (the stepper's eliminated step is
-of this form with y = the nodal velocities); :class:`monotone.twoblock.BandedResolvent` does the
+of this form with y = the nodal velocities); :class:`monotone.solvers.banded.BandedResolvent` does the
 elimination.
 
 Method: semismooth Newton on the forward-backward envelope, with a line search
@@ -72,7 +72,7 @@ or a cluster of thousands of nodes that sticks at once; with the exact chain met
 first global iteration, any part of them), the restricted problems on windows
 around the clusters (± ``window`` entries, the outside held fixed: again of the form (R), with a
 principal block of H̃, so strongly convex) are solved exactly by the chain method of
-:mod:`monotone.chain` where it applies (tridiagonal M-matrix H, piecewise-linear laws: dynamic
+:mod:`monotone.solvers.banded.chain` where it applies (tridiagonal M-matrix H, piecewise-linear laws: dynamic
 programming along the window, no iteration), else by this method without windows, and the
 result is accepted only if it is a record (‖R‖ at most half the smallest so far), else
 discarded.  Accepted passes are records, so the convergence argument below is unchanged; each
@@ -84,11 +84,11 @@ global iterations).
 
 Compiled passes.  For a tridiagonal H̃ (every staggered grid) the O(N) vector operations of an
 iteration -- z = u − Γ(H̃u − b), R and ‖R‖, the certificate e = A R, A d, and the Newton solve with
-its LDLᵀ factorisation -- are single passes compiled by numba (:mod:`monotone.kernels`, imported
+its LDLᵀ factorisation -- are single passes compiled by numba (:mod:`monotone.solvers.banded.kernels`, imported
 when such an inclusion is built); the algorithm above and every decision stay here.  Where every law
 is piecewise linear with full domain, T(u) itself -- the forward step, the laws' resolvents and R --
-is one compiled pass over the laws' tables (:mod:`monotone.pwl`, from their ``pieces()``, the
-representation the chain method uses; :func:`monotone.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
+is one compiled pass over the laws' tables (:mod:`monotone.solvers.banded.tables`, from their ``pieces()``, the
+representation the chain method uses; :func:`monotone.solvers.banded.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
 bands use the same algorithm with numpy passes.  The work vectors of a solve are recycled by the
 next one (:meth:`BandedInclusion._new`).
 
@@ -101,7 +101,7 @@ it is at most ‖s e‖_{D⁻¹}, an O(n) pass (used when every margin is > 0; e
 factorised H̃).  That is the reported ``tol``: the same units as ‖y‖_{H̃}, so no unit system enters
 it, and no division by 1 − λγ (which rounded to 0 for λγ near 1 although H̃ ≻ 0).  For monotone
 laws H̃ = H, and for the two-block resolvent H ⪰ the energy of the eliminated block
-(:mod:`monotone.twoblock`), so the error of the full resolvent in the norm of X is at most ``tol``.  No fallback to another method: the iteration cap (never
+(:mod:`monotone.solvers.banded.twoblock`), so the error of the full resolvent in the norm of X is at most ``tol``.  No fallback to another method: the iteration cap (never
 reached in the tests and benchmarks) raises ``ConvergenceError``; ``info["fallbacks"]`` is 0.
 
 API for a time stepper (build once per step size, call once per step)::
@@ -118,14 +118,14 @@ from typing import Sequence
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
-from . import banded_local as _local
-from .banded_local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
-from .bands import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
-from .errors import ConvergenceError, NonFiniteError
-from .pwl import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
-from .results import ResolventResult, check_lambda
-from .scalar import ScalarLaw, batch_laws
-from .spaces import dot
+from . import local as _local
+from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
+from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
+from monotone.errors import ConvergenceError, NonFiniteError
+from .tables import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
+from monotone.operators.resolvent import ResolventResult, check_lambda
+from monotone.laws.scalar import ScalarLaw, batch_laws
+from monotone.operators.spaces import dot
 
 __all__ = ["law_hooks", "BandedInclusion", "as_slice"]
 
@@ -133,7 +133,7 @@ _EPS = np.finfo(float).eps
 
 
 def _kernels():
-    """The compiled passes (:mod:`monotone.kernels`), imported on first use (numba)."""
+    """The compiled passes (:mod:`monotone.solvers.banded.kernels`), imported on first use (numba)."""
     from . import kernels
     return kernels
 
@@ -171,7 +171,7 @@ class BandedInclusion:
     rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
     in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
     |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``window``: the
-    half-width of the local passes (``"auto"``: :func:`monotone.bands.green_halfwidth` of a tridiagonal H, None:
+    half-width of the local passes (``"auto"``: :func:`monotone.solvers.banded.green_halfwidth` of a tridiagonal H, None:
     no local passes; see :meth:`solve`)."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
@@ -209,7 +209,7 @@ class BandedInclusion:
         self.Hu = [bands[0] / (s * s)] + [bands[k] / (s[:-k] * s[k:]) for k in range(1, len(bands))]
         self.c = lam * w / s
         # the groups: a law object's entries, a family of one class as ONE law with array
-        # parameters (monotone.scalar.batch_laws: a callable ξ ↦ Coulomb(level(ξ)) costs one law)
+        # parameters (monotone.laws.batch_laws: a callable ξ ↦ Coulomb(level(ξ)) costs one law)
         self._batches = batches = batch_laws(laws)
         by_id = {key: idx for key, (_, idx) in enumerate(batches)}
         gam = np.zeros(n)
@@ -268,10 +268,10 @@ class BandedInclusion:
         self._sinv = 1.0 / s
         self._idx = None                             # the rows of a local pass (:meth:`_window_pass`)
         self._ginv_c = self.Ginv / self.c
-        # a tridiagonal H̃: the vector passes are compiled (monotone.kernels), one pass each
+        # a tridiagonal H̃: the vector passes are compiled (monotone.solvers.banded.kernels), one pass each
         self._k = _kernels() if len(Ht) == 2 else None
-        # piecewise-linear laws (their pieces() as tables, monotone.pwl): the exact finite
-        # method of the local passes (monotone.chain, on an M-matrix H) and T(u) in one compiled pass
+        # piecewise-linear laws (their pieces() as tables, monotone.solvers.banded.tables): the exact finite
+        # method of the local passes (monotone.solvers.banded.chain, on an M-matrix H) and T(u) in one compiled pass
         self._special, self._spec_idx, self._special_keys = [], np.zeros(0, np.int64), set()
         tables = self._tables(laws, by_id) if self._k is not None else None
         self._chain = self._pwl = None
@@ -289,7 +289,7 @@ class BandedInclusion:
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
 
     def _tables(self, laws, by_id) -> dict | None:
-        """The piecewise-linear tables of the law groups (:func:`monotone.pwl.law_table`), with the
+        """The piecewise-linear tables of the law groups (:func:`monotone.solvers.banded.tables.law_table`), with the
         *special entries* (module docstring, "Special entries"): at most :data:`SPECIAL_MAX` entries
         whose laws have no table (a Stribeck bit, a smooth or non-monotone law) get the table of
         Zero (J = identity) as a placeholder, their resolvents and slopes being computed after the
@@ -668,12 +668,12 @@ class BandedInclusion:
                                                     "window_iterations": witers})
 
     def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False):
-        """One round of local passes (:func:`monotone.banded_local.window_pass`)."""
+        """One round of local passes (:func:`monotone.solvers.banded.local.window_pass`)."""
         return _local.window_pass(self, u, b, e, thr_rows, cap, wide)
 
     def _resolvent_runs(self, group_keys):
         """The metric groups as contiguous runs (lo, hi, law key, μ) for
-        :func:`monotone.pwl.resolvent_tables`: a group that is not one run is split into its runs;
+        :func:`monotone.solvers.banded.tables.resolvent_tables`: a group that is not one run is split into its runs;
         None with a γ-shift or more than n/8 runs (then the laws' vectorised resolvents are faster)."""
         runs = []
         keys = getattr(self, "_special_keys", set())
@@ -690,7 +690,7 @@ class BandedInclusion:
         return runs
 
     def _restrict(self, lo: int, hi: int, max_iter: int) -> "BandedInclusion":
-        """The inclusion on lo..hi−1 with the others held fixed (:func:`monotone.banded_local.restrict`)."""
+        """The inclusion on lo..hi−1 with the others held fixed (:func:`monotone.solvers.banded.local.restrict`)."""
         return _local.restrict(self, lo, hi, max_iter)
 
     def _free_solve(self, bu):

@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from .numbers import real_array
+from monotone.numbers import real_array
 
 __all__ = ["Space", "ProductSpace", "as_space", "dot"]
 

@@ -25,7 +25,7 @@ for y_{j+1} in a box [lo_{j+1}, hi_{j+1}] known to contain the solution; breakpo
 corresponding interval are dropped (the map is kept exact on the interval).  If the returned y
 lies in every box, it is the solution: on its box each M_j is exact, and M_j(y_j) ∋ −e_j y_{j+1}
 determines y_j uniquely (strong monotonicity).  The laws come as the tables of
-:func:`monotone.pwl.node_tables`.  :func:`chain_box` gives a rigorous box from the
+:func:`monotone.solvers.banded.tables.node_tables`.  :func:`chain_box` gives a rigorous box from the
 comparison principle of the M-matrix H: with f⁰_j ∈ F_j(0), |y| <= H⁻¹|b − C f⁰| componentwise
 (monotone F: (f_j − f⁰_j) y_j >= 0 for f_j ∈ F_j(s_j y_j)).  The caller may pass a narrower box
 (a tube around a good guess); :func:`chain_solve` then reports whether the result is certified.

@@ -6,9 +6,9 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from .numbers import real_array
-from .operators import MaximalMonotone
-from .results import ResolventResult, check_lambda
+from monotone.numbers import real_array
+from .maximal import MaximalMonotone
+from .resolvent import ResolventResult, check_lambda
 from .sets import ConvexSet, Point
 from .spaces import Space, as_space
 

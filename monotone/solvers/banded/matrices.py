@@ -1,7 +1,7 @@
 """Symmetric banded matrices stored as their diagonals [d, e1, e2, ...] (e_k the k-th
 superdiagonal): recognition from a sparse or dense matrix, the product, the positive-definiteness
 check, the SPD solve, and the decay length of a tridiagonal matrix's Green's function (the
-half-width of :class:`monotone.banded.BandedInclusion`'s local passes)."""
+half-width of :class:`monotone.solvers.banded.BandedInclusion`'s local passes)."""
 from __future__ import annotations
 
 import math
@@ -80,7 +80,7 @@ def spd_factor_check(bands: list[np.ndarray]) -> bool:
 
 def spd_solve(bands: list[np.ndarray], rhs: np.ndarray) -> np.ndarray:
     """Solve the SPD banded system with half-bandwidth 0 or >= 2 (solveh_banded; a tridiagonal
-    system is solved by the compiled LDLᵀ of :func:`monotone.kernels.direction`)."""
+    system is solved by the compiled LDLᵀ of :func:`monotone.solvers.banded.kernels.direction`)."""
     if len(bands) == 1:
         return rhs / bands[0]
     n = bands[0].size

@@ -1,7 +1,7 @@
-"""The local passes of :class:`monotone.banded.BandedInclusion` (its module docstring, "Local passes"
+"""The local passes of :class:`monotone.solvers.banded.BandedInclusion` (its module docstring, "Local passes"
 and "Special entries"): the rows whose residual exceeds the tolerance in clusters, each restricted
 problem on a window around its cluster (the outside held fixed) solved exactly by the chain method
-of :mod:`monotone.chain` -- with special entries by block Gauss-Seidel between chain segments and
+of :mod:`monotone.solvers.banded.chain` -- with special entries by block Gauss-Seidel between chain segments and
 their scalar resolvents -- or by the inclusion itself without windows; a pass is accepted by the
 caller only as a record of ‖R‖.  Functions of the inclusion ``inc`` (its data, read only, and its
 work vectors); and :func:`law_hooks`, the one place where the banded engine asks a scalar law for
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ConvergenceError
-from .scalar import ScalarLaw
+from monotone.errors import ConvergenceError
+from monotone.laws.scalar import ScalarLaw
 
 __all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
            "CHAIN_STORE", "CHAIN_TUBE", "SPECIAL_SWEEPS"]
@@ -22,7 +22,7 @@ CHAIN_STORE = 4_000_000
 """Most breakpoints the chain method of a local pass may store (two float64 arrays of this length,
 64 MB): beyond it the pass is solved by the iterative method instead."""
 CHAIN_TUBE = 1e5
-"""The local passes first run :func:`monotone.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
+"""The local passes first run :func:`monotone.solvers.banded.chain.chain_solve` on the tube y ± CHAIN_TUBE·r
 (r the largest row residual in the window, in velocity units) within the comparison box: short maps
 when the iterate is already close, and the result counts only if certified (inside the tube);
 otherwise the box itself.  Measured over the 2000-step benchmark run at 1e5 cells, two steppers
@@ -44,8 +44,8 @@ def law_hooks(law: ScalarLaw):
     (Coulomb, Zero, the smooth laws, Stribeck: 0 on the sticking set), else a forward difference of the
     resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
     non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
-    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws, as
-    ``drill.friction.law_gamma``); ``exact`` = the resolvent is a closed form.
+    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws);
+    ``exact`` = the resolvent is a closed form.
     The only place where this module asks a law for anything (the laws' public interface)."""
     gamma = float(law.gamma) if not law.monotone else 0.0
 
@@ -173,7 +173,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
 
 def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
     """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
-    :func:`monotone.chain.chain_solve`: first on the tube yw ± delta within the comparison box
+    :func:`monotone.solvers.banded.chain.chain_solve`: first on the tube yw ± delta within the comparison box
     (short maps), then, if that result is not certified, on the box itself (always certified
     up to rounding); None if neither is."""
     chain_box, chain_solve = inc._chain_mod.chain_box, inc._chain_mod.chain_solve
@@ -191,7 +191,7 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     status, _ = chain_solve(*args, -Y, Y, y, CHAIN_STORE)
     return y if status == 0 else None
 
-def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.banded.BandedInclusion":
+def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.BandedInclusion":
     """The inclusion on the entries lo..hi−1 with the others held fixed (their coupling moves to
     the right-hand side, done by the caller), without local passes and with the stopping test in
     rows: a principal block of H̃, so positive definite with no check, and this inclusion's

@@ -1,6 +1,6 @@
-r"""(I + λ(D + B))⁻¹ for the two-block structure of :mod:`monotone.banded` (issue 13): the
+r"""(I + λ(D + B))⁻¹ for the two-block structure of :mod:`monotone.solvers.banded` (issue 13): the
 elimination of the block without laws, which leaves the banded inclusion (R) solved by
-:class:`monotone.banded.BandedInclusion`, and the recognition of the structure in ``D + B`` (the
+:class:`monotone.solvers.banded.BandedInclusion`, and the recognition of the structure in ``D + B`` (the
 ``Zero`` factors of B, or a two-colouring of the graph of D) that ``resolve_sum`` uses to pick this
 path automatically.
 """
@@ -9,12 +9,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .banded import BandedInclusion, as_slice
-from .laws import Zero
-from .linear import Linear
-from .nemytskii import Nemytskii
-from .operators import MaximalMonotone, Product
-from .results import ResolventResult, check_lambda
+from .inclusion import BandedInclusion
+from .local import as_slice
+from monotone.laws.piecewise import Zero
+from monotone.operators.linear import Linear
+from monotone.laws.nemytskii import Nemytskii
+from monotone.operators.maximal import MaximalMonotone, Product
+from monotone.operators.resolvent import ResolventResult, check_lambda
 
 __all__ = ["BandedResolvent", "banded_resolvent", "banded_resolvent_reason"]
 

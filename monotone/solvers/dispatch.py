@@ -1,6 +1,7 @@
-r"""Resolvents that need a solver (Minty, Thm 2.2: (I + lam A)^{-1} is defined on all of X).
+r"""The resolvent of a sum D + B, :func:`resolve_sum`, and which path each operator takes (Minty, Thm 2.2:
+(I + lam A)^{-1} is defined on all of X).
 
-Closed forms live with the operators and laws (``monotone/operators.py``, ``laws.py``, ``smooth.py``).  The
+Closed forms live with the operators and laws (:mod:`monotone.operators`, :mod:`monotone.laws`).  The
 solver-based paths for the resolvent J_lam x = (I + lam A)^{-1} x, each returning a
 :class:`~monotone.operators.ResolventResult` that says whether the value is exact (to rounding)
 or solver-accurate, and to what tolerance.
@@ -108,9 +109,105 @@ b ∈ B(y) built from the identified pieces (rounding level; ``exact=True`` for 
 """
 from __future__ import annotations
 
-from .conic import (DEFAULT_TOL, DEFAULT_TOL_EXP, DEFAULT_TOL_GAP, ConicBuilder, ConicResolvent, TwoBlockStructure,
-                    prox_clarabel, two_block_structure)
-from .splitting import SplittingResolvent, resolve_sum
+import numpy as np
 
-__all__ = ["ConicResolvent", "prox_clarabel", "TwoBlockStructure", "two_block_structure", "SplittingResolvent",
-           "resolve_sum", "ConicBuilder", "DEFAULT_TOL", "DEFAULT_TOL_EXP", "DEFAULT_TOL_GAP"]
+from .splitting import cached_splitting
+from .conic import cached_conic, prox_clarabel, translate_parts
+from monotone.operators.maximal import Sum, Translate
+from monotone.operators.resolvent import check_lambda, ResolventResult
+from monotone.errors import ConvergenceError
+from monotone.solvers.banded.twoblock import banded_resolvent
+
+__all__ = ["resolve_sum"]
+
+
+def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = None, max_iter: int | None = None,
+                polish: bool = True) -> ResolventResult:
+    r"""Resolvent (I + lam (D + B))^{-1} x of a ``Sum`` S = D + B (Rockafellar, Thm 2.3; Minty, Thm 2.2).
+
+    ``D = S.linear_part()`` (a monotone ``Linear`` or None), ``B = S.nonlinear_part()``.
+
+    method:
+        ``"clarabel"``  -- :class:`ConicResolvent`: the two-block elimination (B = 0 on the
+        blocks eliminated, D skew between them), the symmetric case, or else the gap form of
+        the monotone VI; ``ValueError`` if B has no conic form (e.g. ``MonotoneFunction``).
+        ``"splitting"`` -- :class:`SplittingResolvent` (Douglas--Rachford), needs B.resolve.
+        ``None``        -- the two-block / symmetric clarabel program when that structure and
+        a conic form exist; else Douglas--Rachford (capped at 500 iterations), and if it
+        stalls (lam ||D|| >> 1) the clarabel gap form.
+    polish:
+        when B is polyhedral (Coulomb, NormalCone, DeadZone, Saturation, Zero), refine the
+        result by an active-set linear solve; a verified polish returns ``exact=True``.
+    tol, max_iter:
+        clarabel tolerance / iteration cap (defaults 1e-12, 200) or splitting tolerance on the
+        certified residual / iteration cap (defaults 1e-10, 5000).
+    """
+    lam = check_lambda(lam)
+    x = S.space.check_vector(x, "x")
+    S_in, x_in = S, x
+    if isinstance(S, Translate):  # (D + B) + f, as built by ``D + B + f``
+        S, f = translate_parts(S)
+        x = x - lam * f
+    if not hasattr(S, "linear_part"):
+        raise ValueError(f"resolve_sum: S must be a Sum (D + B), got {type(S).__name__}")
+    D = S.linear_part()
+    B = S.nonlinear_part()
+    if method not in (None, "clarabel", "splitting"):
+        raise ValueError(f"method must be None, 'clarabel' or 'splitting', got {method!r}")
+    if B is not None and isinstance(B, Translate):  # J_{S + f}(x) = J_S(x - lam f)
+        B, f = translate_parts(B)
+        x = x - lam * f
+        if B.is_zero:
+            B = None
+    # cache owner: B itself when it is one of the terms of S (persistent), else S (B is then a
+    # composite that S.nonlinear_part() builds afresh on every call)
+    own = B if (B is None or any(B is t for t in getattr(S, "terms", [B]))) else S
+    if D is None and B is not None and isinstance(B, Sum):
+        # several nonlinear terms and no linear part: only the proximal problem of the summed potentials
+        return cached_conic(B, lam, None, tol, max_iter or 200, owner=own).solve(x, polish=polish)
+    if B is None:  # purely linear: one sparse LU, exact
+        if D is None:
+            return ResolventResult(x.copy(), exact=True, tol=0.0, method="identity")
+        r = D.resolve(x, lam)  # cached LU of (I + lam M)
+        return ResolventResult(np.asarray(r.value, float), exact=True, tol=0.0, method="linear solve (LU)")
+    if D is None:
+        if method == "clarabel":
+            return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
+        return B.resolve(x, lam)
+    if method is None:
+        # 0. the O(N) banded two-block path (monotone.solvers.banded) when D is banded skew and B separable
+        fast = banded_resolvent(own, D, B, lam)
+        if fast is not None:
+            try:
+                return fast.solve(x)
+            except ConvergenceError as exc:
+                # never observed; then the general path, counted and named, not silent
+                try:
+                    res = resolve_sum(S_in, x_in, lam, method="clarabel")
+                except ValueError:
+                    res = resolve_sum(S_in, x_in, lam, method="splitting")
+                res.info["fallbacks"] = 1
+                res.info["banded_error"] = str(exc)
+                res.method += f" (fallback from the banded path: {exc})"
+                return res
+        # 1. the two-block (or symmetric) clarabel program when the structure and a conic form exist
+        try:
+            solver = cached_conic(B, lam, D, tol, max_iter or 200, form="two-block", owner=own)
+        except ValueError:
+            solver = None
+        if solver is not None:
+            return solver.solve(x, polish=polish)
+        # 2. Douglas-Rachford (+ polish), capped; 3. if it stalls (lam ||D|| >> 1), the gap form
+        try:
+            return cached_splitting(D, B, lam, tol or 1e-10, min(max_iter or 5000, 500), polish, owner=own).solve(x)
+        except ConvergenceError as exc:
+            try:
+                solver = cached_conic(B, lam, D, None, 200, form="gap", owner=own)
+            except ValueError:
+                raise exc from None
+            res = solver.solve(x, polish=polish)
+            res.info["splitting"] = str(exc)
+            return res
+    if method == "clarabel":
+        return cached_conic(B, lam, D, tol, max_iter or 200, owner=own).solve(x, polish=polish)
+    return cached_splitting(D, B, lam, tol or 1e-10, max_iter or 5000, polish, owner=own).solve(x)

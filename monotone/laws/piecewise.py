@@ -1,9 +1,9 @@
 """The closed-form scalar laws: Coulomb, Saturation, DeadZone, NormalCone, Relay, Zero.
 
-Each law implements the hooks of :class:`~monotone.scalar.ScalarLaw` itself: its closed-form
+Each law implements the hooks of :class:`~monotone.laws.ScalarLaw` itself: its closed-form
 resolvent and bounds, a float resolver, the conic form of its potential (clarabel), the law of
 its conjugate potential (clarabel gap form) and the pieces of its polyhedral graph (exact
-active-set polish).  The parameters named in ``_params`` let :class:`~monotone.nemytskii.Nemytskii`
+active-set polish).  The parameters named in ``_params`` let :class:`~monotone.laws.Nemytskii`
 batch distinct objects of one class into one law with array parameters, so every hook
 broadcasts over array parameters.
 """
@@ -13,12 +13,12 @@ import math
 
 import numpy as np
 
-from .operators import Inverse, MaximalMonotone, ZeroOperator
-from .results import ResolventResult
+from monotone.operators.maximal import Inverse, MaximalMonotone, ZeroOperator
+from monotone.operators.resolvent import ResolventResult
 from .scalar import ScalarLaw, law_parameter
-from .sets import ConvexSet
+from monotone.operators.sets import ConvexSet
 from .smooth import MonotoneFunction
-from .spaces import Space, as_space
+from monotone.operators.spaces import Space, as_space
 
 __all__ = ["Coulomb", "Saturation", "DeadZone", "NormalCone", "Relay", "Zero"]
 
@@ -133,7 +133,7 @@ class Coulomb(ScalarLaw):
         return [(1, 0.0, 0.0, -a, a), (0, a, b, 0.0, np.inf), (0, -a, b, -np.inf, 0.0)]
 
     def tables(self):
-        """The :func:`monotone.pwl.law_table` of every entry of a law with array parameters, stacked
+        """The :func:`monotone.solvers.banded.tables.law_table` of every entry of a law with array parameters, stacked
         (the vectorised form of :meth:`pieces`): one kink u = 0 with F(0) = [−level, level] and the
         slope ``viscous`` on both sides (level = 0: the line viscous·v, its reference kink at 0)."""
         n = self.size or 1

@@ -1,10 +1,11 @@
-"""What a resolvent evaluation returns, its parameter check, and the registry of solver paths.
+"""The contract of a resolvent J_λ = (I + λA)⁻¹: what an evaluation returns, its parameter check, and
+the registry of solver paths by name.
 
-:class:`ResolventResult` and :func:`check_lambda` are shared by every operator; the solver-based
-paths (``monotone.conic``: clarabel, ``monotone.splitting``: sums D + B) register themselves here
-with :func:`register_resolvent_path`, so that the operators reach them by name
-(``op.resolve(x, lam, method="clarabel")``) without importing the solver modules (no import
-cycle between the operators and the solvers).
+:class:`ResolventResult` and :func:`check_lambda` are shared by every operator.  The operators reach
+the solver-based paths by name (``op.resolve(x, lam, method="clarabel")``, ``Sum.resolve``) through
+:func:`resolvent_path`, without importing the solvers, which stand above them; the solvers' face
+(:mod:`monotone.solvers`, imported by ``import monotone``) fills the registry with
+:func:`register_resolvent_path`.
 """
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .numbers import real_number
+from monotone.numbers import real_number
 
-from .errors import ConvergenceError
+from monotone.errors import ConvergenceError
 
 __all__ = ["ConvergenceError", "ResolventResult", "check_lambda", "register_resolvent_path", "resolvent_path"]
 
@@ -50,8 +51,8 @@ _PATHS: dict[str, Callable] = {}
 
 def register_resolvent_path(name: str, solve: Callable) -> None:
     """Register a solver path: ``"clarabel"`` -> prox_clarabel(op, x, lam), ``"sum"`` ->
-    resolve_sum(S, x, lam, method) (done on import of ``monotone.conic`` / ``monotone.splitting``,
-    which ``import monotone`` performs)."""
+    resolve_sum(S, x, lam, method) (done by the face of :mod:`monotone.solvers`, which
+    ``import monotone`` imports)."""
     _PATHS[name] = solve
 
 
@@ -60,4 +61,4 @@ def resolvent_path(name: str) -> Callable:
     try:
         return _PATHS[name]
     except KeyError:
-        raise ValueError(f"no resolvent path {name!r} is registered (import monotone to load the solvers)") from None
+        raise ValueError(f"no resolvent path {name!r} is registered (import monotone: its solvers' face registers them)") from None

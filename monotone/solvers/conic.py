@@ -1,10 +1,10 @@
 """clarabel resolvents: the proximal problem (P) of a potential and the conic programs of D + B.
 
-See :mod:`monotone.resolvent` for the mathematics (proximal problem, two-block elimination, gap
+See :mod:`monotone.solvers.dispatch` for the mathematics (proximal problem, two-block elimination, gap
 form, error bounds).  The conic form of a scalar law is the law's own hook
 ``ScalarLaw.conic_potential`` (and ``ScalarLaw.conjugate`` for the gap form): no law is known
-here by name.  :class:`ConicBuilder` is public so that other programs (the drill stepper's step
-problem) assemble theirs from the same hooks.
+here by name.  :class:`ConicBuilder` is public so that other programs (a time
+stepper's step problem) assemble theirs from the same hooks.
 """
 from __future__ import annotations
 
@@ -17,12 +17,14 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from .nemytskii import Nemytskii, batch_laws
-from .operators import MaximalMonotone, Product, Scaled, Sum, Translate
+from monotone.laws.nemytskii import Nemytskii
+from monotone.laws.scalar import batch_laws
+from monotone.operators.maximal import MaximalMonotone, Product, Scaled, Sum, Translate
 from .polish import ActiveSet
-from .results import ConvergenceError, ResolventResult, check_lambda, register_resolvent_path
-from .scalar import ScalarLaw
-from .spaces import Space
+from monotone.errors import ConvergenceError
+from monotone.operators.resolvent import ResolventResult, check_lambda
+from monotone.laws.scalar import ScalarLaw
+from monotone.operators.spaces import Space
 
 __all__ = ["ConicBuilder", "ConicResolvent", "prox_clarabel", "TwoBlockStructure", "two_block_structure",
            "solver_failure", "status_name", "weights_of", "sub_gram", "as_sparse", "translate_parts",
@@ -44,7 +46,7 @@ SPREAD = 1e3
 
 def solver_failure(msg: str, *, status: str | None = None, iterations: int | None = None,
              method: str | None = None) -> ConvergenceError:
-    """A :class:`~monotone.operators.ConvergenceError` carrying the solver's outcome as attributes:
+    """A :class:`~monotone.errors.ConvergenceError` carrying the solver's outcome as attributes:
     ``status`` (clarabel's status name, e.g. ``"MaxIterations"``, ``"NumericalError"``, or
     ``"MaxIterations"`` for the Douglas--Rachford cap), ``iterations`` and ``method``, so that a
     caller (``implicit_euler``, a sweep) can report it without parsing the message."""
@@ -694,6 +696,3 @@ def prox_clarabel(op: MaximalMonotone, x, lam, *, tol: float | None = None, max_
     lam = check_lambda(lam)
     n = np.size(x) if (isinstance(op, ScalarLaw) and op.space.dim == 1) else None
     return cached_conic(op, lam, None, tol, max_iter, n).solve(x, polish=polish)
-
-
-register_resolvent_path("clarabel", prox_clarabel)

@@ -1,6 +1,7 @@
-"""Resolvents of sums D + B: Douglas--Rachford splitting and the dispatcher :func:`resolve_sum`.
+"""Douglas--Rachford splitting for the resolvent of a sum D + B (:class:`SplittingResolvent`) and its
+cache (:func:`cached_splitting`); :func:`resolve_sum` chooses it.
 
-See :mod:`monotone.resolvent` for the choice of path and the error bounds.
+See :mod:`monotone.solvers.dispatch` for the choice of path and the error bounds.
 """
 from __future__ import annotations
 
@@ -11,14 +12,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .twoblock import banded_resolvent
-from .conic import (CACHE_PER_OP, as_sparse, cached_conic, prox_clarabel, solver_failure, translate_parts,
-                    weights_of)
-from .operators import MaximalMonotone, Sum, Translate
+from .conic import CACHE_PER_OP, as_sparse, solver_failure, weights_of
+from monotone.operators.maximal import MaximalMonotone
 from .polish import ActiveSet
-from .results import ConvergenceError, ResolventResult, check_lambda, register_resolvent_path
+from monotone.operators.resolvent import ResolventResult, check_lambda
 
-__all__ = ["SplittingResolvent", "resolve_sum", "SPLIT_CACHE"]
+__all__ = ["SplittingResolvent", "cached_splitting", "SPLIT_CACHE"]
 
 
 class SplittingResolvent:
@@ -111,104 +110,12 @@ class SplittingResolvent:
 
 
 # ------------------------------------------------------------------------------------------------
-# D + B dispatcher
+# the cache of splitting resolvents (per owner: D, lam, tol, max_iter, polish)
 # ------------------------------------------------------------------------------------------------
 SPLIT_CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
 
 
-def resolve_sum(S, x, lam, method: str | None = None, *, tol: float | None = None, max_iter: int | None = None,
-                polish: bool = True) -> ResolventResult:
-    r"""Resolvent (I + lam (D + B))^{-1} x of a ``Sum`` S = D + B (Rockafellar, Thm 2.3; Minty, Thm 2.2).
-
-    ``D = S.linear_part()`` (a monotone ``Linear`` or None), ``B = S.nonlinear_part()``.
-
-    method:
-        ``"clarabel"``  -- :class:`ConicResolvent`: the two-block elimination (B = 0 on the
-        blocks eliminated, D skew between them), the symmetric case, or else the gap form of
-        the monotone VI; ``ValueError`` if B has no conic form (e.g. ``MonotoneFunction``).
-        ``"splitting"`` -- :class:`SplittingResolvent` (Douglas--Rachford), needs B.resolve.
-        ``None``        -- the two-block / symmetric clarabel program when that structure and
-        a conic form exist; else Douglas--Rachford (capped at 500 iterations), and if it
-        stalls (lam ||D|| >> 1) the clarabel gap form.
-    polish:
-        when B is polyhedral (Coulomb, NormalCone, DeadZone, Saturation, Zero), refine the
-        result by an active-set linear solve; a verified polish returns ``exact=True``.
-    tol, max_iter:
-        clarabel tolerance / iteration cap (defaults 1e-12, 200) or splitting tolerance on the
-        certified residual / iteration cap (defaults 1e-10, 5000).
-    """
-    lam = check_lambda(lam)
-    x = S.space.check_vector(x, "x")
-    S_in, x_in = S, x
-    if isinstance(S, Translate):  # (D + B) + f, as built by ``D + B + f``
-        S, f = translate_parts(S)
-        x = x - lam * f
-    if not hasattr(S, "linear_part"):
-        raise ValueError(f"resolve_sum: S must be a Sum (D + B), got {type(S).__name__}")
-    D = S.linear_part()
-    B = S.nonlinear_part()
-    if method not in (None, "clarabel", "splitting"):
-        raise ValueError(f"method must be None, 'clarabel' or 'splitting', got {method!r}")
-    if B is not None and isinstance(B, Translate):  # J_{S + f}(x) = J_S(x - lam f)
-        B, f = translate_parts(B)
-        x = x - lam * f
-        if B.is_zero:
-            B = None
-    # cache owner: B itself when it is one of the terms of S (persistent), else S (B is then a
-    # composite that S.nonlinear_part() builds afresh on every call)
-    own = B if (B is None or any(B is t for t in getattr(S, "terms", [B]))) else S
-    if D is None and B is not None and isinstance(B, Sum):
-        # several nonlinear terms and no linear part: only the proximal problem of the summed potentials
-        return cached_conic(B, lam, None, tol, max_iter or 200, owner=own).solve(x, polish=polish)
-    if B is None:  # purely linear: one sparse LU, exact
-        if D is None:
-            return ResolventResult(x.copy(), exact=True, tol=0.0, method="identity")
-        r = D.resolve(x, lam)  # cached LU of (I + lam M)
-        return ResolventResult(np.asarray(r.value, float), exact=True, tol=0.0, method="linear solve (LU)")
-    if D is None:
-        if method == "clarabel":
-            return prox_clarabel(B, x, lam, tol=tol, max_iter=max_iter or 200, polish=polish)
-        return B.resolve(x, lam)
-    if method is None:
-        # 0. the O(N) banded two-block path (monotone.banded) when D is banded skew and B separable
-        fast = banded_resolvent(own, D, B, lam)
-        if fast is not None:
-            try:
-                return fast.solve(x)
-            except ConvergenceError as exc:
-                # never observed; then the general path, counted and named, not silent
-                try:
-                    res = resolve_sum(S_in, x_in, lam, method="clarabel")
-                except ValueError:
-                    res = resolve_sum(S_in, x_in, lam, method="splitting")
-                res.info["fallbacks"] = 1
-                res.info["banded_error"] = str(exc)
-                res.method += f" (fallback from the banded path: {exc})"
-                return res
-        # 1. the two-block (or symmetric) clarabel program when the structure and a conic form exist
-        try:
-            solver = cached_conic(B, lam, D, tol, max_iter or 200, form="two-block", owner=own)
-        except ValueError:
-            solver = None
-        if solver is not None:
-            return solver.solve(x, polish=polish)
-        # 2. Douglas-Rachford (+ polish), capped; 3. if it stalls (lam ||D|| >> 1), the gap form
-        try:
-            return _splitter(D, B, lam, tol or 1e-10, min(max_iter or 5000, 500), polish, owner=own).solve(x)
-        except ConvergenceError as exc:
-            try:
-                solver = cached_conic(B, lam, D, None, 200, form="gap", owner=own)
-            except ValueError:
-                raise exc from None
-            res = solver.solve(x, polish=polish)
-            res.info["splitting"] = str(exc)
-            return res
-    if method == "clarabel":
-        return cached_conic(B, lam, D, tol, max_iter or 200, owner=own).solve(x, polish=polish)
-    return _splitter(D, B, lam, tol or 1e-10, max_iter or 5000, polish, owner=own).solve(x)
-
-
-def _splitter(D, B, lam, tol, max_iter, polish=True, owner=None) -> SplittingResolvent:
+def cached_splitting(D, B, lam, tol, max_iter, polish=True, owner=None) -> SplittingResolvent:
     owner = B if owner is None else owner
     weak = owner is B
     key = (id(D), float(lam), float(tol), int(max_iter), bool(polish))
@@ -224,6 +131,3 @@ def _splitter(D, B, lam, tol, max_iter, polish=True, owner=None) -> SplittingRes
         d.pop(next(iter(d)))
     d[key] = (weakref.ref(D), s)
     return s
-
-
-register_resolvent_path("sum", resolve_sum)

@@ -1,7 +1,7 @@
-r"""Compiled O(N) passes of the banded semismooth Newton (:mod:`monotone.banded`) for a
+r"""Compiled O(N) passes of the banded semismooth Newton (:mod:`monotone.solvers.banded`) for a
 tridiagonal H̃ = tridiag(e, d, e): each function is one pass over the arrays (numba), where the
 numpy form of the same formula takes three to six passes with temporaries.  The algorithm lives
-in :class:`monotone.banded.BandedInclusion`; these are its vector operations, nothing more:
+in :class:`monotone.solvers.banded.BandedInclusion`; these are its vector operations, nothing more:
 
 * :func:`fb_point`      z = u − Γ(H̃u − b)                 (the forward step of T(u), module (R))
 * :func:`fb_line`       u_t = u + t d and z at u_t           (a line-search trial point)
@@ -15,13 +15,13 @@ in :class:`monotone.banded.BandedInclusion`; these are its vector operations, no
                         (their ``pieces()``), :func:`pwl_line` the same at u + t d, and
                         :func:`pwl_slopes` the slopes dT/dz
 * :func:`ldl_factor`, :func:`ldl_solve`  the twisted LDLᵀ of H̃ (the law-free start, the
-                        comparison box of :mod:`monotone.chain`)
+                        comparison box of :mod:`monotone.solvers.banded.chain`)
 * :func:`rhs_stats`     b/s and the scales of the stopping tests; :func:`rows_above` the rows a
                         local pass has to cover; :func:`equal` whether the slopes changed
 
 numba compiles them on first use and caches the machine code next to this file
 (``cache=True``); importing this module costs the numba import (~0.3 s), so
-:mod:`monotone.banded` imports it only when a tridiagonal inclusion is built.
+:mod:`monotone.solvers.banded` imports it only when a tridiagonal inclusion is built.
 """
 from __future__ import annotations
 
@@ -302,7 +302,7 @@ def ldl_solve(piv, mul, b, x):
             x[i] = xb
 
 
-# Piecewise-linear laws as tables (:func:`monotone.pwl.resolvent_tables`): the resolvent J_{μF} of a monotone
+# Piecewise-linear laws as tables (:func:`monotone.solvers.banded.tables.resolvent_tables`): the resolvent J_{μF} of a monotone
 # piecewise-linear graph F with kinks u_0 < ... < u_{K−1} (values [f_lo, f_hi] at the kinks) is flat,
 # = u_k, on [zlo_k, zhi_k] = u_k + μ[f_lo_k, f_hi_k], and affine with slope a_k = 1/(1 + μ q_k) between
 # (q_k the graph's slopes, left of u_0 ... right of u_{K−1}).  The entries come in groups (one law

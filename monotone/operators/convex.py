@@ -33,8 +33,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .errors import ConvergenceError
-from .operators import MaximalMonotone, ResolventResult, check_lambda
+from monotone.errors import ConvergenceError
+from .maximal import MaximalMonotone
+from .resolvent import ResolventResult, check_lambda
 from .spaces import Space, as_space
 
 __all__ = ["Subdifferential"]
@@ -71,7 +72,7 @@ class Subdifferential(MaximalMonotone):
         dom φ, i.e. φ + ι_C.  ``phi`` is called once, at construction.
     space:
         The space X: an integer n (Euclidean R^n), positive weights (diagonal Gram matrix W) or a
-        :class:`~monotone.spaces.Space` (diagonal or with a symmetric positive definite Gram
+        :class:`~monotone.operators.Space` (diagonal or with a symmetric positive definite Gram
         matrix).  The subdifferential and the prox are taken in the inner product of X.
     tol:
         clarabel's tolerances (``tol_gap_abs``, ``tol_gap_rel``, ``tol_feas``); reported as

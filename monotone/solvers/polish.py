@@ -10,11 +10,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .nemytskii import Nemytskii
-from .operators import Product
-from .results import ResolventResult
-from .scalar import ScalarLaw
-from .smooth import barrier, barrier_derivative
+from monotone.laws.nemytskii import Nemytskii
+from monotone.operators.maximal import Product
+from monotone.operators.resolvent import ResolventResult
+from monotone.laws.scalar import ScalarLaw
+from monotone.laws.smooth import barrier, barrier_derivative
 
 __all__ = ["ActiveSet", "flat_laws", "piece_table"]
 
@@ -89,7 +89,7 @@ def _select_pieces(T, u, f, exclude=None):
 
 def _barrier(k, u):
     """F(u) = k u / (1 - u^2) and F'(u) = k (1 + u^2) / (1 - u^2)^2 (the FunnelBarrier piece,
-    :func:`monotone.smooth.barrier`)."""
+    :func:`monotone.laws.barrier`)."""
     return barrier(u, k), barrier_derivative(u, k)
 
 

@@ -5,11 +5,11 @@ from typing import Sequence
 
 import numpy as np
 
-from .operators import Inverse, MaximalMonotone
-from .results import ResolventResult, check_lambda, resolvent_path
+from monotone.operators.maximal import Inverse, MaximalMonotone
+from monotone.operators.resolvent import ResolventResult, check_lambda, resolvent_path
 from .scalar import ScalarLaw, batch_laws
-from .sets import Box, ConvexSet, EmptySet
-from .spaces import Space, as_space
+from monotone.operators.sets import Box, ConvexSet, EmptySet
+from monotone.operators.spaces import Space, as_space
 
 __all__ = ["Nemytskii", "batch_laws"]
 
@@ -27,7 +27,7 @@ class Nemytskii(MaximalMonotone):
     minimal-magnitude selector min{max{0, a_i}, b_i} of Prop. 3.3, step 1.
 
     The laws' parameters are read at construction (distinct objects of a class declaring
-    ``_params`` are merged into one law with array parameters, :func:`monotone.scalar.batch_laws`;
+    ``_params`` are merged into one law with array parameters, :func:`monotone.laws.batch_laws`;
     one law with array parameters of size n is entry i's law with the parameters' i-th values):
     build a new Nemytskii after changing a law.
     """
@@ -136,7 +136,7 @@ class Nemytskii(MaximalMonotone):
 
     def resolve(self, x, lam, method: str = "closed") -> ResolventResult:
         """(I + lam B)^{-1} x pointwise (closed form of each law), or with ``method="clarabel"``
-        the proximal problem of the potential (``monotone.conic.prox_clarabel``)."""
+        the proximal problem of the potential (``monotone.solvers.prox_clarabel``)."""
         lam = check_lambda(lam)
         x = self._vec(x)
         if method == "clarabel":

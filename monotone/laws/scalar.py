@@ -1,7 +1,7 @@
 """The extension interface of scalar laws (:class:`ScalarLaw`) and smooth laws (:class:`SmoothLaw`).
 
 A scalar law is a maximal monotone graph F ⊂ R × R (a friction law, a barrier; paper §2-§3),
-used pointwise by :class:`~monotone.nemytskii.Nemytskii` relations (eq. (3.1)) and by the
+used pointwise by :class:`~monotone.laws.Nemytskii` relations (eq. (3.1)) and by the
 drill-string solvers.  See :class:`ScalarLaw` for the hooks a law implements.
 """
 from __future__ import annotations
@@ -11,12 +11,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .numbers import real_array, real_number
-from .operators import MaximalMonotone
-from .results import ResolventResult, check_lambda, resolvent_path
-from .roots import bracketed_roots, scalar_root
-from .sets import ConvexSet, EmptySet, Interval, Point
-from .spaces import Space
+from monotone.numbers import real_array, real_number
+from monotone.operators.maximal import MaximalMonotone
+from monotone.operators.resolvent import ResolventResult, check_lambda, resolvent_path
+from monotone.roots import bracketed_roots, scalar_root
+from monotone.operators.sets import ConvexSet, EmptySet, Interval, Point
+from monotone.operators.spaces import Space
 
 __all__ = ["ScalarLaw", "SmoothLaw", "MissingHookError", "SlowPathWarning", "check_step", "law_parameter",
            "batch_laws"]
@@ -101,7 +101,7 @@ class ScalarLaw(MaximalMonotone):
                                 which wraps its ``_resolvent``);
         ``resolvent_slope(x, lam)``  d/dx J_lam x (semismooth Newton); default central difference;
         ``conic_potential(builder, cols, s, c)``  the potential as clarabel cones (solver paths
-                                ``prox_clarabel``, ``drill.simulate(solver="clarabel")``);
+                                ``prox_clarabel``, ``resolve_sum(method="clarabel")``);
         ``conjugate()``         the law of phi* (the clarabel gap form of D + B);
         ``pieces()``            polyhedral pieces of the graph (exact active-set polish);
         ``potential(v)``        phi with F = dphi; ``gamma`` / ``monotone``: F + gamma I is
@@ -231,7 +231,7 @@ class ScalarLaw(MaximalMonotone):
 
     def conic_potential(self, builder, cols: np.ndarray, s: np.ndarray, c: np.ndarray) -> None:
         """Add sum_i c_i phi(s_i y_{cols_i}) (phi the convex potential, F = dphi, s_i > 0) to the
-        clarabel model ``builder`` (a :class:`monotone.conic.ConicBuilder`).  The law's
+        clarabel model ``builder`` (a :class:`monotone.solvers.ConicBuilder`).  The law's
         parameters may be arrays aligned with ``cols`` (laws batched by :func:`batch_laws`).
         Default: no conic form (ValueError naming this hook)."""
         raise MissingHookError(f"{type(self).__name__} has no conic potential (no conic form for clarabel): implement the hook "
@@ -281,7 +281,7 @@ class ScalarLaw(MaximalMonotone):
 
     def resolve(self, x, lam, method: str = "closed") -> ResolventResult:
         """J_lam x = (I + lam F)^{-1} x elementwise.  ``method="clarabel"`` solves the proximal
-        problem of the potential with clarabel (``monotone.resolvent.prox_clarabel``)."""
+        problem of the potential with clarabel (``monotone.solvers.prox_clarabel``)."""
         lam = check_lambda(lam)
         if method == "clarabel":
             return resolvent_path("clarabel")(self, x, lam)

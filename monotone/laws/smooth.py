@@ -9,8 +9,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .results import ConvergenceError
-from .roots import bracketed_roots, scalar_root
+from monotone.errors import ConvergenceError
+from monotone.roots import bracketed_roots, scalar_root
 from .scalar import ScalarLaw, law_parameter
 
 __all__ = ["MonotoneFunction", "FunnelBarrier", "barrier", "barrier_derivative", "barrier_equation"]
