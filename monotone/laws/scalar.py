@@ -28,13 +28,17 @@ class MissingHookError(ValueError, NotImplementedError):
 
 
 def law_parameter(cls: str, name: str, value, cond: str = "", finite: bool = True, what: str = ""):
-    """A law's parameter as a float, or as a read-only 1-D float array (a law with array
-    parameters: one value per entry, see :meth:`ScalarLaw.take`).  ``cond``: ``">= 0"`` or
+    """A law's parameter as a float, or as a read-only 1-D float array from a 1-D numpy array (a
+    law with array parameters: one value per entry, see :meth:`ScalarLaw.take`; a list or tuple is
+    refused, as it is where any number is expected).  ``cond``: ``">= 0"`` or
     ``"> 0"``; a value violating ``finite`` or ``cond`` is a ValueError "``cls``: ``name`` must be
     finite and <cond> (<what>), got <value>" (the entry named for an array)."""
     tail = f" ({what})" if what else ""
     need = "finite" + (f" and {cond}" if cond else "")
-    if np.ndim(value) == 0 and not isinstance(value, (list, tuple)):
+    if isinstance(value, (list, tuple)):   # a list is not a number; arrays are numpy arrays (strict types)
+        raise ValueError(f"{cls}: {name} must be a number or a 1-D numpy array (one value per entry), got a "
+                         f"{type(value).__name__}: pass np.asarray(...) for a law with array parameters")
+    if np.ndim(value) == 0:
         v = real_number(f"{cls}: {name}", value, kind="a number", finite=False)
         ok = (not finite or math.isfinite(v)) and (cond != ">= 0" or v >= 0) and (cond != "> 0" or v > 0)
         if not ok:

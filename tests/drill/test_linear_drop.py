@@ -22,7 +22,9 @@ def law_and_step(draw):
     mu_s, mu_k, vs, visc = draw(levels), draw(levels), draw(pos), draw(st.floats(0.0, 2.0))
     law = LinearDrop(mu_s, mu_k, vs, visc)
     frac = draw(st.floats(0.01, 0.99))
-    lam = frac / law.gamma if law.gamma > 0 else draw(st.floats(0.01, 10.0))
+    # λ with λγ = frac < 1 where γ >= 0.1, else λ in [0.01, 9.9] (λγ < 0.99): a finite step for every
+    # γ, also a subnormal one (frac/γ would overflow to λ = inf, which no resolvent takes)
+    lam = frac / law.gamma if law.gamma >= 0.1 else draw(st.floats(0.01, 9.9))
     return law, lam
 
 

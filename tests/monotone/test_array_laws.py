@@ -73,11 +73,13 @@ def test_batch_laws_merges_a_family_into_one_array_law():
 
 def test_array_parameters_are_validated_per_entry():
     with pytest.raises(ValueError, match=r"Coulomb: level must be finite and >= 0 in every entry, got -1.0 at entry 1"):
-        Coulomb([0.5, -1.0])
+        Coulomb(np.array([0.5, -1.0]))
+    with pytest.raises(ValueError, match=r"Coulomb: level must be a number or a 1-D numpy array .* got a list"):
+        Coulomb([0.5, 1.0])                  # arrays are numpy arrays: a list is no number (strict types)
     with pytest.raises(ValueError, match="one length"):
         Coulomb(np.ones(3), np.ones(2))
     with pytest.raises(ValueError, match="Stribeck: v_s must be finite and > 0"):
-        Stribeck(np.ones(2), 0.5, [0.1, 0.0])
+        Stribeck(np.ones(2), 0.5, np.array([0.1, 0.0]))
     with pytest.raises(ValueError, match="entry"):
         Coulomb(np.ones(2)).scalar_resolver()
     with pytest.raises(ValueError, match="one value per entry"):
