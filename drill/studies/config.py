@@ -490,15 +490,23 @@ class RunConfig:
         return kw
 
 
-def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
-    """Validate a configuration dict (as read from TOML)."""
+def read_top(data: Mapping, allowed) -> str:
+    """The checks every configuration file starts with (a run, a sweep's base, a field case): a TOML
+    table whose top-level keys are ``allowed``; returns its ``title`` (a string that renders on a
+    figure, :func:`check_title`; "" when absent)."""
     if not isinstance(data, Mapping):
         raise ValueError("the configuration must be a TOML table")
-    check_keys(data, _TOP, "top level")
+    check_keys(data, allowed, "top level")
     title = data.get("title", "")
     if not isinstance(title, str):
         raise ValueError("title must be a string")
     check_title(title)
+    return title
+
+
+def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
+    """Validate a configuration dict (as read from TOML)."""
+    title = read_top(data, _TOP)
     model = _table(data, "model", "")
     preset = _table(data, "preset", "")
     if model is None and preset is None:

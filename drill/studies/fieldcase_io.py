@@ -61,7 +61,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from drill.model.wellbore import STANDARD_GRAVITY, Survey, Tubular, Wellbore, average_tubulars
-from drill.studies.config import check_keys, read_number, read_string
+from drill.studies.config import check_keys, read_number, read_string, read_top
 from drill.studies.fieldcase import FieldCase, FieldCaseResult, run_fieldcase
 
 __all__ = ["parse_fieldcase", "load_fieldcase", "fieldcase_study", "QUICK"]
@@ -148,12 +148,7 @@ def _tubulars(wb: Mapping, mud: float) -> list[Tubular]:
 
 def parse_fieldcase(data: Mapping, source: str = "<string>") -> FieldCase:
     """A :class:`FieldCase` from a TOML dict (module docstring); errors name the key."""
-    if not isinstance(data, Mapping):
-        raise ValueError("the configuration must be a TOML table")
-    check_keys(data, _TOP, "top level")
-    title = data.get("title", "")
-    if not isinstance(title, str):
-        raise ValueError("title must be a string")
+    title = read_top(data, _TOP)          # the title is checked to render, as for every config
     wb = data.get("wellbore")
     if not isinstance(wb, Mapping):
         raise ValueError("missing table [wellbore]")

@@ -201,6 +201,7 @@ def test_stribeck_law_along_the_string_is_accepted():
     (lambda d: d["wellbore"].update(collars="split"), "wellbore.collars"),
     (lambda d: d["wellbore"]["sections"][1]["pieces"][0].update(outer_diameter=0.0), "pieces\\[0\\].outer_diameter"),
     (lambda d: d["wellbore"]["sections"][0].update(length=3000.0), "longer than the survey"),
+    (lambda d: d.update(title="$\\frac{1$"), "title"),           # refused before any run, as for every config
 ])
 def test_bad_config(edit, match):
     d = _config()
