@@ -259,6 +259,20 @@ class PaperBitFriction(SmoothLaw):
         return f"PaperBitFriction(A={self.A}, eps={self.eps}, h={self.h}, Delta={self.Delta})"
 
 
+def _velocity_weakening(law, cls: str, mu_s, mu_k, v_s, viscous) -> None:
+    """The parameters of a law dropping from the static level μ_s to the kinetic μ_k over the
+    velocity scale v_s, plus a viscous part (:class:`Stribeck`, :class:`LinearDrop`): validated and
+    set on ``law``, with its defect γ = max(0, (μ_s − μ_k)/v_s − viscous) (both laws' initial slope
+    of the drop; the largest entry's for array parameters) and ``monotone`` = (γ = 0)."""
+    mu_s, mu_k, viscous = (_scale_param(cls, k, val, positive=False)
+                           for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
+    v_s = _scale_param(cls, "v_s", v_s, positive=True)
+    law.mu_s, law.mu_k, law.v_s, law.viscous = mu_s, mu_k, v_s, viscous
+    _one_size(law)
+    law.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
+    law.monotone = law.gamma == 0.0
+
+
 class Stribeck(ScalarLaw):
     """Set-valued Stribeck friction
         F(v) = μ_s Sgn(v) + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn(v) + viscous·v,
@@ -278,13 +292,7 @@ class Stribeck(ScalarLaw):
     resolvent_tol = 1e-14
 
     def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
-        mu_s, mu_k, viscous = (_scale_param("Stribeck", k, val, positive=False)
-                               for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
-        v_s = _scale_param("Stribeck", "v_s", v_s, positive=True)
-        self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
-        _one_size(self)
-        self.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
-        self.monotone = self.gamma == 0.0
+        _velocity_weakening(self, "Stribeck", mu_s, mu_k, v_s, viscous)
 
     def _smooth_abs(self, w):
         """Value of F on v = w > 0 (odd extension)."""
@@ -416,13 +424,7 @@ class LinearDrop(ScalarLaw):
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
 
     def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
-        mu_s, mu_k, viscous = (_scale_param("LinearDrop", k, val, positive=False)
-                               for k, val in (("mu_s", mu_s), ("mu_k", mu_k), ("viscous", viscous)))
-        v_s = _scale_param("LinearDrop", "v_s", v_s, positive=True)
-        self.mu_s, self.mu_k, self.v_s, self.viscous = mu_s, mu_k, v_s, viscous
-        _one_size(self)
-        self.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
-        self.monotone = self.gamma == 0.0
+        _velocity_weakening(self, "LinearDrop", mu_s, mu_k, v_s, viscous)
 
     def pieces_at(self, lam):
         """(λμ_s, λμ_k, 1/(ramp denominator), 1/(kinetic denominator)) of the resolvent for the step
