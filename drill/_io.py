@@ -43,7 +43,7 @@ from typing import IO, Iterator
 
 __all__ = ["atomic_write", "atomic_path", "save_figure", "write_csv", "TMP_MARK", "output_set",
            "check_output_set", "MANIFEST", "output_lock", "OutputBusyError", "LOCK_NAME",
-           "os_error_message", "raise_with_path", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
+           "os_error_message", "show_path", "show_text", "raise_with_path", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
 
 TMP_MARK = ".tmp"
 """Part of every temporary name (``.<name>.<random>.tmp<suffix>``)."""
@@ -223,10 +223,37 @@ def check_output_set(directory) -> dict[str, int]:
     return dict(files)
 
 
+#: the longest path a message shows whole (a longer one is shortened in the middle, :func:`show_path`)
+PATH_SHOWN_MAX = 200
+
+
+def show_text(text) -> str:
+    """``text`` safe for a terminal: every control character (C0, DEL, C1: a terminal escape
+    sequence starts with one) written as ``\\xNN``, so that a message never carries raw escapes."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() or c == " " else
+                   (f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}") for c in text)
+
+
+def show_path(path) -> str:
+    """``path`` as a message shows it: control characters escaped (:func:`show_text`) and, beyond
+    :data:`PATH_SHOWN_MAX` characters, shortened in the middle (``head…[N characters]…tail``)."""
+    try:
+        p = os.fsdecode(path)
+    except TypeError:
+        p = str(path)
+    p = show_text(p)
+    if len(p) <= PATH_SHOWN_MAX:
+        return p
+    return f"{p[:60]}…[{len(p)} characters]…{p[-100:]}"
+
+
 def os_error_message(exc: OSError) -> str:
     """One line for a failed file operation: the path(s), the errno name and number, the reason,
     e.g. ``cannot write /mnt/x/result.npz: [ENOSPC, errno 28] No space left on device``."""
-    where = " ".join(os.fspath(f) for f in (exc.filename, exc.filename2) if f is not None)
+    where = " ".join(show_path(f) for f in (exc.filename, exc.filename2) if f is not None)
     code = exc.errno
     name = _errno.errorcode.get(code, "?") if code is not None else None
     tag = f"[{name}, errno {code}] " if code is not None else ""
@@ -260,8 +287,10 @@ def output_lock(directory, what: str = "drill") -> Iterator[None]:
     which holds the owner's pid and ``what``) for the block.  Re-entrant within a process.  A
     second process is refused at once with :class:`OutputBusyError` naming the directory and the
     owner's pid.  The kernel releases a flock when its owner dies, so the lock of a killed process
-    (a stale lock file with a dead pid) is simply taken over.  Where ``fcntl`` is missing
-    (Windows) the block runs unlocked."""
+    (a stale lock file with a dead pid) is simply taken over.  The file is removed when the block
+    ends (no ``.drill.lock`` stays in an output directory after a run; only a killed process leaves
+    one, which the next run takes over and removes).  Where ``fcntl`` is missing (Windows) the
+    block runs unlocked."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
@@ -279,30 +308,68 @@ def output_lock(directory, what: str = "drill") -> Iterator[None]:
             held[1] -= 1
         return
     path = os.path.join(directory, LOCK_NAME)
+    fd = _take_lock(fcntl, path, directory)
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
-    except OSError as exc:
-        if exc.errno == _errno.ELOOP:
-            raise ValueError(f"{path} is a symbolic link; the lock file of an output directory must "
-                             "be a plain file (remove the link)") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}: {what}\n".encode(), 0)
+    except OSError as exc:   # a full disk or a read-only file system: name the lock file
+        _drop_lock(path, fd)
+        raise_with_path(exc, path)
         raise
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        try:
-            owner = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "unknown"
-        finally:
-            os.close(fd)
-        raise OutputBusyError(f"output directory {directory} is in use by another process ({owner}); "
-                              "wait for it to finish or choose another --out") from None
-    os.ftruncate(fd, 0)
-    os.pwrite(fd, f"pid {os.getpid()}: {what}\n".encode(), 0)
     _HELD[key] = [fd, 1, os.getpid()]
     try:
         yield
     finally:
         del _HELD[key]
-        os.close(fd)  # releases the flock; the file stays (removing it would race a new owner)
+        _drop_lock(path, fd)
+
+
+def _take_lock(fcntl, path: str, directory: str) -> int:
+    """The descriptor of ``path`` opened and flocked by this process.  The owner removes the file
+    when it lets go (:func:`_drop_lock`), so a file that was opened and then removed (or replaced)
+    before the flock was granted is not the lock any more: the flock is taken again on the file
+    now at ``path`` (compared by device and inode), until both agree."""
+    for _ in range(100):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        except OSError as exc:
+            if exc.errno == _errno.ELOOP:
+                raise ValueError(f"{show_path(path)} is a symbolic link; the lock file of an output directory must "
+                                 "be a plain file (remove the link)") from None
+            raise
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                owner = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "unknown"
+            finally:
+                os.close(fd)
+            raise OutputBusyError(f"output directory {show_path(directory)} is in use by another process "
+                                  f"({show_text(owner)}); wait for it to finish or choose another --out") from None
+        try:
+            now = os.stat(path, follow_symlinks=False)
+        except FileNotFoundError:
+            now = None
+        mine = os.fstat(fd)
+        if now is not None and (now.st_dev, now.st_ino) == (mine.st_dev, mine.st_ino):
+            return fd
+        os.close(fd)          # the previous owner removed it meanwhile: lock the new file
+    raise OutputBusyError(f"output directory {show_path(directory)}: its lock file keeps changing; "
+                          "another process is starting and stopping in it")  # pragma: no cover
+
+
+def _drop_lock(path: str, fd: int) -> None:
+    """Let go of the lock: remove ``path`` while the flock is still held (so that no other process
+    holds a lock on it; one waiting on the old file retries, :func:`_take_lock`), then close."""
+    try:
+        now = os.stat(path, follow_symlinks=False)
+        mine = os.fstat(fd)
+        if (now.st_dev, now.st_ino) == (mine.st_dev, mine.st_ino):
+            os.remove(path)
+    except OSError:   # gone already, or a read-only directory: the lock is released all the same
+        pass
+    finally:
+        os.close(fd)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -158,6 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", dest="sets", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="an axis of the sweep (repeatable)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--max-cases", type=int, default=10_000, metavar="N",
+                   help="refuse a sweep of more than N cases (the product of the axes' lengths; default 10000)")
     _sweep_options(p)
 
     p = sub.add_parser("report", help="paper reproduction report: both lengths, both modes",
@@ -276,16 +278,10 @@ def _cmd_fieldcase(a) -> int:
 
 def _cmd_sweep(a) -> int:
     from drill.studies import config_sweep
+    from drill.studies.config_runs import parse_axes
 
-    axes = {}
-    for s in a.sets:
-        if "=" not in s:
-            raise ValueError(f"--set must look like KEY=V1,V2,..., got {s!r}")
-        k, vals = s.split("=", 1)
-        if not k or not vals:
-            raise ValueError(f"--set must look like KEY=V1,V2,..., got {s!r}")
-        axes[k.strip()] = [v.strip() for v in vals.split(",") if v.strip()]
-    res = config_sweep(a.config, axes, a.out, **_sweep_kw(a))
+    axes = parse_axes(a.sets)
+    res = config_sweep(a.config, axes, a.out, max_cases=a.max_cases, **_sweep_kw(a))
     print(f"{len(res.rows)} cases in {res.path} ({len(res.computed)} computed now, {len(res.reused)} reused)")
     bad = [r for r in res.rows if str(r.get("failed", "")).lower() in ("true", "1")]
     if bad:     # cases that ran but failed their verdict (left the funnel, non-finite): as failed cases
@@ -320,8 +316,11 @@ def _cmd_bench(a) -> int:
 
 
 def _one_line(exc: BaseException) -> str:
-    """The exception's own message on one line."""
-    return " ".join(str(exc).splitlines()).strip() or type(exc).__name__
+    """The exception's own message on one line, control characters escaped (a config key or a
+    path may carry terminal escapes: :func:`drill._io.show_text`)."""
+    from drill._io import show_text
+
+    return show_text(" ".join(str(exc).splitlines()).strip()) or type(exc).__name__
 
 
 def _print_written(out: str) -> None:
@@ -397,17 +396,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError, FileExistsError) as exc:
         # a bad path on the command line (--out under a missing or read-only directory, …)
-        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        from drill._io import show_path
+
+        where = f" {show_path(exc.filename)}" if getattr(exc, "filename", None) else ""
         print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc} ({BAD_INPUT})",
               file=sys.stderr)
         return 2
     except OSError as exc:  # disk full, read-only file system, I/O error: path and errno, one line
-        from drill._io import os_error_message
+        import errno
 
+        from drill._io import os_error_message, show_path
+
+        if exc.errno in (errno.ENAMETOOLONG, errno.ELOOP):   # the path given is unusable: bad input
+            where = f" {show_path(exc.filename)}" if getattr(exc, "filename", None) else ""
+            print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc} ({BAD_INPUT})",
+                  file=sys.stderr)
+            return 2
         print(f"drill {a.command}: error: {os_error_message(exc)}", file=sys.stderr)
         return 1
+    except RecursionError:   # input nested past every guard (never a run failure)
+        print(f"drill {a.command}: error: the input is nested too deeply to be read ({BAD_INPUT})", file=sys.stderr)
+        return 2
     except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
-        print(f"drill {a.command}: {exc}", file=sys.stderr)
+        print(f"drill {a.command}: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",

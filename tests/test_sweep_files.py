@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import tomllib
 import time
 
 import pytest
@@ -204,7 +205,7 @@ def test_stale_lock_file_of_a_dead_process_is_taken_over(tmp_path):
     (tmp_path / LOCK_NAME).write_text(f"pid {dead.pid}: sweep sweep.csv (sweep)\n")
     res = run_sweep(square, _cases(3), str(tmp_path / "sweep.csv"), workers=1, progress=False)
     assert len(res.rows) == 3
-    assert (tmp_path / LOCK_NAME).read_text().startswith(f"pid {os.getpid()}:")
+    assert not (tmp_path / LOCK_NAME).exists()   # taken over, then removed when the sweep ended
 
 
 def test_lock_is_reentrant_in_one_process_and_exclusive_between_descriptions(tmp_path):
@@ -217,11 +218,28 @@ def test_lock_is_reentrant_in_one_process_and_exclusive_between_descriptions(tmp
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         finally:
             os.close(fd)
-    fd = os.open(tmp_path / LOCK_NAME, os.O_RDWR)
-    try:  # released after the block
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    assert not (tmp_path / LOCK_NAME).exists()   # released and removed after the block (issue 28)
+
+
+def test_a_waiter_on_a_removed_lock_file_locks_the_new_one(tmp_path):
+    """The owner removes the lock file when it lets go: a process that had opened the old file
+    must not hold a lock beside a new owner of the new file (the inode check of _take_lock)."""
+    from drill._io import _take_lock
+
+    with output_lock(tmp_path, "first"):
+        stale = os.open(tmp_path / LOCK_NAME, os.O_RDWR)   # opened while the first owner holds it
+    try:
+        fcntl.flock(stale, fcntl.LOCK_EX | fcntl.LOCK_NB)  # granted: the old inode is unlinked
+        fd = _take_lock(fcntl, str(tmp_path / LOCK_NAME), str(tmp_path))  # the new file, not the stale inode
+        try:
+            assert os.fstat(fd).st_ino == os.stat(tmp_path / LOCK_NAME).st_ino
+            with pytest.raises(OutputBusyError):
+                with output_lock(tmp_path, "third"):
+                    pass
+        finally:
+            os.close(fd)
     finally:
-        os.close(fd)
+        os.close(stale)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -318,8 +336,14 @@ def test_a_config_of_several_hundred_kilobytes_resumes(tmp_path):
     assert csv.field_size_limit() == 131072              # the global limit is restored
 
 
-def test_config_sweep_with_a_long_title_resumes_and_stores_each_cases_config(tmp_path):
-    cfg = _tiny_config(tmp_path, title="t" * 200_000)
+def test_config_sweep_with_a_long_field_resumes_and_stores_each_cases_config(tmp_path):
+    # a field of 200 kB in the config_json column (a section's name: a title is capped at 500 characters)
+    d = tomllib.loads(open(_tiny_config(tmp_path)).read())
+    for k in ("length", "density", "shear_modulus"):
+        del d["model"][k]
+    d["model"]["sections"] = [{"name": "t" * 200_000, "length": 1.0, "density": 1.0, "shear_modulus": 1.0}]
+    (tmp_path / "tiny.toml").write_text(dumps_toml(d))
+    cfg = str(tmp_path / "tiny.toml")
     out = str(tmp_path / "o")
     config_sweep(cfg, {"model.bit_friction.level": ["0.3"]}, out, workers=1, progress=False)
     res = config_sweep(cfg, {"model.bit_friction.level": ["0.3", "0.45"]}, out, workers=1, progress=False,
@@ -328,7 +352,7 @@ def test_config_sweep_with_a_long_title_resumes_and_stores_each_cases_config(tmp
     for r in res.rows:   # config_json is the case's config: what ran
         d = json.loads(r["config_json"])
         assert d["model"]["bit_friction"]["level"] == r["model.bit_friction.level"]
-        assert d["title"] == "t" * 200_000
+        assert d["model"]["sections"][0]["name"] == "t" * 200_000
     assert {r["model.bit_friction.level"] for r in res.rows} == {0.3, 0.45}
 
 

@@ -70,9 +70,11 @@ else:  # pragma: no cover
 
 from monotone.numbers import integer as _integer, real_number
 
+from drill._io import show_path, show_text
+
 __all__ = ["load_config", "parse_config", "RunConfig", "Torque", "FRICTION_LAWS", "TORQUE_FORMS",
            "build_friction", "friction_parameters", "section_from_geometry", "dumps_toml", "check_keys",
-           "read_number", "read_string"]
+           "read_number", "read_string", "read_toml"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -86,7 +88,7 @@ def check_keys(keys, allowed, where: str) -> None:
         if k not in allowed:
             close = difflib.get_close_matches(k, list(allowed), n=1, cutoff=0.6)
             hint = f" (did you mean '{close[0]}'?)" if close else f"; allowed keys: {', '.join(sorted(allowed))}"
-            raise ValueError(f"unknown key '{k}' in [{where}]{hint}")
+            raise ValueError(f"unknown key '{show_text(k)}' in [{show_text(where)}]{hint}")
 
 
 def _table(d: Mapping, key: str, where: str, required: bool = False) -> dict | None:
@@ -111,9 +113,28 @@ def preset_names() -> list[str]:
 CONFIG_MAX_BYTES = 16 * 2**20
 
 
+#: the longest title a figure is given (characters; matplotlib lays out a long title for minutes)
+TITLE_MAX_CHARS = 500
+#: the deepest brace nesting a title's mathtext may have (the parser recurses per level)
+TITLE_MAX_NESTING = 20
+
+
 def check_title(title: str, name: str = "title") -> None:
-    """The title must render on a figure: its mathtext (``$...$``) must parse.  Checked before
-    any run, so a bad title never leaves data files written and figures missing."""
+    """The title must render on a figure: at most :data:`TITLE_MAX_CHARS` characters, its braces
+    nested at most :data:`TITLE_MAX_NESTING` deep (both checked before matplotlib sees it: a 1 MB
+    title or 500 nested groups would take minutes or exhaust the recursion), and its mathtext
+    (``$...$``) must parse.  Checked before any run, so a bad title never leaves data files written
+    and figures missing."""
+    if len(title) > TITLE_MAX_CHARS:
+        raise ValueError(f"{name} must be at most {TITLE_MAX_CHARS} characters (it goes on the figures), "
+                         f"got {len(title)}")
+    depth = deepest = 0
+    for c in title:
+        depth += (c == "{") - (c == "}")
+        deepest = max(deepest, depth)
+    if deepest > TITLE_MAX_NESTING:
+        raise ValueError(f"{name} must nest braces at most {TITLE_MAX_NESTING} deep (mathtext groups), "
+                         f"got {deepest}")
     if "$" not in title:
         return
     from matplotlib import cbook
@@ -123,6 +144,8 @@ def check_title(title: str, name: str = "title") -> None:
         return
     try:
         MathTextParser("path").parse(title, dpi=72)
+    except RecursionError:
+        raise ValueError(f"{name} must be valid matplotlib mathtext: nested too deeply") from None
     except ValueError as exc:
         first = " ".join(str(exc).split())
         raise ValueError(f"{name} must be valid matplotlib mathtext (or escape $ as \\$): {first}") from None
@@ -627,31 +650,81 @@ def parse_config(data: Mapping, source: str = "<string>") -> RunConfig:
                      numerics=numerics, convergence=conv, output=out, source=source)
 
 
-def load_config(path: str) -> RunConfig:
-    """Read and validate a TOML configuration file."""
+#: the deepest nesting of tables and arrays a config may have (a run config has 4 levels)
+CONFIG_MAX_DEPTH = 32
+
+
+def _depth(v, limit: int, level: int = 0) -> int:
+    """The nesting depth of ``v`` (tables and arrays), iterative; stops counting past ``limit``."""
+    deepest, stack = 0, [(v, level)]
+    while stack:
+        x, lv = stack.pop()
+        deepest = max(deepest, lv)
+        if deepest > limit:
+            return deepest
+        if isinstance(x, Mapping):
+            stack.extend((y, lv + 1) for y in x.values())
+        elif isinstance(x, list):
+            stack.extend((y, lv + 1) for y in x)
+    return deepest
+
+
+def read_toml(path, what: str = "config file") -> dict:
+    """The TOML table of the file ``path``, with the checks every config file gets before it is
+    parsed (``drill simulate``, ``sweep``, ``converge``, ``fieldcase``): a regular file (a FIFO, a
+    device or a directory is refused *before* it is opened, so nothing blocks), at most
+    :data:`CONFIG_MAX_BYTES`, UTF-8 text, valid TOML, nested at most :data:`CONFIG_MAX_DEPTH`
+    deep.  Every refusal is a ValueError naming the file (:func:`drill._io.show_path`: control
+    characters escaped, an over-long path shortened)."""
+    import os
+    import stat
+
+    name = show_path(path)
     try:
-        with open(path, "rb") as fh:
-            raw = fh.read(CONFIG_MAX_BYTES + 1)
+        st = os.stat(path)
     except FileNotFoundError:
-        raise ValueError(f"config file {path} does not exist") from None
-    except IsADirectoryError:
-        raise ValueError(f"config file {path} is a directory, not a TOML file") from None
+        raise ValueError(f"{what} {name} does not exist") from None
+    except OSError as exc:
+        raise ValueError(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"{what} {name} is a directory, not a TOML file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{what} {name} is not a regular file (a FIFO, socket or device): not a TOML file")
+    try:   # O_NONBLOCK: a FIFO swapped in after the check still cannot block the open
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise ValueError(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(f"{what} {name} is not a regular file: not a TOML file")
+        try:
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
+        except OSError as exc:
+            raise ValueError(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
     if len(raw) > CONFIG_MAX_BYTES:
-        raise ValueError(f"config file {path} is larger than {CONFIG_MAX_BYTES // 2**20} MB; not a config")
+        raise ValueError(f"{what} {name} is larger than {CONFIG_MAX_BYTES // 2**20} MB; not a config")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"config file {path} is not UTF-8 text (byte {exc.start}): not a TOML file") from None
+        raise ValueError(f"{what} {name} is not UTF-8 text (byte {exc.start}): not a TOML file") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path} is not valid TOML: {exc}") from None
+        raise ValueError(f"{name} is not valid TOML: {exc}") from None
     except RecursionError:
-        raise ValueError(f"{path} is not valid TOML: nested too deeply") from None
+        raise ValueError(f"{name} is not valid TOML: nested too deeply") from None
+    if _depth(data, CONFIG_MAX_DEPTH) > CONFIG_MAX_DEPTH:
+        raise ValueError(f"{what} {name} nests tables or arrays more than {CONFIG_MAX_DEPTH} deep; not a config")
+    return data
+
+
+def load_config(path: str) -> RunConfig:
+    """Read (:func:`read_toml`) and validate a TOML configuration file."""
+    data = read_toml(path)
     try:
         return parse_config(data, source=str(path))
     except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+        raise ValueError(f"{show_path(path)}: {exc}") from None
 
 
 # ----------------------------------------------------------------------------------------------

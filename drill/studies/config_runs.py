@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
 import re
 import time
@@ -14,14 +15,16 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from drill._io import atomic_write, output_lock, output_set
+from monotone.numbers import integer
+
+from drill._io import atomic_write, output_lock, output_set, show_path, show_text
 from drill.numerics.pipeline import check as check_run_plan
 from drill.simulation import simulate
-from drill.studies.config import load_config, parse_config
+from drill.studies.config import load_config, parse_config, read_toml
 from drill.studies.sweep import SweepResult, run_sweep
 from drill.studies.verdict import run_verdict
 
-__all__ = ["run_config", "config_case", "config_sweep", "quick_numerics"]
+__all__ = ["run_config", "config_case", "config_sweep", "quick_numerics", "parse_axes", "check_unread", "MAX_CASES"]
 
 
 def quick_numerics(kw: Mapping) -> tuple[dict, dict]:
@@ -51,6 +54,7 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     entry says which values were changed (T is never changed)."""
 
     cfg = load_config(path)
+    check_unread(cfg)
     kw = cfg.simulate_kwargs()
     changed: dict = {}
     if quick:
@@ -135,19 +139,60 @@ def config_case(p: dict) -> dict:
     return {k: v for k, v in s.items() if isinstance(v, (int, float, str, bool))}
 
 
-def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep_kw) -> SweepResult:
+#: the most cases ``drill sweep`` runs without ``--max-cases`` (the axes multiply: three axes of 100
+#: values are a million runs)
+MAX_CASES = 10_000
+
+
+def parse_axes(sets: Sequence[str]) -> dict[str, list[str]]:
+    """The axes of ``drill sweep --set KEY=V1,V2,...`` (in order): every ``--set`` must have a
+    key and at least one non-empty value, and a key may be given once (a repeated axis would
+    replace the first silently); a ValueError naming the ``--set`` otherwise."""
+    axes: dict[str, list[str]] = {}
+    for s in sets:
+        if "=" not in s:
+            raise ValueError(f"--set must look like KEY=V1,V2,..., got {show_text(s)!r}")
+        k, vals = s.split("=", 1)
+        k = k.strip()
+        if not k:
+            raise ValueError(f"--set must look like KEY=V1,V2,..., got {show_text(s)!r} (no key)")
+        values = [v.strip() for v in vals.split(",") if v.strip()]
+        if not values:
+            raise ValueError(f"--set {show_text(k)}: no values (got {show_text(s)!r}); give KEY=V1,V2,...")
+        if k in axes:
+            raise ValueError(f"--set {show_text(k)} is given twice; an axis is one key (put all its values in "
+                             "one --set KEY=V1,V2,...)")
+        axes[k] = values
+    return axes
+
+
+def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, *, max_cases: int = MAX_CASES,
+                 **sweep_kw) -> SweepResult:
     """`drill sweep CONFIG --set KEY=V1,V2 ... --out DIR`: every combination of the axes is a
     case (the config with those keys replaced, validated before anything runs); one row of
     :meth:`SimulationResult.summary` numbers per case in DIR/sweep.csv, whose ``config_json``
-    column is the case's full config (what ran)."""
-    import tomllib
-
-    with open(path, "rb") as fh:
-        data = tomllib.load(fh)
+    column is the case's full config (what ran).  The number of cases (the product of the axes'
+    lengths) is counted first and refused above ``max_cases`` (``--max-cases``); an axis without
+    values is refused naming it."""
+    max_cases = integer("max_cases", max_cases, cond=">= 1")
+    data = read_toml(path, "sweep config")
     names = list(axes)
-    combos = list(itertools.product(*[[_parse_value(v) for v in axes[k]] for k in names]))
+    if not names:
+        raise ValueError("a sweep needs at least one axis (--set KEY=V1,V2,...)")
+    values = {}
+    for k in names:
+        vs = [_parse_value(v) if isinstance(v, str) else v for v in axes[k]]
+        if not vs:
+            raise ValueError(f"--set {show_text(k)}: no values; an axis needs at least one")
+        values[k] = vs
+    count = math.prod(len(values[k]) for k in names)
+    if count > max_cases:
+        raise ValueError(f"--max-cases: the sweep has {count} cases ("
+                         + " x ".join(f"{len(values[k])} {show_text(k)}" for k in names)
+                         + f"), more than the limit {max_cases}; raise --max-cases to run them")
+    label = show_path(path)
     cases = []
-    for combo in combos:
+    for combo in itertools.product(*[values[k] for k in names]):
         d = json.loads(json.dumps(data))
         case = {}
         for k, v in zip(names, combo):
@@ -157,12 +202,29 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, **sweep
             c = parse_config(d, source=path)
             if c.preset is None:
                 c.build_model()
+            check_unread(c)
             with warnings.catch_warnings():             # the run itself warns; here only refusals count
                 warnings.simplefilter("ignore")
                 check_run_plan(**c.simulate_kwargs())   # the run's own checks: sizes, step, budget, solver
         except ValueError as exc:
-            raise ValueError(f"{path} with {case}: {exc}") from None
+            raise ValueError(f"{label} with {case}: {exc}") from None
         case["config_json"] = json.dumps(d)  # the case's config (the row says what ran)
         cases.append(case)
     os.makedirs(out, exist_ok=True)
     return run_sweep(config_case, cases, os.path.join(out, "sweep.csv"), label="sweep", **sweep_kw)
+
+
+def check_unread(cfg) -> None:
+    """Refuse what a run (``drill simulate``, a sweep case) would silently ignore: an ``[output]``
+    table with keys (no run reads one; the field case's ``[output]`` is its own) and a
+    ``[convergence]`` table that ``drill converge`` would refuse (validated here with the run's
+    numerics, so that a bad value is named now and not at the study)."""
+    if cfg.output:
+        raise ValueError(f"[output] has keys ({', '.join(show_text(k) for k in cfg.output)}) that no run reads: "
+                         "drill simulate, sweep and converge write a fixed set of files; remove the table")
+    if cfg.convergence is not None:
+        from drill.studies.convergence import ConvergenceSpec
+
+        nm = {"T": 1.0, "dt": 1.0, "cells": 1}
+        nm.update(cfg.numerics)
+        ConvergenceSpec.from_table(cfg.convergence, nm)

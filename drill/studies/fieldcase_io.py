@@ -49,19 +49,13 @@ TOML schema (``experiments/configs/well_b.toml``; every key is checked, errors n
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
 from typing import Mapping
 
 import numpy as np
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 from drill.model.wellbore import STANDARD_GRAVITY, Survey, Tubular, Wellbore, average_tubulars
-from drill.studies.config import check_keys, read_number, read_string, read_top
+from drill.studies.config import check_keys, read_number, read_string, read_toml, read_top
 from drill.studies.fieldcase import FieldCase, FieldCaseResult, run_fieldcase
 
 __all__ = ["parse_fieldcase", "load_fieldcase", "fieldcase_study", "QUICK"]
@@ -211,13 +205,7 @@ def parse_fieldcase(data: Mapping, source: str = "<string>") -> FieldCase:
 
 def load_fieldcase(path: str) -> FieldCase:
     """Read and validate a field-case TOML file (module docstring)."""
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "field-case config")   # a regular file, at most 16 MB, UTF-8, TOML, not nested deep
     try:
         return parse_fieldcase(data, source=str(path))
     except ValueError as exc:

@@ -1,0 +1,246 @@
+"""Catalogue of hostile inputs to the ``drill`` command (issue 28, the CLI, files and studies
+classes): each entry is a command line built in a fresh directory; the command must refuse it
+with exit status 2 (or 1 where the input is fine and the machine is not: a full disk), one line
+on stderr matching the entry's pattern (the parameter or the file named), no traceback, no raw
+control character, and no partial files: the output directory is left as the entry made it
+(absent, or with the same files and bytes).
+
+The entries are grouped by the classes of the issue: budgets before allocation, hangs and
+unreadable inputs, sweep axes and cases, silently ignored config content, writes outside the
+output folder.  Other catalogues: tests/test_bad_inputs.py (the API and the CLI, issue 8),
+tests/test_fuzz_cli.py (generated documents)."""
+from __future__ import annotations
+
+import errno
+import os
+import re
+import socket
+import threading
+from dataclasses import dataclass, field
+from typing import Callable
+
+import pytest
+from _limits import time_limit
+
+import drill._io
+from drill.cli import main
+from drill.studies.config import dumps_toml
+
+#: the hang guard of every entry (each refusal takes well under a second; the FIFO entry would block forever)
+TIMEOUT_S = 60
+
+
+def cfg_dict() -> dict:
+    return {"title": "tiny",
+            "model": {"length": 1.0, "density": 1.0, "shear_modulus": 1.0, "bit_inertia": 1.0, "Gamma": 1.0,
+                      "bit_friction": {"law": "coulomb", "level": 0.5, "viscous": 0.1}},
+            "torque": {"form": "ramp", "value": -1.0, "ramp_time": 1.0},
+            "numerics": {"T": 0.1, "dt": 0.01, "cells": 8}}
+
+
+def closed_dict() -> dict:
+    d = cfg_dict()
+    del d["torque"]
+    d["controller"] = {"funnel": {"a": 8.0, "b": 1.0, "d": 0.1}, "yref": 5.0, "k": 1.0}
+    d["numerics"] = {"T": 0.2, "dt": 0.01, "cells": 10}
+    return d
+
+
+def write(tp, d_or_text, name="case.toml") -> str:
+    p = tp / name
+    if isinstance(d_or_text, bytes):
+        p.write_bytes(d_or_text)
+    else:
+        p.write_text(d_or_text if isinstance(d_or_text, str) else dumps_toml(d_or_text))
+    return str(p)
+
+
+def edited(edit, base=cfg_dict) -> dict:
+    d = base()
+    edit(d)
+    return d
+
+
+@dataclass
+class Entry:
+    id: str
+    argv: Callable     # argv(tmp_path) -> the command line (lists the out directory as tmp_path / "o")
+    match: str
+    rc: int = 2
+    env: dict = field(default_factory=dict)
+    patch: Callable | None = None   # patch(monkeypatch) before the run
+
+
+def sim(cfg) -> Callable:
+    return lambda tp: ["simulate", cfg(tp), "--out", str(tp / "o"), "--no-plots"]
+
+
+def sweep(cfg, *sets: str, extra: tuple = ()) -> Callable:
+    def argv(tp):
+        a = ["sweep", cfg(tp)]
+        for s in sets:
+            a += ["--set", s]
+        return a + ["--out", str(tp / "o"), "--workers", "1", "--no-progress", *extra]
+    return argv
+
+
+def cfg(edit=None, base=cfg_dict) -> Callable:
+    return lambda tp: write(tp, edited(edit or (lambda d: None), base))
+
+
+def text(t) -> Callable:
+    return lambda tp: write(tp, t)
+
+
+def fifo(tp) -> str:
+    p = tp / "fifo.toml"
+    os.mkfifo(p)
+    return str(p)
+
+
+def deep_toml(tp) -> str:
+    return write(tp, dumps_toml(cfg_dict()) + "x = " + "[" * 5000 + "]" * 5000 + "\n")
+
+
+def big_toml(tp) -> str:
+    p = tp / "big.toml"
+    p.write_text(dumps_toml(cfg_dict()))
+    with open(p, "r+b") as fh:   # sparse: 17 MB without writing them
+        fh.truncate(17 * 2 ** 20)
+    return str(p)
+
+
+def latin1(tp) -> str:
+    return write(tp, dumps_toml(cfg_dict()).replace('"tiny"', '"ti\xe9ny"').encode("latin-1"), "latin1.toml")
+
+
+def setitem(path: str, value):
+    def edit(d):
+        keys = path.split(".")
+        cur = d
+        for k in keys[:-1]:
+            cur = cur.setdefault(k, {})
+        cur[keys[-1]] = value
+    return edit
+
+
+def enospc_on_lock_write(mp):
+    real = os.pwrite
+
+    def pwrite(fd, data, offset):
+        if data.startswith(b"pid "):    # the lock file's owner line
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd, data, offset)
+    mp.setattr(os, "pwrite", pwrite)
+
+
+LONG = "/".join(["d" * 200] * 30)
+BUDGET = {"DRILL_MAX_MEMORY": "20M"}
+
+ENTRIES = [
+    # -- budgets before allocation: refused by the run's plan, nothing of the run's size allocated --
+    Entry("budget-time-grid-4e7-steps", sim(cfg(setitem("numerics", {"T": 40.0, "dt": 1e-6, "cells": 2}))),
+          r"dt: the run \(cells = 2, 4e\+07 steps\) needs about .* more than the 21 MB available", env=BUDGET),
+    Entry("budget-characteristics-open-loop",
+          sim(cfg(setitem("numerics", {"T": 40.0, "dt": 1e-6, "solver": "characteristics"}))),
+          r"dt: the run \(cells = 1e\+06, 4e\+07 steps\) needs about .* of memory", env=BUDGET),
+    Entry("budget-characteristics-closed-loop",
+          sim(cfg(lambda d: d.update(numerics={"T": 40.0, "dt": 1e-6, "solver": "characteristics"},
+                                     controller=dict(closed_dict()["controller"], k=50.0, mode="measured")),
+                  base=lambda: {k: v for k, v in cfg_dict().items() if k != "torque"})),
+          r"dt: the run \(cells = 1e\+06, 4e\+07 steps\) needs about .* of memory", env=BUDGET),
+    Entry("budget-characteristics-work", sim(cfg(setitem("numerics", {"T": 1.0, "dt": 1e-3,
+                                                                       "solver": "characteristics"}))),
+          r"the run \(cells = 1000, 1000 steps\) needs about 1e\+06 cell-steps of work, more than the limit 1e\+05",
+          env={"DRILL_MAX_WORK": "100000"}),
+    Entry("budget-layered-plant",
+          sim(cfg(lambda d: (d["model"].pop("length"), d["model"].pop("density"), d["model"].pop("shear_modulus"),
+                             d["model"].update(sections=[{"length": 0.5, "density": 1.0, "shear_modulus": 1.0},
+                                                         {"length": 0.5, "density": 2.0, "shear_modulus": 1.0}]),
+                             d.update(numerics={"T": 40.0, "dt": 1e-5, "solver": "layered"})))),
+          r"(cells|dt): the run \(cells = 120711, 4e\+06 steps\) needs about .* of memory", env=BUDGET),
+    Entry("budget-sweep-case", sweep(cfg(), "numerics.dt=0.01,1e-9"),
+          r"with \{'numerics\.dt': 1e-09\}: .*dt", env=BUDGET),
+    # -- hangs and unreadable inputs ----------------------------------------------------------------
+    Entry("config-fifo-simulate", lambda tp: ["simulate", fifo(tp), "--out", str(tp / "o")],
+          r"config file .*fifo\.toml is not a regular file"),
+    Entry("config-fifo-sweep", sweep(fifo, "model.density=1,2"), r"sweep config .*fifo\.toml is not a regular file"),
+    Entry("config-fifo-converge", lambda tp: ["converge", fifo(tp), "--out", str(tp / "o"), "--quick"],
+          r"config file .*fifo\.toml is not a regular file"),
+    Entry("title-1MB", lambda tp: ["simulate", write(tp, edited(setitem("title", "a" * 2 ** 20))), "--out",
+                                   str(tp / "o")], r"title must be at most 500 characters .*got 1048576"),
+    Entry("title-nested-mathtext", lambda tp: ["simulate", write(tp, edited(setitem(
+        "title", "$" + "x^{" * 40 + "1" + "}" * 40 + "$"))), "--out", str(tp / "o")],
+          r"title must nest braces at most 20 deep .*got 40"),
+    Entry("title-500-nested-dollars", lambda tp: ["simulate", write(tp, edited(setitem(
+        "title", "$\\sqrt{" * 60 + "x" + "}$" * 60))), "--out", str(tp / "o")], r"title must"),
+    Entry("sweep-config-nested-5000", sweep(deep_toml, "model.density=1,2"), r"case\.toml is not valid TOML: nested too deeply"),
+    Entry("sweep-config-nested-40", sweep(text(dumps_toml(cfg_dict()) + "x = " + "[" * 40 + "]" * 40 + "\n"),
+                                          "model.density=1,2"), r"nests tables or arrays more than 32 deep"),
+    Entry("sweep-config-17MB", sweep(big_toml, "model.density=1,2"), r"sweep config .*big\.toml is larger than 16 MB"),
+    Entry("sweep-config-not-utf8", sweep(latin1, "model.density=1,2"),
+          r"sweep config .*latin1\.toml is not UTF-8 text \(byte \d+\)"),
+    Entry("simulate-config-not-utf8", lambda tp: ["simulate", latin1(tp), "--out", str(tp / "o")],
+          r"config file .*latin1\.toml is not UTF-8 text"),
+    Entry("out-path-too-long", lambda tp: ["simulate", write(tp, cfg_dict()), "--out", str(tp / LONG), "--no-plots"],
+          r"cannot use the path .*…\[\d+ characters\]….*: File name too long \(bad input\)"),
+    Entry("config-path-too-long", lambda tp: ["simulate", str(tp / LONG / "c.toml"), "--out", str(tp / "o")],
+          r"config file .*…\[\d+ characters\]….* cannot be read: File name too long"),
+    Entry("lock-write-disk-full", sim(cfg()), r"cannot write .*o/\.drill\.lock: \[ENOSPC, errno 28\]", rc=1,
+          patch=enospc_on_lock_write),
+    # -- sweep axes and cases ----------------------------------------------------------------------
+    Entry("axis-empty-values", sweep(cfg(), "model.length=,,,"), r"--set model\.length: no values"),
+    Entry("axis-repeated", sweep(cfg(), "model.length=1,2", "model.length=3"), r"--set model\.length is given twice"),
+    Entry("axis-million-cases", sweep(cfg(), *[f"model.{k}=" + ",".join(str(i) for i in range(1, 101))
+                                              for k in ("length", "density", "Gamma")]),
+          r"--max-cases: the sweep has 1000000 cases \(100 model\.length x 100 model\.density x 100 model\.Gamma\)"),
+    Entry("axis-over-max-cases", sweep(cfg(), "model.length=1,2,3", extra=("--max-cases", "2")),
+          r"--max-cases: the sweep has 3 cases"),
+    Entry("axis-mode-oracle-measured", sweep(cfg(base=closed_dict), "controller.mode=oracle,measured"),
+          r"with \{'controller\.mode': 'measured'\}: measured mode needs solver='characteristics'"),
+    Entry("key-control-characters", sweep(cfg(), "model.dens\x1b[31mity=1,2"),
+          r"unknown key 'dens\\x1b\[31mity' in \[model\]"),
+    # -- silently ignored config content -----------------------------------------------------------
+    Entry("output-table-simulate", sim(cfg(setitem("output", {"format": "svg"}))), r"\[output\] has keys \(format\)"),
+    Entry("output-table-sweep", sweep(cfg(setitem("output", {"dir": "x"})), "model.density=1,2"),
+          r"\[output\] has keys \(dir\)"),
+    Entry("convergence-levels-many-simulate", sim(cfg(setitem("convergence", {"levels": "many"}))),
+          r"convergence\.levels must be a number, got 'many'"),
+    Entry("convergence-unknown-key-sweep", sweep(cfg(setitem("convergence", {"levls": 3})), "model.density=1,2"),
+          r"unknown key 'levls' in \[convergence\]"),
+]
+
+assert len({e.id for e in ENTRIES}) == len(ENTRIES), "duplicate ids"
+
+
+def _snapshot(d) -> dict | None:
+    if not os.path.lexists(d):
+        return None
+    out = {}
+    for root, dirs, files in os.walk(d):
+        for n in files + [x for x in dirs if os.path.islink(os.path.join(root, x))]:
+            p = os.path.join(root, n)
+            out[os.path.relpath(p, d)] = os.readlink(p) if os.path.islink(p) else open(p, "rb").read()
+    return out or None          # an empty directory is no partial file
+
+
+@pytest.mark.parametrize("entry", ENTRIES, ids=[e.id for e in ENTRIES])
+def test_hostile_input_is_refused_naming_it(entry, tmp_path, capsys, monkeypatch):
+    for k, v in entry.env.items():
+        monkeypatch.setenv(k, v)
+    argv = entry.argv(tmp_path)
+    if entry.patch is not None:
+        entry.patch(monkeypatch)
+    before = _snapshot(tmp_path / "o")
+    with time_limit(TIMEOUT_S):
+        try:
+            rc = main(argv)
+        except SystemExit as e:   # argparse's usage errors
+            rc = e.code
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert rc == entry.rc, (rc, err)
+    assert re.search(entry.match, err), err
+    assert "Traceback" not in err and "\x1b" not in err
+    assert len(err) < 2000, len(err)          # one line; a long path is shortened
+    assert _snapshot(tmp_path / "o") == before, "partial files left in the output directory"
