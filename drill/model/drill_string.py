@@ -110,7 +110,7 @@ class DrillString:
         self.length = _positive("length", length, "ℓ > 0")
         self.bit_inertia = _positive("bit_inertia", bit_inertia, "J > 0 (Assumption 3.1 (c))")
         self.Gamma = _positive("Gamma", Gamma, "Γ > 0 (Assumption 3.1 (c))")
-        self.top_inertia = 0.0 if top_inertia == 0 else _positive("top_inertia", top_inertia,
+        self.top_inertia = 0.0 if is_real_number(top_inertia) and top_inertia == 0 else _positive("top_inertia", top_inertia,
                                                                   "J_t >= 0 (a top-drive rotor; 0: none)")
         self.sections = tuple(_sections) if _sections is not None else None
         self._rho, self._rho_const = _profile("density", density, self.length, "ρ")
@@ -150,9 +150,7 @@ class DrillString:
         if initial_bit_velocity is None:
             yb = float(self._v0(np.array([self.length]))[0])
         else:
-            yb = float(initial_bit_velocity)
-            if not np.isfinite(yb):
-                raise ValueError(f"initial_bit_velocity must be finite, got {initial_bit_velocity}")
+            yb = real_number("initial_bit_velocity", initial_bit_velocity)
         self.initial_bit_velocity = yb
         if not bit_friction.in_domain(yb):
             raise ValueError(f"initial_bit_velocity must lie in dom F_e (Thm 3.4), got {yb}")

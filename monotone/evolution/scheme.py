@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from monotone.numbers import real_number
+from monotone.numbers import real_array, real_number
 from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.operators.linear import Linear
 from monotone.operators.maximal import MaximalMonotone
@@ -371,7 +371,7 @@ def _space_of(op) -> Space:
 
 
 def _vec(v, dim: int, name: str, finite: bool = True) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
+    a = np.atleast_1d(real_array(name, v)).ravel()
     if a.size != dim:
         raise ValueError(f"{name} must have length {dim} (the dimension of X), got {a.size}")
     if finite and not np.all(np.isfinite(a)):

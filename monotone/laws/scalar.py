@@ -291,7 +291,7 @@ class ScalarLaw(MaximalMonotone):
             return resolvent_path("clarabel")(self, x, lam)
         if method not in ("closed", None):
             raise ValueError(f"method must be 'closed' or 'clarabel', got {method!r}")
-        xa = np.asarray(x, dtype=float)
+        xa = real_array(f"{type(self).__name__}.resolvent: x", x)
         if not np.all(np.isfinite(xa)):
             raise ValueError(f"{type(self).__name__}.resolvent: x must be finite")
         y = self._resolvent(xa, lam)
@@ -333,7 +333,7 @@ class ScalarLaw(MaximalMonotone):
 
     def yosida(self, x, lam):
         lam = check_lambda(lam)
-        xa = np.asarray(x, dtype=float)
+        xa = real_array(f"{type(self).__name__}.yosida: x", x)
         return self._out((xa - self._resolvent(xa, lam)) / lam, x)
 
     def potential(self, v):

@@ -10,6 +10,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from monotone.errors import ConvergenceError
+from monotone.numbers import real_array, real_number
 from monotone.roots import bracketed_roots, scalar_root
 from .scalar import ScalarLaw, law_parameter
 
@@ -124,7 +125,9 @@ class MonotoneFunction(ScalarLaw):
                  tol: float = 1e-13, name: str | None = None):
         if not callable(f):
             raise ValueError("MonotoneFunction: f must be callable")
-        tol = float(tol)
+        if name is not None and not isinstance(name, str):
+            raise ValueError(f"MonotoneFunction: name must be a string or None, got {type(name).__name__}")
+        tol = real_number("MonotoneFunction: tol", tol, kind="a number in (0, 1)")
         if not (0 < tol < 1):
             raise ValueError(f"MonotoneFunction: tol must be in (0, 1), got {tol}")
         self.f = f
@@ -134,7 +137,7 @@ class MonotoneFunction(ScalarLaw):
             s = np.logspace(-8, 8, 161)
             grid = np.unique(np.concatenate([np.linspace(-10, 10, 4001), s, -s, [0.0]]))
         else:
-            grid = np.unique(np.asarray(sample, dtype=float).ravel())
+            grid = np.unique(real_array("MonotoneFunction: sample", sample).ravel())
             if grid.size < 2 or not np.all(np.isfinite(grid)):
                 raise ValueError("MonotoneFunction: sample must contain at least two finite points")
         with np.errstate(over="ignore", invalid="ignore"):
@@ -154,7 +157,7 @@ class MonotoneFunction(ScalarLaw):
             raise ValueError(f"MonotoneFunction: f is not nondecreasing: f decreases between v={grid[i]:.6g} "
                              f"and v={grid[i + 1]:.6g} (f = {vals[i]:.6g} > {vals[i + 1]:.6g})")
         if lipschitz is not None:
-            L = float(lipschitz)
+            L = real_number("MonotoneFunction: lipschitz", lipschitz, kind="a number > 0")
             if not np.isfinite(L) or L <= 0:
                 raise ValueError(f"MonotoneFunction: lipschitz must be finite and > 0, got {lipschitz}")
             ratio = d / np.diff(grid)

@@ -41,6 +41,7 @@ import scipy.sparse as sp
 
 from .relation import ProductRelation, Relation, ScaledRelation, RelationSum, set_scale, set_sum, set_translate
 from monotone.errors import ConvergenceError
+from monotone.numbers import real_array, real_number
 from .resolvent import ResolventResult, check_lambda, resolvent_path
 from .sets import Box, ConvexSet, EmptySet, Point, ProductSet
 from .spaces import ProductSpace, Space, as_space
@@ -294,7 +295,7 @@ class Translate(_SameDomain):
             raise ValueError("Translate: A must be a MaximalMonotone operator")
         self.operator = A
         self.space = A.space
-        fa = np.asarray(f, dtype=float)
+        fa = real_array("Translate: f", f)
         if fa.ndim == 0:
             fa = np.full(A.dim, float(fa))
         self.shift = self.space.check_vector(fa, "f")
@@ -318,7 +319,7 @@ class Scaled(_SameDomain):
     def __init__(self, A: MaximalMonotone, c: float):
         if not isinstance(A, MaximalMonotone):
             raise ValueError("Scaled: A must be a MaximalMonotone operator")
-        c = float(c)
+        c = real_number("Scaled: c", c, kind="a number > 0", finite=False)
         if not np.isfinite(c) or c <= 0:
             raise ValueError(f"Scaled: c must be finite and > 0 (c A is maximal monotone only for c > 0), got {c}")
         self.operator, self.c = A, c

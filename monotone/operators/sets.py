@@ -10,6 +10,8 @@ from typing import Sequence
 
 import numpy as np
 
+from monotone.numbers import real_array
+
 __all__ = ["ConvexSet", "Point", "Interval", "Box", "ProductSet", "EmptySet"]
 
 
@@ -39,7 +41,7 @@ class ConvexSet:
         return False
 
     def _vec(self, v) -> np.ndarray:
-        a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
+        a = np.atleast_1d(real_array("v", v)).ravel()
         if a.size != self.dim:
             raise ValueError(f"{type(self).__name__}: expected a vector of length {self.dim}, got {a.size}")
         return a
@@ -68,7 +70,7 @@ class Point(ConvexSet):
     """A singleton {p}: the image of an ordinary (single-valued) function."""
 
     def __init__(self, p):
-        self.p = np.atleast_1d(np.asarray(p, dtype=float)).ravel().copy()
+        self.p = np.atleast_1d(real_array("Point: p", p)).ravel().copy()
         self.dim = self.p.size
 
     def project(self, v) -> np.ndarray:
@@ -87,8 +89,8 @@ class Box(ConvexSet):
     """The box prod_i [lo_i, hi_i]; bounds may be infinite (lo_i <= hi_i)."""
 
     def __init__(self, lo, hi):
-        lo = np.atleast_1d(np.asarray(lo, dtype=float)).ravel()
-        hi = np.atleast_1d(np.asarray(hi, dtype=float)).ravel()
+        lo = np.atleast_1d(real_array("Box: lo", lo)).ravel()
+        hi = np.atleast_1d(real_array("Box: hi", hi)).ravel()
         if lo.shape != hi.shape:
             raise ValueError(f"Box: lo and hi must have the same shape, got {lo.shape} and {hi.shape}")
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):

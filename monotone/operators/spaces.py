@@ -9,12 +9,31 @@ Vectors are plain 1-D ``numpy`` arrays; a space only knows how to measure them.
 """
 from __future__ import annotations
 
+import os
 from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
 
-from monotone.numbers import real_array
+from monotone.numbers import integer, real_array
+
+
+def _physical_memory() -> int:
+    """The machine's physical memory in bytes (2**62 where the platform does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return 2**62
+
+
+def _check_dimension(n: int) -> None:
+    """A dimension whose weight vector (8 n bytes) exceeds the physical memory is a ValueError
+    before any allocation (``Space(10**12)`` would need 8 TB; a MemoryError or the OOM killer
+    otherwise)."""
+    need, have = 8 * n, _physical_memory()
+    if need > have:
+        raise ValueError(f"Space: dimension n={n} needs {need / 1e9:.3g} GB for its weights, more than the "
+                         f"{have / 1e9:.3g} GB of physical memory")
 
 __all__ = ["Space", "ProductSpace", "as_space", "dot"]
 
@@ -32,11 +51,13 @@ class Space:
     """
 
     def __init__(self, weights: int | Sequence[float] | np.ndarray | sp.spmatrix, name: str = "X"):
+        if not isinstance(name, str):
+            raise ValueError(f"Space: name must be a string, got {type(name).__name__}")
         self.name = name
-        if np.isscalar(weights) and float(weights).is_integer():
-            n = int(weights)
-            if n <= 0:
-                raise ValueError(f"Space: dimension must be positive, got {n}")
+        if np.ndim(weights) == 0 and not sp.issparse(weights):
+            # a dimension: an integer (not a bool, a float such as 2.5 or 3.0, a string "3")
+            n = integer("Space: dimension (weights)", weights, cond=">= 1")
+            _check_dimension(n)
             self.weights = np.ones(n)
             self.gram = None
         elif sp.issparse(weights) or np.ndim(weights) == 2:

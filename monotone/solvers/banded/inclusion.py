@@ -122,6 +122,7 @@ from . import local as _local
 from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
 from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from monotone.errors import ConvergenceError, NonFiniteError
+from monotone.numbers import boolean, integer, real_array, real_number
 from .tables import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
 from monotone.operators.resolvent import ResolventResult, check_lambda
 from monotone.laws.scalar import ScalarLaw, batch_laws
@@ -178,11 +179,11 @@ class BandedInclusion:
                  beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False,
                  window: int | str | None = "auto"):
         lam = check_lambda(lam)
-        w = np.asarray(weights, dtype=float).ravel()
+        w = real_array("weights", weights).ravel()
         n = w.size
         if n < 1 or not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ValueError("weights must be a nonempty vector of finite numbers > 0")
-        s = np.ones(n) if scale is None else np.broadcast_to(np.asarray(scale, dtype=float), (n,)).copy()
+        s = np.ones(n) if scale is None else np.broadcast_to(real_array("scale", scale), (n,)).copy()
         if not np.all(np.isfinite(s)) or np.any(s <= 0):
             raise ValueError("scale must be finite and > 0 in every entry")
         if isinstance(laws, ScalarLaw):
@@ -190,8 +191,12 @@ class BandedInclusion:
         laws = list(laws)
         if len(laws) != n or not all(isinstance(l, ScalarLaw) for l in laws):
             raise ValueError(f"laws must be one ScalarLaw or a list of {n} ScalarLaws")
+        beta = real_number("beta", beta, kind="a number in (0, 1)")
         if not (0.0 < beta < 1.0):
             raise ValueError(f"beta must be in (0, 1), got {beta}")
+        tol = real_number("tol", tol, kind="a number > 0", cond="> 0")
+        max_iter = integer("max_iter", max_iter, cond=">= 1")
+        rows = boolean("rows", rows)
         if not (tol > 0) or int(max_iter) < 1:
             raise ValueError(f"tol must be > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
         self.n, self.lam, self.w, self.s = n, lam, w, s
@@ -526,10 +531,8 @@ class BandedInclusion:
 
     def _solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """:meth:`solve`, its work vectors taken from :meth:`_new`."""
-        cap = self.max_iter if max_iter is None else int(max_iter)
-        if cap < 1:
-            raise ValueError(f"max_iter must be >= 1, got {max_iter}")
-        b = np.ascontiguousarray(b, dtype=float).ravel()
+        cap = self.max_iter if max_iter is None else integer("max_iter", max_iter, cond=">= 1")
+        b = np.ascontiguousarray(real_array("b", b)).ravel()
         if not b.flags.writeable:             # the compiled passes take writeable vectors only
             b = b.copy()
         if b.shape == (self.n,) and self._k is not None:
@@ -540,11 +543,17 @@ class BandedInclusion:
         if not finite:
             raise ValueError(f"b must be a finite vector of length {self.n}")
         if self._k is None:
-            bu, b2, bmax = b / self.s, dot(b * b, self._winv), float(np.max(np.abs(b) * self._hdinv))
+            with np.errstate(over="ignore"):
+                bu, b2, bmax = b / self.s, dot(b * b, self._winv), float(np.max(np.abs(b) * self._hdinv))
+        if not math.isfinite(b2):
+            # the certificate squares b's scale: past ~1e154 it (and the iteration's residuals)
+            # overflow, and a solution with an infinite error bound is no answer
+            raise ValueError(f"b is too large: ‖b‖²_(W⁻¹) overflows the double range (max |b_j| = "
+                             f"{float(np.max(np.abs(b))):.3g}); rescale the problem")
         if y0 is None:
             u = self._free_solve(bu)
         else:
-            y0 = np.asarray(y0, dtype=float).ravel()
+            y0 = real_array("y0", y0).ravel()
             if y0.shape != (self.n,):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = y0 if (self._unit_scale and y0.flags.writeable) else np.multiply(self.s, y0, out=self._new())
