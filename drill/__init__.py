@@ -51,8 +51,26 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from drill.studies import config, sweep
 
 
+#: the distribution that ships drill and monotone; its version (pyproject.toml) is the one home of
+#: ``drill.__version__``, ``monotone.__version__`` and ``drill --version``
+DISTRIBUTION = "drillfunnel"
+
+
+def _version() -> str:
+    """The installed version of the ``drillfunnel`` distribution ("0+unknown" when the sources
+    are run without being installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(DISTRIBUTION)
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
 def __getattr__(name: str) -> Any:
-    if name in _NAMES:
+    if name == "__version__":
+        value = _version()
+    elif name in _NAMES:
         value = getattr(importlib.import_module(_NAMES[name]), name)
     elif name in _MODULES:
         value = importlib.import_module(_MODULES[name])

@@ -55,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "configured open- and closed-loop cases, and the research studies "
                     "(mesh convergence, stick-slip, field scale).",
         epilog="Run 'drill SUBCOMMAND --help' for the options of each subcommand.")
+    ap.add_argument("--version", action="version", version="drill " + __import__("drill").__version__)
     sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
 
     p = sub.add_parser("reproduce", help="reproduce the paper's section 5 simulations",

@@ -12,6 +12,14 @@ computed by the implicit scheme (2.2)) and the closed loop (4.3) return.  It car
 * ``sticking_intervals`` of the bit (|y| <= ``stick_tol``);
 * ``params``: the model parameters and the numerical settings (T, dt, cells, scheme, solver,
   wall time ``wall_s``).
+
+Results travel (issue 28): :meth:`SimulationResult.to_pandas` (the time series as a DataFrame),
+:meth:`~SimulationResult.to_xarray` (an ``xarray.Dataset`` with coordinates t and, for the fields,
+ξ; the parameters as attributes; the ``xarray`` extra) and :meth:`~SimulationResult.to_netcdf` /
+:meth:`~SimulationResult.from_netcdf`, :meth:`~SimulationResult.save_npz` /
+:meth:`~SimulationResult.load_npz`, the stick-slip metrics of :mod:`drill.studies.metrics`
+(:meth:`~SimulationResult.metrics`), and :meth:`~SimulationResult.plot`, which draws with
+:mod:`drill.plotting` (matplotlib imported only then: computing never imports it).
 """
 from __future__ import annotations
 
@@ -108,8 +116,13 @@ class SimulationResult:
     # -- export ---------------------------------------------------------------------------------
     def to_pandas(self):
         """A pandas DataFrame of the time series (index t; columns y, z, u, closed-loop signals,
-        energy terms).  pandas is imported lazily."""
-        import pandas as pd
+        energy terms).  pandas (a dependency of drillfunnel) is imported lazily."""
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise ImportError("SimulationResult.to_pandas() needs pandas, a dependency of drillfunnel that is "
+                              "missing here: python -m pip install pandas (or reinstall: python -m pip install "
+                              f"-e .) ({exc})") from exc
 
         cols: dict[str, np.ndarray] = {}
         for name in _SERIES[1:] + _CLOSED:
@@ -120,6 +133,122 @@ class SimulationResult:
             for name in _ENERGY:
                 cols[f"energy_{name}"] = np.asarray(getattr(self.energy, name))
         return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` of the result (needs the ``xarray`` extra:
+        ``python -m pip install -e ".[xarray]"``).
+
+        Coordinate ``t`` for the series y, z, u, the closed-loop signals e, w, psi, v, I and the
+        energy terms ``energy_<name>``; with stored fields, coordinates ``t_field`` (the stored
+        times), ``xi_nodes`` and ``xi_cells`` (ξ ∈ [0, ℓ]) for ``velocity`` (t_field, xi_nodes)
+        and ``tau`` (t_field, xi_cells); ``sticking_intervals`` (interval, bound).  Attributes:
+        every scalar parameter of ``params`` (booleans as the strings "True"/"False", which
+        netCDF can store), ``params_json`` (all of them, JSON) and ``stick_tol``.
+        :meth:`from_xarray` inverts it."""
+        try:
+            import xarray as xr
+        except ImportError as exc:
+            raise ImportError("SimulationResult.to_xarray() needs xarray, the 'xarray' extra of drillfunnel: "
+                              "python -m pip install -e \".[xarray]\" (or python -m pip install xarray)") from exc
+        data: dict[str, Any] = {}
+        for name in _SERIES[1:] + _CLOSED:
+            a = getattr(self, name)
+            if a is not None:
+                data[name] = ("t", a)
+        if self.energy is not None:
+            for name in _ENERGY:
+                data[f"energy_{name}"] = ("t", np.asarray(getattr(self.energy, name), float))
+        coords: dict[str, Any] = {"t": self.t}
+        if self.fields is not None:
+            f = self.fields
+            coords.update(t_field=np.asarray(f["times"], float), xi_nodes=np.asarray(f["xi_nodes"], float),
+                          xi_cells=np.asarray(f["xi_cells"], float))
+            data["velocity"] = (("t_field", "xi_nodes"), np.asarray(f["velocity"], float))
+            data["tau"] = (("t_field", "xi_cells"), np.asarray(f["tau"], float))
+        data["sticking_intervals"] = (("interval", "bound"),
+                                      np.asarray(self.sticking_intervals, float).reshape(-1, 2))
+        attrs: dict[str, Any] = {}
+        for k, v in self.params.items():
+            if isinstance(v, (bool, np.bool_)):
+                attrs[k] = str(bool(v))
+            elif isinstance(v, (int, float, str, np.integer, np.floating)):
+                attrs[k] = v
+        attrs["params_json"] = json.dumps(self.params, default=_json_default)
+        attrs["stick_tol"] = float(self.stick_tol)
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    @classmethod
+    def from_xarray(cls, ds) -> "SimulationResult":
+        """The result that :meth:`to_xarray` made ``ds`` from (parameters from ``params_json``)."""
+        kw: dict[str, Any] = {"t": np.asarray(ds["t"].values, float)}
+        for name in _SERIES[1:] + _CLOSED:
+            if name in ds.data_vars:
+                kw[name] = np.asarray(ds[name].values, float)
+        if all(f"energy_{n}" in ds.data_vars for n in _ENERGY):
+            kw["energy"] = EnergyBalance(**{n: np.asarray(ds[f"energy_{n}"].values, float) for n in _ENERGY})
+        if "velocity" in ds.data_vars:
+            kw["fields"] = {"times": ds["t_field"].values, "xi_nodes": ds["xi_nodes"].values,
+                            "xi_cells": ds["xi_cells"].values, "velocity": ds["velocity"].values,
+                            "tau": ds["tau"].values}
+        if "sticking_intervals" in ds.data_vars:
+            kw["sticking_intervals"] = [tuple(map(float, r)) for r in ds["sticking_intervals"].values]
+        kw["stick_tol"] = float(ds.attrs.get("stick_tol", 1e-12))
+        kw["params"] = json.loads(ds.attrs.get("params_json", "{}"))
+        return cls(**kw)
+
+    def to_netcdf(self, path) -> None:
+        """Write :meth:`to_xarray` as a netCDF file (the ``xarray`` extra; the netCDF engine
+        xarray picks: netCDF4/h5netcdf where installed, else scipy's netCDF3 writer, which
+        drillfunnel depends on).  Read it back with :meth:`from_netcdf`."""
+        self.to_xarray().to_netcdf(os.fspath(path))
+
+    @classmethod
+    def from_netcdf(cls, path) -> "SimulationResult":
+        """Read a file written by :meth:`to_netcdf` (the ``xarray`` extra)."""
+        try:
+            import xarray as xr
+        except ImportError as exc:
+            raise ImportError("SimulationResult.from_netcdf() needs xarray, the 'xarray' extra of drillfunnel: "
+                              "python -m pip install -e \".[xarray]\"") from exc
+        with xr.open_dataset(os.fspath(path)) as ds:
+            return cls.from_xarray(ds.load())
+
+    # -- analysis and figures (delegating to their one home) -------------------------------------
+    def metrics(self, *, t_from: float = 0.0, stick_tol: float | None = None, steady_tol: float = 0.05):
+        """The stick-slip metrics of this run on the window t >= ``t_from``
+        (:func:`drill.studies.metrics.stickslip_metrics`, the one home of the metrics every study
+        reports): regime, stuck fraction, severity (max − min)/mean of y, limit-cycle period, mean
+        bit speed, peak and RMS top torque, energy supplied ∫ −u z dt.  ``stick_tol`` defaults
+        to the result's own (the bit sticks where |y| <= stick_tol)."""
+        from drill.studies.metrics import stickslip_metrics
+
+        return stickslip_metrics(self.t, self.y, self.z, self.u, t_from=t_from,
+                                 stick_tol=self.stick_tol if stick_tol is None else stick_tol,
+                                 steady_tol=steady_tol)
+
+    def plot(self, kind: str | None = None, **kw):
+        """A matplotlib Figure of this result, drawn by :mod:`drill.plotting.simulation` (nothing
+        is computed here; matplotlib is imported only now):
+
+        * ``"outputs"`` (the default in open loop): y, z and u against t, sticking shaded
+          (:func:`~drill.plotting.simulation.plot_outputs`);
+        * ``"closed_loop"`` (the default in closed loop): w inside ±ψ, e, and v, I, u
+          (:func:`~drill.plotting.simulation.plot_closed_loop`);
+        * ``"energy"``: the discrete energy balance (:func:`~drill.plotting.simulation.plot_energy`);
+        * ``"field"``: the space-time plot of a stored field, ``which="velocity"`` or ``"tau"``
+          (:func:`~drill.plotting.simulation.plot_field`; needs ``store_fields``);
+        * ``"funnel"``: the paper's §5 overview of a funnel run (:func:`drill.plotting.funnel.paper_figure`).
+
+        Keyword arguments go to that function (e.g. ``title``)."""
+        from drill.plotting import funnel as _funnel, simulation as _sim
+
+        kinds = {"outputs": _sim.plot_outputs, "closed_loop": _sim.plot_closed_loop, "energy": _sim.plot_energy,
+                 "field": _sim.plot_field, "funnel": _funnel.paper_figure}
+        if kind is None:
+            kind = "closed_loop" if self.closed_loop else "outputs"
+        if kind not in kinds:
+            raise ValueError(f"kind must be one of {sorted(kinds)} or None, got {kind!r}")
+        return kinds[kind](self, **kw)
 
     def save_npz(self, path) -> None:
         """Write all arrays and the parameters (as JSON) to a compressed ``.npz`` file.

@@ -18,6 +18,13 @@ recipe in ``ScalarLaw``'s docstring).
 """
 from __future__ import annotations
 
+from importlib.metadata import PackageNotFoundError as _NotFound, version as _dist_version
+
+try:  # the version of the distribution that ships monotone and drill (pyproject.toml, the one home)
+    __version__ = _dist_version("drillfunnel")
+except _NotFound:  # the sources run without being installed
+    __version__ = "0+unknown"
+
 from .errors import SolverFailure, NonFiniteError, ConvergenceError
 from .roots import scalar_root, bracketed_roots
 from .operators import (Space, ProductSpace, as_space, ConvexSet, Point, Interval, Box, ProductSet, EmptySet,
