@@ -41,7 +41,7 @@ import sys
 import tempfile
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "save_figure", "write_csv", "TMP_MARK", "output_set",
+__all__ = ["atomic_write", "atomic_path", "save_figure", "figure_options", "FIGURE_FORMATS", "json_ready", "dump_json", "NULL_WHY", "provenance", "set_command_line", "write_csv", "TMP_MARK", "output_set",
            "check_output_set", "MANIFEST", "output_lock", "OutputBusyError", "LOCK_NAME",
            "os_error_message", "show_path", "show_text", "raise_with_path", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
 
@@ -140,14 +140,49 @@ def raise_with_path(exc: BaseException, path) -> None:
         raise OSError(exc.errno, exc.strerror or os.strerror(exc.errno), os.fspath(path)) from exc
 
 
-def save_figure(fig, path, **savefig_kw) -> None:
+#: the figure formats the commands write (``--format``)
+FIGURE_FORMATS = ("png", "pdf", "svg")
+_FIGURES: dict = {"format": None, "dpi": None}
+
+
+@contextlib.contextmanager
+def figure_options(format: str | None = None, dpi: float | None = None) -> Iterator[None]:
+    """Within the block every figure written by :func:`save_figure` is in ``format`` (one of
+    :data:`FIGURE_FORMATS`: the file's extension is changed to it) and at ``dpi`` (raster
+    resolution; for pdf and svg the resolution of embedded images); None keeps what the plotting
+    function asks for (PNG, 110-120 dpi).  ``drill ... --format svg --dpi 200``."""
+    if format is not None and format not in FIGURE_FORMATS:
+        raise ValueError(f"--format must be one of {', '.join(FIGURE_FORMATS)}, got {show_text(format)!r}")
+    if dpi is not None:
+        if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not 10 <= dpi <= 2400:
+            raise ValueError(f"--dpi must be a number in [10, 2400], got {dpi!r}")
+    old = dict(_FIGURES)
+    _FIGURES.update(format=format, dpi=dpi)
+    try:
+        yield
+    finally:
+        _FIGURES.update(old)
+
+
+def save_figure(fig, path, **savefig_kw) -> str:
     """``fig.savefig(path, **savefig_kw)`` through :func:`atomic_write` (the format is taken
-    from the extension of ``path``, as savefig does; without one, matplotlib's default)."""
-    ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower()
+    from the extension of ``path``, as savefig does; without one, matplotlib's default).  Inside
+    :func:`figure_options` its format (the extension of ``path`` replaced) and dpi apply.
+    Returns the path written."""
+    path = os.fspath(path)
+    if _FIGURES["format"] is not None:
+        path = os.path.splitext(path)[0] + "." + _FIGURES["format"]
+        savefig_kw["format"] = _FIGURES["format"]
+    if _FIGURES["dpi"] is not None:
+        savefig_kw["dpi"] = _FIGURES["dpi"]
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
     if ext and "format" not in savefig_kw:
         savefig_kw["format"] = ext
+    if savefig_kw.get("format", "png") != "png":
+        savefig_kw.pop("pil_kwargs", None)      # PNG's compression options
     with atomic_write(path, "wb") as fh:
         fig.savefig(fh, **savefig_kw)
+    return path
 
 
 def write_csv(path, rows, cols) -> None:
@@ -163,6 +198,96 @@ def write_csv(path, rows, cols) -> None:
 
 
 # ----------------------------------------------------------------------------------------------
+# JSON that is JSON, and where it came from
+# ----------------------------------------------------------------------------------------------
+#: what a null in a written JSON file means where the value was a number (``null_values``)
+NULL_WHY = ("JSON has no Infinity or NaN: a non-finite number is written as null, and the entry "
+            "'null_values' lists each one's path and value (inf, -inf or nan)")
+
+
+def json_ready(obj, where: str = "", nulls: dict | None = None):
+    """``obj`` as plain JSON values: mappings with string keys, lists, str, bool, int, finite
+    floats and None; numpy scalars and arrays as numbers and lists; a non-finite float becomes
+    None and its path (``a.b[2]``) goes into ``nulls`` with its value ("inf", "-inf", "nan");
+    anything else as ``str``."""
+    import math
+
+    if nulls is None:
+        nulls = {}
+    if isinstance(obj, dict) or (hasattr(obj, "items") and hasattr(obj, "keys")):
+        return {str(k): json_ready(v, f"{where}.{k}" if where else str(k), nulls) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v, f"{where}[{i}]", nulls) for i, v in enumerate(obj)]
+    if isinstance(obj, (str, bool)) or obj is None:
+        return obj
+    if isinstance(obj, int):
+        return obj
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover
+        np = None
+    if np is not None:
+        if isinstance(obj, np.ndarray):
+            return json_ready(obj.tolist(), where, nulls)
+        if isinstance(obj, np.bool_):
+            return bool(obj)
+        if isinstance(obj, np.integer):
+            return int(obj)
+    if isinstance(obj, float) or (np is not None and isinstance(obj, np.floating)):
+        f = float(obj)
+        if math.isfinite(f):
+            return f
+        nulls[where or "(value)"] = "nan" if f != f else ("inf" if f > 0 else "-inf")
+        return None
+    return str(obj)
+
+
+def dump_json(obj, fh, *, indent: int | None = 2) -> None:
+    """``json.dump`` of :func:`json_ready` ``(obj)``: strict JSON (``allow_nan=False``: never
+    ``Infinity`` or ``NaN``); a mapping whose numbers were non-finite gets ``null_values`` =
+    ``{"why": NULL_WHY, "entries": {path: value}}``."""
+    nulls: dict = {}
+    data = json_ready(obj, "", nulls)
+    if nulls and isinstance(data, dict):
+        data["null_values"] = {"why": NULL_WHY, "entries": nulls}
+    json.dump(data, fh, indent=indent, allow_nan=False)
+
+
+_COMMAND: list[str] | None = None
+
+
+def set_command_line(argv) -> None:
+    """The command line that :func:`provenance` records (``drill.cli.main`` sets it)."""
+    global _COMMAND
+    _COMMAND = [str(a) for a in argv]
+
+
+def provenance(config=None, **inputs) -> dict:
+    """Where a result came from, for every ``summary.json``: the toolkit version
+    (``drill.__version__``), Python and numpy versions, the command line (``drill ...`` when run
+    by the command, else ``sys.argv``), the UTC time, the config as run (``config``: the TOML
+    table as read, or the inputs of a function) and the other ``inputs``."""
+    import platform
+    import time as _time
+
+    import numpy as np
+
+    try:
+        import drill
+
+        version = drill.__version__
+    except Exception:   # noqa: BLE001 - provenance never stops a run  # pragma: no cover
+        version = "0+unknown"
+    out = {"drill_version": version, "python": platform.python_version(), "numpy": np.__version__,
+           "command": list(_COMMAND) if _COMMAND is not None else list(sys.argv),
+           "cwd": os.getcwd(), "time_utc": _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())}
+    if config is not None:
+        out["config"] = config
+    out.update(inputs)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
 # a run's output set: all files or none
 # ----------------------------------------------------------------------------------------------
 MANIFEST = "manifest.json"
@@ -171,6 +296,7 @@ files of the set.  Its absence, or a file that disagrees with it, marks an incom
 
 
 _STAGE_PREFIX = ".drill-set."
+_BACKUP_PREFIX = ".drill-old."
 
 
 @contextlib.contextmanager
@@ -178,32 +304,85 @@ def output_set(directory) -> Iterator[str]:
     """``with output_set(DIR) as stage: write every file of the set into stage``.
 
     The files are written into a hidden staging directory inside ``DIR`` (same file system).
-    Only when the block ends without an exception are they moved into ``DIR``: the old
-    ``manifest.json`` is removed first, each file is ``os.replace``-d onto its name, and the new
-    ``manifest.json`` (names and sizes) is written last, atomically.  A failure while writing
-    (disk full, read-only file system, a bug) therefore leaves the earlier set in ``DIR`` as it was
-    -- never new files beside old ones -- and removes the staging directory; a kill during the
-    moves leaves a set without manifest, which :func:`check_output_set` reports.  The staging
-    directory of a killed run is removed by the next ``output_set`` into ``DIR``: hold
-    :func:`output_lock` on ``DIR`` around it (as ``drill simulate`` does)."""
+    Only when the block ends without an exception is the set installed, as a whole
+    (:func:`_install`): the earlier set -- the files its ``manifest.json`` lists, and any file the
+    new set replaces -- is moved aside into a hidden backup directory, the new files are moved in,
+    the new ``manifest.json`` (names and sizes) is written last, and the backup is removed.  So
+    a member of the earlier set that the new one lacks (``simulation.png`` of a run with plots,
+    rerun with ``--no-plots``) does not stay beside the new set.  A failure while writing (disk
+    full, read-only file system, a bug) leaves the earlier set in ``DIR`` as it was and removes
+    the staging directory; a failure while installing (a directory where a file of the set goes,
+    an immutable old file) is refused before anything moves or rolled back, the earlier set
+    restored; a kill during the moves leaves a set without manifest, which
+    :func:`check_output_set` reports.  Files in ``DIR`` that no manifest lists (the user's) are
+    never touched.  The staging and backup directories of a killed run are removed by the next
+    ``output_set`` into ``DIR``: hold :func:`output_lock` on ``DIR`` around it (as ``drill
+    simulate`` does)."""
     directory = os.fspath(directory)
     os.makedirs(directory, exist_ok=True)
     for old in os.listdir(directory):  # left by a killed run (the caller holds the directory's lock)
-        if old.startswith(_STAGE_PREFIX) and old.endswith(TMP_MARK):
+        if old.startswith((_STAGE_PREFIX, _BACKUP_PREFIX)) and old.endswith(TMP_MARK):
             shutil.rmtree(os.path.join(directory, old), ignore_errors=True)
     stage = tempfile.mkdtemp(prefix=_STAGE_PREFIX, suffix=TMP_MARK, dir=directory)
     try:
         yield stage
-        names = sorted(os.listdir(stage))
-        files = {n: os.path.getsize(os.path.join(stage, n)) for n in names}
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(os.path.join(directory, MANIFEST))
-        for n in names:
-            os.replace(os.path.join(stage, n), os.path.join(directory, n))
-        with atomic_write(os.path.join(directory, MANIFEST), "w") as fh:
-            json.dump({"files": files}, fh, indent=1, sort_keys=True)
+        _install(directory, stage)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _listed(directory: str) -> list[str]:
+    """The member names of the set now in ``directory`` (its manifest's; none without one)."""
+    try:
+        with open(os.path.join(directory, MANIFEST)) as fh:
+            files = json.load(fh).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return []
+    if not isinstance(files, dict):
+        return []
+    return [n for n in files if isinstance(n, str) and n and os.path.basename(n) == n and n not in (".", "..")]
+
+
+def _install(directory: str, stage: str) -> None:
+    """Replace the output set in ``directory`` by the files of ``stage`` as a whole (see
+    :func:`output_set`)."""
+    names = sorted(os.listdir(stage))
+    files = {n: os.path.getsize(os.path.join(stage, n)) for n in names}
+    for n in names + [MANIFEST]:   # refused before anything moves
+        p = os.path.join(directory, n)
+        if os.path.isdir(p) and not os.path.islink(p):
+            raise ValueError(f"{show_path(p)} is a directory where the output set writes a file; remove it "
+                             "or choose another --out (the earlier set is unchanged)")
+    aside = [n for n in dict.fromkeys(_listed(directory) + names + [MANIFEST])
+             if os.path.lexists(os.path.join(directory, n)) and not os.path.isdir(os.path.join(directory, n))]
+    backup = tempfile.mkdtemp(prefix=_BACKUP_PREFIX, suffix=TMP_MARK, dir=directory)
+    moved_out: list[str] = []
+    moved_in: list[str] = []
+    try:
+        for n in aside:
+            os.rename(os.path.join(directory, n), os.path.join(backup, n))
+            moved_out.append(n)
+        for n in names:
+            os.rename(os.path.join(stage, n), os.path.join(directory, n))
+            moved_in.append(n)
+        with atomic_write(os.path.join(directory, MANIFEST), "w") as fh:
+            json.dump({"files": files}, fh, indent=1, sort_keys=True)
+    except BaseException as exc:
+        restored = True
+        for n in moved_in:
+            with contextlib.suppress(OSError):
+                os.remove(os.path.join(directory, n))
+        for n in moved_out:
+            try:
+                os.rename(os.path.join(backup, n), os.path.join(directory, n))
+            except OSError:
+                restored = False
+        if restored:
+            shutil.rmtree(backup, ignore_errors=True)
+        raise_with_path(exc, directory)
+        raise
+    shutil.rmtree(backup, ignore_errors=True)
+    _fsync_dir(directory)
 
 
 def check_output_set(directory) -> dict[str, int]:

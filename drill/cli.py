@@ -40,6 +40,14 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
+def _figure_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("figures")
+    g.add_argument("--format", choices=["png", "pdf", "svg"], default=None,
+                   help="figure format (default png)")
+    g.add_argument("--dpi", type=float, default=None, metavar="DPI",
+                   help="figure resolution in dots per inch, 10-2400 (default 110-120; pdf/svg: embedded images)")
+
+
 def _sweep_kw(a) -> dict:
     if a.workers is not None and a.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {a.workers}")
@@ -77,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "staggered PDE scheme), characteristics (exact transport), clarabel, monotone, ... "
                         "(default: pde for oracle, characteristics for measured mode)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
+    p.add_argument("--no-plots", action="store_true", help="no figures (summary.json and result.npz only)")
+    _figure_options(p)
 
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
                        description="Run one simulation described by a TOML file (string sections, "
@@ -87,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarsen dt and cells by 4 for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="write data only")
+    _figure_options(p)
 
     p = sub.add_parser("converge", help="mesh-refinement convergence study (time, space, joint)",
                        description="Mesh-refinement convergence study for the case in CONFIG and its "
@@ -101,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="fewer refinement levels (< 1 minute)")
     _sweep_options(p)
+    _figure_options(p)
 
     p = sub.add_parser("compare-controllers", help="stick-slip controllers side by side: PI, SoftTorque, ZTorque, FC",
                        description="The four top-drive controllers (stiff PI speed loop, SoftTorque, ZTorque "
@@ -111,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarse maps and short runs (< 1 minute)")
     _sweep_options(p)
+    _figure_options(p)
 
     p = sub.add_parser("stickslip", help="stick-slip study: set-valued vs regularised friction, regime map",
                        description="Stick-slip study at the bit: set-valued Coulomb against the "
@@ -122,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
     _sweep_options(p)
+    _figure_options(p)
 
     p = sub.add_parser("fieldscale", help="field-scale case: 2000 m steel string, pipe + BHA",
                        description="Field-scale case: a 2000 m string of steel drill pipe and collars "
@@ -133,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
     p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
+    _figure_options(p)
 
     p = sub.add_parser("fieldcase", help="off-bottom start-up of a deviated well (Aarsnes & Shor 2018)",
                        description="Field case: the start-up from rest of a string in a surveyed well "
@@ -148,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cells", type=int, default=None, help="override numerics.cells")
     p.add_argument("--dt", type=float, default=None, help="override numerics.dt")
     p.add_argument("--T", type=float, default=None, help="override numerics.T")
+    _figure_options(p)
 
     p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",
                        description="Sweep a TOML run config over a grid of values: each --set KEY=V1,V2,.. "
@@ -169,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "DIR/report.md and DIR/report.html.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="reduced runs")
+    _figure_options(p)
 
     p = sub.add_parser("bench", help="benchmarks against the paper's method of lines (and Siconos)",
                        description="Measure the toolkit against the paper's own numerical method "
@@ -186,7 +203,7 @@ def _cmd_reproduce(a) -> int:
     from drill.studies.reproduce import reproduce_paper
 
     kw = {} if a.solver is None else {"solver": a.solver}
-    s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
+    s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, figures=not a.no_plots, **kw)
     print(f"l = {s['length']:g}, {s['mode']} mode ({s.get('solver', '')} plant): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f} (y_ref = {s.get('yref', 5.0):g}), "
           f"T = {s['T']:g}, dt = {s['dt']:g}, cells = {s['cells']}, wall {s['wall_s']:.2f} s")
@@ -205,12 +222,25 @@ def _cmd_simulate(a) -> int:
     from drill.studies import run_config
 
     summary = run_config(a.config, a.out, quick=a.quick, plots=not a.no_plots)
-    _print_summary(summary)
+    print(_simulate_line(summary))
     _print_written(a.out)
     if summary.get("failed"):
         print(f"drill {a.command}: {NUMERICAL}: {summary['failure']}; the run is in {a.out}", file=sys.stderr)
         return 1
     return 0
+
+
+def _simulate_line(s: dict) -> str:
+    """The short summary of ``drill simulate`` (summary.json has the rest)."""
+    def num(k):
+        v = s.get(k)
+        return f"{v:.6g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else "?"
+
+    state = "FAILED: " + str(s.get("failure")) if s.get("failed") else "ok"
+    loop = f", funnel held: {s['funnel_held']}" if "funnel_held" in s else ""
+    return (f"{s.get('title') or 'run'}: {state}{loop}; T = {num('T')}, dt = {num('dt')}, {s.get('steps', '?')} steps, "
+            f"{s.get('solver', '?')} plant, cells = {s.get('cells')}; y(T) = {num('y_final')}, y in [{num('y_min')}, "
+            f"{num('y_max')}], sticking {num('stick_time')} s; wall {num('wall_s_total')} s")
 
 
 def _cmd_converge(a) -> int:
@@ -268,8 +298,17 @@ def _cmd_fieldcase(a) -> int:
     from drill.studies.fieldcase_io import fieldcase_study
 
     summary, res = fieldcase_study(a.config, a.out, quick=a.quick, solver=a.solver, cells=a.cells, dt=a.dt, T=a.T)
-    _print_summary({k: summary[k] for k in ("status", "reason", "plant", "cells", "analytics", "measured",
-                                            "comparison") if k in summary})
+    an, me = summary.get("analytics") or {}, summary.get("measured") or {}
+
+    def num(d, k, fmt=".4g"):
+        v = d.get(k)
+        return format(v, fmt) if isinstance(v, (int, float)) and not isinstance(v, bool) else "n/a"
+
+    print(f"{summary.get('status', '?')}{': ' + summary['reason'] if summary.get('reason') else ''}; "
+          f"{summary.get('plant', '?')}, cells = {summary.get('cells')}; motor torque band "
+          f"[{num(me, 'torque_min')}, {num(me, 'torque_max')}] N m against the analytic "
+          f"[{num(an, 'band_low')}, {num(an, 'band_high')}]; period {num(me, 'period')} s against "
+          f"{num(an, 'period')} s; stuck fraction {num(me, 'stuck_fraction', '.3f')} (summary.json has the rest)")
     _print_written(a.out)
     if res.failed:
         print(f"drill fieldcase: the run failed: {res.reason}", file=sys.stderr)
@@ -305,8 +344,8 @@ def _cmd_bench(a) -> int:
     from drill.bench.harness import run_bench
 
     report = run_bench(a.out, quick=a.quick)
-    print(report.markdown())
-    print(f"wrote {report.json_path} and {report.md_path}")
+    print(_bench_lines(report))
+    print(f"wrote {report.json_path} and {report.md_path} (the tables)")
     errors = report.data.get("errors") or {}
     if errors:   # a section whose runs failed has no figure: the bench did not do its job
         print(f"drill {a.command}: {len(errors)} section(s) failed: "
@@ -314,6 +353,27 @@ def _cmd_bench(a) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def _bench_lines(report) -> str:
+    """The short summary of ``drill bench``: how many figures pass, fall short or are reported
+    only, and the ones that fall short (bench.md has the tables)."""
+    from drill.bench.report import figures
+
+    try:
+        rows = figures(report.data)
+    except Exception:   # noqa: BLE001 - the summary never hides the files  # pragma: no cover
+        return "bench finished (see bench.md)"
+    def verdict(r):
+        return r.get("status") if isinstance(r, dict) else getattr(r, "status", None)
+
+    states = [verdict(r) for r in rows]
+    short = [r for r, v in zip(rows, states) if v == "FALL SHORT"]
+    line = (f"bench: {states.count('PASS')} figures pass, {len(short)} fall short, {states.count('n/a')} reported only")
+    for r in short[:10]:
+        name = r.get("name") if isinstance(r, dict) else getattr(r, "name", "?")
+        line += f"\n  falls short: {name}"
+    return line
 
 
 def _one_line(exc: BaseException) -> str:
@@ -332,6 +392,50 @@ def _print_written(out: str) -> None:
     print(f"wrote {out}: " + ", ".join(files + dirs))
 
 
+#: the compiled kernels whose numba cache files (``<module>.<function>-<line>.pyXY.nbi``) tell a
+#: warm cache from a cold one: the banded engine's, which every run on the PDE grid compiles
+_KERNELS = (("monotone", "solvers/banded/kernels"),)
+
+
+def _kernel_cache_cold() -> bool:
+    """Whether numba has no cache of the banded kernels yet (no ``.nbi`` index in their
+    ``__pycache__`` or under ``NUMBA_CACHE_DIR``): the first run then compiles them."""
+    import glob
+    import importlib.util
+
+    for pkg, rel in _KERNELS:
+        spec = importlib.util.find_spec(pkg)     # a top-level package: found, not imported
+        if spec is None or not spec.submodule_search_locations:
+            return False
+        base = os.path.join(list(spec.submodule_search_locations)[0], os.path.dirname(rel))
+        stem = os.path.basename(rel)
+        where = [os.path.join(base, "__pycache__")]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            where.append(os.path.join(os.environ["NUMBA_CACHE_DIR"], "**"))
+        if any(glob.glob(os.path.join(w, f"{stem}.*.nbi"), recursive=True) for w in where):
+            return False
+    return True
+
+
+_ANNOUNCED = False
+
+
+def _announce_compile() -> None:
+    """Say once, on stderr, that the first run compiles the numerical kernels (numba; about 10 s,
+    then cached): a silent pause of that length looks like a hang."""
+    global _ANNOUNCED
+    if _ANNOUNCED:
+        return
+    _ANNOUNCED = True
+    try:
+        cold = _kernel_cache_cold()
+    except (OSError, ValueError, ImportError):   # pragma: no cover - an unusual installation
+        return
+    if cold:
+        print("drill: compiling the numerical kernels (numba, once: about 10 s; cached for later runs)",
+              file=sys.stderr, flush=True)
+
+
 def _suggest_subcommand(argv: Sequence[str]) -> str | None:
     """'unknown subcommand X; did you mean Y?' for a misspelt subcommand, else None."""
     import difflib
@@ -342,11 +446,6 @@ def _suggest_subcommand(argv: Sequence[str]) -> str | None:
     close = difflib.get_close_matches(first, list(_COMMANDS), n=1, cutoff=0.5)
     hint = f"; did you mean '{close[0]}'?" if close else ""
     return f"drill: error: invalid choice: '{first}' (the subcommands are {', '.join(_COMMANDS)}){hint}"
-
-
-def _print_summary(summary) -> None:
-    if isinstance(summary, dict):
-        print(json.dumps(summary, indent=2, default=str))
 
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge": _cmd_converge,
@@ -386,9 +485,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("--resume and --overwrite are mutually exclusive")
     from monotone.errors import SolverFailure  # here, not above: importing monotone costs ~0.5 s (--help)
 
+    from drill._io import figure_options, set_command_line
+
+    set_command_line(["drill"] + argv)           # the provenance of every summary.json
     t0 = time.perf_counter()
     try:
-        rc = _COMMANDS[a.command](a)
+        _announce_compile()
+        with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
+            rc = _COMMANDS[a.command](a)
     except ValueError as exc:   # first: a FunnelAssumptionError is bad input (and a FunnelViolation)
         print(f"drill {a.command}: error: {_one_line(exc)} ({BAD_INPUT})", file=sys.stderr)
         return 2

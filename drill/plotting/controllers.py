@@ -22,7 +22,7 @@ def _plt():
     return plt
 
 
-def plot_controller_regimes(rows: list[dict], string: str, path: str) -> None:
+def plot_controller_regimes(rows: list[dict], string: str, path: str) -> str:
     """One panel per controller: the regime of every (target, μ_s) case (marker), coloured by the
     severity, with the predicted boundary r*(μ_s) where the bit's negative slope equals ΓZ."""
     plt = _plt()
@@ -44,11 +44,11 @@ def plot_controller_regimes(rows: list[dict], string: str, path: str) -> None:
     axes[0, -1].legend(fontsize=6, loc="best")
     fig.suptitle(f"regimes of the {string} string (second half of each run)", fontsize=9)
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
+    return save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
-def plot_controller_series(series: dict, study: dict, path: str) -> None:
+def plot_controller_series(series: dict, study: dict, path: str) -> str:
     """Bit speed (top row) and top torque −u (bottom row), every controller, one column per string."""
     plt = _plt()
     names = list(series)
@@ -77,5 +77,5 @@ def plot_controller_series(series: dict, study: dict, path: str) -> None:
         axes[1, j].set_xlabel("t [s]")
         axes[0, j].legend(fontsize=7)
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
+    return save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -24,7 +24,7 @@ def _label(res) -> str:
     return f"{res.plant}, {res.cells} cells, dt = {c.dt:g} s; friction {law}, {c.wellbore.form} side force"
 
 
-def plot_startup(res, path: str) -> None:
+def plot_startup(res, path: str) -> str:
     """Motor torque [kN m] with τ_m and the band; top and bit speed [rpm] with the set-point."""
     fig = agg_figure((11.0, 6.6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
@@ -46,10 +46,10 @@ def plot_startup(res, path: str) -> None:
     ax2.set_xlabel("t [s]")
     ax2.set_ylabel("speed [rpm]")
     ax2.legend(loc="upper right", fontsize=8)
-    save_figure(fig, path)
+    return save_figure(fig, path)
 
 
-def plot_profiles(res, path: str) -> None:
+def plot_profiles(res, path: str) -> str:
     """Torque [kN m] and speed [rpm] along the string at :meth:`FieldCaseResult.instants`."""
     inst = res.instants()
     fig = agg_figure((11.0, 6.0))
@@ -66,4 +66,4 @@ def plot_profiles(res, path: str) -> None:
     ax2.set_xlabel("speed [rpm]")
     ax1.legend(fontsize=8)
     ax1.set_title(_label(res), fontsize=8)
-    save_figure(fig, path)
+    return save_figure(fig, path)

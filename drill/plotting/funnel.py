@@ -186,14 +186,13 @@ def paper_figure(result, title: str = ""):
 
 def save_figures(result, out, title: str = "") -> list[str]:
     """Write overview.png, tracking.png, funnel.png, input.png, integrator.png, error.png to ``out``
-    (Agg figures outside pyplot, fixed margins: one draw per figure)."""
+    (Agg figures outside pyplot, fixed margins: one draw per figure; another format inside
+    :func:`drill._io.figure_options`); returns the paths written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     fig = _overview(agg_figure((14, 7)), result, title)
-    p = out / "overview.png"
-    save_figure(fig, p, **_PNG)
-    paths.append(str(p))
+    paths.append(save_figure(fig, out / "overview.png", **_PNG))
     for name, fn in (("tracking", plot_tracking), ("funnel", plot_funnel), ("input", plot_input),
                      ("integrator", plot_integrator), ("error", plot_error)):
         fig = agg_figure((7, 4))
@@ -206,7 +205,5 @@ def save_figures(result, out, title: str = "") -> list[str]:
                 full = f"{ax.get_title()}\n{title}"
                 fig.subplots_adjust(top=0.86)
             ax.set_title(full)
-        p = out / f"{name}.png"
-        save_figure(fig, p, **_PNG)
-        paths.append(str(p))
+        paths.append(save_figure(fig, out / f"{name}.png", **_PNG))
     return paths

@@ -20,7 +20,7 @@ def _subplots(nrows: int = 1, ncols: int = 1, *, figsize, **kw):
     return fig, fig.subplots(nrows, ncols, **kw)
 
 
-def plot_convergence(res, path: str, title: str = "") -> None:
+def plot_convergence(res, path: str, title: str = "") -> str:
     """Log-log error against the mesh parameter (dt for time/joint, Δξ for space), one panel for
     the energy-norm error sup_t‖x_h − x‖_X and one for sup_t |y_h − y|, with order-1 and
     order-1/2 guide slopes."""
@@ -56,10 +56,10 @@ def plot_convergence(res, path: str, title: str = "") -> None:
                    borderaxespad=0.0)
     fig.suptitle((title + "\n" if title else "") + f"reference: {res.reference}", fontsize=9)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)
 
 
-def plot_stickslip_laws(res, path: str) -> None:
+def plot_stickslip_laws(res, path: str) -> str:
     """Set-valued Coulomb vs regularised ε: stuck time fraction and creep speed (measured and
     predicted ε r/√(1−r²)) against ε, and the cost per simulated second."""
     fig, axes = _subplots(1, 3, figsize=(13, 3.8))
@@ -88,10 +88,10 @@ def plot_stickslip_laws(res, path: str) -> None:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=6)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)
 
 
-def plot_limit_cycles(res, path: str) -> None:
+def plot_limit_cycles(res, path: str) -> str:
     """Bit and top velocity under the rotary drive for the set-valued Stribeck law and the
     paper's regularised Stribeck law: torsional stick-slip limit cycles."""
     n = len(res.series)
@@ -111,10 +111,10 @@ def plot_limit_cycles(res, path: str) -> None:
         for ax in axes[i]:
             ax.grid(alpha=0.3)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)
 
 
-def plot_regime_map(res, path: str) -> None:
+def plot_regime_map(res, path: str) -> str:
     """Regimes (sticking / stick-slip / pure slip) over rotary speed Ω and static friction level
     μ_s, coloured by the stuck fraction of the second half of each run."""
     rows = res.regime_map
@@ -135,10 +135,10 @@ def plot_regime_map(res, path: str) -> None:
     ax.set_title("set-valued Stribeck bit under a torque-limited rotary drive", fontsize=9)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)
 
 
-def plot_fieldscale(run, closed, path: str) -> None:
+def plot_fieldscale(run, closed, path: str) -> str:
     """Field-scale string: bit/top speed and top torque in open loop; bit speed and the funnel
     in closed loop (if run)."""
     ncol = 2 if closed is not None else 1
@@ -166,10 +166,10 @@ def plot_fieldscale(run, closed, path: str) -> None:
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)
 
 
-def plot_fieldscale_sections(closed, yref: float, path: str) -> None:
+def plot_fieldscale_sections(closed, yref: float, path: str) -> str:
     """Funnel loop on the sectioned pipe + collars string (outside Theorem 4.1): bit and top
     speed against y_ref, w inside ±ψ, and the correction I."""
     fig, axes = _subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -192,10 +192,10 @@ def plot_fieldscale_sections(closed, yref: float, path: str) -> None:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)
 
 
-def plot_simulation(res, path: str, title: str = "") -> None:
+def plot_simulation(res, path: str, title: str = "") -> str:
     """y, z and u of a :class:`~drill.result.SimulationResult`; in closed loop also w with ±ψ."""
     n = 3 if res.closed_loop else 2
     fig, axes = _subplots(n, 1, figsize=(8, 2.4 * n), sharex=True)
@@ -217,4 +217,4 @@ def plot_simulation(res, path: str, title: str = "") -> None:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    save_figure(fig, path, dpi=120)
+    return save_figure(fig, path, dpi=120)

@@ -17,10 +17,10 @@ import numpy as np
 
 from monotone.numbers import integer
 
-from drill._io import atomic_write, output_lock, output_set, show_path, show_text
+from drill._io import atomic_write, dump_json, output_lock, output_set, provenance, show_path, show_text
 from drill.numerics.pipeline import check as check_run_plan
 from drill.simulation import simulate
-from drill.studies.config import load_config, parse_config, read_toml
+from drill.studies.config import parse_config, read_toml
 from drill.studies.sweep import SweepResult, run_sweep
 from drill.studies.verdict import run_verdict
 
@@ -53,7 +53,11 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     ``quick`` the numerics are coarsened by :func:`quick_numerics` and the summary's ``quick``
     entry says which values were changed (T is never changed)."""
 
-    cfg = load_config(path)
+    data = read_toml(path)
+    try:
+        cfg = parse_config(json.loads(json.dumps(data)), source=str(path))
+    except ValueError as exc:
+        raise ValueError(f"{show_path(path)}: {exc}") from None
     check_unread(cfg)
     kw = cfg.simulate_kwargs()
     changed: dict = {}
@@ -69,13 +73,14 @@ def run_config(path: str, out: str, *, quick: bool = False, plots: bool = True) 
     if res.closed_loop:
         summary["funnel_held"] = bool(np.all(np.abs(res.w) < res.psi))
     summary.update(run_verdict(res).as_dict())      # non-finite or left the funnel: drill simulate exits 1
+    summary["provenance"] = provenance(data, config_path=os.path.abspath(path), quick=bool(quick))
     with output_lock(out, f"drill simulate {os.path.basename(path)}"), output_set(out) as stage:
         res.save_npz(os.path.join(stage, "result.npz"))
         df = res.to_pandas()
         with atomic_write(os.path.join(stage, "timeseries.csv"), "w", newline="") as fh:
             df.to_csv(fh)
         with atomic_write(os.path.join(stage, "summary.json"), "w") as fh:
-            json.dump(summary, fh, indent=2, default=str)
+            dump_json(summary, fh)
         if plots:
             from drill.plotting.studies import plot_simulation
 

@@ -220,9 +220,7 @@ def compare_controllers(out: str, *, quick: bool = False, workers: int | None = 
 
         for name in ("unit", "field"):
             pth = os.path.join(out, f"controllers_regimes_{name}.png")
-            plot_controller_regimes([r for r in res.rows if r["string"] == name], name, pth)
-            res.files.append(pth)
+            res.files.append(plot_controller_regimes([r for r in res.rows if r["string"] == name], name, pth))
         pth = os.path.join(out, "controllers_series.png")
-        plot_controller_series(series, CONTROLLER_STUDY, pth)
-        res.files.append(pth)
+        res.files.append(plot_controller_series(series, CONTROLLER_STUDY, pth))
     return res

@@ -411,8 +411,7 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
     if plots:
         from drill.plotting.studies import plot_convergence
 
-        res.png_path = os.path.join(out, "convergence.png")
-        plot_convergence(res, res.png_path, title=cfg.title)
+        res.png_path = plot_convergence(res, os.path.join(out, "convergence.png"), title=cfg.title)
     return res
 
 

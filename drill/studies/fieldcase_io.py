@@ -227,10 +227,9 @@ def fieldcase_study(config: str, out: str, *, quick: bool = False, **overrides) 
     ``timeseries.csv`` (t, motor torque, top and bit speed, set-point), ``profiles.npz`` (the stored
     profiles), ``startup.png`` and ``profiles.png``.  Returns (summary, result); a failed run is written
     too (status "failed" and the reason) — the command then exits 1."""
-    import json
     import os
 
-    from drill._io import atomic_write, output_lock, output_set, write_csv
+    from drill._io import atomic_write, dump_json, output_lock, output_set, provenance, write_csv
     from drill.plotting.fieldcase import plot_profiles, plot_startup
 
     case = config if isinstance(config, FieldCase) else load_fieldcase(config)
@@ -241,9 +240,12 @@ def fieldcase_study(config: str, out: str, *, quick: bool = False, **overrides) 
     res = run_fieldcase(case, **kw)
     summary = res.summary()
     summary["quick"] = bool(quick)
+    summary["provenance"] = provenance(read_toml(config, "field-case config") if not isinstance(config, FieldCase)
+                                       else repr(config), config_path=None if isinstance(config, FieldCase)
+                                       else os.path.abspath(config), quick=bool(quick), overrides=kw)
     with output_lock(out, "drill fieldcase"), output_set(out) as stage:
         with atomic_write(os.path.join(stage, "summary.json"), "w") as fh:
-            json.dump(summary, fh, indent=2, default=str)
+            dump_json(summary, fh)
         cols = ("t_s", "motor_torque_Nm", "top_speed_rad_s", "bit_speed_rad_s", "target_rad_s")
         data = (res.t, res.motor_torque, res.top_speed, res.bit_speed, res.target)
         write_csv(os.path.join(stage, "timeseries.csv"),

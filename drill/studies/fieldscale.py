@@ -5,7 +5,6 @@ Theorem 4.1).
 """
 from __future__ import annotations
 
-import json
 import os
 import time
 import warnings
@@ -13,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from drill._io import atomic_write, progress_bar, write_csv
+from drill._io import atomic_write, dump_json, progress_bar, provenance, write_csv
 from drill.studies.config import load_config
 from drill.studies.metrics import cycle_period
 from drill.studies.verdict import RunVerdict, run_verdict
@@ -175,8 +174,9 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
                                                 closed_s.psi, closed_s.I)],
                ["t", "y", "z", "u", "w", "psi", "I"])
     summary["failed_runs"] = failed_runs(summary)
+    summary["provenance"] = provenance({"config": os.path.abspath(config or FIELD_CONFIG), "quick": bool(quick)})
     with atomic_write(os.path.join(out, "fieldscale.json"), "w") as fh:
-        json.dump(summary, fh, indent=2, default=float)
+        dump_json(summary, fh)      # a non-finite number is null, listed in null_values
     bar.update()
     if plots:
         from drill.plotting.studies import plot_fieldscale, plot_fieldscale_sections

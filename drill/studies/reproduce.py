@@ -15,7 +15,6 @@ the command prints it; pass ``--k`` above the threshold to run it.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from drill.presets import paper as paper_preset
-from drill._io import atomic_write, progress_bar
+from drill._io import FIGURE_FORMATS, atomic_write, dump_json, output_lock, output_set, progress_bar, provenance, show_path
 from drill.control.closed_loop import funnel_check, simulate_closed_loop
 from drill.errors import SolverFailure
 
@@ -121,17 +120,20 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "warnings": sorted({str(w.message) for w in caught}),
         "paper_notes": PAPER_NOTES,
     }
-    out.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out / "result.npz", "wb") as fh:
-        np.savez_compressed(fh, t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
-                            psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
-    if figures:
-        from drill.plotting.funnel import save_figures
+    summary["provenance"] = provenance({"case": "paper", "length": length, "mode": mode, "k": k, "solver": solver,
+                                        "damping": damping, "quick": bool(quick), "figures": bool(figures)})
+    # the set (result.npz, the figures, summary.json) replaces an earlier one as a whole (drill._io.output_set)
+    with output_lock(out, f"drill reproduce paper l = {length:g} {mode}"), output_set(out) as stage:
+        with atomic_write(os.path.join(stage, "result.npz"), "wb") as fh:
+            np.savez_compressed(fh, t=res.t, y=res.y, z=res.z, u=res.u, v=res.v, e=res.e, w=res.w,
+                                psi=res.psi, I=res.I, yref=res.diagnostics["yref"])
+        if figures:
+            from drill.plotting.funnel import save_figures
 
-        title = f"l = {length:g}, {mode} mode" + ("" if damping else ", F_d = 0 (Table 1's F_d dropped)")
-        summary["figures"] = [Path(p).name for p in save_figures(res, out, title=title)]
-    with atomic_write(out / "summary.json", "w") as f:
-        json.dump(summary, f, indent=2, default=float)
+            title = f"l = {length:g}, {mode} mode" + ("" if damping else ", F_d = 0 (Table 1's F_d dropped)")
+            summary["figures"] = [Path(p).name for p in save_figures(res, stage, title=title)]
+        with atomic_write(os.path.join(stage, "summary.json"), "w") as f:
+            dump_json(summary, f)
     return summary
 
 
@@ -149,6 +151,12 @@ def paper_report(out: str, *, quick: bool = False, progress: bool = True) -> str
     runs = [(L, m, {}) for L in (1.0, 10.0) for m in ("oracle", "measured")]
     # the measured mode with Table 1's F_d: the reconstruction carries a defect
     runs += [(L, "measured", {"damping": True}) for L in (1.0, 10.0)]
+    for length, mode, extra in runs:     # the runs are written inside DIR only: never through a link
+        sub = _report_dir(out, length, mode, extra)
+        if os.path.islink(sub) or (os.path.lexists(sub) and not os.path.isdir(sub)):
+            raise ValueError(f"{show_path(sub)} is {'a symbolic link' if os.path.islink(sub) else 'not a directory'}; "
+                             "drill report writes its runs only into directories inside --out (remove it or "
+                             "choose another --out)")
     with progress_bar(len(runs), label="report", unit="run", enabled=progress) as bar:
         for length, mode, extra in runs:
             bar.set_postfix_str(f"l = {length:g}, {mode}" + (", damping" if extra else ""))
@@ -157,9 +165,13 @@ def paper_report(out: str, *, quick: bool = False, progress: bool = True) -> str
     return _write_report(out, rows, quick)
 
 
+def _report_dir(out: str, length: float, mode: str, extra: dict) -> str:
+    return os.path.join(out, f"l{int(length)}_{mode}" + ("_damping" if extra else ""))
+
+
 def _report_run(out: str, length: float, mode: str, extra: dict, quick: bool) -> dict:
     """One run of :func:`paper_report` (its row of the report)."""
-    sub = os.path.join(out, f"l{int(length)}_{mode}" + ("_damping" if extra else ""))
+    sub = _report_dir(out, length, mode, extra)
     k, note = None, ""
     if mode == "measured":
         # Table 1's k = 1 is below the measured-mode threshold 2‖ψ‖∞/c (§4; DESIGN.md):
@@ -180,7 +192,8 @@ def _report_run(out: str, length: float, mode: str, extra: dict, quick: bool) ->
     solver = s.get("solver", "?")
     damping = s.get("damping", solver == "pde")
     s["plant"] = f"{solver}, " + ("F_d = 0.3 arctan (Table 1)" if damping else "F_d = 0")
-    s["figures"] = sorted(f for f in os.listdir(sub) if f.endswith(".png")) if os.path.isdir(sub) else []
+    s["figures"] = (sorted(f for f in os.listdir(sub) if f.rpartition(".")[2] in FIGURE_FORMATS)
+                    if os.path.isdir(sub) else [])
     return s
 
 
@@ -196,9 +209,6 @@ def _write_report(out: str, rows: list[dict], quick: bool) -> str:
     for s in rows:
         md += ["", f"## l = {s['length']:g}, {s['mode']}, {s['plant']}", "", f"status: {s['status']}", ""]
         md += [f"![{f}]({s['dir']}/{f})" for f in s["figures"]]
-    md_path = os.path.join(out, "report.md")
-    with atomic_write(md_path, "w") as fh:
-        fh.write("\n".join(md) + "\n")
     html = ["<!doctype html><html><head><meta charset='utf-8'><title>Paper reproduction</title>",
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
             "td,th{border:1px solid #999;padding:3px 8px}img{max-width:100%}</style></head><body>",
@@ -210,11 +220,14 @@ def _write_report(out: str, rows: list[dict], quick: bool) -> str:
         html.append(f"<h2>l = {s['length']:g}, {s['mode']}, {s['plant']}</h2><p>status: {s['status']}</p>")
         html += [f"<img src='{s['dir']}/{f}' alt='{f}'>" for f in s["figures"]]
     html.append("</body></html>")
-    with atomic_write(os.path.join(out, "report.html"), "w") as fh:
-        fh.write("\n".join(html))
-    with atomic_write(os.path.join(out, "report.json"), "w") as fh:
-        json.dump(rows, fh, indent=2, default=str)
-    return md_path
+    with output_lock(out, "drill report"), output_set(out) as stage:   # the three files as one set
+        with atomic_write(os.path.join(stage, "report.md"), "w") as fh:
+            fh.write("\n".join(md) + "\n")
+        with atomic_write(os.path.join(stage, "report.html"), "w") as fh:
+            fh.write("\n".join(html))
+        with atomic_write(os.path.join(stage, "report.json"), "w") as fh:
+            dump_json(rows, fh)    # a non-finite number is null (drill._io.NULL_WHY)
+    return os.path.join(out, "report.md")
 
 
 def _cell(v) -> str:

@@ -174,7 +174,5 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
 
         for fn, f in ((plot_stickslip_laws, "stickslip_laws.png"), (plot_limit_cycles, "stickslip_limit_cycles.png"),
                       (plot_regime_map, "stickslip_regime_map.png")):
-            pth = os.path.join(out, f)
-            fn(res, pth)
-            res.files.append(pth)
+            res.files.append(fn(res, os.path.join(out, f)))
     return res

@@ -206,6 +206,19 @@ ENTRIES = [
           r"\[output\] has keys \(dir\)"),
     Entry("convergence-levels-many-simulate", sim(cfg(setitem("convergence", {"levels": "many"}))),
           r"convergence\.levels must be a number, got 'many'"),
+    # -- figures ------------------------------------------------------------------------------------
+    Entry("figure-dpi-zero", lambda tp: ["simulate", write(tp, cfg_dict()), "--out", str(tp / "o"), "--dpi", "0"],
+          r"--dpi must be a number in \[10, 2400\], got 0"),
+    Entry("figure-format-unknown", lambda tp: ["simulate", write(tp, cfg_dict()), "--out", str(tp / "o"),
+                                               "--format", "jpg"], r"--format: invalid choice: 'jpg'"),
+    # -- output sets: an earlier set is replaced as a whole or kept -----------------------------------
+    Entry("output-set-file-is-a-directory", lambda tp: _earlier_set(tp, dir_for="summary.json") + [],
+          r"o/summary\.json is a directory where the output set writes a file"),
+    Entry("output-set-install-fails", lambda tp: _earlier_set(tp), r"cannot use the path .*: Operation not permitted",
+          patch=lambda mp: _rename_fails(mp, "timeseries.csv")),
+    # -- writes outside the output folder --------------------------------------------------------------
+    Entry("report-run-dir-a-symlink", lambda tp: _report_with_link(tp),
+          r"o/l1_oracle is a symbolic link; drill report writes its runs only into directories inside --out"),
     Entry("convergence-unknown-key-sweep", sweep(cfg(setitem("convergence", {"levls": 3})), "model.density=1,2"),
           r"unknown key 'levls' in \[convergence\]"),
 ]
@@ -213,14 +226,56 @@ ENTRIES = [
 assert len({e.id for e in ENTRIES}) == len(ENTRIES), "duplicate ids"
 
 
+def _earlier_set(tp, dir_for: str | None = None) -> list[str]:
+    """DIR holding the set of an earlier ``drill simulate`` (and, with ``dir_for``, a directory with
+    a file in it where the rerun writes that member); returns the rerun's command line."""
+    argv = ["simulate", write(tp, cfg_dict()), "--out", str(tp / "o"), "--no-plots"]
+    assert main(argv) == 0
+    if dir_for is not None:
+        os.remove(tp / "o" / dir_for)
+        (tp / "o" / dir_for).mkdir()
+        (tp / "o" / dir_for / "keep").write_text("mine")
+    return ["simulate", write(tp, edited(setitem("numerics.T", 0.2)), "rerun.toml"), "--out", str(tp / "o")]
+
+
+def _rename_fails(mp, name: str):
+    """os.rename refuses to move ``name`` into place (as onto an immutable file): EPERM."""
+    real = os.rename
+
+    def rename(src, dst, **kw):
+        if os.path.basename(os.fspath(dst)) == name and ".drill-set." in os.fspath(src):
+            raise PermissionError(errno.EPERM, os.strerror(errno.EPERM), os.fspath(dst))
+        return real(src, dst, **kw)
+    mp.setattr(os, "rename", rename)
+
+
+def _report_with_link(tp) -> list[str]:
+    (tp / "elsewhere").mkdir()
+    (tp / "elsewhere" / "theirs.txt").write_text("not yours")
+    (tp / "o").mkdir()
+    (tp / "o" / "l1_oracle").symlink_to(tp / "elsewhere", target_is_directory=True)
+    return ["report", "--quick", "--out", str(tp / "o")]
+
+
 def _snapshot(d) -> dict | None:
+    """Every file under ``d`` (not following links) -> its bytes (a link: its target; a FIFO or
+    other special file: its kind); None for a tree without files."""
+    import stat
+
     if not os.path.lexists(d):
         return None
     out = {}
     for root, dirs, files in os.walk(d):
         for n in files + [x for x in dirs if os.path.islink(os.path.join(root, x))]:
             p = os.path.join(root, n)
-            out[os.path.relpath(p, d)] = os.readlink(p) if os.path.islink(p) else open(p, "rb").read()
+            mode = os.lstat(p).st_mode
+            if stat.S_ISLNK(mode):
+                out[os.path.relpath(p, d)] = "link to " + os.readlink(p)
+            elif stat.S_ISREG(mode):
+                with open(p, "rb") as fh:
+                    out[os.path.relpath(p, d)] = fh.read()
+            else:
+                out[os.path.relpath(p, d)] = f"special {stat.S_IFMT(mode):o}"
     return out or None          # an empty directory is no partial file
 
 
@@ -231,7 +286,7 @@ def test_hostile_input_is_refused_naming_it(entry, tmp_path, capsys, monkeypatch
     argv = entry.argv(tmp_path)
     if entry.patch is not None:
         entry.patch(monkeypatch)
-    before = _snapshot(tmp_path / "o")
+    before = _snapshot(tmp_path)         # the output directory and everything beside it
     with time_limit(TIMEOUT_S):
         try:
             rc = main(argv)
@@ -243,4 +298,84 @@ def test_hostile_input_is_refused_naming_it(entry, tmp_path, capsys, monkeypatch
     assert re.search(entry.match, err), err
     assert "Traceback" not in err and "\x1b" not in err
     assert len(err) < 2000, len(err)          # one line; a long path is shortened
-    assert _snapshot(tmp_path / "o") == before, "partial files left in the output directory"
+    assert _snapshot(tmp_path) == before, "partial files left (in the output directory or elsewhere)"
+
+
+def test_catalogue_counts():
+    """The classes of issue 28 each have entries (counted for the note)."""
+    ids = [e.id for e in ENTRIES]
+    for prefix, least in (("budget-", 5), ("config-", 4), ("title-", 3), ("sweep-config-", 4), ("axis-", 5),
+                          ("output-", 4), ("figure-", 2), ("report-", 1)):
+        assert sum(i.startswith(prefix) for i in ids) >= least, prefix
+    assert len(ENTRIES) >= 35
+
+
+# ----------------------------------------------------------------------------------------------
+# what an accepted run leaves: one whole output set, strict JSON with provenance, no lock file
+# ----------------------------------------------------------------------------------------------
+def _no_constants(name):
+    raise AssertionError(f"not JSON: {name}")
+
+
+def test_a_rerun_replaces_the_set_as_a_whole(tmp_path, capsys):
+    """A rerun with --no-plots leaves no figure of the earlier run; the manifest lists the set; no
+    staging, backup or lock file stays."""
+    out = tmp_path / "o"
+    (out).mkdir()
+    (out / "mine.txt").write_text("the user's")           # not in any manifest: never touched
+    c = write(tmp_path, cfg_dict())
+    assert main(["simulate", c, "--out", str(out), "--format", "svg", "--dpi", "50"]) == 0
+    assert (out / "simulation.svg").exists() and not (out / "simulation.png").exists()
+    assert main(["simulate", c, "--out", str(out), "--no-plots"]) == 0
+    assert sorted(os.listdir(out)) == ["manifest.json", "mine.txt", "result.npz", "summary.json", "timeseries.csv"]
+    assert drill._io.check_output_set(out).keys() == {"result.npz", "summary.json", "timeseries.csv"}
+    assert main(["reproduce", "paper", "--quick", "--out", str(tmp_path / "r")]) == 0
+    assert any(n.endswith(".png") for n in os.listdir(tmp_path / "r"))
+    assert main(["reproduce", "paper", "--quick", "--no-plots", "--out", str(tmp_path / "r")]) == 0
+    assert sorted(os.listdir(tmp_path / "r")) == ["manifest.json", "result.npz", "summary.json"]
+    capsys.readouterr()
+
+
+def test_summary_json_is_strict_json_with_provenance(tmp_path, capsys):
+    import json
+
+    c = write(tmp_path, cfg_dict())
+    assert main(["simulate", c, "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first.startswith("tiny: ok; T = 0.1, dt = 0.01, 10 steps") and len(first) < 300   # a short summary
+    for d in ("o",):
+        s = json.loads((tmp_path / d / "summary.json").read_text(), parse_constant=_no_constants)
+        p = s["provenance"]
+        assert p["drill_version"] == __import__("drill").__version__
+        assert p["command"] == ["drill", "simulate", c, "--out", str(tmp_path / "o"), "--no-plots"]
+        assert p["config"] == cfg_dict()          # the config as run
+    assert main(["reproduce", "paper", "--quick", "--no-plots", "--out", str(tmp_path / "r")]) == 0
+    s = json.loads((tmp_path / "r" / "summary.json").read_text(), parse_constant=_no_constants)
+    assert s["provenance"]["config"]["case"] == "paper" and s["provenance"]["command"][:2] == ["drill", "reproduce"]
+    assert not os.path.exists(tmp_path / "o" / drill._io.LOCK_NAME)
+    assert not os.path.exists(tmp_path / "r" / drill._io.LOCK_NAME)
+
+
+def test_non_finite_numbers_are_null_and_listed():
+    import io
+    import json
+
+    import numpy as np
+
+    fh = io.StringIO()
+    drill._io.dump_json({"a": float("inf"), "b": [1.0, np.float64("nan")], "c": {"d": -np.inf}, "e": 2}, fh)
+    d = json.loads(fh.getvalue(), parse_constant=_no_constants)
+    assert d["a"] is None and d["b"] == [1.0, None] and d["c"] == {"d": None} and d["e"] == 2
+    assert d["null_values"]["entries"] == {"a": "inf", "b[1]": "nan", "c.d": "-inf"}
+    assert "Infinity" in d["null_values"]["why"]
+
+
+def test_the_kernel_compile_is_announced_once(tmp_path, capsys, monkeypatch):
+    import drill.cli as cli
+
+    monkeypatch.setattr(cli, "_kernel_cache_cold", lambda: True)
+    monkeypatch.setattr(cli, "_ANNOUNCED", False)
+    c = write(tmp_path, cfg_dict())
+    for _ in range(2):
+        assert main(["simulate", c, "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    assert capsys.readouterr().err.count("compiling the numerical kernels") == 1
