@@ -18,7 +18,6 @@ Heavy imports happen inside the subcommands so that ``drill --help`` is instant.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -356,24 +355,15 @@ def _cmd_bench(a) -> int:
 
 
 def _bench_lines(report) -> str:
-    """The short summary of ``drill bench``: how many figures pass, fall short or are reported
-    only, and the ones that fall short (bench.md has the tables)."""
+    """The short summary of ``drill bench``: one line per figure (its verdict, id and name) and the
+    counts; bench.md has the tables and the measurements."""
     from drill.bench.report import figures
 
-    try:
-        rows = figures(report.data)
-    except Exception:   # noqa: BLE001 - the summary never hides the files  # pragma: no cover
-        return "bench finished (see bench.md)"
-    def verdict(r):
-        return r.get("status") if isinstance(r, dict) else getattr(r, "status", None)
-
-    states = [verdict(r) for r in rows]
-    short = [r for r, v in zip(rows, states) if v == "FALL SHORT"]
-    line = (f"bench: {states.count('PASS')} figures pass, {len(short)} fall short, {states.count('n/a')} reported only")
-    for r in short[:10]:
-        name = r.get("name") if isinstance(r, dict) else getattr(r, "name", "?")
-        line += f"\n  falls short: {name}"
-    return line
+    rows = figures(report.data)
+    states = [r["status"] for r in rows]
+    lines = [f"  {r['status']:>10}  {r['id']} {r['name']}" for r in rows]
+    return "\n".join([f"bench: {states.count('PASS')} figures pass, {states.count('FALL SHORT')} fall short, "
+                       f"{states.count('n/a')} reported only"] + lines)
 
 
 def _one_line(exc: BaseException) -> str:
