@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg.lapack import dpbtrs, dpttrf, dpttrs
 
 try:
     from numba import njit
@@ -13,7 +12,10 @@ except ImportError:        # pragma: no cover - numba is a dependency; plain Pyt
     def njit(*a, **k):
         return (lambda f: f) if not (a and callable(a[0])) else a[0]
 
-__all__ = ["CSR", "BandedSPD"]
+from monotone.solvers.banded import kernels as _bk
+from monotone.solvers.banded import wide as _wide
+
+__all__ = ["CSR", "BandedSPD", "pack", "step_solve", "step_finish"]
 
 
 @njit(cache=True)
@@ -47,34 +49,50 @@ class CSR:
 
 
 class BandedSPD:
-    """The Cholesky factorisation of a symmetric positive definite banded matrix given by its
-    diagonals [d, e1, ...]: LAPACK dpttrf/dpttrs for a tridiagonal one, dpbtrf/dpbtrs otherwise."""
+    """The LDLᵀ factorisation of a symmetric positive definite banded matrix given by its
+    diagonals [d, e1, ...], compiled: the twisted tridiagonal LDLᵀ of
+    :mod:`monotone.solvers.banded.kernels` for p = 1, the band LDLᵀ of
+    :mod:`monotone.solvers.banded.wide` for p >= 2 (no LAPACK wrapper in the step: a Timoshenko
+    beam's p = 3 solve at 10³ unknowns took ~45 µs through ``dpbtrs``).  ``solve(r, out=None)``
+    takes a vector or the columns of a matrix."""
 
     def __init__(self, bands):
-        from scipy.linalg.lapack import dpbtrf
-
         self.p = len(bands) - 1
-        n = bands[0].size
-        if self.p == 1:
-            d, e, info = dpttrf(bands[0].copy(), bands[1].copy())
-            self.fact = (d, e)
+        self.n = n = bands[0].size
+        if not all(np.all(np.isfinite(b)) for b in bands):
+            raise ValueError("the step matrix H must be finite")
+        if self.p == 0:
+            if not np.all(bands[0] > 0):
+                raise ValueError("the step matrix H is not positive definite (a diagonal entry <= 0)")
+            self._dinv = 1.0 / bands[0]
+        elif self.p == 1:
+            self._k = _bk
+            self._piv, self._mul = np.empty(n), np.empty(n)
+            _bk.ldl_factor(np.ascontiguousarray(bands[0]), np.ascontiguousarray(bands[1]), self._piv, self._mul)
+            if not (np.all(np.isfinite(self._piv)) and np.all(self._piv > 0)):
+                raise ValueError("the step matrix H is not positive definite (a nonpositive pivot)")
         else:
-            ab = np.zeros((self.p + 1, n))
-            for q in range(self.p + 1):
-                ab[self.p - q, q:] = bands[q]
-            c, info = dpbtrf(ab, lower=0)
-            self.fact = c
-        if info != 0:
-            raise ValueError(f"the step matrix H is not positive definite (LAPACK info={info})")
+            self._ldl = _wide.BandLDL(bands, name="the step matrix H")
 
-    def solve(self, r):
+    def factor_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The factor as the two vectors :func:`step_solve` reads (X_FA, X_FB)."""
+        if self.p == 0:
+            return self._dinv, np.zeros(0)
         if self.p == 1:
-            x, info = dpttrs(self.fact[0], self.fact[1], r)
-        else:
-            x, info = dpbtrs(self.fact, r if r.ndim == 2 else r[:, None], lower=0)
-            x = x if r.ndim == 2 else x[:, 0]
-        if info != 0:
-            raise ValueError(f"banded solve failed (LAPACK info={info})")
+            return self._piv, self._mul
+        return self._ldl.f.ravel(), np.zeros(0)
+
+    def solve(self, r, out=None):
+        r = np.asarray(r, dtype=float)
+        if r.ndim == 2:
+            return np.column_stack([self.solve(np.ascontiguousarray(r[:, c])) for c in range(r.shape[1])]) \
+                if r.shape[1] else np.empty((self.n, 0))
+        if self.p == 0:
+            return np.multiply(r, self._dinv, out=out)
+        if self.p >= 2:
+            return self._ldl.solve(r, out)
+        x = np.empty(self.n) if out is None else out
+        self._k.ldl_solve(self._piv, self._mul, r if r.flags.c_contiguous else np.ascontiguousarray(r), x)
         return x
 
 
@@ -121,3 +139,61 @@ def step_post(zeta, y, y0, th, h, KTp, KTi, KTd, Azt, out, y_off, z_off):
         out[z_off + i] = zi
         acc += zi * zi
     return acc
+
+
+# -- the step in two compiled calls (few arguments: numba's dispatch costs ~0.3 µs per argument) ----
+# The constant operators of one step size are packed into one int64 and one float64 vector; the
+# segments (in this order) are named by these indices into the offset vectors ``il`` / ``xl``.
+I_KP, I_KI, I_KTP, I_KTI, I_GZP, I_GZI, I_GYP, I_GYI, I_SP, I_SI = range(10)
+X_KD, X_KTD, X_GZV, X_GYV, X_SD, X_AZ, X_AZT, X_AY, X_FA, X_FB = range(10)
+
+
+def pack(ints, floats):
+    """(il, I, xl, X): the segments ``ints`` / ``floats`` (lists in the order of the I_* / X_*
+    indices) concatenated, with their offsets."""
+    il = np.zeros(len(ints) + 1, np.int64)
+    xl = np.zeros(len(floats) + 1, np.int64)
+    il[1:] = np.cumsum([np.asarray(a).size for a in ints])
+    xl[1:] = np.cumsum([np.asarray(a).size for a in floats])
+    I = np.concatenate([np.asarray(a, np.int64).ravel() for a in ints]) if ints else np.zeros(0, np.int64)
+    X = np.concatenate([np.asarray(a, float).ravel() for a in floats]) if floats else np.zeros(0)
+    return il, I, xl, X
+
+
+@njit(cache=True)
+def _seg(A, lay, k):
+    return A[lay[k]:lay[k + 1]]
+
+
+@njit(cache=True)
+def step_solve(il, I, xl, X, p, z0, y0, w, h, th, zeta, r, y):
+    """The θ-step up to the kept class's linear solve (monotone.phs.scheme): ζ, r as
+    :func:`step_rhs`, r −= θ(1 − θ)h² S y0 (θ < 1), and y = H⁻¹r by the factor in the segments
+    X_FA, X_FB (p = 0: 1/diag; p = 1: the twisted LDLᵀ's 1/pivots and multipliers; p >= 2: the
+    band LDLᵀ rows (n, p + 1)); p < 0: no solve (the caller's inclusion does it)."""
+    step_rhs(_seg(X, xl, X_AZ), z0, _seg(X, xl, X_AZT), _seg(I, il, I_GZP), _seg(I, il, I_GZI), _seg(X, xl, X_GZV),
+             w, h, th, _seg(X, xl, X_AY), y0, _seg(I, il, I_KP), _seg(I, il, I_KI), _seg(X, xl, X_KD),
+             _seg(I, il, I_GYP), _seg(I, il, I_GYI), _seg(X, xl, X_GYV), zeta, r)
+    if th != 1.0:
+        _csr_matvec(_seg(I, il, I_SP), _seg(I, il, I_SI), _seg(X, xl, X_SD), y0, r, -th * (1.0 - th) * h * h, True)
+    n = r.size
+    if p == 0:
+        dinv = _seg(X, xl, X_FA)
+        for i in range(n):
+            y[i] = r[i] * dinv[i]
+    elif p == 1:
+        _bk.ldl_solve(_seg(X, xl, X_FA), _seg(X, xl, X_FB), r, y)
+    elif p >= 2:
+        _wide.ldl_solve(_seg(X, xl, X_FA).reshape((n, p + 1)), r, y)
+
+
+@njit(cache=True)
+def step_finish(il, I, xl, X, zeta, y, y0, th, h, gcol, c, irel, yrel, out, y_off, z_off):
+    """The one-relation Schur correction (gcol nonempty: y −= c·gcol, y[irel] = yrel) and
+    :func:`step_post`; returns yᵀy + zᵀz (the finiteness test)."""
+    if gcol.size:
+        for i in range(y.size):
+            y[i] -= c * gcol[i]
+        y[irel] = yrel
+    return step_post(zeta, y, y0, th, h, _seg(I, il, I_KTP), _seg(I, il, I_KTI), _seg(X, xl, X_KTD),
+                     _seg(X, xl, X_AZT), out, y_off, z_off)

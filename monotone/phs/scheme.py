@@ -35,7 +35,6 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from monotone.solvers.banded import BandedInclusion
 from monotone.solvers.banded.matrices import bands_of
@@ -44,9 +43,11 @@ from monotone.evolution import Partition, Trajectory
 from monotone.operators import Space
 
 from .discretise import StaggeredPHS
-from .kernels import CSR, BandedSPD, step_post, step_rhs
+from .kernels import CSR, BandedSPD, pack, step_finish, step_solve
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
+
+_EMPTY = np.zeros(0)
 
 
 class _Factor:
@@ -68,7 +69,6 @@ class _Factor:
             H = (H + h * th * sp.csr_matrix(gk @ gk.T)).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
-        self.S_c = CSR(S) if th != 1.0 else None
         self.inc = self.chol = self.schur = None
         rel = np.flatnonzero(d.relation_mask)
         if d.has_relations and (rel.size > 2 or st.solver == "banded"):
@@ -97,6 +97,19 @@ class _Factor:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
                     self.schur = (rel, Gam, Sinv, inc, None)
+        # the constant operators of the step packed for the two compiled calls (kernels.step_solve / step_finish)
+        Sc = self.S.tocsr() if th != 1.0 else sp.csr_matrix((st.A_y.size, st.A_y.size))
+        Sc.sort_indices()
+        fa, fb = self.chol.factor_arrays() if self.chol is not None else (np.zeros(0), np.zeros(0))
+        self.p = self.chol.p if self.chol is not None else -1
+        K, KT, gy, gz = st._K, st._KT, st._gy_csc, st._gz_csc
+        self.pack = pack([K.indptr, K.indices, KT.indptr, KT.indices, gz[0], gz[1], gy[0], gy[1], Sc.indptr, Sc.indices],
+                         [K.data, KT.data, gz[2], gy[2], Sc.data, st.A_z, self.Az_t, st.A_y, fa, fb])
+        if self.schur is not None and self.schur[4] is not None:
+            self.one = (int(rel[0]), self.schur[1], float(Sinv[0, 0]), self.schur[3], self.schur[4],
+                        float(h * d.W[rel[0]]))
+        else:
+            self.one = None
 
 
 @dataclass
@@ -244,6 +257,7 @@ class PHSStepper:
                                  f"(a diagonal elimination needs one); not implemented for this port")
         self.kappa = kap
         self._cache: dict[float, _Factor] = {}
+        self._by_h: dict[float, _Factor] = {}          # the factors by the caller's h (no rounding of the key)
 
     def factor(self, h: float) -> _Factor:
         key = float(f"{float(h):.12g}")
@@ -271,51 +285,54 @@ class PHSStepper:
     def step_feedback(self, y_old: np.ndarray, u_old, v_new, h: float):
         """One step with the feedback u_k = κ z_k + v_k (κ = ``impedance``, z = :meth:`collocated`,
         implicit in z_k; without an impedance u_k = v_k): (y_k, f_k, iterations, u_k)."""
-        F = self.factor(h)
+        F = self._by_h.get(h) if isinstance(h, float) else None
+        if F is None:
+            F = self.factor(h)
+            if len(self._by_h) > 16:
+                self._by_h.clear()
+            self._by_h[float(h)] = F
         h = F.h
         th = self.theta
         m = self.disc.m
         u_old = np.asarray(u_old, float).reshape(m)
         v_new = np.asarray(v_new, float).reshape(m)
-        w = th * v_new + (1.0 - th) * u_old
-        y0, z0 = y_old[self.iy], y_old[self.iz]
-        Azt = F.Az_t
-        zeta, r = np.empty(z0.size), np.empty(y0.size)
-        K, gy, gz = self._K, self._gy_csc, self._gz_csc
-        step_rhs(self.A_z, z0, Azt, gz[0], gz[1], gz[2], w, h, th, self.A_y, y0, K.indptr, K.indices, K.data,
-                 gy[0], gy[1], gy[2], zeta, r)
-        if th != 1.0:
-            F.S_c.matvec(y0, r, -th * (1.0 - th) * h * h, True)
+        w = v_new if th == 1.0 else th * v_new + (1.0 - th) * u_old
+        if not (isinstance(y_old, np.ndarray) and y_old.dtype == np.float64 and y_old.flags.c_contiguous):
+            y_old = np.ascontiguousarray(y_old, dtype=float)
+        if not w.flags.c_contiguous:
+            w = np.ascontiguousarray(w)
+        iy, iz = self.iy, self.iz
+        y0, z0 = y_old[iy], y_old[iz]
+        ny = y0.size
+        zeta, r, y = np.empty(z0.size), np.empty(ny), np.empty(ny)
+        il, I, xl, X = F.pack
+        step_solve(il, I, xl, X, F.p, z0, y0, w, h, th, zeta, r, y)
+        gcol, c, irel, yrel = _EMPTY, 0.0, 0, 0.0
+        its = 0
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
-            y = np.asarray(res.value, float)
+            y = np.ascontiguousarray(res.value, dtype=float)
             f = np.asarray(res.info["selection"], float)
             its = int(res.iterations)
         else:
-            y = F.chol.solve(r)
-            f, its = np.zeros_like(y), 0
-            if F.schur is not None:
-                rel, Gam, Sinv, solver, lam = F.schur
-                if lam is not None:            # one relation: the scalar resolvent, exact
-                    i = rel[0]
-                    a = y[i]
-                    yi = solver(float(a), lam)
-                    hWf = Sinv[0, 0] * (a - yi)     # h W_i f_i
-                    y -= hWf * Gam
-                    y[i] = yi
-                    f[i] = hWf / (h * self.disc.W[i])
-                else:
-                    a = y[rel]
-                    res = solver.solve(Sinv @ a, y0=y0[rel])
-                    yi, its = np.asarray(res.value, float), int(res.iterations)
-                    hWf = Sinv @ (a - yi)          # h W_I f_I
-                    y = y - Gam @ hWf
-                    y[rel] = yi
-                    f[rel] = hWf / (h * self.disc.W[rel])
-        out = np.empty_like(y_old)
-        KT = self._KT
-        y0c = y0 if y0.flags.c_contiguous else np.ascontiguousarray(y0)
-        acc = step_post(zeta, y, y0c, th, h, KT.indptr, KT.indices, KT.data, Azt, out, self.iy.start, self.iz.start)
+            f = np.zeros(ny)
+            if F.one is not None:              # one relation: the scalar resolvent, exact
+                irel, gcol, s00, solver, lam, hW = F.one
+                a = y.item(irel)
+                yrel = solver(a, lam)
+                c = s00 * (a - yrel)           # h W_i f_i
+                f[irel] = c / hW
+            elif F.schur is not None:
+                rel, Gam, Sinv, solver, _ = F.schur
+                a = y[rel]
+                res = solver.solve(Sinv @ a, y0=y0[rel])
+                yi, its = np.asarray(res.value, float), int(res.iterations)
+                hWf = Sinv @ (a - yi)          # h W_I f_I
+                y = y - Gam @ hWf
+                y[rel] = yi
+                f[rel] = hWf / (h * self.disc.W[rel])
+        out = np.empty(y_old.size)
+        acc = step_finish(il, I, xl, X, zeta, y, y0, th, h, gcol, c, irel, yrel, out, iy.start, iz.start)
         if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")

@@ -138,6 +138,12 @@ def _kernels():
     return kernels
 
 
+def _wide_passes(Ht):
+    """The compiled passes on a band of half-bandwidth >= 2 (:class:`monotone.solvers.banded.wide.WidePasses`)."""
+    from .wide import WidePasses
+    return WidePasses(Ht)
+
+
 _TRACE = False
 LOCAL_WINDOW_CAP = 2048
 """Largest automatic half-width of the local passes.  Beyond the Green's function's decay length
@@ -269,7 +275,9 @@ class BandedInclusion:
         self._idx = None                             # the rows of a local pass (:meth:`_window_pass`)
         self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.solvers.banded.kernels), one pass each
-        self._k = _kernels() if len(Ht) == 2 else None
+        # (wider bands: the same passes on the whole band, monotone.solvers.banded.wide, where no local
+        # pass restricts the matrix)
+        self._k = _kernels() if len(Ht) == 2 else (_wide_passes(Ht) if len(Ht) > 2 and self.window is None else None)
         # piecewise-linear laws (their pieces() as tables, monotone.solvers.banded.tables): the exact finite
         # method of the local passes (monotone.solvers.banded.chain, on an M-matrix H) and T(u) in one compiled pass
         self._special, self._spec_idx, self._special_keys = [], np.zeros(0, np.int64), set()
