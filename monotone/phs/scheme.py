@@ -72,7 +72,8 @@ class _Factor:
         self.inc = self.chol = self.schur = None
         rel = np.flatnonzero(d.relation_mask)
         if d.has_relations and (rel.size > 2 or st.solver == "banded"):
-            self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
+            self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter,
+                                       units_free=True)
         else:
             self.chol = BandedSPD(self.bands)
             if rel.size:
@@ -95,7 +96,7 @@ class _Factor:
                     self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(), lam)
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
-                                          tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
+                                          tol=st.tol, rows=True, max_iter=st.max_iter, window=None, units_free=True)
                     self.schur = (rel, Gam, Sinv, inc, None)
         # the constant operators of the step packed for the two compiled calls (kernels.step_solve / step_finish)
         Sc = self.S.tocsr() if th != 1.0 else sp.csr_matrix((st.A_y.size, st.A_y.size))

@@ -49,8 +49,10 @@ def test_each_step_agrees_with_drills_stepper(make, scheme, theta):
     assert np.array_equal(d.xi, g.xi_nodes)
     assert np.allclose(d.A_Q, g.dxi / g.G_c, rtol=1e-14, atol=0)
     assert np.allclose(d.A_P, np.concatenate([g.rho_n * g.dual, [g.J / g.Gamma]]), rtol=1e-14, atol=0)
-    # both solve the step inclusion to 1e-14 (drill's default newton_tol is 1e-12 in the rows)
-    st, ps = Stepper(g, scheme=scheme, theta=theta, newton_tol=1e-14), PHSStepper(d, theta, tol=1e-14)
+    # both solve the step inclusion to rounding: drill's rows test at 1e-15·(1 + max|b_j|/H_jj) (its
+    # floor 1 a velocity: the bit's velocities here are below 1), monotone.phs's units-free one at
+    # 1e-14·max(max|b_j|/H_jj, max|y_start|) (drill at 1e-14 left 2.6e-12 between them, the sectioned string)
+    st, ps = Stepper(g, scheme=scheme, theta=theta, newton_tol=1e-15), PHSStepper(d, theta, tol=1e-14)
     s = st.initial_state()
     worst, stuck = 0.0, 0
     for k in range(1, 500):

@@ -51,11 +51,11 @@ def test_theta_scheme_on_a_normal_mode(theta, order):
         assert np.abs(np.diff(tr.energy)).max() <= 1e-12 * tr.energy[0]
 
 
-def _damped(N, n, mu=500.0, P=2000.0, solver="auto", tol=1e-12):
+def _damped(N, n, mu=500.0, P=2000.0, solver="auto", tol=1e-12, max_iter=50):
     d = StaggeredPHS(timoshenko_beam(damper=mu), N)
     L = BEAM["length"]
     y0 = d.state(effort=lambda x: np.array([P, -P * (L - x)]))      # the static shape under a tip load P
-    tr = PHSStepper(d, 1.0, solver=solver, tol=tol).simulate(0.0, y0, Partition.uniform(0.1, n))
+    tr = PHSStepper(d, 1.0, solver=solver, tol=tol, max_iter=max_iter).simulate(0.0, y0, Partition.uniform(0.1, n))
     return d, tr, tr.values[:, d.nQ + d.p_index[N, 0]]
 
 
@@ -80,9 +80,12 @@ def test_the_damper_sticks():
 
 def test_schur_path_equals_the_banded_engine():
     # compared in the energy norm (the entries' scales differ by 1e13 in SI units); the banded
-    # engine's rows test at 1e-14 (its 1e-12 default leaves the rotation rows 2e-9 off over 200 steps)
-    d, a, _ = _damped(20, 200, tol=1e-14)
-    _, b, _ = _damped(20, 200, solver="banded", tol=1e-14)
+    # engine's units-free rows test at its default 1e-12 (relative to the step's own velocity scale;
+    # the absolute test of before needed 1e-14).  Step 17, where the damper comes to rest, takes
+    # the engine 164 iterations (the Newton iterates approach the sticking set from the sliding
+    # side and pin it only at the end): hence the cap of 200
+    d, a, _ = _damped(20, 200)
+    _, b, _ = _damped(20, 200, solver="banded", max_iter=200)
     A = np.concatenate([d.A_Q, d.A_P])
     norm = lambda y: np.sqrt((A * y * y).sum(axis=-1))
     assert norm(a.values - b.values).max() <= 1e-10 * norm(a.values).max()

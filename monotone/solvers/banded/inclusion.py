@@ -177,13 +177,17 @@ class BandedInclusion:
     metric Γ; ``tol``: stop when the error bound is below tol · max(1, ‖b‖_{W⁻¹}) (or at
     rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
     in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
-    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``window``: the
+    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``units_free=True``:
+    the 1 of both tests (a velocity, a ‖b‖ in the caller's units) replaced by the problem's own
+    scale y_ref = max(max_j |b_j|/H_jj, max_j |y_start,j|) (rows: <= tol·y_ref; the rounding-level
+    exit against max(‖b‖_{W⁻¹}, y_ref max_j H_jj/√w_j)), so that the same problem in other units
+    (y → a y, b → c b, H → (c/a) H) takes the same iterations; ``window``: the
     half-width of the local passes (``"auto"``: :func:`monotone.solvers.banded.green_halfwidth` of a tridiagonal H, None:
     no local passes; see :meth:`solve`)."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
                  beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False,
-                 window: int | str | None = "auto"):
+                 window: int | str | None = "auto", units_free: bool = False):
         lam = check_lambda(lam)
         w = real_array("weights", weights).ravel()
         n = w.size
@@ -203,6 +207,7 @@ class BandedInclusion:
         tol = real_number("tol", tol, kind="a number > 0", cond="> 0")
         max_iter = integer("max_iter", max_iter, cond=">= 1")
         rows = boolean("rows", rows)
+        self._units_free = boolean("units_free", units_free)
         if not (tol > 0) or int(max_iter) < 1:
             raise ValueError(f"tol must be > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
         self.n, self.lam, self.w, self.s = n, lam, w, s
@@ -210,6 +215,7 @@ class BandedInclusion:
         bands = bands_of(H, n)
         self._rows = 1.0 / bands[0] if rows else None
         self._hdinv = 1.0 / bands[0]
+        self._hw_max = float(np.max(bands[0] / np.sqrt(w)))      # (units_free) y_ref ↦ the scale of ‖b‖_{W⁻¹}
         self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
         if window == "auto":
             window = min(green_halfwidth(bands[0], bands[1]), LOCAL_WINDOW_CAP) if len(bands) == 2 else None
@@ -565,8 +571,14 @@ class BandedInclusion:
             if y0.shape != (self.n,):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = y0 if (self._unit_scale and y0.flags.writeable) else np.multiply(self.s, y0, out=self._new())
-        bscale = max(1.0, math.sqrt(b2))
-        thr_rows = self.tol * (1.0 + bmax)
+        if self._units_free:                  # the problem's own scale instead of the 1 (constructor docstring)
+            with np.errstate(invalid="ignore"):
+                yref = max(bmax, float(np.max(np.abs(u * self._sinv))))
+            bscale = max(math.sqrt(b2), yref * self._hw_max)
+            thr_rows = self.tol * yref
+        else:
+            bscale = max(1.0, math.sqrt(b2))
+            thr_rows = self.tol * (1.0 + bmax)
         wrounds = witers = wfail = 0
         thr = self.tol * bscale if self._rows is None else thr_rows     # self._rows is 1/H_jj
         z, p, R, nR = self._eval(u, bu)

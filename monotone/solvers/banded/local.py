@@ -216,6 +216,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
     sub._idx = None
     sub._sinv = inc._sinv[sl]
     sub._far = 0.0                                # (no skipping in the restricted problems)
+    sub._units_free = inc._units_free
+    sub._hw_max = float(np.max(sub._bands_y[0] / np.sqrt(sub.w)))
 
     sub.groups, sub._group_laws = [], []
     for (sel, res, slope, mu, g), law in zip(inc.groups, inc._group_laws):
