@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 from scipy.linalg import cholesky_banded
-from scipy.linalg.lapack import dpbtrs
+from scipy.linalg.lapack import dpbtrs, dpttrf, dpttrs
 
 from drill.errors import NonFiniteError, SolverFailure, StepSolveError
 from drill.model.friction import law_gamma
@@ -38,9 +38,55 @@ from monotone.solvers.banded import LOCAL_WINDOW_CAP, BandedInclusion, green_hal
 from monotone.errors import ConvergenceError
 from monotone.errors import NonFiniteError as MonotoneNonFinite
 from monotone.laws import Zero
-from monotone.laws.scalar import warn_missing_hook
 
 __all__ = ["DistributedFrictionSolver", "NewtonFailure"]
+
+
+NEWTON_RENEW = 0.1
+"""The damped Newton method of :meth:`DistributedFrictionSolver.solve_newton` renews its slopes (a
+new factorisation with F_d' at the current iterate) when the relative residual falls by less than
+this factor over one iteration."""
+
+
+class _NewtonData:
+    """The per-factor data of the damped Newton method: the LDLᵀ of H + diag(hΔD, 0) (D the slopes of
+    its last renewal), g = its inverse applied to e_N, and work vectors."""
+
+    def __init__(self, F, grid):
+        N = grid.N
+        self.N = N
+        self.dn = F.diag[:N].copy()
+        self.dinv = 1.0 / self.dn
+        self.hb = F.h / grid.Gamma
+        self.dN, self.oN = float(F.diag[N]), float(F.off[N - 1])
+        self.mu_b = self.hb / self.dN
+        self.D = np.zeros(N)
+        self.tmp = np.empty(N)
+        self.rhs = np.empty(N + 1)
+        self._dk = F.diag.copy()
+        self._off = F.off
+        self._e = np.zeros(N + 1)
+        self._e[N] = 1.0
+        self.ld = self.le = self.gv = None
+        self.gN = math.nan
+        self.stale = False
+
+    def factor(self, lam: np.ndarray) -> bool:
+        """Factorise H + diag(lam·D, 0); False if it is not positive definite (or not finite)."""
+        N = self.N
+        dk = self._dk
+        np.multiply(lam, self.D, out=dk[:N])
+        dk[:N] += self.dn
+        if not math.isfinite(float(dk.sum())):
+            return False
+        ld, le, info = dpttrf(dk, self._off)
+        if info != 0:
+            return False
+        gv, info = dpttrs(ld, le, self._e)
+        if info != 0 or not gv.item(N) > 0:
+            return False
+        self.ld, self.le, self.gv, self.gN = ld, le, gv, float(gv.item(N))
+        return True
 
 
 class NewtonFailure(SolverFailure):
@@ -57,7 +103,13 @@ class DistributedFrictionSolver:
         self.bit_only = bit_only                       # the F_d-free step: (F, r, y_guess) -> v
         self.newton_tol, self.newton_maxiter, self.admm_rounds = newton_tol, newton_maxiter, admm_rounds
         #: cumulative work of the banded solver (module docstring)
-        self.newton_counts = {"global": 0, "window": 0, "rounds": 0, "fallback_steps": 0}
+        self.newton_counts = {"global": 0, "window": 0, "rounds": 0, "fallback_steps": 0,
+                              "picard_steps": 0, "newton_steps": 0, "newton_handover_steps": 0, "banded_steps": 0,
+                              "newton_solves": 0, "newton_factorisations": 0,
+                              "newton_trials": 0}
+        #: why the last damped Newton solve handed over to the banded solver (None if none did)
+        self.last_newton_failure = None
+        self._bit_res = grid.bit_friction.scalar_resolver()
         #: the last residual of a failed banded solve (reported when the fallback fails too)
         self.last_newton_residual = None
         # the smooth groups with slices for contiguous indices
@@ -68,15 +120,33 @@ class DistributedFrictionSolver:
             self._groups_s_sl.append((law, idx))
 
     def solve(self, F, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int, np.ndarray | None]:
-        """H v + h ∂Φ(v) ∋ r: the fixed point where it applies, else the banded solver, and only at
-        its cap the counted ADMM fallback.  Returns (v, iterations, f or None)."""
+        """H v + h ∂Φ(v) ∋ r: the fixed point where it applies, else (every F_d law smooth) the damped
+        Newton method, else the banded solver, and only at its cap the counted ADMM fallback.
+        Returns (v, iterations, f or None)."""
+        cnt = self.newton_counts
         if self.picard_ok(F):
+            cnt["picard_steps"] += 1
             return (*self.solve_picard(F, r, v_old), None)
+        if self.newton_ok():
+            try:
+                v, its = self.solve_newton(F, r, v_old)
+            except NewtonFailure as exc:       # counted hand-over to the banded solver (globally convergent)
+                cnt["newton_handover_steps"] += 1
+                self.last_newton_failure = str(exc)
+            else:
+                cnt["newton_steps"] += 1
+                return v, its, None
+        cnt["banded_steps"] += 1
         try:
             return self.solve_banded(F, r, v_old)
         except NewtonFailure as exc:
             self.last_newton_residual = getattr(exc, "residual", None)
+        try:
             return self.solve_admm_newton(F, r, v_old)
+        except ConvergenceError as exc:             # a law's resolvent failed inside ADMM: the step's failure
+            raise StepSolveError(f"the step with distributed friction did not converge: the banded solver "
+                                 f"failed and ADMM stopped ({exc})", t=math.nan, solver="admm",
+                                 status="ConvergenceError", residual=self.last_newton_residual) from None
 
     # -- fast path: smooth distributed friction with a small Lipschitz constant -------------------
     def picard_ok(self, F) -> bool:
@@ -93,13 +163,6 @@ class DistributedFrictionSolver:
     def _picard_factor(self, F) -> float:
         """The contraction factor q/(1 − λγ) of :meth:`picard_ok` (inf where it does not apply)."""
         gam = law_gamma(self.grid.bit_friction)
-        if not self.groups_r and 1.0 - F.lam_bit * gam > 0:
-            for law, _ in self.groups_s:              # the recipe's hook that makes this path possible
-                if law.lipschitz is None:
-                    warn_missing_hook(law, "lipschitz", "smooth distributed friction (drill's step)",
-                                      "the step uses the banded semismooth Newton with root-finding resolvents "
-                                      "(about 10x slower than the fixed-point path); give the law `lipschitz` = "
-                                      "sup F' (a property) to allow the fixed point")
         if self.groups_r or not 1.0 - F.lam_bit * gam > 0 or any(law.lipschitz is None for law, _ in self.groups_s):
             return math.inf
         q = 0.0
@@ -132,6 +195,176 @@ class DistributedFrictionSolver:
                              f"in {self.newton_maxiter} iterations (contraction factor {q:.3g}); reduce dt",
                              t=math.nan, solver="picard", status="MaxIterations",
                              residual=change)
+
+    # -- smooth distributed friction, no Lipschitz bound needed: damped Newton ---------------------
+    def newton_ok(self) -> bool:
+        """Every F_d law is smooth (``value`` and ``derivative``): the damped Newton method applies."""
+        return bool(self.groups_s) and not self.groups_r
+
+    def _fd_value(self, w: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """F_d(ξ_j, w_j) at the nodes into ``out`` (0 where F_d is None)."""
+        for law, sel in self._groups_s_sl:
+            out[sel] = law.value(w[sel])
+        return out
+
+    def _fd_derivative(self, w: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """F_d'(ξ_j, w_j) at the nodes into ``out`` (0 where F_d is None)."""
+        for law, sel in self._groups_s_sl:
+            out[sel] = law.derivative(w[sel])
+        return out
+
+    def solve_newton(self, F, r: np.ndarray, v0: np.ndarray) -> tuple[np.ndarray, int]:
+        """H v + h ∂Φ(v) ∋ r for smooth F_d by a damped Newton method that needs no Lipschitz bound,
+        only the laws' ``value`` and ``derivative``: (v, linear solves), else :class:`NewtonFailure`
+        (the caller hands over to the banded solver).
+
+        The bit is kept exact (any law, set-valued or not): for the node velocities w the bit velocity
+        is β(w) = J_{μF_e}((r_N − H_{N,N−1} w_{N−1})/H_NN), μ = h/(Γ H_NN), and the step is the root
+        of the reduced residual G(w) = (H v(w) − r)_{<N} + hΔ F_d(w), v(w) = (w, β(w)): the gradient
+        of the reduced potential Ψ(w) = min_{v_N} [½vᵀHv − rᵀv + h Σ_i w_i φ_i(v_i)], convex and C¹
+        under the step condition (H̃ ≻ 0, stepper docstring; φ_i + ½γ_i v² convex).
+
+        Direction (Josephy–Newton): F_d linearised with a slope vector D, the bit kept:
+        (H + diag(hΔD, 0)) v + (h/Γ) F_e(v_N) ∋ r − hΔ(F_d(w_k) − D w_k), solved as the F_d-free step
+        (the LDLᵀ of a tridiagonal matrix, kept with g = its inverse applied to e_N; one solve and the
+        scalar bit resolvent).  D = F_d'(w) at some iterate w, so D >= −γ_j (γ_j = 0 for monotone
+        laws) and the matrix is >= H̃, SPD (condition (N)); hence d = w_{k+1} − w_k = −J̄⁻¹G(w_k) with
+        J̄ = H_ww + hΔD − s̄ H_{N−1,N}²/H_NN e eᵀ SPD (s̄ the mean slope of the bit resolvent along d,
+        in [0, 1/(1 − μγ_e)]): a descent direction of Ψ, ψ'(0) = G(w_k)·d < 0 (ψ(t) = Ψ(w_k + t d)).
+        D = F_d'(w_k) is Newton's method; the factorisation is kept from step to step and renewed
+        (D = F_d' at the current iterate) when the relative residual falls by less than a factor
+        :data:`NEWTON_RENEW` over an iteration (the fixed point of :meth:`solve_picard` is this
+        iteration with D = 0 and no line search).
+
+        Globalisation with only ψ' (no potential needed): ψ is convex, so ψ(t) − ψ(0) <= t ψ'(t) and
+        <= (t/2)(ψ'(t/2) + ψ'(t)) (upper Riemann sum of the nondecreasing ψ'); t = 1, 1/2, 1/4, … is
+        accepted as soon as either bound is <= c₁ t ψ'(0) (c₁ = 0.1), which certifies the Armijo
+        decrease.  The accepted t is bounded below by (1 − c₁)|ψ'(0)|/(2 L ‖d‖²) (L the Lipschitz
+        constant of G on the level set), the directions are gradient-related (J̄ uniformly SPD on the
+        bounded level set), so G(w_k) → 0 (Zoutendijk; Nocedal & Wright, Numerical Optimization,
+        2006, Thm 3.2 and §11.2).  Near the root ψ' is affine, the upper sum is ≈ ψ'(0)/4 and the
+        unit step is taken.  The first step from v0 (the previous step's velocities, the warm start)
+        is taken undamped: it only chooses the starting point.
+
+        Stopped when the relative residual max_j |G_j|/H_jj <= ``newton_tol`` · max(max_j |r_j|/H_jj,
+        max_j |v_j|) (velocity over velocity: no unit enters).  Failure (a non-finite value, slope or
+        iterate, a matrix that is not positive definite -- a law with F' < −γ --, the line search
+        below t = 2⁻³⁰, or ``newton_maxiter`` solves) raises :class:`NewtonFailure` naming it."""
+        g = self.grid
+        N = g.N
+        nw = F.data("newton", lambda: _NewtonData(F, g))
+        lam, dn, off, dinv = F.lam_d, nw.dn, F.off, nw.dinv
+        bit, hb, mu_b, dN, oN = self._bit_res, nw.hb, nw.mu_b, nw.dN, nw.oN
+        rN = float(r[N])
+        rw = r[:N]
+        tmp = nw.tmp
+        np.abs(rw, out=tmp)
+        tmp *= dinv
+        scale_r = max(float(tmp.max()), abs(rN) / dN)
+        tol, maxit = self.newton_tol, self.newton_maxiter
+        cnt = self.newton_counts
+        isfinite = math.isfinite
+
+        def fail(why: str, res: float | None = None):
+            err = NewtonFailure(f"damped Newton for the step with smooth distributed friction: {why}")
+            err.residual = res
+            return err
+
+        def renew(w):
+            self._fd_derivative(w, nw.D)
+            if not nw.factor(lam):
+                raise fail("the Newton matrix H + hΔ·diag(F_d') is not positive definite or not finite (a law "
+                           "with F_d' < −gamma or a non-finite F_d', or the step condition violated)")
+            cnt["newton_factorisations"] += 1
+
+        def jn_step(w, f, yg):
+            """The Josephy–Newton point from the nodes w (f = F_d(w))."""
+            rhs = nw.rhs
+            np.multiply(nw.D, w, out=tmp)
+            np.subtract(tmp, f, out=tmp)
+            np.multiply(tmp, lam, out=tmp)
+            rhs[:N] = rw
+            rhs[:N] += tmp
+            rhs[N] = rN
+            a, info = dpttrs(nw.ld, nw.le, rhs)
+            aN = a.item(N)
+            if info != 0:
+                raise fail(f"the tridiagonal solve failed (LAPACK dpttrs info={info})")
+            if not isfinite(aN):
+                raise fail(f"the Newton point is not finite (a_N = {aN}: F_d not finite at the iterate)")
+            try:
+                vN = bit(aN, hb * nw.gN, yg)
+            except (ValueError, ArithmeticError) as exc:
+                raise fail(f"the bit resolvent failed ({exc})") from None
+            a -= ((aN - vN) / nw.gN) * nw.gv
+            a[N] = vN
+            return a
+
+        def residual(v):
+            """(F_d(w), G(w), relative residual) at v = (w, β(w)) (the bit row holds exactly)."""
+            w = v[:N]
+            fv = self._fd_value(w, np.empty(N))
+            G = dn * w
+            G -= rw
+            G += lam * fv
+            G += off * v[1:]
+            G[1:] += off[:N - 1] * v[:N - 1]
+            np.abs(G, out=tmp)
+            np.multiply(tmp, dinv, out=tmp)
+            sc = max(scale_r, float(np.abs(v).max()))
+            rr = float(tmp.max()) / sc if sc > 0 else float(tmp.max())
+            if not isfinite(rr):
+                raise fail(f"the residual is not finite ({rr})")
+            return fv, G, rr
+
+        if nw.ld is None:
+            renew(v0[:N])
+        w0 = v0[:N]
+        f0 = self._fd_value(w0, np.empty(N))
+        v = jn_step(w0, f0, v0.item(N))
+        its = 1
+        fv, G, rr = residual(v)
+        c1 = 0.1
+        while rr > tol:
+            if its >= maxit:
+                raise fail(f"relative residual {rr:.3g} above newton_tol={tol:.3g} after {its} solves", rr)
+            w = v[:N]
+            if its == 1 or rr > NEWTON_RENEW * rr_old:
+                if its > 1 or nw.stale:
+                    renew(w)
+            rr_old = rr
+            vn = jn_step(w, fv, v.item(N))
+            its += 1
+            d = vn[:N] - w
+            s0 = float(np.dot(G, d))
+            if not s0 < 0.0:
+                raise fail(f"no descent direction (ψ'(0) = {s0:.3g}) at relative residual {rr:.3g}", rr)
+            trial = residual(vn)
+            if trial[2] <= tol:
+                v, (fv, G, rr) = vn, trial
+                break
+            t, s_t, vt = 1.0, float(np.dot(trial[1], d)), vn
+            while s_t > c1 * s0:                       # else ψ(t) − ψ(0) <= t ψ'(t) <= c₁ t ψ'(0)
+                vm = np.empty(N + 1)
+                vm[:N] = w + (0.5 * t) * d
+                try:
+                    vm[N] = bit((rN - oN * vm.item(N - 1)) / dN, mu_b, v.item(N))
+                except (ValueError, ArithmeticError) as exc:
+                    raise fail(f"the bit resolvent failed ({exc})") from None
+                cnt["newton_trials"] += 1
+                mid = residual(vm)
+                s_m = float(np.dot(mid[1], d))
+                if 0.5 * (s_m + s_t) <= c1 * s0:        # the upper Riemann sum on [0, t/2, t]
+                    break
+                t *= 0.5
+                if t < 2.0 ** -30:
+                    raise fail(f"line search: no sufficient decrease down to t = {t:.3g} (relative residual "
+                               f"{rr:.3g})", rr)
+                trial, s_t, vt = mid, s_m, vm
+            v, (fv, G, rr) = vt, trial
+        nw.stale = its > 2                           # a slow step: renew the slopes first next time
+        cnt["newton_solves"] += its
+        return v, its
 
     # -- distributed friction: monotone's banded semismooth Newton ---------------------------------
     def banded(self, F):

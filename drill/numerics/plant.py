@@ -329,6 +329,10 @@ class PDEPlant(Plant):
                "loop": "lean" if self._lean is not None else "stepper"}
         if self._lean is not None:          # Newton iterations per step: median, max, total
             out.update(self._lean.iteration_stats())
+        if self.st.friction is not None:    # which solver took the steps with distributed friction
+            c = self.st.friction.newton_counts
+            out.update({f"fd_{k}": int(c[k]) for k in ("picard_steps", "newton_steps", "newton_handover_steps",
+                                                        "banded_steps", "newton_solves", "newton_factorisations")})
         return out
 
 
