@@ -1,7 +1,10 @@
 """CPU time of a user-defined friction law (docs/examples/custom_law.py) against the built-in law of
-the same graph, on each path (issue 12, item 1: within 2x of the built-in).  Medians of ``--repeat``
-interleaved runs of process CPU time, in one process; the ratio user / built-in is what counts.
-For context also ``monotone.MonotoneFunction`` standing for the same law (the generic path).
+the same graph, on each path (issue 12, item 1 and issue 26, item 5: within 2x of the built-in).
+Medians of ``--repeat`` interleaved runs of process CPU time, in one process; the ratio user /
+built-in is what counts, with its spread (the ratios of the individual rounds, min-max).  "user,
+no lipschitz" is the recipe's smooth law without the optional ``lipschitz`` hook (only
+``value``/``derivative`` and their float forms); for context also ``monotone.MonotoneFunction``
+standing for the same law (the generic path).
 
     PYTHONPATH=. python benchmarks/bench_custom_law.py [--repeat 5]
 """
@@ -15,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import drill
+from monotone.solvers.banded import BandedInclusion
 from drill.bench.timing import alternating
 import drill.numerics.characteristics as ch
 import monotone as mt
@@ -37,9 +41,22 @@ def torque(t):
 
 
 class NoLipschitz(custom_law.SmoothCoulomb):
-    """The recipe's smooth law without the optional ``lipschitz`` hook (the step warns, SlowPathWarning)."""
+    """The recipe's smooth law without the optional ``lipschitz`` hook (the PDE step takes the damped
+    Newton method of drill.numerics.dfriction instead of the fixed point)."""
 
     lipschitz = None
+
+
+def banded_solves(law, n=400, rounds=40):
+    """monotone's BandedInclusion with the smooth ``law`` at every entry: ``rounds`` solves of a
+    tridiagonal H y + λ W F(y) ∋ b (b random, warm-started from the last solution)."""
+    rng = np.random.default_rng(1)
+    d, e = np.full(n, 2.2), np.full(n - 1, -1.0)
+    inc = BandedInclusion([d, e], law, np.ones(n), 0.05, tol=1e-12, rows=True)
+    y = np.zeros(n)
+    for _ in range(rounds):
+        y = inc.solve(rng.normal(scale=0.5, size=n), y0=y).value
+    return y
 
 
 def generic(level, eps):
@@ -54,6 +71,33 @@ CASES = {
          "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
          "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05)),
          "MonotoneFunction": (lambda: generic(0.5, 1e-3), lambda: generic(0.02, 0.05))}),
+    "fast stepper, Coulomb bit + smooth F_d (drill.simulate)": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
+        {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: RegularisedCoulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "user, no lipschitz": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: NoLipschitz(0.02, 0.05))}),
+    "closed loop, PDE plant (smooth bit, smooth F_d)": (
+        lambda b, f: simulate_closed_loop(model(b, f), FunnelController(Funnel(8.0, 1.0, 0.1), 2.0, 1.0),
+                                          T=10.0, dt=0.01, cells=50),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: RegularisedCoulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05))}),
+    "layered plant, smooth bit + smooth F_d (solver='layered')": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, solver="layered"),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: RegularisedCoulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05))}),
+    "closed loop, characteristic grid (smooth bit, smooth F_d)": (
+        lambda b, f: simulate_closed_loop(model(b, f), FunnelController(Funnel(8.0, 1.0, 0.1), 2.0, 1.0),
+                                          T=10.0, dt=0.01, solver="characteristics"),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: RegularisedCoulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05))}),
+    "monotone BandedInclusion (smooth law at 400 entries, 40 solves)": (
+        lambda b, f: banded_solves(b),
+        {"built-in": (lambda: RegularisedCoulomb(0.3, 0.05), None),
+         "user": (lambda: custom_law.SmoothCoulomb(0.3, 0.05), None),
+         "user, no lipschitz": (lambda: NoLipschitz(0.3, 0.05), None)}),
     "fast stepper, Coulomb bit + Coulomb F_d (drill.simulate)": (
         lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
         {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: mt.Coulomb(0.02, 0.05)),
@@ -84,7 +128,7 @@ CASES = {
 }
 
 
-def main(repeat: int = 5, only: str = "") -> list[tuple[str, str, float, float]]:
+def main(repeat: int = 5, only: str = "") -> list[tuple[str, str, float, float, float, float]]:
     rows = []
     for path, (run, laws) in CASES.items():
         if only not in path:
@@ -99,8 +143,10 @@ def main(repeat: int = 5, only: str = "") -> list[tuple[str, str, float, float]]
         ref = statistics.median(times["built-in"])
         for k, ts in times.items():
             med = statistics.median(ts)
-            rows.append((path, k, med, med / ref))
-            print(f"{path:55s} {k:17s} CPU {med * 1e3:9.1f} ms   x{med / ref:5.2f} of built-in", flush=True)
+            pair = [a / b for a, b in zip(ts, times["built-in"])]      # the ratio of each round
+            rows.append((path, k, med, med / ref, min(pair), max(pair)))
+            print(f"{path:62s} {k:18s} CPU {med * 1e3:9.1f} ms   x{med / ref:5.2f} of built-in "
+                  f"(rounds {min(pair):.2f}-{max(pair):.2f})", flush=True)
     return rows
 
 

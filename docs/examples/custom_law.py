@@ -7,12 +7,16 @@ loop on every plant, and monotone's resolvents (``prox_clarabel``, ``resolve_sum
 * :class:`SmoothCoulomb` -- F(v) = level·v/√(v² + ε²), a smooth law: subclass
   :class:`monotone.SmoothLaw` and give ``value`` and ``derivative``; the resolvent (the root of
   v + λF(v) = x by the safeguarded Newton method of ``monotone.roots``), its slope, the image and
-  the float resolvent of the hot loops are derived.  Optional hooks written here: float versions
-  of F and F' (``math`` instead of numpy, for the sequential loops), the Lipschitz constant
-  ``lipschitz`` = sup F' (as distributed friction the step then solves by a contraction; without
-  it the step takes the banded Newton, about 10x slower, and warns once with
-  ``monotone.laws.SlowPathWarning`` naming the hook) and the conic form of the potential level(√(v² + ε²) − ε)
-  (a second-order cone, for clarabel).  Same graph as the built-in
+  the float resolvent of the hot loops are derived.  As distributed friction on the PDE plant the
+  step then takes a damped Newton method on the tridiagonal system H + hΔ·diag(F'(v)) with these
+  two hooks alone (``drill.numerics.dfriction``: globally convergent for monotone F, and for a
+  non-monotone law with ``gamma`` under the stepper's step condition).  Optional hooks written
+  here: float versions of F and F' (``math`` instead of numpy, for the sequential loops), the
+  Lipschitz constant ``lipschitz`` = sup F' (the step then uses the fixed point on the factorised
+  friction-free step where it contracts fast, h·L/ρ <= 0.05; measured by
+  ``benchmarks/bench_custom_law.py`` the law with and without it runs within 2x of the built-in
+  law on every path, so no path warns for its absence) and the conic form of the potential
+  level(√(v² + ε²) − ε) (a second-order cone, for clarabel).  Same graph as the built-in
   :class:`drill.model.friction.RegularisedCoulomb`.
 * :class:`CoulombViscous` -- F(v) = level·Sgn(v) + viscous·v, a set-valued law written from
   scratch on :class:`monotone.ScalarLaw`: the two required hooks ``_resolvent`` (soft
@@ -58,8 +62,8 @@ class SmoothCoulomb(SmoothLaw):
         e2 = self.eps * self.eps
         return self.level * e2 / (v * v + e2) ** 1.5
 
-    # optional: sup F' (the stepper's contraction test: what makes this law fast as distributed
-    # friction; without it the step warns, SlowPathWarning), the potential and its conic form
+    # optional: sup F' (the stepper's contraction test: the fixed point where it contracts fast;
+    # without it the step takes the damped Newton method, as fast), the potential and its conic form
     @property
     def lipschitz(self) -> float:
         return self.level / self.eps

@@ -6,6 +6,10 @@ of :mod:`drill.numerics.stepper` (H tridiagonal SPD), solved in O(N) per step:
 
 * fixed point (``solve_picard``) on the factorised F_d-free step when every F_d law is smooth with
   a known Lipschitz constant L and q = max hL/ρ/(1 − λγ) <= 0.05 (a contraction with factor q);
+* otherwise, when every F_d law is smooth: a damped Newton method (``solve_newton``) on the
+  tridiagonal system H + hΔ·diag(F_d'(v)) with the bit kept exact, from the laws' ``value`` and
+  ``derivative`` alone (no Lipschitz bound), globally convergent under the step condition (its
+  docstring); a failure hands over to the banded solver, counted in ``newton_handover_steps``;
 * otherwise ``monotone``'s banded solver (``solve_banded``, :class:`monotone.solvers.banded.BandedInclusion`:
   semismooth Newton on the forward-backward envelope with a certified line search, globally
   convergent, exact to rounding for piecewise-linear laws), capped at ``newton_maxiter``
@@ -17,7 +21,9 @@ of :mod:`drill.numerics.stepper` (H tridiagonal SPD), solved in O(N) per step:
 :class:`drill.numerics.stepper.Stepper` from the grid, the groups of equal F_d laws (smooth / set-valued,
 with their node indices), the tolerances and the stepper's F_d-free solve ``bit_only(F, r, y_guess)``;
 it keeps the work counters ``newton_counts`` (``global`` (O(N) iterations), ``window`` (iterations of
-the local passes), ``rounds`` (local rounds), ``fallback_steps``).  The step data ``F`` is the
+the local passes), ``rounds`` (local rounds), ``fallback_steps``; the steps each path took,
+``picard_steps``, ``newton_steps``, ``newton_handover_steps``, ``banded_steps``; and the damped
+Newton's ``newton_solves``, ``newton_factorisations``, ``newton_trials`` (line-search points)).  The step data ``F`` is the
 stepper's :class:`drill.numerics.stepper.StepFactor` (``diag``, ``off``, ``mass``, ``lam_d``,
 ``lam_bit``, ``h``); the per-factor data of these solvers (the fixed point's factor, the banded
 inclusion, ADMM's factorisation) are kept by the factor itself through :meth:`StepFactor.data`.

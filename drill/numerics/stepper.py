@@ -32,6 +32,8 @@ Solvers
     law's monotonicity defect, λ = h g_N/Γ; e.g. Table 1's 0.3·arctan at Δt = 1e-3: q ≈ 3e-4):
     fixed-point iteration on the factorised F_d-free step (a contraction with factor q; ~3
     solves per step).
+  * other smooth F_d (no Lipschitz bound, or q > 0.05): a damped Newton method on
+    H + hΔ·diag(F_d'(v)) with the bit kept exact (:meth:`drill.numerics.dfriction.DistributedFrictionSolver.solve_newton`).
   * other F_d: ``monotone``'s O(N) banded solver :class:`monotone.solvers.banded.BandedInclusion` on
     H v + h W F(v) ∋ r (W = (Δ_j, 1/Γ), F = (F_d(ξ_j, ·), F_e)): semismooth Newton on the
     forward-backward envelope with a certified line search and local passes around the residual
