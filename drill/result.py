@@ -111,6 +111,7 @@ class SimulationResult:
 
     @property
     def closed_loop(self) -> bool:
+        """True for a closed-loop result (the controller signals e, w, psi, v, I are set)."""
         return self.e is not None
 
     # -- export ---------------------------------------------------------------------------------

@@ -102,6 +102,7 @@ class FunnelCheck:
 
     @property
     def held(self) -> bool:
+        """True when the funnel inequality held: both ratios are < 1."""
         return bool(self.ratio_e < 1.0 and self.ratio_independent < 1.0)
 
 

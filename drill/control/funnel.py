@@ -307,6 +307,8 @@ class FunnelController(Controller):
         return np.broadcast_to(out, np.shape(t)).astype(float)
 
     def bump(self, t):
+        """The bump p(t) of (FC) at ``t`` (``bump``: "unit" :func:`bump_unit` by default, "paper" :func:`bump_paper`, or
+        the user's callable), the p(t) of v(t) = k e/(1−e²) + (v̂ − k e(0)/(1−e(0)²)) p(t)."""
         return self._bump(t)
 
     def _check_signals(self, omega: float, T: float) -> None:

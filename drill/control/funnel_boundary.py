@@ -52,6 +52,7 @@ class Funnel:
 
     @property
     def is_exponential(self) -> bool:
+        """True for the exponential funnel ψ(t) = a e^(−bt) + d given by its parameters (not from a callable)."""
         return self._f is None
 
     def __call__(self, t):

@@ -72,6 +72,8 @@ class ControlLaw:
         return SolverFailure(f"closed loop diverged at t = {t:.6g} (non-finite bit or top velocity)")
 
     def result(self, t: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarray):
+        """The SimulationResult of the closed loop from the recorded t, y, z, u and the controller's own
+        signals (every subclass implements it)."""
         raise NotImplementedError
 
     def partial(self, m: int, t: np.ndarray, y: np.ndarray, z: np.ndarray, u: np.ndarray):
@@ -79,6 +81,7 @@ class ControlLaw:
         return self.result(t[:m], y[:m], z[:m], u[:m])
 
     def summary(self) -> dict:
+        """The controller's key numbers for summaries (gains, targets; empty by default)."""
         return {}
 
 

@@ -379,18 +379,22 @@ class CharacteristicsLoop:
     # -- history ---------------------------------------------------------------------------------
     @property
     def t(self) -> np.ndarray:
+        """The sample times t_k = k dt so far."""
         return np.arange(self.k) * self.dt
 
     @property
     def y(self) -> np.ndarray:
+        """The bit velocities y(t_k) so far."""
         return np.array(self._y)
 
     @property
     def z(self) -> np.ndarray:
+        """The top velocities z(t_k) so far."""
         return np.array(self._z)
 
     @property
     def u(self) -> np.ndarray:
+        """The top torques u(t_k) = G φ_ξ(0, t_k) so far."""
         return np.array(self._u)
 
     @property

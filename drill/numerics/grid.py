@@ -140,6 +140,7 @@ class StaggeredGrid:
     # -- sizes and blocks ------------------------------------------------------------------------
     @property
     def dim(self) -> int:
+        """The dimension 2N + 1 of the discrete state (τ, L, L_b)."""
         return 2 * self.N + 1
 
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -148,6 +149,7 @@ class StaggeredGrid:
         return x[:self.N], x[self.N:2 * self.N], float(x[2 * self.N])
 
     def join(self, tau, L, Lb) -> np.ndarray:
+        """The state vector with blocks τ (N strains), L (the nodal momenta L_0..L_(N−1)) and L_b (the bit's)."""
         return np.concatenate([np.asarray(tau, float), np.asarray(L, float), [float(Lb)]])
 
     # -- conversions -----------------------------------------------------------------------------
@@ -157,6 +159,7 @@ class StaggeredGrid:
         return np.concatenate([x[self.N:2 * self.N] / self.rho_n, [x[2 * self.N] / self.J]])
 
     def strains(self, x: np.ndarray) -> np.ndarray:
+        """The strains τ_1..τ_N (cell values) of a state."""
         return np.asarray(x, float)[:self.N].copy()
 
     def state(self, velocities: np.ndarray, strains: np.ndarray) -> np.ndarray:

@@ -143,10 +143,12 @@ class DelayResidual:
 
     @property
     def max(self) -> float:
+        """The largest per-step residual of the delay equation (3.12')."""
         return float(np.max(self.residual))
 
     @property
     def rms(self) -> float:
+        """The root mean square of the per-step residuals of the delay equation (3.12')."""
         return float(np.sqrt(np.mean(self.residual ** 2)))
 
 

@@ -422,6 +422,7 @@ class RunConfig:
 
     @property
     def closed_loop(self) -> bool:
+        """True when the configuration runs a closed loop (a controller, or a preset without a torque)."""
         return self.controller is not None or (self.preset is not None and self.torque is None)
 
     def build_model(self):

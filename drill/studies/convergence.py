@@ -97,6 +97,7 @@ class ExactSolution:
         return m.initial_velocity(xi) + sign * self.c * m.initial_strain(xi)
 
     def w_minus(self, xi, t, _bit=False):
+        """The Riemann invariant w⁻ = v − cτ at (ξ, t), transported from the top (or the initial data)."""
         xi = np.asarray(xi, float)
         s = t - xi / self.c
         past = s >= 0
@@ -105,6 +106,7 @@ class ExactSolution:
         return float(out) if _bit else out
 
     def w_plus(self, xi, t):
+        """The Riemann invariant w⁺ = v + cτ at (ξ, t), transported from the bit (or the initial data)."""
         xi = np.asarray(xi, float)
         s = t - (self.ell - xi) / self.c
         past = s >= 0
@@ -112,10 +114,12 @@ class ExactSolution:
                         self._w0(np.clip(xi + self.c * t, 0.0, self.ell), +1.0))
 
     def fields(self, xi, t):
+        """The exact velocity v and strain τ at (ξ, t): ((w⁺ + w⁻)/2, (w⁺ − w⁻)/(2c))."""
         wp, wm = self.w_plus(xi, t), self.w_minus(xi, t)
         return 0.5 * (wp + wm), (wp - wm) / (2 * self.c)       # v, τ
 
     def y(self, t):
+        """The exact bit velocity y(t) (interpolated from the fine characteristics run)."""
         return np.interp(t, self.t, self.result.y)
 
 
@@ -172,6 +176,8 @@ class ConvergenceSpec:
 
     @classmethod
     def from_table(cls, table: Mapping | None, numerics: Mapping, where: str = "convergence") -> "ConvergenceSpec":
+        """The spec of a ``[convergence]`` table (keys checked, named by ``where``), with defaults from
+        ``numerics``."""
         table = dict(table or {})
         check_keys(table, ("refine", "data", "reference", "levels", "ratio", "quick_levels"), where)
         kw: dict[str, Any] = {}
@@ -302,6 +308,7 @@ class ConvergenceResult:
     sweep: SweepResult | None = None
 
     def table(self) -> str:
+        """The study as a plain-text table: path, data, dt, cells, errors and observed orders, wall time."""
         head = f"{'path':6} {'data':6} {'dt':>9} {'cells':>6} {'error':>10} {'order':>6} {'error_y':>10} {'order_y':>7} {'wall_s':>7}"
         lines = [f"reference: {self.reference}", head]
         for r in self.rows:
@@ -310,6 +317,7 @@ class ConvergenceResult:
         return "\n".join(lines)
 
     def orders(self, path: str, data: str, which: str = "order") -> np.ndarray:
+        """The observed orders (``which``: "order" or "order_y") of one refinement path and data kind."""
         return np.array([r[which] for r in self.rows if r["path"] == path and r["data"] == data], float)
 
 

@@ -86,6 +86,7 @@ class StickSlipMetrics:
     energy_supplied: float
 
     def as_dict(self) -> dict:
+        """The metrics as a plain dict."""
         return asdict(self)
 
 

@@ -74,6 +74,8 @@ class StickSlipResult:
     files: list[str] = field(default_factory=list)
 
     def text(self) -> str:
+        """The study as a plain-text table: per law and scenario the stuck fraction, tail mean speed,
+        predicted creep and cost."""
         lines = ["law                      eps       scenario        stick_frac  y_mean_tail  predicted_creep  cost/sim-s"]
         for r in self.laws:
             lines.append(f"{r['law']:24} {r.get('eps', 0.0):<9.2g} {r['scenario']:15} {r['stick_fraction']:10.3f} "

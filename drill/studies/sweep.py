@@ -248,11 +248,13 @@ class SweepResult:
     wall_s: float = 0.0
 
     def column(self, name: str) -> np.ndarray:
+        """The values of column ``name`` over the rows (ValueError naming the columns for an unknown one)."""
         if name not in self.header:
             raise ValueError(f"unknown column {name!r}; columns are {self.header}")
         return np.array([r[name] for r in self.rows])
 
     def to_pandas(self):
+        """The rows as a pandas DataFrame with the sweep's columns."""
         import pandas as pd
 
         return pd.DataFrame(self.rows, columns=self.header)
@@ -794,5 +796,6 @@ class Sweep:
     label: str = "sweep"
 
     def run(self, path: str, **kw) -> SweepResult:
+        """Run the sweep's cases into ``path`` (:func:`run_sweep`, with this sweep's label)."""
         kw.setdefault("label", self.label)
         return run_sweep(self.func, self.cases, path, **kw)

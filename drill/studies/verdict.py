@@ -33,6 +33,7 @@ class RunVerdict:
 
     @property
     def ok(self) -> bool:
+        """True when the run did not fail."""
         return not self.failed
 
     @classmethod
@@ -42,6 +43,7 @@ class RunVerdict:
         return cls(True, f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__)
 
     def as_dict(self) -> dict:
+        """The verdict as {"failed": bool, "failure": the reason ("" on success)}."""
         return {"failed": self.failed, "failure": self.reason}
 
     def raise_if_failed(self, what: str) -> None:

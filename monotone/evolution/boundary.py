@@ -94,9 +94,12 @@ class Prop29Report:
 
     @property
     def ok(self) -> bool:
+        """True when all the hypotheses of Prop. 2.9 checked here hold (skew-adjointness, shift invariance,
+        zero interior)."""
         return self.skew_adjoint and self.shift_invariant and self.zero_interior
 
     def raise_if_failed(self) -> None:
+        """Raise a ValueError listing the violated hypotheses of Prop. 2.9, if any."""
         if not self.ok:
             raise ValueError("BoundaryControlSystem violates Prop. 2.9: " + "; ".join(self.messages))
 
@@ -164,6 +167,7 @@ class BoundaryControlSystem:
     # -- structure ------------------------------------------------------------------------------
     @property
     def n(self) -> int:
+        """The dimension of the state space X."""
         return self.space.dim
 
     @property

@@ -136,14 +136,17 @@ class Partition:
 
     @property
     def T(self) -> float:
+        """The final time t_n."""
         return float(self.t[-1])
 
     @property
     def n(self) -> int:
+        """The number of steps n."""
         return self.t.size - 1
 
     @property
     def steps(self) -> np.ndarray:
+        """The step sizes h_k = t_k − t_(k−1), k = 1..n."""
         return np.diff(self.t)
 
     @property
@@ -222,30 +225,37 @@ class Trajectory:
     # -- basic shape --------------------------------------------------------------------------
     @property
     def partition(self) -> Partition:
+        """The partition of the trajectory's times."""
         return Partition(self.times)
 
     @property
     def dim(self) -> int:
+        """The dimension of the state x_k."""
         return self.values.shape[1]
 
     @property
     def n(self) -> int:
+        """The number of steps n."""
         return self.times.size - 1
 
     @property
     def T(self) -> float:
+        """The final time t_n."""
         return float(self.times[-1])
 
     @property
     def steps(self) -> np.ndarray:
+        """The step sizes h_k."""
         return np.diff(self.times)
 
     @property
     def mesh(self) -> float:
+        """The mesh max_k h_k of the partition."""
         return float(np.max(self.steps))
 
     @property
     def final(self) -> np.ndarray:
+        """The final state x_n."""
         return self.values[-1]
 
     def norm(self, x) -> np.ndarray | float:
@@ -597,6 +607,7 @@ class ConvergenceStudy:
         return float(np.polyfit(np.log(self.mesh[ok]), np.log(self.errors[ok]), 1)[0])
 
     def to_pandas(self):
+        """The study as a pandas DataFrame: steps, mesh, sup-error, observed order, wall time per level."""
         import pandas as pd
 
         orders = np.concatenate([[np.nan], self.orders])
@@ -604,6 +615,7 @@ class ConvergenceStudy:
                              "runtime_s": self.runtimes[: self.errors.size]})
 
     def table(self) -> str:
+        """The study as a plain-text table (steps, mesh, sup-error, order, time)."""
         head = f"{'steps':>8} {'mesh':>11} {'sup-error':>11} {'order':>6} {'time [s]':>9}"
         rows = [head, "-" * len(head)]
         for j in range(self.errors.size):

@@ -76,6 +76,7 @@ class Nemytskii(MaximalMonotone):
 
     @property
     def exact(self) -> bool:
+        """True when every scalar law has a closed-form resolvent."""
         return all(law.exact_resolvent for law, _ in self._groups)
 
     def bounds(self, x) -> tuple[np.ndarray, np.ndarray]:

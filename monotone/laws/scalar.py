@@ -444,9 +444,11 @@ class SmoothLaw(ScalarLaw):
     resolvent_tol = 1e-14
 
     def value(self, v):
+        """F(v) elementwise for an array v (a required hook of a new smooth law)."""
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook SmoothLaw.value(v)")
 
     def derivative(self, v):
+        """F'(v) elementwise for an array v (a required hook of a new smooth law)."""
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
                                "SmoothLaw.derivative(v)")
 
@@ -459,12 +461,16 @@ class SmoothLaw(ScalarLaw):
         return np.minimum(x, other), np.maximum(x, other)
 
     def scalar_value(self, v: float) -> float:
+        """F(v) for one float v (through :meth:`value` unless a law overrides it for speed)."""
         return float(self.value(np.asarray(v)))
 
     def scalar_derivative(self, v: float) -> float:
+        """F'(v) for one float v (through :meth:`derivative` unless overridden)."""
         return float(self.derivative(np.asarray(v)))
 
     def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        """A bracket [a, b] of the root of y + λF(y) = x for one float x (the default bracket for a monotone
+        law: between x and x − λF(x))."""
         if type(self).bracket is SmoothLaw.bracket:      # the default bracket, on floats
             if not self.monotone:
                 return self.bracket(x, lam)              # raises: a non-monotone law needs a bracket

@@ -57,6 +57,7 @@ class Linear(MaximalMonotone):
 
     @property
     def is_sparse(self) -> bool:
+        """True when the matrix is a scipy sparse matrix."""
         return sp.issparse(self.matrix)
 
     @property

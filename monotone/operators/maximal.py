@@ -91,6 +91,8 @@ class MaximalMonotone(Relation):
         raise NotImplementedError
 
     def resolve(self, x, lam) -> ResolventResult:
+        """The resolvent J_λ x = (I + λA)⁻¹ x as a :class:`ResolventResult` (value, exact, tol, method);
+        every operator implements it."""
         raise NotImplementedError
 
     # -- relation interface ---------------------------------------------------------------------
@@ -144,6 +146,7 @@ class MaximalMonotone(Relation):
 
     @property
     def dim(self) -> int:
+        """The dimension of the operator's space X."""
         return self.space.dim
 
     def _vec(self, x, name: str = "x") -> np.ndarray:
@@ -193,6 +196,7 @@ class ZeroOperator(MaximalMonotone):
         return Point(np.zeros(self.space.dim))
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ x = x: the resolvent of the zero operator is the identity (exact)."""
         check_lambda(lam)
         return ResolventResult(np.array(self._vec(x), dtype=float), exact=True, tol=0.0, method="identity")
 
@@ -249,6 +253,8 @@ class Product(MaximalMonotone):
                                zip(self.factors, self.space.split(self._vec(x)))])
 
     def resolve(self, x, lam, method: str = "closed") -> ResolventResult:
+        """The resolvent of A_1 × ... × A_m, factor by factor on the blocks of x (``method="clarabel"``: one
+        conic program)."""
         lam = check_lambda(lam)
         x = self._vec(x)
         if method == "clarabel":
@@ -305,6 +311,7 @@ class Translate(_SameDomain):
         return set_translate(self.operator.image(x), self.shift)
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ(A + f) x = J_λA(x − λ f)."""
         lam = check_lambda(lam)
         x = self._vec(x)
         return self.operator.resolve(x - lam * self.shift, lam, **kw)
@@ -330,6 +337,7 @@ class Scaled(_SameDomain):
         return set_scale(self.c, self.operator.image(x))
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ(cA) x = J_(cλ)A x."""
         lam = check_lambda(lam)
         return self.operator.resolve(x, self.c * lam, **kw)
 
@@ -358,6 +366,7 @@ class Inverse(MaximalMonotone):
         return not isinstance(self.image(y), EmptySet)
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ(A⁻¹) x = x − λ J_(1/λ)A(x/λ) (the Moreau identity); its tol is λ times the inner one."""
         lam = check_lambda(lam)
         x = self._vec(x)
         r = self.operator.resolve(x / lam, 1.0 / lam, **kw)

@@ -61,17 +61,21 @@ class FiniteSet:
 
     @property
     def is_empty(self) -> bool:
+        """True when the set has no points."""
         return not self.points
 
     def contains(self, v, tol: float = 1e-9) -> bool:
+        """True when ``v`` lies within ``tol`` (Euclidean) of one of the points."""
         v = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
         return any(np.linalg.norm(v - p) <= tol for p in self.points)
 
     def distance(self, v) -> float:
+        """The Euclidean distance from ``v`` to the nearest point (+inf for the empty set)."""
         v = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
         return min((float(np.linalg.norm(v - p)) for p in self.points), default=float("inf"))
 
     def nearest_to_zero(self) -> np.ndarray:
+        """The point of least Euclidean norm (ValueError for the empty set)."""
         if not self.points:
             raise ValueError("FiniteSet.nearest_to_zero: the set is empty")
         return min(self.points, key=lambda p: float(np.linalg.norm(p))).copy()

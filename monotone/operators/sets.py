@@ -26,6 +26,7 @@ class ConvexSet:
         return bool(np.linalg.norm(v - self.project(v)) <= tol)
 
     def project(self, v) -> np.ndarray:  # pragma: no cover - abstract
+        """The Euclidean projection of ``v`` onto the set."""
         raise NotImplementedError
 
     def nearest_to_zero(self) -> np.ndarray:
@@ -33,11 +34,13 @@ class ConvexSet:
         return self.project(np.zeros(self.dim))
 
     def distance(self, v) -> float:
+        """The Euclidean distance from ``v`` to the set."""
         v = self._vec(v)
         return float(np.linalg.norm(v - self.project(v)))
 
     @property
     def is_singleton(self) -> bool:
+        """True when the set is one point (the image of a single-valued map)."""
         return False
 
     def _vec(self, v) -> np.ndarray:
@@ -57,9 +60,11 @@ class EmptySet(ConvexSet):
         return False
 
     def project(self, v):
+        """Always a ValueError: there is nothing to project onto (a point outside the domain)."""
         raise ValueError("EmptySet: cannot project onto the empty set (point outside the domain)")
 
     def distance(self, v) -> float:
+        """+inf: the distance to the empty set."""
         return float("inf")
 
     def __repr__(self) -> str:
@@ -74,11 +79,13 @@ class Point(ConvexSet):
         self.dim = self.p.size
 
     def project(self, v) -> np.ndarray:
+        """The point p itself (the projection onto {p})."""
         self._vec(v)
         return self.p.copy()
 
     @property
     def is_singleton(self) -> bool:
+        """True: {p} is one point."""
         return True
 
     def __repr__(self) -> str:
@@ -102,6 +109,7 @@ class Box(ConvexSet):
         self.dim = lo.size
 
     def project(self, v) -> np.ndarray:
+        """clip(v, lo, hi) componentwise: the projection onto the box (in any diagonally weighted norm)."""
         return np.clip(self._vec(v), self.lo, self.hi)
 
     def contains(self, v, tol: float = 1e-9) -> bool:
@@ -110,6 +118,7 @@ class Box(ConvexSet):
 
     @property
     def is_singleton(self) -> bool:
+        """True when lo = hi in every component."""
         return bool(np.all(self.lo == self.hi))
 
     def __repr__(self) -> str:
@@ -124,13 +133,16 @@ class Interval(Box):
 
     @property
     def lower(self) -> float:
+        """The lower end lo of [lo, hi] (possibly −inf)."""
         return float(self.lo[0])
 
     @property
     def upper(self) -> float:
+        """The upper end hi of [lo, hi] (possibly +inf)."""
         return float(self.hi[0])
 
     def project(self, v):
+        """clip(v, lo, hi): the projection onto the interval."""
         out = super().project(v)
         return out
 
@@ -154,6 +166,7 @@ class ProductSet(ConvexSet):
         return [v[self.offsets[i]:self.offsets[i + 1]] for i in range(len(self.sets))]
 
     def project(self, v) -> np.ndarray:
+        """The projection onto C_1 × ... × C_m, block by block."""
         return np.concatenate([s.project(p) for s, p in zip(self.sets, self._parts(v))])
 
     def contains(self, v, tol: float = 1e-9) -> bool:
@@ -168,6 +181,7 @@ class ProductSet(ConvexSet):
 
     @property
     def is_singleton(self) -> bool:
+        """True when every factor is a single point."""
         return all(s.is_singleton for s in self.sets)
 
     def __repr__(self) -> str:

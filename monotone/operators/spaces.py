@@ -84,10 +84,12 @@ class Space:
     # -- geometry -------------------------------------------------------------------------------
     @property
     def dim(self) -> int:
+        """The dimension n of the space R^n."""
         return self.weights.size if self.gram is None else self.gram.shape[0]
 
     @property
     def is_diagonal(self) -> bool:
+        """True when the inner product has a diagonal Gram matrix (weights), False for a full Gram matrix."""
         return self.gram is None
 
     def gram_matrix(self) -> np.ndarray:
@@ -128,9 +130,12 @@ class Space:
         return a
 
     def zeros(self) -> np.ndarray:
+        """The zero vector of the space."""
         return np.zeros(self.dim)
 
     def random(self, rng: np.random.Generator | None = None, scale: float = 1.0) -> np.ndarray:
+        """A standard normal vector of the space times ``scale`` (drawn from ``rng``, default a fresh
+        generator); for the checks."""
         rng = np.random.default_rng() if rng is None else rng
         return scale * rng.standard_normal(self.dim)
 
@@ -180,10 +185,12 @@ class ProductSpace(Space):
         return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
 
     def split(self, x: np.ndarray) -> list[np.ndarray]:
+        """The blocks (x_1, ..., x_m) of a vector x of X_1 × ... × X_m."""
         x = np.asarray(x, float)
         return [x[self.block(i)] for i in range(len(self.factors))]
 
     def join(self, parts: Sequence[np.ndarray]) -> np.ndarray:
+        """The vector of X_1 × ... × X_m with blocks ``parts`` (checked against the factors)."""
         if len(parts) != len(self.factors):
             raise ValueError(f"ProductSpace.join: expected {len(self.factors)} blocks, got {len(parts)}")
         out = np.concatenate([np.atleast_1d(np.asarray(p, float)).ravel() for p in parts])

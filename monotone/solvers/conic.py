@@ -95,6 +95,7 @@ class ConicBuilder:
         self.nrows = {"zero": 0, "nonneg": 0, "soc": 0, "exp": 0}
 
     def new_vars(self, k: int) -> np.ndarray:
+        """The indices of ``k`` new variables of the conic program."""
         idx = np.arange(self.nvar, self.nvar + k)
         self.nvar += k
         return idx
@@ -105,6 +106,7 @@ class ConicBuilder:
         self.P.append((idx, idx, np.broadcast_to(np.asarray(vals, float), idx.shape).copy()))
 
     def lin(self, idx, vals):
+        """Add ``vals`` to the linear objective coefficients of the variables ``idx``."""
         idx = np.asarray(idx, int)
         self.q.append((idx, np.broadcast_to(np.asarray(vals, float), idx.shape).copy()))
 
@@ -125,6 +127,7 @@ class ConicBuilder:
         self.rows_("nonneg", m, r, c, v, np.broadcast_to(np.asarray(rhs, float), (m,)))
 
     def eq(self, terms, rhs):
+        """Add the equality rows Σ_terms coeff·x[cols] = rhs (``terms``: a list of (columns, coefficients))."""
         m = np.size(rhs)
         r = np.concatenate([np.arange(m)] * len(terms))
         c = np.concatenate([np.asarray(col, int) for col, _ in terms])
@@ -132,6 +135,7 @@ class ConicBuilder:
         self.rows_("zero", m, r, c, v, np.broadcast_to(np.asarray(rhs, float), (m,)))
 
     def assemble(self, P0: sp.spmatrix):
+        """The clarabel problem data (P, q, A, b, cones) with quadratic part ``P0`` (upper triangle used)."""
         import clarabel
 
         n = self.nvar
@@ -308,6 +312,7 @@ class TwoBlockStructure:
     W2: sp.csr_matrix
 
     def H_of(self, lam: float) -> sp.csr_matrix:
+        """The eliminated matrix H(λ) = I + λM22 − λ²M21M12 of the two-block resolvent (module docstring)."""
         n2 = self.I2.size
         inner = sp.identity(n2, format="csr") + lam * self.M22
         if self.I1.size:

@@ -63,9 +63,13 @@ class SplittingResolvent:
         return float(np.sqrt(max(np.dot(v, self.Wn @ v), 0.0)))
 
     def polish_from(self, x, y) -> ResolventResult | None:
+        """The exact J_λ x polished from an approximation ``y`` (the active polishing path), or None where B is not
+        polyhedral or polishing fails."""
         return None if self._active is None else self._active.polish_from(x, y)
 
     def solve(self, x, z0=None) -> ResolventResult:
+        """The resolvent J_λ(A + B) x by Douglas–Rachford splitting (started from ``z0`` if given), as a
+        ResolventResult."""
         x = self.space.check_vector(x, "x")
         lam, g = self.lam, self.gamma
         B = self._Bref()
