@@ -291,7 +291,7 @@ class ScalarLaw(MaximalMonotone):
             return resolvent_path("clarabel")(self, x, lam)
         if method not in ("closed", None):
             raise ValueError(f"method must be 'closed' or 'clarabel', got {method!r}")
-        xa = np.asarray(x, dtype=float)
+        xa = real_array(f"{type(self).__name__}.resolvent: x", x)
         if not np.all(np.isfinite(xa)):
             raise ValueError(f"{type(self).__name__}.resolvent: x must be finite")
         y = self._resolvent(xa, lam)
@@ -333,7 +333,7 @@ class ScalarLaw(MaximalMonotone):
 
     def yosida(self, x, lam):
         lam = check_lambda(lam)
-        xa = np.asarray(x, dtype=float)
+        xa = real_array(f"{type(self).__name__}.yosida: x", x)
         return self._out((xa - self._resolvent(xa, lam)) / lam, x)
 
     def potential(self, v):
@@ -444,9 +444,11 @@ class SmoothLaw(ScalarLaw):
     resolvent_tol = 1e-14
 
     def value(self, v):
+        """F(v) elementwise for an array v (a required hook of a new smooth law)."""
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook SmoothLaw.value(v)")
 
     def derivative(self, v):
+        """F'(v) elementwise for an array v (a required hook of a new smooth law)."""
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
                                "SmoothLaw.derivative(v)")
 
@@ -459,12 +461,16 @@ class SmoothLaw(ScalarLaw):
         return np.minimum(x, other), np.maximum(x, other)
 
     def scalar_value(self, v: float) -> float:
+        """F(v) for one float v (through :meth:`value` unless a law overrides it for speed)."""
         return float(self.value(np.asarray(v)))
 
     def scalar_derivative(self, v: float) -> float:
+        """F'(v) for one float v (through :meth:`derivative` unless overridden)."""
         return float(self.derivative(np.asarray(v)))
 
     def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        """A bracket [a, b] of the root of y + λF(y) = x for one float x (the default bracket for a monotone
+        law: between x and x − λF(x))."""
         if type(self).bracket is SmoothLaw.bracket:      # the default bracket, on floats
             if not self.monotone:
                 return self.bracket(x, lam)              # raises: a non-monotone law needs a bracket
