@@ -365,20 +365,57 @@ def _batchable(t: type) -> bool:
     return "_params" in t.__dict__
 
 
+_NOKEY = object()
+
+
+def _attr_key(v):
+    """A hashable value of one law attribute for :func:`_value_key`, or _NOKEY."""
+    if v is None or isinstance(v, (bool, int, float, complex, str, np.generic)):
+        return (type(v).__name__, v)
+    if isinstance(v, np.ndarray):
+        return ("array", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, tuple):
+        parts = tuple(_attr_key(x) for x in v)
+        return _NOKEY if any(p is _NOKEY for p in parts) else ("tuple", parts)
+    if callable(v) and not isinstance(v, ScalarLaw):
+        return ("callable", id(v))            # a function is the same function only as the same object
+    return _NOKEY
+
+
+def _value_key(law) -> tuple | None:
+    """("value", class, attributes) for a law of a class without ``_params``: two such laws are
+    one group of :func:`batch_laws` when they are of one class with equal attributes (numbers,
+    strings, arrays by value, callables by identity); None when an attribute is of another kind
+    (the law is then grouped by identity)."""
+    items = []
+    for name, v in sorted(vars(law).items()):
+        k = _attr_key(v)
+        if k is _NOKEY:
+            return None
+        items.append((name, k))
+    return ("value", type(law), tuple(items))
+
+
 def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
     """The entries of a list of laws (one per entry) as groups for vectorised evaluation: a list of
     (law, indices) with the indices sorted, each entry in exactly one group.
 
-    Entries sharing a law object (with numbers as parameters) form a group.  The laws of one class
+    Entries sharing a law object (with numbers as parameters) form a group, and so do equal law
+    objects of a class without ``_params`` (one class, equal attributes: :func:`_value_key`; e.g.
+    a callable ξ ↦ MonotoneFunction(np.tanh) sampled at the nodes).  The laws of one class
     that declares ``_params`` (Coulomb, Stribeck, ...: a family, e.g. a callable ξ ↦ Coulomb(level(ξ))
     sampled at the nodes) form ONE group whose law has array parameters, one value per entry,
     built by the class's constructor: its vectorised hooks evaluate the whole family at the cost
     of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).  A law with array parameters of size m covers the m entries where it occurs, in
     order (``[law] * m``); occurring at another number of entries is a ValueError."""
     keys: dict[Any, list[int]] = {}
+    seen_ids: dict[int, Any] = {}
     for i, law in enumerate(laws):
-        t = type(law)
-        key = (t, law._family()) if _batchable(t) else id(law)
+        key = seen_ids.get(id(law))
+        if key is None:
+            t = type(law)
+            key = (t, law._family()) if _batchable(t) else (_value_key(law) or id(law))
+            seen_ids[id(law)] = key
         keys.setdefault(key, []).append(i)
     groups = []
     for key, idx in keys.items():
@@ -392,7 +429,7 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
                                  f"{m} entries, it covers {idx.size}")
             groups.append((first, idx))
             continue
-        if isinstance(key, int):        # one object of a class without _params
+        if isinstance(key, int) or key[0] == "value":   # a class without _params: one object, or equal ones
             groups.append((first, idx))
             continue
         cls = type(first)

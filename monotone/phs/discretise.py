@@ -212,6 +212,13 @@ class StaggeredPHS:
                 if i < 0 or lawsP[i] is not None or (not self.end_distributed and j in (0, N)):
                     continue
                 law = S.distributed_law(var, self.xi[j])
+                if law is not None and law.size is not None:
+                    # a law with array parameters: one value per node of this grid (batch_laws
+                    # makes the entries one group again)
+                    if law.size != N + 1:
+                        raise ValueError(f"distributed: a law with array parameters ({type(law).__name__}, "
+                                         f"{law.size} entries) needs one entry per node, N + 1 = {N + 1}")
+                    law = law.entry(j)
                 if law is not None:
                     lawsP[i], WP[i] = law, self.dual[j]
         lawsQ, WQ = [None] * nQ, np.ones(nQ)
