@@ -24,7 +24,13 @@ from monotone.errors import ConvergenceError, SolverFailure
 from monotone.errors import NonFiniteError as _MonotoneNonFiniteError
 
 __all__ = ["SolverFailure", "ConvergenceError", "NonFiniteError", "StepSolveError", "FunnelViolation", "user_stacklevel",
-           "FunnelAssumptionError", "RunFailed"]
+           "FunnelAssumptionError", "RunFailed", "PlausibilityWarning"]
+
+
+class PlausibilityWarning(UserWarning):
+    """A physical input outside its plausible range, most likely a unit slip (a diameter in mm
+    where the model wants m, a density in g/cm³ where it wants kg/m³): the run goes on as asked.
+    Silence it on purpose with ``warnings.simplefilter("ignore", drill.errors.PlausibilityWarning)``."""
 
 
 class NonFiniteError(_MonotoneNonFiniteError):

@@ -47,20 +47,60 @@ returns the law along the string as a callable ξ ↦ law (the form :class:`dril
 from __future__ import annotations
 
 import math
+import sys
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from drill.errors import PlausibilityWarning, user_stacklevel
 from drill.model.drill_string import Section, finite_number
 
 __all__ = ["Survey", "Tubular", "Wellbore", "SideForceProfile", "polar_moment", "steel_area",
-           "average_tubulars", "STANDARD_GRAVITY"]
+           "average_tubulars", "check_plausible", "STANDARD_GRAVITY", "MAX_DIAMETER", "DENSITY_RANGE"]
 
 #: standard gravity [m/s²]
 STANDARD_GRAVITY = 9.80665
 _FORMS = ("soft", "johancsik")
 _LAWS = ("coulomb", "stribeck", "linear")
+
+
+#: the widest plausible tube [m]: no drill pipe, collar, casing or riser is wider (a diameter in mm or
+#: inches where the model wants m is 25-1000 times too large)
+MAX_DIAMETER = 2.0
+#: the plausible densities of a solid or a drilling fluid [kg/m³]: from oil-based mud (~800) past
+#: steel (7850) to tungsten (19 300); g/cm³ (7.85) or t/m³ fall below, kg/m³ × 1000 above
+DENSITY_RANGE = (500.0, 20000.0)
+
+
+def check_plausible(where: str, *, outer_diameter: float | None = None, inner_diameter: float | None = None,
+                    density: float | None = None, mud_density: float | None = None) -> list[str]:
+    """Warn (:class:`drill.errors.PlausibilityWarning`, one warning per implausible input) when a
+    physical input of a tube is outside its plausible range: a diameter over :data:`MAX_DIAMETER`
+    = 2 m, a steel or mud density outside :data:`DENSITY_RANGE` = 500–20 000 kg/m³ (a mud density of
+    0, "in air", is plausible).  These are the physical quantities, not the model's ``density`` :=
+    ρ J_p [kg m] of a section, which has no plausible range of its own.  Returns the messages."""
+    msgs = []
+    for name, d in (("outer_diameter", outer_diameter), ("inner_diameter", inner_diameter)):
+        if d is not None and d > MAX_DIAMETER:
+            msgs.append(f"{where}: {name} = {d:g} m is over {MAX_DIAMETER:g} m -- a diameter in mm or inches? "
+                        "(the model wants metres)")
+    lo, hi = DENSITY_RANGE
+    for name, rho in (("density", density), ("mud_density", mud_density)):
+        if rho is not None and not (lo <= rho <= hi) and not (name == "mud_density" and rho == 0):
+            msgs.append(f"{where}: {name} = {rho:g} kg/m³ is outside {lo:g}–{hi:g} kg/m³ -- g/cm³ or another unit? "
+                        "(the model wants kg/m³)")
+    if msgs:
+        level, frame = user_stacklevel(), sys._getframe(1)
+        for _ in range(level - 2):
+            frame = frame.f_back
+        if frame is not None and frame.f_code.co_filename == "<string>" and frame.f_code.co_name == "__init__":
+            level += 1                      # a dataclass's generated __init__ (Tubular): the user's line is its caller
+        for m in msgs:
+            warnings.warn(m + "; silence with warnings.simplefilter('ignore', drill.errors.PlausibilityWarning)",
+                          PlausibilityWarning, stacklevel=level)
+    return msgs
 
 
 def polar_moment(outer_diameter: float, inner_diameter: float) -> float:
@@ -111,6 +151,7 @@ class Tubular:
         if not rm < rho:
             raise ValueError(f"{w}: mud_density must be < the steel density ({rho}) (the string would float), "
                              f"got {rm}")
+        check_plausible(w, outer_diameter=od, inner_diameter=idd, density=rho, mud_density=rm)
         if self.polar_moment is None:
             object.__setattr__(self, "polar_moment", polar_moment(od, idd))
         else:

@@ -365,9 +365,11 @@ def section_from_geometry(length: float, outer_diameter: float, inner_diameter: 
     ρ_m I_p φ_tt = (G_m I_p φ_ξ)_ξ has effective density ρ = ρ_m I_p [kg m] and stiffness
     G = G_m I_p [N m²], with the polar moment I_p = π (D⁴ − d⁴)/32."""
     from drill.model.drill_string import Section
+    from drill.model.wellbore import check_plausible
 
     od = real_number("outer_diameter", outer_diameter, cond="> 0")
     idd = real_number("inner_diameter", inner_diameter, cond=">= 0")
+    check_plausible("section", outer_diameter=od, inner_diameter=idd, density=material_density)  # unit slips warn
     try:
         Ip = math.pi * (od ** 4 - idd ** 4) / 32.0
     except OverflowError:
