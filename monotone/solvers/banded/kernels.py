@@ -311,79 +311,53 @@ def ldl_solve(piv, mul, b, x):
 # array parameters, one table of kn_g kinks per entry.  Each group is processed on
 # views indexed from 0: numba then knows the indices are non-negative and vectorises (an index
 # range starting at a variable made the same loop four times slower).
-@nb.njit(**_FAST)
-def _pwl_group(z, p, R, u, ginv, tu, tzlo, tzhi, ta):
-    """p = J(z), R = u − p on one group; returns Σ Γ⁻¹R²."""
-    K = tu.size
-    acc = 0.0
-    if K == 1:                        # Coulomb, relays: one kink, branch-free
-        zl = tzlo[0]
-        zh = tzhi[0]
-        uk = tu[0]
-        al = ta[0]
-        ar = ta[1]
+def _pwl_run(each: bool):
+    """The pass p = J(z), R = u − p over one group, returning Σ Γ⁻¹R², compiled for one table for
+    the group (``each`` False: the kinks tu[0:K], the slopes ta[0:K+1]) or one table per entry (a
+    law with array parameters: entry i has the kinks tu[iK:(i+1)K] and the slopes
+    ta[i(K+1):(i+1)(K+1)]).  ``each`` is a constant of the compiled code (a closure variable), so
+    the shared table's offsets fold to 0 and its loads leave the loop."""
+
+    @nb.njit(**_FAST)
+    def run(z, p, R, u, ginv, K, tu, tzlo, tzhi, ta):
+        acc = 0.0
+        if K == 1:                    # Coulomb, relays: one kink, branch-free
+            zl, zh, uk, al, ar = tzlo[0], tzhi[0], tu[0], ta[0], ta[1]
+            for i in range(z.size):
+                if each:
+                    zl, zh, uk, al, ar = tzlo[i], tzhi[i], tu[i], ta[2 * i], ta[2 * i + 1]
+                zi = z[i]
+                a = zi - zl
+                b = zi - zh
+                pi = uk + al * (a if a < 0.0 else 0.0) + ar * (b if b > 0.0 else 0.0)
+                p[i] = pi
+                r = u[i] - pi
+                R[i] = r
+                acc += ginv[i] * r * r
+            return acc
         for i in range(z.size):
             zi = z[i]
-            a = zi - zl
-            b = zi - zh
-            pi = uk + al * (a if a < 0.0 else 0.0) + ar * (b if b > 0.0 else 0.0)
+            o = i * K if each else 0
+            s = i * (K + 1) if each else 0
+            k = 0
+            while k < K and zi > tzhi[o + k]:
+                k += 1
+            if k < K and zi >= tzlo[o + k]:
+                pi = tu[o + k]        # on the flat part of kink k: exactly the kink
+            elif k == 0:
+                pi = tu[o] + (zi - tzlo[o]) * ta[s]
+            else:
+                pi = tu[o + k - 1] + (zi - tzhi[o + k - 1]) * ta[s + k]
             p[i] = pi
             r = u[i] - pi
             R[i] = r
             acc += ginv[i] * r * r
         return acc
-    for i in range(z.size):
-        zi = z[i]
-        k = 0
-        while k < K and zi > tzhi[k]:
-            k += 1
-        if k < K and zi >= tzlo[k]:
-            pi = tu[k]                # on the flat part of kink k: exactly the kink
-        elif k == 0:
-            pi = tu[0] + (zi - tzlo[0]) * ta[0]
-        else:
-            pi = tu[k - 1] + (zi - tzhi[k - 1]) * ta[k]
-        p[i] = pi
-        r = u[i] - pi
-        R[i] = r
-        acc += ginv[i] * r * r
-    return acc
+
+    return run
 
 
-@nb.njit(**_FAST)
-def _pwl_entries(z, p, R, u, ginv, K, tu, tzlo, tzhi, ta):
-    """:func:`_pwl_group` for a run whose entries have a table each (a law with array
-    parameters): entry i has the kinks tu[iK:(i+1)K] and the slopes ta[i(K+1):(i+1)(K+1)]."""
-    acc = 0.0
-    if K == 1:                        # Coulomb with array parameters: branch-free
-        for i in range(z.size):
-            zi = z[i]
-            a = zi - tzlo[i]
-            b = zi - tzhi[i]
-            pi = tu[i] + ta[2 * i] * (a if a < 0.0 else 0.0) + ta[2 * i + 1] * (b if b > 0.0 else 0.0)
-            p[i] = pi
-            r = u[i] - pi
-            R[i] = r
-            acc += ginv[i] * r * r
-        return acc
-    for i in range(z.size):
-        zi = z[i]
-        o = i * K
-        s = i * (K + 1)
-        k = 0
-        while k < K and zi > tzhi[o + k]:
-            k += 1
-        if k < K and zi >= tzlo[o + k]:
-            pi = tu[o + k]
-        elif k == 0:
-            pi = tu[o] + (zi - tzlo[o]) * ta[s]
-        else:
-            pi = tu[o + k - 1] + (zi - tzhi[o + k - 1]) * ta[s + k]
-        p[i] = pi
-        r = u[i] - pi
-        R[i] = r
-        acc += ginv[i] * r * r
-    return acc
+_pwl_group, _pwl_entries = _pwl_run(False), _pwl_run(True)
 
 
 _vi = nb.int64[::1]
@@ -399,7 +373,7 @@ def pwl_eval(d, e, u, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p
     for g in range(cut.size - 1):
         lo, hi, a0, a1, s0, s1 = cut[g], cut[g + 1], off[g], off[g + 1], aoff[g], aoff[g + 1]
         if kn[g] == 0:
-            acc += _pwl_group(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], tu[a0:a1], tzlo[a0:a1],
+            acc += _pwl_group(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], a1 - a0, tu[a0:a1], tzlo[a0:a1],
                               tzhi[a0:a1], ta[s0:s1])
         else:
             acc += _pwl_entries(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], kn[g], tu[a0:a1], tzlo[a0:a1],
@@ -416,33 +390,31 @@ def pwl_line(d, e, u, dd, t, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, t
     return pwl_eval(d, e, ut, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p, R)
 
 
-@nb.njit(**_OPTS)
-def _pwl_group_slopes(z, tzlo, tzhi, tP, P):
-    K = tzlo.size
-    if K == 1:
-        zl = tzlo[0]
-        zh = tzhi[0]
+def _pwl_run_slopes(each: bool):
+    """P = dJ/dz over one group, the tables and ``each`` as in :func:`_pwl_run` (``tP`` the slopes)."""
+
+    @nb.njit(**_OPTS)
+    def run(z, K, tzlo, tzhi, tP, P):
+        if K == 1:
+            zl, zh, pl, pr = tzlo[0], tzhi[0], tP[0], tP[1]
+            for i in range(z.size):
+                if each:
+                    zl, zh, pl, pr = tzlo[i], tzhi[i], tP[2 * i], tP[2 * i + 1]
+                zi = z[i]
+                P[i] = pl if zi < zl else (pr if zi > zh else 0.0)
+            return
         for i in range(z.size):
             zi = z[i]
-            P[i] = tP[0] if zi < zl else (tP[1] if zi > zh else 0.0)
-        return
-    for i in range(z.size):
-        zi = z[i]
-        k = 0
-        while k < K and zi > tzhi[k]:
-            k += 1
-        P[i] = 0.0 if (k < K and zi >= tzlo[k]) else tP[k]
+            o = i * K if each else 0
+            k = 0
+            while k < K and zi > tzhi[o + k]:
+                k += 1
+            P[i] = 0.0 if (k < K and zi >= tzlo[o + k]) else tP[(i * (K + 1) if each else 0) + k]
+
+    return run
 
 
-@nb.njit(**_OPTS)
-def _pwl_entries_slopes(z, K, tzlo, tzhi, tP, P):
-    for i in range(z.size):
-        zi = z[i]
-        o = i * K
-        k = 0
-        while k < K and zi > tzhi[o + k]:
-            k += 1
-        P[i] = 0.0 if (k < K and zi >= tzlo[o + k]) else tP[i * (K + 1) + k]
+_pwl_group_slopes, _pwl_entries_slopes = _pwl_run_slopes(False), _pwl_run_slopes(True)
 
 
 @_kernel(nb.void(_v, _vi, _vi, _vi, _vi, _v, _v, _v, _v))
@@ -452,7 +424,7 @@ def pwl_slopes(z, cut, off, aoff, kn, tzlo, tzhi, tP, P):
     for g in range(cut.size - 1):
         lo, hi, a0, a1, s0, s1 = cut[g], cut[g + 1], off[g], off[g + 1], aoff[g], aoff[g + 1]
         if kn[g] == 0:
-            _pwl_group_slopes(z[lo:hi], tzlo[a0:a1], tzhi[a0:a1], tP[s0:s1], P[lo:hi])
+            _pwl_group_slopes(z[lo:hi], a1 - a0, tzlo[a0:a1], tzhi[a0:a1], tP[s0:s1], P[lo:hi])
         else:
             _pwl_entries_slopes(z[lo:hi], kn[g], tzlo[a0:a1], tzhi[a0:a1], tP[s0:s1], P[lo:hi])
 
