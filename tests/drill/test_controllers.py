@@ -25,6 +25,11 @@ pytestmark = pytest.mark.filterwarnings("ignore:Theorem 4.1")
 RHO, G, ELL = 2.0, 8.0, 10.0            # c = 2, Z = G/c = √(Gρ) = 4, ω = ℓ/c = 5
 
 
+def _pulse(xi):
+    """The upward pulse p(ξ) of :func:`_pulse_string`: a Gaussian centred at ξ = 4, width 0.5."""
+    return np.exp(-((np.asarray(xi, float) - 4.0) / 0.5) ** 2)
+
+
 def _pulse_string(amplitude: float) -> DrillString:
     """A long string whose initial data carry one upward wave w+ = p(ξ) (w− = 0): v0 = p/2,
     τ0 = p/(2c), p a Gaussian centred at ξ = 4 (arrives at the top at t ≈ 2); the bit is held by a
@@ -32,38 +37,60 @@ def _pulse_string(amplitude: float) -> DrillString:
     c = math.sqrt(G / RHO)
 
     def p(xi):
-        return amplitude * np.exp(-((np.asarray(xi, float) - 4.0) / 0.5) ** 2)
+        return amplitude * _pulse(xi)
 
     return DrillString(ELL, RHO, G, 1.0, 1.0, Coulomb(5.0), initial_velocity=lambda x: 0.5 * p(x),
                        initial_strain=lambda x: p(x) / (2.0 * c), initial_bit_velocity=0.0)
+
+
+def _exact_arriving(t):
+    """The exact w+ arriving at the top, Δw+(0, t) = p(ct) by transport of the initial invariant
+    (w+(ξ, t) = w+_0(ξ + ct) while ξ + ct <= ℓ); after t = ℓ/c it comes from the bit, which stays
+    stuck (the wave w− it receives before t = ℓ/c is zero): 0 up to p(ℓ) ~ e^-144."""
+    c = math.sqrt(G / RHO)
+    t = np.asarray(t, float)
+    return np.where(c * t <= ELL, _pulse(c * t), 0.0)
+
+
+def _pulse_runs(ctrl, dt, solver="characteristics", **kw):
+    """The closed loop with and without the pulse, and the response Δ = (with − without) of the
+    top's invariants: (t, Δw+ arriving, Δw− leaving)."""
+    Z = math.sqrt(G * RHO)
+    runs = [simulate_closed_loop(_pulse_string(a), ctrl, T=10.0, dt=dt, solver=solver, **kw) for a in (1.0, 0.0)]
+    (wp1, wm1), (wp0, wm0) = (_top_invariants(r, Z) for r in runs)
+    return runs[0].t, wp1 - wp0, wm1 - wm0
 
 
 def _top_invariants(r, Z):
     return r.z + r.u / Z, r.z - r.u / Z          # w+ (arriving), w− (leaving): z = (w+ + w−)/2, u = Z(w+ − w−)/2
 
 
-def _reflection_error(ctrl, dt):
-    """max |Δw− − R[Δw+]| / max |Δw+| on [0, 10] with Δ the response to the pulse (the same loop run
-    with and without it; the top law is linear and nothing returns from the bit before t = 12)."""
+def _reflection_error(ctrl, dt, solver="characteristics", **kw):
+    """max |Δw− − R[p(c·)]| / max p on [0, 10], with Δ the response to the pulse (the same loop run
+    with and without it; the top law is linear and nothing returns from the bit before t = 12) and
+    R the documented reflection applied to the *exact* arriving wave p(ct) (:func:`_exact_arriving`),
+    not to the plant's own Δw+: for ki = 0, Δw− = r Δw+ holds on any plant that applies the control
+    law (Δu = kp Δz gives Δw−/Δw+ = (Z − kp)/(Z + kp) algebraically), so only the comparison with
+    exact transport tests the plant.  Returns (that error, max |Δw−|)."""
     Z = math.sqrt(G * RHO)
-    runs = [simulate_closed_loop(_pulse_string(a), ctrl, T=10.0, dt=dt, solver="characteristics") for a in (1.0, 0.0)]
-    (wp1, wm1), (wp0, wm0) = (_top_invariants(r, Z) for r in runs)
-    dwp, dwm = wp1 - wp0, wm1 - wm0
-    assert np.max(np.abs(dwp)) > 0.99                         # the pulse arrived at the top
+    t, dwp, dwm = _pulse_runs(ctrl, dt, solver, **kw)
+    exact = _exact_arriving(t)
+    assert np.max(np.abs(dwp)) > 0.5                          # the pulse arrived at the top (smeared on the PDE plant)
     if isinstance(ctrl, FunnelController):
         pred = np.zeros_like(dwm)                             # κ = Z: r = 0
     else:
         kp, ki = ctrl.gains(_pulse_string(1.0))
-        pred = reflected_wave(runs[0].t, dwp, Z, kp, ki)
-    return float(np.max(np.abs(dwm - pred)) / np.max(np.abs(dwp))), float(np.max(np.abs(dwm)))
+        pred = reflected_wave(t, exact, Z, kp, ki)
+    return float(np.max(np.abs(dwm - pred)) / np.max(exact)), float(np.max(np.abs(dwm)))
 
 
 @pytest.mark.parametrize("ctrl", [PI(1.0, 12.0, 0.0), PI(1.0, 0.5, 0.0), PI(1.0, 12.0, 6.0), SoftTorque(1.0),
                                   ZTorque(1.0, 0.3)], ids=repr)
 def test_reflection_coefficient_from_the_closed_loop(ctrl):
     """The wave leaving the top is the documented r(s) = (Z − K(s))/(Z + K(s)), K(s) = kp + ki/s,
-    applied to the arriving wave (its time-domain form :func:`reflected_wave`): exact for ki = 0
-    (r = (Z − kp)/(Z + kp)), first order in Δt for ki > 0 (the implicit Euler integral)."""
+    applied to the exactly transported arriving wave (its time-domain form :func:`reflected_wave`):
+    exact for ki = 0 (r = (Z − kp)/(Z + kp); the characteristics plant transports exactly), first
+    order in Δt for ki > 0 (the implicit Euler integral)."""
     errs = [_reflection_error(ctrl, dt)[0] for dt in (0.02, 0.01, 0.005)]
     print(repr(ctrl), "errors", errs)
     if ctrl.gains(_pulse_string(1.0))[1] == 0.0:
@@ -72,6 +99,38 @@ def test_reflection_coefficient_from_the_closed_loop(ctrl):
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     print("orders", orders)
     assert errs[-1] < 0.02 and min(orders) > 0.9
+
+
+@pytest.mark.parametrize("solver", ["characteristics", "layered"])
+def test_the_exact_plants_deliver_the_exactly_transported_wave(solver):
+    """On the characteristics and the layered plant (exact transport) the arriving wave at the top
+    is p(ct) to rounding, and the leaving one r p(ct): the test the ki = 0 identity cannot be."""
+    ctrl = PI(1.0, 12.0, 0.0)
+    t, dwp, dwm = _pulse_runs(ctrl, 0.01, solver)
+    exact = _exact_arriving(t)
+    assert np.max(np.abs(dwp - exact)) < 1e-12
+    r = reflection_coefficient(12.0, 4.0)
+    assert np.max(np.abs(dwm - r * exact)) < 1e-12
+    assert _reflection_error(ctrl, 0.01, solver)[0] < 1e-12
+
+
+def test_the_pde_plants_arriving_wave_converges_to_exact_transport():
+    """The PDE plant (implicit Euler on the staggered grid) smears the pulse: its arriving wave is
+    off the exact p(ct) by 25 % at 400 cells (Courant number 1) and converges as the grid and the
+    step refine together (ratios 1.35-1.8 per halving, tending to first order); its leaving wave
+    converges to r p(ct) with it.  A plant that did not transport the wave would not converge."""
+    c = math.sqrt(G / RHO)
+    ctrl = PI(1.0, 12.0, 0.0)
+    errs, refl = [], []
+    for cells in (200, 400, 800):
+        dt = ELL / cells / c
+        t, dwp, _ = _pulse_runs(ctrl, dt, "fast", cells=cells)
+        errs.append(float(np.max(np.abs(dwp - _exact_arriving(t)))))
+        refl.append(_reflection_error(ctrl, dt, "fast", cells=cells)[0])
+    print("arriving-wave errors", errs, "leaving-wave errors", refl)
+    assert errs[0] > 0.2                                       # the test is not vacuous on the PDE plant
+    assert all(errs[i] / errs[i + 1] > 1.4 for i in range(2)) and errs[-1] < 0.2
+    assert all(refl[i] / refl[i + 1] > 1.4 for i in range(2))
 
 
 def test_reflection_of_the_stiff_and_the_matched_top():
