@@ -29,7 +29,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction", "ldl_factor", "ldl_solve",
-           "pwl_eval", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above", "equal"]
+           "pwl_eval", "pwl_laws", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above", "equal"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})
@@ -363,12 +363,12 @@ _pwl_group, _pwl_entries = _pwl_run(False), _pwl_run(True)
 _vi = nb.int64[::1]
 
 
-@_kernel(nb.float64(_v, _v, _v, _v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v, _v), fast=True)
-def pwl_eval(d, e, u, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p, R):
-    """z = u − Γ(H̃u − b), p = T(u) = the tabled resolvents at z, R = u − p; returns Σ Γ⁻¹R².
+@_kernel(nb.float64(_v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v), fast=True)
+def pwl_laws(z, u, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R):
+    """p = the tabled resolvents at z, R = u − p; returns Σ Γ⁻¹R² (the law half of
+    :func:`pwl_eval`; :mod:`monotone.solvers.banded.wide` adds it to its band's forward step).
     Run g: entries cut[g]..cut[g+1]−1, kinks tu[off[g]:off[g+1]], slopes ta from aoff[g]; one
     table for the run (kn[g] = 0) or one of kn[g] kinks per entry (a law with array parameters)."""
-    fb_point(d, e, u, b, gam, z)
     acc = 0.0
     for g in range(cut.size - 1):
         lo, hi, a0, a1, s0, s1 = cut[g], cut[g + 1], off[g], off[g + 1], aoff[g], aoff[g + 1]
@@ -379,6 +379,14 @@ def pwl_eval(d, e, u, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p
             acc += _pwl_entries(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], kn[g], tu[a0:a1], tzlo[a0:a1],
                                 tzhi[a0:a1], ta[s0:s1])
     return acc
+
+
+@_kernel(nb.float64(_v, _v, _v, _v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v, _v), fast=True)
+def pwl_eval(d, e, u, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p, R):
+    """z = u − Γ(H̃u − b), then :func:`pwl_laws`: p = T(u) = the tabled resolvents at z, R = u − p;
+    returns Σ Γ⁻¹R²."""
+    fb_point(d, e, u, b, gam, z)
+    return pwl_laws(z, u, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R)
 
 
 @_kernel(nb.float64(_v, _v, _v, _v, nb.float64, _v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v, _v, _v),

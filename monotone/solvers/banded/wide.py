@@ -30,10 +30,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .kernels import _pwl_entries, _pwl_group
+from .kernels import pwl_laws
 
 __all__ = ["band_form", "ldl_factor", "ldl_solve", "matvec", "fb_point", "fb_line", "certificate", "apply_A",
-           "direction", "pwl_tables", "WidePasses", "BandLDL"]
+           "direction", "WidePasses", "BandLDL"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})   # sums only; no finite-math flags (NaN must pass)
@@ -218,25 +218,6 @@ def direction(P, R, gam, ab, x, work, f, refactor):
     return True
 
 
-_vi = nb.int64[::1]
-
-
-@nb.njit(nb.float64(_v, _v, _v, _vi, _vi, _vi, _vi, _v, _v, _v, _v, _v, _v), **_FAST)
-def pwl_tables(z, u, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R):
-    """p = the tabled resolvents at z, R = u − p; returns Σ Γ⁻¹R² (the law half of
-    :func:`monotone.solvers.banded.kernels.pwl_eval`, whose group passes it calls)."""
-    acc = 0.0
-    for g in range(cut.size - 1):
-        lo, hi, a0, a1, s0, s1 = cut[g], cut[g + 1], off[g], off[g + 1], aoff[g], aoff[g + 1]
-        if kn[g] == 0:
-            acc += _pwl_group(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], tu[a0:a1], tzlo[a0:a1],
-                              tzhi[a0:a1], ta[s0:s1])
-        else:
-            acc += _pwl_entries(z[lo:hi], p[lo:hi], R[lo:hi], u[lo:hi], ginv[lo:hi], kn[g], tu[a0:a1], tzlo[a0:a1],
-                                tzhi[a0:a1], ta[s0:s1])
-    return acc
-
-
 class BandLDL:
     """The LDLᵀ factor of an SPD band matrix given by its diagonals [d, e1, ..., ep] (p >= 1) or
     its upper band form: :meth:`solve` (a vector or the columns of a matrix).  ValueError naming H
@@ -323,9 +304,9 @@ class WidePasses:
     def pwl_eval(self, d, e, u, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, z, p, R):
         self._own(d, e)
         fb_point(self.ab, u, b, gam, z)
-        return pwl_tables(z, u, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R)
+        return pwl_laws(z, u, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R)
 
     def pwl_line(self, d, e, u, dd, t, b, gam, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, ut, z, p, R):
         self._own(d, e)
         fb_line(self.ab, u, dd, t, b, gam, ut, z)
-        return pwl_tables(z, ut, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R)
+        return pwl_laws(z, ut, ginv, cut, off, aoff, kn, tu, tzlo, tzhi, ta, p, R)
