@@ -363,6 +363,10 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
     if quick:
         spec.T = min(spec.T, 2.0)
         spec.T = spec.dt0 * round(spec.T / spec.dt0)
+        if not spec.T > 0:
+            raise ValueError(f"numerics.dt = {spec.dt0:g}: --quick runs the horizon min(T, 2) = "
+                             f"{min(float(cfg.numerics['T']), 2.0):g} rounded to whole steps of dt, which is 0 steps; "
+                             f"dt must be at most {2 * min(float(cfg.numerics['T']), 2.0):g} (or run without --quick)")
     model = cfg.build_model()
     exact_ok = model.is_uniform and model.distributed_friction is None
     if spec.reference == "characteristics" and not exact_ok:
@@ -424,8 +428,12 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
 
 
 def convergence_from_config(path: str, out: str, **kw) -> ConvergenceResult:
-    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file."""
-    return run_convergence(load_config(path), out, **kw)
+    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file (an ``[output]``
+    table with keys is refused: the study writes a fixed set of files)."""
+    cfg = load_config(path)
+    if cfg.output:
+        raise ValueError(f"[output] has keys ({', '.join(cfg.output)}) that drill converge does not read; remove the table")
+    return run_convergence(cfg, out, **kw)
 
 
 def _config_dict(cfg) -> dict:

@@ -217,12 +217,19 @@ def _read_records(path: str) -> tuple[list[str], list[list[str]], int | None]:
         text = data.decode()
     except UnicodeDecodeError:
         raise ValueError(f"{path} is not a sweep CSV (not UTF-8 text)") from None
+    if "\0" in text:
+        line = text.count("\n", 0, text.index("\0")) + 1
+        raise ValueError(f"{path} is not a sweep CSV (a NUL byte on line {line})")
     with _field_limit(len(text) + 1):
         try:
             reader = csv.reader(io.StringIO(text))
             header = next(reader)
             if not header or header[0] != _ID:
                 raise ValueError(f"{path} is not a sweep CSV (first column must be '{_ID}')")
+            bad = [h for h in header if not h or not h.isprintable()]
+            if bad or len(set(header)) != len(header):
+                what = "an empty or unprintable column name" if bad else "a repeated column name"
+                raise ValueError(f"{path} is not a sweep CSV ({what} in its header)")
             recs, seen = [], set()
             for lineno, rec in enumerate(reader, start=2):
                 if len(rec) != len(header):
@@ -266,14 +273,20 @@ class _Writer:
     def __init__(self, path: str, header: list[str] | None):
         self.path = path
         self.header = header
+        self.fh = None          # opened at the first row: a sweep that computes nothing leaves no file
+        self.failed = False
+
+    def _open(self) -> None:
         try:  # never through a symbolic link (O_NOFOLLOW: also if one appeared since the check)
-            fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
         except OSError as exc:
             if exc.errno == errno.ELOOP:
-                raise ValueError(_link_message(path)) from None
+                raise ValueError(_link_message(self.path)) from None
             raise
+        if os.fstat(fd).st_nlink > 1:       # appeared since the check: appending would change the other names
+            os.close(fd)
+            raise ValueError(_hardlink_message(self.path))
         self.fh = os.fdopen(fd, "a", newline="")
-        self.failed = False
 
     def write(self, row: dict[str, Any]) -> list[str]:
         """Append ``row``; returns its CSV record (the text fields, in header order)."""
@@ -292,6 +305,8 @@ class _Writer:
     def _emit(self, rec: list[str]) -> None:
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerow(rec)
+        if self.fh is None:
+            self._open()
         try:
             self.fh.write(buf.getvalue())
             self.fh.flush()
@@ -302,6 +317,8 @@ class _Writer:
             raise
 
     def close(self) -> None:
+        if self.fh is None:
+            return
         try:
             self.fh.close()
         except OSError:  # the buffered rest of a row that already failed to be written
@@ -551,6 +568,9 @@ def _get_client(dask):
         except (OSError, TimeoutError) as exc:  # unreachable, refused, bad address: bad input
             raise ValueError(f"dask: cannot connect to the scheduler at {dask!r} within {DASK_CONNECT_S} s "
                              f"({type(exc).__name__}: {' '.join(str(exc).split())})") from None
+        except Exception as exc:  # noqa: BLE001 - something answered that does not speak the Dask protocol
+            raise ValueError(f"dask: {dask!r} is not a Dask scheduler (its answer could not be read: "
+                             f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]})") from None
     if not isinstance(dask, Client):
         raise ValueError(f"dask must be an address string or a dask.distributed.Client, got {type(dask).__name__}")
     return dask, False
@@ -620,6 +640,11 @@ def run_sweep(
                            overwrite=overwrite, progress=progress, label=label, t0=t0)
 
 
+def _hardlink_message(path: str) -> str:
+    return (f"{path} has other hard links; a sweep appends to its CSV, which would change the file under "
+            "its other names: copy it (cp) or choose another --out")
+
+
 def _link_message(path: str) -> str:
     return (f"{path} is a symbolic link; a sweep never writes through a link (its target would be "
             "changed): remove the link or choose another --out")
@@ -658,7 +683,11 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
     header: list[str] | None = None
     done_rows: dict[str, dict] = {}
     done_recs: dict[str, list[str]] = {}  # the CSV text of each finished row, as on disk
-    exists = os.path.exists(path) and os.path.getsize(path) > 0
+    if os.path.exists(path) and os.path.getsize(path) == 0:
+        os.remove(path)     # holds nothing; a fresh file is ours (an empty hard link is not appended to)
+    exists = os.path.exists(path)
+    if exists and os.stat(path).st_nlink > 1 and not overwrite:
+        raise ValueError(_hardlink_message(path))
     if exists and not (resume or overwrite):
         raise ValueError(f"{os.path.dirname(os.path.abspath(path))} already holds a sweep "
                          f"({os.path.basename(path)}): rerun with --resume to continue it or --overwrite to start "
@@ -673,6 +702,11 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
         if unknown:
             raise ValueError(f"{path} holds case ids {unknown[:5]} that are not cases of this sweep; "
                              "it belongs to a different sweep (use another --out or overwrite=True)")
+        if header is not None and cases:
+            params = [k for k in cases[0] if k != _ID]
+            if header[1:1 + len(params)] != params:
+                raise ValueError(f"{path}: its parameter columns {header[1:1 + len(params)]} are not this sweep's "
+                                 f"{params} (renamed or from a different sweep); use another --out or overwrite=True")
         for rec in recs:
             row = {h: _parse(x) for h, x in zip(header, rec)}
             row[_ID] = rec[0]
@@ -682,6 +716,9 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
             _truncate(path, cut)
     todo = [(cid, c) for cid, c in zip(ids, cases) if cid not in done_rows]
 
+    client = own = None
+    if dask is not None and todo:   # connected before any file is written: a refused address leaves none
+        client, own = _get_client(dask)
     writer = _Writer(path, header)
     bar = progress_bar(len(cases), label=label, unit="case", enabled=progress, initial=len(done_rows))
     failures: dict[str, str] = {}
@@ -696,8 +733,7 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
         bar.update()
 
     try:
-        if dask is not None:
-            client, own = _get_client(dask)
+        if client is not None:
             try:
                 from dask.distributed import as_completed
 

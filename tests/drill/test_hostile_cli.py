@@ -200,7 +200,25 @@ ENTRIES = [
           r"with \{'controller\.mode': 'measured'\}: measured mode needs solver='characteristics'"),
     Entry("key-control-characters", sweep(cfg(), "model.dens\x1b[31mity=1,2"),
           r"unknown key 'dens\\x1b\[31mity' in \[model\]"),
+    Entry("resume-header-nul-byte", lambda tp: _resume_on(tp, b"case_id,model.density\0,y\nabc,1,2\n"),
+          r"sweep\.csv is not a sweep CSV \(a NUL byte on line 1\)"),
+    Entry("resume-header-renamed-column", lambda tp: _resume_renamed(tp),
+          r"its parameter columns \['model\.densty', 'config_json'\] are not this sweep's \['model\.density', "
+          r"'config_json'\]"),
+    Entry("resume-hard-linked-csv", lambda tp: _resume_hardlinked(tp), r"sweep\.csv has other hard links"),
+    Entry("dask-not-a-scheduler-sweep", lambda tp: sweep(cfg(), "model.density=1,2")(tp)[:-3] + [
+        "--dask", _junk_server(), "--no-progress"], r"dask: 'tcp://127\.0\.0\.1:\d+' is not a Dask scheduler"),
+    Entry("dask-not-a-scheduler-converge", lambda tp: [
+        "converge", write(tp, edited(setitem("numerics", {"T": 0.2, "dt": 0.02, "cells": 4}))), "--quick", "--out",
+        str(tp / "o"), "--dask", _junk_server(), "--no-progress"],
+          r"dask: 'tcp://127\.0\.0\.1:\d+' is not a Dask scheduler"),
+    Entry("converge-quick-horizon-zero", lambda tp: ["converge", write(tp, edited(setitem(
+        "numerics", {"T": 10.0, "dt": 5.0, "cells": 4}))), "--quick", "--out", str(tp / "o"), "--no-progress"],
+          r"numerics\.dt = 5: --quick runs the horizon min\(T, 2\) = 2 .* 0 steps; dt must be at most 4"),
     # -- silently ignored config content -----------------------------------------------------------
+    Entry("output-table-converge", lambda tp: ["converge", write(tp, edited(setitem("output", {"png": True}))),
+                                               "--quick", "--out", str(tp / "o"), "--no-progress"],
+          r"\[output\] has keys \(png\) that drill converge does not read"),
     Entry("output-table-simulate", sim(cfg(setitem("output", {"format": "svg"}))), r"\[output\] has keys \(format\)"),
     Entry("output-table-sweep", sweep(cfg(setitem("output", {"dir": "x"})), "model.density=1,2"),
           r"\[output\] has keys \(dir\)"),
@@ -224,6 +242,60 @@ ENTRIES = [
 ]
 
 assert len({e.id for e in ENTRIES}) == len(ENTRIES), "duplicate ids"
+
+
+_SERVERS: list = []
+
+
+@pytest.fixture(autouse=True)
+def _close_servers():
+    yield
+    while _SERVERS:
+        _SERVERS.pop().close()
+
+
+def _junk_server() -> str:
+    """A TCP service on 127.0.0.1 that is not a Dask scheduler: it answers every connection with
+    64 bytes 0xff (read by a Dask client as an absurd frame length)."""
+    pytest.importorskip("dask.distributed")
+    srv = socket.create_server(("127.0.0.1", 0))
+    _SERVERS.append(srv)
+
+    def serve():
+        while True:
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                return
+            with c:
+                try:
+                    c.sendall(b"\xff" * 64)
+                    c.recv(65536)
+                except OSError:
+                    pass
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+
+
+def _resume_on(tp, content: bytes) -> list[str]:
+    (tp / "o").mkdir()
+    (tp / "o" / "sweep.csv").write_bytes(content)
+    return sweep(cfg(), "model.density=1,2", extra=("--resume",))(tp)
+
+
+def _resume_renamed(tp) -> list[str]:
+    """A finished sweep whose parameter column was renamed, resumed with one more value: refused
+    before the new case is computed."""
+    assert main(sweep(cfg(), "model.density=1")(tp)) == 0
+    p = tp / "o" / "sweep.csv"
+    p.write_bytes(p.read_bytes().replace(b"model.density", b"model.densty", 1))
+    return sweep(cfg(), "model.density=1,2", extra=("--resume",))(tp)
+
+
+def _resume_hardlinked(tp) -> list[str]:
+    assert main(sweep(cfg(), "model.density=1")(tp)) == 0
+    os.link(tp / "o" / "sweep.csv", tp / "elsewhere.csv")
+    return sweep(cfg(), "model.density=1,2", extra=("--resume",))(tp)
 
 
 def _earlier_set(tp, dir_for: str | None = None) -> list[str]:
@@ -301,11 +373,22 @@ def test_hostile_input_is_refused_naming_it(entry, tmp_path, capsys, monkeypatch
     assert _snapshot(tmp_path) == before, "partial files left (in the output directory or elsewhere)"
 
 
+def test_an_empty_sweep_csv_hard_linked_elsewhere_is_not_appended_to(tmp_path, capsys):
+    (tmp_path / "o").mkdir()
+    (tmp_path / "elsewhere.csv").write_bytes(b"")
+    os.link(tmp_path / "elsewhere.csv", tmp_path / "o" / "sweep.csv")
+    assert main(sweep(cfg(), "model.density=1,2")(tmp_path)) == 0
+    assert (tmp_path / "elsewhere.csv").read_bytes() == b""          # the other name is untouched
+    assert os.stat(tmp_path / "o" / "sweep.csv").st_nlink == 1
+    assert len((tmp_path / "o" / "sweep.csv").read_text().splitlines()) == 3
+    capsys.readouterr()
+
+
 def test_catalogue_counts():
     """The classes of issue 28 each have entries (counted for the note)."""
     ids = [e.id for e in ENTRIES]
     for prefix, least in (("budget-", 5), ("config-", 4), ("title-", 3), ("sweep-config-", 4), ("axis-", 5),
-                          ("output-", 4), ("figure-", 2), ("report-", 1)):
+                          ("output-", 4), ("figure-", 2), ("report-", 1), ("resume-", 3), ("dask-", 2)):
         assert sum(i.startswith(prefix) for i in ids) >= least, prefix
     assert len(ENTRIES) >= 35
 
