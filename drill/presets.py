@@ -16,11 +16,14 @@ import math
 
 
 from drill.model.friction import ArctanFriction, PaperBitFriction
+from drill.control.controllers import PI, filtered_setpoint
 from drill.control.funnel import Funnel, FunnelController
 from drill.model.drill_string import DrillString
+from drill.model.wellbore import RPM, Survey, Tubular, Wellbore, average_tubulars
 from monotone import Coulomb
 
-# (not listed, as they are not preset triples: well_b_case, the FieldCase; field_funnel, a controller;
+# (not listed, as they are not preset triples: field_funnel, a controller; well_b_wellbore, well_b_law and
+# well_b_top_drive, the parts of well_b that the field case (drill.studies.fieldcase.well_b_case) shares;
 # a config's [preset] may name only the functions listed here)
 __all__ = ["paper", "field_scale", "FIELD_SCALE", "FIELD_FUNNEL", "well_b", "WELL_B"]
 
@@ -136,31 +139,21 @@ WELL_B = {
 }
 
 
-def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str | None = None,
-                v_scale: float = 0.5, viscous: float = 0.0, side_force: str = "soft", mud_density: float = 0.0,
-                g: float = 9.81, bit_inertia: float = 1.0, T: float = 60.0, dt: float = 4e-3, cells: int = 250,
-                solver: str = "layered"):
-    """Well B (Aarsnes & Shor 2018) as a :class:`drill.studies.fieldcase.FieldCase` (see :data:`WELL_B`).
+def well_b_wellbore(collars: str = "averaged", f_rat: float | None = None, v_scale: float = 0.5,
+                    side_force: str = "soft", mud_density: float = 0.0, g: float = 9.81) -> Wellbore:
+    """Well B (Aarsnes & Shor 2018, :data:`WELL_B`) as a :class:`drill.model.wellbore.Wellbore`.
 
     Measured depth 2500 m: vertical to 500 m, a linear build to 60° at 1600 m, 60° below; 5.77" pipe
     (OD 0.146529, ID 0.123024 m, G = 61 GPa) over collars (G = 67 GPa; ``collars`` "averaged": one 230 m
     section with the length-weighted polar moment of the four pieces, the paper's model; "pieces": the four
     pieces, see :data:`WELL_B`); steel 7850 kg/m³; static friction factor 0.3, kinetic/static ``f_rat``
-    (default 0.65); top drive J_t = 2900 kg m², PI kp = 38 kN m s/rad, ki = 100 kN m/rad, set-point 40 rpm
-    through a first-order filter of 1 s; bit off bottom (zero bit torque) with a lumped bit inertia
-    ``bit_inertia`` [kg m²] (a choice: the paper's bit end is free).  ``law``: "stribeck" (default for
-    f_rat < 1; the drop over ``v_scale`` rad/s, a choice — the outcome depends on it, DESIGN.md) or
-    "coulomb" (default for f_rat = 1).  ``mud_density`` 0 and ``g`` = 9.81: the side force at 60° is
-    g sin 60° ρ_steel A r μ per metre of pipe.  Numerics: ``solver`` "layered" (exact transport on the
-    sections, the layering follows from ``dt``: 224 cells at 4 ms) or "pde" (``cells`` cells, 10 m), step ``dt``."""
-    from drill.model.wellbore import Survey, Tubular, Wellbore, average_tubulars
-    from drill.studies.fieldcase import FieldCase
-
+    (default 0.65), the drop over ``v_scale`` rad/s (a choice — the outcome depends on it, DESIGN.md).
+    ``mud_density`` 0 and ``g`` = 9.81: the side force (``side_force``, "soft" or "johancsik") at 60° is
+    g sin 60° ρ_steel A r μ per metre of pipe."""
     d = WELL_B
     if collars not in ("averaged", "pieces"):
         raise ValueError(f"collars must be 'averaged' or 'pieces', got {collars!r}")
     f_rat = d["f_rat"] if f_rat is None else float(f_rat)
-    law = ("coulomb" if f_rat == 1.0 else "stribeck") if law is None else law
     rho, p = d["steel_density_kg_m3"], d["pipe"]
     pieces = [Tubular(l, od, idd, rho, d["collars_G_Pa"], mud_density, name=f"collar {i + 1}")
               for i, (l, od, idd) in enumerate(d["collar_pieces"])]
@@ -170,18 +163,37 @@ def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str 
         bha = pieces
     pipe_len = d["md_m"][-1] - sum(t.length for t in bha)
     pipe = Tubular(pipe_len, p["od_m"], p["id_m"], rho, p["G_Pa"], mud_density, name="drill pipe")
-    wb = Wellbore(Survey(d["md_m"], d["inclination_deg"]), [pipe] + bha, mu_static=d["mu_static"], f_rat=f_rat,
-                  v_scale=v_scale, form=side_force, g=g)
-    return FieldCase(wellbore=wb, top_inertia=d["top_inertia_kg_m2"], bit_inertia=bit_inertia, kp=d["kp_Nm_s"],
-                     ki=d["ki_Nm"], rpm=d["rpm"], filter_time=d["filter_time_s"], law=law, viscous=viscous, T=T, dt=dt,
-                     cells=cells, solver=solver, title=f"Well B (Aarsnes & Shor 2018), collars {collars}, "
-                                                      f"f_rat = {f_rat:g}, {law}")
+    return Wellbore(Survey(d["md_m"], d["inclination_deg"]), [pipe] + bha, mu_static=d["mu_static"], f_rat=f_rat,
+                    v_scale=v_scale, form=side_force, g=g)
+
+
+def well_b_law(f_rat: float, law: str | None = None) -> str:
+    """The friction law along Well B's string: ``law`` if given, else "coulomb" for f_rat = 1 (kinetic =
+    static, no drop) and "stribeck" below (:meth:`drill.model.wellbore.Wellbore.distributed_friction`)."""
+    return ("coulomb" if f_rat == 1.0 else "stribeck") if law is None else law
+
+
+def well_b_top_drive() -> PI:
+    """Well B's top drive loop: :class:`drill.PI` with kp = 38 kN m s/rad, ki = 100 kN m/rad on the
+    set-point 40 rpm through a first-order filter of 1 s (:func:`drill.control.controllers.filtered_setpoint`)."""
+    d = WELL_B
+    return PI(filtered_setpoint(d["rpm"] * RPM, d["filter_time_s"]), kp=d["kp_Nm_s"], ki=d["ki_Nm"])
 
 
 def well_b(collars: str = "averaged", f_rat: float | None = None, law: str | None = None, v_scale: float = 0.5):
-    """Well B (:func:`well_b_case`) as ``(model, controller, cfg)`` like the other presets: the
-    :class:`DrillString` (sections ρ_steel J_p, G J_p; Γ = 1; the friction along the string; the top rotor),
-    the :class:`drill.PI` loop and cfg = dict(T=60, dt=4e-3, cells=None, solver="layered") (the layering
-    follows from dt)."""
-    case = well_b_case(collars=collars, f_rat=f_rat, law=law, v_scale=v_scale)
-    return case.model(), case.controller(), dict(T=case.T, dt=case.dt, cells=None, solver=case.solver)
+    """Well B (:func:`well_b_wellbore`; as a field start-up with its measures:
+    :func:`drill.studies.fieldcase.well_b_case`) as ``(model, controller, cfg)`` like the other presets:
+    the :class:`DrillString` (sections ρ_steel J_p, G J_p; Γ = 1; the friction along the string,
+    :func:`well_b_law`; the top rotor J_t = 2900 kg m²; the bit off bottom with a lumped inertia of
+    1 kg m², a choice: the paper's bit end is free), the PI loop (:func:`well_b_top_drive`) and
+    cfg = dict(T=60, dt=4e-3, cells=None, solver="layered") (the layering follows from dt)."""
+    wb = well_b_wellbore(collars=collars, f_rat=f_rat, v_scale=v_scale)
+    model = wb.drill_string(well_b_law(wb.f_rat, law), bit_inertia=1.0, top_inertia=WELL_B["top_inertia_kg_m2"])
+    return model, well_b_top_drive(), dict(T=60.0, dt=4e-3, cells=None, solver="layered")
+
+
+def __getattr__(name: str):
+    if name == "well_b_case":     # a FieldCase is a study object; presets stand below the studies
+        raise AttributeError("drill.presets.well_b_case is now drill.studies.fieldcase.well_b_case "
+                             "(the model of Well B: drill.presets.well_b_wellbore)")
+    raise AttributeError(f"module 'drill.presets' has no attribute {name!r}")

@@ -61,14 +61,14 @@ class FieldBenchCase:
 
 def field_case(cfg: dict, law: str | None = None) -> FieldBenchCase:
     """The field case at the sizes of a bench scale (``fc_T``, ``fc_cells``, ``fc_f_rat``): Well B
-    (:func:`drill.presets.well_b_case`: the wellbore's soft-string side force along the string, the top
+    (:func:`drill.studies.fieldcase.well_b_case`: the wellbore's soft-string side force along the string, the top
     drive's rotor and PI loop with the filtered set-point, bit off bottom) with the kinetic/static ratio
     ``fc_f_rat`` (1: Coulomb; below 1 the preset's Stribeck drop, which the peer reads as Karnopp
     friction with the same drop) on the layered plant (exact transport with the rotor); measured over
     the second half of the run, stuck: |bit speed| <= 5 % of the top drive's speed.  ``law`` (default
     ``cfg["fc_law"]``, "linear"): the drop's shape below f_rat = 1, "linear" (:class:`LinearDrop`) or
     "stribeck" (exponential)."""
-    from drill.presets import well_b_case
+    from drill.studies.fieldcase import well_b_case
 
     T = float(cfg["fc_T"])
     f_rat = float(cfg.get("fc_f_rat", 1.0))

@@ -53,7 +53,7 @@ from drill.numerics.timegrid import TimeGrid
 from drill.result import SimulationResult
 
 __all__ = ["Controller", "ControlLaw", "PI", "SoftTorque", "ZTorque", "FunnelController", "Funnel",
-           "string_impedance", "lowest_mode", "reflection_coefficient", "reflected_wave"]
+           "string_impedance", "lowest_mode", "reflection_coefficient", "reflected_wave", "filtered_setpoint"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -116,6 +116,15 @@ def reflected_wave(t: np.ndarray, w_in: np.ndarray, Z: float, kp: float, ki: flo
 # ----------------------------------------------------------------------------------------------
 # the PI family
 # ----------------------------------------------------------------------------------------------
+def filtered_setpoint(level: float, filter_time: float) -> Callable[[np.ndarray], np.ndarray]:
+    """r(t) = r̄ (1 − e^{−t/τ_f}): the set-point step r̄ = ``level`` [rad/s] through a first-order
+    filter of time constant τ_f = ``filter_time`` [s] (the top drive's speed ramp of Aarsnes & Shor
+    2018), a vectorised target for :class:`PI` and its subclasses."""
+    w = real_number("level", level)
+    tf = real_number("filter_time", filter_time, cond="> 0")
+    return lambda t: w * (1.0 - np.exp(-np.asarray(t, float) / tf))
+
+
 def _target_fn(target) -> tuple[Callable[[np.ndarray], np.ndarray], float]:
     if callable(target):
         def f(t):

@@ -52,13 +52,15 @@ from typing import Sequence
 
 import numpy as np
 
-from drill.model.drill_string import Section, finite_number
+from drill.model.drill_string import DrillString, Section, finite_number
 
 __all__ = ["Survey", "Tubular", "Wellbore", "SideForceProfile", "polar_moment", "steel_area",
-           "average_tubulars", "STANDARD_GRAVITY"]
+           "average_tubulars", "STANDARD_GRAVITY", "RPM"]
 
 #: standard gravity [m/s²]
 STANDARD_GRAVITY = 9.80665
+#: one revolution per minute [rad/s]
+RPM = 2.0 * math.pi / 60.0
 _FORMS = ("soft", "johancsik")
 _LAWS = ("coulomb", "stribeck", "linear")
 
@@ -405,6 +407,20 @@ class Wellbore:
                                 normal_force=self.normal_force(xi, form),
                                 friction_torque=self.friction_torque(xi, form),
                                 torque_below=self.torque_below(xi, form), form=form)
+
+    def drill_string(self, law: str = "coulomb", viscous: float = 0.0, *, bit_inertia: float,
+                     top_inertia: float = 0.0, bit_friction=None, friction: bool = True) -> DrillString:
+        """The :class:`drill.DrillString` of this string in its well: the sections (:meth:`sections`;
+        Γ = 1, torques in N m), the friction along the string (:meth:`distributed_friction` with
+        ``law`` and ``viscous``; none with ``friction=False``), the top rotor J_t = ``top_inertia``
+        [kg m²] (0: the paper's model, no rotor), the bit inertia [kg m²] and the bit law
+        ``bit_friction`` (default: off bottom, zero bit torque)."""
+        from monotone.laws import Zero
+
+        fd = self.distributed_friction(law, viscous) if friction else None
+        return DrillString.from_sections(self.sections(), bit_inertia=bit_inertia, Gamma=1.0,
+                                         bit_friction=Zero() if bit_friction is None else bit_friction,
+                                         distributed_friction=fd, top_inertia=top_inertia)
 
     # -- the law along the string ------------------------------------------------------------------
     def distributed_friction(self, law: str = "coulomb", viscous: float = 0.0, form: str | None = None):

@@ -20,22 +20,20 @@ The TOML file of a case and the command's study: :mod:`drill.studies.fieldcase_i
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from drill.model.wellbore import Wellbore
+from drill.model.wellbore import RPM, Wellbore
 from drill.studies.startup import StartupAnalytics, StickSlipMeasures, measure_stick_slip, startup_analytics
 
-__all__ = ["FieldCase", "FieldCaseResult", "run_fieldcase", "DIVERGED_SPEED", "DIVERGED_TORQUE"]
+__all__ = ["FieldCase", "FieldCaseResult", "run_fieldcase", "well_b_case", "DIVERGED_SPEED", "DIVERGED_TORQUE"]
 
 #: a run whose top or bit speed exceeds DIVERGED_SPEED × ω_TD has diverged (counted failed)
 DIVERGED_SPEED = 20.0
 #: a run whose motor torque exceeds DIVERGED_TORQUE × τ_m has diverged (counted failed)
 DIVERGED_TORQUE = 20.0
-RPM = 2.0 * math.pi / 60.0
 
 
 @dataclass
@@ -70,18 +68,16 @@ class FieldCase:
     def model(self, friction: bool = True):
         """The :class:`drill.DrillString`: the wellbore's sections (ρ_steel J_p, G J_p; Γ = 1), the
         friction law along the string (none with ``friction=False``), the top rotor J_t, the bit off
-        bottom (zero bit torque)."""
-        from drill.model.drill_string import DrillString
-        from monotone.laws import Zero
-
-        fd = self.wellbore.distributed_friction(self.law, self.viscous) if friction else None
-        return DrillString.from_sections(self.wellbore.sections(), bit_inertia=self.bit_inertia, Gamma=1.0,
-                                         bit_friction=Zero(), distributed_friction=fd, top_inertia=self.top_inertia)
+        bottom (zero bit torque): :meth:`drill.model.wellbore.Wellbore.drill_string`."""
+        return self.wellbore.drill_string(self.law, self.viscous, bit_inertia=self.bit_inertia,
+                                          top_inertia=self.top_inertia, friction=friction)
 
     def target(self):
-        """r(t) = ω_TD (1 − e^{−t/τ_f}): the set-point through the first-order filter."""
-        w, tf = self.omega_td, self.filter_time
-        return lambda t: w * (1.0 - np.exp(-np.asarray(t, float) / tf))
+        """r(t) = ω_TD (1 − e^{−t/τ_f}): the set-point through the first-order filter
+        (:func:`drill.control.controllers.filtered_setpoint`)."""
+        from drill.control.controllers import filtered_setpoint
+
+        return filtered_setpoint(self.omega_td, self.filter_time)
 
     def controller(self):
         """The PI speed loop −u = kp (r − z) + ki ∫ (r − z) (:class:`drill.PI`)."""
@@ -95,6 +91,30 @@ class FieldCase:
         wb = self.wellbore
         return startup_analytics(model, wb.friction_torque, f_rat=wb.f_rat, omega_td=self.omega_td,
                                  pieces=wb.pieces())
+
+
+def well_b_case(collars: str = "averaged", f_rat: float | None = None, law: str | None = None,
+                v_scale: float = 0.5, viscous: float = 0.0, side_force: str = "soft", mud_density: float = 0.0,
+                g: float = 9.81, bit_inertia: float = 1.0, T: float = 60.0, dt: float = 4e-3, cells: int = 250,
+                solver: str = "layered") -> FieldCase:
+    """Well B (Aarsnes & Shor 2018, :data:`drill.presets.WELL_B`) as a :class:`FieldCase`: the wellbore
+    of :func:`drill.presets.well_b_wellbore` (``collars``, ``f_rat``, ``v_scale``, ``side_force``,
+    ``mud_density``, ``g``), the law along it :func:`drill.presets.well_b_law` ("stribeck" for f_rat < 1,
+    "coulomb" for f_rat = 1, unless ``law``), top drive J_t = 2900 kg m², PI kp = 38 kN m s/rad, ki = 100
+    kN m/rad, set-point 40 rpm through a first-order filter of 1 s; bit off bottom (zero bit torque) with
+    a lumped bit inertia ``bit_inertia`` [kg m²] (a choice: the paper's bit end is free).  Numerics:
+    ``solver`` "layered" (exact transport on the sections, the layering follows from ``dt``: 224 cells
+    at 4 ms) or "pde" (``cells`` cells, 10 m), step ``dt``."""
+    from drill.presets import WELL_B, well_b_law, well_b_wellbore
+
+    d = WELL_B
+    wb = well_b_wellbore(collars=collars, f_rat=f_rat, v_scale=v_scale, side_force=side_force,
+                         mud_density=mud_density, g=g)
+    law = well_b_law(wb.f_rat, law)
+    return FieldCase(wellbore=wb, top_inertia=d["top_inertia_kg_m2"], bit_inertia=bit_inertia, kp=d["kp_Nm_s"],
+                     ki=d["ki_Nm"], rpm=d["rpm"], filter_time=d["filter_time_s"], law=law, viscous=viscous, T=T, dt=dt,
+                     cells=cells, solver=solver, title=f"Well B (Aarsnes & Shor 2018), collars {collars}, "
+                                                      f"f_rat = {wb.f_rat:g}, {law}")
 
 
 @dataclass

@@ -33,7 +33,7 @@ def _config(**field):
 def test_toml_and_preset_agree(collars):
     d = _config()
     d["wellbore"]["collars"] = collars
-    a, b = fio.parse_fieldcase(d), presets.well_b_case(collars=collars)
+    a, b = fio.parse_fieldcase(d), fc.well_b_case(collars=collars)
     assert [(t.length, t.polar_moment, t.area, t.shear_modulus) for t in a.wellbore.tubulars] == \
         [(t.length, t.polar_moment, t.area, t.shear_modulus) for t in b.wellbore.tubulars]
     assert sum(t.length for t in a.wellbore.tubulars) == pytest.approx(2500.0, abs=1e-9)
@@ -41,10 +41,31 @@ def test_toml_and_preset_agree(collars):
     assert (a.kp, a.ki, a.top_inertia, a.rpm, a.filter_time, a.law) == (38e3, 100e3, 2900.0, 40.0, 1.0, "stribeck")
 
 
+@pytest.mark.parametrize("kw", [dict(), dict(collars="pieces", f_rat=1.0), dict(law="linear", v_scale=0.3)])
+def test_the_well_b_preset_is_the_field_case_model_and_loop(kw):
+    """drill.presets.well_b (model layer: wellbore + PI, no study) and the study's well_b_case build the
+    same string and the same top-drive loop: one set of Well B facts, two front doors."""
+    from drill import presets
+
+    model, ctrl, cfg = presets.well_b(**kw)
+    case = fc.well_b_case(**kw)
+    other, octrl = case.model(), case.controller()
+    xi = np.linspace(0.0, other.length, 41)
+    assert model.length == other.length and model.top_inertia == other.top_inertia == 2900.0
+    assert np.array_equal(model.density(xi), other.density(xi))
+    assert np.array_equal(model.shear_modulus(xi), other.shear_modulus(xi))
+    assert [repr(f) for f in model.distributed_friction_laws(xi)] == [repr(f) for f in other.distributed_friction_laws(xi)]
+    t = np.linspace(0.0, 5.0, 11)
+    assert (ctrl.kp, ctrl.ki) == (octrl.kp, octrl.ki) and np.array_equal(ctrl._target(t), octrl._target(t))
+    assert cfg == dict(T=case.T, dt=case.dt, cells=None, solver=case.solver)
+    with pytest.raises(AttributeError, match="drill.studies.fieldcase.well_b_case"):
+        presets.well_b_case  # noqa: B018 - the old path names the new one
+
+
 def test_well_b_analytics():
     """The paper's collar averaging: J̄ = Σ lᵢ J_pᵢ / Σ lᵢ (physical J_p, no extra π); τ_m by hand from the
     soft-string side force on the vertical, build and slant parts; band [τ_m(2 f_rat − 1), τ_m]."""
-    case = presets.well_b_case()
+    case = fc.well_b_case()
     wb = case.wellbore
     pipe, col = wb.tubulars
     pcs = presets.WELL_B["collar_pieces"]
@@ -67,7 +88,7 @@ def test_startup_without_drop_gives_the_break_off_torque():
     the window [10, 30] s the motor torque's mean is Σ_j F_c(ξ_j) Δ_j + ΔP/Δt (P the discrete angular
     momentum, the rotor included; implicit Euler keeps it exactly), and that is τ_m within 2 % (PDE plant,
     50 cells, dt = 0.01 s: the grid's quadrature of τ_m and the remaining torsional oscillation)."""
-    case = presets.well_b_case(f_rat=1.0, cells=50, dt=0.01, T=30.0, solver="pde")
+    case = fc.well_b_case(f_rat=1.0, cells=50, dt=0.01, T=30.0, solver="pde")
     r = fc.run_fieldcase(case, window=(10.0, 30.0), snapshot_every=0.05)
     assert not r.failed and r.plant == "PDEPlant"
     a, m = r.analytics, r.measures
@@ -94,7 +115,7 @@ def test_startup_without_drop_layered_plant():
     """The same on the layered plant (the default; exact transport, rotor, 89 cells at dt = 0.01 s): the mean
     motor torque over [10, 30] s is τ_m within 2 %, and the transmitted torque at the top of the string
     differs from the motor torque by the rotor's J_t z' only (its mean over the window: J_t Δz/Δt)."""
-    case = presets.well_b_case(f_rat=1.0, dt=0.01, T=30.0)
+    case = fc.well_b_case(f_rat=1.0, dt=0.01, T=30.0)
     r = fc.run_fieldcase(case, window=(10.0, 30.0))
     assert not r.failed and r.plant == "LayeredPlant"
     m, a = r.measures, r.analytics
@@ -111,7 +132,7 @@ def test_startup_without_drop_layered_plant():
 @pytest.mark.parametrize("solver", ["pde", "layered"])
 def test_startup_without_drop_fine_grid(solver):
     """The same at 250 cells (10 m) / 224 layered cells, dt = 4 ms over 40 s."""
-    r = fc.run_fieldcase(presets.well_b_case(f_rat=1.0, solver=solver), T=40.0, window=(20.0, 40.0))
+    r = fc.run_fieldcase(fc.well_b_case(f_rat=1.0, solver=solver), T=40.0, window=(20.0, 40.0))
     assert not r.failed
     print(f"f_rat = 1, {r.plant} {r.cells} cells: mean {r.measures.torque_mean / r.analytics.tau_m:.4f} τ_m")
     assert r.measures.torque_mean == pytest.approx(r.analytics.tau_m, rel=0.02)
@@ -124,7 +145,7 @@ def test_well_b_sticks_and_slips():
     period and the stuck fraction are printed beside the estimates (measured on this machine: band
     [6560, 18921] N m against [5859, 19531], period 6.03 s against t_bu + t_fp = 9.79 s, stuck 0.40).  The
     layered plant's compiled loop runs it in about a second of CPU."""
-    case = presets.well_b_case(dt=0.01, T=60.0)
+    case = fc.well_b_case(dt=0.01, T=60.0)
     r = fc.run_fieldcase(case, window=(30.0, 60.0))
     assert not r.failed, r.reason
     m, a = r.measures, r.analytics
@@ -158,8 +179,8 @@ def test_command_writes_its_outputs(tmp_path):
     from drill.numerics.layered import layering
 
     assert s["status"] == "ok" and s["plant"] == "LayeredPlant" and s["dt"] == fio.QUICK["dt"]
-    assert s["cells"] == int(layering(presets.well_b_case(f_rat=1.0).model(), fio.QUICK["dt"])["cells"].sum())
-    assert s["analytics"]["tau_m"] == pytest.approx(presets.well_b_case(f_rat=1.0).analytics().tau_m)
+    assert s["cells"] == int(layering(fc.well_b_case(f_rat=1.0).model(), fio.QUICK["dt"])["cells"].sum())
+    assert s["analytics"]["tau_m"] == pytest.approx(fc.well_b_case(f_rat=1.0).analytics().tau_m)
     for f in ("timeseries.csv", "profiles.npz", "startup.png", "profiles.png"):
         assert (out / f).stat().st_size > 0
     with np.load(out / "profiles.npz") as z:
@@ -187,7 +208,7 @@ def test_stribeck_law_along_the_string_is_accepted():
     dt·γ(ξ) < ρ(ξ) is refused naming dt."""
     from drill.model.friction import Stribeck
 
-    case = presets.well_b_case()
+    case = fc.well_b_case()
     law = case.wellbore.distributed_friction("stribeck")(2000.0)
     assert isinstance(law, Stribeck) and law.gamma == pytest.approx(0.35 * law.mu_s / 0.5, rel=1e-12)
     case.model()

@@ -14,7 +14,6 @@ get 4, 7, 15, 29 cells) and the bit speed's orders come out erratic (−1.1, 2.1
 import numpy as np
 import pytest
 
-from drill import presets
 from drill.numerics.layered import layering
 from drill.studies import fieldcase as fc
 from drill.studies.fieldcase_convergence import QUANTITIES, commensurate_case, field_convergence
@@ -28,7 +27,7 @@ def _dt0(case):
 
 
 def _well_b1():
-    return presets.well_b_case(f_rat=1.0)
+    return fc.well_b_case(f_rat=1.0)
 
 
 def test_the_layering_of_well_b_is_not_a_refinement_and_the_commensurate_string_is():
@@ -145,7 +144,7 @@ def stick_slip_levels():
     """f_rat = 0.65, Stribeck drop v_s = 0.5 rad/s, layered plant on the commensurate string, dt = τ_c/(3·2^k),
     k = 2..4 (6.56 ... 1.64 ms; k = 0 violates the node step condition λγ < 1; k = 1, 13.1 ms, measures a stuck
     fraction of 0.363, 12 % below the finer levels' 0.40–0.41), T = 60 s, window [30, 60] s."""
-    case = presets.well_b_case()
+    case = fc.well_b_case()
     dt0 = _dt0(case)
     cc = commensurate_case(case, dt0)
     T = round(60.0 / dt0) * dt0
@@ -188,7 +187,7 @@ def test_stick_slip_pde_plant_beside_the_layered_plant():
     agree within 10 % on the band ends, the period and the stuck fraction (measured: [6495, 18080] N m, 6.024 s,
     0.380 against [6689, 18921] N m, 6.032 s, 0.369).  The window holds 2.5 irregular cycles: the layered
     plant's own stuck fraction on it is 0.334 at dt = 1.64 ms (14 % below the PDE plant's)."""
-    case = presets.well_b_case()
+    case = fc.well_b_case()
     runs = [fc.run_fieldcase(case, dt=0.01, T=45.0, window=(30.0, 45.0), snapshot_every=45.0, **kw)
             for kw in (dict(solver="pde", cells=50), dict())]
     assert not any(r.failed for r in runs)

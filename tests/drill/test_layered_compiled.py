@@ -181,7 +181,7 @@ def test_compiled_stribeck_node_step_against_an_independent_solve():
 def test_fieldcase_profiles_through_the_compiled_closed_loop():
     """drill.studies.fieldcase reads the profiles between the compiled loop's chunks: the same
     series and profiles as the step-by-step path (Well B, Stribeck along the string, rotor, PI)."""
-    from drill.presets import well_b_case
+    from drill.studies.fieldcase import well_b_case
     from drill.studies.fieldcase import run_fieldcase
 
     case = well_b_case()

@@ -126,9 +126,9 @@ def test_tangent_derivative_against_finite_difference():
 
 def test_well_b_side_force_at_60_degrees():
     """Well B's pipe at 60° (gravity-only form, no mud): F_c = g sin 60° ρ_steel A r μ per metre."""
-    from drill import presets
+    from drill.studies.fieldcase import well_b_case
 
-    case = presets.well_b_case()
+    case = well_b_case()
     wb = case.wellbore
     A = steel_area(0.146529, 0.123024)
     expected = 9.81 * math.sin(math.radians(60.0)) * 7850.0 * A * (0.146529 / 2) * 0.3
@@ -178,7 +178,7 @@ def test_linear_law_and_the_vectorised_face():
     """The "linear" law (LinearDrop, the Stribeck levels and v_scale) and ``laws_at``: the laws at an array of
     positions are the very objects the callable gives one by one, also through DrillString and the plants."""
     from drill.model.friction import LinearDrop
-    from drill.presets import well_b_case
+    from drill.studies.fieldcase import well_b_case
 
     wb = Wellbore(Survey([0, 500], [60, 60]), [_pipe(500.0)], mu_static=MU, f_rat=0.65, v_scale=0.5, g=G_ACC)
     Fc = MU * R * _w() * math.sin(math.radians(60))
