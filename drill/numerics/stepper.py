@@ -132,14 +132,10 @@ def _bit_margin(st: "Stepper", h: float, kappa: float, gam_d: np.ndarray | None)
     last LDLᵀ pivot of H − h diag(Δγ_d, 0) (> 0: admissible; −inf if a pivot is not positive)."""
     g = st.grid
     he = st.theta * h
-    w = g.G_c / g.dxi
-    diag = np.concatenate([g.rho_n * g.dual, [g.J / g.Gamma]])
-    diag[:-1] += he * he * w
-    diag[1:] += he * he * w
-    diag[0] += he * kappa
+    diag, off = st.elimination.bands(he, he * kappa)
     if gam_d is not None:
         diag[:-1] -= h * g.dual * gam_d
-    d, _, info = dpttrf(diag, -he * he * w)
+    d, _, info = dpttrf(diag, off)
     if info != 0 and info != g.N + 1:
         return -math.inf                      # (N) fails at this h: a node pivot is not positive
     piv = float(d[-1]) if info == 0 else 0.0
@@ -209,12 +205,10 @@ class StepFactor:
         th = st.theta
         w = g.G_c / g.dxi
         he = th * h
-        diag = np.concatenate([g.rho_n * g.dual, [g.J / g.Gamma]]).copy()
-        self.mass = diag.copy()
-        diag[:-1] += he * he * w
-        diag[1:] += he * he * w
-        diag[0] += he * kappa
-        off = -he * he * w            # H_{c,c+1}
+        # H = M + (θh)² KᵀW_cK + θhκ e_0e_0ᵀ: monotone's elimination of the strains (Stepper.elimination)
+        el = st.elimination
+        diag, off = el.bands(he, he * kappa)
+        self.mass = el.A0             # M = diag(ρ_jΔ_j, J_h/Γ)
         self.h, self.kappa = h, kappa
         self.diag, self.off = diag, off
         ab = np.zeros((2, N + 1))
@@ -350,6 +344,26 @@ class Stepper:
                                                       admm_rounds=self.admm_rounds)
         if solver == "clarabel":
             self._check_conic()
+
+    @property
+    def elimination(self):
+        """The strain block eliminated from the step operator I + h(θ(D_h + κK) + B) (module
+        docstring: H = M + (θh)² KᵀW_cK + θhκ e_0e_0ᵀ in the nodal velocities):
+        :class:`monotone.solvers.banded.TwoBlockElimination` of D_h + K on X with the strains as X1
+        and the scale (1/ρ_j, 1/J_h) to the velocities, K x = −b x_{L_0}/ρ_0 the impedance term;
+        built once, its :meth:`~monotone.solvers.banded.TwoBlockElimination.bands` (θh, θhκ) per
+        :class:`StepFactor`."""
+        el = self.__dict__.get("_elimination")
+        if el is None:
+            import scipy.sparse as sp
+            from monotone.solvers.banded import TwoBlockElimination
+
+            g = self.grid
+            N = g.N
+            K = sp.csr_matrix((-g.b[N:N + 1] / g.rho_n[0], ([N], [N])), shape=(g.dim, g.dim))
+            el = self._elimination = TwoBlockElimination(g.D + K, g.X.weights, np.arange(N),
+                                                         scale=np.concatenate([1.0 / g.rho_n, [1.0 / g.J]]))
+        return el
 
     @property
     def newton_counts(self) -> dict:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from .inclusion import BandedInclusion, LOCAL_WINDOW_CAP
 from .local import law_hooks
 from .matrices import MAX_BANDWIDTH, green_halfwidth
-from .twoblock import BandedResolvent, banded_resolvent
+from .twoblock import BandedResolvent, TwoBlockElimination, banded_resolvent
 
 __all__ = ["BandedInclusion", "LOCAL_WINDOW_CAP", "law_hooks", "MAX_BANDWIDTH", "green_halfwidth",
-           "BandedResolvent", "banded_resolvent"]
+           "BandedResolvent", "TwoBlockElimination", "banded_resolvent"]
