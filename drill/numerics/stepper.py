@@ -208,7 +208,7 @@ class StepFactor:
         # H = M + (θh)² KᵀW_cK + θhκ e_0e_0ᵀ: monotone's elimination of the strains (Stepper.elimination)
         el = st.elimination
         diag, off = el.bands(he, he * kappa)
-        self.mass = el.A0             # M = diag(ρ_jΔ_j, J_h/Γ)
+        self.mass = el.A0.copy()      # M = diag(ρ_jΔ_j, J_h/Γ)
         self.h, self.kappa = h, kappa
         self.diag, self.off = diag, off
         ab = np.zeros((2, N + 1))
