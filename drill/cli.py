@@ -11,7 +11,7 @@
     drill report --out DIR [--quick]
     drill bench --out DIR [--quick]
 
-Every study takes ``--quick`` (a reduced run, well under a minute); the sweeping ones also take
+Every study takes ``--quick`` (a reduced run; ``drill converge --help`` says what its quick run costs); the sweeping ones also take
 ``--workers N``, ``--dask ADDRESS``, ``--resume``, ``--overwrite`` and ``--no-progress``.
 Heavy imports happen inside the subcommands so that ``drill --help`` is instant.
 """
@@ -109,7 +109,13 @@ def build_parser() -> argparse.ArgumentParser:
                                    "DIR/convergence.csv and DIR/convergence.png.")
     p.add_argument("config", metavar="CONFIG.toml", help="e.g. experiments/configs/convergence_open_loop.toml")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="fewer refinement levels (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="quick_levels levels (default 3) of each path (time, space, joint) and data kind (smooth, "
+                        "rough): 18 runs and their references on T = min(T, 2), refined from the config's own dt "
+                        "and cells.  The cost follows [numerics]: experiments/configs/convergence_open_loop.toml "
+                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 6 s CPU; a config without [convergence] "
+                        "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
+                        "more than 7 minutes.  The plan and its cell-steps are printed before the study starts")
     _sweep_options(p)
     _figure_options(p)
 

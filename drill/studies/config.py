@@ -700,8 +700,17 @@ def read_toml(path, what: str = "config file") -> dict:
     with os.fdopen(fd, "rb") as fh:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
             raise ValueError(f"{what} {name} is not a regular file: not a TOML file")
-        try:
-            raw = fh.read(CONFIG_MAX_BYTES + 1)
+        if os.fstat(fd).st_size > CONFIG_MAX_BYTES:
+            raise ValueError(f"{what} {name} is larger than {CONFIG_MAX_BYTES // 2**20} MB; not a config")
+        try:   # in pieces: read(n) would allocate n bytes at once, whatever the file's size
+            chunks, size = [], 0
+            while size <= CONFIG_MAX_BYTES:
+                piece = fh.read(1 << 16)
+                if not piece:
+                    break
+                chunks.append(piece)
+                size += len(piece)
+            raw = b"".join(chunks)
         except OSError as exc:
             raise ValueError(f"{what} {name} cannot be read: {exc.strerror or exc}") from None
     if len(raw) > CONFIG_MAX_BYTES:

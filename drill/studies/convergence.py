@@ -400,6 +400,16 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
                 cases.append({"case_id": f"{path}-{data}-{i}", "path": path, "data": data, "level": i,
                               "dt": dt, "cells": int(cells), "ref_kind": kind, "ref_dt": ref_dt,
                               "ref_cells": int(ref_cells), "config_json": cfg_json, "spec_json": spec_json})
+    if progress:    # what the study will run, before it runs (a fine [numerics] grid makes it long)
+        from drill._io import progress_message
+
+        refs = {(c["data"], c["ref_kind"], c["ref_dt"], c["ref_cells"]) for c in cases}
+        work = (sum(c["cells"] * spec.T / c["dt"] for c in cases)
+                + sum(rc * spec.T / rdt for _, kind, rdt, rc in refs if kind == "self"))
+        progress_message(f"converge: {len(cases)} runs ({L} levels x {len(spec.refine)} paths x {len(spec.data)} data) "
+                         f"and {len(refs)} references on T = {spec.T:g} from dt = {spec.dt0:g}, {spec.cells0} cells "
+                         f"(finest dt {dt_fine:g}, {cells_fine} cells; references to {max(c['ref_cells'] for c in cases)} "
+                         f"cells): about {work:.2g} cell-steps")
     os.makedirs(out, exist_ok=True)
     sw = run_sweep(_conv_case, cases, os.path.join(out, "convergence_cases.csv"), workers=workers, dask=dask,
                    resume=resume, overwrite=overwrite, progress=progress, label="converge")

@@ -462,3 +462,25 @@ def test_the_kernel_compile_is_announced_once(tmp_path, capsys, monkeypatch):
     for _ in range(2):
         assert main(["simulate", c, "--out", str(tmp_path / "o"), "--no-plots"]) == 0
     assert capsys.readouterr().err.count("compiling the numerical kernels") == 1
+
+
+@pytest.mark.parametrize("entry", [e for e in ENTRIES if e.id.startswith("budget-")], ids=lambda e: e.id)
+def test_a_refused_budget_allocates_nothing_of_the_runs_size(entry, tmp_path, capsys, monkeypatch):
+    """The refusal comes before the time grid, the plant or its histories are allocated: the
+    traced peak of the refused command (imports warmed by a first call) stays under 2 MB (measured 0.15 MB), where
+    the runs would need 0.5-42 GB (issue 28: 731 MB before this check on the time grid, 2.8 GB
+    for the characteristics solver, 924 MB for the layered plant)."""
+    import tracemalloc
+
+    for k, v in entry.env.items():
+        monkeypatch.setenv(k, v)
+    argv = entry.argv(tmp_path)
+    assert main(argv) == 2
+    tracemalloc.start()
+    try:
+        assert main(argv) == 2
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    capsys.readouterr()
+    assert peak < 2e6, f"{peak / 1e6:.1f} MB traced before the refusal"
