@@ -2,7 +2,9 @@
 
 Grid (docs/architecture.md): N cells, nodes 0 = ξ_0 < … < ξ_N = ℓ (cell interfaces aligned
 with section boundaries of a :meth:`DrillString.from_sections` string; cells are allotted to
-sections in proportion to their length, at least one each).
+sections in proportion to their length, at least one each).  The cells, dual cells and their
+quadratures are the general staggered geometry of :mod:`monotone.evolution.staggered`, which
+:class:`monotone.phs.StaggeredPHS` uses too; this module adds the drill string's blocks.
 
 * strain τ_c at cell midpoints, c = 0..N−1, with the cell modulus G_c = Δξ_c / ∫_cell G⁻¹
   (harmonic mean: exact compliance of the cell);
@@ -31,22 +33,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from monotone.evolution.staggered import aligned_nodes, cell_integrals, dual_cell_integrals, dual_lengths
 from monotone.operators import ProductSpace, Space, dot  # noqa: F401  (dot: the drill loops' inner product)
 
 from drill.model.drill_string import DrillString
 
 __all__ = ["StaggeredGrid", "dot"]
-
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
-
-
-def _integrate(f, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """∫_a^b f elementwise (4-point Gauss–Legendre; exact for piecewise constants on aligned cells)."""
-    mid, half = 0.5 * (a + b), 0.5 * (b - a)
-    pts = mid[:, None] + half[:, None] * _GL_X[None, :]
-    vals = np.asarray(f(pts.ravel()), float).reshape(pts.shape)
-    return half * (vals @ _GL_W)
-
 
 class StaggeredGrid:
     """The staggered discretisation of a :class:`DrillString` with ``cells`` cells.
@@ -68,22 +60,22 @@ class StaggeredGrid:
             raise ValueError(f"cells must be an integer >= 1, got {cells!r}")
         self.model = model
         self.N = N
-        self.xi_nodes = self._nodes(model, N)
+        self.xi_nodes = aligned_nodes(model.breakpoints, N, "section boundaries")
         self.dxi = np.diff(self.xi_nodes)
         if np.any(self.dxi <= 0):
             raise ValueError("cells: too few cells to resolve the sections")
         self.xi_cells = 0.5 * (self.xi_nodes[1:] + self.xi_nodes[:-1])
         a, b = self.xi_nodes[:-1], self.xi_nodes[1:]
-        self.G_c = self.dxi / _integrate(lambda x: 1.0 / model.shear_modulus(x), a, b)
-        # dual cells: right half of cell j (j<N) + left half of cell j-1 (j>=1)
-        right = _integrate(model.density, a, a + 0.5 * self.dxi)
-        left = np.concatenate([[0.0], _integrate(model.density, a[1:] - 0.5 * self.dxi[:-1], a[1:])])
-        self.dual = 0.5 * self.dxi + 0.5 * np.concatenate([[0.0], self.dxi[:-1]])
-        self.rho_n = (right + left) / self.dual
+        self.G_c = self.dxi / cell_integrals(lambda x: 1.0 / model.shear_modulus(x), a, b)
+        # dual cells: right half of cell j (j<N) + left half of cell j-1 (j>=1); node N's is the
+        # bit's half cell
+        mass = dual_cell_integrals(model.density, self.xi_nodes)
+        self.dual = dual_lengths(self.xi_nodes)[:-1]
+        self.rho_n = mass[:-1] / self.dual
         self.rho_n[0] += model.top_inertia / self.dual[0]      # a top-drive rotor J_t lumped into node 0
         self.Gamma = model.Gamma
         self.J_bit = model.bit_inertia
-        self.bit_half_cell_mass = float(_integrate(model.density, b[-1:] - 0.5 * self.dxi[-1:], b[-1:])[0])
+        self.bit_half_cell_mass = float(mass[-1])
         self.lump_bit_mass = bool(lump_bit_mass)
         self.J = self.J_bit + (self.Gamma * self.bit_half_cell_mass if self.lump_bit_mass else 0.0)
         self.X = ProductSpace(Space(self.G_c * self.dxi, name="tau"), Space(self.dual / self.rho_n, name="L"),
@@ -100,28 +92,6 @@ class StaggeredGrid:
                 self.fd_laws = None
 
     # -- construction ---------------------------------------------------------------------------
-    @staticmethod
-    def _nodes(model: DrillString, N: int) -> np.ndarray:
-        bps = model.breakpoints
-        lens = np.diff(bps)
-        m = lens.size
-        if m == 1:
-            return np.linspace(0.0, model.length, N + 1)
-        if N < m:
-            raise ValueError(f"cells must be >= the number of sections ({m}) so that cell interfaces "
-                             f"align with section boundaries, got {N}")
-        # largest-remainder allotment with at least one cell per section
-        raw = lens / lens.sum() * N
-        n = np.maximum(1, np.floor(raw).astype(int))
-        while n.sum() > N:
-            i = int(np.argmax(np.where(n > 1, n - raw, -np.inf)))
-            n[i] -= 1
-        while n.sum() < N:
-            i = int(np.argmax(raw - n))
-            n[i] += 1
-        pieces = [np.linspace(bps[i], bps[i + 1], n[i] + 1)[:-1] for i in range(m)]
-        return np.concatenate(pieces + [[model.length]])
-
     def _build_D(self) -> sp.csr_matrix:
         N = self.N
         c = np.arange(N)
@@ -174,7 +144,7 @@ class StaggeredGrid:
         """Discrete initial data: cell averages of τ0 (G-weighted: σ averages), nodal v0, y(0)."""
         m = self.model
         a, b = self.xi_nodes[:-1], self.xi_nodes[1:]
-        sig = _integrate(lambda x: m.shear_modulus(x) * m.initial_strain(x), a, b) / self.dxi
+        sig = cell_integrals(lambda x: m.shear_modulus(x) * m.initial_strain(x), a, b) / self.dxi
         tau = sig / self.G_c
         v = np.concatenate([m.initial_velocity(self.xi_nodes[:-1]), [m.initial_bit_velocity]])
         return self.state(v, tau)

@@ -10,6 +10,8 @@ Nodes 0 = ξ_0 < … < ξ_N = ℓ (interfaces aligned with the breakpoints of H)
   lumped mass at an end node;
 * lumped effort storages (:class:`Capacitor`) as extra effort entries beside the end cells.
 
+The nodes, the dual cells and the quadratures over them are :mod:`monotone.evolution.staggered`.
+
 Semi-discrete system, in co-energy variables e (efforts: cells and capacitors) and v (flows: nodes):
 
     C ė = G v + g_Q u,        M v̇ = −Gᵀ e + g_P u − W F(v)                       (S)
@@ -37,6 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from monotone.evolution import BoundaryControlSystem
+from monotone.evolution.staggered import aligned_nodes, cell_integrals, dual_cell_integrals, dual_lengths
 from monotone.laws import Zero
 from monotone.operators import Linear
 from monotone.laws import Nemytskii
@@ -45,41 +48,6 @@ from monotone.operators import Space
 from .description import Capacitor, Effort, Flow, PortHamiltonianSystem, Relation
 
 __all__ = ["StaggeredPHS"]
-
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
-
-
-def _integrate_diag(system: PortHamiltonianSystem, a: np.ndarray, b: np.ndarray, idx: int, inverse: bool) -> np.ndarray:
-    """∫_a^b H_ii (or H_ii⁻¹) elementwise (4-point Gauss; exact for piecewise constants on aligned cells)."""
-    mid, half = 0.5 * (a + b), 0.5 * (b - a)
-    pts = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
-    vals = system.H_at(pts)[:, idx, idx].reshape(a.size, _GL_X.size)
-    if inverse:
-        vals = 1.0 / vals
-    return half * (vals @ _GL_W)
-
-
-def _nodes(breakpoints: np.ndarray, N: int) -> np.ndarray:
-    """N + 1 nodes with the interfaces at the breakpoints (largest-remainder allotment of cells
-    to sections, >= 1 each; the drill string grid's rule)."""
-    lens = np.diff(breakpoints)
-    m = lens.size
-    if m == 1:
-        return np.linspace(breakpoints[0], breakpoints[-1], N + 1)
-    if N < m:
-        raise ValueError(f"cells must be >= the number of sections ({m}) so that cell interfaces align "
-                         f"with the breakpoints of H, got {N}")
-    raw = lens / lens.sum() * N
-    n = np.maximum(1, np.floor(raw).astype(int))
-    while n.sum() > N:
-        i = int(np.argmax(np.where(n > 1, n - raw, -np.inf)))
-        n[i] -= 1
-    while n.sum() < N:
-        i = int(np.argmax(raw - n))
-        n[i] += 1
-    pieces = [np.linspace(breakpoints[i], breakpoints[i + 1], n[i] + 1)[:-1] for i in range(m)]
-    return np.concatenate(pieces + [[breakpoints[-1]]])
-
 
 class StaggeredPHS:
     """The staggered discretisation (S) of a :class:`PortHamiltonianSystem` with ``cells`` cells.
@@ -103,11 +71,11 @@ class StaggeredPHS:
             raise ValueError(f"cells must be an integer >= 1, got {cells!r}")
         self.system, self.N, self.k = system, N, system.k
         self.end_distributed = bool(end_distributed)
-        xi = _nodes(system.breakpoints, N)
+        xi = aligned_nodes(system.breakpoints, N, "the breakpoints of H")
         self.xi = xi
         self.dxi = np.diff(xi)
         self.xi_cells = 0.5 * (xi[1:] + xi[:-1])
-        self.dual = 0.5 * (np.concatenate([self.dxi, [0.0]]) + np.concatenate([[0.0], self.dxi]))
+        self.dual = dual_lengths(xi)
         self._build()
 
     # -- construction ---------------------------------------------------------------------------
@@ -122,7 +90,8 @@ class StaggeredPHS:
             if isinstance(port, Capacitor):
                 self.cap_index[("left", a)] = len(A_Q)
                 A_Q.append(port.capacitance)
-        comp = np.array([_integrate_diag(S, a_, b_, pr.q, True) for pr in S.pairs]).T      # (N, k)
+        comp = np.array([cell_integrals(lambda x, q=pr.q: 1.0 / S.H_at(x)[:, q, q], a_, b_)
+                         for pr in S.pairs]).T                         # (N, k): ∫_cell H_qq⁻¹
         for c in range(N):
             for a in range(k):
                 q_index[c, a] = len(A_Q)
@@ -132,12 +101,8 @@ class StaggeredPHS:
                 self.cap_index[("right", a)] = len(A_Q)
                 A_Q.append(port.capacitance)
         # the flow entries: nodes j-major, prescribed flows (Flow ports) removed
-        left_half = np.concatenate([[0.0], 0.5 * self.dxi])           # [ξ_j − Δξ_{j−1}/2, ξ_j]
-        right_half = np.concatenate([0.5 * self.dxi, [0.0]])          # [ξ_j, ξ_j + Δξ_j/2]
-        lo, hi = self.xi - left_half, self.xi + right_half
-        mass = np.array([np.concatenate([[0.0], _integrate_diag(S, lo[1:], self.xi[1:], pr.p, True)])
-                         + np.concatenate([_integrate_diag(S, self.xi[:-1], hi[:-1], pr.p, True), [0.0]])
-                         for pr in S.pairs]).T                         # (N + 1, k)
+        mass = np.array([dual_cell_integrals(lambda x, p=pr.p: 1.0 / S.H_at(x)[:, p, p], self.xi)
+                         for pr in S.pairs]).T                         # (N + 1, k): ∫_dual H_pp⁻¹
         self.node_mass = mass.copy()                                   # without lumped masses
         p_index = -np.ones((N + 1, k), dtype=int)
         A_P = []
