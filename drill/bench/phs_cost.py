@@ -28,20 +28,36 @@ def _run(step, steps: int):
     return run
 
 
-def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
+def _examples() -> dict:
+    """The four examples as cases {name: (system, unknowns per cell, input amplitude, h(N), y0(disc))}."""
+    from monotone import Coulomb
+    from monotone.phs.examples.drill_string import drill_string
+    from monotone.phs.examples.timoshenko import timoshenko_beam
+    from monotone.phs.examples.transmission_line import transmission_line
+    from monotone.phs.examples.water_hammer import pipe
+
+    beam, water = timoshenko_beam(damper=500.0), pipe(outlet="check", inlet_input=True)
+    zero = lambda d: np.zeros(d.dim)
+    return {
+        "A_drill_string": (drill_string(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1)), 2, -1.0, lambda N: 1.0 / N, zero),
+        "B_transmission_line": (transmission_line(), 2, 1.0, lambda N: 1.0 / N, zero),
+        "C_timoshenko": (beam, 4, 0.0, lambda N: (beam.length / N) / 3000.0,
+                         lambda d: d.state(effort=lambda x: np.full(d.k, 1e3))),
+        "D_water_hammer": (water, 2, -1e5, lambda N: (water.length / N) / 1483.0, zero),
+    }
+
+
+def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5, cases: dict | None = None) -> dict:
     """{example: {"unknowns", "s_per_unknown_step", "ratio"}} and "drill_string" (the peer),
     measured in one run (module docstring): CPU seconds of ``steps`` steps, example and string run in
     turn ``repeats`` times (:func:`drill.bench.timing.alternating`); ``ratio`` the median of the
-    pairwise ratios, ``ratio_spread`` their range."""
+    pairwise ratios, ``ratio_spread`` their range.  ``cases``: other systems {name: (system,
+    unknowns per cell, input amplitude, h(N), y0(disc))} (default: the four examples)."""
     from drill.model.drill_string import DrillString
     from drill.numerics.grid import StaggeredGrid
     from drill.numerics.stepper import Stepper
     from monotone import Coulomb
     from monotone.phs import PHSStepper, StaggeredPHS
-    from monotone.phs.examples.drill_string import drill_string
-    from monotone.phs.examples.timoshenko import timoshenko_beam
-    from monotone.phs.examples.transmission_line import transmission_line
-    from monotone.phs.examples.water_hammer import pipe
 
     if int(unknowns) != unknowns or unknowns < 41:
         raise ValueError(f"unknowns must be an integer >= 41, got {unknowns}")
@@ -61,20 +77,12 @@ def phs_cost(unknowns: int = 2001, steps: int = 200, repeats: int = 5) -> dict:
 
     out["drill_string"] = {"unknowns": 2 * Nd + 1}
     peer_runs: list[float] = []
-    cases = {
-        "A_drill_string": (drill_string(1.0, 1.0, 1.0, 1.0, 1.0, Coulomb(0.5, 0.1)), 2, -1.0),
-        "B_transmission_line": (transmission_line(), 2, 1.0),
-        "C_timoshenko": (timoshenko_beam(damper=500.0), 4, 0.0),
-        "D_water_hammer": (pipe(outlet="check", inlet_input=True), 2, -1e5),
-    }
-    for name, (system, per_cell, amp) in cases.items():
+    for name, (system, per_cell, amp, h_of, y0_of) in (_examples() if cases is None else cases).items():
         N = max(10, int(unknowns) // per_cell)
         d = StaggeredPHS(system, N)
         ps = PHSStepper(d, 1.0)
-        hh = (system.length / N) / 3000.0 if name.startswith("C") else ((system.length / N) / 1483.0 if name.startswith("D")
-                                                                          else 1.0 / N)
-        y = [d.state(effort=lambda x: np.full(d.k, 1e3)) if name.startswith("C") else np.zeros(d.dim)]
-        uo = np.zeros(d.m)
+        hh = float(h_of(N))
+        y = [y0_of(d)]
 
         def step(k, ps=ps, y=y, hh=hh, amp=amp, m=d.m):
             u = np.full(m, amp * np.sin(0.1 * k))

@@ -289,6 +289,16 @@ class NormalCone(ScalarLaw):
     def _resolvent(self, x, lam):
         return np.clip(x / (1.0 + lam * self.viscous), self.lo, self.hi)
 
+    def scalar_resolver(self):
+        """The projection onto [lo, hi] (after the viscous scaling) on Python floats (a NaN stays NaN)."""
+        _no_float_resolver(self)
+        lo, hi, visc = float(self.lo), float(self.hi), float(self.viscous)
+
+        def normal_cone(x: float, lam: float, v0: float | None = None) -> float:
+            y = x / (1.0 + lam * visc) if visc != 0.0 else x
+            return lo if y < lo else (hi if y > hi else y)
+        return normal_cone
+
     def _bounds(self, v):
         base = self.viscous * v
         inside = (v >= self.lo) & (v <= self.hi)

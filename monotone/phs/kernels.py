@@ -188,12 +188,14 @@ def step_solve(il, I, xl, X, p, z0, y0, w, h, th, zeta, r, y):
 
 
 @njit(cache=True)
-def step_finish(il, I, xl, X, zeta, y, y0, th, h, gcol, c, irel, yrel, out, y_off, z_off):
-    """The one-relation Schur correction (gcol nonempty: y −= c·gcol, y[irel] = yrel) and
-    :func:`step_post`; returns yᵀy + zᵀz (the finiteness test)."""
-    if gcol.size:
+def step_finish(il, I, xl, X, zeta, y, y0, th, h, gmat, cvec, irel, yrel, out, y_off, z_off):
+    """The port relations' Schur correction (q = cvec.size relations: y −= gmat·cvec, then
+    y[irel] = yrel) and :func:`step_post`; returns yᵀy + zᵀz (the finiteness test)."""
+    for c in range(cvec.size):
+        cc = cvec[c]
         for i in range(y.size):
-            y[i] -= c * gcol[i]
-        y[irel] = yrel
+            y[i] -= cc * gmat[i, c]
+    for c in range(cvec.size):
+        y[irel[c]] = yrel[c]
     return step_post(zeta, y, y0, th, h, _seg(I, il, I_KTP), _seg(I, il, I_KTI), _seg(X, xl, X_KTD),
                      _seg(X, xl, X_AZT), out, y_off, z_off)

@@ -38,7 +38,7 @@ import scipy.sparse as sp
 
 from monotone.solvers.banded import BandedInclusion
 from monotone.solvers.banded.matrices import bands_of
-from monotone.errors import NonFiniteError
+from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.evolution import Partition, Trajectory
 from monotone.operators import Space
 
@@ -47,7 +47,8 @@ from .kernels import CSR, BandedSPD, pack, step_finish, step_solve
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
 
-_EMPTY = np.zeros(0)
+_EMPTY, _EMPTY2, _EMPTY_I = np.zeros(0), np.zeros((0, 0)), np.zeros(0, np.int64)
+_ULP = np.finfo(float).eps
 
 
 class _Factor:
@@ -94,6 +95,8 @@ class _Factor:
                             f"(gamma={gam:.6g}): the step is uniquely solvable only if 1 - lam*gamma > 0 with "
                             f"lam = dt*c*(H^-1)_ii = {lam:.6g}, here {1.0 - lam * gam:.3g}; reduce dt")
                     self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(), lam)
+                elif all(l.monotone for l in laws):
+                    self.schur = (rel, Gam, Sinv, TwoPorts(Sinv, laws, h * d.W[rel]), None)
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None, units_free=True)
@@ -106,11 +109,100 @@ class _Factor:
         K, KT, gy, gz = st._K, st._KT, st._gy_csc, st._gz_csc
         self.pack = pack([K.indptr, K.indices, KT.indptr, KT.indices, gz[0], gz[1], gy[0], gy[1], Sc.indptr, Sc.indices],
                          [K.data, KT.data, gz[2], gy[2], Sc.data, st.A_z, self.Az_t, st.A_y, fa, fb])
-        if self.schur is not None and self.schur[4] is not None:
-            self.one = (int(rel[0]), self.schur[1], float(Sinv[0, 0]), self.schur[3], self.schur[4],
-                        float(h * d.W[rel[0]]))
-        else:
-            self.one = None
+        self.one = None
+        if self.schur is not None:
+            self.gmat = np.ascontiguousarray(self.schur[1].reshape(st.A_y.size, -1))   # H⁻¹E_I, (n, |I|)
+            self.irel = np.asarray(rel, np.int64)
+            if self.schur[4] is not None:
+                self.one = (int(rel[0]), float(Sinv[0, 0]), self.schur[3], self.schur[4], float(h * d.W[rel[0]]))
+
+
+class TwoPorts:
+    r"""The inclusion of two port relations after the Schur complement, M y + Λ F(y) ∋ c (M the
+    SPD 2 × 2 inverse of (H⁻¹)_II, Λ = h W_I, F = (F₁, F₂) monotone scalar laws), solved exactly
+    by nesting their float resolvents.  For fixed y₂ the first row gives
+    y₁(y₂) = J_{(λ₁/M₁₁)F₁}((c₁ − M₁₂y₂)/M₁₁); the second is then 0 ∈ ψ(y₂) + λ₂F₂(y₂) with
+    ψ(y₂) = M₁₂y₁(y₂) + M₂₂y₂ − c₂ continuous, with slopes in [M₂₂(1 − ρ), M₂₂],
+    ρ = M₁₂²/(M₁₁M₂₂) < 1.  Its solution is the root of
+
+        r(y₂) = y₂ − J_{(λ₂/M₂₂)F₂}(y₂ − ψ(y₂)/M₂₂),
+
+    a function with slopes in [1 − ρ, 1] (the inner map has slopes in [0, ρ]): strictly increasing, so
+    one root, bracketed from any point y by [y − r/(1 − ρ), y − r] (r > 0; mirrored for r < 0)
+    and found by secant steps kept inside the bracket (bisection otherwise) until the bracket is
+    a few ulps wide or r = 0; for piecewise-linear laws the secant is exact on the root's piece.
+    ``solve(c, y0)`` -> (y, evaluations of r)."""
+
+    MAX_EVAL = 200
+
+    def __init__(self, M: np.ndarray, laws, lam: np.ndarray):
+        self.M11, self.M12, self.M22 = float(M[0, 0]), float(0.5 * (M[0, 1] + M[1, 0])), float(M[1, 1])
+        self.rho = self.M12 * self.M12 / (self.M11 * self.M22)
+        if not (self.M11 > 0 and self.M22 > 0 and self.rho < 1.0):
+            raise ValueError("the two ports' Schur complement is not positive definite")
+        self.J1, self.J2 = laws[0].scalar_resolver(), laws[1].scalar_resolver()
+        self.l1, self.l2 = float(lam[0]) / self.M11, float(lam[1]) / self.M22
+
+    def _r(self, y2: float, c1: float, c2: float) -> tuple[float, float]:
+        y1 = self.J1((c1 - self.M12 * y2) / self.M11, self.l1)
+        psi = self.M12 * y1 + self.M22 * y2 - c2
+        return y2 - self.J2(y2 - psi / self.M22, self.l2), y1
+
+    def solve(self, c: np.ndarray, y0: np.ndarray) -> tuple[np.ndarray, int]:
+        c1, c2 = float(c[0]), float(c[1])
+        y = float(y0[1]) if math.isfinite(float(y0[1])) else 0.0
+        r, y1 = self._r(y, c1, c2)
+        n = 1
+        if r == 0.0:
+            return np.array([y1, y]), n
+        g = 1.0 / (1.0 - self.rho)
+        a, b = (y - r * g, y - r) if r > 0 else (y - r, y - r * g)     # the root lies in [a, b]
+        pad = 4.0 * _ULP * (abs(a) + abs(b)) + 4.0 * _ULP * abs(r) * g  # rounding in the bounds
+        a, b = a - pad, b + pad
+        ra, y1a = self._r(a, c1, c2)
+        rb, y1b = self._r(b, c1, c2)
+        n += 2
+        while ra > 0.0 or rb < 0.0:                                    # (only if rounding moved the root out)
+            w = b - a
+            if ra > 0.0:
+                a -= w
+                ra, y1a = self._r(a, c1, c2)
+            if rb < 0.0:
+                b += w
+                rb, y1b = self._r(b, c1, c2)
+            n += 2
+            if n > self.MAX_EVAL:
+                raise ConvergenceError("two port relations: no bracket of the Schur inclusion's root")
+        if ra == 0.0:
+            return np.array([y1a, a]), n
+        if rb == 0.0:
+            return np.array([y1b, b]), n
+        # secant (regula falsi with the Illinois rule) inside [a, b], ra < 0 < rb
+        side = 0
+        while b - a > 4.0 * _ULP * max(abs(a), abs(b)) and n < self.MAX_EVAL:
+            t = b - rb * (b - a) / (rb - ra)
+            if not (a < t < b):
+                t = 0.5 * (a + b)
+            rt, y1t = self._r(t, c1, c2)
+            n += 1
+            if rt == 0.0:
+                return np.array([y1t, t]), n
+            if rt < 0.0:
+                a, ra, y1a = t, rt, y1t
+                if side == -1:
+                    rb *= 0.5
+                side = -1
+            else:
+                b, rb, y1b = t, rt, y1t
+                if side == 1:
+                    ra *= 0.5
+                side = 1
+        if n >= self.MAX_EVAL:
+            raise ConvergenceError(f"two port relations: the Schur inclusion's root not bracketed to rounding in "
+                                   f"{self.MAX_EVAL} evaluations (bracket [{a:.17g}, {b:.17g}])")
+        y2 = 0.5 * (a + b)
+        r2, y1 = self._r(y2, c1, c2)
+        return np.array([y1, y2]), n + 1
 
 
 @dataclass
@@ -308,7 +400,7 @@ class PHSStepper:
         zeta, r, y = np.empty(z0.size), np.empty(ny), np.empty(ny)
         il, I, xl, X = F.pack
         step_solve(il, I, xl, X, F.p, z0, y0, w, h, th, zeta, r, y)
-        gcol, c, irel, yrel = _EMPTY, 0.0, 0, 0.0
+        gmat, cvec, irel, yrel = _EMPTY2, _EMPTY, _EMPTY_I, _EMPTY
         its = 0
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
@@ -318,22 +410,25 @@ class PHSStepper:
         else:
             f = np.zeros(ny)
             if F.one is not None:              # one relation: the scalar resolvent, exact
-                irel, gcol, s00, solver, lam, hW = F.one
-                a = y.item(irel)
-                yrel = solver(a, lam)
-                c = s00 * (a - yrel)           # h W_i f_i
-                f[irel] = c / hW
+                i, s00, solver, lam, hW = F.one
+                a = y.item(i)
+                yi = solver(a, lam)
+                c = s00 * (a - yi)             # h W_i f_i
+                f[i] = c / hW
+                gmat, cvec, irel, yrel = F.gmat, np.array([c]), F.irel, np.array([yi])
             elif F.schur is not None:
                 rel, Gam, Sinv, solver, _ = F.schur
                 a = y[rel]
-                res = solver.solve(Sinv @ a, y0=y0[rel])
-                yi, its = np.asarray(res.value, float), int(res.iterations)
-                hWf = Sinv @ (a - yi)          # h W_I f_I
-                y = y - Gam @ hWf
-                y[rel] = yi
-                f[rel] = hWf / (h * self.disc.W[rel])
+                if isinstance(solver, TwoPorts):
+                    yrel, its = solver.solve(Sinv @ a, y0[rel])
+                else:
+                    res = solver.solve(Sinv @ a, y0=y0[rel])
+                    yrel, its = np.ascontiguousarray(res.value, dtype=float), int(res.iterations)
+                cvec = Sinv @ (a - yrel)       # h W_I f_I
+                f[rel] = cvec / (h * self.disc.W[rel])
+                gmat, irel = F.gmat, F.irel
         out = np.empty(y_old.size)
-        acc = step_finish(il, I, xl, X, zeta, y, y0, th, h, gcol, c, irel, yrel, out, iy.start, iz.start)
+        acc = step_finish(il, I, xl, X, zeta, y, y0, th, h, gmat, cvec, irel, yrel, out, iy.start, iz.start)
         if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")

@@ -40,8 +40,8 @@ unique minimiser is the unique solution of (R) (the fixed point of T).  With P =
 sliding) the Newton matrix G = A (I − P(I − ΓH̃)) = A(A⁻¹ − PΓ)A is symmetric and uniformly
 positive definite (A⁻¹ − PΓ ⪰ A⁻¹ − Γ ≻ 0 because H̃ ≻ 0), for *every* P ∈ [0, 1]; the
 direction d solves (I − P(I − ΓH̃)) d = −R, which after dividing the sliding rows by PΓ and
-eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (a compiled LDLᵀ for
-tridiagonal H̃, ``solveh_banded`` otherwise): O(N).  So d is a gradient-related descent direction of E with
+eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (a compiled LDLᵀ: the
+twisted one for tridiagonal H̃, the band one of :mod:`monotone.solvers.banded.wide` otherwise): O(N p²).  So d is a gradient-related descent direction of E with
 ∇E·d = −Rᵀ(A⁻¹ − PΓ)⁻¹R < 0.
 
 Step acceptance (no potentials needed: E is never evaluated).  Along the direction,
@@ -89,7 +89,9 @@ when such an inclusion is built); the algorithm above and every decision stay he
 is piecewise linear with full domain, T(u) itself -- the forward step, the laws' resolvents and R --
 is one compiled pass over the laws' tables (:mod:`monotone.solvers.banded.tables`, from their ``pieces()``, the
 representation the chain method uses; :func:`monotone.solvers.banded.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
-bands use the same algorithm with numpy passes.  The work vectors of a solve are recycled by the
+bands (half-bandwidth 2..8) have the same passes on the whole band (:mod:`monotone.solvers.banded.wide`),
+used when no local pass restricts the matrix (``window=None``, the default for them); with an explicit
+``window`` they run the algorithm with numpy passes.  The work vectors of a solve are recycled by the
 next one (:meth:`BandedInclusion._new`).
 
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u) (in y:

@@ -79,8 +79,10 @@ def spd_factor_check(bands: list[np.ndarray]) -> bool:
 
 
 def spd_solve(bands: list[np.ndarray], rhs: np.ndarray) -> np.ndarray:
-    """Solve the SPD banded system with half-bandwidth 0 or >= 2 (solveh_banded; a tridiagonal
-    system is solved by the compiled LDLᵀ of :func:`monotone.solvers.banded.kernels.direction`)."""
+    """Solve the SPD banded system with half-bandwidth 0 or >= 2 (solveh_banded: the numpy path of
+    :class:`BandedInclusion` with an explicit window; the compiled ones are the twisted LDLᵀ of
+    :mod:`monotone.solvers.banded.kernels` for a tridiagonal system and the band LDLᵀ of
+    :mod:`monotone.solvers.banded.wide` for p >= 2)."""
     if len(bands) == 1:
         return rhs / bands[0]
     n = bands[0].size
