@@ -47,6 +47,17 @@ class NoLipschitz(custom_law.SmoothCoulomb):
     lipschitz = None
 
 
+class NoLipschitzFamily(NoLipschitz):
+    """The same, declaring ``_params`` (a callable ξ -> law(level(ξ)) merges into one law)."""
+
+    _params = ("level", "eps")
+
+
+def varying(cls):
+    """F_d(ξ, ·) = cls(0.02 (1 + ξ), 0.05 + 0.02 ξ): a law varying along the string (a callable)."""
+    return lambda xi: cls(0.02 * (1.0 + xi), 0.05 + 0.02 * xi)
+
+
 def banded_solves(law, n=400, rounds=40):
     """monotone's BandedInclusion with the smooth ``law`` at every entry: ``rounds`` solves of a
     tridiagonal H y + λ W F(y) ∋ b (b random, warm-started from the last solution)."""
@@ -76,6 +87,16 @@ CASES = {
         {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: RegularisedCoulomb(0.02, 0.05)),
          "user": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
          "user, no lipschitz": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: NoLipschitz(0.02, 0.05))}),
+    "fast stepper, Coulomb bit + smooth F_d varying along the string": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
+        {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: varying(RegularisedCoulomb)),
+         "user": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: varying(custom_law.SmoothCoulomb)),
+         "user, no lipschitz": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: varying(NoLipschitzFamily))}),
+    "layered plant, Coulomb bit + smooth F_d varying along the string": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, solver="layered"),
+        {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: varying(RegularisedCoulomb)),
+         "user": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: varying(custom_law.SmoothCoulomb)),
+         "user, no lipschitz": (lambda: custom_law.CoulombViscous(0.5, 0.1), lambda: varying(NoLipschitzFamily))}),
     "closed loop, PDE plant (smooth bit, smooth F_d)": (
         lambda b, f: simulate_closed_loop(model(b, f), FunnelController(Funnel(8.0, 1.0, 0.1), 2.0, 1.0),
                                           T=10.0, dt=0.01, cells=50),

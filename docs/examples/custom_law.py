@@ -16,7 +16,9 @@ loop on every plant, and monotone's resolvents (``prox_clarabel``, ``resolve_sum
   friction-free step where it contracts fast, h·L/ρ <= 0.05; measured by
   ``benchmarks/bench_custom_law.py`` the law with and without it runs within 2x of the built-in
   law on every path, so no path warns for its absence) and the conic form of the potential
-  level(√(v² + ε²) − ε) (a second-order cone, for clarabel).  Same graph as the built-in
+  level(√(v² + ε²) − ε) (a second-order cone, for clarabel), and ``_params`` (the constructor's
+  parameter names: a callable ξ ↦ SmoothCoulomb(level(ξ), …) along the string is then one law with
+  array parameters, as fast as the built-in family; without it the step warns, SlowPathWarning).  Same graph as the built-in
   :class:`drill.model.friction.RegularisedCoulomb`.
 * :class:`CoulombViscous` -- F(v) = level·Sgn(v) + viscous·v, a set-valued law written from
   scratch on :class:`monotone.ScalarLaw`: the two required hooks ``_resolvent`` (soft
@@ -33,17 +35,22 @@ import math
 import numpy as np
 
 from monotone import ScalarLaw, SmoothLaw
+from monotone.laws import law_parameter
 
 
 class SmoothCoulomb(SmoothLaw):
-    """F(v) = level·v/√(v² + ε²) (smooth, monotone, creeps instead of sticking)."""
+    """F(v) = level·v/√(v² + ε²) (smooth, monotone, creeps instead of sticking).  ``level``, ``eps``:
+    numbers or 1-D numpy arrays (one value per entry)."""
 
-    def __init__(self, level: float = 1.0, eps: float = 1e-3):
-        if not (math.isfinite(level) and level >= 0):
-            raise ValueError(f"SmoothCoulomb: level must be finite and >= 0, got {level}")
-        if not (math.isfinite(eps) and eps > 0):
-            raise ValueError(f"SmoothCoulomb: eps must be finite and > 0, got {eps}")
-        self.level, self.eps = float(level), float(eps)
+    # optional: the constructor's parameter names.  A callable ξ -> SmoothCoulomb(level(ξ), ...) as
+    # distributed friction then merges into one law with array parameters (monotone.laws.batch_laws),
+    # evaluated at the cost of one law; without it every node's law is evaluated on its own (slower,
+    # and the path says so once: monotone.laws.SlowPathWarning naming `_params`)
+    _params = ("level", "eps")
+
+    def __init__(self, level=1.0, eps=1e-3):
+        self.level = law_parameter("SmoothCoulomb", "level", level, ">= 0")
+        self.eps = law_parameter("SmoothCoulomb", "eps", eps, "> 0")
 
     # required: F and F' (vectorised)
     def value(self, v):
@@ -80,7 +87,8 @@ class SmoothCoulomb(SmoothLaw):
         base = 3 * np.arange(m)
         # rows of s = b - A z in the cone: (t, s*y, eps)
         B.rows_("soc", 3 * m, np.concatenate([base, base + 1]), np.concatenate([t, cols]),
-                np.concatenate([-np.ones(m), -np.asarray(s, float) * np.ones(m)]), np.tile([0.0, 0.0, self.eps], m))
+                np.concatenate([-np.ones(m), -np.asarray(s, float) * np.ones(m)]),
+                np.column_stack([np.zeros(m), np.zeros(m), np.broadcast_to(self.eps, (m,))]).ravel())
 
     def __repr__(self) -> str:
         return f"SmoothCoulomb(level={self.level}, eps={self.eps})"

@@ -64,7 +64,9 @@ def law_parameter(cls: str, name: str, value, cond: str = "", finite: bool = Tru
 
 class SlowPathWarning(UserWarning):
     """A path runs a law more slowly than it could because the law lacks an optional hook; the
-    message names the hook (e.g. ``lipschitz`` for smooth distributed friction)."""
+    message names the hook.  Emitted today by :func:`batch_laws` (many distinct laws of a class
+    without ``_params``: evaluated one by one); the smooth laws' ``lipschitz`` no longer decides
+    speed (drill's step takes a damped Newton method without it)."""
 
 
 def warn_missing_hook(law, hook: str, path: str, gain: str) -> None:
@@ -365,6 +367,11 @@ def _batchable(t: type) -> bool:
     return "_params" in t.__dict__
 
 
+BATCH_WARN = 8
+"""More distinct objects of one class without ``_params`` than this in :func:`batch_laws` warn once
+(:class:`SlowPathWarning` naming ``_params``): they are evaluated one by one."""
+
+
 def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
     """The entries of a list of laws (one per entry) as groups for vectorised evaluation: a list of
     (law, indices) with the indices sorted, each entry in exactly one group.
@@ -373,13 +380,25 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
     that declares ``_params`` (Coulomb, Stribeck, ...: a family, e.g. a callable ξ ↦ Coulomb(level(ξ))
     sampled at the nodes) form ONE group whose law has array parameters, one value per entry,
     built by the class's constructor: its vectorised hooks evaluate the whole family at the cost
-    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).  A law with array parameters of size m covers the m entries where it occurs, in
+    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).
+    More than :data:`BATCH_WARN` distinct objects of a class without ``_params`` warn once
+    (:class:`SlowPathWarning`).  A law with array parameters of size m covers the m entries where it occurs, in
     order (``[law] * m``); occurring at another number of entries is a ValueError."""
     keys: dict[Any, list[int]] = {}
+    unbatched: dict[type, int] = {}
     for i, law in enumerate(laws):
         t = type(law)
         key = (t, law._family()) if _batchable(t) else id(law)
+        if key not in keys and not _batchable(t):
+            unbatched[t] = unbatched.get(t, 0) + 1
         keys.setdefault(key, []).append(i)
+    for t, n in unbatched.items():
+        if n > BATCH_WARN:
+            first = next(law for law in laws if type(law) is t)
+            warn_missing_hook(first, "_params", "a law varying along the string",
+                              f"its {n} distinct objects are evaluated one by one; declare `_params` (the names of "
+                              f"the constructor's parameters, which then accepts 1-D arrays) to merge them into one "
+                              f"law with array parameters")
     groups = []
     for key, idx in keys.items():
         members = [laws[i] for i in idx]

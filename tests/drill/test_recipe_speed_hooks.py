@@ -247,3 +247,44 @@ def test_a_law_that_goes_nan_fails_naming_the_step_never_a_nan():
         st_.friction.solve_newton(F, F.mass * 2.5, np.full(N + 1, 2.5))
     with pytest.raises(SolverFailure, match=r"t = \d"):
         drill.simulate(m, torque=5.0, T=2.0, dt=0.05, cells=10)
+
+
+class NoLipschitzFamily(custom_law.SmoothCoulomb):
+    """The recipe law without ``lipschitz``, declaring ``_params`` (laws varying along the string)."""
+
+    lipschitz = None
+    _params = ("level", "eps")
+
+
+def test_recipe_law_varying_along_the_string_is_one_law_and_agrees_with_the_built_in_family():
+    """A callable ξ ↦ law(level(ξ)) of the recipe's law (``_params`` declared) is ONE group with array
+    parameters on the Newton path, and steps as the built-in RegularisedCoulomb family (fixed point)
+    to 1e-10 on the same states."""
+    m_b = _model(lambda xi: RegularisedCoulomb(0.02 * (1 + xi), 0.05 + 0.02 * xi), mt.Coulomb(0.5, 0.1))
+    m_u = _model(lambda xi: NoLipschitzFamily(0.02 * (1 + xi), 0.05 + 0.02 * xi), mt.Coulomb(0.5, 0.1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SlowPathWarning)
+        st_b, st_u = Stepper(StaggeredGrid(m_b, 30)), Stepper(StaggeredGrid(m_u, 30))
+    assert len(st_u._groups_s) == 1 and st_u._groups_s[0][0].size == 30
+    s = st_b.initial_state()
+    worst = 0.0
+    for k in range(1, 201):
+        t, u = 0.01 * k, 1.5 * math.sin(0.02 * k)
+        a, b = st_b.step(s, t, u), st_u.step(s, t, u)
+        worst = max(worst, float(np.max(np.abs(a.v - b.v))))
+        s = a
+    assert worst <= 1e-10
+    assert st_b.newton_counts["picard_steps"] == 200 and st_u.newton_counts["newton_steps"] == 200
+
+
+def test_many_laws_of_a_class_without_params_warn_once_naming_the_hook():
+    class Plain(Bare):                       # no _params: each node's law is its own group
+        pass
+
+    m = _model(lambda xi: Plain(0.3 * (1 + xi), 0.05, 0.1))
+    with pytest.warns(SlowPathWarning, match="`_params`"):
+        st_ = Stepper(StaggeredGrid(m, 20))
+    assert len(st_._groups_s) == 20
+    with warnings.catch_warnings():          # once per class
+        warnings.simplefilter("error", SlowPathWarning)
+        Stepper(StaggeredGrid(m, 20))
