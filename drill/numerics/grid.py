@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from monotone.evolution.staggered import aligned_nodes, cell_integrals, dual_cell_integrals, dual_lengths
+from monotone.numbers import integer
 from monotone.operators import ProductSpace, Space, dot  # noqa: F401  (dot: the drill loops' inner product)
 
 from drill.model.drill_string import DrillString
@@ -52,12 +53,7 @@ class StaggeredGrid:
     def __init__(self, model: DrillString, cells: int, lump_bit_mass: bool = True):
         if not isinstance(model, DrillString):
             raise ValueError(f"model must be a DrillString, got {type(model).__name__}")
-        try:
-            N = int(cells)
-        except (TypeError, ValueError):
-            raise ValueError(f"cells must be an integer >= 1, got {cells!r}") from None
-        if N != cells or N < 1:
-            raise ValueError(f"cells must be an integer >= 1, got {cells!r}")
+        N = integer("cells", cells, cond=">= 1")
         self.model = model
         self.N = N
         self.xi_nodes = aligned_nodes(model.breakpoints, N, "section boundaries")

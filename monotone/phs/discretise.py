@@ -40,6 +40,7 @@ import scipy.sparse as sp
 
 from monotone.evolution import BoundaryControlSystem
 from monotone.evolution.staggered import aligned_nodes, cell_integrals, dual_cell_integrals, dual_lengths
+from monotone.numbers import integer
 from monotone.laws import Zero
 from monotone.operators import Linear
 from monotone.laws import Nemytskii
@@ -63,12 +64,7 @@ class StaggeredPHS:
     def __init__(self, system: PortHamiltonianSystem, cells: int, *, end_distributed: bool = True):
         if not isinstance(system, PortHamiltonianSystem):
             raise ValueError(f"system must be a PortHamiltonianSystem, got {type(system).__name__}")
-        try:
-            N = int(cells)
-        except (TypeError, ValueError):
-            raise ValueError(f"cells must be an integer >= 1, got {cells!r}") from None
-        if N != cells or N < 1:
-            raise ValueError(f"cells must be an integer >= 1, got {cells!r}")
+        N = integer("cells", cells, cond=">= 1")
         self.system, self.N, self.k = system, N, system.k
         self.end_distributed = bool(end_distributed)
         xi = aligned_nodes(system.breakpoints, N, "the breakpoints of H")
