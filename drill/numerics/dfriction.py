@@ -128,27 +128,33 @@ class DistributedFrictionSolver:
     def solve(self, F, r: np.ndarray, v_old: np.ndarray) -> tuple[np.ndarray, int, np.ndarray | None]:
         """H v + h ∂Φ(v) ∋ r: the fixed point where it applies, else (every F_d law smooth) the damped
         Newton method, else the banded solver, and only at its cap the counted ADMM fallback.
-        Returns (v, iterations, f or None)."""
+        Returns (v, iterations, f or None); a step that handed over counts the damped Newton's
+        solves in its iterations too."""
         cnt = self.newton_counts
         if self.picard_ok(F):
             cnt["picard_steps"] += 1
             return (*self.solve_picard(F, r, v_old), None)
+        spent = 0                              # solves of a damped Newton attempt that handed over
         if self.newton_ok():
+            before = cnt["newton_solves"]
             try:
                 v, its = self.solve_newton(F, r, v_old)
             except NewtonFailure as exc:       # counted hand-over to the banded solver (globally convergent)
                 cnt["newton_handover_steps"] += 1
                 self.last_newton_failure = str(exc)
+                spent = cnt["newton_solves"] - before
             else:
                 cnt["newton_steps"] += 1
                 return v, its, None
         cnt["banded_steps"] += 1
         try:
-            return self.solve_banded(F, r, v_old)
+            v, its, f = self.solve_banded(F, r, v_old)
+            return v, its + spent, f
         except NewtonFailure as exc:
             self.last_newton_residual = getattr(exc, "residual", None)
         try:
-            return self.solve_admm_newton(F, r, v_old)
+            v, its, f = self.solve_admm_newton(F, r, v_old)
+            return v, its + spent, f
         except ConvergenceError as exc:             # a law's resolvent failed inside ADMM: the step's failure
             raise StepSolveError(f"the step with distributed friction did not converge: the banded solver "
                                  f"failed and ADMM stopped ({exc})", t=math.nan, solver="admm",
@@ -304,6 +310,7 @@ class DistributedFrictionSolver:
                 raise fail(f"the bit resolvent failed ({exc})") from None
             a -= ((aN - vN) / nw.gN) * nw.gv
             a[N] = vN
+            cnt["newton_solves"] += 1
             return a
 
         def residual(v):
@@ -369,7 +376,6 @@ class DistributedFrictionSolver:
                 trial, s_t, vt = mid, s_m, vm
             v, (fv, G, rr) = vt, trial
         nw.stale = its > 2                           # a slow step: renew the slopes first next time
-        cnt["newton_solves"] += its
         return v, its
 
     # -- distributed friction: monotone's banded semismooth Newton ---------------------------------
