@@ -484,3 +484,39 @@ def test_a_refused_budget_allocates_nothing_of_the_runs_size(entry, tmp_path, ca
         tracemalloc.stop()
     capsys.readouterr()
     assert peak < 2e6, f"{peak / 1e6:.1f} MB traced before the refusal"
+
+
+@pytest.mark.parametrize("solver,closed", [("layered", False), ("layered", True), ("characteristics", False),
+                                           ("characteristics", True), ("fast", False)])
+def test_a_run_within_its_budget_stays_within_the_estimate(solver, closed):
+    """The budget's estimate (drill.budget.check_run through the run's plan) bounds what the run
+    allocates: the traced peak of a run (compiled kernels warmed by a first run) is at most the
+    plan's memory, on the layered plant (two sections), the characteristics solver and the PDE
+    plant, open and closed loop (measured 1.4-7 MB against estimates of 4-18 MB; issue 28 saw 924 MB
+    on the layered plant under a 20 MB budget before the pipeline's check)."""
+    import tracemalloc
+    import warnings
+
+    import drill
+    from drill.numerics.pipeline import check
+    from drill.studies.config import parse_config
+
+    d = cfg_dict() if not closed else {k: v for k, v in closed_dict().items()}
+    if solver == "layered":
+        for k in ("length", "density", "shear_modulus"):
+            del d["model"][k]
+        d["model"]["sections"] = [{"length": 0.5, "density": 1.0, "shear_modulus": 1.0},   # the funnel loop
+                                  {"length": 0.5, "density": 1.0 if closed else 2.0, "shear_modulus": 1.0}]  # needs ρ, G const
+    d["numerics"] = {"T": 10.0, "dt": 1e-3, "solver": solver} | ({"cells": 200} if solver == "fast" else {})
+    kw = parse_config(d).simulate_kwargs()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        drill.simulate(**dict(kw, T=0.1))               # compiles and caches whatever the plant needs
+        plan = check(**kw)
+        tracemalloc.start()
+        try:
+            drill.simulate(**kw)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak <= plan.memory, f"{peak / 1e6:.1f} MB traced, estimate {plan.memory / 1e6:.1f} MB"
