@@ -285,7 +285,11 @@ def _cmd_fieldscale(a) -> int:
     from drill.studies import fieldscale_study
     from drill.studies.fieldscale import RUNS, failed_runs
 
-    summary = fieldscale_study(a.out, quick=a.quick, plots=not a.no_plots)
+    from drill._io import output_lock, output_set
+
+    # its files as one output set: a rerun with --no-plots leaves no old figure, an interrupted one the old set
+    with output_lock(a.out, "drill fieldscale"), output_set(a.out) as stage:
+        summary = fieldscale_study(stage, quick=a.quick, plots=not a.no_plots)
     for name in RUNS:   # one line per run; fieldscale.json has the rest
         r = summary.get(name, {})
         state = "skipped: " + r["skipped"] if "skipped" in r else ("FAILED: " + r["failure"] if r.get("failed") else "ok")
