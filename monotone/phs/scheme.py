@@ -130,7 +130,8 @@ class TwoPorts:
     a function with slopes in [1 − ρ, 1] (the inner map has slopes in [0, ρ]): strictly increasing, so
     one root, bracketed from any point y by [y − r/(1 − ρ), y − r] (r > 0; mirrored for r < 0)
     and found by secant steps kept inside the bracket (bisection otherwise) until the bracket is
-    a few ulps wide or r = 0; for piecewise-linear laws the secant is exact on the root's piece.
+    a few ulps wide or |r| is at its rounding level; for piecewise-linear laws the secant through
+    the guess and its slope-1 bound is exact on the root's piece (three evaluations).
     ``solve(c, y0)`` -> (y, evaluations of r)."""
 
     MAX_EVAL = 200
@@ -143,66 +144,100 @@ class TwoPorts:
         self.J1, self.J2 = laws[0].scalar_resolver(), laws[1].scalar_resolver()
         self.l1, self.l2 = float(lam[0]) / self.M11, float(lam[1]) / self.M22
 
-    def _r(self, y2: float, c1: float, c2: float) -> tuple[float, float]:
+    def _r(self, y2: float, c1: float, c2: float) -> tuple[float, float, float]:
+        """(r(y₂), p₂ = J₂(inner argument) (= y₂ − r), the rounding scale of r: 4 ulps of
+        |y₂| + |inner argument|)."""
         y1 = self.J1((c1 - self.M12 * y2) / self.M11, self.l1)
-        psi = self.M12 * y1 + self.M22 * y2 - c2
-        return y2 - self.J2(y2 - psi / self.M22, self.l2), y1
+        arg = y2 - (self.M12 * y1 + self.M22 * y2 - c2) / self.M22
+        p2 = self.J2(arg, self.l2)
+        return y2 - p2, p2, 4.0 * _ULP * (abs(y2) + abs(arg))
 
-    def solve(self, c: np.ndarray, y0: np.ndarray) -> tuple[np.ndarray, int]:
+    def _point(self, p2: float, c1: float) -> np.ndarray:
+        """The solution from the accepted p₂: (y₁(p₂), p₂) — the resolvents' values, so that an
+        entry on a kink of its law (a sticking damper, a closed valve) is exactly on it."""
+        return np.array([self.J1((c1 - self.M12 * p2) / self.M11, self.l1), p2])
+
+    def solve(self, c, y0) -> tuple[np.ndarray, int]:
+        """(y, evaluations of r) for the right-hand side c, from the guess y0 (its second entry)."""
         c1, c2 = float(c[0]), float(c[1])
-        y = float(y0[1]) if math.isfinite(float(y0[1])) else 0.0
-        r, y1 = self._r(y, c1, c2)
+        y = float(y0[1])
+        if not math.isfinite(y):
+            y = 0.0
+        r, y1, eps = self._r(y, c1, c2)
         n = 1
-        if r == 0.0:
-            return np.array([y1, y]), n
+        if abs(r) <= eps:
+            return self._point(y1, c1), n
+        # the root lies in [y − r g, y − r] (r > 0) or [y − r, y − r g] (r < 0), g = 1/(1 − ρ);
+        # y − r is the bound on the root's side of slope 1: its r has the sign of r (or is 0)
         g = 1.0 / (1.0 - self.rho)
-        a, b = (y - r * g, y - r) if r > 0 else (y - r, y - r * g)     # the root lies in [a, b]
-        pad = 4.0 * _ULP * (abs(a) + abs(b)) + 4.0 * _ULP * abs(r) * g  # rounding in the bounds
-        a, b = a - pad, b + pad
-        ra, y1a = self._r(a, c1, c2)
-        rb, y1b = self._r(b, c1, c2)
-        n += 2
-        while ra > 0.0 or rb < 0.0:                                    # (only if rounding moved the root out)
-            w = b - a
-            if ra > 0.0:
-                a -= w
-                ra, y1a = self._r(a, c1, c2)
-            if rb < 0.0:
-                b += w
-                rb, y1b = self._r(b, c1, c2)
-            n += 2
+        far = y - r * g
+        pad = 8.0 * _ULP * (abs(y) + abs(r) * g)
+        x1 = y - r
+        r1, y11, eps1 = self._r(x1, c1, c2)
+        n += 1
+        if abs(r1) <= eps1:
+            return self._point(y11, c1), n
+        if (r1 > 0.0) == (r > 0.0):
+            # secant through (y, r), (x1, r1): exact on one linear piece; kept inside the bracket
+            t = x1 - r1 * (x1 - y) / (r1 - r) if r1 != r else far
+            lo, hi = (far - pad, x1) if r > 0 else (x1, far + pad)
+            if not (lo < t < hi):
+                t = far
+            near, rn = x1, r1
+        else:                                             # (rounding put x1 past the root)
+            t, near, rn = x1, y, r
+        rt, y1t, epst = self._r(t, c1, c2)
+        n += 1
+        if abs(rt) <= epst:
+            return self._point(y1t, c1), n
+        # a bracket [a, b] with r(a) < 0 < r(b), then regula falsi (Illinois) to rounding
+        if (rt > 0.0) == (rn > 0.0):
+            a_, b_ = (far - pad, far + pad)
+            x, rx, y1x, _ = (a_, *self._r(a_, c1, c2)) if rn > 0 else (b_, *self._r(b_, c1, c2))
+            n += 1
+            pts = [(t, rt, y1t), (x, rx, y1x)]
+        else:
+            pts = [(t, rt, y1t), (near, rn, self._r(near, c1, c2)[1])]
+            n += 1
+        neg = [p for p in pts if p[1] < 0.0]
+        pos = [p for p in pts if p[1] > 0.0]
+        while not (neg and pos):                          # widen until the signs differ (rounding only)
+            w = 2.0 * (abs(r) * g + pad)
+            a_ = min(p[0] for p in pts) - w
+            b_ = max(p[0] for p in pts) + w
+            for x in (a_, b_):
+                rx, y1x, _ = self._r(x, c1, c2)
+                pts.append((x, rx, y1x))
+                n += 1
+            neg = [p for p in pts if p[1] < 0.0]
+            pos = [p for p in pts if p[1] > 0.0]
             if n > self.MAX_EVAL:
                 raise ConvergenceError("two port relations: no bracket of the Schur inclusion's root")
-        if ra == 0.0:
-            return np.array([y1a, a]), n
-        if rb == 0.0:
-            return np.array([y1b, b]), n
-        # secant (regula falsi with the Illinois rule) inside [a, b], ra < 0 < rb
+        a, ra, y1a = max(neg, key=lambda p: p[0])
+        b, rb, y1b = min(pos, key=lambda p: p[0])
         side = 0
-        while b - a > 4.0 * _ULP * max(abs(a), abs(b)) and n < self.MAX_EVAL:
+        while n < self.MAX_EVAL:
+            if b - a <= 4.0 * _ULP * max(abs(a), abs(b)):
+                return self._point(self._r(0.5 * (a + b), c1, c2)[1], c1), n + 1
             t = b - rb * (b - a) / (rb - ra)
             if not (a < t < b):
                 t = 0.5 * (a + b)
-            rt, y1t = self._r(t, c1, c2)
+            rt, y1t, epst = self._r(t, c1, c2)
             n += 1
-            if rt == 0.0:
-                return np.array([y1t, t]), n
+            if abs(rt) <= epst:
+                return self._point(y1t, c1), n
             if rt < 0.0:
-                a, ra, y1a = t, rt, y1t
+                a, ra = t, rt
                 if side == -1:
                     rb *= 0.5
                 side = -1
             else:
-                b, rb, y1b = t, rt, y1t
+                b, rb = t, rt
                 if side == 1:
                     ra *= 0.5
                 side = 1
-        if n >= self.MAX_EVAL:
-            raise ConvergenceError(f"two port relations: the Schur inclusion's root not bracketed to rounding in "
-                                   f"{self.MAX_EVAL} evaluations (bracket [{a:.17g}, {b:.17g}])")
-        y2 = 0.5 * (a + b)
-        r2, y1 = self._r(y2, c1, c2)
-        return np.array([y1, y2]), n + 1
+        raise ConvergenceError(f"two port relations: the Schur inclusion's root not found to rounding in "
+                               f"{self.MAX_EVAL} evaluations (bracket [{a:.17g}, {b:.17g}])")
 
 
 @dataclass
