@@ -50,6 +50,11 @@ class NewtonFailure(SolverFailure):
 class DistributedFrictionSolver:
     """The O(N) solvers of the step with distributed friction (module docstring)."""
 
+    #: the banded inclusion's active-set step first (monotone.solvers.banded.activeset: one elimination
+    #: with the bit solved by its scalar resolvent, the stick/slip pattern of the last step as the
+    #: guess); False: its semismooth Newton method alone
+    active_set = True
+
     def __init__(self, grid, groups_s, groups_r, bit_only, *, newton_tol: float, newton_maxiter: int,
                  admm_rounds: int):
         self.grid = grid
@@ -152,7 +157,7 @@ class DistributedFrictionSolver:
         try:
             inc = BandedInclusion([F.diag, F.off], laws, W, F.h, tol=self.newton_tol,
                                    max_iter=self.newton_maxiter, rows=True,
-                                   window=self.newton_halfwidth(F))
+                                   window=self.newton_halfwidth(F), active_set=self.active_set)
         except ValueError as exc:
             raise ValueError(f"dt={F.h:.6g}: the step with distributed friction is not uniquely solvable "
                              f"({exc}); reduce dt") from None

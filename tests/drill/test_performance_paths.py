@@ -124,17 +124,26 @@ def test_windowed_newton_matches_global_newton_with_few_global_updates():
     g = StaggeredGrid(model(Coulomb(0.5), Coulomb(0.05)), 8000)
     st = Stepper(g)
     ref = Stepper(g)
+    act = Stepper(g)                                              # the active-set step (its own figures below)
+    for x in (st, ref):
+        x.friction.active_set = False                             # the semismooth Newton method alone
     ref.friction.newton_halfwidth = lambda F: 10 * g.N        # no window ever fits: plain global Newton
-    s = r = st.initial_state()
+    s = r = a = st.initial_state()
     for k in range(1, 9):
         s = st.step(s, k * 1e-3, -1.0)
         r = ref.step(r, k * 1e-3, -1.0)
+        a = act.step(a, k * 1e-3, -1.0)
         np.testing.assert_allclose(s.v, r.v, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(a.v, r.v, rtol=0, atol=1e-11)
     steps = 8
     assert ref.newton_counts["global"] >= 5 * steps                 # the one-node-per-update regime
     assert st.newton_counts["global"] <= 2 * steps
     assert 1 <= st.newton_counts["rounds"] <= 2 * steps
     assert st.newton_counts["window"] <= 4 * st.newton_counts["rounds"]   # one exact solve per window
+    # the active-set step: an elimination finds the front, one exact window around the released
+    # entries moves it, a second elimination confirms (measured 3 + 7 * 2 eliminations, 9 windows)
+    assert act.newton_counts["global"] <= 2 * steps + 1 and act.newton_counts["fallback_steps"] == 0
+    assert 1 <= act.newton_counts["rounds"] <= 2 * steps and act.newton_counts["window"] <= 2 * steps
 
 
 def test_fixed_point_for_a_non_monotone_bit_law_equals_newton():
