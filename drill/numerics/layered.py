@@ -561,6 +561,14 @@ class LayeredPlant(Plant):
         if status == lk.STATUS_NO_ROOT:
             return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
                                   t=t, solver="layered", status="MaxIterations")
+        if status in (lk.STATUS_BIT_INPUT, lk.STATUS_NODE_INPUT):
+            where = (f"the bit law {self.model.bit_friction!r}" if status == lk.STATUS_BIT_INPUT
+                     else "a node's distributed friction law")
+            return NonFiniteError(f"the input of the resolvent of {where} is not finite (NaN or inf) at t = {t:.6g}: "
+                                  f"the velocity reaching it from the layered plant's state; reduce dt or check the "
+                                  f"friction laws and the input", t=t,
+                                  component="bit resolvent input" if status == lk.STATUS_BIT_INPUT
+                                  else "node resolvent input", index=None)
         return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
                               f"torque); reduce dt or check the friction laws and the input", t=t,
                               component="energy", index=None)

@@ -32,10 +32,10 @@ import numba as nb
 import numpy as np
 
 __all__ = ["run", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
-           "STATUS_NO_ROOT"]
+           "STATUS_NO_ROOT", "STATUS_BIT_INPUT", "STATUS_NODE_INPUT"]
 
 NONE, COULOMB, STRIBECK, LINEAR_DROP, LINEAR_RISE = 0, 1, 2, 3, 4   # LINEAR_RISE: LinearDrop with μ_k > μ_s
-STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT = 0, 1, 2
+STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT, STATUS_BIT_INPUT, STATUS_NODE_INPUT = 0, 1, 2, 3, 4
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 
 
@@ -199,7 +199,8 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q
     writing E = r − z, I and V).  Writes Y, Z, U (y, z, the applied traction), SU (−h u z), DI (friction
     work) and, with ``with_energy``, ST (E_k) at index k.  Returns (status, k): STATUS_OK and k0 + n, or the
     failing step (STATUS_NONFINITE: a non-finite energy, work, velocity or torque; STATUS_NO_ROOT: a
-    Stribeck resolvent that did not converge); the arrays are indexed by the sample k."""
+    Stribeck resolvent that did not converge; STATUS_BIT_INPUT / STATUS_NODE_INPUT: the argument of the
+    bit's / a node's resolvent is not finite); the arrays are indexed by the sample k."""
     K = P.size
     y, z = state[0], state[1]
     Jh = J / h
@@ -241,7 +242,7 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q
                                                             q[m, 5], q[m, 6], q[m, 7], warm[m, 0], warm[m, 1])
             if not ok:
                 state[0], state[1] = y, z
-                return STATUS_NO_ROOT, k
+                return (STATUS_NO_ROOT if v - v == 0.0 else STATUS_NODE_INPUT), k
             d = v - vn
             P[j] -= d
             M[j] -= d
@@ -285,6 +286,9 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q
         # the bit: implicit Euler by the law's resolvent
         w_in = M[K - 1]
         x = (Jh * y + aB * w_in) / ab
+        if not (x - x == 0.0):               # a NaN or inf reaching the bit: named as such, not as a root
+            state[0], state[1] = y, z
+            return STATUS_BIT_INPUT, k
         yn, ok = resolvent(bkind, bq, x, lam_b)
         if not ok:
             state[0], state[1] = y, z
