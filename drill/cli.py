@@ -18,7 +18,6 @@ Heavy imports happen inside the subcommands so that ``drill --help`` is instant.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -40,6 +39,14 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
+def _figure_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("figures")
+    g.add_argument("--format", choices=["png", "pdf", "svg"], default=None,
+                   help="figure format (default png)")
+    g.add_argument("--dpi", type=float, default=None, metavar="DPI",
+                   help="figure resolution in dots per inch, 10-2400 (default 110-120; pdf/svg: embedded images)")
+
+
 def _sweep_kw(a) -> dict:
     if a.workers is not None and a.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {a.workers}")
@@ -55,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "configured open- and closed-loop cases, and the research studies "
                     "(mesh convergence, stick-slip, field scale).",
         epilog="Run 'drill SUBCOMMAND --help' for the options of each subcommand.")
+    ap.add_argument("--version", action="version", version="drill " + __import__("drill").__version__)
     sub = ap.add_subparsers(dest="command", metavar="SUBCOMMAND")
 
     p = sub.add_parser("reproduce", help="reproduce the paper's section 5 simulations",
@@ -76,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "staggered PDE scheme), characteristics (exact transport), clarabel, monotone, ... "
                         "(default: pde for oracle, characteristics for measured mode)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
+    p.add_argument("--no-plots", action="store_true", help="no figures (summary.json and result.npz only)")
+    _figure_options(p)
 
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
                        description="Run one simulation described by a TOML file (string sections, "
@@ -86,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarsen dt and cells by 4 for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="write data only")
+    _figure_options(p)
 
     p = sub.add_parser("converge", help="mesh-refinement convergence study (time, space, joint)",
                        description="Mesh-refinement convergence study for the case in CONFIG and its "
@@ -100,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="fewer refinement levels (< 1 minute)")
     _sweep_options(p)
+    _figure_options(p)
 
     p = sub.add_parser("compare-controllers", help="stick-slip controllers side by side: PI, SoftTorque, ZTorque, FC",
                        description="The four top-drive controllers (stiff PI speed loop, SoftTorque, ZTorque "
@@ -110,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarse maps and short runs (< 1 minute)")
     _sweep_options(p)
+    _figure_options(p)
 
     p = sub.add_parser("stickslip", help="stick-slip study: set-valued vs regularised friction, regime map",
                        description="Stick-slip study at the bit: set-valued Coulomb against the "
@@ -121,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
     _sweep_options(p)
+    _figure_options(p)
 
     p = sub.add_parser("fieldscale", help="field-scale case: 2000 m steel string, pipe + BHA",
                        description="Field-scale case: a 2000 m string of steel drill pipe and collars "
@@ -132,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
     p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
+    _figure_options(p)
 
     p = sub.add_parser("fieldcase", help="off-bottom start-up of a deviated well (Aarsnes & Shor 2018)",
                        description="Field case: the start-up from rest of a string in a surveyed well "
@@ -147,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cells", type=int, default=None, help="override numerics.cells")
     p.add_argument("--dt", type=float, default=None, help="override numerics.dt")
     p.add_argument("--T", type=float, default=None, help="override numerics.T")
+    _figure_options(p)
 
     p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",
                        description="Sweep a TOML run config over a grid of values: each --set KEY=V1,V2,.. "
@@ -158,6 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", dest="sets", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="an axis of the sweep (repeatable)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    p.add_argument("--max-cases", type=int, default=10_000, metavar="N",
+                   help="refuse a sweep of more than N cases (the product of the axes' lengths; default 10000)")
     _sweep_options(p)
 
     p = sub.add_parser("report", help="paper reproduction report: both lengths, both modes",
@@ -166,6 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "DIR/report.md and DIR/report.html.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="reduced runs")
+    _figure_options(p)
 
     p = sub.add_parser("bench", help="benchmarks against the paper's method of lines (and Siconos)",
                        description="Measure the toolkit against the paper's own numerical method "
@@ -183,7 +202,7 @@ def _cmd_reproduce(a) -> int:
     from drill.studies.reproduce import reproduce_paper
 
     kw = {} if a.solver is None else {"solver": a.solver}
-    s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, **kw)
+    s = reproduce_paper(length=a.length, mode=a.mode, out=a.out, quick=a.quick, k=a.k, figures=not a.no_plots, **kw)
     print(f"l = {s['length']:g}, {s['mode']} mode ({s.get('solver', '')} plant): funnel_held = {s['funnel_held']}, "
           f"max|e| = {s['max_abs_e']:.4f}, y(T) = {s['y_final']:.4f} (y_ref = {s.get('yref', 5.0):g}), "
           f"T = {s['T']:g}, dt = {s['dt']:g}, cells = {s['cells']}, wall {s['wall_s']:.2f} s")
@@ -202,12 +221,25 @@ def _cmd_simulate(a) -> int:
     from drill.studies import run_config
 
     summary = run_config(a.config, a.out, quick=a.quick, plots=not a.no_plots)
-    _print_summary(summary)
+    print(_simulate_line(summary))
     _print_written(a.out)
     if summary.get("failed"):
         print(f"drill {a.command}: {NUMERICAL}: {summary['failure']}; the run is in {a.out}", file=sys.stderr)
         return 1
     return 0
+
+
+def _simulate_line(s: dict) -> str:
+    """The short summary of ``drill simulate`` (summary.json has the rest)."""
+    def num(k):
+        v = s.get(k)
+        return f"{v:.6g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else "?"
+
+    state = "FAILED: " + str(s.get("failure")) if s.get("failed") else "ok"
+    loop = f", funnel held: {s['funnel_held']}" if "funnel_held" in s else ""
+    return (f"{s.get('title') or 'run'}: {state}{loop}; T = {num('T')}, dt = {num('dt')}, {s.get('steps', '?')} steps, "
+            f"{s.get('solver', '?')} plant, cells = {s.get('cells')}; y(T) = {num('y_final')}, y in [{num('y_min')}, "
+            f"{num('y_max')}], sticking {num('stick_time')} s; wall {num('wall_s_total')} s")
 
 
 def _cmd_converge(a) -> int:
@@ -265,8 +297,17 @@ def _cmd_fieldcase(a) -> int:
     from drill.studies.fieldcase_io import fieldcase_study
 
     summary, res = fieldcase_study(a.config, a.out, quick=a.quick, solver=a.solver, cells=a.cells, dt=a.dt, T=a.T)
-    _print_summary({k: summary[k] for k in ("status", "reason", "plant", "cells", "analytics", "measured",
-                                            "comparison") if k in summary})
+    an, me = summary.get("analytics") or {}, summary.get("measured") or {}
+
+    def num(d, k, fmt=".4g"):
+        v = d.get(k)
+        return format(v, fmt) if isinstance(v, (int, float)) and not isinstance(v, bool) else "n/a"
+
+    print(f"{summary.get('status', '?')}{': ' + summary['reason'] if summary.get('reason') else ''}; "
+          f"{summary.get('plant', '?')}, cells = {summary.get('cells')}; motor torque band "
+          f"[{num(me, 'torque_min')}, {num(me, 'torque_max')}] N m against the analytic "
+          f"[{num(an, 'band_low')}, {num(an, 'band_high')}]; period {num(me, 'period')} s against "
+          f"{num(an, 'period')} s; stuck fraction {num(me, 'stuck_fraction', '.3f')} (summary.json has the rest)")
     _print_written(a.out)
     if res.failed:
         print(f"drill fieldcase: the run failed: {res.reason}", file=sys.stderr)
@@ -276,16 +317,10 @@ def _cmd_fieldcase(a) -> int:
 
 def _cmd_sweep(a) -> int:
     from drill.studies import config_sweep
+    from drill.studies.config_runs import parse_axes
 
-    axes = {}
-    for s in a.sets:
-        if "=" not in s:
-            raise ValueError(f"--set must look like KEY=V1,V2,..., got {s!r}")
-        k, vals = s.split("=", 1)
-        if not k or not vals:
-            raise ValueError(f"--set must look like KEY=V1,V2,..., got {s!r}")
-        axes[k.strip()] = [v.strip() for v in vals.split(",") if v.strip()]
-    res = config_sweep(a.config, axes, a.out, **_sweep_kw(a))
+    axes = parse_axes(a.sets)
+    res = config_sweep(a.config, axes, a.out, max_cases=a.max_cases, **_sweep_kw(a))
     print(f"{len(res.rows)} cases in {res.path} ({len(res.computed)} computed now, {len(res.reused)} reused)")
     bad = [r for r in res.rows if str(r.get("failed", "")).lower() in ("true", "1")]
     if bad:     # cases that ran but failed their verdict (left the funnel, non-finite): as failed cases
@@ -308,8 +343,8 @@ def _cmd_bench(a) -> int:
     from drill.bench.harness import run_bench
 
     report = run_bench(a.out, quick=a.quick)
-    print(report.markdown())
-    print(f"wrote {report.json_path} and {report.md_path}")
+    print(_bench_lines(report))
+    print(f"wrote {report.json_path} and {report.md_path} (the tables)")
     errors = report.data.get("errors") or {}
     if errors:   # a section whose runs failed has no figure: the bench did not do its job
         print(f"drill {a.command}: {len(errors)} section(s) failed: "
@@ -319,9 +354,24 @@ def _cmd_bench(a) -> int:
     return 0
 
 
+def _bench_lines(report) -> str:
+    """The short summary of ``drill bench``: one line per figure (its verdict, id and name) and the
+    counts; bench.md has the tables and the measurements."""
+    from drill.bench.report import figures
+
+    rows = figures(report.data)
+    states = [r["status"] for r in rows]
+    lines = [f"  {r['status']:>10}  {r['id']} {r['name']}" for r in rows]
+    return "\n".join([f"bench: {states.count('PASS')} figures pass, {states.count('FALL SHORT')} fall short, "
+                       f"{states.count('n/a')} reported only"] + lines)
+
+
 def _one_line(exc: BaseException) -> str:
-    """The exception's own message on one line."""
-    return " ".join(str(exc).splitlines()).strip() or type(exc).__name__
+    """The exception's own message on one line, control characters escaped (a config key or a
+    path may carry terminal escapes: :func:`drill._io.show_text`)."""
+    from drill._io import show_text
+
+    return show_text(" ".join(str(exc).splitlines()).strip()) or type(exc).__name__
 
 
 def _print_written(out: str) -> None:
@@ -330,6 +380,50 @@ def _print_written(out: str) -> None:
     files = [n for n in names if os.path.isfile(os.path.join(out, n))]
     dirs = [n + "/" for n in names if os.path.isdir(os.path.join(out, n))]
     print(f"wrote {out}: " + ", ".join(files + dirs))
+
+
+#: the compiled kernels whose numba cache files (``<module>.<function>-<line>.pyXY.nbi``) tell a
+#: warm cache from a cold one: the banded engine's, which every run on the PDE grid compiles
+_KERNELS = (("monotone", "solvers/banded/kernels"),)
+
+
+def _kernel_cache_cold() -> bool:
+    """Whether numba has no cache of the banded kernels yet (no ``.nbi`` index in their
+    ``__pycache__`` or under ``NUMBA_CACHE_DIR``): the first run then compiles them."""
+    import glob
+    import importlib.util
+
+    for pkg, rel in _KERNELS:
+        spec = importlib.util.find_spec(pkg)     # a top-level package: found, not imported
+        if spec is None or not spec.submodule_search_locations:
+            return False
+        base = os.path.join(list(spec.submodule_search_locations)[0], os.path.dirname(rel))
+        stem = os.path.basename(rel)
+        where = [os.path.join(base, "__pycache__")]
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            where.append(os.path.join(os.environ["NUMBA_CACHE_DIR"], "**"))
+        if any(glob.glob(os.path.join(w, f"{stem}.*.nbi"), recursive=True) for w in where):
+            return False
+    return True
+
+
+_ANNOUNCED = False
+
+
+def _announce_compile() -> None:
+    """Say once, on stderr, that the first run compiles the numerical kernels (numba; about 10 s,
+    then cached): a silent pause of that length looks like a hang."""
+    global _ANNOUNCED
+    if _ANNOUNCED:
+        return
+    _ANNOUNCED = True
+    try:
+        cold = _kernel_cache_cold()
+    except (OSError, ValueError, ImportError):   # pragma: no cover - an unusual installation
+        return
+    if cold:
+        print("drill: compiling the numerical kernels (numba, once: about 10 s; cached for later runs)",
+              file=sys.stderr, flush=True)
 
 
 def _suggest_subcommand(argv: Sequence[str]) -> str | None:
@@ -342,11 +436,6 @@ def _suggest_subcommand(argv: Sequence[str]) -> str | None:
     close = difflib.get_close_matches(first, list(_COMMANDS), n=1, cutoff=0.5)
     hint = f"; did you mean '{close[0]}'?" if close else ""
     return f"drill: error: invalid choice: '{first}' (the subcommands are {', '.join(_COMMANDS)}){hint}"
-
-
-def _print_summary(summary) -> None:
-    if isinstance(summary, dict):
-        print(json.dumps(summary, indent=2, default=str))
 
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge": _cmd_converge,
@@ -386,9 +475,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("--resume and --overwrite are mutually exclusive")
     from monotone.errors import SolverFailure  # here, not above: importing monotone costs ~0.5 s (--help)
 
+    from drill._io import figure_options, set_command_line
+
+    set_command_line(["drill"] + argv)           # the provenance of every summary.json
     t0 = time.perf_counter()
     try:
-        rc = _COMMANDS[a.command](a)
+        _announce_compile()
+        with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
+            rc = _COMMANDS[a.command](a)
     except ValueError as exc:   # first: a FunnelAssumptionError is bad input (and a FunnelViolation)
         print(f"drill {a.command}: error: {_one_line(exc)} ({BAD_INPUT})", file=sys.stderr)
         return 2
@@ -397,17 +491,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, PermissionError, FileExistsError) as exc:
         # a bad path on the command line (--out under a missing or read-only directory, …)
-        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        from drill._io import show_path
+
+        where = f" {show_path(exc.filename)}" if getattr(exc, "filename", None) else ""
         print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc} ({BAD_INPUT})",
               file=sys.stderr)
         return 2
     except OSError as exc:  # disk full, read-only file system, I/O error: path and errno, one line
-        from drill._io import os_error_message
+        import errno
 
+        from drill._io import os_error_message, show_path
+
+        if exc.errno in (errno.ENAMETOOLONG, errno.ELOOP):   # the path given is unusable: bad input
+            where = f" {show_path(exc.filename)}" if getattr(exc, "filename", None) else ""
+            print(f"drill {a.command}: error: cannot use the path{where}: {exc.strerror or exc} ({BAD_INPUT})",
+                  file=sys.stderr)
+            return 2
         print(f"drill {a.command}: error: {os_error_message(exc)}", file=sys.stderr)
         return 1
+    except RecursionError:   # input nested past every guard (never a run failure)
+        print(f"drill {a.command}: error: the input is nested too deeply to be read ({BAD_INPUT})", file=sys.stderr)
+        return 2
     except RuntimeError as exc:  # SweepError: some cases failed, the others are on disk
-        print(f"drill {a.command}: {exc}", file=sys.stderr)
+        print(f"drill {a.command}: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",

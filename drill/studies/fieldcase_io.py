@@ -49,19 +49,13 @@ TOML schema (``experiments/configs/well_b.toml``; every key is checked, errors n
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
 from typing import Mapping
 
 import numpy as np
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
 from drill.model.wellbore import STANDARD_GRAVITY, Survey, Tubular, Wellbore, average_tubulars
-from drill.studies.config import check_keys, read_number, read_string, read_top
+from drill.studies.config import check_keys, read_number, read_string, read_toml, read_top
 from drill.studies.fieldcase import FieldCase, FieldCaseResult, run_fieldcase
 
 __all__ = ["parse_fieldcase", "load_fieldcase", "fieldcase_study", "QUICK"]
@@ -211,13 +205,7 @@ def parse_fieldcase(data: Mapping, source: str = "<string>") -> FieldCase:
 
 def load_fieldcase(path: str) -> FieldCase:
     """Read and validate a field-case TOML file (module docstring)."""
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"config file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "field-case config")   # a regular file, at most 16 MB, UTF-8, TOML, not nested deep
     try:
         return parse_fieldcase(data, source=str(path))
     except ValueError as exc:
@@ -239,10 +227,9 @@ def fieldcase_study(config: str, out: str, *, quick: bool = False, **overrides) 
     ``timeseries.csv`` (t, motor torque, top and bit speed, set-point), ``profiles.npz`` (the stored
     profiles), ``startup.png`` and ``profiles.png``.  Returns (summary, result); a failed run is written
     too (status "failed" and the reason) — the command then exits 1."""
-    import json
     import os
 
-    from drill._io import atomic_write, output_lock, output_set, write_csv
+    from drill._io import atomic_write, dump_json, output_lock, output_set, provenance, write_csv
     from drill.plotting.fieldcase import plot_profiles, plot_startup
 
     case = config if isinstance(config, FieldCase) else load_fieldcase(config)
@@ -253,9 +240,12 @@ def fieldcase_study(config: str, out: str, *, quick: bool = False, **overrides) 
     res = run_fieldcase(case, **kw)
     summary = res.summary()
     summary["quick"] = bool(quick)
+    summary["provenance"] = provenance(read_toml(config, "field-case config") if not isinstance(config, FieldCase)
+                                       else repr(config), config_path=None if isinstance(config, FieldCase)
+                                       else os.path.abspath(config), quick=bool(quick), overrides=kw)
     with output_lock(out, "drill fieldcase"), output_set(out) as stage:
         with atomic_write(os.path.join(stage, "summary.json"), "w") as fh:
-            json.dump(summary, fh, indent=2, default=str)
+            dump_json(summary, fh)
         cols = ("t_s", "motor_torque_Nm", "top_speed_rad_s", "bit_speed_rad_s", "target_rad_s")
         data = (res.t, res.motor_torque, res.top_speed, res.bit_speed, res.target)
         write_csv(os.path.join(stage, "timeseries.csv"),

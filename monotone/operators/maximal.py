@@ -41,6 +41,7 @@ import scipy.sparse as sp
 
 from .relation import ProductRelation, Relation, ScaledRelation, RelationSum, set_scale, set_sum, set_translate
 from monotone.errors import ConvergenceError
+from monotone.numbers import real_array, real_number
 from .resolvent import ResolventResult, check_lambda, resolvent_path
 from .sets import Box, ConvexSet, EmptySet, Point, ProductSet
 from .spaces import ProductSpace, Space, as_space
@@ -90,6 +91,8 @@ class MaximalMonotone(Relation):
         raise NotImplementedError
 
     def resolve(self, x, lam) -> ResolventResult:
+        """The resolvent J_λ x = (I + λA)⁻¹ x as a :class:`ResolventResult` (value, exact, tol, method);
+        every operator implements it."""
         raise NotImplementedError
 
     # -- relation interface ---------------------------------------------------------------------
@@ -143,6 +146,7 @@ class MaximalMonotone(Relation):
 
     @property
     def dim(self) -> int:
+        """The dimension of the operator's space X."""
         return self.space.dim
 
     def _vec(self, x, name: str = "x") -> np.ndarray:
@@ -192,6 +196,7 @@ class ZeroOperator(MaximalMonotone):
         return Point(np.zeros(self.space.dim))
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ x = x: the resolvent of the zero operator is the identity (exact)."""
         check_lambda(lam)
         return ResolventResult(np.array(self._vec(x), dtype=float), exact=True, tol=0.0, method="identity")
 
@@ -248,6 +253,8 @@ class Product(MaximalMonotone):
                                zip(self.factors, self.space.split(self._vec(x)))])
 
     def resolve(self, x, lam, method: str = "closed") -> ResolventResult:
+        """The resolvent of A_1 × ... × A_m, factor by factor on the blocks of x (``method="clarabel"``: one
+        conic program)."""
         lam = check_lambda(lam)
         x = self._vec(x)
         if method == "clarabel":
@@ -294,7 +301,7 @@ class Translate(_SameDomain):
             raise ValueError("Translate: A must be a MaximalMonotone operator")
         self.operator = A
         self.space = A.space
-        fa = np.asarray(f, dtype=float)
+        fa = real_array("Translate: f", f)
         if fa.ndim == 0:
             fa = np.full(A.dim, float(fa))
         self.shift = self.space.check_vector(fa, "f")
@@ -304,6 +311,7 @@ class Translate(_SameDomain):
         return set_translate(self.operator.image(x), self.shift)
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ(A + f) x = J_λA(x − λ f)."""
         lam = check_lambda(lam)
         x = self._vec(x)
         return self.operator.resolve(x - lam * self.shift, lam, **kw)
@@ -318,7 +326,7 @@ class Scaled(_SameDomain):
     def __init__(self, A: MaximalMonotone, c: float):
         if not isinstance(A, MaximalMonotone):
             raise ValueError("Scaled: A must be a MaximalMonotone operator")
-        c = float(c)
+        c = real_number("Scaled: c", c, kind="a number > 0", finite=False)
         if not np.isfinite(c) or c <= 0:
             raise ValueError(f"Scaled: c must be finite and > 0 (c A is maximal monotone only for c > 0), got {c}")
         self.operator, self.c = A, c
@@ -329,6 +337,7 @@ class Scaled(_SameDomain):
         return set_scale(self.c, self.operator.image(x))
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ(cA) x = J_(cλ)A x."""
         lam = check_lambda(lam)
         return self.operator.resolve(x, self.c * lam, **kw)
 
@@ -357,6 +366,7 @@ class Inverse(MaximalMonotone):
         return not isinstance(self.image(y), EmptySet)
 
     def resolve(self, x, lam, **kw) -> ResolventResult:
+        """J_λ(A⁻¹) x = x − λ J_(1/λ)A(x/λ) (the Moreau identity); its tol is λ times the inner one."""
         lam = check_lambda(lam)
         x = self._vec(x)
         r = self.operator.resolve(x / lam, 1.0 / lam, **kw)

@@ -10,6 +10,8 @@ from typing import Sequence
 
 import numpy as np
 
+from monotone.numbers import real_array
+
 __all__ = ["ConvexSet", "Point", "Interval", "Box", "ProductSet", "EmptySet"]
 
 
@@ -24,6 +26,7 @@ class ConvexSet:
         return bool(np.linalg.norm(v - self.project(v)) <= tol)
 
     def project(self, v) -> np.ndarray:  # pragma: no cover - abstract
+        """The Euclidean projection of ``v`` onto the set."""
         raise NotImplementedError
 
     def nearest_to_zero(self) -> np.ndarray:
@@ -31,15 +34,17 @@ class ConvexSet:
         return self.project(np.zeros(self.dim))
 
     def distance(self, v) -> float:
+        """The Euclidean distance from ``v`` to the set."""
         v = self._vec(v)
         return float(np.linalg.norm(v - self.project(v)))
 
     @property
     def is_singleton(self) -> bool:
+        """True when the set is one point (the image of a single-valued map)."""
         return False
 
     def _vec(self, v) -> np.ndarray:
-        a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
+        a = np.atleast_1d(real_array("v", v)).ravel()
         if a.size != self.dim:
             raise ValueError(f"{type(self).__name__}: expected a vector of length {self.dim}, got {a.size}")
         return a
@@ -55,9 +60,11 @@ class EmptySet(ConvexSet):
         return False
 
     def project(self, v):
+        """Always a ValueError: there is nothing to project onto (a point outside the domain)."""
         raise ValueError("EmptySet: cannot project onto the empty set (point outside the domain)")
 
     def distance(self, v) -> float:
+        """+inf: the distance to the empty set."""
         return float("inf")
 
     def __repr__(self) -> str:
@@ -68,15 +75,17 @@ class Point(ConvexSet):
     """A singleton {p}: the image of an ordinary (single-valued) function."""
 
     def __init__(self, p):
-        self.p = np.atleast_1d(np.asarray(p, dtype=float)).ravel().copy()
+        self.p = np.atleast_1d(real_array("Point: p", p)).ravel().copy()
         self.dim = self.p.size
 
     def project(self, v) -> np.ndarray:
+        """The point p itself (the projection onto {p})."""
         self._vec(v)
         return self.p.copy()
 
     @property
     def is_singleton(self) -> bool:
+        """True: {p} is one point."""
         return True
 
     def __repr__(self) -> str:
@@ -87,8 +96,8 @@ class Box(ConvexSet):
     """The box prod_i [lo_i, hi_i]; bounds may be infinite (lo_i <= hi_i)."""
 
     def __init__(self, lo, hi):
-        lo = np.atleast_1d(np.asarray(lo, dtype=float)).ravel()
-        hi = np.atleast_1d(np.asarray(hi, dtype=float)).ravel()
+        lo = np.atleast_1d(real_array("Box: lo", lo)).ravel()
+        hi = np.atleast_1d(real_array("Box: hi", hi)).ravel()
         if lo.shape != hi.shape:
             raise ValueError(f"Box: lo and hi must have the same shape, got {lo.shape} and {hi.shape}")
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
@@ -100,6 +109,7 @@ class Box(ConvexSet):
         self.dim = lo.size
 
     def project(self, v) -> np.ndarray:
+        """clip(v, lo, hi) componentwise: the projection onto the box (in any diagonally weighted norm)."""
         return np.clip(self._vec(v), self.lo, self.hi)
 
     def contains(self, v, tol: float = 1e-9) -> bool:
@@ -108,6 +118,7 @@ class Box(ConvexSet):
 
     @property
     def is_singleton(self) -> bool:
+        """True when lo = hi in every component."""
         return bool(np.all(self.lo == self.hi))
 
     def __repr__(self) -> str:
@@ -122,13 +133,16 @@ class Interval(Box):
 
     @property
     def lower(self) -> float:
+        """The lower end lo of [lo, hi] (possibly −inf)."""
         return float(self.lo[0])
 
     @property
     def upper(self) -> float:
+        """The upper end hi of [lo, hi] (possibly +inf)."""
         return float(self.hi[0])
 
     def project(self, v):
+        """clip(v, lo, hi): the projection onto the interval."""
         out = super().project(v)
         return out
 
@@ -152,6 +166,7 @@ class ProductSet(ConvexSet):
         return [v[self.offsets[i]:self.offsets[i + 1]] for i in range(len(self.sets))]
 
     def project(self, v) -> np.ndarray:
+        """The projection onto C_1 × ... × C_m, block by block."""
         return np.concatenate([s.project(p) for s, p in zip(self.sets, self._parts(v))])
 
     def contains(self, v, tol: float = 1e-9) -> bool:
@@ -166,6 +181,7 @@ class ProductSet(ConvexSet):
 
     @property
     def is_singleton(self) -> bool:
+        """True when every factor is a single point."""
         return all(s.is_singleton for s in self.sets)
 
     def __repr__(self) -> str:

@@ -9,12 +9,31 @@ Vectors are plain 1-D ``numpy`` arrays; a space only knows how to measure them.
 """
 from __future__ import annotations
 
+import os
 from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
 
-from monotone.numbers import real_array
+from monotone.numbers import integer, real_array
+
+
+def _physical_memory() -> int:
+    """The machine's physical memory in bytes (2**62 where the platform does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return 2**62
+
+
+def _check_dimension(n: int) -> None:
+    """A dimension whose weight vector (8 n bytes) exceeds the physical memory is a ValueError
+    before any allocation (``Space(10**12)`` would need 8 TB; a MemoryError or the OOM killer
+    otherwise)."""
+    need, have = 8 * n, _physical_memory()
+    if need > have:
+        raise ValueError(f"Space: dimension n={n} needs {need / 1e9:.3g} GB for its weights, more than the "
+                         f"{have / 1e9:.3g} GB of physical memory")
 
 __all__ = ["Space", "ProductSpace", "as_space", "dot"]
 
@@ -32,11 +51,13 @@ class Space:
     """
 
     def __init__(self, weights: int | Sequence[float] | np.ndarray | sp.spmatrix, name: str = "X"):
+        if not isinstance(name, str):
+            raise ValueError(f"Space: name must be a string, got {type(name).__name__}")
         self.name = name
-        if np.isscalar(weights) and float(weights).is_integer():
-            n = int(weights)
-            if n <= 0:
-                raise ValueError(f"Space: dimension must be positive, got {n}")
+        if np.ndim(weights) == 0 and not sp.issparse(weights):
+            # a dimension: an integer (not a bool, a float such as 2.5 or 3.0, a string "3")
+            n = integer("Space: dimension (weights)", weights, cond=">= 1")
+            _check_dimension(n)
             self.weights = np.ones(n)
             self.gram = None
         elif sp.issparse(weights) or np.ndim(weights) == 2:
@@ -63,10 +84,12 @@ class Space:
     # -- geometry -------------------------------------------------------------------------------
     @property
     def dim(self) -> int:
+        """The dimension n of the space R^n."""
         return self.weights.size if self.gram is None else self.gram.shape[0]
 
     @property
     def is_diagonal(self) -> bool:
+        """True when the inner product has a diagonal Gram matrix (weights), False for a full Gram matrix."""
         return self.gram is None
 
     def gram_matrix(self) -> np.ndarray:
@@ -107,9 +130,12 @@ class Space:
         return a
 
     def zeros(self) -> np.ndarray:
+        """The zero vector of the space."""
         return np.zeros(self.dim)
 
     def random(self, rng: np.random.Generator | None = None, scale: float = 1.0) -> np.ndarray:
+        """A standard normal vector of the space times ``scale`` (drawn from ``rng``, default a fresh
+        generator); for the checks."""
         rng = np.random.default_rng() if rng is None else rng
         return scale * rng.standard_normal(self.dim)
 
@@ -159,10 +185,12 @@ class ProductSpace(Space):
         return slice(int(self.offsets[i]), int(self.offsets[i + 1]))
 
     def split(self, x: np.ndarray) -> list[np.ndarray]:
+        """The blocks (x_1, ..., x_m) of a vector x of X_1 × ... × X_m."""
         x = np.asarray(x, float)
         return [x[self.block(i)] for i in range(len(self.factors))]
 
     def join(self, parts: Sequence[np.ndarray]) -> np.ndarray:
+        """The vector of X_1 × ... × X_m with blocks ``parts`` (checked against the factors)."""
         if len(parts) != len(self.factors):
             raise ValueError(f"ProductSpace.join: expected {len(self.factors)} blocks, got {len(parts)}")
         out = np.concatenate([np.atleast_1d(np.asarray(p, float)).ravel() for p in parts])

@@ -40,8 +40,8 @@ unique minimiser is the unique solution of (R) (the fixed point of T).  With P =
 sliding) the Newton matrix G = A (I − P(I − ΓH̃)) = A(A⁻¹ − PΓ)A is symmetric and uniformly
 positive definite (A⁻¹ − PΓ ⪰ A⁻¹ − Γ ≻ 0 because H̃ ≻ 0), for *every* P ∈ [0, 1]; the
 direction d solves (I − P(I − ΓH̃)) d = −R, which after dividing the sliding rows by PΓ and
-eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (a compiled LDLᵀ for
-tridiagonal H̃, ``solveh_banded`` otherwise): O(N).  So d is a gradient-related descent direction of E with
+eliminating the sticking rows (P = 0: d_i = −R_i) is one SPD banded solve (a compiled LDLᵀ: the
+twisted one for tridiagonal H̃, the band one of :mod:`monotone.solvers.banded.wide` otherwise): O(N p²).  So d is a gradient-related descent direction of E with
 ∇E·d = −Rᵀ(A⁻¹ − PΓ)⁻¹R < 0.
 
 Step acceptance (no potentials needed: E is never evaluated).  Along the direction,
@@ -89,7 +89,9 @@ when such an inclusion is built); the algorithm above and every decision stay he
 is piecewise linear with full domain, T(u) itself -- the forward step, the laws' resolvents and R --
 is one compiled pass over the laws' tables (:mod:`monotone.solvers.banded.tables`, from their ``pieces()``, the
 representation the chain method uses; :func:`monotone.solvers.banded.kernels.pwl_eval`), else the laws' own vectorised resolvents are called.  Wider
-bands use the same algorithm with numpy passes.  The work vectors of a solve are recycled by the
+bands (half-bandwidth 2..8) have the same passes on the whole band (:mod:`monotone.solvers.banded.wide`),
+used when no local pass restricts the matrix (``window=None``, the default for them); with an explicit
+``window`` they run the algorithm with numpy passes.  The work vectors of a solve are recycled by the
 next one (:meth:`BandedInclusion._new`).
 
 Certificate.  p = T(u) satisfies (R) exactly with the right-hand side b + e, e = A R(u) (in y:
@@ -122,6 +124,7 @@ from . import local as _local
 from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
 from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from monotone.errors import ConvergenceError, NonFiniteError
+from monotone.numbers import boolean, integer, real_array, real_number
 from .tables import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
 from monotone.operators.resolvent import ResolventResult, check_lambda
 from monotone.laws.scalar import ScalarLaw, batch_laws
@@ -136,6 +139,12 @@ def _kernels():
     """The compiled passes (:mod:`monotone.solvers.banded.kernels`), imported on first use (numba)."""
     from . import kernels
     return kernels
+
+
+def _wide_passes(Ht):
+    """The compiled passes on a band of half-bandwidth >= 2 (:class:`monotone.solvers.banded.wide.WidePasses`)."""
+    from .wide import WidePasses
+    return WidePasses(Ht)
 
 
 _TRACE = False
@@ -174,19 +183,23 @@ class BandedInclusion:
     metric Γ; ``tol``: stop when the error bound is below tol · max(1, ‖b‖_{W⁻¹}) (or at
     rounding level); ``max_iter``: cap (``ConvergenceError``); ``rows=True``: the stopping test
     in the maximum norm of the rows instead, max_j |(b − H y − λ W f)_j|/H_jj <= tol·(1 + max_j
-    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``window``: the
+    |b_j|/H_jj) (a time stepper's velocity tolerance; f the selection of B(y)); ``units_free=True``:
+    the 1 of both tests (a velocity, a ‖b‖ in the caller's units) replaced by the problem's own
+    scale y_ref = max(max_j |b_j|/H_jj, max_j |y_start,j|) (rows: <= tol·y_ref; the rounding-level
+    exit against max(‖b‖_{W⁻¹}, y_ref max_j H_jj/√w_j)), so that the same problem in other units
+    (y → a y, b → c b, H → (c/a) H) takes the same iterations; ``window``: the
     half-width of the local passes (``"auto"``: :func:`monotone.solvers.banded.green_halfwidth` of a tridiagonal H, None:
     no local passes; see :meth:`solve`)."""
 
     def __init__(self, H, laws: ScalarLaw | Sequence[ScalarLaw], weights, lam: float, scale=None, *,
                  beta: float = 0.9, tol: float = 1e-12, max_iter: int = 200, rows: bool = False,
-                 window: int | str | None = "auto", active_set: bool = False):
+                 window: int | str | None = "auto", units_free: bool = False, active_set: bool = False):
         lam = check_lambda(lam)
-        w = np.asarray(weights, dtype=float).ravel()
+        w = real_array("weights", weights).ravel()
         n = w.size
         if n < 1 or not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ValueError("weights must be a nonempty vector of finite numbers > 0")
-        s = np.ones(n) if scale is None else np.broadcast_to(np.asarray(scale, dtype=float), (n,)).copy()
+        s = np.ones(n) if scale is None else np.broadcast_to(real_array("scale", scale), (n,)).copy()
         if not np.all(np.isfinite(s)) or np.any(s <= 0):
             raise ValueError("scale must be finite and > 0 in every entry")
         if isinstance(laws, ScalarLaw):
@@ -194,8 +207,13 @@ class BandedInclusion:
         laws = list(laws)
         if len(laws) != n or not all(isinstance(l, ScalarLaw) for l in laws):
             raise ValueError(f"laws must be one ScalarLaw or a list of {n} ScalarLaws")
+        beta = real_number("beta", beta, kind="a number in (0, 1)")
         if not (0.0 < beta < 1.0):
             raise ValueError(f"beta must be in (0, 1), got {beta}")
+        tol = real_number("tol", tol, kind="a number > 0", cond="> 0")
+        max_iter = integer("max_iter", max_iter, cond=">= 1")
+        rows = boolean("rows", rows)
+        self._units_free = boolean("units_free", units_free)
         if not (tol > 0) or int(max_iter) < 1:
             raise ValueError(f"tol must be > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
         self.n, self.lam, self.w, self.s = n, lam, w, s
@@ -203,6 +221,7 @@ class BandedInclusion:
         bands = bands_of(H, n)
         self._rows = 1.0 / bands[0] if rows else None
         self._hdinv = 1.0 / bands[0]
+        self._hw_max = float(np.max(bands[0] / np.sqrt(w)))      # (units_free) y_ref ↦ the scale of ‖b‖_{W⁻¹}
         self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
         if window == "auto":
             window = min(green_halfwidth(bands[0], bands[1]), LOCAL_WINDOW_CAP) if len(bands) == 2 else None
@@ -273,7 +292,9 @@ class BandedInclusion:
         self._idx = None                             # the rows of a local pass (:meth:`_window_pass`)
         self._ginv_c = self.Ginv / self.c
         # a tridiagonal H̃: the vector passes are compiled (monotone.solvers.banded.kernels), one pass each
-        self._k = _kernels() if len(Ht) == 2 else None
+        # (wider bands: the same passes on the whole band, monotone.solvers.banded.wide, where no local
+        # pass restricts the matrix)
+        self._k = _kernels() if len(Ht) == 2 else (_wide_passes(Ht) if len(Ht) > 2 and self.window is None else None)
         # piecewise-linear laws (their pieces() as tables, monotone.solvers.banded.tables): the exact finite
         # method of the local passes (monotone.solvers.banded.chain, on an M-matrix H) and T(u) in one compiled pass
         self._special, self._spec_idx, self._special_keys = [], np.zeros(0, np.int64), set()
@@ -291,7 +312,7 @@ class BandedInclusion:
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
-        self._as = self._active_setup(batches, tables) if active_set else None
+        self._as = self._active_setup(batches, tables) if boolean("active_set", active_set) else None
 
     def _tables(self, laws, by_id) -> dict | None:
         """The piecewise-linear tables of the law groups (:func:`monotone.solvers.banded.tables.law_table`), with the
@@ -691,10 +712,8 @@ class BandedInclusion:
 
     def _solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """:meth:`solve`, its work vectors taken from :meth:`_new`."""
-        cap = self.max_iter if max_iter is None else int(max_iter)
-        if cap < 1:
-            raise ValueError(f"max_iter must be >= 1, got {max_iter}")
-        b = np.ascontiguousarray(b, dtype=float).ravel()
+        cap = self.max_iter if max_iter is None else integer("max_iter", max_iter, cond=">= 1")
+        b = np.ascontiguousarray(real_array("b", b)).ravel()
         if not b.flags.writeable:             # the compiled passes take writeable vectors only
             b = b.copy()
         if b.shape == (self.n,) and self._k is not None:
@@ -705,14 +724,24 @@ class BandedInclusion:
         if not finite:
             raise ValueError(f"b must be a finite vector of length {self.n}")
         if self._k is None:
-            bu, b2, bmax = b / self.s, dot(b * b, self._winv), float(np.max(np.abs(b) * self._hdinv))
+            with np.errstate(over="ignore"):
+                bu, b2, bmax = b / self.s, dot(b * b, self._winv), float(np.max(np.abs(b) * self._hdinv))
+        if not math.isfinite(b2):
+            # the certificate squares b's scale: past ~1e154 it (and the iteration's residuals)
+            # overflow, and a solution with an infinite error bound is no answer
+            raise ValueError(f"b is too large: ‖b‖²_(W⁻¹) overflows the double range (max |b_j| = "
+                             f"{float(np.max(np.abs(b))):.3g}); rescale the problem")
         as_its = 0
         if self._as is not None:
             if y0 is not None:
-                y0 = np.asarray(y0, dtype=float).ravel()
+                y0 = real_array("y0", y0).ravel()
                 if y0.shape != (self.n,):
                     raise ValueError(f"y0 must be a finite vector of length {self.n}")
-            thr_a = self.tol * (1.0 + bmax) if self._rows is not None else self.tol * max(1.0, math.sqrt(b2))
+            if self._units_free:              # the problem's own scale (constructor docstring)
+                yref = max(bmax, float(np.max(np.abs(y0))) if y0 is not None else 0.0)
+                thr_a = self.tol * (yref if self._rows is not None else max(math.sqrt(b2), yref * self._hw_max))
+            else:
+                thr_a = self.tol * (1.0 + bmax) if self._rows is not None else self.tol * max(1.0, math.sqrt(b2))
             ua, fa, ea, as_its, ok, bound = self._active_solve(b, bu, y0, thr_a, ACTIVE_SET_MAX)
             if ok:
                 if bound is None:
@@ -730,12 +759,18 @@ class BandedInclusion:
         if y0 is None:
             u = self._free_solve(bu)
         else:
-            y0 = np.asarray(y0, dtype=float).ravel()
+            y0 = real_array("y0", y0).ravel()
             if y0.shape != (self.n,):
                 raise ValueError(f"y0 must be a finite vector of length {self.n}")
             u = y0 if (self._unit_scale and y0.flags.writeable) else np.multiply(self.s, y0, out=self._new())
-        bscale = max(1.0, math.sqrt(b2))
-        thr_rows = self.tol * (1.0 + bmax)
+        if self._units_free:                  # the problem's own scale instead of the 1 (constructor docstring)
+            with np.errstate(invalid="ignore"):
+                yref = max(bmax, float(np.max(np.abs(u * self._sinv))))
+            bscale = max(math.sqrt(b2), yref * self._hw_max)
+            thr_rows = self.tol * yref
+        else:
+            bscale = max(1.0, math.sqrt(b2))
+            thr_rows = self.tol * (1.0 + bmax)
         wrounds, witers, wfail = (self._as_local[0], self._as_local[1], 0) if as_its else (0, 0, 0)
         thr = self.tol * bscale if self._rows is None else thr_rows     # self._rows is 1/H_jj
         z, p, R, nR = self._eval(u, bu)
