@@ -90,9 +90,23 @@ def _verdict(res) -> dict:
     return run_verdict(res, speed_bound=SPEED_BOUND, speed_unit="rad/s").as_dict()
 
 
-def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> dict:
+def _closed_loop(*args, **kw) -> tuple:
+    """(record, verdict) of :func:`drill.control.closed_loop.simulate_closed_loop` (``args``, ``kw``):
+    a SolverFailure that carries the partial record gives it with the failure's verdict (one
+    without a record propagates)."""
+    from drill.control.closed_loop import simulate_closed_loop
     from drill.errors import SolverFailure
 
+    try:
+        res = simulate_closed_loop(*args, **kw)
+        return res, _verdict(res)
+    except SolverFailure as exc:
+        if getattr(exc, "result", None) is None:
+            raise
+        return exc.result, RunVerdict.of_failure(exc).as_dict()
+
+
+def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> dict:
     bar.set_postfix_str("open loop")
     cfg = load_config(config or FIELD_CONFIG)
     model = cfg.build_model()
@@ -135,16 +149,8 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
         cfg2 = dict(cfg2)
         if quick:
             cfg2["T"] = min(cfg2["T"], 6.0)
-        from drill.control.closed_loop import simulate_closed_loop
-
         t0 = time.perf_counter()
-        try:
-            closed = simulate_closed_loop(m2, ctrl, T=cfg2["T"], dt=cfg2["dt"], cells=cfg2["cells"], solver="pde")
-            verdict = _verdict(closed)
-        except SolverFailure as exc:
-            if getattr(exc, "result", None) is None:
-                raise
-            closed, verdict = exc.result, RunVerdict.of_failure(exc).as_dict()
+        closed, verdict = _closed_loop(m2, ctrl, T=cfg2["T"], dt=cfg2["dt"], cells=cfg2["cells"], solver="pde")
         wall = time.perf_counter() - t0
         summary["funnel_loop"] = {"preset": "drill.presets.field_scale()", "T": float(closed.t[-1]),
                                   "dt": float(closed.t[1] - closed.t[0]), "wall_s": wall,
@@ -209,21 +215,12 @@ def _fieldscale_sectioned_funnel(T: float, config: str | None = None, distribute
     implicit Euler damps them, exact transport does not).
     Plant: the layered exact-transport solver (``solver="layered"``, 200 cells of travel time
     ω/200).  Returns {"summary": ..., "result": the (partial, if it raised) closed-loop record}."""
-    from drill.control.closed_loop import simulate_closed_loop
-    from drill.errors import SolverFailure
-
     model, ctrl = sectioned_funnel_case(distributed_friction=distributed_friction, config=config)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         bound = ctrl.bind(model, T=T)
         t0 = time.perf_counter()
-        try:
-            res = simulate_closed_loop(model, ctrl, T=T, dt=bound.omega / 200, solver="layered", warn=False)
-            verdict = _verdict(res)
-        except SolverFailure as exc:
-            if getattr(exc, "result", None) is None:
-                raise
-            res, verdict = exc.result, RunVerdict.of_failure(exc).as_dict()
+        res, verdict = _closed_loop(model, ctrl, T=T, dt=bound.omega / 200, solver="layered", warn=False)
     wall = time.perf_counter() - t0
     z_top = np.sqrt(model.shear_modulus(np.array([0.0])) * model.density(np.array([0.0])))[0]
     z_bit = np.sqrt(model.shear_modulus(np.array([model.length])) * model.density(np.array([model.length])))[0]
