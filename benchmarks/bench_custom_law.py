@@ -82,6 +82,11 @@ CASES = {
          "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
          "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05)),
          "MonotoneFunction": (lambda: generic(0.5, 1e-3), lambda: generic(0.02, 0.05))}),
+    "fast stepper, smooth bit + smooth F_d, 5000 cells": (
+        lambda b, f: drill.simulate(model(b, f), torque=torque, T=2.0, dt=1e-2, cells=5000),
+        {"built-in": (lambda: RegularisedCoulomb(0.5, 1e-3), lambda: RegularisedCoulomb(0.02, 0.05)),
+         "user": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: custom_law.SmoothCoulomb(0.02, 0.05)),
+         "user, no lipschitz": (lambda: custom_law.SmoothCoulomb(0.5, 1e-3), lambda: NoLipschitz(0.02, 0.05))}),
     "fast stepper, Coulomb bit + smooth F_d (drill.simulate)": (
         lambda b, f: drill.simulate(model(b, f), torque=torque, T=20.0, dt=1e-2, cells=50),
         {"built-in": (lambda: mt.Coulomb(0.5, 0.1), lambda: RegularisedCoulomb(0.02, 0.05)),

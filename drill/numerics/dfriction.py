@@ -349,14 +349,14 @@ class DistributedFrictionSolver:
             vn = jn_step(w, fv, v.item(N))
             its += 1
             d = vn[:N] - w
-            s0 = float(np.dot(G, d))
+            s0 = dot(G, d)
             if not s0 < 0.0:
                 raise fail(f"no descent direction (ψ'(0) = {s0:.3g}) at relative residual {rr:.3g}", rr)
             trial = residual(vn)
             if trial[2] <= tol:
                 v, (fv, G, rr) = vn, trial
                 break
-            t, s_t, vt = 1.0, float(np.dot(trial[1], d)), vn
+            t, s_t, vt = 1.0, dot(trial[1], d), vn
             while s_t > c1 * s0:                       # else ψ(t) − ψ(0) <= t ψ'(t) <= c₁ t ψ'(0)
                 vm = np.empty(N + 1)
                 vm[:N] = w + (0.5 * t) * d
@@ -366,7 +366,7 @@ class DistributedFrictionSolver:
                     raise fail(f"the bit resolvent failed ({exc})") from None
                 cnt["newton_trials"] += 1
                 mid = residual(vm)
-                s_m = float(np.dot(mid[1], d))
+                s_m = dot(mid[1], d)
                 if 0.5 * (s_m + s_t) <= c1 * s0:        # the upper Riemann sum on [0, t/2, t]
                     break
                 t *= 0.5
