@@ -340,10 +340,12 @@ class PHSTrajectory(Trajectory):
 class PHSStepper:
     """The θ-scheme (module docstring) of a :class:`StaggeredPHS`.
 
-    ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test: the
-    drill stepper's velocity tolerance), ``max_iter`` its cap.  ``solver``: "auto" — relations at
-    one or two entries (port relations only) by the Schur complement onto them after one banded
-    Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
+    ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test with
+    ``units_free=True``: max_j |residual_j|/H_jj <= tol · max(max_j |r_j|/H_jj, max_j |y_start,j|),
+    the same iterations in any consistent units), ``max_iter`` its cap.  ``solver``: "auto" —
+    relations at one or two entries (port relations only) by the Schur complement onto them after
+    one compiled banded LDLᵀ solve (one relation: its scalar resolvent, exact; two monotone ones:
+    :class:`TwoPorts`, exact; two with a non-monotone law: a 2 × 2 banded inclusion),
     more (distributed relations) by :class:`monotone.solvers.banded.BandedInclusion` on the whole kept
     class; "banded": always the latter (a cross-check).  ``impedance``: κ >= 0 per input for the
     feedback u = κ z + v (:meth:`step_feedback`; the drill string's top impedance), else 0."""
