@@ -102,6 +102,11 @@ class NewtonFailure(SolverFailure):
 class DistributedFrictionSolver:
     """The O(N) solvers of the step with distributed friction (module docstring)."""
 
+    #: the banded inclusion's active-set step first (monotone.solvers.banded.activeset: one elimination
+    #: with the bit solved by its scalar resolvent, the stick/slip pattern of the last step as the
+    #: guess); False: its semismooth Newton method alone
+    active_set = True
+
     def __init__(self, grid, groups_s, groups_r, bit_only, *, newton_tol: float, newton_maxiter: int,
                  admm_rounds: int):
         self.grid = grid
@@ -349,14 +354,14 @@ class DistributedFrictionSolver:
             vn = jn_step(w, fv, v.item(N))
             its += 1
             d = vn[:N] - w
-            s0 = float(np.dot(G, d))
+            s0 = dot(G, d)
             if not s0 < 0.0:
                 raise fail(f"no descent direction (ψ'(0) = {s0:.3g}) at relative residual {rr:.3g}", rr)
             trial = residual(vn)
             if trial[2] <= tol:
                 v, (fv, G, rr) = vn, trial
                 break
-            t, s_t, vt = 1.0, float(np.dot(trial[1], d)), vn
+            t, s_t, vt = 1.0, dot(trial[1], d), vn
             while s_t > c1 * s0:                       # else ψ(t) − ψ(0) <= t ψ'(t) <= c₁ t ψ'(0)
                 vm = np.empty(N + 1)
                 vm[:N] = w + (0.5 * t) * d
@@ -366,7 +371,7 @@ class DistributedFrictionSolver:
                     raise fail(f"the bit resolvent failed ({exc})") from None
                 cnt["newton_trials"] += 1
                 mid = residual(vm)
-                s_m = float(np.dot(mid[1], d))
+                s_m = dot(mid[1], d)
                 if 0.5 * (s_m + s_t) <= c1 * s0:        # the upper Riemann sum on [0, t/2, t]
                     break
                 t *= 0.5
@@ -397,7 +402,7 @@ class DistributedFrictionSolver:
         try:
             inc = BandedInclusion([F.diag, F.off], laws, W, F.h, tol=self.newton_tol,
                                    max_iter=self.newton_maxiter, rows=True,
-                                   window=self.newton_halfwidth(F))
+                                   window=self.newton_halfwidth(F), active_set=self.active_set)
         except ValueError as exc:
             raise ValueError(f"dt={F.h:.6g}: the step with distributed friction is not uniquely solvable "
                              f"({exc}); reduce dt") from None
