@@ -489,6 +489,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     set_command_line(["drill"] + argv)           # the provenance of every summary.json
     t0 = time.perf_counter()
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = lambda message, category, *rest, **kw: print(   # not Python's "path:line: Category"
+        f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})", file=sys.stderr)
     try:
         _announce_compile()
         with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
@@ -529,6 +534,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
               file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = shown
     if os.environ.get("DRILL_TIMING"):
         print(f"[{a.command}: {time.perf_counter() - t0:.2f} s]", file=sys.stderr)
     return rc

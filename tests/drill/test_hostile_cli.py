@@ -520,3 +520,16 @@ def test_a_run_within_its_budget_stays_within_the_estimate(solver, closed):
         finally:
             tracemalloc.stop()
     assert peak <= plan.memory, f"{peak / 1e6:.1f} MB traced, estimate {plan.memory / 1e6:.1f} MB"
+
+
+def test_a_warning_is_one_line_naming_the_command(tmp_path, capsys):
+    """A warning of a run reaches the console as ``drill CMD: warning: ... (Category)``, not as
+    Python's ``/path/to/the/console/script:8: UserWarning: ...``."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert main(["simulate", write(tmp_path, closed_dict()), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "drill simulate: warning: Theorem 4.1: bit friction F_e is not bounded" in err and "(UserWarning)" in err
+    assert ".py:" not in err and "warnings.warn" not in err
