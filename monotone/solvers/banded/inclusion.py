@@ -98,7 +98,10 @@ s e), and the element f = Γ⁻¹(z − p) of the subdifferential at p.  For the
 ‖δ‖²_{H̃} <= (s e)ᵀδ <= ‖s e‖_{H̃⁻¹}‖δ‖_{H̃}: the error in the H̃-norm is at most ‖s e‖_{H̃⁻¹}; with
 D = diag(H̃_jj − Σ_{k≠j} |H̃_jk|) > 0 (the Gershgorin margins, H̃ − D diagonally dominant, so H̃ ⪰ D)
 it is at most ‖s e‖_{D⁻¹}, an O(n) pass (used when every margin is > 0; else one solve with the
-factorised H̃).  That is the reported ``tol``: the same units as ‖y‖_{H̃}, so no unit system enters
+factorised H̃).  That is the iteration's stopping test.  The reported ``tol`` is the same bound made
+rounding-proof (:mod:`monotone.solvers.banded.certificate`: the residual of the returned y with its
+selection clipped into the laws' intervals, each entry enlarged by the bound on its own rounding
+error), which the iteration's floating-point e could undercut at the rounding level: the same units as ‖y‖_{H̃}, so no unit system enters
 it, and no division by 1 − λγ (which rounded to 0 for λγ near 1 although H̃ ≻ 0).  For monotone
 laws H̃ = H, and for the two-block resolvent H ⪰ the energy of the eliminated block
 (:mod:`monotone.solvers.banded.twoblock`), so the error of the full resolvent in the norm of X is at most ``tol``.  No fallback to another method: the iteration cap (never
@@ -118,7 +121,7 @@ from typing import Sequence
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
-from . import local as _local
+from . import certificate as _certificate, local as _local
 from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
 from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from monotone.errors import ConvergenceError, NonFiniteError
@@ -688,7 +691,11 @@ class BandedInclusion:
         for sel, _, _, mu, gm in self.groups:
             if gm > 0:
                 f[sel] -= gm * p[sel]
-        bound = self._error_bound(e if not skipped else self._grad(R)[0])
+        # the rounding-proof bound (issue 28; the iteration's own can fall below the rounding error); not for
+        # the restricted problems of the local passes (local.restrict: no _batches), whose bound is not reported
+        bound = _certificate.error_bound(self, b, y, f, p) if hasattr(self, "_batches") else math.inf
+        if not math.isfinite(bound):
+            bound = self._error_bound(e if not skipped else self._grad(R)[0])
         exact = self.exact and bound <= 1e-12 * bscale
         return ResolventResult(y, exact=exact, tol=bound, method="banded semismooth Newton (FBE line search)",
                                iterations=it, info={"residual": bound, "records": records, "armijo": armijo,
