@@ -652,8 +652,13 @@ class CharacteristicGridPlant(LayeredPlant):
                              "shear_modulus); use solver='layered' for a sectioned one")
         omega = secs[0][0] / math.sqrt(secs[0][2] / secs[0][1])
         if not TimeGrid.delay_of(grid.h, omega).exact:
+            why = ""
+            if grid.dt_requested != grid.h and TimeGrid.delay_of(grid.dt_requested, omega).exact:
+                why = (f" (dt = {grid.dt_requested:.6g} divides ω, but T = {grid.T:.6g} is not a multiple of it: "
+                       f"the step is T/n; choose T a multiple of dt)")
             raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
-                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {grid.h:.6g}")
+                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got the step "
+                             f"{grid.h:.6g}{why}")
         super().__init__(model, grid, impedance=impedance, initial=initial)
         self.N = self.cells
 
