@@ -113,9 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quick_levels levels (default 3) of each path (time, space, joint) and data kind (smooth, "
                         "rough): 18 runs and their references on T = min(T, 2), refined from the config's own dt "
                         "and cells.  The cost follows [numerics]: experiments/configs/convergence_open_loop.toml "
-                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 6 s CPU; a config without [convergence] "
+                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
-                        "more than 7 minutes.  The plan and its cell-steps are printed before the study starts")
+                        "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
     _sweep_options(p)
     _figure_options(p)
 
