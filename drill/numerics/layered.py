@@ -515,14 +515,25 @@ class LayeredPlant(Plant):
     name = "layered"
     options = ("initial", "cells", "scheme")
 
-    def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
-                 cells: int | None = None, scheme: str = "euler"):
+    @staticmethod
+    def _check_options(cells, scheme) -> None:
         if cells is not None:
             raise ValueError(f"cells must be None for the layered solver: its layering follows from dt "
                              f"(N_i = round(τ_i/dt) cells of travel time dt per section), got cells={cells!r}")
         if scheme != "euler":
             raise ValueError(f"scheme must be 'euler' for the layered solver (implicit Euler at the bit, exact "
                              f"transport), got scheme={scheme!r}")
+
+    @classmethod
+    def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:
+        """The option checks of the constructor before anything is allocated (a sweep refuses a
+        case with ``cells`` up front), then the default size (cells of travel time h)."""
+        cls._check_options(options.get("cells"), options.get("scheme", "euler"))
+        return super().size(model, h, options, closed_loop=closed_loop)
+
+    def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
+                 cells: int | None = None, scheme: str = "euler"):
+        self._check_options(cells, scheme)
         super().__init__(model, grid, impedance=impedance)
         self.loop = LayeredString(model, grid.h, initial=initial)
         self.cells = int(sum(self.loop.cells))

@@ -196,6 +196,8 @@ ENTRIES = [
           r"--max-cases: the sweep has 1000000 cases \(100 model\.length x 100 model\.density x 100 model\.Gamma\)"),
     Entry("axis-over-max-cases", sweep(cfg(), "model.length=1,2,3", extra=("--max-cases", "2")),
           r"--max-cases: the sweep has 3 cases"),
+    Entry("axis-solver-layered-with-cells", sweep(cfg(), "numerics.solver=fast,layered"),
+          r"with \{'numerics\.solver': 'layered'\}: cells must be None for the layered solver"),
     Entry("axis-mode-oracle-measured", sweep(cfg(base=closed_dict), "controller.mode=oracle,measured"),
           r"with \{'controller\.mode': 'measured'\}: measured mode needs solver='characteristics'"),
     Entry("key-control-characters", sweep(cfg(), "model.dens\x1b[31mity=1,2"),
