@@ -136,6 +136,14 @@ def test_the_refusals_leave_real_numbers_alone():
     assert _model(initial_bit_velocity=np.float64(0.5), top_inertia=np.int32(1)).initial_bit_velocity == 0.5
 
 
+def test_store_fields_numpy_true_is_the_flag_not_a_time():
+    """simulate(store_fields=np.True_) (the issue's probe: once taken as the time 1.0) stores every
+    sample, as store_fields=True does; a time array stores the nearest samples."""
+    r = _simulate(store_fields=np.True_)
+    assert r.fields["times"].size == r.t.size
+    assert _simulate(store_fields=np.array([0.05])).fields["times"].size == 1
+
+
 # -- the property ----------------------------------------------------------------------------------
 # junk for a real number: strings, bools (Python and numpy), complex numbers (also with zero imaginary
 # part: the type, not the value, is wrong), bytes
