@@ -113,9 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quick_levels levels (default 3) of each path (time, space, joint) and data kind (smooth, "
                         "rough): 18 runs and their references on T = min(T, 2), refined from the config's own dt "
                         "and cells.  The cost follows [numerics]: experiments/configs/convergence_open_loop.toml "
-                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 6 s CPU; a config without [convergence] "
+                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
-                        "more than 7 minutes.  The plan and its cell-steps are printed before the study starts")
+                        "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
     _sweep_options(p)
     _figure_options(p)
 
@@ -489,6 +489,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     set_command_line(["drill"] + argv)           # the provenance of every summary.json
     t0 = time.perf_counter()
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = lambda message, category, *rest, **kw: print(   # not Python's "path:line: Category"
+        f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})", file=sys.stderr)
     try:
         _announce_compile()
         with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
@@ -529,6 +534,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
               file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = shown
     if os.environ.get("DRILL_TIMING"):
         print(f"[{a.command}: {time.perf_counter() - t0:.2f} s]", file=sys.stderr)
     return rc
