@@ -57,10 +57,7 @@ A ``tqdm`` progress bar (cases done, elapsed, time left, rate) on stderr
 from __future__ import annotations
 
 import contextlib
-import csv
-import errno
 import hashlib
-import io
 import json
 import os
 import signal
@@ -71,13 +68,12 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from drill._io import held_lock_fds, output_lock, progress_bar, progress_message, raise_with_path, single_threaded
+from drill._io import held_lock_fds, output_lock, progress_bar, progress_message, single_threaded
+from drill.studies.sweep_csv import (_ID, TIMING_COLUMNS, _hardlink_message, _link_message, _parse, _read_records,
+                                     _truncate, _write_ordered, _Writer, deterministic_columns, read_rows)
 
 __all__ = ["Sweep", "SweepResult", "SweepError", "Terminated", "run_sweep", "case_id", "read_rows",
            "TIMING_COLUMNS", "deterministic_columns", "PARENT_POLL_S"]
-
-_ID = "case_id"
-
 
 class SweepError(RuntimeError):
     """Some cases of a sweep raised, or were lost with their worker process.  Their rows are not
@@ -130,119 +126,6 @@ def case_id(params: Mapping[str, Any]) -> str:
     return hashlib.sha1(canon.encode()).hexdigest()[:12]
 
 
-def _parse(s: str) -> Any:
-    if s == "":
-        return ""
-    if s in ("True", "False"):
-        return s == "True"
-    try:
-        return int(s)
-    except ValueError:
-        pass
-    try:
-        return float(s)
-    except ValueError:
-        return s
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
-
-
-TIMING_COLUMNS = frozenset({"wall_s", "wall_s_total", "cpu_s", "cost_per_sim_s"})
-"""Output columns that are measured times (they differ from run to run).  Every other column of a
-sweep CSV -- ``case_id``, the parameters and all other outputs -- is deterministic: the same
-cases give the same text in those columns on every backend, worker count and resume history."""
-
-
-def deterministic_columns(header: Iterable[str]) -> list[str]:
-    """The columns of ``header`` that are deterministic (all but :data:`TIMING_COLUMNS`)."""
-    return [h for h in header if h not in TIMING_COLUMNS]
-
-
-def read_rows(path: str, *, repair: bool = False) -> tuple[list[str], list[dict[str, Any]]]:
-    """Read a sweep CSV: (header, rows) with values parsed back to int/float/bool/str.
-
-    A trailing partial line (a row cut by a kill: no final newline) is ignored; with
-    ``repair=True`` it is also truncated from the file -- only after the whole file has been
-    validated (a file that is not a sweep CSV is never modified).  Duplicate case ids raise
-    ``ValueError``.  Fields of any size are read (a config of several MB in a column)."""
-    header, recs, cut = _read_records(path)
-    if repair and cut is not None:
-        _truncate(path, cut)
-    rows = []
-    for rec in recs:
-        row = {h: _parse(x) for h, x in zip(header, rec)}
-        row[_ID] = rec[0]
-        rows.append(row)
-    return header, rows
-
-
-def _truncate(path: str, size: int) -> None:
-    fd = os.open(path, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0))
-    try:
-        os.ftruncate(fd, size)
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-@contextlib.contextmanager
-def _field_limit(n: int):
-    old = csv.field_size_limit()
-    csv.field_size_limit(max(old, min(n, sys.maxsize)))
-    try:
-        yield
-    finally:
-        csv.field_size_limit(old)
-
-
-def _read_records(path: str) -> tuple[list[str], list[list[str]], int | None]:
-    """(header, records as lists of the CSV text fields, None or the length to truncate the
-    file to so as to drop a partial last line) of a sweep CSV, validated; the file is only read."""
-    with open(path, "rb") as fh:
-        data = fh.read()
-    if not data:
-        return [], [], None
-    end = data.rfind(b"\n")
-    cut = None
-    if end < len(data) - 1:  # partial last line
-        cut = end + 1
-        data = data[: end + 1]
-    if not data:
-        return [], [], cut
-    try:
-        text = data.decode()
-    except UnicodeDecodeError:
-        raise ValueError(f"{path} is not a sweep CSV (not UTF-8 text)") from None
-    if "\0" in text:
-        line = text.count("\n", 0, text.index("\0")) + 1
-        raise ValueError(f"{path} is not a sweep CSV (a NUL byte on line {line})")
-    with _field_limit(len(text) + 1):
-        try:
-            reader = csv.reader(io.StringIO(text))
-            header = next(reader)
-            if not header or header[0] != _ID:
-                raise ValueError(f"{path} is not a sweep CSV (first column must be '{_ID}')")
-            bad = [h for h in header if not h or not h.isprintable()]
-            if bad or len(set(header)) != len(header):
-                what = "an empty or unprintable column name" if bad else "a repeated column name"
-                raise ValueError(f"{path} is not a sweep CSV ({what} in its header)")
-            recs, seen = [], set()
-            for lineno, rec in enumerate(reader, start=2):
-                if len(rec) != len(header):
-                    raise ValueError(f"{path}:{lineno} has {len(rec)} fields, header has {len(header)}")
-                if rec[0] in seen:
-                    raise ValueError(f"{path}:{lineno} duplicates case id {rec[0]!r}")
-                seen.add(rec[0])
-                recs.append(rec)
-        except csv.Error as exc:
-            raise ValueError(f"{path} is not a sweep CSV ({exc})") from None
-    return header, recs, cut
-
-
 @dataclass
 class SweepResult:
     """Rows of a finished sweep, in the order of the case list (plain dicts of scalars)."""
@@ -265,65 +148,6 @@ class SweepResult:
         import pandas as pd
 
         return pd.DataFrame(self.rows, columns=self.header)
-
-
-class _Writer:
-    """Appends rows to the sweep CSV, one flushed + fsynced write per row."""
-
-    def __init__(self, path: str, header: list[str] | None):
-        self.path = path
-        self.header = header
-        self.fh = None          # opened at the first row: a sweep that computes nothing leaves no file
-        self.failed = False
-
-    def _open(self) -> None:
-        try:  # never through a symbolic link (O_NOFOLLOW: also if one appeared since the check)
-            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
-        except OSError as exc:
-            if exc.errno == errno.ELOOP:
-                raise ValueError(_link_message(self.path)) from None
-            raise
-        if os.fstat(fd).st_nlink > 1:       # appeared since the check: appending would change the other names
-            os.close(fd)
-            raise ValueError(_hardlink_message(self.path))
-        self.fh = os.fdopen(fd, "a", newline="")
-
-    def write(self, row: dict[str, Any]) -> list[str]:
-        """Append ``row``; returns its CSV record (the text fields, in header order)."""
-        if self.header is None:
-            keys = [k for k in row if k != _ID]
-            self.header = [_ID] + keys
-            self._emit(self.header)
-        extra = set(row) - set(self.header)
-        if extra:
-            raise ValueError(f"case {row[_ID]!r} returned columns {sorted(extra)} not in the CSV header "
-                             f"{self.header}; every case must return the same keys")
-        rec = [_fmt(row.get(h, "")) for h in self.header]
-        self._emit(rec)
-        return rec
-
-    def _emit(self, rec: list[str]) -> None:
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(rec)
-        if self.fh is None:
-            self._open()
-        try:
-            self.fh.write(buf.getvalue())
-            self.fh.flush()
-            os.fsync(self.fh.fileno())
-        except OSError as exc:  # disk full, I/O error: name the file (a cut row is dropped on resume)
-            self.failed = True
-            raise_with_path(exc, self.path)
-            raise
-
-    def close(self) -> None:
-        if self.fh is None:
-            return
-        try:
-            self.fh.close()
-        except OSError:  # the buffered rest of a row that already failed to be written
-            if not self.failed:
-                raise
 
 
 def _call(func: Callable[[dict], Mapping[str, Any]], params: dict, *, limit: bool = True) -> dict:
@@ -640,16 +464,6 @@ def run_sweep(
                            overwrite=overwrite, progress=progress, label=label, t0=t0)
 
 
-def _hardlink_message(path: str) -> str:
-    return (f"{path} has other hard links; a sweep appends to its CSV, which would change the file under "
-            "its other names: copy it (cp) or choose another --out")
-
-
-def _link_message(path: str) -> str:
-    return (f"{path} is a symbolic link; a sweep never writes through a link (its target would be "
-            "changed): remove the link or choose another --out")
-
-
 class Terminated(KeyboardInterrupt):
     """SIGTERM received while a sweep ran: handled like Ctrl-C (the workers are stopped, the
     finished rows are on disk, ``resume=True`` continues)."""
@@ -808,19 +622,6 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
     return SweepResult(path=path, header=header, rows=rows, computed=[cid for cid in ids if cid in done],
                        reused=[cid for cid in ids if cid not in done],
                        wall_s=time.perf_counter() - t0)
-
-
-def _write_ordered(path: str, header: list[str], recs: list[list[str]]) -> None:
-    """Rewrite the sweep CSV atomically with the records ``recs`` (the text already on disk,
-    unchanged) in case order."""
-    from drill._io import atomic_write
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(recs)
-    with atomic_write(path, "w", newline="") as fh:
-        fh.write(buf.getvalue())
 
 
 @dataclass
