@@ -41,10 +41,18 @@ per entry: 0 = the left piece, 1 = pinned on the kink, 2 = the right piece.  Com
 """
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
-__all__ = ["classify", "sweep", "finish", "table_resolvent", "set_pattern"]
+from .local import CHAIN_TUBE, chain_window
+from .tables import node_tables
+
+__all__ = ["setup", "solve", "windows", "WINDOW", "classify", "sweep", "finish", "table_resolvent", "set_pattern"]
+
+WINDOW = 64
+"""Half-width of the local passes of the active-set step around the entries whose pattern changed."""
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _v = nb.float64[::1]
@@ -286,3 +294,166 @@ def set_pattern(d, u, L, lo, hi, state, dp, bp):
         st = 1 if u[j] == kj else (0 if u[j] < kj else 2)
         state[j] = st
         _rows(j, st, d, L, dp, bp)
+
+
+# ------------------------------------------------------------------------------------------------
+# the driver: functions of the inclusion ``inc`` (monotone.solvers.banded.BandedInclusion)
+# ------------------------------------------------------------------------------------------------
+def setup(inc, batches, tables):
+    """The data of the active-set step (:mod:`monotone.solvers.banded.activeset`): the laws as
+    per-entry one-kink arrays (kink, [f_lo, f_hi], slopes left and right), the special entry k (or
+    the last entry when every law has a table) with its float resolvent and law; None where the
+    step does not apply (not tridiagonal, more than one entry without a table, or a table with
+    more than one kink: dead zones, saturations)."""
+    if inc._k is None or tables is None or inc._spec_idx.size > 1:
+        return None
+    node, off, tu, tlo, thi, tq, _ = node_tables(batches, [tables[k] for k in range(len(batches))], inc.n)
+    if inc._spec_idx.size == 1:
+        k = int(inc._spec_idx[0])
+        law = inc._laws[k]
+        if law.size is not None:
+            law = law.entry(int(np.searchsorted(next(idx for l, idx in batches if k in idx), k)))
+        sres = inc._scalar_res(k)
+    else:
+        k, law, sres = inc.n - 1, None, None
+    used = np.unique(np.delete(node, k) if sres is not None else node)
+    if np.any(off[used + 1] - off[used] != 1):
+        return None
+    o = off[node]
+    n = inc.n
+    L = np.zeros((n, 10))
+    L[:, KU], L[:, FLO], L[:, FHI] = tu[o], tlo[o], thi[o]
+    L[:, QL], L[:, QR] = tq[o + node], tq[o + node + 1]
+    L[:, CI], L[:, MZ], L[:, C] = 1.0 / inc.c, inc.c / inc.Hu[0], inc.c
+    L[:, WROW] = inc.s * inc._hdinv
+    if inc._cert_dinv is not None:
+        L[:, WCERT] = inc.s * inc.s * inc._cert_dinv
+    c = lambda a: np.ascontiguousarray(a, dtype=float)
+    return {"L": L, "k": k, "law": law, "sres": sres,
+            "state": np.zeros(n, np.int64), "nchg": np.zeros(n, np.int64), "chg": np.zeros(max(1, n // 16), np.int64),
+            "piv": np.empty(n), "rho": np.empty(n), "dp": np.empty(n), "bp": np.empty(n),
+            "d": c(inc.Hu[0]), "e": c(inc.Hu[1])}
+
+def solve(inc, b, bu, y0, thr: float, cap: int):
+    """The active-set step from the pattern at y0 (at 0 without y0), at most ``cap`` eliminations:
+    (u, f, residual rows, iterations, accepted).  Accepted when the inclusion residual with the
+    exact selection f ∈ F(u) passes the stopping test (rows: max_j |s_j e_j|/H_jj <= thr, else
+    the error bound ‖s e‖ <= thr); else the point of the smallest residual seen (for the Newton
+    method)."""
+    A = inc._as
+    L, d, e, k = A["L"], A["d"], A["e"], A["k"]
+    state, nchg, chg, piv, rho, dp, bp = A["state"], A["nchg"], A["chg"], A["piv"], A["rho"], A["dp"], A["bp"]
+    if y0 is None:
+        u = inc._new()
+        u[:] = 0.0
+    elif inc._unit_scale and y0.flags.c_contiguous:
+        u = y0
+    else:
+        u = np.multiply(inc.s, y0, out=inc._new())
+    if classify(d, e, bu, u, L, k, state, nchg, dp, bp) < 0:
+        raise ValueError(f"y0 must be a finite vector of length {inc.n}")
+    sres, law = A["sres"], A["law"]
+    ck = float(inc.c[k])
+    certified = inc._cert_dinv is not None
+    best = None
+    it = 0
+    inc._as_local = [0, 0]                     # (rounds, windows) of the local passes
+    for it in range(1, cap + 1):
+        un, f, res = inc._new(), inc._new(), inc._new()
+        P, B = sweep(d, e, bu, state, k, dp, bp, piv, rho, un)
+        if sres is not None:
+            # (S): P u_k + c_k F_k(u_k) ∋ B by the law's own scalar resolvent; P − c_kγ_k > 0
+            # (module docstring of activeset), so the resolvent's step condition holds
+            uk = float(sres(B / P, ck / P))
+            fk = (B - P * uk) / ck
+            lo, hi = law.bounds(np.array([uk]))         # the selection: the point of F_k(u_k) nearest
+            fk = min(max(fk, float(lo[0])), float(hi[0]))
+        else:
+            Lk = L[k]
+            uk = table_resolvent(B / P, ck / P, Lk[0], Lk[1], Lk[2], Lk[3], Lk[4])
+            fk = math.nan
+        changed, crit, c2 = finish(d, e, bu, L, state, nchg, k, uk, fk, piv, rho, un, f, res, dp, bp, chg)
+        bound = math.sqrt(c2) if certified else None
+        if inc._rows is None:
+            crit = bound if certified else inc._error_bound(res)
+        if best is None or not crit >= best[0]:
+            best = (crit, un, f, res, bound)
+        if crit <= thr:
+            return un, f, res, it, True, bound
+        if changed == 0:
+            break                               # the pattern is consistent: only rounding is left
+        if inc._chain is not None and changed <= chg.size and it < cap:
+            m = windows(inc, b, un, res, chg[:changed], k, release_only=it == 1)
+            if m:
+                inc._as_local[0] += 1
+                inc._as_local[1] += m
+    return best[1], best[2], best[3], it, False, best[4]
+
+def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
+    """The local passes of the active-set step: windows of ± :data:`WINDOW` entries
+    around the entries whose pattern just changed, each widened over the pinned runs it touches
+    (a stuck cluster that breaks loose is then released in one pass, not one entry per side and
+    elimination), the special entry k left out; each solved exactly by the chain method with the
+    outside held fixed (:func:`monotone.solvers.banded.local.chain_window`), its pattern set from
+    the result.  A pinned run longer than 16 windows is not covered (a front entering a stuck
+    string: the base window holds it).  ``release_only`` (after the first elimination): only
+    around entries just released beside a pinned one (a cluster breaking loose, which the
+    eliminations release by one entry per side each); other changes are left to the next
+    elimination.  Skipped when the windows would cover more than a quarter of the entries.
+    Returns the windows solved."""
+    A = inc._as
+    n, w, state = inc.n, WINDOW, A["state"]
+    js = np.sort(changed)
+    if release_only:
+        free = state[js] != 1
+        left = np.zeros(js.size, bool)
+        right = np.zeros(js.size, bool)
+        left[js > 0] = state[js[js > 0] - 1] == 1
+        right[js < n - 1] = state[js[js < n - 1] + 1] == 1
+        js = js[free & (left | right)]
+        if js.size == 0:
+            return 0
+    cuts = np.flatnonzero(np.diff(js) > 2 * w) + 1
+    wins = []
+    for grp in np.split(js, cuts):
+        lo, hi = max(0, int(grp[0]) - w), min(n, int(grp[-1]) + w + 1)
+        a = lo
+        while a > 0 and state[a - 1] == 1 and lo - a < 16 * w:
+            a -= 1
+        if not (a > 0 and state[a - 1] == 1):
+            lo = a
+        z = hi
+        while z < n and state[z] == 1 and z - hi < 16 * w:
+            z += 1
+        if not (z < n and state[z] == 1):
+            hi = z
+        if wins and lo <= wins[-1][1]:
+            wins[-1][1] = max(wins[-1][1], hi)
+        else:
+            wins.append([lo, hi])
+    parts = []
+    for lo, hi in wins:                          # the special entry is solved by the eliminations only
+        if lo <= k < hi:
+            parts += [p for p in ((lo, k), (k + 1, hi)) if p[1] - p[0] >= 1]
+        else:
+            parts.append((lo, hi))
+    if sum(hi - lo for lo, hi in parts) > n // 4:
+        return 0
+    s, e = inc.s, inc._bands_y[1]
+    solved = 0
+    for lo, hi in parts:
+        bw = b[lo:hi].copy()
+        if lo > 0:
+            bw[0] -= e[lo - 1] * (u[lo - 1] / s[lo - 1])
+        if hi < n:
+            bw[-1] -= e[hi - 1] * (u[hi] / s[hi])
+        yw = u[lo:hi] / s[lo:hi]
+        rmax = float(np.max(np.abs(s[lo:hi] * res[lo:hi]) * inc._hdinv[lo:hi]))
+        yc = chain_window(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax)
+        if yc is None:
+            continue
+        u[lo:hi] = s[lo:hi] * yc
+        set_pattern(A["d"], u, A["L"], lo, hi, state, A["dp"], A["bp"])
+        solved += 1
+    return solved
+

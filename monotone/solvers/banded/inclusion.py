@@ -106,9 +106,21 @@ laws H̃ = H, and for the two-block resolvent H ⪰ the energy of the eliminated
 (:mod:`monotone.solvers.banded.twoblock`), so the error of the full resolvent in the norm of X is at most ``tol``.  No fallback to another method: the iteration cap (never
 reached in the tests and benchmarks) raises ``ConvergenceError``; ``info["fallbacks"]`` is 0.
 
+Active-set step (``active_set=True``; :mod:`monotone.solvers.banded.activeset`).  For a tridiagonal H
+with one-kink piecewise-linear laws (Coulomb with or without viscous part, Zero) at every entry but
+at most one special entry k (a Stribeck or LinearDrop bit): the stick/slip pattern guessed from
+y0 and b, one twisted elimination towards k for that pattern with entry k solved inside it by its
+own scalar resolvent (the Schur complement P at k exceeds λ w_k γ_k, so that resolvent exists),
+the pattern updated by the semismooth Newton rule and exact chain windows where a stuck cluster
+breaks loose; a point is returned only if the inclusion residual with an exact selection f ∈ F(y)
+passes the stopping test, and its error bound is the certificate below.  Otherwise (at most
+``ACTIVE_SET_MAX`` eliminations) the method below continues from its best point.  With the last
+step's pattern the guess is right at ~30 % of the steps of a stick-slip run (one elimination) and
+needs one or two more elsewhere.
+
 API for a time stepper (build once per step size, call once per step)::
 
-    inc = BandedInclusion(H_bands, laws, weights, lam, scale=None)   # H: [diag, off1, ...]
+    inc = BandedInclusion(H_bands, laws, weights, lam, scale=None, active_set=False)   # H: [diag, off1, ...]
     res = inc.solve(b, y0=previous_y)       # ResolventResult: value y, iterations, tol, info
     res.info["selection"]                    # f ∈ B(y): λ W f = b − H y (friction torques)
 """
@@ -167,8 +179,6 @@ _IDENTITY_TABLE = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(2))   # the t
 POOL_SIZE = 64
 ACTIVE_SET_MAX = 8
 """Most eliminations of the active-set step before the semismooth Newton method takes its best point."""
-ACTIVE_SET_WINDOW = 64
-"""Half-width of the local passes of the active-set step around the entries whose pattern changed."""
 """Most work vectors an inclusion keeps between solves (:meth:`BandedInclusion._new`)."""
 
 
@@ -312,7 +322,10 @@ class BandedInclusion:
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
-        self._as = self._active_setup(batches, tables) if boolean("active_set", active_set) else None
+        self._as = None
+        if boolean("active_set", active_set):
+            from . import activeset           # compiled (or loaded from numba's cache) here, not in a step
+            self._as = activeset.setup(self, batches, tables)
 
     def _tables(self, laws, by_id) -> dict | None:
         """The piecewise-linear tables of the law groups (:func:`monotone.solvers.banded.tables.law_table`), with the
@@ -535,165 +548,11 @@ class BandedInclusion:
                 break
         return a
 
-    # -- the active-set step (module docstring, "Active-set step") -------------------------------------
-    def _active_setup(self, batches, tables):
-        """The data of the active-set step (:mod:`monotone.solvers.banded.activeset`): the laws as
-        per-entry one-kink arrays (kink, [f_lo, f_hi], slopes left and right), the special entry k (or
-        the last entry when every law has a table) with its float resolvent and law; None where the
-        step does not apply (not tridiagonal, more than one entry without a table, or a table with
-        more than one kink: dead zones, saturations)."""
-        if self._k is None or tables is None or self._spec_idx.size > 1:
-            return None
-        from . import activeset
-        node, off, tu, tlo, thi, tq, _ = node_tables(batches, [tables[k] for k in range(len(batches))], self.n)
-        if self._spec_idx.size == 1:
-            k = int(self._spec_idx[0])
-            law = self._laws[k]
-            if law.size is not None:
-                law = law.entry(int(np.searchsorted(next(idx for l, idx in batches if k in idx), k)))
-            sres = self._scalar_res(k)
-        else:
-            k, law, sres = self.n - 1, None, None
-        used = np.unique(np.delete(node, k) if sres is not None else node)
-        if np.any(off[used + 1] - off[used] != 1):
-            return None
-        o = off[node]
-        n = self.n
-        L = np.zeros((n, 10))
-        L[:, activeset.KU], L[:, activeset.FLO], L[:, activeset.FHI] = tu[o], tlo[o], thi[o]
-        L[:, activeset.QL], L[:, activeset.QR] = tq[o + node], tq[o + node + 1]
-        L[:, activeset.CI], L[:, activeset.MZ], L[:, activeset.C] = 1.0 / self.c, self.c / self.Hu[0], self.c
-        L[:, activeset.WROW] = self.s * self._hdinv
-        if self._cert_dinv is not None:
-            L[:, activeset.WCERT] = self.s * self.s * self._cert_dinv
-        c = lambda a: np.ascontiguousarray(a, dtype=float)
-        return {"mod": activeset, "L": L, "k": k, "law": law, "sres": sres,
-                "state": np.zeros(n, np.int64), "nchg": np.zeros(n, np.int64), "chg": np.zeros(max(1, n // 16), np.int64),
-                "piv": np.empty(n), "rho": np.empty(n), "dp": np.empty(n), "bp": np.empty(n),
-                "d": c(self.Hu[0]), "e": c(self.Hu[1])}
-
+    # -- the active-set step (module docstring, "Active-set step"; monotone.solvers.banded.activeset) --
     def _active_solve(self, b, bu, y0, thr: float, cap: int):
-        """The active-set step from the pattern at y0 (at 0 without y0), at most ``cap`` eliminations:
-        (u, f, residual rows, iterations, accepted).  Accepted when the inclusion residual with the
-        exact selection f ∈ F(u) passes the stopping test (rows: max_j |s_j e_j|/H_jj <= thr, else
-        the error bound ‖s e‖ <= thr); else the point of the smallest residual seen (for the Newton
-        method)."""
-        A = self._as
-        mod, L, d, e, k = A["mod"], A["L"], A["d"], A["e"], A["k"]
-        state, nchg, chg, piv, rho, dp, bp = A["state"], A["nchg"], A["chg"], A["piv"], A["rho"], A["dp"], A["bp"]
-        if y0 is None:
-            u = self._new()
-            u[:] = 0.0
-        elif self._unit_scale and y0.flags.c_contiguous:
-            u = y0
-        else:
-            u = np.multiply(self.s, y0, out=self._new())
-        if mod.classify(d, e, bu, u, L, k, state, nchg, dp, bp) < 0:
-            raise ValueError(f"y0 must be a finite vector of length {self.n}")
-        sres, law = A["sres"], A["law"]
-        ck = float(self.c[k])
-        certified = self._cert_dinv is not None
-        best = None
-        it = 0
-        self._as_local = [0, 0]                     # (rounds, windows) of the local passes
-        for it in range(1, cap + 1):
-            un, f, res = self._new(), self._new(), self._new()
-            P, B = mod.sweep(d, e, bu, state, k, dp, bp, piv, rho, un)
-            if sres is not None:
-                # (S): P u_k + c_k F_k(u_k) ∋ B by the law's own scalar resolvent; P − c_kγ_k > 0
-                # (module docstring of activeset), so the resolvent's step condition holds
-                uk = float(sres(B / P, ck / P))
-                fk = (B - P * uk) / ck
-                lo, hi = law.bounds(np.array([uk]))         # the selection: the point of F_k(u_k) nearest
-                fk = min(max(fk, float(lo[0])), float(hi[0]))
-            else:
-                Lk = L[k]
-                uk = mod.table_resolvent(B / P, ck / P, Lk[0], Lk[1], Lk[2], Lk[3], Lk[4])
-                fk = math.nan
-            changed, crit, c2 = mod.finish(d, e, bu, L, state, nchg, k, uk, fk, piv, rho, un, f, res, dp, bp, chg)
-            bound = math.sqrt(c2) if certified else None
-            if self._rows is None:
-                crit = bound if certified else self._error_bound(res)
-            if best is None or not crit >= best[0]:
-                best = (crit, un, f, res, bound)
-            if crit <= thr:
-                return un, f, res, it, True, bound
-            if changed == 0:
-                break                               # the pattern is consistent: only rounding is left
-            if self._chain is not None and changed <= chg.size and it < cap:
-                m = self._active_windows(b, un, res, chg[:changed], k, release_only=it == 1)
-                if m:
-                    self._as_local[0] += 1
-                    self._as_local[1] += m
-        return best[1], best[2], best[3], it, False, best[4]
-
-    def _active_windows(self, b, u, res, changed, k: int, release_only: bool = False) -> int:
-        """The local passes of the active-set step: windows of ± :data:`ACTIVE_SET_WINDOW` entries
-        around the entries whose pattern just changed, each widened over the pinned runs it touches
-        (a stuck cluster that breaks loose is then released in one pass, not one entry per side and
-        elimination), the special entry k left out; each solved exactly by the chain method with the
-        outside held fixed (:func:`monotone.solvers.banded.local.chain_window`), its pattern set from
-        the result.  A pinned run longer than 16 windows is not covered (a front entering a stuck
-        string: the base window holds it).  ``release_only`` (after the first elimination): only
-        around entries just released beside a pinned one (a cluster breaking loose, which the
-        eliminations release by one entry per side each); other changes are left to the next
-        elimination.  Skipped when the windows would cover more than a quarter of the entries.
-        Returns the windows solved."""
-        A = self._as
-        n, w, state = self.n, ACTIVE_SET_WINDOW, A["state"]
-        js = np.sort(changed)
-        if release_only:
-            free = state[js] != 1
-            left = np.zeros(js.size, bool)
-            right = np.zeros(js.size, bool)
-            left[js > 0] = state[js[js > 0] - 1] == 1
-            right[js < n - 1] = state[js[js < n - 1] + 1] == 1
-            js = js[free & (left | right)]
-            if js.size == 0:
-                return 0
-        cuts = np.flatnonzero(np.diff(js) > 2 * w) + 1
-        wins = []
-        for grp in np.split(js, cuts):
-            lo, hi = max(0, int(grp[0]) - w), min(n, int(grp[-1]) + w + 1)
-            a = lo
-            while a > 0 and state[a - 1] == 1 and lo - a < 16 * w:
-                a -= 1
-            if not (a > 0 and state[a - 1] == 1):
-                lo = a
-            z = hi
-            while z < n and state[z] == 1 and z - hi < 16 * w:
-                z += 1
-            if not (z < n and state[z] == 1):
-                hi = z
-            if wins and lo <= wins[-1][1]:
-                wins[-1][1] = max(wins[-1][1], hi)
-            else:
-                wins.append([lo, hi])
-        parts = []
-        for lo, hi in wins:                          # the special entry is solved by the eliminations only
-            if lo <= k < hi:
-                parts += [p for p in ((lo, k), (k + 1, hi)) if p[1] - p[0] >= 1]
-            else:
-                parts.append((lo, hi))
-        if sum(hi - lo for lo, hi in parts) > n // 4:
-            return 0
-        s, e = self.s, self._bands_y[1]
-        solved = 0
-        for lo, hi in parts:
-            bw = b[lo:hi].copy()
-            if lo > 0:
-                bw[0] -= e[lo - 1] * (u[lo - 1] / s[lo - 1])
-            if hi < n:
-                bw[-1] -= e[hi - 1] * (u[hi] / s[hi])
-            yw = u[lo:hi] / s[lo:hi]
-            rmax = float(np.max(np.abs(s[lo:hi] * res[lo:hi]) * self._hdinv[lo:hi]))
-            yc = _local.chain_window(self, lo, hi, bw, yw, _local.CHAIN_TUBE * rmax)
-            if yc is None:
-                continue
-            u[lo:hi] = s[lo:hi] * yc
-            A["mod"].set_pattern(A["d"], u, A["L"], lo, hi, state, A["dp"], A["bp"])
-            solved += 1
-        return solved
+        """:func:`monotone.solvers.banded.activeset.solve` on this inclusion."""
+        from . import activeset
+        return activeset.solve(self, b, bu, y0, thr, cap)
 
     def solve(self, b, y0=None, max_iter: int | None = None) -> ResolventResult:
         """The solution y of H y + λ W B(y) ∋ b, started from the law-free solution H̃⁻¹b or, if
