@@ -21,7 +21,12 @@ Schur complement; the law's ``scalar_resolver()``, validated once), and v̄ = a 
 
 F_d ≠ 0: the right-hand side r of the stepper is built in preallocated buffers and the stepper's
 own solvers (fixed point, monotone.solvers.banded.BandedInclusion, the counted ADMM fallback) are called, so the result is the
-one of ``Stepper.step``.
+one of ``Stepper.step``.  The banded inclusion's start point is the linear extrapolation 2 v_{k−1} − v_{k−2}
+(from the second step on; ``Stepper.step``, a pure map of one state, starts from v_{k−1}): stick/slip fronts
+travel, so the last two steps predict the next pattern of the banded inclusion's active-set step
+(measured on the Stribeck bench case at 2e4 cells: one elimination at 61 % of the steps instead
+of 30 %).  Its solution does not depend on the start where the active-set step is accepted (exact
+to rounding; else within the Newton tolerance); the fixed point keeps v_{k−1}.
 
 Subnormal numbers are avoided by a background solution β·1 (see ``_BETA``).
 
@@ -114,6 +119,10 @@ class LeanLoop:
             self._tmp_tau, self._tmp_v = np.empty(N), np.empty(N + 1)   # work vectors of the energies
             self._wtau = 0.5 * g.G_c * g.dxi
             self._wv = 0.5 * F.mass
+            self._guess = np.empty(N + 1)
+            # the extrapolated start for the banded inclusion only (its point does not depend on the
+            # start; the fixed point's stopping test does, at its tolerance)
+            self._extrapolate = st.friction is not None and not st.friction.picard_ok(F)
         self.t = 0.0
         self.traction = 0.0
         self.u = 0.0
@@ -124,6 +133,7 @@ class LeanLoop:
         #: distributed friction): :meth:`iteration_stats`
         self.step_iterations: list[int] = []
         self._y = 0.0
+        self._vprev = None                    # v_{k−2} (the solver's start, F_d != 0)
 
     # -- state ---------------------------------------------------------------------------------
     def reset(self, state: StepState) -> None:
@@ -146,6 +156,7 @@ class LeanLoop:
         self.supplied = self.dissipated = self.fe = 0.0
         self.iterations = 0
         self.step_iterations = []
+        self._vprev = None
 
     def iteration_stats(self) -> dict:
         """Newton iterations per step since :meth:`reset`: ``newton_iterations_median``, ``_max``
@@ -286,10 +297,15 @@ class LeanLoop:
         v_old, tau, r = self.v, self.tau, self._r
         T_old = self.traction
         F.rhs(th, tau, v_old, T_old, u_new, r, self._sig, self._d)
+        guess = v_old
+        if self._vprev is not None and self._extrapolate:   # the start 2 v_{k−1} − v_{k−2} (module docstring)
+            guess = np.multiply(v_old, 2.0, out=self._guess)
+            guess -= self._vprev
         try:
-            v, its, f = st.solve_fast(F, r, v_old)
+            v, its, f = st.solve_fast(F, r, guess)
         except (StepSolveError, NonFiniteError) as exc:
             raise at_time(exc, float(t_new)) from None
+        self._vprev = v_old                   # (not written again: self.v becomes the solver's new vector)
         fe, fd = F.selection(r, v, True, f)
         vbar = v if th == 1.0 else self._vbar            # θ = 1: v̄ = v, no copy
         F.advance(th, v, v_old, tau, vbar, self._d)

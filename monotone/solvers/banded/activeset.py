@@ -51,8 +51,12 @@ from .tables import node_tables
 
 __all__ = ["setup", "solve", "windows", "WINDOW", "classify", "sweep", "finish", "table_resolvent", "set_pattern"]
 
-WINDOW = 64
-"""Half-width of the local passes of the active-set step around the entries whose pattern changed."""
+WINDOW = (4.0, 16, 512)
+"""Half-width of the local passes of the active-set step around the entries whose pattern changed:
+4 coupling lengths of H (ℓ = the median of sqrt(|H_j,j+1| / margin_j) in entries, margin_j = H_jj −
+Σ|H_jk|: the decay length of its Green's function, ~ the cells a wave crosses in one step), within
+[16, 512].  Measured on the Stribeck bench case: a fixed 64 took up to 5 rounds at 1e5 cells
+(ℓ ≈ 100), 1-2 at 2e4 (ℓ ≈ 20)."""
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _v = nb.float64[::1]
@@ -332,7 +336,18 @@ def setup(inc, batches, tables):
     return {"L": L, "k": k, "law": law, "sres": sres,
             "state": np.zeros(n, np.int64), "nchg": np.zeros(n, np.int64), "chg": np.zeros(max(1, n // 16), np.int64),
             "piv": np.empty(n), "rho": np.empty(n), "dp": np.empty(n), "bp": np.empty(n),
-            "d": c(inc.Hu[0]), "e": c(inc.Hu[1])}
+            "d": c(inc.Hu[0]), "e": c(inc.Hu[1]), "w": _halfwidth(inc._bands_y)}
+
+
+def _halfwidth(bands) -> int:
+    """The half-width of the local passes (:data:`WINDOW`)."""
+    d, e = np.abs(bands[0]), np.abs(bands[1])
+    margin = d.copy()
+    margin[:-1] -= e
+    margin[1:] -= e
+    ratio = np.concatenate([e, [0.0]]) / np.maximum(margin, 1e-300)
+    ell = math.sqrt(float(np.median(ratio))) if np.all(margin > 0) else WINDOW[2]
+    return int(min(WINDOW[2], max(WINDOW[1], WINDOW[0] * ell)))
 
 def solve(inc, b, bu, y0, thr: float, cap: int):
     """The active-set step from the pattern at y0 (at 0 without y0), at most ``cap`` eliminations:
@@ -390,7 +405,7 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
     return best[1], best[2], best[3], it, False, best[4]
 
 def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
-    """The local passes of the active-set step: windows of ± :data:`WINDOW` entries
+    """The local passes of the active-set step: windows of ± w entries (:data:`WINDOW`)
     around the entries whose pattern just changed, each widened over the pinned runs it touches
     (a stuck cluster that breaks loose is then released in one pass, not one entry per side and
     elimination), the special entry k left out; each solved exactly by the chain method with the
@@ -402,7 +417,7 @@ def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
     elimination.  Skipped when the windows would cover more than a quarter of the entries.
     Returns the windows solved."""
     A = inc._as
-    n, w, state = inc.n, WINDOW, A["state"]
+    n, w, state = inc.n, A["w"], A["state"]
     js = np.sort(changed)
     if release_only:
         free = state[js] != 1
