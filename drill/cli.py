@@ -113,9 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quick_levels levels (default 3) of each path (time, space, joint) and data kind (smooth, "
                         "rough): 18 runs and their references on T = min(T, 2), refined from the config's own dt "
                         "and cells.  The cost follows [numerics]: experiments/configs/convergence_open_loop.toml "
-                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 6 s CPU; a config without [convergence] "
+                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
-                        "more than 7 minutes.  The plan and its cell-steps are printed before the study starts")
+                        "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
     _sweep_options(p)
     _figure_options(p)
 
@@ -285,7 +285,11 @@ def _cmd_fieldscale(a) -> int:
     from drill.studies import fieldscale_study
     from drill.studies.fieldscale import RUNS, failed_runs
 
-    summary = fieldscale_study(a.out, quick=a.quick, plots=not a.no_plots)
+    from drill._io import output_lock, output_set
+
+    # its files as one output set: a rerun with --no-plots leaves no old figure, an interrupted one the old set
+    with output_lock(a.out, "drill fieldscale"), output_set(a.out) as stage:
+        summary = fieldscale_study(stage, quick=a.quick, plots=not a.no_plots)
     for name in RUNS:   # one line per run; fieldscale.json has the rest
         r = summary.get(name, {})
         state = "skipped: " + r["skipped"] if "skipped" in r else ("FAILED: " + r["failure"] if r.get("failed") else "ok")
@@ -485,6 +489,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     set_command_line(["drill"] + argv)           # the provenance of every summary.json
     t0 = time.perf_counter()
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = lambda message, category, *rest, **kw: print(   # not Python's "path:line: Category"
+        f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})", file=sys.stderr)
     try:
         _announce_compile()
         with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
@@ -525,6 +534,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
               file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = shown
     if os.environ.get("DRILL_TIMING"):
         print(f"[{a.command}: {time.perf_counter() - t0:.2f} s]", file=sys.stderr)
     return rc

@@ -515,14 +515,25 @@ class LayeredPlant(Plant):
     name = "layered"
     options = ("initial", "cells", "scheme")
 
-    def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
-                 cells: int | None = None, scheme: str = "euler"):
+    @staticmethod
+    def _check_options(cells, scheme) -> None:
         if cells is not None:
             raise ValueError(f"cells must be None for the layered solver: its layering follows from dt "
                              f"(N_i = round(τ_i/dt) cells of travel time dt per section), got cells={cells!r}")
         if scheme != "euler":
             raise ValueError(f"scheme must be 'euler' for the layered solver (implicit Euler at the bit, exact "
                              f"transport), got scheme={scheme!r}")
+
+    @classmethod
+    def size(cls, model, h: float, options: dict, *, closed_loop: bool = False) -> int:
+        """The option checks of the constructor before anything is allocated (a sweep refuses a
+        case with ``cells`` up front), then the default size (cells of travel time h)."""
+        cls._check_options(options.get("cells"), options.get("scheme", "euler"))
+        return super().size(model, h, options, closed_loop=closed_loop)
+
+    def __init__(self, model, grid: TimeGrid, *, impedance: float = 0.0, initial: Mapping | None = None,
+                 cells: int | None = None, scheme: str = "euler"):
+        self._check_options(cells, scheme)
         super().__init__(model, grid, impedance=impedance)
         self.loop = LayeredString(model, grid.h, initial=initial)
         self.cells = int(sum(self.loop.cells))
@@ -660,8 +671,13 @@ class CharacteristicGridPlant(LayeredPlant):
                              "shear_modulus); use solver='layered' for a sectioned one")
         omega = secs[0][0] / math.sqrt(secs[0][2] / secs[0][1])
         if not TimeGrid.delay_of(grid.h, omega).exact:
+            why = ""
+            if grid.dt_requested != grid.h and TimeGrid.delay_of(grid.dt_requested, omega).exact:
+                why = (f" (dt = {grid.dt_requested:.6g} divides ω, but T = {grid.T:.6g} is not a multiple of it: "
+                       f"the step is T/n; choose T a multiple of dt)")
             raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
-                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {grid.h:.6g}")
+                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got the step "
+                             f"{grid.h:.6g}{why}")
         super().__init__(model, grid, impedance=impedance, initial=initial)
         self.N = self.cells
 

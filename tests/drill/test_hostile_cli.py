@@ -196,6 +196,8 @@ ENTRIES = [
           r"--max-cases: the sweep has 1000000 cases \(100 model\.length x 100 model\.density x 100 model\.Gamma\)"),
     Entry("axis-over-max-cases", sweep(cfg(), "model.length=1,2,3", extra=("--max-cases", "2")),
           r"--max-cases: the sweep has 3 cases"),
+    Entry("axis-solver-layered-with-cells", sweep(cfg(), "numerics.solver=fast,layered"),
+          r"with \{'numerics\.solver': 'layered'\}: cells must be None for the layered solver"),
     Entry("axis-mode-oracle-measured", sweep(cfg(base=closed_dict), "controller.mode=oracle,measured"),
           r"with \{'controller\.mode': 'measured'\}: measured mode needs solver='characteristics'"),
     Entry("key-control-characters", sweep(cfg(), "model.dens\x1b[31mity=1,2"),
@@ -484,3 +486,52 @@ def test_a_refused_budget_allocates_nothing_of_the_runs_size(entry, tmp_path, ca
         tracemalloc.stop()
     capsys.readouterr()
     assert peak < 2e6, f"{peak / 1e6:.1f} MB traced before the refusal"
+
+
+@pytest.mark.parametrize("solver,closed", [("layered", False), ("layered", True), ("characteristics", False),
+                                           ("characteristics", True), ("fast", False)])
+def test_a_run_within_its_budget_stays_within_the_estimate(solver, closed):
+    """The budget's estimate (drill.budget.check_run through the run's plan) bounds what the run
+    allocates: the traced peak of a run (compiled kernels warmed by a first run) is at most the
+    plan's memory, on the layered plant (two sections), the characteristics solver and the PDE
+    plant, open and closed loop (measured 1.4-7 MB against estimates of 4-18 MB; issue 28 saw 924 MB
+    on the layered plant under a 20 MB budget before the pipeline's check)."""
+    import tracemalloc
+    import warnings
+
+    import drill
+    from drill.numerics.pipeline import check
+    from drill.studies.config import parse_config
+
+    d = cfg_dict() if not closed else {k: v for k, v in closed_dict().items()}
+    if solver == "layered":
+        for k in ("length", "density", "shear_modulus"):
+            del d["model"][k]
+        d["model"]["sections"] = [{"length": 0.5, "density": 1.0, "shear_modulus": 1.0},   # the funnel loop
+                                  {"length": 0.5, "density": 1.0 if closed else 2.0, "shear_modulus": 1.0}]  # needs ρ, G const
+    d["numerics"] = {"T": 10.0, "dt": 1e-3, "solver": solver} | ({"cells": 200} if solver == "fast" else {})
+    kw = parse_config(d).simulate_kwargs()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        drill.simulate(**dict(kw, T=0.1))               # compiles and caches whatever the plant needs
+        plan = check(**kw)
+        tracemalloc.start()
+        try:
+            drill.simulate(**kw)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak <= plan.memory, f"{peak / 1e6:.1f} MB traced, estimate {plan.memory / 1e6:.1f} MB"
+
+
+def test_a_warning_is_one_line_naming_the_command(tmp_path, capsys):
+    """A warning of a run reaches the console as ``drill CMD: warning: ... (Category)``, not as
+    Python's ``/path/to/the/console/script:8: UserWarning: ...``."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        assert main(["simulate", write(tmp_path, closed_dict()), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "drill simulate: warning: Theorem 4.1: bit friction F_e is not bounded" in err and "(UserWarning)" in err
+    assert ".py:" not in err and "warnings.warn" not in err
