@@ -491,9 +491,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     t0 = time.perf_counter()
     import warnings
 
-    shown = warnings.showwarning
-    warnings.showwarning = lambda message, category, *rest, **kw: print(   # not Python's "path:line: Category"
-        f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})", file=sys.stderr)
+    shown = warnings.formatwarning     # the format only: where warnings go (stderr, a test's recorder) is kept
+    warnings.formatwarning = lambda message, category, *rest, **kw: (   # not Python's "path:line: Category"
+        f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})\n")
     try:
         _announce_compile()
         with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
@@ -535,7 +535,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               file=sys.stderr)
         return 130
     finally:
-        warnings.showwarning = shown
+        warnings.formatwarning = shown
     if os.environ.get("DRILL_TIMING"):
         print(f"[{a.command}: {time.perf_counter() - t0:.2f} s]", file=sys.stderr)
     return rc

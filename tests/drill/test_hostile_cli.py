@@ -524,14 +524,17 @@ def test_a_run_within_its_budget_stays_within_the_estimate(solver, closed):
     assert peak <= plan.memory, f"{peak / 1e6:.1f} MB traced, estimate {plan.memory / 1e6:.1f} MB"
 
 
-def test_a_warning_is_one_line_naming_the_command(tmp_path, capsys):
+def test_a_warning_is_one_line_naming_the_command(tmp_path):
     """A warning of a run reaches the console as ``drill CMD: warning: ... (Category)``, not as
-    Python's ``/path/to/the/console/script:8: UserWarning: ...``."""
-    import warnings
+    Python's ``/path/to/the/console/script:8: UserWarning: ...`` (a process of its own: inside
+    pytest warnings are recorded, not shown)."""
+    import subprocess
+    import sys
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        assert main(["simulate", write(tmp_path, closed_dict()), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
-    err = capsys.readouterr().err
-    assert "drill simulate: warning: Theorem 4.1: bit friction F_e is not bounded" in err and "(UserWarning)" in err
-    assert ".py:" not in err and "warnings.warn" not in err
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, PYTHONPATH=root, MPLBACKEND="Agg")
+    p = subprocess.run([sys.executable, "-m", "drill.cli", "simulate", write(tmp_path, closed_dict()), "--out",
+                        str(tmp_path / "o"), "--no-plots"], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "drill simulate: warning: Theorem 4.1: bit friction F_e is not bounded" in p.stderr, p.stderr
+    assert "(UserWarning)" in p.stderr and ".py:" not in p.stderr and "warnings.warn" not in p.stderr
