@@ -40,30 +40,49 @@ import numpy as np
 
 from .kernels import ldl_factor, ldl_solve
 
-__all__ = ["chain_box", "chain_solve"]
+__all__ = ["chain_box", "chain_solve", "chain_tube"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _v = nb.float64[::1]
 _i = nb.int64[::1]
 
 
-def chain_box(d, e, b, c, f0) -> np.ndarray:
+def chain_box(d, e, b, c, f0, factor=None) -> np.ndarray:
     """Y with |y| <= Y componentwise for the solution (module docstring; H an M-matrix), slightly
-    widened against rounding."""
+    widened against rounding; ``factor``: the LDLᵀ (pivots, multipliers) of H from
+    :func:`monotone.solvers.banded.kernels.ldl_factor`, if the caller keeps it."""
     n = d.size
-    piv, mul, Y = np.empty(n), np.empty(n), np.empty(n)
-    ldl_factor(d, e, piv, mul)
-    ldl_solve(piv, mul, np.ascontiguousarray(np.abs(b - c * f0)), Y)
-    return Y * (1.0 + 1e-9) + 1e-300
+    Y = np.empty(n)
+    if factor is None:
+        piv, mul = np.empty(n), np.empty(n)
+        ldl_factor(d, e, piv, mul)
+    else:
+        piv, mul = factor
+    r = np.empty(n)
+    _abs_residual(b, c, f0, r)
+    ldl_solve(piv, mul, r, Y)
+    _widen(Y)
+    return Y
 
 
-@nb.njit(**_OPTS)
-def _grow(a, need):
-    if need <= a.size:
-        return a
-    b = np.empty(max(need, 2 * a.size))
-    b[:a.size] = a
-    return b
+@nb.njit(nb.void(_v, _v, _v, _v), **_OPTS)
+def _abs_residual(b, c, f0, out):
+    for i in range(b.size):
+        out[i] = abs(b[i] - c[i] * f0[i])
+
+
+@nb.njit(nb.void(_v), **_OPTS)
+def _widen(Y):
+    for i in range(Y.size):
+        Y[i] = Y[i] * (1.0 + 1e-9) + 1e-300
+
+
+@nb.njit(nb.void(_v, nb.float64, _v, _v, _v), **_OPTS)
+def chain_tube(y, delta, Y, lo, hi):
+    """The tube y ± delta within the box [−Y, Y] into (lo, hi) (one pass)."""
+    for i in range(y.size):
+        lo[i] = max(y[i] - delta, -Y[i])
+        hi[i] = min(y[i] + delta, Y[i])
 
 
 @nb.njit(**_OPTS)
@@ -86,7 +105,6 @@ def _eval(W, X, k0, k1, sl, sr, w):
     return X[lo] + (X[hi] - X[lo]) * ((w - W[lo]) / dw)
 
 
-@nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v, nb.int64), **_OPTS)
 def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
@@ -97,17 +115,45 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
 
     One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
     computed as they are merged with the law's kinks, the merge stops at the first point beyond the
-    box, and the kept part of X_j goes straight into the store, which the next node reads."""
+    box, and the kept part of X_j goes straight into the store, which the next node reads.  The
+    pass (:func:`_chain_pass`) works in arrays allocated here and never reassigned inside it (numba
+    then keeps them in registers: measured 1.5x faster); if one is too small it stops and is rerun
+    with larger ones, up to ``max_store``."""
     n = d.size
-    cap = 256
-    NW = np.empty(cap)
-    NX = np.empty(cap)
-    SW = np.empty(min(16 * n + 64, max_store))     # stored maps X_j (flattened), offsets in off
-    SX = np.empty(min(16 * n + 64, max_store))
-    off = np.empty(n + 1, np.int64)
+    nk = int(np.max(np.diff(tab_off))) if tab_off.size > 1 else 0
+    cap_n = 256 + 2 * nk
+    cap_s = int(min(16 * n + 64, max_store))
+    while True:
+        NW, NX, SW, SX = np.empty(cap_n), np.empty(cap_n), np.empty(cap_s), np.empty(cap_s)
+        status, kmax = _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y,
+                                   max_store, NW, NX, SW, SX)
+        if status == 4:
+            cap_n *= 4
+        elif status == 5:
+            if cap_s >= max_store:
+                return 3, kmax
+            cap_s = int(min(4 * cap_s, max_store))
+        else:
+            return int(status), int(kmax)
+
+
+@nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v, nb.int64,
+                                              _v, _v, _v, _v), **_OPTS)
+def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store, NW, NX, SW,
+                SX):
+    """The pass of :func:`chain_solve` in the work arrays NW, NX (one node's merged graph) and SW, SX
+    (the stored maps); status 4 / 5: NW / SW too small (the caller reruns), else as chain_solve."""
+    n = d.size
+    off = np.empty(n + 1, np.int64)                # stored maps X_j (flattened in SW, SX), offsets in off
     SL = np.empty(n)
     SR = np.empty(n)
     off[0] = 0
+    rin = np.empty(max(n - 1, 0))                  # −1/e_j and 1/s_j: the divisions vectorised, out of the pass
+    for j in range(n - 1):
+        rin[j] = -1.0 / e[j] if e[j] != 0.0 else 0.0
+    sin = np.empty(n)
+    for j in range(n):
+        sin[j] = 1.0 / s[j]
     Kp = 0
     pL = 0.0
     pR = 0.0
@@ -134,7 +180,7 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                 hR = dj
             else:
                 m = Kp
-                rinv = -1.0 / ee           # one division per node, not per breakpoint
+                rinv = rin[j - 1]
                 hL = dj - ee * ee * pL
                 hR = dj - ee * ee * pR
         if not (hL > 0.0 and hR > 0.0):
@@ -156,12 +202,13 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         q0 = a0 + t
         sj = s[j]
         cj = c[j]
-        NW = _grow(NW, m + 2 * nk + 2)
-        NX = _grow(NX, m + 2 * nk + 2)
+        if m + 2 * nk + 2 > NW.size:
+            return 4, kmax
         cnt = 0
         i = 0
         q = 0
-        yq = tab_u[a0] / sj if nk > 0 else 0.0       # the next kink in y
+        sij = sin[j]
+        yq = tab_u[a0] * sij if nk > 0 else 0.0      # the next kink in y
         # h at breakpoint i (hy, hv) and at i − 1 (py, pv), streamed from the store
         hy = SW[op] * rinv if m > 0 else 0.0
         hv = dj * hy - bj + ee * SX[op] if m > 0 else -bj
@@ -210,45 +257,55 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                         hv = dj * hy - bj + ee * SX[op + i]
                 q += 1
                 if q < nk:
-                    yq = tab_u[a0 + q] / sj
+                    yq = tab_u[a0 + q] * sij
             if not last and NW[cnt - 1] > whi:
                 break                      # the rest lies beyond the box
-        mL = hL + cj * sj * tab_q[q0]
+        mL = hL + cj * sj * tab_q[q0]      # the end slopes of M_j; those of X_j are 1/mL, 1/mR
         mR = hR + cj * sj * tab_q[q0 + nk]
-        nL = 1.0 / mL
-        nR = 1.0 / mR
         if last:
-            last_y = _eval(NW, NX, 0, cnt, nL, nR, 0.0)
+            last_y = _eval(NW, NX, 0, cnt, 1.0 / mL, 1.0 / mR, 0.0)
             off[n] = off[n - 1]
             break
-        # first index with W >= wlo, last with W <= whi
-        a = 0
-        while a < cnt and NW[a] < wlo:
-            a += 1
-        z = cnt - 1
-        while z >= 0 and NW[z] > whi:
-            z -= 1
+        # keep the breakpoints strictly inside (wlo, whi) and the slopes of the pieces through the
+        # box's ends (X_j is exact there; the box's ends themselves are no kinks: not stored)
+        r0 = -1                            # the last point at or left of wlo
+        while r0 + 1 < cnt and NW[r0 + 1] <= wlo:
+            r0 += 1
+        r1 = r0 + 1                        # the first point at or right of whi
+        while r1 < cnt and NW[r1] < whi:
+            r1 += 1
+        if r0 < 0:
+            pL = 1.0 / mL
+        elif r0 + 1 >= cnt:
+            pL = 1.0 / mR
+        else:
+            dw = NW[r0 + 1] - NW[r0]
+            pL = (NX[r0 + 1] - NX[r0]) / dw if dw > 0.0 else 0.0
         o = off[j]
-        if o + cnt + 2 > max_store:
-            return 3, kmax
-        SW = _grow(SW, o + cnt + 2)
-        SX = _grow(SX, o + cnt + 2)
         k = o
-        SW[k] = wlo
-        SX[k] = _eval(NW, NX, 0, cnt, nL, nR, wlo)
-        k += 1
-        for r in range(a, z + 1):
-            if NW[r] > wlo and NW[r] < whi:
+        if r1 > r0 + 1:                    # points inside the box
+            if o + (r1 - r0 - 1) > max_store:
+                return 3, kmax
+            if o + (r1 - r0) + 1 > SW.size:
+                return 5, kmax
+            for r in range(r0 + 1, r1):
                 SW[k] = NW[r]
                 SX[k] = NX[r]
                 k += 1
-        if whi > wlo:
-            SW[k] = whi
-            SX[k] = _eval(NW, NX, 0, cnt, nL, nR, whi)
+            if r1 >= cnt:
+                pR = 1.0 / mR
+            else:
+                dw = NW[r1] - NW[r1 - 1]
+                pR = (NX[r1] - NX[r1 - 1]) / dw if dw > 0.0 else 0.0
+        else:                              # one affine piece over the box: one point anchors it
+            if o + 1 > max_store:
+                return 3, kmax
+            if o + 2 > SW.size:
+                return 5, kmax
+            SW[k] = wlo
+            SX[k] = _eval(NW, NX, 0, cnt, 1.0 / mL, 1.0 / mR, wlo)
             k += 1
-        # end slopes: those of the pieces through wlo and whi
-        pL = nL if a == 0 else (nR if a >= cnt else ((NX[a] - NX[a - 1]) / (NW[a] - NW[a - 1]) if NW[a] > NW[a - 1] else 0.0))
-        pR = nR if z == cnt - 1 else (nL if z < 0 else ((NX[z + 1] - NX[z]) / (NW[z + 1] - NW[z]) if NW[z + 1] > NW[z] else 0.0))
+            pR = pL
         Kp = k - o
         if Kp > kmax:
             kmax = Kp

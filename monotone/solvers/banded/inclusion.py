@@ -123,7 +123,7 @@ from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks 
 from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.numbers import boolean, integer, real_array, real_number
-from .tables import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
+from .tables import entry_resolvent_tables, entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
 from monotone.operators.resolvent import ResolventResult, check_lambda
 from monotone.laws.scalar import ScalarLaw, batch_laws
 from monotone.operators.spaces import dot
@@ -299,13 +299,29 @@ class BandedInclusion:
                 self._chain = node_tables(batches, [tables[k] for k in range(len(batches))], n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
+                self._chain_c = lam * w              # the laws' weights of the chain method
+                self._chain_fact = None
             self._setup_special(group_keys)
             runs = self._resolvent_runs(group_keys)
             self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
+            if self._pwl is None and not any(gm > 0 and key not in self._special_keys
+                                             for (_, _, _, _, gm), key in zip(self.groups, group_keys)):
+                mu = np.empty(n)                 # too many runs: one table per entry at its own μ
+                for sel, _, _, m_, _ in self.groups:
+                    mu[sel] = m_
+                self._pwl = entry_resolvent_tables(batches, [tables[k] for k in range(len(batches))], mu, n)
         self._far = self._far_factor()
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
         self._sr = self.s * self._rows if self._rows is not None else np.empty(0)
+
+    def _chain_factor(self):
+        """The LDLᵀ of H (in y) for the chain method's comparison box over the whole chain, kept."""
+        if self._chain_fact is None:
+            piv, mul = np.empty(self.n), np.empty(self.n)
+            self._k.ldl_factor(self._bands_y[0], self._bands_y[1], piv, mul)
+            self._chain_fact = (piv, mul)
+        return self._chain_fact
 
     def _tables(self, laws, by_id) -> dict | None:
         """The piecewise-linear tables of the law groups (:func:`monotone.solvers.banded.tables.law_table`), with the
@@ -596,7 +612,10 @@ class BandedInclusion:
         it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
         # the start provably far from the tolerance (crit >= far·‖R‖, :meth:`_far_factor`): its
         # certificate and local passes are skipped, the first Newton iteration comes at once
-        skip = self._far * nR > 2.0 * thr
+        # (a cold start with the exact chain method: its pass comes first, over any part -- the
+        # law-free start's residual is global, which Newton takes many iterations to localise)
+        chain_first = y0 is None and self._chain is not None
+        skip = self._far * nR > 2.0 * thr and not chain_first
         while True:
             skipped, skip = skip, False
             if skipped:
@@ -615,7 +634,7 @@ class BandedInclusion:
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
             if self.window is not None and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
-                loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0)
+                loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0 or chain_first)
                 if loc is not None:
                     u2, k2, nw = loc
                     wrounds += 1

@@ -176,19 +176,22 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     :func:`monotone.solvers.banded.chain.chain_solve`: first on the tube yw ± delta within the comparison box
     (short maps), then, if that result is not certified, on the box itself (always certified
     up to rounding); None if neither is."""
-    chain_box, chain_solve = inc._chain_mod.chain_box, inc._chain_mod.chain_solve
+    cm = inc._chain_mod
     node, off, tu, tlo, thi, tq, f0 = inc._chain
+    full = lo == 0 and hi == inc.n                 # the whole chain: its kept factorisation and weights
     d, e = inc._bands_y[0][lo:hi], inc._bands_y[1][lo:hi - 1]
-    c = inc.lam * inc.w[lo:hi]
+    c = inc._chain_c if full else inc._chain_c[lo:hi]
     bw = np.ascontiguousarray(bw)
-    Y = chain_box(d, e, bw, c, f0[lo:hi])
+    Y = cm.chain_box(d, e, bw, c, f0[lo:hi], inc._chain_factor() if full else None)
     y = np.empty(hi - lo)
     args = (d, e, bw, c, inc.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
     if delta > 0:
-        status, _ = chain_solve(*args, np.maximum(yw - delta, -Y), np.minimum(yw + delta, Y), y, CHAIN_STORE)
+        tlo_, thi_ = np.empty(hi - lo), np.empty(hi - lo)
+        cm.chain_tube(np.ascontiguousarray(yw), delta, Y, tlo_, thi_)
+        status, _ = cm.chain_solve(*args, tlo_, thi_, y, CHAIN_STORE)
         if status == 0:
             return y
-    status, _ = chain_solve(*args, -Y, Y, y, CHAIN_STORE)
+    status, _ = cm.chain_solve(*args, -Y, Y, y, CHAIN_STORE)
     return y if status == 0 else None
 
 def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.BandedInclusion":

@@ -16,7 +16,8 @@ import math
 
 import numpy as np
 
-__all__ = ["law_table", "law_tables", "entry_tables", "EntryTables", "node_tables", "resolvent_tables", "quantise_slopes"]
+__all__ = ["law_table", "law_tables", "entry_tables", "EntryTables", "node_tables", "resolvent_tables", "entry_resolvent_tables",
+           "quantise_slopes"]
 
 
 def law_table(law) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -196,6 +197,49 @@ def resolvent_tables(runs, tables, n: int):
         aoff[k + 1] = aoff[k] + pt[3].size
     return (np.asarray(cut, np.int64), off, _cat(parts, 0), _cat(parts, 1), _cat(parts, 2), _cat(parts, 3),
             _cat(parts, 4), aoff, np.asarray(kn, np.int64))
+
+
+def entry_resolvent_tables(groups, tables, mu: np.ndarray, n: int):
+    """The tables of :func:`monotone.solvers.banded.kernels.pwl_eval` with one table per entry, each
+    at the entry's own μ_i (``mu``, length n): one run over 0..n−1 however the entries' laws and μ
+    are interleaved (where :func:`resolvent_tables` would need more runs than it pays for).
+    ``groups`` and ``tables`` as :func:`law_tables` takes and gives them, covering 0..n−1.  Entries
+    with fewer kinks than the most are padded with kinks on their last piece (u_last + 1, + 2, ...:
+    points of the graph, so J is unchanged).  The same tuple as :func:`resolvent_tables`."""
+    per = []
+    for (law, idx), t in zip(groups, tables):
+        idx = np.asarray(idx)
+        if isinstance(t, EntryTables):
+            per.append((idx,) + tuple(np.asarray(a, float) for a in t))
+        elif isinstance(t, list):
+            if len({e[0].size for e in t}) != 1:
+                for i, e in zip(idx, t):
+                    per.append((np.array([i]),) + tuple(np.asarray(a, float)[None, :] for a in e))
+            else:
+                per.append((idx,) + tuple(np.stack([np.asarray(e[k], float) for e in t]) for k in range(4)))
+        else:
+            per.append((idx,) + tuple(np.broadcast_to(np.asarray(a, float), (idx.size, np.size(a))) for a in t))
+    K = max(p[1].shape[1] for p in per)
+    U, FLO, FHI, Q = np.empty((n, K)), np.empty((n, K)), np.empty((n, K)), np.empty((n, K + 1))
+    seen = np.zeros(n, bool)
+    for idx, u, flo, fhi, q in per:
+        k = u.shape[1]
+        U[idx, :k], FLO[idx, :k], FHI[idx, :k], Q[idx, :k + 1] = u, flo, fhi, q
+        if k < K:                                        # pad along the last piece
+            step = np.arange(1, K - k + 1, dtype=float)
+            U[idx, k:] = u[:, -1:] + step
+            FLO[idx, k:] = fhi[:, -1:] + q[:, -1:] * step
+            FHI[idx, k:] = FLO[idx, k:]
+            Q[idx, k + 1:] = q[:, -1:]
+        seen[idx] = True
+    if not seen.all():
+        return None
+    m = np.asarray(mu, float)[:, None]
+    a = 1.0 / (1.0 + m * Q)
+    return (np.array([0, n], np.int64), np.array([0, n * K], np.int64), np.ascontiguousarray(U.ravel()),
+            np.ascontiguousarray((U + m * FLO).ravel()), np.ascontiguousarray((U + m * FHI).ravel()),
+            np.ascontiguousarray(a.ravel()), np.ascontiguousarray(quantise_slopes(a).ravel()),
+            np.array([0, n * (K + 1)], np.int64), np.array([K], np.int64))
 
 
 def _resolvent_part(t, mu):
