@@ -1,0 +1,121 @@
+"""The random two-block resolvent of issue 25 (the bench's ``twoblock_random``) is exact: per-entry
+resolvent tables (laws and metrics interleaved entry by entry) against the laws' own resolvents,
+the cold start's chain-first solve against an independent solve (clarabel, or Newton without local
+passes) to the inclusion residual 1e-10, and firm nonexpansiveness."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import monotone as mt
+from monotone.checks import check_firmly_nonexpansive
+from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero
+from monotone.solvers import resolve_sum
+from monotone.solvers.banded import BandedInclusion, BandedResolvent
+
+POOL = [Coulomb(0.3), Coulomb(0.5, 0.1), Coulomb(0.5, 0.2), DeadZone(0.4, 1.5), Saturation(0.7, 2.0),
+        Relay(-0.5, 0.8), Zero()]
+
+
+def random_problem(seed: int, n: int, wlo: float, whi: float, kinds: list[int]):
+    """issue 25's random two-block problem (bench: drill.bench.banded_figures.random_twoblock) with
+    weights and couplings uniform in [wlo, whi] and the laws drawn per entry from POOL[kinds]."""
+    rng = np.random.default_rng(seed)
+    n2 = (n - 1) // 2
+    n1 = n - n2
+    w1, w2 = rng.uniform(wlo, whi, n1), rng.uniform(wlo, whi, n2)
+    a, b = rng.uniform(wlo, whi, n2), rng.uniform(wlo, whi, n2)
+    M12 = sp.diags([-a, b], [0, -1], shape=(n1, n2)).tocsr()
+    M21 = -(sp.diags(1.0 / w2) @ M12.T @ sp.diags(w1)).tocsr()
+    X1, X2 = mt.Space(w1), mt.Space(w2)
+    X = mt.ProductSpace(X1, X2)
+    D = mt.Linear(X, sp.bmat([[None, M12], [M21, None]]).tocsr())
+    laws = [POOL[kinds[int(k)]] for k in rng.integers(0, len(kinds), n2)]
+    B = mt.Product(mt.Zero(X1), mt.Nemytskii(X2, laws))
+    return X, D, B, laws, rng
+
+
+def inclusion_distance(D, B, x, y, lam):
+    """dist((x − y)/λ − D y, B(y)) relative to the size of the terms it is the difference of
+    (max |x|/λ and max |D||y|: with weights and couplings over two decades H is ill-conditioned and
+    rounding in y shows in D y at that size)."""
+    v = (x - y) / lam - D.matrix @ y
+    return B.image(y).distance(v) / (1.0 + np.max(np.abs(x)) / lam + np.max(abs(D.matrix) @ np.abs(y)))
+
+
+@settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(40, 400), lam=st.floats(0.05, 5.0),
+       kinds=st.lists(st.integers(0, len(POOL) - 1), min_size=1, max_size=4, unique=True))
+def test_per_entry_tables_equal_the_laws_resolvents(seed, n, lam, kinds):
+    """Laws and metric groups interleaved entry by entry (more runs than resolvent_tables pays for):
+    T(u), R, ‖R‖ from the per-entry tables equal the laws' own resolvents (the numpy path of the
+    same inclusion) to rounding; the solves agree."""
+    rng = np.random.default_rng(seed)
+    laws = [POOL[kinds[int(k)]] for k in rng.integers(0, len(kinds), n)]
+    e = -rng.uniform(0.1, 10.0, n - 1)
+    rows = np.zeros(n)
+    rows[:-1] += np.abs(e)
+    rows[1:] += np.abs(e)
+    d = rows + rng.uniform(0.1, 10.0, n)
+    w, s = rng.uniform(0.1, 10.0, n), rng.uniform(0.5, 2.0, n)
+    inc = BandedInclusion([d, e], laws, w, lam, scale=s, window=None)
+    ref = BandedInclusion([d, e], laws, w, lam, scale=s, window=None)
+    ref._pwl = None
+    assert inc._pwl is not None
+    u = rng.standard_normal(n) * rng.choice([0.01, 1.0, 10.0])
+    bu = rng.standard_normal(n) * 3
+    z, p, R, nR = inc._eval(u, bu)
+    z0, p0, R0, n0 = ref._eval(u, bu)
+    scale = 1.0 + np.abs(z0).max()
+    assert np.allclose(z, z0, rtol=0, atol=1e-14 * scale)
+    assert np.allclose(p, p0, rtol=0, atol=1e-13 * scale)
+    assert nR == pytest.approx(n0, rel=1e-10, abs=1e-13 * scale)
+    b = rng.standard_normal(n) * rng.choice([0.1, 1.0, 5.0])
+    y, y0 = inc.solve(b).value, ref.solve(b).value
+    assert np.max(np.abs(y - y0)) <= 1e-9 * (1.0 + np.max(np.abs(b) / d))
+
+
+def test_interleaved_metrics_take_the_per_entry_tables():
+    """The bench's case (one Coulomb law, random weights: the metric groups interleave) uses the
+    compiled per-entry tables, not the laws' numpy resolvents."""
+    X, D, B, laws, rng = random_problem(100, 4001, 0.5, 2.0, [1])
+    br = BandedResolvent(D, B, 0.5)
+    runs = br.inc._resolvent_runs(list(range(len(br.inc.groups))))
+    assert runs is None                                # more than n/8 runs
+    assert br.inc._pwl is not None and br.inc._pwl[8][0] >= 1      # one run, one table per entry
+
+
+@settings(deadline=None, max_examples=30, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(3, 300), lam=st.floats(0.05, 5.0),
+       wide=st.booleans(), window=st.sampled_from(["auto", 4]),
+       kinds=st.lists(st.integers(0, len(POOL) - 2), min_size=1, max_size=4, unique=True))
+def test_random_twoblock_resolvent_against_independent_solves(seed, n, lam, wide, window, kinds):
+    """The cold start's chain-first solve (``window`` 4: the chain method from n ≈ 80 on): the
+    inclusion residual <= 1e-10, and the same solution as Newton without local passes and
+    (Coulomb laws: a conic program) clarabel + polish."""
+    X, D, B, laws, rng = random_problem(seed, n, 0.1 if wide else 0.5, 10.0 if wide else 2.0, kinds)
+    x = 2.0 * rng.standard_normal(X.dim) * rng.choice([0.1, 1.0, 10.0])
+    r = BandedResolvent(D, B, lam, window=window).solve(x)
+    y = r.value
+    assert inclusion_distance(D, B, x, y, lam) <= 1e-10
+    ref = BandedResolvent(D, B, lam, window=None, max_iter=2000).solve(x).value
+    nx = 1.0 + np.sqrt(X.inner(x, x))
+    d = y - ref
+    assert np.sqrt(X.inner(d, d)) <= 1e-9 * nx
+    if all(isinstance(l, Coulomb) for l in laws) and n <= 120:
+        cl = resolve_sum(D + B, x, lam, method="clarabel")
+        d = y - np.asarray(cl.value)
+        assert np.sqrt(X.inner(d, d)) <= 1e-8 * nx
+
+
+@settings(deadline=None, max_examples=10, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(3, 40), lam=st.floats(0.05, 5.0),
+       kinds=st.lists(st.integers(0, len(POOL) - 2), min_size=1, max_size=3, unique=True))
+def test_random_twoblock_resolvent_is_firmly_nonexpansive(seed, n, lam, kinds):
+    X, D, B, laws, rng = random_problem(seed, n, 0.1, 10.0, kinds)
+    S = D + B
+    assert S.resolve(2.0 * rng.standard_normal(X.dim), lam).method.startswith("banded")
+    res = check_firmly_nonexpansive(S, lam, n=12, scale=3.0, rng=seed, tol=1e-9)
+    assert res.passed, res
