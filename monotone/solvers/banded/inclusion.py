@@ -217,6 +217,7 @@ class BandedInclusion:
         self._hdinv = 1.0 / bands[0]
         self._hw_max = float(np.max(bands[0] / np.sqrt(w)))      # (units_free) y_ref ↦ the scale of ‖b‖_{W⁻¹}
         self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
+        auto = window == "auto"           # (a short chain: no local passes, the cold start's chain pass still)
         if window == "auto":
             window = min(green_halfwidth(bands[0], bands[1]), LOCAL_WINDOW_CAP) if len(bands) == 2 else None
         if window is not None and (int(window) != window or window < 1):
@@ -295,7 +296,7 @@ class BandedInclusion:
         tables = self._tables(laws, by_id) if self._k is not None else None
         self._chain = self._pwl = None
         if tables is not None:
-            if self.window is not None and not np.any(self._bands_y[1] > 0):
+            if (self.window is not None or auto) and not np.any(self._bands_y[1] > 0):
                 self._chain = node_tables(batches, [tables[k] for k in range(len(batches))], n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
@@ -632,7 +633,7 @@ class BandedInclusion:
                 j = int(np.flatnonzero(~np.isfinite(e))[0])
                 raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
-            if self.window is not None and wfail < 2 and not skipped:
+            if (self.window is not None or chain_first) and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
                 loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0 or chain_first)
                 if loc is not None:

@@ -75,7 +75,8 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False):
     windows).  Returns (u with the windows replaced, iterations, windows) or None when the
     residual is not local (the windows cover more than a quarter of the entries; with ``wide``
     and the exact chain method any part) or a window solve fails."""
-    w, n = inc.window, inc.n
+    n = inc.n
+    w = inc.window if inc.window is not None else n     # (no local passes: the cold start's pass covers all)
     limit = n if (wide and inc._chain is not None) else n // 4
     if inc._k is not None:
         if inc._idx is None:
