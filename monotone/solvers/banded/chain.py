@@ -22,7 +22,8 @@ with the pivots replaced by piecewise-linear maps; for F = 0 it is the Thomas al
 
 Keeping the maps short (exactly).  X_j is only ever evaluated at −e_j y_{j+1}, so it is needed only
 for y_{j+1} in a box [lo_{j+1}, hi_{j+1}] known to contain the solution; breakpoints outside the
-corresponding interval are dropped (the map is kept exact on the interval).  If the returned y
+corresponding interval are dropped (the map is kept exact on the interval; the interval's ends
+are no kinks and are not stored, the end slopes carry the map to them).  If the returned y
 lies in every box, it is the solution: on its box each M_j is exact, and M_j(y_j) ∋ −e_j y_{j+1}
 determines y_j uniquely (strong monotonicity).  The laws come as the tables of
 :func:`monotone.solvers.banded.tables.node_tables`.  :func:`chain_box` gives a rigorous box from the

@@ -75,7 +75,10 @@ principal block of H̃, so strongly convex) are solved exactly by the chain meth
 :mod:`monotone.solvers.banded.chain` where it applies (tridiagonal M-matrix H, piecewise-linear laws: dynamic
 programming along the window, no iteration), else by this method without windows, and the
 result is accepted only if it is a record (‖R‖ at most half the smallest so far), else
-discarded.  Accepted passes are records, so the convergence argument below is unchanged; each
+discarded.  A cold start (no ``y0``: the law-free solution, whose residual is global) with the
+chain method runs its pass first, over any part, before a Newton iteration (issue 25's random
+two-block resolvent: one chain pass instead of one Newton iteration and a chain pass; without
+the chain method 10-16 Newton iterations).  Accepted passes are records, so the convergence argument below is unchanged; each
 costs O(window) per inner iteration instead of O(N).  Why: in the Newton matrix a sticking row
 decouples, so a global iteration moves a stick/slip boundary by a bounded number of nodes; the
 passes do those many cheap iterations locally (measured on the benchmark string at 1e5 cells,
@@ -296,7 +299,7 @@ class BandedInclusion:
         tables = self._tables(laws, by_id) if self._k is not None else None
         self._chain = self._pwl = None
         if tables is not None:
-            if (self.window is not None or auto) and not np.any(self._bands_y[1] > 0):
+            if (self.window is not None or (auto and len(bands) == 2)) and not np.any(self._bands_y[1] > 0):
                 self._chain = node_tables(batches, [tables[k] for k in range(len(batches))], n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
@@ -320,7 +323,7 @@ class BandedInclusion:
         """The LDLᵀ of H (in y) for the chain method's comparison box over the whole chain, kept."""
         if self._chain_fact is None:
             piv, mul = np.empty(self.n), np.empty(self.n)
-            self._k.ldl_factor(self._bands_y[0], self._bands_y[1], piv, mul)
+            _kernels().ldl_factor(self._bands_y[0], self._bands_y[1], piv, mul)
             self._chain_fact = (piv, mul)
         return self._chain_fact
 
