@@ -561,6 +561,14 @@ class LayeredPlant(Plant):
         if status == lk.STATUS_NO_ROOT:
             return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
                                   t=t, solver="layered", status="MaxIterations")
+        if status in (lk.STATUS_BIT_INPUT, lk.STATUS_NODE_INPUT):
+            where = (f"the bit law {self.model.bit_friction!r}" if status == lk.STATUS_BIT_INPUT
+                     else "a node's distributed friction law")
+            return NonFiniteError(f"the input of the resolvent of {where} is not finite (NaN or inf) at t = {t:.6g}: "
+                                  f"the velocity reaching it from the layered plant's state; reduce dt or check the "
+                                  f"friction laws and the input", t=t,
+                                  component="bit resolvent input" if status == lk.STATUS_BIT_INPUT
+                                  else "node resolvent input", index=None)
         return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
                               f"torque); reduce dt or check the friction laws and the input", t=t,
                               component="energy", index=None)
@@ -652,8 +660,13 @@ class CharacteristicGridPlant(LayeredPlant):
                              "shear_modulus); use solver='layered' for a sectioned one")
         omega = secs[0][0] / math.sqrt(secs[0][2] / secs[0][1])
         if not TimeGrid.delay_of(grid.h, omega).exact:
+            why = ""
+            if grid.dt_requested != grid.h and TimeGrid.delay_of(grid.dt_requested, omega).exact:
+                why = (f" (dt = {grid.dt_requested:.6g} divides ω, but T = {grid.T:.6g} is not a multiple of it: "
+                       f"the step is T/n; choose T a multiple of dt)")
             raise ValueError(f"solver='characteristics' with distributed friction needs dt dividing ω = "
-                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got dt = {grid.h:.6g}")
+                             f"{omega:.6g} (characteristic grid ξ_j = j c dt); use dt = ω/m, got the step "
+                             f"{grid.h:.6g}{why}")
         super().__init__(model, grid, impedance=impedance, initial=initial)
         self.N = self.cells
 

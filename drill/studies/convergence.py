@@ -363,6 +363,10 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
     if quick:
         spec.T = min(spec.T, 2.0)
         spec.T = spec.dt0 * round(spec.T / spec.dt0)
+        if not spec.T > 0:
+            raise ValueError(f"numerics.dt = {spec.dt0:g}: --quick runs the horizon min(T, 2) = "
+                             f"{min(float(cfg.numerics['T']), 2.0):g} rounded to whole steps of dt, which is 0 steps; "
+                             f"dt must be at most {2 * min(float(cfg.numerics['T']), 2.0):g} (or run without --quick)")
     model = cfg.build_model()
     exact_ok = model.is_uniform and model.distributed_friction is None
     if spec.reference == "characteristics" and not exact_ok:
@@ -396,6 +400,16 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
                 cases.append({"case_id": f"{path}-{data}-{i}", "path": path, "data": data, "level": i,
                               "dt": dt, "cells": int(cells), "ref_kind": kind, "ref_dt": ref_dt,
                               "ref_cells": int(ref_cells), "config_json": cfg_json, "spec_json": spec_json})
+    if progress:    # what the study will run, before it runs (a fine [numerics] grid makes it long)
+        from drill._io import progress_message
+
+        refs = {(c["data"], c["ref_kind"], c["ref_dt"], c["ref_cells"]) for c in cases}
+        work = (sum(c["cells"] * spec.T / c["dt"] for c in cases)
+                + sum(rc * spec.T / rdt for _, kind, rdt, rc in refs if kind == "self"))
+        progress_message(f"converge: {len(cases)} runs ({L} levels x {len(spec.refine)} paths x {len(spec.data)} data) "
+                         f"and {len(refs)} references on T = {spec.T:g} from dt = {spec.dt0:g}, {spec.cells0} cells "
+                         f"(finest dt {dt_fine:g}, {cells_fine} cells; references to {max(c['ref_cells'] for c in cases)} "
+                         f"cells): about {work:.2g} cell-steps")
     os.makedirs(out, exist_ok=True)
     sw = run_sweep(_conv_case, cases, os.path.join(out, "convergence_cases.csv"), workers=workers, dask=dask,
                    resume=resume, overwrite=overwrite, progress=progress, label="converge")
@@ -424,8 +438,12 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
 
 
 def convergence_from_config(path: str, out: str, **kw) -> ConvergenceResult:
-    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file."""
-    return run_convergence(load_config(path), out, **kw)
+    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file (an ``[output]``
+    table with keys is refused: the study writes a fixed set of files)."""
+    cfg = load_config(path)
+    if cfg.output:
+        raise ValueError(f"[output] has keys ({', '.join(cfg.output)}) that drill converge does not read; remove the table")
+    return run_convergence(cfg, out, **kw)
 
 
 def _config_dict(cfg) -> dict:

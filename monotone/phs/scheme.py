@@ -38,7 +38,7 @@ import scipy.sparse as sp
 
 from monotone.solvers.banded import BandedInclusion
 from monotone.solvers.banded.matrices import bands_of
-from monotone.errors import NonFiniteError
+from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.evolution import Partition, Trajectory
 from monotone.operators import Space
 
@@ -47,7 +47,8 @@ from .kernels import CSR, BandedSPD, pack, step_finish, step_solve
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
 
-_EMPTY = np.zeros(0)
+_EMPTY, _EMPTY2, _EMPTY_I = np.zeros(0), np.zeros((0, 0)), np.zeros(0, np.int64)
+_ULP = np.finfo(float).eps
 
 
 class _Factor:
@@ -94,6 +95,8 @@ class _Factor:
                             f"(gamma={gam:.6g}): the step is uniquely solvable only if 1 - lam*gamma > 0 with "
                             f"lam = dt*c*(H^-1)_ii = {lam:.6g}, here {1.0 - lam * gam:.3g}; reduce dt")
                     self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(), lam)
+                elif all(l.monotone for l in laws):
+                    self.schur = (rel, Gam, Sinv, TwoPorts(Sinv, laws, h * d.W[rel]), None)
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
                                           tol=st.tol, rows=True, max_iter=st.max_iter, window=None, units_free=True)
@@ -106,11 +109,135 @@ class _Factor:
         K, KT, gy, gz = st._K, st._KT, st._gy_csc, st._gz_csc
         self.pack = pack([K.indptr, K.indices, KT.indptr, KT.indices, gz[0], gz[1], gy[0], gy[1], Sc.indptr, Sc.indices],
                          [K.data, KT.data, gz[2], gy[2], Sc.data, st.A_z, self.Az_t, st.A_y, fa, fb])
-        if self.schur is not None and self.schur[4] is not None:
-            self.one = (int(rel[0]), self.schur[1], float(Sinv[0, 0]), self.schur[3], self.schur[4],
-                        float(h * d.W[rel[0]]))
+        self.one = None
+        if self.schur is not None:
+            self.gmat = np.ascontiguousarray(self.schur[1].reshape(st.A_y.size, -1))   # H⁻¹E_I, (n, |I|)
+            self.irel = np.asarray(rel, np.int64)
+            if self.schur[4] is not None:
+                self.one = (int(rel[0]), float(Sinv[0, 0]), self.schur[3], self.schur[4], float(h * d.W[rel[0]]))
+
+
+class TwoPorts:
+    r"""The inclusion of two port relations after the Schur complement, M y + Λ F(y) ∋ c (M the
+    SPD 2 × 2 inverse of (H⁻¹)_II, Λ = h W_I, F = (F₁, F₂) monotone scalar laws), solved exactly
+    by nesting their float resolvents.  For fixed y₂ the first row gives
+    y₁(y₂) = J_{(λ₁/M₁₁)F₁}((c₁ − M₁₂y₂)/M₁₁); the second is then 0 ∈ ψ(y₂) + λ₂F₂(y₂) with
+    ψ(y₂) = M₁₂y₁(y₂) + M₂₂y₂ − c₂ continuous, with slopes in [M₂₂(1 − ρ), M₂₂],
+    ρ = M₁₂²/(M₁₁M₂₂) < 1.  Its solution is the root of
+
+        r(y₂) = y₂ − J_{(λ₂/M₂₂)F₂}(y₂ − ψ(y₂)/M₂₂),
+
+    a function with slopes in [1 − ρ, 1] (the inner map has slopes in [0, ρ]): strictly increasing, so
+    one root, bracketed from any point y by [y − r/(1 − ρ), y − r] (r > 0; mirrored for r < 0)
+    and found by secant steps kept inside the bracket (bisection otherwise) until the bracket is
+    a few ulps wide or |r| is at its rounding level; for piecewise-linear laws the secant through
+    the guess and its slope-1 bound is exact on the root's piece (three evaluations).
+    ``solve(c, y0)`` -> (y, evaluations of r)."""
+
+    MAX_EVAL = 200
+
+    def __init__(self, M: np.ndarray, laws, lam: np.ndarray):
+        self.M11, self.M12, self.M22 = float(M[0, 0]), float(0.5 * (M[0, 1] + M[1, 0])), float(M[1, 1])
+        self.rho = self.M12 * self.M12 / (self.M11 * self.M22)
+        if not (self.M11 > 0 and self.M22 > 0 and self.rho < 1.0):
+            raise ValueError("the two ports' Schur complement is not positive definite")
+        self.J1, self.J2 = laws[0].scalar_resolver(), laws[1].scalar_resolver()
+        self.l1, self.l2 = float(lam[0]) / self.M11, float(lam[1]) / self.M22
+
+    def _r(self, y2: float, c1: float, c2: float) -> tuple[float, float, float]:
+        """(r(y₂), p₂ = J₂(inner argument) (= y₂ − r), the rounding scale of r: 4 ulps of
+        |y₂| + |inner argument|)."""
+        y1 = self.J1((c1 - self.M12 * y2) / self.M11, self.l1)
+        arg = y2 - (self.M12 * y1 + self.M22 * y2 - c2) / self.M22
+        p2 = self.J2(arg, self.l2)
+        return y2 - p2, p2, 4.0 * _ULP * (abs(y2) + abs(arg))
+
+    def _point(self, p2: float, c1: float) -> np.ndarray:
+        """The solution from the accepted p₂: (y₁(p₂), p₂) — the resolvents' values, so that an
+        entry on a kink of its law (a sticking damper, a closed valve) is exactly on it."""
+        return np.array([self.J1((c1 - self.M12 * p2) / self.M11, self.l1), p2])
+
+    def solve(self, c, y0) -> tuple[np.ndarray, int]:
+        """(y, evaluations of r) for the right-hand side c, from the guess y0 (its second entry)."""
+        c1, c2 = float(c[0]), float(c[1])
+        y = float(y0[1])
+        if not math.isfinite(y):
+            y = 0.0
+        r, y1, eps = self._r(y, c1, c2)
+        n = 1
+        if abs(r) <= eps:
+            return self._point(y1, c1), n
+        # the root lies in [y − r g, y − r] (r > 0) or [y − r, y − r g] (r < 0), g = 1/(1 − ρ);
+        # y − r is the bound on the root's side of slope 1: its r has the sign of r (or is 0)
+        g = 1.0 / (1.0 - self.rho)
+        far = y - r * g
+        pad = 8.0 * _ULP * (abs(y) + abs(r) * g)
+        x1 = y - r
+        r1, y11, eps1 = self._r(x1, c1, c2)
+        n += 1
+        if abs(r1) <= eps1:
+            return self._point(y11, c1), n
+        if (r1 > 0.0) == (r > 0.0):
+            # secant through (y, r), (x1, r1): exact on one linear piece; kept inside the bracket
+            t = x1 - r1 * (x1 - y) / (r1 - r) if r1 != r else far
+            lo, hi = (far - pad, x1) if r > 0 else (x1, far + pad)
+            if not (lo < t < hi):
+                t = far
+            near, rn = x1, r1
+        else:                                             # (rounding put x1 past the root)
+            t, near, rn = x1, y, r
+        rt, y1t, epst = self._r(t, c1, c2)
+        n += 1
+        if abs(rt) <= epst:
+            return self._point(y1t, c1), n
+        # a bracket [a, b] with r(a) < 0 < r(b), then regula falsi (Illinois) to rounding
+        if (rt > 0.0) == (rn > 0.0):
+            a_, b_ = (far - pad, far + pad)
+            x, rx, y1x, _ = (a_, *self._r(a_, c1, c2)) if rn > 0 else (b_, *self._r(b_, c1, c2))
+            n += 1
+            pts = [(t, rt, y1t), (x, rx, y1x)]
         else:
-            self.one = None
+            pts = [(t, rt, y1t), (near, rn, self._r(near, c1, c2)[1])]
+            n += 1
+        neg = [p for p in pts if p[1] < 0.0]
+        pos = [p for p in pts if p[1] > 0.0]
+        while not (neg and pos):                          # widen until the signs differ (rounding only)
+            w = 2.0 * (abs(r) * g + pad)
+            a_ = min(p[0] for p in pts) - w
+            b_ = max(p[0] for p in pts) + w
+            for x in (a_, b_):
+                rx, y1x, _ = self._r(x, c1, c2)
+                pts.append((x, rx, y1x))
+                n += 1
+            neg = [p for p in pts if p[1] < 0.0]
+            pos = [p for p in pts if p[1] > 0.0]
+            if n > self.MAX_EVAL:
+                raise ConvergenceError("two port relations: no bracket of the Schur inclusion's root")
+        a, ra, y1a = max(neg, key=lambda p: p[0])
+        b, rb, y1b = min(pos, key=lambda p: p[0])
+        side = 0
+        while n < self.MAX_EVAL:
+            if b - a <= 4.0 * _ULP * max(abs(a), abs(b)):
+                return self._point(self._r(0.5 * (a + b), c1, c2)[1], c1), n + 1
+            t = b - rb * (b - a) / (rb - ra)
+            if not (a < t < b):
+                t = 0.5 * (a + b)
+            rt, y1t, epst = self._r(t, c1, c2)
+            n += 1
+            if abs(rt) <= epst:
+                return self._point(y1t, c1), n
+            if rt < 0.0:
+                a, ra = t, rt
+                if side == -1:
+                    rb *= 0.5
+                side = -1
+            else:
+                b, rb = t, rt
+                if side == 1:
+                    ra *= 0.5
+                side = 1
+        raise ConvergenceError(f"two port relations: the Schur inclusion's root not found to rounding in "
+                               f"{self.MAX_EVAL} evaluations (bracket [{a:.17g}, {b:.17g}])")
 
 
 @dataclass
@@ -213,10 +340,12 @@ class PHSTrajectory(Trajectory):
 class PHSStepper:
     """The θ-scheme (module docstring) of a :class:`StaggeredPHS`.
 
-    ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test: the
-    drill stepper's velocity tolerance), ``max_iter`` its cap.  ``solver``: "auto" — relations at
-    one or two entries (port relations only) by the Schur complement onto them after one banded
-    Cholesky solve (one relation: its scalar resolvent, exact; two: a 2 × 2 banded inclusion),
+    ``theta`` in [½, 1]; ``tol`` the banded engine's row tolerance (its ``rows=True`` test with
+    ``units_free=True``: max_j |residual_j|/H_jj <= tol · max(max_j |r_j|/H_jj, max_j |y_start,j|),
+    the same iterations in any consistent units), ``max_iter`` its cap.  ``solver``: "auto" —
+    relations at one or two entries (port relations only) by the Schur complement onto them after
+    one compiled banded LDLᵀ solve (one relation: its scalar resolvent, exact; two monotone ones:
+    :class:`TwoPorts`, exact; two with a non-monotone law: a 2 × 2 banded inclusion),
     more (distributed relations) by :class:`monotone.solvers.banded.BandedInclusion` on the whole kept
     class; "banded": always the latter (a cross-check).  ``impedance``: κ >= 0 per input for the
     feedback u = κ z + v (:meth:`step_feedback`; the drill string's top impedance), else 0."""
@@ -308,7 +437,7 @@ class PHSStepper:
         zeta, r, y = np.empty(z0.size), np.empty(ny), np.empty(ny)
         il, I, xl, X = F.pack
         step_solve(il, I, xl, X, F.p, z0, y0, w, h, th, zeta, r, y)
-        gcol, c, irel, yrel = _EMPTY, 0.0, 0, 0.0
+        gmat, cvec, irel, yrel = _EMPTY2, _EMPTY, _EMPTY_I, _EMPTY
         its = 0
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
@@ -318,22 +447,25 @@ class PHSStepper:
         else:
             f = np.zeros(ny)
             if F.one is not None:              # one relation: the scalar resolvent, exact
-                irel, gcol, s00, solver, lam, hW = F.one
-                a = y.item(irel)
-                yrel = solver(a, lam)
-                c = s00 * (a - yrel)           # h W_i f_i
-                f[irel] = c / hW
+                i, s00, solver, lam, hW = F.one
+                a = y.item(i)
+                yi = solver(a, lam)
+                c = s00 * (a - yi)             # h W_i f_i
+                f[i] = c / hW
+                gmat, cvec, irel, yrel = F.gmat, np.array([c]), F.irel, np.array([yi])
             elif F.schur is not None:
                 rel, Gam, Sinv, solver, _ = F.schur
                 a = y[rel]
-                res = solver.solve(Sinv @ a, y0=y0[rel])
-                yi, its = np.asarray(res.value, float), int(res.iterations)
-                hWf = Sinv @ (a - yi)          # h W_I f_I
-                y = y - Gam @ hWf
-                y[rel] = yi
-                f[rel] = hWf / (h * self.disc.W[rel])
+                if isinstance(solver, TwoPorts):
+                    yrel, its = solver.solve(Sinv @ a, y0[rel])
+                else:
+                    res = solver.solve(Sinv @ a, y0=y0[rel])
+                    yrel, its = np.ascontiguousarray(res.value, dtype=float), int(res.iterations)
+                cvec = Sinv @ (a - yrel)       # h W_I f_I
+                f[rel] = cvec / (h * self.disc.W[rel])
+                gmat, irel = F.gmat, F.irel
         out = np.empty(y_old.size)
-        acc = step_finish(il, I, xl, X, zeta, y, y0, th, h, gcol, c, irel, yrel, out, iy.start, iz.start)
+        acc = step_finish(il, I, xl, X, zeta, y, y0, th, h, gmat, cvec, irel, yrel, out, iy.start, iz.start)
         if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")
