@@ -14,7 +14,7 @@ from monotone.errors import ConvergenceError
 from monotone.laws.scalar import ScalarLaw
 
 __all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
-           "CHAIN_STORE", "CHAIN_TUBE", "SPECIAL_SWEEPS"]
+           "CHAIN_STORE", "CHAIN_TUBE", "CHAIN_FIRST_STORE", "SPECIAL_SWEEPS"]
 
 _EPS = np.finfo(float).eps
 
@@ -28,6 +28,10 @@ when the iterate is already close, and the result counts only if certified (insi
 otherwise the box itself.  Measured over the 2000-step benchmark run at 1e5 cells, two steppers
 stepped alternately in one process (paired CPU ratios against 1e4): 1e3 1.18, 1e5 0.90, 3e5 0.92,
 1e6 0.97; the box alone (0) took 13-59 ms per dumped worst step where 1e4 took 11-30 ms."""
+CHAIN_FIRST_STORE = 4
+"""Most breakpoints per entry the chain method of a cold start's first pass may store (issue 25's
+random two-block problem stores ~1.2 per entry; the drill benchmark string at 1e5 cells and
+Δt = 1e-3 needs more than 40 from the law-free start, where one Newton iteration first is cheaper)."""
 SPECIAL_SWEEPS = 30
 """Most block Gauss–Seidel sweeps of a local pass with special entries (:func:`chain_special`)."""
 
@@ -67,14 +71,17 @@ def law_hooks(law: ScalarLaw):
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
 
 
-def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False):
+def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
     """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
     ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
     cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
     of the form (R), strongly convex: a principal block of H̃; solved by this class without
     windows).  Returns (u with the windows replaced, iterations, windows) or None when the
     residual is not local (the windows cover more than a quarter of the entries; with ``wide``
-    and the exact chain method any part) or a window solve fails."""
+    and the exact chain method any part) or a window solve fails.  ``first``: a cold start's pass
+    before any Newton iteration -- the chain method only, with at most :data:`CHAIN_FIRST_STORE`
+    breakpoints per entry (where the chain's maps grow longer, e.g. a weakly dominant H, Newton
+    first is cheaper), else None."""
     n = inc.n
     w = inc.window if inc.window is not None else n     # (no local passes: the cold start's pass covers all)
     limit = n if (wide and inc._chain is not None) else n // 4
@@ -111,11 +118,14 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False):
         yw = u2[lo:hi] / s[lo:hi]
         if inc._chain is not None:
             rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * inc._hdinv[lo:hi]))
-            yc = chain_special(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax)
+            yc = chain_special(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax,
+                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE)
             if yc is not None:
                 u2[lo:hi] = s[lo:hi] * yc
                 iters += 1
                 continue
+        if first:
+            return None
         sub = restrict(inc, lo, hi, 4 * cap)
         try:
             r = sub.solve(bw, y0=yw)
@@ -126,7 +136,7 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False):
     return u2, iters, len(wins)
 
 
-def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
+def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE):
     """The restricted problem on lo..hi−1 by the chain method (:meth:`_chain_window`); with
     special entries in the window (module docstring, "Special entries") by block Gauss–Seidel:
     the tabled segments between them by the chain method with the special entries held fixed,
@@ -136,7 +146,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
     sp = inc._spec_idx
     a, b = np.searchsorted(sp, lo), np.searchsorted(sp, hi)
     if a == b:
-        return chain_window(inc, lo, hi, bw, yw, delta)
+        return chain_window(inc, lo, hi, bw, yw, delta, store)
     loc = sp[a:b] - lo                                  # the special entries of the window
     m = hi - lo
     cuts = np.concatenate([[-1], loc, [m]])
@@ -152,7 +162,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
                 rhs[0] -= e[sa - 1] * y[sa - 1]
             if sb < m:
                 rhs[-1] -= e[sb - 1] * y[sb]
-            ys = chain_window(inc, lo + sa, lo + sb, rhs, y[sa:sb], delta)
+            ys = chain_window(inc, lo + sa, lo + sb, rhs, y[sa:sb], delta, store)
             if ys is None:
                 return None
             y[sa:sb] = ys
@@ -172,7 +182,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
             break
     return y
 
-def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float):
+def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE):
     """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
     :func:`monotone.solvers.banded.chain.chain_solve`: first on the tube yw ± delta within the comparison box
     (short maps), then, if that result is not certified, on the box itself (always certified
@@ -189,10 +199,12 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     if delta > 0:
         tlo_, thi_ = np.empty(hi - lo), np.empty(hi - lo)
         cm.chain_tube(np.ascontiguousarray(yw), delta, Y, tlo_, thi_)
-        status, _ = cm.chain_solve(*args, tlo_, thi_, y, CHAIN_STORE)
+        status, _ = cm.chain_solve(*args, tlo_, thi_, y, store)
         if status == 0:
             return y
-    status, _ = cm.chain_solve(*args, -Y, Y, y, CHAIN_STORE)
+        if status == 3:
+            return None      # (the box holds the tube: its exact maps have at least as many kinks)
+    status, _ = cm.chain_solve(*args, -Y, Y, y, store)
     return y if status == 0 else None
 
 def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.BandedInclusion":
@@ -220,6 +232,7 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
     sub._idx = None
     sub._sinv = inc._sinv[sl]
     sub._far = 0.0                                # (no skipping in the restricted problems)
+    sub._as = None                                # (no active-set start in the restricted problems)
     sub._units_free = inc._units_free
     sub._hw_max = float(np.max(sub._bands_y[0] / np.sqrt(sub.w)))
 
