@@ -75,7 +75,10 @@ principal block of H̃, so strongly convex) are solved exactly by the chain meth
 :mod:`monotone.solvers.banded.chain` where it applies (tridiagonal M-matrix H, piecewise-linear laws: dynamic
 programming along the window, no iteration), else by this method without windows, and the
 result is accepted only if it is a record (‖R‖ at most half the smallest so far), else
-discarded.  Accepted passes are records, so the convergence argument below is unchanged; each
+discarded.  A cold start (no ``y0``: the law-free solution, whose residual is global) with the
+chain method runs its pass first, over any part, before a Newton iteration (issue 25's random
+two-block resolvent: one chain pass instead of one Newton iteration and a chain pass; without
+the chain method 10-16 Newton iterations).  Accepted passes are records, so the convergence argument below is unchanged; each
 costs O(window) per inner iteration instead of O(N).  Why: in the Newton matrix a sticking row
 decouples, so a global iteration moves a stick/slip boundary by a bounded number of nodes; the
 passes do those many cheap iterations locally (measured on the benchmark string at 1e5 cells,
@@ -140,7 +143,7 @@ from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks 
 from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.numbers import boolean, integer, real_array, real_number
-from .tables import entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
+from .tables import entry_resolvent_tables, entry_tables, law_table, node_tables, quantise_slopes, resolvent_tables
 from monotone.operators.resolvent import ResolventResult, check_lambda
 from monotone.laws.scalar import ScalarLaw, batch_laws
 from monotone.operators.spaces import dot
@@ -236,6 +239,7 @@ class BandedInclusion:
         self._hdinv = 1.0 / bands[0]
         self._hw_max = float(np.max(bands[0] / np.sqrt(w)))      # (units_free) y_ref ↦ the scale of ‖b‖_{W⁻¹}
         self._bands_y, self._laws, self._kw = bands, laws, dict(beta=beta, tol=tol)
+        auto = window == "auto"           # (a short chain: no local passes, the cold start's chain pass still)
         if window == "auto":
             window = min(green_halfwidth(bands[0], bands[1]), LOCAL_WINDOW_CAP) if len(bands) == 2 else None
         if window is not None and (int(window) != window or window < 1):
@@ -314,13 +318,21 @@ class BandedInclusion:
         tables = self._tables(laws, by_id) if self._k is not None else None
         self._chain = self._pwl = None
         if tables is not None:
-            if self.window is not None and not np.any(self._bands_y[1] > 0):
+            if (self.window is not None or (auto and len(bands) == 2)) and not np.any(self._bands_y[1] > 0):
                 self._chain = node_tables(batches, [tables[k] for k in range(len(batches))], n)
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
+                self._chain_c = lam * w              # the laws' weights of the chain method
+                self._chain_fact = None
             self._setup_special(group_keys)
             runs = self._resolvent_runs(group_keys)
             self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
+            if self._pwl is None and not any(gm > 0 and key not in self._special_keys
+                                             for (_, _, _, _, gm), key in zip(self.groups, group_keys)):
+                mu = np.empty(n)                 # too many runs: one table per entry at its own μ
+                for sel, _, _, m_, _ in self.groups:
+                    mu[sel] = m_
+                self._pwl = entry_resolvent_tables(batches, [tables[k] for k in range(len(batches))], mu, n)
         self._far = self._far_factor()
         # the certificate's constants: A's diagonal Γ⁻¹ − diag H̃, s²/w and s/H_jj (rows test)
         self._A0, self._cw = self.Ginv - self.Ht0, self.s * self.s * self._winv
@@ -329,6 +341,14 @@ class BandedInclusion:
         if boolean("active_set", active_set):
             from . import activeset           # compiled (or loaded from numba's cache) here, not in a step
             self._as = activeset.setup(self, batches, tables)
+
+    def _chain_factor(self):
+        """The LDLᵀ of H (in y) for the chain method's comparison box over the whole chain, kept."""
+        if self._chain_fact is None:
+            piv, mul = np.empty(self.n), np.empty(self.n)
+            _kernels().ldl_factor(self._bands_y[0], self._bands_y[1], piv, mul)
+            self._chain_fact = (piv, mul)
+        return self._chain_fact
 
     def _tables(self, laws, by_id) -> dict | None:
         """The piecewise-linear tables of the law groups (:func:`monotone.solvers.banded.tables.law_table`), with the
@@ -650,7 +670,10 @@ class BandedInclusion:
         it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
         # the start provably far from the tolerance (crit >= far·‖R‖, :meth:`_far_factor`): its
         # certificate and local passes are skipped, the first Newton iteration comes at once
-        skip = self._far * nR > 2.0 * thr
+        # (a cold start with the exact chain method: its pass comes first, over any part -- the
+        # law-free start's residual is global, which Newton takes many iterations to localise)
+        chain_first = y0 is None and self._chain is not None
+        skip = self._far * nR > 2.0 * thr and not chain_first
         while True:
             skipped, skip = skip, False
             if skipped:
@@ -667,9 +690,10 @@ class BandedInclusion:
                 j = int(np.flatnonzero(~np.isfinite(e))[0])
                 raise NonFiniteError(f"banded semismooth Newton: non-finite residual at entry {j} (a law returned "
                                      f"NaN/inf)", step=0, t=math.nan, component=j, source="resolvent")
-            if self.window is not None and wfail < 2 and not skipped:
+            if (self.window is not None or chain_first) and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
-                loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0)
+                loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0 or chain_first,
+                                        first=chain_first and it == 0)
                 if loc is not None:
                     u2, k2, nw = loc
                     wrounds += 1
@@ -754,9 +778,9 @@ class BandedInclusion:
                                                     "fallbacks": 0, "selection": f, "window_rounds": wrounds,
                                                     "window_iterations": witers, "active_set_iterations": as_its})
 
-    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False):
+    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
         """One round of local passes (:func:`monotone.solvers.banded.local.window_pass`)."""
-        return _local.window_pass(self, u, b, e, thr_rows, cap, wide)
+        return _local.window_pass(self, u, b, e, thr_rows, cap, wide, first)
 
     def _resolvent_runs(self, group_keys):
         """The metric groups as contiguous runs (lo, hi, law key, μ) for
