@@ -51,20 +51,12 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from drill.studies import config, sweep
 
 
-#: the distribution that ships drill and monotone; its version (pyproject.toml) is the one home of
-#: ``drill.__version__``, ``monotone.__version__`` and ``drill --version``
-DISTRIBUTION = "drillfunnel"
-
-
 def _version() -> str:
-    """The installed version of the ``drillfunnel`` distribution ("0+unknown" when the sources
-    are run without being installed)."""
-    from importlib.metadata import PackageNotFoundError, version
+    """The installed version of the ``drillfunnel`` distribution, which ships drill and monotone:
+    ``monotone.__version__`` is its one home ("0+unknown" when the sources run uninstalled)."""
+    from monotone import __version__
 
-    try:
-        return version(DISTRIBUTION)
-    except PackageNotFoundError:
-        return "0+unknown"
+    return __version__
 
 
 def __getattr__(name: str) -> Any:

@@ -272,12 +272,7 @@ def provenance(config=None, **inputs) -> dict:
 
     import numpy as np
 
-    try:
-        import drill
-
-        version = drill.__version__
-    except Exception:   # noqa: BLE001 - provenance never stops a run  # pragma: no cover
-        version = "0+unknown"
+    from monotone import __version__ as version   # the distribution's version, its one home
     out = {"drill_version": version, "python": platform.python_version(), "numpy": np.__version__,
            "command": list(_COMMAND) if _COMMAND is not None else list(sys.argv),
            "cwd": os.getcwd(), "time_utc": _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())}

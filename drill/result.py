@@ -17,7 +17,7 @@ Results travel (issue 28): :meth:`SimulationResult.to_pandas` (the time series a
 :meth:`~SimulationResult.to_xarray` (an ``xarray.Dataset`` with coordinates t and, for the fields,
 ξ; the parameters as attributes; the ``xarray`` extra) and :meth:`~SimulationResult.to_netcdf` /
 :meth:`~SimulationResult.from_netcdf`, :meth:`~SimulationResult.save_npz` /
-:meth:`~SimulationResult.load_npz`, the stick-slip metrics of :mod:`drill.studies.metrics`
+:meth:`~SimulationResult.load_npz`, the stick-slip metrics of :mod:`drill.metrics`
 (:meth:`~SimulationResult.metrics`), and :meth:`~SimulationResult.plot`, which draws with
 :mod:`drill.plotting` (matplotlib imported only then: computing never imports it).
 """
@@ -217,11 +217,11 @@ class SimulationResult:
     # -- analysis and figures (delegating to their one home) -------------------------------------
     def metrics(self, *, t_from: float = 0.0, stick_tol: float | None = None, steady_tol: float = 0.05):
         """The stick-slip metrics of this run on the window t >= ``t_from``
-        (:func:`drill.studies.metrics.stickslip_metrics`, the one home of the metrics every study
+        (:func:`drill.metrics.stickslip_metrics`, the one home of the metrics every study
         reports): regime, stuck fraction, severity (max − min)/mean of y, limit-cycle period, mean
         bit speed, peak and RMS top torque, energy supplied ∫ −u z dt.  ``stick_tol`` defaults
         to the result's own (the bit sticks where |y| <= stick_tol)."""
-        from drill.studies.metrics import stickslip_metrics
+        from drill.metrics import stickslip_metrics
 
         return stickslip_metrics(self.t, self.y, self.z, self.u, t_from=t_from,
                                  stick_tol=self.stick_tol if stick_tol is None else stick_tol,

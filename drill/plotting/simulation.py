@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from drill.result import SimulationResult
 
 __all__ = ["plot_outputs", "plot_energy", "plot_field", "plot_closed_loop", "decimate", "agg_figure"]
 
@@ -62,8 +61,14 @@ def decimate(t, *series, columns: int = 1000):
     return (t[keep], *(y[keep] for y in ys))
 
 
-def _check(result) -> SimulationResult:
-    if not isinstance(result, SimulationResult):
+#: the fields every figure of this module reads from a :class:`~drill.result.SimulationResult`
+_FIELDS = ("t", "y", "z", "u", "params")
+
+
+def _check(result) -> "SimulationResult":
+    """``result`` itself when it carries a run's record (the fields of :data:`_FIELDS`); checked
+    by its fields, so that :mod:`drill.result` can draw through this module without a circle."""
+    if not all(hasattr(result, f) for f in _FIELDS) or not callable(getattr(result, "to_pandas", None)):
         raise ValueError(f"result must be a SimulationResult, got {type(result).__name__}")
     return result
 

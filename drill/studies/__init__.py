@@ -7,7 +7,7 @@ module gathers their public names:
 * :mod:`drill.studies.convergence` -- mesh-refinement convergence (Thm 3.4): :func:`run_convergence`,
   :class:`ExactSolution`, :func:`project_state`, :func:`exact_state`, :func:`energy_distance`;
 * :mod:`drill.studies.stickslip` -- stick-slip: :func:`stickslip_study`, :func:`creep_velocity`;
-* :mod:`drill.studies.metrics` -- the stick-slip metrics of every study: :func:`classify_regime`,
+* :mod:`drill.metrics` -- the stick-slip metrics of every study: :func:`classify_regime`,
   :func:`cycle_period`, :func:`severity`, :func:`stickslip_metrics`;
 * :mod:`drill.studies.verdict` -- whether a run failed (non-finite, left its funnel, past the bound
   its study states), one home for every study and command: :func:`run_verdict`, :class:`RunVerdict`;
@@ -27,7 +27,7 @@ from drill.studies.convergence import (ConvergenceResult, ConvergenceSpec, Exact
 from drill.studies.fieldscale import fieldscale_study
 from drill.studies.marching import RotaryDrive, march
 from drill.studies.reproduce import paper_report
-from drill.studies.metrics import StickSlipMetrics, classify_regime, cycle_period, severity, stickslip_metrics
+from drill.metrics import StickSlipMetrics, classify_regime, cycle_period, severity, stickslip_metrics
 from drill.studies.stickslip import StickSlipResult, creep_velocity, stickslip_study
 from drill.studies.verdict import RunVerdict, run_verdict
 

@@ -10,7 +10,7 @@ Z = I_p √(G_m ρ_m) = 296 N m s at the top; the PDE plant; the FC runs outside
 ``allow_nonuniform``).  Bit: Stribeck μ_s, μ_k = 0.6 μ_s, v_s (0.1 and 1 rad/s), small viscous part.
 
 Outputs (``out``): ``controllers_map.csv`` (one row per string × controller × target × μ_s with the
-metrics of :func:`drill.studies.metrics.stickslip_metrics` on the second half of the run),
+metrics of :func:`drill.metrics.stickslip_metrics` on the second half of the run),
 ``controllers_series.csv`` (bit speed and top torque of every controller at one case per string),
 ``controllers_metrics.md`` (the table), and the figures ``controllers_regimes_<string>.png``,
 ``controllers_series.png``.  The predicted boundary of the regime maps is the speed r* where the
@@ -121,7 +121,7 @@ def _case(p: dict) -> dict:
     SolverFailure, a funnel left, or a run past :func:`speed_bound`:
     :func:`drill.studies.verdict.run_verdict`) with its reason in ``note``."""
     from drill.errors import SolverFailure
-    from drill.studies.metrics import stickslip_metrics
+    from drill.metrics import stickslip_metrics
     from drill.studies.verdict import RunVerdict, run_verdict
 
     try:

@@ -14,7 +14,7 @@ import numpy as np
 
 from drill._io import atomic_write, dump_json, progress_bar, provenance, write_csv
 from drill.studies.config import load_config
-from drill.studies.metrics import cycle_period
+from drill.metrics import cycle_period
 from drill.studies.verdict import RunVerdict, run_verdict
 
 __all__ = ["FIELD_CONFIG", "SPEED_BOUND", "fieldscale_study", "field_sections_model", "sectioned_funnel_case",

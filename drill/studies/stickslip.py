@@ -2,7 +2,7 @@
 set-valued Coulomb against its regularisation (exact sticking against creep at
 :func:`creep_velocity`), limit cycles under the rotary drive (:class:`drill.studies.marching.RotaryDrive`)
 with velocity-weakening laws, and the regime map (sticking / stick-slip / pure slip,
-:func:`drill.studies.metrics.classify_regime`) over the rotary speed and the static friction level.
+:func:`drill.metrics.classify_regime`) over the rotary speed and the static friction level.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import numpy as np
 from drill._io import progress_bar, write_csv
 from drill.studies.config import Torque, build_friction, friction_parameters
 from drill.studies.marching import RotaryDrive, march
-from drill.studies.metrics import classify_regime, cycle_period
+from drill.metrics import classify_regime, cycle_period
 from drill.studies.sweep import run_sweep
 
 __all__ = ["creep_velocity", "StickSlipResult", "STICKSLIP", "stickslip_study"]
