@@ -95,8 +95,8 @@ def _bands(A: sp.csr_matrix, m: int, what: str) -> list[np.ndarray]:
 
 class TwoBlockElimination:
     r"""The elimination of the law-free block (:mod:`monotone.solvers.banded.inclusion`, (R)), the
-    one derivation of it that :class:`BandedResolvent` and drill's implicit step
-    (:class:`drill.numerics.stepper.StepFactor`) use.
+    one derivation of it that :class:`BandedResolvent` and the implicit step of a plant built on
+    this layer (the drill string's step factor) use.
 
     On X = X1 × X2 with diagonal weights W1, W2 let M = [[0, M12], [M21, M22]] (``M``: the matrix
     on X, ``I1``: the coordinates of X1) be skew on the coupling, W2 M21 = −(W1 M12)ᵀ, with W2 M22
