@@ -52,7 +52,10 @@ def test_active_set_step_equals_the_newton_path(name):
         sa, sb = a.step(s, s.t + h, u), b.step(s, s.t + h, u)
         vs = max(vs, float(np.max(np.abs(sb.v))))
         np.testing.assert_allclose(sa.v, sb.v, rtol=0, atol=1e-12 * vs)
-        assert np.isfinite(sa.fe)
+        # the friction selected (bit torque, node forces: f ∈ F(v)), from which the energies come
+        fs = torque * (1.0 + abs(sb.fe))
+        assert abs(sa.fe - sb.fe) <= 1e-11 * fs
+        np.testing.assert_allclose(sa.fd, sb.fd, rtol=0, atol=1e-11 * fs)
         s = sa
     assert a.newton_counts["fallback_steps"] == 0
 
