@@ -136,7 +136,7 @@ def sweep(d, e, b, state, k, dp, bp, ipiv, rho, u):
     """The twisted elimination towards entry k for the pattern ``state`` (its rows ``dp``, ``bp``:
     :func:`classify`): returns (P, B) of (S).  ``ipiv``/``rho``: the reciprocal pivots and
     transformed right-hand sides (ipiv = 0: pinned, its value set in ``u``).  The chains are
-    carried in registers (one division per entry)."""
+    carried in registers (one division per entry).  (NaN, NaN) if a pivot is not positive."""
     n = d.size
     free = False
     ip = 0.0
@@ -159,6 +159,8 @@ def sweep(d, e, b, state, k, dp, bp, ipiv, rho, u):
                 rj -= m * r
             else:
                 rj -= ej * up
+        if not p > 0.0:                     # (not for an SPD H: rounding only) the caller's Newton method
+            return np.nan, np.nan
         ip = 1.0 / p
         r = 0.0 if abs(rj) < _TINY else rj
         ipiv[j] = ip
@@ -191,6 +193,8 @@ def sweep(d, e, b, state, k, dp, bp, ipiv, rho, u):
                 rj -= m * r
             else:
                 rj -= ej * up
+        if not p > 0.0:                     # (not for an SPD H: rounding only) the caller's Newton method
+            return np.nan, np.nan
         ip = 1.0 / p
         r = 0.0 if abs(rj) < _TINY else rj
         ipiv[j] = ip
@@ -376,10 +380,15 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
     for it in range(1, cap + 1):
         un, f, res = inc._new(), inc._new(), inc._new()
         P, B = sweep(d, e, bu, state, k, dp, bp, piv, rho, un)
+        if not P > 0.0:
+            break                                   # a pivot not positive (rounding): the Newton method
         if sres is not None:
             # (S): P u_k + c_k F_k(u_k) ∋ B by the law's own scalar resolvent; P − c_kγ_k > 0
             # (module docstring of activeset), so the resolvent's step condition holds
-            uk = float(sres(B / P, ck / P))
+            try:
+                uk = float(sres(B / P, ck / P))
+            except ValueError:                      # P <= c_kγ_k by rounding: the Newton method decides
+                break
             fk = (B - P * uk) / ck
             lo, hi = law.bounds(np.array([uk]))         # the selection: the point of F_k(u_k) nearest
             fk = min(max(fk, float(lo[0])), float(hi[0]))
@@ -402,6 +411,8 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
             if m:
                 inc._as_local[0] += 1
                 inc._as_local[1] += m
+    if best is None:                                # no elimination completed: the start itself
+        return (u.copy() if u is y0 else u), None, None, it, False, None
     return best[1], best[2], best[3], it, False, best[4]
 
 def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
