@@ -43,15 +43,26 @@ and w⁺(ℓ) = 2y_k − w_in: the scheme of the characteristic-grid plant (:cla
 the one-section form of this solver, used by :mod:`drill.control.closed_loop`) (exact sticking; for a
 non-monotone law with defect γ the step condition J/h + ΓZ_m > γ).
 
-Distributed friction (first order, splitting as in the characteristic-grid plant): after each
-shift, at every interior node of a section v ← (I + (h/ρ_i) F_d(ξ, ·))⁻¹ v, one resolvent per
-node, w± ← w± − (v_old − v_new); at a joint the same with the lumped parameter
-λ = h(c_i + c_{i+1})/(Z_i + Z_{i+1}) (the mass and the length of the two half cells); none at
-the two end nodes (as in the one-section plant).  The nodes' laws are evaluated in groups (nodes
-sharing a law object; laws of one class merged into one law with array parameters).  A
-non-monotone law (``monotone = False``, F + γI monotone, e.g. :class:`drill.model.friction.Stribeck`)
-needs λγ < 1 at its node (:func:`check_node_steps`, the step's strong monotonicity); the numerical
-part below stays >= 0 and f·v >= 0 for a friction law, so the energy inequality holds.
+Distributed friction (first order, splitting): two passes per step, each with half the step's
+impulse.  The cell pass: after the shift, the packets P[j] and M[j + 1] crossed in cell (j, j + 1)
+at the half step; there v ← (I + (h/(2ρ_i)) F_d(ξ_{j+½}, ·))⁻¹ v, v = (P[j] + M[j + 1])/2, and both
+lose v_old − v_new.  Then the joints scatter, and the node pass: at every interior node of a section
+v ← (I + (h/(2ρ_i)) F_d(ξ_j, ·))⁻¹ v, w± ← w± − (v_old − v_new); at a joint the same with half the
+lumped parameter h(c_i + c_{i+1})/(Z_i + Z_{i+1}) (the mass and the length of the two half cells).
+The node pass alone would leave the characteristic grid's two (j + k) sublattices uncoupled (w⁺ at
+(j, k) comes from (j + 1, k − 1), w⁻ from (j − 1, k − 1): each sublattice is a complete solution, the
+two meet only at the rotor and the bit) and in stick-slip they drift apart, a speed profile zigzagging
+node to node (on Well B by up to the top drive's speed); the cell pass meets every w⁺ packet with the
+w⁻ packets of the other sublattice.  The friction's quadrature is the mean of the midpoint rule (cells)
+and the trapezoidal rule (nodes): the bit's half cell acts on the bit (after the bit law's step,
+y ← (I + λ_b Γ (c_m h/4) F_d(ℓ, ·))⁻¹ y, λ_b = 1/(J/h + ΓZ_m); exact for a free bit), the top's half
+cell is folded into cell 0 (λ = 3h/(4ρ_1); the rotor's step stays affine in the top input), so the
+friction impulse of a step is h ∫ F_d over the layered string for a uniform law, exactly.  The laws
+are evaluated in groups (nodes or cells sharing a law object; laws of one class merged into one law
+with array parameters).  A non-monotone law (``monotone = False``, F + γI monotone, e.g.
+:class:`drill.model.friction.Stribeck`) needs λγ < 1 at every node, cell and the bit's half cell
+(:func:`check_node_steps`, the step's strong monotonicity); the numerical part below stays >= 0 and
+f·v >= 0 for a friction law, so the energy inequality holds.
 
 Discrete energy (norm (3.3) of the packet state): a packet w on section i carries Z_i h w²/4,
 
@@ -59,8 +70,8 @@ Discrete energy (norm (3.3) of the packet state): a packet w on section i carrie
 
 (+ J_t z_k²/2 with a rotor); transport and scattering conserve it exactly, the top adds −h u_k z_k
 (the rotor's implicit Euler removes J_t (z_k − z_{k−1})²/2), the bit removes
-h y_k f_k/Γ (friction) and J(y_k − y_{k−1})²/(2Γ) (implicit Euler), a damped node its friction
-work and a numerical part Z h d²/2 (interior; h(Z_i + Z_{i+1}) d²/4 at a joint) >= 0.
+h y_k f_k/Γ (friction) and J(y_k − y_{k−1})²/(2Γ) (implicit Euler), each damped node and cell its
+friction work and a numerical part Z h d²/2 (interior; h(Z_i + Z_{i+1}) d²/4 at a joint) >= 0.
 
 Contents: :class:`LayeredString` (the step-by-step solver), :class:`LayeredPlant` (the same as a
 :class:`drill.numerics.plant.Plant`, registry name "layered": the open loop of ``drill.simulate``
@@ -175,7 +186,8 @@ def group_node_laws(laws: list[tuple[int, object]]) -> list[tuple[object, np.nda
     return [(law, nodes[ix]) for law, ix in batch_laws([l for _, l in laws])]
 
 
-def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, xi: np.ndarray) -> None:
+def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, xi: np.ndarray,
+                     what: str = "node") -> None:
     """The step condition of non-monotone distributed friction (F + γI monotone, ``gamma``).
 
     The node step v ↦ (I + λF)⁻¹ v (λ = h/ρ_i inside a section, the lumped h(c_i + c_{i+1})/(Z_i +
@@ -183,8 +195,8 @@ def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, 
     (1 − λγ) v + λ(F + γI)(v) is strongly monotone with modulus 1 − λγ when λγ < 1, so the equation
     has exactly one solution for every x (and the resolvent is 1/(1 − λγ)-Lipschitz); for λγ >= 1 a
     velocity-weakening law has several (λγ > 1) or none unique.  λ is proportional to h, so the
-    condition is h < h/(λ_j γ_j) at every node: ValueError naming dt, the first violating node
-    (index and ξ) and the largest admissible dt otherwise."""
+    condition is h < h/(λ_j γ_j) at every node: ValueError naming dt, the first violating ``what``
+    ("node", "cell" or "bit's half cell"; index and ξ) and the largest admissible dt otherwise."""
     from drill.model.friction import law_gamma
 
     worst, bad = math.inf, None
@@ -198,7 +210,7 @@ def check_node_steps(laws: list[tuple[int, object]], lam: np.ndarray, h: float, 
     if bad is not None:
         j, g = bad
         raise ValueError(f"dt = {h:g} violates the step condition λγ < 1 of the non-monotone distributed friction "
-                         f"at node {j} (ξ = {float(xi[j]):.6g}): λ = {lam[j]:.6g}, γ = {g:.6g}, λγ = {lam[j] * g:.6g}; "
+                         f"at {what} {j} (ξ = {float(xi[j]):.6g}): λ = {lam[j]:.6g}, γ = {g:.6g}, λγ = {lam[j] * g:.6g}; "
                          f"the node step v + λF(v) ∋ x is uniquely solvable only for dt < {worst:.6g} "
                          f"(the largest admissible dt)")
 
@@ -225,6 +237,54 @@ def _kernel_law(law, size: int):
         val = getattr(law, p)
         q[:, i] = val if isinstance(val, float) else np.broadcast_to(np.asarray(val, float), (size,))
     return np.full(size, kind, np.int64), q
+
+
+def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.ndarray) -> dict | None:
+    """The compiled pass's table of the groups ``fd`` [(law, indices, λ)] (indices into ``lam_all``,
+    ``wd_all``), or None when a law is not one the kernel carries: ``idx`` (the entries, the Coulomb block
+    first (``nc``), then Stribeck up to ``nsb``, LinearDrop up to ``nld``, the rising ramps after it), ``q``
+    (parameters and the constants of :func:`~drill.numerics.layered_kernels.stribeck_constants` /
+    :func:`~drill.numerics.layered_kernels.linear_drop_constants`; ``qT`` column-major), ``lam``, ``wd``,
+    ``warm``, ``dbuf``, ``runs`` (:func:`~drill.numerics.layered_kernels.pass_runs` over the packet index
+    ``packet[idx]`` of each entry).  Identity laws (no level, no viscous part) are left out (exactly: d = 0)."""
+    from drill.numerics import layered_kernels as lk
+
+    rows = [(ix, _kernel_law(law, ix.size)) for law, ix, _ in fd]
+    if not all(kq is not None for _, kq in rows):
+        return None
+    idx = np.concatenate([ix for ix, _ in rows]) if rows else np.zeros(0, np.int64)
+    kind = np.concatenate([kq[0] for _, kq in rows]) if rows else np.zeros(0, np.int64)
+    q = np.concatenate([kq[1] for _, kq in rows]) if rows else np.zeros((0, 4))
+    # a Stribeck node with μ_k = μ_s is Coulomb (level μ_s, its viscous part): the closed form
+    flat = (kind == lk.STRIBECK) & (q[:, 0] == q[:, 1])
+    kind[flat] = lk.COULOMB
+    q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
+    # a law with no level and no viscous part (Coulomb(0), Stribeck/LinearDrop(0, 0, ·)) is the identity
+    zero = np.where(kind == lk.COULOMB, (q[:, 0] == 0) & (q[:, 1] == 0),
+                    (q[:, 0] == 0) & (q[:, 1] == 0) & (q[:, 3] == 0))
+    kind[zero] = lk.NONE
+    keep = kind != lk.NONE                       # identity resolvents change nothing
+    idx, kind, q = idx[keep], kind[keep], q[keep]
+    q = np.concatenate([q, np.zeros((q.shape[0], 4))], axis=1)
+    kind[(kind == lk.LINEAR_DROP) & (q[:, 1] > q[:, 0])] = lk.LINEAR_RISE   # a rising ramp: the max of the roots
+    order = np.lexsort((idx, kind))              # the Coulomb, Stribeck, LinearDrop and rising blocks
+    idx, kind, q = idx[order], kind[order], np.ascontiguousarray(q[order])
+    lam = np.ascontiguousarray(lam_all[idx], float)
+    st = kind == lk.STRIBECK
+    if np.any(st):
+        qs = q[st]
+        lk.stribeck_constants(qs, lam[st])
+        q[st] = qs
+    ld = kind >= lk.LINEAR_DROP
+    if np.any(ld):
+        ql = q[ld]
+        lk.linear_drop_constants(ql, lam[ld])
+        q[ld] = ql
+    return {"idx": idx.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
+            "nsb": int(np.sum(kind <= lk.STRIBECK)), "nld": int(np.sum(kind <= lk.LINEAR_DROP)), "q": q, "lam": lam,
+            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((idx.size, 2)),
+            "qT": np.ascontiguousarray(q.T), "dbuf": np.zeros(idx.size),
+            "runs": lk.pass_runs(np.asarray(packet, np.int64)[idx], kind)}
 
 
 class LayeredString:
@@ -291,13 +351,16 @@ class LayeredString:
         self.Jt = float(getattr(model, "top_inertia", 0.0))
         self._Jt_h = self.Jt / h
         self.z = float(vv[0])
-        # damped points: interior nodes (λ = h/ρ_i) and the upper node of each joint (λ lumped, the
-        # lower node gets the same correction)
+        # the two friction passes of a step (module docstring, "Distributed friction"), each with half the
+        # step's impulse: the node pass at the interior nodes (λ = h/(2ρ_i)) and at the upper node of each
+        # joint (λ lumped, the lower node gets the same correction), the mid-cell pass on the packets that
+        # crossed in each cell (λ = h/(2ρ_i); the top's half cell folded into cell 0: 3h/(4ρ_1)); the bit's
+        # half cell on the bit (λ_b ΓΔξ_m/4)
         damped = np.ones(K, bool)
         damped[off] = False
         damped[off + N] = False
-        lam = h / rho[sec]
-        lam[self._e] = h * (c[:-1] + c[1:]) / (Zu + Zl)
+        lam = 0.5 * h / rho[sec]
+        lam[self._e] = 0.5 * h * (c[:-1] + c[1:]) / (Zu + Zl)
         damped[self._e] = True
         # friction work h·length·f·v_new = wd·d·v_new of a damped point; packet energy weights
         wd = np.where(damped, h * Z[sec], 0.0)
@@ -310,13 +373,32 @@ class LayeredString:
         self._wM, self._wP = wM * Z[sec] * h / 4.0, wP * Z[sec] * h / 4.0
         self.xi = xi                     # the original position of every node
         self._lam = lam
-        self._fd = []                    # (law, node indices, λ: a float when equal on them, else an array)
+        # the cells: packets P[j] and M[j + 1] crossed in cell (j, j + 1) during the step (after the shift)
+        cell = np.concatenate([off[i] + np.arange(N[i]) for i in range(m)]).astype(np.int64)
+        csec = np.repeat(np.arange(m), N)
+        self._cell_p, self._cell_m = cell, cell + 1
+        self.xi_cells = 0.5 * (xi[cell] + xi[cell + 1])
+        lam_c = 0.5 * h / rho[csec]
+        lam_c[0] *= 1.5                  # the top's half cell (the rotor's step stays affine in the input)
+        self._lam_cells, self._wd_cells = lam_c, h * Z[csec]
+        self._fd, self._fd_cells = [], []    # (law, indices, λ: a float when equal on them, else an array)
         self.node_laws = node_laws(model, xi, np.flatnonzero(damped))
-        if self.node_laws:
-            check_node_steps(self.node_laws, lam, h, xi)
-            for law, ix in group_node_laws(self.node_laws):
-                lm = lam[ix]
-                self._fd.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))
+        self.cell_laws = node_laws(model, self.xi_cells, np.arange(cell.size))
+        for laws, lm_all, target, pos, what in ((self.node_laws, lam, self._fd, xi, "node"),
+                                                (self.cell_laws, lam_c, self._fd_cells, self.xi_cells, "cell")):
+            if laws:
+                check_node_steps(laws, lm_all, h, pos, what)
+                for law, ix in group_node_laws(laws):
+                    lm = lm_all[ix]
+                    target.append((law, ix, float(lm[0]) if np.all(lm == lm[0]) else lm))
+        # the bit's half cell: J y' ∈ ... − Γ(Δξ_m/4) F_d(ℓ, y), one more resolvent after the bit law's
+        self._lam_b = 1.0 / (self.J / h + self._a_bit)
+        end = node_laws(model, xi, np.array([K - 1]))
+        self.bit_cell_law = end[0][1] if end else None
+        self._lam_bit_cell = self._lam_b * self.Gamma * c[-1] * h / 4.0
+        if self.bit_cell_law is not None:
+            check_node_steps(end, np.full(K, self._lam_bit_cell), h, xi, "the bit's half cell, node")
+            self._bit_cell_res = self.bit_cell_law.scalar_resolver()
         self._v_work, self._d_work = np.empty(self.P.size), np.empty(self.P.size)   # work vectors of _prepare
         self.k = 0
         self.work = 0.0                  # friction work of the last step (bit + distributed)
@@ -325,18 +407,28 @@ class LayeredString:
 
     # -- one step ----------------------------------------------------------------------------------
     def _prepare(self) -> None:
-        """Shift every invariant one node, scatter at the joints, damp (step k >= 1)."""
+        """Shift every invariant one node, damp in the cells, scatter at the joints, damp at the nodes
+        (step k >= 1)."""
         if self._prepared or self.k == 0:
             return
         P, M = self.P, self.M
         P[:-1] = P[1:]
         M[1:] = M[:-1]
+        work = 0.0
+        if self._fd_cells:                      # the packets that crossed in a cell: P[j], M[j + 1]
+            cp, cm = self._cell_p, self._cell_m
+            for law, ix, lam in self._fd_cells:
+                ip, im = cp[ix], cm[ix]
+                vi = 0.5 * (P[ip] + M[im])
+                d = vi - law.resolvent_batch(vi, lam)
+                P[ip] -= d
+                M[im] -= d
+                work += float(np.sum(self._wd_cells[ix] * (d * (vi - d))))
         e, s = self._e, self._s
         if e.size:
             a, b = M[e], P[s]
             P[e] = self._r * a + self._tup * b
             M[s] = self._tdown * a - self._r * b
-        self._work_fd = 0.0
         if self._fd:
             v, d = self._v_work, self._d_work
             np.add(P, M, out=v)
@@ -350,11 +442,12 @@ class LayeredString:
             P -= d
             M -= d
             np.subtract(v, d, out=v)
-            self._work_fd = float(np.dot(self._wd, d * v))
-            if not math.isfinite(self._work_fd):
-                raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
-                                     f"{self.k * self.dt:.6g} (the velocity or the friction law)",
-                                     t=self.k * self.dt, component="velocity v", index=None)
+            work += float(np.sum(self._wd * (d * v)))
+        if not math.isfinite(work):
+            raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
+                                 f"{self.k * self.dt:.6g} (the velocity or the friction law)",
+                                 t=self.k * self.dt, component="velocity v", index=None)
+        self._work_fd = work
         self._prepared = True
 
     def arriving_at_top(self) -> float:
@@ -400,9 +493,11 @@ class LayeredString:
             w_in = float(self.M[-1])
             a = self.J / self.dt + self._a_bit
             x = (self.J / self.dt * self.y + self._a_bit * w_in) / a
-            y = self._bit_res(x, 1.0 / a)
+            y = y1 = self._bit_res(x, 1.0 / a)
+            if self.bit_cell_law is not None:     # the bit's half cell (Lie splitting; exact for a free bit)
+                y = self._bit_cell_res(y1, self._lam_bit_cell)
             self.P[-1] = 2.0 * y - w_in
-            self.work = self.dt * y * (x - y) * a / self.Gamma + self._work_fd
+            self.work = self.dt * (y1 * (x - y1) + y * (y1 - y)) * a / self.Gamma + self._work_fd
             self.y = y
         self._prepared = False
         self.k += 1
@@ -411,55 +506,25 @@ class LayeredString:
     # -- the compiled loop (drill.numerics.layered_kernels) -----------------------------------------
     def kernel_tables(self) -> dict | None:
         """The arrays of the compiled loop (:mod:`drill.numerics.layered_kernels`), or None when a law
-        (bit or distributed) is not one the kernel carries (Zero, Coulomb + viscous, Stribeck, LinearDrop)."""
+        (bit or distributed) is not one the kernel carries (Zero, Coulomb + viscous, Stribeck, LinearDrop):
+        the node pass's table (``nodes``: P and M at the node, the joints' lower twins ``tw_m``, ``tw_s``),
+        the cell pass's (``cells``: P[j] and M[j + 1], the packets that crossed in cell j), the bit law's and the bit's
+        half cell's kind and parameters."""
         tab = getattr(self, "_kernel_tables", False)
         if tab is not False:
             return tab
-        from drill.numerics import layered_kernels as lk
-
         tab = None
         bit = _kernel_law(self.model.bit_friction, 1)
-        rows = [(ix, _kernel_law(law, ix.size)) for law, ix, _ in self._fd]
-        if bit is not None and all(kq is not None for _, kq in rows):
-            nodes = np.concatenate([ix for ix, _ in rows]) if rows else np.zeros(0, np.int64)
-            kind = np.concatenate([kq[0] for _, kq in rows]) if rows else np.zeros(0, np.int64)
-            q = np.concatenate([kq[1] for _, kq in rows]) if rows else np.zeros((0, 4))
-            # a Stribeck node with μ_k = μ_s is Coulomb (level μ_s, its viscous part): the closed form
-            flat = (kind == lk.STRIBECK) & (q[:, 0] == q[:, 1])
-            kind[flat] = lk.COULOMB
-            q[flat] = np.stack([q[flat, 0], q[flat, 3], np.zeros(int(flat.sum())), np.zeros(int(flat.sum()))], axis=1)
-            # a law with no level and no viscous part (Coulomb(0), Stribeck/LinearDrop(0, 0, ·)) is the identity
-            zero = np.where(kind == lk.COULOMB, (q[:, 0] == 0) & (q[:, 1] == 0),
-                            (q[:, 0] == 0) & (q[:, 1] == 0) & (q[:, 3] == 0))
-            kind[zero] = lk.NONE
-            keep = kind != lk.NONE                       # identity resolvents change nothing
-            nodes, kind, q = nodes[keep], kind[keep], q[keep]
-            order = np.lexsort((nodes, kind))             # the Coulomb, Stribeck and LinearDrop blocks
-            nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
-            q = np.concatenate([q, np.zeros((q.shape[0], 4))], axis=1)
-            st = kind == lk.STRIBECK
-            if np.any(st):
-                qs = q[st]
-                lk.stribeck_constants(qs, self._lam[nodes[st]])
-                q[st] = qs
-            ld = kind == lk.LINEAR_DROP
-            kind[ld & (q[:, 1] > q[:, 0])] = lk.LINEAR_RISE     # a rising ramp: the max of the pieces' roots
-            order = np.lexsort((nodes, kind))
-            nodes, kind, q = nodes[order], kind[order], np.ascontiguousarray(q[order])
-            ld = kind >= lk.LINEAR_DROP
-            if np.any(ld):
-                ql = q[ld]
-                lk.linear_drop_constants(ql, self._lam[nodes[ld]])
-                q[ld] = ql
-            pos = {int(j): i for i, j in enumerate(nodes)}
+        bcell = (np.zeros(1, np.int64), np.zeros((1, 4))) if self.bit_cell_law is None else \
+            _kernel_law(self.bit_cell_law, 1)
+        nodes = _law_table(self._fd, self._lam, self._wd, np.arange(self.P.size))
+        cells = _law_table(self._fd_cells, self._lam_cells, self._wd_cells, self._cell_p)
+        if bit is not None and bcell is not None and nodes is not None and cells is not None:
+            pos = {int(j): i for i, j in enumerate(nodes["idx"])}
             tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
-            tab = {"nodes": nodes.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
-                   "nsb": int(np.sum(kind <= lk.STRIBECK)), "nld": int(np.sum(kind <= lk.LINEAR_DROP)),
-                   "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
-                   "q": q, "lam": np.ascontiguousarray(self._lam[nodes], float),
-                   "wd": np.ascontiguousarray(self._wd[nodes]), "bkind": int(bit[0][0]),
-                   "bq": np.ascontiguousarray(bit[1][0]), "warm": np.zeros((nodes.size, 2)),
-                   "dbuf": np.zeros(nodes.size)}
+            tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
+                   "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0]), "ckind": int(bcell[0][0]),
+                   "cq": np.ascontiguousarray(bcell[1][0])}
         self._kernel_tables = tab
         return tab
 
@@ -485,11 +550,13 @@ class LayeredString:
             mode, vin, rr, ki, E, I, V = 1, empty, law.r, law.ki, law.e, law.I, law.v
         e, s_ = self._e, self._s
         k0 = self.k - 1                      # the last sample computed
-        status, k = lk.run(k0, int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, tab["nodes"],
-                           tab["nc"], tab["nsb"], tab["nld"], tab["tw_m"], tab["tw_s"], tab["q"], tab["lam"], tab["wd"], tab["warm"],
-                           tab["dbuf"], self._wM, self._wP, tab["bkind"], tab["bq"], self.J, self._a_bit, self.Gamma,
-                           self.Jt, self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state,
-                           Y, Z, U, ST, SU, DI, E, I, V)
+        nd, cl = tab["nodes"], tab["cells"]
+        status, k = lk.run(k0, int(n), self.dt, self.P, self.M, e, s_, self._r, self._tup, self._tdown, nd["runs"],
+                           nd["qT"], nd["lam"], nd["wd"], nd["warm"], tab["tw_m"], tab["tw_s"], nd["dbuf"], cl["runs"],
+                           cl["qT"], cl["lam"], cl["wd"], cl["warm"], cl["dbuf"], self._wM, self._wP, tab["bkind"],
+                           tab["bq"], tab["ckind"], tab["cq"], self._lam_bit_cell, self.J, self._a_bit, self.Gamma, self.Jt,
+                           self.Z_top, float(kappa), mode, vin, rr, float(ki), bool(with_energy), state, Y, Z, U, ST, SU,
+                           DI, E, I, V)
         self.y, self.z = float(state[0]), float(state[1])
         self.k = int(k) + 1
         self.work = float(DI[k]) if k > k0 else self.work
@@ -637,8 +704,8 @@ class CharacteristicGridPlant(LayeredPlant):
     """The characteristic-grid plant of the closed loop (``solver="characteristics"`` with
     F_d != 0): the one-section :class:`LayeredPlant` on a uniform string, with h dividing ω
     (grid ξ_j = j c h, N = ω/h): the invariants shifted exactly one node per step, the damping
-    w± ← w± − (h/ρ)F_d(ξ_j, v_j) implicit at the interior nodes by one resolvent per node (first
-    order in h), the top w⁻(0) = z − (c/G)u with u = κz + v (exactly non-reflecting for κ = G/c),
+    implicit by one resolvent per cell and per interior node, each with half the step's impulse (the
+    two passes of the module docstring; first order in h), the top w⁻(0) = z − (c/G)u with u = κz + v (exactly non-reflecting for κ = G/c),
     the bit by implicit Euler for J y' ∈ −(ΓG/c)(y − w_in) − F_e(y).  For F_d = 0 it agrees with
     the implicit-Euler characteristics scheme up to O(h) at jumps."""
 

@@ -3,11 +3,11 @@ scheme of :class:`~drill.numerics.layered.LayeredString` for a whole run in one 
 :mod:`drill.numerics.fastloop` is for the PDE plant.  The scheme lives in the module docstring of
 :mod:`drill.numerics.layered`; this is its loop, nothing more:
 
-per step k = 1..n: the shift of every invariant by one node, the scattering at the joints, the
-node resolvents v ← (I + λF_d)⁻¹ v at the damped nodes (w± ← w± − d, the joint's lower node with
-the upper one's d), the top (the rotor's implicit Euler step with the arriving w⁺(0), or
+per step k = 1..n: the shift of every invariant by one node, the cell pass (v ← (I + λF_d)⁻¹ v on the
+packets P[j], M[j + 1] that crossed in cell j), the scattering at the joints, the node pass (the same
+at the damped nodes, w± ← w± − d, the joint's lower node with the upper one's d), the top (the rotor's implicit Euler step with the arriving w⁺(0), or
 z = w⁺(0) − u/Z_1 without it) under u = κ z + v, the bit's implicit Euler step by the law's
-resolvent, and the energies (E_k, −h u z, the friction work) by plain loops (no BLAS call, so no
+resolvent and the bit's half cell, and the energies (E_k, −h u z, the friction work) by plain loops (no BLAS call, so no
 threads in the hot loop).  The top input v_k is a sample (open loop) or the PI family's
 v_k = −κ r_k − k_i I_{k−1} with I_k = I_{k−1} + h (r_k − z_k) (:class:`drill.control.controllers.LinearLaw`).
 
@@ -186,16 +186,98 @@ def resolvent(kind, q, x, lam):
     return x, True
 
 
+def pass_runs(ip: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """The runs of a pass's table (entries sorted by kind, then packet index): rows (m0, m1, j0, kind) of
+    entries m0..m1 − 1 of one kind at the consecutive packet indices j0, j0 + 1, ... (so the compiled pass
+    reads P, M and the parameters at unit stride: loops the compiler vectorises)."""
+    rows = []
+    for m in range(ip.size):
+        if rows and rows[-1][3] == kind[m] and ip[m] == rows[-1][2] + (m - rows[-1][0]):
+            rows[-1][1] = m + 1
+        else:
+            rows.append([m, m + 1, int(ip[m]), int(kind[m])])
+    return np.array(rows, np.int64).reshape(-1, 4)
+
+
 @nb.njit(**_OPTS)
-def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q, lam, wd, warm, dbuf, wM, wP, bkind, bq, J,
-        aB, Gam, Jt, Ztop, kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
+def _pass(P, M, runs, mo, qT, lam, warm, dbuf):
+    """One friction pass: at entry m the packets P[j], M[j + mo] (v = their mean; j from the runs of
+    :func:`pass_runs`) take the node step v ← (I + λ_m F_m)⁻¹ v and both lose d = v − v_new (kept in
+    dbuf[m]): Coulomb (qT = level, viscous), Stribeck (warm-started Newton, :func:`_stribeck_warm`),
+    LinearDrop (min of the pieces' roots; LINEAR_RISE the max; the constants of :func:`linear_drop_constants`).
+    ``qT`` holds the parameters column-major (qT[c, m]); each run works on unit-stride views (the closed
+    forms vectorise).  Returns ok: every Stribeck root found."""
+    for r in range(runs.shape[0]):
+        m0, m1, j0, kd = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
+        n = m1 - m0
+        p, mm, db = P[j0:j0 + n], M[j0 + mo:j0 + mo + n], dbuf[m0:m1]
+        if kd == LINEAR_DROP or kd == LINEAR_RISE:
+            ts, tk, ir, ik = qT[4, m0:m1], qT[5, m0:m1], qT[6, m0:m1], qT[7, m0:m1]
+            if kd == LINEAR_DROP:
+                for t in range(n):
+                    v = (p[t] + mm[t]) * 0.5
+                    a = abs(v)
+                    w = min((a - ts[t]) * ir[t], (a - tk[t]) * ik[t])
+                    d = v - math.copysign(max(w, 0.0), v)
+                    db[t] = d
+                    p[t] -= d
+                    mm[t] -= d
+            else:
+                for t in range(n):
+                    v = (p[t] + mm[t]) * 0.5
+                    a = abs(v)
+                    w = max((a - ts[t]) * ir[t], (a - tk[t]) * ik[t])
+                    d = v - math.copysign(max(w, 0.0), v)
+                    db[t] = d
+                    p[t] -= d
+                    mm[t] -= d
+        elif kd == COULOMB:
+            lv, vi, lm = qT[0, m0:m1], qT[1, m0:m1], lam[m0:m1]
+            for t in range(n):
+                v = (p[t] + mm[t]) * 0.5
+                tt = lm[t] * lv[t]
+                d = v - (v - min(max(v, -tt), tt)) / (1.0 + lm[t] * vi[t])
+                db[t] = d
+                p[t] -= d
+                mm[t] -= d
+        else:
+            for m in range(m0, m1):
+                t = m - m0
+                v = (p[t] + mm[t]) * 0.5
+                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], qT[0, m], qT[1, m], qT[3, m], qT[4, m],
+                                                                qT[5, m], qT[6, m], qT[7, m], warm[m, 0], warm[m, 1])
+                if not ok:
+                    return False
+                d = v - vn
+                db[t] = d
+                p[t] -= d
+                mm[t] -= d
+    return True
+
+
+@nb.njit(**_OPTS)
+def _pass_work(P, M, runs, mo, wd, dbuf):
+    """The friction work Σ wd d v_new of the pass just taken (v_new the mean of its packets now)."""
+    work = 0.0
+    for r in range(runs.shape[0]):
+        m0, m1, off = runs[r, 0], runs[r, 1], runs[r, 2] - runs[r, 0]
+        for m in range(m0, m1):
+            j = m + off
+            work += wd[m] * (dbuf[m] * ((P[j] + M[j + mo]) * 0.5))
+    return work
+
+
+@nb.njit(**_OPTS)
+def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf,
+        cruns, cqT, clam, cwd, cwarm, cbuf, wM, wP, bkind, bq, ckind, cqb, lam_bc, J, aB, Gam, Jt, Ztop,
+        kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
     """Steps k = k0 + 1..k0 + n of the layered scheme (module docstring) in place on the invariants P = w⁺,
-    M = w⁻; ``state`` = [y, z] at entry and exit.  The damped nodes ``nodes``: the first ``nc`` Coulomb
-    (q = level, viscous), then up to ``nsb`` Stribeck (q = μ_s, μ_k, v_s, viscous and the constants of
-    :func:`stribeck_constants`), the others LinearDrop (the constants of :func:`linear_drop_constants`; those
-    with μ_k <= μ_s before ``nld``, the rising ramps μ_k > μ_s after it; ``warm`` (nodes, 2) their last (w, e^{−w/v_s})); ``tw_m``, ``tw_s``: the
-    joints' damped upper nodes (table index) and the lower node that takes the same correction (via
-    ``dbuf``).  mode 0: v_k = vin[k]; mode 1: the PI family (κ = ``kap``, k_i = ``ki``, target rr,
+    M = w⁻; ``state`` = [y, z] at entry and exit.  The node pass (:func:`_pass`) on P[j], M[j] (tables runs,
+    qT, lam, wd, warm; ``tw_m``, ``tw_s``: the joints' damped upper nodes (table index) and the lower node
+    that takes the same correction, via ``dbuf``), the cell pass on the packets P[j], M[j + 1] that crossed
+    in a cell (its tables c*); the friction work (:func:`_pass_work`) only ``with_energy`` (DI is then the
+    bit's work alone); the bit law (``bkind``, ``bq``) and the bit's half
+    cell (``ckind``, ``cqb``, λ = ``lam_bc``).  mode 0: v_k = vin[k]; mode 1: the PI family (κ = ``kap``, k_i = ``ki``, target rr,
     writing E = r − z, I and V).  Writes Y, Z, U (y, z, the applied traction), SU (−h u z), DI (friction
     work) and, with ``with_energy``, ST (E_k) at index k.  Returns (status, k): STATUS_OK and k0 + n, or the
     failing step (STATUS_NONFINITE: a non-finite energy, work, velocity or torque; STATUS_NO_ROOT: a
@@ -206,60 +288,29 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q
     Jt_h = Jt / h
     ab = Jh + aB
     lam_b = 1.0 / ab
-    nn = nodes.size
     for k in range(k0 + 1, k0 + n + 1):
         # transport: w⁺ one node up, w⁻ one node down
         for i in range(K - 1):
             P[i] = P[i + 1]
         for i in range(K - 1, 0, -1):
             M[i] = M[i - 1]
+        # the cell pass: the packets that crossed in a cell
+        if not _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf):
+            state[0], state[1] = y, z
+            return STATUS_NO_ROOT, k
+        work_fd = _pass_work(P, M, cruns, 1, cwd, cbuf) if with_energy else 0.0
         # scattering at the joints
         for m in range(je.size):
             e, s = je[m], js[m]
             a, b = M[e], P[s]
             P[e] = jr[m] * a + jtu[m] * b
             M[s] = jtd[m] * a - jr[m] * b
-        # the node resolvents: Coulomb + viscous (closed form), then Stribeck
-        work_fd = 0.0
-        for m in range(nc):
-            j = nodes[m]
-            v = (P[j] + M[j]) * 0.5
-            lm = lam[m]
-            tt = lm * q[m, 0]
-            vn = v - min(max(v, -tt), tt)
-            if q[m, 1] != 0.0:
-                vn = vn / (1.0 + lm * q[m, 1])
-            d = v - vn
-            P[j] -= d
-            M[j] -= d
-            dbuf[m] = d
-            work_fd += wd[m] * (d * (v - d))
-        for m in range(nc, nsb):
-            j = nodes[m]
-            v = (P[j] + M[j]) * 0.5
-            vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], q[m, 0], q[m, 1], q[m, 3], q[m, 4],
-                                                            q[m, 5], q[m, 6], q[m, 7], warm[m, 0], warm[m, 1])
-            if not ok:
-                state[0], state[1] = y, z
-                return STATUS_NO_ROOT, k
-            d = v - vn
-            P[j] -= d
-            M[j] -= d
-            dbuf[m] = d
-            work_fd += wd[m] * (d * (v - d))
-        for m in range(nsb, nn):               # LinearDrop: min(r_1, r_2) up to nld (μ_k <= μ_s), max beyond
-            j = nodes[m]
-            v = (P[j] + M[j]) * 0.5
-            a = abs(v)
-            r1 = (a - q[m, 4]) * q[m, 6]
-            r2 = (a - q[m, 5]) * q[m, 7]
-            w = min(r1, r2) if m < nld else max(r1, r2)
-            vn = math.copysign(max(w, 0.0), v)
-            d = v - vn
-            P[j] -= d
-            M[j] -= d
-            dbuf[m] = d
-            work_fd += wd[m] * (d * (v - d))
+        # the node pass
+        if not _pass(P, M, runs, 0, qT, lam, warm, dbuf):
+            state[0], state[1] = y, z
+            return STATUS_NO_ROOT, k
+        if with_energy:
+            work_fd += _pass_work(P, M, runs, 0, wd, dbuf)
         for i in range(tw_m.size):
             d = dbuf[tw_m[i]]
             P[tw_s[i]] -= d
@@ -282,16 +333,22 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, nodes, nc, nsb, nld, tw_m, tw_s, q
             uk = kap * zk + vk
             M[0] = zk - uk / Ztop
         z = zk
-        # the bit: implicit Euler by the law's resolvent
+        # the bit: implicit Euler by the law's resolvent, then the bit's half cell
         w_in = M[K - 1]
         x = (Jh * y + aB * w_in) / ab
-        yn, ok = resolvent(bkind, bq, x, lam_b)
+        y1, ok = resolvent(bkind, bq, x, lam_b)
         if not ok:
             state[0], state[1] = y, z
             return STATUS_NO_ROOT, k
+        yn = y1
+        if ckind != NONE:
+            yn, ok = resolvent(ckind, cqb, y1, lam_bc)
+            if not ok:
+                state[0], state[1] = y, z
+                return STATUS_NO_ROOT, k
         y = yn
         P[K - 1] = 2.0 * y - w_in
-        work = h * y * (x - y) * ab / Gam + work_fd
+        work = h * (y1 * (x - y1) + y * (y1 - y)) * ab / Gam + work_fd
         Y[k], Z[k], U[k], SU[k], DI[k] = y, z, uk, -h * uk * z, work
         en = 0.0
         if with_energy:

@@ -40,34 +40,53 @@ def independent_resolvent(law, x, lam):
     return math.copysign(brentq(f, 0.0, abs(x), xtol=1e-15, rtol=1e-15), x)
 
 
-def test_node_step_against_an_independent_scalar_solve():
+def test_node_and_cell_steps_against_an_independent_scalar_solve():
+    """The two friction passes of a step by hand (module docstring of drill.numerics.layered): after the
+    shift the packets P[j], M[j + 1] that crossed in cell j take v ← (I + λF)⁻¹ v with λ = h/(2ρ) (cell 0:
+    3h/(4ρ), the top's half cell), then the joint scatters, then every interior node and the joint's upper
+    node (λ = h/(2ρ), at the joint half the lumped h(c_1 + c_2)/(Z_1 + Z_2)) take the node step, the joint's
+    lower node the same correction; each resolvent by brentq on the law's formula."""
     m = string(initial_velocity=lambda x: 0.1 + 0.5 * np.sin(3 * x))
     h = 0.01
     loop = layered.LayeredString(m, h)
     N1 = loop.cells[0]
     e, s = N1, N1 + 1                       # the joint: upper node e, lower node s
+    K = loop.P.size
+    lam_joint = 0.5 * h * (1.0 + math.sqrt(2.0)) / (1.0 + 2.0 * math.sqrt(2.0))
+    law_at = lambda x: m.distributed_friction(float(x))
     checked = stuck = 0
     for k in range(200):
         if k > 0:
-            # shift and scatter by hand, then the node velocities before the friction step
             P, M = loop.P.copy(), loop.M.copy()
             P[:-1] = P[1:]
             M[1:] = M[:-1]
+            for j in range(K - 1):          # the cells (the joint's zero-length gap e, s is none)
+                if j == e:
+                    continue
+                rho = m.density(np.array([0.5 * (loop.xi[j] + loop.xi[j + 1])]))[0]
+                lam = (0.75 if j == 0 else 0.5) * h / rho
+                v = 0.5 * (P[j] + M[j + 1])
+                want = independent_resolvent(law_at(0.5 * (loop.xi[j] + loop.xi[j + 1])), v, lam)
+                P[j] -= v - want
+                M[j + 1] -= v - want
+                stuck += want == 0.0
             a, b = M[e], P[s]
             P[e], M[s] = loop._r[0] * a + loop._tup[0] * b, loop._tdown[0] * a - loop._r[0] * b
-            v_old = 0.5 * (P + M)
-            loop.arriving_at_top()          # the plant's shift, scatter and node steps
-            v_new = 0.5 * (loop.P + loop.M)
-            for j, law in loop.node_laws:
-                lam = h / m.density(np.array([loop.xi[j]]))[0] if j != e else \
-                    h * (1.0 + math.sqrt(2.0)) / (1.0 + 2.0 * math.sqrt(2.0))
-                want = independent_resolvent(law, v_old[j], lam)
-                assert abs(v_new[j] - want) <= 1e-13 * (1.0 + abs(v_old[j])), (k, j)
-                checked += 1
+            for j in list(range(1, e + 1)) + list(range(s + 1, K - 1)):
+                lam = lam_joint if j == e else 0.5 * h / m.density(np.array([loop.xi[j]]))[0]
+                v = 0.5 * (P[j] + M[j])
+                want = independent_resolvent(law_at(loop.xi[j]), v, lam)
+                for jj in ((e, s) if j == e else (j,)):
+                    P[jj] -= v - want
+                    M[jj] -= v - want
                 stuck += want == 0.0
-            assert v_new[s] - v_old[s] == pytest.approx(v_new[e] - v_old[e], abs=1e-15)   # one joint correction
+                checked += 1
+            loop.arriving_at_top()          # the plant's shift, passes and scattering
+            scale = 1.0 + np.max(np.abs(P)) + np.max(np.abs(M))
+            assert np.max(np.abs(loop.P[:-1] - P[:-1])) <= 1e-13 * scale, k     # P[-1], M[0]: set by the ends
+            assert np.max(np.abs(loop.M[1:] - M[1:])) <= 1e-13 * scale, k
         loop.step(-0.3 - 0.5 * min(k * h, 1.0))
-    assert checked > 5000 and 0 < stuck < checked               # both branches exercised
+    assert checked > 5000 and 0 < stuck < 2 * checked            # both branches exercised
 
 
 def test_energy_inequality_every_step_with_stick_slip_along_the_string():
@@ -86,18 +105,18 @@ def test_energy_inequality_every_step_with_stick_slip_along_the_string():
 
 
 def test_a_step_violating_lambda_gamma_is_refused_with_node_and_largest_dt():
-    # γ = (μ_s − μ_k)/v_s − viscous = (0.5 − 0.25)/0.01 = 25 at ξ < 1 (ρ = 1: λ = h), λγ < 1 iff h < 0.04;
-    # at the joint λ = h(1 + √2)/(1 + 2√2) = 0.631 h, in section 2 λ = h/2
+    # γ = (μ_s − μ_k)/v_s − viscous = (0.5 − 0.25)/0.01 = 25 at ξ < 0.5 (ρ = 1); the largest λ there is cell
+    # 0's 3h/4 (the top's half cell folded in), so λγ < 1 iff h < 4/75 = 0.0533; the nodes' λ = h/2
     law = lambda xi: Stribeck(0.5, 0.25, 0.01) if xi < 0.5 else Coulomb(0.1)
     m = string(fd=law)
-    layered.LayeredString(m, 0.039)                                   # admissible
+    layered.LayeredString(m, 0.053)                                   # admissible
     with pytest.raises(ValueError) as exc:
-        layered.LayeredString(m, 0.05)
+        layered.LayeredString(m, 0.06)
     msg = str(exc.value)
-    assert "dt = 0.05" in msg and "node 1 (ξ = 0.05)" in msg and "λγ = 1.25" in msg
-    assert "dt < 0.04" in msg and "largest admissible dt" in msg
+    assert "dt = 0.06" in msg and "cell 0 (ξ = 0.0294118)" in msg and "λγ = 1.125" in msg
+    assert "dt < 0.0533" in msg and "largest admissible dt" in msg
     with pytest.raises(ValueError, match="largest admissible dt"):
-        drill.simulate(m, torque=-0.5, T=1.0, dt=0.05, solver="layered")
+        drill.simulate(m, torque=-0.5, T=1.0, dt=0.06, solver="layered")
 
 
 def test_stribeck_with_equal_levels_is_coulomb():
