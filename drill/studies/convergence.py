@@ -97,6 +97,7 @@ class ExactSolution:
         return m.initial_velocity(xi) + sign * self.c * m.initial_strain(xi)
 
     def w_minus(self, xi, t, _bit=False):
+        """The Riemann invariant w⁻ = v − cτ at (ξ, t), transported from the top (or the initial data)."""
         xi = np.asarray(xi, float)
         s = t - xi / self.c
         past = s >= 0
@@ -105,6 +106,7 @@ class ExactSolution:
         return float(out) if _bit else out
 
     def w_plus(self, xi, t):
+        """The Riemann invariant w⁺ = v + cτ at (ξ, t), transported from the bit (or the initial data)."""
         xi = np.asarray(xi, float)
         s = t - (self.ell - xi) / self.c
         past = s >= 0
@@ -112,10 +114,12 @@ class ExactSolution:
                         self._w0(np.clip(xi + self.c * t, 0.0, self.ell), +1.0))
 
     def fields(self, xi, t):
+        """The exact velocity v and strain τ at (ξ, t): ((w⁺ + w⁻)/2, (w⁺ − w⁻)/(2c))."""
         wp, wm = self.w_plus(xi, t), self.w_minus(xi, t)
         return 0.5 * (wp + wm), (wp - wm) / (2 * self.c)       # v, τ
 
     def y(self, t):
+        """The exact bit velocity y(t) (interpolated from the fine characteristics run)."""
         return np.interp(t, self.t, self.result.y)
 
 
@@ -172,6 +176,8 @@ class ConvergenceSpec:
 
     @classmethod
     def from_table(cls, table: Mapping | None, numerics: Mapping, where: str = "convergence") -> "ConvergenceSpec":
+        """The spec of a ``[convergence]`` table (keys checked, named by ``where``), with defaults from
+        ``numerics``."""
         table = dict(table or {})
         check_keys(table, ("refine", "data", "reference", "levels", "ratio", "quick_levels"), where)
         kw: dict[str, Any] = {}
@@ -302,6 +308,7 @@ class ConvergenceResult:
     sweep: SweepResult | None = None
 
     def table(self) -> str:
+        """The study as a plain-text table: path, data, dt, cells, errors and observed orders, wall time."""
         head = f"{'path':6} {'data':6} {'dt':>9} {'cells':>6} {'error':>10} {'order':>6} {'error_y':>10} {'order_y':>7} {'wall_s':>7}"
         lines = [f"reference: {self.reference}", head]
         for r in self.rows:
@@ -310,6 +317,7 @@ class ConvergenceResult:
         return "\n".join(lines)
 
     def orders(self, path: str, data: str, which: str = "order") -> np.ndarray:
+        """The observed orders (``which``: "order" or "order_y") of one refinement path and data kind."""
         return np.array([r[which] for r in self.rows if r["path"] == path and r["data"] == data], float)
 
 
@@ -355,6 +363,10 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
     if quick:
         spec.T = min(spec.T, 2.0)
         spec.T = spec.dt0 * round(spec.T / spec.dt0)
+        if not spec.T > 0:
+            raise ValueError(f"numerics.dt = {spec.dt0:g}: --quick runs the horizon min(T, 2) = "
+                             f"{min(float(cfg.numerics['T']), 2.0):g} rounded to whole steps of dt, which is 0 steps; "
+                             f"dt must be at most {2 * min(float(cfg.numerics['T']), 2.0):g} (or run without --quick)")
     model = cfg.build_model()
     exact_ok = model.is_uniform and model.distributed_friction is None
     if spec.reference == "characteristics" and not exact_ok:
@@ -411,14 +423,17 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
     if plots:
         from drill.plotting.studies import plot_convergence
 
-        res.png_path = os.path.join(out, "convergence.png")
-        plot_convergence(res, res.png_path, title=cfg.title)
+        res.png_path = plot_convergence(res, os.path.join(out, "convergence.png"), title=cfg.title)
     return res
 
 
 def convergence_from_config(path: str, out: str, **kw) -> ConvergenceResult:
-    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file."""
-    return run_convergence(load_config(path), out, **kw)
+    """`drill converge CONFIG --out DIR`: :func:`run_convergence` of a TOML file (an ``[output]``
+    table with keys is refused: the study writes a fixed set of files)."""
+    cfg = load_config(path)
+    if cfg.output:
+        raise ValueError(f"[output] has keys ({', '.join(cfg.output)}) that drill converge does not read; remove the table")
+    return run_convergence(cfg, out, **kw)
 
 
 def _config_dict(cfg) -> dict:

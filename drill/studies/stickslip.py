@@ -74,6 +74,8 @@ class StickSlipResult:
     files: list[str] = field(default_factory=list)
 
     def text(self) -> str:
+        """The study as a plain-text table: per law and scenario the stuck fraction, tail mean speed,
+        predicted creep and cost."""
         lines = ["law                      eps       scenario        stick_frac  y_mean_tail  predicted_creep  cost/sim-s"]
         for r in self.laws:
             lines.append(f"{r['law']:24} {r.get('eps', 0.0):<9.2g} {r['scenario']:15} {r['stick_fraction']:10.3f} "
@@ -174,7 +176,5 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
 
         for fn, f in ((plot_stickslip_laws, "stickslip_laws.png"), (plot_limit_cycles, "stickslip_limit_cycles.png"),
                       (plot_regime_map, "stickslip_regime_map.png")):
-            pth = os.path.join(out, f)
-            fn(res, pth)
-            res.files.append(pth)
+            res.files.append(fn(res, os.path.join(out, f)))
     return res

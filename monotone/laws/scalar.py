@@ -64,7 +64,9 @@ def law_parameter(cls: str, name: str, value, cond: str = "", finite: bool = Tru
 
 class SlowPathWarning(UserWarning):
     """A path runs a law more slowly than it could because the law lacks an optional hook; the
-    message names the hook (e.g. ``lipschitz`` for smooth distributed friction)."""
+    message names the hook.  Emitted today by :func:`batch_laws` (many distinct laws of a class
+    without ``_params``: evaluated one by one); the smooth laws' ``lipschitz`` no longer decides
+    speed (drill's step takes a damped Newton method without it)."""
 
 
 def warn_missing_hook(law, hook: str, path: str, gain: str) -> None:
@@ -291,7 +293,7 @@ class ScalarLaw(MaximalMonotone):
             return resolvent_path("clarabel")(self, x, lam)
         if method not in ("closed", None):
             raise ValueError(f"method must be 'closed' or 'clarabel', got {method!r}")
-        xa = np.asarray(x, dtype=float)
+        xa = real_array(f"{type(self).__name__}.resolvent: x", x)
         if not np.all(np.isfinite(xa)):
             raise ValueError(f"{type(self).__name__}.resolvent: x must be finite")
         y = self._resolvent(xa, lam)
@@ -333,7 +335,7 @@ class ScalarLaw(MaximalMonotone):
 
     def yosida(self, x, lam):
         lam = check_lambda(lam)
-        xa = np.asarray(x, dtype=float)
+        xa = real_array(f"{type(self).__name__}.yosida: x", x)
         return self._out((xa - self._resolvent(xa, lam)) / lam, x)
 
     def potential(self, v):
@@ -365,21 +367,77 @@ def _batchable(t: type) -> bool:
     return "_params" in t.__dict__
 
 
+_NOKEY = object()
+
+
+def _attr_key(v):
+    """A hashable value of one law attribute for :func:`_value_key`, or _NOKEY."""
+    if v is None or isinstance(v, (bool, int, float, complex, str, np.generic)):
+        return (type(v).__name__, v)
+    if isinstance(v, np.ndarray):
+        return ("array", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, tuple):
+        parts = tuple(_attr_key(x) for x in v)
+        return _NOKEY if any(p is _NOKEY for p in parts) else ("tuple", parts)
+    if callable(v) and not isinstance(v, ScalarLaw):
+        return ("callable", id(v))            # a function is the same function only as the same object
+    return _NOKEY
+
+
+def _value_key(law) -> tuple | None:
+    """("value", class, attributes) for a law of a class without ``_params``: two such laws are
+    one group of :func:`batch_laws` when they are of one class with equal attributes (numbers,
+    strings, arrays by value, callables by identity); None when an attribute is of another kind
+    (the law is then grouped by identity)."""
+    items = []
+    for name, v in sorted(vars(law).items()):
+        k = _attr_key(v)
+        if k is _NOKEY:
+            return None
+        items.append((name, k))
+    return ("value", type(law), tuple(items))
+
+
+BATCH_WARN = 8
+"""More distinct groups of one class without ``_params`` than this in :func:`batch_laws` warn once
+(:class:`SlowPathWarning` naming ``_params``): they are evaluated one by one."""
+
+
 def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
     """The entries of a list of laws (one per entry) as groups for vectorised evaluation: a list of
     (law, indices) with the indices sorted, each entry in exactly one group.
 
-    Entries sharing a law object (with numbers as parameters) form a group.  The laws of one class
+    Entries sharing a law object (with numbers as parameters) form a group, and so do equal law
+    objects of a class without ``_params`` (one class, equal attributes: :func:`_value_key`; e.g.
+    a callable ξ ↦ MonotoneFunction(np.tanh) sampled at the nodes).  The laws of one class
     that declares ``_params`` (Coulomb, Stribeck, ...: a family, e.g. a callable ξ ↦ Coulomb(level(ξ))
     sampled at the nodes) form ONE group whose law has array parameters, one value per entry,
     built by the class's constructor: its vectorised hooks evaluate the whole family at the cost
-    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).  A law with array parameters of size m covers the m entries where it occurs, in
+    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).
+    More than :data:`BATCH_WARN` groups of one class without ``_params`` (distinct, unequal objects)
+    warn once (:class:`SlowPathWarning`).  A law with array parameters of size m covers the m entries where it occurs, in
     order (``[law] * m``); occurring at another number of entries is a ValueError."""
     keys: dict[Any, list[int]] = {}
+    seen_ids: dict[int, Any] = {}
     for i, law in enumerate(laws):
-        t = type(law)
-        key = (t, law._family()) if _batchable(t) else id(law)
+        key = seen_ids.get(id(law))
+        if key is None:
+            t = type(law)
+            key = (t, law._family()) if _batchable(t) else (_value_key(law) or id(law))
+            seen_ids[id(law)] = key
         keys.setdefault(key, []).append(i)
+    unbatched: dict[type, int] = {}
+    for key, idx in keys.items():
+        if isinstance(key, int) or key[0] == "value":     # a class without _params
+            t = type(laws[idx[0]])
+            unbatched[t] = unbatched.get(t, 0) + 1
+    for t, n in unbatched.items():
+        if n > BATCH_WARN:
+            first = next(law for law in laws if type(law) is t)
+            warn_missing_hook(first, "_params", "a law varying along the string",
+                              f"its {n} distinct objects are evaluated one by one; declare `_params` (the names of "
+                              f"the constructor's parameters, which then accepts 1-D arrays) to merge them into one "
+                              f"law with array parameters")
     groups = []
     for key, idx in keys.items():
         members = [laws[i] for i in idx]
@@ -392,7 +450,7 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
                                  f"{m} entries, it covers {idx.size}")
             groups.append((first, idx))
             continue
-        if isinstance(key, int):        # one object of a class without _params
+        if isinstance(key, int) or key[0] == "value":   # a class without _params: one object, or equal ones
             groups.append((first, idx))
             continue
         cls = type(first)
@@ -444,9 +502,11 @@ class SmoothLaw(ScalarLaw):
     resolvent_tol = 1e-14
 
     def value(self, v):
+        """F(v) elementwise for an array v (a required hook of a new smooth law)."""
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook SmoothLaw.value(v)")
 
     def derivative(self, v):
+        """F'(v) elementwise for an array v (a required hook of a new smooth law)."""
         raise MissingHookError(f"{type(self).__name__} does not implement the required hook "
                                "SmoothLaw.derivative(v)")
 
@@ -459,12 +519,16 @@ class SmoothLaw(ScalarLaw):
         return np.minimum(x, other), np.maximum(x, other)
 
     def scalar_value(self, v: float) -> float:
+        """F(v) for one float v (through :meth:`value` unless a law overrides it for speed)."""
         return float(self.value(np.asarray(v)))
 
     def scalar_derivative(self, v: float) -> float:
+        """F'(v) for one float v (through :meth:`derivative` unless overridden)."""
         return float(self.derivative(np.asarray(v)))
 
     def scalar_bracket(self, x: float, lam: float) -> tuple[float, float]:
+        """A bracket [a, b] of the root of y + λF(y) = x for one float x (the default bracket for a monotone
+        law: between x and x − λF(x))."""
         if type(self).bracket is SmoothLaw.bracket:      # the default bracket, on floats
             if not self.monotone:
                 return self.bracket(x, lam)              # raises: a non-monotone law needs a bracket

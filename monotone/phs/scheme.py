@@ -35,18 +35,20 @@ from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from monotone.solvers.banded import BandedInclusion
 from monotone.solvers.banded.matrices import bands_of
-from monotone.errors import NonFiniteError
+from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.evolution import Partition, Trajectory
 from monotone.operators import Space
 
 from .discretise import StaggeredPHS
-from .kernels import CSR, BandedSPD, step_post, step_rhs
+from .kernels import CSR, BandedSPD, pack, step_finish, step_solve
 
 __all__ = ["PHSStepper", "PHSTrajectory", "simulate"]
+
+_EMPTY, _EMPTY2, _EMPTY_I = np.zeros(0), np.zeros((0, 0)), np.zeros(0, np.int64)
+_ULP = np.finfo(float).eps
 
 
 class _Factor:
@@ -68,11 +70,11 @@ class _Factor:
             H = (H + h * th * sp.csr_matrix(gk @ gk.T)).tocsr()
         self.bands = bands_of(H, st.A_y.size)
         self.KA = KA
-        self.S_c = CSR(S) if th != 1.0 else None
         self.inc = self.chol = self.schur = None
         rel = np.flatnonzero(d.relation_mask)
         if d.has_relations and (rel.size > 2 or st.solver == "banded"):
-            self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter)
+            self.inc = BandedInclusion(self.bands, d.laws, d.W, h, tol=st.tol, rows=True, max_iter=st.max_iter,
+                                       units_free=True)
         else:
             self.chol = BandedSPD(self.bands)
             if rel.size:
@@ -93,10 +95,114 @@ class _Factor:
                             f"(gamma={gam:.6g}): the step is uniquely solvable only if 1 - lam*gamma > 0 with "
                             f"lam = dt*c*(H^-1)_ii = {lam:.6g}, here {1.0 - lam * gam:.3g}; reduce dt")
                     self.schur = (rel, np.ascontiguousarray(Gam[:, 0]), Sinv, laws[0].scalar_resolver(), lam)
+                elif all(l.monotone for l in laws):
+                    self.schur = (rel, Gam, Sinv, TwoPorts(Sinv, laws, h * d.W[rel]), None)
                 else:
                     inc = BandedInclusion([np.diag(Sinv).copy(), np.array([Sinv[0, 1]])], laws, d.W[rel], h,
-                                          tol=st.tol, rows=True, max_iter=st.max_iter, window=None)
+                                          tol=st.tol, rows=True, max_iter=st.max_iter, window=None, units_free=True)
                     self.schur = (rel, Gam, Sinv, inc, None)
+        # the constant operators of the step packed for the two compiled calls (kernels.step_solve / step_finish)
+        Sc = self.S.tocsr() if th != 1.0 else sp.csr_matrix((st.A_y.size, st.A_y.size))
+        Sc.sort_indices()
+        fa, fb = self.chol.factor_arrays() if self.chol is not None else (np.zeros(0), np.zeros(0))
+        self.p = self.chol.p if self.chol is not None else -1
+        K, KT, gy, gz = st._K, st._KT, st._gy_csc, st._gz_csc
+        self.pack = pack([K.indptr, K.indices, KT.indptr, KT.indices, gz[0], gz[1], gy[0], gy[1], Sc.indptr, Sc.indices],
+                         [K.data, KT.data, gz[2], gy[2], Sc.data, st.A_z, self.Az_t, st.A_y, fa, fb])
+        self.one = None
+        if self.schur is not None:
+            self.gmat = np.ascontiguousarray(self.schur[1].reshape(st.A_y.size, -1))   # H⁻¹E_I, (n, |I|)
+            self.irel = np.asarray(rel, np.int64)
+            if self.schur[4] is not None:
+                self.one = (int(rel[0]), float(Sinv[0, 0]), self.schur[3], self.schur[4], float(h * d.W[rel[0]]))
+
+
+class TwoPorts:
+    r"""The inclusion of two port relations after the Schur complement, M y + Λ F(y) ∋ c (M the
+    SPD 2 × 2 inverse of (H⁻¹)_II, Λ = h W_I, F = (F₁, F₂) monotone scalar laws), solved exactly
+    by nesting their float resolvents.  For fixed y₂ the first row gives
+    y₁(y₂) = J_{(λ₁/M₁₁)F₁}((c₁ − M₁₂y₂)/M₁₁); the second is then 0 ∈ ψ(y₂) + λ₂F₂(y₂) with
+    ψ(y₂) = M₁₂y₁(y₂) + M₂₂y₂ − c₂ continuous, with slopes in [M₂₂(1 − ρ), M₂₂],
+    ρ = M₁₂²/(M₁₁M₂₂) < 1.  Its solution is the root of
+
+        r(y₂) = y₂ − J_{(λ₂/M₂₂)F₂}(y₂ − ψ(y₂)/M₂₂),
+
+    a function with slopes in [1 − ρ, 1] (the inner map has slopes in [0, ρ]): strictly increasing, so
+    one root, bracketed from any point y by [y − r/(1 − ρ), y − r] (r > 0; mirrored for r < 0)
+    and found by secant steps kept inside the bracket (bisection otherwise) until the bracket is
+    a few ulps wide or r = 0; for piecewise-linear laws the secant is exact on the root's piece.
+    ``solve(c, y0)`` -> (y, evaluations of r)."""
+
+    MAX_EVAL = 200
+
+    def __init__(self, M: np.ndarray, laws, lam: np.ndarray):
+        self.M11, self.M12, self.M22 = float(M[0, 0]), float(0.5 * (M[0, 1] + M[1, 0])), float(M[1, 1])
+        self.rho = self.M12 * self.M12 / (self.M11 * self.M22)
+        if not (self.M11 > 0 and self.M22 > 0 and self.rho < 1.0):
+            raise ValueError("the two ports' Schur complement is not positive definite")
+        self.J1, self.J2 = laws[0].scalar_resolver(), laws[1].scalar_resolver()
+        self.l1, self.l2 = float(lam[0]) / self.M11, float(lam[1]) / self.M22
+
+    def _r(self, y2: float, c1: float, c2: float) -> tuple[float, float]:
+        y1 = self.J1((c1 - self.M12 * y2) / self.M11, self.l1)
+        psi = self.M12 * y1 + self.M22 * y2 - c2
+        return y2 - self.J2(y2 - psi / self.M22, self.l2), y1
+
+    def solve(self, c: np.ndarray, y0: np.ndarray) -> tuple[np.ndarray, int]:
+        c1, c2 = float(c[0]), float(c[1])
+        y = float(y0[1]) if math.isfinite(float(y0[1])) else 0.0
+        r, y1 = self._r(y, c1, c2)
+        n = 1
+        if r == 0.0:
+            return np.array([y1, y]), n
+        g = 1.0 / (1.0 - self.rho)
+        a, b = (y - r * g, y - r) if r > 0 else (y - r, y - r * g)     # the root lies in [a, b]
+        pad = 4.0 * _ULP * (abs(a) + abs(b)) + 4.0 * _ULP * abs(r) * g  # rounding in the bounds
+        a, b = a - pad, b + pad
+        ra, y1a = self._r(a, c1, c2)
+        rb, y1b = self._r(b, c1, c2)
+        n += 2
+        while ra > 0.0 or rb < 0.0:                                    # (only if rounding moved the root out)
+            w = b - a
+            if ra > 0.0:
+                a -= w
+                ra, y1a = self._r(a, c1, c2)
+            if rb < 0.0:
+                b += w
+                rb, y1b = self._r(b, c1, c2)
+            n += 2
+            if n > self.MAX_EVAL:
+                raise ConvergenceError("two port relations: no bracket of the Schur inclusion's root")
+        if ra == 0.0:
+            return np.array([y1a, a]), n
+        if rb == 0.0:
+            return np.array([y1b, b]), n
+        # secant (regula falsi with the Illinois rule) inside [a, b], ra < 0 < rb
+        side = 0
+        while b - a > 4.0 * _ULP * max(abs(a), abs(b)) and n < self.MAX_EVAL:
+            t = b - rb * (b - a) / (rb - ra)
+            if not (a < t < b):
+                t = 0.5 * (a + b)
+            rt, y1t = self._r(t, c1, c2)
+            n += 1
+            if rt == 0.0:
+                return np.array([y1t, t]), n
+            if rt < 0.0:
+                a, ra, y1a = t, rt, y1t
+                if side == -1:
+                    rb *= 0.5
+                side = -1
+            else:
+                b, rb, y1b = t, rt, y1t
+                if side == 1:
+                    ra *= 0.5
+                side = 1
+        if n >= self.MAX_EVAL:
+            raise ConvergenceError(f"two port relations: the Schur inclusion's root not bracketed to rounding in "
+                                   f"{self.MAX_EVAL} evaluations (bracket [{a:.17g}, {b:.17g}])")
+        y2 = 0.5 * (a + b)
+        r2, y1 = self._r(y2, c1, c2)
+        return np.array([y1, y2]), n + 1
 
 
 @dataclass
@@ -244,6 +350,7 @@ class PHSStepper:
                                  f"(a diagonal elimination needs one); not implemented for this port")
         self.kappa = kap
         self._cache: dict[float, _Factor] = {}
+        self._by_h: dict[float, _Factor] = {}          # the factors by the caller's h (no rounding of the key)
 
     def factor(self, h: float) -> _Factor:
         key = float(f"{float(h):.12g}")
@@ -271,51 +378,57 @@ class PHSStepper:
     def step_feedback(self, y_old: np.ndarray, u_old, v_new, h: float):
         """One step with the feedback u_k = κ z_k + v_k (κ = ``impedance``, z = :meth:`collocated`,
         implicit in z_k; without an impedance u_k = v_k): (y_k, f_k, iterations, u_k)."""
-        F = self.factor(h)
+        F = self._by_h.get(h) if isinstance(h, float) else None
+        if F is None:
+            F = self.factor(h)
+            if len(self._by_h) > 16:
+                self._by_h.clear()
+            self._by_h[float(h)] = F
         h = F.h
         th = self.theta
         m = self.disc.m
         u_old = np.asarray(u_old, float).reshape(m)
         v_new = np.asarray(v_new, float).reshape(m)
-        w = th * v_new + (1.0 - th) * u_old
-        y0, z0 = y_old[self.iy], y_old[self.iz]
-        Azt = F.Az_t
-        zeta, r = np.empty(z0.size), np.empty(y0.size)
-        K, gy, gz = self._K, self._gy_csc, self._gz_csc
-        step_rhs(self.A_z, z0, Azt, gz[0], gz[1], gz[2], w, h, th, self.A_y, y0, K.indptr, K.indices, K.data,
-                 gy[0], gy[1], gy[2], zeta, r)
-        if th != 1.0:
-            F.S_c.matvec(y0, r, -th * (1.0 - th) * h * h, True)
+        w = v_new if th == 1.0 else th * v_new + (1.0 - th) * u_old
+        if not (isinstance(y_old, np.ndarray) and y_old.dtype == np.float64 and y_old.flags.c_contiguous):
+            y_old = np.ascontiguousarray(y_old, dtype=float)
+        if not w.flags.c_contiguous:
+            w = np.ascontiguousarray(w)
+        iy, iz = self.iy, self.iz
+        y0, z0 = y_old[iy], y_old[iz]
+        ny = y0.size
+        zeta, r, y = np.empty(z0.size), np.empty(ny), np.empty(ny)
+        il, I, xl, X = F.pack
+        step_solve(il, I, xl, X, F.p, z0, y0, w, h, th, zeta, r, y)
+        gmat, cvec, irel, yrel = _EMPTY2, _EMPTY, _EMPTY_I, _EMPTY
+        its = 0
         if F.inc is not None:
             res = F.inc.solve(r, y0=y0)
-            y = np.asarray(res.value, float)
+            y = np.ascontiguousarray(res.value, dtype=float)
             f = np.asarray(res.info["selection"], float)
             its = int(res.iterations)
         else:
-            y = F.chol.solve(r)
-            f, its = np.zeros_like(y), 0
-            if F.schur is not None:
-                rel, Gam, Sinv, solver, lam = F.schur
-                if lam is not None:            # one relation: the scalar resolvent, exact
-                    i = rel[0]
-                    a = y[i]
-                    yi = solver(float(a), lam)
-                    hWf = Sinv[0, 0] * (a - yi)     # h W_i f_i
-                    y -= hWf * Gam
-                    y[i] = yi
-                    f[i] = hWf / (h * self.disc.W[i])
+            f = np.zeros(ny)
+            if F.one is not None:              # one relation: the scalar resolvent, exact
+                i, s00, solver, lam, hW = F.one
+                a = y.item(i)
+                yi = solver(a, lam)
+                c = s00 * (a - yi)             # h W_i f_i
+                f[i] = c / hW
+                gmat, cvec, irel, yrel = F.gmat, np.array([c]), F.irel, np.array([yi])
+            elif F.schur is not None:
+                rel, Gam, Sinv, solver, _ = F.schur
+                a = y[rel]
+                if isinstance(solver, TwoPorts):
+                    yrel, its = solver.solve(Sinv @ a, y0[rel])
                 else:
-                    a = y[rel]
                     res = solver.solve(Sinv @ a, y0=y0[rel])
-                    yi, its = np.asarray(res.value, float), int(res.iterations)
-                    hWf = Sinv @ (a - yi)          # h W_I f_I
-                    y = y - Gam @ hWf
-                    y[rel] = yi
-                    f[rel] = hWf / (h * self.disc.W[rel])
-        out = np.empty_like(y_old)
-        KT = self._KT
-        y0c = y0 if y0.flags.c_contiguous else np.ascontiguousarray(y0)
-        acc = step_post(zeta, y, y0c, th, h, KT.indptr, KT.indices, KT.data, Azt, out, self.iy.start, self.iz.start)
+                    yrel, its = np.ascontiguousarray(res.value, dtype=float), int(res.iterations)
+                cvec = Sinv @ (a - yrel)       # h W_I f_I
+                f[rel] = cvec / (h * self.disc.W[rel])
+                gmat, irel = F.gmat, F.irel
+        out = np.empty(y_old.size)
+        acc = step_finish(il, I, xl, X, zeta, y, y0, th, h, gmat, cvec, irel, yrel, out, iy.start, iz.start)
         if not math.isfinite(acc):
             bad = int(np.flatnonzero(~np.isfinite(out))[0])
             raise NonFiniteError(f"non-finite state after a step (entry {bad})")
