@@ -73,8 +73,7 @@ def test_the_sublattice_mode_vanishes_under_refinement():
     """Well B (LinearDrop along the string, 20 s of the start-up, stick-slip from about 8 s): the speed
     profile's alternating component, relative to the top drive's speed, is small and falls with the grid
     (friction at the nodes only gave 27 %, 24 %, 2.5 % at 100, 200, 400 cells)."""
-    from drill.presets import well_b_case
-    from drill.studies.fieldcase import run_fieldcase
+    from drill.studies.fieldcase import run_fieldcase, well_b_case
 
     wb = well_b_case(f_rat=0.65, T=20.0, law="linear")
     m = wb.model()
