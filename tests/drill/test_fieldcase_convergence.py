@@ -142,12 +142,14 @@ def test_pde_plant_first_order_in_cells_fine():
 @pytest.fixture(scope="module")
 def stick_slip_levels():
     """f_rat = 0.65, Stribeck drop v_s = 0.5 rad/s, layered plant on the commensurate string, dt = τ_c/(3·2^k),
-    k = 2..4 (6.56 ... 1.64 ms; k = 0 violates the node step condition λγ < 1; k = 1, 13.1 ms, measures a stuck
-    fraction of 0.363, 12 % below the finer levels' 0.40–0.41), T = 60 s, window [30, 60] s."""
+    k = 2..4 (6.56 ... 1.64 ms), T = 180 s, window [30, 180] s (about 25 cycles).  The window [30, 60] s
+    (five cycles) does not give grid-convergent measures: with the two friction passes its stuck fraction is
+    0.349 at a coarser level against 0.426 at 1.64 ms, while over [30, 180] s the three levels give 0.406, 0.398,
+    0.414 (docs/tutorial_field_case.md, §5)."""
     case = fc.well_b_case()
     dt0 = _dt0(case)
     cc = commensurate_case(case, dt0)
-    T = round(60.0 / dt0) * dt0
+    T = round(180.0 / dt0) * dt0
     return [fc.run_fieldcase(cc, dt=dt0 / 2 ** k, T=T, window=(30.0, T), snapshot_every=T) for k in range(2, 5)]
 
 
@@ -159,8 +161,9 @@ def _cycle_extremes(r):
 
 def test_stick_slip_measures_on_a_dt_sequence(stick_slip_levels):
     """The stick-slip cycle is irregular: at one dt the per-cycle torque maxima and minima spread by several
-    per cent, so the window's band (the extremes over ~5 cycles) samples that spread and does not converge
-    level by level (measured: differences not shrinking).  Asserted: no level is a failed run,
+    per cent, so a window's band (the extremes over its cycles) samples that spread and does not converge
+    level by level (measured: differences not shrinking); over five cycles the stuck fraction too moves by
+    up to 20 % between levels, over 25 cycles by 4 %.  Asserted: no level is a failed run,
     the measures of the levels agree within 10 % of the finest (band ends, period, stuck fraction), and the
     level-to-level changes of the band ends are within the per-cycle spread at the finest dt."""
     rs = stick_slip_levels
