@@ -32,10 +32,10 @@ import numba as nb
 import numpy as np
 
 __all__ = ["run", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
-           "STATUS_NO_ROOT"]
+           "STATUS_NO_ROOT", "STATUS_BIT_INPUT", "STATUS_NODE_INPUT"]
 
 NONE, COULOMB, STRIBECK, LINEAR_DROP, LINEAR_RISE = 0, 1, 2, 3, 4   # LINEAR_RISE: LinearDrop with μ_k > μ_s
-STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT = 0, 1, 2
+STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT, STATUS_BIT_INPUT, STATUS_NODE_INPUT = 0, 1, 2, 3, 4
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 
 
@@ -206,7 +206,8 @@ def _pass(P, M, runs, mo, qT, lam, warm, dbuf):
     dbuf[m]): Coulomb (qT = level, viscous), Stribeck (warm-started Newton, :func:`_stribeck_warm`),
     LinearDrop (min of the pieces' roots; LINEAR_RISE the max; the constants of :func:`linear_drop_constants`).
     ``qT`` holds the parameters column-major (qT[c, m]); each run works on unit-stride views (the closed
-    forms vectorise).  Returns ok: every Stribeck root found."""
+    forms vectorise).  Returns STATUS_OK, STATUS_NO_ROOT (a Stribeck root not found) or STATUS_NODE_INPUT
+    (its argument not finite)."""
     for r in range(runs.shape[0]):
         m0, m1, j0, kd = runs[r, 0], runs[r, 1], runs[r, 2], runs[r, 3]
         n = m1 - m0
@@ -247,12 +248,12 @@ def _pass(P, M, runs, mo, qT, lam, warm, dbuf):
                 vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], qT[0, m], qT[1, m], qT[3, m], qT[4, m],
                                                                 qT[5, m], qT[6, m], qT[7, m], warm[m, 0], warm[m, 1])
                 if not ok:
-                    return False
+                    return STATUS_NO_ROOT if v - v == 0.0 else STATUS_NODE_INPUT
                 d = v - vn
                 db[t] = d
                 p[t] -= d
                 mm[t] -= d
-    return True
+    return STATUS_OK
 
 
 @nb.njit(**_OPTS)
@@ -281,7 +282,8 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
     writing E = r − z, I and V).  Writes Y, Z, U (y, z, the applied traction), SU (−h u z), DI (friction
     work) and, with ``with_energy``, ST (E_k) at index k.  Returns (status, k): STATUS_OK and k0 + n, or the
     failing step (STATUS_NONFINITE: a non-finite energy, work, velocity or torque; STATUS_NO_ROOT: a
-    Stribeck resolvent that did not converge); the arrays are indexed by the sample k."""
+    Stribeck resolvent that did not converge; STATUS_BIT_INPUT / STATUS_NODE_INPUT: the argument of the
+    bit's / a node's resolvent is not finite); the arrays are indexed by the sample k."""
     K = P.size
     y, z = state[0], state[1]
     Jh = J / h
@@ -295,9 +297,10 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
         for i in range(K - 1, 0, -1):
             M[i] = M[i - 1]
         # the cell pass: the packets that crossed in a cell
-        if not _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf):
+        st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf)
+        if st != STATUS_OK:
             state[0], state[1] = y, z
-            return STATUS_NO_ROOT, k
+            return st, k
         work_fd = _pass_work(P, M, cruns, 1, cwd, cbuf) if with_energy else 0.0
         # scattering at the joints
         for m in range(je.size):
@@ -306,9 +309,10 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
             P[e] = jr[m] * a + jtu[m] * b
             M[s] = jtd[m] * a - jr[m] * b
         # the node pass
-        if not _pass(P, M, runs, 0, qT, lam, warm, dbuf):
+        st = _pass(P, M, runs, 0, qT, lam, warm, dbuf)
+        if st != STATUS_OK:
             state[0], state[1] = y, z
-            return STATUS_NO_ROOT, k
+            return st, k
         if with_energy:
             work_fd += _pass_work(P, M, runs, 0, wd, dbuf)
         for i in range(tw_m.size):
@@ -336,6 +340,9 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
         # the bit: implicit Euler by the law's resolvent, then the bit's half cell
         w_in = M[K - 1]
         x = (Jh * y + aB * w_in) / ab
+        if not (x - x == 0.0):               # a NaN or inf reaching the bit: named as such, not as a root
+            state[0], state[1] = y, z
+            return STATUS_BIT_INPUT, k
         y1, ok = resolvent(bkind, bq, x, lam_b)
         if not ok:
             state[0], state[1] = y, z
