@@ -37,6 +37,7 @@ import numpy as np
 
 from .local import as_slice
 from .matrices import matvec
+from monotone.operators.spaces import dot
 
 __all__ = ["error_bound"]
 
@@ -62,7 +63,7 @@ def error_bound(inc, b: np.ndarray, y: np.ndarray, f: np.ndarray, u: np.ndarray 
     if u is not None and not inc._unit_scale:
         v = u
         # (dᵀH̃d <= dᵀHd <= max row sum of |H| · ‖d‖²: H̃ = H − λW diag(γ s), γ >= 0)
-        ulp = _U * sqrt_rows * float(np.linalg.norm(y))
+        ulp = _U * sqrt_rows * math.sqrt(dot(y, y))
     else:
         v = y if inc._unit_scale else inc.s * y
     fh = np.array(f, dtype=float, copy=True)
@@ -83,10 +84,10 @@ def error_bound(inc, b: np.ndarray, y: np.ndarray, f: np.ndarray, u: np.ndarray 
     rr += (k * _U / (1.0 - k * _U)) * a
     n = y.size
     if inc._cert_dinv is not None:
-        total = float(np.dot(rr * rr, inc._cert_dinv))
+        total = dot(rr * rr, inc._cert_dinv)
         return math.sqrt(total) * (1.0 + (n + 4) * _U) + ulp if math.isfinite(total) else math.inf
     if not np.all(np.isfinite(rr)):
         return math.inf
     ru = rr / inc.s                                   # in the law variables u = s y: H̃_u = S⁻¹H̃S⁻¹
     x = inc._free_solve(ru)
-    return math.sqrt(max(float(np.dot(ru, x)), 0.0)) * (1.0 + (n + 4) * _U) + ulp
+    return math.sqrt(max(dot(ru, x), 0.0)) * (1.0 + (n + 4) * _U) + ulp
