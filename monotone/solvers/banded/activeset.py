@@ -66,6 +66,9 @@ KU, FLO, FHI, QL, QR, CI, MZ, C, WROW, WCERT = range(10)
 """The columns of the per-entry constants ``L`` (one row per entry, one memory stream for the
 passes): the kink u*, f_lo, f_hi, the slopes q_l, q_r, 1/c, μ = c/H_jj, c, s/H_jj (the rows test)
 and s²/D_jj (the certificate's weights; 0 where there is none)."""
+_U = float(np.finfo(float).eps) / 2
+_GK = 11 * _U / (1.0 - 11 * _U)
+"""γ_k of :mod:`monotone.solvers.banded.certificate` for a tridiagonal H (k = 2·1 + 9)."""
 _TINY = 1e-200
 """Values below this are set to 0 in the sweeps: far from a wave front the eliminated right-hand
 sides and the solution decay geometrically into the subnormal range, where arithmetic is ~100x
@@ -211,15 +214,17 @@ def sweep(d, e, b, state, k, dp, bp, ipiv, rho, u):
 
 
 @nb.njit(nb.types.Tuple((nb.int64, nb.float64, nb.float64))(
-    _v, _v, _v, _m, _i, _i, nb.int64, nb.float64, nb.float64, _v, _v, _v, _v, _v, _v, _v, _i), **_OPTS)
-def finish(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg):
+    _v, _v, _v, _m, _i, _i, nb.int64, nb.float64, nb.float64, _v, _v, _v, _v, _v, _v, _v, _i, nb.float64), **_OPTS)
+def finish(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg, gk):
     """The substitutions from u_k (outwards), the selection f (f_k = ``fk`` given; NaN: entry k is
     tabled and selected from its law), the residual res = b − H u − C f (law rows), and the next
     pattern into ``state`` with its rows into ``dp``, ``bp`` (module docstring: an entry's first
     change by the z-rule, later ones through the kink; ``nchg`` counts them; the first ``chg.size``
     entries that changed are written to ``chg``).  The selection is F at the computed u_j itself
     (the point of F_j(u*) nearest to the implied force g_j/c_j where u_j = u*), not at the guessed
-    piece.  Returns (entries whose pattern changed, max_j |s_j res_j|/H_jj, Σ_j (s_j res_j)²/D_jj)."""
+    piece.  Returns (entries whose pattern changed, max_j |s_j res_j|/H_jj, Σ_j (s_j ρ_j)²/D_jj) with
+    ρ_j = |res_j| + ``gk``·(|b_j| + Σ_i |H_ji u_i| + c_j|f_j|): the residual enlarged by the bound on
+    its rounding (:mod:`monotone.solvers.banded.certificate`, γ_k = ``gk``; 0: the plain residual)."""
     n = d.size
     u[k] = uk
     x = uk
@@ -247,11 +252,17 @@ def finish(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg
     c2 = 0.0
     for j in range(n):
         uj = u[j]
-        g = b[j] - d[j] * uj
+        hu = d[j] * uj
+        g = b[j] - hu
+        ab = abs(b[j]) + abs(hu)
         if j > 0:
-            g -= e[j - 1] * u[j - 1]
+            h1 = e[j - 1] * u[j - 1]
+            g -= h1
+            ab += abs(h1)
         if j < n - 1:
-            g -= e[j] * u[j + 1]
+            h1 = e[j] * u[j + 1]
+            g -= h1
+            ab += abs(h1)
         cj = L[j, C]
         if j == k and fk == fk:
             fj = fk                  # the special entry's selection, given
@@ -289,7 +300,8 @@ def finish(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg
         a = abs(r) * L[j, WROW]
         if a > crit or a != a:       # (a NaN is kept: it fails every test of the caller)
             crit = a
-        c2 += r * r * L[j, WCERT]
+        rr = abs(r) + gk * (ab + abs(cj * fj))
+        c2 += rr * rr * L[j, WCERT]
     return changed, crit, c2
 
 
@@ -373,7 +385,7 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
         raise ValueError(f"y0 must be a finite vector of length {inc.n}")
     sres, law = A["sres"], A["law"]
     ck = float(inc.c[k])
-    certified = inc._cert_dinv is not None
+    certified = inc._cert_dinv is not None and inc._unit_scale
     best = None
     it = 0
     inc._as_local = [0, 0]                     # (rounds, windows) of the local passes
@@ -396,8 +408,10 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
             Lk = L[k]
             uk = table_resolvent(B / P, ck / P, Lk[0], Lk[1], Lk[2], Lk[3], Lk[4])
             fk = math.nan
-        changed, crit, c2 = finish(d, e, bu, L, state, nchg, k, uk, fk, piv, rho, un, f, res, dp, bp, chg)
-        bound = math.sqrt(c2) if certified else None
+        changed, crit, c2 = finish(d, e, bu, L, state, nchg, k, uk, fk, piv, rho, un, f, res, dp, bp, chg, _GK)
+        # with unit scales the rounding-proof bound of monotone.solvers.banded.certificate (u = y): ‖ρ‖_{D⁻¹}
+        # enlarged by its own rounding; else the caller evaluates that module's bound
+        bound = math.sqrt(c2) * (1.0 + (inc.n + 4) * _U) if certified else None
         if inc._rows is None:
             crit = bound if certified else inc._error_bound(res)
         if best is None or not crit >= best[0]:

@@ -626,10 +626,12 @@ class BandedInclusion:
                 thr_a = self.tol * (1.0 + bmax) if self._rows is not None else self.tol * max(1.0, math.sqrt(b2))
             ua, fa, ea, as_its, ok, bound = self._active_solve(b, bu, y0, thr_a, ACTIVE_SET_MAX)
             if ok:
-                if bound is None:
-                    bound = self._error_bound(ea)
-                bscale = max(1.0, math.sqrt(b2))
                 y = self._keep(ua) if self._unit_scale else ua / self.s
+                if bound is None:             # the rounding-proof bound (issue 28), evaluated here
+                    bound = _certificate.error_bound(self, b, y, fa, ua)
+                    if not math.isfinite(bound):
+                        bound = self._error_bound(ea)
+                bscale = max(1.0, math.sqrt(b2))
                 return ResolventResult(y, exact=self.exact and bound <= 1e-12 * bscale, tol=bound,
                                        method="banded active-set elimination", iterations=as_its,
                                        info={"residual": bound, "records": 0, "armijo": 0, "backtracks": 0,
