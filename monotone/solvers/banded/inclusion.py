@@ -323,6 +323,7 @@ class BandedInclusion:
                 from . import chain           # compiled (or loaded from numba's cache) here, not in a step
                 self._chain_mod = chain
                 self._chain_c = lam * w              # the laws' weights of the chain method
+                self._mu_median = float(np.median(self.Gam * self.c))   # the laws' step against H's rows
                 self._chain_fact = None
             self._setup_special(group_keys)
             runs = self._resolvent_runs(group_keys)
@@ -672,7 +673,7 @@ class BandedInclusion:
         # certificate and local passes are skipped, the first Newton iteration comes at once
         # (a cold start with the exact chain method: its pass comes first, over any part -- the
         # law-free start's residual is global, which Newton takes many iterations to localise)
-        chain_first = y0 is None and self._chain is not None
+        chain_first = y0 is None and self._chain is not None and self._mu_median >= _local.CHAIN_FIRST_MU
         skip = self._far * nR > 2.0 * thr and not chain_first
         while True:
             skipped, skip = skip, False

@@ -14,7 +14,8 @@ from monotone.errors import ConvergenceError
 from monotone.laws.scalar import ScalarLaw
 
 __all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
-           "CHAIN_STORE", "CHAIN_TUBE", "CHAIN_FIRST_STORE", "SPECIAL_SWEEPS"]
+           "CHAIN_STORE", "CHAIN_TUBE", "CHAIN_FIRST_STORE", "CHAIN_FIRST_MU",
+           "SPECIAL_SWEEPS"]
 
 _EPS = np.finfo(float).eps
 
@@ -32,6 +33,13 @@ CHAIN_FIRST_STORE = 4
 """Most breakpoints per entry the chain method of a cold start's first pass may store (issue 25's
 random two-block problem stores ~1.2 per entry; the drill benchmark string at 1e5 cells and
 Δt = 1e-3 needs more than 40 from the law-free start, where one Newton iteration first is cheaper)."""
+CHAIN_FIRST_MU = 1e-3
+"""A cold start's first pass is the chain method only where the laws' steps μ_i = Γ_i c_i (median)
+are at least this: then the laws move the law-free start by much, and Newton needs many iterations
+to find their pieces (issue 25's random two-block problem: μ 0.016-0.13, 10-16 iterations; one
+chain pass instead); with small μ one Newton iteration from the law-free start does (the bench's
+drill-like resolvent at λ = 0.5/N: μ 2e-6, 1 iteration, 4.8 ms against 9.5 ms with the chain
+first)."""
 SPECIAL_SWEEPS = 30
 """Most block Gauss–Seidel sweeps of a local pass with special entries (:func:`chain_special`)."""
 
