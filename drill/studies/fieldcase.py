@@ -10,8 +10,8 @@ closed loop of every controller (:func:`drill.numerics.pipeline.run_closed_loop`
 and speed profiles along the string at a stride; :class:`FieldCaseResult` holds the motor torque −u, the top and bit speeds, the
 profiles, the analytics of :mod:`drill.studies.startup` and the measured band, period and stuck
 fraction (:func:`drill.studies.startup.measure_stick_slip`: stuck while |bit speed| <= ``stick_speed``,
-default 5 % of ω_TD — the bit end, which carries no distributed friction on either plant, creeps at
-about 3 % of ω_TD while the collars are stuck; slip onsets with hysteresis up to ``slip_speed``, default
+default 5 % of ω_TD — on the PDE plant the bit end carries no distributed friction and creeps at about
+3 % of ω_TD while the collars are stuck; the layered plant puts the bit's half cell on the bit; slip onsets with hysteresis up to ``slip_speed``, default
 ω_TD/2), and says whether the run failed
 (non-finite, a solver failure, or diverged: a speed beyond ``DIVERGED_SPEED`` × ω_TD or a motor torque
 beyond ``DIVERGED_TORQUE`` × τ_m).
