@@ -182,6 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--max-cases", type=int, default=10_000, metavar="N",
                    help="refuse a sweep of more than N cases (the product of the axes' lengths; default 10000)")
+    p.add_argument("--keep-trajectories", action="store_true",
+                   help="also write every case's whole run to DIR/trajectories/<case_id>.npz "
+                        "(drill.SimulationResult.load_npz reads it; the row's case_id names the file)")
     _sweep_options(p)
 
     p = sub.add_parser("report", help="paper reproduction report: both lengths, both modes",
@@ -330,7 +333,8 @@ def _cmd_sweep(a) -> int:
     from drill.studies.config_runs import parse_axes
 
     axes = parse_axes(a.sets)
-    res = config_sweep(a.config, axes, a.out, max_cases=a.max_cases, **_sweep_kw(a))
+    res = config_sweep(a.config, axes, a.out, max_cases=a.max_cases, keep_trajectories=a.keep_trajectories,
+                       **_sweep_kw(a))
     print(f"{len(res.rows)} cases in {res.path} ({len(res.computed)} computed now, {len(res.reused)} reused)")
     bad = [r for r in res.rows if str(r.get("failed", "")).lower() in ("true", "1")]
     if bad:     # cases that ran but failed their verdict (left the funnel, non-finite): as failed cases

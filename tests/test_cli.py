@@ -11,6 +11,8 @@ import sys
 import numpy as np
 import pytest
 
+import drill
+
 from drill.cli import build_parser, main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -128,6 +130,33 @@ def test_sweep_subcommand_and_resume(tmp_path, capsys):
     rc, _, err = run(["sweep", str(cfg), "--set", "model.bit_friction.level=-1", "--out", str(tmp_path / "s2"),
                       "--workers", "1", "--no-progress"], capsys)
     assert rc == 2 and "model.bit_friction" in err
+
+
+def test_sweep_keeps_every_cases_trajectory(tmp_path, capsys):
+    """--keep-trajectories: each row's case_id names its run in DIR/trajectories, and the file is
+    that case's whole run (its torque and level as set, the record the row summarises)."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY.replace("T = 2.0", "T = 0.5"))
+    out = tmp_path / "sw"
+    argv = ["sweep", str(cfg), "--set", "model.bit_friction.level=0.3,0.6", "--set", "torque.value=-1,-2",
+            "--out", str(out), "--workers", "2", "--no-progress", "--keep-trajectories"]
+    rc, text, _ = run(argv, capsys)
+    assert rc == 0 and "4 computed now" in text
+    with open(out / "sweep.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    files = sorted(p.name for p in (out / "trajectories").iterdir())
+    assert files == sorted(r["case_id"] + ".npz" for r in rows)
+    shapes = set()
+    for r in rows:
+        res = drill.SimulationResult.load_npz(out / "trajectories" / (r["case_id"] + ".npz"))
+        shapes.add(tuple(np.round(res.u / float(r["torque.value"]), 12)))   # the row's torque, same ramp
+        assert float(r["u_final"]) == pytest.approx(res.u[-1], rel=1e-12, abs=1e-15)
+        assert float(r["y_max"]) == pytest.approx(res.y.max(), rel=1e-12, abs=1e-15)
+        assert float(r["y_final"]) == pytest.approx(res.y[-1], rel=1e-12, abs=1e-15)
+    assert len(shapes) == 1
+    plain = tmp_path / "plain"                   # without the flag no folder is made
+    rc, _, _ = run(argv[:6] + ["--out", str(plain), "--workers", "1", "--no-progress"], capsys)
+    assert rc == 0 and not (plain / "trajectories").exists()
 
 
 def test_converge_quick(tmp_path, capsys):

@@ -4,6 +4,7 @@ and ``drill sweep CONFIG --set KEY=V1,V2 ...`` (:func:`config_sweep`, every comb
 """
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -15,13 +16,13 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from monotone.numbers import integer
+from monotone.numbers import boolean, integer
 
 from drill._io import atomic_write, dump_json, output_lock, output_set, provenance, show_path, show_text
 from drill.numerics.pipeline import check as check_run_plan
 from drill.simulation import simulate
 from drill.studies.config import parse_config, read_toml
-from drill.studies.sweep import SweepResult, run_sweep
+from drill.studies.sweep import SweepResult, case_id, run_sweep
 from drill.studies.verdict import run_verdict
 
 __all__ = ["run_config", "config_case", "config_sweep", "quick_numerics", "parse_axes", "check_unread", "MAX_CASES"]
@@ -127,11 +128,14 @@ def _parse_value(s: str):
     return s
 
 
-def config_case(p: dict) -> dict:
+def config_case(p: dict, trajectories: str | None = None) -> dict:
     """One case of :func:`config_sweep` (sweep worker): the case's config (``p["config_json"]``,
     with the case's keys set, which are set again here), simulated; the numbers of
     :meth:`SimulationResult.summary`, with the run's verdict (``failed``, ``failure``:
-    :func:`drill.studies.verdict.run_verdict`)."""
+    :func:`drill.studies.verdict.run_verdict`).  With ``trajectories`` (a folder; ``drill sweep
+    --keep-trajectories``) the whole run is also written there as ``<case_id>.npz``
+    (:meth:`SimulationResult.save_npz`, atomic), failed runs included: the file is named by the
+    case's row in ``sweep.csv``."""
 
     data = json.loads(p["config_json"])
     for k, v in p.items():
@@ -139,6 +143,8 @@ def config_case(p: dict) -> dict:
             _set_path(data, k, v)
     cfg = parse_config(data)
     r = simulate(**cfg.simulate_kwargs())
+    if trajectories is not None:
+        r.save_npz(os.path.join(trajectories, case_id(p) + ".npz"))
     s = r.summary()
     s.update(run_verdict(r).as_dict())              # a case that left its funnel is a failed case
     return {k: v for k, v in s.items() if isinstance(v, (int, float, str, bool))}
@@ -172,14 +178,16 @@ def parse_axes(sets: Sequence[str]) -> dict[str, list[str]]:
 
 
 def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, *, max_cases: int = MAX_CASES,
-                 **sweep_kw) -> SweepResult:
+                 keep_trajectories: bool = False, **sweep_kw) -> SweepResult:
     """`drill sweep CONFIG --set KEY=V1,V2 ... --out DIR`: every combination of the axes is a
     case (the config with those keys replaced, validated before anything runs); one row of
     :meth:`SimulationResult.summary` numbers per case in DIR/sweep.csv, whose ``config_json``
     column is the case's full config (what ran).  The number of cases (the product of the axes'
     lengths) is counted first and refused above ``max_cases`` (``--max-cases``); an axis without
-    values is refused naming it."""
+    values is refused naming it.  ``keep_trajectories`` (``--keep-trajectories``): every case's
+    whole run also in DIR/trajectories/<case_id>.npz (:meth:`SimulationResult.load_npz` reads it)."""
     max_cases = integer("max_cases", max_cases, cond=">= 1")
+    keep_trajectories = boolean("keep_trajectories", keep_trajectories)
     data = read_toml(path, "sweep config")
     names = list(axes)
     if not names:
@@ -216,7 +224,15 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, *, max_
         case["config_json"] = json.dumps(d)  # the case's config (the row says what ran)
         cases.append(case)
     os.makedirs(out, exist_ok=True)
-    return run_sweep(config_case, cases, os.path.join(out, "sweep.csv"), label="sweep", **sweep_kw)
+    func = config_case
+    if keep_trajectories:
+        folder = os.path.join(out, "trajectories")
+        if os.path.islink(folder) or (os.path.exists(folder) and not os.path.isdir(folder)):
+            raise ValueError(f"--keep-trajectories: {show_path(folder)} must be a folder of this output, "
+                             "not a link or a file")
+        os.makedirs(folder, exist_ok=True)
+        func = functools.partial(config_case, trajectories=folder)
+    return run_sweep(func, cases, os.path.join(out, "sweep.csv"), label="sweep", **sweep_kw)
 
 
 def check_unread(cfg) -> None:
