@@ -205,14 +205,20 @@ def test_resolvent_solves_section(tmp_path):
 def test_layered_funnel_section_at_smoke_scale(tmp_path):
     """Figure 6 (the field-scale funnel loop on sections): the layered plant converges at first
     order to its Richardson reference and reaches 1 % of max|y| on its ladder, the PDE plant's
-    errors shrink; the verdict follows the recorded ratio (no assertion on the timing itself)."""
+    errors shrink; the verdict follows the recorded ratio (no assertion on the timing itself).
+    The layered plant's friction in two half passes (cells and nodes, 361b723) halved its error
+    and leaves 10-50 cells pre-asymptotic (orders 0.80, 0.75 against the q = 320 reference; 0.86,
+    0.92, 0.96, 0.98 from 100 to 800 cells): the ladder runs to 400 cells, the orders rise and the
+    last two pairs are first order."""
     rep = run_bench(tmp_path, scale="smoke", sections=("layered_funnel",), log=lambda m: None)
     d = json.loads(rep.json_path.read_text())
     assert d["errors"] == {} and d["sections_done"] == ["layered_funnel"]
     s = d["layered_funnel"]
     lay = s["ladders"]["layered"]["rows"]
-    assert [r["cells"] for r in lay] == [10, 20, 50, 100]
-    assert all(0.85 < r["order"] < 1.2 for r in lay[1:])
+    assert [r["cells"] for r in lay] == [10, 20, 50, 100, 200, 400]
+    orders = [r["order"] for r in lay[1:]]
+    assert all(0.7 < o < 1.2 for o in orders) and orders[-1] > orders[-2] > orders[-3]
+    assert all(0.85 < o < 1.2 for o in orders[-2:])
     assert all(r["funnel_held"] for rows in s["ladders"].values() for r in rows["rows"])
     assert lay[0]["error"] > s["target_error"] >= lay[-1]["error"]          # bracketed: a CPU figure exists
     assert s["cpu_at_target"]["layered"] is not None

@@ -202,7 +202,7 @@ SCALES: dict[str, dict[str, Any]] = {
                   f1_ladder=((10, 20), (20, 40), (40, 80)), f10_ladder=((None, 10), (None, 20)),
                   mol_funnel_cap=120.0, mol_funnel10=False,
                   ps_cells=(100, 1000), ps_dist_cells=(100, 1000), ps_steps=5, clar_cases=False, siconos=False,
-                  profile=False, rs_sizes=(10,), lf_ref_q=40, lf_layered_q=(1, 2, 5, 10), lf_pde_q=(5, 10),
+                  profile=False, rs_sizes=(10,), lf_ref_q=160, lf_layered_q=(1, 2, 5, 10, 20, 40), lf_pde_q=(5, 10),
                   lf_pde4_q=(10,), lf_repeats=1,
                   bd_n=1001, bd_repeats=2, bd_general=True, bd_cells=300, bd_steps=120, bd_coarse_cells=30,
                   fc_T=3.0, fc_cells=100, fc_repeats=1, fc_f_rat=0.65, fc_law="linear", fc_second_law="stribeck"),
