@@ -199,7 +199,18 @@ def _twoblock_random(n: int, seeds: int, repeats: int, lam: float = 0.5) -> dict
     """Issue 25's figure: ``BandedResolvent`` on :func:`random_twoblock` (several seeds, x ~ 2 N(0, 1))
     against one banded LAPACK solve of the eliminated size (``scipy.linalg.solveh_banded`` of the
     eliminated H, factorisation included) in the same run, CPU medians; the first call (the
-    resolvent built and the compiled passes loaded) separately; the inclusion residual."""
+    resolvent built and the compiled passes loaded) separately; the inclusion residual.  Under one
+    BLAS thread, as every single run of the toolkit: the residual check's inner products on 1e5
+    entries wake OpenBLAS's worker thread, whose busy wait after the call is billed to the next timed
+    interval (measured: 15-16 banded solves with the default 2 threads against 7.6-8.6 with one, the
+    solve's own CPU 8 ms in both under cProfile)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _twoblock_random_rows(n, seeds, repeats, lam)
+
+
+def _twoblock_random_rows(n: int, seeds: int, repeats: int, lam: float) -> dict:
     from scipy.linalg import solveh_banded
     from monotone.solvers.banded import BandedResolvent
 
