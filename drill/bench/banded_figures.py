@@ -200,10 +200,10 @@ def _twoblock_random(n: int, seeds: int, repeats: int, lam: float = 0.5) -> dict
     against one banded LAPACK solve of the eliminated size (``scipy.linalg.solveh_banded`` of the
     eliminated H, factorisation included) in the same run, CPU medians; the first call (the
     resolvent built and the compiled passes loaded) separately; the inclusion residual.  Under one
-    BLAS thread, as every single run of the toolkit: the residual check's inner products on 1e5
-    entries wake OpenBLAS's worker thread, whose busy wait after the call is billed to the next timed
-    interval (measured: 15-16 banded solves with the default 2 threads against 7.6-8.6 with one, the
-    solve's own CPU 8 ms in both under cProfile)."""
+    BLAS thread, as every single run of the toolkit (:mod:`drill.numerics.pipeline`).  (The residual
+    check's ``Space.inner`` on 1e5 entries had woken OpenBLAS's worker thread, whose busy wait was
+    billed to the next timed solve: 15-18 banded solves against 7.4-8.6; ``Space.inner`` now goes
+    through :func:`monotone.operators.spaces.dot`.)"""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):

@@ -111,8 +111,8 @@ class Space:
         return cho_solve((self._chol, True), g)
 
     def inner(self, x: np.ndarray, y: np.ndarray) -> float:
-        """<x, y>_X."""
-        return float(np.dot(np.asarray(x, float).ravel(), self.riesz(np.asarray(y, float).ravel())))
+        """<x, y>_X (through :func:`dot`: no multithreaded BLAS for long vectors)."""
+        return dot(np.asarray(x, float).ravel(), self.riesz(np.asarray(y, float).ravel()))
 
     def norm(self, x: np.ndarray) -> float:
         """||x||_X."""
