@@ -273,6 +273,12 @@ def _velocity_weakening(law, cls: str, mu_s, mu_k, v_s, viscous) -> None:
     law.monotone = law.gamma == 0.0
 
 
+def _rest_bounds(law, v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of a velocity-weakening law at v: the static interval [−μ_s, μ_s] at rest, the
+    single value f (the sliding branch at v) elsewhere (:class:`Stribeck`, :class:`LinearDrop`)."""
+    return np.where(v == 0, -law.mu_s, f), np.where(v == 0, law.mu_s, f)
+
+
 class Stribeck(ScalarLaw):
     """Set-valued Stribeck friction
         F(v) = μ_s Sgn(v) + (μ_k − μ_s)(1 − e^{−|v|/v_s}) sgn(v) + viscous·v,
@@ -304,10 +310,7 @@ class Stribeck(ScalarLaw):
     def _bounds(self, v):
         v = np.asarray(v, float)
         w = np.abs(v)
-        f = np.sign(v) * self._smooth_abs(w)
-        lo = np.where(v == 0, -self.mu_s, f)
-        hi = np.where(v == 0, self.mu_s, f)
-        return lo, hi
+        return _rest_bounds(self, v, np.sign(v) * self._smooth_abs(w))
 
     def _resolvent(self, x, lam):
         check_step(self, lam)
@@ -436,9 +439,7 @@ class LinearDrop(ScalarLaw):
         v = np.asarray(v, float)
         w = np.abs(v)
         f = np.sign(v) * (self.mu_s - (self.mu_s - self.mu_k) * (np.minimum(w, self.v_s) / self.v_s)) + self.viscous * v
-        lo = np.where(v == 0, -self.mu_s, f)
-        hi = np.where(v == 0, self.mu_s, f)
-        return lo, hi
+        return _rest_bounds(self, v, f)
 
     def _resolvent(self, x, lam):
         check_step(self, lam)
