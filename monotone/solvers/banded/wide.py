@@ -140,19 +140,27 @@ def fb_line(ab, u, dd, t, b, gam, ut, z):
     fb_point(ab, ut, b, gam, z)
 
 
+@nb.njit(inline="always", **_FAST)
+def _apply(ab, a0, x, out):
+    """out = A x = (Γ⁻¹ − H̃)x (a0 = the diagonal of A, ab the band of H̃ in LAPACK upper form): the
+    product of :func:`certificate` and :func:`apply_A`."""
+    p = ab.shape[0] - 1
+    n = x.size
+    for i in range(n):
+        out[i] = a0[i] * x[i]
+    for q in range(1, p + 1):
+        for j in range(q, n):
+            e = ab[p - q, j]
+            out[j - q] -= e * x[j]
+            out[j] -= e * x[j - q]
+
+
 @nb.njit(nb.types.UniTuple(nb.float64, 2)(_m, _v, _v, _v, _v, _v), **_FAST)
 def certificate(ab, a0, R, cw, sr, out):
     """out = A R = Γ⁻¹R − H̃R (a0 = Γ⁻¹ − diag H̃, the diagonal of A); returns (Σ cw (A R)²,
     max |A R|·sr) (sr empty: 0) — :func:`monotone.solvers.banded.kernels.certificate` for p >= 1."""
-    p = ab.shape[0] - 1
     n = R.size
-    for i in range(n):
-        out[i] = a0[i] * R[i]
-    for q in range(1, p + 1):
-        for j in range(q, n):
-            e = ab[p - q, j]
-            out[j - q] -= e * R[j]
-            out[j] -= e * R[j - q]
+    _apply(ab, a0, R, out)
     acc = 0.0
     for i in range(n):
         acc += cw[i] * out[i] * out[i]
@@ -166,15 +174,8 @@ def certificate(ab, a0, R, cw, sr, out):
 @nb.njit(nb.float64(_m, _v, _v, _v, _v), **_FAST)
 def apply_A(ab, a0, dd, R, out):
     """out = A dd = (Γ⁻¹ − H̃)dd (a0 its diagonal); returns Rᵀ out."""
-    p = ab.shape[0] - 1
     n = dd.size
-    for i in range(n):
-        out[i] = a0[i] * dd[i]
-    for q in range(1, p + 1):
-        for j in range(q, n):
-            e = ab[p - q, j]
-            out[j - q] -= e * dd[j]
-            out[j] -= e * dd[j - q]
+    _apply(ab, a0, dd, out)
     acc = 0.0
     for i in range(n):
         acc += R[i] * out[i]
