@@ -287,6 +287,27 @@ def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.nda
             "runs": lk.pass_runs(np.asarray(packet, np.int64)[idx], kind)}
 
 
+def _kernel_failure(model: DrillString, status: int, t: float) -> Exception:
+    """The error of a compiled loop's or pass's status (:mod:`drill.numerics.layered_kernels`) at time t."""
+    from drill.errors import StepSolveError
+    from drill.numerics import layered_kernels as lk
+
+    if status == lk.STATUS_NO_ROOT:
+        return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
+                              t=t, solver="layered", status="MaxIterations")
+    if status in (lk.STATUS_BIT_INPUT, lk.STATUS_NODE_INPUT):
+        where = (f"the bit law {model.bit_friction!r}" if status == lk.STATUS_BIT_INPUT
+                 else "a node's distributed friction law")
+        return NonFiniteError(f"the input of the resolvent of {where} is not finite (NaN or inf) at t = {t:.6g}: "
+                              f"the velocity reaching it from the layered plant's state; reduce dt or check the "
+                              f"friction laws and the input", t=t,
+                              component="bit resolvent input" if status == lk.STATUS_BIT_INPUT
+                              else "node resolvent input", index=None)
+    return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
+                          f"torque); reduce dt or check the friction laws and the input", t=t,
+                          component="energy", index=None)
+
+
 class LayeredString:
     """The layered exact-transport solver, one sample t_k = k·dt at a time (module docstring).
 
@@ -302,6 +323,10 @@ class LayeredString:
     Parameters: model (a sectioned or uniform :class:`DrillString`), dt (0 < dt <= the travel
     time of the shortest section), initial (None or {strain, velocity, bit_velocity}).
     """
+
+    #: the two friction passes by the compiled kernels where the laws allow it (:meth:`_compiled_passes`);
+    #: False: the laws' vectorised resolvents (:meth:`_numpy_passes`, the reference)
+    compiled_passes = True
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None):
         lay = layering(model, dt)
@@ -411,6 +436,22 @@ class LayeredString:
         (step k >= 1)."""
         if self._prepared or self.k == 0:
             return
+        tab = self._pass_tables() if (self.compiled_passes and (self._fd or self._fd_cells)) else None
+        if tab is not None:                     # compiled (drill.numerics.layered_kernels.prepare)
+            work = self._compiled_passes(tab)
+        else:
+            work = self._numpy_passes()
+        if not math.isfinite(work):
+            raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
+                                 f"{self.k * self.dt:.6g} (the velocity or the friction law)",
+                                 t=self.k * self.dt, component="velocity v", index=None)
+        self._work_fd = work
+        self._prepared = True
+
+    def _numpy_passes(self) -> float:
+        """The cell pass, the scattering and the node pass of :meth:`_prepare` by the laws' vectorised
+        resolvents (every law; the reference of the compiled passes), after the transport; returns the
+        friction work."""
         P, M = self.P, self.M
         P[:-1] = P[1:]
         M[1:] = M[:-1]
@@ -443,12 +484,41 @@ class LayeredString:
             M -= d
             np.subtract(v, d, out=v)
             work += float(np.sum(self._wd * (d * v)))
-        if not math.isfinite(work):
-            raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
-                                 f"{self.k * self.dt:.6g} (the velocity or the friction law)",
-                                 t=self.k * self.dt, component="velocity v", index=None)
-        self._work_fd = work
-        self._prepared = True
+        return work
+
+    def _compiled_passes(self, tab: dict) -> float:
+        """The transport, the same passes and the scattering by the compiled kernel
+        :func:`drill.numerics.layered_kernels.prepare` (the compiled loop's own: one home for the node step) on
+        the tables of :meth:`_pass_tables`; returns the friction work.  A node step that fails (a Stribeck
+        root not found, a non-finite argument) is an error naming the time, as on the compiled loop."""
+        from drill.numerics import layered_kernels as lk
+
+        st, work = lk.prepare(self.P, self.M, *tab["prepare"])
+        if st:
+            raise _kernel_failure(self.model, st, self.k * self.dt)
+        return work
+
+    def _pass_tables(self) -> dict | None:
+        """The tables of the two compiled friction passes (``nodes``, ``cells``: :func:`_law_table`; ``tw_m``,
+        ``tw_s``: the joints' damped upper nodes (table index) and the lower nodes that take the same
+        correction), or None when a distributed law is not one the kernel carries; built once."""
+        tab = getattr(self, "_pass_tab", False)
+        if tab is not False:
+            return tab
+        tab = None
+        nodes = _law_table(self._fd, self._lam, self._wd, np.arange(self.P.size))
+        cells = _law_table(self._fd_cells, self._lam_cells, self._wd_cells, self._cell_p)
+        if nodes is not None and cells is not None:
+            pos = {int(j): i for i, j in enumerate(nodes["idx"])}
+            tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
+            tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64),
+                   "tw_s": np.array([b for _, b in tw], np.int64)}
+            nd, cl = nodes, cells           # the arguments of layered_kernels.prepare after the state P, M
+            tab["prepare"] = (self._e, self._s, self._r, self._tup, self._tdown, nd["runs"], nd["qT"],
+                              nd["lam"], nd["wd"], nd["warm"], tab["tw_m"], tab["tw_s"], nd["dbuf"], cl["runs"],
+                              cl["qT"], cl["lam"], cl["wd"], cl["warm"], cl["dbuf"], True)
+        self._pass_tab = tab
+        return tab
 
     def arriving_at_top(self) -> float:
         """w⁺(0, t_k) for the next sample k, known before its top input is chosen."""
@@ -517,12 +587,9 @@ class LayeredString:
         bit = _kernel_law(self.model.bit_friction, 1)
         bcell = (np.zeros(1, np.int64), np.zeros((1, 4))) if self.bit_cell_law is None else \
             _kernel_law(self.bit_cell_law, 1)
-        nodes = _law_table(self._fd, self._lam, self._wd, np.arange(self.P.size))
-        cells = _law_table(self._fd_cells, self._lam_cells, self._wd_cells, self._cell_p)
-        if bit is not None and bcell is not None and nodes is not None and cells is not None:
-            pos = {int(j): i for i, j in enumerate(nodes["idx"])}
-            tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
-            tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
+        passes = self._pass_tables()
+        if bit is not None and bcell is not None and passes is not None:
+            tab = {**passes,
                    "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0]), "ckind": int(bcell[0][0]),
                    "cq": np.ascontiguousarray(bcell[1][0])}
         self._kernel_tables = tab
@@ -633,23 +700,7 @@ class LayeredPlant(Plant):
         return bool(self.use_compiled) and self.loop.kernel_tables() is not None
 
     def _kernel_failure(self, status: int, k: int, t: float):
-        from drill.errors import NonFiniteError, StepSolveError
-        from drill.numerics import layered_kernels as lk
-
-        if status == lk.STATUS_NO_ROOT:
-            return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
-                                  t=t, solver="layered", status="MaxIterations")
-        if status in (lk.STATUS_BIT_INPUT, lk.STATUS_NODE_INPUT):
-            where = (f"the bit law {self.model.bit_friction!r}" if status == lk.STATUS_BIT_INPUT
-                     else "a node's distributed friction law")
-            return NonFiniteError(f"the input of the resolvent of {where} is not finite (NaN or inf) at t = {t:.6g}: "
-                                  f"the velocity reaching it from the layered plant's state; reduce dt or check the "
-                                  f"friction laws and the input", t=t,
-                                  component="bit resolvent input" if status == lk.STATUS_BIT_INPUT
-                                  else "node resolvent input", index=None)
-        return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
-                              f"torque); reduce dt or check the friction laws and the input", t=t,
-                              component="energy", index=None)
+        return _kernel_failure(self.model, status, t)
 
     def run(self, u_fn, rec) -> int:
         """The open loop: the compiled loop for the laws it carries (the torque sampled at t_1..t_n

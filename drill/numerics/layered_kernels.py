@@ -31,7 +31,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["run", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
+__all__ = ["run", "prepare", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
            "STATUS_NO_ROOT", "STATUS_BIT_INPUT", "STATUS_NODE_INPUT"]
 
 NONE, COULOMB, STRIBECK, LINEAR_DROP, LINEAR_RISE = 0, 1, 2, 3, 4   # LINEAR_RISE: LinearDrop with μ_k > μ_s
@@ -269,6 +269,42 @@ def _pass_work(P, M, runs, mo, wd, dbuf):
 
 
 @nb.njit(**_OPTS)
+def prepare(P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf, cruns, cqT, clam, cwd, cwarm, cbuf,
+            with_work):
+    """The first half of a step of the layered scheme, before the top and the bit, in place on P = w⁺, M = w⁻
+    (:meth:`drill.numerics.layered.LayeredString._prepare` and :func:`run`): the transport (w⁺ one node up,
+    w⁻ one node down), the cell pass (:func:`_pass` on the packets P[j], M[j + 1] that crossed in a cell:
+    tables c*), the scattering at the joints (upper nodes ``je``, lower ``js``; r, t⁺, t⁻ = ``jr``, ``jtu``,
+    ``jtd``), the node pass (on P[j], M[j]; the joints' lower nodes ``tw_s`` take the correction of their
+    damped upper node, table index ``tw_m``).  Returns (status, friction work of the two passes (0 unless
+    ``with_work``)); on a failed pass (status != STATUS_OK) the state is partly updated."""
+    K = P.size
+    for i in range(K - 1):
+        P[i] = P[i + 1]
+    for i in range(K - 1, 0, -1):
+        M[i] = M[i - 1]
+    st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf)
+    if st != STATUS_OK:
+        return st, 0.0
+    work = _pass_work(P, M, cruns, 1, cwd, cbuf) if with_work else 0.0
+    for m in range(je.size):
+        e, s = je[m], js[m]
+        a, b = M[e], P[s]
+        P[e] = jr[m] * a + jtu[m] * b
+        M[s] = jtd[m] * a - jr[m] * b
+    st = _pass(P, M, runs, 0, qT, lam, warm, dbuf)
+    if st != STATUS_OK:
+        return st, 0.0
+    if with_work:
+        work += _pass_work(P, M, runs, 0, wd, dbuf)
+    for i in range(tw_m.size):
+        d = dbuf[tw_m[i]]
+        P[tw_s[i]] -= d
+        M[tw_s[i]] -= d
+    return STATUS_OK, work
+
+
+@nb.njit(**_OPTS)
 def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf,
         cruns, cqT, clam, cwd, cwarm, cbuf, wM, wP, bkind, bq, ckind, cqb, lam_bc, J, aB, Gam, Jt, Ztop,
         kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
@@ -291,34 +327,12 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
     ab = Jh + aB
     lam_b = 1.0 / ab
     for k in range(k0 + 1, k0 + n + 1):
-        # transport: w⁺ one node up, w⁻ one node down
-        for i in range(K - 1):
-            P[i] = P[i + 1]
-        for i in range(K - 1, 0, -1):
-            M[i] = M[i - 1]
-        # the cell pass: the packets that crossed in a cell
-        st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf)
+        # transport, the cell pass, the scattering at the joints, the node pass
+        st, work_fd = prepare(P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf, cruns, cqT,
+                              clam, cwd, cwarm, cbuf, with_energy)
         if st != STATUS_OK:
             state[0], state[1] = y, z
             return st, k
-        work_fd = _pass_work(P, M, cruns, 1, cwd, cbuf) if with_energy else 0.0
-        # scattering at the joints
-        for m in range(je.size):
-            e, s = je[m], js[m]
-            a, b = M[e], P[s]
-            P[e] = jr[m] * a + jtu[m] * b
-            M[s] = jtd[m] * a - jr[m] * b
-        # the node pass
-        st = _pass(P, M, runs, 0, qT, lam, warm, dbuf)
-        if st != STATUS_OK:
-            state[0], state[1] = y, z
-            return st, k
-        if with_energy:
-            work_fd += _pass_work(P, M, runs, 0, wd, dbuf)
-        for i in range(tw_m.size):
-            d = dbuf[tw_m[i]]
-            P[tw_s[i]] -= d
-            M[tw_s[i]] -= d
         # the top input and the top (u = κ z + v)
         w = P[0]
         if mode == 1:

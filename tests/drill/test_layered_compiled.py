@@ -14,7 +14,7 @@ import pytest
 
 import drill
 from drill.model.friction import ArctanFriction, Coulomb, LinearDrop, Stribeck
-from drill.numerics.layered import LayeredPlant
+from drill.numerics.layered import LayeredPlant, LayeredString
 
 
 def two(**kw):
@@ -54,9 +54,12 @@ def model(name):
 
 
 def both(m, ctrl, T=6.0, dt=0.005, solver="layered"):
+    """(compiled loop, numpy path): the second with the friction passes by the laws' own resolvents too
+    (LayeredString.compiled_passes = False), the reference written independently of the kernels."""
     out = []
     for compiled in (True, False):
         LayeredPlant.use_compiled = compiled
+        LayeredString.compiled_passes = compiled
         try:
             if ctrl is None:
                 out.append(drill.simulate(m, torque=lambda t: -min(t, 1.0) + 0.2 * math.sin(5 * t), T=T, dt=dt,
@@ -65,6 +68,7 @@ def both(m, ctrl, T=6.0, dt=0.005, solver="layered"):
                 out.append(drill.simulate(m, controller=ctrl, T=T, dt=dt, solver=solver))
         finally:
             LayeredPlant.use_compiled = True
+            LayeredString.compiled_passes = True
     return out
 
 
