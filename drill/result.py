@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EnergyBalance", "SimulationResult", "sticking_intervals"]
+__all__ = ["EnergyBalance", "SimulationResult", "sticking_intervals", "SUMMARY_KEYS"]
 
 
 @dataclass
@@ -71,6 +71,15 @@ def sticking_intervals(t: np.ndarray, y: np.ndarray, stick_tol: float) -> list[t
 _SERIES = ("t", "y", "z", "u")
 _CLOSED = ("e", "w", "psi", "v", "I")
 _ENERGY = ("stored", "supplied", "dissipated_friction", "numerical_dissipation")
+_SUMMARY_PARAMS = ("wall_s", "scheme", "solver", "dt", "cells")
+
+SUMMARY_KEYS: tuple[str, ...] = (
+    "T", "steps", "y_final", "z_final", "u_final", "y_max", "y_min", "n_sticking_intervals", "stick_time",
+    *(f"energy_{n}" for n in _ENERGY), "energy_balance_residual", "max_abs_e", *_SUMMARY_PARAMS)
+"""Every key :meth:`SimulationResult.summary` may return, in its order (the energy terms only in
+open loop, ``max_abs_e`` only in closed loop, the plant's parameters where the plant has them): the
+result schema of a run, known without running it (a sweep's result columns,
+:data:`drill.studies.config_runs.CASE_COLUMNS`)."""
 
 
 @dataclass
@@ -301,7 +310,8 @@ class SimulationResult:
         return cls(**kw)
 
     def summary(self) -> dict[str, Any]:
-        """Key numbers: final values, extrema, total stick time, energy terms at T, wall time."""
+        """Key numbers: final values, extrema, total stick time, energy terms at T, wall time (the
+        keys of :data:`SUMMARY_KEYS` that this run has, in that order)."""
         out: dict[str, Any] = {
             "T": float(self.t[-1]), "steps": int(self.t.size - 1),
             "y_final": float(self.y[-1]), "z_final": float(self.z[-1]), "u_final": float(self.u[-1]),
@@ -315,7 +325,7 @@ class SimulationResult:
             out["energy_balance_residual"] = float(np.max(np.abs(self.energy.residual())))
         if self.e is not None:
             out["max_abs_e"] = float(np.max(np.abs(self.e)))
-        for k in ("wall_s", "scheme", "solver", "dt", "cells"):
+        for k in _SUMMARY_PARAMS:
             if k in self.params:
                 out[k] = self.params[k]
         return out

@@ -61,6 +61,71 @@ def test_inprocess_sweep_writes_one_row_per_case(tmp_path):
     assert len(read_rows(path)[1]) == 7
 
 
+_CALLS: list = []
+
+
+def square_counted(p):
+    _CALLS.append(p["x"])
+    return square(p)
+
+
+def test_declared_columns_check_a_resumed_header_before_any_case_runs(tmp_path):
+    """With the output columns declared (the study's result schema), the whole header is known
+    before any work: a resume against a file whose result column was renamed, dropped or added is
+    refused naming the file and the column, and the function is not called; a case returning
+    other keys than declared is an error; a matching header resumes."""
+    path = str(tmp_path / "s.csv")
+    run_sweep(square, _cases(2), path, workers=1, progress=False, columns=("y", "ok"))
+    good = open(path).read()
+    assert good.splitlines()[0] == "case_id,x,name,y,ok"
+    for header, msg in (("case_id,x,name,why,ok", r"s\.csv: column 4 is 'why' where this sweep writes 'y'"),
+                        ("case_id,x,name,y", r"s\.csv: its header lacks the column 'ok'"),
+                        ("case_id,x,name,y,ok,extra", r"s\.csv: its column 'extra' is not one of this sweep's")):
+        n = header.count(",") + 1
+        rows = [",".join(r.split(",")[:n] + [""] * (n - len(r.split(",")))) for r in good.splitlines()[1:]]
+        with open(path, "w") as fh:
+            fh.write("\n".join([header, *rows]) + "\n")
+        before = open(path).read()
+        _CALLS.clear()
+        with pytest.raises(ValueError, match=msg):
+            run_sweep(square_counted, _cases(4), path, workers=1, progress=False, resume=True, columns=("y", "ok"))
+        assert _CALLS == [] and open(path).read() == before
+    with open(path, "w") as fh:
+        fh.write(good)
+    res = run_sweep(square_counted, _cases(4), path, workers=1, progress=False, resume=True, columns=("y", "ok"))
+    assert sorted(res.computed) == sorted(case_id(c) for c in _cases(4)[2:])
+    with pytest.raises(ValueError, match=r"returned the columns \[\] and lacks \['z'\]"):
+        run_sweep(square, _cases(1), str(tmp_path / "t.csv"), workers=1, progress=False, columns=("y", "ok", "z"))
+    with pytest.raises(ValueError, match="clash with the parameters"):
+        run_sweep(square, _cases(1), str(tmp_path / "u.csv"), workers=1, progress=False, columns=("x", "y"))
+
+
+def test_the_config_sweep_columns_are_the_summary_keys_of_every_run(tmp_path):
+    """drill sweep's declared result columns (CASE_COLUMNS) hold every key a run's summary has,
+    open and closed loop, on the PDE, characteristics and layered plants: a declared list that
+    missed one would fail the case (the writer checks every row against it)."""
+    import drill
+    from drill.result import SUMMARY_KEYS
+    from drill.studies.config import parse_config
+    from drill.studies.config_runs import CASE_COLUMNS
+
+    assert CASE_COLUMNS[:len(SUMMARY_KEYS)] == SUMMARY_KEYS and CASE_COLUMNS[len(SUMMARY_KEYS):] == ("failed", "failure")
+    model = {"length": 1.0, "density": 1.0, "shear_modulus": 1.0, "bit_inertia": 1.0, "Gamma": 1.0,
+             "bit_friction": {"law": "coulomb", "level": 0.5, "viscous": 0.1}}
+    opened = {"model": model, "torque": {"form": "ramp", "value": -1.0, "ramp_time": 1.0}}
+    closed = {"model": model, "controller": {"funnel": {"a": 8.0, "b": 1.0, "d": 0.1}, "yref": 5.0, "k": 1.0}}
+    runs = [drill.simulate(**parse_config(dict(d, numerics=nm)).simulate_kwargs())
+            for d, nm in ((opened, {"T": 0.1, "dt": 0.01, "cells": 8}),
+                          (opened, {"T": 0.1, "dt": 0.01, "solver": "characteristics"}),
+                          (opened, {"T": 0.1, "dt": 0.01, "solver": "layered"}),
+                          (closed, {"T": 0.2, "dt": 0.01, "cells": 10}),
+                          (closed, {"T": 0.2, "dt": 0.01, "solver": "layered"}))]
+    for r in runs:
+        keys = list(r.summary())
+        assert set(keys) <= set(SUMMARY_KEYS), set(keys) - set(SUMMARY_KEYS)
+        assert keys == [k for k in SUMMARY_KEYS if k in keys]          # in the declared order
+
+
 def test_process_pool_and_failures(tmp_path):
     path = str(tmp_path / "f.csv")
     with pytest.raises(SweepError, match="x = 3 is bad") as ei:

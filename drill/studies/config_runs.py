@@ -20,12 +20,14 @@ from monotone.numbers import boolean, integer
 
 from drill._io import atomic_write, dump_json, output_lock, output_set, provenance, show_path, show_text
 from drill.numerics.pipeline import check as check_run_plan
+from drill.result import SUMMARY_KEYS
 from drill.simulation import simulate
 from drill.studies.config import parse_config, read_toml
 from drill.studies.sweep import SweepResult, case_id, run_sweep
-from drill.studies.verdict import run_verdict
+from drill.studies.verdict import RunVerdict, run_verdict
 
-__all__ = ["run_config", "config_case", "config_sweep", "quick_numerics", "parse_axes", "check_unread", "MAX_CASES"]
+__all__ = ["run_config", "config_case", "config_sweep", "quick_numerics", "parse_axes", "check_unread", "MAX_CASES",
+           "CASE_COLUMNS"]
 
 
 def quick_numerics(kw: Mapping) -> tuple[dict, dict]:
@@ -147,7 +149,14 @@ def config_case(p: dict, trajectories: str | None = None) -> dict:
         r.save_npz(os.path.join(trajectories, case_id(p) + ".npz"))
     s = r.summary()
     s.update(run_verdict(r).as_dict())              # a case that left its funnel is a failed case
-    return {k: v for k, v in s.items() if isinstance(v, (int, float, str, bool))}
+    return {k: s[k] if isinstance(s.get(k), (int, float, str, bool, np.number, np.bool_)) else "" for k in CASE_COLUMNS}
+
+
+CASE_COLUMNS: tuple[str, ...] = (*SUMMARY_KEYS, *RunVerdict(False, "").as_dict())
+"""The result columns of a ``drill sweep`` row (what :func:`config_case` returns, in order): every
+key of :meth:`SimulationResult.summary` (:data:`drill.result.SUMMARY_KEYS`; empty where the case's
+run has none, e.g. the energy terms in closed loop) and the verdict's ``failed``, ``failure``.
+Declared, so that ``--resume`` checks a file's whole header before any case runs."""
 
 
 #: the most cases ``drill sweep`` runs without ``--max-cases`` (the axes multiply: three axes of 100
@@ -232,7 +241,7 @@ def config_sweep(path: str, axes: Mapping[str, Sequence[str]], out: str, *, max_
                              "not a link or a file")
         os.makedirs(folder, exist_ok=True)
         func = functools.partial(config_case, trajectories=folder)
-    return run_sweep(func, cases, os.path.join(out, "sweep.csv"), label="sweep", **sweep_kw)
+    return run_sweep(func, cases, os.path.join(out, "sweep.csv"), label="sweep", columns=CASE_COLUMNS, **sweep_kw)
 
 
 def check_unread(cfg) -> None:

@@ -64,7 +64,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -411,6 +411,7 @@ def run_sweep(
     overwrite: bool = False,
     progress: bool = True,
     label: str = "sweep",
+    columns: Sequence[str] | None = None,
 ) -> SweepResult:
     """Run ``func`` on every case and write ``path`` (CSV) case by case.
 
@@ -438,6 +439,13 @@ def run_sweep(
         file is an error (so that finished work is never silently destroyed).
     progress:
         Show a progress bar on stderr.
+    columns:
+        The output keys ``func`` returns, in order (the study's declared result schema, e.g.
+        :data:`drill.studies.config_runs.CASE_COLUMNS`); None: taken from the first row computed.
+        Declared, the whole header (``case_id``, the parameters, ``columns``) is known before any
+        case runs: ``resume=True`` against a file whose header differs (a renamed or foreign
+        column) is refused naming the file and the column before anything is computed, and a case
+        returning other keys is an error.
 
     Returns a :class:`SweepResult`; raises :class:`SweepError` after all other cases finished if
     some cases raised (their rows are not written; resume retries them).  SIGTERM (in the main
@@ -456,12 +464,13 @@ def run_sweep(
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     if resume and overwrite:
         raise ValueError("resume and overwrite are mutually exclusive")
+    expected = _expected_header(cases, columns)
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     with output_lock(d, f"sweep {os.path.basename(path)} ({label}), started {time.strftime('%Y-%m-%d %H:%M:%S')}"), \
             _terminate_as_interrupt():
         return _run_locked(func, cases, ids, path, workers=workers, dask=dask, resume=resume,
-                           overwrite=overwrite, progress=progress, label=label, t0=t0)
+                           overwrite=overwrite, progress=progress, label=label, t0=t0, expected=expected)
 
 
 class Terminated(KeyboardInterrupt):
@@ -490,7 +499,39 @@ def _terminate_as_interrupt():
         signal.signal(signal.SIGTERM, old)
 
 
-def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, progress, label, t0) -> SweepResult:
+def _expected_header(cases: list[dict], columns: Sequence[str] | None) -> list[str] | None:
+    """The CSV header a sweep of ``cases`` writes when its output ``columns`` are declared:
+    ``case_id``, the parameters (in the first case's order), the columns; None if not declared."""
+    if columns is None:
+        return None
+    if isinstance(columns, str) or not all(isinstance(c, str) and c for c in columns):
+        raise ValueError(f"columns must be a sequence of non-empty strings (the output keys), got {columns!r}")
+    cols = list(columns)
+    params = [k for k in (cases[0] if cases else {}) if k != _ID]
+    clash = sorted((set(cols) & set(params)) | ({_ID} & set(cols)) | {c for c in cols if cols.count(c) > 1})
+    if clash:
+        raise ValueError(f"columns {clash} are repeated or clash with the parameters / {_ID!r}")
+    return [_ID, *params, *cols]
+
+
+def _check_header(path: str, header: list[str], expected: list[str]) -> None:
+    """Refuse a resume whose file's header is not ``expected`` (before any work): one line naming
+    the file and the first column that differs."""
+    if header == expected:
+        return
+    for i, (h, e) in enumerate(zip(header, expected)):
+        if h != e:
+            raise ValueError(f"{path}: column {i + 1} is {h!r} where this sweep writes {e!r} (renamed, or from a "
+                             "different sweep or version); use another --out or --overwrite (in Python: overwrite=True)")
+    if len(header) < len(expected):
+        raise ValueError(f"{path}: its header lacks the column {expected[len(header)]!r} of this sweep (from a "
+                         "different sweep or version); use another --out or --overwrite (in Python: overwrite=True)")
+    raise ValueError(f"{path}: its column {header[len(expected)]!r} is not one of this sweep's (from a different "
+                     "sweep or version); use another --out or --overwrite (in Python: overwrite=True)")
+
+
+def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, progress, label, t0,
+                expected=None) -> SweepResult:
     """:func:`run_sweep` once the output directory's lock is held."""
     if os.path.islink(path):
         raise ValueError(_link_message(path))
@@ -521,6 +562,8 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
             if header[1:1 + len(params)] != params:
                 raise ValueError(f"{path}: its parameter columns {header[1:1 + len(params)]} are not this sweep's "
                                  f"{params} (renamed or from a different sweep); use another --out or overwrite=True")
+        if header is not None and expected is not None:
+            _check_header(path, header, expected)      # the result columns too, before any case runs
         for rec in recs:
             row = {h: _parse(x) for h, x in zip(header, rec)}
             row[_ID] = rec[0]
@@ -533,7 +576,7 @@ def _run_locked(func, cases, ids, path, *, workers, dask, resume, overwrite, pro
     client = own = None
     if dask is not None and todo:   # connected before any file is written: a refused address leaves none
         client, own = _get_client(dask)
-    writer = _Writer(path, header)
+    writer = _Writer(path, header, expected=expected)
     bar = progress_bar(len(cases), label=label, unit="case", enabled=progress, initial=len(done_rows))
     failures: dict[str, str] = {}
     lost: dict[str, dict] = {}
@@ -631,8 +674,10 @@ class Sweep:
     func: Callable[[dict], Mapping[str, Any]]
     cases: list[dict]
     label: str = "sweep"
+    columns: Sequence[str] | None = None      # the output keys of ``func`` (run_sweep's ``columns``)
 
     def run(self, path: str, **kw) -> SweepResult:
-        """Run the sweep's cases into ``path`` (:func:`run_sweep`, with this sweep's label)."""
+        """Run the sweep's cases into ``path`` (:func:`run_sweep`, with this sweep's label and columns)."""
         kw.setdefault("label", self.label)
+        kw.setdefault("columns", self.columns)
         return run_sweep(self.func, self.cases, path, **kw)

@@ -137,9 +137,10 @@ def _read_records(path: str) -> tuple[list[str], list[list[str]], int | None]:
 class _Writer:
     """Appends rows to the sweep CSV, one flushed + fsynced write per row."""
 
-    def __init__(self, path: str, header: list[str] | None):
+    def __init__(self, path: str, header: list[str] | None, *, expected: list[str] | None = None):
         self.path = path
         self.header = header
+        self.expected = expected    # the declared header: every row has exactly its columns
         self.fh = None          # opened at the first row: a sweep that computes nothing leaves no file
         self.failed = False
 
@@ -157,9 +158,11 @@ class _Writer:
 
     def write(self, row: dict[str, Any]) -> list[str]:
         """Append ``row``; returns its CSV record (the text fields, in header order)."""
+        if self.expected is not None and set(row) != set(self.expected):
+            raise ValueError(f"case {row[_ID]!r} returned the columns {sorted(set(row) - set(self.expected))} and lacks "
+                             f"{sorted(set(self.expected) - set(row))} of the sweep's declared columns")
         if self.header is None:
-            keys = [k for k in row if k != _ID]
-            self.header = [_ID] + keys
+            self.header = list(self.expected) if self.expected is not None else [_ID] + [k for k in row if k != _ID]
             self._emit(self.header)
         extra = set(row) - set(self.header)
         if extra:

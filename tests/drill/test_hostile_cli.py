@@ -207,6 +207,11 @@ ENTRIES = [
     Entry("resume-header-renamed-column", lambda tp: _resume_renamed(tp),
           r"its parameter columns \['model\.densty', 'config_json'\] are not this sweep's \['model\.density', "
           r"'config_json'\]"),
+    Entry("resume-header-renamed-result-column", lambda tp: _resume_renamed(tp, b"y_final", b"y_fnal"),
+          r"sweep\.csv: column \d+ is 'y_fnal' where this sweep writes 'y_final' \(renamed",
+          patch=lambda mp: _no_case_runs(mp)),
+    Entry("resume-header-dropped-result-column", lambda tp: _resume_renamed(tp, b",failure\n", b"\n", rows=True),
+          r"sweep\.csv: its header lacks the column 'failure' of this sweep", patch=lambda mp: _no_case_runs(mp)),
     Entry("resume-hard-linked-csv", lambda tp: _resume_hardlinked(tp), r"sweep\.csv has other hard links"),
     Entry("dask-not-a-scheduler-sweep", lambda tp: sweep(cfg(), "model.density=1,2")(tp)[:-3] + [
         "--dask", _junk_server(), "--no-progress"], r"dask: 'tcp://127\.0\.0\.1:\d+' is not a Dask scheduler"),
@@ -285,13 +290,27 @@ def _resume_on(tp, content: bytes) -> list[str]:
     return sweep(cfg(), "model.density=1,2", extra=("--resume",))(tp)
 
 
-def _resume_renamed(tp) -> list[str]:
-    """A finished sweep whose parameter column was renamed, resumed with one more value: refused
-    before the new case is computed."""
+def _resume_renamed(tp, old: bytes = b"model.density", new: bytes = b"model.densty", rows: bool = False) -> list[str]:
+    """A finished sweep whose column ``old`` was renamed ``new`` in the header (``rows``: also in
+    the rows, which then keep their field count), resumed with one more value: refused before the
+    new case is computed."""
     assert main(sweep(cfg(), "model.density=1")(tp)) == 0
     p = tp / "o" / "sweep.csv"
-    p.write_bytes(p.read_bytes().replace(b"model.density", b"model.densty", 1))
+    text = p.read_bytes()
+    head, _, body = text.partition(b"\n")
+    if rows:
+        head, body = (head + b"\n").replace(old, new, 1), body.replace(b",False,\n", b",False\n")
+        p.write_bytes(head + body)
+    else:
+        p.write_bytes(head.replace(old, new, 1) + b"\n" + body)
     return sweep(cfg(), "model.density=1,2", extra=("--resume",))(tp)
+
+
+def _no_case_runs(mp):
+    """A sweep case that runs fails the entry: the refusal must come before any work."""
+    def boom(*a, **k):
+        raise AssertionError("a sweep case ran before the resume was refused")
+    mp.setattr("drill.studies.config_runs.simulate", boom)
 
 
 def _resume_hardlinked(tp) -> list[str]:
