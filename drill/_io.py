@@ -41,7 +41,7 @@ import sys
 import tempfile
 from typing import IO, Iterator
 
-__all__ = ["atomic_write", "atomic_path", "save_figure", "figure_options", "FIGURE_FORMATS", "json_ready", "dump_json", "NULL_WHY", "provenance", "set_command_line", "write_csv", "TMP_MARK", "output_set",
+__all__ = ["atomic_write", "atomic_path", "save_figure", "figure_options", "FIGURE_FORMATS", "json_ready", "strict_json", "dumps_json", "dump_json", "NULL_WHY", "provenance", "set_command_line", "write_csv", "TMP_MARK", "output_set",
            "check_output_set", "MANIFEST", "output_lock", "OutputBusyError", "LOCK_NAME",
            "os_error_message", "show_path", "show_text", "raise_with_path", "progress_bar", "progress_message", "single_threaded", "held_lock_fds"]
 
@@ -242,15 +242,26 @@ def json_ready(obj, where: str = "", nulls: dict | None = None):
     return str(obj)
 
 
-def dump_json(obj, fh, *, indent: int | None = 2) -> None:
-    """``json.dump`` of :func:`json_ready` ``(obj)``: strict JSON (``allow_nan=False``: never
-    ``Infinity`` or ``NaN``); a mapping whose numbers were non-finite gets ``null_values`` =
-    ``{"why": NULL_WHY, "entries": {path: value}}``."""
+def strict_json(obj):
+    """What :func:`dump_json` writes, as plain data: :func:`json_ready` ``(obj)`` and, for a
+    mapping whose numbers were non-finite, ``null_values`` = ``{"why": NULL_WHY, "entries":
+    {path: value}}`` (every written JSON file of the toolkit: summary.json, bench.json)."""
     nulls: dict = {}
     data = json_ready(obj, "", nulls)
     if nulls and isinstance(data, dict):
         data["null_values"] = {"why": NULL_WHY, "entries": nulls}
-    json.dump(data, fh, indent=indent, allow_nan=False)
+    return data
+
+
+def dumps_json(obj, *, indent: int | None = 2) -> str:
+    """The text of :func:`dump_json`."""
+    return json.dumps(strict_json(obj), indent=indent, allow_nan=False)
+
+
+def dump_json(obj, fh, *, indent: int | None = 2) -> None:
+    """``json.dump`` of :func:`strict_json` ``(obj)``: strict JSON (``allow_nan=False``: never
+    ``Infinity`` or ``NaN``); a non-finite number is null and listed in ``null_values``."""
+    json.dump(strict_json(obj), fh, indent=indent, allow_nan=False)
 
 
 _COMMAND: list[str] | None = None

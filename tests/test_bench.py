@@ -338,3 +338,26 @@ def test_a_registered_figure_is_run_and_reported(tmp_path, monkeypatch):
     assert d["errors"] == {} and d["fake_ratio"] == 0.5 and d["fake"] == {"scale": cases.SCALES["smoke"]["ps_steps"]}
     assert [(f["id"], f["status"], f["section"]) for f in d["figures"]] == [("99", "PASS", "fake")]
     assert "## 99. Fake" in rep.markdown()
+
+
+def test_bench_json_is_strict_json_with_the_nulls_listed(tmp_path):
+    """bench.json goes through the toolkit's one JSON conversion (drill._io.strict_json, as
+    summary.json): a non-finite figure (a peer that did not run, a ratio over 0 s) is null, never
+    ``Infinity``/``NaN``, and listed in ``null_values`` with its path and value; numpy scalars and
+    arrays are plain numbers and lists; other objects (a path) are their text."""
+    from pathlib import Path
+
+    def no_constants(name):
+        raise AssertionError(f"not JSON: {name}")
+
+    run = bench.BenchRun(tmp_path, "smoke", log=lambda m: None)
+    run.d.update({"a_ratio": float("inf"), "a_peer_ratio": np.float64("nan"),
+                  "scaling": {"slopes": np.array([1.0, -np.inf]), "n": np.int64(3), "ok": np.bool_(True)},
+                  "where": Path("/x/y")})
+    run.save()
+    d = json.loads((tmp_path / "bench.json").read_text(), parse_constant=no_constants)
+    assert d["a_ratio"] is None and d["a_peer_ratio"] is None
+    assert d["scaling"] == {"slopes": [1.0, None], "n": 3, "ok": True} and d["where"] == "/x/y"
+    assert d["null_values"]["entries"] == {"a_ratio": "inf", "a_peer_ratio": "nan",
+                                           "scaling.slopes[1]": "-inf"}
+    assert d["null_values"]["why"] == drill._io.NULL_WHY

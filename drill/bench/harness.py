@@ -35,7 +35,6 @@ from __future__ import annotations
 import cProfile
 import datetime as _dt
 import io
-import json
 import os
 import platform
 import pstats
@@ -51,7 +50,7 @@ from drill.bench.cases import (DEFAULT_SECTIONS, FIGURES, MOL_CAP_S, OPEN_LOOP, 
                                openloop_error, openloop_model, openloop_torque)
 from drill._io import progress_bar, progress_message
 from monotone.evolution import observed_orders
-from drill.bench.report import BenchReport, figures, fmt, jsonable, render_markdown
+from drill.bench.report import BenchReport, figures, fmt, render_markdown
 from drill.bench.timing import cpu_time, interleaved, timed
 
 __all__ = ["run_bench", "machine_info", "BenchRun"]
@@ -152,7 +151,10 @@ class BenchRun:
 
     def save(self) -> None:
         self.d["figures"] = figures(self.d)
-        _atomic_write(self.out / "bench.json", json.dumps(jsonable(self.d), indent=1))
+        from drill._io import dumps_json
+
+        # strict JSON like summary.json: a non-finite figure is null, listed in null_values
+        _atomic_write(self.out / "bench.json", dumps_json(self.d, indent=1))
 
     # -- figure 1 -------------------------------------------------------------------------------
     def openloop(self) -> None:
@@ -737,6 +739,9 @@ def run_bench(out, quick: bool = False, *, scale: str | None = None, sections=No
     run.d["finished_utc"] = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     run.d["total_wall_s"] = time.perf_counter() - w0
     run.save()
-    md = render_markdown(jsonable(run.d))
+    from drill._io import strict_json
+
+    data = strict_json(run.d)           # what bench.json holds
+    md = render_markdown(data)
     _atomic_write(out / "bench.md", md)
-    return BenchReport(data=jsonable(run.d), json_path=out / "bench.json", md_path=out / "bench.md", md_text=md)
+    return BenchReport(data=data, json_path=out / "bench.json", md_path=out / "bench.md", md_text=md)

@@ -14,26 +14,7 @@ import numpy as np
 
 from drill.bench.cases import FIGURES, MOL_CAP_S, TARGETS, Figure
 
-__all__ = ["BenchReport", "render_markdown", "figures", "status", "fmt", "jsonable"]
-
-
-def jsonable(o):
-    """``o`` with numpy scalars and arrays as plain Python numbers and lists, non-finite floats
-    as None (so that ``json.dumps`` writes valid JSON)."""
-    if isinstance(o, dict):
-        return {str(k): jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [jsonable(v) for v in o]
-    if isinstance(o, (np.floating, float)):
-        f = float(o)
-        return f if math.isfinite(f) else None
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.ndarray):
-        return jsonable(o.tolist())
-    return o
+__all__ = ["BenchReport", "render_markdown", "figures", "status", "fmt"]
 
 
 def status(ok) -> str:
