@@ -18,7 +18,9 @@ stiffness (J G)(ξ) (the model's ``shear_modulus``, G J_p in the field conventio
   lowest root of the sections' transfer matrix, 4 × the travel time Σ lᵢ/cᵢ for a uniform string
   with J → 0 (both are reported).
 
-:func:`measure_stick_slip` gives the same quantities measured on a run (band, period, stuck fraction).
+:func:`measure_stick_slip` gives the same quantities measured on a run (band, period, stuck fraction,
+their per-cycle statistics); it lives in :mod:`drill.metrics`, the home of the stick-slip measures, and
+is re-exported here.
 """
 from __future__ import annotations
 
@@ -27,6 +29,8 @@ from dataclasses import asdict, dataclass
 from typing import Callable
 
 import numpy as np
+
+from drill.metrics import StickSlipMeasures, autocorrelation_period, measure_stick_slip
 
 __all__ = ["StartupAnalytics", "startup_analytics", "fixed_free_period", "travel_time", "StickSlipMeasures",
            "measure_stick_slip", "autocorrelation_period"]
@@ -137,108 +141,3 @@ def startup_analytics(model, friction_torque: Callable[[np.ndarray], np.ndarray]
     return StartupAnalytics(tau_m=tau_m, f_rat=f_rat, band_low=tau_m * (1.0 - 2.0 * (1.0 - f_rat)), band_high=tau_m,
                             twist_change=dphi, omega_td=omega_td, build_up_time=t_bu, fundamental_period=t_fp,
                             four_travel_times=4.0 * travel_time(model), period=t_bu + t_fp)
-
-
-@dataclass
-class StickSlipMeasures:
-    """Measured on a run over the window [t0, t1]: the motor torque's band (min, max) and mean [N m],
-    its period [s] (the first maximum of its autocorrelation after the first zero; None if the torque
-    does not oscillate), the mean time between the bit's slip onsets ``onset_period`` (None without
-    two onsets), the stuck fraction (share of the window with |bit speed| <= ``stick_speed``) and the
-    onsets."""
-
-    window: tuple
-    torque_min: float
-    torque_max: float
-    torque_mean: float
-    period: float | None
-    stuck_fraction: float
-    onsets: np.ndarray
-    stick_speed: float
-    onset_period: float | None = None
-
-    def to_dict(self) -> dict:
-        return {"window": [float(self.window[0]), float(self.window[1])], "torque_min": self.torque_min,
-                "torque_max": self.torque_max, "torque_mean": self.torque_mean, "period": self.period,
-                "onset_period": self.onset_period,
-                "stuck_fraction": self.stuck_fraction, "slip_onsets": [float(v) for v in self.onsets],
-                "stick_speed": self.stick_speed}
-
-
-def measure_stick_slip(t, motor_torque, bit_speed, window: tuple, stick_speed: float,
-                       slip_speed: float | None = None) -> StickSlipMeasures:
-    """Band, period and stuck fraction of a run (see :class:`StickSlipMeasures`).  Slip onsets with
-    hysteresis: after the bit was stuck (|bit speed| <= ``stick_speed``), the onset is the last stuck
-    sample before |bit speed| first exceeds ``slip_speed`` (default 10 × stick_speed), so a speed
-    chattering about the sticking threshold counts once, and onsets closer than a quarter of the torque's
-    period are one (a light bit ringing at the release); ``period`` is the motor torque's
-    (:func:`autocorrelation_period`), ``onset_period`` the mean spacing of the onsets; the stuck fraction
-    weights samples by their step."""
-    t, M, y = (np.asarray(a, float) for a in (t, motor_torque, bit_speed))
-    t0, t1 = float(window[0]), float(window[1])
-    if not (t0 < t1):
-        raise ValueError(f"window must be (t0, t1) with t0 < t1, got {window}")
-    slip = 10.0 * float(stick_speed) if slip_speed is None else float(slip_speed)
-    if not slip > stick_speed:
-        raise ValueError(f"slip_speed must be > stick_speed ({stick_speed}), got {slip_speed}")
-    sel = (t >= t0) & (t <= t1)
-    if np.count_nonzero(sel) < 2:
-        raise ValueError(f"window {window} holds fewer than 2 samples of the run")
-    ts, Ms, ys = t[sel], M[sel], np.abs(y[sel])
-    stuck = ys <= stick_speed
-    dt = np.diff(ts)
-    frac = float(np.sum(dt * stuck[1:]) / np.sum(dt))
-    onsets, last_stuck = [], None
-    for k in range(ts.size):
-        if stuck[k]:
-            last_stuck = k
-        elif last_stuck is not None and ys[k] > slip:
-            onsets.append(ts[last_stuck])
-            last_stuck = None
-    onsets = np.array(onsets)
-    period = autocorrelation_period(ts, Ms)
-    if period is not None and onsets.size > 1:     # a light bit ringing at the release: one onset per cycle
-        keep = [0]
-        for i in range(1, onsets.size):
-            if onsets[i] - onsets[keep[-1]] >= 0.25 * period:
-                keep.append(i)
-        onsets = onsets[keep]
-    onset_period = float(np.mean(np.diff(onsets))) if onsets.size >= 2 else None
-    mean = float(np.sum(0.5 * (Ms[1:] + Ms[:-1]) * dt) / np.sum(dt))
-    return StickSlipMeasures(window=(t0, t1), torque_min=float(Ms.min()), torque_max=float(Ms.max()),
-                             torque_mean=mean, period=period, stuck_fraction=frac,
-                             onsets=onsets, stick_speed=float(stick_speed), onset_period=onset_period)
-
-
-def autocorrelation_period(t, x) -> float | None:
-    """The period of an oscillating signal: the lag of the first maximum of its (unbiased) autocorrelation
-    after its first negative value (lags up to half the record; the first local maximum within 80 % of the
-highest, since a periodic signal's unbiased autocorrelation peaks about equally at every multiple), refined by a parabola through the three samples around it; the
-    signal is resampled onto a uniform grid of its mean step first.  None when the autocorrelation
-    never turns negative (no oscillation) or the signal is constant."""
-    t, x = np.asarray(t, float), np.asarray(x, float)
-    h = (t[-1] - t[0]) / (t.size - 1)
-    xu = np.interp(t[0] + h * np.arange(t.size), t, x)
-    xu = xu - xu.mean()
-    if not np.any(xu):
-        return None
-    n = xu.size
-    f = np.fft.rfft(xu, 2 * n)
-    r = np.fft.irfft(f * np.conj(f))[:n] / (n - np.arange(n))     # unbiased: no drift of the peak to shorter lags
-    r /= r[0]
-    neg = np.flatnonzero(r < 0)
-    if neg.size == 0:
-        return None
-    i0 = int(neg[0])
-    half = n // 2
-    if i0 >= half:
-        return None
-    seg = r[i0:half]
-    peaks = np.flatnonzero((seg[1:-1] >= seg[:-2]) & (seg[1:-1] > seg[2:])) + 1
-    if peaks.size == 0 or seg[peaks].max() <= 0:
-        return None
-    k = i0 + int(peaks[np.flatnonzero(seg[peaks] >= 0.8 * seg[peaks].max())[0]])
-    a, b, c = r[k - 1], r[k], r[k + 1]
-    den = a - 2 * b + c
-    shift = 0.5 * (a - c) / den if den != 0 else 0.0
-    return float((k + shift) * h)
