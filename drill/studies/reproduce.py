@@ -82,16 +82,21 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
     ctrl.bind(model, T=cfg["T"], warn=False)        # raises the controller's ValueError early
     if quick:
         cfg = dict(T=cfg["T"], dt=2 * cfg["dt"], cells=max(10, cfg["cells"] // 2))
+    from drill.numerics.plant import PDEPlant, plant_class
+
+    # Table 1's cells are the staggered grid's; the characteristics and layered plants take none
+    # (the layered plant's layering follows from dt)
+    cells = cfg["cells"] if issubclass(plant_class(solver)[0], PDEPlant) else None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         t0 = time.perf_counter()
         failure = None
         try:
             res = simulate_closed_loop(model, ctrl, T=cfg["T"], dt=cfg["dt"],
-                                       cells=cfg["cells"] if solver != "characteristics" else None, solver=solver)
+                                       cells=cells, solver=solver)
         except FunnelViolation as exc:
             res, failure = exc.result, str(exc)
-            res.params.update({"dt": cfg["dt"], "cells": cfg["cells"] if solver != "characteristics" else None,
+            res.params.update({"dt": cfg["dt"], "cells": cells,
                                "controller": ctrl.bind(model, T=cfg["T"], warn=False).summary()})
         wall = time.perf_counter() - t0
     chk = funnel_check(res, ctrl.psi, model.delay)
@@ -112,7 +117,7 @@ def reproduce_paper(length: float = 1.0, mode: str = "oracle", out: str | Path |
         "yref": 5.0,
         "T": float(cfg["T"]),
         "dt": float(res.params["dt"]),
-        "cells": res.params["cells"],
+        "cells": res.params.get("cells", cells),
         "t_final_reached": float(res.t[-1]),
         "quick": bool(quick),
         "wall_s": wall,
