@@ -309,7 +309,12 @@ def test_field_case_at_the_smoke_scale(tmp_path):
         s2["toolkit_cpu_s"] / s2["peer_cpu_s"])
     assert s2["agreement"]["worst"] < 0.01
     rows = [f for f in d["figures"] if f["id"] == "25"]
-    assert len(rows) == 6 and all(f["section"] == "field_case" for f in rows)
+    # per law: CPU, real-time factor, agreement, and the sampling uncertainty (reported only)
+    assert len(rows) == 8 and all(f["section"] == "field_case" for f in rows)
+    assert [f["status"] for f in rows if "sampling uncertainty" in f["name"]] == ["n/a", "n/a"]
+    agree = [f for f in rows if "band, period and stuck fraction" in f["name"]]
+    assert all((f["status"] == "FALL SHORT") == f["measured"].startswith("fails") for f in agree)
+    assert "field_case_long_agreement" not in d          # the long window: full scale only
     assert rows[0]["status"] == ("PASS" if d["field_case_ratio_vs_explicit"] <= FIELD_TARGETS[
         "field_case_ratio_vs_explicit"] else "FALL SHORT")
     assert "## 25. Field case" in rep.markdown()

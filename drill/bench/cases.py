@@ -165,7 +165,8 @@ DEFAULT_SECTIONS = {"full": SECTIONS,
 #: ``lf_*``: the "layered_funnel" ladders (q: dt = T/(60 q); reference from q = lf_ref_q, lf_ref_q/2).
 #: ``fc_*``: the "field_case" (simulated time, cells, alternating toolkit/peer pairs, the
 #: kinetic/static ratio: Well B's 0.65; the drop along the string: LinearDrop (fc_law), the exponential
-#: Stribeck law of the same levels reported beside it (fc_second_law)).
+#: Stribeck law of the same levels reported beside it (fc_second_law); fc_long_T, fc_long_window: the
+#: long window of both codes, reported beside the figure, not a target; None: not run).
 SCALES: dict[str, dict[str, Any]] = {
     "full": dict(ref_dt=1e-4, ref_check_dt=5e-5, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-4, 1e-3), (1e-5, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                  mol_run_limit=MOL_CAP_S,
@@ -179,7 +180,8 @@ SCALES: dict[str, dict[str, Any]] = {
                  rs_sizes=(10, 1000, 100_000), lf_ref_q=320, lf_layered_q=(1, 2, 5, 10, 20, 40, 80),
                  lf_pde_q=(5, 10, 20, 40, 80, 160), lf_pde4_q=(10, 20, 40, 80, 160), lf_repeats=3,
                  bd_n=100_000, bd_repeats=7, bd_general=True, bd_cells=100_000, bd_steps=2000, bd_coarse_cells=200,
-                 fc_T=60.0, fc_cells=1000, fc_repeats=3, fc_f_rat=0.65, fc_law="linear", fc_second_law="stribeck"),
+                 fc_T=60.0, fc_cells=1000, fc_repeats=3, fc_f_rat=0.65, fc_law="linear", fc_second_law="stribeck",
+                 fc_long_T=300.0, fc_long_window=(60.0, 300.0)),
     "quick": dict(ref_dt=1e-4, ref_check_dt=2e-4, mol_N0=51, mol_variants=((1e-3, 1e-3), (1e-3, 1e-4), (1e-3, 1e-5)),
                   mol_run_limit=8.0,
                   mol_next_with_cap=True, tk_cells=(25, 50, 100, 200, 400, 800, 1600), tk_factors=(2.0, 1.0, 0.75, 0.5),
@@ -192,7 +194,8 @@ SCALES: dict[str, dict[str, Any]] = {
                   lf_ref_q=160, lf_layered_q=(1, 2, 5, 10, 20, 40), lf_pde_q=(5, 10, 20, 40), lf_pde4_q=(10, 20, 40),
                   lf_repeats=3,
                   bd_n=100_000, bd_repeats=3, bd_general=False, bd_cells=10_000, bd_steps=300, bd_coarse_cells=50,
-                  fc_T=60.0, fc_cells=1000, fc_repeats=3, fc_f_rat=0.65, fc_law="linear", fc_second_law="stribeck"),
+                  fc_T=60.0, fc_cells=1000, fc_repeats=3, fc_f_rat=0.65, fc_law="linear", fc_second_law="stribeck",
+                  fc_long_T=None),     # the long window costs about 26 s CPU (the peer's 300 s: 24 s): full scale only
     # smoke: no decision may depend on the machine's speed (issue 18): the peer's open-loop ladder
     # stops at a fixed N (no CPU-time extrapolation) and its funnel run gets a CPU cap it cannot
     # reach at N = 11 (about 0.7-2 s against 120 s); tests/test_bench.py asserts it did not bind.
