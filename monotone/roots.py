@@ -38,8 +38,10 @@ def scalar_root(fun: Callable[[float], tuple[float, float]], lo: float, hi: floa
 
     Newton from ``v0`` (if inside the bracket, else its midpoint), safeguarded by the module's
     rule (bisection when a step leaves the bracket or does not halve |g|).  Stops when
-    |g| <= ``tol`` (a float, or a function of v), when the step is <= ``xtol``·max(1, |v|), or
-    when hi − lo <= ``width``.  Returns (root, iterations)."""
+    |g| <= ``tol`` (a float, or a function of v), when the step is <= ``xtol``·max(1, |v|), when
+    hi − lo <= ``width`` or when no float lies strictly inside the bracket (the root at float
+    resolution: a relative ``tol`` and ``width`` may underflow for data near 0).  Returns (root,
+    iterations)."""
     v = v0 if v0 is not None and lo < v0 < hi else 0.5 * (lo + hi)
     tol_of = tol if callable(tol) else None
     g_prev = math.inf
@@ -57,6 +59,8 @@ def scalar_root(fun: Callable[[float], tuple[float, float]], lo: float, hi: floa
         if slow or not lo < vn < hi:
             vn = 0.5 * (lo + hi)
         if hi - lo <= width or (xtol > 0 and abs(vn - v) <= xtol * max(1.0, abs(v))):
+            return vn, it
+        if not lo < 0.5 * (lo + hi) < hi:     # no float left inside: the root at float resolution
             return vn, it
         v = vn
     if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -100,7 +104,8 @@ def bracketed_roots(fun: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np
         ag = np.abs(g)
         slow = ag > 0.5 * g_prev[active]
         g_prev[active] = ag
-        stop = (B - A <= width[active])
+        M = 0.5 * (A + B)
+        stop = (B - A <= width[active]) | ~((A < M) & (M < B))     # or no float left inside
         if xt is not None:  # relative criterion on the Newton step (kept, clipped) and the bracket
             small = np.abs(vn - V) <= xt[active] * np.abs(V)
             stop |= small | (B - A <= xt[active] * np.abs(B))

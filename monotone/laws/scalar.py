@@ -490,7 +490,8 @@ class SmoothLaw(ScalarLaw):
     Implement ``value(v)`` and ``derivative(v)`` (vectorised).  Everything else is derived: the
     image, the vectorised and the float resolvent (the root of v + lam F(v) = x by
     :func:`monotone.roots.scalar_root` / :func:`~monotone.roots.bracketed_roots` on the bracket
-    ``bracket(x, lam)``, to |v + lam F(v) - x| <= ``resolvent_tol`` (1 + |x|)) and its slope
+    ``bracket(x, lam)``, to |v + lam F(v) - x| <= ``resolvent_tol``·(|x| + lam |F(0)|), relative to
+    the data, so units-free) and its slope
     1/(1 + lam F'(J x)).  Optional, for speed or non-monotone laws: ``bracket(x, lam)``
     (default: between x and x - lam F(x), valid for monotone F; a non-monotone law must give
     one), float versions ``scalar_value(v)``, ``scalar_derivative(v)``, ``scalar_bracket(x,
@@ -562,7 +563,8 @@ class SmoothLaw(ScalarLaw):
                 return v + la * self.value(full)[idx] - xs[idx], 1.0 + la * self.derivative(full)[idx]
             return v + la * self.value(v) - xs[idx], 1.0 + la * self.derivative(v)
 
-        scale = 1.0 + np.abs(xs)
+        f0 = self.value(np.zeros(self.size)) if arr else self.value(np.zeros(1))
+        scale = np.abs(xs) + lam_f * np.abs(f0)          # relative to the data (|J x| <= it): units-free
         v, _ = bracketed_roots(fun, lo, hi, 0.5 * (lo + hi), self.resolvent_tol * scale, 4e-16 * scale,
                                name=type(self).__name__)
         return v.reshape(x.shape)
@@ -570,10 +572,11 @@ class SmoothLaw(ScalarLaw):
     def scalar_resolver(self):
         val, der, br = self.scalar_value, self.scalar_derivative, self.scalar_bracket
         rtol, name = self.resolvent_tol, type(self).__name__
+        f0 = abs(float(val(0.0)))
 
         def resolver(x: float, lam: float, v0: float | None = None) -> float:
             lo, hi = br(x, lam)
-            s = 1.0 + abs(x)
+            s = abs(x) + lam * f0                        # relative to the data: units-free (see resolvent)
             return scalar_root(lambda v: (v + lam * val(v) - x, 1.0 + lam * der(v)), lo, hi, v0,
                                tol=rtol * s, width=4e-16 * s, name=name)[0]
         return resolver

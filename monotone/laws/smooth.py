@@ -115,8 +115,11 @@ class MonotoneFunction(ScalarLaw):
 
     Resolvent: the unique root of y + lam f(y) = x, bracketed by [x - lam f(x), x] (or the
     reverse) and located by Newton steps (forward-difference slope) safeguarded by the bracket and
-    bisection, to |y - y*| <= tol (1 + |x|) -- certified by |y + lam f(y) - x| <= tol (1 + |x|),
-    since the slope of y + lam f(y) is >= 1 (``exact=False``, ``tol`` reported).
+    bisection, to |y - y*| <= tol·s -- certified by |y + lam f(y) - x| <= tol·s, since the slope of
+    y + lam f(y) is >= 1 (``exact=False``, ``tol`` reported) -- where s = |x| + lam |f(0)| bounds
+    |y| (J(lam f(0)) = 0 and J is nonexpansive) and |lam f(y)| = |x - y| <= 2 s, so the tolerance
+    is relative and units-free: the resolvent of v -> c f(v/c) at c x is c times that of f at x to
+    the same relative accuracy for any unit c (s = 0 means x = 0 = lam f(0), the root 0 at once).
     """
 
     exact_resolvent = False
@@ -132,6 +135,8 @@ class MonotoneFunction(ScalarLaw):
             raise ValueError(f"MonotoneFunction: tol must be in (0, 1), got {tol}")
         self.f = f
         self.resolvent_tol = tol
+        with np.errstate(all="ignore"):
+            self._f0 = float(self._eval(np.zeros(1))[0])    # f(0): the data's offset in the tolerance
         self.name = name or getattr(f, "__name__", "f")
         if sample is None:
             s = np.logspace(-8, 8, 161)
@@ -199,7 +204,7 @@ class MonotoneFunction(ScalarLaw):
         b = np.maximum(xf, other)
 
         what = f"MonotoneFunction({self.name}).resolvent"
-        xtol = self.resolvent_tol * (1 + np.abs(xf))
+        xtol = self.resolvent_tol * (np.abs(xf) + np.abs(lf * self._f0))   # relative: units-free
         ga, gb = a + lf * self._eval(a) - xf, b + lf * self._eval(b) - xf
         # a bracket end off by rounding (|g| <= xtol: already a root to tolerance, e.g. f(0) = 1e-17
         # for tiny x) is accepted; it is the better end and is done at once
@@ -208,9 +213,11 @@ class MonotoneFunction(ScalarLaw):
         v0 = np.where(np.abs(ga) <= np.abs(gb), a, b)
 
         def fun(y, idx):
-            # slope by a forward difference, clamped to >= 1 (the slope of y + lam f(y))
+            # slope by a forward difference, clamped to >= 1 (the slope of y + lam f(y)); the step
+            # relative to the data's size s (units-free, > 0 wherever an entry is still iterated)
             gy = y + lf[idx] * self._eval(y) - xf[idx]
-            h = 1e-7 * (1.0 + np.abs(y))
+            h = 1e-7 * np.maximum(np.abs(y), xtol[idx] / self.resolvent_tol)
+            h = np.where(h > 0, h, 1.0)      # s = 0: x = 0 = lam f(0), the root 0 is met at once
             gh = y + h + lf[idx] * self._eval(y + h) - xf[idx]
             return gy, np.maximum((gh - gy) / h, 1.0)
 

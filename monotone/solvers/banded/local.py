@@ -174,7 +174,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
             if ys is None:
                 return None
             y[sa:sb] = ys
-        change = 0.0
+        change, size = 0.0, 0.0
         for j in loc:
             t = bw[j]
             if j > 0:
@@ -184,9 +184,9 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
             # d_j y + c_j F(s_j y) ∋ t  ⇔  u = s_j y = J_{μF}(s_j t/d_j), μ = c_j s_j/d_j (μγ < 1: H̃_jj > 0)
             mu = c[j] * s[j] / d[j]
             yj = inc._scalar_res(lo + j)(s[j] * t / d[j], mu) / s[j]
-            change = max(change, abs(yj - y[j]) / (1.0 + abs(yj)))
+            change, size = max(change, abs(yj - y[j])), max(size, abs(yj))
             y[j] = yj
-        if change <= 4 * _EPS:
+        if change <= 4 * _EPS * size:                  # relative to the entries' size: units-free
             break
     return y
 
