@@ -8,7 +8,8 @@ import math
 import pytest
 
 from drill.bench.field_case import SAMPLING_Z, _sampling, field_case_markdown, field_case_rows, run_long_window
-from drill.bench.report import fmt, jsonable
+from drill._io import json_ready
+from drill.bench.report import fmt
 
 
 def _m(f, se, per, per_se, n):
@@ -51,7 +52,9 @@ def test_long_window_on_a_small_grid():
     for k in ("toolkit", "peer"):
         assert lw["measures"][k]["window"] == [2.0, 8.0]
     assert lw["agreement"]["worst"] == max(v for k, v in lw["agreement"].items() if k != "worst")
-    json.dumps(jsonable(lw), allow_nan=False)
+    nulls = {}
+    json.dumps(json_ready(lw, "", nulls), allow_nan=False)
+    assert nulls == {}                              # no non-finite number anywhere
     with pytest.raises(ValueError, match="fc_long_window"):
         run_long_window(cfg, "linear", 8.0, (2.0, 9.0), 3.0)
     # the rows and Markdown of a section holding a long window (the 60 s part faked from the long one)
