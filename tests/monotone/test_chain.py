@@ -119,3 +119,33 @@ def test_the_stored_maps_are_bounded():
     y = np.empty(200)
     assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y, 50)[0] == 3
     assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y, 10**7)[0] == 0
+
+
+@settings(max_examples=80, deadline=None)
+@given(n=st.integers(2, 80), seed=st.integers(0, 2**31 - 1), kcap=st.integers(1, 8),
+       centre=st.sampled_from(["zero", "solution", "noisy", "far"]))
+def test_the_adaptive_tube_certifies_only_the_exact_solution(n, seed, kcap, centre):
+    """The adaptive tube (``kcap`` breakpoints per map kept around a centre, the tube shrunk to
+    them): status 0 only for the exact solution (the box's own, to rounding), whatever the centre;
+    about the solution itself the tube always certifies; the box is left unchanged."""
+    d, e, b, c, s, laws = _problem(n, seed)
+    node, off, tu, tlo, thi, tq = _tables(laws)
+    Y = chain_box(d, e, b, c, _f0(laws))
+    y_star = np.empty(n)
+    assert chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, -Y, Y, y_star, 10**7)[0] == 0
+    rng = np.random.default_rng(seed)
+    scale = 1.0 + np.max(np.abs(y_star))
+    cen = {"zero": np.zeros(n), "solution": y_star.copy(),
+           "noisy": y_star + 0.1 * scale * rng.standard_normal(n),
+           "far": y_star + 10 * scale * rng.standard_normal(n)}[centre]
+    lo, hi = -Y, Y.copy()
+    lo0, hi0 = lo.copy(), hi.copy()
+    y = np.empty(n)
+    status, kmax = chain_solve(d, e, b, c, s, node, off, tu, tlo, thi, tq, lo, hi, y, 10**7, center=cen, kcap=kcap)
+    assert np.array_equal(lo, lo0) and np.array_equal(hi, hi0)
+    assert status in (0, 1) and kmax <= kcap + 1
+    if status == 0:
+        assert np.max(np.abs(y - y_star)) <= 1e-9 * scale
+        assert _inclusion_residual(d, e, b, c, s, laws, y) <= 1e-10 * (1.0 + np.max(np.abs(b) / d))
+    if centre == "solution" and kcap >= 2:
+        assert status == 0

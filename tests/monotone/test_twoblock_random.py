@@ -119,3 +119,44 @@ def test_random_twoblock_resolvent_is_firmly_nonexpansive(seed, n, lam, kinds):
     assert S.resolve(2.0 * rng.standard_normal(X.dim), lam).method.startswith("banded")
     res = check_firmly_nonexpansive(S, lam, n=12, scale=3.0, rng=seed, tol=1e-9)
     assert res.passed, res
+
+
+@settings(deadline=None, max_examples=30, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(60, 400), lam=st.sampled_from([0.05, 0.5, 5.0, 20.0, 50.0]),
+       kcap=st.sampled_from([1, 2, 16]),
+       kinds=st.lists(st.integers(0, len(POOL) - 2), min_size=1, max_size=3, unique=True))
+def test_large_steps_against_independent_solves(seed, n, lam, kcap, kinds):
+    """Steps up to λ = 50 (the laws stick far more; the cold start's chain pass on the adaptive tube
+    of ``kcap`` breakpoints, recentred once, then the box): the inclusion residual <= 1e-10, the
+    solution of Newton without local passes and, for Coulomb laws at n <= 120, clarabel + polish.
+    ``kcap`` 1 and 2 make the adaptive tube miss often: the fallback is exact too."""
+    from monotone.solvers.banded import local
+
+    X, D, B, laws, rng = random_problem(seed, n, 0.5, 2.0, kinds)
+    x = 2.0 * rng.standard_normal(X.dim) * rng.choice([0.1, 1.0, 10.0])
+    old = local.CHAIN_FIRST_KCAP
+    local.CHAIN_FIRST_KCAP = kcap
+    try:
+        r = BandedResolvent(D, B, lam).solve(x)
+    finally:
+        local.CHAIN_FIRST_KCAP = old
+    y = r.value
+    assert inclusion_distance(D, B, x, y, lam) <= 1e-10
+    ref = BandedResolvent(D, B, lam, window=None, max_iter=5000).solve(x).value
+    nx = 1.0 + np.sqrt(X.inner(x, x))
+    d = y - ref
+    assert np.sqrt(X.inner(d, d)) <= 1e-9 * nx
+    if all(isinstance(l, Coulomb) for l in laws) and n <= 120:
+        cl = resolve_sum(D + B, x, lam, method="clarabel")
+        d = y - np.asarray(cl.value)
+        assert np.sqrt(X.inner(d, d)) <= 1e-8 * nx
+
+
+@pytest.mark.parametrize("lam", [5.0, 50.0])
+def test_large_step_resolvent_is_firmly_nonexpansive(lam):
+    for seed in range(3):
+        X, D, B, laws, rng = random_problem(seed, 41, 0.5, 2.0, [0, 1, 3])
+        S = D + B
+        assert S.resolve(2.0 * rng.standard_normal(X.dim), lam).method.startswith("banded")
+        res = check_firmly_nonexpansive(S, lam, n=12, scale=3.0, rng=seed, tol=1e-9)
+        assert res.passed, res

@@ -87,6 +87,11 @@ def chain_tube(y, delta, Y, lo, hi):
 
 
 @nb.njit(**_OPTS)
+def ee_next_ok(ej):
+    return ej < 0.0
+
+
+@nb.njit(**_OPTS)
 def _eval(W, X, k0, k1, sl, sr, w):
     """The piecewise-linear function with breakpoints (W, X)[k0:k1] and end slopes sl, sr at w."""
     if w <= W[k0]:
@@ -106,13 +111,21 @@ def _eval(W, X, k0, k1, sl, sr, w):
     return X[lo] + (X[hi] - X[lo]) * ((w - W[lo]) / dw)
 
 
-def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store):
+def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store,
+                center=None, kcap: int = 0):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
     status 0 = y is certified (inside every box), 1 = y left a box (not certified), 2 = bad input
     (e_j > 0 or a non-positive slope of some M_j), 3 = the stored maps would exceed ``max_store``
     breakpoints (memory bound; the caller falls back to an iterative method).
+
+    ``center`` (a vector of y) and ``kcap`` > 0: the *adaptive tube*.  Where a map X_j has more
+    than ``kcap`` breakpoints inside its interval, only the ``kcap`` nearest (by position) to the
+    centre's w = −e_j center_{j+1} are kept and the interval shrinks to the dropped breakpoints next
+    to them (X_j stays exact there): the box [lo, hi] becomes a tube of at most ``kcap`` kinks per
+    map (the caller's lo, hi are not changed: the pass works on copies), status 0 certifies the
+    result against the shrunk tube, so against the exact solution as before (module docstring).
 
     One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
     computed as they are merged with the law's kinks, the merge stops at the first point beyond the
@@ -124,10 +137,16 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     nk = int(np.max(np.diff(tab_off))) if tab_off.size > 1 else 0
     cap_n = 256 + 2 * nk
     cap_s = int(min(16 * n + 64, max_store))
+    cen = np.zeros(1) if center is None else center
+    if kcap > 0:
+        cap_s = int(min((kcap + 2) * n + 64, max_store))
+    lo0, hi0 = lo, hi
     while True:
+        if kcap > 0:
+            lo, hi = lo0.copy(), hi0.copy()
         NW, NX, SW, SX = np.empty(cap_n), np.empty(cap_n), np.empty(cap_s), np.empty(cap_s)
         status, kmax = _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y,
-                                   max_store, NW, NX, SW, SX)
+                                   max_store, NW, NX, SW, SX, cen, kcap if center is not None else 0)
         if status == 4:
             cap_n *= 4
         elif status == 5:
@@ -139,9 +158,9 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
 
 
 @nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v, nb.int64,
-                                              _v, _v, _v, _v), **_OPTS)
+                                              _v, _v, _v, _v, _v, nb.int64), **_OPTS)
 def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store, NW, NX, SW,
-                SX):
+                SX, cen, kcap):
     """The pass of :func:`chain_solve` in the work arrays NW, NX (one node's merged graph) and SW, SX
     (the stored maps); status 4 / 5: NW / SW too small (the caller reruns), else as chain_solve."""
     n = d.size
@@ -275,6 +294,29 @@ def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         r1 = r0 + 1                        # the first point at or right of whi
         while r1 < cnt and NW[r1] < whi:
             r1 += 1
+        if kcap > 0 and r1 - r0 - 1 > kcap and ee_next_ok(e[j]):
+            # the adaptive tube: only the kcap points nearest to the centre's w are kept, and the
+            # interval on which X_j is exact shrinks to the dropped points next to them (lo, hi
+            # of entry j + 1 with it: the backward substitution certifies against the shrunk tube)
+            wc = -e[j] * cen[j + 1]
+            ic = r0 + 1
+            while ic < r1 and NW[ic] < wc:
+                ic += 1
+            a = ic - kcap // 2
+            if a < r0 + 1:
+                a = r0 + 1
+            bb = a + kcap
+            if bb > r1:
+                bb = r1
+                a = bb - kcap
+            if a - 1 > r0:
+                r0 = a - 1
+                wlo = NW[r0]
+                lo[j + 1] = wlo * rin[j]
+            if bb < r1:
+                r1 = bb
+                whi = NW[r1]
+                hi[j + 1] = whi * rin[j]
         if r0 < 0:
             pL = 1.0 / mL
         elif r0 + 1 >= cnt:

@@ -40,6 +40,16 @@ to find their pieces (issue 25's random two-block problem: μ 0.016-0.13, 10-16 
 chain pass instead); with small μ one Newton iteration from the law-free start does (the bench's
 drill-like resolvent at λ = 0.5/N: μ 2e-6, 1 iteration, 4.8 ms against 9.5 ms with the chain
 first)."""
+CHAIN_FIRST_KCAP = 16
+"""A cold start's first pass runs the chain method on the adaptive tube
+(:func:`monotone.solvers.banded.chain.chain_solve` with ``kcap``): within the comparison box, each
+map keeps only this many breakpoints around the centre (first 0, the point where the comparison
+box is centred; then the first pass's result), so a pass costs O(n kcap) whatever the box.  Issue
+25's random two-block problem at λ = 5 and 50 keeps 34 and 130 breakpoints per map in the box
+(15 and 58 ms at 5e4 entries) and is certified in one pass with 16 (13-16 ms; 12 certified about
+half the time, 8 never, one pass 8-9 ms)."""
+CHAIN_FIRST_PASSES = 2
+"""Passes on the adaptive tube before the box (the second centred on the first's result)."""
 SPECIAL_SWEEPS = 30
 """Most block Gauss–Seidel sweeps of a local pass with special entries (:func:`chain_special`)."""
 
@@ -127,7 +137,7 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
         if inc._chain is not None:
             rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * inc._hdinv[lo:hi]))
             yc = chain_special(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax,
-                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE)
+                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE, first=first)
             if yc is not None:
                 u2[lo:hi] = s[lo:hi] * yc
                 iters += 1
@@ -144,7 +154,8 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     return u2, iters, len(wins)
 
 
-def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE):
+def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
+                  first: bool = False):
     """The restricted problem on lo..hi−1 by the chain method (:meth:`_chain_window`); with
     special entries in the window (module docstring, "Special entries") by block Gauss–Seidel:
     the tabled segments between them by the chain method with the special entries held fixed,
@@ -154,7 +165,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
     sp = inc._spec_idx
     a, b = np.searchsorted(sp, lo), np.searchsorted(sp, hi)
     if a == b:
-        return chain_window(inc, lo, hi, bw, yw, delta, store)
+        return chain_window(inc, lo, hi, bw, yw, delta, store, first)
     loc = sp[a:b] - lo                                  # the special entries of the window
     m = hi - lo
     cuts = np.concatenate([[-1], loc, [m]])
@@ -170,7 +181,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
                 rhs[0] -= e[sa - 1] * y[sa - 1]
             if sb < m:
                 rhs[-1] -= e[sb - 1] * y[sb]
-            ys = chain_window(inc, lo + sa, lo + sb, rhs, y[sa:sb], delta, store)
+            ys = chain_window(inc, lo + sa, lo + sb, rhs, y[sa:sb], delta, store, first)
             if ys is None:
                 return None
             y[sa:sb] = ys
@@ -190,7 +201,8 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
             break
     return y
 
-def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE):
+def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
+                 first: bool = False):
     """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
     :func:`monotone.solvers.banded.chain.chain_solve`: first on the tube yw ± delta within the comparison box
     (short maps), then, if that result is not certified, on the box itself (always certified
@@ -204,6 +216,16 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     Y = cm.chain_box(d, e, bw, c, f0[lo:hi], inc._chain_factor() if full else None)
     y = np.empty(hi - lo)
     args = (d, e, bw, c, inc.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
+    if first:
+        cen = np.zeros(hi - lo)
+        for _ in range(CHAIN_FIRST_PASSES):
+            status, _ = cm.chain_solve(*args, -Y, Y, y, (CHAIN_FIRST_KCAP + 2) * (hi - lo) + 64, center=cen,
+                                       kcap=CHAIN_FIRST_KCAP)
+            if status == 0:
+                return y
+            if status != 1:
+                break
+            cen = y.copy()
     if delta > 0:
         tlo_, thi_ = np.empty(hi - lo), np.empty(hi - lo)
         cm.chain_tube(np.ascontiguousarray(yw), delta, Y, tlo_, thi_)
