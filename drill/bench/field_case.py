@@ -19,8 +19,9 @@ Stribeck law of the same levels and v_s (``fc_second_law`` "stribeck") is timed 
 (keys ``field_case_stribeck_*``), both numbers in the table.
 
 Sampling uncertainty (reported, not a target).  The motion after the start-up is irregular in both
-codes (the stuck time per cycle wanders between about 0.6 and 2.8 s at a period of about 5.8 s), so
-the measures of the 30 s window are a sample of about five cycles: each code's measures carry the
+codes (the stuck time per cycle wanders between about 0.9 and 3.0 s at a period of about 5.8 s, and
+successive cycles are correlated), so the measures of the 30 s window are a sample of four whole
+cycles: each code's measures carry the
 standard errors over their whole cycles (:func:`drill.metrics.cycle_statistics`), the figure's
 difference is set against their combined error (``sampling``: within when |Δ| ≤ :data:`SAMPLING_Z` ×
 √(SE_toolkit² + SE_peer²)), and, where the scale asks for it (``fc_long_T``), both codes run the
@@ -28,8 +29,9 @@ primary law for ``fc_long_T`` s on the same grid and are compared over ``fc_long
 (``field_case_long_agreement``, the worst relative difference as in the figure; ``field_case_long_window``);
 the long runs also give the spread of the figure's measure itself, the standard deviation of the
 stuck fraction over the disjoint windows of the figure's length in the long window
-(``window_spread``: an estimate free of the cycles' independence assumption).  The 60 s figure is
-judged as before (10 %) whatever these say.
+(``window_spread``: an estimate that does not rest on independent cycles, only on nearly
+independent windows of about five cycles; from 8 windows it is itself uncertain by about 25 %).
+The 60 s figure is judged as before (10 %) whatever these say.
 
 The case is one function, :func:`field_case`, returning the model, the top drive and the plant:
 a switch to another preset or plant is a change there only.
@@ -37,7 +39,6 @@ a switch to another preset or plant is a change there only.
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -45,7 +46,7 @@ from typing import Callable
 import numpy as np
 
 from drill.bench.explicit_peer import TopDrive, explicit_peer
-from drill.bench.timing import interleaved
+from drill.bench.timing import cpu_time, interleaved
 from drill.metrics import measure_stick_slip
 
 __all__ = ["FieldBenchCase", "field_case", "toolkit_run", "run_field_case", "run_long_window", "field_case_figure",
@@ -248,9 +249,7 @@ def run_long_window(cfg: dict, law: str | None, T: float, window: tuple, sub_win
     with single_threaded():
         for code, fun in (("toolkit", toolkit_run(case)),
                           ("peer", lambda: explicit_peer(case.model, case.drive, T=case.T, cells=case.cells))):
-            c0 = time.process_time()
-            runs[code] = fun()
-            cpu[code] = time.process_time() - c0
+            runs[code], cpu[code], _ = cpu_time(fun)
     m = {k: measure_stick_slip(r.t, -r.u, r.y, window, case.stick_speed, case.slip_speed).to_dict()
          for k, r in runs.items()}
     spread = _window_spread(runs, case, window, sub_window)
