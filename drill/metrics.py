@@ -122,8 +122,9 @@ class CycleStatistics:
     the next (:func:`cycle_statistics`): the stuck time ``stuck_durations[i]`` and the length
     ``cycle_lengths[i]`` of each of the ``n_cycles`` whole cycles [s], the stuck fraction over the whole
     cycles Σ sᵢ / Σ Tᵢ with its standard error, and the mean onset spacing (the period) with its
-    sample standard deviation and standard error, and the lag-1 autocorrelation of the residuals
-    sᵢ − f̂ Tᵢ (a check of the errors' independence assumption); None where there are too few cycles."""
+    sample standard deviation and standard error, the lag-1 autocorrelation of the residuals
+    sᵢ − f̂ Tᵢ (a check of the errors' independence assumption) and both errors by batch means (which
+    allow for correlated cycles); None where there are too few cycles."""
 
     stuck_durations: np.ndarray
     cycle_lengths: np.ndarray
@@ -134,6 +135,15 @@ class CycleStatistics:
     onset_period_std: float | None
     onset_period_se: float | None
     stuck_lag1_correlation: float | None = None
+    stuck_fraction_se_batch: float | None = None
+    onset_period_se_batch: float | None = None
+
+
+def _ratio_se(s: np.ndarray, T: np.ndarray) -> float:
+    """The ratio estimator's standard error √(Σ (sᵢ − f̂ Tᵢ)² / (n (n − 1))) / T̄, f̂ = Σ s / Σ T (n ≥ 2)."""
+    n = s.size
+    f = float(np.sum(s) / np.sum(T))
+    return float(math.sqrt(np.sum((s - f * T) ** 2) / (n * (n - 1))) / np.mean(T))
 
 
 def cycle_statistics(stuck_durations, cycle_lengths) -> CycleStatistics:
@@ -154,6 +164,12 @@ def cycle_statistics(stuck_durations, cycle_lengths) -> CycleStatistics:
     f̂ and T̄ need n ≥ 1.  ``stuck_lag1_correlation``: r₁ = Σ dᵢ dᵢ₊₁ / Σ dᵢ², dᵢ = sᵢ − f̂ Tᵢ (n ≥ 3), a check of
     the independence: for an AR(1)-like dependence the variance of f̂ is about (1 + r₁)/(1 − r₁) times
     the one the standard error assumes.
+
+    Batch means (``stuck_fraction_se_batch``, ``onset_period_se_batch``; n ≥ 9): the same errors from
+    the m = ⌊n/b⌋ consecutive batches of b = ⌊√n⌋ cycles (their stuck-time and length sums; the
+    trailing n − m b cycles left out, the error scaled by √(m b / n) to that of all n; Schmeiser, Oper. Res. 30 (1982) 556–568; b = √n as in Flegal &
+    Jones, Ann. Statist. 38 (2010) 1034–1070): correlation within a batch is kept in its sums, so
+    these stay honest for cycles correlated over a few cycles, where the plain ones understate.
 
     What the errors assume: the cycles are a sample of a stationary motion (no start-up transient in
     the window) that is independent from cycle to cycle, or weakly dependent (correlations dying out
@@ -178,9 +194,17 @@ def cycle_statistics(stuck_durations, cycle_lengths) -> CycleStatistics:
         frac = float(np.sum(s) / np.sum(T))
         per = float(np.mean(T))
     if n >= 2:
-        se_f = float(math.sqrt(np.sum((s - frac * T) ** 2) / (n * (n - 1))) / per)
+        se_f = _ratio_se(s, T)
         std_T = float(np.std(T, ddof=1))
         se_T = std_T / math.sqrt(n)
+    se_fb = se_Tb = None
+    if n >= 9:
+        b = math.isqrt(n)
+        m = n // b
+        sb, Tb = s[:m * b].reshape(m, b).sum(axis=1), T[:m * b].reshape(m, b).sum(axis=1)
+        scale = math.sqrt(m * b / n)        # the batches' error, of m b cycles, for the estimate from all n
+        se_fb = _ratio_se(sb, Tb) * scale
+        se_Tb = float(np.std(Tb / b, ddof=1)) / math.sqrt(m) * scale
     r1 = None
     if n >= 3:
         d = s - frac * T
@@ -188,7 +212,7 @@ def cycle_statistics(stuck_durations, cycle_lengths) -> CycleStatistics:
         r1 = float(np.sum(d[:-1] * d[1:]) / dd) if dd > 1e-24 * float(np.sum(T * T)) else None
     return CycleStatistics(stuck_durations=s, cycle_lengths=T, n_cycles=n, cycle_stuck_fraction=frac,
                            stuck_fraction_se=se_f, onset_period=per, onset_period_std=std_T, onset_period_se=se_T,
-                           stuck_lag1_correlation=r1)
+                           stuck_lag1_correlation=r1, stuck_fraction_se_batch=se_fb, onset_period_se_batch=se_Tb)
 
 
 @dataclass
@@ -210,7 +234,8 @@ class StickSlipMeasures:
     errors), and the lag-1 autocorrelation of the cycles' stuck-time residuals
     ``stuck_lag1_correlation`` (None below 3 cycles).  The errors assume cycles independent or weakly
     dependent (:func:`cycle_statistics`); a clearly positive ``stuck_lag1_correlation`` says they
-    understate the uncertainty."""
+    understate the uncertainty; the batch-means errors ``stuck_fraction_se_batch`` and
+    ``onset_period_se_batch`` (9 cycles or more) allow for such correlation."""
 
     window: tuple
     torque_min: float
@@ -228,6 +253,8 @@ class StickSlipMeasures:
     onset_period_std: float | None = None
     onset_period_se: float | None = None
     stuck_lag1_correlation: float | None = None
+    stuck_fraction_se_batch: float | None = None
+    onset_period_se_batch: float | None = None
 
     def to_dict(self) -> dict:
         """The measures as plain Python numbers, lists and None (JSON-safe)."""
@@ -238,7 +265,9 @@ class StickSlipMeasures:
                 "stick_speed": self.stick_speed, "stuck_durations": [float(v) for v in self.stuck_durations],
                 "n_cycles": int(self.n_cycles), "cycle_stuck_fraction": self.cycle_stuck_fraction,
                 "stuck_fraction_se": self.stuck_fraction_se, "onset_period_std": self.onset_period_std,
-                "onset_period_se": self.onset_period_se, "stuck_lag1_correlation": self.stuck_lag1_correlation}
+                "onset_period_se": self.onset_period_se, "stuck_lag1_correlation": self.stuck_lag1_correlation,
+                "stuck_fraction_se_batch": self.stuck_fraction_se_batch,
+                "onset_period_se_batch": self.onset_period_se_batch}
 
 
 def measure_stick_slip(t, motor_torque, bit_speed, window: tuple, stick_speed: float,
@@ -293,7 +322,9 @@ def measure_stick_slip(t, motor_torque, bit_speed, window: tuple, stick_speed: f
                              stuck_durations=cyc.stuck_durations, n_cycles=cyc.n_cycles,
                              cycle_stuck_fraction=cyc.cycle_stuck_fraction, stuck_fraction_se=cyc.stuck_fraction_se,
                              onset_period_std=cyc.onset_period_std, onset_period_se=cyc.onset_period_se,
-                             stuck_lag1_correlation=cyc.stuck_lag1_correlation)
+                             stuck_lag1_correlation=cyc.stuck_lag1_correlation,
+                             stuck_fraction_se_batch=cyc.stuck_fraction_se_batch,
+                             onset_period_se_batch=cyc.onset_period_se_batch)
 
 
 def autocorrelation_period(t, x) -> float | None:

@@ -137,7 +137,8 @@ def _sampling(a: dict, b: dict, spread: dict | None = None) -> dict:
     """The differences toolkit (a) − peer (b) of the stuck fraction and the onset period against their
     sampling uncertainty: the standard errors over each run's whole cycles (``*_se`` of
     :class:`drill.metrics.StickSlipMeasures`), combined as independent, z = |Δ|/√(SE_a² + SE_b²),
-    ``within``: z <= :data:`SAMPLING_Z` (None without both errors); with ``spread`` (the long runs'
+    ``within``: z <= :data:`SAMPLING_Z` (None without both errors); the same with the batch-means errors
+    (``*_batch``, runs of 9 cycles or more, which allow for correlated cycles); with ``spread`` (the long runs'
     window-to-window standard deviations, :func:`_window_spread`) the same against those."""
     out = {}
     for key, se in (("stuck_fraction", "stuck_fraction_se"), ("onset_period", "onset_period_se")):
@@ -152,6 +153,8 @@ def _sampling(a: dict, b: dict, spread: dict | None = None) -> dict:
             e[f"combined_{tag}"], e[f"z_{tag}"] = comb, z
             e[f"within_{tag}"] = None if z is None else bool(z <= SAMPLING_Z)
         judge(sa, sb, "se")
+        e["toolkit_se_batch"], e["peer_se_batch"] = a.get(f"{se}_batch"), b.get(f"{se}_batch")
+        judge(e["toolkit_se_batch"], e["peer_se_batch"], "batch")
         if spread is not None and key in spread:
             e["toolkit_spread"], e["peer_spread"] = spread[key]["toolkit"], spread[key]["peer"]
             judge(e["toolkit_spread"], e["peer_spread"], "spread")
@@ -344,6 +347,9 @@ def _sampling_text(sm: dict, spread: bool = True) -> str:
     if e.get("z_se") is not None:
         txt += (f": |Δ| = {abs(e['difference']):.3f} = {e['z_se']:.2g} × the combined SE, "
                 f"{'within' if e['within_se'] else 'outside'} {SAMPLING_Z:g} SE")
+    if e.get("z_batch") is not None:
+        txt += (f"; batch-means SE ±{e['toolkit_se_batch']:.3f} / ±{e['peer_se_batch']:.3f}: |Δ| = {e['z_batch']:.2g} × "
+                f"combined, {'within' if e['within_batch'] else 'outside'} {SAMPLING_Z:g}")
     if spread and e.get("z_spread") is not None:
         txt += (f"; window-to-window spread of the long runs ±{e['toolkit_spread']:.3f} / ±{e['peer_spread']:.3f}: "
                 f"|Δ| = {e['z_spread']:.2g} × combined, {'within' if e['within_spread'] else 'outside'} {SAMPLING_Z:g}")
@@ -395,14 +401,15 @@ def _case_markdown(s: dict, fmt) -> list[str]:
               f"one run each, measures over t ∈ [{lw['window'][0]:g}, {lw['window'][1]:g}] s; worst relative difference "
               f"{100 * lw['agreement']['worst']:.3g} %.\n",
               "| run | CPU [s] | torque min [N m] | torque max [N m] | period [s] | slip onsets every [s] | "
-              "stuck fraction | cycles | stuck time per cycle: mean, min–max [s] | lag-1 corr. |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+              "stuck fraction ± SE | batch-means SE | cycles | stuck time per cycle: mean, min–max [s] | lag-1 corr. |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
         for key in ("toolkit", "peer"):
             m, du = lw["measures"][key], lw["measures"][key]["stuck_durations"]
             dur = f"{np.mean(du):.2f}, {min(du):.2f}–{max(du):.2f}" if du else "–"
             L.append(f"| {key} | {fmt(lw[f'{key}_cpu_s'])} | {fmt(m['torque_min'], '.5g')} | {fmt(m['torque_max'], '.5g')} | "
                      f"{fmt(m['period'], '.3g')} | {_pm(m['onset_period'], m['onset_period_se'], '.3g')} | "
-                     f"{_pm(m['stuck_fraction'], m['stuck_fraction_se'])} | {m['n_cycles']} | {dur} | "
+                     f"{_pm(m['stuck_fraction'], m['stuck_fraction_se'])} | {fmt(m.get('stuck_fraction_se_batch'), '.3f')} | "
+                     f"{m['n_cycles']} | {dur} | "
                      f"{fmt(m.get('stuck_lag1_correlation'), '.2f')} |")
         sp = lw["window_spread"]
         vals = lambda k: ", ".join(f"{v:.3f}" for v in sp["stuck_fraction"][f"{k}_values"])

@@ -93,6 +93,18 @@ def test_irregular_cycles_ratio_estimator_se():
     assert m.onset_period_se == pytest.approx(math.sqrt(C[1, 1] / n), rel=1e-6)
     d = s - f * T
     assert m.stuck_lag1_correlation == pytest.approx(np.sum(d[:-1] * d[1:]) / np.sum(d * d), rel=1e-6)
+    # batch means: 15 cycles -> 5 batches of 3, the same covariance form on the batch sums
+    sb, Tb = s.reshape(5, 3).sum(axis=1), T.reshape(5, 3).sum(axis=1)
+    Cb, fb = np.cov(np.vstack([sb, Tb])), sb.sum() / Tb.sum()
+    assert m.stuck_fraction_se_batch == pytest.approx(
+        math.sqrt((Cb[0, 0] - 2 * fb * Cb[0, 1] + fb * fb * Cb[1, 1]) / 5) / Tb.mean(), rel=1e-6)
+    assert m.onset_period_se_batch == pytest.approx(math.sqrt(Cb[1, 1] / 5) / 3, rel=1e-6)
+    # 11 cycles: 3 batches of 3, the trailing 2 left out and the error scaled by √(9/11)
+    c11 = cycle_statistics(s[:11], T[:11])
+    sb, Tb = s[:9].reshape(3, 3).sum(axis=1), T[:9].reshape(3, 3).sum(axis=1)
+    fb = sb.sum() / Tb.sum()
+    assert c11.stuck_fraction_se_batch == pytest.approx(
+        math.sqrt(np.sum((sb - fb * Tb) ** 2) / 6) / Tb.mean() * math.sqrt(9 / 11), rel=1e-12)
 
 
 def test_standard_error_is_the_estimators_spread_over_independent_records():
@@ -113,6 +125,34 @@ def test_standard_error_is_the_estimators_spread_over_independent_records():
     assert math.sqrt(np.mean(se ** 2)) == pytest.approx(np.std(f, ddof=1), rel=0.05)
     assert math.sqrt(np.mean(se_p ** 2)) == pytest.approx(np.std(per, ddof=1), rel=0.05)
     assert np.mean(f) == pytest.approx(1.7 / (3.5 + 1.3 * 1.7), abs=3 * np.std(f) / math.sqrt(R) + 1e-3)
+    se_b = np.array([c.stuck_fraction_se_batch for c in stats])       # independent cycles: batches agree
+    assert math.sqrt(np.mean(se_b ** 2)) == pytest.approx(np.std(f, ddof=1), rel=0.05)
+
+
+def test_batch_means_error_allows_for_correlated_cycles():
+    """3000 records of 40 cycles whose stuck times follow an AR(1) sequence with correlation 0.4 (after
+    a 200-cycle burn-in; lengths 5.8 + 0.3 x + independent noise): the plain standard error understates
+    the estimator's spread (measured 0.68 of it; √((1 − ρ)/(1 + ρ)) = 0.65 for a pure AR(1)); the
+    batch-means one (6 batches of 6) recovers it up to the known bias of short batches (for an AR(1)
+    of a mean over b: variance factor 1 − 2ρ(1 − ρᵇ)/(b(1 − ρ)(1 + ρ)) = 0.84 at b = 6 against 0.98 at
+    n = 40, so an error about 0.93 of the true one; measured 0.92 for the fraction, 0.95 for the period)."""
+    rng = np.random.default_rng(11)
+    R, n, rho = 3000, 40, 0.4
+    e = rng.standard_normal((R, n + 200))
+    x = np.zeros_like(e)
+    for k in range(1, n + 200):
+        x[:, k] = rho * x[:, k - 1] + math.sqrt(1 - rho ** 2) * e[:, k]
+    x = x[:, 200:]
+    s, T = 1.7 + 0.3 * x, 5.8 + 0.3 * x + 0.3 * rng.standard_normal((R, n))
+    stats = [cycle_statistics(s[r], T[r]) for r in range(R)]
+    true = np.std([c.cycle_stuck_fraction for c in stats], ddof=1)
+    plain = math.sqrt(np.mean([c.stuck_fraction_se ** 2 for c in stats]))
+    batch = math.sqrt(np.mean([c.stuck_fraction_se_batch ** 2 for c in stats]))
+    assert plain < 0.75 * true
+    assert 0.88 * true < batch < 1.02 * true
+    true_p = np.std([c.onset_period for c in stats], ddof=1)
+    batch_p = math.sqrt(np.mean([c.onset_period_se_batch ** 2 for c in stats]))
+    assert 0.88 * true_p < batch_p < 1.02 * true_p
 
 
 def test_fewer_than_two_onsets_give_none_and_json_safe():
@@ -127,7 +167,7 @@ def test_fewer_than_two_onsets_give_none_and_json_safe():
     for m in (steady, one):
         assert m.n_cycles == 0 and m.stuck_durations.size == 0
         for key in ("cycle_stuck_fraction", "stuck_fraction_se", "onset_period", "onset_period_std", "onset_period_se",
-                    "stuck_lag1_correlation"):
+                    "stuck_lag1_correlation", "stuck_fraction_se_batch", "onset_period_se_batch"):
             assert getattr(m, key) is None, key
         d = m.to_dict()
         json.dumps(d, allow_nan=False)
@@ -137,6 +177,7 @@ def test_fewer_than_two_onsets_give_none_and_json_safe():
     assert two.n_cycles == 1 and two.stuck_durations == pytest.approx([1.5])
     assert two.cycle_stuck_fraction == pytest.approx(1.5 / 5.3) and two.onset_period == pytest.approx(5.3)
     assert two.stuck_fraction_se is None and two.onset_period_se is None and two.onset_period_std is None
+    assert two.stuck_fraction_se_batch is None                  # batch means need 9 cycles
     json.dumps(two.to_dict(), allow_nan=False)
 
 
