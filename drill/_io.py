@@ -596,20 +596,21 @@ def _is_tty(stream) -> bool:
 
 
 def progress_bar(total: int, *, label: str, unit: str = "case", enabled: bool = True,
-                 initial: int = 0, stream=None):
+                 initial: int = 0, stream=None, delay: float = 0.0, leave: bool = True):
     """The progress bar of a long command: a ``tqdm`` bar on ``stream`` (default stderr) with
     ``label``, ``n/total <unit>s``, elapsed time, time left and rate; ``tqdm.auto`` picks the
     notebook widget inside Jupyter.  On a terminal it redraws in place (at most 10 times a
     second); when the stream is not a terminal (a log file, CI) it writes plain ASCII lines, one
     per redraw (at most every 5 s) and one for the final state, instead of carriage returns.  ``enabled=False`` (``--no-progress``), ``total == 0``
-    or the environment variable ``TQDM_DISABLE=1`` draws nothing."""
+    or the environment variable ``TQDM_DISABLE=1`` draws nothing; ``delay``: nothing is drawn before
+    that many seconds (a short run stays quiet); ``leave=False``: the bar is removed when closed."""
     from tqdm.auto import tqdm
 
     stream = sys.stderr if stream is None else stream
     tty = _is_tty(stream)
     return tqdm(total=total, initial=initial, desc=label, unit=unit, file=stream if tty else _lines(stream),
                 disable=not enabled or total <= 0, mininterval=0.1 if tty else 5.0,
-                ascii=not tty, ncols=None if tty else 100, dynamic_ncols=tty, leave=True,
+                ascii=not tty, ncols=None if tty else 100, dynamic_ncols=tty, leave=leave, delay=delay,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} " + unit
                            + "s, {elapsed} elapsed, ~{remaining} left, {rate_fmt}{postfix}")
 

@@ -39,6 +39,12 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
+def _progress_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar over the time steps of each simulation on stderr (default: only on a "
+                        "terminal, once a run has taken 2 s; drill.numerics.progress)")
+
+
 def _figure_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("figures")
     g.add_argument("--format", choices=["png", "pdf", "svg"], default=None,
@@ -85,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: pde for oracle, characteristics for measured mode)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="no figures (summary.json and result.npz only)")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
@@ -96,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarsen dt and cells by 4 for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="write data only")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("converge", help="mesh-refinement convergence study (time, space, joint)",
@@ -152,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
     p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("fieldcase", help="off-bottom start-up of a deviated well (Aarsnes & Shor 2018)",
@@ -292,7 +301,7 @@ def _cmd_fieldscale(a) -> int:
 
     # its files as one output set: a rerun with --no-plots leaves no old figure, an interrupted one the old set
     with output_lock(a.out, "drill fieldscale"), output_set(a.out) as stage:
-        summary = fieldscale_study(stage, quick=a.quick, plots=not a.no_plots)
+        summary = fieldscale_study(stage, quick=a.quick, plots=not a.no_plots, progress=a.progress is not False)
     for name in RUNS:   # one line per run; fieldscale.json has the rest
         r = summary.get(name, {})
         state = "skipped: " + r["skipped"] if "skipped" in r else ("FAILED: " + r["failure"] if r.get("failed") else "ok")
@@ -458,6 +467,9 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
              "report": _cmd_report, "bench": _cmd_bench}
 
 
+#: the commands whose files are written as one output set at the end (drill._io.output_set)
+_OUTPUT_SETS = {"simulate", "reproduce", "fieldscale", "fieldcase"}
+
 #: the two kinds of failure the command tells apart (first words of its one-line message)
 BAD_INPUT = "bad input"
 NUMERICAL = "the run failed numerically"
@@ -498,9 +510,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     shown = warnings.formatwarning     # the format only: where warnings go (stderr, a test's recorder) is kept
     warnings.formatwarning = lambda message, category, *rest, **kw: (   # not Python's "path:line: Category"
         f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})\n")
+    from drill.numerics.progress import progress_default
+
+    # --progress / --no-progress: every simulation's bar over its steps (a sweep's --no-progress: none either)
+    bars = False if getattr(a, "no_progress", False) else getattr(a, "progress", None)
     try:
         _announce_compile()
-        with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
+        with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)), progress_default(bars):
             rc = _COMMANDS[a.command](a)
     except ValueError as exc:   # first: a FunnelAssumptionError is bad input (and a FunnelViolation)
         print(f"drill {a.command}: error: {_one_line(exc)} ({BAD_INPUT})", file=sys.stderr)
@@ -535,8 +551,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"drill {a.command}: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
-              file=sys.stderr)
+        if hasattr(a, "resume"):
+            why = "finished cases are saved, rerun with --resume"
+        elif a.command in _OUTPUT_SETS:   # drill._io.output_set: the new set is installed only at the end
+            why = f"nothing of this run was written, {getattr(a, 'out', 'the output folder')} holds what it held before"
+        else:
+            why = "stopped"
+        print(f"\ndrill {a.command}: interrupted; {why}", file=sys.stderr)
         return 130
     finally:
         warnings.formatwarning = shown

@@ -31,7 +31,7 @@ def time_grid(T: float, dt: float) -> np.ndarray:
 def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: float, cells: int | None = None,
              scheme: str | None = None, theta: float | None = None, solver="fast", store_fields=None,
              stick_tol: float = 1e-12, require_strong: bool = False, y_hist=None, warn: bool = True,
-             **options) -> SimulationResult:
+             progress: bool | None = None, **options) -> SimulationResult:
     """Simulate the drill string (1.1) in open loop under ``torque``, or in closed loop under
     ``controller`` (the closed loop (4.3) for the funnel controller): one pipeline for every plant
     and every controller (:mod:`drill.numerics.pipeline`).
@@ -67,6 +67,12 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
         initial data are compatible with u(0) (:meth:`DrillString.check_strong`); open loop only.
     y_hist: the closed loop's history y on [−ω, 0] (number or callable); default the initial bit velocity.
     warn: the controller's warnings (e.g. outside Theorem 4.1's assumptions).
+    progress: a ``tqdm`` bar over the time steps on stderr (:mod:`drill.numerics.progress`): None
+        (default) only when stderr is a terminal and the loop has run for 2 s (a short run draws
+        nothing; never in a pool's worker process); True always; False never.  Every plant's loop
+        runs in chunks of about 0.1 s (the compiled ones carry their state between them, so the
+        result does not depend on the chunks, bit for bit) and the bar moves after each; Ctrl-C
+        raises KeyboardInterrupt at the next chunk boundary with the bar closed.
     char_scheme: the closed loop's former name of the characteristics plant's ``scheme``.
 
     The step check (:meth:`DrillString.check_step` for the PDE plant) and the memory and work
@@ -83,4 +89,4 @@ def simulate(model: DrillString, torque=None, controller=None, *, T: float, dt: 
     """
     return run(model, torque, controller, T=T, dt=dt, solver=solver, store_fields=store_fields, stick_tol=stick_tol,
                require_strong=require_strong, y_hist=y_hist, warn=warn, cells=cells, scheme=scheme, theta=theta,
-               **options)
+               progress=progress, **options)

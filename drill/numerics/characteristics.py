@@ -573,10 +573,13 @@ class CharacteristicsPlant(Plant):
         return self._advance(v)
 
     def run(self, u_fn, rec: Record) -> int:
+        """The open loop, chunk by chunk (:meth:`drill.numerics.plant.Record.chunks`: the bar moves after each)."""
         t, adv = rec.t, self._advance
-        for k in range(1, len(t)):
-            rec.y[k], rec.z[k], rec.u[k] = adv(float(u_fn(t[k])))
-        self.k = len(t) - 1
+        y, z, u = rec.y, rec.z, rec.u
+        for a, b in rec.chunks():
+            for k in range(a, b):
+                y[k], z[k], u[k] = adv(float(u_fn(t[k])))
+            self.k = b - 1
         return 0
 
     def energy_balance(self, rec: Record) -> EnergyBalance:

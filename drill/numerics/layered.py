@@ -651,33 +651,46 @@ class LayeredPlant(Plant):
                               f"torque); reduce dt or check the friction laws and the input", t=t,
                               component="energy", index=None)
 
+    def _compile_first(self, bar, vin, out, law=None) -> None:
+        """A call of the compiled loop for 0 steps (no effect on the state): on a cold numba cache the
+        kernel is compiled here (~10-20 s), not in the first chunk, and the bar's clock starts after it
+        (its rate and time left are the loop's)."""
+        self.loop.run_compiled(0, self.kappa, vin, out, law=law, with_energy=law is None)
+        if bar is not None:
+            bar.unpause()
+
     def run(self, u_fn, rec) -> int:
-        """The open loop: the compiled loop for the laws it carries (the torque sampled at t_1..t_n
-        first, each sample checked finite), else the step-by-step default."""
+        """The open loop: the compiled loop for the laws it carries, else the step-by-step default.
+        The compiled loop runs chunk by chunk (:meth:`drill.numerics.plant.Record.chunks`; its state
+        carried from one call to the next): the torque of a chunk sampled at its times (each sample
+        checked finite), then its steps."""
         if rec.mask is not None or self.k != 0 or not self._compiled():
             return super().run(u_fn, rec)
         t = rec.t
         n = len(t) - 1
         vin = np.zeros(n + 1)
-        for k in range(1, n + 1):
-            uk = float(u_fn(t[k]))
-            if not math.isfinite(uk):
-                raise ValueError(f"torque({t[k]:g}) = {uk} is not finite")
-            vin[k] = uk
-        status, k = self.loop.run_compiled(n, self.kappa, vin,
-                                           (rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated))
-        self.k = k
-        if status:
-            raise self._kernel_failure(status, k, float(t[k]))
+        out = (rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated)
+        self._compile_first(rec.bar, vin, out)
+        for a, b in rec.chunks():
+            for k in range(a, b):
+                uk = float(u_fn(t[k]))
+                if not math.isfinite(uk):
+                    raise ValueError(f"torque({t[k]:g}) = {uk} is not finite")
+                vin[k] = uk
+            status, k = self.loop.run_compiled(b - a, self.kappa, vin, out)
+            self.k = k
+            if status:
+                raise self._kernel_failure(status, k, float(t[k]))
         self._zu = (float(rec.z[n]), float(rec.u[n])) if n else self._zu
         return 0
 
-    def run_law(self, law, y_hist, every: int | None = None, on_sample=None):
+    def run_law(self, law, y_hist, every: int | None = None, on_sample=None, bar=None):
         """The closed loop of :func:`drill.numerics.pipeline.run_closed_loop` for a PI-family law
-        (one with ``compiled_pi``: :class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
-        and result; None (the caller's step-by-step loop) for another controller or law.  ``every``,
-        ``on_sample``: call ``on_sample(k)`` at k = 0 and every ``every`` samples (the compiled loop
-        runs in chunks between them; the plant's state is the sample's, e.g. for profiles)."""
+        (one with ``compiled_pi``: :class:`drill.control.controllers.LinearLaw`) in the compiled loop: the same start, steps
+        and result; None (the caller's step-by-step loop) for another controller or law.  The compiled
+        loop runs in the chunks of :func:`drill.numerics.progress.steps` (the progress ``bar`` moves after
+        each), or, with ``every`` and ``on_sample``, in chunks of ``every`` samples with
+        ``on_sample(k)`` at k = 0 and after each (the plant's state is the sample's, e.g. for profiles)."""
         from drill.errors import SolverFailure
 
         if not getattr(law, "compiled_pi", False) or law.kappa != self.kappa or self.k >= 0 or not self._compiled():
@@ -689,16 +702,27 @@ class LayeredPlant(Plant):
         y[0], z[0], u[0] = self.start(v0)
         law.observe(0, None, z[0], u[0])
         law.monitor(0, t[0], y[0])
+        from drill.numerics.progress import steps
+
         work = (np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1))
-        chunk = n if not every else max(1, int(every))
+        chunk = max(1, int(every)) if every else None
         if on_sample is not None:
             on_sample(0)
         status, k = 0, 0
-        while k < n and not status:
-            status, k = self.loop.run_compiled(min(chunk, n - k), self.kappa, None, (y, z, u) + work, law=law,
-                                               with_energy=False)
-            if on_sample is not None and not status and k % chunk == 0:
-                on_sample(k)
+        self._compile_first(bar, None, (y, z, u) + work, law=law)
+        if chunk is None:
+            chunks = steps(1, n + 1, bar)
+        else:
+            chunks = ((a, min(a + chunk, n + 1)) for a in range(1, n + 1, chunk))
+        for a, b in chunks:
+            status, k = self.loop.run_compiled(b - a, self.kappa, None, (y, z, u) + work, law=law, with_energy=False)
+            if status:
+                break
+            if chunk is not None:
+                if bar is not None:
+                    bar.update(b - a)
+                if on_sample is not None and k % chunk == 0:
+                    on_sample(k)
         self.k = k
         if status:
             exc = self._kernel_failure(status, k, float(t[k]))

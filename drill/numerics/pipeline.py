@@ -24,6 +24,7 @@ assembled in one place for every plant and every controller.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -153,8 +154,13 @@ def check(model, torque=None, controller=None, *, T, dt, solver="fast", store_fi
 
 
 def run(model, torque=None, controller=None, *, T, dt, solver="fast", store_fields=None, stick_tol=1e-12,
-        require_strong=False, y_hist=None, warn=True, char_scheme=None, **options) -> SimulationResult:
+        require_strong=False, y_hist=None, warn=True, char_scheme=None, progress: bool | None = None,
+        **options) -> SimulationResult:
     """One run (module docstring); the parameters are :func:`drill.simulate`'s."""
+    from drill.numerics.progress import loop_bar
+
+    if progress is not None and progress is not True and progress is not False:
+        raise ValueError(f"progress must be None (a bar on a terminal for a long run), True or False, got {progress!r}")
     plan = check(model, torque, controller, T=T, dt=dt, solver=solver, store_fields=store_fields,
                  stick_tol=stick_tol, require_strong=require_strong, y_hist=y_hist, warn=warn,
                  char_scheme=char_scheme, **options)
@@ -170,13 +176,17 @@ def run(model, torque=None, controller=None, *, T, dt, solver="fast", store_fiel
         wall0, cpu0 = time.perf_counter(), time.process_time()
         plant = cls.from_options(model, grid, impedance=kappa, **opts)
         wall1, cpu1 = time.perf_counter(), time.process_time()
+        bar = loop_bar(progress, grid.n, f"simulate ({cls.name}{', closed loop' if closed else ''})")
+        with bar if bar is not None else contextlib.nullcontext():   # closed on any exit, Ctrl-C too
+            if closed:
+                res = run_closed_loop(law, plant, history(y_hist, model.initial_bit_velocity), bar=bar)
+            else:
+                ol = run_open_loop(plant, u_fn, mask, bar=bar)
         if closed:
-            res = run_closed_loop(law, plant, history(y_hist, model.initial_bit_velocity))
             wall2, cpu2 = time.perf_counter(), time.process_time()
             timing = dict(setup_wall_s=wall1 - wall0, setup_cpu_s=cpu1 - cpu0, loop_wall_s=wall2 - wall1,
                           loop_cpu_s=cpu2 - cpu1)
         else:
-            ol = run_open_loop(plant, u_fn, mask)
             timing = dict(setup_wall_s=wall1 - wall0 + ol.setup_wall_s, setup_cpu_s=cpu1 - cpu0 + ol.setup_cpu_s,
                           loop_wall_s=ol.loop_wall_s, loop_cpu_s=ol.loop_cpu_s)
     if not closed:
@@ -217,17 +227,20 @@ def _params(base: dict | None, model, grid: TimeGrid, plant: Plant, solver, dt, 
 
 
 # ----------------------------------------------------------------------------------------------
-def run_closed_loop(law, plant: Plant, y_hist: Callable[[float], float]) -> SimulationResult:
+def run_closed_loop(law, plant: Plant, y_hist: Callable[[float], float], bar=None) -> SimulationResult:
     """The one closed loop of every controller (the protocol of :mod:`drill.control.protocol`):
     v_k = ``law.input`` at t_k, ``plant.step(k, v_k)`` (the :class:`drill.numerics.plant.Plant`
     contract, u_k = κ z_k + v_k implicit in z_k), ``law.observe`` of the measurements (the bit
-    speed only for ``needs_bit_speed``), ``law.monitor`` of the true bit speed.  A
-    :class:`drill.errors.SolverFailure` carries the result up to the failure (``exc.result``)."""
+    speed only for ``needs_bit_speed``), ``law.monitor`` of the true bit speed.  The steps run
+    in the chunks of :func:`drill.numerics.progress.steps`, the progress ``bar`` (or None) moved
+    after each.  A :class:`drill.errors.SolverFailure` carries the result up to the failure
+    (``exc.result``)."""
     from drill.errors import SolverFailure
+    from drill.numerics.progress import steps
 
     run_law = getattr(type(plant), "run_law", None)      # a plant's compiled closed loop (the layered plant)
     if run_law is not None:
-        res = run_law(plant, law, y_hist)
+        res = run_law(plant, law, y_hist, bar=bar)
         if res is not None:
             return res
     grid = plant.grid
@@ -241,16 +254,17 @@ def run_closed_loop(law, plant: Plant, y_hist: Callable[[float], float]) -> Simu
     law.monitor(0, t[0], y[0])
     k_done = 0
     try:
-        for k in range(1, n + 1):
-            tk = t[k]
-            vk = law.input(k, tk, plant)
-            yk, zk, uk = plant.step(k, vk)
-            y[k], z[k], u[k] = yk, zk, uk
-            law.observe(k, yk if bit else None, zk, uk)
-            k_done = k
-            if not (isfinite(yk) and isfinite(zk)):
-                raise law.diverged(tk)
-            law.monitor(k, tk, yk)
+        for a, b in steps(1, n + 1, bar):
+            for k in range(a, b):
+                tk = t[k]
+                vk = law.input(k, tk, plant)
+                yk, zk, uk = plant.step(k, vk)
+                y[k], z[k], u[k] = yk, zk, uk
+                law.observe(k, yk if bit else None, zk, uk)
+                k_done = k
+                if not (isfinite(yk) and isfinite(zk)):
+                    raise law.diverged(tk)
+                law.monitor(k, tk, yk)
     except SolverFailure as exc:
         exc.result = law.partial(k_done + 1, t, y, z, u)
         exc.time = float(t[min(k_done + 1, n)])

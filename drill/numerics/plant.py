@@ -21,8 +21,9 @@ Contract (:class:`Plant`)
 * :meth:`Plant.top_response` ``(k) -> (z0, s)`` (optional): the exact affine map z_k = z0 + s v_k
   known *before* v_k is chosen (the measured funnel loop needs it); default: NotImplementedError.
 * :meth:`Plant.run` ``(u_fn, rec)``: steps 1..n of the open loop with v_k = u_fn(t_k), writing
-  into a :class:`Record`; the default loops :meth:`step` and reads :meth:`step_energy`;
-  a plant with a compiled loop overrides it with the same effect.
+  into a :class:`Record`, in the chunks of :meth:`Record.chunks` (the progress bar moves after
+  each); the default loops :meth:`step` and reads :meth:`step_energy`; a plant with a compiled
+  loop overrides it with the same effect.
 * :meth:`Plant.energy_balance` ``(rec)`` and :meth:`Plant.params` for the result.
 
 Options
@@ -88,7 +89,8 @@ def travel_time(model) -> float:
 class Record:
     """The arrays an open-loop run fills at every sample k = 0..n: y, z, u (the applied top
     traction), the stored energy ½‖x_k‖², the energy supplied and dissipated in the step ending
-    at t_k, and the fields (τ_k, v_k) at the samples where ``mask`` is True."""
+    at t_k, and the fields (τ_k, v_k) at the samples where ``mask`` is True; ``bar``: the run's
+    progress bar (:mod:`drill.numerics.progress`), moved by :meth:`chunks`."""
 
     t: list
     y: np.ndarray
@@ -100,12 +102,20 @@ class Record:
     mask: np.ndarray | None = None
     taus: list = field(default_factory=list)
     vels: list = field(default_factory=list)
+    bar: object = None
 
     @classmethod
     def allocate(cls, grid: TimeGrid, mask: np.ndarray | None = None) -> "Record":
         n = grid.n + 1
         return cls(grid.t.tolist(), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros(n), np.zeros(n),
                    mask)
+
+    def chunks(self):
+        """The chunks (a, b) of the steps 1..n a plant's :meth:`Plant.run` takes in turn (steps a..b−1),
+        each followed by the bar's update (:func:`drill.numerics.progress.steps`)."""
+        from drill.numerics.progress import steps
+
+        return steps(1, len(self.t), self.bar)
 
     @property
     def fields(self):
@@ -217,18 +227,19 @@ class Plant:
         isfinite = math.isfinite
         t = rec.t
         its = 0
-        for k in range(1, len(t)):
-            tk = t[k]
-            uk = float(u_fn(tk))
-            if not isfinite(uk):
-                raise ValueError(f"torque({tk:g}) = {uk} is not finite")
-            rec.y[k], rec.z[k], rec.u[k] = self.step(k, uk)
-            rec.stored[k], rec.supplied[k], rec.dissipated[k], it = self.step_energy()
-            its += it
-            if rec.mask is not None and rec.mask[k]:
-                tau, vel = self.fields()
-                rec.taus.append(tau)
-                rec.vels.append(vel)
+        for a, b in rec.chunks():
+            for k in range(a, b):
+                tk = t[k]
+                uk = float(u_fn(tk))
+                if not isfinite(uk):
+                    raise ValueError(f"torque({tk:g}) = {uk} is not finite")
+                rec.y[k], rec.z[k], rec.u[k] = self.step(k, uk)
+                rec.stored[k], rec.supplied[k], rec.dissipated[k], it = self.step_energy()
+                its += it
+                if rec.mask is not None and rec.mask[k]:
+                    tau, vel = self.fields()
+                    rec.taus.append(tau)
+                    rec.vels.append(vel)
         return its
 
     def energy_balance(self, rec: Record):
@@ -316,12 +327,18 @@ class PDEPlant(Plant):
         return self.state.x[:self.cells].copy(), self.state.v.copy()
 
     def run(self, u_fn: Callable[[float], float], rec: Record) -> int:
-        """The compiled loop (:meth:`drill.numerics.fastloop.LeanLoop.run`) for ``step_solver="fast"``."""
+        """The compiled loop (:meth:`drill.numerics.fastloop.LeanLoop.run`) for ``step_solver="fast"``,
+        chunk by chunk (:meth:`Record.chunks`): the lean loop keeps its state between calls, each
+        call gets the times t_{a−1}..t_{b−1} and views of the arrays from index a − 1."""
         if self._lean is None:
             return super().run(u_fn, rec)
-        its = self._lean.run(rec.t, u_fn, rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated,
-                             rec.fields)
-        self.k = len(rec.t) - 1
+        its = 0
+        run, t, mask = self._lean.run, rec.t, rec.mask
+        for a, b in rec.chunks():
+            i = a - 1
+            its += run(t[i:b], u_fn, rec.y[i:b], rec.z[i:b], rec.u[i:b], rec.stored[i:b], rec.supplied[i:b],
+                       rec.dissipated[i:b], None if mask is None else (mask[i:b], rec.taus, rec.vels))
+            self.k = b - 1
         return its
 
     def params(self) -> dict:
@@ -410,13 +427,16 @@ class OpenLoopRun:
     loop_wall_s: float
 
 
-def run_open_loop(plant: Plant, u_fn: Callable[[float], float], mask: np.ndarray | None = None) -> OpenLoopRun:
+def run_open_loop(plant: Plant, u_fn: Callable[[float], float], mask: np.ndarray | None = None,
+                  bar=None) -> OpenLoopRun:
     """Drive ``plant`` in open loop on its grid: v_k = u_fn(t_k) (``u_fn(0)`` starts it), the
-    fields (τ_k, v_k) recorded where ``mask`` is True; returns an :class:`OpenLoopRun`."""
+    fields (τ_k, v_k) recorded where ``mask`` is True, the progress ``bar`` (or None) moved after
+    each chunk of steps; returns an :class:`OpenLoopRun`."""
     import time
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     rec = Record.allocate(plant.grid, mask)
+    rec.bar = bar
     u0 = float(u_fn(0.0))
     if not math.isfinite(u0):
         raise ValueError(f"torque(0) must be finite, got {u0}")

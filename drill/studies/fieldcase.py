@@ -246,11 +246,11 @@ class _Snapshots:
             self._keep(k)
         return out
 
-    def run_law(self, law, y_hist):
+    def run_law(self, law, y_hist, bar=None):
         """The wrapped plant's compiled closed loop (the layered plant) with the profiles read every
         ``stride`` samples between its chunks; None where the plant has none."""
         f = getattr(type(self._plant), "run_law", None)
-        return None if f is None else f(self._plant, law, y_hist, every=self._stride, on_sample=self._keep)
+        return None if f is None else f(self._plant, law, y_hist, every=self._stride, on_sample=self._keep, bar=bar)
 
     def _keep(self, k):
         if self._read is not None:
