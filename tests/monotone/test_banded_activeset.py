@@ -169,3 +169,190 @@ def test_active_set_step_equals_semismooth_newton_and_its_selection_is_exact(nam
         e = b - H @ ra.value - lam * w * f
         assert np.max(np.abs(e) / diag) <= 1e-12 * (1 + np.max(np.abs(b) / diag)) * 4
         assert ra.tol <= 1e-9 * (1 + np.linalg.norm(b))
+
+
+# -- the compiled passes against plain references (the fused passes of issue 25's 1e5-cell figure) --
+def _pattern_problem(rng, n):
+    """Random one-kink law constants L, an SPD tridiagonal (d, e), b, a point u, a pattern."""
+    from monotone.solvers.banded import activeset as AS
+
+    e = -rng.uniform(0.1, 2.0, n - 1)
+    d = rng.uniform(0.05, 1.0, n)
+    d[:-1] -= e
+    d[1:] -= e
+    L = np.zeros((n, 10))
+    L[:, AS.KU] = 0.0
+    lvl = rng.uniform(0.0, 1.0, n)
+    L[:, AS.FLO], L[:, AS.FHI] = -lvl, lvl
+    L[:, AS.QL] = L[:, AS.QR] = rng.uniform(0.0, 0.2, n)
+    c = rng.uniform(0.2, 3.0, n)
+    L[:, AS.CI], L[:, AS.MZ], L[:, AS.C] = 1.0 / c, c / d, c
+    L[:, AS.WROW], L[:, AS.WCERT] = 1.0 / d, rng.uniform(0.1, 1.0, n)
+    b = rng.normal(0.0, 3.0, n)
+    u = rng.normal(0.0, 1.0, n) * (rng.random(n) < 0.6)
+    return d, e, L, b, u
+
+
+def _finish_reference(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg, gk):
+    """The substitutions, then the residual rows in order (plain Python, the rules of finish)."""
+    from monotone.solvers.banded import activeset as AS
+
+    KU, FLO, FHI, QL, QR, CI, MZ, C, WROW, WCERT = range(10)
+    n = d.size
+    u[k] = uk
+    x = uk
+    for j in range(k - 1, -1, -1):
+        if ipiv[j] > 0:
+            x = (rho[j] - e[j] * x) * ipiv[j]
+            x = 0.0 if abs(x) < AS._TINY else x
+            u[j] = x
+        else:
+            x = u[j]
+    x = uk
+    for j in range(k + 1, n):
+        if ipiv[j] > 0:
+            x = (rho[j] - e[j - 1] * x) * ipiv[j]
+            x = 0.0 if abs(x) < AS._TINY else x
+            u[j] = x
+        else:
+            x = u[j]
+    changed, crit, c2, seen = 0, 0.0, 0.0, []
+    for j in range(n):
+        uj = u[j]
+        g = b[j] - d[j] * uj
+        ab = abs(b[j]) + abs(d[j] * uj)
+        for i, ei in ((j - 1, e[j - 1] if j > 0 else 0.0), (j + 1, e[j] if j < n - 1 else 0.0)):
+            if 0 <= i < n:
+                g -= ei * u[i]
+                ab += abs(ei * u[i])
+        kj = L[j, KU]
+        if j == k and fk == fk:
+            fj = fk
+        else:
+            fj = (L[j, FLO] + L[j, QL] * (uj - kj) if uj < kj else
+                  min(max(g * L[j, CI], L[j, FLO]), L[j, FHI]) if uj == kj else L[j, FHI] + L[j, QR] * (uj - kj))
+            if j != k:
+                sp = state[j]
+                if nchg[j] == 0:
+                    z = uj + g * L[j, MZ] * L[j, CI]
+                    st = 0 if z < kj + L[j, MZ] * L[j, FLO] else (1 if z <= kj + L[j, MZ] * L[j, FHI] else 2)
+                elif sp == 1:
+                    fi = g * L[j, CI]
+                    st = 0 if fi < L[j, FLO] else (2 if fi > L[j, FHI] else 1)
+                else:
+                    st = (0 if uj < kj else 1) if sp == 0 else (2 if uj > kj else 1)
+                if st != sp:
+                    seen.append(j)
+                    changed += 1
+                    state[j] = st
+                    nchg[j] += 1
+        f[j] = fj
+        res[j] = g - L[j, C] * fj
+        crit = max(crit, abs(res[j]) * L[j, WROW])
+        rr = abs(res[j]) + gk * (ab + abs(L[j, C] * fj))
+        c2 += rr * rr * L[j, WCERT]
+    return changed, crit, c2, seen
+
+
+def test_fused_passes_equal_the_passes_they_replace():
+    """classify_sweep = classify, then sweep (bit for bit: u, pattern, pivots, P, B); finish (its
+    substitutions and residual rows in one pass each way) = the substitutions, then the rows in
+    order: u, f, the residual and the next pattern bit for bit, the certificate's sum to rounding
+    (another order), the changed entries as a set; for k at either end and inside."""
+    from monotone.solvers.banded import activeset as AS
+
+    rng = np.random.default_rng(25)
+    for trial in range(40):
+        n = int(rng.integers(1, 60))
+        d, e, L, b, u = _pattern_problem(rng, n)
+        k = [0, n - 1, int(rng.integers(n))][trial % 3]
+        st0 = rng.integers(0, 3, n).astype(np.int64)
+        s1, nchg1 = st0.copy(), np.ones(n, np.int64)
+        dp1, bp1, piv1, rho1, un1 = (np.zeros(n) for _ in range(5))
+        ch1 = AS.classify(d, e, b, u, L, k, s1, nchg1, dp1, bp1)
+        P1, B1 = AS.sweep(d, e, b, s1, k, dp1, bp1, piv1, rho1, un1)
+        s2, nchg2 = st0.copy(), np.ones(n, np.int64)
+        dp2, bp2, piv2, rho2, un2 = (np.zeros(n) for _ in range(5))
+        ch2, P2, B2 = AS.classify_sweep(d, e, b, u, L, k, s2, nchg2, dp2, bp2, piv2, rho2, un2)
+        assert ch1 == ch2 and (P1, B1) == (P2, B2)
+        oth = np.arange(n) != k
+        for a1, a2 in ((s1, s2), (nchg1, nchg2), (piv1, piv2)):
+            np.testing.assert_array_equal(a1[oth], a2[oth])
+        free = oth & (s1 != 1)
+        np.testing.assert_array_equal(rho1[free], rho2[free])
+        np.testing.assert_array_equal(un1[oth & (s1 == 1)], un2[oth & (s1 == 1)])
+        if not P1 > 0:
+            continue
+        uk, fk = float(rng.normal()), [np.nan, float(rng.normal())][trial % 2]
+        outs = []
+        later = rng.random(n) < 0.3                          # entries past their first change
+        for fn in (AS.finish, _finish_reference):
+            st, nc = s1.copy(), nchg1.copy()
+            nc[later] = 1
+            uu, f, res, dp, bp = un1.copy(), np.empty(n), np.empty(n), dp1.copy(), bp1.copy()
+            chg = np.full(n, -1, np.int64)
+            r = fn(d, e, b, L, st, nc, k, uk, fk, piv1, rho1, uu, f, res, dp, bp, chg, AS._GK)
+            outs.append((r, uu, f, res, st, chg))
+        (r1, u1, f1, e1, st1, chg1), (r2, u2, f2, e2, st2, _) = outs
+        assert r1[0] == r2[0] and r1[1] == r2[1]
+        assert r1[2] == pytest.approx(r2[2], rel=1e-13, abs=0.0)
+        for a1, a2 in ((u1, u2), (f1, f2), (e1, e2), (st1, st2)):
+            np.testing.assert_array_equal(a1, a2)
+        assert sorted(chg1[:r1[0]].tolist()) == sorted(r2[3])
+
+
+def _window_reference(js, state, w, k, release_only):
+    """The windows of activeset.windows as it was written in numpy (before window_list)."""
+    n = state.size
+    js = np.sort(js)
+    if release_only:
+        left = np.zeros(js.size, bool)
+        right = np.zeros(js.size, bool)
+        left[js > 0] = state[js[js > 0] - 1] == 1
+        right[js < n - 1] = state[js[js < n - 1] + 1] == 1
+        js = js[(state[js] != 1) & (left | right)]
+        if js.size == 0:
+            return []
+    wins = []
+    for grp in np.split(js, np.flatnonzero(np.diff(js) > 2 * w) + 1):
+        lo, hi = max(0, int(grp[0]) - w), min(n, int(grp[-1]) + w + 1)
+        a = lo
+        while a > 0 and state[a - 1] == 1 and lo - a < 16 * w:
+            a -= 1
+        if not (a > 0 and state[a - 1] == 1):
+            lo = a
+        z = hi
+        while z < n and state[z] == 1 and z - hi < 16 * w:
+            z += 1
+        if not (z < n and state[z] == 1):
+            hi = z
+        if wins and lo <= wins[-1][1]:
+            wins[-1][1] = max(wins[-1][1], hi)
+        else:
+            wins.append([lo, hi])
+    parts = []
+    for lo, hi in wins:
+        parts += [p for p in ((lo, k), (k + 1, hi)) if p[1] - p[0] >= 1] if lo <= k < hi else [(lo, hi)]
+    return [] if sum(hi - lo for lo, hi in parts) > n // 4 else parts
+
+
+def test_window_list_equals_the_numpy_windows():
+    """The compiled windows of the local passes (pinned runs widened over, merged, split at k,
+    refused above a quarter of the entries) = the numpy construction they replace, on random
+    patterns with pinned runs of every length."""
+    from monotone.solvers.banded.activeset import window_list
+
+    rng = np.random.default_rng(5)
+    for _ in range(1500):
+        n, w = int(rng.integers(10, 3000)), int(rng.integers(1, 20))
+        state = np.zeros(n, np.int64)
+        pos = 0
+        while pos < n:
+            run = int(rng.geometric(rng.choice([0.5, 0.05, 0.005])))
+            state[pos:pos + run] = rng.choice([0, 1, 2], p=[0.3, 0.5, 0.2])
+            pos += run
+        js = np.unique(rng.integers(0, n, int(rng.integers(1, max(2, n // 16))))).astype(np.int64)
+        k, ro = int(rng.choice([n - 1, int(rng.integers(0, n))])), bool(rng.integers(0, 2))
+        out = np.empty(2 * js.size + 4, np.int64)
+        m = window_list(js, state, w, k, ro, out)
+        assert [(int(out[2 * q]), int(out[2 * q + 1])) for q in range(m)] == _window_reference(js, state, w, k, ro)

@@ -49,7 +49,7 @@ import numpy as np
 from .local import CHAIN_TUBE, chain_window
 from .tables import node_tables
 
-__all__ = ["setup", "solve", "windows", "WINDOW", "classify", "sweep", "finish", "table_resolvent", "set_pattern"]
+__all__ = ["setup", "solve", "windows", "WINDOW", "classify", "sweep", "finish", "table_resolvent", "set_pattern", "window_list"]
 
 WINDOW = (4.0, 16, 512)
 """Half-width of the local passes of the active-set step around the entries whose pattern changed:
@@ -213,6 +213,102 @@ def sweep(d, e, b, state, k, dp, bp, ipiv, rho, u):
     return P, B
 
 
+@nb.njit(nb.types.Tuple((nb.int64, nb.float64, nb.float64))(_v, _v, _v, _v, _m, nb.int64, _i, _i, _v, _v, _v, _v, _v),
+         **_OPTS)
+def classify_sweep(d, e, b, u, L, k, state, nchg, dp, bp, ipiv, rho, un):
+    """:func:`classify` at u and :func:`sweep` for the pattern found in one pass (each row
+    classified just before it is eliminated; forward 0..k−1, then backward n−1..k+1): (entries
+    whose pattern changed, P, B) of (S); changed = −1 if u is not finite, (P, B) = (NaN, NaN) if a
+    pivot is not positive.  Equal to the two in turn with half the memory traffic (the first
+    elimination of every step)."""
+    n = d.size
+    uk = u[k]
+    bad = not (uk - uk == 0.0)
+    fail = False
+    changed = 0
+    free = False
+    ip = 0.0
+    r = 0.0
+    up = 0.0
+    P = d[k]
+    B = b[k]
+    for t in range(n):
+        if t == k:                          # the turn: close the forward chain at k, start the backward one
+            if k > 0:
+                if free:
+                    m = e[k - 1] * ip
+                    P -= m * e[k - 1]
+                    B -= m * r
+                else:
+                    B -= e[k - 1] * up
+            free = False
+            continue
+        fwd = t < k
+        j = t if fwd else n - 1 - (t - k - 1)
+        # classify row j at u (the z-rule)
+        uj = u[j]
+        if not (uj - uj == 0.0):
+            bad = True
+        g = b[j] - d[j] * uj
+        if j > 0:
+            g -= e[j - 1] * u[j - 1]
+        if j < n - 1:
+            g -= e[j] * u[j + 1]
+        kj = L[j, KU]
+        mz = L[j, MZ]
+        z = uj + g * mz * L[j, CI]
+        st = 0 if z < kj + mz * L[j, FLO] else (1 if z <= kj + mz * L[j, FHI] else 2)
+        nchg[j] = 0
+        if st != state[j]:
+            changed += 1
+            state[j] = st
+        # its row and its elimination
+        if st == 1:
+            ipiv[j] = 0.0
+            up = kj
+            bp[j] = kj
+            dp[j] = 0.0
+            un[j] = up
+            free = False
+            continue
+        if st == 0:
+            pj = d[j] + L[j, C] * L[j, QL]
+            bj = L[j, C] * (L[j, FLO] - L[j, QL] * kj)
+        else:
+            pj = d[j] + L[j, C] * L[j, QR]
+            bj = L[j, C] * (L[j, FHI] - L[j, QR] * kj)
+        dp[j] = pj
+        bp[j] = bj
+        rj = b[j] - bj
+        if (j > 0) if fwd else (j < n - 1):
+            ej = e[j - 1] if fwd else e[j]
+            if free:
+                m = ej * ip
+                pj -= m * ej
+                rj -= m * r
+            else:
+                rj -= ej * up
+        if not pj > 0.0:
+            fail = True
+        ip = 1.0 / pj
+        r = 0.0 if abs(rj) < _TINY else rj
+        ipiv[j] = ip
+        rho[j] = r
+        free = True
+    if k < n - 1:
+        if free:
+            m = e[k] * ip
+            P -= m * e[k]
+            B -= m * r
+        else:
+            B -= e[k] * up
+    if bad:
+        return -1, np.nan, np.nan
+    if fail:
+        return changed, np.nan, np.nan
+    return changed, P, B
+
+
 @nb.njit(nb.types.Tuple((nb.int64, nb.float64, nb.float64))(
     _v, _v, _v, _m, _i, _i, nb.int64, nb.float64, nb.float64, _v, _v, _v, _v, _v, _v, _v, _i, nb.float64), **_OPTS)
 def finish(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg, gk):
@@ -224,33 +320,51 @@ def finish(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, dp, bp, chg
     (the point of F_j(u*) nearest to the implied force g_j/c_j where u_j = u*), not at the guessed
     piece.  Returns (entries whose pattern changed, max_j |s_j res_j|/H_jj, Σ_j (s_j ρ_j)²/D_jj) with
     ρ_j = |res_j| + ``gk``·(|b_j| + Σ_i |H_ji u_i| + c_j|f_j|): the residual enlarged by the bound on
-    its rounding (:mod:`monotone.solvers.banded.certificate`, γ_k = ``gk``; 0: the plain residual)."""
+    its rounding (:mod:`monotone.solvers.banded.certificate`, γ_k = ``gk``; 0: the plain residual).
+    The substitutions run outwards from k and each row is evaluated as soon as its neighbours are
+    known: one pass each way, not a substitution pass and a residual pass (at 1e5 entries the
+    step is bound by memory traffic: the per-entry constants alone are 80 bytes)."""
     n = d.size
     u[k] = uk
-    x = uk
-    for j in range(k - 1, -1, -1):
-        ip = ipiv[j]
-        if ip > 0.0:
-            x = (rho[j] - e[j] * x) * ip
-            if abs(x) < _TINY:
-                x = 0.0
-            u[j] = x
-        else:
-            x = u[j]
-    x = uk
-    for j in range(k + 1, n):
-        ip = ipiv[j]
-        if ip > 0.0:
-            x = (rho[j] - e[j - 1] * x) * ip
-            if abs(x) < _TINY:
-                x = 0.0
-            u[j] = x
-        else:
-            x = u[j]
     changed = 0
     crit = 0.0
     c2 = 0.0
-    for j in range(n):
+    x = uk
+    nf = n - 1 - k                          # substitutions outwards k+1..n−1, then k−1..0
+    for t in range(n + 1):
+        row = -1
+        if t < nf:                          # u_j, j = k+1+t; then row j−1 (its neighbours known)
+            j = k + 1 + t
+            ip = ipiv[j]
+            if ip > 0.0:
+                x = (rho[j] - e[j - 1] * x) * ip
+                if abs(x) < _TINY:
+                    x = 0.0
+                u[j] = x
+            else:
+                x = u[j]
+            if j - 1 > k:
+                row = j - 1
+        elif t == nf:                       # the last row of that side; the turn
+            if n - 1 > k:
+                row = n - 1
+            x = uk
+        elif t < n:                         # u_j, j = k−1..0; then row j+1 (<= k)
+            j = k - 1 - (t - nf - 1)
+            ip = ipiv[j]
+            if ip > 0.0:
+                x = (rho[j] - e[j] * x) * ip
+                if abs(x) < _TINY:
+                    x = 0.0
+                u[j] = x
+            else:
+                x = u[j]
+            row = j + 1
+        else:
+            row = 0
+        if row < 0:
+            continue
+        j = row
         uj = u[j]
         hu = d[j] * uj
         g = b[j] - hu
@@ -314,6 +428,74 @@ def set_pattern(d, u, L, lo, hi, state, dp, bp):
         st = 1 if u[j] == kj else (0 if u[j] < kj else 2)
         state[j] = st
         _rows(j, st, d, L, dp, bp)
+
+
+@nb.njit(nb.int64(_i, _i, nb.int64, nb.int64, nb.boolean, _i), **_OPTS)
+def window_list(js, state, w, k, release_only, out):
+    """The windows of :func:`windows` for the sorted changed entries ``js`` (its docstring: ± w
+    entries around each group of changes closer than 2w, widened over the pinned runs they touch
+    up to 16 w, merged where they overlap, split around the special entry k) as (lo, hi) pairs
+    into ``out``; returns their number, 0 if none or if they cover more than a quarter of the
+    entries.  (Compiled: the pinned runs walked entry by entry cost ~2 ms per call in Python on a
+    string with long stuck stretches.)"""
+    n = state.size
+    m = 0
+    cover = 0
+    glo = -1
+    ghi = -1
+    for q in range(js.size + 1):
+        if q < js.size:
+            j = js[q]
+            if release_only:
+                if state[j] == 1:
+                    continue
+                if not ((j > 0 and state[j - 1] == 1) or (j < n - 1 and state[j + 1] == 1)):
+                    continue
+            if glo >= 0 and j - ghi <= 2 * w:
+                ghi = j
+                continue
+        if glo >= 0:                         # close the group glo..ghi
+            lo = max(0, glo - w)
+            hi = min(n, ghi + w + 1)
+            a = lo
+            while a > 0 and state[a - 1] == 1 and lo - a < 16 * w:
+                a -= 1
+            if not (a > 0 and state[a - 1] == 1):
+                lo = a
+            z = hi
+            while z < n and state[z] == 1 and z - hi < 16 * w:
+                z += 1
+            if not (z < n and state[z] == 1):
+                hi = z
+            if m > 0 and lo <= out[2 * m - 1]:
+                out[2 * m - 1] = max(out[2 * m - 1], hi)
+            else:
+                out[2 * m] = lo
+                out[2 * m + 1] = hi
+                m += 1
+        if q < js.size:
+            glo = js[q]
+            ghi = glo
+    p = 0                                    # split around k (in place: at most one window holds it)
+    res = np.empty(2 * m + 2, np.int64)
+    for q in range(m):
+        lo, hi = out[2 * q], out[2 * q + 1]
+        if lo <= k < hi:
+            if k - lo >= 1:
+                res[2 * p], res[2 * p + 1] = lo, k
+                p += 1
+            if hi - k - 1 >= 1:
+                res[2 * p], res[2 * p + 1] = k + 1, hi
+                p += 1
+        else:
+            res[2 * p], res[2 * p + 1] = lo, hi
+            p += 1
+    for q in range(p):
+        out[2 * q], out[2 * q + 1] = res[2 * q], res[2 * q + 1]
+        cover += res[2 * q + 1] - res[2 * q]
+    if cover > n // 4:
+        return 0
+    return p
 
 
 # ------------------------------------------------------------------------------------------------
@@ -381,7 +563,10 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
         u = y0
     else:
         u = np.multiply(inc.s, y0, out=inc._new())
-    if classify(d, e, bu, u, L, k, state, nchg, dp, bp) < 0:
+    un = inc._new()
+    # the pattern at u (classify) and the first elimination (sweep) in one pass each way
+    ch0, P, B = classify_sweep(d, e, bu, u, L, k, state, nchg, dp, bp, piv, rho, un)
+    if ch0 < 0:
         raise ValueError(f"y0 must be a finite vector of length {inc.n}")
     sres, law = A["sres"], A["law"]
     ck = float(inc.c[k])
@@ -390,8 +575,10 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
     it = 0
     inc._as_local = [0, 0]                     # (rounds, windows) of the local passes
     for it in range(1, cap + 1):
-        un, f, res = inc._new(), inc._new(), inc._new()
-        P, B = sweep(d, e, bu, state, k, dp, bp, piv, rho, un)
+        if it > 1:
+            un = inc._new()
+            P, B = sweep(d, e, bu, state, k, dp, bp, piv, rho, un)
+        f, res = inc._new(), inc._new()
         if not P > 0.0:
             break                                   # a pivot not positive (rounding): the Newton method
         if sres is not None:
@@ -444,44 +631,16 @@ def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
     A = inc._as
     n, w, state = inc.n, A["w"], A["state"]
     js = np.sort(changed)
-    if release_only:
-        free = state[js] != 1
-        left = np.zeros(js.size, bool)
-        right = np.zeros(js.size, bool)
-        left[js > 0] = state[js[js > 0] - 1] == 1
-        right[js < n - 1] = state[js[js < n - 1] + 1] == 1
-        js = js[free & (left | right)]
-        if js.size == 0:
-            return 0
-    cuts = np.flatnonzero(np.diff(js) > 2 * w) + 1
-    wins = []
-    for grp in np.split(js, cuts):
-        lo, hi = max(0, int(grp[0]) - w), min(n, int(grp[-1]) + w + 1)
-        a = lo
-        while a > 0 and state[a - 1] == 1 and lo - a < 16 * w:
-            a -= 1
-        if not (a > 0 and state[a - 1] == 1):
-            lo = a
-        z = hi
-        while z < n and state[z] == 1 and z - hi < 16 * w:
-            z += 1
-        if not (z < n and state[z] == 1):
-            hi = z
-        if wins and lo <= wins[-1][1]:
-            wins[-1][1] = max(wins[-1][1], hi)
-        else:
-            wins.append([lo, hi])
-    parts = []
-    for lo, hi in wins:                          # the special entry is solved by the eliminations only
-        if lo <= k < hi:
-            parts += [p for p in ((lo, k), (k + 1, hi)) if p[1] - p[0] >= 1]
-        else:
-            parts.append((lo, hi))
-    if sum(hi - lo for lo, hi in parts) > n // 4:
+    parts = A.setdefault("parts", np.empty(2 * (n // 4 + 4), np.int64))
+    if parts.size < 2 * js.size + 4:
+        parts = A["parts"] = np.empty(2 * js.size + 4, np.int64)
+    m = window_list(js, state, w, k, release_only, parts)
+    if m <= 0:
         return 0
     s, e = inc.s, inc._bands_y[1]
     solved = 0
-    for lo, hi in parts:
+    for q in range(m):
+        lo, hi = int(parts[2 * q]), int(parts[2 * q + 1])
         bw = b[lo:hi].copy()
         if lo > 0:
             bw[0] -= e[lo - 1] * (u[lo - 1] / s[lo - 1])
