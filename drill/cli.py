@@ -116,6 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
                         "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
+    p.add_argument("--no-plots", action="store_true", help="no figure (the CSV files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -126,7 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "speed x static friction, bit speed and top torque side by side, a metrics table. "
                                    "Writes CSVs, a Markdown table and PNGs to DIR.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse maps and short runs (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse maps and short runs (about 16 s of CPU; 75-102 s of wall time at load 8-10 on 2 cores)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the CSV and Markdown files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -138,7 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "stick-slip limit cycles); a regime map over top torque and friction "
                                    "level (sticking / stick-slip / pure slip).  Writes CSVs and PNGs to DIR.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse map and short runs (about 7 s of CPU; 28-47 s of wall time at load 8-10 on 2 cores)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the CSV files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -254,16 +259,16 @@ def _simulate_line(s: dict) -> str:
 def _cmd_converge(a) -> int:
     from drill.studies import convergence_from_config
 
-    res = convergence_from_config(a.config, a.out, quick=a.quick, **_sweep_kw(a))
+    res = convergence_from_config(a.config, a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.table())
-    print(f"wrote {res.csv_path} and {res.png_path}")
+    _print_written(a.out)
     return 0
 
 
 def _cmd_stickslip(a) -> int:
     from drill.studies import stickslip_study
 
-    res = stickslip_study(a.out, quick=a.quick, **_sweep_kw(a))
+    res = stickslip_study(a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.text())
     _print_written(a.out)
     return 0
@@ -272,7 +277,7 @@ def _cmd_stickslip(a) -> int:
 def _cmd_compare_controllers(a) -> int:
     from drill.studies.controllers import compare_controllers
 
-    res = compare_controllers(a.out, quick=a.quick, **_sweep_kw(a))
+    res = compare_controllers(a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.table())
     print("\n".join(f"wrote {f}" for f in res.files))
     bad = res.failed()

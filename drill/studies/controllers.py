@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drill._io import atomic_write, write_csv
+from drill._io import atomic_write, output_lock, output_set, write_csv
 from drill.studies.sweep import run_sweep
 
 __all__ = ["CONTROLLER_STUDY", "ControllerStudyResult", "compare_controllers", "slope_boundary", "speed_bound"]
@@ -130,11 +130,23 @@ def _case(p: dict) -> dict:
     except SolverFailure as exc:
         verdict = RunVerdict.of_failure(exc)
     if verdict.failed:
-        out = {k: float("nan") for k in ("stuck_fraction", "severity", "period", "y_mean", "peak_torque",
-                                          "rms_torque", "energy_supplied")}
+        out = {k: float("nan") for k in _COLUMNS[1:-1]}
         return {"regime": "failed", **out, "note": verdict.reason[:160]}
     mt = stickslip_metrics(r.t, r.y, r.z, r.u, t_from=0.5 * p["T"])
     return {**mt.as_dict(), "note": ""}
+
+
+def _columns() -> tuple[str, ...]:
+    from dataclasses import fields
+
+    from drill.metrics import StickSlipMetrics
+
+    return (*(f.name for f in fields(StickSlipMetrics)), "note")
+
+
+#: the map's result columns (what :func:`_case` returns): the fields of
+#: :class:`drill.metrics.StickSlipMetrics` (the regime first) and the failure's ``note``
+_COLUMNS = _columns()
 
 
 @dataclass
@@ -182,7 +194,7 @@ def compare_controllers(out: str, *, quick: bool = False, workers: int | None = 
                 for c in CONTROLLER_NAMES:
                     cases.append({"string": name, "controller": c, "target": float(r), "mu_s": float(mu), "T": T,
                                   "r_star": slope_boundary(name, float(mu))})
-    sw = run_sweep(_case, cases, os.path.join(out, "controllers_map.csv"), label="compare-controllers",
+    sw = run_sweep(_case, cases, os.path.join(out, "controllers_map.csv"), label="compare-controllers", columns=_COLUMNS,
                    workers=workers, dask=dask, resume=resume, overwrite=overwrite, progress=progress)
     series = {}
     for name in ("unit", "field"):
@@ -202,25 +214,25 @@ def compare_controllers(out: str, *, quick: bool = False, workers: int | None = 
                 if part is not None:
                     series[name][c] = {"t": part.t, "y": part.y, "u": part.u}
     res = ControllerStudyResult(rows=[dict(r) for r in sw.rows], series=series, files=[sw.path])
-    spath = os.path.join(out, "controllers_series.csv")
     srows = []
     for name, ss in series.items():
         for c, s in ss.items():
             step = max(1, s["t"].size // 2000)
             srows += [{"string": name, "controller": c, "t": float(a), "y": float(b), "u": float(d)}
                       for a, b, d in zip(s["t"][::step], s["y"][::step], s["u"][::step])]
-    write_csv(spath, srows, ["string", "controller", "t", "y", "u"])
-    res.files.append(spath)
-    mpath = os.path.join(out, "controllers_metrics.md")
-    with atomic_write(mpath) as fh:
-        fh.write(res.table() + "\n")
-    res.files.append(mpath)
-    if plots:
-        from drill.plotting.controllers import plot_controller_regimes, plot_controller_series
+    # the study's own files (the map's CSV is the sweep's) replace an earlier set as a whole or not
+    # at all (drill._io.output_set)
+    with output_lock(out, "drill compare-controllers"), output_set(out) as stage:
+        write_csv(os.path.join(stage, "controllers_series.csv"), srows, ["string", "controller", "t", "y", "u"])
+        with atomic_write(os.path.join(stage, "controllers_metrics.md")) as fh:
+            fh.write(res.table() + "\n")
+        if plots:
+            from drill.plotting.controllers import plot_controller_regimes, plot_controller_series
 
-        for name in ("unit", "field"):
-            pth = os.path.join(out, f"controllers_regimes_{name}.png")
-            res.files.append(plot_controller_regimes([r for r in res.rows if r["string"] == name], name, pth))
-        pth = os.path.join(out, "controllers_series.png")
-        res.files.append(plot_controller_series(series, CONTROLLER_STUDY, pth))
+            for name in ("unit", "field"):
+                plot_controller_regimes([r for r in res.rows if r["string"] == name], name,
+                                        os.path.join(stage, f"controllers_regimes_{name}.png"))
+            plot_controller_series(series, CONTROLLER_STUDY, os.path.join(stage, "controllers_series.png"))
+        written = sorted(os.listdir(stage))
+    res.files += [os.path.join(out, f) for f in written]
     return res

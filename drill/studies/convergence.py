@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from drill._io import write_csv
+from drill._io import output_lock, output_set, write_csv
 from drill.budget import check_run
 from drill.studies.config import TORQUE_FORMS, Torque, check_keys, load_config, parse_config, read_number, read_string
 from drill.studies.marching import March, march
@@ -231,6 +231,10 @@ def _with_data(model_builder: Callable, data: str, U: float):
     return model_builder(initial_velocity=v0, initial_strain=tau0, initial_bit_velocity=0.0)
 
 
+#: the result columns of a convergence case (what :func:`_conv_case` returns)
+_CONV_COLUMNS = ("error", "error_y", "rel_error", "wall_s", "steps")
+
+
 def _conv_case(p: dict) -> dict:
     """One run of the convergence study (a sweep case): errors of one mesh against its
     reference (worker side; rebuilds everything from plain parameters)."""
@@ -412,7 +416,7 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
                          f"cells): about {work:.2g} cell-steps")
     os.makedirs(out, exist_ok=True)
     sw = run_sweep(_conv_case, cases, os.path.join(out, "convergence_cases.csv"), workers=workers, dask=dask,
-                   resume=resume, overwrite=overwrite, progress=progress, label="converge")
+                   resume=resume, overwrite=overwrite, progress=progress, label="converge", columns=_CONV_COLUMNS)
     rows = []
     for path in spec.refine:
         for data in spec.data:
@@ -428,12 +432,17 @@ def run_convergence(cfg, out: str, *, quick: bool = False, workers: int | None =
                 prev = row
     res = ConvergenceResult(rows=rows, reference=ref_kind, sweep=sw)
     res.csv_path = os.path.join(out, "convergence.csv")
-    write_csv(res.csv_path, rows, ["path", "data", "level", "dt", "cells", "ref_kind", "error", "order",
-                                    "error_y", "order_y", "rel_error", "wall_s", "steps"])
-    if plots:
-        from drill.plotting.studies import plot_convergence
+    # the study's own files (the cases' CSV is the sweep's) replace an earlier set as a whole or
+    # not at all (drill._io.output_set)
+    with output_lock(out, "drill converge"), output_set(out) as stage:
+        write_csv(os.path.join(stage, "convergence.csv"), rows, ["path", "data", "level", "dt", "cells", "ref_kind",
+                                                                 "error", "order", "error_y", "order_y", "rel_error",
+                                                                 "wall_s", "steps"])
+        if plots:
+            from drill.plotting.studies import plot_convergence
 
-        res.png_path = plot_convergence(res, os.path.join(out, "convergence.png"), title=cfg.title)
+            png = plot_convergence(res, os.path.join(stage, "convergence.png"), title=cfg.title)
+            res.png_path = os.path.join(out, os.path.basename(png))
     return res
 
 

@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from drill._io import progress_bar, write_csv
+from drill._io import output_lock, output_set, progress_bar, write_csv
 from drill.studies.config import Torque, build_friction, friction_parameters
 from drill.studies.marching import RotaryDrive, march
 from drill.metrics import classify_regime, cycle_period
@@ -43,6 +43,11 @@ def _unit_string(law):
     from drill.model.drill_string import DrillString
 
     return DrillString(length=1.0, density=1.0, shear_modulus=1.0, bit_inertia=1.0, Gamma=1.0, bit_friction=law)
+
+
+#: the result columns of a stick-slip case (what :func:`_ss_case` returns)
+_SS_COLUMNS = ("stick_fraction", "stick_fraction_tail", "regime", "y_mean_tail", "y_min_tail", "y_max_tail", "wall_s",
+               "cost_per_sim_s", "newton_iterations")
 
 
 def _ss_case(p: dict) -> dict:
@@ -130,7 +135,8 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
         for eps in eps_list:
             law_cases.append({**base, **drive, "scenario": scen, "law": "regularised_coulomb", "level": P["level"],
                               "eps": eps})
-    sw1 = run_sweep(_ss_case, law_cases, os.path.join(out, "stickslip_laws.csv"), label="stickslip laws", **sweep_kw)
+    sw1 = run_sweep(_ss_case, law_cases, os.path.join(out, "stickslip_laws.csv"), label="stickslip laws", columns=_SS_COLUMNS,
+                    **sweep_kw)
     laws = []
     for r in sw1.rows:
         r = dict(r)
@@ -156,7 +162,8 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
     map_cases = [{**base, "drive": "rotary", "torque": 0.0, "Omega": float(o), "law": "stribeck", "mu_s": float(m),
                   "mu_k": float(P["mu_k_ratio"] * m), "v_s": P["v_s"], "viscous": P["viscous"]}
                  for m in mus for o in Om]
-    sw2 = run_sweep(_ss_case, map_cases, os.path.join(out, "stickslip_map.csv"), label="stickslip map", **sweep_kw)
+    sw2 = run_sweep(_ss_case, map_cases, os.path.join(out, "stickslip_map.csv"), label="stickslip map", columns=_SS_COLUMNS,
+                    **sweep_kw)
     res = StickSlipResult(laws=laws, regime_map=[dict(r) for r in sw2.rows], series=series,
                           files=[sw1.path, sw2.path])
     names = list(series)
@@ -164,17 +171,19 @@ def stickslip_study(out: str, *, quick: bool = False, workers: int | None = None
     tags = dict(zip(names, ("stribeck", "paper_bit")))
     cyc_rows = [{"t": float(t[i]), **{f"{k}_{tags[n]}": float(series[n][k][i]) for n in names
                                       for k in ("y", "z", "u")}} for i in range(t.size)]
-    cyc_path = os.path.join(out, "stickslip_limit_cycles.csv")
-    write_csv(cyc_path, cyc_rows, list(cyc_rows[0]))
-    res.files.append(cyc_path)
-    write_csv(os.path.join(out, "stickslip_laws_summary.csv"), laws,
-               ["scenario", "law", "eps", "stick_fraction", "y_mean_tail", "creep_predicted", "cost_per_sim_s",
-                "newton_iterations", "regime"])
-    res.files.append(os.path.join(out, "stickslip_laws_summary.csv"))
-    if plots:
-        from drill.plotting.studies import plot_limit_cycles, plot_regime_map, plot_stickslip_laws
+    # the study's own files (tables and figures; the sweeps' CSVs are theirs) replace an earlier
+    # set as a whole or not at all (drill._io.output_set)
+    with output_lock(out, "drill stickslip"), output_set(out) as stage:
+        write_csv(os.path.join(stage, "stickslip_limit_cycles.csv"), cyc_rows, list(cyc_rows[0]))
+        write_csv(os.path.join(stage, "stickslip_laws_summary.csv"), laws,
+                  ["scenario", "law", "eps", "stick_fraction", "y_mean_tail", "creep_predicted", "cost_per_sim_s",
+                   "newton_iterations", "regime"])
+        if plots:
+            from drill.plotting.studies import plot_limit_cycles, plot_regime_map, plot_stickslip_laws
 
-        for fn, f in ((plot_stickslip_laws, "stickslip_laws.png"), (plot_limit_cycles, "stickslip_limit_cycles.png"),
-                      (plot_regime_map, "stickslip_regime_map.png")):
-            res.files.append(fn(res, os.path.join(out, f)))
+            for fn, f in ((plot_stickslip_laws, "stickslip_laws.png"), (plot_limit_cycles, "stickslip_limit_cycles.png"),
+                          (plot_regime_map, "stickslip_regime_map.png")):
+                fn(res, os.path.join(stage, f))
+        written = sorted(os.listdir(stage))
+    res.files += [os.path.join(out, f) for f in written]
     return res

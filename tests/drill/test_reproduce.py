@@ -149,7 +149,7 @@ def test_funnel_exit_time_and_marked_figures(tmp_path):
 def test_reproduce_on_the_layered_plant(tmp_path, capsys):
     """`drill reproduce paper --solver layered` (issue 28: refused, Table 1's cells were passed to
     a plant whose layering follows from dt): the §5 case l = 1 on the layered plant keeps the
-    funnel, its error |e| stays below ψ, and it tracks the PDE plant's run to the same target."""
+    funnel, its error |e| stays below ψ, and it ends within 1e-3 of the PDE plant's y(T)."""
     from drill.cli import main as drill_main
 
     assert drill_main(["reproduce", "paper", "--quick", "--solver", "layered", "--no-plots",
@@ -157,5 +157,5 @@ def test_reproduce_on_the_layered_plant(tmp_path, capsys):
     lay = json.loads((tmp_path / "lay" / "summary.json").read_text())
     assert lay["solver"] == "layered" and lay["funnel_held"] and lay["max_w_over_psi"] < 1
     pde = reproduce_paper(quick=True, out=tmp_path / "pde", figures=False)
-    assert abs(lay["y_final"] - pde["y_final"]) < 0.05 * abs(pde["y_final"])
+    assert abs(lay["y_final"] - pde["y_final"]) < 1e-3 * abs(pde["y_final"])      # 1e-4 measured
     capsys.readouterr()
