@@ -121,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quick_levels levels (default 3) of each path (time, space, joint) and data kind (smooth, "
                         "rough): 18 runs and their references on T = min(T, 2), refined from the config's own dt "
                         "and cells.  The cost follows [numerics]: experiments/configs/convergence_open_loop.toml "
-                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
+                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 6.6 s of CPU for the whole command; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
                         "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
     p.add_argument("--no-plots", action="store_true", help="no figure (the CSV files only)")
@@ -163,7 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "to DIR.  Exits 1 when a run failed (non-finite, left its funnel, or a "
                                    "bit speed above 50 rad/s); fieldscale.json says which and why.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="shorter horizon and coarser grid (about 4 s of CPU; 14-22 s of wall time at load 8-10 on 2 cores)")
     p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
     _progress_option(p)
     _figure_options(p)
