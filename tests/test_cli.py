@@ -204,6 +204,12 @@ def test_fieldscale_quick(tmp_path, capsys):
     assert (out / "fieldscale.png").exists()
     if "skipped" not in s["funnel_loop"]:
         assert s["funnel_loop"]["funnel_held"] is True
+        # --quick's horizon is a whole number of the preset's steps (its delay stays exact: no
+        # warning of interpolated delays from the toolkit's own study)
+        from drill.presets import field_scale
+
+        T, dt = s["funnel_loop"]["T"], field_scale()[2]["dt"]      # the preset's step, omega / 100
+        assert abs(T / dt - round(T / dt)) < 1e-6 and s["funnel_loop"]["dt"] == pytest.approx(dt, rel=1e-12)
     # the funnel loop on the pipe + collars sections (outside Theorem 4.1): w stays inside the
     # funnel, the joint reflects most of each wave (impedances sqrt(G rho) I_p of both sections)
     fs = s["funnel_loop_sections"]

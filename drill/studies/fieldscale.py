@@ -147,8 +147,8 @@ def _fieldscale(out: str, quick: bool, plots: bool, config: str | None, bar) -> 
 
         m2, ctrl, cfg2 = field_scale()
         cfg2 = dict(cfg2)
-        if quick:
-            cfg2["T"] = min(cfg2["T"], 6.0)
+        if quick:       # a whole number of steps: the delay ω = 100 dt stays an exact index shift
+            cfg2["T"] = cfg2["dt"] * round(min(cfg2["T"], 6.0) / cfg2["dt"])
         t0 = time.perf_counter()
         closed, verdict = _closed_loop(m2, ctrl, T=cfg2["T"], dt=cfg2["dt"], cells=cfg2["cells"], solver="pde")
         wall = time.perf_counter() - t0
