@@ -356,3 +356,52 @@ def test_window_list_equals_the_numpy_windows():
         out = np.empty(2 * js.size + 4, np.int64)
         m = window_list(js, state, w, k, ro, out)
         assert [(int(out[2 * q]), int(out[2 * q + 1])) for q in range(m)] == _window_reference(js, state, w, k, ro)
+
+
+def test_local_solve_is_the_exact_solution_of_the_window_problem():
+    """The local passes' active-set solve (activeset.local_solve) of a window with the outside held
+    fixed: where it reports success, the window's values solve the restricted inclusion (an
+    independent solve: the semismooth Newton method of a BandedInclusion built on the window alone,
+    the outside's coupling moved to its right-hand side) and the window's pattern is that of the
+    point; where it does not, nothing was changed."""
+    from monotone.solvers.banded import activeset as AS
+
+    rng = np.random.default_rng(17)
+    ok = 0
+    for trial in range(30):
+        n = int(rng.integers(30, 200))
+        diag, off, laws, w, lam, b, k = random_problem(rng, n, SPECIALS["Stribeck"])
+        try:
+            inc = BandedInclusion([diag, off], laws, w, lam, rows=True, active_set=True)
+        except ValueError:
+            continue
+        A = inc._as
+        lo = int(rng.integers(0, n - 10))
+        hi = int(rng.integers(lo + 2, min(n, lo + 60) + 1))
+        if lo <= k < hi:
+            continue
+        u = rng.normal(0.0, 1.0, n) * (rng.random(n) < 0.5)
+        A["state"][:] = rng.integers(0, 3, n)
+        A["nchg"][:] = rng.integers(0, 2, n)
+        before = (u.copy(), A["state"].copy(), A["nchg"].copy(), A["dp"].copy(), A["bp"].copy())
+        bu = b.copy()                          # unit scale: law variables = y
+        if not AS.local_solve(A, bu, u, lo, hi):
+            for x, y in zip((u, A["state"], A["nchg"], A["dp"], A["bp"]), before):
+                np.testing.assert_array_equal(x, y)
+            continue
+        outside = np.ones(n, bool)
+        outside[lo:hi] = False
+        np.testing.assert_array_equal(u[outside], before[0][outside])
+        np.testing.assert_array_equal(A["nchg"], before[2])
+        bw = b[lo:hi].copy()
+        if lo > 0:
+            bw[0] -= off[lo - 1] * u[lo - 1]
+        if hi < n:
+            bw[-1] -= off[hi - 1] * u[hi]
+        ref = BandedInclusion([diag[lo:hi], off[lo:hi - 1]], laws[lo:hi], w[lo:hi], lam, rows=True,
+                              tol=1e-15).solve(bw)
+        np.testing.assert_allclose(u[lo:hi], ref.value, rtol=0, atol=1e-10 * (1 + np.max(np.abs(ref.value))))
+        st = A["state"][lo:hi]
+        np.testing.assert_array_equal(st, np.where(u[lo:hi] == 0.0, 1, np.where(u[lo:hi] < 0, 0, 2)))
+        ok += 1
+    assert ok >= 8

@@ -49,7 +49,7 @@ import numpy as np
 from .local import CHAIN_TUBE, chain_window
 from .tables import node_tables
 
-__all__ = ["setup", "solve", "windows", "WINDOW", "classify", "sweep", "finish", "table_resolvent", "set_pattern", "window_list"]
+__all__ = ["setup", "solve", "windows", "WINDOW", "classify", "sweep", "finish", "table_resolvent", "set_pattern", "window_list", "local_solve"]
 
 WINDOW = (4.0, 16, 512)
 """Half-width of the local passes of the active-set step around the entries whose pattern changed:
@@ -608,7 +608,7 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
         if changed == 0:
             break                               # the pattern is consistent: only rounding is left
         if inc._chain is not None and changed <= chg.size and it < cap:
-            m = windows(inc, b, un, res, chg[:changed], k, release_only=it == 1)
+            m = windows(inc, b, un, res, chg[:changed], k, release_only=it == 1, bu=bu)
             if m:
                 inc._as_local[0] += 1
                 inc._as_local[1] += m
@@ -616,13 +616,14 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
         return (u.copy() if u is y0 else u), None, None, it, False, None
     return best[1], best[2], best[3], it, False, best[4]
 
-def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
+def windows(inc, b, u, res, changed, k: int, release_only: bool = False, bu=None) -> int:
     """The local passes of the active-set step: windows of ± w entries (:data:`WINDOW`)
     around the entries whose pattern just changed, each widened over the pinned runs it touches
     (a stuck cluster that breaks loose is then released in one pass, not one entry per side and
     elimination), the special entry k left out; each solved exactly by the chain method with the
     outside held fixed (:func:`monotone.solvers.banded.local.chain_window`), its pattern set from
-    the result.  A pinned run longer than 16 windows is not covered (a front entering a stuck
+    the result -- first by the active-set step on the window itself (:func:`local_solve`, O(window)
+    per elimination), where that does not settle by the chain method.  A pinned run longer than 16 windows is not covered (a front entering a stuck
     string: the base window holds it).  ``release_only`` (after the first elimination): only
     around entries just released beside a pinned one (a cluster breaking loose, which the
     eliminations release by one entry per side each); other changes are left to the next
@@ -646,6 +647,9 @@ def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
             bw[0] -= e[lo - 1] * (u[lo - 1] / s[lo - 1])
         if hi < n:
             bw[-1] -= e[hi - 1] * (u[hi] / s[hi])
+        if bu is not None and local_solve(A, bu, u, lo, hi):
+            solved += 1
+            continue
         yw = u[lo:hi] / s[lo:hi]
         rmax = float(np.max(np.abs(s[lo:hi] * res[lo:hi]) * inc._hdinv[lo:hi]))
         yc = chain_window(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax)
@@ -656,3 +660,67 @@ def windows(inc, b, u, res, changed, k: int, release_only: bool = False) -> int:
         solved += 1
     return solved
 
+
+
+LOCAL_ELIMINATIONS = 64
+"""Most eliminations of :func:`local_solve` on one window before the chain method takes it.  Measured
+on a Well-B string in SI units at 2e4 cells (windows of ~180 entries, a slip front entering a stuck
+stretch every step): the chain method took ~1 ms per window, more than a whole elimination of the
+string (0.3 ms); the local eliminations settle in 2-3."""
+
+
+@nb.njit(nb.boolean(_v, _v, _v, _m, _i, _i, _v, _v, _v, _v, _v, _v, nb.int64), **_OPTS)
+def local_iterate(d, e, b, L, state, nchg, dp, bp, ipiv, rho, u, un, cap):
+    """The eliminations of :func:`local_solve` on a window (its arrays; u the start, overwritten):
+    True with the solution in ``un`` once the pattern is consistent, False after ``cap``."""
+    m = d.size
+    kk = m - 1
+    f, res = np.empty(m), np.empty(m)
+    chg = np.empty(1, np.int64)
+    for t in range(cap):
+        if t == 0:
+            ch, P, B = classify_sweep(d, e, b, u, L, kk, state, nchg, dp, bp, ipiv, rho, un)
+            if ch < 0:
+                return False
+        else:
+            P, B = sweep(d, e, b, state, kk, dp, bp, ipiv, rho, un)
+        if not P > 0.0:
+            return False
+        uk = table_resolvent(B / P, L[kk, C] / P, L[kk, KU], L[kk, FLO], L[kk, FHI], L[kk, QL], L[kk, QR])
+        changed, _, _ = finish(d, e, b, L, state, nchg, kk, uk, np.nan, ipiv, rho, un, f, res, dp, bp, chg, 0.0)
+        if changed == 0:
+            return True
+        for j in range(m):
+            u[j] = un[j]
+    return False
+
+
+def local_solve(A, bu, u, lo: int, hi: int) -> bool:
+    """The restricted problem of a window lo..hi−1 (the outside held fixed at u; no special entry in
+    it) by the active-set step itself: the pattern at u by the z-rule, eliminations towards the
+    window's last entry (tabled: its table's resolvent) until the pattern is consistent -- then the
+    point is the window problem's exact solution (every row's residual at rounding with an exact
+    selection, and that problem is strongly convex), written into u[lo:hi] with its pattern.  At
+    most :data:`LOCAL_ELIMINATIONS`; False (u and the pattern untouched) if it did not settle."""
+    L, d, e = A["L"], A["d"], A["e"]
+    state, nchg, dp, bp = A["state"], A["nchg"], A["dp"], A["bp"]
+    n, m = d.size, hi - lo
+    if m < 2:
+        return False
+    sl = slice(lo, hi)
+    saved = (state[sl].copy(), nchg[sl].copy(), dp[sl].copy(), bp[sl].copy())
+    bw = bu[sl].copy()
+    if lo > 0:
+        bw[0] -= e[lo - 1] * u[lo - 1]
+    if hi < n:
+        bw[-1] -= e[hi - 1] * u[hi]
+    dw, ew, Lw, sw, nw, dpw, bpw = d[sl], e[lo:hi - 1], L[sl], state[sl], nchg[sl], dp[sl], bp[sl]
+    un = np.empty(m)
+    if local_iterate(dw, ew, bw, Lw, sw, nw, dpw, bpw, A["piv"][sl], A["rho"][sl], u[sl].copy(), un,
+                     LOCAL_ELIMINATIONS):
+        u[sl] = un
+        nchg[sl] = saved[1]
+        set_pattern(d, u, L, lo, hi, state, dp, bp)
+        return True
+    state[sl], nchg[sl], dp[sl], bp[sl] = saved
+    return False
