@@ -39,6 +39,12 @@ def _sweep_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
+def _progress_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar over the time steps of each simulation on stderr (default: only on a "
+                        "terminal, once a run has taken 2 s; drill.numerics.progress)")
+
+
 def _figure_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("figures")
     g.add_argument("--format", choices=["png", "pdf", "svg"], default=None,
@@ -85,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: pde for oracle, characteristics for measured mode)")
     p.add_argument("--quick", action="store_true", help="reduced run (coarser grid) for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="no figures (summary.json and result.npz only)")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("simulate", help="run one open- or closed-loop case from a TOML file",
@@ -96,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="coarsen dt and cells by 4 for a smoke test")
     p.add_argument("--no-plots", action="store_true", help="write data only")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("converge", help="mesh-refinement convergence study (time, space, joint)",
@@ -116,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
                         "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
+    p.add_argument("--no-plots", action="store_true", help="no figure (the CSV files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -126,7 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "speed x static friction, bit speed and top torque side by side, a metrics table. "
                                    "Writes CSVs, a Markdown table and PNGs to DIR.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse maps and short runs (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse maps and short runs (about 16 s of CPU; 75-102 s of wall time at load 8-10 on 2 cores)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the CSV and Markdown files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -138,7 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "stick-slip limit cycles); a regime map over top torque and friction "
                                    "level (sticking / stick-slip / pure slip).  Writes CSVs and PNGs to DIR.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse map and short runs (about 7 s of CPU; 28-47 s of wall time at load 8-10 on 2 cores)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the CSV files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -152,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
     p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("fieldcase", help="off-bottom start-up of a deviated well (Aarsnes & Shor 2018)",
@@ -254,16 +268,16 @@ def _simulate_line(s: dict) -> str:
 def _cmd_converge(a) -> int:
     from drill.studies import convergence_from_config
 
-    res = convergence_from_config(a.config, a.out, quick=a.quick, **_sweep_kw(a))
+    res = convergence_from_config(a.config, a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.table())
-    print(f"wrote {res.csv_path} and {res.png_path}")
+    _print_written(a.out)
     return 0
 
 
 def _cmd_stickslip(a) -> int:
     from drill.studies import stickslip_study
 
-    res = stickslip_study(a.out, quick=a.quick, **_sweep_kw(a))
+    res = stickslip_study(a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.text())
     _print_written(a.out)
     return 0
@@ -272,7 +286,7 @@ def _cmd_stickslip(a) -> int:
 def _cmd_compare_controllers(a) -> int:
     from drill.studies.controllers import compare_controllers
 
-    res = compare_controllers(a.out, quick=a.quick, **_sweep_kw(a))
+    res = compare_controllers(a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.table())
     print("\n".join(f"wrote {f}" for f in res.files))
     bad = res.failed()
@@ -292,7 +306,7 @@ def _cmd_fieldscale(a) -> int:
 
     # its files as one output set: a rerun with --no-plots leaves no old figure, an interrupted one the old set
     with output_lock(a.out, "drill fieldscale"), output_set(a.out) as stage:
-        summary = fieldscale_study(stage, quick=a.quick, plots=not a.no_plots)
+        summary = fieldscale_study(stage, quick=a.quick, plots=not a.no_plots, progress=a.progress is not False)
     for name in RUNS:   # one line per run; fieldscale.json has the rest
         r = summary.get(name, {})
         state = "skipped: " + r["skipped"] if "skipped" in r else ("FAILED: " + r["failure"] if r.get("failed") else "ok")
@@ -458,6 +472,9 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "converge":
              "report": _cmd_report, "bench": _cmd_bench}
 
 
+#: the commands whose files are written as one output set at the end (drill._io.output_set)
+_OUTPUT_SETS = {"simulate", "reproduce", "fieldscale", "fieldcase"}
+
 #: the two kinds of failure the command tells apart (first words of its one-line message)
 BAD_INPUT = "bad input"
 NUMERICAL = "the run failed numerically"
@@ -498,9 +515,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     shown = warnings.formatwarning     # the format only: where warnings go (stderr, a test's recorder) is kept
     warnings.formatwarning = lambda message, category, *rest, **kw: (   # not Python's "path:line: Category"
         f"drill {a.command}: warning: {_one_line(message)} ({category.__name__})\n")
+    from drill.numerics.progress import progress_default
+
+    # --progress / --no-progress: every simulation's bar over its steps (a sweep's --no-progress: none either)
+    bars = False if getattr(a, "no_progress", False) else getattr(a, "progress", None)
     try:
         _announce_compile()
-        with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)):
+        with figure_options(getattr(a, "format", None), getattr(a, "dpi", None)), progress_default(bars):
             rc = _COMMANDS[a.command](a)
     except ValueError as exc:   # first: a FunnelAssumptionError is bad input (and a FunnelViolation)
         print(f"drill {a.command}: error: {_one_line(exc)} ({BAD_INPUT})", file=sys.stderr)
@@ -535,8 +556,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"drill {a.command}: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"\ndrill {a.command}: interrupted; finished cases are saved, rerun with --resume",
-              file=sys.stderr)
+        if hasattr(a, "resume"):
+            why = "finished cases are saved, rerun with --resume"
+        elif a.command in _OUTPUT_SETS:   # drill._io.output_set: the new set is installed only at the end
+            why = f"nothing of this run was written, {getattr(a, 'out', 'the output folder')} holds what it held before"
+        else:
+            why = "stopped"
+        print(f"\ndrill {a.command}: interrupted; {why}", file=sys.stderr)
         return 130
     finally:
         warnings.formatwarning = shown
