@@ -121,9 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quick_levels levels (default 3) of each path (time, space, joint) and data kind (smooth, "
                         "rough): 18 runs and their references on T = min(T, 2), refined from the config's own dt "
                         "and cells.  The cost follows [numerics]: experiments/configs/convergence_open_loop.toml "
-                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 5.6 s of CPU; a config without [convergence] "
+                        "(dt 0.02, 16 cells) is about 1e6 cell-steps, 6.6 s of CPU for the whole command; a config without [convergence] "
                         "on a fine grid, e.g. open_loop_coulomb.toml (dt 1e-3, 200 cells), is 2.4e8 cell-steps, "
                         "9 minutes of CPU (540 s measured).  The plan and its cell-steps are printed before the study starts")
+    p.add_argument("--no-plots", action="store_true", help="no figure (the CSV files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -134,7 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "speed x static friction, bit speed and top torque side by side, a metrics table. "
                                    "Writes CSVs, a Markdown table and PNGs to DIR.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse maps and short runs (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse maps and short runs (about 16 s of CPU; 75-102 s of wall time at load 8-10 on 2 cores)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the CSV and Markdown files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -146,7 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "stick-slip limit cycles); a regime map over top torque and friction "
                                    "level (sticking / stick-slip / pure slip).  Writes CSVs and PNGs to DIR.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="coarse map and short runs (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse map and short runs (about 7 s of CPU; 28-47 s of wall time at load 8-10 on 2 cores)")
+    p.add_argument("--no-plots", action="store_true", help="no figures (the CSV files only)")
     _sweep_options(p)
     _figure_options(p)
 
@@ -158,7 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "to DIR.  Exits 1 when a run failed (non-finite, left its funnel, or a "
                                    "bit speed above 50 rad/s); fieldscale.json says which and why.")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="shorter horizon and coarser grid (< 1 minute)")
+    p.add_argument("--quick", action="store_true",
+                   help="shorter horizon and coarser grid (about 4 s of CPU; 14-22 s of wall time at load 8-10 on 2 cores)")
     p.add_argument("--no-plots", action="store_true", help="no figures (the JSON and CSV files only)")
     _progress_option(p)
     _figure_options(p)
@@ -263,16 +269,16 @@ def _simulate_line(s: dict) -> str:
 def _cmd_converge(a) -> int:
     from drill.studies import convergence_from_config
 
-    res = convergence_from_config(a.config, a.out, quick=a.quick, **_sweep_kw(a))
+    res = convergence_from_config(a.config, a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.table())
-    print(f"wrote {res.csv_path} and {res.png_path}")
+    _print_written(a.out)
     return 0
 
 
 def _cmd_stickslip(a) -> int:
     from drill.studies import stickslip_study
 
-    res = stickslip_study(a.out, quick=a.quick, **_sweep_kw(a))
+    res = stickslip_study(a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.text())
     _print_written(a.out)
     return 0
@@ -281,7 +287,7 @@ def _cmd_stickslip(a) -> int:
 def _cmd_compare_controllers(a) -> int:
     from drill.studies.controllers import compare_controllers
 
-    res = compare_controllers(a.out, quick=a.quick, **_sweep_kw(a))
+    res = compare_controllers(a.out, quick=a.quick, plots=not a.no_plots, **_sweep_kw(a))
     print(res.table())
     print("\n".join(f"wrote {f}" for f in res.files))
     bad = res.failed()
