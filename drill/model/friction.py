@@ -269,8 +269,15 @@ def _velocity_weakening(law, cls: str, mu_s, mu_k, v_s, viscous) -> None:
     v_s = _scale_param(cls, "v_s", v_s, positive=True)
     law.mu_s, law.mu_k, law.v_s, law.viscous = mu_s, mu_k, v_s, viscous
     _one_size(law)
-    law.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
+    d = np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)
+    law._defects = d if np.ndim(d) == 1 and np.any(d != d.flat[0]) else float(np.max(d))
+    law.gamma = float(np.max(d))
     law.monotone = law.gamma == 0.0
+
+
+def _defects(law):
+    """γ_i of each entry (:meth:`monotone.laws.ScalarLaw.defects`): (μ_s − μ_k)/v_s − viscous, >= 0."""
+    return law._defects
 
 
 def _rest_bounds(law, v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -293,6 +300,7 @@ class Stribeck(ScalarLaw):
     """
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
+    defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
     proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
     exact_resolvent = False
     resolvent_tol = 1e-14
@@ -425,6 +433,7 @@ class LinearDrop(ScalarLaw):
     """
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
+    defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
 
     def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
         _velocity_weakening(self, "LinearDrop", mu_s, mu_k, v_s, viscous)

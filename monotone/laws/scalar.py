@@ -168,7 +168,17 @@ class ScalarLaw(MaximalMonotone):
         equal families): by default γ for a non-monotone law (the family's law has one γ); a class
         whose derived laws (inverse, conjugate) change class with a parameter adds that (Coulomb:
         whether the viscous part is > 0)."""
-        return () if self.monotone else (float(self.gamma),)
+        if self.monotone or type(self).defects is not ScalarLaw.defects:
+            return ()                 # (a class that knows each entry's γ: laws of any γ merge)
+        return (float(self.gamma),)
+
+    def defects(self):
+        """The monotonicity defect of each entry: γ_i >= 0 with F_i + γ_i I monotone, a 1-D array
+        for a law with array parameters whose class's defect follows them (Stribeck, LinearDrop:
+        ``gamma`` is then their maximum), else the number ``gamma`` (0 for a monotone law).  A class
+        overriding it lets :func:`batch_laws` merge its laws of different γ into one law (the banded
+        engine's γ-shift and :func:`check_step` then use each entry's own γ)."""
+        return 0.0 if self.monotone else float(self.gamma)
 
     def take(self, idx) -> "ScalarLaw":
         """The law of the entries ``idx`` (an index array, a boolean mask or a slice) of a law with
@@ -475,13 +485,28 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
 
 def check_step(law: ScalarLaw, lam) -> None:
     """The step-size condition of a non-monotone law (F + gamma I monotone): the resolvent
-    equation v + lam F(v) ∋ x has a unique solution for every x iff 1 - lam gamma > 0."""
-    g = float(law.gamma) if not law.monotone else 0.0
-    lmax = float(np.max(lam))
-    if g > 0 and not 1.0 - lmax * g > 0:
-        raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
-                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
-                         f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
+    equation v + lam F(v) ∋ x has a unique solution for every x iff 1 - lam gamma > 0 (entrywise
+    with the law's :meth:`ScalarLaw.defects` for a law with array parameters and an array lam)."""
+    if law.monotone:
+        return
+    g = law.defects()
+    if np.ndim(g) == 0:
+        g = float(g)
+        lmax = float(np.max(lam))
+        if g > 0 and not 1.0 - lmax * g > 0:
+            _step_error(law, g, lmax)
+        return
+    lg = np.asarray(lam, dtype=float) * g
+    if not np.all(lg < 1.0):
+        k = int(np.argmax(np.where(np.isnan(lg), np.inf, lg))) if np.ndim(lg) else 0
+        lk = float(np.broadcast_to(lam, np.shape(lg))[k]) if np.ndim(lg) else float(lam)
+        _step_error(law, float(np.broadcast_to(g, np.shape(lg))[k]) if np.ndim(lg) else float(np.max(g)), lk)
+
+
+def _step_error(law, g: float, lmax: float):
+    raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
+                     f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
+                     f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
 
 
 class SmoothLaw(ScalarLaw):

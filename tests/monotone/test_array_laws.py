@@ -66,8 +66,12 @@ def test_batch_laws_merges_a_family_into_one_array_law():
     assert g is arr and np.array_equal(gi, [0, 1, 2])
     with pytest.raises(ValueError, match="size 3.*covers 2"):
         batch_laws([arr] * 2)
-    # a non-monotone family only with equal γ; Coulomb laws with and without viscous part apart
-    assert len(batch_laws([Stribeck(1.0, 0.5, 0.25), Stribeck(1.0, 0.5, 0.5)])) == 2
+    # a non-monotone family of a class that knows each entry's γ (ScalarLaw.defects) merges whatever
+    # the γ: one law, γ its largest entry's, the entries' own γ kept; Coulomb with and without
+    # viscous part apart
+    (st_law, st_idx), = batch_laws([Stribeck(1.0, 0.5, 0.25), Stribeck(1.0, 0.5, 0.5)])
+    assert st_law.size == 2 and st_law.gamma == 2.0 and np.array_equal(st_law.defects(), [2.0, 1.0])
+    assert [Stribeck(1.0, 0.5, v).gamma for v in (0.25, 0.5)] == list(st_law.defects())
     assert len(batch_laws([Coulomb(0.2), Coulomb(0.3, 0.1)])) == 2
 
 

@@ -139,7 +139,7 @@ import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from . import certificate as _certificate, local as _local
-from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, law_hooks  # noqa: F401 (re-exported)
+from .local import CHAIN_STORE, CHAIN_TUBE, SPECIAL_SWEEPS, as_slice, gamma_positive, group_gamma, law_hooks  # noqa: F401
 from .matrices import bands_of, green_halfwidth, matvec, spd_factor_check, spd_solve
 from monotone.errors import ConvergenceError, NonFiniteError
 from monotone.numbers import boolean, integer, real_array, real_number
@@ -294,7 +294,8 @@ class BandedInclusion:
                 sel = slice(int(sub[0]), int(sub[-1]) + 1) if sub[-1] - sub[0] + 1 == sub.size else sub
                 glaw = law if law.size is None or m.all() else law.take(np.flatnonzero(m))
                 r_, s_ = (res, slope) if glaw is law else law_hooks(glaw)[:2]
-                self.groups.append((sel, r_, s_, mu, g))
+                # (γ an array: a family of one class with its entries' own defects, entrywise shift)
+                self.groups.append((sel, r_, s_, mu, g if not isinstance(g, np.ndarray) else group_gamma(g[m])))
                 group_keys.append(key)
                 self._group_pos.append(np.flatnonzero(m))
                 self._group_laws.append(glaw)
@@ -328,7 +329,7 @@ class BandedInclusion:
             self._setup_special(group_keys)
             runs = self._resolvent_runs(group_keys)
             self._pwl = resolvent_tables(runs, tables, n) if runs is not None else None
-            if self._pwl is None and not any(gm > 0 and key not in self._special_keys
+            if self._pwl is None and not any(gamma_positive(gm) and key not in self._special_keys
                                              for (_, _, _, _, gm), key in zip(self.groups, group_keys)):
                 mu = np.empty(n)                 # too many runs: one table per entry at its own μ
                 for sel, _, _, m_, _ in self.groups:
@@ -440,7 +441,7 @@ class BandedInclusion:
     def _prox(self, z):
         p = self._new()
         for sel, res, slope, mu, gm in self.groups:
-            if gm > 0:
+            if gamma_positive(gm):
                 f = 1.0 + mu * gm
                 p[sel] = res(z[sel] / f, mu / f)
             else:
@@ -518,14 +519,14 @@ class BandedInclusion:
                     dx = 1e-7 * (1.0 + abs(x))
                     P[one] = min(max((sres(x + dx, mu / f) - p.item(one)) / dx / f, 0.0), 1.0)
                     continue
-                if gm > 0:
+                if gamma_positive(gm):
                     f = 1.0 + mu * gm
                     P[sel] = quantise_slopes(slope(z[sel] / f, mu / f, p[sel]) / f)
                 else:
                     P[sel] = quantise_slopes(slope(z[sel], mu, p[sel]))
             return P
         for sel, res, slope, mu, gm in self.groups:
-            if gm > 0:
+            if gamma_positive(gm):
                 f = 1.0 + mu * gm
                 P[sel] = slope(z[sel] / f, mu / f, p[sel]) / f
             else:
@@ -767,7 +768,7 @@ class BandedInclusion:
         f = np.subtract(z, p)
         f *= self._ginv_c
         for sel, _, _, mu, gm in self.groups:
-            if gm > 0:
+            if gamma_positive(gm):
                 f[sel] -= gm * p[sel]
         # the rounding-proof bound (issue 28; the iteration's own can fall below the rounding error); not for
         # the restricted problems of the local passes (local.restrict: no _batches), whose bound is not reported
@@ -792,7 +793,7 @@ class BandedInclusion:
         runs = []
         keys = getattr(self, "_special_keys", set())
         for g, (sel, _, _, mu, gm) in enumerate(self.groups):
-            if gm > 0 and group_keys[g] not in keys:
+            if gamma_positive(gm) and group_keys[g] not in keys:
                 return None
             idx = np.arange(sel.start, sel.stop) if isinstance(sel, slice) else np.asarray(sel)
             brk = np.flatnonzero(np.diff(idx) != 1) + 1

@@ -13,7 +13,7 @@ import numpy as np
 from monotone.errors import ConvergenceError
 from monotone.laws.scalar import ScalarLaw
 
-__all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
+__all__ = ["law_hooks", "group_gamma", "gamma_positive", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
            "CHAIN_STORE", "CHAIN_TUBE", "CHAIN_FIRST_STORE", "CHAIN_FIRST_MU",
            "SPECIAL_SWEEPS"]
 
@@ -66,10 +66,12 @@ def law_hooks(law: ScalarLaw):
     (Coulomb, Zero, the smooth laws, Stribeck: 0 on the sticking set), else a forward difference of the
     resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
     non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
-    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws);
+    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws): a number, or for a
+    law with array parameters whose entries' defects differ (:meth:`ScalarLaw.defects`) an array
+    of them (the γ-shift is then entrywise);
     ``exact`` = the resolvent is a closed form.
     The only place where this module asks a law for anything (the laws' public interface)."""
-    gamma = float(law.gamma) if not law.monotone else 0.0
+    gamma = group_gamma(law.defects() if not law.monotone else 0.0)
 
     def resolvent(z, mu):
         return law.resolvent_batch(z, mu)
@@ -87,6 +89,21 @@ def law_hooks(law: ScalarLaw):
             P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
             return P
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
+
+
+def group_gamma(g):
+    """A group's γ (:func:`law_hooks`): a number where its entries share it, else the array of them."""
+    if np.ndim(g) == 0:
+        return float(g)
+    g = np.asarray(g, dtype=float)
+    if g.size == 0:
+        return 0.0
+    return float(g.flat[0]) if np.all(g == g.flat[0]) else g
+
+
+def gamma_positive(g) -> bool:
+    """Whether a group's γ (a number or an array) is > 0 anywhere (its entries need the γ-shift)."""
+    return bool(g > 0) if not isinstance(g, np.ndarray) else bool(np.any(g > 0))
 
 
 def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
@@ -274,7 +291,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
                 if law.size is not None and (a, b) != (sel.start, sel.stop):   # a law with array parameters:
                     law = law.take(slice(a - sel.start, b - sel.start))       # those of the entries kept
                     res, slope = law_hooks(law)[:2]
-                sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
+                gs = g if not isinstance(g, np.ndarray) else group_gamma(g[a - sel.start:b - sel.start])
+                sub.groups.append((slice(a - lo, b - lo), res, slope, mu, gs))
                 sub._group_laws.append(law)
         else:
             keep = (sel >= lo) & (sel < hi)
@@ -283,7 +301,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
                 if law.size is not None and not keep.all():
                     law = law.take(keep)
                     res, slope = law_hooks(law)[:2]
-                sub.groups.append((as_slice(idx), res, slope, mu, g))
+                gs = g if not isinstance(g, np.ndarray) else group_gamma(g[keep])
+                sub.groups.append((as_slice(idx), res, slope, mu, gs))
                 sub._group_laws.append(law)
     return sub
 
