@@ -6,8 +6,8 @@
 * ``None`` (the default, "auto"): a bar on stderr only when stderr is a terminal, the run is
   not in a worker process of a pool (a sweep's cases: their bars would garble the sweep's own),
   it has at least :data:`AUTO_MIN_STEPS` steps, and its loop has been running for
-  :data:`AUTO_DELAY` = 2 s (``tqdm``'s ``delay``: a run that ends sooner draws nothing, so a
-  study of many short runs stays quiet and no time estimate is needed);
+  :data:`AUTO_DELAY` = 2 s (the bar is made then, at the count reached: a run that ends sooner
+  draws nothing, so a study of many short runs stays quiet and no time estimate is needed);
 * ``True``: a bar from the first chunk on (on a terminal redrawn in place; on a file or a pipe
   plain lines at most every 5 s, :func:`drill._io.progress_bar`);
 * ``False``: none.
@@ -20,9 +20,10 @@ Chunks (:func:`steps`): a plant's loop runs the steps a..b−1 of one chunk, the
 b − a.  The compiled loops (the PDE plant's lean loop :meth:`drill.numerics.fastloop.LeanLoop.run`,
 the layered plant's :func:`drill.numerics.layered_kernels.run`) carry their whole state from one
 call to the next, so a chunked run gives the bits of the unchunked one (tests/drill/test_progress.py
-asserts equality for every plant).  The size starts at :data:`FIRST_CHUNK` steps and doubles
-while a chunk takes less than half of :data:`CHUNK_SECONDS` (halves above twice it), so a run
-of any cost per step gets about ten updates a second and a few dozen chunks more than one call;
+asserts equality for every plant).  The size starts at :data:`FIRST_CHUNK` steps; each next one
+is what the last chunk's rate says takes :data:`CHUNK_SECONDS` (at most 16 times the last), so a
+run of any cost per step gets about ten updates a second after two or three short chunks (a
+20 000-step layered run of 1000 cells, 0.03 s, is 4 calls instead of 1);
 the loops run in chunks whether or not a bar is shown, so that the results never depend on it
 and Ctrl-C reaches a compiled loop at the next chunk boundary (a compiled call does not return to
 the interpreter, where KeyboardInterrupt is raised, before it ends).
@@ -45,6 +46,7 @@ AUTO_MIN_STEPS = 100
 FIRST_CHUNK = 64
 CHUNK_SECONDS = 0.1
 _MAX_CHUNK = 1 << 22
+_GROWTH = 16
 
 _DEFAULT: contextvars.ContextVar = contextvars.ContextVar("drill_progress_default", default=None)
 _FORCED: contextvars.ContextVar = contextvars.ContextVar("drill_progress_chunks", default=None)
@@ -97,22 +99,67 @@ def _in_worker() -> bool:
 
 def loop_bar(progress: bool | None, total: int, label: str, *, stream=None):
     """The bar of a run of ``total`` steps (module docstring), or None for no bar."""
-    from drill._io import progress_bar
-
     progress = _flag(progress)
     if progress is None:
         progress = _DEFAULT.get()
     stream = sys.stderr if stream is None else stream
     if progress is False or total <= 0:
         return None
-    auto = progress is None
-    if auto and (total < AUTO_MIN_STEPS or not _is_tty(stream) or _in_worker()):
-        return None
+    if progress is None:
+        if total < AUTO_MIN_STEPS or not _is_tty(stream) or _in_worker():
+            return None
+        return _Delayed(total, label, stream)
+    return _bar(total, label, stream)
+
+
+def _bar(total: int, label: str, stream):
+    from drill._io import progress_bar
     from tqdm import tqdm as _tqdm
 
     nested = bool(getattr(_tqdm, "_instances", None))      # below a study's bar: removed at the end
-    return progress_bar(total, label=label, unit="step", stream=stream, delay=AUTO_DELAY if auto else 0.0,
-                        leave=not nested)
+    return progress_bar(total, label=label, unit="step", stream=stream, leave=not nested)
+
+
+class _Delayed:
+    """The auto mode's bar: counts the steps and makes the ``tqdm`` bar only once the loop has run
+    for :data:`AUTO_DELAY` (a short run imports and draws nothing), started at that count with the
+    loop's clock (its elapsed time, rate and time left are the run's)."""
+
+    def __init__(self, total: int, label: str, stream):
+        self.total, self.label, self.stream = total, label, stream
+        self.delay = AUTO_DELAY
+        self.n, self.bar = 0, None
+        self.t0 = time.perf_counter()
+
+    def update(self, k: int) -> None:
+        if self.bar is not None:
+            self.bar.update(k)
+            return
+        self.n += k
+        if time.perf_counter() - self.t0 >= self.delay:
+            self.bar = _bar(self.total, self.label, self.stream)
+            # the loop's clock (tqdm's own attributes: the rate is n / elapsed since the loop began)
+            start = getattr(self.bar, "_time", time.time)() - (time.perf_counter() - self.t0)
+            self.bar.start_t = self.bar.last_print_t = start
+            self.bar.update(self.n)
+
+    def unpause(self) -> None:
+        """The clock starts again (after a compile that is not the loop's)."""
+        if self.bar is None:
+            self.t0 = time.perf_counter()
+        else:
+            self.bar.unpause()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
 
 
 def steps(start: int, stop: int, bar=None) -> Iterator[tuple[int, int]]:
@@ -131,10 +178,8 @@ def steps(start: int, stop: int, bar=None) -> Iterator[tuple[int, int]]:
         yield a, b
         if bar is not None:
             bar.update(b - a)
-        if forced is None:
+        if forced is None and b - a == size:     # the next size from this chunk's rate, growing at most 16-fold
             el = clock() - t0
-            if el < 0.5 * CHUNK_SECONDS:
-                size = min(2 * size, _MAX_CHUNK)
-            elif el > 2.0 * CHUNK_SECONDS and size > 1:
-                size //= 2
+            grow = _GROWTH if el * _GROWTH <= CHUNK_SECONDS else CHUNK_SECONDS / el
+            size = max(1, min(_MAX_CHUNK, int(size * grow)))
         a = b

@@ -207,9 +207,17 @@ class FakeTerminal(io.StringIO):
 
 
 def test_auto_mode_is_a_delayed_bar_on_a_terminal_only(recorder):
-    assert pg.loop_bar(None, 10_000, "x", stream=FakeTerminal()).kw["delay"] == pg.AUTO_DELAY
-    assert pg.loop_bar(True, 10_000, "x", stream=FakeTerminal()).kw["delay"] == 0.0
-    assert pg.loop_bar(True, 10_000, "x", stream=io.StringIO()).kw["delay"] == 0.0
+    lazy = pg.loop_bar(None, 10_000, "x", stream=FakeTerminal())
+    assert lazy.delay == pg.AUTO_DELAY and lazy.bar is None and recorder.made == []
+    lazy.delay = 0.0                             # as if the loop had run for AUTO_DELAY: the bar is made
+    lazy.update(30)
+    lazy.update(12)
+    (bar,) = recorder.made
+    assert lazy.bar is bar and bar.total == 10_000 and bar.updates == [30, 12]
+    lazy.close()
+    assert bar.closed
+    assert isinstance(pg.loop_bar(True, 10_000, "x", stream=FakeTerminal()), Recorder)
+    assert isinstance(pg.loop_bar(True, 10_000, "x", stream=io.StringIO()), Recorder)
     assert pg.loop_bar(None, 10_000, "x", stream=io.StringIO()) is None          # not a terminal
     assert pg.loop_bar(None, pg.AUTO_MIN_STEPS - 1, "x", stream=FakeTerminal()) is None
     assert pg.loop_bar(False, 10_000, "x", stream=FakeTerminal()) is None
