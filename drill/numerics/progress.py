@@ -27,6 +27,13 @@ run of any cost per step gets about ten updates a second after two or three shor
 the loops run in chunks whether or not a bar is shown, so that the results never depend on it
 and Ctrl-C reaches a compiled loop at the next chunk boundary (a compiled call does not return to
 the interpreter, where KeyboardInterrupt is raised, before it ends).
+
+Cost (2-core machine shared at load ~8, 2026-12-23): a boundary of the layered plant's compiled
+loop is one more call, 35-42 µs; the generator 19 µs per run.  A 20 000-step run of 1000 cells,
+timed chunks against one call (:func:`chunking` (10**9)), alternating in one process, paired
+ratios of the loop's CPU time: the PDE plant 0.98 (median of 11, interquartile 0.97-1.00), with
+the bar drawn 1.01 (0.99-1.04); the layered plant (0.04 s of loop) 1.03 (1.01-1.08) and 1.01
+(0.99-1.03), where the four calls' 0.2 ms are 0.5 %: within the noise.
 """
 from __future__ import annotations
 

@@ -336,3 +336,14 @@ def test_ctrl_c_during_a_long_simulate_exits_130_and_writes_nothing(tmp_path):
     assert rc == 130, err
     assert "interrupted; nothing of this run was written" in err and "Traceback" not in err
     assert sorted(os.listdir(out)) == ["keep.txt"]
+
+
+@pytest.mark.parametrize("sub", ["simulate", "reproduce", "fieldscale"])
+def test_the_commands_of_one_simulation_take_the_flags(sub, capsys):
+    from drill import cli
+
+    with pytest.raises(SystemExit) as ei:
+        cli.main([sub, "--help"])
+    assert ei.value.code == 0
+    text = capsys.readouterr().out
+    assert "--progress, --no-progress" in text
