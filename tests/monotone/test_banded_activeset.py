@@ -255,7 +255,8 @@ def _finish_reference(d, e, b, L, state, nchg, k, uk, fk, ipiv, rho, u, f, res, 
 
 
 def test_fused_passes_equal_the_passes_they_replace():
-    """classify_sweep = classify, then sweep (bit for bit: u, pattern, pivots, P, B); finish (its
+    """classify_sweep = classify, then sweep (bit for bit: u, pattern, pivots, P, B; the entries
+    recorded are those whose pattern changed to a piece); finish (its
     substitutions and residual rows in one pass each way) = the substitutions, then the rows in
     order: u, f, the residual and the next pattern bit for bit, the certificate's sum to rounding
     (another order), the changed entries as a set; for k at either end and inside."""
@@ -273,8 +274,11 @@ def test_fused_passes_equal_the_passes_they_replace():
         P1, B1 = AS.sweep(d, e, b, s1, k, dp1, bp1, piv1, rho1, un1)
         s2, nchg2 = st0.copy(), np.ones(n, np.int64)
         dp2, bp2, piv2, rho2, un2 = (np.zeros(n) for _ in range(5))
-        ch2, P2, B2 = AS.classify_sweep(d, e, b, u, L, k, s2, nchg2, dp2, bp2, piv2, rho2, un2)
+        rel = np.full(n, -1, np.int64)
+        ch2, nrel, P2, B2 = AS.classify_sweep(d, e, b, u, L, k, s2, nchg2, dp2, bp2, piv2, rho2, un2, rel)
         assert ch1 == ch2 and (P1, B1) == (P2, B2)
+        released = np.flatnonzero((st0 != s1) & (s1 != 1) & (np.arange(n) != k))
+        assert nrel == released.size and sorted(rel[:nrel].tolist()) == released.tolist()
         oth = np.arange(n) != k
         for a1, a2 in ((s1, s2), (nchg1, nchg2), (piv1, piv2)):
             np.testing.assert_array_equal(a1[oth], a2[oth])

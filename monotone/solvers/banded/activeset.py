@@ -213,19 +213,21 @@ def sweep(d, e, b, state, k, dp, bp, ipiv, rho, u):
     return P, B
 
 
-@nb.njit(nb.types.Tuple((nb.int64, nb.float64, nb.float64))(_v, _v, _v, _v, _m, nb.int64, _i, _i, _v, _v, _v, _v, _v),
-         **_OPTS)
-def classify_sweep(d, e, b, u, L, k, state, nchg, dp, bp, ipiv, rho, un):
+@nb.njit(nb.types.Tuple((nb.int64, nb.int64, nb.float64, nb.float64))(
+    _v, _v, _v, _v, _m, nb.int64, _i, _i, _v, _v, _v, _v, _v, _i), **_OPTS)
+def classify_sweep(d, e, b, u, L, k, state, nchg, dp, bp, ipiv, rho, un, rel):
     """:func:`classify` at u and :func:`sweep` for the pattern found in one pass (each row
     classified just before it is eliminated; forward 0..k−1, then backward n−1..k+1): (entries
     whose pattern changed, P, B) of (S); changed = −1 if u is not finite, (P, B) = (NaN, NaN) if a
     pivot is not positive.  Equal to the two in turn with half the memory traffic (the first
-    elimination of every step)."""
+    elimination of every step).  Also returns, second, the entries whose pattern changed to a piece
+    (released, or across the kink), the first ``rel.size`` of them written to ``rel``."""
     n = d.size
     uk = u[k]
     bad = not (uk - uk == 0.0)
     fail = False
     changed = 0
+    released = 0
     free = False
     ip = 0.0
     r = 0.0
@@ -261,6 +263,10 @@ def classify_sweep(d, e, b, u, L, k, state, nchg, dp, bp, ipiv, rho, un):
         nchg[j] = 0
         if st != state[j]:
             changed += 1
+            if st != 1:
+                if released < rel.size:
+                    rel[released] = j
+                released += 1
             state[j] = st
         # its row and its elimination
         if st == 1:
@@ -303,10 +309,10 @@ def classify_sweep(d, e, b, u, L, k, state, nchg, dp, bp, ipiv, rho, un):
         else:
             B -= e[k] * up
     if bad:
-        return -1, np.nan, np.nan
+        return -1, released, np.nan, np.nan
     if fail:
-        return changed, np.nan, np.nan
-    return changed, P, B
+        return changed, released, np.nan, np.nan
+    return changed, released, P, B
 
 
 @nb.njit(nb.types.Tuple((nb.int64, nb.float64, nb.float64))(
@@ -564,16 +570,27 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
     else:
         u = np.multiply(inc.s, y0, out=inc._new())
     un = inc._new()
+    inc._as_local = [0, 0]                     # (rounds, windows) of the local passes
     # the pattern at u (classify) and the first elimination (sweep) in one pass each way
-    ch0, P, B = classify_sweep(d, e, bu, u, L, k, state, nchg, dp, bp, piv, rho, un)
+    ch0, rel, P, B = classify_sweep(d, e, bu, u, L, k, state, nchg, dp, bp, piv, rho, un, chg)
     if ch0 < 0:
         raise ValueError(f"y0 must be a finite vector of length {inc.n}")
+    if rel and PRE_WINDOWS and y0 is not None and inc._chain is not None and rel <= chg.size:
+        # entries released at the start beside pinned ones (a stuck stretch breaking loose, a slip
+        # front entering one): their windows solved at the start point before the first elimination,
+        # which the eliminations would release by one entry per side each (:data:`PRE_WINDOWS`)
+        uu = u.copy()
+        m = windows(inc, b, uu, np.zeros(inc.n), chg[:rel].copy(), k, release_only=True, bu=bu)
+        if m:
+            u = uu
+            inc._as_local[0] += 1
+            inc._as_local[1] += m
+            P, B = sweep(d, e, bu, state, k, dp, bp, piv, rho, un)
     sres, law = A["sres"], A["law"]
     ck = float(inc.c[k])
     certified = inc._cert_dinv is not None and inc._unit_scale
     best = None
     it = 0
-    inc._as_local = [0, 0]                     # (rounds, windows) of the local passes
     for it in range(1, cap + 1):
         if it > 1:
             un = inc._new()
@@ -662,6 +679,15 @@ def windows(inc, b, u, res, changed, k: int, release_only: bool = False, bu=None
 
 
 
+PRE_WINDOWS = True
+"""Whether the step solves the windows around the entries its start pattern releases beside pinned
+ones before its first elimination (else after it, from the first elimination's point).  Measured
+on a Well-B string in SI units at 2e4 cells over 2000 steps (a slip front entering a stuck stretch
+at most steps): iterations per step median 3 -> 2, 5.5x -> 4.6-5.2x the friction-free step (two
+runs, load 8-10); the bench's Stribeck string: the same counts at 2e4 cells; the same SI string at
+2e3 cells: the same CPU (4.69x, 4.71x), median 1 -> 2 counted iterations (a window that the first
+elimination's guess would not have needed counts as one)."""
+
 LOCAL_ELIMINATIONS = 64
 """Most eliminations of :func:`local_solve` on one window before the chain method takes it.  Measured
 on a Well-B string in SI units at 2e4 cells (windows of ~180 entries, a slip front entering a stuck
@@ -679,7 +705,7 @@ def local_iterate(d, e, b, L, state, nchg, dp, bp, ipiv, rho, u, un, cap):
     chg = np.empty(1, np.int64)
     for t in range(cap):
         if t == 0:
-            ch, P, B = classify_sweep(d, e, b, u, L, kk, state, nchg, dp, bp, ipiv, rho, un)
+            ch, _, P, B = classify_sweep(d, e, b, u, L, kk, state, nchg, dp, bp, ipiv, rho, un, chg)
             if ch < 0:
                 return False
         else:
