@@ -183,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cells", type=int, default=None, help="override numerics.cells")
     p.add_argument("--dt", type=float, default=None, help="override numerics.dt")
     p.add_argument("--T", type=float, default=None, help="override numerics.T")
+    _progress_option(p)
     _figure_options(p)
 
     p = sub.add_parser("sweep", help="parameter sweep over keys of a TOML config",

@@ -287,8 +287,15 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     reader = _profile_reader(plant, model)
     snap = _Snapshots(plant, round(case.snapshot_every / grid.h), reader[2] if reader else None)
     failed, reason = False, ""
+    from drill.numerics.progress import loop_bar
+
+    bar = loop_bar(None, grid.n, f"fieldcase ({cls.name})")      # drill.simulate's progress=None (the CLI's flag)
     try:
-        res = run_closed_loop(law, snap, history(None, 0.0))
+        if bar is None:
+            res = run_closed_loop(law, snap, history(None, 0.0))
+        else:
+            with bar:
+                res = run_closed_loop(law, snap, history(None, 0.0), bar=bar)
         t, y, z, u = res.t, res.y, res.z, res.u
         r = res.diagnostics["target"]
     except SolverFailure as exc:

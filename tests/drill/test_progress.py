@@ -338,7 +338,7 @@ def test_ctrl_c_during_a_long_simulate_exits_130_and_writes_nothing(tmp_path):
     assert sorted(os.listdir(out)) == ["keep.txt"]
 
 
-@pytest.mark.parametrize("sub", ["simulate", "reproduce", "fieldscale"])
+@pytest.mark.parametrize("sub", ["simulate", "reproduce", "fieldscale", "fieldcase"])
 def test_the_commands_of_one_simulation_take_the_flags(sub, capsys):
     from drill import cli
 
@@ -347,3 +347,15 @@ def test_the_commands_of_one_simulation_take_the_flags(sub, capsys):
     assert ei.value.code == 0
     text = capsys.readouterr().out
     assert "--progress, --no-progress" in text
+
+
+def test_the_field_case_run_moves_a_bar_to_its_steps(recorder):
+    """drill fieldcase's run (the PI start-up, its snapshots read between the compiled chunks)."""
+    from drill.studies import fieldcase as fc
+
+    for solver in ("layered", "pde"):
+        recorder.made = []
+        with pg.progress_default(True):
+            r = fc.run_fieldcase(fc.well_b_case(T=3.0, dt=0.02, cells=40, solver=solver), snapshot_every=0.5)
+        (bar,) = recorder.made
+        assert bar.closed and sum(bar.updates) == bar.total == r.t.size - 1 == 150
