@@ -57,3 +57,53 @@ def test_stribeck_figures_at_a_small_size():
     rows = []
     stribeck_rows(d, lambda *a: rows.append(a))
     assert [r[0] for r in rows] == ["25c", "25d"]
+
+
+def test_stribeck_cases_at_a_small_size():
+    """The Stribeck figure on the cases the bench did not design (drill.bench.banded_figures.STRIBECK_CASES)
+    at a small size: every case runs without the fallback and with the discrete energy inequality at
+    every step, one row per case; no timing asserted."""
+    from drill.bench.banded_figures import STRIBECK_CASES, stribeck_case_figures, stribeck_case_rows
+
+    d = stribeck_case_figures({"sbc_steps": 60, "sbc_cells_scale": 0.01}, lambda m: None)
+    assert [r["case"] for r in d["stribeck_cases"]] == [c for _, c, _ in STRIBECK_CASES]
+    for r in d["stribeck_cases"]:
+        assert r["fallback_steps"] == 0 and r["energy_gap_max_rel"] <= 1e-12
+        assert 1 <= r["newton_median"] <= r["newton_max"]
+    rows = []
+    stribeck_case_rows(d, lambda *a: rows.append(a))
+    assert len(rows) == len(STRIBECK_CASES) and all(a[0] == "25c+" for a in rows)
+    assert d["stribeck_cases_newton_max"] == max(r["newton_max"] for r in d["stribeck_cases"])
+
+
+def test_si_string_steps_have_an_exact_selection_within_the_reported_bound():
+    """Well B in SI units (torques ~1e4 N m, H's entries ~1e2-1e5): each step's banded inclusion
+    returns f ∈ F(y) entrywise (the Coulomb side force and the Stribeck bit evaluated at the computed
+    velocities) and its residual b − H y − λ W f, measured in the certificate's norm ‖·‖_{D⁻¹}
+    (D the Gershgorin margins of H̃), is at most the reported bound."""
+    from drill.bench.banded_figures import _si_string, _si_torque
+    from drill.numerics.grid import StaggeredGrid
+    from drill.numerics.stepper import Stepper
+
+    st = Stepper(StaggeredGrid(_si_string(True), 400), scheme="euler")
+    F = st.factor(1e-3)
+    inc = st.friction.banded(F)
+    assert inc._as is not None                          # the active-set step applies
+    s = st.initial_state(u0=_si_torque(0.0))
+    laws = list(st.grid.fd_laws) + [st.grid.bit_friction]      # the model's own law at every node
+    assert all(law is not None for law in laws)
+    seen_stuck = 0
+    for k in range(1, 80):
+        r, sig, dd = np.empty(F.grid_N + 1), np.empty(F.grid_N), np.empty(F.grid_N)
+        F.rhs(1.0, s.x[:F.grid_N], s.v, s.traction, _si_torque(k * 1e-3), r, sig, dd)
+        res = inc.solve(r, y0=s.v)
+        y, f = res.value, res.info["selection"]
+        for j in range(y.size):
+            lo, hi = laws[j].bounds(np.array([y[j]]))
+            tol = 1e-12 * (1 + abs(f[j]))
+            assert lo[0] - tol <= f[j] <= hi[0] + tol
+        e = r - F.H_matvec(y) - inc.lam * inc.w * f
+        assert np.sqrt(np.sum(e * e * inc._cert_dinv)) <= res.tol
+        seen_stuck += int(np.any(y[:-1] == 0.0))
+        s = st.step(s, k * 1e-3, _si_torque(k * 1e-3))
+    assert seen_stuck > 0                                # the string sticks somewhere in these steps

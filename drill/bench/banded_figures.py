@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 __all__ = ["BANDED_TARGETS", "banded_figures", "banded_rows", "stribeck_figures", "stribeck_rows",
-           "STRIBECK_TARGETS", "random_twoblock"]
+           "STRIBECK_TARGETS", "random_twoblock", "stribeck_case_figures", "stribeck_case_rows", "STRIBECK_CASES"]
 
 #: Targets of issue 13.
 BANDED_TARGETS = {"banded_resolvent_1e5_ms": 10.0, "banded_resolvent_residual": 1e-12,
@@ -39,16 +39,52 @@ BANDED_TARGETS = {"banded_resolvent_1e5_ms": 10.0, "banded_resolvent_residual": 
 
 def _string(dist: bool, case: str = "coulomb"):
     """The benchmark string; ``case="stribeck"``: issue 25's Stribeck bit (μ_s 0.6, μ_k 0.35, v_s 0.3,
-    viscous 0.02) beside Coulomb 0.3 + 0.005 v at every node."""
+    viscous 0.02) beside Coulomb 0.3 + 0.005 v at every node; "lineardrop": the LinearDrop bit of the
+    same parameters; "vary": the Stribeck bit beside Coulomb levels varying along the string,
+    0.3 (0.5 + sin²(πξ)) + 0.005 v (the documented callable form); "si": :func:`_si_string`."""
     from drill.model.drill_string import DrillString
-    from drill.model.friction import Coulomb, Stribeck
+    from drill.model.friction import Coulomb, LinearDrop, Stribeck
 
+    if case == "si":
+        return _si_string(dist)
     if case == "stribeck":
         bit, fd = Stribeck(0.6, 0.35, 0.3, 0.02), Coulomb(0.3, 0.005)
+    elif case == "lineardrop":
+        bit, fd = LinearDrop(0.6, 0.35, 0.3, 0.02), Coulomb(0.3, 0.005)
+    elif case == "vary":
+        bit = Stribeck(0.6, 0.35, 0.3, 0.02)
+        fd = lambda x: Coulomb(0.3 * (0.5 + np.sin(np.pi * x) ** 2), 0.005)
     else:
         bit, fd = Coulomb(0.5, 0.1), Coulomb(0.2)
     return DrillString(1.0, 1.0, 1.0, 1.0, 1.0, bit, distributed_friction=fd if dist else None,
                        initial_velocity=lambda x: np.cos(6 * np.pi * x), initial_bit_velocity=1.0)
+
+
+SI_TORQUE_NM = 15_000.0
+"""The SI string's top torque ramp u(t) = −15 kN m · min(t, 1 s) (:func:`_si_string`)."""
+
+
+def _si_string(dist: bool):
+    """Issue 25's Stribeck case in SI units on Well B's string (:func:`drill.presets.well_b_wellbore`:
+    2500 m, pipe and collars, sections ρJ_p, GJ_p; torques in N m, velocities in rad/s): a Stribeck bit
+    μ_s 6 kN m, μ_k 3.5 kN m, v_s 1 rad/s, viscous 200 N m s/rad on bottom with the BHA's 375 kg m²,
+    Well B's Coulomb side force along the string (its kinetic level, varying with the inclination,
+    + 5 N m s/m v), v0 = 4 cos(6πξ/ℓ) rad/s, y0 = 4 rad/s; the top torque :data:`SI_TORQUE_NM`."""
+    from drill.model.drill_string import DrillString
+    from drill.model.friction import Stribeck
+    from drill.presets import well_b_wellbore
+
+    wb = well_b_wellbore()
+    bit = Stribeck(6000.0, 3500.0, 1.0, 200.0)
+    L = wb.length
+    return DrillString.from_sections(wb.sections(), bit_inertia=375.0, Gamma=1.0, bit_friction=bit,
+                                     distributed_friction=wb.distributed_friction("coulomb", 5.0) if dist else None,
+                                     initial_velocity=lambda x: 4.0 * np.cos(6 * np.pi * x / L),
+                                     initial_bit_velocity=4.0)
+
+
+def _si_torque(t: float) -> float:
+    return -SI_TORQUE_NM * min(float(t), 1.0)
 
 
 def _resolvent(n: int, repeats: int, general: bool) -> dict:
@@ -99,7 +135,8 @@ class _LoopRun:
         from drill.numerics.grid import StaggeredGrid
         from drill.numerics.stepper import Stepper
 
-        self.torque, self.cells, self.steps, self.h, self.record = openloop_torque, cells, steps, h, record
+        self.torque = _si_torque if case == "si" else openloop_torque
+        self.cells, self.steps, self.h, self.record = cells, steps, h, record
         self.st = Stepper(StaggeredGrid(_string(dist, case), cells), scheme="euler")
         self.loop = self.st.compile(h)
         self.loop.reset(self.st.initial_state(u0=openloop_torque(0.0)))
@@ -267,6 +304,52 @@ def stribeck_figures(cfg: dict, log: Callable[[str], None]) -> dict:
             "stribeck_bit_newton_max": strib["iterations_max"],
             "twoblock_random_ratio": tb["ratio_max"],
             "stribeck_bit": {"run": strib, "friction_free": free, "twoblock_random": tb}}
+
+
+STRIBECK_CASES = (("bench string", "stribeck", 2_000), ("bench string", "stribeck", 100_000),
+                  ("LinearDrop bit", "lineardrop", 20_000), ("Coulomb levels varying along the string", "vary", 20_000),
+                  ("Well B in SI units (N m, rad/s)", "si", 20_000), ("Well B in SI units (N m, rad/s)", "si", 2_000))
+"""The cases of :func:`stribeck_case_figures` beside the bench's own (name, ``_string`` case, cells)."""
+
+
+def stribeck_case_figures(cfg: dict, log: Callable[[str], None]) -> dict:
+    """Issue 25's Stribeck figure (25c) on cases the bench did not design (:data:`STRIBECK_CASES`: the
+    bench string at 2e3 and 1e5 cells, a LinearDrop bit, Coulomb levels varying along the string, Well
+    B's string in SI units with its side force along the string), each against its own friction-free
+    step (the same string and bit, F_d = 0) advanced alternately in blocks, ``sbc_steps`` = 2000 steps
+    of dt = 1e-3, one BLAS thread: CPU ratio and Newton iterations per step (median, max).  bench.json
+    keys ``stribeck_cases_ratio_max``, ``stribeck_cases_newton_median_max``, ``stribeck_cases_newton_max``."""
+    from threadpoolctl import threadpool_limits
+
+    steps, scale = int(cfg.get("sbc_steps", 2000)), float(cfg.get("sbc_cells_scale", 1.0))
+    rows = []
+    with threadpool_limits(limits=1, user_api="blas"):
+        for name, case, cells in STRIBECK_CASES:
+            n = max(16, int(cells * scale))
+            log(f"Stribeck bit, {name}: {steps} steps at {n} cells")
+            run, free = _ratio_runs(n, steps, 1e-3, case=case)
+            rows.append({"name": name, "case": case, "cells": n, "steps": steps,
+                         "ratio": run["ns_per_cell_step"] / free["ns_per_cell_step"],
+                         "newton_median": run["iterations_median"], "newton_max": run["iterations_max"],
+                         "fallback_steps": run["fallback_steps"], "energy_gap_max_rel": run["energy_gap_max_rel"],
+                         "ms_per_step": 1e3 * run["cpu_s"] / steps, "free_ms_per_step": 1e3 * free["cpu_s"] / steps})
+    return {"stribeck_cases_ratio_max": max(r["ratio"] for r in rows),
+            "stribeck_cases_newton_median_max": max(r["newton_median"] for r in rows),
+            "stribeck_cases_newton_max": max(r["newton_max"] for r in rows), "stribeck_cases": rows}
+
+
+def stribeck_case_rows(d: dict, add) -> None:
+    """The figures-table rows of :func:`stribeck_case_figures`, one per case (the targets of 25c)."""
+    if "stribeck_cases" not in d:
+        return
+    T = STRIBECK_TARGETS
+    for r in d["stribeck_cases"]:
+        add("25c+", f"Stribeck bit, {r['name']}, {r['steps']} steps at {r['cells']} cells: CPU / friction-free step",
+            "≤ 5 ×, Newton per step median ≤ 3, max ≤ 20",
+            f"{r['ratio']:.2f} × (Newton median {r['newton_median']:g}, max {r['newton_max']}; "
+            f"fallback steps {r['fallback_steps']})",
+            r["ratio"] <= T["stribeck_bit_distributed_ratio"] and r["newton_median"] <= T["stribeck_bit_newton_median"]
+            and r["newton_max"] <= T["stribeck_bit_newton_max"] and r["fallback_steps"] == 0)
 
 
 STRIBECK_TARGETS = {"stribeck_bit_distributed_ratio": 5.0, "stribeck_bit_newton_median": 3,

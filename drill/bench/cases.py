@@ -137,6 +137,8 @@ FIGURES: tuple[Figure, ...] = (
     Figure("banded", "drill.bench.banded_figures:banded_figures", rows="drill.bench.banded_figures:banded_rows"),
     Figure("stribeck_bit", "drill.bench.banded_figures:stribeck_figures", rows="drill.bench.banded_figures:stribeck_rows",
            scales=("full", "quick")),
+    Figure("stribeck_cases", "drill.bench.banded_figures:stribeck_case_figures",
+           rows="drill.bench.banded_figures:stribeck_case_rows"),
     Figure("field_case", "drill.bench.field_case:field_case_figure", rows="drill.bench.field_case:field_case_rows",
            markdown="drill.bench.field_case:field_case_markdown", profile="drill.bench.field_case:field_case_profile",
            scales=("full", "quick")),
