@@ -160,3 +160,38 @@ def test_large_step_resolvent_is_firmly_nonexpansive(lam):
         assert S.resolve(2.0 * rng.standard_normal(X.dim), lam).method.startswith("banded")
         res = check_firmly_nonexpansive(S, lam, n=12, scale=3.0, rng=seed, tol=1e-9)
         assert res.passed, res
+
+
+@settings(deadline=None, max_examples=20, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(3, 300), lam=st.sampled_from([0.05, 0.5, 5.0, 50.0]),
+       noise=st.sampled_from([0.0, 1e-9, 1e-3]),
+       kinds=st.lists(st.integers(0, len(POOL) - 1), min_size=1, max_size=4, unique=True))
+def test_compiled_error_bound_is_never_below_the_laws_bound(seed, n, lam, noise, kinds):
+    """The error bound's compiled pass (the laws' intervals read from the chain tables,
+    certificate._bound_pass) is never below the same bound with the laws' own intervals (the
+    numpy path), and above it only by its extra rounding term; both bound the true error."""
+    from monotone.solvers.banded import certificate
+
+    X, D, B, laws, rng = random_problem(seed, n, 0.5, 2.0, kinds)
+    br = BandedResolvent(D, B, lam)
+    inc, el = br.inc, br.elimination
+    x = 2.0 * rng.standard_normal(X.dim)
+    b = el.rhs(x, lam)
+    r = inc.solve(b)
+    if inc._chain is None:
+        return
+    y = r.value + noise * rng.standard_normal(r.value.size)
+    f = r.info["selection"]
+    fast = certificate.error_bound(inc, b, y, f, None)
+    chain, inc._chain = inc._chain, None
+    try:
+        slow = certificate.error_bound(inc, b, y, f, None)
+    finally:
+        inc._chain = chain
+    assert fast >= slow * (1.0 - 1e-12)
+    assert fast <= slow * 1.5 + 1e-14 * (1.0 + np.sqrt(np.sum(b * b / inc.w)))
+    ref = BandedResolvent(D, B, lam, window=None, max_iter=5000).solve(x).value[el.I2]
+    d = y - ref
+    H0, H1 = inc._bands_y
+    err = np.sqrt(d @ (H0 * d) + 2 * d[:-1] @ (H1 * d[1:])) if n > 3 else 0.0
+    assert err <= fast * (1.0 + 1e-9) + 1e-12 * (1.0 + np.sqrt(np.sum(b * b / inc.w)))
