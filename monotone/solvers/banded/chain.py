@@ -367,3 +367,90 @@ def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         if not (lo[j] <= yj <= hi[j]):
             status = 1
     return status, kmax
+
+
+def chain_windows(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops,
+                  kcap: int) -> int:
+    """Each window y[starts[k]:stops[k]] re-solved in place by the chain method with the entries
+    outside it held fixed (their coupling moved to the window's right-hand side), all windows in
+    one compiled call (:func:`_windows_pass`): first on the adaptive tube of ``kcap`` breakpoints
+    around the window's current values within its comparison box, where that is not certified
+    on the box itself (always certified up to rounding).  Returns the number of windows left
+    unchanged (not certified).  The windows must not overlap and must be at least one entry
+    apart (each one's fixed neighbours are entries no other window changes)."""
+    starts = np.ascontiguousarray(starts, dtype=np.int64)
+    stops = np.ascontiguousarray(stops, dtype=np.int64)
+    if starts.size == 0:
+        return 0
+    mmax = int(np.max(stops - starts))
+    nk = int(np.max(np.diff(tab_off))) if tab_off.size > 1 else 1
+    return int(_windows_pass(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops,
+                             int(kcap), mmax, nk))
+
+
+@nb.njit(nb.int64(_v, _v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _i, _i, nb.int64, nb.int64, nb.int64), **_OPTS)
+def _windows_pass(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops, kcap,
+                  mmax, nk):
+    """The windows of :func:`chain_windows`; work arrays sized for the longest window: the tube's
+    store (kcap + 2) per entry, the box's (all kinks of the window: nk m + 1 per entry, allocated
+    on the first window that needs it)."""
+    n = d.size
+    bw = np.empty(mmax)
+    yw = np.empty(mmax)
+    cen = np.empty(mmax)
+    Y = np.empty(mmax)
+    lo = np.empty(mmax)
+    hi = np.empty(mmax)
+    piv = np.empty(mmax)
+    mul = np.empty(mmax)
+    r = np.empty(mmax)
+    cap_n = 2 * nk * mmax + 2 * nk + 8
+    NW = np.empty(cap_n)
+    NX = np.empty(cap_n)
+    cap_t = (kcap + 2) * mmax + 64
+    SWt = np.empty(cap_t)
+    SXt = np.empty(cap_t)
+    cap_b = (nk * mmax + 1) * mmax + 64
+    SWb = np.empty(0)
+    SXb = np.empty(0)
+    fails = 0
+    for w in range(starts.size):
+        a = starts[w]
+        z = stops[w]
+        m = z - a
+        for i in range(m):
+            bw[i] = b[a + i]
+            cen[i] = y[a + i]
+        if a > 0:
+            bw[0] -= e[a - 1] * y[a - 1]
+        if z < n:
+            bw[m - 1] -= e[z - 1] * y[z]
+        dd = d[a:z]
+        ee = e[a:z - 1]
+        ldl_factor(dd, ee, piv[:m], mul[:m])
+        for i in range(m):
+            r[i] = abs(bw[i] - c[a + i] * f0[a + i])
+        ldl_solve(piv[:m], mul[:m], r[:m], Y[:m])
+        for i in range(m):
+            Y[i] = Y[i] * (1.0 + 1e-9) + 1e-300
+            lo[i] = -Y[i]
+            hi[i] = Y[i]
+        status = 1
+        if kcap > 0:
+            status, _k = _chain_pass(dd, ee, bw[:m], c[a:z], s[a:z], node_tab[a:z], tab_off, tab_u, tab_flo, tab_fhi,
+                                     tab_q, lo[:m], hi[:m], yw[:m], cap_t, NW, NX, SWt, SXt, cen[:m], kcap)
+        if status != 0:
+            if SWb.size == 0:
+                SWb = np.empty(cap_b)
+                SXb = np.empty(cap_b)
+            for i in range(m):
+                lo[i] = -Y[i]
+                hi[i] = Y[i]
+            status, _k = _chain_pass(dd, ee, bw[:m], c[a:z], s[a:z], node_tab[a:z], tab_off, tab_u, tab_flo, tab_fhi,
+                                     tab_q, lo[:m], hi[:m], yw[:m], cap_b, NW, NX, SWb, SXb, cen[:m], 0)
+        if status == 0:
+            for i in range(m):
+                y[a + i] = yw[i]
+        else:
+            fails += 1
+    return fails

@@ -696,7 +696,8 @@ class BandedInclusion:
             if (self.window is not None or chain_first) and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
                 loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0 or chain_first,
-                                        first=chain_first and it == 0)
+                                        first=chain_first and it == 0 and wrounds == 0,
+                                        fix=chain_first and wrounds > 0)
                 if loc is not None:
                     u2, k2, nw = loc
                     wrounds += 1
@@ -781,9 +782,10 @@ class BandedInclusion:
                                                     "fallbacks": 0, "selection": f, "window_rounds": wrounds,
                                                     "window_iterations": witers, "active_set_iterations": as_its})
 
-    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
+    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False,
+                     fix: bool = False):
         """One round of local passes (:func:`monotone.solvers.banded.local.window_pass`)."""
-        return _local.window_pass(self, u, b, e, thr_rows, cap, wide, first)
+        return _local.window_pass(self, u, b, e, thr_rows, cap, wide, first, fix)
 
     def _resolvent_runs(self, group_keys):
         """The metric groups as contiguous runs (lo, hi, law key, μ) for

@@ -40,16 +40,22 @@ to find their pieces (issue 25's random two-block problem: μ 0.016-0.13, 10-16 
 chain pass instead); with small μ one Newton iteration from the law-free start does (the bench's
 drill-like resolvent at λ = 0.5/N: μ 2e-6, 1 iteration, 4.8 ms against 9.5 ms with the chain
 first)."""
-CHAIN_FIRST_KCAP = 16
+CHAIN_FIRST_KCAP = 8
 """A cold start's first pass runs the chain method on the adaptive tube
 (:func:`monotone.solvers.banded.chain.chain_solve` with ``kcap``): within the comparison box, each
-map keeps only this many breakpoints around the centre (first 0, the point where the comparison
-box is centred; then the first pass's result), so a pass costs O(n kcap) whatever the box.  Issue
-25's random two-block problem at λ = 5 and 50 keeps 34 and 130 breakpoints per map in the box
-(15 and 58 ms at 5e4 entries) and is certified in one pass with 16 (13-16 ms; 12 certified about
-half the time, 8 never, one pass 8-9 ms)."""
-CHAIN_FIRST_PASSES = 2
-"""Passes on the adaptive tube before the box (the second centred on the first's result)."""
+map keeps only this many breakpoints around the centre (0, where the comparison box is centred),
+so the pass costs O(n kcap) whatever the box; its result is taken even where not certified, and
+the windows of the next pass (``window_pass(fix=True)``) correct it.  Issue 25's random two-block
+problem at λ = 5 and 50 keeps 34 and 130 breakpoints per map in the box (15 and 58 ms at 5e4
+entries); with kcap 16 the tube certifies in one pass (13-16 ms), with 12 about half the time,
+with 8 never, but then only 33-69 rows are violated, in clusters that one round of windows of ±32
+corrects (8-9 ms and ~1 ms; with 4: 6 ms, 1200 rows in ~260 windows)."""
+CHAIN_FIRST_PASSES = 1
+"""Passes on the adaptive tube (a further one centred on the previous one's result)."""
+CHAIN_FIX_WINDOW = 32
+"""Half-width of the windows of the passes after an adaptive first pass (``window_pass(fix=True)``)."""
+CHAIN_FIX_KCAP = 16
+"""Breakpoints per map of those windows' adaptive tubes (around the iterate; the box where missed)."""
 SPECIAL_SWEEPS = 30
 """Most block Gauss–Seidel sweeps of a local pass with special entries (:func:`chain_special`)."""
 
@@ -89,7 +95,8 @@ def law_hooks(law: ScalarLaw):
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
 
 
-def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
+def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False,
+                fix: bool = False):
     """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
     ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
     cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
@@ -99,9 +106,19 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     and the exact chain method any part) or a window solve fails.  ``first``: a cold start's pass
     before any Newton iteration -- the chain method only, with at most :data:`CHAIN_FIRST_STORE`
     breakpoints per entry (where the chain's maps grow longer, e.g. a weakly dominant H, Newton
-    first is cheaper), else None."""
+    first is cheaper), else None; on a chain without special entries that pass is the adaptive
+    tube (:data:`CHAIN_FIRST_KCAP`), its result returned even where not certified (the caller's
+    record test and certificate judge it).  ``fix``: a pass after such a first pass -- windows of
+    :data:`CHAIN_FIX_WINDOW` entries either side of the clusters, all solved in one compiled call
+    (:func:`monotone.solvers.banded.chain.chain_windows`, adaptive tubes around the iterate): the
+    first pass leaves the inclusion violated only in the rows where its result left the tube, and
+    the error it leaves is local (issue 25's random problem at λ = 5 and 50: 33-69 such rows, all
+    corrected by one round of windows of ±32)."""
     n = inc.n
+    fix = fix and inc._chain is not None and inc._spec_idx.size == 0 and len(inc._bands_y) == 2
     w = inc.window if inc.window is not None else n     # (no local passes: the cold start's pass covers all)
+    if fix:
+        w = CHAIN_FIX_WINDOW
     limit = n if (wide and inc._chain is not None) else n // 4
     if inc._k is not None:
         if inc._idx is None:
@@ -122,6 +139,15 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     u2 = inc._new()
     u2[:] = u
     s, bands = inc.s, inc._bands_y
+    if fix:
+        node, off, tu, tlo, thi, tq, f0 = inc._chain
+        y = np.divide(u, s)
+        starts = np.array([lo for lo, _ in wins], dtype=np.int64)
+        stops = np.array([hi for _, hi in wins], dtype=np.int64)
+        inc._chain_mod.chain_windows(bands[0], bands[1], np.ascontiguousarray(b, dtype=float), inc._chain_c, s, f0,
+                                     node, off, tu, tlo, thi, tq, y, starts, stops, CHAIN_FIX_KCAP)
+        np.multiply(s, y, out=u2)
+        return u2, len(wins), len(wins)
     iters = 0
     for lo, hi in wins:
         bw = b[lo:hi].copy()
@@ -137,7 +163,8 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
         if inc._chain is not None:
             rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * inc._hdinv[lo:hi]))
             yc = chain_special(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax,
-                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE, first=first)
+                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE, first=first,
+                               accept=first)
             if yc is not None:
                 u2[lo:hi] = s[lo:hi] * yc
                 iters += 1
@@ -155,7 +182,7 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
 
 
 def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
-                  first: bool = False):
+                  first: bool = False, accept: bool = False):
     """The restricted problem on lo..hi−1 by the chain method (:meth:`_chain_window`); with
     special entries in the window (module docstring, "Special entries") by block Gauss–Seidel:
     the tabled segments between them by the chain method with the special entries held fixed,
@@ -165,7 +192,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
     sp = inc._spec_idx
     a, b = np.searchsorted(sp, lo), np.searchsorted(sp, hi)
     if a == b:
-        return chain_window(inc, lo, hi, bw, yw, delta, store, first)
+        return chain_window(inc, lo, hi, bw, yw, delta, store, first, accept)
     loc = sp[a:b] - lo                                  # the special entries of the window
     m = hi - lo
     cuts = np.concatenate([[-1], loc, [m]])
@@ -202,7 +229,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
     return y
 
 def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
-                 first: bool = False):
+                 first: bool = False, accept: bool = False):
     """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
     :func:`monotone.solvers.banded.chain.chain_solve`: first on the tube yw ± delta within the comparison box
     (short maps), then, if that result is not certified, on the box itself (always certified
@@ -218,11 +245,11 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     args = (d, e, bw, c, inc.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
     if first:
         cen = np.zeros(hi - lo)
-        for _ in range(CHAIN_FIRST_PASSES):
+        for k in range(CHAIN_FIRST_PASSES):
             status, _ = cm.chain_solve(*args, -Y, Y, y, (CHAIN_FIRST_KCAP + 2) * (hi - lo) + 64, center=cen,
                                        kcap=CHAIN_FIRST_KCAP)
-            if status == 0:
-                return y
+            if status == 0 or (status == 1 and accept and k + 1 == CHAIN_FIRST_PASSES):
+                return y          # (accept: uncertified, a candidate for the caller's record test)
             if status != 1:
                 break
             cen = y.copy()
