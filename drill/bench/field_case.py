@@ -19,8 +19,9 @@ Stribeck law of the same levels and v_s (``fc_second_law`` "stribeck") is timed 
 (keys ``field_case_stribeck_*``), both numbers in the table.
 
 Sampling uncertainty (reported, not a target).  The motion after the start-up is irregular in both
-codes (the stuck time per cycle wanders between about 0.6 and 2.8 s at a period of about 5.8 s), so
-the measures of the 30 s window are a sample of about five cycles: each code's measures carry the
+codes (the stuck time per cycle wanders between about 0.9 and 3.0 s at a period of about 5.8 s, and
+successive cycles are correlated), so the measures of the 30 s window are a sample of four whole
+cycles: each code's measures carry the
 standard errors over their whole cycles (:func:`drill.metrics.cycle_statistics`), the figure's
 difference is set against their combined error (``sampling``: within when |Δ| ≤ :data:`SAMPLING_Z` ×
 √(SE_toolkit² + SE_peer²)), and, where the scale asks for it (``fc_long_T``), both codes run the
@@ -28,8 +29,9 @@ primary law for ``fc_long_T`` s on the same grid and are compared over ``fc_long
 (``field_case_long_agreement``, the worst relative difference as in the figure; ``field_case_long_window``);
 the long runs also give the spread of the figure's measure itself, the standard deviation of the
 stuck fraction over the disjoint windows of the figure's length in the long window
-(``window_spread``: an estimate free of the cycles' independence assumption).  The 60 s figure is
-judged as before (10 %) whatever these say.
+(``window_spread``: an estimate that does not rest on independent cycles, only on nearly
+independent windows of about five cycles; from 8 windows it is itself uncertain by about 25 %).
+The 60 s figure is judged as before (10 %) whatever these say.
 
 The case is one function, :func:`field_case`, returning the model, the top drive and the plant:
 a switch to another preset or plant is a change there only.
@@ -37,7 +39,6 @@ a switch to another preset or plant is a change there only.
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -45,7 +46,7 @@ from typing import Callable
 import numpy as np
 
 from drill.bench.explicit_peer import TopDrive, explicit_peer
-from drill.bench.timing import interleaved
+from drill.bench.timing import cpu_time, interleaved
 from drill.metrics import measure_stick_slip
 
 __all__ = ["FieldBenchCase", "field_case", "toolkit_run", "run_field_case", "run_long_window", "field_case_figure",
@@ -136,7 +137,8 @@ def _sampling(a: dict, b: dict, spread: dict | None = None) -> dict:
     """The differences toolkit (a) − peer (b) of the stuck fraction and the onset period against their
     sampling uncertainty: the standard errors over each run's whole cycles (``*_se`` of
     :class:`drill.metrics.StickSlipMeasures`), combined as independent, z = |Δ|/√(SE_a² + SE_b²),
-    ``within``: z <= :data:`SAMPLING_Z` (None without both errors); with ``spread`` (the long runs'
+    ``within``: z <= :data:`SAMPLING_Z` (None without both errors); the same with the batch-means errors
+    (``*_batch``, runs of 9 cycles or more, which allow for correlated cycles); with ``spread`` (the long runs'
     window-to-window standard deviations, :func:`_window_spread`) the same against those."""
     out = {}
     for key, se in (("stuck_fraction", "stuck_fraction_se"), ("onset_period", "onset_period_se")):
@@ -151,6 +153,8 @@ def _sampling(a: dict, b: dict, spread: dict | None = None) -> dict:
             e[f"combined_{tag}"], e[f"z_{tag}"] = comb, z
             e[f"within_{tag}"] = None if z is None else bool(z <= SAMPLING_Z)
         judge(sa, sb, "se")
+        e["toolkit_se_batch"], e["peer_se_batch"] = a.get(f"{se}_batch"), b.get(f"{se}_batch")
+        judge(e["toolkit_se_batch"], e["peer_se_batch"], "batch")
         if spread is not None and key in spread:
             e["toolkit_spread"], e["peer_spread"] = spread[key]["toolkit"], spread[key]["peer"]
             judge(e["toolkit_spread"], e["peer_spread"], "spread")
@@ -248,9 +252,7 @@ def run_long_window(cfg: dict, law: str | None, T: float, window: tuple, sub_win
     with single_threaded():
         for code, fun in (("toolkit", toolkit_run(case)),
                           ("peer", lambda: explicit_peer(case.model, case.drive, T=case.T, cells=case.cells))):
-            c0 = time.process_time()
-            runs[code] = fun()
-            cpu[code] = time.process_time() - c0
+            runs[code], cpu[code], _ = cpu_time(fun)
     m = {k: measure_stick_slip(r.t, -r.u, r.y, window, case.stick_speed, case.slip_speed).to_dict()
          for k, r in runs.items()}
     spread = _window_spread(runs, case, window, sub_window)
@@ -345,6 +347,9 @@ def _sampling_text(sm: dict, spread: bool = True) -> str:
     if e.get("z_se") is not None:
         txt += (f": |Δ| = {abs(e['difference']):.3f} = {e['z_se']:.2g} × the combined SE, "
                 f"{'within' if e['within_se'] else 'outside'} {SAMPLING_Z:g} SE")
+    if e.get("z_batch") is not None:
+        txt += (f"; batch-means SE ±{e['toolkit_se_batch']:.3f} / ±{e['peer_se_batch']:.3f}: |Δ| = {e['z_batch']:.2g} × "
+                f"combined, {'within' if e['within_batch'] else 'outside'} {SAMPLING_Z:g}")
     if spread and e.get("z_spread") is not None:
         txt += (f"; window-to-window spread of the long runs ±{e['toolkit_spread']:.3f} / ±{e['peer_spread']:.3f}: "
                 f"|Δ| = {e['z_spread']:.2g} × combined, {'within' if e['within_spread'] else 'outside'} {SAMPLING_Z:g}")
@@ -396,14 +401,15 @@ def _case_markdown(s: dict, fmt) -> list[str]:
               f"one run each, measures over t ∈ [{lw['window'][0]:g}, {lw['window'][1]:g}] s; worst relative difference "
               f"{100 * lw['agreement']['worst']:.3g} %.\n",
               "| run | CPU [s] | torque min [N m] | torque max [N m] | period [s] | slip onsets every [s] | "
-              "stuck fraction | cycles | stuck time per cycle: mean, min–max [s] | lag-1 corr. |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+              "stuck fraction ± SE | batch-means SE | cycles | stuck time per cycle: mean, min–max [s] | lag-1 corr. |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
         for key in ("toolkit", "peer"):
             m, du = lw["measures"][key], lw["measures"][key]["stuck_durations"]
             dur = f"{np.mean(du):.2f}, {min(du):.2f}–{max(du):.2f}" if du else "–"
             L.append(f"| {key} | {fmt(lw[f'{key}_cpu_s'])} | {fmt(m['torque_min'], '.5g')} | {fmt(m['torque_max'], '.5g')} | "
                      f"{fmt(m['period'], '.3g')} | {_pm(m['onset_period'], m['onset_period_se'], '.3g')} | "
-                     f"{_pm(m['stuck_fraction'], m['stuck_fraction_se'])} | {m['n_cycles']} | {dur} | "
+                     f"{_pm(m['stuck_fraction'], m['stuck_fraction_se'])} | {fmt(m.get('stuck_fraction_se_batch'), '.3f')} | "
+                     f"{m['n_cycles']} | {dur} | "
                      f"{fmt(m.get('stuck_lag1_correlation'), '.2f')} |")
         sp = lw["window_spread"]
         vals = lambda k: ", ".join(f"{v:.3f}" for v in sp["stuck_fraction"][f"{k}_values"])
