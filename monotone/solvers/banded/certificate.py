@@ -60,7 +60,7 @@ def error_bound(inc, b: np.ndarray, y: np.ndarray, f: np.ndarray, u: np.ndarray 
     +inf when the point is outside the domain of B."""
     bands = inc._bands_y
     chain = getattr(inc, "_chain", None)
-    if chain is not None and len(bands) == 2:
+    if chain is not None and len(bands) == 2 and getattr(inc, "_spec_idx", np.zeros(1)).size == 0:
         return _tridiagonal_bound(inc, chain, b, y, f, u)
     cache = getattr(inc, "_certificate_cache", None)
     if cache is None:                                  # per inclusion: |H|'s bands, λW, the batches as slices
@@ -104,8 +104,8 @@ def error_bound(inc, b: np.ndarray, y: np.ndarray, f: np.ndarray, u: np.ndarray 
 
 def _tridiagonal_bound(inc, chain, b, y, f, u) -> float:
     """:func:`error_bound` in one compiled pass (:func:`_bound_pass`) for a tridiagonal H whose laws
-    all have piecewise-linear tables (the chain method's, ``inc._chain``: the intervals F_j(v) read
-    from them) and positive Gershgorin margins."""
+    all have piecewise-linear tables (the chain method's, ``inc._chain``, without special entries:
+    the intervals F_j(v) read from them)."""
     node, off, tu, tlo, thi, tq, _ = chain
     ulp = 0.0
     if u is not None and not inc._unit_scale:

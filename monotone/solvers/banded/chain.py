@@ -112,7 +112,7 @@ def _eval(W, X, k0, k1, sl, sr, w):
 
 
 def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store,
-                center=None, kcap: int = 0):
+                center=None, kcap: int = 0, stats: dict | None = None):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
@@ -126,6 +126,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     to them (X_j stays exact there): the box [lo, hi] becomes a tube of at most ``kcap`` kinks per
     map (the caller's lo, hi are not changed: the pass works on copies), status 0 certifies the
     result against the shrunk tube, so against the exact solution as before (module docstring).
+    ``stats`` (a dict): gets ``"exits"``, the number of entries whose result lies outside their
+    (shrunk) tube -- where the inclusion is violated (status 1 iff > 0).
 
     One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
     computed as they are merged with the law's kinks, the merge stops at the first point beyond the
@@ -154,6 +156,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                 return 3, kmax
             cap_s = int(min(4 * cap_s, max_store))
         else:
+            if stats is not None:
+                stats["exits"] = int(np.count_nonzero((y < lo) | (y > hi))) if status in (0, 1) else -1
             return int(status), int(kmax)
 
 

@@ -52,6 +52,10 @@ with 8 never, but then only 33-69 rows are violated, in clusters that one round 
 corrects (8-9 ms and ~1 ms; with 4: 6 ms, 1200 rows in ~260 windows)."""
 CHAIN_FIRST_PASSES = 1
 """Passes on the adaptive tube (a further one centred on the previous one's result)."""
+CHAIN_FIRST_EXITS = 1 / 64
+"""The uncertified result of that pass is taken only where it left its tube in at most this
+fraction of the entries (issue 25's random problem at λ = 5, 50: 0.1 %; a weakly dominant chain,
+whose errors reach far past the windows, more): else the box as before."""
 CHAIN_FIX_WINDOW = 32
 """Half-width of the windows of the passes after an adaptive first pass (``window_pass(fix=True)``)."""
 CHAIN_FIX_KCAP = 16
@@ -245,10 +249,12 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     args = (d, e, bw, c, inc.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
     if first:
         cen = np.zeros(hi - lo)
+        stats: dict = {}
         for k in range(CHAIN_FIRST_PASSES):
             status, _ = cm.chain_solve(*args, -Y, Y, y, (CHAIN_FIRST_KCAP + 2) * (hi - lo) + 64, center=cen,
-                                       kcap=CHAIN_FIRST_KCAP)
-            if status == 0 or (status == 1 and accept and k + 1 == CHAIN_FIRST_PASSES):
+                                       kcap=CHAIN_FIRST_KCAP, stats=stats)
+            if status == 0 or (status == 1 and accept and k + 1 == CHAIN_FIRST_PASSES
+                               and stats["exits"] <= CHAIN_FIRST_EXITS * (hi - lo)):
                 return y          # (accept: uncertified, a candidate for the caller's record test)
             if status != 1:
                 break
