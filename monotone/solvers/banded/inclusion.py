@@ -684,7 +684,24 @@ class BandedInclusion:
             else:
                 e, cert, crit = self._grad(R)                 # ∇E(u) = A R, A = Γ⁻¹ − H̃
             if crit <= thr or nR == 0.0:
-                break
+                # after the cold start's uncertified chain pass (local.CHAIN_FIRST_KCAP) the windows
+                # that corrected it may leave a residual below the tolerance but above rounding (its
+                # error reaching past them): one more round of them, on the rows above 1e-3 of it
+                if not (chain_first and 0 < wrounds <= 2 and wfail == 0 and nR > 0.0 and not skipped
+                        and not self._at_rounding(e, u, bu)):
+                    break
+                loc = self._window_pass(u, b, e, 1e-3 * thr_rows, cap, wide=True, fix=True)
+                if loc is None:
+                    break
+                u2, k2, nw = loc
+                wrounds += 1
+                witers += k2
+                z2, p2, R2, n2 = self._eval(u2, bu)
+                if not n2 <= nR:
+                    break
+                u, z, p, R, nR = u2, z2, p2, R2, n2
+                best = min(best, nR)
+                continue
             if skipped:
                 pass                                          # straight to the Newton iteration
             elif cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):
@@ -696,7 +713,8 @@ class BandedInclusion:
             if (self.window is not None or chain_first) and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
                 loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0 or chain_first,
-                                        first=chain_first and it == 0)
+                                        first=chain_first and it == 0 and wrounds == 0,
+                                        fix=chain_first and wrounds > 0)
                 if loc is not None:
                     u2, k2, nw = loc
                     wrounds += 1
@@ -781,9 +799,10 @@ class BandedInclusion:
                                                     "fallbacks": 0, "selection": f, "window_rounds": wrounds,
                                                     "window_iterations": witers, "active_set_iterations": as_its})
 
-    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
+    def _window_pass(self, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False,
+                     fix: bool = False):
         """One round of local passes (:func:`monotone.solvers.banded.local.window_pass`)."""
-        return _local.window_pass(self, u, b, e, thr_rows, cap, wide, first)
+        return _local.window_pass(self, u, b, e, thr_rows, cap, wide, first, fix)
 
     def _resolvent_runs(self, group_keys):
         """The metric groups as contiguous runs (lo, hi, law key, μ) for
