@@ -28,7 +28,8 @@ whole run, and a second sweep into the same directory is refused with the direct
 other process named (a lock left by a killed process is released by the kernel and taken over).
 The CSV is never written through a symbolic link (refused).  With ``resume=True`` the file is
 validated as a whole (header, field counts, unique ids, ids of this sweep) before anything is
-modified; only then is a row cut by a kill truncated.  Fields of any size are read back (a config
+modified; only then is a row cut by a kill truncated.  A study that declares its output columns
+(``columns=``, its result schema) has its whole header checked too, before any case runs.  Fields of any size are read back (a config
 of megabytes in a column).
 
 Determinism
