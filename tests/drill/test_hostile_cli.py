@@ -409,9 +409,9 @@ def test_catalogue_counts():
     """The classes of issue 28 each have entries (counted for the note)."""
     ids = [e.id for e in ENTRIES]
     for prefix, least in (("budget-", 5), ("config-", 4), ("title-", 3), ("sweep-config-", 4), ("axis-", 5),
-                          ("output-", 4), ("figure-", 2), ("report-", 1), ("resume-", 3), ("dask-", 2)):
+                          ("output-", 4), ("figure-", 2), ("report-", 1), ("resume-", 5), ("dask-", 2)):
         assert sum(i.startswith(prefix) for i in ids) >= least, prefix
-    assert len(ENTRIES) >= 35
+    assert len(ENTRIES) >= 45
 
 
 # ----------------------------------------------------------------------------------------------
