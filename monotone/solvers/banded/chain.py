@@ -112,7 +112,7 @@ def _eval(W, X, k0, k1, sl, sr, w):
 
 
 def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store,
-                center=None, kcap: int = 0):
+                center=None, kcap: int = 0, stats: dict | None = None):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
@@ -126,6 +126,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     to them (X_j stays exact there): the box [lo, hi] becomes a tube of at most ``kcap`` kinks per
     map (the caller's lo, hi are not changed: the pass works on copies), status 0 certifies the
     result against the shrunk tube, so against the exact solution as before (module docstring).
+    ``stats`` (a dict): gets ``"exits"``, the number of entries whose result lies outside their
+    (shrunk) tube -- where the inclusion is violated (status 1 iff > 0).
 
     One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
     computed as they are merged with the law's kinks, the merge stops at the first point beyond the
@@ -154,6 +156,8 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                 return 3, kmax
             cap_s = int(min(4 * cap_s, max_store))
         else:
+            if stats is not None:
+                stats["exits"] = int(np.count_nonzero((y < lo) | (y > hi))) if status in (0, 1) else -1
             return int(status), int(kmax)
 
 
@@ -367,3 +371,90 @@ def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         if not (lo[j] <= yj <= hi[j]):
             status = 1
     return status, kmax
+
+
+def chain_windows(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops,
+                  kcap: int) -> int:
+    """Each window y[starts[k]:stops[k]] re-solved in place by the chain method with the entries
+    outside it held fixed (their coupling moved to the window's right-hand side), all windows in
+    one compiled call (:func:`_windows_pass`): first on the adaptive tube of ``kcap`` breakpoints
+    around the window's current values within its comparison box, where that is not certified
+    on the box itself (always certified up to rounding).  Returns the number of windows left
+    unchanged (not certified).  The windows must not overlap and must be at least one entry
+    apart (each one's fixed neighbours are entries no other window changes)."""
+    starts = np.ascontiguousarray(starts, dtype=np.int64)
+    stops = np.ascontiguousarray(stops, dtype=np.int64)
+    if starts.size == 0:
+        return 0
+    mmax = int(np.max(stops - starts))
+    nk = int(np.max(np.diff(tab_off))) if tab_off.size > 1 else 1
+    return int(_windows_pass(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops,
+                             int(kcap), mmax, nk))
+
+
+@nb.njit(nb.int64(_v, _v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _i, _i, nb.int64, nb.int64, nb.int64), **_OPTS)
+def _windows_pass(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops, kcap,
+                  mmax, nk):
+    """The windows of :func:`chain_windows`; work arrays sized for the longest window: the tube's
+    store (kcap + 2) per entry, the box's (all kinks of the window: nk m + 1 per entry, allocated
+    on the first window that needs it)."""
+    n = d.size
+    bw = np.empty(mmax)
+    yw = np.empty(mmax)
+    cen = np.empty(mmax)
+    Y = np.empty(mmax)
+    lo = np.empty(mmax)
+    hi = np.empty(mmax)
+    piv = np.empty(mmax)
+    mul = np.empty(mmax)
+    r = np.empty(mmax)
+    cap_n = 2 * nk * mmax + 2 * nk + 8
+    NW = np.empty(cap_n)
+    NX = np.empty(cap_n)
+    cap_t = (kcap + 2) * mmax + 64
+    SWt = np.empty(cap_t)
+    SXt = np.empty(cap_t)
+    cap_b = (nk * mmax + 1) * mmax + 64
+    SWb = np.empty(0)
+    SXb = np.empty(0)
+    fails = 0
+    for w in range(starts.size):
+        a = starts[w]
+        z = stops[w]
+        m = z - a
+        for i in range(m):
+            bw[i] = b[a + i]
+            cen[i] = y[a + i]
+        if a > 0:
+            bw[0] -= e[a - 1] * y[a - 1]
+        if z < n:
+            bw[m - 1] -= e[z - 1] * y[z]
+        dd = d[a:z]
+        ee = e[a:z - 1]
+        ldl_factor(dd, ee, piv[:m], mul[:m])
+        for i in range(m):
+            r[i] = abs(bw[i] - c[a + i] * f0[a + i])
+        ldl_solve(piv[:m], mul[:m], r[:m], Y[:m])
+        for i in range(m):
+            Y[i] = Y[i] * (1.0 + 1e-9) + 1e-300
+            lo[i] = -Y[i]
+            hi[i] = Y[i]
+        status = 1
+        if kcap > 0:
+            status, _k = _chain_pass(dd, ee, bw[:m], c[a:z], s[a:z], node_tab[a:z], tab_off, tab_u, tab_flo, tab_fhi,
+                                     tab_q, lo[:m], hi[:m], yw[:m], cap_t, NW, NX, SWt, SXt, cen[:m], kcap)
+        if status != 0:
+            if SWb.size == 0:
+                SWb = np.empty(cap_b)
+                SXb = np.empty(cap_b)
+            for i in range(m):
+                lo[i] = -Y[i]
+                hi[i] = Y[i]
+            status, _k = _chain_pass(dd, ee, bw[:m], c[a:z], s[a:z], node_tab[a:z], tab_off, tab_u, tab_flo, tab_fhi,
+                                     tab_q, lo[:m], hi[:m], yw[:m], cap_b, NW, NX, SWb, SXb, cen[:m], 0)
+        if status == 0:
+            for i in range(m):
+                y[a + i] = yw[i]
+        else:
+            fails += 1
+    return fails
