@@ -658,6 +658,16 @@ class BandedInclusion:
             thr_rows = self.tol * (1.0 + bmax)
         wrounds, witers, wfail = (self._as_local[0], self._as_local[1], 0) if as_its else (0, 0, 0)
         thr = self.tol * bscale if self._rows is None else thr_rows     # self._rows is 1/H_jj
+        # a cold start with the exact chain method: its pass over the whole chain comes first (the
+        # law-free start's residual is global, which Newton takes many iterations to localise); its
+        # result is the start of the iteration (not an iterate: no record test)
+        chain_first = y0 is None and self._chain is not None and self._mu_median >= _local.CHAIN_FIRST_MU
+        if chain_first:
+            loc = self._window_pass(u, b, None, thr_rows, cap, wide=True, first=True)
+            if loc is not None:
+                u = loc[0]
+                wrounds += 1
+                witers += loc[1]
         z, p, R, nR = self._eval(u, bu)
         if y0 is not None and not math.isfinite(nR) and not np.all(np.isfinite(y0)):   # checked only here:
             raise ValueError(f"y0 must be a finite vector of length {self.n}")          # a NaN reaches ‖R‖
@@ -673,9 +683,6 @@ class BandedInclusion:
         it = records = armijo = backtracks = reuses = stall = fb = extrapolations = 0
         # the start provably far from the tolerance (crit >= far·‖R‖, :meth:`_far_factor`): its
         # certificate and local passes are skipped, the first Newton iteration comes at once
-        # (a cold start with the exact chain method: its pass comes first, over any part -- the
-        # law-free start's residual is global, which Newton takes many iterations to localise)
-        chain_first = y0 is None and self._chain is not None and self._mu_median >= _local.CHAIN_FIRST_MU
         skip = self._far * nR > 2.0 * thr and not chain_first
         while True:
             skipped, skip = skip, False
@@ -713,7 +720,6 @@ class BandedInclusion:
             if (self.window is not None or chain_first) and wfail < 2 and not skipped:
                 # local passes (module docstring): accepted only as a record of ‖R‖
                 loc = self._window_pass(u, b, e, thr_rows, cap, wide=it > 0 or chain_first,
-                                        first=chain_first and it == 0 and wrounds == 0,
                                         fix=chain_first and wrounds > 0)
                 if loc is not None:
                     u2, k2, nw = loc

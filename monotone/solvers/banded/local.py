@@ -119,6 +119,8 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     the error it leaves is local (issue 25's random problem at λ = 5 and 50: 33-69 such rows, all
     corrected by one round of windows of ±32)."""
     n = inc.n
+    if e is None:                         # (a cold start's first pass: the whole chain, no tube)
+        return _whole_chain_first(inc, u, b)
     fix = fix and inc._chain is not None and inc._spec_idx.size == 0 and len(inc._bands_y) == 2
     w = inc.window if inc.window is not None else n     # (no local passes: the cold start's pass covers all)
     if fix:
@@ -183,6 +185,21 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
         u2[lo:hi] = s[lo:hi] * r.value
         iters += r.iterations
     return u2, iters, len(wins)
+
+
+def _whole_chain_first(inc, u, b):
+    """:func:`window_pass` with ``first`` over the whole chain, the start ``u`` not looked at
+    (no residual: the adaptive tube about 0, else the box within :data:`CHAIN_FIRST_STORE`)."""
+    if inc._chain is None:
+        return None
+    n = inc.n
+    yc = chain_special(inc, 0, n, np.array(b, dtype=float), u / inc.s, 0.0, CHAIN_FIRST_STORE * n + 64, first=True,
+                       accept=True)
+    if yc is None:
+        return None
+    u2 = inc._new()
+    np.multiply(inc.s, yc, out=u2)
+    return u2, 1, 1
 
 
 def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
