@@ -112,7 +112,7 @@ def _eval(W, X, k0, k1, sl, sr, w):
 
 
 def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store,
-                center=None, kcap: int = 0, stats: dict | None = None):
+                center=None, kcap: int = 0, stats: dict | None = None, work: dict | None = None):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
@@ -127,7 +127,9 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     map (the caller's lo, hi are not changed: the pass works on copies), status 0 certifies the
     result against the shrunk tube, so against the exact solution as before (module docstring).
     ``stats`` (a dict): gets ``"exits"``, the number of entries whose result lies outside their
-    (shrunk) tube -- where the inclusion is violated (status 1 iff > 0).
+    (shrunk) tube -- where the inclusion is violated (status 1 iff > 0).  ``work`` (a dict kept
+    by the caller): the store is taken from it and left in it for the next call (a store of
+    (kcap + 2) n fresh pages costs ~1 ms of page faults at 5e4 entries).
 
     One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
     computed as they are merged with the law's kinks, the merge stops at the first point beyond the
@@ -146,7 +148,14 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     while True:
         if kcap > 0:
             lo, hi = lo0.copy(), hi0.copy()
-        NW, NX, SW, SX = np.empty(cap_n), np.empty(cap_n), np.empty(cap_s), np.empty(cap_s)
+        NW, NX = np.empty(cap_n), np.empty(cap_n)
+        kept = work.get("store") if work is not None else None
+        if kept is not None and kept[0].size >= cap_s:
+            SW, SX = kept
+        else:
+            SW, SX = np.empty(cap_s), np.empty(cap_s)
+            if work is not None:
+                work["store"] = (SW, SX)
         status, kmax = _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y,
                                    max_store, NW, NX, SW, SX, cen, kcap if center is not None else 0)
         if status == 4:

@@ -269,7 +269,8 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
         stats: dict = {}
         for k in range(CHAIN_FIRST_PASSES):
             status, _ = cm.chain_solve(*args, -Y, Y, y, (CHAIN_FIRST_KCAP + 2) * (hi - lo) + 64, center=cen,
-                                       kcap=CHAIN_FIRST_KCAP, stats=stats)
+                                       kcap=CHAIN_FIRST_KCAP, stats=stats,
+                                       work=inc.__dict__.setdefault("_chain_work", {}) if full else None)
             if status == 0 or (status == 1 and accept and k + 1 == CHAIN_FIRST_PASSES
                                and stats["exits"] <= CHAIN_FIRST_EXITS * (hi - lo)):
                 return y          # (accept: uncertified, a candidate for the caller's record test)
