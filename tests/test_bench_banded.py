@@ -54,9 +54,12 @@ def test_stribeck_figures_at_a_small_size():
     run = d["stribeck_bit"]["run"]
     assert run["fallback_steps"] == 0 and run["energy_gap_max_rel"] <= 1e-12
     assert all(r["residual_rel"] <= 1e-12 for r in d["stribeck_bit"]["twoblock_random"]["rows"])
+    by_lam = d["stribeck_bit"]["twoblock_random"]["by_lam"]
+    assert sorted(by_lam) == ["0.05", "5", "50"] and np.isfinite(d["twoblock_random_ratio_other_lams"])
+    assert all(r["residual_rel"] <= 1e-12 for t in by_lam.values() for r in t["rows"])
     rows = []
     stribeck_rows(d, lambda *a: rows.append(a))
-    assert [r[0] for r in rows] == ["25c", "25d"]
+    assert [r[0] for r in rows] == ["25c", "25d", "25d'"]
 
 
 def test_stribeck_cases_at_a_small_size():

@@ -299,10 +299,17 @@ def stribeck_figures(cfg: dict, log: Callable[[str], None]) -> dict:
     tb_n = int(cfg.get("tb_n", 100_000))
     log(f"random two-block resolvent at n = {tb_n}")
     tb = _twoblock_random(tb_n, int(cfg.get("tb_seeds", 3)), int(cfg.get("tb_repeats", 5)))
+    # the same figure at the other steps a user takes (the laws stick more at large λ): not designed on
+    lams = tuple(float(x) for x in cfg.get("tb_lams", (0.05, 5.0, 50.0)))
+    log(f"random two-block resolvent at n = {tb_n}, lambda = {', '.join(f'{x:g}' for x in lams)}")
+    tb_l = {f"{x:g}": _twoblock_random(tb_n, int(cfg.get("tb_seeds", 3)), int(cfg.get("tb_repeats", 5)), x)
+            for x in lams}
+    tb["by_lam"] = tb_l
     return {"stribeck_bit_distributed_ratio": strib["ns_per_cell_step"] / free["ns_per_cell_step"],
             "stribeck_bit_newton_median": strib["iterations_median"],
             "stribeck_bit_newton_max": strib["iterations_max"],
             "twoblock_random_ratio": tb["ratio_max"],
+            "twoblock_random_ratio_other_lams": max((t["ratio_max"] for t in tb_l.values()), default=float("nan")),
             "stribeck_bit": {"run": strib, "friction_free": free, "twoblock_random": tb}}
 
 
@@ -374,6 +381,12 @@ def stribeck_rows(d: dict, add) -> None:
         "≤ 10", f"{tb['ratio_max']:.1f} (median {tb['ratio_median']:.1f}; first call "
         f"{max(x['first_call_s'] for x in tb['rows']):.2f} s; residual {max(x['residual_rel'] for x in tb['rows']):.1e})",
         tb["ratio_max"] <= T["twoblock_random_ratio"])
+    other = tb.get("by_lam", {})
+    if other:
+        add("25d'", f"the same at lambda = {', '.join(other)}: time / one banded LAPACK solve", "≤ 10",
+            "; ".join(f"λ {k}: {t['ratio_max']:.1f} (median {t['ratio_median']:.1f}, residual "
+                      f"{max(x['residual_rel'] for x in t['rows']):.1e})" for k, t in other.items()),
+            all(t["ratio_max"] <= T["twoblock_random_ratio"] for t in other.values()))
 
 
 def banded_figures(cfg: dict, log: Callable[[str], None]) -> dict:

@@ -691,24 +691,7 @@ class BandedInclusion:
             else:
                 e, cert, crit = self._grad(R)                 # ∇E(u) = A R, A = Γ⁻¹ − H̃
             if crit <= thr or nR == 0.0:
-                # after the cold start's uncertified chain pass (local.CHAIN_FIRST_KCAP) the windows
-                # that corrected it may leave a residual below the tolerance but above rounding (its
-                # error reaching past them): one more round of them, on the rows above 1e-3 of it
-                if not (chain_first and 0 < wrounds <= 2 and wfail == 0 and nR > 0.0 and not skipped
-                        and not self._at_rounding(e, u, bu)):
-                    break
-                loc = self._window_pass(u, b, e, 1e-3 * thr_rows, cap, wide=True, fix=True)
-                if loc is None:
-                    break
-                u2, k2, nw = loc
-                wrounds += 1
-                witers += k2
-                z2, p2, R2, n2 = self._eval(u2, bu)
-                if not n2 <= nR:
-                    break
-                u, z, p, R, nR = u2, z2, p2, R2, n2
-                best = min(best, nR)
-                continue
+                break
             if skipped:
                 pass                                          # straight to the Newton iteration
             elif cert <= 1e-6 * bscale and (self._at_rounding(e, u, bu) or (stall >= 3 and crit <= 1e3 * thr)):

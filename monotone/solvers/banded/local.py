@@ -40,16 +40,20 @@ to find their pieces (issue 25's random two-block problem: μ 0.016-0.13, 10-16 
 chain pass instead); with small μ one Newton iteration from the law-free start does (the bench's
 drill-like resolvent at λ = 0.5/N: μ 2e-6, 1 iteration, 4.8 ms against 9.5 ms with the chain
 first)."""
-CHAIN_FIRST_KCAP = 8
+CHAIN_FIRST_KCAP = 12
 """A cold start's first pass runs the chain method on the adaptive tube
 (:func:`monotone.solvers.banded.chain.chain_solve` with ``kcap``): within the comparison box, each
 map keeps only this many breakpoints around the centre (0, where the comparison box is centred),
-so the pass costs O(n kcap) whatever the box; its result is taken even where not certified, and
-the windows of the next pass (``window_pass(fix=True)``) correct it.  Issue 25's random two-block
-problem at λ = 5 and 50 keeps 34 and 130 breakpoints per map in the box (15 and 58 ms at 5e4
-entries); with kcap 16 the tube certifies in one pass (13-16 ms), with 12 about half the time,
-with 8 never, but then only 33-69 rows are violated, in clusters that one round of windows of ±32
-corrects (8-9 ms and ~1 ms; with 4: 6 ms, 1200 rows in ~260 windows)."""
+so the pass costs O(n kcap) whatever the box; its result is taken even where not certified (if it
+left its tube in few entries, :data:`CHAIN_FIRST_EXITS`), and the windows of the next pass
+(``window_pass(fix=True)``) correct it.  Issue 25's random two-block problem at λ = 5 and 50 keeps
+34 and 130 breakpoints per map in the box (15 and 58 ms at 5e4 entries); with kcap 16 the tube
+certifies in one pass (13-16 ms), with 12 about half the time, with 8 never, but then only 33-69
+rows are violated, in clusters that one round of windows of ±32 corrects (8-9 ms and ~1 ms; with
+4: 6 ms, 1200 rows in ~260 windows).  Measured in one process on the loaded machine, banded solves
+per solve for kcap 8 / 12 / 16: λ = 2 12.2-13.5 / 10.4-10.8 / 11.2-11.4, λ = 50 12.6-12.9 /
+12.8-12.9 / 14.8-14.9, weights in [0.1, 10] at λ = 0.5 10.3-11.2 / 9.2-10.2 / 9.3-9.4 (λ = 5:
+11.9-12.5 / 13.1-16.4 / 14.6-18.9, within the noise)."""
 CHAIN_FIRST_PASSES = 1
 """Passes on the adaptive tube (a further one centred on the previous one's result)."""
 CHAIN_FIRST_EXITS = 1 / 64
