@@ -62,6 +62,7 @@ from typing import TYPE_CHECKING, Callable, Optional, Union
 
 import numpy as np
 
+from monotone.errors import ConvergenceError
 from monotone.numbers import boolean, real_array, real_number
 from monotone.laws import barrier
 from monotone.laws import barrier_equation as solve_error_equation   # the one home (FunnelBarrier's)
@@ -480,7 +481,7 @@ class BoundFunnel:
         # e = J_{λB}(R/ψ), B = monotone.FunnelBarrier(k), λ = hβ/((1+hα)ψ): the law's float resolvent
         # (FunnelBarrier.scalar_resolver is barrier_equation with ψ = 1, μ = λk), here with ψ and μ
         # as they come (no division by ψ: the same iterates as before)
-        e, _ = solve_error_equation(psi, h * b * k / (1.0 + h * a), R, e_guess)
+        e = self._solve(t, psi, h * b * k / (1.0 + h * a), R, e_guess)
         self._check_edge(t, e)
         v = barrier(e, k) + P
         I = (I_prev - h * b * (v - v_2w)) / (1.0 + h * a)
@@ -519,11 +520,20 @@ class BoundFunnel:
         # ψe = y0 + m(kb + P) − yr + (I_prev − hb(kb + P − v_2w))/(1+ha)
         mu = k * (h * b / (1.0 + h * a) - m)
         R = y0 + m * P - yr + (I_prev - h * b * (P - v_2w)) / (1.0 + h * a)
-        e, _ = solve_error_equation(psi, mu, R, e_guess)
+        e = self._solve(t, psi, mu, R, e_guess)
         self._check_edge(t, e)
         v = barrier(e, k) + P
         I = (I_prev - h * b * (v - v_2w)) / (1.0 + h * a)
         return e, v, I, y0 + m * v
+
+    @staticmethod
+    def _solve(t: float, psi: float, mu: float, R: float, e_guess: float) -> float:
+        """e of ψe + μe/(1−e²) = R (:func:`solve_error_equation`, compiled); a root not found is a
+        ConvergenceError (a SolverFailure: the closed loop returns the run up to it) naming t."""
+        try:
+            return solve_error_equation(psi, mu, R, e_guess)[0]
+        except ConvergenceError as exc:
+            raise ConvergenceError(f"funnel update at t = {t:.6g}: {exc}") from None
 
     def _check_edge(self, t: float, e: float) -> None:
         if not abs(e) < 1.0 - FUNNEL_EDGE:

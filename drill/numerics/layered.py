@@ -491,9 +491,7 @@ class LayeredString:
         :func:`drill.numerics.layered_kernels.prepare` (the compiled loop's own: one home for the node step) on
         the tables of :meth:`_pass_tables`; returns the friction work.  A node step that fails (a Stribeck
         root not found, a non-finite argument) is an error naming the time, as on the compiled loop."""
-        from drill.numerics import layered_kernels as lk
-
-        st, work = lk.prepare(self.P, self.M, *tab["prepare"])
+        st, work = tab["kernel"](self.P, self.M, *tab["prepare"])
         if st:
             raise _kernel_failure(self.model, st, self.k * self.dt)
         return work
@@ -513,7 +511,10 @@ class LayeredString:
             tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
             tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64),
                    "tw_s": np.array([b for _, b in tw], np.int64)}
-            nd, cl = nodes, cells           # the arguments of layered_kernels.prepare after the state P, M
+            from drill.numerics import layered_kernels as lk
+
+            nd, cl = nodes, cells           # the kernel and its arguments after the state P, M
+            tab["kernel"] = lk.prepare
             tab["prepare"] = (self._e, self._s, self._r, self._tup, self._tdown, nd["runs"], nd["qT"],
                               nd["lam"], nd["wd"], nd["warm"], tab["tw_m"], tab["tw_s"], nd["dbuf"], cl["runs"],
                               cl["qT"], cl["lam"], cl["wd"], cl["warm"], cl["dbuf"], True)

@@ -48,7 +48,9 @@ def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     the root in (−1, 1) is unique.  For μ < 0 (the measured-mode form F_t(e) = ψe − |μ|e/(1−e²)
     of §4) it is unique when |μ| > ψ (the threshold k > 2‖ψ‖∞/q); otherwise the root nearest
     to ``e_guess`` reached by the bracketed Newton iteration is returned.  μ = 0: e = R/ψ
-    (may lie outside (−1, 1); the caller checks).  Returns (e, iterations).
+    (may lie outside (−1, 1); the caller checks).  Returns (e, iterations).  A root not found in
+    ``maxiter`` iterations (not expected: the bisection safeguard halves the bracket) raises
+    :class:`monotone.errors.ConvergenceError` naming the data.
     """
     if not (psi > 0 and math.isfinite(psi)):
         raise ValueError(f"psi must be positive and finite, got {psi}")
@@ -57,15 +59,12 @@ def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     if mu == 0.0:
         return R / psi, 0
 
-    def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
-        return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
-
-    def dg(e):
-        return -2.0 * e * (psi * e - R) + (1.0 - e) * (1.0 + e) * psi + mu
-
-    lo, hi = -1.0, 1.0
+    lo, hi, sgn = -1.0, 1.0, 1.0           # μ > 0: g(−1) = −μ < 0 < μ = g(1), g increases across its root
     e = min(max(float(e_guess), -1.0 + 1e-3), 1.0 - 1e-3) if abs(e_guess) < 1 else 0.0
     if mu < 0:
+        def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
+            return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
+
         # several roots are possible: bracket the sign change nearest to the guess
         ge = g(e)
         if ge == 0.0:
@@ -85,24 +84,30 @@ def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
         if not found:  # pragma: no cover - g(-1) = -mu > 0 > mu = g(1) always brackets
             lo, hi = -1.0, 1.0
         e = 0.5 * (lo + hi)
-    # orient g to increase on the bracket (g(lo) < 0), then the one safeguarded Newton of monotone
-    sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
+        # orient g to increase on the bracket (g(lo) < 0)
+        sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
+    # the safeguarded Newton rule of monotone.roots, compiled (monotone.laws.barrier_root: the same float
+    # operations, one call instead of Python calls per iteration: the funnel controller solves this once per
+    # closed-loop step)
+    root = _barrier_root or _load_barrier_root()
+    v, it, status = root(float(psi), float(mu), float(R), float(e), float(lo), float(hi), sgn, 4e-16, float(tol),
+                         int(maxiter))
+    if status:
+        raise ConvergenceError(f"barrier_equation: the root of ψe + μe/(1−e²) = R in (−1, 1) did not converge in "
+                               f"{maxiter} iterations (psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])")
+    return v, it
 
-    def fun(v):  # g and dg written out (one call per Newton step of the controller's hot loop)
-        a = (1.0 - v) * (1.0 + v)
-        r = psi * v - R
-        return sgn * (a * r + mu * v), sgn * (-2.0 * v * r + a * psi + mu)
 
-    def tol_at(v):  # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
-        return 2e-16 * ((1.0 - v * v) * (abs(psi * v) + abs(R)) + abs(mu * v))
+_barrier_root = None
 
-    try:
-        return scalar_root(fun, lo, hi, e if lo < e < hi else None, tol=tol_at, width=4e-16, xtol=tol,
-                           maxit=maxiter, name="barrier_equation")
-    except ConvergenceError:
-        raise ValueError(f"barrier_equation did not converge in {maxiter} iterations "
-                         f"(psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])") from None
 
+def _load_barrier_root():
+    """The compiled root of :mod:`monotone.laws.barrier_root` (numba is imported on the first solve only)."""
+    global _barrier_root
+    from monotone.laws.barrier_root import barrier_root
+
+    _barrier_root = barrier_root
+    return barrier_root
 
 
 class MonotoneFunction(ScalarLaw):
