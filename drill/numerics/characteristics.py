@@ -488,7 +488,7 @@ class CharacteristicsLoop:
 # ----------------------------------------------------------------------------------------------
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, T: float = 10.0,
              dt: float = 1e-3, initial: Mapping | None = None, scheme: str | None = None,
-             stick_tol: float = 1e-12) -> SimulationResult:
+             stick_tol: float = 1e-12, progress: bool | None = None) -> SimulationResult:
     """Open-loop simulation of the uniform drill string (1.1) by characteristics (Thm 3.5): an alias
     of ``drill.simulate(model, torque, T=T, dt=dt, solver="characteristics", ...)`` (the one run
     pipeline, :mod:`drill.numerics.pipeline`: the same inputs, checks and result).
@@ -509,6 +509,7 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
         interpolation.
     initial: None (the model's data) or a mapping {strain, velocity, bit_velocity}.
     scheme: ``"midpoint"`` (default: second order, exact sticking) or ``"euler"`` (implicit Euler).
+    progress: the bar over the steps, as ``drill.simulate``'s (:mod:`drill.numerics.progress`).
 
     Returns a :class:`~drill.result.SimulationResult` with t, y, z, u, the energy balance
     (:meth:`CharacteristicsLoop.energy`), sticking intervals (|y| <= stick_tol) and params.
@@ -516,7 +517,7 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     from drill.numerics.pipeline import run
 
     return run(model, torque, T=T, dt=dt, solver="characteristics", initial=initial, scheme=scheme,
-               stick_tol=stick_tol)
+               stick_tol=stick_tol, progress=progress)
 
 
 class CharacteristicsPlant(Plant):

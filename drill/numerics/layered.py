@@ -827,7 +827,7 @@ class CharacteristicGridPlant(LayeredPlant):
 
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
-             stick_tol: float = 1e-12) -> SimulationResult:
+             stick_tol: float = 1e-12, progress: bool | None = None) -> SimulationResult:
     """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering: an alias
     of ``drill.simulate(model, torque, T=T, dt=dt, solver="layered", initial=initial)`` (the one run
     pipeline, :mod:`drill.numerics.pipeline`), except that ``params["cells"]`` is the list N_i of
@@ -840,10 +840,12 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     with the energy balance and params ``layered_length_change`` (ΔL_i, model units),
     ``layered_travel_time_change`` (Δτ_i), ``cells`` (N_i per section).  ``scheme``: the bit
     step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
-    the uniform string without F_d; a ValueError names it).
+    the uniform string without F_d; a ValueError names it).  ``progress``: the bar over the steps, as
+    ``drill.simulate``'s (:mod:`drill.numerics.progress`).
     """
     from drill.numerics.pipeline import run
 
-    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol)
+    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol,
+            progress=progress)
     r.params["cells"] = r.params["layered_cells"]
     return r

@@ -157,10 +157,9 @@ def run(model, torque=None, controller=None, *, T, dt, solver="fast", store_fiel
         require_strong=False, y_hist=None, warn=True, char_scheme=None, progress: bool | None = None,
         **options) -> SimulationResult:
     """One run (module docstring); the parameters are :func:`drill.simulate`'s."""
-    from drill.numerics.progress import loop_bar
+    from drill.numerics.progress import loop_bar, progress_flag
 
-    if progress is not None and progress is not True and progress is not False:
-        raise ValueError(f"progress must be None (a bar on a terminal for a long run), True or False, got {progress!r}")
+    progress = progress_flag(progress)
     plan = check(model, torque, controller, T=T, dt=dt, solver=solver, store_fields=store_fields,
                  stick_tol=stick_tol, require_strong=require_strong, y_hist=y_hist, warn=warn,
                  char_scheme=char_scheme, **options)

@@ -43,7 +43,7 @@ import sys
 import time
 from typing import Iterator, Sequence
 
-__all__ = ["loop_bar", "steps", "progress_default", "chunking", "AUTO_DELAY", "AUTO_MIN_STEPS"]
+__all__ = ["loop_bar", "steps", "progress_default", "progress_flag", "chunking", "AUTO_DELAY", "AUTO_MIN_STEPS"]
 
 #: auto mode: seconds of loop before the bar is drawn
 AUTO_DELAY = 2.0
@@ -59,7 +59,8 @@ _DEFAULT: contextvars.ContextVar = contextvars.ContextVar("drill_progress_defaul
 _FORCED: contextvars.ContextVar = contextvars.ContextVar("drill_progress_chunks", default=None)
 
 
-def _flag(progress) -> bool | None:
+def progress_flag(progress) -> bool | None:
+    """``progress`` checked: None, True or False (a ValueError naming it otherwise)."""
     if progress is None or progress is True or progress is False:
         return progress
     raise ValueError(f"progress must be None (a bar on a terminal for a long run), True or False, got {progress!r}")
@@ -69,7 +70,7 @@ def _flag(progress) -> bool | None:
 def progress_default(progress: bool | None) -> Iterator[None]:
     """``with progress_default(True | False | None):`` the runs inside take this for
     ``progress=None`` (the CLI's ``--progress`` / ``--no-progress``; None: auto)."""
-    token = _DEFAULT.set(_flag(progress))
+    token = _DEFAULT.set(progress_flag(progress))
     try:
         yield
     finally:
@@ -106,7 +107,7 @@ def _in_worker() -> bool:
 
 def loop_bar(progress: bool | None, total: int, label: str, *, stream=None):
     """The bar of a run of ``total`` steps (module docstring), or None for no bar."""
-    progress = _flag(progress)
+    progress = progress_flag(progress)
     if progress is None:
         progress = _DEFAULT.get()
     stream = sys.stderr if stream is None else stream

@@ -359,3 +359,13 @@ def test_the_field_case_run_moves_a_bar_to_its_steps(recorder):
             r = fc.run_fieldcase(fc.well_b_case(T=3.0, dt=0.02, cells=40, solver=solver), snapshot_every=0.5)
         (bar,) = recorder.made
         assert bar.closed and sum(bar.updates) == bar.total == r.t.size - 1 == 150
+
+
+def test_the_aliases_take_progress(recorder):
+    from drill.numerics import characteristics, layered
+
+    m = uniform()
+    characteristics.simulate(m, torque, T=1.0, dt=0.01, progress=True)
+    layered.simulate(m, torque, T=1.0, dt=0.01, progress=True)
+    characteristics.simulate(m, torque, T=1.0, dt=0.01, progress=False)
+    assert [b.total for b in recorder.made] == [100, 100] and all(b.closed for b in recorder.made)
