@@ -537,7 +537,11 @@ def setup(inc, batches, tables):
     if inc._cert_dinv is not None:
         L[:, WCERT] = inc.s * inc.s * inc._cert_dinv
     c = lambda a: np.ascontiguousarray(a, dtype=float)
-    return {"L": L, "k": k, "law": law, "sres": sres,
+    rest = None
+    if law is not None:
+        lo0, hi0 = law.bounds(np.zeros(1))
+        rest = (float(lo0[0]), float(hi0[0]))
+    return {"L": L, "k": k, "law": law, "sres": sres, "rest": rest,
             "state": np.zeros(n, np.int64), "nchg": np.zeros(n, np.int64), "chg": np.zeros(max(1, n // 16), np.int64),
             "piv": np.empty(n), "rho": np.empty(n), "dp": np.empty(n), "bp": np.empty(n),
             "d": c(inc.Hu[0]), "e": c(inc.Hu[1]), "w": _halfwidth(inc._bands_y)}
@@ -606,8 +610,12 @@ def solve(inc, b, bu, y0, thr: float, cap: int):
             except ValueError:                      # P <= c_kγ_k by rounding: the Newton method decides
                 break
             fk = (B - P * uk) / ck
-            lo, hi = law.bounds(np.array([uk]))         # the selection: the point of F_k(u_k) nearest
-            fk = min(max(fk, float(lo[0])), float(hi[0]))
+            if uk == 0.0:                                # the selection: the point of F_k(u_k) nearest
+                lo, hi = A["rest"]                           # (F_k(0), kept: a stuck bit every step)
+            else:
+                lo, hi = law.bounds(np.array([uk]))
+                lo, hi = float(lo[0]), float(hi[0])
+            fk = min(max(fk, lo), hi)
         else:
             Lk = L[k]
             uk = table_resolvent(B / P, ck / P, Lk[0], Lk[1], Lk[2], Lk[3], Lk[4])
