@@ -491,9 +491,7 @@ class LayeredString:
         :func:`drill.numerics.layered_kernels.prepare` (the compiled loop's own: one home for the node step) on
         the tables of :meth:`_pass_tables`; returns the friction work.  A node step that fails (a Stribeck
         root not found, a non-finite argument) is an error naming the time, as on the compiled loop."""
-        from drill.numerics import layered_kernels as lk
-
-        st, work = lk.prepare(self.P, self.M, *tab["prepare"])
+        st, work = tab["kernel"](self.P, self.M, *tab["prepare"])
         if st:
             raise _kernel_failure(self.model, st, self.k * self.dt)
         return work
@@ -513,7 +511,10 @@ class LayeredString:
             tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
             tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64),
                    "tw_s": np.array([b for _, b in tw], np.int64)}
-            nd, cl = nodes, cells           # the arguments of layered_kernels.prepare after the state P, M
+            from drill.numerics import layered_kernels as lk
+
+            nd, cl = nodes, cells           # the kernel and its arguments after the state P, M
+            tab["kernel"] = lk.prepare
             tab["prepare"] = (self._e, self._s, self._r, self._tup, self._tdown, nd["runs"], nd["qT"],
                               nd["lam"], nd["wd"], nd["warm"], tab["tw_m"], tab["tw_s"], nd["dbuf"], cl["runs"],
                               cl["qT"], cl["lam"], cl["wd"], cl["warm"], cl["dbuf"], True)
@@ -826,7 +827,7 @@ class CharacteristicGridPlant(LayeredPlant):
 
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
-             stick_tol: float = 1e-12) -> SimulationResult:
+             stick_tol: float = 1e-12, progress: bool | None = None) -> SimulationResult:
     """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering: an alias
     of ``drill.simulate(model, torque, T=T, dt=dt, solver="layered", initial=initial)`` (the one run
     pipeline, :mod:`drill.numerics.pipeline`), except that ``params["cells"]`` is the list N_i of
@@ -839,10 +840,12 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     with the energy balance and params ``layered_length_change`` (ΔL_i, model units),
     ``layered_travel_time_change`` (Δτ_i), ``cells`` (N_i per section).  ``scheme``: the bit
     step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
-    the uniform string without F_d; a ValueError names it).
+    the uniform string without F_d; a ValueError names it).  ``progress``: the bar over the steps, as
+    ``drill.simulate``'s (:mod:`drill.numerics.progress`).
     """
     from drill.numerics.pipeline import run
 
-    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol)
+    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol,
+            progress=progress)
     r.params["cells"] = r.params["layered_cells"]
     return r
