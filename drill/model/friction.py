@@ -36,6 +36,7 @@ import numpy as np
 
 from drill.model.drill_string import SCALE_MAX, SCALE_MIN
 from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda, roots
+from monotone.errors import ConvergenceError
 from monotone.laws import check_step, law_parameter
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck", "LinearDrop",
@@ -323,6 +324,21 @@ class Stribeck(ScalarLaw):
     def _resolvent(self, x, lam):
         check_step(self, lam)
         x = np.asarray(x, float)
+        # the compiled rule of monotone.roots, entry by entry (drill.model.friction_kernels)
+        from drill.model.friction_kernels import stribeck_resolvent
+        y, bad = stribeck_resolvent(x, lam, self.mu_s, self.mu_k, self.v_s, self.viscous)
+        if bad >= 0:
+            xb = float(x.reshape(-1)[bad])
+            if xb != xb or not math.isfinite(xb):
+                raise ValueError(f"Stribeck: resolvent argument is not finite ({xb})")
+            raise ConvergenceError(f"Stribeck: root did not converge in 200 iterations (entry {bad}, x = {xb!r})")
+        return y
+
+    def _resolvent_numpy(self, x, lam):
+        """The numpy path of :meth:`_resolvent` (:func:`monotone.roots.bracketed_roots`), kept as the
+        reference of the compiled one (tests)."""
+        check_step(self, lam)
+        x = np.asarray(x, float)
         xs = np.atleast_1d(x)
         lam_a = np.broadcast_to(np.asarray(lam, float), xs.shape)
         ax = np.abs(xs)
@@ -434,6 +450,7 @@ class LinearDrop(ScalarLaw):
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
     defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
+    proven_monotone = True      # the constructor checks the parameters (F + γI, the proof above)
 
     def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
         _velocity_weakening(self, "LinearDrop", mu_s, mu_k, v_s, viscous)

@@ -204,3 +204,27 @@ def test_safeguarded_newton_keeps_newton_steps_when_they_converge(monkeypatch):
     law = fr.RegularisedCoulomb(0.5, 1e-6)
     v = law.resolvent(x, 0.1)
     assert np.max(np.abs(v + 0.1 * law.value(v) - x)) <= 1e-13 * (1 + np.max(np.abs(x)))
+
+
+@settings(deadline=None, max_examples=40)
+@given(seed=st.integers(0, 2**31), n=st.integers(1, 300), arr=st.booleans())
+def test_stribeck_compiled_resolvent_is_the_numpy_path(seed, n, arr):
+    """The compiled vectorised Stribeck resolvent (drill.model.friction_kernels) runs the iterates of
+    the numpy bracketed_roots path it replaced (same start, safeguard, stopping rules): equal to
+    rounding (a few ulps: numba's exp against numpy's), with number or array parameters and an
+    array λ, non-monotone entries included (λγ < 1); and it solves v + λF(v) ∋ x to its tolerance."""
+    rng = np.random.default_rng(seed)
+    m = rng.uniform(0.05, 2.0, n) if arr else float(rng.uniform(0.05, 2.0))
+    vs = rng.uniform(0.05, 1.0, n) if arr else float(rng.uniform(0.05, 1.0))
+    law = Stribeck(m, 0.6 * np.asarray(m) if arr else 0.6 * m, vs, 0.01)
+    g = np.broadcast_to(law.defects(), (n,))
+    lam = rng.uniform(0.01, 0.95, n) / np.maximum(g, 1e-3)        # λ_i γ_i < 1
+    x = rng.standard_normal(n) * rng.choice([0.1, 1.0, 10.0])
+    y, ref = law._resolvent(x, lam), law._resolvent_numpy(x, lam)
+    assert np.all(np.abs(y - ref) <= 8 * np.finfo(float).eps * (1.0 + np.abs(x)))
+    lo, hi = law.bounds(y)
+    r = (x - y) / lam                                             # the selection: x − y ∈ λF(y)
+    tol = 2e-14 * (1.0 + np.abs(x)) / lam
+    assert np.all(r >= lo - tol) and np.all(r <= hi + tol)
+    with pytest.raises(ValueError, match="not finite"):
+        law._resolvent(np.full(n, np.nan), lam)
