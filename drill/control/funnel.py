@@ -470,13 +470,17 @@ class BoundFunnel:
 
     # -- one controller update ------------------------------------------------------------------
     def implicit_update(self, t: float, h: float, Y: float, I_prev: float, v_2w: float,
-                        e_guess: float = 0.0) -> tuple[float, float, float]:
+                        e_guess: float = 0.0, psi: float | None = None, P: float | None = None
+                        ) -> tuple[float, float, float]:
         """Oracle update at t_k = t: Y = y(t−ω) − y_ref(t−ω), I_prev = I_{k−1}, v_2w = v(t−2ω).
         Returns (e_k, v_k, I_k) with e_k = J_{λB}(R_k/ψ_k) the resolvent of
-        :class:`monotone.FunnelBarrier` (k), λ = hβ/((1+hα)ψ_k), so |e_k| < 1."""
+        :class:`monotone.FunnelBarrier` (k), λ = hβ/((1+hα)ψ_k), so |e_k| < 1.  ``psi`` = ψ(t−ω) and
+        ``P`` = p̂(t) when the caller has them (the closed loop evaluates them on the whole grid once)."""
         a, b, k = self.alpha, self.beta, self.k
-        P = self.p_hat(t)
-        psi = float(self.ctrl.psi(t - self.mc.omega))
+        if P is None:
+            P = self.p_hat(t)
+        if psi is None:
+            psi = float(self.ctrl.psi(t - self.mc.omega))
         R = Y + (I_prev - h * b * (P - v_2w)) / (1.0 + h * a)
         # e = J_{λB}(R/ψ), B = monotone.FunnelBarrier(k), λ = hβ/((1+hα)ψ): the law's float resolvent
         # (FunnelBarrier.scalar_resolver is barrier_equation with ψ = 1, μ = λk), here with ψ and μ
@@ -561,6 +565,39 @@ class _Delayed:
         self.h = h
         self.hist = hist
 
+    def plan(self, s: np.ndarray) -> None:
+        """Fix the lookups of :meth:`lag`: lag(k) = at(s[k], k) for the grid's sample k (one delay, e.g.
+        s = t − ω), the index and weight computed here for all k at once by the float operations of
+        :meth:`at` (so the same values); a lookup into the future is refused here (RuntimeError)."""
+        s = np.asarray(s, float)
+        x = np.maximum(s, 0.0) / self.h
+        j = np.floor(x + 1e-9).astype(np.int64)
+        f = x - j
+        hist = s < -1e-12 * self.h
+        k = np.arange(s.size)
+        if np.any(~hist & (j + (f > 1e-9) >= k)):
+            raise RuntimeError("delayed lookup into the future")  # guarded by h <= ω
+        self._s, self._j, self._f, self._hist = s.tolist(), j.tolist(), f.tolist(), hist.tolist()
+
+    def lag(self, k: int) -> float:
+        """The value at s[k] of :meth:`plan` (history before 0, a grid value, or linear interpolation)."""
+        if self._hist[k]:
+            return float(self.hist(self._s[k]))
+        j, f = self._j[k], self._f[k]
+        if f <= 1e-9:
+            return float(self.a[j])
+        return float((1 - f) * self.a[j] + f * self.a[j + 1])
+
+    def lags(self) -> np.ndarray:
+        """[lag(k) for every k] of the recorded grid values at once (the same values)."""
+        j, f = np.asarray(self._j), np.asarray(self._f)
+        a = self.a
+        jp = np.minimum(j + 1, a.size - 1)
+        out = np.where(f <= 1e-9, a[j], (1 - f) * a[j] + f * a[jp])
+        for k in np.flatnonzero(self._hist).tolist():
+            out[k] = float(self.hist(self._s[k]))
+        return out
+
     def at(self, s: float, k_now: int) -> float:
         if s < -1e-12 * self.h:
             return float(self.hist(s))
@@ -628,6 +665,12 @@ class FunnelLaw(ControlLaw):
         self.hb = h * bound.beta / (1.0 + h * bound.alpha)
         self.e[0] = bound.start(float(y_hist(-om)))
         self.Vd.a[0] = barrier(self.e[0], bound.k) + bound.p_hat(0.0)
+        # the delayed lookups y(t_k − ω), v(t_k − 2ω), (z − q u)(t_k − 2ω) and p̂(t_k) fixed for the grid once
+        self.Yd.plan(t - om)
+        self.Vd.plan(t - 2 * om)
+        self.ZUd.plan(t - 2 * om)
+        self.P_hat = (bound.p_hat_coef * np.broadcast_to(np.asarray(ctrl.bump(t), float), t.shape)).tolist()
+        self._psi = self.psi.tolist()
         self.w[0] = float(y_hist(-om)) - self.yref_d[0]
         self._pending = None
         return float(self.Vd.a[0])
@@ -638,16 +681,17 @@ class FunnelLaw(ControlLaw):
         mode, update = ctrl.mode, ctrl.update
         I, e = self.I, self.e
         Yd, Vd, ZUd = self.Yd, self.Vd, self.ZUd
-        y_del = Yd.at(tk - om, k) if self.needs_bit_speed else math.nan
-        v_2w = Vd.at(tk - 2 * om, k)
+        y_del = Yd.lag(k) if self.needs_bit_speed else math.nan
+        v_2w = Vd.lag(k)
         zu_2w = None
         if update == "explicit":
             v_2w_prev = Vd.at(t[k - 1] - 2 * om, k)
             ek, vk, Ik = bound.explicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], Vd.a[k - 1], v_2w_prev)
         elif mode == "oracle":
-            ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1])
+            ek, vk, Ik = bound.implicit_update(tk, h, y_del - self.yref_d[k], I[k - 1], v_2w, e[k - 1],
+                                               self._psi[k], self.P_hat[k])
         else:
-            zu_2w = ZUd.at(tk - 2 * om, k)
+            zu_2w = ZUd.lag(k)
             if tk - om < -1e-12 * h:
                 # y(t−ω) is still history (Assumption 4.1 (iv)): known to the controller
                 y_del = float(self.y_hist(tk - om))
@@ -677,15 +721,15 @@ class FunnelLaw(ControlLaw):
             # right-hand side of the §4 equation F_t(e) = R(t), z_k taken as measured data
             P = bound.p_hat(tk)
             self.R_paper[k] = (0.5 * ((1.0 + bound.q * bound.kappa) * z + bound.q * P + self._pending)
-                               - self.yref_d[k] + (self.I[k - 1] - h * bound.beta * (P - self.Vd.at(
-                                   tk - 2 * bound.omega, k))) / (1.0 + h * bound.alpha))
+                               - self.yref_d[k] + (self.I[k - 1] - h * bound.beta * (P - self.Vd.lag(k)))
+                               / (1.0 + h * bound.alpha))
 
     def monitor(self, k: int, tk: float, y: float) -> None:
         """The true corrected error w_k = y(t_k − ω) − y_ref(t_k − ω) + I_k (the funnel's truth, from the
         recorded bit speed); in measured mode |w_k| < ψ(t_k − ω) is checked (FunnelViolation)."""
         if not self.needs_bit_speed:
             self.Yd.a[k] = y                   # recorded for the check, never read by the control
-        y_del = self.Yd.at(tk - self.bound.omega, k + 1)
+        y_del = self.Yd.lag(k)               # y(t_k − ω): a past value, or y_k itself when ω/h is not an integer
         self.w[k] = y_del - self.yref_d[k] + self.I[k]
         if self.bound.ctrl.mode == "measured" and not abs(self.w[k]) < self.psi[k]:
             raise FunnelViolation(f"measured mode: the true corrected error left the funnel at t = {tk:.6g}: "
@@ -704,7 +748,7 @@ class FunnelLaw(ControlLaw):
         self.Yd.a[:] = y
         res = SimulationResult(t=t, y=y.copy(), z=z, u=u, e=self.e, w=self.w, psi=self.psi, v=self.Vd.a.copy(),
                                I=self.I)
-        diag = {"y_delayed": np.array([self.Yd.at(tk - bound.omega, n + 1) for tk in t]),
+        diag = {"y_delayed": self.Yd.lags(),
                 "yref": np.asarray(ctrl.yref(t), float) * np.ones_like(t)}
         if ctrl.mode == "measured":
             diag["y_reconstructed"] = self.yhat
