@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from monotone.solvers.banded import BandedInclusion
-from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero, Nemytskii, batch_laws
+from monotone.laws import Coulomb, DeadZone, Relay, Saturation, Zero, Nemytskii, batch_laws, check_step
 from monotone.operators import Space
-from drill.model.friction import ArctanFriction, RegularisedCoulomb, Stribeck
+from drill.model.friction import ArctanFriction, LinearDrop, RegularisedCoulomb, Stribeck
 
 
 class _Solo(Coulomb):
@@ -66,8 +66,12 @@ def test_batch_laws_merges_a_family_into_one_array_law():
     assert g is arr and np.array_equal(gi, [0, 1, 2])
     with pytest.raises(ValueError, match="size 3.*covers 2"):
         batch_laws([arr] * 2)
-    # a non-monotone family only with equal γ; Coulomb laws with and without viscous part apart
-    assert len(batch_laws([Stribeck(1.0, 0.5, 0.25), Stribeck(1.0, 0.5, 0.5)])) == 2
+    # a non-monotone family of a class that knows each entry's γ (ScalarLaw.defects) merges whatever
+    # the γ: one law, γ its largest entry's, the entries' own γ kept; Coulomb with and without
+    # viscous part apart
+    (st_law, st_idx), = batch_laws([Stribeck(1.0, 0.5, 0.25), Stribeck(1.0, 0.5, 0.5)])
+    assert st_law.size == 2 and st_law.gamma == 2.0 and np.array_equal(st_law.defects(), [2.0, 1.0])
+    assert [Stribeck(1.0, 0.5, v).gamma for v in (0.25, 0.5)] == list(st_law.defects())
     assert len(batch_laws([Coulomb(0.2), Coulomb(0.3, 0.1)])) == 2
 
 
@@ -130,3 +134,67 @@ def test_coulomb_tables_are_the_entries_law_tables():
     for i in range(law.size):
         t = law_table(law.entry(i))
         assert all(np.array_equal(t[k], T[k][i]) for k in range(4))
+
+
+class _SoloStribeck(Stribeck):
+    """Stribeck without its own ``_params``: the per-law path."""
+
+
+class _SoloDrop(LinearDrop):
+    """LinearDrop without its own ``_params``: the per-law path."""
+
+
+@settings(deadline=None, max_examples=20)
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 300), kind=st.sampled_from(["stribeck", "lineardrop"]))
+def test_banded_inclusion_nonmonotone_family_equals_the_per_law_path(seed, n, kind):
+    """H y + λ W B(y) ∋ b with B a non-monotone velocity-weakening family whose defect γ_i varies
+    along the entries (levels m_i, drop to 0.7 m_i over v_s: γ_i = 0.3 m_i/v_s − viscous): the family
+    is ONE group with each entry's own γ (the γ-shifted H̃ is the per-law one, so the step condition
+    is not tightened to the largest γ), its solution equals the per-law path's to rounding, and the
+    inclusion holds with f ∈ F(y)."""
+    rng = np.random.default_rng(seed)
+    cls, solo = (Stribeck, _SoloStribeck) if kind == "stribeck" else (LinearDrop, _SoloDrop)
+    m = rng.uniform(0.1, 2.0, n)
+    vs, visc = float(rng.uniform(0.2, 1.0)), float(rng.uniform(0.0, 0.05))
+    laws = [cls(a, 0.7 * a, vs, visc) for a in m]
+    gam = np.maximum(0.0, 0.3 * m / vs - visc)
+    e = -rng.uniform(0.1, 1.0) * np.ones(n - 1)
+    rows = np.zeros(n)
+    rows[:-1] += np.abs(e)
+    rows[1:] += np.abs(e)
+    w = np.full(n, rng.uniform(0.5, 2.0))
+    lam = float(rng.uniform(0.05, 2.0))
+    d = rows + lam * w * gam + rng.uniform(1e-2, 1.0)           # H − λW diag(γ) diagonally dominant
+    b = rng.standard_normal(n) * rng.choice([0.1, 1.0, 5.0])
+    fam = BandedInclusion([d, e], laws, w, lam, window=None, tol=1e-13)
+    per = BandedInclusion([d, e], [solo(a, 0.7 * a, vs, visc) for a in m], w, lam, window=None, tol=1e-13)
+    (law, _), = fam._batches
+    assert law.size == n and np.allclose(law.defects(), gam, rtol=1e-14, atol=1e-15)
+    assert len(per._batches) == len(set(m.tolist()))               # the reference: one group per law
+    assert len(fam.groups) <= 4                                    # (one per power-of-two metric group)
+    assert np.array_equal(fam.Ht0, per.Ht0)                        # each entry's own γ-shift
+    rf, rp = fam.solve(b), per.solve(b)
+    scale = 1.0 + np.max(np.abs(b) / d)
+    assert np.max(np.abs(rf.value - rp.value)) <= 1e-10 * scale
+    assert rf.tol <= 1e-9 * scale and math.isfinite(rp.tol)
+    y = rf.value
+    Hy = d * y
+    Hy[:-1] += e * y[1:]
+    Hy[1:] += e * y[:-1]
+    f = (b - Hy) / (lam * w)
+    lo, hi = law.bounds(y)
+    tol = 1e-8 * scale / lam
+    assert np.all(f >= lo - tol) and np.all(f <= hi + tol)
+
+
+def test_check_step_is_entrywise_for_array_defects():
+    """check_step of a law with array parameters compares each entry's λ_i γ_i with 1 (not the
+    largest λ with the largest γ), and names the violating entry's γ and λ."""
+    law = Stribeck(np.array([1.0, 2.0]), np.array([0.5, 1.0]), 0.5)       # γ = 1, 2
+    assert np.array_equal(law.defects(), [1.0, 2.0]) and law.gamma == 2.0
+    check_step(law, np.array([0.9, 0.45]))                            # λγ = 0.9, 0.9: admissible
+    law.resolvent_batch(np.array([3.0, -3.0]), np.array([0.9, 0.45]))
+    with pytest.raises(ValueError, match=r"gamma=2\).*lam=0.5 gives 1 - lam\*gamma = 0"):
+        check_step(law, np.array([0.1, 0.5]))
+    with pytest.raises(ValueError, match=r"gamma=2\).*lam=0.6"):
+        check_step(law, 0.6)
