@@ -13,7 +13,7 @@ import numpy as np
 from monotone.errors import ConvergenceError
 from monotone.laws.scalar import ScalarLaw
 
-__all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
+__all__ = ["law_hooks", "group_gamma", "gamma_positive", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
            "CHAIN_STORE", "CHAIN_TUBE", "CHAIN_FIRST_STORE", "CHAIN_FIRST_MU",
            "SPECIAL_SWEEPS"]
 
@@ -40,16 +40,20 @@ to find their pieces (issue 25's random two-block problem: μ 0.016-0.13, 10-16 
 chain pass instead); with small μ one Newton iteration from the law-free start does (the bench's
 drill-like resolvent at λ = 0.5/N: μ 2e-6, 1 iteration, 4.8 ms against 9.5 ms with the chain
 first)."""
-CHAIN_FIRST_KCAP = 8
+CHAIN_FIRST_KCAP = 12
 """A cold start's first pass runs the chain method on the adaptive tube
 (:func:`monotone.solvers.banded.chain.chain_solve` with ``kcap``): within the comparison box, each
 map keeps only this many breakpoints around the centre (0, where the comparison box is centred),
-so the pass costs O(n kcap) whatever the box; its result is taken even where not certified, and
-the windows of the next pass (``window_pass(fix=True)``) correct it.  Issue 25's random two-block
-problem at λ = 5 and 50 keeps 34 and 130 breakpoints per map in the box (15 and 58 ms at 5e4
-entries); with kcap 16 the tube certifies in one pass (13-16 ms), with 12 about half the time,
-with 8 never, but then only 33-69 rows are violated, in clusters that one round of windows of ±32
-corrects (8-9 ms and ~1 ms; with 4: 6 ms, 1200 rows in ~260 windows)."""
+so the pass costs O(n kcap) whatever the box; its result is taken even where not certified (if it
+left its tube in few entries, :data:`CHAIN_FIRST_EXITS`), and the windows of the next pass
+(``window_pass(fix=True)``) correct it.  Issue 25's random two-block problem at λ = 5 and 50 keeps
+34 and 130 breakpoints per map in the box (15 and 58 ms at 5e4 entries); with kcap 16 the tube
+certifies in one pass (13-16 ms), with 12 about half the time, with 8 never, but then only 33-69
+rows are violated, in clusters that one round of windows of ±32 corrects (8-9 ms and ~1 ms; with
+4: 6 ms, 1200 rows in ~260 windows).  Measured in one process on the loaded machine, banded solves
+per solve for kcap 8 / 12 / 16: λ = 2 12.2-13.5 / 10.4-10.8 / 11.2-11.4, λ = 50 12.6-12.9 /
+12.8-12.9 / 14.8-14.9, weights in [0.1, 10] at λ = 0.5 10.3-11.2 / 9.2-10.2 / 9.3-9.4 (λ = 5:
+11.9-12.5 / 13.1-16.4 / 14.6-18.9, within the noise)."""
 CHAIN_FIRST_PASSES = 1
 """Passes on the adaptive tube (a further one centred on the previous one's result)."""
 CHAIN_FIRST_EXITS = 1 / 64
@@ -76,10 +80,12 @@ def law_hooks(law: ScalarLaw):
     (Coulomb, Zero, the smooth laws, Stribeck: 0 on the sticking set), else a forward difference of the
     resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
     non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
-    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws);
+    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws): a number, or for a
+    law with array parameters whose entries' defects differ (:meth:`ScalarLaw.defects`) an array
+    of them (the γ-shift is then entrywise);
     ``exact`` = the resolvent is a closed form.
     The only place where this module asks a law for anything (the laws' public interface)."""
-    gamma = float(law.gamma) if not law.monotone else 0.0
+    gamma = group_gamma(law.defects() if not law.monotone else 0.0)
 
     def resolvent(z, mu):
         return law.resolvent_batch(z, mu)
@@ -97,6 +103,21 @@ def law_hooks(law: ScalarLaw):
             P[hi > lo] = 0.0                  # p on a vertical piece of the graph: J is flat there
             return P
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
+
+
+def group_gamma(g):
+    """A group's γ (:func:`law_hooks`): a number where its entries share it, else the array of them."""
+    if np.ndim(g) == 0:
+        return float(g)
+    g = np.asarray(g, dtype=float)
+    if g.size == 0:
+        return 0.0
+    return float(g.flat[0]) if np.all(g == g.flat[0]) else g
+
+
+def gamma_positive(g) -> bool:
+    """Whether a group's γ (a number or an array) is > 0 anywhere (its entries need the γ-shift)."""
+    return bool(g > 0) if not isinstance(g, np.ndarray) else bool(np.any(g > 0))
 
 
 def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False,
@@ -325,7 +346,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
                 if law.size is not None and (a, b) != (sel.start, sel.stop):   # a law with array parameters:
                     law = law.take(slice(a - sel.start, b - sel.start))       # those of the entries kept
                     res, slope = law_hooks(law)[:2]
-                sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
+                gs = g if not isinstance(g, np.ndarray) else group_gamma(g[a - sel.start:b - sel.start])
+                sub.groups.append((slice(a - lo, b - lo), res, slope, mu, gs))
                 sub._group_laws.append(law)
         else:
             keep = (sel >= lo) & (sel < hi)
@@ -334,7 +356,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
                 if law.size is not None and not keep.all():
                     law = law.take(keep)
                     res, slope = law_hooks(law)[:2]
-                sub.groups.append((as_slice(idx), res, slope, mu, g))
+                gs = g if not isinstance(g, np.ndarray) else group_gamma(g[keep])
+                sub.groups.append((as_slice(idx), res, slope, mu, gs))
                 sub._group_laws.append(law)
     return sub
 
