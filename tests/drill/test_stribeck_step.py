@@ -102,3 +102,28 @@ def test_layered_plant_names_a_non_finite_input_of_the_bit_resolvent():
     assert isinstance(exc, drill.errors.NonFiniteError)
     msg = str(exc)
     assert "not finite" in msg and "LinearDrop" in msg and "bit" in msg and "did not converge" not in msg
+
+
+@pytest.mark.parametrize("case", ["stribeck", "si"])
+def test_local_passes_by_active_set_equal_the_chain_passes(case, monkeypatch):
+    """The local passes solved by the active-set step on the window (activeset.local_solve) and the
+    windows of the start pattern (PRE_WINDOWS) against the chain method alone after the first
+    elimination (the path before them): the same velocities to 1e-12 over 300 steps of the bench's
+    Stribeck string and of Well B in SI units at 1500 cells (both solve each window problem exactly),
+    every step certified; the SI run uses local passes (their count > 0)."""
+    import monotone.solvers.banded.activeset as AS
+    from drill.bench.banded_figures import _LoopRun
+
+    def run():
+        r = _LoopRun(True, 1500, 300, 1e-3, record=True, case=case)
+        r.advance(300)
+        return np.array(r.vs), r.st.newton_counts
+
+    v_new, cnt = run()
+    monkeypatch.setattr(AS, "LOCAL_ELIMINATIONS", 0)
+    monkeypatch.setattr(AS, "PRE_WINDOWS", False)
+    v_old, _ = run()
+    assert cnt["fallback_steps"] == 0
+    if case == "si":
+        assert cnt["rounds"] > 0
+    np.testing.assert_allclose(v_new, v_old, rtol=0, atol=1e-12 * np.max(np.abs(v_old)))
