@@ -270,10 +270,31 @@ def _velocity_weakening(law, cls: str, mu_s, mu_k, v_s, viscous) -> None:
     v_s = _scale_param(cls, "v_s", v_s, positive=True)
     law.mu_s, law.mu_k, law.v_s, law.viscous = mu_s, mu_k, v_s, viscous
     _one_size(law)
-    d = np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)
+    _derived(law, mu_s, mu_k, v_s, viscous)
+
+
+def _derived(law, mu_s, mu_k, v_s, viscous) -> None:
+    """The attributes of a velocity-weakening law computed from its (validated) parameters."""
+    law._ramp = (mu_s - mu_k) / v_s - viscous            # the drop's slope less the viscous part
+    law._convex = np.asarray(mu_k <= mu_s)               # δ >= 0 at each entry (LinearDrop: min of the pieces)
+    law._all_convex = bool(np.all(law._convex))
+    d = np.maximum(0.0, law._ramp)
     law._defects = d if np.ndim(d) == 1 and np.any(d != d.flat[0]) else float(np.max(d))
     law.gamma = float(np.max(d))
     law.monotone = law.gamma == 0.0
+
+
+def _take(law, idx):
+    """:meth:`monotone.laws.ScalarLaw.take` without validating again: the entries of a validated law
+    (the banded engine's local passes take the laws of their windows at every pass)."""
+    n = law.size
+    if n is None:
+        return law
+    new = object.__new__(type(law))
+    vals = [np.ascontiguousarray(np.broadcast_to(getattr(law, p), (n,))[idx]) for p in ("mu_s", "mu_k", "v_s", "viscous")]
+    new.mu_s, new.mu_k, new.v_s, new.viscous = vals
+    _derived(new, *vals)
+    return new
 
 
 def _defects(law):
@@ -302,6 +323,7 @@ class Stribeck(ScalarLaw):
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
     defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
+    take = _take
     proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
     exact_resolvent = False
     resolvent_tol = 1e-14
@@ -450,6 +472,7 @@ class LinearDrop(ScalarLaw):
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
     defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
+    take = _take
     proven_monotone = True      # the constructor checks the parameters (F + γI, the proof above)
 
     def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
@@ -459,7 +482,7 @@ class LinearDrop(ScalarLaw):
         """(λμ_s, λμ_k, 1/(ramp denominator), 1/(kinetic denominator)) of the resolvent for the step
         ``lam`` (class docstring; the compiled layered loop uses the same expressions)."""
         return (lam * self.mu_s, lam * self.mu_k,
-                1.0 / (1.0 - lam * ((self.mu_s - self.mu_k) / self.v_s - self.viscous)), 1.0 / (1.0 + lam * self.viscous))
+                1.0 / (1.0 - lam * self._ramp), 1.0 / (1.0 + lam * self.viscous))
 
     def _bounds(self, v):
         v = np.asarray(v, float)
@@ -473,7 +496,7 @@ class LinearDrop(ScalarLaw):
         a = np.abs(x)
         ts, tk, ir, ik = self.pieces_at(lam)
         r1, r2 = (a - ts) * ir, (a - tk) * ik
-        w = np.where(self.mu_k <= self.mu_s, np.minimum(r1, r2), np.maximum(r1, r2))
+        w = np.minimum(r1, r2) if self._all_convex else np.where(self._convex, np.minimum(r1, r2), np.maximum(r1, r2))
         return np.copysign(np.maximum(w, 0.0), x)
 
     def scalar_resolver(self):
@@ -505,7 +528,7 @@ class LinearDrop(ScalarLaw):
         x = np.asarray(x, float)
         a = np.abs(x)
         ts, tk, ir, ik = self.pieces_at(lam)
-        ramp = ((a - ts) * ir <= (a - tk) * ik) == (np.asarray(self.mu_k) <= self.mu_s)
+        ramp = ((a - ts) * ir <= (a - tk) * ik) == self._convex
         return np.where(a > ts, np.where(ramp, ir, ik), 0.0)
 
     def __repr__(self) -> str:

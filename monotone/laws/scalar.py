@@ -165,7 +165,8 @@ class ScalarLaw(MaximalMonotone):
 
     def _family(self) -> tuple:
         """What the laws of one family share (:func:`batch_laws` merges only laws of one class with
-        equal families): by default γ for a non-monotone law (the family's law has one γ); a class
+        equal families): by default γ for a non-monotone law (the family's law has one γ), nothing
+        for a class that gives each entry's own γ (:meth:`defects`, the family's law keeps them); a class
         whose derived laws (inverse, conjugate) change class with a parameter adds that (Coulomb:
         whether the viscous part is > 0)."""
         if self.monotone or type(self).defects is not ScalarLaw.defects:
@@ -423,7 +424,8 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
     that declares ``_params`` (Coulomb, Stribeck, ...: a family, e.g. a callable ξ ↦ Coulomb(level(ξ))
     sampled at the nodes) form ONE group whose law has array parameters, one value per entry,
     built by the class's constructor: its vectorised hooks evaluate the whole family at the cost
-    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ).
+    of one law (only laws of equal ``_family()``: non-monotone laws, F + γI monotone, with equal γ,
+    unless their class gives each entry's own γ, :meth:`ScalarLaw.defects`: Stribeck, LinearDrop).
     More than :data:`BATCH_WARN` groups of one class without ``_params`` (distinct, unequal objects)
     warn once (:class:`SlowPathWarning`).  A law with array parameters of size m covers the m entries where it occurs, in
     order (``[law] * m``); occurring at another number of entries is a ValueError."""
