@@ -472,7 +472,8 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
             seen[id(m)] = k + 1
             for p in cls._params:
                 v = getattr(m, p)
-                vals[p].append(float(v if sz is None else v[k]))
+                # a law with array parameters may keep others as numbers (Coulomb(levels, 0.02))
+                vals[p].append(float(v if sz is None or np.ndim(v) == 0 else v[k]))
         for m in {id(m): m for m in members}.values():
             if m.size is not None and seen[id(m)] != m.size:
                 raise ValueError(f"a law with array parameters of size {m.size} ({type(m).__name__}) must cover "

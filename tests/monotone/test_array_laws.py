@@ -75,6 +75,21 @@ def test_batch_laws_merges_a_family_into_one_array_law():
     assert len(batch_laws([Coulomb(0.2), Coulomb(0.3, 0.1)])) == 2
 
 
+def test_batch_laws_merges_an_array_law_with_number_parameters_and_other_laws():
+    """An array law keeping a parameter as a number (Coulomb(levels, 0.02): what a vectorised
+    ξ ↦ Coulomb(level(ξ), 0.02) gives) merged with another object of its class: the entries' parameters in
+    order, and the merged law's resolvent is each entry's (a deviated string's build section on the PDE
+    plant failed here with a TypeError)."""
+    arr = Coulomb(np.array([0.2, 1.5]), 0.02)
+    one = Coulomb(0.3, 0.02)
+    (law, idx), = batch_laws([arr, one, arr])
+    assert np.array_equal(idx, [0, 1, 2]) and law.size == 3 and law.viscous == 0.02
+    assert np.array_equal(law.level, [0.2, 0.3, 1.5])
+    x = np.array([0.5, -0.1, 2.0])
+    want = [Coulomb(lv, 0.02).resolvent(np.array([xx]), 0.7)[0] for lv, xx in zip((0.2, 0.3, 1.5), x)]
+    np.testing.assert_array_equal(law.resolvent(x, 0.7), want)
+
+
 def test_array_parameters_are_validated_per_entry():
     with pytest.raises(ValueError, match=r"Coulomb: level must be finite and >= 0 in every entry, got -1.0 at entry 1"):
         Coulomb(np.array([0.5, -1.0]))
