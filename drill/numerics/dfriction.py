@@ -462,7 +462,8 @@ class DistributedFrictionSolver:
         # H̃ = H − h diag(wγ) and the laws F + γI, whose resolvent is J_{a(F+γ)}(x) = J_{a/(1+aγ) F}(x/(1+aγ))
         gam = np.zeros(N + 1)
         for law, idx in laws:
-            gam[idx] = law_gamma(law)
+            # each node's own γ (a merged family's, ScalarLaw.defects), not the family's largest
+            gam[idx] = law.defects() if hasattr(law, "defects") and not law.monotone else law_gamma(law)
         def factor():
             ab = np.zeros((2, N + 1))
             ab[0, 1:] = F.off

@@ -114,3 +114,24 @@ def test_nonmonotone_family_equals_the_per_law_path_on_the_layered_plant(cls, so
     tq = lambda t: -min(t, 1.0)
     a, b = (layered.simulate(model(c), tq, T=1.5, dt=0.01) for c in (cls, solo))
     assert np.max(np.abs(a.y - b.y)) <= 1e-9 and np.max(np.abs(a.z - b.z)) <= 1e-9
+
+
+def test_nonmonotone_family_admm_fallback_uses_each_nodes_gamma():
+    """The counted ADMM fallback of the step (Newton capped at one iteration) on a non-monotone
+    family merged into one law: it shifts each node by its own γ (ScalarLaw.defects) and its step
+    equals the default stepper's."""
+    from drill.numerics.grid import StaggeredGrid
+    from drill.numerics.stepper import Stepper
+
+    mdl = drill.DrillString(1.0, 1.0, 1.0, 0.5, 1.0, Coulomb(0.5),
+                            distributed_friction=lambda xi: LinearDrop(_level(xi), 0.7 * _level(xi), 0.5, 0.01),
+                            initial_velocity=lambda x: np.cos(3 * np.pi * x))
+    g = StaggeredGrid(mdl, 20)
+    s = Stepper(g).initial_state()
+    ref = Stepper(g).step(s, 0.05, -1.0)
+    st = Stepper(g, newton_maxiter=1)
+    (law, _), = st._groups_r
+    assert law.size == 20 and np.ptp(law.defects()) > 0.05
+    a = st.step(s, 0.05, -1.0)
+    assert st.friction.newton_counts["fallback_steps"] == 1
+    np.testing.assert_allclose(a.v, ref.v, atol=1e-10)
