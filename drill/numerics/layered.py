@@ -282,7 +282,7 @@ def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.nda
         q[ld] = ql
     return {"idx": idx.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
             "nsb": int(np.sum(kind <= lk.STRIBECK)), "nld": int(np.sum(kind <= lk.LINEAR_DROP)), "q": q, "lam": lam,
-            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((idx.size, 2)),
+            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((2, idx.size)),
             "qT": np.ascontiguousarray(q.T), "dbuf": np.zeros(idx.size),
             "runs": lk.pass_runs(np.asarray(packet, np.int64)[idx], kind)}
 

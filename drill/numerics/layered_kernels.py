@@ -17,7 +17,9 @@ Laws compiled here (``kind``): 0 none (the identity resolvent), 1 Coulomb + visc
 increasing w + λ(μ_s + (μ_k − μ_s)(1 − e^{−w/v_s}) + viscous·w) = |x| by the safeguarded Newton
 rule of :func:`monotone.roots.scalar_root`: at the bit the iteration of
 :meth:`drill.model.friction.Stribeck.scalar_resolver`, at the nodes warm-started from the node's last
-value and stopped by a certified Newton step, :func:`_stribeck_warm`);
+value and stopped by a certified Newton step, :func:`_stribeck_warm`, run over a pass's entries in
+branch-free vectorised sweeps with one exponential per sliding entry, bit for bit the same,
+:func:`_stribeck_block`);
 3 LinearDrop (:class:`drill.model.friction.LinearDrop`: sgn(x) max(0, min(r_1, r_2)) with the ramp's
 r_1 = (|x| − λμ_s)/(1 − λ((μ_s − μ_k)/v_s − viscous)) and the kinetic piece's r_2 = (|x| − λμ_k)/(1 + λ
 viscous), the law's branch-free closed form with the same float operations, no iteration);
@@ -86,21 +88,30 @@ def _stribeck_warm(x, lam, mu_s, mu_k, visc, ivs, dmvs, imono, M2, wp, ep):
     a = abs(x)
     if not a > lam * mu_s:
         return 0.0, a == a, wp, ep
+    w = -1.0
+    if wp > 0.0:
+        g0 = wp + lam * (mu_s + (mu_k - mu_s) * (1.0 - ep) + visc * wp) - a
+        w = wp - g0 / (1.0 + lam * (dmvs * ep + visc))
+    if not 0.0 < w < a:
+        w = (a - lam * mu_k) / (1.0 + lam * visc)
+        if not 0.0 < w < a:
+            w = 0.5 * (0.0 + a)
+    return _stribeck_newton_from(x, lam, mu_s, mu_k, visc, ivs, dmvs, imono, M2, w, -1.0)
+
+
+@nb.njit(inline="always", **_OPTS)
+def _stribeck_newton_from(x, lam, mu_s, mu_k, visc, ivs, dmvs, imono, M2, w, e1):
+    """The iteration of :func:`_stribeck_warm` from the start w in (0, |x|) (|x| > λμ_s): (J_λ x, ok, w, e),
+    at most 200 safeguarded Newton steps on the bracket [0, |x|], each certified as there; ``e1`` >= 0:
+    e^{−w/v_s} of the start, already known (the first step then costs no exponential), else −1."""
+    a = abs(x)
     sc = 1.0 + a
     width, acc = 4e-16 * sc, 2e-16 * sc
     dm = mu_k - mu_s
     lo, hi = 0.0, a
-    w = -1.0
-    if wp > 0.0:
-        g0 = wp + lam * (mu_s + dm * (1.0 - ep) + visc * wp) - a
-        w = wp - g0 / (1.0 + lam * (dmvs * ep + visc))
-    if not lo < w < hi:
-        w = (a - lam * mu_k) / (1.0 + lam * visc)
-        if not lo < w < hi:
-            w = 0.5 * (lo + hi)
     g_prev = math.inf
-    for _ in range(200):
-        e = math.exp(-w * ivs)
+    for it in range(200):
+        e = e1 if it == 0 and e1 >= 0.0 else math.exp(-w * ivs)
         g = w + lam * (mu_s + dm * (1.0 - e) + visc * w) - a
         if g == 0.0:
             return math.copysign(w, x), True, w, e
@@ -200,7 +211,7 @@ def pass_runs(ip: np.ndarray, kind: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(**_OPTS)
-def _pass(P, M, runs, mo, qT, lam, warm, dbuf):
+def _pass(P, M, runs, mo, qT, lam, warm, dbuf, sbuf):
     """One friction pass: at entry m the packets P[j], M[j + mo] (v = their mean; j from the runs of
     :func:`pass_runs`) take the node step v ← (I + λ_m F_m)⁻¹ v and both lose d = v − v_new (kept in
     dbuf[m]): Coulomb (qT = level, viscous), Stribeck (warm-started Newton, :func:`_stribeck_warm`),
@@ -242,17 +253,118 @@ def _pass(P, M, runs, mo, qT, lam, warm, dbuf):
                 p[t] -= d
                 mm[t] -= d
         else:
-            for m in range(m0, m1):
-                t = m - m0
-                v = (p[t] + mm[t]) * 0.5
-                vn, ok, warm[m, 0], warm[m, 1] = _stribeck_warm(v, lam[m], qT[0, m], qT[1, m], qT[3, m], qT[4, m],
-                                                                qT[5, m], qT[6, m], qT[7, m], warm[m, 0], warm[m, 1])
-                if not ok:
-                    return STATUS_NO_ROOT if v - v == 0.0 else STATUS_NODE_INPUT
-                d = v - vn
-                db[t] = d
-                p[t] -= d
-                mm[t] -= d
+            st = _stribeck_block(p, mm, db, qT, lam, warm, m0, n, sbuf)
+            if st != STATUS_OK:
+                return st
+    return STATUS_OK
+
+
+#: the Stribeck sweeps: numpy's error model (IEEE division, no zero test) so that the loops vectorise; every
+#: divisor there is >= 1 − λγ > 0 (:func:`drill.numerics.layered.check_node_steps`)
+_VEC = dict(cache=True, nogil=True, boundscheck=False, error_model="numpy")
+
+
+@nb.njit(**_VEC)
+def _stribeck_start(p, mm, mu_s, mu_k, visc, dmvs, lm, wp, ep, X, W, K):
+    """Sweep (1) of :func:`_stribeck_block` over the entries t: X = v = (p + mm)/2; the stuck test
+    |v| <= λμ_s (K = −1); else the warm start w₀ = w_p − g(w_p)/g'(w_p) of :func:`_stribeck_warm` (its
+    float operations), a candidate (K = 1, W = w₀) when w_p > 0 and 0 < w₀ < |v|, else K = 0 (W = 0).
+    Branch-free (selects).  Returns True when some v is NaN."""
+    bad = False
+    for t in range(X.size):
+        v = (p[t] + mm[t]) * 0.5
+        a = abs(v)
+        bad |= a != a
+        ms, l, w0, e0, vi = mu_s[t], lm[t], wp[t], ep[t], visc[t]
+        g0 = w0 + l * (ms + (mu_k[t] - ms) * (1.0 - e0) + vi * w0) - a
+        w = w0 - g0 / (1.0 + l * (dmvs[t] * e0 + vi))
+        w = w if w0 > 0.0 else -1.0
+        slide = a > l * ms
+        cand = slide & (0.0 < w) & (w < a)
+        X[t] = v
+        W[t] = w if cand else 0.0
+        K[t] = 1.0 if cand else (0.0 if slide else -1.0)
+    return bad
+
+
+@nb.njit(**_VEC)
+def _stribeck_exp(W, ivs, E):
+    """Sweep (2) of :func:`_stribeck_block`: E = e^{−W/v_s} (independent calls, no branch between them)."""
+    for t in range(W.size):
+        E[t] = math.exp(-W[t] * ivs[t])
+
+
+@nb.njit(**_VEC)
+def _stribeck_newton(p, mm, db, mu_s, mu_k, visc, dmvs, imono, M2, lm, wp, ep, X, W, E, K):
+    """Sweep (3) of :func:`_stribeck_block`: at the stuck entries d = v; at the candidates g(w₀), g'(w₀) and
+    the Newton step w₀ − g/g', accepted exactly where :func:`_stribeck_warm` accepts it at its first
+    iteration (g = 0; or the step inside the bracket [0, w₀] (g > 0) / [w₀, |v|] and certified,
+    M₂(g/m)² <= 2 g' 2e-16(1 + |v|)), then d = v − sgn(v) w and the node's (w₀, e) kept; the others
+    (K = 0, or a candidate not accepted) get K = 2 and d = 0.  p, mm ← p, mm − d.  Branch-free.
+    Returns the number of entries with K = 2."""
+    nslow = 0
+    for t in range(X.size):
+        w, e, v, k = W[t], E[t], X[t], K[t]
+        a = abs(v)
+        ms, l, vi = mu_s[t], lm[t], visc[t]
+        g = w + l * (ms + (mu_k[t] - ms) * (1.0 - e) + vi * w) - a
+        dg = 1.0 + l * (dmvs[t] * e + vi)
+        wn = w - g / dg
+        r = g * imono[t]
+        acc = 2e-16 * (1.0 + a)
+        inside = (0.0 <= wn) & (wn <= w) if g > 0 else (w <= wn) & (wn <= a)
+        ok = (k > 0.0) & ((g == 0.0) | (inside & (M2[t] * r * r <= 2.0 * dg * acc)))
+        vn = math.copysign(w if g == 0.0 else wn, v)
+        d = v if k < 0.0 else (v - vn if ok else 0.0)
+        db[t] = d
+        p[t] -= d
+        mm[t] -= d
+        wp[t] = w if ok else wp[t]
+        ep[t] = e if ok else ep[t]
+        slow = (k >= 0.0) & (not ok)
+        K[t] = 2.0 if slow else k
+        nslow += slow
+    return nslow
+
+
+@nb.njit(**_OPTS)
+def _stribeck_block(p, mm, db, qT, lam, warm, m0, n, sbuf):
+    """The Stribeck entries m = m0..m0 + n − 1 of a pass (packets p[t], mm[t], t = m − m0):
+    :func:`_stribeck_warm` at every entry, bit for bit (the same float operations in the same order), in
+    sweeps over the entries that keep the common case free of branches, vectorised, and let the
+    exponentials of independent entries overlap: (1) :func:`_stribeck_start` (the stuck test |v| <= λμ_s,
+    closed form, no Newton; the warm start from the node's last (w, e), no exponential), (2)
+    :func:`_stribeck_exp` (one exponential per sliding entry), (3) :func:`_stribeck_newton` (the first
+    Newton step, certified), (4) the entries left (a start outside the bracket, a step not certified, an
+    input not finite: rare) by :func:`_stribeck_warm` itself from the same state.  ``warm`` (2, entries):
+    the nodes' last (w, e); ``sbuf`` (4, >= n): scratch.  Returns STATUS_OK, STATUS_NO_ROOT or
+    STATUS_NODE_INPUT as :func:`_pass`."""
+    m1 = m0 + n
+    X, W, E, K = sbuf[0, :n], sbuf[1, :n], sbuf[2, :n], sbuf[3, :n]
+    mu_s, mu_k, visc, ivs, dmvs, imono, M2 = (qT[0, m0:m1], qT[1, m0:m1], qT[3, m0:m1], qT[4, m0:m1], qT[5, m0:m1],
+                                              qT[6, m0:m1], qT[7, m0:m1])
+    lm, wp, ep = lam[m0:m1], warm[0, m0:m1], warm[1, m0:m1]
+    if _stribeck_start(p, mm, mu_s, mu_k, visc, dmvs, lm, wp, ep, X, W, K):
+        return STATUS_NODE_INPUT
+    _stribeck_exp(W, ivs, E)
+    if _stribeck_newton(p, mm, db, mu_s, mu_k, visc, dmvs, imono, M2, lm, wp, ep, X, W, E, K) == 0:
+        return STATUS_OK
+    for t in range(n):                      # (4)
+        if K[t] == 2.0:
+            m = m0 + t
+            v = X[t]
+            if W[t] > 0.0:                  # a candidate whose first step was not accepted: go on from w₀, e
+                vn, ok, wp[t], ep[t] = _stribeck_newton_from(v, lam[m], qT[0, m], qT[1, m], qT[3, m], qT[4, m],
+                                                             qT[5, m], qT[6, m], qT[7, m], W[t], E[t])
+            else:
+                vn, ok, wp[t], ep[t] = _stribeck_warm(v, lam[m], qT[0, m], qT[1, m], qT[3, m], qT[4, m], qT[5, m],
+                                                      qT[6, m], qT[7, m], wp[t], ep[t])
+            if not ok:
+                return STATUS_NO_ROOT if v - v == 0.0 else STATUS_NODE_INPUT
+            d = v - vn
+            db[t] = d
+            p[t] -= d
+            mm[t] -= d
     return STATUS_OK
 
 
@@ -290,6 +402,8 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
     Jt_h = Jt / h
     ab = Jh + aB
     lam_b = 1.0 / ab
+    nmax = max(qT.shape[1], cqT.shape[1])
+    sbuf = np.empty((4, nmax))                 # the Stribeck sweeps' scratch
     for k in range(k0 + 1, k0 + n + 1):
         # transport: w⁺ one node up, w⁻ one node down
         for i in range(K - 1):
@@ -297,7 +411,7 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
         for i in range(K - 1, 0, -1):
             M[i] = M[i - 1]
         # the cell pass: the packets that crossed in a cell
-        st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf)
+        st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf, sbuf)
         if st != STATUS_OK:
             state[0], state[1] = y, z
             return st, k
@@ -309,7 +423,7 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
             P[e] = jr[m] * a + jtu[m] * b
             M[s] = jtd[m] * a - jr[m] * b
         # the node pass
-        st = _pass(P, M, runs, 0, qT, lam, warm, dbuf)
+        st = _pass(P, M, runs, 0, qT, lam, warm, dbuf, sbuf)
         if st != STATUS_OK:
             state[0], state[1] = y, z
             return st, k
