@@ -36,6 +36,7 @@ import numpy as np
 
 from drill.model.drill_string import SCALE_MAX, SCALE_MIN
 from monotone import Coulomb, ScalarLaw, SmoothLaw, check_lambda, roots
+from monotone.errors import ConvergenceError
 from monotone.laws import check_step, law_parameter
 
 __all__ = ["Coulomb", "ArctanFriction", "RegularisedCoulomb", "PaperBitFriction", "Stribeck", "LinearDrop",
@@ -269,8 +270,15 @@ def _velocity_weakening(law, cls: str, mu_s, mu_k, v_s, viscous) -> None:
     v_s = _scale_param(cls, "v_s", v_s, positive=True)
     law.mu_s, law.mu_k, law.v_s, law.viscous = mu_s, mu_k, v_s, viscous
     _one_size(law)
-    law.gamma = float(np.max(np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)))
+    d = np.maximum(0.0, (mu_s - mu_k) / v_s - viscous)
+    law._defects = d if np.ndim(d) == 1 and np.any(d != d.flat[0]) else float(np.max(d))
+    law.gamma = float(np.max(d))
     law.monotone = law.gamma == 0.0
+
+
+def _defects(law):
+    """γ_i of each entry (:meth:`monotone.laws.ScalarLaw.defects`): (μ_s − μ_k)/v_s − viscous, >= 0."""
+    return law._defects
 
 
 def _rest_bounds(law, v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -293,6 +301,7 @@ class Stribeck(ScalarLaw):
     """
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
+    defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
     proven_monotone = True      # the constructor checks the parameters (Stribeck: F + γI)
     exact_resolvent = False
     resolvent_tol = 1e-14
@@ -313,6 +322,21 @@ class Stribeck(ScalarLaw):
         return _rest_bounds(self, v, np.sign(v) * self._smooth_abs(w))
 
     def _resolvent(self, x, lam):
+        check_step(self, lam)
+        x = np.asarray(x, float)
+        # the compiled rule of monotone.roots, entry by entry (drill.model.friction_kernels)
+        from drill.model.friction_kernels import stribeck_resolvent
+        y, bad = stribeck_resolvent(x, lam, self.mu_s, self.mu_k, self.v_s, self.viscous)
+        if bad >= 0:
+            xb = float(x.reshape(-1)[bad])
+            if xb != xb or not math.isfinite(xb):
+                raise ValueError(f"Stribeck: resolvent argument is not finite ({xb})")
+            raise ConvergenceError(f"Stribeck: root did not converge in 200 iterations (entry {bad}, x = {xb!r})")
+        return y
+
+    def _resolvent_numpy(self, x, lam):
+        """The numpy path of :meth:`_resolvent` (:func:`monotone.roots.bracketed_roots`), kept as the
+        reference of the compiled one (tests)."""
         check_step(self, lam)
         x = np.asarray(x, float)
         xs = np.atleast_1d(x)
@@ -425,6 +449,8 @@ class LinearDrop(ScalarLaw):
     """
 
     _params = ("mu_s", "mu_k", "v_s", "viscous")  # array parameters: batch_laws merges a family
+    defects = _defects     # each entry's γ: a family of any γ merges into one law (batch_laws)
+    proven_monotone = True      # the constructor checks the parameters (F + γI, the proof above)
 
     def __init__(self, mu_s, mu_k, v_s, viscous=0.0):
         _velocity_weakening(self, "LinearDrop", mu_s, mu_k, v_s, viscous)

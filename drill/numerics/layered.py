@@ -245,7 +245,7 @@ def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.nda
     first (``nc``), then Stribeck up to ``nsb``, LinearDrop up to ``nld``, the rising ramps after it), ``q``
     (parameters and the constants of :func:`~drill.numerics.layered_kernels.stribeck_constants` /
     :func:`~drill.numerics.layered_kernels.linear_drop_constants`; ``qT`` column-major), ``lam``, ``wd``,
-    ``warm``, ``dbuf``, ``runs`` (:func:`~drill.numerics.layered_kernels.pass_runs` over the packet index
+    ``warm`` (the nodes' last Newton point and the sweeps' scratch, :func:`~drill.numerics.layered_kernels._stribeck_block`), ``dbuf``, ``runs`` (:func:`~drill.numerics.layered_kernels.pass_runs` over the packet index
     ``packet[idx]`` of each entry).  Identity laws (no level, no viscous part) are left out (exactly: d = 0)."""
     from drill.numerics import layered_kernels as lk
 
@@ -282,9 +282,30 @@ def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.nda
         q[ld] = ql
     return {"idx": idx.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
             "nsb": int(np.sum(kind <= lk.STRIBECK)), "nld": int(np.sum(kind <= lk.LINEAR_DROP)), "q": q, "lam": lam,
-            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((2, idx.size)),
+            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((6, idx.size)),
             "qT": np.ascontiguousarray(q.T), "dbuf": np.zeros(idx.size),
             "runs": lk.pass_runs(np.asarray(packet, np.int64)[idx], kind)}
+
+
+def _kernel_failure(model: DrillString, status: int, t: float) -> Exception:
+    """The error of a compiled loop's or pass's status (:mod:`drill.numerics.layered_kernels`) at time t."""
+    from drill.errors import StepSolveError
+    from drill.numerics import layered_kernels as lk
+
+    if status == lk.STATUS_NO_ROOT:
+        return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
+                              t=t, solver="layered", status="MaxIterations")
+    if status in (lk.STATUS_BIT_INPUT, lk.STATUS_NODE_INPUT):
+        where = (f"the bit law {model.bit_friction!r}" if status == lk.STATUS_BIT_INPUT
+                 else "a node's distributed friction law")
+        return NonFiniteError(f"the input of the resolvent of {where} is not finite (NaN or inf) at t = {t:.6g}: "
+                              f"the velocity reaching it from the layered plant's state; reduce dt or check the "
+                              f"friction laws and the input", t=t,
+                              component="bit resolvent input" if status == lk.STATUS_BIT_INPUT
+                              else "node resolvent input", index=None)
+    return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
+                          f"torque); reduce dt or check the friction laws and the input", t=t,
+                          component="energy", index=None)
 
 
 class LayeredString:
@@ -302,6 +323,10 @@ class LayeredString:
     Parameters: model (a sectioned or uniform :class:`DrillString`), dt (0 < dt <= the travel
     time of the shortest section), initial (None or {strain, velocity, bit_velocity}).
     """
+
+    #: the two friction passes by the compiled kernels where the laws allow it (:meth:`_compiled_passes`);
+    #: False: the laws' vectorised resolvents (:meth:`_numpy_passes`, the reference)
+    compiled_passes = True
 
     def __init__(self, model: DrillString, dt: float, *, initial: Mapping | None = None):
         lay = layering(model, dt)
@@ -411,6 +436,22 @@ class LayeredString:
         (step k >= 1)."""
         if self._prepared or self.k == 0:
             return
+        tab = self._pass_tables() if (self.compiled_passes and (self._fd or self._fd_cells)) else None
+        if tab is not None:                     # compiled (drill.numerics.layered_kernels.prepare)
+            work = self._compiled_passes(tab)
+        else:
+            work = self._numpy_passes()
+        if not math.isfinite(work):
+            raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
+                                 f"{self.k * self.dt:.6g} (the velocity or the friction law)",
+                                 t=self.k * self.dt, component="velocity v", index=None)
+        self._work_fd = work
+        self._prepared = True
+
+    def _numpy_passes(self) -> float:
+        """The cell pass, the scattering and the node pass of :meth:`_prepare` by the laws' vectorised
+        resolvents (every law; the reference of the compiled passes), after the transport; returns the
+        friction work."""
         P, M = self.P, self.M
         P[:-1] = P[1:]
         M[1:] = M[:-1]
@@ -443,12 +484,42 @@ class LayeredString:
             M -= d
             np.subtract(v, d, out=v)
             work += float(np.sum(self._wd * (d * v)))
-        if not math.isfinite(work):
-            raise NonFiniteError(f"non-finite value in the distributed friction's work at t = "
-                                 f"{self.k * self.dt:.6g} (the velocity or the friction law)",
-                                 t=self.k * self.dt, component="velocity v", index=None)
-        self._work_fd = work
-        self._prepared = True
+        return work
+
+    def _compiled_passes(self, tab: dict) -> float:
+        """The transport, the same passes and the scattering by the compiled kernel
+        :func:`drill.numerics.layered_kernels.prepare` (the compiled loop's own: one home for the node step) on
+        the tables of :meth:`_pass_tables`; returns the friction work.  A node step that fails (a Stribeck
+        root not found, a non-finite argument) is an error naming the time, as on the compiled loop."""
+        st, work = tab["kernel"](self.P, self.M, *tab["prepare"])
+        if st:
+            raise _kernel_failure(self.model, st, self.k * self.dt)
+        return work
+
+    def _pass_tables(self) -> dict | None:
+        """The tables of the two compiled friction passes (``nodes``, ``cells``: :func:`_law_table`; ``tw_m``,
+        ``tw_s``: the joints' damped upper nodes (table index) and the lower nodes that take the same
+        correction), or None when a distributed law is not one the kernel carries; built once."""
+        tab = getattr(self, "_pass_tab", False)
+        if tab is not False:
+            return tab
+        tab = None
+        nodes = _law_table(self._fd, self._lam, self._wd, np.arange(self.P.size))
+        cells = _law_table(self._fd_cells, self._lam_cells, self._wd_cells, self._cell_p)
+        if nodes is not None and cells is not None:
+            pos = {int(j): i for i, j in enumerate(nodes["idx"])}
+            tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
+            tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64),
+                   "tw_s": np.array([b for _, b in tw], np.int64)}
+            from drill.numerics import layered_kernels as lk
+
+            nd, cl = nodes, cells           # the kernel and its arguments after the state P, M
+            tab["kernel"] = lk.prepare
+            tab["prepare"] = (self._e, self._s, self._r, self._tup, self._tdown, nd["runs"], nd["qT"],
+                              nd["lam"], nd["wd"], nd["warm"], tab["tw_m"], tab["tw_s"], nd["dbuf"], cl["runs"],
+                              cl["qT"], cl["lam"], cl["wd"], cl["warm"], cl["dbuf"], True)
+        self._pass_tab = tab
+        return tab
 
     def arriving_at_top(self) -> float:
         """w⁺(0, t_k) for the next sample k, known before its top input is chosen."""
@@ -517,12 +588,9 @@ class LayeredString:
         bit = _kernel_law(self.model.bit_friction, 1)
         bcell = (np.zeros(1, np.int64), np.zeros((1, 4))) if self.bit_cell_law is None else \
             _kernel_law(self.bit_cell_law, 1)
-        nodes = _law_table(self._fd, self._lam, self._wd, np.arange(self.P.size))
-        cells = _law_table(self._fd_cells, self._lam_cells, self._wd_cells, self._cell_p)
-        if bit is not None and bcell is not None and nodes is not None and cells is not None:
-            pos = {int(j): i for i, j in enumerate(nodes["idx"])}
-            tw = [(pos[int(e)], int(s_)) for e, s_ in zip(self._e, self._s) if int(e) in pos]
-            tab = {"nodes": nodes, "cells": cells, "tw_m": np.array([a for a, _ in tw], np.int64), "tw_s": np.array([b for _, b in tw], np.int64),
+        passes = self._pass_tables()
+        if bit is not None and bcell is not None and passes is not None:
+            tab = {**passes,
                    "bkind": int(bit[0][0]), "bq": np.ascontiguousarray(bit[1][0]), "ckind": int(bcell[0][0]),
                    "cq": np.ascontiguousarray(bcell[1][0])}
         self._kernel_tables = tab
@@ -633,51 +701,48 @@ class LayeredPlant(Plant):
         return bool(self.use_compiled) and self.loop.kernel_tables() is not None
 
     def _kernel_failure(self, status: int, k: int, t: float):
-        from drill.errors import NonFiniteError, StepSolveError
-        from drill.numerics import layered_kernels as lk
+        return _kernel_failure(self.model, status, t)
 
-        if status == lk.STATUS_NO_ROOT:
-            return StepSolveError(f"the Stribeck resolvent did not converge in 200 iterations at t = {t:.6g}",
-                                  t=t, solver="layered", status="MaxIterations")
-        if status in (lk.STATUS_BIT_INPUT, lk.STATUS_NODE_INPUT):
-            where = (f"the bit law {self.model.bit_friction!r}" if status == lk.STATUS_BIT_INPUT
-                     else "a node's distributed friction law")
-            return NonFiniteError(f"the input of the resolvent of {where} is not finite (NaN or inf) at t = {t:.6g}: "
-                                  f"the velocity reaching it from the layered plant's state; reduce dt or check the "
-                                  f"friction laws and the input", t=t,
-                                  component="bit resolvent input" if status == lk.STATUS_BIT_INPUT
-                                  else "node resolvent input", index=None)
-        return NonFiniteError(f"non-finite value at t = {t:.6g} in the layered plant's state (energy, velocity or "
-                              f"torque); reduce dt or check the friction laws and the input", t=t,
-                              component="energy", index=None)
+    def _compile_first(self, bar, vin, out, law=None) -> None:
+        """A call of the compiled loop for 0 steps (no effect on the state): on a cold numba cache the
+        kernel is compiled here (~10-20 s), not in the first chunk, and the bar's clock starts after it
+        (its rate and time left are the loop's)."""
+        self.loop.run_compiled(0, self.kappa, vin, out, law=law, with_energy=law is None)
+        if bar is not None:
+            bar.unpause()
 
     def run(self, u_fn, rec) -> int:
-        """The open loop: the compiled loop for the laws it carries (the torque sampled at t_1..t_n
-        first, each sample checked finite), else the step-by-step default."""
+        """The open loop: the compiled loop for the laws it carries, else the step-by-step default.
+        The compiled loop runs chunk by chunk (:meth:`drill.numerics.plant.Record.chunks`; its state
+        carried from one call to the next): the torque of a chunk sampled at its times (each sample
+        checked finite), then its steps."""
         if rec.mask is not None or self.k != 0 or not self._compiled():
             return super().run(u_fn, rec)
         t = rec.t
         n = len(t) - 1
         vin = np.zeros(n + 1)
-        for k in range(1, n + 1):
-            uk = float(u_fn(t[k]))
-            if not math.isfinite(uk):
-                raise ValueError(f"torque({t[k]:g}) = {uk} is not finite")
-            vin[k] = uk
-        status, k = self.loop.run_compiled(n, self.kappa, vin,
-                                           (rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated))
-        self.k = k
-        if status:
-            raise self._kernel_failure(status, k, float(t[k]))
+        out = (rec.y, rec.z, rec.u, rec.stored, rec.supplied, rec.dissipated)
+        self._compile_first(rec.bar, vin, out)
+        for a, b in rec.chunks():
+            for k in range(a, b):
+                uk = float(u_fn(t[k]))
+                if not math.isfinite(uk):
+                    raise ValueError(f"torque({t[k]:g}) = {uk} is not finite")
+                vin[k] = uk
+            status, k = self.loop.run_compiled(b - a, self.kappa, vin, out)
+            self.k = k
+            if status:
+                raise self._kernel_failure(status, k, float(t[k]))
         self._zu = (float(rec.z[n]), float(rec.u[n])) if n else self._zu
         return 0
 
-    def run_law(self, law, y_hist, every: int | None = None, on_sample=None):
+    def run_law(self, law, y_hist, every: int | None = None, on_sample=None, bar=None):
         """The closed loop of :func:`drill.numerics.pipeline.run_closed_loop` for a PI-family law
-        (one with ``compiled_pi``: :class:`drill.control.controllers.LinearLaw`) in one compiled call: the same start, steps
-        and result; None (the caller's step-by-step loop) for another controller or law.  ``every``,
-        ``on_sample``: call ``on_sample(k)`` at k = 0 and every ``every`` samples (the compiled loop
-        runs in chunks between them; the plant's state is the sample's, e.g. for profiles)."""
+        (one with ``compiled_pi``: :class:`drill.control.controllers.LinearLaw`) in the compiled loop: the same start, steps
+        and result; None (the caller's step-by-step loop) for another controller or law.  The compiled
+        loop runs in the chunks of :func:`drill.numerics.progress.steps` (the progress ``bar`` moves after
+        each), or, with ``every`` and ``on_sample``, in chunks of ``every`` samples with
+        ``on_sample(k)`` at k = 0 and after each (the plant's state is the sample's, e.g. for profiles)."""
         from drill.errors import SolverFailure
 
         if not getattr(law, "compiled_pi", False) or law.kappa != self.kappa or self.k >= 0 or not self._compiled():
@@ -689,16 +754,27 @@ class LayeredPlant(Plant):
         y[0], z[0], u[0] = self.start(v0)
         law.observe(0, None, z[0], u[0])
         law.monitor(0, t[0], y[0])
+        from drill.numerics.progress import steps
+
         work = (np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1))
-        chunk = n if not every else max(1, int(every))
+        chunk = max(1, int(every)) if every else None
         if on_sample is not None:
             on_sample(0)
         status, k = 0, 0
-        while k < n and not status:
-            status, k = self.loop.run_compiled(min(chunk, n - k), self.kappa, None, (y, z, u) + work, law=law,
-                                               with_energy=False)
-            if on_sample is not None and not status and k % chunk == 0:
-                on_sample(k)
+        self._compile_first(bar, None, (y, z, u) + work, law=law)
+        if chunk is None:
+            chunks = steps(1, n + 1, bar)
+        else:
+            chunks = ((a, min(a + chunk, n + 1)) for a in range(1, n + 1, chunk))
+        for a, b in chunks:
+            status, k = self.loop.run_compiled(b - a, self.kappa, None, (y, z, u) + work, law=law, with_energy=False)
+            if status:
+                break
+            if chunk is not None:
+                if bar is not None:
+                    bar.update(b - a)
+                if on_sample is not None and k % chunk == 0:
+                    on_sample(k)
         self.k = k
         if status:
             exc = self._kernel_failure(status, k, float(t[k]))
@@ -751,7 +827,7 @@ class CharacteristicGridPlant(LayeredPlant):
 
 def simulate(model: DrillString, torque: Callable[[float], float] | float | np.ndarray | None = None, *,
              T: float, dt: float, initial: Mapping | None = None, scheme: str = "euler",
-             stick_tol: float = 1e-12) -> SimulationResult:
+             stick_tol: float = 1e-12, progress: bool | None = None) -> SimulationResult:
     """Open loop of the layered string (1.1) by exact transport on the Goupillaud layering: an alias
     of ``drill.simulate(model, torque, T=T, dt=dt, solver="layered", initial=initial)`` (the one run
     pipeline, :mod:`drill.numerics.pipeline`), except that ``params["cells"]`` is the list N_i of
@@ -764,10 +840,12 @@ def simulate(model: DrillString, torque: Callable[[float], float] | float | np.n
     with the energy balance and params ``layered_length_change`` (ΔL_i, model units),
     ``layered_travel_time_change`` (Δτ_i), ``cells`` (N_i per section).  ``scheme``: the bit
     step, "euler" only (the midpoint step with event location of drill.numerics.characteristics is for
-    the uniform string without F_d; a ValueError names it).
+    the uniform string without F_d; a ValueError names it).  ``progress``: the bar over the steps, as
+    ``drill.simulate``'s (:mod:`drill.numerics.progress`).
     """
     from drill.numerics.pipeline import run
 
-    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol)
+    r = run(model, torque, T=T, dt=dt, solver="layered", initial=initial, scheme=scheme, stick_tol=stick_tol,
+            progress=progress)
     r.params["cells"] = r.params["layered_cells"]
     return r

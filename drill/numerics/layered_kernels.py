@@ -33,7 +33,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["run", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
+__all__ = ["run", "prepare", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
            "STATUS_NO_ROOT", "STATUS_BIT_INPUT", "STATUS_NODE_INPUT"]
 
 NONE, COULOMB, STRIBECK, LINEAR_DROP, LINEAR_RISE = 0, 1, 2, 3, 4   # LINEAR_RISE: LinearDrop with μ_k > μ_s
@@ -211,7 +211,7 @@ def pass_runs(ip: np.ndarray, kind: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(**_OPTS)
-def _pass(P, M, runs, mo, qT, lam, warm, dbuf, sbuf):
+def _pass(P, M, runs, mo, qT, lam, warm, dbuf):
     """One friction pass: at entry m the packets P[j], M[j + mo] (v = their mean; j from the runs of
     :func:`pass_runs`) take the node step v ← (I + λ_m F_m)⁻¹ v and both lose d = v − v_new (kept in
     dbuf[m]): Coulomb (qT = level, viscous), Stribeck (warm-started Newton, :func:`_stribeck_warm`),
@@ -253,7 +253,7 @@ def _pass(P, M, runs, mo, qT, lam, warm, dbuf, sbuf):
                 p[t] -= d
                 mm[t] -= d
         else:
-            st = _stribeck_block(p, mm, db, qT, lam, warm, m0, n, sbuf)
+            st = _stribeck_block(p, mm, db, qT, lam, warm, m0, n)
             if st != STATUS_OK:
                 return st
     return STATUS_OK
@@ -328,7 +328,7 @@ def _stribeck_newton(p, mm, db, mu_s, mu_k, visc, dmvs, imono, M2, lm, wp, ep, X
 
 
 @nb.njit(**_OPTS)
-def _stribeck_block(p, mm, db, qT, lam, warm, m0, n, sbuf):
+def _stribeck_block(p, mm, db, qT, lam, warm, m0, n):
     """The Stribeck entries m = m0..m0 + n − 1 of a pass (packets p[t], mm[t], t = m − m0):
     :func:`_stribeck_warm` at every entry, bit for bit (the same float operations in the same order), in
     sweeps over the entries that keep the common case free of branches, vectorised, and let the
@@ -336,11 +336,11 @@ def _stribeck_block(p, mm, db, qT, lam, warm, m0, n, sbuf):
     closed form, no Newton; the warm start from the node's last (w, e), no exponential), (2)
     :func:`_stribeck_exp` (one exponential per sliding entry), (3) :func:`_stribeck_newton` (the first
     Newton step, certified), (4) the entries left (a start outside the bracket, a step not certified, an
-    input not finite: rare) by :func:`_stribeck_warm` itself from the same state.  ``warm`` (2, entries):
-    the nodes' last (w, e); ``sbuf`` (4, >= n): scratch.  Returns STATUS_OK, STATUS_NO_ROOT or
+    input not finite: rare) by :func:`_stribeck_warm` itself from the same state.  ``warm`` (6, entries of
+    the pass): rows 0, 1 the nodes' last (w, e), rows 2..5 the sweeps' scratch.  Returns STATUS_OK, STATUS_NO_ROOT or
     STATUS_NODE_INPUT as :func:`_pass`."""
     m1 = m0 + n
-    X, W, E, K = sbuf[0, :n], sbuf[1, :n], sbuf[2, :n], sbuf[3, :n]
+    X, W, E, K = warm[2, :n], warm[3, :n], warm[4, :n], warm[5, :n]
     mu_s, mu_k, visc, ivs, dmvs, imono, M2 = (qT[0, m0:m1], qT[1, m0:m1], qT[3, m0:m1], qT[4, m0:m1], qT[5, m0:m1],
                                               qT[6, m0:m1], qT[7, m0:m1])
     lm, wp, ep = lam[m0:m1], warm[0, m0:m1], warm[1, m0:m1]
@@ -381,6 +381,42 @@ def _pass_work(P, M, runs, mo, wd, dbuf):
 
 
 @nb.njit(**_OPTS)
+def prepare(P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf, cruns, cqT, clam, cwd, cwarm, cbuf,
+            with_work):
+    """The first half of a step of the layered scheme, before the top and the bit, in place on P = w⁺, M = w⁻
+    (:meth:`drill.numerics.layered.LayeredString._prepare` and :func:`run`): the transport (w⁺ one node up,
+    w⁻ one node down), the cell pass (:func:`_pass` on the packets P[j], M[j + 1] that crossed in a cell:
+    tables c*), the scattering at the joints (upper nodes ``je``, lower ``js``; r, t⁺, t⁻ = ``jr``, ``jtu``,
+    ``jtd``), the node pass (on P[j], M[j]; the joints' lower nodes ``tw_s`` take the correction of their
+    damped upper node, table index ``tw_m``).  Returns (status, friction work of the two passes (0 unless
+    ``with_work``)); on a failed pass (status != STATUS_OK) the state is partly updated."""
+    K = P.size
+    for i in range(K - 1):
+        P[i] = P[i + 1]
+    for i in range(K - 1, 0, -1):
+        M[i] = M[i - 1]
+    st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf)
+    if st != STATUS_OK:
+        return st, 0.0
+    work = _pass_work(P, M, cruns, 1, cwd, cbuf) if with_work else 0.0
+    for m in range(je.size):
+        e, s = je[m], js[m]
+        a, b = M[e], P[s]
+        P[e] = jr[m] * a + jtu[m] * b
+        M[s] = jtd[m] * a - jr[m] * b
+    st = _pass(P, M, runs, 0, qT, lam, warm, dbuf)
+    if st != STATUS_OK:
+        return st, 0.0
+    if with_work:
+        work += _pass_work(P, M, runs, 0, wd, dbuf)
+    for i in range(tw_m.size):
+        d = dbuf[tw_m[i]]
+        P[tw_s[i]] -= d
+        M[tw_s[i]] -= d
+    return STATUS_OK, work
+
+
+@nb.njit(**_OPTS)
 def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf,
         cruns, cqT, clam, cwd, cwarm, cbuf, wM, wP, bkind, bq, ckind, cqb, lam_bc, J, aB, Gam, Jt, Ztop,
         kap, mode, vin, rr, ki, with_energy, state, Y, Z, U, ST, SU, DI, E, I, V):
@@ -402,37 +438,13 @@ def run(k0, n, h, P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_
     Jt_h = Jt / h
     ab = Jh + aB
     lam_b = 1.0 / ab
-    nmax = max(qT.shape[1], cqT.shape[1])
-    sbuf = np.empty((4, nmax))                 # the Stribeck sweeps' scratch
     for k in range(k0 + 1, k0 + n + 1):
-        # transport: w⁺ one node up, w⁻ one node down
-        for i in range(K - 1):
-            P[i] = P[i + 1]
-        for i in range(K - 1, 0, -1):
-            M[i] = M[i - 1]
-        # the cell pass: the packets that crossed in a cell
-        st = _pass(P, M, cruns, 1, cqT, clam, cwarm, cbuf, sbuf)
+        # transport, the cell pass, the scattering at the joints, the node pass
+        st, work_fd = prepare(P, M, je, js, jr, jtu, jtd, runs, qT, lam, wd, warm, tw_m, tw_s, dbuf, cruns, cqT,
+                              clam, cwd, cwarm, cbuf, with_energy)
         if st != STATUS_OK:
             state[0], state[1] = y, z
             return st, k
-        work_fd = _pass_work(P, M, cruns, 1, cwd, cbuf) if with_energy else 0.0
-        # scattering at the joints
-        for m in range(je.size):
-            e, s = je[m], js[m]
-            a, b = M[e], P[s]
-            P[e] = jr[m] * a + jtu[m] * b
-            M[s] = jtd[m] * a - jr[m] * b
-        # the node pass
-        st = _pass(P, M, runs, 0, qT, lam, warm, dbuf, sbuf)
-        if st != STATUS_OK:
-            state[0], state[1] = y, z
-            return st, k
-        if with_energy:
-            work_fd += _pass_work(P, M, runs, 0, wd, dbuf)
-        for i in range(tw_m.size):
-            d = dbuf[tw_m[i]]
-            P[tw_s[i]] -= d
-            M[tw_s[i]] -= d
         # the top input and the top (u = κ z + v)
         w = P[0]
         if mode == 1:

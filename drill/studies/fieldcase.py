@@ -246,11 +246,11 @@ class _Snapshots:
             self._keep(k)
         return out
 
-    def run_law(self, law, y_hist):
+    def run_law(self, law, y_hist, bar=None):
         """The wrapped plant's compiled closed loop (the layered plant) with the profiles read every
         ``stride`` samples between its chunks; None where the plant has none."""
         f = getattr(type(self._plant), "run_law", None)
-        return None if f is None else f(self._plant, law, y_hist, every=self._stride, on_sample=self._keep)
+        return None if f is None else f(self._plant, law, y_hist, every=self._stride, on_sample=self._keep, bar=bar)
 
     def _keep(self, k):
         if self._read is not None:
@@ -287,8 +287,15 @@ def run_fieldcase(case: FieldCase, **overrides) -> FieldCaseResult:
     reader = _profile_reader(plant, model)
     snap = _Snapshots(plant, round(case.snapshot_every / grid.h), reader[2] if reader else None)
     failed, reason = False, ""
+    from drill.numerics.progress import loop_bar
+
+    bar = loop_bar(None, grid.n, f"fieldcase ({cls.name})")      # drill.simulate's progress=None (the CLI's flag)
     try:
-        res = run_closed_loop(law, snap, history(None, 0.0))
+        if bar is None:
+            res = run_closed_loop(law, snap, history(None, 0.0))
+        else:
+            with bar:
+                res = run_closed_loop(law, snap, history(None, 0.0), bar=bar)
         t, y, z, u = res.t, res.y, res.z, res.u
         r = res.diagnostics["target"]
     except SolverFailure as exc:

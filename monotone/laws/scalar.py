@@ -168,7 +168,17 @@ class ScalarLaw(MaximalMonotone):
         equal families): by default γ for a non-monotone law (the family's law has one γ); a class
         whose derived laws (inverse, conjugate) change class with a parameter adds that (Coulomb:
         whether the viscous part is > 0)."""
-        return () if self.monotone else (float(self.gamma),)
+        if self.monotone or type(self).defects is not ScalarLaw.defects:
+            return ()                 # (a class that knows each entry's γ: laws of any γ merge)
+        return (float(self.gamma),)
+
+    def defects(self):
+        """The monotonicity defect of each entry: γ_i >= 0 with F_i + γ_i I monotone, a 1-D array
+        for a law with array parameters whose class's defect follows them (Stribeck, LinearDrop:
+        ``gamma`` is then their maximum), else the number ``gamma`` (0 for a monotone law).  A class
+        overriding it lets :func:`batch_laws` merge its laws of different γ into one law (the banded
+        engine's γ-shift and :func:`check_step` then use each entry's own γ)."""
+        return 0.0 if self.monotone else float(self.gamma)
 
     def take(self, idx) -> "ScalarLaw":
         """The law of the entries ``idx`` (an index array, a boolean mask or a slice) of a law with
@@ -462,7 +472,8 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
             seen[id(m)] = k + 1
             for p in cls._params:
                 v = getattr(m, p)
-                vals[p].append(float(v if sz is None else v[k]))
+                # a law with array parameters may keep others as numbers (Coulomb(levels, 0.02))
+                vals[p].append(float(v if sz is None or np.ndim(v) == 0 else v[k]))
         for m in {id(m): m for m in members}.values():
             if m.size is not None and seen[id(m)] != m.size:
                 raise ValueError(f"a law with array parameters of size {m.size} ({type(m).__name__}) must cover "
@@ -475,13 +486,28 @@ def batch_laws(laws: Sequence[ScalarLaw]) -> list[tuple[ScalarLaw, np.ndarray]]:
 
 def check_step(law: ScalarLaw, lam) -> None:
     """The step-size condition of a non-monotone law (F + gamma I monotone): the resolvent
-    equation v + lam F(v) ∋ x has a unique solution for every x iff 1 - lam gamma > 0."""
-    g = float(law.gamma) if not law.monotone else 0.0
-    lmax = float(np.max(lam))
-    if g > 0 and not 1.0 - lmax * g > 0:
-        raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
-                         f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
-                         f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
+    equation v + lam F(v) ∋ x has a unique solution for every x iff 1 - lam gamma > 0 (entrywise
+    with the law's :meth:`ScalarLaw.defects` for a law with array parameters and an array lam)."""
+    if law.monotone:
+        return
+    g = law.defects()
+    if np.ndim(g) == 0:
+        g = float(g)
+        lmax = float(np.max(lam))
+        if g > 0 and not 1.0 - lmax * g > 0:
+            _step_error(law, g, lmax)
+        return
+    lg = np.asarray(lam, dtype=float) * g
+    if not np.all(lg < 1.0):
+        k = int(np.argmax(np.where(np.isnan(lg), np.inf, lg))) if np.ndim(lg) else 0
+        lk = float(np.broadcast_to(lam, np.shape(lg))[k]) if np.ndim(lg) else float(lam)
+        _step_error(law, float(np.broadcast_to(g, np.shape(lg))[k]) if np.ndim(lg) else float(np.max(g)), lk)
+
+
+def _step_error(law, g: float, lmax: float):
+    raise ValueError(f"{type(law).__name__} is not monotone (gamma={g:.6g}): its resolvent "
+                     f"(I + lam F)^-1 is single-valued only if 1 - lam*gamma > 0, but lam={lmax:.6g} "
+                     f"gives 1 - lam*gamma = {1 - lmax * g:.3g}; reduce the step size dt")
 
 
 class SmoothLaw(ScalarLaw):
@@ -490,7 +516,8 @@ class SmoothLaw(ScalarLaw):
     Implement ``value(v)`` and ``derivative(v)`` (vectorised).  Everything else is derived: the
     image, the vectorised and the float resolvent (the root of v + lam F(v) = x by
     :func:`monotone.roots.scalar_root` / :func:`~monotone.roots.bracketed_roots` on the bracket
-    ``bracket(x, lam)``, to |v + lam F(v) - x| <= ``resolvent_tol`` (1 + |x|)) and its slope
+    ``bracket(x, lam)``, to |v + lam F(v) - x| <= ``resolvent_tol``·(|x| + lam |F(0)|), relative to
+    the data, so units-free) and its slope
     1/(1 + lam F'(J x)).  Optional, for speed or non-monotone laws: ``bracket(x, lam)``
     (default: between x and x - lam F(x), valid for monotone F; a non-monotone law must give
     one), float versions ``scalar_value(v)``, ``scalar_derivative(v)``, ``scalar_bracket(x,
@@ -562,7 +589,8 @@ class SmoothLaw(ScalarLaw):
                 return v + la * self.value(full)[idx] - xs[idx], 1.0 + la * self.derivative(full)[idx]
             return v + la * self.value(v) - xs[idx], 1.0 + la * self.derivative(v)
 
-        scale = 1.0 + np.abs(xs)
+        f0 = self.value(np.zeros(self.size)) if arr else self.value(np.zeros(1))
+        scale = np.abs(xs) + lam_f * np.abs(f0)          # relative to the data (|J x| <= it): units-free
         v, _ = bracketed_roots(fun, lo, hi, 0.5 * (lo + hi), self.resolvent_tol * scale, 4e-16 * scale,
                                name=type(self).__name__)
         return v.reshape(x.shape)
@@ -570,10 +598,11 @@ class SmoothLaw(ScalarLaw):
     def scalar_resolver(self):
         val, der, br = self.scalar_value, self.scalar_derivative, self.scalar_bracket
         rtol, name = self.resolvent_tol, type(self).__name__
+        f0 = abs(float(val(0.0)))
 
         def resolver(x: float, lam: float, v0: float | None = None) -> float:
             lo, hi = br(x, lam)
-            s = 1.0 + abs(x)
+            s = abs(x) + lam * f0                        # relative to the data: units-free (see resolvent)
             return scalar_root(lambda v: (v + lam * val(v) - x, 1.0 + lam * der(v)), lo, hi, v0,
                                tol=rtol * s, width=4e-16 * s, name=name)[0]
         return resolver

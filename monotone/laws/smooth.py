@@ -48,7 +48,9 @@ def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     the root in (−1, 1) is unique.  For μ < 0 (the measured-mode form F_t(e) = ψe − |μ|e/(1−e²)
     of §4) it is unique when |μ| > ψ (the threshold k > 2‖ψ‖∞/q); otherwise the root nearest
     to ``e_guess`` reached by the bracketed Newton iteration is returned.  μ = 0: e = R/ψ
-    (may lie outside (−1, 1); the caller checks).  Returns (e, iterations).
+    (may lie outside (−1, 1); the caller checks).  Returns (e, iterations).  A root not found in
+    ``maxiter`` iterations (not expected: the bisection safeguard halves the bracket) raises
+    :class:`monotone.errors.ConvergenceError` naming the data.
     """
     if not (psi > 0 and math.isfinite(psi)):
         raise ValueError(f"psi must be positive and finite, got {psi}")
@@ -57,15 +59,12 @@ def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
     if mu == 0.0:
         return R / psi, 0
 
-    def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
-        return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
-
-    def dg(e):
-        return -2.0 * e * (psi * e - R) + (1.0 - e) * (1.0 + e) * psi + mu
-
-    lo, hi = -1.0, 1.0
+    lo, hi, sgn = -1.0, 1.0, 1.0           # μ > 0: g(−1) = −μ < 0 < μ = g(1), g increases across its root
     e = min(max(float(e_guess), -1.0 + 1e-3), 1.0 - 1e-3) if abs(e_guess) < 1 else 0.0
     if mu < 0:
+        def g(e):  # factored form: (1 − e) is exact near e = 1 (Sterbenz), so roots near ±1 are accurate
+            return (1.0 - e) * (1.0 + e) * (psi * e - R) + mu * e
+
         # several roots are possible: bracket the sign change nearest to the guess
         ge = g(e)
         if ge == 0.0:
@@ -85,24 +84,30 @@ def barrier_equation(psi: float, mu: float, R: float, e_guess: float = 0.0,
         if not found:  # pragma: no cover - g(-1) = -mu > 0 > mu = g(1) always brackets
             lo, hi = -1.0, 1.0
         e = 0.5 * (lo + hi)
-    # orient g to increase on the bracket (g(lo) < 0), then the one safeguarded Newton of monotone
-    sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
+        # orient g to increase on the bracket (g(lo) < 0)
+        sgn = 1.0 if (g(lo) if lo > -1.0 else -mu) < 0 else -1.0
+    # the safeguarded Newton rule of monotone.roots, compiled (monotone.laws.barrier_root: the same float
+    # operations, one call instead of Python calls per iteration: the funnel controller solves this once per
+    # closed-loop step)
+    root = _barrier_root or _load_barrier_root()
+    v, it, status = root(float(psi), float(mu), float(R), float(e), float(lo), float(hi), sgn, 4e-16, float(tol),
+                         int(maxiter))
+    if status:
+        raise ConvergenceError(f"barrier_equation: the root of ψe + μe/(1−e²) = R in (−1, 1) did not converge in "
+                               f"{maxiter} iterations (psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])")
+    return v, it
 
-    def fun(v):  # g and dg written out (one call per Newton step of the controller's hot loop)
-        a = (1.0 - v) * (1.0 + v)
-        r = psi * v - R
-        return sgn * (a * r + mu * v), sgn * (-2.0 * v * r + a * psi + mu)
 
-    def tol_at(v):  # |g| at rounding level of its terms: e is exact to a few ulps of the bracketed root
-        return 2e-16 * ((1.0 - v * v) * (abs(psi * v) + abs(R)) + abs(mu * v))
+_barrier_root = None
 
-    try:
-        return scalar_root(fun, lo, hi, e if lo < e < hi else None, tol=tol_at, width=4e-16, xtol=tol,
-                           maxit=maxiter, name="barrier_equation")
-    except ConvergenceError:
-        raise ValueError(f"barrier_equation did not converge in {maxiter} iterations "
-                         f"(psi={psi}, mu={mu}, R={R}, bracket=[{lo}, {hi}])") from None
 
+def _load_barrier_root():
+    """The compiled root of :mod:`monotone.laws.barrier_root` (numba is imported on the first solve only)."""
+    global _barrier_root
+    from monotone.laws.barrier_root import barrier_root
+
+    _barrier_root = barrier_root
+    return barrier_root
 
 
 class MonotoneFunction(ScalarLaw):
@@ -115,8 +120,11 @@ class MonotoneFunction(ScalarLaw):
 
     Resolvent: the unique root of y + lam f(y) = x, bracketed by [x - lam f(x), x] (or the
     reverse) and located by Newton steps (forward-difference slope) safeguarded by the bracket and
-    bisection, to |y - y*| <= tol (1 + |x|) -- certified by |y + lam f(y) - x| <= tol (1 + |x|),
-    since the slope of y + lam f(y) is >= 1 (``exact=False``, ``tol`` reported).
+    bisection, to |y - y*| <= tol·s -- certified by |y + lam f(y) - x| <= tol·s, since the slope of
+    y + lam f(y) is >= 1 (``exact=False``, ``tol`` reported) -- where s = |x| + lam |f(0)| bounds
+    |y| (J(lam f(0)) = 0 and J is nonexpansive) and |lam f(y)| = |x - y| <= 2 s, so the tolerance
+    is relative and units-free: the resolvent of v -> c f(v/c) at c x is c times that of f at x to
+    the same relative accuracy for any unit c (s = 0 means x = 0 = lam f(0), the root 0 at once).
     """
 
     exact_resolvent = False
@@ -132,6 +140,8 @@ class MonotoneFunction(ScalarLaw):
             raise ValueError(f"MonotoneFunction: tol must be in (0, 1), got {tol}")
         self.f = f
         self.resolvent_tol = tol
+        with np.errstate(all="ignore"):
+            self._f0 = float(self._eval(np.zeros(1))[0])    # f(0): the data's offset in the tolerance
         self.name = name or getattr(f, "__name__", "f")
         if sample is None:
             s = np.logspace(-8, 8, 161)
@@ -199,7 +209,7 @@ class MonotoneFunction(ScalarLaw):
         b = np.maximum(xf, other)
 
         what = f"MonotoneFunction({self.name}).resolvent"
-        xtol = self.resolvent_tol * (1 + np.abs(xf))
+        xtol = self.resolvent_tol * (np.abs(xf) + np.abs(lf * self._f0))   # relative: units-free
         ga, gb = a + lf * self._eval(a) - xf, b + lf * self._eval(b) - xf
         # a bracket end off by rounding (|g| <= xtol: already a root to tolerance, e.g. f(0) = 1e-17
         # for tiny x) is accepted; it is the better end and is done at once
@@ -208,9 +218,11 @@ class MonotoneFunction(ScalarLaw):
         v0 = np.where(np.abs(ga) <= np.abs(gb), a, b)
 
         def fun(y, idx):
-            # slope by a forward difference, clamped to >= 1 (the slope of y + lam f(y))
+            # slope by a forward difference, clamped to >= 1 (the slope of y + lam f(y)); the step
+            # relative to the data's size s (units-free, > 0 wherever an entry is still iterated)
             gy = y + lf[idx] * self._eval(y) - xf[idx]
-            h = 1e-7 * (1.0 + np.abs(y))
+            h = 1e-7 * np.maximum(np.abs(y), xtol[idx] / self.resolvent_tol)
+            h = np.where(h > 0, h, 1.0)      # s = 0: x = 0 = lam f(0), the root 0 is met at once
             gh = y + h + lf[idx] * self._eval(y + h) - xf[idx]
             return gy, np.maximum((gh - gy) / h, 1.0)
 

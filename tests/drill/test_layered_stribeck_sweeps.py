@@ -63,14 +63,15 @@ def test_the_sweeps_equal_the_scalar_node_step_bit_for_bit(unit):
         ref_root = np.abs(v) * rng.uniform(0.0, 1.0, n)
         wp = np.select([rng.random(n) < 0.2, rng.random(n) < 0.5], [0.0, ref_root * (1 + 1e-6 * rng.normal(size=n))],
                        rng.uniform(0.0, 20.0, n))
-        warm = np.stack([np.abs(wp), np.exp(-np.abs(wp) / q[:, 2])])
+        warm = np.zeros((6, n))                          # rows 0, 1: (w, e); 2..5 the sweeps' scratch
+        warm[0], warm[1] = np.abs(wp), np.exp(-np.abs(wp) / q[:, 2])
         if trial == 0:                                   # the warm states of a first pass: none
             warm[:] = 0.0
         want = _reference(P, M, qT, lam, warm)
         got_P, got_M, db, got_w = P.copy(), M.copy(), np.zeros(n), warm.copy()
-        st = lk._stribeck_block(got_P, got_M, db, qT, lam, got_w, 0, n, np.empty((4, n)))
+        st = lk._stribeck_block(got_P, got_M, db, qT, lam, got_w, 0, n)
         assert st == lk.STATUS_OK
-        for x, w in zip((got_P, got_M, db, got_w), want):
+        for x, w in zip((got_P, got_M, db, got_w[:2]), want[:3] + (want[3][:2],)):
             np.testing.assert_array_equal(x, w)
         # the sweeps saw every kind of entry: stuck, accepted at the first step, and left for the scalar step
         stuck = np.abs(v) <= lam * q[:, 0]
@@ -78,8 +79,8 @@ def test_the_sweeps_equal_the_scalar_node_step_bit_for_bit(unit):
         # a second pass from the new warm states (the run's common case: near the root)
         want2 = _reference(got_P + 1e-3 * half, got_M - 1e-3 * half, qT, lam, got_w)
         P2, M2, w2 = got_P + 1e-3 * half, got_M - 1e-3 * half, got_w.copy()
-        assert lk._stribeck_block(P2, M2, db, qT, lam, w2, 0, n, np.empty((4, n))) == lk.STATUS_OK
-        for x, w in zip((P2, M2, db, w2), want2):
+        assert lk._stribeck_block(P2, M2, db, qT, lam, w2, 0, n) == lk.STATUS_OK
+        for x, w in zip((P2, M2, db, w2[:2]), want2[:3] + (want2[3][:2],)):
             np.testing.assert_array_equal(x, w)
 
 
@@ -90,7 +91,7 @@ def test_a_non_finite_velocity_is_named_as_the_node_input():
     for bad in (math.nan, math.inf, -math.inf):
         P, M = rng.normal(size=50), rng.normal(size=50)
         P[17] = bad
-        st = lk._stribeck_block(P, M, np.zeros(50), qT, lam, np.zeros((2, 50)), 0, 50, np.empty((4, 50)))
+        st = lk._stribeck_block(P, M, np.zeros(50), qT, lam, np.zeros((6, 50)), 0, 50)
         assert st == lk.STATUS_NODE_INPUT
 
 

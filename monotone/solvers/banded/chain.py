@@ -87,6 +87,11 @@ def chain_tube(y, delta, Y, lo, hi):
 
 
 @nb.njit(**_OPTS)
+def ee_next_ok(ej):
+    return ej < 0.0
+
+
+@nb.njit(**_OPTS)
 def _eval(W, X, k0, k1, sl, sr, w):
     """The piecewise-linear function with breakpoints (W, X)[k0:k1] and end slopes sl, sr at w."""
     if w <= W[k0]:
@@ -106,13 +111,25 @@ def _eval(W, X, k0, k1, sl, sr, w):
     return X[lo] + (X[hi] - X[lo]) * ((w - W[lo]) / dw)
 
 
-def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store):
+def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store,
+                center=None, kcap: int = 0, stats: dict | None = None, work: dict | None = None):
     """y solving H y + C F(S y) ∋ b (module docstring) on the boxes [lo, hi].  Node j uses the
     law table node_tab[j]: kinks tab_u[tab_off[t]:tab_off[t+1]] with values tab_flo/tab_fhi and
     slopes tab_q[tab_off[t] + t : tab_off[t+1] + t + 1].  Returns (status, largest K_j):
     status 0 = y is certified (inside every box), 1 = y left a box (not certified), 2 = bad input
     (e_j > 0 or a non-positive slope of some M_j), 3 = the stored maps would exceed ``max_store``
     breakpoints (memory bound; the caller falls back to an iterative method).
+
+    ``center`` (a vector of y) and ``kcap`` > 0: the *adaptive tube*.  Where a map X_j has more
+    than ``kcap`` breakpoints inside its interval, only the ``kcap`` nearest (by position) to the
+    centre's w = −e_j center_{j+1} are kept and the interval shrinks to the dropped breakpoints next
+    to them (X_j stays exact there): the box [lo, hi] becomes a tube of at most ``kcap`` kinks per
+    map (the caller's lo, hi are not changed: the pass works on copies), status 0 certifies the
+    result against the shrunk tube, so against the exact solution as before (module docstring).
+    ``stats`` (a dict): gets ``"exits"``, the number of entries whose result lies outside their
+    (shrunk) tube -- where the inclusion is violated (status 1 iff > 0).  ``work`` (a dict kept
+    by the caller): the store is taken from it and left in it for the next call (a store of
+    (kcap + 2) n fresh pages costs ~1 ms of page faults at 5e4 entries).
 
     One pass per node: the breakpoints of h (the images of X_{j−1}'s, read from the store) are
     computed as they are merged with the law's kinks, the merge stops at the first point beyond the
@@ -124,10 +141,23 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
     nk = int(np.max(np.diff(tab_off))) if tab_off.size > 1 else 0
     cap_n = 256 + 2 * nk
     cap_s = int(min(16 * n + 64, max_store))
+    cen = np.zeros(1) if center is None else center
+    if kcap > 0:
+        cap_s = int(min((kcap + 2) * n + 64, max_store))
+    lo0, hi0 = lo, hi
     while True:
-        NW, NX, SW, SX = np.empty(cap_n), np.empty(cap_n), np.empty(cap_s), np.empty(cap_s)
+        if kcap > 0:
+            lo, hi = lo0.copy(), hi0.copy()
+        NW, NX = np.empty(cap_n), np.empty(cap_n)
+        kept = work.get("store") if work is not None else None
+        if kept is not None and kept[0].size >= cap_s:
+            SW, SX = kept
+        else:
+            SW, SX = np.empty(cap_s), np.empty(cap_s)
+            if work is not None:
+                work["store"] = (SW, SX)
         status, kmax = _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y,
-                                   max_store, NW, NX, SW, SX)
+                                   max_store, NW, NX, SW, SX, cen, kcap if center is not None else 0)
         if status == 4:
             cap_n *= 4
         elif status == 5:
@@ -135,13 +165,15 @@ def chain_solve(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
                 return 3, kmax
             cap_s = int(min(4 * cap_s, max_store))
         else:
+            if stats is not None:
+                stats["exits"] = int(np.count_nonzero((y < lo) | (y > hi))) if status in (0, 1) else -1
             return int(status), int(kmax)
 
 
 @nb.njit(nb.types.Tuple((nb.int64, nb.int64))(_v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _v, _v, nb.int64,
-                                              _v, _v, _v, _v), **_OPTS)
+                                              _v, _v, _v, _v, _v, nb.int64), **_OPTS)
 def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, lo, hi, y, max_store, NW, NX, SW,
-                SX):
+                SX, cen, kcap):
     """The pass of :func:`chain_solve` in the work arrays NW, NX (one node's merged graph) and SW, SX
     (the stored maps); status 4 / 5: NW / SW too small (the caller reruns), else as chain_solve."""
     n = d.size
@@ -275,6 +307,29 @@ def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         r1 = r0 + 1                        # the first point at or right of whi
         while r1 < cnt and NW[r1] < whi:
             r1 += 1
+        if kcap > 0 and r1 - r0 - 1 > kcap and ee_next_ok(e[j]):
+            # the adaptive tube: only the kcap points nearest to the centre's w are kept, and the
+            # interval on which X_j is exact shrinks to the dropped points next to them (lo, hi
+            # of entry j + 1 with it: the backward substitution certifies against the shrunk tube)
+            wc = -e[j] * cen[j + 1]
+            ic = r0 + 1
+            while ic < r1 and NW[ic] < wc:
+                ic += 1
+            a = ic - kcap // 2
+            if a < r0 + 1:
+                a = r0 + 1
+            bb = a + kcap
+            if bb > r1:
+                bb = r1
+                a = bb - kcap
+            if a - 1 > r0:
+                r0 = a - 1
+                wlo = NW[r0]
+                lo[j + 1] = wlo * rin[j]
+            if bb < r1:
+                r1 = bb
+                whi = NW[r1]
+                hi[j + 1] = whi * rin[j]
         if r0 < 0:
             pL = 1.0 / mL
         elif r0 + 1 >= cnt:
@@ -325,3 +380,90 @@ def _chain_pass(d, e, b, c, s, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q
         if not (lo[j] <= yj <= hi[j]):
             status = 1
     return status, kmax
+
+
+def chain_windows(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops,
+                  kcap: int) -> int:
+    """Each window y[starts[k]:stops[k]] re-solved in place by the chain method with the entries
+    outside it held fixed (their coupling moved to the window's right-hand side), all windows in
+    one compiled call (:func:`_windows_pass`): first on the adaptive tube of ``kcap`` breakpoints
+    around the window's current values within its comparison box, where that is not certified
+    on the box itself (always certified up to rounding).  Returns the number of windows left
+    unchanged (not certified).  The windows must not overlap and must be at least one entry
+    apart (each one's fixed neighbours are entries no other window changes)."""
+    starts = np.ascontiguousarray(starts, dtype=np.int64)
+    stops = np.ascontiguousarray(stops, dtype=np.int64)
+    if starts.size == 0:
+        return 0
+    mmax = int(np.max(stops - starts))
+    nk = int(np.max(np.diff(tab_off))) if tab_off.size > 1 else 1
+    return int(_windows_pass(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops,
+                             int(kcap), mmax, nk))
+
+
+@nb.njit(nb.int64(_v, _v, _v, _v, _v, _v, _i, _i, _v, _v, _v, _v, _v, _i, _i, nb.int64, nb.int64, nb.int64), **_OPTS)
+def _windows_pass(d, e, b, c, s, f0, node_tab, tab_off, tab_u, tab_flo, tab_fhi, tab_q, y, starts, stops, kcap,
+                  mmax, nk):
+    """The windows of :func:`chain_windows`; work arrays sized for the longest window: the tube's
+    store (kcap + 2) per entry, the box's (all kinks of the window: nk m + 1 per entry, allocated
+    on the first window that needs it)."""
+    n = d.size
+    bw = np.empty(mmax)
+    yw = np.empty(mmax)
+    cen = np.empty(mmax)
+    Y = np.empty(mmax)
+    lo = np.empty(mmax)
+    hi = np.empty(mmax)
+    piv = np.empty(mmax)
+    mul = np.empty(mmax)
+    r = np.empty(mmax)
+    cap_n = 2 * nk * mmax + 2 * nk + 8
+    NW = np.empty(cap_n)
+    NX = np.empty(cap_n)
+    cap_t = (kcap + 2) * mmax + 64
+    SWt = np.empty(cap_t)
+    SXt = np.empty(cap_t)
+    cap_b = (nk * mmax + 1) * mmax + 64
+    SWb = np.empty(0)
+    SXb = np.empty(0)
+    fails = 0
+    for w in range(starts.size):
+        a = starts[w]
+        z = stops[w]
+        m = z - a
+        for i in range(m):
+            bw[i] = b[a + i]
+            cen[i] = y[a + i]
+        if a > 0:
+            bw[0] -= e[a - 1] * y[a - 1]
+        if z < n:
+            bw[m - 1] -= e[z - 1] * y[z]
+        dd = d[a:z]
+        ee = e[a:z - 1]
+        ldl_factor(dd, ee, piv[:m], mul[:m])
+        for i in range(m):
+            r[i] = abs(bw[i] - c[a + i] * f0[a + i])
+        ldl_solve(piv[:m], mul[:m], r[:m], Y[:m])
+        for i in range(m):
+            Y[i] = Y[i] * (1.0 + 1e-9) + 1e-300
+            lo[i] = -Y[i]
+            hi[i] = Y[i]
+        status = 1
+        if kcap > 0:
+            status, _k = _chain_pass(dd, ee, bw[:m], c[a:z], s[a:z], node_tab[a:z], tab_off, tab_u, tab_flo, tab_fhi,
+                                     tab_q, lo[:m], hi[:m], yw[:m], cap_t, NW, NX, SWt, SXt, cen[:m], kcap)
+        if status != 0:
+            if SWb.size == 0:
+                SWb = np.empty(cap_b)
+                SXb = np.empty(cap_b)
+            for i in range(m):
+                lo[i] = -Y[i]
+                hi[i] = Y[i]
+            status, _k = _chain_pass(dd, ee, bw[:m], c[a:z], s[a:z], node_tab[a:z], tab_off, tab_u, tab_flo, tab_fhi,
+                                     tab_q, lo[:m], hi[:m], yw[:m], cap_b, NW, NX, SWb, SXb, cen[:m], 0)
+        if status == 0:
+            for i in range(m):
+                y[a + i] = yw[i]
+        else:
+            fails += 1
+    return fails

@@ -13,7 +13,7 @@ import numpy as np
 from monotone.errors import ConvergenceError
 from monotone.laws.scalar import ScalarLaw
 
-__all__ = ["law_hooks", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
+__all__ = ["law_hooks", "group_gamma", "gamma_positive", "window_pass", "chain_special", "chain_window", "restrict", "as_slice",
            "CHAIN_STORE", "CHAIN_TUBE", "CHAIN_FIRST_STORE", "CHAIN_FIRST_MU",
            "SPECIAL_SWEEPS"]
 
@@ -40,6 +40,30 @@ to find their pieces (issue 25's random two-block problem: μ 0.016-0.13, 10-16 
 chain pass instead); with small μ one Newton iteration from the law-free start does (the bench's
 drill-like resolvent at λ = 0.5/N: μ 2e-6, 1 iteration, 4.8 ms against 9.5 ms with the chain
 first)."""
+CHAIN_FIRST_KCAP = 12
+"""A cold start's first pass runs the chain method on the adaptive tube
+(:func:`monotone.solvers.banded.chain.chain_solve` with ``kcap``): within the comparison box, each
+map keeps only this many breakpoints around the centre (0, where the comparison box is centred),
+so the pass costs O(n kcap) whatever the box; its result is taken even where not certified (if it
+left its tube in few entries, :data:`CHAIN_FIRST_EXITS`), and the windows of the next pass
+(``window_pass(fix=True)``) correct it.  Issue 25's random two-block problem at λ = 5 and 50 keeps
+34 and 130 breakpoints per map in the box (15 and 58 ms at 5e4 entries); with kcap 16 the tube
+certifies in one pass (13-16 ms), with 12 about half the time, with 8 never, but then only 33-69
+rows are violated, in clusters that one round of windows of ±32 corrects (8-9 ms and ~1 ms; with
+4: 6 ms, 1200 rows in ~260 windows).  Measured in one process on the loaded machine, banded solves
+per solve for kcap 8 / 12 / 16: λ = 2 12.2-13.5 / 10.4-10.8 / 11.2-11.4, λ = 50 12.6-12.9 /
+12.8-12.9 / 14.8-14.9, weights in [0.1, 10] at λ = 0.5 10.3-11.2 / 9.2-10.2 / 9.3-9.4 (λ = 5:
+11.9-12.5 / 13.1-16.4 / 14.6-18.9, within the noise)."""
+CHAIN_FIRST_PASSES = 1
+"""Passes on the adaptive tube (a further one centred on the previous one's result)."""
+CHAIN_FIRST_EXITS = 1 / 64
+"""The uncertified result of that pass is taken only where it left its tube in at most this
+fraction of the entries (issue 25's random problem at λ = 5, 50: 0.1 %; a weakly dominant chain,
+whose errors reach far past the windows, more): else the box as before."""
+CHAIN_FIX_WINDOW = 32
+"""Half-width of the windows of the passes after an adaptive first pass (``window_pass(fix=True)``)."""
+CHAIN_FIX_KCAP = 16
+"""Breakpoints per map of those windows' adaptive tubes (around the iterate; the box where missed)."""
 SPECIAL_SWEEPS = 30
 """Most block Gauss–Seidel sweeps of a local pass with special entries (:func:`chain_special`)."""
 
@@ -56,10 +80,12 @@ def law_hooks(law: ScalarLaw):
     (Coulomb, Zero, the smooth laws, Stribeck: 0 on the sticking set), else a forward difference of the
     resolvent (exact to rounding on the pieces of a piecewise-linear law), >= 0 (> 1 possible for a
     non-monotone law: the γ-shifted slope J'/(1 + μγ) is in [0, 1]);
-    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws);
+    ``gamma`` = the monotonicity defect (F + γI monotone; 0 for monotone laws): a number, or for a
+    law with array parameters whose entries' defects differ (:meth:`ScalarLaw.defects`) an array
+    of them (the γ-shift is then entrywise);
     ``exact`` = the resolvent is a closed form.
     The only place where this module asks a law for anything (the laws' public interface)."""
-    gamma = float(law.gamma) if not law.monotone else 0.0
+    gamma = group_gamma(law.defects() if not law.monotone else 0.0)
 
     def resolvent(z, mu):
         return law.resolvent_batch(z, mu)
@@ -79,7 +105,23 @@ def law_hooks(law: ScalarLaw):
     return resolvent, slope, gamma, bool(getattr(law, "exact_resolvent", False))
 
 
-def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False):
+def group_gamma(g):
+    """A group's γ (:func:`law_hooks`): a number where its entries share it, else the array of them."""
+    if np.ndim(g) == 0:
+        return float(g)
+    g = np.asarray(g, dtype=float)
+    if g.size == 0:
+        return 0.0
+    return float(g.flat[0]) if np.all(g == g.flat[0]) else g
+
+
+def gamma_positive(g) -> bool:
+    """Whether a group's γ (a number or an array) is > 0 anywhere (its entries need the γ-shift)."""
+    return bool(g > 0) if not isinstance(g, np.ndarray) else bool(np.any(g > 0))
+
+
+def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, first: bool = False,
+                fix: bool = False):
     """One round of local passes: the entries whose row residual |(s e)_j|/H_jj exceeds
     ``thr_rows``, grouped in clusters (gaps > 2·window), each solved on the window of its
     cluster ± ``window`` entries with the outside held fixed (the restricted problem is again
@@ -89,9 +131,21 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     and the exact chain method any part) or a window solve fails.  ``first``: a cold start's pass
     before any Newton iteration -- the chain method only, with at most :data:`CHAIN_FIRST_STORE`
     breakpoints per entry (where the chain's maps grow longer, e.g. a weakly dominant H, Newton
-    first is cheaper), else None."""
+    first is cheaper), else None; on a chain without special entries that pass is the adaptive
+    tube (:data:`CHAIN_FIRST_KCAP`), its result returned even where not certified (the caller's
+    record test and certificate judge it).  ``fix``: a pass after such a first pass -- windows of
+    :data:`CHAIN_FIX_WINDOW` entries either side of the clusters, all solved in one compiled call
+    (:func:`monotone.solvers.banded.chain.chain_windows`, adaptive tubes around the iterate): the
+    first pass leaves the inclusion violated only in the rows where its result left the tube, and
+    the error it leaves is local (issue 25's random problem at λ = 5 and 50: 33-69 such rows, all
+    corrected by one round of windows of ±32)."""
     n = inc.n
+    if e is None:                         # (a cold start's first pass: the whole chain, no tube)
+        return _whole_chain_first(inc, u, b)
+    fix = fix and inc._chain is not None and inc._spec_idx.size == 0 and len(inc._bands_y) == 2
     w = inc.window if inc.window is not None else n     # (no local passes: the cold start's pass covers all)
+    if fix:
+        w = CHAIN_FIX_WINDOW
     limit = n if (wide and inc._chain is not None) else n // 4
     if inc._k is not None:
         if inc._idx is None:
@@ -112,6 +166,15 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     u2 = inc._new()
     u2[:] = u
     s, bands = inc.s, inc._bands_y
+    if fix:
+        node, off, tu, tlo, thi, tq, f0 = inc._chain
+        y = np.divide(u, s)
+        starts = np.array([lo for lo, _ in wins], dtype=np.int64)
+        stops = np.array([hi for _, hi in wins], dtype=np.int64)
+        inc._chain_mod.chain_windows(bands[0], bands[1], np.ascontiguousarray(b, dtype=float), inc._chain_c, s, f0,
+                                     node, off, tu, tlo, thi, tq, y, starts, stops, CHAIN_FIX_KCAP)
+        np.multiply(s, y, out=u2)
+        return u2, len(wins), len(wins)
     iters = 0
     for lo, hi in wins:
         bw = b[lo:hi].copy()
@@ -127,7 +190,8 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
         if inc._chain is not None:
             rmax = float(np.max(np.abs(s[lo:hi] * e[lo:hi]) * inc._hdinv[lo:hi]))
             yc = chain_special(inc, lo, hi, bw, yw, CHAIN_TUBE * rmax,
-                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE)
+                               CHAIN_FIRST_STORE * (hi - lo) + 64 if first else CHAIN_STORE, first=first,
+                               accept=first)
             if yc is not None:
                 u2[lo:hi] = s[lo:hi] * yc
                 iters += 1
@@ -144,7 +208,23 @@ def window_pass(inc, u, b, e, thr_rows: float, cap: int, wide: bool = False, fir
     return u2, iters, len(wins)
 
 
-def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE):
+def _whole_chain_first(inc, u, b):
+    """:func:`window_pass` with ``first`` over the whole chain, the start ``u`` not looked at
+    (no residual: the adaptive tube about 0, else the box within :data:`CHAIN_FIRST_STORE`)."""
+    if inc._chain is None:
+        return None
+    n = inc.n
+    yc = chain_special(inc, 0, n, np.array(b, dtype=float), u / inc.s, 0.0, CHAIN_FIRST_STORE * n + 64, first=True,
+                       accept=True)
+    if yc is None:
+        return None
+    u2 = inc._new()
+    np.multiply(inc.s, yc, out=u2)
+    return u2, 1, 1
+
+
+def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
+                  first: bool = False, accept: bool = False):
     """The restricted problem on lo..hi−1 by the chain method (:meth:`_chain_window`); with
     special entries in the window (module docstring, "Special entries") by block Gauss–Seidel:
     the tabled segments between them by the chain method with the special entries held fixed,
@@ -154,7 +234,7 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
     sp = inc._spec_idx
     a, b = np.searchsorted(sp, lo), np.searchsorted(sp, hi)
     if a == b:
-        return chain_window(inc, lo, hi, bw, yw, delta, store)
+        return chain_window(inc, lo, hi, bw, yw, delta, store, first, accept)
     loc = sp[a:b] - lo                                  # the special entries of the window
     m = hi - lo
     cuts = np.concatenate([[-1], loc, [m]])
@@ -170,11 +250,11 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
                 rhs[0] -= e[sa - 1] * y[sa - 1]
             if sb < m:
                 rhs[-1] -= e[sb - 1] * y[sb]
-            ys = chain_window(inc, lo + sa, lo + sb, rhs, y[sa:sb], delta, store)
+            ys = chain_window(inc, lo + sa, lo + sb, rhs, y[sa:sb], delta, store, first)
             if ys is None:
                 return None
             y[sa:sb] = ys
-        change = 0.0
+        change, size = 0.0, 0.0
         for j in loc:
             t = bw[j]
             if j > 0:
@@ -184,13 +264,14 @@ def chain_special(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: 
             # d_j y + c_j F(s_j y) ∋ t  ⇔  u = s_j y = J_{μF}(s_j t/d_j), μ = c_j s_j/d_j (μγ < 1: H̃_jj > 0)
             mu = c[j] * s[j] / d[j]
             yj = inc._scalar_res(lo + j)(s[j] * t / d[j], mu) / s[j]
-            change = max(change, abs(yj - y[j]) / (1.0 + abs(yj)))
+            change, size = max(change, abs(yj - y[j])), max(size, abs(yj))
             y[j] = yj
-        if change <= 4 * _EPS:
+        if change <= 4 * _EPS * size:                  # relative to the entries' size: units-free
             break
     return y
 
-def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE):
+def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: float, store: int = CHAIN_STORE,
+                 first: bool = False, accept: bool = False):
     """The restricted problem on lo..hi−1 (right-hand side bw) solved exactly by
     :func:`monotone.solvers.banded.chain.chain_solve`: first on the tube yw ± delta within the comparison box
     (short maps), then, if that result is not certified, on the box itself (always certified
@@ -204,6 +285,19 @@ def chain_window(inc, lo: int, hi: int, bw: np.ndarray, yw: np.ndarray, delta: f
     Y = cm.chain_box(d, e, bw, c, f0[lo:hi], inc._chain_factor() if full else None)
     y = np.empty(hi - lo)
     args = (d, e, bw, c, inc.s[lo:hi], node[lo:hi], off, tu, tlo, thi, tq)
+    if first:
+        cen = np.zeros(hi - lo)
+        stats: dict = {}
+        for k in range(CHAIN_FIRST_PASSES):
+            status, _ = cm.chain_solve(*args, -Y, Y, y, (CHAIN_FIRST_KCAP + 2) * (hi - lo) + 64, center=cen,
+                                       kcap=CHAIN_FIRST_KCAP, stats=stats,
+                                       work=inc.__dict__.setdefault("_chain_work", {}) if full else None)
+            if status == 0 or (status == 1 and accept and k + 1 == CHAIN_FIRST_PASSES
+                               and stats["exits"] <= CHAIN_FIRST_EXITS * (hi - lo)):
+                return y          # (accept: uncertified, a candidate for the caller's record test)
+            if status != 1:
+                break
+            cen = y.copy()
     if delta > 0:
         tlo_, thi_ = np.empty(hi - lo), np.empty(hi - lo)
         cm.chain_tube(np.ascontiguousarray(yw), delta, Y, tlo_, thi_)
@@ -252,7 +346,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
                 if law.size is not None and (a, b) != (sel.start, sel.stop):   # a law with array parameters:
                     law = law.take(slice(a - sel.start, b - sel.start))       # those of the entries kept
                     res, slope = law_hooks(law)[:2]
-                sub.groups.append((slice(a - lo, b - lo), res, slope, mu, g))
+                gs = g if not isinstance(g, np.ndarray) else group_gamma(g[a - sel.start:b - sel.start])
+                sub.groups.append((slice(a - lo, b - lo), res, slope, mu, gs))
                 sub._group_laws.append(law)
         else:
             keep = (sel >= lo) & (sel < hi)
@@ -261,7 +356,8 @@ def restrict(inc, lo: int, hi: int, max_iter: int) -> "monotone.solvers.banded.B
                 if law.size is not None and not keep.all():
                     law = law.take(keep)
                     res, slope = law_hooks(law)[:2]
-                sub.groups.append((as_slice(idx), res, slope, mu, g))
+                gs = g if not isinstance(g, np.ndarray) else group_gamma(g[keep])
+                sub.groups.append((as_slice(idx), res, slope, mu, gs))
                 sub._group_laws.append(law)
     return sub
 
