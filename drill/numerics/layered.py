@@ -245,7 +245,7 @@ def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.nda
     first (``nc``), then Stribeck up to ``nsb``, LinearDrop up to ``nld``, the rising ramps after it), ``q``
     (parameters and the constants of :func:`~drill.numerics.layered_kernels.stribeck_constants` /
     :func:`~drill.numerics.layered_kernels.linear_drop_constants`; ``qT`` column-major), ``lam``, ``wd``,
-    ``warm``, ``dbuf``, ``runs`` (:func:`~drill.numerics.layered_kernels.pass_runs` over the packet index
+    ``warm`` (the nodes' last Newton point and the sweeps' scratch, :func:`~drill.numerics.layered_kernels._stribeck_block`), ``dbuf``, ``runs`` (:func:`~drill.numerics.layered_kernels.pass_runs` over the packet index
     ``packet[idx]`` of each entry).  Identity laws (no level, no viscous part) are left out (exactly: d = 0)."""
     from drill.numerics import layered_kernels as lk
 
@@ -282,7 +282,7 @@ def _law_table(fd: list, lam_all: np.ndarray, wd_all: np.ndarray, packet: np.nda
         q[ld] = ql
     return {"idx": idx.astype(np.int64), "nc": int(np.sum(kind == lk.COULOMB)),
             "nsb": int(np.sum(kind <= lk.STRIBECK)), "nld": int(np.sum(kind <= lk.LINEAR_DROP)), "q": q, "lam": lam,
-            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((idx.size, 2)),
+            "wd": np.ascontiguousarray(wd_all[idx], float), "warm": np.zeros((6, idx.size)),
             "qT": np.ascontiguousarray(q.T), "dbuf": np.zeros(idx.size),
             "runs": lk.pass_runs(np.asarray(packet, np.int64)[idx], kind)}
 
