@@ -33,6 +33,9 @@ import math
 import numba as nb
 import numpy as np
 
+# (J_λ x, ok) of Stribeck: the toolkit's one compiled Stribeck root
+from drill.model.friction_kernels import stribeck_root as _stribeck
+
 __all__ = ["run", "prepare", "resolvent", "NONE", "COULOMB", "STRIBECK", "LINEAR_DROP", "STATUS_OK", "STATUS_NONFINITE",
            "STATUS_NO_ROOT", "STATUS_BIT_INPUT", "STATUS_NODE_INPUT"]
 
@@ -41,36 +44,6 @@ STATUS_OK, STATUS_NONFINITE, STATUS_NO_ROOT, STATUS_BIT_INPUT, STATUS_NODE_INPUT
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 
 
-@nb.njit(**_OPTS)
-def _stribeck(x, lam, mu_s, mu_k, vs, visc):
-    """(J_λ x, ok) of Stribeck: the rule of monotone.roots.scalar_root with the law's tolerances."""
-    a = abs(x)
-    if not a > lam * mu_s:
-        return 0.0, a == a
-    sc = 1.0 + a
-    tol, width = 1e-14 * sc, 4e-16 * sc
-    lo, hi = 0.0, a
-    w = 0.5 * (lo + hi)
-    g_prev = math.inf
-    for _ in range(200):
-        e = math.exp(-w / vs)
-        g = w + lam * (mu_s + (mu_k - mu_s) * (1.0 - e) + visc * w) - a
-        if abs(g) <= tol:
-            return math.copysign(w, x), True
-        dg = 1.0 + lam * ((mu_k - mu_s) / vs * e + visc)
-        if g > 0:
-            hi = w
-        else:
-            lo = w
-        wn = w - g / dg if dg != 0 else lo - 1.0
-        slow = abs(g) > 0.5 * g_prev
-        g_prev = abs(g)
-        if slow or not lo < wn < hi:
-            wn = 0.5 * (lo + hi)
-        if hi - lo <= width:
-            return math.copysign(wn, x), True
-        w = wn
-    return math.copysign(w, x), False
 
 
 @nb.njit(inline="always", **_OPTS)
