@@ -53,11 +53,13 @@ def stribeck_root(x, lam, mu_s, mu_k, vs, visc):
 
 @nb.njit(cache=True, nogil=True)
 def _stribeck_array(x, lam, mu_s, mu_k, vs, visc, out) -> int:
-    """out_i = J_{λ_i F_i}(x_i) for the Stribeck laws with the parameters' i-th values (arrays of one
-    length, stride 0 for a number); returns the first entry that did not converge (or had a NaN
-    argument), −1 if none."""
+    """out_i = J_{λ_i F_i}(x_i) for the Stribeck laws with the parameters' i-th values (1-D arrays of
+    the length of x, or of length 1 for a number); returns the first entry that did not converge (or
+    had a NaN argument), −1 if none."""
+    a, b, c, d, e = lam.size > 1, mu_s.size > 1, mu_k.size > 1, vs.size > 1, visc.size > 1
     for i in range(x.size):
-        y, ok = stribeck_root(x[i], lam[i], mu_s[i], mu_k[i], vs[i], visc[i])
+        y, ok = stribeck_root(x[i], lam[i if a else 0], mu_s[i if b else 0], mu_k[i if c else 0],
+                              vs[i if d else 0], visc[i if e else 0])
         out[i] = y
         if not ok:
             return i
@@ -66,12 +68,16 @@ def _stribeck_array(x, lam, mu_s, mu_k, vs, visc, out) -> int:
 
 def stribeck_resolvent(x: np.ndarray, lam, mu_s, mu_k, v_s, viscous) -> tuple[np.ndarray, int]:
     """(J_λ x elementwise, the first failed entry or −1): ``x`` an array, ``lam`` and the parameters
-    numbers or arrays broadcasting with it."""
+    numbers or arrays of x's shape (a law with array parameters: 1-D, aligned with x)."""
     shape = x.shape
     n = x.size
     xs = np.ascontiguousarray(x, dtype=float).reshape(n)
-    args = [np.broadcast_to(np.asarray(q, dtype=float), shape).reshape(n) if np.ndim(q) else
-            np.broadcast_to(np.float64(q), (n,)) for q in (lam, mu_s, mu_k, v_s, viscous)]
+    args = []
+    for q in (lam, mu_s, mu_k, v_s, viscous):
+        q = np.asarray(q, dtype=float)
+        if q.size not in (1, n):
+            q = np.broadcast_to(q, shape)
+        args.append(np.ascontiguousarray(q).reshape(q.size))
     out = np.empty(n)
     bad = _stribeck_array(xs, *args, out)
     return out.reshape(shape), int(bad)
