@@ -633,6 +633,13 @@ class FunnelLaw(ControlLaw):
     :meth:`~drill.numerics.plant.Plant.top_response`, and the controller's own past inputs), the
     measured-mode funnel check on the true w in :meth:`monitor`."""
 
+    #: its per-step state: I, e, w, ψ, y_ref, ŷ, R and the three delayed grids' values (10 floats as
+    #: numpy, 80 B), and the planned lookups (:meth:`_Delayed.plan`, Python lists for the step loop's
+    #: speed: per delay s, j, f as float/int objects, 32 B each, and a bool, 8 B; p̂ and ψ, 32 B each):
+    #: 80 + 3·104 + 64 = 456 B; 5.8 MB traced at 10 000 steps, 1000 layered cells (of which
+    #: 2 MB the cells' BYTES_PER_CELL and 2 MB the plant's record)
+    bytes_per_step = 480.0
+
     def __init__(self, model, bound: BoundFunnel):
         self.model, self.bound = model, bound
         self.kappa = bound.kappa

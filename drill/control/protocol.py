@@ -41,6 +41,9 @@ class ControlLaw:
     #: the top impedance κ >= 0 the plant applies implicitly (u_k = κ z_k + v_k)
     kappa: float = 0.0
     needs_bit_speed: bool = False
+    #: bytes the law keeps per time step beyond the plant's record (the run's budget adds them,
+    #: :func:`drill.budget.check_run` through the pipeline's plan)
+    bytes_per_step: float = 0.0
 
     def time_grid(self, T: float, dt: float) -> TimeGrid:
         """The closed loop's time grid t_k = k h, h = T/ceil(T/dt)."""
