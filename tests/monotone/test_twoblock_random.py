@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import monotone as mt
 from monotone.checks import check_firmly_nonexpansive
@@ -168,11 +168,12 @@ def test_large_step_resolvent_is_firmly_nonexpansive(lam):
        kinds=st.lists(st.integers(0, len(POOL) - 1), min_size=1, max_size=4, unique=True))
 def test_compiled_error_bound_is_never_below_the_laws_bound(seed, n, lam, noise, kinds):
     """The error bound's compiled pass (the laws' intervals read from the chain tables,
-    certificate._bound_pass) is never below the same bound with the laws' own intervals (the
+    kernels.bound_pass) is never below the same bound with the laws' own intervals (the
     numpy path), and above it only by its extra rounding term; both bound the true error."""
     from monotone.solvers.banded import certificate
 
     X, D, B, laws, rng = random_problem(seed, n, 0.5, 2.0, kinds)
+    assume(not all(isinstance(l, Zero) for l in laws))   # all Zero: linear, refused by BandedResolvent
     br = BandedResolvent(D, B, lam)
     inc, el = br.inc, br.elimination
     x = 2.0 * rng.standard_normal(X.dim)

@@ -25,8 +25,8 @@ So the bound here is evaluated so that rounding cannot make it too small:
 * the norm ‖·‖_{D⁻¹} is enlarged by its own relative rounding (n + 4) u.
 
 For a tridiagonal H whose laws all have piecewise-linear tables (the chain method's), the residual
-is one compiled pass (:func:`_bound_pass`: 0.8 ms less of issue 25's random two-block solve at 5e4
-entries than the numpy passes), the intervals read from the tables, each entry enlarged as well by
+is one compiled pass (:func:`monotone.solvers.banded.kernels.bound_pass`, imported on first use:
+0.8 ms less of issue 25's random two-block solve at 5e4 entries than the numpy passes), the intervals read from the tables, each entry enlarged as well by
 the rounding of the table's piece evaluation, g λ w_i (|f_k| + |q| (|v_i| + |u_k|)).
 
 Where some margin is not positive, the norm is ‖·‖_{H̃⁻¹} by one solve with the factorised H̃
@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from .local import as_slice
@@ -103,8 +102,8 @@ def error_bound(inc, b: np.ndarray, y: np.ndarray, f: np.ndarray, u: np.ndarray 
 
 
 def _tridiagonal_bound(inc, chain, b, y, f, u) -> float:
-    """:func:`error_bound` in one compiled pass (:func:`_bound_pass`) for a tridiagonal H whose laws
-    all have piecewise-linear tables (the chain method's, ``inc._chain``, without special entries:
+    """:func:`error_bound` in one compiled pass (:func:`~monotone.solvers.banded.kernels.bound_pass`)
+    for a tridiagonal H whose laws all have piecewise-linear tables (the chain method's, ``inc._chain``, without special entries:
     the intervals F_j(v) read from them)."""
     node, off, tu, tlo, thi, tq, _ = chain
     ulp = 0.0
@@ -122,10 +121,11 @@ def _tridiagonal_bound(inc, chain, b, y, f, u) -> float:
         lamw = inc._lamw = inc.lam * inc.w
     dinv = inc._cert_dinv
     rr = np.empty(y.size)
-    total = _bound_pass(inc._bands_y[0], inc._bands_y[1], np.ascontiguousarray(y, dtype=float), v,
+    from .kernels import bound_pass                  # numba: imported when first needed, not by import monotone
+    total = bound_pass(inc._bands_y[0], inc._bands_y[1], np.ascontiguousarray(y, dtype=float), v,
                         np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(f, dtype=float), lamw,
                         node, off, tu, tlo, thi, tq, dinv if dinv is not None else np.empty(0),
-                        11 * _U / (1.0 - 11 * _U), rr)
+                       11 * _U / (1.0 - 11 * _U), rr)
     if not math.isfinite(total):
         return math.inf
     n = y.size
@@ -142,81 +142,3 @@ def _pad(e: np.ndarray) -> np.ndarray:
     out[:-1] += e
     out[1:] += e
     return out
-
-
-_vv = nb.float64[::1]
-
-
-@nb.njit(nb.float64(_vv, _vv, _vv, _vv, _vv, _vv, _vv, nb.int64[::1], nb.int64[::1], _vv, _vv, _vv, _vv, _vv,
-                    nb.float64, _vv), cache=True, nogil=True, boundscheck=False)
-def _bound_pass(d, e, y, v, b, f, lamw, node, off, tu, tlo, thi, tq, dinv, g, rr_out):
-    """Σ_j rr_j² / D_j of :func:`error_bound` (module docstring) for tridiagonal H = (d, e): the
-    selection f_j clipped into the interval F_j(v_j) of entry j's table (kinks u_k, values
-    [f_lo,k, f_hi,k] on them, slopes q between: F = f_hi,k + q (v − u_k) right of kink k, f_lo,0 +
-    q_0 (v − u_0) left of the first), the residual r = b − H y − λ w f̂ and each |r_j| enlarged
-    by g (|b_j| + (|H||y|)_j + λ w_j (|f̂_j| + |f_k| + |q| (|v_j| + |u_k|))) -- the last term the
-    rounding of the piece's evaluation, beside the law's own that g's k covers; +inf for a NaN.
-    The enlarged |r_j| go to ``rr_out``; the sum is over them where ``dinv`` (1/D_j) is given
-    (length n), else 0 (the caller takes the H̃⁻¹-norm)."""
-    n = d.size
-    total = 0.0
-    use_d = dinv.size == n
-    for j in range(n):
-        vj = v[j]
-        if vj != vj:
-            return np.inf
-        t = node[j]
-        a0 = off[t]
-        nk = off[t + 1] - a0
-        q0 = a0 + t
-        if nk == 1:                                # one kink (Coulomb, relays): selects, no branch
-            u0 = tu[a0]
-            fl = tlo[a0]
-            fr = thi[a0]
-            ql = tq[q0]
-            qr = tq[q0 + 1]
-            dv = vj - u0
-            left = fl + ql * dv
-            right = fr + qr * dv
-            lo = left if dv < 0.0 else (right if dv > 0.0 else fl)
-            hi = left if dv < 0.0 else (right if dv > 0.0 else fr)
-            extra = max(abs(fl), abs(fr)) + max(abs(ql), abs(qr)) * (abs(vj) + abs(u0))
-        else:
-            k = 0
-            while k < nk and tu[a0 + k] < vj:
-                k += 1
-            if k < nk and tu[a0 + k] == vj:            # on a kink: its interval
-                lo = tlo[a0 + k]
-                hi = thi[a0 + k]
-                extra = max(abs(lo), abs(hi))
-            elif k == 0:                               # left of the first kink
-                base = tlo[a0]
-                q = tq[q0]
-                lo = base + q * (vj - tu[a0])
-                hi = lo
-                extra = abs(base) + abs(q) * (abs(vj) + abs(tu[a0]))
-            else:                                      # right of kink k − 1
-                base = thi[a0 + k - 1]
-                q = tq[q0 + k]
-                lo = base + q * (vj - tu[a0 + k - 1])
-                hi = lo
-                extra = abs(base) + abs(q) * (abs(vj) + abs(tu[a0 + k - 1]))
-        fh = min(max(f[j], lo), hi)
-        lf = lamw[j] * fh
-        hy = d[j] * y[j]
-        a = abs(d[j]) * abs(y[j])
-        if j > 0:
-            hy += e[j - 1] * y[j - 1]
-            a += abs(e[j - 1]) * abs(y[j - 1])
-        if j < n - 1:
-            hy += e[j] * y[j + 1]
-            a += abs(e[j]) * abs(y[j + 1])
-        r = b[j] - lf - hy
-        a += abs(b[j]) + abs(lf) + abs(lamw[j]) * extra
-        rr = abs(r) + g * a
-        rr_out[j] = rr
-        if use_d:
-            total += rr * rr * dinv[j]
-        elif rr != rr or rr == np.inf:
-            return np.inf
-    return total

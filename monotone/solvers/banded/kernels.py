@@ -16,6 +16,8 @@ in :class:`monotone.solvers.banded.BandedInclusion`; these are its vector operat
                         :func:`pwl_slopes` the slopes dT/dz
 * :func:`ldl_factor`, :func:`ldl_solve`  the twisted LDLᵀ of H̃ (the law-free start, the
                         comparison box of :mod:`monotone.solvers.banded.chain`)
+* :func:`bound_pass`    the certificate's residual bound Σ rr²/D for laws given as tables
+                        (:mod:`monotone.solvers.banded.certificate`)
 * :func:`rhs_stats`     b/s and the scales of the stopping tests; :func:`rows_above` the rows a
                         local pass has to cover; :func:`equal` whether the slopes changed
 
@@ -29,7 +31,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["fb_point", "fb_line", "residual", "certificate", "apply_A", "direction", "ldl_factor", "ldl_solve",
-           "pwl_eval", "pwl_laws", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above", "equal"]
+           "pwl_eval", "pwl_laws", "pwl_line", "pwl_slopes", "rhs_stats", "rows_above", "equal", "bound_pass"]
 
 _OPTS = dict(cache=True, nogil=True, boundscheck=False)
 _FAST = dict(_OPTS, fastmath={"reassoc", "nsz", "contract"})
@@ -477,3 +479,83 @@ def rows_above(s, e, hdinv, thr, limit, idx):
             idx[c] = i
             c += 1
     return c
+
+
+
+
+_vv = nb.float64[::1]
+
+
+@nb.njit(nb.float64(_vv, _vv, _vv, _vv, _vv, _vv, _vv, nb.int64[::1], nb.int64[::1], _vv, _vv, _vv, _vv, _vv,
+                    nb.float64, _vv), **_OPTS)
+def bound_pass(d, e, y, v, b, f, lamw, node, off, tu, tlo, thi, tq, dinv, g, rr_out):
+    """Σ_j rr_j² / D_j of :func:`monotone.solvers.banded.certificate.error_bound` (its module docstring) for tridiagonal H = (d, e): the
+    selection f_j clipped into the interval F_j(v_j) of entry j's table (kinks u_k, values
+    [f_lo,k, f_hi,k] on them, slopes q between: F = f_hi,k + q (v − u_k) right of kink k, f_lo,0 +
+    q_0 (v − u_0) left of the first), the residual r = b − H y − λ w f̂ and each |r_j| enlarged
+    by g (|b_j| + (|H||y|)_j + λ w_j (|f̂_j| + |f_k| + |q| (|v_j| + |u_k|))) -- the last term the
+    rounding of the piece's evaluation, beside the law's own that g's k covers; +inf for a NaN.
+    The enlarged |r_j| go to ``rr_out``; the sum is over them where ``dinv`` (1/D_j) is given
+    (length n), else 0 (the caller takes the H̃⁻¹-norm)."""
+    n = d.size
+    total = 0.0
+    use_d = dinv.size == n
+    for j in range(n):
+        vj = v[j]
+        if vj != vj:
+            return np.inf
+        t = node[j]
+        a0 = off[t]
+        nk = off[t + 1] - a0
+        q0 = a0 + t
+        if nk == 1:                                # one kink (Coulomb, relays): selects, no branch
+            u0 = tu[a0]
+            fl = tlo[a0]
+            fr = thi[a0]
+            ql = tq[q0]
+            qr = tq[q0 + 1]
+            dv = vj - u0
+            left = fl + ql * dv
+            right = fr + qr * dv
+            lo = left if dv < 0.0 else (right if dv > 0.0 else fl)
+            hi = left if dv < 0.0 else (right if dv > 0.0 else fr)
+            extra = max(abs(fl), abs(fr)) + max(abs(ql), abs(qr)) * (abs(vj) + abs(u0))
+        else:
+            k = 0
+            while k < nk and tu[a0 + k] < vj:
+                k += 1
+            if k < nk and tu[a0 + k] == vj:            # on a kink: its interval
+                lo = tlo[a0 + k]
+                hi = thi[a0 + k]
+                extra = max(abs(lo), abs(hi))
+            elif k == 0:                               # left of the first kink
+                base = tlo[a0]
+                q = tq[q0]
+                lo = base + q * (vj - tu[a0])
+                hi = lo
+                extra = abs(base) + abs(q) * (abs(vj) + abs(tu[a0]))
+            else:                                      # right of kink k − 1
+                base = thi[a0 + k - 1]
+                q = tq[q0 + k]
+                lo = base + q * (vj - tu[a0 + k - 1])
+                hi = lo
+                extra = abs(base) + abs(q) * (abs(vj) + abs(tu[a0 + k - 1]))
+        fh = min(max(f[j], lo), hi)
+        lf = lamw[j] * fh
+        hy = d[j] * y[j]
+        a = abs(d[j]) * abs(y[j])
+        if j > 0:
+            hy += e[j - 1] * y[j - 1]
+            a += abs(e[j - 1]) * abs(y[j - 1])
+        if j < n - 1:
+            hy += e[j] * y[j + 1]
+            a += abs(e[j]) * abs(y[j + 1])
+        r = b[j] - lf - hy
+        a += abs(b[j]) + abs(lf) + abs(lamw[j]) * extra
+        rr = abs(r) + g * a
+        rr_out[j] = rr
+        if use_d:
+            total += rr * rr * dinv[j]
+        elif rr != rr or rr == np.inf:
+            return np.inf
+    return total

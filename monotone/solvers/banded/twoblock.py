@@ -221,7 +221,8 @@ class BandedResolvent:
         scale, zfac = np.concatenate(scale), np.concatenate(zfac)
         zero = np.array([isinstance(l, Zero) for l in laws])
         if zero.all():
-            raise ValueError("B has no Nemytskii factor")
+            raise ValueError("B: every law of its Nemytskii factors is Zero, so (D + B) is linear: "
+                             "resolve it with monotone.Linear (no law to eliminate)")
         M = sp.csr_matrix(D.matrix, dtype=float) if not sp.issparse(D.matrix) else D.matrix.tocsr()
         tried, err = [], None
         cands = [np.flatnonzero(zfac)]
