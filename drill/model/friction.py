@@ -480,9 +480,20 @@ class LinearDrop(ScalarLaw):
 
     def pieces_at(self, lam):
         """(λμ_s, λμ_k, 1/(ramp denominator), 1/(kinetic denominator)) of the resolvent for the step
-        ``lam`` (class docstring; the compiled layered loop uses the same expressions)."""
-        return (lam * self.mu_s, lam * self.mu_k,
-                1.0 / (1.0 - lam * self._ramp), 1.0 / (1.0 + lam * self.viscous))
+        ``lam`` (class docstring; the compiled layered loop uses the same expressions).  With array
+        parameters and a scalar ``lam`` the last result is kept (a solver calls the resolvent with the same step many
+        times, and with array parameters each call would recompute four arrays); callers must not
+        modify the returned arrays."""
+        keep = isinstance(self.mu_s, np.ndarray) and np.ndim(lam) == 0     # array parameters, one step
+        if keep:
+            kept = self.__dict__.get("_pieces")
+            if kept is not None and kept[0] == lam:
+                return kept[1]
+        out = (lam * self.mu_s, lam * self.mu_k,
+               1.0 / (1.0 - lam * self._ramp), 1.0 / (1.0 + lam * self.viscous))
+        if keep:
+            self._pieces = (float(lam), out)
+        return out
 
     def _bounds(self, v):
         v = np.asarray(v, float)

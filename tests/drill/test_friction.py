@@ -228,3 +228,23 @@ def test_stribeck_compiled_resolvent_is_the_numpy_path(seed, n, arr):
     assert np.all(r >= lo - tol) and np.all(r <= hi + tol)
     with pytest.raises(ValueError, match="not finite"):
         law._resolvent(np.full(n, np.nan), lam)
+
+
+def test_linear_drop_pieces_kept_per_step_are_the_recomputed_ones():
+    """LinearDrop.pieces_at keeps its last scalar step's pieces: the same arrays for the same λ,
+    recomputed (equal to a fresh law's) for another λ and for an array λ."""
+    import numpy as np
+    from drill.model.friction import LinearDrop
+
+    law = LinearDrop(np.array([0.6, 0.9, 1.2]), np.array([0.3, 0.5, 1.2]), 0.5, 0.01)
+    a = law.pieces_at(0.2)
+    assert law.pieces_at(0.2) is a
+    b = law.pieces_at(0.3)
+    fresh = LinearDrop(np.array([0.6, 0.9, 1.2]), np.array([0.3, 0.5, 1.2]), 0.5, 0.01).pieces_at(0.3)
+    for x, y in zip(b, fresh):
+        assert np.array_equal(x, y)
+    lam = np.array([0.1, 0.2, 0.3])
+    c = law.pieces_at(lam)
+    assert np.array_equal(c[0], lam * law.mu_s) and law.pieces_at(0.3) is b
+    x = np.linspace(-2, 2, 3)
+    assert np.array_equal(law.resolvent(x, 0.3), LinearDrop(law.mu_s, law.mu_k, 0.5, 0.01).resolvent(x, 0.3))
