@@ -591,16 +591,23 @@ class SmoothLaw(ScalarLaw):
                 return v + la * self.value(full)[idx] - xs[idx], 1.0 + la * self.derivative(full)[idx]
             return v + la * self.value(v) - xs[idx], 1.0 + la * self.derivative(v)
 
-        f0 = self.value(np.zeros(self.size)) if arr else self.value(np.zeros(1))
-        scale = np.abs(xs) + lam_f * np.abs(f0)          # relative to the data (|J x| <= it): units-free
+        scale = np.abs(xs) + lam_f * self._abs_value_at_zero()   # relative to the data (|J x| <= it): units-free
         v, _ = bracketed_roots(fun, lo, hi, 0.5 * (lo + hi), self.resolvent_tol * scale, 4e-16 * scale,
                                name=type(self).__name__)
         return v.reshape(x.shape)
 
+    def _abs_value_at_zero(self):
+        """|F(0)| (per entry for array parameters): the data's offset in the resolvents' units-free
+        tolerance, evaluated once per law (its parameters do not change)."""
+        f0 = self.__dict__.get("_abs_f0")
+        if f0 is None:
+            f0 = self._abs_f0 = np.abs(self.value(np.zeros(1 if self.size is None else self.size)))
+        return f0
+
     def scalar_resolver(self):
         val, der, br = self.scalar_value, self.scalar_derivative, self.scalar_bracket
         rtol, name = self.resolvent_tol, type(self).__name__
-        f0 = abs(float(val(0.0)))
+        f0 = float(self._abs_value_at_zero()[0])
 
         def resolver(x: float, lam: float, v0: float | None = None) -> float:
             lo, hi = br(x, lam)
