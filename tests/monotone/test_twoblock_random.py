@@ -45,6 +45,21 @@ def inclusion_distance(D, B, x, y, lam):
     return B.image(y).distance(v) / (1.0 + np.max(np.abs(x)) / lam + np.max(abs(D.matrix) @ np.abs(y)))
 
 
+def assert_independent_solves(X, D, B, laws, x, y, lam, max_iter: int) -> None:
+    """y = J_λ(D + B) x to the inclusion residual 1e-10, the solution of Newton without local passes
+    (``max_iter``) to 1e-9 and, for Coulomb laws at n <= 120, clarabel + polish to 1e-8 (relative
+    to 1 + ‖x‖)."""
+    assert inclusion_distance(D, B, x, y, lam) <= 1e-10
+    ref = BandedResolvent(D, B, lam, window=None, max_iter=max_iter).solve(x).value
+    nx = 1.0 + np.sqrt(X.inner(x, x))
+    d = y - ref
+    assert np.sqrt(X.inner(d, d)) <= 1e-9 * nx
+    if all(isinstance(l, Coulomb) for l in laws) and X.dim <= 120:
+        cl = resolve_sum(D + B, x, lam, method="clarabel")
+        d = y - np.asarray(cl.value)
+        assert np.sqrt(X.inner(d, d)) <= 1e-8 * nx
+
+
 @settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31), n=st.integers(40, 400), lam=st.floats(0.05, 5.0),
        kinds=st.lists(st.integers(0, len(POOL) - 1), min_size=1, max_size=4, unique=True))
@@ -98,16 +113,7 @@ def test_random_twoblock_resolvent_against_independent_solves(seed, n, lam, wide
     X, D, B, laws, rng = random_problem(seed, n, 0.1 if wide else 0.5, 10.0 if wide else 2.0, kinds)
     x = 2.0 * rng.standard_normal(X.dim) * rng.choice([0.1, 1.0, 10.0])
     r = BandedResolvent(D, B, lam, window=window).solve(x)
-    y = r.value
-    assert inclusion_distance(D, B, x, y, lam) <= 1e-10
-    ref = BandedResolvent(D, B, lam, window=None, max_iter=2000).solve(x).value
-    nx = 1.0 + np.sqrt(X.inner(x, x))
-    d = y - ref
-    assert np.sqrt(X.inner(d, d)) <= 1e-9 * nx
-    if all(isinstance(l, Coulomb) for l in laws) and n <= 120:
-        cl = resolve_sum(D + B, x, lam, method="clarabel")
-        d = y - np.asarray(cl.value)
-        assert np.sqrt(X.inner(d, d)) <= 1e-8 * nx
+    assert_independent_solves(X, D, B, laws, x, r.value, lam, max_iter=2000)
 
 
 @settings(deadline=None, max_examples=10, suppress_health_check=[HealthCheck.too_slow])
@@ -140,16 +146,7 @@ def test_large_steps_against_independent_solves(seed, n, lam, kcap, kinds):
         r = BandedResolvent(D, B, lam).solve(x)
     finally:
         local.CHAIN_FIRST_KCAP = old
-    y = r.value
-    assert inclusion_distance(D, B, x, y, lam) <= 1e-10
-    ref = BandedResolvent(D, B, lam, window=None, max_iter=5000).solve(x).value
-    nx = 1.0 + np.sqrt(X.inner(x, x))
-    d = y - ref
-    assert np.sqrt(X.inner(d, d)) <= 1e-9 * nx
-    if all(isinstance(l, Coulomb) for l in laws) and n <= 120:
-        cl = resolve_sum(D + B, x, lam, method="clarabel")
-        d = y - np.asarray(cl.value)
-        assert np.sqrt(X.inner(d, d)) <= 1e-8 * nx
+    assert_independent_solves(X, D, B, laws, x, r.value, lam, max_iter=5000)
 
 
 @pytest.mark.parametrize("lam", [5.0, 50.0])
