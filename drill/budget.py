@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 import os
 
-__all__ = ["BYTES_PER_CELL", "BYTES_PER_STEP", "WORK_MAX", "available_memory", "work_limit", "estimate",
-           "check_run"]
+__all__ = ["BYTES_PER_CELL", "BYTES_PER_STEP", "WORK_MAX", "available_memory", "work_limit", "per_step_bytes",
+           "estimate", "check_run"]
 
 #: bytes per grid cell of one run (measured peak 400-960 B/cell; twice that for the C solvers)
 BYTES_PER_CELL = 2048
@@ -73,12 +73,19 @@ def work_limit() -> float:
     return stated if stated is not None else WORK_MAX
 
 
-def estimate(cells: float, steps: float, stored: float = 0.0, *, step_bytes: float | None = None) -> tuple[float, float]:
+def per_step_bytes(step_bytes: float | None = None, extra_step_bytes: float = 0.0) -> float:
+    """The bytes a run keeps per time step: ``step_bytes`` (default :data:`BYTES_PER_STEP`; a plant
+    that keeps more per step says so, :attr:`drill.numerics.plant.Plant.bytes_per_step`) plus
+    ``extra_step_bytes`` (a control law's state, :attr:`drill.control.protocol.ControlLaw.bytes_per_step`)."""
+    return (BYTES_PER_STEP if step_bytes is None else float(step_bytes)) + float(extra_step_bytes)
+
+
+def estimate(cells: float, steps: float, stored: float = 0.0, *, step_bytes: float | None = None,
+             extra_step_bytes: float = 0.0) -> tuple[float, float]:
     """(bytes, cell-steps) of a run with ``cells`` cells, ``steps`` steps and ``stored`` stored
     field snapshots (floats: the sizes of a study level may exceed any integer type);
-    ``step_bytes``: the bytes recorded per step (default :data:`BYTES_PER_STEP`; a plant that
-    keeps more per step says so, :attr:`drill.numerics.plant.Plant.bytes_per_step`)."""
-    per_step = BYTES_PER_STEP if step_bytes is None else float(step_bytes)
+    ``step_bytes``, ``extra_step_bytes``: the bytes kept per step (:func:`per_step_bytes`)."""
+    per_step = per_step_bytes(step_bytes, extra_step_bytes)
     mem = BYTES_PER_CELL * cells + per_step * steps + 8.0 * (2 * cells + 1) * stored
     return mem, float(cells) * float(steps)
 
@@ -92,14 +99,15 @@ def _human(b: float) -> str:
 
 
 def check_run(cells: float, steps: float, stored: float = 0.0, *, name: str | None = None,
-              what: str = "the run", step_bytes: float | None = None) -> tuple[float, float]:
+              what: str = "the run", step_bytes: float | None = None,
+              extra_step_bytes: float = 0.0) -> tuple[float, float]:
     """Refuse ``what`` before allocating when its memory exceeds :func:`available_memory` or its
     work exceeds :func:`work_limit`: a ValueError naming ``name`` (the parameter to change;
     default the dominant one of cells, dt and store_fields), the sizes and the estimate.
-    ``step_bytes`` as in :func:`estimate`.  Returns the estimate (bytes, cell-steps)."""
-    mem, work = estimate(cells, steps, stored, step_bytes=step_bytes)
+    ``step_bytes``, ``extra_step_bytes`` as in :func:`estimate`.  Returns the estimate (bytes, cell-steps)."""
+    mem, work = estimate(cells, steps, stored, step_bytes=step_bytes, extra_step_bytes=extra_step_bytes)
     if name is None:
-        terms = {"cells": BYTES_PER_CELL * cells, "dt": (BYTES_PER_STEP if step_bytes is None else step_bytes) * steps,
+        terms = {"cells": BYTES_PER_CELL * cells, "dt": per_step_bytes(step_bytes, extra_step_bytes) * steps,
                  "store_fields": 8.0 * (2 * cells + 1) * stored}
         name = max(terms, key=terms.get)
     sizes = f"cells = {cells:.6g}, {steps:.6g} steps" + (f", {stored:.6g} stored fields" if stored else "")

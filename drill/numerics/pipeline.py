@@ -34,7 +34,7 @@ import numpy as np
 
 from monotone.numbers import boolean, real_number
 
-from drill.budget import BYTES_PER_STEP, check_run
+from drill.budget import check_run
 from drill.numerics.inputs import field_mask, history, stored_count, torque_input
 from drill.numerics.plant import Plant, known_options, plant_class, run_open_loop
 from drill.numerics.timegrid import TimeGrid
@@ -145,9 +145,8 @@ def check(model, torque=None, controller=None, *, T, dt, solver="fast", store_fi
     # -- sizes, checks and the budget before anything of the run's size is allocated -------------
     T_, _, n = TimeGrid.step_count(T, dt, dt_above_T="one step" if closed else "error")
     cells = cls.size(model, T_ / n, cls.take_options(opts, warn=False), closed_loop=closed)
-    step_bytes = (BYTES_PER_STEP if cls.bytes_per_step is None else cls.bytes_per_step) \
-        + (float(getattr(law, "bytes_per_step", 0.0)) if closed else 0.0)     # the plant's record + the law's state
-    memory, work = check_run(cells, n, stored_count(store_fields, n), step_bytes=step_bytes)
+    memory, work = check_run(cells, n, stored_count(store_fields, n), step_bytes=cls.bytes_per_step,
+                             extra_step_bytes=getattr(law, "bytes_per_step", 0.0) if closed else 0.0)
     if closed:
         history(y_hist, model.initial_bit_velocity)
     elif callable(torque) or np.ndim(torque) == 0 or isinstance(torque, (str, bytes)):
